@@ -1,0 +1,109 @@
+//! The one error type of the library.
+//!
+//! Every variant that comes from a file names the file and, where it is
+//! known, the line (CSV, YAML syntax) or the record (index in a YAML list)
+//! and the column or field, so a user can go straight to the bad cell.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// Library result type.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Where in a file a problem sits.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Place {
+    /// The file as a whole.
+    File,
+    /// A 1-based line of a text file.
+    Line(u64),
+    /// A 1-based line and column of a text file.
+    LineColumn(u64, u64),
+    /// A 0-based record (list element) inside a field.
+    Record(usize),
+}
+
+impl fmt::Display for Place {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Place::File => Ok(()),
+            Place::Line(l) => write!(f, ":{l}"),
+            Place::LineColumn(l, c) => write!(f, ":{l}:{c}"),
+            Place::Record(r) => write!(f, " [record {r}]"),
+        }
+    }
+}
+
+/// Every failure the library reports.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The file could not be opened, read, written or renamed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file concerned.
+        path: PathBuf,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// A file's content is wrong at a place, in a field (a CSV column or a YAML key).
+    #[error("{}{place}: {}{message}", path.display(), field_prefix(field))]
+    Content {
+        /// The file concerned.
+        path: PathBuf,
+        /// Line, line and column, or record.
+        place: Place,
+        /// The column or key, empty when the problem is not tied to one.
+        field: String,
+        /// What is wrong, in words.
+        message: String,
+    },
+    /// A file name does not follow the EUROBENCH naming scheme.
+    #[error("file name `{name}`: {message}")]
+    FileName {
+        /// The name as given.
+        name: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A command-line argument or parameter is wrong.
+    #[error("{0}")]
+    Usage(String),
+}
+
+fn field_prefix(field: &str) -> String {
+    if field.is_empty() {
+        String::new()
+    } else {
+        format!("field `{field}`: ")
+    }
+}
+
+impl Error {
+    /// An I/O error on `path`.
+    pub fn io(path: &Path, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+
+    /// A content error at `place`, in `field`.
+    pub fn content(
+        path: &Path,
+        place: Place,
+        field: impl Into<String>,
+        message: impl Into<String>,
+    ) -> Self {
+        Error::Content {
+            path: path.to_path_buf(),
+            place,
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    /// A content error about the whole file, in `field`.
+    pub fn in_field(path: &Path, field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self::content(path, Place::File, field, message)
+    }
+}

@@ -1,0 +1,316 @@
+//! Time-indexed numeric tables: the tolerant CSV reader and the strict writer.
+//!
+//! Reader tolerance (what real EUROBENCH files need): the separator is
+//! detected (`;`, `,` or tab), the time column may be called `time`,
+//! `timestamp` or `time_stamp` in any case, a trailing separator on every
+//! line is ignored, blanks around cells are trimmed, a UTF-8 byte-order mark
+//! is skipped, empty cells read as missing (NaN) and are reported by the
+//! validators, and columns holding text (e.g. `R`/`L` labels) are kept aside
+//! as text columns instead of failing the file.
+//!
+//! Writer strictness (the EUROBENCH spec): `;` separator, `time` first, the
+//! fixed number format of [`crate::format::number`], no missing values, and
+//! an atomic write.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Place, Result};
+use crate::format::atomic::write_atomic;
+use crate::format::number::fmt_f64;
+use crate::format::yaml::parse_number;
+use crate::names;
+
+/// A table of numeric columns sharing one time column (seconds).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Table {
+    /// Sample times in seconds.
+    pub time: Vec<f64>,
+    /// Column names, without the time column.
+    pub columns: Vec<String>,
+    /// Column-major data: `data[c][i]` is column `c` at `time[i]`.
+    pub data: Vec<Vec<f64>>,
+}
+
+impl Table {
+    /// An empty table with the given columns.
+    pub fn with_columns<S: AsRef<str>>(columns: &[S]) -> Self {
+        Table {
+            time: Vec::new(),
+            columns: columns.iter().map(|c| c.as_ref().to_owned()).collect(),
+            data: vec![Vec::new(); columns.len()],
+        }
+    }
+
+    /// Appends one row; `values` in column order.
+    pub fn push_row(&mut self, t: f64, values: &[f64]) {
+        debug_assert_eq!(values.len(), self.columns.len());
+        self.time.push(t);
+        for (col, v) in self.data.iter_mut().zip(values) {
+            col.push(*v);
+        }
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.time.len()
+    }
+
+    /// True when the table has no rows.
+    pub fn is_empty(&self) -> bool {
+        self.time.is_empty()
+    }
+
+    /// Index of a column by exact name.
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        self.columns.iter().position(|c| c == name)
+    }
+
+    /// A column by exact name.
+    pub fn column(&self, name: &str) -> Option<&[f64]> {
+        self.index_of(name).map(|i| self.data[i].as_slice())
+    }
+}
+
+/// A CSV file as read: the table plus what the reader found.
+#[derive(Debug, Clone)]
+pub struct CsvFile {
+    /// The file read.
+    pub path: PathBuf,
+    /// The numeric content. Without a time column, `time` is empty.
+    pub table: Table,
+    /// The separator found.
+    pub separator: char,
+    /// Name of the time column as spelled in the file, if there is one.
+    pub time_column: Option<String>,
+    /// Columns holding text, with their cells.
+    pub text_columns: Vec<(String, Vec<String>)>,
+    /// 1-based file line of each row, for error messages.
+    pub row_lines: Vec<u64>,
+}
+
+impl CsvFile {
+    /// The file line of row `i`.
+    pub fn line(&self, i: usize) -> u64 {
+        self.row_lines.get(i).copied().unwrap_or(0)
+    }
+
+    /// All column names as in the file (time first if present).
+    pub fn header(&self) -> Vec<String> {
+        let mut h: Vec<String> = self.time_column.iter().cloned().collect();
+        h.extend(self.table.columns.iter().cloned());
+        h.extend(self.text_columns.iter().map(|(n, _)| n.clone()));
+        h
+    }
+}
+
+/// Whether the time column must be present.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TimeColumn {
+    /// A time column is required.
+    Required,
+    /// Use it if present (e.g. event tables of frame indices have none).
+    Optional,
+}
+
+fn detect_separator(first_line: &str) -> u8 {
+    let count = |c| first_line.matches(c).count();
+    let (semi, comma, tab) = (count(';'), count(','), count('\t'));
+    if semi >= comma && semi >= tab && semi > 0 {
+        b';'
+    } else if tab > comma {
+        b'\t'
+    } else {
+        b','
+    }
+}
+
+/// Reads a CSV file tolerantly (see the module docs).
+pub fn read_csv(path: &Path, time: TimeColumn) -> Result<CsvFile> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_csv(&bytes, path, time)
+}
+
+/// Parses CSV bytes; `path` names the source in errors.
+pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile> {
+    let text = std::str::from_utf8(bytes).map_err(|e| {
+        Error::content(path, Place::File, "", format!("not UTF-8 text: {e}"))
+    })?;
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let first = text.lines().find(|l| !l.trim().is_empty()).ok_or_else(|| {
+        Error::content(path, Place::File, "", "the file is empty: no header line")
+    })?;
+    let sep = detect_separator(first);
+    let mut rdr = csv::ReaderBuilder::new()
+        .delimiter(sep)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .has_headers(true)
+        .from_reader(text.as_bytes());
+    let header_line = |rdr: &csv::Reader<&[u8]>| rdr.position().line().max(1);
+    let headers = rdr
+        .headers()
+        .map_err(|e| csv_error(path, e))?
+        .iter()
+        .map(str::to_owned)
+        .collect::<Vec<_>>();
+    let hline = header_line(&rdr);
+    let mut names: Vec<String> = headers;
+    // A trailing separator leaves an empty last header.
+    while names.last().is_some_and(|n| n.is_empty()) && names.len() > 1 {
+        names.pop();
+    }
+    for (i, n) in names.iter().enumerate() {
+        if n.is_empty() {
+            return Err(Error::content(
+                path,
+                Place::Line(hline),
+                format!("#{}", i + 1),
+                "empty column name in the header",
+            ));
+        }
+        if names[..i].contains(n) {
+            return Err(Error::content(
+                path,
+                Place::Line(hline),
+                n.clone(),
+                "column name appears twice in the header",
+            ));
+        }
+    }
+    let time_idx = names.iter().position(|n| {
+        names::TIME_ALIASES
+            .iter()
+            .any(|a| a.eq_ignore_ascii_case(n))
+    });
+    if time == TimeColumn::Required && time_idx.is_none() {
+        return Err(Error::content(
+            path,
+            Place::Line(hline),
+            names::TIME,
+            format!(
+                "no time column (looked for {}; the header has {})",
+                names::TIME_ALIASES.join(", "),
+                names.join(", ")
+            ),
+        ));
+    }
+    let n = names.len();
+    let mut cells: Vec<Vec<String>> = vec![Vec::new(); n];
+    let mut row_lines = Vec::new();
+    for rec in rdr.records() {
+        let rec = rec.map_err(|e| csv_error(path, e))?;
+        let line = rec.position().map(|p| p.line()).unwrap_or(0);
+        // Skip lines that hold only separators or blanks.
+        if rec.iter().all(str::is_empty) {
+            continue;
+        }
+        if rec.len() < n || rec.iter().skip(n).any(|c| !c.is_empty()) {
+            return Err(Error::content(
+                path,
+                Place::Line(line),
+                "",
+                format!("{} cells, but the header has {} columns", rec.len(), n),
+            ));
+        }
+        for (c, cell) in rec.iter().take(n).enumerate() {
+            cells[c].push(cell.to_owned());
+        }
+        row_lines.push(line);
+    }
+    let mut table = Table::default();
+    let mut text_columns = Vec::new();
+    for (c, name) in names.iter().enumerate() {
+        let parsed: Vec<Option<f64>> = cells[c]
+            .iter()
+            .map(|s| if s.is_empty() { Some(f64::NAN) } else { parse_number(s) })
+            .collect();
+        if let Some(bad) = parsed.iter().position(Option::is_none) {
+            if Some(c) == time_idx {
+                return Err(Error::content(
+                    path,
+                    Place::Line(row_lines[bad]),
+                    name.clone(),
+                    format!("`{}` is not a number", cells[c][bad]),
+                ));
+            }
+            text_columns.push((name.clone(), std::mem::take(&mut cells[c])));
+            continue;
+        }
+        let values: Vec<f64> = parsed.into_iter().map(|v| v.unwrap_or(f64::NAN)).collect();
+        if Some(c) == time_idx {
+            table.time = values;
+        } else {
+            table.columns.push(name.clone());
+            table.data.push(values);
+        }
+    }
+    Ok(CsvFile {
+        path: path.to_path_buf(),
+        table,
+        separator: sep as char,
+        time_column: time_idx.map(|i| names[i].clone()),
+        text_columns,
+        row_lines,
+    })
+}
+
+fn csv_error(path: &Path, e: csv::Error) -> Error {
+    let place = e
+        .position()
+        .map(|p| Place::Line(p.line()))
+        .unwrap_or(Place::File);
+    let msg = match e.kind() {
+        csv::ErrorKind::Utf8 { .. } => "not UTF-8 text".to_owned(),
+        _ => e.to_string(),
+    };
+    Error::content(path, place, "", format!("CSV: {msg}"))
+}
+
+/// Writes `table` as a EUROBENCH CSV file, atomically. Refuses missing or
+/// non-finite values, and rows that are not in strictly increasing time.
+pub fn write_csv(path: &Path, table: &Table) -> Result<()> {
+    if table.columns.len() != table.data.len() {
+        return Err(Error::Usage(format!(
+            "{}: {} column names for {} columns",
+            path.display(),
+            table.columns.len(),
+            table.data.len()
+        )));
+    }
+    let mut out = String::with_capacity(table.len() * (table.columns.len() + 1) * 12 + 64);
+    out.push_str(names::TIME);
+    for c in &table.columns {
+        out.push(';');
+        out.push_str(c);
+    }
+    out.push('\n');
+    for i in 0..table.len() {
+        let t = table.time[i];
+        if !t.is_finite() || (i > 0 && t <= table.time[i - 1]) {
+            return Err(Error::content(
+                path,
+                Place::Record(i),
+                names::TIME,
+                format!("refusing to write time {} (not finite or not increasing)", fmt_f64(t)),
+            ));
+        }
+        out.push_str(&fmt_f64(t));
+        for (c, col) in table.data.iter().enumerate() {
+            let v = *col.get(i).ok_or_else(|| {
+                Error::content(path, Place::Record(i), table.columns[c].clone(), "column too short")
+            })?;
+            if !v.is_finite() {
+                return Err(Error::content(
+                    path,
+                    Place::Record(i),
+                    table.columns[c].clone(),
+                    format!("refusing to write {}", fmt_f64(v)),
+                ));
+            }
+            out.push(';');
+            out.push_str(&fmt_f64(v));
+        }
+        out.push('\n');
+    }
+    write_atomic(path, out.as_bytes())
+}

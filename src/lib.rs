@@ -1,0 +1,34 @@
+//! # exobench
+//!
+//! A EUROBENCH-style benchmarking pipeline for gait-phase identification and
+//! transparent control of lower-limb exoskeletons.
+//!
+//! ## Data flow
+//!
+//! ```text
+//! device ──► driver ──► raw log (MCAP) ──► ingest ──► standardized files ──► score ──► outputs
+//!  (UDP / sim / replay)                               subject_XX_cond_YY_run_ZZ_*.csv/yaml     PI YAML, tables, plots
+//! ```
+//!
+//! Data flows one way. Each stage reads only what the stage before it wrote.
+//!
+//! | stage | read first | status |
+//! |---|---|---|
+//! | device, driver | — | not built yet (issues 3 and 7) |
+//! | raw log, ingest | — | not built yet (issue 4) |
+//! | standardized files | [`format`] (`src/format/mod.rs`), then [`format::naming`], [`format::table`], [`format::trial`], [`format::events`] | built |
+//! | score | [`pi`] (`src/pi/mod.rs`): the [`pi::Indicator`] trait, then [`pi::gait`] | EUROBENCH gait PIs |
+//! | outputs | [`pi::file`] (EUROBENCH PI YAML) | PI files |
+//! | checking a submission | [`check`] | built |
+//!
+//! Cross-cutting: [`error`] (the one error type; every variant names file,
+//! line or record, and field) and [`names`] (every EUROBENCH column, event
+//! key, file type and PI name, spelled once).
+
+pub mod check;
+pub mod error;
+pub mod format;
+pub mod names;
+pub mod pi;
+
+pub use error::{Error, Result};

@@ -1,0 +1,167 @@
+//! The `exobench` command line.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{bail, Context};
+use clap::{Parser, Subcommand, ValueEnum};
+
+use exobench::check::{check_file, expand, CheckOptions};
+use exobench::format::{AngleUnit, GaitEvents, Tolerance, TrialName};
+use exobench::names;
+use exobench::pi::gait::{gait_pi, Pairing};
+use exobench::pi::PiFile;
+
+#[derive(Parser)]
+#[command(name = "exobench", version, about = "EUROBENCH-style benchmarking of exoskeleton gait-phase estimation and control")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PairingArg {
+    /// As the upstream EUROBENCH gait-phase PI (k-th interval with k-th cycle).
+    Upstream,
+    /// Each interval with the gait cycle that contains it.
+    Cycle,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum UnitArg {
+    Deg,
+    Rad,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Compute one PI, EUROBENCH style: inputs first, the output folder last;
+    /// writes <out_dir>/<pi_name>.yaml.
+    Pi {
+        /// pi_gait_phase_duration, pi_cadence or pi_stride_time.
+        pi_name: String,
+        /// Input files (the gait events file is picked among them), then the output folder.
+        #[arg(required = true, num_args = 2..)]
+        args: Vec<PathBuf>,
+        /// How phase intervals are matched to gait cycles.
+        #[arg(long, value_enum, default_value = "upstream")]
+        pairing: PairingArg,
+        /// Frame rate for gait events given as frame indices (CSV), Hz.
+        #[arg(long, default_value_t = 100.0)]
+        frame_rate: f64,
+    },
+    /// Validate standardized or EUROBENCH files (or every file below folders)
+    /// and print what each holds, or its errors.
+    Check {
+        /// Files or folders.
+        #[arg(required = true)]
+        paths: Vec<PathBuf>,
+        /// Sagittal axis suffix of joint-angle columns in these files.
+        #[arg(long, default_value = "y", value_parser = ["x", "y", "z"])]
+        sagittal_axis: String,
+        /// Declared unit of joint angles.
+        #[arg(long, value_enum, default_value = "deg")]
+        angle_unit: UnitArg,
+        /// Frame rate for gait events given as frame indices (CSV), Hz.
+        #[arg(long, default_value_t = 100.0)]
+        frame_rate: f64,
+        /// Largest distance of a sample from the uniform time grid, fraction of a period.
+        #[arg(long, default_value_t = 0.25)]
+        jitter: f64,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        Command::Pi {
+            pi_name,
+            mut args,
+            pairing,
+            frame_rate,
+        } => {
+            let out_dir = args.pop().context("no output folder")?;
+            if !names::pi::ALL.contains(&pi_name.as_str()) {
+                bail!("unknown PI `{pi_name}`; known: {}", names::pi::ALL.join(", "));
+            }
+            let events_file = pick_events(&args)?;
+            let (events, _) = GaitEvents::read(&events_file, Some(frame_rate))?;
+            events.validate(&events_file, None)?;
+            let pairing = match pairing {
+                PairingArg::Upstream => Pairing::Upstream,
+                PairingArg::Cycle => Pairing::Cycle,
+            };
+            let value = gait_pi(&pi_name, &events, pairing).context("unknown PI")?;
+            let out = out_dir.join(format!("{pi_name}.yaml"));
+            PiFile::new(value).write(&out)?;
+            println!("{}", out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Check {
+            paths,
+            sagittal_axis,
+            angle_unit,
+            frame_rate,
+            jitter,
+        } => {
+            let opts = CheckOptions {
+                sagittal_axis: sagittal_axis.chars().next().unwrap_or('y'),
+                angle_unit: match angle_unit {
+                    UnitArg::Deg => AngleUnit::Degrees,
+                    UnitArg::Rad => AngleUnit::Radians,
+                },
+                frame_rate,
+                tolerance: Tolerance { jitter },
+            };
+            let files = expand(&paths)?;
+            let (mut ok, mut bad) = (0, 0);
+            for f in &files {
+                match check_file(f, &opts) {
+                    Ok(r) => {
+                        ok += 1;
+                        println!("ok    {r}");
+                    }
+                    Err(e) => {
+                        bad += 1;
+                        println!("ERROR {e}");
+                    }
+                }
+            }
+            println!("{ok} valid, {bad} with errors");
+            Ok(if bad == 0 {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
+        }
+    }
+}
+
+/// The gait-events file among the PI's inputs: the one named `*gaitEvents*`,
+/// or the only input.
+fn pick_events(inputs: &[PathBuf]) -> anyhow::Result<PathBuf> {
+    let named: Vec<&PathBuf> = inputs
+        .iter()
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| TrialName::parse(&n.to_string_lossy()).ok())
+                .is_some_and(|n| n.kind.starts_with(names::TYPE_GAIT_EVENTS))
+        })
+        .collect();
+    match (named.as_slice(), inputs) {
+        ([one], _) => Ok((*one).clone()),
+        ([], [only]) => Ok(only.clone()),
+        ([], _) => bail!("no gait events file (named *_gaitEvents.yaml) among the inputs"),
+        _ => bail!("several gait events files among the inputs; give one"),
+    }
+}

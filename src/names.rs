@@ -1,0 +1,138 @@
+//! EUROBENCH column names, file types, event keys and PI names: the one
+//! place they are spelled. Code elsewhere refers to these constants.
+//!
+//! Axis and sign convention of the standardized files: angles are sagittal
+//! rotations about the medio-lateral axis, which EUROBENCH calls `y` in
+//! `jointAngles.csv`; flexion is positive for hip and knee, dorsiflexion is
+//! positive for the ankle, all in degrees, zero in upright standing.
+
+/// The time column of every standardized CSV file, in seconds.
+pub const TIME: &str = "time";
+/// Names a tolerant reader accepts for the time column (compared case-insensitively).
+pub const TIME_ALIASES: [&str; 3] = ["time", "timestamp", "time_stamp"];
+
+/// Body sides, in file order.
+pub const SIDES: [&str; 2] = ["l", "r"];
+/// Sagittal joints of one leg, in file order.
+pub const JOINTS: [&str; 3] = ["hip", "knee", "ankle"];
+/// Actuated joints of the Wearable Walker, in file order.
+pub const ACTUATED_JOINTS: [&str; 4] = ["l_hip", "l_knee", "r_hip", "r_knee"];
+
+/// `jointAngles.csv` columns written by exobench (sagittal, degrees).
+pub const JOINT_ANGLE_COLUMNS: [&str; 6] = [
+    "l_hip_y", "l_knee_y", "l_ankle_y", "r_hip_y", "r_knee_y", "r_ankle_y",
+];
+/// `jointTorques.csv` columns: measured then commanded torque per actuated joint, N.m.
+pub const JOINT_TORQUE_COLUMNS: [&str; 8] = [
+    "l_hip_y",
+    "l_knee_y",
+    "r_hip_y",
+    "r_knee_y",
+    "l_hip_y_cmd",
+    "l_knee_y_cmd",
+    "r_hip_y_cmd",
+    "r_knee_y_cmd",
+];
+/// `insoles.csv` columns: 4 FSRs per sole (heel, first and fifth metatarsal head, toe), N.
+pub const INSOLE_COLUMNS: [&str; 8] = [
+    "l_heel", "l_met1", "l_met5", "l_toe", "r_heel", "r_met1", "r_met5", "r_toe",
+];
+/// EUROBENCH wrench columns (N, N.m).
+pub const WRENCH_COLUMNS: [&str; 6] = [
+    "force_x", "force_y", "force_z", "torque_x", "torque_y", "torque_z",
+];
+/// The cuffs whose interaction wrench the Wearable Walker measures.
+pub const CUFFS: [&str; 4] = ["l_thigh", "l_shin", "r_thigh", "r_shin"];
+/// `phase.csv`: ground-truth phase φ from the insoles (−1 left single stance,
+/// 0 double stance, +1 right single stance).
+pub const PHASE: &str = "phase";
+/// `phase.csv`: estimated phase φ̂, optional.
+pub const PHASE_ESTIMATE: &str = "phase_estimate";
+/// `phase.csv` columns in file order (the estimate may be absent).
+pub const PHASE_COLUMNS: [&str; 2] = [PHASE, PHASE_ESTIMATE];
+
+/// File type `jointAngles`.
+pub const TYPE_JOINT_ANGLES: &str = "jointAngles";
+/// File type `jointTorques`.
+pub const TYPE_JOINT_TORQUES: &str = "jointTorques";
+/// File type `insoles`.
+pub const TYPE_INSOLES: &str = "insoles";
+/// File type prefix `wrench` (`wrench_<cuff>`).
+pub const TYPE_WRENCH: &str = "wrench";
+/// File type `phase`.
+pub const TYPE_PHASE: &str = "phase";
+/// File type `gaitEvents`.
+pub const TYPE_GAIT_EVENTS: &str = "gaitEvents";
+/// File type `info` (`subject_XX_info.yaml`).
+pub const TYPE_SUBJECT_INFO: &str = "info";
+/// File type `condition` (`condition_YY.yaml`).
+pub const TYPE_CONDITION: &str = "condition";
+
+/// Gait event key: left heel strike.
+pub const L_HEEL_STRIKE: &str = "l_heel_strike";
+/// Gait event key: left toe off.
+pub const L_TOE_OFF: &str = "l_toe_off";
+/// Gait event key: right heel strike.
+pub const R_HEEL_STRIKE: &str = "r_heel_strike";
+/// Gait event key: right toe off.
+pub const R_TOE_OFF: &str = "r_toe_off";
+/// Gait event keys in file order.
+pub const EVENT_KEYS: [&str; 4] = [L_HEEL_STRIKE, L_TOE_OFF, R_HEEL_STRIKE, R_TOE_OFF];
+
+/// Subject info keys (EUROBENCH `subject_XX_info.yaml`).
+pub mod subject {
+    /// Subject identifier.
+    pub const ID: &str = "subject_ID";
+    /// Age in years.
+    pub const AGE: &str = "subject_age";
+    /// Gender.
+    pub const GENDER: &str = "subject_gender";
+    /// Height in m.
+    pub const HEIGHT: &str = "subject_height";
+    /// Body mass in kg.
+    pub const MASS: &str = "subject_mass";
+    /// Leg length (greater trochanter to floor) in m.
+    pub const LEG_LENGTH: &str = "subject_leg_length";
+}
+
+/// Condition keys (`condition_YY.yaml`).
+pub mod condition {
+    /// Controller under test: `none`, `fsm`, `sfsm` or `blend`.
+    pub const CONTROLLER: &str = "controller";
+    /// Walking speed in km/h; absent for free-speed overground walking.
+    pub const SPEED_KMH: &str = "speed_kmh";
+    /// `treadmill` or `overground`.
+    pub const TERRAIN: &str = "terrain";
+    /// Protocol identifier (file stem under `protocols/`).
+    pub const PROTOCOL_ID: &str = "protocol_id";
+    /// Protocol version.
+    pub const PROTOCOL_VERSION: &str = "protocol_version";
+}
+
+/// PI names (EUROBENCH `run_pi` names and output file stems).
+pub mod pi {
+    /// Gait phase durations, % of the gait cycle.
+    pub const GAIT_PHASE_DURATION: &str = "pi_gait_phase_duration";
+    /// Cadence, steps per minute.
+    pub const CADENCE: &str = "pi_cadence";
+    /// Stride times per side, s.
+    pub const STRIDE_TIME: &str = "pi_stride_time";
+    /// Every PI the `pi` command knows.
+    pub const ALL: [&str; 3] = [GAIT_PHASE_DURATION, CADENCE, STRIDE_TIME];
+
+    /// Labels of `pi_gait_phase_duration`, as upstream writes them.
+    pub const GAIT_PHASE_LABELS: [&str; 10] = [
+        "left stance",
+        "left swing",
+        "right stance",
+        "right swing",
+        "left double_support1",
+        "left double_support2",
+        "left single_support",
+        "right double_support1",
+        "right double_support2",
+        "right single_support",
+    ];
+    /// Labels of `pi_stride_time`.
+    pub const STRIDE_TIME_LABELS: [&str; 2] = ["left", "right"];
+}

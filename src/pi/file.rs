@@ -1,0 +1,378 @@
+//! EUROBENCH PI files: one YAML file per indicator.
+//!
+//! The writer follows the EUROBENCH PI output spec: `type` quoted
+//! (`'scalar'`, `'vector'`, `'matrix'`, `'vector_of_vector'`,
+//! `'vector_of_matrix'`, `'string'`), labels and values as flow lists,
+//! matrices as lists of rows, `vector_of_*` values as a block list of
+//! entries each with its own labels and values, numbers in the fixed format
+//! and `NaN` for undefined values.
+//!
+//! The reader also accepts what upstream repositories wrote: unquoted types,
+//! `value: [x]` under `scalar`, `NaN`/`nan`/`.nan`, numbers inside strings
+//! (`[0.90 1.68]`), Octave matrices (`[1 2; 3 4]`), rows written as strings,
+//! `raw_label` for `row_label`, a `vector` whose values are rows (read as a
+//! matrix), extra keys such as `measure_unit` (kept), and a file with no
+//! `type` that maps names to lists (read as a `vector_of_vector`).
+
+use std::path::Path;
+
+use crate::error::{Error, Place, Result};
+use crate::format::atomic::write_atomic;
+use crate::format::info::quote;
+use crate::format::number::fmt_f64;
+use crate::format::yaml::Yaml;
+
+/// A labelled vector.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Vector {
+    /// Optional labels, one per value.
+    pub label: Vec<String>,
+    /// The values.
+    pub value: Vec<f64>,
+}
+
+/// A labelled matrix, row-major.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Matrix {
+    /// Optional row labels.
+    pub row_label: Vec<String>,
+    /// Optional column labels.
+    pub col_label: Vec<String>,
+    /// Rows of values.
+    pub value: Vec<Vec<f64>>,
+}
+
+/// The value of a PI, by EUROBENCH type.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PiValue {
+    /// One number.
+    Scalar(f64),
+    /// A vector.
+    Vector(Vector),
+    /// A matrix.
+    Matrix(Matrix),
+    /// Labelled vectors.
+    VectorOfVector {
+        /// One label per entry.
+        label: Vec<String>,
+        /// The entries.
+        value: Vec<Vector>,
+    },
+    /// Labelled matrices.
+    VectorOfMatrix {
+        /// One label per entry.
+        label: Vec<String>,
+        /// The entries.
+        value: Vec<Matrix>,
+    },
+    /// A text.
+    String(String),
+}
+
+impl PiValue {
+    /// The EUROBENCH type name.
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            PiValue::Scalar(_) => "scalar",
+            PiValue::Vector(_) => "vector",
+            PiValue::Matrix(_) => "matrix",
+            PiValue::VectorOfVector { .. } => "vector_of_vector",
+            PiValue::VectorOfMatrix { .. } => "vector_of_matrix",
+            PiValue::String(_) => "string",
+        }
+    }
+}
+
+/// A PI file: the value plus any extra keys (e.g. `measure_unit`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PiFile {
+    /// The value.
+    pub value: PiValue,
+    /// Other keys, as text, in file order.
+    pub extra: Vec<(String, String)>,
+}
+
+impl PiFile {
+    /// A PI file with no extra keys.
+    pub fn new(value: PiValue) -> Self {
+        PiFile {
+            value,
+            extra: Vec::new(),
+        }
+    }
+
+    /// Reads a PI file.
+    pub fn read(path: &Path) -> Result<Self> {
+        Self::from_yaml(&Yaml::read(path)?, path)
+    }
+
+    /// Interprets a parsed YAML document as a PI file.
+    pub fn from_yaml(doc: &Yaml, path: &Path) -> Result<Self> {
+        let Some(map) = doc.as_map() else {
+            return Err(Error::in_field(path, "", "expected a mapping with `type` and `value`"));
+        };
+        let known = ["type", "value", "label", "row_label", "raw_label", "col_label"];
+        let extra = map
+            .iter()
+            .filter(|(k, _)| !known.contains(&k.as_str()))
+            .map(|(k, v)| (k.clone(), v.as_text().unwrap_or_else(|| format!("{v:?}"))))
+            .collect();
+        let Some(ty) = doc.get("type") else {
+            return untyped(map, path).map(|value| PiFile {
+                value,
+                extra: Vec::new(),
+            });
+        };
+        let ty = ty
+            .as_text()
+            .ok_or_else(|| Error::in_field(path, "type", "expected a type name"))?;
+        let value = doc
+            .get("value")
+            .ok_or_else(|| Error::in_field(path, "value", "missing"))?;
+        let value = match ty.trim().to_ascii_lowercase().as_str() {
+            "scalar" => PiValue::Scalar(value.as_f64().ok_or_else(|| {
+                Error::in_field(path, "value", "a scalar PI needs one number")
+            })?),
+            "vector" => {
+                // Some writers put rows under `vector`; keep the numbers as a matrix.
+                if matches!(value, Yaml::Seq(v) if v.iter().any(|x| matches!(x, Yaml::Seq(_)))) {
+                    PiValue::Matrix(matrix(doc, path, "value")?)
+                } else {
+                    PiValue::Vector(vector(doc, path, "value")?)
+                }
+            }
+            "matrix" => PiValue::Matrix(matrix(doc, path, "value")?),
+            "vector_of_vector" => {
+                let (label, items) = entries(doc, path)?;
+                let value = items
+                    .iter()
+                    .enumerate()
+                    .map(|(i, e)| entry_vector(e, path, i))
+                    .collect::<Result<_>>()?;
+                PiValue::VectorOfVector { label, value }
+            }
+            "vector_of_matrix" => {
+                let (label, items) = entries(doc, path)?;
+                let value = items
+                    .iter()
+                    .map(|e| matrix(e, path, "value"))
+                    .collect::<Result<_>>()?;
+                PiValue::VectorOfMatrix { label, value }
+            }
+            "string" => PiValue::String(
+                value
+                    .as_text()
+                    .ok_or_else(|| Error::in_field(path, "value", "a string PI needs one text"))?,
+            ),
+            other => {
+                return Err(Error::in_field(
+                    path,
+                    "type",
+                    format!("unknown PI type `{other}` (scalar, vector, matrix, vector_of_vector, vector_of_matrix, string)"),
+                ))
+            }
+        };
+        Ok(PiFile { value, extra })
+    }
+
+    /// The YAML text the writer produces.
+    pub fn to_yaml(&self) -> String {
+        let mut s = format!("type: '{}'\n", self.value.type_name());
+        for (k, v) in &self.extra {
+            s.push_str(&format!("{}: {}\n", quote(k), quote(v)));
+        }
+        match &self.value {
+            PiValue::Scalar(x) => s.push_str(&format!("value: {}\n", fmt_f64(*x))),
+            PiValue::String(t) => s.push_str(&format!("value: {}\n", quote(t))),
+            PiValue::Vector(v) => write_vector(&mut s, v, ""),
+            PiValue::Matrix(m) => write_matrix(&mut s, m, ""),
+            PiValue::VectorOfVector { label, value } => {
+                labels(&mut s, "", "label", label);
+                s.push_str("value:\n");
+                for v in value {
+                    s.push_str("  - ");
+                    let mut inner = String::new();
+                    write_vector(&mut inner, v, "    ");
+                    s.push_str(inner.trim_start());
+                }
+            }
+            PiValue::VectorOfMatrix { label, value } => {
+                labels(&mut s, "", "label", label);
+                s.push_str("value:\n");
+                for m in value {
+                    s.push_str("  - ");
+                    let mut inner = String::new();
+                    write_matrix(&mut inner, m, "    ");
+                    s.push_str(inner.trim_start());
+                }
+            }
+        }
+        s
+    }
+
+    /// Writes the PI file atomically.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        write_atomic(path, self.to_yaml().as_bytes())
+    }
+}
+
+fn flow_numbers(v: &[f64]) -> String {
+    let parts: Vec<String> = v.iter().map(|x| fmt_f64(*x)).collect();
+    format!("[{}]", parts.join(", "))
+}
+
+fn labels(s: &mut String, indent: &str, key: &str, l: &[String]) {
+    if l.is_empty() {
+        return;
+    }
+    let parts: Vec<String> = l.iter().map(|x| quote(x)).collect();
+    s.push_str(&format!("{indent}{key}: [{}]\n", parts.join(", ")));
+}
+
+fn write_vector(s: &mut String, v: &Vector, indent: &str) {
+    labels(s, indent, "label", &v.label);
+    s.push_str(&format!("{indent}value: {}\n", flow_numbers(&v.value)));
+}
+
+fn write_matrix(s: &mut String, m: &Matrix, indent: &str) {
+    labels(s, indent, "row_label", &m.row_label);
+    labels(s, indent, "col_label", &m.col_label);
+    let rows: Vec<String> = m.value.iter().map(|r| flow_numbers(r)).collect();
+    s.push_str(&format!("{indent}value: [{}]\n", rows.join(", ")));
+}
+
+fn label_list(doc: &Yaml, path: &Path, key: &str) -> Result<Vec<String>> {
+    match doc.get(key) {
+        None => Ok(Vec::new()),
+        Some(v) => v
+            .as_text_list()
+            .ok_or_else(|| Error::in_field(path, key, "expected a list of labels")),
+    }
+}
+
+fn numbers(v: &Yaml, path: &Path, key: &str) -> Result<Vec<f64>> {
+    v.as_f64_list()
+        .map_err(|(i, m)| Error::content(path, Place::Record(i), key, m))
+}
+
+fn vector(doc: &Yaml, path: &Path, key: &str) -> Result<Vector> {
+    let value = numbers(doc.get(key).unwrap_or(&Yaml::Null), path, key)?;
+    let label = label_list(doc, path, "label")?;
+    check_labels(path, "label", &label, value.len())?;
+    Ok(Vector { label, value })
+}
+
+fn check_labels(path: &Path, key: &str, label: &[String], n: usize) -> Result<()> {
+    if !label.is_empty() && label.len() != n {
+        return Err(Error::in_field(
+            path,
+            key,
+            format!("{} labels for {} values", label.len(), n),
+        ));
+    }
+    Ok(())
+}
+
+fn matrix(doc: &Yaml, path: &Path, key: &str) -> Result<Matrix> {
+    let v = doc.get(key).unwrap_or(&Yaml::Null);
+    let rows: Vec<Vec<f64>> = match v {
+        // Octave style: one string `a b; c d`, possibly inside a flow list.
+        Yaml::String(t) => octave_rows(t, path, key)?,
+        Yaml::Seq(items) if items.len() == 1 && matches!(&items[0], Yaml::String(t) if t.contains(';')) => {
+            let Yaml::String(t) = &items[0] else { unreachable!() };
+            octave_rows(t, path, key)?
+        }
+        Yaml::Seq(items) => items
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                r.as_f64_list()
+                    .map_err(|(_, m)| Error::content(path, Place::Record(i), key, format!("row {i}: {m}")))
+            })
+            .collect::<Result<_>>()?,
+        Yaml::Null => Vec::new(),
+        _ => return Err(Error::in_field(path, key, "expected a list of rows")),
+    };
+    if let Some(i) = rows.iter().position(|r| r.len() != rows[0].len()) {
+        return Err(Error::content(
+            path,
+            Place::Record(i),
+            key,
+            format!("row {i} has {} values, row 0 has {}", rows[i].len(), rows[0].len()),
+        ));
+    }
+    let mut row_label = label_list(doc, path, "row_label")?;
+    if row_label.is_empty() {
+        row_label = label_list(doc, path, "raw_label")?;
+    }
+    let col_label = label_list(doc, path, "col_label")?;
+    check_labels(path, "row_label", &row_label, rows.len())?;
+    check_labels(path, "col_label", &col_label, rows.first().map_or(0, Vec::len))?;
+    Ok(Matrix {
+        row_label,
+        col_label,
+        value: rows,
+    })
+}
+
+fn octave_rows(t: &str, path: &Path, key: &str) -> Result<Vec<Vec<f64>>> {
+    t.trim()
+        .trim_start_matches('[')
+        .trim_end_matches(']')
+        .split(';')
+        .filter(|r| !r.trim().is_empty())
+        .enumerate()
+        .map(|(i, r)| {
+            Yaml::String(r.to_owned())
+                .as_f64_list()
+                .map_err(|(_, m)| Error::content(path, Place::Record(i), key, format!("row {i}: {m}")))
+        })
+        .collect()
+}
+
+fn entries<'a>(doc: &'a Yaml, path: &Path) -> Result<(Vec<String>, Vec<Yaml>)> {
+    let label = label_list(doc, path, "label")?;
+    let items = match doc.get("value") {
+        Some(Yaml::Seq(v)) => v.clone(),
+        Some(Yaml::Null) | None => Vec::new(),
+        Some(_) => return Err(Error::in_field(path, "value", "expected a list of entries")),
+    };
+    check_labels(path, "label", &label, items.len())?;
+    Ok((label, items))
+}
+
+fn entry_vector(e: &Yaml, path: &Path, i: usize) -> Result<Vector> {
+    match e {
+        Yaml::Map(_) => vector(e, path, "value"),
+        other => numbers(other, path, "value")
+            .map(|value| Vector {
+                label: Vec::new(),
+                value,
+            })
+            .map_err(|err| match err {
+                Error::Content { path, field, message, .. } => Error::Content {
+                    path,
+                    place: Place::Record(i),
+                    field,
+                    message,
+                },
+                e => e,
+            }),
+    }
+}
+
+fn untyped(map: &[(String, Yaml)], path: &Path) -> Result<PiValue> {
+    let mut label = Vec::new();
+    let mut value = Vec::new();
+    for (k, v) in map {
+        label.push(k.clone());
+        value.push(Vector {
+            label: Vec::new(),
+            value: numbers(v, path, k)?,
+        });
+    }
+    if label.is_empty() {
+        return Err(Error::in_field(path, "type", "missing, and the file holds no lists of numbers"));
+    }
+    Ok(PiValue::VectorOfVector { label, value })
+}
