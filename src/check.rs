@@ -9,10 +9,10 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 use crate::format::events::{EventKind, GaitEvents, Side};
+use crate::format::number::fmt_f64;
 use crate::format::table::{read_csv, CsvFile, TimeColumn};
 use crate::format::trial::{read_joint_angles, read_standard, AngleSource, AngleUnit, FileKind};
 use crate::format::validate::{check_increasing, check_time, require_finite, Sampling, Tolerance};
-use crate::format::number::fmt_f64;
 use crate::format::yaml::Yaml;
 use crate::format::{Condition, SubjectInfo, TrialName};
 use crate::names;
@@ -83,7 +83,12 @@ impl std::fmt::Display for Report {
             );
         }
         if !self.columns.is_empty() {
-            let _ = write!(s, ", {} columns ({})", self.columns.len(), self.columns.join(" "));
+            let _ = write!(
+                s,
+                ", {} columns ({})",
+                self.columns.len(),
+                self.columns.join(" ")
+            );
         }
         if let Some([(lh, lt), (rh, rt)]) = self.events {
             let _ = write!(
@@ -186,8 +191,8 @@ fn check_csv(path: &Path, opts: &CheckOptions) -> Result<Report> {
         }
     }
     let is_angles = ty == names::TYPE_JOINT_ANGLES || looks_like_angles(&f);
-    let is_wrench = ty.starts_with(names::TYPE_WRENCH)
-        || f.table.columns.iter().any(|c| is_wrench_column(c));
+    let is_wrench =
+        ty.starts_with(names::TYPE_WRENCH) || f.table.columns.iter().any(|c| is_wrench_column(c));
     if !is_angles && !is_wrench {
         return table_report(&f, opts);
     }
@@ -198,13 +203,16 @@ fn check_csv(path: &Path, opts: &CheckOptions) -> Result<Report> {
         let mut r = Report::new(path, names::TYPE_JOINT_ANGLES);
         r.sampling = Some(sampling);
         r.columns = f.table.columns.clone();
-        r.notes.push(format!(
-            "sagittal columns {} valid",
-            src.columns.join(" ")
-        ));
+        r.notes
+            .push(format!("sagittal columns {} valid", src.columns.join(" ")));
         return Ok(r);
     }
-    let wrench: Vec<&String> = f.table.columns.iter().filter(|c| is_wrench_column(c)).collect();
+    let wrench: Vec<&String> = f
+        .table
+        .columns
+        .iter()
+        .filter(|c| is_wrench_column(c))
+        .collect();
     if wrench.is_empty() {
         return Err(Error::in_field(
             path,
@@ -248,7 +256,10 @@ fn table_report(f: &CsvFile, opts: &CheckOptions) -> Result<Report> {
                 t.last().map_or(String::new(), |x| fmt_f64(*x)),
             ))
         }
-        Err(_) => r.notes.push(format!("{} rows, no time column", f.table.data.first().map_or(0, Vec::len))),
+        Err(_) => r.notes.push(format!(
+            "{} rows, no time column",
+            f.table.data.first().map_or(0, Vec::len)
+        )),
     }
     if !f.text_columns.is_empty() {
         let t: Vec<&str> = f.text_columns.iter().map(|(n, _)| n.as_str()).collect();
@@ -310,10 +321,14 @@ fn check_yaml(path: &Path, _opts: &CheckOptions) -> Result<Report> {
         ev.validate(path, span.as_ref().map(|(a, b, _)| (*a, *b)))?;
         let mut r = events_report(path, &ev);
         if enc == crate::format::EventsEncoding::GaitCycleYaml {
-            r.notes.push("gait-cycle keys read as heel strike = begin of stance, toe off = begin of swing".into());
+            r.notes.push(
+                "gait-cycle keys read as heel strike = begin of stance, toe off = begin of swing"
+                    .into(),
+            );
         }
         if let Some((_, _, p)) = span {
-            r.notes.push(format!("within the recording of {}", p.display()));
+            r.notes
+                .push(format!("within the recording of {}", p.display()));
         }
         return Ok(r);
     }
@@ -326,7 +341,8 @@ fn check_yaml(path: &Path, _opts: &CheckOptions) -> Result<Report> {
     if ty == names::TYPE_CONDITION && doc.get(names::condition::CONTROLLER).is_some() {
         let c = Condition::read(path)?;
         let mut r = Report::new(path, "condition");
-        r.notes.push(format!("controller {}, {}", c.controller, c.terrain));
+        r.notes
+            .push(format!("controller {}, {}", c.controller, c.terrain));
         return Ok(r);
     }
     let keys: Vec<String> = doc
@@ -334,7 +350,8 @@ fn check_yaml(path: &Path, _opts: &CheckOptions) -> Result<Report> {
         .map(|m| m.iter().map(|(k, _)| k.clone()).collect())
         .unwrap_or_default();
     let mut r = Report::new(path, "YAML");
-    r.notes.push(format!("{} keys: {}", keys.len(), keys.join(", ")));
+    r.notes
+        .push(format!("{} keys: {}", keys.len(), keys.join(", ")));
     Ok(r)
 }
 

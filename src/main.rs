@@ -13,7 +13,11 @@ use exobench::pi::gait::{gait_pi, Pairing};
 use exobench::pi::PiFile;
 
 #[derive(Parser)]
-#[command(name = "exobench", version, about = "EUROBENCH-style benchmarking of exoskeleton gait-phase estimation and control")]
+#[command(
+    name = "exobench",
+    version,
+    about = "EUROBENCH-style benchmarking of exoskeleton gait-phase estimation and control"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -92,7 +96,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         } => {
             let out_dir = args.pop().context("no output folder")?;
             if !names::pi::ALL.contains(&pi_name.as_str()) {
-                bail!("unknown PI `{pi_name}`; known: {}", names::pi::ALL.join(", "));
+                bail!(
+                    "unknown PI `{pi_name}`; known: {}",
+                    names::pi::ALL.join(", ")
+                );
             }
             let events_file = pick_events(&args)?;
             let (events, _) = GaitEvents::read(&events_file, Some(frame_rate))?;

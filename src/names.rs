@@ -20,7 +20,12 @@ pub const ACTUATED_JOINTS: [&str; 4] = ["l_hip", "l_knee", "r_hip", "r_knee"];
 
 /// `jointAngles.csv` columns written by exobench (sagittal, degrees).
 pub const JOINT_ANGLE_COLUMNS: [&str; 6] = [
-    "l_hip_y", "l_knee_y", "l_ankle_y", "r_hip_y", "r_knee_y", "r_ankle_y",
+    "l_hip_y",
+    "l_knee_y",
+    "l_ankle_y",
+    "r_hip_y",
+    "r_knee_y",
+    "r_ankle_y",
 ];
 /// `jointTorques.csv` columns: measured then commanded torque per actuated joint, N.m.
 pub const JOINT_TORQUE_COLUMNS: [&str; 8] = [

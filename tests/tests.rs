@@ -1,1 +1,3 @@
+//! The integration tests, in one binary so the suite links once.
 
+mod suite;

@@ -169,7 +169,12 @@ impl GaitEvents {
             let v = self.list(side, kind);
             for (i, &t) in v.iter().enumerate() {
                 if !t.is_finite() {
-                    return Err(Error::content(path, Place::Record(i), key, "not a finite time"));
+                    return Err(Error::content(
+                        path,
+                        Place::Record(i),
+                        key,
+                        "not a finite time",
+                    ));
                 }
                 if i > 0 && t <= v[i - 1] {
                     return Err(Error::content(
@@ -211,7 +216,11 @@ impl GaitEvents {
                 .iter()
                 .enumerate()
                 .map(|(i, &t)| (t, EventKind::HeelStrike, i))
-                .chain(to.iter().enumerate().map(|(i, &t)| (t, EventKind::ToeOff, i)))
+                .chain(
+                    to.iter()
+                        .enumerate()
+                        .map(|(i, &t)| (t, EventKind::ToeOff, i)),
+                )
                 .collect();
             merged.sort_by(|a, b| a.0.total_cmp(&b.0));
             for w in merged.windows(2) {
@@ -229,7 +238,11 @@ impl GaitEvents {
                             "two {what} in a row ({} s and {} s) with no {} between",
                             fmt_f64(w[0].0),
                             fmt_f64(w[1].0),
-                            if w[1].1 == EventKind::HeelStrike { "toe off" } else { "heel strike" }
+                            if w[1].1 == EventKind::HeelStrike {
+                                "toe off"
+                            } else {
+                                "heel strike"
+                            }
                         ),
                     ));
                 }
@@ -254,7 +267,11 @@ impl GaitEvents {
     /// Interprets a parsed YAML document as gait events.
     pub fn from_yaml(doc: &Yaml, path: &Path) -> Result<(GaitEvents, EventsEncoding)> {
         let Some(map) = doc.as_map() else {
-            return Err(Error::in_field(path, "", "expected a mapping of event lists"));
+            return Err(Error::in_field(
+                path,
+                "",
+                "expected a mapping of event lists",
+            ));
         };
         let mut ev = GaitEvents::default();
         let mut found = false;
@@ -296,19 +313,25 @@ impl GaitEvents {
 
     fn read_csv_frames(path: &Path, frame_rate: Option<f64>) -> Result<GaitEvents> {
         let f = read_csv(path, TimeColumn::Optional)?;
-        let rate = frame_rate.filter(|r| r.is_finite() && *r > 0.0).ok_or_else(|| {
-            Error::Usage(format!(
-                "{}: gait events as frame indices need a frame rate (e.g. --frame-rate 100)",
-                path.display()
-            ))
-        })?;
+        let rate = frame_rate
+            .filter(|r| r.is_finite() && *r > 0.0)
+            .ok_or_else(|| {
+                Error::Usage(format!(
+                    "{}: gait events as frame indices need a frame rate (e.g. --frame-rate 100)",
+                    path.display()
+                ))
+            })?;
         let mut ev = GaitEvents::default();
         let mut found = false;
         for (side, kind) in Self::lists() {
             let key = Self::key(side, kind);
             let Some(col) = f.table.column(key) else {
                 if f.text_columns.iter().any(|(n, _)| n == key) {
-                    return Err(Error::in_field(path, key, "holds text, expected frame indices"));
+                    return Err(Error::in_field(
+                        path,
+                        key,
+                        "holds text, expected frame indices",
+                    ));
                 }
                 continue;
             };

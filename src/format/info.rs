@@ -80,7 +80,11 @@ fn extras(doc: &Yaml, known: &[&str]) -> Vec<(String, String)> {
 fn mapping(path: &Path) -> Result<Yaml> {
     let doc = Yaml::read(path)?;
     if doc.as_map().is_none() {
-        return Err(Error::in_field(path, "", "expected a mapping of keys to values"));
+        return Err(Error::in_field(
+            path,
+            "",
+            "expected a mapping of keys to values",
+        ));
     }
     Ok(doc)
 }
@@ -95,11 +99,14 @@ fn line(out: &mut String, key: &str, value: &str) {
 /// Quotes a YAML scalar when it would otherwise not read back as the same text.
 pub fn quote(s: &str) -> String {
     let plain_ok = !s.is_empty()
-        && !s.starts_with([' ', '-', '?', ':', '[', ']', '{', '}', '#', '&', '*', '!', '|', '>', '\'', '"', '%', '@', '`', ','])
+        && !s.starts_with([
+            ' ', '-', '?', ':', '[', ']', '{', '}', '#', '&', '*', '!', '|', '>', '\'', '"', '%',
+            '@', '`', ',',
+        ])
         && !s.ends_with(' ')
-        && !s.contains(": ")
-        && !s.contains(" #")
-        && !s.contains([',', '[', ']', '{', '}', '\n', '\t'])
+        && !s.contains([
+            ':', '#', '\'', '"', ',', '[', ']', '{', '}', '\n', '\t', '\r',
+        ])
         && crate::format::yaml::parse_number(s).is_none()
         && !matches!(
             s.to_ascii_lowercase().as_str(),
@@ -113,13 +120,20 @@ pub fn quote(s: &str) -> String {
 }
 
 impl SubjectInfo {
-    const KNOWN: [&'static str; 6] = [sk::ID, sk::AGE, sk::GENDER, sk::HEIGHT, sk::MASS, sk::LEG_LENGTH];
+    const KNOWN: [&'static str; 6] = [
+        sk::ID,
+        sk::AGE,
+        sk::GENDER,
+        sk::HEIGHT,
+        sk::MASS,
+        sk::LEG_LENGTH,
+    ];
 
     /// Reads a subject file.
     pub fn read(path: &Path) -> Result<Self> {
         let doc = mapping(path)?;
-        let id = text(&doc, path, sk::ID)?
-            .ok_or_else(|| Error::in_field(path, sk::ID, "missing"))?;
+        let id =
+            text(&doc, path, sk::ID)?.ok_or_else(|| Error::in_field(path, sk::ID, "missing"))?;
         let s = SubjectInfo {
             id,
             age: number(&doc, path, sk::AGE)?,
@@ -209,18 +223,30 @@ impl Condition {
             return Err(Error::in_field(
                 path,
                 ck::CONTROLLER,
-                format!("`{}` is not one of {}", c.controller, Self::CONTROLLERS.join(", ")),
+                format!(
+                    "`{}` is not one of {}",
+                    c.controller,
+                    Self::CONTROLLERS.join(", ")
+                ),
             ));
         }
         if !Self::TERRAINS.contains(&c.terrain.as_str()) {
             return Err(Error::in_field(
                 path,
                 ck::TERRAIN,
-                format!("`{}` is not one of {}", c.terrain, Self::TERRAINS.join(", ")),
+                format!(
+                    "`{}` is not one of {}",
+                    c.terrain,
+                    Self::TERRAINS.join(", ")
+                ),
             ));
         }
         if let Some(v) = c.speed_kmh.filter(|v| !(0.0..=30.0).contains(v)) {
-            return Err(Error::in_field(path, ck::SPEED_KMH, format!("{} km/h is not a walking speed", fmt_f64(v))));
+            return Err(Error::in_field(
+                path,
+                ck::SPEED_KMH,
+                format!("{} km/h is not a walking speed", fmt_f64(v)),
+            ));
         }
         Ok(c)
     }

@@ -19,5 +19,8 @@ pub use events::{EventKind, EventsEncoding, GaitEvent, GaitEvents, Side};
 pub use info::{Condition, SubjectInfo};
 pub use naming::TrialName;
 pub use table::{read_csv, write_csv, CsvFile, Table, TimeColumn};
-pub use trial::{read_joint_angles, read_standard, write_standard, AngleSource, AngleUnit, FileKind, StandardFile};
+pub use trial::{
+    read_joint_angles, read_standard, write_standard, AngleSource, AngleUnit, FileKind,
+    StandardFile,
+};
 pub use validate::{Sampling, Tolerance};

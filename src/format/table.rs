@@ -132,9 +132,8 @@ pub fn read_csv(path: &Path, time: TimeColumn) -> Result<CsvFile> {
 
 /// Parses CSV bytes; `path` names the source in errors.
 pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile> {
-    let text = std::str::from_utf8(bytes).map_err(|e| {
-        Error::content(path, Place::File, "", format!("not UTF-8 text: {e}"))
-    })?;
+    let text = std::str::from_utf8(bytes)
+        .map_err(|e| Error::content(path, Place::File, "", format!("not UTF-8 text: {e}")))?;
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let first = text.lines().find(|l| !l.trim().is_empty()).ok_or_else(|| {
         Error::content(path, Place::File, "", "the file is empty: no header line")
@@ -146,14 +145,30 @@ pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile>
         .trim(csv::Trim::All)
         .has_headers(true)
         .from_reader(text.as_bytes());
-    let header_line = |rdr: &csv::Reader<&[u8]>| rdr.position().line().max(1);
+    // The csv crate's own line count skips blank lines; count from byte offsets.
+    let line_starts: Vec<usize> = std::iter::once(0)
+        .chain(text.match_indices('\n').map(|(i, _)| i + 1))
+        .collect();
+    // A record's offset may point at blank lines the parser skipped before it.
+    let line_at = |byte: u64| {
+        let mut i = line_starts.partition_point(|&s| s as u64 <= byte).max(1);
+        while i < line_starts.len() {
+            let end = line_starts.get(i).copied().unwrap_or(text.len());
+            if !text[line_starts[i - 1]..end].trim().is_empty() {
+                break;
+            }
+            i += 1;
+        }
+        i as u64
+    };
+    let lines = LineIndex(&line_at);
     let headers = rdr
         .headers()
-        .map_err(|e| csv_error(path, e))?
+        .map_err(|e| csv_error(path, e, &lines))?
         .iter()
         .map(str::to_owned)
         .collect::<Vec<_>>();
-    let hline = header_line(&rdr);
+    let hline = line_at((text.len() - text.trim_start().len()) as u64);
     let mut names: Vec<String> = headers;
     // A trailing separator leaves an empty last header.
     while names.last().is_some_and(|n| n.is_empty()) && names.len() > 1 {
@@ -198,8 +213,8 @@ pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile>
     let mut cells: Vec<Vec<String>> = vec![Vec::new(); n];
     let mut row_lines = Vec::new();
     for rec in rdr.records() {
-        let rec = rec.map_err(|e| csv_error(path, e))?;
-        let line = rec.position().map(|p| p.line()).unwrap_or(0);
+        let rec = rec.map_err(|e| csv_error(path, e, &lines))?;
+        let line = rec.position().map(|p| line_at(p.byte())).unwrap_or(0);
         // Skip lines that hold only separators or blanks.
         if rec.iter().all(str::is_empty) {
             continue;
@@ -222,7 +237,13 @@ pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile>
     for (c, name) in names.iter().enumerate() {
         let parsed: Vec<Option<f64>> = cells[c]
             .iter()
-            .map(|s| if s.is_empty() { Some(f64::NAN) } else { parse_number(s) })
+            .map(|s| {
+                if s.is_empty() {
+                    Some(f64::NAN)
+                } else {
+                    parse_number(s)
+                }
+            })
             .collect();
         if let Some(bad) = parsed.iter().position(Option::is_none) {
             if Some(c) == time_idx {
@@ -254,10 +275,13 @@ pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile>
     })
 }
 
-fn csv_error(path: &Path, e: csv::Error) -> Error {
+/// Maps a byte offset to its 1-based line.
+struct LineIndex<'a>(&'a dyn Fn(u64) -> u64);
+
+fn csv_error(path: &Path, e: csv::Error, lines: &LineIndex<'_>) -> Error {
     let place = e
         .position()
-        .map(|p| Place::Line(p.line()))
+        .map(|p| Place::Line((lines.0)(p.byte())))
         .unwrap_or(Place::File);
     let msg = match e.kind() {
         csv::ErrorKind::Utf8 { .. } => "not UTF-8 text".to_owned(),
@@ -291,13 +315,21 @@ pub fn write_csv(path: &Path, table: &Table) -> Result<()> {
                 path,
                 Place::Record(i),
                 names::TIME,
-                format!("refusing to write time {} (not finite or not increasing)", fmt_f64(t)),
+                format!(
+                    "refusing to write time {} (not finite or not increasing)",
+                    fmt_f64(t)
+                ),
             ));
         }
         out.push_str(&fmt_f64(t));
         for (c, col) in table.data.iter().enumerate() {
             let v = *col.get(i).ok_or_else(|| {
-                Error::content(path, Place::Record(i), table.columns[c].clone(), "column too short")
+                Error::content(
+                    path,
+                    Place::Record(i),
+                    table.columns[c].clone(),
+                    "column too short",
+                )
             })?;
             if !v.is_finite() {
                 return Err(Error::content(

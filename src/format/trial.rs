@@ -172,7 +172,11 @@ pub fn write_standard(path: &Path, kind: &FileKind, table: &Table) -> Result<()>
             "{}: a {} file has columns {}; got {}",
             path.display(),
             kind.type_name(),
-            req.iter().chain(opt).copied().collect::<Vec<_>>().join(", "),
+            req.iter()
+                .chain(opt)
+                .copied()
+                .collect::<Vec<_>>()
+                .join(", "),
             table.columns.join(", ")
         )));
     }
@@ -236,11 +240,22 @@ pub fn read_joint_angles(path: &Path, src: &AngleSource, tol: Tolerance) -> Resu
     for (std_name, src_name) in names::JOINT_ANGLE_COLUMNS.iter().zip(&cols) {
         require_finite(&f, src_name)?;
         let lim = ANGLE_LIMIT_DEG / scale;
-        require_bounds(&f, src_name, -lim, lim, if scale == 1.0 { "deg" } else { "rad" })?;
+        require_bounds(
+            &f,
+            src_name,
+            -lim,
+            lim,
+            if scale == 1.0 { "deg" } else { "rad" },
+        )?;
         table.columns.push((*std_name).to_owned());
-        table
-            .data
-            .push(f.table.column(src_name).unwrap_or(&[]).iter().map(|x| x * scale).collect());
+        table.data.push(
+            f.table
+                .column(src_name)
+                .unwrap_or(&[])
+                .iter()
+                .map(|x| x * scale)
+                .collect(),
+        );
     }
     Ok(StandardFile {
         kind: FileKind::JointAngles,

@@ -38,7 +38,10 @@ impl Default for Tolerance {
 /// Checks the time column: present, finite, strictly increasing and
 /// uniformly sampled within `tol`; returns the sampling found.
 pub fn check_time(f: &CsvFile, tol: Tolerance) -> Result<Sampling> {
-    let col = f.time_column.clone().unwrap_or_else(|| names::TIME.to_owned());
+    let col = f
+        .time_column
+        .clone()
+        .unwrap_or_else(|| names::TIME.to_owned());
     let t = &f.table.time;
     if f.time_column.is_none() {
         return Err(Error::in_field(&f.path, col, "no time column"));
@@ -47,7 +50,10 @@ pub fn check_time(f: &CsvFile, tol: Tolerance) -> Result<Sampling> {
         return Err(Error::in_field(
             &f.path,
             col,
-            format!("{} samples: at least 2 are needed to tell a sampling rate", t.len()),
+            format!(
+                "{} samples: at least 2 are needed to tell a sampling rate",
+                t.len()
+            ),
         ));
     }
     check_increasing(f)?;
@@ -93,14 +99,26 @@ pub fn check_time(f: &CsvFile, tol: Tolerance) -> Result<Sampling> {
 
 /// Checks that the time column is finite and strictly increasing.
 pub fn check_increasing(f: &CsvFile) -> Result<()> {
-    let col = f.time_column.clone().unwrap_or_else(|| names::TIME.to_owned());
+    let col = f
+        .time_column
+        .clone()
+        .unwrap_or_else(|| names::TIME.to_owned());
     let t = &f.table.time;
     for i in 0..t.len() {
         if !t[i].is_finite() {
-            return Err(Error::content(&f.path, Place::Line(f.line(i)), col, "time is missing"));
+            return Err(Error::content(
+                &f.path,
+                Place::Line(f.line(i)),
+                col,
+                "time is missing",
+            ));
         }
         if i > 0 && t[i] <= t[i - 1] {
-            let what = if t[i] == t[i - 1] { "repeats" } else { "goes back from" };
+            let what = if t[i] == t[i - 1] {
+                "repeats"
+            } else {
+                "goes back from"
+            };
             return Err(Error::content(
                 &f.path,
                 Place::Line(f.line(i)),
@@ -138,7 +156,11 @@ pub fn require_finite(f: &CsvFile, column: &str) -> Result<()> {
         return require_columns(f, &[column]);
     };
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        let what = if v[i].is_nan() { "empty or NaN" } else { "infinite" };
+        let what = if v[i].is_nan() {
+            "empty or NaN"
+        } else {
+            "infinite"
+        };
         return Err(Error::content(
             &f.path,
             Place::Line(f.line(i)),

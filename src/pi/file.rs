@@ -109,9 +109,20 @@ impl PiFile {
     /// Interprets a parsed YAML document as a PI file.
     pub fn from_yaml(doc: &Yaml, path: &Path) -> Result<Self> {
         let Some(map) = doc.as_map() else {
-            return Err(Error::in_field(path, "", "expected a mapping with `type` and `value`"));
+            return Err(Error::in_field(
+                path,
+                "",
+                "expected a mapping with `type` and `value`",
+            ));
         };
-        let known = ["type", "value", "label", "row_label", "raw_label", "col_label"];
+        let known = [
+            "type",
+            "value",
+            "label",
+            "row_label",
+            "raw_label",
+            "col_label",
+        ];
         let extra = map
             .iter()
             .filter(|(k, _)| !known.contains(&k.as_str()))
@@ -278,16 +289,21 @@ fn matrix(doc: &Yaml, path: &Path, key: &str) -> Result<Matrix> {
     let rows: Vec<Vec<f64>> = match v {
         // Octave style: one string `a b; c d`, possibly inside a flow list.
         Yaml::String(t) => octave_rows(t, path, key)?,
-        Yaml::Seq(items) if items.len() == 1 && matches!(&items[0], Yaml::String(t) if t.contains(';')) => {
-            let Yaml::String(t) = &items[0] else { unreachable!() };
+        Yaml::Seq(items)
+            if items.len() == 1 && matches!(&items[0], Yaml::String(t) if t.contains(';')) =>
+        {
+            let Yaml::String(t) = &items[0] else {
+                unreachable!()
+            };
             octave_rows(t, path, key)?
         }
         Yaml::Seq(items) => items
             .iter()
             .enumerate()
             .map(|(i, r)| {
-                r.as_f64_list()
-                    .map_err(|(_, m)| Error::content(path, Place::Record(i), key, format!("row {i}: {m}")))
+                r.as_f64_list().map_err(|(_, m)| {
+                    Error::content(path, Place::Record(i), key, format!("row {i}: {m}"))
+                })
             })
             .collect::<Result<_>>()?,
         Yaml::Null => Vec::new(),
@@ -298,7 +314,11 @@ fn matrix(doc: &Yaml, path: &Path, key: &str) -> Result<Matrix> {
             path,
             Place::Record(i),
             key,
-            format!("row {i} has {} values, row 0 has {}", rows[i].len(), rows[0].len()),
+            format!(
+                "row {i} has {} values, row 0 has {}",
+                rows[i].len(),
+                rows[0].len()
+            ),
         ));
     }
     let mut row_label = label_list(doc, path, "row_label")?;
@@ -307,7 +327,12 @@ fn matrix(doc: &Yaml, path: &Path, key: &str) -> Result<Matrix> {
     }
     let col_label = label_list(doc, path, "col_label")?;
     check_labels(path, "row_label", &row_label, rows.len())?;
-    check_labels(path, "col_label", &col_label, rows.first().map_or(0, Vec::len))?;
+    check_labels(
+        path,
+        "col_label",
+        &col_label,
+        rows.first().map_or(0, Vec::len),
+    )?;
     Ok(Matrix {
         row_label,
         col_label,
@@ -323,14 +348,14 @@ fn octave_rows(t: &str, path: &Path, key: &str) -> Result<Vec<Vec<f64>>> {
         .filter(|r| !r.trim().is_empty())
         .enumerate()
         .map(|(i, r)| {
-            Yaml::String(r.to_owned())
-                .as_f64_list()
-                .map_err(|(_, m)| Error::content(path, Place::Record(i), key, format!("row {i}: {m}")))
+            Yaml::String(r.to_owned()).as_f64_list().map_err(|(_, m)| {
+                Error::content(path, Place::Record(i), key, format!("row {i}: {m}"))
+            })
         })
         .collect()
 }
 
-fn entries<'a>(doc: &'a Yaml, path: &Path) -> Result<(Vec<String>, Vec<Yaml>)> {
+fn entries(doc: &Yaml, path: &Path) -> Result<(Vec<String>, Vec<Yaml>)> {
     let label = label_list(doc, path, "label")?;
     let items = match doc.get("value") {
         Some(Yaml::Seq(v)) => v.clone(),
@@ -350,7 +375,12 @@ fn entry_vector(e: &Yaml, path: &Path, i: usize) -> Result<Vector> {
                 value,
             })
             .map_err(|err| match err {
-                Error::Content { path, field, message, .. } => Error::Content {
+                Error::Content {
+                    path,
+                    field,
+                    message,
+                    ..
+                } => Error::Content {
                     path,
                     place: Place::Record(i),
                     field,
@@ -372,7 +402,11 @@ fn untyped(map: &[(String, Yaml)], path: &Path) -> Result<PiValue> {
         });
     }
     if label.is_empty() {
-        return Err(Error::in_field(path, "type", "missing, and the file holds no lists of numbers"));
+        return Err(Error::in_field(
+            path,
+            "type",
+            "missing, and the file holds no lists of numbers",
+        ));
     }
     Ok(PiValue::VectorOfVector { label, value })
 }

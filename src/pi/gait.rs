@@ -112,7 +112,10 @@ fn upstream_phases(log: &EventLog, side: Side) -> SidePhases {
     let n = to.len().min(hs.len()).min(t_gc.len());
     let stance: Vec<f64> = (0..n).map(|i| (to[i] - hs[i]) / t_gc[i]).collect();
     let own: Vec<f64> = log.ds[idx(side)].iter().map(|(a, b)| b - a).collect();
-    let other: Vec<f64> = log.ds[idx(side.other())].iter().map(|(a, b)| b - a).collect();
+    let other: Vec<f64> = log.ds[idx(side.other())]
+        .iter()
+        .map(|(a, b)| b - a)
+        .collect();
     let ds1: Vec<f64> = own.iter().zip(&t_gc).map(|(d, t)| d / t).collect();
     let ds2: Vec<f64> = other.iter().zip(&t_gc).map(|(d, t)| d / t).collect();
     let single = stance
@@ -133,11 +136,15 @@ fn cycle_phases(log: &EventLog, side: Side) -> SidePhases {
     let mut p = SidePhases::default();
     let to = log.events.list(side, EventKind::ToeOff);
     let inside = |iv: &[(f64, f64)], a: f64, b: f64| {
-        iv.iter().find(|(s, _)| *s >= a && *s < b).map(|(s, e)| e - s)
+        iv.iter()
+            .find(|(s, _)| *s >= a && *s < b)
+            .map(|(s, e)| e - s)
     };
     for (a, b) in log.cycles(side) {
         let t = b - a;
-        let Some(&toe) = to.iter().find(|&&x| x > a && x < b) else { continue };
+        let Some(&toe) = to.iter().find(|&&x| x > a && x < b) else {
+            continue;
+        };
         let stance = (toe - a) / t;
         p.stance.push(stance);
         let d1 = inside(&log.ds[idx(side)], a, b).map(|d| d / t);
@@ -202,7 +209,10 @@ impl Indicator for GaitPhaseDuration {
         }
         value.extend(tail);
         PiValue::Vector(Vector {
-            label: pin::GAIT_PHASE_LABELS.iter().map(|s| s.to_string()).collect(),
+            label: pin::GAIT_PHASE_LABELS
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
             value,
         })
     }
@@ -281,7 +291,10 @@ impl Indicator for StrideTime {
     }
     fn finish(&self) -> PiValue {
         PiValue::VectorOfVector {
-            label: pin::STRIDE_TIME_LABELS.iter().map(|s| s.to_string()).collect(),
+            label: pin::STRIDE_TIME_LABELS
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
             value: self
                 .strides
                 .iter()

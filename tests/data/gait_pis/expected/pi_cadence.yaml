@@ -1,0 +1,2 @@
+type: 'scalar'
+value: 100.0

@@ -1,0 +1,12 @@
+mod check;
+mod cli;
+mod common;
+mod csv_files;
+mod events;
+mod gait;
+mod info;
+mod naming;
+mod pi_definitions;
+mod pi_files;
+mod robustness;
+mod standard;

@@ -1,0 +1,32 @@
+//! The PI definitions in `pi_definitions/` describe the PIs the code computes.
+
+use exobench::format::yaml::Yaml;
+use exobench::format::GaitEvents;
+use exobench::names::pi as pin;
+use exobench::pi::gait::{gait_pi, Pairing};
+use std::path::PathBuf;
+
+#[test]
+fn every_gait_pi_has_a_definition_that_matches_the_code() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("pi_definitions");
+    let ev = GaitEvents {
+        l_heel_strike: vec![0.0, 1.0],
+        r_heel_strike: vec![0.5, 1.5],
+        ..GaitEvents::default()
+    };
+    for name in pin::ALL {
+        let p = dir.join(format!("{name}.yaml"));
+        let doc = Yaml::read(&p).unwrap_or_else(|e| panic!("{e}"));
+        let field = |k: &str| {
+            doc.get(k)
+                .and_then(Yaml::as_text)
+                .unwrap_or_else(|| panic!("{}: no `{k}`", p.display()))
+        };
+        assert_eq!(field("id"), name);
+        let computed = gait_pi(name, &ev, Pairing::Upstream).unwrap();
+        assert_eq!(field("output_type"), computed.type_name(), "{name}");
+        for k in ["version", "description", "formula", "unit"] {
+            assert!(!field(k).is_empty(), "{name}: empty `{k}`");
+        }
+    }
+}
