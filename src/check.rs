@@ -11,7 +11,7 @@ use crate::error::{Error, Result};
 use crate::format::events::{EventKind, GaitEvents, Side};
 use crate::format::number::fmt_f64;
 use crate::format::table::{read_csv, CsvFile, TimeColumn};
-use crate::format::trial::{read_joint_angles, read_standard, AngleSource, AngleUnit, FileKind};
+use crate::format::trial::{read_joint_angles, read_standard, AngleSource, FileKind};
 use crate::format::validate::{check_increasing, check_time, require_finite, Sampling, Tolerance};
 use crate::format::yaml::Yaml;
 use crate::format::{Condition, SubjectInfo, TrialName};
@@ -21,10 +21,8 @@ use crate::pi::PiFile;
 /// Options of the checker.
 #[derive(Debug, Clone)]
 pub struct CheckOptions {
-    /// Sagittal axis suffix of joint-angle files (`x`, `y` or `z`).
-    pub sagittal_axis: char,
-    /// Declared unit of joint angles.
-    pub angle_unit: AngleUnit,
+    /// Where the sagittal joint angles are in joint-angle files, and their unit.
+    pub angles: AngleSource,
     /// Frame rate of gait events given as frame indices (CSV), Hz.
     pub frame_rate: f64,
     /// Time-grid tolerance.
@@ -34,8 +32,7 @@ pub struct CheckOptions {
 impl Default for CheckOptions {
     fn default() -> Self {
         CheckOptions {
-            sagittal_axis: 'y',
-            angle_unit: AngleUnit::Degrees,
+            angles: AngleSource::default(),
             frame_rate: 100.0,
             tolerance: Tolerance::default(),
         }
@@ -190,7 +187,9 @@ fn check_csv(path: &Path, opts: &CheckOptions) -> Result<Report> {
             return Ok(r);
         }
     }
-    let is_angles = ty == names::TYPE_JOINT_ANGLES || looks_like_angles(&f);
+    let is_angles = ty == names::TYPE_JOINT_ANGLES
+        || looks_like_angles(&f)
+        || opts.angles.columns.iter().all(|c| has(c));
     let is_wrench =
         ty.starts_with(names::TYPE_WRENCH) || f.table.columns.iter().any(|c| is_wrench_column(c));
     if !is_angles && !is_wrench {
@@ -198,8 +197,8 @@ fn check_csv(path: &Path, opts: &CheckOptions) -> Result<Report> {
     }
     let sampling = check_time(&f, opts.tolerance)?;
     if is_angles {
-        let src = AngleSource::sagittal_axis(opts.sagittal_axis, opts.angle_unit);
-        read_joint_angles(path, &src, opts.tolerance)?;
+        let src = &opts.angles;
+        read_joint_angles(path, src, opts.tolerance)?;
         let mut r = Report::new(path, names::TYPE_JOINT_ANGLES);
         r.sampling = Some(sampling);
         r.columns = f.table.columns.clone();

@@ -7,7 +7,7 @@ use anyhow::{bail, Context};
 use clap::{Parser, Subcommand, ValueEnum};
 
 use exobench::check::{check_file, expand, CheckOptions};
-use exobench::format::{AngleUnit, GaitEvents, Tolerance, TrialName};
+use exobench::format::{AngleSource, AngleUnit, GaitEvents, Tolerance, TrialName};
 use exobench::names;
 use exobench::pi::gait::{gait_pi, Pairing};
 use exobench::pi::PiFile;
@@ -66,6 +66,10 @@ enum Command {
         /// Declared unit of joint angles.
         #[arg(long, value_enum, default_value = "deg")]
         angle_unit: UnitArg,
+        /// Explicit sagittal angle columns, `standard=source` pairs, e.g.
+        /// `l_hip_y=hip_flexion_l,l_knee_y=knee_angle_l` (others follow --sagittal-axis).
+        #[arg(long, default_value = "")]
+        angle_map: String,
         /// Frame rate for gait events given as frame indices (CSV), Hz.
         #[arg(long, default_value_t = 100.0)]
         frame_rate: f64,
@@ -118,15 +122,17 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             paths,
             sagittal_axis,
             angle_unit,
+            angle_map,
             frame_rate,
             jitter,
         } => {
+            let unit = match angle_unit {
+                UnitArg::Deg => AngleUnit::Degrees,
+                UnitArg::Rad => AngleUnit::Radians,
+            };
+            let axis = sagittal_axis.chars().next().unwrap_or('y');
             let opts = CheckOptions {
-                sagittal_axis: sagittal_axis.chars().next().unwrap_or('y'),
-                angle_unit: match angle_unit {
-                    UnitArg::Deg => AngleUnit::Degrees,
-                    UnitArg::Rad => AngleUnit::Radians,
-                },
+                angles: AngleSource::sagittal_axis(axis, unit).with_map(&angle_map)?,
                 frame_rate,
                 tolerance: Tolerance { jitter },
             };

@@ -216,6 +216,31 @@ impl AngleSource {
     }
 }
 
+impl AngleSource {
+    /// Applies `std=source` pairs (comma-separated), e.g.
+    /// `l_hip_y=hip_flexion_l,l_knee_y=knee_angle_l`, on top of `self`.
+    pub fn with_map(mut self, map: &str) -> Result<Self> {
+        for pair in map.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            let (std_name, src) = pair
+                .split_once('=')
+                .map(|(a, b)| (a.trim(), b.trim()))
+                .filter(|(a, b)| !a.is_empty() && !b.is_empty())
+                .ok_or_else(|| Error::Usage(format!("angle map entry `{pair}` is not `standard=source`")))?;
+            let i = names::JOINT_ANGLE_COLUMNS
+                .iter()
+                .position(|c| *c == std_name)
+                .ok_or_else(|| {
+                    Error::Usage(format!(
+                        "angle map: `{std_name}` is not a standardized column ({})",
+                        names::JOINT_ANGLE_COLUMNS.join(", ")
+                    ))
+                })?;
+            self.columns[i] = src.to_owned();
+        }
+        Ok(self)
+    }
+}
+
 impl Default for AngleSource {
     fn default() -> Self {
         Self::sagittal_axis('y', AngleUnit::Degrees)

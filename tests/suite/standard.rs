@@ -169,3 +169,20 @@ fn reads_real_eurobench_joint_angles() {
         );
     }
 }
+
+#[test]
+fn explicit_angle_map_for_named_columns() {
+    let dir = tmp();
+    let p = write(
+        dir.path(),
+        "ik.csv",
+        "time,hip_flexion_l,knee_angle_l,ankle_angle_l,hip_flexion_r,knee_angle_r,ankle_angle_r\n0,30,5,-3,-10,8,2\n0.5,31,6,-2,-9,9,3\n",
+    );
+    let src = AngleSource::default()
+        .with_map("l_hip_y=hip_flexion_l, l_knee_y=knee_angle_l,l_ankle_y=ankle_angle_l,r_hip_y=hip_flexion_r,r_knee_y=knee_angle_r,r_ankle_y=ankle_angle_r")
+        .unwrap();
+    let f = read_joint_angles(&p, &src, Tolerance::default()).unwrap();
+    assert_eq!(f.table.column("r_hip_y").unwrap(), &[-10.0, -9.0]);
+    let e = AngleSource::default().with_map("hip=hip_flexion_l").unwrap_err().to_string();
+    assert!(e.contains("`hip`") && e.contains("l_hip_y"), "{e}");
+}
