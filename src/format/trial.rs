@@ -225,7 +225,9 @@ impl AngleSource {
                 .split_once('=')
                 .map(|(a, b)| (a.trim(), b.trim()))
                 .filter(|(a, b)| !a.is_empty() && !b.is_empty())
-                .ok_or_else(|| Error::Usage(format!("angle map entry `{pair}` is not `standard=source`")))?;
+                .ok_or_else(|| {
+                    Error::Usage(format!("angle map entry `{pair}` is not `standard=source`"))
+                })?;
             let i = names::JOINT_ANGLE_COLUMNS
                 .iter()
                 .position(|c| *c == std_name)

@@ -183,6 +183,9 @@ fn explicit_angle_map_for_named_columns() {
         .unwrap();
     let f = read_joint_angles(&p, &src, Tolerance::default()).unwrap();
     assert_eq!(f.table.column("r_hip_y").unwrap(), &[-10.0, -9.0]);
-    let e = AngleSource::default().with_map("hip=hip_flexion_l").unwrap_err().to_string();
+    let e = AngleSource::default()
+        .with_map("hip=hip_flexion_l")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("`hip`") && e.contains("l_hip_y"), "{e}");
 }
