@@ -198,24 +198,10 @@ impl PiFile {
             PiValue::Vector(v) => write_vector(&mut s, v, ""),
             PiValue::Matrix(m) => write_matrix(&mut s, m, ""),
             PiValue::VectorOfVector { label, value } => {
-                labels(&mut s, "", "label", label);
-                s.push_str("value:\n");
-                for v in value {
-                    s.push_str("  - ");
-                    let mut inner = String::new();
-                    write_vector(&mut inner, v, "    ");
-                    s.push_str(inner.trim_start());
-                }
+                write_entries(&mut s, label, value, write_vector)
             }
             PiValue::VectorOfMatrix { label, value } => {
-                labels(&mut s, "", "label", label);
-                s.push_str("value:\n");
-                for m in value {
-                    s.push_str("  - ");
-                    let mut inner = String::new();
-                    write_matrix(&mut inner, m, "    ");
-                    s.push_str(inner.trim_start());
-                }
+                write_entries(&mut s, label, value, write_matrix)
             }
         }
         s
@@ -238,6 +224,23 @@ fn labels(s: &mut String, indent: &str, key: &str, l: &[String]) {
     }
     let parts: Vec<String> = l.iter().map(|x| quote(x)).collect();
     s.push_str(&format!("{indent}{key}: [{}]\n", parts.join(", ")));
+}
+
+/// A `vector_of_*` value: the labels, then a block list of entries.
+fn write_entries<T>(
+    s: &mut String,
+    label: &[String],
+    items: &[T],
+    write: fn(&mut String, &T, &str),
+) {
+    labels(s, "", "label", label);
+    s.push_str("value:\n");
+    for it in items {
+        let mut inner = String::new();
+        write(&mut inner, it, "    ");
+        s.push_str("  - ");
+        s.push_str(inner.trim_start());
+    }
 }
 
 fn write_vector(s: &mut String, v: &Vector, indent: &str) {
