@@ -30,5 +30,6 @@ pub mod error;
 pub mod format;
 pub mod names;
 pub mod pi;
+pub mod testbed;
 
 pub use error::{Error, Result};

@@ -97,27 +97,9 @@ impl<'de> Visitor<'de> for YamlVisitor {
 impl Yaml {
     /// Parses YAML text; `path` is only used to name the file in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Yaml> {
-        let mut opts = serde_saphyr::Options::default();
+        let mut opts = options();
         opts.non_finite_float_policy = serde_saphyr::NonFiniteFloatPolicy::PassThrough;
-        opts.with_snippet = false;
-        opts.duplicate_keys = serde_saphyr::DuplicateKeyPolicy::Error;
-        match serde_saphyr::from_str_with_options::<Yaml>(text, opts) {
-            Ok(y) => Ok(y),
-            Err(e) => {
-                let place = e
-                    .location()
-                    .map(|l| Place::LineColumn(l.line(), l.column()))
-                    .unwrap_or(Place::File);
-                let msg = e.to_string();
-                // The rendered message repeats the position; keep the words only.
-                let msg = msg
-                    .split_once(": ")
-                    .filter(|(head, _)| head.starts_with("error: line") || head.starts_with("line"))
-                    .map(|(_, rest)| rest.to_owned())
-                    .unwrap_or(msg);
-                Err(Error::content(path, place, "", format!("YAML: {msg}")))
-            }
-        }
+        serde_saphyr::from_str_with_options::<Yaml>(text, opts).map_err(|e| yaml_error(path, e))
     }
 
     /// Reads and parses a YAML file.
@@ -247,4 +229,41 @@ pub fn parse_number(s: &str) -> Option<f64> {
         return None;
     }
     t.parse::<f64>().ok()
+}
+
+/// Reads a YAML file into a typed configuration. Unknown keys are errors
+/// when `T` denies them (`#[serde(deny_unknown_fields)]`); the error names
+/// the file, line and column, and the key.
+pub fn read_typed<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let text = String::from_utf8(bytes)
+        .map_err(|e| Error::in_field(path, "", format!("not UTF-8 text: {e}")))?;
+    parse_typed(&text, path)
+}
+
+/// Parses YAML text into a typed configuration; `path` names it in errors.
+pub fn parse_typed<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Result<T> {
+    serde_saphyr::from_str_with_options::<T>(text, options()).map_err(|e| yaml_error(path, e))
+}
+
+fn options() -> serde_saphyr::Options {
+    let mut opts = serde_saphyr::Options::default();
+    opts.with_snippet = false;
+    opts.duplicate_keys = serde_saphyr::DuplicateKeyPolicy::Error;
+    opts
+}
+
+fn yaml_error(path: &Path, e: serde_saphyr::Error) -> Error {
+    let place = e
+        .location()
+        .map(|l| Place::LineColumn(l.line(), l.column()))
+        .unwrap_or(Place::File);
+    let msg = e.to_string();
+    // The rendered message repeats the position; keep the words only.
+    let msg = msg
+        .split_once(": ")
+        .filter(|(head, _)| head.starts_with("error: line") || head.starts_with("line"))
+        .map(|(_, rest)| rest.to_owned())
+        .unwrap_or(msg);
+    Error::content(path, place, "", format!("YAML: {msg}"))
 }

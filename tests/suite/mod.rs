@@ -10,3 +10,4 @@ mod pi_definitions;
 mod pi_files;
 mod robustness;
 mod standard;
+mod testbed;

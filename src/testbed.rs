@@ -1,0 +1,567 @@
+//! Testbeds as data: the device (`testbeds/wearable_walker.yaml`) and the
+//! simulated device with its virtual population
+//! (`testbeds/wearable_walker_sim.yaml`).
+//!
+//! Loaders reject unknown keys and out-of-range values with an error that
+//! names the file and the key (`links.thigh.length_mm`).
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::error::{Error, Result};
+use crate::format::yaml::read_typed;
+
+/// One rigid link of the sagittal chain.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkSpec {
+    /// Length between the link's joints, mm.
+    pub length_mm: f64,
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Centre of mass along the link from its proximal joint (chain rooted at the foot), fraction.
+    pub com_fraction: f64,
+}
+
+impl LinkSpec {
+    /// Length in m.
+    pub fn length_m(&self) -> f64 {
+        self.length_mm / 1000.0
+    }
+}
+
+/// The four link kinds of the Wearable Walker.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Links {
+    /// a1/m1: sole to ankle axis.
+    pub foot: LinkSpec,
+    /// a2/m2: ankle to knee.
+    pub shank: LinkSpec,
+    /// a3/m3: knee to hip.
+    pub thigh: LinkSpec,
+    /// a4/m4: hip axis to the back-pack attachment.
+    pub pelvis: LinkSpec,
+}
+
+/// Range and actuation of a joint.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointSpec {
+    /// Lower bound, deg.
+    pub min_deg: f64,
+    /// Upper bound, deg.
+    pub max_deg: f64,
+    /// Whether a motor drives it.
+    pub actuated: bool,
+}
+
+/// The joints of one leg (both legs alike).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Joints {
+    /// Hip flexion.
+    pub hip: JointSpec,
+    /// Knee flexion.
+    pub knee: JointSpec,
+    /// Ankle dorsiflexion.
+    pub ankle: JointSpec,
+}
+
+/// Motors and transmissions.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Actuation {
+    /// Motor turns per joint turn.
+    pub transmission_ratio: f64,
+    /// Rotor inertia at the motor shaft, kg m².
+    pub rotor_inertia_kgm2: f64,
+    /// Largest joint torque, N.m.
+    pub torque_limit_nm: f64,
+    /// Largest rate of change of joint torque, N.m/s.
+    pub torque_rate_limit_nm_per_s: f64,
+}
+
+impl Actuation {
+    /// Rotor inertia reflected at the joint, kg m².
+    pub fn reflected_inertia(&self) -> f64 {
+        self.rotor_inertia_kgm2 * self.transmission_ratio * self.transmission_ratio
+    }
+}
+
+/// The instrumented insoles.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Insoles {
+    /// Sensor names per sole, heel to toe.
+    pub sensors: Vec<String>,
+    /// Contact when the sole's total force rises above this, N.
+    pub contact_on_n: f64,
+    /// Contact released below this, N.
+    pub contact_off_n: f64,
+    /// Full scale of one sensor, N.
+    pub max_force_n: f64,
+}
+
+/// The cuffs' load cells.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Cuffs {
+    /// Load cells per cuff.
+    pub load_cells_per_cuff: u32,
+    /// Thigh cuff position, fraction of the thigh from the hip.
+    pub thigh_position: f64,
+    /// Shin cuff position, fraction of the shank from the knee.
+    pub shin_position: f64,
+}
+
+/// Rates.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Rates {
+    /// Logging rate, Hz.
+    pub log_hz: u32,
+    /// Control loop rate, Hz.
+    pub control_hz: u32,
+}
+
+/// Where the real device is.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Network {
+    /// The device's address.
+    pub device: String,
+    /// The host's address.
+    pub local: String,
+    /// No sensor frame for this long → zero torque and a fault, ms.
+    pub watchdog_ms: u32,
+}
+
+/// A device testbed (`testbeds/wearable_walker.yaml`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Testbed {
+    /// Identifier.
+    pub name: String,
+    /// One line about it.
+    pub description: String,
+    /// Link geometry and masses.
+    pub links: Links,
+    /// Joint ranges.
+    pub joints: Joints,
+    /// Motors.
+    pub actuation: Actuation,
+    /// Insoles.
+    pub insoles: Insoles,
+    /// Cuffs.
+    pub cuffs: Cuffs,
+    /// Rates.
+    pub rates: Rates,
+    /// Network endpoint of the real device.
+    pub network: Network,
+}
+
+/// Range check helper: `key` in `lo..=hi`.
+pub(crate) fn in_range(path: &Path, key: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
+    if !(v.is_finite() && v >= lo && v <= hi) {
+        return Err(Error::in_field(
+            path,
+            key,
+            format!("{v} is outside the accepted range {lo}..{hi}"),
+        ));
+    }
+    Ok(())
+}
+
+impl Testbed {
+    /// Loads and validates a device testbed.
+    pub fn load(path: &Path) -> Result<Self> {
+        let t: Testbed = read_typed(path)?;
+        t.validate(path)?;
+        Ok(t)
+    }
+
+    fn validate(&self, p: &Path) -> Result<()> {
+        for (name, l) in [
+            ("foot", self.links.foot),
+            ("shank", self.links.shank),
+            ("thigh", self.links.thigh),
+            ("pelvis", self.links.pelvis),
+        ] {
+            in_range(
+                p,
+                &format!("links.{name}.length_mm"),
+                l.length_mm,
+                10.0,
+                1500.0,
+            )?;
+            in_range(p, &format!("links.{name}.mass_kg"), l.mass_kg, 0.0, 50.0)?;
+            in_range(
+                p,
+                &format!("links.{name}.com_fraction"),
+                l.com_fraction,
+                0.0,
+                1.0,
+            )?;
+        }
+        for (name, j) in [
+            ("hip", self.joints.hip),
+            ("knee", self.joints.knee),
+            ("ankle", self.joints.ankle),
+        ] {
+            in_range(
+                p,
+                &format!("joints.{name}.min_deg"),
+                j.min_deg,
+                -180.0,
+                180.0,
+            )?;
+            in_range(
+                p,
+                &format!("joints.{name}.max_deg"),
+                j.max_deg,
+                j.min_deg + 1.0,
+                180.0,
+            )?;
+        }
+        let a = &self.actuation;
+        in_range(
+            p,
+            "actuation.transmission_ratio",
+            a.transmission_ratio,
+            1.0,
+            1000.0,
+        )?;
+        in_range(
+            p,
+            "actuation.rotor_inertia_kgm2",
+            a.rotor_inertia_kgm2,
+            0.0,
+            0.01,
+        )?;
+        in_range(
+            p,
+            "actuation.torque_limit_nm",
+            a.torque_limit_nm,
+            0.1,
+            500.0,
+        )?;
+        in_range(
+            p,
+            "actuation.torque_rate_limit_nm_per_s",
+            a.torque_rate_limit_nm_per_s,
+            1.0,
+            1e6,
+        )?;
+        let i = &self.insoles;
+        if i.sensors.len() != 4 {
+            return Err(Error::in_field(
+                p,
+                "insoles.sensors",
+                format!(
+                    "{} sensors; the Wearable Walker has 4 per sole",
+                    i.sensors.len()
+                ),
+            ));
+        }
+        in_range(p, "insoles.max_force_n", i.max_force_n, 1.0, 1e5)?;
+        in_range(
+            p,
+            "insoles.contact_on_n",
+            i.contact_on_n,
+            0.0,
+            i.max_force_n * 4.0,
+        )?;
+        in_range(
+            p,
+            "insoles.contact_off_n",
+            i.contact_off_n,
+            0.0,
+            i.contact_on_n,
+        )?;
+        in_range(
+            p,
+            "cuffs.load_cells_per_cuff",
+            f64::from(self.cuffs.load_cells_per_cuff),
+            1.0,
+            16.0,
+        )?;
+        in_range(
+            p,
+            "cuffs.thigh_position",
+            self.cuffs.thigh_position,
+            0.05,
+            1.0,
+        )?;
+        in_range(
+            p,
+            "cuffs.shin_position",
+            self.cuffs.shin_position,
+            0.05,
+            1.0,
+        )?;
+        in_range(
+            p,
+            "rates.log_hz",
+            f64::from(self.rates.log_hz),
+            1.0,
+            10_000.0,
+        )?;
+        in_range(
+            p,
+            "rates.control_hz",
+            f64::from(self.rates.control_hz),
+            100.0,
+            1000.0,
+        )?;
+        if self.rates.control_hz % self.rates.log_hz != 0 {
+            return Err(Error::in_field(
+                p,
+                "rates.control_hz",
+                "must be a multiple of rates.log_hz",
+            ));
+        }
+        for (key, addr) in [
+            ("network.device", &self.network.device),
+            ("network.local", &self.network.local),
+        ] {
+            addr.parse::<SocketAddr>()
+                .map_err(|e| Error::in_field(p, key, format!("`{addr}` is not host:port ({e})")))?;
+        }
+        in_range(
+            p,
+            "network.watchdog_ms",
+            f64::from(self.network.watchdog_ms),
+            1.0,
+            10_000.0,
+        )?;
+        Ok(())
+    }
+}
+
+/// The virtual population.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Population {
+    /// Number of subjects.
+    pub subjects: u32,
+    /// Mean stature, m.
+    pub height_mean_m: f64,
+    /// Stature standard deviation, m.
+    pub height_sd_m: f64,
+    /// Trochanteric height over stature.
+    pub leg_length_ratio: f64,
+    /// Mean body-mass index, kg/m².
+    pub bmi_mean: f64,
+    /// Body-mass index standard deviation.
+    pub bmi_sd: f64,
+    /// Personal joint-angle offsets, sd in deg.
+    pub offset_sd_deg: f64,
+    /// Personal range-of-motion scale, sd.
+    pub amplitude_sd: f64,
+    /// Left/right amplitude difference, sd.
+    pub asymmetry_sd: f64,
+    /// Personal cadence scale, sd.
+    pub cadence_sd: f64,
+    /// Stride-to-stride duration coefficient of variation.
+    pub stride_cv: f64,
+    /// Stride-to-stride amplitude coefficient of variation.
+    pub stride_amplitude_cv: f64,
+}
+
+/// Sensor imperfections of the simulated device.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorNoise {
+    /// Joint-angle noise sd, deg.
+    pub angle_noise_deg: f64,
+    /// FSR noise sd, N.
+    pub fsr_noise_n: f64,
+    /// FSR baseline random-walk intensity, N/√s.
+    pub fsr_drift_n_per_sqrt_s: f64,
+    /// FSR gain spread, sd.
+    pub fsr_gain_sd: f64,
+    /// Probability that a sensor misses a stance.
+    pub fsr_missed_contact_prob: f64,
+    /// Probability of a false reading during a swing.
+    pub fsr_spurious_prob: f64,
+    /// Load-cell noise sd, N.
+    pub load_cell_noise_n: f64,
+    /// Torque-sensor noise sd, N.m.
+    pub torque_noise_nm: f64,
+}
+
+/// The human side of the coupling.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Human {
+    /// Hip joint stiffness about the intended trajectory, N.m/rad.
+    pub hip_stiffness_nm_per_rad: f64,
+    /// Knee joint stiffness, N.m/rad.
+    pub knee_stiffness_nm_per_rad: f64,
+    /// Hip joint damping, N.m.s/rad.
+    pub hip_damping_nms_per_rad: f64,
+    /// Knee joint damping, N.m.s/rad.
+    pub knee_damping_nms_per_rad: f64,
+    /// Cuff (strap and soft tissue) stiffness, N/m.
+    pub cuff_stiffness_n_per_m: f64,
+    /// Cuff damping, N.s/m.
+    pub cuff_damping_ns_per_m: f64,
+}
+
+/// The simulated exoskeleton's departures from the controller's model.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExoTruth {
+    /// True link masses vary around the model's by this relative sd.
+    pub mass_error_sd: f64,
+    /// Joint viscous friction, N.m.s/rad.
+    pub viscous_friction_nms_per_rad: f64,
+    /// Joint Coulomb friction, N.m.
+    pub coulomb_friction_nm: f64,
+    /// Torque-loop bandwidth, Hz.
+    pub actuator_bandwidth_hz: f64,
+}
+
+/// The simulated device (`testbeds/wearable_walker_sim.yaml`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimTestbed {
+    /// The device testbed file, relative to this file.
+    pub testbed: PathBuf,
+    /// Seed of everything random.
+    pub seed: u64,
+    /// The virtual population.
+    pub population: Population,
+    /// Sensor imperfections.
+    pub sensors: SensorNoise,
+    /// Human joint and cuff impedance.
+    pub human: Human,
+    /// Exoskeleton truth vs model.
+    pub exo: ExoTruth,
+}
+
+impl SimTestbed {
+    /// Loads and validates a simulated testbed and the device it names.
+    pub fn load(path: &Path) -> Result<(Self, Testbed)> {
+        let s: SimTestbed = read_typed(path)?;
+        s.validate(path)?;
+        let dev = path.parent().unwrap_or(Path::new(".")).join(&s.testbed);
+        let t = Testbed::load(&dev)?;
+        Ok((s, t))
+    }
+
+    fn validate(&self, p: &Path) -> Result<()> {
+        let q = &self.population;
+        in_range(p, "population.subjects", f64::from(q.subjects), 1.0, 1000.0)?;
+        in_range(p, "population.height_mean_m", q.height_mean_m, 1.2, 2.2)?;
+        in_range(p, "population.height_sd_m", q.height_sd_m, 0.0, 0.2)?;
+        in_range(
+            p,
+            "population.leg_length_ratio",
+            q.leg_length_ratio,
+            0.4,
+            0.6,
+        )?;
+        in_range(p, "population.bmi_mean", q.bmi_mean, 15.0, 40.0)?;
+        in_range(p, "population.bmi_sd", q.bmi_sd, 0.0, 8.0)?;
+        for (k, v, hi) in [
+            ("population.offset_sd_deg", q.offset_sd_deg, 10.0),
+            ("population.amplitude_sd", q.amplitude_sd, 0.3),
+            ("population.asymmetry_sd", q.asymmetry_sd, 0.2),
+            ("population.cadence_sd", q.cadence_sd, 0.2),
+            ("population.stride_cv", q.stride_cv, 0.2),
+            ("population.stride_amplitude_cv", q.stride_amplitude_cv, 0.2),
+        ] {
+            in_range(p, k, v, 0.0, hi)?;
+        }
+        let s = &self.sensors;
+        for (k, v, hi) in [
+            ("sensors.angle_noise_deg", s.angle_noise_deg, 10.0),
+            ("sensors.fsr_noise_n", s.fsr_noise_n, 100.0),
+            (
+                "sensors.fsr_drift_n_per_sqrt_s",
+                s.fsr_drift_n_per_sqrt_s,
+                50.0,
+            ),
+            ("sensors.fsr_gain_sd", s.fsr_gain_sd, 0.5),
+            (
+                "sensors.fsr_missed_contact_prob",
+                s.fsr_missed_contact_prob,
+                1.0,
+            ),
+            ("sensors.fsr_spurious_prob", s.fsr_spurious_prob, 1.0),
+            ("sensors.load_cell_noise_n", s.load_cell_noise_n, 50.0),
+            ("sensors.torque_noise_nm", s.torque_noise_nm, 5.0),
+        ] {
+            in_range(p, k, v, 0.0, hi)?;
+        }
+        let h = &self.human;
+        for (k, v, lo, hi) in [
+            (
+                "human.hip_stiffness_nm_per_rad",
+                h.hip_stiffness_nm_per_rad,
+                1.0,
+                5000.0,
+            ),
+            (
+                "human.knee_stiffness_nm_per_rad",
+                h.knee_stiffness_nm_per_rad,
+                1.0,
+                5000.0,
+            ),
+            (
+                "human.hip_damping_nms_per_rad",
+                h.hip_damping_nms_per_rad,
+                0.0,
+                200.0,
+            ),
+            (
+                "human.knee_damping_nms_per_rad",
+                h.knee_damping_nms_per_rad,
+                0.0,
+                200.0,
+            ),
+            (
+                "human.cuff_stiffness_n_per_m",
+                h.cuff_stiffness_n_per_m,
+                10.0,
+                1e6,
+            ),
+            (
+                "human.cuff_damping_ns_per_m",
+                h.cuff_damping_ns_per_m,
+                0.0,
+                1e4,
+            ),
+        ] {
+            in_range(p, k, v, lo, hi)?;
+        }
+        let e = &self.exo;
+        in_range(p, "exo.mass_error_sd", e.mass_error_sd, 0.0, 0.5)?;
+        in_range(
+            p,
+            "exo.viscous_friction_nms_per_rad",
+            e.viscous_friction_nms_per_rad,
+            0.0,
+            50.0,
+        )?;
+        in_range(
+            p,
+            "exo.coulomb_friction_nm",
+            e.coulomb_friction_nm,
+            0.0,
+            20.0,
+        )?;
+        in_range(
+            p,
+            "exo.actuator_bandwidth_hz",
+            e.actuator_bandwidth_hz,
+            1.0,
+            1000.0,
+        )?;
+        Ok(())
+    }
+}

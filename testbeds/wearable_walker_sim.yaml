@@ -1,0 +1,41 @@
+# The simulated Wearable Walker and its virtual population. Every constant's
+# source is in the docs of src/sim/ (cargo doc), summarised here.
+testbed: wearable_walker.yaml        # the device simulated, relative to this file
+seed: 20240517
+population:
+  subjects: 15
+  height_mean_m: 1.76                # the reference cohort: 1.76 +- 0.04 m
+  height_sd_m: 0.04
+  leg_length_ratio: 0.530            # trochanteric height / stature (Winter 2009, tab. 4.1)
+  bmi_mean: 23.5
+  bmi_sd: 2.0
+  offset_sd_deg: 2.0                 # personal joint-angle offsets
+  amplitude_sd: 0.06                 # personal range-of-motion scale
+  asymmetry_sd: 0.03                 # left/right amplitude difference
+  cadence_sd: 0.04                   # personal cadence scale
+  stride_cv: 0.025                   # stride-to-stride duration variability (Hausdorff 2005: 1-3 %)
+  stride_amplitude_cv: 0.03          # stride-to-stride amplitude variability
+sensors:
+  angle_noise_deg: 0.4
+  fsr_noise_n: 4.0
+  fsr_drift_n_per_sqrt_s: 1.5        # random-walk baseline drift
+  fsr_gain_sd: 0.15                  # sensor-to-sensor gain spread
+  fsr_missed_contact_prob: 0.02      # per sensor and stance: reads nothing
+  fsr_spurious_prob: 0.02            # per sensor and swing: a brief false reading
+  load_cell_noise_n: 0.6
+  torque_noise_nm: 0.08
+human:
+  # Joint impedance about the intended trajectory (quasi-stiffness in gait,
+  # Shamaei 2013; damping as in Tsuji 1995's arm data scaled to the leg).
+  hip_stiffness_nm_per_rad: 120.0
+  knee_stiffness_nm_per_rad: 90.0
+  hip_damping_nms_per_rad: 6.0
+  knee_damping_nms_per_rad: 4.0
+  # Soft-tissue and strap compliance of the cuffs.
+  cuff_stiffness_n_per_m: 4000.0
+  cuff_damping_ns_per_m: 60.0
+exo:
+  mass_error_sd: 0.05                # true link masses vs the controller's model
+  viscous_friction_nms_per_rad: 0.4
+  coulomb_friction_nm: 0.3
+  actuator_bandwidth_hz: 25.0
