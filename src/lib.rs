@@ -28,6 +28,7 @@
 pub mod check;
 pub mod error;
 pub mod format;
+pub mod model;
 pub mod names;
 pub mod pi;
 pub mod testbed;

@@ -3,6 +3,7 @@ mod cli;
 mod common;
 mod csv_files;
 mod events;
+mod exo_model;
 mod gait;
 mod info;
 mod naming;
