@@ -30,7 +30,9 @@ pub mod error;
 pub mod format;
 pub mod model;
 pub mod names;
+pub mod phase;
 pub mod pi;
+pub mod sim;
 pub mod testbed;
 
 pub use error::{Error, Result};

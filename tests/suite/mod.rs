@@ -10,5 +10,6 @@ mod naming;
 mod pi_definitions;
 mod pi_files;
 mod robustness;
+mod sim_subjects;
 mod standard;
 mod testbed;

@@ -1,0 +1,193 @@
+//! The intended walking motion of a virtual subject, tick by tick.
+//!
+//! One gait clock Φ counts strides of the left leg (heel strike at integer
+//! Φ); the right leg runs half a cycle behind, plus the subject's personal
+//! lag. The clock advances at the cadence of the current speed, each stride
+//! with its own duration and amplitude factor (stride-to-stride variability;
+//! amplitude factors blend linearly across a stride so angles stay smooth).
+//! A leg is in stance while its cycle phase is below the stance fraction.
+//!
+//! Loads: in single stance the stance foot carries body weight times a
+//! double-hump modulation (±10 %, the classic vertical ground-reaction
+//! shape); in double support weight passes from the trailing to the leading
+//! foot along a smoothstep.
+
+use std::f64::consts::TAU;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::model::JointVec;
+use crate::sim::gait::{
+    amplitude_scale, cadence_steps_per_min, stance_fraction, warp, GaitTemplate,
+};
+use crate::sim::subject::{normal, Subject};
+use crate::testbed::Population;
+
+/// Gravitational acceleration, m/s².
+const G: f64 = 9.81;
+
+/// One tick of intended motion and the true foot loading.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HumanSample {
+    /// Intended joint angles, rad, standardized order.
+    pub q: JointVec,
+    /// Their rates, rad/s.
+    pub qd: JointVec,
+    /// Their accelerations, rad/s².
+    pub qdd: JointVec,
+    /// True foot contact (left, right).
+    pub contact: [bool; 2],
+    /// Progress through stance of each foot in [0, 1), if in stance.
+    pub stance_progress: [Option<f64>; 2],
+    /// Vertical ground reaction of each foot, N.
+    pub grf: [f64; 2],
+    /// Share of the weight on the left foot, in [0, 1].
+    pub left_share: f64,
+    /// Gait-cycle phase of each leg in [0, 1).
+    pub cycle_phase: [f64; 2],
+}
+
+/// Generates a subject's intended motion.
+#[derive(Debug, Clone)]
+pub struct Walker {
+    subject: Subject,
+    template: GaitTemplate,
+    means: [f64; 3],
+    stride_cv: f64,
+    amplitude_cv: f64,
+    clock: f64,
+    stride_factor: f64,
+    amp_from: f64,
+    amp_to: f64,
+    rng: ChaCha8Rng,
+}
+
+fn smoothstep(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
+impl Walker {
+    /// A walker for `subject`, starting in double support (right heel strike
+    /// just happened), so a trial can start from standing. `stream` separates
+    /// the random streams of a subject's trials.
+    pub fn new(subject: &Subject, pop: &Population, stream: u64) -> Self {
+        let template = GaitTemplate::normative();
+        let means = [template.hip.a0, template.knee.a0, template.ankle.a0];
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(subject.seed ^ stream.wrapping_mul(0xA24B_AED4_963E_E407));
+        let amp0 = normal(&mut rng, 1.0, pop.stride_amplitude_cv);
+        Walker {
+            subject: subject.clone(),
+            template,
+            means,
+            stride_cv: pop.stride_cv,
+            amplitude_cv: pop.stride_amplitude_cv,
+            clock: 0.5 + subject.phase_lag + 0.01,
+            stride_factor: 1.0,
+            amp_from: amp0,
+            amp_to: amp0,
+            rng,
+        }
+    }
+
+    /// Stride duration at speed `v`, s (before stride-to-stride variation).
+    pub fn stride_time(&self, v: f64) -> f64 {
+        let cadence =
+            cadence_steps_per_min(v, self.subject.leg_length_m) * self.subject.cadence_scale;
+        if cadence <= 0.0 {
+            f64::INFINITY
+        } else {
+            120.0 / cadence
+        }
+    }
+
+    /// Advances by `dt` at treadmill or walking speed `v` (m/s) and returns the sample.
+    pub fn step(&mut self, dt: f64, v: f64) -> HumanSample {
+        let stride = self.stride_time(v) * self.stride_factor;
+        let rate = if stride.is_finite() {
+            1.0 / stride
+        } else {
+            0.0
+        };
+        let before = self.clock.floor();
+        self.clock += rate * dt;
+        if self.clock.floor() > before {
+            // A new left stride: its own duration and amplitude.
+            self.stride_factor = normal(&mut self.rng, 1.0, self.stride_cv).max(0.8);
+            self.amp_from = self.amp_to;
+            self.amp_to = normal(&mut self.rng, 1.0, self.amplitude_cv);
+        }
+        self.sample(v, rate)
+    }
+
+    fn sample(&self, v: f64, rate: f64) -> HumanSample {
+        let stance = stance_fraction(v);
+        let scale = amplitude_scale(v);
+        let frac = self.clock - self.clock.floor();
+        let stride_amp = self.amp_from + (self.amp_to - self.amp_from) * frac;
+        let phases = [
+            frac,
+            (self.clock - 0.5 - self.subject.phase_lag).rem_euclid(1.0),
+        ];
+        let mut q = JointVec::zeros();
+        let mut qd = JointVec::zeros();
+        let mut qdd = JointVec::zeros();
+        let mut stance_progress = [None, None];
+        for (leg, &p) in phases.iter().enumerate() {
+            let (s, ds, dds) = warp(p, stance);
+            for (j, f) in self.template.joints().iter().enumerate() {
+                let k = 3 * leg + j;
+                let amp = scale * stride_amp * self.subject.amplitude[k];
+                let (y, dy, ddy) = f.eval(s);
+                let deg = self.means[j] + amp * (y - self.means[j]) + self.subject.offset_deg[k];
+                q[k] = deg.to_radians();
+                qd[k] = (amp * dy * ds * rate).to_radians();
+                qdd[k] = (amp * (ddy * ds * ds + dy * dds) * rate * rate).to_radians();
+            }
+            if p < stance {
+                stance_progress[leg] = Some(p / stance);
+            }
+        }
+        let contact = [stance_progress[0].is_some(), stance_progress[1].is_some()];
+        let left_share = match contact {
+            [true, false] => 1.0,
+            [false, true] => 0.0,
+            [true, true] => {
+                // The foot that struck last is taking over the weight.
+                let ds = stance - 0.5;
+                let (pl, pr) = (phases[0], phases[1]);
+                if pl < pr {
+                    smoothstep(pl / ds)
+                } else {
+                    1.0 - smoothstep(pr / ds)
+                }
+            }
+            [false, false] => 0.5,
+        };
+        let weight = self.subject.mass_kg * G;
+        let mut grf = [weight * left_share, weight * (1.0 - left_share)];
+        for leg in 0..2 {
+            if let Some(r) = stance_progress[leg] {
+                // Double hump: +10 % near loading and push-off, −10 % mid stance.
+                grf[leg] *= 1.0 + 0.1 * (TAU * r).cos();
+            }
+        }
+        HumanSample {
+            q,
+            qd,
+            qdd,
+            contact,
+            stance_progress,
+            grf,
+            left_share,
+            cycle_phase: phases,
+        }
+    }
+
+    /// The subject walked.
+    pub fn subject(&self) -> &Subject {
+        &self.subject
+    }
+}
