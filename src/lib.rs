@@ -26,12 +26,16 @@
 //! key, file type and PI name, spelled once).
 
 pub mod check;
+pub mod control;
+pub mod device;
+pub mod driver;
 pub mod error;
 pub mod format;
 pub mod model;
 pub mod names;
 pub mod phase;
 pub mod pi;
+pub mod protocol;
 pub mod sim;
 pub mod testbed;
 

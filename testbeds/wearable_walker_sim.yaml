@@ -25,12 +25,16 @@ sensors:
   load_cell_noise_n: 0.6
   torque_noise_nm: 0.08
 human:
-  # Joint impedance about the intended trajectory (quasi-stiffness in gait,
-  # Shamaei 2013; damping as in Tsuji 1995's arm data scaled to the leg).
-  hip_stiffness_nm_per_rad: 120.0
-  knee_stiffness_nm_per_rad: 90.0
-  hip_damping_nms_per_rad: 6.0
-  knee_damping_nms_per_rad: 4.0
+  # Effective impedance with which the wearer holds the intended trajectory
+  # against a disturbance (reflex and voluntary tracking, not the passive
+  # joint): a few degrees for a residual of tens of N.m (cf. joint
+  # quasi-stiffness in gait, Shamaei et al. 2013: 2 to 8 N.m/deg for the knee
+  # and hip of a 75 kg adult). With the leg's own inertia (Winter's tables)
+  # the damping gives a damping ratio of about 0.5.
+  hip_stiffness_nm_per_rad: 600.0
+  knee_stiffness_nm_per_rad: 450.0
+  hip_damping_nms_per_rad: 50.0
+  knee_damping_nms_per_rad: 16.0
   # Soft-tissue and strap compliance of the cuffs.
   cuff_stiffness_n_per_m: 4000.0
   cuff_damping_ns_per_m: 60.0
@@ -38,4 +42,4 @@ exo:
   mass_error_sd: 0.05                # true link masses vs the controller's model
   viscous_friction_nms_per_rad: 0.4
   coulomb_friction_nm: 0.3
-  actuator_bandwidth_hz: 25.0
+  actuator_bandwidth_hz: 40.0

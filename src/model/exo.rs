@@ -29,6 +29,14 @@
 //! m L²/12; the motors' rotor inertia reflected through the transmission is
 //! added on the actuated joints.
 //!
+//! **Walking.** During gait the stance foot is not flat (heel rocker after
+//! heel strike, forefoot rocker at push-off) and the pelvis frame, strapped
+//! to the wearer's trunk, stays about upright. [`ExoModel::compensation`]
+//! therefore takes the stance shank's orientation from the pelvis and the
+//! stance hip and knee (α_s = κ_s − h_s for an upright pelvis) instead of
+//! from the passive ankle's encoder, then runs the same Newton–Euler pass.
+//! [`ExoModel::inverse_dynamics`] is the plain chain with the foot flat.
+//!
 //! Everything is fixed-size (nalgebra `Vector2`, `SVector<f64, 6>`): no
 //! allocation, so the driver may call it in its tick.
 
@@ -327,6 +335,35 @@ impl ExoModel {
             tau[j] += self.reflected_inertia * qdd[j];
         }
         tau
+    }
+
+    /// The stance ankle coordinate that keeps the pelvis frame upright, with
+    /// its rate and acceleration substituted into (q, q̇, q̈).
+    pub fn pelvis_upright(
+        ground: Grounded,
+        q: &JointVec,
+        qd: &JointVec,
+        qdd: &JointVec,
+    ) -> (JointVec, JointVec, JointVec) {
+        let [ankle, knee, hip, ..] = Self::joint_of(ground);
+        let (mut q, mut qd, mut qdd) = (*q, *qd, *qdd);
+        q[ankle] = q[knee] - q[hip];
+        qd[ankle] = qd[knee] - qd[hip];
+        qdd[ankle] = qdd[knee] - qdd[hip];
+        (q, qd, qdd)
+    }
+
+    /// Compensation torques for walking: [`Self::inverse_dynamics`] with the
+    /// pelvis frame upright and the stance foot free to roll.
+    pub fn compensation(
+        &self,
+        ground: Grounded,
+        q: &JointVec,
+        qd: &JointVec,
+        qdd: &JointVec,
+    ) -> JointVec {
+        let (q, qd, qdd) = Self::pelvis_upright(ground, q, qd, qdd);
+        self.inverse_dynamics(ground, &q, &qd, &qdd)
     }
 
     /// Gravity compensation: the torques that hold pose `q` still.

@@ -1,0 +1,27 @@
+# The EXOSMOOTH gait-phase experiment (Lippi, Camardella, Filippeschi,
+# Porcini) on the Wearable Walker. Per subject: an unassisted calibration
+# trial on the treadmill at 1, 2, 3, 3.5, 3, 2, 1 km/h (30 s each, about 2 s
+# speed changes), then FSM, sFSM and Blend at 1 km/h (30 s), 3.5 km/h (30 s)
+# and over 7 m of ground at free speed. Trials are conditions 1..10 in order.
+id: exosmooth
+version: '1.0'
+description: Gait-phase identification and FSM / sFSM / Blend transparency control on the Wearable Walker
+subjects: 15
+ramp_s: 2.0
+start_stop_s: 1.5
+free_speed: { mean_kmh: 3.0, sd_kmh: 0.3 }
+controllers:
+  fsm:   { kind: fsm, threshold: 0.1 }
+  sfsm:  { kind: sfsm, threshold: 0.1, time_constant_s: 0.08 }
+  blend: { kind: blend, law: linear, width: 1.0 }
+trials:
+  - { id: calibration, controller: none, terrain: treadmill, speeds_kmh: [1, 2, 3, 3.5, 3, 2, 1], segment_s: 30 }
+  - { id: fsm_1kmh, controller: fsm, terrain: treadmill, speeds_kmh: [1], segment_s: 30 }
+  - { id: fsm_3.5kmh, controller: fsm, terrain: treadmill, speeds_kmh: [3.5], segment_s: 30 }
+  - { id: fsm_overground, controller: fsm, terrain: overground, distance_m: 7 }
+  - { id: sfsm_1kmh, controller: sfsm, terrain: treadmill, speeds_kmh: [1], segment_s: 30 }
+  - { id: sfsm_3.5kmh, controller: sfsm, terrain: treadmill, speeds_kmh: [3.5], segment_s: 30 }
+  - { id: sfsm_overground, controller: sfsm, terrain: overground, distance_m: 7 }
+  - { id: blend_1kmh, controller: blend, terrain: treadmill, speeds_kmh: [1], segment_s: 30 }
+  - { id: blend_3.5kmh, controller: blend, terrain: treadmill, speeds_kmh: [3.5], segment_s: 30 }
+  - { id: blend_overground, controller: blend, terrain: overground, distance_m: 7 }

@@ -1,0 +1,124 @@
+//! The hardware boundary: one [`Device`] trait, implemented by the simulated
+//! device ([`crate::sim::device::SimDevice`]) here and by the UDP device and
+//! the replay of a recording later. Only the UDP device touches sockets.
+//!
+//! Time comes from an injected [`Clock`], so the driver runs in real time
+//! against hardware and as fast as possible, deterministically, against the
+//! simulator.
+
+use crate::error::Result;
+
+/// Number of actuated joints: l_hip, l_knee, r_hip, r_knee.
+pub const ACTUATED: usize = 4;
+
+/// Status flag: the device reports a fault.
+pub const STATUS_FAULT: u32 = 1;
+/// Status flag: a joint is at its range limit.
+pub const STATUS_AT_LIMIT: u32 = 2;
+
+/// One sensor frame from the device.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SensorFrame {
+    /// Sequence number, increasing by one per frame.
+    pub seq: u64,
+    /// Device time, s.
+    pub time: f64,
+    /// Joint angles, rad: l_hip, l_knee, l_ankle, r_hip, r_knee, r_ankle.
+    pub q: [f64; 6],
+    /// Joint velocities, rad/s, same order.
+    pub qd: [f64; 6],
+    /// FSR forces, N: left heel, met1, met5, toe, then right.
+    pub fsr: [f64; 8],
+    /// Cuff wrenches (force x, y, z in N, torque x, y, z in N.m) for
+    /// l_thigh, l_shin, r_thigh, r_shin.
+    pub wrench: [[f64; 6]; 4],
+    /// Measured joint torques, N.m, actuated joints.
+    pub torque: [f64; ACTUATED],
+    /// Status flags.
+    pub status: u32,
+}
+
+/// Operating mode of a command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Mode {
+    /// Motors off.
+    #[default]
+    Off,
+    /// Torque control.
+    Torque,
+}
+
+/// One command to the device.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Command {
+    /// Sequence number.
+    pub seq: u64,
+    /// Host time when sent, s.
+    pub time: f64,
+    /// Joint torques, N.m, actuated joints.
+    pub torque: [f64; ACTUATED],
+    /// Mode.
+    pub mode: Mode,
+}
+
+/// The device: sensor frames in, torque commands out.
+pub trait Device {
+    /// The next sensor frame, or `None` when none has arrived (a real device
+    /// may be late; the driver's watchdog decides what that means).
+    fn read(&mut self) -> Result<Option<SensorFrame>>;
+    /// Sends a command.
+    fn write(&mut self, cmd: &Command) -> Result<()>;
+    /// Whether the device has no more frames to give (a finished replay or
+    /// simulated trial).
+    fn finished(&self) -> bool;
+}
+
+/// Time source of the driver.
+pub trait Clock {
+    /// Seconds since the clock's start.
+    fn now(&self) -> f64;
+    /// Waits until `t` (returns at once if `t` has passed).
+    fn wait_until(&mut self, t: f64);
+}
+
+/// A clock that jumps to whatever time is waited for: the simulator runs as
+/// fast as it can and every run is identical.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct VirtualClock {
+    t: f64,
+}
+
+impl Clock for VirtualClock {
+    fn now(&self) -> f64 {
+        self.t
+    }
+    fn wait_until(&mut self, t: f64) {
+        self.t = self.t.max(t);
+    }
+}
+
+/// Wall-clock time, for the real device and real-time simulation.
+#[derive(Debug, Clone, Copy)]
+pub struct RealClock {
+    start: std::time::Instant,
+}
+
+impl Default for RealClock {
+    fn default() -> Self {
+        RealClock {
+            start: std::time::Instant::now(),
+        }
+    }
+}
+
+impl Clock for RealClock {
+    fn now(&self) -> f64 {
+        self.start.elapsed().as_secs_f64()
+    }
+    fn wait_until(&mut self, t: f64) {
+        let now = self.now();
+        if t > now {
+            std::thread::sleep(std::time::Duration::from_secs_f64(t - now));
+        }
+    }
+}

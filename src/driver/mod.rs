@@ -1,0 +1,190 @@
+//! The driver: the controller in the loop against a [`Device`].
+//!
+//! Each tick reads a sensor frame, derives the ground-truth phase φ from the
+//! insoles, estimates φ̂, runs the controller, writes the command and hands a
+//! [`TickRecord`] to a [`Recorder`]. The tick neither allocates nor blocks:
+//! records are `Copy` values, and recorders must not block either (the MCAP
+//! recorder hands them to a writer thread through a bounded queue).
+
+use crate::control::{ControlOutput, Controller, ControllerKind, PhaseSource};
+use crate::device::{Clock, Command, Device, Mode, SensorFrame};
+use crate::error::Result;
+use crate::phase::InsolePhase;
+
+/// Everything one tick saw and did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TickRecord {
+    /// Tick number from 0.
+    pub tick: u64,
+    /// Host time at the tick, s.
+    pub host_time: f64,
+    /// The sensor frame.
+    pub frame: SensorFrame,
+    /// Ground-truth φ from the insoles.
+    pub phase: f64,
+    /// Estimated φ̂.
+    pub phase_hat: f64,
+    /// The controller's output (commanded torques, LGF weight, flags).
+    pub control: ControlOutput,
+}
+
+/// Receives every tick's record. Implementations must neither allocate nor
+/// block in `record`.
+pub trait Recorder {
+    /// Records one tick.
+    fn record(&mut self, r: &TickRecord);
+}
+
+/// A recorder into a preallocated buffer: records beyond its capacity are
+/// counted, not stored, so recording never allocates.
+#[derive(Debug, Default)]
+pub struct BufferRecorder {
+    /// The records kept.
+    pub records: Vec<TickRecord>,
+    /// Records dropped because the buffer was full.
+    pub dropped: u64,
+}
+
+impl BufferRecorder {
+    /// A buffer for `n` ticks.
+    pub fn with_capacity(n: usize) -> Self {
+        BufferRecorder {
+            records: Vec::with_capacity(n),
+            dropped: 0,
+        }
+    }
+}
+
+impl Recorder for BufferRecorder {
+    fn record(&mut self, r: &TickRecord) {
+        if self.records.len() < self.records.capacity() {
+            self.records.push(*r);
+        } else {
+            self.dropped += 1;
+        }
+    }
+}
+
+/// Counters of a driver run.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DriverStats {
+    /// Ticks run.
+    pub ticks: u64,
+    /// Ticks without a new sensor frame.
+    pub no_frame: u64,
+    /// Ticks that started later than their deadline (one period after their due time).
+    pub missed_deadlines: u64,
+    /// Ticks whose command was saturated or refused on some joint.
+    pub limited: u64,
+}
+
+/// The control loop.
+pub struct Driver<D, C, P> {
+    device: D,
+    clock: C,
+    phase_source: P,
+    controller: Controller,
+    truth_phase: InsolePhase,
+    period: f64,
+    next: f64,
+    tick: u64,
+    last: Option<SensorFrame>,
+    stats: DriverStats,
+}
+
+impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
+    /// A driver ticking every `period` seconds.
+    pub fn new(
+        device: D,
+        clock: C,
+        phase_source: P,
+        controller: Controller,
+        truth_phase: InsolePhase,
+        period: f64,
+    ) -> Self {
+        let next = clock.now();
+        Driver {
+            device,
+            clock,
+            phase_source,
+            controller,
+            truth_phase,
+            period,
+            next,
+            tick: 0,
+            last: None,
+            stats: DriverStats::default(),
+        }
+    }
+
+    /// One tick. Returns false once the device has finished.
+    pub fn tick<R: Recorder>(&mut self, rec: &mut R) -> Result<bool> {
+        if self.device.finished() {
+            return Ok(false);
+        }
+        self.clock.wait_until(self.next);
+        let now = self.clock.now();
+        if now > self.next + self.period {
+            self.stats.missed_deadlines += 1;
+        }
+        let frame = match self.device.read()? {
+            Some(f) => f,
+            None => {
+                self.stats.no_frame += 1;
+                match self.last {
+                    Some(f) => f,
+                    None => {
+                        self.next += self.period;
+                        return Ok(!self.device.finished());
+                    }
+                }
+            }
+        };
+        self.last = Some(frame);
+        let phase = self.truth_phase.update(frame.time, &frame.fsr).phase;
+        let phase_hat = self.phase_source.estimate(&frame);
+        let control = self.controller.step(&frame, phase_hat, self.period);
+        if control.saturated != 0 || control.refused != 0 {
+            self.stats.limited += 1;
+        }
+        let cmd = Command {
+            seq: self.tick,
+            time: now,
+            torque: control.torque,
+            mode: if self.controller.params().kind == ControllerKind::None {
+                Mode::Off
+            } else {
+                Mode::Torque
+            },
+        };
+        self.device.write(&cmd)?;
+        rec.record(&TickRecord {
+            tick: self.tick,
+            host_time: now,
+            frame,
+            phase,
+            phase_hat,
+            control,
+        });
+        self.tick += 1;
+        self.stats.ticks += 1;
+        self.next += self.period;
+        Ok(!self.device.finished())
+    }
+
+    /// Ticks until the device finishes; returns the counters.
+    pub fn run<R: Recorder>(&mut self, rec: &mut R) -> Result<DriverStats> {
+        while self.tick(rec)? {}
+        Ok(self.stats)
+    }
+
+    /// The counters so far.
+    pub fn stats(&self) -> DriverStats {
+        self.stats
+    }
+
+    /// The device.
+    pub fn device(&self) -> &D {
+        &self.device
+    }
+}
