@@ -32,7 +32,7 @@ actuation:
   # Rotor inertia seen at the motor shaft; reflected at the joint times ratio^2.
   rotor_inertia_kgm2: 0.000004
   torque_limit_nm: 40.0
-  torque_rate_limit_nm_per_s: 1500.0
+  torque_rate_limit_nm_per_s: 6000.0
 insoles:
   # 4 force-sensing resistors per sole, in this order.
   sensors: [heel, met1, met5, toe]

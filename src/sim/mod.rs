@@ -7,5 +7,6 @@
 pub mod device;
 pub mod gait;
 pub mod insoles;
+pub mod session;
 pub mod subject;
 pub mod walker;

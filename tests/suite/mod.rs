@@ -1,7 +1,9 @@
 mod check;
 mod cli;
 mod common;
+mod control;
 mod csv_files;
+mod driver;
 mod events;
 mod exo_model;
 mod gait;

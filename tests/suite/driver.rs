@@ -1,0 +1,177 @@
+//! The driver: allocation-free ticks, determinism, and plausible coupling.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::path::PathBuf;
+
+use exobench::control::{Controller, ControllerKind, ControllerParams, InsolePhaseSource};
+use exobench::device::VirtualClock;
+use exobench::driver::{BufferRecorder, Driver, TickRecord};
+use exobench::phase::InsolePhase;
+use exobench::protocol::SpeedProfile;
+use exobench::sim::device::SimDevice;
+use exobench::sim::session::TrialSpec;
+use exobench::sim::subject::{cohort, Subject};
+use exobench::testbed::{SimTestbed, Testbed};
+
+/// Counts allocations made by the current thread.
+struct Counting;
+
+thread_local! {
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocs() -> u64 {
+    ALLOCS.with(|c| c.get())
+}
+
+fn setup() -> (SimTestbed, Testbed, Vec<Subject>) {
+    let (s, t) = SimTestbed::load(
+        &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("testbeds/wearable_walker_sim.yaml"),
+    )
+    .unwrap();
+    let c = cohort(&s.population, s.seed, 3, s.sensors.fsr_gain_sd);
+    (s, t, c)
+}
+
+#[test]
+fn the_tick_never_allocates() {
+    let (s, t, c) = setup();
+    for kind in [
+        ControllerKind::None,
+        ControllerKind::Fsm,
+        ControllerKind::Sfsm,
+        ControllerKind::Blend,
+    ] {
+        let dt = 0.001;
+        let dev = SimDevice::new(
+            &s,
+            &t,
+            &c[0],
+            SpeedProfile::treadmill(&[3.5], 5.0, 2.0),
+            dt,
+            1,
+        );
+        let det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
+        let mut d = Driver::new(
+            dev,
+            VirtualClock::default(),
+            InsolePhaseSource(det),
+            Controller::new(ControllerParams::of(kind), &t),
+            det,
+            dt,
+        );
+        let mut rec = BufferRecorder::with_capacity(6000);
+        let before = allocs();
+        let mut ticks = 0;
+        while d.tick(&mut rec).unwrap() {
+            ticks += 1;
+        }
+        assert_eq!(
+            allocs() - before,
+            0,
+            "{kind:?}: allocations in {ticks} ticks"
+        );
+        assert!(ticks >= 5000);
+    }
+}
+
+fn run(kind: ControllerKind, kmh: f64, secs: f64, subject: usize) -> Vec<TickRecord> {
+    let (s, t, c) = setup();
+    let spec = TrialSpec {
+        sim: &s,
+        testbed: &t,
+        subject: &c[subject],
+        profile: SpeedProfile::treadmill(&[kmh], secs, 2.0),
+        params: ControllerParams::of(kind),
+        stream: 3,
+    };
+    let mut rec = BufferRecorder::with_capacity((secs * 1000.0) as usize + 10);
+    spec.run(&mut rec).unwrap();
+    rec.records
+}
+
+#[test]
+fn runs_are_deterministic() {
+    let a = run(ControllerKind::Blend, 2.0, 3.0, 1);
+    let b = run(ControllerKind::Blend, 2.0, 3.0, 1);
+    assert_eq!(a.len(), b.len());
+    for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+        assert_eq!(x, y, "tick {i} differs");
+    }
+}
+
+fn rms(v: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
+    (s / n as f64).sqrt()
+}
+
+/// Peak torque rate (N.m/s) at the 100 Hz log rate within ±150 ms of a phase transition.
+fn transition_jerk_peak(r: &[TickRecord]) -> f64 {
+    let r: Vec<&TickRecord> = r.iter().step_by(10).collect();
+    let mut peak: f64 = 0.0;
+    for i in 1..r.len() {
+        let near = (i.saturating_sub(15)..(i + 15).min(r.len()))
+            .any(|k| k > 0 && r[k].phase != r[k - 1].phase);
+        if near {
+            for j in 0..4 {
+                peak =
+                    peak.max(((r[i].control.torque[j] - r[i - 1].control.torque[j]) / 0.01).abs());
+            }
+        }
+    }
+    peak
+}
+
+/// Interaction forces are tens of newtons, assistance lowers them, and the
+/// smoothed switch has smaller torque transients than the instant one.
+#[test]
+fn controllers_differ_measurably() {
+    let secs = 20.0;
+    let force = |r: &[TickRecord]| {
+        (0..4)
+            .map(|c| rms(r.iter().map(|x| x.frame.wrench[c][0])))
+            .collect::<Vec<_>>()
+    };
+    let none = run(ControllerKind::None, 1.0, secs, 0);
+    let fsm = run(ControllerKind::Fsm, 1.0, secs, 0);
+    let sfsm = run(ControllerKind::Sfsm, 1.0, secs, 0);
+    let blend = run(ControllerKind::Blend, 1.0, secs, 0);
+    for (name, r) in [
+        ("none", &none),
+        ("fsm", &fsm),
+        ("sfsm", &sfsm),
+        ("blend", &blend),
+    ] {
+        for f in force(r) {
+            assert!(f > 3.0 && f < 200.0, "{name}: cuff force rms {f} N");
+        }
+    }
+    let total = |r: &[TickRecord]| force(r).iter().sum::<f64>();
+    assert!(
+        total(&blend) < 0.8 * total(&none),
+        "assistance lowers interaction: {} vs {}",
+        total(&blend),
+        total(&none)
+    );
+    assert!(total(&fsm) < total(&none));
+    let (jf, js) = (transition_jerk_peak(&fsm), transition_jerk_peak(&sfsm));
+    assert!(js < 0.6 * jf, "sFSM transition jerk {js} vs FSM {jf}");
+}
