@@ -14,12 +14,18 @@
 //!
 //! | stage | read first | status |
 //! |---|---|---|
-//! | device, driver | — | not built yet (issues 3 and 7) |
-//! | raw log, ingest | — | not built yet (issue 4) |
-//! | standardized files | [`format`] (`src/format/mod.rs`), then [`format::naming`], [`format::table`], [`format::trial`], [`format::events`] | built |
+//! | device | [`device`] (`src/device/mod.rs`): the [`device::Device`] trait and clocks; the simulated device is [`sim::device`], its subject [`sim::walker`] | simulated device built; UDP and replay: issue 7 |
+//! | driver | [`driver`] (`src/driver/mod.rs`), with [`control`] (FSM, sFSM, Blend) and [`model::exo`] (LGF/RGF compensation) | built |
+//! | raw log | [`record`] (`src/record/mod.rs`): MCAP with ROS 2 messages | built |
+//! | ingest | — | not built yet (issue 4) |
+//! | standardized files | [`format`] (`src/format/mod.rs`), then [`format::naming`], [`format::table`], [`format::trial`], [`format::events`]; φ from insoles in [`phase`] | built |
 //! | score | [`pi`] (`src/pi/mod.rs`): the [`pi::Indicator`] trait, then [`pi::gait`] | EUROBENCH gait PIs |
 //! | outputs | [`pi::file`] (EUROBENCH PI YAML) | PI files |
 //! | checking a submission | [`check`] | built |
+//!
+//! Data as files: [`testbed`] (`testbeds/*.yaml`), [`protocol`]
+//! (`protocols/*.yaml`). The cohort simulation that ties device, driver and
+//! raw log together is [`sim::cohort`] (`exobench simulate`).
 //!
 //! Cross-cutting: [`error`] (the one error type; every variant names file,
 //! line or record, and field) and [`names`] (every EUROBENCH column, event
@@ -36,6 +42,7 @@ pub mod names;
 pub mod phase;
 pub mod pi;
 pub mod protocol;
+pub mod record;
 pub mod sim;
 pub mod testbed;
 

@@ -11,6 +11,7 @@ use exobench::format::{AngleSource, AngleUnit, GaitEvents, Tolerance, TrialName}
 use exobench::names;
 use exobench::pi::gait::{gait_pi, Pairing};
 use exobench::pi::PiFile;
+use exobench::sim::cohort::{simulate, SimulateOptions};
 
 #[derive(Parser)]
 #[command(
@@ -53,6 +54,28 @@ enum Command {
         /// Frame rate for gait events given as frame indices (CSV), Hz.
         #[arg(long, default_value_t = 100.0)]
         frame_rate: f64,
+    },
+    /// Simulate a protocol's cohort on the virtual Wearable Walker: one MCAP
+    /// session recording per subject and trial, plus subject and condition files.
+    Simulate {
+        /// The protocol.
+        #[arg(long, default_value = "protocols/exosmooth.yaml")]
+        protocol: PathBuf,
+        /// The simulated testbed.
+        #[arg(long, default_value = "testbeds/wearable_walker_sim.yaml")]
+        testbed: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "outputs/sim")]
+        out: PathBuf,
+        /// Number of subjects (default: the protocol's).
+        #[arg(long)]
+        subjects: Option<u32>,
+        /// Seed (default: the testbed's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Worker threads (default: the machine's cores).
+        #[arg(long)]
+        workers: Option<usize>,
     },
     /// Validate standardized or EUROBENCH files (or every file below folders)
     /// and print what each holds, or its errors.
@@ -116,6 +139,46 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let out = out_dir.join(format!("{pi_name}.yaml"));
             PiFile::new(value).write(&out)?;
             println!("{}", out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Simulate {
+            protocol,
+            testbed,
+            out,
+            subjects,
+            seed,
+            workers,
+        } => {
+            let opts = SimulateOptions {
+                protocol,
+                testbed,
+                out: out.clone(),
+                subjects,
+                seed,
+                workers: workers
+                    .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+            };
+            let bar = indicatif::ProgressBar::new(0);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {pos}/{len} sessions, {elapsed} (eta {eta})",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            let start = std::time::Instant::now();
+            let summary = simulate(&opts, &|done, total| {
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            })?;
+            bar.finish_and_clear();
+            println!(
+                "{} recordings in {} ({} ticks, {:.0} s simulated) in {:.2} s",
+                summary.recordings.len(),
+                out.display(),
+                summary.ticks,
+                summary.simulated_s,
+                start.elapsed().as_secs_f64()
+            );
             Ok(ExitCode::SUCCESS)
         }
         Command::Check {

@@ -141,3 +141,24 @@ pub mod pi {
     /// Labels of `pi_stride_time`.
     pub const STRIDE_TIME_LABELS: [&str; 2] = ["left", "right"];
 }
+
+/// Topics of exobench's session recordings (MCAP, ROS 2 messages), the same
+/// as the ROS 2 fixtures'.
+pub mod topic {
+    /// `sensor_msgs/JointState`: angles (rad), velocities (rad/s), measured torques (N.m; 0 for passive ankles).
+    pub const JOINT_STATES: &str = "/joint_states";
+    /// `sensor_msgs/JointState`, effort only: commanded torques of hips and knees, N.m.
+    pub const TORQUE_COMMAND: &str = "/exo/torque_command";
+    /// `std_msgs/Float64MultiArray`: the 4 FSR readings of the left sole, N.
+    pub const INSOLE_LEFT: &str = "/insole/left";
+    /// `std_msgs/Float64MultiArray`: the 4 FSR readings of the right sole, N.
+    pub const INSOLE_RIGHT: &str = "/insole/right";
+    /// `geometry_msgs/WrenchStamped` per cuff: `/cuff/<cuff>`.
+    pub const CUFF_PREFIX: &str = "/cuff/";
+    /// `std_msgs/Float64MultiArray`: [φ from the insoles, φ̂ from the estimator].
+    pub const PHASE: &str = "/exo/phase";
+    /// `std_msgs/Float64MultiArray`: [LGF weight, refused mask, saturated mask, device status, host time s].
+    pub const CONTROLLER_STATE: &str = "/exo/controller_state";
+    /// Joint names in `/joint_states`.
+    pub const JOINT_NAMES: [&str; 6] = ["l_hip", "l_knee", "l_ankle", "r_hip", "r_knee", "r_ankle"];
+}

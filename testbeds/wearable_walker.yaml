@@ -49,7 +49,7 @@ cuffs:
   shin_position: 0.45
 rates:
   log_hz: 100
-  control_hz: 1000
+  control_hz: 100
 network:
   # The real device's address in the lab; set it there. Loopback by default,
   # so nothing is ever sent elsewhere by accident.

@@ -85,7 +85,7 @@ fn default_true() -> bool {
     true
 }
 fn default_accel_hz() -> f64 {
-    30.0
+    8.0
 }
 
 /// Controller parameters (a protocol's `controllers:` entries).
@@ -112,7 +112,8 @@ pub struct ControllerParams {
     /// Compensate inertia as well as gravity. Default true.
     #[serde(default = "default_true")]
     pub compensate_inertia: bool,
-    /// Cut-off of each of the two low-pass stages of the acceleration estimate, Hz. Default 30.
+    /// Cut-off of each of the two low-pass stages of the acceleration estimate, Hz.
+    /// Default 8, well below the Nyquist frequency of a 100 Hz loop.
     #[serde(default = "default_accel_hz")]
     pub accel_filter_hz: f64,
 }

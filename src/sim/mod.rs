@@ -4,6 +4,7 @@
 //! kinematics and speed laws with their sources), [`subject`] (the cohort),
 //! [`insoles`] (FSR signals).
 
+pub mod cohort;
 pub mod device;
 pub mod gait;
 pub mod insoles;

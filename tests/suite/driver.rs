@@ -123,9 +123,8 @@ fn rms(v: impl Iterator<Item = f64>) -> f64 {
     (s / n as f64).sqrt()
 }
 
-/// Peak torque rate (N.m/s) at the 100 Hz log rate within ±150 ms of a phase transition.
+/// Peak torque rate (N.m/s) at the 100 Hz control and log rate within ±150 ms of a phase transition.
 fn transition_jerk_peak(r: &[TickRecord]) -> f64 {
-    let r: Vec<&TickRecord> = r.iter().step_by(10).collect();
     let mut peak: f64 = 0.0;
     for i in 1..r.len() {
         let near = (i.saturating_sub(15)..(i + 15).min(r.len()))
@@ -174,4 +173,52 @@ fn controllers_differ_measurably() {
     assert!(total(&fsm) < total(&none));
     let (jf, js) = (transition_jerk_peak(&fsm), transition_jerk_peak(&sfsm));
     assert!(js < 0.6 * jf, "sFSM transition jerk {js} vs FSM {jf}");
+}
+
+/// The assisted gait differs from the unassisted one: carrying the whole
+/// exoskeleton deflects the wearer's joints more than carrying a residual.
+#[test]
+fn assistance_changes_the_gait() {
+    let (s, t, c) = setup();
+    let mean_deflection = |kind| {
+        let dt = 0.01;
+        let dev = SimDevice::new(
+            &s,
+            &t,
+            &c[0],
+            SpeedProfile::treadmill(&[2.0], 15.0, 2.0),
+            dt,
+            1,
+        );
+        let det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
+        let mut d = Driver::new(
+            dev,
+            VirtualClock::default(),
+            InsolePhaseSource(det),
+            Controller::new(ControllerParams::of(kind), &t),
+            det,
+            dt,
+        );
+        let mut rec = BufferRecorder::with_capacity(0);
+        let (mut sum, mut n) = (0.0, 0);
+        while d.tick(&mut rec).unwrap() {
+            sum += d
+                .device()
+                .truth()
+                .deflection
+                .iter()
+                .map(|x| x.abs())
+                .sum::<f64>();
+            n += 1;
+        }
+        (sum / n as f64).to_degrees()
+    };
+    let (none, blend) = (
+        mean_deflection(ControllerKind::None),
+        mean_deflection(ControllerKind::Blend),
+    );
+    assert!(
+        none > 1.5 * blend && none > 0.5 && none < 10.0,
+        "deflection {none}° unassisted, {blend}° with Blend"
+    );
 }

@@ -11,6 +11,8 @@ mod info;
 mod naming;
 mod pi_definitions;
 mod pi_files;
+mod protocol;
+mod recording;
 mod robustness;
 mod sim_subjects;
 mod standard;

@@ -75,7 +75,7 @@ fn unknown_keys_and_bad_values_name_the_key() {
             "network.device",
         ),
         (
-            base.replace("control_hz: 1000", "control_hz: 150"),
+            base.replace("control_hz: 100\n", "control_hz: 150\n"),
             "rates.control_hz",
         ),
         (base.replace("  watchdog_ms: 50\n", ""), "watchdog_ms"),

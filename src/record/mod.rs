@@ -1,0 +1,301 @@
+//! Session recording: every driver tick to an MCAP file of ROS 2 messages
+//! (CDR encoding, `ros2msg` schemas), so the files open in the tools MCAP
+//! users already have.
+//!
+//! | topic | type | content |
+//! |---|---|---|
+//! | `/joint_states` | `sensor_msgs/msg/JointState` | names l_hip … r_ankle; position rad, velocity rad/s, effort = measured torque N.m (0 on the passive ankles) |
+//! | `/exo/torque_command` | `sensor_msgs/msg/JointState` | names l_hip l_knee r_hip r_knee; effort = commanded torque N.m |
+//! | `/insole/left`, `/insole/right` | `std_msgs/msg/Float64MultiArray` | heel, met1, met5, toe, N |
+//! | `/cuff/l_thigh` … `/cuff/r_shin` | `geometry_msgs/msg/WrenchStamped` | interaction force N (x perpendicular to the segment) and torque N.m |
+//! | `/exo/phase` | `std_msgs/msg/Float64MultiArray` | [φ from the insoles, φ̂ from the estimator] |
+//! | `/exo/controller_state` | `std_msgs/msg/Float64MultiArray` | [LGF weight, refused joints mask, saturated joints mask, device status, host time s] |
+//!
+//! Log and publish times are the device time in ns. Chunks are zstd
+//! compressed and small (256 KiB), so a recording cut short by a crash loses
+//! at most its last chunk: the file is written as `<name>.partial` and
+//! renamed when finished, and a `.partial` left by a crash reads up to the
+//! cut. [`McapRecorder::finish`] ends the file cleanly; dropping the recorder
+//! (an error or a panic unwinding) finishes it too.
+//!
+//! The driver's tick only hands a `Copy` record to a bounded queue; a writer
+//! thread encodes and writes. In real time a full queue drops the record and
+//! counts it; against the simulator ([`Backpressure::Block`]) the tick waits
+//! instead, as virtual time can.
+
+pub mod cdr;
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+
+use crate::driver::{Recorder, TickRecord};
+use crate::error::{Error, Result};
+use crate::names::{topic, CUFFS};
+
+/// What a full queue does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Backpressure {
+    /// Drop the record and count it (real time: the tick must not block).
+    Drop,
+    /// Wait for room (virtual time).
+    Block,
+}
+
+/// What a finished recording holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordingSummary {
+    /// The file.
+    pub path: PathBuf,
+    /// Ticks written.
+    pub ticks: u64,
+    /// Messages written.
+    pub messages: u64,
+    /// Ticks dropped because the queue was full.
+    pub dropped: u64,
+}
+
+/// Records driver ticks to an MCAP file.
+pub struct McapRecorder {
+    tx: Option<SyncSender<TickRecord>>,
+    mode: Backpressure,
+    dropped: Arc<AtomicU64>,
+    handle: Option<JoinHandle<Result<(u64, u64)>>>,
+    partial: PathBuf,
+    path: PathBuf,
+}
+
+fn partial_of(path: &Path) -> PathBuf {
+    let mut name = path
+        .file_name()
+        .map(|n| n.to_os_string())
+        .unwrap_or_default();
+    name.push(".partial");
+    path.with_file_name(name)
+}
+
+struct Channels {
+    joints: u16,
+    command: u16,
+    insoles: [u16; 2],
+    cuffs: [u16; 4],
+    phase: u16,
+    state: u16,
+}
+
+fn mcap_err(path: &Path, e: mcap::McapError) -> Error {
+    Error::io(path, std::io::Error::other(e.to_string()))
+}
+
+impl McapRecorder {
+    /// Starts a recording at `path` with file-level `metadata` (subject, condition, …).
+    pub fn create(
+        path: &Path,
+        metadata: BTreeMap<String, String>,
+        mode: Backpressure,
+    ) -> Result<Self> {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        }
+        let partial = partial_of(path);
+        let file = File::create(&partial).map_err(|e| Error::io(&partial, e))?;
+        let opts = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(256 * 1024))
+            .compression_level(1)
+            .profile("ros2")
+            .library(concat!("exobench ", env!("CARGO_PKG_VERSION")));
+        let mut w = opts
+            .create(BufWriter::new(file))
+            .map_err(|e| mcap_err(&partial, e))?;
+        w.write_metadata(&mcap::records::Metadata {
+            name: "exobench_session".into(),
+            metadata,
+        })
+        .map_err(|e| mcap_err(&partial, e))?;
+        let channels = Self::channels(&mut w).map_err(|e| mcap_err(&partial, e))?;
+        let (tx, rx) = sync_channel::<TickRecord>(4096);
+        let p = partial.clone();
+        let handle = std::thread::Builder::new()
+            .name("mcap-writer".into())
+            .spawn(move || write_loop(w, channels, rx, &p))
+            .map_err(|e| Error::io(path, e))?;
+        Ok(McapRecorder {
+            tx: Some(tx),
+            mode,
+            dropped: Arc::new(AtomicU64::new(0)),
+            handle: Some(handle),
+            partial,
+            path: path.to_path_buf(),
+        })
+    }
+
+    fn channels(w: &mut mcap::Writer<BufWriter<File>>) -> mcap::McapResult<Channels> {
+        let js = w.add_schema(
+            "sensor_msgs/msg/JointState",
+            "ros2msg",
+            cdr::JOINT_STATE.as_bytes(),
+        )?;
+        let ma = w.add_schema(
+            "std_msgs/msg/Float64MultiArray",
+            "ros2msg",
+            cdr::MULTI_ARRAY.as_bytes(),
+        )?;
+        let wr = w.add_schema(
+            "geometry_msgs/msg/WrenchStamped",
+            "ros2msg",
+            cdr::WRENCH_STAMPED.as_bytes(),
+        )?;
+        let md = BTreeMap::new();
+        let mut ch = |schema, topic: &str| w.add_channel(schema, topic, "cdr", &md);
+        let joints = ch(js, topic::JOINT_STATES)?;
+        let command = ch(js, topic::TORQUE_COMMAND)?;
+        let insoles = [ch(ma, topic::INSOLE_LEFT)?, ch(ma, topic::INSOLE_RIGHT)?];
+        let mut cuffs = [0u16; 4];
+        for (c, name) in cuffs.iter_mut().zip(CUFFS) {
+            *c = ch(wr, &format!("{}{name}", topic::CUFF_PREFIX))?;
+        }
+        let phase = ch(ma, topic::PHASE)?;
+        let state = ch(ma, topic::CONTROLLER_STATE)?;
+        Ok(Channels {
+            joints,
+            command,
+            insoles,
+            cuffs,
+            phase,
+            state,
+        })
+    }
+
+    /// Ends the recording: drains the queue, finishes the MCAP file and
+    /// moves it to its final name.
+    pub fn finish(mut self) -> Result<RecordingSummary> {
+        self.close()
+    }
+
+    fn close(&mut self) -> Result<RecordingSummary> {
+        self.tx.take();
+        let (ticks, messages) = match self.handle.take() {
+            Some(h) => h.join().map_err(|_| {
+                Error::io(
+                    &self.partial,
+                    std::io::Error::other("the MCAP writer thread panicked"),
+                )
+            })??,
+            None => (0, 0),
+        };
+        std::fs::rename(&self.partial, &self.path).map_err(|e| Error::io(&self.path, e))?;
+        Ok(RecordingSummary {
+            path: self.path.clone(),
+            ticks,
+            messages,
+            dropped: self.dropped.load(Ordering::Relaxed),
+        })
+    }
+}
+
+impl Drop for McapRecorder {
+    fn drop(&mut self) {
+        if self.handle.is_some() {
+            // An error or a panic left the recorder unfinished: finish the file anyway.
+            let _ = self.close();
+        }
+    }
+}
+
+impl Recorder for McapRecorder {
+    fn record(&mut self, r: &TickRecord) {
+        let Some(tx) = &self.tx else { return };
+        let sent = match self.mode {
+            Backpressure::Drop => match tx.try_send(*r) {
+                Ok(()) => true,
+                Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => false,
+            },
+            Backpressure::Block => tx.send(*r).is_ok(),
+        };
+        if !sent {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+fn write_loop(
+    mut w: mcap::Writer<BufWriter<File>>,
+    ch: Channels,
+    rx: Receiver<TickRecord>,
+    path: &Path,
+) -> Result<(u64, u64)> {
+    let mut cdr = cdr::Cdr::default();
+    let (mut ticks, mut messages) = (0u64, 0u64);
+    let mut seq = 0u32;
+    let mut put = |w: &mut mcap::Writer<BufWriter<File>>, channel: u16, ns: u64, data: &[u8]| {
+        seq = seq.wrapping_add(1);
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: channel,
+                sequence: seq,
+                log_time: ns,
+                publish_time: ns,
+            },
+            data,
+        )
+    };
+    for r in rx {
+        let f = &r.frame;
+        let ns = (f.time.max(0.0) * 1e9).round() as u64;
+        let t = &f.torque;
+        let effort = [t[0], t[1], 0.0, t[2], t[3], 0.0];
+        let e = |e| mcap_err(path, e);
+        put(
+            &mut w,
+            ch.joints,
+            ns,
+            cdr.joint_state(ns, &topic::JOINT_NAMES, &f.q, &f.qd, &effort),
+        )
+        .map_err(e)?;
+        let names = [
+            topic::JOINT_NAMES[0],
+            topic::JOINT_NAMES[1],
+            topic::JOINT_NAMES[3],
+            topic::JOINT_NAMES[4],
+        ];
+        put(
+            &mut w,
+            ch.command,
+            ns,
+            cdr.joint_state(ns, &names, &[], &[], &r.control.torque),
+        )
+        .map_err(e)?;
+        put(&mut w, ch.insoles[0], ns, cdr.multi_array(&f.fsr[..4])).map_err(e)?;
+        put(&mut w, ch.insoles[1], ns, cdr.multi_array(&f.fsr[4..])).map_err(e)?;
+        for c in 0..4 {
+            put(&mut w, ch.cuffs[c], ns, cdr.wrench(ns, &f.wrench[c])).map_err(e)?;
+        }
+        put(
+            &mut w,
+            ch.phase,
+            ns,
+            cdr.multi_array(&[r.phase, r.phase_hat]),
+        )
+        .map_err(e)?;
+        let state = [
+            r.control.weight,
+            f64::from(r.control.refused),
+            f64::from(r.control.saturated),
+            f64::from(f.status),
+            r.host_time,
+        ];
+        put(&mut w, ch.state, ns, cdr.multi_array(&state)).map_err(e)?;
+        ticks += 1;
+        messages += 10;
+    }
+    w.finish().map_err(|e| mcap_err(path, e))?;
+    // Surface write errors the buffered writer would swallow when dropped.
+    std::io::Write::flush(&mut w.into_inner()).map_err(|e| Error::io(path, e))?;
+    Ok((ticks, messages))
+}

@@ -1,0 +1,186 @@
+//! `exobench simulate`: the cohort of a protocol as session recordings.
+//!
+//! For every subject and every trial of the protocol, one simulated session
+//! through the driver, recorded to `subject_XX_cond_YY_run_01.mcap`; plus
+//! `subject_XX_info.yaml` per subject and `condition_YY.yaml` per trial.
+//! Subjects run in parallel; each file depends only on the seed, the subject
+//! and the trial, so the same seed gives the same bytes however the work is
+//! scheduled.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use crate::error::{Error, Result};
+use crate::format::{Condition, SubjectInfo, TrialName};
+use crate::protocol::Protocol;
+use crate::record::{Backpressure, McapRecorder};
+use crate::sim::session::{profile_of, TrialSpec};
+use crate::sim::subject::{cohort, Subject};
+use crate::testbed::{SimTestbed, Testbed};
+
+/// What `simulate` runs.
+#[derive(Debug, Clone)]
+pub struct SimulateOptions {
+    /// The protocol file.
+    pub protocol: PathBuf,
+    /// The simulated testbed file.
+    pub testbed: PathBuf,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Subjects to simulate (default: the protocol's).
+    pub subjects: Option<u32>,
+    /// Seed (default: the testbed's).
+    pub seed: Option<u64>,
+    /// Worker threads.
+    pub workers: usize,
+}
+
+/// What `simulate` wrote.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SimulateSummary {
+    /// Recordings written.
+    pub recordings: Vec<PathBuf>,
+    /// Driver ticks over all sessions.
+    pub ticks: u64,
+    /// Simulated time over all sessions, s.
+    pub simulated_s: f64,
+}
+
+/// One finished session: the recording, its ticks and its simulated duration.
+type Session = (PathBuf, u64, f64);
+/// A subject's sessions, by the subject's index.
+type SubjectRun = (usize, Result<Vec<Session>>);
+
+/// Two-digit identifiers as EUROBENCH files use them.
+pub fn id2(n: u32) -> String {
+    format!("{n:02}")
+}
+
+/// Runs the cohort. `progress(done, total)` is called after each session.
+pub fn simulate(
+    opts: &SimulateOptions,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<SimulateSummary> {
+    let protocol = Protocol::load(&opts.protocol)?;
+    let (mut sim, testbed) = SimTestbed::load(&opts.testbed)?;
+    if let Some(s) = opts.seed {
+        sim.seed = s;
+    }
+    let n = opts.subjects.unwrap_or(protocol.subjects);
+    if n == 0 {
+        return Err(Error::Usage("--subjects must be at least 1".into()));
+    }
+    let subjects = cohort(&sim.population, sim.seed, n, sim.sensors.fsr_gain_sd);
+    std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
+    for (i, trial) in protocol.trials.iter().enumerate() {
+        let params = protocol.controller_of(trial);
+        let c = Condition {
+            controller: params.kind.name().to_owned(),
+            speed_kmh: (trial.speeds_kmh.len() == 1).then(|| trial.speeds_kmh[0]),
+            terrain: trial.terrain.name().to_owned(),
+            protocol_id: protocol.id.clone(),
+            protocol_version: protocol.version.clone(),
+            extra: vec![("trial".into(), trial.id.clone())],
+        };
+        c.write(
+            &opts
+                .out
+                .join(format!("condition_{}.yaml", id2(i as u32 + 1))),
+        )?;
+    }
+    let total = subjects.len() * protocol.trials.len();
+    let done = AtomicUsize::new(0);
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<SubjectRun>> = Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..opts.workers.max(1) {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                let Some(subject) = subjects.get(k) else {
+                    break;
+                };
+                let r = run_subject(&protocol, &sim, &testbed, subject, &opts.out, &|| {
+                    progress(done.fetch_add(1, Ordering::Relaxed) + 1, total)
+                });
+                results
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .push((k, r));
+            });
+        }
+    });
+    let mut all = results.into_inner().unwrap_or_else(|e| e.into_inner());
+    let mut summary = SimulateSummary::default();
+    let mut ok = Vec::new();
+    for (k, r) in all.drain(..) {
+        ok.push((k, r?));
+    }
+    ok.sort_by_key(|(k, _)| *k);
+    for (_, files) in ok {
+        for (p, ticks, secs) in files {
+            summary.recordings.push(p);
+            summary.ticks += ticks;
+            summary.simulated_s += secs;
+        }
+    }
+    Ok(summary)
+}
+
+fn run_subject(
+    protocol: &Protocol,
+    sim: &SimTestbed,
+    testbed: &Testbed,
+    subject: &Subject,
+    out: &Path,
+    step: &dyn Fn(),
+) -> Result<Vec<Session>> {
+    let sid = id2(subject.id);
+    SubjectInfo {
+        id: sid.clone(),
+        age: Some(subject.age),
+        gender: None,
+        height_m: Some((subject.height_m * 1000.0).round() / 1000.0),
+        mass_kg: Some((subject.mass_kg * 10.0).round() / 10.0),
+        leg_length_m: Some((subject.leg_length_m * 1000.0).round() / 1000.0),
+        extra: vec![(
+            "source".into(),
+            format!("exobench virtual cohort, seed {}", sim.seed),
+        )],
+    }
+    .write(&out.join(format!("subject_{sid}_info.yaml")))?;
+    let mut files = Vec::new();
+    for (i, trial) in protocol.trials.iter().enumerate() {
+        let cond = id2(i as u32 + 1);
+        let name = TrialName::new(&sid, &cond, "01", "session", "mcap");
+        let path = out.join(format!("{}.mcap", name.run_prefix()));
+        let params = protocol.controller_of(trial);
+        let spec = TrialSpec {
+            sim,
+            testbed,
+            subject,
+            profile: profile_of(protocol, trial, subject),
+            params,
+            stream: i as u64 + 1,
+        };
+        let meta = BTreeMap::from([
+            ("subject".to_owned(), sid.clone()),
+            ("condition".to_owned(), cond.clone()),
+            ("trial".to_owned(), trial.id.clone()),
+            ("controller".to_owned(), params.kind.name().to_owned()),
+            (
+                "protocol".to_owned(),
+                format!("{} {}", protocol.id, protocol.version),
+            ),
+            ("testbed".to_owned(), testbed.name.clone()),
+            ("seed".to_owned(), sim.seed.to_string()),
+        ]);
+        let mut rec = McapRecorder::create(&path, meta, Backpressure::Block)?;
+        let stats = spec.run(&mut rec)?;
+        let summary = rec.finish()?;
+        files.push((summary.path, stats.ticks, spec.profile.duration()));
+        step();
+    }
+    Ok(files)
+}
