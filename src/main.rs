@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 use exobench::check::{check_file, expand, CheckOptions};
 use exobench::format::{AngleSource, AngleUnit, GaitEvents, Tolerance, TrialName};
+use exobench::ingest::{expand_inputs, ingest_mcap, IngestOptions, Source};
 use exobench::names;
 use exobench::pi::gait::{gait_pi, Pairing};
 use exobench::pi::PiFile;
@@ -76,6 +77,27 @@ enum Command {
         /// Worker threads (default: the machine's cores).
         #[arg(long)]
         workers: Option<usize>,
+    },
+    /// Turn raw recordings (MCAP files, or folders of them) into standardized trials.
+    Ingest {
+        /// Recordings or folders.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// The testbed whose `ingest:` map reads them.
+        #[arg(long, default_value = "testbeds/wearable_walker.yaml")]
+        testbed: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "outputs/standardized")]
+        out: PathBuf,
+        /// Keep every valid message before a cut or corruption, and say where it was.
+        #[arg(long)]
+        salvage: bool,
+        /// Ingest again even when the manifest says nothing changed.
+        #[arg(long)]
+        force: bool,
+        /// Stretches between gaps shorter than this are dropped, s.
+        #[arg(long, default_value_t = 1.0)]
+        min_segment: f64,
     },
     /// Validate standardized or EUROBENCH files (or every file below folders)
     /// and print what each holds, or its errors.
@@ -180,6 +202,68 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 start.elapsed().as_secs_f64()
             );
             Ok(ExitCode::SUCCESS)
+        }
+        Command::Ingest {
+            inputs,
+            testbed,
+            out,
+            salvage,
+            force,
+            min_segment,
+        } => {
+            let src = Source::load(&testbed)?;
+            let files = expand_inputs(&inputs)?;
+            let opts = IngestOptions {
+                out: out.clone(),
+                salvage,
+                force,
+                min_segment_s: min_segment,
+            };
+            let bar = indicatif::ProgressBar::new(files.len() as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {pos}/{len} recordings, {elapsed} (eta {eta})",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            let (mut done, mut fresh, mut failed, mut messages) = (0, 0, 0, 0u64);
+            let start = std::time::Instant::now();
+            for f in &files {
+                match ingest_mcap(f, &src, &opts) {
+                    Ok(r) if r.up_to_date => fresh += 1,
+                    Ok(r) => {
+                        done += 1;
+                        messages += r.messages;
+                        if let Some(cut) = &r.cut {
+                            bar.println(format!("salvaged {}: cut at {cut}", f.display()));
+                        }
+                        let gaps: usize = r.channels.values().map(|c| c.gaps.len()).sum();
+                        if gaps > 0 || r.runs.len() > 1 {
+                            bar.println(format!(
+                                "{}: {gaps} gaps, split into {} runs",
+                                f.display(),
+                                r.runs.len()
+                            ));
+                        }
+                    }
+                    Err(e) => {
+                        failed += 1;
+                        bar.println(format!("ERROR {e}"));
+                    }
+                }
+                bar.inc(1);
+            }
+            bar.finish_and_clear();
+            println!(
+                "{done} ingested ({messages} messages), {fresh} up to date, {failed} failed, into {} in {:.2} s",
+                out.display(),
+                start.elapsed().as_secs_f64()
+            );
+            Ok(if failed == 0 {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
         }
         Command::Check {
             paths,

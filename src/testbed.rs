@@ -161,6 +161,9 @@ pub struct Testbed {
     pub rates: Rates,
     /// Network endpoint of the real device.
     pub network: Network,
+    /// How the device's recordings map onto standardized channels.
+    #[serde(default)]
+    pub ingest: Option<crate::ingest::map::IngestMap>,
 }
 
 /// Range check helper: `key` in `lo..=hi`.

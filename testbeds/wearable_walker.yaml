@@ -56,3 +56,68 @@ network:
   device: 127.0.0.1:50010
   local: 127.0.0.1:50011
   watchdog_ms: 50
+# How this device's recordings become standardized trials: the topics of
+# exobench's own session recordings, which are also those of the ROS 2
+# fixtures (../shared/data/mcap/, written by ../shared/tools/make_ros2_fixture.py);
+# /exo/phase exists only in exobench's recordings.
+ingest:
+  max_gap_s: 0.05
+  time: log_time
+  mcap:
+    - topic: /joint_states
+      unit: rad
+      channels:
+        position[l_hip]: jointAngles.l_hip_y
+        position[l_knee]: jointAngles.l_knee_y
+        position[l_ankle]: jointAngles.l_ankle_y
+        position[r_hip]: jointAngles.r_hip_y
+        position[r_knee]: jointAngles.r_knee_y
+        position[r_ankle]: jointAngles.r_ankle_y
+    - topic: /joint_states
+      unit: N.m
+      channels:
+        effort[l_hip]: jointTorques.l_hip_y
+        effort[l_knee]: jointTorques.l_knee_y
+        effort[r_hip]: jointTorques.r_hip_y
+        effort[r_knee]: jointTorques.r_knee_y
+    - topic: /exo/torque_command
+      unit: N.m
+      channels:
+        effort[l_hip]: jointTorques.l_hip_y_cmd
+        effort[l_knee]: jointTorques.l_knee_y_cmd
+        effort[r_hip]: jointTorques.r_hip_y_cmd
+        effort[r_knee]: jointTorques.r_knee_y_cmd
+    - topic: /insole/left
+      unit: N
+      channels: { "data[0]": insoles.l_heel, "data[1]": insoles.l_met1, "data[2]": insoles.l_met5, "data[3]": insoles.l_toe }
+    - topic: /insole/right
+      unit: N
+      channels: { "data[0]": insoles.r_heel, "data[1]": insoles.r_met1, "data[2]": insoles.r_met5, "data[3]": insoles.r_toe }
+    - topic: /cuff/l_thigh
+      unit: N
+      channels: { wrench.force.x: wrench_l_thigh.force_x, wrench.force.y: wrench_l_thigh.force_y, wrench.force.z: wrench_l_thigh.force_z }
+    - topic: /cuff/l_thigh
+      unit: N.m
+      channels: { wrench.torque.x: wrench_l_thigh.torque_x, wrench.torque.y: wrench_l_thigh.torque_y, wrench.torque.z: wrench_l_thigh.torque_z }
+    - topic: /cuff/l_shin
+      unit: N
+      channels: { wrench.force.x: wrench_l_shin.force_x, wrench.force.y: wrench_l_shin.force_y, wrench.force.z: wrench_l_shin.force_z }
+    - topic: /cuff/l_shin
+      unit: N.m
+      channels: { wrench.torque.x: wrench_l_shin.torque_x, wrench.torque.y: wrench_l_shin.torque_y, wrench.torque.z: wrench_l_shin.torque_z }
+    - topic: /cuff/r_thigh
+      unit: N
+      channels: { wrench.force.x: wrench_r_thigh.force_x, wrench.force.y: wrench_r_thigh.force_y, wrench.force.z: wrench_r_thigh.force_z }
+    - topic: /cuff/r_thigh
+      unit: N.m
+      channels: { wrench.torque.x: wrench_r_thigh.torque_x, wrench.torque.y: wrench_r_thigh.torque_y, wrench.torque.z: wrench_r_thigh.torque_z }
+    - topic: /cuff/r_shin
+      unit: N
+      channels: { wrench.force.x: wrench_r_shin.force_x, wrench.force.y: wrench_r_shin.force_y, wrench.force.z: wrench_r_shin.force_z }
+    - topic: /cuff/r_shin
+      unit: N.m
+      channels: { wrench.torque.x: wrench_r_shin.torque_x, wrench.torque.y: wrench_r_shin.torque_y, wrench.torque.z: wrench_r_shin.torque_z }
+    - topic: /exo/phase
+      unit: "1"
+      optional: true
+      channels: { "data[1]": phase.phase_estimate }

@@ -1,7 +1,7 @@
 //! `exobench simulate`: the cohort of a protocol as session recordings.
 //!
 //! For every subject and every trial of the protocol, one simulated session
-//! through the driver, recorded to `subject_XX_cond_YY_run_01.mcap`; plus
+//! through the driver, recorded to `subject_XX_cond_YY_run_01_session.mcap`; plus
 //! `subject_XX_info.yaml` per subject and `condition_YY.yaml` per trial.
 //! Subjects run in parallel; each file depends only on the seed, the subject
 //! and the trial, so the same seed gives the same bytes however the work is
@@ -154,7 +154,7 @@ fn run_subject(
     for (i, trial) in protocol.trials.iter().enumerate() {
         let cond = id2(i as u32 + 1);
         let name = TrialName::new(&sid, &cond, "01", "session", "mcap");
-        let path = out.join(format!("{}.mcap", name.run_prefix()));
+        let path = out.join(name.to_string());
         let params = protocol.controller_of(trial);
         let spec = TrialSpec {
             sim,

@@ -1,0 +1,164 @@
+//! Putting every channel on the trial's time base.
+//!
+//! Per channel: samples sorted by time (out-of-order ones counted),
+//! duplicated timestamps dropped (the first kept, counted), the rate
+//! estimated from the median step, jitter (standard deviation of the steps
+//! over their median) and gaps (steps longer than `max_gap`) reported.
+//!
+//! The grid runs at the map's rate from the latest first sample to the
+//! earliest last sample of all channels. A grid point gets each channel's
+//! value by linear interpolation between the two samples around it — only if
+//! they are at most `max_gap` apart; otherwise the point is invalid. Runs of
+//! valid points are the output segments: data is never invented across a
+//! gap, the trial is split there instead. Segments shorter than
+//! `min_segment` seconds are dropped and reported.
+
+use crate::ingest::mcap_source::Series;
+
+/// What one channel's timestamps looked like.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ChannelStats {
+    /// Samples read.
+    pub samples: usize,
+    /// Samples whose time was not after the previous one (re-sorted).
+    pub out_of_order: usize,
+    /// Samples dropped for repeating a timestamp.
+    pub duplicates: usize,
+    /// Rate from the median step, Hz.
+    pub rate_hz: f64,
+    /// Standard deviation of the steps over the median step.
+    pub jitter: f64,
+    /// Gaps longer than the limit: (start, end), s.
+    pub gaps: Vec<(f64, f64)>,
+}
+
+/// Sorts and deduplicates a series in place and describes it.
+pub fn prepare(s: &mut Series, max_gap: f64) -> ChannelStats {
+    let n = s.t.len();
+    let mut st = ChannelStats {
+        samples: n,
+        ..ChannelStats::default()
+    };
+    st.out_of_order = s.t.windows(2).filter(|w| w[1] < w[0]).count();
+    if st.out_of_order > 0 {
+        let mut idx: Vec<usize> = (0..n).collect();
+        idx.sort_by(|&a, &b| s.t[a].total_cmp(&s.t[b]));
+        s.t = idx.iter().map(|&i| s.t[i]).collect();
+        s.v = idx.iter().map(|&i| s.v[i]).collect();
+    }
+    let mut keep_t = Vec::with_capacity(n);
+    let mut keep_v = Vec::with_capacity(n);
+    for i in 0..n {
+        if i > 0 && s.t[i] == s.t[i - 1] {
+            st.duplicates += 1;
+            continue;
+        }
+        keep_t.push(s.t[i]);
+        keep_v.push(s.v[i]);
+    }
+    s.t = keep_t;
+    s.v = keep_v;
+    let mut steps: Vec<f64> = s.t.windows(2).map(|w| w[1] - w[0]).collect();
+    for (i, d) in steps.iter().enumerate() {
+        if *d > max_gap {
+            st.gaps.push((s.t[i], s.t[i + 1]));
+        }
+    }
+    if !steps.is_empty() {
+        let mean_all = steps.iter().sum::<f64>() / steps.len() as f64;
+        steps.sort_by(f64::total_cmp);
+        let med = steps[steps.len() / 2];
+        st.rate_hz = if med > 0.0 { 1.0 / med } else { 0.0 };
+        let var = steps.iter().map(|d| (d - mean_all).powi(2)).sum::<f64>() / steps.len() as f64;
+        st.jitter = if med > 0.0 { var.sqrt() / med } else { 0.0 };
+    }
+    st
+}
+
+/// One stretch of valid grid points.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Segment {
+    /// Grid times, s.
+    pub time: Vec<f64>,
+    /// Values per channel, in the order of the input series.
+    pub values: Vec<Vec<f64>>,
+}
+
+/// The grid and what was left out of it.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Aligned {
+    /// Segments kept.
+    pub segments: Vec<Segment>,
+    /// Grid points left out because some channel had a gap there.
+    pub invalid_points: usize,
+    /// Segments dropped as shorter than the minimum: (start, end), s.
+    pub dropped: Vec<(f64, f64)>,
+}
+
+/// Resamples prepared series onto a common grid (see the module docs).
+pub fn resample(series: &[Series], rate: f64, max_gap: f64, min_segment: f64) -> Aligned {
+    let mut out = Aligned::default();
+    if series.is_empty() || series.iter().any(|s| s.t.is_empty()) {
+        return out;
+    }
+    let start = series.iter().map(|s| s.t[0]).fold(f64::MIN, f64::max);
+    let end = series
+        .iter()
+        .map(|s| s.t[s.t.len() - 1])
+        .fold(f64::MAX, f64::min);
+    if end < start {
+        return out;
+    }
+    let n = ((end - start) * rate + 1e-9).floor() as usize + 1;
+    let mut cursor = vec![0usize; series.len()];
+    let mut current: Option<Segment> = None;
+    let mut row = vec![0.0; series.len()];
+    let flush = |seg: Option<Segment>, out: &mut Aligned| {
+        if let Some(s) = seg {
+            let dur = s.time.last().copied().unwrap_or(0.0) - s.time[0];
+            if dur + 0.5 / rate >= min_segment {
+                out.segments.push(s);
+            } else {
+                out.dropped.push((s.time[0], s.time[s.time.len() - 1]));
+            }
+        }
+    };
+    for k in 0..n {
+        // Integer grid: t = start + k / rate, no accumulated rounding.
+        let t = start + k as f64 / rate;
+        let mut valid = true;
+        for (c, s) in series.iter().enumerate() {
+            let i = &mut cursor[c];
+            while *i + 1 < s.t.len() && s.t[*i + 1] <= t {
+                *i += 1;
+            }
+            let (t0, v0) = (s.t[*i], s.v[*i]);
+            if t0 == t || *i + 1 >= s.t.len() {
+                row[c] = v0;
+                valid &= (t - t0).abs() <= 1e-9;
+                continue;
+            }
+            let (t1, v1) = (s.t[*i + 1], s.v[*i + 1]);
+            if t1 - t0 > max_gap || t < t0 {
+                valid = false;
+                continue;
+            }
+            row[c] = v0 + (v1 - v0) * (t - t0) / (t1 - t0);
+        }
+        if valid {
+            let seg = current.get_or_insert_with(|| Segment {
+                time: Vec::new(),
+                values: vec![Vec::new(); series.len()],
+            });
+            seg.time.push(t);
+            for (c, v) in row.iter().enumerate() {
+                seg.values[c].push(*v);
+            }
+        } else {
+            out.invalid_points += 1;
+            flush(current.take(), &mut out);
+        }
+    }
+    flush(current.take(), &mut out);
+    out
+}

@@ -1,0 +1,342 @@
+//! A CDR decoder driven by a parsed `ros2msg` schema.
+//!
+//! A [`Plan`] is compiled once per channel from the schema and the field
+//! paths wanted (`position`, `wrench.force.x`, `data`, `header.stamp.sec`);
+//! decoding a message then walks the bytes, appends wanted numbers (as f64)
+//! and string byte ranges to reused buffers and skips the rest, so decoding
+//! allocates nothing once the buffers have grown. Both byte orders of plain
+//! CDR (XCDR1) are read; alignment counts from the end of the 4-byte
+//! encapsulation header, 8-byte types aligned to 8, as ROS 2 writes them.
+//! Every read is bounds-checked: bytes that do not match the schema are an
+//! error naming the field and the byte offset, never a panic.
+
+use crate::ingest::ros2msg::{Arity, BaseType, Primitive, Registry};
+
+#[derive(Debug, Clone)]
+enum Node {
+    Prim {
+        prim: Primitive,
+        arity: Arity,
+        slot: Slot,
+        path: String,
+    },
+    Msg {
+        fields: Vec<Node>,
+        arity: Arity,
+        path: String,
+    },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Slot {
+    None,
+    Num(usize),
+    Str(usize),
+}
+
+/// Decoded values of one message, buffers reused across messages.
+#[derive(Debug, Clone, Default)]
+pub struct Decoded {
+    /// Numbers of each wanted numeric path, in the order wanted.
+    pub nums: Vec<Vec<f64>>,
+    /// Byte ranges (start, end) in the message of each wanted string path.
+    pub strs: Vec<Vec<(usize, usize)>>,
+}
+
+/// Why a message did not decode.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DecodeError {
+    /// The field being read.
+    pub field: String,
+    /// Byte offset in the message.
+    pub offset: usize,
+    /// What went wrong.
+    pub message: String,
+}
+
+/// A compiled decoder for one message type.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    root: Vec<Node>,
+    /// The wanted paths that exist, with their slot: (path, is_string, index).
+    slots: Vec<(String, bool, usize)>,
+}
+
+fn compile(
+    reg: &Registry,
+    ty: &str,
+    prefix: &str,
+    in_seq: bool,
+    wanted: &[&str],
+    slots: &mut Vec<(String, bool, usize)>,
+    depth: usize,
+) -> Vec<Node> {
+    let mut out = Vec::new();
+    if depth > 32 {
+        return out;
+    }
+    for f in &reg.defs[ty].fields {
+        let path = if prefix.is_empty() {
+            f.name.clone()
+        } else {
+            format!("{prefix}.{}", f.name)
+        };
+        match &f.base {
+            BaseType::Primitive(p) => {
+                let slot = if !in_seq && wanted.contains(&path.as_str()) {
+                    let is_str = matches!(p, Primitive::String | Primitive::WString);
+                    let idx = slots.iter().filter(|s| s.1 == is_str).count();
+                    slots.push((path.clone(), is_str, idx));
+                    if is_str {
+                        Slot::Str(idx)
+                    } else {
+                        Slot::Num(idx)
+                    }
+                } else {
+                    Slot::None
+                };
+                out.push(Node::Prim {
+                    prim: *p,
+                    arity: f.arity,
+                    slot,
+                    path,
+                });
+            }
+            BaseType::Message(m) => {
+                let seq = in_seq || f.arity == Arity::Sequence;
+                let fields = compile(reg, m, &path, seq, wanted, slots, depth + 1);
+                out.push(Node::Msg {
+                    fields,
+                    arity: f.arity,
+                    path,
+                });
+            }
+        }
+    }
+    out
+}
+
+struct Reader<'a> {
+    data: &'a [u8],
+    pos: usize,
+    big_endian: bool,
+}
+
+impl Reader<'_> {
+    fn fail(&self, field: &str, message: &str) -> DecodeError {
+        DecodeError {
+            field: field.to_owned(),
+            offset: self.pos,
+            message: message.to_owned(),
+        }
+    }
+
+    fn align(&mut self, n: usize, field: &str) -> Result<(), DecodeError> {
+        let rel = self.pos - 4;
+        let pad = (n - rel % n) % n;
+        if self.pos + pad > self.data.len() {
+            return Err(self.fail(field, "message ends inside padding"));
+        }
+        self.pos += pad;
+        Ok(())
+    }
+
+    fn take(&mut self, n: usize, field: &str) -> Result<&[u8], DecodeError> {
+        if n > self.data.len() - self.pos {
+            return Err(self.fail(
+                field,
+                &format!(
+                    "message ends: {n} more bytes needed, {} left",
+                    self.data.len() - self.pos
+                ),
+            ));
+        }
+        let s = &self.data[self.pos..self.pos + n];
+        self.pos += n;
+        Ok(s)
+    }
+
+    fn u32(&mut self, field: &str) -> Result<u32, DecodeError> {
+        self.align(4, field)?;
+        let b = self.take(4, field)?;
+        let a = [b[0], b[1], b[2], b[3]];
+        Ok(if self.big_endian {
+            u32::from_be_bytes(a)
+        } else {
+            u32::from_le_bytes(a)
+        })
+    }
+
+    fn prim(&mut self, p: Primitive, field: &str) -> Result<f64, DecodeError> {
+        let n = p.size();
+        self.align(n, field)?;
+        let be = self.big_endian;
+        let b = self.take(n, field)?;
+        macro_rules! num {
+            ($t:ty, $n:expr) => {{
+                let mut a = [0u8; $n];
+                a.copy_from_slice(b);
+                (if be {
+                    <$t>::from_be_bytes(a)
+                } else {
+                    <$t>::from_le_bytes(a)
+                }) as f64
+            }};
+        }
+        Ok(match p {
+            Primitive::Bool | Primitive::U8 => f64::from(b[0]),
+            Primitive::I8 => f64::from(b[0] as i8),
+            Primitive::I16 => num!(i16, 2),
+            Primitive::U16 => num!(u16, 2),
+            Primitive::I32 => num!(i32, 4),
+            Primitive::U32 => num!(u32, 4),
+            Primitive::I64 => num!(i64, 8),
+            Primitive::U64 => num!(u64, 8),
+            Primitive::F32 => num!(f32, 4),
+            Primitive::F64 => num!(f64, 8),
+            Primitive::String | Primitive::WString => unreachable!("strings are read by string()"),
+        })
+    }
+
+    fn string(&mut self, p: Primitive, field: &str) -> Result<(usize, usize), DecodeError> {
+        let len = self.u32(field)? as usize;
+        let unit = if p == Primitive::WString { 4 } else { 1 };
+        let start = self.pos;
+        let bytes = len
+            .checked_mul(unit)
+            .ok_or_else(|| self.fail(field, "string length overflows"))?;
+        self.take(bytes, field)?;
+        // Drop the terminating null of a plain string.
+        let end = if p == Primitive::String && len > 0 && self.data[self.pos - 1] == 0 {
+            self.pos - 1
+        } else {
+            self.pos
+        };
+        Ok((start, end))
+    }
+
+    fn count(&mut self, arity: Arity, field: &str) -> Result<usize, DecodeError> {
+        Ok(match arity {
+            Arity::Single => 1,
+            Arity::Fixed(n) => n,
+            Arity::Sequence => {
+                let n = self.u32(field)? as usize;
+                // Each element takes at least one byte: a larger count is corrupt.
+                if n > self.data.len() - self.pos {
+                    return Err(self.fail(
+                        field,
+                        &format!(
+                            "sequence of {n} elements in {} bytes",
+                            self.data.len() - self.pos
+                        ),
+                    ));
+                }
+                n
+            }
+        })
+    }
+}
+
+impl Plan {
+    /// Compiles a decoder for the registry's root type, collecting `wanted` paths.
+    pub fn new(reg: &Registry, wanted: &[&str]) -> Plan {
+        let mut slots = Vec::new();
+        let root = compile(reg, &reg.root, "", false, wanted, &mut slots, 0);
+        Plan { root, slots }
+    }
+
+    /// Index of a wanted numeric path in [`Decoded::nums`], if the type has it.
+    pub fn num_slot(&self, path: &str) -> Option<usize> {
+        self.slots.iter().find(|s| s.0 == path && !s.1).map(|s| s.2)
+    }
+
+    /// Index of a wanted string path in [`Decoded::strs`], if the type has it.
+    pub fn str_slot(&self, path: &str) -> Option<usize> {
+        self.slots.iter().find(|s| s.0 == path && s.1).map(|s| s.2)
+    }
+
+    /// Decodes one CDR message into `out` (cleared first).
+    pub fn decode(&self, data: &[u8], out: &mut Decoded) -> Result<(), DecodeError> {
+        let n_num = self.slots.iter().filter(|s| !s.1).count();
+        let n_str = self.slots.len() - n_num;
+        out.nums.resize_with(n_num, Vec::new);
+        out.strs.resize_with(n_str, Vec::new);
+        out.nums.iter_mut().for_each(Vec::clear);
+        out.strs.iter_mut().for_each(Vec::clear);
+        if data.len() < 4 {
+            return Err(DecodeError {
+                field: String::new(),
+                offset: 0,
+                message: "shorter than the CDR encapsulation header".into(),
+            });
+        }
+        let big_endian = match data[1] {
+            0x00 | 0x02 => true,
+            0x01 | 0x03 => false,
+            other => {
+                return Err(DecodeError {
+                    field: String::new(),
+                    offset: 1,
+                    message: format!("unknown CDR encapsulation kind {other:#04x}"),
+                })
+            }
+        };
+        let mut r = Reader {
+            data,
+            pos: 4,
+            big_endian,
+        };
+        walk(&self.root, &mut r, out)
+    }
+}
+
+fn walk(nodes: &[Node], r: &mut Reader<'_>, out: &mut Decoded) -> Result<(), DecodeError> {
+    for n in nodes {
+        match n {
+            Node::Prim {
+                prim,
+                arity,
+                slot,
+                path,
+            } => {
+                let count = r.count(*arity, path)?;
+                match prim {
+                    Primitive::String | Primitive::WString => {
+                        for _ in 0..count {
+                            let range = r.string(*prim, path)?;
+                            if let Slot::Str(i) = slot {
+                                out.strs[*i].push(range);
+                            }
+                        }
+                    }
+                    p => {
+                        if let Slot::Num(i) = slot {
+                            for _ in 0..count {
+                                let v = r.prim(*p, path)?;
+                                out.nums[*i].push(v);
+                            }
+                        } else if count > 0 {
+                            // Skip without converting: align once, then the elements are contiguous.
+                            r.align(p.size(), path)?;
+                            let bytes = count
+                                .checked_mul(p.size())
+                                .ok_or_else(|| r.fail(path, "array too large"))?;
+                            r.take(bytes, path)?;
+                        }
+                    }
+                }
+            }
+            Node::Msg {
+                fields,
+                arity,
+                path,
+            } => {
+                let count = r.count(*arity, path)?;
+                for _ in 0..count {
+                    walk(fields, r, out)?;
+                }
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,253 @@
+//! The map from a source's topics (or columns) to standardized channels, as
+//! it stands in a testbed's `ingest:` section.
+//!
+//! ```yaml
+//! ingest:
+//!   rate_hz: 100            # the standardized grid (default: the testbed's log rate)
+//!   max_gap_s: 0.05         # no interpolation across a longer gap: the run is split there
+//!   time: log_time          # or `header`: the message's header.stamp
+//!   mcap:
+//!     - topic: /joint_states
+//!       unit: rad
+//!       channels:
+//!         position[l_hip]: jointAngles.l_hip_y     # element named l_hip of `name`
+//!         position[l_knee]: jointAngles.l_knee_y
+//!     - topic: /insole/left
+//!       unit: N
+//!       channels:
+//!         data[0]: insoles.l_heel                  # element 0
+//!     - topic: /cuff/l_thigh
+//!       unit: N
+//!       channels:
+//!         wrench.force.x: wrench_l_thigh.force_x   # a scalar field
+//!         wrench.force.z: -wrench_l_thigh.force_z  # a leading `-` flips the sign
+//! ```
+//!
+//! Selectors: `path` (a scalar field), `path[i]` (element i), `path[name]`
+//! (the element whose entry in the message's `name` array, or the array named
+//! by `names:`, is `name`). Targets: `<type>.<column>` of the standardized
+//! files. Units: `rad`, `deg`, `N`, `kN`, `N.m`, `N.mm`, `1` (as is).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::Deserialize;
+
+use crate::error::{Error, Result};
+use crate::format::trial::FileKind;
+
+/// Physical unit of a source value and its factor to the standardized unit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+pub enum Unit {
+    /// Radians → degrees.
+    #[serde(rename = "rad")]
+    Rad,
+    /// Degrees.
+    #[serde(rename = "deg")]
+    Deg,
+    /// Newtons.
+    #[serde(rename = "N")]
+    Newton,
+    /// Kilonewtons → N.
+    #[serde(rename = "kN")]
+    KiloNewton,
+    /// Newton metres.
+    #[serde(rename = "N.m")]
+    NewtonMetre,
+    /// Newton millimetres → N.m.
+    #[serde(rename = "N.mm")]
+    NewtonMillimetre,
+    /// Dimensionless, as is.
+    #[serde(rename = "1")]
+    One,
+}
+
+impl Unit {
+    /// Factor to the standardized unit (deg, N, N.m).
+    pub fn factor(self) -> f64 {
+        match self {
+            Unit::Rad => 180.0 / std::f64::consts::PI,
+            Unit::KiloNewton => 1000.0,
+            Unit::NewtonMillimetre => 0.001,
+            Unit::Deg | Unit::Newton | Unit::NewtonMetre | Unit::One => 1.0,
+        }
+    }
+}
+
+/// Which timestamp a message's sample takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum TimeSource {
+    /// The MCAP record's log time.
+    #[default]
+    LogTime,
+    /// The message's `header.stamp`.
+    Header,
+}
+
+/// One topic's entry.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TopicMap {
+    /// The topic.
+    pub topic: String,
+    /// Unit of every value this entry maps.
+    pub unit: Unit,
+    /// String array that names the elements of `path[name]` selectors. Default `name`.
+    #[serde(default)]
+    pub names: Option<String>,
+    /// Selector → target.
+    pub channels: BTreeMap<String, String>,
+    /// A recording without this topic is still complete (e.g. φ̂ exists only
+    /// when an estimator ran). Default false.
+    #[serde(default)]
+    pub optional: bool,
+}
+
+/// The `ingest:` section of a testbed.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IngestMap {
+    /// Output rate, Hz; default the testbed's log rate.
+    #[serde(default)]
+    pub rate_hz: Option<f64>,
+    /// Largest gap bridged by interpolation, s. Default 0.05.
+    #[serde(default = "default_gap")]
+    pub max_gap_s: f64,
+    /// Timestamp used.
+    #[serde(default)]
+    pub time: TimeSource,
+    /// MCAP topics.
+    #[serde(default)]
+    pub mcap: Vec<TopicMap>,
+}
+
+fn default_gap() -> f64 {
+    0.05
+}
+
+/// How a selector picks a value out of a decoded field.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Pick {
+    /// The field's only value.
+    Scalar,
+    /// Element by position.
+    Index(usize),
+    /// Element by name.
+    Name(String),
+}
+
+/// A parsed channel: field path, pick, target file kind and column, sign.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Channel {
+    /// Field path in the message.
+    pub field: String,
+    /// Which element.
+    pub pick: Pick,
+    /// Target file kind.
+    pub kind: FileKind,
+    /// Target column.
+    pub column: String,
+    /// Factor: unit conversion times sign.
+    pub factor: f64,
+}
+
+/// Parses `position[l_hip]` into (`position`, Name("l_hip")).
+pub fn parse_selector(s: &str) -> Option<(String, Pick)> {
+    let s = s.trim();
+    match s.find('[') {
+        None => (!s.is_empty()).then(|| (s.to_owned(), Pick::Scalar)),
+        Some(b) => {
+            let inner = s[b + 1..].strip_suffix(']')?.trim();
+            let field = s[..b].trim();
+            if field.is_empty() || inner.is_empty() {
+                return None;
+            }
+            let pick = match inner.parse::<usize>() {
+                Ok(i) => Pick::Index(i),
+                Err(_) => Pick::Name(inner.to_owned()),
+            };
+            Some((field.to_owned(), pick))
+        }
+    }
+}
+
+impl TopicMap {
+    /// The entry's channels, parsed and checked; `key` names the entry in errors.
+    pub fn parsed(&self, path: &Path, key: &str) -> Result<Vec<Channel>> {
+        let mut out = Vec::new();
+        for (sel, target) in &self.channels {
+            let at = format!("{key}.channels.{sel}");
+            let (field, pick) = parse_selector(sel).ok_or_else(|| {
+                Error::in_field(
+                    path,
+                    &at,
+                    "not a selector (`path`, `path[i]` or `path[name]`)",
+                )
+            })?;
+            let (sign, target) = match target.trim().strip_prefix('-') {
+                Some(t) => (-1.0, t.trim()),
+                None => (1.0, target.trim()),
+            };
+            let (ty, column) = target.split_once('.').ok_or_else(|| {
+                Error::in_field(
+                    path,
+                    &at,
+                    format!("target `{target}` is not `<type>.<column>`"),
+                )
+            })?;
+            let kind = FileKind::from_type(ty).ok_or_else(|| {
+                Error::in_field(path, &at, format!("`{ty}` is not a standardized file type"))
+            })?;
+            let known = kind
+                .required()
+                .iter()
+                .chain(kind.optional())
+                .any(|c| *c == column);
+            if !known {
+                return Err(Error::in_field(
+                    path,
+                    &at,
+                    format!(
+                        "`{column}` is not a column of {ty} ({})",
+                        kind.required().join(", ")
+                    ),
+                ));
+            }
+            out.push(Channel {
+                field,
+                pick,
+                kind,
+                column: column.to_owned(),
+                factor: sign * self.unit.factor(),
+            });
+        }
+        Ok(out)
+    }
+}
+
+impl IngestMap {
+    /// Checks the map: values in range, selectors and targets valid, each
+    /// target mapped once.
+    pub fn validate(&self, path: &Path) -> Result<()> {
+        if let Some(r) = self.rate_hz {
+            crate::testbed::in_range(path, "ingest.rate_hz", r, 1.0, 10_000.0)?;
+        }
+        crate::testbed::in_range(path, "ingest.max_gap_s", self.max_gap_s, 0.0, 10.0)?;
+        let mut seen = BTreeMap::new();
+        for (i, t) in self.mcap.iter().enumerate() {
+            let key = format!("ingest.mcap[{i}]");
+            for c in t.parsed(path, &key)? {
+                let target = format!("{}.{}", c.kind.type_name(), c.column);
+                if let Some(prev) = seen.insert(target.clone(), key.clone()) {
+                    return Err(Error::in_field(
+                        path,
+                        &key,
+                        format!("`{target}` is already mapped by {prev}"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,448 @@
+//! Ingestion: raw trial logs into standardized trials (`exobench ingest`).
+//!
+//! Read first: this file (the pipeline), then [`map`] (the testbed's map
+//! from topics to standardized channels), [`mcap_source`] (streaming MCAP
+//! reading), [`ros2msg`] and [`cdr`] (decoding from the stored schema) and
+//! [`align`] (the common time base, gaps, jitter).
+//!
+//! For each recording: read the mapped channels, put them on the testbed's
+//! grid, split at gaps longer than the limit, derive the ground-truth phase
+//! and gait events from the insoles (the testbed's contact thresholds), and
+//! write the standardized files and a manifest — every file to a temporary
+//! name, then renamed. The manifest records the input's and the testbed's
+//! SHA-256 and the tool version; a second run on unchanged inputs finds them
+//! equal and does nothing. Inputs are only read.
+
+pub mod align;
+pub mod cdr;
+pub mod map;
+pub mod mcap_source;
+pub mod ros2msg;
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+use sha2::{Digest, Sha256};
+
+use crate::error::{Error, Result};
+use crate::format::atomic::write_atomic;
+use crate::format::events::GaitEvents;
+use crate::format::info::quote;
+use crate::format::number::fmt_f64;
+use crate::format::trial::{write_standard, FileKind};
+use crate::format::yaml::Yaml;
+use crate::format::{Table, TrialName};
+use crate::ingest::align::{prepare, resample, ChannelStats, Segment};
+use crate::ingest::map::IngestMap;
+use crate::names;
+use crate::phase::InsolePhase;
+use crate::testbed::Testbed;
+
+/// What ingestion needs of a testbed.
+#[derive(Debug, Clone)]
+pub struct Source {
+    /// The testbed file.
+    pub path: PathBuf,
+    /// Its SHA-256.
+    pub sha256: String,
+    /// Testbed name.
+    pub name: String,
+    /// The map.
+    pub map: IngestMap,
+    /// Output rate, Hz.
+    pub rate_hz: f64,
+    /// Insole contact thresholds (on, off), N.
+    pub contact: (f64, f64),
+}
+
+impl Source {
+    /// Loads a device testbed with an `ingest:` section.
+    pub fn load(path: &Path) -> Result<Self> {
+        let t = Testbed::load(path)?;
+        let map = t
+            .ingest
+            .clone()
+            .ok_or_else(|| Error::in_field(path, "ingest", "this testbed has no `ingest:` map"))?;
+        Ok(Source {
+            path: path.to_path_buf(),
+            sha256: sha256_file(path)?,
+            name: t.name.clone(),
+            rate_hz: map.rate_hz.unwrap_or(f64::from(t.rates.log_hz)),
+            contact: (t.insoles.contact_on_n, t.insoles.contact_off_n),
+            map,
+        })
+    }
+}
+
+/// Options of `exobench ingest`.
+#[derive(Debug, Clone, Default)]
+pub struct IngestOptions {
+    /// Output folder.
+    pub out: PathBuf,
+    /// Keep what precedes a cut or corruption instead of failing.
+    pub salvage: bool,
+    /// Ingest again even if the manifest says nothing changed.
+    pub force: bool,
+    /// Segments shorter than this are dropped, s.
+    pub min_segment_s: f64,
+}
+
+/// What ingesting one recording did.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct IngestReport {
+    /// The input.
+    pub input: PathBuf,
+    /// Nothing to do: the outputs match the inputs already.
+    pub up_to_date: bool,
+    /// Run prefixes written (one per segment).
+    pub runs: Vec<String>,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// Messages in the recording.
+    pub messages: u64,
+    /// Where a salvaged recording was cut.
+    pub cut: Option<String>,
+    /// Per standardized channel (`type.column`): timestamp statistics.
+    pub channels: BTreeMap<String, ChannelStats>,
+    /// Grid points left out at gaps.
+    pub invalid_points: usize,
+    /// Segments too short to keep: (start, end), s.
+    pub dropped: Vec<(f64, f64)>,
+}
+
+/// SHA-256 of a file, hex.
+pub fn sha256_file(path: &Path) -> Result<String> {
+    let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut h = Sha256::new();
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = f.read(&mut buf).map_err(|e| Error::io(path, e))?;
+        if n == 0 {
+            break;
+        }
+        h.update(&buf[..n]);
+    }
+    Ok(h.finalize()
+        .iter()
+        .fold(String::with_capacity(64), |mut s, b| {
+            let _ = write!(s, "{b:02x}");
+            s
+        }))
+}
+
+/// The run prefix for a recording: its EUROBENCH name, or subject and
+/// condition from its metadata, or its file stem.
+fn prefix_of(input: &Path, metadata: &BTreeMap<String, String>) -> TrialName {
+    let file = input
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    if let Ok(n) = TrialName::parse(&file) {
+        if n.subject.is_some() || n.condition.is_some() {
+            return n;
+        }
+    }
+    if let (Some(s), Some(c)) = (metadata.get("subject"), metadata.get("condition")) {
+        return TrialName::new(s, c, "01", "session", "mcap");
+    }
+    let stem = input
+        .file_stem()
+        .map(|n| n.to_string_lossy().replace('_', "-"))
+        .unwrap_or_default();
+    TrialName {
+        subject: None,
+        condition: Some(stem),
+        run: Some("01".into()),
+        kind: "session".into(),
+        ext: "mcap".into(),
+    }
+}
+
+fn manifest_path(out: &Path, name: &TrialName) -> PathBuf {
+    out.join(format!("{}_manifest.yaml", name.run_prefix()))
+}
+
+fn up_to_date(manifest: &Path, input_sha: &str, src: &Source) -> bool {
+    let Ok(doc) = Yaml::read(manifest) else {
+        return false;
+    };
+    let get = |k: &str| doc.get(k).and_then(Yaml::as_text).unwrap_or_default();
+    get("input_sha256") == input_sha
+        && get("testbed_sha256") == src.sha256
+        && get("tool_version") == env!("CARGO_PKG_VERSION")
+}
+
+/// Ingests one MCAP recording.
+pub fn ingest_mcap(input: &Path, src: &Source, opts: &IngestOptions) -> Result<IngestReport> {
+    let input_sha = sha256_file(input)?;
+    let mut report = IngestReport {
+        input: input.to_path_buf(),
+        ..IngestReport::default()
+    };
+    // The manifest's name needs the metadata only for files with no EUROBENCH name.
+    let quick = prefix_of(input, &BTreeMap::new());
+    if !opts.force && up_to_date(&manifest_path(&opts.out, &quick), &input_sha, src) {
+        report.up_to_date = true;
+        return Ok(report);
+    }
+    let mut data = mcap_source::read_mcap(input, &src.map, &src.path, opts.salvage)?;
+    let name = prefix_of(input, &data.metadata);
+    report.messages = data.messages;
+    report.cut = data.cut.clone();
+    for (c, s) in data.channels.iter().zip(data.series.iter_mut()) {
+        let key = format!("{}.{}", c.kind.type_name(), c.column);
+        report.channels.insert(key, prepare(s, src.map.max_gap_s));
+    }
+    if let Some((key, _)) = report.channels.iter().find(|(_, s)| s.samples < 2) {
+        return Err(Error::in_field(
+            input,
+            key.as_str(),
+            "fewer than 2 samples: nothing to put on a time base",
+        ));
+    }
+    let aligned = resample(
+        &data.series,
+        src.rate_hz,
+        src.map.max_gap_s,
+        opts.min_segment_s.max(0.0),
+    );
+    report.invalid_points = aligned.invalid_points;
+    report.dropped = aligned.dropped.clone();
+    if aligned.segments.is_empty() {
+        return Err(Error::in_field(
+            input,
+            "",
+            "no stretch of the recording has every mapped channel without a gap",
+        ));
+    }
+    let multi = aligned.segments.len() > 1;
+    for (k, seg) in aligned.segments.iter().enumerate() {
+        let mut run = name.clone();
+        if multi {
+            run.run = Some(format!(
+                "{}-{}",
+                name.run.clone().unwrap_or_else(|| "01".into()),
+                k + 1
+            ));
+        }
+        report
+            .files
+            .extend(write_segment(&opts.out, &run, seg, &data.channels, src)?);
+        report.runs.push(run.run_prefix());
+    }
+    let manifest = manifest_text(input, &input_sha, src, &data, &report);
+    let mpath = manifest_path(&opts.out, &name);
+    write_atomic(&mpath, manifest.as_bytes())?;
+    report.files.push(mpath);
+    Ok(report)
+}
+
+fn write_segment(
+    out: &Path,
+    run: &TrialName,
+    seg: &Segment,
+    channels: &[map::Channel],
+    src: &Source,
+) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    // Group the channels by standardized file.
+    let mut kinds: Vec<FileKind> = Vec::new();
+    for c in channels {
+        if !kinds.contains(&c.kind) {
+            kinds.push(c.kind.clone());
+        }
+    }
+    let column = |kind: &FileKind, col: &str| {
+        channels
+            .iter()
+            .position(|c| &c.kind == kind && c.column == col)
+            .map(|i| &seg.values[i])
+    };
+    let mut insoles: Option<Vec<[f64; 8]>> = None;
+    for kind in &kinds {
+        if *kind == FileKind::Phase {
+            continue;
+        }
+        let mut t = Table {
+            time: seg.time.clone(),
+            ..Table::default()
+        };
+        for col in kind.required() {
+            let v = column(kind, col).ok_or_else(|| {
+                Error::in_field(
+                    &src.path,
+                    "ingest",
+                    format!(
+                        "{} needs `{col}`, which the map does not give",
+                        kind.type_name()
+                    ),
+                )
+            })?;
+            t.columns.push((*col).to_owned());
+            t.data.push(v.clone());
+        }
+        if *kind == FileKind::Insoles {
+            insoles = Some(
+                (0..seg.time.len())
+                    .map(|i| std::array::from_fn(|k| t.data[k][i]))
+                    .collect(),
+            );
+        }
+        let p = out.join(run.with_kind(&kind.type_name(), "csv").to_string());
+        write_standard(&p, kind, &t)?;
+        files.push(p);
+    }
+    if let Some(fsr) = insoles {
+        let mut det = InsolePhase::new(src.contact.0, src.contact.1);
+        let mut ev = GaitEvents::default();
+        let mut phase = Vec::with_capacity(fsr.len());
+        for (i, f) in fsr.iter().enumerate() {
+            let s = det.update(seg.time[i], f);
+            phase.push(s.phase);
+            // The first sample only sets the initial contact state.
+            if i > 0 {
+                for e in s.events.iter().flatten() {
+                    let list = match (e.side, e.kind) {
+                        (crate::format::Side::Left, crate::format::EventKind::HeelStrike) => {
+                            &mut ev.l_heel_strike
+                        }
+                        (crate::format::Side::Left, crate::format::EventKind::ToeOff) => {
+                            &mut ev.l_toe_off
+                        }
+                        (crate::format::Side::Right, crate::format::EventKind::HeelStrike) => {
+                            &mut ev.r_heel_strike
+                        }
+                        (crate::format::Side::Right, crate::format::EventKind::ToeOff) => {
+                            &mut ev.r_toe_off
+                        }
+                    };
+                    list.push(e.time);
+                }
+            }
+        }
+        let mut t = Table {
+            time: seg.time.clone(),
+            columns: vec![names::PHASE.into()],
+            data: vec![phase],
+        };
+        if let Some(est) = column(&FileKind::Phase, names::PHASE_ESTIMATE) {
+            t.columns.push(names::PHASE_ESTIMATE.into());
+            t.data
+                .push(est.iter().map(|x| x.clamp(-1.0, 1.0)).collect());
+        }
+        let p = out.join(run.with_kind(names::TYPE_PHASE, "csv").to_string());
+        write_standard(&p, &FileKind::Phase, &t)?;
+        files.push(p);
+        let p = out.join(run.with_kind(names::TYPE_GAIT_EVENTS, "yaml").to_string());
+        ev.write(&p)?;
+        files.push(p);
+    }
+    Ok(files)
+}
+
+fn manifest_text(
+    input: &Path,
+    sha: &str,
+    src: &Source,
+    data: &mcap_source::McapData,
+    r: &IngestReport,
+) -> String {
+    let mut s = String::new();
+    let size = std::fs::metadata(input).map(|m| m.len()).unwrap_or(0);
+    let _ = writeln!(s, "tool: exobench");
+    let _ = writeln!(s, "tool_version: '{}'", env!("CARGO_PKG_VERSION"));
+    let _ = writeln!(s, "input: {}", quote(&input.display().to_string()));
+    let _ = writeln!(s, "input_bytes: {size}");
+    let _ = writeln!(s, "input_sha256: '{sha}'");
+    let _ = writeln!(s, "testbed: {}", quote(&src.path.display().to_string()));
+    let _ = writeln!(s, "testbed_name: {}", quote(&src.name));
+    let _ = writeln!(s, "testbed_sha256: '{}'", src.sha256);
+    let _ = writeln!(s, "rate_hz: {}", fmt_f64(src.rate_hz));
+    let _ = writeln!(s, "max_gap_s: {}", fmt_f64(src.map.max_gap_s));
+    let _ = writeln!(
+        s,
+        "interpolation: linear between the two samples around each grid point, none across a gap"
+    );
+    let _ = writeln!(s, "messages: {}", data.messages);
+    if let Some(ns) = data.start_ns {
+        let _ = writeln!(s, "start_ns: {ns}");
+    }
+    let _ = writeln!(
+        s,
+        "cut: {}",
+        data.cut
+            .as_deref()
+            .map(quote)
+            .unwrap_or_else(|| "null".into())
+    );
+    let _ = writeln!(s, "metadata:");
+    for (k, v) in &data.metadata {
+        let _ = writeln!(s, "  {}: {}", quote(k), quote(v));
+    }
+    let _ = writeln!(s, "topics:");
+    for (t, i) in &data.topics {
+        let _ = writeln!(
+            s,
+            "  {}: {{schema: {}, encoding: {}, messages: {}}}",
+            quote(t),
+            quote(&i.schema),
+            quote(&i.encoding),
+            i.messages
+        );
+    }
+    let _ = writeln!(s, "channels:");
+    for (c, st) in &r.channels {
+        let gaps: Vec<String> = st
+            .gaps
+            .iter()
+            .map(|(a, b)| format!("[{}, {}]", fmt_f64(*a), fmt_f64(*b)))
+            .collect();
+        let _ = writeln!(
+            s,
+            "  {c}: {{samples: {}, rate_hz: {:.3}, jitter: {:.4}, duplicates: {}, out_of_order: {}, gaps: [{}]}}",
+            st.samples, st.rate_hz, st.jitter, st.duplicates, st.out_of_order, gaps.join(", ")
+        );
+    }
+    let _ = writeln!(s, "invalid_grid_points: {}", r.invalid_points);
+    let dropped: Vec<String> = r
+        .dropped
+        .iter()
+        .map(|(a, b)| format!("[{}, {}]", fmt_f64(*a), fmt_f64(*b)))
+        .collect();
+    let _ = writeln!(s, "dropped_segments: [{}]", dropped.join(", "));
+    let _ = writeln!(s, "runs: [{}]", r.runs.join(", "));
+    let _ = writeln!(s, "outputs:");
+    for f in &r.files {
+        let _ = writeln!(
+            s,
+            "  - {}",
+            quote(
+                &f.file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default()
+            )
+        );
+    }
+    s
+}
+
+/// The recordings below `inputs`: files as given, folders searched for `.mcap`.
+pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in inputs {
+        if p.is_dir() {
+            let mut v: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| Error::io(p, e))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| f.extension().is_some_and(|e| e == "mcap"))
+                .collect();
+            v.sort();
+            out.extend(v);
+        } else {
+            out.push(p.clone());
+        }
+    }
+    Ok(out)
+}
