@@ -9,7 +9,10 @@ use std::io::Read;
 use std::path::Path;
 
 use mcap::records::Record;
-use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader};
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+
+/// Largest record (or decompressed chunk) accepted, bytes.
+pub const RECORD_LIMIT: usize = 256 << 20;
 
 use crate::error::{Error, Place, Result};
 use crate::ingest::cdr::{Decoded, Plan};
@@ -91,7 +94,16 @@ fn mcap_error(path: &Path, at: u64, e: &mcap::McapError) -> Error {
 /// ends the reading, keeps everything before it and says where it was.
 pub fn read_mcap(path: &Path, map: &IngestMap, map_file: &Path, salvage: bool) -> Result<McapData> {
     let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut reader = LinearReader::new();
+    // CRCs are checked (a damaged chunk is an error, not garbage), and no
+    // record may claim more than RECORD_LIMIT bytes, so a corrupt length
+    // cannot make the reader allocate without bound.
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_prevalidate_chunk_crcs(true)
+            .with_validate_data_section_crc(true)
+            .with_validate_summary_section_crc(true)
+            .with_record_length_limit(RECORD_LIMIT),
+    );
     let mut data = McapData::default();
     let mut schemas: BTreeMap<u16, (String, String, Vec<u8>)> = BTreeMap::new();
     let mut states: BTreeMap<u16, ChannelState> = BTreeMap::new();

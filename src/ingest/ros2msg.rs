@@ -165,10 +165,7 @@ impl Registry {
                 continue;
             }
             if line.chars().all(|c| c == '=') && line.len() >= 3 {
-                defs.insert(
-                    std::mem::take(&mut current),
-                    std::mem::take(&mut def),
-                );
+                defs.insert(std::mem::take(&mut current), std::mem::take(&mut def));
                 continue;
             }
             if let Some(name) = line.strip_prefix("MSG:") {

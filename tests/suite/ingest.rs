@@ -1,0 +1,398 @@
+//! Ingestion of MCAP recordings into standardized trials.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use exobench::control::{ControllerKind, ControllerParams};
+use exobench::driver::{BufferRecorder, Recorder, TickRecord};
+use exobench::format::{read_csv, GaitEvents, TimeColumn};
+use exobench::ingest::{ingest_mcap, sha256_file, IngestOptions, Source};
+use exobench::protocol::SpeedProfile;
+use exobench::record::{Backpressure, McapRecorder};
+use exobench::sim::session::TrialSpec;
+use exobench::sim::subject::cohort;
+use exobench::testbed::SimTestbed;
+use proptest::prelude::*;
+
+use super::common::{shared_data, tmp, write};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn source() -> Source {
+    Source::load(&root().join("testbeds/wearable_walker.yaml")).unwrap()
+}
+
+fn opts(out: &Path) -> IngestOptions {
+    IngestOptions {
+        out: out.to_path_buf(),
+        salvage: false,
+        force: false,
+        min_segment_s: 1.0,
+    }
+}
+
+fn column(path: &Path, name: &str) -> Vec<f64> {
+    let f = read_csv(path, TimeColumn::Required).unwrap();
+    f.table
+        .column(name)
+        .unwrap_or_else(|| panic!("{}: no {name}", path.display()))
+        .to_vec()
+}
+
+/// The generator's angle curves (`../shared/tools/make_ros2_fixture.py`), in degrees.
+fn fixture_angles(p: f64) -> [f64; 3] {
+    let w = std::f64::consts::TAU * p;
+    let hip = 10.0 + 20.0 * w.cos();
+    let knee = if p > 0.55 {
+        5.0 + 30.0 * (std::f64::consts::TAU * (p - 0.55) / 0.9).sin().max(0.0)
+    } else {
+        5.0 + 8.0 * (w * 2.2).sin().powi(2)
+    };
+    let ankle = -5.0 + 10.0 * (w + 0.6).sin();
+    [hip, knee, ankle]
+}
+
+#[test]
+fn decodes_the_python_writers_fixtures() {
+    let Some(data) = shared_data() else { return };
+    for (file, stem, n) in [
+        (
+            "ros2_walking_10s_100hz.mcap",
+            "ros2-walking-10s-100hz",
+            1000,
+        ),
+        (
+            "ros2_walking_2s_1khz_lz4.mcap",
+            "ros2-walking-2s-1khz-lz4",
+            200,
+        ),
+    ] {
+        let out = tmp();
+        let r = ingest_mcap(&data.join("mcap").join(file), &source(), &opts(out.path())).unwrap();
+        assert_eq!(r.messages, if n == 1000 { 8000 } else { 16000 });
+        let p = |kind: &str| out.path().join(format!("cond_{stem}_run_01_{kind}.csv"));
+        let t = read_csv(&p("jointAngles"), TimeColumn::Required)
+            .unwrap()
+            .table;
+        assert_eq!(t.len(), n, "{file}");
+        for (i, &time) in t.time.iter().enumerate() {
+            let (pl, pr) = (
+                (time / 1.2).rem_euclid(1.0),
+                (time / 1.2 + 0.5).rem_euclid(1.0),
+            );
+            let want = [fixture_angles(pl), fixture_angles(pr)].concat();
+            for (c, w) in want.iter().enumerate() {
+                assert!(
+                    (t.data[c][i] - w).abs() < 1e-9,
+                    "{file} {} at {time}: {} vs {w}",
+                    t.columns[c],
+                    t.data[c][i]
+                );
+            }
+            // Commanded torque = 3 q_hip, 2 q_knee in the generator (rad).
+            let cmd = column(&p("jointTorques"), "l_hip_y_cmd");
+            assert!((cmd[i] - 3.0 * want[0].to_radians()).abs() < 1e-9);
+        }
+        // Cuff: force z = 10 sin(2πt/1.2 + k), force x = 0.1 fz, torque y = 0.01 fz.
+        let fz = column(&p("wrench_r_thigh"), "force_z");
+        let fx = column(&p("wrench_r_thigh"), "force_x");
+        let ty = column(&p("wrench_r_thigh"), "torque_y");
+        for (i, &time) in t.time.iter().enumerate() {
+            let want = 10.0 * (std::f64::consts::TAU * time / 1.2 + 2.0).sin();
+            assert!(
+                (fz[i] - want).abs() < 1e-9
+                    && (fx[i] - 0.1 * want).abs() < 1e-9
+                    && (ty[i] - 0.01 * want).abs() < 1e-9
+            );
+        }
+        // Insoles: the generator's stance is p < 0.6 of a 1.2 s stride.
+        let (ev, _) = GaitEvents::read(
+            &out.path()
+                .join(format!("cond_{stem}_run_01_gaitEvents.yaml")),
+            None,
+        )
+        .unwrap();
+        for w in ev.l_heel_strike.windows(2) {
+            assert!((w[1] - w[0] - 1.2).abs() < 0.011, "{:?}", ev.l_heel_strike);
+        }
+        assert!(!ev.l_toe_off.is_empty() && !ev.r_heel_strike.is_empty());
+    }
+}
+
+/// Records to MCAP and keeps the ticks in memory too.
+struct Tee(McapRecorder, BufferRecorder);
+impl Recorder for Tee {
+    fn record(&mut self, r: &TickRecord) {
+        self.0.record(r);
+        self.1.record(r);
+    }
+}
+
+fn simulated(dir: &Path, secs: f64) -> (PathBuf, Vec<TickRecord>) {
+    let (s, t) = SimTestbed::load(&root().join("testbeds/wearable_walker_sim.yaml")).unwrap();
+    let c = cohort(&s.population, s.seed, 1, s.sensors.fsr_gain_sd);
+    let spec = TrialSpec {
+        sim: &s,
+        testbed: &t,
+        subject: &c[0],
+        profile: SpeedProfile::treadmill(&[3.5], secs, 2.0),
+        params: ControllerParams::of(ControllerKind::Sfsm),
+        stream: 1,
+    };
+    let path = dir.join("subject_01_cond_03_run_01_session.mcap");
+    let mut tee = Tee(
+        McapRecorder::create(&path, BTreeMap::new(), Backpressure::Block).unwrap(),
+        BufferRecorder::with_capacity(10_000),
+    );
+    spec.run(&mut tee).unwrap();
+    let Tee(rec, buf) = tee;
+    rec.finish().unwrap();
+    (path, buf.records)
+}
+
+#[test]
+fn own_recordings_come_back_as_recorded() {
+    let (dir, out) = (tmp(), tmp());
+    let (path, ticks) = simulated(dir.path(), 6.0);
+    let before = sha256_file(&path).unwrap();
+    let r = ingest_mcap(&path, &source(), &opts(out.path())).unwrap();
+    assert_eq!(r.runs, vec!["subject_01_cond_03_run_01"]);
+    assert_eq!(
+        sha256_file(&path).unwrap(),
+        before,
+        "the input is never modified"
+    );
+    let p = |kind: &str| out.path().join(format!("subject_01_cond_03_run_01_{kind}"));
+    let knee = column(&p("jointAngles.csv"), "r_knee_y");
+    let cmd = column(&p("jointTorques.csv"), "l_knee_y_cmd");
+    let phase = column(&p("phase.csv"), "phase");
+    let est = column(&p("phase.csv"), "phase_estimate");
+    let wr = column(&p("wrench_l_shin.csv"), "force_x");
+    assert_eq!(knee.len(), ticks.len());
+    for (i, t) in ticks.iter().enumerate() {
+        assert!((knee[i] - t.frame.q[4].to_degrees()).abs() < 1e-9);
+        // Grid and message times agree to the nanosecond, so interpolation moves nothing beyond rounding.
+        assert!((cmd[i] - t.control.torque[1]).abs() < 1e-9);
+        assert!((est[i] - t.phase_hat).abs() < 1e-9);
+        assert!((wr[i] - t.frame.wrench[1][0]).abs() < 1e-9);
+        // The ingest detector starts on the same insole samples: same φ after the first tick.
+        if i > 0 {
+            assert_eq!(phase[i], t.phase, "tick {i}");
+        }
+    }
+}
+
+#[test]
+fn reruns_do_nothing_until_an_input_changes() {
+    let (dir, out) = (tmp(), tmp());
+    let (path, _) = simulated(dir.path(), 3.0);
+    let src = source();
+    let first = ingest_mcap(&path, &src, &opts(out.path())).unwrap();
+    assert!(
+        !first.up_to_date && first.files.len() == 10,
+        "{:?}",
+        first.files
+    );
+    let stamp = std::fs::metadata(&first.files[0])
+        .unwrap()
+        .modified()
+        .unwrap();
+    let again = ingest_mcap(&path, &src, &opts(out.path())).unwrap();
+    assert!(again.up_to_date);
+    assert_eq!(
+        std::fs::metadata(&first.files[0])
+            .unwrap()
+            .modified()
+            .unwrap(),
+        stamp
+    );
+    // Another testbed file (same map, different bytes): ingested again.
+    let tb = std::fs::read_to_string(root().join("testbeds/wearable_walker.yaml")).unwrap();
+    let other = write(dir.path(), "tb.yaml", &format!("{tb}\n# edited\n"));
+    let r = ingest_mcap(&path, &Source::load(&other).unwrap(), &opts(out.path())).unwrap();
+    assert!(!r.up_to_date);
+}
+
+fn tick(t: f64) -> TickRecord {
+    let mut r = TickRecord::default();
+    r.frame.time = t;
+    r.frame.q = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6];
+    r.frame.fsr = [100.0; 8];
+    r
+}
+
+fn write_ticks(path: &Path, times: impl Iterator<Item = f64>) {
+    let mut rec = McapRecorder::create(path, BTreeMap::new(), Backpressure::Block).unwrap();
+    for t in times {
+        rec.record(&tick(t));
+    }
+    rec.finish().unwrap();
+}
+
+#[test]
+fn gaps_split_the_run_and_are_reported() {
+    let (dir, out) = (tmp(), tmp());
+    let p = dir.path().join("subject_02_cond_01_run_01_session.mcap");
+    // 3 s, then 0.5 s missing, then 3 s.
+    write_ticks(
+        &p,
+        (0..300)
+            .map(|i| i as f64 * 0.01)
+            .chain((350..650).map(|i| i as f64 * 0.01)),
+    );
+    let r = ingest_mcap(&p, &source(), &opts(out.path())).unwrap();
+    assert_eq!(
+        r.runs,
+        vec!["subject_02_cond_01_run_01-1", "subject_02_cond_01_run_01-2"]
+    );
+    let gaps = &r.channels["jointAngles.l_hip_y"].gaps;
+    assert_eq!(gaps.len(), 1);
+    assert!(
+        (gaps[0].0 - 2.99).abs() < 1e-9 && (gaps[0].1 - 3.5).abs() < 1e-9,
+        "{gaps:?}"
+    );
+    assert!(r.invalid_points >= 49);
+    let t = read_csv(
+        &out.path()
+            .join("subject_02_cond_01_run_01-2_jointAngles.csv"),
+        TimeColumn::Required,
+    )
+    .unwrap();
+    assert!(
+        (t.table.time[0] - 3.5).abs() < 1e-9,
+        "no value invented inside the gap"
+    );
+    let m = std::fs::read_to_string(out.path().join("subject_02_cond_01_run_01_manifest.yaml"))
+        .unwrap();
+    assert!(m.contains("gaps: [[2.99, 3.5]]"), "{m}");
+}
+
+#[test]
+fn duplicated_and_out_of_order_messages_are_counted() {
+    let (dir, out) = (tmp(), tmp());
+    let p = dir.path().join("subject_03_cond_01_run_01_session.mcap");
+    let mut times: Vec<f64> = (0..300).map(|i| i as f64 * 0.01).collect();
+    times.swap(100, 101);
+    times.insert(200, times[199]);
+    write_ticks(&p, times.into_iter());
+    let r = ingest_mcap(&p, &source(), &opts(out.path())).unwrap();
+    let s = &r.channels["insoles.l_toe"];
+    assert_eq!((s.out_of_order, s.duplicates, s.samples), (1, 1, 301));
+    assert!((s.rate_hz - 100.0).abs() < 1e-6);
+}
+
+#[test]
+fn bad_recordings_get_clear_errors_and_salvage_keeps_what_came_before() {
+    let (dir, out) = (tmp(), tmp());
+    let (path, ticks) = simulated(dir.path(), 20.0);
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.path().join("subject_01_cond_03_run_02_session.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let e = ingest_mcap(&cut, &source(), &opts(out.path()))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("run_02_session.mcap") && e.contains("MCAP"),
+        "{e}"
+    );
+    let mut o = opts(out.path());
+    o.salvage = true;
+    let r = ingest_mcap(&cut, &source(), &o).unwrap();
+    let kept = read_csv(
+        &out.path().join("subject_01_cond_03_run_02_jointAngles.csv"),
+        TimeColumn::Required,
+    )
+    .unwrap()
+    .table
+    .len();
+    assert!(
+        r.cut.is_some() && kept > ticks.len() / 4 && kept < ticks.len(),
+        "kept {kept} of {}",
+        ticks.len()
+    );
+
+    let bad = write(dir.path(), "bad_magic.mcap", "not an mcap file at all");
+    let e = ingest_mcap(&bad, &source(), &opts(out.path()))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("bad_magic.mcap") && e.to_lowercase().contains("magic"),
+        "{e}"
+    );
+
+    // A topic the map needs is missing.
+    let tb = std::fs::read_to_string(root().join("testbeds/wearable_walker.yaml")).unwrap();
+    let tb2 = write(
+        dir.path(),
+        "tb.yaml",
+        &tb.replace("- topic: /insole/left", "- topic: /insole/left_foot"),
+    );
+    let e = ingest_mcap(&path, &Source::load(&tb2).unwrap(), &opts(out.path()))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("/insole/left_foot") && e.contains("has none"),
+        "{e}"
+    );
+    // A field the message type does not have.
+    let tb3 = write(
+        dir.path(),
+        "tb3.yaml",
+        &tb.replace(
+            "wrench.force.x: wrench_l_shin.force_x",
+            "wrench.force.w: wrench_l_shin.force_x",
+        ),
+    );
+    let e = ingest_mcap(&path, &Source::load(&tb3).unwrap(), &opts(out.path()))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("/cuff/l_shin.wrench.force.w") && e.contains("WrenchStamped"),
+        "{e}"
+    );
+    // A joint name that is not in the message.
+    let tb4 = write(
+        dir.path(),
+        "tb4.yaml",
+        &tb.replace("position[l_hip]:", "position[left_hip]:"),
+    );
+    let e = ingest_mcap(&path, &Source::load(&tb4).unwrap(), &opts(out.path()))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("left_hip") && e.contains("record 0") && e.contains("l_knee"),
+        "{e}"
+    );
+}
+
+fn small_recording() -> Vec<u8> {
+    let dir = tmp();
+    let p = dir.path().join("s.mcap");
+    write_ticks(&p, (0..150).map(|i| i as f64 * 0.01));
+    std::fs::read(&p).unwrap()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    /// Truncations and bit flips never panic the reader, with or without salvage.
+    #[test]
+    fn damaged_recordings_never_panic(cut in 0.0f64..1.0, flips in proptest::collection::vec((0.0f64..1.0, 0u8..8), 0..6), salvage in any::<bool>()) {
+        let bytes = small_recording();
+        let mut b = bytes[..((bytes.len() as f64) * cut) as usize].to_vec();
+        for (pos, bit) in flips {
+            if !b.is_empty() {
+                let i = ((b.len() as f64) * pos) as usize % b.len();
+                b[i] ^= 1 << bit;
+            }
+        }
+        let (dir, out) = (tmp(), tmp());
+        let p = dir.path().join("subject_09_cond_01_run_01_session.mcap");
+        std::fs::write(&p, &b).unwrap();
+        let mut o = opts(out.path());
+        o.salvage = salvage;
+        let _ = ingest_mcap(&p, &source(), &o);
+    }
+}
