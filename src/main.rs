@@ -8,7 +8,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 use exobench::check::{check_file, expand, CheckOptions};
 use exobench::format::{AngleSource, AngleUnit, GaitEvents, Tolerance, TrialName};
-use exobench::ingest::{expand_inputs, ingest_mcap, IngestOptions, Source};
+use exobench::ingest::{expand_inputs, ingest_mcap, ingest_tables, IngestOptions, Source};
 use exobench::names;
 use exobench::pi::gait::{gait_pi, Pairing};
 use exobench::pi::PiFile;
@@ -212,43 +212,75 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             min_segment,
         } => {
             let src = Source::load(&testbed)?;
-            let files = expand_inputs(&inputs)?;
             let opts = IngestOptions {
                 out: out.clone(),
                 salvage,
                 force,
                 min_segment_s: min_segment,
             };
-            let bar = indicatif::ProgressBar::new(files.len() as u64);
+            // MCAP recordings are one trial each; table files (CSV, .mot, .sto)
+            // form one trial per folder given, and the table files given by
+            // name one more, as the testbed's table map pairs them.
+            let mut jobs: Vec<Vec<PathBuf>> = Vec::new();
+            let mut explicit_tables = Vec::new();
+            for input in &inputs {
+                let is_mcap = |f: &PathBuf| f.extension().is_some_and(|e| e == "mcap");
+                if input.is_dir() {
+                    let (mcaps, tables): (Vec<PathBuf>, Vec<PathBuf>) =
+                        expand_inputs(std::slice::from_ref(input))?
+                            .into_iter()
+                            .partition(is_mcap);
+                    jobs.extend(mcaps.into_iter().map(|f| vec![f]));
+                    if !tables.is_empty() {
+                        jobs.push(tables);
+                    }
+                } else if is_mcap(input) {
+                    jobs.push(vec![input.clone()]);
+                } else {
+                    explicit_tables.push(input.clone());
+                }
+            }
+            if !explicit_tables.is_empty() {
+                jobs.push(explicit_tables);
+            }
+            let bar = indicatif::ProgressBar::new(jobs.len() as u64);
             bar.set_style(
                 indicatif::ProgressStyle::with_template(
-                    "{bar:40} {pos}/{len} recordings, {elapsed} (eta {eta})",
+                    "{bar:40} {pos}/{len} trials, {elapsed} (eta {eta})",
                 )
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
             );
             let (mut done, mut fresh, mut failed, mut messages) = (0, 0, 0, 0u64);
             let start = std::time::Instant::now();
-            for f in &files {
-                match ingest_mcap(f, &src, &opts) {
+            for job in &jobs {
+                let first = &job[0];
+                let result = if first.extension().is_some_and(|e| e == "mcap") {
+                    ingest_mcap(first, &src, &opts)
+                } else {
+                    ingest_tables(job, &src, &opts)
+                };
+                match result {
                     Ok(r) if r.up_to_date => fresh += 1,
                     Ok(r) => {
                         done += 1;
                         messages += r.messages;
                         if let Some(cut) = &r.cut {
-                            bar.println(format!("salvaged {}: cut at {cut}", f.display()));
+                            bar.suspend(|| println!("salvaged {}: cut at {cut}", first.display()));
                         }
                         let gaps: usize = r.channels.values().map(|c| c.gaps.len()).sum();
                         if gaps > 0 || r.runs.len() > 1 {
-                            bar.println(format!(
-                                "{}: {gaps} gaps, split into {} runs",
-                                f.display(),
-                                r.runs.len()
-                            ));
+                            bar.suspend(|| {
+                                println!(
+                                    "{}: {gaps} gaps, split into {} runs",
+                                    first.display(),
+                                    r.runs.len()
+                                )
+                            });
                         }
                     }
                     Err(e) => {
                         failed += 1;
-                        bar.println(format!("ERROR {e}"));
+                        bar.suspend(|| println!("ERROR {e}"));
                     }
                 }
                 bar.inc(1);

@@ -120,6 +120,16 @@ pub struct IngestMap {
     /// MCAP topics.
     #[serde(default)]
     pub mcap: Vec<TopicMap>,
+    /// Wide tables (CSV exports, OpenSim `.mot`/`.sto`).
+    #[serde(default)]
+    pub tables: Vec<crate::ingest::table_source::TableMap>,
+    /// Foot contact from force plates (else from the insoles).
+    #[serde(default)]
+    pub contact: Option<crate::ingest::table_source::ContactMap>,
+    /// Gait events from a file of the trial (any encoding the events reader
+    /// takes), when neither insoles nor force plates give them.
+    #[serde(default)]
+    pub events: Option<crate::ingest::table_source::EventsMap>,
 }
 
 fn default_gap() -> f64 {
@@ -235,8 +245,38 @@ impl IngestMap {
         }
         crate::testbed::in_range(path, "ingest.max_gap_s", self.max_gap_s, 0.0, 10.0)?;
         let mut seen = BTreeMap::new();
-        for (i, t) in self.mcap.iter().enumerate() {
-            let key = format!("ingest.mcap[{i}]");
+        let tables: Vec<(String, TopicMap)> = self
+            .tables
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let key = format!("ingest.tables[{i}]");
+                crate::ingest::table_source::check_columns(t, path, &key)?;
+                let entry = TopicMap {
+                    topic: t.file.clone(),
+                    unit: t.unit,
+                    names: None,
+                    channels: t.columns.clone(),
+                    optional: false,
+                };
+                Ok((key, entry))
+            })
+            .collect::<Result<_>>()?;
+        if let Some(c) = &self.contact {
+            crate::testbed::in_range(
+                path,
+                "ingest.contact.threshold_n",
+                c.threshold_n,
+                0.0,
+                10_000.0,
+            )?;
+        }
+        let topics = self
+            .mcap
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (format!("ingest.mcap[{i}]"), t.clone()));
+        for (key, t) in topics.chain(tables) {
             for c in t.parsed(path, &key)? {
                 let target = format!("{}.{}", c.kind.type_name(), c.column);
                 if let Some(prev) = seen.insert(target.clone(), key.clone()) {

@@ -18,6 +18,7 @@ pub mod cdr;
 pub mod map;
 pub mod mcap_source;
 pub mod ros2msg;
+pub mod table_source;
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -37,7 +38,7 @@ use crate::format::{Table, TrialName};
 use crate::ingest::align::{prepare, resample, ChannelStats, Segment};
 use crate::ingest::map::IngestMap;
 use crate::names;
-use crate::phase::InsolePhase;
+use crate::phase::{ContactDetector, InsolePhase};
 use crate::testbed::Testbed;
 
 /// What ingestion needs of a testbed.
@@ -58,8 +59,32 @@ pub struct Source {
 }
 
 impl Source {
-    /// Loads a device testbed with an `ingest:` section.
+    /// Loads a testbed with an `ingest:` section: a device testbed
+    /// (`testbeds/wearable_walker.yaml`) or a lab's (no device, just `name`,
+    /// `description`, `contact_n` and the map with its `rate_hz`).
     pub fn load(path: &Path) -> Result<Self> {
+        let doc = Yaml::read(path)?;
+        let sha256 = sha256_file(path)?;
+        if doc.get("links").is_none() {
+            let lab: LabTestbed = crate::format::yaml::read_typed(path)?;
+            lab.ingest.validate(path)?;
+            let rate = lab.ingest.rate_hz.ok_or_else(|| {
+                Error::in_field(
+                    path,
+                    "ingest.rate_hz",
+                    "a lab testbed must give the output rate",
+                )
+            })?;
+            let contact = lab.contact_n.unwrap_or([20.0, 20.0]);
+            return Ok(Source {
+                path: path.to_path_buf(),
+                sha256,
+                name: lab.name,
+                rate_hz: rate,
+                contact: (contact[0], contact[1]),
+                map: lab.ingest,
+            });
+        }
         let t = Testbed::load(path)?;
         let map = t
             .ingest
@@ -67,13 +92,28 @@ impl Source {
             .ok_or_else(|| Error::in_field(path, "ingest", "this testbed has no `ingest:` map"))?;
         Ok(Source {
             path: path.to_path_buf(),
-            sha256: sha256_file(path)?,
+            sha256,
             name: t.name.clone(),
             rate_hz: map.rate_hz.unwrap_or(f64::from(t.rates.log_hz)),
             contact: (t.insoles.contact_on_n, t.insoles.contact_off_n),
             map,
         })
     }
+}
+
+/// A lab testbed: no device, only how its files map.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LabTestbed {
+    /// Identifier.
+    pub name: String,
+    /// One line about it.
+    pub description: String,
+    /// Insole contact thresholds [on, off], N, if the lab has insoles.
+    #[serde(default)]
+    pub contact_n: Option<[f64; 2]>,
+    /// The map.
+    pub ingest: IngestMap,
 }
 
 /// Options of `exobench ingest`.
@@ -227,16 +267,66 @@ pub fn ingest_mcap(input: &Path, src: &Source, opts: &IngestOptions) -> Result<I
                 k + 1
             ));
         }
-        report
-            .files
-            .extend(write_segment(&opts.out, &run, seg, &data.channels, src)?);
+        report.files.extend(write_segment(
+            &opts.out,
+            &run,
+            seg,
+            &data.channels,
+            src,
+            None,
+        )?);
         report.runs.push(run.run_prefix());
     }
-    let manifest = manifest_text(input, &input_sha, src, &data, &report);
+    let manifest = manifest_text(
+        &[(
+            input.to_path_buf(),
+            std::fs::metadata(input).map_or(0, |m| m.len()),
+            input_sha,
+        )],
+        src,
+        &data,
+        &report,
+    );
     let mpath = manifest_path(&opts.out, &name);
     write_atomic(&mpath, manifest.as_bytes())?;
     report.files.push(mpath);
     Ok(report)
+}
+
+/// φ and gait events from each foot's vertical force (sole total or force
+/// plate), with contact hysteresis `on`/`off` N, as [`InsolePhase`] does it.
+pub fn contact_phase(
+    time: &[f64],
+    left: &[f64],
+    right: &[f64],
+    on: f64,
+    off: f64,
+) -> (Vec<f64>, GaitEvents) {
+    let mut feet = [ContactDetector::new(on, off), ContactDetector::new(on, off)];
+    let mut ev = GaitEvents::default();
+    let mut phase = Vec::with_capacity(time.len());
+    let mut last = crate::phase::DOUBLE_STANCE;
+    for i in 0..time.len() {
+        let mut contact = [false; 2];
+        for (k, force) in [left[i], right[i]].into_iter().enumerate() {
+            let before = feet[k].contact();
+            let now = feet[k].update(force);
+            contact[k] = now;
+            // The first sample only sets the initial state (detectors start in contact).
+            if i > 0 && now != before {
+                let list = match (k, now) {
+                    (0, true) => &mut ev.l_heel_strike,
+                    (0, false) => &mut ev.l_toe_off,
+                    (_, true) => &mut ev.r_heel_strike,
+                    (_, false) => &mut ev.r_toe_off,
+                };
+                list.push(time[i]);
+            }
+        }
+        last = InsolePhase::phase_of(contact, last);
+        phase.push(last);
+    }
+    (phase, ev)
 }
 
 fn write_segment(
@@ -245,6 +335,7 @@ fn write_segment(
     seg: &Segment,
     channels: &[map::Channel],
     src: &Source,
+    plates: Option<(&[f64], &[f64])>,
 ) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
     // Group the channels by standardized file.
@@ -294,34 +385,21 @@ fn write_segment(
         write_standard(&p, kind, &t)?;
         files.push(p);
     }
-    if let Some(fsr) = insoles {
-        let mut det = InsolePhase::new(src.contact.0, src.contact.1);
-        let mut ev = GaitEvents::default();
-        let mut phase = Vec::with_capacity(fsr.len());
-        for (i, f) in fsr.iter().enumerate() {
-            let s = det.update(seg.time[i], f);
-            phase.push(s.phase);
-            // The first sample only sets the initial contact state.
-            if i > 0 {
-                for e in s.events.iter().flatten() {
-                    let list = match (e.side, e.kind) {
-                        (crate::format::Side::Left, crate::format::EventKind::HeelStrike) => {
-                            &mut ev.l_heel_strike
-                        }
-                        (crate::format::Side::Left, crate::format::EventKind::ToeOff) => {
-                            &mut ev.l_toe_off
-                        }
-                        (crate::format::Side::Right, crate::format::EventKind::HeelStrike) => {
-                            &mut ev.r_heel_strike
-                        }
-                        (crate::format::Side::Right, crate::format::EventKind::ToeOff) => {
-                            &mut ev.r_toe_off
-                        }
-                    };
-                    list.push(e.time);
-                }
-            }
+    let feet: Option<(Vec<f64>, Vec<f64>, f64, f64)> = match (plates, insoles) {
+        (Some((l, r)), _) => {
+            let th = src.map.contact.as_ref().map_or(20.0, |c| c.threshold_n);
+            Some((l.to_vec(), r.to_vec(), th, th))
         }
+        (None, Some(fsr)) => Some((
+            fsr.iter().map(|f| f[..4].iter().sum()).collect(),
+            fsr.iter().map(|f| f[4..].iter().sum()).collect(),
+            src.contact.0,
+            src.contact.1,
+        )),
+        (None, None) => None,
+    };
+    if let Some((l, r, on, off)) = feet {
+        let (phase, ev) = contact_phase(&seg.time, &l, &r, on, off);
         let mut t = Table {
             time: seg.time.clone(),
             columns: vec![names::PHASE.into()],
@@ -342,20 +420,48 @@ fn write_segment(
     Ok(files)
 }
 
+/// One input of a trial: path, size and SHA-256.
+type InputFile = (PathBuf, u64, String);
+
+fn input_of(p: &Path) -> Result<InputFile> {
+    let size = std::fs::metadata(p).map_err(|e| Error::io(p, e))?.len();
+    Ok((p.to_path_buf(), size, sha256_file(p)?))
+}
+
+/// The combined SHA-256 of a trial's inputs (one input: its own).
+fn combined_sha(inputs: &[InputFile]) -> String {
+    if inputs.len() == 1 {
+        return inputs[0].2.clone();
+    }
+    let mut h = Sha256::new();
+    for i in inputs {
+        h.update(i.2.as_bytes());
+    }
+    h.finalize().iter().fold(String::new(), |mut s, b| {
+        let _ = write!(s, "{b:02x}");
+        s
+    })
+}
+
 fn manifest_text(
-    input: &Path,
-    sha: &str,
+    inputs: &[InputFile],
     src: &Source,
     data: &mcap_source::McapData,
     r: &IngestReport,
 ) -> String {
     let mut s = String::new();
-    let size = std::fs::metadata(input).map(|m| m.len()).unwrap_or(0);
     let _ = writeln!(s, "tool: exobench");
     let _ = writeln!(s, "tool_version: '{}'", env!("CARGO_PKG_VERSION"));
-    let _ = writeln!(s, "input: {}", quote(&input.display().to_string()));
-    let _ = writeln!(s, "input_bytes: {size}");
-    let _ = writeln!(s, "input_sha256: '{sha}'");
+    let _ = writeln!(s, "input: {}", quote(&inputs[0].0.display().to_string()));
+    let _ = writeln!(s, "input_sha256: '{}'", combined_sha(inputs));
+    let _ = writeln!(s, "inputs:");
+    for (p, size, sha) in inputs {
+        let _ = writeln!(
+            s,
+            "  - {{path: {}, bytes: {size}, sha256: '{sha}'}}",
+            quote(&p.display().to_string())
+        );
+    }
     let _ = writeln!(s, "testbed: {}", quote(&src.path.display().to_string()));
     let _ = writeln!(s, "testbed_name: {}", quote(&src.name));
     let _ = writeln!(s, "testbed_sha256: '{}'", src.sha256);
@@ -428,7 +534,210 @@ fn manifest_text(
     s
 }
 
-/// The recordings below `inputs`: files as given, folders searched for `.mcap`.
+/// The base name of a table file: its name with the pattern's fixed suffix removed.
+fn table_stem(pattern: &str, file: &str) -> String {
+    let suffix = pattern.rsplit('*').next().unwrap_or("");
+    let stem = file.strip_suffix(suffix).unwrap_or(file);
+    stem.rsplit_once('.').map_or(stem, |(a, _)| a).to_owned()
+}
+
+/// Ingests one trial made of table files (`ingest.tables`, and
+/// `ingest.contact` for force plates): every map entry takes the input whose
+/// name matches its pattern.
+pub fn ingest_tables(
+    inputs: &[PathBuf],
+    src: &Source,
+    opts: &IngestOptions,
+) -> Result<IngestReport> {
+    let find = |pattern: &str| -> Result<&PathBuf> {
+        inputs
+            .iter()
+            .find(|p| {
+                p.file_name()
+                    .is_some_and(|n| table_source::matches(pattern, &n.to_string_lossy()))
+            })
+            .ok_or_else(|| {
+                Error::in_field(
+                    &src.path,
+                    "ingest.tables",
+                    format!(
+                        "no input file matches `{pattern}` (inputs: {})",
+                        inputs
+                            .iter()
+                            .map(|p| p.display().to_string())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                )
+            })
+    };
+    let first = src
+        .map
+        .tables
+        .first()
+        .ok_or_else(|| Error::in_field(&src.path, "ingest.tables", "no tables mapped"))?;
+    let first_file = find(&first.file)?;
+    let stem = table_stem(
+        &first.file,
+        &first_file
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+    );
+    let name = match TrialName::parse(&format!("{stem}_x.csv")) {
+        Ok(n) if n.subject.is_some() || n.condition.is_some() => n,
+        _ => TrialName {
+            subject: None,
+            condition: Some(stem.replace('_', "-")),
+            run: Some("01".into()),
+            kind: "x".into(),
+            ext: "csv".into(),
+        },
+    };
+    let mut used: Vec<&PathBuf> = Vec::new();
+    let mut channels = Vec::new();
+    let mut series = Vec::new();
+    for (i, t) in src.map.tables.iter().enumerate() {
+        let f = find(&t.file)?;
+        used.push(f);
+        let table = table_source::read_table(f)?;
+        for (c, s) in
+            table_source::table_series(f, &table, t, &src.path, &format!("ingest.tables[{i}]"))?
+        {
+            channels.push(c);
+            series.push(s);
+        }
+    }
+    let n_channels = channels.len();
+    if let Some(c) = &src.map.contact {
+        let f = find(&c.file)?;
+        if !used.contains(&f) {
+            used.push(f);
+        }
+        let table = table_source::read_table(f)?;
+        if table.csv.time_column.is_none() {
+            return Err(Error::in_field(
+                f,
+                "time",
+                "the force-plate table has no time column",
+            ));
+        }
+        for col in [&c.left, &c.right] {
+            let v = table.csv.table.column(col).ok_or_else(|| {
+                Error::in_field(
+                    f,
+                    col.as_str(),
+                    format!(
+                        "the testbed's contact map names this column, but the file has {}",
+                        table.csv.header().join(", ")
+                    ),
+                )
+            })?;
+            series.push(mcap_source::Series {
+                t: table.csv.table.time.clone(),
+                v: v.to_vec(),
+            });
+        }
+    }
+    let events = match &src.map.events {
+        Some(e) => {
+            let f = find(&e.file)?;
+            used.push(f);
+            let (ev, _) = GaitEvents::read(f, e.frame_rate)?;
+            ev.validate(f, None)?;
+            Some(ev)
+        }
+        None => None,
+    };
+    let inputs_info: Vec<InputFile> = used.iter().map(|p| input_of(p)).collect::<Result<_>>()?;
+    let mut report = IngestReport {
+        input: first_file.clone(),
+        ..IngestReport::default()
+    };
+    let mpath = manifest_path(&opts.out, &name);
+    if !opts.force && up_to_date(&mpath, &combined_sha(&inputs_info), src) {
+        report.up_to_date = true;
+        return Ok(report);
+    }
+    for (k, s) in series.iter_mut().enumerate() {
+        let key = match channels.get(k) {
+            Some(c) => format!("{}.{}", c.kind.type_name(), c.column),
+            None => format!("contact.{}", if k == n_channels { "left" } else { "right" }),
+        };
+        report.channels.insert(key, prepare(s, src.map.max_gap_s));
+    }
+    let aligned = resample(
+        &series,
+        src.rate_hz,
+        src.map.max_gap_s,
+        opts.min_segment_s.max(0.0),
+    );
+    report.invalid_points = aligned.invalid_points;
+    report.dropped = aligned.dropped.clone();
+    if aligned.segments.is_empty() {
+        return Err(Error::in_field(
+            first_file,
+            "",
+            "no stretch of the trial has every mapped column without a gap",
+        ));
+    }
+    let multi = aligned.segments.len() > 1;
+    for (k, seg) in aligned.segments.iter().enumerate() {
+        let mut run = name.clone();
+        if multi {
+            run.run = Some(format!(
+                "{}-{}",
+                name.run.clone().unwrap_or_else(|| "01".into()),
+                k + 1
+            ));
+        }
+        let plates = src.map.contact.as_ref().map(|_| {
+            (
+                seg.values[n_channels].as_slice(),
+                seg.values[n_channels + 1].as_slice(),
+            )
+        });
+        let kept = Segment {
+            time: seg.time.clone(),
+            values: seg.values[..n_channels].to_vec(),
+        };
+        report.files.extend(write_segment(
+            &opts.out, &run, &kept, &channels, src, plates,
+        )?);
+        if let (Some(ev), None) = (&events, plates) {
+            // The file's own events, normalized, inside this segment's span.
+            let (a, b) = (seg.time[0], seg.time[seg.time.len() - 1]);
+            let keep = |v: &[f64]| {
+                v.iter()
+                    .copied()
+                    .filter(|t| *t >= a && *t <= b)
+                    .collect::<Vec<f64>>()
+            };
+            let inside = GaitEvents {
+                l_heel_strike: keep(&ev.l_heel_strike),
+                l_toe_off: keep(&ev.l_toe_off),
+                r_heel_strike: keep(&ev.r_heel_strike),
+                r_toe_off: keep(&ev.r_toe_off),
+            };
+            let p = opts
+                .out
+                .join(run.with_kind(names::TYPE_GAIT_EVENTS, "yaml").to_string());
+            inside.write(&p)?;
+            report.files.push(p);
+        }
+        report.runs.push(run.run_prefix());
+    }
+    let data = mcap_source::McapData::default();
+    write_atomic(
+        &mpath,
+        manifest_text(&inputs_info, src, &data, &report).as_bytes(),
+    )?;
+    report.files.push(mpath);
+    Ok(report)
+}
+
+/// The inputs below `inputs`: files as given, folders searched (not
+/// recursively) for `.mcap`, `.csv`, `.mot` and `.sto` files.
 pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for p in inputs {
@@ -436,7 +745,10 @@ pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
             let mut v: Vec<PathBuf> = std::fs::read_dir(p)
                 .map_err(|e| Error::io(p, e))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| f.extension().is_some_and(|e| e == "mcap"))
+                .filter(|f| {
+                    f.extension()
+                        .is_some_and(|e| ["mcap", "csv", "mot", "sto"].iter().any(|x| e == *x))
+                })
                 .collect();
             v.sort();
             out.extend(v);

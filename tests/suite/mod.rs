@@ -9,6 +9,7 @@ mod exo_model;
 mod gait;
 mod info;
 mod ingest;
+mod ingest_tables;
 mod naming;
 mod pi_definitions;
 mod pi_files;
