@@ -131,6 +131,7 @@ impl Reader<'_> {
         }
     }
 
+    #[inline]
     fn align(&mut self, n: usize, field: &str) -> Result<(), DecodeError> {
         let rel = self.pos - 4;
         let pad = (n - rel % n) % n;
@@ -141,6 +142,7 @@ impl Reader<'_> {
         Ok(())
     }
 
+    #[inline]
     fn take(&mut self, n: usize, field: &str) -> Result<&[u8], DecodeError> {
         if n > self.data.len() - self.pos {
             return Err(self.fail(
@@ -156,6 +158,7 @@ impl Reader<'_> {
         Ok(s)
     }
 
+    #[inline]
     fn u32(&mut self, field: &str) -> Result<u32, DecodeError> {
         self.align(4, field)?;
         let b = self.take(4, field)?;
@@ -167,37 +170,7 @@ impl Reader<'_> {
         })
     }
 
-    fn prim(&mut self, p: Primitive, field: &str) -> Result<f64, DecodeError> {
-        let n = p.size();
-        self.align(n, field)?;
-        let be = self.big_endian;
-        let b = self.take(n, field)?;
-        macro_rules! num {
-            ($t:ty, $n:expr) => {{
-                let mut a = [0u8; $n];
-                a.copy_from_slice(b);
-                (if be {
-                    <$t>::from_be_bytes(a)
-                } else {
-                    <$t>::from_le_bytes(a)
-                }) as f64
-            }};
-        }
-        Ok(match p {
-            Primitive::Bool | Primitive::U8 => f64::from(b[0]),
-            Primitive::I8 => f64::from(b[0] as i8),
-            Primitive::I16 => num!(i16, 2),
-            Primitive::U16 => num!(u16, 2),
-            Primitive::I32 => num!(i32, 4),
-            Primitive::U32 => num!(u32, 4),
-            Primitive::I64 => num!(i64, 8),
-            Primitive::U64 => num!(u64, 8),
-            Primitive::F32 => num!(f32, 4),
-            Primitive::F64 => num!(f64, 8),
-            Primitive::String | Primitive::WString => unreachable!("strings are read by string()"),
-        })
-    }
-
+    #[inline]
     fn string(&mut self, p: Primitive, field: &str) -> Result<(usize, usize), DecodeError> {
         let len = self.u32(field)? as usize;
         let unit = if p == Primitive::WString { 4 } else { 1 };
@@ -215,6 +188,7 @@ impl Reader<'_> {
         Ok((start, end))
     }
 
+    #[inline]
     fn count(&mut self, arity: Arity, field: &str) -> Result<usize, DecodeError> {
         Ok(match arity {
             Arity::Single => 1,
@@ -290,6 +264,36 @@ impl Plan {
     }
 }
 
+/// Appends the numbers of a contiguous array of `p` to `out`.
+fn convert(p: Primitive, raw: &[u8], be: bool, out: &mut Vec<f64>) {
+    macro_rules! each {
+        ($t:ty, $n:expr) => {
+            out.extend(raw.chunks_exact($n).map(|c| {
+                let mut a = [0u8; $n];
+                a.copy_from_slice(c);
+                (if be {
+                    <$t>::from_be_bytes(a)
+                } else {
+                    <$t>::from_le_bytes(a)
+                }) as f64
+            }))
+        };
+    }
+    match p {
+        Primitive::Bool | Primitive::U8 => out.extend(raw.iter().map(|b| f64::from(*b))),
+        Primitive::I8 => out.extend(raw.iter().map(|b| f64::from(*b as i8))),
+        Primitive::I16 => each!(i16, 2),
+        Primitive::U16 => each!(u16, 2),
+        Primitive::I32 => each!(i32, 4),
+        Primitive::U32 => each!(u32, 4),
+        Primitive::I64 => each!(i64, 8),
+        Primitive::U64 => each!(u64, 8),
+        Primitive::F32 => each!(f32, 4),
+        Primitive::F64 => each!(f64, 8),
+        Primitive::String | Primitive::WString => {}
+    }
+}
+
 fn walk(nodes: &[Node], r: &mut Reader<'_>, out: &mut Decoded) -> Result<(), DecodeError> {
     for n in nodes {
         match n {
@@ -311,9 +315,16 @@ fn walk(nodes: &[Node], r: &mut Reader<'_>, out: &mut Decoded) -> Result<(), Dec
                     }
                     p => {
                         if let Slot::Num(i) = slot {
-                            for _ in 0..count {
-                                let v = r.prim(*p, path)?;
-                                out.nums[*i].push(v);
+                            if count > 0 {
+                                // Elements are contiguous once the first is aligned:
+                                // one bounds check, then a tight conversion loop.
+                                r.align(p.size(), path)?;
+                                let bytes = count
+                                    .checked_mul(p.size())
+                                    .ok_or_else(|| r.fail(path, "array too large"))?;
+                                let be = r.big_endian;
+                                let raw = r.take(bytes, path)?;
+                                convert(*p, raw, be, &mut out.nums[*i]);
                             }
                         } else if count > 0 {
                             // Skip without converting: align once, then the elements are contiguous.

@@ -106,7 +106,8 @@ pub fn read_mcap(path: &Path, map: &IngestMap, map_file: &Path, salvage: bool) -
     );
     let mut data = McapData::default();
     let mut schemas: BTreeMap<u16, (String, String, Vec<u8>)> = BTreeMap::new();
-    let mut states: BTreeMap<u16, ChannelState> = BTreeMap::new();
+    // Indexed by channel id: per-message lookups must be cheap.
+    let mut states: Vec<Option<ChannelState>> = Vec::new();
     let mut channels_by_topic: BTreeMap<String, Vec<Channel>> = BTreeMap::new();
     let mut names_by_topic: BTreeMap<String, String> = BTreeMap::new();
     for (i, t) in map.mcap.iter().enumerate() {
@@ -121,6 +122,7 @@ pub fn read_mcap(path: &Path, map: &IngestMap, map_file: &Path, salvage: bool) -
         );
     }
     let mut topic_of: BTreeMap<u16, String> = BTreeMap::new();
+    let mut counts: Vec<u64> = Vec::new();
     let mut fed: u64 = 0;
     let mut json_buf = Vec::new();
     loop {
@@ -186,7 +188,7 @@ pub fn read_mcap(path: &Path, map: &IngestMap, map_file: &Path, salvage: bool) -
                         let Some(mapped) = channels_by_topic.get(&ch.topic) else {
                             continue;
                         };
-                        if states.contains_key(&ch.id) {
+                        if states.get(ch.id as usize).is_some_and(Option::is_some) {
                             continue;
                         }
                         let names_field = names_by_topic[&ch.topic].clone();
@@ -205,18 +207,20 @@ pub fn read_mcap(path: &Path, map: &IngestMap, map_file: &Path, salvage: bool) -
                         for _ in 0..state.targets.len() {
                             data.series.push(Series::default());
                         }
-                        states.insert(ch.id, state);
+                        if states.len() <= ch.id as usize {
+                            states.resize_with(ch.id as usize + 1, || None);
+                        }
+                        states[ch.id as usize] = Some(state);
                     }
                     Record::Metadata(m) => data.metadata.extend(m.metadata),
                     Record::Message { header, data: msg } => {
                         data.messages += 1;
-                        if let Some(info) = topic_of
-                            .get(&header.channel_id)
-                            .and_then(|t| data.topics.get_mut(t))
-                        {
-                            info.messages += 1;
+                        let id = header.channel_id as usize;
+                        if counts.len() <= id {
+                            counts.resize(id + 1, 0);
                         }
-                        let Some(st) = states.get_mut(&header.channel_id) else {
+                        counts[id] += 1;
+                        let Some(Some(st)) = states.get_mut(id) else {
                             continue;
                         };
                         st.record += 1;
@@ -233,6 +237,11 @@ pub fn read_mcap(path: &Path, map: &IngestMap, map_file: &Path, salvage: bool) -
                     _ => {}
                 }
             }
+        }
+    }
+    for (id, topic) in &topic_of {
+        if let (Some(n), Some(info)) = (counts.get(*id as usize), data.topics.get_mut(topic)) {
+            info.messages += n;
         }
     }
     for topic in channels_by_topic.keys() {
@@ -373,10 +382,10 @@ fn extract(
     start: &mut Option<u64>,
     json_buf: &mut Vec<f64>,
 ) -> Result<()> {
-    let record = Place::Record(st.record as usize - 1);
-    let topic = st.topic.clone();
+    let record = st.record as usize - 1;
+    let topic = st.topic.as_str();
     let fail = |field: &str, m: String| {
-        Error::content(path, record.clone(), format!("{topic}.{field}"), m)
+        Error::content(path, Place::Record(record), format!("{topic}.{field}"), m)
     };
     let mut ns = log_time;
     match &mut st.decoder {

@@ -396,3 +396,81 @@ proptest! {
         let _ = ingest_mcap(&p, &source(), &o);
     }
 }
+
+/// Every MCAP layout a writer may choose reads the same: chunked or not,
+/// zstd, lz4 or uncompressed, with or without the summary (index).
+#[test]
+fn every_mcap_layout_reads_the_same() {
+    let dir = tmp();
+    let reference = dir.path().join("subject_04_cond_01_run_01_session.mcap");
+    write_ticks(&reference, (0..200).map(|i| i as f64 * 0.01));
+    // Re-write the same records with other options.
+    let layouts: [(&str, mcap::WriteOptions); 5] = [
+        ("unchunked", mcap::WriteOptions::new().use_chunks(false)),
+        ("uncompressed", mcap::WriteOptions::new().compression(None)),
+        (
+            "lz4",
+            mcap::WriteOptions::new().compression(Some(mcap::Compression::Lz4)),
+        ),
+        (
+            "unindexed",
+            mcap::WriteOptions::new()
+                .emit_summary_records(false)
+                .emit_summary_offsets(false)
+                .emit_message_indexes(false)
+                .emit_chunk_indexes(false),
+        ),
+        (
+            "small_chunks",
+            mcap::WriteOptions::new().chunk_size(Some(1024)),
+        ),
+    ];
+    let bytes = std::fs::read(&reference).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let want = {
+        let out = tmp();
+        ingest_mcap(&reference, &source(), &opts(out.path())).unwrap();
+        std::fs::read_to_string(out.path().join("subject_04_cond_01_run_01_jointAngles.csv"))
+            .unwrap()
+    };
+    for (name, o) in layouts {
+        let p = dir
+            .path()
+            .join(format!("subject_04_cond_02_run_01_{name}.mcap"));
+        {
+            let mut w = o
+                .create(std::io::BufWriter::new(std::fs::File::create(&p).unwrap()))
+                .unwrap();
+            let mut ids = BTreeMap::new();
+            for (id, ch) in &summary.channels {
+                let schema = ch.schema.as_ref().unwrap();
+                let sid = w
+                    .add_schema(&schema.name, &schema.encoding, &schema.data)
+                    .unwrap();
+                ids.insert(
+                    *id,
+                    w.add_channel(sid, &ch.topic, &ch.message_encoding, &ch.metadata)
+                        .unwrap(),
+                );
+            }
+            for m in mcap::MessageStream::new(&bytes).unwrap() {
+                let m = m.unwrap();
+                let h = mcap::records::MessageHeader {
+                    channel_id: ids[&m.channel.id],
+                    sequence: m.sequence,
+                    log_time: m.log_time,
+                    publish_time: m.publish_time,
+                };
+                w.write_to_known_channel(&h, &m.data).unwrap();
+            }
+            w.finish().unwrap();
+        }
+        let out = tmp();
+        let r = ingest_mcap(&p, &source(), &opts(out.path())).unwrap();
+        assert_eq!(r.messages, 2000, "{name}");
+        let got =
+            std::fs::read_to_string(out.path().join("subject_04_cond_02_run_01_jointAngles.csv"))
+                .unwrap();
+        assert_eq!(got, want, "{name}");
+    }
+}

@@ -1,0 +1,112 @@
+//! `cargo bench --bench ingest`: ingesting a 10-minute, 1 kHz ROS 2
+//! recording with every topic of the fixtures, side by side with the
+//! official Python reader decoding the same file.
+//!
+//! The recording is made once under `target/bench-data/` by
+//! `../shared/tools/make_ros2_fixture.py` (the Python MCAP writer) when that
+//! is at hand, else by exobench's own recorder with the same topics. Prints
+//! messages per second for decoding alone and for the whole ingest (decode,
+//! time base, standardized files), and the peak resident memory (VmHWM).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use exobench::ingest::mcap_source::read_mcap;
+use exobench::ingest::{ingest_mcap, IngestOptions, Source};
+
+fn peak_rss_mb() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines().find(|l| l.starts_with("VmHWM:")).map(|l| {
+                l.split_whitespace()
+                    .nth(1)
+                    .unwrap_or("0")
+                    .parse::<f64>()
+                    .unwrap_or(0.0)
+            })
+        })
+        .unwrap_or(0.0)
+        / 1024.0
+}
+
+fn recording(root: &Path) -> Option<PathBuf> {
+    let dir = root.join("target/bench-data");
+    std::fs::create_dir_all(&dir).ok()?;
+    let file = dir.join("ros2_10min_1khz.mcap");
+    if file.exists() {
+        return Some(file);
+    }
+    let tool = root.join("../shared/tools/make_ros2_fixture.py");
+    println!(
+        "making a 10-minute, 1 kHz recording with {} (takes a few minutes) ...",
+        tool.display()
+    );
+    let ok = Command::new("python3")
+        .arg(&tool)
+        .arg(&file)
+        .args(["600", "1000"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if ok {
+        Some(file)
+    } else {
+        eprintln!("skipped: could not make the recording (needs python3 with mcap and mcap-ros2-support, and ../shared/tools)");
+        None
+    }
+}
+
+fn main() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let Some(file) = recording(&root) else { return };
+    let bytes = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
+    let src = Source::load(&root.join("testbeds/wearable_walker.yaml")).expect("testbed");
+    let base_rss = peak_rss_mb();
+
+    let start = Instant::now();
+    let data = read_mcap(&file, &src.map, &src.path, false).expect("read");
+    let el = start.elapsed().as_secs_f64();
+    let js = data.topics.get("/joint_states").map_or(0, |t| t.messages);
+    println!(
+        "exobench decode: {} messages ({js} JointState, {:.0} MB file) in {el:.2} s: {:.0} messages/s, {:.0} JointState/s",
+        data.messages,
+        bytes as f64 / 1e6,
+        data.messages as f64 / el,
+        js as f64 / el
+    );
+    let decoded_rss = peak_rss_mb();
+    drop(data);
+
+    let out = std::env::temp_dir().join(format!("exobench-ingest-bench-{}", std::process::id()));
+    let opts = IngestOptions {
+        out: out.clone(),
+        salvage: false,
+        force: true,
+        min_segment_s: 1.0,
+    };
+    let start = Instant::now();
+    let r = ingest_mcap(&file, &src, &opts).expect("ingest");
+    let el = start.elapsed().as_secs_f64();
+    println!(
+        "exobench ingest (decode, 100 Hz time base, {} files): {:.2} s, {:.0} messages/s",
+        r.files.len(),
+        el,
+        r.messages as f64 / el
+    );
+    println!(
+        "exobench peak RSS: {:.0} MB at start, {decoded_rss:.0} MB after decoding (the decoded series of {} channels), {:.0} MB after ingest",
+        base_rss,
+        r.channels.len(),
+        peak_rss_mb()
+    );
+    let _ = std::fs::remove_dir_all(&out);
+
+    let script = root.join("benches/ingest_python.py");
+    match Command::new("python3").arg(&script).arg(&file).output() {
+        Ok(o) if o.status.success() => print!("{}", String::from_utf8_lossy(&o.stdout)),
+        _ => eprintln!(
+            "skipped the Python comparison: python3 with mcap and mcap-ros2-support is needed"
+        ),
+    }
+}
