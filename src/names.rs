@@ -162,3 +162,19 @@ pub mod topic {
     /// Joint names in `/joint_states`.
     pub const JOINT_NAMES: [&str; 6] = ["l_hip", "l_knee", "l_ankle", "r_hip", "r_knee", "r_ankle"];
 }
+
+/// Keys of EUROBENCH PI files.
+pub mod pi_file {
+    /// The PI's EUROBENCH type.
+    pub const TYPE: &str = "type";
+    /// The value(s).
+    pub const VALUE: &str = "value";
+    /// Labels of a vector's values, or of a `vector_of_*`'s entries.
+    pub const LABEL: &str = "label";
+    /// Row labels of a matrix.
+    pub const ROW_LABEL: &str = "row_label";
+    /// Column labels of a matrix.
+    pub const COL_LABEL: &str = "col_label";
+    /// A misspelling of `row_label` found in upstream outputs, read as it.
+    pub const RAW_LABEL: &str = "raw_label";
+}

@@ -126,6 +126,9 @@ pub struct IngestMap {
     /// Foot contact from force plates (else from the insoles).
     #[serde(default)]
     pub contact: Option<crate::ingest::table_source::ContactMap>,
+    /// C3D model outputs and events.
+    #[serde(default)]
+    pub c3d: Option<crate::ingest::c3d_source::C3dMap>,
     /// Gait events from a file of the trial (any encoding the events reader
     /// takes), when neither insoles nor force plates give them.
     #[serde(default)]

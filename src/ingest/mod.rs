@@ -14,6 +14,7 @@
 //! equal and does nothing. Inputs are only read.
 
 pub mod align;
+pub mod c3d_source;
 pub mod cdr;
 pub mod map;
 pub mod mcap_source;
@@ -571,19 +572,36 @@ pub fn ingest_tables(
                 )
             })
     };
-    let first = src
-        .map
-        .tables
-        .first()
-        .ok_or_else(|| Error::in_field(&src.path, "ingest.tables", "no tables mapped"))?;
-    let first_file = find(&first.file)?;
-    let stem = table_stem(
-        &first.file,
-        &first_file
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-    );
+    let c3d_file = inputs
+        .iter()
+        .find(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("c3d")));
+    let (first_file, stem) = match (src.map.tables.first(), c3d_file) {
+        (Some(t), _) => {
+            let f = find(&t.file)?;
+            (
+                f,
+                table_stem(
+                    &t.file,
+                    &f.file_name()
+                        .map(|n| n.to_string_lossy().into_owned())
+                        .unwrap_or_default(),
+                ),
+            )
+        }
+        (None, Some(f)) if src.map.c3d.is_some() => (
+            f,
+            f.file_stem()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        ),
+        _ => {
+            return Err(Error::in_field(
+                &src.path,
+                "ingest",
+                "no tables or C3D map for these inputs",
+            ))
+        }
+    };
     let name = match TrialName::parse(&format!("{stem}_x.csv")) {
         Ok(n) if n.subject.is_some() || n.condition.is_some() => n,
         _ => TrialName {
@@ -607,6 +625,19 @@ pub fn ingest_tables(
             channels.push(c);
             series.push(s);
         }
+    }
+    let mut c3d_events = None;
+    if let Some(m) = &src.map.c3d {
+        let f = c3d_file.ok_or_else(|| {
+            Error::in_field(&src.path, "ingest.c3d", "no .c3d file among the inputs")
+        })?;
+        used.push(f);
+        let (cs, ev) = c3d_source::read_c3d(f, m, &src.path)?;
+        for (c, s) in cs {
+            channels.push(c);
+            series.push(s);
+        }
+        c3d_events = ev;
     }
     let n_channels = channels.len();
     if let Some(c) = &src.map.contact {
@@ -647,7 +678,7 @@ pub fn ingest_tables(
             ev.validate(f, None)?;
             Some(ev)
         }
-        None => None,
+        None => c3d_events,
     };
     let inputs_info: Vec<InputFile> = used.iter().map(|p| input_of(p)).collect::<Result<_>>()?;
     let mut report = IngestReport {

@@ -21,6 +21,7 @@ use crate::format::atomic::write_atomic;
 use crate::format::info::quote;
 use crate::format::number::fmt_f64;
 use crate::format::yaml::Yaml;
+use crate::names::pi_file as K;
 
 /// A labelled vector.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -116,19 +117,19 @@ impl PiFile {
             ));
         };
         let known = [
-            "type",
-            "value",
-            "label",
-            "row_label",
-            "raw_label",
-            "col_label",
+            K::TYPE,
+            K::VALUE,
+            K::LABEL,
+            K::ROW_LABEL,
+            K::RAW_LABEL,
+            K::COL_LABEL,
         ];
         let extra = map
             .iter()
             .filter(|(k, _)| !known.contains(&k.as_str()))
             .map(|(k, v)| (k.clone(), v.as_text().unwrap_or_else(|| format!("{v:?}"))))
             .collect();
-        let Some(ty) = doc.get("type") else {
+        let Some(ty) = doc.get(K::TYPE) else {
             return untyped(map, path).map(|value| PiFile {
                 value,
                 extra: Vec::new(),
@@ -136,23 +137,23 @@ impl PiFile {
         };
         let ty = ty
             .as_text()
-            .ok_or_else(|| Error::in_field(path, "type", "expected a type name"))?;
+            .ok_or_else(|| Error::in_field(path, K::TYPE, "expected a type name"))?;
         let value = doc
-            .get("value")
-            .ok_or_else(|| Error::in_field(path, "value", "missing"))?;
+            .get(K::VALUE)
+            .ok_or_else(|| Error::in_field(path, K::VALUE, "missing"))?;
         let value = match ty.trim().to_ascii_lowercase().as_str() {
             "scalar" => PiValue::Scalar(value.as_f64().ok_or_else(|| {
-                Error::in_field(path, "value", "a scalar PI needs one number")
+                Error::in_field(path, K::VALUE, "a scalar PI needs one number")
             })?),
             "vector" => {
                 // Some writers put rows under `vector`; keep the numbers as a matrix.
                 if matches!(value, Yaml::Seq(v) if v.iter().any(|x| matches!(x, Yaml::Seq(_)))) {
-                    PiValue::Matrix(matrix(doc, path, "value")?)
+                    PiValue::Matrix(matrix(doc, path, K::VALUE)?)
                 } else {
-                    PiValue::Vector(vector(doc, path, "value")?)
+                    PiValue::Vector(vector(doc, path, K::VALUE)?)
                 }
             }
-            "matrix" => PiValue::Matrix(matrix(doc, path, "value")?),
+            "matrix" => PiValue::Matrix(matrix(doc, path, K::VALUE)?),
             "vector_of_vector" => {
                 let (label, items) = entries(doc, path)?;
                 let value = items
@@ -166,19 +167,19 @@ impl PiFile {
                 let (label, items) = entries(doc, path)?;
                 let value = items
                     .iter()
-                    .map(|e| matrix(e, path, "value"))
+                    .map(|e| matrix(e, path, K::VALUE))
                     .collect::<Result<_>>()?;
                 PiValue::VectorOfMatrix { label, value }
             }
             "string" => PiValue::String(
                 value
                     .as_text()
-                    .ok_or_else(|| Error::in_field(path, "value", "a string PI needs one text"))?,
+                    .ok_or_else(|| Error::in_field(path, K::VALUE, "a string PI needs one text"))?,
             ),
             other => {
                 return Err(Error::in_field(
                     path,
-                    "type",
+                    K::TYPE,
                     format!("unknown PI type `{other}` (scalar, vector, matrix, vector_of_vector, vector_of_matrix, string)"),
                 ))
             }
@@ -233,7 +234,7 @@ fn write_entries<T>(
     items: &[T],
     write: fn(&mut String, &T, &str),
 ) {
-    labels(s, "", "label", label);
+    labels(s, "", K::LABEL, label);
     s.push_str("value:\n");
     for it in items {
         let mut inner = String::new();
@@ -244,13 +245,13 @@ fn write_entries<T>(
 }
 
 fn write_vector(s: &mut String, v: &Vector, indent: &str) {
-    labels(s, indent, "label", &v.label);
+    labels(s, indent, K::LABEL, &v.label);
     s.push_str(&format!("{indent}value: {}\n", flow_numbers(&v.value)));
 }
 
 fn write_matrix(s: &mut String, m: &Matrix, indent: &str) {
-    labels(s, indent, "row_label", &m.row_label);
-    labels(s, indent, "col_label", &m.col_label);
+    labels(s, indent, K::ROW_LABEL, &m.row_label);
+    labels(s, indent, K::COL_LABEL, &m.col_label);
     let rows: Vec<String> = m.value.iter().map(|r| flow_numbers(r)).collect();
     s.push_str(&format!("{indent}value: [{}]\n", rows.join(", ")));
 }
@@ -271,8 +272,8 @@ fn numbers(v: &Yaml, path: &Path, key: &str) -> Result<Vec<f64>> {
 
 fn vector(doc: &Yaml, path: &Path, key: &str) -> Result<Vector> {
     let value = numbers(doc.get(key).unwrap_or(&Yaml::Null), path, key)?;
-    let label = label_list(doc, path, "label")?;
-    check_labels(path, "label", &label, value.len())?;
+    let label = label_list(doc, path, K::LABEL)?;
+    check_labels(path, K::LABEL, &label, value.len())?;
     Ok(Vector { label, value })
 }
 
@@ -324,15 +325,15 @@ fn matrix(doc: &Yaml, path: &Path, key: &str) -> Result<Matrix> {
             ),
         ));
     }
-    let mut row_label = label_list(doc, path, "row_label")?;
+    let mut row_label = label_list(doc, path, K::ROW_LABEL)?;
     if row_label.is_empty() {
-        row_label = label_list(doc, path, "raw_label")?;
+        row_label = label_list(doc, path, K::RAW_LABEL)?;
     }
-    let col_label = label_list(doc, path, "col_label")?;
-    check_labels(path, "row_label", &row_label, rows.len())?;
+    let col_label = label_list(doc, path, K::COL_LABEL)?;
+    check_labels(path, K::ROW_LABEL, &row_label, rows.len())?;
     check_labels(
         path,
-        "col_label",
+        K::COL_LABEL,
         &col_label,
         rows.first().map_or(0, Vec::len),
     )?;
@@ -359,20 +360,26 @@ fn octave_rows(t: &str, path: &Path, key: &str) -> Result<Vec<Vec<f64>>> {
 }
 
 fn entries(doc: &Yaml, path: &Path) -> Result<(Vec<String>, Vec<Yaml>)> {
-    let label = label_list(doc, path, "label")?;
-    let items = match doc.get("value") {
+    let label = label_list(doc, path, K::LABEL)?;
+    let items = match doc.get(K::VALUE) {
         Some(Yaml::Seq(v)) => v.clone(),
         Some(Yaml::Null) | None => Vec::new(),
-        Some(_) => return Err(Error::in_field(path, "value", "expected a list of entries")),
+        Some(_) => {
+            return Err(Error::in_field(
+                path,
+                K::VALUE,
+                "expected a list of entries",
+            ))
+        }
     };
-    check_labels(path, "label", &label, items.len())?;
+    check_labels(path, K::LABEL, &label, items.len())?;
     Ok((label, items))
 }
 
 fn entry_vector(e: &Yaml, path: &Path, i: usize) -> Result<Vector> {
     match e {
-        Yaml::Map(_) => vector(e, path, "value"),
-        other => numbers(other, path, "value")
+        Yaml::Map(_) => vector(e, path, K::VALUE),
+        other => numbers(other, path, K::VALUE)
             .map(|value| Vector {
                 label: Vec::new(),
                 value,
@@ -407,7 +414,7 @@ fn untyped(map: &[(String, Yaml)], path: &Path) -> Result<PiValue> {
     if label.is_empty() {
         return Err(Error::in_field(
             path,
-            "type",
+            K::TYPE,
             "missing, and the file holds no lists of numbers",
         ));
     }

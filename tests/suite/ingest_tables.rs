@@ -230,3 +230,55 @@ ingest:
         .to_string();
     assert!(e.contains("trial_IK.mot") && e.contains("inDegrees"), "{e}");
 }
+
+#[test]
+fn c3d_angles_and_events() {
+    let Some(data) = shared_data() else { return };
+    let f = data.join("c3d/tests/c3d_org_samples/sample_03/gait-pig.c3d");
+    let out = tmp();
+    let r = ingest_tables(
+        std::slice::from_ref(&f),
+        &testbed("c3d_plugin_gait.yaml"),
+        &opts(out.path()),
+    )
+    .unwrap();
+    assert_eq!(r.runs, vec!["cond_gait-pig_run_01"]);
+    let c3d = c3dio::C3d::load_path(f.clone()).unwrap();
+    let pts = &c3d.points;
+    let col = pts
+        .labels
+        .iter()
+        .position(|l| l.ends_with("RKneeAngles"))
+        .unwrap();
+    let t = read_csv(
+        &out.path().join("cond_gait-pig_run_01_jointAngles.csv"),
+        TimeColumn::Required,
+    )
+    .unwrap()
+    .table;
+    assert!(
+        (t.time[t.len() - 1] - (pts.points.rows() as f64 - 1.0) / 50.0).abs() < 1e-9,
+        "2.82 s of 50 Hz frames"
+    );
+    for (gi, &time) in t.time.iter().enumerate().step_by(2) {
+        let frame = (time * 50.0).round() as usize;
+        let want = f64::from(pts.points.get(frame, col).unwrap().point[0]);
+        assert!(
+            (t.column("r_knee_y").unwrap()[gi] - want).abs() < 1e-6,
+            "frame {frame}"
+        );
+    }
+    let (ev, _) = GaitEvents::read(
+        &out.path().join("cond_gait-pig_run_01_gaitEvents.yaml"),
+        None,
+    )
+    .unwrap();
+    assert_eq!(ev.l_heel_strike, vec![0.57, 1.52, 2.48]);
+    assert_eq!(ev.r_heel_strike, vec![1.03625, 2.0]);
+    assert_eq!((ev.l_toe_off.len(), ev.r_toe_off.len()), (2, 2));
+    assert_eq!(
+        c3d.events.len(),
+        9,
+        "every labelled event kept but none invented"
+    );
+}
