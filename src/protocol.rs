@@ -191,7 +191,8 @@ pub struct SpeedProfile {
     duration: f64,
 }
 
-fn smoothstep(x: f64) -> f64 {
+/// 3x² − 2x³ on [0, 1], clamped: a ramp with zero slope at both ends.
+pub fn smoothstep(x: f64) -> f64 {
     let x = x.clamp(0.0, 1.0);
     x * x * (3.0 - 2.0 * x)
 }

@@ -179,6 +179,20 @@ pub(crate) fn in_range(path: &Path, key: &str, v: f64, lo: f64, hi: f64) -> Resu
 }
 
 impl Testbed {
+    /// Joint ranges in rad, standardized joint order (l_hip … r_ankle).
+    pub fn joint_ranges_rad(&self) -> [(f64, f64); 6] {
+        let j = &self.joints;
+        let r = |s: JointSpec| (s.min_deg.to_radians(), s.max_deg.to_radians());
+        [
+            r(j.hip),
+            r(j.knee),
+            r(j.ankle),
+            r(j.hip),
+            r(j.knee),
+            r(j.ankle),
+        ]
+    }
+
     /// Loads and validates a device testbed.
     pub fn load(path: &Path) -> Result<Self> {
         let t: Testbed = read_typed(path)?;

@@ -184,21 +184,12 @@ pub struct Controller {
 impl Controller {
     /// A controller for a testbed; the model is the testbed's nominal one.
     pub fn new(params: ControllerParams, testbed: &Testbed) -> Self {
-        let j = &testbed.joints;
-        let r = |s: crate::testbed::JointSpec| (s.min_deg.to_radians(), s.max_deg.to_radians());
         Controller {
             params,
             model: ExoModel::from_testbed(testbed),
             torque_limit: testbed.actuation.torque_limit_nm,
             rate_limit: testbed.actuation.torque_rate_limit_nm_per_s,
-            range: [
-                r(j.hip),
-                r(j.knee),
-                r(j.ankle),
-                r(j.hip),
-                r(j.knee),
-                r(j.ankle),
-            ],
+            range: testbed.joint_ranges_rad(),
             weight: 0.5,
             target: 0.5,
             last: [0.0; ACTUATED],

@@ -215,6 +215,45 @@ fn up_to_date(manifest: &Path, input_sha: &str, src: &Source) -> bool {
         && get("tool_version") == env!("CARGO_PKG_VERSION")
 }
 
+/// Puts prepared series on the common grid, recording what was left out.
+fn align(
+    series: &[mcap_source::Series],
+    src: &Source,
+    opts: &IngestOptions,
+    input: &Path,
+    report: &mut IngestReport,
+) -> Result<align::Aligned> {
+    let aligned = resample(
+        series,
+        src.rate_hz,
+        src.map.max_gap_s,
+        opts.min_segment_s.max(0.0),
+    );
+    report.invalid_points = aligned.invalid_points;
+    report.dropped = aligned.dropped.clone();
+    if aligned.segments.is_empty() {
+        return Err(Error::in_field(
+            input,
+            "",
+            "no stretch of the trial has every mapped channel without a gap",
+        ));
+    }
+    Ok(aligned)
+}
+
+/// The name of segment `k` of `n`: the run itself, or `run-k` when a gap split it.
+fn segment_name(name: &TrialName, k: usize, n: usize) -> TrialName {
+    let mut run = name.clone();
+    if n > 1 {
+        run.run = Some(format!(
+            "{}-{}",
+            name.run.clone().unwrap_or_else(|| "01".into()),
+            k + 1
+        ));
+    }
+    run
+}
+
 /// Ingests one MCAP recording.
 pub fn ingest_mcap(input: &Path, src: &Source, opts: &IngestOptions) -> Result<IngestReport> {
     let input_sha = sha256_file(input)?;
@@ -243,31 +282,9 @@ pub fn ingest_mcap(input: &Path, src: &Source, opts: &IngestOptions) -> Result<I
             "fewer than 2 samples: nothing to put on a time base",
         ));
     }
-    let aligned = resample(
-        &data.series,
-        src.rate_hz,
-        src.map.max_gap_s,
-        opts.min_segment_s.max(0.0),
-    );
-    report.invalid_points = aligned.invalid_points;
-    report.dropped = aligned.dropped.clone();
-    if aligned.segments.is_empty() {
-        return Err(Error::in_field(
-            input,
-            "",
-            "no stretch of the recording has every mapped channel without a gap",
-        ));
-    }
-    let multi = aligned.segments.len() > 1;
+    let aligned = align(&data.series, src, opts, input, &mut report)?;
     for (k, seg) in aligned.segments.iter().enumerate() {
-        let mut run = name.clone();
-        if multi {
-            run.run = Some(format!(
-                "{}-{}",
-                name.run.clone().unwrap_or_else(|| "01".into()),
-                k + 1
-            ));
-        }
+        let run = segment_name(&name, k, aligned.segments.len());
         report.files.extend(write_segment(
             &opts.out,
             &run,
@@ -697,31 +714,9 @@ pub fn ingest_tables(
         };
         report.channels.insert(key, prepare(s, src.map.max_gap_s));
     }
-    let aligned = resample(
-        &series,
-        src.rate_hz,
-        src.map.max_gap_s,
-        opts.min_segment_s.max(0.0),
-    );
-    report.invalid_points = aligned.invalid_points;
-    report.dropped = aligned.dropped.clone();
-    if aligned.segments.is_empty() {
-        return Err(Error::in_field(
-            first_file,
-            "",
-            "no stretch of the trial has every mapped column without a gap",
-        ));
-    }
-    let multi = aligned.segments.len() > 1;
+    let aligned = align(&series, src, opts, first_file, &mut report)?;
     for (k, seg) in aligned.segments.iter().enumerate() {
-        let mut run = name.clone();
-        if multi {
-            run.run = Some(format!(
-                "{}-{}",
-                name.run.clone().unwrap_or_else(|| "01".into()),
-                k + 1
-            ));
-        }
+        let run = segment_name(&name, k, aligned.segments.len());
         let plates = src.map.contact.as_ref().map(|_| {
             (
                 seg.values[n_channels].as_slice(),

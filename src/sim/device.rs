@@ -140,8 +140,6 @@ impl SimDevice {
             testbed.insoles.max_force_n,
             subject.seed ^ stream.wrapping_mul(0x9FB2_1C65_1E98_DF25),
         );
-        let j = &testbed.joints;
-        let r = |s: crate::testbed::JointSpec| (s.min_deg.to_radians(), s.max_deg.to_radians());
         let mut dev = SimDevice {
             dt,
             t: 0.0,
@@ -157,14 +155,7 @@ impl SimDevice {
             thigh_len: testbed.links.thigh.length_m(),
             d_thigh: testbed.links.thigh.length_m() * testbed.cuffs.thigh_position,
             d_shin: testbed.links.shank.length_m() * testbed.cuffs.shin_position,
-            ranges: [
-                r(j.hip),
-                r(j.knee),
-                r(j.ankle),
-                r(j.hip),
-                r(j.knee),
-                r(j.ankle),
-            ],
+            ranges: testbed.joint_ranges_rad(),
             rng,
             stiffness: [
                 sim.human.hip_stiffness_nm_per_rad,

@@ -18,6 +18,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::model::JointVec;
+use crate::protocol::smoothstep;
 use crate::sim::gait::{
     amplitude_scale, cadence_steps_per_min, stance_fraction, warp, GaitTemplate,
 };
@@ -61,11 +62,6 @@ pub struct Walker {
     amp_from: f64,
     amp_to: f64,
     rng: ChaCha8Rng,
-}
-
-fn smoothstep(x: f64) -> f64 {
-    let x = x.clamp(0.0, 1.0);
-    x * x * (3.0 - 2.0 * x)
 }
 
 impl Walker {
