@@ -29,6 +29,31 @@ pub struct Series {
     pub v: Vec<f64>,
 }
 
+/// Samples as decoded: absolute times in ns (exact) and values.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct Raw {
+    ns: Vec<u64>,
+    v: Vec<f64>,
+}
+
+/// Seconds from the earliest mapped sample; differences are taken in integer
+/// nanoseconds, as f64 cannot hold epoch nanoseconds exactly.
+fn to_series(raw: Vec<Raw>) -> (Vec<Series>, Option<u64>) {
+    let t0 = raw.iter().filter_map(|r| r.ns.iter().min()).min().copied();
+    let base = t0.unwrap_or(0) as i128;
+    let series = raw
+        .into_iter()
+        .map(|r| Series {
+            t: r.ns
+                .iter()
+                .map(|&n| (n as i128 - base) as f64 * 1e-9)
+                .collect(),
+            v: r.v,
+        })
+        .collect();
+    (series, t0)
+}
+
 /// What a recording's topic held.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct TopicInfo {
@@ -123,6 +148,7 @@ pub fn read_mcap(path: &Path, map: &IngestMap, map_file: &Path, salvage: bool) -
     }
     let mut topic_of: BTreeMap<u16, String> = BTreeMap::new();
     let mut counts: Vec<u64> = Vec::new();
+    let mut raw: Vec<Raw> = Vec::new();
     let mut fed: u64 = 0;
     let mut json_buf = Vec::new();
     loop {
@@ -205,7 +231,7 @@ pub fn read_mcap(path: &Path, map: &IngestMap, map_file: &Path, salvage: bool) -
                             &mut data.channels,
                         )?;
                         for _ in 0..state.targets.len() {
-                            data.series.push(Series::default());
+                            raw.push(Raw::default());
                         }
                         if states.len() <= ch.id as usize {
                             states.resize_with(ch.id as usize + 1, || None);
@@ -224,15 +250,7 @@ pub fn read_mcap(path: &Path, map: &IngestMap, map_file: &Path, salvage: bool) -
                             continue;
                         };
                         st.record += 1;
-                        extract(
-                            path,
-                            st,
-                            header.log_time,
-                            &msg,
-                            &mut data.series,
-                            &mut data.start_ns,
-                            &mut json_buf,
-                        )?;
+                        extract(path, st, header.log_time, &msg, &mut raw, &mut json_buf)?;
                     }
                     _ => {}
                 }
@@ -261,6 +279,7 @@ pub fn read_mcap(path: &Path, map: &IngestMap, map_file: &Path, salvage: bool) -
             ));
         }
     }
+    (data.series, data.start_ns) = to_series(raw);
     Ok(data)
 }
 
@@ -378,8 +397,7 @@ fn extract(
     st: &mut ChannelState,
     log_time: u64,
     msg: &[u8],
-    series: &mut [Series],
-    start: &mut Option<u64>,
+    series: &mut [Raw],
     json_buf: &mut Vec<f64>,
 ) -> Result<()> {
     let record = st.record as usize - 1;
@@ -423,7 +441,7 @@ fn extract(
                     }
                 }
             }
-            let time = seconds_since(start, ns);
+            let time = ns;
             for t in &st.targets {
                 let vals = &buf.nums[t.slot.unwrap_or(0)];
                 let v = pick(vals, &t.pick, t.index).ok_or_else(|| {
@@ -445,7 +463,7 @@ fn extract(
         Decoder::Json => {
             let v: serde_json::Value = serde_json::from_slice(msg)
                 .map_err(|e| fail("", format!("not valid JSON: {e}")))?;
-            let time = seconds_since(start, ns);
+            let time = ns;
             let names: Vec<String> = json_path(&v, &st.names_field)
                 .and_then(|n| n.as_array())
                 .map(|a| {
@@ -490,13 +508,6 @@ fn extract(
     Ok(())
 }
 
-/// Seconds from the first mapped message; the difference is taken in integer
-/// nanoseconds, as f64 cannot hold epoch nanoseconds exactly.
-fn seconds_since(start: &mut Option<u64>, ns: u64) -> f64 {
-    let t0 = *start.get_or_insert(ns);
-    (ns as i128 - t0 as i128) as f64 * 1e-9
-}
-
 fn missing_message(p: &Pick, n: usize, names_field: &str, names: &[String]) -> String {
     match p {
         Pick::Scalar => format!("expected one value, found {n}"),
@@ -517,9 +528,9 @@ fn pick(vals: &[f64], p: &Pick, index: Option<usize>) -> Option<f64> {
 }
 
 fn push(
-    series: &mut [Series],
+    series: &mut [Raw],
     channel: usize,
-    t: f64,
+    t: u64,
     v: f64,
     fail: &dyn Fn(String) -> Error,
 ) -> Result<()> {
@@ -527,7 +538,7 @@ fn push(
         return Err(fail(format!("value {v} is not a finite number")));
     }
     let s = &mut series[channel];
-    s.t.push(t);
+    s.ns.push(t);
     s.v.push(v);
     Ok(())
 }
