@@ -293,13 +293,8 @@ fn matrix(doc: &Yaml, path: &Path, key: &str) -> Result<Matrix> {
     let rows: Vec<Vec<f64>> = match v {
         // Octave style: one string `a b; c d`, possibly inside a flow list.
         Yaml::String(t) => octave_rows(t, path, key)?,
-        Yaml::Seq(items)
-            if items.len() == 1 && matches!(&items[0], Yaml::String(t) if t.contains(';')) =>
-        {
-            let Yaml::String(t) = &items[0] else {
-                unreachable!()
-            };
-            octave_rows(t, path, key)?
+        Yaml::Seq(items) if octave_in_list(items).is_some() => {
+            octave_rows(octave_in_list(items).unwrap_or_default(), path, key)?
         }
         Yaml::Seq(items) => items
             .iter()
@@ -342,6 +337,14 @@ fn matrix(doc: &Yaml, path: &Path, key: &str) -> Result<Matrix> {
         col_label,
         value: rows,
     })
+}
+
+/// The Octave matrix string of a one-element flow list, `[1 2; 3 4]`.
+fn octave_in_list(items: &[Yaml]) -> Option<&str> {
+    match items {
+        [Yaml::String(t)] if t.contains(';') => Some(t),
+        _ => None,
+    }
 }
 
 fn octave_rows(t: &str, path: &Path, key: &str) -> Result<Vec<Vec<f64>>> {
