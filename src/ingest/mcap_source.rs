@@ -218,13 +218,16 @@ pub fn read_mcap(path: &Path, map: &IngestMap, map_file: &Path, salvage: bool) -
                             continue;
                         }
                         let names_field = names_by_topic[&ch.topic].clone();
+                        let desc = ChannelDesc {
+                            topic: &ch.topic,
+                            msg_encoding: &ch.message_encoding,
+                            schema_encoding: &enc,
+                            schema_name: &schema,
+                            schema: schemas.get(&ch.schema_id).map(|s| s.2.as_slice()),
+                        };
                         let state = channel_state(
                             path,
-                            &ch.topic,
-                            &ch.message_encoding,
-                            &enc,
-                            &schema,
-                            schemas.get(&ch.schema_id).map(|s| s.2.as_slice()),
+                            &desc,
                             mapped,
                             &names_field,
                             map.time,
@@ -283,19 +286,30 @@ pub fn read_mcap(path: &Path, map: &IngestMap, map_file: &Path, salvage: bool) -
     Ok(data)
 }
 
-#[allow(clippy::too_many_arguments)]
+/// A channel as the recording declares it.
+struct ChannelDesc<'a> {
+    topic: &'a str,
+    msg_encoding: &'a str,
+    schema_encoding: &'a str,
+    schema_name: &'a str,
+    schema: Option<&'a [u8]>,
+}
+
 fn channel_state(
     path: &Path,
-    topic: &str,
-    msg_encoding: &str,
-    schema_encoding: &str,
-    schema_name: &str,
-    schema: Option<&[u8]>,
+    desc: &ChannelDesc<'_>,
     mapped: &[Channel],
     names_field: &str,
     time: TimeSource,
     all: &mut Vec<Channel>,
 ) -> Result<ChannelState> {
+    let ChannelDesc {
+        topic,
+        msg_encoding,
+        schema_encoding,
+        schema_name,
+        schema,
+    } = *desc;
     let base = all.len();
     all.extend(mapped.iter().cloned());
     let mut fields: Vec<&str> = mapped.iter().map(|c| c.field.as_str()).collect();
