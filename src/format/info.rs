@@ -108,6 +108,8 @@ pub fn quote(s: &str) -> String {
             ':', '#', '\'', '"', ',', '[', ']', '{', '}', '\n', '\t', '\r',
         ])
         && crate::format::yaml::parse_number(s).is_none()
+        // YAML may read these as numbers (`1_0`, `0x10`, `.5`, `+1`): quote them.
+        && !s.starts_with(|c: char| c.is_ascii_digit() || c == '+' || c == '.')
         && !matches!(
             s.to_ascii_lowercase().as_str(),
             "true" | "false" | "yes" | "no" | "on" | "off" | "null" | "~" | "y" | "n"

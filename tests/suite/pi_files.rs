@@ -182,3 +182,25 @@ proptest! {
         prop_assert!(same(&f, &back), "{}\nread back as\n{}", f.to_yaml(), back.to_yaml());
     }
 }
+
+/// Labels that YAML could read as numbers are quoted (found by the round-trip property test).
+#[test]
+fn number_like_labels_stay_text() {
+    let dir = tmp();
+    let p = dir.path().join("pi.yaml");
+    let labels: Vec<String> = [
+        "1_0", "0x10", ".5", "+1", "1e3", "07", "-2", "nan", "yes", "~",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let f = PiFile::new(PiValue::Vector(Vector {
+        value: vec![0.0; labels.len()],
+        label: labels.clone(),
+    }));
+    f.write(&p).unwrap();
+    match PiFile::read(&p).unwrap().value {
+        PiValue::Vector(v) => assert_eq!(v.label, labels),
+        other => panic!("{other:?}"),
+    }
+}
