@@ -32,3 +32,13 @@ pub fn write(dir: &std::path::Path, name: &str, text: &str) -> PathBuf {
 pub fn assert_close(a: f64, b: f64, tol: f64, what: &str) {
     assert!((a - b).abs() <= tol, "{what}: {a} vs {b} (tolerance {tol})");
 }
+
+/// Ingest options writing to `out`, no salvage, no force, 1 s minimum segment.
+pub fn ingest_opts(out: &std::path::Path) -> exobench::ingest::IngestOptions {
+    exobench::ingest::IngestOptions {
+        out: out.to_path_buf(),
+        salvage: false,
+        force: false,
+        min_segment_s: 1.0,
+    }
+}

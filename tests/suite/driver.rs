@@ -51,6 +51,37 @@ fn setup() -> (SimTestbed, Testbed, Vec<Subject>) {
     (s, t, c)
 }
 
+type SimDriver = Driver<SimDevice, VirtualClock, InsolePhaseSource>;
+
+/// A driver with the simulated device: `kmh` on the treadmill for `secs`, ticking every `dt`.
+fn driver(
+    s: &SimTestbed,
+    t: &Testbed,
+    subject: &Subject,
+    kind: ControllerKind,
+    kmh: f64,
+    secs: f64,
+    dt: f64,
+) -> SimDriver {
+    let dev = SimDevice::new(
+        s,
+        t,
+        subject,
+        SpeedProfile::treadmill(&[kmh], secs, 2.0),
+        dt,
+        1,
+    );
+    let det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
+    Driver::new(
+        dev,
+        VirtualClock::default(),
+        InsolePhaseSource(det),
+        Controller::new(ControllerParams::of(kind), t),
+        det,
+        dt,
+    )
+}
+
 #[test]
 fn the_tick_never_allocates() {
     let (s, t, c) = setup();
@@ -60,24 +91,7 @@ fn the_tick_never_allocates() {
         ControllerKind::Sfsm,
         ControllerKind::Blend,
     ] {
-        let dt = 0.001;
-        let dev = SimDevice::new(
-            &s,
-            &t,
-            &c[0],
-            SpeedProfile::treadmill(&[3.5], 5.0, 2.0),
-            dt,
-            1,
-        );
-        let det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
-        let mut d = Driver::new(
-            dev,
-            VirtualClock::default(),
-            InsolePhaseSource(det),
-            Controller::new(ControllerParams::of(kind), &t),
-            det,
-            dt,
-        );
+        let mut d = driver(&s, &t, &c[0], kind, 3.5, 5.0, 0.001);
         let mut rec = BufferRecorder::with_capacity(6000);
         let before = allocs();
         let mut ticks = 0;
@@ -181,24 +195,7 @@ fn controllers_differ_measurably() {
 fn assistance_changes_the_gait() {
     let (s, t, c) = setup();
     let mean_deflection = |kind| {
-        let dt = 0.01;
-        let dev = SimDevice::new(
-            &s,
-            &t,
-            &c[0],
-            SpeedProfile::treadmill(&[2.0], 15.0, 2.0),
-            dt,
-            1,
-        );
-        let det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
-        let mut d = Driver::new(
-            dev,
-            VirtualClock::default(),
-            InsolePhaseSource(det),
-            Controller::new(ControllerParams::of(kind), &t),
-            det,
-            dt,
-        );
+        let mut d = driver(&s, &t, &c[0], kind, 2.0, 15.0, 0.01);
         let mut rec = BufferRecorder::with_capacity(0);
         let (mut sum, mut n) = (0.0, 0);
         while d.tick(&mut rec).unwrap() {

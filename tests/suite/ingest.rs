@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use exobench::control::{ControllerKind, ControllerParams};
 use exobench::driver::{BufferRecorder, Recorder, TickRecord};
 use exobench::format::{read_csv, GaitEvents, TimeColumn};
-use exobench::ingest::{ingest_mcap, sha256_file, IngestOptions, Source};
+use exobench::ingest::{ingest_mcap, sha256_file, Source};
 use exobench::protocol::SpeedProfile;
 use exobench::record::{Backpressure, McapRecorder};
 use exobench::sim::session::TrialSpec;
@@ -14,7 +14,7 @@ use exobench::sim::subject::cohort;
 use exobench::testbed::SimTestbed;
 use proptest::prelude::*;
 
-use super::common::{shared_data, tmp, write};
+use super::common::{ingest_opts as opts, shared_data, tmp, write};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -22,15 +22,6 @@ fn root() -> PathBuf {
 
 fn source() -> Source {
     Source::load(&root().join("testbeds/wearable_walker.yaml")).unwrap()
-}
-
-fn opts(out: &Path) -> IngestOptions {
-    IngestOptions {
-        out: out.to_path_buf(),
-        salvage: false,
-        force: false,
-        min_segment_s: 1.0,
-    }
 }
 
 fn column(path: &Path, name: &str) -> Vec<f64> {

@@ -1,13 +1,13 @@
 //! Ingestion of table sources: OpenSim files, other labs' EUROBENCH CSV,
 //! device CSV exports.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use exobench::format::{read_csv, GaitEvents, TimeColumn};
 use exobench::ingest::table_source::read_table;
-use exobench::ingest::{ingest_tables, IngestOptions, Source};
+use exobench::ingest::{ingest_tables, Source};
 
-use super::common::{shared_data, tmp, write};
+use super::common::{ingest_opts as opts, shared_data, tmp, write};
 
 fn testbed(name: &str) -> Source {
     Source::load(
@@ -16,15 +16,6 @@ fn testbed(name: &str) -> Source {
             .join(name),
     )
     .unwrap()
-}
-
-fn opts(out: &Path) -> IngestOptions {
-    IngestOptions {
-        out: out.to_path_buf(),
-        salvage: false,
-        force: false,
-        min_segment_s: 1.0,
-    }
 }
 
 #[test]
