@@ -455,29 +455,22 @@ fn extract(
                     }
                 }
             }
-            let time = ns;
+            let names = || {
+                let n: Vec<String> = st
+                    .last_names
+                    .iter()
+                    .map(|n| String::from_utf8_lossy(n).into_owned())
+                    .collect();
+                format!("`{}` ({})", st.names_field, n.join(", "))
+            };
             for t in &st.targets {
                 let vals = &buf.nums[t.slot.unwrap_or(0)];
-                let v = pick(vals, &t.pick, t.index).ok_or_else(|| {
-                    let names: Vec<String> = st
-                        .last_names
-                        .iter()
-                        .map(|n| String::from_utf8_lossy(n).into_owned())
-                        .collect();
-                    fail(
-                        &t.field,
-                        missing_message(&t.pick, vals.len(), &st.names_field, &names),
-                    )
-                })?;
-                push(series, t.channel, time, v * t.factor, &|m| {
-                    fail(&t.field, m)
-                })?;
+                store(series, t, vals, t.index, ns, &names, &fail)?;
             }
         }
         Decoder::Json => {
             let v: serde_json::Value = serde_json::from_slice(msg)
                 .map_err(|e| fail("", format!("not valid JSON: {e}")))?;
-            let time = ns;
             let names: Vec<String> = json_path(&v, &st.names_field)
                 .and_then(|n| n.as_array())
                 .map(|a| {
@@ -507,29 +500,44 @@ fn extract(
                     Pick::Name(n) => names.iter().position(|x| x == n),
                     _ => None,
                 };
-                let val = pick(json_buf, &t.pick, idx).ok_or_else(|| {
-                    fail(
-                        &t.field,
-                        missing_message(&t.pick, json_buf.len(), &st.names_field, &names),
-                    )
-                })?;
-                push(series, t.channel, time, val * t.factor, &|m| {
-                    fail(&t.field, m)
-                })?;
+                store(
+                    series,
+                    t,
+                    json_buf,
+                    idx,
+                    ns,
+                    &|| format!("`{}` ({})", st.names_field, names.join(", ")),
+                    &fail,
+                )?;
             }
         }
     }
     Ok(())
 }
 
-fn missing_message(p: &Pick, n: usize, names_field: &str, names: &[String]) -> String {
+/// Picks a target's value out of its field's values and stores it, scaled;
+/// a missing element or a non-finite value is an error naming the field.
+fn store(
+    series: &mut [Raw],
+    t: &Target,
+    vals: &[f64],
+    index: Option<usize>,
+    ns: u64,
+    names: &dyn Fn() -> String,
+    fail: &dyn Fn(&str, String) -> Error,
+) -> Result<()> {
+    let v = pick(vals, &t.pick, index)
+        .ok_or_else(|| fail(&t.field, missing_message(&t.pick, vals.len(), names)))?;
+    push(series, t.channel, ns, v * t.factor, &|m| fail(&t.field, m))
+}
+
+/// Why a selector found no value; `names` describes the names array (only
+/// built when a name was missing).
+fn missing_message(p: &Pick, n: usize, names: &dyn Fn() -> String) -> String {
     match p {
         Pick::Scalar => format!("expected one value, found {n}"),
         Pick::Index(i) => format!("no element {i}: the field has {n}"),
-        Pick::Name(name) => format!(
-            "no element named `{name}` in `{names_field}` ({})",
-            names.join(", ")
-        ),
+        Pick::Name(name) => format!("no element named `{name}` in {}", names()),
     }
 }
 
