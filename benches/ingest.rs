@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
-use exobench::ingest::mcap_source::read_mcap;
+use exobench::ingest::mcap_source::{read_mcap, read_mcap_with, ReadMode};
 use exobench::ingest::{ingest_mcap, IngestOptions, Source};
 
 fn peak_rss_mb() -> f64 {
@@ -65,13 +65,20 @@ fn main() {
     let base_rss = peak_rss_mb();
 
     let start = Instant::now();
+    let seq =
+        read_mcap_with(&file, &src.map, &src.path, false, ReadMode::Sequential).expect("read");
+    let el_seq = start.elapsed().as_secs_f64();
+    drop(seq);
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let start = Instant::now();
     let data = read_mcap(&file, &src.map, &src.path, false).expect("read");
     let el = start.elapsed().as_secs_f64();
     let js = data.topics.get("/joint_states").map_or(0, |t| t.messages);
     println!(
-        "exobench decode: {} messages ({js} JointState, {:.0} MB file) in {el:.2} s: {:.0} messages/s, {:.0} JointState/s",
+        "exobench decode: {} messages ({js} JointState, {:.0} MB file): one thread {el_seq:.2} s, {:.0} messages/s; {workers} threads {el:.2} s, {:.0} messages/s, {:.0} JointState/s",
         data.messages,
         bytes as f64 / 1e6,
+        data.messages as f64 / el_seq,
         data.messages as f64 / el,
         js as f64 / el
     );

@@ -27,7 +27,7 @@ pub const JOINT_ANGLE_COLUMNS: [&str; 6] = [
     "r_knee_y",
     "r_ankle_y",
 ];
-/// `jointTorques.csv` columns: measured then commanded torque per actuated joint, N.m.
+/// `jointTorques.csv` columns: measured torque per actuated joint (required), then the commanded torque (optional: a lab's inverse dynamics has none), N.m.
 pub const JOINT_TORQUE_COLUMNS: [&str; 8] = [
     "l_hip_y",
     "l_knee_y",

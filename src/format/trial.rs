@@ -71,7 +71,8 @@ impl FileKind {
     pub fn required(&self) -> &'static [&'static str] {
         match self {
             FileKind::JointAngles => &names::JOINT_ANGLE_COLUMNS,
-            FileKind::JointTorques => &names::JOINT_TORQUE_COLUMNS,
+            // Measured torques; a lab's inverse dynamics has no command.
+            FileKind::JointTorques => &names::JOINT_TORQUE_COLUMNS[..4],
             FileKind::Insoles => &names::INSOLE_COLUMNS,
             FileKind::Wrench(_) => &names::WRENCH_COLUMNS,
             FileKind::Phase => &names::PHASE_COLUMNS[..1],
@@ -82,6 +83,7 @@ impl FileKind {
     pub fn optional(&self) -> &'static [&'static str] {
         match self {
             FileKind::Phase => &names::PHASE_COLUMNS[1..],
+            FileKind::JointTorques => &names::JOINT_TORQUE_COLUMNS[4..],
             _ => &[],
         }
     }

@@ -66,7 +66,7 @@ pub struct TopicInfo {
 }
 
 /// Everything read from one recording.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct McapData {
     /// One series per mapped channel, in the order of `channels`.
     pub series: Vec<Series>,
@@ -84,12 +84,14 @@ pub struct McapData {
     pub messages: u64,
 }
 
+#[derive(Clone)]
 enum Decoder {
     Cdr { plan: Plan, buf: Decoded },
     Json,
 }
 
 /// How one of a channel's mapped values is found.
+#[derive(Clone)]
 struct Target {
     channel: usize,
     field: String,
@@ -100,6 +102,7 @@ struct Target {
     index: Option<usize>,
 }
 
+#[derive(Clone)]
 struct ChannelState {
     topic: String,
     decoder: Decoder,
@@ -108,58 +111,321 @@ struct ChannelState {
     names_slot: Option<usize>,
     last_names: Vec<Vec<u8>>,
     stamp: Option<(usize, usize)>,
-    record: u64,
 }
 
 fn mcap_error(path: &Path, at: u64, e: &mcap::McapError) -> Error {
     Error::content(path, Place::File, "", format!("MCAP: {e} (near byte {at})"))
 }
 
-/// Reads a recording. With `salvage`, a structural error (a cut, a bad CRC)
-/// ends the reading, keeps everything before it and says where it was.
-pub fn read_mcap(path: &Path, map: &IngestMap, map_file: &Path, salvage: bool) -> Result<McapData> {
-    let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
+/// How the recording is read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ReadMode {
+    /// Chunks decoded in parallel when the file's summary declares every
+    /// channel; otherwise (no summary, salvage) one pass in file order.
+    #[default]
+    Auto,
+    /// As `Auto`, with this many decoding threads (at least 1).
+    Parallel(usize),
+    /// One pass in file order on this thread.
+    Sequential,
+}
+
+/// What the map asks for, per topic.
+struct Wanted {
+    channels: BTreeMap<String, Vec<Channel>>,
+    names: BTreeMap<String, String>,
+}
+
+impl Wanted {
+    fn new(map: &IngestMap, map_file: &Path) -> Result<Self> {
+        let mut w = Wanted {
+            channels: BTreeMap::new(),
+            names: BTreeMap::new(),
+        };
+        for (i, t) in map.mcap.iter().enumerate() {
+            let parsed = t.parsed(map_file, &format!("ingest.mcap[{i}]"))?;
+            w.channels
+                .entry(t.topic.clone())
+                .or_default()
+                .extend(parsed);
+            w.names.insert(
+                t.topic.clone(),
+                t.names.clone().unwrap_or_else(|| "name".into()),
+            );
+        }
+        Ok(w)
+    }
+}
+
+/// Messages decoded from one stretch of the file, in file order.
+#[derive(Clone, Default)]
+struct Part {
+    /// Messages per channel id (all channels, mapped or not).
+    counts: Vec<u64>,
+    /// One series per mapped target.
+    raw: Vec<Raw>,
+    messages: u64,
+}
+
+impl Part {
+    fn empty(targets: usize) -> Self {
+        Part {
+            raw: vec![Raw::default(); targets],
+            ..Part::default()
+        }
+    }
+
+    /// Appends a stretch that came after this one in the file.
+    fn append(&mut self, later: Part) {
+        if self.counts.len() < later.counts.len() {
+            self.counts.resize(later.counts.len(), 0);
+        }
+        for (c, n) in self.counts.iter_mut().zip(&later.counts) {
+            *c += n;
+        }
+        for (r, l) in self.raw.iter_mut().zip(later.raw) {
+            r.ns.extend_from_slice(&l.ns);
+            r.v.extend_from_slice(&l.v);
+        }
+        self.messages += later.messages;
+    }
+}
+
+/// The decoders of the mapped channels, and what they produced.
+#[derive(Clone, Default)]
+struct Decoding {
+    /// Indexed by channel id: per-message lookups must be cheap.
+    states: Vec<Option<ChannelState>>,
+    targets: usize,
+    part: Part,
+    json_buf: Vec<f64>,
+}
+
+impl Decoding {
+    /// Decodes one message. `before` holds the counts of the file's earlier
+    /// stretches, so that an error names the record within its channel.
+    fn message(
+        &mut self,
+        path: &Path,
+        header: &mcap::records::MessageHeader,
+        msg: &[u8],
+        before: &[u64],
+    ) -> Result<()> {
+        self.part.messages += 1;
+        let id = header.channel_id as usize;
+        let counts = &mut self.part.counts;
+        if counts.len() <= id {
+            counts.resize(id + 1, 0);
+        }
+        let record = before.get(id).copied().unwrap_or(0) + counts[id];
+        counts[id] += 1;
+        let Some(Some(st)) = self.states.get_mut(id) else {
+            return Ok(());
+        };
+        extract(
+            path,
+            st,
+            record as usize,
+            header.log_time,
+            msg,
+            &mut self.part.raw,
+            &mut self.json_buf,
+        )
+    }
+
+    fn add(&mut self, id: u16, state: ChannelState) {
+        let id = id as usize;
+        self.targets += state.targets.len();
+        for _ in 0..state.targets.len() {
+            self.part.raw.push(Raw::default());
+        }
+        if self.states.len() <= id {
+            self.states.resize_with(id + 1, || None);
+        }
+        self.states[id] = Some(state);
+    }
+}
+
+/// Schemas and channels seen so far, and what the reading has gathered.
+struct Reading<'a> {
+    path: &'a Path,
+    time: TimeSource,
+    wanted: &'a Wanted,
+    schemas: BTreeMap<u16, (String, String, Vec<u8>)>,
+    topic_of: BTreeMap<u16, String>,
+    dec: Decoding,
+    data: McapData,
+}
+
+impl Reading<'_> {
+    fn schema(&mut self, id: u16, name: &str, encoding: &str, body: &[u8]) {
+        self.schemas
+            .insert(id, (name.to_owned(), encoding.to_owned(), body.to_vec()));
+    }
+
+    /// Registers a channel; returns whether it was new.
+    fn channel(
+        &mut self,
+        id: u16,
+        topic: &str,
+        msg_encoding: &str,
+        schema_id: u16,
+    ) -> Result<bool> {
+        let (schema, enc) = self
+            .schemas
+            .get(&schema_id)
+            .map(|s| (s.0.clone(), s.1.clone()))
+            .unwrap_or_default();
+        let new = self.topic_of.insert(id, topic.to_owned()).is_none();
+        // Channels may be repeated (in chunks, in the summary): keep the counts.
+        self.data
+            .topics
+            .entry(topic.to_owned())
+            .or_insert_with(|| TopicInfo {
+                schema: schema.clone(),
+                encoding: msg_encoding.to_owned(),
+                messages: 0,
+            });
+        let Some(mapped) = self.wanted.channels.get(topic) else {
+            return Ok(new);
+        };
+        if self
+            .dec
+            .states
+            .get(id as usize)
+            .is_some_and(Option::is_some)
+        {
+            return Ok(new);
+        }
+        let desc = ChannelDesc {
+            topic,
+            msg_encoding,
+            schema_encoding: &enc,
+            schema_name: &schema,
+            schema: self.schemas.get(&schema_id).map(|s| s.2.as_slice()),
+        };
+        let state = channel_state(
+            self.path,
+            &desc,
+            mapped,
+            &self.wanted.names[topic],
+            self.time,
+            &mut self.data.channels,
+        )?;
+        self.dec.add(id, state);
+        Ok(new)
+    }
+
+    /// Checks the mapped topics exist and turns the samples into series.
+    fn finish(mut self, map: &IngestMap) -> Result<McapData> {
+        let counts = &self.dec.part.counts;
+        for (id, topic) in &self.topic_of {
+            if let (Some(n), Some(info)) =
+                (counts.get(*id as usize), self.data.topics.get_mut(topic))
+            {
+                info.messages += n;
+            }
+        }
+        for topic in self.wanted.channels.keys() {
+            let optional = map
+                .mcap
+                .iter()
+                .filter(|t| &t.topic == topic)
+                .all(|t| t.optional);
+            if !self.data.topics.contains_key(topic) && !optional {
+                let have: Vec<&String> = self.data.topics.keys().collect();
+                return Err(Error::in_field(
+                    self.path,
+                    topic.as_str(),
+                    format!(
+                        "the testbed maps this topic, but the recording has none (it has {have:?})"
+                    ),
+                ));
+            }
+        }
+        self.data.messages = self.dec.part.messages;
+        (self.data.series, self.data.start_ns) = to_series(std::mem::take(&mut self.dec.part.raw));
+        Ok(self.data)
+    }
+}
+
+fn linear_reader(emit_chunks: bool) -> LinearReader {
     // CRCs are checked (a damaged chunk is an error, not garbage), and no
     // record may claim more than RECORD_LIMIT bytes, so a corrupt length
     // cannot make the reader allocate without bound.
-    let mut reader = LinearReader::new_with_options(
+    LinearReader::new_with_options(
         LinearReaderOptions::default()
             .with_prevalidate_chunk_crcs(true)
             .with_validate_data_section_crc(true)
             .with_validate_summary_section_crc(true)
-            .with_record_length_limit(RECORD_LIMIT),
-    );
-    let mut data = McapData::default();
-    let mut schemas: BTreeMap<u16, (String, String, Vec<u8>)> = BTreeMap::new();
-    // Indexed by channel id: per-message lookups must be cheap.
-    let mut states: Vec<Option<ChannelState>> = Vec::new();
-    let mut channels_by_topic: BTreeMap<String, Vec<Channel>> = BTreeMap::new();
-    let mut names_by_topic: BTreeMap<String, String> = BTreeMap::new();
-    for (i, t) in map.mcap.iter().enumerate() {
-        let parsed = t.parsed(map_file, &format!("ingest.mcap[{i}]"))?;
-        channels_by_topic
-            .entry(t.topic.clone())
-            .or_default()
-            .extend(parsed);
-        names_by_topic.insert(
-            t.topic.clone(),
-            t.names.clone().unwrap_or_else(|| "name".into()),
-        );
+            .with_record_length_limit(RECORD_LIMIT)
+            .with_emit_chunks(emit_chunks),
+    )
+}
+
+/// Reads a recording. With `salvage`, a structural error (a cut, a bad CRC)
+/// ends the reading, keeps everything before it and says where it was.
+pub fn read_mcap(path: &Path, map: &IngestMap, map_file: &Path, salvage: bool) -> Result<McapData> {
+    read_mcap_with(path, map, map_file, salvage, ReadMode::Auto)
+}
+
+/// [`read_mcap`] with a choice of how; both modes give the same result.
+pub fn read_mcap_with(
+    path: &Path,
+    map: &IngestMap,
+    map_file: &Path,
+    salvage: bool,
+    mode: ReadMode,
+) -> Result<McapData> {
+    let wanted = Wanted::new(map, map_file)?;
+    let workers = match mode {
+        ReadMode::Auto => std::thread::available_parallelism().map_or(1, |n| n.get().min(8)),
+        ReadMode::Parallel(n) => n.max(1),
+        ReadMode::Sequential => 0,
+    };
+    // One core: the reading thread and one worker would only take turns.
+    let parallel = workers > 1 || mode == ReadMode::Parallel(1);
+    if parallel && !salvage {
+        if let Some(summary) = read_summary(path) {
+            if let Some(data) = parallel::read(path, map, &wanted, &summary, workers)? {
+                return Ok(data);
+            }
+        }
     }
-    let mut topic_of: BTreeMap<u16, String> = BTreeMap::new();
-    let mut counts: Vec<u64> = Vec::new();
-    let mut raw: Vec<Raw> = Vec::new();
+    read_sequential(path, map, &wanted, salvage)
+}
+
+fn new_reading<'a>(path: &'a Path, map: &IngestMap, wanted: &'a Wanted) -> Reading<'a> {
+    Reading {
+        path,
+        time: map.time,
+        wanted,
+        schemas: BTreeMap::new(),
+        topic_of: BTreeMap::new(),
+        dec: Decoding::default(),
+        data: McapData::default(),
+    }
+}
+
+fn read_sequential(
+    path: &Path,
+    map: &IngestMap,
+    wanted: &Wanted,
+    salvage: bool,
+) -> Result<McapData> {
+    let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut reader = linear_reader(false);
+    let mut r = new_reading(path, map, wanted);
     let mut fed: u64 = 0;
-    let mut json_buf = Vec::new();
     loop {
         let Some(ev) = reader.next_event() else { break };
         let ev = match ev {
             Ok(e) => e,
             Err(e) => {
                 if salvage {
-                    data.cut = Some(format!(
+                    r.data.cut = Some(format!(
                         "{e} near byte {fed}; {} messages kept",
-                        data.messages
+                        r.dec.part.messages
                     ));
                     break;
                 }
@@ -178,9 +444,9 @@ pub fn read_mcap(path: &Path, map: &IngestMap, map_file: &Path, salvage: bool) -
                 let rec = match mcap::parse_record(opcode, body) {
                     Ok(r) => r,
                     Err(e) if salvage => {
-                        data.cut = Some(format!(
+                        r.data.cut = Some(format!(
                             "{e} near byte {fed}; {} messages kept",
-                            data.messages
+                            r.dec.part.messages
                         ));
                         break;
                     }
@@ -188,103 +454,50 @@ pub fn read_mcap(path: &Path, map: &IngestMap, map_file: &Path, salvage: bool) -
                 };
                 match rec {
                     Record::Schema { header, data: sd } => {
-                        schemas.insert(
-                            header.id,
-                            (
-                                header.name.clone(),
-                                header.encoding.clone(),
-                                sd.into_owned(),
-                            ),
-                        );
+                        r.schema(header.id, &header.name, &header.encoding, &sd)
                     }
                     Record::Channel(ch) => {
-                        let (schema, enc) = schemas
-                            .get(&ch.schema_id)
-                            .map(|s| (s.0.clone(), s.1.clone()))
-                            .unwrap_or_default();
-                        topic_of.insert(ch.id, ch.topic.clone());
-                        // Channels may be repeated (in chunks, in the summary): keep the counts.
-                        data.topics
-                            .entry(ch.topic.clone())
-                            .or_insert_with(|| TopicInfo {
-                                schema: schema.clone(),
-                                encoding: ch.message_encoding.clone(),
-                                messages: 0,
-                            });
-                        let Some(mapped) = channels_by_topic.get(&ch.topic) else {
-                            continue;
-                        };
-                        if states.get(ch.id as usize).is_some_and(Option::is_some) {
-                            continue;
-                        }
-                        let names_field = names_by_topic[&ch.topic].clone();
-                        let desc = ChannelDesc {
-                            topic: &ch.topic,
-                            msg_encoding: &ch.message_encoding,
-                            schema_encoding: &enc,
-                            schema_name: &schema,
-                            schema: schemas.get(&ch.schema_id).map(|s| s.2.as_slice()),
-                        };
-                        let state = channel_state(
-                            path,
-                            &desc,
-                            mapped,
-                            &names_field,
-                            map.time,
-                            &mut data.channels,
-                        )?;
-                        for _ in 0..state.targets.len() {
-                            raw.push(Raw::default());
-                        }
-                        if states.len() <= ch.id as usize {
-                            states.resize_with(ch.id as usize + 1, || None);
-                        }
-                        states[ch.id as usize] = Some(state);
+                        r.channel(ch.id, &ch.topic, &ch.message_encoding, ch.schema_id)?;
                     }
-                    Record::Metadata(m) => data.metadata.extend(m.metadata),
+                    Record::Metadata(m) => r.data.metadata.extend(m.metadata),
                     Record::Message { header, data: msg } => {
-                        data.messages += 1;
-                        let id = header.channel_id as usize;
-                        if counts.len() <= id {
-                            counts.resize(id + 1, 0);
-                        }
-                        counts[id] += 1;
-                        let Some(Some(st)) = states.get_mut(id) else {
-                            continue;
-                        };
-                        st.record += 1;
-                        extract(path, st, header.log_time, &msg, &mut raw, &mut json_buf)?;
+                        r.dec.message(path, &header, &msg, &[])?
                     }
                     _ => {}
                 }
             }
         }
     }
-    for (id, topic) in &topic_of {
-        if let (Some(n), Some(info)) = (counts.get(*id as usize), data.topics.get_mut(topic)) {
-            info.messages += n;
-        }
-    }
-    for topic in channels_by_topic.keys() {
-        let optional = map
-            .mcap
-            .iter()
-            .filter(|t| &t.topic == topic)
-            .all(|t| t.optional);
-        if !data.topics.contains_key(topic) && !optional {
-            let have: Vec<&String> = data.topics.keys().collect();
-            return Err(Error::in_field(
-                path,
-                topic.as_str(),
-                format!(
-                    "the testbed maps this topic, but the recording has none (it has {have:?})"
-                ),
-            ));
-        }
-    }
-    (data.series, data.start_ns) = to_series(raw);
-    Ok(data)
+    r.finish(map)
 }
+
+/// The file's summary section, if it has a readable one.
+fn read_summary(path: &Path) -> Option<mcap::Summary> {
+    use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
+    use std::io::Seek;
+    let mut file = File::open(path).ok()?;
+    let size = file.metadata().ok()?.len();
+    let mut reader = SummaryReader::new_with_options(
+        SummaryReaderOptions::default()
+            .with_file_size(size)
+            .with_record_length_limit(RECORD_LIMIT),
+    );
+    while let Some(ev) = reader.next_event() {
+        match ev.ok()? {
+            SummaryReadEvent::ReadRequest(n) => {
+                let got = file.read(reader.insert(n)).ok()?;
+                reader.notify_read(got);
+            }
+            SummaryReadEvent::SeekRequest(to) => {
+                let at = file.seek(to).ok()?;
+                reader.notify_seeked(at);
+            }
+        }
+    }
+    reader.finish()
+}
+
+mod parallel;
 
 /// A channel as the recording declares it.
 struct ChannelDesc<'a> {
@@ -398,7 +611,6 @@ fn channel_state(
         names_slot,
         last_names: Vec::new(),
         stamp,
-        record: 0,
     })
 }
 
@@ -409,12 +621,12 @@ fn json_path<'a>(v: &'a serde_json::Value, path: &str) -> Option<&'a serde_json:
 fn extract(
     path: &Path,
     st: &mut ChannelState,
+    record: usize,
     log_time: u64,
     msg: &[u8],
     series: &mut [Raw],
     json_buf: &mut Vec<f64>,
 ) -> Result<()> {
-    let record = st.record as usize - 1;
     let topic = st.topic.as_str();
     let fail = |field: &str, m: String| {
         Error::content(path, Place::Record(record), format!("{topic}.{field}"), m)

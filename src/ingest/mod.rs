@@ -392,6 +392,12 @@ fn write_segment(
             t.columns.push((*col).to_owned());
             t.data.push(v.clone());
         }
+        for col in kind.optional() {
+            if let Some(v) = column(kind, col) {
+                t.columns.push((*col).to_owned());
+                t.data.push(v.clone());
+            }
+        }
         if *kind == FileKind::Insoles {
             insoles = Some(
                 (0..seg.time.len())

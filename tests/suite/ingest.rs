@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use exobench::control::{ControllerKind, ControllerParams};
 use exobench::driver::{BufferRecorder, Recorder, TickRecord};
 use exobench::format::{read_csv, GaitEvents, TimeColumn};
+use exobench::ingest::mcap_source::{read_mcap_with, ReadMode};
 use exobench::ingest::{ingest_mcap, sha256_file, Source};
 use exobench::protocol::SpeedProfile;
 use exobench::record::{Backpressure, McapRecorder};
@@ -417,7 +418,6 @@ fn every_mcap_layout_reads_the_same() {
         ),
     ];
     let bytes = std::fs::read(&reference).unwrap();
-    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     let want = {
         let out = tmp();
         ingest_mcap(&reference, &source(), &opts(out.path())).unwrap();
@@ -428,34 +428,7 @@ fn every_mcap_layout_reads_the_same() {
         let p = dir
             .path()
             .join(format!("subject_04_cond_02_run_01_{name}.mcap"));
-        {
-            let mut w = o
-                .create(std::io::BufWriter::new(std::fs::File::create(&p).unwrap()))
-                .unwrap();
-            let mut ids = BTreeMap::new();
-            for (id, ch) in &summary.channels {
-                let schema = ch.schema.as_ref().unwrap();
-                let sid = w
-                    .add_schema(&schema.name, &schema.encoding, &schema.data)
-                    .unwrap();
-                ids.insert(
-                    *id,
-                    w.add_channel(sid, &ch.topic, &ch.message_encoding, &ch.metadata)
-                        .unwrap(),
-                );
-            }
-            for m in mcap::MessageStream::new(&bytes).unwrap() {
-                let m = m.unwrap();
-                let h = mcap::records::MessageHeader {
-                    channel_id: ids[&m.channel.id],
-                    sequence: m.sequence,
-                    log_time: m.log_time,
-                    publish_time: m.publish_time,
-                };
-                w.write_to_known_channel(&h, &m.data).unwrap();
-            }
-            w.finish().unwrap();
-        }
+        rewrite(&bytes, o, &p, |_, _, d| d.to_vec());
         let out = tmp();
         let r = ingest_mcap(&p, &source(), &opts(out.path())).unwrap();
         assert_eq!(r.messages, 2000, "{name}");
@@ -463,5 +436,134 @@ fn every_mcap_layout_reads_the_same() {
             std::fs::read_to_string(out.path().join("subject_04_cond_02_run_01_jointAngles.csv"))
                 .unwrap();
         assert_eq!(got, want, "{name}");
+    }
+}
+
+/// Re-writes a recording's messages with other writer options; `edit` sees
+/// each message's topic, index within its topic and bytes.
+fn rewrite(
+    bytes: &[u8],
+    o: mcap::WriteOptions,
+    p: &Path,
+    edit: impl Fn(&str, usize, &[u8]) -> Vec<u8>,
+) {
+    let summary = mcap::Summary::read(bytes).unwrap().unwrap();
+    let mut w = o
+        .create(std::io::BufWriter::new(std::fs::File::create(p).unwrap()))
+        .unwrap();
+    let mut ids = BTreeMap::new();
+    let mut chans: Vec<_> = summary.channels.iter().collect();
+    chans.sort_by_key(|(id, _)| **id);
+    for (id, ch) in chans {
+        let schema = ch.schema.as_ref().unwrap();
+        let sid = w
+            .add_schema(&schema.name, &schema.encoding, &schema.data)
+            .unwrap();
+        ids.insert(
+            *id,
+            w.add_channel(sid, &ch.topic, &ch.message_encoding, &ch.metadata)
+                .unwrap(),
+        );
+    }
+    let mut seen: BTreeMap<String, usize> = BTreeMap::new();
+    for m in mcap::MessageStream::new(bytes).unwrap() {
+        let m = m.unwrap();
+        let k = seen.entry(m.channel.topic.clone()).or_default();
+        let h = mcap::records::MessageHeader {
+            channel_id: ids[&m.channel.id],
+            sequence: m.sequence,
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+        };
+        w.write_to_known_channel(&h, &edit(&m.channel.topic, *k, &m.data))
+            .unwrap();
+        *k += 1;
+    }
+    w.finish().unwrap();
+}
+
+/// Chunks decoded on several threads give exactly what one pass in file
+/// order gives, on every layout and on the Python writer's files, and a bad
+/// message gives the same error, naming the same record.
+#[test]
+fn parallel_decoding_equals_sequential() {
+    let dir = tmp();
+    let reference = dir.path().join("ref.mcap");
+    write_ticks(&reference, (0..400).map(|i| i as f64 * 0.01));
+    let bytes = std::fs::read(&reference).unwrap();
+    let mut files = vec![reference.clone()];
+    for (name, o) in [
+        (
+            "small_zstd",
+            mcap::WriteOptions::new().chunk_size(Some(2048)),
+        ),
+        (
+            "small_lz4",
+            mcap::WriteOptions::new()
+                .chunk_size(Some(2048))
+                .compression(Some(mcap::Compression::Lz4)),
+        ),
+        (
+            "small_plain",
+            mcap::WriteOptions::new()
+                .chunk_size(Some(2048))
+                .compression(None),
+        ),
+        ("unchunked", mcap::WriteOptions::new().use_chunks(false)),
+    ] {
+        let p = dir.path().join(format!("{name}.mcap"));
+        rewrite(&bytes, o, &p, |_, _, d| d.to_vec());
+        files.push(p);
+    }
+    if let Some(data) = shared_data() {
+        for f in [
+            "ros2_walking_10s_100hz.mcap",
+            "ros2_walking_2s_1khz_lz4.mcap",
+        ] {
+            files.push(data.join("mcap").join(f));
+        }
+    }
+    let src = source();
+    for f in &files {
+        let seq = read_mcap_with(f, &src.map, &src.path, false, ReadMode::Sequential).unwrap();
+        assert!(seq.messages > 0, "{}", f.display());
+        for workers in [1, 2, 3] {
+            let par =
+                read_mcap_with(f, &src.map, &src.path, false, ReadMode::Parallel(workers)).unwrap();
+            assert!(par == seq, "{} with {workers} workers", f.display());
+        }
+    }
+    // One JointState message cut short, in the middle of a file of many chunks.
+    let bad = dir.path().join("bad.mcap");
+    rewrite(
+        &bytes,
+        mcap::WriteOptions::new().chunk_size(Some(2048)),
+        &bad,
+        |topic, k, d| {
+            if topic == "/joint_states" && k == 250 {
+                d[..12].to_vec()
+            } else {
+                d.to_vec()
+            }
+        },
+    );
+    let seq = read_mcap_with(&bad, &src.map, &src.path, false, ReadMode::Sequential)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        seq.contains("record 250") && seq.contains("/joint_states"),
+        "{seq}"
+    );
+    for workers in [1, 2, 3] {
+        let par = read_mcap_with(
+            &bad,
+            &src.map,
+            &src.path,
+            false,
+            ReadMode::Parallel(workers),
+        )
+        .unwrap_err()
+        .to_string();
+        assert_eq!(par, seq, "{workers} workers");
     }
 }

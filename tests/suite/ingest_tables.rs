@@ -24,9 +24,10 @@ fn opensim_angles_and_force_plate_events() {
     let d = data.join("opensim/Pipelines/Gait10dof18musc");
     let ik = d.join("OutputReference/IK/subject01_walk_IK.mot");
     let grf = d.join("ExperimentalData/subject01_walk_grf.mot");
+    let id = d.join("OutputReference/ID/Results/subject01_walk_ID.sto");
     let out = tmp();
     let r = ingest_tables(
-        &[ik.clone(), grf.clone()],
+        &[ik.clone(), id.clone(), grf.clone()],
         &testbed("opensim_gait10dof18musc.yaml"),
         &opts(out.path()),
     )
@@ -52,6 +53,34 @@ fn opensim_angles_and_force_plate_events() {
                 < 1e-6
         );
     }
+    // Joint moments from inverse dynamics, hips and knees, the knee flipped
+    // like its angle; no commanded torque columns.
+    let src = read_table(&id).unwrap().csv.table;
+    let got = read_csv(
+        &out.path()
+            .join("cond_subject01-walk_run_01_jointTorques.csv"),
+        TimeColumn::Required,
+    )
+    .unwrap()
+    .table;
+    assert_eq!(got.columns, ["l_hip_y", "l_knee_y", "r_hip_y", "r_knee_y"]);
+    let mut checked = 0;
+    for (gi, &t) in got.time.iter().enumerate() {
+        let Some(si) = src.time.iter().position(|x| (x - t).abs() < 1e-5) else {
+            continue;
+        };
+        checked += 1;
+        let near = |a: f64, b: f64| (a - b).abs() < 1e-3 * (1.0 + b.abs());
+        assert!(near(
+            got.column("l_hip_y").unwrap()[gi],
+            src.column("hip_flexion_l_moment").unwrap()[si]
+        ));
+        assert!(near(
+            got.column("r_knee_y").unwrap()[gi],
+            -src.column("knee_angle_r_moment").unwrap()[si]
+        ));
+    }
+    assert!(checked > 20, "{checked} grid points on ID samples");
     // Events agree with the force plates' own 600 Hz contact (20 N) within one 100 Hz step.
     let plates = read_table(&grf).unwrap().csv.table;
     let events_of = |col: &str| {

@@ -1,0 +1,384 @@
+//! Chunks decoded on several threads.
+//!
+//! Used when the summary declares the channels: one thread reads the file in
+//! order (records and the data-section CRC checked, chunks passed on still
+//! compressed), workers decompress, check and decode whole chunks, and the
+//! parts are joined in file order, so the result is the sequential
+//! reading's, value for value. A chunk that fails is decoded again in order
+//! on the reading thread, so the error is the one a sequential reading
+//! reports, naming the same record. Anything the summary did not announce (a
+//! channel only inside a chunk, a message outside chunks) hands the file back
+//! to the sequential reader.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::Read;
+use std::path::Path;
+use std::sync::mpsc::{channel, sync_channel};
+use std::sync::Mutex;
+
+use mcap::records::{op, Record};
+use mcap::sans_io::linear_reader::LinearReadEvent;
+
+use super::{
+    linear_reader, mcap_error, new_reading, Decoding, McapData, Part, Wanted, RECORD_LIMIT,
+};
+use crate::error::{Error, Place, Result};
+use crate::ingest::map::IngestMap;
+
+/// A chunk record as read: its place in the file and its body.
+struct Job {
+    seq: usize,
+    at: u64,
+    body: Vec<u8>,
+}
+
+enum Outcome {
+    Part(Part),
+    /// A message did not decode: redo in order for the sequential error.
+    Failed(Job),
+    /// The chunk itself is damaged.
+    Error(Error),
+    /// The chunk holds something the summary did not announce.
+    Fallback,
+}
+
+/// Per-worker buffers, reused from chunk to chunk.
+struct Scratch {
+    out: Vec<u8>,
+    zstd: Option<zstd::bulk::Decompressor<'static>>,
+}
+
+fn damaged(path: &Path, at: u64, what: String) -> Error {
+    Error::content(
+        path,
+        Place::File,
+        "",
+        format!("MCAP: {what} (chunk near byte {at})"),
+    )
+}
+
+/// The decompressed records of a chunk, CRC checked.
+fn unpack<'b>(path: &Path, job: &'b Job, scratch: &'b mut Scratch) -> Result<&'b [u8]> {
+    let rec = mcap::parse_record(op::CHUNK, &job.body).map_err(|e| mcap_error(path, job.at, &e))?;
+    let Record::Chunk { header, data } = rec else {
+        return Err(damaged(path, job.at, "not a chunk".into()));
+    };
+    let size = usize::try_from(header.uncompressed_size)
+        .ok()
+        .filter(|&n| n <= RECORD_LIMIT)
+        .ok_or_else(|| {
+            damaged(
+                path,
+                job.at,
+                format!("chunk claims {} bytes", header.uncompressed_size),
+            )
+        })?;
+    let raw: &[u8] = match header.compression.as_str() {
+        "" => match data {
+            std::borrow::Cow::Borrowed(b) => b,
+            std::borrow::Cow::Owned(v) => {
+                scratch.out = v;
+                &scratch.out
+            }
+        },
+        "zstd" => {
+            let z = match &mut scratch.zstd {
+                Some(z) => z,
+                None => scratch.zstd.insert(
+                    zstd::bulk::Decompressor::new()
+                        .map_err(|e| damaged(path, job.at, format!("zstd: {e}")))?,
+                ),
+            };
+            scratch.out.clear();
+            scratch.out.reserve(size);
+            z.decompress_to_buffer(&data[..], &mut scratch.out)
+                .map_err(|e| damaged(path, job.at, format!("zstd: {e}")))?;
+            &scratch.out
+        }
+        "lz4" => {
+            scratch.out.clear();
+            scratch.out.reserve(size);
+            let mut d = lz4::Decoder::new(&data[..])
+                .map_err(|e| damaged(path, job.at, format!("lz4: {e}")))?;
+            // One byte more than declared, to notice a chunk that is longer.
+            (&mut d)
+                .take(size as u64 + 1)
+                .read_to_end(&mut scratch.out)
+                .map_err(|e| damaged(path, job.at, format!("lz4: {e}")))?;
+            &scratch.out
+        }
+        other => {
+            return Err(damaged(
+                path,
+                job.at,
+                format!("unsupported chunk compression `{other}`"),
+            ))
+        }
+    };
+    if raw.len() != size {
+        return Err(damaged(
+            path,
+            job.at,
+            format!(
+                "chunk decompressed to {} bytes, its header says {size}",
+                raw.len()
+            ),
+        ));
+    }
+    if header.uncompressed_crc != 0 && crc32fast::hash(raw) != header.uncompressed_crc {
+        return Err(damaged(path, job.at, "chunk CRC mismatch".into()));
+    }
+    Ok(raw)
+}
+
+/// Decodes the records of a decompressed chunk. `Ok(false)`: something the
+/// summary did not announce.
+fn decode_records(
+    path: &Path,
+    at: u64,
+    records: &[u8],
+    dec: &mut Decoding,
+    known: &[bool],
+    before: &[u64],
+) -> Result<bool> {
+    let mut i = 0usize;
+    while i < records.len() {
+        let head = records
+            .get(i..i + 9)
+            .ok_or_else(|| damaged(path, at, "a record header is cut short".into()))?;
+        let opcode = head[0];
+        let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or([0; 8]));
+        let body = usize::try_from(len)
+            .ok()
+            .and_then(|n| records.get(i + 9..(i + 9).checked_add(n)?))
+            .ok_or_else(|| {
+                damaged(
+                    path,
+                    at,
+                    format!("a record claims {len} bytes past the chunk's end"),
+                )
+            })?;
+        i += 9 + body.len();
+        match opcode {
+            op::MESSAGE | op::CHANNEL => {}
+            _ => continue,
+        }
+        match mcap::parse_record(opcode, body).map_err(|e| mcap_error(path, at, &e))? {
+            Record::Message { header, data } => {
+                if !known
+                    .get(header.channel_id as usize)
+                    .copied()
+                    .unwrap_or(false)
+                {
+                    return Ok(false);
+                }
+                dec.message(path, &header, &data, before)?;
+            }
+            Record::Channel(ch) if !known.get(ch.id as usize).copied().unwrap_or(false) => {
+                return Ok(false);
+            }
+            _ => {}
+        }
+    }
+    Ok(true)
+}
+
+fn work(
+    path: &Path,
+    job: Job,
+    dec: &mut Decoding,
+    known: &[bool],
+    scratch: &mut Scratch,
+) -> Outcome {
+    dec.part = Part::empty(dec.targets);
+    let records = match unpack(path, &job, scratch) {
+        Ok(r) => r,
+        Err(e) => return Outcome::Error(e),
+    };
+    match decode_records(path, job.at, records, dec, known, &[]) {
+        Ok(true) => Outcome::Part(std::mem::take(&mut dec.part)),
+        Ok(false) => Outcome::Fallback,
+        Err(_) => Outcome::Failed(job),
+    }
+}
+
+/// Joins finished chunks in file order; `Ok(false)`: fall back.
+fn merge(
+    path: &Path,
+    pending: &mut BTreeMap<usize, Outcome>,
+    next: &mut usize,
+    r: &mut super::Reading<'_>,
+    base: &Decoding,
+    known: &[bool],
+) -> Result<bool> {
+    while let Some(o) = pending.remove(next) {
+        match o {
+            Outcome::Part(p) => r.dec.part.append(p),
+            Outcome::Error(e) => return Err(e),
+            Outcome::Fallback => return Ok(false),
+            Outcome::Failed(job) => {
+                let mut redo = Decoding {
+                    part: Part::empty(base.targets),
+                    ..base.clone()
+                };
+                let mut scratch = Scratch {
+                    out: Vec::new(),
+                    zstd: None,
+                };
+                let records = unpack(path, &job, &mut scratch)?;
+                decode_records(path, job.at, records, &mut redo, known, &r.dec.part.counts)?;
+                r.dec.part.append(redo.part);
+            }
+        }
+        *next += 1;
+    }
+    Ok(true)
+}
+
+/// Reads with `workers` threads; `None` when the file needs the sequential
+/// reader after all.
+pub(super) fn read(
+    path: &Path,
+    map: &IngestMap,
+    wanted: &Wanted,
+    summary: &mcap::Summary,
+    workers: usize,
+) -> Result<Option<McapData>> {
+    if summary.chunk_indexes.is_empty() || summary.channels.is_empty() {
+        return Ok(None);
+    }
+    let mut r = new_reading(path, map, wanted);
+    let mut schemas: Vec<_> = summary.schemas.values().collect();
+    schemas.sort_by_key(|s| s.id);
+    for s in schemas {
+        r.schema(s.id, &s.name, &s.encoding, &s.data);
+    }
+    let mut channels: Vec<_> = summary.channels.values().collect();
+    channels.sort_by_key(|c| c.id);
+    let mut known = Vec::new();
+    for c in channels {
+        let schema_id = c.schema.as_ref().map_or(0, |s| s.id);
+        r.channel(c.id, &c.topic, &c.message_encoding, schema_id)?;
+        if known.len() <= c.id as usize {
+            known.resize(c.id as usize + 1, false);
+        }
+        known[c.id as usize] = true;
+    }
+    let base = r.dec.clone();
+    let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut reader = linear_reader(true);
+
+    let (job_tx, job_rx) = sync_channel::<Job>(2 * workers);
+    let job_rx = Mutex::new(job_rx);
+    let ok = std::thread::scope(|s| -> Result<bool> {
+        // Moved in, so every way out of this closure closes the queue and
+        // the workers end.
+        let job_tx = job_tx;
+        let (res_tx, res_rx) = channel::<(usize, Outcome)>();
+        for _ in 0..workers {
+            let (job_rx, res_tx, known) = (&job_rx, res_tx.clone(), &known);
+            let mut dec = base.clone();
+            let mut scratch = Scratch {
+                out: Vec::new(),
+                zstd: None,
+            };
+            s.spawn(move || loop {
+                let job = match job_rx.lock() {
+                    Ok(rx) => rx.recv(),
+                    Err(_) => return,
+                };
+                let Ok(job) = job else { return };
+                let seq = job.seq;
+                if res_tx
+                    .send((seq, work(path, job, &mut dec, known, &mut scratch)))
+                    .is_err()
+                {
+                    return;
+                }
+            });
+        }
+        drop(res_tx);
+        let mut pending: BTreeMap<usize, Outcome> = BTreeMap::new();
+        let (mut next, mut sent, mut fed) = (0usize, 0usize, 0u64);
+        let mut failure = None;
+        while let Some(ev) = reader.next_event() {
+            let ev = match ev {
+                Ok(e) => e,
+                Err(e) => {
+                    failure = Some(mcap_error(path, fed, &e));
+                    break;
+                }
+            };
+            match ev {
+                LinearReadEvent::ReadRequest(n) => {
+                    let got = file
+                        .read(reader.insert(n))
+                        .map_err(|e| Error::io(path, e))?;
+                    fed += got as u64;
+                    reader.notify_read(got);
+                }
+                LinearReadEvent::Record { data: body, opcode } => {
+                    if opcode == op::CHUNK {
+                        let job = Job {
+                            seq: sent,
+                            at: fed,
+                            body: body.to_vec(),
+                        };
+                        sent += 1;
+                        if job_tx.send(job).is_err() {
+                            break;
+                        }
+                        pending.extend(res_rx.try_iter());
+                        if !merge(path, &mut pending, &mut next, &mut r, &base, &known)? {
+                            return Ok(false);
+                        }
+                        continue;
+                    }
+                    let rec = match mcap::parse_record(opcode, body) {
+                        Ok(rec) => rec,
+                        Err(e) => {
+                            failure = Some(mcap_error(path, fed, &e));
+                            break;
+                        }
+                    };
+                    match rec {
+                        Record::Schema { header, data } => {
+                            r.schema(header.id, &header.name, &header.encoding, &data)
+                        }
+                        // A channel the summary did not list.
+                        Record::Channel(ch)
+                            if r.channel(ch.id, &ch.topic, &ch.message_encoding, ch.schema_id)? =>
+                        {
+                            return Ok(false);
+                        }
+                        Record::Message { .. } => return Ok(false),
+                        Record::Metadata(m) => r.data.metadata.extend(m.metadata),
+                        _ => {}
+                    }
+                }
+            }
+        }
+        drop(job_tx);
+        // Earlier chunks' errors come first, as in a sequential reading.
+        while next < sent {
+            match res_rx.recv() {
+                Ok((seq, o)) => {
+                    pending.insert(seq, o);
+                }
+                Err(_) => break,
+            }
+            if !merge(path, &mut pending, &mut next, &mut r, &base, &known)? {
+                return Ok(false);
+            }
+        }
+        match failure {
+            Some(e) => Err(e),
+            None => Ok(true),
+        }
+    })?;
+    if !ok {
+        return Ok(None);
+    }
+    r.finish(map).map(Some)
+}
