@@ -46,18 +46,19 @@ pub fn prepare(s: &mut Series, max_gap: f64) -> ChannelStats {
         s.t = idx.iter().map(|&i| s.t[i]).collect();
         s.v = idx.iter().map(|&i| s.v[i]).collect();
     }
-    let mut keep_t = Vec::with_capacity(n);
-    let mut keep_v = Vec::with_capacity(n);
+    // Duplicates dropped in place: no copy of a series that has none.
+    let mut w = 0;
     for i in 0..n {
-        if i > 0 && s.t[i] == s.t[i - 1] {
+        if i > 0 && s.t[i] == s.t[w - 1] {
             st.duplicates += 1;
             continue;
         }
-        keep_t.push(s.t[i]);
-        keep_v.push(s.v[i]);
+        s.t[w] = s.t[i];
+        s.v[w] = s.v[i];
+        w += 1;
     }
-    s.t = keep_t;
-    s.v = keep_v;
+    s.t.truncate(w);
+    s.v.truncate(w);
     let mut steps: Vec<f64> = s.t.windows(2).map(|w| w[1] - w[0]).collect();
     for (i, d) in steps.iter().enumerate() {
         if *d > max_gap {
@@ -66,13 +67,36 @@ pub fn prepare(s: &mut Series, max_gap: f64) -> ChannelStats {
     }
     if !steps.is_empty() {
         let mean_all = steps.iter().sum::<f64>() / steps.len() as f64;
-        steps.sort_by(f64::total_cmp);
-        let med = steps[steps.len() / 2];
+        // The median in linear time: a full sort was most of an ingest's time.
+        let mid = steps.len() / 2;
+        let med = *steps.select_nth_unstable_by(mid, f64::total_cmp).1;
         st.rate_hz = if med > 0.0 { 1.0 / med } else { 0.0 };
         let var = steps.iter().map(|d| (d - mean_all).powi(2)).sum::<f64>() / steps.len() as f64;
         st.jitter = if med > 0.0 { var.sqrt() / med } else { 0.0 };
     }
     st
+}
+
+/// [`prepare`] on every series, the series shared out over the cores.
+pub fn prepare_all(series: &mut [Series], max_gap: f64) -> Vec<ChannelStats> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let per = series.len().div_ceil(threads.max(1)).max(1);
+    std::thread::scope(|s| {
+        let handles: Vec<_> = series
+            .chunks_mut(per)
+            .map(|part| {
+                s.spawn(move || {
+                    part.iter_mut()
+                        .map(|x| prepare(x, max_gap))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect()
+    })
 }
 
 /// One stretch of valid grid points.

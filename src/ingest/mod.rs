@@ -36,7 +36,7 @@ use crate::format::number::fmt_f64;
 use crate::format::trial::{write_standard, FileKind};
 use crate::format::yaml::Yaml;
 use crate::format::{Table, TrialName};
-use crate::ingest::align::{prepare, resample, ChannelStats, Segment};
+use crate::ingest::align::{prepare_all, resample, ChannelStats, Segment};
 use crate::ingest::map::IngestMap;
 use crate::names;
 use crate::phase::{ContactDetector, InsolePhase};
@@ -271,9 +271,10 @@ pub fn ingest_mcap(input: &Path, src: &Source, opts: &IngestOptions) -> Result<I
     let name = prefix_of(input, &data.metadata);
     report.messages = data.messages;
     report.cut = data.cut.clone();
-    for (c, s) in data.channels.iter().zip(data.series.iter_mut()) {
+    let stats = prepare_all(&mut data.series, src.map.max_gap_s);
+    for (c, st) in data.channels.iter().zip(stats) {
         let key = format!("{}.{}", c.kind.type_name(), c.column);
-        report.channels.insert(key, prepare(s, src.map.max_gap_s));
+        report.channels.insert(key, st);
     }
     if let Some((key, _)) = report.channels.iter().find(|(_, s)| s.samples < 2) {
         return Err(Error::in_field(
@@ -713,12 +714,13 @@ pub fn ingest_tables(
         report.up_to_date = true;
         return Ok(report);
     }
-    for (k, s) in series.iter_mut().enumerate() {
+    let stats = prepare_all(&mut series, src.map.max_gap_s);
+    for (k, st) in stats.into_iter().enumerate() {
         let key = match channels.get(k) {
             Some(c) => format!("{}.{}", c.kind.type_name(), c.column),
             None => format!("contact.{}", if k == n_channels { "left" } else { "right" }),
         };
-        report.channels.insert(key, prepare(s, src.map.max_gap_s));
+        report.channels.insert(key, st);
     }
     let aligned = align(&series, src, opts, first_file, &mut report)?;
     for (k, seg) in aligned.segments.iter().enumerate() {
