@@ -68,6 +68,10 @@ pub enum Error {
     /// A command-line argument or parameter is wrong.
     #[error("{0}")]
     Usage(String),
+    /// Data handed to a computation (not read from a file) cannot be used:
+    /// too few samples, a missing class, values that are not finite.
+    #[error("{0}")]
+    Data(String),
 }
 
 fn field_prefix(field: &str) -> String {

@@ -36,6 +36,7 @@ pub mod control;
 pub mod device;
 pub mod driver;
 pub mod error;
+pub mod estimate;
 pub mod format;
 pub mod ingest;
 pub mod model;

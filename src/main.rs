@@ -99,6 +99,36 @@ enum Command {
         #[arg(long, default_value_t = 1.0)]
         min_segment: f64,
     },
+    /// Cross-validate a phase estimator on one trial's joint angles and gait
+    /// events (any lab's EUROBENCH pair): K contiguous folds of equal duration.
+    Cv {
+        /// Joint angles CSV (EUROBENCH jointAngles).
+        #[arg(long)]
+        angles: PathBuf,
+        /// Gait events YAML of the same trial; φ comes from them.
+        #[arg(long)]
+        events: PathBuf,
+        /// Columns of the six sagittal angles, `input=column` pairs, e.g.
+        /// `l_hip=l_hip_x,l_knee=l_knee_x` (inputs: l_hip, l_knee, l_ankle,
+        /// r_hip, r_knee, r_ankle; default the standardized `*_y` names).
+        #[arg(long, default_value = "")]
+        columns: String,
+        /// Interpolate the angles onto this rate first, Hz.
+        #[arg(long)]
+        resample: Option<f64>,
+        /// Which estimator.
+        #[arg(long, value_enum)]
+        estimator: exobench::estimate::Kind,
+        /// Folds.
+        #[arg(long, default_value_t = 5)]
+        folds: usize,
+        /// Seed of the network initialization.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print one JSON object instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Validate standardized or EUROBENCH files (or every file below folders)
     /// and print what each holds, or its errors.
     Check {
@@ -161,6 +191,52 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let out = out_dir.join(format!("{pi_name}.yaml"));
             PiFile::new(value).write(&out)?;
             println!("{}", out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Cv {
+            angles,
+            events,
+            columns,
+            resample,
+            estimator,
+            folds,
+            seed,
+            json,
+        } => {
+            use exobench::estimate::{cv, data, AnyParams};
+            let map = data::ColumnMap::parse(&columns)?;
+            let loaded = data::load(&angles, &events, &map, resample)?;
+            let params = AnyParams::defaults(estimator, seed);
+            let r = cv::cross_validate(&params, &loaded.data, folds)?;
+            if json {
+                println!("{}", serde_json::to_string(&r)?);
+            } else {
+                println!(
+                    "{} on {} samples ({} unlabelled left out), {folds} contiguous folds",
+                    r.estimator, r.samples, loaded.unlabelled
+                );
+                println!("fold  samples   rmse    accuracy  train s");
+                for (i, f) in r.folds.iter().enumerate() {
+                    println!(
+                        "{:>4}  {:>7}  {:.4}  {:>7.2} %  {:.3}",
+                        i + 1,
+                        f.samples,
+                        f.rmse,
+                        100.0 * f.accuracy,
+                        f.train_seconds
+                    );
+                }
+                println!(
+                    "mean           {:.4}  {:>7.2} %  {:.3}",
+                    r.mean.rmse,
+                    100.0 * r.mean.accuracy,
+                    r.mean.train_seconds
+                );
+                println!(
+                    "confusion (rows true −1/0/+1, columns estimated): {:?}",
+                    r.confusion
+                );
+            }
             Ok(ExitCode::SUCCESS)
         }
         Command::Simulate {

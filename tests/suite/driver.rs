@@ -38,7 +38,8 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-fn allocs() -> u64 {
+/// Allocations made by this thread so far.
+pub(super) fn allocs() -> u64 {
     ALLOCS.with(|c| c.get())
 }
 

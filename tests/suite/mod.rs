@@ -4,6 +4,7 @@ mod common;
 mod control;
 mod csv_files;
 mod driver;
+mod estimate;
 mod events;
 mod exo_model;
 mod gait;

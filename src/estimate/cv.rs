@@ -1,0 +1,136 @@
+//! K-fold cross-validation in contiguous blocks of equal duration, as the
+//! reference evaluates its estimators: fold k tests on the k-th block and
+//! trains on the others; per-fold RMSE (φ̂ against φ), accuracy (class of
+//! φ̂ against φ) and a confusion matrix, then the mean over folds.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::estimate::{classify, AnyParams, Dataset, PhaseModel};
+
+/// Scores of one test set.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Scores {
+    /// Root mean square of φ̂ − φ.
+    pub rmse: f64,
+    /// Share of samples whose class is right, 0..1.
+    pub accuracy: f64,
+    /// Samples tested.
+    pub samples: usize,
+    /// Counts by [true class][estimated class], classes −1, 0, +1 in that order.
+    pub confusion: [[u64; 3]; 3],
+}
+
+impl Scores {
+    /// Scores `model` on `data`.
+    pub fn of(model: &dyn PhaseModel, data: &Dataset) -> Scores {
+        let mut s = Scores {
+            samples: data.len(),
+            ..Scores::default()
+        };
+        let mut se = 0.0;
+        let mut right = 0usize;
+        for (x, y) in data.x.iter().zip(&data.y) {
+            let p = model.predict(x);
+            se += (p - y) * (p - y);
+            let (c, t) = (model.class(x), classify(*y, crate::estimate::THETA));
+            right += usize::from(c == t);
+            s.confusion[(t + 1) as usize][(c + 1) as usize] += 1;
+        }
+        let n = data.len().max(1) as f64;
+        s.rmse = (se / n).sqrt();
+        s.accuracy = right as f64 / n;
+        s
+    }
+}
+
+/// One fold's result.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fold {
+    /// RMSE on the fold's test block.
+    pub rmse: f64,
+    /// Accuracy on the test block, 0..1.
+    pub accuracy: f64,
+    /// Seconds spent fitting.
+    pub train_seconds: f64,
+    /// Test samples.
+    pub samples: usize,
+    /// Confusion matrix of the test block.
+    pub confusion: [[u64; 3]; 3],
+}
+
+/// Means over folds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Mean {
+    /// Mean RMSE.
+    pub rmse: f64,
+    /// Mean accuracy, 0..1.
+    pub accuracy: f64,
+    /// Mean fitting time, s.
+    pub train_seconds: f64,
+}
+
+/// A cross-validation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CvReport {
+    /// Estimator name.
+    pub estimator: String,
+    /// Samples in all.
+    pub samples: usize,
+    /// Per fold.
+    pub folds: Vec<Fold>,
+    /// Means over folds.
+    pub mean: Mean,
+    /// Confusion matrix summed over folds.
+    pub confusion: [[u64; 3]; 3],
+}
+
+/// The test blocks: `k` contiguous blocks of (nearly) equal length.
+pub fn blocks(n: usize, k: usize) -> Vec<std::ops::Range<usize>> {
+    (0..k).map(|i| i * n / k..(i + 1) * n / k).collect()
+}
+
+/// Cross-validates `params` on `data` in `k` contiguous folds.
+pub fn cross_validate(params: &AnyParams, data: &Dataset, k: usize) -> Result<CvReport> {
+    if k < 2 || data.len() < 2 * k {
+        return Err(Error::Usage(format!(
+            "{k} folds of {} samples: give at least 2 folds and 2 samples per fold",
+            data.len()
+        )));
+    }
+    let mut folds = Vec::with_capacity(k);
+    let mut confusion = [[0u64; 3]; 3];
+    for r in blocks(data.len(), k) {
+        let train: Vec<usize> = (0..data.len()).filter(|i| !r.contains(i)).collect();
+        let test: Vec<usize> = r.collect();
+        let t0 = std::time::Instant::now();
+        let model = params.fit(&data.select(&train))?;
+        let train_seconds = t0.elapsed().as_secs_f64();
+        let s = Scores::of(&model, &data.select(&test));
+        for (a, b) in confusion.iter_mut().zip(&s.confusion) {
+            for (x, y) in a.iter_mut().zip(b) {
+                *x += y;
+            }
+        }
+        folds.push(Fold {
+            rmse: s.rmse,
+            accuracy: s.accuracy,
+            train_seconds,
+            samples: s.samples,
+            confusion: s.confusion,
+        });
+    }
+    let m = |f: fn(&Fold) -> f64| folds.iter().map(f).sum::<f64>() / folds.len() as f64;
+    let mean = Mean {
+        rmse: m(|f| f.rmse),
+        accuracy: m(|f| f.accuracy),
+        train_seconds: m(|f| f.train_seconds),
+    };
+    Ok(CvReport {
+        estimator: params.kind().name().to_owned(),
+        samples: data.len(),
+        folds,
+        mean,
+        confusion,
+    })
+}

@@ -1,0 +1,399 @@
+//! A small feed-forward network (tanh hidden layers, linear output), its
+//! Jacobian by backpropagation, Nguyen–Widrow initialization, and
+//! Levenberg–Marquardt training as Matlab's `trainlm` does it.
+//!
+//! Weights are one flat vector, layer by layer: the layer's weight matrix
+//! row by row (outputs × inputs), then its biases. The LM step solves the
+//! damped normal equations (JᵀJ + μI) Δ = Jᵀe with faer (JᵀJ by a matrix
+//! product over the transposed Jacobian, then a Cholesky factorization).
+
+use faer::linalg::solvers::Solve;
+use faer::{Accum, Mat, Par, Side};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+/// Layer sizes and weights.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Net {
+    /// Layer sizes, inputs first, outputs last (the reference: 6, 8, 6, 3, 1).
+    pub sizes: Vec<usize>,
+    /// Weights and biases, layer by layer (see the module docs).
+    pub w: Vec<f64>,
+}
+
+/// Activations kept on the stack up to this many neurons in all.
+const STACK: usize = 64;
+
+impl Net {
+    /// Number of weights and biases for these layer sizes.
+    pub fn count(sizes: &[usize]) -> usize {
+        sizes.windows(2).map(|l| l[1] * (l[0] + 1)).sum()
+    }
+
+    /// Neurons in all layers, inputs included (the activation buffer length).
+    pub fn neurons(&self) -> usize {
+        self.sizes.iter().sum()
+    }
+
+    /// Inputs.
+    pub fn inputs(&self) -> usize {
+        self.sizes[0]
+    }
+
+    /// Outputs.
+    pub fn outputs(&self) -> usize {
+        self.sizes[self.sizes.len() - 1]
+    }
+
+    /// Forward pass: `act` (length [`Net::neurons`]) receives every layer's
+    /// activations, inputs first; the outputs are its last entries.
+    pub fn forward(&self, x: &[f64], act: &mut [f64]) {
+        let n0 = self.sizes[0];
+        act[..n0].copy_from_slice(&x[..n0]);
+        let (mut wo, mut ao) = (0usize, 0usize);
+        let last = self.sizes.len() - 2;
+        for (l, pair) in self.sizes.windows(2).enumerate() {
+            let (ni, no) = (pair[0], pair[1]);
+            let (prev, next) = act[ao..].split_at_mut(ni);
+            let wl = &self.w[wo..wo + no * ni];
+            let bl = &self.w[wo + no * ni..wo + no * (ni + 1)];
+            for i in 0..no {
+                let row = &wl[i * ni..(i + 1) * ni];
+                let mut z = bl[i];
+                for j in 0..ni {
+                    z += row[j] * prev[j];
+                }
+                next[i] = if l == last { z } else { z.tanh() };
+            }
+            wo += no * (ni + 1);
+            ao += ni;
+        }
+    }
+
+    /// The outputs for one input, without allocating for nets of up to 64
+    /// neurons.
+    pub fn eval(&self, x: &[f64], out: &mut [f64]) {
+        let n = self.neurons();
+        let k = self.outputs();
+        if n <= STACK {
+            let mut act = [0.0; STACK];
+            self.forward(x, &mut act[..n]);
+            out[..k].copy_from_slice(&act[n - k..n]);
+        } else {
+            let mut act = vec![0.0; n];
+            self.forward(x, &mut act);
+            out[..k].copy_from_slice(&act[n - k..]);
+        }
+    }
+
+    /// Gradient of output `k` with respect to every weight, from the
+    /// activations of a forward pass; `delta` is scratch of [`Net::neurons`].
+    pub fn gradient(&self, act: &[f64], k: usize, delta: &mut [f64], grad: &mut [f64]) {
+        let layers = self.sizes.len() - 1;
+        // Offsets of each layer's activations and weights.
+        let mut a_off = [0usize; 16];
+        let mut w_off = [0usize; 16];
+        for l in 0..layers {
+            a_off[l + 1] = a_off[l] + self.sizes[l];
+            w_off[l + 1] = w_off[l] + self.sizes[l + 1] * (self.sizes[l] + 1);
+        }
+        let out = a_off[layers];
+        delta[out..out + self.outputs()].fill(0.0);
+        delta[out + k] = 1.0; // linear output layer
+        for l in (0..layers).rev() {
+            let (ni, no) = (self.sizes[l], self.sizes[l + 1]);
+            let prev = &act[a_off[l]..a_off[l] + ni];
+            let (dprev, dcur) = delta[a_off[l]..].split_at_mut(ni);
+            let dcur = &dcur[..no];
+            let g = &mut grad[w_off[l]..w_off[l + 1]];
+            for i in 0..no {
+                let d = dcur[i];
+                let row = &mut g[i * ni..(i + 1) * ni];
+                for j in 0..ni {
+                    row[j] = d * prev[j];
+                }
+                g[no * ni + i] = d;
+            }
+            if l > 0 {
+                let wl = &self.w[w_off[l]..w_off[l] + no * ni];
+                for j in 0..ni {
+                    let mut s = 0.0;
+                    for i in 0..no {
+                        s += wl[i * ni + j] * dcur[i];
+                    }
+                    dprev[j] = s * (1.0 - prev[j] * prev[j]);
+                }
+            }
+        }
+    }
+
+    /// Nguyen–Widrow initialization as Matlab's `initnw`, for inputs in
+    /// [−1, 1]: each tanh layer of S neurons on R inputs gets rows of norm
+    /// 0.7·S^(1/R) in random directions and biases spread evenly over
+    /// [−0.7·S^(1/R), 0.7·S^(1/R)] (sign of the first weight), both scaled to
+    /// tanh's active input range [−2, 2]; the linear output layer, which has
+    /// no active range, gets uniform weights and biases in [−1, 1] (`rands`).
+    pub fn nguyen_widrow(sizes: &[usize], rng: &mut impl Rng) -> Net {
+        let mut w = Vec::with_capacity(Net::count(sizes));
+        let last = sizes.len() - 2;
+        for (l, pair) in sizes.windows(2).enumerate() {
+            let (r, s) = (pair[0], pair[1]);
+            let mut rows: Vec<Vec<f64>> = (0..s)
+                .map(|_| (0..r).map(|_| rng.random_range(-1.0..=1.0)).collect())
+                .collect();
+            if l == last {
+                for row in &rows {
+                    w.extend_from_slice(row);
+                }
+                w.extend((0..s).map(|_| rng.random_range(-1.0..=1.0)));
+                continue;
+            }
+            let mag = 0.7 * (s as f64).powf(1.0 / r as f64);
+            for row in &mut rows {
+                let norm = row.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-12);
+                for v in row.iter_mut() {
+                    *v *= 2.0 * mag / norm;
+                }
+            }
+            for row in &rows {
+                w.extend_from_slice(row);
+            }
+            for (i, row) in rows.iter().enumerate() {
+                let lin = if s == 1 {
+                    1.0
+                } else {
+                    -1.0 + 2.0 * i as f64 / (s - 1) as f64
+                };
+                w.push(2.0 * mag * lin * row[0].signum());
+            }
+        }
+        Net {
+            sizes: sizes.to_vec(),
+            w,
+        }
+    }
+}
+
+/// Levenberg–Marquardt settings; the defaults are Matlab's `trainlm`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LmParams {
+    /// Largest number of epochs (1000).
+    pub epochs: usize,
+    /// Initial damping μ (1e-3).
+    pub mu: f64,
+    /// Factor on μ after a step that lowered the error (0.1).
+    pub mu_dec: f64,
+    /// Factor on μ after a step that did not (10).
+    pub mu_inc: f64,
+    /// Training stops when μ exceeds this (1e10).
+    pub mu_max: f64,
+    /// Training stops when the gradient norm falls below this (1e-7).
+    pub min_grad: f64,
+    /// Training stops after this many consecutive epochs without a better
+    /// validation error, with the best-validation weights restored (6).
+    pub max_fail: usize,
+    /// Training stops when the training error reaches this (0).
+    pub goal: f64,
+}
+
+impl Default for LmParams {
+    fn default() -> Self {
+        LmParams {
+            epochs: 1000,
+            mu: 1e-3,
+            mu_dec: 0.1,
+            mu_inc: 10.0,
+            mu_max: 1e10,
+            min_grad: 1e-7,
+            max_fail: 6,
+            goal: 0.0,
+        }
+    }
+}
+
+/// Why training stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stop {
+    /// The epoch limit.
+    Epochs,
+    /// The training error reached the goal.
+    Goal,
+    /// The gradient fell below the minimum.
+    MinGradient,
+    /// μ exceeded its maximum: no step lowered the error.
+    MuMax,
+    /// The validation error rose `max_fail` times in a row.
+    Validation,
+}
+
+/// What a training run did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainReport {
+    /// Epochs run.
+    pub epochs: usize,
+    /// Why it stopped.
+    pub stop: Stop,
+    /// Mean squared error on the training samples (scaled targets), final weights.
+    pub train_mse: f64,
+    /// The same on the validation samples (none without validation samples).
+    pub val_mse: Option<f64>,
+}
+
+/// Where a training run's time went (not part of the report, which is
+/// deterministic for a seed).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Timing {
+    /// Floating-point operations spent forming JᵀJ.
+    pub jtj_flops: f64,
+    /// Seconds spent forming JᵀJ.
+    pub jtj_seconds: f64,
+    /// Seconds spent in the whole run.
+    pub seconds: f64,
+}
+
+/// Training data for [`train_lm`]: inputs and targets, already scaled, row
+/// by row, and which rows train and which validate.
+pub struct LmData<'a> {
+    /// Inputs, `n × inputs`, row-major.
+    pub x: &'a [f64],
+    /// Targets, `n × outputs`, row-major.
+    pub t: &'a [f64],
+    /// Rows used for the steps.
+    pub train: &'a [usize],
+    /// Rows watched for early stopping (may be empty).
+    pub val: &'a [usize],
+}
+
+/// Sum of squared errors over `rows`.
+fn sse(net: &Net, d: &LmData<'_>, rows: &[usize], act: &mut [f64]) -> f64 {
+    let (ni, no) = (net.inputs(), net.outputs());
+    let n = net.neurons();
+    let mut s = 0.0;
+    for &r in rows {
+        net.forward(&d.x[r * ni..(r + 1) * ni], act);
+        for k in 0..no {
+            let e = d.t[r * no + k] - act[n - no + k];
+            s += e * e;
+        }
+    }
+    s
+}
+
+/// Trains `net` in place with Levenberg–Marquardt (see [`LmParams`]); the
+/// error is the mean squared error over all outputs of the training rows.
+pub fn train_lm(net: &mut Net, d: &LmData<'_>, p: &LmParams, par: Par) -> (TrainReport, Timing) {
+    let start = std::time::Instant::now();
+    let (ni, no) = (net.inputs(), net.outputs());
+    let n = net.neurons();
+    let np = net.w.len();
+    let m = d.train.len() * no;
+    let mut act = vec![0.0; n];
+    let mut delta = vec![0.0; n];
+    // Jᵀ: one column per (row, output), so each gradient is contiguous.
+    let mut jt = Mat::<f64>::zeros(np, m);
+    let mut e = Mat::<f64>::zeros(m, 1);
+    let mut jtj = Mat::<f64>::zeros(np, np);
+    let mut g = Mat::<f64>::zeros(np, 1);
+    let mut grad = vec![0.0; np];
+    let q = m.max(1) as f64;
+    let qv = (d.val.len() * no).max(1) as f64;
+    let mut mu = p.mu;
+    let mut perf = sse(net, d, d.train, &mut act) / q;
+    let has_val = !d.val.is_empty();
+    let mut best_v = if has_val {
+        sse(net, d, d.val, &mut act) / qv
+    } else {
+        f64::NAN
+    };
+    let mut best_w = net.w.clone();
+    let mut fails = 0usize;
+    let mut trial = net.clone();
+    let (mut flops, mut secs) = (0.0, 0.0);
+    let mut epoch = 0usize;
+    let stop = loop {
+        if perf <= p.goal {
+            break Stop::Goal;
+        }
+        if epoch >= p.epochs {
+            break Stop::Epochs;
+        }
+        // Jacobian of the outputs and the errors.
+        for (c, &r) in d.train.iter().enumerate() {
+            net.forward(&d.x[r * ni..(r + 1) * ni], &mut act);
+            for k in 0..no {
+                net.gradient(&act, k, &mut delta, &mut grad);
+                let col = c * no + k;
+                for (i, v) in grad.iter().enumerate() {
+                    jt[(i, col)] = *v;
+                }
+                e[(col, 0)] = d.t[r * no + k] - act[n - no + k];
+            }
+        }
+        let t0 = std::time::Instant::now();
+        faer::linalg::matmul::matmul(&mut jtj, Accum::Replace, &jt, jt.transpose(), 1.0, par);
+        secs += t0.elapsed().as_secs_f64();
+        flops += 2.0 * (np * np) as f64 * m as f64;
+        faer::linalg::matmul::matmul(&mut g, Accum::Replace, &jt, &e, 1.0, par);
+        let gnorm = 2.0 * (0..np).map(|i| g[(i, 0)] * g[(i, 0)]).sum::<f64>().sqrt() / q;
+        if gnorm < p.min_grad {
+            break Stop::MinGradient;
+        }
+        let mut stepped = false;
+        while mu <= p.mu_max {
+            let mut a = jtj.clone();
+            for i in 0..np {
+                a[(i, i)] += mu;
+            }
+            let ok = a.llt(Side::Lower).ok().map(|llt| llt.solve(&g));
+            if let Some(dx) = ok {
+                for i in 0..np {
+                    trial.w[i] = net.w[i] + dx[(i, 0)];
+                }
+                let perf2 = sse(&trial, d, d.train, &mut act) / q;
+                if perf2.is_finite() && perf2 < perf {
+                    std::mem::swap(&mut net.w, &mut trial.w);
+                    perf = perf2;
+                    mu = (mu * p.mu_dec).max(1e-20);
+                    stepped = true;
+                    break;
+                }
+            }
+            mu *= p.mu_inc;
+        }
+        epoch += 1;
+        if !stepped {
+            break Stop::MuMax;
+        }
+        if has_val {
+            let v = sse(net, d, d.val, &mut act) / qv;
+            if v < best_v {
+                best_v = v;
+                best_w.copy_from_slice(&net.w);
+                fails = 0;
+            } else if v > best_v {
+                fails += 1;
+            }
+            if fails >= p.max_fail {
+                break Stop::Validation;
+            }
+        }
+    };
+    if has_val {
+        // Matlab returns the weights of the best validation error.
+        net.w.copy_from_slice(&best_w);
+    }
+    let report = TrainReport {
+        epochs: epoch,
+        stop,
+        train_mse: sse(net, d, d.train, &mut act) / q,
+        val_mse: has_val.then(|| sse(net, d, d.val, &mut act) / qv),
+    };
+    let timing = Timing {
+        jtj_flops: flops,
+        jtj_seconds: secs,
+        seconds: start.elapsed().as_secs_f64(),
+    };
+    (report, timing)
+}

@@ -1,0 +1,364 @@
+//! Phase estimators: the network's Jacobian, Levenberg–Marquardt, the
+//! contract every estimator keeps, the threshold, cross-validation and
+//! datasets from files.
+
+use exobench::estimate::cv::{blocks, cross_validate, Scores};
+use exobench::estimate::data::{load, ColumnMap};
+use exobench::estimate::net::{train_lm, LmData, LmParams, Net, Stop};
+use exobench::estimate::{
+    classify, AnyModel, AnyParams, Dataset, Division, Kind, PhaseModel, INPUTS, THETA,
+};
+use faer::Par;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::common::{tmp, write};
+
+/// Gait-like data: a 1 Hz cycle, hip/knee/ankle curves per leg (the right
+/// half a cycle later), noise; φ from a 60 % stance per foot.
+fn gait(seconds: f64, seed: u64) -> Dataset {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let n = (seconds * 100.0) as usize;
+    let leg = |p: f64| {
+        let w = std::f64::consts::TAU * p;
+        [
+            10.0 + 20.0 * w.cos(),
+            5.0 + 30.0 * (w * 1.0 - 4.0).sin().max(0.0) + 8.0 * (2.2 * w).sin().powi(2),
+            -5.0 + 10.0 * (w + 0.6).sin(),
+        ]
+    };
+    let mut d = Dataset {
+        rate_hz: 100.0,
+        ..Dataset::default()
+    };
+    for i in 0..n {
+        let p = (i as f64 / 100.0).fract();
+        let (l, r) = (leg(p), leg((p + 0.5).fract()));
+        let mut x = [l[0], l[1], l[2], r[0], r[1], r[2]];
+        for v in &mut x {
+            *v += rng.random_range(-1.0..1.0);
+        }
+        let left_down = p < 0.6;
+        let right_down = !(0.1..0.5).contains(&p);
+        d.x.push(x);
+        d.y.push(match (left_down, right_down) {
+            (true, false) => -1.0,
+            (false, true) => 1.0,
+            _ => 0.0,
+        });
+    }
+    d
+}
+
+fn random_net(sizes: &[usize], seed: u64) -> Net {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    Net {
+        sizes: sizes.to_vec(),
+        w: (0..Net::count(sizes))
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect(),
+    }
+}
+
+#[test]
+fn jacobian_matches_finite_differences() {
+    for sizes in [vec![6, 8, 6, 3, 1], vec![6, 8, 6, 3, 3], vec![2, 1]] {
+        let net = random_net(&sizes, 7);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let x: Vec<f64> = (0..sizes[0]).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let n = net.neurons();
+        let mut act = vec![0.0; n];
+        let mut delta = vec![0.0; n];
+        let mut grad = vec![0.0; net.w.len()];
+        net.forward(&x, &mut act);
+        for k in 0..net.outputs() {
+            net.gradient(&act, k, &mut delta, &mut grad);
+            for (i, &g) in grad.iter().enumerate() {
+                let h = 1e-6;
+                let mut a = net.clone();
+                a.w[i] += h;
+                let mut b = net.clone();
+                b.w[i] -= h;
+                let (mut oa, mut ob) = (vec![0.0; net.outputs()], vec![0.0; net.outputs()]);
+                a.eval(&x, &mut oa);
+                b.eval(&x, &mut ob);
+                let fd = (oa[k] - ob[k]) / (2.0 * h);
+                assert!(
+                    (fd - g).abs() < 1e-7 * (1.0 + fd.abs()),
+                    "{sizes:?} output {k} weight {i}: backprop {g} vs {fd}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn levenberg_marquardt_recovers_a_known_network() {
+    let sizes = [6, 4, 1];
+    let teacher = random_net(&sizes, 11);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let n = 300;
+    let x: Vec<f64> = (0..n * 6).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let mut t = vec![0.0; n];
+    for i in 0..n {
+        let mut o = [0.0];
+        teacher.eval(&x[i * 6..(i + 1) * 6], &mut o);
+        t[i] = o[0];
+    }
+    let var = {
+        let m = t.iter().sum::<f64>() / n as f64;
+        t.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / n as f64
+    };
+    let train: Vec<usize> = (0..n).collect();
+    let d = LmData {
+        x: &x,
+        t: &t,
+        train: &train,
+        val: &[],
+    };
+    let mut student = Net::nguyen_widrow(&sizes, &mut ChaCha8Rng::seed_from_u64(2));
+    let (r, _) = train_lm(&mut student, &d, &LmParams::default(), Par::Seq);
+    assert!(
+        r.train_mse < 1e-10 * var,
+        "mse {} of variance {var} after {} epochs ({:?})",
+        r.train_mse,
+        r.epochs,
+        r.stop
+    );
+    // And it generalizes: new inputs, same function.
+    for _ in 0..50 {
+        let xi: Vec<f64> = (0..6).map(|_| rng.random_range(-0.9..0.9)).collect();
+        let (mut a, mut b) = ([0.0], [0.0]);
+        teacher.eval(&xi, &mut a);
+        student.eval(&xi, &mut b);
+        assert!(
+            (a[0] - b[0]).abs() < 1e-3 * var.sqrt(),
+            "{} vs {}",
+            a[0],
+            b[0]
+        );
+    }
+}
+
+#[test]
+fn validation_stop_restores_the_best_weights() {
+    // Noise only: the validation error cannot improve for long.
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let n = 400;
+    let x: Vec<f64> = (0..n * 6).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let t: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let train: Vec<usize> = (0..300).collect();
+    let val: Vec<usize> = (300..400).collect();
+    let d = LmData {
+        x: &x,
+        t: &t,
+        train: &train,
+        val: &val,
+    };
+    let mut net = Net::nguyen_widrow(&[6, 8, 6, 3, 1], &mut ChaCha8Rng::seed_from_u64(4));
+    let p = LmParams::default();
+    let (r, _) = train_lm(&mut net, &d, &p, Par::Seq);
+    assert_eq!(r.stop, Stop::Validation, "{r:?}");
+    assert!(r.epochs < p.epochs);
+    // The returned weights are the best seen on validation: at most the
+    // error of the initial weights.
+    let init = Net::nguyen_widrow(&[6, 8, 6, 3, 1], &mut ChaCha8Rng::seed_from_u64(4));
+    let val_err = |net: &Net| {
+        val.iter()
+            .map(|&i| {
+                let mut o = [0.0];
+                net.eval(&x[i * 6..(i + 1) * 6], &mut o);
+                (t[i] - o[0]).powi(2)
+            })
+            .sum::<f64>()
+            / val.len() as f64
+    };
+    assert!(val_err(&net) <= val_err(&init) + 1e-12);
+    assert!((val_err(&net) - r.val_mse.unwrap()).abs() < 1e-12);
+}
+
+#[test]
+fn threshold_classification_at_its_boundaries() {
+    assert_eq!(THETA, 0.1);
+    let eps = 1e-12;
+    assert_eq!(classify(THETA, THETA), 0);
+    assert_eq!(classify(THETA + eps, THETA), 1);
+    assert_eq!(classify(-THETA, THETA), 0);
+    assert_eq!(classify(-THETA - eps, THETA), -1);
+    assert_eq!(classify(0.0, THETA), 0);
+    assert_eq!(classify(1.0, THETA), 1);
+    assert_eq!(classify(-1.0, THETA), -1);
+}
+
+/// Every estimator: defaults build, parameters and models survive serde,
+/// fitting is deterministic under a seed, predictions are finite and
+/// better than chance on gait-like data.
+#[test]
+fn every_estimator_keeps_the_contract() {
+    let train = gait(20.0, 1);
+    let test = gait(10.0, 2);
+    for kind in [Kind::Linear, Kind::Mlp, Kind::MlpClass] {
+        let p = AnyParams::defaults(kind, 3);
+        assert_eq!(p.kind(), kind);
+        let text = serde_json::to_string(&p).unwrap();
+        let back: AnyParams = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, p, "{text}");
+        // Missing keys take their defaults.
+        let minimal: AnyParams =
+            serde_json::from_str(&format!("{{\"estimator\": \"{}\"}}", kind.name())).unwrap();
+        assert_eq!(minimal.kind(), kind);
+
+        let m1 = p.fit(&train).unwrap();
+        let m2 = p.fit(&train).unwrap();
+        assert_eq!(m1, m2, "{kind:?} is not deterministic");
+        let json = serde_json::to_string(&m1).unwrap();
+        let m3: AnyModel = serde_json::from_str(&json).unwrap();
+        for x in &test.x {
+            let a = m1.predict(x);
+            assert!(a.is_finite() && (-3.0..=3.0).contains(&a), "{kind:?}: {a}");
+            assert_eq!(a.to_bits(), m3.predict(x).to_bits(), "{kind:?} after serde");
+            assert_eq!(m1.class(x), m3.class(x));
+        }
+        let s = Scores::of(&m1, &test);
+        assert!(s.accuracy > 0.6, "{kind:?}: accuracy {}", s.accuracy);
+        assert!(s.rmse < 0.8, "{kind:?}: rmse {}", s.rmse);
+        assert_eq!(s.confusion.iter().flatten().sum::<u64>(), test.len() as u64);
+    }
+    // Different seeds, different networks.
+    let a = AnyParams::defaults(Kind::Mlp, 1).fit(&train).unwrap();
+    let b = AnyParams::defaults(Kind::Mlp, 2).fit(&train).unwrap();
+    assert_ne!(a, b);
+}
+
+#[test]
+fn networks_beat_the_linear_fit_on_gait_like_data() {
+    let data = gait(30.0, 4);
+    let r = |k| {
+        cross_validate(&AnyParams::defaults(k, 1), &data, 5)
+            .unwrap()
+            .mean
+    };
+    let (lin, mlp, cls) = (r(Kind::Linear), r(Kind::Mlp), r(Kind::MlpClass));
+    assert!(mlp.rmse < lin.rmse, "mlp {mlp:?} linear {lin:?}");
+    assert!(
+        cls.accuracy > lin.accuracy,
+        "classifier {cls:?} linear {lin:?}"
+    );
+}
+
+#[test]
+fn predicting_does_not_allocate() {
+    let train = gait(20.0, 1);
+    for kind in [Kind::Linear, Kind::Mlp, Kind::MlpClass] {
+        let m = AnyParams::defaults(kind, 1).fit(&train).unwrap();
+        let x = train.x[17];
+        let before = super::driver::allocs();
+        let mut s = 0.0;
+        for _ in 0..100 {
+            s += m.predict(&x) + f64::from(m.class(&x));
+        }
+        assert_eq!(super::driver::allocs(), before, "{kind:?}");
+        assert!(s.is_finite());
+    }
+}
+
+#[test]
+fn folds_are_contiguous_equal_blocks_and_divisions_partition() {
+    let b = blocks(103, 5);
+    assert_eq!(b.len(), 5);
+    assert_eq!(b[0].start, 0);
+    assert_eq!(b[4].end, 103);
+    for w in b.windows(2) {
+        assert_eq!(w[0].end, w[1].start);
+    }
+    assert!(b.iter().all(|r| r.len() == 20 || r.len() == 21));
+
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    for div in [
+        Division::default(),
+        Division::Random {
+            train: 0.7,
+            val: 0.15,
+        },
+    ] {
+        let [tr, va, te] = div.split(2500, 100.0, &mut rng);
+        let mut all: Vec<usize> = tr.iter().chain(&va).chain(&te).copied().collect();
+        all.sort_unstable();
+        assert_eq!(all, (0..2500).collect::<Vec<_>>(), "{div:?}");
+        let share = tr.len() as f64 / 2500.0;
+        assert!((share - 0.7).abs() < 0.01, "{div:?}: {share}");
+    }
+    // Blocks: 10 s at 100 Hz, the first 700 samples of each train.
+    let [tr, va, _] = Division::default().split(2500, 100.0, &mut rng);
+    assert_eq!(&tr[..3], &[0, 1, 2]);
+    assert_eq!(va[0], 700);
+    assert!(tr.contains(&1000) && !tr.contains(&700));
+}
+
+#[test]
+fn cross_validation_reports_every_fold() {
+    let data = gait(30.0, 6);
+    let r = cross_validate(&AnyParams::defaults(Kind::Linear, 1), &data, 5).unwrap();
+    assert_eq!(r.folds.len(), 5);
+    assert_eq!(r.samples, 3000);
+    assert_eq!(r.folds.iter().map(|f| f.samples).sum::<usize>(), 3000);
+    let mean = r.folds.iter().map(|f| f.rmse).sum::<f64>() / 5.0;
+    assert!((mean - r.mean.rmse).abs() < 1e-12);
+    assert_eq!(r.confusion.iter().flatten().sum::<u64>(), 3000);
+    assert!(cross_validate(&AnyParams::defaults(Kind::Linear, 1), &data, 1).is_err());
+}
+
+#[test]
+fn datasets_take_labels_from_gait_events_and_name_bad_columns() {
+    let dir = tmp();
+    // 3 s at 100 Hz; left down 0.0–0.8 and 1.0–1.8, right down 0.5–1.3 and 1.5–2.3.
+    let mut csv = String::from("time;a1;a2;a3;a4;a5;a6\n");
+    for i in 0..300 {
+        let t = i as f64 / 100.0;
+        csv.push_str(&format!("{t};{};1;2;3;4;5\n", t * 10.0));
+    }
+    let angles = write(dir.path(), "jointAngles.csv", &csv);
+    let events = write(
+        dir.path(),
+        "gaitEvents.yaml",
+        "l_heel_strike: [0.0, 1.0]\nl_toe_off: [0.8, 1.8]\nr_heel_strike: [0.5, 1.5]\nr_toe_off: [1.3, 2.3]\n",
+    );
+    let map =
+        ColumnMap::parse("l_hip=a1,l_knee=a2,l_ankle=a3,r_hip=a4,r_knee=a5,r_ankle=a6").unwrap();
+    let l = load(&angles, &events, &map, None).unwrap();
+    let phi_at = |t: f64| {
+        l.data
+            .x
+            .iter()
+            .position(|x| (x[0] - t * 10.0).abs() < 1e-9)
+            .map(|i| l.data.y[i])
+    };
+    assert_eq!(phi_at(0.6), Some(0.0)); // both
+    assert_eq!(phi_at(0.9), Some(1.0)); // right only
+    assert_eq!(phi_at(1.1), Some(0.0));
+    assert_eq!(phi_at(1.4), Some(-1.0)); // left only
+    assert_eq!(phi_at(1.6), Some(0.0));
+    // Before the right foot's first event, after the left's last: unknown, left out.
+    assert_eq!(phi_at(0.2), None);
+    assert!(l
+        .data
+        .x
+        .iter()
+        .all(|x| (5.0 - 1e-9..=18.0 + 1e-9).contains(&x[0])));
+    assert!(l.unlabelled > 0);
+    assert_eq!(l.data.len() + l.unlabelled, 300);
+    // Resampled at 50 Hz: half the samples.
+    let r = load(&angles, &events, &map, Some(50.0)).unwrap();
+    assert_eq!(r.data.len() + r.unlabelled, 150);
+
+    let e = load(&angles, &events, &ColumnMap::default(), None)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("jointAngles.csv") && e.contains("l_hip_y") && e.contains("a1"),
+        "{e}"
+    );
+    let e = ColumnMap::parse("hip=a1").unwrap_err().to_string();
+    assert!(e.contains("hip") && e.contains("l_hip"), "{e}");
+    let _ = INPUTS;
+}
