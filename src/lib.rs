@@ -19,6 +19,7 @@
 //! | raw log | [`record`] (`src/record/mod.rs`): MCAP with ROS 2 messages | built |
 //! | ingest | [`ingest`] (`src/ingest/mod.rs`): MCAP recordings and tables (CSV exports, OpenSim, other labs' EUROBENCH files) to standardized trials | built but C3D (issue 4) |
 //! | standardized files | [`format`] (`src/format/mod.rs`), then [`format::naming`], [`format::table`], [`format::trial`], [`format::events`]; φ from insoles in [`phase`] | built |
+//! | phase estimation | [`estimate`] (`src/estimate/mod.rs`): the shared estimator shape, then [`estimate::net`] (MLP + Levenberg–Marquardt), [`estimate::cv`], [`estimate::data`], [`estimate::file`] | linear, MLP, classifier, CV, model files; online training: issue 5 |
 //! | score | [`pi`] (`src/pi/mod.rs`): the [`pi::Indicator`] trait, then [`pi::gait`] | EUROBENCH gait PIs |
 //! | outputs | [`pi::file`] (EUROBENCH PI YAML) | PI files |
 //! | checking a submission | [`check`] | built |

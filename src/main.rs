@@ -129,6 +129,31 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Train a phase estimator on one or more trials (pairs of joint angles
+    /// and gait events) and write a model file (JSON) the driver can load.
+    Train {
+        /// Joint angles CSV; repeat, one per trial.
+        #[arg(long, required = true)]
+        angles: Vec<PathBuf>,
+        /// Gait events YAML; repeat, in the same order as --angles.
+        #[arg(long, required = true)]
+        events: Vec<PathBuf>,
+        /// Columns of the six sagittal angles (as for `cv`).
+        #[arg(long, default_value = "")]
+        columns: String,
+        /// Interpolate the angles onto this rate first, Hz.
+        #[arg(long)]
+        resample: Option<f64>,
+        /// Which estimator.
+        #[arg(long, value_enum)]
+        estimator: exobench::estimate::Kind,
+        /// Seed of the network initialization.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// The model file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Validate standardized or EUROBENCH files (or every file below folders)
     /// and print what each holds, or its errors.
     Check {
@@ -237,6 +262,52 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     r.confusion
                 );
             }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Train {
+            angles,
+            events,
+            columns,
+            resample,
+            estimator,
+            seed,
+            out,
+        } => {
+            use exobench::estimate::{cv::Scores, data, file::ModelFile, AnyParams, Dataset};
+            if angles.len() != events.len() {
+                bail!(
+                    "{} --angles but {} --events: give one events file per angles file",
+                    angles.len(),
+                    events.len()
+                );
+            }
+            let map = data::ColumnMap::parse(&columns)?;
+            let mut all = Dataset::default();
+            for (a, e) in angles.iter().zip(&events) {
+                let l = data::load(a, e, &map, resample)?;
+                all.rate_hz = l.data.rate_hz;
+                all.x.extend(l.data.x);
+                all.y.extend(l.data.y);
+            }
+            let params = AnyParams::defaults(estimator, seed);
+            let start = std::time::Instant::now();
+            let model = params.fit(&all)?;
+            let s = Scores::of(&model, &all);
+            let trained_on = angles
+                .iter()
+                .chain(&events)
+                .map(|p| p.display().to_string())
+                .collect();
+            ModelFile::new(params, model, map.0.to_vec(), trained_on).write(&out)?;
+            println!(
+                "{} trained on {} samples in {:.2} s (training data: rmse {:.4}, accuracy {:.2} %): {}",
+                estimator.name(),
+                all.len(),
+                start.elapsed().as_secs_f64(),
+                s.rmse,
+                100.0 * s.accuracy,
+                out.display()
+            );
             Ok(ExitCode::SUCCESS)
         }
         Command::Simulate {

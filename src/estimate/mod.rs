@@ -18,6 +18,7 @@
 
 pub mod cv;
 pub mod data;
+pub mod file;
 pub mod net;
 pub mod scale;
 
@@ -341,7 +342,12 @@ impl ScaledNet {
         k
     }
 
-    fn train(p: &MlpParams, data: &Dataset, targets: &[f64], outputs: usize) -> Result<ScaledNet> {
+    fn train(
+        p: &MlpParams,
+        data: &Dataset,
+        targets: &[f64],
+        outputs: usize,
+    ) -> Result<(ScaledNet, net::Timing)> {
         if p.hidden.is_empty() || p.hidden.contains(&0) || p.hidden.len() > 12 {
             return Err(Error::Usage(format!(
                 "hidden layers {:?}: give 1 to 12 layers of at least one neuron",
@@ -389,7 +395,7 @@ impl ScaledNet {
             train: &trr,
             val: &var,
         };
-        let (report, _) = net::train_lm(&mut net, &d, &p.lm, par);
+        let (report, timing) = net::train_lm(&mut net, &d, &p.lm, par);
         let test_mse = if te.is_empty() {
             None
         } else {
@@ -405,18 +411,21 @@ impl ScaledNet {
             }
             Some(s / (te.len() * outputs) as f64)
         };
-        Ok(ScaledNet {
-            net,
-            input,
-            target,
-            training: Training {
-                data_hash: data.hash(),
-                samples: n,
-                seed: p.seed,
-                report,
-                test_mse,
+        Ok((
+            ScaledNet {
+                net,
+                input,
+                target,
+                training: Training {
+                    data_hash: data.hash(),
+                    samples: n,
+                    seed: p.seed,
+                    report,
+                    test_mse,
+                },
             },
-        })
+            timing,
+        ))
     }
 }
 
@@ -424,11 +433,18 @@ impl ScaledNet {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MlpModel(pub ScaledNet);
 
+impl MlpParams {
+    /// [`Estimator::fit`], with where the time went.
+    pub fn fit_timed(&self, data: &Dataset) -> Result<(MlpModel, net::Timing)> {
+        data.check("MLP regression", 20)?;
+        ScaledNet::train(self, data, &data.y, 1).map(|(n, t)| (MlpModel(n), t))
+    }
+}
+
 impl Estimator for MlpParams {
     type Model = MlpModel;
     fn fit(&self, data: &Dataset) -> Result<MlpModel> {
-        data.check("MLP regression", 20)?;
-        ScaledNet::train(self, data, &data.y, 1).map(MlpModel)
+        self.fit_timed(data).map(|(m, _)| m)
     }
 }
 
@@ -473,7 +489,7 @@ impl Estimator for ClassifierParams {
                 )));
             }
         }
-        ScaledNet::train(&self.mlp, data, &t, 3).map(ClassifierModel)
+        ScaledNet::train(&self.mlp, data, &t, 3).map(|(n, _)| ClassifierModel(n))
     }
 }
 

@@ -12,6 +12,14 @@ use faer::{Accum, Mat, Par, Side};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
+/// tanh as Matlab's `tansig` computes it, 2 / (1 + e^(−2z)) − 1: the same
+/// function, and several times faster than `f64::tanh`, which dominated a
+/// prediction's time.
+#[inline]
+pub fn tansig(z: f64) -> f64 {
+    2.0 / (1.0 + (-2.0 * z).exp()) - 1.0
+}
+
 /// Layer sizes and weights.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Net {
@@ -63,7 +71,7 @@ impl Net {
                 for j in 0..ni {
                     z += row[j] * prev[j];
                 }
-                next[i] = if l == last { z } else { z.tanh() };
+                next[i] = if l == last { z } else { tansig(z) };
             }
             wo += no * (ni + 1);
             ao += ni;

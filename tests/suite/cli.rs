@@ -112,3 +112,97 @@ fn check_command_reports_and_fails_on_errors() {
         "{out}"
     );
 }
+
+/// A gait-like trial as EUROBENCH files: 20 s at 100 Hz, a 1 Hz cycle,
+/// each foot down 60 % of it (the right half a cycle later).
+fn gait_trial(dir: &std::path::Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    let mut csv = String::from("time;l_hip_y;l_knee_y;l_ankle_y;r_hip_y;r_knee_y;r_ankle_y\n");
+    let leg = |p: f64| {
+        let w = std::f64::consts::TAU * p;
+        [
+            10.0 + 20.0 * w.cos(),
+            5.0 + 30.0 * (w - 4.0).sin().max(0.0),
+            -5.0 + 10.0 * (w + 0.6).sin(),
+        ]
+    };
+    for i in 0..2000 {
+        let t = i as f64 / 100.0;
+        let (l, r) = (leg(t.fract()), leg((t + 0.5).fract()));
+        csv.push_str(&format!(
+            "{t};{};{};{};{};{};{}\n",
+            l[0], l[1], l[2], r[0], r[1], r[2]
+        ));
+    }
+    let mut ev = String::new();
+    for (key, off) in [
+        ("l_heel_strike", 0.0),
+        ("l_toe_off", 0.6),
+        ("r_heel_strike", 0.5),
+        ("r_toe_off", 1.1),
+    ] {
+        let times: Vec<String> = (0..19).map(|c| format!("{}", c as f64 + off)).collect();
+        ev.push_str(&format!("{key}: [{}]\n", times.join(", ")));
+    }
+    (
+        write(dir, "subject_01_cond_01_run_01_jointAngles.csv", &csv),
+        write(dir, "subject_01_cond_01_run_01_gaitEvents.yaml", &ev),
+    )
+}
+
+#[test]
+fn cv_prints_json_and_train_writes_a_model_file() {
+    let dir = tmp();
+    let (angles, events) = gait_trial(dir.path());
+    let out = exobench()
+        .args(["cv", "--estimator", "linear", "--json", "--angles"])
+        .arg(&angles)
+        .arg("--events")
+        .arg(&events)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["estimator"], "linear");
+    assert_eq!(v["folds"].as_array().unwrap().len(), 5);
+    let acc = v["mean"]["accuracy"].as_f64().unwrap();
+    assert!(
+        (0.0..=1.0).contains(&acc) && v["mean"]["rmse"].as_f64().unwrap() > 0.0,
+        "{v}"
+    );
+    assert!(v["folds"][0]["train_seconds"].as_f64().is_some());
+
+    let model = dir.path().join("models/mlp.json");
+    let out = exobench()
+        .args(["train", "--estimator", "mlp", "--angles"])
+        .arg(&angles)
+        .arg("--events")
+        .arg(&events)
+        .arg("--out")
+        .arg(&model)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let f = exobench::estimate::file::ModelFile::read(&model).unwrap();
+    assert_eq!(f.params.kind(), exobench::estimate::Kind::Mlp);
+    assert_eq!(f.inputs[0], "l_hip_y");
+    use exobench::estimate::PhaseModel;
+    assert!(f
+        .model
+        .predict(&[10.0, 5.0, -5.0, -10.0, 20.0, 0.0])
+        .is_finite());
+
+    // A file that is not a model names itself and the field.
+    let bad = write(dir.path(), "bad.json", "{\"format\": \"something-else\"}");
+    let e = exobench::estimate::file::ModelFile::read(&bad)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("bad.json") && e.contains("format"), "{e}");
+}
