@@ -386,6 +386,12 @@ pub struct Population {
     pub stride_cv: f64,
     /// Stride-to-stride amplitude coefficient of variation.
     pub stride_amplitude_cv: f64,
+    /// Stride-to-stride spread of each foot's contact and lift-off times
+    /// around the instants the joint kinematics imply, sd in s: where the
+    /// foot meets the ground varies with foot clearance and step length,
+    /// and the insole sees it late or early by tens of milliseconds, so the
+    /// angles do not fix the contact exactly.
+    pub contact_timing_sd_s: f64,
 }
 
 /// Sensor imperfections of the simulated device.
@@ -398,6 +404,12 @@ pub struct SensorNoise {
     pub fsr_noise_n: f64,
     /// FSR baseline random-walk intensity, N/√s.
     pub fsr_drift_n_per_sqrt_s: f64,
+    /// Time constant with which the baseline returns to zero, s: the drift
+    /// is an Ornstein–Uhlenbeck process with stationary sd
+    /// intensity·√(τ/2). A pure random walk (τ → ∞) drifts a sole's four
+    /// sensors past the contact release threshold within minutes, and one
+    /// foot then never lifts off.
+    pub fsr_drift_tau_s: f64,
     /// FSR gain spread, sd.
     pub fsr_gain_sd: f64,
     /// Probability that a sensor misses a stance.
@@ -491,6 +503,7 @@ impl SimTestbed {
             ("population.cadence_sd", q.cadence_sd, 0.2),
             ("population.stride_cv", q.stride_cv, 0.2),
             ("population.stride_amplitude_cv", q.stride_amplitude_cv, 0.2),
+            ("population.contact_timing_sd_s", q.contact_timing_sd_s, 0.2),
         ] {
             in_range(p, k, v, 0.0, hi)?;
         }
@@ -503,6 +516,7 @@ impl SimTestbed {
                 s.fsr_drift_n_per_sqrt_s,
                 50.0,
             ),
+            ("sensors.fsr_drift_tau_s", s.fsr_drift_tau_s, 3600.0),
             ("sensors.fsr_gain_sd", s.fsr_gain_sd, 0.5),
             (
                 "sensors.fsr_missed_contact_prob",

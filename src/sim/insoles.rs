@@ -6,7 +6,7 @@
 //! about 15 %, toe from about 50 % to toe off), so each sensor's share of the
 //! sole force is a bump over stance progress. FSRs see only part of the load
 //! (they cover a fraction of the sole; `COVERAGE`), each with its own gain,
-//! white noise, a random-walk baseline drift clipped at zero, an occasional
+//! white noise, a mean-reverting baseline drift (readings clipped at zero), an occasional
 //! missed stance (the sensor reads nothing for a whole stance) and occasional
 //! spurious readings in swing (a brief bump). These are the irregularities
 //! that make real insole phase labels imperfect.
@@ -92,7 +92,8 @@ impl Insoles {
                     f += 60.0 * self.gain[i];
                     self.spurious_left[i] = (self.spurious_left[i] - dt).max(0.0);
                 }
-                self.drift[i] = (self.drift[i]
+                let relax = dt / self.noise.fsr_drift_tau_s.max(dt);
+                self.drift[i] = (self.drift[i] * (1.0 - relax)
                     + normal(
                         &mut self.rng,
                         0.0,

@@ -5,7 +5,10 @@
 //! lag. The clock advances at the cadence of the current speed, each stride
 //! with its own duration and amplitude factor (stride-to-stride variability;
 //! amplitude factors blend linearly across a stride so angles stay smooth).
-//! A leg is in stance while its cycle phase is below the stance fraction.
+//! A leg is in stance from its heel strike to its toe off: nominally while
+//! its cycle phase is below the stance fraction, each of the two instants
+//! moved per stride by a random offset (`contact_timing_sd_s`), so contact
+//! is not a fixed function of the joint angles.
 //!
 //! Loads: in single stance the stance foot carries body weight times a
 //! double-hump modulation (±10 %, the classic vertical ground-reaction
@@ -61,6 +64,12 @@ pub struct Walker {
     stride_factor: f64,
     amp_from: f64,
     amp_to: f64,
+    /// Per leg: (heel-strike, toe-off) offsets, cycle fractions, of the
+    /// current stride and of the next (drawn ahead: an early strike falls
+    /// at the end of the stride before).
+    timing: [[(f64, f64); 2]; 2],
+    timing_sd_s: f64,
+    last_phase: [f64; 2],
     rng: ChaCha8Rng,
 }
 
@@ -84,8 +93,19 @@ impl Walker {
             stride_factor: 1.0,
             amp_from: amp0,
             amp_to: amp0,
+            timing: [[(0.0, 0.0); 2]; 2],
+            timing_sd_s: pop.contact_timing_sd_s,
+            last_phase: [0.0, 1.0],
             rng,
         }
+    }
+
+    /// Contact offsets for a leg's stride at speed `v`: normal, sd
+    /// `contact_timing_sd_s` over the stride time, within ±3 sd.
+    fn draw_timing(&mut self, v: f64) -> (f64, f64) {
+        let sd = self.timing_sd_s / self.stride_time(v).clamp(0.5, 5.0);
+        let mut d = || normal(&mut self.rng, 0.0, sd).clamp(-3.0 * sd, 3.0 * sd);
+        (d(), d())
     }
 
     /// Stride duration at speed `v`, s (before stride-to-stride variation).
@@ -115,7 +135,26 @@ impl Walker {
             self.amp_from = self.amp_to;
             self.amp_to = normal(&mut self.rng, 1.0, self.amplitude_cv);
         }
+        if self.timing_sd_s > 0.0 {
+            for leg in 0..2 {
+                let p = self.leg_phase(leg);
+                if p < self.last_phase[leg] {
+                    // This leg began a stride: next becomes current.
+                    self.timing[leg][0] = self.timing[leg][1];
+                    self.timing[leg][1] = self.draw_timing(v);
+                }
+                self.last_phase[leg] = p;
+            }
+        }
         self.sample(v, rate)
+    }
+
+    fn leg_phase(&self, leg: usize) -> f64 {
+        if leg == 0 {
+            self.clock - self.clock.floor()
+        } else {
+            (self.clock - 0.5 - self.subject.phase_lag).rem_euclid(1.0)
+        }
     }
 
     fn sample(&self, v: f64, rate: f64) -> HumanSample {
@@ -123,10 +162,7 @@ impl Walker {
         let scale = amplitude_scale(v);
         let frac = self.clock - self.clock.floor();
         let stride_amp = self.amp_from + (self.amp_to - self.amp_from) * frac;
-        let phases = [
-            frac,
-            (self.clock - 0.5 - self.subject.phase_lag).rem_euclid(1.0),
-        ];
+        let phases = [frac, self.leg_phase(1)];
         let mut q = JointVec::zeros();
         let mut qd = JointVec::zeros();
         let mut qdd = JointVec::zeros();
@@ -142,8 +178,14 @@ impl Walker {
                 qd[k] = (amp * dy * ds * rate).to_radians();
                 qdd[k] = (amp * (ddy * ds * ds + dy * dds) * rate * rate).to_radians();
             }
-            if p < stance {
-                stance_progress[leg] = Some(p / stance);
+            // This stride's contact [a, b), or the next stride's early strike.
+            let ((a, b), (a_next, b_next)) = (self.timing[leg][0], self.timing[leg][1]);
+            let (a, b) = (a, stance + b);
+            if p >= a && p < b {
+                stance_progress[leg] = Some(((p - a) / (b - a)).clamp(0.0, 1.0 - 1e-12));
+            } else if a_next < 0.0 && p - 1.0 >= a_next {
+                let (a, b) = (a_next, stance + b_next);
+                stance_progress[leg] = Some(((p - 1.0 - a) / (b - a)).clamp(0.0, 1.0 - 1e-12));
             }
         }
         let contact = [stance_progress[0].is_some(), stance_progress[1].is_some()];

@@ -178,6 +178,19 @@ fn controllers_differ_measurably() {
             assert!(f > 3.0 && f < 200.0, "{name}: cuff force rms {f} N");
         }
     }
+    // The README's figures (run with --nocapture to see them).
+    for (name, r) in [
+        ("none", &none),
+        ("fsm", &fsm),
+        ("sfsm", &sfsm),
+        ("blend", &blend),
+    ] {
+        eprintln!(
+            "{name}: cuff force rms {:.0?} N, transition peak torque rate {:.0} N.m/s",
+            force(r),
+            transition_jerk_peak(r)
+        );
+    }
     let total = |r: &[TickRecord]| force(r).iter().sum::<f64>();
     assert!(
         total(&blend) < 0.8 * total(&none),
