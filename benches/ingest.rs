@@ -64,27 +64,8 @@ fn main() {
     let src = Source::load(&root.join("testbeds/wearable_walker.yaml")).expect("testbed");
     let base_rss = peak_rss_mb();
 
-    let start = Instant::now();
-    let seq =
-        read_mcap_with(&file, &src.map, &src.path, false, ReadMode::Sequential).expect("read");
-    let el_seq = start.elapsed().as_secs_f64();
-    drop(seq);
-    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let start = Instant::now();
-    let data = read_mcap(&file, &src.map, &src.path, false).expect("read");
-    let el = start.elapsed().as_secs_f64();
-    let js = data.topics.get("/joint_states").map_or(0, |t| t.messages);
-    println!(
-        "exobench decode: {} messages ({js} JointState, {:.0} MB file): one thread {el_seq:.2} s, {:.0} messages/s; {workers} threads {el:.2} s, {:.0} messages/s, {:.0} JointState/s",
-        data.messages,
-        bytes as f64 / 1e6,
-        data.messages as f64 / el_seq,
-        data.messages as f64 / el,
-        js as f64 / el
-    );
-    let decoded_rss = peak_rss_mb();
-    drop(data);
-
+    // The ingest first: peak memory is a high-water mark, and the decoding
+    // runs below hold every decoded sample.
     let out = std::env::temp_dir().join(format!("exobench-ingest-bench-{}", std::process::id()));
     let opts = IngestOptions {
         out: out.clone(),
@@ -96,17 +77,41 @@ fn main() {
     let r = ingest_mcap(&file, &src, &opts).expect("ingest");
     let el = start.elapsed().as_secs_f64();
     println!(
-        "exobench ingest (decode, 100 Hz time base, {} files): {:.2} s, {:.0} messages/s",
+        "exobench ingest (decode, 100 Hz time base prepared while reading, {} files): {:.2} s, {:.0} messages/s; peak RSS {:.0} MB ({:.0} MB at start)",
         r.files.len(),
         el,
-        r.messages as f64 / el
+        r.messages as f64 / el,
+        peak_rss_mb(),
+        base_rss
     );
+
+    let start = Instant::now();
+    let seq = read_mcap_with(
+        &file,
+        &src.map,
+        &src.path,
+        false,
+        ReadMode::Sequential,
+        None,
+    )
+    .expect("read");
+    let el_seq = start.elapsed().as_secs_f64();
+    drop(seq);
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let start = Instant::now();
+    let data = read_mcap(&file, &src.map, &src.path, false).expect("read");
+    let el = start.elapsed().as_secs_f64();
+    let js = data.topics.get("/joint_states").map_or(0, |t| t.messages);
     println!(
-        "exobench peak RSS: {:.0} MB at start, {decoded_rss:.0} MB after decoding (the decoded series of {} channels), {:.0} MB after ingest",
-        base_rss,
-        r.channels.len(),
+        "exobench decode, every sample kept: {} messages ({js} JointState, {:.0} MB file): one thread {el_seq:.2} s, {:.0} messages/s; {workers} threads {el:.2} s, {:.0} messages/s, {:.0} JointState/s; peak RSS {:.0} MB",
+        data.messages,
+        bytes as f64 / 1e6,
+        data.messages as f64 / el_seq,
+        data.messages as f64 / el,
+        js as f64 / el,
         peak_rss_mb()
     );
+    drop(data);
     let _ = std::fs::remove_dir_all(&out);
 
     let script = root.join("benches/ingest_python.py");

@@ -17,7 +17,7 @@
 //! | device | [`device`] (`src/device/mod.rs`): the [`device::Device`] trait and clocks; the simulated device is [`sim::device`], its subject [`sim::walker`] | simulated device built; UDP and replay: issue 7 |
 //! | driver | [`driver`] (`src/driver/mod.rs`), with [`control`] (FSM, sFSM, Blend) and [`model::exo`] (LGF/RGF compensation) | built |
 //! | raw log | [`record`] (`src/record/mod.rs`): MCAP with ROS 2 messages | built |
-//! | ingest | [`ingest`] (`src/ingest/mod.rs`): MCAP recordings and tables (CSV exports, OpenSim, other labs' EUROBENCH files) to standardized trials | built but C3D (issue 4) |
+//! | ingest | [`ingest`] (`src/ingest/mod.rs`): MCAP recordings (then [`ingest::mcap_source`], [`ingest::stream`]) and tables (CSV exports, OpenSim, C3D, other labs' EUROBENCH files) to standardized trials | built |
 //! | standardized files | [`format`] (`src/format/mod.rs`), then [`format::naming`], [`format::table`], [`format::trial`], [`format::events`]; φ from insoles in [`phase`] | built |
 //! | phase estimation | [`estimate`] (`src/estimate/mod.rs`): the shared estimator shape, then [`estimate::net`] (MLP + Levenberg–Marquardt), [`estimate::cv`], [`estimate::data`], [`estimate::file`] | linear, MLP, classifier, CV, model files; online training: issue 5 |
 //! | score | [`pi`] (`src/pi/mod.rs`): the [`pi::Indicator`] trait, then [`pi::gait`] | EUROBENCH gait PIs |

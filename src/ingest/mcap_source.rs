@@ -15,9 +15,11 @@ use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOp
 pub const RECORD_LIMIT: usize = 256 << 20;
 
 use crate::error::{Error, Place, Result};
+use crate::ingest::align::ChannelStats;
 use crate::ingest::cdr::{Decoded, Plan};
 use crate::ingest::map::{Channel, IngestMap, Pick, TimeSource};
 use crate::ingest::ros2msg::Registry;
+use crate::ingest::stream::StreamPrep;
 
 /// Samples of one standardized channel: time (s from the first mapped
 /// message) and value in standardized units.
@@ -82,6 +84,21 @@ pub struct McapData {
     pub cut: Option<String>,
     /// Messages in the file.
     pub messages: u64,
+    /// With a grid given: the channels' statistics, gathered while reading
+    /// (the series are then thinned to what the grid needs).
+    pub stats: Option<Vec<ChannelStats>>,
+    /// With a grid given: the recording could not be prepared while read
+    /// (samples out of order); read it again without a grid.
+    pub needs_full_read: bool,
+}
+
+/// The time base to prepare while reading (see [`crate::ingest::stream`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Grid {
+    /// Grid rate, Hz.
+    pub rate_hz: f64,
+    /// Largest step interpolated across, s.
+    pub max_gap_s: f64,
 }
 
 #[derive(Clone)]
@@ -255,9 +272,50 @@ struct Reading<'a> {
     topic_of: BTreeMap<u16, String>,
     dec: Decoding,
     data: McapData,
+    /// With a grid: samples go here as they are decoded instead of `dec.part.raw`.
+    prep: Option<StreamPrep>,
 }
 
+/// Messages decoded before their samples are handed to the preparation.
+const FLUSH_MESSAGES: u64 = 1 << 13;
+
 impl Reading<'_> {
+    /// Takes in a later stretch of the file.
+    fn absorb(&mut self, later: Part) {
+        match &mut self.prep {
+            None => self.dec.part.append(later),
+            Some(prep) => {
+                let part = &mut self.dec.part;
+                if part.counts.len() < later.counts.len() {
+                    part.counts.resize(later.counts.len(), 0);
+                }
+                for (c, n) in part.counts.iter_mut().zip(&later.counts) {
+                    *c += n;
+                }
+                part.messages += later.messages;
+                for (k, r) in later.raw.iter().enumerate() {
+                    for (&ns, &v) in r.ns.iter().zip(&r.v) {
+                        prep.push(k, ns, v);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Hands decoded samples to the preparation once enough are held.
+    fn flush(&mut self, force: bool) {
+        let Some(prep) = &mut self.prep else { return };
+        if !force && self.dec.part.messages % FLUSH_MESSAGES != 0 {
+            return;
+        }
+        for (k, r) in self.dec.part.raw.iter_mut().enumerate() {
+            for (&ns, &v) in r.ns.iter().zip(&r.v) {
+                prep.push(k, ns, v);
+            }
+            r.ns.clear();
+            r.v.clear();
+        }
+    }
     fn schema(&mut self, id: u16, name: &str, encoding: &str, body: &[u8]) {
         self.schemas
             .insert(id, (name.to_owned(), encoding.to_owned(), body.to_vec()));
@@ -313,6 +371,9 @@ impl Reading<'_> {
             &mut self.data.channels,
         )?;
         self.dec.add(id, state);
+        if let Some(prep) = &mut self.prep {
+            prep.grow(self.dec.targets);
+        }
         Ok(new)
     }
 
@@ -344,7 +405,21 @@ impl Reading<'_> {
             }
         }
         self.data.messages = self.dec.part.messages;
-        (self.data.series, self.data.start_ns) = to_series(std::mem::take(&mut self.dec.part.raw));
+        self.flush(true);
+        match self.prep.take() {
+            None => {
+                (self.data.series, self.data.start_ns) =
+                    to_series(std::mem::take(&mut self.dec.part.raw));
+            }
+            Some(prep) => match prep.finish() {
+                Some((series, stats, t0)) => {
+                    self.data.series = series;
+                    self.data.stats = Some(stats);
+                    self.data.start_ns = t0;
+                }
+                None => self.data.needs_full_read = true,
+            },
+        }
         Ok(self.data)
     }
 }
@@ -366,16 +441,19 @@ fn linear_reader(emit_chunks: bool) -> LinearReader {
 /// Reads a recording. With `salvage`, a structural error (a cut, a bad CRC)
 /// ends the reading, keeps everything before it and says where it was.
 pub fn read_mcap(path: &Path, map: &IngestMap, map_file: &Path, salvage: bool) -> Result<McapData> {
-    read_mcap_with(path, map, map_file, salvage, ReadMode::Auto)
+    read_mcap_with(path, map, map_file, salvage, ReadMode::Auto, None)
 }
 
-/// [`read_mcap`] with a choice of how; both modes give the same result.
+/// [`read_mcap`] with a choice of how (both modes give the same result)
+/// and, with `grid`, the time base prepared while reading: memory is then
+/// bounded by the chunks in flight and the thinned series.
 pub fn read_mcap_with(
     path: &Path,
     map: &IngestMap,
     map_file: &Path,
     salvage: bool,
     mode: ReadMode,
+    grid: Option<Grid>,
 ) -> Result<McapData> {
     let wanted = Wanted::new(map, map_file)?;
     let workers = match mode {
@@ -387,16 +465,22 @@ pub fn read_mcap_with(
     let parallel = workers > 1 || mode == ReadMode::Parallel(1);
     if parallel && !salvage {
         if let Some(summary) = read_summary(path) {
-            if let Some(data) = parallel::read(path, map, &wanted, &summary, workers)? {
+            if let Some(data) = parallel::read(path, map, &wanted, &summary, workers, grid)? {
                 return Ok(data);
             }
         }
     }
-    read_sequential(path, map, &wanted, salvage)
+    read_sequential(path, map, &wanted, salvage, grid)
 }
 
-fn new_reading<'a>(path: &'a Path, map: &IngestMap, wanted: &'a Wanted) -> Reading<'a> {
+fn new_reading<'a>(
+    path: &'a Path,
+    map: &IngestMap,
+    wanted: &'a Wanted,
+    grid: Option<Grid>,
+) -> Reading<'a> {
     Reading {
+        prep: grid.map(|g| StreamPrep::new(0, g.rate_hz, g.max_gap_s)),
         path,
         time: map.time,
         wanted,
@@ -412,10 +496,11 @@ fn read_sequential(
     map: &IngestMap,
     wanted: &Wanted,
     salvage: bool,
+    grid: Option<Grid>,
 ) -> Result<McapData> {
     let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
     let mut reader = linear_reader(false);
-    let mut r = new_reading(path, map, wanted);
+    let mut r = new_reading(path, map, wanted, grid);
     let mut fed: u64 = 0;
     loop {
         let Some(ev) = reader.next_event() else { break };
@@ -461,7 +546,8 @@ fn read_sequential(
                     }
                     Record::Metadata(m) => r.data.metadata.extend(m.metadata),
                     Record::Message { header, data: msg } => {
-                        r.dec.message(path, &header, &msg, &[])?
+                        r.dec.message(path, &header, &msg, &[])?;
+                        r.flush(false);
                     }
                     _ => {}
                 }

@@ -19,6 +19,7 @@ pub mod cdr;
 pub mod map;
 pub mod mcap_source;
 pub mod ros2msg;
+pub mod stream;
 pub mod table_source;
 
 use std::collections::BTreeMap;
@@ -267,11 +268,33 @@ pub fn ingest_mcap(input: &Path, src: &Source, opts: &IngestOptions) -> Result<I
         report.up_to_date = true;
         return Ok(report);
     }
-    let mut data = mcap_source::read_mcap(input, &src.map, &src.path, opts.salvage)?;
+    // The time base is prepared while reading; a recording whose samples
+    // are out of order is read again whole and sorted.
+    let grid = mcap_source::Grid {
+        rate_hz: src.rate_hz,
+        max_gap_s: src.map.max_gap_s,
+    };
+    let read = |grid| {
+        mcap_source::read_mcap_with(
+            input,
+            &src.map,
+            &src.path,
+            opts.salvage,
+            mcap_source::ReadMode::Auto,
+            grid,
+        )
+    };
+    let mut data = read(Some(grid))?;
+    if data.needs_full_read {
+        data = read(None)?;
+    }
     let name = prefix_of(input, &data.metadata);
     report.messages = data.messages;
     report.cut = data.cut.clone();
-    let stats = prepare_all(&mut data.series, src.map.max_gap_s);
+    let stats = match data.stats.take() {
+        Some(s) => s,
+        None => prepare_all(&mut data.series, src.map.max_gap_s),
+    };
     for (c, st) in data.channels.iter().zip(stats) {
         let key = format!("{}.{}", c.kind.type_name(), c.column);
         report.channels.insert(key, st);

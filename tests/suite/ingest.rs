@@ -525,11 +525,19 @@ fn parallel_decoding_equals_sequential() {
     }
     let src = source();
     for f in &files {
-        let seq = read_mcap_with(f, &src.map, &src.path, false, ReadMode::Sequential).unwrap();
+        let seq =
+            read_mcap_with(f, &src.map, &src.path, false, ReadMode::Sequential, None).unwrap();
         assert!(seq.messages > 0, "{}", f.display());
         for workers in [1, 2, 3] {
-            let par =
-                read_mcap_with(f, &src.map, &src.path, false, ReadMode::Parallel(workers)).unwrap();
+            let par = read_mcap_with(
+                f,
+                &src.map,
+                &src.path,
+                false,
+                ReadMode::Parallel(workers),
+                None,
+            )
+            .unwrap();
             assert!(par == seq, "{} with {workers} workers", f.display());
         }
     }
@@ -547,7 +555,7 @@ fn parallel_decoding_equals_sequential() {
             }
         },
     );
-    let seq = read_mcap_with(&bad, &src.map, &src.path, false, ReadMode::Sequential)
+    let seq = read_mcap_with(&bad, &src.map, &src.path, false, ReadMode::Sequential, None)
         .unwrap_err()
         .to_string();
     assert!(
@@ -561,9 +569,101 @@ fn parallel_decoding_equals_sequential() {
             &src.path,
             false,
             ReadMode::Parallel(workers),
+            None,
         )
         .unwrap_err()
         .to_string();
         assert_eq!(par, seq, "{workers} workers");
     }
+}
+
+/// The time base prepared while reading (thinned series, online
+/// statistics) gives the grid rows and channel statistics of the in-memory
+/// preparation of the whole series, in both reading modes.
+#[test]
+fn streamed_time_base_equals_the_in_memory_one() {
+    use exobench::ingest::align::{prepare_all, resample};
+    use exobench::ingest::mcap_source::Grid;
+    let dir = tmp();
+    let reference = dir.path().join("ref.mcap");
+    // Jittered 100 Hz ticks with a gap, so thinning, gaps and the median all matter.
+    let times: Vec<f64> = (0..900)
+        .filter(|i| !(400..420).contains(i))
+        .map(|i| i as f64 * 0.01 + 0.002 * ((i * 7919) % 13) as f64 / 13.0)
+        .collect();
+    write_ticks(&reference, times.into_iter());
+    let bytes = std::fs::read(&reference).unwrap();
+    let small = dir.path().join("small.mcap");
+    rewrite(
+        &bytes,
+        mcap::WriteOptions::new().chunk_size(Some(2048)),
+        &small,
+        |_, _, d| d.to_vec(),
+    );
+    let mut files = vec![reference, small];
+    if let Some(data) = shared_data() {
+        for f in [
+            "ros2_walking_10s_100hz.mcap",
+            "ros2_walking_2s_1khz_lz4.mcap",
+        ] {
+            files.push(data.join("mcap").join(f));
+        }
+    }
+    let src = source();
+    for f in &files {
+        for rate in [100.0, 37.0] {
+            let grid = Grid {
+                rate_hz: rate,
+                max_gap_s: src.map.max_gap_s,
+            };
+            let mut full =
+                read_mcap_with(f, &src.map, &src.path, false, ReadMode::Sequential, None).unwrap();
+            let want_stats = prepare_all(&mut full.series, grid.max_gap_s);
+            let want = resample(&full.series, rate, grid.max_gap_s, 0.5);
+            assert!(!want.segments.is_empty());
+            for mode in [ReadMode::Sequential, ReadMode::Parallel(2)] {
+                let thin = read_mcap_with(f, &src.map, &src.path, false, mode, Some(grid)).unwrap();
+                assert!(!thin.needs_full_read);
+                let stats = thin.stats.clone().unwrap();
+                let got = resample(&thin.series, rate, grid.max_gap_s, 0.5);
+                let what = format!("{} at {rate} Hz, {mode:?}", f.display());
+                assert!(got == want, "{what}: rows differ");
+                assert_eq!(thin.start_ns, full.start_ns, "{what}");
+                for (a, b) in stats.iter().zip(&want_stats) {
+                    assert_eq!(
+                        (a.samples, a.duplicates, a.out_of_order),
+                        (b.samples, b.duplicates, b.out_of_order),
+                        "{what}"
+                    );
+                    assert_eq!(a.gaps, b.gaps, "{what}");
+                    assert_eq!(a.rate_hz, b.rate_hz, "{what}");
+                    assert!(
+                        (a.jitter - b.jitter).abs() < 1e-9 * (1.0 + b.jitter),
+                        "{what}: jitter {} vs {}",
+                        a.jitter,
+                        b.jitter
+                    );
+                }
+                let kept: usize = thin.series.iter().map(|s| s.t.len()).sum();
+                let all: usize = full.series.iter().map(|s| s.t.len()).sum();
+                if rate < 50.0 {
+                    assert!(kept < all, "{what}: {kept} of {all} samples kept");
+                }
+            }
+        }
+    }
+    // Out of order: the preparation says so, and ingest reads the file again whole.
+    let p = dir.path().join("subject_01_cond_01_run_01_shuffled.mcap");
+    let mut times: Vec<f64> = (0..300).map(|i| i as f64 * 0.01).collect();
+    times.swap(100, 101);
+    write_ticks(&p, times.into_iter());
+    let grid = Grid {
+        rate_hz: 100.0,
+        max_gap_s: 0.05,
+    };
+    let thin = read_mcap_with(&p, &src.map, &src.path, false, ReadMode::Auto, Some(grid)).unwrap();
+    assert!(thin.needs_full_read);
+    let out = tmp();
+    let r = ingest_mcap(&p, &src, &opts(out.path())).unwrap();
+    assert_eq!(r.channels["insoles.l_toe"].out_of_order, 1);
 }

@@ -214,7 +214,7 @@ fn merge(
 ) -> Result<bool> {
     while let Some(o) = pending.remove(next) {
         match o {
-            Outcome::Part(p) => r.dec.part.append(p),
+            Outcome::Part(p) => r.absorb(p),
             Outcome::Error(e) => return Err(e),
             Outcome::Fallback => return Ok(false),
             Outcome::Failed(job) => {
@@ -228,7 +228,7 @@ fn merge(
                 };
                 let records = unpack(path, &job, &mut scratch)?;
                 decode_records(path, job.at, records, &mut redo, known, &r.dec.part.counts)?;
-                r.dec.part.append(redo.part);
+                r.absorb(redo.part);
             }
         }
         *next += 1;
@@ -244,11 +244,12 @@ pub(super) fn read(
     wanted: &Wanted,
     summary: &mcap::Summary,
     workers: usize,
+    grid: Option<super::Grid>,
 ) -> Result<Option<McapData>> {
     if summary.chunk_indexes.is_empty() || summary.channels.is_empty() {
         return Ok(None);
     }
-    let mut r = new_reading(path, map, wanted);
+    let mut r = new_reading(path, map, wanted, grid);
     let mut schemas: Vec<_> = summary.schemas.values().collect();
     schemas.sort_by_key(|s| s.id);
     for s in schemas {
@@ -265,6 +266,7 @@ pub(super) fn read(
         }
         known[c.id as usize] = true;
     }
+    // The workers' decoders, without the preparation (it stays here).
     let base = r.dec.clone();
     let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
     let mut reader = linear_reader(true);

@@ -1,0 +1,269 @@
+//! The time base prepared while the recording is read, so that memory is
+//! bounded by the chunks in flight and the output, not by the recording.
+//!
+//! Per channel, samples arrive in file order. Each is counted and checked
+//! as [`align::prepare`](crate::ingest::align::prepare) does (duplicates
+//! dropped, gaps listed, steps histogrammed for the median rate, running
+//! moments for the jitter) and then only the samples the grid will need are
+//! kept: the first and last, and the two around every grid point — which is
+//! all [`align::resample`](crate::ingest::align::resample) ever reads, so it
+//! gives the same rows as on the full series. The grid starts at the latest
+//! first sample of all channels; until every channel has begun, samples are
+//! held whole.
+//!
+//! A sample earlier than one before it (out of order, or earlier than the
+//! recording's first mapped sample) cannot be placed once its neighbours are
+//! gone: the preparation then reports that the recording needs the
+//! in-memory path ([`StreamPrep::finish`] returns `None`), which sorts.
+//!
+//! The median step is exact while the steps take at most 4096 distinct
+//! values (a logger's clock); beyond that (a jittery clock) the histogram
+//! falls back to 0.1 µs bins, so the rate is exact to about 1e-4.
+
+use std::collections::BTreeMap;
+
+use crate::ingest::align::ChannelStats;
+use crate::ingest::mcap_source::Series;
+
+/// Distinct step values kept exactly before binning.
+const EXACT_STEPS: usize = 4096;
+/// Bin of the step histogram after that, s.
+const STEP_BIN_S: f64 = 1e-7;
+
+#[derive(Debug, Default)]
+struct Steps {
+    /// Exact: key = f64 bits of the step (positive, so bit order is value order).
+    exact: BTreeMap<u64, u64>,
+    /// Binned: key = step / STEP_BIN_S rounded.
+    binned: Option<BTreeMap<u64, u64>>,
+    n: u64,
+    mean: f64,
+    m2: f64,
+}
+
+impl Steps {
+    fn push(&mut self, d: f64) {
+        self.n += 1;
+        let delta = d - self.mean;
+        self.mean += delta / self.n as f64;
+        self.m2 += delta * (d - self.mean);
+        match &mut self.binned {
+            Some(b) => *b.entry((d / STEP_BIN_S).round() as u64).or_default() += 1,
+            None => {
+                *self.exact.entry(d.to_bits()).or_default() += 1;
+                if self.exact.len() > EXACT_STEPS {
+                    let mut b = BTreeMap::new();
+                    for (k, c) in std::mem::take(&mut self.exact) {
+                        *b.entry((f64::from_bits(k) / STEP_BIN_S).round() as u64)
+                            .or_default() += c;
+                    }
+                    self.binned = Some(b);
+                }
+            }
+        }
+    }
+
+    /// The element at index n/2 of the sorted steps.
+    fn median(&self) -> f64 {
+        let target = self.n / 2;
+        let mut seen = 0;
+        match &self.binned {
+            None => {
+                for (k, c) in &self.exact {
+                    seen += c;
+                    if seen > target {
+                        return f64::from_bits(*k);
+                    }
+                }
+            }
+            Some(b) => {
+                for (k, c) in b {
+                    seen += c;
+                    if seen > target {
+                        return *k as f64 * STEP_BIN_S;
+                    }
+                }
+            }
+        }
+        0.0
+    }
+}
+
+#[derive(Debug, Default)]
+struct Chan {
+    kept: Series,
+    /// The latest sample and whether it is in `kept`.
+    last: Option<(f64, f64, bool)>,
+    stats: ChannelStats,
+    steps: Steps,
+}
+
+/// Streaming preparation of every mapped channel (see the module docs).
+#[derive(Debug)]
+pub struct StreamPrep {
+    rate: f64,
+    max_gap: f64,
+    t0: Option<u64>,
+    start: Option<f64>,
+    chans: Vec<Chan>,
+    failed: bool,
+}
+
+impl StreamPrep {
+    /// `channels` series on a grid at `rate` Hz, gaps beyond `max_gap` s.
+    pub fn new(channels: usize, rate: f64, max_gap: f64) -> Self {
+        StreamPrep {
+            rate,
+            max_gap,
+            t0: None,
+            start: None,
+            chans: (0..channels).map(|_| Chan::default()).collect(),
+            failed: false,
+        }
+    }
+
+    /// Adds channels declared later in the file. Once the grid start is
+    /// fixed a new channel could move it, and what was thinned for the old
+    /// grid would not fit the new one: the in-memory path then takes over.
+    pub fn grow(&mut self, channels: usize) {
+        if channels > self.chans.len() && self.start.is_some() {
+            self.failed = true;
+        }
+        while self.chans.len() < channels {
+            self.chans.push(Chan::default());
+        }
+    }
+
+    /// Whether the recording needs the in-memory path after all.
+    pub fn failed(&self) -> bool {
+        self.failed
+    }
+
+    /// Is there a grid point in [a, b)?
+    fn grid_point_in(&self, a: f64, b: f64) -> bool {
+        let Some(start) = self.start else {
+            return true;
+        };
+        if b <= start {
+            return false;
+        }
+        // The grid as resample() computes it: start + k / rate.
+        let g = |k: i64| start + k as f64 / self.rate;
+        let mut k = (((a - start) * self.rate).ceil() as i64).max(0);
+        while k > 0 && g(k - 1) >= a {
+            k -= 1;
+        }
+        while g(k) < a {
+            k += 1;
+        }
+        g(k) < b
+    }
+
+    /// One sample of channel `c` at absolute time `ns`.
+    pub fn push(&mut self, c: usize, ns: u64, v: f64) {
+        if self.failed {
+            return;
+        }
+        let t0 = *self.t0.get_or_insert(ns);
+        if ns < t0 {
+            self.failed = true;
+            return;
+        }
+        let t = (ns - t0) as f64 * 1e-9;
+        let max_gap = self.max_gap;
+        let ch = &mut self.chans[c];
+        ch.stats.samples += 1;
+        let Some((lt, lv, lkept)) = ch.last else {
+            ch.kept.t.push(t);
+            ch.kept.v.push(v);
+            ch.last = Some((t, v, true));
+            if self.start.is_none() && self.chans.iter().all(|c| c.last.is_some()) {
+                self.begin_grid();
+            }
+            return;
+        };
+        if t < lt {
+            self.failed = true;
+            return;
+        }
+        if t == lt {
+            ch.stats.duplicates += 1;
+            return;
+        }
+        let d = t - lt;
+        if d > max_gap {
+            ch.stats.gaps.push((lt, t));
+        }
+        ch.steps.push(d);
+        let needed = self.grid_point_in(lt, t);
+        let ch = &mut self.chans[c];
+        if needed && !lkept {
+            ch.kept.t.push(lt);
+            ch.kept.v.push(lv);
+        }
+        if needed {
+            ch.kept.t.push(t);
+            ch.kept.v.push(v);
+        }
+        ch.last = Some((t, v, needed));
+    }
+
+    /// Every channel has begun: the grid start is known; thin what was held.
+    fn begin_grid(&mut self) {
+        let start = self
+            .chans
+            .iter()
+            .filter_map(|c| c.kept.t.first().copied())
+            .fold(f64::MIN, f64::max);
+        self.start = Some(start);
+        for c in 0..self.chans.len() {
+            let held = std::mem::take(&mut self.chans[c].kept);
+            let n = held.t.len();
+            let mut keep = vec![false; n];
+            if n > 0 {
+                keep[0] = true;
+                keep[n - 1] = true;
+            }
+            for i in 1..n {
+                if self.grid_point_in(held.t[i - 1], held.t[i]) {
+                    keep[i - 1] = true;
+                    keep[i] = true;
+                }
+            }
+            let ch = &mut self.chans[c];
+            for (i, _) in keep.iter().enumerate().filter(|(_, k)| **k) {
+                ch.kept.t.push(held.t[i]);
+                ch.kept.v.push(held.v[i]);
+            }
+            if let Some(l) = &mut ch.last {
+                l.2 = n > 0 && keep[n - 1];
+            }
+        }
+    }
+
+    /// The thinned series, their statistics and the time origin (ns), or
+    /// `None` when the recording needs the in-memory path.
+    pub fn finish(mut self) -> Option<(Vec<Series>, Vec<ChannelStats>, Option<u64>)> {
+        if self.failed {
+            return None;
+        }
+        let mut series = Vec::with_capacity(self.chans.len());
+        let mut stats = Vec::with_capacity(self.chans.len());
+        for ch in &mut self.chans {
+            if let Some((t, v, false)) = ch.last {
+                ch.kept.t.push(t);
+                ch.kept.v.push(v);
+            }
+            let mut st = std::mem::take(&mut ch.stats);
+            if ch.steps.n > 0 {
+                let med = ch.steps.median();
+                st.rate_hz = if med > 0.0 { 1.0 / med } else { 0.0 };
+                let var = ch.steps.m2 / ch.steps.n as f64;
+                st.jitter = if med > 0.0 { var.sqrt() / med } else { 0.0 };
+            }
+            stats.push(st);
+            series.push(std::mem::take(&mut ch.kept));
+        }
+        Some((series, stats, self.t0))
+    }
+}
