@@ -117,6 +117,16 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
         }
     }
 
+    /// The phase source.
+    pub fn phase_source(&self) -> &P {
+        &self.phase_source
+    }
+
+    /// Ends the driver, returning its phase source.
+    pub fn into_phase_source(self) -> P {
+        self.phase_source
+    }
+
     /// One tick. Returns false once the device has finished.
     pub fn tick<R: Recorder>(&mut self, rec: &mut R) -> Result<bool> {
         if self.device.finished() {

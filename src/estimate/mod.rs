@@ -20,6 +20,7 @@ pub mod cv;
 pub mod data;
 pub mod file;
 pub mod net;
+pub mod online;
 pub mod scale;
 
 use faer::linalg::solvers::SolveLstsq;

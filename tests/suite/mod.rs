@@ -12,6 +12,7 @@ mod info;
 mod ingest;
 mod ingest_tables;
 mod naming;
+mod online;
 mod pi_definitions;
 mod pi_files;
 mod protocol;

@@ -1,0 +1,521 @@
+//! Online training beside the driver, as the reference retrains its MLP
+//! while the subject walks.
+//!
+//! [`OnlineEstimator`] is the driver's phase source: each tick it labels
+//! the frame with the insoles' φ, predicts φ̂ with its current network,
+//! scores φ̂ against φ (last 5 s and cumulative), and hands the sample to a
+//! trainer thread through a bounded queue (`try_send`: never blocks; a
+//! full queue drops the sample and counts it). Every `period_s` of session
+//! time it asks for a training cycle on the trainer's circular buffer of the
+//! last `buffer_s` (the first once the buffer is full); if the previous cycle
+//! is still running, that request is postponed by one period, as in the
+//! reference. The trainer puts new weights into a slot; the tick takes them
+//! with `try_lock` and swaps boxes, so it neither blocks nor allocates, and
+//! the retired network goes back to the trainer for reuse.
+//!
+//! Modes: `sequential` (Matlab `trains` with `learngdm`: per-sample steps,
+//! learning rate 0.01, momentum 0.9, one epoch per cycle by default),
+//! `batch` (one momentum step on the whole buffer per epoch), and `lm` (the
+//! reference's future work: everything seen so far, up to `history_s`, for
+//! several Levenberg–Marquardt epochs).
+//!
+//! The swap lands when the trainer finishes, which depends on the machine:
+//! φ̂ during a session is not bit-reproducible, its statistics are.
+
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::control::PhaseSource;
+use crate::device::SensorFrame;
+use crate::estimate::net::{train_lm, LmData, LmParams, Net};
+use crate::estimate::scale::MinMax;
+use crate::estimate::{classify, INPUTS, THETA};
+use crate::phase::InsolePhase;
+
+/// How each training cycle updates the network.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum OnlineMode {
+    /// Per-sample gradient steps with momentum, in buffer order (`trains`).
+    Sequential,
+    /// One momentum step per epoch on the buffer's mean gradient.
+    Batch,
+    /// Levenberg–Marquardt on all data seen (up to `history_s`).
+    Lm {
+        /// Epochs per cycle (at most).
+        epochs: usize,
+    },
+}
+
+/// Online training settings; defaults are the reference's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OnlineParams {
+    /// Hidden layers (8, 6, 3).
+    pub hidden: Vec<usize>,
+    /// Length of the circular buffer, s of samples (20).
+    pub buffer_s: f64,
+    /// Time between training cycles, s (20).
+    pub period_s: f64,
+    /// The update of a cycle (sequential).
+    pub mode: OnlineMode,
+    /// Epochs per cycle for the gradient modes (1).
+    pub epochs: usize,
+    /// Learning rate (0.01).
+    pub lr: f64,
+    /// Momentum (0.9).
+    pub mc: f64,
+    /// Samples kept for the LM mode, s (600).
+    pub history_s: f64,
+    /// Window of the windowed scores, s (5).
+    pub window_s: f64,
+    /// Seed of the initial weights (1).
+    pub seed: u64,
+}
+
+impl Default for OnlineParams {
+    fn default() -> Self {
+        OnlineParams {
+            hidden: vec![8, 6, 3],
+            buffer_s: 20.0,
+            period_s: 20.0,
+            mode: OnlineMode::Sequential,
+            epochs: 1,
+            lr: 0.01,
+            mc: 0.9,
+            history_s: 600.0,
+            window_s: 5.0,
+            seed: 1,
+        }
+    }
+}
+
+impl From<&crate::estimate::ScaledNet> for OnlineNet {
+    /// A trained regression network (its training record left behind).
+    fn from(s: &crate::estimate::ScaledNet) -> Self {
+        OnlineNet {
+            net: s.net.clone(),
+            input: s.input.clone(),
+            target: s.target.clone(),
+        }
+    }
+}
+
+/// A network with its scaling, as swapped between the threads.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OnlineNet {
+    /// The network on scaled values.
+    pub net: Net,
+    /// Input scaling (from the first full buffer).
+    pub input: MinMax,
+    /// Target scaling (φ ∈ [−1, 1] is already in range: identity unless φ
+    /// never varied).
+    pub target: MinMax,
+}
+
+impl OnlineNet {
+    /// φ̂ for angles in degrees, without allocating.
+    pub fn predict(&self, x: &[f64; INPUTS]) -> f64 {
+        let mut xs = [0.0; INPUTS];
+        for j in 0..INPUTS {
+            xs[j] = self.input.apply(j, x[j]);
+        }
+        let mut out = [0.0];
+        self.net.eval(&xs, &mut out);
+        self.target.reverse(0, out[0])
+    }
+}
+
+/// Accuracy and RMSE over a sliding window and since the start.
+#[derive(Debug, Clone)]
+pub struct RunningScores {
+    window: VecDeque<(f64, bool, f64)>,
+    window_s: f64,
+    w_right: u64,
+    w_se: f64,
+    n: u64,
+    right: u64,
+    se: f64,
+}
+
+impl RunningScores {
+    /// Scores over the last `window_s` seconds; `capacity` samples preallocated.
+    pub fn new(window_s: f64, capacity: usize) -> Self {
+        RunningScores {
+            window: VecDeque::with_capacity(capacity),
+            window_s,
+            w_right: 0,
+            w_se: 0.0,
+            n: 0,
+            right: 0,
+            se: 0.0,
+        }
+    }
+
+    /// One sample at time `t`: estimate and truth.
+    pub fn push(&mut self, t: f64, est: f64, truth: f64) {
+        let ok = classify(est, THETA) == classify(truth, THETA);
+        let se = (est - truth) * (est - truth);
+        self.n += 1;
+        self.right += u64::from(ok);
+        self.se += se;
+        // Never grow past the preallocation: the oldest goes first.
+        if self.window.len() == self.window.capacity() {
+            self.pop();
+        }
+        self.window.push_back((t, ok, se));
+        self.w_right += u64::from(ok);
+        self.w_se += se;
+        while self
+            .window
+            .front()
+            .is_some_and(|f| f.0 <= t - self.window_s)
+        {
+            self.pop();
+        }
+    }
+
+    fn pop(&mut self) {
+        if let Some((_, ok, se)) = self.window.pop_front() {
+            self.w_right -= u64::from(ok);
+            self.w_se -= se;
+        }
+    }
+
+    /// (accuracy, RMSE) over the window.
+    pub fn windowed(&self) -> (f64, f64) {
+        let n = self.window.len().max(1) as f64;
+        (self.w_right as f64 / n, (self.w_se.max(0.0) / n).sqrt())
+    }
+
+    /// (accuracy, RMSE) since the start.
+    pub fn cumulative(&self) -> (f64, f64) {
+        let n = self.n.max(1) as f64;
+        (self.right as f64 / n, (self.se / n).sqrt())
+    }
+}
+
+/// Counters shared with the trainer.
+#[derive(Debug, Default)]
+pub struct OnlineStats {
+    /// Training cycles finished.
+    pub cycles: AtomicU64,
+    /// Requests postponed because a cycle was still running.
+    pub postponed: AtomicU64,
+    /// Networks swapped into the running estimator.
+    pub swaps: AtomicU64,
+    /// Samples dropped because the queue was full.
+    pub dropped: AtomicU64,
+    /// Microseconds spent training, in all.
+    pub train_us: AtomicU64,
+}
+
+enum Msg {
+    Sample([f64; INPUTS], f64),
+    Train,
+}
+
+/// The new network, and whether the tick has taken it yet.
+type Slot = Mutex<(Option<Box<OnlineNet>>, bool)>;
+
+/// The driver's phase source with a trainer thread beside it.
+pub struct OnlineEstimator {
+    current: Option<Box<OnlineNet>>,
+    slot: Arc<Slot>,
+    busy: Arc<AtomicBool>,
+    stats: Arc<OnlineStats>,
+    tx: Option<SyncSender<Msg>>,
+    thread: Option<JoinHandle<()>>,
+    insoles: InsolePhase,
+    next_train: f64,
+    period: f64,
+    scores: RunningScores,
+    /// Samples seen, and when the first came.
+    seen: u64,
+    t_first: Option<f64>,
+}
+
+impl OnlineEstimator {
+    /// Starts the trainer. `rate_hz` is the tick rate (for buffer sizes);
+    /// `contact` the insoles' (on, off) thresholds, N; `initial` a network
+    /// to start from (e.g. trained on the calibration trial), used at once
+    /// and trained further, else one is made from the first full buffer.
+    pub fn start(
+        p: &OnlineParams,
+        rate_hz: f64,
+        contact: (f64, f64),
+        initial: Option<OnlineNet>,
+    ) -> Self {
+        let cap = ((p.buffer_s * rate_hz).ceil() as usize).max(1);
+        let (tx, rx) = sync_channel(cap.max(1024));
+        let slot: Arc<Slot> = Arc::new(Mutex::new((None, false)));
+        let busy = Arc::new(AtomicBool::new(false));
+        let stats = Arc::new(OnlineStats::default());
+        let trainer = Trainer {
+            p: p.clone(),
+            buffer: VecDeque::with_capacity(cap),
+            cap,
+            history: VecDeque::new(),
+            history_cap: ((p.history_s * rate_hz).ceil() as usize).max(cap),
+            net: initial.clone(),
+            velocity: Vec::new(),
+            slot: slot.clone(),
+            busy: busy.clone(),
+            stats: stats.clone(),
+        };
+        let thread = std::thread::Builder::new()
+            .name("exobench-online-trainer".into())
+            .spawn(move || trainer.run(rx))
+            .ok();
+        OnlineEstimator {
+            current: initial.map(Box::new),
+            slot,
+            busy,
+            stats,
+            tx: Some(tx),
+            thread,
+            insoles: InsolePhase::new(contact.0, contact.1),
+            next_train: p.buffer_s.max(p.period_s),
+            period: p.period_s,
+            scores: RunningScores::new(p.window_s, ((p.window_s * rate_hz).ceil() as usize) + 1),
+            seen: 0,
+            t_first: None,
+        }
+    }
+
+    /// The counters.
+    pub fn stats(&self) -> &OnlineStats {
+        &self.stats
+    }
+
+    /// The scores so far.
+    pub fn scores(&self) -> &RunningScores {
+        &self.scores
+    }
+
+    /// The running network, if any.
+    pub fn network(&self) -> Option<&OnlineNet> {
+        self.current.as_deref()
+    }
+
+    /// Whether a trained network is running.
+    pub fn trained(&self) -> bool {
+        self.current.is_some()
+    }
+
+    /// Whether a training cycle is running (for pacing a virtual session).
+    pub fn is_training(&self) -> bool {
+        self.busy.load(Ordering::Acquire)
+    }
+
+    /// Stops the trainer and waits for it.
+    pub fn stop(&mut self) {
+        self.tx = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for OnlineEstimator {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+impl PhaseSource for OnlineEstimator {
+    fn estimate(&mut self, frame: &SensorFrame) -> f64 {
+        let truth = self.insoles.update(frame.time, &frame.fsr).phase;
+        let x: [f64; INPUTS] = std::array::from_fn(|j| frame.q[j].to_degrees());
+        // New weights? Take them without waiting.
+        if let Ok(mut g) = self.slot.try_lock() {
+            if g.1 {
+                if let Some(new) = g.0.as_mut() {
+                    match &mut self.current {
+                        Some(cur) => std::mem::swap(cur, new),
+                        None => self.current = g.0.take(),
+                    }
+                    g.1 = false;
+                    self.stats.swaps.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+        }
+        // Before the first network: the insoles' phase, as the controllers' fallback.
+        let est = match &self.current {
+            Some(n) => n.predict(&x).clamp(-1.5, 1.5),
+            None => truth,
+        };
+        if self.current.is_some() {
+            self.scores.push(frame.time, est, truth);
+        }
+        if let Some(tx) = &self.tx {
+            if let Err(TrySendError::Full(_)) = tx.try_send(Msg::Sample(x, truth)) {
+                self.stats.dropped.fetch_add(1, Ordering::Relaxed);
+            }
+            self.seen += 1;
+            let t0 = *self.t_first.get_or_insert(frame.time);
+            if frame.time - t0 >= self.next_train {
+                self.next_train += self.period;
+                if self.busy.swap(true, Ordering::AcqRel) {
+                    // Still training: this cycle waits one period.
+                    self.stats.postponed.fetch_add(1, Ordering::Relaxed);
+                } else if tx.try_send(Msg::Train).is_err() {
+                    self.busy.store(false, Ordering::Release);
+                }
+            }
+        }
+        est
+    }
+}
+
+struct Trainer {
+    p: OnlineParams,
+    buffer: VecDeque<([f64; INPUTS], f64)>,
+    cap: usize,
+    history: VecDeque<([f64; INPUTS], f64)>,
+    history_cap: usize,
+    net: Option<OnlineNet>,
+    velocity: Vec<f64>,
+    slot: Arc<Slot>,
+    busy: Arc<AtomicBool>,
+    stats: Arc<OnlineStats>,
+}
+
+impl Trainer {
+    fn run(mut self, rx: Receiver<Msg>) {
+        while let Ok(m) = rx.recv() {
+            match m {
+                Msg::Sample(x, y) => {
+                    if self.buffer.len() == self.cap {
+                        self.buffer.pop_front();
+                    }
+                    self.buffer.push_back((x, y));
+                    if matches!(self.p.mode, OnlineMode::Lm { .. }) {
+                        if self.history.len() == self.history_cap {
+                            self.history.pop_front();
+                        }
+                        self.history.push_back((x, y));
+                    }
+                }
+                Msg::Train => {
+                    let t0 = std::time::Instant::now();
+                    self.cycle();
+                    self.stats
+                        .train_us
+                        .fetch_add(t0.elapsed().as_micros() as u64, Ordering::Relaxed);
+                    self.stats.cycles.fetch_add(1, Ordering::Relaxed);
+                    self.publish();
+                    self.busy.store(false, Ordering::Release);
+                }
+            }
+        }
+    }
+
+    fn cycle(&mut self) {
+        if self.buffer.is_empty() {
+            return;
+        }
+        let net = self.net.get_or_insert_with(|| {
+            let input = MinMax::fit(INPUTS, self.buffer.iter().map(|s| &s.0[..]));
+            let target = MinMax {
+                xmin: vec![-1.0],
+                xmax: vec![1.0],
+            };
+            let mut sizes = vec![INPUTS];
+            sizes.extend(&self.p.hidden);
+            sizes.push(1);
+            let mut rng = ChaCha8Rng::seed_from_u64(self.p.seed);
+            OnlineNet {
+                net: Net::nguyen_widrow(&sizes, &mut rng),
+                input,
+                target,
+            }
+        });
+        let scaled = |s: &([f64; INPUTS], f64)| -> ([f64; INPUTS], f64) {
+            (
+                std::array::from_fn(|j| net.input.apply(j, s.0[j])),
+                net.target.apply(0, s.1),
+            )
+        };
+        match self.p.mode {
+            OnlineMode::Lm { epochs } => {
+                let rows: Vec<([f64; INPUTS], f64)> = self.history.iter().map(scaled).collect();
+                let x: Vec<f64> = rows.iter().flat_map(|r| r.0).collect();
+                let t: Vec<f64> = rows.iter().map(|r| r.1).collect();
+                let train: Vec<usize> = (0..rows.len()).collect();
+                let d = LmData {
+                    x: &x,
+                    t: &t,
+                    train: &train,
+                    val: &[],
+                };
+                let lm = LmParams {
+                    epochs,
+                    ..LmParams::default()
+                };
+                train_lm(&mut net.net, &d, &lm, faer::Par::Seq);
+            }
+            OnlineMode::Sequential | OnlineMode::Batch => {
+                let rows: Vec<([f64; INPUTS], f64)> = self.buffer.iter().map(scaled).collect();
+                let np = net.net.w.len();
+                if self.velocity.len() != np {
+                    self.velocity = vec![0.0; np];
+                }
+                let n = net.net.neurons();
+                let mut act = vec![0.0; n];
+                let mut delta = vec![0.0; n];
+                let mut grad = vec![0.0; np];
+                let mut acc = vec![0.0; np];
+                let (lr, mc) = (self.p.lr, self.p.mc);
+                for _ in 0..self.p.epochs.max(1) {
+                    acc.fill(0.0);
+                    for (x, y) in &rows {
+                        net.net.forward(x, &mut act);
+                        let e = y - act[n - 1];
+                        net.net.gradient(&act, 0, &mut delta, &mut grad);
+                        if self.p.mode == OnlineMode::Sequential {
+                            // learngdm: dW = mc·dW_prev + (1 − mc)·lr·gW, gW = e·∂y/∂W.
+                            for ((v, w), g) in
+                                self.velocity.iter_mut().zip(&mut net.net.w).zip(&grad)
+                            {
+                                *v = mc * *v + (1.0 - mc) * lr * e * g;
+                                *w += *v;
+                            }
+                        } else {
+                            for (a, g) in acc.iter_mut().zip(&grad) {
+                                *a += e * g;
+                            }
+                        }
+                    }
+                    if self.p.mode == OnlineMode::Batch {
+                        let m = rows.len().max(1) as f64;
+                        for ((v, w), a) in self.velocity.iter_mut().zip(&mut net.net.w).zip(&acc) {
+                            *v = mc * *v + (1.0 - mc) * lr * a / m;
+                            *w += *v;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Puts the network where the tick can take it, reusing the box the
+    /// tick handed back.
+    fn publish(&mut self) {
+        let Some(net) = &self.net else { return };
+        if let Ok(mut g) = self.slot.lock() {
+            match g.0.as_mut() {
+                Some(b) => (**b).clone_from(net),
+                None => g.0 = Some(Box::new(net.clone())),
+            }
+            g.1 = true;
+        }
+    }
+}

@@ -1,0 +1,186 @@
+//! Online training beside the driver: it learns while the subject walks,
+//! swaps weights without blocking or allocating in the tick, and postpones
+//! a cycle that finds the previous one still running.
+
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+
+use exobench::control::{Controller, ControllerKind, ControllerParams};
+use exobench::device::VirtualClock;
+use exobench::driver::{BufferRecorder, Driver};
+use exobench::estimate::online::{OnlineEstimator, OnlineMode, OnlineNet, OnlineParams};
+use exobench::phase::InsolePhase;
+use exobench::protocol::SpeedProfile;
+use exobench::sim::device::SimDevice;
+use exobench::sim::subject::cohort;
+use exobench::testbed::SimTestbed;
+
+use super::driver::allocs;
+
+const DT: f64 = 0.01;
+
+/// Walks `secs` at `kmh` with `est` as the phase source; with `pace`, the
+/// virtual session waits while a cycle trains, as real time would.
+fn session(kmh: f64, secs: f64, est: OnlineEstimator, pace: bool) -> (OnlineEstimator, u64, u64) {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("testbeds/wearable_walker_sim.yaml");
+    let (s, t) = SimTestbed::load(&path).unwrap();
+    let c = cohort(&s.population, s.seed, 1, s.sensors.fsr_gain_sd);
+    let dev = SimDevice::new(
+        &s,
+        &t,
+        &c[0],
+        SpeedProfile::treadmill(&[kmh], secs, 2.0),
+        DT,
+        7,
+    );
+    let det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
+    let mut d = Driver::new(
+        dev,
+        VirtualClock::default(),
+        est,
+        Controller::new(ControllerParams::of(ControllerKind::None), &t),
+        det,
+        DT,
+    );
+    let mut rec = BufferRecorder::with_capacity((secs / DT) as usize + 10);
+    let mut ticks = 0;
+    let mut tick_allocs = 0;
+    loop {
+        let before = allocs();
+        let more = d.tick(&mut rec).unwrap();
+        tick_allocs += allocs() - before;
+        if !more {
+            break;
+        }
+        ticks += 1;
+        while pace && d.phase_source().is_training() {
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+    }
+    (d.into_phase_source(), ticks, tick_allocs)
+}
+
+fn contact() -> (f64, f64) {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("testbeds/wearable_walker.yaml");
+    let t = exobench::testbed::Testbed::load(&path).unwrap();
+    (t.insoles.contact_on_n, t.insoles.contact_off_n)
+}
+
+#[test]
+fn online_training_learns_while_walking_without_blocking_the_tick() {
+    let p = OnlineParams {
+        mode: OnlineMode::Lm { epochs: 30 },
+        ..OnlineParams::default()
+    };
+    let est = OnlineEstimator::start(&p, 1.0 / DT, contact(), None);
+    let (est, ticks, tick_allocs) = session(2.0, 100.0, est, true);
+    let st = est.stats();
+    let (cycles, swaps) = (
+        st.cycles.load(Ordering::Relaxed),
+        st.swaps.load(Ordering::Relaxed),
+    );
+    assert!(ticks > 9_000);
+    assert!(cycles >= 4 && swaps >= 4, "{cycles} cycles, {swaps} swaps");
+    assert_eq!(
+        st.postponed.load(Ordering::Relaxed),
+        0,
+        "paced: nothing waits"
+    );
+    assert_eq!(tick_allocs, 0, "allocations in {ticks} ticks");
+    let (wacc, wrmse) = est.scores().windowed();
+    let (cacc, _) = est.scores().cumulative();
+    assert!(
+        wacc > 0.8 && wrmse < 0.6,
+        "last 5 s: accuracy {wacc}, rmse {wrmse}"
+    );
+    assert!(cacc > 0.7, "cumulative accuracy {cacc}");
+}
+
+/// The reference's online scheme (one sequential epoch per cycle, as
+/// Matlab's `trains` with `learngdm`) against its future work (all data so
+/// far, LM), from the same network trained on a first walk. Samples come in
+/// time order, so per-sample steps chase the stance of the moment and the
+/// network forgets; the LM mode keeps its accuracy.
+#[test]
+fn sequential_and_lm_online_modes_from_a_trained_network() {
+    let est0 = OnlineEstimator::start(
+        &OnlineParams {
+            mode: OnlineMode::Lm { epochs: 100 },
+            ..OnlineParams::default()
+        },
+        1.0 / DT,
+        contact(),
+        None,
+    );
+    let (est0, _, _) = session(2.0, 45.0, est0, true);
+    let start: OnlineNet = est0.network().cloned().expect("trained after 45 s");
+    let (acc0, _) = est0.scores().windowed();
+    assert!(acc0 > 0.8, "first walk: {acc0}");
+    drop(est0);
+    let mut result = Vec::new();
+    for mode in [OnlineMode::Sequential, OnlineMode::Lm { epochs: 30 }, OnlineMode::Batch] {
+        let p = OnlineParams {
+            mode: mode.clone(),
+            ..OnlineParams::default()
+        };
+        let est = OnlineEstimator::start(&p, 1.0 / DT, contact(), Some(start.clone()));
+        assert!(est.trained());
+        let (est, ticks, tick_allocs) = session(2.0, 65.0, est, true);
+        assert_eq!(tick_allocs, 0, "{mode:?}: allocations in {ticks} ticks");
+        assert!(est.stats().cycles.load(Ordering::Relaxed) >= 2, "{mode:?}");
+        assert!(est.stats().swaps.load(Ordering::Relaxed) >= 2, "{mode:?}");
+        let (acc, rmse) = est.scores().cumulative();
+        eprintln!(
+            "{mode:?}: cumulative accuracy {acc:.3}, rmse {rmse:.3}; last 5 s {:?}",
+            est.scores().windowed()
+        );
+        assert!(acc.is_finite() && rmse.is_finite());
+        result.push(acc);
+    }
+    assert!(result[1] > 0.8, "LM online: {}", result[1]);
+    assert!(
+        result[1] > result[0],
+        "LM {} vs sequential {}",
+        result[1],
+        result[0]
+    );
+}
+
+#[test]
+fn busy_cycles_are_postponed_by_a_period() {
+    // Unpaced and slow cycles: requests that find the trainer busy wait a period.
+    let slow = OnlineParams {
+        mode: OnlineMode::Lm { epochs: 1000 },
+        period_s: 1.0,
+        buffer_s: 5.0,
+        history_s: 60.0,
+        ..OnlineParams::default()
+    };
+    let est = OnlineEstimator::start(&slow, 1.0 / DT, contact(), None);
+    let (est, _, _) = session(2.0, 60.0, est, false);
+    assert!(est.stats().postponed.load(Ordering::Relaxed) > 0);
+}
+
+#[test]
+fn running_scores_cover_the_last_seconds_and_everything() {
+    use exobench::estimate::online::RunningScores;
+    let mut r = RunningScores::new(5.0, 600);
+    // 10 s at 100 Hz: right for the first 5 s, wrong by 1 after.
+    for i in 0..1000 {
+        let t = i as f64 / 100.0;
+        let est = if t < 5.0 { 1.0 } else { 0.0 };
+        r.push(t, est, 1.0);
+    }
+    let (wa, wr) = r.windowed();
+    assert_eq!(wa, 0.0);
+    assert!((wr - 1.0).abs() < 1e-12);
+    let (ca, cr) = r.cumulative();
+    assert!((ca - 0.5).abs() < 1e-12 && (cr - 0.5f64.sqrt()).abs() < 1e-12, "{ca} {cr}");
+    // A window shorter than its capacity keeps only its seconds.
+    let mut r = RunningScores::new(1.0, 600);
+    for i in 0..300 {
+        r.push(i as f64 / 100.0, if i >= 250 { 1.0 } else { -1.0 }, 1.0);
+    }
+    let (wa, _) = r.windowed();
+    assert!((wa - 0.5).abs() < 0.02, "{wa}");
+}
