@@ -304,7 +304,6 @@ pub fn train_lm(net: &mut Net, d: &LmData<'_>, p: &LmParams, par: Par) -> (Train
     let mut e = Mat::<f64>::zeros(m, 1);
     let mut jtj = Mat::<f64>::zeros(np, np);
     let mut g = Mat::<f64>::zeros(np, 1);
-    let mut grad = vec![0.0; np];
     let q = m.max(1) as f64;
     let qv = (d.val.len() * no).max(1) as f64;
     let mut mu = p.mu;
@@ -331,11 +330,9 @@ pub fn train_lm(net: &mut Net, d: &LmData<'_>, p: &LmParams, par: Par) -> (Train
         for (c, &r) in d.train.iter().enumerate() {
             net.forward(&d.x[r * ni..(r + 1) * ni], &mut act);
             for k in 0..no {
-                net.gradient(&act, k, &mut delta, &mut grad);
                 let col = c * no + k;
-                for (i, v) in grad.iter().enumerate() {
-                    jt[(i, col)] = *v;
-                }
+                // Columns are contiguous: the gradient is written in place.
+                net.gradient(&act, k, &mut delta, jt.col_as_slice_mut(col));
                 e[(col, 0)] = d.t[r * no + k] - act[n - no + k];
             }
         }
