@@ -102,12 +102,13 @@ enum Command {
     /// Cross-validate a phase estimator on one trial's joint angles and gait
     /// events (any lab's EUROBENCH pair): K contiguous folds of equal duration.
     Cv {
-        /// Joint angles CSV (EUROBENCH jointAngles).
-        #[arg(long)]
-        angles: PathBuf,
+        /// Joint angles CSV (EUROBENCH jointAngles); repeat for more
+        /// subjects (one trial each), in the order of --events.
+        #[arg(long, required = true)]
+        angles: Vec<PathBuf>,
         /// Gait events YAML of the same trial; φ comes from them.
-        #[arg(long)]
-        events: PathBuf,
+        #[arg(long, required = true)]
+        events: Vec<PathBuf>,
         /// Columns of the six sagittal angles, `input=column` pairs, e.g.
         /// `l_hip=l_hip_x,l_knee=l_knee_x` (inputs: l_hip, l_knee, l_ankle,
         /// r_hip, r_knee, r_ankle; default the standardized `*_y` names).
@@ -179,6 +180,42 @@ enum Command {
     },
 }
 
+/// One cross-validation as a table.
+fn print_cv(
+    r: &exobench::estimate::cv::CvReport,
+    angles: &std::path::Path,
+    unlabelled: usize,
+    folds: usize,
+) {
+    println!(
+        "{}: {} on {} samples ({unlabelled} unlabelled left out), {folds} contiguous folds",
+        angles.display(),
+        r.estimator,
+        r.samples
+    );
+    println!("fold  samples   rmse    accuracy  train s");
+    for (i, f) in r.folds.iter().enumerate() {
+        println!(
+            "{:>4}  {:>7}  {:.4}  {:>7.2} %  {:.3}",
+            i + 1,
+            f.samples,
+            f.rmse,
+            100.0 * f.accuracy,
+            f.train_seconds
+        );
+    }
+    println!(
+        "mean           {:.4}  {:>7.2} %  {:.3}",
+        r.mean.rmse,
+        100.0 * r.mean.accuracy,
+        r.mean.train_seconds
+    );
+    println!(
+        "confusion (rows true −1/0/+1, columns estimated): {:?}",
+        r.confusion
+    );
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
@@ -229,38 +266,42 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             json,
         } => {
             use exobench::estimate::{cv, data, AnyParams};
-            let map = data::ColumnMap::parse(&columns)?;
-            let loaded = data::load(&angles, &events, &map, resample)?;
-            let params = AnyParams::defaults(estimator, seed);
-            let r = cv::cross_validate(&params, &loaded.data, folds)?;
-            if json {
-                println!("{}", serde_json::to_string(&r)?);
-            } else {
-                println!(
-                    "{} on {} samples ({} unlabelled left out), {folds} contiguous folds",
-                    r.estimator, r.samples, loaded.unlabelled
+            if angles.len() != events.len() {
+                bail!(
+                    "{} --angles but {} --events: give one events file per angles file",
+                    angles.len(),
+                    events.len()
                 );
-                println!("fold  samples   rmse    accuracy  train s");
-                for (i, f) in r.folds.iter().enumerate() {
+            }
+            let map = data::ColumnMap::parse(&columns)?;
+            let params = AnyParams::defaults(estimator, seed);
+            let mut reports = Vec::new();
+            for (a, e) in angles.iter().zip(&events) {
+                let loaded = data::load(a, e, &map, resample)?;
+                let r = cv::cross_validate(&params, &loaded.data, folds)?;
+                if !json {
+                    print_cv(&r, a, loaded.unlabelled, folds);
+                }
+                reports.push(r);
+            }
+            if reports.len() == 1 {
+                if json {
+                    println!("{}", serde_json::to_string(&reports[0])?);
+                }
+            } else {
+                let o = cv::OverSubjects::new(reports);
+                if json {
+                    println!("{}", serde_json::to_string(&o)?);
+                } else {
                     println!(
-                        "{:>4}  {:>7}  {:.4}  {:>7.2} %  {:.3}",
-                        i + 1,
-                        f.samples,
-                        f.rmse,
-                        100.0 * f.accuracy,
-                        f.train_seconds
+                        "over {} subjects: rmse {:.4} ± {:.4}, accuracy {:.2} ± {:.2} %",
+                        o.subjects.len(),
+                        o.mean.rmse,
+                        o.sd.rmse,
+                        100.0 * o.mean.accuracy,
+                        100.0 * o.sd.accuracy
                     );
                 }
-                println!(
-                    "mean           {:.4}  {:>7.2} %  {:.3}",
-                    r.mean.rmse,
-                    100.0 * r.mean.accuracy,
-                    r.mean.train_seconds
-                );
-                println!(
-                    "confusion (rows true −1/0/+1, columns estimated): {:?}",
-                    r.confusion
-                );
             }
             Ok(ExitCode::SUCCESS)
         }

@@ -134,3 +134,60 @@ pub fn cross_validate(params: &AnyParams, data: &Dataset, k: usize) -> Result<Cv
         confusion,
     })
 }
+
+/// Cross-validations of several subjects summarized as the reference does:
+/// each subject's mean over folds, then the mean and standard deviation
+/// (n − 1) of those over subjects.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OverSubjects {
+    /// Estimator name.
+    pub estimator: String,
+    /// Per subject.
+    pub subjects: Vec<CvReport>,
+    /// Mean over subjects of the per-subject means.
+    pub mean: Mean,
+    /// Their standard deviation (0 for one subject).
+    pub sd: Mean,
+}
+
+impl OverSubjects {
+    /// Summarizes per-subject reports of one estimator.
+    pub fn new(subjects: Vec<CvReport>) -> OverSubjects {
+        let n = subjects.len().max(1) as f64;
+        let stat = |f: fn(&Mean) -> f64| {
+            let m = subjects.iter().map(|s| f(&s.mean)).sum::<f64>() / n;
+            let var = if subjects.len() > 1 {
+                subjects
+                    .iter()
+                    .map(|s| (f(&s.mean) - m).powi(2))
+                    .sum::<f64>()
+                    / (n - 1.0)
+            } else {
+                0.0
+            };
+            (m, var.sqrt())
+        };
+        let (r, a, t) = (
+            stat(|m| m.rmse),
+            stat(|m| m.accuracy),
+            stat(|m| m.train_seconds),
+        );
+        OverSubjects {
+            estimator: subjects
+                .first()
+                .map(|s| s.estimator.clone())
+                .unwrap_or_default(),
+            subjects,
+            mean: Mean {
+                rmse: r.0,
+                accuracy: a.0,
+                train_seconds: t.0,
+            },
+            sd: Mean {
+                rmse: r.1,
+                accuracy: a.1,
+                train_seconds: t.1,
+            },
+        }
+    }
+}

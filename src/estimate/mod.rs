@@ -611,3 +611,16 @@ impl PhaseModel for AnyModel {
         }
     }
 }
+
+/// φ̂ for the driver from a trained model (e.g. read from a model file):
+/// the frame's angles in degrees through [`PhaseModel::predict`], limited
+/// to [−1, 1]. Allocation-free: the models predict on the stack.
+#[derive(Debug, Clone)]
+pub struct ModelPhaseSource(pub AnyModel);
+
+impl crate::control::PhaseSource for ModelPhaseSource {
+    fn estimate(&mut self, frame: &crate::device::SensorFrame) -> f64 {
+        let x: [f64; INPUTS] = std::array::from_fn(|j| frame.q[j].to_degrees());
+        self.0.predict(&x).clamp(-1.0, 1.0)
+    }
+}

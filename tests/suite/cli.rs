@@ -175,6 +175,29 @@ fn cv_prints_json_and_train_writes_a_model_file() {
     );
     assert!(v["folds"][0]["train_seconds"].as_f64().is_some());
 
+    // Two subjects (here the same trial twice): per-subject reports, mean and sd over subjects.
+    let out = exobench()
+        .args(["cv", "--estimator", "linear", "--json"])
+        .arg("--angles")
+        .arg(&angles)
+        .arg("--events")
+        .arg(&events)
+        .arg("--angles")
+        .arg(&angles)
+        .arg("--events")
+        .arg(&events)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let o: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(o["subjects"].as_array().unwrap().len(), 2);
+    assert_eq!(o["mean"]["accuracy"], v["mean"]["accuracy"]);
+    assert_eq!(o["sd"]["rmse"].as_f64(), Some(0.0));
+
     let model = dir.path().join("models/mlp.json");
     let out = exobench()
         .args(["train", "--estimator", "mlp", "--angles"])

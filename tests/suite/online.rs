@@ -118,7 +118,11 @@ fn sequential_and_lm_online_modes_from_a_trained_network() {
     assert!(acc0 > 0.8, "first walk: {acc0}");
     drop(est0);
     let mut result = Vec::new();
-    for mode in [OnlineMode::Sequential, OnlineMode::Lm { epochs: 30 }, OnlineMode::Batch] {
+    for mode in [
+        OnlineMode::Sequential,
+        OnlineMode::Lm { epochs: 30 },
+        OnlineMode::Batch,
+    ] {
         let p = OnlineParams {
             mode: mode.clone(),
             ..OnlineParams::default()
@@ -175,7 +179,10 @@ fn running_scores_cover_the_last_seconds_and_everything() {
     assert_eq!(wa, 0.0);
     assert!((wr - 1.0).abs() < 1e-12);
     let (ca, cr) = r.cumulative();
-    assert!((ca - 0.5).abs() < 1e-12 && (cr - 0.5f64.sqrt()).abs() < 1e-12, "{ca} {cr}");
+    assert!(
+        (ca - 0.5).abs() < 1e-12 && (cr - 0.5f64.sqrt()).abs() < 1e-12,
+        "{ca} {cr}"
+    );
     // A window shorter than its capacity keeps only its seconds.
     let mut r = RunningScores::new(1.0, 600);
     for i in 0..300 {
@@ -183,4 +190,76 @@ fn running_scores_cover_the_last_seconds_and_everything() {
     }
     let (wa, _) = r.windowed();
     assert!((wa - 0.5).abs() < 0.02, "{wa}");
+}
+
+/// A model file drives the Blend controller: the driver loads it as its
+/// phase source, and the tick still never allocates.
+#[test]
+fn a_model_file_feeds_blend_in_the_driver() {
+    use exobench::estimate::file::ModelFile;
+    use exobench::estimate::{AnyModel, AnyParams, Estimator, LinearParams, ModelPhaseSource};
+    // Angles and φ from an unassisted walk, read straight off the device.
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("testbeds/wearable_walker_sim.yaml");
+    let (s, t) = SimTestbed::load(&path).unwrap();
+    let c = cohort(&s.population, s.seed, 1, s.sensors.fsr_gain_sd);
+    let mut dev = SimDevice::new(
+        &s,
+        &t,
+        &c[0],
+        SpeedProfile::treadmill(&[2.0], 30.0, 2.0),
+        DT,
+        9,
+    );
+    let mut det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
+    let mut data = exobench::estimate::Dataset {
+        rate_hz: 100.0,
+        ..Default::default()
+    };
+    use exobench::device::Device;
+    while !dev.finished() {
+        if let Some(f) = dev.read().unwrap() {
+            data.x.push(std::array::from_fn(|j| f.q[j].to_degrees()));
+            data.y.push(det.update(f.time, &f.fsr).phase);
+        }
+        dev.write(&exobench::device::Command::default()).unwrap();
+    }
+    let model = AnyModel::Linear(LinearParams::default().fit(&data).unwrap());
+    let dir = super::common::tmp();
+    let file = dir.path().join("linear.json");
+    ModelFile::new(
+        AnyParams::Linear(LinearParams::default()),
+        model,
+        vec![],
+        vec![],
+    )
+    .write(&file)
+    .unwrap();
+    let loaded = ModelFile::read(&file).unwrap();
+
+    let dev = SimDevice::new(
+        &s,
+        &t,
+        &c[0],
+        SpeedProfile::treadmill(&[2.0], 10.0, 2.0),
+        DT,
+        10,
+    );
+    let mut d = Driver::new(
+        dev,
+        VirtualClock::default(),
+        ModelPhaseSource(loaded.model),
+        Controller::new(ControllerParams::of(ControllerKind::Blend), &t),
+        InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n),
+        DT,
+    );
+    let mut rec = BufferRecorder::with_capacity(2000);
+    let before = allocs();
+    while d.tick(&mut rec).unwrap() {}
+    assert_eq!(allocs() - before, 0);
+    let est: Vec<f64> = rec.records.iter().map(|r| r.phase_hat).collect();
+    assert!(est.iter().all(|p| (-1.0..=1.0).contains(p)));
+    // The estimate moves with the gait: it is not a constant.
+    let spread =
+        est.iter().cloned().fold(f64::MIN, f64::max) - est.iter().cloned().fold(f64::MAX, f64::min);
+    assert!(spread > 1.0, "φ̂ spread {spread}");
 }
