@@ -36,6 +36,9 @@ struct Steps {
     exact: BTreeMap<u64, u64>,
     /// Binned: key = step / STEP_BIN_S rounded.
     binned: Option<BTreeMap<u64, u64>>,
+    /// The step repeating now and how often: a logger's clock repeats one
+    /// step, and a map lookup per sample was the preparation's main cost.
+    run: Option<(f64, u64)>,
     n: u64,
     mean: f64,
     m2: f64,
@@ -47,10 +50,24 @@ impl Steps {
         let delta = d - self.mean;
         self.mean += delta / self.n as f64;
         self.m2 += delta * (d - self.mean);
+        match &mut self.run {
+            Some((v, c)) if *v == d => *c += 1,
+            _ => {
+                self.flush();
+                self.run = Some((d, 1));
+            }
+        }
+    }
+
+    /// Moves the current run into the histogram.
+    fn flush(&mut self) {
+        let Some((d, count)) = self.run.take() else {
+            return;
+        };
         match &mut self.binned {
-            Some(b) => *b.entry((d / STEP_BIN_S).round() as u64).or_default() += 1,
+            Some(b) => *b.entry((d / STEP_BIN_S).round() as u64).or_default() += count,
             None => {
-                *self.exact.entry(d.to_bits()).or_default() += 1;
+                *self.exact.entry(d.to_bits()).or_default() += count;
                 if self.exact.len() > EXACT_STEPS {
                     let mut b = BTreeMap::new();
                     for (k, c) in std::mem::take(&mut self.exact) {
@@ -64,7 +81,8 @@ impl Steps {
     }
 
     /// The element at index n/2 of the sorted steps.
-    fn median(&self) -> f64 {
+    fn median(&mut self) -> f64 {
+        self.flush();
         let target = self.n / 2;
         let mut seen = 0;
         match &self.binned {
@@ -91,6 +109,9 @@ impl Steps {
 
 #[derive(Debug, Default)]
 struct Chan {
+    /// Index of the first grid point at or after the latest sample (valid
+    /// once the grid start is known).
+    next_k: i64,
     kept: Series,
     /// The latest sample and whether it is in `kept`.
     last: Option<(f64, f64, bool)>,
@@ -195,7 +216,19 @@ impl StreamPrep {
             ch.stats.gaps.push((lt, t));
         }
         ch.steps.push(d);
-        let needed = self.grid_point_in(lt, t);
+        let needed = match self.start {
+            None => true,
+            Some(start) => {
+                // The grid point after the previous sample, advanced past this one.
+                let g = |k: i64| start + k as f64 / self.rate;
+                let ch = &mut self.chans[c];
+                let hit = g(ch.next_k) < t && g(ch.next_k) >= lt;
+                while g(ch.next_k) < t {
+                    ch.next_k += 1;
+                }
+                hit
+            }
+        };
         let ch = &mut self.chans[c];
         if needed && !lkept {
             ch.kept.t.push(lt);
@@ -237,6 +270,18 @@ impl StreamPrep {
             }
             if let Some(l) = &mut ch.last {
                 l.2 = n > 0 && keep[n - 1];
+            }
+            // The first grid point at or after the latest sample.
+            if let Some(&lt) = held.t.last() {
+                let g = |k: i64| start + k as f64 / self.rate;
+                let mut k = (((lt - start) * self.rate).ceil() as i64).max(0);
+                while k > 0 && g(k - 1) >= lt {
+                    k -= 1;
+                }
+                while g(k) < lt {
+                    k += 1;
+                }
+                self.chans[c].next_k = k;
             }
         }
     }
