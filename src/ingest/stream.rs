@@ -36,9 +36,10 @@ struct Steps {
     exact: BTreeMap<u64, u64>,
     /// Binned: key = step / STEP_BIN_S rounded.
     binned: Option<BTreeMap<u64, u64>>,
-    /// The step repeating now and how often: a logger's clock repeats one
-    /// step, and a map lookup per sample was the preparation's main cost.
-    run: Option<(f64, u64)>,
+    /// The histogram key repeating now and how often: a logger's clock
+    /// repeats one step, and a map lookup per sample was the preparation's
+    /// main cost.
+    run: Option<(u64, u64)>,
     n: u64,
     mean: f64,
     m2: f64,
@@ -50,24 +51,34 @@ impl Steps {
         let delta = d - self.mean;
         self.mean += delta / self.n as f64;
         self.m2 += delta * (d - self.mean);
+        // Runs are of equal histogram keys: exact bits, or bins once binned
+        // (steps from rounded float times rarely repeat bit for bit).
+        let key = match self.binned {
+            Some(_) => (d / STEP_BIN_S).round() as u64,
+            None => d.to_bits(),
+        };
         match &mut self.run {
-            Some((v, c)) if *v == d => *c += 1,
+            Some((k, c)) if *k == key => *c += 1,
             _ => {
                 self.flush();
-                self.run = Some((d, 1));
+                let key = match self.binned {
+                    Some(_) => (d / STEP_BIN_S).round() as u64,
+                    None => d.to_bits(),
+                };
+                self.run = Some((key, 1));
             }
         }
     }
 
     /// Moves the current run into the histogram.
     fn flush(&mut self) {
-        let Some((d, count)) = self.run.take() else {
+        let Some((key, count)) = self.run.take() else {
             return;
         };
         match &mut self.binned {
-            Some(b) => *b.entry((d / STEP_BIN_S).round() as u64).or_default() += count,
+            Some(b) => *b.entry(key).or_default() += count,
             None => {
-                *self.exact.entry(d.to_bits()).or_default() += count;
+                *self.exact.entry(key).or_default() += count;
                 if self.exact.len() > EXACT_STEPS {
                     let mut b = BTreeMap::new();
                     for (k, c) in std::mem::take(&mut self.exact) {
