@@ -361,14 +361,14 @@ impl ScaledNet {
         sizes.push(outputs);
         let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
         let [tr, va, te] = p.division.split(n, data.rate_hz, &mut rng);
-        if tr.len() < Net::count(&sizes) / outputs.max(1) {
+        // Fewer equations than weights: LM would only interpolate.
+        if tr.len() * outputs < Net::count(&sizes) {
             return Err(Error::Data(format!(
                 "{} training samples for {} weights: too few",
                 tr.len(),
                 Net::count(&sizes)
             )));
         }
-        let rows = |idx: &[usize]| -> Vec<usize> { idx.to_vec() };
         let input = MinMax::fit(INPUTS, tr.iter().map(|&i| &data.x[i][..]));
         let target = MinMax::fit(
             outputs,
@@ -389,12 +389,11 @@ impl ScaledNet {
         } else {
             Par::rayon(p.threads)
         };
-        let (trr, var) = (rows(&tr), rows(&va));
         let d = LmData {
             x: &xs,
             t: &ts,
-            train: &trr,
-            val: &var,
+            train: &tr,
+            val: &va,
         };
         let (report, timing) = net::train_lm(&mut net, &d, &p.lm, par);
         let test_mse = if te.is_empty() {
