@@ -298,10 +298,15 @@ pub fn train_lm(net: &mut Net, d: &LmData<'_>, p: &LmParams, par: Par) -> (Train
     let np = net.w.len();
     let m = d.train.len() * no;
     let mut act = vec![0.0; n];
-    let mut delta = vec![0.0; n];
-    // Jᵀ: one column per (row, output), so each gradient is contiguous.
-    let mut jt = Mat::<f64>::zeros(np, m);
-    let mut e = Mat::<f64>::zeros(m, 1);
+    // Jᵀ: one column per (row, output), so each gradient is contiguous;
+    // a plain buffer, so the columns can be filled on several threads.
+    let mut jt = vec![0.0; np * m];
+    let mut e = vec![0.0; m];
+    let threads = match par {
+        Par::Seq => 1,
+        Par::Rayon(n) => n.get(),
+    }
+    .clamp(1, d.train.len().max(1));
     let mut jtj = Mat::<f64>::zeros(np, np);
     let mut g = Mat::<f64>::zeros(np, 1);
     let q = m.max(1) as f64;
@@ -326,21 +331,43 @@ pub fn train_lm(net: &mut Net, d: &LmData<'_>, p: &LmParams, par: Par) -> (Train
         if epoch >= p.epochs {
             break Stop::Epochs;
         }
-        // Jacobian of the outputs and the errors.
-        for (c, &r) in d.train.iter().enumerate() {
-            net.forward(&d.x[r * ni..(r + 1) * ni], &mut act);
-            for k in 0..no {
-                let col = c * no + k;
-                // Columns are contiguous: the gradient is written in place.
-                net.gradient(&act, k, &mut delta, jt.col_as_slice_mut(col));
-                e[(col, 0)] = d.t[r * no + k] - act[n - no + k];
+        // Jacobian of the outputs and the errors, rows shared out over the
+        // threads (each column is computed alone: the same bits either way).
+        let per = d.train.len().div_ceil(threads);
+        let net_ref = &*net;
+        std::thread::scope(|s| {
+            for ((rows, jt_part), e_part) in d
+                .train
+                .chunks(per)
+                .zip(jt.chunks_mut(per * no * np))
+                .zip(e.chunks_mut(per * no))
+            {
+                s.spawn(move || {
+                    let mut act = vec![0.0; n];
+                    let mut delta = vec![0.0; n];
+                    for (c, &r) in rows.iter().enumerate() {
+                        net_ref.forward(&d.x[r * ni..(r + 1) * ni], &mut act);
+                        for k in 0..no {
+                            let col = c * no + k;
+                            net_ref.gradient(
+                                &act,
+                                k,
+                                &mut delta,
+                                &mut jt_part[col * np..(col + 1) * np],
+                            );
+                            e_part[col] = d.t[r * no + k] - act[n - no + k];
+                        }
+                    }
+                });
             }
-        }
+        });
+        let jt_m = faer::MatRef::from_column_major_slice(&jt, np, m);
+        let e_m = faer::MatRef::from_column_major_slice(&e, m, 1);
         let t0 = std::time::Instant::now();
-        faer::linalg::matmul::matmul(&mut jtj, Accum::Replace, &jt, jt.transpose(), 1.0, par);
+        faer::linalg::matmul::matmul(&mut jtj, Accum::Replace, jt_m, jt_m.transpose(), 1.0, par);
         secs += t0.elapsed().as_secs_f64();
         flops += 2.0 * (np * np) as f64 * m as f64;
-        faer::linalg::matmul::matmul(&mut g, Accum::Replace, &jt, &e, 1.0, par);
+        faer::linalg::matmul::matmul(&mut g, Accum::Replace, jt_m, e_m, 1.0, par);
         let gnorm = 2.0 * (0..np).map(|i| g[(i, 0)] * g[(i, 0)]).sum::<f64>().sqrt() / q;
         if gnorm < p.min_grad {
             break Stop::MinGradient;
