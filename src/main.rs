@@ -39,6 +39,46 @@ enum UnitArg {
     Rad,
 }
 
+/// Trials for the estimators: pairs of joint angles and gait events.
+#[derive(clap::Args)]
+struct TrialArgs {
+    /// Joint angles CSV (EUROBENCH jointAngles); repeat, one per trial
+    /// (for `cv`, one per subject), in the order of --events.
+    #[arg(long, required = true)]
+    angles: Vec<PathBuf>,
+    /// Gait events YAML of the same trial; φ comes from them.
+    #[arg(long, required = true)]
+    events: Vec<PathBuf>,
+    /// Columns of the six sagittal angles, `input=column` pairs, e.g.
+    /// `l_hip=l_hip_x,l_knee=l_knee_x` (inputs: l_hip, l_knee, l_ankle,
+    /// r_hip, r_knee, r_ankle; default the standardized `*_y` names).
+    #[arg(long, default_value = "")]
+    columns: String,
+    /// Interpolate the angles onto this rate first, Hz.
+    #[arg(long)]
+    resample: Option<f64>,
+}
+
+impl TrialArgs {
+    /// Each trial loaded, with its angles file.
+    fn load(&self) -> anyhow::Result<Vec<(PathBuf, exobench::estimate::data::Loaded)>> {
+        use exobench::estimate::data;
+        if self.angles.len() != self.events.len() {
+            bail!(
+                "{} --angles but {} --events: give one events file per angles file",
+                self.angles.len(),
+                self.events.len()
+            );
+        }
+        let map = data::ColumnMap::parse(&self.columns)?;
+        self.angles
+            .iter()
+            .zip(&self.events)
+            .map(|(a, e)| Ok((a.clone(), data::load(a, e, &map, self.resample)?)))
+            .collect()
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Compute one PI, EUROBENCH style: inputs first, the output folder last;
@@ -102,21 +142,8 @@ enum Command {
     /// Cross-validate a phase estimator on one trial's joint angles and gait
     /// events (any lab's EUROBENCH pair): K contiguous folds of equal duration.
     Cv {
-        /// Joint angles CSV (EUROBENCH jointAngles); repeat for more
-        /// subjects (one trial each), in the order of --events.
-        #[arg(long, required = true)]
-        angles: Vec<PathBuf>,
-        /// Gait events YAML of the same trial; φ comes from them.
-        #[arg(long, required = true)]
-        events: Vec<PathBuf>,
-        /// Columns of the six sagittal angles, `input=column` pairs, e.g.
-        /// `l_hip=l_hip_x,l_knee=l_knee_x` (inputs: l_hip, l_knee, l_ankle,
-        /// r_hip, r_knee, r_ankle; default the standardized `*_y` names).
-        #[arg(long, default_value = "")]
-        columns: String,
-        /// Interpolate the angles onto this rate first, Hz.
-        #[arg(long)]
-        resample: Option<f64>,
+        #[command(flatten)]
+        trials: TrialArgs,
         /// Which estimator.
         #[arg(long, value_enum)]
         estimator: exobench::estimate::Kind,
@@ -133,18 +160,8 @@ enum Command {
     /// Train a phase estimator on one or more trials (pairs of joint angles
     /// and gait events) and write a model file (JSON) the driver can load.
     Train {
-        /// Joint angles CSV; repeat, one per trial.
-        #[arg(long, required = true)]
-        angles: Vec<PathBuf>,
-        /// Gait events YAML; repeat, in the same order as --angles.
-        #[arg(long, required = true)]
-        events: Vec<PathBuf>,
-        /// Columns of the six sagittal angles (as for `cv`).
-        #[arg(long, default_value = "")]
-        columns: String,
-        /// Interpolate the angles onto this rate first, Hz.
-        #[arg(long)]
-        resample: Option<f64>,
+        #[command(flatten)]
+        trials: TrialArgs,
         /// Which estimator.
         #[arg(long, value_enum)]
         estimator: exobench::estimate::Kind,
@@ -256,31 +273,19 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Cv {
-            angles,
-            events,
-            columns,
-            resample,
+            trials,
             estimator,
             folds,
             seed,
             json,
         } => {
-            use exobench::estimate::{cv, data, AnyParams};
-            if angles.len() != events.len() {
-                bail!(
-                    "{} --angles but {} --events: give one events file per angles file",
-                    angles.len(),
-                    events.len()
-                );
-            }
-            let map = data::ColumnMap::parse(&columns)?;
+            use exobench::estimate::{cv, AnyParams};
             let params = AnyParams::defaults(estimator, seed);
             let mut reports = Vec::new();
-            for (a, e) in angles.iter().zip(&events) {
-                let loaded = data::load(a, e, &map, resample)?;
+            for (a, loaded) in trials.load()? {
                 let r = cv::cross_validate(&params, &loaded.data, folds)?;
                 if !json {
-                    print_cv(&r, a, loaded.unlabelled, folds);
+                    print_cv(&r, &a, loaded.unlabelled, folds);
                 }
                 reports.push(r);
             }
@@ -306,26 +311,15 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Train {
-            angles,
-            events,
-            columns,
-            resample,
+            trials,
             estimator,
             seed,
             out,
         } => {
             use exobench::estimate::{cv::Scores, data, file::ModelFile, AnyParams, Dataset};
-            if angles.len() != events.len() {
-                bail!(
-                    "{} --angles but {} --events: give one events file per angles file",
-                    angles.len(),
-                    events.len()
-                );
-            }
-            let map = data::ColumnMap::parse(&columns)?;
+            let map = data::ColumnMap::parse(&trials.columns)?;
             let mut all = Dataset::default();
-            for (a, e) in angles.iter().zip(&events) {
-                let l = data::load(a, e, &map, resample)?;
+            for (_, l) in trials.load()? {
                 all.rate_hz = l.data.rate_hz;
                 all.x.extend(l.data.x);
                 all.y.extend(l.data.y);
@@ -334,9 +328,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let start = std::time::Instant::now();
             let model = params.fit(&all)?;
             let s = Scores::of(&model, &all);
-            let trained_on = angles
+            let trained_on = trials
+                .angles
                 .iter()
-                .chain(&events)
+                .chain(&trials.events)
                 .map(|p| p.display().to_string())
                 .collect();
             ModelFile::new(params, model, map.0.to_vec(), trained_on).write(&out)?;
