@@ -4,7 +4,8 @@
 //! solver="lbfgs")` on the same folds (`benches/estimate_sklearn.py`, needs
 //! `pip install scikit-learn`), on a real trial from `../shared/data`
 //! resampled to 100 Hz and on a virtual subject's calibration trial. Also
-//! the GFLOP/s reached forming JᵀJ and the time of one prediction.
+//! the GFLOP/s reached forming JᵀJ and the time of one prediction
+//! (`cargo bench --bench estimate -- predict` measures only that).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -89,7 +90,9 @@ fn main() {
         None => eprintln!("skipped the virtual calibration trial"),
     }
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    for (name, data) in &sets {
+    // cargo passes `--bench`; a plain `predict` skips the training runs.
+    let only_predict = std::env::args().skip(1).any(|a| a == "predict");
+    for (name, data) in sets.iter().filter(|_| !only_predict) {
         println!("== {name}: {} samples, 5 contiguous folds ==", data.len());
         let mut files = Vec::new();
         let p = MlpParams::default();
@@ -162,14 +165,23 @@ fn main() {
     // Inference.
     if let Some((_, data)) = sets.last() {
         let m = AnyParams::defaults(Kind::Mlp, 1).fit(data).expect("fit");
-        let n = 2_000_000;
-        let t0 = Instant::now();
+        // Rounds, so a busy moment of the machine shows as spread.
+        let n = 400_000;
         let mut acc = 0.0;
-        for i in 0..n {
-            acc += m.predict(&data.x[i % data.len()]);
-        }
-        let ns = t0.elapsed().as_secs_f64() * 1e9 / n as f64;
-        println!("MLP prediction: {ns:.0} ns per sample (checksum {acc:.3})");
+        let mut ns: Vec<f64> = (0..9)
+            .map(|_| {
+                let t0 = Instant::now();
+                for i in 0..n {
+                    acc += m.predict(&data.x[i % data.len()]);
+                }
+                t0.elapsed().as_secs_f64() * 1e9 / n as f64
+            })
+            .collect();
+        ns.sort_by(f64::total_cmp);
+        println!(
+            "MLP prediction: {:.0} ns per sample (median of 9 rounds of {n}; fastest {:.0}, slowest {:.0}; checksum {acc:.3})",
+            ns[4], ns[0], ns[8]
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

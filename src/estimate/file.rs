@@ -7,7 +7,8 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Place, Result};
-use crate::estimate::{AnyModel, AnyParams};
+use crate::estimate::net::Net;
+use crate::estimate::{AnyModel, AnyParams, INPUTS};
 use crate::format::atomic::write_atomic;
 
 /// The `format` key of every model file.
@@ -86,13 +87,66 @@ impl ModelFile {
                 format!("this exobench reads model files of version {VERSION}"),
             ));
         }
-        serde_json::from_str(&text).map_err(|e| {
+        let file: ModelFile = serde_json::from_str(&text).map_err(|e| {
             Error::content(
                 path,
                 Place::LineColumn(e.line() as u64, e.column() as u64),
                 "",
                 e.to_string(),
             )
-        })
+        })?;
+        file.check()
+            .map_err(|(field, msg)| Error::in_field(path, field, msg))?;
+        Ok(file)
+    }
+
+    /// The network's shape against its weights and scaling, so a file
+    /// edited by hand fails here, not in the driver's tick.
+    fn check(&self) -> std::result::Result<(), (&'static str, String)> {
+        let (sn, outputs) = match &self.model {
+            AnyModel::Linear(m) => {
+                if m.w.iter().chain([&m.b]).all(|v| v.is_finite()) {
+                    return Ok(());
+                }
+                return Err(("model.w", "weights must be finite".into()));
+            }
+            AnyModel::Mlp(m) => (&m.0, 1),
+            AnyModel::MlpClass(m) => (&m.0, 3),
+        };
+        let sizes = &sn.net.sizes;
+        if sizes.len() < 2 || sizes[0] != INPUTS || sizes[sizes.len() - 1] != outputs {
+            return Err((
+                "model.net.sizes",
+                format!("{sizes:?}: expected {INPUTS} inputs first and {outputs} outputs last"),
+            ));
+        }
+        if sizes.contains(&0) || sizes.len() > 14 {
+            return Err((
+                "model.net.sizes",
+                format!("{sizes:?}: 1 to 12 hidden layers, none empty"),
+            ));
+        }
+        if sn.net.w.len() != Net::count(sizes) {
+            return Err((
+                "model.net.w",
+                format!(
+                    "{} weights for sizes {sizes:?}, which have {}",
+                    sn.net.w.len(),
+                    Net::count(sizes)
+                ),
+            ));
+        }
+        if !sn.net.w.iter().all(|v| v.is_finite()) {
+            return Err(("model.net.w", "weights must be finite".into()));
+        }
+        for (field, mm, dim) in [
+            ("model.input", &sn.input, INPUTS),
+            ("model.target", &sn.target, outputs),
+        ] {
+            if mm.xmin.len() != dim || mm.xmax.len() != dim {
+                return Err((field, format!("expected {dim} ranges")));
+            }
+        }
+        Ok(())
     }
 }

@@ -11,7 +11,9 @@
 //! - [`MlpParams`]: the 6-8-6-3-1 regression network, trained with LM;
 //! - [`ClassifierParams`]: the same hidden layers with 3 outputs (left
 //!   single, double, right single stance) on one-hot targets, trained with
-//!   LM as the reference did.
+//!   LM as the reference did, or (`output: softmax`, `--estimator
+//!   mlp-softmax`) with softmax and cross-entropy by scaled conjugate
+//!   gradient ([`scg`]), as Matlab's `patternnet`.
 //!
 //! A regression's φ̂ is classified by the threshold θ = 0.1 ([`classify`]);
 //! the classifier's class is mapped back to φ ∈ {−1, 0, 1} for its RMSE.
@@ -22,6 +24,7 @@ pub mod file;
 pub mod net;
 pub mod online;
 pub mod scale;
+pub mod scg;
 
 use faer::linalg::solvers::SolveLstsq;
 use faer::{Mat, Par};
@@ -32,6 +35,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use net::{LmData, LmParams, Net, TrainReport};
 use scale::MinMax;
+use scg::ScgParams;
 
 /// Joint angles per sample: l_hip, l_knee, l_ankle, r_hip, r_knee, r_ankle.
 pub const INPUTS: usize = 6;
@@ -343,11 +347,14 @@ impl ScaledNet {
         k
     }
 
+    /// Trains on `targets` (`outputs` per sample): LM on scaled targets, or
+    /// with `softmax` SCG on cross-entropy (one-hot targets, unscaled).
     fn train(
         p: &MlpParams,
         data: &Dataset,
         targets: &[f64],
         outputs: usize,
+        softmax: Option<&ScgParams>,
     ) -> Result<(ScaledNet, net::Timing)> {
         if p.hidden.is_empty() || p.hidden.contains(&0) || p.hidden.len() > 12 {
             return Err(Error::Usage(format!(
@@ -370,10 +377,14 @@ impl ScaledNet {
             )));
         }
         let input = MinMax::fit(INPUTS, tr.iter().map(|&i| &data.x[i][..]));
-        let target = MinMax::fit(
-            outputs,
-            tr.iter().map(|&i| &targets[i * outputs..(i + 1) * outputs]),
-        );
+        let target = if softmax.is_some() {
+            MinMax::identity(outputs)
+        } else {
+            MinMax::fit(
+                outputs,
+                tr.iter().map(|&i| &targets[i * outputs..(i + 1) * outputs]),
+            )
+        };
         let xs: Vec<f64> = data
             .x
             .iter()
@@ -395,7 +406,10 @@ impl ScaledNet {
             train: &tr,
             val: &va,
         };
-        let (report, timing) = net::train_lm(&mut net, &d, &p.lm, par);
+        let (report, timing) = match softmax {
+            None => net::train_lm(&mut net, &d, &p.lm, par),
+            Some(scg) => scg::train_scg(&mut net, &d, scg, net::threads_of(par)),
+        };
         let test_mse = if te.is_empty() {
             None
         } else {
@@ -404,8 +418,12 @@ impl ScaledNet {
             let mut s = 0.0;
             for &r in &te {
                 net.forward(&xs[r * INPUTS..(r + 1) * INPUTS], &mut act);
+                let out = &mut act[nn - outputs..];
+                if softmax.is_some() {
+                    scg::softmax(out);
+                }
                 for k in 0..outputs {
-                    let e = ts[r * outputs + k] - act[nn - outputs + k];
+                    let e = ts[r * outputs + k] - out[k];
                     s += e * e;
                 }
             }
@@ -437,7 +455,7 @@ impl MlpParams {
     /// [`Estimator::fit`], with where the time went.
     pub fn fit_timed(&self, data: &Dataset) -> Result<(MlpModel, net::Timing)> {
         data.check("MLP regression", 20)?;
-        ScaledNet::train(self, data, &data.y, 1).map(|(n, t)| (MlpModel(n), t))
+        ScaledNet::train(self, data, &data.y, 1, None).map(|(n, t)| (MlpModel(n), t))
     }
 }
 
@@ -456,12 +474,30 @@ impl PhaseModel for MlpModel {
     }
 }
 
+/// How the classifier's outputs are trained.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClassOutput {
+    /// Linear outputs fitted to one-hot targets (scaled to [−1, 1]) by LM:
+    /// the reference's classifier, the default.
+    #[default]
+    OneHotLm,
+    /// Softmax outputs and cross-entropy, by scaled conjugate gradient:
+    /// Matlab `patternnet`'s choice.
+    Softmax,
+}
+
 /// MLP classifier settings: the regression's, with 3 outputs.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ClassifierParams {
-    /// Network and training settings (3 outputs are added to `hidden`).
+    /// Network, division and LM settings (3 outputs are added to `hidden`).
     pub mlp: MlpParams,
+    /// One-hot targets by LM (default) or softmax with cross-entropy.
+    pub output: ClassOutput,
+    /// Scaled conjugate gradient settings, for `output: softmax`
+    /// (Matlab's `trainscg` defaults).
+    pub scg: ScgParams,
 }
 
 /// The trained classifier: outputs scored per class (left single, double,
@@ -489,7 +525,8 @@ impl Estimator for ClassifierParams {
                 )));
             }
         }
-        ScaledNet::train(&self.mlp, data, &t, 3).map(|(n, _)| ClassifierModel(n))
+        let softmax = (self.output == ClassOutput::Softmax).then_some(&self.scg);
+        ScaledNet::train(&self.mlp, data, &t, 3, softmax).map(|(n, _)| ClassifierModel(n))
     }
 }
 
@@ -518,8 +555,10 @@ pub enum Kind {
     Linear,
     /// MLP regression 6-8-6-3-1.
     Mlp,
-    /// MLP classifier 6-8-6-3-3.
+    /// MLP classifier 6-8-6-3-3 on one-hot targets by LM.
     MlpClass,
+    /// The same classifier with softmax and cross-entropy by SCG.
+    MlpSoftmax,
 }
 
 impl Kind {
@@ -529,6 +568,7 @@ impl Kind {
             Kind::Linear => "linear",
             Kind::Mlp => "mlp",
             Kind::MlpClass => "mlp-class",
+            Kind::MlpSoftmax => "mlp-softmax",
         }
     }
 }
@@ -554,11 +594,17 @@ impl AnyParams {
                 seed,
                 ..MlpParams::default()
             }),
-            Kind::MlpClass => AnyParams::MlpClass(ClassifierParams {
+            Kind::MlpClass | Kind::MlpSoftmax => AnyParams::MlpClass(ClassifierParams {
                 mlp: MlpParams {
                     seed,
                     ..MlpParams::default()
                 },
+                output: if kind == Kind::MlpSoftmax {
+                    ClassOutput::Softmax
+                } else {
+                    ClassOutput::OneHotLm
+                },
+                scg: ScgParams::default(),
             }),
         }
     }
@@ -568,7 +614,10 @@ impl AnyParams {
         match self {
             AnyParams::Linear(_) => Kind::Linear,
             AnyParams::Mlp(_) => Kind::Mlp,
-            AnyParams::MlpClass(_) => Kind::MlpClass,
+            AnyParams::MlpClass(p) => match p.output {
+                ClassOutput::OneHotLm => Kind::MlpClass,
+                ClassOutput::Softmax => Kind::MlpSoftmax,
+            },
         }
     }
 

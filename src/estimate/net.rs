@@ -12,12 +12,84 @@ use faer::{Accum, Mat, Par, Side};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-/// tanh as Matlab's `tansig` computes it, 2 / (1 + e^(−2z)) − 1: the same
-/// function, and several times faster than `f64::tanh`, which dominated a
-/// prediction's time.
+/// tanh, as (e^(2z) − 1) / (e^(2z) + 1) with [`exp`] below: within a few
+/// units in the last place of `f64::tanh` in absolute terms (as Matlab's
+/// `tansig`, 2 / (1 + e^(−2z)) − 1), and, being plain arithmetic without a
+/// library call, several times faster over a layer and the same bits on
+/// every machine.
 #[inline]
 pub fn tansig(z: f64) -> f64 {
-    2.0 / (1.0 + (-2.0 * z).exp()) - 1.0
+    // tanh(±19.1) rounds to ±1; the clamp keeps e^(2z) finite.
+    let t = exp(2.0 * z.clamp(-20.0, 20.0));
+    (t - 1.0) / (t + 1.0)
+}
+
+/// e^x for |x| ≤ 700, by x = k·ln 2 + r, |r| ≤ ln 2 / 2, and the Taylor
+/// polynomial of degree 12 in r (truncation below 2e-16 relative); 2^k from
+/// its bits. Only multiplications and additions (no fused ones), so it
+/// compiles to vector code over a layer and gives the same result
+/// everywhere, unlike the platform's `exp`.
+#[inline]
+pub fn exp(x: f64) -> f64 {
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    // ln 2 in two parts: k·LN2_HI is exact for |k| < 2^11.
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    // 1.5·2^52: adding it rounds to an integer held in the low bits.
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let m = x * LOG2E + SHIFT;
+    let k = m - SHIFT;
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    let ki = m.to_bits().wrapping_sub(SHIFT.to_bits()) as i64;
+    // Estrin's scheme: the same polynomial in a shallow tree instead of
+    // Horner's chain of twelve dependent steps (a layer's tanh are latency
+    // bound).
+    const C: [f64; 13] = [
+        1.0,
+        1.0,
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5040.0,
+        1.0 / 40320.0,
+        1.0 / 362_880.0,
+        1.0 / 3_628_800.0,
+        1.0 / 39_916_800.0,
+        1.0 / 479_001_600.0,
+    ];
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let a = (C[0] + C[1] * r) + r2 * (C[2] + C[3] * r);
+    let b = (C[4] + C[5] * r) + r2 * (C[6] + C[7] * r);
+    let c = (C[8] + C[9] * r) + r2 * (C[10] + C[11] * r) + r4 * C[12];
+    let p = a + r4 * b + r8 * c;
+    p * f64::from_bits(((ki + 1023) as u64) << 52)
+}
+
+/// One layer of fixed sizes: bias plus weights times inputs, summed in the
+/// order [`Net::forward`] sums them, then tanh if `tanh`.
+#[inline(always)]
+fn dense<const NI: usize, const NO: usize>(w: &[f64], prev: &[f64; NI], tanh: bool) -> [f64; NO] {
+    let (wm, b) = w.split_at(NO * NI);
+    let mut z = [0.0; NO];
+    for ((z, row), b) in z.iter_mut().zip(wm.chunks_exact(NI)).zip(b) {
+        *z = row.iter().zip(prev).fold(*b, |s, (w, a)| s + w * a);
+    }
+    if tanh {
+        tansig_all(&mut z);
+    }
+    z
+}
+
+/// [`tansig`] over a layer's net inputs, in place.
+#[inline]
+fn tansig_all(z: &mut [f64]) {
+    for v in z {
+        *v = tansig(*v);
+    }
 }
 
 /// Layer sizes and weights.
@@ -56,6 +128,13 @@ impl Net {
     /// Forward pass: `act` (length [`Net::neurons`]) receives every layer's
     /// activations, inputs first; the outputs are its last entries.
     pub fn forward(&self, x: &[f64], act: &mut [f64]) {
+        // The reference's shapes, with sizes known to the compiler: about a
+        // third faster, the same bits (the same operations in the same order).
+        match self.sizes[..] {
+            [6, 8, 6, 3, 1] => return self.forward_reference::<1>(x, act),
+            [6, 8, 6, 3, 3] => return self.forward_reference::<3>(x, act),
+            _ => {}
+        }
         let n0 = self.sizes[0];
         act[..n0].copy_from_slice(&x[..n0]);
         let (mut wo, mut ao) = (0usize, 0usize);
@@ -65,13 +144,14 @@ impl Net {
             let (prev, next) = act[ao..].split_at_mut(ni);
             let wl = &self.w[wo..wo + no * ni];
             let bl = &self.w[wo + no * ni..wo + no * (ni + 1)];
-            for i in 0..no {
-                let row = &wl[i * ni..(i + 1) * ni];
-                let mut z = bl[i];
-                for j in 0..ni {
-                    z += row[j] * prev[j];
-                }
-                next[i] = if l == last { z } else { tansig(z) };
+            let next = &mut next[..no];
+            for ((z, row), b) in next.iter_mut().zip(wl.chunks_exact(ni)).zip(bl) {
+                *z = row.iter().zip(prev.iter()).fold(*b, |s, (w, a)| s + w * a);
+            }
+            // All of the layer's net inputs first, then tanh over them at
+            // once: independent, so they run side by side.
+            if l != last {
+                tansig_all(next);
             }
             wo += no * (ni + 1);
             ao += ni;
@@ -81,6 +161,12 @@ impl Net {
     /// The outputs for one input, without allocating for nets of up to 64
     /// neurons.
     pub fn eval(&self, x: &[f64], out: &mut [f64]) {
+        // The reference's shapes without keeping the hidden activations.
+        match self.sizes[..] {
+            [6, 8, 6, 3, 1] => return self.eval_reference::<1>(x, out),
+            [6, 8, 6, 3, 3] => return self.eval_reference::<3>(x, out),
+            _ => {}
+        }
         let n = self.neurons();
         let k = self.outputs();
         if n <= STACK {
@@ -94,9 +180,61 @@ impl Net {
         }
     }
 
+    /// The layers of 6-8-6-3-K, sizes known to the compiler.
+    #[inline(always)]
+    fn reference<const K: usize>(&self, x: &[f64; 6]) -> ([f64; 8], [f64; 6], [f64; 3], [f64; K]) {
+        let (w1, w) = self.w.split_at(8 * 7);
+        let (w2, w) = w.split_at(6 * 9);
+        let (w3, w4) = w.split_at(3 * 7);
+        let h1 = dense::<6, 8>(w1, x, true);
+        let h2 = dense::<8, 6>(w2, &h1, true);
+        let h3 = dense::<6, 3>(w3, &h2, true);
+        let o = dense::<3, K>(w4, &h3, false);
+        (h1, h2, h3, o)
+    }
+
+    /// [`Net::eval`] for 6-8-6-3-K.
+    #[inline(never)]
+    fn eval_reference<const K: usize>(&self, x: &[f64], out: &mut [f64]) {
+        let x: &[f64; 6] = x[..6].try_into().expect("6 inputs");
+        out[..K].copy_from_slice(&self.reference::<K>(x).3);
+    }
+
+    /// [`Net::forward`] for 6-8-6-3-K.
+    fn forward_reference<const K: usize>(&self, x: &[f64], act: &mut [f64]) {
+        let x: &[f64; 6] = x[..6].try_into().expect("6 inputs");
+        let (h1, h2, h3, o) = self.reference::<K>(x);
+        let (a0, a) = act.split_at_mut(6);
+        let (a1, a) = a.split_at_mut(8);
+        let (a2, a) = a.split_at_mut(6);
+        let (a3, a4) = a.split_at_mut(3);
+        a0.copy_from_slice(x);
+        a1.copy_from_slice(&h1);
+        a2.copy_from_slice(&h2);
+        a3.copy_from_slice(&h3);
+        a4[..K].copy_from_slice(&o);
+    }
+
     /// Gradient of output `k` with respect to every weight, from the
     /// activations of a forward pass; `delta` is scratch of [`Net::neurons`].
     pub fn gradient(&self, act: &[f64], k: usize, delta: &mut [f64], grad: &mut [f64]) {
+        let out = self.neurons() - self.outputs();
+        delta[out..out + self.outputs()].fill(0.0);
+        delta[out + k] = 1.0; // linear output layer
+        self.backprop(act, delta, grad);
+    }
+
+    /// Gradient of `Σₖ doutₖ · outputₖ` with respect to every weight, where
+    /// `dout` is the derivative of a loss by the (linear) outputs: what a
+    /// loss other than squared error (cross-entropy) needs.
+    pub fn gradient_of(&self, act: &[f64], dout: &[f64], delta: &mut [f64], grad: &mut [f64]) {
+        let out = self.neurons() - self.outputs();
+        delta[out..out + self.outputs()].copy_from_slice(&dout[..self.outputs()]);
+        self.backprop(act, delta, grad);
+    }
+
+    /// Backpropagation from the output deltas already in `delta`.
+    fn backprop(&self, act: &[f64], delta: &mut [f64], grad: &mut [f64]) {
         let layers = self.sizes.len() - 1;
         // Offsets of each layer's activations and weights.
         let mut a_off = [0usize; 16];
@@ -105,9 +243,6 @@ impl Net {
             a_off[l + 1] = a_off[l] + self.sizes[l];
             w_off[l + 1] = w_off[l] + self.sizes[l + 1] * (self.sizes[l] + 1);
         }
-        let out = a_off[layers];
-        delta[out..out + self.outputs()].fill(0.0);
-        delta[out + k] = 1.0; // linear output layer
         for l in (0..layers).rev() {
             let (ni, no) = (self.sizes[l], self.sizes[l + 1]);
             let prev = &act[a_off[l]..a_off[l] + ni];
@@ -247,6 +382,13 @@ pub struct TrainReport {
     pub train_mse: f64,
     /// The same on the validation samples (none without validation samples).
     pub val_mse: Option<f64>,
+    /// Mean cross-entropy per training sample, for a softmax classifier
+    /// (its `train_mse` is that of the class probabilities).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub train_ce: Option<f64>,
+    /// The same on the validation samples.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub val_ce: Option<f64>,
 }
 
 /// Where a training run's time went (not part of the report, which is
@@ -274,48 +416,119 @@ pub struct LmData<'a> {
     pub val: &'a [usize],
 }
 
+/// Rows per block of a sum over samples: sums are formed per block and the
+/// block sums added in order, so the bits do not depend on the thread count.
+const BLOCK: usize = 512;
+
+/// `f` over the blocks of `rows` on up to `threads` threads, the results in
+/// block order.
+pub(crate) fn per_block<T: Send>(
+    rows: &[usize],
+    threads: usize,
+    f: impl Fn(&[usize]) -> T + Sync,
+) -> Vec<T> {
+    per_block_into(rows, threads, &mut [], 0, |r, _| f(r))
+}
+
+/// [`per_block`], each block also given its share of `out` (`stride`
+/// values per row; none when `stride` is 0).
+fn per_block_into<T: Send>(
+    rows: &[usize],
+    threads: usize,
+    out: &mut [f64],
+    stride: usize,
+    f: impl Fn(&[usize], &mut [f64]) -> T + Sync,
+) -> Vec<T> {
+    let mut blocks: Vec<(&[usize], &mut [f64])> = Vec::new();
+    let mut rest = out;
+    for b in rows.chunks(BLOCK) {
+        let (mine, tail) = std::mem::take(&mut rest).split_at_mut(b.len() * stride);
+        blocks.push((b, mine));
+        rest = tail;
+    }
+    if threads <= 1 || blocks.len() <= 1 {
+        return blocks.into_iter().map(|(b, o)| f(b, o)).collect();
+    }
+    let per = blocks.len().div_ceil(threads);
+    let f = &f;
+    std::thread::scope(|s| {
+        let handles: Vec<_> = blocks
+            .chunks_mut(per)
+            .map(|bs| s.spawn(move || bs.iter_mut().map(|(b, o)| f(b, o)).collect::<Vec<T>>()))
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("a training worker panicked"))
+            .collect()
+    })
+}
+
+/// Threads of a faer parallelism setting.
+pub(crate) fn threads_of(par: Par) -> usize {
+    match par {
+        Par::Seq => 1,
+        Par::Rayon(n) => n.get(),
+    }
+}
+
 /// Sum of squared errors over `rows`.
-fn sse(net: &Net, d: &LmData<'_>, rows: &[usize], act: &mut [f64]) -> f64 {
+fn sse(net: &Net, d: &LmData<'_>, rows: &[usize], threads: usize) -> f64 {
+    sse_keep(net, d, rows, threads, &mut [])
+}
+
+/// [`sse`], keeping every row's activations in `acts` ([`Net::neurons`]
+/// per row) unless it is empty: the next Jacobian needs them.
+fn sse_keep(net: &Net, d: &LmData<'_>, rows: &[usize], threads: usize, acts: &mut [f64]) -> f64 {
     let (ni, no) = (net.inputs(), net.outputs());
     let n = net.neurons();
-    let mut s = 0.0;
-    for &r in rows {
-        net.forward(&d.x[r * ni..(r + 1) * ni], act);
-        for k in 0..no {
-            let e = d.t[r * no + k] - act[n - no + k];
-            s += e * e;
+    let stride = if acts.is_empty() { 0 } else { n };
+    per_block_into(rows, threads, acts, stride, |rows, out| {
+        let mut scratch = vec![0.0; if stride == 0 { n } else { 0 }];
+        let mut s = 0.0;
+        for (c, &r) in rows.iter().enumerate() {
+            let act = if stride == 0 {
+                &mut scratch[..]
+            } else {
+                &mut out[c * n..(c + 1) * n]
+            };
+            net.forward(&d.x[r * ni..(r + 1) * ni], act);
+            for k in 0..no {
+                let e = d.t[r * no + k] - act[n - no + k];
+                s += e * e;
+            }
         }
-    }
-    s
+        s
+    })
+    .iter()
+    .sum()
 }
 
 /// Trains `net` in place with Levenberg–Marquardt (see [`LmParams`]); the
 /// error is the mean squared error over all outputs of the training rows.
 pub fn train_lm(net: &mut Net, d: &LmData<'_>, p: &LmParams, par: Par) -> (TrainReport, Timing) {
     let start = std::time::Instant::now();
-    let (ni, no) = (net.inputs(), net.outputs());
+    let no = net.outputs();
     let n = net.neurons();
     let np = net.w.len();
     let m = d.train.len() * no;
-    let mut act = vec![0.0; n];
     // Jᵀ: one column per (row, output), so each gradient is contiguous;
     // a plain buffer, so the columns can be filled on several threads.
     let mut jt = vec![0.0; np * m];
     let mut e = vec![0.0; m];
-    let threads = match par {
-        Par::Seq => 1,
-        Par::Rayon(n) => n.get(),
-    }
-    .clamp(1, d.train.len().max(1));
+    let threads = threads_of(par).clamp(1, d.train.len().max(1));
     let mut jtj = Mat::<f64>::zeros(np, np);
     let mut g = Mat::<f64>::zeros(np, 1);
     let q = m.max(1) as f64;
     let qv = (d.val.len() * no).max(1) as f64;
     let mut mu = p.mu;
-    let mut perf = sse(net, d, d.train, &mut act) / q;
+    // Activations of the training rows under the current weights, and
+    // under the trial weights: an accepted trial's are the next Jacobian's.
+    let mut acts = vec![0.0; d.train.len() * n];
+    let mut acts_trial = acts.clone();
+    let mut perf = sse_keep(net, d, d.train, threads, &mut acts) / q;
     let has_val = !d.val.is_empty();
     let mut best_v = if has_val {
-        sse(net, d, d.val, &mut act) / qv
+        sse(net, d, d.val, threads) / qv
     } else {
         f64::NAN
     };
@@ -336,21 +549,21 @@ pub fn train_lm(net: &mut Net, d: &LmData<'_>, p: &LmParams, par: Par) -> (Train
         let per = d.train.len().div_ceil(threads);
         let net_ref = &*net;
         std::thread::scope(|s| {
-            for ((rows, jt_part), e_part) in d
+            for (((rows, jt_part), e_part), act_part) in d
                 .train
                 .chunks(per)
                 .zip(jt.chunks_mut(per * no * np))
                 .zip(e.chunks_mut(per * no))
+                .zip(acts.chunks(per * n))
             {
                 s.spawn(move || {
-                    let mut act = vec![0.0; n];
                     let mut delta = vec![0.0; n];
                     for (c, &r) in rows.iter().enumerate() {
-                        net_ref.forward(&d.x[r * ni..(r + 1) * ni], &mut act);
+                        let act = &act_part[c * n..(c + 1) * n];
                         for k in 0..no {
                             let col = c * no + k;
                             net_ref.gradient(
-                                &act,
+                                act,
                                 k,
                                 &mut delta,
                                 &mut jt_part[col * np..(col + 1) * np],
@@ -383,9 +596,10 @@ pub fn train_lm(net: &mut Net, d: &LmData<'_>, p: &LmParams, par: Par) -> (Train
                 for i in 0..np {
                     trial.w[i] = net.w[i] + dx[(i, 0)];
                 }
-                let perf2 = sse(&trial, d, d.train, &mut act) / q;
+                let perf2 = sse_keep(&trial, d, d.train, threads, &mut acts_trial) / q;
                 if perf2.is_finite() && perf2 < perf {
                     std::mem::swap(&mut net.w, &mut trial.w);
+                    std::mem::swap(&mut acts, &mut acts_trial);
                     perf = perf2;
                     mu = (mu * p.mu_dec).max(1e-20);
                     stepped = true;
@@ -399,7 +613,7 @@ pub fn train_lm(net: &mut Net, d: &LmData<'_>, p: &LmParams, par: Par) -> (Train
             break Stop::MuMax;
         }
         if has_val {
-            let v = sse(net, d, d.val, &mut act) / qv;
+            let v = sse(net, d, d.val, threads) / qv;
             if v < best_v {
                 best_v = v;
                 best_w.copy_from_slice(&net.w);
@@ -419,8 +633,10 @@ pub fn train_lm(net: &mut Net, d: &LmData<'_>, p: &LmParams, par: Par) -> (Train
     let report = TrainReport {
         epochs: epoch,
         stop,
-        train_mse: sse(net, d, d.train, &mut act) / q,
-        val_mse: has_val.then(|| sse(net, d, d.val, &mut act) / qv),
+        train_mse: sse(net, d, d.train, threads) / q,
+        val_mse: has_val.then(|| sse(net, d, d.val, threads) / qv),
+        train_ce: None,
+        val_ce: None,
     };
     let timing = Timing {
         jtj_flops: flops,

@@ -29,6 +29,14 @@ impl MinMax {
         m
     }
 
+    /// The identity on `dim` features (every row constant, so passed through).
+    pub fn identity(dim: usize) -> MinMax {
+        MinMax {
+            xmin: vec![0.0; dim],
+            xmax: vec![0.0; dim],
+        }
+    }
+
     fn constant(&self, j: usize) -> bool {
         // NaN ranges count as constant too.
         self.xmax[j].partial_cmp(&self.xmin[j]) != Some(std::cmp::Ordering::Greater)

@@ -228,4 +228,14 @@ fn cv_prints_json_and_train_writes_a_model_file() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("bad.json") && e.contains("format"), "{e}");
+
+    // A weight removed by hand is caught on reading, with the field.
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+    v["model"]["net"]["w"].as_array_mut().unwrap().pop();
+    let cut = write(dir.path(), "cut.json", &v.to_string());
+    let e = exobench::estimate::file::ModelFile::read(&cut)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("cut.json") && e.contains("model.net.w"), "{e}");
 }

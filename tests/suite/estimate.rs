@@ -5,6 +5,7 @@
 use exobench::estimate::cv::{blocks, cross_validate, Scores};
 use exobench::estimate::data::{load, ColumnMap};
 use exobench::estimate::net::{train_lm, LmData, LmParams, Net, Stop};
+use exobench::estimate::scg::{softmax, train_scg, ScgParams};
 use exobench::estimate::{
     classify, AnyModel, AnyParams, Dataset, Division, Kind, PhaseModel, INPUTS, THETA,
 };
@@ -89,7 +90,108 @@ fn jacobian_matches_finite_differences() {
                 );
             }
         }
+        // A weighted sum of the outputs (what a cross-entropy loss needs).
+        let dout: Vec<f64> = (0..net.outputs()).map(|k| 0.5 - k as f64).collect();
+        net.gradient_of(&act, &dout, &mut delta, &mut grad);
+        let mut one = vec![0.0; net.w.len()];
+        for (i, &g) in grad.iter().enumerate() {
+            let mut sum = 0.0;
+            for (k, d) in dout.iter().enumerate() {
+                net.gradient(&act, k, &mut delta, &mut one);
+                sum += d * one[i];
+            }
+            assert!(
+                (sum - g).abs() < 1e-12 * (1.0 + g.abs()),
+                "{sizes:?} weight {i}"
+            );
+        }
     }
+}
+
+#[test]
+fn the_reference_shapes_evaluate_as_the_general_forward_pass() {
+    for sizes in [vec![6, 8, 6, 3, 1], vec![6, 8, 6, 3, 3], vec![6, 5, 2]] {
+        let net = random_net(&sizes, 13);
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let mut act = vec![0.0; net.neurons()];
+        let k = net.outputs();
+        for _ in 0..200 {
+            let x: Vec<f64> = (0..6).map(|_| rng.random_range(-1.5..1.5)).collect();
+            let mut out = vec![0.0; k];
+            net.eval(&x, &mut out);
+            net.forward(&x, &mut act);
+            for j in 0..k {
+                assert_eq!(
+                    out[j].to_bits(),
+                    act[act.len() - k + j].to_bits(),
+                    "{sizes:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn own_exp_and_tanh_match_the_library_functions() {
+    use exobench::estimate::net::{exp, tansig};
+    let (mut worst_exp, mut worst_tanh) = (0f64, 0f64);
+    for i in -140_000..=140_000 {
+        let x = i as f64 * 0.005 + 1e-4;
+        worst_exp = worst_exp.max(((exp(x) - x.exp()) / x.exp()).abs());
+        let z = x / 10.0;
+        worst_tanh = worst_tanh.max((tansig(z) - z.tanh()).abs());
+    }
+    assert!(worst_exp < 1e-15, "exp: relative error {worst_exp:e}");
+    assert!(worst_tanh < 1e-15, "tanh: absolute error {worst_tanh:e}");
+    assert_eq!(tansig(0.0), 0.0);
+    assert_eq!(tansig(1e3), 1.0);
+    assert_eq!(tansig(-1e3), -1.0);
+}
+
+#[test]
+fn scaled_conjugate_gradient_learns_a_teachers_classes() {
+    let sizes = [6, 5, 3];
+    let teacher = random_net(&[6, 5, 3], 21);
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let n = 1500;
+    let x: Vec<f64> = (0..n * 6).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let argmax = |o: &[f64]| (0..3).fold(0, |b, k| if o[k] > o[b] { k } else { b });
+    let mut t = vec![0.0; n * 3];
+    for i in 0..n {
+        let mut o = [0.0; 3];
+        teacher.eval(&x[i * 6..(i + 1) * 6], &mut o);
+        t[i * 3 + argmax(&o)] = 1.0;
+    }
+    let train: Vec<usize> = (0..1200).collect();
+    let val: Vec<usize> = (1200..n).collect();
+    let d = LmData {
+        x: &x,
+        t: &t,
+        train: &train,
+        val: &val,
+    };
+    let mut student = Net::nguyen_widrow(&sizes, &mut ChaCha8Rng::seed_from_u64(4));
+    let mut again = student.clone();
+    let (r, _) = train_scg(&mut student, &d, &ScgParams::default(), 2);
+    // Thread count does not change the bits.
+    let (r1, _) = train_scg(&mut again, &d, &ScgParams::default(), 1);
+    assert_eq!(r, r1);
+    assert_eq!(student, again);
+    let ce = r.train_ce.unwrap();
+    assert!(ce < 0.25 && ce < (3f64).ln(), "{r:?}");
+    assert!(r.epochs > 10 && r.val_ce.is_some(), "{r:?}");
+    let mut agree = 0;
+    for i in 1200..n {
+        let mut o = [0.0; 3];
+        student.eval(&x[i * 6..(i + 1) * 6], &mut o);
+        agree += usize::from(t[i * 3 + argmax(&o)] == 1.0);
+        softmax(&mut o);
+        assert!((o.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    }
+    assert!(
+        agree as f64 / 300.0 > 0.9,
+        "{agree} of 300 held-out classes"
+    );
 }
 
 #[test]
@@ -197,15 +299,18 @@ fn threshold_classification_at_its_boundaries() {
 fn every_estimator_keeps_the_contract() {
     let train = gait(20.0, 1);
     let test = gait(10.0, 2);
-    for kind in [Kind::Linear, Kind::Mlp, Kind::MlpClass] {
+    for kind in [Kind::Linear, Kind::Mlp, Kind::MlpClass, Kind::MlpSoftmax] {
         let p = AnyParams::defaults(kind, 3);
         assert_eq!(p.kind(), kind);
         let text = serde_json::to_string(&p).unwrap();
         let back: AnyParams = serde_json::from_str(&text).unwrap();
         assert_eq!(back, p, "{text}");
         // Missing keys take their defaults.
-        let minimal: AnyParams =
-            serde_json::from_str(&format!("{{\"estimator\": \"{}\"}}", kind.name())).unwrap();
+        let minimal = match kind {
+            Kind::MlpSoftmax => r#"{"estimator": "mlp-class", "output": "softmax"}"#.to_string(),
+            _ => format!("{{\"estimator\": \"{}\"}}", kind.name()),
+        };
+        let minimal: AnyParams = serde_json::from_str(&minimal).unwrap();
         assert_eq!(minimal.kind(), kind);
 
         let m1 = p.fit(&train).unwrap();
@@ -249,7 +354,7 @@ fn networks_beat_the_linear_fit_on_gait_like_data() {
 #[test]
 fn predicting_does_not_allocate() {
     let train = gait(20.0, 1);
-    for kind in [Kind::Linear, Kind::Mlp, Kind::MlpClass] {
+    for kind in [Kind::Linear, Kind::Mlp, Kind::MlpClass, Kind::MlpSoftmax] {
         let m = AnyParams::defaults(kind, 1).fit(&train).unwrap();
         let x = train.x[17];
         let before = super::driver::allocs();
