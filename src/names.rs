@@ -122,8 +122,64 @@ pub mod pi {
     pub const CADENCE: &str = "pi_cadence";
     /// Stride times per side, s.
     pub const STRIDE_TIME: &str = "pi_stride_time";
-    /// Every PI the `pi` command knows.
+    /// Every EUROBENCH gait PI (from gait events; the `pi` command).
     pub const ALL: [&str; 3] = [GAIT_PHASE_DURATION, CADENCE, STRIDE_TIME];
+
+    /// Phase accuracy of φ̂ against the insoles' φ, % overall and per class.
+    pub const PHASE_ACCURACY: &str = "pi_phase_accuracy";
+    /// Confusion matrix of the phase classes (rows truth, columns estimate).
+    pub const PHASE_CONFUSION: &str = "pi_phase_confusion";
+    /// Root mean square error of φ̂.
+    pub const PHASE_RMSE: &str = "pi_phase_rmse";
+    /// Windowed (last seconds) and cumulative accuracy and RMSE over time.
+    pub const PHASE_OVER_TIME: &str = "pi_phase_over_time";
+    /// RMSE of φ̂ against itself sorted, around each double stance.
+    pub const MONOTONICITY: &str = "pi_monotonicity";
+    /// Commanded torque rate around phase transitions, per actuated joint.
+    pub const TRANSITION_TORQUE_JERK: &str = "pi_transition_torque_jerk";
+    /// Cuff interaction force, per cuff.
+    pub const INTERACTION_FORCE: &str = "pi_interaction_force";
+    /// Every PI scored from a trial's samples (the scoring engine).
+    pub const TRIAL: [&str; 7] = [
+        PHASE_ACCURACY,
+        PHASE_CONFUSION,
+        PHASE_RMSE,
+        PHASE_OVER_TIME,
+        MONOTONICITY,
+        TRANSITION_TORQUE_JERK,
+        INTERACTION_FORCE,
+    ];
+
+    /// Phase classes as labels, φ = −1, 0, +1.
+    pub const PHASE_CLASSES: [&str; 3] = ["left_single", "double", "right_single"];
+    /// Labels of `pi_phase_accuracy`.
+    pub const PHASE_ACCURACY_LABELS: [&str; 4] = ["all", "left_single", "double", "right_single"];
+    /// Column labels of `pi_phase_over_time`.
+    pub const PHASE_OVER_TIME_LABELS: [&str; 5] = [
+        "time",
+        "window_accuracy",
+        "window_rmse",
+        "cumulative_accuracy",
+        "cumulative_rmse",
+    ];
+    /// Column labels of `pi_transition_torque_jerk`.
+    pub const TORQUE_JERK_LABELS: [&str; 5] = [
+        "transition_rms_rate",
+        "transition_peak_rate",
+        "max_step",
+        "trial_rms_rate",
+        "transition_ldlj",
+    ];
+    /// Column labels of `pi_interaction_force`.
+    pub const INTERACTION_FORCE_LABELS: [&str; 7] = [
+        "rms",
+        "peak",
+        "mean_abs",
+        "rms_left_single",
+        "rms_double",
+        "rms_right_single",
+        "rms_transition",
+    ];
 
     /// Labels of `pi_gait_phase_duration`, as upstream writes them.
     pub const GAIT_PHASE_LABELS: [&str; 10] = [

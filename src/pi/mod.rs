@@ -1,15 +1,23 @@
 //! Performance indicators and their EUROBENCH files.
 //!
 //! Read first: [`Indicator`] (the one shape every PI has), then [`gait`]
-//! (the EUROBENCH gait PIs) and [`file`] (PI YAML in and out).
+//! (the EUROBENCH gait PIs), [`sample`] (a trial's time steps) and the
+//! trial PIs [`phase`], [`torque`], [`force`]; [`definition`] builds them
+//! from `pi_definitions/`; [`file`] writes PI YAML.
 //!
 //! Every indicator is a push-driven state machine: samples are pushed in
 //! time order, and [`Indicator::finish`] gives the value for what has been
 //! pushed so far. Batch scoring pushes a whole file; live scoring pushes as
 //! samples arrive and may call `finish` at any time. Both run the same code.
 
+pub mod definition;
 pub mod file;
+pub mod force;
 pub mod gait;
+pub mod phase;
+pub mod sample;
+pub mod torque;
+mod window;
 
 pub use file::{Matrix, PiFile, PiValue, Vector};
 

@@ -22,3 +22,4 @@ mod ros2msg;
 mod sim_subjects;
 mod standard;
 mod testbed;
+mod trial_pi;

@@ -1,0 +1,222 @@
+//! PI definitions (`pi_definitions/*.yaml`) and the trial indicators built
+//! from them.
+//!
+//! A definition is data: id, version, description, formula, inputs,
+//! parameters with defaults, output type, unit and aggregations. The engine
+//! builds each trial PI from its definition's parameters, overridden by the
+//! protocol's; a parameter the code needs and the definition lacks, or an
+//! override the definition does not declare, is an error naming the file.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::error::{Error, Result};
+use crate::format::trial::FileKind;
+use crate::format::yaml::read_typed;
+use crate::names;
+use crate::names::pi as pin;
+use crate::pi::force::InteractionForce;
+use crate::pi::phase::{Monotonicity, PhaseAccuracy, PhaseConfusion, PhaseOverTime, PhaseRmse};
+use crate::pi::sample::TrialSample;
+use crate::pi::torque::TransitionTorqueJerk;
+use crate::pi::Indicator;
+
+/// One input of a PI: a standardized file type and what of it is read.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Input {
+    /// File type (`phase`, `jointTorques`, `wrench_l_thigh`, `gaitEvents`, ...).
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// Columns read.
+    #[serde(default)]
+    pub columns: Vec<String>,
+    /// Keys read (YAML inputs).
+    #[serde(default)]
+    pub keys: Vec<String>,
+}
+
+/// A parameter value: a number or a word.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum Param {
+    /// A number.
+    Number(f64),
+    /// A word (e.g. `pairing: upstream`).
+    Text(String),
+}
+
+/// How the PI is aggregated.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Aggregations {
+    /// Within a run.
+    pub run: String,
+    /// Across runs of a condition.
+    pub runs: String,
+    /// Across subjects.
+    pub subjects: String,
+}
+
+/// A PI definition file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Definition {
+    /// The EUROBENCH PI name, also the file stem.
+    pub id: String,
+    /// Version.
+    pub version: String,
+    /// What it measures.
+    pub description: String,
+    /// The formula in words and symbols.
+    pub formula: String,
+    /// Inputs.
+    pub inputs: Vec<Input>,
+    /// Parameters and their defaults.
+    #[serde(default)]
+    pub parameters: BTreeMap<String, Param>,
+    /// EUROBENCH output type.
+    pub output_type: String,
+    /// Labels of a vector output.
+    #[serde(default)]
+    pub labels: Vec<String>,
+    /// Row labels of a matrix output.
+    #[serde(default)]
+    pub row_labels: Vec<String>,
+    /// Column labels of a matrix output.
+    #[serde(default)]
+    pub col_labels: Vec<String>,
+    /// Unit.
+    pub unit: String,
+    /// Aggregations.
+    pub aggregations: Aggregations,
+    /// Where it was read from (not in the file).
+    #[serde(skip)]
+    pub path: PathBuf,
+}
+
+const OUTPUT_TYPES: [&str; 6] = [
+    "scalar",
+    "vector",
+    "matrix",
+    "vector_of_vector",
+    "vector_of_matrix",
+    "string",
+];
+
+impl Definition {
+    /// Reads and checks one definition.
+    pub fn load(path: &Path) -> Result<Definition> {
+        let mut d: Definition = read_typed(path)?;
+        d.path = path.to_owned();
+        let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
+        if d.id != stem {
+            return Err(Error::in_field(
+                path,
+                "id",
+                format!("`{}` differs from the file name `{stem}`", d.id),
+            ));
+        }
+        if !OUTPUT_TYPES.contains(&d.output_type.as_str()) {
+            return Err(Error::in_field(
+                path,
+                "output_type",
+                format!("`{}`: one of {}", d.output_type, OUTPUT_TYPES.join(", ")),
+            ));
+        }
+        if d.inputs.is_empty() {
+            return Err(Error::in_field(path, "inputs", "no inputs"));
+        }
+        for (i, input) in d.inputs.iter().enumerate() {
+            let known =
+                input.kind == names::TYPE_GAIT_EVENTS || FileKind::from_type(&input.kind).is_some();
+            if !known {
+                return Err(Error::in_field(
+                    path,
+                    format!("inputs[{i}].type"),
+                    format!("`{}` is not a standardized file type", input.kind),
+                ));
+            }
+        }
+        Ok(d)
+    }
+
+    /// A number parameter, from `overrides` if there, else the definition.
+    pub fn number(&self, key: &str, overrides: &BTreeMap<String, Param>) -> Result<f64> {
+        match overrides.get(key).or_else(|| self.parameters.get(key)) {
+            Some(Param::Number(v)) => Ok(*v),
+            Some(Param::Text(t)) => Err(Error::in_field(
+                &self.path,
+                format!("parameters.{key}"),
+                format!("`{t}` is not a number"),
+            )),
+            None => Err(Error::in_field(
+                &self.path,
+                format!("parameters.{key}"),
+                "missing: the PI needs it",
+            )),
+        }
+    }
+}
+
+/// Every definition in `dir`, by id.
+pub fn load_definitions(dir: &Path) -> Result<BTreeMap<String, Definition>> {
+    let mut out = BTreeMap::new();
+    let rd = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
+    let mut paths: Vec<PathBuf> = rd
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "yaml" || x == "yml"))
+        .collect();
+    paths.sort();
+    for p in paths {
+        let d = Definition::load(&p)?;
+        out.insert(d.id.clone(), d);
+    }
+    Ok(out)
+}
+
+/// A trial indicator behind one type.
+pub type TrialIndicator = Box<dyn Indicator<Sample = TrialSample> + Send>;
+
+/// The trial indicator of `def`, with its parameters (definition defaults,
+/// then `overrides` from `overrides_file`, the protocol). Gait-event PIs
+/// are not trial indicators: None.
+pub fn build(
+    def: &Definition,
+    overrides: &BTreeMap<String, Param>,
+    overrides_file: &Path,
+) -> Result<Option<TrialIndicator>> {
+    if let Some(k) = overrides.keys().find(|k| !def.parameters.contains_key(*k)) {
+        return Err(Error::in_field(
+            overrides_file,
+            format!("pi_parameters.{}.{k}", def.id),
+            format!(
+                "{} declares no such parameter (it has: {})",
+                def.path.display(),
+                def.parameters
+                    .keys()
+                    .cloned()
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        ));
+    }
+    let n = |k: &str| def.number(k, overrides);
+    let pi: TrialIndicator = match def.id.as_str() {
+        pin::PHASE_ACCURACY => Box::new(PhaseAccuracy::new(n("theta")?)),
+        pin::PHASE_CONFUSION => Box::new(PhaseConfusion::new(n("theta")?)),
+        pin::PHASE_RMSE => Box::new(PhaseRmse::new()),
+        pin::PHASE_OVER_TIME => Box::new(PhaseOverTime::new(
+            n("theta")?,
+            n("window_s")?,
+            n("step_s")?,
+        )),
+        pin::MONOTONICITY => Box::new(Monotonicity::new(n("cycle_fraction")?)),
+        pin::TRANSITION_TORQUE_JERK => Box::new(TransitionTorqueJerk::new(n("window_s")?)),
+        pin::INTERACTION_FORCE => Box::new(InteractionForce::new(n("window_s")?)),
+        _ => return Ok(None),
+    };
+    Ok(Some(pi))
+}

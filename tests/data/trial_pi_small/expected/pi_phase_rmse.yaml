@@ -1,0 +1,2 @@
+type: 'scalar'
+value: 0.3185487941621
