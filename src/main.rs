@@ -96,6 +96,23 @@ enum Command {
         #[arg(long, default_value_t = 100.0)]
         frame_rate: f64,
     },
+    /// Score every standardized run of a folder with every PI definition:
+    /// one EUROBENCH PI file per run and PI, and a tidy table of all values,
+    /// under <out>/<protocol id>/<version>/<score id>/.
+    Score {
+        /// Folder of standardized runs (what `ingest` wrote).
+        input: PathBuf,
+        /// The protocol (its id, version and PI parameter overrides).
+        #[arg(long, default_value = "protocols/exosmooth.yaml")]
+        protocol: PathBuf,
+        /// PI definitions folder (default: pi_definitions/ if present here,
+        /// else the built-in copies).
+        #[arg(long)]
+        definitions: Option<PathBuf>,
+        /// Output root.
+        #[arg(long, default_value = "outputs")]
+        out: PathBuf,
+    },
     /// Simulate a protocol's cohort on the virtual Wearable Walker: one MCAP
     /// session recording per subject and trial, plus subject and condition files.
     Simulate {
@@ -344,6 +361,43 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 100.0 * s.accuracy,
                 out.display()
             );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Score {
+            input,
+            protocol,
+            definitions,
+            out,
+        } => {
+            use exobench::pi::definition::{embedded_definitions, load_definitions};
+            use exobench::pi::engine::{score_dir, ScoreOptions};
+            let p = exobench::protocol::Protocol::load(&protocol)?;
+            let defs = match definitions {
+                Some(d) => load_definitions(&d)?,
+                None if PathBuf::from("pi_definitions").is_dir() => {
+                    load_definitions(&PathBuf::from("pi_definitions"))?
+                }
+                None => embedded_definitions()?,
+            };
+            let opts = ScoreOptions {
+                input,
+                out,
+                protocol_id: p.id.clone(),
+                protocol_version: p.version.clone(),
+                protocol_file: protocol,
+                overrides: p.pi_parameters.clone(),
+                workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            };
+            let t0 = std::time::Instant::now();
+            let r = score_dir(&opts, &defs)?;
+            eprintln!(
+                "scored {} runs with {} PIs in {:.2} s: {} values",
+                r.runs,
+                defs.len(),
+                t0.elapsed().as_secs_f64(),
+                r.scores.len()
+            );
+            println!("{}", r.dir.display());
             Ok(ExitCode::SUCCESS)
         }
         Command::Simulate {

@@ -87,6 +87,9 @@ pub struct Protocol {
     pub controllers: BTreeMap<String, ControllerParams>,
     /// The trials, in order.
     pub trials: Vec<Trial>,
+    /// PI parameters that differ from the definitions' defaults, by PI id.
+    #[serde(default)]
+    pub pi_parameters: BTreeMap<String, BTreeMap<String, crate::pi::definition::Param>>,
 }
 
 impl Protocol {

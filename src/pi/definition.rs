@@ -14,7 +14,7 @@ use serde::Deserialize;
 
 use crate::error::{Error, Result};
 use crate::format::trial::FileKind;
-use crate::format::yaml::read_typed;
+use crate::format::yaml::{parse_typed, read_typed};
 use crate::names;
 use crate::names::pi as pin;
 use crate::pi::force::InteractionForce;
@@ -106,10 +106,69 @@ const OUTPUT_TYPES: [&str; 6] = [
     "string",
 ];
 
+/// The definitions shipped in `pi_definitions/`, built in, for a binary run
+/// away from the checkout.
+const EMBEDDED: [(&str, &str); 10] = [
+    (
+        "pi_cadence.yaml",
+        include_str!("../../pi_definitions/pi_cadence.yaml"),
+    ),
+    (
+        "pi_gait_phase_duration.yaml",
+        include_str!("../../pi_definitions/pi_gait_phase_duration.yaml"),
+    ),
+    (
+        "pi_stride_time.yaml",
+        include_str!("../../pi_definitions/pi_stride_time.yaml"),
+    ),
+    (
+        "pi_phase_accuracy.yaml",
+        include_str!("../../pi_definitions/pi_phase_accuracy.yaml"),
+    ),
+    (
+        "pi_phase_confusion.yaml",
+        include_str!("../../pi_definitions/pi_phase_confusion.yaml"),
+    ),
+    (
+        "pi_phase_rmse.yaml",
+        include_str!("../../pi_definitions/pi_phase_rmse.yaml"),
+    ),
+    (
+        "pi_phase_over_time.yaml",
+        include_str!("../../pi_definitions/pi_phase_over_time.yaml"),
+    ),
+    (
+        "pi_monotonicity.yaml",
+        include_str!("../../pi_definitions/pi_monotonicity.yaml"),
+    ),
+    (
+        "pi_transition_torque_jerk.yaml",
+        include_str!("../../pi_definitions/pi_transition_torque_jerk.yaml"),
+    ),
+    (
+        "pi_interaction_force.yaml",
+        include_str!("../../pi_definitions/pi_interaction_force.yaml"),
+    ),
+];
+
+/// The built-in definitions, by id.
+pub fn embedded_definitions() -> Result<BTreeMap<String, Definition>> {
+    let mut out = BTreeMap::new();
+    for (name, text) in EMBEDDED {
+        let path = Path::new("pi_definitions (built in)").join(name);
+        let d = Definition::checked(parse_typed(text, &path)?, &path)?;
+        out.insert(d.id.clone(), d);
+    }
+    Ok(out)
+}
+
 impl Definition {
     /// Reads and checks one definition.
     pub fn load(path: &Path) -> Result<Definition> {
-        let mut d: Definition = read_typed(path)?;
+        Definition::checked(read_typed(path)?, path)
+    }
+
+    fn checked(mut d: Definition, path: &Path) -> Result<Definition> {
         d.path = path.to_owned();
         let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
         if d.id != stem {

@@ -11,6 +11,7 @@
 //! samples arrive and may call `finish` at any time. Both run the same code.
 
 pub mod definition;
+pub mod engine;
 pub mod file;
 pub mod force;
 pub mod gait;

@@ -241,3 +241,65 @@ fn a_run_whose_files_disagree_on_time_names_the_file_and_line() {
         .to_string();
     assert!(e.contains("wrench_r_shin.csv"), "{e}");
 }
+
+#[test]
+fn built_in_definitions_are_the_folder_s() {
+    let folder = definitions();
+    let built_in = exobench::pi::definition::embedded_definitions().unwrap();
+    assert_eq!(
+        folder.keys().collect::<Vec<_>>(),
+        built_in.keys().collect::<Vec<_>>()
+    );
+    for (id, d) in &folder {
+        let mut b = built_in[id].clone();
+        b.path = d.path.clone();
+        assert_eq!(&b, d, "{id}");
+    }
+}
+
+#[test]
+fn the_score_command_writes_every_pi_of_every_run_and_a_table() {
+    let dir = tmp();
+    let out = dir.path().join("out");
+    let run = |out: &Path| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_exobench"))
+            .current_dir(root())
+            .arg("score")
+            .arg(root().join("tests/data/trial_pi_small/input"))
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        PathBuf::from(String::from_utf8_lossy(&o.stdout).trim())
+    };
+    let scored = run(&out);
+    assert!(
+        scored.starts_with(out.join("exosmooth/1.0")),
+        "{}",
+        scored.display()
+    );
+    let trial = scored.join("trials/subject_01_cond_02_run_01");
+    for id in pin::TRIAL {
+        let got = PiFile::read(&trial.join(format!("{id}.yaml"))).unwrap();
+        let want =
+            PiFile::read(&root().join(format!("tests/data/trial_pi_small/expected/{id}.yaml")))
+                .unwrap();
+        let ((g, _), (w, _)) = (flat(&got.value), flat(&want.value));
+        for (a, b) in g.iter().zip(&w) {
+            assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{id}: {a} vs {b}");
+        }
+    }
+    // The run has no gait events: no gait PIs, and nothing invented.
+    assert!(!trial.join("pi_cadence.yaml").exists());
+    let table = std::fs::read_to_string(scored.join("scores.csv")).unwrap();
+    let lines: Vec<&str> = table.lines().collect();
+    assert_eq!(lines[0], "run;subject;condition;pi;row;column;value");
+    assert!(
+        lines.contains(&"subject_01_cond_02_run_01;01;02;pi_phase_accuracy;all;;82.3076923076923"),
+        "{}",
+        &table[..400]
+    );
+    // The same inputs score into the same folder.
+    assert_eq!(run(&out), scored);
+}

@@ -1,0 +1,284 @@
+//! The scoring engine: every run of a standardized folder through every
+//! PI of the definitions, in parallel, into EUROBENCH PI files and one tidy
+//! table.
+//!
+//! Output layout, under `<out>/<protocol id>/<protocol version>/<score id>/`:
+//! `trials/<run>/<pi>.yaml` (one EUROBENCH PI file per run and PI) and
+//! `scores.csv` (`run;subject;condition;pi;row;column;value`, one line per
+//! number). The score id is a digest of the protocol, the definitions and
+//! the input files, so the same inputs land in the same folder and changed
+//! ones never overwrite an earlier scoring.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use sha2::{Digest, Sha256};
+
+use crate::error::{Error, Result};
+use crate::format::atomic::write_atomic;
+use crate::format::naming::TrialName;
+use crate::format::number::fmt_f64;
+use crate::format::GaitEvents;
+use crate::names;
+use crate::pi::definition::{build, Definition, Param};
+use crate::pi::gait::{gait_pi, Pairing};
+use crate::pi::sample::read_trial;
+use crate::pi::{PiFile, PiValue};
+
+/// What to score and where.
+#[derive(Debug, Clone)]
+pub struct ScoreOptions {
+    /// Folder of standardized runs.
+    pub input: PathBuf,
+    /// Output root.
+    pub out: PathBuf,
+    /// Protocol id and version (the output folders).
+    pub protocol_id: String,
+    /// Protocol version.
+    pub protocol_version: String,
+    /// The protocol file (named in errors about its overrides).
+    pub protocol_file: PathBuf,
+    /// PI parameter overrides from the protocol, by PI id.
+    pub overrides: BTreeMap<String, BTreeMap<String, Param>>,
+    /// Worker threads.
+    pub workers: usize,
+}
+
+/// One scored number.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Score {
+    /// Run prefix (`subject_01_cond_02_run_01`).
+    pub run: String,
+    /// Subject (`01`).
+    pub subject: String,
+    /// Condition (`02`).
+    pub condition: String,
+    /// PI id.
+    pub pi: String,
+    /// Row label (or index) of the value, empty for scalars.
+    pub row: String,
+    /// Column label (or index), empty for scalars and vectors.
+    pub column: String,
+    /// The value.
+    pub value: f64,
+}
+
+/// What a scoring wrote.
+#[derive(Debug, Clone)]
+pub struct Scored {
+    /// The output folder of this scoring.
+    pub dir: PathBuf,
+    /// Runs scored.
+    pub runs: usize,
+    /// Every number.
+    pub scores: Vec<Score>,
+}
+
+/// The runs of `dir`: every `<prefix>_phase.csv`, sorted.
+pub fn find_runs(dir: &Path) -> Result<Vec<TrialName>> {
+    let suffix = format!("_{}.csv", names::TYPE_PHASE);
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        let p = e.map_err(|e| Error::io(dir, e))?.path();
+        let Some(name) = p.file_name().and_then(|n| n.to_str()) else {
+            continue;
+        };
+        if name.ends_with(&suffix) {
+            out.push(TrialName::parse(name)?);
+        }
+    }
+    out.sort_by_key(|n| n.run_prefix());
+    Ok(out)
+}
+
+fn flatten(v: &PiValue) -> Vec<(String, String, f64)> {
+    let label = |l: &[String], i: usize| l.get(i).cloned().unwrap_or_else(|| i.to_string());
+    match v {
+        PiValue::Scalar(x) => vec![(String::new(), String::new(), *x)],
+        PiValue::Vector(v) => v
+            .value
+            .iter()
+            .enumerate()
+            .map(|(i, x)| (label(&v.label, i), String::new(), *x))
+            .collect(),
+        PiValue::Matrix(m) => m
+            .value
+            .iter()
+            .enumerate()
+            .flat_map(|(i, r)| {
+                r.iter()
+                    .enumerate()
+                    .map(move |(j, x)| (label(&m.row_label, i), label(&m.col_label, j), *x))
+            })
+            .collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// Scores one run into its folder; returns its numbers.
+fn score_run(
+    name: &TrialName,
+    opts: &ScoreOptions,
+    defs: &BTreeMap<String, Definition>,
+    dir: &Path,
+) -> Result<Vec<Score>> {
+    let prefix = opts.input.join(name.run_prefix());
+    let samples = read_trial(&prefix)?;
+    let events_path = PathBuf::from(format!(
+        "{}_{}.yaml",
+        prefix.display(),
+        names::TYPE_GAIT_EVENTS
+    ));
+    let events = if events_path.exists() {
+        Some(GaitEvents::read(&events_path, None)?.0)
+    } else {
+        None
+    };
+    let none = BTreeMap::new();
+    let mut out = Vec::new();
+    for (id, def) in defs {
+        let over = opts.overrides.get(id).unwrap_or(&none);
+        let value = match build(def, over, &opts.protocol_file)? {
+            Some(mut pi) => {
+                for s in &samples {
+                    pi.push(s);
+                }
+                pi.finish()
+            }
+            // A gait PI, from the run's gait events.
+            None => match events
+                .as_ref()
+                .and_then(|ev| gait_pi(id, ev, Pairing::Upstream))
+            {
+                Some(v) => v,
+                None => continue,
+            },
+        };
+        let run_dir = dir.join("trials").join(name.run_prefix());
+        PiFile::new(value.clone()).write(&run_dir.join(format!("{id}.yaml")))?;
+        for (row, column, v) in flatten(&value) {
+            out.push(Score {
+                run: name.run_prefix(),
+                subject: name.subject.clone().unwrap_or_default(),
+                condition: name.condition.clone().unwrap_or_default(),
+                pi: id.clone(),
+                row,
+                column,
+                value: v,
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Digest of the protocol, definitions and inputs: the score id.
+fn score_id(
+    opts: &ScoreOptions,
+    defs: &BTreeMap<String, Definition>,
+    runs: &[TrialName],
+) -> Result<String> {
+    let mut h = Sha256::new();
+    h.update(opts.protocol_id.as_bytes());
+    h.update(opts.protocol_version.as_bytes());
+    h.update(format!("{:?}", opts.overrides).as_bytes());
+    for d in defs.values() {
+        h.update(format!("{d:?}").as_bytes());
+    }
+    for r in runs {
+        let prefix = r.run_prefix();
+        let mut files: Vec<PathBuf> = std::fs::read_dir(&opts.input)
+            .map_err(|e| Error::io(&opts.input, e))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(|n| n.starts_with(&format!("{prefix}_")))
+            })
+            .collect();
+        files.sort();
+        for f in files {
+            h.update(
+                f.file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+            );
+            h.update(std::fs::read(&f).map_err(|e| Error::io(&f, e))?);
+        }
+    }
+    Ok(h.finalize()
+        .iter()
+        .take(6)
+        .map(|b| format!("{b:02x}"))
+        .collect())
+}
+
+/// Scores every run of `opts.input` with every definition in `defs`.
+pub fn score_dir(opts: &ScoreOptions, defs: &BTreeMap<String, Definition>) -> Result<Scored> {
+    for id in opts.overrides.keys() {
+        if !defs.contains_key(id) {
+            return Err(Error::in_field(
+                &opts.protocol_file,
+                format!("pi_parameters.{id}"),
+                "no PI definition has this id",
+            ));
+        }
+    }
+    let runs = find_runs(&opts.input)?;
+    if runs.is_empty() {
+        return Err(Error::in_field(
+            &opts.input,
+            "",
+            "no standardized runs (no *_phase.csv) in this folder",
+        ));
+    }
+    let id = score_id(opts, defs, &runs)?;
+    let dir = opts
+        .out
+        .join(&opts.protocol_id)
+        .join(&opts.protocol_version)
+        .join(&id);
+    let workers = opts.workers.clamp(1, runs.len());
+    let per = runs.len().div_ceil(workers);
+    let parts: Vec<Result<Vec<Score>>> = std::thread::scope(|s| {
+        let handles: Vec<_> = runs
+            .chunks(per)
+            .map(|chunk| {
+                let dir = &dir;
+                s.spawn(move || -> Result<Vec<Score>> {
+                    let mut v = Vec::new();
+                    for r in chunk {
+                        v.extend(score_run(r, opts, defs, dir)?);
+                    }
+                    Ok(v)
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("a scoring worker panicked"))
+            .collect()
+    });
+    let mut scores = Vec::new();
+    for p in parts {
+        scores.extend(p?);
+    }
+    let mut csv = String::from("run;subject;condition;pi;row;column;value\n");
+    for s in &scores {
+        csv.push_str(&format!(
+            "{};{};{};{};{};{};{}\n",
+            s.run,
+            s.subject,
+            s.condition,
+            s.pi,
+            s.row,
+            s.column,
+            fmt_f64(s.value)
+        ));
+    }
+    write_atomic(&dir.join("scores.csv"), csv.as_bytes())?;
+    Ok(Scored {
+        dir,
+        runs: runs.len(),
+        scores,
+    })
+}
