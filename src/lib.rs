@@ -46,6 +46,7 @@ pub mod phase;
 pub mod pi;
 pub mod protocol;
 pub mod record;
+pub mod reproduce;
 pub mod sim;
 pub mod testbed;
 

@@ -96,6 +96,33 @@ enum Command {
         #[arg(long, default_value_t = 100.0)]
         frame_rate: f64,
     },
+    /// The reference experiment end to end on the embedded default: simulate
+    /// each subject's calibration, ingest it, cross-validate and train the
+    /// estimators, run the closed-loop trials with the subject's MLP in the
+    /// loop, ingest and score everything, write the report.
+    Reproduce {
+        /// Output folder.
+        #[arg(long, default_value = "outputs/reproduce")]
+        out: PathBuf,
+        /// Subjects (default: the protocol's 15).
+        #[arg(long)]
+        subjects: Option<u32>,
+        /// Seed (default: the testbed's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// The protocol.
+        #[arg(long, default_value = "protocols/exosmooth.yaml")]
+        protocol: PathBuf,
+        /// The simulated testbed.
+        #[arg(long, default_value = "testbeds/wearable_walker_sim.yaml")]
+        testbed: PathBuf,
+        /// The device's testbed, whose ingest map reads the recordings.
+        #[arg(long, default_value = "testbeds/wearable_walker.yaml")]
+        device: PathBuf,
+        /// Factor on every trial's duration (1 = the protocol's).
+        #[arg(long, default_value_t = 1.0)]
+        duration_scale: f64,
+    },
     /// Score every standardized run of a folder with every PI definition:
     /// one EUROBENCH PI file per run and PI, and a tidy table of all values,
     /// under <out>/<protocol id>/<version>/<score id>/.
@@ -363,21 +390,84 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
+        Command::Reproduce {
+            out,
+            subjects,
+            seed,
+            protocol,
+            testbed,
+            device,
+            duration_scale,
+        } => {
+            use exobench::reproduce::{reproduce, ReproduceOptions, Stage};
+            if !(duration_scale > 0.0 && duration_scale <= 10.0) {
+                bail!("--duration-scale must be in (0, 10]");
+            }
+            let opts = ReproduceOptions {
+                protocol,
+                testbed,
+                device,
+                out,
+                subjects,
+                seed,
+                workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+                folds: 5,
+                duration_scale,
+            };
+            let defs = default_definitions()?;
+            let t0 = std::time::Instant::now();
+            let bars = indicatif::MultiProgress::new();
+            let style = indicatif::ProgressStyle::with_template(
+                "{prefix:>12} [{bar:30}] {pos}/{len} {elapsed}",
+            )
+            .expect("progress template")
+            .progress_chars("=> ");
+            let bar = |name: &str| {
+                let b = bars.add(indicatif::ProgressBar::new(1));
+                b.set_style(style.clone());
+                b.set_prefix(name.to_owned());
+                b
+            };
+            let (b1, b2, b3) = (bar("calibration"), bar("closed loop"), bar("scoring"));
+            let summary = reproduce(&opts, &defs, &|stage, done, total| {
+                let b = match stage {
+                    Stage::Calibration => &b1,
+                    Stage::ClosedLoop => &b2,
+                    Stage::Scoring => &b3,
+                };
+                b.set_length(total as u64);
+                b.set_position(done as u64);
+            })?;
+            for b in [&b1, &b2, &b3] {
+                b.finish();
+            }
+            for c in &summary.checks {
+                eprintln!(
+                    "{} {}: {}",
+                    if c.holds { "✓" } else { "✗" },
+                    c.claim,
+                    c.ours
+                );
+            }
+            eprintln!(
+                "reproduced {} subjects in {:.1} s; report:",
+                summary.subjects,
+                t0.elapsed().as_secs_f64()
+            );
+            println!("{}", summary.report.display());
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Score {
             input,
             protocol,
             definitions,
             out,
         } => {
-            use exobench::pi::definition::{embedded_definitions, load_definitions};
             use exobench::pi::engine::{score_dir, ScoreOptions};
             let p = exobench::protocol::Protocol::load(&protocol)?;
             let defs = match definitions {
-                Some(d) => load_definitions(&d)?,
-                None if PathBuf::from("pi_definitions").is_dir() => {
-                    load_definitions(&PathBuf::from("pi_definitions"))?
-                }
-                None => embedded_definitions()?,
+                Some(d) => exobench::pi::definition::load_definitions(&d)?,
+                None => default_definitions()?,
             };
             let opts = ScoreOptions {
                 input,
@@ -593,4 +683,16 @@ fn pick_events(inputs: &[PathBuf]) -> anyhow::Result<PathBuf> {
         ([], _) => bail!("no gait events file (named *_gaitEvents.yaml) among the inputs"),
         _ => bail!("several gait events files among the inputs; give one"),
     }
+}
+
+/// `pi_definitions/` if the working folder has it, else the built-in copies.
+fn default_definitions(
+) -> anyhow::Result<std::collections::BTreeMap<String, exobench::pi::definition::Definition>> {
+    use exobench::pi::definition::{embedded_definitions, load_definitions};
+    let here = PathBuf::from("pi_definitions");
+    Ok(if here.is_dir() {
+        load_definitions(&here)?
+    } else {
+        embedded_definitions()?
+    })
 }

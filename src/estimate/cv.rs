@@ -92,6 +92,17 @@ pub fn blocks(n: usize, k: usize) -> Vec<std::ops::Range<usize>> {
 
 /// Cross-validates `params` on `data` in `k` contiguous folds.
 pub fn cross_validate(params: &AnyParams, data: &Dataset, k: usize) -> Result<CvReport> {
+    cross_validate_predicting(params, data, k).map(|(r, _)| r)
+}
+
+/// [`cross_validate`], also returning every sample's out-of-fold φ̂ (the
+/// prediction of the model that did not train on it), for indicators over
+/// the estimate's course such as monotonicity.
+pub fn cross_validate_predicting(
+    params: &AnyParams,
+    data: &Dataset,
+    k: usize,
+) -> Result<(CvReport, Vec<f64>)> {
     if k < 2 || data.len() < 2 * k {
         return Err(Error::Usage(format!(
             "{k} folds of {} samples: give at least 2 folds and 2 samples per fold",
@@ -100,12 +111,16 @@ pub fn cross_validate(params: &AnyParams, data: &Dataset, k: usize) -> Result<Cv
     }
     let mut folds = Vec::with_capacity(k);
     let mut confusion = [[0u64; 3]; 3];
+    let mut oof = vec![f64::NAN; data.len()];
     for r in blocks(data.len(), k) {
         let train: Vec<usize> = (0..data.len()).filter(|i| !r.contains(i)).collect();
         let test: Vec<usize> = r.collect();
         let t0 = std::time::Instant::now();
         let model = params.fit(&data.select(&train))?;
         let train_seconds = t0.elapsed().as_secs_f64();
+        for &i in &test {
+            oof[i] = model.predict(&data.x[i]);
+        }
         let s = Scores::of(&model, &data.select(&test));
         for (a, b) in confusion.iter_mut().zip(&s.confusion) {
             for (x, y) in a.iter_mut().zip(b) {
@@ -126,13 +141,14 @@ pub fn cross_validate(params: &AnyParams, data: &Dataset, k: usize) -> Result<Cv
         accuracy: m(|f| f.accuracy),
         train_seconds: m(|f| f.train_seconds),
     };
-    Ok(CvReport {
+    let report = CvReport {
         estimator: params.kind().name().to_owned(),
         samples: data.len(),
         folds,
         mean,
         confusion,
-    })
+    };
+    Ok((report, oof))
 }
 
 /// Cross-validations of several subjects summarized as the reference does:

@@ -74,22 +74,7 @@ pub fn simulate(
     }
     let subjects = cohort(&sim.population, sim.seed, n, sim.sensors.fsr_gain_sd);
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
-    for (i, trial) in protocol.trials.iter().enumerate() {
-        let params = protocol.controller_of(trial);
-        let c = Condition {
-            controller: params.kind.name().to_owned(),
-            speed_kmh: (trial.speeds_kmh.len() == 1).then(|| trial.speeds_kmh[0]),
-            terrain: trial.terrain.name().to_owned(),
-            protocol_id: protocol.id.clone(),
-            protocol_version: protocol.version.clone(),
-            extra: vec![("trial".into(), trial.id.clone())],
-        };
-        c.write(
-            &opts
-                .out
-                .join(format!("condition_{}.yaml", id2(i as u32 + 1))),
-        )?;
-    }
+    write_conditions(&protocol, &opts.out)?;
     let total = subjects.len() * protocol.trials.len();
     let done = AtomicUsize::new(0);
     let next = AtomicUsize::new(0);
@@ -128,14 +113,8 @@ pub fn simulate(
     Ok(summary)
 }
 
-fn run_subject(
-    protocol: &Protocol,
-    sim: &SimTestbed,
-    testbed: &Testbed,
-    subject: &Subject,
-    out: &Path,
-    step: &dyn Fn(),
-) -> Result<Vec<Session>> {
+/// Writes `subject_XX_info.yaml` of a virtual subject into `out`.
+pub fn write_subject_info(subject: &Subject, sim: &SimTestbed, out: &Path) -> Result<()> {
     let sid = id2(subject.id);
     SubjectInfo {
         id: sid.clone(),
@@ -149,7 +128,60 @@ fn run_subject(
             format!("exobench virtual cohort, seed {}", sim.seed),
         )],
     }
-    .write(&out.join(format!("subject_{sid}_info.yaml")))?;
+    .write(&out.join(format!("subject_{sid}_info.yaml")))
+}
+
+/// Writes `condition_YY.yaml` for every trial of `protocol` into `out`.
+pub fn write_conditions(protocol: &Protocol, out: &Path) -> Result<()> {
+    for (i, trial) in protocol.trials.iter().enumerate() {
+        let params = protocol.controller_of(trial);
+        let c = Condition {
+            controller: params.kind.name().to_owned(),
+            speed_kmh: (trial.speeds_kmh.len() == 1).then(|| trial.speeds_kmh[0]),
+            terrain: trial.terrain.name().to_owned(),
+            protocol_id: protocol.id.clone(),
+            protocol_version: protocol.version.clone(),
+            extra: vec![("trial".into(), trial.id.clone())],
+        };
+        c.write(&out.join(format!("condition_{}.yaml", id2(i as u32 + 1))))?;
+    }
+    Ok(())
+}
+
+/// The metadata a session recording of `trial` (condition `cond`) carries.
+pub fn session_meta(
+    protocol: &Protocol,
+    sim: &SimTestbed,
+    testbed: &Testbed,
+    subject: &Subject,
+    cond: &str,
+    trial: &crate::protocol::Trial,
+) -> BTreeMap<String, String> {
+    let params = protocol.controller_of(trial);
+    BTreeMap::from([
+        ("subject".to_owned(), id2(subject.id)),
+        ("condition".to_owned(), cond.to_owned()),
+        ("trial".to_owned(), trial.id.clone()),
+        ("controller".to_owned(), params.kind.name().to_owned()),
+        (
+            "protocol".to_owned(),
+            format!("{} {}", protocol.id, protocol.version),
+        ),
+        ("testbed".to_owned(), testbed.name.clone()),
+        ("seed".to_owned(), sim.seed.to_string()),
+    ])
+}
+
+fn run_subject(
+    protocol: &Protocol,
+    sim: &SimTestbed,
+    testbed: &Testbed,
+    subject: &Subject,
+    out: &Path,
+    step: &dyn Fn(),
+) -> Result<Vec<Session>> {
+    let sid = id2(subject.id);
+    write_subject_info(subject, sim, out)?;
     let mut files = Vec::new();
     for (i, trial) in protocol.trials.iter().enumerate() {
         let cond = id2(i as u32 + 1);
@@ -164,18 +196,7 @@ fn run_subject(
             params,
             stream: i as u64 + 1,
         };
-        let meta = BTreeMap::from([
-            ("subject".to_owned(), sid.clone()),
-            ("condition".to_owned(), cond.clone()),
-            ("trial".to_owned(), trial.id.clone()),
-            ("controller".to_owned(), params.kind.name().to_owned()),
-            (
-                "protocol".to_owned(),
-                format!("{} {}", protocol.id, protocol.version),
-            ),
-            ("testbed".to_owned(), testbed.name.clone()),
-            ("seed".to_owned(), sim.seed.to_string()),
-        ]);
+        let meta = session_meta(protocol, sim, testbed, subject, &cond, trial);
         let mut rec = McapRecorder::create(&path, meta, Backpressure::Block)?;
         let stats = spec.run(&mut rec)?;
         let summary = rec.finish()?;

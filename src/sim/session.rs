@@ -2,7 +2,7 @@
 //! through the same [`Driver`] and [`Device`](crate::device::Device) boundary
 //! as the real exoskeleton, on a virtual clock.
 
-use crate::control::{Controller, ControllerParams, InsolePhaseSource};
+use crate::control::{Controller, ControllerParams, InsolePhaseSource, PhaseSource};
 use crate::device::VirtualClock;
 use crate::driver::{Driver, DriverStats, Recorder};
 use crate::error::Result;
@@ -60,8 +60,21 @@ impl TrialSpec<'_> {
         1.0 / f64::from(self.testbed.rates.control_hz)
     }
 
-    /// Runs the trial to its end, handing every tick to `rec`.
+    /// Runs the trial to its end, handing every tick to `rec`; φ̂ from the
+    /// insoles.
     pub fn run<R: Recorder>(&self, rec: &mut R) -> Result<DriverStats> {
+        let t = self.testbed;
+        let detector = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
+        self.run_with(rec, InsolePhaseSource(detector))
+    }
+
+    /// Runs the trial to its end with φ̂ from `source` (e.g. a trained
+    /// estimator), handing every tick to `rec`.
+    pub fn run_with<R: Recorder, P: PhaseSource>(
+        &self,
+        rec: &mut R,
+        source: P,
+    ) -> Result<DriverStats> {
         let dt = self.period();
         let device = SimDevice::new(
             self.sim,
@@ -76,7 +89,7 @@ impl TrialSpec<'_> {
         let mut driver = Driver::new(
             device,
             VirtualClock::default(),
-            InsolePhaseSource(detector),
+            source,
             Controller::new(self.params, t),
             detector,
             dt,

@@ -17,6 +17,7 @@ mod pi_definitions;
 mod pi_files;
 mod protocol;
 mod recording;
+mod reproduce;
 mod robustness;
 mod ros2msg;
 mod sim_subjects;

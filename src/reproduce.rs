@@ -1,0 +1,612 @@
+//! `exobench reproduce`: the reference experiment end to end on the
+//! embedded default, every stage in its place.
+//!
+//! Per subject of the virtual cohort (subjects in parallel):
+//! 1. the unassisted calibration trial is simulated through the driver and
+//!    recorded (`raw/`, MCAP), then ingested (`standardized/`);
+//! 2. the three estimators are cross-validated on it (5 contiguous folds),
+//!    with out-of-fold estimates kept for monotonicity, and the MLP is
+//!    trained on all of it (`models/`);
+//! 3. the closed-loop trials of the protocol are simulated with that MLP as
+//!    the phase source of every controller (FSM and sFSM switch on its
+//!    class, Blend weighs by its φ̂), recorded and ingested.
+//!
+//! Then every standardized run is scored ([`crate::pi::engine`]) and the
+//! report is written: `report.md` with the reference's tables beside ours,
+//! and `summary.json` with every aggregate.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use serde::Serialize;
+
+use crate::control::ControllerKind;
+use crate::error::{Error, Result};
+use crate::estimate::cv::{cross_validate_predicting, CvReport, OverSubjects};
+use crate::estimate::data::{load, ColumnMap};
+use crate::estimate::file::ModelFile;
+use crate::estimate::{AnyModel, AnyParams, Kind, ModelPhaseSource};
+use crate::format::atomic::write_atomic;
+use crate::format::TrialName;
+use crate::ingest::{ingest_mcap, IngestOptions, Source};
+use crate::names::pi as pin;
+use crate::pi::definition::Definition;
+use crate::pi::engine::{score_dir, Score, ScoreOptions};
+use crate::pi::phase::Monotonicity;
+use crate::pi::sample::TrialSample;
+use crate::pi::Indicator;
+use crate::protocol::Protocol;
+use crate::record::{Backpressure, McapRecorder};
+use crate::sim::cohort::{id2, session_meta, write_conditions, write_subject_info};
+use crate::sim::session::{profile_of, TrialSpec};
+use crate::sim::subject::{cohort, Subject};
+use crate::testbed::{SimTestbed, Testbed};
+
+/// What to reproduce and where.
+#[derive(Debug, Clone)]
+pub struct ReproduceOptions {
+    /// The protocol.
+    pub protocol: PathBuf,
+    /// The simulated testbed.
+    pub testbed: PathBuf,
+    /// The device's testbed (its ingest map).
+    pub device: PathBuf,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Subjects (default: the protocol's).
+    pub subjects: Option<u32>,
+    /// Seed (default: the testbed's).
+    pub seed: Option<u64>,
+    /// Worker threads.
+    pub workers: usize,
+    /// Cross-validation folds.
+    pub folds: usize,
+    /// Factor on every trial's duration and distance (1; shorter for tests).
+    pub duration_scale: f64,
+}
+
+/// The stages, for progress reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// Calibration trials simulated, ingested and estimators evaluated.
+    Calibration,
+    /// Closed-loop trials simulated and ingested.
+    ClosedLoop,
+    /// Scoring.
+    Scoring,
+}
+
+/// The reference's published figures (Lippi, Camardella, Filippeschi,
+/// Porcini): cross-validated RMSE and accuracy (%) per estimator, and the
+/// monotonicity of the linear fit and the MLP.
+pub const PUBLISHED_CV: [(&str, f64, f64); 3] = [
+    ("linear", 0.51, 82.56),
+    ("mlp", 0.37, 84.57),
+    ("mlp-class", 0.75, 87.04),
+];
+/// Published monotonicity: linear, MLP.
+pub const PUBLISHED_MONOTONICITY: [(&str, f64); 2] = [("linear", 0.0491), ("mlp", 0.0042)];
+
+/// Mean and sample standard deviation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MeanSd {
+    /// Mean.
+    pub mean: f64,
+    /// Standard deviation (n − 1; 0 for one value).
+    pub sd: f64,
+    /// Values.
+    pub n: usize,
+}
+
+impl MeanSd {
+    /// Of the finite values of `v`.
+    pub fn of(v: &[f64]) -> MeanSd {
+        let v: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+        let n = v.len();
+        if n == 0 {
+            return MeanSd {
+                mean: f64::NAN,
+                sd: f64::NAN,
+                n,
+            };
+        }
+        let mean = v.iter().sum::<f64>() / n as f64;
+        let sd = if n > 1 {
+            (v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1) as f64).sqrt()
+        } else {
+            0.0
+        };
+        MeanSd { mean, sd, n }
+    }
+}
+
+/// One estimator's cross-validation over subjects, with monotonicity.
+#[derive(Debug, Clone, Serialize)]
+pub struct EstimatorRow {
+    /// Estimator.
+    pub estimator: String,
+    /// RMSE over subjects.
+    pub rmse: MeanSd,
+    /// Accuracy (%) over subjects.
+    pub accuracy: MeanSd,
+    /// Monotonicity of the out-of-fold estimate over subjects.
+    pub monotonicity: MeanSd,
+    /// Mean training time per fold, s.
+    pub train_seconds: f64,
+}
+
+/// One closed-loop trial kind over subjects.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrialRow {
+    /// Protocol trial id (`fsm_1kmh`, ...).
+    pub trial: String,
+    /// Controller.
+    pub controller: String,
+    /// Accuracy (%) of the MLP's estimate in the loop.
+    pub accuracy: MeanSd,
+    /// Its RMSE.
+    pub rmse: MeanSd,
+    /// Transition peak torque rate, mean over the 4 actuated joints, N.m/s.
+    pub peak_rate: MeanSd,
+    /// Transition RMS torque rate, mean over joints, N.m/s.
+    pub rms_rate: MeanSd,
+    /// Transition LDLJ, mean over joints.
+    pub ldlj: MeanSd,
+    /// Interaction force RMS, mean over the 4 cuffs, N.
+    pub force_rms: MeanSd,
+    /// Interaction force RMS around transitions, mean over cuffs, N.
+    pub force_transition: MeanSd,
+}
+
+/// A finding the reference reports, and whether ours shows it.
+#[derive(Debug, Clone, Serialize)]
+pub struct Check {
+    /// What the reference shows.
+    pub claim: String,
+    /// Whether ours shows it.
+    pub holds: bool,
+    /// Our numbers.
+    pub ours: String,
+}
+
+/// What the reproduction found.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Subjects.
+    pub subjects: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Cross-validation per estimator.
+    pub estimators: Vec<EstimatorRow>,
+    /// Closed loop per trial.
+    pub trials: Vec<TrialRow>,
+    /// The reference's findings.
+    pub checks: Vec<Check>,
+    /// The scoring's folder.
+    #[serde(skip)]
+    pub scores_dir: PathBuf,
+    /// The report.
+    #[serde(skip)]
+    pub report: PathBuf,
+}
+
+struct Ctx<'a> {
+    protocol: &'a Protocol,
+    sim: &'a SimTestbed,
+    testbed: &'a Testbed,
+    source: &'a Source,
+    raw: PathBuf,
+    std: PathBuf,
+    models: PathBuf,
+    folds: usize,
+}
+
+/// One subject's calibration results: per estimator its CV report and the
+/// monotonicity of its out-of-fold estimate.
+type SubjectCv = Vec<(CvReport, f64)>;
+
+fn record_and_ingest(
+    ctx: &Ctx<'_>,
+    subject: &Subject,
+    index: usize,
+    model: Option<&AnyModel>,
+) -> Result<()> {
+    let trial = &ctx.protocol.trials[index];
+    let cond = id2(index as u32 + 1);
+    let sid = id2(subject.id);
+    let name = TrialName::new(&sid, &cond, "01", "session", "mcap");
+    let path = ctx.raw.join(name.to_string());
+    let spec = TrialSpec {
+        sim: ctx.sim,
+        testbed: ctx.testbed,
+        subject,
+        profile: profile_of(ctx.protocol, trial, subject),
+        params: ctx.protocol.controller_of(trial),
+        stream: index as u64 + 1,
+    };
+    let meta = session_meta(ctx.protocol, ctx.sim, ctx.testbed, subject, &cond, trial);
+    let mut rec = McapRecorder::create(&path, meta, Backpressure::Block)?;
+    match model {
+        Some(m) => spec.run_with(&mut rec, ModelPhaseSource(m.clone()))?,
+        None => spec.run(&mut rec)?,
+    };
+    rec.finish()?;
+    let io = IngestOptions {
+        out: ctx.std.clone(),
+        salvage: false,
+        force: true,
+        min_segment_s: 1.0,
+    };
+    ingest_mcap(&path, ctx.source, &io)?;
+    Ok(())
+}
+
+/// Calibration of one subject: record, ingest, cross-validate the three
+/// estimators, train the MLP on everything.
+fn calibrate(
+    ctx: &Ctx<'_>,
+    subject: &Subject,
+    calib: usize,
+    seed: u64,
+) -> Result<(SubjectCv, AnyModel)> {
+    record_and_ingest(ctx, subject, calib, None)?;
+    let prefix = ctx.std.join(format!(
+        "subject_{}_cond_{}_run_01",
+        id2(subject.id),
+        id2(calib as u32 + 1)
+    ));
+    let angles = PathBuf::from(format!("{}_jointAngles.csv", prefix.display()));
+    let events = PathBuf::from(format!("{}_gaitEvents.yaml", prefix.display()));
+    let data = load(&angles, &events, &ColumnMap::default(), None)?.data;
+    let mut cv = Vec::new();
+    for kind in [Kind::Linear, Kind::Mlp, Kind::MlpClass] {
+        let params = AnyParams::defaults(kind, seed);
+        let (report, oof) = cross_validate_predicting(&params, &data, ctx.folds)?;
+        let mut mono = Monotonicity::new(0.25);
+        for (i, (y, p)) in data.y.iter().zip(&oof).enumerate() {
+            mono.push(&TrialSample {
+                time: i as f64 / data.rate_hz,
+                phi: *y,
+                phi_hat: *p,
+                ..TrialSample::default()
+            });
+        }
+        let m = match mono.finish() {
+            crate::pi::PiValue::Scalar(v) => v,
+            _ => f64::NAN,
+        };
+        cv.push((report, m));
+    }
+    let params = AnyParams::defaults(Kind::Mlp, seed);
+    let model = params.fit(&data)?;
+    ModelFile::new(
+        params,
+        model.clone(),
+        crate::names::JOINT_ANGLE_COLUMNS
+            .iter()
+            .map(|s| (*s).to_owned())
+            .collect(),
+        vec![angles.display().to_string()],
+    )
+    .write(
+        &ctx.models
+            .join(format!("subject_{}_mlp.json", id2(subject.id))),
+    )?;
+    Ok((cv, model))
+}
+
+/// Runs the whole reproduction; `progress(stage, done, total)`.
+pub fn reproduce(
+    opts: &ReproduceOptions,
+    defs: &BTreeMap<String, Definition>,
+    progress: &(dyn Fn(Stage, usize, usize) + Sync),
+) -> Result<Summary> {
+    let mut protocol = Protocol::load(&opts.protocol)?;
+    for t in &mut protocol.trials {
+        t.segment_s = t.segment_s.map(|s| s * opts.duration_scale);
+        t.distance_m = t.distance_m.map(|d| d * opts.duration_scale);
+    }
+    let (mut sim, testbed) = SimTestbed::load(&opts.testbed)?;
+    if let Some(s) = opts.seed {
+        sim.seed = s;
+    }
+    let source = Source::load(&opts.device)?;
+    let n = opts.subjects.unwrap_or(protocol.subjects);
+    if n == 0 {
+        return Err(Error::Usage("--subjects must be at least 1".into()));
+    }
+    let calib = protocol
+        .trials
+        .iter()
+        .position(|t| protocol.controller_of(t).kind == ControllerKind::None)
+        .ok_or_else(|| {
+            Error::in_field(
+                &opts.protocol,
+                "trials",
+                "no unassisted (calibration) trial",
+            )
+        })?;
+    let subjects = cohort(&sim.population, sim.seed, n, sim.sensors.fsr_gain_sd);
+    let ctx = Ctx {
+        protocol: &protocol,
+        sim: &sim,
+        testbed: &testbed,
+        source: &source,
+        raw: opts.out.join("raw"),
+        std: opts.out.join("standardized"),
+        models: opts.out.join("models"),
+        folds: opts.folds,
+    };
+    for d in [&ctx.raw, &ctx.std, &ctx.models] {
+        std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
+    }
+    write_conditions(&protocol, &ctx.std)?;
+    let closed: Vec<usize> = (0..protocol.trials.len()).filter(|&i| i != calib).collect();
+    let (calibrated, looped) = (AtomicUsize::new(0), AtomicUsize::new(0));
+    let total_loop = subjects.len() * closed.len();
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<(usize, Result<SubjectCv>)>> = Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..opts.workers.clamp(1, subjects.len()) {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                let Some(subject) = subjects.get(k) else {
+                    break;
+                };
+                let r = (|| -> Result<SubjectCv> {
+                    write_subject_info(subject, &sim, &ctx.std)?;
+                    let (cv, model) = calibrate(&ctx, subject, calib, sim.seed)?;
+                    progress(
+                        Stage::Calibration,
+                        calibrated.fetch_add(1, Ordering::Relaxed) + 1,
+                        subjects.len(),
+                    );
+                    for &i in &closed {
+                        record_and_ingest(&ctx, subject, i, Some(&model))?;
+                        progress(
+                            Stage::ClosedLoop,
+                            looped.fetch_add(1, Ordering::Relaxed) + 1,
+                            total_loop,
+                        );
+                    }
+                    Ok(cv)
+                })();
+                results
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .push((k, r));
+            });
+        }
+    });
+    let mut per_subject = results.into_inner().unwrap_or_else(|e| e.into_inner());
+    per_subject.sort_by_key(|(k, _)| *k);
+    let mut cvs: Vec<SubjectCv> = Vec::new();
+    for (_, r) in per_subject {
+        cvs.push(r?);
+    }
+    progress(Stage::Scoring, 0, 1);
+    let score_opts = ScoreOptions {
+        input: ctx.std.clone(),
+        out: opts.out.join("scores"),
+        protocol_id: protocol.id.clone(),
+        protocol_version: protocol.version.clone(),
+        protocol_file: opts.protocol.clone(),
+        overrides: protocol.pi_parameters.clone(),
+        workers: opts.workers,
+    };
+    let scored = score_dir(&score_opts, defs)?;
+    progress(Stage::Scoring, 1, 1);
+
+    let estimators: Vec<EstimatorRow> = (0..3)
+        .map(|e| {
+            let reports: Vec<CvReport> = cvs.iter().map(|s| s[e].0.clone()).collect();
+            let over = OverSubjects::new(reports.clone());
+            EstimatorRow {
+                estimator: over.estimator.clone(),
+                rmse: MeanSd::of(&reports.iter().map(|r| r.mean.rmse).collect::<Vec<_>>()),
+                accuracy: MeanSd::of(
+                    &reports
+                        .iter()
+                        .map(|r| 100.0 * r.mean.accuracy)
+                        .collect::<Vec<_>>(),
+                ),
+                monotonicity: MeanSd::of(&cvs.iter().map(|s| s[e].1).collect::<Vec<_>>()),
+                train_seconds: over.mean.train_seconds,
+            }
+        })
+        .collect();
+    let trials: Vec<TrialRow> = closed
+        .iter()
+        .map(|&i| trial_row(&protocol, i, &scored.scores))
+        .collect();
+    let checks = checks(&estimators, &trials);
+    let summary = Summary {
+        subjects: subjects.len(),
+        seed: sim.seed,
+        estimators,
+        trials,
+        checks,
+        scores_dir: scored.dir.clone(),
+        report: opts.out.join("report.md"),
+    };
+    let json = serde_json::to_string_pretty(&summary)
+        .map_err(|e| Error::Data(format!("cannot encode the summary: {e}")))?;
+    write_atomic(&opts.out.join("summary.json"), json.as_bytes())?;
+    let md = report(&summary, opts);
+    write_atomic(&summary.report, md.as_bytes())?;
+    Ok(summary)
+}
+
+/// Values of `pi` at (`row`, `column`) per subject, for condition `cond`,
+/// each the mean over `rows` when several rows are given.
+fn per_subject(scores: &[Score], cond: &str, pi: &str, rows: &[&str], column: &str) -> Vec<f64> {
+    let mut by: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
+    for s in scores {
+        if s.condition == cond && s.pi == pi && s.column == column && rows.contains(&s.row.as_str())
+        {
+            by.entry(s.subject.as_str()).or_default().push(s.value);
+        }
+    }
+    by.values()
+        .map(|v| v.iter().sum::<f64>() / v.len() as f64)
+        .collect()
+}
+
+fn trial_row(protocol: &Protocol, i: usize, scores: &[Score]) -> TrialRow {
+    let t = &protocol.trials[i];
+    let cond = id2(i as u32 + 1);
+    let joints = ["l_hip", "l_knee", "r_hip", "r_knee"];
+    let cuffs = ["l_thigh", "l_shin", "r_thigh", "r_shin"];
+    let m =
+        |pi: &str, rows: &[&str], col: &str| MeanSd::of(&per_subject(scores, &cond, pi, rows, col));
+    TrialRow {
+        trial: t.id.clone(),
+        controller: t.controller.clone(),
+        accuracy: m(pin::PHASE_ACCURACY, &["all"], ""),
+        rmse: m(pin::PHASE_RMSE, &[""], ""),
+        peak_rate: m(pin::TRANSITION_TORQUE_JERK, &joints, "transition_peak_rate"),
+        rms_rate: m(pin::TRANSITION_TORQUE_JERK, &joints, "transition_rms_rate"),
+        ldlj: m(pin::TRANSITION_TORQUE_JERK, &joints, "transition_ldlj"),
+        force_rms: m(pin::INTERACTION_FORCE, &cuffs, "rms"),
+        force_transition: m(pin::INTERACTION_FORCE, &cuffs, "rms_transition"),
+    }
+}
+
+/// Mean over the trials of `controller` of `f`.
+fn by_controller(trials: &[TrialRow], controller: &str, f: fn(&TrialRow) -> f64) -> f64 {
+    let v: Vec<f64> = trials
+        .iter()
+        .filter(|t| t.controller == controller)
+        .map(f)
+        .collect();
+    MeanSd::of(&v).mean
+}
+
+fn checks(est: &[EstimatorRow], trials: &[TrialRow]) -> Vec<Check> {
+    let (lin, mlp, cls) = (&est[0], &est[1], &est[2]);
+    let mut out = vec![
+        Check {
+            claim: "classifier accuracy above MLP above linear".into(),
+            holds: cls.accuracy.mean > mlp.accuracy.mean && mlp.accuracy.mean > lin.accuracy.mean,
+            ours: format!(
+                "{:.2} % > {:.2} % > {:.2} %",
+                cls.accuracy.mean, mlp.accuracy.mean, lin.accuracy.mean
+            ),
+        },
+        Check {
+            claim: "MLP RMSE below linear below classifier".into(),
+            holds: mlp.rmse.mean < lin.rmse.mean && lin.rmse.mean < cls.rmse.mean,
+            ours: format!(
+                "{:.3} < {:.3} < {:.3}",
+                mlp.rmse.mean, lin.rmse.mean, cls.rmse.mean
+            ),
+        },
+        Check {
+            claim: "the MLP more monotonic than the linear fit".into(),
+            holds: mlp.monotonicity.mean < lin.monotonicity.mean,
+            ours: format!(
+                "{:.4} < {:.4}",
+                mlp.monotonicity.mean, lin.monotonicity.mean
+            ),
+        },
+    ];
+    let closed_acc = MeanSd::of(&trials.iter().map(|t| t.accuracy.mean).collect::<Vec<_>>()).mean;
+    out.push(Check {
+        claim: "accuracy lower in closed loop than in calibration (MLP)".into(),
+        holds: closed_acc < mlp.accuracy.mean,
+        ours: format!("{closed_acc:.2} % < {:.2} %", mlp.accuracy.mean),
+    });
+    let rate = |c| by_controller(trials, c, |t| t.peak_rate.mean);
+    let (f, s, b) = (rate("fsm"), rate("sfsm"), rate("blend"));
+    out.push(Check {
+        claim: "FSM the highest transition torque rate, Blend the lowest".into(),
+        holds: f > s && f > b && b < s,
+        ours: format!("peak rate FSM {f:.0}, sFSM {s:.0}, Blend {b:.0} N.m/s"),
+    });
+    let force = |c| by_controller(trials, c, |t| t.force_rms.mean);
+    let (ff, fb) = (force("fsm"), force("blend"));
+    out.push(Check {
+        claim: "Blend's interaction force below FSM's".into(),
+        holds: fb < ff,
+        ours: format!("RMS Blend {fb:.1} N < FSM {ff:.1} N"),
+    });
+    out
+}
+
+fn pm(m: &MeanSd, digits: usize) -> String {
+    format!("{:.*} ± {:.*}", digits, m.mean, digits, m.sd)
+}
+
+fn report(s: &Summary, opts: &ReproduceOptions) -> String {
+    let mut r = String::new();
+    r.push_str(
+        "# exobench reproduction: gait phases from joint angles on the virtual Wearable Walker\n\n",
+    );
+    r.push_str(&format!(
+        "{} virtual subjects (seed {}), protocol `{}`, testbed `{}`, {}-fold contiguous cross-validation. \
+         Mean ± standard deviation over subjects. Scores: `{}`.\n\n",
+        s.subjects,
+        s.seed,
+        opts.protocol.display(),
+        opts.testbed.display(),
+        opts.folds,
+        s.scores_dir.display()
+    ));
+    r.push_str("## Cross-validated phase estimation (calibration trial)\n\n");
+    r.push_str("| estimator | RMSE | published | accuracy (%) | published | monotonicity | published | training per fold (s) |\n");
+    r.push_str("|---|---|---|---|---|---|---|---|\n");
+    for e in &s.estimators {
+        let (prmse, pacc) = PUBLISHED_CV
+            .iter()
+            .find(|p| p.0 == e.estimator)
+            .map_or((f64::NAN, f64::NAN), |p| (p.1, p.2));
+        let pmono = PUBLISHED_MONOTONICITY
+            .iter()
+            .find(|p| p.0 == e.estimator)
+            .map_or("—".to_owned(), |p| format!("{}", p.1));
+        r.push_str(&format!(
+            "| {} | {} | {prmse} | {} | {pacc} | {} | {pmono} | {:.3} |\n",
+            e.estimator,
+            pm(&e.rmse, 3),
+            pm(&e.accuracy, 2),
+            pm(&e.monotonicity, 4),
+            e.train_seconds
+        ));
+    }
+    r.push_str("\n## Closed loop: the subject's MLP in the loop of every controller\n\n");
+    r.push_str("| trial | accuracy (%) | RMSE | peak torque rate (N.m/s) | RMS torque rate (N.m/s) | LDLJ | cuff force RMS (N) | around transitions (N) |\n");
+    r.push_str("|---|---|---|---|---|---|---|---|\n");
+    for t in &s.trials {
+        r.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            t.trial,
+            pm(&t.accuracy, 2),
+            pm(&t.rmse, 3),
+            pm(&t.peak_rate, 0),
+            pm(&t.rms_rate, 0),
+            pm(&t.ldlj, 2),
+            pm(&t.force_rms, 1),
+            pm(&t.force_transition, 1)
+        ));
+    }
+    r.push_str(
+        "\nTorque rates, LDLJ and forces are means over the four actuated joints and the four cuffs; \
+         the published closed-loop figures are not in exobench's summary of the reference, so they are not \
+         printed beside ours.\n\n## The reference's findings\n\n",
+    );
+    for c in &s.checks {
+        r.push_str(&format!(
+            "- {} {}: {}\n",
+            if c.holds { "✓" } else { "✗" },
+            c.claim,
+            c.ours
+        ));
+    }
+    r.push_str(
+        "\nA ✗ is a difference of the virtual testbed from the real experiment; the remedy is in the \
+         simulator (testbeds/wearable_walker_sim.yaml), never in the indicator.\n",
+    );
+    r
+}

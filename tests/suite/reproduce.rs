@@ -1,0 +1,83 @@
+//! `exobench reproduce`, reduced: 2 subjects, short trials, end to end.
+
+use std::path::PathBuf;
+
+use exobench::pi::definition::load_definitions;
+use exobench::pi::{PiFile, PiValue};
+use exobench::reproduce::{reproduce, ReproduceOptions};
+
+use super::common::tmp;
+
+#[test]
+fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let dir = tmp();
+    let opts = ReproduceOptions {
+        protocol: root.join("protocols/exosmooth.yaml"),
+        testbed: root.join("testbeds/wearable_walker_sim.yaml"),
+        device: root.join("testbeds/wearable_walker.yaml"),
+        out: dir.path().join("rep"),
+        subjects: Some(2),
+        seed: None,
+        workers: 2,
+        folds: 3,
+        duration_scale: 0.3,
+    };
+    let defs = load_definitions(&root.join("pi_definitions")).unwrap();
+    let s = reproduce(&opts, &defs, &|_, _, _| {}).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.subjects, 2);
+    // Three estimators, nine closed-loop trials, six findings checked.
+    assert_eq!(s.estimators.len(), 3);
+    assert_eq!(s.trials.len(), 9);
+    assert_eq!(s.checks.len(), 6);
+    for e in &s.estimators {
+        assert_eq!(e.accuracy.n, 2, "{e:?}");
+        assert!((50.0..=100.0).contains(&e.accuracy.mean), "{e:?}");
+        assert!((0.0..1.0).contains(&e.rmse.mean), "{e:?}");
+        assert!(
+            e.monotonicity.mean.is_finite() && e.monotonicity.mean >= 0.0,
+            "{e:?}"
+        );
+    }
+    for t in &s.trials {
+        assert!((30.0..=100.0).contains(&t.accuracy.mean), "{t:?}");
+        assert!(t.peak_rate.mean > 0.0 && t.force_rms.mean > 0.0, "{t:?}");
+        assert!(t.ldlj.mean < 0.0, "{t:?}");
+    }
+    // Switching instantly is rougher than smoothing the switch.
+    let fsm = s.trials.iter().find(|t| t.trial == "fsm_3.5kmh").unwrap();
+    let sfsm = s.trials.iter().find(|t| t.trial == "sfsm_3.5kmh").unwrap();
+    assert!(fsm.peak_rate.mean > sfsm.peak_rate.mean, "{fsm:?} {sfsm:?}");
+    // The report holds both tables and every finding.
+    let md = std::fs::read_to_string(&s.report).unwrap();
+    for needle in [
+        "| linear |",
+        "| mlp-class |",
+        "| blend_overground |",
+        "82.56",
+        "monotonic",
+    ] {
+        assert!(md.contains(needle), "report lacks {needle}:\n{md}");
+    }
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("rep/summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(json["trials"].as_array().unwrap().len(), 9);
+    // Every run has its PI files; models were written for the driver.
+    let runs = std::fs::read_dir(s.scores_dir.join("trials"))
+        .unwrap()
+        .count();
+    assert_eq!(runs, 20);
+    let acc = PiFile::read(
+        &s.scores_dir
+            .join("trials/subject_02_cond_09_run_01/pi_phase_accuracy.yaml"),
+    )
+    .unwrap();
+    match acc.value {
+        PiValue::Vector(v) => assert!(v.value.iter().all(|x| x.is_finite())),
+        other => panic!("{other:?}"),
+    }
+    assert!(dir.path().join("rep/models/subject_01_mlp.json").exists());
+    assert!(s.scores_dir.join("scores.csv").exists());
+}
