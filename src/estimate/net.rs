@@ -503,6 +503,68 @@ fn sse_keep(net: &Net, d: &LmData<'_>, rows: &[usize], threads: usize, acts: &mu
     .sum()
 }
 
+/// Columns of Jᵀ per block of the normal equations.
+const NE_COLS: usize = 2048;
+
+/// JᵀJ and Jᵀe from Jᵀ (`np` × m, column-major) and e: one product per
+/// block of [`NE_COLS`] columns, each on one thread, the blocks shared out
+/// over `threads` and summed in block order. A product split by a parallel
+/// matmul sums in an order that depends on the thread count, so a model
+/// would depend on the machine's cores; fixed blocks keep the bits.
+fn normal_equations(
+    jt: &[f64],
+    e: &[f64],
+    np: usize,
+    threads: usize,
+    parts: &mut [(Mat<f64>, Mat<f64>)],
+    jtj: &mut Mat<f64>,
+    g: &mut Mat<f64>,
+) {
+    let m = e.len();
+    let product = |b: usize, part: &mut (Mat<f64>, Mat<f64>)| {
+        let cols = b * NE_COLS..((b + 1) * NE_COLS).min(m);
+        let jb = faer::MatRef::from_column_major_slice(
+            &jt[cols.start * np..cols.end * np],
+            np,
+            cols.len(),
+        );
+        let eb = faer::MatRef::from_column_major_slice(&e[cols.clone()], cols.len(), 1);
+        faer::linalg::matmul::matmul(
+            &mut part.0,
+            Accum::Replace,
+            jb,
+            jb.transpose(),
+            1.0,
+            Par::Seq,
+        );
+        faer::linalg::matmul::matmul(&mut part.1, Accum::Replace, jb, eb, 1.0, Par::Seq);
+    };
+    let nb = parts.len();
+    if threads <= 1 || nb <= 1 {
+        for (b, part) in parts.iter_mut().enumerate() {
+            product(b, part);
+        }
+    } else {
+        let per = nb.div_ceil(threads);
+        let product = &product;
+        std::thread::scope(|s| {
+            for (k, group) in parts.chunks_mut(per).enumerate() {
+                s.spawn(move || {
+                    for (i, part) in group.iter_mut().enumerate() {
+                        product(k * per + i, part);
+                    }
+                });
+            }
+        });
+    }
+    jtj.fill(0.0);
+    g.fill(0.0);
+    for (a, b) in parts.iter() {
+        *jtj += a;
+        *g += b;
+    }
+}
+
 /// Trains `net` in place with Levenberg–Marquardt (see [`LmParams`]); the
 /// error is the mean squared error over all outputs of the training rows.
 pub fn train_lm(net: &mut Net, d: &LmData<'_>, p: &LmParams, par: Par) -> (TrainReport, Timing) {
@@ -518,6 +580,9 @@ pub fn train_lm(net: &mut Net, d: &LmData<'_>, p: &LmParams, par: Par) -> (Train
     let threads = threads_of(par).clamp(1, d.train.len().max(1));
     let mut jtj = Mat::<f64>::zeros(np, np);
     let mut g = Mat::<f64>::zeros(np, 1);
+    let mut parts: Vec<(Mat<f64>, Mat<f64>)> = (0..m.div_ceil(NE_COLS))
+        .map(|_| (Mat::zeros(np, np), Mat::zeros(np, 1)))
+        .collect();
     let q = m.max(1) as f64;
     let qv = (d.val.len() * no).max(1) as f64;
     let mut mu = p.mu;
@@ -574,13 +639,10 @@ pub fn train_lm(net: &mut Net, d: &LmData<'_>, p: &LmParams, par: Par) -> (Train
                 });
             }
         });
-        let jt_m = faer::MatRef::from_column_major_slice(&jt, np, m);
-        let e_m = faer::MatRef::from_column_major_slice(&e, m, 1);
         let t0 = std::time::Instant::now();
-        faer::linalg::matmul::matmul(&mut jtj, Accum::Replace, jt_m, jt_m.transpose(), 1.0, par);
+        normal_equations(&jt, &e, np, threads, &mut parts, &mut jtj, &mut g);
         secs += t0.elapsed().as_secs_f64();
         flops += 2.0 * (np * np) as f64 * m as f64;
-        faer::linalg::matmul::matmul(&mut g, Accum::Replace, jt_m, e_m, 1.0, par);
         let gnorm = 2.0 * (0..np).map(|i| g[(i, 0)] * g[(i, 0)]).sum::<f64>().sqrt() / q;
         if gnorm < p.min_grad {
             break Stop::MinGradient;

@@ -467,3 +467,22 @@ fn datasets_take_labels_from_gait_events_and_name_bad_columns() {
     assert!(e.contains("hip") && e.contains("l_hip"), "{e}");
     let _ = INPUTS;
 }
+
+/// A model must not depend on the machine's core count: the same seed gives
+/// the same network whatever the number of training threads.
+#[test]
+fn training_gives_the_same_bits_on_any_number_of_threads() {
+    use exobench::estimate::MlpParams;
+    let data = gait(60.0, 3);
+    let fit = |threads| {
+        AnyParams::Mlp(MlpParams {
+            threads,
+            ..MlpParams::default()
+        })
+        .fit(&data)
+        .unwrap()
+    };
+    let one = fit(1);
+    assert_eq!(one, fit(2), "1 and 2 threads");
+    assert_eq!(one, fit(3), "1 and 3 threads");
+}
