@@ -21,7 +21,7 @@
 //! | standardized files | [`format`] (`src/format/mod.rs`), then [`format::naming`], [`format::table`], [`format::trial`], [`format::events`]; φ from insoles in [`phase`] | built |
 //! | phase estimation | [`estimate`] (`src/estimate/mod.rs`): the shared estimator shape, then [`estimate::net`] (MLP + Levenberg–Marquardt), [`estimate::cv`], [`estimate::data`], [`estimate::file`] | linear, MLP, classifier, CV, model files; online training: issue 5 |
 //! | score | [`pi`] (`src/pi/mod.rs`): the [`pi::Indicator`] trait, then [`pi::sample`] (a trial's steps), [`pi::phase`], [`pi::torque`], [`pi::force`], [`pi::gait`]; [`pi::definition`] builds them from `pi_definitions/` | gait PIs and trial PIs; the engine and reports: issue 6 |
-//! | outputs | [`pi::file`] (EUROBENCH PI YAML) | PI files |
+//! | outputs | [`pi::file`] (EUROBENCH PI YAML), [`pi::engine`] (scoring runs into PI files and a table), [`report`] (figures); [`reproduce`] composes every stage | PI files, tables, report with figures |
 //! | checking a submission | [`check`] | built |
 //!
 //! Data as files: [`testbed`] (`testbeds/*.yaml`), [`protocol`]
@@ -46,6 +46,7 @@ pub mod phase;
 pub mod pi;
 pub mod protocol;
 pub mod record;
+pub mod report;
 pub mod reproduce;
 pub mod sim;
 pub mod testbed;

@@ -184,6 +184,8 @@ pub struct Summary {
     pub trials: Vec<TrialRow>,
     /// The reference's findings.
     pub checks: Vec<Check>,
+    /// Figures written (PNG and SVG), or why not.
+    pub figures: std::result::Result<Vec<PathBuf>, String>,
     /// The scoring's folder.
     #[serde(skip)]
     pub scores_dir: PathBuf,
@@ -201,11 +203,19 @@ struct Ctx<'a> {
     std: PathBuf,
     models: PathBuf,
     folds: usize,
+    /// Threads per training: one when the subjects already share the cores.
+    train_threads: usize,
 }
 
 /// One subject's calibration results: per estimator its CV report and the
-/// monotonicity of its out-of-fold estimate.
-type SubjectCv = Vec<(CvReport, f64)>;
+/// monotonicity of its out-of-fold estimate, and the traces (the truth, then
+/// each estimator's out-of-fold estimate) for the figures.
+struct SubjectCv {
+    per_estimator: Vec<(CvReport, f64)>,
+    truth: Vec<f64>,
+    estimates: Vec<Vec<f64>>,
+    rate_hz: f64,
+}
 
 fn record_and_ingest(
     ctx: &Ctx<'_>,
@@ -261,8 +271,9 @@ fn calibrate(
     let events = PathBuf::from(format!("{}_gaitEvents.yaml", prefix.display()));
     let data = load(&angles, &events, &ColumnMap::default(), None)?.data;
     let mut cv = Vec::new();
+    let mut estimates = Vec::new();
     for kind in [Kind::Linear, Kind::Mlp, Kind::MlpClass] {
-        let params = AnyParams::defaults(kind, seed);
+        let params = AnyParams::defaults(kind, seed).with_threads(ctx.train_threads);
         let (report, oof) = cross_validate_predicting(&params, &data, ctx.folds)?;
         let mut mono = Monotonicity::new(0.25);
         for (i, (y, p)) in data.y.iter().zip(&oof).enumerate() {
@@ -278,8 +289,9 @@ fn calibrate(
             _ => f64::NAN,
         };
         cv.push((report, m));
+        estimates.push(oof);
     }
-    let params = AnyParams::defaults(Kind::Mlp, seed);
+    let params = AnyParams::defaults(Kind::Mlp, seed).with_threads(ctx.train_threads);
     let model = params.fit(&data)?;
     ModelFile::new(
         params,
@@ -294,6 +306,12 @@ fn calibrate(
         &ctx.models
             .join(format!("subject_{}_mlp.json", id2(subject.id))),
     )?;
+    let cv = SubjectCv {
+        per_estimator: cv,
+        truth: data.y.clone(),
+        estimates,
+        rate_hz: data.rate_hz,
+    };
     Ok((cv, model))
 }
 
@@ -338,6 +356,11 @@ pub fn reproduce(
         std: opts.out.join("standardized"),
         models: opts.out.join("models"),
         folds: opts.folds,
+        train_threads: if opts.workers > 1 && subjects.len() > 1 {
+            1
+        } else {
+            0
+        },
     };
     for d in [&ctx.raw, &ctx.std, &ctx.models] {
         std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
@@ -401,7 +424,7 @@ pub fn reproduce(
 
     let estimators: Vec<EstimatorRow> = (0..3)
         .map(|e| {
-            let reports: Vec<CvReport> = cvs.iter().map(|s| s[e].0.clone()).collect();
+            let reports: Vec<CvReport> = cvs.iter().map(|s| s.per_estimator[e].0.clone()).collect();
             let over = OverSubjects::new(reports.clone());
             EstimatorRow {
                 estimator: over.estimator.clone(),
@@ -412,7 +435,9 @@ pub fn reproduce(
                         .map(|r| 100.0 * r.mean.accuracy)
                         .collect::<Vec<_>>(),
                 ),
-                monotonicity: MeanSd::of(&cvs.iter().map(|s| s[e].1).collect::<Vec<_>>()),
+                monotonicity: MeanSd::of(
+                    &cvs.iter().map(|s| s.per_estimator[e].1).collect::<Vec<_>>(),
+                ),
                 train_seconds: over.mean.train_seconds,
             }
         })
@@ -422,12 +447,20 @@ pub fn reproduce(
         .map(|&i| trial_row(&protocol, i, &scored.scores))
         .collect();
     let checks = checks(&estimators, &trials);
+    let figures = figures(
+        &opts.out.join("figures"),
+        &protocol,
+        &ctx.std,
+        &cvs[0],
+        &trials,
+    );
     let summary = Summary {
         subjects: subjects.len(),
         seed: sim.seed,
         estimators,
         trials,
         checks,
+        figures,
         scores_dir: scored.dir.clone(),
         report: opts.out.join("report.md"),
     };
@@ -606,7 +639,208 @@ fn report(s: &Summary, opts: &ReproduceOptions) -> String {
     }
     r.push_str(
         "\nA ✗ is a difference of the virtual testbed from the real experiment; the remedy is in the \
-         simulator (testbeds/wearable_walker_sim.yaml), never in the indicator.\n",
+         simulator (testbeds/wearable_walker_sim.yaml), never in the indicator.\n\n## Figures\n\n",
     );
+    match &s.figures {
+        Ok(files) => {
+            for f in files
+                .iter()
+                .filter(|f| f.extension().is_some_and(|e| e == "png"))
+            {
+                let name = f
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                r.push_str(&format!("![{name}](figures/{name})\n\n"));
+            }
+            r.push_str(
+                "Each also as SVG beside it. Not drawn yet: online training over time (the \
+                        online session is not part of the reproduction yet).\n",
+            );
+        }
+        Err(why) => r.push_str(&format!("No figures: {why}.\n")),
+    }
     r
+}
+
+/// Mean of `signal` around each entry of the truth into double stance
+/// (± `half` s), on the samples' grid.
+fn around_transitions(
+    samples: &[TrialSample],
+    signal: impl Fn(&TrialSample) -> f64,
+    half: f64,
+) -> Vec<(f64, f64)> {
+    let rate = if samples.len() > 1 {
+        (samples.len() - 1) as f64 / (samples[samples.len() - 1].time - samples[0].time)
+    } else {
+        100.0
+    };
+    let k = (half * rate).round() as usize;
+    let mut sum = vec![0.0; 2 * k + 1];
+    let mut n = 0usize;
+    for i in 1..samples.len() {
+        let entry = samples[i - 1].phi != 0.0 && samples[i].phi == 0.0;
+        if entry && i >= k && i + k < samples.len() {
+            for (j, v) in sum.iter_mut().enumerate() {
+                *v += signal(&samples[i - k + j]);
+            }
+            n += 1;
+        }
+    }
+    sum.iter()
+        .enumerate()
+        .map(|(j, v)| ((j as f64 - k as f64) / rate, v / n.max(1) as f64))
+        .collect()
+}
+
+/// The report's figures; Err with why when none could be drawn.
+fn figures(
+    dir: &std::path::Path,
+    protocol: &Protocol,
+    std_dir: &std::path::Path,
+    first: &SubjectCv,
+    trials: &[TrialRow],
+) -> std::result::Result<Vec<PathBuf>, String> {
+    use crate::report::{draw, Chart, Series};
+    crate::report::font().map_err(str::to_owned)?;
+    let mut files = Vec::new();
+    let mut out = |c: Chart, stem: &str| -> std::result::Result<(), String> {
+        files.extend(draw(&c, &dir.join(stem)).map_err(|e| e.to_string())?);
+        Ok(())
+    };
+    let names = ["linear", "MLP", "classifier"];
+    // Estimates over a few strides from the middle of the calibration.
+    let n = first.truth.len();
+    let (a, b) = (n / 2, (n / 2 + (4.0 * first.rate_hz) as usize).min(n));
+    let trace = |v: &[f64], from: usize, to: usize| -> Vec<(f64, f64)> {
+        (from..to)
+            .map(|i| (i as f64 / first.rate_hz, v[i]))
+            .collect()
+    };
+    let mut series = vec![Series {
+        name: "truth (insoles)".into(),
+        points: trace(&first.truth, a, b),
+        markers: false,
+    }];
+    for (name, est) in names.iter().zip(&first.estimates) {
+        series.push(Series {
+            name: format!("{name} (out of fold)"),
+            points: trace(est, a, b),
+            markers: false,
+        });
+    }
+    out(
+        Chart {
+            title: "Subject 1, calibration: estimates against the truth".into(),
+            x_label: "time (s)".into(),
+            y_label: "phase φ".into(),
+            series: series.clone(),
+        },
+        "estimates",
+    )?;
+    // A close-up of the first double stance of that stretch.
+    if let Some(i) = (a + 1..b).find(|&i| first.truth[i - 1] != 0.0 && first.truth[i] == 0.0) {
+        let w = (0.3 * first.rate_hz) as usize;
+        let (c0, c1) = (i.saturating_sub(w), (i + 2 * w).min(n));
+        let mut close = vec![Series {
+            name: "truth (insoles)".into(),
+            points: trace(&first.truth, c0, c1),
+            markers: false,
+        }];
+        for (name, est) in names.iter().zip(&first.estimates).take(2) {
+            close.push(Series {
+                name: (*name).into(),
+                points: trace(est, c0, c1),
+                markers: true,
+            });
+        }
+        out(
+            Chart {
+                title: "Monotonicity close-up: one transition".into(),
+                x_label: "time (s)".into(),
+                y_label: "phase φ".into(),
+                series: close,
+            },
+            "monotonicity",
+        )?;
+    }
+    // Torque and cuff force around transitions, subject 1 at 3.5 km/h.
+    let mut torque = Vec::new();
+    let mut force = Vec::new();
+    for (i, t) in protocol.trials.iter().enumerate() {
+        if t.speeds_kmh != [3.5] || t.controller == "none" {
+            continue;
+        }
+        let prefix = std_dir.join(format!("subject_01_cond_{}_run_01", id2(i as u32 + 1)));
+        let Ok(samples) = crate::pi::sample::read_trial(&prefix) else {
+            continue;
+        };
+        torque.push(Series {
+            name: t.controller.clone(),
+            points: around_transitions(&samples, |s| s.torque_cmd[1], 0.3),
+            markers: false,
+        });
+        force.push(Series {
+            name: t.controller.clone(),
+            points: around_transitions(
+                &samples,
+                |s| s.cuff_force[1].iter().map(|v| v * v).sum::<f64>().sqrt(),
+                0.3,
+            ),
+            markers: false,
+        });
+    }
+    out(
+        Chart {
+            title: "Left knee torque command around entries into double stance (3.5 km/h)".into(),
+            x_label: "time from the transition (s)".into(),
+            y_label: "torque (N.m)".into(),
+            series: torque,
+        },
+        "torque_transitions",
+    )?;
+    out(
+        Chart {
+            title: "Left shin cuff force around entries into double stance (3.5 km/h)".into(),
+            x_label: "time from the transition (s)".into(),
+            y_label: "|force| (N)".into(),
+            series: force,
+        },
+        "force_transitions",
+    )?;
+    // Controllers across subjects: x = the trial's place (1 km/h, 3.5 km/h, overground).
+    let per = |f: fn(&TrialRow) -> f64| -> Vec<Series> {
+        ["fsm", "sfsm", "blend"]
+            .iter()
+            .map(|c| Series {
+                name: (*c).to_owned(),
+                points: trials
+                    .iter()
+                    .filter(|t| t.controller == *c)
+                    .enumerate()
+                    .map(|(k, t)| (k as f64, f(t)))
+                    .collect(),
+                markers: true,
+            })
+            .collect()
+    };
+    out(
+        Chart {
+            title: "Transition peak torque rate, mean over subjects".into(),
+            x_label: "trial: 0 = 1 km/h, 1 = 3.5 km/h, 2 = overground".into(),
+            y_label: "N.m/s".into(),
+            series: per(|t| t.peak_rate.mean),
+        },
+        "controllers_torque_rate",
+    )?;
+    out(
+        Chart {
+            title: "Cuff interaction force RMS, mean over subjects".into(),
+            x_label: "trial: 0 = 1 km/h, 1 = 3.5 km/h, 2 = overground".into(),
+            y_label: "N".into(),
+            series: per(|t| t.force_rms.mean),
+        },
+        "controllers_force",
+    )?;
+    Ok(files)
 }

@@ -609,6 +609,17 @@ impl AnyParams {
         }
     }
 
+    /// The same with `threads` training threads (0: all cores; the model
+    /// does not depend on it).
+    pub fn with_threads(mut self, threads: usize) -> AnyParams {
+        match &mut self {
+            AnyParams::Linear(_) => {}
+            AnyParams::Mlp(p) => p.threads = threads,
+            AnyParams::MlpClass(p) => p.mlp.threads = threads,
+        }
+        self
+    }
+
     /// Which estimator.
     pub fn kind(&self) -> Kind {
         match self {

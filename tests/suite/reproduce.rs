@@ -79,5 +79,30 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
         other => panic!("{other:?}"),
     }
     assert!(dir.path().join("rep/models/subject_01_mlp.json").exists());
+    // Figures as PNG and SVG, or the report says why there are none.
+    match exobench::report::font() {
+        Ok(_) => {
+            let files = s.figures.as_ref().unwrap();
+            assert_eq!(files.len(), 12, "{files:?}");
+            for f in files {
+                let bytes = std::fs::read(f).unwrap();
+                assert!(bytes.len() > 5000, "{} is nearly empty", f.display());
+                if f.extension().is_some_and(|e| e == "png") {
+                    assert_eq!(&bytes[1..4], b"PNG", "{}", f.display());
+                    let name = f.file_name().unwrap().to_string_lossy();
+                    assert!(
+                        md.contains(&format!("figures/{name}")),
+                        "{name} not in the report"
+                    );
+                } else {
+                    assert!(String::from_utf8_lossy(&bytes).contains("<svg"));
+                }
+            }
+        }
+        Err(why) => {
+            eprintln!("figures skipped: {why}");
+            assert!(md.contains("No figures"));
+        }
+    }
     assert!(s.scores_dir.join("scores.csv").exists());
 }

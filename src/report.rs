@@ -1,0 +1,191 @@
+//! Figures for the reports (plotters): line charts as PNG and SVG.
+//!
+//! Text needs a TrueType font; plotters' pure-Rust `ab_glyph` renderer is
+//! used so nothing links against the system's font libraries. The font is
+//! read at run time from `EXOBENCH_FONT` or the usual places of DejaVu Sans
+//! and Liberation Sans; without one, [`draw`] says so and writes nothing,
+//! and the report lists the figures it could not draw.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use plotters::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::format::atomic::write_atomic;
+
+/// One line of a chart.
+#[derive(Debug, Clone)]
+pub struct Series {
+    /// Legend text.
+    pub name: String,
+    /// (x, y) points in order.
+    pub points: Vec<(f64, f64)>,
+    /// Markers at the points (for categories) besides the line.
+    pub markers: bool,
+}
+
+/// A line chart.
+#[derive(Debug, Clone)]
+pub struct Chart {
+    /// Title.
+    pub title: String,
+    /// x axis label.
+    pub x_label: String,
+    /// y axis label.
+    pub y_label: String,
+    /// The lines.
+    pub series: Vec<Series>,
+}
+
+const FONT_PATHS: [&str; 6] = [
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+    "/usr/share/fonts/liberation/LiberationSans-Regular.ttf",
+    "/Library/Fonts/Arial.ttf",
+];
+
+/// Registers a font with plotters once; the path used, or why none.
+pub fn font() -> std::result::Result<&'static Path, &'static str> {
+    static FONT: OnceLock<std::result::Result<PathBuf, &'static str>> = OnceLock::new();
+    FONT.get_or_init(|| {
+        let candidates: Vec<PathBuf> = std::env::var_os("EXOBENCH_FONT")
+            .map(PathBuf::from)
+            .into_iter()
+            .chain(FONT_PATHS.iter().map(PathBuf::from))
+            .collect();
+        for p in candidates {
+            if let Ok(bytes) = std::fs::read(&p) {
+                // plotters keeps fonts for the whole process.
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
+                    return Ok(p);
+                }
+            }
+        }
+        Err("no TrueType font found (set EXOBENCH_FONT to a .ttf file)")
+    })
+    .as_ref()
+    .map(PathBuf::as_path)
+    .map_err(|e| *e)
+}
+
+const COLORS: [RGBColor; 6] = [
+    RGBColor(0, 0, 0),
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+];
+
+fn plot<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    c: &Chart,
+) -> std::result::Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let pts = c
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .filter(|p| p.0.is_finite() && p.1.is_finite());
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for &(x, y) in pts {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    (x0, x1) = span(x0, x1);
+    (y0, y1) = span(y0, y1);
+    let pad = 0.05 * (y1 - y0);
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(&c.title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc(&c.x_label)
+        .y_desc(&c.y_label)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    for (i, s) in c.series.iter().enumerate() {
+        let color = COLORS[i % COLORS.len()];
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .copied()
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+            .collect();
+        chart
+            .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+            .map_err(|e| e.to_string())?
+            .label(&s.name)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
+        if s.markers {
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
+                .map_err(|e| e.to_string())?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    root.present().map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+/// An axis range: [lo, hi] widened by one around a single value, [0, 1]
+/// without values.
+fn span(lo: f64, hi: f64) -> (f64, f64) {
+    if !lo.is_finite() || !hi.is_finite() {
+        (0.0, 1.0)
+    } else if hi > lo {
+        (lo, hi)
+    } else {
+        (lo - 1.0, lo + 1.0)
+    }
+}
+
+/// Draws `chart` as `<stem>.png` and `<stem>.svg` (each written under a
+/// temporary name and renamed); the files written.
+pub fn draw(chart: &Chart, stem: &Path) -> Result<Vec<PathBuf>> {
+    font().map_err(|why| Error::in_field(stem, "", why))?;
+    let (w, h) = (900u32, 500u32);
+    let svg_path = stem.with_extension("svg");
+    let mut svg = String::new();
+    plot(
+        SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area(),
+        chart,
+    )
+    .map_err(|e| Error::in_field(&svg_path, "", format!("cannot draw: {e}")))?;
+    write_atomic(&svg_path, svg.as_bytes())?;
+    let png_path = stem.with_extension("png");
+    // The encoder takes the format from the extension: keep `.png` last.
+    let tmp = stem.with_extension("partial.png");
+    if let Some(dir) = tmp.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    plot(BitMapBackend::new(&tmp, (w, h)).into_drawing_area(), chart)
+        .map_err(|e| Error::in_field(&png_path, "", format!("cannot draw: {e}")))?;
+    std::fs::rename(&tmp, &png_path).map_err(|e| Error::io(&png_path, e))?;
+    Ok(vec![png_path, svg_path])
+}
