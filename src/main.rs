@@ -477,6 +477,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 protocol_file: protocol,
                 overrides: p.pi_parameters.clone(),
                 workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+                metadata: Default::default(),
             };
             let t0 = std::time::Instant::now();
             let r = score_dir(&opts, &defs)?;

@@ -418,6 +418,22 @@ pub fn reproduce(
         protocol_file: opts.protocol.clone(),
         overrides: protocol.pi_parameters.clone(),
         workers: opts.workers,
+        metadata: BTreeMap::from([
+            ("testbed".to_owned(), opts.testbed.display().to_string()),
+            (
+                "testbed_sha256".to_owned(),
+                crate::ingest::sha256_file(&opts.testbed)?,
+            ),
+            ("device".to_owned(), opts.device.display().to_string()),
+            (
+                "device_sha256".to_owned(),
+                crate::ingest::sha256_file(&opts.device)?,
+            ),
+            ("seed".to_owned(), sim.seed.to_string()),
+            ("subjects".to_owned(), subjects.len().to_string()),
+            ("duration_scale".to_owned(), opts.duration_scale.to_string()),
+            ("folds".to_owned(), opts.folds.to_string()),
+        ]),
     };
     let scored = score_dir(&score_opts, defs)?;
     progress(Stage::Scoring, 1, 1);

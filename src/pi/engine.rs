@@ -5,7 +5,10 @@
 //! Output layout, under `<out>/<protocol id>/<protocol version>/<score id>/`:
 //! `trials/<run>/<pi>.yaml` (one EUROBENCH PI file per run and PI) and
 //! `scores.csv` (`run;subject;condition;pi;row;column;value`, one line per
-//! number). The score id is a digest of the protocol, the definitions and
+//! number) and `metadata.json` (exobench version, git commit and whether
+//! the checkout had changes, the protocol's SHA-256, a digest of the
+//! definitions, every input file's SHA-256, and what the caller adds, such
+//! as the testbed and the seed). The score id is a digest of the protocol, the definitions and
 //! the input files, so the same inputs land in the same folder and changed
 //! ones never overwrite an earlier scoring.
 
@@ -42,6 +45,8 @@ pub struct ScoreOptions {
     pub overrides: BTreeMap<String, BTreeMap<String, Param>>,
     /// Worker threads.
     pub workers: usize,
+    /// More for `metadata.json` (e.g. the testbed's hash, the seed).
+    pub metadata: BTreeMap<String, String>,
 }
 
 /// One scored number.
@@ -181,6 +186,7 @@ fn score_id(
     h.update(opts.protocol_id.as_bytes());
     h.update(opts.protocol_version.as_bytes());
     h.update(format!("{:?}", opts.overrides).as_bytes());
+    h.update(format!("{:?}", opts.metadata).as_bytes());
     for d in defs.values() {
         h.update(format!("{d:?}").as_bytes());
     }
@@ -210,6 +216,78 @@ fn score_id(
         .take(6)
         .map(|b| format!("{b:02x}"))
         .collect())
+}
+
+/// The git commit of the working folder's checkout and whether it has
+/// changes; None outside a checkout or without git.
+fn git_state() -> Option<(String, bool)> {
+    let run = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_owned())
+    };
+    let commit = run(&["rev-parse", "HEAD"])?;
+    let dirty =
+        run(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty());
+    Some((commit, dirty))
+}
+
+fn write_metadata(
+    opts: &ScoreOptions,
+    defs: &BTreeMap<String, Definition>,
+    runs: &[TrialName],
+    dir: &Path,
+) -> Result<()> {
+    use crate::ingest::sha256_file;
+    let mut inputs = serde_json::Map::new();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&opts.input)
+        .map_err(|e| Error::io(&opts.input, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            runs.iter()
+                .any(|r| name.starts_with(&format!("{}_", r.run_prefix())))
+        })
+        .collect();
+    files.sort();
+    for f in files {
+        let name = f
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        inputs.insert(name, sha256_file(&f)?.into());
+    }
+    let mut h = Sha256::new();
+    for d in defs.values() {
+        h.update(format!("{d:?}").as_bytes());
+    }
+    let git = git_state();
+    let meta = serde_json::json!({
+        "exobench": env!("CARGO_PKG_VERSION"),
+        "git_commit": git.as_ref().map(|g| g.0.clone()),
+        "git_dirty": git.as_ref().map(|g| g.1),
+        "protocol": {
+            "id": opts.protocol_id,
+            "version": opts.protocol_version,
+            "file": opts.protocol_file.display().to_string(),
+            "sha256": sha256_file(&opts.protocol_file).ok(),
+            "pi_parameters": format!("{:?}", opts.overrides),
+        },
+        "pi_definitions": {
+            "ids": defs.keys().collect::<Vec<_>>(),
+            "sha256": h.finalize().iter().map(|b| format!("{b:02x}")).collect::<String>(),
+        },
+        "input": opts.input.display().to_string(),
+        "inputs_sha256": inputs,
+        "runs": runs.len(),
+        "more": opts.metadata,
+    });
+    let text = serde_json::to_string_pretty(&meta)
+        .map_err(|e| Error::Data(format!("cannot encode the metadata: {e}")))?;
+    write_atomic(&dir.join("metadata.json"), text.as_bytes())
 }
 
 /// Scores every run of `opts.input` with every definition in `defs`.
@@ -276,6 +354,7 @@ pub fn score_dir(opts: &ScoreOptions, defs: &BTreeMap<String, Definition>) -> Re
         ));
     }
     write_atomic(&dir.join("scores.csv"), csv.as_bytes())?;
+    write_metadata(opts, defs, &runs, &dir)?;
     Ok(Scored {
         dir,
         runs: runs.len(),

@@ -105,4 +105,9 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
         }
     }
     assert!(s.scores_dir.join("scores.csv").exists());
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(s.scores_dir.join("metadata.json")).unwrap())
+            .unwrap();
+    assert_eq!(meta["more"]["seed"], s.seed.to_string());
+    assert_eq!(meta["more"]["testbed_sha256"].as_str().unwrap().len(), 64);
 }

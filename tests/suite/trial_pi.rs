@@ -300,6 +300,19 @@ fn the_score_command_writes_every_pi_of_every_run_and_a_table() {
         "{}",
         &table[..400]
     );
+    // What was scored, with what, is recorded.
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(scored.join("metadata.json")).unwrap())
+            .unwrap();
+    assert_eq!(meta["exobench"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(
+        meta["inputs_sha256"].as_object().unwrap().len(),
+        6,
+        "{meta}"
+    );
+    assert_eq!(meta["protocol"]["id"], "exosmooth");
+    assert_eq!(meta["protocol"]["sha256"].as_str().unwrap().len(), 64);
+    assert!(meta["pi_definitions"]["ids"].as_array().unwrap().len() >= 10);
     // The same inputs score into the same folder.
     assert_eq!(run(&out), scored);
 }
