@@ -210,10 +210,16 @@ pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile>
         ));
     }
     let n = names.len();
-    let mut cells: Vec<Vec<String>> = vec![Vec::new(); n];
+    // Every cell's text in one buffer, by (start, end) per column: one
+    // allocation per cell made reading a large file mostly malloc and free.
+    let mut arena = String::with_capacity(text.len());
+    let mut cells: Vec<Vec<(usize, usize)>> = vec![Vec::new(); n];
     let mut row_lines = Vec::new();
-    for rec in rdr.records() {
-        let rec = rec.map_err(|e| csv_error(path, e, &lines))?;
+    let mut rec = csv::StringRecord::new();
+    while rdr
+        .read_record(&mut rec)
+        .map_err(|e| csv_error(path, e, &lines))?
+    {
         let line = rec.position().map(|p| line_at(p.byte())).unwrap_or(0);
         // Skip lines that hold only separators or blanks.
         if rec.iter().all(str::is_empty) {
@@ -228,15 +234,19 @@ pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile>
             ));
         }
         for (c, cell) in rec.iter().take(n).enumerate() {
-            cells[c].push(cell.to_owned());
+            let start = arena.len();
+            arena.push_str(cell);
+            cells[c].push((start, arena.len()));
         }
         row_lines.push(line);
     }
     let mut table = Table::default();
     let mut text_columns = Vec::new();
     for (c, name) in names.iter().enumerate() {
+        let cell = |&(a, b): &(usize, usize)| &arena[a..b];
         let parsed: Vec<Option<f64>> = cells[c]
             .iter()
+            .map(cell)
             .map(|s| {
                 if s.is_empty() {
                     Some(f64::NAN)
@@ -251,10 +261,13 @@ pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile>
                     path,
                     Place::Line(row_lines[bad]),
                     name.clone(),
-                    format!("`{}` is not a number", cells[c][bad]),
+                    format!("`{}` is not a number", cell(&cells[c][bad])),
                 ));
             }
-            text_columns.push((name.clone(), std::mem::take(&mut cells[c])));
+            text_columns.push((
+                name.clone(),
+                cells[c].iter().map(|r| cell(r).to_owned()).collect(),
+            ));
             continue;
         }
         let values: Vec<f64> = parsed.into_iter().map(|v| v.unwrap_or(f64::NAN)).collect();

@@ -216,6 +216,18 @@ impl Yaml {
 /// `NaN`, `nan`, `.nan`, `Inf`, `-inf`, `.inf` in any case.
 pub fn parse_number(s: &str) -> Option<f64> {
     let t = s.trim();
+    // Plain numbers (nearly every cell) without the allocations below.
+    let b = t.as_bytes();
+    let digit_at = |i: usize| b.get(i).is_some_and(u8::is_ascii_digit);
+    let plain = match b.first() {
+        Some(c) if c.is_ascii_digit() => true,
+        Some(b'-' | b'+') => digit_at(1) || (b.get(1) == Some(&b'.') && digit_at(2)),
+        Some(b'.') => digit_at(1),
+        _ => false,
+    };
+    if plain {
+        return t.parse::<f64>().ok();
+    }
     let lower = t.to_ascii_lowercase();
     let bare = lower.replace('.', "");
     match bare.as_str() {

@@ -176,12 +176,33 @@ fn score_run(
     Ok(out)
 }
 
+/// SHA-256 of every file of the runs in `opts.input`, by file name.
+fn input_hashes(opts: &ScoreOptions, runs: &[TrialName]) -> Result<BTreeMap<String, String>> {
+    let prefixes: Vec<String> = runs
+        .iter()
+        .map(|r| format!("{}_", r.run_prefix()))
+        .collect();
+    let mut out = BTreeMap::new();
+    for e in std::fs::read_dir(&opts.input).map_err(|e| Error::io(&opts.input, e))? {
+        let p = e.map_err(|e| Error::io(&opts.input, e))?.path();
+        let name = p
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("")
+            .to_owned();
+        if prefixes.iter().any(|pre| name.starts_with(pre.as_str())) {
+            out.insert(name, crate::ingest::sha256_file(&p)?);
+        }
+    }
+    Ok(out)
+}
+
 /// Digest of the protocol, definitions and inputs: the score id.
 fn score_id(
     opts: &ScoreOptions,
     defs: &BTreeMap<String, Definition>,
-    runs: &[TrialName],
-) -> Result<String> {
+    inputs: &BTreeMap<String, String>,
+) -> String {
     let mut h = Sha256::new();
     h.update(opts.protocol_id.as_bytes());
     h.update(opts.protocol_version.as_bytes());
@@ -190,32 +211,15 @@ fn score_id(
     for d in defs.values() {
         h.update(format!("{d:?}").as_bytes());
     }
-    for r in runs {
-        let prefix = r.run_prefix();
-        let mut files: Vec<PathBuf> = std::fs::read_dir(&opts.input)
-            .map_err(|e| Error::io(&opts.input, e))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| {
-                p.file_name()
-                    .and_then(|n| n.to_str())
-                    .is_some_and(|n| n.starts_with(&format!("{prefix}_")))
-            })
-            .collect();
-        files.sort();
-        for f in files {
-            h.update(
-                f.file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
-            );
-            h.update(std::fs::read(&f).map_err(|e| Error::io(&f, e))?);
-        }
+    for (name, digest) in inputs {
+        h.update(name.as_bytes());
+        h.update(digest.as_bytes());
     }
-    Ok(h.finalize()
+    h.finalize()
         .iter()
         .take(6)
         .map(|b| format!("{b:02x}"))
-        .collect())
+        .collect()
 }
 
 /// The git commit of the working folder's checkout and whether it has
@@ -238,28 +242,11 @@ fn git_state() -> Option<(String, bool)> {
 fn write_metadata(
     opts: &ScoreOptions,
     defs: &BTreeMap<String, Definition>,
-    runs: &[TrialName],
+    runs: usize,
+    inputs: &BTreeMap<String, String>,
     dir: &Path,
 ) -> Result<()> {
     use crate::ingest::sha256_file;
-    let mut inputs = serde_json::Map::new();
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&opts.input)
-        .map_err(|e| Error::io(&opts.input, e))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
-            runs.iter()
-                .any(|r| name.starts_with(&format!("{}_", r.run_prefix())))
-        })
-        .collect();
-    files.sort();
-    for f in files {
-        let name = f
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        inputs.insert(name, sha256_file(&f)?.into());
-    }
     let mut h = Sha256::new();
     for d in defs.values() {
         h.update(format!("{d:?}").as_bytes());
@@ -282,7 +269,7 @@ fn write_metadata(
         },
         "input": opts.input.display().to_string(),
         "inputs_sha256": inputs,
-        "runs": runs.len(),
+        "runs": runs,
         "more": opts.metadata,
     });
     let text = serde_json::to_string_pretty(&meta)
@@ -309,7 +296,8 @@ pub fn score_dir(opts: &ScoreOptions, defs: &BTreeMap<String, Definition>) -> Re
             "no standardized runs (no *_phase.csv) in this folder",
         ));
     }
-    let id = score_id(opts, defs, &runs)?;
+    let inputs = input_hashes(opts, &runs)?;
+    let id = score_id(opts, defs, &inputs);
     let dir = opts
         .out
         .join(&opts.protocol_id)
@@ -354,7 +342,7 @@ pub fn score_dir(opts: &ScoreOptions, defs: &BTreeMap<String, Definition>) -> Re
         ));
     }
     write_atomic(&dir.join("scores.csv"), csv.as_bytes())?;
-    write_metadata(opts, defs, &runs, &dir)?;
+    write_metadata(opts, defs, runs.len(), &inputs, &dir)?;
     Ok(Scored {
         dir,
         runs: runs.len(),
