@@ -209,6 +209,7 @@ pub enum Division {
     /// validation sample in the training set, the validation error follows
     /// the training error, and early stopping no longer guards against
     /// overfitting; blocks keep validation a few strides away from training.
+    /// Data shorter than five blocks is cut into five.
     Blocks {
         /// Block length, s (10).
         block_s: f64,
@@ -252,7 +253,11 @@ impl Division {
                 train,
                 val,
             } => {
-                let block = ((block_s * rate_hz).round() as usize).max(1);
+                // A trial shorter than five blocks gets five: one block
+                // would validate on the trial's last stride alone.
+                let block = ((block_s * rate_hz).round() as usize)
+                    .min(n.div_ceil(5))
+                    .max(1);
                 let mut start = 0;
                 while start < n {
                     let len = block.min(n - start);

@@ -503,6 +503,39 @@ fn sse_keep(net: &Net, d: &LmData<'_>, rows: &[usize], threads: usize, acts: &mu
     .sum()
 }
 
+/// Early stopping on validation, as Matlab's: the best validation error so
+/// far, its weights, and the epochs since without a better one (an equal
+/// error neither resets nor counts).
+pub(crate) struct ValidationStop {
+    best: f64,
+    /// The weights of the best validation error.
+    pub best_w: Vec<f64>,
+    fails: usize,
+}
+
+impl ValidationStop {
+    /// Starting from the error `v` of weights `w`.
+    pub fn new(v: f64, w: &[f64]) -> Self {
+        ValidationStop {
+            best: v,
+            best_w: w.to_vec(),
+            fails: 0,
+        }
+    }
+
+    /// Records the validation error `v` of weights `w`; the failures in a row.
+    pub fn fails_after(&mut self, v: f64, w: &[f64]) -> usize {
+        if v < self.best {
+            self.best = v;
+            self.best_w.copy_from_slice(w);
+            self.fails = 0;
+        } else if v > self.best {
+            self.fails += 1;
+        }
+        self.fails
+    }
+}
+
 /// Columns of Jᵀ per block of the normal equations.
 const NE_COLS: usize = 2048;
 
@@ -592,13 +625,7 @@ pub fn train_lm(net: &mut Net, d: &LmData<'_>, p: &LmParams, par: Par) -> (Train
     let mut acts_trial = acts.clone();
     let mut perf = sse_keep(net, d, d.train, threads, &mut acts) / q;
     let has_val = !d.val.is_empty();
-    let mut best_v = if has_val {
-        sse(net, d, d.val, threads) / qv
-    } else {
-        f64::NAN
-    };
-    let mut best_w = net.w.clone();
-    let mut fails = 0usize;
+    let mut watch = has_val.then(|| ValidationStop::new(sse(net, d, d.val, threads) / qv, &net.w));
     let mut trial = net.clone();
     let (mut flops, mut secs) = (0.0, 0.0);
     let mut epoch = 0usize;
@@ -674,23 +701,15 @@ pub fn train_lm(net: &mut Net, d: &LmData<'_>, p: &LmParams, par: Par) -> (Train
         if !stepped {
             break Stop::MuMax;
         }
-        if has_val {
-            let v = sse(net, d, d.val, threads) / qv;
-            if v < best_v {
-                best_v = v;
-                best_w.copy_from_slice(&net.w);
-                fails = 0;
-            } else if v > best_v {
-                fails += 1;
-            }
-            if fails >= p.max_fail {
+        if let Some(w) = watch.as_mut() {
+            if w.fails_after(sse(net, d, d.val, threads) / qv, &net.w) >= p.max_fail {
                 break Stop::Validation;
             }
         }
     };
-    if has_val {
+    if let Some(w) = &watch {
         // Matlab returns the weights of the best validation error.
-        net.w.copy_from_slice(&best_w);
+        net.w.copy_from_slice(&w.best_w);
     }
     let report = TrainReport {
         epochs: epoch,

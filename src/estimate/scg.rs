@@ -12,7 +12,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::net::{per_block, LmData, Net, Stop, Timing, TrainReport};
+use super::net::{per_block, LmData, Net, Stop, Timing, TrainReport, ValidationStop};
 
 /// Scaled conjugate gradient settings; the defaults are Matlab's `trainscg`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -151,13 +151,8 @@ pub fn train_scg(
     let mut trial = net.clone();
     let (mut lambda, mut lambdab) = (p.lambda, 0.0);
     let (mut success, mut delta) = (true, 0.0);
-    let mut best_v = if has_val {
-        evaluate(net, d, d.val, threads, None).0
-    } else {
-        f64::NAN
-    };
-    let mut best_w = net.w.clone();
-    let mut fails = 0usize;
+    let mut watch =
+        has_val.then(|| ValidationStop::new(evaluate(net, d, d.val, threads, None).0, &net.w));
     let mut epoch = 0usize;
     let stop = loop {
         if perf <= p.goal {
@@ -233,22 +228,14 @@ pub fn train_scg(
             // No step along any direction lowers the error.
             break Stop::MuMax;
         }
-        if has_val {
-            let v = evaluate(net, d, d.val, threads, None).0;
-            if v < best_v {
-                best_v = v;
-                best_w.copy_from_slice(&net.w);
-                fails = 0;
-            } else if v > best_v {
-                fails += 1;
-            }
-            if fails >= p.max_fail {
+        if let Some(w) = watch.as_mut() {
+            if w.fails_after(evaluate(net, d, d.val, threads, None).0, &net.w) >= p.max_fail {
                 break Stop::Validation;
             }
         }
     };
-    if has_val {
-        net.w.copy_from_slice(&best_w);
+    if let Some(w) = &watch {
+        net.w.copy_from_slice(&w.best_w);
     }
     let (tc, tm) = evaluate(net, d, d.train, threads, None);
     let val = has_val.then(|| evaluate(net, d, d.val, threads, None));

@@ -394,10 +394,14 @@ fn folds_are_contiguous_equal_blocks_and_divisions_partition() {
         assert!((share - 0.7).abs() < 0.01, "{div:?}: {share}");
     }
     // Blocks: 10 s at 100 Hz, the first 700 samples of each train.
-    let [tr, va, _] = Division::default().split(2500, 100.0, &mut rng);
+    let [tr, va, _] = Division::default().split(6000, 100.0, &mut rng);
     assert_eq!(&tr[..3], &[0, 1, 2]);
     assert_eq!(va[0], 700);
     assert!(tr.contains(&1000) && !tr.contains(&700));
+    // A short trial (2.5 s) is cut into five blocks, not validated on its end alone.
+    let [tr, va, te] = Division::default().split(250, 100.0, &mut rng);
+    assert_eq!(va[0], 35);
+    assert!(tr.contains(&50) && te.contains(&249) && va.contains(&235));
 }
 
 #[test]
