@@ -3,14 +3,17 @@
 //! table.
 //!
 //! Output layout, under `<out>/<protocol id>/<protocol version>/<score id>/`:
-//! `trials/<run>/<pi>.yaml` (one EUROBENCH PI file per run and PI) and
-//! `scores.csv` (`run;subject;condition;pi;row;column;value`, one line per
-//! number) and `metadata.json` (exobench version, git commit and whether
-//! the checkout had changes, the protocol's SHA-256, a digest of the
-//! definitions, every input file's SHA-256, and what the caller adds, such
-//! as the testbed and the seed). The score id is a digest of the protocol, the definitions and
-//! the input files, so the same inputs land in the same folder and changed
-//! ones never overwrite an earlier scoring.
+//! - `trials/<run>/<pi>.yaml`: one EUROBENCH PI file per run and PI;
+//! - `scores.csv`: `run;subject;condition;pi;row;column;value`, one line per
+//!   number (scalars, vectors and matrices; `vector_of_*` values are in
+//!   their PI files only);
+//! - `metadata.json`: exobench version, git commit and whether the checkout
+//!   had changes, the protocol's SHA-256, a digest of the definitions, every
+//!   input file's SHA-256, and what the caller adds (testbed, seed).
+//!
+//! The score id is a digest of the protocol, the definitions, the caller's
+//! metadata and the input files, so the same inputs land in the same folder
+//! and changed ones never overwrite an earlier scoring.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
