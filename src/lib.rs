@@ -18,7 +18,7 @@
 //! | driver | [`driver`] (`src/driver/mod.rs`), with [`control`] (FSM, sFSM, Blend) and [`model::exo`] (LGF/RGF compensation) | built |
 //! | raw log | [`record`] (`src/record/mod.rs`): MCAP with ROS 2 messages | built |
 //! | ingest | [`ingest`] (`src/ingest/mod.rs`): MCAP recordings (then [`ingest::mcap_source`], [`ingest::stream`]) and tables (CSV exports, OpenSim, C3D, other labs' EUROBENCH files) to standardized trials | built |
-//! | standardized files | [`format`] (`src/format/mod.rs`), then [`format::naming`], [`format::table`], [`format::trial`], [`format::events`]; φ from insoles in [`phase`] | built |
+//! | standardized files | [`format`](mod@format) (`src/format/mod.rs`), then [`format::naming`], [`format::table`], [`format::trial`], [`format::events`]; φ from insoles in [`phase`] | built |
 //! | phase estimation | [`estimate`] (`src/estimate/mod.rs`): the shared estimator shape, then [`estimate::net`] (MLP + Levenberg–Marquardt), [`estimate::cv`], [`estimate::data`], [`estimate::file`] | linear, MLP, classifier, CV, model files; online training: issue 5 |
 //! | score | [`pi`] (`src/pi/mod.rs`): the [`pi::Indicator`] trait, then [`pi::sample`] (a trial's steps), [`pi::phase`], [`pi::torque`], [`pi::force`], [`pi::gait`]; [`pi::definition`] builds them from `pi_definitions/` | gait PIs and trial PIs; the engine and reports: issue 6 |
 //! | outputs | [`pi::file`] (EUROBENCH PI YAML), [`pi::engine`] (scoring runs into PI files and a table), [`report`] (figures); [`reproduce`] composes every stage | PI files, tables, report with figures |

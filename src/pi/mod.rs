@@ -3,7 +3,7 @@
 //! Read first: [`Indicator`] (the one shape every PI has), then [`gait`]
 //! (the EUROBENCH gait PIs), [`sample`] (a trial's time steps) and the
 //! trial PIs [`phase`], [`torque`], [`force`]; [`definition`] builds them
-//! from `pi_definitions/`; [`file`] writes PI YAML.
+//! from `pi_definitions/`; [`file`](mod@file) writes PI YAML.
 //!
 //! Every indicator is a push-driven state machine: samples are pushed in
 //! time order, and [`Indicator::finish`] gives the value for what has been
