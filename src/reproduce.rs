@@ -362,6 +362,15 @@ pub fn reproduce(
             0
         },
     };
+    // A run before with more subjects or trials would leave runs the
+    // scoring picks up: these folders are this reproduction's own, and all
+    // of their content is made again below.
+    let figures_dir = opts.out.join("figures");
+    for d in [&ctx.raw, &ctx.std, &ctx.models, &figures_dir] {
+        if d.is_dir() {
+            std::fs::remove_dir_all(d).map_err(|e| Error::io(d, e))?;
+        }
+    }
     for d in [&ctx.raw, &ctx.std, &ctx.models] {
         std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
     }
@@ -463,13 +472,7 @@ pub fn reproduce(
         .map(|&i| trial_row(&protocol, i, &scored.scores))
         .collect();
     let checks = checks(&estimators, &trials);
-    let figures = figures(
-        &opts.out.join("figures"),
-        &protocol,
-        &ctx.std,
-        &cvs[0],
-        &trials,
-    );
+    let figures = figures(&figures_dir, &protocol, &ctx.std, &cvs[0], &trials);
     let summary = Summary {
         subjects: subjects.len(),
         seed: sim.seed,

@@ -24,6 +24,18 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
         duration_scale: 0.3,
     };
     let defs = load_definitions(&root.join("pi_definitions")).unwrap();
+    // A stale run from an earlier, larger reproduction must not be scored.
+    let stale = dir.path().join("rep/standardized");
+    std::fs::create_dir_all(&stale).unwrap();
+    for e in std::fs::read_dir(root.join("tests/data/trial_pi_small/input")).unwrap() {
+        let p = e.unwrap().path();
+        let name = p
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .replace("subject_01", "subject_09");
+        std::fs::copy(&p, stale.join(name)).unwrap();
+    }
     let s = reproduce(&opts, &defs, &|_, _, _| {}).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(s.subjects, 2);
     // Three estimators, nine closed-loop trials, six findings checked.
