@@ -149,23 +149,27 @@ fn gait_trial(dir: &std::path::Path) -> (std::path::PathBuf, std::path::PathBuf)
     )
 }
 
-#[test]
-fn cv_prints_json_and_train_writes_a_model_file() {
-    let dir = tmp();
-    let (angles, events) = gait_trial(dir.path());
-    let out = exobench()
-        .args(["cv", "--estimator", "linear", "--json", "--angles"])
-        .arg(&angles)
-        .arg("--events")
-        .arg(&events)
-        .output()
-        .unwrap();
+/// `exobench cv --estimator linear --json` on these trials; its JSON.
+fn cv_json(trials: &[(&std::path::PathBuf, &std::path::PathBuf)]) -> serde_json::Value {
+    let mut cmd = exobench();
+    cmd.args(["cv", "--estimator", "linear", "--json"]);
+    for (angles, events) in trials {
+        cmd.arg("--angles").arg(angles).arg("--events").arg(events);
+    }
+    let out = cmd.output().unwrap();
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn cv_prints_json_and_train_writes_a_model_file() {
+    let dir = tmp();
+    let (angles, events) = gait_trial(dir.path());
+    let v = cv_json(&[(&angles, &events)]);
     assert_eq!(v["estimator"], "linear");
     assert_eq!(v["folds"].as_array().unwrap().len(), 5);
     let acc = v["mean"]["accuracy"].as_f64().unwrap();
@@ -176,24 +180,7 @@ fn cv_prints_json_and_train_writes_a_model_file() {
     assert!(v["folds"][0]["train_seconds"].as_f64().is_some());
 
     // Two subjects (here the same trial twice): per-subject reports, mean and sd over subjects.
-    let out = exobench()
-        .args(["cv", "--estimator", "linear", "--json"])
-        .arg("--angles")
-        .arg(&angles)
-        .arg("--events")
-        .arg(&events)
-        .arg("--angles")
-        .arg(&angles)
-        .arg("--events")
-        .arg(&events)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let o: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let o = cv_json(&[(&angles, &events), (&angles, &events)]);
     assert_eq!(o["subjects"].as_array().unwrap().len(), 2);
     assert_eq!(o["mean"]["accuracy"], v["mean"]["accuracy"]);
     assert_eq!(o["sd"]["rmse"].as_f64(), Some(0.0));
