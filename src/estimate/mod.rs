@@ -31,6 +31,7 @@ use faer::{Mat, Par};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::sync::OnceLock;
 
 use crate::error::{Error, Result};
 use net::{LmData, LmParams, Net, TrainReport};
@@ -335,11 +336,86 @@ pub struct ScaledNet {
     pub target: MinMax,
     /// How it was trained.
     pub training: Training,
+    /// The prediction path, derived from the fields above on first use.
+    #[serde(skip)]
+    fast: FastPath,
+}
+
+/// The reference shapes with their scaling folded in ([`net::Folded`]),
+/// built on the first prediction (inline, so without allocating): the
+/// per-sample path then has no divisions and no scaling loops. A cache of
+/// the other fields, so it takes no part in comparisons.
+#[derive(Debug, Clone, Default)]
+struct FastPath(OnceLock<Fast>);
+
+// Inline rather than boxed: a box would allocate in the driver's first tick.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone)]
+enum Fast {
+    One(net::Folded<1>),
+    Three(net::Folded<3>),
+    General,
+}
+
+impl PartialEq for FastPath {
+    fn eq(&self, _: &FastPath) -> bool {
+        true
+    }
 }
 
 impl ScaledNet {
-    /// Outputs in target units for one sample, without allocating (up to 8 outputs).
+    /// The network with its scaling, as trained or read from a file.
+    pub fn new(net: Net, input: MinMax, target: MinMax, training: Training) -> ScaledNet {
+        ScaledNet {
+            net,
+            input,
+            target,
+            training,
+            fast: FastPath::default(),
+        }
+    }
+
+    fn fold<const K: usize>(&self) -> Option<net::Folded<K>> {
+        if self.input.xmin.len() != INPUTS || self.target.xmin.len() != K {
+            return None;
+        }
+        let (mut gi, mut oi) = ([0.0; INPUTS], [0.0; INPUTS]);
+        for j in 0..INPUTS {
+            (gi[j], oi[j]) = self.input.forward_affine(j);
+        }
+        let (mut go, mut oo) = ([0.0; K], [0.0; K]);
+        for k in 0..K {
+            (go[k], oo[k]) = self.target.reverse_affine(k);
+        }
+        net::Folded::new(&self.net, &gi, &oi, &go, &oo)
+    }
+
+    fn fast(&self) -> &Fast {
+        self.fast.0.get_or_init(|| {
+            if let Some(f) = self.fold::<1>() {
+                Fast::One(f)
+            } else if let Some(f) = self.fold::<3>() {
+                Fast::Three(f)
+            } else {
+                Fast::General
+            }
+        })
+    }
+
+    /// Outputs in target units for one sample, without allocating (up to 8
+    /// outputs) once the first call has built the fast path.
     fn outputs(&self, x: &[f64; INPUTS], out: &mut [f64; 8]) -> usize {
+        match self.fast() {
+            Fast::One(f) => {
+                out[..1].copy_from_slice(&f.eval(x));
+                return 1;
+            }
+            Fast::Three(f) => {
+                out[..3].copy_from_slice(&f.eval(x));
+                return 3;
+            }
+            Fast::General => {}
+        }
         let mut xs = [0.0; INPUTS];
         for j in 0..INPUTS {
             xs[j] = self.input.apply(j, x[j]);
@@ -435,18 +511,18 @@ impl ScaledNet {
             Some(s / (te.len() * outputs) as f64)
         };
         Ok((
-            ScaledNet {
+            ScaledNet::new(
                 net,
                 input,
                 target,
-                training: Training {
+                Training {
                     data_hash: data.hash(),
                     samples: n,
                     seed: p.seed,
                     report,
                     test_mse,
                 },
-            },
+            ),
             timing,
         ))
     }

@@ -92,6 +92,107 @@ fn tansig_all(z: &mut [f64]) {
     }
 }
 
+/// A 6-8-6-3-K network with an affine map on each input and output folded
+/// into its first and last layers, weights stored input-major so that each
+/// layer's neurons are computed side by side: the per-sample prediction
+/// path, built once per model (see [`crate::estimate::ScaledNet`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Folded<const K: usize> {
+    w1: [[f64; 8]; 6],
+    b1: [f64; 8],
+    w2: [[f64; 6]; 8],
+    b2: [f64; 6],
+    w3: [[f64; 3]; 6],
+    b3: [f64; 3],
+    w4: [[f64; K]; 3],
+    b4: [f64; K],
+}
+
+/// `W` (row-major, `NO` × `NI`, biases after) transposed, and the biases.
+fn transposed<const NI: usize, const NO: usize>(w: &[f64]) -> ([[f64; NO]; NI], [f64; NO]) {
+    let mut t = [[0.0; NO]; NI];
+    for (o, row) in w[..NO * NI].chunks_exact(NI).enumerate() {
+        for (j, v) in row.iter().enumerate() {
+            t[j][o] = *v;
+        }
+    }
+    (t, w[NO * NI..NO * (NI + 1)].try_into().expect("NO biases"))
+}
+
+/// `b + Σⱼ wⱼ xⱼ` for every neuron, summed in input order.
+#[inline(always)]
+fn dense_t<const NI: usize, const NO: usize>(
+    w: &[[f64; NO]; NI],
+    b: &[f64; NO],
+    x: &[f64; NI],
+) -> [f64; NO] {
+    let mut z = *b;
+    for (wj, xj) in w.iter().zip(x) {
+        for (z, w) in z.iter_mut().zip(wj) {
+            *z += w * xj;
+        }
+    }
+    z
+}
+
+impl<const K: usize> Folded<K> {
+    /// The network `net` (sizes 6-8-6-3-K, else `None`) seeing input `j` as
+    /// `gain_in[j]·x + off_in[j]` and giving output `k` as
+    /// `gain_out[k]·y + off_out[k]`.
+    pub fn new(
+        net: &Net,
+        gain_in: &[f64; 6],
+        off_in: &[f64; 6],
+        gain_out: &[f64; K],
+        off_out: &[f64; K],
+    ) -> Option<Folded<K>> {
+        if net.sizes[..] != [6, 8, 6, 3, K] {
+            return None;
+        }
+        let (w1, w) = net.w.split_at(8 * 7);
+        let (w2, w) = w.split_at(6 * 9);
+        let (w3, w4) = w.split_at(3 * 7);
+        let (mut w1, mut b1) = transposed::<6, 8>(w1);
+        for (j, wj) in w1.iter_mut().enumerate() {
+            for (o, w) in wj.iter_mut().enumerate() {
+                b1[o] += *w * off_in[j];
+                *w *= gain_in[j];
+            }
+        }
+        let (w2, b2) = transposed::<8, 6>(w2);
+        let (w3, b3) = transposed::<6, 3>(w3);
+        let (mut w4, mut b4) = transposed::<3, K>(w4);
+        for k in 0..K {
+            for wj in w4.iter_mut() {
+                wj[k] *= gain_out[k];
+            }
+            b4[k] = b4[k] * gain_out[k] + off_out[k];
+        }
+        Some(Folded {
+            w1,
+            b1,
+            w2,
+            b2,
+            w3,
+            b3,
+            w4,
+            b4,
+        })
+    }
+
+    /// The outputs for one sample.
+    #[inline]
+    pub fn eval(&self, x: &[f64; 6]) -> [f64; K] {
+        let mut h1 = dense_t(&self.w1, &self.b1, x);
+        tansig_all(&mut h1);
+        let mut h2 = dense_t(&self.w2, &self.b2, &h1);
+        tansig_all(&mut h2);
+        let mut h3 = dense_t(&self.w3, &self.b3, &h2);
+        tansig_all(&mut h3);
+        dense_t(&self.w4, &self.b4, &h3)
+    }
+}
+
 /// Layer sizes and weights.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Net {

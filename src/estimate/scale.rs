@@ -61,4 +61,24 @@ impl MinMax {
             (y + 1.0) * 0.5 * (self.xmax[j] - self.xmin[j]) + self.xmin[j]
         }
     }
+
+    /// The forward map of feature `j` as `(gain, offset)`: `gain·x + offset`.
+    pub fn forward_affine(&self, j: usize) -> (f64, f64) {
+        if self.constant(j) {
+            (1.0, 0.0)
+        } else {
+            let r = self.xmax[j] - self.xmin[j];
+            (2.0 / r, -2.0 * self.xmin[j] / r - 1.0)
+        }
+    }
+
+    /// The inverse map of feature `j` as `(gain, offset)`.
+    pub fn reverse_affine(&self, j: usize) -> (f64, f64) {
+        if self.constant(j) {
+            (1.0, 0.0)
+        } else {
+            let h = 0.5 * (self.xmax[j] - self.xmin[j]);
+            (h, h + self.xmin[j])
+        }
+    }
 }

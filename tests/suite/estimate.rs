@@ -4,7 +4,8 @@
 
 use exobench::estimate::cv::{blocks, cross_validate, Scores};
 use exobench::estimate::data::{load, ColumnMap};
-use exobench::estimate::net::{train_lm, LmData, LmParams, Net, Stop};
+use exobench::estimate::net::{train_lm, Folded, LmData, LmParams, Net, Stop};
+use exobench::estimate::scale::MinMax;
 use exobench::estimate::scg::{softmax, train_scg, ScgParams};
 use exobench::estimate::{
     classify, AnyModel, AnyParams, Dataset, Division, Kind, PhaseModel, INPUTS, THETA,
@@ -129,6 +130,68 @@ fn the_reference_shapes_evaluate_as_the_general_forward_pass() {
             }
         }
     }
+}
+
+#[test]
+fn folding_the_scaling_into_the_layers_keeps_the_outputs() {
+    // Raw angles in degrees, as the driver passes them; the maps as mapminmax
+    // gives them for these ranges.
+    let input = MinMax {
+        xmin: vec![-20.0, -5.0, -30.0, -20.0, 0.0, -30.0],
+        xmax: vec![40.0, 70.0, 20.0, 40.0, 0.0, 20.0], // feature 4 constant
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    for k in [1usize, 3] {
+        let net = random_net(&[6, 8, 6, 3, k], 17);
+        let target = MinMax {
+            xmin: vec![-1.0, 0.0, -0.5][..k].to_vec(),
+            xmax: vec![1.0, 1.0, 2.0][..k].to_vec(),
+        };
+        let (mut gi, mut oi) = ([0.0; 6], [0.0; 6]);
+        for j in 0..6 {
+            (gi[j], oi[j]) = input.forward_affine(j);
+        }
+        let (go, oo): (Vec<f64>, Vec<f64>) = (0..k).map(|j| target.reverse_affine(j)).unzip();
+        for _ in 0..300 {
+            let x: [f64; 6] = std::array::from_fn(|_| rng.random_range(-40.0..80.0));
+            let xs: Vec<f64> = (0..6).map(|j| input.apply(j, x[j])).collect();
+            let mut y = vec![0.0; k];
+            net.eval(&xs, &mut y);
+            let folded: Vec<f64> = if k == 1 {
+                Folded::<1>::new(&net, &gi, &oi, &[go[0]], &[oo[0]])
+                    .expect("reference shape")
+                    .eval(&x)
+                    .to_vec()
+            } else {
+                Folded::<3>::new(
+                    &net,
+                    &gi,
+                    &oi,
+                    &go[..].try_into().unwrap(),
+                    &oo[..].try_into().unwrap(),
+                )
+                .expect("reference shape")
+                .eval(&x)
+                .to_vec()
+            };
+            for j in 0..k {
+                let want = target.reverse(j, y[j]);
+                assert!(
+                    (folded[j] - want).abs() <= 1e-12 * (1.0 + want.abs()),
+                    "output {j} of 6-8-6-3-{k}: folded {} against {want}",
+                    folded[j]
+                );
+            }
+        }
+    }
+    assert!(Folded::<1>::new(
+        &random_net(&[6, 5, 1], 1),
+        &[1.0; 6],
+        &[0.0; 6],
+        &[1.0],
+        &[0.0]
+    )
+    .is_none());
 }
 
 #[test]
