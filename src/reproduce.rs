@@ -169,6 +169,8 @@ pub struct Check {
     pub holds: bool,
     /// Our numbers.
     pub ours: String,
+    /// What else the numbers say (empty if nothing).
+    pub note: String,
 }
 
 /// What the reproduction found.
@@ -538,6 +540,10 @@ fn by_controller(trials: &[TrialRow], controller: &str, f: fn(&TrialRow) -> f64)
 
 fn checks(est: &[EstimatorRow], trials: &[TrialRow]) -> Vec<Check> {
     let (lin, mlp, cls) = (&est[0], &est[1], &est[2]);
+    // A classifier's errors are one class step (1) or a left/right swap (2),
+    // so at accuracy a its RMSE lies within [√(1−a), 2√(1−a)].
+    let (_, pub_rmse, pub_acc) = PUBLISHED_CV[2];
+    let pub_max = 2.0 * (1.0 - pub_acc / 100.0).sqrt();
     let mut out = vec![
         Check {
             claim: "classifier accuracy above MLP above linear".into(),
@@ -546,6 +552,7 @@ fn checks(est: &[EstimatorRow], trials: &[TrialRow]) -> Vec<Check> {
                 "{:.2} % > {:.2} % > {:.2} %",
                 cls.accuracy.mean, mlp.accuracy.mean, lin.accuracy.mean
             ),
+            note: String::new(),
         },
         Check {
             claim: "MLP RMSE below linear below classifier".into(),
@@ -554,6 +561,19 @@ fn checks(est: &[EstimatorRow], trials: &[TrialRow]) -> Vec<Check> {
                 "{:.3} < {:.3} < {:.3}",
                 mlp.rmse.mean, lin.rmse.mean, cls.rmse.mean
             ),
+            note: if pub_rmse > pub_max {
+                format!(
+                    "the published classifier RMSE ({pub_rmse}) is above the largest any classifier \
+                     at its published accuracy can have (every error a left/right swap: \
+                     2·√(1 − {:.4}) = {pub_max:.2}), so it was not computed from the same class \
+                     decisions as the accuracy; ours is √(1 − accuracy) = {:.3}, i.e. its errors \
+                     are one class step, as a classifier of the angles makes them",
+                    pub_acc / 100.0,
+                    (1.0 - cls.accuracy.mean / 100.0).sqrt()
+                )
+            } else {
+                String::new()
+            },
         },
         Check {
             claim: "the MLP more monotonic than the linear fit".into(),
@@ -562,6 +582,7 @@ fn checks(est: &[EstimatorRow], trials: &[TrialRow]) -> Vec<Check> {
                 "{:.4} < {:.4}",
                 mlp.monotonicity.mean, lin.monotonicity.mean
             ),
+            note: String::new(),
         },
     ];
     let closed_acc = MeanSd::of(&trials.iter().map(|t| t.accuracy.mean).collect::<Vec<_>>()).mean;
@@ -569,6 +590,7 @@ fn checks(est: &[EstimatorRow], trials: &[TrialRow]) -> Vec<Check> {
         claim: "accuracy lower in closed loop than in calibration (MLP)".into(),
         holds: closed_acc < mlp.accuracy.mean,
         ours: format!("{closed_acc:.2} % < {:.2} %", mlp.accuracy.mean),
+        note: String::new(),
     });
     let rate = |c| by_controller(trials, c, |t| t.peak_rate.mean);
     let (f, s, b) = (rate("fsm"), rate("sfsm"), rate("blend"));
@@ -576,6 +598,7 @@ fn checks(est: &[EstimatorRow], trials: &[TrialRow]) -> Vec<Check> {
         claim: "FSM the highest transition torque rate, Blend the lowest".into(),
         holds: f > s && f > b && b < s,
         ours: format!("peak rate FSM {f:.0}, sFSM {s:.0}, Blend {b:.0} N.m/s"),
+        note: String::new(),
     });
     let force = |c| by_controller(trials, c, |t| t.force_rms.mean);
     let (ff, fb) = (force("fsm"), force("blend"));
@@ -583,6 +606,7 @@ fn checks(est: &[EstimatorRow], trials: &[TrialRow]) -> Vec<Check> {
         claim: "Blend's interaction force below FSM's".into(),
         holds: fb < ff,
         ours: format!("RMS Blend {fb:.1} N < FSM {ff:.1} N"),
+        note: String::new(),
     });
     out
 }
@@ -655,6 +679,9 @@ fn report(s: &Summary, opts: &ReproduceOptions) -> String {
             c.claim,
             c.ours
         ));
+        if !c.note.is_empty() {
+            r.push_str(&format!("  ({})\n", c.note));
+        }
     }
     r.push_str(
         "\nA ✗ is a difference of the virtual testbed from the real experiment; the remedy is in the \

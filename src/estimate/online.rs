@@ -230,6 +230,9 @@ pub struct OnlineEstimator {
     current: Option<Box<OnlineNet>>,
     slot: Arc<Slot>,
     busy: Arc<AtomicBool>,
+    /// A training request whose message found the channel full: the trainer
+    /// takes it from here after its next sample, so no cycle is lost.
+    requested: Arc<AtomicBool>,
     stats: Arc<OnlineStats>,
     tx: Option<SyncSender<Msg>>,
     thread: Option<JoinHandle<()>>,
@@ -257,6 +260,7 @@ impl OnlineEstimator {
         let (tx, rx) = sync_channel(cap.max(1024));
         let slot: Arc<Slot> = Arc::new(Mutex::new((None, false)));
         let busy = Arc::new(AtomicBool::new(false));
+        let requested = Arc::new(AtomicBool::new(false));
         let stats = Arc::new(OnlineStats::default());
         let trainer = Trainer {
             p: p.clone(),
@@ -268,6 +272,7 @@ impl OnlineEstimator {
             velocity: Vec::new(),
             slot: slot.clone(),
             busy: busy.clone(),
+            requested: requested.clone(),
             stats: stats.clone(),
         };
         let thread = std::thread::Builder::new()
@@ -278,6 +283,7 @@ impl OnlineEstimator {
             current: initial.map(Box::new),
             slot,
             busy,
+            requested,
             stats,
             tx: Some(tx),
             thread,
@@ -367,7 +373,9 @@ impl PhaseSource for OnlineEstimator {
                     // Still training: this cycle waits one period.
                     self.stats.postponed.fetch_add(1, Ordering::Relaxed);
                 } else if tx.try_send(Msg::Train).is_err() {
-                    self.busy.store(false, Ordering::Release);
+                    // The channel is full, so the trainer has samples to
+                    // read: it sees the flag after the next one.
+                    self.requested.store(true, Ordering::Release);
                 }
             }
         }
@@ -385,6 +393,7 @@ struct Trainer {
     velocity: Vec<f64>,
     slot: Arc<Slot>,
     busy: Arc<AtomicBool>,
+    requested: Arc<AtomicBool>,
     stats: Arc<OnlineStats>,
 }
 
@@ -403,19 +412,25 @@ impl Trainer {
                         }
                         self.history.push_back((x, y));
                     }
+                    if self.requested.swap(false, Ordering::AcqRel) {
+                        self.train();
+                    }
                 }
-                Msg::Train => {
-                    let t0 = std::time::Instant::now();
-                    self.cycle();
-                    self.stats
-                        .train_us
-                        .fetch_add(t0.elapsed().as_micros() as u64, Ordering::Relaxed);
-                    self.stats.cycles.fetch_add(1, Ordering::Relaxed);
-                    self.publish();
-                    self.busy.store(false, Ordering::Release);
-                }
+                Msg::Train => self.train(),
             }
         }
+    }
+
+    /// One training cycle, published, and the estimator told it is done.
+    fn train(&mut self) {
+        let t0 = std::time::Instant::now();
+        self.cycle();
+        self.stats
+            .train_us
+            .fetch_add(t0.elapsed().as_micros() as u64, Ordering::Relaxed);
+        self.stats.cycles.fetch_add(1, Ordering::Relaxed);
+        self.publish();
+        self.busy.store(false, Ordering::Release);
     }
 
     fn cycle(&mut self) {

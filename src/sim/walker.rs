@@ -13,7 +13,10 @@
 //! Loads: in single stance the stance foot carries body weight times a
 //! double-hump modulation (±10 %, the classic vertical ground-reaction
 //! shape); in double support weight passes from the trailing to the leading
-//! foot along a smoothstep.
+//! foot along a smoothstep from the leading foot's actual strike to the
+//! trailing foot's actual toe off (not from the gait clock: the insoles would
+//! otherwise cross their thresholds at instants the angles predict exactly,
+//! whatever the contact offsets).
 
 use std::f64::consts::TAU;
 
@@ -167,6 +170,8 @@ impl Walker {
         let mut qd = JointVec::zeros();
         let mut qdd = JointVec::zeros();
         let mut stance_progress = [None, None];
+        // Each foot's stance duration, cycles, when in stance.
+        let mut stance_len = [0.0; 2];
         for (leg, &p) in phases.iter().enumerate() {
             let (s, ds, dds) = warp(p, stance);
             for (j, f) in self.template.joints().iter().enumerate() {
@@ -183,9 +188,11 @@ impl Walker {
             let (a, b) = (a, stance + b);
             if p >= a && p < b {
                 stance_progress[leg] = Some(((p - a) / (b - a)).clamp(0.0, 1.0 - 1e-12));
+                stance_len[leg] = b - a;
             } else if a_next < 0.0 && p - 1.0 >= a_next {
                 let (a, b) = (a_next, stance + b_next);
                 stance_progress[leg] = Some(((p - 1.0 - a) / (b - a)).clamp(0.0, 1.0 - 1e-12));
+                stance_len[leg] = b - a;
             }
         }
         let contact = [stance_progress[0].is_some(), stance_progress[1].is_some()];
@@ -193,13 +200,26 @@ impl Walker {
             [true, false] => 1.0,
             [false, true] => 0.0,
             [true, true] => {
-                // The foot that struck last is taking over the weight.
-                let ds = stance - 0.5;
-                let (pl, pr) = (phases[0], phases[1]);
-                if pl < pr {
-                    smoothstep(pl / ds)
+                // The foot that struck last takes over the weight between
+                // its actual strike and the other foot's actual toe off, so
+                // the insoles follow the contact instants, not the clock
+                // that drives the angles.
+                let (rl, rr) = (
+                    stance_progress[0].unwrap_or(0.0),
+                    stance_progress[1].unwrap_or(0.0),
+                );
+                let (lead, trail) = if rl < rr { (0, 1) } else { (1, 0) };
+                let since = [rl, rr][lead] * stance_len[lead];
+                let until = (1.0 - [rl, rr][trail]) * stance_len[trail];
+                let u = if since + until > 0.0 {
+                    since / (since + until)
                 } else {
-                    1.0 - smoothstep(pr / ds)
+                    0.5
+                };
+                if lead == 0 {
+                    smoothstep(u)
+                } else {
+                    1.0 - smoothstep(u)
                 }
             }
             [false, false] => 0.5,
