@@ -7,6 +7,8 @@
 //! - `scores.csv`: `run;subject;condition;pi;row;column;value`, one line per
 //!   number (scalars, vectors and matrices; `vector_of_*` values are in
 //!   their PI files only);
+//! - `scores.parquet`, `by_subject.{csv,parquet}`, `by_condition.{csv,parquet}`:
+//!   the table and its aggregates ([`crate::pi::aggregate`]);
 //! - `metadata.json`: exobench version, git commit and whether the checkout
 //!   had changes, the protocol's SHA-256, a digest of the definitions, every
 //!   input file's SHA-256, and what the caller adds (testbed, seed).
@@ -26,6 +28,7 @@ use crate::format::naming::TrialName;
 use crate::format::number::fmt_f64;
 use crate::format::GaitEvents;
 use crate::names;
+use crate::pi::aggregate::{read_conditions, write_aggregates, Aggregate};
 use crate::pi::definition::{build, Definition, Param};
 use crate::pi::gait::{gait_pi, Pairing};
 use crate::pi::sample::read_trial;
@@ -80,6 +83,8 @@ pub struct Scored {
     pub runs: usize,
     /// Every number.
     pub scores: Vec<Score>,
+    /// Per condition across subjects ([`crate::pi::aggregate`]).
+    pub aggregates: Vec<Aggregate>,
 }
 
 /// The runs of `dir`: every `<prefix>_phase.csv`, sorted.
@@ -345,10 +350,16 @@ pub fn score_dir(opts: &ScoreOptions, defs: &BTreeMap<String, Definition>) -> Re
         ));
     }
     write_atomic(&dir.join("scores.csv"), csv.as_bytes())?;
+    let mut cond_ids: Vec<&str> = scores.iter().map(|s| s.condition.as_str()).collect();
+    cond_ids.sort_unstable();
+    cond_ids.dedup();
+    let conds = read_conditions(&opts.input, &cond_ids)?;
+    let aggregates = write_aggregates(&scores, &conds, &dir)?;
     write_metadata(opts, defs, runs.len(), &inputs, &dir)?;
     Ok(Scored {
         dir,
         runs: runs.len(),
         scores,
+        aggregates,
     })
 }

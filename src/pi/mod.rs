@@ -10,6 +10,7 @@
 //! pushed so far. Batch scoring pushes a whole file; live scoring pushes as
 //! samples arrive and may call `finish` at any time. Both run the same code.
 
+pub mod aggregate;
 pub mod definition;
 pub mod engine;
 pub mod file;

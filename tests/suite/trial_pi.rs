@@ -316,3 +316,97 @@ fn the_score_command_writes_every_pi_of_every_run_and_a_table() {
     // The same inputs score into the same folder.
     assert_eq!(run(&out), scored);
 }
+
+#[test]
+fn scores_aggregate_per_subject_then_across_subjects() {
+    use exobench::pi::aggregate::{write_aggregates, ConditionInfo};
+    use exobench::pi::engine::Score;
+    use polars::prelude::{ParquetReader, SerReader};
+
+    let score = |subject: &str, condition: &str, run: u32, row: &str, value: f64| Score {
+        run: format!("subject_{subject}_cond_{condition}_run_{run:02}"),
+        subject: subject.into(),
+        condition: condition.into(),
+        pi: "pi_x".into(),
+        row: row.into(),
+        column: String::new(),
+        value,
+    };
+    // Condition 01: subject 01 has two runs (mean 2), 02 one (4), 03 one (9).
+    // Condition 02 (no condition file): one subject.
+    let scores = vec![
+        score("01", "01", 1, "a", 1.0),
+        score("01", "01", 2, "a", 3.0),
+        score("02", "01", 1, "a", 4.0),
+        score("03", "01", 1, "a", 9.0),
+        score("01", "01", 1, "b", 10.0),
+        score("01", "02", 1, "a", 7.5),
+    ];
+    let conds = BTreeMap::from([(
+        "01".to_owned(),
+        ConditionInfo {
+            trial: "fsm_1kmh".into(),
+            controller: "fsm".into(),
+            terrain: "treadmill".into(),
+            speed_kmh: Some(1.0),
+        },
+    )]);
+    let dir = tmp();
+    let groups = write_aggregates(&scores, &conds, dir.path()).unwrap();
+    let g = |c: &str, row: &str| {
+        groups
+            .iter()
+            .find(|g| g.condition == c && g.row == row)
+            .unwrap_or_else(|| panic!("no group {c} {row}: {groups:?}"))
+    };
+    let a = g("01", "a");
+    assert_eq!(a.info.controller, "fsm");
+    assert_eq!(a.info.speed_kmh, Some(1.0));
+    assert_eq!(a.subjects, 3);
+    assert!((a.mean - 5.0).abs() < 1e-12, "{a:?}");
+    // Sample sd of 2, 4, 9.
+    let sd = (((2.0f64 - 5.0).powi(2) + 1.0 + 16.0) / 2.0).sqrt();
+    assert!((a.sd.unwrap() - sd).abs() < 1e-12, "{a:?}");
+    let b = g("01", "b");
+    assert_eq!((b.subjects, b.mean, b.sd), (1, 10.0, None));
+    let c = g("02", "a");
+    assert_eq!(c.info, ConditionInfo::default());
+    assert_eq!(groups.len(), 3);
+
+    let by_subject = std::fs::read_to_string(dir.path().join("by_subject.csv")).unwrap();
+    let lines: Vec<&str> = by_subject.lines().collect();
+    assert_eq!(
+        lines[0],
+        "condition;trial;controller;terrain;speed_kmh;subject;pi;row;column;mean;runs"
+    );
+    assert!(
+        lines.contains(&"01;fsm_1kmh;fsm;treadmill;1;01;pi_x;a;;2;2"),
+        "{by_subject}"
+    );
+    let by_condition = std::fs::read_to_string(dir.path().join("by_condition.csv")).unwrap();
+    assert!(
+        by_condition.contains("\n02;;;;;pi_x;a;;7.5;;1\n"),
+        "{by_condition}"
+    );
+    // The Parquet tables hold the same numbers.
+    let read = |name: &str| {
+        let f = std::fs::File::open(dir.path().join(name)).unwrap();
+        ParquetReader::new(f).finish().unwrap()
+    };
+    let tidy = read("scores.parquet");
+    assert_eq!(tidy.height(), scores.len());
+    let values: Vec<f64> = tidy
+        .column("value")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .into_no_null_iter()
+        .collect();
+    assert_eq!(values, scores.iter().map(|s| s.value).collect::<Vec<_>>());
+    let cond = read("by_condition.parquet");
+    assert_eq!(cond.height(), 3);
+    assert_eq!(
+        cond.column("subjects").unwrap().u32().unwrap().get(0),
+        Some(3)
+    );
+}
