@@ -25,3 +25,14 @@ trials:
   - { id: blend_1kmh, controller: blend, terrain: treadmill, speeds_kmh: [1], segment_s: 30 }
   - { id: blend_3.5kmh, controller: blend, terrain: treadmill, speeds_kmh: [3.5], segment_s: 30 }
   - { id: blend_overground, controller: blend, terrain: overground, distance_m: 7 }
+# The online-training session (run by `exobench reproduce` after the trials):
+# 5 min unassisted, then 5 min with Blend fed by the online estimate, which
+# starts from the subject's calibration MLP and is retrained every 20 s on the
+# last 20 s, one sequential epoch per cycle (the reference's scheme). Trained
+# inside the simulated tick so that the session is deterministic.
+online:
+  speed_kmh: 2.0
+  unassisted_s: 300
+  assisted_s: 300
+  controller: blend
+  training: { synchronous: true }

@@ -90,6 +90,28 @@ pub struct Protocol {
     /// PI parameters that differ from the definitions' defaults, by PI id.
     #[serde(default)]
     pub pi_parameters: BTreeMap<String, BTreeMap<String, crate::pi::definition::Param>>,
+    /// The online-training session, if the protocol has one.
+    #[serde(default)]
+    pub online: Option<OnlineSession>,
+}
+
+/// An online-training session: unassisted walking, then assisted, on a
+/// treadmill at one speed, the phase estimate retrained as the subject
+/// walks (the reference's online scheme).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OnlineSession {
+    /// Treadmill speed, km/h.
+    pub speed_kmh: f64,
+    /// Unassisted part, s.
+    pub unassisted_s: f64,
+    /// Assisted part, s.
+    pub assisted_s: f64,
+    /// The controller of the assisted part (one of the protocol's).
+    pub controller: String,
+    /// Online training settings (the reference's when absent).
+    #[serde(default)]
+    pub training: crate::estimate::online::OnlineParams,
 }
 
 impl Protocol {
@@ -131,6 +153,35 @@ impl Protocol {
                 0.5,
                 200.0,
             )?;
+        }
+        if let Some(o) = &self.online {
+            in_range(path, "online.speed_kmh", o.speed_kmh, 0.3, 8.0)?;
+            in_range(path, "online.unassisted_s", o.unassisted_s, 0.0, 7200.0)?;
+            in_range(path, "online.assisted_s", o.assisted_s, 0.0, 7200.0)?;
+            in_range(
+                path,
+                "online.training.period_s",
+                o.training.period_s,
+                0.1,
+                3600.0,
+            )?;
+            in_range(
+                path,
+                "online.training.buffer_s",
+                o.training.buffer_s,
+                0.1,
+                3600.0,
+            )?;
+            if !self.controllers.contains_key(&o.controller) {
+                return Err(Error::in_field(
+                    path,
+                    "online.controller",
+                    format!(
+                        "`{}` is not one of the protocol's controllers",
+                        o.controller
+                    ),
+                ));
+            }
         }
         if self.trials.is_empty() {
             return Err(Error::in_field(path, "trials", "no trials"));

@@ -23,10 +23,12 @@ use std::sync::Mutex;
 use serde::Serialize;
 
 use crate::control::ControllerKind;
+use crate::control::ControllerParams;
 use crate::error::{Error, Result};
 use crate::estimate::cv::{cross_validate_predicting, CvReport, OverSubjects};
 use crate::estimate::data::{load, ColumnMap};
 use crate::estimate::file::ModelFile;
+use crate::estimate::online::OnlineNet;
 use crate::estimate::{AnyModel, AnyParams, Kind, ModelPhaseSource};
 use crate::format::atomic::write_atomic;
 use crate::format::TrialName;
@@ -37,10 +39,10 @@ use crate::pi::engine::{score_dir, Score, ScoreOptions};
 use crate::pi::phase::Monotonicity;
 use crate::pi::sample::TrialSample;
 use crate::pi::Indicator;
-use crate::protocol::Protocol;
+use crate::protocol::{OnlineSession, Protocol, SpeedProfile};
 use crate::record::{Backpressure, McapRecorder};
 use crate::sim::cohort::{id2, session_meta, write_conditions, write_subject_info};
-use crate::sim::session::{profile_of, TrialSpec};
+use crate::sim::session::{profile_of, OnlinePoint, OnlineTrace, TrialSpec};
 use crate::sim::subject::{cohort, Subject};
 use crate::testbed::{SimTestbed, Testbed};
 
@@ -173,6 +175,34 @@ pub struct Check {
     pub note: String,
 }
 
+/// The online-training session over subjects: the running scores at the
+/// end of the unassisted part and at the end of the session.
+#[derive(Debug, Clone, Serialize)]
+pub struct OnlineRow {
+    /// The session's settings.
+    pub speed_kmh: f64,
+    /// Unassisted part, s.
+    pub unassisted_s: f64,
+    /// Assisted part, s.
+    pub assisted_s: f64,
+    /// Controller of the assisted part.
+    pub controller: String,
+    /// Accuracy (%) over the last 5 s before assistance starts.
+    pub unassisted_windowed_accuracy: MeanSd,
+    /// Accuracy (%) over the last 5 s of the session.
+    pub assisted_windowed_accuracy: MeanSd,
+    /// Cumulative accuracy (%) at the end of the session.
+    pub cumulative_accuracy: MeanSd,
+    /// RMSE over the last 5 s before assistance starts.
+    pub unassisted_windowed_rmse: MeanSd,
+    /// RMSE over the last 5 s of the session.
+    pub assisted_windowed_rmse: MeanSd,
+    /// Cumulative RMSE at the end of the session.
+    pub cumulative_rmse: MeanSd,
+    /// Training cycles per subject (mean).
+    pub cycles: f64,
+}
+
 /// What the reproduction found.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
@@ -186,6 +216,8 @@ pub struct Summary {
     pub trials: Vec<TrialRow>,
     /// The reference's findings.
     pub checks: Vec<Check>,
+    /// The online-training session, if the protocol has one.
+    pub online: Option<OnlineRow>,
     /// Figures written (PNG and SVG), or why not.
     pub figures: std::result::Result<Vec<PathBuf>, String>,
     /// The scoring's folder.
@@ -218,6 +250,9 @@ struct SubjectCv {
     estimates: Vec<Vec<f64>>,
     rate_hz: f64,
 }
+
+/// A subject's calibration and, if the protocol has one, online session.
+type SubjectResult = (SubjectCv, Option<OnlineTrace>);
 
 fn record_and_ingest(
     ctx: &Ctx<'_>,
@@ -328,6 +363,10 @@ pub fn reproduce(
         t.segment_s = t.segment_s.map(|s| s * opts.duration_scale);
         t.distance_m = t.distance_m.map(|d| d * opts.duration_scale);
     }
+    if let Some(o) = &mut protocol.online {
+        o.unassisted_s *= opts.duration_scale;
+        o.assisted_s *= opts.duration_scale;
+    }
     let (mut sim, testbed) = SimTestbed::load(&opts.testbed)?;
     if let Some(s) = opts.seed {
         sim.seed = s;
@@ -381,7 +420,7 @@ pub fn reproduce(
     let (calibrated, looped) = (AtomicUsize::new(0), AtomicUsize::new(0));
     let total_loop = subjects.len() * closed.len();
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<(usize, Result<SubjectCv>)>> = Mutex::new(Vec::new());
+    let results: Mutex<Vec<(usize, Result<SubjectResult>)>> = Mutex::new(Vec::new());
     std::thread::scope(|scope| {
         for _ in 0..opts.workers.clamp(1, subjects.len()) {
             scope.spawn(|| loop {
@@ -389,7 +428,7 @@ pub fn reproduce(
                 let Some(subject) = subjects.get(k) else {
                     break;
                 };
-                let r = (|| -> Result<SubjectCv> {
+                let r = (|| -> Result<SubjectResult> {
                     write_subject_info(subject, &sim, &ctx.std)?;
                     let (cv, model) = calibrate(&ctx, subject, calib, sim.seed)?;
                     progress(
@@ -405,7 +444,11 @@ pub fn reproduce(
                             total_loop,
                         );
                     }
-                    Ok(cv)
+                    let online = match &protocol.online {
+                        Some(o) => Some(online_session(&ctx, subject, o, &model)?),
+                        None => None,
+                    };
+                    Ok((cv, online))
                 })();
                 results
                     .lock()
@@ -417,9 +460,17 @@ pub fn reproduce(
     let mut per_subject = results.into_inner().unwrap_or_else(|e| e.into_inner());
     per_subject.sort_by_key(|(k, _)| *k);
     let mut cvs: Vec<SubjectCv> = Vec::new();
+    let mut traces: Vec<OnlineTrace> = Vec::new();
     for (_, r) in per_subject {
-        cvs.push(r?);
+        let (cv, online) = r?;
+        cvs.push(cv);
+        traces.extend(online);
     }
+    let online = protocol
+        .online
+        .as_ref()
+        .filter(|_| !traces.is_empty())
+        .map(|o| online_row(o, &traces));
     progress(Stage::Scoring, 0, 1);
     let score_opts = ScoreOptions {
         input: ctx.std.clone(),
@@ -474,13 +525,21 @@ pub fn reproduce(
         .map(|&i| trial_row(&protocol, i, &scored.scores))
         .collect();
     let checks = checks(&estimators, &trials);
-    let figures = figures(&figures_dir, &protocol, &ctx.std, &cvs[0], &trials);
+    let figures = figures(
+        &figures_dir,
+        &protocol,
+        &ctx.std,
+        &cvs[0],
+        &trials,
+        traces.first(),
+    );
     let summary = Summary {
         subjects: subjects.len(),
         seed: sim.seed,
         estimators,
         trials,
         checks,
+        online,
         figures,
         scores_dir: scored.dir.clone(),
         report: opts.out.join("report.md"),
@@ -491,6 +550,73 @@ pub fn reproduce(
     let md = report(&summary, opts);
     write_atomic(&summary.report, md.as_bytes())?;
     Ok(summary)
+}
+
+/// The protocol's online-training session for one subject, the estimate
+/// starting from the subject's calibration MLP.
+fn online_session(
+    ctx: &Ctx<'_>,
+    subject: &Subject,
+    o: &OnlineSession,
+    model: &AnyModel,
+) -> Result<OnlineTrace> {
+    let initial = match model {
+        AnyModel::Mlp(m) => Some(OnlineNet::from(&m.0)),
+        _ => None,
+    };
+    let spec = TrialSpec {
+        sim: ctx.sim,
+        testbed: ctx.testbed,
+        subject,
+        profile: SpeedProfile::treadmill(
+            &[o.speed_kmh],
+            o.unassisted_s + o.assisted_s,
+            ctx.protocol.ramp_s,
+        ),
+        params: ControllerParams::of(ControllerKind::None),
+        stream: ctx.protocol.trials.len() as u64 + 1,
+    };
+    let assist = ctx
+        .protocol
+        .controllers
+        .get(&o.controller)
+        .copied()
+        .unwrap_or_else(|| ControllerParams::of(ControllerKind::None));
+    spec.run_online(&o.training, initial, o.unassisted_s, assist)
+}
+
+fn online_row(o: &OnlineSession, traces: &[OnlineTrace]) -> OnlineRow {
+    // The last point of the unassisted part, and the session's last.
+    let before = |t: &OnlineTrace| {
+        t.points
+            .iter()
+            .rev()
+            .find(|p| !p.assisted)
+            .or(t.points.first())
+            .copied()
+    };
+    let last = |t: &OnlineTrace| t.points.last().copied();
+    let over = |pick: &dyn Fn(&OnlineTrace) -> Option<OnlinePoint>, f: fn(&OnlinePoint) -> f64| {
+        MeanSd::of(
+            &traces
+                .iter()
+                .filter_map(|t| pick(t).map(|p| f(&p)))
+                .collect::<Vec<_>>(),
+        )
+    };
+    OnlineRow {
+        speed_kmh: o.speed_kmh,
+        unassisted_s: o.unassisted_s,
+        assisted_s: o.assisted_s,
+        controller: o.controller.clone(),
+        unassisted_windowed_accuracy: over(&before, |p| 100.0 * p.windowed_accuracy),
+        assisted_windowed_accuracy: over(&last, |p| 100.0 * p.windowed_accuracy),
+        cumulative_accuracy: over(&last, |p| 100.0 * p.cumulative_accuracy),
+        unassisted_windowed_rmse: over(&before, |p| p.windowed_rmse),
+        assisted_windowed_rmse: over(&last, |p| p.windowed_rmse),
+        cumulative_rmse: over(&last, |p| p.cumulative_rmse),
+        cycles: traces.iter().map(|t| t.cycles as f64).sum::<f64>() / traces.len() as f64,
+    }
 }
 
 /// Values of `pi` at (`row`, `column`) per subject, for condition `cond`,
@@ -685,8 +811,31 @@ fn report(s: &Summary, opts: &ReproduceOptions) -> String {
     }
     r.push_str(
         "\nA ✗ is a difference of the virtual testbed from the real experiment; the remedy is in the \
-         simulator (testbeds/wearable_walker_sim.yaml), never in the indicator.\n\n## Figures\n\n",
+         simulator (testbeds/wearable_walker_sim.yaml), never in the indicator.\n\n",
     );
+    if let Some(o) = &s.online {
+        r.push_str(&format!(
+            "## Online training\n\n{:.0} s unassisted, then {:.0} s with {} on a treadmill at {} km/h; \
+             the estimate starts from each subject's calibration MLP and is retrained every cycle \
+             (the protocol's `online.training`; {:.1} cycles per subject).\n\n\
+             | | accuracy (%) | RMSE |\n|---|---|---|\n\
+             | last 5 s before assistance | {} | {} |\n\
+             | last 5 s of the session | {} | {} |\n\
+             | cumulative, whole session | {} | {} |\n\n",
+            o.unassisted_s,
+            o.assisted_s,
+            o.controller,
+            o.speed_kmh,
+            o.cycles,
+            pm(&o.unassisted_windowed_accuracy, 2),
+            pm(&o.unassisted_windowed_rmse, 3),
+            pm(&o.assisted_windowed_accuracy, 2),
+            pm(&o.assisted_windowed_rmse, 3),
+            pm(&o.cumulative_accuracy, 2),
+            pm(&o.cumulative_rmse, 3),
+        ));
+    }
+    r.push_str("## Figures\n\n");
     match &s.figures {
         Ok(files) => {
             for f in files
@@ -699,10 +848,7 @@ fn report(s: &Summary, opts: &ReproduceOptions) -> String {
                     .unwrap_or_default();
                 r.push_str(&format!("![{name}](figures/{name})\n\n"));
             }
-            r.push_str(
-                "Each also as SVG beside it. Not drawn yet: online training over time (the \
-                        online session is not part of the reproduction yet).\n",
-            );
+            r.push_str("Each also as SVG beside it.\n");
         }
         Err(why) => r.push_str(&format!("No figures: {why}.\n")),
     }
@@ -746,6 +892,7 @@ fn figures(
     std_dir: &std::path::Path,
     first: &SubjectCv,
     trials: &[TrialRow],
+    online: Option<&OnlineTrace>,
 ) -> std::result::Result<Vec<PathBuf>, String> {
     use crate::report::{draw, Chart, Series};
     crate::report::font().map_err(str::to_owned)?;
@@ -888,5 +1035,52 @@ fn figures(
         },
         "controllers_force",
     )?;
+    if let Some(t) = online {
+        let pts = |f: fn(&OnlinePoint) -> f64| -> Vec<(f64, f64)> {
+            t.points.iter().map(|p| (p.time, f(p))).collect()
+        };
+        let start = t.points.iter().find(|p| p.assisted).map_or(0.0, |p| p.time);
+        let series = |a: fn(&OnlinePoint) -> f64, b: fn(&OnlinePoint) -> f64, top: f64| {
+            vec![
+                Series {
+                    name: "last 5 s".into(),
+                    points: pts(a),
+                    markers: false,
+                },
+                Series {
+                    name: "cumulative".into(),
+                    points: pts(b),
+                    markers: false,
+                },
+                Series {
+                    name: "assistance starts".into(),
+                    points: vec![(start, 0.0), (start, top)],
+                    markers: false,
+                },
+            ]
+        };
+        out(
+            Chart {
+                title: "Online training, subject 1: accuracy".into(),
+                x_label: "session time (s)".into(),
+                y_label: "accuracy (%)".into(),
+                series: series(
+                    |p| 100.0 * p.windowed_accuracy,
+                    |p| 100.0 * p.cumulative_accuracy,
+                    100.0,
+                ),
+            },
+            "online_accuracy",
+        )?;
+        out(
+            Chart {
+                title: "Online training, subject 1: RMSE".into(),
+                x_label: "session time (s)".into(),
+                y_label: "RMSE".into(),
+                series: series(|p| p.windowed_rmse, |p| p.cumulative_rmse, 1.0),
+            },
+            "online_rmse",
+        )?;
+    }
     Ok(files)
 }

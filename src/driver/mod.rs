@@ -122,6 +122,12 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
         &self.phase_source
     }
 
+    /// Replaces the controller between ticks (a session that changes
+    /// controller midway, as the online-training session does).
+    pub fn set_controller(&mut self, controller: Controller) {
+        self.controller = controller;
+    }
+
     /// Ends the driver, returning its phase source.
     pub fn into_phase_source(self) -> P {
         self.phase_source

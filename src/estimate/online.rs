@@ -20,7 +20,9 @@
 //! several Levenberg–Marquardt epochs).
 //!
 //! The swap lands when the trainer finishes, which depends on the machine:
-//! φ̂ during a session is not bit-reproducible, its statistics are.
+//! φ̂ during a session is not bit-reproducible, its statistics are. For
+//! simulated sessions `synchronous` trains inside the tick instead (no
+//! thread), so the session is deterministic.
 
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -78,6 +80,12 @@ pub struct OnlineParams {
     pub window_s: f64,
     /// Seed of the initial weights (1).
     pub seed: u64,
+    /// Train inside the tick at the scheduled time, without a thread (false).
+    /// For simulated sessions on a virtual clock: training then takes no
+    /// session time and the new weights run from the next tick, so a
+    /// session is the same bits on every run. It blocks the tick, so never
+    /// for a real device.
+    pub synchronous: bool,
 }
 
 impl Default for OnlineParams {
@@ -93,6 +101,7 @@ impl Default for OnlineParams {
             history_s: 600.0,
             window_s: 5.0,
             seed: 1,
+            synchronous: false,
         }
     }
 }
@@ -236,6 +245,8 @@ pub struct OnlineEstimator {
     stats: Arc<OnlineStats>,
     tx: Option<SyncSender<Msg>>,
     thread: Option<JoinHandle<()>>,
+    /// The trainer, when [`OnlineParams::synchronous`].
+    inline: Option<Box<Trainer>>,
     insoles: InsolePhase,
     next_train: f64,
     period: f64,
@@ -275,18 +286,24 @@ impl OnlineEstimator {
             requested: requested.clone(),
             stats: stats.clone(),
         };
-        let thread = std::thread::Builder::new()
-            .name("exobench-online-trainer".into())
-            .spawn(move || trainer.run(rx))
-            .ok();
+        let (thread, inline) = if p.synchronous {
+            (None, Some(Box::new(trainer)))
+        } else {
+            let thread = std::thread::Builder::new()
+                .name("exobench-online-trainer".into())
+                .spawn(move || trainer.run(rx))
+                .ok();
+            (thread, None)
+        };
         OnlineEstimator {
             current: initial.map(Box::new),
             slot,
             busy,
             requested,
             stats,
-            tx: Some(tx),
+            tx: (!p.synchronous).then_some(tx),
             thread,
+            inline,
             insoles: InsolePhase::new(contact.0, contact.1),
             next_train: p.buffer_s.max(p.period_s),
             period: p.period_s,
@@ -324,6 +341,7 @@ impl OnlineEstimator {
     /// Stops the trainer and waits for it.
     pub fn stop(&mut self) {
         self.tx = None;
+        self.inline = None;
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
@@ -361,7 +379,16 @@ impl PhaseSource for OnlineEstimator {
         if self.current.is_some() {
             self.scores.push(frame.time, est, truth);
         }
-        if let Some(tx) = &self.tx {
+        if let Some(t) = &mut self.inline {
+            t.keep(x, truth);
+            self.seen += 1;
+            let t0 = *self.t_first.get_or_insert(frame.time);
+            if frame.time - t0 >= self.next_train {
+                self.next_train += self.period;
+                self.busy.store(true, Ordering::Release);
+                t.train();
+            }
+        } else if let Some(tx) = &self.tx {
             if let Err(TrySendError::Full(_)) = tx.try_send(Msg::Sample(x, truth)) {
                 self.stats.dropped.fetch_add(1, Ordering::Relaxed);
             }
@@ -402,22 +429,27 @@ impl Trainer {
         while let Ok(m) = rx.recv() {
             match m {
                 Msg::Sample(x, y) => {
-                    if self.buffer.len() == self.cap {
-                        self.buffer.pop_front();
-                    }
-                    self.buffer.push_back((x, y));
-                    if matches!(self.p.mode, OnlineMode::Lm { .. }) {
-                        if self.history.len() == self.history_cap {
-                            self.history.pop_front();
-                        }
-                        self.history.push_back((x, y));
-                    }
+                    self.keep(x, y);
                     if self.requested.swap(false, Ordering::AcqRel) {
                         self.train();
                     }
                 }
                 Msg::Train => self.train(),
             }
+        }
+    }
+
+    /// A sample into the circular buffer (and the LM mode's history).
+    fn keep(&mut self, x: [f64; INPUTS], y: f64) {
+        if self.buffer.len() == self.cap {
+            self.buffer.pop_front();
+        }
+        self.buffer.push_back((x, y));
+        if matches!(self.p.mode, OnlineMode::Lm { .. }) {
+            if self.history.len() == self.history_cap {
+                self.history.pop_front();
+            }
+            self.history.push_back((x, y));
         }
     }
 

@@ -97,3 +97,104 @@ impl TrialSpec<'_> {
         driver.run(rec)
     }
 }
+
+/// The running scores of an online-training session, once per second.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct OnlinePoint {
+    /// Session time, s.
+    pub time: f64,
+    /// Whether the controller was assisting.
+    pub assisted: bool,
+    /// Accuracy over the last window (5 s), fraction of 1.
+    pub windowed_accuracy: f64,
+    /// RMSE over the last window.
+    pub windowed_rmse: f64,
+    /// Accuracy since the first trained network ran.
+    pub cumulative_accuracy: f64,
+    /// RMSE since then.
+    pub cumulative_rmse: f64,
+}
+
+/// What an online-training session gave.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct OnlineTrace {
+    /// The scores, once per second.
+    pub points: Vec<OnlinePoint>,
+    /// Training cycles run.
+    pub cycles: u64,
+    /// Networks swapped into the running estimator.
+    pub swaps: u64,
+    /// Cycles postponed because the last was still running.
+    pub postponed: u64,
+}
+
+impl TrialSpec<'_> {
+    /// Walks `unassisted_s` with the controller off, then with `assist`
+    /// until the profile ends, φ̂ from online training (started from
+    /// `initial` when given); the running scores sampled every second.
+    pub fn run_online(
+        &self,
+        online: &crate::estimate::online::OnlineParams,
+        initial: Option<crate::estimate::online::OnlineNet>,
+        unassisted_s: f64,
+        assist: ControllerParams,
+    ) -> Result<OnlineTrace> {
+        use crate::estimate::online::OnlineEstimator;
+        use std::sync::atomic::Ordering;
+        let dt = self.period();
+        let t = self.testbed;
+        let device = SimDevice::new(
+            self.sim,
+            self.testbed,
+            self.subject,
+            self.profile.clone(),
+            dt,
+            self.stream,
+        );
+        let contact = (t.insoles.contact_on_n, t.insoles.contact_off_n);
+        let est = OnlineEstimator::start(online, 1.0 / dt, contact, initial);
+        let mut driver = Driver::new(
+            device,
+            VirtualClock::default(),
+            est,
+            Controller::new(self.params, t),
+            InsolePhase::new(contact.0, contact.1),
+            dt,
+        );
+        // Nothing is kept: the scores are the record of this session.
+        let mut rec = crate::driver::BufferRecorder::with_capacity(0);
+        let mut points = Vec::new();
+        let (mut assisted, mut next_point) = (false, 1.0);
+        loop {
+            let more = driver.tick(&mut rec)?;
+            let now = driver.stats().ticks as f64 * dt;
+            if !assisted && now >= unassisted_s {
+                driver.set_controller(Controller::new(assist, t));
+                assisted = true;
+            }
+            if now + 1e-9 >= next_point {
+                let s = driver.phase_source().scores();
+                let ((wa, wr), (ca, cr)) = (s.windowed(), s.cumulative());
+                points.push(OnlinePoint {
+                    time: next_point,
+                    assisted,
+                    windowed_accuracy: wa,
+                    windowed_rmse: wr,
+                    cumulative_accuracy: ca,
+                    cumulative_rmse: cr,
+                });
+                next_point += 1.0;
+            }
+            if !more {
+                break;
+            }
+        }
+        let st = driver.phase_source().stats();
+        Ok(OnlineTrace {
+            points,
+            cycles: st.cycles.load(Ordering::Relaxed),
+            swaps: st.swaps.load(Ordering::Relaxed),
+            postponed: st.postponed.load(Ordering::Relaxed),
+        })
+    }
+}

@@ -263,3 +263,37 @@ fn a_model_file_feeds_blend_in_the_driver() {
         est.iter().cloned().fold(f64::MIN, f64::max) - est.iter().cloned().fold(f64::MAX, f64::min);
     assert!(spread > 1.0, "φ̂ spread {spread}");
 }
+
+#[test]
+fn a_synchronous_session_is_the_same_bits_every_run_and_switches_controller() {
+    use exobench::sim::session::TrialSpec;
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("testbeds/wearable_walker_sim.yaml");
+    let (s, t) = SimTestbed::load(&path).unwrap();
+    let c = cohort(&s.population, s.seed, 1, s.sensors.fsr_gain_sd);
+    let spec = TrialSpec {
+        sim: &s,
+        testbed: &t,
+        subject: &c[0],
+        profile: SpeedProfile::treadmill(&[2.0], 70.0, 2.0),
+        params: ControllerParams::of(ControllerKind::None),
+        stream: 3,
+    };
+    let p = OnlineParams {
+        synchronous: true,
+        mode: OnlineMode::Lm { epochs: 20 },
+        ..OnlineParams::default()
+    };
+    let blend = ControllerParams::of(ControllerKind::Blend);
+    let a = spec.run_online(&p, None, 35.0, blend).unwrap();
+    let b = spec.run_online(&p, None, 35.0, blend).unwrap();
+    assert_eq!(a, b, "two runs of one seed differ");
+    // Cycles at 20, 40 and 60 s, each swapped in at the next tick.
+    assert_eq!((a.cycles, a.swaps, a.postponed), (3, 3, 0), "{a:?}");
+    assert_eq!(a.points.len(), 70);
+    assert!(!a.points[33].assisted && a.points[36].assisted);
+    let last = a.points.last().unwrap();
+    assert!(
+        last.windowed_accuracy > 0.7 && last.cumulative_accuracy > 0.6,
+        "{last:?}"
+    );
+}

@@ -95,7 +95,7 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
     match exobench::report::font() {
         Ok(_) => {
             let files = s.figures.as_ref().unwrap();
-            assert_eq!(files.len(), 12, "{files:?}");
+            assert_eq!(files.len(), 16, "{files:?}");
             for f in files {
                 let bytes = std::fs::read(f).unwrap();
                 assert!(bytes.len() > 5000, "{} is nearly empty", f.display());
@@ -117,6 +117,38 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
         }
     }
     assert!(s.scores_dir.join("scores.csv").exists());
+    // The aggregates, per condition across both subjects.
+    for f in [
+        "scores.parquet",
+        "by_subject.csv",
+        "by_subject.parquet",
+        "by_condition.parquet",
+    ] {
+        assert!(s.scores_dir.join(f).exists(), "{f}");
+    }
+    let by_condition = std::fs::read_to_string(s.scores_dir.join("by_condition.csv")).unwrap();
+    assert!(
+        by_condition.lines().any(|l| l
+            .starts_with("08;blend_1kmh;blend;treadmill;1;pi_phase_accuracy;all;;")
+            && l.ends_with(";2")),
+        "{}",
+        &by_condition[..by_condition.len().min(2000)]
+    );
+    // The online session (0.3 × 5 + 5 min): trained, swapped, scored every second.
+    let o = s
+        .online
+        .as_ref()
+        .expect("the protocol has an online session");
+    assert_eq!(o.unassisted_windowed_accuracy.n, 2);
+    assert!(o.cycles >= 3.0, "{o:?}");
+    for m in [
+        &o.unassisted_windowed_accuracy,
+        &o.assisted_windowed_accuracy,
+        &o.cumulative_accuracy,
+    ] {
+        assert!((50.0..=100.0).contains(&m.mean), "{o:?}");
+    }
+    assert!(md.contains("## Online training"), "{md}");
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(s.scores_dir.join("metadata.json")).unwrap())
             .unwrap();
