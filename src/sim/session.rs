@@ -75,6 +75,12 @@ impl TrialSpec<'_> {
         rec: &mut R,
         source: P,
     ) -> Result<DriverStats> {
+        self.driver(source).run(rec)
+    }
+
+    /// The trial's driver: its simulated device on a virtual clock, its
+    /// controller, φ̂ from `source`.
+    fn driver<P: PhaseSource>(&self, source: P) -> Driver<SimDevice, VirtualClock, P> {
         let dt = self.period();
         let device = SimDevice::new(
             self.sim,
@@ -86,15 +92,14 @@ impl TrialSpec<'_> {
         );
         let t = self.testbed;
         let detector = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
-        let mut driver = Driver::new(
+        Driver::new(
             device,
             VirtualClock::default(),
             source,
             Controller::new(self.params, t),
             detector,
             dt,
-        );
-        driver.run(rec)
+        )
     }
 }
 
@@ -143,24 +148,9 @@ impl TrialSpec<'_> {
         use std::sync::atomic::Ordering;
         let dt = self.period();
         let t = self.testbed;
-        let device = SimDevice::new(
-            self.sim,
-            self.testbed,
-            self.subject,
-            self.profile.clone(),
-            dt,
-            self.stream,
-        );
         let contact = (t.insoles.contact_on_n, t.insoles.contact_off_n);
         let est = OnlineEstimator::start(online, 1.0 / dt, contact, initial);
-        let mut driver = Driver::new(
-            device,
-            VirtualClock::default(),
-            est,
-            Controller::new(self.params, t),
-            InsolePhase::new(contact.0, contact.1),
-            dt,
-        );
+        let mut driver = self.driver(est);
         // Nothing is kept: the scores are the record of this session.
         let mut rec = crate::driver::BufferRecorder::with_capacity(0);
         let mut points = Vec::new();
