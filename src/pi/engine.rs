@@ -5,8 +5,9 @@
 //! Output layout, under `<out>/<protocol id>/<protocol version>/<score id>/`:
 //! - `trials/<run>/<pi>.yaml`: one EUROBENCH PI file per run and PI;
 //! - `scores.csv`: `run;subject;condition;pi;row;column;value`, one line per
-//!   number (scalars, vectors and matrices; `vector_of_*` values are in
-//!   their PI files only);
+//!   number (scalars; vectors by element label; matrices by row and column
+//!   label; a `vector_of_vector` by entry label and element, a
+//!   `vector_of_matrix` with `entry/row` as the row);
 //! - `scores.parquet`, `by_subject.{csv,parquet}`, `by_condition.{csv,parquet}`:
 //!   the table and its aggregates ([`crate::pi::aggregate`]);
 //! - `metadata.json`: exobench version, git commit and whether the checkout
@@ -124,7 +125,41 @@ fn flatten(v: &PiValue) -> Vec<(String, String, f64)> {
                     .map(move |(j, x)| (label(&m.row_label, i), label(&m.col_label, j), *x))
             })
             .collect(),
-        _ => Vec::new(),
+        // Entry label as the row, each element as a column.
+        PiValue::VectorOfVector {
+            label: entries,
+            value,
+        } => value
+            .iter()
+            .enumerate()
+            .flat_map(|(i, v)| {
+                let row = label(entries, i);
+                v.value
+                    .iter()
+                    .enumerate()
+                    .map(move |(j, x)| (row.clone(), label(&v.label, j), *x))
+            })
+            .collect(),
+        // `entry/row` as the row.
+        PiValue::VectorOfMatrix {
+            label: entries,
+            value,
+        } => value
+            .iter()
+            .enumerate()
+            .flat_map(|(i, m)| {
+                let entry = label(entries, i);
+                m.value.iter().enumerate().flat_map(move |(r, cells)| {
+                    let row = format!("{entry}/{}", label(&m.row_label, r));
+                    cells
+                        .iter()
+                        .enumerate()
+                        .map(move |(c, x)| (row.clone(), label(&m.col_label, c), *x))
+                })
+            })
+            .collect(),
+        // Text is in the PI file only.
+        PiValue::String(_) => Vec::new(),
     }
 }
 

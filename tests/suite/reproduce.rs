@@ -134,6 +134,12 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
         "{}",
         &by_condition[..by_condition.len().min(2000)]
     );
+    // Vectors of vectors too: every stride time, per side.
+    let table = std::fs::read_to_string(s.scores_dir.join("scores.csv")).unwrap();
+    assert!(
+        table.contains(";pi_stride_time;left;0;") && table.contains(";pi_stride_time;right;1;"),
+        "no stride times in scores.csv"
+    );
     // The online session (0.3 × 5 + 5 min): trained, swapped, scored every second.
     let o = s
         .online
