@@ -708,7 +708,17 @@ fn checks(est: &[EstimatorRow], trials: &[TrialRow]) -> Vec<Check> {
                 "{:.4} < {:.4}",
                 mlp.monotonicity.mean, lin.monotonicity.mean
             ),
-            note: String::new(),
+            note: if mlp.monotonicity.mean < lin.monotonicity.mean {
+                String::new()
+            } else {
+                "an estimate's non-monotonicity over a transition is about its slope there times the \
+                 angle noise: the linear fit is shallow everywhere, the MLP ramps from one phase to the \
+                 next over the spread of the contact instants, steeply; the published 0.0042 needs an \
+                 estimate flat but for a step of a sample or two, i.e. contact instants the angles \
+                 predict exactly, which on this testbed makes the networks 91–96 % accurate \
+                 (README, calibration)"
+                    .into()
+            },
         },
     ];
     let closed_acc = MeanSd::of(&trials.iter().map(|t| t.accuracy.mean).collect::<Vec<_>>()).mean;
@@ -724,7 +734,14 @@ fn checks(est: &[EstimatorRow], trials: &[TrialRow]) -> Vec<Check> {
         claim: "FSM the highest transition torque rate, Blend the lowest".into(),
         holds: f > s && f > b && b < s,
         ours: format!("peak rate FSM {f:.0}, sFSM {s:.0}, Blend {b:.0} N.m/s"),
-        note: String::new(),
+        note: if f > s && f > b && b >= s {
+            "Blend's weight follows φ̂ sample by sample, and near transitions the MLP's φ̂ in the \
+             loop jumps by tenths between samples (its steep ramp, the angle noise and the \
+             assisted gait's deflections), while sFSM filters its switch"
+                .into()
+        } else {
+            String::new()
+        },
     });
     let force = |c| by_controller(trials, c, |t| t.force_rms.mean);
     let (ff, fb) = (force("fsm"), force("blend"));

@@ -86,6 +86,18 @@ fn bad_protocols_name_the_key() {
             ),
             "trials[3].distance_m",
         ),
+        (
+            base.replace("  controller: blend\n", "  controller: pid\n"),
+            "online.controller",
+        ),
+        (
+            base.replace("  assisted_s: 300", "  assisted_s: -3"),
+            "online.assisted_s",
+        ),
+        (
+            base.replace("{ synchronous: true }", "{ synchronous: true, rate: 3 }"),
+            "rate",
+        ),
     ] {
         assert_ne!(text, base);
         let p = write(dir.path(), "p.yaml", &text);
