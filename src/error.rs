@@ -68,6 +68,15 @@ pub enum Error {
     /// A command-line argument or parameter is wrong.
     #[error("{0}")]
     Usage(String),
+    /// The device link failed (a socket could not be bound, a send or
+    /// receive failed).
+    #[error("device link {endpoint}: {source}")]
+    Link {
+        /// Local address and peer, as `local → peer`.
+        endpoint: String,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
     /// Data handed to a computation (not read from a file) cannot be used:
     /// too few samples, a missing class, values that are not finite.
     #[error("{0}")]

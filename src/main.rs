@@ -239,6 +239,169 @@ enum Command {
         #[arg(long, default_value_t = 0.25)]
         jitter: f64,
     },
+    /// Serve the simulated Wearable Walker over UDP in real time, in the
+    /// device's wire format: the stand-in for the real exoskeleton. Prints
+    /// the address it listens on, then, at the end, what it saw.
+    DeviceSim {
+        /// Address to listen on (default: the device testbed's
+        /// `network.device`; port 0 picks a free one).
+        #[arg(long)]
+        listen: Option<String>,
+        /// The simulated testbed.
+        #[arg(long, default_value = "testbeds/wearable_walker_sim.yaml")]
+        testbed: PathBuf,
+        /// Which virtual subject walks.
+        #[arg(long, default_value_t = 1)]
+        subject: u32,
+        /// Treadmill speed, km/h.
+        #[arg(long, default_value_t = 2.0)]
+        speed_kmh: f64,
+        /// Stop after this many seconds (default: an hour of walking).
+        #[arg(long)]
+        duration: Option<f64>,
+    },
+    /// Drive a device with a controller in the loop and record the session
+    /// (MCAP): the real device or `device-sim` over UDP.
+    Drive {
+        /// `udp:<host:port>` (default: the testbed's `network.device`).
+        #[arg(long)]
+        device: Option<String>,
+        /// The device testbed.
+        #[arg(long, default_value = "testbeds/wearable_walker.yaml")]
+        testbed: PathBuf,
+        /// The controller.
+        #[arg(long, value_enum, default_value = "blend")]
+        controller: ControllerArg,
+        /// A model file for φ̂ (default: the insoles' phase).
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// The session recording.
+        #[arg(long)]
+        record: PathBuf,
+        /// Seconds to drive.
+        #[arg(long, default_value_t = 10.0)]
+        duration: f64,
+    },
+}
+
+/// Controllers on the command line.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ControllerArg {
+    /// No torque.
+    None,
+    /// Instant switch between LGF and RGF.
+    Fsm,
+    /// Smoothed switch.
+    Sfsm,
+    /// Continuous blend from φ̂.
+    Blend,
+}
+
+/// `exobench drive`: the device over UDP, the controller in the loop in real
+/// time, every tick recorded.
+fn drive(
+    device: Option<String>,
+    testbed: &std::path::Path,
+    controller: ControllerArg,
+    model: Option<PathBuf>,
+    record: &std::path::Path,
+    duration: f64,
+) -> anyhow::Result<ExitCode> {
+    use exobench::control::{Controller, ControllerKind, ControllerParams, InsolePhaseSource};
+    use exobench::device::udp::UdpDevice;
+    use exobench::estimate::file::ModelFile;
+    use exobench::estimate::ModelPhaseSource;
+    use exobench::phase::InsolePhase;
+    use exobench::record::{Backpressure, McapRecorder};
+    use exobench::testbed::Testbed;
+    let t = Testbed::load(testbed)?;
+    let spec = device.unwrap_or_else(|| format!("udp:{}", t.network.device));
+    let peer = spec
+        .strip_prefix("udp:")
+        .with_context(|| format!("--device {spec}: give udp:<host:port>"))?;
+    let peer: std::net::SocketAddr = peer
+        .parse()
+        .with_context(|| format!("--device {spec}: not an address"))?;
+    let local: std::net::SocketAddr = if peer.ip().is_loopback() {
+        "127.0.0.1:0".parse()?
+    } else {
+        t.network
+            .local
+            .parse()
+            .with_context(|| format!("{}: network.local is not an address", testbed.display()))?
+    };
+    let kind = match controller {
+        ControllerArg::None => ControllerKind::None,
+        ControllerArg::Fsm => ControllerKind::Fsm,
+        ControllerArg::Sfsm => ControllerKind::Sfsm,
+        ControllerArg::Blend => ControllerKind::Blend,
+    };
+    let dev = UdpDevice::connect(local, peer)?;
+    let meta = std::collections::BTreeMap::from([
+        ("controller".to_owned(), kind.name().to_owned()),
+        ("device".to_owned(), spec.clone()),
+        ("testbed".to_owned(), t.name.clone()),
+    ]);
+    // Real time: a full recorder queue drops records (counted) rather than
+    // stall the tick.
+    let mut rec = McapRecorder::create(record, meta, Backpressure::Drop)?;
+    let ctl = Controller::new(ControllerParams::of(kind), &t);
+    let detector = || InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
+    let period = 1.0 / f64::from(t.rates.control_hz);
+    let ticks = (duration / period).round() as u64;
+    let (stats, link) = match model {
+        Some(m) => {
+            let source = ModelPhaseSource(ModelFile::read(&m)?.model);
+            run_live(dev, source, ctl, detector(), period, ticks, &mut rec)?
+        }
+        None => run_live(
+            dev,
+            InsolePhaseSource(detector()),
+            ctl,
+            detector(),
+            period,
+            ticks,
+            &mut rec,
+        )?,
+    };
+    let done = rec.finish()?;
+    eprintln!(
+        "drive: {} ticks, {} without a new frame, {} missed deadlines; link {:?}; {:?}",
+        stats.ticks, stats.no_frame, stats.missed_deadlines, link, done
+    );
+    println!("{}", record.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The tick loop of [`drive`], for any phase source.
+fn run_live<P: exobench::control::PhaseSource>(
+    dev: exobench::device::udp::UdpDevice,
+    source: P,
+    ctl: exobench::control::Controller,
+    detector: exobench::phase::InsolePhase,
+    period: f64,
+    ticks: u64,
+    rec: &mut exobench::record::McapRecorder,
+) -> anyhow::Result<(
+    exobench::driver::DriverStats,
+    exobench::device::udp::LinkCounters,
+)> {
+    let mut d = exobench::driver::Driver::new(
+        dev,
+        exobench::device::RealClock::default(),
+        source,
+        ctl,
+        detector,
+        period,
+    );
+    for _ in 0..ticks {
+        d.tick(rec)?;
+    }
+    // Leave the device at zero torque.
+    use exobench::device::Device;
+    d.device_mut()
+        .write(&exobench::device::Command::default())?;
+    Ok((d.stats(), d.device().counters()))
 }
 
 /// One cross-validation as a table.
@@ -625,6 +788,60 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 ExitCode::from(1)
             })
         }
+        Command::DeviceSim {
+            listen,
+            testbed,
+            subject,
+            speed_kmh,
+            duration,
+        } => {
+            use exobench::device::udp::DeviceServer;
+            use exobench::protocol::SpeedProfile;
+            use exobench::sim::device::SimDevice;
+            use exobench::testbed::SimTestbed;
+            let (sim, device_testbed) = SimTestbed::load(&testbed)?;
+            let listen = listen.unwrap_or_else(|| device_testbed.network.device.clone());
+            let addr: std::net::SocketAddr = listen
+                .parse()
+                .with_context(|| format!("--listen {listen}: not an address"))?;
+            let subjects = exobench::sim::subject::cohort(
+                &sim.population,
+                sim.seed,
+                subject.max(1),
+                sim.sensors.fsr_gain_sd,
+            );
+            let who = subjects.last().context("no subject")?;
+            let dt = 1.0 / f64::from(device_testbed.rates.control_hz);
+            let walk = duration.unwrap_or(3600.0) + 1.0;
+            let mut dev = SimDevice::new(
+                &sim,
+                &device_testbed,
+                who,
+                SpeedProfile::treadmill(&[speed_kmh], walk, 2.0),
+                dt,
+                1,
+            );
+            let server = DeviceServer::bind(addr)?;
+            println!("{}", server.local_addr());
+            use std::io::Write;
+            std::io::stdout().flush()?;
+            let stop = std::sync::atomic::AtomicBool::new(false);
+            let watchdog = f64::from(device_testbed.network.watchdog_ms) / 1000.0;
+            let c = server.run(&mut dev, dt, duration, watchdog, &stop)?;
+            eprintln!(
+                "device-sim: {} frames sent, {} commands, {} dropped, {} ticks without commands",
+                c.frames, c.commands, c.dropped, c.watchdog_ticks
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Drive {
+            device,
+            testbed,
+            controller,
+            model,
+            record,
+            duration,
+        } => drive(device, &testbed, controller, model, &record, duration),
         Command::Check {
             paths,
             sagittal_axis,

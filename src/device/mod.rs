@@ -1,12 +1,17 @@
 //! The hardware boundary: one [`Device`] trait, implemented by the simulated
-//! device ([`crate::sim::device::SimDevice`]) here and by the UDP device and
-//! the replay of a recording later. Only the UDP device touches sockets.
+//! device ([`crate::sim::device::SimDevice`]), the real device over UDP
+//! ([`udp::UdpDevice`], in the [`wire`] format) and, later, the replay of a
+//! recording. Only [`udp`] touches sockets: the UDP device, and the
+//! simulated device served behind the same format (`exobench device-sim`).
 //!
 //! Time comes from an injected [`Clock`], so the driver runs in real time
 //! against hardware and as fast as possible, deterministically, against the
 //! simulator.
 
 use crate::error::Result;
+
+pub mod udp;
+pub mod wire;
 
 /// Number of actuated joints: l_hip, l_knee, r_hip, r_knee.
 pub const ACTUATED: usize = 4;

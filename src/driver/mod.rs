@@ -203,4 +203,10 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
     pub fn device(&self) -> &D {
         &self.device
     }
+
+    /// The device, to send it a last command outside the tick (zero torque
+    /// when a session ends).
+    pub fn device_mut(&mut self) -> &mut D {
+        &mut self.device
+    }
 }

@@ -11,6 +11,7 @@ mod gait;
 mod info;
 mod ingest;
 mod ingest_tables;
+mod link;
 mod naming;
 mod online;
 mod pi_definitions;
