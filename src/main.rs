@@ -349,28 +349,47 @@ fn drive(
     let detector = || InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
     let period = 1.0 / f64::from(t.rates.control_hz);
     let ticks = (duration / period).round() as u64;
+    let timing = Timing {
+        period,
+        watchdog: f64::from(t.network.watchdog_ms) / 1000.0,
+        ticks,
+    };
     let (stats, link) = match model {
         Some(m) => {
             let source = ModelPhaseSource(ModelFile::read(&m)?.model);
-            run_live(dev, source, ctl, detector(), period, ticks, &mut rec)?
+            run_live(dev, source, ctl, detector(), timing, &mut rec)?
         }
         None => run_live(
             dev,
             InsolePhaseSource(detector()),
             ctl,
             detector(),
-            period,
-            ticks,
+            timing,
             &mut rec,
         )?,
     };
     let done = rec.finish()?;
     eprintln!(
-        "drive: {} ticks, {} without a new frame, {} missed deadlines; link {:?}; {:?}",
-        stats.ticks, stats.no_frame, stats.missed_deadlines, link, done
+        "drive: {} ticks, {} without a new frame, {} missed deadlines, watchdog tripped {} times \
+         ({} ticks at zero torque); link {:?}; {:?}",
+        stats.ticks,
+        stats.no_frame,
+        stats.missed_deadlines,
+        stats.watchdog_trips,
+        stats.fault_ticks,
+        link,
+        done
     );
     println!("{}", record.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// Tick period and watchdog time, s, and how many ticks to run.
+#[derive(Clone, Copy)]
+struct Timing {
+    period: f64,
+    watchdog: f64,
+    ticks: u64,
 }
 
 /// The tick loop of [`drive`], for any phase source.
@@ -379,8 +398,7 @@ fn run_live<P: exobench::control::PhaseSource>(
     source: P,
     ctl: exobench::control::Controller,
     detector: exobench::phase::InsolePhase,
-    period: f64,
-    ticks: u64,
+    timing: Timing,
     rec: &mut exobench::record::McapRecorder,
 ) -> anyhow::Result<(
     exobench::driver::DriverStats,
@@ -392,9 +410,10 @@ fn run_live<P: exobench::control::PhaseSource>(
         source,
         ctl,
         detector,
-        period,
-    );
-    for _ in 0..ticks {
+        timing.period,
+    )
+    .with_watchdog(timing.watchdog);
+    for _ in 0..timing.ticks {
         d.tick(rec)?;
     }
     // Leave the device at zero torque.

@@ -182,6 +182,12 @@ pub struct Controller {
 }
 
 impl Controller {
+    /// The device was given zero torque instead of this controller's
+    /// command (a fault): the rate limit ramps up again from zero.
+    pub fn zero_output(&mut self) {
+        self.last = [0.0; ACTUATED];
+    }
+
     /// A controller for a testbed; the model is the testbed's nominal one.
     pub fn new(params: ControllerParams, testbed: &Testbed) -> Self {
         Controller {

@@ -76,6 +76,10 @@ pub struct DriverStats {
     pub missed_deadlines: u64,
     /// Ticks whose command was saturated or refused on some joint.
     pub limited: u64,
+    /// Times the watchdog tripped (no new sensor frame within its time).
+    pub watchdog_trips: u64,
+    /// Ticks in the fault state (zero torque, motors off).
+    pub fault_ticks: u64,
 }
 
 /// The control loop.
@@ -90,6 +94,11 @@ pub struct Driver<D, C, P> {
     tick: u64,
     last: Option<SensorFrame>,
     stats: DriverStats,
+    /// No new frame for longer than this, s → fault.
+    watchdog: f64,
+    /// Host time of the last new frame (or of the start).
+    last_fresh: f64,
+    fault: bool,
 }
 
 impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
@@ -114,7 +123,29 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             tick: 0,
             last: None,
             stats: DriverStats::default(),
+            watchdog: f64::INFINITY,
+            last_fresh: next,
+            fault: false,
         }
+    }
+
+    /// With a watchdog: no new sensor frame for `seconds` → zero torque,
+    /// motors off, and a fault state that only [`Driver::reset_fault`] ends.
+    pub fn with_watchdog(mut self, seconds: f64) -> Self {
+        self.watchdog = seconds;
+        self
+    }
+
+    /// Whether the watchdog has tripped and not been reset.
+    pub fn faulted(&self) -> bool {
+        self.fault
+    }
+
+    /// Leaves the fault state (an operator's explicit reset); the watchdog
+    /// counts again from now.
+    pub fn reset_fault(&mut self) {
+        self.fault = false;
+        self.last_fresh = self.clock.now();
     }
 
     /// The phase source.
@@ -143,13 +174,30 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
         if now > self.next + self.period {
             self.stats.missed_deadlines += 1;
         }
-        let frame = match self.device.read()? {
+        let fresh = self.device.read()?;
+        if fresh.is_some() {
+            self.last_fresh = now;
+        } else if now - self.last_fresh > self.watchdog && !self.fault {
+            self.fault = true;
+            self.stats.watchdog_trips += 1;
+        }
+        if self.fault {
+            self.stats.fault_ticks += 1;
+        }
+        let frame = match fresh {
             Some(f) => f,
             None => {
                 self.stats.no_frame += 1;
                 match self.last {
                     Some(f) => f,
                     None => {
+                        if self.fault {
+                            self.device.write(&Command {
+                                seq: self.tick,
+                                time: now,
+                                ..Command::default()
+                            })?;
+                        }
                         self.next += self.period;
                         return Ok(!self.device.finished());
                     }
@@ -159,7 +207,11 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
         self.last = Some(frame);
         let phase = self.truth_phase.update(frame.time, &frame.fsr).phase;
         let phase_hat = self.phase_source.estimate(&frame);
-        let control = self.controller.step(&frame, phase_hat, self.period);
+        let mut control = self.controller.step(&frame, phase_hat, self.period);
+        if self.fault {
+            control.torque = [0.0; crate::device::ACTUATED];
+            self.controller.zero_output();
+        }
         if control.saturated != 0 || control.refused != 0 {
             self.stats.limited += 1;
         }
@@ -167,7 +219,7 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             seq: self.tick,
             time: now,
             torque: control.torque,
-            mode: if self.controller.params().kind == ControllerKind::None {
+            mode: if self.fault || self.controller.params().kind == ControllerKind::None {
                 Mode::Off
             } else {
                 Mode::Torque

@@ -233,3 +233,90 @@ fn assistance_changes_the_gait() {
         "deflection {none}° unassisted, {blend}° with Blend"
     );
 }
+
+/// The simulated device with its sensor frames lost for a range of ticks.
+struct Silent {
+    inner: SimDevice,
+    reads: u64,
+    silent: std::ops::Range<u64>,
+}
+
+impl exobench::device::Device for Silent {
+    fn read(&mut self) -> exobench::error::Result<Option<exobench::device::SensorFrame>> {
+        let f = self.inner.read()?;
+        self.reads += 1;
+        Ok(if self.silent.contains(&(self.reads - 1)) {
+            None
+        } else {
+            f
+        })
+    }
+    fn write(&mut self, cmd: &exobench::device::Command) -> exobench::error::Result<()> {
+        self.inner.write(cmd)
+    }
+    fn finished(&self) -> bool {
+        self.inner.finished()
+    }
+}
+
+#[test]
+fn the_watchdog_trips_on_silence_and_holds_zero_torque_until_reset() {
+    let (s, t, c) = setup();
+    let dt = 0.01;
+    let dev = Silent {
+        inner: SimDevice::new(
+            &s,
+            &t,
+            &c[0],
+            SpeedProfile::treadmill(&[3.0], 5.0, 0.5),
+            dt,
+            1,
+        ),
+        reads: 0,
+        silent: 100..130,
+    };
+    let det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
+    let mut d = Driver::new(
+        dev,
+        VirtualClock::default(),
+        InsolePhaseSource(det),
+        Controller::new(ControllerParams::of(ControllerKind::Fsm), &t),
+        det,
+        dt,
+    )
+    .with_watchdog(0.105);
+    let mut rec = BufferRecorder::with_capacity(1000);
+    for _ in 0..200 {
+        d.tick(&mut rec).unwrap();
+    }
+    assert!(d.faulted());
+    let st = d.stats();
+    // The last frame came at tick 99: 0.11 s of silence by tick 110.
+    assert_eq!((st.watchdog_trips, st.fault_ticks), (1, 90), "{st:?}");
+    let r = &rec.records;
+    assert!(r[..110].iter().any(|x| x.control.torque != [0.0; 4]));
+    for x in &r[110..200] {
+        assert_eq!(
+            x.control.torque, [0.0; 4],
+            "tick {} (frames resumed at 130)",
+            x.tick
+        );
+    }
+    d.reset_fault();
+    for _ in 0..100 {
+        d.tick(&mut rec).unwrap();
+    }
+    assert!(!d.faulted());
+    let r = &rec.records;
+    // Torque again, ramping up from zero within the rate limit.
+    let limit = t.actuation.torque_rate_limit_nm_per_s * dt + 1e-9;
+    for k in 0..4 {
+        assert!(
+            r[200].control.torque[k].abs() <= limit,
+            "{:?}",
+            r[200].control
+        );
+    }
+    assert!(r[200..].iter().any(|x| x.control.torque != [0.0; 4]));
+    assert_eq!(d.stats().watchdog_trips, 1);
+}
