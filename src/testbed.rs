@@ -398,8 +398,15 @@ pub struct Population {
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SensorNoise {
-    /// Joint-angle noise sd, deg.
+    /// Joint-angle white noise sd, deg: what differs from one sample to the
+    /// next (encoder quantization, electrical noise).
     pub angle_noise_deg: f64,
+    /// Slowly varying joint-angle error, stationary sd in deg: transmission
+    /// play and the cuffs' give, which move the exoskeleton's joint against
+    /// the wearer's over tens of milliseconds rather than per sample.
+    pub angle_play_deg: f64,
+    /// Correlation time of that error, s (an Ornstein–Uhlenbeck process).
+    pub angle_play_tau_s: f64,
     /// FSR noise sd, N.
     pub fsr_noise_n: f64,
     /// FSR baseline random-walk intensity, N/√s.
@@ -510,6 +517,8 @@ impl SimTestbed {
         let s = &self.sensors;
         for (k, v, hi) in [
             ("sensors.angle_noise_deg", s.angle_noise_deg, 10.0),
+            ("sensors.angle_play_deg", s.angle_play_deg, 10.0),
+            ("sensors.angle_play_tau_s", s.angle_play_tau_s, 10.0),
             ("sensors.fsr_noise_n", s.fsr_noise_n, 100.0),
             (
                 "sensors.fsr_drift_n_per_sqrt_s",

@@ -17,7 +17,9 @@ population:
   stride_amplitude_cv: 0.03          # stride-to-stride amplitude variability
   contact_timing_sd_s: 0.05          # contact instants around the kinematics (calibrated, see README)
 sensors:
-  angle_noise_deg: 0.2               # encoder quantization plus transmission play (calibrated, see README)
+  angle_noise_deg: 0.01              # per-sample: encoder quantization, electrical noise
+  angle_play_deg: 0.2                # slowly varying: transmission play, cuff give (calibrated, see README) ...
+  angle_play_tau_s: 0.2              # ... with this correlation time
   fsr_noise_n: 4.0
   fsr_drift_n_per_sqrt_s: 1.0        # baseline drift intensity ...
   fsr_drift_tau_s: 20.0              # ... returning to zero with this time constant (sd 3.2 N per sensor)

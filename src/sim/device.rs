@@ -93,6 +93,8 @@ pub struct SimDevice {
     /// Cuff time constant b/k, s.
     cuff_tau: f64,
     cmd: [f64; ACTUATED],
+    /// The slowly varying part of each joint-angle error, rad.
+    play: [f64; 6],
     frame: SensorFrame,
     fresh: bool,
     truth: Truth,
@@ -173,6 +175,7 @@ impl SimDevice {
             cuff: [0.0; 4],
             cuff_tau: sim.human.cuff_damping_ns_per_m / sim.human.cuff_stiffness_n_per_m,
             cmd: [0.0; ACTUATED],
+            play: [0.0; 6],
             frame: SensorFrame::default(),
             fresh: false,
             truth: Truth {
@@ -284,8 +287,14 @@ impl SimDevice {
             ..SensorFrame::default()
         };
         let mut status = 0;
+        // Exact discretization of the Ornstein–Uhlenbeck play, so its sd
+        // does not depend on the step.
+        let keep = (-dt / n.angle_play_tau_s.max(1e-6)).exp();
+        let kick = n.angle_play_deg.to_radians() * (1.0 - keep * keep).sqrt();
         for j in 0..6 {
-            frame.q[j] = q[j] + normal(&mut self.rng, 0.0, n.angle_noise_deg.to_radians());
+            self.play[j] = self.play[j] * keep + normal(&mut self.rng, 0.0, kick);
+            frame.q[j] =
+                q[j] + self.play[j] + normal(&mut self.rng, 0.0, n.angle_noise_deg.to_radians());
             // Velocities come filtered from the encoders: a quarter of the angle noise, per second.
             frame.qd[j] = qd[j] + normal(&mut self.rng, 0.0, 0.25 * n.angle_noise_deg.to_radians());
             if q[j] <= self.ranges[j].0 || q[j] >= self.ranges[j].1 {
