@@ -261,26 +261,46 @@ enum Command {
         duration: Option<f64>,
     },
     /// Drive a device with a controller in the loop and record the session
-    /// (MCAP): the real device or `device-sim` over UDP.
+    /// (MCAP): the real device or `device-sim` over UDP, the simulated
+    /// device in process, or the replay of a recorded session.
     Drive {
         /// `udp:<host:port>` (default: the testbed's `network.device`).
-        #[arg(long)]
+        #[arg(long, conflicts_with_all = ["sim", "replay"])]
         device: Option<String>,
+        /// The simulated device in process, in real time (or `--fast`).
+        #[arg(long, conflicts_with = "replay")]
+        sim: bool,
+        /// With `--sim`: as fast as possible on a virtual clock.
+        #[arg(long, requires = "sim")]
+        fast: bool,
+        /// With `--sim`: the simulated testbed.
+        #[arg(long, default_value = "testbeds/wearable_walker_sim.yaml")]
+        sim_testbed: PathBuf,
+        /// With `--sim`: which virtual subject walks.
+        #[arg(long, default_value_t = 1)]
+        subject: u32,
+        /// With `--sim`: treadmill speed, km/h.
+        #[arg(long, default_value_t = 2.0)]
+        speed_kmh: f64,
+        /// Replay a recorded session (its frames through the estimator and
+        /// controller, the commands compared with the recorded ones).
+        #[arg(long)]
+        replay: Option<PathBuf>,
         /// The device testbed.
         #[arg(long, default_value = "testbeds/wearable_walker.yaml")]
         testbed: PathBuf,
-        /// The controller.
-        #[arg(long, value_enum, default_value = "blend")]
-        controller: ControllerArg,
-        /// A model file for φ̂ (default: the insoles' phase).
+        /// The controller (default: a replay's recorded one, else blend).
+        #[arg(long, value_enum)]
+        controller: Option<ControllerArg>,
+        /// A model file for φ̂ (default: a replay's recorded model, else the insoles' phase).
         #[arg(long)]
         model: Option<PathBuf>,
         /// The session recording.
         #[arg(long)]
         record: PathBuf,
-        /// Seconds to drive.
-        #[arg(long, default_value_t = 10.0)]
-        duration: f64,
+        /// Seconds to drive (default: a whole replay, else 10).
+        #[arg(long)]
+        duration: Option<f64>,
     },
 }
 
@@ -297,130 +317,55 @@ enum ControllerArg {
     Blend,
 }
 
-/// `exobench drive`: the device over UDP, the controller in the loop in real
-/// time, every tick recorded.
-fn drive(
-    device: Option<String>,
-    testbed: &std::path::Path,
-    controller: ControllerArg,
-    model: Option<PathBuf>,
-    record: &std::path::Path,
-    duration: f64,
-) -> anyhow::Result<ExitCode> {
-    use exobench::control::{Controller, ControllerKind, ControllerParams, InsolePhaseSource};
-    use exobench::device::udp::UdpDevice;
-    use exobench::estimate::file::ModelFile;
-    use exobench::estimate::ModelPhaseSource;
-    use exobench::phase::InsolePhase;
-    use exobench::record::{Backpressure, McapRecorder};
-    use exobench::testbed::Testbed;
-    let t = Testbed::load(testbed)?;
-    let spec = device.unwrap_or_else(|| format!("udp:{}", t.network.device));
-    let peer = spec
-        .strip_prefix("udp:")
-        .with_context(|| format!("--device {spec}: give udp:<host:port>"))?;
-    let peer: std::net::SocketAddr = peer
-        .parse()
-        .with_context(|| format!("--device {spec}: not an address"))?;
-    let local: std::net::SocketAddr = if peer.ip().is_loopback() {
-        "127.0.0.1:0".parse()?
-    } else {
-        t.network
-            .local
-            .parse()
-            .with_context(|| format!("{}: network.local is not an address", testbed.display()))?
-    };
-    let kind = match controller {
-        ControllerArg::None => ControllerKind::None,
-        ControllerArg::Fsm => ControllerKind::Fsm,
-        ControllerArg::Sfsm => ControllerKind::Sfsm,
-        ControllerArg::Blend => ControllerKind::Blend,
-    };
-    let dev = UdpDevice::connect(local, peer)?;
-    let meta = std::collections::BTreeMap::from([
-        ("controller".to_owned(), kind.name().to_owned()),
-        ("device".to_owned(), spec.clone()),
-        ("testbed".to_owned(), t.name.clone()),
-    ]);
-    // Real time: a full recorder queue drops records (counted) rather than
-    // stall the tick.
-    let mut rec = McapRecorder::create(record, meta, Backpressure::Drop)?;
-    let ctl = Controller::new(ControllerParams::of(kind), &t);
-    let detector = || InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
-    let period = 1.0 / f64::from(t.rates.control_hz);
-    let ticks = (duration / period).round() as u64;
-    let timing = Timing {
-        period,
-        watchdog: f64::from(t.network.watchdog_ms) / 1000.0,
-        ticks,
-    };
-    let (stats, link) = match model {
-        Some(m) => {
-            let source = ModelPhaseSource(ModelFile::read(&m)?.model);
-            run_live(dev, source, ctl, detector(), timing, &mut rec)?
-        }
-        None => run_live(
-            dev,
-            InsolePhaseSource(detector()),
-            ctl,
-            detector(),
-            timing,
-            &mut rec,
-        )?,
-    };
-    let done = rec.finish()?;
-    eprintln!(
-        "drive: {} ticks, {} without a new frame, {} missed deadlines, watchdog tripped {} times \
-         ({} ticks at zero torque); link {:?}; {:?}",
-        stats.ticks,
-        stats.no_frame,
-        stats.missed_deadlines,
-        stats.watchdog_trips,
-        stats.fault_ticks,
-        link,
-        done
-    );
-    println!("{}", record.display());
-    Ok(ExitCode::SUCCESS)
-}
-
-/// Tick period and watchdog time, s, and how many ticks to run.
-#[derive(Clone, Copy)]
-struct Timing {
-    period: f64,
-    watchdog: f64,
-    ticks: u64,
-}
-
-/// The tick loop of [`drive`], for any phase source.
-fn run_live<P: exobench::control::PhaseSource>(
-    dev: exobench::device::udp::UdpDevice,
-    source: P,
-    ctl: exobench::control::Controller,
-    detector: exobench::phase::InsolePhase,
-    timing: Timing,
-    rec: &mut exobench::record::McapRecorder,
-) -> anyhow::Result<(
-    exobench::driver::DriverStats,
-    exobench::device::udp::LinkCounters,
-)> {
-    let mut d = exobench::driver::Driver::new(
-        dev,
-        exobench::device::RealClock::default(),
-        source,
-        ctl,
-        detector,
-        timing.period,
-    )
-    .with_watchdog(timing.watchdog);
-    for _ in 0..timing.ticks {
-        d.tick(rec)?;
+/// `exobench drive`: one session through [`exobench::driver::live::drive`];
+/// Ctrl-C (or SIGTERM) ends it with zero torque and a finished recording.
+fn drive(opts: &exobench::driver::live::DriveOptions) -> anyhow::Result<ExitCode> {
+    use exobench::driver::SessionEnd;
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone()).context("installing the Ctrl-C handler")?;
     }
-    // Leave the device at zero torque.
-    use exobench::device::Device;
-    d.device_mut()
-        .write(&exobench::device::Command::default())?;
-    Ok((d.stats(), d.device().counters()))
+    let r = exobench::driver::live::drive(opts, &stop)?;
+    let s = &r.stats;
+    let why = match r.end {
+        SessionEnd::DeviceFinished => "the device finished",
+        SessionEnd::Ticks => "the session's duration was reached",
+        SessionEnd::Stopped => "stopped (signal)",
+    };
+    eprintln!(
+        "drive: {} ({}{}); {} ticks, {} without a new frame, {} missed deadlines, watchdog tripped \
+         {} times ({} ticks at zero torque); {} ticks recorded, {} dropped",
+        why,
+        r.controller.kind.name(),
+        r.model
+            .as_ref()
+            .map(|m| format!(", φ̂ from {}", m.display()))
+            .unwrap_or_default(),
+        s.ticks,
+        s.no_frame,
+        s.missed_deadlines,
+        s.watchdog_trips,
+        s.fault_ticks,
+        r.recording.ticks,
+        r.recording.dropped,
+    );
+    if let Some(l) = r.link {
+        eprintln!("drive: link {l:?}");
+    }
+    println!("{}", r.recording.path.display());
+    if let Some(c) = r.replay {
+        match c.first {
+            None => eprintln!(
+                "replay: {} commands compared, all identical to the recording",
+                c.compared
+            ),
+            Some(d) => eprintln!(
+                "replay: {} of {} commands differ from the recording (largest {:.6} N.m); first at {d}",
+                c.differing, c.compared, c.max_abs_nm
+            ),
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// One cross-validation as a table.
@@ -734,7 +679,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let mut jobs: Vec<Vec<PathBuf>> = Vec::new();
             let mut explicit_tables = Vec::new();
             for input in &inputs {
-                let is_mcap = |f: &PathBuf| f.extension().is_some_and(|e| e == "mcap");
+                let is_mcap = |f: &PathBuf| exobench::ingest::is_recording(f);
                 if input.is_dir() {
                     let (mcaps, tables): (Vec<PathBuf>, Vec<PathBuf>) =
                         expand_inputs(std::slice::from_ref(input))?
@@ -764,7 +709,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let start = std::time::Instant::now();
             for job in &jobs {
                 let first = &job[0];
-                let result = if first.extension().is_some_and(|e| e == "mcap") {
+                let result = if exobench::ingest::is_recording(first) {
                     ingest_mcap(first, &src, &opts)
                 } else {
                     ingest_tables(job, &src, &opts)
@@ -855,12 +800,60 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         }
         Command::Drive {
             device,
+            sim,
+            fast,
+            sim_testbed,
+            subject,
+            speed_kmh,
+            replay,
             testbed,
             controller,
             model,
             record,
             duration,
-        } => drive(device, &testbed, controller, model, &record, duration),
+        } => {
+            use exobench::control::ControllerKind;
+            use exobench::driver::live::{DriveOptions, Source};
+            let source = if sim {
+                Source::Sim {
+                    testbed: sim_testbed,
+                    subject,
+                    speed_kmh,
+                    fast,
+                }
+            } else if let Some(p) = replay {
+                Source::Replay(p)
+            } else {
+                let spec = match device {
+                    Some(d) => d,
+                    None => format!(
+                        "udp:{}",
+                        exobench::testbed::Testbed::load(&testbed)?.network.device
+                    ),
+                };
+                let peer = spec
+                    .strip_prefix("udp:")
+                    .with_context(|| format!("--device {spec}: give udp:<host:port>"))?;
+                Source::Udp(
+                    peer.parse()
+                        .with_context(|| format!("--device {spec}: not an address"))?,
+                )
+            };
+            let controller = controller.map(|c| match c {
+                ControllerArg::None => ControllerKind::None,
+                ControllerArg::Fsm => ControllerKind::Fsm,
+                ControllerArg::Sfsm => ControllerKind::Sfsm,
+                ControllerArg::Blend => ControllerKind::Blend,
+            });
+            drive(&DriveOptions {
+                source,
+                testbed,
+                controller,
+                model,
+                record,
+                duration,
+            })
+        }
         Command::Check {
             paths,
             sagittal_axis,

@@ -213,10 +213,28 @@ pub mod topic {
     pub const CUFF_PREFIX: &str = "/cuff/";
     /// `std_msgs/Float64MultiArray`: [φ from the insoles, φ̂ from the estimator].
     pub const PHASE: &str = "/exo/phase";
-    /// `std_msgs/Float64MultiArray`: [LGF weight, refused mask, saturated mask, device status, host time s].
+    /// `std_msgs/Float64MultiArray`: [LGF weight, refused mask, saturated
+    /// mask, device status, host time s, device time s, frame sequence
+    /// number, mode (1 torque, 0 off), 1 if the frame was new at the tick].
     pub const CONTROLLER_STATE: &str = "/exo/controller_state";
     /// Joint names in `/joint_states`.
     pub const JOINT_NAMES: [&str; 6] = ["l_hip", "l_knee", "l_ankle", "r_hip", "r_knee", "r_ankle"];
+}
+
+/// Metadata keys of session recordings (MCAP `exobench_session` metadata).
+pub mod meta {
+    /// Controller kind: none, fsm, sfsm, blend.
+    pub const CONTROLLER: &str = "controller";
+    /// The controller's parameters, JSON.
+    pub const CONTROLLER_PARAMS: &str = "controller_params";
+    /// Control period, s.
+    pub const PERIOD: &str = "control_period_s";
+    /// The model file that gave φ̂, if any.
+    pub const MODEL: &str = "model";
+    /// Where the frames came from: `udp:<addr>`, `sim`, `replay:<file>`.
+    pub const DEVICE: &str = "device";
+    /// The device testbed's name.
+    pub const TESTBED: &str = "testbed";
 }
 
 /// Keys of EUROBENCH PI files.

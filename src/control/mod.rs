@@ -21,7 +21,7 @@
 //! `accel_filter_hz` (one stage lets sensor noise through as torque jitter
 //! that would drown the switching transients). Every step is allocation-free.
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::device::{SensorFrame, ACTUATED};
 use crate::model::exo::idx;
@@ -33,7 +33,7 @@ use crate::testbed::Testbed;
 pub const ACTUATED_JOINTS: [usize; ACTUATED] = [idx::L_HIP, idx::L_KNEE, idx::R_HIP, idx::R_KNEE];
 
 /// Which controller.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ControllerKind {
     /// No torque: the unassisted (transparent-off) condition.
@@ -59,7 +59,7 @@ impl ControllerKind {
 }
 
 /// The Blend controller's weight law.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum BlendLaw {
     /// Linear between −width and +width, clamped outside.
@@ -89,7 +89,7 @@ fn default_accel_hz() -> f64 {
 }
 
 /// Controller parameters (a protocol's `controllers:` entries).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerParams {
     /// Which controller.
@@ -138,6 +138,12 @@ impl ControllerParams {
 pub trait PhaseSource {
     /// φ̂ for this frame, in [−1, 1].
     fn estimate(&mut self, frame: &SensorFrame) -> f64;
+}
+
+impl<P: PhaseSource + ?Sized> PhaseSource for Box<P> {
+    fn estimate(&mut self, frame: &SensorFrame) -> f64 {
+        (**self).estimate(frame)
+    }
 }
 
 /// φ̂ from the insoles' contact detection (no trained estimator).

@@ -1,7 +1,7 @@
 //! The hardware boundary: one [`Device`] trait, implemented by the simulated
 //! device ([`crate::sim::device::SimDevice`]), the real device over UDP
-//! ([`udp::UdpDevice`], in the [`wire`] format) and, later, the replay of a
-//! recording. Only [`udp`] touches sockets: the UDP device, and the
+//! ([`udp::UdpDevice`], in the [`wire`] format) and the replay of a
+//! recording ([`replay::ReplayDevice`]). Only [`udp`] touches sockets: the UDP device, and the
 //! simulated device served behind the same format (`exobench device-sim`).
 //!
 //! Time comes from an injected [`Clock`], so the driver runs in real time
@@ -10,6 +10,7 @@
 
 use crate::error::Result;
 
+pub mod replay;
 pub mod udp;
 pub mod wire;
 

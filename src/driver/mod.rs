@@ -6,6 +6,10 @@
 //! records are `Copy` values, and recorders must not block either (the MCAP
 //! recorder hands them to a writer thread through a bounded queue).
 
+pub mod live;
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use crate::control::{ControlOutput, Controller, ControllerKind, PhaseSource};
 use crate::device::{Clock, Command, Device, Mode, SensorFrame};
 use crate::error::Result;
@@ -20,6 +24,10 @@ pub struct TickRecord {
     pub host_time: f64,
     /// The sensor frame.
     pub frame: SensorFrame,
+    /// Whether the frame arrived at this tick (else it is the last one, reused).
+    pub fresh: bool,
+    /// The command's mode.
+    pub mode: Mode,
     /// Ground-truth φ from the insoles.
     pub phase: f64,
     /// Estimated φ̂.
@@ -80,6 +88,17 @@ pub struct DriverStats {
     pub watchdog_trips: u64,
     /// Ticks in the fault state (zero torque, motors off).
     pub fault_ticks: u64,
+}
+
+/// Why a session ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SessionEnd {
+    /// The device had no more frames (a replay or a simulated trial ended).
+    DeviceFinished,
+    /// The session's tick count was reached.
+    Ticks,
+    /// The stop flag was set (Ctrl-C, SIGTERM).
+    Stopped,
 }
 
 /// The control loop.
@@ -159,6 +178,11 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
         self.controller = controller;
     }
 
+    /// Ends the driver, returning its device.
+    pub fn into_device(self) -> D {
+        self.device
+    }
+
     /// Ends the driver, returning its phase source.
     pub fn into_phase_source(self) -> P {
         self.phase_source
@@ -230,6 +254,8 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             tick: self.tick,
             host_time: now,
             frame,
+            fresh: fresh.is_some(),
+            mode: cmd.mode,
             phase,
             phase_hat,
             control,
@@ -238,6 +264,51 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
         self.stats.ticks += 1;
         self.next += self.period;
         Ok(!self.device.finished())
+    }
+
+    /// Ends a session safely: zero torque, motors off, the controller's
+    /// output reset (so that a later start ramps up from zero).
+    pub fn safe_stop(&mut self) -> Result<()> {
+        self.controller.zero_output();
+        let now = self.clock.now();
+        self.device.write(&Command {
+            seq: self.tick,
+            time: now,
+            ..Command::default()
+        })
+    }
+
+    /// A whole session: ticks until the device finishes, `max_ticks` have
+    /// run or `stop` is set (Ctrl-C), then [`Driver::safe_stop`]. On an
+    /// error the zero command goes out first and the error is returned; the
+    /// caller then finishes its recording, so nothing before the error is
+    /// lost.
+    pub fn run_session<R: Recorder>(
+        &mut self,
+        rec: &mut R,
+        max_ticks: Option<u64>,
+        stop: &AtomicBool,
+    ) -> Result<SessionEnd> {
+        let mut n = 0u64;
+        let end = loop {
+            if stop.load(Ordering::Relaxed) {
+                break SessionEnd::Stopped;
+            }
+            if max_ticks.is_some_and(|m| n >= m) {
+                break SessionEnd::Ticks;
+            }
+            match self.tick(rec) {
+                Ok(true) => n += 1,
+                Ok(false) => break SessionEnd::DeviceFinished,
+                Err(e) => {
+                    // Zero torque before anything else; the tick's error is what matters.
+                    let _ = self.safe_stop();
+                    return Err(e);
+                }
+            }
+        };
+        self.safe_stop()?;
+        Ok(end)
     }
 
     /// Ticks until the device finishes; returns the counters.

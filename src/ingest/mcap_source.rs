@@ -424,7 +424,9 @@ impl Reading<'_> {
     }
 }
 
-fn linear_reader(emit_chunks: bool) -> LinearReader {
+/// The MCAP reader every exobench reading uses: CRCs checked and record
+/// lengths bounded.
+pub(crate) fn linear_reader(emit_chunks: bool) -> LinearReader {
     // CRCs are checked (a damaged chunk is an error, not garbage), and no
     // record may claim more than RECORD_LIMIT bytes, so a corrupt length
     // cannot make the reader allocate without bound.

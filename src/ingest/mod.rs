@@ -174,13 +174,25 @@ pub fn sha256_file(path: &Path) -> Result<String> {
         }))
 }
 
+/// Whether a file is an MCAP recording: `.mcap`, or the `.mcap.partial`
+/// a crashed session recording leaves (read it with `--salvage`).
+pub fn is_recording(path: &Path) -> bool {
+    path.extension().is_some_and(|e| e == "mcap")
+        || path
+            .file_name()
+            .is_some_and(|n| n.to_string_lossy().ends_with(".mcap.partial"))
+}
+
 /// The run prefix for a recording: its EUROBENCH name, or subject and
-/// condition from its metadata, or its file stem.
+/// condition from its metadata, or its file stem (a crash's `.partial`
+/// named as the recording it was to become).
 fn prefix_of(input: &Path, metadata: &BTreeMap<String, String>) -> TrialName {
     let file = input
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
+    let file = file.strip_suffix(".partial").unwrap_or(&file).to_owned();
+    let input = &input.with_file_name(&file);
     if let Ok(n) = TrialName::parse(&file) {
         if n.subject.is_some() || n.condition.is_some() {
             return n;

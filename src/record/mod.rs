@@ -9,14 +9,20 @@
 //! | `/insole/left`, `/insole/right` | `std_msgs/msg/Float64MultiArray` | heel, met1, met5, toe, N |
 //! | `/cuff/l_thigh` … `/cuff/r_shin` | `geometry_msgs/msg/WrenchStamped` | interaction force N (x perpendicular to the segment) and torque N.m |
 //! | `/exo/phase` | `std_msgs/msg/Float64MultiArray` | [φ from the insoles, φ̂ from the estimator] |
-//! | `/exo/controller_state` | `std_msgs/msg/Float64MultiArray` | [LGF weight, refused joints mask, saturated joints mask, device status, host time s] |
+//! | `/exo/controller_state` | `std_msgs/msg/Float64MultiArray` | [LGF weight, refused joints mask, saturated joints mask, device status, host time s, device time s, frame sequence number, mode (1 torque, 0 off), 1 if the frame was new at this tick] |
 //!
-//! Log and publish times are the device time in ns. Chunks are zstd
-//! compressed and small (256 KiB), so a recording cut short by a crash loses
-//! at most its last chunk: the file is written as `<name>.partial` and
-//! renamed when finished, and a `.partial` left by a crash reads up to the
-//! cut. [`McapRecorder::finish`] ends the file cleanly; dropping the recorder
-//! (an error or a panic unwinding) finishes it too.
+//! Log and publish times are the device time in ns; the state's exact
+//! device time, sequence number and freshness let a replay
+//! ([`crate::device::replay`]) give the driver the very frames it saw.
+//!
+//! Chunks are zstd compressed and small (256 KiB, or half a second of wall
+//! time in a real-time session, [`Backpressure::Drop`], whichever comes
+//! first), so a recording cut short
+//! by a crash loses at most its last chunk: the file is written as
+//! `<name>.partial` and renamed when finished, and a `.partial` left by a
+//! crash reads up to the cut. [`McapRecorder::finish`] ends the file
+//! cleanly; dropping the recorder (an error or a panic unwinding) finishes
+//! it too.
 //!
 //! The driver's tick only hands a `Copy` record to a bounded queue; a writer
 //! thread encodes and writes. In real time a full queue drops the record and
@@ -123,7 +129,7 @@ impl McapRecorder {
         let p = partial.clone();
         let handle = std::thread::Builder::new()
             .name("mcap-writer".into())
-            .spawn(move || write_loop(w, channels, rx, &p))
+            .spawn(move || write_loop(w, channels, rx, &p, mode == Backpressure::Drop))
             .map_err(|e| Error::io(path, e))?;
         Ok(McapRecorder {
             tx: Some(tx),
@@ -229,6 +235,7 @@ fn write_loop(
     ch: Channels,
     rx: Receiver<TickRecord>,
     path: &Path,
+    live: bool,
 ) -> Result<(u64, u64)> {
     let mut cdr = cdr::Cdr::default();
     let (mut ticks, mut messages) = (0u64, 0u64);
@@ -245,7 +252,15 @@ fn write_loop(
             data,
         )
     };
+    let mut flushed = std::time::Instant::now();
     for r in rx {
+        // A live session writes slowly: end the chunk twice a second, so that
+        // a driver killed outright loses half a second, not a whole chunk.
+        // (Not in virtual time, whose files must be the same bytes every run.)
+        if live && flushed.elapsed().as_secs_f64() >= 0.5 {
+            w.flush().map_err(|e| mcap_err(path, e))?;
+            flushed = std::time::Instant::now();
+        }
         let f = &r.frame;
         let ns = (f.time.max(0.0) * 1e9).round() as u64;
         let t = &f.torque;
@@ -289,6 +304,10 @@ fn write_loop(
             f64::from(r.control.saturated),
             f64::from(f.status),
             r.host_time,
+            f.time,
+            f.seq as f64,
+            f64::from(u8::from(r.mode == crate::device::Mode::Torque)),
+            f64::from(u8::from(r.fresh)),
         ];
         put(&mut w, ch.state, ns, cdr.multi_array(&state)).map_err(e)?;
         ticks += 1;

@@ -164,6 +164,10 @@ pub fn session_meta(
         ("trial".to_owned(), trial.id.clone()),
         ("controller".to_owned(), params.kind.name().to_owned()),
         (
+            crate::names::meta::CONTROLLER_PARAMS.to_owned(),
+            serde_json::to_string(&params).unwrap_or_default(),
+        ),
+        (
             "protocol".to_owned(),
             format!("{} {}", protocol.id, protocol.version),
         ),

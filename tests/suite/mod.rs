@@ -18,6 +18,7 @@ mod pi_definitions;
 mod pi_files;
 mod protocol;
 mod recording;
+mod replay;
 mod reproduce;
 mod robustness;
 mod ros2msg;

@@ -1,0 +1,309 @@
+//! A whole recorded session, as `exobench drive` runs it: one device (the
+//! real one over UDP, the simulated one in process, or the replay of a
+//! recording), the estimator and controller in the loop, every tick
+//! recorded, and a safe end whatever happens: on a stop request (Ctrl-C),
+//! at the session's end or on an error, zero torque with the motors off
+//! first, then the recording finished.
+
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use crate::control::{
+    Controller, ControllerKind, ControllerParams, InsolePhaseSource, PhaseSource,
+};
+use crate::device::replay::{Comparison, ReplayDevice};
+use crate::device::udp::{LinkCounters, UdpDevice};
+use crate::device::{Clock, Device, RealClock, VirtualClock};
+use crate::driver::{Driver, DriverStats, SessionEnd};
+use crate::error::{Error, Result};
+use crate::estimate::file::ModelFile;
+use crate::estimate::ModelPhaseSource;
+use crate::names::meta;
+use crate::phase::InsolePhase;
+use crate::protocol::SpeedProfile;
+use crate::record::{Backpressure, McapRecorder, RecordingSummary};
+use crate::sim::device::SimDevice;
+use crate::testbed::{SimTestbed, Testbed};
+
+/// Where the sensor frames come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Source {
+    /// The device over UDP at this address.
+    Udp(SocketAddr),
+    /// The simulated Wearable Walker in process.
+    Sim {
+        /// The simulated testbed (its `testbed:` names the device testbed).
+        testbed: PathBuf,
+        /// Which virtual subject walks (1-based).
+        subject: u32,
+        /// Treadmill speed, km/h.
+        speed_kmh: f64,
+        /// As fast as possible on a virtual clock (else in real time).
+        fast: bool,
+    },
+    /// A recorded session, as fast as possible.
+    Replay(PathBuf),
+}
+
+/// What to drive and how.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DriveOptions {
+    /// The device.
+    pub source: Source,
+    /// The device testbed (rates, contact thresholds, limits, network). For
+    /// a simulated device, the one its simulated testbed names.
+    pub testbed: PathBuf,
+    /// The controller; `None`: a replay's recorded controller with its
+    /// parameters, else Blend.
+    pub controller: Option<ControllerKind>,
+    /// A model file for φ̂; `None`: a replay's recorded model if its file is
+    /// there, else the insoles' phase.
+    pub model: Option<PathBuf>,
+    /// The session recording.
+    pub record: PathBuf,
+    /// Seconds to drive; `None`: until the device finishes (a replay) or 10 s.
+    pub duration: Option<f64>,
+}
+
+/// What a session did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DriveReport {
+    /// Why it ended.
+    pub end: SessionEnd,
+    /// The driver's counters.
+    pub stats: DriverStats,
+    /// The recording.
+    pub recording: RecordingSummary,
+    /// The UDP link's counters.
+    pub link: Option<LinkCounters>,
+    /// A replay's commands against the recorded ones.
+    pub replay: Option<Comparison>,
+    /// The controller that ran.
+    pub controller: ControllerParams,
+    /// The model that gave φ̂, if any.
+    pub model: Option<PathBuf>,
+}
+
+/// Runs one session; `stop` ends it early (set it from a signal handler).
+pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
+    let (testbed, sim) = match &opts.source {
+        Source::Sim { testbed, .. } => {
+            let (s, t) = SimTestbed::load(testbed)?;
+            (t, Some(s))
+        }
+        _ => (Testbed::load(&opts.testbed)?, None),
+    };
+    let replay = match &opts.source {
+        Source::Replay(p) => Some(ReplayDevice::open(p)?),
+        _ => None,
+    };
+    let recorded = replay
+        .as_ref()
+        .map(|r| r.metadata().clone())
+        .unwrap_or_default();
+    let params = match (opts.controller, recorded.get(meta::CONTROLLER_PARAMS)) {
+        (Some(k), _) => ControllerParams::of(k),
+        (None, Some(json)) => serde_json::from_str(json).map_err(|e| {
+            Error::in_field(
+                replay_path(opts),
+                meta::CONTROLLER_PARAMS,
+                format!("not controller parameters: {e}"),
+            )
+        })?,
+        (None, None) => {
+            let kind = match recorded.get(meta::CONTROLLER).map(String::as_str) {
+                Some("none") => ControllerKind::None,
+                Some("fsm") => ControllerKind::Fsm,
+                Some("sfsm") => ControllerKind::Sfsm,
+                _ => ControllerKind::Blend,
+            };
+            ControllerParams::of(kind)
+        }
+    };
+    let model = opts.model.clone().or_else(|| {
+        recorded
+            .get(meta::MODEL)
+            .map(PathBuf::from)
+            .filter(|p| p.is_file())
+    });
+    let period = match &replay {
+        Some(r) => recorded
+            .get(meta::PERIOD)
+            .and_then(|p| p.parse().ok())
+            .or_else(|| r.period())
+            .unwrap_or(1.0 / f64::from(testbed.rates.control_hz)),
+        None => 1.0 / f64::from(testbed.rates.control_hz),
+    };
+    let ticks = match (opts.duration, &opts.source) {
+        (Some(d), _) => Some((d / period).round() as u64),
+        (None, Source::Replay(_)) => None,
+        (None, _) => Some((10.0 / period).round() as u64),
+    };
+    let device_name = match &opts.source {
+        Source::Udp(a) => format!("udp:{a}"),
+        Source::Sim { .. } => "sim".to_owned(),
+        Source::Replay(p) => format!("replay:{}", p.display()),
+    };
+    let mut md: BTreeMap<String, String> = recorded
+        .iter()
+        .filter(|(k, _)| ["subject", "condition", "trial"].contains(&k.as_str()))
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    md.insert(meta::CONTROLLER.into(), params.kind.name().into());
+    md.insert(
+        meta::CONTROLLER_PARAMS.into(),
+        serde_json::to_string(&params).unwrap_or_default(),
+    );
+    md.insert(meta::PERIOD.into(), period.to_string());
+    md.insert(meta::DEVICE.into(), device_name);
+    md.insert(meta::TESTBED.into(), testbed.name.clone());
+    if let Some(m) = &model {
+        md.insert(meta::MODEL.into(), m.display().to_string());
+    }
+    let real_time = matches!(
+        opts.source,
+        Source::Udp(_) | Source::Sim { fast: false, .. }
+    );
+    // Real time: a full recorder queue drops records (counted) rather than
+    // stall the tick; virtual time can wait.
+    let mut rec = McapRecorder::create(
+        &opts.record,
+        md,
+        if real_time {
+            Backpressure::Drop
+        } else {
+            Backpressure::Block
+        },
+    )?;
+    let source: Box<dyn PhaseSource> = match &model {
+        Some(m) => Box::new(ModelPhaseSource(ModelFile::read(m)?.model)),
+        None => Box::new(InsolePhaseSource(detector(&testbed))),
+    };
+    let controller = Controller::new(params, &testbed);
+    let watchdog = f64::from(testbed.network.watchdog_ms) / 1000.0;
+    let session = Session {
+        testbed: &testbed,
+        source,
+        controller,
+        period,
+        watchdog,
+        ticks,
+        stop,
+    };
+    let outcome = match (&opts.source, replay, sim) {
+        (Source::Udp(peer), _, _) => {
+            let local: SocketAddr = if peer.ip().is_loopback() {
+                "127.0.0.1:0".parse().expect("an address")
+            } else {
+                testbed.network.local.parse().map_err(|_| {
+                    Error::in_field(
+                        &opts.testbed,
+                        "network.local",
+                        format!("`{}` is not an address", testbed.network.local),
+                    )
+                })?
+            };
+            let dev = UdpDevice::connect(local, *peer)?;
+            session
+                .run(dev, RealClock::default(), &mut rec)
+                .map(|(end, stats, d)| (end, stats, Some(d.counters()), None))
+        }
+        (
+            Source::Sim {
+                subject,
+                speed_kmh,
+                fast,
+                ..
+            },
+            _,
+            Some(s),
+        ) => {
+            let who = crate::sim::subject::cohort(
+                &s.population,
+                s.seed,
+                (*subject).max(1),
+                s.sensors.fsr_gain_sd,
+            )
+            .pop()
+            .ok_or_else(|| Error::Usage("no virtual subject".into()))?;
+            let walk = ticks.map_or(3600.0, |n| n as f64 * period) + 1.0;
+            let dev = SimDevice::new(
+                &s,
+                &testbed,
+                &who,
+                SpeedProfile::treadmill(&[*speed_kmh], walk, 2.0),
+                period,
+                1,
+            );
+            if *fast {
+                session.run(dev, VirtualClock::default(), &mut rec)
+            } else {
+                session.run(dev, RealClock::default(), &mut rec)
+            }
+            .map(|(end, stats, _)| (end, stats, None, None))
+        }
+        (Source::Replay(_), Some(dev), _) => session
+            .run(dev, VirtualClock::default(), &mut rec)
+            .map(|(end, stats, d)| (end, stats, None, Some(d.comparison()))),
+        _ => unreachable!("a simulated source has its testbed, a replay its recording"),
+    };
+    // Zero torque went out already (ok or not); now finish the recording,
+    // and report the session's error before the recording's.
+    let recording = rec.finish();
+    let (end, stats, link, replay) = outcome?;
+    Ok(DriveReport {
+        end,
+        stats,
+        recording: recording?,
+        link,
+        replay,
+        controller: params,
+        model,
+    })
+}
+
+fn replay_path(opts: &DriveOptions) -> &Path {
+    match &opts.source {
+        Source::Replay(p) => p,
+        _ => &opts.record,
+    }
+}
+
+fn detector(t: &Testbed) -> InsolePhase {
+    InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n)
+}
+
+/// Everything of a session but its device and clock.
+struct Session<'a> {
+    testbed: &'a Testbed,
+    source: Box<dyn PhaseSource>,
+    controller: Controller,
+    period: f64,
+    watchdog: f64,
+    ticks: Option<u64>,
+    stop: &'a AtomicBool,
+}
+
+impl Session<'_> {
+    fn run<D: Device, C: Clock>(
+        self,
+        dev: D,
+        clock: C,
+        rec: &mut McapRecorder,
+    ) -> Result<(SessionEnd, DriverStats, D)> {
+        let mut d = Driver::new(
+            dev,
+            clock,
+            self.source,
+            self.controller,
+            detector(self.testbed),
+            self.period,
+        )
+        .with_watchdog(self.watchdog);
+        let end = d.run_session(rec, self.ticks, self.stop)?;
+        let stats = d.stats();
+        Ok((end, stats, d.into_device()))
+    }
+}

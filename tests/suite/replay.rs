@@ -1,0 +1,376 @@
+//! The replay of recorded sessions, the determinism contract and the safe
+//! end of a session (issue 7).
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use exobench::control::ControllerKind;
+use exobench::device::replay::ReplayDevice;
+use exobench::device::{Command, Device, Mode, SensorFrame};
+use exobench::driver::live::{drive, DriveOptions, Source};
+use exobench::driver::SessionEnd;
+use exobench::estimate::file::ModelFile;
+use exobench::estimate::{AnyModel, AnyParams, Estimator, MlpParams};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn sim_source(fast: bool) -> Source {
+    Source::Sim {
+        testbed: root().join("testbeds/wearable_walker_sim.yaml"),
+        subject: 2,
+        speed_kmh: 3.0,
+        fast,
+    }
+}
+
+fn options(source: Source, controller: Option<ControllerKind>, record: &Path) -> DriveOptions {
+    DriveOptions {
+        source,
+        testbed: root().join("testbeds/wearable_walker.yaml"),
+        controller,
+        model: None,
+        record: record.to_path_buf(),
+        duration: None,
+    }
+}
+
+/// An MLP fitted to a short simulated walk, written as a model file: the
+/// replay must give the network's floating-point work the same bits.
+fn mlp_file(dir: &Path) -> PathBuf {
+    let session = dir.join("walk.mcap");
+    let mut o = options(sim_source(true), Some(ControllerKind::None), &session);
+    o.duration = Some(40.0);
+    drive(&o, &AtomicBool::new(false)).unwrap();
+    let r = ReplayDevice::open(&session).unwrap();
+    let mut data = exobench::estimate::Dataset {
+        rate_hz: 100.0,
+        ..Default::default()
+    };
+    let t =
+        exobench::testbed::Testbed::load(&root().join("testbeds/wearable_walker.yaml")).unwrap();
+    let mut det =
+        exobench::phase::InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
+    for t in r.ticks() {
+        data.x
+            .push(std::array::from_fn(|j| t.frame.q[j].to_degrees()));
+        data.y.push(det.update(t.frame.time, &t.frame.fsr).phase);
+    }
+    let params = MlpParams::default();
+    let model = AnyModel::Mlp(params.fit(&data).unwrap());
+    let file = dir.join("mlp.json");
+    ModelFile::new(AnyParams::Mlp(params), model, vec![], vec![])
+        .write(&file)
+        .unwrap();
+    file
+}
+
+/// The determinism contract: a session recorded with the simulated device
+/// and its replay give identical commands, tick by tick; and a replay with
+/// another controller is caught, at the first tick that differs.
+#[test]
+fn a_simulated_session_and_its_replay_give_identical_commands() {
+    let dir = super::common::tmp();
+    let model = mlp_file(dir.path());
+    let session = dir.path().join("subject_02_cond_01_run_01_session.mcap");
+    let mut o = options(sim_source(true), Some(ControllerKind::Blend), &session);
+    o.model = Some(model.clone());
+    o.duration = Some(20.0);
+    let first = drive(&o, &AtomicBool::new(false)).unwrap();
+    assert_eq!(first.end, SessionEnd::Ticks);
+    assert_eq!(first.recording.ticks, 2000);
+    assert_eq!(first.recording.dropped, 0);
+
+    // Replayed with what the recording names: its controller and parameters, its model.
+    let replayed = dir.path().join("replayed.mcap");
+    let again = drive(
+        &options(Source::Replay(session.clone()), None, &replayed),
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    assert_eq!(again.end, SessionEnd::DeviceFinished);
+    assert_eq!(again.controller.kind, ControllerKind::Blend);
+    assert_eq!(again.model.as_deref(), Some(model.as_path()));
+    let c = again.replay.unwrap();
+    assert_eq!(c.compared, 2000);
+    assert!(
+        c.identical(),
+        "the replay differs from the recording: {} of {} ticks, first at {}",
+        c.differing,
+        c.compared,
+        c.first.unwrap()
+    );
+    // The replay's own recording holds the same frames, bit for bit.
+    let a = ReplayDevice::open(&session).unwrap();
+    let b = ReplayDevice::open(&replayed).unwrap();
+    assert_eq!(a.ticks().len(), b.ticks().len());
+    for (i, (x, y)) in a.ticks().iter().zip(b.ticks()).enumerate() {
+        assert_eq!(x.frame, y.frame, "frame of tick {i}");
+        assert_eq!(x.command, y.command, "command of tick {i}");
+    }
+
+    // Another controller on the same frames: the comparison names where it parts.
+    let other = drive(
+        &options(
+            Source::Replay(session.clone()),
+            Some(ControllerKind::Fsm),
+            &dir.path().join("fsm.mcap"),
+        ),
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    let c = other.replay.unwrap();
+    assert!(!c.identical());
+    let d = c.first.unwrap();
+    assert!(d.tick < 2000);
+    assert!(c.differing > 100, "{c:?}");
+    assert!(c.max_abs_nm > 0.1, "{c:?}");
+    let text = d.to_string();
+    assert!(text.starts_with(&format!("tick {}:", d.tick)), "{text}");
+}
+
+/// The CLI: `drive --sim --fast` records, `drive --replay` says the commands
+/// are identical.
+#[test]
+fn drive_replay_reports_identical_commands_on_the_command_line() {
+    let dir = super::common::tmp();
+    let session = dir.path().join("s.mcap");
+    let run = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_exobench"))
+            .current_dir(root())
+            .arg("drive")
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let s = session.to_str().unwrap();
+    run(&[
+        "--sim",
+        "--fast",
+        "--controller",
+        "sfsm",
+        "--duration",
+        "5",
+        "--record",
+        s,
+    ]);
+    let r = dir.path().join("r.mcap");
+    let text = run(&["--replay", s, "--record", r.to_str().unwrap()]);
+    assert!(
+        text.contains("replay: 500 commands compared, all identical"),
+        "{text}"
+    );
+    assert!(text.contains("(sfsm"), "{text}");
+}
+
+/// A device that fails after a number of reads, and remembers what it was sent.
+struct Failing {
+    reads: u64,
+    fail_at: u64,
+    sent: Vec<Command>,
+}
+
+impl Device for Failing {
+    fn read(&mut self) -> exobench::error::Result<Option<SensorFrame>> {
+        self.reads += 1;
+        if self.reads > self.fail_at {
+            return Err(exobench::error::Error::Usage("the link broke".into()));
+        }
+        let mut f = SensorFrame {
+            seq: self.reads,
+            time: self.reads as f64 * 0.01,
+            ..SensorFrame::default()
+        };
+        // Standing on both feet, knees bent: the controller commands torque.
+        f.fsr = [150.0; 8];
+        f.q = [0.3, 0.6, -0.1, 0.3, 0.6, -0.1];
+        Ok(Some(f))
+    }
+    fn write(&mut self, cmd: &Command) -> exobench::error::Result<()> {
+        self.sent.push(*cmd);
+        Ok(())
+    }
+    fn finished(&self) -> bool {
+        false
+    }
+}
+
+/// On an error the driver sends zero torque first, and the recording is
+/// finished with every tick before the error; a stop request ends a session
+/// the same way.
+#[test]
+fn an_error_or_a_stop_ends_with_zero_torque_and_a_finished_recording() {
+    use exobench::control::{Controller, ControllerParams, InsolePhaseSource};
+    use exobench::device::VirtualClock;
+    use exobench::driver::Driver;
+    use exobench::phase::InsolePhase;
+    use exobench::record::{Backpressure, McapRecorder};
+    use exobench::testbed::Testbed;
+    let t = Testbed::load(&root().join("testbeds/wearable_walker.yaml")).unwrap();
+    let dir = super::common::tmp();
+    let path = dir.path().join("cut.mcap");
+    let mut rec = McapRecorder::create(&path, Default::default(), Backpressure::Block).unwrap();
+    let det = || InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
+    let mut d = Driver::new(
+        Failing {
+            reads: 0,
+            fail_at: 150,
+            sent: Vec::with_capacity(200),
+        },
+        VirtualClock::default(),
+        InsolePhaseSource(det()),
+        Controller::new(ControllerParams::of(ControllerKind::Fsm), &t),
+        det(),
+        0.01,
+    );
+    let stop = AtomicBool::new(false);
+    let e = d.run_session(&mut rec, None, &stop).unwrap_err();
+    assert!(e.to_string().contains("the link broke"), "{e}");
+    let sent = &d.device().sent;
+    assert_eq!(sent.len(), 151, "150 ticks' commands and the zero command");
+    assert!(
+        sent[..150]
+            .iter()
+            .any(|c| c.mode == Mode::Torque && c.torque.iter().any(|x| x.abs() > 0.5)),
+        "the controller commanded torque before the error"
+    );
+    let last = sent.last().unwrap();
+    assert_eq!(last.mode, Mode::Off);
+    assert_eq!(last.torque, [0.0; 4]);
+    let summary = rec.finish().unwrap();
+    assert_eq!(summary.ticks, 150);
+    assert_eq!(ReplayDevice::open(&path).unwrap().ticks().len(), 150);
+
+    // A stop request: the loop ends at the next tick, with the same zero command.
+    let stop = AtomicBool::new(true);
+    let mut rec = exobench::driver::BufferRecorder::with_capacity(10);
+    let before = d.device().sent.len();
+    d.reset_fault();
+    let end = d.run_session(&mut rec, None, &stop).unwrap();
+    assert_eq!(end, SessionEnd::Stopped);
+    assert_eq!(d.device().sent.len(), before + 1);
+    assert_eq!(d.device().sent.last().unwrap().mode, Mode::Off);
+}
+
+/// A replay of a damaged recording names the file and where it is damaged;
+/// a `.partial` left by a crash replays up to its cut.
+#[test]
+fn a_damaged_recording_is_named_and_a_partial_one_replays_to_its_cut() {
+    let dir = super::common::tmp();
+    let session = dir.path().join("s.mcap");
+    let mut o = options(sim_source(true), Some(ControllerKind::Fsm), &session);
+    o.duration = Some(30.0);
+    drive(&o, &AtomicBool::new(false)).unwrap();
+    let bytes = std::fs::read(&session).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let e = ReplayDevice::open(&cut).unwrap_err().to_string();
+    assert!(e.contains("cut.mcap") && e.contains("MCAP"), "{e}");
+    let partial = dir.path().join("s.mcap.partial");
+    std::fs::write(&partial, &bytes[..bytes.len() / 2]).unwrap();
+    let r = ReplayDevice::open(&partial).unwrap();
+    let n = r.ticks().len();
+    assert!((300..3000).contains(&n), "{n} ticks before the cut");
+    // Every tick kept is whole: its frame's time is the tick's.
+    for (i, t) in r.ticks().iter().enumerate() {
+        assert!((t.frame.time - i as f64 * 0.01).abs() < 1e-9, "tick {i}");
+    }
+}
+
+/// Spawns `exobench drive --sim` in real time, recording to `record`.
+fn spawn_live(record: &Path) -> std::process::Child {
+    std::process::Command::new(env!("CARGO_BIN_EXE_exobench"))
+        .current_dir(root())
+        .args([
+            "drive",
+            "--sim",
+            "--controller",
+            "blend",
+            "--duration",
+            "60",
+        ])
+        .arg("--record")
+        .arg(record)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits until the recording in progress holds at least `bytes`.
+fn wait_for_bytes(partial: &Path, bytes: u64) {
+    let start = std::time::Instant::now();
+    while std::fs::metadata(partial).map_or(0, |m| m.len()) < bytes {
+        assert!(
+            start.elapsed().as_secs() < 60,
+            "{} did not grow to {bytes} bytes",
+            partial.display()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
+
+/// Ctrl-C (SIGINT) ends a live session cleanly: the recording is finished
+/// under its name and replays; killing the driver outright leaves a
+/// `.partial` that `exobench ingest --salvage` still turns into a trial.
+#[test]
+fn a_live_session_survives_ctrl_c_and_a_kill() {
+    let dir = super::common::tmp();
+    let session = dir.path().join("subject_03_cond_02_run_01_session.mcap");
+    let partial = dir
+        .path()
+        .join("subject_03_cond_02_run_01_session.mcap.partial");
+    let child = spawn_live(&session);
+    // The chunks of a live session end twice a second: wait for a few.
+    wait_for_bytes(&partial, 20_000);
+    let pid = child.id().to_string();
+    let status = std::process::Command::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("stopped (signal)"), "{err}");
+    assert!(session.is_file() && !partial.exists());
+    let r = ReplayDevice::open(&session).unwrap();
+    assert!(r.ticks().len() > 50, "{} ticks", r.ticks().len());
+
+    // Killed outright (SIGKILL): no chance to finish.
+    let session = dir.path().join("subject_03_cond_03_run_01_session.mcap");
+    let partial = dir
+        .path()
+        .join("subject_03_cond_03_run_01_session.mcap.partial");
+    let mut child = spawn_live(&session);
+    wait_for_bytes(&partial, 40_000);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!session.exists() && partial.is_file());
+    let std_dir = dir.path().join("std");
+    let ing = std::process::Command::new(env!("CARGO_BIN_EXE_exobench"))
+        .current_dir(root())
+        .arg("ingest")
+        .arg(&partial)
+        .arg("--salvage")
+        .arg("--out")
+        .arg(&std_dir)
+        .output()
+        .unwrap();
+    assert!(
+        ing.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ing.stderr)
+    );
+    let angles =
+        std::fs::read_to_string(std_dir.join("subject_03_cond_03_run_01_jointAngles.csv")).unwrap();
+    let rows = angles.lines().count() - 1;
+    assert!(rows > 50, "{rows} rows salvaged");
+}
