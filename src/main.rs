@@ -349,6 +349,16 @@ fn drive(opts: &exobench::driver::live::DriveOptions) -> anyhow::Result<ExitCode
         r.recording.ticks,
         r.recording.dropped,
     );
+    let us = |x: f64| x * 1e6;
+    eprintln!(
+        "drive: tick work p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; start lateness p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs",
+        us(s.compute.quantile(0.5)),
+        us(s.compute.quantile(0.99)),
+        us(s.compute.max()),
+        us(s.lateness.quantile(0.5)),
+        us(s.lateness.quantile(0.99)),
+        us(s.lateness.max()),
+    );
     if let Some(l) = r.link {
         eprintln!("drive: link {l:?}");
     }

@@ -215,7 +215,8 @@ pub mod topic {
     pub const PHASE: &str = "/exo/phase";
     /// `std_msgs/Float64MultiArray`: [LGF weight, refused mask, saturated
     /// mask, device status, host time s, device time s, frame sequence
-    /// number, mode (1 torque, 0 off), 1 if the frame was new at the tick].
+    /// number, mode (1 torque, 0 off), 1 if the frame was new at the tick,
+    /// how late the tick started s, the tick's work s].
     pub const CONTROLLER_STATE: &str = "/exo/controller_state";
     /// Joint names in `/joint_states`.
     pub const JOINT_NAMES: [&str; 6] = ["l_hip", "l_knee", "l_ankle", "r_hip", "r_knee", "r_ankle"];

@@ -191,6 +191,11 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         watchdog,
         ticks,
         stop,
+        sync: if matches!(opts.source, Source::Udp(_)) {
+            0.5
+        } else {
+            0.0
+        },
     };
     let outcome = match (&opts.source, replay, sim) {
         (Source::Udp(peer), _, _) => {
@@ -284,6 +289,8 @@ struct Session<'a> {
     watchdog: f64,
     ticks: Option<u64>,
     stop: &'a AtomicBool,
+    /// Fraction of a period a tick waits for a late frame (UDP only).
+    sync: f64,
 }
 
 impl Session<'_> {
@@ -301,7 +308,8 @@ impl Session<'_> {
             detector(self.testbed),
             self.period,
         )
-        .with_watchdog(self.watchdog);
+        .with_watchdog(self.watchdog)
+        .with_frame_sync(self.sync);
         let end = d.run_session(rec, self.ticks, self.stop)?;
         let stats = d.stats();
         Ok((end, stats, d.into_device()))

@@ -28,6 +28,10 @@ pub struct TickRecord {
     pub fresh: bool,
     /// The command's mode.
     pub mode: Mode,
+    /// How late the tick started against its due time, s.
+    pub late: f64,
+    /// The tick's work, frame read to command written, s of wall time.
+    pub compute: f64,
     /// Ground-truth φ from the insoles.
     pub phase: f64,
     /// Estimated φ̂.
@@ -73,6 +77,66 @@ impl Recorder for BufferRecorder {
     }
 }
 
+/// A histogram of durations in fixed logarithmic buckets (4 per octave of
+/// nanoseconds, so a quantile is known within 19 %), filled without
+/// allocating.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Latency {
+    counts: [u64; Latency::BUCKETS],
+    max: f64,
+    n: u64,
+}
+
+impl Default for Latency {
+    fn default() -> Self {
+        Latency {
+            counts: [0; Latency::BUCKETS],
+            max: 0.0,
+            n: 0,
+        }
+    }
+}
+
+impl Latency {
+    const BUCKETS: usize = 4 * 40;
+
+    /// Adds one duration, s (negative counts as 0).
+    pub fn add(&mut self, seconds: f64) {
+        let ns = (seconds * 1e9).max(1.0);
+        let b = ((ns.log2() * 4.0) as usize).min(Self::BUCKETS - 1);
+        self.counts[b] += 1;
+        self.max = self.max.max(seconds);
+        self.n += 1;
+    }
+
+    /// Durations added.
+    pub fn count(&self) -> u64 {
+        self.n
+    }
+
+    /// The largest duration, s.
+    pub fn max(&self) -> f64 {
+        self.max
+    }
+
+    /// The `q` quantile (0..1), s: the upper edge of its bucket, so never below
+    /// the true quantile; 0 when empty.
+    pub fn quantile(&self, q: f64) -> f64 {
+        if self.n == 0 {
+            return 0.0;
+        }
+        let want = ((q.clamp(0.0, 1.0) * self.n as f64).ceil() as u64).max(1);
+        let mut seen = 0;
+        for (b, &c) in self.counts.iter().enumerate() {
+            seen += c;
+            if seen >= want {
+                return (2f64.powf((b + 1) as f64 / 4.0) * 1e-9).min(self.max);
+            }
+        }
+        self.max
+    }
+}
+
 /// Counters of a driver run.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct DriverStats {
@@ -88,6 +152,11 @@ pub struct DriverStats {
     pub watchdog_trips: u64,
     /// Ticks in the fault state (zero torque, motors off).
     pub fault_ticks: u64,
+    /// How late each tick started against its due time (scheduling).
+    pub lateness: Latency,
+    /// Each tick's work, frame read to command written, in wall time
+    /// whatever the clock (estimator, controller, device I/O).
+    pub compute: Latency,
 }
 
 /// Why a session ended.
@@ -118,6 +187,8 @@ pub struct Driver<D, C, P> {
     /// Host time of the last new frame (or of the start).
     last_fresh: f64,
     fault: bool,
+    /// Wait up to this fraction of a period for a frame that is late.
+    sync: f64,
 }
 
 impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
@@ -145,6 +216,7 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             watchdog: f64::INFINITY,
             last_fresh: next,
             fault: false,
+            sync: 0.0,
         }
     }
 
@@ -152,6 +224,15 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
     /// motors off, and a fault state that only [`Driver::reset_fault`] ends.
     pub fn with_watchdog(mut self, seconds: f64) -> Self {
         self.watchdog = seconds;
+        self
+    }
+
+    /// Ticks in step with the device's frames: when a tick finds no new
+    /// frame it waits for one, up to `fraction` of a period, and the next
+    /// ticks are due a period after a frame came. Two free-running clocks
+    /// of the same rate otherwise sample the frames in pairs or not at all.
+    pub fn with_frame_sync(mut self, fraction: f64) -> Self {
+        self.sync = fraction.clamp(0.0, 0.9);
         self
     }
 
@@ -194,11 +275,28 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             return Ok(false);
         }
         self.clock.wait_until(self.next);
-        let now = self.clock.now();
-        if now > self.next + self.period {
+        let mut now = self.clock.now();
+        let mut fresh = self.device.read()?;
+        if fresh.is_none() && self.sync > 0.0 && self.last.is_some() {
+            // Poll in twentieths of a period: a bounded wait, as the clock's own.
+            let limit = self.next + self.sync * self.period;
+            while fresh.is_none() && now < limit {
+                self.clock.wait_until(now + self.period / 20.0);
+                now = self.clock.now();
+                fresh = self.device.read()?;
+            }
+            if fresh.is_some() {
+                // The frames come later than the ticks were due: follow them,
+                // a twentieth of a period early so the next read finds its frame.
+                self.next = now - self.period / 20.0;
+            }
+        }
+        let started = std::time::Instant::now();
+        let late = now - self.next;
+        self.stats.lateness.add(late);
+        if late > self.period {
             self.stats.missed_deadlines += 1;
         }
-        let fresh = self.device.read()?;
         if fresh.is_some() {
             self.last_fresh = now;
         } else if now - self.last_fresh > self.watchdog && !self.fault {
@@ -250,12 +348,16 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             },
         };
         self.device.write(&cmd)?;
+        let compute = started.elapsed().as_secs_f64();
+        self.stats.compute.add(compute);
         rec.record(&TickRecord {
             tick: self.tick,
             host_time: now,
             frame,
             fresh: fresh.is_some(),
             mode: cmd.mode,
+            late,
+            compute,
             phase,
             phase_hat,
             control,

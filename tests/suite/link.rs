@@ -210,7 +210,8 @@ fn the_driver_runs_the_simulated_device_over_loopback_udp() {
             Controller::new(ControllerParams::of(ControllerKind::Fsm), &t),
             det,
             dt,
-        );
+        )
+        .with_frame_sync(0.5);
         let mut rec = BufferRecorder::with_capacity(1000);
         // 3 s at 100 Hz.
         for _ in 0..300 {
@@ -221,10 +222,10 @@ fn the_driver_runs_the_simulated_device_over_loopback_udp() {
         let dev_counters = d.device().counters();
         (served, rec, dev_counters)
     });
-    // Loopback loses nothing, but ticks of two processes drift: most frames
-    // are taken, the rest superseded or late, none damaged.
-    assert!(dev.frames > 150, "{dev:?}");
-    assert!(dev.frames + dev.superseded + dev.stale > 250, "{dev:?}");
+    // Loopback loses nothing, and the ticks follow the frames: nearly every
+    // frame is taken, in time; none damaged.
+    assert!(dev.frames > 270, "{dev:?}");
+    assert!(dev.superseded + dev.stale < 15, "{dev:?}");
     assert_eq!(
         dev.bad_checksum + dev.bad_size + dev.bad_version + dev.bad_kind + dev.foreign,
         0,
