@@ -85,6 +85,11 @@ pub trait Clock {
     fn now(&self) -> f64;
     /// Waits until `t` (returns at once if `t` has passed).
     fn wait_until(&mut self, t: f64);
+    /// Whether time is virtual (then nothing that depends on wall time may
+    /// reach a recording, which must be the same bytes every run).
+    fn is_virtual(&self) -> bool {
+        false
+    }
 }
 
 /// A clock that jumps to whatever time is waited for: the simulator runs as
@@ -100,6 +105,9 @@ impl Clock for VirtualClock {
     }
     fn wait_until(&mut self, t: f64) {
         self.t = self.t.max(t);
+    }
+    fn is_virtual(&self) -> bool {
+        true
     }
 }
 

@@ -30,7 +30,8 @@ pub struct TickRecord {
     pub mode: Mode,
     /// How late the tick started against its due time, s.
     pub late: f64,
-    /// The tick's work, frame read to command written, s of wall time.
+    /// The tick's work, frame read to command written, s of wall time; 0 on
+    /// a virtual clock, whose recordings are the same bytes every run.
     pub compute: f64,
     /// Ground-truth φ from the insoles.
     pub phase: f64,
@@ -357,7 +358,11 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             fresh: fresh.is_some(),
             mode: cmd.mode,
             late,
-            compute,
+            compute: if self.clock.is_virtual() {
+                0.0
+            } else {
+                compute
+            },
             phase,
             phase_hat,
             control,

@@ -6,6 +6,7 @@ use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
+use exobench::device::replay::ReplayDevice;
 use exobench::device::udp::{DeviceServer, LinkCounters, UdpDevice};
 use exobench::device::wire::{self, WireError};
 use exobench::device::{Command, Device, Mode, SensorFrame};
@@ -304,4 +305,345 @@ fn drive_records_a_session_against_device_sim_and_it_ingests() {
     let rows = angles.lines().count() - 1;
     // 2.5 s at 100 Hz, less the start before the first frame.
     assert!((150..=260).contains(&rows), "{rows} rows");
+}
+
+/// What the proxy does to one sensor frame on its way to the host.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Fate {
+    Pass,
+    Lost,
+    /// Sent twice.
+    Duplicated,
+    /// Held and sent after the next frame.
+    Reordered,
+    /// Held for a fifth of a period, then sent (still in order).
+    Delayed,
+    /// Dropped as part of a link silence.
+    Silenced,
+}
+
+/// What the proxy injected, frame by frame, and what it forwarded.
+#[derive(Debug, Default)]
+struct Injected {
+    fates: std::collections::BTreeMap<u64, Fate>,
+    forwarded_to_host: u64,
+}
+
+impl Injected {
+    fn count(&self, f: Fate) -> u64 {
+        self.fates.values().filter(|&&x| x == f).count() as u64
+    }
+    fn count_in(&self, f: Fate, lo: u64, hi: u64) -> u64 {
+        self.fates.range(lo..=hi).filter(|(_, &x)| x == f).count() as u64
+    }
+}
+
+/// A lossy link between the host and device-sim. Sensor frames meet a
+/// seeded schedule of loss, duplication, reordering and delay, none of two
+/// frames in a row, the first 20 frames and the 20 before a silence passing
+/// untouched; `silence` (frame numbers) drops every frame in it. Commands
+/// pass. Once `calm` is set everything passes.
+fn lossy_proxy(
+    device: SocketAddr,
+    period: f64,
+    silence: std::ops::Range<u64>,
+    calm: &AtomicBool,
+    stop: &AtomicBool,
+    sock: UdpSocket,
+) -> Injected {
+    use rand::{Rng, SeedableRng};
+    use std::sync::atomic::Ordering::Relaxed;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    sock.set_read_timeout(Some(Duration::from_micros(200)))
+        .unwrap();
+    let mut host: Option<SocketAddr> = None;
+    // A held frame: its bytes, its number, and for a delay when it is due.
+    let mut held: Option<(Vec<u8>, u64, Option<std::time::Instant>)> = None;
+    let mut out = Injected::default();
+    let mut previous = Fate::Pass;
+    let mut last_sent: Option<u64> = None;
+    let mut buf = [0u8; 2048];
+    // Forwards a frame; a delayed one that a burst of frames overtook
+    // arrives out of order, and counts as reordered.
+    let send = |sock: &UdpSocket,
+                to: SocketAddr,
+                b: &[u8],
+                seq: u64,
+                last: &mut Option<u64>,
+                out: &mut Injected| {
+        sock.send_to(b, to).unwrap();
+        out.forwarded_to_host += 1;
+        if last.is_some_and(|l| l > seq) {
+            out.fates.insert(seq, Fate::Reordered);
+        }
+        *last = Some(last.map_or(seq, |l| l.max(seq)));
+    };
+    while !stop.load(Relaxed) {
+        // A delayed frame goes out when its time has come.
+        if let (Some((b, seq, Some(at))), Some(h)) = (&held, host) {
+            if std::time::Instant::now() >= *at {
+                send(&sock, h, b, *seq, &mut last_sent, &mut out);
+                held = None;
+            }
+        }
+        let (n, from) = match sock.recv_from(&mut buf) {
+            Ok(x) => x,
+            Err(_) => continue,
+        };
+        let b = &buf[..n];
+        if from != device {
+            host = Some(from);
+            sock.send_to(b, device).unwrap();
+            continue;
+        }
+        let Some(h) = host else { continue };
+        let seq = wire::decode_sensor(b).unwrap().seq;
+        let guarded = seq < 20 || (silence.start.saturating_sub(20)..silence.start).contains(&seq);
+        let fate = if silence.contains(&seq) {
+            Fate::Silenced
+        } else if calm.load(Relaxed) || guarded || previous != Fate::Pass || held.is_some() {
+            Fate::Pass
+        } else {
+            match rng.random_range(0..100) {
+                0..=3 => Fate::Lost,
+                4..=6 => Fate::Duplicated,
+                7..=9 => Fate::Reordered,
+                10..=12 => Fate::Delayed,
+                _ => Fate::Pass,
+            }
+        };
+        out.fates.insert(seq, fate);
+        // A frame held for reordering goes out right after this one.
+        let release = matches!(held, Some((_, _, None)));
+        match fate {
+            Fate::Pass => send(&sock, h, b, seq, &mut last_sent, &mut out),
+            Fate::Duplicated => {
+                send(&sock, h, b, seq, &mut last_sent, &mut out);
+                send(&sock, h, b, seq, &mut last_sent, &mut out);
+                out.fates.insert(seq, Fate::Duplicated);
+            }
+            Fate::Reordered => held = Some((b.to_vec(), seq, None)),
+            Fate::Delayed => {
+                let at = std::time::Instant::now() + Duration::from_secs_f64(period / 5.0);
+                held = Some((b.to_vec(), seq, Some(at)));
+            }
+            Fate::Lost | Fate::Silenced => {}
+        }
+        if release {
+            if let Some((b, s, _)) = held.take() {
+                send(&sock, h, &b, s, &mut last_sent, &mut out);
+            }
+        }
+        previous = fate;
+    }
+    out
+}
+
+/// The driver against device-sim through a lossy link, with the online
+/// trainer in the loop: it keeps running through loss, duplication,
+/// reordering, delay and a silence; the watchdog trips once, at the first
+/// tick past its time after the last frame before the silence, and holds
+/// zero torque until reset; the link's counters match what was injected;
+/// and the recording has every tick.
+fn lossy_link_session(rate_hz: f64, seconds: f64) {
+    use exobench::control::{Controller, ControllerKind, ControllerParams};
+    use exobench::device::RealClock;
+    use exobench::driver::Driver;
+    use exobench::estimate::online::{OnlineEstimator, OnlineParams};
+    use exobench::phase::InsolePhase;
+    use exobench::protocol::SpeedProfile;
+    use exobench::record::{Backpressure, McapRecorder};
+    use exobench::sim::device::SimDevice;
+    use exobench::sim::subject::cohort;
+    use exobench::testbed::SimTestbed;
+    use std::sync::atomic::Ordering::Relaxed;
+
+    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("testbeds/wearable_walker_sim.yaml");
+    let (s, t) = SimTestbed::load(&path).unwrap();
+    let c = cohort(&s.population, s.seed, 1, s.sensors.fsr_gain_sd);
+    let dt = 1.0 / rate_hz;
+    let watchdog = 0.1;
+    let ticks = (seconds * rate_hz) as u64;
+    // A 0.4 s silence at 40 % of the session.
+    let silence_start = (0.4 * ticks as f64) as u64;
+    let silence = silence_start..silence_start + (0.4 * rate_hz) as u64;
+    let reset_at = silence.end + (0.3 * rate_hz) as u64;
+    let server = DeviceServer::bind(localhost()).unwrap();
+    let device_addr = server.local_addr();
+    let proxy_sock = UdpSocket::bind(localhost()).unwrap();
+    let proxy_addr = proxy_sock.local_addr().unwrap();
+    let (stop_srv, stop_proxy, calm) = (
+        AtomicBool::new(false),
+        AtomicBool::new(false),
+        AtomicBool::new(false),
+    );
+    let dir = super::common::tmp();
+    let session = dir.path().join("lossy.mcap");
+    std::thread::scope(|scope| {
+        let srv = scope.spawn(|| {
+            let mut sim = SimDevice::new(
+                &s,
+                &t,
+                &c[0],
+                SpeedProfile::treadmill(&[2.5], seconds + 10.0, 1.0),
+                dt,
+                1,
+            );
+            // The device's own watchdog is longer than the silence: it keeps walking.
+            server.run(&mut sim, dt, None, 5.0, &stop_srv)
+        });
+        let proxy = {
+            let silence = silence.clone();
+            let (calm, stop_proxy) = (&calm, &stop_proxy);
+            scope.spawn(move || lossy_proxy(device_addr, dt, silence, calm, stop_proxy, proxy_sock))
+        };
+        let online = OnlineEstimator::start(
+            &OnlineParams {
+                buffer_s: 2.0,
+                period_s: 2.0,
+                ..OnlineParams::default()
+            },
+            rate_hz,
+            (t.insoles.contact_on_n, t.insoles.contact_off_n),
+            None,
+        );
+        let dev = UdpDevice::connect(localhost(), proxy_addr).unwrap();
+        let det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
+        let mut d = Driver::new(
+            dev,
+            RealClock::default(),
+            online,
+            Controller::new(ControllerParams::of(ControllerKind::Blend), &t),
+            det,
+            dt,
+        )
+        .with_watchdog(watchdog)
+        .with_frame_sync(0.5);
+        let mut rec =
+            McapRecorder::create(&session, Default::default(), Backpressure::Drop).unwrap();
+        let mut n = 0u64;
+        while n < ticks {
+            // Ticks count the frames' clock here: reset a while after the silence.
+            if d.faulted() && d.device().counters().frames > 0 {
+                let last = d.stats().ticks;
+                if last >= reset_at {
+                    d.reset_fault();
+                }
+            }
+            d.tick(&mut rec).unwrap();
+            n += 1;
+        }
+        d.safe_stop().unwrap();
+        // Let everything in flight arrive, then drain it.
+        calm.store(true, Relaxed);
+        std::thread::sleep(Duration::from_millis(50));
+        stop_srv.store(true, Relaxed);
+        let served = srv.join().unwrap().unwrap();
+        std::thread::sleep(Duration::from_millis(50));
+        let _ = d.device_mut().read().unwrap();
+        stop_proxy.store(true, Relaxed);
+        let injected = proxy.join().unwrap();
+        let stats = d.stats();
+        let link = d.device().counters();
+        let online_stats = d.phase_source().stats();
+        let cycles = online_stats.cycles.load(Relaxed);
+        let swaps = online_stats.swaps.load(Relaxed);
+        let summary = rec.finish().unwrap();
+        let what = format!(
+            "{rate_hz} Hz: {link:?}; {stats:?}; injected lost {}, dup {}, reordered {}, delayed {}, silenced {}, forwarded {}; served {served:?}",
+            injected.count(Fate::Lost),
+            injected.count(Fate::Duplicated),
+            injected.count(Fate::Reordered),
+            injected.count(Fate::Delayed),
+            injected.count(Fate::Silenced),
+            injected.forwarded_to_host
+        );
+        eprintln!("{what}");
+
+        // The driver kept running (less the ticks before the first frame,
+        // which record nothing), and the trainer trained and swapped beside it.
+        assert!(stats.ticks as f64 >= 0.98 * ticks as f64, "{what}");
+        assert!(
+            cycles >= 2 && swaps >= 1,
+            "cycles {cycles}, swaps {swaps}; {what}"
+        );
+        // Every datagram the proxy forwarded is in exactly one count.
+        assert_eq!(
+            link.frames + link.superseded + link.stale,
+            injected.forwarded_to_host,
+            "{what}"
+        );
+        assert_eq!(
+            link.foreign + link.bad_size + link.bad_version + link.bad_kind + link.bad_checksum,
+            0,
+            "{what}"
+        );
+        // Late copies: every duplicate and every reordered frame.
+        assert_eq!(
+            link.stale,
+            injected.count(Fate::Duplicated) + injected.count(Fate::Reordered),
+            "{what}"
+        );
+        assert!(
+            injected.count(Fate::Lost) > 3 && injected.count(Fate::Reordered) > 3,
+            "{what}"
+        );
+        // Gaps between taken frames: lost, silenced, reordered, superseded.
+        // (From the first frame taken to the last one sent: the last drain
+        // took that one.)
+        let r = ReplayDevice::open(&session).unwrap();
+        let recs = r.ticks();
+        let lo = recs.iter().find(|t| t.fresh).unwrap().frame.seq;
+        let hi = injected.fates.keys().next_back().copied().unwrap();
+        // Frames before the first one taken came with it in its read: superseded, not gaps.
+        let first = injected.fates.keys().next().copied().unwrap();
+        assert_eq!(
+            link.gaps,
+            injected.count_in(Fate::Lost, lo, hi)
+                + injected.count_in(Fate::Silenced, lo, hi)
+                + injected.count_in(Fate::Reordered, lo, hi)
+                + link.superseded
+                - (lo - first),
+            "{what}"
+        );
+
+        // The watchdog: one trip, at the first tick more than its time after
+        // the last frame before the silence.
+        assert_eq!(stats.watchdog_trips, 1, "{what}");
+        let f = recs
+            .iter()
+            .position(|t| t.mode == Some(Mode::Off) && t.host_time > 1.0)
+            .expect("a fault");
+        let last_fresh = recs[..f].iter().rposition(|t| t.fresh).unwrap();
+        assert_eq!(recs[last_fresh].frame.seq, silence.start - 1, "{what}");
+        let since = |i: usize| recs[i].host_time - recs[last_fresh].host_time;
+        assert!(since(f) > watchdog, "{} ≤ {watchdog}", since(f));
+        assert!(since(f - 1) <= watchdog, "{} > {watchdog}", since(f - 1));
+        // Zero torque from the trip until the reset, torque again after it.
+        let back = recs[f..]
+            .iter()
+            .position(|t| t.mode == Some(Mode::Torque))
+            .expect("torque after the reset")
+            + f;
+        assert!(recs[f..back].iter().all(|t| t.command == [0.0; 4]));
+        assert!(
+            back as u64 >= reset_at - 2,
+            "torque back at tick {back}, reset at {reset_at}"
+        );
+        // The recording has every tick.
+        assert_eq!(summary.dropped, 0, "{what}");
+        assert_eq!(summary.ticks, stats.ticks, "{what}");
+        assert_eq!(recs.len() as u64, stats.ticks, "{what}");
+    });
+}
+
+#[test]
+fn a_lossy_link_at_100_hz_keeps_the_driver_running_and_counted() {
+    lossy_link_session(100.0, 8.0);
+}
+
+#[test]
+fn a_lossy_link_at_1_khz_keeps_the_driver_running_and_counted() {
+    lossy_link_session(1000.0, 6.0);
 }
