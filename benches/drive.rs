@@ -1,0 +1,305 @@
+//! `cargo bench --bench drive`: the live loop's speed.
+//!
+//! 1. Tick latency at 1 kHz of the MLP estimator and the Blend controller
+//!    (the replay of a recorded 1 kHz session as the device, so the
+//!    device's own cost is a copy): p50, p99 and max of each tick's work,
+//!    and allocations per tick (a counting allocator).
+//! 2. A 10-minute simulated session at 5 kHz, as fast as possible, recorded
+//!    to MCAP: wall time, ticks per second, and the ticks whose work (the
+//!    simulated device's step included) took longer than the 200 µs period,
+//!    i.e. would have missed their deadline in real time.
+//! 3. The UDP round trip over loopback: a command out through `UdpDevice`,
+//!    a sensor frame back from an echoing peer, the same encoders, checksums
+//!    and sockets as device-sim: p50, p99, max.
+//!
+//! `EXOBENCH_BENCH_MINUTES` shortens or lengthens the 5 kHz session.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::net::UdpSocket;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use exobench::control::{Controller, ControllerKind, ControllerParams, InsolePhaseSource};
+use exobench::device::replay::ReplayDevice;
+use exobench::device::udp::UdpDevice;
+use exobench::device::{wire, Command, Device, VirtualClock};
+use exobench::driver::{BufferRecorder, Driver, Latency, Recorder};
+use exobench::estimate::{AnyModel, Dataset, Estimator, MlpParams, ModelPhaseSource};
+use exobench::phase::InsolePhase;
+use exobench::protocol::SpeedProfile;
+use exobench::record::{Backpressure, McapRecorder};
+use exobench::sim::device::SimDevice;
+use exobench::sim::subject::cohort;
+use exobench::testbed::{SimTestbed, Testbed};
+
+struct Counting;
+
+thread_local! {
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocs() -> u64 {
+    ALLOCS.with(|c| c.get())
+}
+
+fn us(x: f64) -> f64 {
+    x * 1e6
+}
+
+fn print_latency(what: &str, l: &Latency) {
+    println!(
+        "{what}: p50 {:.2} µs, p99 {:.2} µs, max {:.1} µs over {} ticks (bucket upper edges, within 19 %)",
+        us(l.quantile(0.5)),
+        us(l.quantile(0.99)),
+        us(l.max()),
+        l.count()
+    );
+}
+
+fn detector(t: &Testbed) -> InsolePhase {
+    InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n)
+}
+
+/// Records `seconds` of simulated walking at `rate_hz` (no torque) to `path`.
+fn record_walk(sim: &SimTestbed, t: &Testbed, rate_hz: f64, seconds: f64, path: &std::path::Path) {
+    let subjects = cohort(&sim.population, sim.seed, 1, sim.sensors.fsr_gain_sd);
+    let dt = 1.0 / rate_hz;
+    let dev = SimDevice::new(
+        sim,
+        t,
+        &subjects[0],
+        SpeedProfile::treadmill(&[2.0, 3.5], seconds / 2.0, 2.0),
+        dt,
+        1,
+    );
+    let mut d = Driver::new(
+        dev,
+        VirtualClock::default(),
+        InsolePhaseSource(detector(t)),
+        Controller::new(ControllerParams::of(ControllerKind::None), t),
+        detector(t),
+        dt,
+    );
+    let mut rec =
+        McapRecorder::create(path, Default::default(), Backpressure::Block).expect("recorder");
+    d.run(&mut rec).expect("walk");
+    rec.finish().expect("recording");
+}
+
+/// A recorder that measures how long its hand-offs wait.
+struct Timed {
+    inner: McapRecorder,
+    waited: f64,
+}
+
+impl Recorder for Timed {
+    fn record(&mut self, r: &exobench::driver::TickRecord) {
+        let t0 = Instant::now();
+        self.inner.record(r);
+        self.waited += t0.elapsed().as_secs_f64();
+    }
+}
+
+fn main() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let (sim, t) =
+        SimTestbed::load(&root.join("testbeds/wearable_walker_sim.yaml")).expect("testbed");
+    let dir = std::env::temp_dir().join(format!("exobench-bench-drive-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+
+    // 1. Tick latency at 1 kHz: MLP + Blend on replayed frames.
+    let walk = dir.join("walk_1khz.mcap");
+    record_walk(&sim, &t, 1000.0, 60.0, &walk);
+    let replay = ReplayDevice::open(&walk).expect("replay");
+    let mut det = detector(&t);
+    let mut data = Dataset {
+        rate_hz: 1000.0,
+        ..Default::default()
+    };
+    for (i, r) in replay.ticks().iter().enumerate() {
+        let phase = det.update(r.frame.time, &r.frame.fsr).phase;
+        // Every tenth sample: the 100 Hz the estimators are trained at.
+        if i % 10 == 0 {
+            data.x
+                .push(std::array::from_fn(|j| r.frame.q[j].to_degrees()));
+            data.y.push(phase);
+        }
+    }
+    data.rate_hz = 100.0;
+    let model = AnyModel::Mlp(MlpParams::default().fit(&data).expect("MLP"));
+    let n = replay.ticks().len();
+    for round in 0..3 {
+        let mut d = Driver::new(
+            replay.clone(),
+            VirtualClock::default(),
+            ModelPhaseSource(model.clone()),
+            Controller::new(ControllerParams::of(ControllerKind::Blend), &t),
+            detector(&t),
+            0.001,
+        );
+        let mut rec = BufferRecorder::with_capacity(n + 1);
+        let before = allocs();
+        let start = Instant::now();
+        d.run(&mut rec).expect("replay");
+        let el = start.elapsed().as_secs_f64();
+        let a = allocs() - before;
+        let s = d.stats();
+        print_latency(
+            &format!(
+                "round {}: tick work at 1 kHz (MLP 6-8-6-3-1 + Blend, replayed frames)",
+                round + 1
+            ),
+            &s.compute,
+        );
+        println!(
+            "round {}: {} ticks in {:.3} s ({:.2} µs per tick with the loop), {a} allocations ({:.4} per tick)",
+            round + 1,
+            s.ticks,
+            el,
+            us(el / s.ticks as f64),
+            a as f64 / s.ticks as f64
+        );
+    }
+
+    // 2. Ten minutes at 5 kHz, as fast as possible, recorded.
+    let minutes: f64 = std::env::var("EXOBENCH_BENCH_MINUTES")
+        .ok()
+        .and_then(|m| m.parse().ok())
+        .unwrap_or(10.0);
+    let rate = 5000.0;
+    let dt = 1.0 / rate;
+    let subjects = cohort(&sim.population, sim.seed, 1, sim.sensors.fsr_gain_sd);
+    let dev = SimDevice::new(
+        &sim,
+        &t,
+        &subjects[0],
+        SpeedProfile::treadmill(&[3.0], minutes * 60.0, 2.0),
+        dt,
+        2,
+    );
+    let mut d = Driver::new(
+        dev,
+        VirtualClock::default(),
+        ModelPhaseSource(model.clone()),
+        Controller::new(ControllerParams::of(ControllerKind::Blend), &t),
+        detector(&t),
+        dt,
+    );
+    let session = dir.join("session_5khz.mcap");
+    let mut rec = Timed {
+        inner: McapRecorder::create(&session, Default::default(), Backpressure::Block)
+            .expect("recorder"),
+        waited: 0.0,
+    };
+    let start = Instant::now();
+    let (mut over, mut over_with_wait, mut ticks) = (0u64, 0u64, 0u64);
+    loop {
+        let t0 = Instant::now();
+        rec.waited = 0.0;
+        let more = d.tick(&mut rec).expect("tick");
+        let total = t0.elapsed().as_secs_f64();
+        // As fast as possible the writer thread falls behind and the
+        // hand-off waits for it; in real time (5 kHz) it keeps up.
+        if total - rec.waited > dt {
+            over += 1;
+        }
+        if total > dt {
+            over_with_wait += 1;
+        }
+        ticks += 1;
+        if !more {
+            break;
+        }
+    }
+    let summary = rec.inner.finish().expect("recording");
+    let el = start.elapsed().as_secs_f64();
+    let size = std::fs::metadata(&session).map_or(0, |m| m.len());
+    println!(
+        "{minutes} min at 5 kHz: {ticks} ticks in {el:.1} s ({:.0} ticks/s, {:.1}x real time); \
+         {over} ticks took longer than the 200 µs period (device step, estimator, controller, \
+         recorder hand-off; {over_with_wait} with the waits for the writer thread, which real time \
+         does not have); recorded {} ticks ({} dropped), {:.1} MB",
+        ticks as f64 / el,
+        minutes * 60.0 / el,
+        summary.ticks,
+        summary.dropped,
+        size as f64 / 1e6
+    );
+    print_latency(
+        "tick work at 5 kHz (simulated device included)",
+        &d.stats().compute,
+    );
+
+    // 3. The UDP round trip over loopback.
+    let peer = UdpSocket::bind("127.0.0.1:0").expect("socket");
+    let peer_addr = peer.local_addr().expect("address");
+    let mut dev =
+        UdpDevice::connect("127.0.0.1:0".parse().expect("address"), peer_addr).expect("device");
+    let host = dev.local_addr().expect("address");
+    let echo = std::thread::spawn(move || {
+        let mut buf = [0u8; wire::MAX_FRAME];
+        let mut out = [0u8; wire::SENSOR_FRAME];
+        let mut frame = exobench::device::SensorFrame::default();
+        loop {
+            let Ok((n, _)) = peer.recv_from(&mut buf) else {
+                break;
+            };
+            let Ok((cmd, _)) = wire::decode_command(&buf[..n]) else {
+                continue;
+            };
+            if cmd.seq == u64::MAX {
+                break;
+            }
+            frame.seq = cmd.seq + 1;
+            frame.torque = cmd.torque;
+            wire::encode_sensor(&frame, &mut out);
+            let _ = peer.send_to(&out, host);
+        }
+    });
+    let mut rtt = Latency::default();
+    let rounds = 20_000u64;
+    for i in 0..rounds {
+        let t0 = Instant::now();
+        dev.write(&Command {
+            seq: i,
+            torque: [1.0, 2.0, 3.0, 4.0],
+            ..Command::default()
+        })
+        .expect("send");
+        loop {
+            if let Some(f) = dev.read().expect("receive") {
+                if f.seq == i + 1 {
+                    break;
+                }
+            }
+        }
+        rtt.add(t0.elapsed().as_secs_f64());
+    }
+    dev.write(&Command {
+        seq: u64::MAX,
+        ..Command::default()
+    })
+    .expect("send");
+    let _ = echo.join();
+    print_latency("UDP loopback round trip (command out, frame back)", &rtt);
+    println!("link: {:?}", dev.counters());
+    let _ = std::fs::remove_dir_all(&dir);
+}
