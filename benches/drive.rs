@@ -258,10 +258,7 @@ fn main() {
         let mut buf = [0u8; wire::MAX_FRAME];
         let mut out = [0u8; wire::SENSOR_FRAME];
         let mut frame = exobench::device::SensorFrame::default();
-        loop {
-            let Ok((n, _)) = peer.recv_from(&mut buf) else {
-                break;
-            };
+        while let Ok((n, _)) = peer.recv_from(&mut buf) {
             let Ok((cmd, _)) = wire::decode_command(&buf[..n]) else {
                 continue;
             };
