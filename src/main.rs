@@ -301,6 +301,12 @@ enum Command {
         /// Seconds to drive (default: a whole replay, else 10).
         #[arg(long)]
         duration: Option<f64>,
+        /// Where the live scores' PI files go (default: `<recording stem>_pi/`).
+        #[arg(long)]
+        scores: Option<PathBuf>,
+        /// No live panel on the terminal (it shows when stderr is one).
+        #[arg(long)]
+        no_panel: bool,
     },
 }
 
@@ -362,6 +368,29 @@ fn drive(opts: &exobench::driver::live::DriveOptions) -> anyhow::Result<ExitCode
     if let Some(l) = r.link {
         eprintln!("drive: link {l:?}");
     }
+    let view = exobench::pi::live::LiveView {
+        values: r.scores.clone(),
+        ..Default::default()
+    };
+    let p = view.phase_scores().unwrap_or([f64::NAN; 4]);
+    eprintln!(
+        "scores: accuracy {:.2} % (last 5 s {:.2} %), RMSE {:.3} (last 5 s {:.3}); cuff force RMS {:.1} N; \
+         transition peak torque rate {:.0} N.m/s; {} PI files in {}{}",
+        p[2],
+        p[0],
+        p[3],
+        p[1],
+        view.column_mean(names::pi::INTERACTION_FORCE, "rms").unwrap_or(f64::NAN),
+        view.column_mean(names::pi::TRANSITION_TORQUE_JERK, "transition_peak_rate")
+            .unwrap_or(f64::NAN),
+        r.scores.len(),
+        r.scores_dir.display(),
+        if r.unscored > 0 {
+            format!(" ({} ticks not scored: the scorer fell behind)", r.unscored)
+        } else {
+            String::new()
+        }
+    );
     println!("{}", r.recording.path.display());
     if let Some(c) = r.replay {
         match c.first {
@@ -821,9 +850,12 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             model,
             record,
             duration,
+            scores,
+            no_panel,
         } => {
             use exobench::control::ControllerKind;
             use exobench::driver::live::{DriveOptions, Source};
+            use std::io::IsTerminal;
             let source = if sim {
                 Source::Sim {
                     testbed: sim_testbed,
@@ -862,6 +894,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 model,
                 record,
                 duration,
+                scores,
+                panel: !no_panel && std::io::stderr().is_terminal(),
             })
         }
         Command::Check {

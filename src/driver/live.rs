@@ -16,12 +16,15 @@ use crate::control::{
 use crate::device::replay::{Comparison, ReplayDevice};
 use crate::device::udp::{LinkCounters, UdpDevice};
 use crate::device::{Clock, Device, RealClock, VirtualClock};
-use crate::driver::{Driver, DriverStats, SessionEnd};
+use crate::driver::{Driver, DriverStats, Recorder, SessionEnd};
 use crate::error::{Error, Result};
 use crate::estimate::file::ModelFile;
 use crate::estimate::ModelPhaseSource;
 use crate::names::meta;
 use crate::phase::InsolePhase;
+use crate::pi::definition::embedded_definitions;
+use crate::pi::live::{write_values, LiveScorer, LiveView};
+use crate::pi::PiValue;
 use crate::protocol::SpeedProfile;
 use crate::record::{Backpressure, McapRecorder, RecordingSummary};
 use crate::sim::device::SimDevice;
@@ -65,6 +68,11 @@ pub struct DriveOptions {
     pub record: PathBuf,
     /// Seconds to drive; `None`: until the device finishes (a replay) or 10 s.
     pub duration: Option<f64>,
+    /// Where the live scores' PI files go; `None`: beside the recording,
+    /// `<recording stem>_pi/`.
+    pub scores: Option<PathBuf>,
+    /// Show a one-line live panel on the terminal (stderr).
+    pub panel: bool,
 }
 
 /// What a session did.
@@ -84,6 +92,12 @@ pub struct DriveReport {
     pub controller: ControllerParams,
     /// The model that gave φ̂, if any.
     pub model: Option<PathBuf>,
+    /// The live scores at the end: every trial indicator, by PI name.
+    pub scores: BTreeMap<String, PiValue>,
+    /// Where their PI files were written.
+    pub scores_dir: PathBuf,
+    /// Ticks live scoring could not keep up with (real time only).
+    pub unscored: u64,
 }
 
 /// Runs one session; `stop` ends it early (set it from a signal handler).
@@ -168,7 +182,7 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     );
     // Real time: a full recorder queue drops records (counted) rather than
     // stall the tick; virtual time can wait.
-    let mut rec = McapRecorder::create(
+    let rec = McapRecorder::create(
         &opts.record,
         md,
         if real_time {
@@ -177,6 +191,17 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
             Backpressure::Block
         },
     )?;
+    let scorer = LiveScorer::start(
+        &embedded_definitions()?,
+        0.5,
+        if real_time {
+            Backpressure::Drop
+        } else {
+            Backpressure::Block
+        },
+    )?;
+    let panel = opts.panel.then(|| Panel::start(scorer.view_handle()));
+    let mut rec = (rec, scorer);
     let source: Box<dyn PhaseSource> = match &model {
         Some(m) => Box::new(ModelPhaseSource(ModelFile::read(m)?.model)),
         None => Box::new(InsolePhaseSource(detector(&testbed))),
@@ -256,12 +281,31 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     };
     // Zero torque went out already (ok or not); now finish the recording,
     // and report the session's error before the recording's.
+    let (rec, scorer) = rec;
     let recording = rec.finish();
+    let unscored = scorer.dropped();
+    let scores = scorer.finish();
+    if let Some(p) = panel {
+        p.stop();
+    }
     let (end, stats, link, replay) = outcome?;
+    let recording = recording?;
+    let scores_dir = opts.scores.clone().unwrap_or_else(|| {
+        let stem = recording
+            .path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        recording.path.with_file_name(format!("{stem}_pi"))
+    });
+    write_values(&scores_dir, &scores)?;
     Ok(DriveReport {
+        scores,
+        scores_dir,
+        unscored,
         end,
         stats,
-        recording: recording?,
+        recording,
         link,
         replay,
         controller: params,
@@ -294,11 +338,11 @@ struct Session<'a> {
 }
 
 impl Session<'_> {
-    fn run<D: Device, C: Clock>(
+    fn run<D: Device, C: Clock, R: Recorder>(
         self,
         dev: D,
         clock: C,
-        rec: &mut McapRecorder,
+        rec: &mut R,
     ) -> Result<(SessionEnd, DriverStats, D)> {
         let mut d = Driver::new(
             dev,
@@ -313,5 +357,35 @@ impl Session<'_> {
         let end = d.run_session(rec, self.ticks, self.stop)?;
         let stats = d.stats();
         Ok((end, stats, d.into_device()))
+    }
+}
+
+/// The terminal panel: the live view's line, redrawn every half second.
+struct Panel {
+    stop: std::sync::Arc<AtomicBool>,
+    handle: std::thread::JoinHandle<()>,
+}
+
+impl Panel {
+    fn start(view: std::sync::Arc<std::sync::Mutex<LiveView>>) -> Panel {
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let s = stop.clone();
+        let handle = std::thread::spawn(move || {
+            use std::io::Write;
+            while !s.load(std::sync::atomic::Ordering::Relaxed) {
+                std::thread::sleep(std::time::Duration::from_millis(500));
+                let line = view.lock().map(|v| v.line()).unwrap_or_default();
+                let mut e = std::io::stderr().lock();
+                let _ = write!(e, "\r\x1b[2K{line}");
+                let _ = e.flush();
+            }
+            eprintln!();
+        });
+        Panel { stop, handle }
+    }
+
+    fn stop(self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        let _ = self.handle.join();
     }
 }

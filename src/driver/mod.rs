@@ -48,6 +48,14 @@ pub trait Recorder {
     fn record(&mut self, r: &TickRecord);
 }
 
+/// Two recorders at once (a recording and live scoring).
+impl<A: Recorder, B: Recorder> Recorder for (A, B) {
+    fn record(&mut self, r: &TickRecord) {
+        self.0.record(r);
+        self.1.record(r);
+    }
+}
+
 /// A recorder into a preallocated buffer: records beyond its capacity are
 /// counted, not stored, so recording never allocates.
 #[derive(Debug, Default)]

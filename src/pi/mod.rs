@@ -16,6 +16,7 @@ pub mod engine;
 pub mod file;
 pub mod force;
 pub mod gait;
+pub mod live;
 pub mod phase;
 pub mod sample;
 pub mod torque;

@@ -222,9 +222,11 @@ impl Indicator for PhaseOverTime {
             acc.2 += se;
         }
         self.recent.push_back((s.time, ok, se));
-        // The window is (t − window_s, t].
+        // The window is (t − window_s, t]; a microsecond of slack, so that
+        // the same samples on grids rounded differently (device time, or
+        // the standardized file's) fall on the same side of its edge.
         while let Some(&(t0, ok0, se0)) = self.recent.front() {
-            if t0 > s.time - self.window_s {
+            if t0 > s.time - self.window_s + 1e-6 {
                 break;
             }
             self.win.0 -= 1;

@@ -33,6 +33,8 @@ fn options(source: Source, controller: Option<ControllerKind>, record: &Path) ->
         model: None,
         record: record.to_path_buf(),
         duration: None,
+        scores: None,
+        panel: false,
     }
 }
 
@@ -373,4 +375,66 @@ fn a_live_session_survives_ctrl_c_and_a_kill() {
         std::fs::read_to_string(std_dir.join("subject_03_cond_03_run_01_jointAngles.csv")).unwrap();
     let rows = angles.lines().count() - 1;
     assert!(rows > 50, "{rows} rows salvaged");
+}
+
+/// Live scoring runs the batch indicators on the ticks as they come: its
+/// final values equal batch scoring of the same session once recorded and
+/// ingested into standardized files (the insoles' φ and the recorded φ̂,
+/// torques and cuff forces on the 100 Hz grid).
+#[test]
+fn live_scores_equal_batch_scores_of_the_ingested_recording() {
+    use exobench::pi::definition::{build, embedded_definitions};
+    use exobench::pi::PiValue;
+    let dir = super::common::tmp();
+    let model = mlp_file(dir.path());
+    let session = dir.path().join("subject_04_cond_01_run_01_session.mcap");
+    let mut o = options(sim_source(true), Some(ControllerKind::Blend), &session);
+    o.model = Some(model);
+    o.duration = Some(30.0);
+    let r = drive(&o, &AtomicBool::new(false)).unwrap();
+    assert_eq!(r.unscored, 0);
+    // Every trial indicator scored live and written as a PI file.
+    let defs = embedded_definitions().unwrap();
+    for (name, d) in &defs {
+        let trial_pi = build(d, &Default::default(), &d.path).unwrap().is_some();
+        assert_eq!(r.scores.contains_key(name), trial_pi, "{name}");
+        if trial_pi {
+            assert!(
+                r.scores_dir.join(format!("{name}.yaml")).is_file(),
+                "{name}"
+            );
+        }
+    }
+    // The same session in batch: ingest, read the standardized trial, score.
+    let std_dir = dir.path().join("std");
+    let src =
+        exobench::ingest::Source::load(&root().join("testbeds/wearable_walker.yaml")).unwrap();
+    exobench::ingest::ingest_mcap(&session, &src, &super::common::ingest_opts(&std_dir)).unwrap();
+    let samples =
+        exobench::pi::sample::read_trial(&std_dir.join("subject_04_cond_01_run_01")).unwrap();
+    assert!((2990..=3001).contains(&samples.len()), "{}", samples.len());
+    let flat = |v: &PiValue| -> Vec<f64> {
+        match v {
+            PiValue::Scalar(x) => vec![*x],
+            PiValue::Vector(v) => v.value.clone(),
+            PiValue::Matrix(m) => m.value.concat(),
+            other => panic!("unexpected {other:?}"),
+        }
+    };
+    for (name, d) in &defs {
+        let Some(mut pi) = build(d, &Default::default(), &d.path).unwrap() else {
+            continue;
+        };
+        for s in &samples {
+            pi.push(s);
+        }
+        let (live, batch) = (flat(&r.scores[name]), flat(&pi.finish()));
+        assert_eq!(live.len(), batch.len(), "{name}: {live:?} vs {batch:?}");
+        for (i, (a, b)) in live.iter().zip(&batch).enumerate() {
+            assert!(
+                (a.is_nan() && b.is_nan()) || (a - b).abs() <= 1e-6 * (1.0 + b.abs()),
+                "{name}[{i}]: live {a}, batch {b}"
+            );
+        }
+    }
 }

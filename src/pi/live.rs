@@ -1,0 +1,262 @@
+//! Live scoring: every trial indicator of `pi_definitions/`, fed tick by
+//! tick while a session runs, with the same code batch scoring runs.
+//!
+//! [`LiveScorer`] is a [`Recorder`]: the tick hands it a `Copy` record
+//! through a bounded queue (dropped and counted when full in real time, so
+//! the tick never blocks), and a scoring thread turns each record into the
+//! [`TrialSample`] batch scoring reads from standardized files, pushes it
+//! into every indicator and, every `refresh_s` of session time, publishes a
+//! [`LiveView`]: the indicators' values so far and the controller's state.
+//! [`LiveScorer::finish`] gives the final values, the same as scoring the
+//! recorded session's samples afterwards (tested).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+
+use crate::device::Mode;
+use crate::driver::{Recorder, TickRecord};
+use crate::error::{Error, Result};
+use crate::names::pi as pin;
+use crate::pi::definition::{build, Definition, TrialIndicator};
+use crate::pi::sample::TrialSample;
+use crate::pi::{PiFile, PiValue};
+use crate::record::Backpressure;
+
+/// The sample batch scoring would read for this tick: φ, φ̂, the commanded
+/// torques and each cuff's force vector, at the frame's device time.
+pub fn sample_of(r: &TickRecord) -> TrialSample {
+    TrialSample {
+        time: r.frame.time,
+        phi: r.phase,
+        phi_hat: r.phase_hat,
+        torque_cmd: r.control.torque,
+        cuff_force: std::array::from_fn(|c| {
+            let w = r.frame.wrench[c];
+            [w[0], w[1], w[2]]
+        }),
+    }
+}
+
+/// What a live view shows: the indicators so far and the last tick's state.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LiveView {
+    /// Session (device) time of the last tick scored, s.
+    pub time: f64,
+    /// Ticks scored.
+    pub ticks: u64,
+    /// Ticks the queue dropped (real time, the scorer behind).
+    pub dropped: u64,
+    /// Every trial indicator's value so far, by PI name.
+    pub values: BTreeMap<String, PiValue>,
+    /// φ and φ̂ of the last tick.
+    pub phase: (f64, f64),
+    /// The controller's LGF weight of the last tick.
+    pub weight: f64,
+    /// The last command's torques, N.m.
+    pub torque: [f64; 4],
+    /// Whether the motors were on (torque mode) at the last tick.
+    pub torque_on: bool,
+}
+
+impl LiveView {
+    /// Accuracy (%) and RMSE over the last window and cumulatively, from
+    /// `pi_phase_over_time`'s last row: (window acc, window rmse, all acc, all rmse).
+    pub fn phase_scores(&self) -> Option<[f64; 4]> {
+        match self.values.get(pin::PHASE_OVER_TIME)? {
+            PiValue::Matrix(m) => m.value.last().map(|r| [r[1], r[2], r[3], r[4]]),
+            _ => None,
+        }
+    }
+
+    /// One column of a per-joint or per-cuff matrix PI, averaged over its rows.
+    pub fn column_mean(&self, pi: &str, column: &str) -> Option<f64> {
+        match self.values.get(pi)? {
+            PiValue::Matrix(m) => {
+                let c = m.col_label.iter().position(|l| l == column)?;
+                let v: Vec<f64> = m
+                    .value
+                    .iter()
+                    .filter_map(|r| r.get(c).copied())
+                    .filter(|x| x.is_finite())
+                    .collect();
+                (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+            }
+            _ => None,
+        }
+    }
+
+    /// One line for a terminal.
+    pub fn line(&self) -> String {
+        let p = self.phase_scores().unwrap_or([f64::NAN; 4]);
+        let force = self.column_mean(pin::INTERACTION_FORCE, "rms");
+        let jerk = self.column_mean(pin::TRANSITION_TORQUE_JERK, "transition_peak_rate");
+        let opt = |x: Option<f64>, d: usize| x.map_or("–".to_owned(), |v| format!("{v:.d$}"));
+        format!(
+            "t {:7.1} s  φ {:+.0} φ̂ {:+.2}  acc 5 s {:5.1} % all {:5.1} %  rmse {:.3}/{:.3}  \
+             cuff rms {} N  transition peak {} N.m/s  LGF {:.2}  {}{}",
+            self.time,
+            self.phase.0,
+            self.phase.1,
+            p[0],
+            p[2],
+            p[1],
+            p[3],
+            opt(force, 1),
+            opt(jerk, 0),
+            self.weight,
+            if self.torque_on { "torque" } else { "off" },
+            if self.dropped > 0 {
+                format!("  ({} ticks not scored)", self.dropped)
+            } else {
+                String::new()
+            }
+        )
+    }
+}
+
+/// Live scoring beside the driver.
+pub struct LiveScorer {
+    tx: Option<SyncSender<TickRecord>>,
+    mode: Backpressure,
+    dropped: Arc<AtomicU64>,
+    view: Arc<Mutex<LiveView>>,
+    handle: Option<JoinHandle<BTreeMap<String, PiValue>>>,
+}
+
+impl LiveScorer {
+    /// Starts scoring with every trial indicator of `definitions` (with
+    /// their default parameters), publishing a view every `refresh_s` of
+    /// session time.
+    pub fn start(
+        definitions: &BTreeMap<String, Definition>,
+        refresh_s: f64,
+        mode: Backpressure,
+    ) -> Result<Self> {
+        let mut pis: Vec<TrialIndicator> = Vec::new();
+        for d in definitions.values() {
+            if let Some(pi) = build(d, &BTreeMap::new(), &d.path)? {
+                pis.push(pi);
+            }
+        }
+        let (tx, rx) = sync_channel::<TickRecord>(8192);
+        let dropped = Arc::new(AtomicU64::new(0));
+        let view = Arc::new(Mutex::new(LiveView::default()));
+        let (v, d) = (view.clone(), dropped.clone());
+        let handle = std::thread::Builder::new()
+            .name("exobench-live-scoring".into())
+            .spawn(move || score_loop(pis, rx, v, d, refresh_s))
+            .map_err(|e| Error::Usage(format!("cannot start the live scoring thread: {e}")))?;
+        Ok(LiveScorer {
+            tx: Some(tx),
+            mode,
+            dropped,
+            view,
+            handle: Some(handle),
+        })
+    }
+
+    /// The latest view (cheap: a lock and a clone, for a panel's refresh).
+    pub fn view(&self) -> LiveView {
+        self.view.lock().map(|v| v.clone()).unwrap_or_default()
+    }
+
+    /// A handle on the view for another thread (a terminal panel, a live
+    /// stream).
+    pub fn view_handle(&self) -> Arc<Mutex<LiveView>> {
+        self.view.clone()
+    }
+
+    /// Scores what is queued and returns every indicator's final value.
+    pub fn finish(mut self) -> BTreeMap<String, PiValue> {
+        self.tx.take();
+        self.handle
+            .take()
+            .and_then(|h| h.join().ok())
+            .unwrap_or_default()
+    }
+
+    /// Ticks dropped because the queue was full.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+}
+
+impl Recorder for LiveScorer {
+    fn record(&mut self, r: &TickRecord) {
+        let Some(tx) = &self.tx else { return };
+        let sent = match self.mode {
+            Backpressure::Drop => match tx.try_send(*r) {
+                Ok(()) => true,
+                Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => false,
+            },
+            Backpressure::Block => tx.send(*r).is_ok(),
+        };
+        if !sent {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+fn score_loop(
+    mut pis: Vec<TrialIndicator>,
+    rx: Receiver<TickRecord>,
+    view: Arc<Mutex<LiveView>>,
+    dropped: Arc<AtomicU64>,
+    refresh_s: f64,
+) -> BTreeMap<String, PiValue> {
+    let values = |pis: &[TrialIndicator]| -> BTreeMap<String, PiValue> {
+        pis.iter()
+            .map(|p| (p.name().to_owned(), p.finish()))
+            .collect()
+    };
+    let mut ticks = 0u64;
+    let mut next = f64::NEG_INFINITY;
+    let mut last: Option<TickRecord> = None;
+    let publish = |pis: &[TrialIndicator], r: &TickRecord, ticks: u64| {
+        let v = LiveView {
+            time: r.frame.time,
+            ticks,
+            dropped: dropped.load(Ordering::Relaxed),
+            values: values(pis),
+            phase: (r.phase, r.phase_hat),
+            weight: r.control.weight,
+            torque: r.control.torque,
+            torque_on: r.mode == Mode::Torque,
+        };
+        if let Ok(mut g) = view.lock() {
+            *g = v;
+        }
+    };
+    for r in rx {
+        let s = sample_of(&r);
+        for p in pis.iter_mut() {
+            p.push(&s);
+        }
+        ticks += 1;
+        if next == f64::NEG_INFINITY {
+            next = r.frame.time + refresh_s;
+        }
+        if r.frame.time >= next {
+            publish(&pis, &r, ticks);
+            next += refresh_s;
+        }
+        last = Some(r);
+    }
+    if let Some(r) = &last {
+        publish(&pis, r, ticks);
+    }
+    values(&pis)
+}
+
+/// Writes each value as a EUROBENCH PI file `<dir>/<pi name>.yaml`.
+pub fn write_values(dir: &Path, values: &BTreeMap<String, PiValue>) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    for (name, v) in values {
+        PiFile::new(v.clone()).write(&dir.join(format!("{name}.yaml")))?;
+    }
+    Ok(())
+}
