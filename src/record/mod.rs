@@ -85,13 +85,94 @@ fn partial_of(path: &Path) -> PathBuf {
     path.with_file_name(name)
 }
 
-struct Channels {
-    joints: u16,
-    command: u16,
-    insoles: [u16; 2],
-    cuffs: [u16; 4],
-    phase: u16,
-    state: u16,
+/// Topics of a session, one message each per tick.
+pub const TOPICS: usize = 10;
+
+/// One topic of a session recording (and of its live stream).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SessionTopic {
+    /// The topic.
+    pub topic: String,
+    /// The ROS 2 type.
+    pub schema_name: &'static str,
+    /// Its `ros2msg` schema.
+    pub schema: &'static str,
+}
+
+/// The session's topics, in the order [`encode_tick`] gives their messages.
+pub fn session_topics() -> [SessionTopic; TOPICS] {
+    let t = |topic: &str, schema_name, schema| SessionTopic {
+        topic: topic.to_owned(),
+        schema_name,
+        schema,
+    };
+    let (js, ma, wr) = (
+        ("sensor_msgs/msg/JointState", cdr::JOINT_STATE),
+        ("std_msgs/msg/Float64MultiArray", cdr::MULTI_ARRAY),
+        ("geometry_msgs/msg/WrenchStamped", cdr::WRENCH_STAMPED),
+    );
+    let cuff = |c: usize| t(&format!("{}{}", topic::CUFF_PREFIX, CUFFS[c]), wr.0, wr.1);
+    [
+        t(topic::JOINT_STATES, js.0, js.1),
+        t(topic::TORQUE_COMMAND, js.0, js.1),
+        t(topic::INSOLE_LEFT, ma.0, ma.1),
+        t(topic::INSOLE_RIGHT, ma.0, ma.1),
+        cuff(0),
+        cuff(1),
+        cuff(2),
+        cuff(3),
+        t(topic::PHASE, ma.0, ma.1),
+        t(topic::CONTROLLER_STATE, ma.0, ma.1),
+    ]
+}
+
+/// Encodes one tick's messages, handing each to `put` with its topic's
+/// index in [`session_topics`] and its time (the device time, ns).
+pub fn encode_tick<E>(
+    cdr: &mut cdr::Cdr,
+    r: &TickRecord,
+    mut put: impl FnMut(usize, u64, &[u8]) -> std::result::Result<(), E>,
+) -> std::result::Result<(), E> {
+    let f = &r.frame;
+    let ns = (f.time.max(0.0) * 1e9).round() as u64;
+    let t = &f.torque;
+    let effort = [t[0], t[1], 0.0, t[2], t[3], 0.0];
+    put(
+        0,
+        ns,
+        cdr.joint_state(ns, &topic::JOINT_NAMES, &f.q, &f.qd, &effort),
+    )?;
+    let names = [
+        topic::JOINT_NAMES[0],
+        topic::JOINT_NAMES[1],
+        topic::JOINT_NAMES[3],
+        topic::JOINT_NAMES[4],
+    ];
+    put(
+        1,
+        ns,
+        cdr.joint_state(ns, &names, &[], &[], &r.control.torque),
+    )?;
+    put(2, ns, cdr.multi_array(&f.fsr[..4]))?;
+    put(3, ns, cdr.multi_array(&f.fsr[4..]))?;
+    for c in 0..4 {
+        put(4 + c, ns, cdr.wrench(ns, &f.wrench[c]))?;
+    }
+    put(8, ns, cdr.multi_array(&[r.phase, r.phase_hat]))?;
+    let state = [
+        r.control.weight,
+        f64::from(r.control.refused),
+        f64::from(r.control.saturated),
+        f64::from(f.status),
+        r.host_time,
+        f.time,
+        f.seq as f64,
+        f64::from(u8::from(r.mode == crate::device::Mode::Torque)),
+        f64::from(u8::from(r.fresh)),
+        r.late,
+        r.compute,
+    ];
+    put(9, ns, cdr.multi_array(&state))
 }
 
 fn mcap_err(path: &Path, e: mcap::McapError) -> Error {
@@ -141,41 +222,22 @@ impl McapRecorder {
         })
     }
 
-    fn channels(w: &mut mcap::Writer<BufWriter<File>>) -> mcap::McapResult<Channels> {
-        let js = w.add_schema(
-            "sensor_msgs/msg/JointState",
-            "ros2msg",
-            cdr::JOINT_STATE.as_bytes(),
-        )?;
-        let ma = w.add_schema(
-            "std_msgs/msg/Float64MultiArray",
-            "ros2msg",
-            cdr::MULTI_ARRAY.as_bytes(),
-        )?;
-        let wr = w.add_schema(
-            "geometry_msgs/msg/WrenchStamped",
-            "ros2msg",
-            cdr::WRENCH_STAMPED.as_bytes(),
-        )?;
+    fn channels(w: &mut mcap::Writer<BufWriter<File>>) -> mcap::McapResult<[u16; TOPICS]> {
+        let mut schemas: BTreeMap<&str, u16> = BTreeMap::new();
+        let mut ids = [0u16; TOPICS];
         let md = BTreeMap::new();
-        let mut ch = |schema, topic: &str| w.add_channel(schema, topic, "cdr", &md);
-        let joints = ch(js, topic::JOINT_STATES)?;
-        let command = ch(js, topic::TORQUE_COMMAND)?;
-        let insoles = [ch(ma, topic::INSOLE_LEFT)?, ch(ma, topic::INSOLE_RIGHT)?];
-        let mut cuffs = [0u16; 4];
-        for (c, name) in cuffs.iter_mut().zip(CUFFS) {
-            *c = ch(wr, &format!("{}{name}", topic::CUFF_PREFIX))?;
+        for (i, t) in session_topics().iter().enumerate() {
+            let schema = match schemas.get(t.schema_name) {
+                Some(&id) => id,
+                None => {
+                    let id = w.add_schema(t.schema_name, "ros2msg", t.schema.as_bytes())?;
+                    schemas.insert(t.schema_name, id);
+                    id
+                }
+            };
+            ids[i] = w.add_channel(schema, &t.topic, "cdr", &md)?;
         }
-        let phase = ch(ma, topic::PHASE)?;
-        let state = ch(ma, topic::CONTROLLER_STATE)?;
-        Ok(Channels {
-            joints,
-            command,
-            insoles,
-            cuffs,
-            phase,
-            state,
-        })
+        Ok(ids)
     }
 
     /// Ends the recording: drains the queue, finishes the MCAP file and
@@ -232,7 +294,7 @@ impl Recorder for McapRecorder {
 
 fn write_loop(
     mut w: mcap::Writer<BufWriter<File>>,
-    ch: Channels,
+    ch: [u16; TOPICS],
     rx: Receiver<TickRecord>,
     path: &Path,
     live: bool,
@@ -240,18 +302,6 @@ fn write_loop(
     let mut cdr = cdr::Cdr::default();
     let (mut ticks, mut messages) = (0u64, 0u64);
     let mut seq = 0u32;
-    let mut put = |w: &mut mcap::Writer<BufWriter<File>>, channel: u16, ns: u64, data: &[u8]| {
-        seq = seq.wrapping_add(1);
-        w.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: channel,
-                sequence: seq,
-                log_time: ns,
-                publish_time: ns,
-            },
-            data,
-        )
-    };
     let mut flushed = std::time::Instant::now();
     for r in rx {
         // A live session writes slowly: end the chunk twice a second, so that
@@ -261,59 +311,21 @@ fn write_loop(
             w.flush().map_err(|e| mcap_err(path, e))?;
             flushed = std::time::Instant::now();
         }
-        let f = &r.frame;
-        let ns = (f.time.max(0.0) * 1e9).round() as u64;
-        let t = &f.torque;
-        let effort = [t[0], t[1], 0.0, t[2], t[3], 0.0];
-        let e = |e| mcap_err(path, e);
-        put(
-            &mut w,
-            ch.joints,
-            ns,
-            cdr.joint_state(ns, &topic::JOINT_NAMES, &f.q, &f.qd, &effort),
-        )
-        .map_err(e)?;
-        let names = [
-            topic::JOINT_NAMES[0],
-            topic::JOINT_NAMES[1],
-            topic::JOINT_NAMES[3],
-            topic::JOINT_NAMES[4],
-        ];
-        put(
-            &mut w,
-            ch.command,
-            ns,
-            cdr.joint_state(ns, &names, &[], &[], &r.control.torque),
-        )
-        .map_err(e)?;
-        put(&mut w, ch.insoles[0], ns, cdr.multi_array(&f.fsr[..4])).map_err(e)?;
-        put(&mut w, ch.insoles[1], ns, cdr.multi_array(&f.fsr[4..])).map_err(e)?;
-        for c in 0..4 {
-            put(&mut w, ch.cuffs[c], ns, cdr.wrench(ns, &f.wrench[c])).map_err(e)?;
-        }
-        put(
-            &mut w,
-            ch.phase,
-            ns,
-            cdr.multi_array(&[r.phase, r.phase_hat]),
-        )
-        .map_err(e)?;
-        let state = [
-            r.control.weight,
-            f64::from(r.control.refused),
-            f64::from(r.control.saturated),
-            f64::from(f.status),
-            r.host_time,
-            f.time,
-            f.seq as f64,
-            f64::from(u8::from(r.mode == crate::device::Mode::Torque)),
-            f64::from(u8::from(r.fresh)),
-            r.late,
-            r.compute,
-        ];
-        put(&mut w, ch.state, ns, cdr.multi_array(&state)).map_err(e)?;
+        encode_tick(&mut cdr, &r, |i, ns, data| {
+            seq = seq.wrapping_add(1);
+            w.write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id: ch[i],
+                    sequence: seq,
+                    log_time: ns,
+                    publish_time: ns,
+                },
+                data,
+            )
+        })
+        .map_err(|e| mcap_err(path, e))?;
         ticks += 1;
-        messages += 10;
+        messages += TOPICS as u64;
     }
     w.finish().map_err(|e| mcap_err(path, e))?;
     // Surface write errors the buffered writer would swallow when dropped.

@@ -352,7 +352,9 @@ fn a_live_session_survives_ctrl_c_and_a_kill() {
         .path()
         .join("subject_03_cond_03_run_01_session.mcap.partial");
     let mut child = spawn_live(&session);
-    wait_for_bytes(&partial, 40_000);
+    // About 1.5 s of chunks (a chunk per half second, about 33 kB each), so
+    // that what is kept is longer than ingestion's shortest segment (1 s).
+    wait_for_bytes(&partial, 100_000);
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(!session.exists() && partial.is_file());
@@ -368,7 +370,9 @@ fn a_live_session_survives_ctrl_c_and_a_kill() {
         .unwrap();
     assert!(
         ing.status.success(),
-        "{}",
+        "{}: {}{}",
+        ing.status,
+        String::from_utf8_lossy(&ing.stdout),
         String::from_utf8_lossy(&ing.stderr)
     );
     let angles =
