@@ -307,6 +307,9 @@ enum Command {
         /// No live panel on the terminal (it shows when stderr is one).
         #[arg(long)]
         no_panel: bool,
+        /// Stream the session to Foxglove (WebSocket) at HOST:PORT, e.g. 127.0.0.1:8765.
+        #[arg(long)]
+        foxglove: Option<std::net::SocketAddr>,
     },
 }
 
@@ -852,6 +855,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             duration,
             scores,
             no_panel,
+            foxglove,
         } => {
             use exobench::control::ControllerKind;
             use exobench::driver::live::{DriveOptions, Source};
@@ -896,6 +900,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 duration,
                 scores,
                 panel: !no_panel && std::io::stderr().is_terminal(),
+                foxglove,
             })
         }
         Command::Check {

@@ -218,6 +218,8 @@ pub mod topic {
     /// number, mode (1 torque, 0 off), 1 if the frame was new at the tick,
     /// how late the tick started s, the tick's work s].
     pub const CONTROLLER_STATE: &str = "/exo/controller_state";
+    /// JSON, live stream only: the live scores and the controller's state.
+    pub const LIVE_SCORES: &str = "/exo/live_scores";
     /// Joint names in `/joint_states`.
     pub const JOINT_NAMES: [&str; 6] = ["l_hip", "l_knee", "l_ankle", "r_hip", "r_knee", "r_ankle"];
 }

@@ -26,6 +26,7 @@ use crate::pi::definition::embedded_definitions;
 use crate::pi::live::{write_values, LiveScorer, LiveView};
 use crate::pi::PiValue;
 use crate::protocol::SpeedProfile;
+use crate::record::foxglove::FoxgloveStream;
 use crate::record::{Backpressure, McapRecorder, RecordingSummary};
 use crate::sim::device::SimDevice;
 use crate::testbed::{SimTestbed, Testbed};
@@ -73,6 +74,9 @@ pub struct DriveOptions {
     pub scores: Option<PathBuf>,
     /// Show a one-line live panel on the terminal (stderr).
     pub panel: bool,
+    /// Stream the session to Foxglove over WebSocket at this address (port
+    /// 0 picks one; the address is written to stderr as `foxglove: ws://…`).
+    pub foxglove: Option<SocketAddr>,
 }
 
 /// What a session did.
@@ -201,7 +205,15 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         },
     )?;
     let panel = opts.panel.then(|| Panel::start(scorer.view_handle()));
-    let mut rec = (rec, scorer);
+    let stream = match opts.foxglove {
+        Some(a) => {
+            let s = FoxgloveStream::start(a, 1.0 / period, Some(scorer.view_handle()))?;
+            eprintln!("foxglove: ws://{}", s.addr());
+            Some(s)
+        }
+        None => None,
+    };
+    let mut rec = ((rec, scorer), stream);
     let source: Box<dyn PhaseSource> = match &model {
         Some(m) => Box::new(ModelPhaseSource(ModelFile::read(m)?.model)),
         None => Box::new(InsolePhaseSource(detector(&testbed))),
@@ -281,7 +293,10 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     };
     // Zero torque went out already (ok or not); now finish the recording,
     // and report the session's error before the recording's.
-    let (rec, scorer) = rec;
+    let ((rec, scorer), stream) = rec;
+    if let Some(s) = stream {
+        s.stop();
+    }
     let recording = rec.finish();
     let unscored = scorer.dropped();
     let scores = scorer.finish();

@@ -56,6 +56,15 @@ impl<A: Recorder, B: Recorder> Recorder for (A, B) {
     }
 }
 
+/// A recorder that may be absent (an optional live stream).
+impl<R: Recorder> Recorder for Option<R> {
+    fn record(&mut self, r: &TickRecord) {
+        if let Some(x) = self {
+            x.record(r);
+        }
+    }
+}
+
 /// A recorder into a preallocated buffer: records beyond its capacity are
 /// counted, not stored, so recording never allocates.
 #[derive(Debug, Default)]

@@ -30,6 +30,7 @@
 //! instead, as virtual time can.
 
 pub mod cdr;
+pub mod foxglove;
 
 use std::collections::BTreeMap;
 use std::fs::File;

@@ -12,6 +12,7 @@ mod info;
 mod ingest;
 mod ingest_tables;
 mod link;
+mod live_view;
 mod naming;
 mod online;
 mod pi_definitions;

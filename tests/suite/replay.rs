@@ -35,6 +35,7 @@ fn options(source: Source, controller: Option<ControllerKind>, record: &Path) ->
         duration: None,
         scores: None,
         panel: false,
+        foxglove: None,
     }
 }
 

@@ -1,0 +1,190 @@
+//! The live view of a session in Foxglove: the recording's topics, with the
+//! same ROS 2 types and CDR bytes, streamed over the Foxglove WebSocket
+//! protocol while the session runs, plus `/exo/live_scores` (JSON): the live
+//! indicators and the controller's state. Open
+//! `ws://<host>:<port>` in Foxglove and the panels made for a recording work
+//! on the live session.
+//!
+//! Like the recorder, the tick hands a `Copy` record to a bounded queue
+//! (dropped and counted when full); a thread encodes and logs. Frames are
+//! thinned to at most 100 per second, enough for a display.
+
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+
+use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
+
+use crate::driver::{Recorder, TickRecord};
+use crate::error::{Error, Result};
+use crate::names::{pi as pin, topic};
+use crate::pi::live::LiveView;
+use crate::record::{cdr::Cdr, encode_tick, session_topics, TOPICS};
+
+/// The live stream of a session.
+pub struct FoxgloveStream {
+    tx: Option<SyncSender<TickRecord>>,
+    dropped: Arc<AtomicU64>,
+    handle: Option<JoinHandle<()>>,
+    server: Option<foxglove::WebSocketServerHandle>,
+    addr: SocketAddr,
+    /// The server and the channels hold it weakly: it lives as long as the stream.
+    _ctx: Arc<Context>,
+}
+
+fn link(addr: SocketAddr, e: impl std::fmt::Display) -> Error {
+    Error::Link {
+        endpoint: format!("foxglove ws://{addr}"),
+        source: std::io::Error::other(e.to_string()),
+    }
+}
+
+const LIVE_SCHEMA: &str = r#"{"type":"object","properties":{"time":{"type":"number"},"ticks":{"type":"integer"},"window_accuracy":{"type":["number","null"]},"window_rmse":{"type":["number","null"]},"cumulative_accuracy":{"type":["number","null"]},"cumulative_rmse":{"type":["number","null"]},"cuff_force_rms":{"type":["number","null"]},"transition_peak_rate":{"type":["number","null"]},"phase":{"type":"number"},"phase_estimate":{"type":"number"},"lgf_weight":{"type":"number"},"torque_on":{"type":"boolean"},"unscored":{"type":"integer"}}}"#;
+
+impl FoxgloveStream {
+    /// Serves the stream on `addr` (port 0 picks one) for a session ticking
+    /// at `rate_hz`; `view` adds the live scores.
+    pub fn start(
+        addr: SocketAddr,
+        rate_hz: f64,
+        view: Option<Arc<Mutex<LiveView>>>,
+    ) -> Result<Self> {
+        // A context of its own: two sessions in one process do not mix.
+        let ctx = Context::new();
+        let server = WebSocketServer::new()
+            .name("exobench")
+            .context(&ctx)
+            .bind(addr.ip().to_string(), addr.port())
+            .start_blocking()
+            .map_err(|e| link(addr, e))?;
+        let bound = SocketAddr::new(addr.ip(), server.port());
+        let mut channels: Vec<Arc<RawChannel>> = Vec::with_capacity(TOPICS + 1);
+        for t in session_topics() {
+            channels.push(
+                ChannelBuilder::new(&t.topic)
+                    .context(&ctx)
+                    .message_encoding("cdr")
+                    .schema(Schema::new(t.schema_name, "ros2msg", t.schema.as_bytes()))
+                    .build_raw()
+                    .map_err(|e| link(bound, e))?,
+            );
+        }
+        let scores = ChannelBuilder::new(topic::LIVE_SCORES)
+            .context(&ctx)
+            .message_encoding("json")
+            .schema(Schema::new(
+                "exobench.LiveScores",
+                "jsonschema",
+                LIVE_SCHEMA.as_bytes(),
+            ))
+            .build_raw()
+            .map_err(|e| link(bound, e))?;
+        let (tx, rx) = sync_channel::<TickRecord>(4096);
+        let dropped = Arc::new(AtomicU64::new(0));
+        let every = (rate_hz / 100.0).round().max(1.0) as u64;
+        let handle = std::thread::Builder::new()
+            .name("exobench-foxglove".into())
+            .spawn(move || stream_loop(rx, channels, scores, view, every))
+            .map_err(|e| link(bound, e))?;
+        Ok(FoxgloveStream {
+            tx: Some(tx),
+            dropped,
+            handle: Some(handle),
+            server: Some(server),
+            addr: bound,
+            _ctx: ctx,
+        })
+    }
+
+    /// The address served.
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// Records the queue dropped.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// Streams what is queued, then closes the server.
+    pub fn stop(mut self) {
+        self.close();
+    }
+
+    fn close(&mut self) {
+        self.tx.take();
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+        if let Some(s) = self.server.take() {
+            let _ = s.stop();
+        }
+    }
+}
+
+impl Drop for FoxgloveStream {
+    fn drop(&mut self) {
+        self.close();
+    }
+}
+
+impl Recorder for FoxgloveStream {
+    fn record(&mut self, r: &TickRecord) {
+        let Some(tx) = &self.tx else { return };
+        if let Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) = tx.try_send(*r) {
+            self.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+fn stream_loop(
+    rx: Receiver<TickRecord>,
+    channels: Vec<Arc<RawChannel>>,
+    scores: Arc<RawChannel>,
+    view: Option<Arc<Mutex<LiveView>>>,
+    every: u64,
+) {
+    let mut cdr = Cdr::default();
+    let mut n = 0u64;
+    let mut next_scores = f64::NEG_INFINITY;
+    for r in rx {
+        n += 1;
+        if (n - 1) % every != 0 {
+            continue;
+        }
+        let _ = encode_tick(&mut cdr, &r, |i, ns, data| {
+            channels[i].log_with_meta(data, PartialMetadata::with_log_time(ns));
+            Ok::<(), ()>(())
+        });
+        if r.frame.time < next_scores {
+            continue;
+        }
+        next_scores = r.frame.time + 0.5;
+        let Some(v) = view.as_ref().and_then(|v| v.lock().ok().map(|g| g.clone())) else {
+            continue;
+        };
+        let p = v.phase_scores().unwrap_or([f64::NAN; 4]);
+        let msg = serde_json::json!({
+            "time": r.frame.time,
+            "ticks": v.ticks,
+            "window_accuracy": p[0],
+            "window_rmse": p[1],
+            "cumulative_accuracy": p[2],
+            "cumulative_rmse": p[3],
+            "cuff_force_rms": v.column_mean(pin::INTERACTION_FORCE, "rms"),
+            "transition_peak_rate": v.column_mean(pin::TRANSITION_TORQUE_JERK, "transition_peak_rate"),
+            "phase": r.phase,
+            "phase_estimate": r.phase_hat,
+            "lgf_weight": r.control.weight,
+            "torque_on": r.mode == crate::device::Mode::Torque,
+            "unscored": v.dropped,
+        });
+        let ns = (r.frame.time.max(0.0) * 1e9).round() as u64;
+        scores.log_with_meta(
+            msg.to_string().as_bytes(),
+            PartialMetadata::with_log_time(ns),
+        );
+    }
+}
