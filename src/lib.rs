@@ -14,14 +14,14 @@
 //!
 //! | stage | read first | status |
 //! |---|---|---|
-//! | device | [`device`] (`src/device/mod.rs`): the [`device::Device`] trait and clocks; the simulated device is [`sim::device`], its subject [`sim::walker`] | simulated device built; UDP and replay: issue 7 |
-//! | driver | [`driver`] (`src/driver/mod.rs`), with [`control`] (FSM, sFSM, Blend) and [`model::exo`] (LGF/RGF compensation) | built |
-//! | raw log | [`record`] (`src/record/mod.rs`): MCAP with ROS 2 messages | built |
+//! | device | [`device`] (`src/device/mod.rs`): the [`device::Device`] trait and clocks; then [`device::udp`] and [`device::wire`] (the real device), [`device::replay`] (a recording); the simulated device is [`sim::device`], its subject [`sim::walker`] | built; device-side estimator for pushed weights: issue 7 |
+//! | driver | [`driver`] (`src/driver/mod.rs`), with [`control`] (FSM, sFSM, Blend) and [`model::exo`] (LGF/RGF compensation); a whole live session (`exobench drive`) is [`driver::live`] | built |
+//! | raw log | [`record`] (`src/record/mod.rs`): MCAP with ROS 2 messages; the same topics live to Foxglove in [`record::foxglove`] | built |
 //! | ingest | [`ingest`] (`src/ingest/mod.rs`): MCAP recordings (then [`ingest::mcap_source`], [`ingest::stream`]) and tables (CSV exports, OpenSim, C3D, other labs' EUROBENCH files) to standardized trials | built |
 //! | standardized files | [`format`](mod@format) (`src/format/mod.rs`), then [`format::naming`], [`format::table`], [`format::trial`], [`format::events`]; φ from insoles in [`phase`] | built |
-//! | phase estimation | [`estimate`] (`src/estimate/mod.rs`): the shared estimator shape, then [`estimate::net`] (MLP + Levenberg–Marquardt), [`estimate::cv`], [`estimate::data`], [`estimate::file`] | linear, MLP, classifier, CV, model files; online training: issue 5 |
-//! | score | [`pi`] (`src/pi/mod.rs`): the [`pi::Indicator`] trait, then [`pi::sample`] (a trial's steps), [`pi::phase`], [`pi::torque`], [`pi::force`], [`pi::gait`]; [`pi::definition`] builds them from `pi_definitions/` | gait PIs and trial PIs; the engine and reports: issue 6 |
-//! | outputs | [`pi::file`] (EUROBENCH PI YAML), [`pi::engine`] (scoring runs into PI files and a table), [`report`] (figures); [`reproduce`] composes every stage | PI files, tables, report with figures |
+//! | phase estimation | [`estimate`] (`src/estimate/mod.rs`): the shared estimator shape, then [`estimate::net`] (MLP + Levenberg–Marquardt), [`estimate::cv`], [`estimate::data`], [`estimate::file`], [`estimate::online`] | built |
+//! | score | [`pi`] (`src/pi/mod.rs`): the [`pi::Indicator`] trait, then [`pi::sample`] (a trial's steps), [`pi::phase`], [`pi::torque`], [`pi::force`], [`pi::gait`]; [`pi::definition`] builds them from `pi_definitions/`; [`pi::live`] runs them during a session | built |
+//! | outputs | [`pi::file`] (EUROBENCH PI YAML), [`pi::engine`] (scoring runs into PI files and a table), [`pi::aggregate`] (polars tables), [`report`] (figures); [`reproduce`] composes every stage | built; facility batch scoring: issue 8 |
 //! | checking a submission | [`check`] | built |
 //!
 //! Data as files: [`testbed`] (`testbeds/*.yaml`), [`protocol`]

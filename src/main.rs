@@ -259,6 +259,10 @@ enum Command {
         /// Stop after this many seconds (default: an hour of walking).
         #[arg(long)]
         duration: Option<f64>,
+        /// Run this controller on the device itself, with the network the
+        /// host pushes (commands in onboard mode; `drive --onboard`).
+        #[arg(long, value_enum)]
+        onboard: Option<ControllerArg>,
     },
     /// Drive a device with a controller in the loop and record the session
     /// (MCAP): the real device or `device-sim` over UDP, the simulated
@@ -282,8 +286,9 @@ enum Command {
         /// With `--sim`: treadmill speed, km/h.
         #[arg(long, default_value_t = 2.0)]
         speed_kmh: f64,
-        /// Replay a recorded session (its frames through the estimator and
-        /// controller, the commands compared with the recorded ones).
+        /// Replay a recorded session, or a standardized trial (its prefix or
+        /// one of its files): its frames through the estimator and
+        /// controller, the commands compared with the recorded ones.
         #[arg(long)]
         replay: Option<PathBuf>,
         /// The device testbed.
@@ -310,6 +315,14 @@ enum Command {
         /// Stream the session to Foxglove (WebSocket) at HOST:PORT, e.g. 127.0.0.1:8765.
         #[arg(long)]
         foxglove: Option<std::net::SocketAddr>,
+        /// φ̂ from the online trainer, retrained every 20 s beside the tick
+        /// (starting from --model when it is an MLP).
+        #[arg(long)]
+        online: bool,
+        /// The device runs the estimator and controller itself; the host
+        /// pushes the network's weights (`device-sim --onboard`).
+        #[arg(long)]
+        onboard: bool,
     },
 }
 
@@ -324,6 +337,17 @@ enum ControllerArg {
     Sfsm,
     /// Continuous blend from φ̂.
     Blend,
+}
+
+/// The library's controller kind.
+fn controller_kind(c: ControllerArg) -> exobench::control::ControllerKind {
+    use exobench::control::ControllerKind;
+    match c {
+        ControllerArg::None => ControllerKind::None,
+        ControllerArg::Fsm => ControllerKind::Fsm,
+        ControllerArg::Sfsm => ControllerKind::Sfsm,
+        ControllerArg::Blend => ControllerKind::Blend,
+    }
 }
 
 /// `exobench drive`: one session through [`exobench::driver::live::drive`];
@@ -402,8 +426,8 @@ fn drive(opts: &exobench::driver::live::DriveOptions) -> anyhow::Result<ExitCode
                 c.compared
             ),
             Some(d) => eprintln!(
-                "replay: {} of {} commands differ from the recording (largest {:.6} N.m); first at {d}",
-                c.differing, c.compared, c.max_abs_nm
+                "replay: {} of {} commands differ from the recording (RMS {:.6} N.m, largest {:.6} N.m); first at {d}",
+                c.differing, c.compared, c.rms_nm(), c.max_abs_nm
             ),
         }
     }
@@ -800,6 +824,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             subject,
             speed_kmh,
             duration,
+            onboard,
         } => {
             use exobench::device::udp::DeviceServer;
             use exobench::protocol::SpeedProfile;
@@ -833,10 +858,27 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             std::io::stdout().flush()?;
             let stop = std::sync::atomic::AtomicBool::new(false);
             let watchdog = f64::from(device_testbed.network.watchdog_ms) / 1000.0;
-            let c = server.run(&mut dev, dt, duration, watchdog, &stop)?;
+            let mut own = onboard.map(|k| {
+                use exobench::control::{Controller, ControllerParams};
+                exobench::device::onboard::Onboard::new(
+                    Controller::new(ControllerParams::of(controller_kind(k)), &device_testbed),
+                    exobench::phase::InsolePhase::new(
+                        device_testbed.insoles.contact_on_n,
+                        device_testbed.insoles.contact_off_n,
+                    ),
+                    dt,
+                )
+            });
+            let c = server.run_with(&mut dev, dt, duration, watchdog, &stop, own.as_mut())?;
             eprintln!(
-                "device-sim: {} frames sent, {} commands, {} dropped, {} ticks without commands",
-                c.frames, c.commands, c.dropped, c.watchdog_ticks
+                "device-sim: {} frames sent, {} commands, {} dropped, {} ticks without commands; \
+                 {} weight updates taken, {} refused",
+                c.frames,
+                c.commands,
+                c.dropped,
+                c.watchdog_ticks,
+                c.weight_updates,
+                c.weights_refused
             );
             Ok(ExitCode::SUCCESS)
         }
@@ -856,8 +898,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             scores,
             no_panel,
             foxglove,
+            online,
+            onboard,
         } => {
-            use exobench::control::ControllerKind;
             use exobench::driver::live::{DriveOptions, Source};
             use std::io::IsTerminal;
             let source = if sim {
@@ -885,12 +928,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                         .with_context(|| format!("--device {spec}: not an address"))?,
                 )
             };
-            let controller = controller.map(|c| match c {
-                ControllerArg::None => ControllerKind::None,
-                ControllerArg::Fsm => ControllerKind::Fsm,
-                ControllerArg::Sfsm => ControllerKind::Sfsm,
-                ControllerArg::Blend => ControllerKind::Blend,
-            });
+            let controller = controller.map(controller_kind);
             drive(&DriveOptions {
                 source,
                 testbed,
@@ -901,6 +939,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 scores,
                 panel: !no_panel && std::io::stderr().is_terminal(),
                 foxglove,
+                online,
+                onboard,
             })
         }
         Command::Check {

@@ -215,7 +215,7 @@ pub mod topic {
     pub const PHASE: &str = "/exo/phase";
     /// `std_msgs/Float64MultiArray`: [LGF weight, refused mask, saturated
     /// mask, device status, host time s, device time s, frame sequence
-    /// number, mode (1 torque, 0 off), 1 if the frame was new at the tick,
+    /// number, mode (0 off, 1 torque, 2 onboard), 1 if the frame was new at the tick,
     /// how late the tick started s, the tick's work s].
     pub const CONTROLLER_STATE: &str = "/exo/controller_state";
     /// JSON, live stream only: the live scores and the controller's state.

@@ -138,11 +138,21 @@ impl ControllerParams {
 pub trait PhaseSource {
     /// φ̂ for this frame, in [−1, 1].
     fn estimate(&mut self, frame: &SensorFrame) -> f64;
+    /// The estimator's network as a plain one on raw values, with a version
+    /// that changes when the network does, for a device that runs the
+    /// estimator itself; `None` when the estimate is not a network.
+    /// Allocates: call it between ticks, not in one.
+    fn network(&self) -> Option<(u64, crate::estimate::net::Net)> {
+        None
+    }
 }
 
 impl<P: PhaseSource + ?Sized> PhaseSource for Box<P> {
     fn estimate(&mut self, frame: &SensorFrame) -> f64 {
         (**self).estimate(frame)
+    }
+    fn network(&self) -> Option<(u64, crate::estimate::net::Net)> {
+        (**self).network()
     }
 }
 

@@ -10,6 +10,7 @@
 
 use crate::error::Result;
 
+pub mod onboard;
 pub mod replay;
 pub mod udp;
 pub mod wire;
@@ -52,6 +53,30 @@ pub enum Mode {
     Off,
     /// Torque control.
     Torque,
+    /// Torque from the device's own controller and estimator
+    /// ([`onboard::Onboard`]), fed network weights by the host: the
+    /// command's torques are ignored.
+    Onboard,
+}
+
+impl Mode {
+    /// As recorded and sent: 0 off, 1 torque, 2 onboard.
+    pub fn code(self) -> u8 {
+        match self {
+            Mode::Off => 0,
+            Mode::Torque => 1,
+            Mode::Onboard => 2,
+        }
+    }
+
+    /// From [`Mode::code`]; anything else is off.
+    pub fn from_code(c: u8) -> Mode {
+        match c {
+            1 => Mode::Torque,
+            2 => Mode::Onboard,
+            _ => Mode::Off,
+        }
+    }
 }
 
 /// One command to the device.

@@ -3,6 +3,9 @@
 //! that the loop is deterministic), and every command written is compared
 //! with the one recorded at that tick.
 //!
+//! A standardized trial replays too ([`ReplayDevice::from_trial`]), with
+//! its commands compared within a tolerance rather than bit for bit.
+//!
 //! The recording is one of exobench's own sessions ([`crate::record`]): one
 //! message per topic per tick, `/joint_states` first. The frames come back
 //! bit for bit, as CDR stores the f64 values themselves; the device time,
@@ -48,7 +51,7 @@ pub struct Difference {
     pub tick: u64,
     /// Actuated joint (0 l_hip, 1 l_knee, 2 r_hip, 3 r_knee); `None` for the mode.
     pub joint: Option<usize>,
-    /// Recorded torque, N.m (for the mode: 1 torque, 0 off).
+    /// Recorded torque, N.m (for the mode: its [`Mode::code`]).
     pub recorded: f64,
     /// Replayed torque, N.m.
     pub replayed: f64,
@@ -77,10 +80,10 @@ impl std::fmt::Display for Difference {
 }
 
 fn mode_name(v: f64) -> &'static str {
-    if v == 1.0 {
-        "torque"
-    } else {
-        "off"
+    match Mode::from_code(v as u8) {
+        Mode::Torque => "torque",
+        Mode::Onboard => "onboard",
+        Mode::Off => "off",
     }
 }
 
@@ -95,6 +98,10 @@ pub struct Comparison {
     pub first: Option<Difference>,
     /// Largest absolute torque difference, N.m.
     pub max_abs_nm: f64,
+    /// Sum of squared torque differences over compared joints and ticks.
+    pub sum_sq_nm2: f64,
+    /// Joint values compared.
+    pub values: u64,
 }
 
 impl Comparison {
@@ -103,11 +110,25 @@ impl Comparison {
         self.differing == 0
     }
 
+    /// Root mean square of the torque differences, N.m.
+    pub fn rms_nm(&self) -> f64 {
+        if self.values == 0 {
+            return 0.0;
+        }
+        (self.sum_sq_nm2 / self.values as f64).sqrt()
+    }
+
     fn compare(&mut self, tick: u64, recorded: &RecordedTick, cmd: &Command) {
         self.compared += 1;
         let mut first: Option<Difference> = None;
         for j in 0..ACTUATED {
             let (a, b) = (recorded.command[j], cmd.torque[j]);
+            // A standardized trial without commanded torques has nothing to compare.
+            if a.is_nan() {
+                continue;
+            }
+            self.values += 1;
+            self.sum_sq_nm2 += (a - b) * (a - b);
             if a.to_bits() != b.to_bits() {
                 self.max_abs_nm = self.max_abs_nm.max((a - b).abs());
                 first.get_or_insert(Difference {
@@ -120,7 +141,7 @@ impl Comparison {
         }
         if let Some(m) = recorded.mode {
             if m != cmd.mode {
-                let v = |m: Mode| f64::from(u8::from(m == Mode::Torque));
+                let v = |m: Mode| f64::from(m.code());
                 first.get_or_insert(Difference {
                     tick,
                     joint: None,
@@ -424,7 +445,7 @@ impl ReplayDevice {
                                 extended = true;
                                 t.frame.time = d[5];
                                 t.frame.seq = d[6] as u64;
-                                t.mode = Some(if d[7] == 1.0 { Mode::Torque } else { Mode::Off });
+                                t.mode = Some(Mode::from_code(d[7] as u8));
                                 t.fresh = d[8] == 1.0;
                             }
                         }
@@ -475,6 +496,145 @@ impl ReplayDevice {
             path: path.to_path_buf(),
             ticks,
             metadata,
+            next: 0,
+            current: None,
+            comparison: Comparison::default(),
+        })
+    }
+
+    /// A recording (`.mcap`, `.mcap.partial`) or a standardized trial
+    /// (its prefix `…/subject_XX_cond_YY_run_ZZ`, or one of its files).
+    pub fn open_any(path: &Path) -> Result<Self> {
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        if name.ends_with(".mcap") || name.ends_with(".mcap.partial") {
+            return Self::open(path);
+        }
+        // `…_run_01_jointAngles.csv` → `…_run_01`; wrench files carry their cuff.
+        let prefix = match name.strip_suffix(".csv") {
+            Some(stem) => {
+                let head = CUFFS
+                    .iter()
+                    .find_map(|c| stem.strip_suffix(&format!("_wrench_{c}")))
+                    .or_else(|| stem.rsplit_once('_').map(|(h, _)| h))
+                    .unwrap_or(stem);
+                path.with_file_name(head)
+            }
+            None => path.to_path_buf(),
+        };
+        Self::from_trial(&prefix)
+    }
+
+    /// A standardized trial as a device: its frames on the trial's grid
+    /// (angles from `jointAngles.csv`, deg → rad; velocities by central
+    /// differences, as the files hold none; FSRs from `insoles.csv`;
+    /// measured and commanded torques from `jointTorques.csv` and cuff
+    /// wrenches from `wrench_<cuff>.csv` where present). Every tick is a
+    /// new frame. The commands are compared with the `_cmd` columns; the
+    /// comparison cannot be bit for bit (the files are interpolated onto
+    /// the grid and rounded), see [`Comparison::rms_nm`].
+    pub fn from_trial(prefix: &Path) -> Result<Self> {
+        use crate::format::trial::{read_standard, FileKind};
+        use crate::format::Tolerance;
+        use crate::names;
+        let file = |kind: &FileKind| {
+            PathBuf::from(format!("{}_{}.csv", prefix.display(), kind.type_name()))
+        };
+        let tol = Tolerance::default();
+        let angles_path = file(&FileKind::JointAngles);
+        let angles = read_standard(&angles_path, FileKind::JointAngles, tol)?;
+        let time = angles.table.time.clone();
+        let n = time.len();
+        let mut ticks: Vec<RecordedTick> = (0..n)
+            .map(|i| RecordedTick {
+                frame: SensorFrame {
+                    seq: i as u64,
+                    time: time[i],
+                    ..SensorFrame::default()
+                },
+                fresh: true,
+                command: [f64::NAN; ACTUATED],
+                mode: None,
+                host_time: time[i] - time[0],
+            })
+            .collect();
+        for (j, c) in names::JOINT_ANGLE_COLUMNS.iter().enumerate() {
+            let v = angles.table.column(c).unwrap_or_default();
+            for (t, x) in ticks.iter_mut().zip(v) {
+                t.frame.q[j] = x.to_radians();
+            }
+        }
+        for i in 0..n {
+            let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+            let dt = time[b] - time[a];
+            for j in 0..6 {
+                ticks[i].frame.qd[j] = if dt > 0.0 {
+                    (ticks[b].frame.q[j] - ticks[a].frame.q[j]) / dt
+                } else {
+                    0.0
+                };
+            }
+        }
+        let aligned = |kind: FileKind| -> Result<Option<crate::format::trial::StandardFile>> {
+            let p = file(&kind);
+            if !p.exists() {
+                return Ok(None);
+            }
+            let f = read_standard(&p, kind, tol)?;
+            crate::pi::sample::same_time(&p, &time, &f.table.time)?;
+            Ok(Some(f))
+        };
+        let insoles_path = file(&FileKind::Insoles);
+        let insoles = aligned(FileKind::Insoles)?.ok_or_else(|| {
+            Error::in_field(
+                &insoles_path,
+                "",
+                "a replay needs the insoles (the driver's φ comes from them)",
+            )
+        })?;
+        for (k, c) in names::INSOLE_COLUMNS.iter().enumerate() {
+            let v = insoles.table.column(c).unwrap_or_default();
+            for (t, x) in ticks.iter_mut().zip(v) {
+                t.frame.fsr[k] = *x;
+            }
+        }
+        if let Some(f) = aligned(FileKind::JointTorques)? {
+            for (k, c) in names::JOINT_TORQUE_COLUMNS.iter().enumerate() {
+                if let Some(v) = f.table.column(c) {
+                    for (t, x) in ticks.iter_mut().zip(v) {
+                        if k < ACTUATED {
+                            t.frame.torque[k] = *x;
+                        } else {
+                            t.command[k - ACTUATED] = *x;
+                        }
+                    }
+                }
+            }
+        }
+        for (c, cuff) in CUFFS.iter().enumerate() {
+            if let Some(f) = aligned(FileKind::Wrench((*cuff).to_owned()))? {
+                for (k, col) in names::WRENCH_COLUMNS.iter().enumerate() {
+                    if let Some(v) = f.table.column(col) {
+                        for (t, x) in ticks.iter_mut().zip(v) {
+                            t.frame.wrench[c][k] = *x;
+                        }
+                    }
+                }
+            }
+        }
+        if ticks.is_empty() {
+            return Err(Error::in_field(
+                &angles_path,
+                names::TIME,
+                "no rows to replay",
+            ));
+        }
+        Ok(ReplayDevice {
+            path: prefix.to_path_buf(),
+            ticks,
+            metadata: Default::default(),
             next: 0,
             current: None,
             comparison: Comparison::default(),

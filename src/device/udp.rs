@@ -38,6 +38,8 @@ pub struct LinkCounters {
     pub gaps: u64,
     /// Commands sent.
     pub commands: u64,
+    /// Weight updates sent.
+    pub weights_sent: u64,
 }
 
 /// The device behind a UDP peer.
@@ -81,6 +83,34 @@ impl UdpDevice {
     /// The counters so far.
     pub fn counters(&self) -> LinkCounters {
         self.counters
+    }
+
+    /// Sends a network to a device that runs the estimator itself (the
+    /// reference's design), as update number `seq`; false when it does not
+    /// fit one datagram. Not for the tick: call it between ticks.
+    pub fn push_weights(&mut self, seq: u64, net: &crate::estimate::net::Net) -> Result<bool> {
+        let mut out = [0u8; MAX_FRAME];
+        let Some(n) = wire::encode_weights(seq, &net.sizes, &net.w, &mut out) else {
+            return Ok(false);
+        };
+        match self.socket.send_to(&out[..n], self.peer) {
+            Ok(_) => {
+                self.counters.weights_sent += 1;
+                Ok(true)
+            }
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::ConnectionRefused
+                ) =>
+            {
+                Ok(true)
+            }
+            Err(source) => Err(Error::Link {
+                endpoint: format!("send to {}", self.peer),
+                source,
+            }),
+        }
     }
 }
 
@@ -184,6 +214,11 @@ pub struct ServeCounters {
     /// Ticks with the watchdog tripped (no command within its time): the
     /// device was given zero torque.
     pub watchdog_ticks: u64,
+    /// Weight updates taken by the device's own controller.
+    pub weight_updates: u64,
+    /// Weight updates refused (wrong shape, not finite, out of order, or
+    /// no onboard controller to take them).
+    pub weights_refused: u64,
 }
 
 /// A device served over UDP in the [`wire`] format, in real time: the
@@ -224,6 +259,22 @@ impl DeviceServer {
         watchdog: f64,
         stop: &std::sync::atomic::AtomicBool,
     ) -> Result<ServeCounters> {
+        self.run_with(device, period, duration, watchdog, stop, None)
+    }
+
+    /// [`DeviceServer::run`] with the device's own controller: commands in
+    /// [`Mode::Onboard`](crate::device::Mode::Onboard) have it make the
+    /// torque from the newest frame, with the network of the last weight
+    /// update taken.
+    pub fn run_with<D: Device>(
+        &self,
+        device: &mut D,
+        period: f64,
+        duration: Option<f64>,
+        watchdog: f64,
+        stop: &std::sync::atomic::AtomicBool,
+        mut onboard: Option<&mut crate::device::onboard::Onboard>,
+    ) -> Result<ServeCounters> {
         use crate::device::{Clock, Mode, RealClock};
         let mut clock = RealClock::default();
         let mut counters = ServeCounters::default();
@@ -232,6 +283,7 @@ impl DeviceServer {
         let mut out = [0u8; wire::SENSOR_FRAME];
         let mut last_command = f64::NEG_INFINITY;
         let mut held = Command::default();
+        let mut last: Option<SensorFrame> = None;
         let mut next = 0.0;
         while !device.finished()
             && !stop.load(std::sync::atomic::Ordering::Relaxed)
@@ -249,6 +301,19 @@ impl DeviceServer {
                             counters.commands += 1;
                             if cmd.is_none_or(|m| c.seq >= m.seq) {
                                 cmd = Some(c);
+                            }
+                        }
+                        Err(wire::WireError::Kind(_)) if peer == Some(from) => {
+                            match (wire::decode_weights(&buf[..n]), onboard.as_deref_mut()) {
+                                (Ok((seq, sizes, w)), Some(o)) => {
+                                    if o.set_weights(seq, sizes, w) {
+                                        counters.weight_updates += 1;
+                                    } else {
+                                        counters.weights_refused += 1;
+                                    }
+                                }
+                                (Ok(_), None) => counters.weights_refused += 1,
+                                (Err(_), _) => counters.dropped += 1,
                             }
                         }
                         _ => counters.dropped += 1,
@@ -281,11 +346,30 @@ impl DeviceServer {
             // The device starts when a host is heard, then runs every tick.
             let frame = match peer {
                 Some(p) => {
-                    device.write(&held)?;
+                    let out = match (held.mode, onboard.as_deref_mut(), last) {
+                        // The device's own controller, on the newest frame.
+                        (Mode::Onboard, Some(o), Some(f)) => o.command(&f, held.seq),
+                        (Mode::Onboard, ..) => {
+                            if let Some(o) = onboard.as_deref_mut() {
+                                o.zero();
+                            }
+                            Command::default()
+                        }
+                        _ => {
+                            if let Some(o) = onboard.as_deref_mut() {
+                                o.zero();
+                            }
+                            held
+                        }
+                    };
+                    device.write(&out)?;
                     device.read()?.map(|f| (p, f))
                 }
                 None => None,
             };
+            if let Some((_, f)) = frame {
+                last = Some(f);
+            }
             if let Some((p, frame)) = frame {
                 wire::encode_sensor(&frame, &mut out);
                 match self.socket.send_to(&out, p) {

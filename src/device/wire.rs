@@ -22,7 +22,8 @@
 //! its limit).
 //!
 //! Command payload (56 bytes): `seq` u64, host `time` f64 (s), torques 4 ×
-//! f64 (N.m), `mode` u8 (0 off, 1 torque), 3 zero bytes, `heartbeat` u32
+//! f64 (N.m), `mode` u8 (0 off, 1 torque, 2 the device's own controller),
+//! 3 zero bytes, `heartbeat` u32
 //! (increments with every command; the device's watchdog looks at it).
 //!
 //! Weight update payload (variable, at most [`MAX_WEIGHTS`] weights): `seq`
@@ -218,11 +219,7 @@ pub fn encode_command(c: &Command, heartbeat: u32, buf: &mut [u8; COMMAND_FRAME]
     w.bytes(&c.seq.to_le_bytes());
     w.f64s(&[c.time]);
     w.f64s(&c.torque);
-    let mode = match c.mode {
-        Mode::Off => 0u8,
-        Mode::Torque => 1,
-    };
-    w.bytes(&[mode, 0, 0, 0]);
+    w.bytes(&[c.mode.code(), 0, 0, 0]);
     w.bytes(&heartbeat.to_le_bytes());
     let end = w.at;
     seal(buf, end);
@@ -246,7 +243,7 @@ pub fn decode_command(datagram: &[u8]) -> Result<(Command, u32), WireError> {
     let torque = r.f64s();
     let [mode, ..] = r.take::<4>();
     let heartbeat = r.u32();
-    let mode = if mode == 1 { Mode::Torque } else { Mode::Off };
+    let mode = Mode::from_code(mode);
     Ok((
         Command {
             seq,

@@ -19,7 +19,8 @@ use crate::device::{Clock, Device, RealClock, VirtualClock};
 use crate::driver::{Driver, DriverStats, Recorder, SessionEnd};
 use crate::error::{Error, Result};
 use crate::estimate::file::ModelFile;
-use crate::estimate::ModelPhaseSource;
+use crate::estimate::online::{OnlineEstimator, OnlineNet, OnlineParams};
+use crate::estimate::{AnyModel, ModelPhaseSource};
 use crate::names::meta;
 use crate::phase::InsolePhase;
 use crate::pi::definition::embedded_definitions;
@@ -47,7 +48,8 @@ pub enum Source {
         /// As fast as possible on a virtual clock (else in real time).
         fast: bool,
     },
-    /// A recorded session, as fast as possible.
+    /// A recorded session (`.mcap`) or a standardized trial (its prefix or
+    /// one of its files), as fast as possible.
     Replay(PathBuf),
 }
 
@@ -77,6 +79,15 @@ pub struct DriveOptions {
     /// Stream the session to Foxglove over WebSocket at this address (port
     /// 0 picks one; the address is written to stderr as `foxglove: ws://…`).
     pub foxglove: Option<SocketAddr>,
+    /// φ̂ from the online trainer (starting from the model, when it is an
+    /// MLP), retrained beside the tick as the protocol's `online` defaults
+    /// say (every 20 s on the last 20 s, one sequential epoch).
+    pub online: bool,
+    /// UDP only: the device runs the estimator and controller itself
+    /// ([`crate::device::onboard`]); the host pushes the network's weights
+    /// (at the start, then once a second, so a new network from the online
+    /// trainer reaches it within a second) and commands the onboard mode.
+    pub onboard: bool,
 }
 
 /// What a session did.
@@ -114,7 +125,7 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         _ => (Testbed::load(&opts.testbed)?, None),
     };
     let replay = match &opts.source {
-        Source::Replay(p) => Some(ReplayDevice::open(p)?),
+        Source::Replay(p) => Some(ReplayDevice::open_any(p)?),
         _ => None,
     };
     let recorded = replay
@@ -214,14 +225,46 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         None => None,
     };
     let mut rec = ((rec, scorer), stream);
-    let source: Box<dyn PhaseSource> = match &model {
-        Some(m) => Box::new(ModelPhaseSource(ModelFile::read(m)?.model)),
-        None => Box::new(InsolePhaseSource(detector(&testbed))),
+    let loaded = match &model {
+        Some(m) => Some(ModelFile::read(m)?.model),
+        None => None,
     };
+    let source: Box<dyn PhaseSource> = match (opts.online, loaded) {
+        (true, m) => {
+            let initial = match m {
+                Some(AnyModel::Mlp(m)) => Some(OnlineNet {
+                    net: m.0.net.clone(),
+                    input: m.0.input.clone(),
+                    target: m.0.target.clone(),
+                }),
+                _ => None,
+            };
+            let contact = (testbed.insoles.contact_on_n, testbed.insoles.contact_off_n);
+            Box::new(OnlineEstimator::start(
+                &OnlineParams::default(),
+                1.0 / period,
+                contact,
+                initial,
+            ))
+        }
+        (false, Some(m)) => Box::new(ModelPhaseSource(m)),
+        (false, None) => Box::new(InsolePhaseSource(detector(&testbed))),
+    };
+    if opts.onboard && !matches!(opts.source, Source::Udp(_)) {
+        return Err(Error::Usage(
+            "--onboard: only a device over UDP runs a controller of its own".into(),
+        ));
+    }
+    if opts.onboard && source.network().is_none() && !opts.online {
+        return Err(Error::Usage(
+            "--onboard: the device runs a network; give an MLP model (--model) or --online".into(),
+        ));
+    }
     let controller = Controller::new(params, &testbed);
     let watchdog = f64::from(testbed.network.watchdog_ms) / 1000.0;
     let session = Session {
         testbed: &testbed,
+        onboard: opts.onboard,
         source,
         controller,
         period,
@@ -248,8 +291,19 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
                 })?
             };
             let dev = UdpDevice::connect(local, *peer)?;
+            let every = (1.0 / period).round().max(1.0) as u64;
+            let onboard = opts.onboard;
+            // Between ticks, once a second: the network to an onboard device.
+            let push = move |d: &mut Driver<UdpDevice, RealClock, Box<dyn PhaseSource>>| {
+                if onboard && d.stats().ticks % every == 1 {
+                    if let Some((version, net)) = d.phase_source().network() {
+                        d.device_mut().push_weights(version, &net)?;
+                    }
+                }
+                Ok(())
+            };
             session
-                .run(dev, RealClock::default(), &mut rec)
+                .run(dev, RealClock::default(), &mut rec, push)
                 .map(|(end, stats, d)| (end, stats, Some(d.counters()), None))
         }
         (
@@ -280,14 +334,14 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
                 1,
             );
             if *fast {
-                session.run(dev, VirtualClock::default(), &mut rec)
+                session.run(dev, VirtualClock::default(), &mut rec, |_| Ok(()))
             } else {
-                session.run(dev, RealClock::default(), &mut rec)
+                session.run(dev, RealClock::default(), &mut rec, |_| Ok(()))
             }
             .map(|(end, stats, _)| (end, stats, None, None))
         }
         (Source::Replay(_), Some(dev), _) => session
-            .run(dev, VirtualClock::default(), &mut rec)
+            .run(dev, VirtualClock::default(), &mut rec, |_| Ok(()))
             .map(|(end, stats, d)| (end, stats, None, Some(d.comparison()))),
         _ => unreachable!("a simulated source has its testbed, a replay its recording"),
     };
@@ -342,6 +396,7 @@ fn detector(t: &Testbed) -> InsolePhase {
 /// Everything of a session but its device and clock.
 struct Session<'a> {
     testbed: &'a Testbed,
+    onboard: bool,
     source: Box<dyn PhaseSource>,
     controller: Controller,
     period: f64,
@@ -358,6 +413,7 @@ impl Session<'_> {
         dev: D,
         clock: C,
         rec: &mut R,
+        between: impl FnMut(&mut Driver<D, C, Box<dyn PhaseSource>>) -> Result<()>,
     ) -> Result<(SessionEnd, DriverStats, D)> {
         let mut d = Driver::new(
             dev,
@@ -368,8 +424,9 @@ impl Session<'_> {
             self.period,
         )
         .with_watchdog(self.watchdog)
-        .with_frame_sync(self.sync);
-        let end = d.run_session(rec, self.ticks, self.stop)?;
+        .with_frame_sync(self.sync)
+        .with_onboard(self.onboard);
+        let end = d.run_session_with(rec, self.ticks, self.stop, between)?;
         let stats = d.stats();
         Ok((end, stats, d.into_device()))
     }

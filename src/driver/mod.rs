@@ -207,6 +207,8 @@ pub struct Driver<D, C, P> {
     fault: bool,
     /// Wait up to this fraction of a period for a frame that is late.
     sync: f64,
+    /// The device's own controller makes the torque (the commands say so).
+    onboard: bool,
 }
 
 impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
@@ -235,6 +237,7 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             last_fresh: next,
             fault: false,
             sync: 0.0,
+            onboard: false,
         }
     }
 
@@ -251,6 +254,14 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
     /// of the same rate otherwise sample the frames in pairs or not at all.
     pub fn with_frame_sync(mut self, fraction: f64) -> Self {
         self.sync = fraction.clamp(0.0, 0.9);
+        self
+    }
+
+    /// Commands ask the device to use its own controller and estimator
+    /// ([`Mode::Onboard`]); the host's own control output is still computed
+    /// and recorded, for comparison.
+    pub fn with_onboard(mut self, onboard: bool) -> Self {
+        self.onboard = onboard;
         self
     }
 
@@ -361,6 +372,8 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             torque: control.torque,
             mode: if self.fault || self.controller.params().kind == ControllerKind::None {
                 Mode::Off
+            } else if self.onboard {
+                Mode::Onboard
             } else {
                 Mode::Torque
             },
@@ -413,6 +426,18 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
         max_ticks: Option<u64>,
         stop: &AtomicBool,
     ) -> Result<SessionEnd> {
+        self.run_session_with(rec, max_ticks, stop, |_| Ok(()))
+    }
+
+    /// [`Driver::run_session`] calling `between` after every tick (outside
+    /// it: e.g. pushing new network weights to the device).
+    pub fn run_session_with<R: Recorder>(
+        &mut self,
+        rec: &mut R,
+        max_ticks: Option<u64>,
+        stop: &AtomicBool,
+        mut between: impl FnMut(&mut Self) -> Result<()>,
+    ) -> Result<SessionEnd> {
         let mut n = 0u64;
         let end = loop {
             if stop.load(Ordering::Relaxed) {
@@ -421,7 +446,7 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             if max_ticks.is_some_and(|m| n >= m) {
                 break SessionEnd::Ticks;
             }
-            match self.tick(rec) {
+            match self.tick(rec).and_then(|more| between(self).map(|()| more)) {
                 Ok(true) => n += 1,
                 Ok(false) => break SessionEnd::DeviceFinished,
                 Err(e) => {

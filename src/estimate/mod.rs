@@ -532,6 +532,23 @@ impl ScaledNet {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MlpModel(pub ScaledNet);
 
+/// `net` on scaled values as a plain network on raw ones: angles in degrees
+/// in, φ out (see [`net::Net::with_affine`]).
+pub fn raw_net(net: &net::Net, input: &scale::MinMax, target: &scale::MinMax) -> Option<net::Net> {
+    let (ni, no) = (input.xmin.len(), target.xmin.len());
+    let (gi, oi): (Vec<f64>, Vec<f64>) = (0..ni).map(|j| input.forward_affine(j)).unzip();
+    let (go, oo): (Vec<f64>, Vec<f64>) = (0..no).map(|k| target.reverse_affine(k)).unzip();
+    net.with_affine(&gi, &oi, &go, &oo)
+}
+
+impl MlpModel {
+    /// The network with its scaling folded in, for a device that runs the
+    /// estimator itself.
+    pub fn raw_net(&self) -> Option<net::Net> {
+        raw_net(&self.0.net, &self.0.input, &self.0.target)
+    }
+}
+
 impl MlpParams {
     /// [`Estimator::fit`], with where the time went.
     pub fn fit_timed(&self, data: &Dataset) -> Result<(MlpModel, net::Timing)> {
@@ -762,5 +779,11 @@ impl crate::control::PhaseSource for ModelPhaseSource {
     fn estimate(&mut self, frame: &crate::device::SensorFrame) -> f64 {
         let x: [f64; INPUTS] = std::array::from_fn(|j| frame.q[j].to_degrees());
         self.0.predict(&x).clamp(-1.0, 1.0)
+    }
+    fn network(&self) -> Option<(u64, net::Net)> {
+        match &self.0 {
+            AnyModel::Mlp(m) => m.raw_net().map(|n| (1, n)),
+            _ => None,
+        }
     }
 }

@@ -206,6 +206,56 @@ pub struct Net {
 const STACK: usize = 64;
 
 impl Net {
+    /// The same network with an affine map folded into its first layer (input
+    /// `j` seen as `gain_in[j]·x + off_in[j]`) and into its last (output `k`
+    /// given as `gain_out[k]·y + off_out[k]`): a plain network on raw values,
+    /// which a device can run without knowing any scaling (the weight
+    /// updates of [`crate::device::wire`]). `None` when the maps' lengths do
+    /// not match the network's inputs and outputs.
+    pub fn with_affine(
+        &self,
+        gain_in: &[f64],
+        off_in: &[f64],
+        gain_out: &[f64],
+        off_out: &[f64],
+    ) -> Option<Net> {
+        let (ni, no) = (self.inputs(), self.outputs());
+        if self.sizes.len() < 2
+            || gain_in.len() != ni
+            || off_in.len() != ni
+            || gain_out.len() != no
+            || off_out.len() != no
+            || self.w.len() != Net::count(&self.sizes)
+        {
+            return None;
+        }
+        let mut w = self.w.clone();
+        // First layer: rows of `ni` weights, then its biases.
+        let h = self.sizes[1];
+        for o in 0..h {
+            for j in 0..ni {
+                let wj = w[o * ni + j];
+                w[h * ni + o] += wj * off_in[j];
+                w[o * ni + j] = wj * gain_in[j];
+            }
+        }
+        // Last layer (the same layer when there is no hidden one).
+        let l = self.sizes.len() - 1;
+        let nin = self.sizes[l - 1];
+        let start = w.len() - no * (nin + 1);
+        for k in 0..no {
+            for j in 0..nin {
+                w[start + k * nin + j] *= gain_out[k];
+            }
+            let b = start + no * nin + k;
+            w[b] = w[b] * gain_out[k] + off_out[k];
+        }
+        Some(Net {
+            sizes: self.sizes.clone(),
+            w,
+        })
+    }
+
     /// Number of weights and biases for these layer sizes.
     pub fn count(sizes: &[usize]) -> usize {
         sizes.windows(2).map(|l| l[1] * (l[0] + 1)).sum()

@@ -130,6 +130,12 @@ pub struct OnlineNet {
 }
 
 impl OnlineNet {
+    /// The network with its scaling folded in, for a device that runs the
+    /// estimator itself.
+    pub fn raw_net(&self) -> Option<Net> {
+        crate::estimate::raw_net(&self.net, &self.input, &self.target)
+    }
+
     /// φ̂ for angles in degrees, without allocating.
     pub fn predict(&self, x: &[f64; INPUTS]) -> f64 {
         let mut xs = [0.0; INPUTS];
@@ -407,6 +413,11 @@ impl PhaseSource for OnlineEstimator {
             }
         }
         est
+    }
+
+    fn network(&self) -> Option<(u64, Net)> {
+        let net = self.current.as_ref()?.raw_net()?;
+        Some((self.stats.swaps.load(Ordering::Relaxed) + 1, net))
     }
 }
 

@@ -225,7 +225,7 @@ fn score_loop(
             phase: (r.phase, r.phase_hat),
             weight: r.control.weight,
             torque: r.control.torque,
-            torque_on: r.mode == Mode::Torque,
+            torque_on: r.mode != Mode::Off,
         };
         if let Ok(mut g) = view.lock() {
             *g = v;

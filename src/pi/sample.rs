@@ -97,7 +97,8 @@ pub fn read_trial(prefix: &Path) -> Result<Vec<TrialSample>> {
     Ok(out)
 }
 
-fn same_time(path: &Path, want: &[f64], got: &[f64]) -> Result<()> {
+/// Checks that `got` is the same time grid as `want` (1 ns), naming the first row that is not.
+pub(crate) fn same_time(path: &Path, want: &[f64], got: &[f64]) -> Result<()> {
     if let Some(i) = (0..want.len().max(got.len())).find(|&i| match (want.get(i), got.get(i)) {
         (Some(a), Some(b)) => (a - b).abs() > 1e-9,
         _ => true,

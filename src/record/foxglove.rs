@@ -178,7 +178,7 @@ fn stream_loop(
             "phase": r.phase,
             "phase_estimate": r.phase_hat,
             "lgf_weight": r.control.weight,
-            "torque_on": r.mode == crate::device::Mode::Torque,
+            "torque_on": r.mode != crate::device::Mode::Off,
             "unscored": v.dropped,
         });
         let ns = (r.frame.time.max(0.0) * 1e9).round() as u64;

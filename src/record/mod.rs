@@ -9,7 +9,7 @@
 //! | `/insole/left`, `/insole/right` | `std_msgs/msg/Float64MultiArray` | heel, met1, met5, toe, N |
 //! | `/cuff/l_thigh` … `/cuff/r_shin` | `geometry_msgs/msg/WrenchStamped` | interaction force N (x perpendicular to the segment) and torque N.m |
 //! | `/exo/phase` | `std_msgs/msg/Float64MultiArray` | [φ from the insoles, φ̂ from the estimator] |
-//! | `/exo/controller_state` | `std_msgs/msg/Float64MultiArray` | [LGF weight, refused joints mask, saturated joints mask, device status, host time s, device time s, frame sequence number, mode (1 torque, 0 off), 1 if the frame was new at this tick, how late the tick started s, the tick's work s] |
+//! | `/exo/controller_state` | `std_msgs/msg/Float64MultiArray` | [LGF weight, refused joints mask, saturated joints mask, device status, host time s, device time s, frame sequence number, mode (0 off, 1 torque, 2 onboard), 1 if the frame was new at this tick, how late the tick started s, the tick's work s] |
 //!
 //! Log and publish times are the device time in ns; the state's exact
 //! device time, sequence number and freshness let a replay
@@ -168,7 +168,7 @@ pub fn encode_tick<E>(
         r.host_time,
         f.time,
         f.seq as f64,
-        f64::from(u8::from(r.mode == crate::device::Mode::Torque)),
+        f64::from(r.mode.code()),
         f64::from(u8::from(r.fresh)),
         r.late,
         r.compute,

@@ -342,7 +342,9 @@ impl Device for SimDevice {
     fn write(&mut self, cmd: &Command) -> Result<()> {
         self.cmd = match cmd.mode {
             Mode::Torque => cmd.torque,
-            Mode::Off => [0.0; ACTUATED],
+            // The simulated device has no controller of its own; the served
+            // device-sim runs one in front of it (`device::onboard`).
+            Mode::Off | Mode::Onboard => [0.0; ACTUATED],
         };
         self.advance(self.dt);
         Ok(())

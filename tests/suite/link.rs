@@ -164,6 +164,7 @@ fn the_udp_device_drops_and_counts_what_is_not_a_new_frame_from_its_peer() {
             stale: 2,
             gaps: 3,
             commands: 0,
+            weights_sent: 0,
         }
     );
 }
@@ -646,4 +647,128 @@ fn a_lossy_link_at_100_hz_keeps_the_driver_running_and_counted() {
 #[test]
 fn a_lossy_link_at_1_khz_keeps_the_driver_running_and_counted() {
     lossy_link_session(1000.0, 6.0);
+}
+
+/// The reference's design: the controller runs on the device, with the
+/// network the host pushes. The device's estimate from the pushed (folded)
+/// network equals the host's from the model file; a session over loopback
+/// in onboard mode has the device make the torque; bad updates are refused
+/// and counted, and the running network stays.
+#[test]
+fn an_onboard_device_runs_the_pushed_network_and_refuses_bad_ones() {
+    use exobench::control::{Controller, ControllerKind, ControllerParams, PhaseSource};
+    use exobench::device::onboard::Onboard;
+    use exobench::driver::live::{drive, DriveOptions, Source};
+    use exobench::estimate::file::ModelFile;
+    use exobench::estimate::ModelPhaseSource;
+    use exobench::phase::InsolePhase;
+    use exobench::protocol::SpeedProfile;
+    use exobench::sim::device::SimDevice;
+    use exobench::sim::subject::cohort;
+    use exobench::testbed::SimTestbed;
+    use std::sync::atomic::Ordering::Relaxed;
+
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let (s, t) = SimTestbed::load(&root.join("testbeds/wearable_walker_sim.yaml")).unwrap();
+    let dir = super::common::tmp();
+    let model_path = super::replay::mlp_file(dir.path());
+    let model = ModelFile::read(&model_path).unwrap().model;
+    let mut host = ModelPhaseSource(model.clone());
+    let (version, net) = host.network().expect("an MLP has a network");
+    let det = || InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
+    let blend = || Controller::new(ControllerParams::of(ControllerKind::Blend), &t);
+
+    // The folded network gives the host's estimate.
+    let mut own = Onboard::new(blend(), det(), 0.01);
+    assert!(own.set_weights(version, net.sizes.clone(), net.w.clone()));
+    let c = cohort(&s.population, s.seed, 1, s.sensors.fsr_gain_sd);
+    let mut sim = SimDevice::new(
+        &s,
+        &t,
+        &c[0],
+        SpeedProfile::treadmill(&[3.0], 5.0, 1.0),
+        0.01,
+        3,
+    );
+    let mut compared = 0;
+    while !sim.finished() {
+        if let Some(f) = sim.read().unwrap() {
+            let (a, b) = (host.estimate(&f), own.estimate(&f));
+            assert!((a - b).abs() < 1e-9, "host {a}, device {b}");
+            compared += 1;
+        }
+        sim.write(&Command::default()).unwrap();
+    }
+    assert!(compared > 400);
+    // Refused: wrong shape, wrong count, not finite, older; the network stays.
+    assert!(!own.set_weights(version + 1, vec![6, 8, 2], vec![0.0; 6 * 8 + 8 + 8 * 2 + 2]));
+    assert!(!own.set_weights(version + 1, net.sizes.clone(), net.w[1..].to_vec()));
+    let mut nan = net.w.clone();
+    nan[3] = f64::NAN;
+    assert!(!own.set_weights(version + 1, net.sizes.clone(), nan));
+    assert!(!own.set_weights(version - 1, net.sizes.clone(), net.w.clone()));
+    assert_eq!(
+        (own.updates, own.refused, own.running),
+        (1, 4, Some(version))
+    );
+
+    // A session over loopback: the host pushes, the device controls.
+    let server = DeviceServer::bind(localhost()).unwrap();
+    let addr = server.local_addr();
+    let stop = AtomicBool::new(false);
+    let session = dir.path().join("onboard.mcap");
+    let (served, onboard, report) = std::thread::scope(|scope| {
+        let srv = scope.spawn(|| {
+            let mut sim = SimDevice::new(
+                &s,
+                &t,
+                &c[0],
+                SpeedProfile::treadmill(&[3.0], 60.0, 1.0),
+                0.01,
+                4,
+            );
+            let mut own = Onboard::new(blend(), det(), 0.01);
+            let c = server.run_with(&mut sim, 0.01, None, 0.5, &stop, Some(&mut own));
+            (c, own)
+        });
+        let report = drive(
+            &DriveOptions {
+                source: Source::Udp(addr),
+                testbed: root.join("testbeds/wearable_walker.yaml"),
+                controller: Some(ControllerKind::Blend),
+                model: Some(model_path.clone()),
+                record: session.clone(),
+                duration: Some(3.5),
+                scores: None,
+                panel: false,
+                foxglove: None,
+                online: false,
+                onboard: true,
+            },
+            &AtomicBool::new(false),
+        )
+        .unwrap();
+        stop.store(true, Relaxed);
+        let (c, own) = srv.join().unwrap();
+        (c.unwrap(), own, report)
+    });
+    let link = report.link.unwrap();
+    // Pushed at the first tick and then once a second: four times, one network.
+    assert_eq!(link.weights_sent, 4, "{link:?}");
+    assert_eq!(served.weight_updates, 4, "{served:?}");
+    assert_eq!(served.weights_refused, 0, "{served:?}");
+    assert_eq!((onboard.updates, onboard.running), (1, Some(version)));
+    // The host commanded the onboard mode; the device's measured torque is
+    // its own controller's.
+    let r = exobench::device::replay::ReplayDevice::open(&session).unwrap();
+    let ticks = r.ticks();
+    assert!(ticks.iter().skip(5).all(|t| t.mode == Some(Mode::Onboard)));
+    let measured = ticks
+        .iter()
+        .map(|t| t.frame.torque.iter().map(|x| x * x).sum::<f64>())
+        .sum::<f64>();
+    assert!(
+        measured / ticks.len() as f64 > 1.0,
+        "the device applied torque"
+    );
 }

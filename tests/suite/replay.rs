@@ -36,12 +36,14 @@ fn options(source: Source, controller: Option<ControllerKind>, record: &Path) ->
         scores: None,
         panel: false,
         foxglove: None,
+        online: false,
+        onboard: false,
     }
 }
 
 /// An MLP fitted to a short simulated walk, written as a model file: the
 /// replay must give the network's floating-point work the same bits.
-fn mlp_file(dir: &Path) -> PathBuf {
+pub(super) fn mlp_file(dir: &Path) -> PathBuf {
     let session = dir.join("walk.mcap");
     let mut o = options(sim_source(true), Some(ControllerKind::None), &session);
     o.duration = Some(40.0);
@@ -442,4 +444,67 @@ fn live_scores_equal_batch_scores_of_the_ingested_recording() {
             );
         }
     }
+}
+
+/// A standardized trial replays too: the ingested frames of a recorded
+/// session through the same controller give commands close to the recorded
+/// ones (not the same bits: the files are on the ingestion grid, rounded,
+/// and hold no velocities), and a trial is named by its prefix or any of
+/// its files.
+#[test]
+fn a_standardized_trial_replays_close_to_its_recorded_commands() {
+    let dir = super::common::tmp();
+    let session = dir.path().join("subject_05_cond_01_run_01_session.mcap");
+    let mut o = options(sim_source(true), Some(ControllerKind::Sfsm), &session);
+    o.duration = Some(20.0);
+    drive(&o, &AtomicBool::new(false)).unwrap();
+    let std_dir = dir.path().join("std");
+    let src =
+        exobench::ingest::Source::load(&root().join("testbeds/wearable_walker.yaml")).unwrap();
+    exobench::ingest::ingest_mcap(&session, &src, &super::common::ingest_opts(&std_dir)).unwrap();
+    let prefix = std_dir.join("subject_05_cond_01_run_01");
+    let by_file =
+        ReplayDevice::open_any(&std_dir.join("subject_05_cond_01_run_01_wrench_r_shin.csv"))
+            .unwrap();
+    let by_prefix = ReplayDevice::open_any(&prefix).unwrap();
+    assert_eq!(by_file.ticks(), by_prefix.ticks());
+    let n = by_prefix.ticks().len();
+    assert!((1990..=2001).contains(&n), "{n} rows");
+    let cmd_rms = (by_prefix
+        .ticks()
+        .iter()
+        .flat_map(|t| t.command)
+        .map(|x| x * x)
+        .sum::<f64>()
+        / (4 * n) as f64)
+        .sqrt();
+    let r = drive(
+        &options(
+            Source::Replay(prefix),
+            Some(ControllerKind::Sfsm),
+            &dir.path().join("r.mcap"),
+        ),
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    let c = r.replay.unwrap();
+    assert_eq!(c.compared as usize, n);
+    assert_eq!(c.values as usize, 4 * n);
+    eprintln!(
+        "trial replay: RMS difference {:.4} N.m of commands RMS {cmd_rms:.3} N.m; {c:?}",
+        c.rms_nm()
+    );
+    assert!(cmd_rms > 1.0, "{cmd_rms}");
+    // The files hold no velocities: differentiated angles (rough with the
+    // transmission play) change the controller's inertia term, about a
+    // quarter of the commands' RMS here; the gravity term, the bulk, stays.
+    assert!(c.rms_nm() < 0.3 * cmd_rms, "{} vs {cmd_rms}", c.rms_nm());
+    // A missing trial is named.
+    let e = ReplayDevice::open_any(&std_dir.join("subject_09_cond_01_run_01"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("subject_09_cond_01_run_01_jointAngles.csv"),
+        "{e}"
+    );
 }
