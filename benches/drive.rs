@@ -2,13 +2,16 @@
 //!
 //! 1. Tick latency at 1 kHz of the MLP estimator and the Blend controller
 //!    (the replay of a recorded 1 kHz session as the device, so the
-//!    device's own cost is a copy): p50, p99 and max of each tick's work,
+//!    device's own cost is a copy), with live scoring beside it: p50, p99
+//!    and max of each tick's work and of the whole tick with its hand-offs,
 //!    and allocations per tick (a counting allocator).
 //! 2. A 10-minute simulated session at 5 kHz, as fast as possible, recorded
 //!    to MCAP: wall time, ticks per second, and the ticks whose work (the
 //!    simulated device's step included) took longer than the 200 µs period,
 //!    i.e. would have missed their deadline in real time.
-//! 3. The UDP round trip over loopback: a command out through `UdpDevice`,
+//! 3. 5 kHz in real time for `EXOBENCH_BENCH_RT_SECONDS` (60): missed
+//!    deadlines and lateness, with recording and live scoring.
+//! 4. The UDP round trip over loopback: a command out through `UdpDevice`,
 //!    a sensor frame back from an echoing peer, the same encoders, checksums
 //!    and sockets as device-sim: p50, p99, max.
 //!
@@ -27,6 +30,8 @@ use exobench::device::{wire, Command, Device, VirtualClock};
 use exobench::driver::{BufferRecorder, Driver, Latency, Recorder};
 use exobench::estimate::{AnyModel, Dataset, Estimator, MlpParams, ModelPhaseSource};
 use exobench::phase::InsolePhase;
+use exobench::pi::definition::embedded_definitions;
+use exobench::pi::live::LiveScorer;
 use exobench::protocol::SpeedProfile;
 use exobench::record::{Backpressure, McapRecorder};
 use exobench::sim::device::SimDevice;
@@ -155,13 +160,32 @@ fn main() {
             detector(&t),
             0.001,
         );
-        let mut rec = BufferRecorder::with_capacity(n + 1);
+        // The live indicators run on their own thread; the tick hands each
+        // record over (as `drive` does), and that hand-off is measured.
+        let scorer = LiveScorer::start(
+            &embedded_definitions().expect("definitions"),
+            0.5,
+            Backpressure::Drop,
+        )
+        .expect("live scoring");
+        let mut rec = (BufferRecorder::with_capacity(n + 1), scorer);
+        let mut full = Latency::default();
         let before = allocs();
         let start = Instant::now();
-        d.run(&mut rec).expect("replay");
+        loop {
+            let t0 = Instant::now();
+            let more = d.tick(&mut rec).expect("replay");
+            full.add(t0.elapsed().as_secs_f64());
+            if !more {
+                break;
+            }
+        }
         let el = start.elapsed().as_secs_f64();
         let a = allocs() - before;
         let s = d.stats();
+        let (_, scorer) = rec;
+        let unscored = scorer.dropped();
+        let _ = scorer.finish();
         print_latency(
             &format!(
                 "round {}: tick work at 1 kHz (MLP 6-8-6-3-1 + Blend, replayed frames)",
@@ -169,14 +193,72 @@ fn main() {
             ),
             &s.compute,
         );
+        print_latency(
+            &format!(
+                "round {}: whole tick with the hand-off to the recorder and the live indicators",
+                round + 1
+            ),
+            &full,
+        );
         println!(
-            "round {}: {} ticks in {:.3} s ({:.2} µs per tick with the loop), {a} allocations ({:.4} per tick)",
+            "round {}: {} ticks in {:.3} s ({:.2} µs per tick with the loop), {a} allocations ({:.4} per tick); \
+             live scoring, as fast as possible, took {} of them ({unscored} left unscored)",
             round + 1,
             s.ticks,
             el,
             us(el / s.ticks as f64),
-            a as f64 / s.ticks as f64
+            a as f64 / s.ticks as f64,
+            s.ticks - unscored,
         );
+    }
+
+    // 3. 5 kHz in real time: missed deadlines.
+    let rt_seconds: f64 = std::env::var("EXOBENCH_BENCH_RT_SECONDS")
+        .ok()
+        .and_then(|m| m.parse().ok())
+        .unwrap_or(60.0);
+    {
+        let dt = 1.0 / 5000.0;
+        let subjects = cohort(&sim.population, sim.seed, 1, sim.sensors.fsr_gain_sd);
+        let dev = SimDevice::new(
+            &sim,
+            &t,
+            &subjects[0],
+            SpeedProfile::treadmill(&[3.0], rt_seconds, 2.0),
+            dt,
+            5,
+        );
+        let mut d = Driver::new(
+            dev,
+            exobench::device::RealClock::default(),
+            ModelPhaseSource(model.clone()),
+            Controller::new(ControllerParams::of(ControllerKind::Blend), &t),
+            detector(&t),
+            dt,
+        );
+        let session = dir.join("session_5khz_real_time.mcap");
+        let recorder = McapRecorder::create(&session, Default::default(), Backpressure::Drop)
+            .expect("recorder");
+        let scorer = LiveScorer::start(
+            &embedded_definitions().expect("definitions"),
+            0.5,
+            Backpressure::Drop,
+        )
+        .expect("live scoring");
+        let mut rec = (recorder, scorer);
+        d.run(&mut rec).expect("session");
+        let (recorder, scorer) = rec;
+        let unscored = scorer.dropped();
+        let _ = scorer.finish();
+        let summary = recorder.finish().expect("recording");
+        let s = d.stats();
+        println!(
+            "{rt_seconds} s at 5 kHz in real time (simulated device, MLP + Blend, recorded, scored live): \
+             {} ticks, {} missed deadlines (started more than a period late), {} records dropped, {unscored} ticks unscored",
+            s.ticks, s.missed_deadlines, summary.dropped
+        );
+        print_latency("  start lateness", &s.lateness);
+        print_latency("  tick work", &s.compute);
     }
 
     // 2. Ten minutes at 5 kHz, as fast as possible, recorded.
@@ -248,7 +330,7 @@ fn main() {
         &d.stats().compute,
     );
 
-    // 3. The UDP round trip over loopback.
+    // 4. The UDP round trip over loopback.
     let peer = UdpSocket::bind("127.0.0.1:0").expect("socket");
     let peer_addr = peer.local_addr().expect("address");
     let mut dev =
