@@ -13,7 +13,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
@@ -187,17 +187,7 @@ impl LiveScorer {
 
 impl Recorder for LiveScorer {
     fn record(&mut self, r: &TickRecord) {
-        let Some(tx) = &self.tx else { return };
-        let sent = match self.mode {
-            Backpressure::Drop => match tx.try_send(*r) {
-                Ok(()) => true,
-                Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => false,
-            },
-            Backpressure::Block => tx.send(*r).is_ok(),
-        };
-        if !sent {
-            self.dropped.fetch_add(1, Ordering::Relaxed);
-        }
+        crate::record::hand_off(self.tx.as_ref(), self.mode, r, &self.dropped);
     }
 }
 

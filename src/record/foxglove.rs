@@ -11,7 +11,7 @@
 
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
@@ -21,7 +21,7 @@ use crate::driver::{Recorder, TickRecord};
 use crate::error::{Error, Result};
 use crate::names::{pi as pin, topic};
 use crate::pi::live::LiveView;
-use crate::record::{cdr::Cdr, encode_tick, session_topics, TOPICS};
+use crate::record::{cdr::Cdr, encode_tick, session_topics, Backpressure, TOPICS};
 
 /// The live stream of a session.
 pub struct FoxgloveStream {
@@ -132,10 +132,7 @@ impl Drop for FoxgloveStream {
 
 impl Recorder for FoxgloveStream {
     fn record(&mut self, r: &TickRecord) {
-        let Some(tx) = &self.tx else { return };
-        if let Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) = tx.try_send(*r) {
-            self.dropped.fetch_add(1, Ordering::Relaxed);
-        }
+        crate::record::hand_off(self.tx.as_ref(), Backpressure::Drop, r, &self.dropped);
     }
 }
 

@@ -279,17 +279,29 @@ impl Drop for McapRecorder {
 
 impl Recorder for McapRecorder {
     fn record(&mut self, r: &TickRecord) {
-        let Some(tx) = &self.tx else { return };
-        let sent = match self.mode {
-            Backpressure::Drop => match tx.try_send(*r) {
-                Ok(()) => true,
-                Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => false,
-            },
-            Backpressure::Block => tx.send(*r).is_ok(),
-        };
-        if !sent {
-            self.dropped.fetch_add(1, Ordering::Relaxed);
-        }
+        hand_off(self.tx.as_ref(), self.mode, r, &self.dropped);
+    }
+}
+
+/// Hands a record to a writer or scoring thread: in [`Backpressure::Drop`]
+/// a full queue drops it (counted in `dropped`), in
+/// [`Backpressure::Block`] the caller waits for room.
+pub(crate) fn hand_off(
+    tx: Option<&SyncSender<TickRecord>>,
+    mode: Backpressure,
+    r: &TickRecord,
+    dropped: &AtomicU64,
+) {
+    let Some(tx) = tx else { return };
+    let sent = match mode {
+        Backpressure::Drop => match tx.try_send(*r) {
+            Ok(()) => true,
+            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => false,
+        },
+        Backpressure::Block => tx.send(*r).is_ok(),
+    };
+    if !sent {
+        dropped.fetch_add(1, Ordering::Relaxed);
     }
 }
 
