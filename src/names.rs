@@ -226,6 +226,12 @@ pub mod topic {
 
 /// Metadata keys of session recordings (MCAP `exobench_session` metadata).
 pub mod meta {
+    /// Subject id (two digits).
+    pub const SUBJECT: &str = "subject";
+    /// Condition id (two digits).
+    pub const CONDITION: &str = "condition";
+    /// The protocol's trial id.
+    pub const TRIAL: &str = "trial";
     /// Controller kind: none, fsm, sfsm, blend.
     pub const CONTROLLER: &str = "controller";
     /// The controller's parameters, JSON.

@@ -177,7 +177,7 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     };
     let mut md: BTreeMap<String, String> = recorded
         .iter()
-        .filter(|(k, _)| ["subject", "condition", "trial"].contains(&k.as_str()))
+        .filter(|(k, _)| [meta::SUBJECT, meta::CONDITION, meta::TRIAL].contains(&k.as_str()))
         .map(|(k, v)| (k.clone(), v.clone()))
         .collect();
     md.insert(meta::CONTROLLER.into(), params.kind.name().into());

@@ -274,7 +274,6 @@ impl OnlineEstimator {
         initial: Option<OnlineNet>,
     ) -> Self {
         let cap = ((p.buffer_s * rate_hz).ceil() as usize).max(1);
-        let (tx, rx) = sync_channel(cap.max(1024));
         let slot: Arc<Slot> = Arc::new(Mutex::new((None, false)));
         let busy = Arc::new(AtomicBool::new(false));
         let requested = Arc::new(AtomicBool::new(false));
@@ -292,14 +291,16 @@ impl OnlineEstimator {
             requested: requested.clone(),
             stats: stats.clone(),
         };
-        let (thread, inline) = if p.synchronous {
-            (None, Some(Box::new(trainer)))
+        // Synchronous: trained in the tick, no thread and no channel.
+        let (thread, inline, tx) = if p.synchronous {
+            (None, Some(Box::new(trainer)), None)
         } else {
+            let (tx, rx) = sync_channel(cap.max(1024));
             let thread = std::thread::Builder::new()
                 .name("exobench-online-trainer".into())
                 .spawn(move || trainer.run(rx))
                 .ok();
-            (thread, None)
+            (thread, None, Some(tx))
         };
         OnlineEstimator {
             current: initial.map(Box::new),
@@ -307,7 +308,7 @@ impl OnlineEstimator {
             busy,
             requested,
             stats,
-            tx: (!p.synchronous).then_some(tx),
+            tx,
             thread,
             inline,
             insoles: InsolePhase::new(contact.0, contact.1),

@@ -198,7 +198,10 @@ fn prefix_of(input: &Path, metadata: &BTreeMap<String, String>) -> TrialName {
             return n;
         }
     }
-    if let (Some(s), Some(c)) = (metadata.get("subject"), metadata.get("condition")) {
+    if let (Some(s), Some(c)) = (
+        metadata.get(crate::names::meta::SUBJECT),
+        metadata.get(crate::names::meta::CONDITION),
+    ) {
         return TrialName::new(s, c, "01", "session", "mcap");
     }
     let stem = input

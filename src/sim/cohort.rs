@@ -14,6 +14,7 @@ use std::sync::Mutex;
 
 use crate::error::{Error, Result};
 use crate::format::{Condition, SubjectInfo, TrialName};
+use crate::names::meta;
 use crate::protocol::Protocol;
 use crate::record::{Backpressure, McapRecorder};
 use crate::sim::session::{profile_of, TrialSpec};
@@ -159,19 +160,19 @@ pub fn session_meta(
 ) -> BTreeMap<String, String> {
     let params = protocol.controller_of(trial);
     BTreeMap::from([
-        ("subject".to_owned(), id2(subject.id)),
-        ("condition".to_owned(), cond.to_owned()),
-        ("trial".to_owned(), trial.id.clone()),
-        ("controller".to_owned(), params.kind.name().to_owned()),
+        (meta::SUBJECT.to_owned(), id2(subject.id)),
+        (meta::CONDITION.to_owned(), cond.to_owned()),
+        (meta::TRIAL.to_owned(), trial.id.clone()),
+        (meta::CONTROLLER.to_owned(), params.kind.name().to_owned()),
         (
-            crate::names::meta::CONTROLLER_PARAMS.to_owned(),
+            meta::CONTROLLER_PARAMS.to_owned(),
             serde_json::to_string(&params).unwrap_or_default(),
         ),
         (
             "protocol".to_owned(),
             format!("{} {}", protocol.id, protocol.version),
         ),
-        ("testbed".to_owned(), testbed.name.clone()),
+        (meta::TESTBED.to_owned(), testbed.name.clone()),
         ("seed".to_owned(), sim.seed.to_string()),
     ])
 }
