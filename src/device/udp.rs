@@ -85,6 +85,27 @@ impl UdpDevice {
         self.counters
     }
 
+    /// Sends one datagram to the peer: true when it went out. A full send
+    /// buffer or an unreachable peer loses it (false): the next tick sends
+    /// a fresh command, and the device's watchdog covers a silent link.
+    fn send(&self, bytes: &[u8]) -> Result<bool> {
+        match self.socket.send_to(bytes, self.peer) {
+            Ok(_) => Ok(true),
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::ConnectionRefused
+                ) =>
+            {
+                Ok(false)
+            }
+            Err(source) => Err(Error::Link {
+                endpoint: format!("send to {}", self.peer),
+                source,
+            }),
+        }
+    }
+
     /// Sends a network to a device that runs the estimator itself (the
     /// reference's design), as update number `seq`; false when it does not
     /// fit one datagram. Not for the tick: call it between ticks.
@@ -93,24 +114,10 @@ impl UdpDevice {
         let Some(n) = wire::encode_weights(seq, &net.sizes, &net.w, &mut out) else {
             return Ok(false);
         };
-        match self.socket.send_to(&out[..n], self.peer) {
-            Ok(_) => {
-                self.counters.weights_sent += 1;
-                Ok(true)
-            }
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::ConnectionRefused
-                ) =>
-            {
-                Ok(true)
-            }
-            Err(source) => Err(Error::Link {
-                endpoint: format!("send to {}", self.peer),
-                source,
-            }),
+        if self.send(&out[..n])? {
+            self.counters.weights_sent += 1;
         }
+        Ok(true)
     }
 }
 
@@ -173,27 +180,10 @@ impl Device for UdpDevice {
         let mut out = [0u8; COMMAND_FRAME];
         self.heartbeat = self.heartbeat.wrapping_add(1);
         wire::encode_command(cmd, self.heartbeat, &mut out);
-        match self.socket.send_to(&out, self.peer) {
-            Ok(_) => {
-                self.counters.commands += 1;
-                Ok(())
-            }
-            // A full send buffer or an unreachable peer loses this command;
-            // the next tick sends a fresh one and the device's watchdog
-            // covers a silent link.
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::ConnectionRefused
-                ) =>
-            {
-                Ok(())
-            }
-            Err(source) => Err(Error::Link {
-                endpoint: format!("send to {}", self.peer),
-                source,
-            }),
+        if self.send(&out)? {
+            self.counters.commands += 1;
         }
+        Ok(())
     }
 
     fn finished(&self) -> bool {
