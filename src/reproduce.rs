@@ -712,7 +712,7 @@ fn checks(est: &[EstimatorRow], trials: &[TrialRow]) -> Vec<Check> {
                 String::new()
             } else {
                 "an estimate's non-monotonicity over a transition is about its slope there times the \
-                 angle noise: the linear fit is shallow everywhere, the MLP ramps from one phase to the \
+                 angle error: the linear fit is shallow everywhere, the MLP ramps from one phase to the \
                  next over the spread of the contact instants, steeply; the published 0.0042 needs an \
                  estimate flat but for a step of a sample or two, i.e. contact instants the angles \
                  predict exactly, which on this testbed makes the networks 91–96 % accurate \
@@ -736,7 +736,7 @@ fn checks(est: &[EstimatorRow], trials: &[TrialRow]) -> Vec<Check> {
         ours: format!("peak rate FSM {f:.0}, sFSM {s:.0}, Blend {b:.0} N.m/s"),
         note: if f > s && f > b && b >= s {
             "Blend's weight follows φ̂ sample by sample, and near transitions the MLP's φ̂ in the \
-             loop jumps by tenths between samples (its steep ramp, the angle noise and the \
+             loop jumps by tenths between samples (its steep ramp, the angle error and the \
              assisted gait's deflections), while sFSM filters its switch"
                 .into()
         } else {

@@ -419,6 +419,11 @@ pub struct SensorNoise {
     pub fsr_drift_tau_s: f64,
     /// FSR gain spread, sd.
     pub fsr_gain_sd: f64,
+    /// Fraction of the sole's load the four FSRs register: four discs under
+    /// heel, metatarsal heads and hallux cover a small part of the sole, so
+    /// a foot's readings pass the contact threshold some way into its
+    /// loading and fall below it before its toe off.
+    pub fsr_coverage: f64,
     /// Probability that a sensor misses a stance.
     pub fsr_missed_contact_prob: f64,
     /// Probability of a false reading during a swing.
@@ -527,6 +532,7 @@ impl SimTestbed {
             ),
             ("sensors.fsr_drift_tau_s", s.fsr_drift_tau_s, 3600.0),
             ("sensors.fsr_gain_sd", s.fsr_gain_sd, 0.5),
+            ("sensors.fsr_coverage", s.fsr_coverage, 1.0),
             (
                 "sensors.fsr_missed_contact_prob",
                 s.fsr_missed_contact_prob,

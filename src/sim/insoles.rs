@@ -5,7 +5,7 @@
 //! Burnfield 2010: heel contact to about 30–50 % of stance, forefoot from
 //! about 15 %, toe from about 50 % to toe off), so each sensor's share of the
 //! sole force is a bump over stance progress. FSRs see only part of the load
-//! (they cover a fraction of the sole; `COVERAGE`), each with its own gain,
+//! (they cover a fraction of the sole; `sensors.fsr_coverage`), each with its own gain,
 //! white noise, a mean-reverting baseline drift (readings clipped at zero), an occasional
 //! missed stance (the sensor reads nothing for a whole stance) and occasional
 //! spurious readings in swing (a brief bump). These are the irregularities
@@ -17,9 +17,6 @@ use rand_chacha::ChaCha8Rng;
 use crate::sim::subject::normal;
 use crate::sim::walker::HumanSample;
 use crate::testbed::SensorNoise;
-
-/// Fraction of the sole load the four FSRs register.
-pub const COVERAGE: f64 = 0.6;
 
 /// Share of sensor `i` (heel, met1, met5, toe) at stance progress `r`.
 fn shares(r: f64) -> [f64; 4] {
@@ -79,7 +76,7 @@ impl Insoles {
                 }
                 let mut f = match stance {
                     Some(r) if !self.missed[i] => {
-                        h.grf[foot] * shares(r)[k] * COVERAGE * self.gain[i]
+                        h.grf[foot] * shares(r)[k] * self.noise.fsr_coverage * self.gain[i]
                     }
                     _ => 0.0,
                 };
