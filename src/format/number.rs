@@ -6,14 +6,73 @@
 
 /// Formats `x` in the project's fixed format; non-finite values as `NaN`, `Inf`, `-Inf`.
 pub fn fmt_f64(x: f64) -> String {
+    let mut s = String::new();
+    push_f64(&mut s, x);
+    s
+}
+
+/// Appends `x` in the project's fixed format (as [`fmt_f64`]) without an
+/// allocation per number: the tables' writer formats millions of them.
+///
+/// The digits come from `ryu` (the shortest that read back exactly, as the
+/// standard library's `Display`, about three times faster); its exponent
+/// forms and its trailing `.0` are rewritten to `Display`'s plain decimals.
+pub fn push_f64(out: &mut String, x: f64) {
     if x.is_nan() {
-        "NaN".to_owned()
+        out.push_str("NaN");
     } else if x.is_infinite() {
-        if x > 0.0 { "Inf" } else { "-Inf" }.to_owned()
+        out.push_str(if x > 0.0 { "Inf" } else { "-Inf" });
     } else if x == 0.0 {
         // Negative zero prints as "-0"; it carries no meaning in a measurement.
-        "0".to_owned()
+        out.push('0');
     } else {
-        format!("{x}")
+        let mut buf = ryu::Buffer::new();
+        let s = buf.format_finite(x);
+        // Below 1e-5 or from 1e16 on ryu writes an exponent; and where two
+        // shortest forms are equally near (a tie) it may pick the other one.
+        if s.contains('e') || may_tie(s, x) {
+            use std::fmt::Write;
+            let _ = write!(out, "{x}");
+        } else {
+            out.push_str(s.strip_suffix(".0").unwrap_or(s));
+        }
     }
+}
+
+/// Whether `x` could lie exactly halfway between two shortest forms of
+/// `digits` (ryu's output for it). Two forms of n significant digits both
+/// reading back as `x` are less than an ulp apart, so n ≥ 16; and `x` is
+/// then their midpoint only if its exact decimal expansion has at most
+/// n + 1 ≤ 18 significant digits. Arbitrary measurements have dozens, so
+/// this is rare and cheap.
+fn may_tie(digits: &str, x: f64) -> bool {
+    let significant = digits
+        .bytes()
+        .filter(u8::is_ascii_digit)
+        .skip_while(|&b| b == b'0')
+        .count();
+    // ryu's trailing ".0" is not significant.
+    let significant = significant - usize::from(digits.ends_with(".0"));
+    if significant < 16 {
+        return false;
+    }
+    let bits = x.abs().to_bits();
+    let biased = (bits >> 52) as i32;
+    let mut m = bits & ((1u64 << 52) - 1);
+    let mut e = if biased == 0 {
+        -1074
+    } else {
+        m |= 1u64 << 52;
+        biased - 1075
+    };
+    let tz = m.trailing_zeros();
+    m >>= tz;
+    e += tz as i32;
+    if e >= 0 {
+        // An integer: exact in few digits.
+        return true;
+    }
+    // x = m / 2^k = m·5^k / 10^k: its exact digits are those of m·5^k.
+    let k = (-e) as u32;
+    k <= 27 && u128::from(m) * 5u128.pow(k) < 10u128.pow(18)
 }

@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Place, Result};
 use crate::format::atomic::write_atomic;
-use crate::format::number::fmt_f64;
+use crate::format::number::{fmt_f64, push_f64};
 use crate::format::yaml::parse_number;
 use crate::names;
 
@@ -334,7 +334,7 @@ pub fn write_csv(path: &Path, table: &Table) -> Result<()> {
                 ),
             ));
         }
-        out.push_str(&fmt_f64(t));
+        push_f64(&mut out, t);
         for (c, col) in table.data.iter().enumerate() {
             let v = *col.get(i).ok_or_else(|| {
                 Error::content(
@@ -353,7 +353,7 @@ pub fn write_csv(path: &Path, table: &Table) -> Result<()> {
                 ));
             }
             out.push(';');
-            out.push_str(&fmt_f64(v));
+            push_f64(&mut out, v);
         }
         out.push('\n');
     }

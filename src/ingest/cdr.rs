@@ -60,6 +60,8 @@ pub struct Plan {
     root: Vec<Node>,
     /// The wanted paths that exist, with their slot: (path, is_string, index).
     slots: Vec<(String, bool, usize)>,
+    /// How many of them are numeric.
+    n_num: usize,
 }
 
 fn compile(
@@ -123,6 +125,8 @@ struct Reader<'a> {
 }
 
 impl Reader<'_> {
+    #[cold]
+    #[inline(never)]
     fn fail(&self, field: &str, message: &str) -> DecodeError {
         DecodeError {
             field: field.to_owned(),
@@ -144,18 +148,23 @@ impl Reader<'_> {
 
     #[inline]
     fn take(&mut self, n: usize, field: &str) -> Result<&[u8], DecodeError> {
-        if n > self.data.len() - self.pos {
-            return Err(self.fail(
-                field,
-                &format!(
-                    "message ends: {n} more bytes needed, {} left",
-                    self.data.len() - self.pos
-                ),
-            ));
-        }
-        let s = &self.data[self.pos..self.pos + n];
+        let Some(s) = self.data.get(self.pos..self.pos.saturating_add(n)) else {
+            return Err(self.ends(n, field));
+        };
         self.pos += n;
         Ok(s)
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn ends(&self, n: usize, field: &str) -> DecodeError {
+        self.fail(
+            field,
+            &format!(
+                "message ends: {n} more bytes needed, {} left",
+                self.data.len() - self.pos
+            ),
+        )
     }
 
     #[inline]
@@ -216,7 +225,8 @@ impl Plan {
     pub fn new(reg: &Registry, wanted: &[&str]) -> Plan {
         let mut slots = Vec::new();
         let root = compile(reg, &reg.root, "", false, wanted, &mut slots, 0);
-        Plan { root, slots }
+        let n_num = slots.iter().filter(|s| !s.1).count();
+        Plan { root, slots, n_num }
     }
 
     /// Index of a wanted numeric path in [`Decoded::nums`], if the type has it.
@@ -231,7 +241,7 @@ impl Plan {
 
     /// Decodes one CDR message into `out` (cleared first).
     pub fn decode(&self, data: &[u8], out: &mut Decoded) -> Result<(), DecodeError> {
-        let n_num = self.slots.iter().filter(|s| !s.1).count();
+        let n_num = self.n_num;
         let n_str = self.slots.len() - n_num;
         out.nums.resize_with(n_num, Vec::new);
         out.strs.resize_with(n_str, Vec::new);

@@ -224,12 +224,13 @@ impl Decoding {
     fn message(
         &mut self,
         path: &Path,
-        header: &mcap::records::MessageHeader,
+        channel_id: u16,
+        log_time: u64,
         msg: &[u8],
         before: &[u64],
     ) -> Result<()> {
         self.part.messages += 1;
-        let id = header.channel_id as usize;
+        let id = channel_id as usize;
         let counts = &mut self.part.counts;
         if counts.len() <= id {
             counts.resize(id + 1, 0);
@@ -243,7 +244,7 @@ impl Decoding {
             path,
             st,
             record as usize,
-            header.log_time,
+            log_time,
             msg,
             &mut self.part.raw,
             &mut self.json_buf,
@@ -293,11 +294,9 @@ impl Reading<'_> {
                     *c += n;
                 }
                 part.messages += later.messages;
-                for (k, r) in later.raw.iter().enumerate() {
-                    for (&ns, &v) in r.ns.iter().zip(&r.v) {
-                        prep.push(k, ns, v);
-                    }
-                }
+                let cols: Vec<(&[u64], &[f64])> =
+                    later.raw.iter().map(|r| (&r.ns[..], &r.v[..])).collect();
+                prep.push_columns(&cols);
             }
         }
     }
@@ -308,10 +307,10 @@ impl Reading<'_> {
         if !force && self.dec.part.messages % FLUSH_MESSAGES != 0 {
             return;
         }
-        for (k, r) in self.dec.part.raw.iter_mut().enumerate() {
-            for (&ns, &v) in r.ns.iter().zip(&r.v) {
-                prep.push(k, ns, v);
-            }
+        let raw = &mut self.dec.part.raw;
+        let cols: Vec<(&[u64], &[f64])> = raw.iter().map(|r| (&r.ns[..], &r.v[..])).collect();
+        prep.push_columns(&cols);
+        for r in raw.iter_mut() {
             r.ns.clear();
             r.v.clear();
         }
@@ -370,9 +369,16 @@ impl Reading<'_> {
             self.time,
             &mut self.data.channels,
         )?;
+        let group = state
+            .targets
+            .first()
+            .map(|t| (t.channel, state.targets.len()));
         self.dec.add(id, state);
         if let Some(prep) = &mut self.prep {
             prep.grow(self.dec.targets);
+            if let Some((lead, n)) = group {
+                prep.group(lead, n);
+            }
         }
         Ok(new)
     }
@@ -548,7 +554,8 @@ fn read_sequential(
                     }
                     Record::Metadata(m) => r.data.metadata.extend(m.metadata),
                     Record::Message { header, data: msg } => {
-                        r.dec.message(path, &header, &msg, &[])?;
+                        r.dec
+                            .message(path, header.channel_id, header.log_time, &msg, &[])?;
                         r.flush(false);
                     }
                     _ => {}
@@ -763,9 +770,10 @@ fn extract(
                     .collect();
                 format!("`{}` ({})", st.names_field, n.join(", "))
             };
-            for t in &st.targets {
+            for (i, t) in st.targets.iter().enumerate() {
                 let vals = &buf.nums[t.slot.unwrap_or(0)];
-                store(series, t, vals, t.index, ns, &names, &fail)?;
+                store(series, t, vals, t.index, ns, &names, &fail)
+                    .inspect_err(|_| unstore(series, &st.targets[..i]))?;
             }
         }
         Decoder::Json => {
@@ -779,36 +787,43 @@ fn extract(
                         .collect()
                 })
                 .unwrap_or_default();
-            for t in &st.targets {
+            for (i, t) in st.targets.iter().enumerate() {
                 json_buf.clear();
-                match json_path(&v, &t.field) {
+                let found = match json_path(&v, &t.field) {
                     Some(serde_json::Value::Number(n)) => {
-                        json_buf.push(n.as_f64().unwrap_or(f64::NAN))
+                        json_buf.push(n.as_f64().unwrap_or(f64::NAN));
+                        Ok(())
                     }
                     Some(serde_json::Value::Array(a)) => {
-                        json_buf.extend(a.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)))
+                        json_buf.extend(a.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)));
+                        Ok(())
                     }
-                    Some(serde_json::Value::Null) => json_buf.push(f64::NAN),
-                    _ => {
-                        return Err(fail(
-                            &t.field,
-                            "no such numeric field in the JSON message".into(),
-                        ))
+                    Some(serde_json::Value::Null) => {
+                        json_buf.push(f64::NAN);
+                        Ok(())
                     }
-                }
+                    _ => Err(fail(
+                        &t.field,
+                        "no such numeric field in the JSON message".into(),
+                    )),
+                };
                 let idx = match &t.pick {
                     Pick::Name(n) => names.iter().position(|x| x == n),
                     _ => None,
                 };
-                store(
-                    series,
-                    t,
-                    json_buf,
-                    idx,
-                    ns,
-                    &|| format!("`{}` ({})", st.names_field, names.join(", ")),
-                    &fail,
-                )?;
+                found
+                    .and_then(|()| {
+                        store(
+                            series,
+                            t,
+                            json_buf,
+                            idx,
+                            ns,
+                            &|| format!("`{}` ({})", st.names_field, names.join(", ")),
+                            &fail,
+                        )
+                    })
+                    .inspect_err(|_| unstore(series, &st.targets[..i]))?;
             }
         }
     }
@@ -817,6 +832,7 @@ fn extract(
 
 /// Picks a target's value out of its field's values and stores it, scaled;
 /// a missing element or a non-finite value is an error naming the field.
+#[inline]
 fn store(
     series: &mut [Raw],
     t: &Target,
@@ -829,6 +845,17 @@ fn store(
     let v = pick(vals, &t.pick, index)
         .ok_or_else(|| fail(&t.field, missing_message(&t.pick, vals.len(), names)))?;
     push(series, t.channel, ns, v * t.factor, &|m| fail(&t.field, m))
+}
+
+/// Takes back the samples one message stored before a later target of it
+/// failed: a message's targets are stored all or none, so they keep the
+/// same timestamps (the streaming preparation relies on it).
+fn unstore(series: &mut [Raw], done: &[Target]) {
+    for t in done {
+        let s = &mut series[t.channel];
+        s.ns.pop();
+        s.v.pop();
+    }
 }
 
 /// Why a selector found no value; `names` describes the names array (only
@@ -849,6 +876,7 @@ fn pick(vals: &[f64], p: &Pick, index: Option<usize>) -> Option<f64> {
     }
 }
 
+#[inline]
 fn push(
     series: &mut [Raw],
     channel: usize,

@@ -272,37 +272,53 @@ fn segment_name(name: &TrialName, k: usize, n: usize) -> TrialName {
 
 /// Ingests one MCAP recording.
 pub fn ingest_mcap(input: &Path, src: &Source, opts: &IngestOptions) -> Result<IngestReport> {
-    let input_sha = sha256_file(input)?;
     let mut report = IngestReport {
         input: input.to_path_buf(),
         ..IngestReport::default()
     };
     // The manifest's name needs the metadata only for files with no EUROBENCH name.
     let quick = prefix_of(input, &BTreeMap::new());
-    if !opts.force && up_to_date(&manifest_path(&opts.out, &quick), &input_sha, src) {
-        report.up_to_date = true;
-        return Ok(report);
-    }
+    let manifest = manifest_path(&opts.out, &quick);
     // The time base is prepared while reading; a recording whose samples
     // are out of order is read again whole and sorted.
     let grid = mcap_source::Grid {
         rate_hz: src.rate_hz,
         max_gap_s: src.map.max_gap_s,
     };
-    let read = |grid| {
-        mcap_source::read_mcap_with(
-            input,
-            &src.map,
-            &src.path,
-            opts.salvage,
-            mcap_source::ReadMode::Auto,
-            grid,
-        )
+    let read = || -> Result<mcap_source::McapData> {
+        let read = |grid| {
+            mcap_source::read_mcap_with(
+                input,
+                &src.map,
+                &src.path,
+                opts.salvage,
+                mcap_source::ReadMode::Auto,
+                grid,
+            )
+        };
+        let data = read(Some(grid))?;
+        if data.needs_full_read {
+            return read(None);
+        }
+        Ok(data)
     };
-    let mut data = read(Some(grid))?;
-    if data.needs_full_read {
-        data = read(None)?;
-    }
+    let (input_sha, mut data) = if !opts.force && manifest.exists() {
+        // Possibly up to date: the hash decides before anything is read.
+        let sha = sha256_file(input)?;
+        if up_to_date(&manifest, &sha, src) {
+            report.up_to_date = true;
+            return Ok(report);
+        }
+        (sha, read()?)
+    } else {
+        // Nothing to compare with: hash beside the reading.
+        std::thread::scope(|s| {
+            let sha = s.spawn(|| sha256_file(input));
+            let data = read();
+            let sha = sha.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+            Ok::<_, Error>((sha?, data?))
+        })?
+    };
     let name = prefix_of(input, &data.metadata);
     report.messages = data.messages;
     report.cut = data.cut.clone();
@@ -395,6 +411,7 @@ fn write_segment(
     plates: Option<(&[f64], &[f64])>,
 ) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
+    let mut tables: Vec<(PathBuf, FileKind, Table)> = Vec::new();
     // Group the channels by standardized file.
     let mut kinds: Vec<FileKind> = Vec::new();
     for c in channels {
@@ -445,8 +462,7 @@ fn write_segment(
             );
         }
         let p = out.join(run.with_kind(&kind.type_name(), "csv").to_string());
-        write_standard(&p, kind, &t)?;
-        files.push(p);
+        tables.push((p, kind.clone(), t));
     }
     let feet: Option<(Vec<f64>, Vec<f64>, f64, f64)> = match (plates, insoles) {
         (Some((l, r)), _) => {
@@ -474,13 +490,52 @@ fn write_segment(
                 .push(est.iter().map(|x| x.clamp(-1.0, 1.0)).collect());
         }
         let p = out.join(run.with_kind(names::TYPE_PHASE, "csv").to_string());
-        write_standard(&p, &FileKind::Phase, &t)?;
-        files.push(p);
+        tables.push((p, FileKind::Phase, t));
         let p = out.join(run.with_kind(names::TYPE_GAIT_EVENTS, "yaml").to_string());
         ev.write(&p)?;
         files.push(p);
     }
+    write_tables(&tables)?;
+    files.splice(0..0, tables.into_iter().map(|(p, _, _)| p));
     Ok(files)
+}
+
+/// Writes a trial's tables on every core (formatting the numbers is most of
+/// an ingest's time after the reading); the first error in table order wins.
+fn write_tables(tables: &[(PathBuf, FileKind, Table)]) -> Result<()> {
+    let workers = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(tables.len());
+    if workers <= 1 {
+        return tables
+            .iter()
+            .try_for_each(|(p, k, t)| write_standard(p, k, t));
+    }
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results: Vec<(usize, Result<()>)> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..workers)
+            .map(|_| {
+                s.spawn(|| {
+                    let mut done = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        let Some((p, k, t)) = tables.get(i) else {
+                            break;
+                        };
+                        done.push((i, write_standard(p, k, t)));
+                    }
+                    done
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    });
+    let mut results = results;
+    results.sort_by_key(|r| r.0);
+    results.into_iter().try_for_each(|(_, r)| r)
 }
 
 /// One input of a trial: path, size and SHA-256.

@@ -16,6 +16,11 @@
 //! gone: the preparation then reports that the recording needs the
 //! in-memory path ([`StreamPrep::finish`] returns `None`), which sorts.
 //!
+//! Channels filled from one message (the targets of one topic mapping) share
+//! their timestamps: once the grid has started, the lead channel of such a
+//! group does the time bookkeeping and the others repeat its decisions with
+//! their own values, and take its statistics at the end.
+//!
 //! The median step is exact while the steps take at most 4096 distinct
 //! values (a logger's clock); beyond that (a jittery clock) the histogram
 //! falls back to 0.1 µs bins, so the rate is exact to about 1e-4.
@@ -30,7 +35,7 @@ const EXACT_STEPS: usize = 4096;
 /// Bin of the step histogram after that, s.
 const STEP_BIN_S: f64 = 1e-7;
 
-#[derive(Debug, Default)]
+#[derive(Debug, Default, Clone)]
 struct Steps {
     /// Exact: key = f64 bits of the step (positive, so bit order is value order).
     exact: BTreeMap<u64, u64>,
@@ -128,7 +133,15 @@ struct Chan {
     last: Option<(f64, f64, bool)>,
     stats: ChannelStats,
     steps: Steps,
+    /// The channel whose timestamps this one shares, if any.
+    follows: Option<usize>,
 }
+
+/// What a sample did: taken as the latest, and which of it and the one
+/// before it were kept (the decision followers of a channel repeat).
+const TAKEN: u8 = 1;
+const KEEP_PREV: u8 = 2;
+const KEEP_CUR: u8 = 4;
 
 /// Streaming preparation of every mapped channel (see the module docs).
 #[derive(Debug)]
@@ -139,6 +152,8 @@ pub struct StreamPrep {
     start: Option<f64>,
     chans: Vec<Chan>,
     failed: bool,
+    /// The lead's decisions for the block being pushed (reused).
+    actions: Vec<u8>,
 }
 
 impl StreamPrep {
@@ -151,6 +166,7 @@ impl StreamPrep {
             start: None,
             chans: (0..channels).map(|_| Chan::default()).collect(),
             failed: false,
+            actions: Vec::new(),
         }
     }
 
@@ -164,6 +180,79 @@ impl StreamPrep {
         while self.chans.len() < channels {
             self.chans.push(Chan::default());
         }
+    }
+
+    /// Channels `lead + 1 .. lead + n` always get the timestamps of `lead`
+    /// (targets of one message).
+    pub fn group(&mut self, lead: usize, n: usize) {
+        self.grow(lead + n);
+        for c in lead + 1..lead + n {
+            self.chans[c].follows = Some(lead);
+        }
+    }
+
+    /// Pushes a block of samples per channel (`cols[c]` = times and values
+    /// of channel `c`, in order).
+    ///
+    /// A follower whose times differ from its lead's (never for the targets
+    /// of one message, which are stored all or none) sends the recording to
+    /// the in-memory path, which does not depend on the grouping.
+    pub fn push_columns(&mut self, cols: &[(&[u64], &[f64])]) {
+        let differs = |c: usize, l: usize| cols.get(l).is_none_or(|lc| lc.0 != cols[c].0);
+        if self.start.is_none() {
+            // Until the grid starts, samples are held whole and thinned
+            // later, per channel: no decisions to share yet.
+            for (c, (ns, v)) in cols.iter().enumerate() {
+                if self.chans[c].follows.is_some_and(|l| differs(c, l)) {
+                    self.failed = true;
+                }
+                for (&n, &x) in ns.iter().zip(v.iter()) {
+                    self.push(c, n, x);
+                }
+            }
+            return;
+        }
+        let mut actions = std::mem::take(&mut self.actions);
+        let mut lead = usize::MAX;
+        for (c, &(ns, v)) in cols.iter().enumerate() {
+            if self.failed {
+                break;
+            }
+            match self.chans[c].follows {
+                Some(l) if l == lead && !differs(c, l) => {
+                    for ((&n, &x), &a) in ns.iter().zip(v).zip(&actions) {
+                        self.repeat(c, a, n, x);
+                    }
+                }
+                Some(_) => self.failed = true,
+                None => {
+                    actions.clear();
+                    actions.extend(ns.iter().zip(v).map(|(&n, &x)| self.step(c, n, x)));
+                    lead = c;
+                }
+            }
+        }
+        self.actions = actions;
+    }
+
+    /// A follower repeats its lead's decision `a` for a sample at `ns`.
+    fn repeat(&mut self, c: usize, a: u8, ns: u64, v: f64) {
+        if a & TAKEN == 0 {
+            return;
+        }
+        let t = (ns - self.t0.unwrap_or(ns)) as f64 * 1e-9;
+        let ch = &mut self.chans[c];
+        if let Some((lt, lv, _)) = ch.last {
+            if a & KEEP_PREV != 0 {
+                ch.kept.t.push(lt);
+                ch.kept.v.push(lv);
+            }
+        }
+        if a & KEEP_CUR != 0 {
+            ch.kept.t.push(t);
+            ch.kept.v.push(v);
+        }
+        ch.last = Some((t, v, a & KEEP_CUR != 0));
     }
 
     /// Whether the recording needs the in-memory path after all.
@@ -193,13 +282,18 @@ impl StreamPrep {
 
     /// One sample of channel `c` at absolute time `ns`.
     pub fn push(&mut self, c: usize, ns: u64, v: f64) {
+        self.step(c, ns, v);
+    }
+
+    /// [`push`](Self::push), returning what the sample did.
+    fn step(&mut self, c: usize, ns: u64, v: f64) -> u8 {
         if self.failed {
-            return;
+            return 0;
         }
         let t0 = *self.t0.get_or_insert(ns);
         if ns < t0 {
             self.failed = true;
-            return;
+            return 0;
         }
         let t = (ns - t0) as f64 * 1e-9;
         let max_gap = self.max_gap;
@@ -212,15 +306,15 @@ impl StreamPrep {
             if self.start.is_none() && self.chans.iter().all(|c| c.last.is_some()) {
                 self.begin_grid();
             }
-            return;
+            return TAKEN | KEEP_CUR;
         };
         if t < lt {
             self.failed = true;
-            return;
+            return 0;
         }
         if t == lt {
             ch.stats.duplicates += 1;
-            return;
+            return 0;
         }
         let d = t - lt;
         if d > max_gap {
@@ -250,6 +344,11 @@ impl StreamPrep {
             ch.kept.v.push(v);
         }
         ch.last = Some((t, v, needed));
+        match (needed, lkept) {
+            (false, _) => TAKEN,
+            (true, true) => TAKEN | KEEP_CUR,
+            (true, false) => TAKEN | KEEP_PREV | KEEP_CUR,
+        }
     }
 
     /// Every channel has begun: the grid start is known; thin what was held.
@@ -304,8 +403,18 @@ impl StreamPrep {
             return None;
         }
         let mut series = Vec::with_capacity(self.chans.len());
-        let mut stats = Vec::with_capacity(self.chans.len());
+        let mut stats: Vec<ChannelStats> = Vec::with_capacity(self.chans.len());
         for ch in &mut self.chans {
+            if let Some(l) = ch.follows {
+                // Its lead's timestamps, so its lead's statistics.
+                if let Some((t, v, false)) = ch.last {
+                    ch.kept.t.push(t);
+                    ch.kept.v.push(v);
+                }
+                stats.push(stats[l].clone());
+                series.push(std::mem::take(&mut ch.kept));
+                continue;
+            }
             if let Some((t, v, false)) = ch.last {
                 ch.kept.t.push(t);
                 ch.kept.v.push(v);

@@ -153,3 +153,31 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 20_000, ..ProptestConfig::default() })]
+    /// The fast formatter prints exactly the standard library's plain
+    /// decimals (so files written before and after it are byte-identical).
+    #[test]
+    fn number_format_is_display_s(x in finite(), bits in any::<u64>(), scale in -20i32..20, q in 1u32..12) {
+        // Values with few fractional bits are where two shortest forms tie.
+        let coarse = (x * 10f64.powi(scale)).round() / f64::from(1u32 << q);
+        for x in [x, f64::from_bits(bits), x * 10f64.powi(scale), (x * 1e3).round() / 1e3, coarse] {
+            if !x.is_finite() {
+                continue;
+            }
+            let want = if x == 0.0 { "0".to_owned() } else { format!("{x}") };
+            let mut got = String::from("a;");
+            exobench::format::number::push_f64(&mut got, x);
+            prop_assert_eq!(&got[2..], want.as_str());
+            prop_assert_eq!(exobench::format::number::fmt_f64(x), want);
+        }
+    }
+}
+
+#[test]
+fn number_format_breaks_ties_as_display_does() {
+    // Exactly halfway between …735.2 and …735.3, both shortest.
+    let x = -(1744422464778735.0 + 0.25);
+    assert_eq!(exobench::format::number::fmt_f64(x), format!("{x}"));
+}

@@ -26,6 +26,10 @@ use super::{
 use crate::error::{Error, Place, Result};
 use crate::ingest::map::IngestMap;
 
+/// Bytes of a Message record before its data: channel id (u16), sequence
+/// (u32), log time and publish time (u64), little-endian.
+const MESSAGE_HEADER: usize = 2 + 4 + 8 + 8;
+
 /// A chunk record as read: its place in the file and its body.
 struct Job {
     seq: usize,
@@ -161,6 +165,22 @@ fn decode_records(
             })?;
         i += 9 + body.len();
         match opcode {
+            op::MESSAGE if body.len() >= MESSAGE_HEADER => {
+                // The fixed header read directly: the generic record parser
+                // was a tenth of a worker's time on small messages.
+                let le = |a: usize, b: usize| {
+                    body[a..b]
+                        .iter()
+                        .rev()
+                        .fold(0u64, |x, &byte| (x << 8) | u64::from(byte))
+                };
+                let channel_id = le(0, 2) as u16;
+                if !known.get(channel_id as usize).copied().unwrap_or(false) {
+                    return Ok(false);
+                }
+                dec.message(path, channel_id, le(6, 14), &body[MESSAGE_HEADER..], before)?;
+                continue;
+            }
             op::MESSAGE | op::CHANNEL => {}
             _ => continue,
         }
@@ -173,7 +193,7 @@ fn decode_records(
                 {
                     return Ok(false);
                 }
-                dec.message(path, &header, &data, before)?;
+                dec.message(path, header.channel_id, header.log_time, &data, before)?;
             }
             Record::Channel(ch) if !known.get(ch.id as usize).copied().unwrap_or(false) => {
                 return Ok(false);
