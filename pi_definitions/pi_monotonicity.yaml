@@ -21,3 +21,4 @@ aggregations:
   run: mean over transitions
   runs: mean and standard deviation over runs
   subjects: mean and standard deviation over subjects
+better: lower

@@ -19,3 +19,4 @@ aggregations:
   run: over the run's samples
   runs: mean and standard deviation over runs
   subjects: mean and standard deviation over subjects
+better: higher

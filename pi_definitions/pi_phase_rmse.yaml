@@ -14,3 +14,4 @@ aggregations:
   run: over the run's samples
   runs: mean and standard deviation over runs
   subjects: mean and standard deviation over subjects
+better: lower

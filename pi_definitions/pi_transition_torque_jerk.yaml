@@ -27,3 +27,5 @@ aggregations:
   run: over the run's transitions and samples
   runs: mean and standard deviation over runs
   subjects: mean and standard deviation over subjects
+# Rates, steps and forces: lower is smoother; the LDLJ is negative, nearer zero smoother.
+better: { default: lower, transition_ldlj: higher }

@@ -92,9 +92,50 @@ pub struct Definition {
     pub unit: String,
     /// Aggregations.
     pub aggregations: Aggregations,
+    /// Which way is better, for leaderboards: `higher` or `lower` for every
+    /// value, or per label (a vector's labels, a matrix's column labels),
+    /// e.g. `{default: lower, transition_ldlj: higher}`. Absent: the values
+    /// are listed, not ranked.
+    #[serde(default)]
+    pub better: Option<Better>,
     /// Where it was read from (not in the file).
     #[serde(skip)]
     pub path: PathBuf,
+}
+
+/// Which way a PI's values are better.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum Better {
+    /// One direction for every value.
+    All(Direction),
+    /// By label (`default` for the rest).
+    ByLabel(BTreeMap<String, Direction>),
+}
+
+/// A ranking direction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Direction {
+    /// Larger is better.
+    Higher,
+    /// Smaller is better.
+    Lower,
+}
+
+impl Definition {
+    /// The direction of the value at (`row`, `column`) of the scores table
+    /// (a vector's label is its row, a matrix's column label its column).
+    pub fn direction(&self, row: &str, column: &str) -> Option<Direction> {
+        match self.better.as_ref()? {
+            Better::All(d) => Some(*d),
+            Better::ByLabel(m) => m
+                .get(column)
+                .or_else(|| m.get(row))
+                .or_else(|| m.get("default"))
+                .copied(),
+        }
+    }
 }
 
 const OUTPUT_TYPES: [&str; 6] = [
@@ -187,6 +228,23 @@ impl Definition {
         }
         if d.inputs.is_empty() {
             return Err(Error::in_field(path, "inputs", "no inputs"));
+        }
+        if let Some(Better::ByLabel(m)) = &d.better {
+            let known = |k: &str| {
+                k == "default"
+                    || d.labels
+                        .iter()
+                        .chain(&d.row_labels)
+                        .chain(&d.col_labels)
+                        .any(|l| l == k)
+            };
+            if let Some(k) = m.keys().find(|k| !known(k)) {
+                return Err(Error::in_field(
+                    path,
+                    format!("better.{k}"),
+                    "not a label of this PI (nor `default`)",
+                ));
+            }
         }
         for (i, input) in d.inputs.iter().enumerate() {
             let known =

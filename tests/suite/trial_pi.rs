@@ -172,6 +172,41 @@ fn definitions_and_overrides_name_what_is_wrong() {
         "{e}"
     );
 
+    // Ranking directions: by label, labels the PI has.
+    let defs = load_definitions(&root().join("pi_definitions")).unwrap();
+    let jerk = &defs["pi_transition_torque_jerk"];
+    use exobench::pi::definition::Direction;
+    assert_eq!(
+        jerk.direction("l_hip", "transition_ldlj"),
+        Some(Direction::Higher)
+    );
+    assert_eq!(jerk.direction("l_hip", "max_step"), Some(Direction::Lower));
+    assert_eq!(
+        defs["pi_phase_accuracy"].direction("all", ""),
+        Some(Direction::Higher)
+    );
+    assert_eq!(
+        defs["pi_phase_confusion"].direction("double", "double"),
+        None
+    );
+    write(
+        &d,
+        "pi_phase_accuracy.yaml",
+        &good.replace("better: higher", "better: { default: higher, alll: lower }"),
+    );
+    let e = load_definitions(&d).unwrap_err().to_string();
+    assert!(
+        e.contains("pi_phase_accuracy.yaml") && e.contains("better.alll"),
+        "{e}"
+    );
+    write(
+        &d,
+        "pi_phase_accuracy.yaml",
+        &good.replace("better: higher", "better: sideways"),
+    );
+    let e = load_definitions(&d).unwrap_err().to_string();
+    assert!(e.contains("pi_phase_accuracy.yaml"), "{e}");
+
     write(
         &d,
         "pi_phase_accuracy.yaml",
