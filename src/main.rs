@@ -140,6 +140,40 @@ enum Command {
         #[arg(long, default_value = "outputs")]
         out: PathBuf,
     },
+    /// Score every submission below a root (folders with a submission.yaml:
+    /// raw recordings and/or standardized runs): per-trial PI files,
+    /// per-submission tables, leaderboards per protocol. Resumable; a bad
+    /// trial is reported and the rest goes on (exit status 1 if any failed).
+    Batch {
+        /// The submissions root.
+        root: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "outputs/batch")]
+        out: PathBuf,
+        /// Trials scored at once (default: the machine's cores).
+        #[arg(short = 'j', long)]
+        jobs: Option<usize>,
+        /// Only shard i of N (0-based, by a stable hash of each trial); then
+        /// `exobench merge` the shards' outputs.
+        #[arg(long)]
+        shard: Option<exobench::batch::Shard>,
+        /// PI definitions folder (default: pi_definitions/ if present here,
+        /// else the built-in copies).
+        #[arg(long)]
+        definitions: Option<PathBuf>,
+    },
+    /// Combine the outputs of `batch --shard` runs into what one run writes.
+    Merge {
+        /// The shards' output folders (or one folder they all wrote to).
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+        /// Output folder.
+        #[arg(long, default_value = "outputs/batch")]
+        out: PathBuf,
+        /// PI definitions folder (as for `batch`).
+        #[arg(long)]
+        definitions: Option<PathBuf>,
+    },
     /// Simulate a protocol's cohort on the virtual Wearable Walker: one MCAP
     /// session recording per subject and trial, plus subject and condition files.
     Simulate {
@@ -683,6 +717,90 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             );
             println!("{}", r.dir.display());
             Ok(ExitCode::SUCCESS)
+        }
+        Command::Batch {
+            root,
+            out,
+            jobs,
+            shard,
+            definitions,
+        } => {
+            use exobench::batch::{run_batch, BatchOptions};
+            let defs = match definitions {
+                Some(d) => exobench::pi::definition::load_definitions(&d)?,
+                None => default_definitions()?,
+            };
+            let opts = BatchOptions {
+                root,
+                out,
+                workers: jobs
+                    .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+                shard,
+            };
+            let bar = indicatif::ProgressBar::new(0);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {pos}/{len} trials, {elapsed} (eta {eta})",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            let t0 = std::time::Instant::now();
+            let s = run_batch(&opts, &defs, &|done, total| {
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            })?;
+            bar.finish_and_clear();
+            eprintln!(
+                "{} submissions, {} trials{}: {} scored, {} unchanged, {} failed, in {:.2} s",
+                s.submissions,
+                s.trials,
+                shard.map_or(String::new(), |sh| format!(
+                    " in shard {}/{}",
+                    sh.index, sh.count
+                )),
+                s.scored,
+                s.reused,
+                s.failures.len(),
+                t0.elapsed().as_secs_f64()
+            );
+            for f in &s.failures {
+                eprintln!("failed: {}: {}", f.id, f.reason);
+            }
+            for p in &s.written {
+                println!("{}", p.display());
+            }
+            Ok(if s.failures.is_empty() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            })
+        }
+        Command::Merge {
+            shards,
+            out,
+            definitions,
+        } => {
+            let defs = match definitions {
+                Some(d) => exobench::pi::definition::load_definitions(&d)?,
+                None => default_definitions()?,
+            };
+            let (n, failures, written) = exobench::batch::merge(&shards, &defs, &out)?;
+            eprintln!(
+                "merged {n} trial results from {} folders, {} failures",
+                shards.len(),
+                failures.len()
+            );
+            for f in &failures {
+                eprintln!("failed: {}: {}", f.id, f.reason);
+            }
+            for p in &written {
+                println!("{}", p.display());
+            }
+            Ok(if failures.is_empty() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            })
         }
         Command::Simulate {
             protocol,

@@ -57,7 +57,7 @@ pub struct ScoreOptions {
 }
 
 /// One scored number.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Score {
     /// Run prefix (`subject_01_cond_02_run_01`).
     pub run: String,
@@ -163,8 +163,9 @@ fn flatten(v: &PiValue) -> Vec<(String, String, f64)> {
     }
 }
 
-/// Scores one run into its folder; returns its numbers.
-fn score_run(
+/// Scores one run of `opts.input` with every definition, writing its PI
+/// files under `dir/trials/<run>/`; returns its numbers.
+pub fn score_run(
     name: &TrialName,
     opts: &ScoreOptions,
     defs: &BTreeMap<String, Definition>,

@@ -1,0 +1,232 @@
+//! Leaderboards across submissions, one per protocol.
+//!
+//! For every value a PI definition ranks (its `better`), per condition and
+//! over all conditions (`all`): each submission's mean over its subjects of
+//! each subject's mean over runs, the sample standard deviation over
+//! subjects and their number; submissions ranked by the mean in the
+//! definition's direction (equal means share a rank; a value that is not a
+//! number ranks last). Written as `<protocol>_<version>.csv` (every row)
+//! and `.md` (the `all` rankings).
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::batch::TrialResult;
+use crate::error::Result;
+use crate::format::atomic::write_atomic;
+use crate::format::number::fmt_f64;
+use crate::pi::definition::{Definition, Direction};
+
+/// The condition label of the pooled rows.
+pub const ALL: &str = "all";
+
+/// One submission's place for one value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Entry {
+    /// PI id.
+    pub pi: String,
+    /// Row label (vector label, matrix row), empty for scalars.
+    pub row: String,
+    /// Column label, empty for scalars and vectors.
+    pub column: String,
+    /// Condition id, or [`ALL`].
+    pub condition: String,
+    /// 1 is best.
+    pub rank: usize,
+    /// The submission.
+    pub submission: String,
+    /// Its lab, controller and estimator.
+    pub lab: String,
+    /// Controller under test.
+    pub controller: String,
+    /// Estimator under test.
+    pub estimator: String,
+    /// Mean over subjects.
+    pub mean: f64,
+    /// Sample standard deviation over subjects (NaN for one subject).
+    pub sd: f64,
+    /// Subjects.
+    pub subjects: usize,
+}
+
+/// Key of one ranked value: (pi, row, column, condition).
+type Value = (String, String, String, String);
+
+/// The leaderboards, by (protocol id, version), each in value order.
+pub fn build(
+    results: &[TrialResult],
+    defs: &BTreeMap<String, Definition>,
+) -> BTreeMap<(String, String), Vec<Entry>> {
+    // protocol → value → submission → subject → run values
+    type Runs = BTreeMap<String, Vec<f64>>;
+    let mut acc: BTreeMap<(String, String), BTreeMap<Value, BTreeMap<String, Runs>>> =
+        BTreeMap::new();
+    let mut who: BTreeMap<String, (String, String, String)> = BTreeMap::new();
+    // In trial order, so sums add up the same way whatever order the
+    // results came in (one run, or shards merged).
+    let mut sorted: Vec<&TrialResult> = results.iter().collect();
+    sorted.sort_by(|a, b| a.id.cmp(&b.id));
+    for r in sorted {
+        who.insert(
+            r.submission.clone(),
+            (
+                r.manifest.lab.clone(),
+                r.manifest.controller.clone(),
+                r.manifest.estimator.clone(),
+            ),
+        );
+        let proto = acc
+            .entry((r.protocol_id.clone(), r.protocol_version.clone()))
+            .or_default();
+        for s in &r.scores {
+            let Some(def) = defs.get(&s.pi) else { continue };
+            if def.direction(&s.row, &s.column).is_none() {
+                continue;
+            }
+            for cond in [s.condition.as_str(), ALL] {
+                proto
+                    .entry((
+                        s.pi.clone(),
+                        s.row.clone(),
+                        s.column.clone(),
+                        cond.to_owned(),
+                    ))
+                    .or_default()
+                    .entry(r.submission.clone())
+                    .or_default()
+                    .entry(s.subject.clone())
+                    .or_default()
+                    .push(s.value);
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    for (proto, values) in acc {
+        let mut entries = Vec::new();
+        for ((pi, row, column, condition), subs) in values {
+            let dir = defs[&pi]
+                .direction(&row, &column)
+                .unwrap_or(Direction::Lower);
+            let mut ranked: Vec<(String, f64, f64, usize)> = subs
+                .into_iter()
+                .map(|(sub, subjects)| {
+                    let means: Vec<f64> = subjects
+                        .values()
+                        .map(|v| v.iter().sum::<f64>() / v.len() as f64)
+                        .collect();
+                    let n = means.len();
+                    let mean = means.iter().sum::<f64>() / n as f64;
+                    let sd = if n > 1 {
+                        (means.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (n - 1) as f64)
+                            .sqrt()
+                    } else {
+                        f64::NAN
+                    };
+                    (sub, mean, sd, n)
+                })
+                .collect();
+            // Best first; a mean that is not a number last; then by name.
+            let score = |m: f64| match (m.is_nan(), dir) {
+                (true, _) => f64::INFINITY,
+                (false, Direction::Lower) => m,
+                (false, Direction::Higher) => -m,
+            };
+            ranked.sort_by(|a, b| score(a.1).total_cmp(&score(b.1)).then(a.0.cmp(&b.0)));
+            let mut rank = 0;
+            for (i, (sub, mean, sd, n)) in ranked.iter().enumerate() {
+                if i == 0 || score(*mean) != score(ranked[i - 1].1) {
+                    rank = i + 1;
+                }
+                let (lab, controller, estimator) = who[sub].clone();
+                entries.push(Entry {
+                    pi: pi.clone(),
+                    row: row.clone(),
+                    column: column.clone(),
+                    condition: condition.clone(),
+                    rank,
+                    submission: sub.clone(),
+                    lab,
+                    controller,
+                    estimator,
+                    mean: *mean,
+                    sd: *sd,
+                    subjects: *n,
+                });
+            }
+        }
+        out.insert(proto, entries);
+    }
+    out
+}
+
+/// Writes every protocol's leaderboard into `dir`; returns the files.
+pub fn write(
+    results: &[TrialResult],
+    defs: &BTreeMap<String, Definition>,
+    dir: &Path,
+) -> Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    for ((id, version), entries) in build(results, defs) {
+        let stem = format!("{id}_{version}");
+        let mut csv = String::from(
+            "pi;row;column;condition;rank;submission;lab;controller;estimator;mean;sd;subjects\n",
+        );
+        for e in &entries {
+            let _ = writeln!(
+                csv,
+                "{};{};{};{};{};{};{};{};{};{};{};{}",
+                e.pi,
+                e.row,
+                e.column,
+                e.condition,
+                e.rank,
+                e.submission,
+                e.lab.replace(';', ","),
+                e.controller,
+                e.estimator,
+                fmt_f64(e.mean),
+                fmt_f64(e.sd),
+                e.subjects
+            );
+        }
+        let p = dir.join(format!("{stem}.csv"));
+        write_atomic(&p, csv.as_bytes())?;
+        written.push(p);
+        let mut md = format!(
+            "# Leaderboard: protocol `{id}` version {version}\n\nAll conditions pooled: each submission's mean over subjects (of each subject's mean over runs) ± sd over subjects, best first. Per condition: `{stem}.csv`.\n\n| PI | value | ranking |\n|---|---|---|\n"
+        );
+        let mut rows: BTreeMap<(&str, &str, &str), Vec<&Entry>> = BTreeMap::new();
+        for e in entries.iter().filter(|e| e.condition == ALL) {
+            rows.entry((&e.pi, &e.row, &e.column)).or_default().push(e);
+        }
+        for ((pi, row, column), es) in rows {
+            let label = [row, column]
+                .iter()
+                .filter(|s| !s.is_empty())
+                .copied()
+                .collect::<Vec<_>>()
+                .join(" / ");
+            let ranking = es
+                .iter()
+                .map(|e| {
+                    let sd = if e.sd.is_nan() {
+                        String::new()
+                    } else {
+                        format!(" ± {:.4}", e.sd)
+                    };
+                    format!(
+                        "{}. {} ({} / {}): {:.4}{sd}, {} subj.",
+                        e.rank, e.submission, e.controller, e.estimator, e.mean, e.subjects
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("<br>");
+            let _ = writeln!(md, "| `{pi}` | {label} | {ranking} |");
+        }
+        let p = dir.join(format!("{stem}.md"));
+        write_atomic(&p, md.as_bytes())?;
+        written.push(p);
+    }
+    Ok(written)
+}

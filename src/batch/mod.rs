@@ -1,0 +1,694 @@
+//! `exobench batch`: every submission of a facility scored the same way.
+//!
+//! A submission is a folder with a `submission.yaml` ([`Manifest`]: lab,
+//! device testbed, protocol, controller and estimator under test) and its
+//! trials: raw recordings (`*.mcap`, ingested with the testbed's map) and
+//! standardized runs (`*_phase.csv` with the run's other files). A trial is
+//! the unit of work: workers take trials in turn, so memory holds a few
+//! trials, not the submissions.
+//!
+//! Per trial, under `<out>/submissions/<submission>/<trial>/`: the
+//! standardized files of a recording (`standardized/`), one EUROBENCH PI
+//! file per run and PI (`trials/<run>/<pi>.yaml`) and `result.json` (its
+//! key and every number). The key is a digest of the trial's input files,
+//! the testbed, the protocol, the PI definitions and the exobench version: a
+//! trial whose key is unchanged is not scored again. A trial that fails is
+//! reported with its reason and the batch goes on.
+//!
+//! Then ([`finish`]): per submission `scores.csv`, the leaderboards
+//! ([`leaderboard`]) and `failures.csv`. With `--shard i/N` a run takes only
+//! the trials whose stable hash falls in shard i ([`shard_of`]) and leaves
+//! the finishing to `exobench merge`, which reads every shard's results and
+//! writes what a single run writes.
+
+pub mod leaderboard;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use crate::error::{Error, Result};
+use crate::format::atomic::write_atomic;
+use crate::format::naming::TrialName;
+use crate::format::number::fmt_f64;
+use crate::format::yaml::read_typed;
+use crate::ingest::{ingest_mcap, sha256_file, IngestOptions, Source};
+use crate::pi::definition::Definition;
+use crate::pi::engine::{find_runs, score_run, Score, ScoreOptions};
+use crate::protocol::Protocol;
+
+/// The manifest file of a submission folder.
+pub const MANIFEST: &str = "submission.yaml";
+/// A trial's result file.
+pub const RESULT: &str = "result.json";
+
+/// `submission.yaml`.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// The submitting lab.
+    pub lab: String,
+    /// The device's testbed YAML (its ingest map reads the recordings):
+    /// relative to the submission folder, else to the working folder.
+    pub testbed: PathBuf,
+    /// The protocol YAML, found the same way.
+    pub protocol: PathBuf,
+    /// The controller under test.
+    pub controller: String,
+    /// The phase estimator under test.
+    pub estimator: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+}
+
+/// A submission's manifest with its files found and loaded.
+#[derive(Debug, Clone)]
+pub struct Resolved {
+    /// The manifest.
+    pub manifest: Manifest,
+    /// The testbed file.
+    pub testbed: PathBuf,
+    /// The protocol file.
+    pub protocol_file: PathBuf,
+    /// The protocol.
+    pub protocol: Protocol,
+}
+
+/// One submission folder.
+#[derive(Debug, Clone)]
+pub struct Submission {
+    /// Its path below the root, `/`-separated: its name in the outputs.
+    pub name: String,
+    /// The folder.
+    pub dir: PathBuf,
+    /// The manifest, or why it is not usable.
+    pub resolved: std::result::Result<Resolved, String>,
+}
+
+/// What a trial is made of.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TrialInput {
+    /// A raw recording.
+    Recording(PathBuf),
+    /// A standardized run in the submission folder.
+    Standardized(TrialName),
+}
+
+/// One unit of work.
+#[derive(Debug, Clone)]
+pub struct Trial {
+    /// Index of its submission.
+    pub submission: usize,
+    /// `<submission>/<trial>`: stable across machines, what shards hash.
+    pub id: String,
+    /// Its folder name in the outputs.
+    pub name: String,
+    /// Its input.
+    pub input: TrialInput,
+}
+
+/// A trial's numbers and what they belong to (`result.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialResult {
+    /// Digest of everything the numbers depend on.
+    pub key: String,
+    /// The trial id.
+    pub id: String,
+    /// The submission's name.
+    pub submission: String,
+    /// Its manifest.
+    pub manifest: Manifest,
+    /// Protocol id.
+    pub protocol_id: String,
+    /// Protocol version.
+    pub protocol_version: String,
+    /// The runs scored (a recording may split at gaps).
+    pub runs: Vec<String>,
+    /// Every number.
+    pub scores: Vec<Score>,
+}
+
+/// A trial that could not be scored.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Failure {
+    /// The trial id (or the submission's name when it has no usable manifest or trials).
+    pub id: String,
+    /// Why.
+    pub reason: String,
+}
+
+/// Shard `i` of `n` (0-based).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// This shard.
+    pub index: u32,
+    /// Shards in all.
+    pub count: u32,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    /// `i/N` with 0 ≤ i < N.
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        let (i, n) = s
+            .split_once('/')
+            .ok_or_else(|| format!("`{s}`: give the shard as i/N, e.g. 0/4"))?;
+        let index: u32 = i
+            .trim()
+            .parse()
+            .map_err(|_| format!("`{i}` is not a shard number"))?;
+        let count: u32 = n
+            .trim()
+            .parse()
+            .map_err(|_| format!("`{n}` is not a shard count"))?;
+        if count == 0 || index >= count {
+            return Err(format!("shard {index}/{count}: need 0 <= i < N"));
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+/// The shard a trial id falls in, of `count`: the first 8 bytes of its
+/// SHA-256, so it is the same on every machine and in every run.
+pub fn shard_of(id: &str, count: u32) -> u32 {
+    let h = Sha256::digest(id.as_bytes());
+    let mut b = [0u8; 8];
+    b.copy_from_slice(&h[..8]);
+    (u64::from_be_bytes(b) % u64::from(count.max(1))) as u32
+}
+
+/// What to score and where.
+#[derive(Debug, Clone)]
+pub struct BatchOptions {
+    /// The submissions root.
+    pub root: PathBuf,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Trials scored at once.
+    pub workers: usize,
+    /// Only this shard's trials, and no finishing (see [`merge`]).
+    pub shard: Option<Shard>,
+}
+
+/// What a batch did.
+#[derive(Debug, Clone, Default)]
+pub struct BatchSummary {
+    /// Submissions found.
+    pub submissions: usize,
+    /// Trials of this run (of its shard).
+    pub trials: usize,
+    /// Trials scored now.
+    pub scored: usize,
+    /// Trials whose earlier result still held.
+    pub reused: usize,
+    /// What failed, in trial order.
+    pub failures: Vec<Failure>,
+    /// Files the finishing wrote (none for a shard).
+    pub written: Vec<PathBuf>,
+}
+
+fn resolve(dir: &Path, manifest: &Path, field: &str, p: &Path) -> Result<PathBuf> {
+    let here = dir.join(p);
+    if here.is_file() {
+        return Ok(here);
+    }
+    if p.is_file() {
+        return Ok(p.to_path_buf());
+    }
+    Err(Error::in_field(
+        manifest,
+        field,
+        format!(
+            "`{}` not found (looked in {} and in the working folder)",
+            p.display(),
+            dir.display()
+        ),
+    ))
+}
+
+fn load_manifest(dir: &Path) -> Result<Resolved> {
+    let path = dir.join(MANIFEST);
+    let manifest: Manifest = read_typed(&path)?;
+    for (field, v) in [
+        ("lab", &manifest.lab),
+        ("controller", &manifest.controller),
+        ("estimator", &manifest.estimator),
+    ] {
+        if v.trim().is_empty() {
+            return Err(Error::in_field(&path, field, "empty"));
+        }
+    }
+    let testbed = resolve(dir, &path, "testbed", &manifest.testbed)?;
+    let protocol_file = resolve(dir, &path, "protocol", &manifest.protocol)?;
+    let protocol = Protocol::load(&protocol_file)?;
+    Ok(Resolved {
+        manifest,
+        testbed,
+        protocol_file,
+        protocol,
+    })
+}
+
+/// Every submission below `root` (any folder with a `submission.yaml`), in
+/// path order.
+pub fn discover(root: &Path) -> Result<Vec<Submission>> {
+    fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
+        if dir.join(MANIFEST).is_file() {
+            out.push(dir.to_path_buf());
+            return Ok(());
+        }
+        let mut subs: Vec<PathBuf> = std::fs::read_dir(dir)
+            .map_err(|e| Error::io(dir, e))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_dir())
+            .collect();
+        subs.sort();
+        for s in subs {
+            walk(&s, out)?;
+        }
+        Ok(())
+    }
+    if !root.is_dir() {
+        return Err(Error::in_field(root, "", "not a folder of submissions"));
+    }
+    let mut dirs = Vec::new();
+    walk(root, &mut dirs)?;
+    Ok(dirs
+        .into_iter()
+        .map(|dir| {
+            let name = dir
+                .strip_prefix(root)
+                .unwrap_or(&dir)
+                .components()
+                .map(|c| c.as_os_str().to_string_lossy().into_owned())
+                .collect::<Vec<_>>()
+                .join("/");
+            let name = if name.is_empty() { ".".into() } else { name };
+            let resolved = load_manifest(&dir).map_err(|e| e.to_string());
+            Submission {
+                name,
+                dir,
+                resolved,
+            }
+        })
+        .collect())
+}
+
+/// The trials of submission `index`: its recordings, then its standardized runs.
+pub fn trials_of(sub: &Submission, index: usize) -> Result<Vec<Trial>> {
+    let mut out = Vec::new();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&sub.dir)
+        .map_err(|e| Error::io(&sub.dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    files.sort();
+    for f in files {
+        let name = f
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        out.push(Trial {
+            submission: index,
+            id: format!("{}/{name}", sub.name),
+            name,
+            input: TrialInput::Recording(f),
+        });
+    }
+    for run in find_runs(&sub.dir)? {
+        let name = run.run_prefix();
+        out.push(Trial {
+            submission: index,
+            id: format!("{}/{name}", sub.name),
+            name,
+            input: TrialInput::Standardized(run),
+        });
+    }
+    Ok(out)
+}
+
+/// Digest of the PI definitions (their full content).
+pub fn definitions_digest(defs: &BTreeMap<String, Definition>) -> String {
+    let mut h = Sha256::new();
+    for d in defs.values() {
+        // The path is where the copy was read, not what it says.
+        let mut d = d.clone();
+        d.path = PathBuf::new();
+        h.update(format!("{d:?}").as_bytes());
+    }
+    hex(&h.finalize())
+}
+
+fn hex(b: &[u8]) -> String {
+    b.iter().map(|x| format!("{x:02x}")).collect()
+}
+
+/// The trial's input files: the recording, or every file of the run.
+fn input_files(trial: &Trial, sub: &Submission) -> Result<Vec<PathBuf>> {
+    Ok(match &trial.input {
+        TrialInput::Recording(p) => vec![p.clone()],
+        TrialInput::Standardized(run) => {
+            let pre = format!("{}_", run.run_prefix());
+            let mut v: Vec<PathBuf> = std::fs::read_dir(&sub.dir)
+                .map_err(|e| Error::io(&sub.dir, e))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    p.is_file()
+                        && p.file_name()
+                            .and_then(|n| n.to_str())
+                            .is_some_and(|n| n.starts_with(&pre))
+                })
+                .collect();
+            v.sort();
+            v
+        }
+    })
+}
+
+fn trial_key(trial: &Trial, sub: &Submission, r: &Resolved, defs_digest: &str) -> Result<String> {
+    let mut h = Sha256::new();
+    h.update(env!("CARGO_PKG_VERSION").as_bytes());
+    h.update(trial.id.as_bytes());
+    for f in input_files(trial, sub)? {
+        h.update(
+            f.file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        );
+        h.update(sha256_file(&f)?.as_bytes());
+    }
+    h.update(sha256_file(&r.testbed)?.as_bytes());
+    h.update(sha256_file(&r.protocol_file)?.as_bytes());
+    h.update(defs_digest.as_bytes());
+    Ok(hex(&h.finalize()))
+}
+
+/// A trial's output folder.
+pub fn trial_dir(out: &Path, trial: &Trial, sub: &Submission) -> PathBuf {
+    out.join("submissions").join(&sub.name).join(&trial.name)
+}
+
+/// Scores one trial (or finds its result still valid): (result, reused).
+fn process(
+    trial: &Trial,
+    sub: &Submission,
+    defs: &BTreeMap<String, Definition>,
+    defs_digest: &str,
+    out: &Path,
+) -> Result<(TrialResult, bool)> {
+    let r = sub.resolved.as_ref().map_err(|e| Error::Data(e.clone()))?;
+    let dir = trial_dir(out, trial, sub);
+    let key = trial_key(trial, sub, r, defs_digest)?;
+    let result_path = dir.join(RESULT);
+    if let Some(prev) = std::fs::read(&result_path)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<TrialResult>(&b).ok())
+        .filter(|p| p.key == key)
+    {
+        return Ok((prev, true));
+    }
+    let (input, runs) = match &trial.input {
+        TrialInput::Recording(p) => {
+            let src = Source::load(&r.testbed)?;
+            let std_dir = dir.join("standardized");
+            let opts = IngestOptions {
+                out: std_dir.clone(),
+                salvage: false,
+                force: true,
+                min_segment_s: 1.0,
+            };
+            ingest_mcap(p, &src, &opts)?;
+            let runs = find_runs(&std_dir)?;
+            (std_dir, runs)
+        }
+        TrialInput::Standardized(run) => (sub.dir.clone(), vec![run.clone()]),
+    };
+    let opts = ScoreOptions {
+        input,
+        out: dir.clone(),
+        protocol_id: r.protocol.id.clone(),
+        protocol_version: r.protocol.version.clone(),
+        protocol_file: r.protocol_file.clone(),
+        overrides: r.protocol.pi_parameters.clone(),
+        workers: 1,
+        metadata: BTreeMap::new(),
+    };
+    let mut scores = Vec::new();
+    for run in &runs {
+        scores.extend(score_run(run, &opts, defs, &dir)?);
+    }
+    let result = TrialResult {
+        key,
+        id: trial.id.clone(),
+        submission: sub.name.clone(),
+        manifest: r.manifest.clone(),
+        protocol_id: r.protocol.id.clone(),
+        protocol_version: r.protocol.version.clone(),
+        runs: runs.iter().map(TrialName::run_prefix).collect(),
+        scores,
+    };
+    let text = serde_json::to_vec(&result)
+        .map_err(|e| Error::Data(format!("cannot encode {}: {e}", result_path.display())))?;
+    write_atomic(&result_path, &text)?;
+    Ok((result, false))
+}
+
+/// Runs the batch; `progress(done, total)` after each trial.
+pub fn run_batch(
+    opts: &BatchOptions,
+    defs: &BTreeMap<String, Definition>,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<BatchSummary> {
+    let subs = discover(&opts.root)?;
+    let mut summary = BatchSummary {
+        submissions: subs.len(),
+        ..BatchSummary::default()
+    };
+    let mut trials = Vec::new();
+    for (i, s) in subs.iter().enumerate() {
+        if let Err(e) = &s.resolved {
+            // Nothing of it can be scored without its testbed and protocol.
+            summary.failures.push(Failure {
+                id: s.name.clone(),
+                reason: e.clone(),
+            });
+            continue;
+        }
+        match trials_of(s, i) {
+            Ok(t) if t.is_empty() => summary.failures.push(Failure {
+                id: s.name.clone(),
+                reason: format!(
+                    "{}: no trials (no *.mcap recording, no *_phase.csv run)",
+                    s.dir.display()
+                ),
+            }),
+            Ok(t) => trials.extend(t),
+            Err(e) => summary.failures.push(Failure {
+                id: s.name.clone(),
+                reason: e.to_string(),
+            }),
+        }
+    }
+    if let Some(sh) = opts.shard {
+        trials.retain(|t| shard_of(&t.id, sh.count) == sh.index);
+        // A submission-level failure belongs to the shard of its name.
+        summary
+            .failures
+            .retain(|f| shard_of(&f.id, sh.count) == sh.index);
+    }
+    summary.trials = trials.len();
+    let digest = definitions_digest(defs);
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let workers = opts.workers.clamp(1, trials.len().max(1));
+    type Outcome = (usize, Result<(TrialResult, bool)>);
+    let mut outcomes: Vec<Outcome> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..workers)
+            .map(|_| {
+                s.spawn(|| {
+                    let mut mine = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(t) = trials.get(i) else { break };
+                        let r = process(t, &subs[t.submission], defs, &digest, &opts.out);
+                        mine.push((i, r));
+                        progress(done.fetch_add(1, Ordering::Relaxed) + 1, trials.len());
+                    }
+                    mine
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    });
+    outcomes.sort_by_key(|o| o.0);
+    let mut results = Vec::new();
+    for (i, o) in outcomes {
+        match o {
+            Ok((r, reused)) => {
+                if reused {
+                    summary.reused += 1;
+                } else {
+                    summary.scored += 1;
+                }
+                results.push(r);
+            }
+            Err(e) => summary.failures.push(Failure {
+                id: trials[i].id.clone(),
+                reason: e.to_string(),
+            }),
+        }
+    }
+    summary.failures.sort_by(|a, b| a.id.cmp(&b.id));
+    match opts.shard {
+        Some(sh) => {
+            let path = opts
+                .out
+                .join(format!("shard_{}_of_{}.json", sh.index, sh.count));
+            let text = serde_json::to_vec_pretty(&summary.failures)
+                .map_err(|e| Error::Data(format!("cannot encode {}: {e}", path.display())))?;
+            write_atomic(&path, &text)?;
+            summary.written.push(path);
+        }
+        None => summary.written = finish(&results, &summary.failures, defs, &opts.out)?,
+    }
+    Ok(summary)
+}
+
+/// Every `result.json` below `dir/submissions`, and the failures of every
+/// `shard_*.json` in `dir`.
+fn collect(dir: &Path, results: &mut Vec<TrialResult>, failures: &mut Vec<Failure>) -> Result<()> {
+    fn walk(d: &Path, results: &mut Vec<TrialResult>) -> Result<()> {
+        let rd = match std::fs::read_dir(d) {
+            Ok(rd) => rd,
+            Err(_) => return Ok(()),
+        };
+        for e in rd {
+            let p = e.map_err(|e| Error::io(d, e))?.path();
+            if p.is_dir() {
+                if p.file_name()
+                    .is_some_and(|n| n == "standardized" || n == "trials")
+                {
+                    continue;
+                }
+                walk(&p, results)?;
+            } else if p.file_name().is_some_and(|n| n == RESULT) {
+                let bytes = std::fs::read(&p).map_err(|e| Error::io(&p, e))?;
+                let r: TrialResult = serde_json::from_slice(&bytes).map_err(|e| {
+                    Error::content(
+                        &p,
+                        crate::error::Place::File,
+                        "",
+                        format!("not a trial result: {e}"),
+                    )
+                })?;
+                results.push(r);
+            }
+        }
+        Ok(())
+    }
+    walk(&dir.join("submissions"), results)?;
+    let rd = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
+    for e in rd {
+        let p = e.map_err(|e| Error::io(dir, e))?.path();
+        let is_shard = p
+            .file_name()
+            .and_then(|n| n.to_str())
+            .is_some_and(|n| n.starts_with("shard_") && n.ends_with(".json"));
+        if is_shard {
+            let bytes = std::fs::read(&p).map_err(|e| Error::io(&p, e))?;
+            let f: Vec<Failure> = serde_json::from_slice(&bytes).map_err(|e| {
+                Error::content(
+                    &p,
+                    crate::error::Place::File,
+                    "",
+                    format!("not a shard summary: {e}"),
+                )
+            })?;
+            failures.extend(f);
+        }
+    }
+    Ok(())
+}
+
+/// `exobench merge`: the shards' results (each folder a shard's `--out`,
+/// or one folder all shards wrote to) finished into `out` as a single run
+/// finishes. Returns the results merged, the failures and the files written.
+pub fn merge(
+    shards: &[PathBuf],
+    defs: &BTreeMap<String, Definition>,
+    out: &Path,
+) -> Result<(usize, Vec<Failure>, Vec<PathBuf>)> {
+    let mut results = Vec::new();
+    let mut failures = Vec::new();
+    for s in shards {
+        collect(s, &mut results, &mut failures)?;
+    }
+    results.sort_by(|a, b| a.id.cmp(&b.id));
+    results.dedup_by(|a, b| a.id == b.id && a.key == b.key);
+    if let Some(w) = results.windows(2).find(|w| w[0].id == w[1].id) {
+        return Err(Error::Data(format!(
+            "trial {} has two different results among the shards (scored from different inputs): merge shards of one batch",
+            w[0].id
+        )));
+    }
+    failures.sort_by(|a, b| a.id.cmp(&b.id));
+    failures.dedup();
+    let written = finish(&results, &failures, defs, out)?;
+    Ok((results.len(), failures, written))
+}
+
+/// The batch's outputs from its trials' results: per submission
+/// `scores.csv`, the leaderboards, `failures.csv`.
+pub fn finish(
+    results: &[TrialResult],
+    failures: &[Failure],
+    defs: &BTreeMap<String, Definition>,
+    out: &Path,
+) -> Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    let mut by_sub: BTreeMap<&str, Vec<&TrialResult>> = BTreeMap::new();
+    for r in results {
+        by_sub.entry(&r.submission).or_default().push(r);
+    }
+    for (sub, rs) in &by_sub {
+        let mut csv = String::from("trial;run;subject;condition;pi;row;column;value\n");
+        let mut rs = rs.clone();
+        rs.sort_by(|a, b| a.id.cmp(&b.id));
+        for r in rs {
+            for s in &r.scores {
+                csv.push_str(&format!(
+                    "{};{};{};{};{};{};{};{}\n",
+                    r.id.rsplit('/').next().unwrap_or(""),
+                    s.run,
+                    s.subject,
+                    s.condition,
+                    s.pi,
+                    s.row,
+                    s.column,
+                    fmt_f64(s.value)
+                ));
+            }
+        }
+        let p = out.join("submissions").join(sub).join("scores.csv");
+        write_atomic(&p, csv.as_bytes())?;
+        written.push(p);
+    }
+    written.extend(leaderboard::write(results, defs, &out.join("leaderboard"))?);
+    let mut csv = String::from("trial;reason\n");
+    for f in failures {
+        // One line per failure: the reason's line breaks and separators flattened.
+        let reason = f.reason.replace(['\n', '\r'], " ").replace(';', ",");
+        csv.push_str(&format!("{};{reason}\n", f.id));
+    }
+    let p = out.join("failures.csv");
+    write_atomic(&p, csv.as_bytes())?;
+    written.push(p);
+    Ok(written)
+}

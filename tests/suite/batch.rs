@@ -1,0 +1,362 @@
+//! Facility batch scoring: submissions found, validated, ingested, scored
+//! and ranked; failures reported without stopping; resumable; shards that
+//! partition the trials and merge into what one run gives.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+use exobench::batch::leaderboard::ALL;
+use exobench::batch::{merge, run_batch, shard_of, BatchOptions, Shard, TrialResult, RESULT};
+use exobench::control::{ControllerKind, ControllerParams};
+use exobench::ingest::{ingest_mcap, Source};
+use exobench::pi::definition::{load_definitions, Definition};
+use exobench::protocol::SpeedProfile;
+use exobench::record::{Backpressure, McapRecorder};
+use exobench::sim::session::TrialSpec;
+use exobench::sim::subject::cohort;
+use exobench::testbed::SimTestbed;
+
+use super::common::{ingest_opts, tmp, write};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A short simulated session of `subject` (1-based) with `kind`, as a
+/// EUROBENCH-named recording in `dir`.
+fn session(dir: &Path, subject: usize, cond: &str, kind: ControllerKind) -> PathBuf {
+    let (s, t) = SimTestbed::load(&root().join("testbeds/wearable_walker_sim.yaml")).unwrap();
+    let c = cohort(&s.population, s.seed, subject as u32, s.sensors.fsr_gain_sd);
+    let spec = TrialSpec {
+        sim: &s,
+        testbed: &t,
+        subject: &c[subject - 1],
+        profile: SpeedProfile::treadmill(&[2.0], 6.0, 1.0),
+        params: ControllerParams::of(kind),
+        stream: 7,
+    };
+    std::fs::create_dir_all(dir).unwrap();
+    let p = dir.join(format!(
+        "subject_{subject:02}_cond_{cond}_run_01_session.mcap"
+    ));
+    let mut rec = McapRecorder::create(&p, BTreeMap::new(), Backpressure::Block).unwrap();
+    spec.run(&mut rec).unwrap();
+    rec.finish().unwrap();
+    p
+}
+
+fn manifest(dir: &Path, lab: &str, controller: &str, extra: &str) {
+    write(
+        dir,
+        "submission.yaml",
+        &format!(
+            "lab: {lab}\ntestbed: {}\nprotocol: {}\ncontroller: {controller}\nestimator: fsr\n{extra}",
+            root().join("testbeds/wearable_walker.yaml").display(),
+            root().join("protocols/exosmooth.yaml").display()
+        ),
+    );
+}
+
+/// Four submissions: recordings (Blend), standardized runs (FSM), a bad
+/// manifest, and a good recording beside a corrupt one.
+fn submissions(at: &Path) -> PathBuf {
+    let subs = at.join("subs");
+    let a = subs.join("lab_a/blend");
+    for s in [1, 2] {
+        session(&a, s, "08", ControllerKind::Blend);
+    }
+    manifest(&a, "Lab A", "blend", "");
+    let b = subs.join("lab_b/fsm");
+    let raw = at.join("raw_b");
+    let src = Source::load(&root().join("testbeds/wearable_walker.yaml")).unwrap();
+    for s in [1, 2] {
+        let p = session(&raw, s, "02", ControllerKind::Fsm);
+        ingest_mcap(&p, &src, &ingest_opts(&b)).unwrap();
+    }
+    for e in std::fs::read_dir(&b).unwrap() {
+        let p = e.unwrap().path();
+        if p.to_string_lossy().ends_with("_manifest.yaml") {
+            std::fs::remove_file(p).unwrap();
+        }
+    }
+    manifest(&b, "Lab B", "fsm", "description: standardized runs\n");
+    let c = subs.join("lab_c/typo");
+    session(&c, 1, "05", ControllerKind::Sfsm);
+    manifest(&c, "Lab C", "sfsm", "colour: blue\n");
+    let d = subs.join("lab_d/sfsm");
+    session(&d, 1, "05", ControllerKind::Sfsm);
+    let good = std::fs::read(d.join("subject_01_cond_05_run_01_session.mcap")).unwrap();
+    std::fs::write(
+        d.join("subject_02_cond_05_run_01_session.mcap"),
+        &good[..good.len() / 2],
+    )
+    .unwrap();
+    manifest(&d, "Lab D", "sfsm", "");
+    subs
+}
+
+fn defs() -> BTreeMap<String, Definition> {
+    load_definitions(&root().join("pi_definitions")).unwrap()
+}
+
+fn opts(subs: &Path, out: &Path, shard: Option<Shard>) -> BatchOptions {
+    BatchOptions {
+        root: subs.to_path_buf(),
+        out: out.to_path_buf(),
+        workers: 2,
+        shard,
+    }
+}
+
+/// Every file below `dir`, relative path → bytes.
+fn tree(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    fn walk(base: &Path, d: &Path, out: &mut BTreeMap<PathBuf, Vec<u8>>) {
+        for e in std::fs::read_dir(d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                walk(base, &p, out);
+            } else {
+                out.insert(
+                    p.strip_prefix(base).unwrap().to_path_buf(),
+                    std::fs::read(&p).unwrap(),
+                );
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    if dir.is_dir() {
+        walk(dir, dir, &mut out);
+    }
+    out
+}
+
+fn results(out: &Path) -> Vec<TrialResult> {
+    tree(&out.join("submissions"))
+        .into_iter()
+        .filter(|(p, _)| p.ends_with(RESULT))
+        .map(|(_, b)| serde_json::from_slice(&b).unwrap())
+        .collect()
+}
+
+/// The finishing's outputs (leaderboards, per-submission tables, failures).
+fn finished(out: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    tree(out)
+        .into_iter()
+        .filter(|(p, _)| {
+            p.starts_with("leaderboard") || p.ends_with("failures.csv") || p.ends_with("scores.csv")
+        })
+        .collect()
+}
+
+#[test]
+fn a_batch_scores_every_submission_ranks_them_and_reports_failures() {
+    let dir = tmp();
+    let subs = submissions(dir.path());
+    let before = tree(&subs);
+    let out = dir.path().join("out");
+    let defs = defs();
+    let s = run_batch(&opts(&subs, &out, None), &defs, &|_, _| {}).unwrap();
+    assert_eq!(s.submissions, 4);
+    // lab_c is refused whole; lab_a 2, lab_b 2, lab_d 2 trials.
+    assert_eq!(s.trials, 6);
+    assert_eq!((s.scored, s.reused), (5, 0));
+    assert_eq!(s.failures.len(), 2, "{:?}", s.failures);
+    assert_eq!(s.failures[0].id, "lab_c/typo");
+    assert!(
+        s.failures[0].reason.contains("submission.yaml") && s.failures[0].reason.contains("colour"),
+        "{}",
+        s.failures[0].reason
+    );
+    assert_eq!(
+        s.failures[1].id,
+        "lab_d/sfsm/subject_02_cond_05_run_01_session"
+    );
+    assert!(
+        s.failures[1]
+            .reason
+            .contains("subject_02_cond_05_run_01_session.mcap"),
+        "{}",
+        s.failures[1].reason
+    );
+    let failures = std::fs::read_to_string(out.join("failures.csv")).unwrap();
+    assert_eq!(failures.lines().count(), 3, "{failures}");
+    // Inputs untouched.
+    assert_eq!(tree(&subs), before);
+
+    // Every trial's PI files, and its numbers in its submission's table.
+    let rs = results(&out);
+    assert_eq!(rs.len(), 5);
+    for r in &rs {
+        let tdir = out.join("submissions").join(&r.id);
+        for run in &r.runs {
+            assert!(tdir
+                .join("trials")
+                .join(run)
+                .join("pi_phase_rmse.yaml")
+                .is_file());
+        }
+        let table = std::fs::read_to_string(
+            out.join("submissions")
+                .join(&r.submission)
+                .join("scores.csv"),
+        )
+        .unwrap();
+        assert!(table.lines().count() > r.scores.len());
+    }
+
+    // The leaderboard: an independent mean of subject means, ranked in the
+    // definition's direction.
+    let lb = std::fs::read_to_string(out.join("leaderboard/exosmooth_1.0.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = lb.lines().skip(1).map(|l| l.split(';').collect()).collect();
+    for (pi, row, column, better_high) in [
+        ("pi_phase_rmse", "", "", false),
+        ("pi_phase_accuracy", "all", "", true),
+        ("pi_interaction_force", "l_thigh", "rms", false),
+        (
+            "pi_transition_torque_jerk",
+            "l_knee",
+            "transition_ldlj",
+            true,
+        ),
+    ] {
+        let mine: Vec<&Vec<&str>> = rows
+            .iter()
+            .filter(|r| r[0] == pi && r[1] == row && r[2] == column && r[3] == ALL)
+            .collect();
+        assert_eq!(mine.len(), 3, "{pi}: lab_a, lab_b, lab_d");
+        let means: Vec<f64> = mine.iter().map(|r| r[9].parse().unwrap()).collect();
+        for w in means.windows(2) {
+            assert!(
+                if better_high {
+                    w[0] >= w[1]
+                } else {
+                    w[0] <= w[1]
+                },
+                "{pi}: {means:?}"
+            );
+        }
+        assert_eq!(mine[0][4], "1");
+        for r in &mine {
+            let mut by_subject: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
+            for t in rs.iter().filter(|t| t.submission == r[5]) {
+                for sc in t
+                    .scores
+                    .iter()
+                    .filter(|sc| sc.pi == pi && sc.row == row && sc.column == column)
+                {
+                    by_subject.entry(&sc.subject).or_default().push(sc.value);
+                }
+            }
+            let m: Vec<f64> = by_subject
+                .values()
+                .map(|v| v.iter().sum::<f64>() / v.len() as f64)
+                .collect();
+            let want = m.iter().sum::<f64>() / m.len() as f64;
+            let got: f64 = r[9].parse().unwrap();
+            assert!(
+                (got - want).abs() <= 1e-12 * (1.0 + want.abs()),
+                "{pi} {}: {got} vs {want}",
+                r[5]
+            );
+            assert_eq!(r[11], m.len().to_string());
+        }
+    }
+    // Per condition too: lab_a only has condition 08.
+    assert!(rows
+        .iter()
+        .any(|r| r[0] == "pi_phase_rmse" && r[3] == "08" && r[5] == "lab_a/blend" && r[4] == "1"));
+    assert!(
+        std::fs::read_to_string(out.join("leaderboard/exosmooth_1.0.md"))
+            .unwrap()
+            .contains("`pi_phase_rmse`")
+    );
+
+    // Again: nothing to score, same outputs.
+    let first = finished(&out);
+    let s = run_batch(&opts(&subs, &out, None), &defs, &|_, _| {}).unwrap();
+    assert_eq!((s.scored, s.reused, s.failures.len()), (0, 5, 2));
+    assert_eq!(finished(&out), first);
+    // One standardized file changed: that trial only is scored again.
+    let phase = subs.join("lab_b/fsm/subject_01_cond_02_run_01_phase.csv");
+    let text = std::fs::read_to_string(&phase).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let last = lines.len() - 1;
+    let mut cells: Vec<String> = lines[last].split(';').map(str::to_owned).collect();
+    cells[1] = if cells[1] == "0" {
+        "1".into()
+    } else {
+        "0".into()
+    };
+    lines[last] = cells.join(";");
+    std::fs::write(&phase, lines.join("\n") + "\n").unwrap();
+    let s = run_batch(&opts(&subs, &out, None), &defs, &|_, _| {}).unwrap();
+    assert_eq!((s.scored, s.reused), (1, 4));
+}
+
+#[test]
+fn shards_partition_the_trials_and_merge_equals_a_single_run() {
+    let dir = tmp();
+    let subs = submissions(dir.path());
+    let defs = defs();
+    let single = dir.path().join("single");
+    run_batch(&opts(&subs, &single, None), &defs, &|_, _| {}).unwrap();
+    let all: BTreeSet<String> = results(&single).into_iter().map(|r| r.id).collect();
+
+    let n = 3;
+    let mut shard_dirs = Vec::new();
+    let mut seen = BTreeSet::new();
+    let mut failures = 0;
+    let shared = dir.path().join("shared");
+    for i in 0..n {
+        let sh = Shard { index: i, count: n };
+        let d = dir.path().join(format!("shard_{i}"));
+        let s = run_batch(&opts(&subs, &d, Some(sh)), &defs, &|_, _| {}).unwrap();
+        failures += s.failures.len();
+        assert!(
+            !d.join("leaderboard").exists(),
+            "a shard leaves the finishing to merge"
+        );
+        for r in results(&d) {
+            assert_eq!(shard_of(&r.id, n), i);
+            assert!(seen.insert(r.id.clone()), "{} in two shards", r.id);
+        }
+        shard_dirs.push(d);
+        // The same shards writing into one folder, as on a shared file system.
+        run_batch(&opts(&subs, &shared, Some(sh)), &defs, &|_, _| {}).unwrap();
+    }
+    assert_eq!(seen, all, "the shards cover every trial exactly once");
+    assert_eq!(failures, 2);
+
+    let want = finished(&single);
+    let merged = dir.path().join("merged");
+    let (count, f, _) = merge(&shard_dirs, &defs, &merged).unwrap();
+    assert_eq!((count, f.len()), (all.len(), 2));
+    assert_eq!(finished(&merged), want);
+    let merged_shared = dir.path().join("merged_shared");
+    merge(std::slice::from_ref(&shared), &defs, &merged_shared).unwrap();
+    assert_eq!(finished(&merged_shared), want);
+
+    // The CLI: a bad shard is refused with its reason; failures give status 1.
+    let bin = env!("CARGO_BIN_EXE_exobench");
+    let o = std::process::Command::new(bin)
+        .args(["batch", "--shard", "3/3"])
+        .arg(&subs)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("0 <= i < N"));
+    let o = std::process::Command::new(bin)
+        .current_dir(root())
+        .arg("batch")
+        .arg(&subs)
+        .arg("--out")
+        .arg(dir.path().join("cli"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("failed: lab_c/typo") && err.contains("5 scored"),
+        "{err}"
+    );
+}
