@@ -84,7 +84,10 @@ enum Command {
     /// Compute one PI, EUROBENCH style: inputs first, the output folder last;
     /// writes <out_dir>/<pi_name>.yaml.
     Pi {
-        /// pi_gait_phase_duration, pi_cadence or pi_stride_time.
+        /// A gait PI (pi_gait_phase_duration, pi_cadence, pi_stride_time: from
+        /// the gait events among the inputs) or a trial PI (pi_phase_accuracy,
+        /// ...: from the run whose *_phase.csv is among the inputs, with the
+        /// run's other files beside it).
         pi_name: String,
         /// Input files (the gait events file is picked among them), then the output folder.
         #[arg(required = true, num_args = 2..)]
@@ -143,7 +146,8 @@ enum Command {
     /// Score every submission below a root (folders with a submission.yaml:
     /// raw recordings and/or standardized runs): per-trial PI files,
     /// per-submission tables, leaderboards per protocol. Resumable; a bad
-    /// trial is reported and the rest goes on (exit status 1 if any failed).
+    /// trial is reported and the rest goes on (exit status 3 if any failed,
+    /// 1 if the batch itself could not run).
     Batch {
         /// The submissions root.
         root: PathBuf,
@@ -524,10 +528,35 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             frame_rate,
         } => {
             let out_dir = args.pop().context("no output folder")?;
+            if names::pi::TRIAL.contains(&pi_name.as_str()) {
+                // A trial PI: the run is named by its phase file among the inputs.
+                let suffix = format!("_{}.csv", names::TYPE_PHASE);
+                let phase = args
+                    .iter()
+                    .find(|a| a.to_string_lossy().ends_with(&suffix))
+                    .with_context(|| {
+                        format!("{pi_name} reads a run: give its *{suffix} among the inputs")
+                    })?;
+                let text = phase.to_string_lossy();
+                let prefix = PathBuf::from(&text[..text.len() - suffix.len()]);
+                let defs = default_definitions()?;
+                let def = defs
+                    .get(&pi_name)
+                    .with_context(|| format!("no definition of {pi_name}"))?;
+                let samples = exobench::pi::sample::read_trial(&prefix)?;
+                let value =
+                    exobench::pi::engine::trial_pi(def, &Default::default(), &def.path, &samples)?
+                        .context("not a trial PI")?;
+                let out = out_dir.join(format!("{pi_name}.yaml"));
+                PiFile::new(value).write(&out)?;
+                println!("{}", out.display());
+                return Ok(ExitCode::SUCCESS);
+            }
             if !names::pi::ALL.contains(&pi_name.as_str()) {
                 bail!(
-                    "unknown PI `{pi_name}`; known: {}",
-                    names::pi::ALL.join(", ")
+                    "unknown PI `{pi_name}`; known: {}, {}",
+                    names::pi::ALL.join(", "),
+                    names::pi::TRIAL.join(", ")
                 );
             }
             let events_file = pick_events(&args)?;
@@ -772,7 +801,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(if s.failures.is_empty() {
                 ExitCode::SUCCESS
             } else {
-                ExitCode::FAILURE
+                ExitCode::from(exobench::batch::SOME_FAILED)
             })
         }
         Command::Merge {
@@ -799,7 +828,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(if failures.is_empty() {
                 ExitCode::SUCCESS
             } else {
-                ExitCode::FAILURE
+                ExitCode::from(exobench::batch::SOME_FAILED)
             })
         }
         Command::Simulate {

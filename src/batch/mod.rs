@@ -44,6 +44,10 @@ use crate::protocol::Protocol;
 pub const MANIFEST: &str = "submission.yaml";
 /// A trial's result file.
 pub const RESULT: &str = "result.json";
+/// Exit status of `batch` and `merge` when some trials failed (they are
+/// listed; everything else was written): distinct from 1, the batch itself
+/// failing, so schedulers can tell the two apart.
+pub const SOME_FAILED: u8 = 3;
 
 /// `submission.yaml`.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]

@@ -163,6 +163,22 @@ fn flatten(v: &PiValue) -> Vec<(String, String, f64)> {
     }
 }
 
+/// The value of trial PI `def` (parameters overridden by `overrides` from
+/// `overrides_file`) over a run's samples; None for a gait-event PI.
+pub fn trial_pi(
+    def: &Definition,
+    overrides: &BTreeMap<String, Param>,
+    overrides_file: &Path,
+    samples: &[crate::pi::sample::TrialSample],
+) -> Result<Option<PiValue>> {
+    Ok(build(def, overrides, overrides_file)?.map(|mut pi| {
+        for s in samples {
+            pi.push(s);
+        }
+        pi.finish()
+    }))
+}
+
 /// Scores one run of `opts.input` with every definition, writing its PI
 /// files under `dir/trials/<run>/`; returns its numbers.
 pub fn score_run(
@@ -187,13 +203,8 @@ pub fn score_run(
     let mut out = Vec::new();
     for (id, def) in defs {
         let over = opts.overrides.get(id).unwrap_or(&none);
-        let value = match build(def, over, &opts.protocol_file)? {
-            Some(mut pi) => {
-                for s in &samples {
-                    pi.push(s);
-                }
-                pi.finish()
-            }
+        let value = match trial_pi(def, over, &opts.protocol_file, &samples)? {
+            Some(v) => v,
             // A gait PI, from the run's gait events.
             None => match events
                 .as_ref()

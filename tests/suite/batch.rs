@@ -353,10 +353,132 @@ fn shards_partition_the_trials_and_merge_equals_a_single_run() {
         .arg(dir.path().join("cli"))
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(3));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
         err.contains("failed: lab_c/typo") && err.contains("5 scored"),
         "{err}"
+    );
+}
+
+/// PATH with the exobench under test first, as in the image.
+fn path_with_exobench() -> String {
+    let bin = PathBuf::from(env!("CARGO_BIN_EXE_exobench"));
+    format!(
+        "{}:{}",
+        bin.parent().unwrap().display(),
+        std::env::var("PATH").unwrap_or_default()
+    )
+}
+
+/// The shipped Slurm array and Kubernetes Indexed Job run as a scheduler
+/// would run them (array task / completion index in the environment) and
+/// give what one run gives.
+#[test]
+fn the_slurm_and_kubernetes_manifests_run_the_shards_and_merge() {
+    let dir = tmp();
+    let subs = submissions(dir.path());
+    let defs = defs();
+    let single = dir.path().join("single");
+    run_batch(&opts(&subs, &single, None), &defs, &|_, _| {}).unwrap();
+    let want = finished(&single);
+    let deploy = root().join("src/batch/deploy");
+
+    let out = dir.path().join("slurm");
+    for i in 0..4 {
+        let o = std::process::Command::new("bash")
+            .arg(deploy.join("slurm_batch.sh"))
+            .arg(&subs)
+            .arg(&out)
+            .env("PATH", path_with_exobench())
+            .env("SLURM_ARRAY_TASK_ID", i.to_string())
+            .env("SLURM_ARRAY_TASK_COUNT", "4")
+            .env("SLURM_CPUS_PER_TASK", "1")
+            .output()
+            .unwrap();
+        // 3: some trials of the shard failed, and were listed.
+        assert!(
+            matches!(o.status.code(), Some(0 | 3)),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    let o = std::process::Command::new("bash")
+        .arg(deploy.join("slurm_merge.sh"))
+        .arg(&out)
+        .env("PATH", path_with_exobench())
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(finished(&out), want);
+
+    // Kubernetes: the container commands, with the volume at a temporary path.
+    let data = dir.path().join("k8s");
+    std::fs::create_dir_all(&data).unwrap();
+    std::os::unix::fs::symlink(&subs, data.join("submissions")).unwrap();
+    let command = |file: &str| -> (Vec<String>, serde_json::Value) {
+        let text = std::fs::read_to_string(deploy.join(file)).unwrap();
+        let job: serde_json::Value = serde_saphyr::from_str(&text).unwrap();
+        let c = &job["spec"]["template"]["spec"]["containers"][0]["command"];
+        let cmd: Vec<String> = c
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| {
+                v.as_str()
+                    .unwrap()
+                    .replace("/data", &data.display().to_string())
+            })
+            .collect();
+        (cmd, job)
+    };
+    let (cmd, job) = command("k8s_batch.yaml");
+    let n = job["spec"]["completions"].as_u64().unwrap();
+    assert_eq!(job["spec"]["completionMode"], "Indexed");
+    assert!(
+        cmd[2].contains(&format!("/{n}\"")),
+        "the shard count is `completions`: {}",
+        cmd[2]
+    );
+    for i in 0..n {
+        let o = std::process::Command::new(&cmd[0])
+            .args(&cmd[1..])
+            .env("PATH", path_with_exobench())
+            .env("JOB_COMPLETION_INDEX", i.to_string())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let (cmd, _) = command("k8s_merge.yaml");
+    let o = std::process::Command::new(&cmd[0])
+        .args(&cmd[1..])
+        .env("PATH", path_with_exobench())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The failures name the files by the volume's path: compare their trials.
+    let ids = |m: &BTreeMap<PathBuf, Vec<u8>>| -> Vec<String> {
+        String::from_utf8_lossy(&m[Path::new("failures.csv")])
+            .lines()
+            .map(|l| l.split(';').next().unwrap_or("").to_owned())
+            .collect()
+    };
+    let mut got = finished(&data.join("out"));
+    assert_eq!(ids(&got), ids(&want));
+    let mut want = want;
+    got.remove(Path::new("failures.csv"));
+    want.remove(Path::new("failures.csv"));
+    assert_eq!(
+        got.keys().collect::<Vec<_>>(),
+        want.keys().collect::<Vec<_>>()
+    );
+    assert!(
+        got == want,
+        "the Kubernetes run's outputs differ from one run's"
     );
 }

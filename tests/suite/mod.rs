@@ -2,6 +2,7 @@ mod batch;
 mod check;
 mod cli;
 mod common;
+mod containers;
 mod control;
 mod csv_files;
 mod driver;
