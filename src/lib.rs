@@ -22,7 +22,7 @@
 //! | phase estimation | [`estimate`] (`src/estimate/mod.rs`): the shared estimator shape, then [`estimate::net`] (MLP + Levenberg–Marquardt), [`estimate::cv`], [`estimate::data`], [`estimate::file`], [`estimate::online`] | built |
 //! | score | [`pi`] (`src/pi/mod.rs`): the [`pi::Indicator`] trait, then [`pi::sample`] (a trial's steps), [`pi::phase`], [`pi::torque`], [`pi::force`], [`pi::gait`]; [`pi::definition`] builds them from `pi_definitions/`; [`pi::live`] runs them during a session | built |
 //! | outputs | [`pi::file`] (EUROBENCH PI YAML), [`pi::engine`] (scoring runs into PI files and a table), [`pi::aggregate`] (polars tables), [`report`] (figures); [`reproduce`] composes every stage | built |
-//! | facility batch | [`batch`] (`src/batch/mod.rs`): submissions found, validated, ingested and scored per trial, resumable and sharded; then [`batch::leaderboard`] | batch, shards, merge built; containers: issue 8 |
+//! | facility batch | [`batch`] (`src/batch/mod.rs`): submissions found, validated, ingested and scored per trial, resumable and sharded; then [`batch::leaderboard`] | built (with `src/batch/deploy/`: Dockerfile, EUROBENCH `run_pi`, Slurm and Kubernetes manifests) |
 //! | checking a submission | [`check`] | built |
 //!
 //! Data as files: [`testbed`] (`testbeds/*.yaml`), [`protocol`]

@@ -53,22 +53,24 @@ pub struct Entry {
 /// Key of one ranked value: (pi, row, column, condition).
 type Value = (String, String, String, String);
 
-/// The leaderboards, by (protocol id, version), each in value order.
-pub fn build(
-    results: &[TrialResult],
-    defs: &BTreeMap<String, Definition>,
-) -> BTreeMap<(String, String), Vec<Entry>> {
-    // protocol → value → submission → subject → run values
-    type Runs = BTreeMap<String, Vec<f64>>;
-    let mut acc: BTreeMap<(String, String), BTreeMap<Value, BTreeMap<String, Runs>>> =
-        BTreeMap::new();
-    let mut who: BTreeMap<String, (String, String, String)> = BTreeMap::new();
-    // In trial order, so sums add up the same way whatever order the
-    // results came in (one run, or shards merged).
-    let mut sorted: Vec<&TrialResult> = results.iter().collect();
-    sorted.sort_by(|a, b| a.id.cmp(&b.id));
-    for r in sorted {
-        who.insert(
+/// Per subject: (sum, count) of the run values.
+type Subjects = BTreeMap<String, (f64, usize)>;
+
+/// The leaderboards being gathered, one trial result at a time: per
+/// protocol, value and submission, each subject's sum and count of runs.
+/// Its size is that of the leaderboards, not of the trials.
+#[derive(Debug, Default)]
+pub struct Accumulator {
+    acc: BTreeMap<(String, String), BTreeMap<Value, BTreeMap<String, Subjects>>>,
+    who: BTreeMap<String, (String, String, String)>,
+}
+
+impl Accumulator {
+    /// Adds a trial's ranked values (those with a direction in `defs`).
+    /// Results must come in trial-id order, so that sums add up the same
+    /// way whatever order they were produced in (one run, or shards).
+    pub fn add(&mut self, r: &TrialResult, defs: &BTreeMap<String, Definition>) {
+        self.who.insert(
             r.submission.clone(),
             (
                 r.manifest.lab.clone(),
@@ -76,7 +78,8 @@ pub fn build(
                 r.manifest.estimator.clone(),
             ),
         );
-        let proto = acc
+        let proto = self
+            .acc
             .entry((r.protocol_id.clone(), r.protocol_version.clone()))
             .or_default();
         for s in &r.scores {
@@ -85,7 +88,7 @@ pub fn build(
                 continue;
             }
             for cond in [s.condition.as_str(), ALL] {
-                proto
+                let e = proto
                     .entry((
                         s.pi.clone(),
                         s.row.clone(),
@@ -96,78 +99,84 @@ pub fn build(
                     .entry(r.submission.clone())
                     .or_default()
                     .entry(s.subject.clone())
-                    .or_default()
-                    .push(s.value);
+                    .or_default();
+                e.0 += s.value;
+                e.1 += 1;
             }
         }
     }
-    let mut out = BTreeMap::new();
-    for (proto, values) in acc {
-        let mut entries = Vec::new();
-        for ((pi, row, column, condition), subs) in values {
-            let dir = defs[&pi]
-                .direction(&row, &column)
-                .unwrap_or(Direction::Lower);
-            let mut ranked: Vec<(String, f64, f64, usize)> = subs
-                .into_iter()
-                .map(|(sub, subjects)| {
-                    let means: Vec<f64> = subjects
-                        .values()
-                        .map(|v| v.iter().sum::<f64>() / v.len() as f64)
-                        .collect();
-                    let n = means.len();
-                    let mean = means.iter().sum::<f64>() / n as f64;
-                    let sd = if n > 1 {
-                        (means.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (n - 1) as f64)
-                            .sqrt()
-                    } else {
-                        f64::NAN
-                    };
-                    (sub, mean, sd, n)
-                })
-                .collect();
-            // Best first; a mean that is not a number last; then by name.
-            let score = |m: f64| match (m.is_nan(), dir) {
-                (true, _) => f64::INFINITY,
-                (false, Direction::Lower) => m,
-                (false, Direction::Higher) => -m,
-            };
-            ranked.sort_by(|a, b| score(a.1).total_cmp(&score(b.1)).then(a.0.cmp(&b.0)));
-            let mut rank = 0;
-            for (i, (sub, mean, sd, n)) in ranked.iter().enumerate() {
-                if i == 0 || score(*mean) != score(ranked[i - 1].1) {
-                    rank = i + 1;
+
+    /// The leaderboards, by (protocol id, version), each in value order.
+    pub fn entries(
+        self,
+        defs: &BTreeMap<String, Definition>,
+    ) -> BTreeMap<(String, String), Vec<Entry>> {
+        let mut out = BTreeMap::new();
+        for (proto, values) in self.acc {
+            let mut entries = Vec::new();
+            for ((pi, row, column, condition), subs) in values {
+                let dir = defs[&pi]
+                    .direction(&row, &column)
+                    .unwrap_or(Direction::Lower);
+                let mut ranked: Vec<(String, f64, f64, usize)> = subs
+                    .into_iter()
+                    .map(|(sub, subjects)| {
+                        let means: Vec<f64> =
+                            subjects.values().map(|(sum, n)| sum / *n as f64).collect();
+                        let n = means.len();
+                        let mean = means.iter().sum::<f64>() / n as f64;
+                        let sd = if n > 1 {
+                            (means.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (n - 1) as f64)
+                                .sqrt()
+                        } else {
+                            f64::NAN
+                        };
+                        (sub, mean, sd, n)
+                    })
+                    .collect();
+                // Best first; a mean that is not a number last; then by name.
+                let score = |m: f64| match (m.is_nan(), dir) {
+                    (true, _) => f64::INFINITY,
+                    (false, Direction::Lower) => m,
+                    (false, Direction::Higher) => -m,
+                };
+                ranked.sort_by(|a, b| score(a.1).total_cmp(&score(b.1)).then(a.0.cmp(&b.0)));
+                let mut rank = 0;
+                for (i, (sub, mean, sd, n)) in ranked.iter().enumerate() {
+                    if i == 0 || score(*mean) != score(ranked[i - 1].1) {
+                        rank = i + 1;
+                    }
+                    let (lab, controller, estimator) = self.who[sub].clone();
+                    entries.push(Entry {
+                        pi: pi.clone(),
+                        row: row.clone(),
+                        column: column.clone(),
+                        condition: condition.clone(),
+                        rank,
+                        submission: sub.clone(),
+                        lab,
+                        controller,
+                        estimator,
+                        mean: *mean,
+                        sd: *sd,
+                        subjects: *n,
+                    });
                 }
-                let (lab, controller, estimator) = who[sub].clone();
-                entries.push(Entry {
-                    pi: pi.clone(),
-                    row: row.clone(),
-                    column: column.clone(),
-                    condition: condition.clone(),
-                    rank,
-                    submission: sub.clone(),
-                    lab,
-                    controller,
-                    estimator,
-                    mean: *mean,
-                    sd: *sd,
-                    subjects: *n,
-                });
             }
+            out.insert(proto, entries);
         }
-        out.insert(proto, entries);
+        out
     }
-    out
 }
 
 /// Writes every protocol's leaderboard into `dir`; returns the files.
 pub fn write(
-    results: &[TrialResult],
+    acc: Accumulator,
     defs: &BTreeMap<String, Definition>,
     dir: &Path,
 ) -> Result<Vec<PathBuf>> {
     let mut written = Vec::new();
-    for ((id, version), entries) in build(results, defs) {
+    for ((id, version), entries) in acc.entries(defs) {
         let stem = format!("{id}_{version}");
         let mut csv = String::from(
             "pi;row;column;condition;rank;submission;lab;controller;estimator;mean;sd;subjects\n",

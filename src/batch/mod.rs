@@ -24,6 +24,7 @@
 pub mod leaderboard;
 
 use std::collections::BTreeMap;
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -509,7 +510,7 @@ pub fn run_batch(
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
     let workers = opts.workers.clamp(1, trials.len().max(1));
-    type Outcome = (usize, Result<(TrialResult, bool)>);
+    type Outcome = (usize, Result<((), bool)>);
     let mut outcomes: Vec<Outcome> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..workers)
             .map(|_| {
@@ -518,7 +519,8 @@ pub fn run_batch(
                     loop {
                         let i = next.fetch_add(1, Ordering::Relaxed);
                         let Some(t) = trials.get(i) else { break };
-                        let r = process(t, &subs[t.submission], defs, &digest, &opts.out);
+                        let r = process(t, &subs[t.submission], defs, &digest, &opts.out)
+                            .map(|(_, reused)| ((), reused));
                         mine.push((i, r));
                         progress(done.fetch_add(1, Ordering::Relaxed) + 1, trials.len());
                     }
@@ -532,16 +534,22 @@ pub fn run_batch(
             .collect()
     });
     outcomes.sort_by_key(|o| o.0);
+    // Only where each result is: the finishing reads them again one by
+    // one, so memory does not grow with the trials.
     let mut results = Vec::new();
     for (i, o) in outcomes {
         match o {
-            Ok((r, reused)) => {
+            Ok((_, reused)) => {
                 if reused {
                     summary.reused += 1;
                 } else {
                     summary.scored += 1;
                 }
-                results.push(r);
+                let t = &trials[i];
+                results.push((
+                    t.id.clone(),
+                    trial_dir(&opts.out, t, &subs[t.submission]).join(RESULT),
+                ));
             }
             Err(e) => summary.failures.push(Failure {
                 id: trials[i].id.clone(),
@@ -565,10 +573,26 @@ pub fn run_batch(
     Ok(summary)
 }
 
-/// Every `result.json` below `dir/submissions`, and the failures of every
-/// `shard_*.json` in `dir`.
-fn collect(dir: &Path, results: &mut Vec<TrialResult>, failures: &mut Vec<Failure>) -> Result<()> {
-    fn walk(d: &Path, results: &mut Vec<TrialResult>) -> Result<()> {
+fn read_result(p: &Path) -> Result<TrialResult> {
+    let bytes = std::fs::read(p).map_err(|e| Error::io(p, e))?;
+    serde_json::from_slice(&bytes).map_err(|e| {
+        Error::content(
+            p,
+            crate::error::Place::File,
+            "",
+            format!("not a trial result: {e}"),
+        )
+    })
+}
+
+/// Every `result.json` below `dir/submissions` as (id, key, path), and the
+/// failures of every `shard_*.json` in `dir`.
+fn collect(
+    dir: &Path,
+    results: &mut Vec<(String, String, PathBuf)>,
+    failures: &mut Vec<Failure>,
+) -> Result<()> {
+    fn walk(d: &Path, results: &mut Vec<(String, String, PathBuf)>) -> Result<()> {
         let rd = match std::fs::read_dir(d) {
             Ok(rd) => rd,
             Err(_) => return Ok(()),
@@ -583,16 +607,8 @@ fn collect(dir: &Path, results: &mut Vec<TrialResult>, failures: &mut Vec<Failur
                 }
                 walk(&p, results)?;
             } else if p.file_name().is_some_and(|n| n == RESULT) {
-                let bytes = std::fs::read(&p).map_err(|e| Error::io(&p, e))?;
-                let r: TrialResult = serde_json::from_slice(&bytes).map_err(|e| {
-                    Error::content(
-                        &p,
-                        crate::error::Place::File,
-                        "",
-                        format!("not a trial result: {e}"),
-                    )
-                })?;
-                results.push(r);
+                let r = read_result(&p)?;
+                results.push((r.id, r.key, p));
             }
         }
         Ok(())
@@ -629,47 +645,67 @@ pub fn merge(
     defs: &BTreeMap<String, Definition>,
     out: &Path,
 ) -> Result<(usize, Vec<Failure>, Vec<PathBuf>)> {
-    let mut results = Vec::new();
+    let mut found = Vec::new();
     let mut failures = Vec::new();
     for s in shards {
-        collect(s, &mut results, &mut failures)?;
+        collect(s, &mut found, &mut failures)?;
     }
-    results.sort_by(|a, b| a.id.cmp(&b.id));
-    results.dedup_by(|a, b| a.id == b.id && a.key == b.key);
-    if let Some(w) = results.windows(2).find(|w| w[0].id == w[1].id) {
+    found.sort();
+    found.dedup_by(|a, b| a.0 == b.0 && a.1 == b.1);
+    if let Some(w) = found.windows(2).find(|w| w[0].0 == w[1].0) {
         return Err(Error::Data(format!(
-            "trial {} has two different results among the shards (scored from different inputs): merge shards of one batch",
-            w[0].id
+            "trial {} has two different results among the shards ({} and {}, scored from different inputs): merge shards of one batch",
+            w[0].0,
+            w[0].2.display(),
+            w[1].2.display()
         )));
     }
+    let results: Vec<(String, PathBuf)> = found.into_iter().map(|(id, _, p)| (id, p)).collect();
     failures.sort_by(|a, b| a.id.cmp(&b.id));
     failures.dedup();
     let written = finish(&results, &failures, defs, out)?;
     Ok((results.len(), failures, written))
 }
 
-/// The batch's outputs from its trials' results: per submission
-/// `scores.csv`, the leaderboards, `failures.csv`.
+/// The batch's outputs from its trials' results (trial id, `result.json`),
+/// read one at a time in trial order: per submission `scores.csv`, the
+/// leaderboards, `failures.csv`.
 pub fn finish(
-    results: &[TrialResult],
+    results: &[(String, PathBuf)],
     failures: &[Failure],
     defs: &BTreeMap<String, Definition>,
     out: &Path,
 ) -> Result<Vec<PathBuf>> {
     let mut written = Vec::new();
-    let mut by_sub: BTreeMap<&str, Vec<&TrialResult>> = BTreeMap::new();
-    for r in results {
-        by_sub.entry(&r.submission).or_default().push(r);
-    }
-    for (sub, rs) in &by_sub {
-        let mut csv = String::from("trial;run;subject;condition;pi;row;column;value\n");
-        let mut rs = rs.clone();
-        rs.sort_by(|a, b| a.id.cmp(&b.id));
-        for r in rs {
+    let mut sorted: Vec<&(String, PathBuf)> = results.iter().collect();
+    sorted.sort();
+    let mut acc = leaderboard::Accumulator::default();
+    // A submission's trials are contiguous in id order: its table is
+    // written when the next submission starts.
+    let mut table: Option<(String, String)> = None;
+    let mut flush = |table: &mut Option<(String, String)>| -> Result<()> {
+        if let Some((sub, csv)) = table.take() {
+            let p = out.join("submissions").join(sub).join("scores.csv");
+            write_atomic(&p, csv.as_bytes())?;
+            written.push(p);
+        }
+        Ok(())
+    };
+    for (_, path) in sorted {
+        let r = read_result(path)?;
+        if table.as_ref().is_none_or(|t| t.0 != r.submission) {
+            flush(&mut table)?;
+            table = Some((
+                r.submission.clone(),
+                String::from("trial;run;subject;condition;pi;row;column;value\n"),
+            ));
+        }
+        if let Some((_, csv)) = &mut table {
+            let trial = r.id.rsplit('/').next().unwrap_or("");
             for s in &r.scores {
-                csv.push_str(&format!(
-                    "{};{};{};{};{};{};{};{}\n",
-                    r.id.rsplit('/').next().unwrap_or(""),
+                let _ = writeln!(
+                    csv,
+                    "{trial};{};{};{};{};{};{};{}",
                     s.run,
                     s.subject,
                     s.condition,
@@ -677,14 +713,13 @@ pub fn finish(
                     s.row,
                     s.column,
                     fmt_f64(s.value)
-                ));
+                );
             }
         }
-        let p = out.join("submissions").join(sub).join("scores.csv");
-        write_atomic(&p, csv.as_bytes())?;
-        written.push(p);
+        acc.add(&r, defs);
     }
-    written.extend(leaderboard::write(results, defs, &out.join("leaderboard"))?);
+    flush(&mut table)?;
+    written.extend(leaderboard::write(acc, defs, &out.join("leaderboard"))?);
     let mut csv = String::from("trial;reason\n");
     for f in failures {
         // One line per failure: the reason's line breaks and separators flattened.
