@@ -721,10 +721,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         } => {
             use exobench::pi::engine::{score_dir, ScoreOptions};
             let p = exobench::protocol::Protocol::load(&protocol)?;
-            let defs = match definitions {
-                Some(d) => exobench::pi::definition::load_definitions(&d)?,
-                None => default_definitions()?,
-            };
+            let defs = definitions_from(definitions.as_deref())?;
             let opts = ScoreOptions {
                 input,
                 out,
@@ -755,10 +752,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             definitions,
         } => {
             use exobench::batch::{run_batch, BatchOptions};
-            let defs = match definitions {
-                Some(d) => exobench::pi::definition::load_definitions(&d)?,
-                None => default_definitions()?,
-            };
+            let defs = definitions_from(definitions.as_deref())?;
             let opts = BatchOptions {
                 root,
                 out,
@@ -792,44 +786,21 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 s.failures.len(),
                 t0.elapsed().as_secs_f64()
             );
-            for f in &s.failures {
-                eprintln!("failed: {}: {}", f.id, f.reason);
-            }
-            for p in &s.written {
-                println!("{}", p.display());
-            }
-            Ok(if s.failures.is_empty() {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::from(exobench::batch::SOME_FAILED)
-            })
+            Ok(batch_outcome(&s.failures, &s.written))
         }
         Command::Merge {
             shards,
             out,
             definitions,
         } => {
-            let defs = match definitions {
-                Some(d) => exobench::pi::definition::load_definitions(&d)?,
-                None => default_definitions()?,
-            };
+            let defs = definitions_from(definitions.as_deref())?;
             let (n, failures, written) = exobench::batch::merge(&shards, &defs, &out)?;
             eprintln!(
                 "merged {n} trial results from {} folders, {} failures",
                 shards.len(),
                 failures.len()
             );
-            for f in &failures {
-                eprintln!("failed: {}: {}", f.id, f.reason);
-            }
-            for p in &written {
-                println!("{}", p.display());
-            }
-            Ok(if failures.is_empty() {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::from(exobench::batch::SOME_FAILED)
-            })
+            Ok(batch_outcome(&failures, &written))
         }
         Command::Simulate {
             protocol,
@@ -1152,6 +1123,32 @@ fn pick_events(inputs: &[PathBuf]) -> anyhow::Result<PathBuf> {
 }
 
 /// `pi_definitions/` if the working folder has it, else the built-in copies.
+/// `batch` and `merge`: the failures on stderr, the files written on
+/// stdout, and the exit status.
+fn batch_outcome(failures: &[exobench::batch::Failure], written: &[PathBuf]) -> ExitCode {
+    for f in failures {
+        eprintln!("failed: {}: {}", f.id, f.reason);
+    }
+    for p in written {
+        println!("{}", p.display());
+    }
+    if failures.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(exobench::batch::SOME_FAILED)
+    }
+}
+
+/// The definitions of `--definitions`, else [`default_definitions`].
+fn definitions_from(
+    dir: Option<&std::path::Path>,
+) -> anyhow::Result<std::collections::BTreeMap<String, exobench::pi::definition::Definition>> {
+    match dir {
+        Some(d) => Ok(exobench::pi::definition::load_definitions(d)?),
+        None => default_definitions(),
+    }
+}
+
 fn default_definitions(
 ) -> anyhow::Result<std::collections::BTreeMap<String, exobench::pi::definition::Definition>> {
     use exobench::pi::definition::{embedded_definitions, load_definitions};

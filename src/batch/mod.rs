@@ -24,7 +24,6 @@
 pub mod leaderboard;
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -34,7 +33,6 @@ use sha2::{Digest, Sha256};
 use crate::error::{Error, Result};
 use crate::format::atomic::write_atomic;
 use crate::format::naming::TrialName;
-use crate::format::number::fmt_f64;
 use crate::format::yaml::read_typed;
 use crate::ingest::{ingest_mcap, sha256_file, IngestOptions, Source};
 use crate::pi::definition::Definition;
@@ -426,8 +424,13 @@ fn process(
                 force: true,
                 min_segment_s: 1.0,
             };
-            ingest_mcap(p, &src, &opts)?;
-            let runs = find_runs(&std_dir)?;
+            // The runs of this ingest, not whatever an earlier one left.
+            let report = ingest_mcap(p, &src, &opts)?;
+            let runs = report
+                .runs
+                .iter()
+                .map(|r| TrialName::parse(&format!("{r}_{}.csv", crate::names::TYPE_PHASE)))
+                .collect::<Result<Vec<_>>>()?;
             (std_dir, runs)
         }
         TrialInput::Standardized(run) => (sub.dir.clone(), vec![run.clone()]),
@@ -551,10 +554,19 @@ pub fn run_batch(
                     trial_dir(&opts.out, t, &subs[t.submission]).join(RESULT),
                 ));
             }
-            Err(e) => summary.failures.push(Failure {
-                id: trials[i].id.clone(),
-                reason: e.to_string(),
-            }),
+            Err(e) => {
+                // An earlier result no longer holds: gone, so that a merge
+                // of this folder sees what this run saw.
+                let t = &trials[i];
+                let stale = trial_dir(&opts.out, t, &subs[t.submission]).join(RESULT);
+                if stale.exists() {
+                    std::fs::remove_file(&stale).map_err(|e| Error::io(&stale, e))?;
+                }
+                summary.failures.push(Failure {
+                    id: t.id.clone(),
+                    reason: e.to_string(),
+                });
+            }
         }
     }
     summary.failures.sort_by(|a, b| a.id.cmp(&b.id));
@@ -703,17 +715,9 @@ pub fn finish(
         if let Some((_, csv)) = &mut table {
             let trial = r.id.rsplit('/').next().unwrap_or("");
             for s in &r.scores {
-                let _ = writeln!(
-                    csv,
-                    "{trial};{};{};{};{};{};{};{}",
-                    s.run,
-                    s.subject,
-                    s.condition,
-                    s.pi,
-                    s.row,
-                    s.column,
-                    fmt_f64(s.value)
-                );
+                csv.push_str(trial);
+                csv.push(';');
+                s.push_csv_row(csv);
             }
         }
         acc.add(&r, defs);

@@ -75,6 +75,26 @@ pub struct Score {
     pub value: f64,
 }
 
+impl Score {
+    /// Appends `run;subject;condition;pi;row;column;value` and a newline:
+    /// the scores table's line.
+    pub fn push_csv_row(&self, out: &mut String) {
+        for field in [
+            &self.run,
+            &self.subject,
+            &self.condition,
+            &self.pi,
+            &self.row,
+            &self.column,
+        ] {
+            out.push_str(field);
+            out.push(';');
+        }
+        out.push_str(&fmt_f64(self.value));
+        out.push('\n');
+    }
+}
+
 /// What a scoring wrote.
 #[derive(Debug, Clone)]
 pub struct Scored {
@@ -385,16 +405,7 @@ pub fn score_dir(opts: &ScoreOptions, defs: &BTreeMap<String, Definition>) -> Re
     }
     let mut csv = String::from("run;subject;condition;pi;row;column;value\n");
     for s in &scores {
-        csv.push_str(&format!(
-            "{};{};{};{};{};{};{}\n",
-            s.run,
-            s.subject,
-            s.condition,
-            s.pi,
-            s.row,
-            s.column,
-            fmt_f64(s.value)
-        ));
+        s.push_csv_row(&mut csv);
     }
     write_atomic(&dir.join("scores.csv"), csv.as_bytes())?;
     let mut cond_ids: Vec<&str> = scores.iter().map(|s| s.condition.as_str()).collect();

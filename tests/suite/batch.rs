@@ -291,6 +291,29 @@ fn a_batch_scores_every_submission_ranks_them_and_reports_failures() {
     std::fs::write(&phase, lines.join("\n") + "\n").unwrap();
     let s = run_batch(&opts(&subs, &out, None), &defs, &|_, _| {}).unwrap();
     assert_eq!((s.scored, s.reused), (1, 4));
+    // A trial that breaks loses its earlier result, so a merge of this
+    // folder agrees with the run.
+    std::fs::write(&phase, "time;phase\n0;x\n").unwrap();
+    let s = run_batch(&opts(&subs, &out, None), &defs, &|_, _| {}).unwrap();
+    assert_eq!((s.scored, s.reused, s.failures.len()), (0, 4, 3));
+    assert!(s
+        .failures
+        .iter()
+        .any(|f| f.id == "lab_b/fsm/subject_01_cond_02_run_01"
+            && f.reason.contains("subject_01_cond_02_run_01_phase.csv")));
+    assert!(!out
+        .join("submissions/lab_b/fsm/subject_01_cond_02_run_01")
+        .join(RESULT)
+        .exists());
+    let merged = dir.path().join("merged");
+    merge(std::slice::from_ref(&out), &defs, &merged).unwrap();
+    // (A run without --shard lists its failures in failures.csv only.)
+    let tables = |d: &Path| {
+        let mut m = finished(d);
+        m.remove(Path::new("failures.csv"));
+        m
+    };
+    assert!(tables(&merged) == tables(&out));
 }
 
 #[test]
