@@ -392,6 +392,15 @@ pub struct Population {
     /// and the insole sees it late or early by tens of milliseconds, so the
     /// angles do not fix the contact exactly.
     pub contact_timing_sd_s: f64,
+    /// A lag common to every contact and lift-off, sd in s, varying slowly
+    /// (Ornstein–Uhlenbeck with `contact_shift_tau_s`): it moves each weight
+    /// transfer as a whole against the angles without changing its
+    /// duration. What decides when a foot meets the ground but is not in
+    /// the six sagittal angles (pelvis height and tilt, foot placement)
+    /// wanders over a few strides.
+    pub contact_shift_sd_s: f64,
+    /// Correlation time of that lag, s.
+    pub contact_shift_tau_s: f64,
 }
 
 /// Sensor imperfections of the simulated device.
@@ -516,6 +525,12 @@ impl SimTestbed {
             ("population.stride_cv", q.stride_cv, 0.2),
             ("population.stride_amplitude_cv", q.stride_amplitude_cv, 0.2),
             ("population.contact_timing_sd_s", q.contact_timing_sd_s, 0.2),
+            ("population.contact_shift_sd_s", q.contact_shift_sd_s, 0.2),
+            (
+                "population.contact_shift_tau_s",
+                q.contact_shift_tau_s,
+                60.0,
+            ),
         ] {
             in_range(p, k, v, 0.0, hi)?;
         }

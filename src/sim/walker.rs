@@ -8,7 +8,16 @@
 //! A leg is in stance from its heel strike to its toe off: nominally while
 //! its cycle phase is below the stance fraction, each of the two instants
 //! moved per stride by a random offset (`contact_timing_sd_s`), so contact
-//! is not a fixed function of the joint angles.
+//! is not a fixed function of the joint angles. On top of that, a lag common
+//! to every contact and lift-off (`contact_shift_sd_s`) wanders over a few
+//! strides (AR(1) from stride to stride with correlation time
+//! `contact_shift_tau_s`, blended linearly across each left stride so every
+//! contact stays one interval): when a foot meets the ground also depends on
+//! what the six sagittal angles do not see, pelvis height and tilt and where
+//! the foot is placed, which drift rather than jump. The lag moves a weight
+//! transfer as a whole without changing its length, and the angles are
+//! unchanged (it has its own random stream). Both spreads are calibrated
+//! against the reference's estimator accuracies (README, calibration).
 //!
 //! Loads: in single stance the stance foot carries body weight times a
 //! double-hump modulation (±10 %, the classic vertical ground-reaction
@@ -72,6 +81,15 @@ pub struct Walker {
     /// at the end of the stride before).
     timing: [[(f64, f64); 2]; 2],
     timing_sd_s: f64,
+    /// The lag common to all contacts, s, at the start and end of the
+    /// current left stride (blended across it, so contact and lift-off stay
+    /// single crossings), its sd and correlation time, and its own random
+    /// stream (so a zero sd leaves every other draw as it was).
+    shift_from: f64,
+    shift_to: f64,
+    shift_sd_s: f64,
+    shift_tau_s: f64,
+    shift_rng: ChaCha8Rng,
     last_phase: [f64; 2],
     rng: ChaCha8Rng,
 }
@@ -86,6 +104,10 @@ impl Walker {
         let mut rng =
             ChaCha8Rng::seed_from_u64(subject.seed ^ stream.wrapping_mul(0xA24B_AED4_963E_E407));
         let amp0 = normal(&mut rng, 1.0, pop.stride_amplitude_cv);
+        let mut shift_rng = ChaCha8Rng::seed_from_u64(
+            subject.seed ^ stream.wrapping_mul(0xA24B_AED4_963E_E407) ^ 0x5EED_5A1F_7C0D_E11A,
+        );
+        let shift0 = normal(&mut shift_rng, 0.0, pop.contact_shift_sd_s);
         Walker {
             subject: subject.clone(),
             template,
@@ -98,6 +120,11 @@ impl Walker {
             amp_to: amp0,
             timing: [[(0.0, 0.0); 2]; 2],
             timing_sd_s: pop.contact_timing_sd_s,
+            shift_from: shift0,
+            shift_to: shift0,
+            shift_sd_s: pop.contact_shift_sd_s,
+            shift_tau_s: pop.contact_shift_tau_s,
+            shift_rng,
             last_phase: [0.0, 1.0],
             rng,
         }
@@ -137,6 +164,14 @@ impl Walker {
             self.stride_factor = normal(&mut self.rng, 1.0, self.stride_cv).max(0.8);
             self.amp_from = self.amp_to;
             self.amp_to = normal(&mut self.rng, 1.0, self.amplitude_cv);
+            if self.shift_sd_s > 0.0 {
+                // AR(1) over strides: the lag wanders with correlation time
+                // `contact_shift_tau_s` and keeps its sd.
+                let rho = (-stride.min(1e3) / self.shift_tau_s.max(1e-6)).exp();
+                self.shift_from = self.shift_to;
+                self.shift_to = rho * self.shift_to
+                    + (1.0 - rho * rho).sqrt() * normal(&mut self.shift_rng, 0.0, self.shift_sd_s);
+            }
         }
         if self.timing_sd_s > 0.0 {
             for leg in 0..2 {
@@ -165,6 +200,11 @@ impl Walker {
         let scale = amplitude_scale(v);
         let frac = self.clock - self.clock.floor();
         let stride_amp = self.amp_from + (self.amp_to - self.amp_from) * frac;
+        // The common lag as a cycle fraction (none while standing), over the
+        // speed's stride time: continuous where one stride's factor jumps.
+        let base = self.stride_time(v);
+        let lag = self.shift_from + (self.shift_to - self.shift_from) * frac;
+        let shift = if base.is_finite() { lag / base } else { 0.0 };
         let phases = [frac, self.leg_phase(1)];
         let mut q = JointVec::zeros();
         let mut qd = JointVec::zeros();
@@ -185,6 +225,7 @@ impl Walker {
             }
             // This stride's contact [a, b), or the next stride's early strike.
             let ((a, b), (a_next, b_next)) = (self.timing[leg][0], self.timing[leg][1]);
+            let (a, b, a_next, b_next) = (a + shift, b + shift, a_next + shift, b_next + shift);
             let (a, b) = (a, stance + b);
             if p >= a && p < b {
                 stance_progress[leg] = Some(((p - a) / (b - a)).clamp(0.0, 1.0 - 1e-12));

@@ -5,7 +5,7 @@ use exobench::phase::InsolePhase;
 use exobench::sim::insoles::Insoles;
 use exobench::sim::subject::cohort;
 use exobench::sim::walker::Walker;
-use exobench::testbed::SimTestbed;
+use exobench::testbed::{Population, SimTestbed};
 use std::path::PathBuf;
 
 fn sim() -> (SimTestbed, exobench::testbed::Testbed) {
@@ -20,17 +20,23 @@ const DT: f64 = 0.001;
 struct Walk {
     angles: Vec<[f64; 6]>,
     contact: Vec<[bool; 2]>,
+    left_phase: Vec<f64>,
     fsr: Vec<[f64; 8]>,
 }
 
 fn walk(subject: u32, v: f64, seconds: f64) -> Walk {
+    walk_with(&sim().0.population, subject, v, seconds)
+}
+
+fn walk_with(pop: &Population, subject: u32, v: f64, seconds: f64) -> Walk {
     let (s, t) = sim();
-    let subj = &cohort(&s.population, s.seed, subject, s.sensors.fsr_gain_sd)[subject as usize - 1];
-    let mut w = Walker::new(subj, &s.population, 1);
+    let subj = &cohort(pop, s.seed, subject, s.sensors.fsr_gain_sd)[subject as usize - 1];
+    let mut w = Walker::new(subj, pop, 1);
     let mut ins = Insoles::new(subj.fsr_gain, s.sensors, t.insoles.max_force_n, 7);
     let mut out = Walk {
         angles: vec![],
         contact: vec![],
+        left_phase: vec![],
         fsr: vec![],
     };
     for _ in 0..(seconds / DT) as usize {
@@ -41,6 +47,7 @@ fn walk(subject: u32, v: f64, seconds: f64) -> Walk {
         }
         out.angles.push(a);
         out.contact.push(h.contact);
+        out.left_phase.push(h.cycle_phase[0]);
         out.fsr.push(ins.step(&h, DT));
     }
     out
@@ -160,4 +167,99 @@ fn insole_phase_is_good_but_imperfect() {
         .cloned()
         .fold(0.0, f64::max);
     assert!(peak > 100.0 && peak < 800.0, "{peak}");
+}
+
+/// Double supports as (start index, length in samples).
+fn double_supports(c: &[[bool; 2]]) -> Vec<(usize, usize)> {
+    let both: Vec<bool> = c.iter().map(|c| c[0] && c[1]).collect();
+    let mut out = vec![];
+    let mut start = None;
+    for (i, &b) in both.iter().enumerate() {
+        match (b, start) {
+            (true, None) => start = Some(i),
+            (false, Some(s)) => {
+                out.push((s, i - s));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+fn sd(x: &[f64]) -> f64 {
+    let m = x.iter().sum::<f64>() / x.len() as f64;
+    (x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (x.len() - 1) as f64).sqrt()
+}
+
+/// The common contact lag moves each weight transfer against the angles as
+/// a whole: the angles are untouched, the left strikes spread around the
+/// gait clock by about the lag's sd, the double supports keep their length
+/// and each contact is still one interval per stride.
+#[test]
+fn the_common_contact_lag_moves_weight_transfers_without_resizing_them() {
+    let base = Population {
+        contact_timing_sd_s: 0.0,
+        contact_shift_sd_s: 0.0,
+        ..sim().0.population
+    };
+    let lagged = Population {
+        contact_shift_sd_s: 0.06,
+        ..base
+    };
+    let v = 2.0 / 3.6;
+    let (a, b) = (walk_with(&base, 1, v, 90.0), walk_with(&lagged, 1, v, 90.0));
+    assert_eq!(a.angles, b.angles, "the lag must not change the kinematics");
+    let offsets = |w: &Walk| -> Vec<f64> {
+        strikes(&w.contact, 0)
+            .into_iter()
+            .map(|i| {
+                let p = w.left_phase[i];
+                if p > 0.5 {
+                    p - 1.0
+                } else {
+                    p
+                }
+            })
+            .collect()
+    };
+    let stride = {
+        let l = strikes(&a.contact, 0);
+        (l[l.len() - 1] - l[0]) as f64 * DT / (l.len() - 1) as f64
+    };
+    let (oa, ob) = (offsets(&a), offsets(&b));
+    assert!(
+        sd(&oa) * stride < 0.002,
+        "no lag: strikes on the clock, sd {}",
+        sd(&oa)
+    );
+    let spread = sd(&ob) * stride;
+    assert!(
+        (0.03..0.09).contains(&spread),
+        "lag 0.06 s: strikes spread by {spread} s around the clock"
+    );
+    let len = |w: &Walk| -> Vec<f64> {
+        double_supports(&w.contact)
+            .into_iter()
+            .skip(1)
+            .map(|(_, n)| n as f64 * DT)
+            .collect()
+    };
+    let (da, db) = (len(&a), len(&b));
+    let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
+    assert!(
+        (mean(&da) - mean(&db)).abs() < 0.01,
+        "double support {} s without the lag, {} s with it",
+        mean(&da),
+        mean(&db)
+    );
+    assert!(
+        sd(&db) < 0.5 * spread,
+        "double support lengths vary by {} s",
+        sd(&db)
+    );
+    let (l, r) = (strikes(&b.contact, 0), strikes(&b.contact, 1));
+    for p in l.windows(2) {
+        assert_eq!(r.iter().filter(|&&i| i > p[0] && i < p[1]).count(), 1);
+    }
 }
