@@ -433,7 +433,10 @@ pub struct SensorNoise {
     /// a foot's readings pass the contact threshold some way into its
     /// loading and fall below it before its toe off.
     pub fsr_coverage: f64,
-    /// Probability that a sensor misses a stance.
+    /// Probability that a sensor misses a stance (reads nothing for all of
+    /// it): a disc a centimetre or two across under a foot whose pressure
+    /// pattern moves from step to step, and a missed heel or toe makes the
+    /// insole see the foot land late or lift early.
     pub fsr_missed_contact_prob: f64,
     /// Probability of a false reading during a swing.
     pub fsr_spurious_prob: f64,

@@ -27,7 +27,7 @@ sensors:
   fsr_drift_tau_s: 20.0              # ... returning to zero with this time constant (sd 3.2 N per sensor)
   fsr_gain_sd: 0.15                  # sensor-to-sensor gain spread
   fsr_coverage: 0.25                 # share of the sole load the 4 FSRs register (calibrated, see README)
-  fsr_missed_contact_prob: 0.02      # per sensor and stance: reads nothing
+  fsr_missed_contact_prob: 0.15      # per sensor and stance: reads nothing (calibrated, see README)
   fsr_spurious_prob: 0.02            # per sensor and swing: a brief false reading
   load_cell_noise_n: 0.6
   torque_noise_nm: 0.08

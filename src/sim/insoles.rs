@@ -7,7 +7,10 @@
 //! sole force is a bump over stance progress. FSRs see only part of the load
 //! (they cover a fraction of the sole; `sensors.fsr_coverage`), each with its own gain,
 //! white noise, a mean-reverting baseline drift (readings clipped at zero), an occasional
-//! missed stance (the sensor reads nothing for a whole stance) and occasional
+//! missed stance (the sensor reads nothing for a whole stance: a small disc
+//! under a pressure pattern that moves from step to step; calibrated, with
+//! the coverage, so that the insoles' double support has the share that
+//! gives the reference's estimator accuracies) and occasional
 //! spurious readings in swing (a brief bump). These are the irregularities
 //! that make real insole phase labels imperfect.
 

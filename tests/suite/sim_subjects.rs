@@ -147,18 +147,28 @@ fn insole_phase_is_good_but_imperfect() {
     let (_, t) = sim();
     let w = walk(3, 2.0 / 3.6, 60.0);
     let mut det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
-    let mut agree = 0;
+    let (mut agree, mut shortened) = (0, 0);
     for (i, f) in w.fsr.iter().enumerate() {
         let p = det.update(i as f64 * DT, f);
         let truth = InsolePhase::phase_of(w.contact[i], 0.0);
         if p.phase == truth {
             agree += 1;
+        } else if truth == 0.0 {
+            shortened += 1;
         }
     }
     let frac = agree as f64 / w.fsr.len() as f64;
+    // Thresholds on four small discs (and a sensor that misses a stance)
+    // see a foot land late and lift early: the insoles' double support is
+    // shorter than the feet's (at 2 km/h 13 % of the samples against 28 %).
     assert!(
-        frac > 0.85 && frac < 0.995,
+        frac > 0.78 && frac < 0.995,
         "FSR phase agrees with true contact {frac}"
+    );
+    let wrong = w.fsr.len() - agree;
+    assert!(
+        shortened as f64 > 0.8 * wrong as f64,
+        "of {wrong} wrong samples only {shortened} are double support seen as single stance"
     );
     let peak = w
         .fsr
