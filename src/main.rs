@@ -513,10 +513,44 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", report(&e));
             ExitCode::from(2)
         }
     }
+}
+
+/// A bar of `len` items named `unit`, with elapsed time and ETA.
+fn progress_bar(len: u64, unit: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(len);
+    let template = format!("{{bar:40}} {{pos}}/{{len}} {unit}, {{elapsed}} (eta {{eta}})");
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(&template)
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+/// The cores this process may use.
+fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// The error and its causes on one line, each cause once: the library's
+/// messages already end with the operating system's error they wrap, which
+/// `{:#}` would print a second time.
+fn report(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if out.ends_with(&text) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&text);
+    }
+    out
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -666,7 +700,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 out,
                 subjects,
                 seed,
-                workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+                workers: cores(),
                 folds: 5,
                 duration_scale,
             };
@@ -729,7 +763,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 protocol_version: p.version.clone(),
                 protocol_file: protocol,
                 overrides: p.pi_parameters.clone(),
-                workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+                workers: cores(),
                 metadata: Default::default(),
             };
             let t0 = std::time::Instant::now();
@@ -756,17 +790,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let opts = BatchOptions {
                 root,
                 out,
-                workers: jobs
-                    .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+                workers: jobs.unwrap_or_else(cores),
                 shard,
             };
-            let bar = indicatif::ProgressBar::new(0);
-            bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:40} {pos}/{len} trials, {elapsed} (eta {eta})",
-                )
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-            );
+            let bar = progress_bar(0, "trials");
             let t0 = std::time::Instant::now();
             let s = run_batch(&opts, &defs, &|done, total| {
                 bar.set_length(total as u64);
@@ -816,16 +843,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 out: out.clone(),
                 subjects,
                 seed,
-                workers: workers
-                    .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+                workers: workers.unwrap_or_else(cores),
             };
-            let bar = indicatif::ProgressBar::new(0);
-            bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:40} {pos}/{len} sessions, {elapsed} (eta {eta})",
-                )
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-            );
+            let bar = progress_bar(0, "sessions");
             let start = std::time::Instant::now();
             let summary = simulate(&opts, &|done, total| {
                 bar.set_length(total as u64);
@@ -882,13 +902,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             if !explicit_tables.is_empty() {
                 jobs.push(explicit_tables);
             }
-            let bar = indicatif::ProgressBar::new(jobs.len() as u64);
-            bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:40} {pos}/{len} trials, {elapsed} (eta {eta})",
-                )
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-            );
+            let bar = progress_bar(jobs.len() as u64, "trials");
             let (mut done, mut fresh, mut failed, mut messages) = (0, 0, 0, 0u64);
             let start = std::time::Instant::now();
             for job in &jobs {

@@ -395,24 +395,25 @@ pub fn trial_dir(out: &Path, trial: &Trial, sub: &Submission) -> PathBuf {
     out.join("submissions").join(&sub.name).join(&trial.name)
 }
 
-/// Scores one trial (or finds its result still valid): (result, reused).
+/// Scores one trial and writes its result, or finds the result still
+/// valid: whether it was reused.
 fn process(
     trial: &Trial,
     sub: &Submission,
     defs: &BTreeMap<String, Definition>,
     defs_digest: &str,
     out: &Path,
-) -> Result<(TrialResult, bool)> {
+) -> Result<bool> {
     let r = sub.resolved.as_ref().map_err(|e| Error::Data(e.clone()))?;
     let dir = trial_dir(out, trial, sub);
     let key = trial_key(trial, sub, r, defs_digest)?;
     let result_path = dir.join(RESULT);
-    if let Some(prev) = std::fs::read(&result_path)
+    if std::fs::read(&result_path)
         .ok()
         .and_then(|b| serde_json::from_slice::<TrialResult>(&b).ok())
-        .filter(|p| p.key == key)
+        .is_some_and(|p| p.key == key)
     {
-        return Ok((prev, true));
+        return Ok(true);
     }
     let (input, runs) = match &trial.input {
         TrialInput::Recording(p) => {
@@ -462,7 +463,7 @@ fn process(
     let text = serde_json::to_vec(&result)
         .map_err(|e| Error::Data(format!("cannot encode {}: {e}", result_path.display())))?;
     write_atomic(&result_path, &text)?;
-    Ok((result, false))
+    Ok(false)
 }
 
 /// Runs the batch; `progress(done, total)` after each trial.
@@ -513,7 +514,7 @@ pub fn run_batch(
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
     let workers = opts.workers.clamp(1, trials.len().max(1));
-    type Outcome = (usize, Result<((), bool)>);
+    type Outcome = (usize, Result<bool>);
     let mut outcomes: Vec<Outcome> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..workers)
             .map(|_| {
@@ -522,8 +523,7 @@ pub fn run_batch(
                     loop {
                         let i = next.fetch_add(1, Ordering::Relaxed);
                         let Some(t) = trials.get(i) else { break };
-                        let r = process(t, &subs[t.submission], defs, &digest, &opts.out)
-                            .map(|(_, reused)| ((), reused));
+                        let r = process(t, &subs[t.submission], defs, &digest, &opts.out);
                         mine.push((i, r));
                         progress(done.fetch_add(1, Ordering::Relaxed) + 1, trials.len());
                     }
@@ -542,7 +542,7 @@ pub fn run_batch(
     let mut results = Vec::new();
     for (i, o) in outcomes {
         match o {
-            Ok((_, reused)) => {
+            Ok(reused) => {
                 if reused {
                     summary.reused += 1;
                 } else {

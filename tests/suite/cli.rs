@@ -79,6 +79,21 @@ fn pi_command_errors_are_clear() {
         .output()
         .unwrap();
     assert!(String::from_utf8_lossy(&o.stderr).contains("pi_gait_phase_duration"));
+    // A file that is not there: named, with the system's reason said once.
+    let missing = dir.path().join("subject_02_gaitEvents.yaml");
+    let o = exobench()
+        .args(["pi", "pi_cadence"])
+        .arg(&missing)
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    let os = err.split(": ").filter(|p| p.contains("os error")).count();
+    assert!(
+        err.contains("subject_02_gaitEvents.yaml") && os == 1,
+        "{err}"
+    );
 }
 
 #[test]
