@@ -120,6 +120,8 @@ where
         .configure_mesh()
         .x_desc(&c.x_label)
         .y_desc(&c.y_label)
+        .x_label_formatter(&|v| tick(*v))
+        .y_label_formatter(&|v| tick(*v))
         .draw()
         .map_err(|e| e.to_string())?;
     for (i, s) in c.series.iter().enumerate() {
@@ -151,6 +153,13 @@ where
         .map_err(|e| e.to_string())?;
     root.present().map_err(|e| e.to_string())?;
     Ok(())
+}
+
+/// An axis tick's text: short, and never "-0" for a zero that rounding
+/// left negative.
+fn tick(v: f64) -> String {
+    let r = (v * 1e6).round() / 1e6;
+    format!("{}", if r == 0.0 { 0.0 } else { r })
 }
 
 /// An axis range: [lo, hi] widened by one around a single value, [0, 1]
