@@ -393,7 +393,8 @@ pub struct Population {
     /// angles do not fix the contact exactly.
     pub contact_timing_sd_s: f64,
     /// A lag common to every contact and lift-off, sd in s, varying slowly
-    /// (Ornstein–Uhlenbeck with `contact_shift_tau_s`): it moves each weight
+    /// (AR(1) from stride to stride with correlation time
+    /// `contact_shift_tau_s`, blended across each stride): it moves each weight
     /// transfer as a whole against the angles without changing its
     /// duration. What decides when a foot meets the ground but is not in
     /// the six sagittal angles (pelvis height and tilt, foot placement)
