@@ -21,16 +21,15 @@ use exobench::sim::session::TrialSpec;
 use exobench::sim::subject::cohort;
 use exobench::testbed::SimTestbed;
 
-fn peak_rss_mb() -> f64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmHWM:"))
-                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
-        })
-        .unwrap_or(0.0)
-        / 1024.0
+mod common;
+use common::peak_rss_mb;
+
+/// Hard links to `files` in `dir`, `from` in their names replaced by `to`.
+fn link_renamed(files: &[PathBuf], dir: &Path, from: &str, to: &str) {
+    for f in files {
+        let name = f.file_name().unwrap().to_string_lossy().replace(from, to);
+        std::fs::hard_link(f, dir.join(name)).unwrap();
+    }
 }
 
 /// N submissions of one trial each under `dir` (made once).
@@ -72,14 +71,7 @@ fn submissions(root: &Path, dir: &Path, n: usize) {
         let sub = dir.join(format!("sub_{i:04}"));
         std::fs::create_dir_all(&sub).unwrap();
         let subject = format!("subject_{:02}", i % 15 + 1);
-        for f in &files {
-            let name = f
-                .file_name()
-                .unwrap()
-                .to_string_lossy()
-                .replace("subject_01", &subject);
-            std::fs::hard_link(f, sub.join(name)).unwrap();
-        }
+        link_renamed(&files, &sub, "subject_01", &subject);
         std::fs::write(
             sub.join("submission.yaml"),
             format!(
@@ -120,14 +112,7 @@ fn child(root: &Path, subs: &Path, n: usize, per: usize, workers: usize) {
             std::fs::copy(base.join("submission.yaml"), sub.join("submission.yaml")).unwrap();
             for j in 0..per {
                 let name = format!("subject_{:02}_cond_08_run_{:02}", j % 15 + 1, j / 15 + 1);
-                for f in &files {
-                    let to = f
-                        .file_name()
-                        .unwrap()
-                        .to_string_lossy()
-                        .replace("subject_01_cond_08_run_01", &name);
-                    std::fs::hard_link(f, sub.join(to)).unwrap();
-                }
+                link_renamed(&files, &sub, "subject_01_cond_08_run_01", &name);
             }
         }
     }

@@ -15,21 +15,8 @@ use std::time::Instant;
 use exobench::ingest::mcap_source::{read_mcap, read_mcap_with, ReadMode};
 use exobench::ingest::{ingest_mcap, IngestOptions, Source};
 
-fn peak_rss_mb() -> f64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines().find(|l| l.starts_with("VmHWM:")).map(|l| {
-                l.split_whitespace()
-                    .nth(1)
-                    .unwrap_or("0")
-                    .parse::<f64>()
-                    .unwrap_or(0.0)
-            })
-        })
-        .unwrap_or(0.0)
-        / 1024.0
-}
+mod common;
+use common::peak_rss_mb;
 
 fn recording(root: &Path) -> Option<PathBuf> {
     let dir = root.join("target/bench-data");

@@ -135,6 +135,14 @@ pub struct TrialResult {
     pub scores: Vec<Score>,
 }
 
+/// Only the identity of a `result.json`, read without its scores: to find
+/// a result still valid, or two shards' results for one trial.
+#[derive(Deserialize)]
+struct ResultKey {
+    key: String,
+    id: String,
+}
+
 /// A trial that could not be scored.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Failure {
@@ -410,7 +418,7 @@ fn process(
     let result_path = dir.join(RESULT);
     if std::fs::read(&result_path)
         .ok()
-        .and_then(|b| serde_json::from_slice::<TrialResult>(&b).ok())
+        .and_then(|b| serde_json::from_slice::<ResultKey>(&b).ok())
         .is_some_and(|p| p.key == key)
     {
         return Ok(true);
@@ -541,6 +549,8 @@ pub fn run_batch(
     // one, so memory does not grow with the trials.
     let mut results = Vec::new();
     for (i, o) in outcomes {
+        let t = &trials[i];
+        let path = trial_dir(&opts.out, t, &subs[t.submission]).join(RESULT);
         match o {
             Ok(reused) => {
                 if reused {
@@ -548,19 +558,13 @@ pub fn run_batch(
                 } else {
                     summary.scored += 1;
                 }
-                let t = &trials[i];
-                results.push((
-                    t.id.clone(),
-                    trial_dir(&opts.out, t, &subs[t.submission]).join(RESULT),
-                ));
+                results.push((t.id.clone(), path));
             }
             Err(e) => {
                 // An earlier result no longer holds: gone, so that a merge
                 // of this folder sees what this run saw.
-                let t = &trials[i];
-                let stale = trial_dir(&opts.out, t, &subs[t.submission]).join(RESULT);
-                if stale.exists() {
-                    std::fs::remove_file(&stale).map_err(|e| Error::io(&stale, e))?;
+                if path.exists() {
+                    std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
                 }
                 summary.failures.push(Failure {
                     id: t.id.clone(),
@@ -585,7 +589,8 @@ pub fn run_batch(
     Ok(summary)
 }
 
-fn read_result(p: &Path) -> Result<TrialResult> {
+/// A `result.json`, whole or only its [`ResultKey`].
+fn read_result<T: serde::de::DeserializeOwned>(p: &Path) -> Result<T> {
     let bytes = std::fs::read(p).map_err(|e| Error::io(p, e))?;
     serde_json::from_slice(&bytes).map_err(|e| {
         Error::content(
@@ -619,7 +624,7 @@ fn collect(
                 }
                 walk(&p, results)?;
             } else if p.file_name().is_some_and(|n| n == RESULT) {
-                let r = read_result(&p)?;
+                let r: ResultKey = read_result(&p)?;
                 results.push((r.id, r.key, p));
             }
         }
@@ -704,7 +709,7 @@ pub fn finish(
         Ok(())
     };
     for (_, path) in sorted {
-        let r = read_result(path)?;
+        let r: TrialResult = read_result(path)?;
         if table.as_ref().is_none_or(|t| t.0 != r.submission) {
             flush(&mut table)?;
             table = Some((

@@ -101,12 +101,10 @@ impl Walker {
     pub fn new(subject: &Subject, pop: &Population, stream: u64) -> Self {
         let template = GaitTemplate::normative();
         let means = [template.hip.a0, template.knee.a0, template.ankle.a0];
-        let mut rng =
-            ChaCha8Rng::seed_from_u64(subject.seed ^ stream.wrapping_mul(0xA24B_AED4_963E_E407));
+        let seed = subject.seed ^ stream.wrapping_mul(0xA24B_AED4_963E_E407);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let amp0 = normal(&mut rng, 1.0, pop.stride_amplitude_cv);
-        let mut shift_rng = ChaCha8Rng::seed_from_u64(
-            subject.seed ^ stream.wrapping_mul(0xA24B_AED4_963E_E407) ^ 0x5EED_5A1F_7C0D_E11A,
-        );
+        let mut shift_rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_5A1F_7C0D_E11A);
         let shift0 = normal(&mut shift_rng, 0.0, pop.contact_shift_sd_s);
         Walker {
             subject: subject.clone(),
