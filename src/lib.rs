@@ -30,17 +30,23 @@
 //! raw log together is [`sim::cohort`] (`exobench simulate`).
 //!
 //! Cross-cutting: [`error`] (the one error type; every variant names file,
-//! line or record, and field) and [`names`] (every EUROBENCH column, event
-//! key, file type and PI name, spelled once).
+//! line or record, and field), [`names`] (every EUROBENCH column, event
+//! key, file type and PI name, spelled once), [`digest`] (the one digest
+//! behind every id: content, never a path), [`defaults`] (the protocol,
+//! testbeds and PI definitions built into the binary, so it runs from any
+//! folder) and [`version`] (the build's commit and compiler).
 
 pub mod batch;
 pub mod check;
 pub mod control;
+pub mod defaults;
 pub mod device;
+pub mod digest;
 pub mod driver;
 pub mod error;
 pub mod estimate;
 pub mod format;
+pub mod guide;
 pub mod ingest;
 pub mod model;
 pub mod names;
@@ -52,5 +58,6 @@ pub mod report;
 pub mod reproduce;
 pub mod sim;
 pub mod testbed;
+pub mod version;
 
 pub use error::{Error, Result};

@@ -17,7 +17,7 @@ use exobench::sim::cohort::{simulate, SimulateOptions};
 #[derive(Parser)]
 #[command(
     name = "exobench",
-    version,
+    version = exobench::version::BUILD,
     about = "EUROBENCH-style benchmarking of exoskeleton gait-phase estimation and control"
 )]
 struct Cli {
@@ -362,6 +362,14 @@ enum Command {
         #[arg(long)]
         onboard: bool,
     },
+    /// Write the built-in protocol, testbeds and PI definitions out for
+    /// editing (DIR/protocols/, DIR/testbeds/, DIR/pi_definitions/). Run
+    /// from DIR, exobench then reads them in place of the built-in copies.
+    Defaults {
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 /// Controllers on the command line.
@@ -573,7 +581,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     })?;
                 let text = phase.to_string_lossy();
                 let prefix = PathBuf::from(&text[..text.len() - suffix.len()]);
-                let defs = default_definitions()?;
+                let defs = exobench::pi::definition::definitions_from(None)?;
                 let def = defs
                     .get(&pi_name)
                     .with_context(|| format!("no definition of {pi_name}"))?;
@@ -704,7 +712,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 folds: 5,
                 duration_scale,
             };
-            let defs = default_definitions()?;
+            let defs = exobench::pi::definition::definitions_from(None)?;
             let t0 = std::time::Instant::now();
             let bars = indicatif::MultiProgress::new();
             let style = indicatif::ProgressStyle::with_template(
@@ -755,7 +763,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         } => {
             use exobench::pi::engine::{score_dir, ScoreOptions};
             let p = exobench::protocol::Protocol::load(&protocol)?;
-            let defs = definitions_from(definitions.as_deref())?;
+            let defs = exobench::pi::definition::definitions_from(definitions.as_deref())?;
             let opts = ScoreOptions {
                 input,
                 out,
@@ -765,6 +773,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 overrides: p.pi_parameters.clone(),
                 workers: cores(),
                 metadata: Default::default(),
+                provenance: Default::default(),
             };
             let t0 = std::time::Instant::now();
             let r = score_dir(&opts, &defs)?;
@@ -786,7 +795,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             definitions,
         } => {
             use exobench::batch::{run_batch, BatchOptions};
-            let defs = definitions_from(definitions.as_deref())?;
+            let defs = exobench::pi::definition::definitions_from(definitions.as_deref())?;
             let opts = BatchOptions {
                 root,
                 out,
@@ -820,7 +829,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             out,
             definitions,
         } => {
-            let defs = definitions_from(definitions.as_deref())?;
+            let defs = exobench::pi::definition::definitions_from(definitions.as_deref())?;
             let (n, failures, written) = exobench::batch::merge(&shards, &defs, &out)?;
             eprintln!(
                 "merged {n} trial results from {} folders, {} failures",
@@ -1114,6 +1123,12 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 ExitCode::from(1)
             })
         }
+        Command::Defaults { out } => {
+            for p in exobench::defaults::write_all(&out)? {
+                println!("{}", p.display());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 
@@ -1136,7 +1151,6 @@ fn pick_events(inputs: &[PathBuf]) -> anyhow::Result<PathBuf> {
     }
 }
 
-/// `pi_definitions/` if the working folder has it, else the built-in copies.
 /// `batch` and `merge`: the failures on stderr, the files written on
 /// stdout, and the exit status.
 fn batch_outcome(failures: &[exobench::batch::Failure], written: &[PathBuf]) -> ExitCode {
@@ -1151,25 +1165,4 @@ fn batch_outcome(failures: &[exobench::batch::Failure], written: &[PathBuf]) -> 
     } else {
         ExitCode::from(exobench::batch::SOME_FAILED)
     }
-}
-
-/// The definitions of `--definitions`, else [`default_definitions`].
-fn definitions_from(
-    dir: Option<&std::path::Path>,
-) -> anyhow::Result<std::collections::BTreeMap<String, exobench::pi::definition::Definition>> {
-    match dir {
-        Some(d) => Ok(exobench::pi::definition::load_definitions(d)?),
-        None => default_definitions(),
-    }
-}
-
-fn default_definitions(
-) -> anyhow::Result<std::collections::BTreeMap<String, exobench::pi::definition::Definition>> {
-    use exobench::pi::definition::{embedded_definitions, load_definitions};
-    let here = PathBuf::from("pi_definitions");
-    Ok(if here.is_dir() {
-        load_definitions(&here)?
-    } else {
-        embedded_definitions()?
-    })
 }

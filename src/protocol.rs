@@ -10,8 +10,9 @@ use std::path::Path;
 use serde::Deserialize;
 
 use crate::control::{ControllerKind, ControllerParams};
+use crate::defaults;
 use crate::error::{Error, Result};
-use crate::format::yaml::read_typed;
+use crate::format::yaml::parse_typed;
 use crate::testbed::in_range;
 
 /// Treadmill or overground.
@@ -115,10 +116,12 @@ pub struct OnlineSession {
 }
 
 impl Protocol {
-    /// Loads and validates a protocol.
+    /// Loads and validates a protocol: a file, or a built-in default
+    /// ([`crate::defaults`]).
     pub fn load(path: &Path) -> Result<Self> {
-        let p: Protocol = read_typed(path)?;
-        p.validate(path)?;
+        let c = defaults::read(path)?;
+        let p: Protocol = parse_typed(&c.text, &c.origin)?;
+        p.validate(&c.origin)?;
         Ok(p)
     }
 

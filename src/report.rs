@@ -174,6 +174,17 @@ fn span(lo: f64, hi: f64) -> (f64, f64) {
     }
 }
 
+/// An RGB buffer as PNG bytes (the `png` crate alone: plotters' own encoder
+/// brings the whole `image` crate, JPEG and BMP included).
+fn encode_png(rgb: &[u8], w: u32, h: u32) -> std::result::Result<Vec<u8>, png::EncodingError> {
+    let mut out = Vec::new();
+    let mut enc = png::Encoder::new(&mut out, w, h);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.write_header()?.write_image_data(rgb)?;
+    Ok(out)
+}
+
 /// Draws `chart` as `<stem>.png` and `<stem>.svg` (each written under a
 /// temporary name and renamed); the files written.
 pub fn draw(chart: &Chart, stem: &Path) -> Result<Vec<PathBuf>> {
@@ -188,13 +199,16 @@ pub fn draw(chart: &Chart, stem: &Path) -> Result<Vec<PathBuf>> {
     .map_err(|e| Error::in_field(&svg_path, "", format!("cannot draw: {e}")))?;
     write_atomic(&svg_path, svg.as_bytes())?;
     let png_path = stem.with_extension("png");
-    // The encoder takes the format from the extension: keep `.png` last.
-    let tmp = stem.with_extension("partial.png");
-    if let Some(dir) = tmp.parent() {
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    }
-    plot(BitMapBackend::new(&tmp, (w, h)).into_drawing_area(), chart)
-        .map_err(|e| Error::in_field(&png_path, "", format!("cannot draw: {e}")))?;
-    std::fs::rename(&tmp, &png_path).map_err(|e| Error::io(&png_path, e))?;
+    let mut rgb = vec![0u8; (w * h * 3) as usize];
+    plot(
+        BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area(),
+        chart,
+    )
+    .map_err(|e| Error::in_field(&png_path, "", format!("cannot draw: {e}")))?;
+    write_atomic(
+        &png_path,
+        &encode_png(&rgb, w, h)
+            .map_err(|e| Error::in_field(&png_path, "", format!("cannot encode: {e}")))?,
+    )?;
     Ok(vec![png_path, svg_path])
 }

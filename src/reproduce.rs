@@ -481,20 +481,22 @@ pub fn reproduce(
         overrides: protocol.pi_parameters.clone(),
         workers: opts.workers,
         metadata: BTreeMap::from([
-            ("testbed".to_owned(), opts.testbed.display().to_string()),
             (
                 "testbed_sha256".to_owned(),
-                crate::ingest::sha256_file(&opts.testbed)?,
+                crate::digest::sha256_config(&opts.testbed)?,
             ),
-            ("device".to_owned(), opts.device.display().to_string()),
             (
                 "device_sha256".to_owned(),
-                crate::ingest::sha256_file(&opts.device)?,
+                crate::digest::sha256_config(&opts.device)?,
             ),
             ("seed".to_owned(), sim.seed.to_string()),
             ("subjects".to_owned(), subjects.len().to_string()),
             ("duration_scale".to_owned(), opts.duration_scale.to_string()),
             ("folds".to_owned(), opts.folds.to_string()),
+        ]),
+        provenance: BTreeMap::from([
+            ("testbed".to_owned(), crate::defaults::origin(&opts.testbed)),
+            ("device".to_owned(), crate::defaults::origin(&opts.device)),
         ]),
     };
     let scored = score_dir(&score_opts, defs)?;
@@ -768,8 +770,8 @@ fn report(s: &Summary, opts: &ReproduceOptions) -> String {
          Mean ± standard deviation over subjects. Scores: `{}`.\n\n",
         s.subjects,
         s.seed,
-        opts.protocol.display(),
-        opts.testbed.display(),
+        crate::defaults::origin(&opts.protocol),
+        crate::defaults::origin(&opts.testbed),
         opts.folds,
         s.scores_dir.display()
     ));

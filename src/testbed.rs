@@ -10,8 +10,9 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::defaults;
 use crate::error::{Error, Result};
-use crate::format::yaml::read_typed;
+use crate::format::yaml::parse_typed;
 
 /// One rigid link of the sagittal chain.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -193,10 +194,12 @@ impl Testbed {
         ]
     }
 
-    /// Loads and validates a device testbed.
+    /// Loads and validates a device testbed: a file, or a built-in default
+    /// ([`crate::defaults`]).
     pub fn load(path: &Path) -> Result<Self> {
-        let t: Testbed = read_typed(path)?;
-        t.validate(path)?;
+        let c = defaults::read(path)?;
+        let t: Testbed = parse_typed(&c.text, &c.origin)?;
+        t.validate(&c.origin)?;
         Ok(t)
     }
 
@@ -333,7 +336,7 @@ impl Testbed {
             100.0,
             1000.0,
         )?;
-        if self.rates.control_hz % self.rates.log_hz != 0 {
+        if !self.rates.control_hz.is_multiple_of(self.rates.log_hz) {
             return Err(Error::in_field(
                 p,
                 "rates.control_hz",
@@ -499,11 +502,13 @@ pub struct SimTestbed {
 
 impl SimTestbed {
     /// Loads and validates a simulated testbed and the device it names.
+    /// The device testbed is named relative to this file, and resolves as
+    /// this file did (a built-in default names a built-in neighbour).
     pub fn load(path: &Path) -> Result<(Self, Testbed)> {
-        let s: SimTestbed = read_typed(path)?;
-        s.validate(path)?;
-        let dev = path.parent().unwrap_or(Path::new(".")).join(&s.testbed);
-        let t = Testbed::load(&dev)?;
+        let c = defaults::read(path)?;
+        let s: SimTestbed = parse_typed(&c.text, &c.origin)?;
+        s.validate(&c.origin)?;
+        let t = Testbed::load(&defaults::beside(&c.origin, Path::new(&s.testbed)))?;
         Ok((s, t))
     }
 

@@ -28,14 +28,14 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 
+use crate::digest::{sha256, sha256_config, sha256_file, Digest};
 use crate::error::{Error, Result};
 use crate::format::atomic::write_atomic;
 use crate::format::naming::TrialName;
 use crate::format::yaml::read_typed;
-use crate::ingest::{ingest_mcap, sha256_file, IngestOptions, Source};
-use crate::pi::definition::Definition;
+use crate::ingest::{ingest_mcap, IngestOptions, Source};
+use crate::pi::definition::{definitions_digest, Definition};
 use crate::pi::engine::{find_runs, score_run, Score, ScoreOptions};
 use crate::protocol::Protocol;
 
@@ -186,10 +186,9 @@ impl std::str::FromStr for Shard {
 /// The shard a trial id falls in, of `count`: the first 8 bytes of its
 /// SHA-256, so it is the same on every machine and in every run.
 pub fn shard_of(id: &str, count: u32) -> u32 {
-    let h = Sha256::digest(id.as_bytes());
-    let mut b = [0u8; 8];
-    b.copy_from_slice(&h[..8]);
-    (u64::from_be_bytes(b) % u64::from(count.max(1))) as u32
+    let h = sha256(id.as_bytes());
+    let first = u64::from_str_radix(&h[..16], 16).expect("hex digits");
+    (first % u64::from(count.max(1))) as u32
 }
 
 /// What to score and where.
@@ -342,22 +341,6 @@ pub fn trials_of(sub: &Submission, index: usize) -> Result<Vec<Trial>> {
     Ok(out)
 }
 
-/// Digest of the PI definitions (their full content).
-pub fn definitions_digest(defs: &BTreeMap<String, Definition>) -> String {
-    let mut h = Sha256::new();
-    for d in defs.values() {
-        // The path is where the copy was read, not what it says.
-        let mut d = d.clone();
-        d.path = PathBuf::new();
-        h.update(format!("{d:?}").as_bytes());
-    }
-    hex(&h.finalize())
-}
-
-fn hex(b: &[u8]) -> String {
-    b.iter().map(|x| format!("{x:02x}")).collect()
-}
-
 /// The trial's input files: the recording, or every file of the run.
 fn input_files(trial: &Trial, sub: &Submission) -> Result<Vec<PathBuf>> {
     Ok(match &trial.input {
@@ -381,21 +364,16 @@ fn input_files(trial: &Trial, sub: &Submission) -> Result<Vec<PathBuf>> {
 }
 
 fn trial_key(trial: &Trial, sub: &Submission, r: &Resolved, defs_digest: &str) -> Result<String> {
-    let mut h = Sha256::new();
-    h.update(env!("CARGO_PKG_VERSION").as_bytes());
-    h.update(trial.id.as_bytes());
+    let mut h = Digest::new();
+    h.text(crate::version::VERSION).text(&trial.id);
     for f in input_files(trial, sub)? {
-        h.update(
-            f.file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-        );
-        h.update(sha256_file(&f)?.as_bytes());
+        let name = f.file_name().map(|n| n.to_string_lossy().into_owned());
+        h.text(&name.unwrap_or_default()).text(&sha256_file(&f)?);
     }
-    h.update(sha256_file(&r.testbed)?.as_bytes());
-    h.update(sha256_file(&r.protocol_file)?.as_bytes());
-    h.update(defs_digest.as_bytes());
-    Ok(hex(&h.finalize()))
+    h.text(&sha256_config(&r.testbed)?)
+        .text(&sha256_config(&r.protocol_file)?)
+        .text(defs_digest);
+    Ok(h.hex())
 }
 
 /// A trial's output folder.
@@ -453,6 +431,7 @@ fn process(
         overrides: r.protocol.pi_parameters.clone(),
         workers: 1,
         metadata: BTreeMap::new(),
+        provenance: BTreeMap::new(),
     };
     let mut scores = Vec::new();
     for run in &runs {

@@ -291,7 +291,7 @@ pub fn decode_weights(datagram: &[u8]) -> Result<(u64, Vec<usize>, Vec<f64>), Wi
     }
     let layers = payload[8] as usize;
     let rest = payload.len() - 9;
-    if rest < 2 * layers || (rest - 2 * layers) % 8 != 0 {
+    if rest < 2 * layers || !(rest - 2 * layers).is_multiple_of(8) {
         return Err(WireError::Size);
     }
     let mut r = Reader {

@@ -27,7 +27,7 @@ pub mod scale;
 pub mod scg;
 
 use faer::linalg::solvers::SolveLstsq;
-use faer::{Mat, Par};
+use faer::Mat;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -476,11 +476,6 @@ impl ScaledNet {
             .flat_map(|t| (0..outputs).map(|j| target.apply(j, t[j])))
             .collect();
         let mut net = Net::nguyen_widrow(&sizes, &mut rng);
-        let par = if p.threads == 1 {
-            Par::Seq
-        } else {
-            Par::rayon(p.threads)
-        };
         let d = LmData {
             x: &xs,
             t: &ts,
@@ -488,8 +483,8 @@ impl ScaledNet {
             val: &va,
         };
         let (report, timing) = match softmax {
-            None => net::train_lm(&mut net, &d, &p.lm, par),
-            Some(scg) => scg::train_scg(&mut net, &d, scg, net::threads_of(par)),
+            None => net::train_lm(&mut net, &d, &p.lm, p.threads),
+            Some(scg) => scg::train_scg(&mut net, &d, scg, net::threads_or_cores(p.threads)),
         };
         let test_mse = if te.is_empty() {
             None

@@ -614,11 +614,11 @@ fn per_block_into<T: Send>(
     })
 }
 
-/// Threads of a faer parallelism setting.
-pub(crate) fn threads_of(par: Par) -> usize {
-    match par {
-        Par::Seq => 1,
-        Par::Rayon(n) => n.get(),
+/// Training threads: `0` is every core.
+pub(crate) fn threads_or_cores(threads: usize) -> usize {
+    match threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
     }
 }
 
@@ -751,7 +751,13 @@ fn normal_equations(
 
 /// Trains `net` in place with Levenberg–Marquardt (see [`LmParams`]); the
 /// error is the mean squared error over all outputs of the training rows.
-pub fn train_lm(net: &mut Net, d: &LmData<'_>, p: &LmParams, par: Par) -> (TrainReport, Timing) {
+/// The Jacobian and error sums run on `threads` threads (`0`: every core).
+pub fn train_lm(
+    net: &mut Net,
+    d: &LmData<'_>,
+    p: &LmParams,
+    threads: usize,
+) -> (TrainReport, Timing) {
     let start = std::time::Instant::now();
     let no = net.outputs();
     let n = net.neurons();
@@ -761,7 +767,7 @@ pub fn train_lm(net: &mut Net, d: &LmData<'_>, p: &LmParams, par: Par) -> (Train
     // a plain buffer, so the columns can be filled on several threads.
     let mut jt = vec![0.0; np * m];
     let mut e = vec![0.0; m];
-    let threads = threads_of(par).clamp(1, d.train.len().max(1));
+    let threads = threads_or_cores(threads).clamp(1, d.train.len().max(1));
     let mut jtj = Mat::<f64>::zeros(np, np);
     let mut g = Mat::<f64>::zeros(np, 1);
     let mut parts: Vec<(Mat<f64>, Mat<f64>)> = (0..m.div_ceil(NE_COLS))

@@ -519,7 +519,7 @@ impl Trainer {
                     epochs,
                     ..LmParams::default()
                 };
-                train_lm(&mut net.net, &d, &lm, faer::Par::Seq);
+                train_lm(&mut net.net, &d, &lm, 1);
             }
             OnlineMode::Sequential | OnlineMode::Batch => {
                 let rows: Vec<([f64; INPUTS], f64)> = self.buffer.iter().map(scaled).collect();

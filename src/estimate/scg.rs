@@ -200,7 +200,7 @@ pub fn train_scg(
             let rr_old = dot(&g, &r);
             let rr: f64 = dot(&g, &g);
             // r is −g; restart with steepest descent every np steps.
-            if (epoch + 1) % np == 0 {
+            if (epoch + 1).is_multiple_of(np) {
                 for i in 0..np {
                     dir[i] = -g[i];
                 }

@@ -304,7 +304,7 @@ impl Reading<'_> {
     /// Hands decoded samples to the preparation once enough are held.
     fn flush(&mut self, force: bool) {
         let Some(prep) = &mut self.prep else { return };
-        if !force && self.dec.part.messages % FLUSH_MESSAGES != 0 {
+        if !force && !self.dec.part.messages.is_multiple_of(FLUSH_MESSAGES) {
             return;
         }
         let raw = &mut self.dec.part.raw;

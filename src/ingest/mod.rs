@@ -24,11 +24,9 @@ pub mod table_source;
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
-use sha2::{Digest, Sha256};
-
+use crate::digest::{sha256, sha256_file, Digest};
 use crate::error::{Error, Result};
 use crate::format::atomic::write_atomic;
 use crate::format::events::GaitEvents;
@@ -65,10 +63,12 @@ impl Source {
     /// (`testbeds/wearable_walker.yaml`) or a lab's (no device, just `name`,
     /// `description`, `contact_n` and the map with its `rate_hz`).
     pub fn load(path: &Path) -> Result<Self> {
-        let doc = Yaml::read(path)?;
-        let sha256 = sha256_file(path)?;
+        let c = crate::defaults::read(path)?;
+        let path = c.origin.as_path();
+        let doc = Yaml::parse(&c.text, path)?;
+        let sha256 = sha256(c.text.as_bytes());
         if doc.get("links").is_none() {
-            let lab: LabTestbed = crate::format::yaml::read_typed(path)?;
+            let lab: LabTestbed = crate::format::yaml::parse_typed(&c.text, path)?;
             lab.ingest.validate(path)?;
             let rate = lab.ingest.rate_hz.ok_or_else(|| {
                 Error::in_field(
@@ -152,26 +152,6 @@ pub struct IngestReport {
     pub invalid_points: usize,
     /// Segments too short to keep: (start, end), s.
     pub dropped: Vec<(f64, f64)>,
-}
-
-/// SHA-256 of a file, hex.
-pub fn sha256_file(path: &Path) -> Result<String> {
-    let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut h = Sha256::new();
-    let mut buf = vec![0u8; 1 << 20];
-    loop {
-        let n = f.read(&mut buf).map_err(|e| Error::io(path, e))?;
-        if n == 0 {
-            break;
-        }
-        h.update(&buf[..n]);
-    }
-    Ok(h.finalize()
-        .iter()
-        .fold(String::with_capacity(64), |mut s, b| {
-            let _ = write!(s, "{b:02x}");
-            s
-        }))
 }
 
 /// Whether a file is an MCAP recording: `.mcap`, or the `.mcap.partial`
@@ -551,14 +531,11 @@ fn combined_sha(inputs: &[InputFile]) -> String {
     if inputs.len() == 1 {
         return inputs[0].2.clone();
     }
-    let mut h = Sha256::new();
+    let mut h = Digest::new();
     for i in inputs {
-        h.update(i.2.as_bytes());
+        h.text(&i.2);
     }
-    h.finalize().iter().fold(String::new(), |mut s, b| {
-        let _ = write!(s, "{b:02x}");
-        s
-    })
+    h.hex()
 }
 
 fn manifest_text(

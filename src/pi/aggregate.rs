@@ -1,10 +1,12 @@
-//! Aggregation of a scoring's tidy table with polars: per condition and
+//! Aggregation of a scoring's tidy table: per condition and
 //! subject (the mean over a subject's runs of a condition), then per
 //! condition across subjects (mean, sample standard deviation, count).
 //!
 //! A condition's controller, terrain, speed and trial come from the
 //! standardized folder's `condition_YY.yaml` (empty where a run has none),
 //! so the groups read as controller × subject × speed.
+//!
+//! polars holds the tidy table and writes every table as Parquet.
 //!
 //! Files, beside `scores.csv`, each written under a temporary name and
 //! renamed:
@@ -18,7 +20,9 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use polars::prelude::*;
+use polars_core::df;
+use polars_core::prelude::*;
+use polars_io::prelude::ParquetWriter;
 
 use crate::error::{Error, Result};
 use crate::format::atomic::write_atomic;
@@ -83,7 +87,8 @@ pub struct Aggregate {
     pub column: String,
     /// Mean over subjects.
     pub mean: f64,
-    /// Sample standard deviation over subjects (`None` for one subject).
+    /// Sample standard deviation over subjects (`None` for one subject;
+    /// NaN where a subject's mean is).
     pub sd: Option<f64>,
     /// Subjects.
     pub subjects: u32,
@@ -92,9 +97,6 @@ pub struct Aggregate {
 fn polars_err(file: &Path, e: PolarsError) -> Error {
     Error::in_field(file, "", format!("aggregating the scores: {e}"))
 }
-
-const CONDITION_KEYS: [&str; 5] = ["condition", "trial", "controller", "terrain", "speed_kmh"];
-const VALUE_KEYS: [&str; 3] = ["pi", "row", "column"];
 
 /// The tidy table as a data frame, with the condition's columns.
 pub fn tidy_frame(
@@ -140,70 +142,225 @@ pub fn tidy_frame(
     )
 }
 
-fn keys(extra: &[&str]) -> Vec<Expr> {
-    CONDITION_KEYS
-        .iter()
-        .chain(extra)
-        .chain(VALUE_KEYS.iter())
-        .map(|k| col(*k))
-        .collect()
+/// A group's key: the condition's columns, the subject (empty across
+/// subjects), then the value's. Ordered as the tables are sorted: text in
+/// byte order, a missing speed after every speed.
+#[derive(Debug, Clone, PartialEq)]
+struct Key {
+    condition: String,
+    info: ConditionInfo,
+    subject: String,
+    pi: String,
+    row: String,
+    column: String,
 }
 
-fn sorted(lf: LazyFrame, extra: &[&str]) -> LazyFrame {
-    let by: Vec<PlSmallStr> = CONDITION_KEYS
-        .iter()
-        .chain(extra)
-        .chain(VALUE_KEYS.iter())
-        .map(|k| PlSmallStr::from(*k))
-        .collect();
-    lf.sort(by, SortMultipleOptions::default().with_nulls_last(true))
+impl Key {
+    fn cmp(&self, o: &Key) -> std::cmp::Ordering {
+        let speed = |k: &Key| (k.info.speed_kmh.is_none(), k.info.speed_kmh.unwrap_or(0.0));
+        (
+            &self.condition,
+            &self.info.trial,
+            &self.info.controller,
+            &self.info.terrain,
+        )
+            .cmp(&(
+                &o.condition,
+                &o.info.trial,
+                &o.info.controller,
+                &o.info.terrain,
+            ))
+            .then_with(|| {
+                let (a, b) = (speed(self), speed(o));
+                a.0.cmp(&b.0).then(a.1.total_cmp(&b.1))
+            })
+            .then_with(|| {
+                (&self.subject, &self.pi, &self.row, &self.column)
+                    .cmp(&(&o.subject, &o.pi, &o.row, &o.column))
+            })
+    }
+}
+
+/// `values` grouped by key, groups in key order.
+fn grouped(mut items: Vec<(Key, f64)>) -> Vec<(Key, Vec<f64>)> {
+    // A stable sort keeps each group's values in the order they came.
+    items.sort_by(|a, b| a.0.cmp(&b.0));
+    let mut out: Vec<(Key, Vec<f64>)> = Vec::new();
+    for (k, v) in items {
+        match out.last_mut() {
+            Some((last, vs)) if *last == k => vs.push(v),
+            _ => out.push((k, vec![v])),
+        }
+    }
+    out
+}
+
+/// Mean, and the sample standard deviation where there are two values or
+/// more; a NaN among the values makes both NaN.
+fn mean_sd(v: &[f64]) -> (f64, Option<f64>) {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let sd = (v.len() > 1)
+        .then(|| (v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0)).sqrt());
+    (mean, sd)
 }
 
 /// Per condition and subject: the mean over the subject's runs.
-pub fn by_subject(tidy: &DataFrame) -> PolarsResult<DataFrame> {
-    let lf = tidy.clone().lazy().group_by(keys(&["subject"])).agg([
-        col("value").mean().alias("mean"),
-        col("value").count().cast(DataType::UInt32).alias("runs"),
-    ]);
-    sorted(lf, &["subject"]).collect()
+#[derive(Debug, Clone, PartialEq)]
+struct SubjectMean {
+    key: Key,
+    mean: f64,
+    runs: u32,
+}
+
+fn by_subject(scores: &[Score], conds: &BTreeMap<String, ConditionInfo>) -> Vec<SubjectMean> {
+    let none = ConditionInfo::default();
+    let items = scores
+        .iter()
+        .map(|s| {
+            let key = Key {
+                condition: s.condition.clone(),
+                info: conds.get(&s.condition).unwrap_or(&none).clone(),
+                subject: s.subject.clone(),
+                pi: s.pi.clone(),
+                row: s.row.clone(),
+                column: s.column.clone(),
+            };
+            (key, s.value)
+        })
+        .collect();
+    grouped(items)
+        .into_iter()
+        .map(|(key, v)| SubjectMean {
+            key,
+            mean: mean_sd(&v).0,
+            runs: v.len() as u32,
+        })
+        .collect()
 }
 
 /// Per condition across subjects, from [`by_subject`].
-pub fn by_condition(by_subject: &DataFrame) -> PolarsResult<DataFrame> {
-    let lf = by_subject.clone().lazy().group_by(keys(&[])).agg([
-        col("mean").mean().alias("mean"),
-        col("mean").std(1).alias("sd"),
-        col("mean").count().cast(DataType::UInt32).alias("subjects"),
-    ]);
-    sorted(lf, &[]).collect()
+fn by_condition(subjects: &[SubjectMean]) -> Vec<Aggregate> {
+    let items = subjects
+        .iter()
+        .map(|s| {
+            let key = Key {
+                subject: String::new(),
+                ..s.key.clone()
+            };
+            (key, s.mean)
+        })
+        .collect();
+    grouped(items)
+        .into_iter()
+        .map(|(k, v)| {
+            let (mean, sd) = mean_sd(&v);
+            Aggregate {
+                condition: k.condition,
+                info: k.info,
+                pi: k.pi,
+                row: k.row,
+                column: k.column,
+                mean,
+                sd,
+                subjects: v.len() as u32,
+            }
+        })
+        .collect()
 }
 
-/// A frame as `;`-separated text: strings as they are, numbers as
-/// EUROBENCH files write them, nulls empty.
-pub fn to_csv(df: &DataFrame) -> PolarsResult<String> {
-    let cols = df.columns();
-    let mut out = cols
-        .iter()
-        .map(|c| c.name().as_str())
-        .collect::<Vec<_>>()
-        .join(";");
+/// One table's columns, for its CSV text and its data frame.
+enum Col {
+    Text(&'static str, Vec<String>),
+    Number(&'static str, Vec<Option<f64>>),
+    Count(&'static str, Vec<u32>),
+}
+
+fn condition_cols<'a>(
+    keys: impl Iterator<Item = &'a ConditionInfo> + Clone,
+    conds: Vec<String>,
+) -> Vec<Col> {
+    let text = |f: fn(&ConditionInfo) -> &String| keys.clone().map(|i| f(i).clone()).collect();
+    vec![
+        Col::Text("condition", conds),
+        Col::Text("trial", text(|i| &i.trial)),
+        Col::Text("controller", text(|i| &i.controller)),
+        Col::Text("terrain", text(|i| &i.terrain)),
+        Col::Number("speed_kmh", keys.clone().map(|i| i.speed_kmh).collect()),
+    ]
+}
+
+fn subject_table(rows: &[SubjectMean]) -> Vec<Col> {
+    let text = |f: fn(&Key) -> &String| rows.iter().map(|r| f(&r.key).clone()).collect();
+    let mut cols = condition_cols(rows.iter().map(|r| &r.key.info), text(|k| &k.condition));
+    cols.extend([
+        Col::Text("subject", text(|k| &k.subject)),
+        Col::Text("pi", text(|k| &k.pi)),
+        Col::Text("row", text(|k| &k.row)),
+        Col::Text("column", text(|k| &k.column)),
+        Col::Number("mean", rows.iter().map(|r| Some(r.mean)).collect()),
+        Col::Count("runs", rows.iter().map(|r| r.runs).collect()),
+    ]);
+    cols
+}
+
+fn condition_table(rows: &[Aggregate]) -> Vec<Col> {
+    let text = |f: fn(&Aggregate) -> &String| rows.iter().map(|r| f(r).clone()).collect();
+    let mut cols = condition_cols(rows.iter().map(|r| &r.info), text(|r| &r.condition));
+    cols.extend([
+        Col::Text("pi", text(|r| &r.pi)),
+        Col::Text("row", text(|r| &r.row)),
+        Col::Text("column", text(|r| &r.column)),
+        Col::Number("mean", rows.iter().map(|r| Some(r.mean)).collect()),
+        Col::Number("sd", rows.iter().map(|r| r.sd).collect()),
+        Col::Count("subjects", rows.iter().map(|r| r.subjects).collect()),
+    ]);
+    cols
+}
+
+/// A table as `;`-separated text: strings as they are, numbers as
+/// EUROBENCH files write them, missing values empty.
+fn to_csv(cols: &[Col], height: usize) -> String {
+    let name = |c: &Col| match c {
+        Col::Text(n, _) | Col::Number(n, _) | Col::Count(n, _) => *n,
+    };
+    let mut out = cols.iter().map(name).collect::<Vec<_>>().join(";");
     out.push('\n');
-    for i in 0..df.height() {
+    for i in 0..height {
         for (j, c) in cols.iter().enumerate() {
             if j > 0 {
                 out.push(';');
             }
-            match c.get(i)? {
-                AnyValue::Null => {}
-                AnyValue::String(s) => out.push_str(s),
-                AnyValue::StringOwned(s) => out.push_str(&s),
-                AnyValue::Float64(x) => out.push_str(&fmt_f64(x)),
-                v => out.push_str(&v.to_string()),
+            match c {
+                Col::Text(_, v) => out.push_str(&v[i]),
+                Col::Number(_, v) => {
+                    if let Some(x) = v[i] {
+                        out.push_str(&fmt_f64(x));
+                    }
+                }
+                Col::Count(_, v) => out.push_str(&v[i].to_string()),
             }
         }
         out.push('\n');
     }
-    Ok(out)
+    out
+}
+
+fn to_frame(cols: Vec<Col>) -> PolarsResult<DataFrame> {
+    let height = match cols.first() {
+        Some(Col::Text(_, v)) => v.len(),
+        _ => 0,
+    };
+    DataFrame::new(
+        height,
+        cols.into_iter()
+            .map(|c| match c {
+                Col::Text(n, v) => Column::new(n.into(), v),
+                Col::Number(n, v) => Column::new(n.into(), v),
+                Col::Count(n, v) => Column::new(n.into(), v),
+            })
+            .collect(),
+    )
 }
 
 fn parquet(df: &mut DataFrame) -> PolarsResult<Vec<u8>> {
@@ -225,48 +382,20 @@ pub fn write_aggregates(
         &table,
         &parquet(&mut tidy).map_err(|e| polars_err(&table, e))?,
     )?;
-    let mut subj = by_subject(&tidy).map_err(|e| polars_err(&dir.join("by_subject.csv"), e))?;
-    let mut cond = by_condition(&subj).map_err(|e| polars_err(&dir.join("by_condition.csv"), e))?;
-    for (name, df) in [("by_subject", &mut subj), ("by_condition", &mut cond)] {
-        let csv = dir.join(format!("{name}.csv"));
+    let subjects = by_subject(scores, conds);
+    let groups = by_condition(&subjects);
+    let tables = [
+        ("by_subject", subject_table(&subjects), subjects.len()),
+        ("by_condition", condition_table(&groups), groups.len()),
+    ];
+    for (name, cols, height) in tables {
         write_atomic(
-            &csv,
-            to_csv(df).map_err(|e| polars_err(&csv, e))?.as_bytes(),
+            &dir.join(format!("{name}.csv")),
+            to_csv(&cols, height).as_bytes(),
         )?;
         let pq = dir.join(format!("{name}.parquet"));
-        write_atomic(&pq, &parquet(df).map_err(|e| polars_err(&pq, e))?)?;
+        let mut df = to_frame(cols).map_err(|e| polars_err(&pq, e))?;
+        write_atomic(&pq, &parquet(&mut df).map_err(|e| polars_err(&pq, e))?)?;
     }
-    read_groups(&cond).map_err(|e| polars_err(&dir.join("by_condition.csv"), e))
-}
-
-fn read_groups(df: &DataFrame) -> PolarsResult<Vec<Aggregate>> {
-    let text = |name: &str, i: usize| -> PolarsResult<String> {
-        Ok(match df.column(name)?.get(i)? {
-            AnyValue::String(s) => s.to_owned(),
-            AnyValue::StringOwned(s) => s.to_string(),
-            _ => String::new(),
-        })
-    };
-    let number = |name: &str, i: usize| -> PolarsResult<Option<f64>> {
-        Ok(df.column(name)?.get(i)?.extract::<f64>())
-    };
-    (0..df.height())
-        .map(|i| {
-            Ok(Aggregate {
-                condition: text("condition", i)?,
-                info: ConditionInfo {
-                    trial: text("trial", i)?,
-                    controller: text("controller", i)?,
-                    terrain: text("terrain", i)?,
-                    speed_kmh: number("speed_kmh", i)?,
-                },
-                pi: text("pi", i)?,
-                row: text("row", i)?,
-                column: text("column", i)?,
-                mean: number("mean", i)?.unwrap_or(f64::NAN),
-                sd: number("sd", i)?.filter(|x| x.is_finite()),
-                subjects: number("subjects", i)?.unwrap_or(0.0) as u32,
-            })
-        })
-        .collect()
+    Ok(groups)
 }

@@ -10,8 +10,10 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
+use crate::defaults;
+use crate::digest::Digest;
 use crate::error::{Error, Result};
 use crate::format::trial::FileKind;
 use crate::format::yaml::{parse_typed, read_typed};
@@ -24,7 +26,7 @@ use crate::pi::torque::TransitionTorqueJerk;
 use crate::pi::Indicator;
 
 /// One input of a PI: a standardized file type and what of it is read.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Input {
     /// File type (`phase`, `jointTorques`, `wrench_l_thigh`, `gaitEvents`, ...).
@@ -39,7 +41,7 @@ pub struct Input {
 }
 
 /// A parameter value: a number or a word.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum Param {
     /// A number.
@@ -49,7 +51,7 @@ pub enum Param {
 }
 
 /// How the PI is aggregated.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Aggregations {
     /// Within a run.
@@ -61,7 +63,7 @@ pub struct Aggregations {
 }
 
 /// A PI definition file.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Definition {
     /// The EUROBENCH PI name, also the file stem.
@@ -104,7 +106,7 @@ pub struct Definition {
 }
 
 /// Which way a PI's values are better.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum Better {
     /// One direction for every value.
@@ -114,7 +116,7 @@ pub enum Better {
 }
 
 /// A ranking direction.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Direction {
     /// Larger is better.
@@ -147,60 +149,41 @@ const OUTPUT_TYPES: [&str; 6] = [
     "string",
 ];
 
-/// The definitions shipped in `pi_definitions/`, built in, for a binary run
-/// away from the checkout.
-const EMBEDDED: [(&str, &str); 10] = [
-    (
-        "pi_cadence.yaml",
-        include_str!("../../pi_definitions/pi_cadence.yaml"),
-    ),
-    (
-        "pi_gait_phase_duration.yaml",
-        include_str!("../../pi_definitions/pi_gait_phase_duration.yaml"),
-    ),
-    (
-        "pi_stride_time.yaml",
-        include_str!("../../pi_definitions/pi_stride_time.yaml"),
-    ),
-    (
-        "pi_phase_accuracy.yaml",
-        include_str!("../../pi_definitions/pi_phase_accuracy.yaml"),
-    ),
-    (
-        "pi_phase_confusion.yaml",
-        include_str!("../../pi_definitions/pi_phase_confusion.yaml"),
-    ),
-    (
-        "pi_phase_rmse.yaml",
-        include_str!("../../pi_definitions/pi_phase_rmse.yaml"),
-    ),
-    (
-        "pi_phase_over_time.yaml",
-        include_str!("../../pi_definitions/pi_phase_over_time.yaml"),
-    ),
-    (
-        "pi_monotonicity.yaml",
-        include_str!("../../pi_definitions/pi_monotonicity.yaml"),
-    ),
-    (
-        "pi_transition_torque_jerk.yaml",
-        include_str!("../../pi_definitions/pi_transition_torque_jerk.yaml"),
-    ),
-    (
-        "pi_interaction_force.yaml",
-        include_str!("../../pi_definitions/pi_interaction_force.yaml"),
-    ),
-];
-
-/// The built-in definitions, by id.
+/// The built-in definitions (the shipped `pi_definitions/`), by id; each
+/// one's path is `builtin:pi_definitions/<id>.yaml`.
 pub fn embedded_definitions() -> Result<BTreeMap<String, Definition>> {
     let mut out = BTreeMap::new();
-    for (name, text) in EMBEDDED {
-        let path = Path::new("pi_definitions (built in)").join(name);
+    for (name, text) in defaults::builtin_folder(defaults::DEFINITIONS) {
+        let path = PathBuf::from(format!(
+            "{}{}/{name}",
+            defaults::BUILTIN,
+            defaults::DEFINITIONS
+        ));
         let d = Definition::checked(parse_typed(text, &path)?, &path)?;
         out.insert(d.id.clone(), d);
     }
     Ok(out)
+}
+
+/// The definitions of `dir`; without one, the working folder's
+/// `pi_definitions/` when it has one, else the built-in copies. A `dir` of
+/// `builtin:pi_definitions` is the built-in copies.
+pub fn definitions_from(dir: Option<&Path>) -> Result<BTreeMap<String, Definition>> {
+    let builtin = format!("{}{}", defaults::BUILTIN, defaults::DEFINITIONS);
+    match dir {
+        Some(d) if d.as_os_str() == builtin.as_str() => embedded_definitions(),
+        Some(d) => load_definitions(d),
+        None if Path::new(defaults::DEFINITIONS).is_dir() => {
+            load_definitions(Path::new(defaults::DEFINITIONS))
+        }
+        None => embedded_definitions(),
+    }
+}
+
+/// The content digest of a set of definitions (what they say, never where
+/// they were read from): part of every score id and result key.
+pub fn definitions_digest(defs: &BTreeMap<String, Definition>) -> String {
+    Digest::new().value(defs).hex()
 }
 
 impl Definition {

@@ -21,8 +21,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use sha2::{Digest, Sha256};
-
+use crate::digest::{sha256_config, sha256_file, Digest};
 use crate::error::{Error, Result};
 use crate::format::atomic::write_atomic;
 use crate::format::naming::TrialName;
@@ -30,7 +29,7 @@ use crate::format::number::fmt_f64;
 use crate::format::GaitEvents;
 use crate::names;
 use crate::pi::aggregate::{read_conditions, write_aggregates, Aggregate};
-use crate::pi::definition::{build, Definition, Param};
+use crate::pi::definition::{build, definitions_digest, Definition, Param};
 use crate::pi::gait::{gait_pi, Pairing};
 use crate::pi::sample::read_trial;
 use crate::pi::{PiFile, PiValue};
@@ -52,8 +51,12 @@ pub struct ScoreOptions {
     pub overrides: BTreeMap<String, BTreeMap<String, Param>>,
     /// Worker threads.
     pub workers: usize,
-    /// More for `metadata.json` (e.g. the testbed's hash, the seed).
+    /// More for `metadata.json` that the score id depends on (e.g. the
+    /// testbed's hash, the seed).
     pub metadata: BTreeMap<String, String>,
+    /// Where inputs came from (paths, `builtin:` names), recorded in
+    /// `metadata.json` but not part of the score id.
+    pub provenance: BTreeMap<String, String>,
 }
 
 /// One scored number.
@@ -266,52 +269,27 @@ fn input_hashes(opts: &ScoreOptions, runs: &[TrialName]) -> Result<BTreeMap<Stri
             .unwrap_or("")
             .to_owned();
         if prefixes.iter().any(|pre| name.starts_with(pre.as_str())) {
-            out.insert(name, crate::ingest::sha256_file(&p)?);
+            out.insert(name, sha256_file(&p)?);
         }
     }
     Ok(out)
 }
 
-/// Digest of the protocol, definitions and inputs: the score id.
+/// Digest of the protocol, definitions and inputs: the score id. Content
+/// only: the same files give the same id wherever they were read from.
 fn score_id(
     opts: &ScoreOptions,
     defs: &BTreeMap<String, Definition>,
     inputs: &BTreeMap<String, String>,
 ) -> String {
-    let mut h = Sha256::new();
-    h.update(opts.protocol_id.as_bytes());
-    h.update(opts.protocol_version.as_bytes());
-    h.update(format!("{:?}", opts.overrides).as_bytes());
-    h.update(format!("{:?}", opts.metadata).as_bytes());
-    for d in defs.values() {
-        h.update(format!("{d:?}").as_bytes());
-    }
-    for (name, digest) in inputs {
-        h.update(name.as_bytes());
-        h.update(digest.as_bytes());
-    }
-    h.finalize()
-        .iter()
-        .take(6)
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
-
-/// The git commit of the working folder's checkout and whether it has
-/// changes; None outside a checkout or without git.
-fn git_state() -> Option<(String, bool)> {
-    let run = |args: &[&str]| {
-        std::process::Command::new("git")
-            .args(args)
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_owned())
-    };
-    let commit = run(&["rev-parse", "HEAD"])?;
-    let dirty =
-        run(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty());
-    Some((commit, dirty))
+    Digest::new()
+        .text(&opts.protocol_id)
+        .text(&opts.protocol_version)
+        .value(&opts.overrides)
+        .value(&opts.metadata)
+        .text(&definitions_digest(defs))
+        .value(inputs)
+        .short(12)
 }
 
 fn write_metadata(
@@ -321,31 +299,27 @@ fn write_metadata(
     inputs: &BTreeMap<String, String>,
     dir: &Path,
 ) -> Result<()> {
-    use crate::ingest::sha256_file;
-    let mut h = Sha256::new();
-    for d in defs.values() {
-        h.update(format!("{d:?}").as_bytes());
-    }
-    let git = git_state();
     let meta = serde_json::json!({
-        "exobench": env!("CARGO_PKG_VERSION"),
-        "git_commit": git.as_ref().map(|g| g.0.clone()),
-        "git_dirty": git.as_ref().map(|g| g.1),
+        "exobench": crate::version::VERSION,
+        "build": crate::version::BUILD,
+        "git_commit": crate::version::COMMIT,
+        "git_dirty": crate::version::DIRTY,
         "protocol": {
             "id": opts.protocol_id,
             "version": opts.protocol_version,
-            "file": opts.protocol_file.display().to_string(),
-            "sha256": sha256_file(&opts.protocol_file).ok(),
-            "pi_parameters": format!("{:?}", opts.overrides),
+            "file": crate::defaults::origin(&opts.protocol_file),
+            "sha256": sha256_config(&opts.protocol_file).ok(),
+            "pi_parameters": opts.overrides,
         },
         "pi_definitions": {
             "ids": defs.keys().collect::<Vec<_>>(),
-            "sha256": h.finalize().iter().map(|b| format!("{b:02x}")).collect::<String>(),
+            "sha256": definitions_digest(defs),
         },
         "input": opts.input.display().to_string(),
         "inputs_sha256": inputs,
         "runs": runs,
         "more": opts.metadata,
+        "provenance": opts.provenance,
     });
     let text = serde_json::to_string_pretty(&meta)
         .map_err(|e| Error::Data(format!("cannot encode the metadata: {e}")))?;

@@ -25,7 +25,7 @@ impl Cdr {
 
     fn align(&mut self, n: usize) {
         // Alignment counts from the end of the encapsulation header.
-        while (self.buf.len() - 4) % n != 0 {
+        while !(self.buf.len() - 4).is_multiple_of(n) {
             self.buf.push(0);
         }
     }

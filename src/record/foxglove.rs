@@ -148,7 +148,7 @@ fn stream_loop(
     let mut next_scores = f64::NEG_INFINITY;
     for r in rx {
         n += 1;
-        if (n - 1) % every != 0 {
+        if !(n - 1).is_multiple_of(every) {
             continue;
         }
         let _ = encode_tick(&mut cdr, &r, |i, ns, data| {

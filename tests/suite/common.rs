@@ -16,9 +16,40 @@ pub fn shared_data() -> Option<PathBuf> {
     }
 }
 
-/// A fresh temporary folder.
-pub fn tmp() -> tempfile::TempDir {
-    tempfile::tempdir().expect("temporary folder")
+/// A fresh temporary folder, removed with everything in it when dropped.
+/// (Not the `tempfile` crate: its `rustix` turns on `bitflags/std`, and that
+/// feature, unified into the test build only, made `cargo test --release`
+/// compile polars a second time.)
+pub struct TempDir(PathBuf);
+
+impl TempDir {
+    /// The folder.
+    pub fn path(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A fresh temporary folder: a name no other test or process has.
+pub fn tmp() -> TempDir {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    let base = std::env::temp_dir();
+    loop {
+        let n = NEXT.fetch_add(1, Ordering::Relaxed);
+        let p = base.join(format!("exobench-test-{}-{n}", std::process::id()));
+        // create_dir fails on an existing folder, so each name is taken once.
+        match std::fs::create_dir(&p) {
+            Ok(()) => return TempDir(p),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => panic!("temporary folder {}: {e}", p.display()),
+        }
+    }
 }
 
 /// Writes `text` to `dir/name` and returns the path.

@@ -138,19 +138,25 @@ fn the_dockerfile_builds_as_ci_does_and_runs_unprivileged() {
         .filter(|&i| lines[i].starts_with("FROM "))
         .collect();
     assert!(froms.len() >= 2, "a multi-stage build");
-    // The image is built by the command CI runs.
-    let ci = std::fs::read_to_string(root().join(".ci/run")).unwrap();
+    // The image's binary is built with the profile of the README's test
+    // command (which CI runs), so CI has compiled what the image ships
+    // without a second build: `--release` in both, nothing that changes
+    // the build beyond `--locked`.
     let builds: Vec<&str> = lines
         .iter()
         .filter_map(|l| l.strip_prefix("RUN "))
         .filter(|c| c.starts_with("cargo "))
         .collect();
-    assert_eq!(builds.len(), 1);
+    assert_eq!(builds, ["cargo build --release --locked --bin exobench"]);
+    let ci = std::fs::read_to_string(root().join(".ci/run")).unwrap();
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
     assert!(
-        ci.lines().any(|l| l.trim() == builds[0]),
-        "`{}` is not in .ci/run",
-        builds[0]
+        ci.lines().any(|l| l.trim() == "cargo test --release"),
+        ".ci/run"
     );
+    assert!(readme.contains("cargo test --release"), "README");
+    // What build.rs reads (no .git in the image) is passed in.
+    assert!(lines.iter().any(|l| l.starts_with("ARG EXOBENCH_COMMIT")));
     // A non-root user runs the image.
     let user = lines
         .iter()

@@ -10,7 +10,6 @@ use exobench::estimate::scg::{softmax, train_scg, ScgParams};
 use exobench::estimate::{
     classify, AnyModel, AnyParams, Dataset, Division, Kind, PhaseModel, INPUTS, THETA,
 };
-use faer::Par;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -282,7 +281,7 @@ fn levenberg_marquardt_recovers_a_known_network() {
         val: &[],
     };
     let mut student = Net::nguyen_widrow(&sizes, &mut ChaCha8Rng::seed_from_u64(2));
-    let (r, _) = train_lm(&mut student, &d, &LmParams::default(), Par::Seq);
+    let (r, _) = train_lm(&mut student, &d, &LmParams::default(), 1);
     assert!(
         r.train_mse < 1e-10 * var,
         "mse {} of variance {var} after {} epochs ({:?})",
@@ -322,7 +321,7 @@ fn validation_stop_restores_the_best_weights() {
     };
     let mut net = Net::nguyen_widrow(&[6, 8, 6, 3, 1], &mut ChaCha8Rng::seed_from_u64(4));
     let p = LmParams::default();
-    let (r, _) = train_lm(&mut net, &d, &p, Par::Seq);
+    let (r, _) = train_lm(&mut net, &d, &p, 1);
     assert_eq!(r.stop, Stop::Validation, "{r:?}");
     assert!(r.epochs < p.epochs);
     // The returned weights are the best seen on validation: at most the

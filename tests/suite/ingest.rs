@@ -4,10 +4,11 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use exobench::control::{ControllerKind, ControllerParams};
+use exobench::digest::sha256_file;
 use exobench::driver::{BufferRecorder, Recorder, TickRecord};
 use exobench::format::{read_csv, GaitEvents, TimeColumn};
 use exobench::ingest::mcap_source::{read_mcap_with, ReadMode};
-use exobench::ingest::{ingest_mcap, sha256_file, Source};
+use exobench::ingest::{ingest_mcap, Source};
 use exobench::protocol::SpeedProfile;
 use exobench::record::{Backpressure, McapRecorder};
 use exobench::sim::session::TrialSpec;

@@ -1,3 +1,4 @@
+mod anywhere;
 mod batch;
 mod check;
 mod cli;
@@ -28,4 +29,5 @@ mod ros2msg;
 mod sim_subjects;
 mod standard;
 mod testbed;
+mod toolchain;
 mod trial_pi;

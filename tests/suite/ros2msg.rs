@@ -72,7 +72,7 @@ fn parses_every_field_form() {
 fn encode(big: bool) -> Vec<u8> {
     let mut b: Vec<u8> = vec![0, if big { 0 } else { 1 }, 0, 0];
     let align = |b: &mut Vec<u8>, n: usize| {
-        while (b.len() - 4) % n != 0 {
+        while !(b.len() - 4).is_multiple_of(n) {
             b.push(0)
         }
     };
@@ -88,7 +88,7 @@ fn encode(big: bool) -> Vec<u8> {
         }};
     }
     let string = |b: &mut Vec<u8>, s: &str| {
-        while (b.len() - 4) % 4 != 0 {
+        while !(b.len() - 4).is_multiple_of(4) {
             b.push(0)
         }
         let n = s.len() as u32 + 1;

@@ -287,9 +287,17 @@ fn built_in_definitions_are_the_folder_s() {
     );
     for (id, d) in &folder {
         let mut b = built_in[id].clone();
+        assert!(
+            b.path.starts_with("builtin:pi_definitions"),
+            "{}",
+            b.path.display()
+        );
         b.path = d.path.clone();
         assert_eq!(&b, d, "{id}");
     }
+    // Their digest is the same: it is of the content, not of the path.
+    use exobench::pi::definition::definitions_digest;
+    assert_eq!(definitions_digest(&folder), definitions_digest(&built_in));
 }
 
 #[test]
@@ -356,7 +364,7 @@ fn the_score_command_writes_every_pi_of_every_run_and_a_table() {
 fn scores_aggregate_per_subject_then_across_subjects() {
     use exobench::pi::aggregate::{write_aggregates, ConditionInfo};
     use exobench::pi::engine::Score;
-    use polars::prelude::{ParquetReader, SerReader};
+    use polars_io::prelude::{ParquetReader, SerReader};
 
     let score = |subject: &str, condition: &str, run: u32, row: &str, value: f64| Score {
         run: format!("subject_{subject}_cond_{condition}_run_{run:02}"),

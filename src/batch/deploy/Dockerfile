@@ -1,21 +1,25 @@
 # exobench for a EUROBENCH benchmarking facility:
-#   docker build -f src/batch/deploy/Dockerfile -t exobench .
+#   docker build -f src/batch/deploy/Dockerfile --build-arg EXOBENCH_COMMIT=$(git rev-parse HEAD) -t exobench .
 #   docker run --rm -v $PWD/in:/in -v $PWD/out:/out exobench ./run_pi_phase_accuracy /in/subject_01_cond_02_run_01_phase.csv /out
 #   docker run --rm -v $PWD/subs:/in:ro -v $PWD/out:/out exobench exobench batch /in --out /out
-# Two stages: the build (the same cargo command as .ci/run), then a slim
+# Two stages: the build (the release profile that CI's `cargo test --release`
+# compiles; pass --build-arg EXOBENCH_COMMIT=$(git rev-parse HEAD), as the
+# image has no .git), then a slim
 # image with the binary, the definitions, protocols and testbeds, run as a
 # non-root user. Nothing is fetched at run time.
 
 FROM rust:1.95-slim-bookworm AS build
 WORKDIR /src
-COPY Cargo.toml Cargo.lock ./
+ARG EXOBENCH_COMMIT=unknown
+ENV EXOBENCH_COMMIT=$EXOBENCH_COMMIT
+COPY Cargo.toml Cargo.lock build.rs ./
 COPY src ./src
 COPY benches ./benches
 COPY tests ./tests
 COPY pi_definitions ./pi_definitions
 COPY protocols ./protocols
 COPY testbeds ./testbeds
-RUN cargo build --release --locked
+RUN cargo build --release --locked --bin exobench
 
 FROM debian:bookworm-slim
 # A font for the report's figures (plotters renders text with it).

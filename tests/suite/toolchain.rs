@@ -1,0 +1,110 @@
+//! The stated toolchain is the real one: `rust-version` in Cargo.toml is at
+//! least what every package of this platform's resolved build declares.
+
+use std::collections::BTreeSet;
+
+fn version(s: &str) -> (u64, u64, u64) {
+    let mut it = s.split('.').map(|p| p.parse::<u64>().unwrap_or(0));
+    (
+        it.next().unwrap_or(0),
+        it.next().unwrap_or(0),
+        it.next().unwrap_or(0),
+    )
+}
+
+#[test]
+fn declared_rust_version_covers_every_resolved_package() {
+    let host = String::from_utf8(
+        std::process::Command::new(env!("CARGO"))
+            .args(["-vV"])
+            .output()
+            .expect("cargo -vV")
+            .stdout,
+    )
+    .unwrap();
+    let host = host
+        .lines()
+        .find_map(|l| l.strip_prefix("host: "))
+        .expect("cargo names its host");
+    let out = std::process::Command::new(env!("CARGO"))
+        .args([
+            "metadata",
+            "--format-version",
+            "1",
+            "--locked",
+            "--filter-platform",
+            host,
+        ])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("cargo metadata runs");
+    assert!(
+        out.status.success(),
+        "cargo metadata: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // The resolved graph for this platform, not every entry of Cargo.lock.
+    let resolved: BTreeSet<&str> = m["resolve"]["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n["id"].as_str().unwrap())
+        .collect();
+    let packages = m["packages"].as_array().unwrap();
+    let ours = packages
+        .iter()
+        .find(|p| p["name"] == "exobench")
+        .expect("the exobench package");
+    let declared = ours["rust_version"]
+        .as_str()
+        .expect("Cargo.toml declares rust-version");
+    let mut above = Vec::new();
+    let mut n = 0;
+    for p in packages {
+        if !resolved.contains(p["id"].as_str().unwrap()) {
+            continue;
+        }
+        n += 1;
+        if let Some(rv) = p["rust_version"].as_str() {
+            if version(rv) > version(declared) {
+                above.push(format!("{} {} needs {rv}", p["name"], p["version"]));
+            }
+        }
+    }
+    assert!(n > 50, "only {n} resolved packages: the graph was not read");
+    assert!(
+        above.is_empty(),
+        "Cargo.toml says rust-version = {declared}, but: {}",
+        above.join("; ")
+    );
+}
+
+#[test]
+fn version_names_the_commit_and_the_compiler() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_exobench"))
+        .arg("--version")
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.starts_with(&format!("exobench {}", env!("CARGO_PKG_VERSION"))),
+        "{text}"
+    );
+    assert!(text.contains("commit "), "{text}");
+    assert!(text.contains("rustc "), "{text}");
+    assert_eq!(
+        exobench::version::BUILD,
+        text.trim().trim_start_matches("exobench ")
+    );
+    // In a checkout, the commit is the checkout's HEAD.
+    let head = std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output();
+    if let Some(h) = head.ok().filter(|h| h.status.success()) {
+        let head = String::from_utf8(h.stdout).unwrap();
+        assert_eq!(exobench::version::COMMIT, head.trim());
+    }
+}
