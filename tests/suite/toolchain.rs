@@ -108,3 +108,56 @@ fn version_names_the_commit_and_the_compiler() {
         assert_eq!(exobench::version::COMMIT, head.trim());
     }
 }
+
+/// Every package as `cargo tree` resolves it with these edge kinds:
+/// "name version" → its features.
+fn resolved_features(edges: &str) -> std::collections::BTreeMap<String, String> {
+    let out = std::process::Command::new(env!("CARGO"))
+        .args([
+            "tree",
+            "--locked",
+            "-e",
+            edges,
+            "--prefix",
+            "none",
+            "-f",
+            "{p}|{f}",
+        ])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("cargo tree runs");
+    assert!(
+        out.status.success(),
+        "cargo tree: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .filter_map(|l| {
+            let (p, f) = l.split_once('|')?;
+            // "name v1.2.3 (path)" or "name v1.2.3 (*)": name and version.
+            let mut w = p.split_whitespace();
+            let id = format!("{} {}", w.next()?, w.next()?);
+            Some((id, f.trim_end_matches(" (*)").to_owned()))
+        })
+        .filter(|(id, _)| !id.starts_with("exobench "))
+        .collect()
+}
+
+/// The test command reuses every dependency the main command compiled:
+/// no dev-dependency turns on a feature of a package the binary uses
+/// (one did: `tempfile` turned on `bitflags/std`, and `cargo test`
+/// compiled polars a second time).
+#[test]
+fn dev_dependencies_change_no_feature_of_the_binary_s_packages() {
+    let normal = resolved_features("normal");
+    let with_dev = resolved_features("normal,dev");
+    assert!(normal.len() > 100, "{} packages", normal.len());
+    let changed: Vec<String> = normal
+        .iter()
+        .filter(|(id, f)| with_dev.get(*id).is_some_and(|g| g != *f))
+        .map(|(id, f)| format!("{id}: [{f}] becomes [{}]", with_dev[id]))
+        .collect();
+    assert!(changed.is_empty(), "{}", changed.join("; "));
+}
