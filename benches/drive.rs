@@ -330,29 +330,42 @@ fn main() {
         &d.stats().compute,
     );
 
-    // 4. The UDP round trip over loopback.
+    // 4. The UDP round trip over loopback, authenticated both ways: a
+    // command out through `UdpDevice`, a frame back from an echo that
+    // speaks the wire format.
+    let key = exobench::device::wire::Key::from_bytes([1; 32]);
     let peer = UdpSocket::bind("127.0.0.1:0").expect("socket");
+    peer.set_read_timeout(Some(std::time::Duration::from_millis(500)))
+        .expect("timeout");
     let peer_addr = peer.local_addr().expect("address");
-    let mut dev =
-        UdpDevice::connect("127.0.0.1:0".parse().expect("address"), peer_addr).expect("device");
+    let mut dev = UdpDevice::connect(
+        "127.0.0.1:0".parse().expect("address"),
+        peer_addr,
+        key.clone(),
+    )
+    .expect("device");
     let host = dev.local_addr().expect("address");
+    let echo_key = key.clone();
     let echo = std::thread::spawn(move || {
         let mut buf = [0u8; wire::MAX_FRAME];
         let mut out = [0u8; wire::SENSOR_FRAME];
-        let mut frame = exobench::device::SensorFrame::default();
+        let frame = exobench::device::SensorFrame::default();
+        let mut seq = 0;
         while let Ok((n, _)) = peer.recv_from(&mut buf) {
-            let Ok((cmd, _)) = wire::decode_command(&buf[..n]) else {
+            let Ok((_, s, _)) = wire::open(&echo_key, &buf[..n]) else {
                 continue;
             };
-            if cmd.seq == u64::MAX {
-                break;
-            }
-            frame.seq = cmd.seq + 1;
-            frame.torque = cmd.torque;
-            wire::encode_sensor(&frame, &mut out);
+            seq += 1;
+            let reply = wire::Session {
+                sender: 42,
+                peer: s.sender,
+                seq,
+            };
+            wire::encode_sensor(&echo_key, &reply, &frame, &Default::default(), &mut out);
             let _ = peer.send_to(&out, host);
         }
     });
+    while dev.read().expect("receive").is_none() {}
     let mut rtt = Latency::default();
     let rounds = 20_000u64;
     for i in 0..rounds {
@@ -363,22 +376,14 @@ fn main() {
             ..Command::default()
         })
         .expect("send");
-        loop {
-            if let Some(f) = dev.read().expect("receive") {
-                if f.seq == i + 1 {
-                    break;
-                }
-            }
-        }
+        while dev.read().expect("receive").is_none() {}
         rtt.add(t0.elapsed().as_secs_f64());
     }
-    dev.write(&Command {
-        seq: u64::MAX,
-        ..Command::default()
-    })
-    .expect("send");
+    drop(dev);
     let _ = echo.join();
-    print_latency("UDP loopback round trip (command out, frame back)", &rtt);
-    println!("link: {:?}", dev.counters());
+    print_latency(
+        "UDP loopback round trip (command out, frame back, HMAC-SHA256 both ways)",
+        &rtt,
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -114,13 +114,13 @@ enum Command {
         #[arg(long)]
         seed: Option<u64>,
         /// The protocol.
-        #[arg(long, default_value = "protocols/exosmooth.yaml")]
+        #[arg(long, default_value = exobench::defaults::PROTOCOL)]
         protocol: PathBuf,
         /// The simulated testbed.
-        #[arg(long, default_value = "testbeds/wearable_walker_sim.yaml")]
+        #[arg(long, default_value = exobench::defaults::SIM_TESTBED)]
         testbed: PathBuf,
         /// The device's testbed, whose ingest map reads the recordings.
-        #[arg(long, default_value = "testbeds/wearable_walker.yaml")]
+        #[arg(long, default_value = exobench::defaults::DEVICE_TESTBED)]
         device: PathBuf,
         /// Factor on every trial's duration (1 = the protocol's).
         #[arg(long, default_value_t = 1.0)]
@@ -133,7 +133,7 @@ enum Command {
         /// Folder of standardized runs (what `ingest` wrote).
         input: PathBuf,
         /// The protocol (its id, version and PI parameter overrides).
-        #[arg(long, default_value = "protocols/exosmooth.yaml")]
+        #[arg(long, default_value = exobench::defaults::PROTOCOL)]
         protocol: PathBuf,
         /// PI definitions folder (default: pi_definitions/ if present here,
         /// else the built-in copies).
@@ -182,10 +182,10 @@ enum Command {
     /// session recording per subject and trial, plus subject and condition files.
     Simulate {
         /// The protocol.
-        #[arg(long, default_value = "protocols/exosmooth.yaml")]
+        #[arg(long, default_value = exobench::defaults::PROTOCOL)]
         protocol: PathBuf,
         /// The simulated testbed.
-        #[arg(long, default_value = "testbeds/wearable_walker_sim.yaml")]
+        #[arg(long, default_value = exobench::defaults::SIM_TESTBED)]
         testbed: PathBuf,
         /// Output folder.
         #[arg(long, default_value = "outputs/sim")]
@@ -206,7 +206,7 @@ enum Command {
         #[arg(required = true)]
         inputs: Vec<PathBuf>,
         /// The testbed whose `ingest:` map reads them.
-        #[arg(long, default_value = "testbeds/wearable_walker.yaml")]
+        #[arg(long, default_value = exobench::defaults::DEVICE_TESTBED)]
         testbed: PathBuf,
         /// Output folder.
         #[arg(long, default_value = "outputs/standardized")]
@@ -286,7 +286,7 @@ enum Command {
         #[arg(long)]
         listen: Option<String>,
         /// The simulated testbed.
-        #[arg(long, default_value = "testbeds/wearable_walker_sim.yaml")]
+        #[arg(long, default_value = exobench::defaults::SIM_TESTBED)]
         testbed: PathBuf,
         /// Which virtual subject walks.
         #[arg(long, default_value_t = 1)]
@@ -301,6 +301,18 @@ enum Command {
         /// host pushes (commands in onboard mode; `drive --onboard`).
         #[arg(long, value_enum)]
         onboard: Option<ControllerArg>,
+        /// The session key file (default: the device testbed's
+        /// `network.key_file`; `exobench keygen` makes one).
+        #[arg(long)]
+        key: Option<PathBuf>,
+    },
+    /// Make a session key file for the device link: 32 random bytes as hex,
+    /// readable by its owner only. Give the same file to the host and the
+    /// device (the testbed's `network.key_file`, or `--key`).
+    Keygen {
+        /// The key file to create (it must not exist).
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Drive a device with a controller in the loop and record the session
     /// (MCAP): the real device or `device-sim` over UDP, the simulated
@@ -316,7 +328,7 @@ enum Command {
         #[arg(long, requires = "sim")]
         fast: bool,
         /// With `--sim`: the simulated testbed.
-        #[arg(long, default_value = "testbeds/wearable_walker_sim.yaml")]
+        #[arg(long, default_value = exobench::defaults::SIM_TESTBED)]
         sim_testbed: PathBuf,
         /// With `--sim`: which virtual subject walks.
         #[arg(long, default_value_t = 1)]
@@ -330,7 +342,7 @@ enum Command {
         #[arg(long)]
         replay: Option<PathBuf>,
         /// The device testbed.
-        #[arg(long, default_value = "testbeds/wearable_walker.yaml")]
+        #[arg(long, default_value = exobench::defaults::DEVICE_TESTBED)]
         testbed: PathBuf,
         /// The controller (default: a replay's recorded one, else blend).
         #[arg(long, value_enum)]
@@ -361,6 +373,10 @@ enum Command {
         /// pushes the network's weights (`device-sim --onboard`).
         #[arg(long)]
         onboard: bool,
+        /// The session key file for a device over UDP (default: the
+        /// testbed's `network.key_file`; `exobench keygen` makes one).
+        #[arg(long)]
+        key: Option<PathBuf>,
     },
     /// Write the built-in protocol, testbeds and PI definitions out for
     /// editing (DIR/protocols/, DIR/testbeds/, DIR/pi_definitions/). Run
@@ -966,7 +982,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             speed_kmh,
             duration,
             onboard,
+            key,
         } => {
+            use exobench::device::guard::{Guard, Limits};
             use exobench::device::udp::DeviceServer;
             use exobench::protocol::SpeedProfile;
             use exobench::sim::device::SimDevice;
@@ -993,7 +1011,13 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 dt,
                 1,
             );
-            let server = DeviceServer::bind(addr)?;
+            let key = exobench::device::wire::Key::resolve(
+                key.as_deref(),
+                device_testbed.network.key_file.as_deref(),
+                &testbed,
+            )?;
+            let server = DeviceServer::bind(addr, key)?;
+            let mut guard = Guard::new(Limits::of(&device_testbed));
             println!("{}", server.local_addr());
             use std::io::Write;
             std::io::stdout().flush()?;
@@ -1010,16 +1034,34 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     dt,
                 )
             });
-            let c = server.run_with(&mut dev, dt, duration, watchdog, &stop, own.as_mut())?;
+            let c = server.run_with(
+                &mut dev,
+                &mut guard,
+                dt,
+                duration,
+                watchdog,
+                &stop,
+                own.as_mut(),
+            )?;
+            let r = guard.report();
             eprintln!(
-                "device-sim: {} frames sent, {} commands, {} dropped, {} ticks without commands; \
-                 {} weight updates taken, {} refused",
+                "device-sim: {} frames sent, {} commands, {} controls, {} dropped ({} from \
+                 other hosts), {} ticks without commands; {} weight updates taken, {} refused; \
+                 safety: {} unauthentic, {} replayed, {} commands clamped, {} refused, {} \
+                 watchdog trips",
                 c.frames,
                 c.commands,
+                c.controls,
                 c.dropped,
+                c.foreign,
                 c.watchdog_ticks,
                 c.weight_updates,
-                c.weights_refused
+                c.weights_refused,
+                r.auth_failed,
+                r.replayed,
+                r.clamped,
+                r.refused,
+                r.watchdog
             );
             Ok(ExitCode::SUCCESS)
         }
@@ -1041,6 +1083,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             foxglove,
             online,
             onboard,
+            key,
         } => {
             use exobench::driver::live::{DriveOptions, Source};
             use std::io::IsTerminal;
@@ -1082,6 +1125,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 foxglove,
                 online,
                 onboard,
+                key,
             })
         }
         Command::Check {
@@ -1122,6 +1166,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             } else {
                 ExitCode::from(1)
             })
+        }
+        Command::Keygen { out } => {
+            exobench::device::wire::Key::create(&out)?;
+            println!("{}", out.display());
+            Ok(ExitCode::SUCCESS)
         }
         Command::Defaults { out } => {
             for p in exobench::defaults::write_all(&out)? {

@@ -218,6 +218,8 @@ pub mod topic {
     /// number, mode (0 off, 1 torque, 2 onboard), 1 if the frame was new at the tick,
     /// how late the tick started s, the tick's work s].
     pub const CONTROLLER_STATE: &str = "/exo/controller_state";
+    /// The link's safety events (written only at ticks where they change).
+    pub const SAFETY: &str = "/exo/safety";
     /// JSON, live stream only: the live scores and the controller's state.
     pub const LIVE_SCORES: &str = "/exo/live_scores";
     /// Joint names in `/joint_states`.
@@ -260,4 +262,55 @@ pub mod pi_file {
     pub const COL_LABEL: &str = "col_label";
     /// A misspelling of `row_label` found in upstream outputs, read as it.
     pub const RAW_LABEL: &str = "raw_label";
+}
+
+/// The name grammar: every name that becomes part of an output path (an
+/// identifier from a file name or a recording's metadata, a protocol id, a
+/// submission's folder) is checked against it, so no name can climb out of
+/// an output folder or share another's.
+pub mod grammar {
+    /// Longest identifier or word.
+    pub const MAX_LEN: usize = 64;
+
+    fn check(s: &str, what: &str, ok: impl Fn(char) -> bool) -> Result<(), String> {
+        if s.is_empty() {
+            return Err(format!("empty {what}"));
+        }
+        if s.len() > MAX_LEN {
+            return Err(format!("{what} longer than {MAX_LEN} characters"));
+        }
+        if let Some(c) = s.chars().find(|c| !ok(*c)) {
+            return Err(format!(
+                "{what} `{}` has `{}`",
+                s.escape_debug(),
+                c.escape_debug()
+            ));
+        }
+        Ok(())
+    }
+
+    /// A EUROBENCH identifier (subject, condition, run: `01`, `calib`):
+    /// ASCII letters, digits and `-`.
+    pub fn id(s: &str) -> Result<(), String> {
+        check(s, "identifier", |c| c.is_ascii_alphanumeric() || c == '-')
+    }
+
+    /// A file type (`jointAngles`, `wrench_l_thigh`): ASCII letters,
+    /// digits and `_`.
+    pub fn kind(s: &str) -> Result<(), String> {
+        check(s, "file type", |c| c.is_ascii_alphanumeric() || c == '_')
+    }
+
+    /// A word that names a folder or a file part (a protocol id or
+    /// version, a submission's folder): ASCII letters, digits, `-`, `_`
+    /// and `.`, not starting with `.`.
+    pub fn word(s: &str) -> Result<(), String> {
+        check(s, "name", |c| {
+            c.is_ascii_alphanumeric() || "-_.".contains(c)
+        })?;
+        if s.starts_with('.') {
+            return Err(format!("name `{s}` starts with `.`"));
+        }
+        Ok(())
+    }
 }

@@ -126,6 +126,10 @@ impl Protocol {
     }
 
     fn validate(&self, path: &Path) -> Result<()> {
+        // Both name output folders and files: the name grammar, or no path.
+        for (field, v) in [("id", &self.id), ("version", &self.version)] {
+            crate::names::grammar::word(v).map_err(|m| Error::in_field(path, field, m))?;
+        }
         in_range(path, "subjects", f64::from(self.subjects), 1.0, 1000.0)?;
         in_range(path, "ramp_s", self.ramp_s, 0.0, 30.0)?;
         in_range(path, "start_stop_s", self.start_stop_s, 0.1, 30.0)?;

@@ -138,6 +138,12 @@ pub struct Network {
     pub local: String,
     /// No sensor frame for this long → zero torque and a fault, ms.
     pub watchdog_ms: u32,
+    /// The session key's file (64 hex digits, readable by its owner only;
+    /// `exobench keygen` makes one), shared by the host and the device. A
+    /// relative path is taken from the working folder. The key itself is
+    /// never in a testbed, a recording or a log.
+    #[serde(default)]
+    pub key_file: Option<PathBuf>,
 }
 
 /// A device testbed (`testbeds/wearable_walker.yaml`).

@@ -56,6 +56,10 @@ network:
   device: 127.0.0.1:50010
   local: 127.0.0.1:50011
   watchdog_ms: 50
+  # The session key both sides share (64 hex digits, mode 0600), relative to
+  # the working folder: `exobench keygen --out wearable_walker.key`, then
+  # give the same file to the device. Never committed, never recorded.
+  key_file: wearable_walker.key
 # How this device's recordings become standardized trials: the topics of
 # exobench's own session recordings, which are also those of the ROS 2
 # fixtures (../shared/data/mcap/, written by ../shared/tools/make_ros2_fixture.py);

@@ -15,6 +15,7 @@ use std::path::{Path, PathBuf};
 use crate::batch::TrialResult;
 use crate::error::Result;
 use crate::format::atomic::write_atomic;
+use crate::format::escape::{csv_field, md_cell};
 use crate::format::number::fmt_f64;
 use crate::pi::definition::{Definition, Direction};
 
@@ -185,15 +186,15 @@ pub fn write(
             let _ = writeln!(
                 csv,
                 "{};{};{};{};{};{};{};{};{};{};{};{}",
-                e.pi,
-                e.row,
-                e.column,
-                e.condition,
+                csv_field(&e.pi),
+                csv_field(&e.row),
+                csv_field(&e.column),
+                csv_field(&e.condition),
                 e.rank,
-                e.submission,
-                e.lab.replace(';', ","),
-                e.controller,
-                e.estimator,
+                csv_field(&e.submission),
+                csv_field(&e.lab),
+                csv_field(&e.controller),
+                csv_field(&e.estimator),
                 fmt_f64(e.mean),
                 fmt_f64(e.sd),
                 e.subjects
@@ -226,12 +227,22 @@ pub fn write(
                     };
                     format!(
                         "{}. {} ({} / {}): {:.4}{sd}, {} subj.",
-                        e.rank, e.submission, e.controller, e.estimator, e.mean, e.subjects
+                        e.rank,
+                        md_cell(&e.submission),
+                        md_cell(&e.controller),
+                        md_cell(&e.estimator),
+                        e.mean,
+                        e.subjects
                     )
                 })
                 .collect::<Vec<_>>()
                 .join("<br>");
-            let _ = writeln!(md, "| `{pi}` | {label} | {ranking} |");
+            let _ = writeln!(
+                md,
+                "| `{}` | {} | {ranking} |",
+                md_cell(pi),
+                md_cell(&label)
+            );
         }
         let p = dir.join(format!("{stem}.md"));
         write_atomic(&p, md.as_bytes())?;

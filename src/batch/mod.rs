@@ -251,7 +251,10 @@ fn load_manifest(dir: &Path) -> Result<Resolved> {
         if v.trim().is_empty() {
             return Err(Error::in_field(&path, field, "empty"));
         }
+        // It reaches the tables and leaderboards: one line, no markup tricks.
+        crate::format::escape::one_line(v, 200).map_err(|m| Error::in_field(&path, field, m))?;
     }
+
     let testbed = resolve(dir, &path, "testbed", &manifest.testbed)?;
     let protocol_file = resolve(dir, &path, "protocol", &manifest.protocol)?;
     let protocol = Protocol::load(&protocol_file)?;
@@ -710,9 +713,14 @@ pub fn finish(
     written.extend(leaderboard::write(acc, defs, &out.join("leaderboard"))?);
     let mut csv = String::from("trial;reason\n");
     for f in failures {
-        // One line per failure: the reason's line breaks and separators flattened.
-        let reason = f.reason.replace(['\n', '\r'], " ").replace(';', ",");
-        csv.push_str(&format!("{};{reason}\n", f.id));
+        // One line per failure: the reason's line breaks flattened, then
+        // quoted where it has a separator.
+        let reason = f.reason.replace(['\n', '\r'], " ");
+        csv.push_str(&format!(
+            "{};{}\n",
+            crate::format::escape::csv_field(&f.id),
+            crate::format::escape::csv_field(&reason)
+        ));
     }
     let p = out.join("failures.csv");
     write_atomic(&p, csv.as_bytes())?;

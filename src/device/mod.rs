@@ -10,6 +10,7 @@
 
 use crate::error::Result;
 
+pub mod guard;
 pub mod onboard;
 pub mod replay;
 pub mod udp;
@@ -92,6 +93,30 @@ pub struct Command {
     pub mode: Mode,
 }
 
+/// What a device link saw of safety, host and device side: counters since
+/// the session started, and the device's status flags. The driver records
+/// every change, with its tick, for audit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SafetyCounters {
+    /// Datagrams the host refused as unauthentic or malformed.
+    pub host_auth_failed: u64,
+    /// Authentic datagrams the host refused: another session, a number
+    /// not above the last, or out of the window.
+    pub host_replayed: u64,
+    /// Datagrams the device refused as unauthentic or malformed.
+    pub device_auth_failed: u64,
+    /// Authentic datagrams the device refused as replays.
+    pub device_replayed: u64,
+    /// Commands the device clamped to its torque or rate limit.
+    pub device_clamped: u64,
+    /// Commands the device refused (not finite, or not armed).
+    pub device_refused: u64,
+    /// The device's watchdog trips.
+    pub device_watchdog: u64,
+    /// The device's status flags (armed, emergency stop, watchdog, fault).
+    pub status: u32,
+}
+
 /// The device: sensor frames in, torque commands out.
 pub trait Device {
     /// The next sensor frame, or `None` when none has arrived (a real device
@@ -102,6 +127,19 @@ pub trait Device {
     /// Whether the device has no more frames to give (a finished replay or
     /// simulated trial).
     fn finished(&self) -> bool;
+    /// Disarms the device at the end of a session (after the zero command):
+    /// a device that needs arming takes no torque until armed again.
+    fn disarm(&mut self) -> Result<()> {
+        Ok(())
+    }
+    /// An emergency stop: zero torque, latched on a device that has one.
+    fn emergency_stop(&mut self) -> Result<()> {
+        self.write(&Command::default())
+    }
+    /// The link's safety counters (none for a device in process).
+    fn safety(&self) -> SafetyCounters {
+        SafetyCounters::default()
+    }
 }
 
 /// Time source of the driver.

@@ -1,20 +1,33 @@
-//! The real device over UDP (the [`super::wire`] format): the only code in
-//! exobench that touches sockets.
+//! The real device over UDP (the [`super::wire`] format, version 2): the
+//! only code in exobench that touches sockets.
 //!
-//! The socket is non-blocking. [`UdpDevice::read`] drains every datagram
-//! waiting and returns the newest valid sensor frame not seen before;
-//! datagrams from another address than the peer, of the wrong size, version
-//! or kind, or with a bad checksum are dropped and counted, as are frames
-//! whose sequence number is not above the last one taken (stale or
-//! duplicated). Nothing allocates after construction.
+//! Both sides authenticate every datagram with the session key, check the
+//! session nonces and take sequence numbers strictly increasing within a
+//! window ([`wire::SeqWindow`]). The host's socket is connected to the
+//! device's address, so the kernel drops datagrams from anyone else before
+//! they reach its buffer, and every read drains what is waiting (at most
+//! [`MAX_DRAIN`] datagrams, so a flood cannot hold up the tick). Nothing
+//! allocates after construction but a weight update.
+//!
+//! [`DeviceServer`] is the device side (`exobench device-sim`): every
+//! command passes its [`Guard`] before the simulated motors, whatever the
+//! network said.
 
 use std::net::{SocketAddr, UdpSocket};
 
-use crate::device::wire::{self, WireError, COMMAND_FRAME, MAX_FRAME};
-use crate::device::{Command, Device, SensorFrame};
+use crate::device::guard::{Guard, STATUS_ARMED, STATUS_ESTOP};
+use crate::device::wire::{
+    self, Control, DeviceReport, Key, SeqVerdict, SeqWindow, Session, WireError, COMMAND_FRAME,
+    CONTROL_FRAME, MAX_FRAME,
+};
+use crate::device::{Command, Device, Mode, SafetyCounters, SensorFrame};
 use crate::error::{Error, Result};
 
-/// What the link saw: every datagram is in exactly one count.
+/// Most datagrams one read takes: the rest waits for the next tick, so a
+/// flood costs bounded work per tick.
+pub const MAX_DRAIN: usize = 256;
+
+/// What the link saw: every datagram received is in exactly one count.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct LinkCounters {
     /// Valid sensor frames taken (the newest of each read).
@@ -29,17 +42,83 @@ pub struct LinkCounters {
     pub bad_version: u64,
     /// Not a sensor frame.
     pub bad_kind: u64,
-    /// Bad checksum.
-    pub bad_checksum: u64,
+    /// Not authentic: a bad tag (not sent by a holder of the key, or altered).
+    pub auth_failed: u64,
+    /// Authentic but of another session: not echoing this host's nonce, or
+    /// from another device session than the one bound.
+    pub replayed: u64,
     /// Sequence number not above the last frame taken (late or repeated).
     pub stale: u64,
+    /// Sequence number too far ahead of the last one taken.
+    pub out_of_window: u64,
     /// Sequence numbers skipped between frames taken (frames lost or
     /// superseded on the way).
     pub gaps: u64,
     /// Commands sent.
     pub commands: u64,
+    /// Control messages sent (hello, arm, disarm, emergency stop).
+    pub controls: u64,
     /// Weight updates sent.
     pub weights_sent: u64,
+}
+
+/// One side's session: its nonce, the peer's once heard, the numbers.
+#[derive(Clone, Copy)]
+struct Link {
+    own: u64,
+    peer: Option<u64>,
+    rx: SeqWindow,
+    tx: u64,
+}
+
+/// How an authentic datagram's session fields stood.
+enum Verdict {
+    Take { gap: u64 },
+    OtherSession,
+    Stale,
+    OutOfWindow,
+}
+
+impl Link {
+    fn new() -> Result<Link> {
+        Ok(Link {
+            own: wire::nonce()?,
+            peer: None,
+            rx: SeqWindow::default(),
+            tx: 0,
+        })
+    }
+
+    fn next(&mut self) -> Session {
+        self.tx += 1;
+        Session {
+            sender: self.own,
+            peer: self.peer.unwrap_or(0),
+            seq: self.tx,
+        }
+    }
+
+    /// Judges a datagram that must echo our nonce; binds the peer's nonce
+    /// on the first one.
+    fn check(&mut self, s: &Session) -> Verdict {
+        if s.peer != self.own || self.peer.is_some_and(|p| p != s.sender) {
+            return Verdict::OtherSession;
+        }
+        let mut rx = if self.peer.is_some() {
+            self.rx
+        } else {
+            SeqWindow::default()
+        };
+        match rx.accept(s.seq) {
+            SeqVerdict::New { gap } => {
+                self.peer = Some(s.sender);
+                self.rx = rx;
+                Verdict::Take { gap }
+            }
+            SeqVerdict::Replay => Verdict::Stale,
+            SeqVerdict::OutOfWindow => Verdict::OutOfWindow,
+        }
+    }
 }
 
 /// The device behind a UDP peer.
@@ -47,26 +126,47 @@ pub struct LinkCounters {
 pub struct UdpDevice {
     socket: UdpSocket,
     peer: SocketAddr,
-    last_seq: Option<u64>,
+    key: Key,
+    link: Link,
     heartbeat: u32,
+    status: u32,
+    report: DeviceReport,
     counters: LinkCounters,
     buf: [u8; MAX_FRAME + 1],
 }
 
+impl std::fmt::Debug for Link {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Link(bound: {})", self.peer.is_some())
+    }
+}
+
+fn would_block(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::ConnectionRefused
+    )
+}
+
 impl UdpDevice {
-    /// Binds `local` and talks to `peer`.
-    pub fn connect(local: SocketAddr, peer: SocketAddr) -> Result<UdpDevice> {
+    /// Binds `local` and talks to `peer` with the session `key`.
+    pub fn connect(local: SocketAddr, peer: SocketAddr, key: Key) -> Result<UdpDevice> {
         let io = |source| Error::Link {
             endpoint: format!("{local} → {peer}"),
             source,
         };
         let socket = UdpSocket::bind(local).map_err(io)?;
+        // Connected: the kernel drops every datagram not from the device.
+        socket.connect(peer).map_err(io)?;
         socket.set_nonblocking(true).map_err(io)?;
         Ok(UdpDevice {
             socket,
             peer,
-            last_seq: None,
+            key,
+            link: Link::new()?,
             heartbeat: 0,
+            status: 0,
+            report: DeviceReport::default(),
             counters: LinkCounters::default(),
             buf: [0; MAX_FRAME + 1],
         })
@@ -85,20 +185,23 @@ impl UdpDevice {
         self.counters
     }
 
-    /// Sends one datagram to the peer: true when it went out. A full send
-    /// buffer or an unreachable peer loses it (false): the next tick sends
-    /// a fresh command, and the device's watchdog covers a silent link.
+    /// The device's own safety counters, as its newest frame said.
+    pub fn device_report(&self) -> DeviceReport {
+        self.report
+    }
+
+    /// Whether a frame of this session has been taken.
+    pub fn bound(&self) -> bool {
+        self.link.peer.is_some()
+    }
+
+    /// Sends one datagram: true when it went out. A full send buffer or an
+    /// unreachable peer loses it (false): the next tick sends a fresh
+    /// command, and the device's watchdog covers a silent link.
     fn send(&self, bytes: &[u8]) -> Result<bool> {
-        match self.socket.send_to(bytes, self.peer) {
+        match self.socket.send(bytes) {
             Ok(_) => Ok(true),
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::ConnectionRefused
-                ) =>
-            {
-                Ok(false)
-            }
+            Err(e) if would_block(&e) => Ok(false),
             Err(source) => Err(Error::Link {
                 endpoint: format!("send to {}", self.peer),
                 source,
@@ -106,12 +209,25 @@ impl UdpDevice {
         }
     }
 
-    /// Sends a network to a device that runs the estimator itself (the
-    /// reference's design), as update number `seq`; false when it does not
-    /// fit one datagram. Not for the tick: call it between ticks.
-    pub fn push_weights(&mut self, seq: u64, net: &crate::estimate::net::Net) -> Result<bool> {
+    /// Sends a control message.
+    pub fn control(&mut self, op: Control) -> Result<()> {
+        let mut out = [0u8; CONTROL_FRAME];
+        let s = self.link.next();
+        wire::encode_control(&self.key, &s, op, &mut out);
+        if self.send(&out)? {
+            self.counters.controls += 1;
+        }
+        Ok(())
+    }
+
+    /// Sends a network (layer sizes and weights, on raw values) to a device
+    /// that runs the estimator itself (the reference's design), as update
+    /// number `update`; false when it does not fit one datagram. Not for
+    /// the tick: call it between ticks.
+    pub fn push_weights(&mut self, update: u64, sizes: &[usize], weights: &[f64]) -> Result<bool> {
         let mut out = [0u8; MAX_FRAME];
-        let Some(n) = wire::encode_weights(seq, &net.sizes, &net.w, &mut out) else {
+        let s = self.link.next();
+        let Some(n) = wire::encode_weights(&self.key, &s, update, sizes, weights, &mut out) else {
             return Ok(false);
         };
         if self.send(&out[..n])? {
@@ -123,10 +239,10 @@ impl UdpDevice {
 
 impl Device for UdpDevice {
     fn read(&mut self) -> Result<Option<SensorFrame>> {
-        let mut newest: Option<SensorFrame> = None;
-        loop {
-            let (n, from) = match self.socket.recv_from(&mut self.buf) {
-                Ok(x) => x,
+        let mut newest: Option<(SensorFrame, u64)> = None;
+        for _ in 0..MAX_DRAIN {
+            let n = match self.socket.recv(&mut self.buf) {
+                Ok(n) => n,
                 Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
                 // A previous send's ICMP "port unreachable" shows up here on
                 // some systems: the peer is not listening yet; not fatal.
@@ -139,47 +255,51 @@ impl Device for UdpDevice {
                 }
             };
             let c = &mut self.counters;
-            if from != self.peer {
-                c.foreign += 1;
-                continue;
-            }
-            match wire::decode_sensor(&self.buf[..n]) {
-                Ok(f) => {
-                    if self.last_seq.is_some_and(|s| f.seq <= s)
-                        || newest.is_some_and(|m| f.seq <= m.seq)
-                    {
-                        c.stale += 1;
-                    } else {
-                        if newest.is_some() {
+            match wire::decode_sensor(&self.key, &self.buf[..n]) {
+                Ok((s, f, report)) => match self.link.check(&s) {
+                    Verdict::Take { gap } => {
+                        if let Some((_, g)) = newest.replace((f, gap)) {
                             c.superseded += 1;
+                            // The superseded frame's number is skipped too.
+                            newest = newest.map(|(f, _)| (f, g + 1 + gap));
                         }
-                        newest = Some(f);
+                        self.report = report;
+                        self.status = f.status;
                     }
-                }
+                    Verdict::OtherSession => c.replayed += 1,
+                    Verdict::Stale => c.stale += 1,
+                    Verdict::OutOfWindow => c.out_of_window += 1,
+                },
                 Err(WireError::Size) => c.bad_size += 1,
                 Err(WireError::Magic | WireError::Version(_)) => c.bad_version += 1,
                 Err(WireError::Kind(_)) => c.bad_kind += 1,
-                Err(WireError::Checksum) => c.bad_checksum += 1,
+                Err(WireError::Auth) => c.auth_failed += 1,
             }
         }
-        if let Some(f) = newest {
-            if let Some(s) = self.last_seq {
-                self.counters.gaps += f.seq - s - 1;
-            }
-            self.last_seq = Some(f.seq);
+        if let Some((f, gap)) = newest {
+            self.counters.gaps += gap;
             self.counters.frames += 1;
-        } else if self.last_seq.is_none() {
-            // Not heard from yet: announce ourselves with a zero-torque
-            // command, since the device sends only to a host it has heard.
-            self.write(&Command::default())?;
+            return Ok(Some(f));
         }
-        Ok(newest)
+        if !self.bound() {
+            // Not heard from yet: a hello, to which the device answers with
+            // a frame that echoes our nonce.
+            self.control(Control::Hello)?;
+        }
+        Ok(None)
     }
 
     fn write(&mut self, cmd: &Command) -> Result<()> {
+        if cmd.mode != Mode::Off && self.status & (STATUS_ARMED | STATUS_ESTOP) == 0 && self.bound()
+        {
+            // Torque wanted and the device disarmed: arm it first (it then
+            // says so in its next frame; an emergency stop stays latched).
+            self.control(Control::Arm)?;
+        }
         let mut out = [0u8; COMMAND_FRAME];
         self.heartbeat = self.heartbeat.wrapping_add(1);
-        wire::encode_command(cmd, self.heartbeat, &mut out);
+        let s = self.link.next();
+        wire::encode_command(&self.key, &s, cmd, self.heartbeat, &mut out);
         if self.send(&out)? {
             self.counters.commands += 1;
         }
@@ -189,6 +309,29 @@ impl Device for UdpDevice {
     fn finished(&self) -> bool {
         false
     }
+
+    fn disarm(&mut self) -> Result<()> {
+        self.control(Control::Disarm)
+    }
+
+    fn emergency_stop(&mut self) -> Result<()> {
+        self.control(Control::EmergencyStop)
+    }
+
+    fn safety(&self) -> SafetyCounters {
+        let c = &self.counters;
+        let r = &self.report;
+        SafetyCounters {
+            host_auth_failed: c.auth_failed + c.bad_size + c.bad_version + c.bad_kind,
+            host_replayed: c.replayed + c.stale + c.out_of_window,
+            device_auth_failed: u64::from(r.auth_failed),
+            device_replayed: u64::from(r.replayed),
+            device_clamped: u64::from(r.clamped),
+            device_refused: u64::from(r.refused),
+            device_watchdog: u64::from(r.watchdog),
+            status: self.status,
+        }
+    }
 }
 
 /// What a served device saw.
@@ -196,13 +339,17 @@ impl Device for UdpDevice {
 pub struct ServeCounters {
     /// Sensor frames sent.
     pub frames: u64,
-    /// Valid commands received.
+    /// Valid commands taken.
     pub commands: u64,
-    /// Datagrams that were not valid commands, or came from another host
-    /// than the first one heard.
+    /// Control messages taken (hello, arm, disarm, emergency stop).
+    pub controls: u64,
+    /// Datagrams not taken: malformed or not authentic, replayed, of
+    /// another session, or from another address than the bound host.
     pub dropped: u64,
-    /// Ticks with the watchdog tripped (no command within its time): the
-    /// device was given zero torque.
+    /// From another address than the bound host.
+    pub foreign: u64,
+    /// Ticks with the watchdog tripped (no fresh heartbeat within its
+    /// time): the device was disarmed, zero torque.
     pub watchdog_ticks: u64,
     /// Weight updates taken by the device's own controller.
     pub weight_updates: u64,
@@ -213,16 +360,26 @@ pub struct ServeCounters {
 
 /// A device served over UDP in the [`wire`] format, in real time: the
 /// stand-in for the real exoskeleton (`exobench device-sim`). The first
-/// host whose valid command arrives is the peer; frames go to it only.
+/// host that echoes the device's nonce is bound; frames go to it only.
 #[derive(Debug)]
 pub struct DeviceServer {
     socket: UdpSocket,
     local: SocketAddr,
+    key: Key,
+}
+
+/// The device side's state between ticks.
+struct Served {
+    link: Link,
+    host: Option<SocketAddr>,
+    heartbeat: Option<u32>,
+    last_fed: f64,
+    held: Command,
 }
 
 impl DeviceServer {
-    /// Binds `listen` (port 0 picks a free one).
-    pub fn bind(listen: SocketAddr) -> Result<DeviceServer> {
+    /// Binds `listen` (port 0 picks a free one) with the session `key`.
+    pub fn bind(listen: SocketAddr, key: Key) -> Result<DeviceServer> {
         let io = |source| Error::Link {
             endpoint: format!("listen {listen}"),
             source,
@@ -230,7 +387,7 @@ impl DeviceServer {
         let socket = UdpSocket::bind(listen).map_err(io)?;
         socket.set_nonblocking(true).map_err(io)?;
         let local = socket.local_addr().map_err(io)?;
-        Ok(DeviceServer { socket, local })
+        Ok(DeviceServer { socket, local, key })
     }
 
     /// The address bound.
@@ -239,40 +396,48 @@ impl DeviceServer {
     }
 
     /// Serves `device` every `period` seconds of wall time until it
-    /// finishes, `duration` seconds pass, or `stop` is set. Without a
-    /// command for `watchdog` seconds the device gets zero torque.
+    /// finishes, `duration` seconds pass, or `stop` is set; every command
+    /// passes `guard`. Without a fresh heartbeat for `watchdog` seconds the
+    /// device is disarmed.
     pub fn run<D: Device>(
         &self,
         device: &mut D,
+        guard: &mut Guard,
         period: f64,
         duration: Option<f64>,
         watchdog: f64,
         stop: &std::sync::atomic::AtomicBool,
     ) -> Result<ServeCounters> {
-        self.run_with(device, period, duration, watchdog, stop, None)
+        self.run_with(device, guard, period, duration, watchdog, stop, None)
     }
 
     /// [`DeviceServer::run`] with the device's own controller: commands in
-    /// [`Mode::Onboard`](crate::device::Mode::Onboard) have it make the
-    /// torque from the newest frame, with the network of the last weight
-    /// update taken.
+    /// [`Mode::Onboard`] have it make the torque from the newest frame,
+    /// with the network of the last weight update taken; its torque passes
+    /// the guard as the host's would.
+    #[allow(clippy::too_many_arguments)]
     pub fn run_with<D: Device>(
         &self,
         device: &mut D,
+        guard: &mut Guard,
         period: f64,
         duration: Option<f64>,
         watchdog: f64,
         stop: &std::sync::atomic::AtomicBool,
         mut onboard: Option<&mut crate::device::onboard::Onboard>,
     ) -> Result<ServeCounters> {
-        use crate::device::{Clock, Mode, RealClock};
+        use crate::device::{Clock, RealClock};
         let mut clock = RealClock::default();
         let mut counters = ServeCounters::default();
-        let mut peer: Option<SocketAddr> = None;
+        let mut st = Served {
+            link: Link::new()?,
+            host: None,
+            heartbeat: None,
+            last_fed: 0.0,
+            held: Command::default(),
+        };
         let mut buf = [0u8; MAX_FRAME + 1];
         let mut out = [0u8; wire::SENSOR_FRAME];
-        let mut last_command = f64::NEG_INFINITY;
-        let mut held = Command::default();
         let mut last: Option<SensorFrame> = None;
         let mut next = 0.0;
         while !device.finished()
@@ -281,97 +446,65 @@ impl DeviceServer {
         {
             clock.wait_until(next);
             let now = clock.now();
-            // The newest valid command of the tick.
-            let mut cmd: Option<Command> = None;
-            loop {
-                match self.socket.recv_from(&mut buf) {
-                    Ok((n, from)) => match wire::decode_command(&buf[..n]) {
-                        Ok((c, _)) if peer.is_none_or(|p| p == from) => {
-                            peer = Some(from);
-                            counters.commands += 1;
-                            if cmd.is_none_or(|m| c.seq >= m.seq) {
-                                cmd = Some(c);
-                            }
-                        }
-                        Err(wire::WireError::Kind(_)) if peer == Some(from) => {
-                            match (wire::decode_weights(&buf[..n]), onboard.as_deref_mut()) {
-                                (Ok((seq, sizes, w)), Some(o)) => {
-                                    if o.set_weights(seq, sizes, w) {
-                                        counters.weight_updates += 1;
-                                    } else {
-                                        counters.weights_refused += 1;
-                                    }
-                                }
-                                (Ok(_), None) => counters.weights_refused += 1,
-                                (Err(_), _) => counters.dropped += 1,
-                            }
-                        }
-                        _ => counters.dropped += 1,
-                    },
-                    Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
-                    Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
-                    Err(source) => {
-                        return Err(Error::Link {
-                            endpoint: format!("{} ← host", self.local),
-                            source,
-                        })
+            let challenge = self.drain(
+                &mut buf,
+                &mut st,
+                guard,
+                onboard.as_deref_mut(),
+                now,
+                &mut counters,
+            )?;
+            if st.host.is_some() && now - st.last_fed > watchdog {
+                if guard.armed() {
+                    guard.watchdog_trip();
+                }
+                counters.watchdog_ticks += 1;
+                st.held = Command::default();
+                // A host silent past the watchdog, the device disarmed: a new
+                // host session may bind (the host restarted). A new nonce, so
+                // nothing recorded from the old binding can be replayed into
+                // a new one.
+                st.host = None;
+                st.link = Link::new()?;
+                st.heartbeat = None;
+            }
+            // The device runs once a host is bound, then every tick.
+            if st.host.is_some() || last.is_some() {
+                let want = match (st.held.mode, onboard.as_deref_mut(), last) {
+                    (Mode::Onboard, Some(o), Some(f)) => o.command(&f, st.held.seq),
+                    (Mode::Onboard, ..) => Command::default(),
+                    _ => st.held,
+                };
+                if want.mode != Mode::Onboard {
+                    if let Some(o) = onboard.as_deref_mut() {
+                        o.zero();
                     }
                 }
-            }
-            // A device holds its last command until the watchdog trips.
-            match cmd {
-                Some(c) => {
-                    last_command = now;
-                    held = c;
+                let applied = guard.apply(&want, period);
+                device.write(&applied)?;
+                if let Some(mut f) = device.read()? {
+                    f.status |= guard.status();
+                    last = Some(f);
                 }
-                None if now - last_command > watchdog => {
-                    counters.watchdog_ticks += 1;
-                    held = Command {
-                        mode: Mode::Off,
-                        ..Command::default()
-                    };
-                }
-                None => {}
             }
-            // The device starts when a host is heard, then runs every tick.
-            let frame = match peer {
-                Some(p) => {
-                    let out = match (held.mode, onboard.as_deref_mut(), last) {
-                        // The device's own controller, on the newest frame.
-                        (Mode::Onboard, Some(o), Some(f)) => o.command(&f, held.seq),
-                        (Mode::Onboard, ..) => {
-                            if let Some(o) = onboard.as_deref_mut() {
-                                o.zero();
-                            }
-                            Command::default()
-                        }
-                        _ => {
-                            if let Some(o) = onboard.as_deref_mut() {
-                                o.zero();
-                            }
-                            held
-                        }
-                    };
-                    device.write(&out)?;
-                    device.read()?.map(|f| (p, f))
-                }
-                None => None,
-            };
-            if let Some((_, f)) = frame {
-                last = Some(f);
-            }
-            if let Some((p, frame)) = frame {
-                wire::encode_sensor(&frame, &mut out);
-                match self.socket.send_to(&out, p) {
+            let frame = last.unwrap_or_default();
+            let targets = [st.host.map(|h| (h, st.link.peer)), challenge];
+            for (to, peer) in targets.into_iter().flatten() {
+                let s = Session {
+                    peer: peer.unwrap_or(0),
+                    ..st.link.next()
+                };
+                let f = SensorFrame {
+                    seq: s.seq,
+                    ..frame
+                };
+                wire::encode_sensor(&self.key, &s, &f, &guard.report(), &mut out);
+                match self.socket.send_to(&out, to) {
                     Ok(_) => counters.frames += 1,
-                    Err(e)
-                        if matches!(
-                            e.kind(),
-                            std::io::ErrorKind::WouldBlock | std::io::ErrorKind::ConnectionRefused
-                        ) => {}
+                    Err(e) if would_block(&e) => {}
                     Err(source) => {
                         return Err(Error::Link {
-                            endpoint: format!("{} → {p}", self.local),
+                            endpoint: format!("{} → {to}", self.local),
                             source,
                         })
                     }
@@ -380,5 +513,118 @@ impl DeviceServer {
             next += period;
         }
         Ok(counters)
+    }
+
+    /// Takes what is waiting (at most [`MAX_DRAIN`] datagrams): the newest
+    /// command is held, controls go to the guard, weights to the onboard
+    /// controller. Returns where to answer a hello from a host not bound
+    /// (one per tick), with the nonce to echo.
+    fn drain(
+        &self,
+        buf: &mut [u8; MAX_FRAME + 1],
+        st: &mut Served,
+        guard: &mut Guard,
+        mut onboard: Option<&mut crate::device::onboard::Onboard>,
+        now: f64,
+        counters: &mut ServeCounters,
+    ) -> Result<Option<(SocketAddr, Option<u64>)>> {
+        let mut challenge = None;
+        let mut newest: Option<(Command, u32)> = None;
+        for _ in 0..MAX_DRAIN {
+            let (n, from) = match self.socket.recv_from(buf) {
+                Ok(x) => x,
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
+                Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
+                Err(source) => {
+                    return Err(Error::Link {
+                        endpoint: format!("{} ← host", self.local),
+                        source,
+                    })
+                }
+            };
+            // Cheap first: a bound device takes nothing from elsewhere.
+            if st.host.is_some_and(|h| h != from) {
+                counters.foreign += 1;
+                counters.dropped += 1;
+                continue;
+            }
+            let d = &buf[..n];
+            let report = guard.report_mut();
+            let kind = match wire::open(&self.key, d) {
+                Ok((k, s, _)) => (k, s),
+                Err(_) => {
+                    report.auth_failed += 1;
+                    counters.dropped += 1;
+                    continue;
+                }
+            };
+            if kind.0 == wire::KIND_CONTROL {
+                if let Ok((s, Control::Hello)) = wire::decode_control(&self.key, d) {
+                    if st.host.is_none() {
+                        challenge = Some((from, Some(s.sender)));
+                    }
+                    counters.controls += 1;
+                    continue;
+                }
+            }
+            match st.link.check(&kind.1) {
+                Verdict::Take { .. } => {}
+                _ => {
+                    report.replayed += 1;
+                    counters.dropped += 1;
+                    continue;
+                }
+            }
+            if st.host.is_none() {
+                st.host = Some(from);
+                st.last_fed = now;
+            }
+            match kind.0 {
+                wire::KIND_COMMAND => match wire::decode_command(&self.key, d) {
+                    Ok((_, c, beat)) => {
+                        counters.commands += 1;
+                        newest = Some((c, beat));
+                    }
+                    Err(_) => {
+                        report.auth_failed += 1;
+                        counters.dropped += 1;
+                    }
+                },
+                wire::KIND_CONTROL => match wire::decode_control(&self.key, d) {
+                    Ok((_, op)) => {
+                        counters.controls += 1;
+                        guard.control(op);
+                        if op != Control::Arm {
+                            st.held = Command::default();
+                        }
+                    }
+                    Err(_) => counters.dropped += 1,
+                },
+                wire::KIND_WEIGHTS => {
+                    match (wire::decode_weights(&self.key, d), onboard.as_deref_mut()) {
+                        (Ok((_, u)), Some(o)) => {
+                            if o.set_weights(u.update, u.sizes, u.weights) {
+                                counters.weight_updates += 1;
+                            } else {
+                                counters.weights_refused += 1;
+                            }
+                        }
+                        (Ok(_), None) => counters.weights_refused += 1,
+                        (Err(_), _) => counters.dropped += 1,
+                    }
+                }
+                _ => counters.dropped += 1,
+            }
+        }
+        if let Some((c, beat)) = newest {
+            // The watchdog is fed only by a heartbeat that moved: a host stuck
+            // sending the same command does not keep the device armed.
+            if st.heartbeat != Some(beat) {
+                st.last_fed = now;
+                st.heartbeat = Some(beat);
+            }
+            st.held = c;
+        }
+        Ok(challenge)
     }
 }

@@ -83,6 +83,9 @@ pub struct DriveOptions {
     /// MLP), retrained beside the tick as the protocol's `online` defaults
     /// say (every 20 s on the last 20 s, one sequential epoch).
     pub online: bool,
+    /// UDP only: the session key's file; `None`: the testbed's
+    /// `network.key_file`.
+    pub key: Option<PathBuf>,
     /// UDP only: the device runs the estimator and controller itself
     /// ([`crate::device::onboard`]); the host pushes the network's weights
     /// (at the start, then once a second, so a new network from the online
@@ -290,14 +293,19 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
                     )
                 })?
             };
-            let dev = UdpDevice::connect(local, *peer)?;
+            let key = crate::device::wire::Key::resolve(
+                opts.key.as_deref(),
+                testbed.network.key_file.as_deref(),
+                &opts.testbed,
+            )?;
+            let dev = UdpDevice::connect(local, *peer, key)?;
             let every = (1.0 / period).round().max(1.0) as u64;
             let onboard = opts.onboard;
             // Between ticks, once a second: the network to an onboard device.
             let push = move |d: &mut Driver<UdpDevice, RealClock, Box<dyn PhaseSource>>| {
                 if onboard && d.stats().ticks % every == 1 {
                     if let Some((version, net)) = d.phase_source().network() {
-                        d.device_mut().push_weights(version, &net)?;
+                        d.device_mut().push_weights(version, &net.sizes, &net.w)?;
                     }
                 }
                 Ok(())

@@ -11,7 +11,8 @@ pub mod live;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::control::{ControlOutput, Controller, ControllerKind, PhaseSource};
-use crate::device::{Clock, Command, Device, Mode, SensorFrame};
+use crate::device::guard::STATUS_ESTOP;
+use crate::device::{Clock, Command, Device, Mode, SafetyCounters, SensorFrame, STATUS_FAULT};
 use crate::error::Result;
 use crate::phase::InsolePhase;
 
@@ -39,6 +40,10 @@ pub struct TickRecord {
     pub phase_hat: f64,
     /// The controller's output (commanded torques, LGF weight, flags).
     pub control: ControlOutput,
+    /// The link's safety counters and the device's status at this tick.
+    pub safety: SafetyCounters,
+    /// Whether `safety` changed at this tick (a safety event: recorded).
+    pub safety_event: bool,
 }
 
 /// Receives every tick's record. Implementations must neither allocate nor
@@ -170,6 +175,11 @@ pub struct DriverStats {
     pub watchdog_trips: u64,
     /// Ticks in the fault state (zero torque, motors off).
     pub fault_ticks: u64,
+    /// Times the device reported a fault or a latched emergency stop (the
+    /// driver then holds zero torque, as for the watchdog).
+    pub device_faults: u64,
+    /// Ticks whose safety counters changed (recorded as safety events).
+    pub safety_events: u64,
     /// How late each tick started against its due time (scheduling).
     pub lateness: Latency,
     /// Each tick's work, frame read to command written, in wall time
@@ -209,6 +219,8 @@ pub struct Driver<D, C, P> {
     sync: f64,
     /// The device's own controller makes the torque (the commands say so).
     onboard: bool,
+    /// The safety counters at the last tick.
+    safety: SafetyCounters,
 }
 
 impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
@@ -238,6 +250,7 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             fault: false,
             sync: 0.0,
             onboard: false,
+            safety: SafetyCounters::default(),
         }
     }
 
@@ -356,6 +369,18 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             }
         };
         self.last = Some(frame);
+        // A device that says it is faulted, or whose emergency stop is
+        // latched, gets zero torque, as a silent one does.
+        if fresh.is_some() && frame.status & (STATUS_FAULT | STATUS_ESTOP) != 0 && !self.fault {
+            self.fault = true;
+            self.stats.device_faults += 1;
+        }
+        let safety = self.device.safety();
+        let safety_event = safety != self.safety;
+        if safety_event {
+            self.stats.safety_events += 1;
+            self.safety = safety;
+        }
         let phase = self.truth_phase.update(frame.time, &frame.fsr).phase;
         let phase_hat = self.phase_source.estimate(&frame);
         let mut control = self.controller.step(&frame, phase_hat, self.period);
@@ -396,6 +421,8 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             phase,
             phase_hat,
             control,
+            safety,
+            safety_event,
         });
         self.tick += 1;
         self.stats.ticks += 1;
@@ -403,8 +430,9 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
         Ok(!self.device.finished())
     }
 
-    /// Ends a session safely: zero torque, motors off, the controller's
-    /// output reset (so that a later start ramps up from zero).
+    /// Ends a session safely: zero torque, motors off, the device disarmed,
+    /// the controller's output reset (so that a later start ramps up from
+    /// zero).
     pub fn safe_stop(&mut self) -> Result<()> {
         self.controller.zero_output();
         let now = self.clock.now();
@@ -412,7 +440,8 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             seq: self.tick,
             time: now,
             ..Command::default()
-        })
+        })?;
+        self.device.disarm()
     }
 
     /// A whole session: ticks until the device finishes, `max_ticks` have

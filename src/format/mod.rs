@@ -6,6 +6,7 @@
 //! [`info`] (subject and condition metadata).
 
 pub mod atomic;
+pub mod escape;
 pub mod events;
 pub mod info;
 pub mod naming;

@@ -82,13 +82,60 @@ impl TrialName {
             }
             _ => rest.join("_"),
         };
-        Ok(TrialName {
+        let n = TrialName {
             subject,
             condition,
             run,
             kind,
             ext: ext.to_owned(),
-        })
+        };
+        n.check().map_err(|m| err(&m))?;
+        Ok(n)
+    }
+
+    /// A run's name from identifiers that came from elsewhere (a
+    /// recording's metadata, a file's stem): each must follow the name
+    /// grammar ([`names::grammar`]); the error says which does not.
+    pub fn checked(
+        subject: Option<&str>,
+        condition: &str,
+        run: &str,
+        kind: &str,
+        ext: &str,
+    ) -> std::result::Result<Self, String> {
+        let n = TrialName {
+            subject: subject.map(str::to_owned),
+            condition: Some(condition.to_owned()),
+            run: Some(run.to_owned()),
+            kind: kind.to_owned(),
+            ext: ext.to_owned(),
+        };
+        n.check()?;
+        Ok(n)
+    }
+
+    /// Whether every part follows the name grammar: identifiers of letters,
+    /// digits and `-`, a type of letters, digits and `_`, an extension of
+    /// letters and digits. (So no name climbs out of a folder, or is `..`.)
+    pub fn check(&self) -> std::result::Result<(), String> {
+        use crate::names::grammar;
+        for (what, v) in [
+            ("subject", &self.subject),
+            ("condition", &self.condition),
+            ("run", &self.run),
+        ] {
+            if let Some(v) = v {
+                grammar::id(v).map_err(|m| format!("{what}: {m}"))?;
+            }
+        }
+        grammar::kind(&self.kind).map_err(|m| format!("type: {m}"))?;
+        if self.ext.is_empty() || !self.ext.chars().all(|c| c.is_ascii_alphanumeric()) {
+            return Err(format!(
+                "extension `{}`: letters and digits only",
+                self.ext.escape_debug()
+            ));
+        }
+        Ok(())
     }
 
     /// The part before the type: `subject_XX_cond_YY_run_ZZ` (what is present).

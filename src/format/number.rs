@@ -76,3 +76,42 @@ fn may_tie(digits: &str, x: f64) -> bool {
     let k = (-e) as u32;
     k <= 27 && u128::from(m) * 5u128.pow(k) < 10u128.pow(18)
 }
+
+/// A JSON number that may be NaN or infinite: finite values as JSON
+/// numbers, the others as the strings `NaN`, `Inf`, `-Inf` (JSON has no
+/// such numbers, and `null` would not read back as itself). For
+/// `#[serde(with = "crate::format::number::json_f64")]`.
+pub mod json_f64 {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    /// Writes `x`.
+    pub fn serialize<S: Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if x.is_finite() {
+            s.serialize_f64(*x)
+        } else {
+            s.serialize_str(&super::fmt_f64(*x))
+        }
+    }
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Repr {
+        Number(f64),
+        Text(String),
+    }
+
+    /// Reads a number, or `NaN`, `Inf`, `-Inf`.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        match Repr::deserialize(d)? {
+            Repr::Number(x) => Ok(x),
+            Repr::Text(t) => match t.as_str() {
+                "NaN" => Ok(f64::NAN),
+                "Inf" => Ok(f64::INFINITY),
+                "-Inf" => Ok(f64::NEG_INFINITY),
+                other => Err(serde::de::Error::custom(format!(
+                    "`{other}` is not a number (NaN, Inf and -Inf are written as text)"
+                ))),
+            },
+        }
+    }
+}

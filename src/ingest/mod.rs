@@ -165,36 +165,48 @@ pub fn is_recording(path: &Path) -> bool {
 
 /// The run prefix for a recording: its EUROBENCH name, or subject and
 /// condition from its metadata, or its file stem (a crash's `.partial`
-/// named as the recording it was to become).
-fn prefix_of(input: &Path, metadata: &BTreeMap<String, String>) -> TrialName {
+/// named as the recording it was to become). Every name follows the name
+/// grammar ([`crate::names::grammar`]), or the error names the file and the
+/// field it came from: metadata from another lab never picks a path.
+fn prefix_of(input: &Path, metadata: &BTreeMap<String, String>) -> Result<TrialName> {
     let file = input
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let file = file.strip_suffix(".partial").unwrap_or(&file).to_owned();
-    let input = &input.with_file_name(&file);
     if let Ok(n) = TrialName::parse(&file) {
         if n.subject.is_some() || n.condition.is_some() {
-            return n;
+            return Ok(n);
         }
     }
-    if let (Some(s), Some(c)) = (
+    let (subject, condition) = (
         metadata.get(crate::names::meta::SUBJECT),
         metadata.get(crate::names::meta::CONDITION),
-    ) {
-        return TrialName::new(s, c, "01", "session", "mcap");
+    );
+    if let (Some(s), Some(c)) = (subject, condition) {
+        return TrialName::checked(Some(s), c, "01", "session", "mcap").map_err(|m| {
+            let field = if m.starts_with("subject") {
+                crate::names::meta::SUBJECT
+            } else {
+                crate::names::meta::CONDITION
+            };
+            Error::in_field(input, format!("metadata.{field}"), m)
+        });
     }
-    let stem = input
-        .file_stem()
-        .map(|n| n.to_string_lossy().replace('_', "-"))
-        .unwrap_or_default();
-    TrialName {
-        subject: None,
-        condition: Some(stem),
-        run: Some("01".into()),
-        kind: "session".into(),
-        ext: "mcap".into(),
-    }
+    let stem = file
+        .strip_suffix(".mcap")
+        .unwrap_or(&file)
+        .replace('_', "-");
+    TrialName::checked(None, &stem, "01", "session", "mcap").map_err(|m| {
+        Error::in_field(
+            input,
+            "",
+            format!(
+                "the file name names no trial ({m}): name it subject_XX_cond_YY_run_ZZ_<type>.mcap \
+                 or give the recording subject and condition metadata"
+            ),
+        )
+    })
 }
 
 fn manifest_path(out: &Path, name: &TrialName) -> PathBuf {
@@ -257,8 +269,9 @@ pub fn ingest_mcap(input: &Path, src: &Source, opts: &IngestOptions) -> Result<I
         ..IngestReport::default()
     };
     // The manifest's name needs the metadata only for files with no EUROBENCH name.
-    let quick = prefix_of(input, &BTreeMap::new());
-    let manifest = manifest_path(&opts.out, &quick);
+    let manifest = prefix_of(input, &BTreeMap::new())
+        .ok()
+        .map(|q| manifest_path(&opts.out, &q));
     // The time base is prepared while reading; a recording whose samples
     // are out of order is read again whole and sorted.
     let grid = mcap_source::Grid {
@@ -282,24 +295,25 @@ pub fn ingest_mcap(input: &Path, src: &Source, opts: &IngestOptions) -> Result<I
         }
         Ok(data)
     };
-    let (input_sha, mut data) = if !opts.force && manifest.exists() {
-        // Possibly up to date: the hash decides before anything is read.
-        let sha = sha256_file(input)?;
-        if up_to_date(&manifest, &sha, src) {
-            report.up_to_date = true;
-            return Ok(report);
-        }
-        (sha, read()?)
-    } else {
-        // Nothing to compare with: hash beside the reading.
-        std::thread::scope(|s| {
-            let sha = s.spawn(|| sha256_file(input));
-            let data = read();
-            let sha = sha.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
-            Ok::<_, Error>((sha?, data?))
-        })?
-    };
-    let name = prefix_of(input, &data.metadata);
+    let (input_sha, mut data) =
+        if let Some(manifest) = manifest.filter(|m| !opts.force && m.exists()) {
+            // Possibly up to date: the hash decides before anything is read.
+            let sha = sha256_file(input)?;
+            if up_to_date(&manifest, &sha, src) {
+                report.up_to_date = true;
+                return Ok(report);
+            }
+            (sha, read()?)
+        } else {
+            // Nothing to compare with: hash beside the reading.
+            std::thread::scope(|s| {
+                let sha = s.spawn(|| sha256_file(input));
+                let data = read();
+                let sha = sha.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+                Ok::<_, Error>((sha?, data?))
+            })?
+        };
+    let name = prefix_of(input, &data.metadata)?;
     report.messages = data.messages;
     report.cut = data.cut.clone();
     let stats = match data.stats.take() {
@@ -698,13 +712,13 @@ pub fn ingest_tables(
     };
     let name = match TrialName::parse(&format!("{stem}_x.csv")) {
         Ok(n) if n.subject.is_some() || n.condition.is_some() => n,
-        _ => TrialName {
-            subject: None,
-            condition: Some(stem.replace('_', "-")),
-            run: Some("01".into()),
-            kind: "x".into(),
-            ext: "csv".into(),
-        },
+        _ => TrialName::checked(None, &stem.replace('_', "-"), "01", "x", "csv").map_err(|m| {
+            Error::in_field(
+                first_file,
+                "",
+                format!("the file name names no trial ({m})"),
+            )
+        })?,
     };
     let mut used: Vec<&PathBuf> = Vec::new();
     let mut channels = Vec::new();

@@ -74,7 +74,8 @@ pub struct Score {
     pub row: String,
     /// Column label (or index), empty for scalars and vectors.
     pub column: String,
-    /// The value.
+    /// The value (NaN and ±inf round-trip through JSON as themselves).
+    #[serde(with = "crate::format::number::json_f64")]
     pub value: f64,
 }
 

@@ -10,6 +10,7 @@
 //! | `/cuff/l_thigh` … `/cuff/r_shin` | `geometry_msgs/msg/WrenchStamped` | interaction force N (x perpendicular to the segment) and torque N.m |
 //! | `/exo/phase` | `std_msgs/msg/Float64MultiArray` | [φ from the insoles, φ̂ from the estimator] |
 //! | `/exo/controller_state` | `std_msgs/msg/Float64MultiArray` | [LGF weight, refused joints mask, saturated joints mask, device status, host time s, device time s, frame sequence number, mode (0 off, 1 torque, 2 onboard), 1 if the frame was new at this tick, how late the tick started s, the tick's work s] |
+//! | `/exo/safety` | `std_msgs/msg/Float64MultiArray` | only at ticks where a count changes, for audit: [tick, host: refused unauthentic, refused replays; device: refused unauthentic, refused replays, commands clamped, commands refused, watchdog trips; device status flags] |
 //!
 //! Log and publish times are the device time in ns; the state's exact
 //! device time, sequence number and freshness let a replay
@@ -87,7 +88,7 @@ fn partial_of(path: &Path) -> PathBuf {
 }
 
 /// Topics of a session, one message each per tick.
-pub const TOPICS: usize = 10;
+pub const TOPICS: usize = 11;
 
 /// One topic of a session recording (and of its live stream).
 #[derive(Debug, Clone, PartialEq)]
@@ -124,6 +125,7 @@ pub fn session_topics() -> [SessionTopic; TOPICS] {
         cuff(3),
         t(topic::PHASE, ma.0, ma.1),
         t(topic::CONTROLLER_STATE, ma.0, ma.1),
+        t(topic::SAFETY, ma.0, ma.1),
     ]
 }
 
@@ -173,7 +175,23 @@ pub fn encode_tick<E>(
         r.late,
         r.compute,
     ];
-    put(9, ns, cdr.multi_array(&state))
+    put(9, ns, cdr.multi_array(&state))?;
+    if r.safety_event {
+        let c = &r.safety;
+        let event = [
+            r.tick as f64,
+            c.host_auth_failed as f64,
+            c.host_replayed as f64,
+            c.device_auth_failed as f64,
+            c.device_replayed as f64,
+            c.device_clamped as f64,
+            c.device_refused as f64,
+            c.device_watchdog as f64,
+            f64::from(c.status),
+        ];
+        put(10, ns, cdr.multi_array(&event))?;
+    }
+    Ok(())
 }
 
 fn mcap_err(path: &Path, e: mcap::McapError) -> Error {
@@ -326,6 +344,7 @@ fn write_loop(
         }
         encode_tick(&mut cdr, &r, |i, ns, data| {
             seq = seq.wrapping_add(1);
+            messages += 1;
             w.write_to_known_channel(
                 &mcap::records::MessageHeader {
                     channel_id: ch[i],
@@ -338,7 +357,6 @@ fn write_loop(
         })
         .map_err(|e| mcap_err(path, e))?;
         ticks += 1;
-        messages += TOPICS as u64;
     }
     w.finish().map_err(|e| mcap_err(path, e))?;
     // Surface write errors the buffered writer would swallow when dropped.

@@ -505,3 +505,38 @@ fn the_slurm_and_kubernetes_manifests_run_the_shards_and_merge() {
         "the Kubernetes run's outputs differ from one run's"
     );
 }
+
+/// A trial whose phase PIs are NaN (a ROS 2 recording with no `/exo/phase`)
+/// is scored, its NaN values round-trip through `result.json`, the
+/// leaderboard is written, and a rerun reuses the result.
+#[test]
+fn nan_scores_round_trip_and_never_stop_the_batch() {
+    let Some(data) = super::common::shared_data() else {
+        return;
+    };
+    let at = tmp();
+    let sub = at.path().join("subs/lab_n/none");
+    std::fs::create_dir_all(&sub).unwrap();
+    std::fs::copy(
+        data.join("mcap/ros2_walking_10s_100hz.mcap"),
+        sub.join("subject_01_cond_08_run_01_session.mcap"),
+    )
+    .unwrap();
+    manifest(&sub, "Lab N", "blend", "");
+    let out = at.path().join("out");
+    let o = opts(&at.path().join("subs"), &out, None);
+    let first = run_batch(&o, &defs(), &|_, _| {}).unwrap();
+    assert!(first.failures.is_empty(), "{:?}", first.failures);
+    assert_eq!(first.scored, 1);
+    assert!(out.join("leaderboard").is_dir());
+    let result_file = super::confinement::files_below(&out)
+        .into_iter()
+        .find(|f| f.ends_with(RESULT))
+        .expect("a result file");
+    let text = std::fs::read_to_string(out.join(result_file)).unwrap();
+    assert!(text.contains("\"NaN\""), "NaN written as itself");
+    let r: TrialResult = serde_json::from_str(&text).unwrap();
+    assert!(r.scores.iter().any(|s| s.value.is_nan()));
+    let again = run_batch(&o, &defs(), &|_, _| {}).unwrap();
+    assert_eq!((again.scored, again.reused), (0, 1), "{:?}", again.failures);
+}

@@ -6,9 +6,10 @@ use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
+use exobench::device::guard::{Guard, Limits};
 use exobench::device::replay::ReplayDevice;
 use exobench::device::udp::{DeviceServer, LinkCounters, UdpDevice};
-use exobench::device::wire::{self, WireError};
+use exobench::device::wire::{self, Control, DeviceReport, Key, Session, WireError};
 use exobench::device::{Command, Device, Mode, SensorFrame};
 
 fn frame(seq: u64) -> SensorFrame {
@@ -34,35 +35,67 @@ fn frame(seq: u64) -> SensorFrame {
     f
 }
 
-fn sensor_bytes(f: &SensorFrame) -> [u8; wire::SENSOR_FRAME] {
+/// The session key of these tests.
+pub fn key() -> Key {
+    Key::from_bytes([7; 32])
+}
+
+/// A key file holding [`key`], readable by its owner only.
+pub fn key_file(dir: &std::path::Path) -> std::path::PathBuf {
+    let p = dir.join("session.key");
+    std::fs::write(&p, format!("{}\n", key().to_hex())).unwrap();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o600)).unwrap();
+    }
+    p
+}
+
+const HOST: u64 = 0x1234;
+const DEV: u64 = 0xabcd;
+
+fn sensor_bytes(k: &Key, s: Session, f: &SensorFrame) -> [u8; wire::SENSOR_FRAME] {
     let mut b = [0u8; wire::SENSOR_FRAME];
-    wire::encode_sensor(f, &mut b);
+    wire::encode_sensor(k, &s, f, &DeviceReport::default(), &mut b);
     b
 }
 
 #[test]
-fn frames_round_trip_and_damaged_ones_are_named() {
+fn frames_round_trip_and_damaged_or_forged_ones_are_named() {
+    let k = key();
+    let s = Session {
+        sender: DEV,
+        peer: HOST,
+        seq: 41,
+    };
     let f = frame(41);
-    let b = sensor_bytes(&f);
-    assert_eq!(b.len(), 416);
-    assert_eq!(wire::decode_sensor(&b).unwrap(), f);
-    // Every single-bit flip is caught (header, payload or checksum).
+    let b = sensor_bytes(&k, s, &f);
+    assert_eq!(b.len(), 480);
+    assert_eq!(
+        wire::decode_sensor(&k, &b).unwrap(),
+        (s, f, DeviceReport::default())
+    );
+    // Every single-bit flip is caught (header, payload or tag).
     for i in 0..b.len() * 8 {
         let mut d = b;
         d[i / 8] ^= 1 << (i % 8);
         assert!(
-            wire::decode_sensor(&d).is_err(),
+            wire::decode_sensor(&k, &d).is_err(),
             "bit {i} flipped went unnoticed"
         );
     }
+    // Another key's message is not authentic.
+    let other = Key::from_bytes([8; 32]);
+    assert_eq!(wire::decode_sensor(&other, &b), Err(WireError::Auth));
     let mut v = b;
-    v[4] = 2;
-    assert_eq!(wire::decode_sensor(&v), Err(WireError::Version(2)));
-    assert_eq!(wire::decode_sensor(&b[..100]), Err(WireError::Size));
-    assert_eq!(wire::decode_sensor(&[]), Err(WireError::Size));
+    v[4] = 1;
+    assert_eq!(wire::decode_sensor(&k, &v), Err(WireError::Version(1)));
+    assert_eq!(wire::decode_sensor(&k, &b[..100]), Err(WireError::Size));
+    assert_eq!(wire::decode_sensor(&k, &[]), Err(WireError::Size));
     let mut m = b;
     m[0] = b'X';
-    assert_eq!(wire::decode_sensor(&m), Err(WireError::Magic));
+    assert_eq!(wire::decode_sensor(&k, &m), Err(WireError::Magic));
 
     let c = Command {
         seq: 7,
@@ -70,21 +103,26 @@ fn frames_round_trip_and_damaged_ones_are_named() {
         torque: [0.5, -0.25, 12.0, -40.0],
         mode: Mode::Torque,
     };
+    let cs = Session {
+        sender: HOST,
+        peer: DEV,
+        seq: 7,
+    };
     let mut cb = [0u8; wire::COMMAND_FRAME];
-    wire::encode_command(&c, 99, &mut cb);
-    assert_eq!(wire::decode_command(&cb).unwrap(), (c, 99));
+    wire::encode_command(&k, &cs, &c, 99, &mut cb);
+    assert_eq!(wire::decode_command(&k, &cb).unwrap(), (cs, c, 99));
     // A command is not a sensor frame, and the other way round.
-    assert_eq!(wire::decode_sensor(&cb), Err(WireError::Kind(2)));
-    assert_eq!(wire::decode_command(&b), Err(WireError::Kind(1)));
+    assert_eq!(wire::decode_sensor(&k, &cb), Err(WireError::Kind(2)));
+    assert_eq!(wire::decode_command(&k, &b), Err(WireError::Kind(1)));
 
     let mut wb = [0u8; wire::MAX_FRAME];
     let sizes = [6, 8, 6, 3, 1];
     let w: Vec<f64> = (0..143).map(|i| i as f64 / 7.0).collect();
-    let n = wire::encode_weights(3, &sizes, &w, &mut wb).unwrap();
+    let n = wire::encode_weights(&k, &cs, 3, &sizes, &w, &mut wb).unwrap();
     assert!(n <= 1472, "{n} bytes: more than one Ethernet datagram");
-    let (seq, s, back) = wire::decode_weights(&wb[..n]).unwrap();
-    assert_eq!((seq, s, back), (3, sizes.to_vec(), w));
-    assert!(wire::encode_weights(3, &sizes, &[0.0; 161], &mut wb).is_none());
+    let (_, u) = wire::decode_weights(&k, &wb[..n]).unwrap();
+    assert_eq!((u.update, u.sizes, u.weights), (3, sizes.to_vec(), w));
+    assert!(wire::encode_weights(&k, &cs, 3, &sizes, &[0.0; 161], &mut wb).is_none());
 }
 
 fn localhost() -> SocketAddr {
@@ -107,66 +145,103 @@ fn read_some(dev: &mut UdpDevice, want: u64) -> Vec<SensorFrame> {
 }
 
 #[test]
-fn the_udp_device_drops_and_counts_what_is_not_a_new_frame_from_its_peer() {
+fn the_udp_device_takes_only_new_authentic_frames_of_its_session() {
+    let k = key();
     let peer = UdpSocket::bind(localhost()).unwrap();
     let foreign = UdpSocket::bind(localhost()).unwrap();
-    let mut dev = UdpDevice::connect(localhost(), peer.local_addr().unwrap()).unwrap();
+    let mut dev = UdpDevice::connect(localhost(), peer.local_addr().unwrap(), k.clone()).unwrap();
     let me = dev.local_addr().unwrap();
-    // Nothing heard yet: the device announces itself with a zero command.
+    // Nothing heard yet: the host says hello, with its nonce.
     assert_eq!(dev.read().unwrap(), None);
     let mut buf = [0u8; 2048];
     peer.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
     let (n, from) = peer.recv_from(&mut buf).unwrap();
     assert_eq!(from, me);
-    let (hello, beat) = wire::decode_command(&buf[..n]).unwrap();
-    assert_eq!((hello.mode, hello.torque, beat), (Mode::Off, [0.0; 4], 1));
+    let (hello, op) = wire::decode_control(&k, &buf[..n]).unwrap();
+    assert_eq!((op, hello.peer), (Control::Hello, 0));
+    let hn = hello.sender;
+    let at = |seq: u64| Session {
+        sender: DEV,
+        peer: hn,
+        seq,
+    };
 
     let send = |s: &UdpSocket, b: &[u8]| {
         s.send_to(b, me).unwrap();
     };
-    send(&peer, &sensor_bytes(&frame(1)));
+    send(&peer, &sensor_bytes(&k, at(1), &frame(1)));
     let got = read_some(&mut dev, 1);
     assert_eq!(got, vec![frame(1)]);
-    // Then: a duplicate, a late one, two in a row (the older superseded),
-    // damaged ones, a foreign one, a command.
-    let mut bad_crc = sensor_bytes(&frame(9));
-    bad_crc[50] ^= 0x10;
-    let mut bad_version = sensor_bytes(&frame(9));
+    // Then: a duplicate, damaged ones, one under another key, one echoing
+    // another host session, one from another device session, one far
+    // ahead (the forged "seq 2^64 - 1" that used to lock the host out),
+    // a command, a stranger's frame; then two in a row (the older superseded).
+    let mut bad_tag = sensor_bytes(&k, at(9), &frame(9));
+    bad_tag[50] ^= 0x10;
+    let mut bad_version = sensor_bytes(&k, at(9), &frame(9));
     bad_version[4] = 7;
+    let other_key = sensor_bytes(&Key::from_bytes([9; 32]), at(9), &frame(9));
+    let old_host = sensor_bytes(
+        &k,
+        Session {
+            peer: hn ^ 1,
+            ..at(9)
+        },
+        &frame(9),
+    );
+    let old_device = sensor_bytes(
+        &k,
+        Session {
+            sender: DEV + 1,
+            ..at(9)
+        },
+        &frame(9),
+    );
+    let far = sensor_bytes(&k, at(u64::MAX), &frame(9));
     let mut cmd = [0u8; wire::COMMAND_FRAME];
-    wire::encode_command(&Command::default(), 1, &mut cmd);
-    send(&peer, &sensor_bytes(&frame(1)));
-    send(&peer, &sensor_bytes(&frame(0)));
-    send(&peer, &bad_crc);
+    wire::encode_command(&k, &at(9), &Command::default(), 1, &mut cmd);
+    send(&peer, &sensor_bytes(&k, at(1), &frame(1)));
+    send(&peer, &bad_tag);
     send(&peer, &bad_version);
-    send(&peer, &sensor_bytes(&frame(9))[..200]);
+    send(&peer, &sensor_bytes(&k, at(9), &frame(9))[..200]);
+    send(&peer, &other_key);
+    send(&peer, &old_host);
+    send(&peer, &old_device);
+    send(&peer, &far);
     send(&peer, &cmd);
-    send(&foreign, &sensor_bytes(&frame(50)));
-    send(&peer, &sensor_bytes(&frame(4)));
-    send(&peer, &sensor_bytes(&frame(5)));
+    send(&foreign, &sensor_bytes(&k, at(50), &frame(50)));
+    send(&peer, &sensor_bytes(&k, at(4), &frame(4)));
+    send(&peer, &sensor_bytes(&k, at(5), &frame(5)));
     // Everything arrives on loopback; give it a moment, then read once.
     std::thread::sleep(Duration::from_millis(100));
     assert_eq!(dev.read().unwrap(), Some(frame(5)));
     assert_eq!(dev.read().unwrap(), None);
     let c = dev.counters();
-    // One announcement at least (one per read until the first frame).
-    assert!(c.commands >= 1, "{c:?}");
+    // At least one hello (one per read until the first frame).
+    assert!(c.controls >= 1, "{c:?}");
     assert_eq!(
-        LinkCounters { commands: 0, ..c },
+        LinkCounters { controls: 0, ..c },
         LinkCounters {
             frames: 2,
             superseded: 1,
-            foreign: 1,
+            // The socket is connected: the kernel drops the stranger's datagram.
+            foreign: 0,
             bad_size: 1,
             bad_version: 1,
             bad_kind: 1,
-            bad_checksum: 1,
-            stale: 2,
+            auth_failed: 2,
+            replayed: 2,
+            stale: 1,
+            out_of_window: 1,
             gaps: 3,
             commands: 0,
+            controls: 0,
             weights_sent: 0,
         }
     );
+    // The forged far-ahead frame locked nothing out: frame 6 is taken.
+    send(&peer, &sensor_bytes(&k, at(6), &frame(6)));
+    assert_eq!(read_some(&mut dev, 3).last(), Some(&frame(6)));
 }
 
 #[test]
@@ -185,7 +260,7 @@ fn the_driver_runs_the_simulated_device_over_loopback_udp() {
     let (s, t) = SimTestbed::load(&path).unwrap();
     let c = cohort(&s.population, s.seed, 1, s.sensors.fsr_gain_sd);
     let dt = 0.01;
-    let server = DeviceServer::bind(localhost()).unwrap();
+    let server = DeviceServer::bind(localhost(), key()).unwrap();
     let addr = server.local_addr();
     let stop = AtomicBool::new(false);
     let (served, stats, dev) = std::thread::scope(|scope| {
@@ -198,9 +273,10 @@ fn the_driver_runs_the_simulated_device_over_loopback_udp() {
                 dt,
                 1,
             );
-            server.run(&mut sim, dt, Some(30.0), 0.1, &stop)
+            let mut guard = Guard::new(Limits::of(&t));
+            server.run(&mut sim, &mut guard, dt, Some(30.0), 0.1, &stop)
         });
-        let dev = UdpDevice::connect(localhost(), addr).unwrap();
+        let dev = UdpDevice::connect(localhost(), addr, key()).unwrap();
         let det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
         let mut d = Driver::new(
             dev,
@@ -229,7 +305,13 @@ fn the_driver_runs_the_simulated_device_over_loopback_udp() {
     assert!(dev.frames > 270, "{dev:?}");
     assert!(dev.superseded + dev.stale < 15, "{dev:?}");
     assert_eq!(
-        dev.bad_checksum + dev.bad_size + dev.bad_version + dev.bad_kind + dev.foreign,
+        dev.auth_failed
+            + dev.bad_size
+            + dev.bad_version
+            + dev.bad_kind
+            + dev.foreign
+            + dev.replayed
+            + dev.out_of_window,
         0,
         "{dev:?}"
     );
@@ -253,9 +335,24 @@ fn drive_records_a_session_against_device_sim_and_it_ingests() {
     use std::process::{Command as Process, Stdio};
     let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let dir = super::common::tmp();
+    // The key both sides share: made by keygen, private to its owner.
+    let keyfile = dir.path().join("lab.key");
+    let kg = Process::new(env!("CARGO_BIN_EXE_exobench"))
+        .arg("keygen")
+        .arg("--out")
+        .arg(&keyfile)
+        .output()
+        .unwrap();
+    assert!(
+        kg.status.success(),
+        "{}",
+        String::from_utf8_lossy(&kg.stderr)
+    );
     let mut sim = Process::new(env!("CARGO_BIN_EXE_exobench"))
         .current_dir(&root)
         .args(["device-sim", "--listen", "127.0.0.1:0", "--duration", "20"])
+        .arg("--key")
+        .arg(&keyfile)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -273,6 +370,8 @@ fn drive_records_a_session_against_device_sim_and_it_ingests() {
     let out = Process::new(env!("CARGO_BIN_EXE_exobench"))
         .current_dir(&root)
         .args(["drive", "--controller", "fsm", "--duration", "2.5"])
+        .arg("--key")
+        .arg(&keyfile)
         .arg("--device")
         .arg(format!("udp:{addr}"))
         .arg("--record")
@@ -398,7 +497,7 @@ fn lossy_proxy(
             continue;
         }
         let Some(h) = host else { continue };
-        let seq = wire::decode_sensor(b).unwrap().seq;
+        let seq = wire::decode_sensor(&key(), b).unwrap().0.seq;
         let guarded = seq < 20 || (silence.start.saturating_sub(20)..silence.start).contains(&seq);
         let fate = if silence.contains(&seq) {
             Fate::Silenced
@@ -470,7 +569,7 @@ fn lossy_link_session(rate_hz: f64, seconds: f64) {
     let silence_start = (0.4 * ticks as f64) as u64;
     let silence = silence_start..silence_start + (0.4 * rate_hz) as u64;
     let reset_at = silence.end + (0.3 * rate_hz) as u64;
-    let server = DeviceServer::bind(localhost()).unwrap();
+    let server = DeviceServer::bind(localhost(), key()).unwrap();
     let device_addr = server.local_addr();
     let proxy_sock = UdpSocket::bind(localhost()).unwrap();
     let proxy_addr = proxy_sock.local_addr().unwrap();
@@ -492,7 +591,8 @@ fn lossy_link_session(rate_hz: f64, seconds: f64) {
                 1,
             );
             // The device's own watchdog is longer than the silence: it keeps walking.
-            server.run(&mut sim, dt, None, 5.0, &stop_srv)
+            let mut guard = Guard::new(Limits::of(&t));
+            server.run(&mut sim, &mut guard, dt, None, 5.0, &stop_srv)
         });
         let proxy = {
             let silence = silence.clone();
@@ -509,7 +609,7 @@ fn lossy_link_session(rate_hz: f64, seconds: f64) {
             (t.insoles.contact_on_n, t.insoles.contact_off_n),
             None,
         );
-        let dev = UdpDevice::connect(localhost(), proxy_addr).unwrap();
+        let dev = UdpDevice::connect(localhost(), proxy_addr, key()).unwrap();
         let det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
         let mut d = Driver::new(
             dev,
@@ -576,7 +676,13 @@ fn lossy_link_session(rate_hz: f64, seconds: f64) {
             "{what}"
         );
         assert_eq!(
-            link.foreign + link.bad_size + link.bad_version + link.bad_kind + link.bad_checksum,
+            link.foreign
+                + link.bad_size
+                + link.bad_version
+                + link.bad_kind
+                + link.auth_failed
+                + link.replayed
+                + link.out_of_window,
             0,
             "{what}"
         );
@@ -713,10 +819,11 @@ fn an_onboard_device_runs_the_pushed_network_and_refuses_bad_ones() {
     );
 
     // A session over loopback: the host pushes, the device controls.
-    let server = DeviceServer::bind(localhost()).unwrap();
+    let server = DeviceServer::bind(localhost(), key()).unwrap();
     let addr = server.local_addr();
     let stop = AtomicBool::new(false);
     let session = dir.path().join("onboard.mcap");
+    let keyfile = key_file(dir.path());
     let (served, onboard, report) = std::thread::scope(|scope| {
         let srv = scope.spawn(|| {
             let mut sim = SimDevice::new(
@@ -728,7 +835,8 @@ fn an_onboard_device_runs_the_pushed_network_and_refuses_bad_ones() {
                 4,
             );
             let mut own = Onboard::new(blend(), det(), 0.01);
-            let c = server.run_with(&mut sim, 0.01, None, 0.5, &stop, Some(&mut own));
+            let mut guard = Guard::new(Limits::of(&t));
+            let c = server.run_with(&mut sim, &mut guard, 0.01, None, 0.5, &stop, Some(&mut own));
             (c, own)
         });
         let report = drive(
@@ -744,6 +852,7 @@ fn an_onboard_device_runs_the_pushed_network_and_refuses_bad_ones() {
                 foxglove: None,
                 online: false,
                 onboard: true,
+                key: Some(keyfile.clone()),
             },
             &AtomicBool::new(false),
         )

@@ -38,6 +38,7 @@ fn options(source: Source, controller: Option<ControllerKind>, record: &Path) ->
         foxglove: None,
         online: false,
         onboard: false,
+        key: None,
     }
 }
 

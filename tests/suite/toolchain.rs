@@ -114,14 +114,7 @@ fn version_names_the_commit_and_the_compiler() {
 fn resolved_features(edges: &str) -> std::collections::BTreeMap<String, String> {
     let out = std::process::Command::new(env!("CARGO"))
         .args([
-            "tree",
-            "--locked",
-            "-e",
-            edges,
-            "--prefix",
-            "none",
-            "-f",
-            "{p}|{f}",
+            "tree", "--locked", "-e", edges, "--prefix", "none", "-f", "{p}|{f}",
         ])
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
