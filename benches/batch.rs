@@ -75,10 +75,8 @@ fn submissions(root: &Path, dir: &Path, n: usize) {
         std::fs::write(
             sub.join("submission.yaml"),
             format!(
-                "lab: Lab {}\ntestbed: {}\nprotocol: {}\ncontroller: blend\nestimator: fsr\n",
+                "lab: Lab {}\ntestbed: wearable_walker\nprotocol: exosmooth\ncontroller: blend\nestimator: fsr\n",
                 i / 15,
-                root.join("testbeds/wearable_walker.yaml").display(),
-                root.join("protocols/exosmooth.yaml").display()
             ),
         )
         .unwrap();
@@ -124,6 +122,7 @@ fn child(root: &Path, subs: &Path, n: usize, per: usize, workers: usize) {
         out: out.clone(),
         workers,
         shard: None,
+        facility: Default::default(),
     };
     let t0 = Instant::now();
     let s = run_batch(&opts, &defs, &|_, _| {}).unwrap();

@@ -165,6 +165,14 @@ enum Command {
         /// else the built-in copies).
         #[arg(long)]
         definitions: Option<PathBuf>,
+        /// A folder of the facility's protocols, `<id>.yaml`: a submission
+        /// names its protocol by id (searched here, then among the built-in
+        /// ones) or by a file inside its own folder. Repeat for more.
+        #[arg(long)]
+        protocols: Vec<PathBuf>,
+        /// A folder of the facility's testbeds, as for `--protocols`.
+        #[arg(long)]
+        testbeds: Vec<PathBuf>,
     },
     /// Combine the outputs of `batch --shard` runs into what one run writes.
     Merge {
@@ -809,14 +817,20 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             jobs,
             shard,
             definitions,
+            protocols,
+            testbeds,
         } => {
-            use exobench::batch::{run_batch, BatchOptions};
+            use exobench::batch::{run_batch, BatchOptions, Facility};
             let defs = exobench::pi::definition::definitions_from(definitions.as_deref())?;
             let opts = BatchOptions {
                 root,
                 out,
                 workers: jobs.unwrap_or_else(cores),
                 shard,
+                facility: Facility {
+                    protocols,
+                    testbeds,
+                },
             };
             let bar = progress_bar(0, "trials");
             let t0 = std::time::Instant::now();

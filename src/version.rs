@@ -17,3 +17,19 @@ pub const RUSTC: &str = env!("EXOBENCH_RUSTC");
 /// The build in one line, for `--version` and provenance:
 /// `0.1.0 (commit 1a2b…[-dirty], rustc 1.95.0 (…))`.
 pub const BUILD: &str = env!("EXOBENCH_BUILD");
+
+/// What a result computed by this binary depends on: the build line, and
+/// where the sources differed from the commit (or it is unknown) the
+/// SHA-256 of the binary itself, so changed code never reuses old results.
+pub fn build_digest() -> String {
+    static D: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    D.get_or_init(|| {
+        let exe = (DIRTY != "false")
+            .then(|| std::env::current_exe().ok())
+            .flatten()
+            .and_then(|p| crate::digest::sha256_file(&p).ok())
+            .unwrap_or_default();
+        format!("{BUILD} {exe}")
+    })
+    .clone()
+}

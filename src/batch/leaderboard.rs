@@ -22,6 +22,10 @@ use crate::pi::definition::{Definition, Direction};
 /// The condition label of the pooled rows.
 pub const ALL: &str = "all";
 
+/// Between a board's version and the digest of a protocol that is not the
+/// facility's: `exosmooth_1.0+lab-1a2b3c4d`.
+pub const OWN: &str = "+lab-";
+
 /// One submission's place for one value.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Entry {
@@ -79,9 +83,20 @@ impl Accumulator {
                 r.manifest.estimator.clone(),
             ),
         );
+        // A lab's own copy of a protocol (other parameters, same id) is
+        // ranked on a board of its own, named by its digest.
+        let version = if r.official {
+            r.protocol_version.clone()
+        } else {
+            format!(
+                "{}{OWN}{}",
+                r.protocol_version,
+                r.protocol_sha256.get(..8).unwrap_or("")
+            )
+        };
         let proto = self
             .acc
-            .entry((r.protocol_id.clone(), r.protocol_version.clone()))
+            .entry((r.protocol_id.clone(), version))
             .or_default();
         for s in &r.scores {
             let Some(def) = defs.get(&s.pi) else { continue };
@@ -203,8 +218,13 @@ pub fn write(
         let p = dir.join(format!("{stem}.csv"));
         write_atomic(&p, csv.as_bytes())?;
         written.push(p);
+        let own = if version.contains(OWN) {
+            "Scored with a protocol of this id that is not the facility's (its content differs: other PI parameters, say), so ranked here, apart from the facility's board.\n\n"
+        } else {
+            ""
+        };
         let mut md = format!(
-            "# Leaderboard: protocol `{id}` version {version}\n\nAll conditions pooled: each submission's mean over subjects (of each subject's mean over runs) ± sd over subjects, best first. Per condition: `{stem}.csv`.\n\n| PI | value | ranking |\n|---|---|---|\n"
+            "# Leaderboard: protocol `{id}` version {version}\n\n{own}All conditions pooled: each submission's mean over subjects (of each subject's mean over runs) ± sd over subjects, best first. Per condition: `{stem}.csv`.\n\n| PI | value | ranking |\n|---|---|---|\n"
         );
         let mut rows: BTreeMap<(&str, &str, &str), Vec<&Entry>> = BTreeMap::new();
         for e in entries.iter().filter(|e| e.condition == ALL) {

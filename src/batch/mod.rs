@@ -54,10 +54,12 @@ pub const SOME_FAILED: u8 = 3;
 pub struct Manifest {
     /// The submitting lab.
     pub lab: String,
-    /// The device's testbed YAML (its ingest map reads the recordings):
-    /// relative to the submission folder, else to the working folder.
+    /// The device's testbed (its ingest map reads the recordings): an id of
+    /// the facility's testbeds (`wearable_walker`), or a YAML file inside
+    /// the submission folder.
     pub testbed: PathBuf,
-    /// The protocol YAML, found the same way.
+    /// The protocol: an id of the facility's protocols (`exosmooth`), or a
+    /// YAML file inside the submission folder.
     pub protocol: PathBuf,
     /// The controller under test.
     pub controller: String,
@@ -79,6 +81,11 @@ pub struct Resolved {
     pub protocol_file: PathBuf,
     /// The protocol.
     pub protocol: Protocol,
+    /// The SHA-256 of the protocol's text.
+    pub protocol_sha256: String,
+    /// Whether it is one of the facility's protocols, compared by content:
+    /// only those trials are ranked on the facility's boards.
+    pub official: bool,
 }
 
 /// One submission folder.
@@ -129,6 +136,13 @@ pub struct TrialResult {
     pub protocol_id: String,
     /// Protocol version.
     pub protocol_version: String,
+    /// The SHA-256 of the protocol's text.
+    #[serde(default)]
+    pub protocol_sha256: String,
+    /// Scored with one of the facility's protocols (else ranked on a board
+    /// of its own).
+    #[serde(default)]
+    pub official: bool,
     /// The runs scored (a recording may split at gaps).
     pub runs: Vec<String>,
     /// Every number.
@@ -202,6 +216,8 @@ pub struct BatchOptions {
     pub workers: usize,
     /// Only this shard's trials, and no finishing (see [`merge`]).
     pub shard: Option<Shard>,
+    /// The facility's protocols and testbeds, by id.
+    pub facility: Facility,
 }
 
 /// What a batch did.
@@ -221,26 +237,112 @@ pub struct BatchSummary {
     pub written: Vec<PathBuf>,
 }
 
-fn resolve(dir: &Path, manifest: &Path, field: &str, p: &Path) -> Result<PathBuf> {
-    let here = dir.join(p);
-    if here.is_file() {
-        return Ok(here);
-    }
-    if p.is_file() {
-        return Ok(p.to_path_buf());
-    }
-    Err(Error::in_field(
-        manifest,
-        field,
-        format!(
-            "`{}` not found (looked in {} and in the working folder)",
-            p.display(),
-            dir.display()
-        ),
-    ))
+/// Where a submission's protocol and testbed may come from besides its own
+/// folder: the facility's folders of protocols and testbeds (each file
+/// named by its id, `<id>.yaml`), then the built-in defaults.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Facility {
+    /// Folders of protocols, in the order they are searched.
+    pub protocols: Vec<PathBuf>,
+    /// Folders of testbeds.
+    pub testbeds: Vec<PathBuf>,
 }
 
-fn load_manifest(dir: &Path) -> Result<Resolved> {
+impl Facility {
+    /// The SHA-256 of every protocol of the facility's (its folders' and
+    /// the built-in ones).
+    pub fn protocol_digests(&self) -> Result<std::collections::BTreeSet<String>> {
+        let mut out: std::collections::BTreeSet<String> =
+            crate::defaults::builtin_folder("protocols")
+                .map(|(_, text)| sha256(text.as_bytes()))
+                .collect();
+        for d in &self.protocols {
+            for e in std::fs::read_dir(d).map_err(|e| Error::io(d, e))? {
+                let p = e.map_err(|e| Error::io(d, e))?.path();
+                if p.extension().is_some_and(|x| x == "yaml") {
+                    out.insert(sha256_file(&p)?);
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// A manifest's `testbed:` or `protocol:`: an id of the facility's (a
+/// file `<id>.yaml` in one of `folders`, then the built-in
+/// `<builtin>/<id>.yaml`), or a relative path inside the submission folder
+/// `dir` (no `..`, not absolute, no link out of it). Nothing else is read:
+/// no file of the working folder, none outside the root.
+fn resolve(
+    dir: &Path,
+    manifest: &Path,
+    field: &str,
+    value: &Path,
+    folders: &[PathBuf],
+    builtin: &str,
+) -> Result<PathBuf> {
+    let text = value.to_string_lossy();
+    let is_id = crate::names::grammar::word(&text).is_ok()
+        && !text.ends_with(".yaml")
+        && !text.ends_with(".yml");
+    if is_id {
+        for f in folders {
+            let p = f.join(format!("{text}.yaml"));
+            if p.is_file() {
+                return Ok(p);
+            }
+        }
+        let name = format!("{builtin}/{text}.yaml");
+        if crate::defaults::builtin(&name).is_some() {
+            return Ok(PathBuf::from(format!("{}{name}", crate::defaults::BUILTIN)));
+        }
+        return Err(Error::in_field(
+            manifest,
+            field,
+            format!("`{text}`: no {builtin} of that id at this facility"),
+        ));
+    }
+    let inside = !value.as_os_str().is_empty()
+        && value
+            .components()
+            .all(|c| matches!(c, std::path::Component::Normal(_)));
+    if !inside {
+        return Err(Error::in_field(
+            manifest,
+            field,
+            format!(
+                "`{text}`: give a file inside the submission folder (a relative path, no `..`) \
+                 or an id of the facility's {builtin}"
+            ),
+        ));
+    }
+    let p = dir.join(value);
+    // A link may not lead out of the submission folder.
+    let (real, base) = match (p.canonicalize(), dir.canonicalize()) {
+        (Ok(r), Ok(b)) => (r, b),
+        _ => {
+            return Err(Error::in_field(
+                manifest,
+                field,
+                format!("`{text}` not found in the submission folder"),
+            ))
+        }
+    };
+    if !real.starts_with(&base) || !real.is_file() {
+        return Err(Error::in_field(
+            manifest,
+            field,
+            format!("`{text}` is not a file of the submission folder"),
+        ));
+    }
+    Ok(p)
+}
+
+fn load_manifest(
+    dir: &Path,
+    facility: &Facility,
+    official: &std::collections::BTreeSet<String>,
+) -> Result<Resolved> {
     let path = dir.join(MANIFEST);
     let manifest: Manifest = read_typed(&path)?;
     for (field, v) in [
@@ -255,20 +357,39 @@ fn load_manifest(dir: &Path) -> Result<Resolved> {
         crate::format::escape::one_line(v, 200).map_err(|m| Error::in_field(&path, field, m))?;
     }
 
-    let testbed = resolve(dir, &path, "testbed", &manifest.testbed)?;
-    let protocol_file = resolve(dir, &path, "protocol", &manifest.protocol)?;
+    let testbed = resolve(
+        dir,
+        &path,
+        "testbed",
+        &manifest.testbed,
+        &facility.testbeds,
+        "testbeds",
+    )?;
+    let protocol_file = resolve(
+        dir,
+        &path,
+        "protocol",
+        &manifest.protocol,
+        &facility.protocols,
+        "protocols",
+    )?;
     let protocol = Protocol::load(&protocol_file)?;
+    let protocol_sha256 = sha256_config(&protocol_file)?;
     Ok(Resolved {
         manifest,
         testbed,
         protocol_file,
         protocol,
+        official: official.contains(&protocol_sha256),
+        protocol_sha256,
     })
 }
 
 /// Every submission below `root` (any folder with a `submission.yaml`), in
-/// path order.
-pub fn discover(root: &Path) -> Result<Vec<Submission>> {
+/// path order. Links are not followed (so discovery stays below the root
+/// and ends); a submission whose folder names break the name grammar is
+/// listed with that as its failure.
+pub fn discover(root: &Path, facility: &Facility) -> Result<Vec<Submission>> {
     fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
         if dir.join(MANIFEST).is_file() {
             out.push(dir.to_path_buf());
@@ -276,8 +397,9 @@ pub fn discover(root: &Path) -> Result<Vec<Submission>> {
         }
         let mut subs: Vec<PathBuf> = std::fs::read_dir(dir)
             .map_err(|e| Error::io(dir, e))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.is_dir())
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_type().is_ok_and(|t| t.is_dir()))
+            .map(|e| e.path())
             .collect();
         subs.sort();
         for s in subs {
@@ -290,6 +412,7 @@ pub fn discover(root: &Path) -> Result<Vec<Submission>> {
     }
     let mut dirs = Vec::new();
     walk(root, &mut dirs)?;
+    let official = facility.protocol_digests()?;
     Ok(dirs
         .into_iter()
         .map(|dir| {
@@ -300,8 +423,19 @@ pub fn discover(root: &Path) -> Result<Vec<Submission>> {
                 .map(|c| c.as_os_str().to_string_lossy().into_owned())
                 .collect::<Vec<_>>()
                 .join("/");
-            let name = if name.is_empty() { ".".into() } else { name };
-            let resolved = load_manifest(&dir).map_err(|e| e.to_string());
+            let named = name
+                .split('/')
+                .filter(|c| !c.is_empty())
+                .try_for_each(crate::names::grammar::word)
+                .map_err(|m| {
+                    format!(
+                        "{}: the folder's name breaks the name grammar: {m}",
+                        dir.display()
+                    )
+                });
+            let name = if name.is_empty() { "root".into() } else { name };
+            let resolved = named
+                .and_then(|()| load_manifest(&dir, facility, &official).map_err(|e| e.to_string()));
             Submission {
                 name,
                 dir,
@@ -312,19 +446,42 @@ pub fn discover(root: &Path) -> Result<Vec<Submission>> {
 }
 
 /// The trials of submission `index`: its recordings, then its standardized runs.
+/// A folder holding a symbolic link is refused whole: nothing is read
+/// through a link, which could lead anywhere.
 pub fn trials_of(sub: &Submission, index: usize) -> Result<Vec<Trial>> {
     let mut out = Vec::new();
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&sub.dir)
-        .map_err(|e| Error::io(&sub.dir, e))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
-        .collect();
+    let mut files: Vec<PathBuf> = Vec::new();
+    for e in std::fs::read_dir(&sub.dir).map_err(|e| Error::io(&sub.dir, e))? {
+        let e = e.map_err(|e| Error::io(&sub.dir, e))?;
+        let p = e.path();
+        if e.file_type()
+            .map_err(|err| Error::io(&p, err))?
+            .is_symlink()
+        {
+            return Err(Error::in_field(
+                &p,
+                "",
+                "a symbolic link in a submission folder: not read (send the file itself)",
+            ));
+        }
+        if p.extension().is_some_and(|x| x == "mcap") {
+            files.push(p);
+        }
+    }
     files.sort();
     for f in files {
         let name = f
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
+        // The trial's output folder is named after it.
+        crate::names::grammar::word(&name).map_err(|m| {
+            Error::in_field(
+                &f,
+                "",
+                format!("the file name breaks the name grammar: {m}"),
+            )
+        })?;
         out.push(Trial {
             submission: index,
             id: format!("{}/{name}", sub.name),
@@ -368,13 +525,15 @@ fn input_files(trial: &Trial, sub: &Submission) -> Result<Vec<PathBuf>> {
 
 fn trial_key(trial: &Trial, sub: &Submission, r: &Resolved, defs_digest: &str) -> Result<String> {
     let mut h = Digest::new();
-    h.text(crate::version::VERSION).text(&trial.id);
+    // The build, so changed code rescores.
+    h.text(&crate::version::build_digest()).text(&trial.id);
     for f in input_files(trial, sub)? {
         let name = f.file_name().map(|n| n.to_string_lossy().into_owned());
         h.text(&name.unwrap_or_default()).text(&sha256_file(&f)?);
     }
     h.text(&sha256_config(&r.testbed)?)
-        .text(&sha256_config(&r.protocol_file)?)
+        .text(&r.protocol_sha256)
+        .text(if r.official { "official" } else { "own" })
         .text(defs_digest);
     Ok(h.hex())
 }
@@ -447,6 +606,8 @@ fn process(
         manifest: r.manifest.clone(),
         protocol_id: r.protocol.id.clone(),
         protocol_version: r.protocol.version.clone(),
+        protocol_sha256: r.protocol_sha256.clone(),
+        official: r.official,
         runs: runs.iter().map(TrialName::run_prefix).collect(),
         scores,
     };
@@ -462,7 +623,7 @@ pub fn run_batch(
     defs: &BTreeMap<String, Definition>,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<BatchSummary> {
-    let subs = discover(&opts.root)?;
+    let subs = discover(&opts.root, &opts.facility)?;
     let mut summary = BatchSummary {
         submissions: subs.len(),
         ..BatchSummary::default()
@@ -692,6 +853,12 @@ pub fn finish(
     };
     for (_, path) in sorted {
         let r: TrialResult = read_result(path)?;
+        // A result names the folder its table goes to: the name grammar, or
+        // an error (a result.json is a file, and files can be crafted).
+        r.submission
+            .split('/')
+            .try_for_each(crate::names::grammar::word)
+            .map_err(|m| Error::in_field(path, "submission", m))?;
         if table.as_ref().is_none_or(|t| t.0 != r.submission) {
             flush(&mut table)?;
             table = Some((

@@ -50,9 +50,7 @@ fn manifest(dir: &Path, lab: &str, controller: &str, extra: &str) {
         dir,
         "submission.yaml",
         &format!(
-            "lab: {lab}\ntestbed: {}\nprotocol: {}\ncontroller: {controller}\nestimator: fsr\n{extra}",
-            root().join("testbeds/wearable_walker.yaml").display(),
-            root().join("protocols/exosmooth.yaml").display()
+            "lab: {lab}\ntestbed: wearable_walker\nprotocol: exosmooth\ncontroller: {controller}\nestimator: fsr\n{extra}"
         ),
     );
 }
@@ -105,6 +103,7 @@ fn opts(subs: &Path, out: &Path, shard: Option<Shard>) -> BatchOptions {
         out: out.to_path_buf(),
         workers: 2,
         shard,
+        facility: Default::default(),
     }
 }
 
@@ -539,4 +538,185 @@ fn nan_scores_round_trip_and_never_stop_the_batch() {
     assert!(r.scores.iter().any(|s| s.value.is_nan()));
     let again = run_batch(&o, &defs(), &|_, _| {}).unwrap();
     assert_eq!((again.scored, again.reused), (0, 1), "{:?}", again.failures);
+}
+
+/// Hostile submissions: paths out of the submission folder, links, loops,
+/// names that climb, a lab's own protocol, forged table rows and a crafted
+/// result. Each is refused or confined, one lab never spoils another's
+/// results, and every file written lies below the output folder.
+#[test]
+fn hostile_submissions_are_refused_or_confined() {
+    let dir = tmp();
+    let subs = dir.path().join("subs");
+    // A good lab, with a controller name that holds a separator.
+    let good = subs.join("lab_good/blend");
+    session(&good, 1, "08", ControllerKind::Blend);
+    manifest(&good, "Lab G", "blend;v2", "");
+    // Paths out of the folder, absolute and climbing.
+    let abs = subs.join("lab_abs/x");
+    session(&abs, 1, "08", ControllerKind::Blend);
+    write(
+        &abs,
+        "submission.yaml",
+        &format!(
+            "lab: A\ntestbed: {}\nprotocol: exosmooth\ncontroller: blend\nestimator: fsr\n",
+            root().join("testbeds/wearable_walker.yaml").display()
+        ),
+    );
+    let up = subs.join("lab_up/x");
+    session(&up, 1, "08", ControllerKind::Blend);
+    write(
+        &up,
+        "submission.yaml",
+        "lab: U\ntestbed: wearable_walker\nprotocol: ../../../../etc/passwd\ncontroller: blend\nestimator: fsr\n",
+    );
+    // A forged row through a text field.
+    let forged = subs.join("lab_forged/x");
+    session(&forged, 1, "08", ControllerKind::Blend);
+    manifest(&forged, "F", "\"fsm\\nforged_pi;;;all;1;labZ\"", "");
+    // A link to a file outside the root, and link loops.
+    let linked = subs.join("lab_link/x");
+    session(&linked, 1, "08", ControllerKind::Blend);
+    manifest(&linked, "L", "blend", "");
+    let private = dir.path().join("private.mcap");
+    std::fs::copy(
+        linked.join("subject_01_cond_08_run_01_session.mcap"),
+        &private,
+    )
+    .unwrap();
+    #[cfg(unix)]
+    {
+        std::os::unix::fs::symlink(&private, linked.join("stolen.mcap")).unwrap();
+        std::os::unix::fs::symlink(".", subs.join("a")).unwrap();
+        std::os::unix::fs::symlink("..", subs.join("b")).unwrap();
+    }
+    // Two labs whose trial files are only dots.
+    for lab in ["lab_dots1/x", "lab_dots2/x"] {
+        let d = subs.join(lab);
+        let p = session(&d, 1, "08", ControllerKind::Blend);
+        std::fs::rename(&p, d.join("...mcap")).unwrap();
+        manifest(&d, "D", "blend", "");
+    }
+    // A lab's own copy of the protocol, with another window.
+    let own = subs.join("lab_own/x");
+    session(&own, 1, "08", ControllerKind::Blend);
+    let proto = std::fs::read_to_string(root().join("protocols/exosmooth.yaml")).unwrap();
+    write(&own, "mine.yaml", &format!("{proto}\n# the lab's copy\n"));
+    write(
+        &own,
+        "submission.yaml",
+        "lab: O\ntestbed: wearable_walker\nprotocol: mine.yaml\ncontroller: blend\nestimator: fsr\n",
+    );
+
+    let out = dir.path().join("out");
+    let s = run_batch(&opts(&subs, &out, None), &defs(), &|_, _| {}).unwrap();
+    let why = |id: &str| -> String {
+        s.failures
+            .iter()
+            .filter(|f| f.id.starts_with(id))
+            .map(|f| f.reason.clone())
+            .collect::<Vec<_>>()
+            .join(" | ")
+    };
+    assert!(
+        why("lab_abs").contains("inside the submission folder"),
+        "{:?}",
+        s.failures
+    );
+    assert!(
+        why("lab_up").contains("inside the submission folder"),
+        "{:?}",
+        s.failures
+    );
+    assert!(
+        !why("lab_up").contains("passwd:1"),
+        "nothing outside the root was read"
+    );
+    assert!(why("lab_forged").contains("controller"), "{:?}", s.failures);
+    #[cfg(unix)]
+    assert!(
+        why("lab_link").contains("symbolic link"),
+        "{:?}",
+        s.failures
+    );
+    for lab in ["lab_dots1", "lab_dots2"] {
+        assert!(why(lab).contains("name grammar"), "{lab}: {:?}", s.failures);
+    }
+    assert!(
+        why("lab_good").is_empty() && why("lab_own").is_empty(),
+        "{:?}",
+        s.failures
+    );
+    // Every failure is in failures.csv, one row each, and its columns hold.
+    let f = std::fs::read_to_string(out.join("failures.csv")).unwrap();
+    let rows: Vec<csv::StringRecord> = csv::ReaderBuilder::new()
+        .delimiter(b';')
+        .from_reader(f.as_bytes())
+        .records()
+        .map(|r| r.unwrap())
+        .collect();
+    assert_eq!(rows.len(), s.failures.len());
+    assert!(rows.iter().all(|r| r.len() == 2));
+    // The facility's board has the good lab, its controller quoted, not split;
+    // the lab's own protocol has a board of its own.
+    let boards: Vec<String> = std::fs::read_dir(out.join("leaderboard"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    let own_board = boards
+        .iter()
+        .find(|b| b.contains("+lab-") && b.ends_with(".csv"))
+        .unwrap_or_else(|| panic!("{boards:?}"));
+    let official = boards
+        .iter()
+        .find(|b| !b.contains("+lab-") && b.ends_with(".csv"))
+        .unwrap();
+    let text = std::fs::read_to_string(out.join("leaderboard").join(official)).unwrap();
+    let rows: Vec<csv::StringRecord> = csv::ReaderBuilder::new()
+        .delimiter(b';')
+        .from_reader(text.as_bytes())
+        .records()
+        .map(|r| r.unwrap())
+        .collect();
+    assert!(rows.iter().all(|r| r.len() == 12));
+    assert!(
+        rows.iter().all(|r| &r[5] == "lab_good/blend"),
+        "only the facility's protocol"
+    );
+    assert!(rows.iter().any(|r| &r[7] == "blend;v2"));
+    let own_text = std::fs::read_to_string(out.join("leaderboard").join(own_board)).unwrap();
+    assert!(own_text.contains("lab_own/x"));
+    let md = std::fs::read_to_string(
+        out.join("leaderboard")
+            .join(own_board.replace(".csv", ".md")),
+    )
+    .unwrap();
+    assert!(md.contains("not the facility's"), "{md}");
+    // Nothing written outside out/ (the inputs aside), nothing inside the
+    // submissions changed.
+    for f in super::confinement::files_below(dir.path()) {
+        assert!(
+            f.starts_with("out")
+                || f.starts_with("subs")
+                || f.as_path() == Path::new("private.mcap"),
+            "{}",
+            f.display()
+        );
+    }
+    // A crafted result.json cannot place its table outside out/ on merge.
+    let results_found: Vec<PathBuf> = super::confinement::files_below(&out)
+        .into_iter()
+        .filter(|f| f.ends_with(RESULT))
+        .collect();
+    let victim = out.join(&results_found[0]);
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&victim).unwrap()).unwrap();
+    v["submission"] = serde_json::Value::String("../../escaped".into());
+    std::fs::write(&victim, serde_json::to_vec(&v).unwrap()).unwrap();
+    let merged = dir.path().join("merged");
+    let e = merge(std::slice::from_ref(&out), &defs(), &merged)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("result.json") && e.contains("submission"), "{e}");
+    assert!(!dir.path().join("escaped").exists());
 }

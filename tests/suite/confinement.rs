@@ -34,12 +34,13 @@ fn recording(path: &Path, metadata: &[(&str, &str)]) {
     rec.finish().unwrap();
 }
 
-/// Every file below `root`, relative to it.
+/// Every file below `root`, relative to it (links are listed, not followed).
 pub fn files_below(root: &Path) -> Vec<PathBuf> {
     fn walk(d: &Path, root: &Path, out: &mut Vec<PathBuf>) {
         for e in std::fs::read_dir(d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
+            let e = e.unwrap();
+            let p = e.path();
+            if e.file_type().unwrap().is_dir() {
                 walk(&p, root, out);
             } else {
                 out.push(p.strip_prefix(root).unwrap().to_path_buf());
