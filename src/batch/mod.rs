@@ -554,6 +554,9 @@ fn process(
 ) -> Result<bool> {
     let r = sub.resolved.as_ref().map_err(|e| Error::Data(e.clone()))?;
     let dir = trial_dir(out, trial, sub);
+    // A run killed outright left its temporary files here; this trial's
+    // folder is this worker's alone.
+    crate::format::atomic::remove_stale_temps(&dir)?;
     let key = trial_key(trial, sub, r, defs_digest)?;
     let result_path = dir.join(RESULT);
     if std::fs::read(&result_path)
@@ -836,6 +839,8 @@ pub fn finish(
     defs: &BTreeMap<String, Definition>,
     out: &Path,
 ) -> Result<Vec<PathBuf>> {
+    // Every trial is done: what a killed run left anywhere below is stale.
+    crate::format::atomic::remove_stale_temps(out)?;
     let mut written = Vec::new();
     let mut sorted: Vec<&(String, PathBuf)> = results.iter().collect();
     sorted.sort();

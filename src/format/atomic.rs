@@ -16,13 +16,54 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
-        std::fs::rename(&tmp, path)
+        std::fs::rename(&tmp, path)?;
+        sync_dir(path)
     })();
     if let Err(e) = result {
         let _ = std::fs::remove_file(&tmp);
         return Err(Error::io(path, e));
     }
     Ok(())
+}
+
+/// Makes a rename durable: the folder holding `path` is synced (Unix; a
+/// no-op elsewhere), so a crash after it returns keeps the new name.
+fn sync_dir(path: &Path) -> std::io::Result<()> {
+    #[cfg(unix)]
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::File::open(dir)?.sync_all()?;
+    }
+    Ok(())
+}
+
+/// Whether `name` is one of [`write_atomic`]'s temporary names.
+fn is_temp(name: &str) -> bool {
+    name.starts_with('.')
+        && name
+            .rsplit_once(".tmp-")
+            .is_some_and(|(_, pid)| !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()))
+}
+
+/// Removes the temporary files a killed writer left below `dir` (links
+/// are not followed); the files removed. Call it only where no other
+/// writer is at work (a trial's own folder, a batch's finishing).
+pub fn remove_stale_temps(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut removed = Vec::new();
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return Ok(removed);
+    };
+    for e in rd {
+        let e = e.map_err(|e| Error::io(dir, e))?;
+        let p = e.path();
+        let t = e.file_type().map_err(|err| Error::io(&p, err))?;
+        if t.is_dir() {
+            removed.extend(remove_stale_temps(&p)?);
+        } else if t.is_file() && is_temp(&e.file_name().to_string_lossy()) {
+            std::fs::remove_file(&p).map_err(|err| Error::io(&p, err))?;
+            removed.push(p);
+        }
+    }
+    Ok(removed)
 }
 
 fn temp_name(path: &Path) -> PathBuf {

@@ -459,7 +459,32 @@ fn the_slurm_and_kubernetes_manifests_run_the_shards_and_merge() {
             .collect();
         (cmd, job)
     };
+    // Both jobs locked down: submissions read only, a read-only root file
+    // system, no privilege escalation, no capabilities, memory limits, a
+    // deadline.
+    let locked = |file: &str, job: &serde_json::Value| {
+        let spec = &job["spec"]["template"]["spec"];
+        let c = &spec["containers"][0];
+        let sc = &c["securityContext"];
+        assert_eq!(sc["readOnlyRootFilesystem"], true, "{file}");
+        assert_eq!(sc["allowPrivilegeEscalation"], false, "{file}");
+        assert_eq!(sc["capabilities"]["drop"][0], "ALL", "{file}");
+        assert_eq!(spec["securityContext"]["runAsNonRoot"], true, "{file}");
+        assert!(c["resources"]["limits"]["memory"].is_string(), "{file}");
+        assert!(
+            job["spec"]["activeDeadlineSeconds"].as_u64().unwrap() > 0,
+            "{file}"
+        );
+        let mounts = c["volumeMounts"].as_array().unwrap();
+        let subs = mounts
+            .iter()
+            .find(|m| m["mountPath"] == "/data/submissions")
+            .unwrap_or_else(|| panic!("{file}: the submissions mounted"));
+        assert_eq!(subs["readOnly"], true, "{file}");
+    };
     let (cmd, job) = command("k8s_batch.yaml");
+    locked("k8s_batch.yaml", &job);
+    locked("k8s_merge.yaml", &command("k8s_merge.yaml").1);
     let n = job["spec"]["completions"].as_u64().unwrap();
     assert_eq!(job["spec"]["completionMode"], "Indexed");
     assert!(
@@ -703,6 +728,22 @@ fn hostile_submissions_are_refused_or_confined() {
             f.display()
         );
     }
+    // A run killed outright (kill -9) leaves temporary files: resuming
+    // removes them, in the trials' folders and in the finishing's.
+    let trial_dir = super::confinement::files_below(&out)
+        .into_iter()
+        .find(|f| f.ends_with(RESULT))
+        .map(|f| out.join(f).parent().unwrap().to_path_buf())
+        .unwrap();
+    std::fs::write(trial_dir.join(".result.json.tmp-4242"), b"half").unwrap();
+    std::fs::write(out.join("leaderboard/.x.csv.tmp-77"), b"half").unwrap();
+    let again = run_batch(&opts(&subs, &out, None), &defs(), &|_, _| {}).unwrap();
+    assert!(again.reused >= 2, "{again:?}");
+    let left: Vec<PathBuf> = super::confinement::files_below(&out)
+        .into_iter()
+        .filter(|f| f.to_string_lossy().contains(".tmp-"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
     // A crafted result.json cannot place its table outside out/ on merge.
     let results_found: Vec<PathBuf> = super::confinement::files_below(&out)
         .into_iter()

@@ -14,12 +14,16 @@ spec:
   completions: 4
   parallelism: 4
   backoffLimit: 2
+  # A batch that runs past this is stopped (a trial that never ends, say).
+  activeDeadlineSeconds: 21600
   template:
     spec:
       restartPolicy: Never
       securityContext:
         runAsNonRoot: true
         runAsUser: 10001
+        seccompProfile:
+          type: RuntimeDefault
       containers:
         - name: shard
           image: exobench:latest
@@ -27,14 +31,30 @@ spec:
             - sh
             - -c
             - exobench batch /data/submissions --out /data/out --shard "$JOB_COMPLETION_INDEX/4" -j 2 || [ $? -eq 3 ]
+          securityContext:
+            readOnlyRootFilesystem: true
+            allowPrivilegeEscalation: false
+            capabilities:
+              drop: ["ALL"]
           resources:
             requests:
               cpu: "2"
               memory: 2Gi
+            limits:
+              cpu: "2"
+              memory: 4Gi
           volumeMounts:
-            - name: data
-              mountPath: /data
+            # The labs' submissions, read only; the outputs apart.
+            - name: submissions
+              mountPath: /data/submissions
+              readOnly: true
+            - name: out
+              mountPath: /data/out
       volumes:
-        - name: data
+        - name: submissions
           persistentVolumeClaim:
-            claimName: exobench-data
+            claimName: exobench-submissions
+            readOnly: true
+        - name: out
+          persistentVolumeClaim:
+            claimName: exobench-out

@@ -5,12 +5,16 @@ metadata:
   name: exobench-merge
 spec:
   backoffLimit: 2
+  # A batch that runs past this is stopped (a trial that never ends, say).
+  activeDeadlineSeconds: 21600
   template:
     spec:
       restartPolicy: Never
       securityContext:
         runAsNonRoot: true
         runAsUser: 10001
+        seccompProfile:
+          type: RuntimeDefault
       containers:
         - name: merge
           image: exobench:latest
@@ -18,10 +22,30 @@ spec:
             - sh
             - -c
             - exobench merge /data/out --out /data/out || [ $? -eq 3 ]
+          securityContext:
+            readOnlyRootFilesystem: true
+            allowPrivilegeEscalation: false
+            capabilities:
+              drop: ["ALL"]
+          resources:
+            requests:
+              cpu: "1"
+              memory: 1Gi
+            limits:
+              cpu: "1"
+              memory: 2Gi
           volumeMounts:
-            - name: data
-              mountPath: /data
+            # The labs' submissions, read only; the outputs apart.
+            - name: submissions
+              mountPath: /data/submissions
+              readOnly: true
+            - name: out
+              mountPath: /data/out
       volumes:
-        - name: data
+        - name: submissions
           persistentVolumeClaim:
-            claimName: exobench-data
+            claimName: exobench-submissions
+            readOnly: true
+        - name: out
+          persistentVolumeClaim:
+            claimName: exobench-out
