@@ -123,6 +123,7 @@ fn child(root: &Path, subs: &Path, n: usize, per: usize, workers: usize) {
         workers,
         shard: None,
         facility: Default::default(),
+        runner: Default::default(),
     };
     let t0 = Instant::now();
     let s = run_batch(&opts, &defs, &|_, _| {}).unwrap();

@@ -173,6 +173,34 @@ enum Command {
         /// A folder of the facility's testbeds, as for `--protocols`.
         #[arg(long)]
         testbeds: Vec<PathBuf>,
+        /// Seconds a trial may take: each runs in a process of its own,
+        /// stopped past this and listed as a failure; the batch goes on.
+        #[arg(long, default_value_t = 900.0)]
+        trial_timeout: f64,
+    },
+    /// One trial of a batch, as `batch` runs it in a process of its own.
+    #[command(hide = true)]
+    BatchTrial {
+        /// The submissions root.
+        root: PathBuf,
+        /// The trial's submission folder.
+        #[arg(long)]
+        submission: PathBuf,
+        /// The trial's name.
+        #[arg(long)]
+        trial: String,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// PI definitions folder (as for `batch`).
+        #[arg(long)]
+        definitions: Option<PathBuf>,
+        /// The facility's protocols (as for `batch`).
+        #[arg(long)]
+        protocols: Vec<PathBuf>,
+        /// The facility's testbeds (as for `batch`).
+        #[arg(long)]
+        testbeds: Vec<PathBuf>,
     },
     /// Combine the outputs of `batch --shard` runs into what one run writes.
     Merge {
@@ -819,9 +847,34 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             definitions,
             protocols,
             testbeds,
+            trial_timeout,
         } => {
-            use exobench::batch::{run_batch, BatchOptions, Facility};
+            use exobench::batch::{run_batch, BatchOptions, Facility, Runner};
             let defs = exobench::pi::definition::definitions_from(definitions.as_deref())?;
+            if !(trial_timeout.is_finite() && trial_timeout > 0.0) {
+                bail!("--trial-timeout {trial_timeout}: a number of seconds above 0");
+            }
+            // Each trial in a child process of this binary, so one that
+            // never ends can be stopped.
+            let mut args: Vec<String> = vec![
+                "batch-trial".into(),
+                root.display().to_string(),
+                "--submission".into(),
+                exobench::batch::SUBMISSION_ARG.into(),
+                "--trial".into(),
+                exobench::batch::TRIAL_ARG.into(),
+                "--out".into(),
+                out.display().to_string(),
+            ];
+            if let Some(d) = &definitions {
+                args.extend(["--definitions".into(), d.display().to_string()]);
+            }
+            for p in &protocols {
+                args.extend(["--protocols".into(), p.display().to_string()]);
+            }
+            for t in &testbeds {
+                args.extend(["--testbeds".into(), t.display().to_string()]);
+            }
             let opts = BatchOptions {
                 root,
                 out,
@@ -830,6 +883,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 facility: Facility {
                     protocols,
                     testbeds,
+                },
+                runner: Runner::Process {
+                    program: std::env::current_exe().context("finding the exobench binary")?,
+                    args,
+                    timeout: std::time::Duration::from_secs_f64(trial_timeout),
                 },
             };
             let bar = progress_bar(0, "trials");
@@ -1180,6 +1238,25 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             } else {
                 ExitCode::from(1)
             })
+        }
+        Command::BatchTrial {
+            root,
+            submission,
+            trial,
+            out,
+            definitions,
+            protocols,
+            testbeds,
+        } => {
+            let defs = exobench::pi::definition::definitions_from(definitions.as_deref())?;
+            let facility = exobench::batch::Facility {
+                protocols,
+                testbeds,
+            };
+            if exobench::batch::score_trial(&root, &submission, &trial, &facility, &defs, &out)? {
+                println!("{}", exobench::batch::REUSED);
+            }
+            Ok(ExitCode::SUCCESS)
         }
         Command::Keygen { out } => {
             exobench::device::wire::Key::create(&out)?;

@@ -218,6 +218,132 @@ pub struct BatchOptions {
     pub shard: Option<Shard>,
     /// The facility's protocols and testbeds, by id.
     pub facility: Facility,
+    /// Where each trial runs.
+    pub runner: Runner,
+}
+
+/// Where a trial runs.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub enum Runner {
+    /// In this process, on a worker thread (no time limit).
+    #[default]
+    InProcess,
+    /// In a child process of `program` with `args`, in which
+    /// [`SUBMISSION_ARG`] and [`TRIAL_ARG`] stand for the trial's submission
+    /// folder and name; the child scores the trial with [`score_trial`]
+    /// and prints [`REUSED`] when its result was still valid. A trial that
+    /// runs past `timeout` is stopped (the child killed) and is a failure;
+    /// the batch goes on.
+    Process {
+        /// The program (the exobench binary).
+        program: PathBuf,
+        /// Its arguments.
+        args: Vec<String>,
+        /// The longest a trial may take.
+        timeout: std::time::Duration,
+    },
+}
+
+/// In [`Runner::Process`]'s arguments: the trial's submission folder.
+pub const SUBMISSION_ARG: &str = "{submission}";
+/// In [`Runner::Process`]'s arguments: the trial's name.
+pub const TRIAL_ARG: &str = "{trial}";
+/// What a child prints when the trial's earlier result still held.
+pub const REUSED: &str = "reused";
+
+/// Runs one trial in a child process (see [`Runner::Process`]): whether its
+/// result was reused.
+fn run_child(
+    program: &Path,
+    args: &[String],
+    timeout: std::time::Duration,
+    trial: &Trial,
+    sub: &Submission,
+) -> Result<bool> {
+    use std::process::{Command, Stdio};
+    let dir = sub.dir.to_string_lossy();
+    let args: Vec<String> = args
+        .iter()
+        .map(|a| {
+            a.replace(SUBMISSION_ARG, &dir)
+                .replace(TRIAL_ARG, &trial.name)
+        })
+        .collect();
+    let mut child = Command::new(program)
+        .args(&args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| Error::io(program, e))?;
+    // The pipes are read on threads, so a chatty child cannot block on them.
+    fn drain<R: std::io::Read + Send + 'static>(p: Option<R>) -> std::thread::JoinHandle<String> {
+        std::thread::spawn(move || {
+            let mut s = String::new();
+            if let Some(mut p) = p {
+                let _ = p.read_to_string(&mut s);
+            }
+            s
+        })
+    }
+    let out_t = drain(child.stdout.take());
+    let err_t = drain(child.stderr.take());
+    let start = std::time::Instant::now();
+    let status = loop {
+        if let Some(st) = child.try_wait().map_err(|e| Error::io(program, e))? {
+            break st;
+        }
+        if start.elapsed() > timeout {
+            let _ = child.kill();
+            let _ = child.wait();
+            let _ = (out_t.join(), err_t.join());
+            return Err(Error::Data(format!(
+                "{}: timed out after {:.1} s: stopped",
+                trial.id,
+                timeout.as_secs_f64()
+            )));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    let stdout = out_t.join().unwrap_or_default();
+    let stderr = err_t.join().unwrap_or_default();
+    if status.success() {
+        Ok(stdout.lines().any(|l| l.trim() == REUSED))
+    } else {
+        let why = stderr.trim();
+        Err(Error::Data(if why.is_empty() {
+            format!("{}: the trial's process ended with {status}", trial.id)
+        } else {
+            why.strip_prefix("error: ").unwrap_or(why).to_owned()
+        }))
+    }
+}
+
+/// Scores one trial, as a child process of [`Runner::Process`] does: the
+/// submission in `dir` (below `root`), its trial named `name`. Whether its
+/// earlier result was reused.
+pub fn score_trial(
+    root: &Path,
+    dir: &Path,
+    name: &str,
+    facility: &Facility,
+    defs: &BTreeMap<String, Definition>,
+    out: &Path,
+) -> Result<bool> {
+    if !dir.starts_with(root) || !dir.join(MANIFEST).is_file() {
+        return Err(Error::in_field(dir, "", "not a submission below the root"));
+    }
+    let sub = submission_at(
+        root,
+        dir.to_path_buf(),
+        facility,
+        &facility.protocol_digests()?,
+    );
+    let trial = trials_of(&sub, 0)?
+        .into_iter()
+        .find(|t| t.name == name)
+        .ok_or_else(|| Error::in_field(&sub.dir, "", format!("no trial `{name}`")))?;
+    process(&trial, &sub, defs, &definitions_digest(defs), out)
 }
 
 /// What a batch did.
@@ -415,34 +541,44 @@ pub fn discover(root: &Path, facility: &Facility) -> Result<Vec<Submission>> {
     let official = facility.protocol_digests()?;
     Ok(dirs
         .into_iter()
-        .map(|dir| {
-            let name = dir
-                .strip_prefix(root)
-                .unwrap_or(&dir)
-                .components()
-                .map(|c| c.as_os_str().to_string_lossy().into_owned())
-                .collect::<Vec<_>>()
-                .join("/");
-            let named = name
-                .split('/')
-                .filter(|c| !c.is_empty())
-                .try_for_each(crate::names::grammar::word)
-                .map_err(|m| {
-                    format!(
-                        "{}: the folder's name breaks the name grammar: {m}",
-                        dir.display()
-                    )
-                });
-            let name = if name.is_empty() { "root".into() } else { name };
-            let resolved = named
-                .and_then(|()| load_manifest(&dir, facility, &official).map_err(|e| e.to_string()));
-            Submission {
-                name,
-                dir,
-                resolved,
-            }
-        })
+        .map(|dir| submission_at(root, dir, facility, &official))
         .collect())
+}
+
+/// The submission in `dir` below `root`: its name (its path below the
+/// root, every folder's name checked against the name grammar) and its
+/// manifest resolved.
+fn submission_at(
+    root: &Path,
+    dir: PathBuf,
+    facility: &Facility,
+    official: &std::collections::BTreeSet<String>,
+) -> Submission {
+    let name = dir
+        .strip_prefix(root)
+        .unwrap_or(&dir)
+        .components()
+        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .collect::<Vec<_>>()
+        .join("/");
+    let named = name
+        .split('/')
+        .filter(|c| !c.is_empty())
+        .try_for_each(crate::names::grammar::word)
+        .map_err(|m| {
+            format!(
+                "{}: the folder's name breaks the name grammar: {m}",
+                dir.display()
+            )
+        });
+    let name = if name.is_empty() { "root".into() } else { name };
+    let resolved =
+        named.and_then(|()| load_manifest(&dir, facility, official).map_err(|e| e.to_string()));
+    Submission {
+        name,
+        dir,
+        resolved,
+    }
 }
 
 /// The trials of submission `index`: its recordings, then its standardized runs.
@@ -677,7 +813,15 @@ pub fn run_batch(
                     loop {
                         let i = next.fetch_add(1, Ordering::Relaxed);
                         let Some(t) = trials.get(i) else { break };
-                        let r = process(t, &subs[t.submission], defs, &digest, &opts.out);
+                        let sub = &subs[t.submission];
+                        let r = match &opts.runner {
+                            Runner::InProcess => process(t, sub, defs, &digest, &opts.out),
+                            Runner::Process {
+                                program,
+                                args,
+                                timeout,
+                            } => run_child(program, args, *timeout, t, sub),
+                        };
                         mine.push((i, r));
                         progress(done.fetch_add(1, Ordering::Relaxed) + 1, trials.len());
                     }

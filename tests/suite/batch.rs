@@ -104,6 +104,7 @@ fn opts(subs: &Path, out: &Path, shard: Option<Shard>) -> BatchOptions {
         workers: 2,
         shard,
         facility: Default::default(),
+        runner: Default::default(),
     }
 }
 
@@ -760,4 +761,54 @@ fn hostile_submissions_are_refused_or_confined() {
         .to_string();
     assert!(e.contains("result.json") && e.contains("submission"), "{e}");
     assert!(!dir.path().join("escaped").exists());
+}
+
+/// Each trial runs in a process of its own: one past `--trial-timeout` is
+/// stopped and listed as a failure, the batch finishes with status 3; with
+/// time enough the same trials score.
+#[test]
+fn a_trial_past_its_time_is_stopped_and_the_batch_finishes() {
+    let dir = tmp();
+    let subs = dir.path().join("subs");
+    let a = subs.join("lab_t/blend");
+    for s in [1, 2] {
+        session(&a, s, "08", ControllerKind::Blend);
+    }
+    manifest(&a, "Lab T", "blend", "");
+    let run = |out: &Path, timeout: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_exobench"))
+            .arg("batch")
+            .arg(&subs)
+            .arg("--out")
+            .arg(out)
+            .args(["-j", "2", "--trial-timeout", timeout])
+            .output()
+            .unwrap()
+    };
+    let out = dir.path().join("out");
+    let o = run(&out, "0.001");
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let failures = std::fs::read_to_string(out.join("failures.csv")).unwrap();
+    assert_eq!(failures.lines().count(), 3, "{failures}");
+    assert!(failures.contains("timed out"), "{failures}");
+    let o = run(&out, "300");
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(results(&out).len(), 2);
+    let failures = std::fs::read_to_string(out.join("failures.csv")).unwrap();
+    assert_eq!(failures.lines().count(), 1, "{failures}");
+    // A third run reuses both results, in their child processes.
+    let o = run(&out, "300");
+    assert!(o.status.success());
+    let said = String::from_utf8_lossy(&o.stderr);
+    assert!(said.contains("0 scored, 2 unchanged"), "{said}");
 }
