@@ -39,6 +39,48 @@ enum UnitArg {
     Rad,
 }
 
+/// What a batch scores with: the PI definitions, and the facility's
+/// protocols and testbeds that submissions name by id.
+#[derive(clap::Args)]
+struct FacilityArgs {
+    /// PI definitions folder (default: pi_definitions/ if present here,
+    /// else the built-in copies).
+    #[arg(long)]
+    definitions: Option<PathBuf>,
+    /// A folder of the facility's protocols, `<id>.yaml`: a submission
+    /// names its protocol by id (searched here, then among the built-in
+    /// ones) or by a file inside its own folder. Repeat for more.
+    #[arg(long)]
+    protocols: Vec<PathBuf>,
+    /// A folder of the facility's testbeds, as for `--protocols`.
+    #[arg(long)]
+    testbeds: Vec<PathBuf>,
+}
+
+impl FacilityArgs {
+    /// The arguments that say the same to a child process.
+    fn to_args(&self) -> Vec<String> {
+        let mut args = Vec::new();
+        if let Some(d) = &self.definitions {
+            args.extend(["--definitions".into(), d.display().to_string()]);
+        }
+        for p in &self.protocols {
+            args.extend(["--protocols".into(), p.display().to_string()]);
+        }
+        for t in &self.testbeds {
+            args.extend(["--testbeds".into(), t.display().to_string()]);
+        }
+        args
+    }
+
+    fn facility(self) -> exobench::batch::Facility {
+        exobench::batch::Facility {
+            protocols: self.protocols,
+            testbeds: self.testbeds,
+        }
+    }
+}
+
 /// Trials for the estimators: pairs of joint angles and gait events.
 #[derive(clap::Args)]
 struct TrialArgs {
@@ -161,18 +203,8 @@ enum Command {
         /// `exobench merge` the shards' outputs.
         #[arg(long)]
         shard: Option<exobench::batch::Shard>,
-        /// PI definitions folder (default: pi_definitions/ if present here,
-        /// else the built-in copies).
-        #[arg(long)]
-        definitions: Option<PathBuf>,
-        /// A folder of the facility's protocols, `<id>.yaml`: a submission
-        /// names its protocol by id (searched here, then among the built-in
-        /// ones) or by a file inside its own folder. Repeat for more.
-        #[arg(long)]
-        protocols: Vec<PathBuf>,
-        /// A folder of the facility's testbeds, as for `--protocols`.
-        #[arg(long)]
-        testbeds: Vec<PathBuf>,
+        #[command(flatten)]
+        facility: FacilityArgs,
         /// Seconds a trial may take: each runs in a process of its own,
         /// stopped past this and listed as a failure; the batch goes on.
         #[arg(long, default_value_t = 900.0)]
@@ -192,15 +224,8 @@ enum Command {
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
-        /// PI definitions folder (as for `batch`).
-        #[arg(long)]
-        definitions: Option<PathBuf>,
-        /// The facility's protocols (as for `batch`).
-        #[arg(long)]
-        protocols: Vec<PathBuf>,
-        /// The facility's testbeds (as for `batch`).
-        #[arg(long)]
-        testbeds: Vec<PathBuf>,
+        #[command(flatten)]
+        facility: FacilityArgs,
     },
     /// Combine the outputs of `batch --shard` runs into what one run writes.
     Merge {
@@ -844,13 +869,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             out,
             jobs,
             shard,
-            definitions,
-            protocols,
-            testbeds,
+            facility,
             trial_timeout,
         } => {
-            use exobench::batch::{run_batch, BatchOptions, Facility, Runner};
-            let defs = exobench::pi::definition::definitions_from(definitions.as_deref())?;
+            use exobench::batch::{run_batch, BatchOptions, Runner};
+            let defs = exobench::pi::definition::definitions_from(facility.definitions.as_deref())?;
             if !(trial_timeout.is_finite() && trial_timeout > 0.0) {
                 bail!("--trial-timeout {trial_timeout}: a number of seconds above 0");
             }
@@ -866,24 +889,13 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 "--out".into(),
                 out.display().to_string(),
             ];
-            if let Some(d) = &definitions {
-                args.extend(["--definitions".into(), d.display().to_string()]);
-            }
-            for p in &protocols {
-                args.extend(["--protocols".into(), p.display().to_string()]);
-            }
-            for t in &testbeds {
-                args.extend(["--testbeds".into(), t.display().to_string()]);
-            }
+            args.extend(facility.to_args());
             let opts = BatchOptions {
                 root,
                 out,
                 workers: jobs.unwrap_or_else(cores),
                 shard,
-                facility: Facility {
-                    protocols,
-                    testbeds,
-                },
+                facility: facility.facility(),
                 runner: Runner::Process {
                     program: std::env::current_exe().context("finding the exobench binary")?,
                     args,
@@ -1244,15 +1256,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             submission,
             trial,
             out,
-            definitions,
-            protocols,
-            testbeds,
+            facility,
         } => {
-            let defs = exobench::pi::definition::definitions_from(definitions.as_deref())?;
-            let facility = exobench::batch::Facility {
-                protocols,
-                testbeds,
-            };
+            let defs = exobench::pi::definition::definitions_from(facility.definitions.as_deref())?;
+            let facility = facility.facility();
             if exobench::batch::score_trial(&root, &submission, &trial, &facility, &defs, &out)? {
                 println!("{}", exobench::batch::REUSED);
             }

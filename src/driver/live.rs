@@ -223,6 +223,15 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         Some(a) => {
             let s = FoxgloveStream::start(a, 1.0 / period, Some(scorer.view_handle()))?;
             eprintln!("foxglove: ws://{}", s.addr());
+            if !a.ip().is_loopback() {
+                // The live view has no access control yet: anyone who
+                // reaches the port reads the whole session.
+                eprintln!(
+                    "warning: the live view listens on {a}, beyond this machine, with no \
+                     access control: anyone who reaches it sees the session (bind it to \
+                     127.0.0.1 unless the network is isolated)"
+                );
+            }
             Some(s)
         }
         None => None,
