@@ -115,8 +115,16 @@ pub fn beside(origin: &Path, rel: &Path) -> PathBuf {
 }
 
 /// Writes every built-in file below `dir` (`dir/testbeds/…`), each under a
-/// temporary name and renamed; the files written.
+/// temporary name and renamed; the files written. A file already there is
+/// an error, before anything is written: edits are never overwritten.
 pub fn write_all(dir: &Path) -> Result<Vec<PathBuf>> {
+    if let Some(p) = FILES.iter().map(|(n, _)| dir.join(n)).find(|p| p.exists()) {
+        return Err(Error::in_field(
+            &p,
+            "",
+            "already there: not overwritten (write the defaults to an empty folder)",
+        ));
+    }
     FILES
         .iter()
         .map(|(name, text)| {

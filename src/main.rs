@@ -598,8 +598,10 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(code) => code,
         Err(e) => {
+            // 1: an error; 2 is clap's, for a usage error; 3 a batch that
+            // partly failed.
             eprintln!("error: {}", report(&e));
-            ExitCode::from(2)
+            ExitCode::from(1)
         }
     }
 }

@@ -294,6 +294,11 @@ impl Controller {
         }
         for (k, &j) in ACTUATED_JOINTS.iter().enumerate() {
             let mut t = wanted[k];
+            // NaN fails every comparison below and would pass: refused.
+            if !t.is_finite() {
+                t = 0.0;
+                out.refused |= 1 << k;
+            }
             if t.abs() > self.torque_limit {
                 t = t.signum() * self.torque_limit;
                 out.saturated |= 1 << k;

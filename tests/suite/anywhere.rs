@@ -139,8 +139,16 @@ fn every_command_runs_from_an_empty_folder_with_the_checkout_s_ids() {
     let report = std::fs::read_to_string(here.join("rep/report.md")).unwrap();
     assert!(report.contains("builtin:testbeds/wearable_walker_sim.yaml"));
 
-    // The built-in files written out are the checkout's, byte for byte.
+    // The built-in files written out are the checkout's, byte for byte;
+    // a second time they are not overwritten.
     let o = run_in(here, &["defaults", "--out", "d"]);
+    let again = Command::new(env!("CARGO_BIN_EXE_exobench"))
+        .args(["defaults", "--out", "d"])
+        .current_dir(here)
+        .output()
+        .unwrap();
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("not overwritten"));
     let written: Vec<&str> = std::str::from_utf8(&o.stdout).unwrap().lines().collect();
     assert!(written.len() >= 17, "{written:?}");
     for sub in ["protocols", "testbeds", "pi_definitions"] {

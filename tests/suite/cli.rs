@@ -63,7 +63,8 @@ fn pi_command_errors_are_clear() {
         .arg(dir.path().join("out"))
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(2));
+    // 1: an error (2 is for usage errors).
+    assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
         err.contains("subject_01_gaitEvents.yaml")
@@ -87,7 +88,7 @@ fn pi_command_errors_are_clear() {
         .arg(dir.path().join("out"))
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
     let os = err.split(": ").filter(|p| p.contains("os error")).count();
     assert!(
@@ -240,4 +241,30 @@ fn cv_prints_json_and_train_writes_a_model_file() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("cut.json") && e.contains("model.net.w"), "{e}");
+}
+
+#[test]
+fn exit_statuses_say_ok_error_usage() {
+    let ok = exobench().arg("--version").output().unwrap();
+    assert_eq!(ok.status.code(), Some(0));
+    // A usage error is clap's: 2.
+    let usage = exobench().args(["batch"]).output().unwrap();
+    assert_eq!(usage.status.code(), Some(2));
+    let usage = exobench().args(["no-such-command"]).output().unwrap();
+    assert_eq!(usage.status.code(), Some(2));
+    // An error: 1 (a batch whose root is not there could not run at all).
+    let dir = tmp();
+    let err = exobench()
+        .arg("batch")
+        .arg(dir.path().join("absent"))
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
+    assert_eq!(
+        err.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&err.stderr)
+    );
 }
