@@ -14,7 +14,7 @@
 //!
 //! | stage | read first | status |
 //! |---|---|---|
-//! | device | [`device`] (`src/device/mod.rs`): the [`device::Device`] trait and clocks; then [`device::udp`] and [`device::wire`] (the real device), [`device::replay`] (a recording); the simulated device is [`sim::device`], its subject [`sim::walker`] | built; device-side estimator for pushed weights: issue 7 |
+//! | device | [`device`] (`src/device/mod.rs`): the [`device::Device`] trait and clocks; then [`device::udp`] and [`device::wire`] (the real device, an authenticated link), [`device::guard`] (what the device enforces whatever it receives), [`device::replay`] (a recording); the simulated device is [`sim::device`], its subject [`sim::walker`] | built; device-side estimator for pushed weights: issue 7 |
 //! | driver | [`driver`] (`src/driver/mod.rs`), with [`control`] (FSM, sFSM, Blend) and [`model::exo`] (LGF/RGF compensation); a whole live session (`exobench drive`) is [`driver::live`] | built |
 //! | raw log | [`record`] (`src/record/mod.rs`): MCAP with ROS 2 messages; the same topics live to Foxglove in [`record::foxglove`] | built |
 //! | ingest | [`ingest`] (`src/ingest/mod.rs`): MCAP recordings (then [`ingest::mcap_source`], [`ingest::stream`]) and tables (CSV exports, OpenSim, C3D, other labs' EUROBENCH files) to standardized trials | built |

@@ -248,6 +248,8 @@ pub struct OnlineEstimator {
     /// A training request whose message found the channel full: the trainer
     /// takes it from here after its next sample, so no cycle is lost.
     requested: Arc<AtomicBool>,
+    /// Samples sent and not yet taken by the trainer.
+    pending: Arc<AtomicU64>,
     stats: Arc<OnlineStats>,
     tx: Option<SyncSender<Msg>>,
     thread: Option<JoinHandle<()>>,
@@ -277,6 +279,7 @@ impl OnlineEstimator {
         let slot: Arc<Slot> = Arc::new(Mutex::new((None, false)));
         let busy = Arc::new(AtomicBool::new(false));
         let requested = Arc::new(AtomicBool::new(false));
+        let pending = Arc::new(AtomicU64::new(0));
         let stats = Arc::new(OnlineStats::default());
         let trainer = Trainer {
             p: p.clone(),
@@ -289,6 +292,7 @@ impl OnlineEstimator {
             slot: slot.clone(),
             busy: busy.clone(),
             requested: requested.clone(),
+            pending: pending.clone(),
             stats: stats.clone(),
         };
         // Synchronous: trained in the tick, no thread and no channel.
@@ -307,6 +311,7 @@ impl OnlineEstimator {
             slot,
             busy,
             requested,
+            pending,
             stats,
             tx,
             thread,
@@ -340,9 +345,11 @@ impl OnlineEstimator {
         self.current.is_some()
     }
 
-    /// Whether a training cycle is running (for pacing a virtual session).
+    /// Whether a training cycle is running, or samples wait for the trainer
+    /// (for pacing a virtual session: it then trains on every sample, as
+    /// real time would, however busy the machine is).
     pub fn is_training(&self) -> bool {
-        self.busy.load(Ordering::Acquire)
+        self.busy.load(Ordering::Acquire) || self.pending.load(Ordering::Acquire) > 0
     }
 
     /// Stops the trainer and waits for it.
@@ -396,8 +403,13 @@ impl PhaseSource for OnlineEstimator {
                 t.train();
             }
         } else if let Some(tx) = &self.tx {
-            if let Err(TrySendError::Full(_)) = tx.try_send(Msg::Sample(x, truth)) {
-                self.stats.dropped.fetch_add(1, Ordering::Relaxed);
+            // Counted before the send, so the trainer never takes one first.
+            self.pending.fetch_add(1, Ordering::AcqRel);
+            if let Err(e) = tx.try_send(Msg::Sample(x, truth)) {
+                self.pending.fetch_sub(1, Ordering::AcqRel);
+                if matches!(e, TrySendError::Full(_)) {
+                    self.stats.dropped.fetch_add(1, Ordering::Relaxed);
+                }
             }
             self.seen += 1;
             let t0 = *self.t_first.get_or_insert(frame.time);
@@ -433,6 +445,7 @@ struct Trainer {
     slot: Arc<Slot>,
     busy: Arc<AtomicBool>,
     requested: Arc<AtomicBool>,
+    pending: Arc<AtomicU64>,
     stats: Arc<OnlineStats>,
 }
 
@@ -442,6 +455,7 @@ impl Trainer {
             match m {
                 Msg::Sample(x, y) => {
                     self.keep(x, y);
+                    self.pending.fetch_sub(1, Ordering::AcqRel);
                     if self.requested.swap(false, Ordering::AcqRel) {
                         self.train();
                     }
