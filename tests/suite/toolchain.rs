@@ -154,3 +154,28 @@ fn dev_dependencies_change_no_feature_of_the_binary_s_packages() {
         .collect();
     assert!(changed.is_empty(), "{}", changed.join("; "));
 }
+
+/// polars without its lazy and streaming engines: none of the HTTP and
+/// cloud-storage stack they brought is in the build.
+#[test]
+fn no_cloud_or_http_stack_is_built() {
+    let normal = resolved_features("normal,build,dev");
+    let names: Vec<&str> = normal
+        .keys()
+        .filter_map(|id| id.split_whitespace().next())
+        .collect();
+    assert!(names.contains(&"polars-core"), "{names:?}");
+    for absent in [
+        "object_store",
+        "reqwest",
+        "hyper",
+        "hyper-rustls",
+        "rustls",
+        "ring",
+        "h2",
+        "polars-lazy",
+        "polars-stream",
+    ] {
+        assert!(!names.contains(&absent), "{absent} is built");
+    }
+}
