@@ -277,7 +277,12 @@ impl Device for UdpDevice {
             }
         }
         if let Some((f, gap)) = newest {
-            self.counters.gaps += gap;
+            // Gaps are between frames taken: what came before the first
+            // one (numbers the device used before, frames it superseded)
+            // is none.
+            if self.counters.frames > 0 {
+                self.counters.gaps += gap;
+            }
             self.counters.frames += 1;
             return Ok(Some(f));
         }
