@@ -426,6 +426,17 @@ enum Command {
         /// Stream the session to Foxglove (WebSocket) at HOST:PORT, e.g. 127.0.0.1:8765.
         #[arg(long)]
         foxglove: Option<std::net::SocketAddr>,
+        /// A token every live viewer must give (`ws://HOST:PORT/?token=…`):
+        /// 16 to 256 of letters, digits and -._~. Read from the environment
+        /// variable EXOBENCH_FOXGLOVE_TOKEN when not given here, which keeps
+        /// it out of the process list.
+        #[arg(long, requires = "foxglove")]
+        foxglove_token: Option<String>,
+        /// A browser origin the live view admits besides this machine's
+        /// pages, file:// and https://app.foxglove.dev (repeatable), e.g.
+        /// https://lichtblick.example.org.
+        #[arg(long, requires = "foxglove")]
+        foxglove_origin: Vec<String>,
         /// φ̂ from the online trainer, retrained every 20 s beside the tick
         /// (starting from --model when it is an MLP).
         #[arg(long)]
@@ -1167,6 +1178,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             scores,
             no_panel,
             foxglove,
+            foxglove_token,
+            foxglove_origin,
             online,
             onboard,
             key,
@@ -1209,6 +1222,13 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 scores,
                 panel: !no_panel && std::io::stderr().is_terminal(),
                 foxglove,
+                foxglove_access: exobench::record::foxglove::Access {
+                    token: foxglove_token
+                        .or_else(|| std::env::var("EXOBENCH_FOXGLOVE_TOKEN").ok())
+                        .map(|t| exobench::record::foxglove::Token::new(&t))
+                        .transpose()?,
+                    origins: foxglove_origin,
+                },
                 online,
                 onboard,
                 key,

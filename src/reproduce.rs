@@ -95,8 +95,10 @@ pub const PUBLISHED_MONOTONICITY: [(&str, f64); 2] = [("linear", 0.0491), ("mlp"
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct MeanSd {
     /// Mean.
+    #[serde(with = "crate::format::number::json_f64")]
     pub mean: f64,
     /// Standard deviation (n − 1; 0 for one value).
+    #[serde(with = "crate::format::number::json_f64")]
     pub sd: f64,
     /// Values.
     pub n: usize,
@@ -136,6 +138,7 @@ pub struct EstimatorRow {
     /// Monotonicity of the out-of-fold estimate over subjects.
     pub monotonicity: MeanSd,
     /// Mean training time per fold, s.
+    #[serde(with = "crate::format::number::json_f64")]
     pub train_seconds: f64,
 }
 
@@ -180,10 +183,13 @@ pub struct Check {
 #[derive(Debug, Clone, Serialize)]
 pub struct OnlineRow {
     /// The session's settings.
+    #[serde(with = "crate::format::number::json_f64")]
     pub speed_kmh: f64,
     /// Unassisted part, s.
+    #[serde(with = "crate::format::number::json_f64")]
     pub unassisted_s: f64,
     /// Assisted part, s.
+    #[serde(with = "crate::format::number::json_f64")]
     pub assisted_s: f64,
     /// Controller of the assisted part.
     pub controller: String,
@@ -200,6 +206,7 @@ pub struct OnlineRow {
     /// Cumulative RMSE at the end of the session.
     pub cumulative_rmse: MeanSd,
     /// Training cycles per subject (mean).
+    #[serde(with = "crate::format::number::json_f64")]
     pub cycles: f64,
 }
 

@@ -74,7 +74,7 @@ impl Guard {
                 self.armed = true;
                 self.tripped = false;
             }
-            Control::Arm => self.report.refused += 1,
+            Control::Arm => self.report.refused = self.report.refused.saturating_add(1),
             Control::Disarm => self.disarm(),
             Control::EmergencyStop => {
                 self.estop = true;
@@ -90,7 +90,7 @@ impl Guard {
 
     /// The watchdog tripped: disarmed, counted.
     pub fn watchdog_trip(&mut self) {
-        self.report.watchdog += 1;
+        self.report.watchdog = self.report.watchdog.saturating_add(1);
         self.tripped = true;
         self.disarm();
     }
@@ -114,7 +114,7 @@ impl Guard {
             return off;
         }
         if !self.armed || cmd.torque.iter().any(|t| !t.is_finite()) {
-            self.report.refused += 1;
+            self.report.refused = self.report.refused.saturating_add(1);
             self.applied = [0.0; ACTUATED];
             return off;
         }
@@ -131,7 +131,7 @@ impl Guard {
             *t = v;
         }
         if clamped {
-            self.report.clamped += 1;
+            self.report.clamped = self.report.clamped.saturating_add(1);
         }
         self.applied = out.torque;
         out

@@ -103,7 +103,8 @@ pub struct SafetyCounters {
     /// Authentic datagrams the host refused: another session, a number
     /// not above the last, or out of the window.
     pub host_replayed: u64,
-    /// Datagrams the device refused as unauthentic or malformed.
+    /// Datagrams the device refused as unauthentic, malformed or from an
+    /// address other than its host's.
     pub device_auth_failed: u64,
     /// Authentic datagrams the device refused as replays.
     pub device_replayed: u64,

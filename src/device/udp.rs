@@ -547,18 +547,21 @@ impl DeviceServer {
                     })
                 }
             };
-            // Cheap first: a bound device takes nothing from elsewhere.
+            let report = guard.report_mut();
+            // Cheap first: a bound device takes nothing from elsewhere, and
+            // reports it as refused (a stranger talking to the device is
+            // an event for the audit).
             if st.host.is_some_and(|h| h != from) {
                 counters.foreign += 1;
                 counters.dropped += 1;
+                report.auth_failed = report.auth_failed.saturating_add(1);
                 continue;
             }
             let d = &buf[..n];
-            let report = guard.report_mut();
             let kind = match wire::open(&self.key, d) {
                 Ok((k, s, _)) => (k, s),
                 Err(_) => {
-                    report.auth_failed += 1;
+                    report.auth_failed = report.auth_failed.saturating_add(1);
                     counters.dropped += 1;
                     continue;
                 }
@@ -575,7 +578,7 @@ impl DeviceServer {
             match st.link.check(&kind.1) {
                 Verdict::Take { .. } => {}
                 _ => {
-                    report.replayed += 1;
+                    report.replayed = report.replayed.saturating_add(1);
                     counters.dropped += 1;
                     continue;
                 }
@@ -591,7 +594,7 @@ impl DeviceServer {
                         newest = Some((c, beat));
                     }
                     Err(_) => {
-                        report.auth_failed += 1;
+                        report.auth_failed = report.auth_failed.saturating_add(1);
                         counters.dropped += 1;
                     }
                 },

@@ -32,7 +32,8 @@
 //!   4 × f64 (N.m: l_hip, l_knee, r_hip, r_knee), `status` u32 (bit 0
 //!   fault, 1 a joint at its limit, 2 armed, 3 emergency stop latched,
 //!   4 watchdog tripped), then the device's safety counters
-//!   ([`DeviceReport`]), 5 × u32: datagrams refused as unauthentic,
+//!   ([`DeviceReport`]), 5 × u32, saturating: datagrams refused as
+//!   unauthentic (or, once a host is bound, from any other address),
 //!   refused as replays or out of window, commanded torques clamped to the
 //!   limits, commands refused (not finite, or not armed), watchdog trips;
 //!   the frame's own sequence number is the header's `seq`.
@@ -271,7 +272,8 @@ pub struct Session {
 /// since it started.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct DeviceReport {
-    /// Datagrams refused as unauthentic (bad tag) or malformed.
+    /// Datagrams refused as unauthentic (bad tag), malformed, or, once a
+    /// host is bound, from any other address. Saturates, as every count.
     pub auth_failed: u32,
     /// Authentic datagrams refused as replays: an old nonce, a sequence
     /// number not above the last, or out of the window.

@@ -79,6 +79,8 @@ pub struct DriveOptions {
     /// Stream the session to Foxglove over WebSocket at this address (port
     /// 0 picks one; the address is written to stderr as `foxglove: ws://…`).
     pub foxglove: Option<SocketAddr>,
+    /// Who may watch the live view: a token, more origins.
+    pub foxglove_access: crate::record::foxglove::Access,
     /// φ̂ from the online trainer (starting from the model, when it is an
     /// MLP), retrained beside the tick as the protocol's `online` defaults
     /// say (every 20 s on the last 20 s, one sequential epoch).
@@ -221,15 +223,26 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     let panel = opts.panel.then(|| Panel::start(scorer.view_handle()));
     let stream = match opts.foxglove {
         Some(a) => {
-            let s = FoxgloveStream::start(a, 1.0 / period, Some(scorer.view_handle()))?;
-            eprintln!("foxglove: ws://{}", s.addr());
+            let tokened = opts.foxglove_access.token.is_some();
+            let s = FoxgloveStream::start(
+                a,
+                opts.foxglove_access.clone(),
+                1.0 / period,
+                Some(scorer.view_handle()),
+            )?;
+            // The token is never printed: the viewer's operator has it.
+            let hint = if tokened { "/?token=…" } else { "" };
+            eprintln!("foxglove: ws://{}{hint}", s.addr());
             if !a.ip().is_loopback() {
-                // The live view has no access control yet: anyone who
-                // reaches the port reads the whole session.
                 eprintln!(
-                    "warning: the live view listens on {a}, beyond this machine, with no \
-                     access control: anyone who reaches it sees the session (bind it to \
-                     127.0.0.1 unless the network is isolated)"
+                    "warning: the live view listens on {a}, beyond this machine{}",
+                    if tokened {
+                        ": only viewers with the token are admitted, but the stream is not \
+                         encrypted (keep the network isolated)"
+                    } else {
+                        ", with no token: anyone who reaches it sees the session (set a \
+                         token, or bind it to 127.0.0.1 unless the network is isolated)"
+                    }
                 );
             }
             Some(s)

@@ -12,8 +12,10 @@ use crate::estimate::{classify, AnyParams, Dataset, PhaseModel};
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Scores {
     /// Root mean square of φ̂ − φ.
+    #[serde(with = "crate::format::number::json_f64")]
     pub rmse: f64,
     /// Share of samples whose class is right, 0..1.
+    #[serde(with = "crate::format::number::json_f64")]
     pub accuracy: f64,
     /// Samples tested.
     pub samples: usize,
@@ -48,10 +50,13 @@ impl Scores {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Fold {
     /// RMSE on the fold's test block.
+    #[serde(with = "crate::format::number::json_f64")]
     pub rmse: f64,
     /// Accuracy on the test block, 0..1.
+    #[serde(with = "crate::format::number::json_f64")]
     pub accuracy: f64,
     /// Seconds spent fitting.
+    #[serde(with = "crate::format::number::json_f64")]
     pub train_seconds: f64,
     /// Test samples.
     pub samples: usize,
@@ -63,10 +68,13 @@ pub struct Fold {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Mean {
     /// Mean RMSE.
+    #[serde(with = "crate::format::number::json_f64")]
     pub rmse: f64,
     /// Mean accuracy, 0..1.
+    #[serde(with = "crate::format::number::json_f64")]
     pub accuracy: f64,
     /// Mean fitting time, s.
+    #[serde(with = "crate::format::number::json_f64")]
     pub train_seconds: f64,
 }
 

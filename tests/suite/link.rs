@@ -850,6 +850,7 @@ fn an_onboard_device_runs_the_pushed_network_and_refuses_bad_ones() {
                 scores: None,
                 panel: false,
                 foxglove: None,
+                foxglove_access: Default::default(),
                 online: false,
                 onboard: true,
                 key: Some(keyfile.clone()),

@@ -155,3 +155,284 @@ fn a_live_session_streams_its_topics_and_scores_to_a_foxglove_client() {
     let status = child.wait().unwrap();
     assert!(status.success());
 }
+
+/// `tests/viewer` with its packages (`npm ci` there), or `None` with a
+/// message; CI must have it (`.ci/run` installs it).
+fn reference_viewer() -> Option<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/viewer");
+    let node = std::process::Command::new("node").arg("--version").output();
+    let ok = node.is_ok_and(|o| o.status.success())
+        && dir.join("node_modules/@foxglove/ws-protocol").is_dir();
+    if ok {
+        return Some(dir);
+    }
+    assert!(
+        std::env::var("CI").is_err(),
+        "CI must have Node.js and tests/viewer's packages (.ci/run installs them)"
+    );
+    eprintln!("skipped: Node.js with tests/viewer's packages is not installed (cd tests/viewer && npm ci)");
+    None
+}
+
+/// Runs the reference viewer on `url` for `seconds`: its JSON summary.
+fn watch(viewer: &std::path::Path, url: &str, seconds: f64) -> serde_json::Value {
+    let out = std::process::Command::new("node")
+        .current_dir(viewer)
+        .arg("client.mjs")
+        .arg(url)
+        .arg(seconds.to_string())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stdout)))
+}
+
+/// A session against device-sim over UDP, with a stranger sending it forged
+/// datagrams (so the safety topic has events), watched by Foxglove's
+/// reference client (`foxglove.websocket.v1`) with Foxglove's own CDR
+/// reader: every channel arrives at its rate, with the content it should.
+#[test]
+fn the_reference_viewer_sees_every_channel_at_its_rate_and_only_with_the_token() {
+    use std::process::{Command, Stdio};
+    let Some(viewer) = reference_viewer() else {
+        return;
+    };
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let dir = super::common::tmp();
+    let key = dir.path().join("lab.key");
+    let kg = Command::new(env!("CARGO_BIN_EXE_exobench"))
+        .args(["keygen", "--out"])
+        .arg(&key)
+        .output()
+        .unwrap();
+    assert!(kg.status.success());
+    let mut sim = Command::new(env!("CARGO_BIN_EXE_exobench"))
+        .current_dir(&root)
+        .args([
+            "device-sim",
+            "--listen",
+            "127.0.0.1:0",
+            "--duration",
+            "30",
+            "--key",
+        ])
+        .arg(&key)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(sim.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let device: std::net::SocketAddr = line.trim().parse().unwrap();
+    const TOKEN: &str = "live-view-token-0123456789";
+    let mut drive = Command::new(env!("CARGO_BIN_EXE_exobench"))
+        .current_dir(&root)
+        .args([
+            "drive",
+            "--controller",
+            "sfsm",
+            "--duration",
+            "9",
+            "--no-panel",
+        ])
+        .arg("--key")
+        .arg(&key)
+        .arg("--device")
+        .arg(format!("udp:{device}"))
+        .args(["--foxglove", "127.0.0.1:0", "--record"])
+        .arg(dir.path().join("s.mcap"))
+        .env("EXOBENCH_FOXGLOVE_TOKEN", TOKEN)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(drive.stderr.take().unwrap());
+    let url = loop {
+        line.clear();
+        assert!(
+            err.read_line(&mut line).unwrap() > 0,
+            "no address announced"
+        );
+        if let Some(u) = line.trim().strip_prefix("foxglove: ") {
+            break u.to_owned();
+        }
+    };
+    // The announcement shows where the token goes, never the token.
+    assert!(url.ends_with("/?token=…") && !url.contains(TOKEN), "{url}");
+    let base = url.trim_end_matches("/?token=…").to_owned();
+    // A stranger on the network, knocking on the device.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let knocker = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+            let mut n = 0u64;
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                let _ = s.send_to(&[0xEB; 64], device);
+                n += 1;
+                std::thread::sleep(Duration::from_millis(250));
+            }
+            n
+        })
+    };
+    // Without the token, and with a wrong one: refused, nothing seen.
+    for u in [
+        base.clone(),
+        format!("{base}/?token=live-view-token-0123456788"),
+    ] {
+        let o = watch(&viewer, &u, 1.0);
+        assert!(
+            o["serverInfo"].is_null() && o["topics"].as_object().unwrap().is_empty(),
+            "{o}"
+        );
+        assert!(o["errors"].to_string().contains("401"), "{o}");
+    }
+    let o = watch(&viewer, &format!("{base}/?token={TOKEN}"), 5.0);
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let knocks = knocker.join().unwrap();
+    let status = drive.wait().unwrap();
+    let _ = sim.kill();
+    let _ = sim.wait();
+    assert!(status.success());
+    assert_eq!(o["subprotocol"], "foxglove.websocket.v1", "{o}");
+    assert_eq!(o["errors"], serde_json::json!([]), "{o}");
+    assert_eq!(o["serverInfo"]["name"], "exobench");
+    let topics = o["topics"].as_object().unwrap();
+    assert_eq!(topics.len(), 12, "{:?}", topics.keys());
+    // Rates by log (device) time; counts over the viewer's 5 s.
+    let rate = |t: &serde_json::Value| {
+        let n = t["count"].as_f64().unwrap();
+        (n - 1.0) / ((t["lastNs"].as_f64().unwrap() - t["firstNs"].as_f64().unwrap()) * 1e-9)
+    };
+    for (name, t) in topics {
+        let n = t["count"].as_u64().unwrap();
+        match name.as_str() {
+            "/exo/safety" => {
+                // Only the ticks where a count changed: each of the
+                // stranger's datagrams refused, one at a time.
+                assert!((1..=knocks).contains(&n), "{name}: {n} of {knocks}");
+            }
+            "/exo/live_scores" => {
+                assert!((7..=12).contains(&n), "{name}: {n}");
+                let r = rate(t);
+                assert!((1.8..=2.2).contains(&r), "{name}: {r} Hz");
+            }
+            _ => {
+                assert!(n >= 350, "{name}: {n}");
+                let r = rate(t);
+                assert!((98.0..=102.0).contains(&r), "{name}: {r} Hz");
+            }
+        }
+    }
+    let last = |topic: &str| topics[topic]["last"].clone();
+    let js = last("/joint_states");
+    assert_eq!(
+        js["name"],
+        serde_json::json!(["l_hip", "l_knee", "l_ankle", "r_hip", "r_knee", "r_ankle"])
+    );
+    let q: Vec<f64> = serde_json::from_value(js["position"].clone()).unwrap();
+    assert!(q.iter().all(|x| (-1.3..2.2).contains(x)), "{q:?}");
+    let cmd = last("/exo/torque_command");
+    assert_eq!(cmd["name"].as_array().unwrap().len(), 4);
+    let tau: Vec<f64> = serde_json::from_value(cmd["effort"].clone()).unwrap();
+    assert!(
+        tau.iter().all(|t| t.abs() <= 40.0) && tau.iter().any(|t| *t != 0.0),
+        "{tau:?}"
+    );
+    for side in ["/insole/left", "/insole/right"] {
+        let f: Vec<f64> = serde_json::from_value(last(side)["data"].clone()).unwrap();
+        assert!(f.len() == 4 && f.iter().all(|x| *x >= 0.0), "{side}: {f:?}");
+    }
+    for cuff in [
+        "/cuff/l_thigh",
+        "/cuff/l_shin",
+        "/cuff/r_thigh",
+        "/cuff/r_shin",
+    ] {
+        let w = last(cuff);
+        assert!(
+            w["wrench"]["force"]["x"].as_f64().unwrap().abs() < 500.0,
+            "{cuff}: {w}"
+        );
+        assert_eq!(w["header"]["frame_id"], "exo");
+    }
+    let phase: Vec<f64> = serde_json::from_value(last("/exo/phase")["data"].clone()).unwrap();
+    assert!(
+        [-1.0, 0.0, 1.0].contains(&phase[0]) && phase[1].abs() <= 1.0 + 1e-9,
+        "{phase:?}"
+    );
+    let state: Vec<f64> =
+        serde_json::from_value(last("/exo/controller_state")["data"].clone()).unwrap();
+    assert_eq!(state.len(), 11);
+    assert_eq!(state[7], 1.0, "torque mode: {state:?}");
+    let safety: Vec<f64> = serde_json::from_value(last("/exo/safety")["data"].clone()).unwrap();
+    assert_eq!(safety.len(), 9, "{safety:?}");
+    assert!(
+        safety[3] >= 1.0,
+        "the device refused the stranger: {safety:?}"
+    );
+    let scores = last("/exo/live_scores");
+    assert!(
+        scores["cumulative_accuracy"].as_f64().unwrap() > 90.0,
+        "{scores}"
+    );
+}
+
+#[test]
+fn a_live_view_beyond_loopback_warns_and_a_weak_token_is_refused() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let dir = super::common::tmp();
+    let run = |extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_exobench"))
+            .current_dir(&root)
+            .args([
+                "drive",
+                "--sim",
+                "--fast",
+                "--duration",
+                "0.3",
+                "--no-panel",
+                "--record",
+            ])
+            .arg(dir.path().join("s.mcap"))
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = run(&["--foxglove", "0.0.0.0:0"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains(
+            "warning: the live view listens on 0.0.0.0:0, beyond this machine, with no token"
+        ),
+        "{err}"
+    );
+    let o = run(&[
+        "--foxglove",
+        "0.0.0.0:0",
+        "--foxglove-token",
+        "a-long-enough-token-1",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("only viewers with the token are admitted"),
+        "{err}"
+    );
+    assert!(!err.contains("a-long-enough-token-1"), "{err}");
+    let o = run(&["--foxglove", "127.0.0.1:0", "--foxglove-token", "weak"]);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("16 to 256 characters"));
+}

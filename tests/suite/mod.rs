@@ -17,6 +17,7 @@ mod info;
 mod ingest;
 mod ingest_tables;
 mod link;
+mod live_access;
 mod live_view;
 mod naming;
 mod online;

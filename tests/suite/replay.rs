@@ -36,6 +36,7 @@ fn options(source: Source, controller: Option<ControllerKind>, record: &Path) ->
         scores: None,
         panel: false,
         foxglove: None,
+        foxglove_access: Default::default(),
         online: false,
         onboard: false,
         key: None,

@@ -161,3 +161,33 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
     assert_eq!(meta["more"]["seed"], s.seed.to_string());
     assert_eq!(meta["more"]["testbed_sha256"].as_str().unwrap().len(), 64);
 }
+
+/// A statistic of no values, or a cross-validation whose model diverged, is
+/// NaN; `summary.json` and `estimate --json` write it as itself, and it
+/// reads back as NaN (JSON's `null` would not).
+#[test]
+fn nan_and_infinite_statistics_are_written_as_themselves() {
+    use exobench::estimate::cv::{CvReport, Mean};
+    use exobench::reproduce::MeanSd;
+    let empty = serde_json::to_value(MeanSd::of(&[f64::NAN])).unwrap();
+    assert_eq!(empty["mean"], "NaN");
+    assert_eq!(empty["sd"], "NaN");
+    assert_eq!(empty["n"], 0);
+    let r = CvReport {
+        estimator: "mlp".into(),
+        samples: 0,
+        folds: vec![],
+        mean: Mean {
+            rmse: f64::NAN,
+            accuracy: f64::INFINITY,
+            train_seconds: f64::NEG_INFINITY,
+        },
+        confusion: [[0; 3]; 3],
+    };
+    let text = serde_json::to_string(&r).unwrap();
+    assert!(!text.contains("null"), "{text}");
+    let back: CvReport = serde_json::from_str(&text).unwrap();
+    assert!(back.mean.rmse.is_nan());
+    assert_eq!(back.mean.accuracy, f64::INFINITY);
+    assert_eq!(back.mean.train_seconds, f64::NEG_INFINITY);
+}

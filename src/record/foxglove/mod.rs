@@ -2,8 +2,11 @@
 //! same ROS 2 types and CDR bytes, streamed over the Foxglove WebSocket
 //! protocol while the session runs, plus `/exo/live_scores` (JSON): the live
 //! indicators and the controller's state. Open
-//! `ws://<host>:<port>` in Foxglove and the panels made for a recording work
-//! on the live session.
+//! `ws://<host>:<port>` in Foxglove (or Lichtblick) and the panels made for
+//! a recording work on the live session. The server ([`server`]) speaks
+//! both the `foxglove.sdk.v1*` and the `foxglove.websocket.v1` subprotocols,
+//! checks a browser's Origin, and, when given a [`Token`], admits only the
+//! viewers that present it.
 //!
 //! Like the recorder, the tick hands a `Copy` record to a bounded queue
 //! (dropped and counted when full); a thread encodes and logs. Frames are
@@ -15,86 +18,74 @@ use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
-use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
-
 use crate::driver::{Recorder, TickRecord};
 use crate::error::{Error, Result};
 use crate::names::{pi as pin, topic};
 use crate::pi::live::LiveView;
 use crate::record::{cdr::Cdr, encode_tick, session_topics, Backpressure, TOPICS};
 
+pub mod server;
+
+pub use server::{Access, Token};
+use server::{Channel, Server};
+
 /// The live stream of a session.
 pub struct FoxgloveStream {
     tx: Option<SyncSender<TickRecord>>,
     dropped: Arc<AtomicU64>,
     handle: Option<JoinHandle<()>>,
-    server: Option<foxglove::WebSocketServerHandle>,
+    server: Option<Arc<Server>>,
     addr: SocketAddr,
-    /// The server and the channels hold it weakly: it lives as long as the stream.
-    _ctx: Arc<Context>,
-}
-
-fn link(addr: SocketAddr, e: impl std::fmt::Display) -> Error {
-    Error::Link {
-        endpoint: format!("foxglove ws://{addr}"),
-        source: std::io::Error::other(e.to_string()),
-    }
 }
 
 const LIVE_SCHEMA: &str = r#"{"type":"object","properties":{"time":{"type":"number"},"ticks":{"type":"integer"},"window_accuracy":{"type":["number","null"]},"window_rmse":{"type":["number","null"]},"cumulative_accuracy":{"type":["number","null"]},"cumulative_rmse":{"type":["number","null"]},"cuff_force_rms":{"type":["number","null"]},"transition_peak_rate":{"type":["number","null"]},"phase":{"type":"number"},"phase_estimate":{"type":"number"},"lgf_weight":{"type":"number"},"torque_on":{"type":"boolean"},"unscored":{"type":"integer"}}}"#;
 
 impl FoxgloveStream {
-    /// Serves the stream on `addr` (port 0 picks one) for a session ticking
-    /// at `rate_hz`; `view` adds the live scores.
+    /// Serves the stream on `addr` (port 0 picks one) to the viewers
+    /// `access` admits, for a session ticking at `rate_hz`; `view` adds the
+    /// live scores.
     pub fn start(
         addr: SocketAddr,
+        access: Access,
         rate_hz: f64,
         view: Option<Arc<Mutex<LiveView>>>,
     ) -> Result<Self> {
-        // A context of its own: two sessions in one process do not mix.
-        let ctx = Context::new();
-        let server = WebSocketServer::new()
-            .name("exobench")
-            .context(&ctx)
-            .bind(addr.ip().to_string(), addr.port())
-            .start_blocking()
-            .map_err(|e| link(addr, e))?;
-        let bound = SocketAddr::new(addr.ip(), server.port());
-        let mut channels: Vec<Arc<RawChannel>> = Vec::with_capacity(TOPICS + 1);
-        for t in session_topics() {
-            channels.push(
-                ChannelBuilder::new(&t.topic)
-                    .context(&ctx)
-                    .message_encoding("cdr")
-                    .schema(Schema::new(t.schema_name, "ros2msg", t.schema.as_bytes()))
-                    .build_raw()
-                    .map_err(|e| link(bound, e))?,
-            );
-        }
-        let scores = ChannelBuilder::new(topic::LIVE_SCORES)
-            .context(&ctx)
-            .message_encoding("json")
-            .schema(Schema::new(
-                "exobench.LiveScores",
-                "jsonschema",
-                LIVE_SCHEMA.as_bytes(),
-            ))
-            .build_raw()
-            .map_err(|e| link(bound, e))?;
+        let mut channels: Vec<Channel> = session_topics()
+            .into_iter()
+            .map(|t| Channel {
+                topic: t.topic,
+                encoding: "cdr",
+                schema_name: t.schema_name.to_owned(),
+                schema_encoding: "ros2msg",
+                schema: t.schema.to_owned(),
+            })
+            .collect();
+        channels.push(Channel {
+            topic: topic::LIVE_SCORES.to_owned(),
+            encoding: "json",
+            schema_name: "exobench.LiveScores".to_owned(),
+            schema_encoding: "jsonschema",
+            schema: LIVE_SCHEMA.to_owned(),
+        });
+        let server = Arc::new(Server::bind(addr, "exobench", channels, access)?);
+        let bound = server.addr();
         let (tx, rx) = sync_channel::<TickRecord>(4096);
         let dropped = Arc::new(AtomicU64::new(0));
         let every = (rate_hz / 100.0).round().max(1.0) as u64;
+        let out = server.clone();
         let handle = std::thread::Builder::new()
             .name("exobench-foxglove".into())
-            .spawn(move || stream_loop(rx, channels, scores, view, every))
-            .map_err(|e| link(bound, e))?;
+            .spawn(move || stream_loop(rx, &out, view, every))
+            .map_err(|e| Error::Link {
+                endpoint: format!("live view ws://{bound}"),
+                source: e,
+            })?;
         Ok(FoxgloveStream {
             tx: Some(tx),
             dropped,
             handle: Some(handle),
             server: Some(server),
             addr: bound,
-            _ctx: ctx,
         })
     }
 
@@ -108,6 +99,11 @@ impl FoxgloveStream {
         self.dropped.load(Ordering::Relaxed)
     }
 
+    /// Viewers refused (origin, token, subprotocol, too many) so far.
+    pub fn refused(&self) -> u64 {
+        self.server.as_ref().map_or(0, |s| s.refused())
+    }
+
     /// Streams what is queued, then closes the server.
     pub fn stop(mut self) {
         self.close();
@@ -118,9 +114,8 @@ impl FoxgloveStream {
         if let Some(h) = self.handle.take() {
             let _ = h.join();
         }
-        if let Some(s) = self.server.take() {
-            let _ = s.stop();
-        }
+        // The stream thread's copy went with it: the server stops here.
+        self.server.take();
     }
 }
 
@@ -138,8 +133,7 @@ impl Recorder for FoxgloveStream {
 
 fn stream_loop(
     rx: Receiver<TickRecord>,
-    channels: Vec<Arc<RawChannel>>,
-    scores: Arc<RawChannel>,
+    server: &Server,
     view: Option<Arc<Mutex<LiveView>>>,
     every: u64,
 ) {
@@ -152,7 +146,7 @@ fn stream_loop(
             continue;
         }
         let _ = encode_tick(&mut cdr, &r, |i, ns, data| {
-            channels[i].log_with_meta(data, PartialMetadata::with_log_time(ns));
+            server.publish(i, ns, data);
             Ok::<(), ()>(())
         });
         if r.frame.time < next_scores {
@@ -179,9 +173,6 @@ fn stream_loop(
             "unscored": v.dropped,
         });
         let ns = (r.frame.time.max(0.0) * 1e9).round() as u64;
-        scores.log_with_meta(
-            msg.to_string().as_bytes(),
-            PartialMetadata::with_log_time(ns),
-        );
+        server.publish(TOPICS, ns, msg.to_string().as_bytes());
     }
 }

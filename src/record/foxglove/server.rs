@@ -1,0 +1,691 @@
+//! A Foxglove WebSocket server: the protocol's server side for fixed,
+//! advertised-once channels, on `tungstenite`'s WebSocket, with the access
+//! control a live view of a worn device needs.
+//!
+//! Why not the `foxglove` crate: 0.30 negotiates only `foxglove.sdk.v1*`,
+//! which refuses Lichtblick, older Foxglove Studio releases and the
+//! reference client `@foxglove/ws-protocol` (they offer
+//! `foxglove.websocket.v1`), and it has no hook for checking the Origin or a
+//! token in the handshake. The part of the protocol a stream of fixed
+//! channels needs (server info, advertise, subscribe, unsubscribe, message
+//! data, status) is small; the WebSocket itself stays a well-kept crate's.
+//!
+//! ## Subprotocols
+//! The first of these that the client offers is selected (exact match):
+//! - `foxglove.sdk.v1.1`: channels name their schema by id, in a schema
+//!   table sent with the advertisement;
+//! - `foxglove.sdk.v1` and `foxglove.websocket.v1`: the same messages, with
+//!   the schema inline in each channel.
+//!
+//! A client offering none of them gets HTTP 400 naming the ones served.
+//!
+//! ## Access
+//! - **Origin.** A browser page says where it comes from; one from elsewhere
+//!   could otherwise read the session through the operator's browser. A
+//!   request with an `Origin` header is admitted only from a page on this
+//!   machine (`http(s)://localhost`, `127.0.0.0/8` or `[::1]`, any port),
+//!   `file://`, `https://app.foxglove.dev`, or an origin the operator
+//!   allows; `null` (a sandboxed frame, from any site) is refused. Programs
+//!   that send no `Origin` are not browsers and are let through to the
+//!   token check. Refused: HTTP 403.
+//! - **Token.** When one is set, the client must give it, as the query
+//!   parameter `token` (`ws://host:port/?token=…`, which the Foxglove app's
+//!   URL field takes) or as `Authorization: Bearer …`. Missing or wrong:
+//!   HTTP 401. Compared by digest, so the time taken tells nothing of it.
+//!   The token is never logged, recorded nor sent.
+//!
+//! ## Bounds
+//! At most [`MAX_CLIENTS`] viewers; a handshake must arrive within 5 s and
+//! 16 KiB; a client message is at most 64 KiB; a client holds at most
+//! [`MAX_SUBSCRIPTIONS`] subscriptions. A viewer that cannot keep up loses
+//! messages (counted) and is dropped when 8 MiB wait for it: the session
+//! never waits for a viewer.
+
+use std::io::{self, Read, Write};
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use sha2::{Digest as _, Sha256};
+use tungstenite::handshake::server::{ErrorResponse, Request, Response};
+use tungstenite::http::StatusCode;
+use tungstenite::protocol::WebSocketConfig;
+use tungstenite::{Message, WebSocket};
+
+use crate::error::{Error, Result};
+
+/// The subprotocols served, in the order of preference.
+pub const SUBPROTOCOLS: [&str; 3] = [
+    "foxglove.sdk.v1.1",
+    "foxglove.sdk.v1",
+    "foxglove.websocket.v1",
+];
+
+/// Origins admitted besides pages on this machine.
+pub const DEFAULT_ORIGINS: [&str; 2] = ["https://app.foxglove.dev", "file://"];
+
+/// Viewers served at once.
+pub const MAX_CLIENTS: usize = 8;
+
+/// Subscriptions one viewer may hold.
+pub const MAX_SUBSCRIPTIONS: usize = 256;
+
+const HANDSHAKE_TIME: Duration = Duration::from_secs(5);
+const HANDSHAKE_BYTES: usize = 16 * 1024;
+const MAX_CLIENT_MESSAGE: usize = 64 * 1024;
+const MAX_BACKLOG: usize = 8 * 1024 * 1024;
+/// Messages queued for one viewer before new ones are dropped.
+const QUEUE: usize = 4096;
+/// How long a viewer's loop waits for its socket: its latency.
+const POLL: Duration = Duration::from_millis(10);
+
+/// A shared secret a viewer must present.
+#[derive(Clone, PartialEq, Eq)]
+pub struct Token(String);
+
+impl Token {
+    /// A token: 16 to 256 characters a URL carries as they are (letters,
+    /// digits, `-._~`).
+    pub fn new(s: &str) -> Result<Token> {
+        let ok = (16..=256).contains(&s.len())
+            && s.bytes()
+                .all(|b| b.is_ascii_alphanumeric() || b"-._~".contains(&b));
+        if !ok {
+            return Err(Error::Usage(
+                "a live-view token is 16 to 256 characters among letters, digits and -._~".into(),
+            ));
+        }
+        Ok(Token(s.to_owned()))
+    }
+
+    fn matches(&self, given: &str) -> bool {
+        let (a, b) = (
+            Sha256::digest(self.0.as_bytes()),
+            Sha256::digest(given.as_bytes()),
+        );
+        a.iter()
+            .zip(b.iter())
+            .fold(0u8, |acc, (x, y)| acc | (x ^ y))
+            == 0
+    }
+}
+
+impl std::fmt::Debug for Token {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Token(…)")
+    }
+}
+
+/// Who may watch.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Access {
+    /// Required of every viewer when set.
+    pub token: Option<Token>,
+    /// Origins admitted besides this machine's pages and [`DEFAULT_ORIGINS`]
+    /// (`scheme://host[:port]`, compared without regard to case).
+    pub origins: Vec<String>,
+}
+
+impl Access {
+    /// Whether a page from `origin` may connect.
+    pub fn origin_allowed(&self, origin: &str) -> bool {
+        let o = origin.trim();
+        if DEFAULT_ORIGINS
+            .iter()
+            .copied()
+            .chain(self.origins.iter().map(String::as_str))
+            .any(|a| a.eq_ignore_ascii_case(o))
+        {
+            return true;
+        }
+        let Some(rest) = o
+            .strip_prefix("http://")
+            .or_else(|| o.strip_prefix("https://"))
+        else {
+            return false;
+        };
+        let host = if let Some(v6) = rest.strip_prefix('[') {
+            match v6.split_once(']') {
+                Some((h, port))
+                    if port.is_empty() || port.strip_prefix(':').is_some_and(is_port) =>
+                {
+                    h
+                }
+                _ => return false,
+            }
+        } else {
+            match rest.split_once(':') {
+                Some((h, port)) if is_port(port) => h,
+                Some(_) => return false,
+                None => rest,
+            }
+        };
+        host.eq_ignore_ascii_case("localhost")
+            || host
+                .parse::<std::net::IpAddr>()
+                .is_ok_and(|ip| ip.is_loopback())
+    }
+
+    /// The handshake's verdict: the subprotocol, or the refusal.
+    fn admit(&self, req: &Request) -> std::result::Result<&'static str, (StatusCode, String)> {
+        let headers = req.headers();
+        if let Some(origin) = headers.get("origin") {
+            let o = origin.to_str().unwrap_or("");
+            if !self.origin_allowed(o) {
+                return Err((
+                    StatusCode::FORBIDDEN,
+                    format!("origin `{}` is not allowed", quote(o)),
+                ));
+            }
+        }
+        if let Some(t) = &self.token {
+            let query = req.uri().query().unwrap_or("");
+            let from_query = query
+                .split('&')
+                .filter_map(|kv| kv.strip_prefix("token="))
+                .next_back();
+            let from_header = headers
+                .get("authorization")
+                .and_then(|v| v.to_str().ok())
+                .and_then(|v| v.strip_prefix("Bearer "));
+            let given = from_query.or(from_header).unwrap_or("");
+            if !t.matches(given.trim()) {
+                return Err((
+                    StatusCode::UNAUTHORIZED,
+                    "a token is required (ws://host:port/?token=…)".into(),
+                ));
+            }
+        }
+        let offered: Vec<&str> = headers
+            .get_all("sec-websocket-protocol")
+            .iter()
+            .filter_map(|v| v.to_str().ok())
+            .flat_map(|v| v.split(','))
+            .map(str::trim)
+            .collect();
+        SUBPROTOCOLS
+            .iter()
+            .find(|p| offered.contains(p))
+            .copied()
+            .ok_or_else(|| {
+                (
+                    StatusCode::BAD_REQUEST,
+                    format!(
+                        "no subprotocol served was offered; served: {}",
+                        SUBPROTOCOLS.join(", ")
+                    ),
+                )
+            })
+    }
+}
+
+/// A client's text, short and on one line, for a reply.
+fn quote(s: &str) -> String {
+    s.chars()
+        .take(80)
+        .collect::<String>()
+        .escape_debug()
+        .to_string()
+}
+
+fn is_port(s: &str) -> bool {
+    !s.is_empty() && s.len() <= 5 && s.bytes().all(|b| b.is_ascii_digit())
+}
+
+/// One channel the server advertises.
+#[derive(Debug, Clone)]
+pub struct Channel {
+    /// Its topic.
+    pub topic: String,
+    /// The message encoding (`cdr`, `json`).
+    pub encoding: &'static str,
+    /// The schema's name.
+    pub schema_name: String,
+    /// The schema's encoding (`ros2msg`, `jsonschema`: text, sent as it is).
+    pub schema_encoding: &'static str,
+    /// The schema.
+    pub schema: String,
+}
+
+/// What the server counted.
+#[derive(Debug, Default)]
+struct Counts {
+    refused: AtomicU64,
+    dropped: AtomicU64,
+}
+
+/// A message for the viewers: channel index, log time ns, payload.
+type Out = (u32, u64, Arc<[u8]>);
+
+/// A running server.
+pub struct Server {
+    addr: SocketAddr,
+    stop: Arc<AtomicBool>,
+    viewers: Arc<Mutex<Vec<SyncSender<Out>>>>,
+    counts: Arc<Counts>,
+    accept: Option<JoinHandle<()>>,
+}
+
+impl Server {
+    /// Listens on `addr` (port 0 picks one) for viewers of `channels`,
+    /// whose ids are their indices plus one.
+    pub fn bind(
+        addr: SocketAddr,
+        name: &str,
+        channels: Vec<Channel>,
+        access: Access,
+    ) -> Result<Server> {
+        let link = |e: io::Error| Error::Link {
+            endpoint: format!("live view ws://{addr}"),
+            source: e,
+        };
+        let listener = TcpListener::bind(addr).map_err(link)?;
+        let bound = listener.local_addr().map_err(link)?;
+        // Polled, so that stopping needs no connection to wake it.
+        listener.set_nonblocking(true).map_err(link)?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let viewers = Arc::new(Mutex::new(Vec::new()));
+        let counts = Arc::new(Counts::default());
+        let session = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos())
+            .unwrap_or(0);
+        let info = serde_json::json!({
+            "op": "serverInfo",
+            "name": name,
+            "capabilities": [],
+            "metadata": {"exobench": crate::version::VERSION},
+            "sessionId": session.to_string(),
+        })
+        .to_string();
+        let shared = Arc::new(Shared {
+            channels,
+            access,
+            info,
+            stop: stop.clone(),
+            viewers: viewers.clone(),
+            counts: counts.clone(),
+        });
+        let accept = std::thread::Builder::new()
+            .name("exobench-live-view".into())
+            .spawn(move || accept_loop(listener, shared))
+            .map_err(link)?;
+        Ok(Server {
+            addr: bound,
+            stop,
+            viewers,
+            counts,
+            accept: Some(accept),
+        })
+    }
+
+    /// The address served.
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// Sends a message of channel `index` to the viewers subscribed to it;
+    /// never waits.
+    pub fn publish(&self, index: usize, log_time_ns: u64, data: &[u8]) {
+        let Ok(mut viewers) = self.viewers.lock() else {
+            return;
+        };
+        if viewers.is_empty() {
+            return;
+        }
+        let data: Arc<[u8]> = Arc::from(data);
+        viewers.retain(
+            |tx| match tx.try_send((index as u32, log_time_ns, data.clone())) {
+                Ok(()) => true,
+                Err(TrySendError::Full(_)) => {
+                    self.counts.dropped.fetch_add(1, Ordering::Relaxed);
+                    true
+                }
+                Err(TrySendError::Disconnected(_)) => false,
+            },
+        );
+    }
+
+    /// Connections refused (origin, token, subprotocol, too many viewers, a
+    /// bad handshake).
+    pub fn refused(&self) -> u64 {
+        self.counts.refused.load(Ordering::Relaxed)
+    }
+
+    /// Messages a slow viewer lost.
+    pub fn dropped(&self) -> u64 {
+        self.counts.dropped.load(Ordering::Relaxed)
+    }
+
+    /// Closes every viewer's connection and stops listening.
+    pub fn stop(mut self) {
+        self.close();
+    }
+
+    fn close(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(h) = self.accept.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        self.close();
+    }
+}
+
+struct Shared {
+    channels: Vec<Channel>,
+    access: Access,
+    info: String,
+    stop: Arc<AtomicBool>,
+    viewers: Arc<Mutex<Vec<SyncSender<Out>>>>,
+    counts: Arc<Counts>,
+}
+
+fn accept_loop(listener: TcpListener, shared: Arc<Shared>) {
+    let mut clients: Vec<JoinHandle<()>> = Vec::new();
+    while !shared.stop.load(Ordering::Relaxed) {
+        clients.retain(|h| !h.is_finished());
+        match listener.accept() {
+            Ok((stream, _)) => {
+                if clients.len() >= MAX_CLIENTS {
+                    shared.counts.refused.fetch_add(1, Ordering::Relaxed);
+                    refuse_busy(stream);
+                    continue;
+                }
+                let s = shared.clone();
+                match std::thread::Builder::new()
+                    .name("exobench-viewer".into())
+                    .spawn(move || serve(stream, &s))
+                {
+                    Ok(h) => clients.push(h),
+                    Err(_) => {
+                        shared.counts.refused.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+            }
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
+                std::thread::sleep(Duration::from_millis(20))
+            }
+            Err(_) => std::thread::sleep(Duration::from_millis(20)),
+        }
+    }
+    for h in clients {
+        let _ = h.join();
+    }
+}
+
+fn refuse_busy(mut stream: TcpStream) {
+    let _ = stream.set_write_timeout(Some(Duration::from_millis(200)));
+    let _ = stream.write_all(
+        b"HTTP/1.1 503 Service Unavailable\r\nContent-Length: 0\r\nConnection: close\r\n\r\n",
+    );
+}
+
+/// A socket whose reads, during the handshake, end by a deadline and a byte
+/// budget (a client trickling bytes or sending endless headers holds no
+/// thread); after it, reads pass through with the socket's short timeout.
+struct Bounded {
+    s: TcpStream,
+    budget: Option<(Instant, usize)>,
+}
+
+impl Read for Bounded {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        let Some((deadline, left)) = self.budget.as_mut() else {
+            return self.s.read(buf);
+        };
+        if *left == 0 {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidData,
+                "handshake too large",
+            ));
+        }
+        let n = buf.len().min(*left);
+        loop {
+            if Instant::now() >= *deadline {
+                return Err(io::Error::new(
+                    io::ErrorKind::TimedOut,
+                    "handshake too slow",
+                ));
+            }
+            match self.s.read(&mut buf[..n]) {
+                Ok(k) => {
+                    *left -= k;
+                    return Ok(k);
+                }
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
+                    ) => {}
+                Err(e) => return Err(e),
+            }
+        }
+    }
+}
+
+impl Write for Bounded {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.s.write(buf)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.s.flush()
+    }
+}
+
+fn serve(stream: TcpStream, shared: &Shared) {
+    let refused = || {
+        shared.counts.refused.fetch_add(1, Ordering::Relaxed);
+    };
+    // Accepted sockets may inherit the listener's non-blocking mode.
+    if stream.set_nonblocking(false).is_err()
+        || stream
+            .set_read_timeout(Some(Duration::from_millis(500)))
+            .is_err()
+        || stream
+            .set_write_timeout(Some(Duration::from_secs(1)))
+            .is_err()
+    {
+        return refused();
+    }
+    let _ = stream.set_nodelay(true);
+    let bounded = Bounded {
+        s: stream,
+        budget: Some((Instant::now() + HANDSHAKE_TIME, HANDSHAKE_BYTES)),
+    };
+    let mut chosen = "";
+    let config = WebSocketConfig::default()
+        .max_message_size(Some(MAX_CLIENT_MESSAGE))
+        .max_frame_size(Some(MAX_CLIENT_MESSAGE))
+        .max_write_buffer_size(MAX_BACKLOG);
+    let callback =
+        |req: &Request, mut resp: Response| -> std::result::Result<Response, ErrorResponse> {
+            match shared.access.admit(req) {
+                Ok(p) => {
+                    chosen = p;
+                    resp.headers_mut()
+                        .insert("sec-websocket-protocol", p.parse().expect("a header value"));
+                    Ok(resp)
+                }
+                Err((status, why)) => {
+                    let mut r = ErrorResponse::new(Some(why));
+                    *r.status_mut() = status;
+                    Err(r)
+                }
+            }
+        };
+    let mut ws = match tungstenite::accept_hdr_with_config(bounded, callback, Some(config)) {
+        Ok(ws) => ws,
+        Err(_) => return refused(),
+    };
+    ws.get_mut().budget = None;
+    if ws.get_mut().s.set_read_timeout(Some(POLL)).is_err() {
+        return;
+    }
+    let (tx, rx) = sync_channel::<Out>(QUEUE);
+    if let Ok(mut v) = shared.viewers.lock() {
+        v.push(tx);
+    }
+    let _ = session(&mut ws, chosen, shared, &rx);
+    let _ = ws.close(None);
+    let _ = ws.flush();
+}
+
+/// A viewer's connection after the handshake: introduce, advertise, then
+/// answer its requests and forward its subscriptions' messages.
+fn session(
+    ws: &mut WebSocket<Bounded>,
+    subprotocol: &str,
+    shared: &Shared,
+    rx: &Receiver<Out>,
+) -> tungstenite::Result<()> {
+    ws.send(Message::text(shared.info.clone()))?;
+    ws.send(Message::text(advertise(&shared.channels, subprotocol)))?;
+    // (subscription id, channel index)
+    let mut subs: Vec<(u32, u32)> = Vec::new();
+    let mut frame = Vec::new();
+    while !shared.stop.load(Ordering::Relaxed) {
+        match ws.read() {
+            Ok(Message::Text(t)) => {
+                if let Some(reply) = request(&t, &mut subs, shared.channels.len()) {
+                    ws.send(Message::text(reply))?;
+                }
+            }
+            Ok(Message::Binary(_)) => {
+                ws.send(Message::text(status(2, "client publishing is not served")))?;
+            }
+            Ok(Message::Close(_)) => return Ok(()),
+            Ok(_) => {}
+            Err(tungstenite::Error::Io(e))
+                if matches!(
+                    e.kind(),
+                    io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
+                ) => {}
+            Err(e) => return Err(e),
+        }
+        let mut wrote = false;
+        while let Ok((channel, ns, data)) = rx.try_recv() {
+            for &(sub, _) in subs.iter().filter(|(_, c)| *c == channel) {
+                frame.clear();
+                frame.push(1u8);
+                frame.extend_from_slice(&sub.to_le_bytes());
+                frame.extend_from_slice(&ns.to_le_bytes());
+                frame.extend_from_slice(&data);
+                match ws.write(Message::binary(frame.clone())) {
+                    Ok(()) => wrote = true,
+                    Err(tungstenite::Error::Io(e)) if e.kind() == io::ErrorKind::WouldBlock => {
+                        wrote = true
+                    }
+                    Err(e) => return Err(e),
+                }
+            }
+        }
+        if wrote {
+            match ws.flush() {
+                Ok(()) => {}
+                Err(tungstenite::Error::Io(e))
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
+                    ) => {}
+                Err(e) => return Err(e),
+            }
+        }
+    }
+    Ok(())
+}
+
+fn advertise(channels: &[Channel], subprotocol: &str) -> String {
+    let table = subprotocol == SUBPROTOCOLS[0];
+    let chans: Vec<serde_json::Value> = channels
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let id = i as u64 + 1;
+            if table {
+                serde_json::json!({"id": id, "topic": c.topic, "encoding": c.encoding, "schemaId": id})
+            } else {
+                serde_json::json!({
+                    "id": id,
+                    "topic": c.topic,
+                    "encoding": c.encoding,
+                    "schemaName": c.schema_name,
+                    "schemaEncoding": c.schema_encoding,
+                    "schema": c.schema,
+                })
+            }
+        })
+        .collect();
+    if table {
+        let schemas: Vec<serde_json::Value> = channels
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                serde_json::json!({
+                    "id": i as u64 + 1,
+                    "name": c.schema_name,
+                    "encoding": c.schema_encoding,
+                    "data": c.schema,
+                })
+            })
+            .collect();
+        serde_json::json!({"op": "advertise", "schemas": schemas, "channels": chans}).to_string()
+    } else {
+        serde_json::json!({"op": "advertise", "channels": chans}).to_string()
+    }
+}
+
+fn status(level: u8, message: &str) -> String {
+    serde_json::json!({"op": "status", "level": level, "message": message}).to_string()
+}
+
+/// Applies one client request; the status to send back, if any.
+fn request(text: &str, subs: &mut Vec<(u32, u32)>, channels: usize) -> Option<String> {
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(text) else {
+        return Some(status(2, "a client message is a JSON object"));
+    };
+    let id32 = |x: &serde_json::Value| x.as_u64().and_then(|n| u32::try_from(n).ok());
+    match v["op"].as_str() {
+        Some("subscribe") => {
+            let Some(list) = v["subscriptions"].as_array() else {
+                return Some(status(2, "subscribe: `subscriptions` is a list"));
+            };
+            let mut problems = Vec::new();
+            for s in list {
+                let (Some(id), Some(ch)) = (id32(&s["id"]), id32(&s["channelId"])) else {
+                    problems.push("a subscription needs integer `id` and `channelId`".to_owned());
+                    continue;
+                };
+                if ch == 0 || ch as usize > channels {
+                    problems.push(format!("channel {ch} is not advertised"));
+                } else if subs.iter().any(|(i, _)| *i == id) {
+                    problems.push(format!("subscription {id} already exists"));
+                } else if subs.len() >= MAX_SUBSCRIPTIONS {
+                    problems.push(format!("at most {MAX_SUBSCRIPTIONS} subscriptions"));
+                } else {
+                    subs.push((id, ch - 1));
+                }
+            }
+            (!problems.is_empty())
+                .then(|| status(1, &format!("subscribe: {}", problems.join("; "))))
+        }
+        Some("unsubscribe") => {
+            let Some(list) = v["subscriptionIds"].as_array() else {
+                return Some(status(2, "unsubscribe: `subscriptionIds` is a list"));
+            };
+            for id in list.iter().filter_map(id32) {
+                subs.retain(|(i, _)| *i != id);
+            }
+            None
+        }
+        Some(op) => Some(status(1, &format!("`{}` is not served", quote(op)))),
+        None => Some(status(2, "a client message needs a string `op`")),
+    }
+}
