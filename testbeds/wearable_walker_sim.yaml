@@ -15,19 +15,19 @@ population:
   cadence_sd: 0.04                   # personal cadence scale
   stride_cv: 0.025                   # stride-to-stride duration variability (Hausdorff 2005: 1-3 %)
   stride_amplitude_cv: 0.03          # stride-to-stride amplitude variability
-  contact_timing_sd_s: 0.05          # contact instants around the kinematics (calibrated, see README)
+  contact_timing_sd_s: 0.05          # contact instants around the kinematics (calibrated: exobench::guide::simulator)
   contact_shift_sd_s: 0.08           # a slow lag of all contacts against the angles ...
-  contact_shift_tau_s: 2.0           # ... with this correlation time (calibrated, see README)
+  contact_shift_tau_s: 2.0           # ... with this correlation time (calibrated: exobench::guide::simulator)
 sensors:
   angle_noise_deg: 0.01              # per-sample: encoder quantization, electrical noise
-  angle_play_deg: 0.2                # slowly varying: transmission play, cuff give (calibrated, see README) ...
+  angle_play_deg: 0.2                # slowly varying: transmission play, cuff give (calibrated: exobench::guide::simulator) ...
   angle_play_tau_s: 0.2              # ... with this correlation time
   fsr_noise_n: 4.0
   fsr_drift_n_per_sqrt_s: 1.0        # baseline drift intensity ...
   fsr_drift_tau_s: 20.0              # ... returning to zero with this time constant (sd 3.2 N per sensor)
   fsr_gain_sd: 0.15                  # sensor-to-sensor gain spread
-  fsr_coverage: 0.25                 # share of the sole load the 4 FSRs register (calibrated, see README)
-  fsr_missed_contact_prob: 0.15      # per sensor and stance: reads nothing (calibrated, see README)
+  fsr_coverage: 0.25                 # share of the sole load the 4 FSRs register (calibrated: exobench::guide::simulator)
+  fsr_missed_contact_prob: 0.15      # per sensor and stance: reads nothing (calibrated: exobench::guide::simulator)
   fsr_spurious_prob: 0.02            # per sensor and swing: a brief false reading
   load_cell_noise_n: 0.6
   torque_noise_nm: 0.08

@@ -17,7 +17,7 @@
 //! the foot is placed, which drift rather than jump. The lag moves a weight
 //! transfer as a whole without changing its length, and the angles are
 //! unchanged (it has its own random stream). Both spreads are calibrated
-//! against the reference's estimator accuracies (README, calibration).
+//! against the reference's estimator accuracies ([`crate::guide::simulator`]).
 //!
 //! Loads: in single stance the stance foot carries body weight times a
 //! double-hump modulation (±10 %, the classic vertical ground-reaction
