@@ -12,10 +12,10 @@ use std::process::Command;
 use std::time::Instant;
 
 use exobench::batch::{run_batch, BatchOptions};
-use exobench::control::{ControllerKind, ControllerParams};
 use exobench::ingest::{ingest_mcap, IngestOptions, Source};
 use exobench::pi::definition::load_definitions;
 use exobench::protocol::SpeedProfile;
+use exobench::protocol::{ControllerKind, ControllerParams};
 use exobench::record::{Backpressure, McapRecorder};
 use exobench::sim::session::TrialSpec;
 use exobench::sim::subject::cohort;

@@ -8,12 +8,12 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use exobench::driver::BufferRecorder;
 use exobench::protocol::Protocol;
 use exobench::sim::cohort::{simulate, SimulateOptions};
 use exobench::sim::session::{profile_of, TrialSpec};
 use exobench::sim::subject::cohort;
 use exobench::testbed::SimTestbed;
+use exobench::tick::BufferRecorder;
 
 fn main() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));

@@ -23,20 +23,22 @@ use std::net::UdpSocket;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use exobench::control::{Controller, ControllerKind, ControllerParams, InsolePhaseSource};
+use exobench::control::{Controller, InsolePhaseSource};
 use exobench::device::replay::ReplayDevice;
 use exobench::device::udp::UdpDevice;
 use exobench::device::{wire, Command, Device, VirtualClock};
-use exobench::driver::{BufferRecorder, Driver, Latency, Recorder};
+use exobench::driver::{Driver, Latency};
 use exobench::estimate::{AnyModel, Dataset, Estimator, MlpParams, ModelPhaseSource};
 use exobench::phase::InsolePhase;
 use exobench::pi::definition::embedded_definitions;
 use exobench::pi::live::LiveScorer;
 use exobench::protocol::SpeedProfile;
+use exobench::protocol::{ControllerKind, ControllerParams};
 use exobench::record::{Backpressure, McapRecorder};
 use exobench::sim::device::SimDevice;
 use exobench::sim::subject::cohort;
 use exobench::testbed::{SimTestbed, Testbed};
+use exobench::tick::{BufferRecorder, Recorder};
 
 struct Counting;
 
@@ -116,7 +118,7 @@ struct Timed {
 }
 
 impl Recorder for Timed {
-    fn record(&mut self, r: &exobench::driver::TickRecord) {
+    fn record(&mut self, r: &exobench::tick::TickRecord) {
         let t0 = Instant::now();
         self.inner.record(r);
         self.waited += t0.elapsed().as_secs_f64();

@@ -134,3 +134,10 @@ pub fn write_all(dir: &Path) -> Result<Vec<PathBuf>> {
         })
         .collect()
 }
+
+/// SHA-256 of a configuration file's text, resolved as
+/// [`read`] resolves it: a built-in default and the
+/// checkout's copy of it give the same digest.
+pub fn sha256_config(path: &Path) -> Result<String> {
+    Ok(crate::digest::sha256(read(path)?.text.as_bytes()))
+}

@@ -84,10 +84,3 @@ pub fn sha256_file(path: &Path) -> Result<String> {
     }
     Ok(hex(&h.finalize()))
 }
-
-/// SHA-256 of a configuration file's text, resolved as
-/// [`crate::defaults::read`] resolves it: a built-in default and the
-/// checkout's copy of it give the same digest.
-pub fn sha256_config(path: &Path) -> Result<String> {
-    Ok(sha256(crate::defaults::read(path)?.text.as_bytes()))
-}

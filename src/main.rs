@@ -474,8 +474,8 @@ enum ControllerArg {
 }
 
 /// The library's controller kind.
-fn controller_kind(c: ControllerArg) -> exobench::control::ControllerKind {
-    use exobench::control::ControllerKind;
+fn controller_kind(c: ControllerArg) -> exobench::protocol::ControllerKind {
+    use exobench::protocol::ControllerKind;
     match c {
         ControllerArg::None => ControllerKind::None,
         ControllerArg::Fsm => ControllerKind::Fsm,
@@ -1121,7 +1121,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let stop = std::sync::atomic::AtomicBool::new(false);
             let watchdog = f64::from(device_testbed.network.watchdog_ms) / 1000.0;
             let mut own = onboard.map(|k| {
-                use exobench::control::{Controller, ControllerParams};
+                use exobench::control::Controller;
+                use exobench::protocol::ControllerParams;
                 exobench::device::onboard::Onboard::new(
                     Controller::new(ControllerParams::of(controller_kind(k)), &device_testbed),
                     exobench::phase::InsolePhase::new(

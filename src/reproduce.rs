@@ -22,8 +22,6 @@ use std::sync::Mutex;
 
 use serde::Serialize;
 
-use crate::control::ControllerKind;
-use crate::control::ControllerParams;
 use crate::error::{Error, Result};
 use crate::estimate::cv::{cross_validate_predicting, CvReport, OverSubjects};
 use crate::estimate::data::{load, ColumnMap};
@@ -34,16 +32,20 @@ use crate::format::atomic::write_atomic;
 use crate::format::TrialName;
 use crate::ingest::{ingest_mcap, IngestOptions, Source};
 use crate::names::pi as pin;
+use crate::pi::aggregate::Score;
 use crate::pi::definition::Definition;
-use crate::pi::engine::{score_dir, Score, ScoreOptions};
+use crate::pi::engine::{score_dir, ScoreOptions};
 use crate::pi::phase::Monotonicity;
 use crate::pi::sample::TrialSample;
 use crate::pi::Indicator;
+use crate::protocol::ControllerKind;
+use crate::protocol::ControllerParams;
 use crate::protocol::{OnlineSession, Protocol, SpeedProfile};
 use crate::record::{Backpressure, McapRecorder};
 use crate::sim::cohort::{id2, session_meta, write_conditions, write_subject_info};
 use crate::sim::session::{profile_of, OnlinePoint, OnlineTrace, TrialSpec};
 use crate::sim::subject::{cohort, Subject};
+use crate::stats::MeanSd;
 use crate::testbed::{SimTestbed, Testbed};
 
 /// What to reproduce and where.
@@ -90,41 +92,6 @@ pub const PUBLISHED_CV: [(&str, f64, f64); 3] = [
 ];
 /// Published monotonicity: linear, MLP.
 pub const PUBLISHED_MONOTONICITY: [(&str, f64); 2] = [("linear", 0.0491), ("mlp", 0.0042)];
-
-/// Mean and sample standard deviation.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct MeanSd {
-    /// Mean.
-    #[serde(with = "crate::format::number::json_f64")]
-    pub mean: f64,
-    /// Standard deviation (n − 1; 0 for one value).
-    #[serde(with = "crate::format::number::json_f64")]
-    pub sd: f64,
-    /// Values.
-    pub n: usize,
-}
-
-impl MeanSd {
-    /// Of the finite values of `v`.
-    pub fn of(v: &[f64]) -> MeanSd {
-        let v: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-        let n = v.len();
-        if n == 0 {
-            return MeanSd {
-                mean: f64::NAN,
-                sd: f64::NAN,
-                n,
-            };
-        }
-        let mean = v.iter().sum::<f64>() / n as f64;
-        let sd = if n > 1 {
-            (v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1) as f64).sqrt()
-        } else {
-            0.0
-        };
-        MeanSd { mean, sd, n }
-    }
-}
 
 /// One estimator's cross-validation over subjects, with monotonicity.
 #[derive(Debug, Clone, Serialize)]
@@ -490,11 +457,11 @@ pub fn reproduce(
         metadata: BTreeMap::from([
             (
                 "testbed_sha256".to_owned(),
-                crate::digest::sha256_config(&opts.testbed)?,
+                crate::defaults::sha256_config(&opts.testbed)?,
             ),
             (
                 "device_sha256".to_owned(),
-                crate::digest::sha256_config(&opts.device)?,
+                crate::defaults::sha256_config(&opts.device)?,
             ),
             ("seed".to_owned(), sim.seed.to_string()),
             ("subjects".to_owned(), subjects.len().to_string()),
@@ -515,14 +482,14 @@ pub fn reproduce(
             let over = OverSubjects::new(reports.clone());
             EstimatorRow {
                 estimator: over.estimator.clone(),
-                rmse: MeanSd::of(&reports.iter().map(|r| r.mean.rmse).collect::<Vec<_>>()),
-                accuracy: MeanSd::of(
+                rmse: MeanSd::of_finite(&reports.iter().map(|r| r.mean.rmse).collect::<Vec<_>>()),
+                accuracy: MeanSd::of_finite(
                     &reports
                         .iter()
                         .map(|r| 100.0 * r.mean.accuracy)
                         .collect::<Vec<_>>(),
                 ),
-                monotonicity: MeanSd::of(
+                monotonicity: MeanSd::of_finite(
                     &cvs.iter().map(|s| s.per_estimator[e].1).collect::<Vec<_>>(),
                 ),
                 train_seconds: over.mean.train_seconds,
@@ -606,7 +573,7 @@ fn online_row(o: &OnlineSession, traces: &[OnlineTrace]) -> OnlineRow {
     };
     let last = |t: &OnlineTrace| t.points.last().copied();
     let over = |pick: &dyn Fn(&OnlineTrace) -> Option<OnlinePoint>, f: fn(&OnlinePoint) -> f64| {
-        MeanSd::of(
+        MeanSd::of_finite(
             &traces
                 .iter()
                 .filter_map(|t| pick(t).map(|p| f(&p)))
@@ -648,8 +615,9 @@ fn trial_row(protocol: &Protocol, i: usize, scores: &[Score]) -> TrialRow {
     let cond = id2(i as u32 + 1);
     let joints = ["l_hip", "l_knee", "r_hip", "r_knee"];
     let cuffs = ["l_thigh", "l_shin", "r_thigh", "r_shin"];
-    let m =
-        |pi: &str, rows: &[&str], col: &str| MeanSd::of(&per_subject(scores, &cond, pi, rows, col));
+    let m = |pi: &str, rows: &[&str], col: &str| {
+        MeanSd::of_finite(&per_subject(scores, &cond, pi, rows, col))
+    };
     TrialRow {
         trial: t.id.clone(),
         controller: t.controller.clone(),
@@ -670,7 +638,7 @@ fn by_controller(trials: &[TrialRow], controller: &str, f: fn(&TrialRow) -> f64)
         .filter(|t| t.controller == controller)
         .map(f)
         .collect();
-    MeanSd::of(&v).mean
+    MeanSd::of_finite(&v).mean
 }
 
 fn checks(est: &[EstimatorRow], trials: &[TrialRow]) -> Vec<Check> {
@@ -725,12 +693,13 @@ fn checks(est: &[EstimatorRow], trials: &[TrialRow]) -> Vec<Check> {
                  next over the spread of the contact instants, steeply; the published 0.0042 needs an \
                  estimate flat but for a step of a sample or two, i.e. contact instants the angles \
                  predict exactly, which on this testbed makes the networks 91–96 % accurate \
-                 (README, calibration)"
+                 (exobench::guide::simulator)"
                     .into()
             },
         },
     ];
-    let closed_acc = MeanSd::of(&trials.iter().map(|t| t.accuracy.mean).collect::<Vec<_>>()).mean;
+    let closed_acc =
+        MeanSd::of_finite(&trials.iter().map(|t| t.accuracy.mean).collect::<Vec<_>>()).mean;
     out.push(Check {
         claim: "accuracy lower in closed loop than in calibration (MLP)".into(),
         holds: closed_acc < mlp.accuracy.mean,

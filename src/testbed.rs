@@ -173,18 +173,6 @@ pub struct Testbed {
     pub ingest: Option<crate::ingest::map::IngestMap>,
 }
 
-/// Range check helper: `key` in `lo..=hi`.
-pub(crate) fn in_range(path: &Path, key: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
-    if !(v.is_finite() && v >= lo && v <= hi) {
-        return Err(Error::in_field(
-            path,
-            key,
-            format!("{v} is outside the accepted range {lo}..{hi}"),
-        ));
-    }
-    Ok(())
-}
-
 impl Testbed {
     /// Joint ranges in rad, standardized joint order (l_hip … r_ankle).
     pub fn joint_ranges_rad(&self) -> [(f64, f64); 6] {
@@ -216,15 +204,21 @@ impl Testbed {
             ("thigh", self.links.thigh),
             ("pelvis", self.links.pelvis),
         ] {
-            in_range(
+            crate::format::yaml::in_range(
                 p,
                 &format!("links.{name}.length_mm"),
                 l.length_mm,
                 10.0,
                 1500.0,
             )?;
-            in_range(p, &format!("links.{name}.mass_kg"), l.mass_kg, 0.0, 50.0)?;
-            in_range(
+            crate::format::yaml::in_range(
+                p,
+                &format!("links.{name}.mass_kg"),
+                l.mass_kg,
+                0.0,
+                50.0,
+            )?;
+            crate::format::yaml::in_range(
                 p,
                 &format!("links.{name}.com_fraction"),
                 l.com_fraction,
@@ -237,14 +231,14 @@ impl Testbed {
             ("knee", self.joints.knee),
             ("ankle", self.joints.ankle),
         ] {
-            in_range(
+            crate::format::yaml::in_range(
                 p,
                 &format!("joints.{name}.min_deg"),
                 j.min_deg,
                 -180.0,
                 180.0,
             )?;
-            in_range(
+            crate::format::yaml::in_range(
                 p,
                 &format!("joints.{name}.max_deg"),
                 j.max_deg,
@@ -253,28 +247,28 @@ impl Testbed {
             )?;
         }
         let a = &self.actuation;
-        in_range(
+        crate::format::yaml::in_range(
             p,
             "actuation.transmission_ratio",
             a.transmission_ratio,
             1.0,
             1000.0,
         )?;
-        in_range(
+        crate::format::yaml::in_range(
             p,
             "actuation.rotor_inertia_kgm2",
             a.rotor_inertia_kgm2,
             0.0,
             0.01,
         )?;
-        in_range(
+        crate::format::yaml::in_range(
             p,
             "actuation.torque_limit_nm",
             a.torque_limit_nm,
             0.1,
             500.0,
         )?;
-        in_range(
+        crate::format::yaml::in_range(
             p,
             "actuation.torque_rate_limit_nm_per_s",
             a.torque_rate_limit_nm_per_s,
@@ -292,50 +286,50 @@ impl Testbed {
                 ),
             ));
         }
-        in_range(p, "insoles.max_force_n", i.max_force_n, 1.0, 1e5)?;
-        in_range(
+        crate::format::yaml::in_range(p, "insoles.max_force_n", i.max_force_n, 1.0, 1e5)?;
+        crate::format::yaml::in_range(
             p,
             "insoles.contact_on_n",
             i.contact_on_n,
             0.0,
             i.max_force_n * 4.0,
         )?;
-        in_range(
+        crate::format::yaml::in_range(
             p,
             "insoles.contact_off_n",
             i.contact_off_n,
             0.0,
             i.contact_on_n,
         )?;
-        in_range(
+        crate::format::yaml::in_range(
             p,
             "cuffs.load_cells_per_cuff",
             f64::from(self.cuffs.load_cells_per_cuff),
             1.0,
             16.0,
         )?;
-        in_range(
+        crate::format::yaml::in_range(
             p,
             "cuffs.thigh_position",
             self.cuffs.thigh_position,
             0.05,
             1.0,
         )?;
-        in_range(
+        crate::format::yaml::in_range(
             p,
             "cuffs.shin_position",
             self.cuffs.shin_position,
             0.05,
             1.0,
         )?;
-        in_range(
+        crate::format::yaml::in_range(
             p,
             "rates.log_hz",
             f64::from(self.rates.log_hz),
             1.0,
             10_000.0,
         )?;
-        in_range(
+        crate::format::yaml::in_range(
             p,
             "rates.control_hz",
             f64::from(self.rates.control_hz),
@@ -356,7 +350,7 @@ impl Testbed {
             addr.parse::<SocketAddr>()
                 .map_err(|e| Error::in_field(p, key, format!("`{addr}` is not host:port ({e})")))?;
         }
-        in_range(
+        crate::format::yaml::in_range(
             p,
             "network.watchdog_ms",
             f64::from(self.network.watchdog_ms),
@@ -520,18 +514,24 @@ impl SimTestbed {
 
     fn validate(&self, p: &Path) -> Result<()> {
         let q = &self.population;
-        in_range(p, "population.subjects", f64::from(q.subjects), 1.0, 1000.0)?;
-        in_range(p, "population.height_mean_m", q.height_mean_m, 1.2, 2.2)?;
-        in_range(p, "population.height_sd_m", q.height_sd_m, 0.0, 0.2)?;
-        in_range(
+        crate::format::yaml::in_range(
+            p,
+            "population.subjects",
+            f64::from(q.subjects),
+            1.0,
+            1000.0,
+        )?;
+        crate::format::yaml::in_range(p, "population.height_mean_m", q.height_mean_m, 1.2, 2.2)?;
+        crate::format::yaml::in_range(p, "population.height_sd_m", q.height_sd_m, 0.0, 0.2)?;
+        crate::format::yaml::in_range(
             p,
             "population.leg_length_ratio",
             q.leg_length_ratio,
             0.4,
             0.6,
         )?;
-        in_range(p, "population.bmi_mean", q.bmi_mean, 15.0, 40.0)?;
-        in_range(p, "population.bmi_sd", q.bmi_sd, 0.0, 8.0)?;
+        crate::format::yaml::in_range(p, "population.bmi_mean", q.bmi_mean, 15.0, 40.0)?;
+        crate::format::yaml::in_range(p, "population.bmi_sd", q.bmi_sd, 0.0, 8.0)?;
         for (k, v, hi) in [
             ("population.offset_sd_deg", q.offset_sd_deg, 10.0),
             ("population.amplitude_sd", q.amplitude_sd, 0.3),
@@ -547,7 +547,7 @@ impl SimTestbed {
                 60.0,
             ),
         ] {
-            in_range(p, k, v, 0.0, hi)?;
+            crate::format::yaml::in_range(p, k, v, 0.0, hi)?;
         }
         let s = &self.sensors;
         for (k, v, hi) in [
@@ -572,7 +572,7 @@ impl SimTestbed {
             ("sensors.load_cell_noise_n", s.load_cell_noise_n, 50.0),
             ("sensors.torque_noise_nm", s.torque_noise_nm, 5.0),
         ] {
-            in_range(p, k, v, 0.0, hi)?;
+            crate::format::yaml::in_range(p, k, v, 0.0, hi)?;
         }
         let h = &self.human;
         for (k, v, lo, hi) in [
@@ -613,25 +613,25 @@ impl SimTestbed {
                 1e4,
             ),
         ] {
-            in_range(p, k, v, lo, hi)?;
+            crate::format::yaml::in_range(p, k, v, lo, hi)?;
         }
         let e = &self.exo;
-        in_range(p, "exo.mass_error_sd", e.mass_error_sd, 0.0, 0.5)?;
-        in_range(
+        crate::format::yaml::in_range(p, "exo.mass_error_sd", e.mass_error_sd, 0.0, 0.5)?;
+        crate::format::yaml::in_range(
             p,
             "exo.viscous_friction_nms_per_rad",
             e.viscous_friction_nms_per_rad,
             0.0,
             50.0,
         )?;
-        in_range(
+        crate::format::yaml::in_range(
             p,
             "exo.coulomb_friction_nm",
             e.coulomb_friction_nm,
             0.0,
             20.0,
         )?;
-        in_range(
+        crate::format::yaml::in_range(
             p,
             "exo.actuator_bandwidth_hz",
             e.actuator_bandwidth_hz,

@@ -139,15 +139,8 @@ impl Accumulator {
                     .map(|(sub, subjects)| {
                         let means: Vec<f64> =
                             subjects.values().map(|(sum, n)| sum / *n as f64).collect();
-                        let n = means.len();
-                        let mean = means.iter().sum::<f64>() / n as f64;
-                        let sd = if n > 1 {
-                            (means.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (n - 1) as f64)
-                                .sqrt()
-                        } else {
-                            f64::NAN
-                        };
-                        (sub, mean, sd, n)
+                        let m = crate::stats::MeanSd::of(&means);
+                        (sub, m.mean, m.sd, m.n)
                     })
                     .collect();
                 // Best first; a mean that is not a number last; then by name.

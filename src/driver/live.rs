@@ -10,27 +10,29 @@ use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
-use crate::control::{
-    Controller, ControllerKind, ControllerParams, InsolePhaseSource, PhaseSource,
-};
+use crate::control::{Controller, InsolePhaseSource};
 use crate::device::replay::{Comparison, ReplayDevice};
 use crate::device::udp::{LinkCounters, UdpDevice};
 use crate::device::{Clock, Device, RealClock, VirtualClock};
-use crate::driver::{Driver, DriverStats, Recorder, SessionEnd};
+use crate::driver::{Driver, DriverStats, SessionEnd};
 use crate::error::{Error, Result};
 use crate::estimate::file::ModelFile;
-use crate::estimate::online::{OnlineEstimator, OnlineNet, OnlineParams};
+use crate::estimate::online::{OnlineEstimator, OnlineNet};
 use crate::estimate::{AnyModel, ModelPhaseSource};
 use crate::names::meta;
 use crate::phase::InsolePhase;
 use crate::pi::definition::embedded_definitions;
 use crate::pi::live::{write_values, LiveScorer, LiveView};
 use crate::pi::PiValue;
+use crate::protocol::OnlineParams;
 use crate::protocol::SpeedProfile;
+use crate::protocol::{ControllerKind, ControllerParams};
 use crate::record::foxglove::FoxgloveStream;
 use crate::record::{Backpressure, McapRecorder, RecordingSummary};
 use crate::sim::device::SimDevice;
 use crate::testbed::{SimTestbed, Testbed};
+use crate::tick::PhaseSource;
+use crate::tick::Recorder;
 
 /// Where the sensor frames come from.
 #[derive(Debug, Clone, PartialEq)]

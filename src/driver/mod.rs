@@ -2,7 +2,7 @@
 //!
 //! Each tick reads a sensor frame, derives the ground-truth phase φ from the
 //! insoles, estimates φ̂, runs the controller, writes the command and hands a
-//! [`TickRecord`] to a [`Recorder`]. The tick neither allocates nor blocks:
+//! [`TickRecord`] to a [`Recorder`] (both in [`crate::tick`]). The tick neither allocates nor blocks:
 //! records are `Copy` values, and recorders must not block either (the MCAP
 //! recorder hands them to a writer thread through a bounded queue).
 
@@ -10,95 +10,13 @@ pub mod live;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use crate::control::{ControlOutput, Controller, ControllerKind, PhaseSource};
+use crate::control::Controller;
 use crate::device::guard::STATUS_ESTOP;
 use crate::device::{Clock, Command, Device, Mode, SafetyCounters, SensorFrame, STATUS_FAULT};
 use crate::error::Result;
 use crate::phase::InsolePhase;
-
-/// Everything one tick saw and did.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct TickRecord {
-    /// Tick number from 0.
-    pub tick: u64,
-    /// Host time at the tick, s.
-    pub host_time: f64,
-    /// The sensor frame.
-    pub frame: SensorFrame,
-    /// Whether the frame arrived at this tick (else it is the last one, reused).
-    pub fresh: bool,
-    /// The command's mode.
-    pub mode: Mode,
-    /// How late the tick started against its due time, s.
-    pub late: f64,
-    /// The tick's work, frame read to command written, s of wall time; 0 on
-    /// a virtual clock, whose recordings are the same bytes every run.
-    pub compute: f64,
-    /// Ground-truth φ from the insoles.
-    pub phase: f64,
-    /// Estimated φ̂.
-    pub phase_hat: f64,
-    /// The controller's output (commanded torques, LGF weight, flags).
-    pub control: ControlOutput,
-    /// The link's safety counters and the device's status at this tick.
-    pub safety: SafetyCounters,
-    /// Whether `safety` changed at this tick (a safety event: recorded).
-    pub safety_event: bool,
-}
-
-/// Receives every tick's record. Implementations must neither allocate nor
-/// block in `record`.
-pub trait Recorder {
-    /// Records one tick.
-    fn record(&mut self, r: &TickRecord);
-}
-
-/// Two recorders at once (a recording and live scoring).
-impl<A: Recorder, B: Recorder> Recorder for (A, B) {
-    fn record(&mut self, r: &TickRecord) {
-        self.0.record(r);
-        self.1.record(r);
-    }
-}
-
-/// A recorder that may be absent (an optional live stream).
-impl<R: Recorder> Recorder for Option<R> {
-    fn record(&mut self, r: &TickRecord) {
-        if let Some(x) = self {
-            x.record(r);
-        }
-    }
-}
-
-/// A recorder into a preallocated buffer: records beyond its capacity are
-/// counted, not stored, so recording never allocates.
-#[derive(Debug, Default)]
-pub struct BufferRecorder {
-    /// The records kept.
-    pub records: Vec<TickRecord>,
-    /// Records dropped because the buffer was full.
-    pub dropped: u64,
-}
-
-impl BufferRecorder {
-    /// A buffer for `n` ticks.
-    pub fn with_capacity(n: usize) -> Self {
-        BufferRecorder {
-            records: Vec::with_capacity(n),
-            dropped: 0,
-        }
-    }
-}
-
-impl Recorder for BufferRecorder {
-    fn record(&mut self, r: &TickRecord) {
-        if self.records.len() < self.records.capacity() {
-            self.records.push(*r);
-        } else {
-            self.dropped += 1;
-        }
-    }
-}
+use crate::protocol::ControllerKind;
+use crate::tick::{PhaseSource, Recorder, TickRecord};
 
 /// A histogram of durations in fixed logarithmic buckets (4 per octave of
 /// nanoseconds, so a quantile is known within 19 %), filled without

@@ -170,26 +170,18 @@ pub struct OverSubjects {
     pub subjects: Vec<CvReport>,
     /// Mean over subjects of the per-subject means.
     pub mean: Mean,
-    /// Their standard deviation (0 for one subject).
+    /// Their sample standard deviation ([`crate::stats::MeanSd`]: NaN for
+    /// one subject).
     pub sd: Mean,
 }
 
 impl OverSubjects {
     /// Summarizes per-subject reports of one estimator.
     pub fn new(subjects: Vec<CvReport>) -> OverSubjects {
-        let n = subjects.len().max(1) as f64;
         let stat = |f: fn(&Mean) -> f64| {
-            let m = subjects.iter().map(|s| f(&s.mean)).sum::<f64>() / n;
-            let var = if subjects.len() > 1 {
-                subjects
-                    .iter()
-                    .map(|s| (f(&s.mean) - m).powi(2))
-                    .sum::<f64>()
-                    / (n - 1.0)
-            } else {
-                0.0
-            };
-            (m, var.sqrt())
+            let v: Vec<f64> = subjects.iter().map(|s| f(&s.mean)).collect();
+            let m = crate::stats::MeanSd::of(&v);
+            (m.mean, m.sd)
         };
         let (r, a, t) = (
             stat(|m| m.rmse),

@@ -770,14 +770,14 @@ impl PhaseModel for AnyModel {
 #[derive(Debug, Clone)]
 pub struct ModelPhaseSource(pub AnyModel);
 
-impl crate::control::PhaseSource for ModelPhaseSource {
+impl crate::tick::PhaseSource for ModelPhaseSource {
     fn estimate(&mut self, frame: &crate::device::SensorFrame) -> f64 {
         let x: [f64; INPUTS] = std::array::from_fn(|j| frame.q[j].to_degrees());
         self.0.predict(&x).clamp(-1.0, 1.0)
     }
-    fn network(&self) -> Option<(u64, net::Net)> {
+    fn network(&self) -> Option<(u64, crate::tick::Weights)> {
         match &self.0 {
-            AnyModel::Mlp(m) => m.raw_net().map(|n| (1, n)),
+            AnyModel::Mlp(m) => m.raw_net().map(|n| (1, n.into())),
             _ => None,
         }
     }

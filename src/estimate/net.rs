@@ -202,6 +202,15 @@ pub struct Net {
     pub w: Vec<f64>,
 }
 
+impl From<Net> for crate::tick::Weights {
+    fn from(n: Net) -> Self {
+        crate::tick::Weights {
+            sizes: n.sizes,
+            w: n.w,
+        }
+    }
+}
+
 /// Activations kept on the stack up to this many neurons in all.
 const STACK: usize = 64;
 

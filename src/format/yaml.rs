@@ -279,3 +279,16 @@ fn yaml_error(path: &Path, e: serde_saphyr::Error) -> Error {
         .unwrap_or(msg);
     Error::content(path, place, "", format!("YAML: {msg}"))
 }
+
+/// A configuration value's range check: `key` of the file at `path` lies
+/// in `lo..=hi` (and is finite).
+pub fn in_range(path: &Path, key: &str, v: f64, lo: f64, hi: f64) -> Result<()> {
+    if !(v.is_finite() && v >= lo && v <= hi) {
+        return Err(Error::in_field(
+            path,
+            key,
+            format!("{v} is outside the accepted range {lo}..{hi}"),
+        ));
+    }
+    Ok(())
+}

@@ -13,7 +13,15 @@
 //! gap, the trial is split there instead. Segments shorter than
 //! `min_segment` seconds are dropped and reported.
 
-use crate::ingest::mcap_source::Series;
+/// Samples of one standardized channel: time (s from the first mapped
+/// message) and value in standardized units.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Series {
+    /// Times, s, in file order.
+    pub t: Vec<f64>,
+    /// Values.
+    pub v: Vec<f64>,
+}
 
 /// What one channel's timestamps looked like.
 #[derive(Debug, Clone, PartialEq, Default)]

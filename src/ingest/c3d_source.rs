@@ -22,29 +22,10 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use serde::Deserialize;
-
 use crate::error::{Error, Result};
 use crate::format::events::GaitEvents;
-use crate::ingest::map::{Channel, Pick, TopicMap, Unit};
-use crate::ingest::mcap_source::Series;
-
-/// The `ingest.c3d` map.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct C3dMap {
-    /// Unit of the mapped point components.
-    pub unit: Unit,
-    /// `Label[component]` → target.
-    pub points: BTreeMap<String, String>,
-    /// Take the file's foot strike / foot off events. Default true.
-    #[serde(default = "yes")]
-    pub events: bool,
-}
-
-fn yes() -> bool {
-    true
-}
+use crate::ingest::align::Series;
+use crate::ingest::map::{C3dMap, Channel, Pick, TopicMap};
 
 /// Reads the `EVENT:TIMES` parameter (seconds) from a C3D file's bytes.
 pub fn event_times(path: &Path, bytes: &[u8]) -> Result<Vec<f64>> {

@@ -122,17 +122,17 @@ pub struct IngestMap {
     pub mcap: Vec<TopicMap>,
     /// Wide tables (CSV exports, OpenSim `.mot`/`.sto`).
     #[serde(default)]
-    pub tables: Vec<crate::ingest::table_source::TableMap>,
+    pub tables: Vec<TableMap>,
     /// Foot contact from force plates (else from the insoles).
     #[serde(default)]
-    pub contact: Option<crate::ingest::table_source::ContactMap>,
+    pub contact: Option<ContactMap>,
     /// C3D model outputs and events.
     #[serde(default)]
-    pub c3d: Option<crate::ingest::c3d_source::C3dMap>,
+    pub c3d: Option<C3dMap>,
     /// Gait events from a file of the trial (any encoding the events reader
     /// takes), when neither insoles nor force plates give them.
     #[serde(default)]
-    pub events: Option<crate::ingest::table_source::EventsMap>,
+    pub events: Option<EventsMap>,
 }
 
 fn default_gap() -> f64 {
@@ -244,9 +244,9 @@ impl IngestMap {
     /// target mapped once.
     pub fn validate(&self, path: &Path) -> Result<()> {
         if let Some(r) = self.rate_hz {
-            crate::testbed::in_range(path, "ingest.rate_hz", r, 1.0, 10_000.0)?;
+            crate::format::yaml::in_range(path, "ingest.rate_hz", r, 1.0, 10_000.0)?;
         }
-        crate::testbed::in_range(path, "ingest.max_gap_s", self.max_gap_s, 0.0, 10.0)?;
+        crate::format::yaml::in_range(path, "ingest.max_gap_s", self.max_gap_s, 0.0, 10.0)?;
         let mut seen = BTreeMap::new();
         let tables: Vec<(String, TopicMap)> = self
             .tables
@@ -254,7 +254,7 @@ impl IngestMap {
             .enumerate()
             .map(|(i, t)| {
                 let key = format!("ingest.tables[{i}]");
-                crate::ingest::table_source::check_columns(t, path, &key)?;
+                check_columns(t, path, &key)?;
                 let entry = TopicMap {
                     topic: t.file.clone(),
                     unit: t.unit,
@@ -266,7 +266,7 @@ impl IngestMap {
             })
             .collect::<Result<_>>()?;
         if let Some(c) = &self.contact {
-            crate::testbed::in_range(
+            crate::format::yaml::in_range(
                 path,
                 "ingest.contact.threshold_n",
                 c.threshold_n,
@@ -293,4 +293,81 @@ impl IngestMap {
         }
         Ok(())
     }
+}
+
+/// One table's entry in the map.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableMap {
+    /// File-name pattern with `*` wildcards.
+    pub file: String,
+    /// Unit of every mapped column.
+    pub unit: Unit,
+    /// Unit of the time column: `s` (default) or `ms`.
+    #[serde(default)]
+    pub time_unit: Option<String>,
+    /// Name of the time column, when it is not `time`, `timestamp` or `time_stamp`.
+    #[serde(default)]
+    pub time_column: Option<String>,
+    /// Column → target (`-` to flip the sign).
+    pub columns: std::collections::BTreeMap<String, String>,
+}
+
+/// Foot contact from force plates.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactMap {
+    /// File-name pattern of the force-plate table.
+    pub file: String,
+    /// Vertical force column under the left foot.
+    pub left: String,
+    /// Vertical force column under the right foot.
+    pub right: String,
+    /// Contact above this force, N.
+    pub threshold_n: f64,
+}
+
+/// Gait events taken from a file of the trial.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EventsMap {
+    /// File-name pattern of the events file (YAML or CSV).
+    pub file: String,
+    /// Frame rate of events given as frame indices (CSV), Hz.
+    #[serde(default)]
+    pub frame_rate: Option<f64>,
+}
+
+/// The `ingest.c3d` map.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct C3dMap {
+    /// Unit of the mapped point components.
+    pub unit: Unit,
+    /// `Label[component]` → target.
+    pub points: BTreeMap<String, String>,
+    /// Take the file's foot strike / foot off events. Default true.
+    #[serde(default = "yes")]
+    pub events: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// Checks that every column selector of a table map is a plain column name.
+pub fn check_columns(map: &TableMap, map_file: &Path, key: &str) -> Result<()> {
+    for sel in map.columns.keys() {
+        match parse_selector(sel) {
+            Some((_, Pick::Scalar)) => {}
+            _ => {
+                return Err(Error::in_field(
+                    map_file,
+                    format!("{key}.columns.{sel}"),
+                    "a table column is named as in the header, without [..]",
+                ))
+            }
+        }
+    }
+    Ok(())
 }

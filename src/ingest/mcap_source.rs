@@ -15,21 +15,11 @@ use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOp
 pub const RECORD_LIMIT: usize = 256 << 20;
 
 use crate::error::{Error, Place, Result};
-use crate::ingest::align::ChannelStats;
+use crate::ingest::align::{ChannelStats, Series};
 use crate::ingest::cdr::{Decoded, Plan};
 use crate::ingest::map::{Channel, IngestMap, Pick, TimeSource};
 use crate::ingest::ros2msg::Registry;
 use crate::ingest::stream::StreamPrep;
-
-/// Samples of one standardized channel: time (s from the first mapped
-/// message) and value in standardized units.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Series {
-    /// Times, s, in file order.
-    pub t: Vec<f64>,
-    /// Values.
-    pub v: Vec<f64>,
-}
 
 /// Samples as decoded: absolute times in ns (exact) and values.
 #[derive(Debug, Clone, Default, PartialEq)]

@@ -225,7 +225,7 @@ fn up_to_date(manifest: &Path, input_sha: &str, src: &Source) -> bool {
 
 /// Puts prepared series on the common grid, recording what was left out.
 fn align(
-    series: &[mcap_source::Series],
+    series: &[align::Series],
     src: &Source,
     opts: &IngestOptions,
     input: &Path,
@@ -772,7 +772,7 @@ pub fn ingest_tables(
                     ),
                 )
             })?;
-            series.push(mcap_source::Series {
+            series.push(align::Series {
                 t: table.csv.table.time.clone(),
                 v: v.to_vec(),
             });

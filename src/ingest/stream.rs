@@ -28,7 +28,7 @@
 use std::collections::BTreeMap;
 
 use crate::ingest::align::ChannelStats;
-use crate::ingest::mcap_source::Series;
+use crate::ingest::align::Series;
 
 /// Distinct step values kept exactly before binning.
 const EXACT_STEPS: usize = 4096;

@@ -23,55 +23,10 @@
 
 use std::path::Path;
 
-use serde::Deserialize;
-
 use crate::error::{Error, Place, Result};
 use crate::format::table::{parse_csv, CsvFile, TimeColumn};
-use crate::ingest::map::{parse_selector, Channel, Pick, Unit};
-use crate::ingest::mcap_source::Series;
-
-/// One table's entry in the map.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TableMap {
-    /// File-name pattern with `*` wildcards.
-    pub file: String,
-    /// Unit of every mapped column.
-    pub unit: Unit,
-    /// Unit of the time column: `s` (default) or `ms`.
-    #[serde(default)]
-    pub time_unit: Option<String>,
-    /// Name of the time column, when it is not `time`, `timestamp` or `time_stamp`.
-    #[serde(default)]
-    pub time_column: Option<String>,
-    /// Column → target (`-` to flip the sign).
-    pub columns: std::collections::BTreeMap<String, String>,
-}
-
-/// Foot contact from force plates.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ContactMap {
-    /// File-name pattern of the force-plate table.
-    pub file: String,
-    /// Vertical force column under the left foot.
-    pub left: String,
-    /// Vertical force column under the right foot.
-    pub right: String,
-    /// Contact above this force, N.
-    pub threshold_n: f64,
-}
-
-/// Gait events taken from a file of the trial.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EventsMap {
-    /// File-name pattern of the events file (YAML or CSV).
-    pub file: String,
-    /// Frame rate of events given as frame indices (CSV), Hz.
-    #[serde(default)]
-    pub frame_rate: Option<f64>,
-}
+use crate::ingest::align::Series;
+use crate::ingest::map::{Channel, Pick, TableMap, Unit};
 
 /// Whether `name` matches `pattern` (`*` matches any run of characters).
 pub fn matches(pattern: &str, name: &str) -> bool {
@@ -223,21 +178,4 @@ pub fn table_series(
         out.push((c, series));
     }
     Ok(out)
-}
-
-/// Checks that every column selector of a table map is a plain column name.
-pub fn check_columns(map: &TableMap, map_file: &Path, key: &str) -> Result<()> {
-    for sel in map.columns.keys() {
-        match parse_selector(sel) {
-            Some((_, Pick::Scalar)) => {}
-            _ => {
-                return Err(Error::in_field(
-                    map_file,
-                    format!("{key}.columns.{sel}"),
-                    "a table column is named as in the header, without [..]",
-                ))
-            }
-        }
-    }
-    Ok(())
 }

@@ -14,8 +14,8 @@
 //! - `by_subject.{csv,parquet}`: `condition, trial, controller, terrain,
 //!   speed_kmh, subject, pi, row, column, mean, runs`;
 //! - `by_condition.{csv,parquet}`: `condition, trial, controller, terrain,
-//!   speed_kmh, pi, row, column, mean, sd, subjects` (sd empty for one
-//!   subject).
+//!   speed_kmh, pi, row, column, mean, sd, subjects` (sd NaN for one
+//!   subject, [`crate::stats::MeanSd`]).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -27,8 +27,28 @@ use polars_io::prelude::ParquetWriter;
 use crate::error::{Error, Result};
 use crate::format::atomic::write_atomic;
 use crate::format::info::Condition;
+use crate::stats::MeanSd;
+
+/// One scored number.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Score {
+    /// Run prefix (`subject_01_cond_02_run_01`).
+    pub run: String,
+    /// Subject (`01`).
+    pub subject: String,
+    /// Condition (`02`).
+    pub condition: String,
+    /// PI id.
+    pub pi: String,
+    /// Row label (or index) of the value, empty for scalars.
+    pub row: String,
+    /// Column label (or index), empty for scalars and vectors.
+    pub column: String,
+    /// The value (NaN and ±inf round-trip through JSON as themselves).
+    #[serde(with = "crate::format::number::json_f64")]
+    pub value: f64,
+}
 use crate::format::number::fmt_f64;
-use crate::pi::engine::Score;
 
 /// What a condition was, as its file says.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -72,7 +92,8 @@ pub fn read_conditions(dir: &Path, ids: &[&str]) -> Result<BTreeMap<String, Cond
     Ok(out)
 }
 
-/// One group of [`by_condition`]: the mean over subjects of their means.
+/// One group of the per-condition table: the mean over subjects of their
+/// means.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Aggregate {
     /// Condition id.
@@ -87,9 +108,9 @@ pub struct Aggregate {
     pub column: String,
     /// Mean over subjects.
     pub mean: f64,
-    /// Sample standard deviation over subjects (`None` for one subject;
-    /// NaN where a subject's mean is).
-    pub sd: Option<f64>,
+    /// Sample standard deviation over subjects ([`MeanSd`]: NaN for one
+    /// subject, and where a subject's mean is).
+    pub sd: f64,
     /// Subjects.
     pub subjects: u32,
 }
@@ -195,16 +216,6 @@ fn grouped(mut items: Vec<(Key, f64)>) -> Vec<(Key, Vec<f64>)> {
     out
 }
 
-/// Mean, and the sample standard deviation where there are two values or
-/// more; a NaN among the values makes both NaN.
-fn mean_sd(v: &[f64]) -> (f64, Option<f64>) {
-    let n = v.len() as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    let sd = (v.len() > 1)
-        .then(|| (v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0)).sqrt());
-    (mean, sd)
-}
-
 /// Per condition and subject: the mean over the subject's runs.
 #[derive(Debug, Clone, PartialEq)]
 struct SubjectMean {
@@ -233,7 +244,7 @@ fn by_subject(scores: &[Score], conds: &BTreeMap<String, ConditionInfo>) -> Vec<
         .into_iter()
         .map(|(key, v)| SubjectMean {
             key,
-            mean: mean_sd(&v).0,
+            mean: MeanSd::of(&v).mean,
             runs: v.len() as u32,
         })
         .collect()
@@ -254,7 +265,7 @@ fn by_condition(subjects: &[SubjectMean]) -> Vec<Aggregate> {
     grouped(items)
         .into_iter()
         .map(|(k, v)| {
-            let (mean, sd) = mean_sd(&v);
+            let MeanSd { mean, sd, .. } = MeanSd::of(&v);
             Aggregate {
                 condition: k.condition,
                 info: k.info,
@@ -312,7 +323,7 @@ fn condition_table(rows: &[Aggregate]) -> Vec<Col> {
         Col::Text("row", text(|r| &r.row)),
         Col::Text("column", text(|r| &r.column)),
         Col::Number("mean", rows.iter().map(|r| Some(r.mean)).collect()),
-        Col::Number("sd", rows.iter().map(|r| r.sd).collect()),
+        Col::Number("sd", rows.iter().map(|r| Some(r.sd)).collect()),
         Col::Count("subjects", rows.iter().map(|r| r.subjects).collect()),
     ]);
     cols

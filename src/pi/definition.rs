@@ -18,12 +18,6 @@ use crate::error::{Error, Result};
 use crate::format::trial::FileKind;
 use crate::format::yaml::{parse_typed, read_typed};
 use crate::names;
-use crate::names::pi as pin;
-use crate::pi::force::InteractionForce;
-use crate::pi::phase::{Monotonicity, PhaseAccuracy, PhaseConfusion, PhaseOverTime, PhaseRmse};
-use crate::pi::sample::TrialSample;
-use crate::pi::torque::TransitionTorqueJerk;
-use crate::pi::Indicator;
 
 /// One input of a PI: a standardized file type and what of it is read.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -275,48 +269,4 @@ pub fn load_definitions(dir: &Path) -> Result<BTreeMap<String, Definition>> {
         out.insert(d.id.clone(), d);
     }
     Ok(out)
-}
-
-/// A trial indicator behind one type.
-pub type TrialIndicator = Box<dyn Indicator<Sample = TrialSample> + Send>;
-
-/// The trial indicator of `def`, with its parameters (definition defaults,
-/// then `overrides` from `overrides_file`, the protocol). Gait-event PIs
-/// are not trial indicators: None.
-pub fn build(
-    def: &Definition,
-    overrides: &BTreeMap<String, Param>,
-    overrides_file: &Path,
-) -> Result<Option<TrialIndicator>> {
-    if let Some(k) = overrides.keys().find(|k| !def.parameters.contains_key(*k)) {
-        return Err(Error::in_field(
-            overrides_file,
-            format!("pi_parameters.{}.{k}", def.id),
-            format!(
-                "{} declares no such parameter (it has: {})",
-                def.path.display(),
-                def.parameters
-                    .keys()
-                    .cloned()
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ),
-        ));
-    }
-    let n = |k: &str| def.number(k, overrides);
-    let pi: TrialIndicator = match def.id.as_str() {
-        pin::PHASE_ACCURACY => Box::new(PhaseAccuracy::new(n("theta")?)),
-        pin::PHASE_CONFUSION => Box::new(PhaseConfusion::new(n("theta")?)),
-        pin::PHASE_RMSE => Box::new(PhaseRmse::new()),
-        pin::PHASE_OVER_TIME => Box::new(PhaseOverTime::new(
-            n("theta")?,
-            n("window_s")?,
-            n("step_s")?,
-        )),
-        pin::MONOTONICITY => Box::new(Monotonicity::new(n("cycle_fraction")?)),
-        pin::TRANSITION_TORQUE_JERK => Box::new(TransitionTorqueJerk::new(n("window_s")?)),
-        pin::INTERACTION_FORCE => Box::new(InteractionForce::new(n("window_s")?)),
-        _ => return Ok(None),
-    };
-    Ok(Some(pi))
 }

@@ -21,16 +21,18 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::digest::{sha256_config, sha256_file, Digest};
+use crate::defaults::sha256_config;
+use crate::digest::{sha256_file, Digest};
 use crate::error::{Error, Result};
 use crate::format::atomic::write_atomic;
 use crate::format::naming::TrialName;
 use crate::format::number::fmt_f64;
 use crate::format::GaitEvents;
 use crate::names;
-use crate::pi::aggregate::{read_conditions, write_aggregates, Aggregate};
-use crate::pi::definition::{build, definitions_digest, Definition, Param};
+use crate::pi::aggregate::{read_conditions, write_aggregates, Aggregate, Score};
+use crate::pi::definition::{definitions_digest, Definition, Param};
 use crate::pi::gait::{gait_pi, Pairing};
+use crate::pi::registry::build;
 use crate::pi::sample::read_trial;
 use crate::pi::{PiFile, PiValue};
 
@@ -57,26 +59,6 @@ pub struct ScoreOptions {
     /// Where inputs came from (paths, `builtin:` names), recorded in
     /// `metadata.json` but not part of the score id.
     pub provenance: BTreeMap<String, String>,
-}
-
-/// One scored number.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Score {
-    /// Run prefix (`subject_01_cond_02_run_01`).
-    pub run: String,
-    /// Subject (`01`).
-    pub subject: String,
-    /// Condition (`02`).
-    pub condition: String,
-    /// PI id.
-    pub pi: String,
-    /// Row label (or index) of the value, empty for scalars.
-    pub row: String,
-    /// Column label (or index), empty for scalars and vectors.
-    pub column: String,
-    /// The value (NaN and ±inf round-trip through JSON as themselves).
-    #[serde(with = "crate::format::number::json_f64")]
-    pub value: f64,
 }
 
 impl Score {

@@ -18,13 +18,14 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
 use crate::device::Mode;
-use crate::driver::{Recorder, TickRecord};
 use crate::error::{Error, Result};
 use crate::names::pi as pin;
-use crate::pi::definition::{build, Definition, TrialIndicator};
+use crate::pi::definition::Definition;
+use crate::pi::registry::{build, TrialIndicator};
 use crate::pi::sample::TrialSample;
 use crate::pi::{PiFile, PiValue};
 use crate::record::Backpressure;
+use crate::tick::{Recorder, TickRecord};
 
 /// The sample batch scoring would read for this tick: φ, φ̂, the commanded
 /// torques and each cuff's force vector, at the frame's device time.

@@ -18,6 +18,7 @@ pub mod force;
 pub mod gait;
 pub mod live;
 pub mod phase;
+pub mod registry;
 pub mod sample;
 pub mod torque;
 mod window;

@@ -42,9 +42,9 @@ use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 
-use crate::driver::{Recorder, TickRecord};
 use crate::error::{Error, Result};
 use crate::names::{topic, CUFFS};
+use crate::tick::{Recorder, TickRecord};
 
 /// What a full queue does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

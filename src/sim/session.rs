@@ -2,15 +2,18 @@
 //! through the same [`Driver`] and [`Device`](crate::device::Device) boundary
 //! as the real exoskeleton, on a virtual clock.
 
-use crate::control::{Controller, ControllerParams, InsolePhaseSource, PhaseSource};
+use crate::control::{Controller, InsolePhaseSource};
 use crate::device::VirtualClock;
-use crate::driver::{Driver, DriverStats, Recorder};
+use crate::driver::{Driver, DriverStats};
 use crate::error::Result;
 use crate::phase::InsolePhase;
+use crate::protocol::ControllerParams;
 use crate::protocol::{Protocol, SpeedProfile, Terrain, Trial};
 use crate::sim::device::SimDevice;
 use crate::sim::subject::{normal, Subject};
 use crate::testbed::{SimTestbed, Testbed};
+use crate::tick::PhaseSource;
+use crate::tick::Recorder;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -139,7 +142,7 @@ impl TrialSpec<'_> {
     /// `initial` when given); the running scores sampled every second.
     pub fn run_online(
         &self,
-        online: &crate::estimate::online::OnlineParams,
+        online: &crate::protocol::OnlineParams,
         initial: Option<crate::estimate::online::OnlineNet>,
         unassisted_s: f64,
         assist: ControllerParams,
@@ -152,7 +155,7 @@ impl TrialSpec<'_> {
         let est = OnlineEstimator::start(online, 1.0 / dt, contact, initial);
         let mut driver = self.driver(est);
         // Nothing is kept: the scores are the record of this session.
-        let mut rec = crate::driver::BufferRecorder::with_capacity(0);
+        let mut rec = crate::tick::BufferRecorder::with_capacity(0);
         let mut points = Vec::new();
         let (mut assisted, mut next_point) = (false, 1.0);
         loop {

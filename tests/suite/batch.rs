@@ -7,10 +7,10 @@ use std::path::{Path, PathBuf};
 
 use exobench::batch::leaderboard::ALL;
 use exobench::batch::{merge, run_batch, shard_of, BatchOptions, Shard, TrialResult, RESULT};
-use exobench::control::{ControllerKind, ControllerParams};
 use exobench::ingest::{ingest_mcap, Source};
 use exobench::pi::definition::{load_definitions, Definition};
 use exobench::protocol::SpeedProfile;
+use exobench::protocol::{ControllerKind, ControllerParams};
 use exobench::record::{Backpressure, McapRecorder};
 use exobench::sim::session::TrialSpec;
 use exobench::sim::subject::cohort;

@@ -6,9 +6,9 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use exobench::driver::{Recorder, TickRecord};
 use exobench::ingest::{ingest_mcap, Source};
 use exobench::record::{Backpressure, McapRecorder};
+use exobench::tick::{Recorder, TickRecord};
 
 use super::common::{ingest_opts, tmp};
 

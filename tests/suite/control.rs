@@ -1,5 +1,6 @@
-use exobench::control::{BlendLaw, Controller, ControllerKind, ControllerParams};
+use exobench::control::Controller;
 use exobench::device::SensorFrame;
+use exobench::protocol::{BlendLaw, ControllerKind, ControllerParams};
 use exobench::testbed::Testbed;
 use std::path::PathBuf;
 

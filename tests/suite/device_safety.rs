@@ -218,14 +218,16 @@ fn middle(
 
 #[test]
 fn strangers_never_move_the_motors_nor_lock_out_the_host() {
-    use exobench::control::{Controller, ControllerKind, ControllerParams, InsolePhaseSource};
+    use exobench::control::{Controller, InsolePhaseSource};
     use exobench::device::RealClock;
-    use exobench::driver::{BufferRecorder, Driver};
+    use exobench::driver::Driver;
     use exobench::phase::InsolePhase;
     use exobench::protocol::SpeedProfile;
+    use exobench::protocol::{ControllerKind, ControllerParams};
     use exobench::sim::device::SimDevice;
     use exobench::sim::subject::cohort;
     use exobench::testbed::SimTestbed;
+    use exobench::tick::BufferRecorder;
 
     let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("testbeds/wearable_walker_sim.yaml");

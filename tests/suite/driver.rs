@@ -4,15 +4,17 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::path::PathBuf;
 
-use exobench::control::{Controller, ControllerKind, ControllerParams, InsolePhaseSource};
+use exobench::control::{Controller, InsolePhaseSource};
 use exobench::device::VirtualClock;
-use exobench::driver::{BufferRecorder, Driver, TickRecord};
+use exobench::driver::Driver;
 use exobench::phase::InsolePhase;
 use exobench::protocol::SpeedProfile;
+use exobench::protocol::{ControllerKind, ControllerParams};
 use exobench::sim::device::SimDevice;
 use exobench::sim::session::TrialSpec;
 use exobench::sim::subject::{cohort, Subject};
 use exobench::testbed::{SimTestbed, Testbed};
+use exobench::tick::{BufferRecorder, TickRecord};
 
 /// Counts allocations made by the current thread.
 struct Counting;

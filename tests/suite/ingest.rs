@@ -3,17 +3,17 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use exobench::control::{ControllerKind, ControllerParams};
 use exobench::digest::sha256_file;
-use exobench::driver::{BufferRecorder, Recorder, TickRecord};
 use exobench::format::{read_csv, GaitEvents, TimeColumn};
 use exobench::ingest::mcap_source::{read_mcap_with, ReadMode};
 use exobench::ingest::{ingest_mcap, Source};
 use exobench::protocol::SpeedProfile;
+use exobench::protocol::{ControllerKind, ControllerParams};
 use exobench::record::{Backpressure, McapRecorder};
 use exobench::sim::session::TrialSpec;
 use exobench::sim::subject::cohort;
 use exobench::testbed::SimTestbed;
+use exobench::tick::{BufferRecorder, Recorder, TickRecord};
 use proptest::prelude::*;
 
 use super::common::{ingest_opts as opts, shared_data, tmp, write};

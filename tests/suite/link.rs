@@ -246,14 +246,16 @@ fn the_udp_device_takes_only_new_authentic_frames_of_its_session() {
 
 #[test]
 fn the_driver_runs_the_simulated_device_over_loopback_udp() {
-    use exobench::control::{Controller, ControllerKind, ControllerParams, InsolePhaseSource};
+    use exobench::control::{Controller, InsolePhaseSource};
     use exobench::device::RealClock;
-    use exobench::driver::{BufferRecorder, Driver};
+    use exobench::driver::Driver;
     use exobench::phase::InsolePhase;
     use exobench::protocol::SpeedProfile;
+    use exobench::protocol::{ControllerKind, ControllerParams};
     use exobench::sim::device::SimDevice;
     use exobench::sim::subject::cohort;
     use exobench::testbed::SimTestbed;
+    use exobench::tick::BufferRecorder;
 
     let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("testbeds/wearable_walker_sim.yaml");
@@ -546,12 +548,14 @@ fn lossy_proxy(
 /// zero torque until reset; the link's counters match what was injected;
 /// and the recording has every tick.
 fn lossy_link_session(rate_hz: f64, seconds: f64) {
-    use exobench::control::{Controller, ControllerKind, ControllerParams};
+    use exobench::control::Controller;
     use exobench::device::RealClock;
     use exobench::driver::Driver;
-    use exobench::estimate::online::{OnlineEstimator, OnlineParams};
+    use exobench::estimate::online::OnlineEstimator;
     use exobench::phase::InsolePhase;
+    use exobench::protocol::OnlineParams;
     use exobench::protocol::SpeedProfile;
+    use exobench::protocol::{ControllerKind, ControllerParams};
     use exobench::record::{Backpressure, McapRecorder};
     use exobench::sim::device::SimDevice;
     use exobench::sim::subject::cohort;
@@ -762,16 +766,18 @@ fn a_lossy_link_at_1_khz_keeps_the_driver_running_and_counted() {
 /// and counted, and the running network stays.
 #[test]
 fn an_onboard_device_runs_the_pushed_network_and_refuses_bad_ones() {
-    use exobench::control::{Controller, ControllerKind, ControllerParams, PhaseSource};
+    use exobench::control::Controller;
     use exobench::device::onboard::Onboard;
     use exobench::driver::live::{drive, DriveOptions, Source};
     use exobench::estimate::file::ModelFile;
     use exobench::estimate::ModelPhaseSource;
     use exobench::phase::InsolePhase;
     use exobench::protocol::SpeedProfile;
+    use exobench::protocol::{ControllerKind, ControllerParams};
     use exobench::sim::device::SimDevice;
     use exobench::sim::subject::cohort;
     use exobench::testbed::SimTestbed;
+    use exobench::tick::PhaseSource;
     use std::sync::atomic::Ordering::Relaxed;
 
     let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));

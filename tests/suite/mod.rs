@@ -16,6 +16,7 @@ mod gait;
 mod info;
 mod ingest;
 mod ingest_tables;
+mod layers;
 mod link;
 mod live_access;
 mod live_view;

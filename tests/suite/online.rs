@@ -5,15 +5,18 @@
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 
-use exobench::control::{Controller, ControllerKind, ControllerParams};
+use exobench::control::Controller;
 use exobench::device::VirtualClock;
-use exobench::driver::{BufferRecorder, Driver};
-use exobench::estimate::online::{OnlineEstimator, OnlineMode, OnlineNet, OnlineParams};
+use exobench::driver::Driver;
+use exobench::estimate::online::{OnlineEstimator, OnlineNet};
 use exobench::phase::InsolePhase;
 use exobench::protocol::SpeedProfile;
+use exobench::protocol::{ControllerKind, ControllerParams};
+use exobench::protocol::{OnlineMode, OnlineParams};
 use exobench::sim::device::SimDevice;
 use exobench::sim::subject::cohort;
 use exobench::testbed::SimTestbed;
+use exobench::tick::BufferRecorder;
 
 use super::driver::allocs;
 

@@ -1,4 +1,4 @@
-use exobench::control::ControllerKind;
+use exobench::protocol::ControllerKind;
 use exobench::protocol::{Protocol, SpeedProfile, Terrain};
 use std::path::PathBuf;
 

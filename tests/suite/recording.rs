@@ -5,15 +5,15 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use exobench::control::{ControllerKind, ControllerParams};
-use exobench::driver::{Recorder, TickRecord};
 use exobench::names::topic;
 use exobench::protocol::SpeedProfile;
+use exobench::protocol::{ControllerKind, ControllerParams};
 use exobench::record::{Backpressure, McapRecorder};
 use exobench::sim::cohort::{simulate, SimulateOptions};
 use exobench::sim::session::TrialSpec;
 use exobench::sim::subject::cohort;
 use exobench::testbed::SimTestbed;
+use exobench::tick::{Recorder, TickRecord};
 
 use super::common::tmp;
 

@@ -4,13 +4,13 @@
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
-use exobench::control::ControllerKind;
 use exobench::device::replay::ReplayDevice;
 use exobench::device::{Command, Device, Mode, SensorFrame};
 use exobench::driver::live::{drive, DriveOptions, Source};
 use exobench::driver::SessionEnd;
 use exobench::estimate::file::ModelFile;
 use exobench::estimate::{AnyModel, AnyParams, Estimator, MlpParams};
+use exobench::protocol::ControllerKind;
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -214,10 +214,11 @@ impl Device for Failing {
 /// the same way.
 #[test]
 fn an_error_or_a_stop_ends_with_zero_torque_and_a_finished_recording() {
-    use exobench::control::{Controller, ControllerParams, InsolePhaseSource};
+    use exobench::control::{Controller, InsolePhaseSource};
     use exobench::device::VirtualClock;
     use exobench::driver::Driver;
     use exobench::phase::InsolePhase;
+    use exobench::protocol::ControllerParams;
     use exobench::record::{Backpressure, McapRecorder};
     use exobench::testbed::Testbed;
     let t = Testbed::load(&root().join("testbeds/wearable_walker.yaml")).unwrap();
@@ -257,7 +258,7 @@ fn an_error_or_a_stop_ends_with_zero_torque_and_a_finished_recording() {
 
     // A stop request: the loop ends at the next tick, with the same zero command.
     let stop = AtomicBool::new(true);
-    let mut rec = exobench::driver::BufferRecorder::with_capacity(10);
+    let mut rec = exobench::tick::BufferRecorder::with_capacity(10);
     let before = d.device().sent.len();
     d.reset_fault();
     let end = d.run_session(&mut rec, None, &stop).unwrap();
@@ -392,7 +393,8 @@ fn a_live_session_survives_ctrl_c_and_a_kill() {
 /// torques and cuff forces on the 100 Hz grid).
 #[test]
 fn live_scores_equal_batch_scores_of_the_ingested_recording() {
-    use exobench::pi::definition::{build, embedded_definitions};
+    use exobench::pi::definition::embedded_definitions;
+    use exobench::pi::registry::build;
     use exobench::pi::PiValue;
     let dir = super::common::tmp();
     let model = mlp_file(dir.path());

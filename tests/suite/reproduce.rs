@@ -168,8 +168,8 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
 #[test]
 fn nan_and_infinite_statistics_are_written_as_themselves() {
     use exobench::estimate::cv::{CvReport, Mean};
-    use exobench::reproduce::MeanSd;
-    let empty = serde_json::to_value(MeanSd::of(&[f64::NAN])).unwrap();
+    use exobench::stats::MeanSd;
+    let empty = serde_json::to_value(MeanSd::of_finite(&[f64::NAN])).unwrap();
     assert_eq!(empty["mean"], "NaN");
     assert_eq!(empty["sd"], "NaN");
     assert_eq!(empty["n"], 0);

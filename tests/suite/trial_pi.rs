@@ -6,7 +6,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use exobench::names::pi as pin;
-use exobench::pi::definition::{build, load_definitions, Definition, Param, TrialIndicator};
+use exobench::pi::definition::{load_definitions, Definition, Param};
+use exobench::pi::registry::{build, TrialIndicator};
 use exobench::pi::sample::{read_trial, TrialSample};
 use exobench::pi::torque::ldlj;
 use exobench::pi::{PiFile, PiValue};
@@ -362,8 +363,8 @@ fn the_score_command_writes_every_pi_of_every_run_and_a_table() {
 
 #[test]
 fn scores_aggregate_per_subject_then_across_subjects() {
+    use exobench::pi::aggregate::Score;
     use exobench::pi::aggregate::{write_aggregates, ConditionInfo};
-    use exobench::pi::engine::Score;
     use polars_io::prelude::{ParquetReader, SerReader};
 
     let score = |subject: &str, condition: &str, run: u32, row: &str, value: f64| Score {
@@ -409,9 +410,11 @@ fn scores_aggregate_per_subject_then_across_subjects() {
     assert!((a.mean - 5.0).abs() < 1e-12, "{a:?}");
     // Sample sd of 2, 4, 9.
     let sd = (((2.0f64 - 5.0).powi(2) + 1.0 + 16.0) / 2.0).sqrt();
-    assert!((a.sd.unwrap() - sd).abs() < 1e-12, "{a:?}");
+    assert!((a.sd - sd).abs() < 1e-12, "{a:?}");
     let b = g("01", "b");
-    assert_eq!((b.subjects, b.mean, b.sd), (1, 10.0, None));
+    // One subject: no spread to report (the one MeanSd's rule).
+    assert_eq!((b.subjects, b.mean), (1, 10.0));
+    assert!(b.sd.is_nan(), "{b:?}");
     let c = g("02", "a");
     assert_eq!(c.info, ConditionInfo::default());
     assert_eq!(groups.len(), 3);
@@ -428,7 +431,7 @@ fn scores_aggregate_per_subject_then_across_subjects() {
     );
     let by_condition = std::fs::read_to_string(dir.path().join("by_condition.csv")).unwrap();
     assert!(
-        by_condition.contains("\n02;;;;;pi_x;a;;7.5;;1\n"),
+        by_condition.contains("\n02;;;;;pi_x;a;;7.5;NaN;1\n"),
         "{by_condition}"
     );
     // The Parquet tables hold the same numbers.

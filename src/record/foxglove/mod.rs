@@ -18,11 +18,11 @@ use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
-use crate::driver::{Recorder, TickRecord};
 use crate::error::{Error, Result};
 use crate::names::{pi as pin, topic};
 use crate::pi::live::LiveView;
 use crate::record::{cdr::Cdr, encode_tick, session_topics, Backpressure, TOPICS};
+use crate::tick::{Recorder, TickRecord};
 
 pub mod server;
 

@@ -4,16 +4,21 @@
 //! Each trial becomes one condition; conditions are numbered from 1 in file
 //! order (`cond_01` is the first trial).
 
+pub mod controller;
+pub mod online;
+
+pub use controller::{BlendLaw, ControllerKind, ControllerParams};
+pub use online::{OnlineMode, OnlineParams};
+
 use std::collections::BTreeMap;
 use std::path::Path;
 
 use serde::Deserialize;
 
-use crate::control::{ControllerKind, ControllerParams};
 use crate::defaults;
 use crate::error::{Error, Result};
+use crate::format::yaml::in_range;
 use crate::format::yaml::parse_typed;
-use crate::testbed::in_range;
 
 /// Treadmill or overground.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -112,7 +117,7 @@ pub struct OnlineSession {
     pub controller: String,
     /// Online training settings (the reference's when absent).
     #[serde(default)]
-    pub training: crate::estimate::online::OnlineParams,
+    pub training: OnlineParams,
 }
 
 impl Protocol {

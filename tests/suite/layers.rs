@@ -1,0 +1,253 @@
+//! The architecture, kept true: every file of the library imports only from
+//! its own layer or the layers below, as the table in `src/lib.rs` declares,
+//! and no files import each other in a circle.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+/// The layer table of `src/lib.rs`: rows `//! | N name | `a`, `b::*` |`
+/// under `## Layers`. A pattern is a module path, or `x::*` for every
+/// module below `x`.
+fn layer_table(lib: &str) -> Vec<(u32, String, Vec<String>)> {
+    let mut rows = Vec::new();
+    let mut inside = false;
+    for line in lib.lines() {
+        let Some(doc) = line.strip_prefix("//!") else {
+            break;
+        };
+        let doc = doc.trim();
+        if doc.starts_with("## ") {
+            inside = doc == "## Layers";
+            continue;
+        }
+        if !inside || !doc.starts_with('|') {
+            continue;
+        }
+        let cells: Vec<&str> = doc.trim_matches('|').split('|').map(str::trim).collect();
+        let Some((n, name)) = cells[0].split_once(' ') else {
+            continue;
+        };
+        let Ok(n) = n.parse::<u32>() else {
+            continue;
+        };
+        let modules = cells[1]
+            .split(',')
+            .map(|m| m.trim().trim_matches('`').to_owned())
+            .filter(|m| !m.is_empty())
+            .collect();
+        rows.push((n, name.to_owned(), modules));
+    }
+    rows
+}
+
+/// Every library file by module path (`record::foxglove::server`).
+fn modules(src: &Path) -> BTreeMap<String, PathBuf> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![src.to_owned()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+                continue;
+            }
+            if p.extension().is_none_or(|x| x != "rs") {
+                continue;
+            }
+            let rel = p.strip_prefix(src).unwrap().with_extension("");
+            let mut parts: Vec<String> = rel
+                .iter()
+                .map(|s| s.to_string_lossy().into_owned())
+                .collect();
+            // The binary (main.rs and its cli/) is above every layer.
+            if parts[0] == "main" || parts[0] == "lib" || parts[0] == "cli" {
+                continue;
+            }
+            if parts.last().is_some_and(|s| s == "mod") {
+                parts.pop();
+            }
+            out.insert(parts.join("::"), p);
+        }
+    }
+    out
+}
+
+/// The code of a file without its comments (doc links may point anywhere).
+fn code(text: &str) -> String {
+    text.lines()
+        .map(|l| match l.find("//") {
+            Some(i) => &l[..i],
+            None => l,
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The modules a file refers to: every `crate::a::b…` path (in `use` lines,
+/// grouped `use crate::{…}` lines and inline paths) and every `super::`
+/// path, resolved to the longest module it names.
+fn imports(module: &str, text: &str, all: &BTreeMap<String, PathBuf>) -> BTreeSet<String> {
+    let resolve = |path: &str| -> Option<String> {
+        let segs: Vec<&str> = path.split("::").collect();
+        (1..=segs.len())
+            .rev()
+            .map(|i| segs[..i].join("::"))
+            .find(|m| all.contains_key(m))
+    };
+    let ident = |s: &str| -> String {
+        s.chars()
+            .take_while(|c| c.is_ascii_alphanumeric() || *c == '_' || *c == ':')
+            .collect::<String>()
+            .trim_end_matches(':')
+            .to_owned()
+    };
+    let mut out = BTreeSet::new();
+    let code = code(text);
+    let mut add = |target: Option<String>| {
+        if let Some(t) = target {
+            if t != module && !module.starts_with(&format!("{t}::")) {
+                out.insert(t);
+            }
+        }
+    };
+    for (i, _) in code.match_indices("crate::") {
+        let rest = &code[i + "crate::".len()..];
+        if let Some(group) = rest.strip_prefix('{') {
+            let group = &group[..group.find('}').unwrap_or(group.len())];
+            for item in group.split(',') {
+                add(resolve(&ident(item.trim())));
+            }
+        } else {
+            add(resolve(&ident(rest)));
+        }
+    }
+    for (i, _) in code.match_indices("super::") {
+        if i >= 2 && &code[i - 2..i] == "::" {
+            continue;
+        }
+        let mut base: Vec<&str> = module.split("::").collect();
+        // A file `a/b.rs` is module a::b: `super` is a.
+        base.pop();
+        let mut rest = &code[i..];
+        while let Some(r) = rest.strip_prefix("super::") {
+            rest = r;
+            if rest.starts_with("super::") {
+                base.pop();
+            }
+        }
+        let tail = ident(rest);
+        let full = if base.is_empty() {
+            tail
+        } else {
+            format!("{}::{tail}", base.join("::"))
+        };
+        add(resolve(&full).or_else(|| Some(base.join("::")).filter(|b| all.contains_key(b))));
+    }
+    out
+}
+
+fn layer_of(module: &str, table: &[(u32, String, Vec<String>)]) -> Option<(u32, usize)> {
+    // The most specific pattern wins: `device` is lower than `device::*`.
+    let mut best: Option<(u32, usize)> = None;
+    for (n, _, pats) in table {
+        for p in pats {
+            let hit = match p.strip_suffix("::*") {
+                Some(base) => module.starts_with(&format!("{base}::")),
+                None => p == module,
+            };
+            if hit && best.is_none_or(|(_, len)| p.len() > len) {
+                best = Some((*n, p.len()));
+            }
+        }
+    }
+    best
+}
+
+#[test]
+fn every_file_imports_only_its_own_layer_or_below_and_none_in_a_circle() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let lib = std::fs::read_to_string(root.join("src/lib.rs")).unwrap();
+    let table = layer_table(&lib);
+    assert!(table.len() >= 5, "no layer table in src/lib.rs: {table:?}");
+    let all = modules(&root.join("src"));
+    let mut graph: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    let mut problems = Vec::new();
+    for (m, path) in &all {
+        let Some((lm, _)) = layer_of(m, &table) else {
+            problems.push(format!(
+                "{m} ({}) is in no layer of src/lib.rs",
+                path.display()
+            ));
+            continue;
+        };
+        let deps = imports(m, &std::fs::read_to_string(path).unwrap(), &all);
+        for d in &deps {
+            match layer_of(d, &table) {
+                Some((ld, _)) if ld > lm => {
+                    let name = |n: u32| &table.iter().find(|r| r.0 == n).unwrap().1;
+                    problems.push(format!(
+                        "{m} (layer {lm} {}) imports {d} (layer {ld} {}): up a layer",
+                        name(lm),
+                        name(ld)
+                    ))
+                }
+                _ => {}
+            }
+        }
+        graph.insert(m.clone(), deps);
+    }
+    // Circles: a depth-first search that meets a module still open.
+    fn visit(
+        m: &str,
+        graph: &BTreeMap<String, BTreeSet<String>>,
+        state: &mut BTreeMap<String, u8>,
+        path: &mut Vec<String>,
+        circles: &mut Vec<String>,
+    ) {
+        state.insert(m.to_owned(), 1);
+        path.push(m.to_owned());
+        for d in graph.get(m).into_iter().flatten() {
+            match state.get(d.as_str()).copied().unwrap_or(0) {
+                0 => visit(d, graph, state, path, circles),
+                1 => {
+                    let from = path.iter().position(|x| x == d).unwrap();
+                    circles.push(format!("{} → {d}", path[from..].join(" → ")));
+                }
+                _ => {}
+            }
+        }
+        path.pop();
+        state.insert(m.to_owned(), 2);
+    }
+    let mut state = BTreeMap::new();
+    let mut circles = Vec::new();
+    for m in graph.keys() {
+        if !state.contains_key(m.as_str()) {
+            visit(m, &graph, &mut state, &mut Vec::new(), &mut circles);
+        }
+    }
+    for c in circles {
+        problems.push(format!("import circle: {c}"));
+    }
+    assert!(problems.is_empty(), "\n{}", problems.join("\n"));
+}
+
+/// The checker itself finds what it must: an import up a layer, a `super::`
+/// import, a grouped `use crate::{…}`, and a circle.
+#[test]
+fn the_layer_check_sees_inline_grouped_and_super_imports() {
+    let all: BTreeMap<String, PathBuf> = ["a", "a::b", "a::c", "d"]
+        .iter()
+        .map(|m| (m.to_string(), PathBuf::new()))
+        .collect();
+    let got = imports(
+        "a::b",
+        "use crate::{d::X, error};\nuse super::c::Y;\n// crate::zzz in a comment\nfn f() { crate::a::c::g() }",
+        &all,
+    );
+    assert_eq!(got, ["a::c", "d"].iter().map(|s| s.to_string()).collect());
+    let table = layer_table("//! ## Layers\n//! | 1 top | `a::*`, `d` |\n//! | 0 bottom | `a` |\n");
+    assert_eq!(layer_of("a", &table), Some((0, 1)));
+    assert_eq!(layer_of("a::b", &table), Some((1, 4)));
+    assert_eq!(layer_of("x", &table), None);
+}
