@@ -176,7 +176,7 @@ fn check_csv(path: &Path, opts: &CheckOptions) -> Result<Report> {
         ev.validate(path, None)?;
         let mut r = events_report(path, &ev);
         r.notes.push(format!(
-            "frame indices converted to seconds at {} Hz (--frame-rate)",
+            "frame indices converted to seconds at {} Hz",
             opts.frame_rate
         ));
         return Ok(r);

@@ -348,7 +348,7 @@ pub fn reproduce(
     let source = Source::load(&opts.device)?;
     let n = opts.subjects.unwrap_or(protocol.subjects);
     if n == 0 {
-        return Err(Error::Usage("--subjects must be at least 1".into()));
+        return Err(Error::Usage("a reproduction has at least 1 subject".into()));
     }
     let calib = protocol
         .trials

@@ -36,6 +36,20 @@ pub struct Onboard {
 
 impl Onboard {
     /// A device controller stepping every `period` seconds.
+    /// The device's own controller of `kind` with the testbed's limits and
+    /// insole thresholds, ticked every `period`.
+    pub fn for_testbed(
+        kind: crate::protocol::ControllerKind,
+        testbed: &crate::testbed::Testbed,
+        period: f64,
+    ) -> Onboard {
+        Onboard::new(
+            Controller::new(crate::protocol::ControllerParams::of(kind), testbed),
+            InsolePhase::new(testbed.insoles.contact_on_n, testbed.insoles.contact_off_n),
+            period,
+        )
+    }
+
     pub fn new(controller: Controller, insoles: InsolePhase, period: f64) -> Onboard {
         Onboard {
             controller,

@@ -25,7 +25,6 @@ use crate::pi::definition::embedded_definitions;
 use crate::pi::live::{write_values, LiveScorer, LiveView};
 use crate::pi::PiValue;
 use crate::protocol::OnlineParams;
-use crate::protocol::SpeedProfile;
 use crate::protocol::{ControllerKind, ControllerParams};
 use crate::record::foxglove::FoxgloveStream;
 use crate::record::{Backpressure, McapRecorder, RecordingSummary};
@@ -279,12 +278,12 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     };
     if opts.onboard && !matches!(opts.source, Source::Udp(_)) {
         return Err(Error::Usage(
-            "--onboard: only a device over UDP runs a controller of its own".into(),
+            "an onboard controller: only a device over UDP runs one of its own".into(),
         ));
     }
     if opts.onboard && source.network().is_none() && !opts.online {
         return Err(Error::Usage(
-            "--onboard: the device runs a network; give an MLP model (--model) or --online".into(),
+            "an onboard controller runs a network: give an MLP model, or train online".into(),
         ));
     }
     let controller = Controller::new(params, &testbed);
@@ -348,23 +347,8 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
             _,
             Some(s),
         ) => {
-            let who = crate::sim::subject::cohort(
-                &s.population,
-                s.seed,
-                (*subject).max(1),
-                s.sensors.fsr_gain_sd,
-            )
-            .pop()
-            .ok_or_else(|| Error::Usage("no virtual subject".into()))?;
-            let walk = ticks.map_or(3600.0, |n| n as f64 * period) + 1.0;
-            let dev = SimDevice::new(
-                &s,
-                &testbed,
-                &who,
-                SpeedProfile::treadmill(&[*speed_kmh], walk, 2.0),
-                period,
-                1,
-            );
+            let walk = ticks.map_or(3600.0, |n| n as f64 * period);
+            let dev = SimDevice::walking(&s, &testbed, *subject, *speed_kmh, walk, period)?;
             if *fast {
                 session.run(dev, VirtualClock::default(), &mut rec, |_| Ok(()))
             } else {

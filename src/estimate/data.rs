@@ -32,13 +32,13 @@ impl ColumnMap {
         for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
             let (k, v) = part
                 .split_once('=')
-                .ok_or_else(|| Error::Usage(format!("--columns: `{part}` is not input=column")))?;
+                .ok_or_else(|| Error::Usage(format!("column map: `{part}` is not input=column")))?;
             let i = INPUT_KEYS
                 .iter()
                 .position(|x| *x == k.trim())
                 .ok_or_else(|| {
                     Error::Usage(format!(
-                        "--columns: unknown input `{k}`; the inputs are {}",
+                        "column map: unknown input `{k}`; the inputs are {}",
                         INPUT_KEYS.join(", ")
                     ))
                 })?;
@@ -90,6 +90,39 @@ fn phase(left: &Foot, right: &Foot, t: f64) -> Option<f64> {
         (false, true) => Some(1.0),
         (false, false) => None,
     }
+}
+
+/// Trials from pairs of joint-angles and gait-events files, in order (for
+/// cross-validation, one per subject), with their angles file.
+pub fn load_pairs(
+    angles: &[std::path::PathBuf],
+    events: &[std::path::PathBuf],
+    map: &ColumnMap,
+    resample: Option<f64>,
+) -> Result<Vec<(std::path::PathBuf, Loaded)>> {
+    if angles.len() != events.len() {
+        return Err(Error::Usage(format!(
+            "{} joint-angles files but {} gait-events files: give one events file per angles file",
+            angles.len(),
+            events.len()
+        )));
+    }
+    angles
+        .iter()
+        .zip(events)
+        .map(|(a, e)| Ok((a.clone(), load(a, e, map, resample)?)))
+        .collect()
+}
+
+/// The trials' samples as one training set, in order.
+pub fn concat(trials: impl IntoIterator<Item = Loaded>) -> Dataset {
+    let mut all = Dataset::default();
+    for l in trials {
+        all.rate_hz = l.data.rate_hz;
+        all.x.extend(l.data.x);
+        all.y.extend(l.data.y);
+    }
+    all
 }
 
 /// Loads angles and events; with `resample`, the angles are first
@@ -149,7 +182,7 @@ pub fn load(
         Some(rate) => {
             if !(rate > 0.0 && rate.is_finite()) {
                 return Err(Error::Usage(format!(
-                    "--resample {rate}: give a rate in Hz above 0"
+                    "resampling at {rate} Hz: give a rate above 0"
                 )));
             }
             let n = (duration * rate + 1e-9).floor() as usize + 1;

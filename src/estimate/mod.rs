@@ -640,8 +640,8 @@ impl PhaseModel for ClassifierModel {
     }
 }
 
-/// The estimators by name, as on the command line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+/// The estimators by name, as in model files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Kind {
     /// Linear regression.
@@ -655,7 +655,7 @@ pub enum Kind {
 }
 
 impl Kind {
-    /// The name as on the command line.
+    /// The name, as in model files.
     pub fn name(self) -> &'static str {
         match self {
             Kind::Linear => "linear",

@@ -317,7 +317,7 @@ impl GaitEvents {
             .filter(|r| r.is_finite() && *r > 0.0)
             .ok_or_else(|| {
                 Error::Usage(format!(
-                    "{}: gait events as frame indices need a frame rate (e.g. --frame-rate 100)",
+                    "{}: gait events as frame indices need a frame rate (e.g. 100 Hz)",
                     path.display()
                 ))
             })?;

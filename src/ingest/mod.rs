@@ -854,6 +854,43 @@ pub fn ingest_tables(
     Ok(report)
 }
 
+/// The trials of a list of inputs: every MCAP recording is a trial of its
+/// own; the table files (CSV, `.mot`, `.sto`) of each folder given form one
+/// trial, and the table files given by name one more, as the testbed's
+/// table map pairs them.
+pub fn trials_of_inputs(inputs: &[PathBuf]) -> Result<Vec<Vec<PathBuf>>> {
+    let mut trials: Vec<Vec<PathBuf>> = Vec::new();
+    let mut named_tables = Vec::new();
+    for input in inputs {
+        if input.is_dir() {
+            let (mcaps, tables): (Vec<PathBuf>, Vec<PathBuf>) =
+                expand_inputs(std::slice::from_ref(input))?
+                    .into_iter()
+                    .partition(|f| is_recording(f));
+            trials.extend(mcaps.into_iter().map(|f| vec![f]));
+            if !tables.is_empty() {
+                trials.push(tables);
+            }
+        } else if is_recording(input) {
+            trials.push(vec![input.clone()]);
+        } else {
+            named_tables.push(input.clone());
+        }
+    }
+    if !named_tables.is_empty() {
+        trials.push(named_tables);
+    }
+    Ok(trials)
+}
+
+/// Ingests one trial of [`trials_of_inputs`]: a recording, or table files.
+pub fn ingest_trial(files: &[PathBuf], src: &Source, opts: &IngestOptions) -> Result<IngestReport> {
+    match files {
+        [one] if is_recording(one) => ingest_mcap(one, src, opts),
+        _ => ingest_tables(files, src, opts),
+    }
+}
+
 /// The inputs below `inputs`: files as given, folders searched (not
 /// recursively) for `.mcap`, `.csv`, `.mot` and `.sto` files.
 pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {

@@ -169,6 +169,74 @@ fn flatten(v: &PiValue) -> Vec<(String, String, f64)> {
     }
 }
 
+/// One PI of a run's files, as EUROBENCH's `run_pi` computes it. A trial
+/// PI reads the run whose `*_phase.csv` is among `inputs` (its other files
+/// beside it) with the definition's parameters; a gait PI reads the gait
+/// events among the inputs (the file named `*_gaitEvents*`, or the only
+/// input; `frame_rate` for events given as frame indices).
+pub fn pi_of_inputs(
+    pi_name: &str,
+    inputs: &[PathBuf],
+    defs: &BTreeMap<String, Definition>,
+    frame_rate: f64,
+    pairing: Pairing,
+) -> Result<PiValue> {
+    if names::pi::TRIAL.contains(&pi_name) {
+        let suffix = format!("_{}.csv", names::TYPE_PHASE);
+        let phase = inputs
+            .iter()
+            .find(|a| a.to_string_lossy().ends_with(&suffix))
+            .ok_or_else(|| {
+                Error::Usage(format!(
+                    "{pi_name} reads a run: give its *{suffix} among the inputs"
+                ))
+            })?;
+        let text = phase.to_string_lossy();
+        let prefix = PathBuf::from(&text[..text.len() - suffix.len()]);
+        let def = defs
+            .get(pi_name)
+            .ok_or_else(|| Error::Usage(format!("no definition of {pi_name}")))?;
+        let samples = read_trial(&prefix)?;
+        return trial_pi(def, &Default::default(), &def.path, &samples)?
+            .ok_or_else(|| Error::Usage(format!("{pi_name} is not a trial PI")));
+    }
+    if !names::pi::ALL.contains(&pi_name) {
+        return Err(Error::Usage(format!(
+            "unknown PI `{pi_name}`; known: {}, {}",
+            names::pi::ALL.join(", "),
+            names::pi::TRIAL.join(", ")
+        )));
+    }
+    let file = gait_events_among(inputs)?;
+    let (events, _) = GaitEvents::read(&file, Some(frame_rate))?;
+    events.validate(&file, None)?;
+    gait_pi(pi_name, &events, pairing)
+        .ok_or_else(|| Error::Usage(format!("unknown PI `{pi_name}`")))
+}
+
+/// The gait-events file among a PI's inputs: the one named `*gaitEvents*`,
+/// or the only input.
+fn gait_events_among(inputs: &[PathBuf]) -> Result<PathBuf> {
+    let named: Vec<&PathBuf> = inputs
+        .iter()
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| TrialName::parse(&n.to_string_lossy()).ok())
+                .is_some_and(|n| n.kind.starts_with(names::TYPE_GAIT_EVENTS))
+        })
+        .collect();
+    match (named.as_slice(), inputs) {
+        ([one], _) => Ok((*one).clone()),
+        ([], [only]) => Ok(only.clone()),
+        ([], _) => Err(Error::Usage(
+            "no gait events file (named *_gaitEvents.yaml) among the inputs".into(),
+        )),
+        _ => Err(Error::Usage(
+            "several gait events files among the inputs; give one".into(),
+        )),
+    }
+}
+
 /// The value of trial PI `def` (parameters overridden by `overrides` from
 /// `overrides_file`) over a run's samples; None for a gait-event PI.
 pub fn trial_pi(

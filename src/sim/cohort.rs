@@ -71,7 +71,7 @@ pub fn simulate(
     }
     let n = opts.subjects.unwrap_or(protocol.subjects);
     if n == 0 {
-        return Err(Error::Usage("--subjects must be at least 1".into()));
+        return Err(Error::Usage("a cohort has at least 1 subject".into()));
     }
     let subjects = cohort(&sim.population, sim.seed, n, sim.sensors.fsr_gain_sd);
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;

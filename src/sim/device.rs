@@ -120,6 +120,29 @@ pub fn limb_inertia(s: &Subject) -> (f64, f64) {
 }
 
 impl SimDevice {
+    /// Subject `subject` (from 1) of the simulated testbed's cohort walking
+    /// on a treadmill at `speed_kmh` for `seconds` (plus a second), ticked
+    /// every `dt`: the device `device-sim` serves and `drive --sim` drives.
+    pub fn walking(
+        sim: &SimTestbed,
+        testbed: &Testbed,
+        subject: u32,
+        speed_kmh: f64,
+        seconds: f64,
+        dt: f64,
+    ) -> Result<Self> {
+        let who = crate::sim::subject::cohort(
+            &sim.population,
+            sim.seed,
+            subject.max(1),
+            sim.sensors.fsr_gain_sd,
+        )
+        .pop()
+        .ok_or_else(|| crate::error::Error::Usage("no virtual subject".into()))?;
+        let profile = SpeedProfile::treadmill(&[speed_kmh], seconds + 1.0, 2.0);
+        Ok(SimDevice::new(sim, testbed, &who, profile, dt, 1))
+    }
+
     /// A device with `subject` walking `profile`, stepped every `dt` seconds.
     /// `stream` separates the random streams of a subject's trials.
     pub fn new(

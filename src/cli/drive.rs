@@ -1,0 +1,245 @@
+//! `exobench drive`: a live session, the controller in the loop against a
+//! device over UDP, the simulator or a replay.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+
+use super::{controller_kind, ControllerArg, Outcome};
+use exobench::names;
+
+/// Drive a device with a controller in the loop and record the session
+/// (MCAP): the real device or `device-sim` over UDP, the simulated
+/// device in process, or the replay of a recorded session.
+#[derive(clap::Args)]
+pub struct DriveArgs {
+    /// `udp:<host:port>` (default: the testbed's `network.device`).
+    #[arg(long, conflicts_with_all = ["sim", "replay"])]
+    pub device: Option<String>,
+    /// The simulated device in process, in real time (or `--fast`).
+    #[arg(long, conflicts_with = "replay")]
+    pub sim: bool,
+    /// With `--sim`: as fast as possible on a virtual clock.
+    #[arg(long, requires = "sim")]
+    pub fast: bool,
+    /// With `--sim`: the simulated testbed.
+    #[arg(long, default_value = exobench::defaults::SIM_TESTBED)]
+    pub sim_testbed: PathBuf,
+    /// With `--sim`: which virtual subject walks.
+    #[arg(long, default_value_t = 1)]
+    pub subject: u32,
+    /// With `--sim`: treadmill speed, km/h.
+    #[arg(long, default_value_t = 2.0)]
+    pub speed_kmh: f64,
+    /// Replay a recorded session, or a standardized trial (its prefix or
+    /// one of its files): its frames through the estimator and
+    /// controller, the commands compared with the recorded ones.
+    #[arg(long)]
+    pub replay: Option<PathBuf>,
+    /// The device testbed.
+    #[arg(long, default_value = exobench::defaults::DEVICE_TESTBED)]
+    pub testbed: PathBuf,
+    /// The controller (default: a replay's recorded one, else blend).
+    #[arg(long, value_enum)]
+    pub controller: Option<ControllerArg>,
+    /// A model file for φ̂ (default: a replay's recorded model, else the insoles' phase).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// The session recording.
+    #[arg(long)]
+    pub record: PathBuf,
+    /// Seconds to drive (default: a whole replay, else 10).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Where the live scores' PI files go (default: `<recording stem>_pi/`).
+    #[arg(long)]
+    pub scores: Option<PathBuf>,
+    /// No live panel on the terminal (it shows when stderr is one).
+    #[arg(long)]
+    pub no_panel: bool,
+    /// Stream the session to Foxglove (WebSocket) at HOST:PORT, e.g. 127.0.0.1:8765.
+    #[arg(long)]
+    pub foxglove: Option<std::net::SocketAddr>,
+    /// A token every live viewer must give (`ws://HOST:PORT/?token=…`):
+    /// 16 to 256 of letters, digits and -._~. Read from the environment
+    /// variable EXOBENCH_FOXGLOVE_TOKEN when not given here, which keeps
+    /// it out of the process list.
+    #[arg(long, requires = "foxglove")]
+    pub foxglove_token: Option<String>,
+    /// A browser origin the live view admits besides this machine's
+    /// pages, file:// and https://app.foxglove.dev (repeatable), e.g.
+    /// https://lichtblick.example.org.
+    #[arg(long, requires = "foxglove")]
+    pub foxglove_origin: Vec<String>,
+    /// φ̂ from the online trainer, retrained every 20 s beside the tick
+    /// (starting from --model when it is an MLP).
+    #[arg(long)]
+    pub online: bool,
+    /// The device runs the estimator and controller itself; the host
+    /// pushes the network's weights (`device-sim --onboard`).
+    #[arg(long)]
+    pub onboard: bool,
+    /// The session key file for a device over UDP (default: the
+    /// testbed's `network.key_file`; `exobench keygen` makes one).
+    #[arg(long)]
+    pub key: Option<PathBuf>,
+}
+
+/// `exobench drive`.
+pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
+    let DriveArgs {
+        device,
+        sim,
+        fast,
+        sim_testbed,
+        subject,
+        speed_kmh,
+        replay,
+        testbed,
+        controller,
+        model,
+        record,
+        duration,
+        scores,
+        no_panel,
+        foxglove,
+        foxglove_token,
+        foxglove_origin,
+        online,
+        onboard,
+        key,
+    } = args;
+    use exobench::driver::live::{DriveOptions, Source};
+    use std::io::IsTerminal;
+    let source = if sim {
+        Source::Sim {
+            testbed: sim_testbed,
+            subject,
+            speed_kmh,
+            fast,
+        }
+    } else if let Some(p) = replay {
+        Source::Replay(p)
+    } else {
+        let spec = match device {
+            Some(d) => d,
+            None => format!(
+                "udp:{}",
+                exobench::testbed::Testbed::load(&testbed)?.network.device
+            ),
+        };
+        let peer = spec
+            .strip_prefix("udp:")
+            .with_context(|| format!("--device {spec}: give udp:<host:port>"))?;
+        Source::Udp(
+            peer.parse()
+                .with_context(|| format!("--device {spec}: not an address"))?,
+        )
+    };
+    let controller = controller.map(controller_kind);
+    session(&DriveOptions {
+        source,
+        testbed,
+        controller,
+        model,
+        record,
+        duration,
+        scores,
+        panel: !no_panel && std::io::stderr().is_terminal(),
+        foxglove,
+        foxglove_access: exobench::record::foxglove::Access {
+            token: foxglove_token
+                .or_else(|| std::env::var("EXOBENCH_FOXGLOVE_TOKEN").ok())
+                .map(|t| exobench::record::foxglove::Token::new(&t))
+                .transpose()?,
+            origins: foxglove_origin,
+        },
+        online,
+        onboard,
+        key,
+    })
+}
+
+/// `exobench drive`: one session through [`exobench::driver::live::drive`];
+/// Ctrl-C (or SIGTERM) ends it with zero torque and a finished recording.
+fn session(opts: &exobench::driver::live::DriveOptions) -> anyhow::Result<Outcome> {
+    use exobench::driver::SessionEnd;
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone()).context("installing the Ctrl-C handler")?;
+    }
+    let r = exobench::driver::live::drive(opts, &stop)?;
+    let s = &r.stats;
+    let why = match r.end {
+        SessionEnd::DeviceFinished => "the device finished",
+        SessionEnd::Ticks => "the session's duration was reached",
+        SessionEnd::Stopped => "stopped (signal)",
+    };
+    eprintln!(
+        "drive: {} ({}{}); {} ticks, {} without a new frame, {} missed deadlines, watchdog tripped \
+         {} times ({} ticks at zero torque); {} ticks recorded, {} dropped",
+        why,
+        r.controller.kind.name(),
+        r.model
+            .as_ref()
+            .map(|m| format!(", φ̂ from {}", m.display()))
+            .unwrap_or_default(),
+        s.ticks,
+        s.no_frame,
+        s.missed_deadlines,
+        s.watchdog_trips,
+        s.fault_ticks,
+        r.recording.ticks,
+        r.recording.dropped,
+    );
+    let us = |x: f64| x * 1e6;
+    eprintln!(
+        "drive: tick work p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; start lateness p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs",
+        us(s.compute.quantile(0.5)),
+        us(s.compute.quantile(0.99)),
+        us(s.compute.max()),
+        us(s.lateness.quantile(0.5)),
+        us(s.lateness.quantile(0.99)),
+        us(s.lateness.max()),
+    );
+    if let Some(l) = r.link {
+        eprintln!("drive: link {l:?}");
+    }
+    let view = exobench::pi::live::LiveView {
+        values: r.scores.clone(),
+        ..Default::default()
+    };
+    let p = view.phase_scores().unwrap_or([f64::NAN; 4]);
+    eprintln!(
+        "scores: accuracy {:.2} % (last 5 s {:.2} %), RMSE {:.3} (last 5 s {:.3}); cuff force RMS {:.1} N; \
+         transition peak torque rate {:.0} N.m/s; {} PI files in {}{}",
+        p[2],
+        p[0],
+        p[3],
+        p[1],
+        view.column_mean(names::pi::INTERACTION_FORCE, "rms").unwrap_or(f64::NAN),
+        view.column_mean(names::pi::TRANSITION_TORQUE_JERK, "transition_peak_rate")
+            .unwrap_or(f64::NAN),
+        r.scores.len(),
+        r.scores_dir.display(),
+        if r.unscored > 0 {
+            format!(" ({} ticks not scored: the scorer fell behind)", r.unscored)
+        } else {
+            String::new()
+        }
+    );
+    println!("{}", r.recording.path.display());
+    if let Some(c) = r.replay {
+        match c.first {
+            None => eprintln!(
+                "replay: {} commands compared, all identical to the recording",
+                c.compared
+            ),
+            Some(d) => eprintln!(
+                "replay: {} of {} commands differ from the recording (RMS {:.6} N.m, largest {:.6} N.m); first at {d}",
+                c.differing, c.compared, c.rms_nm(), c.max_abs_nm
+            ),
+        }
+    }
+    Ok(Outcome::Ok)
+}

@@ -1,0 +1,156 @@
+//! The commands, one module each: a module only turns its arguments into
+//! the library's options, calls the library, and prints what it did.
+
+mod batch;
+mod check;
+mod defaults;
+mod device;
+mod drive;
+mod estimate;
+mod ingest;
+mod pi;
+mod reproduce;
+mod score;
+mod simulate;
+
+use clap::{Parser, Subcommand, ValueEnum};
+
+/// How a command ended, for the exit status.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// Everything done.
+    Ok,
+    /// It ran, and found errors (files that did not check or ingest).
+    Failed,
+    /// A batch in which some trials failed (each is a row of `failures.csv`).
+    PartlyFailed,
+}
+
+#[derive(Parser)]
+#[command(
+    name = "exobench",
+    version = exobench::version::BUILD,
+    about = "EUROBENCH-style benchmarking of exoskeleton gait-phase estimation and control"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Compute one PI, EUROBENCH style: inputs first, the output folder last;
+    /// writes <out_dir>/<pi_name>.yaml.
+    Pi(pi::PiArgs),
+    /// The reference experiment end to end on the embedded default: simulate
+    /// each subject's calibration, ingest it, cross-validate and train the
+    /// estimators, run the closed-loop trials with the subject's MLP in the
+    /// loop, ingest and score everything, write the report.
+    Reproduce(reproduce::ReproduceArgs),
+    /// Score every standardized run of a folder with every PI definition:
+    /// one EUROBENCH PI file per run and PI, and a tidy table of all values,
+    /// under <out>/<protocol id>/<version>/<score id>/.
+    Score(score::ScoreArgs),
+    /// Score every submission below a root (folders with a submission.yaml:
+    /// raw recordings and/or standardized runs): per-trial PI files,
+    /// per-submission tables, leaderboards per protocol. Resumable; a bad
+    /// trial is reported and the rest goes on (exit status 3 if any failed,
+    /// 1 if the batch itself could not run).
+    Batch(batch::BatchArgs),
+    /// One trial of a batch, as `batch` runs it in a process of its own.
+    #[command(hide = true)]
+    BatchTrial(batch::BatchTrialArgs),
+    /// Combine the outputs of `batch --shard` runs into what one run writes.
+    Merge(batch::MergeArgs),
+    /// Simulate a protocol's cohort on the virtual Wearable Walker: one MCAP
+    /// session recording per subject and trial, plus subject and condition files.
+    Simulate(simulate::SimulateArgs),
+    /// Turn raw recordings (MCAP files, or folders of them) into standardized trials.
+    Ingest(ingest::IngestArgs),
+    /// Cross-validate a phase estimator on one trial's joint angles and gait
+    /// events (any lab's EUROBENCH pair): K contiguous folds of equal duration.
+    Cv(estimate::CvArgs),
+    /// Train a phase estimator on one or more trials (pairs of joint angles
+    /// and gait events) and write a model file (JSON) the driver can load.
+    Train(estimate::TrainArgs),
+    /// Validate standardized or EUROBENCH files (or every file below folders)
+    /// and print what each holds, or its errors.
+    Check(check::CheckArgs),
+    /// Serve the simulated Wearable Walker over UDP in real time, in the
+    /// device's wire format: the stand-in for the real exoskeleton. Prints
+    /// the address it listens on, then, at the end, what it saw.
+    DeviceSim(device::DeviceSimArgs),
+    /// Make a session key file for the device link: 32 random bytes as hex,
+    /// readable by its owner only. Give the same file to the host and the
+    /// device (the testbed's `network.key_file`, or `--key`).
+    Keygen(device::KeygenArgs),
+    /// Drive a device with a controller in the loop and record the session
+    /// (MCAP): the real device or `device-sim` over UDP, the simulated
+    /// device in process, or the replay of a recorded session.
+    Drive(drive::DriveArgs),
+    /// Write the built-in protocol, testbeds and PI definitions out for
+    /// editing (DIR/protocols/, DIR/testbeds/, DIR/pi_definitions/). Run
+    /// from DIR, exobench then reads them in place of the built-in copies.
+    Defaults(defaults::DefaultsArgs),
+}
+
+/// Runs the command.
+pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
+    match cli.command {
+        Command::Pi(a) => pi::pi(a),
+        Command::Reproduce(a) => reproduce::reproduce(a),
+        Command::Score(a) => score::score(a),
+        Command::Batch(a) => batch::batch(a),
+        Command::BatchTrial(a) => batch::batch_trial(a),
+        Command::Merge(a) => batch::merge(a),
+        Command::Simulate(a) => simulate::simulate(a),
+        Command::Ingest(a) => ingest::ingest(a),
+        Command::Cv(a) => estimate::cv(a),
+        Command::Train(a) => estimate::train(a),
+        Command::Check(a) => check::check(a),
+        Command::DeviceSim(a) => device::device_sim(a),
+        Command::Keygen(a) => device::keygen(a),
+        Command::Drive(a) => drive::drive(a),
+        Command::Defaults(a) => defaults::defaults(a),
+    }
+}
+
+/// A bar of `len` items named `unit`, with elapsed time and ETA.
+pub fn progress_bar(len: u64, unit: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(len);
+    let template = format!("{{bar:40}} {{pos}}/{{len}} {unit}, {{elapsed}} (eta {{eta}})");
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(&template)
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+/// The cores this process may use.
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// Controllers on the command line.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum ControllerArg {
+    /// No torque.
+    None,
+    /// Instant switch between LGF and RGF.
+    Fsm,
+    /// Smoothed switch.
+    Sfsm,
+    /// Continuous blend from φ̂.
+    Blend,
+}
+
+/// The library's controller kind.
+pub fn controller_kind(c: ControllerArg) -> exobench::protocol::ControllerKind {
+    use exobench::protocol::ControllerKind;
+    match c {
+        ControllerArg::None => ControllerKind::None,
+        ControllerArg::Fsm => ControllerKind::Fsm,
+        ControllerArg::Sfsm => ControllerKind::Sfsm,
+        ControllerArg::Blend => ControllerKind::Blend,
+    }
+}
