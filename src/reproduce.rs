@@ -18,7 +18,6 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 use serde::Serialize;
 
@@ -393,49 +392,33 @@ pub fn reproduce(
     let closed: Vec<usize> = (0..protocol.trials.len()).filter(|&i| i != calib).collect();
     let (calibrated, looped) = (AtomicUsize::new(0), AtomicUsize::new(0));
     let total_loop = subjects.len() * closed.len();
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<(usize, Result<SubjectResult>)>> = Mutex::new(Vec::new());
-    std::thread::scope(|scope| {
-        for _ in 0..opts.workers.clamp(1, subjects.len()) {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::Relaxed);
-                let Some(subject) = subjects.get(k) else {
-                    break;
-                };
-                let r = (|| -> Result<SubjectResult> {
-                    write_subject_info(subject, &sim, &ctx.std)?;
-                    let (cv, model) = calibrate(&ctx, subject, calib, sim.seed)?;
-                    progress(
-                        Stage::Calibration,
-                        calibrated.fetch_add(1, Ordering::Relaxed) + 1,
-                        subjects.len(),
-                    );
-                    for &i in &closed {
-                        record_and_ingest(&ctx, subject, i, Some(&model))?;
-                        progress(
-                            Stage::ClosedLoop,
-                            looped.fetch_add(1, Ordering::Relaxed) + 1,
-                            total_loop,
-                        );
-                    }
-                    let online = match &protocol.online {
-                        Some(o) => Some(online_session(&ctx, subject, o, &model)?),
-                        None => None,
-                    };
-                    Ok((cv, online))
-                })();
-                results
-                    .lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .push((k, r));
-            });
-        }
-    });
-    let mut per_subject = results.into_inner().unwrap_or_else(|e| e.into_inner());
-    per_subject.sort_by_key(|(k, _)| *k);
+    let workers = opts.workers.clamp(1, subjects.len());
+    let per_subject =
+        crate::work::map_ordered(&subjects, workers, |subject| -> Result<SubjectResult> {
+            write_subject_info(subject, &sim, &ctx.std)?;
+            let (cv, model) = calibrate(&ctx, subject, calib, sim.seed)?;
+            progress(
+                Stage::Calibration,
+                calibrated.fetch_add(1, Ordering::Relaxed) + 1,
+                subjects.len(),
+            );
+            for &i in &closed {
+                record_and_ingest(&ctx, subject, i, Some(&model))?;
+                progress(
+                    Stage::ClosedLoop,
+                    looped.fetch_add(1, Ordering::Relaxed) + 1,
+                    total_loop,
+                );
+            }
+            let online = match &protocol.online {
+                Some(o) => Some(online_session(&ctx, subject, o, &model)?),
+                None => None,
+            };
+            Ok((cv, online))
+        });
     let mut cvs: Vec<SubjectCv> = Vec::new();
     let mut traces: Vec<OnlineTrace> = Vec::new();
-    for (_, r) in per_subject {
+    for r in per_subject {
         let (cv, online) = r?;
         cvs.push(cv);
         traces.extend(online);

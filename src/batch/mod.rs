@@ -803,45 +803,24 @@ pub fn run_batch(
     }
     summary.trials = trials.len();
     let digest = definitions_digest(defs);
-    let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let workers = opts.workers.clamp(1, trials.len().max(1));
-    type Outcome = (usize, Result<bool>);
-    let mut outcomes: Vec<Outcome> = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..workers)
-            .map(|_| {
-                s.spawn(|| {
-                    let mut mine = Vec::new();
-                    loop {
-                        let i = next.fetch_add(1, Ordering::Relaxed);
-                        let Some(t) = trials.get(i) else { break };
-                        let sub = &subs[t.submission];
-                        let r = match &opts.runner {
-                            Runner::InProcess => process(t, sub, defs, &digest, &opts.out),
-                            Runner::Process {
-                                program,
-                                args,
-                                timeout,
-                            } => run_child(program, args, *timeout, t, sub),
-                        };
-                        mine.push((i, r));
-                        progress(done.fetch_add(1, Ordering::Relaxed) + 1, trials.len());
-                    }
-                    mine
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-            .collect()
+    let outcomes: Vec<Result<bool>> = crate::work::map_ordered(&trials, opts.workers, |t| {
+        let sub = &subs[t.submission];
+        let r = match &opts.runner {
+            Runner::InProcess => process(t, sub, defs, &digest, &opts.out),
+            Runner::Process {
+                program,
+                args,
+                timeout,
+            } => run_child(program, args, *timeout, t, sub),
+        };
+        progress(done.fetch_add(1, Ordering::Relaxed) + 1, trials.len());
+        r
     });
-    outcomes.sort_by_key(|o| o.0);
     // Only where each result is: the finishing reads them again one by
     // one, so memory does not grow with the trials.
     let mut results = Vec::new();
-    for (i, o) in outcomes {
-        let t = &trials[i];
+    for (t, o) in trials.iter().zip(outcomes) {
         let path = trial_dir(&opts.out, t, &subs[t.submission]).join(RESULT);
         match o {
             Ok(reused) => {

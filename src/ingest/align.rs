@@ -88,23 +88,7 @@ pub fn prepare(s: &mut Series, max_gap: f64) -> ChannelStats {
 /// [`prepare`] on every series, the series shared out over the cores.
 pub fn prepare_all(series: &mut [Series], max_gap: f64) -> Vec<ChannelStats> {
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let per = series.len().div_ceil(threads.max(1)).max(1);
-    std::thread::scope(|s| {
-        let handles: Vec<_> = series
-            .chunks_mut(per)
-            .map(|part| {
-                s.spawn(move || {
-                    part.iter_mut()
-                        .map(|x| prepare(x, max_gap))
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-            .collect()
-    })
+    crate::work::map_ordered(series.iter_mut(), threads, |x| prepare(x, max_gap))
 }
 
 /// One stretch of valid grid points.

@@ -403,27 +403,7 @@ pub fn score_dir(opts: &ScoreOptions, defs: &BTreeMap<String, Definition>) -> Re
         .join(&opts.protocol_id)
         .join(&opts.protocol_version)
         .join(&id);
-    let workers = opts.workers.clamp(1, runs.len());
-    let per = runs.len().div_ceil(workers);
-    let parts: Vec<Result<Vec<Score>>> = std::thread::scope(|s| {
-        let handles: Vec<_> = runs
-            .chunks(per)
-            .map(|chunk| {
-                let dir = &dir;
-                s.spawn(move || -> Result<Vec<Score>> {
-                    let mut v = Vec::new();
-                    for r in chunk {
-                        v.extend(score_run(r, opts, defs, dir)?);
-                    }
-                    Ok(v)
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().expect("a scoring worker panicked"))
-            .collect()
-    });
+    let parts = crate::work::map_ordered(&runs, opts.workers, |r| score_run(r, opts, defs, &dir));
     let mut scores = Vec::new();
     for p in parts {
         scores.extend(p?);

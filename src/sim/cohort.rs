@@ -10,7 +10,6 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 use crate::error::{Error, Result};
 use crate::format::{Condition, SubjectInfo, TrialName};
@@ -51,8 +50,6 @@ pub struct SimulateSummary {
 
 /// One finished session: the recording, its ticks and its simulated duration.
 type Session = (PathBuf, u64, f64);
-/// A subject's sessions, by the subject's index.
-type SubjectRun = (usize, Result<Vec<Session>>);
 
 /// Two-digit identifiers as EUROBENCH files use them.
 pub fn id2(n: u32) -> String {
@@ -78,34 +75,14 @@ pub fn simulate(
     write_conditions(&protocol, &opts.out)?;
     let total = subjects.len() * protocol.trials.len();
     let done = AtomicUsize::new(0);
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<SubjectRun>> = Mutex::new(Vec::new());
-    std::thread::scope(|scope| {
-        for _ in 0..opts.workers.max(1) {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::Relaxed);
-                let Some(subject) = subjects.get(k) else {
-                    break;
-                };
-                let r = run_subject(&protocol, &sim, &testbed, subject, &opts.out, &|| {
-                    progress(done.fetch_add(1, Ordering::Relaxed) + 1, total)
-                });
-                results
-                    .lock()
-                    .unwrap_or_else(|e| e.into_inner())
-                    .push((k, r));
-            });
-        }
+    let runs = crate::work::map_ordered(&subjects, opts.workers, |subject| {
+        run_subject(&protocol, &sim, &testbed, subject, &opts.out, &|| {
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total)
+        })
     });
-    let mut all = results.into_inner().unwrap_or_else(|e| e.into_inner());
     let mut summary = SimulateSummary::default();
-    let mut ok = Vec::new();
-    for (k, r) in all.drain(..) {
-        ok.push((k, r?));
-    }
-    ok.sort_by_key(|(k, _)| *k);
-    for (_, files) in ok {
-        for (p, ticks, secs) in files {
+    for files in runs {
+        for (p, ticks, secs) in files? {
             summary.recordings.push(p);
             summary.ticks += ticks;
             summary.simulated_s += secs;

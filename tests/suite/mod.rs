@@ -20,6 +20,7 @@ mod layers;
 mod link;
 mod live_access;
 mod live_view;
+mod mechanisms;
 mod naming;
 mod online;
 mod pi_definitions;
