@@ -13,5 +13,5 @@ output_type: scalar
 unit: steps/min
 aggregations:
   run: mean over steps
-  runs: mean and standard deviation over runs
-  subjects: mean and standard deviation over subjects
+  runs: [mean, sd]
+  subjects: [mean, sd]

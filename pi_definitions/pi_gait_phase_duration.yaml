@@ -21,5 +21,5 @@ labels: [left stance, left swing, right stance, right swing, left double_support
 unit: '%'
 aggregations:
   run: mean over gait cycles
-  runs: mean and standard deviation over runs
-  subjects: mean and standard deviation over subjects
+  runs: [mean, sd]
+  subjects: [mean, sd]

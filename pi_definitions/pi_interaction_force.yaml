@@ -27,6 +27,6 @@ col_labels: [rms, peak, mean_abs, rms_left_single, rms_double, rms_right_single,
 unit: N
 aggregations:
   run: over the run's samples
-  runs: mean and standard deviation over runs
-  subjects: mean and standard deviation over subjects
+  runs: [mean, sd]
+  subjects: [mean, sd]
 better: lower

@@ -19,6 +19,6 @@ output_type: scalar
 unit: '1'
 aggregations:
   run: mean over transitions
-  runs: mean and standard deviation over runs
-  subjects: mean and standard deviation over subjects
+  runs: [mean, sd]
+  subjects: [mean, sd]
 better: lower

@@ -17,6 +17,6 @@ labels: [all, left_single, double, right_single]
 unit: '%'
 aggregations:
   run: over the run's samples
-  runs: mean and standard deviation over runs
-  subjects: mean and standard deviation over subjects
+  runs: [mean, sd]
+  subjects: [mean, sd]
 better: higher

@@ -17,5 +17,5 @@ col_labels: [left_single, double, right_single]
 unit: samples
 aggregations:
   run: counts over the run's samples
-  runs: sum over runs
-  subjects: sum over subjects
+  runs: [sum]
+  subjects: [sum]

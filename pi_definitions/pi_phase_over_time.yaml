@@ -18,5 +18,5 @@ col_labels: [time, window_accuracy, window_rmse, cumulative_accuracy, cumulative
 unit: s, %, 1, %, 1
 aggregations:
   run: one row per step
-  runs: plotted per run
-  subjects: plotted per subject
+  runs: [mean]
+  subjects: [mean]

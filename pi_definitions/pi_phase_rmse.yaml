@@ -12,6 +12,6 @@ output_type: scalar
 unit: '1'
 aggregations:
   run: over the run's samples
-  runs: mean and standard deviation over runs
-  subjects: mean and standard deviation over subjects
+  runs: [mean, sd]
+  subjects: [mean, sd]
 better: lower

@@ -12,5 +12,5 @@ labels: [left, right]
 unit: s
 aggregations:
   run: every stride
-  runs: mean and standard deviation of the strides over runs
-  subjects: mean and standard deviation over subjects
+  runs: [mean, sd]
+  subjects: [mean, sd]

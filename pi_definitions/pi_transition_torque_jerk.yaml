@@ -25,7 +25,7 @@ col_labels: [transition_rms_rate, transition_peak_rate, max_step, trial_rms_rate
 unit: N.m/s, N.m/s, N.m, N.m/s, 1
 aggregations:
   run: over the run's transitions and samples
-  runs: mean and standard deviation over runs
-  subjects: mean and standard deviation over subjects
+  runs: [mean, sd]
+  subjects: [mean, sd]
 # Rates, steps and forces: lower is smoother; the LDLJ is negative, nearer zero smoother.
 better: { default: lower, transition_ldlj: higher }

@@ -18,6 +18,7 @@ use crate::format::atomic::write_atomic;
 use crate::format::escape::{csv_field, md_cell};
 use crate::format::number::fmt_f64;
 use crate::pi::definition::{Definition, Direction};
+use crate::stats::Stat;
 
 /// The condition label of the pooled rows.
 pub const ALL: &str = "all";
@@ -47,9 +48,14 @@ pub struct Entry {
     pub controller: String,
     /// Estimator under test.
     pub estimator: String,
-    /// Mean over subjects.
-    pub mean: f64,
-    /// Sample standard deviation over subjects (NaN for one subject).
+    /// Which statistic over subjects is ranked: the first the PI's
+    /// definition declares over subjects, of each subject's value (the
+    /// first it declares over runs).
+    pub statistic: Stat,
+    /// Its value.
+    pub value: f64,
+    /// Sample standard deviation over subjects, when the definition
+    /// declares it (else NaN; NaN for one subject).
     pub sd: f64,
     /// Subjects.
     pub subjects: usize,
@@ -58,11 +64,11 @@ pub struct Entry {
 /// Key of one ranked value: (pi, row, column, condition).
 type Value = (String, String, String, String);
 
-/// Per subject: (sum, count) of the run values.
-type Subjects = BTreeMap<String, (f64, usize)>;
+/// Per subject: the run values, in trial-id order.
+type Subjects = BTreeMap<String, Vec<f64>>;
 
 /// The leaderboards being gathered, one trial result at a time: per
-/// protocol, value and submission, each subject's sum and count of runs.
+/// protocol, value and submission, each subject's run values.
 /// Its size is that of the leaderboards, not of the trials.
 #[derive(Debug, Default)]
 pub struct Accumulator {
@@ -116,8 +122,7 @@ impl Accumulator {
                     .or_default()
                     .entry(s.subject.clone())
                     .or_default();
-                e.0 += s.value;
-                e.1 += 1;
+                e.push(s.value);
             }
         }
     }
@@ -134,13 +139,23 @@ impl Accumulator {
                 let dir = defs[&pi]
                     .direction(&row, &column)
                     .unwrap_or(Direction::Lower);
+                let agg = &defs[&pi].aggregations;
+                let (per_subject, ranked_by) = (
+                    agg.runs.first().copied().unwrap_or(Stat::Mean),
+                    agg.subjects.first().copied().unwrap_or(Stat::Mean),
+                );
+                let with_sd = agg.subjects.contains(&Stat::Sd);
                 let mut ranked: Vec<(String, f64, f64, usize)> = subs
                     .into_iter()
                     .map(|(sub, subjects)| {
-                        let means: Vec<f64> =
-                            subjects.values().map(|(sum, n)| sum / *n as f64).collect();
-                        let m = crate::stats::MeanSd::of(&means);
-                        (sub, m.mean, m.sd, m.n)
+                        let values: Vec<f64> =
+                            subjects.values().map(|runs| per_subject.of(runs)).collect();
+                        let sd = if with_sd {
+                            Stat::Sd.of(&values)
+                        } else {
+                            f64::NAN
+                        };
+                        (sub, ranked_by.of(&values), sd, values.len())
                     })
                     .collect();
                 // Best first; a mean that is not a number last; then by name.
@@ -166,7 +181,8 @@ impl Accumulator {
                         lab,
                         controller,
                         estimator,
-                        mean: *mean,
+                        statistic: ranked_by,
+                        value: *mean,
                         sd: *sd,
                         subjects: *n,
                     });
@@ -188,12 +204,12 @@ pub fn write(
     for ((id, version), entries) in acc.entries(defs) {
         let stem = format!("{id}_{version}");
         let mut csv = String::from(
-            "pi;row;column;condition;rank;submission;lab;controller;estimator;mean;sd;subjects\n",
+            "pi;row;column;condition;rank;submission;lab;controller;estimator;statistic;value;sd;subjects\n",
         );
         for e in &entries {
             let _ = writeln!(
                 csv,
-                "{};{};{};{};{};{};{};{};{};{};{};{}",
+                "{};{};{};{};{};{};{};{};{};{};{};{};{}",
                 csv_field(&e.pi),
                 csv_field(&e.row),
                 csv_field(&e.column),
@@ -203,7 +219,8 @@ pub fn write(
                 csv_field(&e.lab),
                 csv_field(&e.controller),
                 csv_field(&e.estimator),
-                fmt_f64(e.mean),
+                e.statistic.name(),
+                fmt_f64(e.value),
                 fmt_f64(e.sd),
                 e.subjects
             );
@@ -217,7 +234,7 @@ pub fn write(
             ""
         };
         let mut md = format!(
-            "# Leaderboard: protocol `{id}` version {version}\n\n{own}All conditions pooled: each submission's mean over subjects (of each subject's mean over runs) ± sd over subjects, best first. Per condition: `{stem}.csv`.\n\n| PI | value | ranking |\n|---|---|---|\n"
+            "# Leaderboard: protocol `{id}` version {version}\n\n{own}All conditions pooled: each submission's statistic over subjects (of each subject's value over runs), as the PI's definition declares its aggregation (mean over runs, then mean ± sd over subjects, for most), best first. Per condition: `{stem}.csv`.\n\n| PI | value | ranking |\n|---|---|---|\n"
         );
         let mut rows: BTreeMap<(&str, &str, &str), Vec<&Entry>> = BTreeMap::new();
         for e in entries.iter().filter(|e| e.condition == ALL) {
@@ -239,12 +256,13 @@ pub fn write(
                         format!(" ± {:.4}", e.sd)
                     };
                     format!(
-                        "{}. {} ({} / {}): {:.4}{sd}, {} subj.",
+                        "{}. {} ({} / {}): {} {:.4}{sd}, {} subj.",
                         e.rank,
                         md_cell(&e.submission),
                         md_cell(&e.controller),
                         md_cell(&e.estimator),
-                        e.mean,
+                        e.statistic.name(),
+                        e.value,
                         e.subjects
                     )
                 })

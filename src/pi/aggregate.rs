@@ -1,6 +1,8 @@
-//! Aggregation of a scoring's tidy table: per condition and
-//! subject (the mean over a subject's runs of a condition), then per
-//! condition across subjects (mean, sample standard deviation, count).
+//! Aggregation of a scoring's tidy table, as each PI's definition declares
+//! it ([`crate::pi::definition::Aggregations`]): per condition and subject,
+//! the statistics over a subject's runs of a condition; then per condition
+//! across subjects, the statistics over each subject's value (the first
+//! statistic over its runs).
 //!
 //! A condition's controller, terrain, speed and trial come from the
 //! standardized folder's `condition_YY.yaml` (empty where a run has none),
@@ -12,10 +14,12 @@
 //! renamed:
 //! - `scores.parquet`: the tidy table with the condition's columns;
 //! - `by_subject.{csv,parquet}`: `condition, trial, controller, terrain,
-//!   speed_kmh, subject, pi, row, column, mean, runs`;
+//!   speed_kmh, subject, pi, row, column, statistic, value, runs`, a row
+//!   per statistic the definition declares over runs;
 //! - `by_condition.{csv,parquet}`: `condition, trial, controller, terrain,
-//!   speed_kmh, pi, row, column, mean, sd, subjects` (sd NaN for one
-//!   subject, [`crate::stats::MeanSd`]).
+//!   speed_kmh, pi, row, column, statistic, value, subjects`, a row per
+//!   statistic declared over subjects (sd NaN for one subject,
+//!   [`crate::stats::MeanSd`]).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -27,7 +31,8 @@ use polars_io::prelude::ParquetWriter;
 use crate::error::{Error, Result};
 use crate::format::atomic::write_atomic;
 use crate::format::info::Condition;
-use crate::stats::MeanSd;
+use crate::pi::definition::Definition;
+use crate::stats::Stat;
 
 /// One scored number.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -92,13 +97,13 @@ pub fn read_conditions(dir: &Path, ids: &[&str]) -> Result<BTreeMap<String, Cond
     Ok(out)
 }
 
-/// One group of the per-condition table: the mean over subjects of their
-/// means.
+/// One row of the per-condition table: a statistic the PI's definition
+/// declares over subjects, of the subjects' values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Aggregate {
     /// Condition id.
     pub condition: String,
-    /// What the condition was.
+    /// The condition's file.
     pub info: ConditionInfo,
     /// PI id.
     pub pi: String,
@@ -106,11 +111,10 @@ pub struct Aggregate {
     pub row: String,
     /// Column label.
     pub column: String,
-    /// Mean over subjects.
-    pub mean: f64,
-    /// Sample standard deviation over subjects ([`MeanSd`]: NaN for one
-    /// subject, and where a subject's mean is).
-    pub sd: f64,
+    /// Which statistic.
+    pub statistic: Stat,
+    /// Its value ([`Stat::of`]: sd NaN for one subject).
+    pub value: f64,
     /// Subjects.
     pub subjects: u32,
 }
@@ -216,15 +220,33 @@ fn grouped(mut items: Vec<(Key, f64)>) -> Vec<(Key, Vec<f64>)> {
     out
 }
 
-/// Per condition and subject: the mean over the subject's runs.
+/// Per condition and subject: a statistic over the subject's runs.
 #[derive(Debug, Clone, PartialEq)]
-struct SubjectMean {
+struct SubjectStat {
     key: Key,
-    mean: f64,
+    statistic: Stat,
+    value: f64,
     runs: u32,
 }
 
-fn by_subject(scores: &[Score], conds: &BTreeMap<String, ConditionInfo>) -> Vec<SubjectMean> {
+/// The aggregation of `pi`: its definition's, else the mean over runs,
+/// then mean and sd over subjects.
+fn aggregations_of<'a>(
+    defs: &'a BTreeMap<String, Definition>,
+    pi: &str,
+) -> (&'a [Stat], &'a [Stat]) {
+    const RUNS: [Stat; 1] = [Stat::Mean];
+    const SUBJECTS: [Stat; 2] = [Stat::Mean, Stat::Sd];
+    defs.get(pi).map_or((&RUNS, &SUBJECTS), |d| {
+        (&d.aggregations.runs[..], &d.aggregations.subjects[..])
+    })
+}
+
+fn by_subject(
+    scores: &[Score],
+    conds: &BTreeMap<String, ConditionInfo>,
+    defs: &BTreeMap<String, Definition>,
+) -> Vec<SubjectStat> {
     let none = ConditionInfo::default();
     let items = scores
         .iter()
@@ -242,40 +264,50 @@ fn by_subject(scores: &[Score], conds: &BTreeMap<String, ConditionInfo>) -> Vec<
         .collect();
     grouped(items)
         .into_iter()
-        .map(|(key, v)| SubjectMean {
-            key,
-            mean: MeanSd::of(&v).mean,
-            runs: v.len() as u32,
+        .flat_map(|(key, v)| {
+            let (runs, _) = aggregations_of(defs, &key.pi);
+            runs.iter()
+                .map(|&st| SubjectStat {
+                    key: key.clone(),
+                    statistic: st,
+                    value: st.of(&v),
+                    runs: v.len() as u32,
+                })
+                .collect::<Vec<_>>()
         })
         .collect()
 }
 
-/// Per condition across subjects, from [`by_subject`].
-fn by_condition(subjects: &[SubjectMean]) -> Vec<Aggregate> {
+/// Per condition across subjects, from each subject's value (the first
+/// statistic over its runs).
+fn by_condition(subjects: &[SubjectStat], defs: &BTreeMap<String, Definition>) -> Vec<Aggregate> {
     let items = subjects
         .iter()
+        .filter(|s| Some(&s.statistic) == aggregations_of(defs, &s.key.pi).0.first())
         .map(|s| {
             let key = Key {
                 subject: String::new(),
                 ..s.key.clone()
             };
-            (key, s.mean)
+            (key, s.value)
         })
         .collect();
     grouped(items)
         .into_iter()
-        .map(|(k, v)| {
-            let MeanSd { mean, sd, .. } = MeanSd::of(&v);
-            Aggregate {
-                condition: k.condition,
-                info: k.info,
-                pi: k.pi,
-                row: k.row,
-                column: k.column,
-                mean,
-                sd,
-                subjects: v.len() as u32,
-            }
+        .flat_map(|(k, v)| {
+            let (_, over) = aggregations_of(defs, &k.pi);
+            over.iter()
+                .map(|&st| Aggregate {
+                    condition: k.condition.clone(),
+                    info: k.info.clone(),
+                    pi: k.pi.clone(),
+                    row: k.row.clone(),
+                    column: k.column.clone(),
+                    statistic: st,
+                    value: st.of(&v),
+                    subjects: v.len() as u32,
+                })
+                .collect::<Vec<_>>()
         })
         .collect()
 }
@@ -301,7 +333,7 @@ fn condition_cols<'a>(
     ]
 }
 
-fn subject_table(rows: &[SubjectMean]) -> Vec<Col> {
+fn subject_table(rows: &[SubjectStat]) -> Vec<Col> {
     let text = |f: fn(&Key) -> &String| rows.iter().map(|r| f(&r.key).clone()).collect();
     let mut cols = condition_cols(rows.iter().map(|r| &r.key.info), text(|k| &k.condition));
     cols.extend([
@@ -309,7 +341,11 @@ fn subject_table(rows: &[SubjectMean]) -> Vec<Col> {
         Col::Text("pi", text(|k| &k.pi)),
         Col::Text("row", text(|k| &k.row)),
         Col::Text("column", text(|k| &k.column)),
-        Col::Number("mean", rows.iter().map(|r| Some(r.mean)).collect()),
+        Col::Text(
+            "statistic",
+            rows.iter().map(|r| r.statistic.name().to_owned()).collect(),
+        ),
+        Col::Number("value", rows.iter().map(|r| Some(r.value)).collect()),
         Col::Count("runs", rows.iter().map(|r| r.runs).collect()),
     ]);
     cols
@@ -322,8 +358,11 @@ fn condition_table(rows: &[Aggregate]) -> Vec<Col> {
         Col::Text("pi", text(|r| &r.pi)),
         Col::Text("row", text(|r| &r.row)),
         Col::Text("column", text(|r| &r.column)),
-        Col::Number("mean", rows.iter().map(|r| Some(r.mean)).collect()),
-        Col::Number("sd", rows.iter().map(|r| Some(r.sd)).collect()),
+        Col::Text(
+            "statistic",
+            rows.iter().map(|r| r.statistic.name().to_owned()).collect(),
+        ),
+        Col::Number("value", rows.iter().map(|r| Some(r.value)).collect()),
         Col::Count("subjects", rows.iter().map(|r| r.subjects).collect()),
     ]);
     cols
@@ -380,11 +419,13 @@ fn parquet(df: &mut DataFrame) -> PolarsResult<Vec<u8>> {
     Ok(buf)
 }
 
-/// Aggregates `scores` and writes the tables of the module docs into
-/// `dir`; returns the per-condition groups.
+/// Aggregates `scores` as their PIs' definitions declare (`defs`) and
+/// writes the tables of the module docs into `dir`; returns the
+/// per-condition rows.
 pub fn write_aggregates(
     scores: &[Score],
     conds: &BTreeMap<String, ConditionInfo>,
+    defs: &BTreeMap<String, Definition>,
     dir: &Path,
 ) -> Result<Vec<Aggregate>> {
     let table = dir.join("scores.parquet");
@@ -393,8 +434,8 @@ pub fn write_aggregates(
         &table,
         &parquet(&mut tidy).map_err(|e| polars_err(&table, e))?,
     )?;
-    let subjects = by_subject(scores, conds);
-    let groups = by_condition(&subjects);
+    let subjects = by_subject(scores, conds, defs);
+    let groups = by_condition(&subjects, defs);
     let tables = [
         ("by_subject", subject_table(&subjects), subjects.len()),
         ("by_condition", condition_table(&groups), groups.len()),

@@ -18,6 +18,7 @@ use crate::error::{Error, Result};
 use crate::format::trial::FileKind;
 use crate::format::yaml::{parse_typed, read_typed};
 use crate::names;
+use crate::stats::Stat;
 
 /// One input of a PI: a standardized file type and what of it is read.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -44,16 +45,68 @@ pub enum Param {
     Text(String),
 }
 
-/// How the PI is aggregated.
+/// How the PI is aggregated, and what the aggregate tables and the
+/// leaderboards compute.
+///
+/// ```yaml
+/// aggregations:
+///   run: over the run's samples   # what the indicator computes within a run (for readers)
+///   runs: [mean, sd]              # over a subject's runs of a condition
+///   subjects: [mean, sd]          # over the subjects' values
+/// ```
+///
+/// The first statistic of `runs` is the subject's value, which `subjects`
+/// takes up; the first of `subjects` is what a leaderboard ranks. Both must
+/// be levels (mean, median, min, max, sum), not sd or count. Statistics:
+/// [`Stat`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Aggregations {
-    /// Within a run.
+    /// Within a run: what the indicator computes over the run's samples,
+    /// steps or transitions (its own state machine), described.
     pub run: String,
-    /// Across runs of a condition.
-    pub runs: String,
-    /// Across subjects.
-    pub subjects: String,
+    /// Over a subject's runs of a condition.
+    pub runs: Vec<Stat>,
+    /// Over subjects, of each subject's value.
+    pub subjects: Vec<Stat>,
+}
+
+impl Aggregations {
+    fn check(&self, path: &Path) -> Result<()> {
+        for (key, stats) in [("runs", &self.runs), ("subjects", &self.subjects)] {
+            let field = format!("aggregations.{key}");
+            let Some(first) = stats.first() else {
+                return Err(Error::in_field(
+                    path,
+                    field,
+                    "name at least one statistic (mean, sd, median, min, max, sum, count)",
+                ));
+            };
+            if !first.is_level() {
+                return Err(Error::in_field(
+                    path,
+                    field,
+                    format!(
+                        "the first statistic is the value taken up and ranked: mean, median, \
+                         min, max or sum, not {}",
+                        first.name()
+                    ),
+                ));
+            }
+            if let Some(d) = stats
+                .iter()
+                .enumerate()
+                .find(|(i, s)| stats[..*i].contains(s))
+            {
+                return Err(Error::in_field(
+                    path,
+                    field,
+                    format!("{} is named twice", d.1.name()),
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// A PI definition file.
@@ -196,6 +249,7 @@ impl Definition {
                 format!("`{}` differs from the file name `{stem}`", d.id),
             ));
         }
+        d.aggregations.check(path)?;
         if !OUTPUT_TYPES.contains(&d.output_type.as_str()) {
             return Err(Error::in_field(
                 path,

@@ -417,7 +417,7 @@ pub fn score_dir(opts: &ScoreOptions, defs: &BTreeMap<String, Definition>) -> Re
     cond_ids.sort_unstable();
     cond_ids.dedup();
     let conds = read_conditions(&opts.input, &cond_ids)?;
-    let aggregates = write_aggregates(&scores, &conds, &dir)?;
+    let aggregates = write_aggregates(&scores, &conds, defs, &dir)?;
     write_metadata(opts, defs, runs.len(), &inputs, &dir)?;
     Ok(Scored {
         dir,

@@ -224,7 +224,8 @@ fn a_batch_scores_every_submission_ranks_them_and_reports_failures() {
             .filter(|r| r[0] == pi && r[1] == row && r[2] == column && r[3] == ALL)
             .collect();
         assert_eq!(mine.len(), 3, "{pi}: lab_a, lab_b, lab_d");
-        let means: Vec<f64> = mine.iter().map(|r| r[9].parse().unwrap()).collect();
+        assert!(mine.iter().all(|r| r[9] == "mean"), "{mine:?}");
+        let means: Vec<f64> = mine.iter().map(|r| r[10].parse().unwrap()).collect();
         for w in means.windows(2) {
             assert!(
                 if better_high {
@@ -252,13 +253,13 @@ fn a_batch_scores_every_submission_ranks_them_and_reports_failures() {
                 .map(|v| v.iter().sum::<f64>() / v.len() as f64)
                 .collect();
             let want = m.iter().sum::<f64>() / m.len() as f64;
-            let got: f64 = r[9].parse().unwrap();
+            let got: f64 = r[10].parse().unwrap();
             assert!(
                 (got - want).abs() <= 1e-12 * (1.0 + want.abs()),
                 "{pi} {}: {got} vs {want}",
                 r[5]
             );
-            assert_eq!(r[11], m.len().to_string());
+            assert_eq!(r[12], m.len().to_string());
         }
     }
     // Per condition too: lab_a only has condition 08.
@@ -704,7 +705,7 @@ fn hostile_submissions_are_refused_or_confined() {
         .records()
         .map(|r| r.unwrap())
         .collect();
-    assert!(rows.iter().all(|r| r.len() == 12));
+    assert!(rows.iter().all(|r| r.len() == 13));
     assert!(
         rows.iter().all(|r| &r[5] == "lab_good/blend"),
         "only the facility's protocol"

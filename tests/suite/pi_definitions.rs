@@ -30,3 +30,34 @@ fn every_gait_pi_has_a_definition_that_matches_the_code() {
         }
     }
 }
+
+/// The aggregation a definition declares is a list of known statistics,
+/// led by a level; anything else is refused with the file and field.
+#[test]
+fn a_definition_s_aggregation_is_checked_when_it_loads() {
+    let dir = super::common::tmp();
+    let text = |runs: &str| {
+        format!(
+            "id: pi_y\nversion: '1'\ndescription: y\nformula: y\ninputs:\n  - type: phase\n    columns: [phase]\nparameters: {{}}\n\
+             output_type: scalar\nunit: '1'\naggregations:\n  run: y\n  runs: {runs}\n  subjects: [mean]\n"
+        )
+    };
+    for (runs, why) in [
+        ("[]", "at least one statistic"),
+        ("[sd, mean]", "not sd"),
+        ("[count]", "not count"),
+        ("[mean, mean]", "named twice"),
+        ("[average]", "average"),
+        ("mean and sd over runs", "expected sequence"),
+    ] {
+        let p = super::common::write(dir.path(), "pi_y.yaml", &text(runs));
+        let e = exobench::pi::definition::Definition::load(&p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("pi_y.yaml") && e.contains(why), "{runs}: {e}");
+    }
+    for runs in ["[median, sd, count]", "[sum]", "[max, min]"] {
+        let p = super::common::write(dir.path(), "pi_y.yaml", &text(runs));
+        exobench::pi::definition::Definition::load(&p).unwrap();
+    }
+}

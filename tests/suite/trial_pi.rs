@@ -365,6 +365,7 @@ fn the_score_command_writes_every_pi_of_every_run_and_a_table() {
 fn scores_aggregate_per_subject_then_across_subjects() {
     use exobench::pi::aggregate::Score;
     use exobench::pi::aggregate::{write_aggregates, ConditionInfo};
+    use exobench::stats::Stat;
     use polars_io::prelude::{ParquetReader, SerReader};
 
     let score = |subject: &str, condition: &str, run: u32, row: &str, value: f64| Score {
@@ -396,42 +397,59 @@ fn scores_aggregate_per_subject_then_across_subjects() {
         },
     )]);
     let dir = tmp();
-    let groups = write_aggregates(&scores, &conds, dir.path()).unwrap();
-    let g = |c: &str, row: &str| {
+    // pi_x declares the mean and the largest value over runs, then the
+    // mean, sd and median over subjects: that is what is computed.
+    let def = super::common::write(
+        dir.path(),
+        "pi_x.yaml",
+        "id: pi_x\nversion: '1'\ndescription: x\nformula: x\ninputs:\n  - type: phase\n    columns: [phase]\nparameters: {}\n\
+         output_type: vector\nunit: '1'\naggregations:\n  run: x\n  runs: [mean, max]\n  \
+         subjects: [mean, sd, median]\n",
+    );
+    let defs = BTreeMap::from([(
+        "pi_x".to_owned(),
+        exobench::pi::definition::Definition::load(&def).unwrap(),
+    )]);
+    let groups = write_aggregates(&scores, &conds, &defs, dir.path()).unwrap();
+    let g = |c: &str, row: &str, st: Stat| {
         groups
             .iter()
-            .find(|g| g.condition == c && g.row == row)
-            .unwrap_or_else(|| panic!("no group {c} {row}: {groups:?}"))
+            .find(|g| g.condition == c && g.row == row && g.statistic == st)
+            .unwrap_or_else(|| panic!("no group {c} {row} {st:?}: {groups:?}"))
     };
-    let a = g("01", "a");
+    let a = g("01", "a", Stat::Mean);
     assert_eq!(a.info.controller, "fsm");
     assert_eq!(a.info.speed_kmh, Some(1.0));
     assert_eq!(a.subjects, 3);
-    assert!((a.mean - 5.0).abs() < 1e-12, "{a:?}");
-    // Sample sd of 2, 4, 9.
+    // Subjects' values: the mean of their runs, 2, 4 and 9.
+    assert!((a.value - 5.0).abs() < 1e-12, "{a:?}");
     let sd = (((2.0f64 - 5.0).powi(2) + 1.0 + 16.0) / 2.0).sqrt();
-    assert!((a.sd - sd).abs() < 1e-12, "{a:?}");
-    let b = g("01", "b");
+    assert!((g("01", "a", Stat::Sd).value - sd).abs() < 1e-12);
+    assert_eq!(g("01", "a", Stat::Median).value, 4.0);
+    let b = g("01", "b", Stat::Mean);
     // One subject: no spread to report (the one MeanSd's rule).
-    assert_eq!((b.subjects, b.mean), (1, 10.0));
-    assert!(b.sd.is_nan(), "{b:?}");
-    let c = g("02", "a");
+    assert_eq!((b.subjects, b.value), (1, 10.0));
+    assert!(g("01", "b", Stat::Sd).value.is_nan());
+    let c = g("02", "a", Stat::Mean);
     assert_eq!(c.info, ConditionInfo::default());
-    assert_eq!(groups.len(), 3);
+    assert_eq!(groups.len(), 9, "3 groups × 3 statistics");
 
     let by_subject = std::fs::read_to_string(dir.path().join("by_subject.csv")).unwrap();
     let lines: Vec<&str> = by_subject.lines().collect();
     assert_eq!(
         lines[0],
-        "condition;trial;controller;terrain;speed_kmh;subject;pi;row;column;mean;runs"
+        "condition;trial;controller;terrain;speed_kmh;subject;pi;row;column;statistic;value;runs"
     );
-    assert!(
-        lines.contains(&"01;fsm_1kmh;fsm;treadmill;1;01;pi_x;a;;2;2"),
-        "{by_subject}"
-    );
+    for line in [
+        "01;fsm_1kmh;fsm;treadmill;1;01;pi_x;a;;mean;2;2",
+        "01;fsm_1kmh;fsm;treadmill;1;01;pi_x;a;;max;3;2",
+    ] {
+        assert!(lines.contains(&line), "{line} in {by_subject}");
+    }
     let by_condition = std::fs::read_to_string(dir.path().join("by_condition.csv")).unwrap();
     assert!(
-        by_condition.contains("\n02;;;;;pi_x;a;;7.5;NaN;1\n"),
+        by_condition.contains("\n02;;;;;pi_x;a;;sd;NaN;1\n")
+            && by_condition.contains("\n02;;;;;pi_x;a;;mean;7.5;1\n"),
         "{by_condition}"
     );
     // The Parquet tables hold the same numbers.
@@ -450,7 +468,7 @@ fn scores_aggregate_per_subject_then_across_subjects() {
         .collect();
     assert_eq!(values, scores.iter().map(|s| s.value).collect::<Vec<_>>());
     let cond = read("by_condition.parquet");
-    assert_eq!(cond.height(), 3);
+    assert_eq!(cond.height(), 9);
     assert_eq!(
         cond.column("subjects").unwrap().u32().unwrap().get(0),
         Some(3)
