@@ -36,3 +36,18 @@ online:
   assisted_s: 300
   controller: blend
   training: { synchronous: true }
+# The estimators cross-validated on each subject's calibration trial, and the
+# one trained on the whole trial and run in the loop of the closed-loop trials.
+calibration:
+  estimators: [linear, mlp, mlp-class]
+  in_the_loop: mlp
+# What the reference published (../shared/reference/README.md), each with the
+# paper's table or figure label.
+published:
+  cross_validation:
+    cite: 'Table "tab:my-table": 5-fold cross-validation on the calibration trial, averaged over 15 subjects'
+    rmse: { linear: 0.51, mlp: 0.37, mlp-class: 0.75 }
+    accuracy: { linear: 82.56, mlp: 84.57, mlp-class: 87.04 }
+  monotonicity:
+    cite: 'Figure "monotone": monotonicity of the estimates'
+    value: { linear: 0.0491, mlp: 0.0042 }

@@ -34,7 +34,7 @@
 //!
 //! | layer | modules |
 //! |---|---|
-//! | 5 stages | `ingest`, `check`, `sim::session`, `sim::cohort`, `driver::live`, `batch`, `batch::*`, `reproduce`, `guide` |
+//! | 5 stages | `ingest`, `check`, `sim::session`, `sim::cohort`, `driver::live`, `batch`, `batch::*`, `reproduce`, `reproduce::*`, `guide` |
 //! | 4 parts | `device::*`, `driver`, `control`, `model`, `model::*`, `estimate`, `estimate::*`, `pi`, `pi::*`, `sim`, `sim::*`, `record::foxglove`, `record::foxglove::*`, `report` |
 //! | 3 codec | `record`, `record::cdr`, `ingest::cdr`, `ingest::ros2msg`, `ingest::mcap_source`, `ingest::mcap_source::*`, `ingest::align`, `ingest::stream`, `ingest::table_source`, `ingest::c3d_source` |
 //! | 2 config | `testbed`, `ingest::map`, `protocol`, `protocol::*`, `pi::definition` |

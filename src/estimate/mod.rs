@@ -640,31 +640,8 @@ impl PhaseModel for ClassifierModel {
     }
 }
 
-/// The estimators by name, as in model files.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Kind {
-    /// Linear regression.
-    Linear,
-    /// MLP regression 6-8-6-3-1.
-    Mlp,
-    /// MLP classifier 6-8-6-3-3 on one-hot targets by LM.
-    MlpClass,
-    /// The same classifier with softmax and cross-entropy by SCG.
-    MlpSoftmax,
-}
-
-impl Kind {
-    /// The name, as in model files.
-    pub fn name(self) -> &'static str {
-        match self {
-            Kind::Linear => "linear",
-            Kind::Mlp => "mlp",
-            Kind::MlpClass => "mlp-class",
-            Kind::MlpSoftmax => "mlp-softmax",
-        }
-    }
-}
+/// The estimators by name (protocol data: [`crate::protocol::EstimatorKind`]).
+pub use crate::protocol::EstimatorKind as Kind;
 
 /// Any estimator's parameters, for files and the command line.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

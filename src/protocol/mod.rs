@@ -4,9 +4,11 @@
 //! Each trial becomes one condition; conditions are numbered from 1 in file
 //! order (`cond_01` is the first trial).
 
+pub mod calibration;
 pub mod controller;
 pub mod online;
 
+pub use calibration::{Calibration, EstimatorKind, Published};
 pub use controller::{BlendLaw, ControllerKind, ControllerParams};
 pub use online::{OnlineMode, OnlineParams};
 
@@ -99,6 +101,13 @@ pub struct Protocol {
     /// The online-training session, if the protocol has one.
     #[serde(default)]
     pub online: Option<OnlineSession>,
+    /// The estimators calibrated, and the one in the loop.
+    #[serde(default)]
+    pub calibration: Calibration,
+    /// What the protocol's reference published, for a reproduction to set
+    /// beside its own figures.
+    #[serde(default)]
+    pub published: Option<Published>,
 }
 
 /// An online-training session: unassisted walking, then assisted, on a

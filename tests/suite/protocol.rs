@@ -105,3 +105,57 @@ fn bad_protocols_name_the_key() {
         assert!(e.contains(key), "{key}: {e}");
     }
 }
+
+/// The published figures are data in the protocol, each citing the paper's
+/// table or figure label, and they are those of `../shared/reference`.
+#[test]
+fn the_published_figures_are_the_reference_s_with_their_labels() {
+    use exobench::protocol::EstimatorKind as K;
+    let p = load();
+    assert_eq!(
+        p.calibration.estimators,
+        vec![K::Linear, K::Mlp, K::MlpClass]
+    );
+    assert_eq!(p.calibration.in_the_loop, K::Mlp);
+    let published = p.published.expect("published figures");
+    let cv = published.cross_validation.unwrap();
+    assert!(cv.cite.contains("\"tab:my-table\""), "{}", cv.cite);
+    assert_eq!(cv.rmse[&K::Linear], 0.51);
+    assert_eq!(cv.rmse[&K::Mlp], 0.37);
+    assert_eq!(cv.rmse[&K::MlpClass], 0.75);
+    assert_eq!(cv.accuracy[&K::Linear], 82.56);
+    assert_eq!(cv.accuracy[&K::Mlp], 84.57);
+    assert_eq!(cv.accuracy[&K::MlpClass], 87.04);
+    let mono = published.monotonicity.unwrap();
+    assert!(mono.cite.contains("\"monotone\""), "{}", mono.cite);
+    assert_eq!(mono.value[&K::Linear], 0.0491);
+    assert_eq!(mono.value[&K::Mlp], 0.0042);
+    // Where the reference is at hand, its README quotes the same labels.
+    let readme = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/README.md");
+    if let Ok(text) = std::fs::read_to_string(readme) {
+        for s in [
+            "tab:my-table",
+            "0.51",
+            "82.56",
+            "0.37",
+            "84.57",
+            "0.75",
+            "87.04",
+            "monotone",
+            "0.0491",
+            "0.0042",
+        ] {
+            assert!(text.contains(s), "{s} not in the reference README");
+        }
+    }
+    // An estimator the code does not know is refused, naming the key.
+    let dir = tmp();
+    let text = std::fs::read_to_string(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("protocols/exosmooth.yaml"),
+    )
+    .unwrap()
+    .replace("in_the_loop: mlp", "in_the_loop: svm");
+    let f = write(dir.path(), "p.yaml", &text);
+    let e = Protocol::load(&f).unwrap_err().to_string();
+    assert!(e.contains("p.yaml") && e.contains("svm"), "{e}");
+}

@@ -1,0 +1,93 @@
+//! What a protocol calibrates and what its reference published: the
+//! estimators cross-validated on the calibration trial, the one run in the
+//! loop of the closed-loop trials, and the published figures with the
+//! table or figure of the paper each comes from. Data here;
+//! [`crate::reproduce`] runs it and sets ours beside theirs.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+/// The estimators by name, as in model files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EstimatorKind {
+    /// Linear regression.
+    Linear,
+    /// MLP regression 6-8-6-3-1.
+    Mlp,
+    /// MLP classifier 6-8-6-3-3 on one-hot targets by LM.
+    MlpClass,
+    /// The same classifier with softmax and cross-entropy by SCG.
+    MlpSoftmax,
+}
+
+impl EstimatorKind {
+    /// The name, as in model files.
+    pub fn name(self) -> &'static str {
+        match self {
+            EstimatorKind::Linear => "linear",
+            EstimatorKind::Mlp => "mlp",
+            EstimatorKind::MlpClass => "mlp-class",
+            EstimatorKind::MlpSoftmax => "mlp-softmax",
+        }
+    }
+}
+
+/// The calibration: which estimators, and which runs in the loop.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Calibration {
+    /// Cross-validated on every subject's calibration trial, in this order.
+    pub estimators: Vec<EstimatorKind>,
+    /// Trained on the whole calibration trial and run in the loop of the
+    /// closed-loop trials (and the online session's start).
+    pub in_the_loop: EstimatorKind,
+}
+
+impl Default for Calibration {
+    fn default() -> Self {
+        Calibration {
+            estimators: vec![
+                EstimatorKind::Linear,
+                EstimatorKind::Mlp,
+                EstimatorKind::MlpClass,
+            ],
+            in_the_loop: EstimatorKind::Mlp,
+        }
+    }
+}
+
+/// Cross-validated RMSE and accuracy (%) by estimator, as published.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PublishedCv {
+    /// The paper's table (its LaTeX label) and what it shows.
+    pub cite: String,
+    /// RMSE by estimator.
+    pub rmse: BTreeMap<EstimatorKind, f64>,
+    /// Accuracy, %, by estimator.
+    pub accuracy: BTreeMap<EstimatorKind, f64>,
+}
+
+/// One published figure by estimator.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PublishedByEstimator {
+    /// The paper's table or figure (its LaTeX label) and what it shows.
+    pub cite: String,
+    /// The figure by estimator.
+    pub value: BTreeMap<EstimatorKind, f64>,
+}
+
+/// What the reference published, each figure with its source.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Published {
+    /// The cross-validation table.
+    #[serde(default)]
+    pub cross_validation: Option<PublishedCv>,
+    /// Monotonicity of the estimates.
+    #[serde(default)]
+    pub monotonicity: Option<PublishedByEstimator>,
+}

@@ -1,0 +1,151 @@
+//! The reproduction's report: the reference's tables with the published
+//! numbers beside ours.
+
+use std::collections::BTreeMap;
+
+use super::{ReproduceOptions, Summary};
+use crate::estimate::Kind;
+use crate::protocol::Published;
+use crate::stats::MeanSd;
+
+fn pm(m: &MeanSd, digits: usize) -> String {
+    format!("{:.*} ± {:.*}", digits, m.mean, digits, m.sd)
+}
+
+/// The report's markdown.
+pub(super) fn report(
+    s: &Summary,
+    opts: &ReproduceOptions,
+    published: Option<&Published>,
+) -> String {
+    let mut r = String::new();
+    r.push_str(
+        "# exobench reproduction: gait phases from joint angles on the virtual Wearable Walker\n\n",
+    );
+    r.push_str(&format!(
+        "{} virtual subjects (seed {}), protocol `{}`, testbed `{}`, {}-fold contiguous cross-validation. \
+         Mean ± standard deviation over subjects. Scores: `{}`.\n\n",
+        s.subjects,
+        s.seed,
+        crate::defaults::origin(&opts.protocol),
+        crate::defaults::origin(&opts.testbed),
+        opts.folds,
+        s.scores_dir.display()
+    ));
+    r.push_str("## Cross-validated phase estimation (calibration trial)\n\n");
+    r.push_str("| estimator | RMSE | published | accuracy (%) | published | monotonicity | published | training per fold (s) |\n");
+    r.push_str("|---|---|---|---|---|---|---|---|\n");
+    for e in &s.estimators {
+        let cv = published.and_then(|p| p.cross_validation.as_ref());
+        let fig = |m: Option<&BTreeMap<Kind, f64>>| {
+            m.and_then(|m| m.get(&e.estimator))
+                .map_or("—".to_owned(), |v| v.to_string())
+        };
+        let prmse = fig(cv.map(|c| &c.rmse));
+        let pacc = fig(cv.map(|c| &c.accuracy));
+        let pmono = fig(published
+            .and_then(|p| p.monotonicity.as_ref())
+            .map(|m| &m.value));
+        r.push_str(&format!(
+            "| {} | {} | {prmse} | {} | {pacc} | {} | {pmono} | {:.3} |\n",
+            e.estimator.name(),
+            pm(&e.rmse, 3),
+            pm(&e.accuracy, 2),
+            pm(&e.monotonicity, 4),
+            e.train_seconds
+        ));
+    }
+    let cites: Vec<&str> = [
+        published
+            .and_then(|p| p.cross_validation.as_ref())
+            .map(|c| c.cite.as_str()),
+        published
+            .and_then(|p| p.monotonicity.as_ref())
+            .map(|m| m.cite.as_str()),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    if !cites.is_empty() {
+        r.push_str(&format!("\nPublished: {}.\n", cites.join("; ")));
+    }
+    r.push_str(&format!(
+        "\n## Closed loop: the subject's {} in the loop of every controller\n\n",
+        s.in_the_loop.name()
+    ));
+    r.push_str("| trial | accuracy (%) | RMSE | peak torque rate (N.m/s) | RMS torque rate (N.m/s) | LDLJ | cuff force RMS (N) | around transitions (N) |\n");
+    r.push_str("|---|---|---|---|---|---|---|---|\n");
+    for t in &s.trials {
+        r.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            t.trial,
+            pm(&t.accuracy, 2),
+            pm(&t.rmse, 3),
+            pm(&t.peak_rate, 0),
+            pm(&t.rms_rate, 0),
+            pm(&t.ldlj, 2),
+            pm(&t.force_rms, 1),
+            pm(&t.force_transition, 1)
+        ));
+    }
+    r.push_str(
+        "\nTorque rates, LDLJ and forces are means over the four actuated joints and the four cuffs; \
+         the published closed-loop figures are not in exobench's summary of the reference, so they are not \
+         printed beside ours.\n\n## The reference's findings\n\n",
+    );
+    for c in &s.checks {
+        r.push_str(&format!(
+            "- {} {}: {}\n",
+            if c.holds { "✓" } else { "✗" },
+            c.claim,
+            c.ours
+        ));
+        if !c.note.is_empty() {
+            r.push_str(&format!("  ({})\n", c.note));
+        }
+    }
+    r.push_str(
+        "\nA ✗ is a difference of the virtual testbed from the real experiment; the remedy is in the \
+         simulator (testbeds/wearable_walker_sim.yaml), never in the indicator.\n\n",
+    );
+    if let Some(o) = &s.online {
+        r.push_str(&format!(
+            "## Online training\n\n{:.0} s unassisted, then {:.0} s with {} on a treadmill at {} km/h; \
+             the estimate starts from each subject's calibration MLP and is retrained every cycle \
+             (the protocol's `online.training`; {:.1} cycles per subject).\n\n\
+             | | accuracy (%) | RMSE |\n|---|---|---|\n\
+             | last 5 s before assistance | {} | {} |\n\
+             | last 5 s of the session | {} | {} |\n\
+             | cumulative, whole session | {} | {} |\n\n",
+            o.unassisted_s,
+            o.assisted_s,
+            o.controller,
+            o.speed_kmh,
+            o.cycles,
+            pm(&o.unassisted_windowed_accuracy, 2),
+            pm(&o.unassisted_windowed_rmse, 3),
+            pm(&o.assisted_windowed_accuracy, 2),
+            pm(&o.assisted_windowed_rmse, 3),
+            pm(&o.cumulative_accuracy, 2),
+            pm(&o.cumulative_rmse, 3),
+        ));
+    }
+    r.push_str("## Figures\n\n");
+    match &s.figures {
+        Ok(files) => {
+            for f in files
+                .iter()
+                .filter(|f| f.extension().is_some_and(|e| e == "png"))
+            {
+                let name = f
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                r.push_str(&format!("![{name}](figures/{name})\n\n"));
+            }
+            r.push_str("Each also as SVG beside it.\n");
+        }
+        Err(why) => r.push_str(&format!("No figures: {why}.\n")),
+    }
+    r
+}
