@@ -239,11 +239,8 @@ impl ReplayDevice {
     /// Reads a session recording (`.mcap`, or a `.partial` left by a crash,
     /// which replays up to its cut).
     pub fn open(path: &Path) -> Result<Self> {
-        use std::io::Read;
-        let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
         // A `.partial` left by a crash replays up to its cut.
         let salvage = path.extension().is_some_and(|e| e == "partial");
-        let mut reader = crate::ingest::mcap_source::linear_reader(false);
         let mut schemas: HashMap<u16, (String, String, Vec<u8>)> = HashMap::new();
         let mut plans: HashMap<u16, ChannelPlan> = HashMap::new();
         let mut ticks: Vec<RecordedTick> = Vec::new();
@@ -253,41 +250,12 @@ impl ReplayDevice {
         let mut buf = Decoded::default();
         let mut extended = false;
         let mut message = 0u64;
-        let mut fed = 0u64;
-        let mcap_error = |e: mcap::McapError, fed: u64| {
-            Error::content(
-                path,
-                Place::File,
-                "",
-                format!("MCAP: {e} (near byte {fed})"),
-            )
-        };
-        loop {
-            use mcap::sans_io::linear_reader::LinearReadEvent;
-            let ev = match reader.next_event() {
-                None => break,
-                Some(Ok(ev)) => ev,
-                Some(Err(_)) if salvage => break,
-                Some(Err(e)) => return Err(mcap_error(e, fed)),
+        use crate::ingest::mcap_source::{feed, Fed, Item};
+        use mcap::records::Record;
+        let end = feed(path, false, |item, _| {
+            let Item::Record(rec) = item else {
+                return Ok(true);
             };
-            let rec = match ev {
-                LinearReadEvent::ReadRequest(n) => {
-                    let got = file
-                        .read(reader.insert(n))
-                        .map_err(|e| Error::io(path, e))?;
-                    fed += got as u64;
-                    reader.notify_read(got);
-                    continue;
-                }
-                LinearReadEvent::Record { data, opcode } => {
-                    match mcap::parse_record(opcode, data) {
-                        Ok(r) => r,
-                        Err(_) if salvage => break,
-                        Err(e) => return Err(mcap_error(e, fed)),
-                    }
-                }
-            };
-            use mcap::records::Record;
             match rec {
                 Record::Schema { header, data } => {
                     schemas.insert(
@@ -370,7 +338,9 @@ impl ReplayDevice {
                             format!("message on unknown channel {}", header.channel_id),
                         ));
                     };
-                    let Some(plan) = &ch.plan else { continue };
+                    let Some(plan) = &ch.plan else {
+                        return Ok(true);
+                    };
                     plan.decode(&data, &mut buf).map_err(|e| {
                         Error::content(
                             path,
@@ -453,6 +423,12 @@ impl ReplayDevice {
                     }
                 }
                 _ => {}
+            }
+            Ok(true)
+        })?;
+        if let Fed::Broken(e, fed) = end {
+            if !salvage {
+                return Err(Fed::error(path, &e, fed));
             }
         }
         // A cut can fall inside a tick: its messages are not all there.

@@ -422,7 +422,7 @@ impl Reading<'_> {
 
 /// The MCAP reader every exobench reading uses: CRCs checked and record
 /// lengths bounded.
-pub(crate) fn linear_reader(emit_chunks: bool) -> LinearReader {
+fn linear_reader(emit_chunks: bool) -> LinearReader {
     // CRCs are checked (a damaged chunk is an error, not garbage), and no
     // record may claim more than RECORD_LIMIT bytes, so a corrupt length
     // cannot make the reader allocate without bound.
@@ -434,6 +434,77 @@ pub(crate) fn linear_reader(emit_chunks: bool) -> LinearReader {
             .with_record_length_limit(RECORD_LIMIT)
             .with_emit_chunks(emit_chunks),
     )
+}
+
+/// What the feed loop hands its caller.
+pub(crate) enum Item<'a> {
+    /// A record, parsed.
+    Record(Record<'a>),
+    /// A chunk's record body, unparsed (only when chunks are asked for).
+    Chunk(&'a [u8]),
+}
+
+/// How a feed ended: at the end of the file (or where the caller stopped
+/// it), or at a structural error of the file.
+pub(crate) enum Fed {
+    /// The end, or the caller's stop.
+    Done,
+    /// A bad CRC, a cut, a record that does not parse: what, and the
+    /// bytes read by then. What came before it was fed.
+    Broken(mcap::McapError, u64),
+}
+
+impl Fed {
+    /// The error naming the file and where, for a caller that does not
+    /// salvage.
+    pub(crate) fn error(path: &Path, e: &mcap::McapError, at: u64) -> Error {
+        mcap_error(path, at, e)
+    }
+}
+
+/// The one loop over an MCAP file's records, every reading's (ingest,
+/// its parallel reader, replay): the reader of [`linear_reader`] fed from
+/// `path`, `on(item, bytes read so far)` for each record, which returns
+/// whether to go on. The file's own structural errors end it with
+/// [`Fed::Broken`] (a caller may keep what came before); errors reading the
+/// file or from `on` are errors.
+pub(crate) fn feed(
+    path: &Path,
+    chunks: bool,
+    mut on: impl FnMut(Item<'_>, u64) -> Result<bool>,
+) -> Result<Fed> {
+    let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut reader = linear_reader(chunks);
+    let mut fed: u64 = 0;
+    while let Some(ev) = reader.next_event() {
+        let ev = match ev {
+            Ok(e) => e,
+            Err(e) => return Ok(Fed::Broken(e, fed)),
+        };
+        match ev {
+            LinearReadEvent::ReadRequest(n) => {
+                let got = file
+                    .read(reader.insert(n))
+                    .map_err(|e| Error::io(path, e))?;
+                fed += got as u64;
+                reader.notify_read(got);
+            }
+            LinearReadEvent::Record { data, opcode } => {
+                let item = if chunks && opcode == mcap::records::op::CHUNK {
+                    Item::Chunk(data)
+                } else {
+                    match mcap::parse_record(opcode, data) {
+                        Ok(r) => Item::Record(r),
+                        Err(e) => return Ok(Fed::Broken(e, fed)),
+                    }
+                };
+                if !on(item, fed)? {
+                    return Ok(Fed::Done);
+                }
+            }
+        }
+    }
+    Ok(Fed::Done)
 }
 
 /// Reads a recording. With `salvage`, a structural error (a cut, a bad CRC)
@@ -496,62 +567,36 @@ fn read_sequential(
     salvage: bool,
     grid: Option<Grid>,
 ) -> Result<McapData> {
-    let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut reader = linear_reader(false);
     let mut r = new_reading(path, map, wanted, grid);
-    let mut fed: u64 = 0;
-    loop {
-        let Some(ev) = reader.next_event() else { break };
-        let ev = match ev {
-            Ok(e) => e,
-            Err(e) => {
-                if salvage {
-                    r.data.cut = Some(format!(
-                        "{e} near byte {fed}; {} messages kept",
-                        r.dec.part.messages
-                    ));
-                    break;
-                }
-                return Err(mcap_error(path, fed, &e));
-            }
+    let end = feed(path, false, |item, _| {
+        let Item::Record(rec) = item else {
+            return Ok(true);
         };
-        match ev {
-            LinearReadEvent::ReadRequest(n) => {
-                let got = file
-                    .read(reader.insert(n))
-                    .map_err(|e| Error::io(path, e))?;
-                fed += got as u64;
-                reader.notify_read(got);
+        match rec {
+            Record::Schema { header, data: sd } => {
+                r.schema(header.id, &header.name, &header.encoding, &sd)
             }
-            LinearReadEvent::Record { data: body, opcode } => {
-                let rec = match mcap::parse_record(opcode, body) {
-                    Ok(r) => r,
-                    Err(e) if salvage => {
-                        r.data.cut = Some(format!(
-                            "{e} near byte {fed}; {} messages kept",
-                            r.dec.part.messages
-                        ));
-                        break;
-                    }
-                    Err(e) => return Err(mcap_error(path, fed, &e)),
-                };
-                match rec {
-                    Record::Schema { header, data: sd } => {
-                        r.schema(header.id, &header.name, &header.encoding, &sd)
-                    }
-                    Record::Channel(ch) => {
-                        r.channel(ch.id, &ch.topic, &ch.message_encoding, ch.schema_id)?;
-                    }
-                    Record::Metadata(m) => r.data.metadata.extend(m.metadata),
-                    Record::Message { header, data: msg } => {
-                        r.dec
-                            .message(path, header.channel_id, header.log_time, &msg, &[])?;
-                        r.flush(false);
-                    }
-                    _ => {}
-                }
+            Record::Channel(ch) => {
+                r.channel(ch.id, &ch.topic, &ch.message_encoding, ch.schema_id)?;
             }
+            Record::Metadata(m) => r.data.metadata.extend(m.metadata),
+            Record::Message { header, data: msg } => {
+                r.dec
+                    .message(path, header.channel_id, header.log_time, &msg, &[])?;
+                r.flush(false);
+            }
+            _ => {}
         }
+        Ok(true)
+    })?;
+    if let Fed::Broken(e, fed) = end {
+        if !salvage {
+            return Err(mcap_error(path, fed, &e));
+        }
+        r.data.cut = Some(format!(
+            "{e} near byte {fed}; {} messages kept",
+            r.dec.part.messages
+        ));
     }
     r.finish(map)
 }

@@ -11,17 +11,15 @@
 //! to the sequential reader.
 
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::io::Read;
 use std::path::Path;
 use std::sync::mpsc::{channel, sync_channel};
 use std::sync::Mutex;
 
 use mcap::records::{op, Record};
-use mcap::sans_io::linear_reader::LinearReadEvent;
 
 use super::{
-    linear_reader, mcap_error, new_reading, Decoding, McapData, Part, Wanted, RECORD_LIMIT,
+    feed, mcap_error, new_reading, Decoding, Fed, Item, McapData, Part, Wanted, RECORD_LIMIT,
 };
 use crate::error::{Error, Place, Result};
 use crate::ingest::map::IngestMap;
@@ -288,8 +286,6 @@ pub(super) fn read(
     }
     // The workers' decoders, without the preparation (it stays here).
     let base = r.dec.clone();
-    let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut reader = linear_reader(true);
 
     let (job_tx, job_rx) = sync_channel::<Job>(2 * workers);
     let job_rx = Mutex::new(job_rx);
@@ -322,65 +318,57 @@ pub(super) fn read(
         }
         drop(res_tx);
         let mut pending: BTreeMap<usize, Outcome> = BTreeMap::new();
-        let (mut next, mut sent, mut fed) = (0usize, 0usize, 0u64);
-        let mut failure = None;
-        while let Some(ev) = reader.next_event() {
-            let ev = match ev {
-                Ok(e) => e,
-                Err(e) => {
-                    failure = Some(mcap_error(path, fed, &e));
-                    break;
-                }
-            };
-            match ev {
-                LinearReadEvent::ReadRequest(n) => {
-                    let got = file
-                        .read(reader.insert(n))
-                        .map_err(|e| Error::io(path, e))?;
-                    fed += got as u64;
-                    reader.notify_read(got);
-                }
-                LinearReadEvent::Record { data: body, opcode } => {
-                    if opcode == op::CHUNK {
-                        let job = Job {
-                            seq: sent,
-                            at: fed,
-                            body: body.to_vec(),
-                        };
-                        sent += 1;
-                        if job_tx.send(job).is_err() {
-                            break;
-                        }
-                        pending.extend(res_rx.try_iter());
-                        if !merge(path, &mut pending, &mut next, &mut r, &base, &known)? {
-                            return Ok(false);
-                        }
-                        continue;
-                    }
-                    let rec = match mcap::parse_record(opcode, body) {
-                        Ok(rec) => rec,
-                        Err(e) => {
-                            failure = Some(mcap_error(path, fed, &e));
-                            break;
-                        }
+        let (mut next, mut sent) = (0usize, 0usize);
+        // Whether this file needs the sequential reading after all.
+        let mut fallback = false;
+        let end = feed(path, true, |item, fed| {
+            let rec = match item {
+                Item::Chunk(body) => {
+                    let job = Job {
+                        seq: sent,
+                        at: fed,
+                        body: body.to_vec(),
                     };
-                    match rec {
-                        Record::Schema { header, data } => {
-                            r.schema(header.id, &header.name, &header.encoding, &data)
-                        }
-                        // A channel the summary did not list.
-                        Record::Channel(ch)
-                            if r.channel(ch.id, &ch.topic, &ch.message_encoding, ch.schema_id)? =>
-                        {
-                            return Ok(false);
-                        }
-                        Record::Message { .. } => return Ok(false),
-                        Record::Metadata(m) => r.data.metadata.extend(m.metadata),
-                        _ => {}
+                    sent += 1;
+                    if job_tx.send(job).is_err() {
+                        return Ok(false);
                     }
+                    pending.extend(res_rx.try_iter());
+                    if !merge(path, &mut pending, &mut next, &mut r, &base, &known)? {
+                        fallback = true;
+                        return Ok(false);
+                    }
+                    return Ok(true);
                 }
+                Item::Record(rec) => rec,
+            };
+            match rec {
+                Record::Schema { header, data } => {
+                    r.schema(header.id, &header.name, &header.encoding, &data)
+                }
+                // A channel the summary did not list.
+                Record::Channel(ch)
+                    if r.channel(ch.id, &ch.topic, &ch.message_encoding, ch.schema_id)? =>
+                {
+                    fallback = true;
+                    return Ok(false);
+                }
+                Record::Message { .. } => {
+                    fallback = true;
+                    return Ok(false);
+                }
+                Record::Metadata(m) => r.data.metadata.extend(m.metadata),
+                _ => {}
             }
+            Ok(true)
+        })?;
+        if fallback {
+            return Ok(false);
         }
+        let failure = match end {
+            Fed::Broken(e, fed) => Some(Fed::error(path, &e, fed)),
+            Fed::Done => None,
+        };
         drop(job_tx);
         // Earlier chunks' errors come first, as in a sequential reading.
         while next < sent {
