@@ -55,7 +55,8 @@ fn main() {
     for e in &s.estimators {
         println!(
             "  {}: {:.3} s training per fold",
-            e.estimator, e.train_seconds
+            e.estimator.name(),
+            e.train_seconds
         );
     }
     let _ = std::fs::remove_dir_all(&out);
