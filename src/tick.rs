@@ -1,9 +1,9 @@
 //! The tick's types, at the bottom of every layer: what one driver tick saw
 //! and did ([`TickRecord`], with the controller's [`ControlOutput`]), the
 //! [`Recorder`] trait that every sink of ticks implements (the MCAP
-//! recorder, the live view, live scoring), and a network's plain
-//! [`Weights`], which the estimator, the online trainer, the controller's
-//! phase source and the device link pass between them. They import only
+//! recorder, the live view, live scoring), the [`PhaseSource`] trait every
+//! estimator implements for the controller, and a network's plain
+//! [`Weights`], which a phase source hands the device link. They import only
 //! the device's frame and command types, so none of those sinks depends on
 //! the driver, nor the controller on the estimators.
 

@@ -73,3 +73,47 @@ pub fn ingest_opts(out: &std::path::Path) -> exobench::ingest::IngestOptions {
         min_segment_s: 1.0,
     }
 }
+
+/// A session key for the device link, made by `exobench keygen` in `dir`.
+pub fn keygen(dir: &std::path::Path) -> PathBuf {
+    let key = dir.join("lab.key");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_exobench"))
+        .args(["keygen", "--out"])
+        .arg(&key)
+        .output()
+        .expect("run keygen");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    key
+}
+
+/// `exobench device-sim` on a free loopback port with `key`, for `seconds`:
+/// the process (kill it when done) and the address it printed.
+pub fn device_sim(
+    key: &std::path::Path,
+    seconds: u32,
+) -> (std::process::Child, std::net::SocketAddr) {
+    use std::io::BufRead;
+    let mut sim = std::process::Command::new(env!("CARGO_BIN_EXE_exobench"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["device-sim", "--listen", "127.0.0.1:0", "--duration"])
+        .arg(seconds.to_string())
+        .arg("--key")
+        .arg(key)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("start device-sim");
+    let mut line = String::new();
+    std::io::BufReader::new(sim.stdout.take().expect("its stdout"))
+        .read_line(&mut line)
+        .expect("its address");
+    let addr = line
+        .trim()
+        .parse()
+        .unwrap_or_else(|_| panic!("device-sim printed {line:?}"));
+    (sim, addr)
+}

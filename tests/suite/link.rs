@@ -333,41 +333,12 @@ fn the_driver_runs_the_simulated_device_over_loopback_udp() {
 
 #[test]
 fn drive_records_a_session_against_device_sim_and_it_ingests() {
-    use std::io::{BufRead, BufReader};
-    use std::process::{Command as Process, Stdio};
+    use std::process::Command as Process;
     let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let dir = super::common::tmp();
     // The key both sides share: made by keygen, private to its owner.
-    let keyfile = dir.path().join("lab.key");
-    let kg = Process::new(env!("CARGO_BIN_EXE_exobench"))
-        .arg("keygen")
-        .arg("--out")
-        .arg(&keyfile)
-        .output()
-        .unwrap();
-    assert!(
-        kg.status.success(),
-        "{}",
-        String::from_utf8_lossy(&kg.stderr)
-    );
-    let mut sim = Process::new(env!("CARGO_BIN_EXE_exobench"))
-        .current_dir(&root)
-        .args(["device-sim", "--listen", "127.0.0.1:0", "--duration", "20"])
-        .arg("--key")
-        .arg(&keyfile)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(sim.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let addr = line.trim().to_owned();
-    assert!(
-        addr.starts_with("127.0.0.1:"),
-        "device-sim printed {line:?}"
-    );
+    let keyfile = super::common::keygen(dir.path());
+    let (mut sim, addr) = super::common::device_sim(&keyfile, 20);
     let session = dir.path().join("subject_01_cond_01_run_01_session.mcap");
     let out = Process::new(env!("CARGO_BIN_EXE_exobench"))
         .current_dir(&root)

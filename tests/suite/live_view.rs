@@ -204,33 +204,9 @@ fn the_reference_viewer_sees_every_channel_at_its_rate_and_only_with_the_token()
     };
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let dir = super::common::tmp();
-    let key = dir.path().join("lab.key");
-    let kg = Command::new(env!("CARGO_BIN_EXE_exobench"))
-        .args(["keygen", "--out"])
-        .arg(&key)
-        .output()
-        .unwrap();
-    assert!(kg.status.success());
-    let mut sim = Command::new(env!("CARGO_BIN_EXE_exobench"))
-        .current_dir(&root)
-        .args([
-            "device-sim",
-            "--listen",
-            "127.0.0.1:0",
-            "--duration",
-            "30",
-            "--key",
-        ])
-        .arg(&key)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let key = super::common::keygen(dir.path());
+    let (mut sim, device) = super::common::device_sim(&key, 30);
     let mut line = String::new();
-    BufReader::new(sim.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let device: std::net::SocketAddr = line.trim().parse().unwrap();
     const TOKEN: &str = "live-view-token-0123456789";
     let mut drive = Command::new(env!("CARGO_BIN_EXE_exobench"))
         .current_dir(&root)

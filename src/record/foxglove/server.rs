@@ -563,11 +563,7 @@ fn session(
             }
             Ok(Message::Close(_)) => return Ok(()),
             Ok(_) => {}
-            Err(tungstenite::Error::Io(e))
-                if matches!(
-                    e.kind(),
-                    io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
-                ) => {}
+            Err(e) if idle(&e) => {}
             Err(e) => return Err(e),
         }
         let mut wrote = false;
@@ -580,26 +576,27 @@ fn session(
                 frame.extend_from_slice(&data);
                 match ws.write(Message::binary(frame.clone())) {
                     Ok(()) => wrote = true,
-                    Err(tungstenite::Error::Io(e)) if e.kind() == io::ErrorKind::WouldBlock => {
-                        wrote = true
-                    }
+                    // Queued: the next flush sends it.
+                    Err(e) if idle(&e) => wrote = true,
                     Err(e) => return Err(e),
                 }
             }
         }
         if wrote {
             match ws.flush() {
-                Ok(()) => {}
-                Err(tungstenite::Error::Io(e))
-                    if matches!(
-                        e.kind(),
-                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
-                    ) => {}
-                Err(e) => return Err(e),
+                Err(e) if !idle(&e) => return Err(e),
+                _ => {}
             }
         }
     }
     Ok(())
+}
+
+/// Whether an error only says the socket had nothing for now (its short
+/// timeout), not that the connection broke.
+fn idle(e: &tungstenite::Error) -> bool {
+    matches!(e, tungstenite::Error::Io(e)
+        if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut))
 }
 
 fn advertise(channels: &[Channel], subprotocol: &str) -> String {
