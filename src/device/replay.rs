@@ -235,6 +235,133 @@ const WRENCH_FIELDS: [&str; 6] = [
     "wrench.torque.z",
 ];
 
+/// How a channel of a session recording is replayed: its role, and the
+/// decoding plan of the fields that role takes from its ros2msg schema.
+fn channel_plan(
+    path: &Path,
+    c: &mcap::records::Channel,
+    schemas: &HashMap<u16, (String, String, Vec<u8>)>,
+) -> Result<ChannelPlan> {
+    let role = role_of(&c.topic);
+    let plan = match (role, schemas.get(&c.schema_id)) {
+        (Role::Other, _) => None,
+        (_, Some((name, enc, text))) if enc == "ros2msg" && c.message_encoding == "cdr" => {
+            let text = std::str::from_utf8(text).map_err(|_| {
+                Error::in_field(path, &c.topic, "the ros2msg schema is not UTF-8 text")
+            })?;
+            let reg = Registry::parse(name, text).map_err(|e| {
+                Error::in_field(
+                    path,
+                    &c.topic,
+                    format!("schema `{name}`, line {}: {}", e.line, e.message),
+                )
+            })?;
+            let mut wanted: Vec<&str> = match role {
+                Role::Joints => vec!["position", "velocity", "effort"],
+                Role::Command => vec!["effort"],
+                Role::Insole(_) | Role::State => vec!["data"],
+                Role::Cuff(_) => WRENCH_FIELDS.to_vec(),
+                Role::Other => vec![],
+            };
+            wanted.sort_unstable();
+            let plan = Plan::new(&reg, &wanted);
+            for w in &wanted {
+                if plan.num_slot(w).is_none() {
+                    return Err(Error::in_field(
+                        path,
+                        format!("{}.{w}", c.topic),
+                        format!("the message type `{name}` has no numeric field `{w}`"),
+                    ));
+                }
+            }
+            Some(plan)
+        }
+        _ => {
+            return Err(Error::in_field(
+                path,
+                &c.topic,
+                format!(
+                    "a session replays from CDR with ros2msg schemas, not `{}`",
+                    c.message_encoding
+                ),
+            ))
+        }
+    };
+    Ok(ChannelPlan {
+        role,
+        topic: c.topic.clone(),
+        plan,
+    })
+}
+
+/// Puts one decoded message of channel `ch` (message number `n`) into its
+/// tick.
+fn fill(
+    path: &Path,
+    n: u64,
+    ch: &ChannelPlan,
+    plan: &Plan,
+    buf: &Decoded,
+    t: &mut RecordedTick,
+    extended: &mut bool,
+) -> Result<()> {
+    let num = |f: &str| &buf.nums[plan.num_slot(f).unwrap_or(0)];
+    let want = |v: &[f64], len: usize, f: &str| -> Result<()> {
+        if v.len() < len {
+            return Err(Error::content(
+                path,
+                Place::Record(n as usize),
+                format!("{}.{f}", ch.topic),
+                format!("{} values, a session has {len}", v.len()),
+            ));
+        }
+        Ok(())
+    };
+    match ch.role {
+        Role::Joints => {
+            let (q, qd, e) = (num("position"), num("velocity"), num("effort"));
+            want(q, 6, "position")?;
+            want(qd, 6, "velocity")?;
+            want(e, 6, "effort")?;
+            t.frame.q.copy_from_slice(&q[..6]);
+            t.frame.qd.copy_from_slice(&qd[..6]);
+            t.frame.torque = [e[0], e[1], e[3], e[4]];
+        }
+        Role::Command => {
+            let e = num("effort");
+            want(e, ACTUATED, "effort")?;
+            t.command.copy_from_slice(&e[..ACTUATED]);
+        }
+        Role::Insole(s) => {
+            let d = num("data");
+            want(d, 4, "data")?;
+            t.frame.fsr[4 * s..4 * s + 4].copy_from_slice(&d[..4]);
+        }
+        Role::Cuff(c) => {
+            for (k, f) in WRENCH_FIELDS.iter().enumerate() {
+                let v = num(f);
+                want(v, 1, f)?;
+                t.frame.wrench[c][k] = v[0];
+            }
+        }
+        Role::State => {
+            let d = num("data");
+            want(d, 5, "data")?;
+            t.frame.status = d[3] as u32;
+            t.host_time = d[4];
+            if d.len() >= 9 {
+                *extended = true;
+                t.frame.time = d[5];
+                t.frame.seq = d[6] as u64;
+                t.mode = Some(Mode::from_code(d[7] as u8));
+                t.fresh = d[8] == 1.0;
+            }
+        }
+        Role::Other => {}
+    }
+    Ok(())
+}
+
 impl ReplayDevice {
     /// Reads a session recording (`.mcap`, or a `.partial` left by a crash,
     /// which replays up to its cut).
@@ -264,67 +391,7 @@ impl ReplayDevice {
                     );
                 }
                 Record::Channel(c) => {
-                    let role = role_of(&c.topic);
-                    let plan = match (role, schemas.get(&c.schema_id)) {
-                        (Role::Other, _) => None,
-                        (_, Some((name, enc, text)))
-                            if enc == "ros2msg" && c.message_encoding == "cdr" =>
-                        {
-                            let text = std::str::from_utf8(text).map_err(|_| {
-                                Error::in_field(
-                                    path,
-                                    &c.topic,
-                                    "the ros2msg schema is not UTF-8 text",
-                                )
-                            })?;
-                            let reg = Registry::parse(name, text).map_err(|e| {
-                                Error::in_field(
-                                    path,
-                                    &c.topic,
-                                    format!("schema `{name}`, line {}: {}", e.line, e.message),
-                                )
-                            })?;
-                            let mut wanted: Vec<&str> = match role {
-                                Role::Joints => vec!["position", "velocity", "effort"],
-                                Role::Command => vec!["effort"],
-                                Role::Insole(_) | Role::State => vec!["data"],
-                                Role::Cuff(_) => WRENCH_FIELDS.to_vec(),
-                                Role::Other => vec![],
-                            };
-                            wanted.sort_unstable();
-                            let plan = Plan::new(&reg, &wanted);
-                            for w in &wanted {
-                                if plan.num_slot(w).is_none() {
-                                    return Err(Error::in_field(
-                                        path,
-                                        format!("{}.{w}", c.topic),
-                                        format!(
-                                            "the message type `{name}` has no numeric field `{w}`"
-                                        ),
-                                    ));
-                                }
-                            }
-                            Some(plan)
-                        }
-                        _ => {
-                            return Err(Error::in_field(
-                                path,
-                                &c.topic,
-                                format!(
-                                    "a session replays from CDR with ros2msg schemas, not `{}`",
-                                    c.message_encoding
-                                ),
-                            ))
-                        }
-                    };
-                    plans.insert(
-                        c.id,
-                        ChannelPlan {
-                            role,
-                            topic: c.topic.clone(),
-                            plan,
-                        },
-                    );
+                    plans.insert(c.id, channel_plan(path, &c, &schemas)?);
                 }
                 Record::Metadata(m) => metadata.extend(m.metadata.clone()),
                 Record::Message { header, data } => {
@@ -349,18 +416,6 @@ impl ReplayDevice {
                             format!("at byte {}: {}", e.offset, e.message),
                         )
                     })?;
-                    let num = |f: &str| &buf.nums[plan.num_slot(f).unwrap_or(0)];
-                    let want = |v: &[f64], len: usize, f: &str| -> Result<()> {
-                        if v.len() < len {
-                            return Err(Error::content(
-                                path,
-                                Place::Record(n as usize),
-                                format!("{}.{f}", ch.topic),
-                                format!("{} values, a session has {len}", v.len()),
-                            ));
-                        }
-                        Ok(())
-                    };
                     if ch.role == Role::Joints {
                         let mut t = RecordedTick::default();
                         t.frame.time = header.log_time as f64 * 1e-9;
@@ -379,48 +434,7 @@ impl ReplayDevice {
                             format!("before the first {} message", topic::JOINT_STATES),
                         ));
                     };
-                    match ch.role {
-                        Role::Joints => {
-                            let (q, qd, e) = (num("position"), num("velocity"), num("effort"));
-                            want(q, 6, "position")?;
-                            want(qd, 6, "velocity")?;
-                            want(e, 6, "effort")?;
-                            t.frame.q.copy_from_slice(&q[..6]);
-                            t.frame.qd.copy_from_slice(&qd[..6]);
-                            t.frame.torque = [e[0], e[1], e[3], e[4]];
-                        }
-                        Role::Command => {
-                            let e = num("effort");
-                            want(e, ACTUATED, "effort")?;
-                            t.command.copy_from_slice(&e[..ACTUATED]);
-                        }
-                        Role::Insole(s) => {
-                            let d = num("data");
-                            want(d, 4, "data")?;
-                            t.frame.fsr[4 * s..4 * s + 4].copy_from_slice(&d[..4]);
-                        }
-                        Role::Cuff(c) => {
-                            for (k, f) in WRENCH_FIELDS.iter().enumerate() {
-                                let v = num(f);
-                                want(v, 1, f)?;
-                                t.frame.wrench[c][k] = v[0];
-                            }
-                        }
-                        Role::State => {
-                            let d = num("data");
-                            want(d, 5, "data")?;
-                            t.frame.status = d[3] as u32;
-                            t.host_time = d[4];
-                            if d.len() >= 9 {
-                                extended = true;
-                                t.frame.time = d[5];
-                                t.frame.seq = d[6] as u64;
-                                t.mode = Some(Mode::from_code(d[7] as u8));
-                                t.fresh = d[8] == 1.0;
-                            }
-                        }
-                        Role::Other => {}
-                    }
+                    fill(path, n, ch, plan, &buf, t, &mut extended)?;
                 }
                 _ => {}
             }
