@@ -19,9 +19,16 @@ where
     R: Send,
     F: Fn(I::Item) -> R + Sync,
 {
-    let queue = Mutex::new(items.into_iter().enumerate());
+    let items = items.into_iter();
+    // No more threads than items, where their number is known.
+    let workers = items
+        .size_hint()
+        .1
+        .map_or(workers, |n| workers.min(n))
+        .max(1);
+    let queue = Mutex::new(items.enumerate());
     let mut done: Vec<(usize, R)> = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..workers.max(1))
+        let handles: Vec<_> = (0..workers)
             .map(|_| {
                 s.spawn(|| {
                     let mut mine = Vec::new();

@@ -28,16 +28,17 @@ pub struct TrialArgs {
 }
 
 impl TrialArgs {
-    /// Each trial loaded, with its angles file.
-    fn load(&self) -> anyhow::Result<Vec<(PathBuf, exobench::estimate::data::Loaded)>> {
+    /// The column map, and each trial loaded with its angles file.
+    fn load(
+        &self,
+    ) -> anyhow::Result<(
+        exobench::estimate::data::ColumnMap,
+        Vec<(PathBuf, exobench::estimate::data::Loaded)>,
+    )> {
         use exobench::estimate::data;
         let map = data::ColumnMap::parse(&self.columns)?;
-        Ok(data::load_pairs(
-            &self.angles,
-            &self.events,
-            &map,
-            self.resample,
-        )?)
+        let trials = data::load_pairs(&self.angles, &self.events, &map, self.resample)?;
+        Ok((map, trials))
     }
 }
 
@@ -99,7 +100,7 @@ pub fn cv(args: CvArgs) -> anyhow::Result<Outcome> {
     let estimator = exobench::estimate::Kind::from(estimator);
     let params = AnyParams::defaults(estimator, seed);
     let mut reports = Vec::new();
-    for (a, loaded) in trials.load()? {
+    for (a, loaded) in trials.load()?.1 {
         let r = cv::cross_validate(&params, &loaded.data, folds)?;
         if !json {
             print_cv(&r, &a, loaded.unlabelled, folds);
@@ -154,8 +155,8 @@ pub fn train(args: TrainArgs) -> anyhow::Result<Outcome> {
         out,
     } = args;
     use exobench::estimate::{cv::Scores, data, file::ModelFile, AnyParams};
-    let map = data::ColumnMap::parse(&trials.columns)?;
-    let all = data::concat(trials.load()?.into_iter().map(|(_, l)| l));
+    let (map, loaded) = trials.load()?;
+    let all = data::concat(loaded.into_iter().map(|(_, l)| l));
     let estimator = exobench::estimate::Kind::from(estimator);
     let params = AnyParams::defaults(estimator, seed);
     let start = std::time::Instant::now();

@@ -377,7 +377,7 @@ impl ReplayDevice {
         let mut buf = Decoded::default();
         let mut extended = false;
         let mut message = 0u64;
-        use crate::ingest::mcap_source::{feed, Fed, Item};
+        use crate::ingest::mcap_source::{feed, mcap_error, Fed, Item};
         use mcap::records::Record;
         let end = feed(path, false, |item, _| {
             let Item::Record(rec) = item else {
@@ -442,7 +442,7 @@ impl ReplayDevice {
         })?;
         if let Fed::Broken(e, fed) = end {
             if !salvage {
-                return Err(Fed::error(path, &e, fed));
+                return Err(mcap_error(path, fed, &e));
             }
         }
         // A cut can fall inside a tick: its messages are not all there.

@@ -120,7 +120,7 @@ struct ChannelState {
     stamp: Option<(usize, usize)>,
 }
 
-fn mcap_error(path: &Path, at: u64, e: &mcap::McapError) -> Error {
+pub(crate) fn mcap_error(path: &Path, at: u64, e: &mcap::McapError) -> Error {
     Error::content(path, Place::File, "", format!("MCAP: {e} (near byte {at})"))
 }
 
@@ -452,14 +452,6 @@ pub(crate) enum Fed {
     /// A bad CRC, a cut, a record that does not parse: what, and the
     /// bytes read by then. What came before it was fed.
     Broken(mcap::McapError, u64),
-}
-
-impl Fed {
-    /// The error naming the file and where, for a caller that does not
-    /// salvage.
-    pub(crate) fn error(path: &Path, e: &mcap::McapError, at: u64) -> Error {
-        mcap_error(path, at, e)
-    }
 }
 
 /// The one loop over an MCAP file's records, every reading's (ingest,

@@ -144,6 +144,14 @@ impl Protocol {
         for (field, v) in [("id", &self.id), ("version", &self.version)] {
             crate::names::grammar::word(v).map_err(|m| Error::in_field(path, field, m))?;
         }
+        let est = &self.calibration.estimators;
+        if est.is_empty() || (1..est.len()).any(|i| est[..i].contains(&est[i])) {
+            return Err(Error::in_field(
+                path,
+                "calibration.estimators",
+                "name each estimator once, at least one",
+            ));
+        }
         in_range(path, "subjects", f64::from(self.subjects), 1.0, 1000.0)?;
         in_range(path, "ramp_s", self.ramp_s, 0.0, 30.0)?;
         in_range(path, "start_stop_s", self.start_stop_s, 0.1, 30.0)?;

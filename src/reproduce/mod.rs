@@ -274,9 +274,10 @@ pub fn reproduce(
     let closed: Vec<usize> = (0..protocol.trials.len()).filter(|&i| i != calib).collect();
     let (calibrated, looped) = (AtomicUsize::new(0), AtomicUsize::new(0));
     let total_loop = subjects.len() * closed.len();
-    let workers = opts.workers.clamp(1, subjects.len());
-    let per_subject =
-        crate::work::map_ordered(&subjects, workers, |subject| -> Result<SubjectResult> {
+    let per_subject = crate::work::map_ordered(
+        &subjects,
+        opts.workers,
+        |subject| -> Result<SubjectResult> {
             write_subject_info(subject, &sim, &ctx.std)?;
             let (cv, model) = calibrate(&ctx, subject, calib, sim.seed)?;
             progress(
@@ -297,7 +298,8 @@ pub fn reproduce(
                 None => None,
             };
             Ok((cv, online))
-        });
+        },
+    );
     let mut cvs: Vec<SubjectCv> = Vec::new();
     let mut traces: Vec<OnlineTrace> = Vec::new();
     for r in per_subject {

@@ -158,4 +158,16 @@ fn the_published_figures_are_the_reference_s_with_their_labels() {
     let f = write(dir.path(), "p.yaml", &text);
     let e = Protocol::load(&f).unwrap_err().to_string();
     assert!(e.contains("p.yaml") && e.contains("svm"), "{e}");
+    // Each estimator once, at least one.
+    for list in ["[]", "[mlp, linear, mlp]"] {
+        let text = text
+            .replace("in_the_loop: svm", "in_the_loop: mlp")
+            .replace(
+                "estimators: [linear, mlp, mlp-class]",
+                &format!("estimators: {list}"),
+            );
+        let f = write(dir.path(), "p.yaml", &text);
+        let e = Protocol::load(&f).unwrap_err().to_string();
+        assert!(e.contains("calibration.estimators"), "{list}: {e}");
+    }
 }

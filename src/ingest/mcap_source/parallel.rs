@@ -366,7 +366,7 @@ pub(super) fn read(
             return Ok(false);
         }
         let failure = match end {
-            Fed::Broken(e, fed) => Some(Fed::error(path, &e, fed)),
+            Fed::Broken(e, fed) => Some(mcap_error(path, fed, &e)),
             Fed::Done => None,
         };
         drop(job_tx);

@@ -550,7 +550,6 @@ fn session(
     ws.send(Message::text(advertise(&shared.channels, subprotocol)))?;
     // (subscription id, channel index)
     let mut subs: Vec<(u32, u32)> = Vec::new();
-    let mut frame = Vec::new();
     while !shared.stop.load(Ordering::Relaxed) {
         match ws.read() {
             Ok(Message::Text(t)) => {
@@ -569,12 +568,13 @@ fn session(
         let mut wrote = false;
         while let Ok((channel, ns, data)) = rx.try_recv() {
             for &(sub, _) in subs.iter().filter(|(_, c)| *c == channel) {
-                frame.clear();
+                // Message data: opcode 1, subscription, log time, payload.
+                let mut frame = Vec::with_capacity(13 + data.len());
                 frame.push(1u8);
                 frame.extend_from_slice(&sub.to_le_bytes());
                 frame.extend_from_slice(&ns.to_le_bytes());
                 frame.extend_from_slice(&data);
-                match ws.write(Message::binary(frame.clone())) {
+                match ws.write(Message::binary(frame)) {
                     Ok(()) => wrote = true,
                     // Queued: the next flush sends it.
                     Err(e) if idle(&e) => wrote = true,
