@@ -39,7 +39,7 @@
 //! | 3 codec | `record`, `record::cdr`, `ingest::cdr`, `ingest::ros2msg`, `ingest::mcap_source`, `ingest::mcap_source::*`, `ingest::align`, `ingest::stream`, `ingest::table_source`, `ingest::c3d_source` |
 //! | 2 config | `testbed`, `ingest::map`, `protocol`, `protocol::*`, `pi::definition` |
 //! | 1 tick | `device`, `tick` |
-//! | 0 base | `error`, `names`, `digest`, `version`, `defaults`, `format`, `format::*`, `stats`, `work`, `phase` |
+//! | 0 base | `error`, `budget`, `names`, `digest`, `version`, `defaults`, `format`, `format::*`, `stats`, `work`, `phase` |
 //!
 //! - **tick**: what crosses every layer: the device's frame and command and
 //!   its [`device::Device`] trait, and in [`tick`] the [`tick::TickRecord`],
@@ -61,13 +61,15 @@
 //! raw log together is [`sim::cohort`] (`exobench simulate`).
 //!
 //! Cross-cutting: [`error`] (the one error type; every variant names file,
-//! line or record, and field), [`names`] (every EUROBENCH column, event
+//! line or record, and field), [`budget`] (what a reader may spend on one
+//! hostile input, counted), [`names`] (every EUROBENCH column, event
 //! key, file type and PI name, spelled once), [`digest`] (the one digest
 //! behind every id: content, never a path), [`defaults`] (the protocol,
 //! testbeds and PI definitions built into the binary, so it runs from any
 //! folder) and [`version`] (the build's commit and compiler).
 
 pub mod batch;
+pub mod budget;
 pub mod check;
 pub mod control;
 pub mod defaults;

@@ -23,9 +23,11 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
+use crate::budget::Limits;
 use crate::device::{Command, Device, Mode, SensorFrame, ACTUATED};
 use crate::error::{Error, Place, Result};
 use crate::ingest::cdr::{Decoded, Plan};
+use crate::ingest::mcap_source::schema_error;
 use crate::ingest::ros2msg::Registry;
 use crate::names::{topic, CUFFS};
 
@@ -249,13 +251,6 @@ fn channel_plan(
             let text = std::str::from_utf8(text).map_err(|_| {
                 Error::in_field(path, &c.topic, "the ros2msg schema is not UTF-8 text")
             })?;
-            let reg = Registry::parse(name, text).map_err(|e| {
-                Error::in_field(
-                    path,
-                    &c.topic,
-                    format!("schema `{name}`, line {}: {}", e.line, e.message),
-                )
-            })?;
             let mut wanted: Vec<&str> = match role {
                 Role::Joints => vec!["position", "velocity", "effort"],
                 Role::Command => vec!["effort"],
@@ -264,7 +259,11 @@ fn channel_plan(
                 Role::Other => vec![],
             };
             wanted.sort_unstable();
-            let plan = Plan::new(&reg, &wanted);
+            // A replayed file is as hostile as an ingested one: the same budgets.
+            let limits = Limits::default();
+            let plan = Registry::parse(name, text, &limits)
+                .and_then(|reg| Plan::new(&reg, &wanted, &limits))
+                .map_err(|e| schema_error(path, &c.topic, name, &e))?;
             for w in &wanted {
                 if plan.num_slot(w).is_none() {
                     return Err(Error::in_field(

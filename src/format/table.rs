@@ -101,6 +101,11 @@ impl CsvFile {
         h.extend(self.text_columns.iter().map(|(n, _)| n.clone()));
         h
     }
+
+    /// The header for an error message: [`listing`].
+    pub fn header_listing(&self) -> String {
+        listing(&self.header())
+    }
 }
 
 /// Whether the time column must be present.
@@ -174,7 +179,10 @@ pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile>
     while names.last().is_some_and(|n| n.is_empty()) && names.len() > 1 {
         names.pop();
     }
+    // One set of the names seen: linear in the header, however wide.
+    let mut seen = std::collections::HashSet::with_capacity(names.len());
     for (i, n) in names.iter().enumerate() {
+        crate::budget::charge(1);
         if n.is_empty() {
             return Err(Error::content(
                 path,
@@ -183,7 +191,7 @@ pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile>
                 "empty column name in the header",
             ));
         }
-        if names[..i].contains(n) {
+        if !seen.insert(n.as_str()) {
             return Err(Error::content(
                 path,
                 Place::Line(hline),
@@ -205,7 +213,7 @@ pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile>
             format!(
                 "no time column (looked for {}; the header has {})",
                 names::TIME_ALIASES.join(", "),
-                names.join(", ")
+                listing(&names)
             ),
         ));
     }
@@ -358,4 +366,14 @@ pub fn write_csv(path: &Path, table: &Table) -> Result<()> {
         out.push('\n');
     }
     write_atomic(path, out.as_bytes())
+}
+
+/// Names for an error message: the first 24, then how many there are in
+/// all, so that a file with 10^6 columns gives a short message.
+pub fn listing(names: &[String]) -> String {
+    const SHOWN: usize = 24;
+    if names.len() <= SHOWN {
+        return names.join(", ");
+    }
+    format!("{}, … ({} in all)", names[..SHOWN].join(", "), names.len())
 }

@@ -12,6 +12,12 @@
 //! valid points are the output segments: data is never invented across a
 //! gap, the trial is split there instead. Segments shorter than
 //! `min_segment` seconds are dropped and reported.
+//!
+//! The grid is walked point by point only where it is valid: across a gap
+//! it jumps to the first point after it, counting the points it skipped,
+//! so a lone sample 10^9 s after the others costs one step, not 10^9 times
+//! the rate. The rows kept are capped by the caller's budget
+//! ([`crate::budget::ROWS_PER_SAMPLE`] cells per input sample).
 
 /// Samples of one standardized channel: time (s from the first mapped
 /// message) and value in standardized units.
@@ -111,11 +117,42 @@ pub struct Aligned {
     pub dropped: Vec<(f64, f64)>,
 }
 
-/// Resamples prepared series onto a common grid (see the module docs).
-pub fn resample(series: &[Series], rate: f64, max_gap: f64, min_segment: f64) -> Aligned {
+/// The grid would hold more rows than the budget allows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TooManyRows {
+    /// The budget, rows.
+    pub limit: usize,
+    /// Grid time at which it was reached, s.
+    pub at_s: f64,
+}
+
+/// The index of the first grid point `start + k / rate` at or after `x`
+/// (0 before the start): computed, then corrected by at most a step each
+/// way for rounding, so that it costs the same for any `x`.
+pub fn grid_index(start: f64, rate: f64, x: f64) -> u64 {
+    let g = |k: u64| start + k as f64 / rate;
+    let mut k = ((x - start) * rate).ceil().max(0.0) as u64;
+    while k > 0 && g(k - 1) >= x {
+        k -= 1;
+    }
+    while g(k) < x {
+        k += 1;
+    }
+    k
+}
+
+/// Resamples prepared series onto a common grid (see the module docs),
+/// keeping at most `max_rows` rows.
+pub fn resample(
+    series: &[Series],
+    rate: f64,
+    max_gap: f64,
+    min_segment: f64,
+    max_rows: usize,
+) -> Result<Aligned, TooManyRows> {
     let mut out = Aligned::default();
     if series.is_empty() || series.iter().any(|s| s.t.is_empty()) {
-        return out;
+        return Ok(out);
     }
     let start = series.iter().map(|s| s.t[0]).fold(f64::MIN, f64::max);
     let end = series
@@ -123,12 +160,17 @@ pub fn resample(series: &[Series], rate: f64, max_gap: f64, min_segment: f64) ->
         .map(|s| s.t[s.t.len() - 1])
         .fold(f64::MAX, f64::min);
     if end < start {
-        return out;
+        return Ok(out);
     }
-    let n = ((end - start) * rate + 1e-9).floor() as usize + 1;
+    // Saturating: a span beyond any count is walked by jumps all the same.
+    let n = ((end - start) * rate + 1e-9)
+        .floor()
+        .min(u64::MAX as f64 / 2.0) as u64
+        + 1;
     let mut cursor = vec![0usize; series.len()];
     let mut current: Option<Segment> = None;
     let mut row = vec![0.0; series.len()];
+    let mut rows = 0usize;
     let flush = |seg: Option<Segment>, out: &mut Aligned| {
         if let Some(s) = seg {
             let dur = s.time.last().copied().unwrap_or(0.0) - s.time[0];
@@ -139,14 +181,25 @@ pub fn resample(series: &[Series], rate: f64, max_gap: f64, min_segment: f64) ->
             }
         }
     };
-    for k in 0..n {
+    let mut k = 0u64;
+    while k < n {
+        crate::budget::charge(1);
         // Integer grid: t = start + k / rate, no accumulated rounding.
         let t = start + k as f64 / rate;
         let mut valid = true;
+        // The end of the latest gap this point falls in: no point before it is valid.
+        let mut gap_end = f64::MIN;
         for (c, s) in series.iter().enumerate() {
             let i = &mut cursor[c];
+            // A few steps, then a search: a jump across a gap may pass many samples.
+            let mut steps = 0;
             while *i + 1 < s.t.len() && s.t[*i + 1] <= t {
+                if steps == 8 {
+                    *i += s.t[*i + 1..].partition_point(|&x| x <= t);
+                    break;
+                }
                 *i += 1;
+                steps += 1;
             }
             let (t0, v0) = (s.t[*i], s.v[*i]);
             if t0 == t || *i + 1 >= s.t.len() {
@@ -157,11 +210,21 @@ pub fn resample(series: &[Series], rate: f64, max_gap: f64, min_segment: f64) ->
             let (t1, v1) = (s.t[*i + 1], s.v[*i + 1]);
             if t1 - t0 > max_gap || t < t0 {
                 valid = false;
+                if t1 - t0 > max_gap {
+                    gap_end = gap_end.max(t1);
+                }
                 continue;
             }
             row[c] = v0 + (v1 - v0) * (t - t0) / (t1 - t0);
         }
         if valid {
+            rows += 1;
+            if rows > max_rows {
+                return Err(TooManyRows {
+                    limit: max_rows,
+                    at_s: t,
+                });
+            }
             let seg = current.get_or_insert_with(|| Segment {
                 time: Vec::new(),
                 values: vec![Vec::new(); series.len()],
@@ -170,11 +233,15 @@ pub fn resample(series: &[Series], rate: f64, max_gap: f64, min_segment: f64) ->
             for (c, v) in row.iter().enumerate() {
                 seg.values[c].push(*v);
             }
+            k += 1;
         } else {
-            out.invalid_points += 1;
+            // Every point before the gap's end is invalid too: skip them, counted.
+            let next = grid_index(start, rate, gap_end).clamp(k + 1, n);
+            out.invalid_points += (next - k) as usize;
             flush(current.take(), &mut out);
+            k = next;
         }
     }
     flush(current.take(), &mut out);
-    out
+    Ok(out)
 }

@@ -9,8 +9,18 @@
 //! encapsulation header, 8-byte types aligned to 8, as ROS 2 writes them.
 //! Every read is bounds-checked: bytes that do not match the schema are an
 //! error naming the field and the byte offset, never a panic.
+//!
+//! Only the fields on the way to a wanted value are compiled into nodes
+//! (with their siblings, to skip them); every other nested message is
+//! skipped by its type, so a schema whose types branch compiles to a plan
+//! of its wanted paths' size ([`Limits::decoder_nodes`] caps it), and
+//! decoding takes steps bounded by the message's bytes, as every element
+//! takes at least one byte (see [`crate::ingest::ros2msg`]).
 
-use crate::ingest::ros2msg::{Arity, BaseType, Primitive, Registry};
+use std::collections::BTreeMap;
+
+use crate::budget::Limits;
+use crate::ingest::ros2msg::{Arity, BaseType, Primitive, Registry, SchemaError};
 
 #[derive(Debug, Clone)]
 enum Node {
@@ -25,6 +35,19 @@ enum Node {
         arity: Arity,
         path: String,
     },
+    /// A nested message with nothing wanted in it: skipped by its type.
+    Skip {
+        ty: usize,
+        arity: Arity,
+        path: String,
+    },
+}
+
+/// One field of a type, for skipping: element and array-ness.
+#[derive(Debug, Clone, Copy)]
+enum Elem {
+    Prim(Primitive),
+    Msg(usize),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -58,70 +81,105 @@ pub struct DecodeError {
 #[derive(Debug, Clone)]
 pub struct Plan {
     root: Vec<Node>,
+    /// Every type's fields by index, for skipping.
+    types: Vec<Vec<(Elem, Arity)>>,
     /// The wanted paths that exist, with their slot: (path, is_string, index).
     slots: Vec<(String, bool, usize)>,
     /// How many of them are numeric.
     n_num: usize,
 }
 
-fn compile(
-    reg: &Registry,
-    ty: &str,
-    prefix: &str,
-    in_seq: bool,
-    wanted: &[&str],
-    slots: &mut Vec<(String, bool, usize)>,
-    depth: usize,
-) -> Vec<Node> {
-    let mut out = Vec::new();
-    if depth > 32 {
-        return out;
+/// What compiling a plan needs at every level.
+struct Compiler<'a> {
+    reg: &'a Registry,
+    index: BTreeMap<&'a str, usize>,
+    wanted: &'a [&'a str],
+    slots: Vec<(String, bool, usize)>,
+    nodes: usize,
+    max_nodes: usize,
+}
+
+impl Compiler<'_> {
+    /// Whether a wanted path lies below `path`.
+    fn leads_somewhere(&self, path: &str) -> bool {
+        self.wanted.iter().any(|w| {
+            w.len() > path.len() && w.starts_with(path) && w.as_bytes()[path.len()] == b'.'
+        })
     }
-    for f in &reg.defs[ty].fields {
-        let path = if prefix.is_empty() {
-            f.name.clone()
-        } else {
-            format!("{prefix}.{}", f.name)
-        };
-        match &f.base {
-            BaseType::Primitive(p) => {
-                let slot = if !in_seq && wanted.contains(&path.as_str()) {
-                    let is_str = matches!(p, Primitive::String | Primitive::WString);
-                    let idx = slots.iter().filter(|s| s.1 == is_str).count();
-                    slots.push((path.clone(), is_str, idx));
-                    if is_str {
-                        Slot::Str(idx)
-                    } else {
-                        Slot::Num(idx)
-                    }
-                } else {
-                    Slot::None
-                };
-                out.push(Node::Prim {
-                    prim: *p,
-                    arity: f.arity,
-                    slot,
-                    path,
+
+    fn compile(&mut self, ty: &str, prefix: &str) -> Result<Vec<Node>, SchemaError> {
+        let mut out = Vec::new();
+        for f in &self.reg.defs[ty].fields {
+            self.nodes += 1;
+            crate::budget::charge(1);
+            let path = if prefix.is_empty() {
+                f.name.clone()
+            } else {
+                format!("{prefix}.{}", f.name)
+            };
+            if self.nodes > self.max_nodes {
+                return Err(SchemaError {
+                    line: 0,
+                    field: path,
+                    message: format!(
+                        "the decoder needs more than the budget of {} nodes (testbed key ingest.limits.decoder_nodes)",
+                        self.max_nodes
+                    ),
                 });
             }
-            BaseType::Message(m) => {
-                let seq = in_seq || f.arity == Arity::Sequence;
-                let fields = compile(reg, m, &path, seq, wanted, slots, depth + 1);
-                out.push(Node::Msg {
-                    fields,
-                    arity: f.arity,
-                    path,
-                });
+            match &f.base {
+                BaseType::Primitive(p) => {
+                    // Values inside sequences of messages are not taken.
+                    let slot = if self.wanted.contains(&path.as_str()) {
+                        let is_str = matches!(p, Primitive::String | Primitive::WString);
+                        let idx = self.slots.iter().filter(|s| s.1 == is_str).count();
+                        self.slots.push((path.clone(), is_str, idx));
+                        if is_str {
+                            Slot::Str(idx)
+                        } else {
+                            Slot::Num(idx)
+                        }
+                    } else {
+                        Slot::None
+                    };
+                    out.push(Node::Prim {
+                        prim: *p,
+                        arity: f.arity,
+                        slot,
+                        path,
+                    });
+                }
+                BaseType::Message(m) => {
+                    let live = f.arity != Arity::Sequence
+                        && !self.reg.defs[m].fields.is_empty()
+                        && self.leads_somewhere(&path);
+                    if live {
+                        let fields = self.compile(m, &path)?;
+                        out.push(Node::Msg {
+                            fields,
+                            arity: f.arity,
+                            path,
+                        });
+                    } else {
+                        out.push(Node::Skip {
+                            ty: self.index[m.as_str()],
+                            arity: f.arity,
+                            path,
+                        });
+                    }
+                }
             }
         }
+        Ok(out)
     }
-    out
 }
 
 struct Reader<'a> {
     data: &'a [u8],
     pos: usize,
     big_endian: bool,
+    /// Elements visited (charged to the work counter once per message).
+    steps: u64,
 }
 
 impl Reader<'_> {
@@ -221,12 +279,48 @@ impl Reader<'_> {
 }
 
 impl Plan {
-    /// Compiles a decoder for the registry's root type, collecting `wanted` paths.
-    pub fn new(reg: &Registry, wanted: &[&str]) -> Plan {
-        let mut slots = Vec::new();
-        let root = compile(reg, &reg.root, "", false, wanted, &mut slots, 0);
+    /// Compiles a decoder for the registry's root type, collecting `wanted`
+    /// paths, within `limits`.
+    pub fn new(reg: &Registry, wanted: &[&str], limits: &Limits) -> Result<Plan, SchemaError> {
+        let index: BTreeMap<&str, usize> = reg
+            .defs
+            .keys()
+            .enumerate()
+            .map(|(i, k)| (k.as_str(), i))
+            .collect();
+        let types = reg
+            .defs
+            .values()
+            .map(|d| {
+                d.fields
+                    .iter()
+                    .map(|f| {
+                        let e = match &f.base {
+                            BaseType::Primitive(p) => Elem::Prim(*p),
+                            BaseType::Message(m) => Elem::Msg(index[m.as_str()]),
+                        };
+                        (e, f.arity)
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut c = Compiler {
+            reg,
+            index,
+            wanted,
+            slots: Vec::new(),
+            nodes: 0,
+            max_nodes: limits.decoder_nodes,
+        };
+        let root = c.compile(&reg.root, "")?;
+        let slots = c.slots;
         let n_num = slots.iter().filter(|s| !s.1).count();
-        Plan { root, slots, n_num }
+        Ok(Plan {
+            root,
+            types,
+            slots,
+            n_num,
+        })
     }
 
     /// Index of a wanted numeric path in [`Decoded::nums`], if the type has it.
@@ -269,8 +363,11 @@ impl Plan {
             data,
             pos: 4,
             big_endian,
+            steps: 0,
         };
-        walk(&self.root, &mut r, out)
+        let done = walk(&self.root, &self.types, &mut r, out);
+        crate::budget::charge(r.steps);
+        done
     }
 }
 
@@ -304,8 +401,14 @@ fn convert(p: Primitive, raw: &[u8], be: bool, out: &mut Vec<f64>) {
     }
 }
 
-fn walk(nodes: &[Node], r: &mut Reader<'_>, out: &mut Decoded) -> Result<(), DecodeError> {
+fn walk(
+    nodes: &[Node],
+    types: &[Vec<(Elem, Arity)>],
+    r: &mut Reader<'_>,
+    out: &mut Decoded,
+) -> Result<(), DecodeError> {
     for n in nodes {
+        r.steps += 1;
         match n {
             Node::Prim {
                 prim,
@@ -317,6 +420,7 @@ fn walk(nodes: &[Node], r: &mut Reader<'_>, out: &mut Decoded) -> Result<(), Dec
                 match prim {
                     Primitive::String | Primitive::WString => {
                         for _ in 0..count {
+                            r.steps += 1;
                             let range = r.string(*prim, path)?;
                             if let Slot::Str(i) = slot {
                                 out.strs[*i].push(range);
@@ -354,7 +458,57 @@ fn walk(nodes: &[Node], r: &mut Reader<'_>, out: &mut Decoded) -> Result<(), Dec
             } => {
                 let count = r.count(*arity, path)?;
                 for _ in 0..count {
-                    walk(fields, r, out)?;
+                    walk(fields, types, r, out)?;
+                }
+            }
+            Node::Skip { ty, arity, path } => {
+                let count = r.count(*arity, path)?;
+                for _ in 0..count {
+                    skip(types, *ty, r, path)?;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Skips one message of type `ty`; errors name `path`, the skipped field.
+/// Every element takes at least a byte, so the steps are bounded by the
+/// bytes left.
+fn skip(
+    types: &[Vec<(Elem, Arity)>],
+    ty: usize,
+    r: &mut Reader<'_>,
+    path: &str,
+) -> Result<(), DecodeError> {
+    let fields = &types[ty];
+    if fields.is_empty() {
+        // ROS 2 writes a type without fields as one uint8.
+        r.take(1, path)?;
+        return Ok(());
+    }
+    for &(e, arity) in fields {
+        r.steps += 1;
+        let count = r.count(arity, path)?;
+        match e {
+            Elem::Prim(p @ (Primitive::String | Primitive::WString)) => {
+                for _ in 0..count {
+                    r.steps += 1;
+                    r.string(p, path)?;
+                }
+            }
+            Elem::Prim(p) => {
+                if count > 0 {
+                    r.align(p.size(), path)?;
+                    let bytes = count
+                        .checked_mul(p.size())
+                        .ok_or_else(|| r.fail(path, "array too large"))?;
+                    r.take(bytes, path)?;
+                }
+            }
+            Elem::Msg(t) => {
+                for _ in 0..count {
+                    skip(types, t, r, path)?;
                 }
             }
         }

@@ -21,6 +21,8 @@
 //!       channels:
 //!         wrench.force.x: wrench_l_thigh.force_x   # a scalar field
 //!         wrench.force.z: -wrench_l_thigh.force_z  # a leading `-` flips the sign
+//!   limits:                 # optional: raise a reading budget (crate::budget)
+//!     rows_per_sample: 32
 //! ```
 //!
 //! Selectors: `path` (a scalar field), `path[i]` (element i), `path[name]`
@@ -33,6 +35,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 
+use crate::budget::Limits;
 use crate::error::{Error, Result};
 use crate::format::trial::FileKind;
 
@@ -133,6 +136,10 @@ pub struct IngestMap {
     /// takes), when neither insoles nor force plates give them.
     #[serde(default)]
     pub events: Option<EventsMap>,
+    /// What reading one input may spend ([`crate::budget`]); each key
+    /// defaults to its budget.
+    #[serde(default)]
+    pub limits: Limits,
 }
 
 fn default_gap() -> f64 {
@@ -247,6 +254,7 @@ impl IngestMap {
             crate::format::yaml::in_range(path, "ingest.rate_hz", r, 1.0, 10_000.0)?;
         }
         crate::format::yaml::in_range(path, "ingest.max_gap_s", self.max_gap_s, 0.0, 10.0)?;
+        self.limits.validate(path)?;
         let mut seen = BTreeMap::new();
         let tables: Vec<(String, TopicMap)> = self
             .tables

@@ -11,14 +11,12 @@ use std::path::Path;
 use mcap::records::Record;
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
-/// Largest record (or decompressed chunk) accepted, bytes.
-pub const RECORD_LIMIT: usize = 256 << 20;
-
+use crate::budget::{Limits, RECORD_BYTES};
 use crate::error::{Error, Place, Result};
 use crate::ingest::align::{ChannelStats, Series};
 use crate::ingest::cdr::{Decoded, Plan};
 use crate::ingest::map::{Channel, IngestMap, Pick, TimeSource};
-use crate::ingest::ros2msg::Registry;
+use crate::ingest::ros2msg::{Registry, SchemaError};
 use crate::ingest::stream::StreamPrep;
 
 /// Samples as decoded: absolute times in ns (exact) and values.
@@ -80,6 +78,10 @@ pub struct McapData {
     /// With a grid given: the recording could not be prepared while read
     /// (samples out of order); read it again without a grid.
     pub needs_full_read: bool,
+    /// A parallel reading's most bytes of chunks and their decoded samples
+    /// held at once ([`crate::budget::IN_FLIGHT_BYTES`] caps it, but for
+    /// one chunk larger than the budget read alone); 0 for a sequential one.
+    pub in_flight_peak: usize,
 }
 
 /// The time base to prepare while reading (see [`crate::ingest::stream`]).
@@ -175,6 +177,16 @@ struct Part {
 }
 
 impl Part {
+    /// Bytes its samples hold.
+    fn bytes(&self) -> usize {
+        let raw: usize = self
+            .raw
+            .iter()
+            .map(|r| 8 * (r.ns.capacity() + r.v.capacity()))
+            .sum();
+        raw + 8 * self.counts.capacity()
+    }
+
     fn empty(targets: usize) -> Self {
         Part {
             raw: vec![Raw::default(); targets],
@@ -258,6 +270,7 @@ impl Decoding {
 struct Reading<'a> {
     path: &'a Path,
     time: TimeSource,
+    limits: Limits,
     wanted: &'a Wanted,
     schemas: BTreeMap<u16, (String, String, Vec<u8>)>,
     topic_of: BTreeMap<u16, String>,
@@ -357,6 +370,7 @@ impl Reading<'_> {
             mapped,
             &self.wanted.names[topic],
             self.time,
+            &self.limits,
             &mut self.data.channels,
         )?;
         let group = state
@@ -424,14 +438,14 @@ impl Reading<'_> {
 /// lengths bounded.
 fn linear_reader(emit_chunks: bool) -> LinearReader {
     // CRCs are checked (a damaged chunk is an error, not garbage), and no
-    // record may claim more than RECORD_LIMIT bytes, so a corrupt length
+    // record may claim more than RECORD_BYTES bytes, so a corrupt length
     // cannot make the reader allocate without bound.
     LinearReader::new_with_options(
         LinearReaderOptions::default()
             .with_prevalidate_chunk_crcs(true)
             .with_validate_data_section_crc(true)
             .with_validate_summary_section_crc(true)
-            .with_record_length_limit(RECORD_LIMIT)
+            .with_record_length_limit(RECORD_BYTES)
             .with_emit_chunks(emit_chunks),
     )
 }
@@ -544,6 +558,7 @@ fn new_reading<'a>(
         prep: grid.map(|g| StreamPrep::new(0, g.rate_hz, g.max_gap_s)),
         path,
         time: map.time,
+        limits: map.limits,
         wanted,
         schemas: BTreeMap::new(),
         topic_of: BTreeMap::new(),
@@ -602,7 +617,7 @@ fn read_summary(path: &Path) -> Option<mcap::Summary> {
     let mut reader = SummaryReader::new_with_options(
         SummaryReaderOptions::default()
             .with_file_size(size)
-            .with_record_length_limit(RECORD_LIMIT),
+            .with_record_length_limit(RECORD_BYTES),
     );
     while let Some(ev) = reader.next_event() {
         match ev.ok()? {
@@ -636,6 +651,7 @@ fn channel_state(
     mapped: &[Channel],
     names_field: &str,
     time: TimeSource,
+    limits: &Limits,
     all: &mut Vec<Channel>,
 ) -> Result<ChannelState> {
     let ChannelDesc {
@@ -655,10 +671,9 @@ fn channel_state(
         ("cdr", "ros2msg") => {
             let text = std::str::from_utf8(schema.unwrap_or(&[]))
                 .map_err(|_| Error::in_field(path, topic, "the ros2msg schema is not UTF-8 text"))?;
-            let reg = Registry::parse(schema_name, text).map_err(|e| {
-                Error::in_field(path, topic, format!("schema `{schema_name}`, line {}: {}", e.line, e.message))
-            })?;
-            let plan = Plan::new(&reg, &fields);
+            let plan = Registry::parse(schema_name, text, limits)
+                .and_then(|reg| Plan::new(&reg, &fields, limits))
+                .map_err(|e| schema_error(path, topic, schema_name, &e))?;
             for c in mapped {
                 if plan.num_slot(&c.field).is_none() {
                     return Err(Error::in_field(
@@ -736,6 +751,26 @@ fn channel_state(
     })
 }
 
+/// A schema that does not parse or is over a budget: the file, the topic
+/// and field, the schema and the line.
+pub(crate) fn schema_error(path: &Path, topic: &str, schema: &str, e: &SchemaError) -> Error {
+    let field = if e.field.is_empty() {
+        topic.to_owned()
+    } else {
+        format!("{topic}.{}", e.field)
+    };
+    let line = if e.line > 0 {
+        format!(", line {}", e.line)
+    } else {
+        String::new()
+    };
+    Error::in_field(
+        path,
+        field,
+        format!("schema `{schema}`{line}: {}", e.message),
+    )
+}
+
 fn json_path<'a>(v: &'a serde_json::Value, path: &str) -> Option<&'a serde_json::Value> {
     path.split('.').try_fold(v, |v, k| v.get(k))
 }
@@ -770,7 +805,7 @@ fn extract(
                     buf.nums[a].first().copied().unwrap_or(0.0),
                     buf.nums[b].first().copied().unwrap_or(0.0),
                 );
-                ns = (s.max(0.0) as u64) * 1_000_000_000 + n.max(0.0) as u64;
+                ns = stamp_ns(s, n).map_err(|(field, m)| fail(field, m))?;
             }
             // Names changed since the last message: resolve `path[name]` again.
             if let Some(ns_slot) = st.names_slot {
@@ -855,6 +890,33 @@ fn extract(
         }
     }
     Ok(())
+}
+
+/// A header stamp in ns, checked: whole seconds from 0 on, nanoseconds
+/// below 1e9, and a sum that fits in u64 (a lab's schema may declare the
+/// fields wider than ROS 2's int32 / uint32). Errors name the field.
+fn stamp_ns(sec: f64, nanosec: f64) -> std::result::Result<u64, (&'static str, String)> {
+    if !(sec >= 0.0 && sec.fract() == 0.0 && sec < u64::MAX as f64) {
+        return Err((
+            "header.stamp.sec",
+            format!("{sec} is not a time in whole seconds from 0"),
+        ));
+    }
+    if !(nanosec >= 0.0 && nanosec.fract() == 0.0 && nanosec < 1e9) {
+        return Err((
+            "header.stamp.nanosec",
+            format!("{nanosec} is not in 0..1e9"),
+        ));
+    }
+    (sec as u64)
+        .checked_mul(1_000_000_000)
+        .and_then(|s| s.checked_add(nanosec as u64))
+        .ok_or_else(|| {
+            (
+                "header.stamp.sec",
+                format!("{sec} s does not fit in 64-bit nanoseconds"),
+            )
+        })
 }
 
 /// Picks a target's value out of its field's values and stores it, scaled;

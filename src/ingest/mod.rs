@@ -231,12 +231,30 @@ fn align(
     input: &Path,
     report: &mut IngestReport,
 ) -> Result<align::Aligned> {
+    // Output cells are bounded by the input's samples times a stated factor.
+    let samples: usize = report.channels.values().map(|c| c.samples).sum();
+    let per_sample = src.map.limits.rows_per_sample;
+    let max_rows = per_sample.saturating_mul(samples) / series.len().max(1);
     let aligned = resample(
         series,
         src.rate_hz,
         src.map.max_gap_s,
         opts.min_segment_s.max(0.0),
-    );
+        max_rows,
+    )
+    .map_err(|e| {
+        Error::in_field(
+            input,
+            "",
+            format!(
+                "a grid at {} Hz across these samples would hold more than {} rows by {:.3} s:                  over the budget of {per_sample} output cells per input sample ({samples} samples,                  {} channels; testbed key ingest.limits.rows_per_sample)",
+                src.rate_hz,
+                e.limit,
+                e.at_s,
+                series.len()
+            ),
+        )
+    })?;
     report.invalid_points = aligned.invalid_points;
     report.dropped = aligned.dropped.clone();
     if aligned.segments.is_empty() {
@@ -734,18 +752,19 @@ pub fn ingest_tables(
             series.push(s);
         }
     }
-    let mut c3d_events = None;
+    let (mut c3d_events, mut c3d_cut) = (None, None);
     if let Some(m) = &src.map.c3d {
         let f = c3d_file.ok_or_else(|| {
             Error::in_field(&src.path, "ingest.c3d", "no .c3d file among the inputs")
         })?;
         used.push(f);
-        let (cs, ev) = c3d_source::read_c3d(f, m, &src.path)?;
-        for (c, s) in cs {
+        let read = c3d_source::read_c3d(f, m, &src.path, opts.salvage)?;
+        for (c, s) in read.channels {
             channels.push(c);
             series.push(s);
         }
-        c3d_events = ev;
+        c3d_events = read.events;
+        c3d_cut = read.cut;
     }
     let n_channels = channels.len();
     if let Some(c) = &src.map.contact {
@@ -791,6 +810,7 @@ pub fn ingest_tables(
     let inputs_info: Vec<InputFile> = used.iter().map(|p| input_of(p)).collect::<Result<_>>()?;
     let mut report = IngestReport {
         input: first_file.clone(),
+        cut: c3d_cut.clone(),
         ..IngestReport::default()
     };
     let mpath = manifest_path(&opts.out, &name);
@@ -845,7 +865,10 @@ pub fn ingest_tables(
         }
         report.runs.push(run.run_prefix());
     }
-    let data = mcap_source::McapData::default();
+    let data = mcap_source::McapData {
+        cut: c3d_cut,
+        ..mcap_source::McapData::default()
+    };
     write_atomic(
         &mpath,
         manifest_text(&inputs_info, src, &data, &report).as_bytes(),

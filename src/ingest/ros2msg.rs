@@ -11,8 +11,18 @@
 //! bounded (`float64[<=5]`) sequences; nested types by full name
 //! (`geometry_msgs/Vector3`, `geometry_msgs/msg/Vector3`), by bare name in the
 //! same package, and `Header` for `std_msgs/Header`.
+//!
+//! A schema is hostile input: its text is capped at
+//! [`Limits::schema_bytes`], its nesting at [`Limits::schema_depth`] (checked
+//! in time linear in the schema, each type visited once), a recursive type
+//! is refused, and so is a fixed array of no elements, so that every
+//! element on the wire takes at least one byte (a type without fields
+//! takes one, the `uint8` ROS 2 writes for it) and decoding is bounded by
+//! the message's bytes.
 
 use std::collections::BTreeMap;
+
+use crate::budget::Limits;
 
 /// A primitive CDR type.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -142,18 +152,44 @@ fn package_of(name: &str) -> &str {
     name.split('/').next().unwrap_or("")
 }
 
-/// A schema problem: the 1-based line of the schema text and what is wrong.
+/// A schema problem: the 1-based line of the schema text, the field (a
+/// path from the root type, or `Type.field`; empty when none) and what is
+/// wrong.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SchemaError {
-    /// Line of the schema text.
+    /// Line of the schema text (0: not tied to one).
     pub line: usize,
+    /// The field concerned.
+    pub field: String,
     /// What is wrong.
     pub message: String,
 }
 
+impl SchemaError {
+    fn at(line: usize, message: impl Into<String>) -> Self {
+        SchemaError {
+            line,
+            field: String::new(),
+            message: message.into(),
+        }
+    }
+}
+
 impl Registry {
-    /// Parses a `ros2msg` schema for the type `root_name` (as the schema record names it).
-    pub fn parse(root_name: &str, text: &str) -> Result<Registry, SchemaError> {
+    /// Parses a `ros2msg` schema for the type `root_name` (as the schema
+    /// record names it), within `limits`.
+    pub fn parse(root_name: &str, text: &str, limits: &Limits) -> Result<Registry, SchemaError> {
+        if text.len() > limits.schema_bytes {
+            return Err(SchemaError::at(
+                0,
+                format!(
+                    "the schema has {} bytes, over the budget of {} (testbed key ingest.limits.schema_bytes)",
+                    text.len(),
+                    limits.schema_bytes
+                ),
+            ));
+        }
+        crate::budget::charge(text.len() as u64);
         let root = normalize(root_name);
         let mut defs: BTreeMap<String, MsgDef> = BTreeMap::new();
         let mut current = root.clone();
@@ -173,17 +209,17 @@ impl Registry {
                 continue;
             }
             if current.is_empty() {
-                return Err(SchemaError {
-                    line: line_no,
-                    message: "a definition after `===` must start with `MSG: pkg/Name`".into(),
-                });
+                return Err(SchemaError::at(
+                    line_no,
+                    "a definition after `===` must start with `MSG: pkg/Name`",
+                ));
             }
             let mut it = line.split_whitespace();
             let (Some(ty), Some(rest)) = (it.next(), it.next()) else {
-                return Err(SchemaError {
-                    line: line_no,
-                    message: format!("`{line}` is not `type name`"),
-                });
+                return Err(SchemaError::at(
+                    line_no,
+                    format!("`{line}` is not `type name`"),
+                ));
             };
             // Constants take no space on the wire.
             if rest.contains('=') || it.clone().next().is_some_and(|t| t.starts_with('=')) {
@@ -193,17 +229,28 @@ impl Registry {
             let (base_s, arity) = match ty.find('[') {
                 None => (ty, Arity::Single),
                 Some(b) => {
-                    let inner = ty[b + 1..].strip_suffix(']').ok_or_else(|| SchemaError {
-                        line: line_no,
-                        message: format!("unclosed `[` in `{ty}`"),
+                    let inner = ty[b + 1..].strip_suffix(']').ok_or_else(|| {
+                        SchemaError::at(line_no, format!("unclosed `[` in `{ty}`"))
                     })?;
                     let arity = if inner.is_empty() || inner.starts_with("<=") {
                         Arity::Sequence
                     } else {
-                        Arity::Fixed(inner.parse().map_err(|_| SchemaError {
-                            line: line_no,
-                            message: format!("array size `{inner}` is not a number"),
-                        })?)
+                        match inner.parse() {
+                            Ok(0) => {
+                                return Err(SchemaError {
+                                    line: line_no,
+                                    field: name,
+                                    message: "a fixed array of no elements".into(),
+                                })
+                            }
+                            Ok(n) => Arity::Fixed(n),
+                            Err(_) => {
+                                return Err(SchemaError::at(
+                                    line_no,
+                                    format!("array size `{inner}` is not a number"),
+                                ))
+                            }
+                        }
                     };
                     (&ty[..b], arity)
                 }
@@ -239,16 +286,19 @@ impl Registry {
                 ],
             });
         let reg = Registry { root, defs };
-        reg.check()?;
+        reg.check(limits.schema_depth)?;
         Ok(reg)
     }
 
-    fn check(&self) -> Result<(), SchemaError> {
+    /// Every nested type defined, none recursive, none nested deeper than
+    /// `max_depth`: one depth-first walk, each type's depth memoized, so
+    /// a schema whose types branch costs its size, not its expansion.
+    fn check(&self, max_depth: usize) -> Result<(), SchemaError> {
         if !self.defs.contains_key(&self.root) {
-            return Err(SchemaError {
-                line: 1,
-                message: format!("no definition of the root type `{}`", self.root),
-            });
+            return Err(SchemaError::at(
+                1,
+                format!("no definition of the root type `{}`", self.root),
+            ));
         }
         for (name, d) in &self.defs {
             for f in &d.fields {
@@ -256,6 +306,7 @@ impl Registry {
                     if !self.defs.contains_key(m) {
                         return Err(SchemaError {
                             line: 1,
+                            field: format!("{name}.{}", f.name),
                             message: format!(
                                 "`{name}.{}` has type `{m}`, which the schema does not define",
                                 f.name
@@ -265,25 +316,60 @@ impl Registry {
                 }
             }
         }
-        // Recursive types cannot be serialized; refuse them rather than loop.
-        fn depth(r: &Registry, t: &str, seen: &mut Vec<String>) -> bool {
-            if seen.iter().any(|s| s == t) {
-                return false;
-            }
-            seen.push(t.to_owned());
-            let ok = r.defs[t].fields.iter().all(|f| match &f.base {
-                BaseType::Message(m) => depth(r, m, seen),
-                BaseType::Primitive(_) => true,
-            });
-            seen.pop();
-            ok
+        /// A type's state in the walk: on the current path, or done with its depth.
+        enum Mark {
+            Open,
+            Done(usize),
         }
-        if !depth(self, &self.root, &mut Vec::new()) {
-            return Err(SchemaError {
-                line: 1,
-                message: "the schema's types are recursive".into(),
-            });
+        fn depth<'r>(
+            r: &'r Registry,
+            t: &'r str,
+            marks: &mut BTreeMap<&'r str, Mark>,
+            level: usize,
+            max: usize,
+        ) -> Result<usize, SchemaError> {
+            match marks.get(t) {
+                Some(Mark::Done(d)) => return Ok(*d),
+                Some(Mark::Open) => {
+                    return Err(SchemaError {
+                        line: 1,
+                        field: t.to_owned(),
+                        message: format!(
+                            "the schema's types are recursive (`{t}` contains itself)"
+                        ),
+                    })
+                }
+                None => {}
+            }
+            if level > max {
+                return Err(too_deep(t, max));
+            }
+            marks.insert(t, Mark::Open);
+            let mut below = 0;
+            for f in &r.defs[t].fields {
+                crate::budget::charge(1);
+                if let BaseType::Message(m) = &f.base {
+                    below = below.max(depth(r, m, marks, level + 1, max)?);
+                }
+            }
+            marks.insert(t, Mark::Done(below + 1));
+            Ok(below + 1)
+        }
+        // A type met again is not walked again; the root's depth is the
+        // longest chain, wherever it was first met.
+        if depth(self, &self.root, &mut BTreeMap::new(), 1, max_depth)? > max_depth {
+            return Err(too_deep(&self.root, max_depth));
         }
         Ok(())
+    }
+}
+
+fn too_deep(t: &str, max: usize) -> SchemaError {
+    SchemaError {
+        line: 1,
+        field: t.to_owned(),
+        message: format!(
+            "types nest deeper than the budget of {max} (testbed key ingest.limits.schema_depth)"
+        ),
     }
 }

@@ -27,8 +27,7 @@
 
 use std::collections::BTreeMap;
 
-use crate::ingest::align::ChannelStats;
-use crate::ingest::align::Series;
+use crate::ingest::align::{grid_index, ChannelStats, Series};
 
 /// Distinct step values kept exactly before binning.
 const EXACT_STEPS: usize = 4096;
@@ -127,7 +126,7 @@ impl Steps {
 struct Chan {
     /// Index of the first grid point at or after the latest sample (valid
     /// once the grid start is known).
-    next_k: i64,
+    next_k: u64,
     kept: Series,
     /// The latest sample and whether it is in `kept`.
     last: Option<(f64, f64, bool)>,
@@ -269,15 +268,8 @@ impl StreamPrep {
             return false;
         }
         // The grid as resample() computes it: start + k / rate.
-        let g = |k: i64| start + k as f64 / self.rate;
-        let mut k = (((a - start) * self.rate).ceil() as i64).max(0);
-        while k > 0 && g(k - 1) >= a {
-            k -= 1;
-        }
-        while g(k) < a {
-            k += 1;
-        }
-        g(k) < b
+        let k = grid_index(start, self.rate, a);
+        start + k as f64 / self.rate < b
     }
 
     /// One sample of channel `c` at absolute time `ns`.
@@ -325,11 +317,13 @@ impl StreamPrep {
             None => true,
             Some(start) => {
                 // The grid point after the previous sample, advanced past this one.
-                let g = |k: i64| start + k as f64 / self.rate;
+                let g = |k: u64| start + k as f64 / self.rate;
+                let rate = self.rate;
                 let ch = &mut self.chans[c];
                 let hit = g(ch.next_k) < t && g(ch.next_k) >= lt;
-                while g(ch.next_k) < t {
-                    ch.next_k += 1;
+                // Computed, not stepped: a far-off sample costs one step.
+                if g(ch.next_k) < t {
+                    ch.next_k = grid_index(start, rate, t);
                 }
                 hit
             }
@@ -383,15 +377,7 @@ impl StreamPrep {
             }
             // The first grid point at or after the latest sample.
             if let Some(&lt) = held.t.last() {
-                let g = |k: i64| start + k as f64 / self.rate;
-                let mut k = (((lt - start) * self.rate).ceil() as i64).max(0);
-                while k > 0 && g(k - 1) >= lt {
-                    k -= 1;
-                }
-                while g(k) < lt {
-                    k += 1;
-                }
-                self.chans[c].next_k = k;
+                self.chans[c].next_k = grid_index(start, self.rate, lt);
             }
         }
     }

@@ -124,14 +124,14 @@ pub fn table_series(
             .csv
             .table
             .column(name)
-            .ok_or_else(|| Error::in_field(path, name.as_str(), format!("the testbed names this the time column; the file has {}", t.csv.header().join(", "))))?
+            .ok_or_else(|| Error::in_field(path, name.as_str(), format!("the testbed names this the time column; the file has {}", t.csv.header_listing())))?
             .to_vec(),
         None if t.csv.time_column.is_some() => t.csv.table.time.clone(),
         None => {
             return Err(Error::in_field(
                 path,
                 "time",
-                format!("no time column (time, timestamp, time_stamp) and the testbed names none (`time_column:`); the file has {}", t.csv.header().join(", ")),
+                format!("no time column (time, timestamp, time_stamp) and the testbed names none (`time_column:`); the file has {}", t.csv.header_listing()),
             ))
         }
     };
@@ -159,7 +159,7 @@ pub fn table_series(
                 c.field.as_str(),
                 format!(
                     "the testbed maps this column, but the file has {}",
-                    t.csv.header().join(", ")
+                    t.csv.header_listing()
                 ),
             )
         })?;

@@ -1,7 +1,5 @@
 //! The driver: allocation-free ticks, determinism, and plausible coupling.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::path::PathBuf;
 
 use exobench::control::{Controller, InsolePhaseSource};
@@ -16,34 +14,7 @@ use exobench::sim::subject::{cohort, Subject};
 use exobench::testbed::{SimTestbed, Testbed};
 use exobench::tick::{BufferRecorder, TickRecord};
 
-/// Counts allocations made by the current thread.
-struct Counting;
-
-thread_local! {
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// Allocations made by this thread so far.
-pub(super) fn allocs() -> u64 {
-    ALLOCS.with(|c| c.get())
-}
+use super::counting::allocs;
 
 fn setup() -> (SimTestbed, Testbed, Vec<Subject>) {
     let (s, t) = SimTestbed::load(

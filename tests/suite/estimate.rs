@@ -419,12 +419,12 @@ fn predicting_does_not_allocate() {
     for kind in [Kind::Linear, Kind::Mlp, Kind::MlpClass, Kind::MlpSoftmax] {
         let m = AnyParams::defaults(kind, 1).fit(&train).unwrap();
         let x = train.x[17];
-        let before = super::driver::allocs();
+        let before = super::counting::allocs();
         let mut s = 0.0;
         for _ in 0..100 {
             s += m.predict(&x) + f64::from(m.class(&x));
         }
-        assert_eq!(super::driver::allocs(), before, "{kind:?}");
+        assert_eq!(super::counting::allocs(), before, "{kind:?}");
         assert!(s.is_finite());
     }
 }

@@ -530,7 +530,7 @@ fn parallel_decoding_equals_sequential() {
             read_mcap_with(f, &src.map, &src.path, false, ReadMode::Sequential, None).unwrap();
         assert!(seq.messages > 0, "{}", f.display());
         for workers in [1, 2, 3] {
-            let par = read_mcap_with(
+            let mut par = read_mcap_with(
                 f,
                 &src.map,
                 &src.path,
@@ -539,6 +539,8 @@ fn parallel_decoding_equals_sequential() {
                 None,
             )
             .unwrap();
+            // Only a parallel reading holds chunks in flight.
+            par.in_flight_peak = 0;
             assert!(par == seq, "{} with {workers} workers", f.display());
         }
     }
@@ -575,6 +577,75 @@ fn parallel_decoding_equals_sequential() {
         .unwrap_err()
         .to_string();
         assert_eq!(par, seq, "{workers} workers");
+    }
+}
+
+/// The chunks a parallel reading holds stay within the in-flight budget,
+/// whatever the worker count: with a budget of a few chunks, 1 to 8
+/// workers hold about as much, and read what one pass in order reads.
+#[test]
+fn chunks_in_flight_stay_within_the_budget() {
+    let dir = tmp();
+    let reference = dir.path().join("ref.mcap");
+    write_ticks(&reference, (0..1500).map(|i| i as f64 * 0.01));
+    let bytes = std::fs::read(&reference).unwrap();
+    let p = dir.path().join("chunks.mcap");
+    rewrite(
+        &bytes,
+        mcap::WriteOptions::new().chunk_size(Some(4096)),
+        &p,
+        |_, _, d| d.to_vec(),
+    );
+    let tb = std::fs::read_to_string(root().join("testbeds/wearable_walker.yaml")).unwrap();
+    let cap = 64 << 10;
+    let lab = write(
+        dir.path(),
+        "lab.yaml",
+        &tb.replace(
+            "ingest:\n",
+            &format!("ingest:\n  limits:\n    in_flight_bytes: {cap}\n"),
+        ),
+    );
+    let src = Source::load(&lab).unwrap();
+    assert_eq!(src.map.limits.in_flight_bytes, cap);
+    let seq = read_mcap_with(&p, &src.map, &src.path, false, ReadMode::Sequential, None).unwrap();
+    let summary = mcap::Summary::read(&std::fs::read(&p).unwrap())
+        .unwrap()
+        .unwrap();
+    assert!(
+        summary.chunk_indexes.len() > 40,
+        "{} chunks",
+        summary.chunk_indexes.len()
+    );
+    let largest = summary
+        .chunk_indexes
+        .iter()
+        .map(|c| (c.chunk_length + c.uncompressed_size) as usize)
+        .max()
+        .unwrap();
+    for workers in [1, 2, 8] {
+        let mut par = read_mcap_with(
+            &p,
+            &src.map,
+            &src.path,
+            false,
+            ReadMode::Parallel(workers),
+            None,
+        )
+        .unwrap();
+        eprintln!(
+            "{workers} workers: {} bytes in flight at most (cap {cap}, largest chunk {largest})",
+            par.in_flight_peak
+        );
+        assert!(par.in_flight_peak > 0, "read in parallel");
+        // The cap, passed only by the decoded samples of the chunks admitted under it.
+        assert!(
+            par.in_flight_peak <= cap + 2 * largest,
+            "{workers} workers: {} bytes in flight",
+            par.in_flight_peak
+        );
+        par.in_flight_peak = 0;
+        assert!(par == seq, "{workers} workers");
     }
 }
 
@@ -620,13 +691,13 @@ fn streamed_time_base_equals_the_in_memory_one() {
             let mut full =
                 read_mcap_with(f, &src.map, &src.path, false, ReadMode::Sequential, None).unwrap();
             let want_stats = prepare_all(&mut full.series, grid.max_gap_s);
-            let want = resample(&full.series, rate, grid.max_gap_s, 0.5);
+            let want = resample(&full.series, rate, grid.max_gap_s, 0.5, usize::MAX).unwrap();
             assert!(!want.segments.is_empty());
             for mode in [ReadMode::Sequential, ReadMode::Parallel(2)] {
                 let thin = read_mcap_with(f, &src.map, &src.path, false, mode, Some(grid)).unwrap();
                 assert!(!thin.needs_full_read);
                 let stats = thin.stats.clone().unwrap();
-                let got = resample(&thin.series, rate, grid.max_gap_s, 0.5);
+                let got = resample(&thin.series, rate, grid.max_gap_s, 0.5, usize::MAX).unwrap();
                 let what = format!("{} at {rate} Hz, {mode:?}", f.display());
                 assert!(got == want, "{what}: rows differ");
                 assert_eq!(thin.start_ns, full.start_ns, "{what}");

@@ -263,6 +263,7 @@ fn c3d_angles_and_events() {
     )
     .unwrap();
     assert_eq!(r.runs, vec!["cond_gait-pig_run_01"]);
+    // c3dio, an independent reader, as the reference.
     let c3d = c3dio::C3d::load_path(f.clone()).unwrap();
     let pts = &c3d.points;
     let col = pts
@@ -270,6 +271,15 @@ fn c3d_angles_and_events() {
         .iter()
         .position(|l| l.ends_with("RKneeAngles"))
         .unwrap();
+    let valid: Vec<usize> = (0..pts.points.rows())
+        .filter(|&i| pts.points.get(i, col).unwrap().residual >= 0.0)
+        .collect();
+    // The model's angles end at frame 113: the 28 frames after it are
+    // invalid (residual -1, coordinates 0), so they give no samples.
+    assert_eq!(
+        (pts.points.rows(), valid.len(), valid[valid.len() - 1]),
+        (142, 114, 113)
+    );
     let t = read_csv(
         &out.path().join("cond_gait-pig_run_01_jointAngles.csv"),
         TimeColumn::Required,
@@ -277,15 +287,17 @@ fn c3d_angles_and_events() {
     .unwrap()
     .table;
     assert!(
-        (t.time[t.len() - 1] - (pts.points.rows() as f64 - 1.0) / 50.0).abs() < 1e-9,
-        "2.82 s of 50 Hz frames"
+        (t.time[t.len() - 1] - 113.0 / 50.0).abs() < 1e-9,
+        "2.26 s of valid 50 Hz frames, not the 2.82 s of the file"
     );
     for (gi, &time) in t.time.iter().enumerate().step_by(2) {
         let frame = (time * 50.0).round() as usize;
         let want = f64::from(pts.points.get(frame, col).unwrap().point[0]);
+        // c3dio scales the stored integers in f32: agreement to its precision.
+        let got = t.column("r_knee_y").unwrap()[gi];
         assert!(
-            (t.column("r_knee_y").unwrap()[gi] - want).abs() < 1e-6,
-            "frame {frame}"
+            (got - want).abs() <= 1e-6 * want.abs().max(1.0),
+            "frame {frame}: {got} vs {want}"
         );
     }
     let (ev, _) = GaitEvents::read(
@@ -293,9 +305,9 @@ fn c3d_angles_and_events() {
         None,
     )
     .unwrap();
-    assert_eq!(ev.l_heel_strike, vec![0.57, 1.52, 2.48]);
+    // The file's events inside the valid span (2.48 s lies after it).
+    assert_eq!(ev.l_heel_strike, vec![0.57, 1.52]);
     assert_eq!(ev.r_heel_strike, vec![1.03625, 2.0]);
-    assert_eq!((ev.l_toe_off.len(), ev.r_toe_off.len()), (2, 2));
     assert_eq!(
         c3d.events.len(),
         9,

@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 use tungstenite::client::IntoClientRequest;
 use tungstenite::Message;
 
+use exobench::budget::Limits;
 use exobench::ingest::cdr::{Decoded, Plan};
 use exobench::ingest::ros2msg::Registry;
 
@@ -106,9 +107,10 @@ fn a_live_session_streams_its_topics_and_scores_to_a_foxglove_client() {
     let reg = Registry::parse(
         "sensor_msgs/msg/JointState",
         joints["schema"].as_str().unwrap(),
+        &Limits::default(),
     )
     .unwrap();
-    let plan = Plan::new(&reg, &["position"]);
+    let plan = Plan::new(&reg, &["position"], &Limits::default()).unwrap();
     let mut buf = Decoded::default();
     let (mut states, mut last_time, mut score_msgs) = (0, 0u64, Vec::new());
     let scored = |m: &Vec<serde_json::Value>| {

@@ -18,7 +18,7 @@ use exobench::sim::subject::cohort;
 use exobench::testbed::SimTestbed;
 use exobench::tick::BufferRecorder;
 
-use super::driver::allocs;
+use super::counting::allocs;
 
 const DT: f64 = 0.01;
 

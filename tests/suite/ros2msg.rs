@@ -2,6 +2,7 @@
 
 use std::collections::BTreeMap;
 
+use exobench::budget::Limits;
 use exobench::format::{read_csv, TimeColumn};
 use exobench::ingest::cdr::{Decoded, Plan};
 use exobench::ingest::ros2msg::{Arity, BaseType, Primitive, Registry};
@@ -35,7 +36,7 @@ uint32 nanosec\n";
 
 #[test]
 fn parses_every_field_form() {
-    let r = Registry::parse("lab_msgs/msg/ExoState", CUSTOM).unwrap();
+    let r = Registry::parse("lab_msgs/msg/ExoState", CUSTOM, &Limits::default()).unwrap();
     assert_eq!(r.root, "lab_msgs/ExoState");
     let f = &r.defs["lab_msgs/ExoState"].fields;
     let names: Vec<&str> = f.iter().map(|x| x.name.as_str()).collect();
@@ -62,9 +63,9 @@ fn parses_every_field_form() {
         (f[5].base.clone(), f[5].arity),
         (BaseType::Message("lab_msgs/Foot".into()), Arity::Fixed(2))
     );
-    let e = Registry::parse("a/B", "c/Missing x\n").unwrap_err();
+    let e = Registry::parse("a/B", "c/Missing x\n", &Limits::default()).unwrap_err();
     assert!(e.message.contains("c/Missing"), "{e:?}");
-    let e = Registry::parse("a/B", "float64[x] y\n").unwrap_err();
+    let e = Registry::parse("a/B", "float64[x] y\n", &Limits::default()).unwrap_err();
     assert_eq!(e.line, 1);
 }
 
@@ -122,7 +123,7 @@ fn encode(big: bool) -> Vec<u8> {
 
 #[test]
 fn decodes_both_byte_orders_and_rejects_short_messages() {
-    let r = Registry::parse("lab_msgs/msg/ExoState", CUSTOM).unwrap();
+    let r = Registry::parse("lab_msgs/msg/ExoState", CUSTOM, &Limits::default()).unwrap();
     let plan = Plan::new(
         &r,
         &[
@@ -133,7 +134,9 @@ fn decodes_both_byte_orders_and_rejects_short_messages() {
             "label",
             "ok",
         ],
-    );
+        &Limits::default(),
+    )
+    .unwrap();
     for big in [false, true] {
         let msg = encode(big);
         let mut d = Decoded::default();
@@ -167,14 +170,14 @@ fn decodes_both_byte_orders_and_rejects_short_messages() {
 proptest! {
     #[test]
     fn random_bytes_never_panic_the_decoder(bytes in proptest::collection::vec(any::<u8>(), 0..200)) {
-        let r = Registry::parse("lab_msgs/msg/ExoState", CUSTOM).unwrap();
-        let plan = Plan::new(&r, &["insole", "feet.load", "label"]);
+        let r = Registry::parse("lab_msgs/msg/ExoState", CUSTOM, &Limits::default()).unwrap();
+        let plan = Plan::new(&r, &["insole", "feet.load", "label"], &Limits::default()).unwrap();
         let _ = plan.decode(&bytes, &mut Decoded::default());
     }
 
     #[test]
     fn random_schemas_never_panic_the_parser(text in "[a-z0-9_/\\[\\]<=# \\n]{0,200}") {
-        let _ = Registry::parse("a/msg/B", &text);
+        let _ = Registry::parse("a/msg/B", &text, &Limits::default());
     }
 }
 

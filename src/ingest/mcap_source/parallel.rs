@@ -9,6 +9,15 @@
 //! reports, naming the same record. Anything the summary did not announce (a
 //! channel only inside a chunk, a message outside chunks) hands the file back
 //! to the sequential reader.
+//!
+//! Memory in flight is capped whatever the worker count: a chunk reserves
+//! its compressed and decompressed size before it is queued, its decoded
+//! samples replace that reservation when it comes back, and the
+//! reservation ends when it is joined. The reading thread joins finished
+//! chunks before it queues one that would pass the cap
+//! ([`Limits::in_flight_bytes`](crate::budget::Limits)); a chunk larger
+//! than the cap is queued alone. A worker keeps at most 1 MiB of buffer
+//! between chunks.
 
 use std::collections::BTreeMap;
 use std::io::Read;
@@ -18,9 +27,8 @@ use std::sync::Mutex;
 
 use mcap::records::{op, Record};
 
-use super::{
-    feed, mcap_error, new_reading, Decoding, Fed, Item, McapData, Part, Wanted, RECORD_LIMIT,
-};
+use super::{feed, mcap_error, new_reading, Decoding, Fed, Item, McapData, Part, Wanted};
+use crate::budget::RECORD_BYTES;
 use crate::error::{Error, Place, Result};
 use crate::ingest::map::IngestMap;
 
@@ -33,6 +41,60 @@ struct Job {
     seq: usize,
     at: u64,
     body: Vec<u8>,
+}
+
+impl Outcome {
+    /// Bytes it holds until it is joined.
+    fn bytes(&self) -> usize {
+        match self {
+            Outcome::Part(p) => p.bytes(),
+            Outcome::Failed(job) => job.body.len(),
+            Outcome::Error(_) | Outcome::Fallback => 0,
+        }
+    }
+}
+
+/// The reservations of the chunks in flight (see the module docs).
+struct InFlight {
+    cap: usize,
+    held: usize,
+    peak: usize,
+    by_seq: BTreeMap<usize, usize>,
+}
+
+impl InFlight {
+    fn reserve(&mut self, seq: usize, bytes: usize) {
+        self.held += bytes;
+        self.peak = self.peak.max(self.held);
+        self.by_seq.insert(seq, bytes);
+    }
+
+    fn release(&mut self, seq: usize) {
+        self.held -= self.by_seq.remove(&seq).unwrap_or(0);
+    }
+
+    /// A chunk came back: its decoded samples replace its reservation.
+    fn returned(&mut self, seq: usize, o: &Outcome) {
+        self.release(seq);
+        self.reserve(seq, o.bytes());
+    }
+
+    /// Whether `bytes` more may be queued now.
+    fn admits(&self, bytes: usize) -> bool {
+        self.held == 0 || self.held + bytes <= self.cap
+    }
+}
+
+/// A chunk's compressed and decompressed size, from its record body
+/// (start and end times, then the decompressed size).
+fn chunk_bytes(body: &[u8]) -> usize {
+    let size = body
+        .get(16..24)
+        .map_or(0, |b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])));
+    body.len()
+        + usize::try_from(size)
+            .unwrap_or(usize::MAX)
+            .min(RECORD_BYTES)
 }
 
 enum Outcome {
@@ -68,7 +130,7 @@ fn unpack<'b>(path: &Path, job: &'b Job, scratch: &'b mut Scratch) -> Result<&'b
     };
     let size = usize::try_from(header.uncompressed_size)
         .ok()
-        .filter(|&n| n <= RECORD_LIMIT)
+        .filter(|&n| n <= RECORD_BYTES)
         .ok_or_else(|| {
             damaged(
                 path,
@@ -214,11 +276,17 @@ fn work(
         Ok(r) => r,
         Err(e) => return Outcome::Error(e),
     };
-    match decode_records(path, job.at, records, dec, known, &[]) {
+    let outcome = match decode_records(path, job.at, records, dec, known, &[]) {
         Ok(true) => Outcome::Part(std::mem::take(&mut dec.part)),
         Ok(false) => Outcome::Fallback,
         Err(_) => Outcome::Failed(job),
+    };
+    // A large chunk's buffer is not kept between chunks: memory held is
+    // what the reservations count.
+    if scratch.out.capacity() > 1 << 20 {
+        scratch.out = Vec::new();
     }
+    outcome
 }
 
 /// Joins finished chunks in file order; `Ok(false)`: fall back.
@@ -229,8 +297,10 @@ fn merge(
     r: &mut super::Reading<'_>,
     base: &Decoding,
     known: &[bool],
+    flight: &mut InFlight,
 ) -> Result<bool> {
     while let Some(o) = pending.remove(next) {
+        flight.release(*next);
         match o {
             Outcome::Part(p) => r.absorb(p),
             Outcome::Error(e) => return Err(e),
@@ -288,6 +358,7 @@ pub(super) fn read(
     let base = r.dec.clone();
 
     let (job_tx, job_rx) = sync_channel::<Job>(2 * workers);
+    let mut peak = 0;
     let job_rx = Mutex::new(job_rx);
     let ok = std::thread::scope(|s| -> Result<bool> {
         // Moved in, so every way out of this closure closes the queue and
@@ -319,11 +390,50 @@ pub(super) fn read(
         drop(res_tx);
         let mut pending: BTreeMap<usize, Outcome> = BTreeMap::new();
         let (mut next, mut sent) = (0usize, 0usize);
+        let mut flight = InFlight {
+            cap: map.limits.in_flight_bytes,
+            held: 0,
+            peak: 0,
+            by_seq: BTreeMap::new(),
+        };
+        let came_back = |(seq, o): (usize, Outcome),
+                         pending: &mut BTreeMap<usize, Outcome>,
+                         flight: &mut InFlight| {
+            flight.returned(seq, &o);
+            pending.insert(seq, o);
+        };
         // Whether this file needs the sequential reading after all.
         let mut fallback = false;
         let end = feed(path, true, |item, fed| {
             let rec = match item {
                 Item::Chunk(body) => {
+                    let need = chunk_bytes(body);
+                    // Join what is done, waiting for it when this chunk would pass the cap.
+                    loop {
+                        for o in res_rx.try_iter() {
+                            came_back(o, &mut pending, &mut flight);
+                        }
+                        if !merge(
+                            path,
+                            &mut pending,
+                            &mut next,
+                            &mut r,
+                            &base,
+                            &known,
+                            &mut flight,
+                        )? {
+                            fallback = true;
+                            return Ok(false);
+                        }
+                        if flight.admits(need) {
+                            break;
+                        }
+                        match res_rx.recv() {
+                            Ok(o) => came_back(o, &mut pending, &mut flight),
+                            Err(_) => return Ok(false),
+                        }
+                    }
+                    flight.reserve(sent, need);
                     let job = Job {
                         seq: sent,
                         at: fed,
@@ -331,11 +441,6 @@ pub(super) fn read(
                     };
                     sent += 1;
                     if job_tx.send(job).is_err() {
-                        return Ok(false);
-                    }
-                    pending.extend(res_rx.try_iter());
-                    if !merge(path, &mut pending, &mut next, &mut r, &base, &known)? {
-                        fallback = true;
                         return Ok(false);
                     }
                     return Ok(true);
@@ -373,15 +478,22 @@ pub(super) fn read(
         // Earlier chunks' errors come first, as in a sequential reading.
         while next < sent {
             match res_rx.recv() {
-                Ok((seq, o)) => {
-                    pending.insert(seq, o);
-                }
+                Ok(o) => came_back(o, &mut pending, &mut flight),
                 Err(_) => break,
             }
-            if !merge(path, &mut pending, &mut next, &mut r, &base, &known)? {
+            if !merge(
+                path,
+                &mut pending,
+                &mut next,
+                &mut r,
+                &base,
+                &known,
+                &mut flight,
+            )? {
                 return Ok(false);
             }
         }
+        peak = flight.peak;
         match failure {
             Some(e) => Err(e),
             None => Ok(true),
@@ -390,5 +502,7 @@ pub(super) fn read(
     if !ok {
         return Ok(None);
     }
-    r.finish(map).map(Some)
+    let mut data = r.finish(map)?;
+    data.in_flight_peak = peak;
+    Ok(Some(data))
 }
