@@ -389,7 +389,17 @@ impl ReplayDevice {
                         (header.name.clone(), header.encoding.clone(), data.to_vec()),
                     );
                 }
-                Record::Channel(c) => {
+                // A channel repeated (in every chunk) is compiled once; a
+                // session topic on a second channel is refused, as ingest does.
+                Record::Channel(c) if !plans.contains_key(&c.id) => {
+                    let role = role_of(&c.topic);
+                    if role != Role::Other && plans.values().any(|p| p.role == role) {
+                        return Err(Error::in_field(
+                            path,
+                            &c.topic,
+                            "the topic is on two channels: which one to replay is ambiguous",
+                        ));
+                    }
                     plans.insert(c.id, channel_plan(path, &c, &schemas)?);
                 }
                 Record::Metadata(m) => metadata.extend(m.metadata.clone()),

@@ -463,11 +463,29 @@ fn walk(
             }
             Node::Skip { ty, arity, path } => {
                 let count = r.count(*arity, path)?;
-                for _ in 0..count {
-                    skip(types, *ty, r, path)?;
-                }
+                skip_n(types, *ty, count, r, path)?;
             }
         }
+    }
+    Ok(())
+}
+
+/// Skips `count` messages of type `ty`: a type without fields is one byte
+/// each, so an array of them is skipped at once, whatever its length.
+fn skip_n(
+    types: &[Vec<(Elem, Arity)>],
+    ty: usize,
+    count: usize,
+    r: &mut Reader<'_>,
+    path: &str,
+) -> Result<(), DecodeError> {
+    if types[ty].is_empty() {
+        // ROS 2 writes a type without fields as one uint8.
+        r.take(count, path)?;
+        return Ok(());
+    }
+    for _ in 0..count {
+        skip(types, ty, r, path)?;
     }
     Ok(())
 }
@@ -481,13 +499,7 @@ fn skip(
     r: &mut Reader<'_>,
     path: &str,
 ) -> Result<(), DecodeError> {
-    let fields = &types[ty];
-    if fields.is_empty() {
-        // ROS 2 writes a type without fields as one uint8.
-        r.take(1, path)?;
-        return Ok(());
-    }
-    for &(e, arity) in fields {
+    for &(e, arity) in &types[ty] {
         r.steps += 1;
         let count = r.count(arity, path)?;
         match e {
@@ -506,11 +518,7 @@ fn skip(
                     r.take(bytes, path)?;
                 }
             }
-            Elem::Msg(t) => {
-                for _ in 0..count {
-                    skip(types, t, r, path)?;
-                }
-            }
+            Elem::Msg(t) => skip_n(types, t, count, r, path)?,
         }
     }
     Ok(())

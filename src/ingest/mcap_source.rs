@@ -274,6 +274,8 @@ struct Reading<'a> {
     wanted: &'a Wanted,
     schemas: BTreeMap<u16, (String, String, Vec<u8>)>,
     topic_of: BTreeMap<u16, String>,
+    /// The channel of each mapped topic.
+    mapped_ids: BTreeMap<String, u16>,
     dec: Decoding,
     data: McapData,
     /// With a grid: samples go here as they are decoded instead of `dec.part.raw`.
@@ -356,6 +358,15 @@ impl Reading<'_> {
             .is_some_and(Option::is_some)
         {
             return Ok(new);
+        }
+        // A mapped topic on two channels is ambiguous, and each would
+        // compile its decoder again: refused.
+        if let Some(first) = self.mapped_ids.insert(topic.to_owned(), id) {
+            return Err(Error::in_field(
+                self.path,
+                topic,
+                format!("the topic is on channels {first} and {id}: which one the testbed maps is ambiguous"),
+            ));
         }
         let desc = ChannelDesc {
             topic,
@@ -562,6 +573,7 @@ fn new_reading<'a>(
         wanted,
         schemas: BTreeMap::new(),
         topic_of: BTreeMap::new(),
+        mapped_ids: BTreeMap::new(),
         dec: Decoding::default(),
         data: McapData::default(),
     }

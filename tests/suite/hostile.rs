@@ -190,6 +190,42 @@ fn a_cut_real_c3d_file_is_an_error_or_a_recorded_cut() {
     );
 }
 
+/// A mapped topic on many channels (each would compile its decoder again)
+/// is refused, naming the topic.
+#[test]
+fn a_topic_on_two_channels_is_refused() {
+    let dir = tmp();
+    let p = dir.path().join("subject_01_cond_01_run_01_session.mcap");
+    {
+        let f = std::io::BufWriter::new(std::fs::File::create(&p).unwrap());
+        let mut w = mcap::Writer::new(f).unwrap();
+        let s = w
+            .add_schema("lab/msg/Q", "ros2msg", b"float64[6] q\n")
+            .unwrap();
+        for i in 0..2 {
+            // Metadata apart, or the writer gives both one channel.
+            let meta = [("n".to_owned(), i.to_string())].into_iter().collect();
+            let c = w.add_channel(s, "/lab/state", "cdr", &meta).unwrap();
+            let mut msg = vec![0u8, 1, 0, 0];
+            msg.extend((0..6).flat_map(|k| (k as f64).to_le_bytes()));
+            let h = mcap::records::MessageHeader {
+                channel_id: c,
+                sequence: 0,
+                log_time: 1,
+                publish_time: 1,
+            };
+            w.write_to_known_channel(&h, &msg).unwrap();
+        }
+        w.finish().unwrap();
+    }
+    let src = lab_source(dir.path(), 100, 0.05);
+    let out = tmp();
+    let e = ingest_trial(std::slice::from_ref(&p), &src, &opts(&out, false))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("/lab/state") && e.contains("ambiguous"), "{e}");
+}
+
 // --- generated hostile inputs ------------------------------------------------
 
 const PRIMITIVES: [&str; 8] = [

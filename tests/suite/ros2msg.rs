@@ -256,3 +256,51 @@ fn custom_types_and_json_channels_map_by_yaml() {
     assert!((t.column("r_hip_y").unwrap()[100] - 10.0).abs() < 1e-9);
     assert_eq!(t.column("r_ankle_y").unwrap()[100], 3.0);
 }
+
+/// A type without fields takes the one byte ROS 2 writes for it (as
+/// Foxglove's reader reads it), alone or in arrays of any length, and a
+/// recursive type or a fixed array of no elements is refused.
+#[test]
+fn empty_types_take_a_byte_and_bad_shapes_are_refused() {
+    let text = "lab/Empty one\nlab/Empty[3] three\nfloat64 x\nlab/Empty[1000000000000] huge\n\
+                ====\nMSG: lab/Empty\n";
+    let limits = Limits::default();
+    let r = Registry::parse("lab/msg/WithEmpty", text, &limits).unwrap();
+    let plan = Plan::new(&r, &["x"], &limits).unwrap();
+    // 4 one-byte empties, padding to 8, then x.
+    let mut msg = vec![0u8, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0];
+    msg.extend(2.5f64.to_le_bytes());
+    msg.extend([0u8; 3]);
+    let mut d = Decoded::default();
+    let e = plan.decode(&msg, &mut d).unwrap_err();
+    assert_eq!(d.nums[plan.num_slot("x").unwrap()], vec![2.5]);
+    assert!(
+        e.field == "huge" && e.message.contains("1000000000000 more bytes"),
+        "{e:?}"
+    );
+    let e = Registry::parse("a/B", "a/C c\n===\nMSG: a/C\na/B b\n", &limits).unwrap_err();
+    assert!(e.message.contains("recursive"), "{e:?}");
+    let e = Registry::parse("a/B", "float64[0] z\n", &limits).unwrap_err();
+    assert_eq!((e.line, e.field.as_str()), (1, "z"));
+    let deep = Limits {
+        schema_depth: 2,
+        ..limits
+    };
+    let e = Registry::parse(
+        "a/B",
+        "a/C c\n===\nMSG: a/C\na/D d\n===\nMSG: a/D\nint8 x\n",
+        &deep,
+    )
+    .unwrap_err();
+    assert!(e.message.contains("ingest.limits.schema_depth"), "{e:?}");
+    let few = Limits {
+        decoder_nodes: 2,
+        ..limits
+    };
+    let r = Registry::parse("a/B", "int8 a\nint8 b\nint8 c\n", &few).unwrap();
+    let e = Plan::new(&r, &["a"], &few).unwrap_err();
+    assert!(
+        e.field == "c" && e.message.contains("decoder_nodes"),
+        "{e:?}"
+    );
+}
