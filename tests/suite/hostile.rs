@@ -418,15 +418,7 @@ fn recording(dir: &Path, times: &[u64]) -> PathBuf {
 }
 
 fn lab_source(dir: &Path, rate: u32, gap: f64) -> Source {
-    let joints = [
-        "l_hip_y",
-        "l_knee_y",
-        "l_ankle_y",
-        "r_hip_y",
-        "r_knee_y",
-        "r_ankle_y",
-    ];
-    let channels: String = joints
+    let channels: String = exobench::names::JOINT_ANGLE_COLUMNS
         .iter()
         .enumerate()
         .map(|(i, j)| format!("        \"q[{i}]\": jointAngles.{j}\n"))

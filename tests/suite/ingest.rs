@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use exobench::digest::sha256_file;
 use exobench::format::{read_csv, GaitEvents, TimeColumn};
-use exobench::ingest::mcap_source::{read_mcap_with, ReadMode};
+use exobench::ingest::mcap_source::{read_mcap_with, McapData, ReadMode};
 use exobench::ingest::{ingest_mcap, Source};
 use exobench::protocol::SpeedProfile;
 use exobench::protocol::{ControllerKind, ControllerParams};
@@ -483,6 +483,28 @@ fn rewrite(
     w.finish().unwrap();
 }
 
+/// A whole reading with `workers` decoding threads.
+fn read_parallel(f: &Path, src: &Source, workers: usize) -> exobench::Result<McapData> {
+    read_mcap_with(
+        f,
+        &src.map,
+        &src.path,
+        false,
+        ReadMode::Parallel(workers),
+        None,
+    )
+}
+
+/// The same messages in chunks of about `size` bytes (zstd).
+fn rechunk(bytes: &[u8], size: u64, p: &Path) {
+    rewrite(
+        bytes,
+        mcap::WriteOptions::new().chunk_size(Some(size)),
+        p,
+        |_, _, d| d.to_vec(),
+    );
+}
+
 /// Chunks decoded on several threads give exactly what one pass in file
 /// order gives, on every layout and on the Python writer's files, and a bad
 /// message gives the same error, naming the same record.
@@ -530,15 +552,7 @@ fn parallel_decoding_equals_sequential() {
             read_mcap_with(f, &src.map, &src.path, false, ReadMode::Sequential, None).unwrap();
         assert!(seq.messages > 0, "{}", f.display());
         for workers in [1, 2, 3] {
-            let mut par = read_mcap_with(
-                f,
-                &src.map,
-                &src.path,
-                false,
-                ReadMode::Parallel(workers),
-                None,
-            )
-            .unwrap();
+            let mut par = read_parallel(f, &src, workers).unwrap();
             // Only a parallel reading holds chunks in flight.
             par.in_flight_peak = 0;
             assert!(par == seq, "{} with {workers} workers", f.display());
@@ -566,16 +580,7 @@ fn parallel_decoding_equals_sequential() {
         "{seq}"
     );
     for workers in [1, 2, 3] {
-        let par = read_mcap_with(
-            &bad,
-            &src.map,
-            &src.path,
-            false,
-            ReadMode::Parallel(workers),
-            None,
-        )
-        .unwrap_err()
-        .to_string();
+        let par = read_parallel(&bad, &src, workers).unwrap_err().to_string();
         assert_eq!(par, seq, "{workers} workers");
     }
 }
@@ -590,12 +595,7 @@ fn chunks_in_flight_stay_within_the_budget() {
     write_ticks(&reference, (0..1500).map(|i| i as f64 * 0.01));
     let bytes = std::fs::read(&reference).unwrap();
     let p = dir.path().join("chunks.mcap");
-    rewrite(
-        &bytes,
-        mcap::WriteOptions::new().chunk_size(Some(4096)),
-        &p,
-        |_, _, d| d.to_vec(),
-    );
+    rechunk(&bytes, 4096, &p);
     let tb = std::fs::read_to_string(root().join("testbeds/wearable_walker.yaml")).unwrap();
     let cap = 64 << 10;
     let lab = write(
@@ -624,15 +624,7 @@ fn chunks_in_flight_stay_within_the_budget() {
         .max()
         .unwrap();
     for workers in [1, 2, 8] {
-        let mut par = read_mcap_with(
-            &p,
-            &src.map,
-            &src.path,
-            false,
-            ReadMode::Parallel(workers),
-            None,
-        )
-        .unwrap();
+        let mut par = read_parallel(&p, &src, workers).unwrap();
         eprintln!(
             "{workers} workers: {} bytes in flight at most (cap {cap}, largest chunk {largest})",
             par.in_flight_peak
@@ -666,12 +658,7 @@ fn streamed_time_base_equals_the_in_memory_one() {
     write_ticks(&reference, times.into_iter());
     let bytes = std::fs::read(&reference).unwrap();
     let small = dir.path().join("small.mcap");
-    rewrite(
-        &bytes,
-        mcap::WriteOptions::new().chunk_size(Some(2048)),
-        &small,
-        |_, _, d| d.to_vec(),
-    );
+    rechunk(&bytes, 2048, &small);
     let mut files = vec![reference, small];
     if let Some(data) = shared_data() {
         for f in [

@@ -289,39 +289,52 @@ fn work(
     outcome
 }
 
-/// Joins finished chunks in file order; `Ok(false)`: fall back.
-fn merge(
-    path: &Path,
-    pending: &mut BTreeMap<usize, Outcome>,
-    next: &mut usize,
-    r: &mut super::Reading<'_>,
-    base: &Decoding,
-    known: &[bool],
-    flight: &mut InFlight,
-) -> Result<bool> {
-    while let Some(o) = pending.remove(next) {
-        flight.release(*next);
-        match o {
-            Outcome::Part(p) => r.absorb(p),
-            Outcome::Error(e) => return Err(e),
-            Outcome::Fallback => return Ok(false),
-            Outcome::Failed(job) => {
-                let mut redo = Decoding {
-                    part: Part::empty(base.targets),
-                    ..base.clone()
-                };
-                let mut scratch = Scratch {
-                    out: Vec::new(),
-                    zstd: None,
-                };
-                let records = unpack(path, &job, &mut scratch)?;
-                decode_records(path, job.at, records, &mut redo, known, &r.dec.part.counts)?;
-                r.absorb(redo.part);
-            }
-        }
-        *next += 1;
+/// Finished chunks waiting for their turn, and the reservations in flight.
+struct Order {
+    pending: BTreeMap<usize, Outcome>,
+    next: usize,
+    flight: InFlight,
+}
+
+impl Order {
+    /// A chunk came back from a worker.
+    fn came_back(&mut self, (seq, o): (usize, Outcome)) {
+        self.flight.returned(seq, &o);
+        self.pending.insert(seq, o);
     }
-    Ok(true)
+
+    /// Joins finished chunks in file order; `Ok(false)`: fall back.
+    fn join(
+        &mut self,
+        path: &Path,
+        r: &mut super::Reading<'_>,
+        base: &Decoding,
+        known: &[bool],
+    ) -> Result<bool> {
+        while let Some(o) = self.pending.remove(&self.next) {
+            self.flight.release(self.next);
+            match o {
+                Outcome::Part(p) => r.absorb(p),
+                Outcome::Error(e) => return Err(e),
+                Outcome::Fallback => return Ok(false),
+                Outcome::Failed(job) => {
+                    let mut redo = Decoding {
+                        part: Part::empty(base.targets),
+                        ..base.clone()
+                    };
+                    let mut scratch = Scratch {
+                        out: Vec::new(),
+                        zstd: None,
+                    };
+                    let records = unpack(path, &job, &mut scratch)?;
+                    decode_records(path, job.at, records, &mut redo, known, &r.dec.part.counts)?;
+                    r.absorb(redo.part);
+                }
+            }
+            self.next += 1;
+        }
+        Ok(true)
+    }
 }
 
 /// Reads with `workers` threads; `None` when the file needs the sequential
@@ -388,20 +401,17 @@ pub(super) fn read(
             });
         }
         drop(res_tx);
-        let mut pending: BTreeMap<usize, Outcome> = BTreeMap::new();
-        let (mut next, mut sent) = (0usize, 0usize);
-        let mut flight = InFlight {
-            cap: map.limits.in_flight_bytes,
-            held: 0,
-            peak: 0,
-            by_seq: BTreeMap::new(),
+        let mut order = Order {
+            pending: BTreeMap::new(),
+            next: 0,
+            flight: InFlight {
+                cap: map.limits.in_flight_bytes,
+                held: 0,
+                peak: 0,
+                by_seq: BTreeMap::new(),
+            },
         };
-        let came_back = |(seq, o): (usize, Outcome),
-                         pending: &mut BTreeMap<usize, Outcome>,
-                         flight: &mut InFlight| {
-            flight.returned(seq, &o);
-            pending.insert(seq, o);
-        };
+        let mut sent = 0usize;
         // Whether this file needs the sequential reading after all.
         let mut fallback = false;
         let end = feed(path, true, |item, fed| {
@@ -411,29 +421,21 @@ pub(super) fn read(
                     // Join what is done, waiting for it when this chunk would pass the cap.
                     loop {
                         for o in res_rx.try_iter() {
-                            came_back(o, &mut pending, &mut flight);
+                            order.came_back(o);
                         }
-                        if !merge(
-                            path,
-                            &mut pending,
-                            &mut next,
-                            &mut r,
-                            &base,
-                            &known,
-                            &mut flight,
-                        )? {
+                        if !order.join(path, &mut r, &base, &known)? {
                             fallback = true;
                             return Ok(false);
                         }
-                        if flight.admits(need) {
+                        if order.flight.admits(need) {
                             break;
                         }
                         match res_rx.recv() {
-                            Ok(o) => came_back(o, &mut pending, &mut flight),
+                            Ok(o) => order.came_back(o),
                             Err(_) => return Ok(false),
                         }
                     }
-                    flight.reserve(sent, need);
+                    order.flight.reserve(sent, need);
                     let job = Job {
                         seq: sent,
                         at: fed,
@@ -476,24 +478,16 @@ pub(super) fn read(
         };
         drop(job_tx);
         // Earlier chunks' errors come first, as in a sequential reading.
-        while next < sent {
+        while order.next < sent {
             match res_rx.recv() {
-                Ok(o) => came_back(o, &mut pending, &mut flight),
+                Ok(o) => order.came_back(o),
                 Err(_) => break,
             }
-            if !merge(
-                path,
-                &mut pending,
-                &mut next,
-                &mut r,
-                &base,
-                &known,
-                &mut flight,
-            )? {
+            if !order.join(path, &mut r, &base, &known)? {
                 return Ok(false);
             }
         }
-        peak = flight.peak;
+        peak = order.flight.peak;
         match failure {
             Some(e) => Err(e),
             None => Ok(true),
