@@ -321,6 +321,28 @@ fn parameters<'a>(path: &Path, bytes: &'a [u8], h: &C3dHeader) -> Result<Vec<Par
     Ok(out)
 }
 
+/// The frame count of a long file: `TRIAL:ACTUAL_END_FIELD` −
+/// `ACTUAL_START_FIELD` + 1 (each two 16-bit words, low first), else
+/// `POINT:LONG_FRAMES`.
+fn long_frames(params: &[Param<'_>], proc: Proc) -> Option<usize> {
+    let field = |name: &str| {
+        let p = find(params, "TRIAL", name)?;
+        let w: Vec<u32> = p
+            .data
+            .chunks_exact(2)
+            .map(|c| u32::from(proc.u16([c[0], c[1]])))
+            .collect();
+        (p.ty == 2 && w.len() == 2).then(|| w[0] + (w[1] << 16))
+    };
+    if let (Some(a), Some(b)) = (field("ACTUAL_START_FIELD"), field("ACTUAL_END_FIELD")) {
+        return (b >= a).then(|| (b - a) as usize + 1);
+    }
+    let n = find(params, "POINT", "LONG_FRAMES")?.numbers(proc);
+    n.first()
+        .filter(|x| x.is_finite() && **x >= 1.0 && **x < 1e9)
+        .map(|x| *x as usize)
+}
+
 fn find<'p, 'a>(params: &'p [Param<'a>], group: &str, name: &str) -> Option<&'p Param<'a>> {
     params.iter().find(|p| p.group == group && p.name == name)
 }
@@ -388,20 +410,25 @@ pub struct C3dRead {
 pub fn read_c3d(path: &Path, map: &C3dMap, map_file: &Path, salvage: bool) -> Result<C3dRead> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let h = check_header(path, &bytes)?;
+    let params = parameters(path, &bytes, &h)?;
+    // A file of more than 65 535 frames says how many in its parameters.
+    let (promised, field) = match long_frames(&params, h.proc) {
+        Some(n) if n > h.promised => (n, "TRIAL:ACTUAL_END_FIELD"),
+        _ => (h.promised, "header.last_frame"),
+    };
     let mut cut = None;
-    let mut frames = h.promised;
-    if h.present < h.promised {
+    let mut frames = promised;
+    if h.present < promised {
         let what = format!(
-            "the header promises {} frames, the file holds {}",
-            h.promised, h.present
+            "the header promises {promised} frames, the file holds {}",
+            h.present
         );
         if !salvage || h.present == 0 {
-            return Err(Error::in_field(path, "header.last_frame", what));
+            return Err(Error::in_field(path, field, what));
         }
         frames = h.present;
         cut = Some(format!("{what}; {} kept", h.present));
     }
-    let params = parameters(path, &bytes, &h)?;
     let labels: Vec<String> = find(&params, "POINT", "LABELS")
         .map(Param::strings)
         .unwrap_or_default()

@@ -88,7 +88,7 @@ fn every_crafted_case_ends_as_expected_within_budget() {
         .filter(|p| p.is_dir())
         .collect();
     dirs.sort();
-    assert!(dirs.len() >= 9, "{dirs:?}");
+    assert!(dirs.len() >= 11, "{dirs:?}");
     for case in &dirs {
         let name = case.file_name().unwrap().to_string_lossy().into_owned();
         let src = Source::load(&case.join("input/testbed.yaml")).unwrap();
@@ -123,6 +123,16 @@ fn every_crafted_case_ends_as_expected_within_budget() {
                 "runs" => {
                     let r = got.as_ref().unwrap_or_else(|e| panic!("{name}: {e}"));
                     assert_eq!(r.runs.join(", "), want, "{name}");
+                }
+                "rows" => {
+                    let r = got.as_ref().unwrap_or_else(|e| panic!("{name}: {e}"));
+                    let angles = r
+                        .files
+                        .iter()
+                        .find(|f| f.to_string_lossy().ends_with("jointAngles.csv"))
+                        .unwrap();
+                    let t = exobench::format::read_csv(angles, TimeColumn::Required).unwrap();
+                    assert_eq!(t.table.len().to_string(), want, "{name}");
                 }
                 "salvage_cut" => {
                     let out = tmp();

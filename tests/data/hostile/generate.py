@@ -11,6 +11,7 @@ take per input byte:
     error: <text the error must contain>
     events_error: <text the error of reading EVENT:TIMES alone must contain>
     runs: <the runs written, comma-separated>
+    rows: <rows of the first run's jointAngles file>
     salvage_cut: <text the cut must contain when read with --salvage>
 
     python3 tests/data/hostile/generate.py
@@ -204,9 +205,11 @@ def table_cases():
 MARKERS = ["LHipAngles", "LKneeAngles", "LAnkleAngles", "RHipAngles", "RKneeAngles", "RAnkleAngles"]
 
 
-def c3d(frames, markers=MARKERS, event_dims=None):
+def c3d(frames, markers=MARKERS, event_dims=None, header_frames=None, trial_end=None):
     """A C3D file: header block, parameter blocks, float point data; and
-    where its data starts."""
+    where its data starts. `header_frames`: what the header's last frame
+    promises (default `frames`); `trial_end`: TRIAL:ACTUAL_END_FIELD, as a
+    long file gives its count."""
 
     def group(gid, gname):
         n = gname.encode()
@@ -239,6 +242,10 @@ def c3d(frames, markers=MARKERS, event_dims=None):
         param(3, "LABELS", -1, [11, 2], strings(["Foot Strike", "Foot Strike"], 11)),
         param(3, "CONTEXTS", -1, [5, 2], strings(["Left", "Right"], 5)),
     ]
+    if trial_end is not None:
+        recs.append(group(4, "TRIAL"))
+        recs.append(param(4, "ACTUAL_START_FIELD", 2, [2], struct.pack("<HH", 1, 0)))
+        recs.append(param(4, "ACTUAL_END_FIELD", 2, [2], struct.pack("<HH", trial_end & 0xFFFF, trial_end >> 16)))
     if event_dims is None:
         recs.append(param(3, "TIMES", 4, [2, 2], struct.pack("<4f", 0, 0.1, 0, 0.3)))
     else:
@@ -256,7 +263,8 @@ def c3d(frames, markers=MARKERS, event_dims=None):
     data_block = 2 + blocks
     header = bytearray(512)
     header[0], header[1] = 2, 0x50
-    struct.pack_into("<HHHHH", header, 2, len(markers), 0, first, first + frames - 1, 0)
+    promised = frames if header_frames is None else header_frames
+    struct.pack_into("<HHHHH", header, 2, len(markers), 0, first, first + promised - 1, 0)
     struct.pack_into("<f", header, 12, -1.0)
     struct.pack_into("<HH", header, 16, data_block, 0)
     struct.pack_into("<f", header, 20, rate)
@@ -292,11 +300,35 @@ def c3d_cases():
     )
 
 
+def long_c3d_cases():
+    points = "  rate_hz: 100\n  c3d:\n    unit: deg\n    points:\n"
+    points += "".join(f'      "{m}[0]": jointAngles.{j}\n' for m, j in zip(MARKERS, JOINTS))
+    # A long file's header cannot count its frames (16 bits): the TRIAL
+    # fields do, and they are what a short file is checked against.
+    case(
+        "c3d_long_frames",
+        {
+            "subject_01_cond_01_run_01.c3d": c3d(300, header_frames=100, trial_end=300)[0],
+            "testbed.yaml": testbed("c3d_long", points),
+        },
+        "runs: subject_01_cond_01_run_01\nrows: 300\n",
+    )
+    case(
+        "c3d_long_frames_cut",
+        {
+            "subject_01_cond_01_run_01.c3d": c3d(300, header_frames=100, trial_end=400)[0],
+            "testbed.yaml": testbed("c3d_long_cut", points),
+        },
+        "error: TRIAL:ACTUAL_END_FIELD`: the header promises 400 frames, the file holds 300\n",
+    )
+
+
 def main():
     schema_cases()
     timestamp_cases()
     table_cases()
     c3d_cases()
+    long_c3d_cases()
 
 
 if __name__ == "__main__":
