@@ -39,7 +39,7 @@
 //! | 3 codec | `record`, `record::cdr`, `ingest::cdr`, `ingest::ros2msg`, `ingest::mcap_source`, `ingest::mcap_source::*`, `ingest::align`, `ingest::stream`, `ingest::table_source`, `ingest::c3d_source` |
 //! | 2 config | `testbed`, `ingest::map`, `protocol`, `protocol::*`, `pi::definition` |
 //! | 1 tick | `device`, `tick` |
-//! | 0 base | `error`, `budget`, `names`, `digest`, `version`, `defaults`, `format`, `format::*`, `stats`, `work`, `phase` |
+//! | 0 base | `error`, `budget`, `names`, `digest`, `version`, `defaults`, `format`, `format::*`, `stats`, `stats::*`, `work`, `phase` |
 //!
 //! - **tick**: what crosses every layer: the device's frame and command and
 //!   its [`device::Device`] trait, and in [`tick`] the [`tick::TickRecord`],

@@ -3,6 +3,7 @@ mod batch;
 mod check;
 mod cli;
 mod common;
+mod comparisons;
 mod confinement;
 mod containers;
 mod control;

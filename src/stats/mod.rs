@@ -1,4 +1,8 @@
-//! The statistics every output shares, each decided once.
+//! The statistics every output shares, each decided once: [`MeanSd`] and
+//! the [`Stat`]s a definition declares here, the comparisons with their
+//! uncertainty in [`compare`].
+
+pub mod compare;
 
 use serde::Serialize;
 
