@@ -5,8 +5,20 @@
 //! each subject's mean over runs, the sample standard deviation over
 //! subjects and their number; submissions ranked by the mean in the
 //! definition's direction (equal means share a rank; a value that is not a
-//! number ranks last). Written as `<protocol>_<version>.csv` (every row)
-//! and `.md` (the `all` rankings).
+//! number ranks last).
+//!
+//! With their uncertainty ([`crate::stats::compare`]): every ranked value
+//! with 3 subjects or more has the 95 % interval of its mean over subjects,
+//! and a tie group: the submissions not distinguishable from the board's
+//! best (permutation tests of the difference of subject means against it,
+//! Holm-adjusted, 5 %) share group 1, then the same from the best of the
+//! rest, down the board. Different labs have different subjects, so these
+//! comparisons are unpaired. A value with fewer than 3 subjects gets no
+//! interval and no group, and its row says so. Every resampling is seeded
+//! by the value's and the submissions' names.
+//!
+//! Written as `<protocol>_<version>.csv` (every row), `.json` (every row,
+//! with the methods) and `.md` (the `all` rankings).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -18,7 +30,16 @@ use crate::format::atomic::write_atomic;
 use crate::format::escape::{csv_field, md_cell};
 use crate::format::number::fmt_f64;
 use crate::pi::definition::{Definition, Direction};
+use crate::stats::compare::{mean_ci, seed_of, tie_groups, Group, Interval, TOO_FEW};
 use crate::stats::Stat;
+
+/// How tie groups are formed, as the outputs name it.
+pub const TIE_RULE: &str = "tie groups: not distinguishable from the group's first at 5 % \
+    (two-sided permutation tests of the difference of subject means, Holm-adjusted), \
+    formed from the best down";
+/// How the intervals are made, as the outputs name it.
+pub const INTERVAL_RULE: &str = "95 % interval of the mean over subjects: the t interval \
+    for 3 to 9 subjects, the percentile bootstrap (9999 resamples, seeded) from 10";
 
 /// The condition label of the pooled rows.
 pub const ALL: &str = "all";
@@ -28,7 +49,7 @@ pub const ALL: &str = "all";
 pub const OWN: &str = "+lab-";
 
 /// One submission's place for one value.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Entry {
     /// PI id.
     pub pi: String,
@@ -53,12 +74,19 @@ pub struct Entry {
     /// first it declares over runs).
     pub statistic: Stat,
     /// Its value.
+    #[serde(with = "crate::format::number::json_f64")]
     pub value: f64,
     /// Sample standard deviation over subjects, when the definition
     /// declares it (else NaN; NaN for one subject).
+    #[serde(with = "crate::format::number::json_f64")]
     pub sd: f64,
     /// Subjects.
     pub subjects: usize,
+    /// The 95 % interval of the mean over subjects (none for fewer than 3).
+    pub interval: Option<Interval>,
+    /// Its tie group (none for fewer than 3 subjects, or a value that is
+    /// not a number).
+    pub tie: Option<Group>,
 }
 
 /// Key of one ranked value: (pi, row, column, condition).
@@ -145,7 +173,7 @@ impl Accumulator {
                     agg.subjects.first().copied().unwrap_or(Stat::Mean),
                 );
                 let with_sd = agg.subjects.contains(&Stat::Sd);
-                let mut ranked: Vec<(String, f64, f64, usize)> = subs
+                let mut ranked: Vec<(String, f64, f64, Vec<f64>)> = subs
                     .into_iter()
                     .map(|(sub, subjects)| {
                         let values: Vec<f64> =
@@ -155,7 +183,7 @@ impl Accumulator {
                         } else {
                             f64::NAN
                         };
-                        (sub, ranked_by.of(&values), sd, values.len())
+                        (sub, ranked_by.of(&values), sd, values)
                     })
                     .collect();
                 // Best first; a mean that is not a number last; then by name.
@@ -165,8 +193,12 @@ impl Accumulator {
                     (false, Direction::Higher) => -m,
                 };
                 ranked.sort_by(|a, b| score(a.1).total_cmp(&score(b.1)).then(a.0.cmp(&b.0)));
+                // Seeded by what is compared, so a board is the same in any run or shard.
+                let context = format!("{}/{}/{pi}/{row}/{column}/{condition}", proto.0, proto.1);
+                let values: Vec<&[f64]> = ranked.iter().map(|r| r.3.as_slice()).collect();
+                let ties = tie_groups(&values, seed_of(&context));
                 let mut rank = 0;
-                for (i, (sub, mean, sd, n)) in ranked.iter().enumerate() {
+                for (i, ((sub, mean, sd, values), tie)) in ranked.iter().zip(ties).enumerate() {
                     if i == 0 || score(*mean) != score(ranked[i - 1].1) {
                         rank = i + 1;
                     }
@@ -184,7 +216,9 @@ impl Accumulator {
                         statistic: ranked_by,
                         value: *mean,
                         sd: *sd,
-                        subjects: *n,
+                        subjects: values.len(),
+                        interval: mean_ci(values, seed_of(&format!("{context}/{sub}"))),
+                        tie,
                     });
                 }
             }
@@ -204,12 +238,19 @@ pub fn write(
     for ((id, version), entries) in acc.entries(defs) {
         let stem = format!("{id}_{version}");
         let mut csv = String::from(
-            "pi;row;column;condition;rank;submission;lab;controller;estimator;statistic;value;sd;subjects\n",
+            "pi;row;column;condition;rank;submission;lab;controller;estimator;statistic;value;sd;subjects;\
+             ci_low;ci_high;interval;tie_group;p_holm;tie_test;note\n",
         );
         for e in &entries {
+            let (lo, hi, method) = e
+                .interval
+                .map_or((f64::NAN, f64::NAN, ""), |i| (i.low, i.high, i.method));
+            let (group, p) = e.tie.map_or((String::new(), f64::NAN), |g| {
+                (g.group.to_string(), g.p_holm)
+            });
             let _ = writeln!(
                 csv,
-                "{};{};{};{};{};{};{};{};{};{};{};{};{}",
+                "{};{};{};{};{};{};{};{};{};{};{};{};{};{};{};{};{};{};{};{}",
                 csv_field(&e.pi),
                 csv_field(&e.row),
                 csv_field(&e.column),
@@ -222,7 +263,18 @@ pub fn write(
                 e.statistic.name(),
                 fmt_f64(e.value),
                 fmt_f64(e.sd),
-                e.subjects
+                e.subjects,
+                fmt_f64(lo),
+                fmt_f64(hi),
+                method,
+                group,
+                fmt_f64(p),
+                if e.tie.is_some() {
+                    "permutation vs group's first, Holm, 5 %"
+                } else {
+                    ""
+                },
+                note(e),
             );
         }
         let p = dir.join(format!("{stem}.csv"));
@@ -234,7 +286,7 @@ pub fn write(
             ""
         };
         let mut md = format!(
-            "# Leaderboard: protocol `{id}` version {version}\n\n{own}All conditions pooled: each submission's statistic over subjects (of each subject's value over runs), as the PI's definition declares its aggregation (mean over runs, then mean ± sd over subjects, for most), best first. Per condition: `{stem}.csv`.\n\n| PI | value | ranking |\n|---|---|---|\n"
+            "# Leaderboard: protocol `{id}` version {version}\n\n{own}All conditions pooled: each submission's statistic over subjects (of each subject's value over runs), as the PI's definition declares its aggregation (mean over runs, then mean ± sd over subjects, for most), best first, with [the {INTERVAL_RULE}] and its {TIE_RULE}. Per condition: `{stem}.csv` and `{stem}.json`.\n\n| PI | value | ranking |\n|---|---|---|\n"
         );
         let mut rows: BTreeMap<(&str, &str, &str), Vec<&Entry>> = BTreeMap::new();
         for e in entries.iter().filter(|e| e.condition == ALL) {
@@ -255,8 +307,16 @@ pub fn write(
                     } else {
                         format!(" ± {:.4}", e.sd)
                     };
+                    let ci = e
+                        .interval
+                        .map(|i| format!(" [{:.4}, {:.4}]", i.low, i.high))
+                        .unwrap_or_default();
+                    let tie = match e.tie {
+                        Some(g) => format!(", tie group {}", g.group),
+                        None => format!(", {}", note(e)),
+                    };
                     format!(
-                        "{}. {} ({} / {}): {} {:.4}{sd}, {} subj.",
+                        "{}. {} ({} / {}): {} {:.4}{sd}{ci}, {} subj.{tie}",
                         e.rank,
                         md_cell(&e.submission),
                         md_cell(&e.controller),
@@ -275,9 +335,30 @@ pub fn write(
                 md_cell(&label)
             );
         }
+        let p = dir.join(format!("{stem}.json"));
+        let json = serde_json::json!({
+            "protocol": id,
+            "version": version,
+            "intervals": INTERVAL_RULE,
+            "ties": TIE_RULE,
+            "entries": entries,
+        });
+        write_atomic(&p, format!("{json:#}\n").as_bytes())?;
+        written.push(p);
         let p = dir.join(format!("{stem}.md"));
         write_atomic(&p, md.as_bytes())?;
         written.push(p);
     }
     Ok(written)
+}
+
+/// Why a row has no interval or group (empty when it has both).
+fn note(e: &Entry) -> &'static str {
+    if e.subjects < crate::stats::compare::MIN_N {
+        TOO_FEW
+    } else if e.tie.is_none() {
+        "not a number: not tested"
+    } else {
+        ""
+    }
 }

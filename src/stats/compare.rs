@@ -50,7 +50,7 @@ pub const RESAMPLES: usize = 9999;
 pub const EXACT_SIGNED_RANK: usize = 25;
 
 /// Why a value has no interval or test.
-pub const TOO_FEW: &str = "fewer than 3 values: no interval, no test";
+pub const TOO_FEW: &str = "fewer than 3 subjects: no interval, no test";
 
 /// An interval and how it was made.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

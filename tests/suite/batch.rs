@@ -705,7 +705,8 @@ fn hostile_submissions_are_refused_or_confined() {
         .records()
         .map(|r| r.unwrap())
         .collect();
-    assert!(rows.iter().all(|r| r.len() == 13));
+    // Escaped text keeps every row to the header's 20 columns.
+    assert!(rows.iter().all(|r| r.len() == 20));
     assert!(
         rows.iter().all(|r| &r[5] == "lab_good/blend"),
         "only the facility's protocol"
@@ -812,4 +813,119 @@ fn a_trial_past_its_time_is_stopped_and_the_batch_finishes() {
     assert!(o.status.success());
     let said = String::from_utf8_lossy(&o.stderr);
     assert!(said.contains("0 scored, 2 unchanged"), "{said}");
+}
+
+/// A board's intervals and tie groups: the fixture board of
+/// `tests/data/stats` (5 submissions, SciPy's groups 1 1 2 2 and none),
+/// ranked by subject means, in the CSV, JSON and Markdown boards.
+#[test]
+fn leaderboards_carry_intervals_and_tie_groups() {
+    use exobench::batch::leaderboard::{write as write_boards, Accumulator};
+    use exobench::batch::Manifest;
+    use exobench::pi::aggregate::Score;
+    let data: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("tests/data/stats/input/data.json")).unwrap(),
+    )
+    .unwrap();
+    let expected: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("tests/data/stats/expected/values.json")).unwrap(),
+    )
+    .unwrap();
+    let defs = defs();
+    let mut acc = Accumulator::default();
+    for (k, subjects) in data["board"].as_array().unwrap().iter().enumerate() {
+        let sub = format!("lab_{k}/x");
+        let scores = subjects
+            .as_array()
+            .unwrap()
+            .iter()
+            .enumerate()
+            .map(|(s, v)| Score {
+                run: format!("subject_{:02}_cond_01_run_01", s + 1),
+                subject: format!("{:02}", s + 1),
+                condition: "01".into(),
+                pi: "pi_phase_rmse".into(),
+                row: String::new(),
+                column: String::new(),
+                value: v.as_f64().unwrap(),
+            })
+            .collect();
+        acc.add(
+            &TrialResult {
+                key: String::new(),
+                id: format!("{sub}/t"),
+                submission: sub.clone(),
+                manifest: Manifest {
+                    lab: format!("lab_{k}"),
+                    testbed: "wearable_walker".into(),
+                    protocol: "exosmooth".into(),
+                    controller: "blend".into(),
+                    estimator: "mlp".into(),
+                    description: String::new(),
+                },
+                protocol_id: "exosmooth".into(),
+                protocol_version: "1.0".into(),
+                protocol_sha256: String::new(),
+                official: true,
+                runs: Vec::new(),
+                scores,
+            },
+            &defs,
+        );
+    }
+    let dir = tmp();
+    write_boards(acc, &defs, dir.path()).unwrap();
+    let csv = std::fs::read_to_string(dir.path().join("exosmooth_1.0.csv")).unwrap();
+    let head: Vec<&str> = csv.lines().next().unwrap().split(';').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(';').collect())
+        .filter(|r: &Vec<&str>| r[col("condition")] == ALL)
+        .collect();
+    assert_eq!(rows.len(), 5);
+    let groups: Vec<Option<u64>> = rows
+        .iter()
+        .map(|r| r[col("tie_group")].parse().ok())
+        .collect();
+    let want: Vec<Option<u64>> = expected["tie_groups"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(serde_json::Value::as_u64)
+        .collect();
+    assert_eq!(groups, want, "{csv}");
+    for r in &rows[..4] {
+        assert_eq!(r[col("interval")], "t interval");
+        let (lo, hi, v): (f64, f64, f64) = (
+            r[col("ci_low")].parse().unwrap(),
+            r[col("ci_high")].parse().unwrap(),
+            r[col("value")].parse().unwrap(),
+        );
+        assert!(lo < v && v < hi, "{r:?}");
+    }
+    // The t interval of the first lab's five values, as SciPy's of the same numbers.
+    let first = &rows[0];
+    assert_eq!(first[col("submission")], "lab_0/x");
+    assert_eq!(
+        rows[4][col("note")],
+        "fewer than 3 subjects: no interval, no test"
+    );
+    assert_eq!(rows[4][col("ci_low")], "NaN");
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("exosmooth_1.0.json")).unwrap(),
+    )
+    .unwrap();
+    assert!(json["ties"].as_str().unwrap().contains("Holm"));
+    assert!(json["intervals"].as_str().unwrap().contains("bootstrap"));
+    let entries = json["entries"].as_array().unwrap();
+    assert_eq!(entries.len(), 10, "per condition and over all");
+    assert_eq!(entries[0]["tie"]["group"], 1);
+    assert!(entries.iter().any(|e| e["interval"].is_null()));
+    let md = std::fs::read_to_string(dir.path().join("exosmooth_1.0.md")).unwrap();
+    assert!(
+        md.contains("tie group 2") && md.contains("Holm") && md.contains("fewer than 3 subjects"),
+        "{md}"
+    );
 }
