@@ -41,6 +41,16 @@ online:
 calibration:
   estimators: [linear, mlp, mlp-class]
   in_the_loop: mlp
+  # The reference concludes the linear regression "is not significantly
+  # worse" than the network: checked as non-inferiority by these margins
+  # (RMSE on the phase's -1..1 scale, accuracy in points), each on the end of
+  # the 95 % interval of the paired difference over subjects.
+  non_inferiority:
+    estimator: linear
+    against: mlp
+    rmse: 0.05
+    accuracy: 2.5
+    claim: the linear regression is not significantly worse than the MLP
 # What the reference published (../shared/reference/README.md), each with the
 # paper's table or figure label.
 published:

@@ -43,6 +43,29 @@ pub struct Calibration {
     /// Trained on the whole calibration trial and run in the loop of the
     /// closed-loop trials (and the online session's start).
     pub in_the_loop: EstimatorKind,
+    /// A claim that one estimator is not worse than another, checked on
+    /// the subjects' paired results by stated margins.
+    #[serde(default)]
+    pub non_inferiority: Option<NonInferiority>,
+}
+
+/// "`estimator` is not worse than `against`": its RMSE above the other's by
+/// less than `rmse`, its accuracy below by less than `accuracy` points,
+/// each judged by the upper (lower) end of the 95 % interval of the paired
+/// difference over subjects (Hodges–Lehmann, [`crate::stats::compare`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NonInferiority {
+    /// The estimator claimed not worse.
+    pub estimator: EstimatorKind,
+    /// The one it is compared with.
+    pub against: EstimatorKind,
+    /// RMSE margin.
+    pub rmse: f64,
+    /// Accuracy margin, percentage points.
+    pub accuracy: f64,
+    /// The claim, in the reference's words.
+    pub claim: String,
 }
 
 impl Default for Calibration {
@@ -54,6 +77,7 @@ impl Default for Calibration {
                 EstimatorKind::MlpClass,
             ],
             in_the_loop: EstimatorKind::Mlp,
+            non_inferiority: None,
         }
     }
 }

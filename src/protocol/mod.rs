@@ -8,7 +8,7 @@ pub mod calibration;
 pub mod controller;
 pub mod online;
 
-pub use calibration::{Calibration, EstimatorKind, Published};
+pub use calibration::{Calibration, EstimatorKind, NonInferiority, Published};
 pub use controller::{BlendLaw, ControllerKind, ControllerParams};
 pub use online::{OnlineMode, OnlineParams};
 
@@ -151,6 +151,20 @@ impl Protocol {
                 "calibration.estimators",
                 "name each estimator once, at least one",
             ));
+        }
+        if let Some(n) = &self.calibration.non_inferiority {
+            let key = "calibration.non_inferiority";
+            for (k, e) in [("estimator", n.estimator), ("against", n.against)] {
+                if !est.contains(&e) {
+                    return Err(Error::in_field(
+                        path,
+                        format!("{key}.{k}"),
+                        format!("`{}` is not among calibration.estimators", e.name()),
+                    ));
+                }
+            }
+            in_range(path, &format!("{key}.rmse"), n.rmse, 0.0, 2.0)?;
+            in_range(path, &format!("{key}.accuracy"), n.accuracy, 0.0, 100.0)?;
         }
         in_range(path, "subjects", f64::from(self.subjects), 1.0, 1000.0)?;
         in_range(path, "ramp_s", self.ramp_s, 0.0, 30.0)?;

@@ -20,6 +20,7 @@
 //! with every aggregate.
 
 mod figures;
+mod paired;
 mod report;
 mod summary;
 
@@ -27,7 +28,7 @@ pub use summary::{Check, EstimatorRow, OnlineRow, Summary, TrialRow};
 
 use figures::figures;
 use report::report;
-use summary::{checks, online_row, trial_row, SubjectCv};
+use summary::{checks, online_row, trial_measures, trial_row, SubjectCv};
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -370,12 +371,41 @@ pub fn reproduce(
         .iter()
         .map(|&i| trial_row(&protocol, i, &scored.scores))
         .collect();
-    let checks = checks(
+    // Subject by subject: every subject has every estimator and trial.
+    let by_estimator: Vec<(Kind, paired::BySubject, paired::BySubject)> = protocol
+        .calibration
+        .estimators
+        .iter()
+        .map(|&kind| {
+            let mut rmse = paired::BySubject::new();
+            let mut acc = paired::BySubject::new();
+            for (k, s) in cvs.iter().enumerate() {
+                if let Some(e) = s.per_estimator.iter().find(|e| e.0 == kind) {
+                    rmse.insert(crate::sim::cohort::id2(k as u32 + 1), e.1.mean.rmse);
+                    acc.insert(
+                        crate::sim::cohort::id2(k as u32 + 1),
+                        100.0 * e.1.mean.accuracy,
+                    );
+                }
+            }
+            (kind, rmse, acc)
+        })
+        .collect();
+    let by_trial: Vec<Vec<paired::BySubject>> = closed
+        .iter()
+        .map(|&i| trial_measures(i, &scored.scores))
+        .collect();
+    let mut paired_rows = paired::estimators(&by_estimator);
+    paired_rows.extend(paired::controllers(&protocol, &closed, &by_trial));
+    let mut checks = checks(
         &estimators,
         &trials,
         protocol.published.as_ref(),
         protocol.calibration.in_the_loop,
     );
+    if let Some(n) = &protocol.calibration.non_inferiority {
+        checks.extend(paired::non_inferiority(n, &by_estimator));
+    }
     let figures = figures(
         &figures_dir,
         &protocol,
@@ -392,6 +422,7 @@ pub fn reproduce(
         trials,
         checks,
         online,
+        paired: paired_rows,
         figures,
         scores_dir: scored.dir.clone(),
         report: opts.out.join("report.md"),

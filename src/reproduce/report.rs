@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 use super::{ReproduceOptions, Summary};
 use crate::estimate::Kind;
 use crate::protocol::Published;
+use crate::stats::compare::fmt_p;
 use crate::stats::MeanSd;
 
 fn pm(m: &MeanSd, digits: usize) -> String {
@@ -108,6 +109,7 @@ pub(super) fn report(
         "\nA ✗ is a difference of the virtual testbed from the real experiment; the remedy is in the \
          simulator (testbeds/wearable_walker_sim.yaml), never in the indicator.\n\n",
     );
+    paired_section(&mut r, s);
     if let Some(o) = &s.online {
         r.push_str(&format!(
             "## Online training\n\n{:.0} s unassisted, then {:.0} s with {} on a treadmill at {} km/h; \
@@ -148,4 +150,63 @@ pub(super) fn report(
         Err(why) => r.push_str(&format!("No figures: {why}.\n")),
     }
     r
+}
+
+/// An interval's level when it is not 95 % to the tenth of a point.
+fn level(l: f64) -> String {
+    if (l - 0.95).abs() < 5e-4 {
+        String::new()
+    } else {
+        format!(" at {:.1} %", 100.0 * l)
+    }
+}
+
+/// The paired comparisons, a table per comparison table.
+fn paired_section(r: &mut String, s: &Summary) {
+    if s.paired.is_empty() {
+        return;
+    }
+    r.push_str(
+        "## Paired comparisons over subjects\n\n\
+         Every subject is calibrated with every estimator and walks every trial, so each pair is \
+         compared subject by subject: the median of the differences a − b, the Hodges–Lehmann \
+         estimate with its 95 % interval (its level named where the exact distribution of few \
+         subjects allows no 95 %), and Wilcoxon's signed-rank test (exact for up to 25 \
+         differences without ties, else the normal approximation), its p Holm-adjusted over the \
+         table (`exobench::stats::compare`).\n",
+    );
+    let mut table = "";
+    for p in &s.paired {
+        if p.table != table {
+            table = &p.table;
+            r.push_str(&format!(
+                "\n### {table}\n\n| a − b | measure | subjects | median difference | Hodges–Lehmann [95 %] | W | p | p (Holm) |\n|---|---|---|---|---|---|---|---|\n"
+            ));
+        }
+        match &p.result {
+            Some(x) => r.push_str(&format!(
+                "| {} − {} | {} | {} | {:.4} | {:.4} [{:.4}, {:.4}]{} | {} | {} | {} |\n",
+                p.a,
+                p.b,
+                p.measure,
+                x.n,
+                x.median_difference,
+                x.hodges_lehmann,
+                x.ci.low,
+                x.ci.high,
+                level(x.ci_level),
+                x.test.statistic,
+                fmt_p(x.test.p),
+                fmt_p(p.p_holm)
+            )),
+            None => r.push_str(&format!(
+                "| {} − {} | {} | {} | | | | | |\n",
+                p.a,
+                p.b,
+                p.measure,
+                crate::stats::compare::TOO_FEW
+            )),
+        }
+    }
+    r.push('\n');
 }

@@ -15,6 +15,8 @@ use crate::sim::cohort::id2;
 use crate::sim::session::{OnlinePoint, OnlineTrace};
 use crate::stats::MeanSd;
 
+use super::paired::{BySubject, PairedRow};
+
 /// One estimator's cross-validation over subjects, with monotonicity.
 #[derive(Debug, Clone, Serialize)]
 pub struct EstimatorRow {
@@ -116,6 +118,8 @@ pub struct Summary {
     pub checks: Vec<Check>,
     /// The online-training session, if the protocol has one.
     pub online: Option<OnlineRow>,
+    /// Estimators and controllers compared subject by subject.
+    pub paired: Vec<PairedRow>,
     /// Figures written (PNG and SVG), or why not.
     pub figures: std::result::Result<Vec<PathBuf>, String>,
     /// The scoring's folder.
@@ -160,9 +164,9 @@ pub(super) fn online_row(o: &OnlineSession, traces: &[OnlineTrace]) -> OnlineRow
     }
 }
 
-/// Values of `pi` at (`row`, `column`) per subject, for condition `cond`,
+/// Values of `pi` at (`row`, `column`) by subject, for condition `cond`,
 /// each the mean over `rows` when several rows are given.
-fn per_subject(scores: &[Score], cond: &str, pi: &str, rows: &[&str], column: &str) -> Vec<f64> {
+fn per_subject(scores: &[Score], cond: &str, pi: &str, rows: &[&str], column: &str) -> BySubject {
     let mut by: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
     for s in scores {
         if s.condition == cond && s.pi == pi && s.column == column && rows.contains(&s.row.as_str())
@@ -170,18 +174,40 @@ fn per_subject(scores: &[Score], cond: &str, pi: &str, rows: &[&str], column: &s
             by.entry(s.subject.as_str()).or_default().push(s.value);
         }
     }
-    by.values()
-        .map(|v| v.iter().sum::<f64>() / v.len() as f64)
+    by.into_iter()
+        .map(|(s, v)| (s.to_owned(), v.iter().sum::<f64>() / v.len() as f64))
         .collect()
+}
+
+const JOINTS: [&str; 4] = ["l_hip", "l_knee", "r_hip", "r_knee"];
+const CUFFS: [&str; 4] = ["l_thigh", "l_shin", "r_thigh", "r_shin"];
+
+/// Trial `i`'s [`super::paired::TRIAL_MEASURES`] by subject.
+pub(super) fn trial_measures(i: usize, scores: &[Score]) -> Vec<BySubject> {
+    let cond = id2(i as u32 + 1);
+    vec![
+        per_subject(scores, &cond, pin::PHASE_ACCURACY, &["all"], ""),
+        per_subject(scores, &cond, pin::PHASE_RMSE, &[""], ""),
+        per_subject(
+            scores,
+            &cond,
+            pin::TRANSITION_TORQUE_JERK,
+            &JOINTS,
+            "transition_peak_rate",
+        ),
+        per_subject(scores, &cond, pin::INTERACTION_FORCE, &CUFFS, "rms"),
+    ]
 }
 
 pub(super) fn trial_row(protocol: &Protocol, i: usize, scores: &[Score]) -> TrialRow {
     let t = &protocol.trials[i];
     let cond = id2(i as u32 + 1);
-    let joints = ["l_hip", "l_knee", "r_hip", "r_knee"];
-    let cuffs = ["l_thigh", "l_shin", "r_thigh", "r_shin"];
+    let (joints, cuffs) = (JOINTS, CUFFS);
     let m = |pi: &str, rows: &[&str], col: &str| {
-        MeanSd::of_finite(&per_subject(scores, &cond, pi, rows, col))
+        let v: Vec<f64> = per_subject(scores, &cond, pi, rows, col)
+            .into_values()
+            .collect();
+        MeanSd::of_finite(&v)
     };
     TrialRow {
         trial: t.id.clone(),

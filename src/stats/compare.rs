@@ -247,8 +247,13 @@ pub struct Paired {
     /// Hodges–Lehmann estimate of the difference.
     #[serde(with = "crate::format::number::json_f64")]
     pub hodges_lehmann: f64,
-    /// Its 95 % interval.
+    /// Its interval, at `ci_level`.
     pub ci: Interval,
+    /// The interval's confidence level: what the exact distribution's
+    /// order statistics achieve nearest above 95 % (below it for 5 pairs
+    /// or fewer, where no interval reaches 95 %), or 0.95 approximated.
+    #[serde(with = "crate::format::number::json_f64")]
+    pub ci_level: f64,
     /// Wilcoxon's signed-rank test.
     pub test: Test,
 }
@@ -303,12 +308,12 @@ pub fn signed_rank(a: &[f64], b: &[f64]) -> Option<Paired> {
     }
     let abs: Vec<f64> = d.iter().map(|x| x.abs()).collect();
     let (ranks, ties) = midranks(&abs);
-    let w_plus: f64 = d
+    // A fold from +0: an empty float sum is −0, which prints as "-0".
+    let w_plus = d
         .iter()
         .zip(&ranks)
         .filter(|(x, _)| **x > 0.0)
-        .map(|(_, r)| r)
-        .sum();
+        .fold(0.0, |s, (_, r)| s + r);
     let total = (n * (n + 1)) as f64 / 2.0;
     let t = w_plus.min(total - w_plus);
     let exact = n <= EXACT_SIGNED_RANK && ties == 0.0;
@@ -336,7 +341,7 @@ pub fn signed_rank(a: &[f64], b: &[f64]) -> Option<Paired> {
     let alpha = 1.0 - LEVEL;
     // The order statistic of the Walsh averages at the interval's ends: the
     // smallest q with P(W ≤ q) ≥ α/2 (R's qsignrank), at least 1.
-    let q = match &counts {
+    let (q, level) = match &counts {
         Some(c) => {
             let all = 2f64.powi(n as i32);
             let mut cum = 0.0;
@@ -348,11 +353,13 @@ pub fn signed_rank(a: &[f64], b: &[f64]) -> Option<Paired> {
                     break;
                 }
             }
-            q.max(1)
+            let q = q.max(1);
+            // What the interval achieves: 1 − 2·P(W ≤ q − 1), as R reports it.
+            (q, 1.0 - 2.0 * c[..q].iter().sum::<f64>() / all)
         }
         None => {
             let z = normal.inverse_cdf(1.0 - alpha / 2.0);
-            ((mean - z * sd).round() as usize).max(1)
+            (((mean - z * sd).round() as usize).max(1), LEVEL)
         }
     };
     let q = q.min(m);
@@ -362,6 +369,7 @@ pub fn signed_rank(a: &[f64], b: &[f64]) -> Option<Paired> {
         n,
         median_difference: quantile(&sorted, 0.5),
         hodges_lehmann: quantile(&walsh, 0.5),
+        ci_level: level,
         ci: Interval {
             low: walsh[q - 1],
             high: walsh[m - q],
@@ -441,5 +449,16 @@ pub fn tie_groups(entries: &[&[f64]], seed: u64) -> Vec<Option<Group>> {
                 out[rest[k]] = Some(Group { group, p_holm: adj });
             }
         }
+    }
+}
+
+/// A p-value for a table: three decimals, or two significant digits below 0.001.
+pub fn fmt_p(p: f64) -> String {
+    if p.is_nan() {
+        "—".into()
+    } else if p >= 1e-3 {
+        format!("{p:.3}")
+    } else {
+        format!("{p:.1e}")
     }
 }

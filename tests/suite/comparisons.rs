@@ -134,6 +134,8 @@ fn the_smallest_cases_by_hand() {
     let w = signed_rank(&[1.0, 2.0, 3.0], &[0.0, 0.0, 0.0]).unwrap();
     assert_eq!((w.test.statistic, w.test.p), (0.0, 0.25));
     assert_eq!((w.hodges_lehmann, w.ci.low, w.ci.high), (2.0, 1.0, 3.0));
+    // Three pairs allow no 95 %: that interval achieves 1 − 2 · 1/8.
+    assert_eq!(w.ci_level, 0.75);
     // A margin of 4 (lower is better): the interval's top, 3, is below it.
     assert!(non_inferior(&w, 4.0, true) && !non_inferior(&w, 3.0, true));
     assert!(non_inferior(&w, 0.5, false), "higher is better: 1 > -0.5");

@@ -38,10 +38,13 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
     }
     let s = reproduce(&opts, &defs, &|_, _, _| {}).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(s.subjects, 2);
-    // Three estimators, nine closed-loop trials, six findings checked.
+    // Three estimators, nine closed-loop trials, seven findings checked;
+    // with two subjects the non-inferiority claim has no interval.
     assert_eq!(s.estimators.len(), 3);
     assert_eq!(s.trials.len(), 9);
-    assert_eq!(s.checks.len(), 6);
+    assert_eq!(s.checks.len(), 7);
+    assert!(s.checks[6].ours.contains("fewer than 3 subjects") && !s.checks[6].holds);
+    assert!(s.paired.iter().all(|p| p.result.is_none() && p.p_holm.is_nan()));
     for e in &s.estimators {
         assert_eq!(e.accuracy.n, 2, "{e:?}");
         assert!((50.0..=100.0).contains(&e.accuracy.mean), "{e:?}");
@@ -190,4 +193,70 @@ fn nan_and_infinite_statistics_are_written_as_themselves() {
     assert!(back.mean.rmse.is_nan());
     assert_eq!(back.mean.accuracy, f64::INFINITY);
     assert_eq!(back.mean.train_seconds, f64::NEG_INFINITY);
+}
+
+/// With 4 subjects, estimators and controllers are compared subject by
+/// subject, Holm-adjusted per table, and the protocol's non-inferiority
+/// claim is a named check with the paired intervals.
+#[test]
+fn a_reproduction_compares_estimators_and_controllers_by_subject() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let dir = tmp();
+    let opts = ReproduceOptions {
+        protocol: root.join("protocols/exosmooth.yaml"),
+        testbed: root.join("testbeds/wearable_walker_sim.yaml"),
+        device: root.join("testbeds/wearable_walker.yaml"),
+        out: dir.path().join("rep"),
+        subjects: Some(4),
+        seed: None,
+        workers: 2,
+        folds: 3,
+        duration_scale: 0.2,
+    };
+    let defs = load_definitions(&root.join("pi_definitions")).unwrap();
+    let s = reproduce(&opts, &defs, &|_, _, _| {}).unwrap_or_else(|e| panic!("{e}"));
+    let est: Vec<_> = s
+        .paired
+        .iter()
+        .filter(|p| p.table.starts_with("estimators"))
+        .collect();
+    // 3 estimators: 3 pairs, on RMSE and accuracy.
+    assert_eq!(est.len(), 6);
+    for p in &s.paired {
+        let r = p.result.unwrap_or_else(|| panic!("{p:?}"));
+        // 4 subjects (3 when one difference is 0, as accuracies can tie).
+        assert!((3..=4).contains(&r.n), "{p:?}");
+        assert!(p.p_holm >= r.test.p && p.p_holm <= 1.0, "{p:?}");
+        // So few pairs allow no 95 %: the Walsh averages' extremes, at 75 or 87.5 %.
+        assert!([0.75, 0.875].contains(&r.ci_level), "{p:?}");
+        assert!(r.ci.low <= r.hodges_lehmann && r.hodges_lehmann <= r.ci.high);
+    }
+    // Controllers only within the same walking: FSM, sFSM, Blend at each of 3.
+    let ctl = s.paired.len() - est.len();
+    assert_eq!(ctl, 3 * 3 * 4, "3 pairs × 3 walkings × 4 measures");
+    assert!(s
+        .paired
+        .iter()
+        .all(|p| p.table.starts_with("estimators")
+            || p.a.rsplit('_').next() == p.b.rsplit('_').next()));
+    let ni = s
+        .checks
+        .iter()
+        .find(|c| c.claim.contains("non-inferiority"))
+        .expect("the protocol's claim is checked");
+    assert!(
+        ni.ours.contains("linear − mlp") && ni.ours.contains("Hodges–Lehmann"),
+        "{ni:?}"
+    );
+    let report = std::fs::read_to_string(dir.path().join("rep/report.md")).unwrap();
+    assert!(report.contains("## Paired comparisons over subjects") && report.contains("p (Holm)"));
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("rep/summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(json["paired"].as_array().unwrap().len(), s.paired.len());
+    assert!(json["paired"][0]["result"]["test"]["method"]
+        .as_str()
+        .unwrap()
+        .contains("Wilcoxon"));
 }

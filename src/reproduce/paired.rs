@@ -1,0 +1,180 @@
+//! Paired comparisons over the reproduction's subjects: every subject is
+//! calibrated with every estimator and walks every closed-loop trial, so
+//! estimators and controllers are compared subject by subject (Wilcoxon's
+//! signed-rank test, the median difference and the Hodges–Lehmann interval,
+//! [`crate::stats::compare`]), Holm-adjusted over each table.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use super::summary::Check;
+use crate::estimate::Kind;
+use crate::protocol::{NonInferiority, Protocol};
+use crate::stats::compare::{fmt_p, holm, non_inferior, signed_rank, Paired};
+
+/// One paired comparison: `a` against `b` on a measure.
+#[derive(Debug, Clone, Serialize)]
+pub struct PairedRow {
+    /// The table it belongs to (Holm adjusts within it).
+    pub table: String,
+    /// What is compared (`RMSE`, `accuracy (%)`, ...).
+    pub measure: String,
+    /// The first (differences are a − b).
+    pub a: String,
+    /// The second.
+    pub b: String,
+    /// The comparison; none with fewer than 3 subjects.
+    pub result: Option<Paired>,
+    /// Its p, Holm-adjusted over the table (NaN without a result).
+    #[serde(with = "crate::format::number::json_f64")]
+    pub p_holm: f64,
+}
+
+/// Values per subject id.
+pub(super) type BySubject = BTreeMap<String, f64>;
+
+/// `a` against `b` over the subjects both have.
+fn pair(table: &str, measure: &str, a: (&str, &BySubject), b: (&str, &BySubject)) -> PairedRow {
+    let (x, y): (Vec<f64>, Vec<f64>) =
+        a.1.iter()
+            .filter_map(|(s, v)| b.1.get(s).map(|w| (*v, *w)))
+            .unzip();
+    PairedRow {
+        table: table.to_owned(),
+        measure: measure.to_owned(),
+        a: a.0.to_owned(),
+        b: b.0.to_owned(),
+        result: signed_rank(&x, &y),
+        p_holm: f64::NAN,
+    }
+}
+
+/// Holm over the rows of one table.
+fn adjust(rows: &mut [PairedRow]) {
+    let p: Vec<f64> = rows
+        .iter()
+        .map(|r| r.result.map_or(f64::NAN, |x| x.test.p))
+        .collect();
+    for (r, q) in rows.iter_mut().zip(holm(&p)) {
+        r.p_holm = q;
+    }
+}
+
+/// Estimators over the subjects' cross-validation: every pair, on RMSE and
+/// accuracy. `per` is, per estimator, (RMSE, accuracy %) by subject.
+pub(super) fn estimators(per: &[(Kind, BySubject, BySubject)]) -> Vec<PairedRow> {
+    let mut rows = Vec::new();
+    for (i, a) in per.iter().enumerate() {
+        for b in &per[i + 1..] {
+            for (measure, x, y) in [("RMSE", &a.1, &b.1), ("accuracy (%)", &a.2, &b.2)] {
+                rows.push(pair(
+                    "estimators, cross-validation",
+                    measure,
+                    (a.0.name(), x),
+                    (b.0.name(), y),
+                ));
+            }
+        }
+    }
+    adjust(&mut rows);
+    rows
+}
+
+/// The measures of a closed-loop trial compared between controllers.
+pub(super) const TRIAL_MEASURES: [&str; 4] = [
+    "accuracy (%)",
+    "RMSE",
+    "peak torque rate (N.m/s)",
+    "interaction force RMS (N)",
+];
+
+/// Controllers over the subjects' closed-loop trials: every pair of trials
+/// of the same walking (speeds, terrain) with different controllers, on
+/// each of [`TRIAL_MEASURES`]; `per[i][m]` is trial `trials[i]`'s measure
+/// `m` by subject.
+pub(super) fn controllers(
+    protocol: &Protocol,
+    trials: &[usize],
+    per: &[Vec<BySubject>],
+) -> Vec<PairedRow> {
+    let walking = |i: usize| {
+        let t = &protocol.trials[i];
+        format!(
+            "{:?} {:?} {:?}",
+            t.terrain,
+            t.speeds_kmh,
+            t.distance_m.map(|d| d.to_bits())
+        )
+    };
+    let mut rows = Vec::new();
+    for (x, &i) in trials.iter().enumerate() {
+        for (y, &j) in trials.iter().enumerate().skip(x + 1) {
+            let (ti, tj) = (&protocol.trials[i], &protocol.trials[j]);
+            if walking(i) != walking(j) || ti.controller == tj.controller {
+                continue;
+            }
+            for (m, measure) in TRIAL_MEASURES.iter().enumerate() {
+                rows.push(pair(
+                    "controllers, closed loop",
+                    measure,
+                    (&ti.id, &per[x][m]),
+                    (&tj.id, &per[y][m]),
+                ));
+            }
+        }
+    }
+    adjust(&mut rows);
+    rows
+}
+
+/// The protocol's non-inferiority claim, checked on the paired RMSE and
+/// accuracy differences (see [`NonInferiority`]).
+pub(super) fn non_inferiority(
+    n: &NonInferiority,
+    per: &[(Kind, BySubject, BySubject)],
+) -> Option<Check> {
+    let find = |k: Kind| per.iter().find(|e| e.0 == k);
+    let (e, a) = (find(n.estimator)?, find(n.against)?);
+    let rmse = pair("", "RMSE", (e.0.name(), &e.1), (a.0.name(), &a.1)).result;
+    let acc = pair("", "accuracy (%)", (e.0.name(), &e.2), (a.0.name(), &a.2)).result;
+    let (Some(rmse), Some(acc)) = (rmse, acc) else {
+        return Some(Check {
+            claim: n.claim.clone(),
+            holds: false,
+            ours: crate::stats::compare::TOO_FEW.into(),
+            note: String::new(),
+        });
+    };
+    let holds = non_inferior(&rmse, n.rmse, true) && non_inferior(&acc, n.accuracy, false);
+    Some(Check {
+        claim: format!(
+            "{} (non-inferiority: RMSE within +{}, accuracy within −{} points)",
+            n.claim, n.rmse, n.accuracy
+        ),
+        holds,
+        ours: format!(
+            "{} − {}: RMSE {:+.3} [{:+.3}, {:+.3}], accuracy {:+.2} [{:+.2}, {:+.2}] points \
+             (Hodges–Lehmann, at {:.1} % and {:.1} %; Wilcoxon p {}, {})",
+            n.estimator.name(),
+            n.against.name(),
+            rmse.hodges_lehmann,
+            rmse.ci.low,
+            rmse.ci.high,
+            acc.hodges_lehmann,
+            acc.ci.low,
+            acc.ci.high,
+            100.0 * rmse.ci_level,
+            100.0 * acc.ci_level,
+            fmt_p(rmse.test.p),
+            fmt_p(acc.test.p)
+        ),
+        note: if holds {
+            String::new()
+        } else {
+            "an end of the interval passes its margin: these subjects do not rule out a larger \
+             deficit"
+                .into()
+        },
+    })
+}
