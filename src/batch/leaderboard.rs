@@ -30,7 +30,9 @@ use crate::format::atomic::write_atomic;
 use crate::format::escape::{csv_field, md_cell};
 use crate::format::number::fmt_f64;
 use crate::pi::definition::{Definition, Direction};
-use crate::stats::compare::{mean_ci, seed_of, tie_groups, Group, Interval, TOO_FEW};
+use crate::stats::compare::{
+    holm, mean_ci, seed_of, signed_rank, tie_groups, Group, Interval, Paired, TOO_FEW,
+};
 use crate::stats::Stat;
 
 /// How tie groups are formed, as the outputs name it.
@@ -91,6 +93,9 @@ pub struct Entry {
 
 /// Key of one ranked value: (pi, row, column, condition).
 type Value = (String, String, String, String);
+
+/// Per condition, each subject's value.
+type ByCondition<'a> = BTreeMap<&'a str, BTreeMap<&'a str, f64>>;
 
 /// Per subject: the run values, in trial-id order.
 type Subjects = BTreeMap<String, Vec<f64>>;
@@ -153,6 +158,96 @@ impl Accumulator {
                 e.push(s.value);
             }
         }
+    }
+
+    /// Within each submission, its conditions compared pairwise on every
+    /// ranked value, over the subjects that walked both (Wilcoxon's
+    /// signed-rank test and the Hodges–Lehmann interval, Holm-adjusted
+    /// over the submission's table), as CSV text per submission.
+    pub fn paired(&self, defs: &BTreeMap<String, Definition>) -> BTreeMap<String, String> {
+        let mut rows: BTreeMap<&str, Vec<(String, Option<Paired>)>> = BTreeMap::new();
+        for values in self.acc.values() {
+            // Per value and submission: per condition, each subject's value.
+            let mut by: BTreeMap<(&str, &str, &str, &str), ByCondition> = BTreeMap::new();
+            for ((pi, row, column, condition), subs) in values {
+                if condition == ALL {
+                    continue;
+                }
+                let per_subject = defs[pi]
+                    .aggregations
+                    .runs
+                    .first()
+                    .copied()
+                    .unwrap_or(Stat::Mean);
+                for (sub, subjects) in subs {
+                    let e = by
+                        .entry((sub, pi, row, column))
+                        .or_default()
+                        .entry(condition)
+                        .or_default();
+                    for (subject, runs) in subjects {
+                        e.insert(subject, per_subject.of(runs));
+                    }
+                }
+            }
+            for ((sub, pi, row, column), conds) in by {
+                let conds: Vec<(&&str, &BTreeMap<&str, f64>)> = conds.iter().collect();
+                for (i, (ca, a)) in conds.iter().enumerate() {
+                    for (cb, b) in &conds[i + 1..] {
+                        let (x, y): (Vec<f64>, Vec<f64>) = a
+                            .iter()
+                            .filter_map(|(s, v)| b.get(s).map(|w| (*v, *w)))
+                            .unzip();
+                        let key = format!(
+                            "{};{};{};{ca};{cb};{}",
+                            csv_field(pi),
+                            csv_field(row),
+                            csv_field(column),
+                            x.len()
+                        );
+                        rows.entry(sub)
+                            .or_default()
+                            .push((key, signed_rank(&x, &y)));
+                    }
+                }
+            }
+        }
+        let mut out = BTreeMap::new();
+        for (sub, rs) in rows {
+            let p: Vec<f64> = rs
+                .iter()
+                .map(|r| r.1.map_or(f64::NAN, |x| x.test.p))
+                .collect();
+            let mut csv = String::from(
+                "pi;row;column;condition_a;condition_b;subjects;median_difference;hodges_lehmann;\
+                 ci_low;ci_high;ci_level;interval;w;p;p_holm;test;note\n",
+            );
+            for ((key, r), adj) in rs.iter().zip(holm(&p)) {
+                match r {
+                    Some(x) => {
+                        let _ = writeln!(
+                            csv,
+                            "{key};{};{};{};{};{};{};{};{};{};{};",
+                            fmt_f64(x.median_difference),
+                            fmt_f64(x.hodges_lehmann),
+                            fmt_f64(x.ci.low),
+                            fmt_f64(x.ci.high),
+                            fmt_f64(x.ci_level),
+                            x.ci.method,
+                            fmt_f64(x.test.statistic),
+                            fmt_f64(x.test.p),
+                            fmt_f64(adj),
+                            x.test.method
+                        );
+                    }
+                    None => {
+                        let _ = writeln!(csv, "{key};;;;;;;;;;;{TOO_FEW}");
+                    }
+                }
+            }
+            out.insert(sub.to_owned(), csv);
+        }
+        out
     }
 
     /// The leaderboards, by (protocol id, version), each in value order.

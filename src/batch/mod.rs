@@ -956,8 +956,8 @@ pub fn merge(
 }
 
 /// The batch's outputs from its trials' results (trial id, `result.json`),
-/// read one at a time in trial order: per submission `scores.csv`, the
-/// leaderboards, `failures.csv`.
+/// read one at a time in trial order: per submission `scores.csv` and
+/// `paired.csv` (its conditions compared), the leaderboards, `failures.csv`.
 pub fn finish(
     results: &[(String, PathBuf)],
     failures: &[Failure],
@@ -1007,6 +1007,12 @@ pub fn finish(
         acc.add(&r, defs);
     }
     flush(&mut table)?;
+    for (sub, csv) in acc.paired(defs) {
+        // Named by the results checked above: the grammar's words only.
+        let p = out.join("submissions").join(sub).join("paired.csv");
+        write_atomic(&p, csv.as_bytes())?;
+        written.push(p);
+    }
     written.extend(leaderboard::write(acc, defs, &out.join("leaderboard"))?);
     let mut csv = String::from("trial;reason\n");
     for f in failures {

@@ -50,9 +50,10 @@ pub struct Calibration {
 }
 
 /// "`estimator` is not worse than `against`": its RMSE above the other's by
-/// less than `rmse`, its accuracy below by less than `accuracy` points,
-/// each judged by the upper (lower) end of the 95 % interval of the paired
-/// difference over subjects (Hodges–Lehmann, [`crate::stats::compare`]).
+/// less than `rmse`, its accuracy below by less than `accuracy` points
+/// (each margin given is checked; at least one), each judged by the upper
+/// (lower) end of the 95 % interval of the paired difference over subjects
+/// (Hodges–Lehmann, [`crate::stats::compare`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NonInferiority {
@@ -61,9 +62,11 @@ pub struct NonInferiority {
     /// The one it is compared with.
     pub against: EstimatorKind,
     /// RMSE margin.
-    pub rmse: f64,
+    #[serde(default)]
+    pub rmse: Option<f64>,
     /// Accuracy margin, percentage points.
-    pub accuracy: f64,
+    #[serde(default)]
+    pub accuracy: Option<f64>,
     /// The claim, in the reference's words.
     pub claim: String,
 }

@@ -163,8 +163,19 @@ impl Protocol {
                     ));
                 }
             }
-            in_range(path, &format!("{key}.rmse"), n.rmse, 0.0, 2.0)?;
-            in_range(path, &format!("{key}.accuracy"), n.accuracy, 0.0, 100.0)?;
+            if n.rmse.is_none() && n.accuracy.is_none() {
+                return Err(Error::in_field(
+                    path,
+                    key,
+                    "give a margin: rmse, accuracy or both",
+                ));
+            }
+            if let Some(m) = n.rmse {
+                in_range(path, &format!("{key}.rmse"), m, 0.0, 2.0)?;
+            }
+            if let Some(m) = n.accuracy {
+                in_range(path, &format!("{key}.accuracy"), m, 0.0, 100.0)?;
+            }
         }
         in_range(path, "subjects", f64::from(self.subjects), 1.0, 1000.0)?;
         in_range(path, "ramp_s", self.ramp_s, 0.0, 30.0)?;

@@ -404,7 +404,7 @@ pub fn reproduce(
         protocol.calibration.in_the_loop,
     );
     if let Some(n) = &protocol.calibration.non_inferiority {
-        checks.extend(paired::non_inferiority(n, &by_estimator));
+        checks.extend(summary::non_inferiority(n, &by_estimator));
     }
     let figures = figures(
         &figures_dir,

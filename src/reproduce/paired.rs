@@ -8,10 +8,9 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use super::summary::Check;
 use crate::estimate::Kind;
-use crate::protocol::{NonInferiority, Protocol};
-use crate::stats::compare::{fmt_p, holm, non_inferior, signed_rank, Paired};
+use crate::protocol::Protocol;
+use crate::stats::compare::{holm, signed_rank, Paired};
 
 /// One paired comparison: `a` against `b` on a measure.
 #[derive(Debug, Clone, Serialize)]
@@ -35,7 +34,12 @@ pub struct PairedRow {
 pub(super) type BySubject = BTreeMap<String, f64>;
 
 /// `a` against `b` over the subjects both have.
-fn pair(table: &str, measure: &str, a: (&str, &BySubject), b: (&str, &BySubject)) -> PairedRow {
+pub(super) fn pair(
+    table: &str,
+    measure: &str,
+    a: (&str, &BySubject),
+    b: (&str, &BySubject),
+) -> PairedRow {
     let (x, y): (Vec<f64>, Vec<f64>) =
         a.1.iter()
             .filter_map(|(s, v)| b.1.get(s).map(|w| (*v, *w)))
@@ -126,55 +130,4 @@ pub(super) fn controllers(
     }
     adjust(&mut rows);
     rows
-}
-
-/// The protocol's non-inferiority claim, checked on the paired RMSE and
-/// accuracy differences (see [`NonInferiority`]).
-pub(super) fn non_inferiority(
-    n: &NonInferiority,
-    per: &[(Kind, BySubject, BySubject)],
-) -> Option<Check> {
-    let find = |k: Kind| per.iter().find(|e| e.0 == k);
-    let (e, a) = (find(n.estimator)?, find(n.against)?);
-    let rmse = pair("", "RMSE", (e.0.name(), &e.1), (a.0.name(), &a.1)).result;
-    let acc = pair("", "accuracy (%)", (e.0.name(), &e.2), (a.0.name(), &a.2)).result;
-    let (Some(rmse), Some(acc)) = (rmse, acc) else {
-        return Some(Check {
-            claim: n.claim.clone(),
-            holds: false,
-            ours: crate::stats::compare::TOO_FEW.into(),
-            note: String::new(),
-        });
-    };
-    let holds = non_inferior(&rmse, n.rmse, true) && non_inferior(&acc, n.accuracy, false);
-    Some(Check {
-        claim: format!(
-            "{} (non-inferiority: RMSE within +{}, accuracy within −{} points)",
-            n.claim, n.rmse, n.accuracy
-        ),
-        holds,
-        ours: format!(
-            "{} − {}: RMSE {:+.3} [{:+.3}, {:+.3}], accuracy {:+.2} [{:+.2}, {:+.2}] points \
-             (Hodges–Lehmann, at {:.1} % and {:.1} %; Wilcoxon p {}, {})",
-            n.estimator.name(),
-            n.against.name(),
-            rmse.hodges_lehmann,
-            rmse.ci.low,
-            rmse.ci.high,
-            acc.hodges_lehmann,
-            acc.ci.low,
-            acc.ci.high,
-            100.0 * rmse.ci_level,
-            100.0 * acc.ci_level,
-            fmt_p(rmse.test.p),
-            fmt_p(acc.test.p)
-        ),
-        note: if holds {
-            String::new()
-        } else {
-            "an end of the interval passes its margin: these subjects do not rule out a larger \
-             deficit"
-                .into()
-        },
-    })
 }

@@ -10,12 +10,13 @@ use crate::estimate::cv::CvReport;
 use crate::estimate::Kind;
 use crate::names::pi as pin;
 use crate::pi::aggregate::Score;
-use crate::protocol::{OnlineSession, Protocol, Published};
+use crate::protocol::{NonInferiority, OnlineSession, Protocol, Published};
 use crate::sim::cohort::id2;
 use crate::sim::session::{OnlinePoint, OnlineTrace};
+use crate::stats::compare::{fmt_p, non_inferior};
 use crate::stats::MeanSd;
 
-use super::paired::{BySubject, PairedRow};
+use super::paired::{pair, BySubject, PairedRow};
 
 /// One estimator's cross-validation over subjects, with monotonicity.
 #[derive(Debug, Clone, Serialize)]
@@ -367,4 +368,70 @@ pub(super) struct SubjectCv {
     pub(super) truth: Vec<f64>,
     pub(super) estimates: Vec<Vec<f64>>,
     pub(super) rate_hz: f64,
+}
+
+/// The protocol's non-inferiority claim, checked on the paired RMSE and
+/// accuracy differences for each margin it gives (see [`NonInferiority`]).
+pub(super) fn non_inferiority(
+    n: &NonInferiority,
+    per: &[(Kind, BySubject, BySubject)],
+) -> Option<Check> {
+    let find = |k: Kind| per.iter().find(|e| e.0 == k);
+    let (e, a) = (find(n.estimator)?, find(n.against)?);
+    let names = (e.0.name(), a.0.name());
+    // (measure, margin, lower is better, the comparison)
+    let parts = [
+        (
+            "RMSE",
+            n.rmse,
+            true,
+            pair("", "", (names.0, &e.1), (names.1, &a.1)),
+        ),
+        (
+            "accuracy",
+            n.accuracy,
+            false,
+            pair("", "", (names.0, &e.2), (names.1, &a.2)),
+        ),
+    ];
+    let mut holds = true;
+    let (mut margins, mut ours) = (Vec::new(), Vec::new());
+    for (measure, margin, lower, row) in &parts {
+        let Some(margin) = margin else { continue };
+        let Some(r) = &row.result else {
+            holds = false;
+            ours.push(format!("{measure}: {}", crate::stats::compare::TOO_FEW));
+            continue;
+        };
+        holds &= non_inferior(r, *margin, *lower);
+        margins.push(format!(
+            "{measure} {} by less than {margin}",
+            if *lower { "above" } else { "below" }
+        ));
+        ours.push(format!(
+            "{measure} {:+.3} [{:+.3}, {:+.3}] at {:.1} % (Wilcoxon p {})",
+            r.hodges_lehmann,
+            r.ci.low,
+            r.ci.high,
+            100.0 * r.ci_level,
+            fmt_p(r.test.p)
+        ));
+    }
+    Some(Check {
+        claim: format!("{} (non-inferiority: {})", n.claim, margins.join(", ")),
+        holds,
+        ours: format!(
+            "{} − {}, Hodges–Lehmann over subjects: {}",
+            names.0,
+            names.1,
+            ours.join("; ")
+        ),
+        note: if holds {
+            String::new()
+        } else {
+            "an end of the interval passes its margin: these subjects do not rule out a larger \
+             deficit"
+                .into()
+        },
+    })
 }

@@ -815,22 +815,60 @@ fn a_trial_past_its_time_is_stopped_and_the_batch_finishes() {
     assert!(said.contains("0 scored, 2 unchanged"), "{said}");
 }
 
+/// The comparisons' fixture: its data and SciPy's values.
+fn stats_fixture() -> (serde_json::Value, serde_json::Value) {
+    let read = |f: &str| {
+        serde_json::from_str(
+            &std::fs::read_to_string(root().join("tests/data/stats").join(f)).unwrap(),
+        )
+        .unwrap()
+    };
+    (read("input/data.json"), read("expected/values.json"))
+}
+
+/// A trial result of submission `sub` with `scores` (protocol exosmooth 1.0).
+fn result(sub: &str, scores: Vec<exobench::pi::aggregate::Score>) -> TrialResult {
+    TrialResult {
+        key: String::new(),
+        id: format!("{sub}/t"),
+        submission: sub.to_owned(),
+        manifest: exobench::batch::Manifest {
+            lab: sub.split('/').next().unwrap_or("").to_owned(),
+            testbed: "wearable_walker".into(),
+            protocol: "exosmooth".into(),
+            controller: "blend".into(),
+            estimator: "mlp".into(),
+            description: String::new(),
+        },
+        protocol_id: "exosmooth".into(),
+        protocol_version: "1.0".into(),
+        protocol_sha256: String::new(),
+        official: true,
+        runs: Vec::new(),
+        scores,
+    }
+}
+
+/// A score of `pi_phase_rmse` for a subject in a condition.
+fn rmse_score(subject: usize, condition: &str, value: f64) -> exobench::pi::aggregate::Score {
+    exobench::pi::aggregate::Score {
+        run: format!("subject_{subject:02}_cond_{condition}_run_01"),
+        subject: format!("{subject:02}"),
+        condition: condition.into(),
+        pi: "pi_phase_rmse".into(),
+        row: String::new(),
+        column: String::new(),
+        value,
+    }
+}
+
 /// A board's intervals and tie groups: the fixture board of
 /// `tests/data/stats` (5 submissions, SciPy's groups 1 1 2 2 and none),
 /// ranked by subject means, in the CSV, JSON and Markdown boards.
 #[test]
 fn leaderboards_carry_intervals_and_tie_groups() {
     use exobench::batch::leaderboard::{write as write_boards, Accumulator};
-    use exobench::batch::Manifest;
-    use exobench::pi::aggregate::Score;
-    let data: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(root().join("tests/data/stats/input/data.json")).unwrap(),
-    )
-    .unwrap();
-    let expected: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(root().join("tests/data/stats/expected/values.json")).unwrap(),
-    )
-    .unwrap();
+    let (data, expected) = stats_fixture();
     let defs = defs();
     let mut acc = Accumulator::default();
     for (k, subjects) in data["board"].as_array().unwrap().iter().enumerate() {
@@ -840,38 +878,9 @@ fn leaderboards_carry_intervals_and_tie_groups() {
             .unwrap()
             .iter()
             .enumerate()
-            .map(|(s, v)| Score {
-                run: format!("subject_{:02}_cond_01_run_01", s + 1),
-                subject: format!("{:02}", s + 1),
-                condition: "01".into(),
-                pi: "pi_phase_rmse".into(),
-                row: String::new(),
-                column: String::new(),
-                value: v.as_f64().unwrap(),
-            })
+            .map(|(s, v)| rmse_score(s + 1, "01", v.as_f64().unwrap()))
             .collect();
-        acc.add(
-            &TrialResult {
-                key: String::new(),
-                id: format!("{sub}/t"),
-                submission: sub.clone(),
-                manifest: Manifest {
-                    lab: format!("lab_{k}"),
-                    testbed: "wearable_walker".into(),
-                    protocol: "exosmooth".into(),
-                    controller: "blend".into(),
-                    estimator: "mlp".into(),
-                    description: String::new(),
-                },
-                protocol_id: "exosmooth".into(),
-                protocol_version: "1.0".into(),
-                protocol_sha256: String::new(),
-                official: true,
-                runs: Vec::new(),
-                scores,
-            },
-            &defs,
-        );
+        acc.add(&result(&sub, scores), &defs);
     }
     let dir = tmp();
     write_boards(acc, &defs, dir.path()).unwrap();
@@ -927,5 +936,49 @@ fn leaderboards_carry_intervals_and_tie_groups() {
     assert!(
         md.contains("tie group 2") && md.contains("Holm") && md.contains("fewer than 3 subjects"),
         "{md}"
+    );
+}
+
+/// Within a submission, its conditions are compared subject by subject:
+/// the fixture's paired data as two conditions give SciPy's Wilcoxon p,
+/// and a pair with fewer than 3 subjects says so.
+#[test]
+fn a_submissions_conditions_are_compared_by_subject() {
+    use exobench::batch::leaderboard::Accumulator;
+    let (data, expected) = stats_fixture();
+    let defs = defs();
+    let mut acc = Accumulator::default();
+    let mut scores = Vec::new();
+    for (cond, key) in [("01", "paired_a"), ("02", "paired_b")] {
+        for (s, v) in data[key].as_array().unwrap().iter().enumerate() {
+            scores.push(rmse_score(s + 1, cond, v.as_f64().unwrap()));
+        }
+    }
+    // A third condition walked by two subjects only.
+    scores.push(rmse_score(1, "03", 0.5));
+    scores.push(rmse_score(2, "03", 0.6));
+    acc.add(&result("lab_a/x", scores), &defs);
+    let csv = &acc.paired(&defs)["lab_a/x"];
+    let lines: Vec<Vec<&str>> = csv.lines().map(|l| l.split(';').collect()).collect();
+    assert!(lines.iter().all(|l| l.len() == lines[0].len()), "{csv}");
+    let col = |name: &str| lines[0].iter().position(|h| *h == name).unwrap();
+    let row = |a: &str, b: &str| {
+        lines
+            .iter()
+            .find(|l| l[col("condition_a")] == a && l[col("condition_b")] == b)
+            .unwrap()
+    };
+    let r = row("01", "02");
+    assert_eq!(r[col("subjects")], "10");
+    let p: f64 = r[col("p")].parse().unwrap();
+    assert_eq!(p, expected["wilcoxon_paired"]["p"].as_f64().unwrap());
+    let holm: f64 = r[col("p_holm")].parse().unwrap();
+    assert!(holm >= p);
+    assert!(r[col("test")].contains("Wilcoxon signed-rank, exact"));
+    let r = row("01", "03");
+    assert_eq!(r[col("subjects")], "2");
+    assert_eq!(
+        r[col("note")],
+        "fewer than 3 subjects: no interval, no test"
     );
 }

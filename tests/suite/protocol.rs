@@ -98,6 +98,25 @@ fn bad_protocols_name_the_key() {
             base.replace("{ synchronous: true }", "{ synchronous: true, rate: 3 }"),
             "rate",
         ),
+        (
+            base.replace("    against: mlp\n", "    against: svm\n"),
+            "svm",
+        ),
+        (
+            base.replace("    accuracy: 2.5\n", ""),
+            "calibration.non_inferiority",
+        ),
+        (
+            base.replace("    accuracy: 2.5\n", "    accuracy: 250\n"),
+            "calibration.non_inferiority.accuracy",
+        ),
+        (
+            base.replace(
+                "  estimators: [linear, mlp, mlp-class]",
+                "  estimators: [mlp, mlp-class]",
+            ),
+            "calibration.non_inferiority.estimator",
+        ),
     ] {
         assert_ne!(text, base);
         let p = write(dir.path(), "p.yaml", &text);

@@ -44,7 +44,10 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
     assert_eq!(s.trials.len(), 9);
     assert_eq!(s.checks.len(), 7);
     assert!(s.checks[6].ours.contains("fewer than 3 subjects") && !s.checks[6].holds);
-    assert!(s.paired.iter().all(|p| p.result.is_none() && p.p_holm.is_nan()));
+    assert!(s
+        .paired
+        .iter()
+        .all(|p| p.result.is_none() && p.p_holm.is_nan()));
     for e in &s.estimators {
         assert_eq!(e.accuracy.n, 2, "{e:?}");
         assert!((50.0..=100.0).contains(&e.accuracy.mean), "{e:?}");
