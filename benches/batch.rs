@@ -89,9 +89,14 @@ fn child(root: &Path, subs: &Path, n: usize, per: usize, workers: usize) {
     let pick = subs.join(format!("pick_{n}_{per}"));
     if !pick.is_dir() && per == 1 {
         std::fs::create_dir_all(&pick).unwrap();
+        // Hard links, not a symlinked folder: a batch follows no links.
         for i in 0..n {
             let name = format!("sub_{i:04}");
-            std::os::unix::fs::symlink(subs.join(&name), pick.join(&name)).unwrap();
+            std::fs::create_dir_all(pick.join(&name)).unwrap();
+            for f in std::fs::read_dir(subs.join(&name)).unwrap() {
+                let f = f.unwrap().path();
+                std::fs::hard_link(&f, pick.join(&name).join(f.file_name().unwrap())).unwrap();
+            }
         }
     } else if !pick.is_dir() {
         // n / per submissions of `per` trials: 15 subjects, then more runs.
@@ -129,6 +134,7 @@ fn child(root: &Path, subs: &Path, n: usize, per: usize, workers: usize) {
     let s = run_batch(&opts, &defs, &|_, _| {}).unwrap();
     let fresh = t0.elapsed().as_secs_f64();
     assert!(s.failures.is_empty(), "{:?}", s.failures);
+    assert_eq!(s.trials, n, "every trial found");
     let peak = peak_rss_mb();
     let t0 = Instant::now();
     let again = run_batch(&opts, &defs, &|_, _| {}).unwrap();

@@ -431,14 +431,27 @@ pub fn write(
             );
         }
         let p = dir.join(format!("{stem}.json"));
-        let json = serde_json::json!({
-            "protocol": id,
-            "version": version,
-            "intervals": INTERVAL_RULE,
-            "ties": TIE_RULE,
-            "entries": entries,
-        });
-        write_atomic(&p, format!("{json:#}\n").as_bytes())?;
+        // Serialized from the entries as they are: a JSON value tree of
+        // every entry would be several times the board's size.
+        #[derive(serde::Serialize)]
+        struct Board<'a> {
+            protocol: &'a str,
+            version: &'a str,
+            intervals: &'a str,
+            ties: &'a str,
+            entries: &'a [Entry],
+        }
+        let board = Board {
+            protocol: &id,
+            version: &version,
+            intervals: INTERVAL_RULE,
+            ties: TIE_RULE,
+            entries: &entries,
+        };
+        let mut json = serde_json::to_vec_pretty(&board)
+            .map_err(|e| crate::error::Error::Data(format!("cannot encode the board: {e}")))?;
+        json.push(b'\n');
+        write_atomic(&p, &json)?;
         written.push(p);
         let p = dir.join(format!("{stem}.md"));
         write_atomic(&p, md.as_bytes())?;
