@@ -131,12 +131,19 @@ pub struct TooManyRows {
 /// way for rounding, so that it costs the same for any `x`.
 pub fn grid_index(start: f64, rate: f64, x: f64) -> u64 {
     let g = |k: u64| start + k as f64 / rate;
-    let mut k = ((x - start) * rate).ceil().max(0.0) as u64;
-    while k > 0 && g(k - 1) >= x {
-        k -= 1;
-    }
-    while g(k) < x {
-        k += 1;
+    // Saturating far below u64::MAX, and a bounded correction: no input,
+    // however far off, can make it step without end or overflow.
+    let mut k = ((x - start) * rate)
+        .ceil()
+        .clamp(0.0, (u64::MAX / 4) as f64) as u64;
+    for _ in 0..4 {
+        if k > 0 && g(k - 1) >= x {
+            k -= 1;
+        } else if g(k) < x {
+            k += 1;
+        } else {
+            break;
+        }
     }
     k
 }

@@ -8,21 +8,32 @@ use exobench::reproduce::{reproduce, ReproduceOptions};
 
 use super::common::tmp;
 
+/// A reduced reproduction into `dir/rep`: `subjects`, 3 folds, trials
+/// `scale` times as long as the protocol's.
+fn reduced(
+    root: &std::path::Path,
+    dir: &std::path::Path,
+    subjects: u32,
+    scale: f64,
+) -> ReproduceOptions {
+    ReproduceOptions {
+        protocol: root.join("protocols/exosmooth.yaml"),
+        testbed: root.join("testbeds/wearable_walker_sim.yaml"),
+        device: root.join("testbeds/wearable_walker.yaml"),
+        out: dir.join("rep"),
+        subjects: Some(subjects),
+        seed: None,
+        workers: 2,
+        folds: 3,
+        duration_scale: scale,
+    }
+}
+
 #[test]
 fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let dir = tmp();
-    let opts = ReproduceOptions {
-        protocol: root.join("protocols/exosmooth.yaml"),
-        testbed: root.join("testbeds/wearable_walker_sim.yaml"),
-        device: root.join("testbeds/wearable_walker.yaml"),
-        out: dir.path().join("rep"),
-        subjects: Some(2),
-        seed: None,
-        workers: 2,
-        folds: 3,
-        duration_scale: 0.3,
-    };
+    let opts = reduced(&root, dir.path(), 2, 0.3);
     let defs = load_definitions(&root.join("pi_definitions")).unwrap();
     // A stale run from an earlier, larger reproduction must not be scored.
     let stale = dir.path().join("rep/standardized");
@@ -205,17 +216,7 @@ fn nan_and_infinite_statistics_are_written_as_themselves() {
 fn a_reproduction_compares_estimators_and_controllers_by_subject() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let dir = tmp();
-    let opts = ReproduceOptions {
-        protocol: root.join("protocols/exosmooth.yaml"),
-        testbed: root.join("testbeds/wearable_walker_sim.yaml"),
-        device: root.join("testbeds/wearable_walker.yaml"),
-        out: dir.path().join("rep"),
-        subjects: Some(4),
-        seed: None,
-        workers: 2,
-        folds: 3,
-        duration_scale: 0.2,
-    };
+    let opts = reduced(&root, dir.path(), 4, 0.2);
     let defs = load_definitions(&root.join("pi_definitions")).unwrap();
     let s = reproduce(&opts, &defs, &|_, _, _| {}).unwrap_or_else(|e| panic!("{e}"));
     let est: Vec<_> = s
