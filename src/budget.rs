@@ -28,7 +28,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 
 /// Largest `ros2msg` schema text, bytes.
 pub const SCHEMA_BYTES: usize = 1 << 20;
@@ -95,13 +95,13 @@ impl Limits {
             ),
         ];
         for (key, v, ceiling) in keys {
-            if v == 0 || v > ceiling {
-                return Err(Error::in_field(
-                    path,
-                    format!("ingest.limits.{key}"),
-                    format!("{v} is outside the accepted range 1..{ceiling}"),
-                ));
-            }
+            crate::format::yaml::in_range(
+                path,
+                &format!("ingest.limits.{key}"),
+                v as f64,
+                1.0,
+                ceiling as f64,
+            )?;
         }
         Ok(())
     }

@@ -367,9 +367,16 @@ pub fn reproduce(
             }
         })
         .collect();
+    // Each closed-loop trial's measures by subject, for its row and the
+    // paired comparisons.
+    let by_trial: Vec<Vec<paired::BySubject>> = closed
+        .iter()
+        .map(|&i| trial_measures(i, &scored.scores))
+        .collect();
     let trials: Vec<TrialRow> = closed
         .iter()
-        .map(|&i| trial_row(&protocol, i, &scored.scores))
+        .zip(&by_trial)
+        .map(|(&i, m)| trial_row(&protocol, i, &scored.scores, m))
         .collect();
     // Subject by subject: every subject has every estimator and trial.
     let by_estimator: Vec<(Kind, paired::BySubject, paired::BySubject)> = protocol
@@ -381,19 +388,13 @@ pub fn reproduce(
             let mut acc = paired::BySubject::new();
             for (k, s) in cvs.iter().enumerate() {
                 if let Some(e) = s.per_estimator.iter().find(|e| e.0 == kind) {
-                    rmse.insert(crate::sim::cohort::id2(k as u32 + 1), e.1.mean.rmse);
-                    acc.insert(
-                        crate::sim::cohort::id2(k as u32 + 1),
-                        100.0 * e.1.mean.accuracy,
-                    );
+                    let id = crate::sim::cohort::id2(k as u32 + 1);
+                    rmse.insert(id.clone(), e.1.mean.rmse);
+                    acc.insert(id, 100.0 * e.1.mean.accuracy);
                 }
             }
             (kind, rmse, acc)
         })
-        .collect();
-    let by_trial: Vec<Vec<paired::BySubject>> = closed
-        .iter()
-        .map(|&i| trial_measures(i, &scored.scores))
         .collect();
     let mut paired_rows = paired::estimators(&by_estimator);
     paired_rows.extend(paired::controllers(&protocol, &closed, &by_trial));

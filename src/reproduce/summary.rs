@@ -200,26 +200,28 @@ pub(super) fn trial_measures(i: usize, scores: &[Score]) -> Vec<BySubject> {
     ]
 }
 
-pub(super) fn trial_row(protocol: &Protocol, i: usize, scores: &[Score]) -> TrialRow {
+/// Trial `i`'s row over subjects; `measures` are its
+/// [`trial_measures`], the values the paired comparisons take too.
+pub(super) fn trial_row(
+    protocol: &Protocol,
+    i: usize,
+    scores: &[Score],
+    measures: &[BySubject],
+) -> TrialRow {
     let t = &protocol.trials[i];
     let cond = id2(i as u32 + 1);
-    let (joints, cuffs) = (JOINTS, CUFFS);
-    let m = |pi: &str, rows: &[&str], col: &str| {
-        let v: Vec<f64> = per_subject(scores, &cond, pi, rows, col)
-            .into_values()
-            .collect();
-        MeanSd::of_finite(&v)
-    };
+    let over = |v: &BySubject| MeanSd::of_finite(&v.values().copied().collect::<Vec<_>>());
+    let m = |pi: &str, rows: &[&str], col: &str| over(&per_subject(scores, &cond, pi, rows, col));
     TrialRow {
         trial: t.id.clone(),
         controller: t.controller.clone(),
-        accuracy: m(pin::PHASE_ACCURACY, &["all"], ""),
-        rmse: m(pin::PHASE_RMSE, &[""], ""),
-        peak_rate: m(pin::TRANSITION_TORQUE_JERK, &joints, "transition_peak_rate"),
-        rms_rate: m(pin::TRANSITION_TORQUE_JERK, &joints, "transition_rms_rate"),
-        ldlj: m(pin::TRANSITION_TORQUE_JERK, &joints, "transition_ldlj"),
-        force_rms: m(pin::INTERACTION_FORCE, &cuffs, "rms"),
-        force_transition: m(pin::INTERACTION_FORCE, &cuffs, "rms_transition"),
+        accuracy: over(&measures[0]),
+        rmse: over(&measures[1]),
+        peak_rate: over(&measures[2]),
+        rms_rate: m(pin::TRANSITION_TORQUE_JERK, &JOINTS, "transition_rms_rate"),
+        ldlj: m(pin::TRANSITION_TORQUE_JERK, &JOINTS, "transition_ldlj"),
+        force_rms: over(&measures[3]),
+        force_transition: m(pin::INTERACTION_FORCE, &CUFFS, "rms_transition"),
     }
 }
 

@@ -36,7 +36,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 
-use crate::stats::MeanSd;
+use crate::stats::{MeanSd, Stat};
 
 /// Confidence level of every interval, and 1 − the level of every test.
 pub const LEVEL: f64 = 0.95;
@@ -363,12 +363,10 @@ pub fn signed_rank(a: &[f64], b: &[f64]) -> Option<Paired> {
         }
     };
     let q = q.min(m);
-    let mut sorted = all.clone();
-    sorted.sort_by(f64::total_cmp);
     Some(Paired {
         n,
-        median_difference: quantile(&sorted, 0.5),
-        hodges_lehmann: quantile(&walsh, 0.5),
+        median_difference: Stat::Median.of(&all),
+        hodges_lehmann: Stat::Median.of(&walsh),
         ci_level: level,
         ci: Interval {
             low: walsh[q - 1],
