@@ -13,6 +13,15 @@
 //! with `try_lock` and swaps boxes, so it neither blocks nor allocates, and
 //! the retired network goes back to the trainer for reuse.
 //!
+//! An estimator may only observe ([`OnlineEstimator::observing`]): it
+//! trains and scores as above while the driver takes φ̂ from another
+//! source, as the reference's session did ("the output of the neural
+//! network is never used to modify the control assistance logic").
+//!
+//! Each sample carries the cuff force and the joint torque rate measured at
+//! it, for the `transitions` objective (the reference's future work, see
+//! [`Objective::Transitions`]).
+//!
 //! Modes: `sequential` (Matlab `trains` with `learngdm`: per-sample steps,
 //! learning rate 0.01, momentum 0.9, one epoch per cycle by default),
 //! `batch` (one momentum step on the whole buffer per epoch), and `lm` (the
@@ -38,7 +47,7 @@ use crate::estimate::net::{train_lm, LmData, LmParams, Net};
 use crate::estimate::scale::MinMax;
 use crate::estimate::{classify, INPUTS, THETA};
 use crate::phase::InsolePhase;
-use crate::protocol::{OnlineMode, OnlineParams};
+use crate::protocol::{Objective, OnlineMode, OnlineParams};
 use crate::tick::PhaseSource;
 
 impl From<&crate::estimate::ScaledNet> for OnlineNet {
@@ -145,6 +154,11 @@ impl RunningScores {
         (self.w_right as f64 / n, (self.w_se.max(0.0) / n).sqrt())
     }
 
+    /// Samples scored since the start.
+    pub fn scored(&self) -> u64 {
+        self.n
+    }
+
     /// (accuracy, RMSE) since the start.
     pub fn cumulative(&self) -> (f64, f64) {
         let n = self.n.max(1) as f64;
@@ -167,8 +181,19 @@ pub struct OnlineStats {
     pub train_us: AtomicU64,
 }
 
+/// One sample for the trainer: the angles (degrees), the insoles' φ, and
+/// what the user felt there: the summed cuff force magnitude (N) and the
+/// summed magnitude of the joint torque rates (N.m/s).
+#[derive(Debug, Clone, Copy)]
+struct Kept {
+    x: [f64; INPUTS],
+    y: f64,
+    force: f64,
+    rate: f64,
+}
+
 enum Msg {
-    Sample([f64; INPUTS], f64),
+    Sample(Kept),
     Train,
 }
 
@@ -197,6 +222,10 @@ pub struct OnlineEstimator {
     /// Samples seen, and when the first came.
     seen: u64,
     t_first: Option<f64>,
+    /// The last frame's time and measured torques, for the torque rate.
+    last_torque: Option<(f64, [f64; crate::device::ACTUATED])>,
+    /// The driver's φ̂ when this estimator only observes.
+    usual: Option<Box<dyn PhaseSource + Send>>,
 }
 
 impl OnlineEstimator {
@@ -220,6 +249,7 @@ impl OnlineEstimator {
             p: p.clone(),
             buffer: VecDeque::with_capacity(cap),
             cap,
+            rate_hz,
             history: VecDeque::new(),
             history_cap: ((p.history_s * rate_hz).ceil() as usize).max(cap),
             net: initial.clone(),
@@ -257,7 +287,21 @@ impl OnlineEstimator {
             scores: RunningScores::new(p.window_s, ((p.window_s * rate_hz).ceil() as usize) + 1),
             seen: 0,
             t_first: None,
+            last_torque: None,
+            usual: None,
         }
+    }
+
+    /// This estimator trains and scores as before, but the driver's φ̂
+    /// comes from `usual`: the network only observes.
+    pub fn observing(mut self, usual: Box<dyn PhaseSource + Send>) -> Self {
+        self.usual = Some(usual);
+        self
+    }
+
+    /// Whether the network only observes.
+    pub fn observes(&self) -> bool {
+        self.usual.is_some()
     }
 
     /// The counters.
@@ -328,8 +372,30 @@ impl PhaseSource for OnlineEstimator {
         if self.current.is_some() {
             self.scores.push(frame.time, est, truth);
         }
+        let force: f64 = frame
+            .wrench
+            .iter()
+            .map(|w| (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt())
+            .sum();
+        let rate = match self.last_torque {
+            Some((t, tau)) if frame.time > t => {
+                let dt = frame.time - t;
+                tau.iter()
+                    .zip(&frame.torque)
+                    .map(|(a, b)| (b - a).abs() / dt)
+                    .sum()
+            }
+            _ => 0.0,
+        };
+        self.last_torque = Some((frame.time, frame.torque));
+        let kept = Kept {
+            x,
+            y: truth,
+            force,
+            rate,
+        };
         if let Some(t) = &mut self.inline {
-            t.keep(x, truth);
+            t.keep(kept);
             self.seen += 1;
             let t0 = *self.t_first.get_or_insert(frame.time);
             if frame.time - t0 >= self.next_train {
@@ -340,7 +406,7 @@ impl PhaseSource for OnlineEstimator {
         } else if let Some(tx) = &self.tx {
             // Counted before the send, so the trainer never takes one first.
             self.pending.fetch_add(1, Ordering::AcqRel);
-            if let Err(e) = tx.try_send(Msg::Sample(x, truth)) {
+            if let Err(e) = tx.try_send(Msg::Sample(kept)) {
                 self.pending.fetch_sub(1, Ordering::AcqRel);
                 if matches!(e, TrySendError::Full(_)) {
                     self.stats.dropped.fetch_add(1, Ordering::Relaxed);
@@ -360,10 +426,16 @@ impl PhaseSource for OnlineEstimator {
                 }
             }
         }
-        est
+        match &mut self.usual {
+            Some(u) => u.estimate(frame),
+            None => est,
+        }
     }
 
     fn network(&self) -> Option<(u64, crate::tick::Weights)> {
+        if let Some(u) = &self.usual {
+            return u.network();
+        }
         let net = self.current.as_ref()?.raw_net()?;
         Some((self.stats.swaps.load(Ordering::Relaxed) + 1, net.into()))
     }
@@ -371,9 +443,11 @@ impl PhaseSource for OnlineEstimator {
 
 struct Trainer {
     p: OnlineParams,
-    buffer: VecDeque<([f64; INPUTS], f64)>,
+    buffer: VecDeque<Kept>,
     cap: usize,
-    history: VecDeque<([f64; INPUTS], f64)>,
+    /// Samples per second (the tick rate).
+    rate_hz: f64,
+    history: VecDeque<Kept>,
     history_cap: usize,
     net: Option<OnlineNet>,
     velocity: Vec<f64>,
@@ -388,8 +462,8 @@ impl Trainer {
     fn run(mut self, rx: Receiver<Msg>) {
         while let Ok(m) = rx.recv() {
             match m {
-                Msg::Sample(x, y) => {
-                    self.keep(x, y);
+                Msg::Sample(k) => {
+                    self.keep(k);
                     self.pending.fetch_sub(1, Ordering::AcqRel);
                     if self.requested.swap(false, Ordering::AcqRel) {
                         self.train();
@@ -401,16 +475,16 @@ impl Trainer {
     }
 
     /// A sample into the circular buffer (and the LM mode's history).
-    fn keep(&mut self, x: [f64; INPUTS], y: f64) {
+    fn keep(&mut self, k: Kept) {
         if self.buffer.len() == self.cap {
             self.buffer.pop_front();
         }
-        self.buffer.push_back((x, y));
+        self.buffer.push_back(k);
         if matches!(self.p.mode, OnlineMode::Lm { .. }) {
             if self.history.len() == self.history_cap {
                 self.history.pop_front();
             }
-            self.history.push_back((x, y));
+            self.history.push_back(k);
         }
     }
 
@@ -431,7 +505,7 @@ impl Trainer {
             return;
         }
         let net = self.net.get_or_insert_with(|| {
-            let input = MinMax::fit(INPUTS, self.buffer.iter().map(|s| &s.0[..]));
+            let input = MinMax::fit(INPUTS, self.buffer.iter().map(|s| &s.x[..]));
             let target = MinMax {
                 xmin: vec![-1.0],
                 xmax: vec![1.0],
@@ -446,10 +520,10 @@ impl Trainer {
                 target,
             }
         });
-        let scaled = |s: &([f64; INPUTS], f64)| -> ([f64; INPUTS], f64) {
+        let scaled = |s: &Kept| -> ([f64; INPUTS], f64) {
             (
-                std::array::from_fn(|j| net.input.apply(j, s.0[j])),
-                net.target.apply(0, s.1),
+                std::array::from_fn(|j| net.input.apply(j, s.x[j])),
+                net.target.apply(0, s.y),
             )
         };
         match self.p.mode {
@@ -472,6 +546,12 @@ impl Trainer {
             }
             OnlineMode::Sequential | OnlineMode::Batch => {
                 let rows: Vec<([f64; INPUTS], f64)> = self.buffer.iter().map(scaled).collect();
+                let weights = match self.p.objective {
+                    Objective::Phase => Vec::new(),
+                    Objective::Transitions { weight, window_s } => {
+                        transition_weights(&self.buffer, weight, window_s * self.rate_hz)
+                    }
+                };
                 let np = net.net.w.len();
                 if self.velocity.len() != np {
                     self.velocity = vec![0.0; np];
@@ -481,24 +561,41 @@ impl Trainer {
                 let mut delta = vec![0.0; n];
                 let mut grad = vec![0.0; np];
                 let mut acc = vec![0.0; np];
+                let mut step = vec![0.0; np];
+                let (mut act_prev, mut grad_prev) = (vec![0.0; n], vec![0.0; np]);
                 let (lr, mc) = (self.p.lr, self.p.mc);
                 for _ in 0..self.p.epochs.max(1) {
                     acc.fill(0.0);
-                    for (x, y) in &rows {
+                    for (i, (x, y)) in rows.iter().enumerate() {
                         net.net.forward(x, &mut act);
                         let e = y - act[n - 1];
                         net.net.gradient(&act, 0, &mut delta, &mut grad);
+                        // The descent direction of ½e² (gW = e·∂y/∂W), and of
+                        // ½w·(y_i − y_{i−1})² where the transition term weighs.
+                        for (s, g) in step.iter_mut().zip(&grad) {
+                            *s = e * g;
+                        }
+                        let w = weights.get(i).copied().unwrap_or(0.0);
+                        if w > 0.0 && i > 0 {
+                            // The previous sample through the weights as they are now.
+                            net.net.forward(&rows[i - 1].0, &mut act_prev);
+                            net.net.gradient(&act_prev, 0, &mut delta, &mut grad_prev);
+                            let d = act[n - 1] - act_prev[n - 1];
+                            for ((s, g), gp) in step.iter_mut().zip(&grad).zip(&grad_prev) {
+                                *s -= w * d * (g - gp);
+                            }
+                        }
                         if self.p.mode == OnlineMode::Sequential {
-                            // learngdm: dW = mc·dW_prev + (1 − mc)·lr·gW, gW = e·∂y/∂W.
-                            for ((v, w), g) in
-                                self.velocity.iter_mut().zip(&mut net.net.w).zip(&grad)
+                            // learngdm: dW = mc·dW_prev + (1 − mc)·lr·gW.
+                            for ((v, w), s) in
+                                self.velocity.iter_mut().zip(&mut net.net.w).zip(&step)
                             {
-                                *v = mc * *v + (1.0 - mc) * lr * e * g;
+                                *v = mc * *v + (1.0 - mc) * lr * s;
                                 *w += *v;
                             }
                         } else {
-                            for (a, g) in acc.iter_mut().zip(&grad) {
-                                *a += e * g;
+                            for (a, s) in acc.iter_mut().zip(&step) {
+                                *a += s;
                             }
                         }
                     }
@@ -526,4 +623,44 @@ impl Trainer {
             g.1 = true;
         }
     }
+}
+
+/// The transition term's weight at each sample of `buffer`: zero farther
+/// than `window` samples from a change of the insoles' φ, else `weight`
+/// times the mean of the cuff force and the torque rate there, each
+/// relative to its mean over the buffer (so that neither unit dominates,
+/// and a buffer of unassisted walking, where both are small and even,
+/// weighs its transitions about as `weight`).
+fn transition_weights(buffer: &VecDeque<Kept>, weight: f64, window: f64) -> Vec<f64> {
+    let n = buffer.len();
+    let mean = |f: fn(&Kept) -> f64| buffer.iter().map(f).sum::<f64>() / n.max(1) as f64;
+    let (mf, mr) = (mean(|k| k.force), mean(|k| k.rate));
+    let rel = |v: f64, m: f64| if m > 0.0 { v / m } else { 0.0 };
+    // Distance in samples to the nearest change of φ, from both sides.
+    let mut dist = vec![f64::INFINITY; n];
+    let mut last = f64::NEG_INFINITY;
+    for i in 0..n {
+        if i > 0 && buffer[i].y != buffer[i - 1].y {
+            last = i as f64;
+        }
+        dist[i] = i as f64 - last;
+    }
+    let mut next = f64::INFINITY;
+    for i in (0..n).rev() {
+        if i + 1 < n && buffer[i + 1].y != buffer[i].y {
+            next = (i + 1) as f64;
+        }
+        dist[i] = dist[i].min(next - i as f64);
+    }
+    buffer
+        .iter()
+        .zip(&dist)
+        .map(|(k, d)| {
+            if *d <= window {
+                weight * 0.5 * (rel(k.force, mf) + rel(k.rate, mr))
+            } else {
+                0.0
+            }
+        })
+        .collect()
 }

@@ -111,7 +111,9 @@ pub fn find_runs(dir: &Path) -> Result<Vec<TrialName>> {
     Ok(out)
 }
 
-fn flatten(v: &PiValue) -> Vec<(String, String, f64)> {
+/// Every value of `v` with its row and column labels (indices where it
+/// has none), as the scores tables hold them.
+pub fn flatten(v: &PiValue) -> Vec<(String, String, f64)> {
     let label = |l: &[String], i: usize| l.get(i).cloned().unwrap_or_else(|| i.to_string());
     match v {
         PiValue::Scalar(x) => vec![(String::new(), String::new(), *x)],

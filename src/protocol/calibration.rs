@@ -41,8 +41,13 @@ pub struct Calibration {
     /// Cross-validated on every subject's calibration trial, in this order.
     pub estimators: Vec<EstimatorKind>,
     /// Trained on the whole calibration trial and run in the loop of the
-    /// closed-loop trials (and the online session's start).
+    /// closed-loop trials: the reference's (its table "OnlineLin").
     pub in_the_loop: EstimatorKind,
+    /// Further estimators trained the same way and run in the loop of the
+    /// same trials, reported as beyond the reference (and the start of an
+    /// online session that starts from the calibration).
+    #[serde(default)]
+    pub also_in_the_loop: Vec<EstimatorKind>,
     /// A claim that one estimator is not worse than another, checked on
     /// the subjects' paired results by stated margins.
     #[serde(default)]
@@ -69,6 +74,9 @@ pub struct NonInferiority {
     pub accuracy: Option<f64>,
     /// The claim, in the reference's words.
     pub claim: String,
+    /// Why the margins are what they are (printed with the check).
+    #[serde(default)]
+    pub reason: String,
 }
 
 impl Default for Calibration {
@@ -80,6 +88,7 @@ impl Default for Calibration {
                 EstimatorKind::MlpClass,
             ],
             in_the_loop: EstimatorKind::Mlp,
+            also_in_the_loop: Vec::new(),
             non_inferiority: None,
         }
     }
@@ -117,4 +126,53 @@ pub struct Published {
     /// Monotonicity of the estimates.
     #[serde(default)]
     pub monotonicity: Option<PublishedByEstimator>,
+    /// The closed-loop table.
+    #[serde(default)]
+    pub closed_loop: Option<PublishedClosedLoop>,
+    /// The online-training result.
+    #[serde(default)]
+    pub online: Option<PublishedOnline>,
+}
+
+/// One published RMSE and accuracy.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PublishedCell {
+    /// RMSE.
+    pub rmse: f64,
+    /// Accuracy, %.
+    pub accuracy: f64,
+}
+
+/// The closed-loop table: one estimator trained on the whole calibration
+/// trial (its training row), then in the loop of each trial.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PublishedClosedLoop {
+    /// The paper's table (its LaTeX label) and what it shows.
+    pub cite: String,
+    /// The estimator in the loop.
+    pub estimator: EstimatorKind,
+    /// Its scores on the calibration trial it was trained on.
+    pub training: PublishedCell,
+    /// Its scores in the loop, by the protocol's trial id.
+    pub trials: BTreeMap<String, PublishedCell>,
+}
+
+/// The online-training result: the accuracy over a sliding window,
+/// averaged from `after_s` into the session, and the off-line accuracies it
+/// beat.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PublishedOnline {
+    /// The paper's figures (their LaTeX labels) and what they show.
+    pub cite: String,
+    /// The protocol's online session that reproduces it (its id).
+    pub session: String,
+    /// Windowed accuracy, %, averaged from `after_s` on.
+    pub windowed_accuracy: f64,
+    /// Where the average starts, s into the session.
+    pub after_s: f64,
+    /// The off-line accuracies it is above: at most this, %.
+    pub offline_accuracy_at_most: f64,
 }

@@ -10,7 +10,7 @@ pub mod online;
 
 pub use calibration::{Calibration, EstimatorKind, NonInferiority, Published};
 pub use controller::{BlendLaw, ControllerKind, ControllerParams};
-pub use online::{OnlineMode, OnlineParams};
+pub use online::{Objective, OnlineMode, OnlineParams, OnlineSession, OnlineStart};
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -98,9 +98,9 @@ pub struct Protocol {
     /// PI parameters that differ from the definitions' defaults, by PI id.
     #[serde(default)]
     pub pi_parameters: BTreeMap<String, BTreeMap<String, crate::pi::definition::Param>>,
-    /// The online-training session, if the protocol has one.
+    /// The online-training sessions, walked after the trials.
     #[serde(default)]
-    pub online: Option<OnlineSession>,
+    pub online: Vec<OnlineSession>,
     /// The estimators calibrated, and the one in the loop.
     #[serde(default)]
     pub calibration: Calibration,
@@ -108,25 +108,6 @@ pub struct Protocol {
     /// beside its own figures.
     #[serde(default)]
     pub published: Option<Published>,
-}
-
-/// An online-training session: unassisted walking, then assisted, on a
-/// treadmill at one speed, the phase estimate retrained as the subject
-/// walks (the reference's online scheme).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct OnlineSession {
-    /// Treadmill speed, km/h.
-    pub speed_kmh: f64,
-    /// Unassisted part, s.
-    pub unassisted_s: f64,
-    /// Assisted part, s.
-    pub assisted_s: f64,
-    /// The controller of the assisted part (one of the protocol's).
-    pub controller: String,
-    /// Online training settings (the reference's when absent).
-    #[serde(default)]
-    pub training: OnlineParams,
 }
 
 impl Protocol {
@@ -208,33 +189,126 @@ impl Protocol {
                 200.0,
             )?;
         }
-        if let Some(o) = &self.online {
-            in_range(path, "online.speed_kmh", o.speed_kmh, 0.3, 8.0)?;
-            in_range(path, "online.unassisted_s", o.unassisted_s, 0.0, 7200.0)?;
-            in_range(path, "online.assisted_s", o.assisted_s, 0.0, 7200.0)?;
+        let c = &self.calibration;
+        if c.also_in_the_loop.contains(&c.in_the_loop)
+            || (1..c.also_in_the_loop.len())
+                .any(|i| c.also_in_the_loop[..i].contains(&c.also_in_the_loop[i]))
+        {
+            return Err(Error::in_field(
+                path,
+                "calibration.also_in_the_loop",
+                "name each estimator once, and not the one in_the_loop",
+            ));
+        }
+        let ids: Vec<&str> = self.online.iter().map(|o| o.id.as_str()).collect();
+        for (i, o) in self.online.iter().enumerate() {
+            let key = format!("online[{i}]");
+            crate::names::grammar::word(&o.id)
+                .map_err(|m| Error::in_field(path, format!("{key}.id"), m))?;
+            if ids[..i].contains(&o.id.as_str()) {
+                return Err(Error::in_field(
+                    path,
+                    format!("{key}.id"),
+                    format!("`{}` names two sessions", o.id),
+                ));
+            }
+            in_range(path, &format!("{key}.speed_kmh"), o.speed_kmh, 0.3, 8.0)?;
             in_range(
                 path,
-                "online.training.period_s",
-                o.training.period_s,
+                &format!("{key}.unassisted_s"),
+                o.unassisted_s,
+                0.0,
+                7200.0,
+            )?;
+            in_range(
+                path,
+                &format!("{key}.assisted_s"),
+                o.assisted_s,
+                0.0,
+                7200.0,
+            )?;
+            let t = &o.training;
+            in_range(
+                path,
+                &format!("{key}.training.period_s"),
+                t.period_s,
                 0.1,
                 3600.0,
             )?;
             in_range(
                 path,
-                "online.training.buffer_s",
-                o.training.buffer_s,
+                &format!("{key}.training.buffer_s"),
+                t.buffer_s,
                 0.1,
                 3600.0,
             )?;
+            if let Objective::Transitions { weight, window_s } = t.objective {
+                let k = format!("{key}.training.objective");
+                in_range(path, &format!("{k}.weight"), weight, 0.0, 1000.0)?;
+                in_range(path, &format!("{k}.window_s"), window_s, 0.01, 2.0)?;
+                if matches!(t.mode, OnlineMode::Lm { .. }) {
+                    return Err(Error::in_field(
+                        path,
+                        k,
+                        "the transitions objective takes the sequential or batch mode",
+                    ));
+                }
+            }
             if !self.controllers.contains_key(&o.controller) {
                 return Err(Error::in_field(
                     path,
-                    "online.controller",
+                    format!("{key}.controller"),
                     format!(
                         "`{}` is not one of the protocol's controllers",
                         o.controller
                     ),
                 ));
+            }
+            let c = &self.calibration;
+            if o.start == OnlineStart::Calibration
+                && c.in_the_loop != EstimatorKind::Mlp
+                && !c.also_in_the_loop.contains(&EstimatorKind::Mlp)
+            {
+                return Err(Error::in_field(
+                    path,
+                    format!("{key}.start"),
+                    "starting from the calibration needs `mlp` in calibration.in_the_loop or \
+                     also_in_the_loop",
+                ));
+            }
+            if let Some(a) = &o.against {
+                if a == &o.id || !ids.contains(&a.as_str()) {
+                    return Err(Error::in_field(
+                        path,
+                        format!("{key}.against"),
+                        format!("`{a}` is not another of the protocol's online sessions"),
+                    ));
+                }
+            }
+        }
+        if let Some(p) = &self.published {
+            if let Some(cl) = &p.closed_loop {
+                for id in cl.trials.keys() {
+                    if !self.trials.iter().any(|t| &t.id == id) {
+                        return Err(Error::in_field(
+                            path,
+                            format!("published.closed_loop.trials.{id}"),
+                            "not one of the protocol's trials",
+                        ));
+                    }
+                }
+            }
+            if let Some(on) = &p.online {
+                if !ids.contains(&on.session.as_str()) {
+                    return Err(Error::in_field(
+                        path,
+                        "published.online.session",
+                        format!(
+                            "`{}` is not one of the protocol's online sessions",
+                            on.session
+                        ),
+                    ));
+                }
             }
         }
         if self.trials.is_empty() {

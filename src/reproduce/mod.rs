@@ -6,11 +6,17 @@
 //!    recorded (`raw/`, MCAP), then ingested (`standardized/`);
 //! 2. the protocol's estimators (`calibration.estimators`, by name) are
 //!    cross-validated on it (5 contiguous folds), with out-of-fold
-//!    estimates kept for monotonicity, and the estimator in the loop
-//!    (`calibration.in_the_loop`) is trained on all of it (`models/`);
-//! 3. the closed-loop trials of the protocol are simulated with that model
-//!    as the phase source of every controller (FSM and sFSM switch on its
-//!    class, Blend weighs by its φ̂), recorded and ingested.
+//!    estimates kept for monotonicity, and the estimators in the loop
+//!    (`calibration.in_the_loop`, the reference's, then
+//!    `also_in_the_loop`) are trained on all of it (`models/`) and scored
+//!    on it (the closed-loop table's training row);
+//! 3. the closed-loop trials of the protocol are simulated with each of
+//!    those models as the phase source of every controller (FSM and sFSM
+//!    switch on its class, Blend weighs by its φ̂), recorded and ingested:
+//!    the reference's estimator under the protocol's condition numbers, each
+//!    further one under conditions numbered on after the protocol's trials;
+//! 4. the protocol's online sessions are walked (`online.rs`), their
+//!    assisted parts scored live by the same indicators.
 //!
 //! Then every standardized run is scored ([`crate::pi::engine`]) and the
 //! report is written (`report.rs` and `figures.rs`, from the rows of
@@ -20,25 +26,26 @@
 //! with every aggregate.
 
 mod figures;
+mod online;
 mod paired;
 mod report;
 mod summary;
 
-pub use summary::{Check, EstimatorRow, OnlineRow, Summary, TrialRow};
+pub use summary::{Check, EstimatorRow, OnlineRow, Summary, TrainingRow, TrialRow};
 
 use figures::figures;
+use online::{online_rows, online_session, SessionResult};
 use report::report;
-use summary::{checks, online_row, trial_measures, trial_row, SubjectCv};
+use summary::{checks, trial_measures, trial_row, SubjectCv};
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::error::{Error, Result};
-use crate::estimate::cv::{cross_validate_predicting, CvReport, OverSubjects};
+use crate::estimate::cv::{cross_validate_predicting, CvReport, OverSubjects, Scores};
 use crate::estimate::data::{load, ColumnMap};
 use crate::estimate::file::ModelFile;
-use crate::estimate::online::OnlineNet;
 use crate::estimate::{AnyModel, AnyParams, Kind, ModelPhaseSource};
 use crate::format::atomic::write_atomic;
 use crate::format::TrialName;
@@ -49,11 +56,12 @@ use crate::pi::phase::Monotonicity;
 use crate::pi::sample::TrialSample;
 use crate::pi::Indicator;
 use crate::protocol::ControllerKind;
-use crate::protocol::ControllerParams;
-use crate::protocol::{OnlineSession, Protocol, SpeedProfile};
+use crate::protocol::Protocol;
 use crate::record::{Backpressure, McapRecorder};
-use crate::sim::cohort::{id2, session_meta, write_conditions, write_subject_info};
-use crate::sim::session::{profile_of, OnlineTrace, TrialSpec};
+use crate::sim::cohort::{
+    id2, session_meta, write_condition, write_conditions, write_subject_info,
+};
+use crate::sim::session::{profile_of, TrialSpec};
 use crate::sim::subject::{cohort, Subject};
 use crate::stats::MeanSd;
 use crate::testbed::{SimTestbed, Testbed};
@@ -105,17 +113,43 @@ struct Ctx<'a> {
     train_threads: usize,
 }
 
-/// A subject's calibration and, if the protocol has one, online session.
-type SubjectResult = (SubjectCv, Option<OnlineTrace>);
+/// A subject's calibration and online sessions.
+type SubjectResult = (SubjectCv, Vec<SessionResult>);
+
+/// The estimators in the loop of the closed-loop trials: the reference's,
+/// then the further ones.
+pub(crate) fn loop_estimators(p: &Protocol) -> Vec<Kind> {
+    std::iter::once(p.calibration.in_the_loop)
+        .chain(p.calibration.also_in_the_loop.iter().copied())
+        .collect()
+}
+
+/// The condition number of closed-loop trial `closed[j]` with the `k`th
+/// estimator in the loop: the protocol's own for the reference's, then
+/// numbered on after the protocol's trials.
+fn condition_of(protocol: &Protocol, closed: &[usize], k: usize, j: usize) -> u32 {
+    if k == 0 {
+        closed[j] as u32 + 1
+    } else {
+        (protocol.trials.len() + (k - 1) * closed.len() + j) as u32 + 1
+    }
+}
+
+/// The model file of a subject's estimator in the loop.
+fn model_file(ctx: &Ctx<'_>, subject: &Subject, kind: Kind) -> PathBuf {
+    ctx.models
+        .join(format!("subject_{}_{}.json", id2(subject.id), kind.name()))
+}
 
 fn record_and_ingest(
     ctx: &Ctx<'_>,
     subject: &Subject,
     index: usize,
-    model: Option<&AnyModel>,
+    cond: u32,
+    model: Option<(Kind, &AnyModel)>,
 ) -> Result<()> {
     let trial = &ctx.protocol.trials[index];
-    let cond = id2(index as u32 + 1);
+    let cond = id2(cond);
     let sid = id2(subject.id);
     let name = TrialName::new(&sid, &cond, "01", "session", "mcap");
     let path = ctx.raw.join(name.to_string());
@@ -127,10 +161,20 @@ fn record_and_ingest(
         params: ctx.protocol.controller_of(trial),
         stream: index as u64 + 1,
     };
-    let meta = session_meta(ctx.protocol, ctx.sim, ctx.testbed, subject, &cond, trial);
+    let mut meta = session_meta(ctx.protocol, ctx.sim, ctx.testbed, subject, &cond, trial);
+    if let Some((kind, _)) = model {
+        let file = model_file(ctx, subject, kind);
+        meta.insert(
+            crate::names::meta::MODEL.to_owned(),
+            file.strip_prefix(&ctx.models)
+                .unwrap_or(&file)
+                .display()
+                .to_string(),
+        );
+    }
     let mut rec = McapRecorder::create(&path, meta, Backpressure::Block)?;
     match model {
-        Some(m) => spec.run_with(&mut rec, ModelPhaseSource(m.clone()))?,
+        Some((_, m)) => spec.run_with(&mut rec, ModelPhaseSource(m.clone()))?,
         None => spec.run(&mut rec)?,
     };
     rec.finish()?;
@@ -144,15 +188,16 @@ fn record_and_ingest(
     Ok(())
 }
 
-/// Calibration of one subject: record, ingest, cross-validate the three
-/// estimators, train the MLP on everything.
+/// Calibration of one subject: record, ingest, cross-validate the
+/// protocol's estimators, train each estimator in the loop on everything
+/// (scored on it too: the training row).
 fn calibrate(
     ctx: &Ctx<'_>,
     subject: &Subject,
     calib: usize,
     seed: u64,
-) -> Result<(SubjectCv, AnyModel)> {
-    record_and_ingest(ctx, subject, calib, None)?;
+) -> Result<(SubjectCv, Vec<AnyModel>)> {
+    record_and_ingest(ctx, subject, calib, calib as u32 + 1, None)?;
     let prefix = ctx.std.join(format!(
         "subject_{}_cond_{}_run_01",
         id2(subject.id),
@@ -182,30 +227,32 @@ fn calibrate(
         cv.push((kind, report, m));
         estimates.push(oof);
     }
-    let in_loop = ctx.protocol.calibration.in_the_loop;
-    let params = AnyParams::defaults(in_loop, seed).with_threads(ctx.train_threads);
-    let model = params.fit(&data)?;
-    ModelFile::new(
-        params,
-        model.clone(),
-        crate::names::JOINT_ANGLE_COLUMNS
-            .iter()
-            .map(|s| (*s).to_owned())
-            .collect(),
-        vec![angles.display().to_string()],
-    )
-    .write(&ctx.models.join(format!(
-        "subject_{}_{}.json",
-        id2(subject.id),
-        in_loop.name()
-    )))?;
+    let mut models = Vec::new();
+    let mut training = Vec::new();
+    for kind in loop_estimators(ctx.protocol) {
+        let params = AnyParams::defaults(kind, seed).with_threads(ctx.train_threads);
+        let model = params.fit(&data)?;
+        training.push((kind, Scores::of(&model, &data)));
+        ModelFile::new(
+            params,
+            model.clone(),
+            crate::names::JOINT_ANGLE_COLUMNS
+                .iter()
+                .map(|s| (*s).to_owned())
+                .collect(),
+            vec![angles.display().to_string()],
+        )
+        .write(&model_file(ctx, subject, kind))?;
+        models.push(model);
+    }
     let cv = SubjectCv {
         per_estimator: cv,
+        training,
         truth: data.y.clone(),
         estimates,
         rate_hz: data.rate_hz,
     };
-    Ok((cv, model))
+    Ok((cv, models))
 }
 
 /// Runs the whole reproduction; `progress(stage, done, total)`.
@@ -219,7 +266,7 @@ pub fn reproduce(
         t.segment_s = t.segment_s.map(|s| s * opts.duration_scale);
         t.distance_m = t.distance_m.map(|d| d * opts.duration_scale);
     }
-    if let Some(o) = &mut protocol.online {
+    for o in &mut protocol.online {
         o.unassisted_s *= opts.duration_scale;
         o.assisted_s *= opts.duration_scale;
     }
@@ -273,46 +320,60 @@ pub fn reproduce(
     }
     write_conditions(&protocol, &ctx.std)?;
     let closed: Vec<usize> = (0..protocol.trials.len()).filter(|&i| i != calib).collect();
+    let in_loop = loop_estimators(&protocol);
+    for (k, kind) in in_loop.iter().enumerate().skip(1) {
+        for (j, &i) in closed.iter().enumerate() {
+            write_condition(
+                &protocol,
+                &protocol.trials[i],
+                &format!("{}_with_{}", protocol.trials[i].id, kind.name()),
+                &id2(condition_of(&protocol, &closed, k, j)),
+                &ctx.std,
+            )?;
+        }
+    }
     let (calibrated, looped) = (AtomicUsize::new(0), AtomicUsize::new(0));
-    let total_loop = subjects.len() * closed.len();
+    let total_loop = subjects.len() * closed.len() * in_loop.len();
     let per_subject = crate::work::map_ordered(
         &subjects,
         opts.workers,
         |subject| -> Result<SubjectResult> {
             write_subject_info(subject, &sim, &ctx.std)?;
-            let (cv, model) = calibrate(&ctx, subject, calib, sim.seed)?;
+            let (cv, models) = calibrate(&ctx, subject, calib, sim.seed)?;
             progress(
                 Stage::Calibration,
                 calibrated.fetch_add(1, Ordering::Relaxed) + 1,
                 subjects.len(),
             );
-            for &i in &closed {
-                record_and_ingest(&ctx, subject, i, Some(&model))?;
-                progress(
-                    Stage::ClosedLoop,
-                    looped.fetch_add(1, Ordering::Relaxed) + 1,
-                    total_loop,
-                );
+            for (k, model) in models.iter().enumerate() {
+                for (j, &i) in closed.iter().enumerate() {
+                    let cond = condition_of(&protocol, &closed, k, j);
+                    record_and_ingest(&ctx, subject, i, cond, Some((in_loop[k], model)))?;
+                    progress(
+                        Stage::ClosedLoop,
+                        looped.fetch_add(1, Ordering::Relaxed) + 1,
+                        total_loop,
+                    );
+                }
             }
-            let online = match &protocol.online {
-                Some(o) => Some(online_session(&ctx, subject, o, &model)?),
-                None => None,
-            };
-            Ok((cv, online))
+            let mut sessions = Vec::new();
+            for o in &protocol.online {
+                sessions.push(online_session(&ctx, subject, o, &in_loop, &models, defs)?);
+            }
+            Ok((cv, sessions))
         },
     );
     let mut cvs: Vec<SubjectCv> = Vec::new();
-    let mut traces: Vec<OnlineTrace> = Vec::new();
+    // Per session, per subject.
+    let mut sessions: Vec<Vec<SessionResult>> =
+        protocol.online.iter().map(|_| Vec::new()).collect();
     for r in per_subject {
         let (cv, online) = r?;
         cvs.push(cv);
-        traces.extend(online);
+        for (k, o) in online.into_iter().enumerate() {
+            sessions[k].push(o);
+        }
     }
-    let online = protocol
-        .online
-        .as_ref()
-        .filter(|_| !traces.is_empty())
-        .map(|o| online_row(o, &traces));
     progress(Stage::Scoring, 0, 1);
     let score_opts = ScoreOptions {
         input: ctx.std.clone(),
@@ -367,16 +428,45 @@ pub fn reproduce(
             }
         })
         .collect();
-    // Each closed-loop trial's measures by subject, for its row and the
-    // paired comparisons.
-    let by_trial: Vec<Vec<paired::BySubject>> = closed
+    let training: Vec<TrainingRow> = in_loop
         .iter()
-        .map(|&i| trial_measures(i, &scored.scores))
+        .map(|&kind| {
+            let of = |f: fn(&Scores) -> f64| {
+                MeanSd::of_finite(
+                    &cvs.iter()
+                        .filter_map(|s| s.training.iter().find(|t| t.0 == kind))
+                        .map(|t| f(&t.1))
+                        .collect::<Vec<_>>(),
+                )
+            };
+            TrainingRow {
+                estimator: kind,
+                rmse: of(|s| s.rmse),
+                accuracy: of(|s| 100.0 * s.accuracy),
+            }
+        })
         .collect();
-    let trials: Vec<TrialRow> = closed
+    // Each closed-loop trial's measures by subject, for its row and the
+    // paired comparisons, per estimator in the loop.
+    let by_trial: Vec<Vec<Vec<paired::BySubject>>> = (0..in_loop.len())
+        .map(|k| {
+            (0..closed.len())
+                .map(|j| {
+                    trial_measures(&id2(condition_of(&protocol, &closed, k, j)), &scored.scores)
+                })
+                .collect()
+        })
+        .collect();
+    let trials: Vec<TrialRow> = in_loop
         .iter()
-        .zip(&by_trial)
-        .map(|(&i, m)| trial_row(&protocol, i, &scored.scores, m))
+        .enumerate()
+        .flat_map(|(k, &kind)| {
+            let (protocol, closed, scores, by) = (&protocol, &closed, &scored.scores, &by_trial[k]);
+            closed.iter().enumerate().map(move |(j, &i)| {
+                let cond = id2(condition_of(protocol, closed, k, j));
+                trial_row(protocol, i, kind, &cond, scores, &by[j])
+            })
+        })
         .collect();
     // Subject by subject: every subject has every estimator and trial.
     let by_estimator: Vec<(Kind, paired::BySubject, paired::BySubject)> = protocol
@@ -397,29 +487,60 @@ pub fn reproduce(
         })
         .collect();
     let mut paired_rows = paired::estimators(&by_estimator);
-    paired_rows.extend(paired::controllers(&protocol, &closed, &by_trial));
+    for (k, kind) in in_loop.iter().enumerate() {
+        paired_rows.extend(paired::controllers(
+            &protocol,
+            &closed,
+            &by_trial[k],
+            &format!(
+                "controllers, closed loop, {} in the loop{}",
+                kind.name(),
+                if k == 0 { "" } else { " (beyond the paper)" }
+            ),
+        ));
+    }
+    let reference: Vec<TrialRow> = trials
+        .iter()
+        .filter(|t| t.estimator == protocol.calibration.in_the_loop)
+        .cloned()
+        .collect();
+    let online = online_rows(
+        &protocol,
+        &sessions,
+        &closed,
+        &by_trial[0],
+        protocol.published.as_ref(),
+    );
+    paired_rows.extend(online.1);
+    let online = online.0;
     let mut checks = checks(
         &estimators,
-        &trials,
+        &reference,
         protocol.published.as_ref(),
-        protocol.calibration.in_the_loop,
+        &training[0],
     );
     if let Some(n) = &protocol.calibration.non_inferiority {
         checks.extend(summary::non_inferiority(n, &by_estimator));
     }
+    checks.extend(summary::online_checks(
+        &online,
+        &reference,
+        protocol.published.as_ref(),
+    ));
     let figures = figures(
         &figures_dir,
         &protocol,
         &ctx.std,
         &cvs[0],
-        &trials,
-        traces.first(),
+        &reference,
+        sessions.first().and_then(|s| s.first()).map(|r| &r.trace),
     );
     let summary = Summary {
         in_the_loop: protocol.calibration.in_the_loop,
         subjects: subjects.len(),
         seed: sim.seed,
         estimators,
+        training,
         trials,
         checks,
         online,
@@ -434,37 +555,4 @@ pub fn reproduce(
     let md = report(&summary, opts, protocol.published.as_ref());
     write_atomic(&summary.report, md.as_bytes())?;
     Ok(summary)
-}
-
-/// The protocol's online-training session for one subject, the estimate
-/// starting from the subject's calibration network when it is an MLP.
-fn online_session(
-    ctx: &Ctx<'_>,
-    subject: &Subject,
-    o: &OnlineSession,
-    model: &AnyModel,
-) -> Result<OnlineTrace> {
-    let initial = match model {
-        AnyModel::Mlp(m) => Some(OnlineNet::from(&m.0)),
-        _ => None,
-    };
-    let spec = TrialSpec {
-        sim: ctx.sim,
-        testbed: ctx.testbed,
-        subject,
-        profile: SpeedProfile::treadmill(
-            &[o.speed_kmh],
-            o.unassisted_s + o.assisted_s,
-            ctx.protocol.ramp_s,
-        ),
-        params: ControllerParams::of(ControllerKind::None),
-        stream: ctx.protocol.trials.len() as u64 + 1,
-    };
-    let assist = ctx
-        .protocol
-        .controllers
-        .get(&o.controller)
-        .copied()
-        .unwrap_or_else(|| ControllerParams::of(ControllerKind::None));
-    spec.run_online(&o.training, initial, o.unassisted_s, assist)
 }

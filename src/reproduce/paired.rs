@@ -55,7 +55,7 @@ pub(super) fn pair(
 }
 
 /// Holm over the rows of one table.
-fn adjust(rows: &mut [PairedRow]) {
+pub(super) fn adjust(rows: &mut [PairedRow]) {
     let p: Vec<f64> = rows
         .iter()
         .map(|r| r.result.map_or(f64::NAN, |x| x.test.p))
@@ -96,11 +96,12 @@ pub(super) const TRIAL_MEASURES: [&str; 4] = [
 /// Controllers over the subjects' closed-loop trials: every pair of trials
 /// of the same walking (speeds, terrain) with different controllers, on
 /// each of [`TRIAL_MEASURES`]; `per[i][m]` is trial `trials[i]`'s measure
-/// `m` by subject.
+/// `m` by subject; the rows go in `table`.
 pub(super) fn controllers(
     protocol: &Protocol,
     trials: &[usize],
     per: &[Vec<BySubject>],
+    table: &str,
 ) -> Vec<PairedRow> {
     let walking = |i: usize| {
         let t = &protocol.trials[i];
@@ -120,7 +121,7 @@ pub(super) fn controllers(
             }
             for (m, measure) in TRIAL_MEASURES.iter().enumerate() {
                 rows.push(pair(
-                    "controllers, closed loop",
+                    table,
                     measure,
                     (&ti.id, &per[x][m]),
                     (&tj.id, &per[y][m]),

@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 
 use super::{ReproduceOptions, Summary};
 use crate::estimate::Kind;
+use crate::protocol::calibration::PublishedCell;
 use crate::protocol::Published;
 use crate::stats::compare::fmt_p;
 use crate::stats::MeanSd;
@@ -70,30 +71,8 @@ pub(super) fn report(
     if !cites.is_empty() {
         r.push_str(&format!("\nPublished: {}.\n", cites.join("; ")));
     }
-    r.push_str(&format!(
-        "\n## Closed loop: the subject's {} in the loop of every controller\n\n",
-        s.in_the_loop.name()
-    ));
-    r.push_str("| trial | accuracy (%) | RMSE | peak torque rate (N.m/s) | RMS torque rate (N.m/s) | LDLJ | cuff force RMS (N) | around transitions (N) |\n");
-    r.push_str("|---|---|---|---|---|---|---|---|\n");
-    for t in &s.trials {
-        r.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
-            t.trial,
-            pm(&t.accuracy, 2),
-            pm(&t.rmse, 3),
-            pm(&t.peak_rate, 0),
-            pm(&t.rms_rate, 0),
-            pm(&t.ldlj, 2),
-            pm(&t.force_rms, 1),
-            pm(&t.force_transition, 1)
-        ));
-    }
-    r.push_str(
-        "\nTorque rates, LDLJ and forces are means over the four actuated joints and the four cuffs; \
-         the published closed-loop figures are not in exobench's summary of the reference, so they are not \
-         printed beside ours.\n\n## The reference's findings\n\n",
-    );
+    closed_loop_section(&mut r, s, published);
+    r.push_str("## The reference's findings\n\n");
     for c in &s.checks {
         r.push_str(&format!(
             "- {} {}: {}\n",
@@ -110,28 +89,7 @@ pub(super) fn report(
          simulator (testbeds/wearable_walker_sim.yaml), never in the indicator.\n\n",
     );
     paired_section(&mut r, s);
-    if let Some(o) = &s.online {
-        r.push_str(&format!(
-            "## Online training\n\n{:.0} s unassisted, then {:.0} s with {} on a treadmill at {} km/h; \
-             the estimate starts from each subject's calibration MLP and is retrained every cycle \
-             (the protocol's `online.training`; {:.1} cycles per subject).\n\n\
-             | | accuracy (%) | RMSE |\n|---|---|---|\n\
-             | last 5 s before assistance | {} | {} |\n\
-             | last 5 s of the session | {} | {} |\n\
-             | cumulative, whole session | {} | {} |\n\n",
-            o.unassisted_s,
-            o.assisted_s,
-            o.controller,
-            o.speed_kmh,
-            o.cycles,
-            pm(&o.unassisted_windowed_accuracy, 2),
-            pm(&o.unassisted_windowed_rmse, 3),
-            pm(&o.assisted_windowed_accuracy, 2),
-            pm(&o.assisted_windowed_rmse, 3),
-            pm(&o.cumulative_accuracy, 2),
-            pm(&o.cumulative_rmse, 3),
-        ));
-    }
+    online_section(&mut r, s);
     r.push_str("## Figures\n\n");
     match &s.figures {
         Ok(files) => {
@@ -209,4 +167,168 @@ fn paired_section(r: &mut String, s: &Summary) {
         }
     }
     r.push('\n');
+}
+
+/// A difference ours − theirs, or a dash without theirs.
+fn diff(ours: f64, theirs: Option<f64>, digits: usize) -> (String, String) {
+    match theirs {
+        Some(t) => (format!("{t:.digits$}"), format!("{:+.digits$}", ours - t)),
+        None => ("—".into(), "—".into()),
+    }
+}
+
+/// The closed-loop table as the reference published it (its estimator in
+/// the loop, its training row first), every cell beside ours; then the
+/// indicators of each estimator in the loop.
+fn closed_loop_section(r: &mut String, s: &Summary, published: Option<&Published>) {
+    let table = published
+        .and_then(|p| p.closed_loop.as_ref())
+        .filter(|c| c.estimator == s.in_the_loop);
+    r.push_str(&format!(
+        "\n## Closed loop: the {} in the loop of every controller\n\n\
+         Trained on each subject's whole calibration trial (no cross-validation) and scored on it \
+         (the training row), then run as the phase source of every closed-loop trial. Ours is the \
+         mean ± sd over subjects; the difference is ours − published.\n\n\
+         | | RMSE | published | difference | accuracy (%) | published | difference |\n\
+         |---|---|---|---|---|---|---|\n",
+        s.in_the_loop.name()
+    ));
+    let cell = |label: &str, rmse: &MeanSd, acc: &MeanSd, theirs: Option<PublishedCell>| {
+        let (pr, dr) = diff(rmse.mean, theirs.map(|c| c.rmse), 2);
+        let (pa, da) = diff(acc.mean, theirs.map(|c| c.accuracy), 2);
+        format!(
+            "| {label} | {} | {pr} | {dr} | {} | {pa} | {da} |\n",
+            pm(rmse, 3),
+            pm(acc, 2)
+        )
+    };
+    if let Some(t) = s.training.first() {
+        r.push_str(&cell(
+            "training (whole calibration trial)",
+            &t.rmse,
+            &t.accuracy,
+            table.map(|c| c.training),
+        ));
+    }
+    for t in s.trials.iter().filter(|t| t.estimator == s.in_the_loop) {
+        r.push_str(&cell(
+            &t.trial,
+            &t.rmse,
+            &t.accuracy,
+            table.and_then(|c| c.trials.get(&t.trial).copied()),
+        ));
+    }
+    match table {
+        Some(c) => r.push_str(&format!("\nPublished: {}.\n\n", c.cite)),
+        None => r.push_str(
+            "\nThe protocol publishes no closed-loop table for this estimator, so none is \
+             printed beside ours.\n\n",
+        ),
+    }
+    let mut estimators: Vec<Kind> = s.trials.iter().map(|t| t.estimator).collect();
+    estimators.dedup();
+    for (k, e) in estimators.iter().enumerate() {
+        if k == 0 {
+            r.push_str(&format!(
+                "### Smoothness and interaction forces, {} in the loop\n\n",
+                e.name()
+            ));
+        } else {
+            r.push_str(&format!(
+                "### Beyond the paper: the {} in the loop\n\n\
+                 The same trials with each subject's {} (trained on the whole calibration trial) \
+                 as the phase source instead; the reference ran only the linear regression in the \
+                 loop.\n\n",
+                e.name(),
+                e.name()
+            ));
+            if let Some(t) = s.training.iter().find(|t| t.estimator == *e) {
+                r.push_str(&format!(
+                    "Its training row: RMSE {}, accuracy {} %.\n\n",
+                    pm(&t.rmse, 3),
+                    pm(&t.accuracy, 2)
+                ));
+            }
+        }
+        r.push_str("| trial | accuracy (%) | RMSE | peak torque rate (N.m/s) | RMS torque rate (N.m/s) | LDLJ | cuff force RMS (N) | around transitions (N) |\n");
+        r.push_str("|---|---|---|---|---|---|---|---|\n");
+        for t in s.trials.iter().filter(|t| t.estimator == *e) {
+            r.push_str(&format!(
+                "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                t.trial,
+                pm(&t.accuracy, 2),
+                pm(&t.rmse, 3),
+                pm(&t.peak_rate, 0),
+                pm(&t.rms_rate, 0),
+                pm(&t.ldlj, 2),
+                pm(&t.force_rms, 1),
+                pm(&t.force_transition, 1)
+            ));
+        }
+        r.push('\n');
+    }
+    r.push_str(
+        "Torque rates, LDLJ and forces are means over the four actuated joints and the four cuffs.\n\n",
+    );
+}
+
+/// Every online session: the network's running scores, and the assisted
+/// part's indicators of the φ̂ the controller ran on.
+fn online_section(r: &mut String, s: &Summary) {
+    if s.online.is_empty() {
+        return;
+    }
+    r.push_str("## Online training\n\n");
+    for o in &s.online {
+        r.push_str(&format!(
+            "### `{}`{}\n\n{}. {:.0} s unassisted, then {:.0} s with {} at {} km/h; the network \
+             starts from {} and {}; {:.1} training cycles per subject.\n\n\
+             | the online network | accuracy (%) | RMSE |\n|---|---|---|\n\
+             | windowed, averaged from {} s on | {} | {} |\n\
+             | windowed, averaged over the assisted part | {} | {} |\n\
+             | last 5 s before assistance | {} | |\n\
+             | last 5 s of the session | {} | |\n\
+             | cumulative, whole session | {} | {} |\n\n\
+             | assisted part, the controller's φ̂ | value |\n|---|---|\n\
+             | accuracy (%) | {} |\n| RMSE | {} |\n\
+             | peak transition torque rate (N.m/s) | {} |\n\
+             | cuff force RMS around transitions (N) | {} |\n\
+             | cuff force RMS (N) | {} |\n\n",
+            o.id,
+            if o.beyond_the_paper {
+                " (beyond the paper)"
+            } else {
+                ""
+            },
+            o.about,
+            o.unassisted_s,
+            o.assisted_s,
+            o.controller,
+            o.speed_kmh,
+            match o.start {
+                crate::protocol::OnlineStart::Random => "small random weights",
+                crate::protocol::OnlineStart::Calibration => "the subject's calibration MLP",
+            },
+            if o.drives {
+                "feeds the controller"
+            } else {
+                "only observes (the controller runs on the estimator of the closed-loop trials)"
+            },
+            o.cycles,
+            o.after_s,
+            pm(&o.settled_accuracy, 2),
+            pm(&o.settled_rmse, 3),
+            pm(&o.network_assisted_accuracy, 2),
+            pm(&o.network_assisted_rmse, 3),
+            pm(&o.unassisted_windowed_accuracy, 2),
+            pm(&o.assisted_windowed_accuracy, 2),
+            pm(&o.cumulative_accuracy, 2),
+            pm(&o.cumulative_rmse, 3),
+            pm(&o.assisted_accuracy, 2),
+            pm(&o.assisted_rmse, 3),
+            pm(&o.peak_rate, 0),
+            pm(&o.force_transition, 1),
+            pm(&o.force_rms, 1),
+        ));
+    }
 }

@@ -6,13 +6,11 @@ use std::path::PathBuf;
 
 use serde::Serialize;
 
-use crate::estimate::cv::CvReport;
+use crate::estimate::cv::{CvReport, Scores};
 use crate::estimate::Kind;
 use crate::names::pi as pin;
 use crate::pi::aggregate::Score;
-use crate::protocol::{NonInferiority, OnlineSession, Protocol, Published};
-use crate::sim::cohort::id2;
-use crate::sim::session::{OnlinePoint, OnlineTrace};
+use crate::protocol::{NonInferiority, OnlineStart, Protocol, Published};
 use crate::stats::compare::{fmt_p, non_inferior};
 use crate::stats::MeanSd;
 
@@ -34,14 +32,31 @@ pub struct EstimatorRow {
     pub train_seconds: f64,
 }
 
-/// One closed-loop trial kind over subjects.
+/// An estimator in the loop trained on the whole calibration trial and
+/// scored on it (the closed-loop table's training row), over subjects.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainingRow {
+    /// Estimator.
+    pub estimator: Kind,
+    /// RMSE over subjects.
+    pub rmse: MeanSd,
+    /// Accuracy (%) over subjects.
+    pub accuracy: MeanSd,
+}
+
+/// One closed-loop trial kind with one estimator in the loop, over
+/// subjects.
 #[derive(Debug, Clone, Serialize)]
 pub struct TrialRow {
     /// Protocol trial id (`fsm_1kmh`, ...).
     pub trial: String,
+    /// The estimator in the loop.
+    pub estimator: Kind,
+    /// Its condition in the scores.
+    pub condition: String,
     /// Controller.
     pub controller: String,
-    /// Accuracy (%) of the MLP's estimate in the loop.
+    /// Accuracy (%) of the estimate in the loop.
     pub accuracy: MeanSd,
     /// Its RMSE.
     pub rmse: MeanSd,
@@ -70,11 +85,22 @@ pub struct Check {
     pub note: String,
 }
 
-/// The online-training session over subjects: the running scores at the
-/// end of the unassisted part and at the end of the session.
+/// One online session over subjects.
+///
+/// The network's own scores (`settled_*`, `network_assisted_*`, the
+/// windowed and cumulative ones) are its running scores against the
+/// insoles' φ; where it only observes they are not the controller's. The
+/// assisted part's indicators (`assisted_*`, torque rate, forces) score the
+/// φ̂ the controller ran on.
 #[derive(Debug, Clone, Serialize)]
 pub struct OnlineRow {
-    /// The session's settings.
+    /// The session's id.
+    pub id: String,
+    /// What it is.
+    pub about: String,
+    /// Not in the reference.
+    pub beyond_the_paper: bool,
+    /// Treadmill speed, km/h.
     #[serde(with = "crate::format::number::json_f64")]
     pub speed_kmh: f64,
     /// Unassisted part, s.
@@ -85,21 +111,61 @@ pub struct OnlineRow {
     pub assisted_s: f64,
     /// Controller of the assisted part.
     pub controller: String,
+    /// Where the network started.
+    pub start: OnlineStart,
+    /// Whether the controller ran on the online network.
+    pub drives: bool,
+    /// Where the settled averages start, s into the session.
+    #[serde(with = "crate::format::number::json_f64")]
+    pub after_s: f64,
+    /// The network's windowed accuracy (%), averaged from `after_s` on.
+    pub settled_accuracy: MeanSd,
+    /// Its windowed RMSE, averaged from `after_s` on.
+    pub settled_rmse: MeanSd,
+    /// The network's windowed accuracy (%), averaged over the assisted part.
+    pub network_assisted_accuracy: MeanSd,
+    /// Its windowed RMSE, averaged over the assisted part.
+    pub network_assisted_rmse: MeanSd,
     /// Accuracy (%) over the last 5 s before assistance starts.
     pub unassisted_windowed_accuracy: MeanSd,
     /// Accuracy (%) over the last 5 s of the session.
     pub assisted_windowed_accuracy: MeanSd,
     /// Cumulative accuracy (%) at the end of the session.
     pub cumulative_accuracy: MeanSd,
-    /// RMSE over the last 5 s before assistance starts.
-    pub unassisted_windowed_rmse: MeanSd,
-    /// RMSE over the last 5 s of the session.
-    pub assisted_windowed_rmse: MeanSd,
     /// Cumulative RMSE at the end of the session.
     pub cumulative_rmse: MeanSd,
+    /// The assisted part's phase accuracy (%), of the controller's φ̂.
+    pub assisted_accuracy: MeanSd,
+    /// Its RMSE.
+    pub assisted_rmse: MeanSd,
+    /// The assisted part's transition peak torque rate, mean over joints, N.m/s.
+    pub peak_rate: MeanSd,
+    /// Its cuff force RMS around transitions, mean over cuffs, N.
+    pub force_transition: MeanSd,
+    /// Its cuff force RMS, mean over cuffs, N.
+    pub force_rms: MeanSd,
     /// Training cycles per subject (mean).
     #[serde(with = "crate::format::number::json_f64")]
     pub cycles: f64,
+}
+
+/// A session's measures by subject (see [`OnlineRow`]).
+#[derive(Debug, Clone, Default)]
+pub(super) struct SessionMeasures {
+    pub(super) settled_accuracy: BySubject,
+    pub(super) settled_rmse: BySubject,
+    pub(super) network_assisted_accuracy: BySubject,
+    pub(super) network_assisted_rmse: BySubject,
+    pub(super) accuracy: BySubject,
+    pub(super) rmse: BySubject,
+    pub(super) peak_rate: BySubject,
+    pub(super) force_transition: BySubject,
+    pub(super) force_rms: BySubject,
+}
+
+/// The mean ± sd over subjects of values by subject.
+pub(super) fn over(v: &BySubject) -> MeanSd {
+    MeanSd::of_finite(&v.values().copied().collect::<Vec<_>>())
 }
 
 /// What the reproduction found.
@@ -113,12 +179,16 @@ pub struct Summary {
     pub seed: u64,
     /// Cross-validation per estimator.
     pub estimators: Vec<EstimatorRow>,
-    /// Closed loop per trial.
+    /// Each estimator in the loop on its own training data (the reference's
+    /// first).
+    pub training: Vec<TrainingRow>,
+    /// Closed loop per estimator in the loop (the reference's first) and
+    /// trial.
     pub trials: Vec<TrialRow>,
     /// The reference's findings.
     pub checks: Vec<Check>,
-    /// The online-training session, if the protocol has one.
-    pub online: Option<OnlineRow>,
+    /// The online-training sessions.
+    pub online: Vec<OnlineRow>,
     /// Estimators and controllers compared subject by subject.
     pub paired: Vec<PairedRow>,
     /// Figures written (PNG and SVG), or why not.
@@ -129,40 +199,6 @@ pub struct Summary {
     /// The report.
     #[serde(skip)]
     pub report: PathBuf,
-}
-
-pub(super) fn online_row(o: &OnlineSession, traces: &[OnlineTrace]) -> OnlineRow {
-    // The last point of the unassisted part, and the session's last.
-    let before = |t: &OnlineTrace| {
-        t.points
-            .iter()
-            .rev()
-            .find(|p| !p.assisted)
-            .or(t.points.first())
-            .copied()
-    };
-    let last = |t: &OnlineTrace| t.points.last().copied();
-    let over = |pick: &dyn Fn(&OnlineTrace) -> Option<OnlinePoint>, f: fn(&OnlinePoint) -> f64| {
-        MeanSd::of_finite(
-            &traces
-                .iter()
-                .filter_map(|t| pick(t).map(|p| f(&p)))
-                .collect::<Vec<_>>(),
-        )
-    };
-    OnlineRow {
-        speed_kmh: o.speed_kmh,
-        unassisted_s: o.unassisted_s,
-        assisted_s: o.assisted_s,
-        controller: o.controller.clone(),
-        unassisted_windowed_accuracy: over(&before, |p| 100.0 * p.windowed_accuracy),
-        assisted_windowed_accuracy: over(&last, |p| 100.0 * p.windowed_accuracy),
-        cumulative_accuracy: over(&last, |p| 100.0 * p.cumulative_accuracy),
-        unassisted_windowed_rmse: over(&before, |p| p.windowed_rmse),
-        assisted_windowed_rmse: over(&last, |p| p.windowed_rmse),
-        cumulative_rmse: over(&last, |p| p.cumulative_rmse),
-        cycles: traces.iter().map(|t| t.cycles as f64).sum::<f64>() / traces.len() as f64,
-    }
 }
 
 /// Values of `pi` at (`row`, `column`) by subject, for condition `cond`,
@@ -183,37 +219,39 @@ fn per_subject(scores: &[Score], cond: &str, pi: &str, rows: &[&str], column: &s
 const JOINTS: [&str; 4] = ["l_hip", "l_knee", "r_hip", "r_knee"];
 const CUFFS: [&str; 4] = ["l_thigh", "l_shin", "r_thigh", "r_shin"];
 
-/// Trial `i`'s [`super::paired::TRIAL_MEASURES`] by subject.
-pub(super) fn trial_measures(i: usize, scores: &[Score]) -> Vec<BySubject> {
-    let cond = id2(i as u32 + 1);
+/// Condition `cond`'s [`super::paired::TRIAL_MEASURES`] by subject.
+pub(super) fn trial_measures(cond: &str, scores: &[Score]) -> Vec<BySubject> {
     vec![
-        per_subject(scores, &cond, pin::PHASE_ACCURACY, &["all"], ""),
-        per_subject(scores, &cond, pin::PHASE_RMSE, &[""], ""),
+        per_subject(scores, cond, pin::PHASE_ACCURACY, &["all"], ""),
+        per_subject(scores, cond, pin::PHASE_RMSE, &[""], ""),
         per_subject(
             scores,
-            &cond,
+            cond,
             pin::TRANSITION_TORQUE_JERK,
             &JOINTS,
             "transition_peak_rate",
         ),
-        per_subject(scores, &cond, pin::INTERACTION_FORCE, &CUFFS, "rms"),
+        per_subject(scores, cond, pin::INTERACTION_FORCE, &CUFFS, "rms"),
     ]
 }
 
-/// Trial `i`'s row over subjects; `measures` are its
-/// [`trial_measures`], the values the paired comparisons take too.
+/// Trial `i`'s row over subjects with `estimator` in the loop, scored as
+/// condition `cond`; `measures` are its [`trial_measures`], the values the
+/// paired comparisons take too.
 pub(super) fn trial_row(
     protocol: &Protocol,
     i: usize,
+    estimator: Kind,
+    cond: &str,
     scores: &[Score],
     measures: &[BySubject],
 ) -> TrialRow {
     let t = &protocol.trials[i];
-    let cond = id2(i as u32 + 1);
-    let over = |v: &BySubject| MeanSd::of_finite(&v.values().copied().collect::<Vec<_>>());
-    let m = |pi: &str, rows: &[&str], col: &str| over(&per_subject(scores, &cond, pi, rows, col));
+    let m = |pi: &str, rows: &[&str], col: &str| over(&per_subject(scores, cond, pi, rows, col));
     TrialRow {
         trial: t.id.clone(),
+        estimator,
+        condition: cond.to_owned(),
         controller: t.controller.clone(),
         accuracy: over(&measures[0]),
         rmse: over(&measures[1]),
@@ -242,14 +280,13 @@ pub(super) fn checks(
     est: &[EstimatorRow],
     trials: &[TrialRow],
     published: Option<&Published>,
-    in_loop: Kind,
+    training: &TrainingRow,
 ) -> Vec<Check> {
     let find = |k: Kind| est.iter().find(|e| e.estimator == k);
-    let looped = find(in_loop);
     let (Some(lin), Some(mlp), Some(cls)) =
         (find(Kind::Linear), find(Kind::Mlp), find(Kind::MlpClass))
     else {
-        return controller_checks(trials, looped);
+        return controller_checks(trials, training, published);
     };
     // A classifier's errors are one class step (1) or a left/right swap (2),
     // so at accuracy a its RMSE lies within [√(1−a), 2√(1−a)].
@@ -314,27 +351,83 @@ pub(super) fn checks(
             },
         },
     ];
-    out.extend(controller_checks(trials, looped));
+    out.extend(controller_checks(trials, training, published));
     out
 }
 
-/// The findings about the closed loop: accuracy against calibration (with
-/// the estimator in the loop, when it was cross-validated) and the
-/// controllers' smoothness and forces.
-fn controller_checks(trials: &[TrialRow], in_loop: Option<&EstimatorRow>) -> Vec<Check> {
+/// The findings about the closed loop: every cell's accuracy against the
+/// estimator's training row, each controller's hardest walking as
+/// published, and the controllers' smoothness and forces. `trials` are the
+/// rows with the reference's estimator in the loop.
+fn controller_checks(
+    trials: &[TrialRow],
+    training: &TrainingRow,
+    published: Option<&Published>,
+) -> Vec<Check> {
     let mut out = Vec::new();
-    let closed_acc =
-        MeanSd::of_finite(&trials.iter().map(|t| t.accuracy.mean).collect::<Vec<_>>()).mean;
-    if let Some(mlp) = in_loop {
+    if !trials.is_empty() {
+        let below = trials
+            .iter()
+            .filter(|t| t.accuracy.mean < training.accuracy.mean)
+            .count();
+        let cells: Vec<String> = trials
+            .iter()
+            .map(|t| format!("{} {:.2}", t.trial, t.accuracy.mean))
+            .collect();
         out.push(Check {
             claim: format!(
-                "accuracy lower in closed loop than in calibration ({})",
-                mlp.estimator.name()
+                "closed-loop accuracy below calibration, cell by cell ({} in the loop against \
+                 its training row)",
+                training.estimator.name()
             ),
-            holds: closed_acc < mlp.accuracy.mean,
-            ours: format!("{closed_acc:.2} % < {:.2} %", mlp.accuracy.mean),
+            holds: below == trials.len(),
+            ours: format!(
+                "{below} of {} cells below {:.2} %: {} %",
+                trials.len(),
+                training.accuracy.mean,
+                cells.join(", ")
+            ),
             note: String::new(),
         });
+    }
+    // Each controller's hardest walking, where the published table has it
+    // for the same estimator.
+    let table = published
+        .and_then(|p| p.closed_loop.as_ref())
+        .filter(|c| c.estimator == training.estimator);
+    if let Some(table) = table {
+        let mut controllers: Vec<&str> = trials.iter().map(|t| t.controller.as_str()).collect();
+        controllers.dedup();
+        for c in controllers {
+            let rows: Vec<&TrialRow> = trials
+                .iter()
+                .filter(|t| t.controller == c && table.trials.contains_key(&t.trial))
+                .collect();
+            let lowest = |f: &dyn Fn(&TrialRow) -> f64| {
+                rows.iter()
+                    .copied()
+                    .min_by(|a, b| f(a).total_cmp(&f(b)))
+                    .map(|t| t.trial.clone())
+            };
+            let theirs = lowest(&|t| table.trials[&t.trial].accuracy);
+            let ours = lowest(&|t| t.accuracy.mean);
+            let (Some(theirs), Some(ours)) = (theirs, ours) else {
+                continue;
+            };
+            let listed: Vec<String> = rows
+                .iter()
+                .map(|t| format!("{} {:.2}", t.trial, t.accuracy.mean))
+                .collect();
+            out.push(Check {
+                claim: format!(
+                    "{c}'s hardest walking is {theirs} (published {:.2} %, the lowest of {c}'s)",
+                    table.trials[&theirs].accuracy
+                ),
+                holds: ours == theirs,
+                ours: format!("lowest {ours}: {} %", listed.join(", ")),
+                note: String::new(),
+            });
+        }
     }
     let rate = |c| by_controller(trials, c, |t| t.peak_rate.mean);
     let (f, s, b) = (rate("fsm"), rate("sfsm"), rate("blend"));
@@ -367,13 +460,27 @@ fn controller_checks(trials: &[TrialRow], in_loop: Option<&EstimatorRow>) -> Vec
 /// each estimator's out-of-fold estimate) for the figures.
 pub(super) struct SubjectCv {
     pub(super) per_estimator: Vec<(Kind, CvReport, f64)>,
+    /// Each estimator in the loop scored on the trial it was trained on.
+    pub(super) training: Vec<(Kind, Scores)>,
     pub(super) truth: Vec<f64>,
     pub(super) estimates: Vec<Vec<f64>>,
     pub(super) rate_hz: f64,
 }
 
+/// Cohen's d_z of the paired differences a − b: their mean over their sd.
+fn d_z(a: &BySubject, b: &BySubject) -> f64 {
+    let d: Vec<f64> = a
+        .iter()
+        .filter_map(|(s, x)| b.get(s).map(|y| x - y))
+        .collect();
+    let m = MeanSd::of_finite(&d);
+    m.mean / m.sd
+}
+
 /// The protocol's non-inferiority claim, checked on the paired RMSE and
-/// accuracy differences for each margin it gives (see [`NonInferiority`]).
+/// accuracy differences for each margin it gives (see [`NonInferiority`]):
+/// `against` better (the signed-rank test at 5 % and the estimate on its
+/// side), yet `estimator` within the margin.
 pub(super) fn non_inferiority(
     n: &NonInferiority,
     per: &[(Kind, BySubject, BySubject)],
@@ -381,59 +488,125 @@ pub(super) fn non_inferiority(
     let find = |k: Kind| per.iter().find(|e| e.0 == k);
     let (e, a) = (find(n.estimator)?, find(n.against)?);
     let names = (e.0.name(), a.0.name());
-    // (measure, margin, lower is better, the comparison)
+    // (measure, margin, lower is better, the values of each)
     let parts = [
-        (
-            "RMSE",
-            n.rmse,
-            true,
-            pair("", "", (names.0, &e.1), (names.1, &a.1)),
-        ),
-        (
-            "accuracy",
-            n.accuracy,
-            false,
-            pair("", "", (names.0, &e.2), (names.1, &a.2)),
-        ),
+        ("RMSE", n.rmse, true, (&e.1, &a.1)),
+        ("accuracy", n.accuracy, false, (&e.2, &a.2)),
     ];
-    let mut holds = true;
+    let (mut better, mut within) = (true, true);
     let (mut margins, mut ours) = (Vec::new(), Vec::new());
-    for (measure, margin, lower, row) in &parts {
+    for (measure, margin, lower, (x, y)) in &parts {
         let Some(margin) = margin else { continue };
+        let row = pair("", "", (names.0, x), (names.1, y));
         let Some(r) = &row.result else {
-            holds = false;
+            (better, within) = (false, false);
             ours.push(format!("{measure}: {}", crate::stats::compare::TOO_FEW));
             continue;
         };
-        holds &= non_inferior(r, *margin, *lower);
+        // `against` better: the difference on its side, and significant.
+        better &= r.test.p < 1.0 - crate::stats::compare::LEVEL
+            && (if *lower {
+                r.hodges_lehmann > 0.0
+            } else {
+                r.hodges_lehmann < 0.0
+            });
+        within &= non_inferior(r, *margin, *lower);
         margins.push(format!(
             "{measure} {} by less than {margin}",
             if *lower { "above" } else { "below" }
         ));
         ours.push(format!(
-            "{measure} {:+.3} [{:+.3}, {:+.3}] at {:.1} % (Wilcoxon p {})",
+            "{measure} {:+.3} [{:+.3}, {:+.3}] at {:.1} % (Wilcoxon p {}, d_z {:+.2})",
             r.hodges_lehmann,
             r.ci.low,
             r.ci.high,
             100.0 * r.ci_level,
-            fmt_p(r.test.p)
+            fmt_p(r.test.p),
+            d_z(x, y)
         ));
     }
+    let mut note = Vec::new();
+    if !n.reason.is_empty() {
+        note.push(format!("the margin: {}", n.reason));
+    }
+    if !better {
+        note.push(format!(
+            "{} is not significantly better on every measure with a margin",
+            names.1
+        ));
+    }
+    if !within {
+        note.push(
+            "an end of the interval passes its margin: these subjects do not rule out a larger \
+             deficit"
+                .to_owned(),
+        );
+    }
     Some(Check {
-        claim: format!("{} (non-inferiority: {})", n.claim, margins.join(", ")),
-        holds,
+        claim: format!(
+            "{} (the signed-rank test over subjects, then non-inferiority: {})",
+            n.claim,
+            margins.join(", ")
+        ),
+        holds: better && within,
         ours: format!(
             "{} − {}, Hodges–Lehmann over subjects: {}",
             names.0,
             names.1,
             ours.join("; ")
         ),
-        note: if holds {
-            String::new()
-        } else {
-            "an end of the interval passes its margin: these subjects do not rule out a larger \
-             deficit"
-                .into()
-        },
+        note: note.join("; "),
     })
+}
+
+/// The reference's findings about its online session: the network's
+/// windowed accuracy after the first seconds above every off-line
+/// closed-loop cell, and its RMSE above theirs (`trials`: the reference
+/// estimator's rows).
+pub(super) fn online_checks(
+    online: &[OnlineRow],
+    trials: &[TrialRow],
+    published: Option<&Published>,
+) -> Vec<Check> {
+    let Some(p) = published.and_then(|p| p.online.as_ref()) else {
+        return Vec::new();
+    };
+    let Some(row) = online.iter().find(|o| o.id == p.session) else {
+        return Vec::new();
+    };
+    let Some(best) = trials
+        .iter()
+        .max_by(|a, b| a.accuracy.mean.total_cmp(&b.accuracy.mean))
+    else {
+        return Vec::new();
+    };
+    let offline_rmse =
+        MeanSd::of_finite(&trials.iter().map(|t| t.rmse.mean).collect::<Vec<_>>()).mean;
+    let acc = &row.settled_accuracy;
+    let rmse = &row.settled_rmse;
+    vec![
+        Check {
+            claim: format!(
+                "online accuracy above off-line: the network's windowed accuracy averaged from {} s \
+                 on (published {} %) above every closed-loop cell (published at most {} %)",
+                p.after_s, p.windowed_accuracy, p.offline_accuracy_at_most
+            ),
+            holds: acc.mean > best.accuracy.mean,
+            ours: format!(
+                "{:.2} ± {:.2} % (session `{}`) against the highest cell, {} {:.2} %",
+                acc.mean, acc.sd, row.id, best.trial, best.accuracy.mean
+            ),
+            note: String::new(),
+        },
+        Check {
+            claim: "online RMSE above off-line (\"slightly larger than the one obtained off-line\")"
+                .into(),
+            holds: rmse.mean > offline_rmse,
+            ours: format!(
+                "{:.3} ± {:.3} against {offline_rmse:.3}, the closed-loop cells' mean",
+                rmse.mean, rmse.sd
+            ),
+            note: String::new(),
+        },
+    ]
 }

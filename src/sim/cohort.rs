@@ -112,18 +112,29 @@ pub fn write_subject_info(subject: &Subject, sim: &SimTestbed, out: &Path) -> Re
 /// Writes `condition_YY.yaml` for every trial of `protocol` into `out`.
 pub fn write_conditions(protocol: &Protocol, out: &Path) -> Result<()> {
     for (i, trial) in protocol.trials.iter().enumerate() {
-        let params = protocol.controller_of(trial);
-        let c = Condition {
-            controller: params.kind.name().to_owned(),
-            speed_kmh: (trial.speeds_kmh.len() == 1).then(|| trial.speeds_kmh[0]),
-            terrain: trial.terrain.name().to_owned(),
-            protocol_id: protocol.id.clone(),
-            protocol_version: protocol.version.clone(),
-            extra: vec![("trial".into(), trial.id.clone())],
-        };
-        c.write(&out.join(format!("condition_{}.yaml", id2(i as u32 + 1))))?;
+        write_condition(protocol, trial, &trial.id, &id2(i as u32 + 1), out)?;
     }
     Ok(())
+}
+
+/// Writes condition `cond`'s file: `trial` walked, under the name `id`.
+pub fn write_condition(
+    protocol: &Protocol,
+    trial: &crate::protocol::Trial,
+    id: &str,
+    cond: &str,
+    out: &Path,
+) -> Result<()> {
+    let params = protocol.controller_of(trial);
+    let c = Condition {
+        controller: params.kind.name().to_owned(),
+        speed_kmh: (trial.speeds_kmh.len() == 1).then(|| trial.speeds_kmh[0]),
+        terrain: trial.terrain.name().to_owned(),
+        protocol_id: protocol.id.clone(),
+        protocol_version: protocol.version.clone(),
+        extra: vec![("trial".into(), id.to_owned())],
+    };
+    c.write(&out.join(format!("condition_{cond}.yaml")))
 }
 
 /// The metadata a session recording of `trial` (condition `cond`) carries.

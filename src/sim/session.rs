@@ -113,6 +113,9 @@ pub struct OnlinePoint {
     pub time: f64,
     /// Whether the controller was assisting.
     pub assisted: bool,
+    /// Whether a trained network had estimated yet (the scores are 0
+    /// before).
+    pub scored: bool,
     /// Accuracy over the last window (5 s), fraction of 1.
     pub windowed_accuracy: f64,
     /// RMSE over the last window.
@@ -136,33 +139,54 @@ pub struct OnlineTrace {
     pub postponed: u64,
 }
 
+/// How an online-training session runs.
+pub struct OnlineRun {
+    /// The training.
+    pub params: crate::protocol::OnlineParams,
+    /// The network to start from (else one from the first full buffer).
+    pub initial: Option<crate::estimate::online::OnlineNet>,
+    /// Walking with the controller off first, s.
+    pub unassisted_s: f64,
+    /// The controller from then on.
+    pub assist: ControllerParams,
+    /// Where the controller takes φ̂ from, if not the online network
+    /// (which then only observes).
+    pub observe: Option<Box<dyn PhaseSource + Send>>,
+}
+
 impl TrialSpec<'_> {
-    /// Walks `unassisted_s` with the controller off, then with `assist`
-    /// until the profile ends, φ̂ from online training (started from
-    /// `initial` when given); the running scores sampled every second.
-    pub fn run_online(
+    /// Walks `run.unassisted_s` with the controller off, then with
+    /// `run.assist` until the profile ends, the phase estimate trained
+    /// online; the running scores sampled every second, and every assisted
+    /// tick handed to `assisted` (e.g. a live scorer).
+    pub fn run_online<R: Recorder>(
         &self,
-        online: &crate::protocol::OnlineParams,
-        initial: Option<crate::estimate::online::OnlineNet>,
-        unassisted_s: f64,
-        assist: ControllerParams,
+        run: OnlineRun,
+        assisted_rec: &mut R,
     ) -> Result<OnlineTrace> {
         use crate::estimate::online::OnlineEstimator;
         use std::sync::atomic::Ordering;
         let dt = self.period();
         let t = self.testbed;
         let contact = (t.insoles.contact_on_n, t.insoles.contact_off_n);
-        let est = OnlineEstimator::start(online, 1.0 / dt, contact, initial);
+        let mut est = OnlineEstimator::start(&run.params, 1.0 / dt, contact, run.initial);
+        if let Some(usual) = run.observe {
+            est = est.observing(usual);
+        }
         let mut driver = self.driver(est);
-        // Nothing is kept: the scores are the record of this session.
-        let mut rec = crate::tick::BufferRecorder::with_capacity(0);
+        // Nothing is kept before the assistance: the scores are its record.
+        let mut off = crate::tick::BufferRecorder::with_capacity(0);
         let mut points = Vec::new();
         let (mut assisted, mut next_point) = (false, 1.0);
         loop {
-            let more = driver.tick(&mut rec)?;
+            let more = if assisted {
+                driver.tick(assisted_rec)?
+            } else {
+                driver.tick(&mut off)?
+            };
             let now = driver.stats().ticks as f64 * dt;
-            if !assisted && now >= unassisted_s {
-                driver.set_controller(Controller::new(assist, t));
+            if !assisted && now >= run.unassisted_s {
+                driver.set_controller(Controller::new(run.assist, t));
                 assisted = true;
             }
             if now + 1e-9 >= next_point {
@@ -171,6 +195,7 @@ impl TrialSpec<'_> {
                 points.push(OnlinePoint {
                     time: next_point,
                     assisted,
+                    scored: s.scored() > 0,
                     windowed_accuracy: wa,
                     windowed_rmse: wr,
                     cumulative_accuracy: ca,

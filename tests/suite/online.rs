@@ -287,13 +287,32 @@ fn a_synchronous_session_is_the_same_bits_every_run_and_switches_controller() {
         ..OnlineParams::default()
     };
     let blend = ControllerParams::of(ControllerKind::Blend);
-    let a = spec.run_online(&p, None, 35.0, blend).unwrap();
-    let b = spec.run_online(&p, None, 35.0, blend).unwrap();
+    let run = || exobench::sim::session::OnlineRun {
+        params: p.clone(),
+        initial: None,
+        unassisted_s: 35.0,
+        assist: blend,
+        observe: None,
+    };
+    // The assisted part's ticks go to the recorder, and only they.
+    let mut rec = exobench::tick::BufferRecorder::with_capacity(10_000);
+    let a = spec.run_online(run(), &mut rec).unwrap();
+    let b = spec
+        .run_online(run(), &mut exobench::tick::BufferRecorder::with_capacity(0))
+        .unwrap();
+    assert!(
+        (3500..=3501).contains(&rec.records.len()),
+        "35 s of 70 at 100 Hz: {}",
+        rec.records.len()
+    );
+    assert!(rec.records[0].frame.time >= 35.0 - 1e-9);
     assert_eq!(a, b, "two runs of one seed differ");
     // Cycles at 20, 40 and 60 s, each swapped in at the next tick.
     assert_eq!((a.cycles, a.swaps, a.postponed), (3, 3, 0), "{a:?}");
     assert_eq!(a.points.len(), 70);
     assert!(!a.points[33].assisted && a.points[36].assisted);
+    // Nothing scored before the first network (20 s), everything after.
+    assert!(!a.points[18].scored && a.points[21].scored);
     let last = a.points.last().unwrap();
     assert!(
         last.windowed_accuracy > 0.7 && last.cumulative_accuracy > 0.6,

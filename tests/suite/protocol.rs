@@ -88,11 +88,46 @@ fn bad_protocols_name_the_key() {
         ),
         (
             base.replace("  controller: blend\n", "  controller: pid\n"),
-            "online.controller",
+            "online[0].controller",
         ),
         (
             base.replace("  assisted_s: 300", "  assisted_s: -3"),
-            "online.assisted_s",
+            "online[0].assisted_s",
+        ),
+        (
+            base.replace("against: warm_start_driving", "against: nowhere"),
+            "online[2].against",
+        ),
+        (
+            base.replace("id: transition_aware", "id: warm_start_driving"),
+            "online[2].id",
+        ),
+        (
+            base.replace("  also_in_the_loop: [mlp]\n", ""),
+            "online[1].start",
+        ),
+        (
+            base.replace(
+                "      objective: { kind: transitions",
+                "      mode: { kind: lm, epochs: 2 }\n      objective: { kind: transitions",
+            ),
+            "online[2].training.objective",
+        ),
+        (
+            base.replace("window_s: 0.15 }", "window_s: 20 }"),
+            "online[2].training.objective.window_s",
+        ),
+        (
+            base.replace("      fsm_1kmh: { rmse", "      fsm_2kmh: { rmse"),
+            "published.closed_loop.trials.fsm_2kmh",
+        ),
+        (
+            base.replace("session: as_published", "session: nope"),
+            "published.online.session",
+        ),
+        (
+            base.replace("also_in_the_loop: [mlp]", "also_in_the_loop: [linear]"),
+            "calibration.also_in_the_loop",
         ),
         (
             base.replace("{ synchronous: true }", "{ synchronous: true, rate: 3 }"),
@@ -135,7 +170,9 @@ fn the_published_figures_are_the_reference_s_with_their_labels() {
         p.calibration.estimators,
         vec![K::Linear, K::Mlp, K::MlpClass]
     );
-    assert_eq!(p.calibration.in_the_loop, K::Mlp);
+    // The reference's table "OnlineLin" ran the linear regression in the loop.
+    assert_eq!(p.calibration.in_the_loop, K::Linear);
+    assert_eq!(p.calibration.also_in_the_loop, vec![K::Mlp]);
     let published = p.published.expect("published figures");
     let cv = published.cross_validation.unwrap();
     assert!(cv.cite.contains("\"tab:my-table\""), "{}", cv.cite);
@@ -149,6 +186,80 @@ fn the_published_figures_are_the_reference_s_with_their_labels() {
     assert!(mono.cite.contains("\"monotone\""), "{}", mono.cite);
     assert_eq!(mono.value[&K::Linear], 0.0491);
     assert_eq!(mono.value[&K::Mlp], 0.0042);
+    let cl = published.closed_loop.as_ref().unwrap();
+    assert!(cl.cite.contains("\"OnlineLin\""), "{}", cl.cite);
+    assert_eq!(cl.estimator, K::Linear);
+    assert_eq!((cl.training.rmse, cl.training.accuracy), (0.44, 83.51));
+    assert_eq!(cl.trials.len(), 9);
+    let online = published.online.as_ref().unwrap();
+    assert!(online.cite.contains("PerformanceTEMP") && online.cite.contains("RMSETEMP"));
+    assert_eq!(
+        (
+            online.windowed_accuracy,
+            online.after_s,
+            online.offline_accuracy_at_most
+        ),
+        (87.0, 10.0, 80.0)
+    );
+    // The reference's session as the paper describes it.
+    let o = p.online.iter().find(|o| o.id == online.session).unwrap();
+    assert!(!o.beyond_the_paper && !o.drives);
+    assert_eq!(o.start, exobench::protocol::OnlineStart::Random);
+    assert_eq!(
+        (o.speed_kmh, o.unassisted_s, o.assisted_s),
+        (3.5, 300.0, 300.0)
+    );
+    assert_eq!((o.training.period_s, o.training.epochs), (20.0, 1));
+    assert_eq!(o.training.mode, exobench::protocol::OnlineMode::Sequential);
+    assert!(p
+        .online
+        .iter()
+        .filter(|s| s.id != o.id)
+        .all(|s| s.beyond_the_paper));
+    // Every cell is the paper's own: its LaTeX table, where it is at hand.
+    let tex =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/exosmooth_paper.tex");
+    match std::fs::read_to_string(&tex) {
+        Ok(text) => {
+            let table = &text[..text.find("\\label{OnlineLin}").expect("the table's label")];
+            let table = &table[table.rfind("\\begin{tabular}").unwrap()..];
+            let cells: Vec<Vec<String>> = table
+                .lines()
+                .filter(|l| l.contains('&') && l.contains("\\hline"))
+                .map(|l| {
+                    // Letters, digits and points only: no `\%`, `*`, `\\`.
+                    l.split('&')
+                        .map(|c| {
+                            c.replace("\\hline", "")
+                                .chars()
+                                .filter(|ch| ch.is_ascii_alphanumeric() || *ch == '.')
+                                .collect()
+                        })
+                        .collect()
+                })
+                .collect();
+            let training = cells.iter().find(|c| c[0] == "Training").unwrap();
+            assert_eq!(training[2].parse::<f64>().unwrap(), cl.training.rmse);
+            assert_eq!(training[3].parse::<f64>().unwrap(), cl.training.accuracy);
+            for (id, c) in &cl.trials {
+                let (ctl, speed) = id.split_once('_').unwrap();
+                let speed = match speed {
+                    "overground" => "free".to_owned(),
+                    s => s.trim_end_matches("kmh").to_owned(),
+                };
+                let row = cells
+                    .iter()
+                    .find(|r| r[0].eq_ignore_ascii_case(ctl) && r[1] == speed)
+                    .unwrap_or_else(|| panic!("{id} not in the paper's table"));
+                assert_eq!(row[2].parse::<f64>().unwrap(), c.rmse, "{id}");
+                assert_eq!(row[3].parse::<f64>().unwrap(), c.accuracy, "{id}");
+            }
+        }
+        Err(_) => eprintln!(
+            "skipped: {} is absent, the closed-loop cells are not compared with the paper",
+            tex.display()
+        ),
+    }
     // Where the reference is at hand, its README quotes the same labels.
     let readme = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/README.md");
     if let Ok(text) = std::fs::read_to_string(readme) {
@@ -173,14 +284,14 @@ fn the_published_figures_are_the_reference_s_with_their_labels() {
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("protocols/exosmooth.yaml"),
     )
     .unwrap()
-    .replace("in_the_loop: mlp", "in_the_loop: svm");
+    .replace("in_the_loop: linear", "in_the_loop: svm");
     let f = write(dir.path(), "p.yaml", &text);
     let e = Protocol::load(&f).unwrap_err().to_string();
     assert!(e.contains("p.yaml") && e.contains("svm"), "{e}");
     // Each estimator once, at least one.
     for list in ["[]", "[mlp, linear, mlp]"] {
         let text = text
-            .replace("in_the_loop: svm", "in_the_loop: mlp")
+            .replace("in_the_loop: svm", "in_the_loop: linear")
             .replace(
                 "estimators: [linear, mlp, mlp-class]",
                 &format!("estimators: {list}"),

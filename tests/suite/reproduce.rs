@@ -49,12 +49,51 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
     }
     let s = reproduce(&opts, &defs, &|_, _, _| {}).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(s.subjects, 2);
-    // Three estimators, nine closed-loop trials, seven findings checked;
-    // with two subjects the non-inferiority claim has no interval.
+    // Three estimators; nine closed-loop trials with the linear regression
+    // in the loop (the reference's), nine more with the MLP; twelve findings
+    // checked; with two subjects the non-inferiority claim has no interval.
+    use exobench::estimate::Kind;
     assert_eq!(s.estimators.len(), 3);
-    assert_eq!(s.trials.len(), 9);
-    assert_eq!(s.checks.len(), 7);
-    assert!(s.checks[6].ours.contains("fewer than 3 subjects") && !s.checks[6].holds);
+    assert_eq!(s.trials.len(), 18);
+    assert!(s.trials[..9].iter().all(|t| t.estimator == Kind::Linear));
+    assert!(s.trials[9..].iter().all(|t| t.estimator == Kind::Mlp));
+    assert_eq!(
+        (
+            s.trials[0].condition.as_str(),
+            s.trials[9].condition.as_str()
+        ),
+        ("02", "11")
+    );
+    let claims: Vec<&str> = s.checks.iter().map(|c| c.claim.as_str()).collect();
+    assert_eq!(s.checks.len(), 12, "{claims:#?}");
+    for needle in [
+        "classifier accuracy above MLP above linear",
+        "MLP RMSE below linear",
+        "more monotonic",
+        "below calibration, cell by cell",
+        "sfsm's hardest walking is sfsm_overground",
+        "blend's hardest walking is blend_overground",
+        "online accuracy above off-line",
+        "online RMSE above off-line",
+        "neural networks perform better than linear regression",
+    ] {
+        assert!(
+            claims.iter().any(|c| c.contains(needle)),
+            "no check {needle}: {claims:#?}"
+        );
+    }
+    let ni = s
+        .checks
+        .iter()
+        .find(|c| c.claim.contains("non-inferiority"))
+        .unwrap();
+    assert!(ni.ours.contains("fewer than 3 subjects") && !ni.holds);
+    assert!(ni.note.contains("the margin: "), "{ni:?}");
+    // The training rows: each estimator in the loop on its own data.
+    assert_eq!(s.training.len(), 2);
+    for t in &s.training {
+        assert!((60.0..=100.0).contains(&t.accuracy.mean), "{t:?}");
+    }
     assert!(s
         .paired
         .iter()
@@ -85,6 +124,13 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
         "| blend_overground |",
         "82.56",
         "monotonic",
+        "| training (whole calibration trial) |",
+        "| 83.51 |",
+        "| 67.06 |",
+        "Table \"OnlineLin\"",
+        "### Beyond the paper: the mlp in the loop",
+        "### `as_published`",
+        "### `transition_aware` (beyond the paper)",
     ] {
         assert!(md.contains(needle), "report lacks {needle}:\n{md}");
     }
@@ -92,12 +138,17 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
         &std::fs::read_to_string(dir.path().join("rep/summary.json")).unwrap(),
     )
     .unwrap();
-    assert_eq!(json["trials"].as_array().unwrap().len(), 9);
+    assert_eq!(json["trials"].as_array().unwrap().len(), 18);
+    assert_eq!(json["online"].as_array().unwrap().len(), 3);
     // Every run has its PI files; models were written for the driver.
     let runs = std::fs::read_dir(s.scores_dir.join("trials"))
         .unwrap()
         .count();
-    assert_eq!(runs, 20);
+    assert_eq!(
+        runs,
+        2 * 19,
+        "per subject: calibration, 9 trials, 9 with the MLP"
+    );
     let acc = PiFile::read(
         &s.scores_dir
             .join("trials/subject_02_cond_09_run_01/pi_phase_accuracy.yaml"),
@@ -107,7 +158,12 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
         PiValue::Vector(v) => assert!(v.value.iter().all(|x| x.is_finite())),
         other => panic!("{other:?}"),
     }
-    assert!(dir.path().join("rep/models/subject_01_mlp.json").exists());
+    for m in ["linear", "mlp"] {
+        assert!(dir
+            .path()
+            .join(format!("rep/models/subject_01_{m}.json"))
+            .exists());
+    }
     // Figures as PNG and SVG, or the report says why there are none.
     match exobench::report::font() {
         Ok(_) => {
@@ -151,26 +207,45 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
         "{}",
         &by_condition[..by_condition.len().min(2000)]
     );
+    assert!(
+        by_condition
+            .lines()
+            .any(|l| l
+                .starts_with("17;blend_1kmh_with_mlp;blend;treadmill;1;pi_phase_accuracy;all;;")),
+        "the MLP-in-the-loop trials are their own conditions"
+    );
     // Vectors of vectors too: every stride time, per side.
     let table = std::fs::read_to_string(s.scores_dir.join("scores.csv")).unwrap();
     assert!(
         table.contains(";pi_stride_time;left;0;") && table.contains(";pi_stride_time;right;1;"),
         "no stride times in scores.csv"
     );
-    // The online session (0.3 × 5 + 5 min): trained, swapped, scored every second.
-    let o = s
-        .online
-        .as_ref()
-        .expect("the protocol has an online session");
-    assert_eq!(o.unassisted_windowed_accuracy.n, 2);
-    assert!(o.cycles >= 3.0, "{o:?}");
-    for m in [
-        &o.unassisted_windowed_accuracy,
-        &o.assisted_windowed_accuracy,
-        &o.cumulative_accuracy,
-    ] {
-        assert!((50.0..=100.0).contains(&m.mean), "{o:?}");
+    // The online sessions (0.3 × 5 + 5 min): trained, swapped, scored every
+    // second; the assisted part scored by the indicators.
+    assert_eq!(s.online.len(), 3);
+    for o in &s.online {
+        assert_eq!(o.settled_accuracy.n, 2, "{o:?}");
+        assert!(o.cycles >= 3.0, "{o:?}");
+        for m in [
+            &o.settled_accuracy,
+            &o.cumulative_accuracy,
+            &o.assisted_accuracy,
+        ] {
+            assert!((40.0..=100.0).contains(&m.mean), "{o:?}");
+        }
+        assert!(
+            o.peak_rate.mean > 0.0 && o.force_transition.mean > 0.0,
+            "{o:?}"
+        );
     }
+    // The reference's network only observes: the controller ran on the
+    // linear regression, so the assisted part's φ̂ is not the network's.
+    let published = &s.online[0];
+    assert!(!published.drives && published.id == "as_published");
+    assert_ne!(
+        published.assisted_accuracy.mean, published.network_assisted_accuracy.mean,
+        "{published:?}"
+    );
     assert!(md.contains("## Online training"), "{md}");
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(s.scores_dir.join("metadata.json")).unwrap())
@@ -235,14 +310,39 @@ fn a_reproduction_compares_estimators_and_controllers_by_subject() {
         assert!([0.75, 0.875].contains(&r.ci_level), "{p:?}");
         assert!(r.ci.low <= r.hodges_lehmann && r.hodges_lehmann <= r.ci.high);
     }
-    // Controllers only within the same walking: FSM, sFSM, Blend at each of 3.
-    let ctl = s.paired.len() - est.len();
-    assert_eq!(ctl, 3 * 3 * 4, "3 pairs × 3 walkings × 4 measures");
-    assert!(s
+    // Controllers only within the same walking: FSM, sFSM, Blend at each
+    // of 3, with each estimator in the loop.
+    let ctl: Vec<_> = s
         .paired
         .iter()
-        .all(|p| p.table.starts_with("estimators")
-            || p.a.rsplit('_').next() == p.b.rsplit('_').next()));
+        .filter(|p| p.table.starts_with("controllers"))
+        .collect();
+    assert_eq!(
+        ctl.len(),
+        2 * 3 * 3 * 4,
+        "2 estimators × 3 pairs × 3 walkings × 4 measures"
+    );
+    assert!(ctl
+        .iter()
+        .all(|p| p.a.rsplit('_').next() == p.b.rsplit('_').next()));
+    // The future work against the plain MLP, on 5 measures; the reference's
+    // online network against the linear regression off-line, on 2.
+    let future: Vec<_> = s
+        .paired
+        .iter()
+        .filter(|p| {
+            p.table
+                .contains("transition_aware against warm_start_driving")
+        })
+        .collect();
+    assert_eq!(future.len(), 5, "{future:?}");
+    let offline: Vec<_> = s
+        .paired
+        .iter()
+        .filter(|p| p.table.starts_with("online network (as_published"))
+        .collect();
+    assert_eq!(offline.len(), 2);
+    assert_eq!(offline[0].b, "blend_3.5kmh");
     let ni = s
         .checks
         .iter()
