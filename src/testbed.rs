@@ -420,6 +420,12 @@ pub struct SensorNoise {
     pub angle_play_deg: f64,
     /// Correlation time of that error, s (an Ornstein–Uhlenbeck process).
     pub angle_play_tau_s: f64,
+    /// Joint-angle offset that differs from trial to trial, sd in deg: the
+    /// cuffs and straps sit a little differently on the wearer each time
+    /// they are tightened, so the exoskeleton's joint reads the wearer's
+    /// with a new constant offset per trial (0 when absent).
+    #[serde(default)]
+    pub trial_offset_deg: f64,
     /// FSR noise sd, N.
     pub fsr_noise_n: f64,
     /// FSR baseline random-walk intensity, N/√s.
@@ -554,6 +560,7 @@ impl SimTestbed {
             ("sensors.angle_noise_deg", s.angle_noise_deg, 10.0),
             ("sensors.angle_play_deg", s.angle_play_deg, 10.0),
             ("sensors.angle_play_tau_s", s.angle_play_tau_s, 10.0),
+            ("sensors.trial_offset_deg", s.trial_offset_deg, 20.0),
             ("sensors.fsr_noise_n", s.fsr_noise_n, 100.0),
             (
                 "sensors.fsr_drift_n_per_sqrt_s",

@@ -22,6 +22,7 @@ sensors:
   angle_noise_deg: 0.01              # per-sample: encoder quantization, electrical noise
   angle_play_deg: 0.2                # slowly varying: transmission play, cuff give (calibrated: exobench::guide::simulator) ...
   angle_play_tau_s: 0.2              # ... with this correlation time
+  trial_offset_deg: 2.0              # per trial: cuffs re-tightened (between-session sagittal hip/knee error, McGinley et al. 2009: mostly < 2-4 deg)
   fsr_noise_n: 4.0
   fsr_drift_n_per_sqrt_s: 1.0        # baseline drift intensity ...
   fsr_drift_tau_s: 20.0              # ... returning to zero with this time constant (sd 3.2 N per sensor)

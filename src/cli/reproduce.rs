@@ -8,8 +8,10 @@ use super::{cores, Outcome};
 
 /// The reference experiment end to end on the embedded default: simulate
 /// each subject's calibration, ingest it, cross-validate and train the
-/// estimators, run the closed-loop trials with the subject's MLP in the
-/// loop, ingest and score everything, write the report.
+/// estimators, run the closed-loop trials with the subject's linear
+/// regression in the loop (as the reference did) and again with its MLP,
+/// walk the online-training sessions, ingest and score everything, write
+/// the report.
 #[derive(clap::Args)]
 pub struct ReproduceArgs {
     /// Output folder.

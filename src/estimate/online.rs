@@ -570,10 +570,11 @@ impl Trainer {
                         net.net.forward(x, &mut act);
                         let e = y - act[n - 1];
                         net.net.gradient(&act, 0, &mut delta, &mut grad);
-                        // The descent direction of ½e² (gW = e·∂y/∂W), and of
-                        // ½w·(y_i − y_{i−1})² where the transition term weighs.
+                        // The descent direction of e² as Matlab's `mse` gives it
+                        // (its backprop is −2e: gW = 2e·∂y/∂W), and of
+                        // w·(y_i − y_{i−1})² where the transition term weighs.
                         for (s, g) in step.iter_mut().zip(&grad) {
-                            *s = e * g;
+                            *s = 2.0 * e * g;
                         }
                         let w = weights.get(i).copied().unwrap_or(0.0);
                         if w > 0.0 && i > 0 {
@@ -582,7 +583,7 @@ impl Trainer {
                             net.net.gradient(&act_prev, 0, &mut delta, &mut grad_prev);
                             let d = act[n - 1] - act_prev[n - 1];
                             for ((s, g), gp) in step.iter_mut().zip(&grad).zip(&grad_prev) {
-                                *s -= w * d * (g - gp);
+                                *s -= 2.0 * w * d * (g - gp);
                             }
                         }
                         if self.p.mode == OnlineMode::Sequential {

@@ -95,6 +95,9 @@ pub struct SimDevice {
     cmd: [f64; ACTUATED],
     /// The slowly varying part of each joint-angle error, rad.
     play: [f64; 6],
+    /// This trial's constant offset of the exoskeleton's joints against
+    /// the wearer's, rad.
+    mount: [f64; 6],
     frame: SensorFrame,
     fresh: bool,
     truth: Truth,
@@ -199,6 +202,14 @@ impl SimDevice {
             cuff_tau: sim.human.cuff_damping_ns_per_m / sim.human.cuff_stiffness_n_per_m,
             cmd: [0.0; ACTUATED],
             play: [0.0; 6],
+            mount: {
+                // Its own stream, so that the other draws of a trial stay as they were.
+                let mut r = ChaCha8Rng::seed_from_u64(
+                    subject.seed ^ stream.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0x006D_6F75_6E74,
+                );
+                let sd = sim.sensors.trial_offset_deg.to_radians();
+                [(); 6].map(|_| normal(&mut r, 0.0, sd))
+            },
             frame: SensorFrame::default(),
             fresh: false,
             truth: Truth {
@@ -316,8 +327,10 @@ impl SimDevice {
         let kick = n.angle_play_deg.to_radians() * (1.0 - keep * keep).sqrt();
         for j in 0..6 {
             self.play[j] = self.play[j] * keep + normal(&mut self.rng, 0.0, kick);
-            frame.q[j] =
-                q[j] + self.play[j] + normal(&mut self.rng, 0.0, n.angle_noise_deg.to_radians());
+            frame.q[j] = q[j]
+                + self.mount[j]
+                + self.play[j]
+                + normal(&mut self.rng, 0.0, n.angle_noise_deg.to_radians());
             // Velocities come filtered from the encoders: a quarter of the angle noise, per second.
             frame.qd[j] = qd[j] + normal(&mut self.rng, 0.0, 0.25 * n.angle_noise_deg.to_radians());
             if q[j] <= self.ranges[j].0 || q[j] >= self.ranges[j].1 {

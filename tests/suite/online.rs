@@ -319,3 +319,129 @@ fn a_synchronous_session_is_the_same_bits_every_run_and_switches_controller() {
         "{last:?}"
     );
 }
+
+/// One subject's 70 s at 2 km/h, Blend from 20 s on, φ̂ from the online
+/// network trained with `objective` from the same random start; the
+/// assisted ticks.
+fn blend_session(
+    objective: exobench::protocol::Objective,
+    observe: Option<Box<dyn exobench::tick::PhaseSource + Send>>,
+) -> (exobench::sim::session::OnlineTrace, BufferRecorder) {
+    use exobench::sim::session::{OnlineRun, TrialSpec};
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("testbeds/wearable_walker_sim.yaml");
+    let (s, t) = SimTestbed::load(&path).unwrap();
+    let c = cohort(&s.population, s.seed, 1, s.sensors.fsr_gain_sd);
+    let spec = TrialSpec {
+        sim: &s,
+        testbed: &t,
+        subject: &c[0],
+        profile: SpeedProfile::treadmill(&[2.0], 70.0, 2.0),
+        params: ControllerParams::of(ControllerKind::None),
+        stream: 5,
+    };
+    let run = OnlineRun {
+        params: OnlineParams {
+            synchronous: true,
+            period_s: 10.0,
+            buffer_s: 10.0,
+            epochs: 3,
+            objective,
+            ..OnlineParams::default()
+        },
+        initial: None,
+        unassisted_s: 20.0,
+        assist: ControllerParams::of(ControllerKind::Blend),
+        observe,
+    };
+    let mut rec = BufferRecorder::with_capacity(6000);
+    let trace = spec.run_online(run, &mut rec).unwrap();
+    (trace, rec)
+}
+
+/// Mean squared step of φ̂ between ticks within 0.15 s of a change of φ.
+fn transition_steps(rec: &BufferRecorder) -> f64 {
+    let r = &rec.records;
+    let changes: Vec<f64> = r
+        .windows(2)
+        .filter(|w| w[0].phase != w[1].phase)
+        .map(|w| w[1].frame.time)
+        .collect();
+    let mut sum = 0.0;
+    let mut n = 0usize;
+    for w in r.windows(2) {
+        let t = w[1].frame.time;
+        if changes.iter().any(|c| (c - t).abs() <= 0.15) {
+            sum += (w[1].phase_hat - w[0].phase_hat).powi(2);
+            n += 1;
+        }
+    }
+    sum / n.max(1) as f64
+}
+
+/// The transitions objective with weight 0 is the phase objective, to the
+/// bit; with weight, the network's φ̂ steps less around transitions, where
+/// Blend's torque follows it.
+#[test]
+fn the_transitions_objective_smooths_the_estimate_around_transitions() {
+    use exobench::protocol::Objective;
+    let (phase, phase_rec) = blend_session(Objective::Phase, None);
+    let (zero, zero_rec) = blend_session(
+        Objective::Transitions {
+            weight: 0.0,
+            window_s: 0.15,
+        },
+        None,
+    );
+    assert_eq!(phase, zero, "weight 0 changed the training");
+    assert_eq!(
+        phase_rec
+            .records
+            .iter()
+            .map(|r| r.phase_hat.to_bits())
+            .collect::<Vec<_>>(),
+        zero_rec
+            .records
+            .iter()
+            .map(|r| r.phase_hat.to_bits())
+            .collect::<Vec<_>>()
+    );
+    let (aware, aware_rec) = blend_session(
+        Objective::Transitions {
+            weight: 5.0,
+            window_s: 0.15,
+        },
+        None,
+    );
+    assert_eq!(aware.cycles, phase.cycles);
+    let (plain, smooth) = (transition_steps(&phase_rec), transition_steps(&aware_rec));
+    eprintln!(
+        "mean squared step of φ̂ around transitions: phase {plain:.5}, transitions {smooth:.5}"
+    );
+    assert!(smooth < plain, "phase {plain}, transitions {smooth}");
+}
+
+/// An observing network trains and scores while the controller runs on
+/// another source: every assisted tick's φ̂ is that source's.
+#[test]
+fn an_observing_network_trains_without_driving_the_controller() {
+    use exobench::protocol::Objective;
+    struct Constant;
+    impl exobench::tick::PhaseSource for Constant {
+        fn estimate(&mut self, _: &exobench::device::SensorFrame) -> f64 {
+            0.25
+        }
+    }
+    let (trace, rec) = blend_session(Objective::Phase, Some(Box::new(Constant)));
+    assert!(rec.records.len() > 4000);
+    assert!(rec.records.iter().all(|r| r.phase_hat == 0.25));
+    assert_eq!(trace.cycles, 6, "{trace:?}");
+    // The network's scores are its own against the insoles, not those of
+    // the constant the controller ran on (right single stance throughout).
+    let constant =
+        rec.records.iter().filter(|r| r.phase == 1.0).count() as f64 / rec.records.len() as f64;
+    let last = trace.points.last().unwrap();
+    assert!(
+        last.scored && last.cumulative_accuracy > constant + 0.1,
+        "{last:?} against {constant}"
+    );
+}

@@ -306,8 +306,13 @@ fn a_reproduction_compares_estimators_and_controllers_by_subject() {
         // 4 subjects (3 when one difference is 0, as accuracies can tie).
         assert!((3..=4).contains(&r.n), "{p:?}");
         assert!(p.p_holm >= r.test.p && p.p_holm <= 1.0, "{p:?}");
-        // So few pairs allow no 95 %: the Walsh averages' extremes, at 75 or 87.5 %.
-        assert!([0.75, 0.875].contains(&r.ci_level), "{p:?}");
+        // So few pairs allow no exact 95 %: the Walsh averages' extremes, at
+        // 75 or 87.5 %; tied differences take the normal approximation's 95 %.
+        assert!(
+            [0.75, 0.875].contains(&r.ci_level)
+                || (r.ci.method.contains("normal") && r.ci_level == 0.95),
+            "{p:?}"
+        );
         assert!(r.ci.low <= r.hodges_lehmann && r.hodges_lehmann <= r.ci.high);
     }
     // Controllers only within the same walking: FSM, sFSM, Blend at each
