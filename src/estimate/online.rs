@@ -299,11 +299,6 @@ impl OnlineEstimator {
         self
     }
 
-    /// Whether the network only observes.
-    pub fn observes(&self) -> bool {
-        self.usual.is_some()
-    }
-
     /// The counters.
     pub fn stats(&self) -> &OnlineStats {
         &self.stats
@@ -629,9 +624,8 @@ impl Trainer {
 /// The transition term's weight at each sample of `buffer`: zero farther
 /// than `window` samples from a change of the insoles' φ, else `weight`
 /// times the mean of the cuff force and the torque rate there, each
-/// relative to its mean over the buffer (so that neither unit dominates,
-/// and a buffer of unassisted walking, where both are small and even,
-/// weighs its transitions about as `weight`).
+/// relative to its mean over the buffer (so that neither unit dominates:
+/// a transition sample of average force and rate weighs `weight`).
 fn transition_weights(buffer: &VecDeque<Kept>, weight: f64, window: f64) -> Vec<f64> {
     let n = buffer.len();
     let mean = |f: fn(&Kept) -> f64| buffer.iter().map(f).sum::<f64>() / n.max(1) as f64;

@@ -118,7 +118,7 @@ type SubjectResult = (SubjectCv, Vec<SessionResult>);
 
 /// The estimators in the loop of the closed-loop trials: the reference's,
 /// then the further ones.
-pub(crate) fn loop_estimators(p: &Protocol) -> Vec<Kind> {
+fn loop_estimators(p: &Protocol) -> Vec<Kind> {
     std::iter::once(p.calibration.in_the_loop)
         .chain(p.calibration.also_in_the_loop.iter().copied())
         .collect()
@@ -159,6 +159,8 @@ fn record_and_ingest(
         subject,
         profile: profile_of(ctx.protocol, trial, subject),
         params: ctx.protocol.controller_of(trial),
+        // A trial's stream whichever estimator is in the loop: the same
+        // walking, so that the estimators compare subject by subject.
         stream: index as u64 + 1,
     };
     let mut meta = session_meta(ctx.protocol, ctx.sim, ctx.testbed, subject, &cond, trial);
@@ -504,15 +506,14 @@ pub fn reproduce(
         .filter(|t| t.estimator == protocol.calibration.in_the_loop)
         .cloned()
         .collect();
-    let online = online_rows(
+    let (online, online_paired) = online_rows(
         &protocol,
         &sessions,
         &closed,
         &by_trial[0],
         protocol.published.as_ref(),
     );
-    paired_rows.extend(online.1);
-    let online = online.0;
+    paired_rows.extend(online_paired);
     let mut checks = checks(
         &estimators,
         &reference,
