@@ -58,12 +58,7 @@ fn main() {
             );
         }
         for c in &s.checks {
-            println!(
-                "  {} {}: {}",
-                if c.holds { "✓" } else { "✗" },
-                c.claim,
-                c.ours
-            );
+            println!("  {}", c.line());
             match tally.iter_mut().find(|t| t.0 == c.claim) {
                 Some(t) => t.1 += usize::from(c.holds),
                 None => tally.push((c.claim.clone(), usize::from(c.holds))),

@@ -90,12 +90,7 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<Outcome> {
         b.finish();
     }
     for c in &summary.checks {
-        eprintln!(
-            "{} {}: {}",
-            if c.holds { "✓" } else { "✗" },
-            c.claim,
-            c.ours
-        );
+        eprintln!("{}", c.line());
     }
     eprintln!(
         "reproduced {} subjects in {:.1} s; report:",

@@ -74,12 +74,7 @@ pub(super) fn report(
     closed_loop_section(&mut r, s, published);
     r.push_str("## The reference's findings\n\n");
     for c in &s.checks {
-        r.push_str(&format!(
-            "- {} {}: {}\n",
-            if c.holds { "✓" } else { "✗" },
-            c.claim,
-            c.ours
-        ));
+        r.push_str(&format!("- {}\n", c.line()));
         if !c.note.is_empty() {
             r.push_str(&format!("  ({})\n", c.note));
         }

@@ -85,6 +85,18 @@ pub struct Check {
     pub note: String,
 }
 
+impl Check {
+    /// The check in one line: ✓ or ✗, the claim, our numbers.
+    pub fn line(&self) -> String {
+        format!(
+            "{} {}: {}",
+            if self.holds { "✓" } else { "✗" },
+            self.claim,
+            self.ours
+        )
+    }
+}
+
 /// One online session over subjects.
 ///
 /// The network's own scores (`settled_*`, `network_assisted_*`, the

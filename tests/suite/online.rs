@@ -267,20 +267,28 @@ fn a_model_file_feeds_blend_in_the_driver() {
     assert!(spread > 1.0, "φ̂ spread {spread}");
 }
 
-#[test]
-fn a_synchronous_session_is_the_same_bits_every_run_and_switches_controller() {
-    use exobench::sim::session::TrialSpec;
+/// `f` on the first virtual subject's 70 s at 2 km/h (random stream
+/// `stream`), the controller off.
+fn at_2kmh<R>(stream: u64, f: impl FnOnce(&exobench::sim::session::TrialSpec) -> R) -> R {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("testbeds/wearable_walker_sim.yaml");
     let (s, t) = SimTestbed::load(&path).unwrap();
     let c = cohort(&s.population, s.seed, 1, s.sensors.fsr_gain_sd);
-    let spec = TrialSpec {
+    f(&exobench::sim::session::TrialSpec {
         sim: &s,
         testbed: &t,
         subject: &c[0],
         profile: SpeedProfile::treadmill(&[2.0], 70.0, 2.0),
         params: ControllerParams::of(ControllerKind::None),
-        stream: 3,
-    };
+        stream,
+    })
+}
+
+#[test]
+fn a_synchronous_session_is_the_same_bits_every_run_and_switches_controller() {
+    at_2kmh(3, synchronous_session);
+}
+
+fn synchronous_session(spec: &exobench::sim::session::TrialSpec) {
     let p = OnlineParams {
         synchronous: true,
         mode: OnlineMode::Lm { epochs: 20 },
@@ -327,18 +335,7 @@ fn blend_session(
     objective: exobench::protocol::Objective,
     observe: Option<Box<dyn exobench::tick::PhaseSource + Send>>,
 ) -> (exobench::sim::session::OnlineTrace, BufferRecorder) {
-    use exobench::sim::session::{OnlineRun, TrialSpec};
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("testbeds/wearable_walker_sim.yaml");
-    let (s, t) = SimTestbed::load(&path).unwrap();
-    let c = cohort(&s.population, s.seed, 1, s.sensors.fsr_gain_sd);
-    let spec = TrialSpec {
-        sim: &s,
-        testbed: &t,
-        subject: &c[0],
-        profile: SpeedProfile::treadmill(&[2.0], 70.0, 2.0),
-        params: ControllerParams::of(ControllerKind::None),
-        stream: 5,
-    };
+    use exobench::sim::session::OnlineRun;
     let run = OnlineRun {
         params: OnlineParams {
             synchronous: true,
@@ -354,7 +351,7 @@ fn blend_session(
         observe,
     };
     let mut rec = BufferRecorder::with_capacity(6000);
-    let trace = spec.run_online(run, &mut rec).unwrap();
+    let trace = at_2kmh(5, |spec| spec.run_online(run, &mut rec)).unwrap();
     (trace, rec)
 }
 
