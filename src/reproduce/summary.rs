@@ -386,6 +386,12 @@ fn controller_checks(
             .iter()
             .map(|t| format!("{} {:.2}", t.trial, t.accuracy.mean))
             .collect();
+        let accs: Vec<f64> = trials.iter().map(|t| t.accuracy.mean).collect();
+        let (lo, hi) = accs
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
         out.push(Check {
             claim: format!(
                 "closed-loop accuracy below calibration, cell by cell ({} in the loop against \
@@ -399,7 +405,18 @@ fn controller_checks(
                 training.accuracy.mean,
                 cells.join(", ")
             ),
-            note: String::new(),
+            note: if below == trials.len() {
+                String::new()
+            } else {
+                format!(
+                    "the cells lie from {:+.2} to {:+.2} points of the training row, so which side \
+                     a cell falls on is the cohort's draw; the reference's lie 4 to 16 points \
+                     below, a difference between the calibration and the closed-loop trials this \
+                     testbed does not have (exobench::guide::simulator)",
+                    lo - training.accuracy.mean,
+                    hi - training.accuracy.mean
+                )
+            },
         });
     }
     // Each controller's hardest walking, where the published table has it
@@ -437,7 +454,18 @@ fn controller_checks(
                 ),
                 holds: ours == theirs,
                 ours: format!("lowest {ours}: {} %", listed.join(", ")),
-                note: String::new(),
+                note: if ours == theirs {
+                    String::new()
+                } else {
+                    let a: Vec<f64> = rows.iter().map(|t| t.accuracy.mean).collect();
+                    let spread = a.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+                        - a.iter().copied().fold(f64::INFINITY, f64::min);
+                    format!(
+                        "{c}'s cells lie within {spread:.2} points of each other here; what makes \
+                         one walking harder in the reference (gait initiation overground, the \
+                         wearer's response to a switch) is not modelled (exobench::guide::simulator)"
+                    )
+                },
             });
         }
     }
@@ -448,9 +476,8 @@ fn controller_checks(
         holds: f > s && f > b && b < s,
         ours: format!("peak rate FSM {f:.0}, sFSM {s:.0}, Blend {b:.0} N.m/s"),
         note: if f > s && f > b && b >= s {
-            "Blend's weight follows φ̂ sample by sample, and near transitions the MLP's φ̂ in the \
-             loop jumps by tenths between samples (its steep ramp, the angle error and the \
-             assisted gait's deflections), while sFSM filters its switch"
+            "Blend's weight follows φ̂ sample by sample, and near transitions a steep estimate \
+             (an MLP's) jumps by tenths between samples, while sFSM filters its switch"
                 .into()
         } else {
             String::new()
@@ -608,7 +635,17 @@ pub(super) fn online_checks(
                 "{:.2} ± {:.2} % (session `{}`) against the highest cell, {} {:.2} %",
                 acc.mean, acc.sd, row.id, best.trial, best.accuracy.mean
             ),
-            note: String::new(),
+            note: if acc.mean > best.accuracy.mean {
+                String::new()
+            } else {
+                format!(
+                    "{} training cycles of one sequential epoch each do not bring the network to \
+                     the off-line fits here, and on this testbed no estimator of the six angles \
+                     passes about 88 %, so a network of the last 20 s has nothing to gain on them \
+                     (exobench::guide::simulator)",
+                    row.cycles
+                )
+            },
         },
         Check {
             claim: "online RMSE above off-line (\"slightly larger than the one obtained off-line\")"
