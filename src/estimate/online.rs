@@ -183,7 +183,8 @@ pub struct OnlineStats {
 
 /// One sample for the trainer: the angles (degrees), the insoles' φ, and
 /// what the user felt there: the summed cuff force magnitude (N) and the
-/// summed magnitude of the joint torque rates (N.m/s).
+/// summed magnitude of the joint torque rates (N.m/s), zero unless the
+/// objective takes them.
 #[derive(Debug, Clone, Copy)]
 struct Kept {
     x: [f64; INPUTS],
@@ -222,6 +223,9 @@ pub struct OnlineEstimator {
     /// Samples seen, and when the first came.
     seen: u64,
     t_first: Option<f64>,
+    /// Whether the objective takes the cuff force and torque rate (else
+    /// the tick does not compute them).
+    feel: bool,
     /// The last frame's time and measured torques, for the torque rate.
     last_torque: Option<(f64, [f64; crate::device::ACTUATED])>,
     /// The driver's φ̂ when this estimator only observes.
@@ -287,9 +291,32 @@ impl OnlineEstimator {
             scores: RunningScores::new(p.window_s, ((p.window_s * rate_hz).ceil() as usize) + 1),
             seen: 0,
             t_first: None,
+            feel: matches!(p.objective, Objective::Transitions { .. }),
             last_torque: None,
             usual: None,
         }
+    }
+
+    /// The summed cuff force magnitude (N) and joint torque rates (N.m/s)
+    /// at `frame`.
+    fn felt(&mut self, frame: &SensorFrame) -> (f64, f64) {
+        let force = frame
+            .wrench
+            .iter()
+            .map(|w| (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt())
+            .sum();
+        let rate = match self.last_torque {
+            Some((t, tau)) if frame.time > t => {
+                let dt = frame.time - t;
+                tau.iter()
+                    .zip(&frame.torque)
+                    .map(|(a, b)| (b - a).abs() / dt)
+                    .sum()
+            }
+            _ => 0.0,
+        };
+        self.last_torque = Some((frame.time, frame.torque));
+        (force, rate)
     }
 
     /// This estimator trains and scores as before, but the driver's φ̂
@@ -367,22 +394,11 @@ impl PhaseSource for OnlineEstimator {
         if self.current.is_some() {
             self.scores.push(frame.time, est, truth);
         }
-        let force: f64 = frame
-            .wrench
-            .iter()
-            .map(|w| (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt())
-            .sum();
-        let rate = match self.last_torque {
-            Some((t, tau)) if frame.time > t => {
-                let dt = frame.time - t;
-                tau.iter()
-                    .zip(&frame.torque)
-                    .map(|(a, b)| (b - a).abs() / dt)
-                    .sum()
-            }
-            _ => 0.0,
+        let (force, rate) = if self.feel {
+            self.felt(frame)
+        } else {
+            (0.0, 0.0)
         };
-        self.last_torque = Some((frame.time, frame.torque));
         let kept = Kept {
             x,
             y: truth,

@@ -110,6 +110,11 @@ pub struct Protocol {
     pub published: Option<Published>,
 }
 
+/// Whether a value stands twice in `v`.
+fn repeats<T: PartialEq>(v: &[T]) -> bool {
+    (1..v.len()).any(|i| v[..i].contains(&v[i]))
+}
+
 impl Protocol {
     /// Loads and validates a protocol: a file, or a built-in default
     /// ([`crate::defaults`]).
@@ -126,7 +131,7 @@ impl Protocol {
             crate::names::grammar::word(v).map_err(|m| Error::in_field(path, field, m))?;
         }
         let est = &self.calibration.estimators;
-        if est.is_empty() || (1..est.len()).any(|i| est[..i].contains(&est[i])) {
+        if est.is_empty() || repeats(est) {
             return Err(Error::in_field(
                 path,
                 "calibration.estimators",
@@ -190,10 +195,7 @@ impl Protocol {
             )?;
         }
         let c = &self.calibration;
-        if c.also_in_the_loop.contains(&c.in_the_loop)
-            || (1..c.also_in_the_loop.len())
-                .any(|i| c.also_in_the_loop[..i].contains(&c.also_in_the_loop[i]))
-        {
+        if c.also_in_the_loop.contains(&c.in_the_loop) || repeats(&c.also_in_the_loop) {
             return Err(Error::in_field(
                 path,
                 "calibration.also_in_the_loop",

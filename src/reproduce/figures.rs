@@ -202,7 +202,12 @@ pub(super) fn figures(
     )?;
     if let Some(t) = online {
         let pts = |f: fn(&OnlinePoint) -> f64| -> Vec<(f64, f64)> {
-            t.points.iter().map(|p| (p.time, f(p))).collect()
+            // Before the first network there is nothing to score.
+            t.points
+                .iter()
+                .filter(|p| p.scored)
+                .map(|p| (p.time, f(p)))
+                .collect()
         };
         let start = t.points.iter().find(|p| p.assisted).map_or(0.0, |p| p.time);
         let series = |a: fn(&OnlinePoint) -> f64, b: fn(&OnlinePoint) -> f64, top: f64| {

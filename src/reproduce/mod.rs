@@ -359,8 +359,10 @@ pub fn reproduce(
                 }
             }
             let mut sessions = Vec::new();
-            for o in &protocol.online {
-                sessions.push(online_session(&ctx, subject, o, &in_loop, &models, defs)?);
+            for (k, o) in protocol.online.iter().enumerate() {
+                sessions.push(online_session(
+                    &ctx, subject, k, o, &in_loop, &models, defs,
+                )?);
             }
             Ok((cv, sessions))
         },

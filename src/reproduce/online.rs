@@ -32,13 +32,14 @@ pub(super) struct SessionResult {
     pub(super) assisted: BTreeMap<String, PiValue>,
 }
 
-/// Walks session `o` for `subject`: the network starts from small random
+/// Walks session `o` (the protocol's `index`th) for `subject`: the network starts from small random
 /// weights or the subject's calibration MLP (`models`, in the order of
 /// `kinds`), and either drives the controller or only observes it running
 /// on the reference's estimator in the loop (`models[0]`).
 pub(super) fn online_session(
     ctx: &Ctx<'_>,
     subject: &Subject,
+    index: usize,
     o: &OnlineSession,
     kinds: &[Kind],
     models: &[AnyModel],
@@ -51,7 +52,6 @@ pub(super) fn online_session(
             _ => None,
         }),
     };
-    let index = ctx.protocol.online.iter().position(|s| s.id == o.id);
     let spec = TrialSpec {
         sim: ctx.sim,
         testbed: ctx.testbed,
@@ -63,7 +63,7 @@ pub(super) fn online_session(
         ),
         params: ControllerParams::of(ControllerKind::None),
         // Each session its own stream after the trials'.
-        stream: (ctx.protocol.trials.len() + 1 + index.unwrap_or(0)) as u64,
+        stream: (ctx.protocol.trials.len() + 1 + index) as u64,
     };
     let assist = ctx
         .protocol
@@ -114,10 +114,10 @@ fn settled(t: &OnlineTrace, after_s: f64, assisted_only: bool) -> (f64, f64) {
         .iter()
         .filter(|p| p.scored && p.time >= after_s && (p.assisted || !assisted_only))
         .collect();
-    let n = p.len().max(1) as f64;
     if p.is_empty() {
         return (f64::NAN, f64::NAN);
     }
+    let n = p.len() as f64;
     (
         100.0 * p.iter().map(|p| p.windowed_accuracy).sum::<f64>() / n,
         p.iter().map(|p| p.windowed_rmse).sum::<f64>() / n,

@@ -425,8 +425,13 @@ fn controller_checks(
         .and_then(|p| p.closed_loop.as_ref())
         .filter(|c| c.estimator == training.estimator);
     if let Some(table) = table {
-        let mut controllers: Vec<&str> = trials.iter().map(|t| t.controller.as_str()).collect();
-        controllers.dedup();
+        // Each once, in the order of the trials.
+        let mut controllers: Vec<&str> = Vec::new();
+        for t in trials {
+            if !controllers.contains(&t.controller.as_str()) {
+                controllers.push(&t.controller);
+            }
+        }
         for c in controllers {
             let rows: Vec<&TrialRow> = trials
                 .iter()
