@@ -30,3 +30,5 @@ aggregations:
   runs: [mean, sd]
   subjects: [mean, sd]
 better: lower
+# The results site plots the RMS cuff force around transitions, averaged over the cuffs.
+headline: rms_transition

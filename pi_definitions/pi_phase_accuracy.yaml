@@ -20,3 +20,5 @@ aggregations:
   runs: [mean, sd]
   subjects: [mean, sd]
 better: higher
+# The results site plots the accuracy over all samples.
+headline: all

@@ -29,3 +29,5 @@ aggregations:
   subjects: [mean, sd]
 # Rates, steps and forces: lower is smoother; the LDLJ is negative, nearer zero smoother.
 better: { default: lower, transition_ldlj: higher }
+# The results site plots the peak torque rate at transitions, averaged over the joints.
+headline: transition_peak_rate

@@ -34,8 +34,8 @@
 //!
 //! | layer | modules |
 //! |---|---|
-//! | 5 stages | `ingest`, `check`, `sim::session`, `sim::cohort`, `driver::live`, `batch`, `batch::*`, `reproduce`, `reproduce::*`, `guide` |
-//! | 4 parts | `device::*`, `driver`, `control`, `model`, `model::*`, `estimate`, `estimate::*`, `pi`, `pi::*`, `sim`, `sim::*`, `record::foxglove`, `record::foxglove::*`, `report` |
+//! | 5 stages | `ingest`, `check`, `sim::session`, `sim::cohort`, `driver::live`, `batch`, `batch::*`, `site`, `site::*`, `reproduce`, `reproduce::*`, `guide` |
+//! | 4 parts | `device::*`, `driver`, `control`, `model`, `model::*`, `estimate`, `estimate::*`, `pi`, `pi::*`, `sim`, `sim::*`, `record::foxglove`, `record::foxglove::*`, `report`, `html` |
 //! | 3 codec | `record`, `record::cdr`, `ingest::cdr`, `ingest::ros2msg`, `ingest::mcap_source`, `ingest::mcap_source::*`, `ingest::align`, `ingest::stream`, `ingest::table_source`, `ingest::c3d_source` |
 //! | 2 config | `testbed`, `ingest::map`, `protocol`, `protocol::*`, `pi::definition` |
 //! | 1 tick | `device`, `tick` |
@@ -80,6 +80,7 @@ pub mod error;
 pub mod estimate;
 pub mod format;
 pub mod guide;
+pub mod html;
 pub mod ingest;
 pub mod model;
 pub mod names;
@@ -90,6 +91,7 @@ pub mod record;
 pub mod report;
 pub mod reproduce;
 pub mod sim;
+pub mod site;
 pub mod stats;
 pub mod testbed;
 pub mod tick;

@@ -21,8 +21,19 @@ pub struct Series {
     pub name: String,
     /// (x, y) points in order.
     pub points: Vec<(f64, f64)>,
-    /// Markers at the points (for categories) besides the line.
-    pub markers: bool,
+    /// How its points are drawn.
+    pub style: Style,
+}
+
+/// How a series' points are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Style {
+    /// A line through them.
+    Line,
+    /// A line, and a marker at each (for categories).
+    LineAndMarkers,
+    /// Small markers only (a strip of values).
+    Markers,
 }
 
 /// A line chart.
@@ -34,6 +45,9 @@ pub struct Chart {
     pub x_label: String,
     /// y axis label.
     pub y_label: String,
+    /// Names of the x axis's categories, at x = 0, 1, …; empty for a
+    /// numeric axis.
+    pub x_categories: Vec<String>,
     /// The lines.
     pub series: Vec<Series>,
 }
@@ -105,7 +119,11 @@ where
         y0 = y0.min(y);
         y1 = y1.max(y);
     }
-    (x0, x1) = span(x0, x1);
+    (x0, x1) = if c.x_categories.is_empty() {
+        span(x0, x1)
+    } else {
+        (-0.5, c.x_categories.len() as f64 - 0.5)
+    };
     (y0, y1) = span(y0, y1);
     let pad = 0.05 * (y1 - y0);
     root.fill(&WHITE).map_err(|e| e.to_string())?;
@@ -120,7 +138,8 @@ where
         .configure_mesh()
         .x_desc(&c.x_label)
         .y_desc(&c.y_label)
-        .x_label_formatter(&|v| tick(*v))
+        .x_labels(c.x_categories.len().max(10))
+        .x_label_formatter(&|v| x_tick(c, *v))
         .y_label_formatter(&|v| tick(*v))
         .draw()
         .map_err(|e| e.to_string())?;
@@ -132,6 +151,17 @@ where
             .copied()
             .filter(|p| p.0.is_finite() && p.1.is_finite())
             .collect();
+        if s.style == Style::Markers {
+            chart
+                .draw_series(
+                    pts.iter()
+                        .map(|&p| Circle::new(p, 3, color.mix(0.6).filled())),
+                )
+                .map_err(|e| e.to_string())?
+                .label(&s.name)
+                .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
+            continue;
+        }
         chart
             .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
             .map_err(|e| e.to_string())?
@@ -139,7 +169,7 @@ where
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
             });
-        if s.markers {
+        if s.style == Style::LineAndMarkers {
             chart
                 .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
                 .map_err(|e| e.to_string())?;
@@ -160,6 +190,19 @@ where
 fn tick(v: f64) -> String {
     let r = (v * 1e6).round() / 1e6;
     format!("{}", if r == 0.0 { 0.0 } else { r })
+}
+
+/// An x tick's text: the category at an integer position (none between),
+/// else the number.
+fn x_tick(c: &Chart, v: f64) -> String {
+    if c.x_categories.is_empty() {
+        return tick(v);
+    }
+    let i = v.round();
+    if (v - i).abs() > 1e-6 || i < 0.0 {
+        return String::new();
+    }
+    c.x_categories.get(i as usize).cloned().unwrap_or_default()
 }
 
 /// An axis range: [lo, hi] widened by one around a single value, [0, 1]
@@ -185,19 +228,26 @@ fn encode_png(rgb: &[u8], w: u32, h: u32) -> std::result::Result<Vec<u8>, png::E
     Ok(out)
 }
 
+const SIZE: (u32, u32) = (900, 500);
+
+/// `chart` as SVG text; `path` names the file it is for in errors.
+pub fn svg(chart: &Chart, path: &Path) -> Result<String> {
+    font().map_err(|why| Error::in_field(path, "", why))?;
+    let mut svg = String::new();
+    plot(
+        SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(),
+        chart,
+    )
+    .map_err(|e| Error::in_field(path, "", format!("cannot draw: {e}")))?;
+    Ok(svg)
+}
+
 /// Draws `chart` as `<stem>.png` and `<stem>.svg` (each written under a
 /// temporary name and renamed); the files written.
 pub fn draw(chart: &Chart, stem: &Path) -> Result<Vec<PathBuf>> {
-    font().map_err(|why| Error::in_field(stem, "", why))?;
-    let (w, h) = (900u32, 500u32);
+    let (w, h) = SIZE;
     let svg_path = stem.with_extension("svg");
-    let mut svg = String::new();
-    plot(
-        SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area(),
-        chart,
-    )
-    .map_err(|e| Error::in_field(&svg_path, "", format!("cannot draw: {e}")))?;
-    write_atomic(&svg_path, svg.as_bytes())?;
+    write_atomic(&svg_path, svg(chart, &svg_path)?.as_bytes())?;
     let png_path = stem.with_extension("png");
     let mut rgb = vec![0u8; (w * h * 3) as usize];
     plot(

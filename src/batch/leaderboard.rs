@@ -331,133 +331,157 @@ pub fn write(
 ) -> Result<Vec<PathBuf>> {
     let mut written = Vec::new();
     for ((id, version), entries) in acc.entries(defs) {
-        let stem = format!("{id}_{version}");
-        let mut csv = String::from(
-            "pi;row;column;condition;rank;submission;lab;controller;estimator;statistic;value;sd;subjects;\
-             ci_low;ci_high;interval;tie_group;p_holm;tie_test;note\n",
-        );
-        for e in &entries {
-            let (lo, hi, method) = e
-                .interval
-                .map_or((f64::NAN, f64::NAN, ""), |i| (i.low, i.high, i.method));
-            let (group, p) = e.tie.map_or((String::new(), f64::NAN), |g| {
-                (g.group.to_string(), g.p_holm)
-            });
-            let _ = writeln!(
-                csv,
-                "{};{};{};{};{};{};{};{};{};{};{};{};{};{};{};{};{};{};{};{}",
-                csv_field(&e.pi),
-                csv_field(&e.row),
-                csv_field(&e.column),
-                csv_field(&e.condition),
-                e.rank,
-                csv_field(&e.submission),
-                csv_field(&e.lab),
-                csv_field(&e.controller),
-                csv_field(&e.estimator),
-                e.statistic.name(),
-                fmt_f64(e.value),
-                fmt_f64(e.sd),
-                e.subjects,
-                fmt_f64(lo),
-                fmt_f64(hi),
-                method,
-                group,
-                fmt_f64(p),
-                if e.tie.is_some() {
-                    "permutation vs group's first, Holm, 5 %"
-                } else {
-                    ""
-                },
-                note(e),
-            );
+        let files = render(&id, &version, &entries)?;
+        for (ext, bytes) in [
+            ("csv", files.csv.as_bytes()),
+            ("json", files.json.as_slice()),
+            ("md", files.md.as_bytes()),
+        ] {
+            let p = dir.join(format!("{}.{ext}", files.stem));
+            write_atomic(&p, bytes)?;
+            written.push(p);
         }
-        let p = dir.join(format!("{stem}.csv"));
-        write_atomic(&p, csv.as_bytes())?;
-        written.push(p);
-        let own = if version.contains(OWN) {
-            "Scored with a protocol of this id that is not the facility's (its content differs: other PI parameters, say), so ranked here, apart from the facility's board.\n\n"
-        } else {
-            ""
-        };
-        let mut md = format!(
-            "# Leaderboard: protocol `{id}` version {version}\n\n{own}All conditions pooled: each submission's statistic over subjects (of each subject's value over runs), as the PI's definition declares its aggregation (mean over runs, then mean ± sd over subjects, for most), best first, with [the {INTERVAL_RULE}] and its {TIE_RULE}. Per condition: `{stem}.csv` and `{stem}.json`.\n\n| PI | value | ranking |\n|---|---|---|\n"
-        );
-        let mut rows: BTreeMap<(&str, &str, &str), Vec<&Entry>> = BTreeMap::new();
-        for e in entries.iter().filter(|e| e.condition == ALL) {
-            rows.entry((&e.pi, &e.row, &e.column)).or_default().push(e);
-        }
-        for ((pi, row, column), es) in rows {
-            let label = [row, column]
-                .iter()
-                .filter(|s| !s.is_empty())
-                .copied()
-                .collect::<Vec<_>>()
-                .join(" / ");
-            let ranking = es
-                .iter()
-                .map(|e| {
-                    let sd = if e.sd.is_nan() {
-                        String::new()
-                    } else {
-                        format!(" ± {:.4}", e.sd)
-                    };
-                    let ci = e
-                        .interval
-                        .map(|i| format!(" [{:.4}, {:.4}]", i.low, i.high))
-                        .unwrap_or_default();
-                    let tie = match e.tie {
-                        Some(g) => format!(", tie group {}", g.group),
-                        None => format!(", {}", note(e)),
-                    };
-                    format!(
-                        "{}. {} ({} / {}): {} {:.4}{sd}{ci}, {} subj.{tie}",
-                        e.rank,
-                        md_cell(&e.submission),
-                        md_cell(&e.controller),
-                        md_cell(&e.estimator),
-                        e.statistic.name(),
-                        e.value,
-                        e.subjects
-                    )
-                })
-                .collect::<Vec<_>>()
-                .join("<br>");
-            let _ = writeln!(
-                md,
-                "| `{}` | {} | {ranking} |",
-                md_cell(pi),
-                md_cell(&label)
-            );
-        }
-        let p = dir.join(format!("{stem}.json"));
-        // Serialized from the entries as they are: a JSON value tree of
-        // every entry would be several times the board's size.
-        #[derive(serde::Serialize)]
-        struct Board<'a> {
-            protocol: &'a str,
-            version: &'a str,
-            intervals: &'a str,
-            ties: &'a str,
-            entries: &'a [Entry],
-        }
-        let board = Board {
-            protocol: &id,
-            version: &version,
-            intervals: INTERVAL_RULE,
-            ties: TIE_RULE,
-            entries: &entries,
-        };
-        let mut json = serde_json::to_vec_pretty(&board)
-            .map_err(|e| crate::error::Error::Data(format!("cannot encode the board: {e}")))?;
-        json.push(b'\n');
-        write_atomic(&p, &json)?;
-        written.push(p);
-        let p = dir.join(format!("{stem}.md"));
-        write_atomic(&p, md.as_bytes())?;
-        written.push(p);
     }
     Ok(written)
+}
+
+/// A board's files, as text.
+#[derive(Debug, Clone)]
+pub struct BoardFiles {
+    /// `<protocol>_<version>`: the files' name.
+    pub stem: String,
+    /// Every row.
+    pub csv: String,
+    /// Every row, with the methods.
+    pub json: Vec<u8>,
+    /// The `all` rankings.
+    pub md: String,
+}
+
+/// The files of protocol `id` version `version`'s board of `entries`.
+pub fn render(id: &str, version: &str, entries: &[Entry]) -> Result<BoardFiles> {
+    let stem = format!("{id}_{version}");
+    let mut csv = String::from(
+        "pi;row;column;condition;rank;submission;lab;controller;estimator;statistic;value;sd;subjects;\
+         ci_low;ci_high;interval;tie_group;p_holm;tie_test;note\n",
+    );
+    for e in entries {
+        let (lo, hi, method) = e
+            .interval
+            .map_or((f64::NAN, f64::NAN, ""), |i| (i.low, i.high, i.method));
+        let (group, p) = e.tie.map_or((String::new(), f64::NAN), |g| {
+            (g.group.to_string(), g.p_holm)
+        });
+        let _ = writeln!(
+            csv,
+            "{};{};{};{};{};{};{};{};{};{};{};{};{};{};{};{};{};{};{};{}",
+            csv_field(&e.pi),
+            csv_field(&e.row),
+            csv_field(&e.column),
+            csv_field(&e.condition),
+            e.rank,
+            csv_field(&e.submission),
+            csv_field(&e.lab),
+            csv_field(&e.controller),
+            csv_field(&e.estimator),
+            e.statistic.name(),
+            fmt_f64(e.value),
+            fmt_f64(e.sd),
+            e.subjects,
+            fmt_f64(lo),
+            fmt_f64(hi),
+            method,
+            group,
+            fmt_f64(p),
+            if e.tie.is_some() {
+                "permutation vs group's first, Holm, 5 %"
+            } else {
+                ""
+            },
+            note(e),
+        );
+    }
+    let own = if version.contains(OWN) {
+        "Scored with a protocol of this id that is not the facility's (its content differs: other PI parameters, say), so ranked here, apart from the facility's board.\n\n"
+    } else {
+        ""
+    };
+    let mut md = format!(
+        "# Leaderboard: protocol `{id}` version {version}\n\n{own}All conditions pooled: each submission's statistic over subjects (of each subject's value over runs), as the PI's definition declares its aggregation (mean over runs, then mean ± sd over subjects, for most), best first, with [the {INTERVAL_RULE}] and its {TIE_RULE}. Per condition: `{stem}.csv` and `{stem}.json`.\n\n| PI | value | ranking |\n|---|---|---|\n"
+    );
+    let mut rows: BTreeMap<(&str, &str, &str), Vec<&Entry>> = BTreeMap::new();
+    for e in entries.iter().filter(|e| e.condition == ALL) {
+        rows.entry((&e.pi, &e.row, &e.column)).or_default().push(e);
+    }
+    for ((pi, row, column), es) in rows {
+        let label = [row, column]
+            .iter()
+            .filter(|s| !s.is_empty())
+            .copied()
+            .collect::<Vec<_>>()
+            .join(" / ");
+        let ranking = es
+            .iter()
+            .map(|e| {
+                let sd = if e.sd.is_nan() {
+                    String::new()
+                } else {
+                    format!(" ± {:.4}", e.sd)
+                };
+                let ci = e
+                    .interval
+                    .map(|i| format!(" [{:.4}, {:.4}]", i.low, i.high))
+                    .unwrap_or_default();
+                let tie = match e.tie {
+                    Some(g) => format!(", tie group {}", g.group),
+                    None => format!(", {}", note(e)),
+                };
+                format!(
+                    "{}. {} ({} / {}): {} {:.4}{sd}{ci}, {} subj.{tie}",
+                    e.rank,
+                    md_cell(&e.submission),
+                    md_cell(&e.controller),
+                    md_cell(&e.estimator),
+                    e.statistic.name(),
+                    e.value,
+                    e.subjects
+                )
+            })
+            .collect::<Vec<_>>()
+            .join("<br>");
+        let _ = writeln!(
+            md,
+            "| `{}` | {} | {ranking} |",
+            md_cell(pi),
+            md_cell(&label)
+        );
+    }
+    // Serialized from the entries as they are: a JSON value tree of
+    // every entry would be several times the board's size.
+    #[derive(serde::Serialize)]
+    struct Board<'a> {
+        protocol: &'a str,
+        version: &'a str,
+        intervals: &'a str,
+        ties: &'a str,
+        entries: &'a [Entry],
+    }
+    let board = Board {
+        protocol: id,
+        version,
+        intervals: INTERVAL_RULE,
+        ties: TIE_RULE,
+        entries,
+    };
+    let mut json = serde_json::to_vec_pretty(&board)
+        .map_err(|e| crate::error::Error::Data(format!("cannot encode the board: {e}")))?;
+    json.push(b'\n');
+    Ok(BoardFiles {
+        stem,
+        csv,
+        json,
+        md,
+    })
 }
 
 /// Why a row has no interval or group (empty when it has both).

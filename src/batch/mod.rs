@@ -149,6 +149,32 @@ pub struct TrialResult {
     pub runs: Vec<String>,
     /// Every number.
     pub scores: Vec<Score>,
+    /// What the numbers were computed from and by.
+    #[serde(default)]
+    pub provenance: Provenance,
+}
+
+/// What a trial's numbers were computed from and by, for whoever publishes
+/// them: the build, the digests of the configuration and of every input.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// The exobench build ([`crate::version::BUILD`]).
+    pub exobench: String,
+    /// The SHA-256 of the testbed file's text.
+    pub testbed_sha256: String,
+    /// The digest of the PI definitions.
+    pub definitions_sha256: String,
+    /// Every input file: its name in the submission folder and its SHA-256.
+    pub inputs: Vec<InputFile>,
+}
+
+/// One input file of a trial.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct InputFile {
+    /// Its name in the submission folder.
+    pub file: String,
+    /// Its SHA-256.
+    pub sha256: String,
 }
 
 /// Only the identity of a `result.json`, read without its scores: to find
@@ -661,19 +687,36 @@ fn input_files(trial: &Trial, sub: &Submission) -> Result<Vec<PathBuf>> {
     })
 }
 
-fn trial_key(trial: &Trial, sub: &Submission, r: &Resolved, defs_digest: &str) -> Result<String> {
+/// The trial's key (what its numbers depend on) and its provenance.
+fn trial_key(
+    trial: &Trial,
+    sub: &Submission,
+    r: &Resolved,
+    defs_digest: &str,
+) -> Result<(String, Provenance)> {
+    let mut prov = Provenance {
+        exobench: crate::version::BUILD.to_owned(),
+        testbed_sha256: sha256_config(&r.testbed)?,
+        definitions_sha256: defs_digest.to_owned(),
+        inputs: Vec::new(),
+    };
     let mut h = Digest::new();
     // The build, so changed code rescores.
     h.text(&crate::version::build_digest()).text(&trial.id);
     for f in input_files(trial, sub)? {
-        let name = f.file_name().map(|n| n.to_string_lossy().into_owned());
-        h.text(&name.unwrap_or_default()).text(&sha256_file(&f)?);
+        let file = f
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let sha256 = sha256_file(&f)?;
+        h.text(&file).text(&sha256);
+        prov.inputs.push(InputFile { file, sha256 });
     }
-    h.text(&sha256_config(&r.testbed)?)
+    h.text(&prov.testbed_sha256)
         .text(&r.protocol_sha256)
         .text(if r.official { "official" } else { "own" })
         .text(defs_digest);
-    Ok(h.hex())
+    Ok((h.hex(), prov))
 }
 
 /// A trial's output folder.
@@ -695,7 +738,7 @@ fn process(
     // A run killed outright left its temporary files here; this trial's
     // folder is this worker's alone.
     crate::format::atomic::remove_stale_temps(&dir)?;
-    let key = trial_key(trial, sub, r, defs_digest)?;
+    let (key, provenance) = trial_key(trial, sub, r, defs_digest)?;
     let result_path = dir.join(RESULT);
     if std::fs::read(&result_path)
         .ok()
@@ -751,6 +794,7 @@ fn process(
         official: r.official,
         runs: runs.iter().map(TrialName::run_prefix).collect(),
         scores,
+        provenance,
     };
     let text = serde_json::to_vec(&result)
         .map_err(|e| Error::Data(format!("cannot encode {}: {e}", result_path.display())))?;
@@ -860,8 +904,8 @@ pub fn run_batch(
     Ok(summary)
 }
 
-/// A `result.json`, whole or only its [`ResultKey`].
-fn read_result<T: serde::de::DeserializeOwned>(p: &Path) -> Result<T> {
+/// A `result.json`, whole or only its identity.
+pub fn read_result<T: serde::de::DeserializeOwned>(p: &Path) -> Result<T> {
     let bytes = std::fs::read(p).map_err(|e| Error::io(p, e))?;
     serde_json::from_slice(&bytes).map_err(|e| {
         Error::content(
@@ -933,9 +977,30 @@ pub fn merge(
     defs: &BTreeMap<String, Definition>,
     out: &Path,
 ) -> Result<(usize, Vec<Failure>, Vec<PathBuf>)> {
+    let (found, failures) = gather(shards)?;
+    let results: Vec<(String, PathBuf)> = found.into_iter().map(|r| (r.id, r.path)).collect();
+    let written = finish(&results, &failures, defs, out)?;
+    Ok((results.len(), failures, written))
+}
+
+/// Where one trial's result is.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
+pub struct Found {
+    /// The trial id.
+    pub id: String,
+    /// Its result's key.
+    pub key: String,
+    /// Its `result.json`.
+    pub path: PathBuf,
+}
+
+/// Every trial result below the batch output folders `dirs` (a shard's
+/// each, or one), in trial-id order, and the shards' failures: an error
+/// when one trial has two different results.
+pub fn gather(dirs: &[PathBuf]) -> Result<(Vec<Found>, Vec<Failure>)> {
     let mut found = Vec::new();
     let mut failures = Vec::new();
-    for s in shards {
+    for s in dirs {
         collect(s, &mut found, &mut failures)?;
     }
     found.sort();
@@ -948,11 +1013,13 @@ pub fn merge(
             w[1].2.display()
         )));
     }
-    let results: Vec<(String, PathBuf)> = found.into_iter().map(|(id, _, p)| (id, p)).collect();
     failures.sort_by(|a, b| a.id.cmp(&b.id));
     failures.dedup();
-    let written = finish(&results, &failures, defs, out)?;
-    Ok((results.len(), failures, written))
+    let found = found
+        .into_iter()
+        .map(|(id, key, path)| Found { id, key, path })
+        .collect();
+    Ok((found, failures))
 }
 
 /// The batch's outputs from its trials' results (trial id, `result.json`),

@@ -49,6 +49,78 @@ impl FacilityArgs {
     }
 }
 
+/// How a results site is built (`batch --site`, `site`).
+#[derive(clap::Args)]
+pub struct SiteArgs {
+    /// Show subject ids in the site as pseudonyms keyed by KEY_FILE (64 hex
+    /// digits; `exobench keygen` makes one): the same key gives the same
+    /// pseudonyms. Without KEY_FILE, a fresh random key: other pseudonyms
+    /// at every build.
+    #[arg(long, num_args = 0..=1, value_name = "KEY_FILE")]
+    pub pseudonymize: Option<Option<PathBuf>>,
+}
+
+impl SiteArgs {
+    fn key(&self) -> anyhow::Result<Option<exobench::device::wire::Key>> {
+        use exobench::device::wire::Key;
+        Ok(match &self.pseudonymize {
+            None => None,
+            Some(None) => Some(Key::generate()?),
+            Some(Some(p)) => Some(Key::read(p)?),
+        })
+    }
+}
+
+/// Builds the site of batch output `batch` into `out`, and says so.
+fn build_site(
+    batch: PathBuf,
+    out: PathBuf,
+    site: &SiteArgs,
+    defs: &std::collections::BTreeMap<String, exobench::pi::definition::Definition>,
+) -> anyhow::Result<()> {
+    let opts = exobench::site::SiteOptions {
+        batch,
+        out,
+        pseudonyms: site.key()?,
+    };
+    let s = exobench::site::build(&opts, defs)?;
+    if let Some(why) = &s.no_figures {
+        eprintln!("site: no figures: {why}");
+    }
+    eprintln!(
+        "site: {} boards, {} submissions, {} files in {}",
+        s.boards,
+        s.submissions,
+        s.written.len(),
+        opts.out.display()
+    );
+    println!("{}", opts.out.join("index.html").display());
+    Ok(())
+}
+
+/// Build the results site (static HTML, works opened from disk) of a batch's
+/// (or a merge's) output folder.
+#[derive(clap::Args)]
+pub struct SiteCmdArgs {
+    /// The batch's output folder.
+    pub batch: PathBuf,
+    /// The site folder.
+    #[arg(long, default_value = "outputs/site")]
+    pub out: PathBuf,
+    /// PI definitions folder (as for `batch`).
+    #[arg(long)]
+    pub definitions: Option<PathBuf>,
+    #[command(flatten)]
+    pub site: SiteArgs,
+}
+
+/// `exobench site`.
+pub fn site(args: SiteCmdArgs) -> anyhow::Result<Outcome> {
+    let defs = exobench::pi::definition::definitions_from(args.definitions.as_deref())?;
+    build_site(args.batch, args.out, &args.site, &defs)?;
+    Ok(Outcome::Ok)
+}
+
 /// Score every submission below a root (folders with a submission.yaml:
 /// raw recordings and/or standardized runs): per-trial PI files,
 /// per-submission tables, leaderboards per protocol. Resumable; a bad
@@ -74,6 +146,12 @@ pub struct BatchArgs {
     /// stopped past this and listed as a failure; the batch goes on.
     #[arg(long, default_value_t = 900.0)]
     pub trial_timeout: f64,
+    /// Also build the results site into this folder (not with --shard:
+    /// build it with `site` after `merge`).
+    #[arg(long, value_name = "DIR", conflicts_with = "shard")]
+    pub site: Option<PathBuf>,
+    #[command(flatten)]
+    pub site_args: SiteArgs,
 }
 
 /// `exobench batch`.
@@ -85,8 +163,13 @@ pub fn batch(args: BatchArgs) -> anyhow::Result<Outcome> {
         shard,
         facility,
         trial_timeout,
+        site,
+        site_args,
     } = args;
     use exobench::batch::{run_batch, BatchOptions, Runner};
+    if site.is_none() && site_args.pseudonymize.is_some() {
+        bail!("--pseudonymize is an option of the site: give --site DIR too");
+    }
     let defs = exobench::pi::definition::definitions_from(facility.definitions.as_deref())?;
     if !(trial_timeout.is_finite() && trial_timeout > 0.0) {
         bail!("--trial-timeout {trial_timeout}: a number of seconds above 0");
@@ -136,7 +219,11 @@ pub fn batch(args: BatchArgs) -> anyhow::Result<Outcome> {
         s.failures.len(),
         t0.elapsed().as_secs_f64()
     );
-    Ok(batch_outcome(&s.failures, &s.written))
+    let outcome = batch_outcome(&s.failures, &s.written);
+    if let Some(dir) = site {
+        build_site(opts.out.clone(), dir, &site_args, &defs)?;
+    }
+    Ok(outcome)
 }
 
 /// One trial of a batch, as `batch` runs it in a process of its own.

@@ -62,6 +62,10 @@ enum Command {
     BatchTrial(batch::BatchTrialArgs),
     /// Combine the outputs of `batch --shard` runs into what one run writes.
     Merge(batch::MergeArgs),
+    /// Build the results site (static HTML that works opened from disk:
+    /// boards, submissions, PI definitions, the data behind every table)
+    /// from a batch's or a merge's output folder.
+    Site(batch::SiteCmdArgs),
     /// Simulate a protocol's cohort on the virtual Wearable Walker: one MCAP
     /// session recording per subject and trial, plus subject and condition files.
     Simulate(simulate::SimulateArgs),
@@ -103,6 +107,7 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
         Command::Batch(a) => batch::batch(a),
         Command::BatchTrial(a) => batch::batch_trial(a),
         Command::Merge(a) => batch::merge(a),
+        Command::Site(a) => batch::site(a),
         Command::Simulate(a) => simulate::simulate(a),
         Command::Ingest(a) => ingest::ingest(a),
         Command::Cv(a) => estimate::cv(a),

@@ -241,6 +241,14 @@ impl Key {
         }
     }
 
+    /// HMAC-SHA256 of `bytes` under this key, as hex: a digest only the
+    /// key's holder can make (a site's subject pseudonyms).
+    pub fn keyed_digest(&self, bytes: &[u8]) -> String {
+        let mut m = self.mac();
+        m.update(bytes);
+        crate::digest::hex(&m.finalize().into_bytes())
+    }
+
     fn mac(&self) -> Hmac<Sha256> {
         <Hmac<Sha256> as Mac>::new_from_slice(&self.0).expect("HMAC takes any key length")
     }

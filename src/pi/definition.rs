@@ -147,6 +147,11 @@ pub struct Definition {
     /// are listed, not ranked.
     #[serde(default)]
     pub better: Option<Better>,
+    /// The value a results site plots per controller and condition: a
+    /// vector's label or a matrix's column label (averaged over the
+    /// matrix's rows). Absent: the PI is tabled, not plotted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub headline: Option<String>,
     /// Where it was read from (not in the file).
     #[serde(skip)]
     pub path: PathBuf,
@@ -173,6 +178,18 @@ pub enum Direction {
 }
 
 impl Definition {
+    /// Whether the value at (`row`, `column`) of the scores table is one
+    /// its [`Definition::headline`] averages.
+    pub fn is_headline(&self, row: &str, column: &str) -> bool {
+        self.headline.as_deref().is_some_and(|h| {
+            if column.is_empty() {
+                row == h
+            } else {
+                column == h
+            }
+        })
+    }
+
     /// The direction of the value at (`row`, `column`) of the scores table
     /// (a vector's label is its row, a matrix's column label its column).
     pub fn direction(&self, row: &str, column: &str) -> Option<Direction> {
@@ -274,6 +291,20 @@ impl Definition {
                     path,
                     format!("better.{k}"),
                     "not a label of this PI (nor `default`)",
+                ));
+            }
+        }
+        if let Some(h) = &d.headline {
+            let labels = if d.col_labels.is_empty() {
+                &d.labels
+            } else {
+                &d.col_labels
+            };
+            if !labels.contains(h) {
+                return Err(Error::in_field(
+                    path,
+                    "headline",
+                    format!("`{h}` is not a label (a vector's, or a matrix's column) of this PI"),
                 ));
             }
         }

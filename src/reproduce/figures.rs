@@ -49,7 +49,7 @@ pub(super) fn figures(
     trials: &[TrialRow],
     online: Option<&OnlineTrace>,
 ) -> std::result::Result<Vec<PathBuf>, String> {
-    use crate::report::{draw, Chart, Series};
+    use crate::report::{draw, Chart, Series, Style};
     crate::report::font().map_err(str::to_owned)?;
     let mut files = Vec::new();
     let mut out = |c: Chart, stem: &str| -> std::result::Result<(), String> {
@@ -74,13 +74,13 @@ pub(super) fn figures(
     let mut series = vec![Series {
         name: "truth (insoles)".into(),
         points: trace(&first.truth, a, b),
-        markers: false,
+        style: Style::Line,
     }];
     for &(name, est) in &named {
         series.push(Series {
             name: format!("{name} (out of fold)"),
             points: trace(est, a, b),
-            markers: false,
+            style: Style::Line,
         });
     }
     out(
@@ -88,6 +88,7 @@ pub(super) fn figures(
             title: "Subject 1, calibration: estimates against the truth".into(),
             x_label: "time (s)".into(),
             y_label: "phase φ".into(),
+            x_categories: Vec::new(),
             series: series.clone(),
         },
         "estimates",
@@ -99,7 +100,7 @@ pub(super) fn figures(
         let mut close = vec![Series {
             name: "truth (insoles)".into(),
             points: trace(&first.truth, c0, c1),
-            markers: false,
+            style: Style::Line,
         }];
         // The regressions: a classifier's estimate is a class, not a ramp.
         let regressions = named
@@ -109,7 +110,7 @@ pub(super) fn figures(
             close.push(Series {
                 name: name.into(),
                 points: trace(est, c0, c1),
-                markers: true,
+                style: Style::LineAndMarkers,
             });
         }
         out(
@@ -117,6 +118,7 @@ pub(super) fn figures(
                 title: "Monotonicity close-up: one transition".into(),
                 x_label: "time (s)".into(),
                 y_label: "phase φ".into(),
+                x_categories: Vec::new(),
                 series: close,
             },
             "monotonicity",
@@ -136,7 +138,7 @@ pub(super) fn figures(
         torque.push(Series {
             name: t.controller.clone(),
             points: around_transitions(&samples, |s| s.torque_cmd[1], 0.3),
-            markers: false,
+            style: Style::Line,
         });
         force.push(Series {
             name: t.controller.clone(),
@@ -145,7 +147,7 @@ pub(super) fn figures(
                 |s| s.cuff_force[1].iter().map(|v| v * v).sum::<f64>().sqrt(),
                 0.3,
             ),
-            markers: false,
+            style: Style::Line,
         });
     }
     out(
@@ -153,6 +155,7 @@ pub(super) fn figures(
             title: "Left knee torque command around entries into double stance (3.5 km/h)".into(),
             x_label: "time from the transition (s)".into(),
             y_label: "torque (N.m)".into(),
+            x_categories: Vec::new(),
             series: torque,
         },
         "torque_transitions",
@@ -162,6 +165,7 @@ pub(super) fn figures(
             title: "Left shin cuff force around entries into double stance (3.5 km/h)".into(),
             x_label: "time from the transition (s)".into(),
             y_label: "|force| (N)".into(),
+            x_categories: Vec::new(),
             series: force,
         },
         "force_transitions",
@@ -178,7 +182,7 @@ pub(super) fn figures(
                     .enumerate()
                     .map(|(k, t)| (k as f64, f(t)))
                     .collect(),
-                markers: true,
+                style: Style::LineAndMarkers,
             })
             .collect()
     };
@@ -187,6 +191,7 @@ pub(super) fn figures(
             title: "Transition peak torque rate, mean over subjects".into(),
             x_label: "trial: 0 = 1 km/h, 1 = 3.5 km/h, 2 = overground".into(),
             y_label: "N.m/s".into(),
+            x_categories: Vec::new(),
             series: per(|t| t.peak_rate.mean),
         },
         "controllers_torque_rate",
@@ -196,6 +201,7 @@ pub(super) fn figures(
             title: "Cuff interaction force RMS, mean over subjects".into(),
             x_label: "trial: 0 = 1 km/h, 1 = 3.5 km/h, 2 = overground".into(),
             y_label: "N".into(),
+            x_categories: Vec::new(),
             series: per(|t| t.force_rms.mean),
         },
         "controllers_force",
@@ -215,17 +221,17 @@ pub(super) fn figures(
                 Series {
                     name: "last 5 s".into(),
                     points: pts(a),
-                    markers: false,
+                    style: Style::Line,
                 },
                 Series {
                     name: "cumulative".into(),
                     points: pts(b),
-                    markers: false,
+                    style: Style::Line,
                 },
                 Series {
                     name: "assistance starts".into(),
                     points: vec![(start, 0.0), (start, top)],
-                    markers: false,
+                    style: Style::Line,
                 },
             ]
         };
@@ -234,6 +240,7 @@ pub(super) fn figures(
                 title: "Online training, subject 1: accuracy".into(),
                 x_label: "session time (s)".into(),
                 y_label: "accuracy (%)".into(),
+                x_categories: Vec::new(),
                 series: series(
                     |p| 100.0 * p.windowed_accuracy,
                     |p| 100.0 * p.cumulative_accuracy,
@@ -247,6 +254,7 @@ pub(super) fn figures(
                 title: "Online training, subject 1: RMSE".into(),
                 x_label: "session time (s)".into(),
                 y_label: "RMSE".into(),
+                x_categories: Vec::new(),
                 series: series(|p| p.windowed_rmse, |p| p.cumulative_rmse, 1.0),
             },
             "online_rmse",

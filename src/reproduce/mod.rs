@@ -557,5 +557,19 @@ pub fn reproduce(
     write_atomic(&opts.out.join("summary.json"), json.as_bytes())?;
     let md = report(&summary, opts, protocol.published.as_ref());
     write_atomic(&summary.report, md.as_bytes())?;
+    // The same report for a browser: its tables, checks and figures.
+    let html = crate::html::markdown_page(
+        &md,
+        maud::html! { "Built by exobench " (crate::version::BUILD) ", seed " (summary.seed) "." },
+    );
+    write_atomic(&opts.out.join("report.html"), html.as_bytes())?;
+    write_atomic(
+        &opts.out.join(crate::html::STYLE_FILE),
+        crate::html::STYLE.as_bytes(),
+    )?;
+    write_atomic(
+        &opts.out.join(crate::html::SCRIPT_FILE),
+        crate::html::SCRIPT.as_bytes(),
+    )?;
     Ok(summary)
 }

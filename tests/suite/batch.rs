@@ -846,6 +846,7 @@ fn result(sub: &str, scores: Vec<exobench::pi::aggregate::Score>) -> TrialResult
         official: true,
         runs: Vec::new(),
         scores,
+        provenance: Default::default(),
     }
 }
 
