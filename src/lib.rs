@@ -21,8 +21,9 @@
 //! | standardized files | [`format`](mod@format) (`src/format/mod.rs`), then [`format::naming`], [`format::table`], [`format::trial`], [`format::events`]; φ from insoles in [`phase`] | built |
 //! | phase estimation | [`estimate`] (`src/estimate/mod.rs`): the shared estimator shape, then [`estimate::net`] (MLP + Levenberg–Marquardt), [`estimate::cv`], [`estimate::data`], [`estimate::file`], [`estimate::online`] | built |
 //! | score | [`pi`] (`src/pi/mod.rs`): the [`pi::Indicator`] trait, then [`pi::sample`] (a trial's steps), [`pi::phase`], [`pi::torque`], [`pi::force`], [`pi::gait`]; [`pi::definition`] reads `pi_definitions/` and [`pi::registry`] builds the indicators; [`pi::live`] runs them during a session | built |
-//! | outputs | [`pi::file`] (EUROBENCH PI YAML), [`pi::engine`] (scoring runs into PI files and a table), [`pi::aggregate`] (polars tables, with [`stats::MeanSd`]), [`report`] (figures); [`reproduce`] composes every stage, comparing estimators and controllers subject by subject with [`stats::compare`] | built |
+//! | outputs | [`pi::file`] (EUROBENCH PI YAML), [`pi::engine`] (scoring runs into PI files and a table), [`pi::aggregate`] (polars tables, with [`stats::MeanSd`]), [`report`] (figures), [`html`] (pages); [`reproduce`] composes every stage, comparing estimators and controllers subject by subject with [`stats::compare`] | built |
 //! | facility batch | [`batch`] (`src/batch/mod.rs`): submissions found, validated, ingested and scored per trial, resumable and sharded; then [`batch::leaderboard`] (intervals, tie groups and paired comparisons from [`stats::compare`]) | built (with `src/batch/deploy/`: Dockerfile, EUROBENCH `run_pi`, Slurm and Kubernetes manifests) |
+//! | results site | [`site`] (`src/site/mod.rs`): a batch's results as static HTML, then `src/site/pages.rs` (the pages, from [`html`]'s templates) and `src/site/figures.rs` | built |
 //! | checking a submission | [`check`] | built |
 //!
 //! ## Layers

@@ -75,13 +75,13 @@ impl SiteArgs {
 fn build_site(
     batch: PathBuf,
     out: PathBuf,
-    site: &SiteArgs,
+    pseudonyms: Option<exobench::device::wire::Key>,
     defs: &std::collections::BTreeMap<String, exobench::pi::definition::Definition>,
 ) -> anyhow::Result<()> {
     let opts = exobench::site::SiteOptions {
         batch,
         out,
-        pseudonyms: site.key()?,
+        pseudonyms,
     };
     let s = exobench::site::build(&opts, defs)?;
     if let Some(why) = &s.no_figures {
@@ -117,7 +117,7 @@ pub struct SiteCmdArgs {
 /// `exobench site`.
 pub fn site(args: SiteCmdArgs) -> anyhow::Result<Outcome> {
     let defs = exobench::pi::definition::definitions_from(args.definitions.as_deref())?;
-    build_site(args.batch, args.out, &args.site, &defs)?;
+    build_site(args.batch, args.out, args.site.key()?, &defs)?;
     Ok(Outcome::Ok)
 }
 
@@ -150,8 +150,9 @@ pub struct BatchArgs {
     /// build it with `site` after `merge`).
     #[arg(long, value_name = "DIR", conflicts_with = "shard")]
     pub site: Option<PathBuf>,
-    #[command(flatten)]
-    pub site_args: SiteArgs,
+    /// With --site: subject ids as keyed pseudonyms, as `site --pseudonymize`.
+    #[arg(long, num_args = 0..=1, value_name = "KEY_FILE", requires = "site")]
+    pub pseudonymize: Option<Option<PathBuf>>,
 }
 
 /// `exobench batch`.
@@ -164,12 +165,12 @@ pub fn batch(args: BatchArgs) -> anyhow::Result<Outcome> {
         facility,
         trial_timeout,
         site,
-        site_args,
+        pseudonymize,
     } = args;
     use exobench::batch::{run_batch, BatchOptions, Runner};
-    if site.is_none() && site_args.pseudonymize.is_some() {
-        bail!("--pseudonymize is an option of the site: give --site DIR too");
-    }
+    // The key is read (or made) before the batch runs, so a bad one stops it at once.
+    let site_args = SiteArgs { pseudonymize };
+    let key = site_args.key()?;
     let defs = exobench::pi::definition::definitions_from(facility.definitions.as_deref())?;
     if !(trial_timeout.is_finite() && trial_timeout > 0.0) {
         bail!("--trial-timeout {trial_timeout}: a number of seconds above 0");
@@ -221,7 +222,7 @@ pub fn batch(args: BatchArgs) -> anyhow::Result<Outcome> {
     );
     let outcome = batch_outcome(&s.failures, &s.written);
     if let Some(dir) = site {
-        build_site(opts.out.clone(), dir, &site_args, &defs)?;
+        build_site(opts.out.clone(), dir, key, &defs)?;
     }
     Ok(outcome)
 }

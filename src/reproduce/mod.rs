@@ -20,7 +20,7 @@
 //!
 //! Then every standardized run is scored ([`crate::pi::engine`]) and the
 //! report is written (`report.rs` and `figures.rs`, from the rows of
-//! `summary.rs`): `report.md` with the
+//! `summary.rs`): `report.md` (and the same as `report.html`) with the
 //! reference's tables beside ours (the published figures are the protocol's
 //! `published:` data, each citing its table or figure), and `summary.json`
 //! with every aggregate.

@@ -233,6 +233,10 @@ fn board_of(r: &TrialResult) -> (String, String) {
     (r.protocol_id.clone(), version)
 }
 
+/// (protocol, version, pi, condition, submission, subject): one subject's
+/// headline values.
+type SpreadKey = (String, String, String, String, String, String);
+
 /// Each (pi, row, column, condition, subject)'s run values of one
 /// submission's results.
 type Values = BTreeMap<(String, String, String, String, String), Vec<f64>>;
@@ -260,8 +264,7 @@ pub fn build(opts: &SiteOptions, defs: &BTreeMap<String, Definition>) -> Result<
     // First pass: the boards, and every submission's headline values.
     let mut acc = Accumulator::default();
     let mut subs: BTreeMap<String, SubInfo> = BTreeMap::new();
-    let mut spread_runs: BTreeMap<(String, String, String, String, String, String), Vec<f64>> =
-        BTreeMap::new();
+    let mut spread_runs: BTreeMap<SpreadKey, Vec<f64>> = BTreeMap::new();
     for f in &found {
         let r: TrialResult = read_result(&f.path)?;
         check_names(&r, &f.path)?;

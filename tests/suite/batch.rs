@@ -202,7 +202,45 @@ fn a_batch_scores_every_submission_ranks_them_and_reports_failures() {
         )
         .unwrap();
         assert!(table.lines().count() > r.scores.len());
+        // Its provenance: this build, and every input file's digest.
+        assert_eq!(r.provenance.exobench, exobench::version::BUILD);
+        assert_eq!(r.provenance.definitions_sha256.len(), 64);
+        assert!(!r.provenance.inputs.is_empty());
+        for i in &r.provenance.inputs {
+            let f = subs.join(&r.submission).join(&i.file);
+            assert_eq!(i.sha256, exobench::digest::sha256_file(&f).unwrap());
+        }
     }
+    // The results site of this batch shows them.
+    let site = dir.path().join("site");
+    exobench::site::build(
+        &exobench::site::SiteOptions {
+            batch: out.clone(),
+            out: site.clone(),
+            pseudonyms: None,
+        },
+        &defs,
+    )
+    .unwrap();
+    for r in &rs {
+        let page = site.join(format!(
+            "submissions/{}.html",
+            r.submission.replace('/', "~")
+        ));
+        let html = std::fs::read_to_string(&page).unwrap();
+        for i in &r.provenance.inputs {
+            assert!(
+                html.contains(&i.sha256) && html.contains(&i.file),
+                "{}",
+                page.display()
+            );
+        }
+    }
+    let d = std::fs::read_to_string(site.join("submissions/lab_d~sfsm.html")).unwrap();
+    assert!(
+        d.contains("subject_02_cond_05_run_01_session.mcap"),
+        "its failure and reason"
+    );
 
     // The leaderboard: an independent mean of subject means, ranked in the
     // definition's direction.

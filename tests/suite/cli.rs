@@ -267,4 +267,43 @@ fn exit_statuses_say_ok_error_usage() {
         "{}",
         String::from_utf8_lossy(&err.stderr)
     );
+    // The site's options: pseudonyms only with a site, no site of a shard.
+    let root = dir.path().join("root");
+    std::fs::create_dir_all(&root).unwrap();
+    for args in [
+        vec!["--pseudonymize"],
+        vec!["--site", "s", "--shard", "0/2"],
+    ] {
+        let usage = exobench()
+            .arg("batch")
+            .arg(&root)
+            .args(&args)
+            .output()
+            .unwrap();
+        assert_eq!(usage.status.code(), Some(2), "{args:?}");
+    }
+    let err = exobench().arg("site").arg(&root).output().unwrap();
+    assert_eq!(err.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&err.stderr).contains("not a batch's output folder"));
+    // An empty batch still has a site.
+    let out = dir.path().join("out");
+    let site = dir.path().join("site");
+    let ok = exobench()
+        .arg("batch")
+        .arg(&root)
+        .arg("--out")
+        .arg(&out)
+        .arg("--site")
+        .arg(&site)
+        .output()
+        .unwrap();
+    assert_eq!(
+        ok.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(std::fs::read_to_string(site.join("index.html"))
+        .unwrap()
+        .contains("0 boards, 0 submissions"));
 }

@@ -1,5 +1,6 @@
 mod anywhere;
 mod batch;
+mod browser;
 mod check;
 mod cli;
 mod common;
@@ -35,6 +36,7 @@ mod reproduce;
 mod robustness;
 mod ros2msg;
 mod sim_subjects;
+mod site;
 mod standard;
 mod testbed;
 mod toolchain;

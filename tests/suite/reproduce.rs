@@ -359,6 +359,28 @@ fn a_reproduction_compares_estimators_and_controllers_by_subject() {
     );
     let report = std::fs::read_to_string(dir.path().join("rep/report.md")).unwrap();
     assert!(report.contains("## Paired comparisons over subjects") && report.contains("p (Holm)"));
+    // The same report for a browser: every table, check and figure of the Markdown.
+    let html = std::fs::read_to_string(dir.path().join("rep/report.html")).unwrap();
+    let md_tables = report.lines().filter(|l| l.starts_with("|---")).count();
+    assert!(md_tables >= 5);
+    assert_eq!(html.matches("<table>").count(), md_tables);
+    let md_rows = report
+        .lines()
+        .filter(|l| l.starts_with('|') && !l.starts_with("|---"))
+        .count();
+    assert_eq!(html.matches("<tr>").count(), md_rows);
+    for c in &s.checks {
+        let claim = c
+            .claim
+            .replace('&', "&amp;")
+            .replace('<', "&lt;")
+            .replace('>', "&gt;");
+        assert!(html.contains(&claim), "{claim}");
+    }
+    let figures = report.matches("![").count();
+    assert_eq!(html.matches("<img src=\"figures/").count(), figures);
+    assert!(!html.contains("<script>") || html.matches("<script").count() == 1);
+    assert!(dir.path().join("rep/style.css").is_file());
     let json: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.path().join("rep/summary.json")).unwrap(),
     )
