@@ -25,7 +25,7 @@
 //! ([`batch_digest`]). Every text from a submission is escaped by the
 //! templates ([`crate::html`]); file names are made from names the batch
 //! checked against the name grammar, and every path written is checked to
-//! lie below the site folder ([`Out`]). With [`SiteOptions::pseudonyms`]
+//! lie below the site folder. With [`SiteOptions::pseudonyms`]
 //! every subject id in the site is replaced by a keyed pseudonym.
 
 mod figures;
