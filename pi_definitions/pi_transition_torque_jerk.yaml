@@ -31,3 +31,7 @@ aggregations:
 better: { default: lower, transition_ldlj: higher }
 # The results site plots the peak torque rate at transitions, averaged over the joints.
 headline: transition_peak_rate
+# Rates and jerks are differences of nearly equal samples, which keep fewer
+# significant digits than the torques: another build that orders the same
+# sums otherwise moves them more than the default tolerance allows.
+tolerance: { relative: 1.0e-7, absolute: 1.0e-9 }

@@ -166,6 +166,43 @@ pub struct Provenance {
     pub definitions_sha256: String,
     /// Every input file: its name in the submission folder and its SHA-256.
     pub inputs: Vec<InputFile>,
+    /// The container image the trial was scored in ([`image`]), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub image: Option<String>,
+}
+
+/// The environment variable that names the container image a batch runs
+/// in: its id or digest (`sha256:<hex>`, `name@sha256:<hex>`). A container
+/// cannot read its own image's digest, so whoever starts it passes it:
+/// `docker run -e EXOBENCH_IMAGE=$(docker image inspect -f '{{.Id}}' IMAGE) ...`.
+pub const IMAGE_ENV: &str = "EXOBENCH_IMAGE";
+
+/// What a result records of the image it was scored in: [`IMAGE_ENV`]'s
+/// value where set (one word of printable ASCII, at most 256 characters,
+/// else an error); else `unknown` where this process is in a container
+/// (Docker's `/.dockerenv`, Podman's `/run/.containerenv`); else none.
+pub fn image() -> Result<Option<String>> {
+    match std::env::var(IMAGE_ENV) {
+        Ok(v) if !v.is_empty() => {
+            let word = v.len() <= 256 && v.bytes().all(|b| b.is_ascii_graphic());
+            if word {
+                Ok(Some(v))
+            } else {
+                Err(Error::Data(format!(
+                    "{IMAGE_ENV}: `{}` is not an image id or digest (one word of \
+                     printable ASCII, at most 256 characters)",
+                    v.escape_debug()
+                )))
+            }
+        }
+        Err(std::env::VarError::NotUnicode(_)) => {
+            Err(Error::Data(format!("{IMAGE_ENV}: not UTF-8")))
+        }
+        _ => Ok(["/.dockerenv", "/run/.containerenv"]
+            .iter()
+            .any(|p| Path::new(p).exists())
+            .then(|| "unknown".to_owned())),
+    }
 }
 
 /// One input file of a trial.
@@ -699,6 +736,7 @@ fn trial_key(
         testbed_sha256: sha256_config(&r.testbed)?,
         definitions_sha256: defs_digest.to_owned(),
         inputs: Vec::new(),
+        image: image()?,
     };
     let mut h = Digest::new();
     // The build, so changed code rescores.
@@ -808,6 +846,8 @@ pub fn run_batch(
     defs: &BTreeMap<String, Definition>,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<BatchSummary> {
+    // A bad image name stops the batch here, not each trial.
+    image()?;
     let subs = discover(&opts.root, &opts.facility)?;
     let mut summary = BatchSummary {
         submissions: subs.len(),

@@ -13,6 +13,9 @@ mod reproduce;
 mod score;
 mod simulate;
 
+use std::ffi::OsString;
+use std::path::Path;
+
 use clap::{Parser, Subcommand, ValueEnum};
 
 /// How a command ended, for the exit status.
@@ -60,6 +63,11 @@ enum Command {
     /// One trial of a batch, as `batch` runs it in a process of its own.
     #[command(hide = true)]
     BatchTrial(batch::BatchTrialArgs),
+    /// Make EUROBENCH's entry points in DIR: `run_pi` and one `run_<pi id>`
+    /// per PI definition, each a link to this binary (a container image's
+    /// build runs it; no shell needed).
+    #[command(hide = true)]
+    EntryPoints(pi::EntryPointsArgs),
     /// Combine the outputs of `batch --shard` runs into what one run writes.
     Merge(batch::MergeArgs),
     /// Build the results site (static HTML that works opened from disk:
@@ -98,6 +106,30 @@ enum Command {
     Defaults(defaults::DefaultsArgs),
 }
 
+/// The command line, read from `argv[0]` too: EUROBENCH runs a PI as
+/// `run_<pi id> ARGS...` (links to this binary, made by `entry-points`),
+/// which is `exobench pi <pi id> ARGS...`; `run_pi ARGS...` is `exobench pi ARGS...`.
+pub fn parse() -> Cli {
+    Cli::parse_from(with_entry_point(std::env::args_os().collect()))
+}
+
+/// `args` with an entry point's name (`argv[0]`) turned into the command.
+fn with_entry_point(mut args: Vec<OsString>) -> Vec<OsString> {
+    let called = args
+        .first()
+        .and_then(|a| Path::new(a).file_name())
+        .and_then(|n| n.to_str())
+        .unwrap_or_default()
+        .to_owned();
+    let command: Vec<OsString> = match called.strip_prefix("run_") {
+        Some("pi") => vec!["exobench".into(), "pi".into()],
+        Some(pi) if pi.starts_with("pi_") => vec!["exobench".into(), "pi".into(), pi.into()],
+        _ => return args,
+    };
+    args.splice(0..1.min(args.len()), command);
+    args
+}
+
 /// Runs the command.
 pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
     match cli.command {
@@ -106,6 +138,7 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
         Command::Score(a) => score::score(a),
         Command::Batch(a) => batch::batch(a),
         Command::BatchTrial(a) => batch::batch_trial(a),
+        Command::EntryPoints(a) => pi::entry_points(a),
         Command::Merge(a) => batch::merge(a),
         Command::Site(a) => batch::site(a),
         Command::Simulate(a) => simulate::simulate(a),

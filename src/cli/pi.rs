@@ -54,3 +54,46 @@ pub fn pi(a: PiArgs) -> anyhow::Result<Outcome> {
     println!("{}", out.display());
     Ok(Outcome::Ok)
 }
+
+/// Make EUROBENCH's entry points in DIR.
+#[derive(clap::Args)]
+pub struct EntryPointsArgs {
+    /// The folder (an image's working folder); made if absent.
+    pub dir: PathBuf,
+}
+
+/// `exobench entry-points`: `run_pi` and `run_<id>` per definition, links
+/// to this binary, which reads its command from the name it is called by.
+pub fn entry_points(a: EntryPointsArgs) -> anyhow::Result<Outcome> {
+    let defs = exobench::pi::definition::definitions_from(None)?;
+    let exe = std::env::current_exe().context("the path of this binary")?;
+    std::fs::create_dir_all(&a.dir).with_context(|| format!("{}", a.dir.display()))?;
+    // Definition ids are checked names (letters, digits, `_`), so each
+    // link is a plain file name inside DIR.
+    for name in
+        std::iter::once("run_pi".to_owned()).chain(defs.keys().map(|id| format!("run_{id}")))
+    {
+        let link = a.dir.join(&name);
+        if let Ok(m) = std::fs::symlink_metadata(&link) {
+            anyhow::ensure!(
+                m.file_type().is_symlink(),
+                "{}: exists and is not a link; not replaced",
+                link.display()
+            );
+            std::fs::remove_file(&link).with_context(|| format!("{}", link.display()))?;
+        }
+        symlink(&exe, &link).with_context(|| format!("{}", link.display()))?;
+        println!("{}", link.display());
+    }
+    Ok(Outcome::Ok)
+}
+
+#[cfg(unix)]
+fn symlink(target: &std::path::Path, link: &std::path::Path) -> std::io::Result<()> {
+    std::os::unix::fs::symlink(target, link)
+}
+
+#[cfg(not(unix))]
+fn symlink(_: &std::path::Path, _: &std::path::Path) -> std::io::Result<()> {
+    Err(std::io::Error::other("entry points are links: Unix only"))
+}

@@ -17,7 +17,8 @@ use std::path::Path;
 use crate::error::{Error, Result};
 use crate::format::table::{read_csv, write_csv, CsvFile, Table, TimeColumn};
 use crate::format::validate::{
-    check_time, require_bounds, require_columns, require_finite, Sampling, Tolerance,
+    check_time, require_bounds, require_columns, require_finite, require_numbers, Sampling,
+    Tolerance,
 };
 use crate::names;
 
@@ -125,6 +126,13 @@ pub fn read_standard(path: &Path, kind: FileKind, tol: Tolerance) -> Result<Stan
 
 fn validate_standard(f: &CsvFile, kind: &FileKind, tol: Tolerance) -> Result<()> {
     check_time(f, tol)?;
+    let known: Vec<&str> = kind
+        .required()
+        .iter()
+        .chain(kind.optional())
+        .copied()
+        .collect();
+    require_numbers(f, &known)?;
     require_columns(f, kind.required())?;
     for c in kind.required() {
         require_finite(f, c)?;

@@ -3,6 +3,7 @@
 use crate::error::{Error, Place, Result};
 use crate::format::number::fmt_f64;
 use crate::format::table::CsvFile;
+use crate::format::yaml::parse_number;
 use crate::names;
 
 /// What the time column says about the sampling.
@@ -131,6 +132,34 @@ pub fn check_increasing(f: &CsvFile) -> Result<()> {
                 ),
             ));
         }
+    }
+    Ok(())
+}
+
+/// Checks that none of `columns` (columns that hold numbers) was read as
+/// text: names the line and the first cell that is not a number (quoted,
+/// escaped and cut short, as it comes from the file).
+pub fn require_numbers(f: &CsvFile, columns: &[&str]) -> Result<()> {
+    for (name, cells) in &f.text_columns {
+        if !columns.contains(&name.as_str()) {
+            continue;
+        }
+        let i = cells
+            .iter()
+            .position(|c| !c.is_empty() && parse_number(c).is_none())
+            .unwrap_or(0);
+        let cell: String = cells
+            .get(i)
+            .map_or("", String::as_str)
+            .chars()
+            .take(40)
+            .collect();
+        return Err(Error::content(
+            &f.path,
+            Place::Line(f.line(i)),
+            name.clone(),
+            format!("`{}` is not a number", cell.escape_debug()),
+        ));
     }
     Ok(())
 }

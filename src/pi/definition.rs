@@ -152,9 +152,50 @@ pub struct Definition {
     /// matrix's rows). Absent: the PI is tabled, not plotted.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub headline: Option<String>,
+    /// How far a value may move between two builds of this PI (another
+    /// compiler, another libm) and still be the same result: what a test
+    /// plan's comparison allows. Absent: [`Tolerance::DEFAULT`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<Tolerance>,
     /// Where it was read from (not in the file).
     #[serde(skip)]
     pub path: PathBuf,
+}
+
+/// Two values `a` (produced) and `b` (expected) are the same result when
+/// `|a − b| ≤ absolute + relative · |b|`, or both are NaN, or both the
+/// same infinity.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tolerance {
+    /// Allowed difference near zero, in the PI's unit.
+    #[serde(default)]
+    pub absolute: f64,
+    /// Allowed difference as a share of the expected value.
+    #[serde(default)]
+    pub relative: f64,
+}
+
+impl Tolerance {
+    /// The default: a relative 1e-9 (a few thousand ulps, what reordered
+    /// sums and another libm's last bit leave) and an absolute 1e-12 for
+    /// values that should be zero. Exobench writes each number with the
+    /// digits that read back exactly, so the file adds nothing to this.
+    pub const DEFAULT: Tolerance = Tolerance {
+        absolute: 1e-12,
+        relative: 1e-9,
+    };
+
+    /// Whether `got` is `want` within this tolerance.
+    pub fn allows(&self, got: f64, want: f64) -> bool {
+        if got.is_nan() || want.is_nan() {
+            return got.is_nan() && want.is_nan();
+        }
+        if got.is_infinite() || want.is_infinite() {
+            return got == want;
+        }
+        (got - want).abs() <= self.absolute + self.relative * want.abs()
+    }
 }
 
 /// Which way a PI's values are better.
@@ -259,6 +300,8 @@ impl Definition {
     fn checked(mut d: Definition, path: &Path) -> Result<Definition> {
         d.path = path.to_owned();
         let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
+        // The id names output files and entry points (`run_<id>`).
+        names::grammar::kind(&d.id).map_err(|why| Error::in_field(path, "id", why))?;
         if d.id != stem {
             return Err(Error::in_field(
                 path,
@@ -308,6 +351,17 @@ impl Definition {
                 ));
             }
         }
+        if let Some(t) = &d.tolerance {
+            for (key, v) in [("absolute", t.absolute), ("relative", t.relative)] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(Error::in_field(
+                        path,
+                        format!("tolerance.{key}"),
+                        format!("{v} is not a finite number ≥ 0"),
+                    ));
+                }
+            }
+        }
         for (i, input) in d.inputs.iter().enumerate() {
             let known =
                 input.kind == names::TYPE_GAIT_EVENTS || FileKind::from_type(&input.kind).is_some();
@@ -320,6 +374,11 @@ impl Definition {
             }
         }
         Ok(d)
+    }
+
+    /// The tolerance a comparison of this PI's values allows.
+    pub fn tolerance(&self) -> Tolerance {
+        self.tolerance.unwrap_or(Tolerance::DEFAULT)
     }
 
     /// A number parameter, from `overrides` if there, else the definition.

@@ -22,6 +22,7 @@ use crate::format::info::quote;
 use crate::format::number::fmt_f64;
 use crate::format::yaml::Yaml;
 use crate::names::pi_file as K;
+use crate::pi::definition::Tolerance;
 
 /// A labelled vector.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -71,6 +72,93 @@ pub enum PiValue {
 }
 
 impl PiValue {
+    /// How this value (produced) differs from `expected` beyond `tol`: the
+    /// first difference, named by place (type, labels, count, or the value
+    /// at a label), or `None` when they are the same result. Labels and
+    /// texts must match exactly; numbers within the tolerance.
+    pub fn mismatch(&self, expected: &PiValue, tol: &Tolerance) -> Option<String> {
+        if self.type_name() != expected.type_name() {
+            return Some(format!(
+                "type {} where {} was expected",
+                self.type_name(),
+                expected.type_name()
+            ));
+        }
+        let (got, want) = (self.places(), expected.places());
+        for (g, w) in got.iter().zip(&want) {
+            if g.0 != w.0 {
+                return Some(format!("`{}` where `{}` was expected", g.0, w.0));
+            }
+            let same = match (&g.1, &w.1) {
+                (Ok(a), Ok(b)) => tol.allows(*a, *b),
+                (a, b) => a == b,
+            };
+            if !same {
+                let show = |v: &std::result::Result<f64, String>| match v {
+                    Ok(x) => fmt_f64(*x),
+                    Err(t) => format!("{t:?}"),
+                };
+                return Some(format!(
+                    "{}: {} where {} was expected (tolerance: absolute {}, relative {})",
+                    g.0,
+                    show(&g.1),
+                    show(&w.1),
+                    tol.absolute,
+                    tol.relative
+                ));
+            }
+        }
+        (got.len() != want.len())
+            .then(|| format!("{} values where {} were expected", got.len(), want.len()))
+    }
+
+    /// Every value with the labels that place it (`row/column`, `entry/label`,
+    /// or an index where there is no label): numbers, or a string's text.
+    fn places(&self) -> Vec<(String, std::result::Result<f64, String>)> {
+        fn name(labels: &[String], i: usize) -> String {
+            labels.get(i).cloned().unwrap_or_else(|| format!("[{i}]"))
+        }
+        fn vector(
+            pre: &str,
+            v: &Vector,
+            out: &mut Vec<(String, std::result::Result<f64, String>)>,
+        ) {
+            for (i, x) in v.value.iter().enumerate() {
+                out.push((format!("{pre}{}", name(&v.label, i)), Ok(*x)));
+            }
+        }
+        fn matrix(
+            pre: &str,
+            m: &Matrix,
+            out: &mut Vec<(String, std::result::Result<f64, String>)>,
+        ) {
+            for (r, row) in m.value.iter().enumerate() {
+                for (c, x) in row.iter().enumerate() {
+                    let place = format!("{pre}{}/{}", name(&m.row_label, r), name(&m.col_label, c));
+                    out.push((place, Ok(*x)));
+                }
+            }
+        }
+        let mut out = Vec::new();
+        match self {
+            PiValue::Scalar(x) => out.push(("value".to_owned(), Ok(*x))),
+            PiValue::Vector(v) => vector("", v, &mut out),
+            PiValue::Matrix(m) => matrix("", m, &mut out),
+            PiValue::VectorOfVector { label, value } => {
+                for (i, v) in value.iter().enumerate() {
+                    vector(&format!("{}/", name(label, i)), v, &mut out);
+                }
+            }
+            PiValue::VectorOfMatrix { label, value } => {
+                for (i, m) in value.iter().enumerate() {
+                    matrix(&format!("{}/", name(label, i)), m, &mut out);
+                }
+            }
+            PiValue::String(t) => out.push(("value".to_owned(), Err(t.clone()))),
+        }
+        out
+    }
+
     /// The EUROBENCH type name.
     pub fn type_name(&self) -> &'static str {
         match self {

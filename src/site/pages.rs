@@ -504,6 +504,7 @@ pub(super) fn submission(
             "protocol SHA-256",
             "testbed SHA-256",
             "definitions digest",
+            "image",
         ]
         .map(String::from)
         .to_vec(),
@@ -518,6 +519,7 @@ pub(super) fn submission(
                     Cell::text(&t.protocol_sha256),
                     Cell::text(&t.provenance.testbed_sha256),
                     Cell::text(&t.provenance.definitions_sha256),
+                    Cell::text(t.provenance.image.as_deref().unwrap_or("—")),
                 ]
             })
             .collect(),

@@ -117,6 +117,7 @@ fn batch(at: &Path) -> PathBuf {
                             file: format!("{run}_session.mcap"),
                             sha256: "dd".repeat(32),
                         }],
+                        image: Some(format!("sha256:{}", "ee".repeat(32))),
                     },
                 };
                 let p = out.join("submissions").join(&id).join("result.json");
@@ -267,6 +268,10 @@ fn the_site_has_every_boards_rows_every_link_resolves_and_nothing_leaves_the_dis
         }
         // Provenance: the build, the digests, the inputs.
         assert!(html.contains(exobench::version::BUILD) && html.contains(&"dd".repeat(32)));
+        assert!(
+            html.contains(&format!("sha256:{}", "ee".repeat(32))),
+            "the image"
+        );
     }
     let a = std::fs::read_to_string(out.join("submissions/lab_a~fsm.html")).unwrap();
     assert!(
