@@ -153,6 +153,11 @@ pub struct BatchArgs {
     /// With --site: subject ids as keyed pseudonyms, as `site --pseudonymize`.
     #[arg(long, num_args = 0..=1, value_name = "KEY_FILE", requires = "site")]
     pub pseudonymize: Option<Option<PathBuf>>,
+    /// Exit 0, not 3, when some trials failed (they are still listed in
+    /// failures.csv and on stderr): for a scheduler that retries or fails
+    /// a job on any other exit status, such as a Kubernetes Job.
+    #[arg(long)]
+    pub ok_with_failures: bool,
 }
 
 /// `exobench batch`.
@@ -166,6 +171,7 @@ pub fn batch(args: BatchArgs) -> anyhow::Result<Outcome> {
         trial_timeout,
         site,
         pseudonymize,
+        ok_with_failures,
     } = args;
     use exobench::batch::{run_batch, BatchOptions, Runner};
     // The key is read (or made) before the batch runs, so a bad one stops it at once.
@@ -220,7 +226,7 @@ pub fn batch(args: BatchArgs) -> anyhow::Result<Outcome> {
         s.failures.len(),
         t0.elapsed().as_secs_f64()
     );
-    let outcome = batch_outcome(&s.failures, &s.written);
+    let outcome = batch_outcome(&s.failures, &s.written, ok_with_failures);
     if let Some(dir) = site {
         build_site(opts.out.clone(), dir, key, &defs)?;
     }
@@ -274,6 +280,11 @@ pub struct MergeArgs {
     /// PI definitions folder (as for `batch`).
     #[arg(long)]
     pub definitions: Option<PathBuf>,
+    /// Exit 0, not 3, when some trials failed (they are still listed in
+    /// failures.csv and on stderr): for a scheduler that retries or fails
+    /// a job on any other exit status, such as a Kubernetes Job.
+    #[arg(long)]
+    pub ok_with_failures: bool,
 }
 
 /// `exobench merge`.
@@ -282,6 +293,7 @@ pub fn merge(args: MergeArgs) -> anyhow::Result<Outcome> {
         shards,
         out,
         definitions,
+        ok_with_failures,
     } = args;
     let defs = exobench::pi::definition::definitions_from(definitions.as_deref())?;
     let (n, failures, written) = exobench::batch::merge(&shards, &defs, &out)?;
@@ -290,19 +302,23 @@ pub fn merge(args: MergeArgs) -> anyhow::Result<Outcome> {
         shards.len(),
         failures.len()
     );
-    Ok(batch_outcome(&failures, &written))
+    Ok(batch_outcome(&failures, &written, ok_with_failures))
 }
 
 /// `batch` and `merge`: the failures on stderr, the files written on
 /// stdout, and the exit status.
-fn batch_outcome(failures: &[exobench::batch::Failure], written: &[PathBuf]) -> Outcome {
+fn batch_outcome(
+    failures: &[exobench::batch::Failure],
+    written: &[PathBuf],
+    ok_with_failures: bool,
+) -> Outcome {
     for f in failures {
         eprintln!("failed: {}: {}", f.id, f.reason);
     }
     for p in written {
         println!("{}", p.display());
     }
-    if failures.is_empty() {
+    if failures.is_empty() || ok_with_failures {
         Outcome::Ok
     } else {
         Outcome::PartlyFailed

@@ -527,16 +527,26 @@ fn the_slurm_and_kubernetes_manifests_run_the_shards_and_merge() {
     locked("k8s_merge.yaml", &command("k8s_merge.yaml").1);
     let n = job["spec"]["completions"].as_u64().unwrap();
     assert_eq!(job["spec"]["completionMode"], "Indexed");
-    assert!(
-        cmd[2].contains(&format!("/{n}\"")),
-        "the shard count is `completions`: {}",
-        cmd[2]
+    let shard = cmd.iter().position(|a| a == "--shard").unwrap() + 1;
+    assert_eq!(
+        cmd[shard],
+        format!("$(JOB_COMPLETION_INDEX)/{n}"),
+        "the shard count is `completions`"
     );
+    // The image has no shell: the commands are exobench's own.
+    assert!(cmd
+        .iter()
+        .chain(&command("k8s_merge.yaml").0)
+        .all(|a| a != "sh"));
     for i in 0..n {
+        // Kubernetes puts the container's variables in `$(NAME)`.
+        let args: Vec<String> = cmd[1..]
+            .iter()
+            .map(|a| a.replace("$(JOB_COMPLETION_INDEX)", &i.to_string()))
+            .collect();
         let o = std::process::Command::new(&cmd[0])
-            .args(&cmd[1..])
+            .args(&args)
             .env("PATH", path_with_exobench())
-            .env("JOB_COMPLETION_INDEX", i.to_string())
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -2,9 +2,10 @@
 #   kubectl apply -f src/batch/deploy/k8s_batch.yaml
 #   kubectl wait --for=condition=complete --timeout=2h job/exobench-batch
 #   kubectl apply -f src/batch/deploy/k8s_merge.yaml
-# The shard count in the command must equal `completions`. Exit status 3
-# (some trials failed, listed in /data/out/shard_<i>_of_<n>.json) is not a
-# pod failure; anything else is.
+# The shard count in the command must equal `completions`. Trials that
+# failed (listed in /data/out/shard_<i>_of_<n>.json) are not a pod failure
+# (--ok-with-failures); anything else is. The image has no shell: the
+# command is exobench's own, with the index put in by Kubernetes.
 apiVersion: batch/v1
 kind: Job
 metadata:
@@ -21,16 +22,14 @@ spec:
       restartPolicy: Never
       securityContext:
         runAsNonRoot: true
-        runAsUser: 10001
+        runAsUser: 65532
         seccompProfile:
           type: RuntimeDefault
       containers:
         - name: shard
           image: exobench:latest
-          command:
-            - sh
-            - -c
-            - exobench batch /data/submissions --out /data/out --shard "$JOB_COMPLETION_INDEX/4" -j 2 || [ $? -eq 3 ]
+          # No shell in the image: Kubernetes itself puts the index in $(...).
+          command: [exobench, batch, /data/submissions, --out, /data/out, --shard, "$(JOB_COMPLETION_INDEX)/4", -j, "2", --ok-with-failures]
           securityContext:
             readOnlyRootFilesystem: true
             allowPrivilegeEscalation: false

@@ -12,16 +12,13 @@ spec:
       restartPolicy: Never
       securityContext:
         runAsNonRoot: true
-        runAsUser: 10001
+        runAsUser: 65532
         seccompProfile:
           type: RuntimeDefault
       containers:
         - name: merge
           image: exobench:latest
-          command:
-            - sh
-            - -c
-            - exobench merge /data/out --out /data/out || [ $? -eq 3 ]
+          command: [exobench, merge, /data/out, --out, /data/out, --ok-with-failures]
           securityContext:
             readOnlyRootFilesystem: true
             allowPrivilegeEscalation: false
