@@ -109,6 +109,38 @@ fn validation_errors_name_file_line_and_column() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("phase.csv:3") && e.contains("-1, 0 or 1"), "{e}");
+    // Text where a file type's column (required or optional) holds numbers
+    // is an error at its first such cell, never a column dropped in silence.
+    for (text, line, col) in [
+        (
+            "time;phase;phase_estimate\n0;0;0.1\n0.01;0;0.9x\n",
+            ":3",
+            "phase_estimate",
+        ),
+        (
+            "time;phase;phase_estimate\n0;L;0.1\n0.01;0;0.2\n",
+            ":2",
+            "phase",
+        ),
+    ] {
+        let p = write(dir.path(), "text_phase.csv", text);
+        let e = read_standard(&p, FileKind::Phase, Tolerance::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(&format!("text_phase.csv{line}"))
+                && e.contains(col)
+                && e.contains("is not a number"),
+            "{e}"
+        );
+    }
+    // A column no file type names may hold text (a lab's labels).
+    let p = write(
+        dir.path(),
+        "labels_phase.csv",
+        "time;phase;side\n0;0;L\n0.01;1;R\n",
+    );
+    read_standard(&p, FileKind::Phase, Tolerance::default()).unwrap();
 }
 
 #[test]
