@@ -109,6 +109,22 @@ pub struct Accumulator {
     who: BTreeMap<String, (String, String, String)>,
 }
 
+/// The board (protocol id, version) a result is ranked on. A lab's own
+/// copy of a protocol (other parameters, same id) is ranked on a board of
+/// its own, named by its digest.
+pub fn board_of(r: &TrialResult) -> (String, String) {
+    let version = if r.official {
+        r.protocol_version.clone()
+    } else {
+        format!(
+            "{}{OWN}{}",
+            r.protocol_version,
+            r.protocol_sha256.get(..8).unwrap_or("")
+        )
+    };
+    (r.protocol_id.clone(), version)
+}
+
 impl Accumulator {
     /// Adds a trial's ranked values (those with a direction in `defs`).
     /// Results must come in trial-id order, so that sums add up the same
@@ -122,21 +138,7 @@ impl Accumulator {
                 r.manifest.estimator.clone(),
             ),
         );
-        // A lab's own copy of a protocol (other parameters, same id) is
-        // ranked on a board of its own, named by its digest.
-        let version = if r.official {
-            r.protocol_version.clone()
-        } else {
-            format!(
-                "{}{OWN}{}",
-                r.protocol_version,
-                r.protocol_sha256.get(..8).unwrap_or("")
-            )
-        };
-        let proto = self
-            .acc
-            .entry((r.protocol_id.clone(), version))
-            .or_default();
+        let proto = self.acc.entry(board_of(r)).or_default();
         for s in &r.scores {
             let Some(def) = defs.get(&s.pi) else { continue };
             if def.direction(&s.row, &s.column).is_none() {

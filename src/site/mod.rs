@@ -34,7 +34,7 @@ mod pages;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Component, Path, PathBuf};
 
-use crate::batch::leaderboard::{self, Accumulator, Entry, ALL, OWN};
+use crate::batch::leaderboard::{self, board_of, Accumulator, Entry, ALL, OWN};
 use crate::batch::{gather, read_result, Failure, Found, TrialResult};
 use crate::device::wire::Key;
 use crate::digest::Digest;
@@ -217,20 +217,6 @@ fn read_failures(batch: &Path) -> Result<Vec<Failure>> {
         });
     }
     Ok(out)
-}
-
-/// The board a result is ranked on (as [`Accumulator::add`] names it).
-fn board_of(r: &TrialResult) -> (String, String) {
-    let version = if r.official {
-        r.protocol_version.clone()
-    } else {
-        format!(
-            "{}{OWN}{}",
-            r.protocol_version,
-            r.protocol_sha256.get(..8).unwrap_or("")
-        )
-    };
-    (r.protocol_id.clone(), version)
 }
 
 /// (protocol, version, pi, condition, submission, subject): one subject's

@@ -629,6 +629,9 @@ pub(super) fn pi(ctx: &Ctx, d: &Definition) -> String {
             }
             dt { "Which way is better" } dd { (better_text(d)) }
             @if let Some(h) = &d.headline { dt { "Plotted" } dd { (h) } }
+            dt { "Same result within" }
+            dd { "relative " (d.tolerance().relative) ", absolute " (d.tolerance().absolute)
+                 @if d.tolerance.is_none() { " (the default)" } }
         }
         h2 { "Aggregation" }
         dl {

@@ -289,6 +289,16 @@ fn the_site_has_every_boards_rows_every_link_resolves_and_nothing_leaves_the_dis
     }
     let torque = std::fs::read_to_string(out.join("pis/pi_transition_torque_jerk.html")).unwrap();
     assert!(torque.contains("window_s") && torque.contains("transition_ldlj: higher"));
+    // The tolerance a test plan allows: the jerk's own, the default elsewhere.
+    assert!(
+        torque.contains("relative 0.0000001, absolute 0.000000001"),
+        "the tolerance"
+    );
+    let cadence = std::fs::read_to_string(out.join("pis/pi_cadence.html")).unwrap();
+    assert!(
+        cadence.contains("absolute 0.000000000001 (the default)"),
+        "the default"
+    );
 }
 
 #[test]
