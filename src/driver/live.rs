@@ -55,7 +55,7 @@ pub enum Source {
 }
 
 /// What to drive and how.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct DriveOptions {
     /// The device.
     pub source: Source,

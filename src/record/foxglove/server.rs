@@ -82,8 +82,9 @@ const QUEUE: usize = 4096;
 /// How long a viewer's loop waits for its socket: its latency.
 const POLL: Duration = Duration::from_millis(10);
 
-/// A shared secret a viewer must present.
-#[derive(Clone, PartialEq, Eq)]
+/// A shared secret a viewer must present. Not `PartialEq`: a derived `==`
+/// returns at the first differing byte; [`Token::matches`] does not.
+#[derive(Clone)]
 pub struct Token(String);
 
 impl Token {
@@ -120,7 +121,7 @@ impl std::fmt::Debug for Token {
 }
 
 /// Who may watch.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Default)]
 pub struct Access {
     /// Required of every viewer when set.
     pub token: Option<Token>,
@@ -410,9 +411,8 @@ fn accept_loop(listener: TcpListener, shared: Arc<Shared>) {
                     }
                 }
             }
-            Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
-                std::thread::sleep(Duration::from_millis(20))
-            }
+            // Nothing to accept yet, or a connection that failed before it
+            // was accepted: look again shortly.
             Err(_) => std::thread::sleep(Duration::from_millis(20)),
         }
     }
