@@ -83,7 +83,7 @@ const QUEUE: usize = 4096;
 const POLL: Duration = Duration::from_millis(10);
 
 /// A shared secret a viewer must present. Not `PartialEq`: a derived `==`
-/// returns at the first differing byte; [`Token::matches`] does not.
+/// returns at the first differing byte; `Token::matches` does not.
 #[derive(Clone)]
 pub struct Token(String);
 
