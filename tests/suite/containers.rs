@@ -398,31 +398,22 @@ fn a_bad_input_fails_in_the_image_with_a_clear_error_and_writes_nothing() {
             "nothing written"
         );
     }
-    // A missing input, and a PI that is not defined.
-    let o = run(
-        None,
-        &[(&out, "/out", false)],
-        &[],
-        &["./run_pi_cadence", "/in/absent.yaml", "/out"],
-    );
-    assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stderr).contains("absent.yaml"),
-        "{}",
-        text(&o.stderr)
-    );
-    let o = run(
-        None,
-        &[(&out, "/out", false)],
-        &[],
-        &["./run_pi", "pi_nothing", "/in/x.csv", "/out"],
-    );
-    assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stderr).contains("pi_nothing"),
-        "{}",
-        text(&o.stderr)
-    );
+    // A missing input, and a PI that is not defined: exit 1, the name said.
+    for (args, named) in [
+        (
+            &["./run_pi_cadence", "/in/absent.yaml", "/out"][..],
+            "absent.yaml",
+        ),
+        (
+            &["./run_pi", "pi_nothing", "/in/x.csv", "/out"],
+            "pi_nothing",
+        ),
+    ] {
+        let o = run(None, &[(&out, "/out", false)], &[], args);
+        let err = text(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(named), "{args:?}: {err}");
+    }
 }
 
 #[test]
