@@ -171,6 +171,11 @@ pub(super) fn figures(
         "force_transitions",
     )?;
     // Controllers across subjects: x = the trial's place (1 km/h, 3.5 km/h, overground).
+    let places = || {
+        ["1 km/h", "3.5 km/h", "overground"]
+            .map(String::from)
+            .to_vec()
+    };
     let per = |f: fn(&TrialRow) -> f64| -> Vec<Series> {
         ["fsm", "sfsm", "blend"]
             .iter()
@@ -189,9 +194,9 @@ pub(super) fn figures(
     out(
         Chart {
             title: "Transition peak torque rate, mean over subjects".into(),
-            x_label: "trial: 0 = 1 km/h, 1 = 3.5 km/h, 2 = overground".into(),
+            x_label: "trial".into(),
             y_label: "N.m/s".into(),
-            x_categories: Vec::new(),
+            x_categories: places(),
             series: per(|t| t.peak_rate.mean),
         },
         "controllers_torque_rate",
@@ -199,9 +204,9 @@ pub(super) fn figures(
     out(
         Chart {
             title: "Cuff interaction force RMS, mean over subjects".into(),
-            x_label: "trial: 0 = 1 km/h, 1 = 3.5 km/h, 2 = overground".into(),
+            x_label: "trial".into(),
             y_label: "N".into(),
-            x_categories: Vec::new(),
+            x_categories: places(),
             series: per(|t| t.force_rms.mean),
         },
         "controllers_force",
