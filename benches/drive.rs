@@ -98,7 +98,7 @@ fn record_walk(sim: &SimTestbed, t: &Testbed, rate_hz: f64, seconds: f64, path: 
         1,
     );
     let mut d = Driver::new(
-        dev,
+        armed(dev, t),
         VirtualClock::default(),
         InsolePhaseSource(detector(t)),
         Controller::new(ControllerParams::of(ControllerKind::None), t),
@@ -155,7 +155,7 @@ fn main() {
     let n = replay.ticks().len();
     for round in 0..3 {
         let mut d = Driver::new(
-            replay.clone(),
+            armed(replay.clone(), &t),
             VirtualClock::default(),
             ModelPhaseSource(model.clone()),
             Controller::new(ControllerParams::of(ControllerKind::Blend), &t),
@@ -231,7 +231,7 @@ fn main() {
             5,
         );
         let mut d = Driver::new(
-            dev,
+            armed(dev, &t),
             exobench::device::RealClock::default(),
             ModelPhaseSource(model.clone()),
             Controller::new(ControllerParams::of(ControllerKind::Blend), &t),
@@ -280,7 +280,7 @@ fn main() {
         2,
     );
     let mut d = Driver::new(
-        dev,
+        armed(dev, &t),
         VirtualClock::default(),
         ModelPhaseSource(model.clone()),
         Controller::new(ControllerParams::of(ControllerKind::Blend), &t),
@@ -388,4 +388,14 @@ fn main() {
         &rtt,
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `device` behind the safety layer, armed at its first frame (nothing
+/// physical moves here).
+fn armed<D: exobench::device::Device>(
+    device: D,
+    t: &exobench::testbed::Testbed,
+) -> exobench::device::safety::Safety<D> {
+    use exobench::device::safety::{Safety, SafetyConfig};
+    Safety::new(device, SafetyConfig::of(t).armed_at_start())
 }

@@ -14,7 +14,7 @@
 //!
 //! | stage | read first | status |
 //! |---|---|---|
-//! | device | [`device`] (`src/device/mod.rs`): the [`device::Device`] trait and clocks; then [`device::udp`] and [`device::wire`] (the real device, an authenticated link), [`device::guard`] (what the device enforces whatever it receives), [`device::replay`] (a recording); the simulated device is [`sim::device`], its subject [`sim::walker`] | built; device-side estimator for pushed weights: issue 7 |
+//! | device | [`device`] (`src/device/mod.rs`): the [`device::Device`] trait and clocks; then [`device::safety`] (the host-side safety layer every device runs behind), [`device::registry`] and [`device::transport`] (the transports to a real device: [`device::udp`] over [`device::wire`], an authenticated link), [`device::guard`] (what the served device enforces whatever it receives), [`device::onboard`] (the device's own controller on pushed weights), [`device::replay`] (a recording); the simulated device is [`sim::device`], its subject [`sim::walker`] | built |
 //! | driver | [`tick`] (`src/tick.rs`: what a tick records, and the traits of its sinks and phase sources), then [`driver`] (`src/driver/mod.rs`), with [`control`] (FSM, sFSM, Blend) and [`model::exo`] (LGF/RGF compensation); a whole live session (`exobench drive`) is [`driver::live`] | built |
 //! | raw log | [`record`] (`src/record/mod.rs`): MCAP with ROS 2 messages; the same topics live to Foxglove in [`record::foxglove`] | built |
 //! | ingest | [`ingest`] (`src/ingest/mod.rs`): MCAP recordings (then [`ingest::mcap_source`], [`ingest::stream`]) and tables (CSV exports, OpenSim, C3D, other labs' EUROBENCH files) to standardized trials | built |
@@ -35,7 +35,7 @@
 //!
 //! | layer | modules |
 //! |---|---|
-//! | 5 stages | `ingest`, `check`, `sim::session`, `sim::cohort`, `driver::live`, `batch`, `batch::*`, `site`, `site::*`, `reproduce`, `reproduce::*`, `guide` |
+//! | 5 stages | `ingest`, `check`, `sim::session`, `sim::cohort`, `driver::live`, `driver::panel`, `batch`, `batch::*`, `site`, `site::*`, `reproduce`, `reproduce::*`, `guide` |
 //! | 4 parts | `device::*`, `driver`, `control`, `model`, `model::*`, `estimate`, `estimate::*`, `pi`, `pi::*`, `sim`, `sim::*`, `record::foxglove`, `record::foxglove::*`, `report`, `html` |
 //! | 3 codec | `record`, `record::cdr`, `ingest::cdr`, `ingest::ros2msg`, `ingest::mcap_source`, `ingest::mcap_source::*`, `ingest::align`, `ingest::stream`, `ingest::table_source`, `ingest::c3d_source` |
 //! | 2 config | `testbed`, `ingest::map`, `protocol`, `protocol::*`, `pi::definition` |

@@ -5,7 +5,7 @@
 //! Loaders reject unknown keys and out-of-range values with an error that
 //! names the file and the key (`links.thigh.length_mm`).
 
-use std::net::SocketAddr;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
@@ -128,22 +128,14 @@ pub struct Rates {
     pub control_hz: u32,
 }
 
-/// Where the real device is.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+/// What the host-side safety layer takes from the testbed, besides the
+/// actuation limits ([`crate::device::safety`]).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Network {
-    /// The device's address.
-    pub device: String,
-    /// The host's address.
-    pub local: String,
-    /// No sensor frame for this long → zero torque and a fault, ms.
+pub struct SafetyParams {
+    /// No good sensor frame for this long → the stop (zero torque, the
+    /// device's emergency stop), ms.
     pub watchdog_ms: u32,
-    /// The session key's file (64 hex digits, readable by its owner only;
-    /// `exobench keygen` makes one), shared by the host and the device. A
-    /// relative path is taken from the working folder. The key itself is
-    /// never in a testbed, a recording or a log.
-    #[serde(default)]
-    pub key_file: Option<PathBuf>,
 }
 
 /// A device testbed (`testbeds/wearable_walker.yaml`).
@@ -166,11 +158,20 @@ pub struct Testbed {
     pub cuffs: Cuffs,
     /// Rates.
     pub rates: Rates,
-    /// Network endpoint of the real device.
-    pub network: Network,
+    /// The host-side safety layer's watchdog.
+    pub safety: SafetyParams,
+    /// How the real device is reached: one section per transport, by its
+    /// scheme (`udp:`), each read and checked by its transport
+    /// ([`Testbed::device_section`]).
+    #[serde(default)]
+    pub device: BTreeMap<String, serde_json::Value>,
     /// How the device's recordings map onto standardized channels.
     #[serde(default)]
     pub ingest: Option<crate::ingest::map::IngestMap>,
+    /// The file it was read from (or the built-in default's name), for
+    /// the errors of the sections read later.
+    #[serde(skip)]
+    pub origin: PathBuf,
 }
 
 impl Testbed {
@@ -192,8 +193,9 @@ impl Testbed {
     /// ([`crate::defaults`]).
     pub fn load(path: &Path) -> Result<Self> {
         let c = defaults::read(path)?;
-        let t: Testbed = parse_typed(&c.text, &c.origin)?;
+        let mut t: Testbed = parse_typed(&c.text, &c.origin)?;
         t.validate(&c.origin)?;
+        t.origin = c.origin;
         Ok(t)
     }
 
@@ -343,21 +345,35 @@ impl Testbed {
                 "must be a multiple of rates.log_hz",
             ));
         }
-        for (key, addr) in [
-            ("network.device", &self.network.device),
-            ("network.local", &self.network.local),
-        ] {
-            addr.parse::<SocketAddr>()
-                .map_err(|e| Error::in_field(p, key, format!("`{addr}` is not host:port ({e})")))?;
-        }
         crate::format::yaml::in_range(
             p,
-            "network.watchdog_ms",
-            f64::from(self.network.watchdog_ms),
+            "safety.watchdog_ms",
+            f64::from(self.safety.watchdog_ms),
             1.0,
             10_000.0,
         )?;
+        if let Some((k, _)) = self.device.iter().find(|(_, v)| !v.is_object()) {
+            return Err(Error::in_field(
+                p,
+                format!("device.{k}"),
+                "a transport's section is a mapping",
+            ));
+        }
         Ok(())
+    }
+
+    /// The `device.<scheme>` section, read as its transport's type `T`
+    /// (which rejects unknown keys); `None` when the testbed has none.
+    pub fn device_section<T: serde::de::DeserializeOwned>(
+        &self,
+        scheme: &str,
+    ) -> Result<Option<T>> {
+        let Some(v) = self.device.get(scheme) else {
+            return Ok(None);
+        };
+        serde_json::from_value(v.clone())
+            .map(Some)
+            .map_err(|e| Error::in_field(&self.origin, format!("device.{scheme}"), e.to_string()))
     }
 }
 

@@ -50,16 +50,22 @@ cuffs:
 rates:
   log_hz: 100
   control_hz: 100
-network:
-  # The real device's address in the lab; set it there. Loopback by default,
-  # so nothing is ever sent elsewhere by accident.
-  device: 127.0.0.1:50010
-  local: 127.0.0.1:50011
+# The host-side safety layer: no good sensor frame for this long stops the
+# session (zero torque and the device's own emergency stop).
+safety:
   watchdog_ms: 50
-  # The session key both sides share (64 hex digits, mode 0600), relative to
-  # the working folder: `exobench keygen --out wearable_walker.key`, then
-  # give the same file to the device. Never committed, never recorded.
-  key_file: wearable_walker.key
+# How the real device is reached: one section per transport, read by it
+# (`exobench drive --device udp:HOST:PORT` overrides the address).
+device:
+  udp:
+    # The real device's address in the lab; set it there. Loopback by
+    # default, so nothing is ever sent elsewhere by accident.
+    address: 127.0.0.1:50010
+    local: 127.0.0.1:50011
+    # The session key both sides share (64 hex digits, mode 0600), relative
+    # to the working folder: `exobench keygen --out wearable_walker.key`,
+    # then give the same file to the device. Never committed, never recorded.
+    key_file: wearable_walker.key
 # How this device's recordings become standardized trials: the topics of
 # exobench's own session recordings, which are also those of the ROS 2
 # fixtures (../shared/data/mcap/, written by ../shared/tools/make_ros2_fixture.py);

@@ -13,7 +13,7 @@ use super::{controller_kind, ControllerArg, Outcome};
 #[derive(clap::Args)]
 pub struct DeviceSimArgs {
     /// Address to listen on (default: the device testbed's
-    /// `network.device`; port 0 picks a free one).
+    /// `device.udp.address`; port 0 picks a free one).
     #[arg(long)]
     pub listen: Option<String>,
     /// The simulated testbed.
@@ -33,7 +33,7 @@ pub struct DeviceSimArgs {
     #[arg(long, value_enum)]
     pub onboard: Option<ControllerArg>,
     /// The session key file (default: the device testbed's
-    /// `network.key_file`; `exobench keygen` makes one).
+    /// `device.udp.key_file`; `exobench keygen` makes one).
     #[arg(long)]
     pub key: Option<PathBuf>,
 }
@@ -54,7 +54,8 @@ pub fn device_sim(args: DeviceSimArgs) -> anyhow::Result<Outcome> {
     use exobench::sim::device::SimDevice;
     use exobench::testbed::SimTestbed;
     let (sim, device_testbed) = SimTestbed::load(&testbed)?;
-    let listen = listen.unwrap_or_else(|| device_testbed.network.device.clone());
+    let section = exobench::device::udp::UdpSection::of(&device_testbed)?;
+    let listen = listen.unwrap_or_else(|| section.address.clone());
     let addr: std::net::SocketAddr = listen
         .parse()
         .with_context(|| format!("--listen {listen}: not an address"))?;
@@ -67,18 +68,14 @@ pub fn device_sim(args: DeviceSimArgs) -> anyhow::Result<Outcome> {
         duration.unwrap_or(3600.0),
         dt,
     )?;
-    let key = exobench::device::wire::Key::resolve(
-        key.as_deref(),
-        device_testbed.network.key_file.as_deref(),
-        &testbed,
-    )?;
+    let key = section.key(key.as_deref(), &device_testbed)?;
     let server = DeviceServer::bind(addr, key)?;
     let mut guard = Guard::new(Limits::of(&device_testbed));
     println!("{}", server.local_addr());
     use std::io::Write;
     std::io::stdout().flush()?;
     let stop = std::sync::atomic::AtomicBool::new(false);
-    let watchdog = f64::from(device_testbed.network.watchdog_ms) / 1000.0;
+    let watchdog = f64::from(device_testbed.safety.watchdog_ms) / 1000.0;
     let mut own = onboard.map(|k| {
         exobench::device::onboard::Onboard::for_testbed(controller_kind(k), &device_testbed, dt)
     });
@@ -116,7 +113,7 @@ pub fn device_sim(args: DeviceSimArgs) -> anyhow::Result<Outcome> {
 
 /// Make a session key file for the device link: 32 random bytes as hex,
 /// readable by its owner only. Give the same file to the host and the
-/// device (the testbed's `network.key_file`, or `--key`).
+/// device (the testbed's `device.udp.key_file`, or `--key`).
 #[derive(clap::Args)]
 pub struct KeygenArgs {
     /// The key file to create (it must not exist).

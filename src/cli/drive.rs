@@ -13,9 +13,15 @@ use exobench::names;
 /// device in process, or the replay of a recorded session.
 #[derive(clap::Args)]
 pub struct DriveArgs {
-    /// `udp:<host:port>` (default: the testbed's `network.device`).
+    /// A real device: `SCHEME` or `SCHEME:ADDRESS`, e.g. `udp:10.0.0.2:50010`
+    /// (default: the testbed's only `device:` section, at its address).
     #[arg(long, conflicts_with_all = ["sim", "replay"])]
     pub device: Option<String>,
+    /// Arm at the first good frame: torque from the start. Without it the
+    /// session starts disarmed (zero torque, motors off) until the
+    /// panel's `a` key; `s` or space is the stop, as Ctrl-C.
+    #[arg(long)]
+    pub arm: bool,
     /// The simulated device in process, in real time (or `--fast`).
     #[arg(long, conflicts_with = "replay")]
     pub sim: bool,
@@ -80,7 +86,7 @@ pub struct DriveArgs {
     #[arg(long)]
     pub onboard: bool,
     /// The session key file for a device over UDP (default: the
-    /// testbed's `network.key_file`; `exobench keygen` makes one).
+    /// testbed's `device.udp.key_file`; `exobench keygen` makes one).
     #[arg(long)]
     pub key: Option<PathBuf>,
 }
@@ -89,6 +95,7 @@ pub struct DriveArgs {
 pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
     let DriveArgs {
         device,
+        arm,
         sim,
         fast,
         sim_testbed,
@@ -121,22 +128,17 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
     } else if let Some(p) = replay {
         Source::Replay(p)
     } else {
-        let spec = match device {
-            Some(d) => d,
-            None => format!(
-                "udp:{}",
-                exobench::testbed::Testbed::load(&testbed)?.network.device
-            ),
-        };
-        let peer = spec
-            .strip_prefix("udp:")
-            .with_context(|| format!("--device {spec}: give udp:<host:port>"))?;
-        Source::Udp(
-            peer.parse()
-                .with_context(|| format!("--device {spec}: not an address"))?,
-        )
+        Source::Device(device)
     };
     let controller = controller.map(controller_kind);
+    let panel = !no_panel && std::io::stderr().is_terminal();
+    let computed = matches!(source, Source::Replay(_) | Source::Sim { fast: true, .. });
+    if !arm && !panel && !computed {
+        eprintln!(
+            "drive: disarmed, with no panel to arm from: nothing moves (give --arm to arm at the \
+             first good frame)"
+        );
+    }
     session(&DriveOptions {
         source,
         testbed,
@@ -145,7 +147,7 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
         record,
         duration,
         scores,
-        panel: !no_panel && std::io::stderr().is_terminal(),
+        panel,
         foxglove,
         foxglove_access: exobench::record::foxglove::Access {
             token: foxglove_token
@@ -156,7 +158,9 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
         },
         online,
         onboard,
-        key,
+        secret: key,
+        arm,
+        operator: None,
     })
 }
 
@@ -202,8 +206,25 @@ fn session(opts: &exobench::driver::live::DriveOptions) -> anyhow::Result<Outcom
         us(s.lateness.quantile(0.99)),
         us(s.lateness.max()),
     );
-    if let Some(l) = r.link {
-        eprintln!("drive: link {l:?}");
+    if !r.link.is_empty() {
+        let counts: Vec<String> = r.link.iter().map(|(k, v)| format!("{k} {v}")).collect();
+        eprintln!("drive: link: {}", counts.join(", "));
+    }
+    let c = &r.safety;
+    eprintln!(
+        "drive: safety: armed {} times, {} ticks not armed, {} stops ({} by the watchdog, {} by \
+         a device fault), {} commands clamped, {} not finite, {} frames not finite",
+        c.armed,
+        c.unarmed_ticks,
+        c.stops,
+        c.watchdog,
+        c.device_faults,
+        c.clamped,
+        c.non_finite,
+        c.bad_frames
+    );
+    for e in &r.safety_events {
+        eprintln!("drive: safety event: {e}");
     }
     let view = exobench::pi::live::LiveView {
         values: r.scores.clone(),

@@ -94,7 +94,7 @@ enum Command {
     DeviceSim(device::DeviceSimArgs),
     /// Make a session key file for the device link: 32 random bytes as hex,
     /// readable by its owner only. Give the same file to the host and the
-    /// device (the testbed's `network.key_file`, or `--key`).
+    /// device (the testbed's `device.udp.key_file`, or `--key`).
     Keygen(device::KeygenArgs),
     /// Drive a device with a controller in the loop and record the session
     /// (MCAP): the real device or `device-sim` over UDP, the simulated

@@ -14,14 +14,7 @@
 //! sends back in each frame, so the host records it.
 
 use crate::device::wire::{Control, DeviceReport};
-use crate::device::{Command, Mode, ACTUATED};
-
-/// Status flag: the device is armed (torque allowed).
-pub const STATUS_ARMED: u32 = 4;
-/// Status flag: an emergency stop is latched.
-pub const STATUS_ESTOP: u32 = 8;
-/// Status flag: the watchdog has tripped since the last arm.
-pub const STATUS_WATCHDOG: u32 = 16;
+use crate::device::{Command, Mode, ACTUATED, STATUS_ARMED, STATUS_ESTOP, STATUS_WATCHDOG};
 
 /// The limits the device enforces (the testbed's `actuation`).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,8 +1,12 @@
-//! The hardware boundary: one [`Device`] trait, implemented by the simulated
-//! device ([`crate::sim::device::SimDevice`]), the real device over UDP
-//! ([`udp::UdpDevice`], in the [`wire`] format) and the replay of a
-//! recording ([`replay::ReplayDevice`]). Only [`udp`] touches sockets: the UDP device, and the
-//! simulated device served behind the same format (`exobench device-sim`).
+//! The hardware boundary: one [`Device`] trait, implemented by each
+//! transport to a real device ([`transport`] lists them: [`udp::UdpDevice`],
+//! in the [`wire`] format), by the simulated device
+//! ([`crate::sim::device::SimDevice`]) and by the replay of a recording
+//! ([`replay::ReplayDevice`]). Whatever the device, the driver runs it
+//! behind one host-side safety layer ([`safety::Safety`]): arming,
+//! clamps, the watchdog and the latched stop. Only [`udp`] touches
+//! sockets: the UDP device, and the simulated device served behind the
+//! same format (`exobench device-sim`).
 //!
 //! Time comes from an injected [`Clock`], so the driver runs in real time
 //! against hardware and as fast as possible, deterministically, against the
@@ -12,7 +16,10 @@ use crate::error::Result;
 
 pub mod guard;
 pub mod onboard;
+pub mod registry;
 pub mod replay;
+pub mod safety;
+pub mod transport;
 pub mod udp;
 pub mod wire;
 
@@ -23,6 +30,12 @@ pub const ACTUATED: usize = 4;
 pub const STATUS_FAULT: u32 = 1;
 /// Status flag: a joint is at its range limit.
 pub const STATUS_AT_LIMIT: u32 = 2;
+/// Status flag: the device is armed (torque allowed).
+pub const STATUS_ARMED: u32 = 4;
+/// Status flag: the device's own emergency stop is latched.
+pub const STATUS_ESTOP: u32 = 8;
+/// Status flag: the device's watchdog has tripped since the last arm.
+pub const STATUS_WATCHDOG: u32 = 16;
 
 /// One sensor frame from the device.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -93,9 +106,11 @@ pub struct Command {
     pub mode: Mode,
 }
 
-/// What a device link saw of safety, host and device side: counters since
-/// the session started, and the device's status flags. The driver records
-/// every change, with its tick, for audit.
+/// What a session saw of safety: the link's and the device's counters
+/// since the session started (zero for a device without them), the
+/// device's status flags, and the host-side safety layer's counts and
+/// state ([`safety::Safety`]). The driver records every change, with its
+/// tick, for audit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct SafetyCounters {
     /// Datagrams the host refused as unauthentic or malformed.
@@ -116,6 +131,16 @@ pub struct SafetyCounters {
     pub device_watchdog: u64,
     /// The device's status flags (armed, emergency stop, watchdog, fault).
     pub status: u32,
+    /// Host side: commands clamped to the torque or rate limit.
+    pub host_clamped: u64,
+    /// Host side: commands with a torque not finite (sent as zero).
+    pub host_non_finite: u64,
+    /// Host side: frames not taken (a value not finite).
+    pub host_bad_frames: u64,
+    /// Host side: stops latched.
+    pub host_stops: u64,
+    /// Host side: the layer's state ([`safety::State::code`]).
+    pub host_state: u32,
 }
 
 /// The device: sensor frames in, torque commands out.
@@ -128,12 +153,18 @@ pub trait Device {
     /// Whether the device has no more frames to give (a finished replay or
     /// simulated trial).
     fn finished(&self) -> bool;
+    /// Arms the device when the operator arms the session (a device that
+    /// takes torque only when armed); the safety layer calls it.
+    fn arm(&mut self) -> Result<()> {
+        Ok(())
+    }
     /// Disarms the device at the end of a session (after the zero command):
     /// a device that needs arming takes no torque until armed again.
     fn disarm(&mut self) -> Result<()> {
         Ok(())
     }
-    /// An emergency stop: zero torque, latched on a device that has one.
+    /// The device's own emergency stop (latched on a device that has one; a
+    /// CiA 402 drive's quick stop); at least zero torque.
     fn emergency_stop(&mut self) -> Result<()> {
         self.write(&Command::default())
     }
@@ -141,6 +172,56 @@ pub trait Device {
     fn safety(&self) -> SafetyCounters {
         SafetyCounters::default()
     }
+    /// The device's own estimator, for a device that runs one and takes
+    /// its network from the host ([`Mode::Onboard`]); `None`: it has none.
+    fn onboard(&mut self) -> Option<&mut dyn OnboardEstimator> {
+        None
+    }
+    /// The link's own counters by name, for the session's report (none for
+    /// a device in process). Called once, at the end.
+    fn link_report(&self) -> Vec<(&'static str, u64)> {
+        Vec::new()
+    }
+}
+
+impl<D: Device + ?Sized> Device for Box<D> {
+    fn read(&mut self) -> Result<Option<SensorFrame>> {
+        (**self).read()
+    }
+    fn write(&mut self, cmd: &Command) -> Result<()> {
+        (**self).write(cmd)
+    }
+    fn finished(&self) -> bool {
+        (**self).finished()
+    }
+    fn arm(&mut self) -> Result<()> {
+        (**self).arm()
+    }
+    fn disarm(&mut self) -> Result<()> {
+        (**self).disarm()
+    }
+    fn emergency_stop(&mut self) -> Result<()> {
+        (**self).emergency_stop()
+    }
+    fn safety(&self) -> SafetyCounters {
+        (**self).safety()
+    }
+    fn onboard(&mut self) -> Option<&mut dyn OnboardEstimator> {
+        (**self).onboard()
+    }
+    fn link_report(&self) -> Vec<(&'static str, u64)> {
+        (**self).link_report()
+    }
+}
+
+/// A device that runs the phase estimator itself, on a network the host
+/// pushes to it (the reference's design: the Wearable Walker's compiled
+/// controller with the network inside).
+pub trait OnboardEstimator {
+    /// Sends a network (layer sizes, weights on raw values) as update
+    /// number `update`; false when the link cannot carry it. Not for the
+    /// tick: called between ticks.
+    fn push_weights(&mut self, update: u64, sizes: &[usize], weights: &[f64]) -> Result<bool>;
 }
 
 /// Time source of the driver.

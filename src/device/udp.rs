@@ -15,13 +15,102 @@
 
 use std::net::{SocketAddr, UdpSocket};
 
-use crate::device::guard::{Guard, STATUS_ARMED, STATUS_ESTOP};
+use std::path::PathBuf;
+
+use crate::device::guard::Guard;
+use crate::device::transport::{Endpoint, Opened, Transport};
 use crate::device::wire::{
     self, Control, DeviceReport, Key, SeqVerdict, SeqWindow, Session, WireError, COMMAND_FRAME,
     CONTROL_FRAME, MAX_FRAME,
 };
-use crate::device::{Command, Device, Mode, SafetyCounters, SensorFrame};
+use crate::device::{Command, Device, Mode, OnboardEstimator, SafetyCounters, SensorFrame};
 use crate::error::{Error, Result};
+use crate::testbed::Testbed;
+
+/// The testbed's `device.udp` section.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UdpSection {
+    /// The device's address, `host:port`.
+    pub address: String,
+    /// The host's address, `host:port` (a loopback device is reached from
+    /// loopback whatever this says).
+    pub local: String,
+    /// The session key's file (64 hex digits, readable by its owner only;
+    /// `exobench keygen` makes one), shared by the host and the device. A
+    /// relative path is taken from the working folder. The key itself is
+    /// never in a testbed, a recording or a log.
+    #[serde(default)]
+    pub key_file: Option<PathBuf>,
+}
+
+impl UdpSection {
+    /// The testbed's section, its addresses checked.
+    pub fn of(testbed: &Testbed) -> Result<UdpSection> {
+        let s: UdpSection = testbed.device_section(Udp.scheme())?.ok_or_else(|| {
+            Error::in_field(&testbed.origin, "device.udp", "no section for the UDP link")
+        })?;
+        for (key, addr) in [
+            ("device.udp.address", &s.address),
+            ("device.udp.local", &s.local),
+        ] {
+            addr.parse::<SocketAddr>().map_err(|e| {
+                Error::in_field(
+                    &testbed.origin,
+                    key,
+                    format!("`{addr}` is not host:port ({e})"),
+                )
+            })?;
+        }
+        Ok(s)
+    }
+
+    /// The session key: `given` (a command line's), else the section's file.
+    pub fn key(&self, given: Option<&std::path::Path>, testbed: &Testbed) -> Result<Key> {
+        Key::resolve(given, self.key_file.as_deref(), &testbed.origin)
+    }
+}
+
+/// The UDP transport: exobench's own authenticated wire format
+/// ([`wire`]), as `exobench device-sim` serves it.
+#[derive(Debug, Clone, Copy)]
+pub struct Udp;
+
+impl Transport for Udp {
+    fn scheme(&self) -> &'static str {
+        "udp"
+    }
+
+    fn describe(&self) -> &'static str {
+        "exobench's authenticated UDP link, udp:HOST:PORT"
+    }
+
+    fn default_address(&self, testbed: &Testbed) -> Result<Option<String>> {
+        Ok(testbed
+            .device_section::<UdpSection>(self.scheme())?
+            .map(|s| s.address))
+    }
+
+    fn open(&self, e: &Endpoint) -> Result<Opened> {
+        let section = UdpSection::of(e.testbed)?;
+        let address = e.address.unwrap_or(&section.address);
+        let peer: SocketAddr = address.parse().map_err(|err| {
+            Error::Usage(format!("--device udp:{address}: not host:port ({err})"))
+        })?;
+        let local: SocketAddr = if peer.ip().is_loopback() {
+            SocketAddr::from(([127, 0, 0, 1], 0))
+        } else {
+            // Checked by `UdpSection::of`.
+            section.local.parse().expect("checked")
+        };
+        let key = section.key(e.secret, e.testbed)?;
+        Ok(Opened {
+            device: Box::new(UdpDevice::connect(local, peer, key)?),
+            name: format!("udp:{peer}"),
+            frame_sync: 0.5,
+        })
+    }
+}
 
 /// Most datagrams one read takes: the rest waits for the next tick, so a
 /// flood costs bounded work per tick.
@@ -141,6 +230,8 @@ impl std::fmt::Debug for Link {
     }
 }
 
+/// Nothing to take now: no datagram waiting, or (on some systems) a
+/// previous send's ICMP "port unreachable", the peer not listening yet.
 fn would_block(e: &std::io::Error) -> bool {
     matches!(
         e.kind(),
@@ -219,12 +310,14 @@ impl UdpDevice {
         }
         Ok(())
     }
+}
 
+impl OnboardEstimator for UdpDevice {
     /// Sends a network (layer sizes and weights, on raw values) to a device
     /// that runs the estimator itself (the reference's design), as update
     /// number `update`; false when it does not fit one datagram. Not for
     /// the tick: call it between ticks.
-    pub fn push_weights(&mut self, update: u64, sizes: &[usize], weights: &[f64]) -> Result<bool> {
+    fn push_weights(&mut self, update: u64, sizes: &[usize], weights: &[f64]) -> Result<bool> {
         let mut out = [0u8; MAX_FRAME];
         let s = self.link.next();
         let Some(n) = wire::encode_weights(&self.key, &s, update, sizes, weights, &mut out) else {
@@ -243,10 +336,7 @@ impl Device for UdpDevice {
         for _ in 0..MAX_DRAIN {
             let n = match self.socket.recv(&mut self.buf) {
                 Ok(n) => n,
-                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
-                // A previous send's ICMP "port unreachable" shows up here on
-                // some systems: the peer is not listening yet; not fatal.
-                Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
+                Err(e) if would_block(&e) => break,
                 Err(source) => {
                     return Err(Error::Link {
                         endpoint: format!("receive from {}", self.peer),
@@ -295,12 +385,6 @@ impl Device for UdpDevice {
     }
 
     fn write(&mut self, cmd: &Command) -> Result<()> {
-        if cmd.mode != Mode::Off && self.status & (STATUS_ARMED | STATUS_ESTOP) == 0 && self.bound()
-        {
-            // Torque wanted and the device disarmed: arm it first (it then
-            // says so in its next frame; an emergency stop stays latched).
-            self.control(Control::Arm)?;
-        }
         let mut out = [0u8; COMMAND_FRAME];
         self.heartbeat = self.heartbeat.wrapping_add(1);
         let s = self.link.next();
@@ -315,12 +399,42 @@ impl Device for UdpDevice {
         false
     }
 
+    fn arm(&mut self) -> Result<()> {
+        // The device then says so in its next frame; its emergency stop
+        // stays latched whatever is asked.
+        self.control(Control::Arm)
+    }
+
     fn disarm(&mut self) -> Result<()> {
         self.control(Control::Disarm)
     }
 
     fn emergency_stop(&mut self) -> Result<()> {
         self.control(Control::EmergencyStop)
+    }
+
+    fn onboard(&mut self) -> Option<&mut dyn OnboardEstimator> {
+        Some(self)
+    }
+
+    fn link_report(&self) -> Vec<(&'static str, u64)> {
+        let c = &self.counters;
+        vec![
+            ("frames", c.frames),
+            ("superseded", c.superseded),
+            ("foreign", c.foreign),
+            ("bad_size", c.bad_size),
+            ("bad_version", c.bad_version),
+            ("bad_kind", c.bad_kind),
+            ("auth_failed", c.auth_failed),
+            ("replayed", c.replayed),
+            ("stale", c.stale),
+            ("out_of_window", c.out_of_window),
+            ("gaps", c.gaps),
+            ("commands", c.commands),
+            ("controls", c.controls),
+            ("weights_sent", c.weights_sent),
+        ]
     }
 
     fn safety(&self) -> SafetyCounters {
@@ -335,6 +449,7 @@ impl Device for UdpDevice {
             device_refused: u64::from(r.refused),
             device_watchdog: u64::from(r.watchdog),
             status: self.status,
+            ..SafetyCounters::default()
         }
     }
 }
@@ -538,8 +653,7 @@ impl DeviceServer {
         for _ in 0..MAX_DRAIN {
             let (n, from) = match self.socket.recv_from(buf) {
                 Ok(x) => x,
-                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
-                Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
+                Err(e) if would_block(&e) => break,
                 Err(source) => {
                     return Err(Error::Link {
                         endpoint: format!("{} ← host", self.local),

@@ -224,7 +224,7 @@ impl Key {
     }
 
     /// The session key: the file given (`explicit`), else the testbed's
-    /// `network.key_file` (`testbed` names the testbed in the error).
+    /// `device.udp.key_file` (`testbed` names the testbed in the error).
     pub fn resolve(
         explicit: Option<&Path>,
         configured: Option<&Path>,
@@ -234,7 +234,7 @@ impl Key {
             Some(p) => Key::read(p),
             None => Err(Error::in_field(
                 testbed,
-                "network.key_file",
+                "device.udp.key_file",
                 "the device link needs a session key file, shared by the host and the \
                  device (`exobench keygen` makes one)",
             )),

@@ -1,19 +1,29 @@
-//! A whole recorded session, as `exobench drive` runs it: one device (the
-//! real one over UDP, the simulated one in process, or the replay of a
-//! recording), the estimator and controller in the loop, every tick
-//! recorded, and a safe end whatever happens: on a stop request (Ctrl-C),
-//! at the session's end or on an error, zero torque with the motors off
-//! first, then the recording finished.
+//! A whole recorded session, as `exobench drive` runs it: one device (a
+//! real one through any transport of [`crate::device::registry`], the
+//! simulated one in process, or the replay of a recording) behind the
+//! host-side safety layer, the estimator and controller in the loop,
+//! every tick recorded, and a safe end whatever happens: on a stop request
+//! (Ctrl-C, SIGTERM: the device's emergency stop), at the session's end or
+//! on an error, zero torque with the motors off first, then the recording
+//! finished.
+//!
+//! A session starts disarmed. It arms at its first good frame when the
+//! options say so ([`DriveOptions::arm`]), else when the operator asks
+//! ([`crate::device::safety::Operator::arm`]: the terminal panel's `a`
+//! key); the panel's `s` key or space is the stop. A replay and the
+//! simulator on a virtual clock arm at their first frame: nothing moves.
 
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 
 use crate::control::{Controller, InsolePhaseSource};
 use crate::device::replay::{Comparison, ReplayDevice};
-use crate::device::udp::{LinkCounters, UdpDevice};
+use crate::device::safety::{Operator, Safety, SafetyConfig, SafetyCounts, SafetyEvent};
 use crate::device::{Clock, Device, RealClock, VirtualClock};
+use crate::driver::panel::Panel;
 use crate::driver::{Driver, DriverStats, SessionEnd};
 use crate::error::{Error, Result};
 use crate::estimate::file::ModelFile;
@@ -22,7 +32,7 @@ use crate::estimate::{AnyModel, ModelPhaseSource};
 use crate::names::meta;
 use crate::phase::InsolePhase;
 use crate::pi::definition::embedded_definitions;
-use crate::pi::live::{write_values, LiveScorer, LiveView};
+use crate::pi::live::{write_values, LiveScorer};
 use crate::pi::PiValue;
 use crate::protocol::OnlineParams;
 use crate::protocol::{ControllerKind, ControllerParams};
@@ -36,8 +46,10 @@ use crate::tick::Recorder;
 /// Where the sensor frames come from.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Source {
-    /// The device over UDP at this address.
-    Udp(SocketAddr),
+    /// A real device through a transport: `SCHEME` or `SCHEME:ADDRESS`
+    /// ([`crate::device::registry`]); `None`: the testbed's only device
+    /// section.
+    Device(Option<String>),
     /// The simulated Wearable Walker in process.
     Sim {
         /// The simulated testbed (its `testbed:` names the device testbed).
@@ -86,14 +98,23 @@ pub struct DriveOptions {
     /// MLP), retrained beside the tick as the protocol's `online` defaults
     /// say (every 20 s on the last 20 s, one sequential epoch).
     pub online: bool,
-    /// UDP only: the session key's file; `None`: the testbed's
-    /// `network.key_file`.
-    pub key: Option<PathBuf>,
-    /// UDP only: the device runs the estimator and controller itself
-    /// ([`crate::device::onboard`]); the host pushes the network's weights
-    /// (at the start, then once a second, so a new network from the online
-    /// trainer reaches it within a second) and commands the onboard mode.
+    /// A transport's credentials file (the UDP link's session key);
+    /// `None`: the testbed's section's.
+    pub secret: Option<PathBuf>,
+    /// The device runs the estimator and controller itself (a transport
+    /// whose device has [`Device::onboard`]); the host pushes the
+    /// network's weights (at the start, then once a second, so a new
+    /// network from the online trainer reaches it within a second) and
+    /// commands the onboard mode.
     pub onboard: bool,
+    /// Arm at the first good frame (the operator's decision, made when
+    /// starting); else the session stays disarmed until the operator arms
+    /// it through [`DriveOptions::operator`] (a replay and the simulator on
+    /// a virtual clock arm at their first frame whatever this says).
+    pub arm: bool,
+    /// Where the operator's arm and stop requests come from (the panel's
+    /// keys); the session's own when `None`.
+    pub operator: Option<Arc<Operator>>,
 }
 
 /// What a session did.
@@ -105,8 +126,12 @@ pub struct DriveReport {
     pub stats: DriverStats,
     /// The recording.
     pub recording: RecordingSummary,
-    /// The UDP link's counters.
-    pub link: Option<LinkCounters>,
+    /// The link's own counters by name (none for a device in process).
+    pub link: Vec<(&'static str, u64)>,
+    /// The safety layer's counts.
+    pub safety: SafetyCounts,
+    /// The safety layer's events, with their ticks.
+    pub safety_events: Vec<SafetyEvent>,
     /// A replay's commands against the recorded ones.
     pub replay: Option<Comparison>,
     /// The controller that ran.
@@ -176,10 +201,20 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         (None, Source::Replay(_)) => None,
         (None, _) => Some((10.0 / period).round() as u64),
     };
-    let device_name = match &opts.source {
-        Source::Udp(a) => format!("udp:{a}"),
-        Source::Sim { .. } => "sim".to_owned(),
-        Source::Replay(p) => format!("replay:{}", p.display()),
+    // A transport's device is opened before the recording starts: an
+    // address or section that is wrong is an error with nothing written.
+    let opened = match &opts.source {
+        Source::Device(spec) => Some(crate::device::registry::open(
+            spec.as_deref(),
+            &testbed,
+            opts.secret.as_deref(),
+        )?),
+        _ => None,
+    };
+    let device_name = match (&opts.source, &opened) {
+        (_, Some(o)) => o.name.clone(),
+        (Source::Replay(p), _) => format!("replay:{}", p.display()),
+        _ => "sim".to_owned(),
     };
     let mut md: BTreeMap<String, String> = recorded
         .iter()
@@ -199,7 +234,7 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     }
     let real_time = matches!(
         opts.source,
-        Source::Udp(_) | Source::Sim { fast: false, .. }
+        Source::Device(_) | Source::Sim { fast: false, .. }
     );
     // Real time: a full recorder queue drops records (counted) rather than
     // stall the tick; virtual time can wait.
@@ -221,7 +256,10 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
             Backpressure::Block
         },
     )?;
-    let panel = opts.panel.then(|| Panel::start(scorer.view_handle()));
+    let operator = opts.operator.clone().unwrap_or_default();
+    let panel = opts
+        .panel
+        .then(|| Panel::start(scorer.view_handle(), operator.clone()));
     let stream = match opts.foxglove {
         Some(a) => {
             let tokened = opts.foxglove_access.token.is_some();
@@ -276,9 +314,10 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         (false, Some(m)) => Box::new(ModelPhaseSource(m)),
         (false, None) => Box::new(InsolePhaseSource(detector(&testbed))),
     };
-    if opts.onboard && !matches!(opts.source, Source::Udp(_)) {
+    let mut opened = opened;
+    if opts.onboard && opened.as_mut().is_none_or(|o| o.device.onboard().is_none()) {
         return Err(Error::Usage(
-            "an onboard controller: only a device over UDP runs one of its own".into(),
+            "an onboard controller: this device runs none of its own".into(),
         ));
     }
     if opts.onboard && source.network().is_none() && !opts.online {
@@ -287,56 +326,34 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         ));
     }
     let controller = Controller::new(params, &testbed);
-    let watchdog = f64::from(testbed.network.watchdog_ms) / 1000.0;
+    let safety = SafetyConfig::of(&testbed);
+    // A replay and the simulator on a virtual clock are computations:
+    // nothing physical moves, and no operator could press a key in time.
+    let arm_at_start = opts.arm
+        || matches!(
+            opts.source,
+            Source::Replay(_) | Source::Sim { fast: true, .. }
+        );
     let session = Session {
         testbed: &testbed,
         onboard: opts.onboard,
         source,
         controller,
         period,
-        watchdog,
+        safety: if arm_at_start {
+            safety.armed_at_start()
+        } else {
+            safety
+        },
+        operator,
         ticks,
         stop,
-        sync: if matches!(opts.source, Source::Udp(_)) {
-            0.5
-        } else {
-            0.0
-        },
+        sync: opened.as_ref().map_or(0.0, |o| o.frame_sync),
     };
-    let outcome = match (&opts.source, replay, sim) {
-        (Source::Udp(peer), _, _) => {
-            let local: SocketAddr = if peer.ip().is_loopback() {
-                "127.0.0.1:0".parse().expect("an address")
-            } else {
-                testbed.network.local.parse().map_err(|_| {
-                    Error::in_field(
-                        &opts.testbed,
-                        "network.local",
-                        format!("`{}` is not an address", testbed.network.local),
-                    )
-                })?
-            };
-            let key = crate::device::wire::Key::resolve(
-                opts.key.as_deref(),
-                testbed.network.key_file.as_deref(),
-                &opts.testbed,
-            )?;
-            let dev = UdpDevice::connect(local, *peer, key)?;
-            let every = (1.0 / period).round().max(1.0) as u64;
-            let onboard = opts.onboard;
-            // Between ticks, once a second: the network to an onboard device.
-            let push = move |d: &mut Driver<UdpDevice, RealClock, Box<dyn PhaseSource>>| {
-                if onboard && d.stats().ticks % every == 1 {
-                    if let Some((version, net)) = d.phase_source().network() {
-                        d.device_mut().push_weights(version, &net.sizes, &net.w)?;
-                    }
-                }
-                Ok(())
-            };
-            session
-                .run(dev, RealClock::default(), &mut rec, push)
-                .map(|(end, stats, d)| (end, stats, Some(d.counters()), None))
-        }
+    let outcome = match (&opts.source, opened, replay, sim) {
+        (_, Some(o), _, _) => session
+            .run(o.device, RealClock::default(), &mut rec)
+            .map(|(r, d)| (r, d.device().link_report(), None)),
         (
             Source::Sim {
                 subject,
@@ -345,21 +362,24 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
                 ..
             },
             _,
+            _,
             Some(s),
         ) => {
             let walk = ticks.map_or(3600.0, |n| n as f64 * period);
             let dev = SimDevice::walking(&s, &testbed, *subject, *speed_kmh, walk, period)?;
             if *fast {
-                session.run(dev, VirtualClock::default(), &mut rec, |_| Ok(()))
+                session.run(dev, VirtualClock::default(), &mut rec)
             } else {
-                session.run(dev, RealClock::default(), &mut rec, |_| Ok(()))
+                session.run(dev, RealClock::default(), &mut rec)
             }
-            .map(|(end, stats, _)| (end, stats, None, None))
+            .map(|(r, _)| (r, Vec::new(), None))
         }
-        (Source::Replay(_), Some(dev), _) => session
-            .run(dev, VirtualClock::default(), &mut rec, |_| Ok(()))
-            .map(|(end, stats, d)| (end, stats, None, Some(d.comparison()))),
-        _ => unreachable!("a simulated source has its testbed, a replay its recording"),
+        (Source::Replay(_), _, Some(dev), _) => session
+            .run(dev, VirtualClock::default(), &mut rec)
+            .map(|(r, d)| (r, Vec::new(), Some(d.device().comparison()))),
+        _ => unreachable!(
+            "a device is opened, a simulated source has its testbed, a replay its recording"
+        ),
     };
     // Zero torque went out already (ok or not); now finish the recording,
     // and report the session's error before the recording's.
@@ -373,7 +393,7 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     if let Some(p) = panel {
         p.stop();
     }
-    let (end, stats, link, replay) = outcome?;
+    let ((end, stats, safety, safety_events), link, replay) = outcome?;
     let recording = recording?;
     let scores_dir = opts.scores.clone().unwrap_or_else(|| {
         let stem = recording
@@ -392,6 +412,8 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         stats,
         recording,
         link,
+        safety,
+        safety_events,
         replay,
         controller: params,
         model,
@@ -416,12 +438,17 @@ struct Session<'a> {
     source: Box<dyn PhaseSource>,
     controller: Controller,
     period: f64,
-    watchdog: f64,
+    safety: SafetyConfig,
+    operator: Arc<Operator>,
     ticks: Option<u64>,
     stop: &'a AtomicBool,
-    /// Fraction of a period a tick waits for a late frame (UDP only).
+    /// Fraction of a period a tick waits for a late frame (a transport's).
     sync: f64,
 }
+
+/// How a session ended, its counters, and its safety layer's counts and
+/// events.
+type Ended = (SessionEnd, DriverStats, SafetyCounts, Vec<SafetyEvent>);
 
 impl Session<'_> {
     fn run<D: Device, C: Clock, R: Recorder>(
@@ -429,51 +456,34 @@ impl Session<'_> {
         dev: D,
         clock: C,
         rec: &mut R,
-        between: impl FnMut(&mut Driver<D, C, Box<dyn PhaseSource>>) -> Result<()>,
-    ) -> Result<(SessionEnd, DriverStats, D)> {
+    ) -> Result<(Ended, Safety<D>)> {
+        let every = (1.0 / self.period).round().max(1.0) as u64;
+        let onboard = self.onboard;
+        let safety = Safety::new(dev, self.safety).with_operator(self.operator);
         let mut d = Driver::new(
-            dev,
+            safety,
             clock,
             self.source,
             self.controller,
             detector(self.testbed),
             self.period,
         )
-        .with_watchdog(self.watchdog)
         .with_frame_sync(self.sync)
         .with_onboard(self.onboard);
-        let end = d.run_session_with(rec, self.ticks, self.stop, between)?;
-        let stats = d.stats();
-        Ok((end, stats, d.into_device()))
-    }
-}
-
-/// The terminal panel: the live view's line, redrawn every half second.
-struct Panel {
-    stop: std::sync::Arc<AtomicBool>,
-    handle: std::thread::JoinHandle<()>,
-}
-
-impl Panel {
-    fn start(view: std::sync::Arc<std::sync::Mutex<LiveView>>) -> Panel {
-        let stop = std::sync::Arc::new(AtomicBool::new(false));
-        let s = stop.clone();
-        let handle = std::thread::spawn(move || {
-            use std::io::Write;
-            while !s.load(std::sync::atomic::Ordering::Relaxed) {
-                std::thread::sleep(std::time::Duration::from_millis(500));
-                let line = view.lock().map(|v| v.line()).unwrap_or_default();
-                let mut e = std::io::stderr().lock();
-                let _ = write!(e, "\r\x1b[2K{line}");
-                let _ = e.flush();
+        // Between ticks, once a second: the network to an onboard device.
+        let end = d.run_session_with(rec, self.ticks, self.stop, |d| {
+            if onboard && d.stats().ticks % every == 1 {
+                if let Some((version, net)) = d.phase_source().network() {
+                    if let Some(o) = d.device_mut().onboard() {
+                        o.push_weights(version, &net.sizes, &net.w)?;
+                    }
+                }
             }
-            eprintln!();
-        });
-        Panel { stop, handle }
-    }
-
-    fn stop(self) {
-        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
-        let _ = self.handle.join();
+            Ok(())
+        })?;
+        let stats = d.stats();
+        let safety = d.into_device();
+        let ended = (end, stats, safety.counts(), safety.events().to_vec());
+        Ok((ended, safety))
     }
 }

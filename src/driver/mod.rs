@@ -1,4 +1,7 @@
-//! The driver: the controller in the loop against a [`Device`].
+//! The driver: the controller in the loop against a [`Device`], always
+//! behind the host-side safety layer ([`Safety`]): a session is disarmed
+//! until it arms, and the layer's watchdog, clamps and latched stop hold
+//! whatever the transport.
 //!
 //! Each tick reads a sensor frame, derives the ground-truth phase φ from the
 //! insoles, estimates φ̂, runs the controller, writes the command and hands a
@@ -7,12 +10,13 @@
 //! recorder hands them to a writer thread through a bounded queue).
 
 pub mod live;
+mod panel;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::control::Controller;
-use crate::device::guard::STATUS_ESTOP;
-use crate::device::{Clock, Command, Device, Mode, SafetyCounters, SensorFrame, STATUS_FAULT};
+use crate::device::safety::{Safety, StopCause};
+use crate::device::{Clock, Command, Device, Mode, SafetyCounters, SensorFrame};
 use crate::error::Result;
 use crate::phase::InsolePhase;
 use crate::protocol::ControllerKind;
@@ -89,12 +93,15 @@ pub struct DriverStats {
     pub missed_deadlines: u64,
     /// Ticks whose command was saturated or refused on some joint.
     pub limited: u64,
-    /// Times the watchdog tripped (no new sensor frame within its time).
+    /// Times the watchdog tripped (no good sensor frame within its time):
+    /// the safety layer's stop.
     pub watchdog_trips: u64,
-    /// Ticks in the fault state (zero torque, motors off).
+    /// Ticks in the safety layer's stop (zero torque, motors off).
     pub fault_ticks: u64,
+    /// Ticks not armed: before the arm, and in the stop.
+    pub unarmed_ticks: u64,
     /// Times the device reported a fault or a latched emergency stop (the
-    /// driver then holds zero torque, as for the watchdog).
+    /// safety layer's stop, as for the watchdog).
     pub device_faults: u64,
     /// Ticks whose safety counters changed (recorded as safety events).
     pub safety_events: u64,
@@ -118,7 +125,7 @@ pub enum SessionEnd {
 
 /// The control loop.
 pub struct Driver<D, C, P> {
-    device: D,
+    device: Safety<D>,
     clock: C,
     phase_source: P,
     controller: Controller,
@@ -128,11 +135,6 @@ pub struct Driver<D, C, P> {
     tick: u64,
     last: Option<SensorFrame>,
     stats: DriverStats,
-    /// No new frame for longer than this, s → fault.
-    watchdog: f64,
-    /// Host time of the last new frame (or of the start).
-    last_fresh: f64,
-    fault: bool,
     /// Wait up to this fraction of a period for a frame that is late.
     sync: f64,
     /// The device's own controller makes the torque (the commands say so).
@@ -142,9 +144,10 @@ pub struct Driver<D, C, P> {
 }
 
 impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
-    /// A driver ticking every `period` seconds.
+    /// A driver ticking every `period` seconds, the device behind its
+    /// safety layer.
     pub fn new(
-        device: D,
+        device: Safety<D>,
         clock: C,
         phase_source: P,
         controller: Controller,
@@ -163,20 +166,10 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             tick: 0,
             last: None,
             stats: DriverStats::default(),
-            watchdog: f64::INFINITY,
-            last_fresh: next,
-            fault: false,
             sync: 0.0,
             onboard: false,
             safety: SafetyCounters::default(),
         }
-    }
-
-    /// With a watchdog: no new sensor frame for `seconds` → zero torque,
-    /// motors off, and a fault state that only [`Driver::reset_fault`] ends.
-    pub fn with_watchdog(mut self, seconds: f64) -> Self {
-        self.watchdog = seconds;
-        self
     }
 
     /// Ticks in step with the device's frames: when a tick finds no new
@@ -196,16 +189,24 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
         self
     }
 
-    /// Whether the watchdog has tripped and not been reset.
+    /// Whether the safety layer's stop is latched (the watchdog, a device
+    /// fault, the operator or a signal) and not reset.
     pub fn faulted(&self) -> bool {
-        self.fault
+        self.device.state() == crate::device::safety::State::Stopped
     }
 
-    /// Leaves the fault state (an operator's explicit reset); the watchdog
-    /// counts again from now.
+    /// The operator leaves the stop and arms again: the watchdog counts
+    /// from now, and torque resumes at the next good frame (ramping up
+    /// from zero).
     pub fn reset_fault(&mut self) {
-        self.fault = false;
-        self.last_fresh = self.clock.now();
+        self.device.reset(self.clock.now(), self.tick);
+        self.device.operator().arm();
+    }
+
+    /// The safety layer (its state, counts and events; the operator's
+    /// handle).
+    pub fn safety(&self) -> &Safety<D> {
+        &self.device
     }
 
     /// The phase source.
@@ -219,8 +220,8 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
         self.controller = controller;
     }
 
-    /// Ends the driver, returning its device.
-    pub fn into_device(self) -> D {
+    /// Ends the driver, returning its device behind its safety layer.
+    pub fn into_device(self) -> Safety<D> {
         self.device
     }
 
@@ -231,19 +232,19 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
 
     /// One tick. Returns false once the device has finished.
     pub fn tick<R: Recorder>(&mut self, rec: &mut R) -> Result<bool> {
-        if self.device.finished() {
+        if self.device.device().finished() {
             return Ok(false);
         }
         self.clock.wait_until(self.next);
         let mut now = self.clock.now();
-        let mut fresh = self.device.read()?;
+        let mut fresh = self.device.read(now, self.tick)?;
         if fresh.is_none() && self.sync > 0.0 && self.last.is_some() {
             // Poll in twentieths of a period: a bounded wait, as the clock's own.
             let limit = self.next + self.sync * self.period;
             while fresh.is_none() && now < limit {
                 self.clock.wait_until(now + self.period / 20.0);
                 now = self.clock.now();
-                fresh = self.device.read()?;
+                fresh = self.device.read(now, self.tick)?;
             }
             if fresh.is_some() {
                 // The frames come later than the ticks were due: follow them,
@@ -257,15 +258,6 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
         if late > self.period {
             self.stats.missed_deadlines += 1;
         }
-        if fresh.is_some() {
-            self.last_fresh = now;
-        } else if now - self.last_fresh > self.watchdog && !self.fault {
-            self.fault = true;
-            self.stats.watchdog_trips += 1;
-        }
-        if self.fault {
-            self.stats.fault_ticks += 1;
-        }
         let frame = match fresh {
             Some(f) => f,
             None => {
@@ -273,36 +265,32 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
                 match self.last {
                     Some(f) => f,
                     None => {
-                        if self.fault {
-                            self.device.write(&Command {
+                        if self.faulted() {
+                            let zero = Command {
                                 seq: self.tick,
                                 time: now,
                                 ..Command::default()
-                            })?;
+                            };
+                            self.device.write(&zero, self.period, now, self.tick)?;
                         }
                         self.next += self.period;
-                        return Ok(!self.device.finished());
+                        return Ok(!self.device.device().finished());
                     }
                 }
             }
         };
         self.last = Some(frame);
-        // A device that says it is faulted, or whose emergency stop is
-        // latched, gets zero torque, as a silent one does.
-        if fresh.is_some() && frame.status & (STATUS_FAULT | STATUS_ESTOP) != 0 && !self.fault {
-            self.fault = true;
-            self.stats.device_faults += 1;
-        }
-        let safety = self.device.safety();
+        let safety = self.device.counters();
         let safety_event = safety != self.safety;
         if safety_event {
             self.stats.safety_events += 1;
             self.safety = safety;
         }
+        let armed = self.device.armed();
         let phase = self.truth_phase.update(frame.time, &frame.fsr).phase;
         let phase_hat = self.phase_source.estimate(&frame);
         let mut control = self.controller.step(&frame, phase_hat, self.period);
-        if self.fault {
+        if !armed {
             control.torque = [0.0; crate::device::ACTUATED];
             self.controller.zero_output();
         }
@@ -313,7 +301,7 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             seq: self.tick,
             time: now,
             torque: control.torque,
-            mode: if self.fault || self.controller.params().kind == ControllerKind::None {
+            mode: if !armed || self.controller.params().kind == ControllerKind::None {
                 Mode::Off
             } else if self.onboard {
                 Mode::Onboard
@@ -321,7 +309,9 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
                 Mode::Torque
             },
         };
-        self.device.write(&cmd)?;
+        let sent = self.device.write(&cmd, self.period, now, self.tick)?;
+        // What reached the device: the layer may have clamped it.
+        control.torque = sent.torque;
         let compute = started.elapsed().as_secs_f64();
         self.stats.compute.add(compute);
         rec.record(&TickRecord {
@@ -329,7 +319,7 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             host_time: now,
             frame,
             fresh: fresh.is_some(),
-            mode: cmd.mode,
+            mode: sent.mode,
             late,
             compute: if self.clock.is_virtual() {
                 0.0
@@ -345,7 +335,15 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
         self.tick += 1;
         self.stats.ticks += 1;
         self.next += self.period;
-        Ok(!self.device.finished())
+        Ok(!self.device.device().finished())
+    }
+
+    /// Latches the safety layer's stop for `cause` (a signal, the
+    /// operator): zero torque and the device's emergency stop.
+    pub fn emergency_stop(&mut self, cause: StopCause) -> Result<()> {
+        let now = self.clock.now();
+        self.controller.zero_output();
+        self.device.stop(now, self.tick, cause)
     }
 
     /// Ends a session safely: zero torque, motors off, the device disarmed,
@@ -354,19 +352,15 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
     pub fn safe_stop(&mut self) -> Result<()> {
         self.controller.zero_output();
         let now = self.clock.now();
-        self.device.write(&Command {
-            seq: self.tick,
-            time: now,
-            ..Command::default()
-        })?;
-        self.device.disarm()
+        self.device.finish(now, self.tick)
     }
 
     /// A whole session: ticks until the device finishes, `max_ticks` have
-    /// run or `stop` is set (Ctrl-C), then [`Driver::safe_stop`]. On an
-    /// error the zero command goes out first and the error is returned; the
-    /// caller then finishes its recording, so nothing before the error is
-    /// lost.
+    /// run or `stop` is set (Ctrl-C, SIGTERM: then the safety layer's stop
+    /// first, which sends the device its emergency stop), then
+    /// [`Driver::safe_stop`]. On an error the zero command goes out first
+    /// and the error is returned; the caller then finishes its recording,
+    /// so nothing before the error is lost.
     pub fn run_session<R: Recorder>(
         &mut self,
         rec: &mut R,
@@ -388,6 +382,10 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
         let mut n = 0u64;
         let end = loop {
             if stop.load(Ordering::Relaxed) {
+                if let Err(e) = self.emergency_stop(StopCause::Signal) {
+                    let _ = self.safe_stop();
+                    return Err(e);
+                }
                 break SessionEnd::Stopped;
             }
             if max_ticks.is_some_and(|m| n >= m) {
@@ -410,22 +408,29 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
     /// Ticks until the device finishes; returns the counters.
     pub fn run<R: Recorder>(&mut self, rec: &mut R) -> Result<DriverStats> {
         while self.tick(rec)? {}
-        Ok(self.stats)
+        Ok(self.stats())
     }
 
-    /// The counters so far.
+    /// The counters so far, the safety layer's with them.
     pub fn stats(&self) -> DriverStats {
-        self.stats
+        let mut s = self.stats;
+        let c = self.device.counts();
+        s.watchdog_trips = c.watchdog;
+        s.device_faults = c.device_faults;
+        s.fault_ticks = c.stopped_ticks;
+        s.unarmed_ticks = c.unarmed_ticks;
+        s
     }
 
     /// The device.
     pub fn device(&self) -> &D {
-        &self.device
+        self.device.device()
     }
 
-    /// The device, to send it a last command outside the tick (zero torque
-    /// when a session ends).
+    /// The device, for what is not the tick's (a last drain when a session
+    /// ends, pushing a network between ticks); commands go through the
+    /// safety layer only.
     pub fn device_mut(&mut self) -> &mut D {
-        &mut self.device
+        self.device.device_mut()
     }
 }

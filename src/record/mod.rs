@@ -10,7 +10,7 @@
 //! | `/cuff/l_thigh` … `/cuff/r_shin` | `geometry_msgs/msg/WrenchStamped` | interaction force N (x perpendicular to the segment) and torque N.m |
 //! | `/exo/phase` | `std_msgs/msg/Float64MultiArray` | [φ from the insoles, φ̂ from the estimator] |
 //! | `/exo/controller_state` | `std_msgs/msg/Float64MultiArray` | [LGF weight, refused joints mask, saturated joints mask, device status, host time s, device time s, frame sequence number, mode (0 off, 1 torque, 2 onboard), 1 if the frame was new at this tick, how late the tick started s, the tick's work s] |
-//! | `/exo/safety` | `std_msgs/msg/Float64MultiArray` | only at ticks where a count changes, for audit: [tick, host: refused unauthentic, refused replays; device: refused unauthentic, refused replays, commands clamped, commands refused, watchdog trips; device status flags] |
+//! | `/exo/safety` | `std_msgs/msg/Float64MultiArray` | only at ticks where a count changes, for audit: [tick, link, host side: refused unauthentic, refused replays; device: refused unauthentic, refused replays, commands clamped, commands refused, watchdog trips; device status flags; host safety layer: commands clamped, commands not finite, frames not finite, stops, state (0 disarmed, 1 armed, 2 stopped)] |
 //!
 //! Log and publish times are the device time in ns; the state's exact
 //! device time, sequence number and freshness let a replay
@@ -188,6 +188,11 @@ pub fn encode_tick<E>(
             c.device_refused as f64,
             c.device_watchdog as f64,
             f64::from(c.status),
+            c.host_clamped as f64,
+            c.host_non_finite as f64,
+            c.host_bad_frames as f64,
+            c.host_stops as f64,
+            f64::from(c.host_state),
         ];
         put(10, ns, cdr.multi_array(&event))?;
     }

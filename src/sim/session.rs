@@ -3,6 +3,7 @@
 //! as the real exoskeleton, on a virtual clock.
 
 use crate::control::{Controller, InsolePhaseSource};
+use crate::device::safety::{Safety, SafetyConfig};
 use crate::device::VirtualClock;
 use crate::driver::{Driver, DriverStats};
 use crate::error::Result;
@@ -95,8 +96,10 @@ impl TrialSpec<'_> {
         );
         let t = self.testbed;
         let detector = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
+        // Nothing physical moves: the session arms at its first frame.
+        let config = SafetyConfig::of(t).armed_at_start();
         Driver::new(
-            device,
+            Safety::new(device, config),
             VirtualClock::default(),
             source,
             Controller::new(self.params, t),

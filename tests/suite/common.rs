@@ -117,3 +117,26 @@ pub fn device_sim(
         .unwrap_or_else(|_| panic!("device-sim printed {line:?}"));
     (sim, addr)
 }
+
+/// `device` behind the host-side safety layer with `t`'s limits and
+/// watchdog, armed at its first good frame (as `drive --arm`).
+pub fn armed<D: exobench::device::Device>(
+    device: D,
+    t: &exobench::testbed::Testbed,
+) -> exobench::device::safety::Safety<D> {
+    use exobench::device::safety::{Safety, SafetyConfig};
+    Safety::new(device, SafetyConfig::of(t).armed_at_start())
+}
+
+/// As [`armed`], with the watchdog at `seconds`.
+pub fn armed_with_watchdog<D: exobench::device::Device>(
+    device: D,
+    t: &exobench::testbed::Testbed,
+    seconds: f64,
+) -> exobench::device::safety::Safety<D> {
+    use exobench::device::safety::{Safety, SafetyConfig};
+    Safety::new(
+        device,
+        SafetyConfig::of(t).armed_at_start().with_watchdog(seconds),
+    )
+}

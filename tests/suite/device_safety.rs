@@ -8,10 +8,11 @@ use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 use std::sync::Mutex;
 use std::time::Duration;
 
-use exobench::device::guard::{Guard, Limits, STATUS_ARMED, STATUS_ESTOP};
+use exobench::device::guard::{Guard, Limits};
 use exobench::device::udp::{DeviceServer, UdpDevice};
 use exobench::device::wire::{self, Control, Key, Session};
 use exobench::device::{Command, Device, Mode, SensorFrame};
+use exobench::device::{STATUS_ARMED, STATUS_ESTOP};
 
 use super::link::key;
 
@@ -272,7 +273,7 @@ fn strangers_never_move_the_motors_nor_lock_out_the_host() {
         let dev = UdpDevice::connect(localhost(), mid_addr, key()).unwrap();
         let det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
         let mut d = Driver::new(
-            dev,
+            super::common::armed_with_watchdog(dev, &t, 0.2),
             RealClock::default(),
             InsolePhaseSource(InsolePhase::new(
                 t.insoles.contact_on_n,
@@ -282,7 +283,6 @@ fn strangers_never_move_the_motors_nor_lock_out_the_host() {
             det,
             dt,
         )
-        .with_watchdog(0.2)
         .with_frame_sync(0.5);
         let mut rec = BufferRecorder::with_capacity(1000);
         for i in 0..400 {
@@ -379,7 +379,17 @@ fn a_session_arms_the_device_and_disarms_it_at_the_end() {
         }
         let f = frame.expect("the device answered the hello");
         assert_eq!(f.status & STATUS_ARMED, 0, "the device starts disarmed");
-        // Torque: the host arms first, and the device says so.
+        // Torque without an arm: the device stays disarmed, nothing moves.
+        for _ in 0..20 {
+            dev.write(&torque([2.0; 4])).unwrap();
+            std::thread::sleep(Duration::from_millis(10));
+            if let Some(f) = dev.read().unwrap() {
+                assert_eq!(f.status & STATUS_ARMED, 0, "armed without an arm");
+            }
+        }
+        assert!(applied.lock().unwrap().iter().all(|a| a.torque == [0.0; 4]));
+        // The host arms, and the device says so.
+        dev.arm().unwrap();
         let mut armed = false;
         for _ in 0..100 {
             dev.write(&torque([2.0; 4])).unwrap();

@@ -47,7 +47,7 @@ fn driver(
     );
     let det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
     Driver::new(
-        dev,
+        super::common::armed(dev, t),
         VirtualClock::default(),
         InsolePhaseSource(det),
         Controller::new(ControllerParams::of(kind), t),
@@ -250,14 +250,13 @@ fn the_watchdog_trips_on_silence_and_holds_zero_torque_until_reset() {
     };
     let det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
     let mut d = Driver::new(
-        dev,
+        super::common::armed_with_watchdog(dev, &t, 0.105),
         VirtualClock::default(),
         InsolePhaseSource(det),
         Controller::new(ControllerParams::of(ControllerKind::Fsm), &t),
         det,
         dt,
-    )
-    .with_watchdog(0.105);
+    );
     let mut rec = BufferRecorder::with_capacity(1000);
     for _ in 0..200 {
         d.tick(&mut rec).unwrap();

@@ -281,7 +281,7 @@ fn the_driver_runs_the_simulated_device_over_loopback_udp() {
         let dev = UdpDevice::connect(localhost(), addr, key()).unwrap();
         let det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
         let mut d = Driver::new(
-            dev,
+            super::common::armed_with_watchdog(dev, &t, f64::INFINITY),
             RealClock::default(),
             InsolePhaseSource(InsolePhase::new(
                 t.insoles.contact_on_n,
@@ -342,7 +342,7 @@ fn drive_records_a_session_against_device_sim_and_it_ingests() {
     let session = dir.path().join("subject_01_cond_01_run_01_session.mcap");
     let out = Process::new(env!("CARGO_BIN_EXE_exobench"))
         .current_dir(&root)
-        .args(["drive", "--controller", "fsm", "--duration", "2.5"])
+        .args(["drive", "--arm", "--controller", "fsm", "--duration", "2.5"])
         .arg("--key")
         .arg(&keyfile)
         .arg("--device")
@@ -587,14 +587,13 @@ fn lossy_link_session(rate_hz: f64, seconds: f64) {
         let dev = UdpDevice::connect(localhost(), proxy_addr, key()).unwrap();
         let det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
         let mut d = Driver::new(
-            dev,
+            super::common::armed_with_watchdog(dev, &t, watchdog),
             RealClock::default(),
             online,
             Controller::new(ControllerParams::of(ControllerKind::Blend), &t),
             det,
             dt,
         )
-        .with_watchdog(watchdog)
         .with_frame_sync(0.5);
         let mut rec =
             McapRecorder::create(&session, Default::default(), Backpressure::Drop).unwrap();
@@ -818,7 +817,7 @@ fn an_onboard_device_runs_the_pushed_network_and_refuses_bad_ones() {
         });
         let report = drive(
             &DriveOptions {
-                source: Source::Udp(addr),
+                source: Source::Device(Some(format!("udp:{addr}"))),
                 testbed: root.join("testbeds/wearable_walker.yaml"),
                 controller: Some(ControllerKind::Blend),
                 model: Some(model_path.clone()),
@@ -830,7 +829,9 @@ fn an_onboard_device_runs_the_pushed_network_and_refuses_bad_ones() {
                 foxglove_access: Default::default(),
                 online: false,
                 onboard: true,
-                key: Some(keyfile.clone()),
+                secret: Some(keyfile.clone()),
+                arm: true,
+                operator: None,
             },
             &AtomicBool::new(false),
         )
@@ -839,9 +840,10 @@ fn an_onboard_device_runs_the_pushed_network_and_refuses_bad_ones() {
         let (c, own) = srv.join().unwrap();
         (c.unwrap(), own, report)
     });
-    let link = report.link.unwrap();
+    let link = &report.link;
+    let sent = link.iter().find(|(k, _)| *k == "weights_sent").map(|x| x.1);
     // Pushed at the first tick and then once a second: four times, one network.
-    assert_eq!(link.weights_sent, 4, "{link:?}");
+    assert_eq!(sent, Some(4), "{link:?}");
     assert_eq!(served.weight_updates, 4, "{served:?}");
     assert_eq!(served.weights_refused, 0, "{served:?}");
     assert_eq!((onboard.updates, onboard.running), (1, Some(version)));

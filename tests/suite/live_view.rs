@@ -21,6 +21,7 @@ fn a_live_session_streams_its_topics_and_scores_to_a_foxglove_client() {
         .args([
             "drive",
             "--sim",
+            "--arm",
             "--controller",
             "sfsm",
             "--duration",
@@ -214,6 +215,7 @@ fn the_reference_viewer_sees_every_channel_at_its_rate_and_only_with_the_token()
         .current_dir(&root)
         .args([
             "drive",
+            "--arm",
             "--controller",
             "sfsm",
             "--duration",

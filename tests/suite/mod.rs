@@ -35,6 +35,7 @@ mod replay;
 mod reproduce;
 mod robustness;
 mod ros2msg;
+mod safety;
 mod sim_subjects;
 mod site;
 mod standard;

@@ -38,7 +38,7 @@ fn session(kmh: f64, secs: f64, est: OnlineEstimator, pace: bool) -> (OnlineEsti
     );
     let det = InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
     let mut d = Driver::new(
-        dev,
+        super::common::armed(dev, &t),
         VirtualClock::default(),
         est,
         Controller::new(ControllerParams::of(ControllerKind::None), &t),
@@ -248,7 +248,7 @@ fn a_model_file_feeds_blend_in_the_driver() {
         10,
     );
     let mut d = Driver::new(
-        dev,
+        super::common::armed(dev, &t),
         VirtualClock::default(),
         ModelPhaseSource(loaded.model),
         Controller::new(ControllerParams::of(ControllerKind::Blend), &t),

@@ -70,7 +70,9 @@ fn recording_has_every_topic_every_tick() {
     assert!(!dir.path().join("session.mcap.partial").exists());
     let (counts, cut) = count_topics(&std::fs::read(&p).unwrap());
     assert!(!cut);
-    assert_eq!(counts.len(), 10, "{counts:?}");
+    assert_eq!(counts.len(), 11, "{counts:?}");
+    // One safety event: the arm at the first frame.
+    assert_eq!(counts[topic::SAFETY], 1, "{counts:?}");
     for t in [
         topic::JOINT_STATES,
         topic::TORQUE_COMMAND,

@@ -39,7 +39,9 @@ fn options(source: Source, controller: Option<ControllerKind>, record: &Path) ->
         foxglove_access: Default::default(),
         online: false,
         onboard: false,
-        key: None,
+        secret: None,
+        arm: true,
+        operator: None,
     }
 }
 
@@ -227,11 +229,14 @@ fn an_error_or_a_stop_ends_with_zero_torque_and_a_finished_recording() {
     let mut rec = McapRecorder::create(&path, Default::default(), Backpressure::Block).unwrap();
     let det = || InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
     let mut d = Driver::new(
-        Failing {
-            reads: 0,
-            fail_at: 150,
-            sent: Vec::with_capacity(200),
-        },
+        super::common::armed(
+            Failing {
+                reads: 0,
+                fail_at: 150,
+                sent: Vec::with_capacity(200),
+            },
+            &t,
+        ),
         VirtualClock::default(),
         InsolePhaseSource(det()),
         Controller::new(ControllerParams::of(ControllerKind::Fsm), &t),
@@ -263,8 +268,12 @@ fn an_error_or_a_stop_ends_with_zero_torque_and_a_finished_recording() {
     d.reset_fault();
     let end = d.run_session(&mut rec, None, &stop).unwrap();
     assert_eq!(end, SessionEnd::Stopped);
-    assert_eq!(d.device().sent.len(), before + 1);
-    assert_eq!(d.device().sent.last().unwrap().mode, Mode::Off);
+    // The device's emergency stop (zero torque, for a device without one of
+    // its own), then the zero command of the end.
+    assert_eq!(d.device().sent.len(), before + 2);
+    assert!(d.device().sent[before..]
+        .iter()
+        .all(|c| c.mode == Mode::Off && c.torque == [0.0; 4]));
 }
 
 /// A replay of a damaged recording names the file and where it is damaged;

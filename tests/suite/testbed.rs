@@ -71,14 +71,18 @@ fn unknown_keys_and_bad_values_name_the_key() {
             "joints.knee.max_deg",
         ),
         (
-            base.replace("device: 127.0.0.1:50010", "device: nowhere"),
-            "network.device",
+            base.replace("  udp:\n", "  udp: 1\n  other:\n"),
+            "device.udp",
         ),
         (
             base.replace("control_hz: 100\n", "control_hz: 150\n"),
             "rates.control_hz",
         ),
-        (base.replace("  watchdog_ms: 50\n", ""), "watchdog_ms"),
+        (base.replace("  watchdog_ms: 50\n", ""), "tb6.yaml:55"),
+        (
+            base.replace("watchdog_ms: 50", "watchdog_ms: 0"),
+            "safety.watchdog_ms",
+        ),
     ];
     for (i, (text, key)) in cases.iter().enumerate() {
         assert_ne!(text, &base, "case {i} changed nothing");
@@ -86,6 +90,36 @@ fn unknown_keys_and_bad_values_name_the_key() {
         let e = Testbed::load(&p).unwrap_err().to_string();
         assert!(
             e.contains(&format!("tb{i}.yaml")) && e.contains(key),
+            "case {i}: {e}"
+        );
+    }
+    // The transport's own section, checked by the transport.
+    use exobench::device::udp::UdpSection;
+    for (i, (text, key)) in [
+        (
+            base.replace("address: 127.0.0.1:50010", "address: nowhere"),
+            "device.udp.address",
+        ),
+        (
+            base.replace(
+                "local: 127.0.0.1:50011",
+                "local: 127.0.0.1:50011\n    colour: red",
+            ),
+            "colour",
+        ),
+        (
+            base.replace("    address: 127.0.0.1:50010\n", ""),
+            "address",
+        ),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let p = write(dir.path(), &format!("udp{i}.yaml"), text);
+        let t = Testbed::load(&p).unwrap();
+        let e = UdpSection::of(&t).unwrap_err().to_string();
+        assert!(
+            e.contains(&format!("udp{i}.yaml")) && e.contains(key) && e.contains("device.udp"),
             "case {i}: {e}"
         );
     }

@@ -1,0 +1,571 @@
+//! The host-side safety layer: one [`Safety`] wraps every [`Device`] the
+//! driver runs (a transport to a real exoskeleton, the simulator, a
+//! replay), so what it enforces does not depend on how the device is
+//! reached. A person wears the device: nothing moves without an explicit
+//! arm, and every stop reaches the device as its own emergency stop.
+//!
+//! - **Arming.** A session starts disarmed: every command goes out as
+//!   zero torque, motors off. It arms only after a good frame, on the
+//!   operator's request ([`Operator::arm`]: the terminal panel's key) or,
+//!   where the operator asked for it when starting ([`Arming::AtStart`]:
+//!   `drive --arm`, and the in-process simulator and replays, where
+//!   nothing physical moves), at the first good frame.
+//! - **A latched stop.** The operator's stop key, a signal (SIGINT,
+//!   SIGTERM), the watchdog and a device fault each latch the stop: zero
+//!   torque from then on, and the device's own emergency stop
+//!   ([`Device::emergency_stop`]: a UDP device's latched stop, a drive's
+//!   quick stop) sent once. Only an operator's [`Safety::reset`] leaves
+//!   it, and the session is then disarmed.
+//! - **Finite checks.** A frame with a value that is not finite is not
+//!   taken (the watchdog counts on); a command with a torque that is not
+//!   finite goes out as zero torque.
+//! - **Clamps.** Torques within the testbed's torque limit, and their change
+//!   per tick within its rate limit, whatever the controller asked.
+//! - **A watchdog.** No good frame for the testbed's time: the stop.
+//! - **Events.** Every change of state and the start of every run of clamped,
+//!   refused or bad ticks is kept, with its tick and time, in a log
+//!   allocated once; the counts go into every tick's
+//!   [`SafetyCounters`], so the recording has each event at its tick.
+//!
+//! Nothing here allocates or blocks after [`Safety::new`]: the operator's
+//! requests are atomics read once per tick.
+
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::sync::Arc;
+
+use crate::device::{
+    Command, Device, Mode, SafetyCounters, SensorFrame, ACTUATED, STATUS_ESTOP, STATUS_FAULT,
+    STATUS_WATCHDOG,
+};
+use crate::error::Result;
+
+/// How many events the log keeps; later ones are counted only.
+pub const EVENT_CAPACITY: usize = 4096;
+
+/// A command's torque is taken as clamped only past this, N.m: the
+/// controller's own saturation at the same limits is not a clamp through
+/// rounding.
+const CLAMP_SLACK_NM: f64 = 1e-9;
+
+/// What the safety layer enforces.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SafetyConfig {
+    /// Largest torque magnitude, N.m.
+    pub torque_nm: f64,
+    /// Largest change of torque, N.m/s.
+    pub rate_nm_per_s: f64,
+    /// No good frame for this long, s: the stop.
+    pub watchdog_s: f64,
+    /// When the session arms.
+    pub arming: Arming,
+}
+
+impl SafetyConfig {
+    /// A testbed's limits and watchdog; arming by the operator.
+    pub fn of(t: &crate::testbed::Testbed) -> SafetyConfig {
+        SafetyConfig {
+            torque_nm: t.actuation.torque_limit_nm,
+            rate_nm_per_s: t.actuation.torque_rate_limit_nm_per_s,
+            watchdog_s: f64::from(t.safety.watchdog_ms) / 1000.0,
+            arming: Arming::Operator,
+        }
+    }
+
+    /// Armed at the first good frame.
+    pub fn armed_at_start(self) -> SafetyConfig {
+        SafetyConfig {
+            arming: Arming::AtStart,
+            ..self
+        }
+    }
+
+    /// With another watchdog time, s (infinite: none).
+    pub fn with_watchdog(self, seconds: f64) -> SafetyConfig {
+        SafetyConfig {
+            watchdog_s: seconds,
+            ..self
+        }
+    }
+}
+
+/// When a session arms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Arming {
+    /// Only on the operator's request ([`Operator::arm`]).
+    Operator,
+    /// At the first good frame (the operator asked for it at the start).
+    AtStart,
+}
+
+/// The layer's state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum State {
+    /// Zero torque, motors off; arming allowed.
+    Disarmed,
+    /// Torque allowed, within the limits.
+    Armed,
+    /// A latched stop: zero torque until the operator resets.
+    Stopped,
+}
+
+impl State {
+    /// As recorded: 0 disarmed, 1 armed, 2 stopped.
+    pub fn code(self) -> u32 {
+        match self {
+            State::Disarmed => 0,
+            State::Armed => 1,
+            State::Stopped => 2,
+        }
+    }
+}
+
+/// Why the stop latched.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopCause {
+    /// The operator's stop key.
+    Operator,
+    /// SIGINT or SIGTERM.
+    Signal,
+    /// No good frame within the watchdog's time.
+    Watchdog,
+    /// The device reported a fault or its own latched stop (its status
+    /// flags).
+    DeviceFault(u32),
+}
+
+/// What happened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EventKind {
+    /// Armed.
+    Armed,
+    /// Disarmed (the session's end, or on request).
+    Disarmed,
+    /// An arm was asked for while stopped, or before any good frame.
+    ArmRefused,
+    /// The stop latched.
+    Stopped(StopCause),
+    /// The operator left a stop (disarmed).
+    Reset,
+    /// A run of ticks whose commands had a torque that is not finite (sent
+    /// as zero torque) began; the joints, bit k for joint k.
+    NonFinite(u8),
+    /// A run of ticks whose commands were clamped began; the joints.
+    Clamped(u8),
+    /// A run of frames with a value that is not finite (not taken) began.
+    BadFrame,
+}
+
+/// One event, at its tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SafetyEvent {
+    /// The driver's tick.
+    pub tick: u64,
+    /// Host time, s.
+    pub time: f64,
+    /// What happened.
+    pub kind: EventKind,
+}
+
+impl std::fmt::Display for SafetyEvent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let joints = |m: u8| {
+            (0..ACTUATED)
+                .filter(|k| m & (1 << k) != 0)
+                .map(|k| crate::names::ACTUATED_JOINTS[k])
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let what = match self.kind {
+            EventKind::Armed => "armed".to_owned(),
+            EventKind::Disarmed => "disarmed".to_owned(),
+            EventKind::ArmRefused => "arm refused (stopped, or no good frame yet)".to_owned(),
+            EventKind::Stopped(StopCause::Operator) => "stop: the operator".to_owned(),
+            EventKind::Stopped(StopCause::Signal) => "stop: a signal".to_owned(),
+            EventKind::Stopped(StopCause::Watchdog) => "stop: the watchdog".to_owned(),
+            EventKind::Stopped(StopCause::DeviceFault(s)) => {
+                format!("stop: the device's fault (status {s:#x})")
+            }
+            EventKind::Reset => "reset by the operator".to_owned(),
+            EventKind::NonFinite(m) => format!("torque not finite: {}", joints(m)),
+            EventKind::Clamped(m) => format!("torque clamped: {}", joints(m)),
+            EventKind::BadFrame => "frame not finite".to_owned(),
+        };
+        write!(f, "tick {} ({:.3} s): {what}", self.tick, self.time)
+    }
+}
+
+/// The layer's counts since the session started.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SafetyCounts {
+    /// Times armed.
+    pub armed: u64,
+    /// Ticks whose command was clamped.
+    pub clamped: u64,
+    /// Ticks whose command had a torque that is not finite.
+    pub non_finite: u64,
+    /// Frames not taken: a value not finite.
+    pub bad_frames: u64,
+    /// Stops latched.
+    pub stops: u64,
+    /// Of those, by the watchdog.
+    pub watchdog: u64,
+    /// Of those, by a device fault.
+    pub device_faults: u64,
+    /// Arms refused.
+    pub arm_refused: u64,
+    /// Ticks not armed (disarmed or stopped).
+    pub unarmed_ticks: u64,
+    /// Ticks in the stop.
+    pub stopped_ticks: u64,
+}
+
+/// The operator's requests, from another thread (the terminal panel's
+/// keys): read by the tick, never waited on.
+#[derive(Debug, Default)]
+pub struct Operator {
+    arm: AtomicBool,
+    stop: AtomicBool,
+    /// The layer's state as of its last tick ([`State::code`]).
+    state: AtomicU32,
+}
+
+impl Operator {
+    /// The layer's state as of its last tick.
+    pub fn state(&self) -> State {
+        match self.state.load(Ordering::Relaxed) {
+            1 => State::Armed,
+            2 => State::Stopped,
+            _ => State::Disarmed,
+        }
+    }
+
+    /// The state and the keys that act on it, for a panel.
+    pub fn state_line(&self) -> &'static str {
+        match self.state() {
+            State::Disarmed => "DISARMED (a: arm)",
+            State::Armed => "ARMED (s or space: stop)",
+            State::Stopped => "STOPPED",
+        }
+    }
+
+    /// Asks to arm at the next tick.
+    pub fn arm(&self) {
+        self.arm.store(true, Ordering::Relaxed);
+    }
+
+    /// Asks for the stop at the next tick.
+    pub fn stop(&self) {
+        self.stop.store(true, Ordering::Relaxed);
+    }
+}
+
+/// A device behind the host-side safety layer.
+#[derive(Debug)]
+pub struct Safety<D> {
+    device: D,
+    config: SafetyConfig,
+    state: State,
+    operator: Arc<Operator>,
+    /// The torques last sent, for the rate clamp.
+    applied: [f64; ACTUATED],
+    /// Host time of the last good frame, or of the first tick.
+    last_good: Option<f64>,
+    good_frames: u64,
+    /// Runs under way (an event marks each run's start only).
+    clamping: bool,
+    refusing: bool,
+    bad_run: bool,
+    counts: SafetyCounts,
+    events: Vec<SafetyEvent>,
+    events_dropped: u64,
+}
+
+impl<D: Device> Safety<D> {
+    /// `device` behind the layer, disarmed.
+    pub fn new(device: D, config: SafetyConfig) -> Safety<D> {
+        Safety {
+            device,
+            config,
+            state: State::Disarmed,
+            operator: Arc::new(Operator::default()),
+            applied: [0.0; ACTUATED],
+            last_good: None,
+            good_frames: 0,
+            clamping: false,
+            refusing: false,
+            bad_run: false,
+            counts: SafetyCounts::default(),
+            events: Vec::with_capacity(EVENT_CAPACITY),
+            events_dropped: 0,
+        }
+    }
+
+    /// The handle through which the operator arms and stops.
+    pub fn operator(&self) -> Arc<Operator> {
+        self.operator.clone()
+    }
+
+    /// With the operator's handle given (a panel made before the device).
+    pub fn with_operator(mut self, operator: Arc<Operator>) -> Safety<D> {
+        self.operator = operator;
+        self
+    }
+
+    /// The state.
+    pub fn state(&self) -> State {
+        self.state
+    }
+
+    /// Whether torque is allowed.
+    pub fn armed(&self) -> bool {
+        self.state == State::Armed
+    }
+
+    /// The counts so far.
+    pub fn counts(&self) -> SafetyCounts {
+        self.counts
+    }
+
+    /// The events kept, oldest first.
+    pub fn events(&self) -> &[SafetyEvent] {
+        &self.events
+    }
+
+    /// Events past [`EVENT_CAPACITY`], counted only.
+    pub fn events_dropped(&self) -> u64 {
+        self.events_dropped
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> SafetyConfig {
+        self.config
+    }
+
+    /// The device.
+    pub fn device(&self) -> &D {
+        &self.device
+    }
+
+    /// The device, for what is not the tick's (its own counters, a last
+    /// drain at a session's end).
+    pub fn device_mut(&mut self) -> &mut D {
+        &mut self.device
+    }
+
+    /// The device, the layer gone.
+    pub fn into_inner(self) -> D {
+        self.device
+    }
+
+    /// The device's counters with the layer's own and its state: what a
+    /// tick records.
+    pub fn counters(&self) -> SafetyCounters {
+        SafetyCounters {
+            host_clamped: self.counts.clamped,
+            host_non_finite: self.counts.non_finite,
+            host_bad_frames: self.counts.bad_frames,
+            host_stops: self.counts.stops,
+            host_state: self.state.code(),
+            ..self.device.safety()
+        }
+    }
+
+    fn event(&mut self, tick: u64, time: f64, kind: EventKind) {
+        if self.events.len() < self.events.capacity() {
+            self.events.push(SafetyEvent { tick, time, kind });
+        } else {
+            self.events_dropped += 1;
+        }
+    }
+
+    /// The next frame, if a good one came, at host time `now`; the
+    /// operator's requests, the watchdog and the device's fault flags are
+    /// judged here.
+    pub fn read(&mut self, now: f64, tick: u64) -> Result<Option<SensorFrame>> {
+        let since = *self.last_good.get_or_insert(now);
+        if self.operator.stop.swap(false, Ordering::Relaxed) {
+            self.stop(now, tick, StopCause::Operator)?;
+        }
+        let frame = match self.device.read()? {
+            Some(f) if finite(&f) => {
+                self.bad_run = false;
+                Some(f)
+            }
+            Some(_) => {
+                self.counts.bad_frames += 1;
+                if !self.bad_run {
+                    self.bad_run = true;
+                    self.event(tick, now, EventKind::BadFrame);
+                }
+                None
+            }
+            None => None,
+        };
+        match frame {
+            Some(f) => {
+                self.last_good = Some(now);
+                self.good_frames += 1;
+                let fault = f.status & (STATUS_FAULT | STATUS_ESTOP | STATUS_WATCHDOG);
+                if fault != 0 {
+                    self.stop(now, tick, StopCause::DeviceFault(f.status))?;
+                }
+            }
+            None if now - since > self.config.watchdog_s => {
+                self.stop(now, tick, StopCause::Watchdog)?;
+            }
+            None => {}
+        }
+        let asked = self.operator.arm.swap(false, Ordering::Relaxed);
+        let at_start = self.config.arming == Arming::AtStart && self.counts.armed == 0;
+        if asked || (at_start && self.good_frames > 0 && self.state == State::Disarmed) {
+            if self.state == State::Disarmed && self.good_frames > 0 {
+                self.state = State::Armed;
+                self.counts.armed += 1;
+                self.applied = [0.0; ACTUATED];
+                self.event(tick, now, EventKind::Armed);
+                self.device.arm()?;
+            } else if self.state != State::Armed {
+                self.counts.arm_refused += 1;
+                self.event(tick, now, EventKind::ArmRefused);
+            }
+        }
+        self.operator
+            .state
+            .store(self.state.code(), Ordering::Relaxed);
+        match self.state {
+            State::Armed => {}
+            State::Disarmed => self.counts.unarmed_ticks += 1,
+            State::Stopped => {
+                self.counts.unarmed_ticks += 1;
+                self.counts.stopped_ticks += 1;
+            }
+        }
+        Ok(frame)
+    }
+
+    /// Latches the stop (once): zero torque, and the device's own
+    /// emergency stop.
+    pub fn stop(&mut self, now: f64, tick: u64, cause: StopCause) -> Result<()> {
+        if self.state == State::Stopped {
+            return Ok(());
+        }
+        self.state = State::Stopped;
+        self.applied = [0.0; ACTUATED];
+        self.counts.stops += 1;
+        match cause {
+            StopCause::Watchdog => self.counts.watchdog += 1,
+            StopCause::DeviceFault(_) => self.counts.device_faults += 1,
+            StopCause::Operator | StopCause::Signal => {}
+        }
+        self.event(tick, now, EventKind::Stopped(cause));
+        self.device.emergency_stop()
+    }
+
+    /// The operator leaves a stop: disarmed, the watchdog counting from
+    /// now. The device's own latch (if it has one) is the device's.
+    pub fn reset(&mut self, now: f64, tick: u64) {
+        if self.state == State::Stopped {
+            self.state = State::Disarmed;
+            self.last_good = Some(now);
+            self.event(tick, now, EventKind::Reset);
+        }
+    }
+
+    /// Sends `cmd` as the layer allows it, `dt` seconds after the last
+    /// command, and returns what was sent: zero torque with the motors
+    /// off unless armed; a torque that is not finite, zero; every torque
+    /// within the limits.
+    pub fn write(&mut self, cmd: &Command, dt: f64, now: f64, tick: u64) -> Result<Command> {
+        let off = Command {
+            mode: Mode::Off,
+            torque: [0.0; ACTUATED],
+            ..*cmd
+        };
+        let out = if self.state != State::Armed || cmd.mode == Mode::Off {
+            self.applied = [0.0; ACTUATED];
+            self.refusing = false;
+            self.clamping = false;
+            off
+        } else if cmd.mode == Mode::Onboard {
+            // The device's own controller makes the torque; its own guard
+            // clamps it. The host's torques are not applied.
+            self.applied = [0.0; ACTUATED];
+            *cmd
+        } else {
+            self.limit(cmd, dt, now, tick)
+        };
+        self.device.write(&out)?;
+        Ok(out)
+    }
+
+    fn limit(&mut self, cmd: &Command, dt: f64, now: f64, tick: u64) -> Command {
+        let mut bad = 0u8;
+        for (k, t) in cmd.torque.iter().enumerate() {
+            if !t.is_finite() {
+                bad |= 1 << k;
+            }
+        }
+        if bad != 0 {
+            self.counts.non_finite += 1;
+            self.clamping = false;
+            if !self.refusing {
+                self.refusing = true;
+                self.event(tick, now, EventKind::NonFinite(bad));
+            }
+            self.applied = [0.0; ACTUATED];
+            return Command {
+                torque: [0.0; ACTUATED],
+                ..*cmd
+            };
+        }
+        self.refusing = false;
+        let limit = self.config.torque_nm;
+        let step = self.config.rate_nm_per_s * dt.max(0.0);
+        let mut out = *cmd;
+        let mut clamped = 0u8;
+        for (k, (t, prev)) in out.torque.iter_mut().zip(&self.applied).enumerate() {
+            let v = t.clamp(-limit, limit).clamp(prev - step, prev + step);
+            if (v - *t).abs() > CLAMP_SLACK_NM {
+                clamped |= 1 << k;
+                *t = v;
+            }
+        }
+        if clamped != 0 {
+            self.counts.clamped += 1;
+            if !self.clamping {
+                self.clamping = true;
+                self.event(tick, now, EventKind::Clamped(clamped));
+            }
+        } else {
+            self.clamping = false;
+        }
+        self.applied = out.torque;
+        out
+    }
+
+    /// A session's ordinary end: zero torque, motors off, the device
+    /// disarmed (a stop stays latched).
+    pub fn finish(&mut self, now: f64, tick: u64) -> Result<()> {
+        self.applied = [0.0; ACTUATED];
+        self.device.write(&Command {
+            seq: tick,
+            time: now,
+            ..Command::default()
+        })?;
+        if self.state == State::Armed {
+            self.state = State::Disarmed;
+            self.event(tick, now, EventKind::Disarmed);
+        }
+        self.device.disarm()
+    }
+}
+
+/// Whether every value a controller reads is finite.
+fn finite(f: &SensorFrame) -> bool {
+    f.time.is_finite()
+        && f.q.iter().all(|x| x.is_finite())
+        && f.qd.iter().all(|x| x.is_finite())
+        && f.fsr.iter().all(|x| x.is_finite())
+        && f.wrench.iter().flatten().all(|x| x.is_finite())
+        && f.torque.iter().all(|x| x.is_finite())
+}

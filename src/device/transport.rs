@@ -1,0 +1,46 @@
+//! What a transport to a real device is: a module of its own that turns
+//! the testbed's `device.SCHEME` section and `--device SCHEME[:ADDRESS]`
+//! into a [`Device`]. [`crate::device::registry`] lists them; the driver
+//! and the session never name one.
+
+use std::path::Path;
+
+use crate::device::Device;
+use crate::error::Result;
+use crate::testbed::Testbed;
+
+/// What a transport is given to open its device.
+#[derive(Debug, Clone, Copy)]
+pub struct Endpoint<'a> {
+    /// The device testbed (its `device.SCHEME` section is the transport's).
+    pub testbed: &'a Testbed,
+    /// The address after `SCHEME:`, overriding the section's; `None`: the
+    /// section's.
+    pub address: Option<&'a str>,
+    /// A credentials file given on the command line, overriding the
+    /// section's (the UDP link's session key).
+    pub secret: Option<&'a Path>,
+}
+
+/// An open device, with what the session needs to know of its link.
+pub struct Opened {
+    /// The device.
+    pub device: Box<dyn Device>,
+    /// As recorded in the session's metadata: `SCHEME:ADDRESS`.
+    pub name: String,
+    /// The fraction of a period a tick waits for a late frame, for a link
+    /// whose frames come on the device's own clock (0: none).
+    pub frame_sync: f64,
+}
+
+/// One way to reach a device.
+pub trait Transport: Sync {
+    /// The scheme of `--device SCHEME:ADDRESS` and of the testbed's section.
+    fn scheme(&self) -> &'static str;
+    /// One line for `--help` and errors.
+    fn describe(&self) -> &'static str;
+    /// The address the testbed's section gives, if any.
+    fn default_address(&self, testbed: &Testbed) -> Result<Option<String>>;
+    /// Checks the testbed's section, reads it and opens the device.
+    fn open(&self, endpoint: &Endpoint) -> Result<Opened>;
+}
