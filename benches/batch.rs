@@ -12,14 +12,15 @@ use std::process::Command;
 use std::time::Instant;
 
 use exobench::batch::{run_batch, BatchOptions};
+use exobench::config::pi_definition::load_definitions;
+use exobench::config::protocol::SpeedProfile;
+use exobench::config::protocol::{ControllerKind, ControllerParams};
+use exobench::config::testbed::SimTestbed;
 use exobench::ingest::{ingest_mcap, IngestOptions, Source};
-use exobench::pi::definition::load_definitions;
-use exobench::protocol::SpeedProfile;
-use exobench::protocol::{ControllerKind, ControllerParams};
-use exobench::record::{Backpressure, McapRecorder};
-use exobench::sim::session::TrialSpec;
+use exobench::record::McapRecorder;
 use exobench::sim::subject::cohort;
-use exobench::testbed::SimTestbed;
+use exobench::simulate::session::TrialSpec;
+use exobench::tick::Backpressure;
 
 mod common;
 use common::peak_rss_mb;

@@ -8,11 +8,11 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use exobench::protocol::Protocol;
-use exobench::sim::cohort::{simulate, SimulateOptions};
-use exobench::sim::session::{profile_of, TrialSpec};
+use exobench::config::protocol::Protocol;
+use exobench::config::testbed::SimTestbed;
 use exobench::sim::subject::cohort;
-use exobench::testbed::SimTestbed;
+use exobench::simulate::cohort::{simulate, SimulateOptions};
+use exobench::simulate::session::{profile_of, TrialSpec};
 use exobench::tick::BufferRecorder;
 
 fn main() {

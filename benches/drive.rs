@@ -23,22 +23,24 @@ use std::net::UdpSocket;
 use std::path::PathBuf;
 use std::time::Instant;
 
+use exobench::config::pi_definition::embedded_definitions;
+use exobench::config::protocol::SpeedProfile;
+use exobench::config::protocol::{ControllerKind, ControllerParams};
+use exobench::config::testbed::{SimTestbed, Testbed};
 use exobench::control::{Controller, InsolePhaseSource};
-use exobench::device::replay::ReplayDevice;
-use exobench::device::udp::UdpDevice;
-use exobench::device::{wire, Command, Device, VirtualClock};
+use exobench::device::{Command, Device, VirtualClock};
 use exobench::driver::{Driver, Latency};
 use exobench::estimate::{AnyModel, Dataset, Estimator, MlpParams, ModelPhaseSource};
 use exobench::phase::InsolePhase;
-use exobench::pi::definition::embedded_definitions;
 use exobench::pi::live::LiveScorer;
-use exobench::protocol::SpeedProfile;
-use exobench::protocol::{ControllerKind, ControllerParams};
-use exobench::record::{Backpressure, McapRecorder};
+use exobench::record::McapRecorder;
+use exobench::replay::ReplayDevice;
 use exobench::sim::device::SimDevice;
 use exobench::sim::subject::cohort;
-use exobench::testbed::{SimTestbed, Testbed};
+use exobench::tick::Backpressure;
 use exobench::tick::{BufferRecorder, Recorder};
+use exobench::transport::udp::UdpDevice;
+use exobench::transport::wire;
 
 struct Counting;
 
@@ -335,7 +337,7 @@ fn main() {
     // 4. The UDP round trip over loopback, authenticated both ways: a
     // command out through `UdpDevice`, a frame back from an echo that
     // speaks the wire format.
-    let key = exobench::device::wire::Key::from_bytes([1; 32]);
+    let key = exobench::transport::wire::Key::from_bytes([1; 32]);
     let peer = UdpSocket::bind("127.0.0.1:0").expect("socket");
     peer.set_read_timeout(Some(std::time::Duration::from_millis(500)))
         .expect("timeout");
@@ -394,8 +396,8 @@ fn main() {
 /// physical moves here).
 fn armed<D: exobench::device::Device>(
     device: D,
-    t: &exobench::testbed::Testbed,
-) -> exobench::device::safety::Safety<D> {
-    use exobench::device::safety::{Safety, SafetyConfig};
+    t: &exobench::config::testbed::Testbed,
+) -> exobench::driver::safety::Safety<D> {
+    use exobench::driver::safety::{Safety, SafetyConfig};
     Safety::new(device, SafetyConfig::of(t).armed_at_start())
 }

@@ -15,7 +15,7 @@ use exobench::estimate::cv::{blocks, Scores};
 use exobench::estimate::data::{load, ColumnMap};
 use exobench::estimate::{AnyParams, Dataset, Kind, MlpParams, PhaseModel};
 use exobench::ingest::{ingest_mcap, IngestOptions, Source};
-use exobench::sim::cohort::{simulate, SimulateOptions};
+use exobench::simulate::cohort::{simulate, SimulateOptions};
 
 fn virtual_calibration(root: &Path, dir: &Path) -> Option<Dataset> {
     let opts = SimulateOptions {

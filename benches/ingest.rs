@@ -12,8 +12,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
-use exobench::ingest::mcap_source::{read_mcap, read_mcap_with, ReadMode};
 use exobench::ingest::{ingest_mcap, IngestOptions, Source};
+use exobench::read::mcap_source::{read_mcap, read_mcap_with, ReadMode};
 
 mod common;
 use common::peak_rss_mb;

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::sync::Mutex;
 use std::time::Instant;
 
-use exobench::pi::definition::load_definitions;
+use exobench::config::pi_definition::load_definitions;
 use exobench::reproduce::{reproduce, ReproduceOptions, Stage};
 
 fn main() {

@@ -9,8 +9,8 @@
 
 use std::path::PathBuf;
 
+use exobench::config::pi_definition::load_definitions;
 use exobench::estimate::Kind;
-use exobench::pi::definition::load_definitions;
 use exobench::reproduce::{reproduce, ReproduceOptions};
 
 /// The seeds: none of them the testbed's (20240517).

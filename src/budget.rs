@@ -16,7 +16,7 @@
 //! | [`RECORD_BYTES`] | 256 MiB | (none) | one MCAP record or decompressed chunk |
 //!
 //! A lab that legitimately needs more raises the key in its testbed, up to
-//! the ceiling [`Limits::validate`] names.
+//! the ceiling [`crate::config::limits::Limits::validate`] names.
 //!
 //! Work is counted, not timed: readers [`charge`] the steps they take (a
 //! decoded element, a grid point, a header cell) to a per-thread counter
@@ -24,11 +24,6 @@
 //! byte on any machine.
 
 use std::cell::Cell;
-use std::path::Path;
-
-use serde::Deserialize;
-
-use crate::error::Result;
 
 /// Largest `ros2msg` schema text, bytes.
 pub const SCHEMA_BYTES: usize = 1 << 20;
@@ -45,67 +40,6 @@ pub const ROWS_PER_SAMPLE: usize = 16;
 pub const IN_FLIGHT_BYTES: usize = 256 << 20;
 /// Largest MCAP record (or decompressed chunk), bytes.
 pub const RECORD_BYTES: usize = 256 << 20;
-
-/// The budgets a testbed may raise (`ingest.limits:`); every key defaults to
-/// its constant above.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Limits {
-    /// See [`SCHEMA_BYTES`].
-    pub schema_bytes: usize,
-    /// See [`SCHEMA_DEPTH`].
-    pub schema_depth: usize,
-    /// See [`DECODER_NODES`].
-    pub decoder_nodes: usize,
-    /// See [`ROWS_PER_SAMPLE`].
-    pub rows_per_sample: usize,
-    /// See [`IN_FLIGHT_BYTES`].
-    pub in_flight_bytes: usize,
-}
-
-impl Default for Limits {
-    fn default() -> Self {
-        Limits {
-            schema_bytes: SCHEMA_BYTES,
-            schema_depth: SCHEMA_DEPTH,
-            decoder_nodes: DECODER_NODES,
-            rows_per_sample: ROWS_PER_SAMPLE,
-            in_flight_bytes: IN_FLIGHT_BYTES,
-        }
-    }
-}
-
-impl Limits {
-    /// Every key between 1 and its ceiling (64 times the default; the
-    /// schema depth at most 256, as the decoder recurses once per level).
-    pub fn validate(&self, path: &Path) -> Result<()> {
-        let keys = [
-            ("schema_bytes", self.schema_bytes, 64 * SCHEMA_BYTES),
-            ("schema_depth", self.schema_depth, 256),
-            ("decoder_nodes", self.decoder_nodes, 64 * DECODER_NODES),
-            (
-                "rows_per_sample",
-                self.rows_per_sample,
-                64 * ROWS_PER_SAMPLE,
-            ),
-            (
-                "in_flight_bytes",
-                self.in_flight_bytes,
-                64 * IN_FLIGHT_BYTES,
-            ),
-        ];
-        for (key, v, ceiling) in keys {
-            crate::format::yaml::in_range(
-                path,
-                &format!("ingest.limits.{key}"),
-                v as f64,
-                1.0,
-                ceiling as f64,
-            )?;
-        }
-        Ok(())
-    }
-}
 
 thread_local! {
     static OPS: Cell<u64> = const { Cell::new(0) };

@@ -7,59 +7,63 @@
 //!
 //! ```text
 //! device ──► driver ──► raw log (MCAP) ──► ingest ──► standardized files ──► score ──► outputs
-//!  (UDP / sim / replay)                               subject_XX_cond_YY_run_ZZ_*.csv/yaml     PI YAML, tables, plots
+//!  (transport / sim / replay)                          subject_XX_cond_YY_run_ZZ_*.csv/yaml     PI YAML, tables, plots
 //! ```
 //!
 //! Data flows one way. Each stage reads only what the stage before it wrote.
 //!
-//! | stage | read first | status |
+//! | stage | read first | then |
 //! |---|---|---|
-//! | device | [`device`] (`src/device/mod.rs`): the [`device::Device`] trait and clocks; then [`device::safety`] (the host-side safety layer every device runs behind), [`device::registry`] and [`device::transport`] (the transports to a real device: [`device::udp`] over [`device::wire`], an authenticated link), [`device::guard`] (what the served device enforces whatever it receives), [`device::onboard`] (the device's own controller on pushed weights), [`device::replay`] (a recording); the simulated device is [`sim::device`], its subject [`sim::walker`] | built |
-//! | driver | [`tick`] (`src/tick.rs`: what a tick records, and the traits of its sinks and phase sources), then [`driver`] (`src/driver/mod.rs`), with [`control`] (FSM, sFSM, Blend) and [`model::exo`] (LGF/RGF compensation); a whole live session (`exobench drive`) is [`driver::live`] | built |
-//! | raw log | [`record`] (`src/record/mod.rs`): MCAP with ROS 2 messages; the same topics live to Foxglove in [`record::foxglove`] | built |
-//! | ingest | [`ingest`] (`src/ingest/mod.rs`): MCAP recordings (then [`ingest::mcap_source`], [`ingest::stream`]) and tables (CSV exports, OpenSim, C3D, other labs' EUROBENCH files) to standardized trials | built |
-//! | standardized files | [`format`](mod@format) (`src/format/mod.rs`), then [`format::naming`], [`format::table`], [`format::trial`], [`format::events`]; φ from insoles in [`phase`] | built |
-//! | phase estimation | [`estimate`] (`src/estimate/mod.rs`): the shared estimator shape, then [`estimate::net`] (MLP + Levenberg–Marquardt), [`estimate::cv`], [`estimate::data`], [`estimate::file`], [`estimate::online`] | built |
-//! | score | [`pi`] (`src/pi/mod.rs`): the [`pi::Indicator`] trait, then [`pi::sample`] (a trial's steps), [`pi::phase`], [`pi::torque`], [`pi::force`], [`pi::gait`]; [`pi::definition`] reads `pi_definitions/` and [`pi::registry`] builds the indicators; [`pi::live`] runs them during a session | built |
-//! | outputs | [`pi::file`] (EUROBENCH PI YAML), [`pi::engine`] (scoring runs into PI files and a table), [`pi::aggregate`] (polars tables, with [`stats::MeanSd`]), [`report`] (figures), [`html`] (pages); [`reproduce`] composes every stage, comparing estimators and controllers subject by subject with [`stats::compare`] | built |
-//! | facility batch | [`batch`] (`src/batch/mod.rs`): submissions found, validated, ingested and scored per trial, resumable and sharded; then [`batch::leaderboard`] (intervals, tie groups and paired comparisons from [`stats::compare`]) | built (with `src/batch/deploy/`: the Dockerfiles, whose `./run_<pi>` entry points are links to the binary, Slurm and Kubernetes manifests) |
-//! | results site | [`site`] (`src/site/mod.rs`): a batch's results as static HTML, then `src/site/pages.rs` (the pages, from [`html`]'s templates) and `src/site/figures.rs` | built |
-//! | checking a submission | [`check`] | built |
+//! | device | [`device`] (`src/device.rs`): the [`device::Device`] trait, its frame and command, the clocks | the transports to a real device in [`transport`] (`src/transport/mod.rs`: what a transport is; [`transport::registry`] lists them; [`transport::udp`] over [`transport::wire`], an authenticated link, with [`transport::guard`], what the served device enforces); the simulated device [`sim::device`] (its subject [`sim::walker`], its own controller on pushed weights [`sim::onboard`]); a recording's [`replay`] |
+//! | driver | [`tick`] (`src/tick.rs`: what a tick records, the traits of its sinks and phase sources, the hand-off to threads that may fall behind) | [`driver`] (`src/driver/mod.rs`: the loop) and [`driver::safety`] (the host-side safety layer every device runs behind), with [`control`] (FSM, sFSM, Blend) and [`model::exo`] (LGF/RGF compensation); a whole live session (`exobench drive`) is [`session`], a simulated one [`simulate::session`] |
+//! | raw log | [`record`] (`src/record/mod.rs`): MCAP with ROS 2 messages | the same topics live to Foxglove in [`foxglove`] |
+//! | ingest | [`ingest`] (`src/ingest/mod.rs`): recordings and tables to standardized trials | the readers in [`read`]: [`read::mcap_source`] (with [`read::cdr`], [`read::ros2msg`], [`read::stream`], [`read::align`]), [`read::table_source`], [`read::c3d_source`] |
+//! | standardized files | [`format`](mod@format) (`src/format/mod.rs`) | [`format::naming`], [`format::table`], [`format::trial`], [`format::events`]; φ from insoles in [`phase`] |
+//! | phase estimation | [`estimate`] (`src/estimate/mod.rs`): the shared estimator shape | [`estimate::net`] (MLP + Levenberg–Marquardt), [`estimate::cv`], [`estimate::data`], [`estimate::file`], [`estimate::online`] |
+//! | score | [`pi`] (`src/pi/mod.rs`): the [`pi::Indicator`] trait | [`pi::sample`] (a trial's steps), [`pi::phase`], [`pi::torque`], [`pi::force`], [`pi::gait`]; [`pi::registry`] builds the indicators from [`config::pi_definition`]; [`pi::live`] runs them during a session |
+//! | outputs | [`pi::file`] (EUROBENCH PI YAML) | [`pi::engine`] (scoring runs into PI files and a table), [`pi::aggregate`] (polars tables, with [`stats::MeanSd`]), [`report`] (figures), [`html`] (pages); [`reproduce`] composes every stage, comparing estimators and controllers subject by subject with [`stats::compare`] |
+//! | facility batch | [`batch`] (`src/batch/mod.rs`): submissions found, validated, ingested and scored per trial, resumable and sharded | [`batch::leaderboard`] (intervals, tie groups and paired comparisons from [`stats::compare`]); `src/batch/deploy/`: the Dockerfiles, whose `./run_<pi>` entry points are links to the binary, Slurm and Kubernetes manifests |
+//! | results site | [`site`] (`src/site/mod.rs`): a batch's results as static HTML | `src/site/pages.rs` (the pages, from [`html`]'s templates) and `src/site/figures.rs` |
+//! | checking a submission | [`check`] | |
 //!
 //! ## Layers
 //!
-//! Every file imports only from its own layer or the layers below; no files
+//! Each folder (and each file at the top of `src/`) is in one layer, and
+//! every file imports only from its own layer or the layers below; no files
 //! import each other in a circle (`tests/suite/layers.rs` reads every
-//! `crate::` and `super::` path of every file against this table). The
-//! binary (`src/main.rs`, `src/cli/`) sits above them all.
+//! `crate::` and `super::` path of every file, and every folder's, against
+//! this table). The binary (`src/main.rs`, `src/cli/`) sits above them all.
 //!
-//! | layer | modules |
+//! | layer | folders and files |
 //! |---|---|
-//! | 5 stages | `ingest`, `check`, `sim::session`, `sim::cohort`, `driver::live`, `driver::panel`, `batch`, `batch::*`, `site`, `site::*`, `reproduce`, `reproduce::*`, `guide` |
-//! | 4 parts | `device::*`, `driver`, `control`, `model`, `model::*`, `estimate`, `estimate::*`, `pi`, `pi::*`, `sim`, `sim::*`, `record::foxglove`, `record::foxglove::*`, `report`, `html` |
-//! | 3 codec | `record`, `record::cdr`, `ingest::cdr`, `ingest::ros2msg`, `ingest::mcap_source`, `ingest::mcap_source::*`, `ingest::align`, `ingest::stream`, `ingest::table_source`, `ingest::c3d_source` |
-//! | 2 config | `testbed`, `ingest::map`, `protocol`, `protocol::*`, `pi::definition` |
-//! | 1 tick | `device`, `tick` |
-//! | 0 base | `error`, `budget`, `names`, `digest`, `version`, `defaults`, `format`, `format::*`, `stats`, `stats::*`, `work`, `phase` |
+//! | 5 stages | `ingest/`, `check.rs`, `simulate/`, `session/`, `batch/`, `site/`, `reproduce/`, `guide/` |
+//! | 4 parts | `transport/`, `driver/`, `replay.rs`, `sim/`, `control/`, `model/`, `estimate/`, `pi/`, `foxglove/`, `report.rs`, `html.rs` |
+//! | 3 codec | `record/`, `read/` |
+//! | 2 config | `config/` |
+//! | 1 tick | `device.rs`, `tick.rs` |
+//! | 0 base | `error.rs`, `budget.rs`, `names.rs`, `digest.rs`, `version.rs`, `defaults.rs`, `format/`, `stats/`, `work.rs`, `phase.rs` |
 //!
 //! - **tick**: what crosses every layer: the device's frame and command and
 //!   its [`device::Device`] trait, and in [`tick`] the [`tick::TickRecord`],
 //!   the [`tick::Recorder`] trait every sink implements, the
-//!   [`tick::PhaseSource`] trait every estimator implements and a
-//!   network's plain [`tick::Weights`].
-//! - **config**: testbeds, ingest maps, protocols (with their controllers'
-//!   and online training's parameters) and PI definitions, as data.
+//!   [`tick::PhaseSource`] trait every estimator implements, a network's
+//!   plain [`tick::Weights`], and the queue a tick hands records to.
+//! - **config**: [`config`]: testbeds, ingest maps, protocols (with their
+//!   controllers' and online training's parameters), PI definitions and
+//!   reading budgets, as data.
 //! - **codec**: the files a session becomes: MCAP with ROS 2 messages
-//!   written ([`record`]) and read ([`ingest::mcap_source`]), and the other
-//!   labs' tables and C3D files.
-//! - **parts**: the device link and the simulator, the driver's tick,
-//!   controllers, estimators, indicators and the live sinks.
+//!   written ([`record`]) and read ([`read`]), and the other labs' tables
+//!   and C3D files.
+//! - **parts**: the transports and the simulator, the driver's tick and its
+//!   safety layer, controllers, estimators, indicators and the live sinks.
 //! - **stages**: what a command runs: ingest, check, simulate, drive, score
 //!   in batch, reproduce.
 //!
-//! Data as files: [`testbed`] (`testbeds/*.yaml`), [`protocol`]
-//! (`protocols/*.yaml`). The cohort simulation that ties device, driver and
-//! raw log together is [`sim::cohort`] (`exobench simulate`).
+//! Data as files: [`config::testbed`] (`testbeds/*.yaml`),
+//! [`config::protocol`] (`protocols/*.yaml`), [`config::pi_definition`]
+//! (`pi_definitions/*.yaml`). The cohort simulation that ties device,
+//! driver and raw log together is [`simulate::cohort`] (`exobench
+//! simulate`).
 //!
 //! Cross-cutting: [`error`] (the one error type; every variant names file,
 //! line or record, and field), [`budget`] (what a reader may spend on one
@@ -72,6 +76,7 @@
 pub mod batch;
 pub mod budget;
 pub mod check;
+pub mod config;
 pub mod control;
 pub mod defaults;
 pub mod device;
@@ -80,6 +85,7 @@ pub mod driver;
 pub mod error;
 pub mod estimate;
 pub mod format;
+pub mod foxglove;
 pub mod guide;
 pub mod html;
 pub mod ingest;
@@ -87,15 +93,18 @@ pub mod model;
 pub mod names;
 pub mod phase;
 pub mod pi;
-pub mod protocol;
+pub mod read;
 pub mod record;
+pub mod replay;
 pub mod report;
 pub mod reproduce;
+pub mod session;
 pub mod sim;
+pub mod simulate;
 pub mod site;
 pub mod stats;
-pub mod testbed;
 pub mod tick;
+pub mod transport;
 pub mod version;
 pub mod work;
 

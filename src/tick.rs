@@ -3,9 +3,14 @@
 //! [`Recorder`] trait that every sink of ticks implements (the MCAP
 //! recorder, the live view, live scoring), the [`PhaseSource`] trait every
 //! estimator implements for the controller, and a network's plain
-//! [`Weights`], which a phase source hands the device link. They import only
+//! [`Weights`], which a phase source hands the device link; and how a tick
+//! hands a record to a thread that may fall behind ([`Backpressure`],
+//! [`hand_off`]) without blocking in real time. They import only
 //! the device's frame and command types, so none of those sinks depends on
 //! the driver, nor the controller on the estimators.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{SyncSender, TrySendError};
 
 use crate::device::{Mode, SafetyCounters, SensorFrame, ACTUATED};
 
@@ -73,6 +78,37 @@ impl<R: Recorder> Recorder for Option<R> {
         if let Some(x) = self {
             x.record(r);
         }
+    }
+}
+
+/// What a full queue does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Backpressure {
+    /// Drop the record and count it (real time: the tick must not block).
+    Drop,
+    /// Wait for room (virtual time).
+    Block,
+}
+
+/// Hands a record to a writer or scoring thread: in [`Backpressure::Drop`]
+/// a full queue drops it (counted in `dropped`), in
+/// [`Backpressure::Block`] the caller waits for room.
+pub fn hand_off(
+    tx: Option<&SyncSender<TickRecord>>,
+    mode: Backpressure,
+    r: &TickRecord,
+    dropped: &AtomicU64,
+) {
+    let Some(tx) = tx else { return };
+    let sent = match mode {
+        Backpressure::Drop => match tx.try_send(*r) {
+            Ok(()) => true,
+            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => false,
+        },
+        Backpressure::Block => tx.send(*r).is_ok(),
+    };
+    if !sent {
+        dropped.fetch_add(1, Ordering::Relaxed);
     }
 }
 

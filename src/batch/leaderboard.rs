@@ -25,11 +25,11 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::batch::TrialResult;
+use crate::config::pi_definition::{Definition, Direction};
 use crate::error::Result;
 use crate::format::atomic::write_atomic;
 use crate::format::escape::{csv_field, md_cell};
 use crate::format::number::fmt_f64;
-use crate::pi::definition::{Definition, Direction};
 use crate::stats::compare::{
     holm, mean_ci, seed_of, signed_rank, tie_groups, Group, Interval, Paired, TOO_FEW,
 };

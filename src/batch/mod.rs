@@ -29,6 +29,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use serde::{Deserialize, Serialize};
 
+use crate::config::pi_definition::{definitions_digest, Definition};
+use crate::config::protocol::Protocol;
 use crate::defaults::sha256_config;
 use crate::digest::{sha256, sha256_file, Digest};
 use crate::error::{Error, Result};
@@ -37,9 +39,7 @@ use crate::format::naming::TrialName;
 use crate::format::yaml::read_typed;
 use crate::ingest::{ingest_mcap, IngestOptions, Source};
 use crate::pi::aggregate::Score;
-use crate::pi::definition::{definitions_digest, Definition};
 use crate::pi::engine::{find_runs, score_run, ScoreOptions};
-use crate::protocol::Protocol;
 
 /// The manifest file of a submission folder.
 pub const MANIFEST: &str = "submission.yaml";

@@ -61,8 +61,8 @@ pub struct SiteArgs {
 }
 
 impl SiteArgs {
-    fn key(&self) -> anyhow::Result<Option<exobench::device::wire::Key>> {
-        use exobench::device::wire::Key;
+    fn key(&self) -> anyhow::Result<Option<exobench::transport::wire::Key>> {
+        use exobench::transport::wire::Key;
         Ok(match &self.pseudonymize {
             None => None,
             Some(None) => Some(Key::generate()?),
@@ -75,8 +75,8 @@ impl SiteArgs {
 fn build_site(
     batch: PathBuf,
     out: PathBuf,
-    pseudonyms: Option<exobench::device::wire::Key>,
-    defs: &std::collections::BTreeMap<String, exobench::pi::definition::Definition>,
+    pseudonyms: Option<exobench::transport::wire::Key>,
+    defs: &std::collections::BTreeMap<String, exobench::config::pi_definition::Definition>,
 ) -> anyhow::Result<()> {
     let opts = exobench::site::SiteOptions {
         batch,
@@ -116,7 +116,7 @@ pub struct SiteCmdArgs {
 
 /// `exobench site`.
 pub fn site(args: SiteCmdArgs) -> anyhow::Result<Outcome> {
-    let defs = exobench::pi::definition::definitions_from(args.definitions.as_deref())?;
+    let defs = exobench::config::pi_definition::definitions_from(args.definitions.as_deref())?;
     build_site(args.batch, args.out, args.site.key()?, &defs)?;
     Ok(Outcome::Ok)
 }
@@ -177,7 +177,7 @@ pub fn batch(args: BatchArgs) -> anyhow::Result<Outcome> {
     // The key is read (or made) before the batch runs, so a bad one stops it at once.
     let site_args = SiteArgs { pseudonymize };
     let key = site_args.key()?;
-    let defs = exobench::pi::definition::definitions_from(facility.definitions.as_deref())?;
+    let defs = exobench::config::pi_definition::definitions_from(facility.definitions.as_deref())?;
     if !(trial_timeout.is_finite() && trial_timeout > 0.0) {
         bail!("--trial-timeout {trial_timeout}: a number of seconds above 0");
     }
@@ -260,7 +260,7 @@ pub fn batch_trial(args: BatchTrialArgs) -> anyhow::Result<Outcome> {
         out,
         facility,
     } = args;
-    let defs = exobench::pi::definition::definitions_from(facility.definitions.as_deref())?;
+    let defs = exobench::config::pi_definition::definitions_from(facility.definitions.as_deref())?;
     let facility = facility.facility();
     if exobench::batch::score_trial(&root, &submission, &trial, &facility, &defs, &out)? {
         println!("{}", exobench::batch::REUSED);
@@ -295,7 +295,7 @@ pub fn merge(args: MergeArgs) -> anyhow::Result<Outcome> {
         definitions,
         ok_with_failures,
     } = args;
-    let defs = exobench::pi::definition::definitions_from(definitions.as_deref())?;
+    let defs = exobench::config::pi_definition::definitions_from(definitions.as_deref())?;
     let (n, failures, written) = exobench::batch::merge(&shards, &defs, &out)?;
     eprintln!(
         "merged {n} trial results from {} folders, {} failures",

@@ -49,12 +49,12 @@ pub fn device_sim(args: DeviceSimArgs) -> anyhow::Result<Outcome> {
         onboard,
         key,
     } = args;
-    use exobench::device::guard::{Guard, Limits};
-    use exobench::device::udp::DeviceServer;
+    use exobench::config::testbed::SimTestbed;
     use exobench::sim::device::SimDevice;
-    use exobench::testbed::SimTestbed;
+    use exobench::transport::guard::{Guard, Limits};
+    use exobench::transport::udp::DeviceServer;
     let (sim, device_testbed) = SimTestbed::load(&testbed)?;
-    let section = exobench::device::udp::UdpSection::of(&device_testbed)?;
+    let section = exobench::transport::udp::UdpSection::of(&device_testbed)?;
     let listen = listen.unwrap_or_else(|| section.address.clone());
     let addr: std::net::SocketAddr = listen
         .parse()
@@ -77,7 +77,7 @@ pub fn device_sim(args: DeviceSimArgs) -> anyhow::Result<Outcome> {
     let stop = std::sync::atomic::AtomicBool::new(false);
     let watchdog = f64::from(device_testbed.safety.watchdog_ms) / 1000.0;
     let mut own = onboard.map(|k| {
-        exobench::device::onboard::Onboard::for_testbed(controller_kind(k), &device_testbed, dt)
+        exobench::sim::onboard::Onboard::for_testbed(controller_kind(k), &device_testbed, dt)
     });
     let c = server.run_with(
         &mut dev,
@@ -86,7 +86,8 @@ pub fn device_sim(args: DeviceSimArgs) -> anyhow::Result<Outcome> {
         duration,
         watchdog,
         &stop,
-        own.as_mut(),
+        own.as_mut()
+            .map(|o| o as &mut dyn exobench::device::DeviceController),
     )?;
     let r = guard.report();
     eprintln!(
@@ -124,7 +125,7 @@ pub struct KeygenArgs {
 /// `exobench keygen`.
 pub fn keygen(args: KeygenArgs) -> anyhow::Result<Outcome> {
     let KeygenArgs { out } = args;
-    exobench::device::wire::Key::create(&out)?;
+    exobench::transport::wire::Key::create(&out)?;
     println!("{}", out.display());
     Ok(Outcome::Ok)
 }

@@ -116,7 +116,7 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
         onboard,
         key,
     } = args;
-    use exobench::driver::live::{DriveOptions, Source};
+    use exobench::session::{DriveOptions, Source};
     use std::io::IsTerminal;
     let source = if sim {
         Source::Sim {
@@ -149,10 +149,10 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
         scores,
         panel,
         foxglove,
-        foxglove_access: exobench::record::foxglove::Access {
+        foxglove_access: exobench::foxglove::Access {
             token: foxglove_token
                 .or_else(|| std::env::var("EXOBENCH_FOXGLOVE_TOKEN").ok())
-                .map(|t| exobench::record::foxglove::Token::new(&t))
+                .map(|t| exobench::foxglove::Token::new(&t))
                 .transpose()?,
             origins: foxglove_origin,
         },
@@ -164,15 +164,15 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
     })
 }
 
-/// `exobench drive`: one session through [`exobench::driver::live::drive`];
+/// `exobench drive`: one session through [`exobench::session::drive`];
 /// Ctrl-C (or SIGTERM) ends it with zero torque and a finished recording.
-fn session(opts: &exobench::driver::live::DriveOptions) -> anyhow::Result<Outcome> {
+fn session(opts: &exobench::session::DriveOptions) -> anyhow::Result<Outcome> {
     use exobench::driver::SessionEnd;
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(sig, stop.clone()).context("installing the Ctrl-C handler")?;
     }
-    let r = exobench::driver::live::drive(opts, &stop)?;
+    let r = exobench::session::drive(opts, &stop)?;
     let s = &r.stats;
     let why = match r.end {
         SessionEnd::DeviceFinished => "the device finished",

@@ -183,8 +183,8 @@ pub enum ControllerArg {
 }
 
 /// The library's controller kind.
-pub fn controller_kind(c: ControllerArg) -> exobench::protocol::ControllerKind {
-    use exobench::protocol::ControllerKind;
+pub fn controller_kind(c: ControllerArg) -> exobench::config::protocol::ControllerKind {
+    use exobench::config::protocol::ControllerKind;
     match c {
         ControllerArg::None => ControllerKind::None,
         ControllerArg::Fsm => ControllerKind::Fsm,

@@ -46,7 +46,7 @@ pub fn pi(a: PiArgs) -> anyhow::Result<Outcome> {
         PairingArg::Upstream => Pairing::Upstream,
         PairingArg::Cycle => Pairing::Cycle,
     };
-    let defs = exobench::pi::definition::definitions_from(None)?;
+    let defs = exobench::config::pi_definition::definitions_from(None)?;
     let value =
         exobench::pi::engine::pi_of_inputs(&a.pi_name, &inputs, &defs, a.frame_rate, pairing)?;
     let out = out_dir.join(format!("{}.yaml", a.pi_name));
@@ -65,7 +65,7 @@ pub struct EntryPointsArgs {
 /// `exobench entry-points`: `run_pi` and `run_<id>` per definition, links
 /// to this binary, which reads its command from the name it is called by.
 pub fn entry_points(a: EntryPointsArgs) -> anyhow::Result<Outcome> {
-    let defs = exobench::pi::definition::definitions_from(None)?;
+    let defs = exobench::config::pi_definition::definitions_from(None)?;
     let exe = std::env::current_exe().context("the path of this binary")?;
     std::fs::create_dir_all(&a.dir).with_context(|| format!("{}", a.dir.display()))?;
     // Definition ids are checked names (letters, digits, `_`), so each

@@ -63,7 +63,7 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<Outcome> {
         folds: 5,
         duration_scale,
     };
-    let defs = exobench::pi::definition::definitions_from(None)?;
+    let defs = exobench::config::pi_definition::definitions_from(None)?;
     let t0 = std::time::Instant::now();
     let bars = indicatif::MultiProgress::new();
     let style =

@@ -32,8 +32,8 @@ pub fn score(args: ScoreArgs) -> anyhow::Result<Outcome> {
         out,
     } = args;
     use exobench::pi::engine::{score_dir, ScoreOptions};
-    let p = exobench::protocol::Protocol::load(&protocol)?;
-    let defs = exobench::pi::definition::definitions_from(definitions.as_deref())?;
+    let p = exobench::config::protocol::Protocol::load(&protocol)?;
+    let defs = exobench::config::pi_definition::definitions_from(definitions.as_deref())?;
     let opts = ScoreOptions {
         input,
         out,

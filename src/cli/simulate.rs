@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use super::{cores, progress_bar, Outcome};
-use exobench::sim::cohort::{simulate as run_cohort, SimulateOptions};
+use exobench::simulate::cohort::{simulate as run_cohort, SimulateOptions};
 
 /// Simulate a protocol's cohort on the virtual Wearable Walker: one MCAP
 /// session recording per subject and trial, plus subject and condition files.

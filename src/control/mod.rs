@@ -21,12 +21,12 @@
 //! `accel_filter_hz` (one stage lets sensor noise through as torque jitter
 //! that would drown the switching transients). Every step is allocation-free.
 
+use crate::config::protocol::{BlendLaw, ControllerKind, ControllerParams};
+use crate::config::testbed::Testbed;
 use crate::device::{SensorFrame, ACTUATED};
 use crate::model::exo::idx;
 use crate::model::{ExoModel, Grounded, JointVec};
 use crate::phase::InsolePhase;
-use crate::protocol::{BlendLaw, ControllerKind, ControllerParams};
-use crate::testbed::Testbed;
 use crate::tick::{ControlOutput, PhaseSource};
 
 /// Joint index (standardized order) of each actuated joint.

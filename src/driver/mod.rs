@@ -9,17 +9,16 @@
 //! records are `Copy` values, and recorders must not block either (the MCAP
 //! recorder hands them to a writer thread through a bounded queue).
 
-pub mod live;
-mod panel;
+pub mod safety;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use crate::config::protocol::ControllerKind;
 use crate::control::Controller;
-use crate::device::safety::{Safety, StopCause};
 use crate::device::{Clock, Command, Device, Mode, SafetyCounters, SensorFrame};
+use crate::driver::safety::{Safety, StopCause};
 use crate::error::Result;
 use crate::phase::InsolePhase;
-use crate::protocol::ControllerKind;
 use crate::tick::{PhaseSource, Recorder, TickRecord};
 
 /// A histogram of durations in fixed logarithmic buckets (4 per octave of
@@ -192,7 +191,7 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
     /// Whether the safety layer's stop is latched (the watchdog, a device
     /// fault, the operator or a signal) and not reset.
     pub fn faulted(&self) -> bool {
-        self.device.state() == crate::device::safety::State::Stopped
+        self.device.state() == crate::driver::safety::State::Stopped
     }
 
     /// The operator leaves the stop and arms again: the watchdog counts

@@ -640,8 +640,8 @@ impl PhaseModel for ClassifierModel {
     }
 }
 
-/// The estimators by name (protocol data: [`crate::protocol::EstimatorKind`]).
-pub use crate::protocol::EstimatorKind as Kind;
+/// The estimators by name (protocol data: [`crate::config::protocol::EstimatorKind`]).
+pub use crate::config::protocol::EstimatorKind as Kind;
 
 /// Any estimator's parameters, for files and the command line.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

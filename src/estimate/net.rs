@@ -219,7 +219,7 @@ impl Net {
     /// `j` seen as `gain_in[j]·x + off_in[j]`) and into its last (output `k`
     /// given as `gain_out[k]·y + off_out[k]`): a plain network on raw values,
     /// which a device can run without knowing any scaling (the weight
-    /// updates of [`crate::device::wire`]). `None` when the maps' lengths do
+    /// updates of [`crate::transport::wire`]). `None` when the maps' lengths do
     /// not match the network's inputs and outputs.
     pub fn with_affine(
         &self,

@@ -42,12 +42,12 @@ use std::thread::JoinHandle;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::config::protocol::{Objective, OnlineMode, OnlineParams};
 use crate::device::SensorFrame;
 use crate::estimate::net::{train_lm, LmData, LmParams, Net};
 use crate::estimate::scale::MinMax;
 use crate::estimate::{classify, INPUTS, THETA};
 use crate::phase::InsolePhase;
-use crate::protocol::{Objective, OnlineMode, OnlineParams};
 use crate::tick::PhaseSource;
 
 impl From<&crate::estimate::ScaledNet> for OnlineNet {

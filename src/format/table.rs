@@ -377,3 +377,27 @@ pub fn listing(names: &[String]) -> String {
     }
     format!("{}, … ({} in all)", names[..SHOWN].join(", "), names.len())
 }
+
+/// Checks that `got` is the same time grid as `want` (1 ns), naming the
+/// first row that is not: a run's files share one grid (the standardized
+/// format's rule).
+pub fn same_time(path: &Path, want: &[f64], got: &[f64]) -> Result<()> {
+    if let Some(i) = (0..want.len().max(got.len())).find(|&i| match (want.get(i), got.get(i)) {
+        (Some(a), Some(b)) => (a - b).abs() > 1e-9,
+        _ => true,
+    }) {
+        // Line 1 is the header.
+        return Err(Error::content(
+            path,
+            Place::Line(i as u64 + 2),
+            names::TIME,
+            format!(
+                "the run's files must share one time grid; phase.csv has {} rows{}",
+                want.len(),
+                want.get(i)
+                    .map_or(String::new(), |t| format!(", and time {t} on this row"))
+            ),
+        ));
+    }
+    Ok(())
+}

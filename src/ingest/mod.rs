@@ -13,19 +13,12 @@
 //! SHA-256 and the tool version; a second run on unchanged inputs finds them
 //! equal and does nothing. Inputs are only read.
 
-pub mod align;
-pub mod c3d_source;
-pub mod cdr;
-pub mod map;
-pub mod mcap_source;
-pub mod ros2msg;
-pub mod stream;
-pub mod table_source;
-
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use crate::config::ingest_map::IngestMap;
+use crate::config::testbed::Testbed;
 use crate::digest::{sha256, sha256_file, Digest};
 use crate::error::{Error, Result};
 use crate::format::atomic::write_atomic;
@@ -35,11 +28,10 @@ use crate::format::number::fmt_f64;
 use crate::format::trial::{write_standard, FileKind};
 use crate::format::yaml::Yaml;
 use crate::format::{Table, TrialName};
-use crate::ingest::align::{prepare_all, resample, ChannelStats, Segment};
-use crate::ingest::map::IngestMap;
 use crate::names;
 use crate::phase::{ContactDetector, InsolePhase};
-use crate::testbed::Testbed;
+use crate::read::align::{prepare_all, resample, ChannelStats, Segment};
+use crate::read::{align, c3d_source, mcap_source, table_source};
 
 /// What ingestion needs of a testbed.
 #[derive(Debug, Clone)]
@@ -418,7 +410,7 @@ fn write_segment(
     out: &Path,
     run: &TrialName,
     seg: &Segment,
-    channels: &[map::Channel],
+    channels: &[crate::config::ingest_map::Channel],
     src: &Source,
     plates: Option<(&[f64], &[f64])>,
 ) -> Result<Vec<PathBuf>> {

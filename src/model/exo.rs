@@ -42,7 +42,7 @@
 
 use nalgebra::{SVector, Vector2};
 
-use crate::testbed::{LinkSpec, Testbed};
+use crate::config::testbed::{LinkSpec, Testbed};
 
 /// Six joint values in standardized order: l_hip, l_knee, l_ankle, r_hip, r_knee, r_ankle.
 pub type JointVec = SVector<f64, 6>;

@@ -1,5 +1,5 @@
 //! Aggregation of a scoring's tidy table, as each PI's definition declares
-//! it ([`crate::pi::definition::Aggregations`]): per condition and subject,
+//! it ([`crate::config::pi_definition::Aggregations`]): per condition and subject,
 //! the statistics over a subject's runs of a condition; then per condition
 //! across subjects, the statistics over each subject's value (the first
 //! statistic over its runs).
@@ -28,10 +28,10 @@ use polars_core::df;
 use polars_core::prelude::*;
 use polars_io::prelude::ParquetWriter;
 
+use crate::config::pi_definition::Definition;
 use crate::error::{Error, Result};
 use crate::format::atomic::write_atomic;
 use crate::format::info::Condition;
-use crate::pi::definition::Definition;
 use crate::stats::Stat;
 
 /// One scored number.

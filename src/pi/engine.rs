@@ -21,6 +21,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use crate::config::pi_definition::{definitions_digest, Definition, Param};
 use crate::defaults::sha256_config;
 use crate::digest::{sha256_file, Digest};
 use crate::error::{Error, Result};
@@ -30,7 +31,6 @@ use crate::format::number::fmt_f64;
 use crate::format::GaitEvents;
 use crate::names;
 use crate::pi::aggregate::{read_conditions, write_aggregates, Aggregate, Score};
-use crate::pi::definition::{definitions_digest, Definition, Param};
 use crate::pi::gait::{gait_pi, Pairing};
 use crate::pi::registry::build;
 use crate::pi::sample::read_trial;

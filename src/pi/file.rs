@@ -16,13 +16,13 @@
 
 use std::path::Path;
 
+use crate::config::pi_definition::Tolerance;
 use crate::error::{Error, Place, Result};
 use crate::format::atomic::write_atomic;
 use crate::format::info::quote;
 use crate::format::number::fmt_f64;
 use crate::format::yaml::Yaml;
 use crate::names::pi_file as K;
-use crate::pi::definition::Tolerance;
 
 /// A labelled vector.
 #[derive(Debug, Clone, PartialEq, Default)]

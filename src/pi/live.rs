@@ -17,14 +17,14 @@ use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
+use crate::config::pi_definition::Definition;
 use crate::device::Mode;
 use crate::error::{Error, Result};
 use crate::names::pi as pin;
-use crate::pi::definition::Definition;
 use crate::pi::registry::{build, TrialIndicator};
 use crate::pi::sample::TrialSample;
 use crate::pi::{PiFile, PiValue};
-use crate::record::Backpressure;
+use crate::tick::Backpressure;
 use crate::tick::{Recorder, TickRecord};
 
 /// The sample batch scoring would read for this tick: φ, φ̂, the commanded
@@ -188,7 +188,7 @@ impl LiveScorer {
 
 impl Recorder for LiveScorer {
     fn record(&mut self, r: &TickRecord) {
-        crate::record::hand_off(self.tx.as_ref(), self.mode, r, &self.dropped);
+        crate::tick::hand_off(self.tx.as_ref(), self.mode, r, &self.dropped);
     }
 }
 

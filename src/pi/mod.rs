@@ -11,7 +11,6 @@
 //! samples arrive and may call `finish` at any time. Both run the same code.
 
 pub mod aggregate;
-pub mod definition;
 pub mod engine;
 pub mod file;
 pub mod force;

@@ -4,9 +4,9 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use crate::config::pi_definition::{Definition, Param};
 use crate::error::{Error, Result};
 use crate::names::pi as pin;
-use crate::pi::definition::{Definition, Param};
 use crate::pi::force::InteractionForce;
 use crate::pi::phase::{Monotonicity, PhaseAccuracy, PhaseConfusion, PhaseOverTime, PhaseRmse};
 use crate::pi::sample::TrialSample;

@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::error::{Error, Place, Result};
+use crate::error::Result;
 use crate::format::trial::{read_standard, FileKind, StandardFile};
 use crate::format::Tolerance;
 use crate::names;
@@ -72,7 +72,7 @@ pub fn read_trial(prefix: &Path) -> Result<Vec<TrialSample>> {
             return Ok(None);
         }
         let f = read_standard(&p, kind, tol)?;
-        same_time(&p, &time, &f.table.time)?;
+        crate::format::table::same_time(&p, &time, &f.table.time)?;
         Ok(Some(f))
     };
     if let Some(f) = optional(FileKind::JointTorques)? {
@@ -95,26 +95,4 @@ pub fn read_trial(prefix: &Path) -> Result<Vec<TrialSample>> {
         }
     }
     Ok(out)
-}
-
-/// Checks that `got` is the same time grid as `want` (1 ns), naming the first row that is not.
-pub(crate) fn same_time(path: &Path, want: &[f64], got: &[f64]) -> Result<()> {
-    if let Some(i) = (0..want.len().max(got.len())).find(|&i| match (want.get(i), got.get(i)) {
-        (Some(a), Some(b)) => (a - b).abs() > 1e-9,
-        _ => true,
-    }) {
-        // Line 1 is the header.
-        return Err(Error::content(
-            path,
-            Place::Line(i as u64 + 2),
-            names::TIME,
-            format!(
-                "the run's files must share one time grid; phase.csv has {} rows{}",
-                want.len(),
-                want.get(i)
-                    .map_or(String::new(), |t| format!(", and time {t} on this row"))
-            ),
-        ));
-    }
-    Ok(())
 }

@@ -14,7 +14,7 @@
 //!
 //! Log and publish times are the device time in ns; the state's exact
 //! device time, sequence number and freshness let a replay
-//! ([`crate::device::replay`]) give the driver the very frames it saw.
+//! ([`crate::replay`]) give the driver the very frames it saw.
 //!
 //! Chunks are zstd compressed and small (256 KiB, or half a second of wall
 //! time in a real-time session, [`Backpressure::Drop`], whichever comes
@@ -31,29 +31,19 @@
 //! instead, as virtual time can.
 
 pub mod cdr;
-pub mod foxglove;
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 
 use crate::error::{Error, Result};
 use crate::names::{topic, CUFFS};
-use crate::tick::{Recorder, TickRecord};
-
-/// What a full queue does.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Backpressure {
-    /// Drop the record and count it (real time: the tick must not block).
-    Drop,
-    /// Wait for room (virtual time).
-    Block,
-}
+use crate::tick::{hand_off, Backpressure, Recorder, TickRecord};
 
 /// What a finished recording holds.
 #[derive(Debug, Clone, PartialEq)]
@@ -303,28 +293,6 @@ impl Drop for McapRecorder {
 impl Recorder for McapRecorder {
     fn record(&mut self, r: &TickRecord) {
         hand_off(self.tx.as_ref(), self.mode, r, &self.dropped);
-    }
-}
-
-/// Hands a record to a writer or scoring thread: in [`Backpressure::Drop`]
-/// a full queue drops it (counted in `dropped`), in
-/// [`Backpressure::Block`] the caller waits for room.
-pub(crate) fn hand_off(
-    tx: Option<&SyncSender<TickRecord>>,
-    mode: Backpressure,
-    r: &TickRecord,
-    dropped: &AtomicU64,
-) {
-    let Some(tx) = tx else { return };
-    let sent = match mode {
-        Backpressure::Drop => match tx.try_send(*r) {
-            Ok(()) => true,
-            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => false,
-        },
-        Backpressure::Block => tx.send(*r).is_ok(),
-    };
-    if !sent {
-        dropped.fetch_add(1, Ordering::Relaxed);
     }
 }
 

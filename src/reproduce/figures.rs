@@ -3,11 +3,11 @@
 use std::path::PathBuf;
 
 use super::summary::{SubjectCv, TrialRow};
+use crate::config::protocol::Protocol;
 use crate::estimate::Kind;
 use crate::pi::sample::TrialSample;
-use crate::protocol::Protocol;
-use crate::sim::cohort::id2;
-use crate::sim::session::{OnlinePoint, OnlineTrace};
+use crate::simulate::cohort::id2;
+use crate::simulate::session::{OnlinePoint, OnlineTrace};
 
 /// Mean of `signal` around each entry of the truth into double stance
 /// (± `half` s), on the samples' grid.

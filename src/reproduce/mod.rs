@@ -42,6 +42,10 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use crate::config::pi_definition::Definition;
+use crate::config::protocol::ControllerKind;
+use crate::config::protocol::Protocol;
+use crate::config::testbed::{SimTestbed, Testbed};
 use crate::error::{Error, Result};
 use crate::estimate::cv::{cross_validate_predicting, CvReport, OverSubjects, Scores};
 use crate::estimate::data::{load, ColumnMap};
@@ -50,21 +54,18 @@ use crate::estimate::{AnyModel, AnyParams, Kind, ModelPhaseSource};
 use crate::format::atomic::write_atomic;
 use crate::format::TrialName;
 use crate::ingest::{ingest_mcap, IngestOptions, Source};
-use crate::pi::definition::Definition;
 use crate::pi::engine::{score_dir, ScoreOptions};
 use crate::pi::phase::Monotonicity;
 use crate::pi::sample::TrialSample;
 use crate::pi::Indicator;
-use crate::protocol::ControllerKind;
-use crate::protocol::Protocol;
-use crate::record::{Backpressure, McapRecorder};
-use crate::sim::cohort::{
+use crate::record::McapRecorder;
+use crate::sim::subject::{cohort, Subject};
+use crate::simulate::cohort::{
     id2, session_meta, write_condition, write_conditions, write_subject_info,
 };
-use crate::sim::session::{profile_of, TrialSpec};
-use crate::sim::subject::{cohort, Subject};
+use crate::simulate::session::{profile_of, TrialSpec};
 use crate::stats::MeanSd;
-use crate::testbed::{SimTestbed, Testbed};
+use crate::tick::Backpressure;
 
 /// What to reproduce and where.
 #[derive(Debug, Clone)]
@@ -482,7 +483,7 @@ pub fn reproduce(
             let mut acc = paired::BySubject::new();
             for (k, s) in cvs.iter().enumerate() {
                 if let Some(e) = s.per_estimator.iter().find(|e| e.0 == kind) {
-                    let id = crate::sim::cohort::id2(k as u32 + 1);
+                    let id = crate::simulate::cohort::id2(k as u32 + 1);
                     rmse.insert(id.clone(), e.1.mean.rmse);
                     acc.insert(id, 100.0 * e.1.mean.accuracy);
                 }

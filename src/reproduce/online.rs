@@ -7,22 +7,22 @@ use std::collections::BTreeMap;
 use super::paired::{adjust, pair, BySubject, PairedRow};
 use super::summary::{over, OnlineRow, SessionMeasures};
 use super::Ctx;
+use crate::config::pi_definition::Definition;
+use crate::config::protocol::{
+    ControllerKind, ControllerParams, OnlineSession, OnlineStart, Protocol, Published,
+    SpeedProfile, Terrain,
+};
 use crate::error::Result;
 use crate::estimate::online::OnlineNet;
 use crate::estimate::{AnyModel, Kind, ModelPhaseSource};
 use crate::names::pi as pin;
-use crate::pi::definition::Definition;
 use crate::pi::live::LiveScorer;
 use crate::pi::PiValue;
-use crate::protocol::{
-    ControllerKind, ControllerParams, OnlineSession, OnlineStart, Protocol, Published,
-    SpeedProfile, Terrain,
-};
-use crate::record::Backpressure;
-use crate::sim::cohort::id2;
-use crate::sim::session::{OnlinePoint, OnlineRun, OnlineTrace, TrialSpec};
 use crate::sim::subject::Subject;
+use crate::simulate::cohort::id2;
+use crate::simulate::session::{OnlinePoint, OnlineRun, OnlineTrace, TrialSpec};
 use crate::stats::MeanSd;
+use crate::tick::Backpressure;
 
 /// One subject's walk of one session.
 pub(super) struct SessionResult {

@@ -8,8 +8,8 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
+use crate::config::protocol::Protocol;
 use crate::estimate::Kind;
-use crate::protocol::Protocol;
 use crate::stats::compare::{holm, signed_rank, Paired};
 
 /// One paired comparison: `a` against `b` on a measure.

@@ -4,9 +4,9 @@
 use std::collections::BTreeMap;
 
 use super::{ReproduceOptions, Summary};
+use crate::config::protocol::calibration::PublishedCell;
+use crate::config::protocol::Published;
 use crate::estimate::Kind;
-use crate::protocol::calibration::PublishedCell;
-use crate::protocol::Published;
 use crate::stats::compare::fmt_p;
 use crate::stats::MeanSd;
 
@@ -301,8 +301,9 @@ fn online_section(r: &mut String, s: &Summary) {
             o.controller,
             o.speed_kmh,
             match o.start {
-                crate::protocol::OnlineStart::Random => "small random weights",
-                crate::protocol::OnlineStart::Calibration => "the subject's calibration MLP",
+                crate::config::protocol::OnlineStart::Random => "small random weights",
+                crate::config::protocol::OnlineStart::Calibration =>
+                    "the subject's calibration MLP",
             },
             if o.drives {
                 "feeds the controller"

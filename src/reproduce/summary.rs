@@ -6,11 +6,11 @@ use std::path::PathBuf;
 
 use serde::Serialize;
 
+use crate::config::protocol::{NonInferiority, OnlineStart, Protocol, Published};
 use crate::estimate::cv::{CvReport, Scores};
 use crate::estimate::Kind;
 use crate::names::pi as pin;
 use crate::pi::aggregate::Score;
-use crate::protocol::{NonInferiority, OnlineStart, Protocol, Published};
 use crate::stats::compare::{fmt_p, non_inferior};
 use crate::stats::MeanSd;
 

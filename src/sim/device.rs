@@ -34,16 +34,16 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::config::protocol::SpeedProfile;
+use crate::config::testbed::{SensorNoise, SimTestbed, Testbed};
 use crate::control::ACTUATED_JOINTS;
 use crate::device::{Command, Device, Mode, SensorFrame, ACTUATED, STATUS_AT_LIMIT};
 use crate::error::Result;
 use crate::model::exo::idx;
 use crate::model::{ExoModel, Grounded, JointVec};
-use crate::protocol::SpeedProfile;
 use crate::sim::insoles::Insoles;
 use crate::sim::subject::{normal, Subject};
 use crate::sim::walker::{HumanSample, Walker};
-use crate::testbed::{SensorNoise, SimTestbed, Testbed};
 
 /// Largest deflection of a wearer's joint from its intended angle, rad (20°).
 const MAX_DEFLECTION: f64 = 0.35;
@@ -379,7 +379,7 @@ impl Device for SimDevice {
         self.cmd = match cmd.mode {
             Mode::Torque => cmd.torque,
             // The simulated device has no controller of its own; the served
-            // device-sim runs one in front of it (`device::onboard`).
+            // device-sim runs one in front of it (`sim::onboard`).
             Mode::Off | Mode::Onboard => [0.0; ACTUATED],
         };
         self.advance(self.dt);

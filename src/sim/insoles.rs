@@ -17,9 +17,9 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::config::testbed::SensorNoise;
 use crate::sim::subject::normal;
 use crate::sim::walker::HumanSample;
-use crate::testbed::SensorNoise;
 
 /// Share of sensor `i` (heel, met1, met5, toe) at stance progress `r`.
 fn shares(r: f64) -> [f64; 4] {

@@ -4,10 +4,9 @@
 //! kinematics and speed laws with their sources), [`subject`] (the cohort),
 //! [`insoles`] (FSR signals).
 
-pub mod cohort;
 pub mod device;
 pub mod gait;
 pub mod insoles;
-pub mod session;
+pub mod onboard;
 pub mod subject;
 pub mod walker;

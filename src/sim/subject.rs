@@ -11,7 +11,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-use crate::testbed::Population;
+use crate::config::testbed::Population;
 
 /// One virtual subject.
 #[derive(Debug, Clone, PartialEq)]

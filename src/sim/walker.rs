@@ -32,13 +32,13 @@ use std::f64::consts::TAU;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::config::protocol::smoothstep;
+use crate::config::testbed::Population;
 use crate::model::JointVec;
-use crate::protocol::smoothstep;
 use crate::sim::gait::{
     amplitude_scale, cadence_steps_per_min, stance_fraction, warp, GaitTemplate,
 };
 use crate::sim::subject::{normal, Subject};
-use crate::testbed::Population;
 
 /// Gravitational acceleration, m/s².
 const G: f64 = 9.81;

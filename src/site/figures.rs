@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 
 use super::{Spread, ALL};
 use crate::batch::leaderboard::Entry;
-use crate::pi::definition::Definition;
+use crate::config::pi_definition::Definition;
 use crate::report::{Chart, Series, Style};
 
 /// The mean of the finite values, NaN for none.

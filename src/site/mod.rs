@@ -36,11 +36,11 @@ use std::path::{Component, Path, PathBuf};
 
 use crate::batch::leaderboard::{self, board_of, Accumulator, Entry, ALL, OWN};
 use crate::batch::{gather, read_result, Failure, Found, TrialResult};
-use crate::device::wire::Key;
+use crate::config::pi_definition::Definition;
 use crate::digest::Digest;
 use crate::error::{Error, Result};
 use crate::format::atomic::write_atomic;
-use crate::pi::definition::Definition;
+use crate::transport::wire::Key;
 
 /// What to build and where.
 #[derive(Debug, Clone)]

@@ -8,11 +8,11 @@ use maud::{html, Markup};
 use super::{conditions, slug, BoardId, SubInfo, Values, ALL};
 use crate::batch::leaderboard::{Entry, INTERVAL_RULE, TIE_RULE};
 use crate::batch::{Failure, Provenance};
+use crate::config::pi_definition::{Better, Definition, Direction, Param};
 use crate::error::{Error, Result};
 use crate::format::escape::csv_field;
 use crate::format::number::fmt_f64;
 use crate::html::{page, Cell, Table};
-use crate::pi::definition::{Better, Definition, Direction, Param};
 
 /// What every page needs.
 pub(super) struct Ctx<'a> {

@@ -7,14 +7,15 @@ use std::path::{Path, PathBuf};
 
 use exobench::batch::leaderboard::ALL;
 use exobench::batch::{merge, run_batch, shard_of, BatchOptions, Shard, TrialResult, RESULT};
+use exobench::config::pi_definition::{load_definitions, Definition};
+use exobench::config::protocol::SpeedProfile;
+use exobench::config::protocol::{ControllerKind, ControllerParams};
+use exobench::config::testbed::SimTestbed;
 use exobench::ingest::{ingest_mcap, Source};
-use exobench::pi::definition::{load_definitions, Definition};
-use exobench::protocol::SpeedProfile;
-use exobench::protocol::{ControllerKind, ControllerParams};
-use exobench::record::{Backpressure, McapRecorder};
-use exobench::sim::session::TrialSpec;
+use exobench::record::McapRecorder;
 use exobench::sim::subject::cohort;
-use exobench::testbed::SimTestbed;
+use exobench::simulate::session::TrialSpec;
+use exobench::tick::Backpressure;
 
 use super::common::{ingest_opts, tmp, write};
 

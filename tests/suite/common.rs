@@ -122,19 +122,19 @@ pub fn device_sim(
 /// watchdog, armed at its first good frame (as `drive --arm`).
 pub fn armed<D: exobench::device::Device>(
     device: D,
-    t: &exobench::testbed::Testbed,
-) -> exobench::device::safety::Safety<D> {
-    use exobench::device::safety::{Safety, SafetyConfig};
+    t: &exobench::config::testbed::Testbed,
+) -> exobench::driver::safety::Safety<D> {
+    use exobench::driver::safety::{Safety, SafetyConfig};
     Safety::new(device, SafetyConfig::of(t).armed_at_start())
 }
 
 /// As [`armed`], with the watchdog at `seconds`.
 pub fn armed_with_watchdog<D: exobench::device::Device>(
     device: D,
-    t: &exobench::testbed::Testbed,
+    t: &exobench::config::testbed::Testbed,
     seconds: f64,
-) -> exobench::device::safety::Safety<D> {
-    use exobench::device::safety::{Safety, SafetyConfig};
+) -> exobench::driver::safety::Safety<D> {
+    use exobench::driver::safety::{Safety, SafetyConfig};
     Safety::new(
         device,
         SafetyConfig::of(t).armed_at_start().with_watchdog(seconds),

@@ -7,7 +7,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use exobench::ingest::{ingest_mcap, Source};
-use exobench::record::{Backpressure, McapRecorder};
+use exobench::record::McapRecorder;
+use exobench::tick::Backpressure;
 use exobench::tick::{Recorder, TickRecord};
 
 use super::common::{ingest_opts, tmp};

@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 
-use exobench::pi::definition::{load_definitions, Definition};
+use exobench::config::pi_definition::{load_definitions, Definition};
 use exobench::pi::PiFile;
 
 use super::common::{tmp, TempDir};

@@ -1,7 +1,7 @@
+use exobench::config::protocol::{BlendLaw, ControllerKind, ControllerParams};
+use exobench::config::testbed::Testbed;
 use exobench::control::Controller;
 use exobench::device::SensorFrame;
-use exobench::protocol::{BlendLaw, ControllerKind, ControllerParams};
-use exobench::testbed::Testbed;
 use std::path::PathBuf;
 
 fn testbed() -> Testbed {

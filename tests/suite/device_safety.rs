@@ -8,11 +8,11 @@ use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 use std::sync::Mutex;
 use std::time::Duration;
 
-use exobench::device::guard::{Guard, Limits};
-use exobench::device::udp::{DeviceServer, UdpDevice};
-use exobench::device::wire::{self, Control, Key, Session};
 use exobench::device::{Command, Device, Mode, SensorFrame};
 use exobench::device::{STATUS_ARMED, STATUS_ESTOP};
+use exobench::transport::guard::{Guard, Limits};
+use exobench::transport::udp::{DeviceServer, UdpDevice};
+use exobench::transport::wire::{self, Control, Key, Session};
 
 use super::link::key;
 
@@ -219,15 +219,15 @@ fn middle(
 
 #[test]
 fn strangers_never_move_the_motors_nor_lock_out_the_host() {
+    use exobench::config::protocol::SpeedProfile;
+    use exobench::config::protocol::{ControllerKind, ControllerParams};
+    use exobench::config::testbed::SimTestbed;
     use exobench::control::{Controller, InsolePhaseSource};
     use exobench::device::RealClock;
     use exobench::driver::Driver;
     use exobench::phase::InsolePhase;
-    use exobench::protocol::SpeedProfile;
-    use exobench::protocol::{ControllerKind, ControllerParams};
     use exobench::sim::device::SimDevice;
     use exobench::sim::subject::cohort;
-    use exobench::testbed::SimTestbed;
     use exobench::tick::BufferRecorder;
 
     let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -336,10 +336,10 @@ fn strangers_never_move_the_motors_nor_lock_out_the_host() {
 
 #[test]
 fn a_session_arms_the_device_and_disarms_it_at_the_end() {
-    use exobench::protocol::SpeedProfile;
+    use exobench::config::protocol::SpeedProfile;
+    use exobench::config::testbed::SimTestbed;
     use exobench::sim::device::SimDevice;
     use exobench::sim::subject::cohort;
-    use exobench::testbed::SimTestbed;
 
     let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("testbeds/wearable_walker_sim.yaml");

@@ -2,16 +2,16 @@
 
 use std::path::PathBuf;
 
+use exobench::config::protocol::SpeedProfile;
+use exobench::config::protocol::{ControllerKind, ControllerParams};
+use exobench::config::testbed::{SimTestbed, Testbed};
 use exobench::control::{Controller, InsolePhaseSource};
 use exobench::device::VirtualClock;
 use exobench::driver::Driver;
 use exobench::phase::InsolePhase;
-use exobench::protocol::SpeedProfile;
-use exobench::protocol::{ControllerKind, ControllerParams};
 use exobench::sim::device::SimDevice;
-use exobench::sim::session::TrialSpec;
 use exobench::sim::subject::{cohort, Subject};
-use exobench::testbed::{SimTestbed, Testbed};
+use exobench::simulate::session::TrialSpec;
 use exobench::tick::{BufferRecorder, TickRecord};
 
 use super::counting::allocs;

@@ -1,6 +1,6 @@
+use exobench::config::testbed::Testbed;
 use exobench::model::exo::{idx, mirror, G};
 use exobench::model::{ExoModel, Grounded, JointVec};
-use exobench::testbed::Testbed;
 use std::path::PathBuf;
 
 fn model() -> ExoModel {

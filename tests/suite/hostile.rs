@@ -14,13 +14,14 @@
 
 use std::path::{Path, PathBuf};
 
-use exobench::budget::{Limits, SCHEMA_DEPTH};
+use exobench::budget::SCHEMA_DEPTH;
+use exobench::config::limits::Limits;
 use exobench::format::table::parse_csv;
 use exobench::format::TimeColumn;
-use exobench::ingest::c3d_source::{check_header, event_times};
-use exobench::ingest::cdr::{Decoded, Plan};
-use exobench::ingest::ros2msg::Registry;
 use exobench::ingest::{ingest_trial, IngestOptions, Source};
+use exobench::read::c3d_source::{check_header, event_times};
+use exobench::read::cdr::{Decoded, Plan};
+use exobench::read::ros2msg::Registry;
 use proptest::prelude::*;
 
 use super::common::{shared_data, tmp, TempDir};

@@ -3,16 +3,17 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use exobench::config::protocol::SpeedProfile;
+use exobench::config::protocol::{ControllerKind, ControllerParams};
+use exobench::config::testbed::SimTestbed;
 use exobench::digest::sha256_file;
 use exobench::format::{read_csv, GaitEvents, TimeColumn};
-use exobench::ingest::mcap_source::{read_mcap_with, McapData, ReadMode};
 use exobench::ingest::{ingest_mcap, Source};
-use exobench::protocol::SpeedProfile;
-use exobench::protocol::{ControllerKind, ControllerParams};
-use exobench::record::{Backpressure, McapRecorder};
-use exobench::sim::session::TrialSpec;
+use exobench::read::mcap_source::{read_mcap_with, McapData, ReadMode};
+use exobench::record::McapRecorder;
 use exobench::sim::subject::cohort;
-use exobench::testbed::SimTestbed;
+use exobench::simulate::session::TrialSpec;
+use exobench::tick::Backpressure;
 use exobench::tick::{BufferRecorder, Recorder, TickRecord};
 use proptest::prelude::*;
 
@@ -646,8 +647,8 @@ fn chunks_in_flight_stay_within_the_budget() {
 /// preparation of the whole series, in both reading modes.
 #[test]
 fn streamed_time_base_equals_the_in_memory_one() {
-    use exobench::ingest::align::{prepare_all, resample};
-    use exobench::ingest::mcap_source::Grid;
+    use exobench::read::align::{prepare_all, resample};
+    use exobench::read::mcap_source::Grid;
     let dir = tmp();
     let reference = dir.path().join("ref.mcap");
     // Jittered 100 Hz ticks with a gap, so thinning, gaps and the median all matter.

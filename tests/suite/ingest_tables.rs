@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 
 use exobench::format::{read_csv, GaitEvents, TimeColumn};
-use exobench::ingest::table_source::read_table;
 use exobench::ingest::{ingest_tables, Source};
+use exobench::read::table_source::read_table;
 
 use super::common::{ingest_opts as opts, shared_data, tmp, write};
 

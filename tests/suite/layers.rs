@@ -1,13 +1,14 @@
-//! The architecture, kept true: every file of the library imports only from
-//! its own layer or the layers below, as the table in `src/lib.rs` declares,
-//! and no files import each other in a circle.
+//! The architecture, kept true: each folder of the library (and each file
+//! at the top of `src/`) is in one layer of the table in `src/lib.rs`,
+//! every file imports only from its own layer or the layers below, and no
+//! files import each other in a circle.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-/// The layer table of `src/lib.rs`: rows `//! | N name | `a`, `b::*` |`
-/// under `## Layers`. A pattern is a module path, or `x::*` for every
-/// module below `x`.
+/// The layer table of `src/lib.rs`: rows `//! | N name | `a/`, `b.rs` |`
+/// under `## Layers`, each entry a folder or a file at the top of `src/`,
+/// kept as its top-level module's name (`a`, `b`).
 fn layer_table(lib: &str) -> Vec<(u32, String, Vec<String>)> {
     let mut rows = Vec::new();
     let mut inside = false;
@@ -32,7 +33,13 @@ fn layer_table(lib: &str) -> Vec<(u32, String, Vec<String>)> {
         };
         let modules = cells[1]
             .split(',')
-            .map(|m| m.trim().trim_matches('`').to_owned())
+            .map(|m| {
+                let m = m.trim().trim_matches('`');
+                m.strip_suffix('/')
+                    .or_else(|| m.strip_suffix(".rs"))
+                    .unwrap_or(m)
+                    .to_owned()
+            })
             .filter(|m| !m.is_empty())
             .collect();
         rows.push((n, name.to_owned(), modules));
@@ -40,7 +47,7 @@ fn layer_table(lib: &str) -> Vec<(u32, String, Vec<String>)> {
     rows
 }
 
-/// Every library file by module path (`record::foxglove::server`).
+/// Every library file by module path (`foxglove::server`).
 fn modules(src: &Path) -> BTreeMap<String, PathBuf> {
     let mut out = BTreeMap::new();
     let mut stack = vec![src.to_owned()];
@@ -146,21 +153,13 @@ fn imports(module: &str, text: &str, all: &BTreeMap<String, PathBuf>) -> BTreeSe
     out
 }
 
-fn layer_of(module: &str, table: &[(u32, String, Vec<String>)]) -> Option<(u32, usize)> {
-    // The most specific pattern wins: `device` is lower than `device::*`.
-    let mut best: Option<(u32, usize)> = None;
-    for (n, _, pats) in table {
-        for p in pats {
-            let hit = match p.strip_suffix("::*") {
-                Some(base) => module.starts_with(&format!("{base}::")),
-                None => p == module,
-            };
-            if hit && best.is_none_or(|(_, len)| p.len() > len) {
-                best = Some((*n, p.len()));
-            }
-        }
-    }
-    best
+fn layer_of(module: &str, table: &[(u32, String, Vec<String>)]) -> Option<u32> {
+    // A module is in the layer of its folder (or of its file at the top).
+    let top = module.split("::").next().unwrap_or(module);
+    table
+        .iter()
+        .find(|(_, _, entries)| entries.iter().any(|e| e == top))
+        .map(|(n, _, _)| *n)
 }
 
 #[test]
@@ -173,7 +172,7 @@ fn every_file_imports_only_its_own_layer_or_below_and_none_in_a_circle() {
     let mut graph: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
     let mut problems = Vec::new();
     for (m, path) in &all {
-        let Some((lm, _)) = layer_of(m, &table) else {
+        let Some(lm) = layer_of(m, &table) else {
             problems.push(format!(
                 "{m} ({}) is in no layer of src/lib.rs",
                 path.display()
@@ -183,7 +182,7 @@ fn every_file_imports_only_its_own_layer_or_below_and_none_in_a_circle() {
         let deps = imports(m, &std::fs::read_to_string(path).unwrap(), &all);
         for d in &deps {
             match layer_of(d, &table) {
-                Some((ld, _)) if ld > lm => {
+                Some(ld) if ld > lm => {
                     let name = |n: u32| &table.iter().find(|r| r.0 == n).unwrap().1;
                     problems.push(format!(
                         "{m} (layer {lm} {}) imports {d} (layer {ld} {}): up a layer",
@@ -196,7 +195,26 @@ fn every_file_imports_only_its_own_layer_or_below_and_none_in_a_circle() {
         }
         graph.insert(m.clone(), deps);
     }
-    // Circles: a depth-first search that meets a module still open.
+    for c in circles(&graph) {
+        problems.push(format!("import circle: {c}"));
+    }
+    // The same between folders (and top files): a folder's files import
+    // another's only where that one's import none of its.
+    let mut folders: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    let top = |m: &str| m.split("::").next().unwrap_or(m).to_owned();
+    for (m, deps) in &graph {
+        let f = folders.entry(top(m)).or_default();
+        f.extend(deps.iter().map(|d| top(d)).filter(|d| *d != top(m)));
+    }
+    for c in circles(&folders) {
+        problems.push(format!("folder import circle: {c}"));
+    }
+    assert!(problems.is_empty(), "\n{}", problems.join("\n"));
+}
+
+/// Every circle a depth-first search meets: a module reached again while
+/// still open.
+fn circles(graph: &BTreeMap<String, BTreeSet<String>>) -> Vec<String> {
     fn visit(
         m: &str,
         graph: &BTreeMap<String, BTreeSet<String>>,
@@ -220,16 +238,13 @@ fn every_file_imports_only_its_own_layer_or_below_and_none_in_a_circle() {
         state.insert(m.to_owned(), 2);
     }
     let mut state = BTreeMap::new();
-    let mut circles = Vec::new();
+    let mut found = Vec::new();
     for m in graph.keys() {
         if !state.contains_key(m.as_str()) {
-            visit(m, &graph, &mut state, &mut Vec::new(), &mut circles);
+            visit(m, graph, &mut state, &mut Vec::new(), &mut found);
         }
     }
-    for c in circles {
-        problems.push(format!("import circle: {c}"));
-    }
-    assert!(problems.is_empty(), "\n{}", problems.join("\n"));
+    found
 }
 
 /// The checker itself finds what it must: an import up a layer, a `super::`
@@ -246,8 +261,15 @@ fn the_layer_check_sees_inline_grouped_and_super_imports() {
         &all,
     );
     assert_eq!(got, ["a::c", "d"].iter().map(|s| s.to_string()).collect());
-    let table = layer_table("//! ## Layers\n//! | 1 top | `a::*`, `d` |\n//! | 0 bottom | `a` |\n");
-    assert_eq!(layer_of("a", &table), Some((0, 1)));
-    assert_eq!(layer_of("a::b", &table), Some((1, 4)));
+    let table =
+        layer_table("//! ## Layers\n//! | 1 top | `a/`, `d.rs` |\n//! | 0 bottom | `e.rs` |\n");
+    assert_eq!(layer_of("a", &table), Some(1));
+    assert_eq!(layer_of("a::b", &table), Some(1));
+    assert_eq!(layer_of("e", &table), Some(0));
     assert_eq!(layer_of("x", &table), None);
+    let graph: BTreeMap<String, BTreeSet<String>> = [("a", "d"), ("d", "e"), ("e", "a")]
+        .iter()
+        .map(|(m, d)| (m.to_string(), [d.to_string()].into()))
+        .collect();
+    assert_eq!(circles(&graph), ["a → d → e → a"]);
 }

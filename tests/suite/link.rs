@@ -6,11 +6,11 @@ use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
-use exobench::device::guard::{Guard, Limits};
-use exobench::device::replay::ReplayDevice;
-use exobench::device::udp::{DeviceServer, LinkCounters, UdpDevice};
-use exobench::device::wire::{self, Control, DeviceReport, Key, Session, WireError};
 use exobench::device::{Command, Device, Mode, SensorFrame};
+use exobench::replay::ReplayDevice;
+use exobench::transport::guard::{Guard, Limits};
+use exobench::transport::udp::{DeviceServer, LinkCounters, UdpDevice};
+use exobench::transport::wire::{self, Control, DeviceReport, Key, Session, WireError};
 
 fn frame(seq: u64) -> SensorFrame {
     let mut f = SensorFrame {
@@ -246,15 +246,15 @@ fn the_udp_device_takes_only_new_authentic_frames_of_its_session() {
 
 #[test]
 fn the_driver_runs_the_simulated_device_over_loopback_udp() {
+    use exobench::config::protocol::SpeedProfile;
+    use exobench::config::protocol::{ControllerKind, ControllerParams};
+    use exobench::config::testbed::SimTestbed;
     use exobench::control::{Controller, InsolePhaseSource};
     use exobench::device::RealClock;
     use exobench::driver::Driver;
     use exobench::phase::InsolePhase;
-    use exobench::protocol::SpeedProfile;
-    use exobench::protocol::{ControllerKind, ControllerParams};
     use exobench::sim::device::SimDevice;
     use exobench::sim::subject::cohort;
-    use exobench::testbed::SimTestbed;
     use exobench::tick::BufferRecorder;
 
     let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -519,18 +519,19 @@ fn lossy_proxy(
 /// zero torque until reset; the link's counters match what was injected;
 /// and the recording has every tick.
 fn lossy_link_session(rate_hz: f64, seconds: f64) {
+    use exobench::config::protocol::OnlineParams;
+    use exobench::config::protocol::SpeedProfile;
+    use exobench::config::protocol::{ControllerKind, ControllerParams};
+    use exobench::config::testbed::SimTestbed;
     use exobench::control::Controller;
     use exobench::device::RealClock;
     use exobench::driver::Driver;
     use exobench::estimate::online::OnlineEstimator;
     use exobench::phase::InsolePhase;
-    use exobench::protocol::OnlineParams;
-    use exobench::protocol::SpeedProfile;
-    use exobench::protocol::{ControllerKind, ControllerParams};
-    use exobench::record::{Backpressure, McapRecorder};
+    use exobench::record::McapRecorder;
     use exobench::sim::device::SimDevice;
     use exobench::sim::subject::cohort;
-    use exobench::testbed::SimTestbed;
+    use exobench::tick::Backpressure;
     use std::sync::atomic::Ordering::Relaxed;
 
     let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -736,17 +737,17 @@ fn a_lossy_link_at_1_khz_keeps_the_driver_running_and_counted() {
 /// and counted, and the running network stays.
 #[test]
 fn an_onboard_device_runs_the_pushed_network_and_refuses_bad_ones() {
+    use exobench::config::protocol::SpeedProfile;
+    use exobench::config::protocol::{ControllerKind, ControllerParams};
+    use exobench::config::testbed::SimTestbed;
     use exobench::control::Controller;
-    use exobench::device::onboard::Onboard;
-    use exobench::driver::live::{drive, DriveOptions, Source};
     use exobench::estimate::file::ModelFile;
     use exobench::estimate::ModelPhaseSource;
     use exobench::phase::InsolePhase;
-    use exobench::protocol::SpeedProfile;
-    use exobench::protocol::{ControllerKind, ControllerParams};
+    use exobench::session::{drive, DriveOptions, Source};
     use exobench::sim::device::SimDevice;
+    use exobench::sim::onboard::Onboard;
     use exobench::sim::subject::cohort;
-    use exobench::testbed::SimTestbed;
     use exobench::tick::PhaseSource;
     use std::sync::atomic::Ordering::Relaxed;
 
@@ -812,7 +813,15 @@ fn an_onboard_device_runs_the_pushed_network_and_refuses_bad_ones() {
             );
             let mut own = Onboard::new(blend(), det(), 0.01);
             let mut guard = Guard::new(Limits::of(&t));
-            let c = server.run_with(&mut sim, &mut guard, 0.01, None, 0.5, &stop, Some(&mut own));
+            let c = server.run_with(
+                &mut sim,
+                &mut guard,
+                0.01,
+                None,
+                0.5,
+                &stop,
+                Some(&mut own as _),
+            );
             (c, own)
         });
         let report = drive(
@@ -849,7 +858,7 @@ fn an_onboard_device_runs_the_pushed_network_and_refuses_bad_ones() {
     assert_eq!((onboard.updates, onboard.running), (1, Some(version)));
     // The host commanded the onboard mode; the device's measured torque is
     // its own controller's.
-    let r = exobench::device::replay::ReplayDevice::open(&session).unwrap();
+    let r = exobench::replay::ReplayDevice::open(&session).unwrap();
     let ticks = r.ticks();
     assert!(ticks.iter().skip(5).all(|t| t.mode == Some(Mode::Onboard)));
     let measured = ticks

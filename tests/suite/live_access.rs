@@ -10,8 +10,8 @@ use tungstenite::client::IntoClientRequest;
 use tungstenite::stream::MaybeTlsStream;
 use tungstenite::{Message, WebSocket};
 
-use exobench::record::foxglove::server::{Access, Channel, Server, MAX_CLIENTS};
-use exobench::record::foxglove::Token;
+use exobench::foxglove::server::{Access, Channel, Server, MAX_CLIENTS};
+use exobench::foxglove::Token;
 
 const TOKEN: &str = "s3cret-token_of.the~lab";
 

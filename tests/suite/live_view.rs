@@ -8,9 +8,9 @@ use std::time::{Duration, Instant};
 use tungstenite::client::IntoClientRequest;
 use tungstenite::Message;
 
-use exobench::budget::Limits;
-use exobench::ingest::cdr::{Decoded, Plan};
-use exobench::ingest::ros2msg::Registry;
+use exobench::config::limits::Limits;
+use exobench::read::cdr::{Decoded, Plan};
+use exobench::read::ros2msg::Registry;
 
 #[test]
 fn a_live_session_streams_its_topics_and_scores_to_a_foxglove_client() {

@@ -5,17 +5,17 @@
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 
+use exobench::config::protocol::SpeedProfile;
+use exobench::config::protocol::{ControllerKind, ControllerParams};
+use exobench::config::protocol::{OnlineMode, OnlineParams};
+use exobench::config::testbed::SimTestbed;
 use exobench::control::Controller;
 use exobench::device::VirtualClock;
 use exobench::driver::Driver;
 use exobench::estimate::online::{OnlineEstimator, OnlineNet};
 use exobench::phase::InsolePhase;
-use exobench::protocol::SpeedProfile;
-use exobench::protocol::{ControllerKind, ControllerParams};
-use exobench::protocol::{OnlineMode, OnlineParams};
 use exobench::sim::device::SimDevice;
 use exobench::sim::subject::cohort;
-use exobench::testbed::SimTestbed;
 use exobench::tick::BufferRecorder;
 
 use super::counting::allocs;
@@ -65,7 +65,7 @@ fn session(kmh: f64, secs: f64, est: OnlineEstimator, pace: bool) -> (OnlineEsti
 
 fn contact() -> (f64, f64) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("testbeds/wearable_walker.yaml");
-    let t = exobench::testbed::Testbed::load(&path).unwrap();
+    let t = exobench::config::testbed::Testbed::load(&path).unwrap();
     (t.insoles.contact_on_n, t.insoles.contact_off_n)
 }
 
@@ -269,11 +269,11 @@ fn a_model_file_feeds_blend_in_the_driver() {
 
 /// `f` on the first virtual subject's 70 s at 2 km/h (random stream
 /// `stream`), the controller off.
-fn at_2kmh<R>(stream: u64, f: impl FnOnce(&exobench::sim::session::TrialSpec) -> R) -> R {
+fn at_2kmh<R>(stream: u64, f: impl FnOnce(&exobench::simulate::session::TrialSpec) -> R) -> R {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("testbeds/wearable_walker_sim.yaml");
     let (s, t) = SimTestbed::load(&path).unwrap();
     let c = cohort(&s.population, s.seed, 1, s.sensors.fsr_gain_sd);
-    f(&exobench::sim::session::TrialSpec {
+    f(&exobench::simulate::session::TrialSpec {
         sim: &s,
         testbed: &t,
         subject: &c[0],
@@ -288,14 +288,14 @@ fn a_synchronous_session_is_the_same_bits_every_run_and_switches_controller() {
     at_2kmh(3, synchronous_session);
 }
 
-fn synchronous_session(spec: &exobench::sim::session::TrialSpec) {
+fn synchronous_session(spec: &exobench::simulate::session::TrialSpec) {
     let p = OnlineParams {
         synchronous: true,
         mode: OnlineMode::Lm { epochs: 20 },
         ..OnlineParams::default()
     };
     let blend = ControllerParams::of(ControllerKind::Blend);
-    let run = || exobench::sim::session::OnlineRun {
+    let run = || exobench::simulate::session::OnlineRun {
         params: p.clone(),
         initial: None,
         unassisted_s: 35.0,
@@ -332,10 +332,10 @@ fn synchronous_session(spec: &exobench::sim::session::TrialSpec) {
 /// network trained with `objective` from the same random start; the
 /// assisted ticks.
 fn blend_session(
-    objective: exobench::protocol::Objective,
+    objective: exobench::config::protocol::Objective,
     observe: Option<Box<dyn exobench::tick::PhaseSource + Send>>,
-) -> (exobench::sim::session::OnlineTrace, BufferRecorder) {
-    use exobench::sim::session::OnlineRun;
+) -> (exobench::simulate::session::OnlineTrace, BufferRecorder) {
+    use exobench::simulate::session::OnlineRun;
     let run = OnlineRun {
         params: OnlineParams {
             synchronous: true,
@@ -380,7 +380,7 @@ fn transition_steps(rec: &BufferRecorder) -> f64 {
 /// Blend's torque follows it.
 #[test]
 fn the_transitions_objective_smooths_the_estimate_around_transitions() {
-    use exobench::protocol::Objective;
+    use exobench::config::protocol::Objective;
     let (phase, phase_rec) = blend_session(Objective::Phase, None);
     let (zero, zero_rec) = blend_session(
         Objective::Transitions {
@@ -421,7 +421,7 @@ fn the_transitions_objective_smooths_the_estimate_around_transitions() {
 /// another source: every assisted tick's φ̂ is that source's.
 #[test]
 fn an_observing_network_trains_without_driving_the_controller() {
-    use exobench::protocol::Objective;
+    use exobench::config::protocol::Objective;
     struct Constant;
     impl exobench::tick::PhaseSource for Constant {
         fn estimate(&mut self, _: &exobench::device::SensorFrame) -> f64 {

@@ -51,20 +51,20 @@ fn a_definition_s_aggregation_is_checked_when_it_loads() {
         ("mean and sd over runs", "expected sequence"),
     ] {
         let p = super::common::write(dir.path(), "pi_y.yaml", &text(runs));
-        let e = exobench::pi::definition::Definition::load(&p)
+        let e = exobench::config::pi_definition::Definition::load(&p)
             .unwrap_err()
             .to_string();
         assert!(e.contains("pi_y.yaml") && e.contains(why), "{runs}: {e}");
     }
     for runs in ["[median, sd, count]", "[sum]", "[max, min]"] {
         let p = super::common::write(dir.path(), "pi_y.yaml", &text(runs));
-        exobench::pi::definition::Definition::load(&p).unwrap();
+        exobench::config::pi_definition::Definition::load(&p).unwrap();
     }
 }
 
 #[test]
 fn a_definition_s_tolerance_is_checked_and_compares_values() {
-    use exobench::pi::definition::{Definition, Tolerance};
+    use exobench::config::pi_definition::{Definition, Tolerance};
     use exobench::pi::{Matrix, PiValue, Vector};
     let dir = super::common::tmp();
     let text = |tol: &str| {
@@ -101,7 +101,7 @@ fn a_definition_s_tolerance_is_checked_and_compares_values() {
         Tolerance::DEFAULT
     );
     // The shipped definitions: the jerk states its own, the rest the default.
-    let defs = exobench::pi::definition::load_definitions(
+    let defs = exobench::config::pi_definition::load_definitions(
         &std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("pi_definitions"),
     )
     .unwrap();

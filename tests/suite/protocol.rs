@@ -1,5 +1,5 @@
-use exobench::protocol::ControllerKind;
-use exobench::protocol::{Protocol, SpeedProfile, Terrain};
+use exobench::config::protocol::ControllerKind;
+use exobench::config::protocol::{Protocol, SpeedProfile, Terrain};
 use std::path::PathBuf;
 
 use super::common::{tmp, write};
@@ -164,7 +164,7 @@ fn bad_protocols_name_the_key() {
 /// table or figure label, and they are those of `../shared/reference`.
 #[test]
 fn the_published_figures_are_the_reference_s_with_their_labels() {
-    use exobench::protocol::EstimatorKind as K;
+    use exobench::config::protocol::EstimatorKind as K;
     let p = load();
     assert_eq!(
         p.calibration.estimators,
@@ -204,13 +204,16 @@ fn the_published_figures_are_the_reference_s_with_their_labels() {
     // The reference's session as the paper describes it.
     let o = p.online.iter().find(|o| o.id == online.session).unwrap();
     assert!(!o.beyond_the_paper && !o.drives);
-    assert_eq!(o.start, exobench::protocol::OnlineStart::Random);
+    assert_eq!(o.start, exobench::config::protocol::OnlineStart::Random);
     assert_eq!(
         (o.speed_kmh, o.unassisted_s, o.assisted_s),
         (3.5, 300.0, 300.0)
     );
     assert_eq!((o.training.period_s, o.training.epochs), (20.0, 1));
-    assert_eq!(o.training.mode, exobench::protocol::OnlineMode::Sequential);
+    assert_eq!(
+        o.training.mode,
+        exobench::config::protocol::OnlineMode::Sequential
+    );
     assert!(p
         .online
         .iter()

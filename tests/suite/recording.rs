@@ -5,14 +5,15 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use exobench::config::protocol::SpeedProfile;
+use exobench::config::protocol::{ControllerKind, ControllerParams};
+use exobench::config::testbed::SimTestbed;
 use exobench::names::topic;
-use exobench::protocol::SpeedProfile;
-use exobench::protocol::{ControllerKind, ControllerParams};
-use exobench::record::{Backpressure, McapRecorder};
-use exobench::sim::cohort::{simulate, SimulateOptions};
-use exobench::sim::session::TrialSpec;
+use exobench::record::McapRecorder;
 use exobench::sim::subject::cohort;
-use exobench::testbed::SimTestbed;
+use exobench::simulate::cohort::{simulate, SimulateOptions};
+use exobench::simulate::session::TrialSpec;
+use exobench::tick::Backpressure;
 use exobench::tick::{Recorder, TickRecord};
 
 use super::common::tmp;
@@ -177,9 +178,15 @@ for t in sorted(counts):
         String::from_utf8_lossy(&out.stderr)
     );
     let lines: Vec<&str> = text.lines().collect();
-    assert_eq!(lines.len(), 10, "{text}");
+    assert_eq!(lines.len(), 11, "{text}");
     for l in lines {
-        assert!(l.ends_with(&format!(" {ticks}")), "{l}");
+        // One safety event: the arm at the first frame.
+        let n = if l.starts_with(topic::SAFETY) {
+            1
+        } else {
+            ticks
+        };
+        assert!(l.ends_with(&format!(" {n}")), "{l}");
     }
 }
 

@@ -4,13 +4,13 @@
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
-use exobench::device::replay::ReplayDevice;
+use exobench::config::protocol::ControllerKind;
 use exobench::device::{Command, Device, Mode, SensorFrame};
-use exobench::driver::live::{drive, DriveOptions, Source};
 use exobench::driver::SessionEnd;
 use exobench::estimate::file::ModelFile;
 use exobench::estimate::{AnyModel, AnyParams, Estimator, MlpParams};
-use exobench::protocol::ControllerKind;
+use exobench::replay::ReplayDevice;
+use exobench::session::{drive, DriveOptions, Source};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -57,8 +57,8 @@ pub(super) fn mlp_file(dir: &Path) -> PathBuf {
         rate_hz: 100.0,
         ..Default::default()
     };
-    let t =
-        exobench::testbed::Testbed::load(&root().join("testbeds/wearable_walker.yaml")).unwrap();
+    let t = exobench::config::testbed::Testbed::load(&root().join("testbeds/wearable_walker.yaml"))
+        .unwrap();
     let mut det =
         exobench::phase::InsolePhase::new(t.insoles.contact_on_n, t.insoles.contact_off_n);
     for t in r.ticks() {
@@ -216,13 +216,14 @@ impl Device for Failing {
 /// the same way.
 #[test]
 fn an_error_or_a_stop_ends_with_zero_torque_and_a_finished_recording() {
+    use exobench::config::protocol::ControllerParams;
+    use exobench::config::testbed::Testbed;
     use exobench::control::{Controller, InsolePhaseSource};
     use exobench::device::VirtualClock;
     use exobench::driver::Driver;
     use exobench::phase::InsolePhase;
-    use exobench::protocol::ControllerParams;
-    use exobench::record::{Backpressure, McapRecorder};
-    use exobench::testbed::Testbed;
+    use exobench::record::McapRecorder;
+    use exobench::tick::Backpressure;
     let t = Testbed::load(&root().join("testbeds/wearable_walker.yaml")).unwrap();
     let dir = super::common::tmp();
     let path = dir.path().join("cut.mcap");
@@ -402,7 +403,7 @@ fn a_live_session_survives_ctrl_c_and_a_kill() {
 /// torques and cuff forces on the 100 Hz grid).
 #[test]
 fn live_scores_equal_batch_scores_of_the_ingested_recording() {
-    use exobench::pi::definition::embedded_definitions;
+    use exobench::config::pi_definition::embedded_definitions;
     use exobench::pi::registry::build;
     use exobench::pi::PiValue;
     let dir = super::common::tmp();

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use exobench::pi::definition::load_definitions;
+use exobench::config::pi_definition::load_definitions;
 use exobench::pi::{PiFile, PiValue};
 use exobench::reproduce::{reproduce, ReproduceOptions};
 

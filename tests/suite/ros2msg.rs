@@ -2,11 +2,11 @@
 
 use std::collections::BTreeMap;
 
-use exobench::budget::Limits;
+use exobench::config::limits::Limits;
 use exobench::format::{read_csv, TimeColumn};
-use exobench::ingest::cdr::{Decoded, Plan};
-use exobench::ingest::ros2msg::{Arity, BaseType, Primitive, Registry};
 use exobench::ingest::{ingest_mcap, IngestOptions, Source};
+use exobench::read::cdr::{Decoded, Plan};
+use exobench::read::ros2msg::{Arity, BaseType, Primitive, Registry};
 use proptest::prelude::*;
 
 use super::common::{tmp, write};

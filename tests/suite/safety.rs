@@ -9,17 +9,17 @@ use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use exobench::config::protocol::{ControllerKind, ControllerParams, SpeedProfile};
+use exobench::config::testbed::{SimTestbed, Testbed};
 use exobench::control::{Controller, InsolePhaseSource};
-use exobench::device::safety::{
+use exobench::device::{Command, Device, Mode, SensorFrame, VirtualClock, STATUS_FAULT};
+use exobench::driver::safety::{
     Arming, EventKind, Operator, Safety, SafetyConfig, State, StopCause,
 };
-use exobench::device::{Command, Device, Mode, SensorFrame, VirtualClock, STATUS_FAULT};
 use exobench::driver::{Driver, SessionEnd};
 use exobench::phase::InsolePhase;
-use exobench::protocol::{ControllerKind, ControllerParams, SpeedProfile};
 use exobench::sim::device::SimDevice;
 use exobench::sim::subject::{cohort, Subject};
-use exobench::testbed::{SimTestbed, Testbed};
 use exobench::tick::BufferRecorder;
 
 fn setup() -> (SimTestbed, Testbed, Vec<Subject>) {
@@ -386,7 +386,7 @@ fn torques_are_finite_and_within_the_torque_and_rate_limits_whatever_is_asked() 
 /// emergency stop; the events are in the report.
 #[test]
 fn drive_on_the_simulator_waits_for_the_operator() {
-    use exobench::driver::live::{drive, DriveOptions, Source};
+    use exobench::session::{drive, DriveOptions, Source};
     let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let dir = super::common::tmp();
     let operator = Arc::new(Operator::default());
@@ -432,7 +432,7 @@ fn drive_on_the_simulator_waits_for_the_operator() {
     let (armed, stopped) = (report.safety_events[0].tick, report.safety_events[1].tick);
     assert!((35..=70).contains(&armed), "armed at tick {armed}");
     assert!((80..=120).contains(&stopped), "stopped at tick {stopped}");
-    let r = exobench::device::replay::ReplayDevice::open(&dir.path().join("op.mcap")).unwrap();
+    let r = exobench::replay::ReplayDevice::open(&dir.path().join("op.mcap")).unwrap();
     for (i, t) in r.ticks().iter().enumerate() {
         let on = t.mode == Some(Mode::Torque);
         assert_eq!(
@@ -453,10 +453,10 @@ fn drive_on_the_simulator_waits_for_the_operator() {
 /// stop, and a signal's likewise.
 #[test]
 fn drive_over_udp_arms_the_device_only_when_asked_and_stops_it() {
-    use exobench::device::guard::{Guard, Limits};
-    use exobench::device::udp::DeviceServer;
     use exobench::device::{STATUS_ARMED, STATUS_ESTOP};
-    use exobench::driver::live::{drive, DriveOptions, Source};
+    use exobench::session::{drive, DriveOptions, Source};
+    use exobench::transport::guard::{Guard, Limits};
+    use exobench::transport::udp::DeviceServer;
     use std::sync::atomic::Ordering::Relaxed;
 
     let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));

@@ -1,14 +1,14 @@
 //! Plausibility of the virtual subjects: normal gait bands, alternation,
 //! speed laws, insole phase quality.
 
+use exobench::config::testbed::{Population, SimTestbed};
 use exobench::phase::InsolePhase;
 use exobench::sim::insoles::Insoles;
 use exobench::sim::subject::cohort;
 use exobench::sim::walker::Walker;
-use exobench::testbed::{Population, SimTestbed};
 use std::path::PathBuf;
 
-fn sim() -> (SimTestbed, exobench::testbed::Testbed) {
+fn sim() -> (SimTestbed, exobench::config::testbed::Testbed) {
     SimTestbed::load(
         &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("testbeds/wearable_walker_sim.yaml"),
     )

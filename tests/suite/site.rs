@@ -7,10 +7,10 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use exobench::batch::{finish, Failure, Manifest, TrialResult};
-use exobench::device::wire::Key;
+use exobench::config::pi_definition::{load_definitions, Definition};
 use exobench::pi::aggregate::Score;
-use exobench::pi::definition::{load_definitions, Definition};
 use exobench::site::{build, SiteOptions};
+use exobench::transport::wire::Key;
 
 use super::browser::Browser;
 use super::common::tmp;

@@ -1,4 +1,4 @@
-use exobench::testbed::{SimTestbed, Testbed};
+use exobench::config::testbed::{SimTestbed, Testbed};
 use std::path::PathBuf;
 
 use super::common::{tmp, write};
@@ -94,7 +94,7 @@ fn unknown_keys_and_bad_values_name_the_key() {
         );
     }
     // The transport's own section, checked by the transport.
-    use exobench::device::udp::UdpSection;
+    use exobench::transport::udp::UdpSection;
     for (i, (text, key)) in [
         (
             base.replace("address: 127.0.0.1:50010", "address: nowhere"),

@@ -5,8 +5,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use exobench::config::pi_definition::{load_definitions, Definition, Param};
 use exobench::names::pi as pin;
-use exobench::pi::definition::{load_definitions, Definition, Param};
 use exobench::pi::registry::{build, TrialIndicator};
 use exobench::pi::sample::{read_trial, TrialSample};
 use exobench::pi::torque::ldlj;
@@ -176,7 +176,7 @@ fn definitions_and_overrides_name_what_is_wrong() {
     // Ranking directions: by label, labels the PI has.
     let defs = load_definitions(&root().join("pi_definitions")).unwrap();
     let jerk = &defs["pi_transition_torque_jerk"];
-    use exobench::pi::definition::Direction;
+    use exobench::config::pi_definition::Direction;
     assert_eq!(
         jerk.direction("l_hip", "transition_ldlj"),
         Some(Direction::Higher)
@@ -281,7 +281,7 @@ fn a_run_whose_files_disagree_on_time_names_the_file_and_line() {
 #[test]
 fn built_in_definitions_are_the_folder_s() {
     let folder = definitions();
-    let built_in = exobench::pi::definition::embedded_definitions().unwrap();
+    let built_in = exobench::config::pi_definition::embedded_definitions().unwrap();
     assert_eq!(
         folder.keys().collect::<Vec<_>>(),
         built_in.keys().collect::<Vec<_>>()
@@ -297,7 +297,7 @@ fn built_in_definitions_are_the_folder_s() {
         assert_eq!(&b, d, "{id}");
     }
     // Their digest is the same: it is of the content, not of the path.
-    use exobench::pi::definition::definitions_digest;
+    use exobench::config::pi_definition::definitions_digest;
     assert_eq!(definitions_digest(&folder), definitions_digest(&built_in));
 }
 
@@ -408,7 +408,7 @@ fn scores_aggregate_per_subject_then_across_subjects() {
     );
     let defs = BTreeMap::from([(
         "pi_x".to_owned(),
-        exobench::pi::definition::Definition::load(&def).unwrap(),
+        exobench::config::pi_definition::Definition::load(&def).unwrap(),
     )]);
     let groups = write_aggregates(&scores, &conds, &defs, dir.path()).unwrap();
     let g = |c: &str, row: &str, st: Stat| {

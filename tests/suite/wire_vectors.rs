@@ -5,10 +5,10 @@
 
 use std::path::PathBuf;
 
-use exobench::device::wire::{
+use exobench::device::{Command, Mode, SensorFrame};
+use exobench::transport::wire::{
     self, Control, DeviceReport, Key, SeqVerdict, SeqWindow, Session, WireError,
 };
-use exobench::device::{Command, Mode, SensorFrame};
 use serde_json::Value;
 
 fn case_dir() -> PathBuf {

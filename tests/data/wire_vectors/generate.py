@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Test vectors of the device link's wire format, version 2 (src/device/wire.rs),
+"""Test vectors of the device link's wire format, version 2 (src/transport/wire.rs),
 made by an implementation independent of exobench's: Python's struct and hmac.
 
 A device's firmware can be tested against them: decode every datagram of

@@ -11,13 +11,14 @@ use std::path::Path;
 use mcap::records::Record;
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
-use crate::budget::{Limits, RECORD_BYTES};
+use crate::budget::RECORD_BYTES;
+use crate::config::ingest_map::{Channel, IngestMap, Pick, TimeSource};
+use crate::config::limits::Limits;
 use crate::error::{Error, Place, Result};
-use crate::ingest::align::{ChannelStats, Series};
-use crate::ingest::cdr::{Decoded, Plan};
-use crate::ingest::map::{Channel, IngestMap, Pick, TimeSource};
-use crate::ingest::ros2msg::{Registry, SchemaError};
-use crate::ingest::stream::StreamPrep;
+use crate::read::align::{ChannelStats, Series};
+use crate::read::cdr::{Decoded, Plan};
+use crate::read::ros2msg::{Registry, SchemaError};
+use crate::read::stream::StreamPrep;
 
 /// Samples as decoded: absolute times in ns (exact) and values.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -84,7 +85,7 @@ pub struct McapData {
     pub in_flight_peak: usize,
 }
 
-/// The time base to prepare while reading (see [`crate::ingest::stream`]).
+/// The time base to prepare while reading (see [`crate::read::stream`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Grid {
     /// Grid rate, Hz.

@@ -5,7 +5,7 @@
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
-use crate::device::safety::Operator;
+use crate::driver::safety::Operator;
 use crate::pi::live::LiveView;
 
 /// The terminal panel: the live view's line, redrawn every half second.

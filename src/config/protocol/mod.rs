@@ -97,7 +97,7 @@ pub struct Protocol {
     pub trials: Vec<Trial>,
     /// PI parameters that differ from the definitions' defaults, by PI id.
     #[serde(default)]
-    pub pi_parameters: BTreeMap<String, BTreeMap<String, crate::pi::definition::Param>>,
+    pub pi_parameters: BTreeMap<String, BTreeMap<String, crate::config::pi_definition::Param>>,
     /// The online-training sessions, walked after the trials.
     #[serde(default)]
     pub online: Vec<OnlineSession>,

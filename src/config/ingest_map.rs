@@ -35,7 +35,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use crate::budget::Limits;
+use crate::config::limits::Limits;
 use crate::error::{Error, Result};
 use crate::format::trial::FileKind;
 

@@ -31,10 +31,10 @@
 
 use std::path::Path;
 
+use crate::config::ingest_map::{C3dMap, Channel, Pick, TopicMap};
 use crate::error::{Error, Result};
 use crate::format::events::GaitEvents;
-use crate::ingest::align::Series;
-use crate::ingest::map::{C3dMap, Channel, Pick, TopicMap};
+use crate::read::align::Series;
 
 /// A C3D file's processor type: how its numbers are stored.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -21,7 +21,8 @@ use std::thread::JoinHandle;
 use crate::error::{Error, Result};
 use crate::names::{pi as pin, topic};
 use crate::pi::live::LiveView;
-use crate::record::{cdr::Cdr, encode_tick, session_topics, Backpressure, TOPICS};
+use crate::record::{cdr::Cdr, encode_tick, session_topics, TOPICS};
+use crate::tick::Backpressure;
 use crate::tick::{Recorder, TickRecord};
 
 pub mod server;
@@ -127,7 +128,7 @@ impl Drop for FoxgloveStream {
 
 impl Recorder for FoxgloveStream {
     fn record(&mut self, r: &TickRecord) {
-        crate::record::hand_off(self.tx.as_ref(), Backpressure::Drop, r, &self.dropped);
+        crate::tick::hand_off(self.tx.as_ref(), Backpressure::Drop, r, &self.dropped);
     }
 }
 

@@ -15,7 +15,7 @@
 //! samples replace that reservation when it comes back, and the
 //! reservation ends when it is joined. The reading thread joins finished
 //! chunks before it queues one that would pass the cap
-//! ([`Limits::in_flight_bytes`](crate::budget::Limits)); a chunk larger
+//! ([`Limits::in_flight_bytes`](crate::config::limits::Limits)); a chunk larger
 //! than the cap is queued alone. A worker keeps at most 1 MiB of buffer
 //! between chunks.
 
@@ -29,8 +29,8 @@ use mcap::records::{op, Record};
 
 use super::{feed, mcap_error, new_reading, Decoding, Fed, Item, McapData, Part, Wanted};
 use crate::budget::RECORD_BYTES;
+use crate::config::ingest_map::IngestMap;
 use crate::error::{Error, Place, Result};
-use crate::ingest::map::IngestMap;
 
 /// Bytes of a Message record before its data: channel id (u16), sequence
 /// (u32), log time and publish time (u64), little-endian.

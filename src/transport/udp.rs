@@ -17,15 +17,17 @@ use std::net::{SocketAddr, UdpSocket};
 
 use std::path::PathBuf;
 
-use crate::device::guard::Guard;
-use crate::device::transport::{Endpoint, Opened, Transport};
-use crate::device::wire::{
+use crate::config::testbed::Testbed;
+use crate::device::{
+    Command, Device, DeviceController, Mode, OnboardEstimator, SafetyCounters, SensorFrame,
+};
+use crate::error::{Error, Result};
+use crate::transport::guard::Guard;
+use crate::transport::wire::{
     self, Control, DeviceReport, Key, SeqVerdict, SeqWindow, Session, WireError, COMMAND_FRAME,
     CONTROL_FRAME, MAX_FRAME,
 };
-use crate::device::{Command, Device, Mode, OnboardEstimator, SafetyCounters, SensorFrame};
-use crate::error::{Error, Result};
-use crate::testbed::Testbed;
+use crate::transport::{Endpoint, Opened, Transport};
 
 /// The testbed's `device.udp` section.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
@@ -544,7 +546,7 @@ impl DeviceServer {
         duration: Option<f64>,
         watchdog: f64,
         stop: &std::sync::atomic::AtomicBool,
-        mut onboard: Option<&mut crate::device::onboard::Onboard>,
+        mut onboard: Option<&mut dyn DeviceController>,
     ) -> Result<ServeCounters> {
         use crate::device::{Clock, RealClock};
         let mut clock = RealClock::default();
@@ -639,12 +641,12 @@ impl DeviceServer {
     /// command is held, controls go to the guard, weights to the onboard
     /// controller. Returns where to answer a hello from a host not bound
     /// (one per tick), with the nonce to echo.
-    fn drain(
+    fn drain<'o>(
         &self,
         buf: &mut [u8; MAX_FRAME + 1],
         st: &mut Served,
         guard: &mut Guard,
-        mut onboard: Option<&mut crate::device::onboard::Onboard>,
+        mut onboard: Option<&mut (dyn DeviceController + 'o)>,
         now: f64,
         counters: &mut ServeCounters,
     ) -> Result<Option<(SocketAddr, Option<u64>)>> {

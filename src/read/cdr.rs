@@ -15,12 +15,12 @@
 //! skipped by its type, so a schema whose types branch compiles to a plan
 //! of its wanted paths' size ([`Limits::decoder_nodes`] caps it), and
 //! decoding takes steps bounded by the message's bytes, as every element
-//! takes at least one byte (see [`crate::ingest::ros2msg`]).
+//! takes at least one byte (see [`crate::read::ros2msg`]).
 
 use std::collections::BTreeMap;
 
-use crate::budget::Limits;
-use crate::ingest::ros2msg::{Arity, BaseType, Primitive, Registry, SchemaError};
+use crate::config::limits::Limits;
+use crate::read::ros2msg::{Arity, BaseType, Primitive, Registry, SchemaError};
 
 #[derive(Debug, Clone)]
 enum Node {

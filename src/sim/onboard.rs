@@ -4,7 +4,7 @@
 //! each online-training cycle) without stopping it. `exobench device-sim
 //! --onboard` serves the simulated device with this in front of it; the
 //! host commands [`Mode::Onboard`] and sends weight updates
-//! ([`crate::device::wire::encode_weights`]).
+//! ([`crate::transport::wire::encode_weights`]).
 //!
 //! The network arrives as a plain one on raw values (angles in degrees in,
 //! φ out; the host folds its scaling in, [`crate::estimate::raw_net`]). An
@@ -14,7 +14,7 @@
 //! arrives the controller runs on the insoles' phase.
 
 use crate::control::Controller;
-use crate::device::{Command, Mode, SensorFrame};
+use crate::device::{Command, DeviceController, Mode, SensorFrame};
 use crate::estimate::net::Net;
 use crate::phase::InsolePhase;
 
@@ -39,12 +39,12 @@ impl Onboard {
     /// The device's own controller of `kind` with the testbed's limits and
     /// insole thresholds, ticked every `period`.
     pub fn for_testbed(
-        kind: crate::protocol::ControllerKind,
-        testbed: &crate::testbed::Testbed,
+        kind: crate::config::protocol::ControllerKind,
+        testbed: &crate::config::testbed::Testbed,
         period: f64,
     ) -> Onboard {
         Onboard::new(
-            Controller::new(crate::protocol::ControllerParams::of(kind), testbed),
+            Controller::new(crate::config::protocol::ControllerParams::of(kind), testbed),
             InsolePhase::new(testbed.insoles.contact_on_n, testbed.insoles.contact_off_n),
             period,
         )
@@ -119,5 +119,17 @@ impl Onboard {
     /// Zero output (the controller's rate limit then ramps up from zero).
     pub fn zero(&mut self) {
         self.controller.zero_output();
+    }
+}
+
+impl DeviceController for Onboard {
+    fn command(&mut self, frame: &SensorFrame, seq: u64) -> Command {
+        Onboard::command(self, frame, seq)
+    }
+    fn zero(&mut self) {
+        Onboard::zero(self)
+    }
+    fn set_weights(&mut self, update: u64, sizes: Vec<usize>, weights: Vec<f64>) -> bool {
+        Onboard::set_weights(self, update, sizes, weights)
     }
 }

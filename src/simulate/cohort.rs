@@ -11,14 +11,15 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use crate::config::protocol::Protocol;
+use crate::config::testbed::{SimTestbed, Testbed};
 use crate::error::{Error, Result};
 use crate::format::{Condition, SubjectInfo, TrialName};
 use crate::names::meta;
-use crate::protocol::Protocol;
-use crate::record::{Backpressure, McapRecorder};
-use crate::sim::session::{profile_of, TrialSpec};
+use crate::record::McapRecorder;
 use crate::sim::subject::{cohort, Subject};
-use crate::testbed::{SimTestbed, Testbed};
+use crate::simulate::session::{profile_of, TrialSpec};
+use crate::tick::Backpressure;
 
 /// What `simulate` runs.
 #[derive(Debug, Clone)]
@@ -120,7 +121,7 @@ pub fn write_conditions(protocol: &Protocol, out: &Path) -> Result<()> {
 /// Writes condition `cond`'s file: `trial` walked, under the name `id`.
 pub fn write_condition(
     protocol: &Protocol,
-    trial: &crate::protocol::Trial,
+    trial: &crate::config::protocol::Trial,
     id: &str,
     cond: &str,
     out: &Path,
@@ -144,7 +145,7 @@ pub fn session_meta(
     testbed: &Testbed,
     subject: &Subject,
     cond: &str,
-    trial: &crate::protocol::Trial,
+    trial: &crate::config::protocol::Trial,
 ) -> BTreeMap<String, String> {
     let params = protocol.controller_of(trial);
     BTreeMap::from([

@@ -1,5 +1,5 @@
 //! A whole recorded session, as `exobench drive` runs it: one device (a
-//! real one through any transport of [`crate::device::registry`], the
+//! real one through any transport of [`crate::transport::registry`], the
 //! simulated one in process, or the replay of a recording) behind the
 //! host-side safety layer, the estimator and controller in the loop,
 //! every tick recorded, and a safe end whatever happens: on a stop request
@@ -9,9 +9,11 @@
 //!
 //! A session starts disarmed. It arms at its first good frame when the
 //! options say so ([`DriveOptions::arm`]), else when the operator asks
-//! ([`crate::device::safety::Operator::arm`]: the terminal panel's `a`
+//! ([`crate::driver::safety::Operator::arm`]: the terminal panel's `a`
 //! key); the panel's `s` key or space is the stop. A replay and the
 //! simulator on a virtual clock arm at their first frame: nothing moves.
+
+mod panel;
 
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
@@ -19,27 +21,28 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
+use crate::config::pi_definition::embedded_definitions;
+use crate::config::protocol::OnlineParams;
+use crate::config::protocol::{ControllerKind, ControllerParams};
+use crate::config::testbed::{SimTestbed, Testbed};
 use crate::control::{Controller, InsolePhaseSource};
-use crate::device::replay::{Comparison, ReplayDevice};
-use crate::device::safety::{Operator, Safety, SafetyConfig, SafetyCounts, SafetyEvent};
 use crate::device::{Clock, Device, RealClock, VirtualClock};
-use crate::driver::panel::Panel;
+use crate::driver::safety::{Operator, Safety, SafetyConfig, SafetyCounts, SafetyEvent};
 use crate::driver::{Driver, DriverStats, SessionEnd};
 use crate::error::{Error, Result};
 use crate::estimate::file::ModelFile;
 use crate::estimate::online::{OnlineEstimator, OnlineNet};
 use crate::estimate::{AnyModel, ModelPhaseSource};
+use crate::foxglove::FoxgloveStream;
 use crate::names::meta;
 use crate::phase::InsolePhase;
-use crate::pi::definition::embedded_definitions;
 use crate::pi::live::{write_values, LiveScorer};
 use crate::pi::PiValue;
-use crate::protocol::OnlineParams;
-use crate::protocol::{ControllerKind, ControllerParams};
-use crate::record::foxglove::FoxgloveStream;
-use crate::record::{Backpressure, McapRecorder, RecordingSummary};
+use crate::record::{McapRecorder, RecordingSummary};
+use crate::replay::{Comparison, ReplayDevice};
+use crate::session::panel::Panel;
 use crate::sim::device::SimDevice;
-use crate::testbed::{SimTestbed, Testbed};
+use crate::tick::Backpressure;
 use crate::tick::PhaseSource;
 use crate::tick::Recorder;
 
@@ -47,7 +50,7 @@ use crate::tick::Recorder;
 #[derive(Debug, Clone, PartialEq)]
 pub enum Source {
     /// A real device through a transport: `SCHEME` or `SCHEME:ADDRESS`
-    /// ([`crate::device::registry`]); `None`: the testbed's only device
+    /// ([`crate::transport::registry`]); `None`: the testbed's only device
     /// section.
     Device(Option<String>),
     /// The simulated Wearable Walker in process.
@@ -93,7 +96,7 @@ pub struct DriveOptions {
     /// 0 picks one; the address is written to stderr as `foxglove: ws://…`).
     pub foxglove: Option<SocketAddr>,
     /// Who may watch the live view: a token, more origins.
-    pub foxglove_access: crate::record::foxglove::Access,
+    pub foxglove_access: crate::foxglove::Access,
     /// φ̂ from the online trainer (starting from the model, when it is an
     /// MLP), retrained beside the tick as the protocol's `online` defaults
     /// say (every 20 s on the last 20 s, one sequential epoch).
@@ -204,7 +207,7 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     // A transport's device is opened before the recording starts: an
     // address or section that is wrong is an error with nothing written.
     let opened = match &opts.source {
-        Source::Device(spec) => Some(crate::device::registry::open(
+        Source::Device(spec) => Some(crate::transport::registry::open(
             spec.as_deref(),
             &testbed,
             opts.secret.as_deref(),

@@ -1,13 +1,18 @@
 //! What a transport to a real device is: a module of its own that turns
 //! the testbed's `device.SCHEME` section and `--device SCHEME[:ADDRESS]`
-//! into a [`Device`]. [`crate::device::registry`] lists them; the driver
+//! into a [`Device`]. [`crate::transport::registry`] lists them; the driver
 //! and the session never name one.
+
+pub mod guard;
+pub mod registry;
+pub mod udp;
+pub mod wire;
 
 use std::path::Path;
 
+use crate::config::testbed::Testbed;
 use crate::device::Device;
 use crate::error::Result;
-use crate::testbed::Testbed;
 
 /// What a transport is given to open its device.
 #[derive(Debug, Clone, Copy)]

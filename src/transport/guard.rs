@@ -13,8 +13,8 @@
 //! Every refusal and clamp is counted in the [`DeviceReport`] the device
 //! sends back in each frame, so the host records it.
 
-use crate::device::wire::{Control, DeviceReport};
 use crate::device::{Command, Mode, ACTUATED, STATUS_ARMED, STATUS_ESTOP, STATUS_WATCHDOG};
+use crate::transport::wire::{Control, DeviceReport};
 
 /// The limits the device enforces (the testbed's `actuation`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -27,7 +27,7 @@ pub struct Limits {
 
 impl Limits {
     /// The limits of a testbed.
-    pub fn of(t: &crate::testbed::Testbed) -> Limits {
+    pub fn of(t: &crate::config::testbed::Testbed) -> Limits {
         Limits {
             torque_nm: t.actuation.torque_limit_nm,
             rate_nm_per_s: t.actuation.torque_rate_limit_nm_per_s,

@@ -62,7 +62,7 @@ pub struct SafetyConfig {
 
 impl SafetyConfig {
     /// A testbed's limits and watchdog; arming by the operator.
-    pub fn of(t: &crate::testbed::Testbed) -> SafetyConfig {
+    pub fn of(t: &crate::config::testbed::Testbed) -> SafetyConfig {
         SafetyConfig {
             torque_nm: t.actuation.torque_limit_nm,
             rate_nm_per_s: t.actuation.torque_rate_limit_nm_per_s,

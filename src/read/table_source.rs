@@ -23,10 +23,10 @@
 
 use std::path::Path;
 
+use crate::config::ingest_map::{Channel, Pick, TableMap, Unit};
 use crate::error::{Error, Place, Result};
 use crate::format::table::{parse_csv, CsvFile, TimeColumn};
-use crate::ingest::align::Series;
-use crate::ingest::map::{Channel, Pick, TableMap, Unit};
+use crate::read::align::Series;
 
 /// Whether `name` matches `pattern` (`*` matches any run of characters).
 pub fn matches(pattern: &str, name: &str) -> bool {
@@ -143,7 +143,7 @@ pub fn table_series(
             "empty or not a finite time",
         ));
     }
-    let entry = crate::ingest::map::TopicMap {
+    let entry = crate::config::ingest_map::TopicMap {
         topic: map.file.clone(),
         unit: map.unit,
         names: None,

@@ -22,7 +22,7 @@
 
 use std::collections::BTreeMap;
 
-use crate::budget::Limits;
+use crate::config::limits::Limits;
 
 /// A primitive CDR type.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -2,11 +2,11 @@
 //! bounded by the chunks in flight and the output, not by the recording.
 //!
 //! Per channel, samples arrive in file order. Each is counted and checked
-//! as [`align::prepare`](crate::ingest::align::prepare) does (duplicates
+//! as [`align::prepare`](crate::read::align::prepare) does (duplicates
 //! dropped, gaps listed, steps histogrammed for the median rate, running
 //! moments for the jitter) and then only the samples the grid will need are
 //! kept: the first and last, and the two around every grid point — which is
-//! all [`align::resample`](crate::ingest::align::resample) ever reads, so it
+//! all [`align::resample`](crate::read::align::resample) ever reads, so it
 //! gives the same rows as on the full series. The grid starts at the latest
 //! first sample of all channels; until every channel has begun, samples are
 //! held whole.
@@ -27,7 +27,7 @@
 
 use std::collections::BTreeMap;
 
-use crate::ingest::align::{grid_index, ChannelStats, Series};
+use crate::read::align::{grid_index, ChannelStats, Series};
 
 /// Distinct step values kept exactly before binning.
 const EXACT_STEPS: usize = 4096;

@@ -23,13 +23,13 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use crate::budget::Limits;
+use crate::config::limits::Limits;
 use crate::device::{Command, Device, Mode, SensorFrame, ACTUATED};
 use crate::error::{Error, Place, Result};
-use crate::ingest::cdr::{Decoded, Plan};
-use crate::ingest::mcap_source::schema_error;
-use crate::ingest::ros2msg::Registry;
 use crate::names::{topic, CUFFS};
+use crate::read::cdr::{Decoded, Plan};
+use crate::read::mcap_source::schema_error;
+use crate::read::ros2msg::Registry;
 
 /// One recorded tick.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -376,7 +376,7 @@ impl ReplayDevice {
         let mut buf = Decoded::default();
         let mut extended = false;
         let mut message = 0u64;
-        use crate::ingest::mcap_source::{feed, mcap_error, Fed, Item};
+        use crate::read::mcap_source::{feed, mcap_error, Fed, Item};
         use mcap::records::Record;
         let end = feed(path, false, |item, _| {
             let Item::Record(rec) = item else {
@@ -582,7 +582,7 @@ impl ReplayDevice {
                 return Ok(None);
             }
             let f = read_standard(&p, kind, tol)?;
-            crate::pi::sample::same_time(&p, &time, &f.table.time)?;
+            crate::format::table::same_time(&p, &time, &f.table.time)?;
             Ok(Some(f))
         };
         let insoles_path = file(&FileKind::Insoles);

@@ -129,7 +129,7 @@ pub struct Rates {
 }
 
 /// What the host-side safety layer takes from the testbed, besides the
-/// actuation limits ([`crate::device::safety`]).
+/// actuation limits ([`crate::driver::safety`]).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SafetyParams {
@@ -167,7 +167,7 @@ pub struct Testbed {
     pub device: BTreeMap<String, serde_json::Value>,
     /// How the device's recordings map onto standardized channels.
     #[serde(default)]
-    pub ingest: Option<crate::ingest::map::IngestMap>,
+    pub ingest: Option<crate::config::ingest_map::IngestMap>,
     /// The file it was read from (or the built-in default's name), for
     /// the errors of the sections read later.
     #[serde(skip)]

@@ -2,17 +2,17 @@
 //! through the same [`Driver`] and [`Device`](crate::device::Device) boundary
 //! as the real exoskeleton, on a virtual clock.
 
+use crate::config::protocol::ControllerParams;
+use crate::config::protocol::{Protocol, SpeedProfile, Terrain, Trial};
+use crate::config::testbed::{SimTestbed, Testbed};
 use crate::control::{Controller, InsolePhaseSource};
-use crate::device::safety::{Safety, SafetyConfig};
 use crate::device::VirtualClock;
+use crate::driver::safety::{Safety, SafetyConfig};
 use crate::driver::{Driver, DriverStats};
 use crate::error::Result;
 use crate::phase::InsolePhase;
-use crate::protocol::ControllerParams;
-use crate::protocol::{Protocol, SpeedProfile, Terrain, Trial};
 use crate::sim::device::SimDevice;
 use crate::sim::subject::{normal, Subject};
-use crate::testbed::{SimTestbed, Testbed};
 use crate::tick::PhaseSource;
 use crate::tick::Recorder;
 
@@ -145,7 +145,7 @@ pub struct OnlineTrace {
 /// How an online-training session runs.
 pub struct OnlineRun {
     /// The training.
-    pub params: crate::protocol::OnlineParams,
+    pub params: crate::config::protocol::OnlineParams,
     /// The network to start from (else one from the first full buffer).
     pub initial: Option<crate::estimate::online::OnlineNet>,
     /// Walking with the controller off first, s.

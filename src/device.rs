@@ -14,15 +14,6 @@
 
 use crate::error::Result;
 
-pub mod guard;
-pub mod onboard;
-pub mod registry;
-pub mod replay;
-pub mod safety;
-pub mod transport;
-pub mod udp;
-pub mod wire;
-
 /// Number of actuated joints: l_hip, l_knee, r_hip, r_knee.
 pub const ACTUATED: usize = 4;
 
@@ -212,6 +203,21 @@ impl<D: Device + ?Sized> Device for Box<D> {
     fn link_report(&self) -> Vec<(&'static str, u64)> {
         (**self).link_report()
     }
+}
+
+/// The device's own controller, on the device side of a link (its
+/// firmware; [`crate::sim::onboard::Onboard`] stands in for the Wearable
+/// Walker's): it makes the torque from each frame with the network the host
+/// last pushed, for commands in [`Mode::Onboard`].
+pub trait DeviceController {
+    /// The command for this frame, numbered `seq`.
+    fn command(&mut self, frame: &SensorFrame, seq: u64) -> Command;
+    /// Its output back to zero (another mode took over): a later start
+    /// ramps up from zero.
+    fn zero(&mut self);
+    /// Takes a network (layer sizes, weights on raw values) as update
+    /// `update`; false when refused (wrong shape, not finite, older).
+    fn set_weights(&mut self, update: u64, sizes: Vec<usize>, weights: Vec<f64>) -> bool;
 }
 
 /// A device that runs the phase estimator itself, on a network the host

@@ -4,12 +4,12 @@
 
 use std::path::Path;
 
-use crate::device::transport::{Endpoint, Opened, Transport};
+use crate::config::testbed::Testbed;
 use crate::error::{Error, Result};
-use crate::testbed::Testbed;
+use crate::transport::{Endpoint, Opened, Transport};
 
 /// Every transport, by scheme.
-pub static TRANSPORTS: &[&dyn Transport] = &[&crate::device::udp::Udp];
+pub static TRANSPORTS: &[&dyn Transport] = &[&crate::transport::udp::Udp];
 
 /// The transport of `scheme`, or a usage error listing those there are.
 pub fn by_scheme(scheme: &str) -> Result<&'static dyn Transport> {
