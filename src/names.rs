@@ -162,23 +162,37 @@ pub mod pi {
         "cumulative_accuracy",
         "cumulative_rmse",
     ];
+    /// `pi_transition_torque_jerk`: RMS torque rate around transitions, N.m/s.
+    pub const TRANSITION_RMS_RATE: &str = "transition_rms_rate";
+    /// `pi_transition_torque_jerk`: peak torque rate around transitions, N.m/s.
+    pub const TRANSITION_PEAK_RATE: &str = "transition_peak_rate";
+    /// `pi_transition_torque_jerk`: largest torque step between ticks, N.m.
+    pub const MAX_STEP: &str = "max_step";
+    /// `pi_transition_torque_jerk`: RMS torque rate over the trial, N.m/s.
+    pub const TRIAL_RMS_RATE: &str = "trial_rms_rate";
+    /// `pi_transition_torque_jerk`: log dimensionless jerk around transitions.
+    pub const TRANSITION_LDLJ: &str = "transition_ldlj";
     /// Column labels of `pi_transition_torque_jerk`.
     pub const TORQUE_JERK_LABELS: [&str; 5] = [
-        "transition_rms_rate",
-        "transition_peak_rate",
-        "max_step",
-        "trial_rms_rate",
-        "transition_ldlj",
+        TRANSITION_RMS_RATE,
+        TRANSITION_PEAK_RATE,
+        MAX_STEP,
+        TRIAL_RMS_RATE,
+        TRANSITION_LDLJ,
     ];
+    /// `pi_interaction_force`: RMS force over the trial, N.
+    pub const FORCE_RMS: &str = "rms";
+    /// `pi_interaction_force`: RMS force around transitions, N.
+    pub const FORCE_RMS_TRANSITION: &str = "rms_transition";
     /// Column labels of `pi_interaction_force`.
     pub const INTERACTION_FORCE_LABELS: [&str; 7] = [
-        "rms",
+        FORCE_RMS,
         "peak",
         "mean_abs",
         "rms_left_single",
         "rms_double",
         "rms_right_single",
-        "rms_transition",
+        FORCE_RMS_TRANSITION,
     ];
 
     /// Labels of `pi_gait_phase_duration`, as upstream writes them.

@@ -6,7 +6,6 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use super::{controller_kind, ControllerArg, Outcome};
-use exobench::names;
 
 /// Drive a device with a controller in the loop and record the session
 /// (MCAP): the real device or `device-sim` over UDP, the simulated
@@ -226,21 +225,17 @@ fn session(opts: &exobench::session::DriveOptions) -> anyhow::Result<Outcome> {
     for e in &r.safety_events {
         eprintln!("drive: safety event: {e}");
     }
-    let view = exobench::pi::live::LiveView {
-        values: r.scores.clone(),
-        ..Default::default()
-    };
-    let p = view.phase_scores().unwrap_or([f64::NAN; 4]);
+    let h = &r.headline;
+    let nan = |x: Option<f64>| x.unwrap_or(f64::NAN);
     eprintln!(
         "scores: accuracy {:.2} % (last 5 s {:.2} %), RMSE {:.3} (last 5 s {:.3}); cuff force RMS {:.1} N; \
          transition peak torque rate {:.0} N.m/s; {} PI files in {}{}",
-        p[2],
-        p[0],
-        p[3],
-        p[1],
-        view.column_mean(names::pi::INTERACTION_FORCE, "rms").unwrap_or(f64::NAN),
-        view.column_mean(names::pi::TRANSITION_TORQUE_JERK, "transition_peak_rate")
-            .unwrap_or(f64::NAN),
+        nan(h.cumulative_accuracy),
+        nan(h.window_accuracy),
+        nan(h.cumulative_rmse),
+        nan(h.window_rmse),
+        nan(h.cuff_force_rms),
+        nan(h.transition_peak_rate),
         r.scores.len(),
         r.scores_dir.display(),
         if r.unscored > 0 {

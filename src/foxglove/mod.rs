@@ -19,8 +19,8 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
 use crate::error::{Error, Result};
-use crate::names::{pi as pin, topic};
-use crate::pi::live::LiveView;
+use crate::names::topic;
+use crate::pi::live::{Headline, LiveView};
 use crate::record::{cdr::Cdr, encode_tick, session_topics, TOPICS};
 use crate::tick::Backpressure;
 use crate::tick::{Recorder, TickRecord};
@@ -38,8 +38,6 @@ pub struct FoxgloveStream {
     server: Option<Arc<Server>>,
     addr: SocketAddr,
 }
-
-const LIVE_SCHEMA: &str = r#"{"type":"object","properties":{"time":{"type":"number"},"ticks":{"type":"integer"},"window_accuracy":{"type":["number","null"]},"window_rmse":{"type":["number","null"]},"cumulative_accuracy":{"type":["number","null"]},"cumulative_rmse":{"type":["number","null"]},"cuff_force_rms":{"type":["number","null"]},"transition_peak_rate":{"type":["number","null"]},"phase":{"type":"number"},"phase_estimate":{"type":"number"},"lgf_weight":{"type":"number"},"torque_on":{"type":"boolean"},"unscored":{"type":"integer"}}}"#;
 
 impl FoxgloveStream {
     /// Serves the stream on `addr` (port 0 picks one) to the viewers
@@ -66,7 +64,8 @@ impl FoxgloveStream {
             encoding: "json",
             schema_name: "exobench.LiveScores".to_owned(),
             schema_encoding: "jsonschema",
-            schema: LIVE_SCHEMA.to_owned(),
+            // Derived from the headline's own serialization.
+            schema: Headline::json_schema().to_string(),
         });
         let server = Arc::new(Server::bind(addr, "exobench", channels, access)?);
         let bound = server.addr();
@@ -157,23 +156,8 @@ fn stream_loop(
         let Some(v) = view.as_ref().and_then(|v| v.lock().ok().map(|g| g.clone())) else {
             continue;
         };
-        let p = v.phase_scores().unwrap_or([f64::NAN; 4]);
-        let msg = serde_json::json!({
-            "time": r.frame.time,
-            "ticks": v.ticks,
-            "window_accuracy": p[0],
-            "window_rmse": p[1],
-            "cumulative_accuracy": p[2],
-            "cumulative_rmse": p[3],
-            "cuff_force_rms": v.column_mean(pin::INTERACTION_FORCE, "rms"),
-            "transition_peak_rate": v.column_mean(pin::TRANSITION_TORQUE_JERK, "transition_peak_rate"),
-            "phase": r.phase,
-            "phase_estimate": r.phase_hat,
-            "lgf_weight": r.control.weight,
-            "torque_on": r.mode != crate::device::Mode::Off,
-            "unscored": v.dropped,
-        });
+        let msg = serde_json::to_string(&v.headline()).unwrap_or_default();
         let ns = (r.frame.time.max(0.0) * 1e9).round() as u64;
-        server.publish(TOPICS, ns, msg.to_string().as_bytes());
+        server.publish(TOPICS, ns, msg.as_bytes());
     }
 }

@@ -63,59 +63,154 @@ pub struct LiveView {
     pub torque_on: bool,
 }
 
-impl LiveView {
-    /// Accuracy (%) and RMSE over the last window and cumulatively, from
-    /// `pi_phase_over_time`'s last row: (window acc, window rmse, all acc, all rmse).
-    pub fn phase_scores(&self) -> Option<[f64; 4]> {
-        match self.values.get(pin::PHASE_OVER_TIME)? {
-            PiValue::Matrix(m) => m.value.last().map(|r| [r[1], r[2], r[3], r[4]]),
+/// The live headline: the scores a panel, the live view's
+/// `/exo/live_scores` channel and a session's summary show, computed once
+/// here for all three. A score not yet known (no step scored) is `None`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct Headline {
+    /// Session (device) time of the last tick scored, s.
+    pub time: f64,
+    /// Ticks scored.
+    pub ticks: u64,
+    /// Phase accuracy over the last window (5 s), %.
+    pub window_accuracy: Option<f64>,
+    /// Phase RMSE over the last window.
+    pub window_rmse: Option<f64>,
+    /// Phase accuracy since the start, %.
+    pub cumulative_accuracy: Option<f64>,
+    /// Phase RMSE since the start.
+    pub cumulative_rmse: Option<f64>,
+    /// Cuff force RMS, averaged over the cuffs, N.
+    pub cuff_force_rms: Option<f64>,
+    /// Peak torque rate at phase transitions, averaged over the joints, N.m/s.
+    pub transition_peak_rate: Option<f64>,
+    /// φ of the last tick scored.
+    pub phase: f64,
+    /// φ̂ of the last tick scored.
+    pub phase_estimate: f64,
+    /// The controller's LGF weight at that tick.
+    pub lgf_weight: f64,
+    /// Whether the motors were on (torque mode) at that tick.
+    pub torque_on: bool,
+    /// Ticks the scorer could not keep up with (real time).
+    pub unscored: u64,
+}
+
+impl Headline {
+    /// The scores' part of the headline from indicator values.
+    pub fn of(values: &BTreeMap<String, PiValue>) -> Headline {
+        let finite = |x: f64| Some(x).filter(|v| v.is_finite());
+        let p = match values.get(pin::PHASE_OVER_TIME) {
+            Some(PiValue::Matrix(m)) => m.value.last().map(|r| [r[1], r[2], r[3], r[4]]),
             _ => None,
+        };
+        let p = |i: usize| p.and_then(|p| finite(p[i]));
+        Headline {
+            window_accuracy: p(0),
+            window_rmse: p(1),
+            cumulative_accuracy: p(2),
+            cumulative_rmse: p(3),
+            cuff_force_rms: column_mean(values, pin::INTERACTION_FORCE, pin::FORCE_RMS),
+            transition_peak_rate: column_mean(
+                values,
+                pin::TRANSITION_TORQUE_JERK,
+                pin::TRANSITION_PEAK_RATE,
+            ),
+            ..Headline::default()
         }
     }
 
-    /// One column of a per-joint or per-cuff matrix PI, averaged over its rows.
-    pub fn column_mean(&self, pi: &str, column: &str) -> Option<f64> {
-        match self.values.get(pi)? {
-            PiValue::Matrix(m) => {
-                let c = m.col_label.iter().position(|l| l == column)?;
-                let v: Vec<f64> = m
-                    .value
-                    .iter()
-                    .filter_map(|r| r.get(c).copied())
-                    .filter(|x| x.is_finite())
-                    .collect();
-                (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
-            }
-            _ => None,
+    /// The JSON schema of [`Headline`]'s serialization, derived from it (so
+    /// it cannot drift from the struct): each field's type from a value
+    /// with every score known, nullable where a value with none gives null.
+    pub fn json_schema() -> serde_json::Value {
+        let known = Headline {
+            window_accuracy: Some(0.5),
+            window_rmse: Some(0.5),
+            cumulative_accuracy: Some(0.5),
+            cumulative_rmse: Some(0.5),
+            cuff_force_rms: Some(0.5),
+            transition_peak_rate: Some(0.5),
+            ..Headline::default()
+        };
+        let (known, none) = (
+            serde_json::to_value(known).unwrap_or_default(),
+            serde_json::to_value(Headline::default()).unwrap_or_default(),
+        );
+        let mut properties = serde_json::Map::new();
+        for (k, v) in known.as_object().into_iter().flatten() {
+            let t = match v {
+                serde_json::Value::Bool(_) => "boolean",
+                serde_json::Value::Number(n) if n.is_u64() => "integer",
+                _ => "number",
+            };
+            let ty = if none.get(k).is_some_and(|x| x.is_null()) {
+                serde_json::json!([t, "null"])
+            } else {
+                serde_json::json!(t)
+            };
+            properties.insert(k.clone(), serde_json::json!({ "type": ty }));
         }
+        serde_json::json!({ "type": "object", "properties": properties })
     }
 
     /// One line for a terminal.
     pub fn line(&self) -> String {
-        let p = self.phase_scores().unwrap_or([f64::NAN; 4]);
-        let force = self.column_mean(pin::INTERACTION_FORCE, "rms");
-        let jerk = self.column_mean(pin::TRANSITION_TORQUE_JERK, "transition_peak_rate");
         let opt = |x: Option<f64>, d: usize| x.map_or("–".to_owned(), |v| format!("{v:.d$}"));
         format!(
-            "t {:7.1} s  φ {:+.0} φ̂ {:+.2}  acc 5 s {:5.1} % all {:5.1} %  rmse {:.3}/{:.3}  \
+            "t {:7.1} s  φ {:+.0} φ̂ {:+.2}  acc 5 s {} % all {} %  rmse {}/{}  \
              cuff rms {} N  transition peak {} N.m/s  LGF {:.2}  {}{}",
             self.time,
-            self.phase.0,
-            self.phase.1,
-            p[0],
-            p[2],
-            p[1],
-            p[3],
-            opt(force, 1),
-            opt(jerk, 0),
-            self.weight,
+            self.phase,
+            self.phase_estimate,
+            opt(self.window_accuracy, 1),
+            opt(self.cumulative_accuracy, 1),
+            opt(self.window_rmse, 3),
+            opt(self.cumulative_rmse, 3),
+            opt(self.cuff_force_rms, 1),
+            opt(self.transition_peak_rate, 0),
+            self.lgf_weight,
             if self.torque_on { "torque" } else { "off" },
-            if self.dropped > 0 {
-                format!("  ({} ticks not scored)", self.dropped)
+            if self.unscored > 0 {
+                format!("  ({} ticks not scored)", self.unscored)
             } else {
                 String::new()
             }
         )
+    }
+}
+
+/// One column of a per-joint or per-cuff matrix PI, averaged over its
+/// finite rows.
+fn column_mean(values: &BTreeMap<String, PiValue>, pi: &str, column: &str) -> Option<f64> {
+    match values.get(pi)? {
+        PiValue::Matrix(m) => {
+            let c = m.col_label.iter().position(|l| l == column)?;
+            let v: Vec<f64> = m
+                .value
+                .iter()
+                .filter_map(|r| r.get(c).copied())
+                .filter(|x| x.is_finite())
+                .collect();
+            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        }
+        _ => None,
+    }
+}
+
+impl LiveView {
+    /// The headline as of the last refresh.
+    pub fn headline(&self) -> Headline {
+        Headline {
+            time: self.time,
+            ticks: self.ticks,
+            phase: self.phase.0,
+            phase_estimate: self.phase.1,
+            lgf_weight: self.weight,
+            torque_on: self.torque_on,
+            unscored: self.dropped,
+            ..Headline::of(&self.values)
+        }
     }
 }
 

@@ -164,15 +164,17 @@ pub(super) fn online_rows(
                         v,
                         pin::TRANSITION_TORQUE_JERK,
                         joints,
-                        "transition_peak_rate",
+                        pin::TRANSITION_PEAK_RATE,
                     ),
                 );
                 m.force_transition.insert(
                     id.clone(),
-                    value_of(v, pin::INTERACTION_FORCE, cuffs, "rms_transition"),
+                    value_of(v, pin::INTERACTION_FORCE, cuffs, pin::FORCE_RMS_TRANSITION),
                 );
-                m.force_rms
-                    .insert(id, value_of(v, pin::INTERACTION_FORCE, cuffs, "rms"));
+                m.force_rms.insert(
+                    id,
+                    value_of(v, pin::INTERACTION_FORCE, cuffs, pin::FORCE_RMS),
+                );
             }
             m
         })

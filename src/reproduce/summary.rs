@@ -241,9 +241,9 @@ pub(super) fn trial_measures(cond: &str, scores: &[Score]) -> Vec<BySubject> {
             cond,
             pin::TRANSITION_TORQUE_JERK,
             &JOINTS,
-            "transition_peak_rate",
+            pin::TRANSITION_PEAK_RATE,
         ),
-        per_subject(scores, cond, pin::INTERACTION_FORCE, &CUFFS, "rms"),
+        per_subject(scores, cond, pin::INTERACTION_FORCE, &CUFFS, pin::FORCE_RMS),
     ]
 }
 
@@ -268,10 +268,14 @@ pub(super) fn trial_row(
         accuracy: over(&measures[0]),
         rmse: over(&measures[1]),
         peak_rate: over(&measures[2]),
-        rms_rate: m(pin::TRANSITION_TORQUE_JERK, &JOINTS, "transition_rms_rate"),
-        ldlj: m(pin::TRANSITION_TORQUE_JERK, &JOINTS, "transition_ldlj"),
+        rms_rate: m(
+            pin::TRANSITION_TORQUE_JERK,
+            &JOINTS,
+            pin::TRANSITION_RMS_RATE,
+        ),
+        ldlj: m(pin::TRANSITION_TORQUE_JERK, &JOINTS, pin::TRANSITION_LDLJ),
         force_rms: over(&measures[3]),
-        force_transition: m(pin::INTERACTION_FORCE, &CUFFS, "rms_transition"),
+        force_transition: m(pin::INTERACTION_FORCE, &CUFFS, pin::FORCE_RMS_TRANSITION),
     }
 }
 

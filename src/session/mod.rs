@@ -36,7 +36,7 @@ use crate::estimate::{AnyModel, ModelPhaseSource};
 use crate::foxglove::FoxgloveStream;
 use crate::names::meta;
 use crate::phase::InsolePhase;
-use crate::pi::live::{write_values, LiveScorer};
+use crate::pi::live::{write_values, Headline, LiveScorer};
 use crate::pi::PiValue;
 use crate::record::{McapRecorder, RecordingSummary};
 use crate::replay::{Comparison, ReplayDevice};
@@ -143,6 +143,8 @@ pub struct DriveReport {
     pub model: Option<PathBuf>,
     /// The live scores at the end: every trial indicator, by PI name.
     pub scores: BTreeMap<String, PiValue>,
+    /// Their headline, as the panel and the live view showed it.
+    pub headline: Headline,
     /// Where their PI files were written.
     pub scores_dir: PathBuf,
     /// Ticks live scoring could not keep up with (real time only).
@@ -408,6 +410,10 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     });
     write_values(&scores_dir, &scores)?;
     Ok(DriveReport {
+        headline: Headline {
+            unscored,
+            ..Headline::of(&scores)
+        },
         scores,
         scores_dir,
         unscored,

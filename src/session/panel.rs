@@ -38,7 +38,7 @@ impl Panel {
                     continue;
                 }
                 drawn = Some(std::time::Instant::now());
-                let line = view.lock().map(|v| v.line()).unwrap_or_default();
+                let line = view.lock().map(|v| v.headline().line()).unwrap_or_default();
                 let mut e = std::io::stderr().lock();
                 let _ = write!(e, "\r\x1b[2K{}  {line}", operator.state_line());
                 let _ = e.flush();

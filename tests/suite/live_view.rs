@@ -94,6 +94,18 @@ fn a_live_session_streams_its_topics_and_scores_to_a_foxglove_client() {
     }
     let scores = find("/exo/live_scores");
     assert_eq!(scores["encoding"], "json");
+    // The schema is the headline's, derived from its serialization.
+    let schema: serde_json::Value =
+        serde_json::from_str(scores["schema"].as_str().unwrap()).unwrap();
+    assert_eq!(schema, exobench::pi::live::Headline::json_schema());
+    let props = schema["properties"].as_object().unwrap();
+    assert_eq!(props["ticks"]["type"], "integer");
+    assert_eq!(props["torque_on"]["type"], "boolean");
+    assert_eq!(
+        props["window_rmse"]["type"],
+        serde_json::json!(["number", "null"])
+    );
+    assert_eq!(props["lgf_weight"]["type"], "number");
     let sub = serde_json::json!({
         "op": "subscribe",
         "subscriptions": [
@@ -148,6 +160,9 @@ fn a_live_session_streams_its_topics_and_scores_to_a_foxglove_client() {
         }
     }
     let last = score_msgs.last().unwrap();
+    // Every message has the schema's fields, and no others.
+    let keys: Vec<&String> = last.as_object().unwrap().keys().collect();
+    assert_eq!(keys, props.keys().collect::<Vec<_>>(), "{last}");
     let acc = last["cumulative_accuracy"].as_f64().expect("an accuracy");
     // φ̂ from the insoles themselves: the estimate agrees with the truth.
     assert!((99.0..=100.0).contains(&acc), "{last}");
