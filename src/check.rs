@@ -117,18 +117,14 @@ pub fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
 /// Links inside a folder are not followed: the walk stays below the folder
 /// and ends, whatever links it holds.
 fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
-    let mut entries: Vec<(PathBuf, bool)> = std::fs::read_dir(dir)
-        .map_err(|e| Error::io(dir, e))?
-        .filter_map(|e| e.ok())
-        .filter(|e| e.file_type().is_ok_and(|t| !t.is_symlink()))
-        .map(|e| (e.path(), e.file_type().is_ok_and(|t| t.is_dir())))
-        .collect();
-    entries.sort();
-    for (p, is_dir) in entries {
-        if is_dir {
-            walk(&p, out)?;
-        } else if matches!(ext(&p).as_str(), "csv" | "yaml" | "yml") {
-            out.push(p);
+    use crate::format::folder::{list, Kind, Rule};
+    for e in list(dir, Rule::BELOW)? {
+        match e.kind {
+            Kind::Dir => walk(&e.path, out)?,
+            Kind::File if matches!(ext(&e.path).as_str(), "csv" | "yaml" | "yml") => {
+                out.push(e.path)
+            }
+            _ => {}
         }
     }
     Ok(())
@@ -291,14 +287,13 @@ fn recording_span(path: &Path) -> Option<(f64, f64, PathBuf)> {
     let name = name_of(path)?;
     let prefix = name.run_prefix();
     let dir = path.parent()?;
-    let mut candidates: Vec<PathBuf> = std::fs::read_dir(dir)
-        .ok()?
-        .filter_map(|e| e.ok().map(|e| e.path()))
+    let candidates = crate::format::folder::list(dir, crate::format::folder::Rule::BELOW).ok()?;
+    let mut candidates = candidates
+        .into_iter()
+        .map(|e| e.path)
         .filter(|p| ext(p) == "csv")
-        .filter(|p| name_of(p).is_some_and(|n| n.run_prefix() == prefix))
-        .collect();
-    candidates.sort();
-    candidates.into_iter().find_map(|p| {
+        .filter(|p| name_of(p).is_some_and(|n| n.run_prefix() == prefix));
+    candidates.find_map(|p| {
         let f = read_csv(&p, TimeColumn::Required).ok()?;
         let t = &f.table.time;
         Some((*t.first()?, *t.last()?, p.clone()))

@@ -365,7 +365,7 @@ impl ReplayDevice {
     /// Reads a session recording (`.mcap`, or a `.partial` left by a crash,
     /// which replays up to its cut).
     pub fn open(path: &Path) -> Result<Self> {
-        // A `.partial` left by a crash replays up to its cut.
+        // Salvage mode: read the chunks up to the cut, without a summary.
         let salvage = path.extension().is_some_and(|e| e == "partial");
         let mut schemas: HashMap<u16, (String, String, Vec<u8>)> = HashMap::new();
         let mut plans: HashMap<u16, ChannelPlan> = HashMap::new();

@@ -35,6 +35,7 @@ use crate::defaults::sha256_config;
 use crate::digest::{sha256, sha256_file, Digest};
 use crate::error::{Error, Result};
 use crate::format::atomic::write_atomic;
+use crate::format::folder::{self, Kind, Rule};
 use crate::format::naming::TrialName;
 use crate::format::yaml::read_typed;
 use crate::ingest::{ingest_mcap, IngestOptions, Source};
@@ -265,9 +266,7 @@ impl std::str::FromStr for Shard {
 /// The shard a trial id falls in, of `count`: the first 8 bytes of its
 /// SHA-256, so it is the same on every machine and in every run.
 pub fn shard_of(id: &str, count: u32) -> u32 {
-    let h = sha256(id.as_bytes());
-    let first = u64::from_str_radix(&h[..16], 16).expect("hex digits");
-    (first % u64::from(count.max(1))) as u32
+    (crate::digest::sha256_u64(id.as_bytes()) % u64::from(count.max(1))) as u32
 }
 
 /// What to score and where.
@@ -448,10 +447,9 @@ impl Facility {
                 .map(|(_, text)| sha256(text.as_bytes()))
                 .collect();
         for d in &self.protocols {
-            for e in std::fs::read_dir(d).map_err(|e| Error::io(d, e))? {
-                let p = e.map_err(|e| Error::io(d, e))?.path();
-                if p.extension().is_some_and(|x| x == "yaml") {
-                    out.insert(sha256_file(&p)?);
+            for e in folder::list(d, Rule::GIVEN)? {
+                if e.is_file_with("yaml") {
+                    out.insert(sha256_file(&e.path)?);
                 }
             }
         }
@@ -586,15 +584,10 @@ pub fn discover(root: &Path, facility: &Facility) -> Result<Vec<Submission>> {
             out.push(dir.to_path_buf());
             return Ok(());
         }
-        let mut subs: Vec<PathBuf> = std::fs::read_dir(dir)
-            .map_err(|e| Error::io(dir, e))?
-            .filter_map(|e| e.ok())
-            .filter(|e| e.file_type().is_ok_and(|t| t.is_dir()))
-            .map(|e| e.path())
-            .collect();
-        subs.sort();
-        for s in subs {
-            walk(&s, out)?;
+        for e in folder::list(dir, Rule::BELOW)? {
+            if e.kind == Kind::Dir {
+                walk(&e.path, out)?;
+            }
         }
         Ok(())
     }
@@ -652,24 +645,20 @@ fn submission_at(
 pub fn trials_of(sub: &Submission, index: usize) -> Result<Vec<Trial>> {
     let mut out = Vec::new();
     let mut files: Vec<PathBuf> = Vec::new();
-    for e in std::fs::read_dir(&sub.dir).map_err(|e| Error::io(&sub.dir, e))? {
-        let e = e.map_err(|e| Error::io(&sub.dir, e))?;
-        let p = e.path();
-        if e.file_type()
-            .map_err(|err| Error::io(&p, err))?
-            .is_symlink()
-        {
+    let phase = format!("_{}.csv", crate::names::TYPE_PHASE);
+    for e in folder::list(&sub.dir, Rule::SUBMISSION)? {
+        if e.is_file_with("mcap") {
+            files.push(e.path);
+        } else if e.kind == Kind::Other && (e.name.ends_with(".mcap") || e.name.ends_with(&phase)) {
+            // A FIFO would hold the trial until its deadline, a device
+            // would be read without end.
             return Err(Error::in_field(
-                &p,
+                &e.path,
                 "",
-                "a symbolic link in a submission folder: not read (send the file itself)",
+                "not a regular file (a FIFO, socket or device): not read",
             ));
         }
-        if p.extension().is_some_and(|x| x == "mcap") {
-            files.push(p);
-        }
     }
-    files.sort();
     for f in files {
         let name = f
             .file_stem()
@@ -708,18 +697,11 @@ fn input_files(trial: &Trial, sub: &Submission) -> Result<Vec<PathBuf>> {
         TrialInput::Recording(p) => vec![p.clone()],
         TrialInput::Standardized(run) => {
             let pre = format!("{}_", run.run_prefix());
-            let mut v: Vec<PathBuf> = std::fs::read_dir(&sub.dir)
-                .map_err(|e| Error::io(&sub.dir, e))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| {
-                    p.is_file()
-                        && p.file_name()
-                            .and_then(|n| n.to_str())
-                            .is_some_and(|n| n.starts_with(&pre))
-                })
-                .collect();
-            v.sort();
-            v
+            folder::list(&sub.dir, Rule::SUBMISSION)?
+                .into_iter()
+                .filter(|e| e.kind == Kind::File && e.name.starts_with(&pre))
+                .map(|e| e.path)
+                .collect()
         }
     })
 }
@@ -965,20 +947,17 @@ fn collect(
     failures: &mut Vec<Failure>,
 ) -> Result<()> {
     fn walk(d: &Path, results: &mut Vec<(String, String, PathBuf)>) -> Result<()> {
-        let rd = match std::fs::read_dir(d) {
-            Ok(rd) => rd,
-            Err(_) => return Ok(()),
-        };
-        for e in rd {
-            let p = e.map_err(|e| Error::io(d, e))?.path();
-            if p.is_dir() {
-                if p.file_name()
-                    .is_some_and(|n| n == "standardized" || n == "trials")
-                {
+        if !d.is_dir() {
+            return Ok(());
+        }
+        for e in folder::list(d, Rule::OUTPUT)? {
+            let p = e.path;
+            if e.kind == Kind::Dir {
+                if e.name == "standardized" || e.name == "trials" {
                     continue;
                 }
                 walk(&p, results)?;
-            } else if p.file_name().is_some_and(|n| n == RESULT) {
+            } else if e.kind == Kind::File && e.name == RESULT {
                 let r: ResultKey = read_result(&p)?;
                 results.push((r.id, r.key, p));
             }
@@ -986,14 +965,10 @@ fn collect(
         Ok(())
     }
     walk(&dir.join("submissions"), results)?;
-    let rd = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
-    for e in rd {
-        let p = e.map_err(|e| Error::io(dir, e))?.path();
-        let is_shard = p
-            .file_name()
-            .and_then(|n| n.to_str())
-            .is_some_and(|n| n.starts_with("shard_") && n.ends_with(".json"));
-        if is_shard {
+    for e in folder::list(dir, Rule::OUTPUT)? {
+        let p = e.path;
+        let is_shard = e.name.starts_with("shard_") && e.name.ends_with(".json");
+        if e.kind == Kind::File && is_shard {
             let bytes = std::fs::read(&p).map_err(|e| Error::io(&p, e))?;
             let f: Vec<Failure> = serde_json::from_slice(&bytes).map_err(|e| {
                 Error::content(

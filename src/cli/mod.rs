@@ -47,8 +47,10 @@ enum Command {
     Pi(pi::PiArgs),
     /// The reference experiment end to end on the embedded default: simulate
     /// each subject's calibration, ingest it, cross-validate and train the
-    /// estimators, run the closed-loop trials with the subject's MLP in the
-    /// loop, ingest and score everything, write the report.
+    /// estimators, run the closed-loop trials with the subject's linear
+    /// regression in the loop (as the reference did) and again with its MLP,
+    /// walk the online-training sessions, ingest and score everything, write
+    /// the report.
     Reproduce(reproduce::ReproduceArgs),
     /// Score every standardized run of a folder with every PI definition:
     /// one EUROBENCH PI file per run and PI, and a tidy table of all values,

@@ -402,14 +402,12 @@ impl Definition {
 /// Every definition in `dir`, by id.
 pub fn load_definitions(dir: &Path) -> Result<BTreeMap<String, Definition>> {
     let mut out = BTreeMap::new();
-    let rd = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
-    let mut paths: Vec<PathBuf> = rd
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "yaml" || x == "yml"))
-        .collect();
-    paths.sort();
-    for p in paths {
-        let d = Definition::load(&p)?;
+    let entries = crate::format::folder::list(dir, crate::format::folder::Rule::GIVEN)?;
+    for e in entries
+        .iter()
+        .filter(|e| e.is_file_with("yaml") || e.is_file_with("yml"))
+    {
+        let d = Definition::load(&e.path)?;
         out.insert(d.id.clone(), d);
     }
     Ok(out)

@@ -49,18 +49,18 @@ fn is_temp(name: &str) -> bool {
 /// writer is at work (a trial's own folder, a batch's finishing).
 pub fn remove_stale_temps(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut removed = Vec::new();
-    let Ok(rd) = std::fs::read_dir(dir) else {
+    use crate::format::folder::{list, Kind, Rule};
+    if !dir.is_dir() {
         return Ok(removed);
-    };
-    for e in rd {
-        let e = e.map_err(|e| Error::io(dir, e))?;
-        let p = e.path();
-        let t = e.file_type().map_err(|err| Error::io(&p, err))?;
-        if t.is_dir() {
-            removed.extend(remove_stale_temps(&p)?);
-        } else if t.is_file() && is_temp(&e.file_name().to_string_lossy()) {
-            std::fs::remove_file(&p).map_err(|err| Error::io(&p, err))?;
-            removed.push(p);
+    }
+    for e in list(dir, Rule::OUTPUT)? {
+        match e.kind {
+            Kind::Dir => removed.extend(remove_stale_temps(&e.path)?),
+            Kind::File if is_temp(&e.name) => {
+                std::fs::remove_file(&e.path).map_err(|err| Error::io(&e.path, err))?;
+                removed.push(e.path);
+            }
+            _ => {}
         }
     }
     Ok(removed)

@@ -8,6 +8,7 @@
 pub mod atomic;
 pub mod escape;
 pub mod events;
+pub mod folder;
 pub mod info;
 pub mod naming;
 pub mod number;

@@ -912,16 +912,17 @@ pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for p in inputs {
         if p.is_dir() {
-            let mut v: Vec<PathBuf> = std::fs::read_dir(p)
-                .map_err(|e| Error::io(p, e))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| {
-                    f.extension()
-                        .is_some_and(|e| ["mcap", "csv", "mot", "sto"].iter().any(|x| e == *x))
-                })
-                .collect();
-            v.sort();
-            out.extend(v);
+            let entries = crate::format::folder::list(p, crate::format::folder::Rule::GIVEN)?;
+            out.extend(
+                entries
+                    .into_iter()
+                    .filter(|e| {
+                        ["mcap", "csv", "mot", "sto"]
+                            .iter()
+                            .any(|x| e.is_file_with(x))
+                    })
+                    .map(|e| e.path),
+            );
         } else {
             out.push(p.clone());
         }

@@ -98,13 +98,9 @@ pub struct Scored {
 pub fn find_runs(dir: &Path) -> Result<Vec<TrialName>> {
     let suffix = format!("_{}.csv", names::TYPE_PHASE);
     let mut out = Vec::new();
-    for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
-        let p = e.map_err(|e| Error::io(dir, e))?.path();
-        let Some(name) = p.file_name().and_then(|n| n.to_str()) else {
-            continue;
-        };
-        if name.ends_with(&suffix) {
-            out.push(TrialName::parse(name)?);
+    for e in crate::format::folder::list(dir, crate::format::folder::Rule::GIVEN)? {
+        if e.kind == crate::format::folder::Kind::File && e.name.ends_with(&suffix) {
+            out.push(TrialName::parse(&e.name)?);
         }
     }
     out.sort_by_key(|n| n.run_prefix());
@@ -314,15 +310,11 @@ fn input_hashes(opts: &ScoreOptions, runs: &[TrialName]) -> Result<BTreeMap<Stri
         .map(|r| format!("{}_", r.run_prefix()))
         .collect();
     let mut out = BTreeMap::new();
-    for e in std::fs::read_dir(&opts.input).map_err(|e| Error::io(&opts.input, e))? {
-        let p = e.map_err(|e| Error::io(&opts.input, e))?.path();
-        let name = p
-            .file_name()
-            .and_then(|n| n.to_str())
-            .unwrap_or("")
-            .to_owned();
-        if prefixes.iter().any(|pre| name.starts_with(pre.as_str())) {
-            out.insert(name, sha256_file(&p)?);
+    let entries = crate::format::folder::list(&opts.input, crate::format::folder::Rule::GIVEN)?;
+    for e in entries {
+        let file = e.kind == crate::format::folder::Kind::File;
+        if file && prefixes.iter().any(|pre| e.name.starts_with(pre.as_str())) {
+            out.insert(e.name, sha256_file(&e.path)?);
         }
     }
     Ok(out)

@@ -11,49 +11,19 @@ use crate::estimate::classify;
 use crate::names;
 use crate::names::pi as pin;
 use crate::pi::sample::TrialSample;
+use crate::pi::sums::Sums;
 use crate::pi::window::TransitionWindows;
 use crate::pi::{Indicator, Matrix, PiValue};
 
 const C: usize = 4;
 
-#[derive(Debug, Clone, Copy, Default)]
-struct Sums {
-    sq: [f64; C],
-    abs: [f64; C],
-    n: [u64; C],
-    peak: [f64; C],
-}
-
-impl Sums {
-    fn add(&mut self, m: &[f64; C]) {
-        for (c, &v) in m.iter().enumerate() {
-            if v.is_finite() {
-                self.sq[c] += v * v;
-                self.abs[c] += v.abs();
-                self.n[c] += 1;
-                self.peak[c] = self.peak[c].max(v.abs());
-            }
-        }
-    }
-    fn per(&self, c: usize, v: f64) -> f64 {
-        if self.n[c] == 0 {
-            f64::NAN
-        } else {
-            v / self.n[c] as f64
-        }
-    }
-    fn rms(&self, c: usize) -> f64 {
-        self.per(c, self.sq[c]).sqrt()
-    }
-}
-
 /// See the module docs.
 #[derive(Debug, Clone)]
 pub struct InteractionForce {
     windows: TransitionWindows<[f64; C]>,
-    all: Sums,
-    phase: [Sums; 3],
-    near: Sums,
+    all: Sums<C>,
+    phase: [Sums<C>; 3],
+    near: Sums<C>,
 }
 
 impl InteractionForce {
@@ -103,15 +73,10 @@ impl Indicator for InteractionForce {
         });
         let rows = (0..C)
             .map(|c| {
-                let peak = if self.all.n[c] == 0 {
-                    f64::NAN
-                } else {
-                    self.all.peak[c]
-                };
                 vec![
                     self.all.rms(c),
-                    peak,
-                    self.all.per(c, self.all.abs[c]),
+                    self.all.peak(c),
+                    self.all.mean_abs(c),
                     self.phase[0].rms(c),
                     self.phase[1].rms(c),
                     self.phase[2].rms(c),

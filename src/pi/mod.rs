@@ -19,6 +19,7 @@ pub mod live;
 pub mod phase;
 pub mod registry;
 pub mod sample;
+mod sums;
 pub mod torque;
 mod window;
 

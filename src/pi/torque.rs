@@ -26,45 +26,19 @@ use std::collections::VecDeque;
 use crate::names;
 use crate::names::pi as pin;
 use crate::pi::sample::TrialSample;
+use crate::pi::sums::Sums;
 use crate::pi::window::{TransitionWindows, EDGE};
 use crate::pi::{Indicator, Matrix, PiValue};
 
 const J: usize = 4;
-
-/// Running sums per joint.
-#[derive(Debug, Clone, Copy, Default)]
-struct Sums {
-    sq: [f64; J],
-    n: [u64; J],
-    peak: [f64; J],
-}
-
-impl Sums {
-    fn add(&mut self, r: &[f64; J]) {
-        for (j, &v) in r.iter().enumerate() {
-            if v.is_finite() {
-                self.sq[j] += v * v;
-                self.n[j] += 1;
-                self.peak[j] = self.peak[j].max(v.abs());
-            }
-        }
-    }
-    fn rms(&self, j: usize) -> f64 {
-        if self.n[j] == 0 {
-            f64::NAN
-        } else {
-            (self.sq[j] / self.n[j] as f64).sqrt()
-        }
-    }
-}
 
 /// See the module docs.
 #[derive(Debug, Clone)]
 pub struct TransitionTorqueJerk {
     windows: TransitionWindows<[f64; J]>,
     prev: Option<(f64, [f64; J])>,
-    trial: Sums,
-    near: Sums,
+    trial: Sums<J>,
+    near: Sums<J>,
     max_step: [f64; J],
     /// (time, torque) of the last moments, for the LDLJ windows.
     recent: VecDeque<(f64, [f64; J])>,
@@ -202,12 +176,8 @@ impl Indicator for TransitionTorqueJerk {
                 } else {
                     self.ldlj_sum[j] / self.ldlj_n[j] as f64
                 };
-                let peak = if near.n[j] == 0 {
-                    f64::NAN
-                } else {
-                    near.peak[j]
-                };
-                let step = if self.trial.n[j] == 0 {
+                let peak = near.peak(j);
+                let step = if self.trial.count(j) == 0 {
                     f64::NAN
                 } else {
                     self.max_step[j]

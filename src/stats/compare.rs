@@ -68,8 +68,7 @@ pub struct Interval {
 /// A seed for the resampling of one comparison, from its description: the
 /// same comparison resamples the same way in every run and every shard.
 pub fn seed_of(context: &str) -> u64 {
-    let d = crate::digest::sha256(context.as_bytes());
-    u64::from_str_radix(&d[..16], 16).unwrap_or(0)
+    crate::digest::sha256_u64(context.as_bytes())
 }
 
 /// The `q`-th quantile (0..1) of sorted `v`, interpolated linearly between

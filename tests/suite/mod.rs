@@ -15,6 +15,7 @@ mod driver;
 mod estimate;
 mod events;
 mod exo_model;
+mod folders;
 mod gait;
 mod hostile;
 mod info;
