@@ -21,6 +21,8 @@ pub enum Place {
     LineColumn(u64, u64),
     /// A 0-based record (list element) inside a field.
     Record(usize),
+    /// A byte offset into a binary file (MCAP, C3D).
+    Byte(u64),
 }
 
 impl fmt::Display for Place {
@@ -30,6 +32,7 @@ impl fmt::Display for Place {
             Place::Line(l) => write!(f, ":{l}"),
             Place::LineColumn(l, c) => write!(f, ":{l}:{c}"),
             Place::Record(r) => write!(f, " [record {r}]"),
+            Place::Byte(b) => write!(f, " (byte {b})"),
         }
     }
 }
@@ -55,6 +58,21 @@ pub enum Error {
         /// The column or key, empty when the problem is not tied to one.
         field: String,
         /// What is wrong, in words.
+        message: String,
+    },
+    /// A file asks for more work or memory than a reading budget allows
+    /// ([`crate::budget`]); a testbed may raise the budget by its key.
+    #[error("{}{place}: {}{message} (testbed key ingest.limits.{key})", path.display(), field_prefix(field))]
+    Limit {
+        /// The file concerned.
+        path: PathBuf,
+        /// Where in it.
+        place: Place,
+        /// The column or key, empty when the problem is not tied to one.
+        field: String,
+        /// The budget's key under `ingest.limits`.
+        key: &'static str,
+        /// What it asked for, in words.
         message: String,
     },
     /// A file name does not follow the EUROBENCH naming scheme.
@@ -83,6 +101,24 @@ pub enum Error {
     Data(String),
 }
 
+/// What kind of failure an error is, for a caller to act on (a usage
+/// error exits 2; a limit names what a testbed may raise).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ErrorKind {
+    /// A file could not be opened, read, written or renamed.
+    Io,
+    /// A file's content (or name) is wrong.
+    Content,
+    /// A file asks for more than a reading budget.
+    Limit,
+    /// An argument or parameter is wrong.
+    Usage,
+    /// The device link failed.
+    Link,
+    /// Data handed to a computation cannot be used.
+    Data,
+}
+
 fn field_prefix(field: &str) -> String {
     if field.is_empty() {
         String::new()
@@ -92,6 +128,44 @@ fn field_prefix(field: &str) -> String {
 }
 
 impl Error {
+    /// Its kind.
+    pub fn kind(&self) -> ErrorKind {
+        match self {
+            Error::Io { .. } => ErrorKind::Io,
+            Error::Content { .. } | Error::FileName { .. } => ErrorKind::Content,
+            Error::Limit { .. } => ErrorKind::Limit,
+            Error::Usage(_) => ErrorKind::Usage,
+            Error::Link { .. } => ErrorKind::Link,
+            Error::Data(_) => ErrorKind::Data,
+        }
+    }
+
+    /// Its place in the file, where it has one.
+    pub fn place(&self) -> Option<&Place> {
+        match self {
+            Error::Content { place, .. } | Error::Limit { place, .. } => Some(place),
+            _ => None,
+        }
+    }
+
+    /// A reading budget exceeded at `place`, in `field`: `key` names the
+    /// budget under `ingest.limits`.
+    pub fn limit(
+        path: &Path,
+        place: Place,
+        field: impl Into<String>,
+        key: &'static str,
+        message: impl Into<String>,
+    ) -> Self {
+        Error::Limit {
+            path: path.to_path_buf(),
+            place,
+            field: field.into(),
+            key,
+            message: message.into(),
+        }
+    }
+
     /// An I/O error on `path`.
     pub fn io(path: &Path, source: std::io::Error) -> Self {
         Error::Io {

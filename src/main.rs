@@ -1,7 +1,7 @@
 //! The `exobench` command line: parses, dispatches to the command's module
 //! under `src/cli/`, and maps the outcome to the exit status: 0 done, 1 an
-//! error (or files that failed), 2 a usage error (clap's), 3 a batch in
-//! which some trials failed.
+//! error (or files that failed), 2 a usage error (clap's or the
+//! library's), 3 a batch in which some trials failed.
 
 mod cli;
 
@@ -14,7 +14,12 @@ fn main() -> ExitCode {
         Ok(cli::Outcome::PartlyFailed) => ExitCode::from(exobench::batch::SOME_FAILED),
         Err(e) => {
             eprintln!("error: {}", report(&e));
-            ExitCode::from(1)
+            // The library's usage errors (a transport that does not exist,
+            // options that do not go together) exit as clap's do.
+            let usage = e
+                .downcast_ref::<exobench::Error>()
+                .is_some_and(|x| x.kind() == exobench::error::ErrorKind::Usage);
+            ExitCode::from(if usage { 2 } else { 1 })
         }
     }
 }

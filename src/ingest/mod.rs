@@ -235,11 +235,13 @@ fn align(
         max_rows,
     )
     .map_err(|e| {
-        Error::in_field(
+        Error::limit(
             input,
+            crate::error::Place::File,
             "",
+            "rows_per_sample",
             format!(
-                "a grid at {} Hz across these samples would hold more than {} rows by {:.3} s:                  over the budget of {per_sample} output cells per input sample ({samples} samples,                  {} channels; testbed key ingest.limits.rows_per_sample)",
+                "a grid at {} Hz across these samples would hold more than {} rows by {:.3} s:                  over the budget of {per_sample} output cells per input sample ({samples} samples,                  {} channels)",
                 src.rate_hz,
                 e.limit,
                 e.at_s,

@@ -32,7 +32,7 @@
 use std::path::Path;
 
 use crate::config::ingest_map::{C3dMap, Channel, Pick, TopicMap};
-use crate::error::{Error, Result};
+use crate::error::{Error, Place, Result};
 use crate::format::events::GaitEvents;
 use crate::read::align::Series;
 
@@ -251,7 +251,7 @@ fn parameters<'a>(path: &Path, bytes: &'a [u8], h: &C3dHeader) -> Result<Vec<Par
     while let Some(&n) = section.get(p) {
         crate::budget::charge(1);
         let at = h.params + p;
-        let bad = |m: &str| Error::in_field(path, "parameters", format!("{m} (byte {at})"));
+        let bad = |m: &str| Error::content(path, Place::Byte(at as u64), "parameters", m);
         let n = usize::from((n as i8).unsigned_abs());
         if n == 0 {
             break;

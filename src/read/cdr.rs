@@ -122,9 +122,10 @@ impl Compiler<'_> {
                     line: 0,
                     field: path,
                     message: format!(
-                        "the decoder needs more than the budget of {} nodes (testbed key ingest.limits.decoder_nodes)",
+                        "the decoder needs more than the budget of {} nodes",
                         self.max_nodes
                     ),
+                    budget: Some("decoder_nodes"),
                 });
             }
             match &f.base {

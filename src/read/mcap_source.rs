@@ -124,7 +124,7 @@ struct ChannelState {
 }
 
 pub(crate) fn mcap_error(path: &Path, at: u64, e: &mcap::McapError) -> Error {
-    Error::content(path, Place::File, "", format!("MCAP: {e} (near byte {at})"))
+    Error::content(path, Place::Byte(at), "", format!("MCAP: {e}"))
 }
 
 /// How the recording is read.
@@ -777,11 +777,11 @@ pub(crate) fn schema_error(path: &Path, topic: &str, schema: &str, e: &SchemaErr
     } else {
         String::new()
     };
-    Error::in_field(
-        path,
-        field,
-        format!("schema `{schema}`{line}: {}", e.message),
-    )
+    let message = format!("schema `{schema}`{line}: {}", e.message);
+    match e.budget {
+        Some(key) => Error::limit(path, crate::error::Place::File, field, key, message),
+        None => Error::in_field(path, field, message),
+    }
 }
 
 fn json_path<'a>(v: &'a serde_json::Value, path: &str) -> Option<&'a serde_json::Value> {

@@ -163,6 +163,9 @@ pub struct SchemaError {
     pub field: String,
     /// What is wrong.
     pub message: String,
+    /// The reading budget it is over (its key under `ingest.limits`), if
+    /// that is what is wrong.
+    pub budget: Option<&'static str>,
 }
 
 impl SchemaError {
@@ -171,6 +174,7 @@ impl SchemaError {
             line,
             field: String::new(),
             message: message.into(),
+            budget: None,
         }
     }
 }
@@ -180,14 +184,17 @@ impl Registry {
     /// record names it), within `limits`.
     pub fn parse(root_name: &str, text: &str, limits: &Limits) -> Result<Registry, SchemaError> {
         if text.len() > limits.schema_bytes {
-            return Err(SchemaError::at(
-                0,
-                format!(
-                    "the schema has {} bytes, over the budget of {} (testbed key ingest.limits.schema_bytes)",
-                    text.len(),
-                    limits.schema_bytes
-                ),
-            ));
+            return Err(SchemaError {
+                budget: Some("schema_bytes"),
+                ..SchemaError::at(
+                    0,
+                    format!(
+                        "the schema has {} bytes, over the budget of {}",
+                        text.len(),
+                        limits.schema_bytes
+                    ),
+                )
+            });
         }
         crate::budget::charge(text.len() as u64);
         let root = normalize(root_name);
@@ -241,6 +248,7 @@ impl Registry {
                                     line: line_no,
                                     field: name,
                                     message: "a fixed array of no elements".into(),
+                                    budget: None,
                                 })
                             }
                             Ok(n) => Arity::Fixed(n),
@@ -311,6 +319,7 @@ impl Registry {
                                 "`{name}.{}` has type `{m}`, which the schema does not define",
                                 f.name
                             ),
+                            budget: None,
                         });
                     }
                 }
@@ -337,6 +346,7 @@ impl Registry {
                         message: format!(
                             "the schema's types are recursive (`{t}` contains itself)"
                         ),
+                        budget: None,
                     })
                 }
                 None => {}
@@ -368,8 +378,7 @@ fn too_deep(t: &str, max: usize) -> SchemaError {
     SchemaError {
         line: 1,
         field: t.to_owned(),
-        message: format!(
-            "types nest deeper than the budget of {max} (testbed key ingest.limits.schema_depth)"
-        ),
+        message: format!("types nest deeper than the budget of {max}"),
+        budget: Some("schema_depth"),
     }
 }

@@ -50,12 +50,18 @@ fn each_rule_treats_links_hidden_names_and_fifos_as_it_says() {
 
     // The first link in name order is named.
     let e = list(d, Rule::SUBMISSION).unwrap_err().to_string();
-    assert!(e.contains("symbolic link") && e.contains("link.yaml"), "{e}");
+    assert!(
+        e.contains("symbolic link") && e.contains("link.yaml"),
+        "{e}"
+    );
     std::fs::remove_file(d.join("link.yaml")).unwrap();
     std::fs::remove_file(d.join("linkdir")).unwrap();
     std::fs::remove_file(d.join("dangling")).unwrap();
     let sub = list(d, Rule::SUBMISSION).unwrap();
-    assert!(sub.iter().any(|e| e.name == ".hidden.yaml"), "a lab's hidden file is seen");
+    assert!(
+        sub.iter().any(|e| e.name == ".hidden.yaml"),
+        "a lab's hidden file is seen"
+    );
     assert_eq!(Rule::SUBMISSION.links, Links::Refuse);
 
     assert!(given[0].is_file_with("yaml"));

@@ -522,3 +522,87 @@ fn hostile_c3d_headers_end_within_budget() {
         })
         .unwrap();
 }
+
+/// A budget's refusal is an error of its own kind, naming the testbed key
+/// that raises it; a damaged binary file's error puts the byte in its place;
+/// a transport that does not exist is a usage error (exit 2).
+#[test]
+fn errors_say_their_kind_and_a_byte_is_a_place() {
+    use exobench::error::{ErrorKind, Place};
+    for (case, key) in [
+        ("schema_branching_40", "ingest.limits.schema_depth"),
+        ("output_amplification", "ingest.limits.rows_per_sample"),
+    ] {
+        let dir = fixtures().join(case);
+        let src = Source::load(&dir.join("input/testbed.yaml")).unwrap();
+        let mut inputs: Vec<PathBuf> = std::fs::read_dir(dir.join("input"))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| !p.ends_with("testbed.yaml"))
+            .collect();
+        inputs.sort();
+        let out = tmp();
+        let e = ingest_trial(&inputs, &src, &opts(&out, false)).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::Limit, "{case}: {e}");
+        assert!(e.to_string().contains(key), "{case}: {e}");
+    }
+    // An MCAP cut in its middle: the byte where reading stopped.
+    let dir = tmp();
+    let p = dir.path().join("subject_01_cond_01_run_01_session.mcap");
+    let bytes = std::fs::read(crate_fixture_recording()).unwrap();
+    std::fs::write(&p, &bytes[..bytes.len() / 2]).unwrap();
+    let src = Source::load(
+        &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("testbeds/wearable_walker.yaml"),
+    )
+    .unwrap();
+    let e = ingest_trial(std::slice::from_ref(&p), &src, &opts(&tmp(), false)).unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Content, "{e}");
+    assert!(matches!(e.place(), Some(Place::Byte(b)) if *b > 0), "{e:?}");
+    assert!(e.to_string().contains(" (byte "), "{e}");
+
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_exobench"))
+        .args(["drive", "--device", "nosuch:1", "--arm", "--record"])
+        .arg(dir.path().join("x.mcap"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("no transport `nosuch`") && err.contains("udp"),
+        "{err}"
+    );
+    assert!(!dir.path().join("x.mcap").exists(), "nothing recorded");
+}
+
+/// A short session recording of the simulated device, made once.
+fn crate_fixture_recording() -> PathBuf {
+    use exobench::config::protocol::{ControllerKind, ControllerParams, SpeedProfile};
+    use exobench::config::testbed::SimTestbed;
+    use exobench::record::McapRecorder;
+    use exobench::sim::subject::cohort;
+    use exobench::simulate::session::TrialSpec;
+    use exobench::tick::Backpressure;
+    static MADE: std::sync::OnceLock<(TempDir, PathBuf)> = std::sync::OnceLock::new();
+    MADE.get_or_init(|| {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+        let (s, t) = SimTestbed::load(&root.join("testbeds/wearable_walker_sim.yaml")).unwrap();
+        let c = cohort(&s.population, s.seed, 1, s.sensors.fsr_gain_sd);
+        let dir = tmp();
+        let p = dir.path().join("s.mcap");
+        let mut rec = McapRecorder::create(&p, Default::default(), Backpressure::Block).unwrap();
+        TrialSpec {
+            sim: &s,
+            testbed: &t,
+            subject: &c[0],
+            profile: SpeedProfile::treadmill(&[2.0], 10.0, 1.0),
+            params: ControllerParams::of(ControllerKind::Blend),
+            stream: 3,
+        }
+        .run(&mut rec)
+        .unwrap();
+        rec.finish().unwrap();
+        (dir, p)
+    })
+    .1
+    .clone()
+}

@@ -423,9 +423,10 @@ fn a_live_view_beyond_loopback_warns_and_a_weak_token_is_refused() {
     );
     assert!(!err.contains("a-long-enough-token-1"), "{err}");
     let o = run(&["--foxglove", "127.0.0.1:0", "--foxglove-token", "weak"]);
+    // A usage error, from the library as from clap.
     assert_eq!(
         o.status.code(),
-        Some(1),
+        Some(2),
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );

@@ -292,7 +292,7 @@ fn empty_types_take_a_byte_and_bad_shapes_are_refused() {
         &deep,
     )
     .unwrap_err();
-    assert!(e.message.contains("ingest.limits.schema_depth"), "{e:?}");
+    assert_eq!(e.budget, Some("schema_depth"), "{e:?}");
     let few = Limits {
         decoder_nodes: 2,
         ..limits
@@ -300,7 +300,7 @@ fn empty_types_take_a_byte_and_bad_shapes_are_refused() {
     let r = Registry::parse("a/B", "int8 a\nint8 b\nint8 c\n", &few).unwrap();
     let e = Plan::new(&r, &["a"], &few).unwrap_err();
     assert!(
-        e.field == "c" && e.message.contains("decoder_nodes"),
+        e.field == "c" && e.budget == Some("decoder_nodes"),
         "{e:?}"
     );
 }

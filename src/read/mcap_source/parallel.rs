@@ -114,12 +114,7 @@ struct Scratch {
 }
 
 fn damaged(path: &Path, at: u64, what: String) -> Error {
-    Error::content(
-        path,
-        Place::File,
-        "",
-        format!("MCAP: {what} (chunk near byte {at})"),
-    )
+    Error::content(path, Place::Byte(at), "", format!("MCAP: {what} (a chunk)"))
 }
 
 /// The decompressed records of a chunk, CRC checked.
