@@ -299,8 +299,5 @@ fn empty_types_take_a_byte_and_bad_shapes_are_refused() {
     };
     let r = Registry::parse("a/B", "int8 a\nint8 b\nint8 c\n", &few).unwrap();
     let e = Plan::new(&r, &["a"], &few).unwrap_err();
-    assert!(
-        e.field == "c" && e.budget == Some("decoder_nodes"),
-        "{e:?}"
-    );
+    assert!(e.field == "c" && e.budget == Some("decoder_nodes"), "{e:?}");
 }

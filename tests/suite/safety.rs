@@ -584,3 +584,71 @@ impl Device for Recording<'_> {
         self.inner.finished()
     }
 }
+
+/// The terminal panel's keys, as an operator presses them: `drive --sim`
+/// in a pseudo-terminal (`script`), `a` after 1.5 s arms, `s` a second
+/// later stops; the panel shows the state.
+#[test]
+fn the_panel_keys_arm_and_stop_a_session() {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    if Command::new("script").arg("--version").output().is_err() {
+        eprintln!("skipped: no `script` (util-linux) for a pseudo-terminal");
+        return;
+    }
+    let dir = super::common::tmp();
+    let rec = dir.path().join("k.mcap");
+    let cmd = format!(
+        "{} drive --sim --controller fsm --duration 4 --record {}",
+        env!("CARGO_BIN_EXE_exobench"),
+        rec.display()
+    );
+    let mut child = Command::new("script")
+        .args(["-qfec", &cmd, "/dev/null"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut keys = child.stdin.take().unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    keys.write_all(b"a").unwrap();
+    keys.flush().unwrap();
+    std::thread::sleep(Duration::from_millis(1000));
+    keys.write_all(b"s").unwrap();
+    keys.flush().unwrap();
+    let out = child.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).replace('\r', "\n");
+    assert!(out.status.success(), "{text}");
+    assert!(text.contains("DISARMED (a: arm)"), "{text}");
+    assert!(text.contains("ARMED (s or space: stop)"), "{text}");
+    let event = |what: &str| {
+        text.lines()
+            .find(|l| l.contains("safety event") && l.contains(what))
+            .and_then(|l| {
+                l.split("tick ")
+                    .nth(1)?
+                    .split(' ')
+                    .next()?
+                    .parse::<u64>()
+                    .ok()
+            })
+            .unwrap_or_else(|| panic!("no `{what}` event: {text}"))
+    };
+    let (armed, stopped) = (event(": armed"), event("stop: the operator"));
+    assert!((120..=190).contains(&armed), "armed at tick {armed}");
+    assert!(
+        stopped > armed + 70 && stopped < armed + 140,
+        "stopped at tick {stopped}"
+    );
+    let r = exobench::replay::ReplayDevice::open(&rec).unwrap();
+    for (i, t) in r.ticks().iter().enumerate() {
+        let on = t.mode == Some(Mode::Torque);
+        assert_eq!(
+            on,
+            (armed as usize..stopped as usize).contains(&i),
+            "tick {i}"
+        );
+    }
+}
