@@ -21,10 +21,12 @@
 pub mod cv;
 pub mod data;
 pub mod file;
+pub mod lm;
 pub mod net;
 pub mod online;
 pub mod scale;
 pub mod scg;
+pub mod train;
 
 use faer::linalg::solvers::SolveLstsq;
 use faer::Mat;
@@ -34,9 +36,11 @@ use serde::{Deserialize, Serialize};
 use std::sync::OnceLock;
 
 use crate::error::{Error, Result};
-use net::{LmData, LmParams, Net, TrainReport};
+use lm::LmParams;
+use net::Net;
 use scale::MinMax;
 use scg::ScgParams;
+use train::{TrainReport, TrainingSet};
 
 /// Joint angles per sample: l_hip, l_knee, l_ankle, r_hip, r_knee, r_ankle.
 pub const INPUTS: usize = 6;
@@ -436,7 +440,7 @@ impl ScaledNet {
         targets: &[f64],
         outputs: usize,
         softmax: Option<&ScgParams>,
-    ) -> Result<(ScaledNet, net::Timing)> {
+    ) -> Result<(ScaledNet, train::Timing)> {
         if p.hidden.is_empty() || p.hidden.contains(&0) || p.hidden.len() > 12 {
             return Err(Error::Usage(format!(
                 "hidden layers {:?}: give 1 to 12 layers of at least one neuron",
@@ -476,15 +480,15 @@ impl ScaledNet {
             .flat_map(|t| (0..outputs).map(|j| target.apply(j, t[j])))
             .collect();
         let mut net = Net::nguyen_widrow(&sizes, &mut rng);
-        let d = LmData {
+        let d = TrainingSet {
             x: &xs,
             t: &ts,
             train: &tr,
             val: &va,
         };
         let (report, timing) = match softmax {
-            None => net::train_lm(&mut net, &d, &p.lm, p.threads),
-            Some(scg) => scg::train_scg(&mut net, &d, scg, net::threads_or_cores(p.threads)),
+            None => lm::train_lm(&mut net, &d, &p.lm, p.threads),
+            Some(scg) => scg::train_scg(&mut net, &d, scg, train::threads_or_cores(p.threads)),
         };
         let test_mse = if te.is_empty() {
             None
@@ -546,7 +550,7 @@ impl MlpModel {
 
 impl MlpParams {
     /// [`Estimator::fit`], with where the time went.
-    pub fn fit_timed(&self, data: &Dataset) -> Result<(MlpModel, net::Timing)> {
+    pub fn fit_timed(&self, data: &Dataset) -> Result<(MlpModel, train::Timing)> {
         data.check("MLP regression", 20)?;
         ScaledNet::train(self, data, &data.y, 1, None).map(|(n, t)| (MlpModel(n), t))
     }

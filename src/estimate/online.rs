@@ -44,8 +44,10 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::config::protocol::{Objective, OnlineMode, OnlineParams};
 use crate::device::SensorFrame;
-use crate::estimate::net::{train_lm, LmData, LmParams, Net};
+use crate::estimate::lm::{train_lm, LmParams};
+use crate::estimate::net::Net;
 use crate::estimate::scale::MinMax;
+use crate::estimate::train::TrainingSet;
 use crate::estimate::{classify, INPUTS, THETA};
 use crate::phase::InsolePhase;
 use crate::tick::PhaseSource;
@@ -543,7 +545,7 @@ impl Trainer {
                 let x: Vec<f64> = rows.iter().flat_map(|r| r.0).collect();
                 let t: Vec<f64> = rows.iter().map(|r| r.1).collect();
                 let train: Vec<usize> = (0..rows.len()).collect();
-                let d = LmData {
+                let d = TrainingSet {
                     x: &x,
                     t: &t,
                     train: &train,

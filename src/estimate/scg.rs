@@ -12,7 +12,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::net::{per_block, LmData, Net, Stop, Timing, TrainReport, ValidationStop};
+use super::net::Net;
+use super::train::{per_block, Stop, Timing, TrainReport, TrainingSet, ValidationStop};
 
 /// Scaled conjugate gradient settings; the defaults are Matlab's `trainscg`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -68,7 +69,7 @@ type Part = (f64, f64, Option<Vec<f64>>);
 /// the mean cross-entropy by the weights.
 fn evaluate(
     net: &Net,
-    d: &LmData<'_>,
+    d: &TrainingSet<'_>,
     rows: &[usize],
     threads: usize,
     grad: Option<&mut [f64]>,
@@ -135,7 +136,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// conjugate gradient (see [`ScgParams`]); the targets must be one-hot.
 pub fn train_scg(
     net: &mut Net,
-    d: &LmData<'_>,
+    d: &TrainingSet<'_>,
     p: &ScgParams,
     threads: usize,
 ) -> (TrainReport, Timing) {

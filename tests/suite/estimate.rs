@@ -4,9 +4,11 @@
 
 use exobench::estimate::cv::{blocks, cross_validate, Scores};
 use exobench::estimate::data::{load, ColumnMap};
-use exobench::estimate::net::{train_lm, Folded, LmData, LmParams, Net, Stop};
+use exobench::estimate::lm::{train_lm, LmParams};
+use exobench::estimate::net::{Folded, Net};
 use exobench::estimate::scale::MinMax;
 use exobench::estimate::scg::{softmax, train_scg, ScgParams};
+use exobench::estimate::train::{Stop, TrainingSet};
 use exobench::estimate::{
     classify, AnyModel, AnyParams, Dataset, Division, Kind, PhaseModel, INPUTS, THETA,
 };
@@ -226,7 +228,7 @@ fn scaled_conjugate_gradient_learns_a_teachers_classes() {
     }
     let train: Vec<usize> = (0..1200).collect();
     let val: Vec<usize> = (1200..n).collect();
-    let d = LmData {
+    let d = TrainingSet {
         x: &x,
         t: &t,
         train: &train,
@@ -274,7 +276,7 @@ fn levenberg_marquardt_recovers_a_known_network() {
         t.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / n as f64
     };
     let train: Vec<usize> = (0..n).collect();
-    let d = LmData {
+    let d = TrainingSet {
         x: &x,
         t: &t,
         train: &train,
@@ -313,7 +315,7 @@ fn validation_stop_restores_the_best_weights() {
     let t: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
     let train: Vec<usize> = (0..300).collect();
     let val: Vec<usize> = (300..400).collect();
-    let d = LmData {
+    let d = TrainingSet {
         x: &x,
         t: &t,
         train: &train,
