@@ -1,12 +1,13 @@
 //! The hardware boundary: one [`Device`] trait, implemented by each
-//! transport to a real device ([`transport`] lists them: [`udp::UdpDevice`],
-//! in the [`wire`] format), by the simulated device
+//! transport to a real device ([`crate::transport::registry`] lists them:
+//! [`crate::transport::udp::UdpDevice`], in the
+//! [`crate::transport::wire`] format), by the simulated device
 //! ([`crate::sim::device::SimDevice`]) and by the replay of a recording
-//! ([`replay::ReplayDevice`]). Whatever the device, the driver runs it
-//! behind one host-side safety layer ([`safety::Safety`]): arming,
-//! clamps, the watchdog and the latched stop. Only [`udp`] touches
-//! sockets: the UDP device, and the simulated device served behind the
-//! same format (`exobench device-sim`).
+//! ([`crate::replay::ReplayDevice`]). Whatever the device, the driver runs
+//! it behind one host-side safety layer ([`crate::driver::safety::Safety`]):
+//! arming, clamps, the watchdog and the latched stop. Only
+//! [`crate::transport::udp`] touches sockets: the UDP device, and the
+//! simulated device served behind the same format (`exobench device-sim`).
 //!
 //! Time comes from an injected [`Clock`], so the driver runs in real time
 //! against hardware and as fast as possible, deterministically, against the
@@ -59,7 +60,7 @@ pub enum Mode {
     /// Torque control.
     Torque,
     /// Torque from the device's own controller and estimator
-    /// ([`onboard::Onboard`]), fed network weights by the host: the
+    /// ([`crate::sim::onboard::Onboard`]), fed network weights by the host: the
     /// command's torques are ignored.
     Onboard,
 }
@@ -100,7 +101,7 @@ pub struct Command {
 /// What a session saw of safety: the link's and the device's counters
 /// since the session started (zero for a device without them), the
 /// device's status flags, and the host-side safety layer's counts and
-/// state ([`safety::Safety`]). The driver records every change, with its
+/// state ([`crate::driver::safety::Safety`]). The driver records every change, with its
 /// tick, for audit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct SafetyCounters {
@@ -130,7 +131,7 @@ pub struct SafetyCounters {
     pub host_bad_frames: u64,
     /// Host side: stops latched.
     pub host_stops: u64,
-    /// Host side: the layer's state ([`safety::State::code`]).
+    /// Host side: the layer's state ([`crate::driver::safety::State::code`]).
     pub host_state: u32,
 }
 

@@ -1,9 +1,12 @@
 //! Ingestion: raw trial logs into standardized trials (`exobench ingest`).
 //!
-//! Read first: this file (the pipeline), then [`map`] (the testbed's map
-//! from topics to standardized channels), [`mcap_source`] (streaming MCAP
-//! reading), [`ros2msg`] and [`cdr`] (decoding from the stored schema) and
-//! [`align`] (the common time base, gaps, jitter).
+//! Read first: this file (the pipeline), then
+//! [`crate::config::ingest_map`] (the testbed's map from topics to
+//! standardized channels), and the readers in [`crate::read`]:
+//! [`crate::read::mcap_source`] (streaming MCAP reading),
+//! [`crate::read::ros2msg`] and [`crate::read::cdr`] (decoding from the
+//! stored schema) and [`crate::read::align`] (the common time base, gaps,
+//! jitter).
 //!
 //! For each recording: read the mapped channels, put them on the testbed's
 //! grid, split at gaps longer than the limit, derive the ground-truth phase

@@ -2,8 +2,9 @@
 //!
 //! Read first: [`Indicator`] (the one shape every PI has), then [`gait`]
 //! (the EUROBENCH gait PIs), [`sample`] (a trial's time steps) and the
-//! trial PIs [`phase`], [`torque`], [`force`]; [`definition`] builds them
-//! from `pi_definitions/`; [`file`](mod@file) writes PI YAML.
+//! trial PIs [`phase`], [`torque`], [`force`]; [`registry`] builds them
+//! from the definitions of `pi_definitions/`
+//! ([`crate::config::pi_definition`]); [`file`](mod@file) writes PI YAML.
 //!
 //! Every indicator is a push-driven state machine: samples are pushed in
 //! time order, and [`Indicator::finish`] gives the value for what has been
