@@ -96,9 +96,9 @@ fn the_guard_never_lets_a_torque_past_the_limits() {
 
 /// The simulated device with every command it was given kept: what reached
 /// the motors.
-struct Spy<'a, D> {
-    inner: D,
-    applied: &'a Mutex<Vec<Command>>,
+pub(super) struct Spy<'a, D> {
+    pub(super) inner: D,
+    pub(super) applied: &'a Mutex<Vec<Command>>,
 }
 
 impl<D: Device> Device for Spy<'_, D> {

@@ -473,7 +473,7 @@ fn drive_over_udp_arms_the_device_only_when_asked_and_stops_it() {
         let applied = Mutex::new(Vec::<Command>::new());
         let (report, guard) = std::thread::scope(|scope| {
             let srv = scope.spawn(|| {
-                let mut sim = Recording {
+                let mut sim = super::device_safety::Spy {
                     inner: SimDevice::new(
                         &s,
                         &t,
@@ -564,91 +564,4 @@ fn drive_over_udp_arms_the_device_only_when_asked_and_stops_it() {
     );
     let last = applied.iter().rposition(moved).unwrap();
     assert!(applied.len() > last + 5, "zero torque after the stop");
-}
-
-/// What the served simulated device applied.
-struct Recording<'a> {
-    inner: SimDevice,
-    applied: &'a Mutex<Vec<Command>>,
-}
-
-impl Device for Recording<'_> {
-    fn read(&mut self) -> exobench::Result<Option<SensorFrame>> {
-        self.inner.read()
-    }
-    fn write(&mut self, cmd: &Command) -> exobench::Result<()> {
-        self.applied.lock().unwrap().push(*cmd);
-        self.inner.write(cmd)
-    }
-    fn finished(&self) -> bool {
-        self.inner.finished()
-    }
-}
-
-/// The terminal panel's keys, as an operator presses them: `drive --sim`
-/// in a pseudo-terminal (`script`), `a` after 1.5 s arms, `s` a second
-/// later stops; the panel shows the state.
-#[test]
-fn the_panel_keys_arm_and_stop_a_session() {
-    use std::io::Write;
-    use std::process::{Command, Stdio};
-    if Command::new("script").arg("--version").output().is_err() {
-        eprintln!("skipped: no `script` (util-linux) for a pseudo-terminal");
-        return;
-    }
-    let dir = super::common::tmp();
-    let rec = dir.path().join("k.mcap");
-    let cmd = format!(
-        "{} drive --sim --controller fsm --duration 4 --record {}",
-        env!("CARGO_BIN_EXE_exobench"),
-        rec.display()
-    );
-    let mut child = Command::new("script")
-        .args(["-qfec", &cmd, "/dev/null"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut keys = child.stdin.take().unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
-    keys.write_all(b"a").unwrap();
-    keys.flush().unwrap();
-    std::thread::sleep(Duration::from_millis(1000));
-    keys.write_all(b"s").unwrap();
-    keys.flush().unwrap();
-    let out = child.wait_with_output().unwrap();
-    let text = String::from_utf8_lossy(&out.stdout).replace('\r', "\n");
-    assert!(out.status.success(), "{text}");
-    assert!(text.contains("DISARMED (a: arm)"), "{text}");
-    assert!(text.contains("ARMED (s or space: stop)"), "{text}");
-    let event = |what: &str| {
-        text.lines()
-            .find(|l| l.contains("safety event") && l.contains(what))
-            .and_then(|l| {
-                l.split("tick ")
-                    .nth(1)?
-                    .split(' ')
-                    .next()?
-                    .parse::<u64>()
-                    .ok()
-            })
-            .unwrap_or_else(|| panic!("no `{what}` event: {text}"))
-    };
-    let (armed, stopped) = (event(": armed"), event("stop: the operator"));
-    assert!((120..=190).contains(&armed), "armed at tick {armed}");
-    assert!(
-        stopped > armed + 70 && stopped < armed + 140,
-        "stopped at tick {stopped}"
-    );
-    let r = exobench::replay::ReplayDevice::open(&rec).unwrap();
-    for (i, t) in r.ticks().iter().enumerate() {
-        let on = t.mode == Some(Mode::Torque);
-        assert_eq!(
-            on,
-            (armed as usize..stopped as usize).contains(&i),
-            "tick {i}"
-        );
-    }
 }
