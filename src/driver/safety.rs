@@ -213,9 +213,9 @@ pub struct SafetyCounts {
     pub device_faults: u64,
     /// Arms refused.
     pub arm_refused: u64,
-    /// Ticks not armed (disarmed or stopped).
+    /// Ticks whose command went out not armed (disarmed or stopped).
     pub unarmed_ticks: u64,
-    /// Ticks in the stop.
+    /// Ticks whose command went out in the stop.
     pub stopped_ticks: u64,
 }
 
@@ -432,14 +432,6 @@ impl<D: Device> Safety<D> {
         self.operator
             .state
             .store(self.state.code(), Ordering::Relaxed);
-        match self.state {
-            State::Armed => {}
-            State::Disarmed => self.counts.unarmed_ticks += 1,
-            State::Stopped => {
-                self.counts.unarmed_ticks += 1;
-                self.counts.stopped_ticks += 1;
-            }
-        }
         Ok(frame)
     }
 
@@ -476,6 +468,16 @@ impl<D: Device> Safety<D> {
     /// off unless armed; a torque that is not finite, zero; every torque
     /// within the limits.
     pub fn write(&mut self, cmd: &Command, dt: f64, now: f64, tick: u64) -> Result<Command> {
+        // Counted here, once per tick: a tick may read more than once (a
+        // link whose frames come late), but commands once.
+        match self.state {
+            State::Armed => {}
+            State::Disarmed => self.counts.unarmed_ticks += 1,
+            State::Stopped => {
+                self.counts.unarmed_ticks += 1;
+                self.counts.stopped_ticks += 1;
+            }
+        }
         let off = Command {
             mode: Mode::Off,
             torque: [0.0; ACTUATED],

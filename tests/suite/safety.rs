@@ -533,6 +533,8 @@ fn drive_over_udp_arms_the_device_only_when_asked_and_stops_it() {
     // Never armed: the device never armed, no torque reached the motors.
     let (report, guard, applied) = session("never.mcap", None, None);
     assert_eq!(report.safety.armed, 0);
+    // Once a tick, though a tick waits for a late frame with more reads.
+    assert_eq!(report.safety.unarmed_ticks, report.stats.ticks);
     assert!(applied.len() > 100);
     assert!(applied.iter().all(|a| !moved(a)), "torque without an arm");
     assert_eq!(guard.status() & (STATUS_ARMED | STATUS_ESTOP), 0);
