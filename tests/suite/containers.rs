@@ -398,20 +398,23 @@ fn a_bad_input_fails_in_the_image_with_a_clear_error_and_writes_nothing() {
             "nothing written"
         );
     }
-    // A missing input, and a PI that is not defined: exit 1, the name said.
-    for (args, named) in [
+    // A missing input (exit 1) and a PI that is not defined (a usage
+    // error, exit 2): the name said.
+    for (args, named, code) in [
         (
             &["./run_pi_cadence", "/in/absent.yaml", "/out"][..],
             "absent.yaml",
+            1,
         ),
         (
             &["./run_pi", "pi_nothing", "/in/x.csv", "/out"],
             "pi_nothing",
+            2,
         ),
     ] {
         let o = run(None, &[(&out, "/out", false)], &[], args);
         let err = text(&o.stderr);
-        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert_eq!(o.status.code(), Some(code), "{args:?}: {err}");
         assert!(err.contains(named), "{args:?}: {err}");
     }
 }

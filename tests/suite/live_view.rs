@@ -368,7 +368,10 @@ fn the_reference_viewer_sees_every_channel_at_its_rate_and_only_with_the_token()
     assert_eq!(state.len(), 11);
     assert_eq!(state[7], 1.0, "torque mode: {state:?}");
     let safety: Vec<f64> = serde_json::from_value(last("/exo/safety")["data"].clone()).unwrap();
-    assert_eq!(safety.len(), 9, "{safety:?}");
+    // The link's and device's counts, its status, then the host-side
+    // safety layer's counts and state (armed: 1).
+    assert_eq!(safety.len(), 14, "{safety:?}");
+    assert_eq!(safety[13], 1.0, "armed: {safety:?}");
     assert!(
         safety[3] >= 1.0,
         "the device refused the stranger: {safety:?}"
