@@ -14,10 +14,10 @@
 //!
 //! | stage | read first | then |
 //! |---|---|---|
-//! | device | [`device`] (`src/device.rs`): the [`device::Device`] trait, its frame and command, the clocks | the transports to a real device in [`transport`] (`src/transport/mod.rs`: what a transport is; [`transport::registry`] lists them; [`transport::udp`] over [`transport::wire`], an authenticated link, with [`transport::guard`], what the served device enforces); the simulated device [`sim::device`] (its subject [`sim::walker`], its own controller on pushed weights [`sim::onboard`]); a recording's [`replay`] |
+//! | device | [`device`] (`src/device.rs`): the [`device::Device`] trait, its frame and command, the clocks | the transports to a real device in [`transport`] (`src/transport/mod.rs`: what a transport is; [`transport::registry`] lists them; [`transport::udp`] over [`transport::wire`], an authenticated link, with [`transport::guard`], what the served device enforces); the simulated device [`sim::device`] (its subject [`sim::walker`], its own controller on pushed weights [`sim::onboard`]); a recording's [`replay`] (`src/replay/mod.rs`) |
 //! | driver | [`tick`] (`src/tick.rs`: what a tick records, the traits of its sinks and phase sources, the hand-off to threads that may fall behind) | [`driver`] (`src/driver/mod.rs`: the loop) and [`driver::safety`] (the host-side safety layer every device runs behind), with [`control`] (FSM, sFSM, Blend) and [`model::exo`] (LGF/RGF compensation); a whole live session (`exobench drive`) is [`session`], a simulated one [`simulate::session`] |
 //! | raw log | [`record`] (`src/record/mod.rs`): MCAP with ROS 2 messages | the same topics live to Foxglove in [`foxglove`] |
-//! | ingest | [`ingest`] (`src/ingest/mod.rs`): recordings and tables to standardized trials | the readers in [`read`]: [`read::mcap_source`] (with [`read::cdr`], [`read::ros2msg`], [`read::stream`], [`read::align`]), [`read::table_source`], [`read::c3d_source`] |
+//! | ingest | [`ingest`] (`src/ingest/mod.rs`): recordings and tables to standardized trials | the readers in [`read`]: [`read::mcap_source`] (on `read/mcap.rs`, the one MCAP reader replay shares; with [`read::cdr`], [`read::ros2msg`], [`read::stream`], [`read::align`]), [`read::table_source`], [`read::c3d_source`] |
 //! | standardized files | [`format`](mod@format) (`src/format/mod.rs`) | [`format::naming`], [`format::table`], [`format::trial`], [`format::events`]; φ from insoles in [`phase`] |
 //! | phase estimation | [`estimate`] (`src/estimate/mod.rs`): the shared estimator shape | [`estimate::net`] (the MLP), [`estimate::lm`] (its Levenberg–Marquardt training; [`estimate::train`] what it shares with [`estimate::scg`]), [`estimate::cv`], [`estimate::data`], [`estimate::file`], [`estimate::online`] |
 //! | score | [`pi`] (`src/pi/mod.rs`): the [`pi::Indicator`] trait | [`pi::sample`] (a trial's steps), [`pi::phase`], [`pi::torque`], [`pi::force`], [`pi::gait`]; [`pi::registry`] builds the indicators from [`config::pi_definition`]; [`pi::live`] runs them during a session |
@@ -37,7 +37,7 @@
 //! | layer | folders and files |
 //! |---|---|
 //! | 5 stages | `ingest/`, `check.rs`, `simulate/`, `session/`, `batch/`, `site/`, `reproduce/`, `guide/` |
-//! | 4 parts | `transport/`, `driver/`, `replay.rs`, `sim/`, `control/`, `model/`, `estimate/`, `pi/`, `foxglove/`, `report.rs`, `html.rs` |
+//! | 4 parts | `transport/`, `driver/`, `replay/`, `sim/`, `control/`, `model/`, `estimate/`, `pi/`, `foxglove/`, `report.rs`, `html.rs` |
 //! | 3 codec | `record/`, `read/` |
 //! | 2 config | `config/` |
 //! | 1 tick | `device.rs`, `tick.rs` |

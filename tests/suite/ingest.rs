@@ -9,7 +9,7 @@ use exobench::config::testbed::SimTestbed;
 use exobench::digest::sha256_file;
 use exobench::format::{read_csv, GaitEvents, TimeColumn};
 use exobench::ingest::{ingest_mcap, Source};
-use exobench::read::mcap_source::{read_mcap_with, McapData, ReadMode};
+use exobench::read::mcap_source::{read_mcap_from, read_mcap_with, McapData, ReadMode};
 use exobench::record::McapRecorder;
 use exobench::sim::subject::cohort;
 use exobench::simulate::session::TrialSpec;
@@ -584,6 +584,30 @@ fn parallel_decoding_equals_sequential() {
         let par = read_parallel(&bad, &src, workers).unwrap_err().to_string();
         assert_eq!(par, seq, "{workers} workers");
     }
+}
+
+/// A recording read from memory is the recording read from its file, in
+/// every mode, and its errors name the name it was given.
+#[test]
+fn a_recording_in_memory_reads_as_its_file() {
+    let dir = tmp();
+    let p = dir.path().join("mem.mcap");
+    write_ticks(&p, (0..300).map(|i| i as f64 * 0.01));
+    let bytes = std::fs::read(&p).unwrap();
+    let src = source();
+    for mode in [ReadMode::Sequential, ReadMode::Parallel(2), ReadMode::Auto] {
+        let file = read_mcap_with(&p, &src.map, &src.path, false, mode, None).unwrap();
+        let cursor = std::io::Cursor::new(&bytes[..]);
+        let mem = read_mcap_from(&p, cursor, &src.map, &src.path, false, mode, None).unwrap();
+        assert!(file.messages > 0);
+        assert!(mem == file, "{mode:?}");
+    }
+    let name = Path::new("in-memory.mcap");
+    let cut = std::io::Cursor::new(&bytes[..bytes.len() / 2]);
+    let e = read_mcap_from(name, cut, &src.map, &src.path, false, ReadMode::Auto, None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("in-memory.mcap") && e.contains("MCAP"), "{e}");
 }
 
 /// The chunks a parallel reading holds stay within the in-flight budget,

@@ -296,6 +296,13 @@ fn a_damaged_recording_is_named_and_a_partial_one_replays_to_its_cut() {
     let r = ReplayDevice::open(&partial).unwrap();
     let n = r.ticks().len();
     assert!((300..3000).contains(&n), "{n} ticks before the cut");
+    // From memory, the same ticks as from the file.
+    let whole = ReplayDevice::open(&session).unwrap();
+    let mem = ReplayDevice::read_from(&session, &bytes[..], false).unwrap();
+    assert_eq!(mem.ticks(), whole.ticks());
+    assert_eq!(mem.metadata(), whole.metadata());
+    let half = ReplayDevice::read_from(&partial, &bytes[..bytes.len() / 2], true).unwrap();
+    assert_eq!(half.ticks(), r.ticks());
     // Every tick kept is whole: its frame's time is the tick's.
     for (i, t) in r.ticks().iter().enumerate() {
         assert!((t.frame.time - i as f64 * 0.01).abs() < 1e-9, "tick {i}");

@@ -27,10 +27,11 @@ use std::sync::Mutex;
 
 use mcap::records::{op, Record};
 
-use super::{feed, mcap_error, new_reading, Decoding, Fed, Item, McapData, Part, Wanted};
+use super::{new_reading, Decoding, McapData, Part, Wanted};
 use crate::budget::RECORD_BYTES;
 use crate::config::ingest_map::IngestMap;
 use crate::error::{Error, Place, Result};
+use crate::read::mcap::{feed, mcap_error, Fed, Item};
 
 /// Bytes of a Message record before its data: channel id (u16), sequence
 /// (u32), log time and publish time (u64), little-endian.
@@ -336,6 +337,7 @@ impl Order {
 /// reader after all.
 pub(super) fn read(
     path: &Path,
+    input: impl Read,
     map: &IngestMap,
     wanted: &Wanted,
     summary: &mcap::Summary,
@@ -349,14 +351,18 @@ pub(super) fn read(
     let mut schemas: Vec<_> = summary.schemas.values().collect();
     schemas.sort_by_key(|s| s.id);
     for s in schemas {
-        r.schema(s.id, &s.name, &s.encoding, &s.data);
+        r.catalog.schema(s.id, &s.name, &s.encoding, &s.data);
     }
     let mut channels: Vec<_> = summary.channels.values().collect();
     channels.sort_by_key(|c| c.id);
     let mut known = Vec::new();
     for c in channels {
         let schema_id = c.schema.as_ref().map_or(0, |s| s.id);
-        r.channel(c.id, &c.topic, &c.message_encoding, schema_id)?;
+        if r.catalog
+            .channel(c.id, &c.topic, &c.message_encoding, schema_id)
+        {
+            r.channel(c.id)?;
+        }
         if known.len() <= c.id as usize {
             known.resize(c.id as usize + 1, false);
         }
@@ -409,7 +415,7 @@ pub(super) fn read(
         let mut sent = 0usize;
         // Whether this file needs the sequential reading after all.
         let mut fallback = false;
-        let end = feed(path, true, |item, fed| {
+        let end = feed(path, input, true, |item, fed| {
             let rec = match item {
                 Item::Chunk(body) => {
                     let need = chunk_bytes(body);
@@ -446,11 +452,13 @@ pub(super) fn read(
             };
             match rec {
                 Record::Schema { header, data } => {
-                    r.schema(header.id, &header.name, &header.encoding, &data)
+                    r.catalog
+                        .schema(header.id, &header.name, &header.encoding, &data)
                 }
                 // A channel the summary did not list.
                 Record::Channel(ch)
-                    if r.channel(ch.id, &ch.topic, &ch.message_encoding, ch.schema_id)? =>
+                    if r.catalog
+                        .channel(ch.id, &ch.topic, &ch.message_encoding, ch.schema_id) =>
                 {
                     fallback = true;
                     return Ok(false);
