@@ -25,7 +25,9 @@
 //! `published:` data, each citing its table or figure), and `summary.json`
 //! with every aggregate.
 
+mod by_subject;
 mod figures;
+mod findings;
 mod online;
 mod paired;
 mod report;
@@ -33,10 +35,11 @@ mod summary;
 
 pub use summary::{Check, EstimatorRow, OnlineRow, Summary, TrainingRow, TrialRow};
 
+use by_subject::{BySubject, TrialMeasures};
 use figures::figures;
 use online::{online_rows, online_session, SessionResult};
 use report::report;
-use summary::{checks, trial_measures, trial_row, SubjectCv};
+use summary::{checks, trial_row, SubjectCv};
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -453,11 +456,11 @@ pub fn reproduce(
         .collect();
     // Each closed-loop trial's measures by subject, for its row and the
     // paired comparisons, per estimator in the loop.
-    let by_trial: Vec<Vec<Vec<paired::BySubject>>> = (0..in_loop.len())
+    let by_trial: Vec<Vec<TrialMeasures>> = (0..in_loop.len())
         .map(|k| {
             (0..closed.len())
                 .map(|j| {
-                    trial_measures(&id2(condition_of(&protocol, &closed, k, j)), &scored.scores)
+                    TrialMeasures::of(&id2(condition_of(&protocol, &closed, k, j)), &scored.scores)
                 })
                 .collect()
         })
@@ -474,13 +477,13 @@ pub fn reproduce(
         })
         .collect();
     // Subject by subject: every subject has every estimator and trial.
-    let by_estimator: Vec<(Kind, paired::BySubject, paired::BySubject)> = protocol
+    let by_estimator: Vec<(Kind, BySubject, BySubject)> = protocol
         .calibration
         .estimators
         .iter()
         .map(|&kind| {
-            let mut rmse = paired::BySubject::new();
-            let mut acc = paired::BySubject::new();
+            let mut rmse = BySubject::new();
+            let mut acc = BySubject::new();
             for (k, s) in cvs.iter().enumerate() {
                 if let Some(e) = s.per_estimator.iter().find(|e| e.0 == kind) {
                     let id = crate::simulate::cohort::id2(k as u32 + 1);

@@ -4,8 +4,9 @@
 
 use std::collections::BTreeMap;
 
-use super::paired::{adjust, pair, BySubject, PairedRow};
-use super::summary::{over, OnlineRow, SessionMeasures};
+use super::by_subject::{over, TrialMeasures};
+use super::paired::{adjust, pair, PairedRow};
+use super::summary::{OnlineRow, SessionMeasures};
 use super::Ctx;
 use crate::config::pi_definition::Definition;
 use crate::config::protocol::{
@@ -133,7 +134,7 @@ pub(super) fn online_rows(
     protocol: &Protocol,
     sessions: &[Vec<SessionResult>],
     closed: &[usize],
-    reference: &[Vec<BySubject>],
+    reference: &[TrialMeasures],
     published: Option<&Published>,
 ) -> (Vec<OnlineRow>, Vec<PairedRow>) {
     let after_s = published
@@ -241,13 +242,13 @@ pub(super) fn online_rows(
                         &table,
                         "accuracy (%)",
                         (&o.id, &measures[k].network_assisted_accuracy),
-                        (id, &reference[j][0]),
+                        (id, &reference[j].accuracy),
                     ),
                     pair(
                         &table,
                         "RMSE",
                         (&o.id, &measures[k].network_assisted_rmse),
-                        (id, &reference[j][1]),
+                        (id, &reference[j].rmse),
                     ),
                 ];
                 adjust(&mut rows);

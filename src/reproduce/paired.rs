@@ -4,10 +4,9 @@
 //! signed-rank test, the median difference and the Hodges–Lehmann interval,
 //! [`crate::stats::compare`]), Holm-adjusted over each table.
 
-use std::collections::BTreeMap;
-
 use serde::Serialize;
 
+use super::by_subject::{BySubject, TrialMeasures};
 use crate::config::protocol::Protocol;
 use crate::estimate::Kind;
 use crate::stats::compare::{holm, signed_rank, Paired};
@@ -29,9 +28,6 @@ pub struct PairedRow {
     #[serde(with = "crate::format::number::json_f64")]
     pub p_holm: f64,
 }
-
-/// Values per subject id.
-pub(super) type BySubject = BTreeMap<String, f64>;
 
 /// `a` against `b` over the subjects both have.
 pub(super) fn pair(
@@ -85,22 +81,14 @@ pub(super) fn estimators(per: &[(Kind, BySubject, BySubject)]) -> Vec<PairedRow>
     rows
 }
 
-/// The measures of a closed-loop trial compared between controllers.
-pub(super) const TRIAL_MEASURES: [&str; 4] = [
-    "accuracy (%)",
-    "RMSE",
-    "peak torque rate (N.m/s)",
-    "interaction force RMS (N)",
-];
-
 /// Controllers over the subjects' closed-loop trials: every pair of trials
 /// of the same walking (speeds, terrain) with different controllers, on
-/// each of [`TRIAL_MEASURES`]; `per[i][m]` is trial `trials[i]`'s measure
-/// `m` by subject; the rows go in `table`.
+/// each of the [`TrialMeasures`]; `per[i]` are trial `trials[i]`'s by
+/// subject; the rows go in `table`.
 pub(super) fn controllers(
     protocol: &Protocol,
     trials: &[usize],
-    per: &[Vec<BySubject>],
+    per: &[TrialMeasures],
     table: &str,
 ) -> Vec<PairedRow> {
     let walking = |i: usize| {
@@ -119,13 +107,8 @@ pub(super) fn controllers(
             if walking(i) != walking(j) || ti.controller == tj.controller {
                 continue;
             }
-            for (m, measure) in TRIAL_MEASURES.iter().enumerate() {
-                rows.push(pair(
-                    table,
-                    measure,
-                    (&ti.id, &per[x][m]),
-                    (&tj.id, &per[y][m]),
-                ));
+            for ((measure, a), (_, b)) in per[x].named().into_iter().zip(per[y].named()) {
+                rows.push(pair(table, measure, (&ti.id, a), (&tj.id, b)));
             }
         }
     }

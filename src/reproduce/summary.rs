@@ -1,7 +1,6 @@
 //! What a reproduction found: its rows over subjects, and the reference's
 //! findings checked against them.
 
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use serde::Serialize;
@@ -9,12 +8,14 @@ use serde::Serialize;
 use crate::config::protocol::{NonInferiority, OnlineStart, Protocol, Published};
 use crate::estimate::cv::{CvReport, Scores};
 use crate::estimate::Kind;
-use crate::names::pi as pin;
+use crate::names::{pi as pin, ACTUATED_JOINTS, CUFFS};
 use crate::pi::aggregate::Score;
 use crate::stats::compare::{fmt_p, non_inferior};
 use crate::stats::MeanSd;
 
-use super::paired::{pair, BySubject, PairedRow};
+use super::by_subject::{over, per_subject, BySubject, TrialMeasures};
+use super::findings::{fill, findings, Texts};
+use super::paired::{pair, PairedRow};
 
 /// One estimator's cross-validation over subjects, with monotonicity.
 #[derive(Debug, Clone, Serialize)]
@@ -175,11 +176,6 @@ pub(super) struct SessionMeasures {
     pub(super) force_rms: BySubject,
 }
 
-/// The mean ± sd over subjects of values by subject.
-pub(super) fn over(v: &BySubject) -> MeanSd {
-    MeanSd::of_finite(&v.values().copied().collect::<Vec<_>>())
-}
-
 /// What the reproduction found.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
@@ -213,42 +209,8 @@ pub struct Summary {
     pub report: PathBuf,
 }
 
-/// Values of `pi` at (`row`, `column`) by subject, for condition `cond`,
-/// each the mean over `rows` when several rows are given.
-fn per_subject(scores: &[Score], cond: &str, pi: &str, rows: &[&str], column: &str) -> BySubject {
-    let mut by: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
-    for s in scores {
-        if s.condition == cond && s.pi == pi && s.column == column && rows.contains(&s.row.as_str())
-        {
-            by.entry(s.subject.as_str()).or_default().push(s.value);
-        }
-    }
-    by.into_iter()
-        .map(|(s, v)| (s.to_owned(), v.iter().sum::<f64>() / v.len() as f64))
-        .collect()
-}
-
-const JOINTS: [&str; 4] = ["l_hip", "l_knee", "r_hip", "r_knee"];
-const CUFFS: [&str; 4] = ["l_thigh", "l_shin", "r_thigh", "r_shin"];
-
-/// Condition `cond`'s [`super::paired::TRIAL_MEASURES`] by subject.
-pub(super) fn trial_measures(cond: &str, scores: &[Score]) -> Vec<BySubject> {
-    vec![
-        per_subject(scores, cond, pin::PHASE_ACCURACY, &["all"], ""),
-        per_subject(scores, cond, pin::PHASE_RMSE, &[""], ""),
-        per_subject(
-            scores,
-            cond,
-            pin::TRANSITION_TORQUE_JERK,
-            &JOINTS,
-            pin::TRANSITION_PEAK_RATE,
-        ),
-        per_subject(scores, cond, pin::INTERACTION_FORCE, &CUFFS, pin::FORCE_RMS),
-    ]
-}
-
 /// Trial `i`'s row over subjects with `estimator` in the loop, scored as
-/// condition `cond`; `measures` are its [`trial_measures`], the values the
+/// condition `cond`; `measures` are its [`TrialMeasures`], the values the
 /// paired comparisons take too.
 pub(super) fn trial_row(
     protocol: &Protocol,
@@ -256,7 +218,7 @@ pub(super) fn trial_row(
     estimator: Kind,
     cond: &str,
     scores: &[Score],
-    measures: &[BySubject],
+    measures: &TrialMeasures,
 ) -> TrialRow {
     let t = &protocol.trials[i];
     let m = |pi: &str, rows: &[&str], col: &str| over(&per_subject(scores, cond, pi, rows, col));
@@ -265,16 +227,20 @@ pub(super) fn trial_row(
         estimator,
         condition: cond.to_owned(),
         controller: t.controller.clone(),
-        accuracy: over(&measures[0]),
-        rmse: over(&measures[1]),
-        peak_rate: over(&measures[2]),
+        accuracy: over(&measures.accuracy),
+        rmse: over(&measures.rmse),
+        peak_rate: over(&measures.peak_rate),
         rms_rate: m(
             pin::TRANSITION_TORQUE_JERK,
-            &JOINTS,
+            &ACTUATED_JOINTS,
             pin::TRANSITION_RMS_RATE,
         ),
-        ldlj: m(pin::TRANSITION_TORQUE_JERK, &JOINTS, pin::TRANSITION_LDLJ),
-        force_rms: over(&measures[3]),
+        ldlj: m(
+            pin::TRANSITION_TORQUE_JERK,
+            &ACTUATED_JOINTS,
+            pin::TRANSITION_LDLJ,
+        ),
+        force_rms: over(&measures.force_rms),
         force_transition: m(pin::INTERACTION_FORCE, &CUFFS, pin::FORCE_RMS_TRANSITION),
     }
 }
@@ -287,6 +253,21 @@ fn by_controller(trials: &[TrialRow], controller: &str, f: fn(&TrialRow) -> f64)
         .map(f)
         .collect();
     MeanSd::of_finite(&v).mean
+}
+
+/// A finding's check from its texts, filled with `values`: whether it
+/// holds, and whether its note applies.
+fn check(t: &Texts, holds: bool, noted: bool, values: &[(&str, &str)]) -> Check {
+    Check {
+        claim: fill(&t.claim, values),
+        holds,
+        ours: fill(&t.ours, values),
+        note: if noted {
+            fill(&t.note, values)
+        } else {
+            String::new()
+        },
+    }
 }
 
 /// The reference's findings about the estimators and the controllers,
@@ -316,56 +297,43 @@ pub(super) fn checks(
         })
         .unwrap_or((f64::NAN, f64::NAN));
     let pub_max = 2.0 * (1.0 - pub_acc / 100.0).sqrt();
+    let f = findings();
+    let (a, r, m) = (
+        |e: &EstimatorRow| format!("{:.2}", e.accuracy.mean),
+        |e: &EstimatorRow| format!("{:.3}", e.rmse.mean),
+        |e: &EstimatorRow| format!("{:.4}", e.monotonicity.mean),
+    );
+    let monotonic = mlp.monotonicity.mean < lin.monotonicity.mean;
     let mut out = vec![
-        Check {
-            claim: "classifier accuracy above MLP above linear".into(),
-            holds: cls.accuracy.mean > mlp.accuracy.mean && mlp.accuracy.mean > lin.accuracy.mean,
-            ours: format!(
-                "{:.2} % > {:.2} % > {:.2} %",
-                cls.accuracy.mean, mlp.accuracy.mean, lin.accuracy.mean
-            ),
-            note: String::new(),
-        },
-        Check {
-            claim: "MLP RMSE below linear below classifier".into(),
-            holds: mlp.rmse.mean < lin.rmse.mean && lin.rmse.mean < cls.rmse.mean,
-            ours: format!(
-                "{:.3} < {:.3} < {:.3}",
-                mlp.rmse.mean, lin.rmse.mean, cls.rmse.mean
-            ),
-            note: if pub_rmse > pub_max {
-                format!(
-                    "the published classifier RMSE ({pub_rmse}) is above the largest any classifier \
-                     at its published accuracy can have (every error a left/right swap: \
-                     2·√(1 − {:.4}) = {pub_max:.2}), so it was not computed from the same class \
-                     decisions as the accuracy; ours is √(1 − accuracy) = {:.3}, i.e. its errors \
-                     are one class step, as a classifier of the angles makes them",
-                    pub_acc / 100.0,
-                    (1.0 - cls.accuracy.mean / 100.0).sqrt()
-                )
-            } else {
-                String::new()
-            },
-        },
-        Check {
-            claim: "the MLP more monotonic than the linear fit".into(),
-            holds: mlp.monotonicity.mean < lin.monotonicity.mean,
-            ours: format!(
-                "{:.4} < {:.4}",
-                mlp.monotonicity.mean, lin.monotonicity.mean
-            ),
-            note: if mlp.monotonicity.mean < lin.monotonicity.mean {
-                String::new()
-            } else {
-                "an estimate's non-monotonicity over a transition is about its slope there times the \
-                 angle error: the linear fit is shallow everywhere, the MLP ramps from one phase to the \
-                 next over the spread of the contact instants, steeply; the published 0.0042 needs an \
-                 estimate flat but for a step of a sample or two, i.e. contact instants the angles \
-                 predict exactly, which on this testbed makes the networks 91–96 % accurate \
-                 (exobench::guide::simulator)"
-                    .into()
-            },
-        },
+        check(
+            &f.accuracy_order,
+            cls.accuracy.mean > mlp.accuracy.mean && mlp.accuracy.mean > lin.accuracy.mean,
+            false,
+            &[("cls", &a(cls)), ("mlp", &a(mlp)), ("lin", &a(lin))],
+        ),
+        check(
+            &f.rmse_order,
+            mlp.rmse.mean < lin.rmse.mean && lin.rmse.mean < cls.rmse.mean,
+            pub_rmse > pub_max,
+            &[
+                ("mlp", &r(mlp)),
+                ("lin", &r(lin)),
+                ("cls", &r(cls)),
+                ("pub_rmse", &pub_rmse.to_string()),
+                ("pub_acc", &format!("{:.4}", pub_acc / 100.0)),
+                ("pub_max", &format!("{pub_max:.2}")),
+                (
+                    "ours",
+                    &format!("{:.3}", (1.0 - cls.accuracy.mean / 100.0).sqrt()),
+                ),
+            ],
+        ),
+        check(
+            &f.monotonicity,
+            monotonic,
+            !monotonic,
+            &[("mlp", &m(mlp)), ("lin", &m(lin))],
+        ),
     ];
     out.extend(controller_checks(trials, training, published));
     out
@@ -380,126 +348,121 @@ fn controller_checks(
     training: &TrainingRow,
     published: Option<&Published>,
 ) -> Vec<Check> {
+    let f = findings();
     let mut out = Vec::new();
     if !trials.is_empty() {
         let below = trials
             .iter()
             .filter(|t| t.accuracy.mean < training.accuracy.mean)
             .count();
-        let cells: Vec<String> = trials
+        let (lo, hi) = trials
             .iter()
-            .map(|t| format!("{} {:.2}", t.trial, t.accuracy.mean))
-            .collect();
-        let accs: Vec<f64> = trials.iter().map(|t| t.accuracy.mean).collect();
-        let (lo, hi) = accs
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-                (a.min(x), b.max(x))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
+                (a.min(t.accuracy.mean), b.max(t.accuracy.mean))
             });
-        out.push(Check {
-            claim: format!(
-                "closed-loop accuracy below calibration, cell by cell ({} in the loop against \
-                 its training row)",
-                training.estimator.name()
-            ),
-            holds: below == trials.len(),
-            ours: format!(
-                "{below} of {} cells below {:.2} %: {} %",
-                trials.len(),
-                training.accuracy.mean,
-                cells.join(", ")
-            ),
-            note: if below == trials.len() {
-                String::new()
-            } else {
-                format!(
-                    "the cells lie from {:+.2} to {:+.2} points of the training row, so which side \
-                     a cell falls on is the cohort's draw; the reference's lie 4 to 16 points \
-                     below, a difference between the calibration and the closed-loop trials this \
-                     testbed does not have (exobench::guide::simulator)",
-                    lo - training.accuracy.mean,
-                    hi - training.accuracy.mean
-                )
-            },
-        });
+        out.push(check(
+            &f.below_calibration,
+            below == trials.len(),
+            below != trials.len(),
+            &[
+                ("estimator", training.estimator.name()),
+                ("below", &below.to_string()),
+                ("cells", &trials.len().to_string()),
+                ("training", &format!("{:.2}", training.accuracy.mean)),
+                ("list", &accuracies(trials.iter())),
+                ("lo", &format!("{:+.2}", lo - training.accuracy.mean)),
+                ("hi", &format!("{:+.2}", hi - training.accuracy.mean)),
+            ],
+        ));
     }
-    // Each controller's hardest walking, where the published table has it
-    // for the same estimator.
-    let table = published
-        .and_then(|p| p.closed_loop.as_ref())
-        .filter(|c| c.estimator == training.estimator);
-    if let Some(table) = table {
-        // Each once, in the order of the trials.
-        let mut controllers: Vec<&str> = Vec::new();
-        for t in trials {
-            if !controllers.contains(&t.controller.as_str()) {
-                controllers.push(&t.controller);
-            }
-        }
-        for c in controllers {
-            let rows: Vec<&TrialRow> = trials
-                .iter()
-                .filter(|t| t.controller == c && table.trials.contains_key(&t.trial))
-                .collect();
-            let lowest = |f: &dyn Fn(&TrialRow) -> f64| {
-                rows.iter()
-                    .copied()
-                    .min_by(|a, b| f(a).total_cmp(&f(b)))
-                    .map(|t| t.trial.clone())
-            };
-            let theirs = lowest(&|t| table.trials[&t.trial].accuracy);
-            let ours = lowest(&|t| t.accuracy.mean);
-            let (Some(theirs), Some(ours)) = (theirs, ours) else {
-                continue;
-            };
-            let listed: Vec<String> = rows
-                .iter()
-                .map(|t| format!("{} {:.2}", t.trial, t.accuracy.mean))
-                .collect();
-            out.push(Check {
-                claim: format!(
-                    "{c}'s hardest walking is {theirs} (published {:.2} %, the lowest of {c}'s)",
-                    table.trials[&theirs].accuracy
-                ),
-                holds: ours == theirs,
-                ours: format!("lowest {ours}: {} %", listed.join(", ")),
-                note: if ours == theirs {
-                    String::new()
-                } else {
-                    let a: Vec<f64> = rows.iter().map(|t| t.accuracy.mean).collect();
-                    let spread = a.iter().copied().fold(f64::NEG_INFINITY, f64::max)
-                        - a.iter().copied().fold(f64::INFINITY, f64::min);
-                    format!(
-                        "{c}'s cells lie within {spread:.2} points of each other here; what makes \
-                         one walking harder in the reference (gait initiation overground, the \
-                         wearer's response to a switch) is not modelled (exobench::guide::simulator)"
-                    )
-                },
-            });
-        }
-    }
+    out.extend(hardest_walking(trials, training, published));
     let rate = |c| by_controller(trials, c, |t| t.peak_rate.mean);
-    let (f, s, b) = (rate("fsm"), rate("sfsm"), rate("blend"));
-    out.push(Check {
-        claim: "FSM the highest transition torque rate, Blend the lowest".into(),
-        holds: f > s && f > b && b < s,
-        ours: format!("peak rate FSM {f:.0}, sFSM {s:.0}, Blend {b:.0} N.m/s"),
-        note: if f > s && f > b && b >= s {
-            "Blend's weight follows φ̂ sample by sample, and near transitions a steep estimate \
-             (an MLP's) jumps by tenths between samples, while sFSM filters its switch"
-                .into()
-        } else {
-            String::new()
-        },
-    });
+    let (fsm, sfsm, blend) = (rate("fsm"), rate("sfsm"), rate("blend"));
+    out.push(check(
+        &f.torque_rate_order,
+        fsm > sfsm && fsm > blend && blend < sfsm,
+        fsm > sfsm && fsm > blend && blend >= sfsm,
+        &[
+            ("fsm", &format!("{fsm:.0}")),
+            ("sfsm", &format!("{sfsm:.0}")),
+            ("blend", &format!("{blend:.0}")),
+        ],
+    ));
     let force = |c| by_controller(trials, c, |t| t.force_rms.mean);
     let (ff, fb) = (force("fsm"), force("blend"));
-    out.push(Check {
-        claim: "Blend's interaction force below FSM's".into(),
-        holds: fb < ff,
-        ours: format!("RMS Blend {fb:.1} N < FSM {ff:.1} N"),
-        note: String::new(),
-    });
+    out.push(check(
+        &f.blend_force,
+        fb < ff,
+        false,
+        &[("blend", &format!("{fb:.1}")), ("fsm", &format!("{ff:.1}"))],
+    ));
+    out
+}
+
+/// Trials and their accuracies, `trial 12.34, …`.
+fn accuracies<'a>(rows: impl Iterator<Item = &'a TrialRow>) -> String {
+    let cells: Vec<String> = rows
+        .map(|t| format!("{} {:.2}", t.trial, t.accuracy.mean))
+        .collect();
+    cells.join(", ")
+}
+
+/// Each controller's hardest walking, where the published table has it
+/// for the same estimator, in the order of the trials.
+fn hardest_walking(
+    trials: &[TrialRow],
+    training: &TrainingRow,
+    published: Option<&Published>,
+) -> Vec<Check> {
+    let Some(table) = published
+        .and_then(|p| p.closed_loop.as_ref())
+        .filter(|c| c.estimator == training.estimator)
+    else {
+        return Vec::new();
+    };
+    let mut controllers: Vec<&str> = Vec::new();
+    for t in trials {
+        if !controllers.contains(&t.controller.as_str()) {
+            controllers.push(&t.controller);
+        }
+    }
+    let mut out = Vec::new();
+    for c in controllers {
+        let rows: Vec<&TrialRow> = trials
+            .iter()
+            .filter(|t| t.controller == c && table.trials.contains_key(&t.trial))
+            .collect();
+        let lowest = |f: &dyn Fn(&TrialRow) -> f64| {
+            rows.iter()
+                .copied()
+                .min_by(|a, b| f(a).total_cmp(&f(b)))
+                .map(|t| t.trial.clone())
+        };
+        let theirs = lowest(&|t| table.trials[&t.trial].accuracy);
+        let ours = lowest(&|t| t.accuracy.mean);
+        let (Some(theirs), Some(ours)) = (theirs, ours) else {
+            continue;
+        };
+        let a: Vec<f64> = rows.iter().map(|t| t.accuracy.mean).collect();
+        let spread = a.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            - a.iter().copied().fold(f64::INFINITY, f64::min);
+        out.push(check(
+            &findings().hardest_walking,
+            ours == theirs,
+            ours != theirs,
+            &[
+                ("controller", c),
+                (
+                    "published",
+                    &format!("{:.2}", table.trials[&theirs].accuracy),
+                ),
+                ("theirs", &theirs),
+                ("ours", &ours),
+                ("list", &accuracies(rows.iter().copied())),
+                ("spread", &format!("{spread:.2}")),
+            ],
+        ));
+    }
     out
 }
 
@@ -543,12 +506,17 @@ pub(super) fn non_inferiority(
     ];
     let (mut better, mut within) = (true, true);
     let (mut margins, mut ours) = (Vec::new(), Vec::new());
+    let t = &findings().non_inferiority;
     for (measure, margin, lower, (x, y)) in &parts {
         let Some(margin) = margin else { continue };
         let row = pair("", "", (names.0, x), (names.1, y));
         let Some(r) = &row.result else {
             (better, within) = (false, false);
-            ours.push(format!("{measure}: {}", crate::stats::compare::TOO_FEW));
+            let too_few = crate::stats::compare::TOO_FEW;
+            ours.push(fill(
+                &t.too_few,
+                &[("measure", measure), ("too_few", too_few)],
+            ));
             continue;
         };
         // `against` better: the difference on its side, and significant.
@@ -559,50 +527,49 @@ pub(super) fn non_inferiority(
                 r.hodges_lehmann < 0.0
             });
         within &= non_inferior(r, *margin, *lower);
-        margins.push(format!(
-            "{measure} {} by less than {margin}",
-            if *lower { "above" } else { "below" }
+        let side = if *lower { "above" } else { "below" };
+        margins.push(fill(
+            &t.margin,
+            &[
+                ("measure", measure),
+                ("side", side),
+                ("margin", &margin.to_string()),
+            ],
         ));
-        ours.push(format!(
-            "{measure} {:+.3} [{:+.3}, {:+.3}] at {:.1} % (Wilcoxon p {}, d_z {:+.2})",
-            r.hodges_lehmann,
-            r.ci.low,
-            r.ci.high,
-            100.0 * r.ci_level,
-            fmt_p(r.test.p),
-            d_z(x, y)
+        ours.push(fill(
+            &t.measure,
+            &[
+                ("measure", measure),
+                ("hl", &format!("{:+.3}", r.hodges_lehmann)),
+                ("low", &format!("{:+.3}", r.ci.low)),
+                ("high", &format!("{:+.3}", r.ci.high)),
+                ("level", &format!("{:.1}", 100.0 * r.ci_level)),
+                ("p", &fmt_p(r.test.p)),
+                ("d_z", &format!("{:+.2}", d_z(x, y))),
+            ],
         ));
     }
     let mut note = Vec::new();
     if !n.reason.is_empty() {
-        note.push(format!("the margin: {}", n.reason));
+        note.push(fill(&t.reason, &[("reason", &n.reason)]));
     }
     if !better {
-        note.push(format!(
-            "{} is not significantly better on every measure with a margin",
-            names.1
-        ));
+        note.push(fill(&t.not_better, &[("against", names.1)]));
     }
     if !within {
-        note.push(
-            "an end of the interval passes its margin: these subjects do not rule out a larger \
-             deficit"
-                .to_owned(),
-        );
+        note.push(t.wide.clone());
     }
+    let values = [
+        ("claim", n.claim.as_str()),
+        ("margins", &margins.join(", ")),
+        ("estimator", names.0),
+        ("against", names.1),
+        ("measures", &ours.join("; ")),
+    ];
     Some(Check {
-        claim: format!(
-            "{} (the signed-rank test over subjects, then non-inferiority: {})",
-            n.claim,
-            margins.join(", ")
-        ),
+        claim: fill(&t.claim, &values),
         holds: better && within,
-        ours: format!(
-            "{} − {}, Hodges–Lehmann over subjects: {}",
-            names.0,
-            names.1,
-            ours.join("; ")
-        ),
+        ours: fill(&t.ours, &values),
         note: note.join("; "),
     })
 }
@@ -632,39 +599,34 @@ pub(super) fn online_checks(
         MeanSd::of_finite(&trials.iter().map(|t| t.rmse.mean).collect::<Vec<_>>()).mean;
     let acc = &row.settled_accuracy;
     let rmse = &row.settled_rmse;
+    let f = findings();
+    let above = acc.mean > best.accuracy.mean;
     vec![
-        Check {
-            claim: format!(
-                "online accuracy above off-line: the network's windowed accuracy averaged from {} s \
-                 on (published {} %) above every closed-loop cell (published at most {} %)",
-                p.after_s, p.windowed_accuracy, p.offline_accuracy_at_most
-            ),
-            holds: acc.mean > best.accuracy.mean,
-            ours: format!(
-                "{:.2} ± {:.2} % (session `{}`) against the highest cell, {} {:.2} %",
-                acc.mean, acc.sd, row.id, best.trial, best.accuracy.mean
-            ),
-            note: if acc.mean > best.accuracy.mean {
-                String::new()
-            } else {
-                format!(
-                    "{} training cycles of one sequential epoch each do not bring the network to \
-                     the off-line fits here, and on this testbed no estimator of the six angles \
-                     passes about 88 %, so a network of the last 20 s has nothing to gain on them \
-                     (exobench::guide::simulator)",
-                    row.cycles
-                )
-            },
-        },
-        Check {
-            claim: "online RMSE above off-line (\"slightly larger than the one obtained off-line\")"
-                .into(),
-            holds: rmse.mean > offline_rmse,
-            ours: format!(
-                "{:.3} ± {:.3} against {offline_rmse:.3}, the closed-loop cells' mean",
-                rmse.mean, rmse.sd
-            ),
-            note: String::new(),
-        },
+        check(
+            &f.online_accuracy,
+            above,
+            !above,
+            &[
+                ("after_s", &p.after_s.to_string()),
+                ("published", &p.windowed_accuracy.to_string()),
+                ("offline", &p.offline_accuracy_at_most.to_string()),
+                ("mean", &format!("{:.2}", acc.mean)),
+                ("sd", &format!("{:.2}", acc.sd)),
+                ("session", &row.id),
+                ("trial", &best.trial),
+                ("best", &format!("{:.2}", best.accuracy.mean)),
+                ("cycles", &row.cycles.to_string()),
+            ],
+        ),
+        check(
+            &f.online_rmse,
+            rmse.mean > offline_rmse,
+            false,
+            &[
+                ("mean", &format!("{:.3}", rmse.mean)),
+                ("sd", &format!("{:.3}", rmse.sd)),
+                ("offline", &format!("{offline_rmse:.3}")),
+            ],
+        ),
     ]
 }
