@@ -42,7 +42,7 @@ use report::report;
 use summary::{checks, trial_row, SubjectCv};
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::config::pi_definition::Definition;
@@ -115,6 +115,12 @@ struct Ctx<'a> {
     folds: usize,
     /// Threads per training: one when the subjects already share the cores.
     train_threads: usize,
+    /// The calibration trial.
+    calib: usize,
+    /// The closed-loop trials.
+    closed: Vec<usize>,
+    /// The estimators in the loop (see [`loop_estimators`]).
+    in_loop: Vec<Kind>,
 }
 
 /// A subject's calibration and online sessions.
@@ -261,12 +267,8 @@ fn calibrate(
     Ok((cv, models))
 }
 
-/// Runs the whole reproduction; `progress(stage, done, total)`.
-pub fn reproduce(
-    opts: &ReproduceOptions,
-    defs: &BTreeMap<String, Definition>,
-    progress: &(dyn Fn(Stage, usize, usize) + Sync),
-) -> Result<Summary> {
+/// The protocol, its trials and sessions scaled by `--duration-scale`.
+fn scaled_protocol(opts: &ReproduceOptions) -> Result<Protocol> {
     let mut protocol = Protocol::load(&opts.protocol)?;
     for t in &mut protocol.trials {
         t.segment_s = t.segment_s.map(|s| s * opts.duration_scale);
@@ -276,6 +278,310 @@ pub fn reproduce(
         o.unassisted_s *= opts.duration_scale;
         o.assisted_s *= opts.duration_scale;
     }
+    Ok(protocol)
+}
+
+/// Makes the reproduction's own folders anew (a run before with more
+/// subjects or trials would leave runs the scoring picks up) and writes
+/// every condition's file.
+fn prepare_folders(ctx: &Ctx<'_>, figures_dir: &Path) -> Result<()> {
+    let (protocol, closed) = (ctx.protocol, &ctx.closed);
+    for d in [&ctx.raw, &ctx.std, &ctx.models, &figures_dir.to_path_buf()] {
+        if d.is_dir() {
+            std::fs::remove_dir_all(d).map_err(|e| Error::io(d, e))?;
+        }
+    }
+    for d in [&ctx.raw, &ctx.std, &ctx.models] {
+        std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
+    }
+    write_conditions(protocol, &ctx.std)?;
+    for (k, kind) in ctx.in_loop.iter().enumerate().skip(1) {
+        for (j, &i) in closed.iter().enumerate() {
+            write_condition(
+                protocol,
+                &protocol.trials[i],
+                &format!("{}_with_{}", protocol.trials[i].id, kind.name()),
+                &id2(condition_of(protocol, closed, k, j)),
+                &ctx.std,
+            )?;
+        }
+    }
+    Ok(())
+}
+
+/// Every subject's calibration, closed-loop trials and online sessions, on
+/// `workers` threads: the calibrations in subject order, and the online
+/// sessions per session, per subject.
+fn run_subjects(
+    ctx: &Ctx<'_>,
+    subjects: &[Subject],
+    workers: usize,
+    defs: &BTreeMap<String, Definition>,
+    progress: &(dyn Fn(Stage, usize, usize) + Sync),
+) -> Result<(Vec<SubjectCv>, Vec<Vec<SessionResult>>)> {
+    let (protocol, seed) = (ctx.protocol, ctx.sim.seed);
+    let (calib, closed, in_loop) = (ctx.calib, &ctx.closed, &ctx.in_loop);
+    let (calibrated, looped) = (AtomicUsize::new(0), AtomicUsize::new(0));
+    let total_loop = subjects.len() * closed.len() * in_loop.len();
+    let per_subject =
+        crate::work::map_ordered(subjects, workers, |subject| -> Result<SubjectResult> {
+            write_subject_info(subject, ctx.sim, &ctx.std)?;
+            let (cv, models) = calibrate(ctx, subject, calib, seed)?;
+            progress(
+                Stage::Calibration,
+                calibrated.fetch_add(1, Ordering::Relaxed) + 1,
+                subjects.len(),
+            );
+            for (k, model) in models.iter().enumerate() {
+                for (j, &i) in closed.iter().enumerate() {
+                    let cond = condition_of(protocol, closed, k, j);
+                    record_and_ingest(ctx, subject, i, cond, Some((in_loop[k], model)))?;
+                    progress(
+                        Stage::ClosedLoop,
+                        looped.fetch_add(1, Ordering::Relaxed) + 1,
+                        total_loop,
+                    );
+                }
+            }
+            let mut sessions = Vec::new();
+            for (k, o) in protocol.online.iter().enumerate() {
+                sessions.push(online_session(ctx, subject, k, o, in_loop, &models, defs)?);
+            }
+            Ok((cv, sessions))
+        });
+    let mut cvs: Vec<SubjectCv> = Vec::new();
+    let mut sessions: Vec<Vec<SessionResult>> =
+        protocol.online.iter().map(|_| Vec::new()).collect();
+    for r in per_subject {
+        let (cv, online) = r?;
+        cvs.push(cv);
+        for (k, o) in online.into_iter().enumerate() {
+            sessions[k].push(o);
+        }
+    }
+    Ok((cvs, sessions))
+}
+
+/// Scores the standardized trials, with what they were made from.
+fn score(
+    opts: &ReproduceOptions,
+    ctx: &Ctx<'_>,
+    subjects: usize,
+    defs: &BTreeMap<String, Definition>,
+) -> Result<crate::pi::engine::Scored> {
+    let protocol = ctx.protocol;
+    let score_opts = ScoreOptions {
+        input: ctx.std.clone(),
+        out: opts.out.join("scores"),
+        protocol_id: protocol.id.clone(),
+        protocol_version: protocol.version.clone(),
+        protocol_file: opts.protocol.clone(),
+        overrides: protocol.pi_parameters.clone(),
+        workers: opts.workers,
+        metadata: BTreeMap::from([
+            (
+                "testbed_sha256".to_owned(),
+                crate::defaults::sha256_config(&opts.testbed)?,
+            ),
+            (
+                "device_sha256".to_owned(),
+                crate::defaults::sha256_config(&opts.device)?,
+            ),
+            ("seed".to_owned(), ctx.sim.seed.to_string()),
+            ("subjects".to_owned(), subjects.to_string()),
+            ("duration_scale".to_owned(), opts.duration_scale.to_string()),
+            ("folds".to_owned(), opts.folds.to_string()),
+        ]),
+        provenance: BTreeMap::from([
+            ("testbed".to_owned(), crate::defaults::origin(&opts.testbed)),
+            ("device".to_owned(), crate::defaults::origin(&opts.device)),
+        ]),
+    };
+    score_dir(&score_opts, defs)
+}
+
+/// Cross-validation per estimator over subjects, with monotonicity.
+fn estimator_rows(protocol: &Protocol, cvs: &[SubjectCv]) -> Vec<EstimatorRow> {
+    protocol
+        .calibration
+        .estimators
+        .iter()
+        .map(|&kind| {
+            let of = |s: &SubjectCv| s.per_estimator.iter().find(|e| e.0 == kind).cloned();
+            let per: Vec<(Kind, CvReport, f64)> = cvs.iter().filter_map(of).collect();
+            let reports: Vec<CvReport> = per.iter().map(|e| e.1.clone()).collect();
+            let over = OverSubjects::new(reports.clone());
+            EstimatorRow {
+                estimator: kind,
+                rmse: MeanSd::of_finite(&reports.iter().map(|r| r.mean.rmse).collect::<Vec<_>>()),
+                accuracy: MeanSd::of_finite(
+                    &reports
+                        .iter()
+                        .map(|r| 100.0 * r.mean.accuracy)
+                        .collect::<Vec<_>>(),
+                ),
+                monotonicity: MeanSd::of_finite(&per.iter().map(|e| e.2).collect::<Vec<_>>()),
+                train_seconds: over.mean.train_seconds,
+            }
+        })
+        .collect()
+}
+
+/// Each estimator in the loop on its own training data, over subjects.
+fn training_rows(in_loop: &[Kind], cvs: &[SubjectCv]) -> Vec<TrainingRow> {
+    in_loop
+        .iter()
+        .map(|&kind| {
+            let of = |f: fn(&Scores) -> f64| {
+                MeanSd::of_finite(
+                    &cvs.iter()
+                        .filter_map(|s| s.training.iter().find(|t| t.0 == kind))
+                        .map(|t| f(&t.1))
+                        .collect::<Vec<_>>(),
+                )
+            };
+            TrainingRow {
+                estimator: kind,
+                rmse: of(|s| s.rmse),
+                accuracy: of(|s| 100.0 * s.accuracy),
+            }
+        })
+        .collect()
+}
+
+/// Each calibrated estimator's cross-validated RMSE and accuracy (%) by
+/// subject: every subject has every estimator.
+fn estimator_measures(protocol: &Protocol, cvs: &[SubjectCv]) -> Vec<(Kind, BySubject, BySubject)> {
+    protocol
+        .calibration
+        .estimators
+        .iter()
+        .map(|&kind| {
+            let mut rmse = BySubject::new();
+            let mut acc = BySubject::new();
+            for (k, s) in cvs.iter().enumerate() {
+                if let Some(e) = s.per_estimator.iter().find(|e| e.0 == kind) {
+                    let id = crate::simulate::cohort::id2(k as u32 + 1);
+                    rmse.insert(id.clone(), e.1.mean.rmse);
+                    acc.insert(id, 100.0 * e.1.mean.accuracy);
+                }
+            }
+            (kind, rmse, acc)
+        })
+        .collect()
+}
+
+/// What the runs and their scores show.
+struct Rows {
+    estimators: Vec<EstimatorRow>,
+    training: Vec<TrainingRow>,
+    trials: Vec<TrialRow>,
+    /// The rows with the reference's estimator in the loop.
+    reference: Vec<TrialRow>,
+    online: Vec<summary::OnlineRow>,
+    paired: Vec<paired::PairedRow>,
+    checks: Vec<summary::Check>,
+}
+
+/// The rows, the paired comparisons and the reference's findings checked.
+fn summarize(
+    protocol: &Protocol,
+    closed: &[usize],
+    in_loop: &[Kind],
+    cvs: &[SubjectCv],
+    sessions: &[Vec<SessionResult>],
+    scores: &[crate::pi::aggregate::Score],
+) -> Rows {
+    let estimators = estimator_rows(protocol, cvs);
+    let training = training_rows(in_loop, cvs);
+    // Each closed-loop trial's measures by subject, for its row and the
+    // paired comparisons, per estimator in the loop.
+    let by_trial: Vec<Vec<TrialMeasures>> = (0..in_loop.len())
+        .map(|k| {
+            (0..closed.len())
+                .map(|j| TrialMeasures::of(&id2(condition_of(protocol, closed, k, j)), scores))
+                .collect()
+        })
+        .collect();
+    let trials: Vec<TrialRow> = in_loop
+        .iter()
+        .enumerate()
+        .flat_map(|(k, &kind)| {
+            let by = &by_trial[k];
+            closed.iter().enumerate().map(move |(j, &i)| {
+                let cond = id2(condition_of(protocol, closed, k, j));
+                trial_row(protocol, i, kind, &cond, scores, &by[j])
+            })
+        })
+        .collect();
+    let by_estimator = estimator_measures(protocol, cvs);
+    let mut paired_rows = paired::estimators(&by_estimator);
+    for (k, kind) in in_loop.iter().enumerate() {
+        paired_rows.extend(paired::controllers(
+            protocol,
+            closed,
+            &by_trial[k],
+            &format!(
+                "controllers, closed loop, {} in the loop{}",
+                kind.name(),
+                if k == 0 { "" } else { " (beyond the paper)" }
+            ),
+        ));
+    }
+    let reference: Vec<TrialRow> = trials
+        .iter()
+        .filter(|t| t.estimator == protocol.calibration.in_the_loop)
+        .cloned()
+        .collect();
+    let published = protocol.published.as_ref();
+    let (online, online_paired) = online_rows(protocol, sessions, closed, &by_trial[0], published);
+    paired_rows.extend(online_paired);
+    let mut checks = checks(&estimators, &reference, published, &training[0]);
+    if let Some(n) = &protocol.calibration.non_inferiority {
+        checks.extend(summary::non_inferiority(n, &by_estimator));
+    }
+    checks.extend(summary::online_checks(&online, &reference, published));
+    Rows {
+        estimators,
+        training,
+        trials,
+        reference,
+        online,
+        paired: paired_rows,
+        checks,
+    }
+}
+
+/// Writes `summary.json`, the report and its HTML page beside it.
+fn write_reports(summary: &Summary, opts: &ReproduceOptions, protocol: &Protocol) -> Result<()> {
+    let json = serde_json::to_string_pretty(summary)
+        .map_err(|e| Error::Data(format!("cannot encode the summary: {e}")))?;
+    write_atomic(&opts.out.join("summary.json"), json.as_bytes())?;
+    let md = report(summary, opts, protocol.published.as_ref());
+    write_atomic(&summary.report, md.as_bytes())?;
+    // The same report for a browser: its tables, checks and figures.
+    let html = crate::html::markdown_page(
+        &md,
+        maud::html! { "Built by exobench " (crate::version::BUILD) ", seed " (summary.seed) "." },
+    );
+    write_atomic(&opts.out.join("report.html"), html.as_bytes())?;
+    write_atomic(
+        &opts.out.join(crate::html::STYLE_FILE),
+        crate::html::STYLE.as_bytes(),
+    )?;
+    write_atomic(
+        &opts.out.join(crate::html::SCRIPT_FILE),
+        crate::html::SCRIPT.as_bytes(),
+    )
+}
+
+/// Runs the whole reproduction; `progress(stage, done, total)`.
+pub fn reproduce(
+    opts: &ReproduceOptions,
+    defs: &BTreeMap<String, Definition>,
+    progress: &(dyn Fn(Stage, usize, usize) + Sync),
+) -> Result<Summary> {
+    let protocol = scaled_protocol(opts)?;
     let (mut sim, testbed) = SimTestbed::load(&opts.testbed)?;
     if let Some(s) = opts.seed {
         sim.seed = s;
@@ -311,269 +617,46 @@ pub fn reproduce(
         } else {
             0
         },
+        calib,
+        closed: (0..protocol.trials.len()).filter(|&i| i != calib).collect(),
+        in_loop: loop_estimators(&protocol),
     };
-    // A run before with more subjects or trials would leave runs the
-    // scoring picks up: these folders are this reproduction's own, and all
-    // of their content is made again below.
     let figures_dir = opts.out.join("figures");
-    for d in [&ctx.raw, &ctx.std, &ctx.models, &figures_dir] {
-        if d.is_dir() {
-            std::fs::remove_dir_all(d).map_err(|e| Error::io(d, e))?;
-        }
-    }
-    for d in [&ctx.raw, &ctx.std, &ctx.models] {
-        std::fs::create_dir_all(d).map_err(|e| Error::io(d, e))?;
-    }
-    write_conditions(&protocol, &ctx.std)?;
-    let closed: Vec<usize> = (0..protocol.trials.len()).filter(|&i| i != calib).collect();
-    let in_loop = loop_estimators(&protocol);
-    for (k, kind) in in_loop.iter().enumerate().skip(1) {
-        for (j, &i) in closed.iter().enumerate() {
-            write_condition(
-                &protocol,
-                &protocol.trials[i],
-                &format!("{}_with_{}", protocol.trials[i].id, kind.name()),
-                &id2(condition_of(&protocol, &closed, k, j)),
-                &ctx.std,
-            )?;
-        }
-    }
-    let (calibrated, looped) = (AtomicUsize::new(0), AtomicUsize::new(0));
-    let total_loop = subjects.len() * closed.len() * in_loop.len();
-    let per_subject = crate::work::map_ordered(
-        &subjects,
-        opts.workers,
-        |subject| -> Result<SubjectResult> {
-            write_subject_info(subject, &sim, &ctx.std)?;
-            let (cv, models) = calibrate(&ctx, subject, calib, sim.seed)?;
-            progress(
-                Stage::Calibration,
-                calibrated.fetch_add(1, Ordering::Relaxed) + 1,
-                subjects.len(),
-            );
-            for (k, model) in models.iter().enumerate() {
-                for (j, &i) in closed.iter().enumerate() {
-                    let cond = condition_of(&protocol, &closed, k, j);
-                    record_and_ingest(&ctx, subject, i, cond, Some((in_loop[k], model)))?;
-                    progress(
-                        Stage::ClosedLoop,
-                        looped.fetch_add(1, Ordering::Relaxed) + 1,
-                        total_loop,
-                    );
-                }
-            }
-            let mut sessions = Vec::new();
-            for (k, o) in protocol.online.iter().enumerate() {
-                sessions.push(online_session(
-                    &ctx, subject, k, o, &in_loop, &models, defs,
-                )?);
-            }
-            Ok((cv, sessions))
-        },
-    );
-    let mut cvs: Vec<SubjectCv> = Vec::new();
-    // Per session, per subject.
-    let mut sessions: Vec<Vec<SessionResult>> =
-        protocol.online.iter().map(|_| Vec::new()).collect();
-    for r in per_subject {
-        let (cv, online) = r?;
-        cvs.push(cv);
-        for (k, o) in online.into_iter().enumerate() {
-            sessions[k].push(o);
-        }
-    }
+    prepare_folders(&ctx, &figures_dir)?;
+    let (cvs, sessions) = run_subjects(&ctx, &subjects, opts.workers, defs, progress)?;
     progress(Stage::Scoring, 0, 1);
-    let score_opts = ScoreOptions {
-        input: ctx.std.clone(),
-        out: opts.out.join("scores"),
-        protocol_id: protocol.id.clone(),
-        protocol_version: protocol.version.clone(),
-        protocol_file: opts.protocol.clone(),
-        overrides: protocol.pi_parameters.clone(),
-        workers: opts.workers,
-        metadata: BTreeMap::from([
-            (
-                "testbed_sha256".to_owned(),
-                crate::defaults::sha256_config(&opts.testbed)?,
-            ),
-            (
-                "device_sha256".to_owned(),
-                crate::defaults::sha256_config(&opts.device)?,
-            ),
-            ("seed".to_owned(), sim.seed.to_string()),
-            ("subjects".to_owned(), subjects.len().to_string()),
-            ("duration_scale".to_owned(), opts.duration_scale.to_string()),
-            ("folds".to_owned(), opts.folds.to_string()),
-        ]),
-        provenance: BTreeMap::from([
-            ("testbed".to_owned(), crate::defaults::origin(&opts.testbed)),
-            ("device".to_owned(), crate::defaults::origin(&opts.device)),
-        ]),
-    };
-    let scored = score_dir(&score_opts, defs)?;
+    let scored = score(opts, &ctx, subjects.len(), defs)?;
     progress(Stage::Scoring, 1, 1);
-
-    let estimators: Vec<EstimatorRow> = protocol
-        .calibration
-        .estimators
-        .iter()
-        .map(|&kind| {
-            let of = |s: &SubjectCv| s.per_estimator.iter().find(|e| e.0 == kind).cloned();
-            let per: Vec<(Kind, CvReport, f64)> = cvs.iter().filter_map(of).collect();
-            let reports: Vec<CvReport> = per.iter().map(|e| e.1.clone()).collect();
-            let over = OverSubjects::new(reports.clone());
-            EstimatorRow {
-                estimator: kind,
-                rmse: MeanSd::of_finite(&reports.iter().map(|r| r.mean.rmse).collect::<Vec<_>>()),
-                accuracy: MeanSd::of_finite(
-                    &reports
-                        .iter()
-                        .map(|r| 100.0 * r.mean.accuracy)
-                        .collect::<Vec<_>>(),
-                ),
-                monotonicity: MeanSd::of_finite(&per.iter().map(|e| e.2).collect::<Vec<_>>()),
-                train_seconds: over.mean.train_seconds,
-            }
-        })
-        .collect();
-    let training: Vec<TrainingRow> = in_loop
-        .iter()
-        .map(|&kind| {
-            let of = |f: fn(&Scores) -> f64| {
-                MeanSd::of_finite(
-                    &cvs.iter()
-                        .filter_map(|s| s.training.iter().find(|t| t.0 == kind))
-                        .map(|t| f(&t.1))
-                        .collect::<Vec<_>>(),
-                )
-            };
-            TrainingRow {
-                estimator: kind,
-                rmse: of(|s| s.rmse),
-                accuracy: of(|s| 100.0 * s.accuracy),
-            }
-        })
-        .collect();
-    // Each closed-loop trial's measures by subject, for its row and the
-    // paired comparisons, per estimator in the loop.
-    let by_trial: Vec<Vec<TrialMeasures>> = (0..in_loop.len())
-        .map(|k| {
-            (0..closed.len())
-                .map(|j| {
-                    TrialMeasures::of(&id2(condition_of(&protocol, &closed, k, j)), &scored.scores)
-                })
-                .collect()
-        })
-        .collect();
-    let trials: Vec<TrialRow> = in_loop
-        .iter()
-        .enumerate()
-        .flat_map(|(k, &kind)| {
-            let (protocol, closed, scores, by) = (&protocol, &closed, &scored.scores, &by_trial[k]);
-            closed.iter().enumerate().map(move |(j, &i)| {
-                let cond = id2(condition_of(protocol, closed, k, j));
-                trial_row(protocol, i, kind, &cond, scores, &by[j])
-            })
-        })
-        .collect();
-    // Subject by subject: every subject has every estimator and trial.
-    let by_estimator: Vec<(Kind, BySubject, BySubject)> = protocol
-        .calibration
-        .estimators
-        .iter()
-        .map(|&kind| {
-            let mut rmse = BySubject::new();
-            let mut acc = BySubject::new();
-            for (k, s) in cvs.iter().enumerate() {
-                if let Some(e) = s.per_estimator.iter().find(|e| e.0 == kind) {
-                    let id = crate::simulate::cohort::id2(k as u32 + 1);
-                    rmse.insert(id.clone(), e.1.mean.rmse);
-                    acc.insert(id, 100.0 * e.1.mean.accuracy);
-                }
-            }
-            (kind, rmse, acc)
-        })
-        .collect();
-    let mut paired_rows = paired::estimators(&by_estimator);
-    for (k, kind) in in_loop.iter().enumerate() {
-        paired_rows.extend(paired::controllers(
-            &protocol,
-            &closed,
-            &by_trial[k],
-            &format!(
-                "controllers, closed loop, {} in the loop{}",
-                kind.name(),
-                if k == 0 { "" } else { " (beyond the paper)" }
-            ),
-        ));
-    }
-    let reference: Vec<TrialRow> = trials
-        .iter()
-        .filter(|t| t.estimator == protocol.calibration.in_the_loop)
-        .cloned()
-        .collect();
-    let (online, online_paired) = online_rows(
+    let rows = summarize(
         &protocol,
+        &ctx.closed,
+        &ctx.in_loop,
+        &cvs,
         &sessions,
-        &closed,
-        &by_trial[0],
-        protocol.published.as_ref(),
+        &scored.scores,
     );
-    paired_rows.extend(online_paired);
-    let mut checks = checks(
-        &estimators,
-        &reference,
-        protocol.published.as_ref(),
-        &training[0],
-    );
-    if let Some(n) = &protocol.calibration.non_inferiority {
-        checks.extend(summary::non_inferiority(n, &by_estimator));
-    }
-    checks.extend(summary::online_checks(
-        &online,
-        &reference,
-        protocol.published.as_ref(),
-    ));
     let figures = figures(
         &figures_dir,
         &protocol,
         &ctx.std,
         &cvs[0],
-        &reference,
+        &rows.reference,
         sessions.first().and_then(|s| s.first()).map(|r| &r.trace),
     );
     let summary = Summary {
         in_the_loop: protocol.calibration.in_the_loop,
         subjects: subjects.len(),
         seed: sim.seed,
-        estimators,
-        training,
-        trials,
-        checks,
-        online,
-        paired: paired_rows,
+        estimators: rows.estimators,
+        training: rows.training,
+        trials: rows.trials,
+        checks: rows.checks,
+        online: rows.online,
+        paired: rows.paired,
         figures,
         scores_dir: scored.dir.clone(),
         report: opts.out.join("report.md"),
     };
-    let json = serde_json::to_string_pretty(&summary)
-        .map_err(|e| Error::Data(format!("cannot encode the summary: {e}")))?;
-    write_atomic(&opts.out.join("summary.json"), json.as_bytes())?;
-    let md = report(&summary, opts, protocol.published.as_ref());
-    write_atomic(&summary.report, md.as_bytes())?;
-    // The same report for a browser: its tables, checks and figures.
-    let html = crate::html::markdown_page(
-        &md,
-        maud::html! { "Built by exobench " (crate::version::BUILD) ", seed " (summary.seed) "." },
-    );
-    write_atomic(&opts.out.join("report.html"), html.as_bytes())?;
-    write_atomic(
-        &opts.out.join(crate::html::STYLE_FILE),
-        crate::html::STYLE.as_bytes(),
-    )?;
-    write_atomic(
-        &opts.out.join(crate::html::SCRIPT_FILE),
-        crate::html::SCRIPT.as_bytes(),
-    )?;
+    write_reports(&summary, opts, &protocol)?;
     Ok(summary)
 }

@@ -598,8 +598,11 @@ fn a_recording_in_memory_reads_as_its_file() {
     for mode in [ReadMode::Sequential, ReadMode::Parallel(2), ReadMode::Auto] {
         let file = read_mcap_with(&p, &src.map, &src.path, false, mode, None).unwrap();
         let cursor = std::io::Cursor::new(&bytes[..]);
-        let mem = read_mcap_from(&p, cursor, &src.map, &src.path, false, mode, None).unwrap();
+        let mut mem = read_mcap_from(&p, cursor, &src.map, &src.path, false, mode, None).unwrap();
+        let mut file = file;
         assert!(file.messages > 0);
+        // How much a parallel reading held at once depends on its threads' timing.
+        (mem.in_flight_peak, file.in_flight_peak) = (0, 0);
         assert!(mem == file, "{mode:?}");
     }
     let name = Path::new("in-memory.mcap");
