@@ -45,6 +45,7 @@ use crate::sim::device::SimDevice;
 use crate::tick::Backpressure;
 use crate::tick::PhaseSource;
 use crate::tick::Recorder;
+use crate::transport::Opened;
 
 /// Where the sensor frames come from.
 #[derive(Debug, Clone, PartialEq)]
@@ -168,39 +169,20 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         .as_ref()
         .map(|r| r.metadata().clone())
         .unwrap_or_default();
-    let params = match (opts.controller, recorded.get(meta::CONTROLLER_PARAMS)) {
-        (Some(k), _) => ControllerParams::of(k),
-        (None, Some(json)) => serde_json::from_str(json).map_err(|e| {
-            Error::in_field(
-                replay_path(opts),
-                meta::CONTROLLER_PARAMS,
-                format!("not controller parameters: {e}"),
-            )
-        })?,
-        (None, None) => {
-            let kind = match recorded.get(meta::CONTROLLER).map(String::as_str) {
-                Some("none") => ControllerKind::None,
-                Some("fsm") => ControllerKind::Fsm,
-                Some("sfsm") => ControllerKind::Sfsm,
-                _ => ControllerKind::Blend,
-            };
-            ControllerParams::of(kind)
-        }
-    };
+    let params = controller_params(opts, &recorded)?;
     let model = opts.model.clone().or_else(|| {
         recorded
             .get(meta::MODEL)
             .map(PathBuf::from)
             .filter(|p| p.is_file())
     });
-    let period = match &replay {
-        Some(r) => recorded
-            .get(meta::PERIOD)
-            .and_then(|p| p.parse().ok())
-            .or_else(|| r.period())
-            .unwrap_or(1.0 / f64::from(testbed.rates.control_hz)),
-        None => 1.0 / f64::from(testbed.rates.control_hz),
-    };
+    let period = replay
+        .as_ref()
+        .and_then(|r| {
+            let named = recorded.get(meta::PERIOD).and_then(|p| p.parse().ok());
+            named.or_else(|| r.period())
+        })
+        .unwrap_or(1.0 / f64::from(testbed.rates.control_hz));
     let ticks = match (opts.duration, &opts.source) {
         (Some(d), _) => Some((d / period).round() as u64),
         (None, Source::Replay(_)) => None,
@@ -221,114 +203,40 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         (Source::Replay(p), _) => format!("replay:{}", p.display()),
         _ => "sim".to_owned(),
     };
-    let mut md: BTreeMap<String, String> = recorded
-        .iter()
-        .filter(|(k, _)| [meta::SUBJECT, meta::CONDITION, meta::TRIAL].contains(&k.as_str()))
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect();
-    md.insert(meta::CONTROLLER.into(), params.kind.name().into());
-    md.insert(
-        meta::CONTROLLER_PARAMS.into(),
-        serde_json::to_string(&params).unwrap_or_default(),
+    let md = metadata(
+        &recorded,
+        &params,
+        period,
+        device_name,
+        &testbed,
+        model.as_deref(),
     );
-    md.insert(meta::PERIOD.into(), period.to_string());
-    md.insert(meta::DEVICE.into(), device_name);
-    md.insert(meta::TESTBED.into(), testbed.name.clone());
-    if let Some(m) = &model {
-        md.insert(meta::MODEL.into(), m.display().to_string());
-    }
     let real_time = matches!(
         opts.source,
         Source::Device(_) | Source::Sim { fast: false, .. }
     );
     // Real time: a full recorder queue drops records (counted) rather than
     // stall the tick; virtual time can wait.
-    let rec = McapRecorder::create(
-        &opts.record,
-        md,
-        if real_time {
-            Backpressure::Drop
-        } else {
-            Backpressure::Block
-        },
-    )?;
-    let scorer = LiveScorer::start(
-        &embedded_definitions()?,
-        0.5,
-        if real_time {
-            Backpressure::Drop
-        } else {
-            Backpressure::Block
-        },
-    )?;
+    let bp = if real_time {
+        Backpressure::Drop
+    } else {
+        Backpressure::Block
+    };
+    let rec = McapRecorder::create(&opts.record, md, bp)?;
+    let scorer = LiveScorer::start(&embedded_definitions()?, 0.5, bp)?;
     let operator = opts.operator.clone().unwrap_or_default();
     let panel = opts
         .panel
         .then(|| Panel::start(scorer.view_handle(), operator.clone()));
     let stream = match opts.foxglove {
-        Some(a) => {
-            let tokened = opts.foxglove_access.token.is_some();
-            let s = FoxgloveStream::start(
-                a,
-                opts.foxglove_access.clone(),
-                1.0 / period,
-                Some(scorer.view_handle()),
-            )?;
-            // The token is never printed: the viewer's operator has it.
-            let hint = if tokened { "/?token=…" } else { "" };
-            eprintln!("foxglove: ws://{}{hint}", s.addr());
-            if !a.ip().is_loopback() {
-                eprintln!(
-                    "warning: the live view listens on {a}, beyond this machine{}",
-                    if tokened {
-                        ": only viewers with the token are admitted, but the stream is not \
-                         encrypted (keep the network isolated)"
-                    } else {
-                        ", with no token: anyone who reaches it sees the session (set a \
-                         token, or bind it to 127.0.0.1 unless the network is isolated)"
-                    }
-                );
-            }
-            Some(s)
-        }
+        Some(a) => Some(live_view(opts, a, period, &scorer)?),
         None => None,
     };
     let mut rec = ((rec, scorer), stream);
-    let loaded = match &model {
-        Some(m) => Some(ModelFile::read(m)?.model),
-        None => None,
-    };
-    let source: Box<dyn PhaseSource> = match (opts.online, loaded) {
-        (true, m) => {
-            let initial = match m {
-                Some(AnyModel::Mlp(m)) => Some(OnlineNet {
-                    net: m.0.net.clone(),
-                    input: m.0.input.clone(),
-                    target: m.0.target.clone(),
-                }),
-                _ => None,
-            };
-            let contact = (testbed.insoles.contact_on_n, testbed.insoles.contact_off_n);
-            Box::new(OnlineEstimator::start(
-                &OnlineParams::default(),
-                1.0 / period,
-                contact,
-                initial,
-            ))
-        }
-        (false, Some(m)) => Box::new(ModelPhaseSource(m)),
-        (false, None) => Box::new(InsolePhaseSource(detector(&testbed))),
-    };
+    let source = phase_source(opts, model.as_deref(), &testbed, period)?;
     let mut opened = opened;
-    if opts.onboard && opened.as_mut().is_none_or(|o| o.device.onboard().is_none()) {
-        return Err(Error::Usage(
-            "an onboard controller: this device runs none of its own".into(),
-        ));
-    }
-    if opts.onboard && source.network().is_none() && !opts.online {
-        return Err(Error::Usage(
-            "an onboard controller runs a network: give an MLP model, or train online".into(),
-        ));
+    if opts.onboard {
+        onboard_possible(opts, opened.as_mut(), source.as_ref())?;
     }
     let controller = Controller::new(params, &testbed);
     let safety = SafetyConfig::of(&testbed);
@@ -355,9 +263,68 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         stop,
         sync: opened.as_ref().map_or(0.0, |o| o.frame_sync),
     };
-    let outcome = match (&opts.source, opened, replay, sim) {
+    let chosen = Chosen {
+        opened,
+        replay,
+        sim,
+    };
+    let outcome = run_on(
+        session,
+        &opts.source,
+        chosen,
+        &testbed,
+        ticks,
+        period,
+        &mut rec,
+    );
+    finish(opts, rec, panel, outcome, params, model)
+}
+
+/// What a session ran on.
+struct Chosen {
+    opened: Option<Opened>,
+    replay: Option<ReplayDevice>,
+    sim: Option<SimTestbed>,
+}
+
+/// The sinks of a session: the recording, the live scores, the live view.
+type Sinks = ((McapRecorder, LiveScorer), Option<FoxgloveStream>);
+
+/// A session's outcome, the link's counters and a replay's comparison.
+type Outcome = (Ended, Vec<(&'static str, u64)>, Option<Comparison>);
+
+/// Whether the device can run the controller onboard, on a network.
+fn onboard_possible(
+    opts: &DriveOptions,
+    opened: Option<&mut Opened>,
+    source: &dyn PhaseSource,
+) -> Result<()> {
+    if opened.is_none_or(|o| o.device.onboard().is_none()) {
+        return Err(Error::Usage(
+            "an onboard controller: this device runs none of its own".into(),
+        ));
+    }
+    if source.network().is_none() && !opts.online {
+        return Err(Error::Usage(
+            "an onboard controller runs a network: give an MLP model, or train online".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// Runs the session on the device chosen, on its clock.
+fn run_on(
+    session: Session<'_>,
+    source: &Source,
+    chosen: Chosen,
+    testbed: &Testbed,
+    ticks: Option<u64>,
+    period: f64,
+    rec: &mut Sinks,
+) -> Result<Outcome> {
+    match (source, chosen.opened, chosen.replay, chosen.sim) {
         (_, Some(o), _, _) => session
-            .run(o.device, RealClock::default(), &mut rec)
+            .run(o.device, RealClock::default(), rec)
             .map(|(r, d)| (r, d.device().link_report(), None)),
         (
             Source::Sim {
@@ -371,23 +338,34 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
             Some(s),
         ) => {
             let walk = ticks.map_or(3600.0, |n| n as f64 * period);
-            let dev = SimDevice::walking(&s, &testbed, *subject, *speed_kmh, walk, period)?;
+            let dev = SimDevice::walking(&s, testbed, *subject, *speed_kmh, walk, period)?;
             if *fast {
-                session.run(dev, VirtualClock::default(), &mut rec)
+                session.run(dev, VirtualClock::default(), rec)
             } else {
-                session.run(dev, RealClock::default(), &mut rec)
+                session.run(dev, RealClock::default(), rec)
             }
             .map(|(r, _)| (r, Vec::new(), None))
         }
         (Source::Replay(_), _, Some(dev), _) => session
-            .run(dev, VirtualClock::default(), &mut rec)
+            .run(dev, VirtualClock::default(), rec)
             .map(|(r, d)| (r, Vec::new(), Some(d.device().comparison()))),
         _ => unreachable!(
             "a device is opened, a simulated source has its testbed, a replay its recording"
         ),
-    };
-    // Zero torque went out already (ok or not); now finish the recording,
-    // and report the session's error before the recording's.
+    }
+}
+
+/// Ends the sinks and writes the scores: zero torque went out already (ok
+/// or not), so the recording is finished first, and the session's error
+/// reported before the recording's.
+fn finish(
+    opts: &DriveOptions,
+    rec: Sinks,
+    panel: Option<Panel>,
+    outcome: Result<Outcome>,
+    params: ControllerParams,
+    model: Option<PathBuf>,
+) -> Result<DriveReport> {
     let ((rec, scorer), stream) = rec;
     if let Some(s) = stream {
         s.stop();
@@ -426,6 +404,131 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         replay,
         controller: params,
         model,
+    })
+}
+
+/// The controller: the one asked for, else the replayed recording's (its
+/// parameters, or its kind with the defaults), else Blend.
+fn controller_params(
+    opts: &DriveOptions,
+    recorded: &BTreeMap<String, String>,
+) -> Result<ControllerParams> {
+    Ok(
+        match (opts.controller, recorded.get(meta::CONTROLLER_PARAMS)) {
+            (Some(k), _) => ControllerParams::of(k),
+            (None, Some(json)) => serde_json::from_str(json).map_err(|e| {
+                Error::in_field(
+                    replay_path(opts),
+                    meta::CONTROLLER_PARAMS,
+                    format!("not controller parameters: {e}"),
+                )
+            })?,
+            (None, None) => {
+                let kind = match recorded.get(meta::CONTROLLER).map(String::as_str) {
+                    Some("none") => ControllerKind::None,
+                    Some("fsm") => ControllerKind::Fsm,
+                    Some("sfsm") => ControllerKind::Sfsm,
+                    _ => ControllerKind::Blend,
+                };
+                ControllerParams::of(kind)
+            }
+        },
+    )
+}
+
+/// The recording's metadata: the replayed recording's subject, condition
+/// and trial, and what this session ran.
+fn metadata(
+    recorded: &BTreeMap<String, String>,
+    params: &ControllerParams,
+    period: f64,
+    device: String,
+    testbed: &Testbed,
+    model: Option<&Path>,
+) -> BTreeMap<String, String> {
+    let mut md: BTreeMap<String, String> = recorded
+        .iter()
+        .filter(|(k, _)| [meta::SUBJECT, meta::CONDITION, meta::TRIAL].contains(&k.as_str()))
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    md.insert(meta::CONTROLLER.into(), params.kind.name().into());
+    md.insert(
+        meta::CONTROLLER_PARAMS.into(),
+        serde_json::to_string(params).unwrap_or_default(),
+    );
+    md.insert(meta::PERIOD.into(), period.to_string());
+    md.insert(meta::DEVICE.into(), device);
+    md.insert(meta::TESTBED.into(), testbed.name.clone());
+    if let Some(m) = model {
+        md.insert(meta::MODEL.into(), m.display().to_string());
+    }
+    md
+}
+
+/// Starts the live view on `addr`, saying where it is (never the token)
+/// and warning when it is reachable beyond this machine.
+fn live_view(
+    opts: &DriveOptions,
+    addr: std::net::SocketAddr,
+    period: f64,
+    scorer: &LiveScorer,
+) -> Result<FoxgloveStream> {
+    let tokened = opts.foxglove_access.token.is_some();
+    let s = FoxgloveStream::start(
+        addr,
+        opts.foxglove_access.clone(),
+        1.0 / period,
+        Some(scorer.view_handle()),
+    )?;
+    let hint = if tokened { "/?token=…" } else { "" };
+    eprintln!("foxglove: ws://{}{hint}", s.addr());
+    if !addr.ip().is_loopback() {
+        eprintln!(
+            "warning: the live view listens on {addr}, beyond this machine{}",
+            if tokened {
+                ": only viewers with the token are admitted, but the stream is not \
+                 encrypted (keep the network isolated)"
+            } else {
+                ", with no token: anyone who reaches it sees the session (set a \
+                 token, or bind it to 127.0.0.1 unless the network is isolated)"
+            }
+        );
+    }
+    Ok(s)
+}
+
+/// Where φ̂ comes from: the online trainer (from the model, when it is an
+/// MLP), the model, or the insoles.
+fn phase_source(
+    opts: &DriveOptions,
+    model: Option<&Path>,
+    testbed: &Testbed,
+    period: f64,
+) -> Result<Box<dyn PhaseSource>> {
+    let loaded = match model {
+        Some(m) => Some(ModelFile::read(m)?.model),
+        None => None,
+    };
+    Ok(match (opts.online, loaded) {
+        (true, m) => {
+            let initial = match m {
+                Some(AnyModel::Mlp(m)) => Some(OnlineNet {
+                    net: m.0.net.clone(),
+                    input: m.0.input.clone(),
+                    target: m.0.target.clone(),
+                }),
+                _ => None,
+            };
+            let contact = (testbed.insoles.contact_on_n, testbed.insoles.contact_off_n);
+            Box::new(OnlineEstimator::start(
+                &OnlineParams::default(),
+                1.0 / period,
+                contact,
+                initial,
+            ))
+        }
+        (false, Some(m)) => Box::new(ModelPhaseSource(m)),
+        (false, None) => Box::new(InsolePhaseSource(detector(testbed))),
     })
 }
 
