@@ -130,6 +130,23 @@ impl Protocol {
         for (field, v) in [("id", &self.id), ("version", &self.version)] {
             crate::names::grammar::word(v).map_err(|m| Error::in_field(path, field, m))?;
         }
+        self.validate_estimators(path)?;
+        self.validate_ranges(path)?;
+        let c = &self.calibration;
+        if c.also_in_the_loop.contains(&c.in_the_loop) || repeats(&c.also_in_the_loop) {
+            return Err(Error::in_field(
+                path,
+                "calibration.also_in_the_loop",
+                "name each estimator once, and not the one in_the_loop",
+            ));
+        }
+        self.validate_online(path)?;
+        self.validate_published(path)?;
+        self.validate_trials(path)
+    }
+
+    /// The calibration's estimators, and its non-inferiority claim.
+    fn validate_estimators(&self, path: &Path) -> Result<()> {
         let est = &self.calibration.estimators;
         if est.is_empty() || repeats(est) {
             return Err(Error::in_field(
@@ -163,6 +180,12 @@ impl Protocol {
                 in_range(path, &format!("{key}.accuracy"), m, 0.0, 100.0)?;
             }
         }
+        Ok(())
+    }
+
+    /// The numbers with a sensible range: the cohort's, the timings, each
+    /// controller's parameters.
+    fn validate_ranges(&self, path: &Path) -> Result<()> {
         in_range(path, "subjects", f64::from(self.subjects), 1.0, 1000.0)?;
         in_range(path, "ramp_s", self.ramp_s, 0.0, 30.0)?;
         in_range(path, "start_stop_s", self.start_stop_s, 0.1, 30.0)?;
@@ -194,14 +217,11 @@ impl Protocol {
                 200.0,
             )?;
         }
-        let c = &self.calibration;
-        if c.also_in_the_loop.contains(&c.in_the_loop) || repeats(&c.also_in_the_loop) {
-            return Err(Error::in_field(
-                path,
-                "calibration.also_in_the_loop",
-                "name each estimator once, and not the one in_the_loop",
-            ));
-        }
+        Ok(())
+    }
+
+    /// The online sessions: ids, durations, training, controller, start.
+    fn validate_online(&self, path: &Path) -> Result<()> {
         let ids: Vec<&str> = self.online.iter().map(|o| o.id.as_str()).collect();
         for (i, o) in self.online.iter().enumerate() {
             let key = format!("online[{i}]");
@@ -288,6 +308,12 @@ impl Protocol {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// The published numbers name the protocol's own trials and sessions.
+    fn validate_published(&self, path: &Path) -> Result<()> {
+        let ids: Vec<&str> = self.online.iter().map(|o| o.id.as_str()).collect();
         if let Some(p) = &self.published {
             if let Some(cl) = &p.closed_loop {
                 for id in cl.trials.keys() {
@@ -313,6 +339,11 @@ impl Protocol {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// The trials: their controllers, speeds, segments and distances.
+    fn validate_trials(&self, path: &Path) -> Result<()> {
         if self.trials.is_empty() {
             return Err(Error::in_field(path, "trials", "no trials"));
         }
