@@ -200,83 +200,7 @@ impl Testbed {
     }
 
     fn validate(&self, p: &Path) -> Result<()> {
-        for (name, l) in [
-            ("foot", self.links.foot),
-            ("shank", self.links.shank),
-            ("thigh", self.links.thigh),
-            ("pelvis", self.links.pelvis),
-        ] {
-            crate::format::yaml::in_range(
-                p,
-                &format!("links.{name}.length_mm"),
-                l.length_mm,
-                10.0,
-                1500.0,
-            )?;
-            crate::format::yaml::in_range(
-                p,
-                &format!("links.{name}.mass_kg"),
-                l.mass_kg,
-                0.0,
-                50.0,
-            )?;
-            crate::format::yaml::in_range(
-                p,
-                &format!("links.{name}.com_fraction"),
-                l.com_fraction,
-                0.0,
-                1.0,
-            )?;
-        }
-        for (name, j) in [
-            ("hip", self.joints.hip),
-            ("knee", self.joints.knee),
-            ("ankle", self.joints.ankle),
-        ] {
-            crate::format::yaml::in_range(
-                p,
-                &format!("joints.{name}.min_deg"),
-                j.min_deg,
-                -180.0,
-                180.0,
-            )?;
-            crate::format::yaml::in_range(
-                p,
-                &format!("joints.{name}.max_deg"),
-                j.max_deg,
-                j.min_deg + 1.0,
-                180.0,
-            )?;
-        }
-        let a = &self.actuation;
-        crate::format::yaml::in_range(
-            p,
-            "actuation.transmission_ratio",
-            a.transmission_ratio,
-            1.0,
-            1000.0,
-        )?;
-        crate::format::yaml::in_range(
-            p,
-            "actuation.rotor_inertia_kgm2",
-            a.rotor_inertia_kgm2,
-            0.0,
-            0.01,
-        )?;
-        crate::format::yaml::in_range(
-            p,
-            "actuation.torque_limit_nm",
-            a.torque_limit_nm,
-            0.1,
-            500.0,
-        )?;
-        crate::format::yaml::in_range(
-            p,
-            "actuation.torque_rate_limit_nm_per_s",
-            a.torque_rate_limit_nm_per_s,
-            1.0,
-            1e6,
-        )?;
+        in_ranges(p, &self.body_ranges())?;
         let i = &self.insoles;
         if i.sensors.len() != 4 {
             return Err(Error::in_field(
@@ -288,55 +212,34 @@ impl Testbed {
                 ),
             ));
         }
-        crate::format::yaml::in_range(p, "insoles.max_force_n", i.max_force_n, 1.0, 1e5)?;
-        crate::format::yaml::in_range(
+        let f = f64::from;
+        in_ranges(
             p,
-            "insoles.contact_on_n",
-            i.contact_on_n,
-            0.0,
-            i.max_force_n * 4.0,
-        )?;
-        crate::format::yaml::in_range(
-            p,
-            "insoles.contact_off_n",
-            i.contact_off_n,
-            0.0,
-            i.contact_on_n,
-        )?;
-        crate::format::yaml::in_range(
-            p,
-            "cuffs.load_cells_per_cuff",
-            f64::from(self.cuffs.load_cells_per_cuff),
-            1.0,
-            16.0,
-        )?;
-        crate::format::yaml::in_range(
-            p,
-            "cuffs.thigh_position",
-            self.cuffs.thigh_position,
-            0.05,
-            1.0,
-        )?;
-        crate::format::yaml::in_range(
-            p,
-            "cuffs.shin_position",
-            self.cuffs.shin_position,
-            0.05,
-            1.0,
-        )?;
-        crate::format::yaml::in_range(
-            p,
-            "rates.log_hz",
-            f64::from(self.rates.log_hz),
-            1.0,
-            10_000.0,
-        )?;
-        crate::format::yaml::in_range(
-            p,
-            "rates.control_hz",
-            f64::from(self.rates.control_hz),
-            100.0,
-            1000.0,
+            &[
+                ("insoles.max_force_n", i.max_force_n, 1.0, 1e5),
+                (
+                    "insoles.contact_on_n",
+                    i.contact_on_n,
+                    0.0,
+                    i.max_force_n * 4.0,
+                ),
+                (
+                    "insoles.contact_off_n",
+                    i.contact_off_n,
+                    0.0,
+                    i.contact_on_n,
+                ),
+                (
+                    "cuffs.load_cells_per_cuff",
+                    f(self.cuffs.load_cells_per_cuff),
+                    1.0,
+                    16.0,
+                ),
+                ("cuffs.thigh_position", self.cuffs.thigh_position, 0.05, 1.0),
+                ("cuffs.shin_position", self.cuffs.shin_position, 0.05, 1.0),
+                ("rates.log_hz", f(self.rates.log_hz), 1.0, 10_000.0),
+                ("rates.control_hz", f(self.rates.control_hz), 100.0, 1000.0),
+            ],
         )?;
         if !self.rates.control_hz.is_multiple_of(self.rates.log_hz) {
             return Err(Error::in_field(
@@ -348,7 +251,7 @@ impl Testbed {
         crate::format::yaml::in_range(
             p,
             "safety.watchdog_ms",
-            f64::from(self.safety.watchdog_ms),
+            f(self.safety.watchdog_ms),
             1.0,
             10_000.0,
         )?;
@@ -360,6 +263,59 @@ impl Testbed {
             ));
         }
         Ok(())
+    }
+
+    /// The links', joints' and actuation's numbers with their ranges.
+    fn body_ranges(&self) -> Vec<Range> {
+        let mut out: Vec<Range> = Vec::new();
+        for (name, l) in [
+            ("foot", self.links.foot),
+            ("shank", self.links.shank),
+            ("thigh", self.links.thigh),
+            ("pelvis", self.links.pelvis),
+        ] {
+            let key = |f: &str| format!("links.{name}.{f}");
+            out.push((key("length_mm"), l.length_mm, 10.0, 1500.0));
+            out.push((key("mass_kg"), l.mass_kg, 0.0, 50.0));
+            out.push((key("com_fraction"), l.com_fraction, 0.0, 1.0));
+        }
+        for (name, j) in [
+            ("hip", self.joints.hip),
+            ("knee", self.joints.knee),
+            ("ankle", self.joints.ankle),
+        ] {
+            let key = |f: &str| format!("joints.{name}.{f}");
+            out.push((key("min_deg"), j.min_deg, -180.0, 180.0));
+            out.push((key("max_deg"), j.max_deg, j.min_deg + 1.0, 180.0));
+        }
+        let a = &self.actuation;
+        out.extend([
+            (
+                "actuation.transmission_ratio".into(),
+                a.transmission_ratio,
+                1.0,
+                1000.0,
+            ),
+            (
+                "actuation.rotor_inertia_kgm2".into(),
+                a.rotor_inertia_kgm2,
+                0.0,
+                0.01,
+            ),
+            (
+                "actuation.torque_limit_nm".into(),
+                a.torque_limit_nm,
+                0.1,
+                500.0,
+            ),
+            (
+                "actuation.torque_rate_limit_nm_per_s".into(),
+                a.torque_rate_limit_nm_per_s,
+                1.0,
+                1e6,
+            ),
+        ]);
+        out
     }
 
     /// The `device.<scheme>` section, read as its transport's type `T`
@@ -535,132 +491,129 @@ impl SimTestbed {
     }
 
     fn validate(&self, p: &Path) -> Result<()> {
-        let q = &self.population;
-        crate::format::yaml::in_range(
+        let (q, s, h, e) = (&self.population, &self.sensors, &self.human, &self.exo);
+        in_ranges(
             p,
-            "population.subjects",
-            f64::from(q.subjects),
-            1.0,
-            1000.0,
-        )?;
-        crate::format::yaml::in_range(p, "population.height_mean_m", q.height_mean_m, 1.2, 2.2)?;
-        crate::format::yaml::in_range(p, "population.height_sd_m", q.height_sd_m, 0.0, 0.2)?;
-        crate::format::yaml::in_range(
-            p,
-            "population.leg_length_ratio",
-            q.leg_length_ratio,
-            0.4,
-            0.6,
-        )?;
-        crate::format::yaml::in_range(p, "population.bmi_mean", q.bmi_mean, 15.0, 40.0)?;
-        crate::format::yaml::in_range(p, "population.bmi_sd", q.bmi_sd, 0.0, 8.0)?;
-        for (k, v, hi) in [
-            ("population.offset_sd_deg", q.offset_sd_deg, 10.0),
-            ("population.amplitude_sd", q.amplitude_sd, 0.3),
-            ("population.asymmetry_sd", q.asymmetry_sd, 0.2),
-            ("population.cadence_sd", q.cadence_sd, 0.2),
-            ("population.stride_cv", q.stride_cv, 0.2),
-            ("population.stride_amplitude_cv", q.stride_amplitude_cv, 0.2),
-            ("population.contact_timing_sd_s", q.contact_timing_sd_s, 0.2),
-            ("population.contact_shift_sd_s", q.contact_shift_sd_s, 0.2),
-            (
-                "population.contact_shift_tau_s",
-                q.contact_shift_tau_s,
-                60.0,
-            ),
-        ] {
-            crate::format::yaml::in_range(p, k, v, 0.0, hi)?;
-        }
-        let s = &self.sensors;
-        for (k, v, hi) in [
-            ("sensors.angle_noise_deg", s.angle_noise_deg, 10.0),
-            ("sensors.angle_play_deg", s.angle_play_deg, 10.0),
-            ("sensors.angle_play_tau_s", s.angle_play_tau_s, 10.0),
-            ("sensors.trial_offset_deg", s.trial_offset_deg, 20.0),
-            ("sensors.fsr_noise_n", s.fsr_noise_n, 100.0),
-            (
-                "sensors.fsr_drift_n_per_sqrt_s",
-                s.fsr_drift_n_per_sqrt_s,
-                50.0,
-            ),
-            ("sensors.fsr_drift_tau_s", s.fsr_drift_tau_s, 3600.0),
-            ("sensors.fsr_gain_sd", s.fsr_gain_sd, 0.5),
-            ("sensors.fsr_coverage", s.fsr_coverage, 1.0),
-            (
-                "sensors.fsr_missed_contact_prob",
-                s.fsr_missed_contact_prob,
-                1.0,
-            ),
-            ("sensors.fsr_spurious_prob", s.fsr_spurious_prob, 1.0),
-            ("sensors.load_cell_noise_n", s.load_cell_noise_n, 50.0),
-            ("sensors.torque_noise_nm", s.torque_noise_nm, 5.0),
-        ] {
-            crate::format::yaml::in_range(p, k, v, 0.0, hi)?;
-        }
-        let h = &self.human;
-        for (k, v, lo, hi) in [
-            (
-                "human.hip_stiffness_nm_per_rad",
-                h.hip_stiffness_nm_per_rad,
-                1.0,
-                5000.0,
-            ),
-            (
-                "human.knee_stiffness_nm_per_rad",
-                h.knee_stiffness_nm_per_rad,
-                1.0,
-                5000.0,
-            ),
-            (
-                "human.hip_damping_nms_per_rad",
-                h.hip_damping_nms_per_rad,
-                0.0,
-                200.0,
-            ),
-            (
-                "human.knee_damping_nms_per_rad",
-                h.knee_damping_nms_per_rad,
-                0.0,
-                200.0,
-            ),
-            (
-                "human.cuff_stiffness_n_per_m",
-                h.cuff_stiffness_n_per_m,
-                10.0,
-                1e6,
-            ),
-            (
-                "human.cuff_damping_ns_per_m",
-                h.cuff_damping_ns_per_m,
-                0.0,
-                1e4,
-            ),
-        ] {
-            crate::format::yaml::in_range(p, k, v, lo, hi)?;
-        }
-        let e = &self.exo;
-        crate::format::yaml::in_range(p, "exo.mass_error_sd", e.mass_error_sd, 0.0, 0.5)?;
-        crate::format::yaml::in_range(
-            p,
-            "exo.viscous_friction_nms_per_rad",
-            e.viscous_friction_nms_per_rad,
-            0.0,
-            50.0,
-        )?;
-        crate::format::yaml::in_range(
-            p,
-            "exo.coulomb_friction_nm",
-            e.coulomb_friction_nm,
-            0.0,
-            20.0,
-        )?;
-        crate::format::yaml::in_range(
-            p,
-            "exo.actuator_bandwidth_hz",
-            e.actuator_bandwidth_hz,
-            1.0,
-            1000.0,
-        )?;
-        Ok(())
+            &[
+                ("population.subjects", f64::from(q.subjects), 1.0, 1000.0),
+                ("population.height_mean_m", q.height_mean_m, 1.2, 2.2),
+                ("population.height_sd_m", q.height_sd_m, 0.0, 0.2),
+                ("population.leg_length_ratio", q.leg_length_ratio, 0.4, 0.6),
+                ("population.bmi_mean", q.bmi_mean, 15.0, 40.0),
+                ("population.bmi_sd", q.bmi_sd, 0.0, 8.0),
+                ("population.offset_sd_deg", q.offset_sd_deg, 0.0, 10.0),
+                ("population.amplitude_sd", q.amplitude_sd, 0.0, 0.3),
+                ("population.asymmetry_sd", q.asymmetry_sd, 0.0, 0.2),
+                ("population.cadence_sd", q.cadence_sd, 0.0, 0.2),
+                ("population.stride_cv", q.stride_cv, 0.0, 0.2),
+                (
+                    "population.stride_amplitude_cv",
+                    q.stride_amplitude_cv,
+                    0.0,
+                    0.2,
+                ),
+                (
+                    "population.contact_timing_sd_s",
+                    q.contact_timing_sd_s,
+                    0.0,
+                    0.2,
+                ),
+                (
+                    "population.contact_shift_sd_s",
+                    q.contact_shift_sd_s,
+                    0.0,
+                    0.2,
+                ),
+                (
+                    "population.contact_shift_tau_s",
+                    q.contact_shift_tau_s,
+                    0.0,
+                    60.0,
+                ),
+                ("sensors.angle_noise_deg", s.angle_noise_deg, 0.0, 10.0),
+                ("sensors.angle_play_deg", s.angle_play_deg, 0.0, 10.0),
+                ("sensors.angle_play_tau_s", s.angle_play_tau_s, 0.0, 10.0),
+                ("sensors.trial_offset_deg", s.trial_offset_deg, 0.0, 20.0),
+                ("sensors.fsr_noise_n", s.fsr_noise_n, 0.0, 100.0),
+                (
+                    "sensors.fsr_drift_n_per_sqrt_s",
+                    s.fsr_drift_n_per_sqrt_s,
+                    0.0,
+                    50.0,
+                ),
+                ("sensors.fsr_drift_tau_s", s.fsr_drift_tau_s, 0.0, 3600.0),
+                ("sensors.fsr_gain_sd", s.fsr_gain_sd, 0.0, 0.5),
+                ("sensors.fsr_coverage", s.fsr_coverage, 0.0, 1.0),
+                (
+                    "sensors.fsr_missed_contact_prob",
+                    s.fsr_missed_contact_prob,
+                    0.0,
+                    1.0,
+                ),
+                ("sensors.fsr_spurious_prob", s.fsr_spurious_prob, 0.0, 1.0),
+                ("sensors.load_cell_noise_n", s.load_cell_noise_n, 0.0, 50.0),
+                ("sensors.torque_noise_nm", s.torque_noise_nm, 0.0, 5.0),
+                (
+                    "human.hip_stiffness_nm_per_rad",
+                    h.hip_stiffness_nm_per_rad,
+                    1.0,
+                    5000.0,
+                ),
+                (
+                    "human.knee_stiffness_nm_per_rad",
+                    h.knee_stiffness_nm_per_rad,
+                    1.0,
+                    5000.0,
+                ),
+                (
+                    "human.hip_damping_nms_per_rad",
+                    h.hip_damping_nms_per_rad,
+                    0.0,
+                    200.0,
+                ),
+                (
+                    "human.knee_damping_nms_per_rad",
+                    h.knee_damping_nms_per_rad,
+                    0.0,
+                    200.0,
+                ),
+                (
+                    "human.cuff_stiffness_n_per_m",
+                    h.cuff_stiffness_n_per_m,
+                    10.0,
+                    1e6,
+                ),
+                (
+                    "human.cuff_damping_ns_per_m",
+                    h.cuff_damping_ns_per_m,
+                    0.0,
+                    1e4,
+                ),
+                ("exo.mass_error_sd", e.mass_error_sd, 0.0, 0.5),
+                (
+                    "exo.viscous_friction_nms_per_rad",
+                    e.viscous_friction_nms_per_rad,
+                    0.0,
+                    50.0,
+                ),
+                ("exo.coulomb_friction_nm", e.coulomb_friction_nm, 0.0, 20.0),
+                (
+                    "exo.actuator_bandwidth_hz",
+                    e.actuator_bandwidth_hz,
+                    1.0,
+                    1000.0,
+                ),
+            ],
+        )
     }
+}
+
+/// A field, its value and its inclusive range.
+type Range = (String, f64, f64, f64);
+
+/// Each value in its range, in order: the first outside is the error.
+fn in_ranges<K: AsRef<str>>(p: &Path, ranges: &[(K, f64, f64, f64)]) -> Result<()> {
+    ranges
+        .iter()
+        .try_for_each(|(k, v, lo, hi)| crate::format::yaml::in_range(p, k.as_ref(), *v, *lo, *hi))
 }
