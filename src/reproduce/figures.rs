@@ -6,6 +6,7 @@ use super::summary::{SubjectCv, TrialRow};
 use crate::config::protocol::Protocol;
 use crate::estimate::Kind;
 use crate::pi::sample::TrialSample;
+use crate::report::{draw, Chart, Series, Style};
 use crate::simulate::cohort::id2;
 use crate::simulate::session::{OnlinePoint, OnlineTrace};
 
@@ -39,7 +40,9 @@ fn around_transitions(
         .collect()
 }
 
-/// The report's figures; Err with why when none could be drawn.
+/// A chart and the stem of its files.
+type Figure = (Chart, &'static str);
+
 /// Every figure of the report into `dir`, or why there are none.
 pub(super) fn figures(
     dir: &std::path::Path,
@@ -49,13 +52,24 @@ pub(super) fn figures(
     trials: &[TrialRow],
     online: Option<&OnlineTrace>,
 ) -> std::result::Result<Vec<PathBuf>, String> {
-    use crate::report::{draw, Chart, Series, Style};
     crate::report::font().map_err(str::to_owned)?;
+    let mut charts = estimate_figures(first);
+    charts.extend(transition_figures(protocol, std_dir));
+    charts.extend(controller_figures(trials));
+    if let Some(t) = online {
+        charts.extend(online_figures(t));
+    }
     let mut files = Vec::new();
-    let mut out = |c: Chart, stem: &str| -> std::result::Result<(), String> {
-        files.extend(draw(&c, &dir.join(stem)).map_err(|e| e.to_string())?);
-        Ok(())
-    };
+    for (c, stem) in &charts {
+        files.extend(draw(c, &dir.join(stem)).map_err(|e| e.to_string())?);
+    }
+    Ok(files)
+}
+
+/// Subject 1's calibration: the estimates against the truth over a few
+/// strides, and a close-up of one transition.
+fn estimate_figures(first: &SubjectCv) -> Vec<Figure> {
+    let mut charts = Vec::new();
     // Each estimate with its estimator's name, in the protocol's order.
     let named: Vec<(&str, &Vec<f64>)> = first
         .per_estimator
@@ -83,7 +97,7 @@ pub(super) fn figures(
             style: Style::Line,
         });
     }
-    out(
+    charts.push((
         Chart {
             title: "Subject 1, calibration: estimates against the truth".into(),
             x_label: "time (s)".into(),
@@ -92,7 +106,7 @@ pub(super) fn figures(
             series: series.clone(),
         },
         "estimates",
-    )?;
+    ));
     // A close-up of the first double stance of that stretch.
     if let Some(i) = (a + 1..b).find(|&i| first.truth[i - 1] != 0.0 && first.truth[i] == 0.0) {
         let w = (0.3 * first.rate_hz) as usize;
@@ -113,7 +127,7 @@ pub(super) fn figures(
                 style: Style::LineAndMarkers,
             });
         }
-        out(
+        charts.push((
             Chart {
                 title: "Monotonicity close-up: one transition".into(),
                 x_label: "time (s)".into(),
@@ -122,9 +136,14 @@ pub(super) fn figures(
                 series: close,
             },
             "monotonicity",
-        )?;
+        ));
     }
-    // Torque and cuff force around transitions, subject 1 at 3.5 km/h.
+    charts
+}
+
+/// Torque and cuff force around transitions, subject 1 at 3.5 km/h.
+fn transition_figures(protocol: &Protocol, std_dir: &std::path::Path) -> Vec<Figure> {
+    let mut charts = Vec::new();
     let mut torque = Vec::new();
     let mut force = Vec::new();
     for (i, t) in protocol.trials.iter().enumerate() {
@@ -150,7 +169,7 @@ pub(super) fn figures(
             style: Style::Line,
         });
     }
-    out(
+    charts.push((
         Chart {
             title: "Left knee torque command around entries into double stance (3.5 km/h)".into(),
             x_label: "time from the transition (s)".into(),
@@ -159,8 +178,8 @@ pub(super) fn figures(
             series: torque,
         },
         "torque_transitions",
-    )?;
-    out(
+    ));
+    charts.push((
         Chart {
             title: "Left shin cuff force around entries into double stance (3.5 km/h)".into(),
             x_label: "time from the transition (s)".into(),
@@ -169,7 +188,13 @@ pub(super) fn figures(
             series: force,
         },
         "force_transitions",
-    )?;
+    ));
+    charts
+}
+
+/// The controllers across subjects, by trial.
+fn controller_figures(trials: &[TrialRow]) -> Vec<Figure> {
+    let mut charts = Vec::new();
     // Controllers across subjects: x = the trial's place (1 km/h, 3.5 km/h, overground).
     let places = || {
         ["1 km/h", "3.5 km/h", "overground"]
@@ -191,7 +216,7 @@ pub(super) fn figures(
             })
             .collect()
     };
-    out(
+    charts.push((
         Chart {
             title: "Transition peak torque rate, mean over subjects".into(),
             x_label: "trial".into(),
@@ -200,8 +225,8 @@ pub(super) fn figures(
             series: per(|t| t.peak_rate.mean),
         },
         "controllers_torque_rate",
-    )?;
-    out(
+    ));
+    charts.push((
         Chart {
             title: "Cuff interaction force RMS, mean over subjects".into(),
             x_label: "trial".into(),
@@ -210,60 +235,64 @@ pub(super) fn figures(
             series: per(|t| t.force_rms.mean),
         },
         "controllers_force",
-    )?;
-    if let Some(t) = online {
-        let pts = |f: fn(&OnlinePoint) -> f64| -> Vec<(f64, f64)> {
-            // Before the first network there is nothing to score.
-            t.points
-                .iter()
-                .filter(|p| p.scored)
-                .map(|p| (p.time, f(p)))
-                .collect()
-        };
-        let start = t.points.iter().find(|p| p.assisted).map_or(0.0, |p| p.time);
-        let series = |a: fn(&OnlinePoint) -> f64, b: fn(&OnlinePoint) -> f64, top: f64| {
-            vec![
-                Series {
-                    name: "last 5 s".into(),
-                    points: pts(a),
-                    style: Style::Line,
-                },
-                Series {
-                    name: "cumulative".into(),
-                    points: pts(b),
-                    style: Style::Line,
-                },
-                Series {
-                    name: "assistance starts".into(),
-                    points: vec![(start, 0.0), (start, top)],
-                    style: Style::Line,
-                },
-            ]
-        };
-        out(
-            Chart {
-                title: "Online training, subject 1: accuracy".into(),
-                x_label: "session time (s)".into(),
-                y_label: "accuracy (%)".into(),
-                x_categories: Vec::new(),
-                series: series(
-                    |p| 100.0 * p.windowed_accuracy,
-                    |p| 100.0 * p.cumulative_accuracy,
-                    100.0,
-                ),
+    ));
+    charts
+}
+
+/// The online session of subject 1: accuracy and RMSE over time.
+fn online_figures(t: &OnlineTrace) -> Vec<Figure> {
+    let mut charts = Vec::new();
+    let pts = |f: fn(&OnlinePoint) -> f64| -> Vec<(f64, f64)> {
+        // Before the first network there is nothing to score.
+        t.points
+            .iter()
+            .filter(|p| p.scored)
+            .map(|p| (p.time, f(p)))
+            .collect()
+    };
+    let start = t.points.iter().find(|p| p.assisted).map_or(0.0, |p| p.time);
+    let series = |a: fn(&OnlinePoint) -> f64, b: fn(&OnlinePoint) -> f64, top: f64| {
+        vec![
+            Series {
+                name: "last 5 s".into(),
+                points: pts(a),
+                style: Style::Line,
             },
-            "online_accuracy",
-        )?;
-        out(
-            Chart {
-                title: "Online training, subject 1: RMSE".into(),
-                x_label: "session time (s)".into(),
-                y_label: "RMSE".into(),
-                x_categories: Vec::new(),
-                series: series(|p| p.windowed_rmse, |p| p.cumulative_rmse, 1.0),
+            Series {
+                name: "cumulative".into(),
+                points: pts(b),
+                style: Style::Line,
             },
-            "online_rmse",
-        )?;
-    }
-    Ok(files)
+            Series {
+                name: "assistance starts".into(),
+                points: vec![(start, 0.0), (start, top)],
+                style: Style::Line,
+            },
+        ]
+    };
+    charts.push((
+        Chart {
+            title: "Online training, subject 1: accuracy".into(),
+            x_label: "session time (s)".into(),
+            y_label: "accuracy (%)".into(),
+            x_categories: Vec::new(),
+            series: series(
+                |p| 100.0 * p.windowed_accuracy,
+                |p| 100.0 * p.cumulative_accuracy,
+                100.0,
+            ),
+        },
+        "online_accuracy",
+    ));
+    charts.push((
+        Chart {
+            title: "Online training, subject 1: RMSE".into(),
+            x_label: "session time (s)".into(),
+            y_label: "RMSE".into(),
+            x_categories: Vec::new(),
+            series: series(|p| p.windowed_rmse, |p| p.cumulative_rmse, 1.0),
+        },
+        "online_rmse",
+    ));
+    charts
 }
