@@ -227,31 +227,17 @@ type SpreadKey = (String, String, String, String, String, String);
 /// submission's results.
 type Values = BTreeMap<(String, String, String, String, String), Vec<f64>>;
 
-/// Builds the site; see the module's documentation.
-pub fn build(opts: &SiteOptions, defs: &BTreeMap<String, Definition>) -> Result<SiteSummary> {
-    if !opts.batch.join("submissions").is_dir() && !opts.batch.join("failures.csv").is_file() {
-        return Err(Error::in_field(
-            &opts.batch,
-            "",
-            "not a batch's output folder (no submissions/, no failures.csv)",
-        ));
-    }
-    let (found, mut failures) = gather(std::slice::from_ref(&opts.batch))?;
-    failures.extend(read_failures(&opts.batch)?);
-    failures.sort_by(|a, b| a.id.cmp(&b.id));
-    failures.dedup();
-    let digest = batch_digest(&found, &failures);
-    let names = Pseudonyms(opts.pseudonyms.as_ref());
-    let mut out = Out {
-        root: opts.out.clone(),
-        written: Vec::new(),
-    };
-
-    // First pass: the boards, and every submission's headline values.
+/// The first pass over the results: the boards' accumulator, every
+/// submission's headline information, and each subject's headline values
+/// for the spreads.
+fn first_pass(
+    found: &[Found],
+    defs: &BTreeMap<String, Definition>,
+) -> Result<(Accumulator, BTreeMap<String, SubInfo>, Spread)> {
     let mut acc = Accumulator::default();
     let mut subs: BTreeMap<String, SubInfo> = BTreeMap::new();
     let mut spread_runs: BTreeMap<SpreadKey, Vec<f64>> = BTreeMap::new();
-    for f in &found {
+    for f in found {
         let r: TrialResult = read_result(&f.path)?;
         check_names(&r, &f.path)?;
         let board = board_of(&r);
@@ -295,6 +281,149 @@ pub fn build(opts: &SiteOptions, defs: &BTreeMap<String, Definition>) -> Result<
             .or_default()
             .push((sub, subject, mean));
     }
+    Ok((acc, subs, spread))
+}
+
+/// Every board's table, data, figures and page.
+fn write_boards(
+    out: &mut Out,
+    ctx: &pages::Ctx<'_>,
+    boards: &BTreeMap<(String, String), Vec<Entry>>,
+    batch: &Path,
+) -> Result<Vec<BoardId>> {
+    let defs = ctx.defs;
+    let mut board_ids = Vec::new();
+    for ((protocol, version), entries) in boards {
+        let id = BoardId {
+            protocol: protocol.clone(),
+            version: version.clone(),
+        };
+        let files = leaderboard::render(protocol, version, entries)?;
+        let stem = id.stem();
+        check_stem(&stem, batch)?;
+        out.write(&format!("boards/{stem}.csv"), files.csv.as_bytes())?;
+        out.write(&format!("boards/{stem}.json"), &files.json)?;
+        let mut figs = Vec::new();
+        if ctx.figures.is_ok() {
+            for (pi, chart) in figures::board(entries, defs) {
+                let file = format!("{stem}_{pi}.svg");
+                let svg = crate::report::svg(&chart, &out.root.join("boards").join(&file))?;
+                out.write(&format!("boards/{file}"), svg.as_bytes())?;
+                figs.push((pi, file));
+            }
+        }
+        let html = pages::board(ctx, &id, entries, &figs);
+        out.write(&format!("boards/{stem}.html"), html.as_bytes())?;
+        board_ids.push(id);
+    }
+
+    Ok(board_ids)
+}
+
+/// A submission's page, data and figures, its results read again.
+fn write_submission(
+    out: &mut Out,
+    ctx: &pages::Ctx<'_>,
+    info: &SubInfo,
+    files: &[&Found],
+    failures: &[Failure],
+    names: &Pseudonyms<'_>,
+    spread: &Spread,
+) -> Result<()> {
+    let mut values: Values = BTreeMap::new();
+    let mut trials = Vec::new();
+    for f in files {
+        let r: TrialResult = read_result(&f.path)?;
+        for s in &r.scores {
+            values
+                .entry((
+                    s.pi.clone(),
+                    s.row.clone(),
+                    s.column.clone(),
+                    s.condition.clone(),
+                    names.subject(&info.name, &s.subject),
+                ))
+                .or_default()
+                .push(s.value);
+        }
+        trials.push(pages::TrialProvenance {
+            id: names.text(&info.name, &r.id),
+            runs: r.runs.iter().map(|x| names.text(&info.name, x)).collect(),
+            protocol: format!("{} {}", r.protocol_id, r.protocol_version),
+            protocol_sha256: r.protocol_sha256.clone(),
+            provenance: {
+                let mut p = r.provenance.clone();
+                for i in &mut p.inputs {
+                    i.file = names.text(&info.name, &i.file);
+                }
+                p
+            },
+        });
+    }
+    let own_failures: Vec<Failure> = failures
+        .iter()
+        .filter(|f| owns(&info.name, &f.id))
+        .map(|f| Failure {
+            id: names.text(&info.name, &f.id),
+            reason: names.text(&info.name, &f.reason),
+        })
+        .collect();
+    let slug = slug(&info.name);
+    let rows = pages::value_rows(&values);
+    let (csv, json) = pages::values_data(ctx.digest, info, &rows)?;
+    out.write(&format!("submissions/{slug}.csv"), csv.as_bytes())?;
+    out.write(&format!("submissions/{slug}.json"), &json)?;
+    let mut figs = Vec::new();
+    if let (Ok(()), Some(board)) = (&ctx.figures, &info.board) {
+        for (pi, chart) in figures::spread(spread, board, &info.name, ctx.defs) {
+            let file = format!("{slug}_{pi}.svg");
+            let svg = crate::report::svg(&chart, &out.root.join("submissions").join(&file))?;
+            out.write(&format!("submissions/{file}"), svg.as_bytes())?;
+            figs.push((pi, file));
+        }
+    }
+    let html = pages::submission(ctx, info, &rows, &trials, &own_failures, &figs);
+    out.write(&format!("submissions/{slug}.html"), html.as_bytes())?;
+    Ok(())
+}
+
+/// Each PI definition's data and page.
+fn write_pis(out: &mut Out, ctx: &pages::Ctx<'_>) -> Result<()> {
+    for def in ctx.defs.values() {
+        crate::names::grammar::word(&def.id).map_err(|m| Error::in_field(&def.path, "id", m))?;
+        let json = serde_json::to_vec_pretty(def)
+            .map_err(|e| Error::Data(format!("cannot encode {}: {e}", def.id)))?;
+        out.write(&format!("pis/{}.json", def.id), &json)?;
+        out.write(
+            &format!("pis/{}.html", def.id),
+            pages::pi(ctx, def).as_bytes(),
+        )?;
+    }
+
+    Ok(())
+}
+
+/// Builds the site; see the module's documentation.
+pub fn build(opts: &SiteOptions, defs: &BTreeMap<String, Definition>) -> Result<SiteSummary> {
+    if !opts.batch.join("submissions").is_dir() && !opts.batch.join("failures.csv").is_file() {
+        return Err(Error::in_field(
+            &opts.batch,
+            "",
+            "not a batch's output folder (no submissions/, no failures.csv)",
+        ));
+    }
+    let (found, mut failures) = gather(std::slice::from_ref(&opts.batch))?;
+    failures.extend(read_failures(&opts.batch)?);
+    failures.sort_by(|a, b| a.id.cmp(&b.id));
+    failures.dedup();
+    let digest = batch_digest(&found, &failures);
+    let names = Pseudonyms(opts.pseudonyms.as_ref());
+    let mut out = Out {
+        root: opts.out.clone(),
+        written: Vec::new(),
+    };
+
+    let (acc, mut subs, spread) = first_pass(&found, defs)?;
     for f in &failures {
         if let Some(info) = subs.values_mut().find(|s| owns(&s.name, &f.id)) {
             info.failures += 1;
@@ -317,30 +446,7 @@ pub fn build(opts: &SiteOptions, defs: &BTreeMap<String, Definition>) -> Result<
         figures: figures_ok.clone(),
     };
 
-    let mut board_ids = Vec::new();
-    for ((protocol, version), entries) in &boards {
-        let id = BoardId {
-            protocol: protocol.clone(),
-            version: version.clone(),
-        };
-        let files = leaderboard::render(protocol, version, entries)?;
-        let stem = id.stem();
-        check_stem(&stem, &opts.batch)?;
-        out.write(&format!("boards/{stem}.csv"), files.csv.as_bytes())?;
-        out.write(&format!("boards/{stem}.json"), &files.json)?;
-        let mut figs = Vec::new();
-        if figures_ok.is_ok() {
-            for (pi, chart) in figures::board(entries, defs) {
-                let file = format!("{stem}_{pi}.svg");
-                let svg = crate::report::svg(&chart, &opts.out.join("boards").join(&file))?;
-                out.write(&format!("boards/{file}"), svg.as_bytes())?;
-                figs.push((pi, file));
-            }
-        }
-        let html = pages::board(&ctx, &id, entries, &figs);
-        out.write(&format!("boards/{stem}.html"), html.as_bytes())?;
-        board_ids.push(id);
-    }
+    let board_ids = write_boards(&mut out, &ctx, &boards, &opts.batch)?;
 
     // Second pass: a page per submission, its results read again one
     // submission at a time.
@@ -350,72 +456,11 @@ pub fn build(opts: &SiteOptions, defs: &BTreeMap<String, Definition>) -> Result<
         by_sub.entry(sub).or_default().push(f);
     }
     for info in subs.values() {
-        let mut values: Values = BTreeMap::new();
-        let mut trials = Vec::new();
-        for f in by_sub.get(info.name.as_str()).into_iter().flatten() {
-            let r: TrialResult = read_result(&f.path)?;
-            for s in &r.scores {
-                values
-                    .entry((
-                        s.pi.clone(),
-                        s.row.clone(),
-                        s.column.clone(),
-                        s.condition.clone(),
-                        names.subject(&info.name, &s.subject),
-                    ))
-                    .or_default()
-                    .push(s.value);
-            }
-            trials.push(pages::TrialProvenance {
-                id: names.text(&info.name, &r.id),
-                runs: r.runs.iter().map(|x| names.text(&info.name, x)).collect(),
-                protocol: format!("{} {}", r.protocol_id, r.protocol_version),
-                protocol_sha256: r.protocol_sha256.clone(),
-                provenance: {
-                    let mut p = r.provenance.clone();
-                    for i in &mut p.inputs {
-                        i.file = names.text(&info.name, &i.file);
-                    }
-                    p
-                },
-            });
-        }
-        let own_failures: Vec<Failure> = failures
-            .iter()
-            .filter(|f| owns(&info.name, &f.id))
-            .map(|f| Failure {
-                id: names.text(&info.name, &f.id),
-                reason: names.text(&info.name, &f.reason),
-            })
-            .collect();
-        let slug = slug(&info.name);
-        let rows = pages::value_rows(&values);
-        let (csv, json) = pages::values_data(&digest, info, &rows)?;
-        out.write(&format!("submissions/{slug}.csv"), csv.as_bytes())?;
-        out.write(&format!("submissions/{slug}.json"), &json)?;
-        let mut figs = Vec::new();
-        if let (Ok(()), Some(board)) = (&figures_ok, &info.board) {
-            for (pi, chart) in figures::spread(&spread, board, &info.name, defs) {
-                let file = format!("{slug}_{pi}.svg");
-                let svg = crate::report::svg(&chart, &opts.out.join("submissions").join(&file))?;
-                out.write(&format!("submissions/{file}"), svg.as_bytes())?;
-                figs.push((pi, file));
-            }
-        }
-        let html = pages::submission(&ctx, info, &rows, &trials, &own_failures, &figs);
-        out.write(&format!("submissions/{slug}.html"), html.as_bytes())?;
+        let files = by_sub.get(info.name.as_str()).map_or(&[][..], |v| &v[..]);
+        write_submission(&mut out, &ctx, info, files, &failures, &names, &spread)?;
     }
 
-    for def in defs.values() {
-        crate::names::grammar::word(&def.id).map_err(|m| Error::in_field(&def.path, "id", m))?;
-        let json = serde_json::to_vec_pretty(def)
-            .map_err(|e| Error::Data(format!("cannot encode {}: {e}", def.id)))?;
-        out.write(&format!("pis/{}.json", def.id), &json)?;
-        out.write(
-            &format!("pis/{}.html", def.id),
-            pages::pi(&ctx, def).as_bytes(),
-        )?;
-    }
+    write_pis(&mut out, &ctx)?;
 
     let (csv, json) = pages::index_data(&digest, &subs)?;
     out.write("submissions.csv", csv.as_bytes())?;
