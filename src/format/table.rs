@@ -83,7 +83,7 @@ pub struct CsvFile {
     /// Name of the time column as spelled in the file, if there is one.
     pub time_column: Option<String>,
     /// Columns holding text, with their cells.
-    pub text_columns: Vec<(String, Vec<String>)>,
+    pub text_columns: Vec<TextColumn>,
     /// 1-based file line of each row, for error messages.
     pub row_lines: Vec<u64>,
 }
@@ -174,7 +174,43 @@ pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile>
         .map(str::to_owned)
         .collect::<Vec<_>>();
     let hline = line_at((text.len() - text.trim_start().len()) as u64);
-    let mut names: Vec<String> = headers;
+    let names = header_names(headers, path, hline)?;
+    let time_idx = names.iter().position(|n| {
+        names::TIME_ALIASES
+            .iter()
+            .any(|a| a.eq_ignore_ascii_case(n))
+    });
+    if time == TimeColumn::Required && time_idx.is_none() {
+        return Err(Error::content(
+            path,
+            Place::Line(hline),
+            names::TIME,
+            format!(
+                "no time column (looked for {}; the header has {})",
+                names::TIME_ALIASES.join(", "),
+                listing(&names)
+            ),
+        ));
+    }
+    let Cells {
+        arena,
+        cells,
+        row_lines,
+    } = read_cells(&mut rdr, names.len(), path, &lines)?;
+    let (table, text_columns) = columns(&names, &arena, &cells, &row_lines, time_idx, path)?;
+    Ok(CsvFile {
+        path: path.to_path_buf(),
+        table,
+        separator: sep as char,
+        time_column: time_idx.map(|i| names[i].clone()),
+        text_columns,
+        row_lines,
+    })
+}
+
+/// The header's column names, checked: none empty, none twice (a trailing
+/// separator's empty last name dropped).
+fn header_names(mut names: Vec<String>, path: &Path, hline: u64) -> Result<Vec<String>> {
     // A trailing separator leaves an empty last header.
     while names.last().is_some_and(|n| n.is_empty()) && names.len() > 1 {
         names.pop();
@@ -200,33 +236,34 @@ pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile>
             ));
         }
     }
-    let time_idx = names.iter().position(|n| {
-        names::TIME_ALIASES
-            .iter()
-            .any(|a| a.eq_ignore_ascii_case(n))
-    });
-    if time == TimeColumn::Required && time_idx.is_none() {
-        return Err(Error::content(
-            path,
-            Place::Line(hline),
-            names::TIME,
-            format!(
-                "no time column (looked for {}; the header has {})",
-                names::TIME_ALIASES.join(", "),
-                listing(&names)
-            ),
-        ));
-    }
-    let n = names.len();
-    // Every cell's text in one buffer, by (start, end) per column: one
-    // allocation per cell made reading a large file mostly malloc and free.
-    let mut arena = String::with_capacity(text.len());
+    Ok(names)
+}
+
+/// Every cell's text in one buffer, by (start, end) per column, and each
+/// row's line: one allocation per cell made reading a large file mostly
+/// malloc and free.
+struct Cells {
+    arena: String,
+    cells: Vec<Vec<(usize, usize)>>,
+    row_lines: Vec<u64>,
+}
+
+/// Reads the rows' cells; a row with more or fewer cells than the header
+/// has columns is an error naming its line.
+fn read_cells(
+    rdr: &mut csv::Reader<&[u8]>,
+    n: usize,
+    path: &Path,
+    lines: &LineIndex<'_>,
+) -> Result<Cells> {
+    let line_at = lines.0;
+    let mut arena = String::with_capacity(rdr.get_ref().len());
     let mut cells: Vec<Vec<(usize, usize)>> = vec![Vec::new(); n];
     let mut row_lines = Vec::new();
     let mut rec = csv::StringRecord::new();
     while rdr
         .read_record(&mut rec)
-        .map_err(|e| csv_error(path, e, &lines))?
+        .map_err(|e| csv_error(path, e, lines))?
     {
         let line = rec.position().map(|p| line_at(p.byte())).unwrap_or(0);
         // Skip lines that hold only separators or blanks.
@@ -248,6 +285,23 @@ pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile>
         }
         row_lines.push(line);
     }
+    Ok(Cells {
+        arena,
+        cells,
+        row_lines,
+    })
+}
+
+/// The columns parsed: numbers into the table (the time column into its
+/// time), any column with a cell that is not a number kept as text.
+fn columns(
+    names: &[String],
+    arena: &str,
+    cells: &[Vec<(usize, usize)>],
+    row_lines: &[u64],
+    time_idx: Option<usize>,
+    path: &Path,
+) -> Result<(Table, Vec<TextColumn>)> {
     let mut table = Table::default();
     let mut text_columns = Vec::new();
     for (c, name) in names.iter().enumerate() {
@@ -286,15 +340,11 @@ pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile>
             table.data.push(values);
         }
     }
-    Ok(CsvFile {
-        path: path.to_path_buf(),
-        table,
-        separator: sep as char,
-        time_column: time_idx.map(|i| names[i].clone()),
-        text_columns,
-        row_lines,
-    })
+    Ok((table, text_columns))
 }
+
+/// A column kept as text: its name and its cells.
+pub type TextColumn = (String, Vec<String>);
 
 /// Maps a byte offset to its 1-based line.
 struct LineIndex<'a>(&'a dyn Fn(u64) -> u64);

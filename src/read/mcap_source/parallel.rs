@@ -333,20 +333,15 @@ impl Order {
     }
 }
 
-/// Reads with `workers` threads; `None` when the file needs the sequential
-/// reader after all.
-pub(super) fn read(
-    path: &Path,
-    input: impl Read,
+/// The reading's catalog and decoders from the summary's schemas and
+/// channels, and which channel ids the summary declares.
+fn from_summary<'a>(
+    path: &'a Path,
     map: &IngestMap,
-    wanted: &Wanted,
+    wanted: &'a Wanted,
     summary: &mcap::Summary,
-    workers: usize,
     grid: Option<super::Grid>,
-) -> Result<Option<McapData>> {
-    if summary.chunk_indexes.is_empty() || summary.channels.is_empty() {
-        return Ok(None);
-    }
+) -> Result<(super::Reading<'a>, Vec<bool>)> {
     let mut r = new_reading(path, map, wanted, grid);
     let mut schemas: Vec<_> = summary.schemas.values().collect();
     schemas.sort_by_key(|s| s.id);
@@ -368,16 +363,135 @@ pub(super) fn read(
         }
         known[c.id as usize] = true;
     }
+    Ok((r, known))
+}
+
+/// Where the reading thread goes on after a record.
+enum Flow {
+    /// On to the next record.
+    Go,
+    /// The file needs the sequential reading.
+    Fallback,
+    /// The workers are gone (an error comes back from them).
+    Stop,
+}
+
+/// The reading thread's side of the queue: chunks out to the workers,
+/// their outcomes joined in file order.
+struct Dispatch<'a, 'r> {
+    path: &'a Path,
+    order: Order,
+    sent: usize,
+    jobs: std::sync::mpsc::SyncSender<Job>,
+    results: std::sync::mpsc::Receiver<(usize, Outcome)>,
+    base: &'a Decoding,
+    known: &'a [bool],
+    r: &'a mut super::Reading<'r>,
+}
+
+impl Dispatch<'_, '_> {
+    /// Joins what is done, then queues chunk `body` read at byte `at`,
+    /// waiting first while it would pass the cap.
+    fn chunk(&mut self, body: &[u8], at: u64) -> Result<Flow> {
+        let need = chunk_bytes(body);
+        loop {
+            for o in self.results.try_iter() {
+                self.order.came_back(o);
+            }
+            if !self.order.join(self.path, self.r, self.base, self.known)? {
+                return Ok(Flow::Fallback);
+            }
+            if self.order.flight.admits(need) {
+                break;
+            }
+            match self.results.recv() {
+                Ok(o) => self.order.came_back(o),
+                Err(_) => return Ok(Flow::Stop),
+            }
+        }
+        self.order.flight.reserve(self.sent, need);
+        let job = Job {
+            seq: self.sent,
+            at,
+            body: body.to_vec(),
+        };
+        self.sent += 1;
+        Ok(match self.jobs.send(job) {
+            Ok(()) => Flow::Go,
+            Err(_) => Flow::Stop,
+        })
+    }
+
+    /// A record outside chunks: what the summary did not announce (a new
+    /// channel, a message) sends the file back to the sequential reader.
+    fn record(&mut self, rec: Record<'_>) -> Flow {
+        let r = &mut *self.r;
+        match rec {
+            Record::Schema { header, data } => {
+                r.catalog
+                    .schema(header.id, &header.name, &header.encoding, &data)
+            }
+            Record::Channel(ch)
+                if r.catalog
+                    .channel(ch.id, &ch.topic, &ch.message_encoding, ch.schema_id) =>
+            {
+                return Flow::Fallback
+            }
+            Record::Message { .. } => return Flow::Fallback,
+            Record::Metadata(m) => r.data.metadata.extend(m.metadata),
+            _ => {}
+        }
+        Flow::Go
+    }
+
+    /// Waits for every chunk queued and joins it; `Ok(false)`: fall back.
+    /// Earlier chunks' errors come first, as in a sequential reading.
+    fn drain(self) -> Result<(bool, usize)> {
+        let Dispatch {
+            path,
+            mut order,
+            sent,
+            jobs,
+            results,
+            base,
+            known,
+            r,
+        } = self;
+        // No more jobs: the workers end once the queue is empty.
+        drop(jobs);
+        while order.next < sent {
+            match results.recv() {
+                Ok(o) => order.came_back(o),
+                Err(_) => break,
+            }
+            if !order.join(path, r, base, known)? {
+                return Ok((false, order.flight.peak));
+            }
+        }
+        Ok((true, order.flight.peak))
+    }
+}
+
+/// Reads with `workers` threads; `None` when the file needs the sequential
+/// reader after all.
+pub(super) fn read(
+    path: &Path,
+    input: impl Read,
+    map: &IngestMap,
+    wanted: &Wanted,
+    summary: &mcap::Summary,
+    workers: usize,
+    grid: Option<super::Grid>,
+) -> Result<Option<McapData>> {
+    if summary.chunk_indexes.is_empty() || summary.channels.is_empty() {
+        return Ok(None);
+    }
+    let (mut r, known) = from_summary(path, map, wanted, summary, grid)?;
     // The workers' decoders, without the preparation (it stays here).
     let base = r.dec.clone();
-
     let (job_tx, job_rx) = sync_channel::<Job>(2 * workers);
-    let mut peak = 0;
     let job_rx = Mutex::new(job_rx);
-    let ok = std::thread::scope(|s| -> Result<bool> {
-        // Moved in, so every way out of this closure closes the queue and
-        // the workers end.
-        let job_tx = job_tx;
+    let outcome = std::thread::scope(|s| -> Result<(bool, usize)> {
         let (res_tx, res_rx) = channel::<(usize, Outcome)>();
         for _ in 0..workers {
             let (job_rx, res_tx, known) = (&job_rx, res_tx.clone(), &known);
@@ -402,103 +516,52 @@ pub(super) fn read(
             });
         }
         drop(res_tx);
-        let mut order = Order {
-            pending: BTreeMap::new(),
-            next: 0,
-            flight: InFlight {
-                cap: map.limits.in_flight_bytes,
-                held: 0,
-                peak: 0,
-                by_seq: BTreeMap::new(),
+        // Owns the job queue, so every way out of this closure closes it
+        // and the workers end.
+        let mut d = Dispatch {
+            path,
+            order: Order {
+                pending: BTreeMap::new(),
+                next: 0,
+                flight: InFlight {
+                    cap: map.limits.in_flight_bytes,
+                    held: 0,
+                    peak: 0,
+                    by_seq: BTreeMap::new(),
+                },
             },
+            sent: 0,
+            jobs: job_tx,
+            results: res_rx,
+            base: &base,
+            known: &known,
+            r: &mut r,
         };
-        let mut sent = 0usize;
-        // Whether this file needs the sequential reading after all.
         let mut fallback = false;
         let end = feed(path, input, true, |item, fed| {
-            let rec = match item {
-                Item::Chunk(body) => {
-                    let need = chunk_bytes(body);
-                    // Join what is done, waiting for it when this chunk would pass the cap.
-                    loop {
-                        for o in res_rx.try_iter() {
-                            order.came_back(o);
-                        }
-                        if !order.join(path, &mut r, &base, &known)? {
-                            fallback = true;
-                            return Ok(false);
-                        }
-                        if order.flight.admits(need) {
-                            break;
-                        }
-                        match res_rx.recv() {
-                            Ok(o) => order.came_back(o),
-                            Err(_) => return Ok(false),
-                        }
-                    }
-                    order.flight.reserve(sent, need);
-                    let job = Job {
-                        seq: sent,
-                        at: fed,
-                        body: body.to_vec(),
-                    };
-                    sent += 1;
-                    if job_tx.send(job).is_err() {
-                        return Ok(false);
-                    }
-                    return Ok(true);
-                }
-                Item::Record(rec) => rec,
+            let flow = match item {
+                Item::Chunk(body) => d.chunk(body, fed)?,
+                Item::Record(rec) => d.record(rec),
             };
-            match rec {
-                Record::Schema { header, data } => {
-                    r.catalog
-                        .schema(header.id, &header.name, &header.encoding, &data)
-                }
-                // A channel the summary did not list.
-                Record::Channel(ch)
-                    if r.catalog
-                        .channel(ch.id, &ch.topic, &ch.message_encoding, ch.schema_id) =>
-                {
-                    fallback = true;
-                    return Ok(false);
-                }
-                Record::Message { .. } => {
-                    fallback = true;
-                    return Ok(false);
-                }
-                Record::Metadata(m) => r.data.metadata.extend(m.metadata),
-                _ => {}
-            }
-            Ok(true)
+            fallback = matches!(flow, Flow::Fallback);
+            Ok(matches!(flow, Flow::Go))
         })?;
         if fallback {
-            return Ok(false);
+            return Ok((false, 0));
         }
         let failure = match end {
             Fed::Broken(e, fed) => Some(mcap_error(path, fed, &e)),
             Fed::Done => None,
         };
-        drop(job_tx);
-        // Earlier chunks' errors come first, as in a sequential reading.
-        while order.next < sent {
-            match res_rx.recv() {
-                Ok(o) => order.came_back(o),
-                Err(_) => break,
-            }
-            if !order.join(path, &mut r, &base, &known)? {
-                return Ok(false);
-            }
-        }
-        peak = order.flight.peak;
+        let (ok, peak) = d.drain()?;
         match failure {
-            Some(e) => Err(e),
-            None => Ok(true),
+            Some(e) if ok => Err(e),
+            _ => Ok((ok, peak)),
         }
     })?;
-    if !ok {
+    let (true, peak) = outcome else {
         return Ok(None);
-    }
+    };
     let mut data = r.finish(map)?;
     data.in_flight_peak = peak;
     Ok(Some(data))
