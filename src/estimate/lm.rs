@@ -112,6 +112,43 @@ fn normal_equations(
     }
 }
 
+/// Jᵀ (one column per row and output) and the errors of the training rows
+/// under the current weights, whose activations are `acts`: rows shared out
+/// over `threads` threads (each column is computed alone: the same bits
+/// either way).
+fn jacobian(
+    net: &Net,
+    d: &TrainingSet<'_>,
+    threads: usize,
+    acts: &[f64],
+    jt: &mut [f64],
+    e: &mut [f64],
+) {
+    let (no, n, np) = (net.outputs(), net.neurons(), net.w.len());
+    let per = d.train.len().div_ceil(threads);
+    std::thread::scope(|s| {
+        for (((rows, jt_part), e_part), act_part) in d
+            .train
+            .chunks(per)
+            .zip(jt.chunks_mut(per * no * np))
+            .zip(e.chunks_mut(per * no))
+            .zip(acts.chunks(per * n))
+        {
+            s.spawn(move || {
+                let mut delta = vec![0.0; n];
+                for (c, &r) in rows.iter().enumerate() {
+                    let act = &act_part[c * n..(c + 1) * n];
+                    for k in 0..no {
+                        let col = c * no + k;
+                        net.gradient(act, k, &mut delta, &mut jt_part[col * np..(col + 1) * np]);
+                        e_part[col] = d.t[r * no + k] - act[n - no + k];
+                    }
+                }
+            });
+        }
+    });
+}
+
 /// Trains `net` in place with Levenberg–Marquardt (see [`LmParams`]); the
 /// error is the mean squared error over all outputs of the training rows.
 /// The Jacobian and error sums run on `threads` threads (`0`: every core).
@@ -156,36 +193,7 @@ pub fn train_lm(
         if epoch >= p.epochs {
             break Stop::Epochs;
         }
-        // Jacobian of the outputs and the errors, rows shared out over the
-        // threads (each column is computed alone: the same bits either way).
-        let per = d.train.len().div_ceil(threads);
-        let net_ref = &*net;
-        std::thread::scope(|s| {
-            for (((rows, jt_part), e_part), act_part) in d
-                .train
-                .chunks(per)
-                .zip(jt.chunks_mut(per * no * np))
-                .zip(e.chunks_mut(per * no))
-                .zip(acts.chunks(per * n))
-            {
-                s.spawn(move || {
-                    let mut delta = vec![0.0; n];
-                    for (c, &r) in rows.iter().enumerate() {
-                        let act = &act_part[c * n..(c + 1) * n];
-                        for k in 0..no {
-                            let col = c * no + k;
-                            net_ref.gradient(
-                                act,
-                                k,
-                                &mut delta,
-                                &mut jt_part[col * np..(col + 1) * np],
-                            );
-                            e_part[col] = d.t[r * no + k] - act[n - no + k];
-                        }
-                    }
-                });
-            }
-        });
+        jacobian(net, d, threads, &acts, &mut jt, &mut e);
         let t0 = std::time::Instant::now();
         normal_equations(&jt, &e, np, threads, &mut parts, &mut jtj, &mut g);
         secs += t0.elapsed().as_secs_f64();

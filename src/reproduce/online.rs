@@ -142,43 +142,7 @@ pub(super) fn online_rows(
         .map_or(0.0, |o| o.after_s);
     let measures: Vec<SessionMeasures> = sessions
         .iter()
-        .map(|per| {
-            let mut m = SessionMeasures::default();
-            for (k, r) in per.iter().enumerate() {
-                let id = id2(k as u32 + 1);
-                let (acc, rmse) = settled(&r.trace, after_s, false);
-                m.settled_accuracy.insert(id.clone(), acc);
-                m.settled_rmse.insert(id.clone(), rmse);
-                let (acc, rmse) = settled(&r.trace, after_s, true);
-                m.network_assisted_accuracy.insert(id.clone(), acc);
-                m.network_assisted_rmse.insert(id.clone(), rmse);
-                let v = &r.assisted;
-                let joints = &crate::names::ACTUATED_JOINTS;
-                let cuffs = &crate::names::CUFFS;
-                m.accuracy
-                    .insert(id.clone(), value_of(v, pin::PHASE_ACCURACY, &["all"], ""));
-                m.rmse
-                    .insert(id.clone(), value_of(v, pin::PHASE_RMSE, &[], ""));
-                m.peak_rate.insert(
-                    id.clone(),
-                    value_of(
-                        v,
-                        pin::TRANSITION_TORQUE_JERK,
-                        joints,
-                        pin::TRANSITION_PEAK_RATE,
-                    ),
-                );
-                m.force_transition.insert(
-                    id.clone(),
-                    value_of(v, pin::INTERACTION_FORCE, cuffs, pin::FORCE_RMS_TRANSITION),
-                );
-                m.force_rms.insert(
-                    id,
-                    value_of(v, pin::INTERACTION_FORCE, cuffs, pin::FORCE_RMS),
-                );
-            }
-            m
-        })
+        .map(|per| session_measures(per, after_s))
         .collect();
     let rows: Vec<OnlineRow> = protocol
         .online
@@ -187,6 +151,56 @@ pub(super) fn online_rows(
         .zip(&measures)
         .map(|((o, per), m)| OnlineRow::new(o, per, m, after_s))
         .collect();
+    let mut paired = against_named(protocol, &measures);
+    if let Some(p) = published.and_then(|p| p.online.as_ref()) {
+        paired.extend(against_offline(
+            protocol, closed, reference, &measures, &p.session,
+        ));
+    }
+    (rows, paired)
+}
+
+/// One session's measures by subject.
+fn session_measures(per: &[SessionResult], after_s: f64) -> SessionMeasures {
+    let mut m = SessionMeasures::default();
+    for (k, r) in per.iter().enumerate() {
+        let id = id2(k as u32 + 1);
+        let (acc, rmse) = settled(&r.trace, after_s, false);
+        m.settled_accuracy.insert(id.clone(), acc);
+        m.settled_rmse.insert(id.clone(), rmse);
+        let (acc, rmse) = settled(&r.trace, after_s, true);
+        m.network_assisted_accuracy.insert(id.clone(), acc);
+        m.network_assisted_rmse.insert(id.clone(), rmse);
+        let v = &r.assisted;
+        let joints = &crate::names::ACTUATED_JOINTS;
+        let cuffs = &crate::names::CUFFS;
+        m.accuracy
+            .insert(id.clone(), value_of(v, pin::PHASE_ACCURACY, &["all"], ""));
+        m.rmse
+            .insert(id.clone(), value_of(v, pin::PHASE_RMSE, &[], ""));
+        m.peak_rate.insert(
+            id.clone(),
+            value_of(
+                v,
+                pin::TRANSITION_TORQUE_JERK,
+                joints,
+                pin::TRANSITION_PEAK_RATE,
+            ),
+        );
+        m.force_transition.insert(
+            id.clone(),
+            value_of(v, pin::INTERACTION_FORCE, cuffs, pin::FORCE_RMS_TRANSITION),
+        );
+        m.force_rms.insert(
+            id,
+            value_of(v, pin::INTERACTION_FORCE, cuffs, pin::FORCE_RMS),
+        );
+    }
+    m
+}
+
+/// Each session against the one it names, over the assisted part.
+fn against_named(protocol: &Protocol, measures: &[SessionMeasures]) -> Vec<PairedRow> {
     let mut paired = Vec::new();
     for (k, o) in protocol.online.iter().enumerate() {
         let Some(against) = &o.against else { continue };
@@ -219,44 +233,53 @@ pub(super) fn online_rows(
         adjust(&mut rows);
         paired.extend(rows);
     }
-    // The published session's network against the off-line estimator in the
-    // loop of the same walking.
-    if let Some(p) = published.and_then(|p| p.online.as_ref()) {
-        if let Some(k) = protocol.online.iter().position(|s| s.id == p.session) {
-            let o = &protocol.online[k];
-            let same = closed.iter().position(|&i| {
-                let t = &protocol.trials[i];
-                t.controller == o.controller
-                    && t.terrain == Terrain::Treadmill
-                    && t.speeds_kmh == [o.speed_kmh]
-            });
-            if let Some(j) = same {
-                let table = format!(
-                    "online network ({}, assisted part) against the off-line {} in the loop",
-                    o.id,
-                    protocol.calibration.in_the_loop.name()
-                );
-                let id = &protocol.trials[closed[j]].id;
-                let mut rows = vec![
-                    pair(
-                        &table,
-                        "accuracy (%)",
-                        (&o.id, &measures[k].network_assisted_accuracy),
-                        (id, &reference[j].accuracy),
-                    ),
-                    pair(
-                        &table,
-                        "RMSE",
-                        (&o.id, &measures[k].network_assisted_rmse),
-                        (id, &reference[j].rmse),
-                    ),
-                ];
-                adjust(&mut rows);
-                paired.extend(rows);
-            }
-        }
-    }
-    (rows, paired)
+    paired
+}
+
+/// The published session's network against the off-line estimator in the
+/// loop of the same walking.
+fn against_offline(
+    protocol: &Protocol,
+    closed: &[usize],
+    reference: &[TrialMeasures],
+    measures: &[SessionMeasures],
+    session: &str,
+) -> Vec<PairedRow> {
+    let Some(k) = protocol.online.iter().position(|s| s.id == session) else {
+        return Vec::new();
+    };
+    let o = &protocol.online[k];
+    let same = closed.iter().position(|&i| {
+        let t = &protocol.trials[i];
+        t.controller == o.controller
+            && t.terrain == Terrain::Treadmill
+            && t.speeds_kmh == [o.speed_kmh]
+    });
+    let Some(j) = same else {
+        return Vec::new();
+    };
+    let table = format!(
+        "online network ({}, assisted part) against the off-line {} in the loop",
+        o.id,
+        protocol.calibration.in_the_loop.name()
+    );
+    let id = &protocol.trials[closed[j]].id;
+    let mut rows = vec![
+        pair(
+            &table,
+            "accuracy (%)",
+            (&o.id, &measures[k].network_assisted_accuracy),
+            (id, &reference[j].accuracy),
+        ),
+        pair(
+            &table,
+            "RMSE",
+            (&o.id, &measures[k].network_assisted_rmse),
+            (id, &reference[j].rmse),
+        ),
+    ];
+    adjust(&mut rows);
+    rows
 }
 
 impl OnlineRow {

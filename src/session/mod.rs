@@ -190,19 +190,7 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     };
     // A transport's device is opened before the recording starts: an
     // address or section that is wrong is an error with nothing written.
-    let opened = match &opts.source {
-        Source::Device(spec) => Some(crate::transport::registry::open(
-            spec.as_deref(),
-            &testbed,
-            opts.secret.as_deref(),
-        )?),
-        _ => None,
-    };
-    let device_name = match (&opts.source, &opened) {
-        (_, Some(o)) => o.name.clone(),
-        (Source::Replay(p), _) => format!("replay:{}", p.display()),
-        _ => "sim".to_owned(),
-    };
+    let (opened, device_name) = open_device(opts, &testbed)?;
     let md = metadata(
         &recorded,
         &params,
@@ -292,6 +280,21 @@ type Sinks = ((McapRecorder, LiveScorer), Option<FoxgloveStream>);
 
 /// A session's outcome, the link's counters and a replay's comparison.
 type Outcome = (Ended, Vec<(&'static str, u64)>, Option<Comparison>);
+
+/// The transport's device, opened, if the session runs on one, and the
+/// device's name in the recording.
+fn open_device(opts: &DriveOptions, testbed: &Testbed) -> Result<(Option<Opened>, String)> {
+    Ok(match &opts.source {
+        Source::Device(spec) => {
+            let o =
+                crate::transport::registry::open(spec.as_deref(), testbed, opts.secret.as_deref())?;
+            let name = o.name.clone();
+            (Some(o), name)
+        }
+        Source::Replay(p) => (None, format!("replay:{}", p.display())),
+        Source::Sim { .. } => (None, "sim".to_owned()),
+    })
+}
 
 /// Whether the device can run the controller onboard, on a network.
 fn onboard_possible(
