@@ -105,16 +105,18 @@ pub struct Command {
 /// tick, for audit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct SafetyCounters {
-    /// Datagrams the host refused as unauthentic or malformed.
-    pub host_auth_failed: u64,
-    /// Authentic datagrams the host refused: another session, a number
-    /// not above the last, or out of the window.
-    pub host_replayed: u64,
-    /// Datagrams the device refused as unauthentic, malformed or from an
-    /// address other than its host's.
-    pub device_auth_failed: u64,
-    /// Authentic datagrams the device refused as replays.
-    pub device_replayed: u64,
+    /// Frames the host refused from the link: not authentic, malformed,
+    /// or failing the transport's own check (the UDP link's tag, a
+    /// fieldbus frame's counter).
+    pub host_rejected: u64,
+    /// Well-formed frames the host dropped as old: replays, another
+    /// session's, out of order or out of the window.
+    pub host_stale: u64,
+    /// Frames the device refused: not authentic, malformed, or not from
+    /// its host.
+    pub device_rejected: u64,
+    /// Well-formed frames the device dropped as old (replays).
+    pub device_stale: u64,
     /// Commands the device clamped to its torque or rate limit.
     pub device_clamped: u64,
     /// Commands the device refused (not finite, or not armed).

@@ -10,7 +10,7 @@
 //! | `/cuff/l_thigh` … `/cuff/r_shin` | `geometry_msgs/msg/WrenchStamped` | interaction force N (x perpendicular to the segment) and torque N.m |
 //! | `/exo/phase` | `std_msgs/msg/Float64MultiArray` | [φ from the insoles, φ̂ from the estimator] |
 //! | `/exo/controller_state` | `std_msgs/msg/Float64MultiArray` | [LGF weight, refused joints mask, saturated joints mask, device status, host time s, device time s, frame sequence number, mode (0 off, 1 torque, 2 onboard), 1 if the frame was new at this tick, how late the tick started s, the tick's work s] |
-//! | `/exo/safety` | `std_msgs/msg/Float64MultiArray` | only at ticks where a count changes, for audit: [tick, link, host side: refused unauthentic, refused replays; device: refused unauthentic, refused replays, commands clamped, commands refused, watchdog trips; device status flags; host safety layer: commands clamped, commands not finite, frames not finite, stops, state (0 disarmed, 1 armed, 2 stopped)] |
+//! | `/exo/safety` | `std_msgs/msg/Float64MultiArray` | only at ticks where a count changes, for audit: [tick; the link, host side: frames rejected (not authentic, malformed), frames stale (replays, out of order); device side: frames rejected, frames stale, commands clamped, commands refused, watchdog trips; device status flags; host safety layer: commands clamped, commands not finite, frames not finite, stops, state (0 disarmed, 1 armed, 2 stopped)] |
 //!
 //! Log and publish times are the device time in ns; the state's exact
 //! device time, sequence number and freshness let a replay
@@ -170,10 +170,10 @@ pub fn encode_tick<E>(
         let c = &r.safety;
         let event = [
             r.tick as f64,
-            c.host_auth_failed as f64,
-            c.host_replayed as f64,
-            c.device_auth_failed as f64,
-            c.device_replayed as f64,
+            c.host_rejected as f64,
+            c.host_stale as f64,
+            c.device_rejected as f64,
+            c.device_stale as f64,
             c.device_clamped as f64,
             c.device_refused as f64,
             c.device_watchdog as f64,

@@ -443,10 +443,10 @@ impl Device for UdpDevice {
         let c = &self.counters;
         let r = &self.report;
         SafetyCounters {
-            host_auth_failed: c.auth_failed + c.bad_size + c.bad_version + c.bad_kind,
-            host_replayed: c.replayed + c.stale + c.out_of_window,
-            device_auth_failed: u64::from(r.auth_failed),
-            device_replayed: u64::from(r.replayed),
+            host_rejected: c.auth_failed + c.bad_size + c.bad_version + c.bad_kind,
+            host_stale: c.replayed + c.stale + c.out_of_window,
+            device_rejected: u64::from(r.auth_failed),
+            device_stale: u64::from(r.replayed),
             device_clamped: u64::from(r.clamped),
             device_refused: u64::from(r.refused),
             device_watchdog: u64::from(r.watchdog),

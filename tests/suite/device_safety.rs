@@ -328,7 +328,7 @@ fn strangers_never_move_the_motors_nor_lock_out_the_host() {
     assert!(stats.safety_events > 0, "{what}");
     let last = rec.records.last().unwrap();
     assert_eq!(
-        last.safety.host_auth_failed,
+        last.safety.host_rejected,
         link.auth_failed + link.bad_size + link.bad_version + link.bad_kind
     );
     assert!(last.safety.status & STATUS_ARMED != 0, "{:?}", last.safety);
