@@ -121,6 +121,32 @@ pub struct DriveOptions {
     pub operator: Option<Arc<Operator>>,
 }
 
+impl DriveOptions {
+    /// A session on `source`, recorded to `record`, with the defaults: the
+    /// controller and model a replay recorded (else Blend on the insoles'
+    /// phase), 10 s or the replay's length, no panel, no live view, no
+    /// online training, disarmed until the operator arms.
+    pub fn new(source: Source, testbed: PathBuf, record: PathBuf) -> Self {
+        DriveOptions {
+            source,
+            testbed,
+            controller: None,
+            model: None,
+            record,
+            duration: None,
+            scores: None,
+            panel: false,
+            foxglove: None,
+            foxglove_access: crate::foxglove::Access::default(),
+            online: false,
+            secret: None,
+            onboard: false,
+            arm: false,
+            operator: None,
+        }
+    }
+}
+
 /// What a session did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DriveReport {

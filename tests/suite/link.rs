@@ -826,21 +826,17 @@ fn an_onboard_device_runs_the_pushed_network_and_refuses_bad_ones() {
         });
         let report = drive(
             &DriveOptions {
-                source: Source::Device(Some(format!("udp:{addr}"))),
-                testbed: root.join("testbeds/wearable_walker.yaml"),
                 controller: Some(ControllerKind::Blend),
                 model: Some(model_path.clone()),
-                record: session.clone(),
                 duration: Some(3.5),
-                scores: None,
-                panel: false,
-                foxglove: None,
-                foxglove_access: Default::default(),
-                online: false,
                 onboard: true,
                 secret: Some(keyfile.clone()),
                 arm: true,
-                operator: None,
+                ..DriveOptions::new(
+                    Source::Device(Some(format!("udp:{addr}"))),
+                    root.join("testbeds/wearable_walker.yaml"),
+                    session.clone(),
+                )
             },
             &AtomicBool::new(false),
         )

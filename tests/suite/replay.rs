@@ -27,21 +27,13 @@ fn sim_source(fast: bool) -> Source {
 
 fn options(source: Source, controller: Option<ControllerKind>, record: &Path) -> DriveOptions {
     DriveOptions {
-        source,
-        testbed: root().join("testbeds/wearable_walker.yaml"),
         controller,
-        model: None,
-        record: record.to_path_buf(),
-        duration: None,
-        scores: None,
-        panel: false,
-        foxglove: None,
-        foxglove_access: Default::default(),
-        online: false,
-        onboard: false,
-        secret: None,
         arm: true,
-        operator: None,
+        ..DriveOptions::new(
+            source,
+            root().join("testbeds/wearable_walker.yaml"),
+            record.to_path_buf(),
+        )
     }
 }
 

@@ -391,26 +391,20 @@ fn drive_on_the_simulator_waits_for_the_operator() {
     let dir = super::common::tmp();
     let operator = Arc::new(Operator::default());
     let options = |record: &str, arm: bool| DriveOptions {
-        source: Source::Sim {
-            testbed: root.join("testbeds/wearable_walker_sim.yaml"),
-            subject: 1,
-            speed_kmh: 3.0,
-            fast: false,
-        },
-        testbed: root.join("testbeds/wearable_walker.yaml"),
         controller: Some(ControllerKind::Fsm),
-        model: None,
-        record: dir.path().join(record),
         duration: Some(1.5),
-        scores: None,
-        panel: false,
-        foxglove: None,
-        foxglove_access: Default::default(),
-        online: false,
-        onboard: false,
-        secret: None,
         arm,
         operator: Some(operator.clone()),
+        ..DriveOptions::new(
+            Source::Sim {
+                testbed: root.join("testbeds/wearable_walker_sim.yaml"),
+                subject: 1,
+                speed_kmh: 3.0,
+                fast: false,
+            },
+            root.join("testbeds/wearable_walker.yaml"),
+            dir.path().join(record),
+        )
     };
     let report = std::thread::scope(|scope| {
         let op = operator.clone();
@@ -504,21 +498,15 @@ fn drive_over_udp_arms_the_device_only_when_asked_and_stops_it() {
             });
             let report = drive(
                 &DriveOptions {
-                    source: Source::Device(Some(format!("udp:{addr}"))),
-                    testbed: root.join("testbeds/wearable_walker.yaml"),
                     controller: Some(ControllerKind::Fsm),
-                    model: None,
-                    record: dir.path().join(name),
                     duration: Some(2.0),
-                    scores: None,
-                    panel: false,
-                    foxglove: None,
-                    foxglove_access: Default::default(),
-                    online: false,
-                    onboard: false,
                     secret: Some(keyfile.clone()),
-                    arm: false,
                     operator: Some(operator.clone()),
+                    ..DriveOptions::new(
+                        Source::Device(Some(format!("udp:{addr}"))),
+                        root.join("testbeds/wearable_walker.yaml"),
+                        dir.path().join(name),
+                    )
                 },
                 signal,
             )
