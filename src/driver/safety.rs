@@ -278,6 +278,19 @@ pub struct Safety<D> {
     counts: SafetyCounts,
     events: Vec<SafetyEvent>,
     events_dropped: u64,
+    /// The operator's requests by tick, re-enacted ([`Safety::with_script`]),
+    /// and the next one's place.
+    script: Vec<(u64, Request)>,
+    scripted: usize,
+}
+
+/// An operator's request at a given tick, for [`Safety::with_script`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Request {
+    /// Arm.
+    Arm,
+    /// Stop.
+    Stop,
 }
 
 impl<D: Device> Safety<D> {
@@ -297,7 +310,38 @@ impl<D: Device> Safety<D> {
             counts: SafetyCounts::default(),
             events: Vec::with_capacity(EVENT_CAPACITY),
             events_dropped: 0,
+            script: Vec::new(),
+            scripted: 0,
         }
+    }
+
+    /// With the operator's requests given by tick (sorted), each acted on
+    /// at its tick as a key pressed just before it: a replay re-enacts its
+    /// recording's operator, so the replayed session arms and stops where
+    /// the recorded one did.
+    pub fn with_script(mut self, script: Vec<(u64, Request)>) -> Safety<D> {
+        self.script = script;
+        self.scripted = 0;
+        self
+    }
+
+    /// What the script asks at `tick`: (stop, arm); requests of earlier
+    /// ticks (none, as every tick reads) are passed over.
+    fn script_at(&mut self, tick: u64) -> (bool, bool) {
+        let (mut stop, mut arm) = (false, false);
+        while let Some(&(t, r)) = self.script.get(self.scripted) {
+            if t > tick {
+                break;
+            }
+            self.scripted += 1;
+            if t == tick {
+                match r {
+                    Request::Stop => stop = true,
+                    Request::Arm => arm = true,
+                }
+            }
+        }
+        (stop, arm)
     }
 
     /// The handle through which the operator arms and stops.
@@ -383,7 +427,8 @@ impl<D: Device> Safety<D> {
     /// judged here.
     pub fn read(&mut self, now: f64, tick: u64) -> Result<Option<SensorFrame>> {
         let since = *self.last_good.get_or_insert(now);
-        if self.operator.stop.swap(false, Ordering::Relaxed) {
+        let (stop_scripted, arm_scripted) = self.script_at(tick);
+        if self.operator.stop.swap(false, Ordering::Relaxed) || stop_scripted {
             self.stop(now, tick, StopCause::Operator)?;
         }
         let frame = match self.device.read()? {
@@ -415,7 +460,7 @@ impl<D: Device> Safety<D> {
             }
             None => {}
         }
-        let asked = self.operator.arm.swap(false, Ordering::Relaxed);
+        let asked = self.operator.arm.swap(false, Ordering::Relaxed) || arm_scripted;
         let at_start = self.config.arming == Arming::AtStart && self.counts.armed == 0;
         if asked || (at_start && self.good_frames > 0 && self.state == State::Disarmed) {
             if self.state == State::Disarmed && self.good_frames > 0 {

@@ -27,6 +27,7 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use crate::device::{Command, Device, Mode, SensorFrame, ACTUATED};
+use crate::driver::safety::{Request, State};
 use crate::error::{Error, Result};
 use crate::names::CUFFS;
 
@@ -60,6 +61,8 @@ pub struct ReplayDevice {
     next: usize,
     current: Option<usize>,
     comparison: Comparison,
+    /// The safety layer's state from each tick it changed at.
+    states: Vec<(u64, u32)>,
 }
 
 impl ReplayDevice {
@@ -76,8 +79,10 @@ impl ReplayDevice {
     /// memory as `&[u8]`), named `name` in errors; `salvage` replays a
     /// recording cut short up to its cut.
     pub fn read_from(name: &Path, input: impl Read, salvage: bool) -> Result<Self> {
-        let (ticks, metadata) = session::read(name, input, salvage)?;
-        Ok(Self::new(name, ticks, metadata))
+        let r = session::read(name, input, salvage)?;
+        let mut dev = Self::new(name, r.ticks, r.metadata);
+        dev.states = r.states;
+        Ok(dev)
     }
 
     fn new(
@@ -92,6 +97,7 @@ impl ReplayDevice {
             next: 0,
             current: None,
             comparison: Comparison::default(),
+            states: Vec::new(),
         }
     }
 
@@ -130,6 +136,30 @@ impl ReplayDevice {
     /// the grid and rounded), see [`Comparison::rms_nm`].
     pub fn from_trial(prefix: &Path) -> Result<Self> {
         Ok(Self::new(prefix, trial::ticks(prefix)?, Default::default()))
+    }
+
+    /// What the recorded session's operator asked, by tick, as its safety
+    /// layer's state changed (armed: an arm; stopped: a stop, which the
+    /// replay may reach by itself, the same); `None` for a recording
+    /// without the layer's state (older, or a standardized trial), which
+    /// replays armed from its first frame.
+    pub fn operator_script(&self) -> Option<Vec<(u64, Request)>> {
+        if self.states.is_empty() {
+            return None;
+        }
+        let mut prev = State::Disarmed.code();
+        let mut out = Vec::new();
+        for &(tick, s) in &self.states {
+            if s != prev {
+                if s == State::Armed.code() {
+                    out.push((tick, Request::Arm));
+                } else if s == State::Stopped.code() {
+                    out.push((tick, Request::Stop));
+                }
+            }
+            prev = s;
+        }
+        Some(out)
     }
 
     /// The recording.

@@ -26,6 +26,8 @@ enum Role {
     Insole(usize),
     Cuff(usize),
     State,
+    /// The safety layer's counts and state, at the ticks they change.
+    Safety,
     Other,
 }
 
@@ -42,6 +44,7 @@ fn role_of(t: &str) -> Role {
         topic::INSOLE_LEFT => Role::Insole(0),
         topic::INSOLE_RIGHT => Role::Insole(1),
         topic::CONTROLLER_STATE => Role::State,
+        topic::SAFETY => Role::Safety,
         _ => t
             .strip_prefix(topic::CUFF_PREFIX)
             .and_then(|c| CUFFS.iter().position(|n| *n == c))
@@ -60,7 +63,7 @@ impl Role {
             Role::Insole(s) => 4 << s,
             Role::Cuff(c) => 16 << c,
             Role::State => 256,
-            Role::Other => 0,
+            Role::Safety | Role::Other => 0,
         }
     }
 
@@ -95,7 +98,7 @@ fn channel_plan(path: &Path, desc: &ChannelDesc<'_>) -> Result<ChannelPlan> {
             let mut wanted: Vec<&str> = match role {
                 Role::Joints => vec!["position", "velocity", "effort"],
                 Role::Command => vec!["effort"],
-                Role::Insole(_) | Role::State => vec!["data"],
+                Role::Insole(_) | Role::State | Role::Safety => vec!["data"],
                 Role::Cuff(_) => WRENCH_FIELDS.to_vec(),
                 Role::Other => vec![],
             };
@@ -184,7 +187,7 @@ fn fill(
                 t.fresh = d[8] == 1.0;
             }
         }
-        Role::Other => {}
+        Role::Safety | Role::Other => {}
     }
     Ok(())
 }
@@ -203,6 +206,9 @@ struct SessionReading<'a> {
     /// and freshness (entries 5 to 8).
     extended: bool,
     message: u64,
+    /// The safety layer's state (0 disarmed, 1 armed, 2 stopped) from each
+    /// tick it changed at, where the recording has it.
+    states: Vec<(u64, u32)>,
 }
 
 impl Visitor for SessionReading<'_> {
@@ -246,6 +252,15 @@ impl Visitor for SessionReading<'_> {
         };
         plan.decode(data, &mut self.buf)
             .map_err(|e| decode_error(path, n as usize, &ch.topic, &e))?;
+        if ch.role == Role::Safety {
+            // [tick, 12 counts and flags, the layer's state]; older
+            // recordings have no state.
+            let d = &self.buf.nums[plan.num_slot("data").unwrap_or(0)];
+            if let (Some(&tick), Some(&state)) = (d.first(), d.get(SAFETY_STATE)) {
+                self.states.push((tick as u64, state as u32));
+            }
+            return Ok(());
+        }
         if ch.role == Role::Joints {
             let mut t = RecordedTick::default();
             t.frame.time = log_time as f64 * 1e-9;
@@ -271,11 +286,7 @@ impl Visitor for SessionReading<'_> {
 /// A session recording's ticks and metadata, read from `input` (named
 /// `path` in errors). With `salvage`, a recording cut short (a `.partial`
 /// left by a crash) gives its ticks up to the cut.
-pub(super) fn read(
-    path: &Path,
-    input: impl Read,
-    salvage: bool,
-) -> Result<(Vec<RecordedTick>, BTreeMap<String, String>)> {
+pub(super) fn read(path: &Path, input: impl Read, salvage: bool) -> Result<Recorded> {
     let mut r = SessionReading {
         path,
         catalog: Catalog::default(),
@@ -286,6 +297,7 @@ pub(super) fn read(
         buf: Decoded::default(),
         extended: false,
         message: 0,
+        states: Vec::new(),
     };
     if let Fed::Broken(e, fed) = visit(path, input, &mut r)? {
         if !salvage {
@@ -297,6 +309,7 @@ pub(super) fn read(
         mut parts,
         metadata,
         extended,
+        states,
         ..
     } = r;
     // A cut can fall inside a tick: its messages are not all there.
@@ -334,5 +347,20 @@ pub(super) fn read(
             "no ticks recorded: the file has no joint states",
         ));
     }
-    Ok((ticks, metadata))
+    Ok(Recorded {
+        ticks,
+        metadata,
+        states,
+    })
 }
+
+/// What a session recording holds for its replay.
+pub(super) struct Recorded {
+    pub ticks: Vec<RecordedTick>,
+    pub metadata: BTreeMap<String, String>,
+    /// The safety layer's state from each tick it changed at.
+    pub states: Vec<(u64, u32)>,
+}
+
+/// Where the safety layer's state is in a `/exo/safety` message.
+const SAFETY_STATE: usize = 13;

@@ -27,7 +27,7 @@ use crate::config::protocol::{ControllerKind, ControllerParams};
 use crate::config::testbed::{SimTestbed, Testbed};
 use crate::control::{Controller, InsolePhaseSource};
 use crate::device::{Clock, Device, RealClock, VirtualClock};
-use crate::driver::safety::{Operator, Safety, SafetyConfig, SafetyCounts, SafetyEvent};
+use crate::driver::safety::{Operator, Request, Safety, SafetyConfig, SafetyCounts, SafetyEvent};
 use crate::driver::{Driver, DriverStats, SessionEnd};
 use crate::error::{Error, Result};
 use crate::estimate::file::ModelFile;
@@ -113,8 +113,10 @@ pub struct DriveOptions {
     pub onboard: bool,
     /// Arm at the first good frame (the operator's decision, made when
     /// starting); else the session stays disarmed until the operator arms
-    /// it through [`DriveOptions::operator`] (a replay and the simulator on
-    /// a virtual clock arm at their first frame whatever this says).
+    /// it through [`DriveOptions::operator`]. Whatever this says, a replay
+    /// arms and stops where its recording's operator did (at its first
+    /// frame for a recording without the safety layer's state), and the
+    /// simulator on a virtual clock arms at its first frame.
     pub arm: bool,
     /// Where the operator's arm and stop requests come from (the panel's
     /// keys); the session's own when `None`.
@@ -254,13 +256,16 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     }
     let controller = Controller::new(params, &testbed);
     let safety = SafetyConfig::of(&testbed);
-    // A replay and the simulator on a virtual clock are computations:
+    // A replay re-enacts its recording's operator: it arms and stops where
+    // the recorded session did. A replay of a recording without the safety
+    // layer's state and the simulator on a virtual clock are computations:
     // nothing physical moves, and no operator could press a key in time.
-    let arm_at_start = opts.arm
-        || matches!(
-            opts.source,
-            Source::Replay(_) | Source::Sim { fast: true, .. }
-        );
+    let script = replay.as_ref().and_then(ReplayDevice::operator_script);
+    let arm_at_start = match &opts.source {
+        Source::Replay(_) => script.is_none(),
+        Source::Sim { fast: true, .. } => true,
+        _ => opts.arm,
+    };
     let session = Session {
         testbed: &testbed,
         onboard: opts.onboard,
@@ -273,6 +278,7 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
             safety
         },
         operator,
+        script: script.unwrap_or_default(),
         ticks,
         stop,
         sync: opened.as_ref().map_or(0.0, |o| o.frame_sync),
@@ -581,6 +587,8 @@ struct Session<'a> {
     period: f64,
     safety: SafetyConfig,
     operator: Arc<Operator>,
+    /// The operator's requests by tick, re-enacted (a replay's).
+    script: Vec<(u64, Request)>,
     ticks: Option<u64>,
     stop: &'a AtomicBool,
     /// Fraction of a period a tick waits for a late frame (a transport's).
@@ -600,7 +608,9 @@ impl Session<'_> {
     ) -> Result<(Ended, Safety<D>)> {
         let every = (1.0 / self.period).round().max(1.0) as u64;
         let onboard = self.onboard;
-        let safety = Safety::new(dev, self.safety).with_operator(self.operator);
+        let safety = Safety::new(dev, self.safety)
+            .with_operator(self.operator)
+            .with_script(self.script);
         let mut d = Driver::new(
             safety,
             clock,

@@ -435,6 +435,31 @@ fn drive_on_the_simulator_waits_for_the_operator() {
             "tick {i}"
         );
     }
+    // Its replay re-enacts the operator: armed and stopped at the same
+    // ticks, every command the recorded one.
+    let replayed = DriveOptions {
+        arm: true,
+        ..DriveOptions::new(
+            Source::Replay(dir.path().join("op.mcap")),
+            root.join("testbeds/wearable_walker.yaml"),
+            dir.path().join("op_replayed.mcap"),
+        )
+    };
+    let again = drive(&replayed, &AtomicBool::new(false)).unwrap();
+    let comparison = again.replay.unwrap();
+    assert!(comparison.identical(), "{:?}", comparison.first);
+    let ticks: Vec<(EventKind, u64)> = again
+        .safety_events
+        .iter()
+        .map(|e| (e.kind, e.tick))
+        .collect();
+    assert_eq!(
+        ticks,
+        [
+            (EventKind::Armed, armed),
+            (EventKind::Stopped(StopCause::Operator), stopped)
+        ]
+    );
     // With the arm given at the start: torque from the first frame.
     let report = drive(&options("armed.mcap", true), &AtomicBool::new(false)).unwrap();
     assert_eq!(report.safety_events[0].tick, 0);
