@@ -64,7 +64,7 @@ pub struct BatchOptions {
     pub out: PathBuf,
     /// Trials scored at once.
     pub workers: usize,
-    /// Only this shard's trials, and no finishing (see [`merge`]).
+    /// Only this shard's trials, and no finishing (see [`super::merge()`]).
     pub shard: Option<Shard>,
     /// The facility's protocols and testbeds, by id.
     pub facility: Facility,
