@@ -363,6 +363,16 @@ pub struct BoardFiles {
 /// The files of protocol `id` version `version`'s board of `entries`.
 pub fn render(id: &str, version: &str, entries: &[Entry]) -> Result<BoardFiles> {
     let stem = format!("{id}_{version}");
+    Ok(BoardFiles {
+        csv: board_csv(entries),
+        json: board_json(id, version, entries)?,
+        md: board_md(id, version, &stem, entries),
+        stem,
+    })
+}
+
+/// The board as CSV: every entry, per condition.
+fn board_csv(entries: &[Entry]) -> String {
     let mut csv = String::from(
         "pi;row;column;condition;rank;submission;lab;controller;estimator;statistic;value;sd;subjects;\
          ci_low;ci_high;interval;tie_group;p_holm;tie_test;note\n",
@@ -403,6 +413,11 @@ pub fn render(id: &str, version: &str, entries: &[Entry]) -> Result<BoardFiles> 
             note(e),
         );
     }
+    csv
+}
+
+/// The board as Markdown: all conditions pooled, one row per PI.
+fn board_md(id: &str, version: &str, stem: &str, entries: &[Entry]) -> String {
     let own = if version.contains(OWN) {
         "Scored with a protocol of this id that is not the facility's (its content differs: other PI parameters, say), so ranked here, apart from the facility's board.\n\n"
     } else {
@@ -458,6 +473,11 @@ pub fn render(id: &str, version: &str, entries: &[Entry]) -> Result<BoardFiles> 
             md_cell(&label)
         );
     }
+    md
+}
+
+/// The board as JSON: its rules and every entry.
+fn board_json(id: &str, version: &str, entries: &[Entry]) -> Result<Vec<u8>> {
     // Serialized from the entries as they are: a JSON value tree of
     // every entry would be several times the board's size.
     #[derive(serde::Serialize)]
@@ -478,12 +498,7 @@ pub fn render(id: &str, version: &str, entries: &[Entry]) -> Result<BoardFiles> 
     let mut json = serde_json::to_vec_pretty(&board)
         .map_err(|e| crate::error::Error::Data(format!("cannot encode the board: {e}")))?;
     json.push(b'\n');
-    Ok(BoardFiles {
-        stem,
-        csv,
-        json,
-        md,
-    })
+    Ok(json)
 }
 
 /// Why a row has no interval or group (empty when it has both).

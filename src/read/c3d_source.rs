@@ -404,6 +404,31 @@ pub struct C3dRead {
     pub cut: Option<String>,
 }
 
+/// The file's foot strikes and foot offs as gait events, each list in
+/// time order.
+fn gait_events(path: &Path, params: &[Param], proc: Proc) -> Result<GaitEvents> {
+    let mut ev = GaitEvents::default();
+    for (label, ctx, t) in events_of(path, params, proc)? {
+        let list = match (ctx.to_lowercase().as_str(), label.to_lowercase().as_str()) {
+            ("left", "foot strike") => &mut ev.l_heel_strike,
+            ("left", "foot off") => &mut ev.l_toe_off,
+            ("right", "foot strike") => &mut ev.r_heel_strike,
+            ("right", "foot off") => &mut ev.r_toe_off,
+            _ => continue,
+        };
+        list.push(t);
+    }
+    for l in [
+        &mut ev.l_heel_strike,
+        &mut ev.l_toe_off,
+        &mut ev.r_heel_strike,
+        &mut ev.r_toe_off,
+    ] {
+        l.sort_by(f64::total_cmp);
+    }
+    Ok(ev)
+}
+
 /// The mapped point series and the file's events. A file holding fewer
 /// frames than its header promises is an error, or with `salvage` is read
 /// as far as it goes, the cut recorded.
@@ -501,26 +526,7 @@ pub fn read_c3d(path: &Path, map: &C3dMap, map_file: &Path, salvage: bool) -> Re
         out.push((c, s));
     }
     let events = if map.events {
-        let mut ev = GaitEvents::default();
-        for (label, ctx, t) in events_of(path, &params, h.proc)? {
-            let list = match (ctx.to_lowercase().as_str(), label.to_lowercase().as_str()) {
-                ("left", "foot strike") => &mut ev.l_heel_strike,
-                ("left", "foot off") => &mut ev.l_toe_off,
-                ("right", "foot strike") => &mut ev.r_heel_strike,
-                ("right", "foot off") => &mut ev.r_toe_off,
-                _ => continue,
-            };
-            list.push(t);
-        }
-        for l in [
-            &mut ev.l_heel_strike,
-            &mut ev.l_toe_off,
-            &mut ev.r_heel_strike,
-            &mut ev.r_toe_off,
-        ] {
-            l.sort_by(f64::total_cmp);
-        }
-        Some(ev)
+        Some(gait_events(path, &params, h.proc)?)
     } else {
         None
     };
