@@ -93,21 +93,3 @@ pub(super) fn fill(template: &str, values: &[(&str, &str)]) -> String {
     out.push_str(rest);
     out
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_embedded_findings_parse_and_fill() {
-        let f = findings();
-        assert_eq!(f.blend_force.claim, "Blend's interaction force below FSM's");
-        // Folded lines join with one space, and the last newline goes.
-        assert!(f.monotonicity.note.contains("times the angle error"));
-        assert!(!f.monotonicity.note.ends_with('\n'));
-        let s = fill(&f.blend_force.ours, &[("blend", "1.0"), ("fsm", "2.0")]);
-        assert_eq!(s, "RMS Blend 1.0 N < FSM 2.0 N");
-        // A name not given stays as written.
-        assert_eq!(fill("{a} {b}", &[("a", "x")]), "x {b}");
-    }
-}

@@ -82,6 +82,28 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
             "no check {needle}: {claims:#?}"
         );
     }
+    // The findings' words come from their templates, every value filled in.
+    let unfilled = |t: &str| {
+        t.split('{').skip(1).any(|rest| {
+            rest.split_once('}').is_some_and(|(name, _)| {
+                !name.is_empty() && name.chars().all(|c| c.is_ascii_lowercase() || c == '_')
+            })
+        })
+    };
+    for c in &s.checks {
+        for t in [&c.claim, &c.ours, &c.note] {
+            assert!(!unfilled(t), "a template's value left out: {t}");
+        }
+    }
+    let force = s
+        .checks
+        .iter()
+        .find(|c| c.claim == "Blend's interaction force below FSM's")
+        .unwrap();
+    assert!(
+        force.ours.starts_with("RMS Blend ") && force.ours.ends_with(" N"),
+        "{force:?}"
+    );
     let ni = s
         .checks
         .iter()
