@@ -12,7 +12,7 @@ use crate::digest::{sha256, sha256_file};
 use crate::error::{Error, Result};
 use crate::format::folder::{self, Kind, Rule};
 use crate::format::naming::TrialName;
-use crate::format::yaml::read_typed;
+use crate::format::yaml::parse_typed;
 use crate::pi::engine::find_runs;
 
 /// `submission.yaml`.
@@ -73,6 +73,9 @@ pub enum TrialInput {
     Recording(PathBuf),
     /// A standardized run in the submission folder.
     Standardized(TrialName),
+    /// Refused before anything is read, with why (two inputs that make
+    /// the same trial).
+    Refused(String),
 }
 
 /// One unit of work.
@@ -188,23 +191,79 @@ pub(super) fn resolve(
     Ok(p)
 }
 
+/// The most bytes a `submission.yaml` may have: a few one-line fields.
+pub const MANIFEST_BYTES: u64 = 16 * 1024;
+/// The most characters of a manifest's lab, controller and estimator.
+pub const NAME_CHARS: usize = 200;
+/// The most characters of a manifest's description.
+pub const DESCRIPTION_CHARS: usize = 1000;
+
+/// A manifest's text: a regular file (a link, a FIFO or a device is
+/// refused before it is opened), of at most [`MANIFEST_BYTES`], checked
+/// before reading and while reading.
+fn manifest_text(path: &Path) -> Result<String> {
+    use std::io::Read;
+    use std::os::unix::fs::OpenOptionsExt;
+    let meta = std::fs::symlink_metadata(path).map_err(|e| Error::io(path, e))?;
+    if meta.file_type().is_symlink() {
+        return Err(Error::in_field(
+            path,
+            "",
+            "a symbolic link: not read (send the file itself)",
+        ));
+    }
+    if !meta.is_file() {
+        return Err(Error::in_field(
+            path,
+            "",
+            "not a regular file (a FIFO, socket or device): not read",
+        ));
+    }
+    let too_big = |n: u64| {
+        Error::in_field(
+            path,
+            "",
+            format!("{n} bytes or more: a manifest has at most {MANIFEST_BYTES}"),
+        )
+    };
+    if meta.len() > MANIFEST_BYTES {
+        return Err(too_big(meta.len()));
+    }
+    // Not through a link put there since, nor blocking on what replaced it.
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK)
+        .open(path)
+        .map_err(|e| Error::io(path, e))?;
+    let mut bytes = Vec::new();
+    file.take(MANIFEST_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| Error::io(path, e))?;
+    if bytes.len() as u64 > MANIFEST_BYTES {
+        return Err(too_big(bytes.len() as u64));
+    }
+    String::from_utf8(bytes).map_err(|e| Error::in_field(path, "", format!("not UTF-8 text: {e}")))
+}
+
 pub(super) fn load_manifest(
     dir: &Path,
     facility: &Facility,
     official: &std::collections::BTreeSet<String>,
 ) -> Result<Resolved> {
     let path = dir.join(MANIFEST);
-    let manifest: Manifest = read_typed(&path)?;
-    for (field, v) in [
-        ("lab", &manifest.lab),
-        ("controller", &manifest.controller),
-        ("estimator", &manifest.estimator),
+    let text = manifest_text(&path)?;
+    let manifest: Manifest = parse_typed(&text, &path)?;
+    for (field, v, max) in [
+        ("lab", &manifest.lab, NAME_CHARS),
+        ("controller", &manifest.controller, NAME_CHARS),
+        ("estimator", &manifest.estimator, NAME_CHARS),
+        ("description", &manifest.description, DESCRIPTION_CHARS),
     ] {
-        if v.trim().is_empty() {
+        if v.trim().is_empty() && field != "description" {
             return Err(Error::in_field(&path, field, "empty"));
         }
         // It reaches the tables and leaderboards: one line, no markup tricks.
-        crate::format::escape::one_line(v, 200).map_err(|m| Error::in_field(&path, field, m))?;
+        crate::format::escape::one_line(v, max).map_err(|m| Error::in_field(&path, field, m))?;
     }
 
     let testbed = resolve(
@@ -240,28 +299,75 @@ pub(super) fn load_manifest(
 /// and ends); a submission whose folder names break the name grammar is
 /// listed with that as its failure.
 pub fn discover(root: &Path, facility: &Facility) -> Result<Vec<Submission>> {
-    fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
-        if dir.join(MANIFEST).is_file() {
-            out.push(dir.to_path_buf());
-            return Ok(());
-        }
-        for e in folder::list(dir, Rule::BELOW)? {
-            if e.kind == Kind::Dir {
-                walk(&e.path, out)?;
-            }
-        }
-        Ok(())
-    }
     if !root.is_dir() {
         return Err(Error::in_field(root, "", "not a folder of submissions"));
     }
-    let mut dirs = Vec::new();
-    walk(root, &mut dirs)?;
+    // The root itself must list: else there is no batch to speak of.
+    folder::list(root, Rule::BELOW)?;
+    let mut found = Vec::new();
+    walk(root, 0, &mut found);
     let official = facility.protocol_digests()?;
-    Ok(dirs
+    Ok(found
         .into_iter()
-        .map(|dir| submission_at(root, dir, facility, &official))
+        .map(|(dir, problem)| match problem {
+            None => submission_at(root, dir, facility, &official),
+            // A folder that cannot be searched is a failure of its own:
+            // the labs beside it are scored.
+            Some(why) => Submission {
+                name: name_below(root, &dir),
+                dir,
+                resolved: Err(why),
+            },
+        })
         .collect())
+}
+
+/// The most folders below the root a submission may be.
+pub const MAX_DEPTH: usize = 16;
+/// The most entries a folder of the submissions may have.
+pub const MAX_ENTRIES: usize = 10_000;
+
+/// The folders with a manifest below `dir` (`depth` below the root), and
+/// those that cannot be searched, with why.
+fn walk(dir: &Path, depth: usize, out: &mut Vec<(PathBuf, Option<String>)>) {
+    // Whatever the entry is: a link or a FIFO named so is this
+    // submission's failure, not a folder to walk on into.
+    if std::fs::symlink_metadata(dir.join(MANIFEST)).is_ok() {
+        out.push((dir.to_path_buf(), None));
+        return;
+    }
+    if depth >= MAX_DEPTH {
+        let why = format!(
+            "{}: more than {MAX_DEPTH} folders below the root: not searched",
+            dir.display()
+        );
+        out.push((dir.to_path_buf(), Some(why)));
+        return;
+    }
+    match folder::list_at_most(dir, Rule::BELOW, MAX_ENTRIES) {
+        Ok(entries) => {
+            for e in entries.into_iter().filter(|e| e.kind == Kind::Dir) {
+                walk(&e.path, depth + 1, out);
+            }
+        }
+        Err(e) => out.push((dir.to_path_buf(), Some(format!("cannot be searched: {e}")))),
+    }
+}
+
+/// A folder's path below the root, `/`-separated (`root` for the root).
+fn name_below(root: &Path, dir: &Path) -> String {
+    let name = dir
+        .strip_prefix(root)
+        .unwrap_or(dir)
+        .components()
+        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .collect::<Vec<_>>()
+        .join("/");
+    if name.is_empty() {
+        "root".into()
+    } else {
+        name
+    }
 }
 
 /// The submission in `dir` below `root`: its name (its path below the
@@ -273,16 +379,11 @@ pub(super) fn submission_at(
     facility: &Facility,
     official: &std::collections::BTreeSet<String>,
 ) -> Submission {
-    let name = dir
-        .strip_prefix(root)
-        .unwrap_or(&dir)
-        .components()
-        .map(|c| c.as_os_str().to_string_lossy().into_owned())
-        .collect::<Vec<_>>()
-        .join("/");
-    let named = name
-        .split('/')
-        .filter(|c| !c.is_empty())
+    let name = name_below(root, &dir);
+    let named = (name != "root")
+        .then_some(name.as_str())
+        .into_iter()
+        .flat_map(|n| n.split('/'))
         .try_for_each(crate::names::grammar::word)
         .map_err(|m| {
             format!(
@@ -290,7 +391,6 @@ pub(super) fn submission_at(
                 dir.display()
             )
         });
-    let name = if name.is_empty() { "root".into() } else { name };
     let resolved =
         named.and_then(|()| load_manifest(&dir, facility, official).map_err(|e| e.to_string()));
     Submission {
@@ -306,13 +406,13 @@ pub(super) fn submission_at(
 pub fn trials_of(sub: &Submission, index: usize) -> Result<Vec<Trial>> {
     let mut out = Vec::new();
     let mut files: Vec<PathBuf> = Vec::new();
-    let phase = format!("_{}.csv", crate::names::TYPE_PHASE);
-    for e in folder::list(&sub.dir, Rule::SUBMISSION)? {
+    for e in folder::list_at_most(&sub.dir, Rule::SUBMISSION, MAX_ENTRIES)? {
         if e.is_file_with("mcap") {
             files.push(e.path);
-        } else if e.kind == Kind::Other && (e.name.ends_with(".mcap") || e.name.ends_with(&phase)) {
+        } else if e.kind == Kind::Other {
             // A FIFO would hold the trial until its deadline, a device
-            // would be read without end.
+            // would be read without end: whatever its name (a run's other
+            // files are opened by name), nothing in the folder is one.
             return Err(Error::in_field(
                 &e.path,
                 "",
@@ -349,16 +449,55 @@ pub fn trials_of(sub: &Submission, index: usize) -> Result<Vec<Trial>> {
             input: TrialInput::Standardized(run),
         });
     }
-    Ok(out)
+    Ok(refuse_twins(out))
+}
+
+/// Two inputs that make one trial id (a recording beside the standardized
+/// files of the same run) are refused together: one trial, a failure
+/// naming both, so no input is scored under another's name and no row is
+/// counted twice.
+fn refuse_twins(trials: Vec<Trial>) -> Vec<Trial> {
+    let what = |t: &Trial| match &t.input {
+        TrialInput::Recording(p) => p
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+        TrialInput::Standardized(run) => format!("the standardized run {}_*", run.run_prefix()),
+        TrialInput::Refused(_) => String::new(),
+    };
+    let mut out: Vec<Trial> = Vec::with_capacity(trials.len());
+    for t in trials {
+        match out.iter_mut().find(|o| o.id == t.id) {
+            Some(first) => {
+                let why = match &first.input {
+                    TrialInput::Refused(why) => format!("{why}, {}", what(&t)),
+                    _ => format!(
+                        "{}: two inputs make this trial: {}, {}",
+                        t.id,
+                        what(first),
+                        what(&t)
+                    ),
+                };
+                first.input = TrialInput::Refused(why);
+            }
+            None => out.push(t),
+        }
+    }
+    for t in &mut out {
+        if let TrialInput::Refused(why) = &mut t.input {
+            why.push_str(" (rename all but one)");
+        }
+    }
+    out
 }
 
 /// The trial's input files: the recording, or every file of the run.
 pub(super) fn input_files(trial: &Trial, sub: &Submission) -> Result<Vec<PathBuf>> {
     Ok(match &trial.input {
         TrialInput::Recording(p) => vec![p.clone()],
+        TrialInput::Refused(_) => Vec::new(),
         TrialInput::Standardized(run) => {
             let pre = format!("{}_", run.run_prefix());
-            folder::list(&sub.dir, Rule::SUBMISSION)?
+            folder::list_at_most(&sub.dir, Rule::SUBMISSION, MAX_ENTRIES)?
                 .into_iter()
                 .filter(|e| e.kind == Kind::File && e.name.starts_with(&pre))
                 .map(|e| e.path)

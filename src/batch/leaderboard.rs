@@ -28,7 +28,7 @@ use crate::batch::TrialResult;
 use crate::config::pi_definition::{Definition, Direction};
 use crate::error::Result;
 use crate::format::atomic::write_atomic;
-use crate::format::escape::{csv_field, md_cell};
+use crate::format::escape::{csv_field, md_cell, md_code};
 use crate::format::number::fmt_f64;
 use crate::stats::compare::{
     holm, mean_ci, seed_of, signed_rank, tie_groups, Group, Interval, Paired, TOO_FEW,
@@ -469,7 +469,7 @@ fn board_md(id: &str, version: &str, stem: &str, entries: &[Entry]) -> String {
         let _ = writeln!(
             md,
             "| `{}` | {} | {ranking} |",
-            md_cell(pi),
+            md_code(pi),
             md_cell(&label)
         );
     }

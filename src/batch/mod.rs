@@ -34,6 +34,7 @@ use serde::{Deserialize, Serialize};
 
 pub use discover::{
     discover, trials_of, Facility, Manifest, Resolved, Submission, Trial, TrialInput,
+    DESCRIPTION_CHARS, MANIFEST_BYTES, MAX_DEPTH, MAX_ENTRIES, NAME_CHARS,
 };
 pub use merge::{finish, gather, merge, Found};
 pub use result::{image, read_result, trial_dir, InputFile, Provenance, TrialResult, IMAGE_ENV};

@@ -180,7 +180,7 @@ pub fn score_trial(
     defs: &BTreeMap<String, Definition>,
     out: &Path,
 ) -> Result<bool> {
-    if !dir.starts_with(root) || !dir.join(MANIFEST).is_file() {
+    if !dir.starts_with(root) || std::fs::symlink_metadata(dir.join(MANIFEST)).is_err() {
         return Err(Error::in_field(dir, "", "not a submission below the root"));
     }
     let sub = submission_at(
@@ -206,6 +206,9 @@ pub(super) fn process(
     out: &Path,
 ) -> Result<bool> {
     let r = sub.resolved.as_ref().map_err(|e| Error::Data(e.clone()))?;
+    if let TrialInput::Refused(why) = &trial.input {
+        return Err(Error::Data(why.clone()));
+    }
     let dir = trial_dir(out, trial, sub);
     // A run killed outright left its temporary files here; this trial's
     // folder is this worker's alone.
@@ -239,6 +242,7 @@ pub(super) fn process(
             (std_dir, runs)
         }
         TrialInput::Standardized(run) => (sub.dir.clone(), vec![run.clone()]),
+        TrialInput::Refused(why) => return Err(Error::Data(why.clone())),
     };
     let opts = ScoreOptions {
         input,

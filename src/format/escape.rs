@@ -4,31 +4,48 @@
 use std::borrow::Cow;
 
 /// A field of a `;`-separated table: quoted (RFC 4180, with `;` as the
-/// separator) when it holds a separator, a quote or a line break.
+/// separator) when it holds a separator, a quote or a line break, and
+/// guarded with a leading `'` when a spreadsheet would take it for a
+/// formula (it begins with `=`, `+`, `-`, `@`, a tab or a carriage return).
 pub fn csv_field(s: &str) -> Cow<'_, str> {
-    if s.contains([';', '"', '\n', '\r']) {
-        Cow::Owned(format!("\"{}\"", s.replace('"', "\"\"")))
+    let formula = s.starts_with(['=', '+', '-', '@', '\t', '\r']);
+    if formula || s.contains([';', '"', '\n', '\r']) {
+        let guard = if formula { "'" } else { "" };
+        Cow::Owned(format!("\"{guard}{}\"", s.replace('"', "\"\"")))
     } else {
         Cow::Borrowed(s)
     }
 }
 
-/// A Markdown table cell: `|`, backticks and HTML's `<`, `>`, `&` escaped,
-/// line breaks as spaces.
+/// A Markdown table cell: HTML's `<`, `>`, `&` as entities, every other
+/// ASCII punctuation character backslash-escaped (so no link, image,
+/// emphasis, code span, autolink or extended autolink — `https\://`,
+/// `www\.` — can be made of it), line breaks as spaces.
 pub fn md_cell(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
+    let mut out = String::with_capacity(s.len() + 8);
     for c in s.chars() {
         match c {
-            '|' => out.push_str("\\|"),
-            '`' => out.push_str("\\`"),
             '<' => out.push_str("&lt;"),
             '>' => out.push_str("&gt;"),
             '&' => out.push_str("&amp;"),
             '\n' | '\r' => out.push(' '),
+            c if c.is_ascii_punctuation() => {
+                out.push('\\');
+                out.push(c);
+            }
             c => out.push(c),
         }
     }
     out
+}
+
+/// Text for a Markdown code span inside a table cell: inside one nothing
+/// is markup, and escapes are not read, so only the table's `|` is escaped
+/// and a backtick, which would end the span, becomes `'`.
+pub fn md_code(s: &str) -> String {
+    s.replace('|', "\\|")
+        .replace('`', "'")
+        .replace(['\n', '\r'], " ")
 }
 
 /// Whether `s` is one line of printable text (no control characters), at
@@ -41,8 +58,49 @@ pub fn one_line(s: &str, max: usize) -> Result<(), String> {
             c
         ));
     }
+    if let Some(c) = s.chars().find(|&c| is_format(c)) {
+        return Err(format!(
+            "`{}` has a format character (U+{:04X}: a direction override, an \
+             isolate or an invisible one), which would change how others' text reads",
+            s.escape_debug(),
+            u32::from(c)
+        ));
+    }
     if s.chars().count() > max {
         return Err(format!("longer than {max} characters"));
     }
     Ok(())
+}
+
+/// Unicode's format characters (General_Category Cf, Unicode 15.1): bidi
+/// overrides and isolates, zero-width joiners and spaces, tags. Twenty
+/// ranges, so a table here rather than a Unicode-data crate in every build.
+const FORMAT: [(u32, u32); 21] = [
+    (0x00AD, 0x00AD),
+    (0x0600, 0x0605),
+    (0x061C, 0x061C),
+    (0x06DD, 0x06DD),
+    (0x070F, 0x070F),
+    (0x0890, 0x0891),
+    (0x08E2, 0x08E2),
+    (0x180E, 0x180E),
+    (0x200B, 0x200F),
+    (0x202A, 0x202E),
+    (0x2060, 0x2064),
+    (0x2066, 0x206F),
+    (0xFEFF, 0xFEFF),
+    (0xFFF9, 0xFFFB),
+    (0x110BD, 0x110BD),
+    (0x110CD, 0x110CD),
+    (0x13430, 0x1343F),
+    (0x1BCA0, 0x1BCA3),
+    (0x1D173, 0x1D17A),
+    (0xE0001, 0xE0001),
+    (0xE0020, 0xE007F),
+];
+
+/// Whether `c` is a format character (see [`FORMAT`]).
+pub fn is_format(c: char) -> bool {
+    let c = u32::from(c);
+    FORMAT.iter().any(|&(a, b)| (a..=b).contains(&c))
 }

@@ -93,8 +93,24 @@ impl Entry {
 
 /// The entries of `dir` under `rule`, sorted by name.
 pub fn list(dir: &Path, rule: Rule) -> Result<Vec<Entry>> {
+    list_at_most(dir, rule, usize::MAX)
+}
+
+/// [`list`], or an error naming the folder once it has more than `max`
+/// entries (read no further: a folder of millions costs no memory).
+pub fn list_at_most(dir: &Path, rule: Rule, max: usize) -> Result<Vec<Entry>> {
     let mut out = Vec::new();
-    for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+    for (i, e) in std::fs::read_dir(dir)
+        .map_err(|e| Error::io(dir, e))?
+        .enumerate()
+    {
+        if i >= max {
+            return Err(Error::in_field(
+                dir,
+                "",
+                format!("more than {max} entries: not read"),
+            ));
+        }
         let e = e.map_err(|e| Error::io(dir, e))?;
         let path = e.path();
         let name = e.file_name().to_string_lossy().into_owned();

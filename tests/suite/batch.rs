@@ -19,13 +19,13 @@ use exobench::tick::Backpressure;
 
 use super::common::{ingest_opts, tmp, write};
 
-fn root() -> PathBuf {
+pub(super) fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
 /// A short simulated session of `subject` (1-based) with `kind`, as a
 /// EUROBENCH-named recording in `dir`.
-fn session(dir: &Path, subject: usize, cond: &str, kind: ControllerKind) -> PathBuf {
+pub(super) fn session(dir: &Path, subject: usize, cond: &str, kind: ControllerKind) -> PathBuf {
     let (s, t) = SimTestbed::load(&root().join("testbeds/wearable_walker_sim.yaml")).unwrap();
     let c = cohort(&s.population, s.seed, subject as u32, s.sensors.fsr_gain_sd);
     let spec = TrialSpec {
@@ -46,7 +46,7 @@ fn session(dir: &Path, subject: usize, cond: &str, kind: ControllerKind) -> Path
     p
 }
 
-fn manifest(dir: &Path, lab: &str, controller: &str, extra: &str) {
+pub(super) fn manifest(dir: &Path, lab: &str, controller: &str, extra: &str) {
     write(
         dir,
         "submission.yaml",
@@ -94,11 +94,11 @@ fn submissions(at: &Path) -> PathBuf {
     subs
 }
 
-fn defs() -> BTreeMap<String, Definition> {
+pub(super) fn defs() -> BTreeMap<String, Definition> {
     load_definitions(&root().join("pi_definitions")).unwrap()
 }
 
-fn opts(subs: &Path, out: &Path, shard: Option<Shard>) -> BatchOptions {
+pub(super) fn opts(subs: &Path, out: &Path, shard: Option<Shard>) -> BatchOptions {
     BatchOptions {
         root: subs.to_path_buf(),
         out: out.to_path_buf(),

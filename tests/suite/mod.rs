@@ -18,6 +18,7 @@ mod exo_model;
 mod folders;
 mod gait;
 mod hostile;
+mod hostile_batch;
 mod info;
 mod ingest;
 mod ingest_tables;

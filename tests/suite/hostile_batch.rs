@@ -1,0 +1,274 @@
+//! Hostile submissions, third round: one lab's folder cannot sink the
+//! batch, only regular files are read, manifests are bounded and never
+//! followed through a link, lab text cannot forge the leaderboards, and
+//! two inputs of one trial are refused together. Each fixture is made by
+//! the helper beside its test.
+
+use std::path::{Path, PathBuf};
+
+use exobench::batch::{run_batch, BatchSummary, Failure};
+use exobench::config::protocol::ControllerKind;
+
+use super::batch::{defs, manifest, opts, session};
+use super::common::tmp;
+
+/// A submission of one scored recording at `subs/<name>`.
+fn good_lab(subs: &Path, name: &str, lab: &str, controller: &str, estimator: &str) -> PathBuf {
+    let dir = subs.join(name);
+    session(&dir, 1, "08", ControllerKind::Blend);
+    super::common::write(
+        &dir,
+        "submission.yaml",
+        &format!(
+            "lab: '{lab}'\ntestbed: wearable_walker\nprotocol: exosmooth\ncontroller: '{controller}'\nestimator: '{estimator}'\n"
+        ),
+    );
+    dir
+}
+
+fn batch(subs: &Path, out: &Path) -> BatchSummary {
+    run_batch(&opts(subs, out, None), &defs(), &|_, _| {}).unwrap()
+}
+
+fn failure<'a>(s: &'a BatchSummary, id: &str) -> &'a Failure {
+    s.failures
+        .iter()
+        .find(|f| f.id == id)
+        .unwrap_or_else(|| panic!("no failure {id}: {:?}", s.failures))
+}
+
+/// Nested folders `depth` deep below `dir`.
+fn nested(dir: &Path, depth: usize) -> PathBuf {
+    let mut p = dir.to_path_buf();
+    for i in 0..depth {
+        p = p.join(format!("d{i}"));
+    }
+    std::fs::create_dir_all(&p).unwrap();
+    p
+}
+
+/// A folder nested past the depth limit, a folder of more entries than
+/// the limit, and (not as root) a folder that cannot be read: each is one
+/// failure row, the lab beside them is scored, and `failures.csv` lists
+/// them.
+#[test]
+fn a_folder_that_cannot_be_searched_is_one_failure_row() {
+    use exobench::batch::{MAX_DEPTH, MAX_ENTRIES};
+    let dir = tmp();
+    let subs = dir.path().join("subs");
+    good_lab(&subs, "lab_ok/blend", "Lab OK", "blend", "fsr");
+    nested(&subs.join("lab_deep"), MAX_DEPTH + 4);
+    let wide = subs.join("lab_wide/x");
+    std::fs::create_dir_all(&wide).unwrap();
+    for i in 0..=MAX_ENTRIES {
+        std::fs::write(wide.join(format!("f{i:05}")), b"").unwrap();
+    }
+    let locked = subs.join("lab_locked");
+    std::fs::create_dir_all(locked.join("inside")).unwrap();
+    let as_root = unsafe { libc::geteuid() } == 0;
+    if !as_root {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&locked, std::fs::Permissions::from_mode(0o000)).unwrap();
+    } else {
+        eprintln!("as root every folder can be read: the unreadable folder's case is skipped");
+    }
+    let out = dir.path().join("out");
+    let s = batch(&subs, &out);
+    if !as_root {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&locked, std::fs::Permissions::from_mode(0o755)).unwrap();
+        let f = failure(&s, "lab_locked");
+        assert!(f.reason.contains("cannot be searched"), "{f:?}");
+    }
+    assert_eq!(s.scored, 1, "{:?}", s.failures);
+    let deep_id = (0..MAX_DEPTH - 1)
+        .map(|i| format!("d{i}"))
+        .fold("lab_deep".to_owned(), |a, b| format!("{a}/{b}"));
+    let deep = failure(&s, &deep_id);
+    assert!(deep.reason.contains("folders below the root"), "{deep:?}");
+    let wide = failure(&s, "lab_wide/x");
+    assert!(wide.reason.contains("entries"), "{wide:?}");
+    let csv = std::fs::read_to_string(out.join("failures.csv")).unwrap();
+    assert!(csv.contains("lab_wide") && csv.contains(&deep_id), "{csv}");
+}
+
+/// A FIFO and a character device under a run's file names are refused at
+/// discovery, before anything opens them: the submission's failure row
+/// names the entry, and no trial waits on it.
+#[test]
+fn only_regular_files_are_read() {
+    let dir = tmp();
+    let subs = dir.path().join("subs");
+    let lab = good_lab(&subs, "lab_fifo/blend", "Lab F", "blend", "fsr");
+    let fifo = lab.join("subject_01_cond_08_run_01_jointAngles.csv");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .is_ok_and(|s| s.success());
+    if !made {
+        eprintln!("skipped: mkfifo did not run");
+        return;
+    }
+    good_lab(&subs, "lab_ok/blend", "Lab OK", "blend", "fsr");
+    let s = batch(&subs, &dir.path().join("out"));
+    let f = failure(&s, "lab_fifo/blend");
+    assert!(
+        f.reason.contains("jointAngles.csv") && f.reason.contains("not a regular file"),
+        "{f:?}"
+    );
+    assert_eq!(s.scored, 1);
+}
+
+/// A manifest over the size limit, one that is a link to a file outside,
+/// one that is a FIFO, and fields that are not one bounded line: each the
+/// submission's failure, nothing read through the link.
+#[test]
+fn manifests_are_bounded_regular_files() {
+    use exobench::batch::{DESCRIPTION_CHARS, MANIFEST_BYTES};
+    let dir = tmp();
+    let subs = dir.path().join("subs");
+    let secret = super::common::write(dir.path(), "secret.yaml", "topsecretkey: 1\n");
+    let linked = subs.join("lab_link/x");
+    std::fs::create_dir_all(&linked).unwrap();
+    std::os::unix::fs::symlink(&secret, linked.join("submission.yaml")).unwrap();
+    let big = subs.join("lab_big/x");
+    std::fs::create_dir_all(&big).unwrap();
+    let pad = "#".repeat(MANIFEST_BYTES as usize);
+    manifest(&big, "Lab Big", "blend", &format!("{pad}\n"));
+    let long = subs.join("lab_long/x");
+    std::fs::create_dir_all(&long).unwrap();
+    let words = "word ".repeat(DESCRIPTION_CHARS / 5 + 1);
+    manifest(
+        &long,
+        "Lab Long",
+        "blend",
+        &format!("description: {words}\n"),
+    );
+    let rlo = subs.join("lab_rlo/x");
+    std::fs::create_dir_all(&rlo).unwrap();
+    manifest(&rlo, "Lab \u{202E}321", "blend", "");
+    let fifo = subs.join("lab_fifo/x");
+    std::fs::create_dir_all(&fifo).unwrap();
+    let made = std::process::Command::new("mkfifo")
+        .arg(fifo.join("submission.yaml"))
+        .status()
+        .is_ok_and(|s| s.success());
+    good_lab(&subs, "lab_ok/blend", "Lab OK", "blend", "fsr");
+    let out = dir.path().join("out");
+    let s = batch(&subs, &out);
+    assert_eq!(s.scored, 1, "{:?}", s.failures);
+    assert!(failure(&s, "lab_link/x").reason.contains("symbolic link"));
+    assert!(failure(&s, "lab_big/x").reason.contains("bytes"));
+    let long = failure(&s, "lab_long/x");
+    assert!(
+        long.reason.contains("description") && long.reason.contains("longer"),
+        "{long:?}"
+    );
+    let rlo = failure(&s, "lab_rlo/x");
+    assert!(rlo.reason.contains("U+202E"), "{rlo:?}");
+    if made {
+        assert!(failure(&s, "lab_fifo/x")
+            .reason
+            .contains("not a regular file"));
+    } else {
+        eprintln!("mkfifo did not run: the FIFO manifest's case is skipped");
+    }
+    let csv = std::fs::read_to_string(out.join("failures.csv")).unwrap();
+    assert!(!csv.contains("topsecretkey"), "{csv}");
+}
+
+/// Link, image, autolink and HTML syntax in a lab's text is text in the
+/// Markdown leaderboard: a CommonMark parser finds no link and no image
+/// made of it, and no bare address is left for an extended autolink.
+/// A spreadsheet formula in it is guarded in the CSV.
+#[test]
+fn lab_text_cannot_forge_the_leaderboards() {
+    use pulldown_cmark::{Event, Options, Parser, Tag};
+    let dir = tmp();
+    let subs = dir.path().join("subs");
+    good_lab(
+        &subs,
+        "lab_x/blend",
+        "[click](https://evil.example) www.evil.example",
+        "![x](https://evil.example/i.png)",
+        "<https://evil.example> <b>bold</b>",
+    );
+    good_lab(
+        &subs,
+        "lab_y/blend",
+        "=HYPERLINK(\"https://evil.example\")",
+        "blend",
+        "fsr",
+    );
+    let out = dir.path().join("out");
+    let s = batch(&subs, &out);
+    assert_eq!(s.scored, 2, "{:?}", s.failures);
+    let mut boards = 0;
+    for e in std::fs::read_dir(out.join("leaderboard")).unwrap() {
+        let p = e.unwrap().path();
+        let text = std::fs::read_to_string(&p).unwrap();
+        if p.extension().is_some_and(|x| x == "md") {
+            boards += 1;
+            for ev in Parser::new_ext(&text, Options::ENABLE_TABLES) {
+                match ev {
+                    Event::Start(Tag::Link { dest_url, .. })
+                    | Event::Start(Tag::Image { dest_url, .. }) => {
+                        panic!("{}: a link to {dest_url}", p.display())
+                    }
+                    // Its own line breaks between ranks are the only HTML.
+                    Event::Html(h) | Event::InlineHtml(h) if &*h != "<br>" => {
+                        panic!("{}: HTML {h}", p.display())
+                    }
+                    _ => {}
+                }
+            }
+            assert!(
+                !text.contains("https://") && !text.contains("www."),
+                "{text}"
+            );
+        }
+        if p.extension().is_some_and(|x| x == "csv") {
+            assert!(!text.contains(";=HYPERLINK"), "{text}");
+        }
+    }
+    assert!(boards >= 1);
+    let scores = std::fs::read_to_string(out.join("leaderboard/exosmooth_1.0.csv")).unwrap();
+    assert!(
+        scores.contains("\"'=HYPERLINK(\"\"https://evil.example\"\")\""),
+        "{scores}"
+    );
+}
+
+/// A recording beside the standardized files of the same run make one
+/// trial id: refused together, one failure row naming both, and no score
+/// counted for it.
+#[test]
+fn two_inputs_of_one_trial_are_refused_together() {
+    use exobench::ingest::{ingest_mcap, Source};
+    let dir = tmp();
+    let subs = dir.path().join("subs");
+    let lab = subs.join("lab_twins/x");
+    let rec = session(&lab, 1, "02", ControllerKind::Blend);
+    let src = Source::load(&super::batch::root().join("testbeds/wearable_walker.yaml")).unwrap();
+    ingest_mcap(&rec, &src, &super::common::ingest_opts(&lab)).unwrap();
+    std::fs::rename(&rec, lab.join("subject_01_cond_02_run_01.mcap")).unwrap();
+    for e in std::fs::read_dir(&lab).unwrap() {
+        let p = e.unwrap().path();
+        if p.to_string_lossy().ends_with("_manifest.yaml") {
+            std::fs::remove_file(p).unwrap();
+        }
+    }
+    manifest(&lab, "Lab T", "blend", "");
+    good_lab(&subs, "lab_ok/blend", "Lab OK", "blend", "fsr");
+    let out = dir.path().join("out");
+    let s = batch(&subs, &out);
+    let f = failure(&s, "lab_twins/x/subject_01_cond_02_run_01");
+    assert!(
+        f.reason.contains("subject_01_cond_02_run_01.mcap")
+            && f.reason
+                .contains("the standardized run subject_01_cond_02_run_01_*"),
+        "{f:?}"
+    );
+    assert_eq!((s.trials, s.scored), (2, 1), "{:?}", s.failures);
+    assert!(!out.join("submissions/lab_twins/x/scores.csv").exists());
+}
