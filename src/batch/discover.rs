@@ -202,46 +202,7 @@ pub const DESCRIPTION_CHARS: usize = 1000;
 /// refused before it is opened), of at most [`MANIFEST_BYTES`], checked
 /// before reading and while reading.
 fn manifest_text(path: &Path) -> Result<String> {
-    use std::io::Read;
-    use std::os::unix::fs::OpenOptionsExt;
-    let meta = std::fs::symlink_metadata(path).map_err(|e| Error::io(path, e))?;
-    if meta.file_type().is_symlink() {
-        return Err(Error::in_field(
-            path,
-            "",
-            "a symbolic link: not read (send the file itself)",
-        ));
-    }
-    if !meta.is_file() {
-        return Err(Error::in_field(
-            path,
-            "",
-            "not a regular file (a FIFO, socket or device): not read",
-        ));
-    }
-    let too_big = |n: u64| {
-        Error::in_field(
-            path,
-            "",
-            format!("{n} bytes or more: a manifest has at most {MANIFEST_BYTES}"),
-        )
-    };
-    if meta.len() > MANIFEST_BYTES {
-        return Err(too_big(meta.len()));
-    }
-    // Not through a link put there since, nor blocking on what replaced it.
-    let file = std::fs::OpenOptions::new()
-        .read(true)
-        .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK)
-        .open(path)
-        .map_err(|e| Error::io(path, e))?;
-    let mut bytes = Vec::new();
-    file.take(MANIFEST_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|e| Error::io(path, e))?;
-    if bytes.len() as u64 > MANIFEST_BYTES {
-        return Err(too_big(bytes.len() as u64));
-    }
+    let bytes = crate::budget::read_unlinked(path, MANIFEST_BYTES)?;
     String::from_utf8(bytes).map_err(|e| Error::in_field(path, "", format!("not UTF-8 text: {e}")))
 }
 

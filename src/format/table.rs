@@ -131,7 +131,7 @@ fn detect_separator(first_line: &str) -> u8 {
 
 /// Reads a CSV file tolerantly (see the module docs).
 pub fn read_csv(path: &Path, time: TimeColumn) -> Result<CsvFile> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::budget::read_file(path, crate::budget::FILE_BYTES)?;
     parse_csv(&bytes, path, time)
 }
 
@@ -151,15 +151,27 @@ pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile>
         .has_headers(true)
         .from_reader(text.as_bytes());
     // The csv crate's own line count skips blank lines; count from byte offsets.
-    let line_starts: Vec<usize> = std::iter::once(0)
-        .chain(text.match_indices('\n').map(|(i, _)| i + 1))
+    // Offsets in u32: 4 bytes a line (a table is below 4 GiB, see read_cells).
+    if u32::try_from(text.len()).is_err() {
+        return Err(Error::content(
+            path,
+            Place::File,
+            "",
+            format!(
+                "{} bytes: a table is read whole only below 4 GiB",
+                text.len()
+            ),
+        ));
+    }
+    let line_starts: Vec<u32> = std::iter::once(0)
+        .chain(text.match_indices('\n').map(|(i, _)| i as u32 + 1))
         .collect();
     // A record's offset may point at blank lines the parser skipped before it.
     let line_at = |byte: u64| {
         let mut i = line_starts.partition_point(|&s| s as u64 <= byte).max(1);
         while i < line_starts.len() {
-            let end = line_starts.get(i).copied().unwrap_or(text.len());
-            if !text[line_starts[i - 1]..end].trim().is_empty() {
+            let end = line_starts.get(i).map_or(text.len(), |&e| e as usize);
+            if !text[line_starts[i - 1] as usize..end].trim().is_empty() {
                 break;
             }
             i += 1;
@@ -192,19 +204,15 @@ pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile>
             ),
         ));
     }
-    let Cells {
-        arena,
-        cells,
-        row_lines,
-    } = read_cells(&mut rdr, names.len(), path, &lines)?;
-    let (table, text_columns) = columns(&names, &arena, &cells, &row_lines, time_idx, path)?;
+    let cells = read_cells(&mut rdr, names.len(), path, &lines)?;
+    let (table, text_columns) = columns(&names, &cells, time_idx, path)?;
     Ok(CsvFile {
         path: path.to_path_buf(),
         table,
         separator: sep as char,
         time_column: time_idx.map(|i| names[i].clone()),
         text_columns,
-        row_lines,
+        row_lines: cells.row_lines,
     })
 }
 
@@ -214,6 +222,18 @@ fn header_names(mut names: Vec<String>, path: &Path, hline: u64) -> Result<Vec<S
     // A trailing separator leaves an empty last header.
     while names.last().is_some_and(|n| n.is_empty()) && names.len() > 1 {
         names.pop();
+    }
+    if names.len() > crate::budget::TABLE_COLUMNS {
+        return Err(Error::content(
+            path,
+            Place::Line(hline),
+            "",
+            format!(
+                "{} columns: over the limit of {} for a table",
+                names.len(),
+                crate::budget::TABLE_COLUMNS
+            ),
+        ));
     }
     // One set of the names seen: linear in the header, however wide.
     let mut seen = std::collections::HashSet::with_capacity(names.len());
@@ -239,13 +259,30 @@ fn header_names(mut names: Vec<String>, path: &Path, hline: u64) -> Result<Vec<S
     Ok(names)
 }
 
-/// Every cell's text in one buffer, by (start, end) per column, and each
-/// row's line: one allocation per cell made reading a large file mostly
-/// malloc and free.
+/// Every cell's text in one buffer, row by row, and where each cell ends
+/// in it (a cell starts where the one before it ends): 4 bytes a cell
+/// besides its text, as one allocation per cell made reading a large file
+/// mostly malloc and free, and a table of many narrow columns cost many
+/// times its size.
 struct Cells {
     arena: String,
-    cells: Vec<Vec<(usize, usize)>>,
+    /// Cell `r × columns + c`'s end in `arena`.
+    ends: Vec<u32>,
+    columns: usize,
     row_lines: Vec<u64>,
+}
+
+impl Cells {
+    fn rows(&self) -> usize {
+        self.row_lines.len()
+    }
+
+    /// Row `r`'s cell in column `c`.
+    fn get(&self, r: usize, c: usize) -> &str {
+        let i = r * self.columns + c;
+        let start = if i == 0 { 0 } else { self.ends[i - 1] as usize };
+        &self.arena[start..self.ends[i] as usize]
+    }
 }
 
 /// Reads the rows' cells; a row with more or fewer cells than the header
@@ -257,9 +294,22 @@ fn read_cells(
     lines: &LineIndex<'_>,
 ) -> Result<Cells> {
     let line_at = lines.0;
-    let mut arena = String::with_capacity(rdr.get_ref().len());
-    let mut cells: Vec<Vec<(usize, usize)>> = vec![Vec::new(); n];
-    let mut row_lines = Vec::new();
+    // Never more text than the input: offsets fit in u32 below 4 GiB.
+    let size = rdr.get_ref().len();
+    if u32::try_from(size).is_err() {
+        return Err(Error::content(
+            path,
+            Place::File,
+            "",
+            format!("{size} bytes: a table is read whole only below 4 GiB"),
+        ));
+    }
+    let mut cells = Cells {
+        arena: String::with_capacity(size),
+        ends: Vec::new(),
+        columns: n,
+        row_lines: Vec::new(),
+    };
     let mut rec = csv::StringRecord::new();
     while rdr
         .read_record(&mut rec)
@@ -278,61 +328,56 @@ fn read_cells(
                 format!("{} cells, but the header has {} columns", rec.len(), n),
             ));
         }
-        for (c, cell) in rec.iter().take(n).enumerate() {
-            let start = arena.len();
-            arena.push_str(cell);
-            cells[c].push((start, arena.len()));
+        for cell in rec.iter().take(n) {
+            cells.arena.push_str(cell);
+            cells.ends.push(cells.arena.len() as u32);
         }
-        row_lines.push(line);
+        cells.row_lines.push(line);
     }
-    Ok(Cells {
-        arena,
-        cells,
-        row_lines,
-    })
+    Ok(cells)
 }
 
 /// The columns parsed: numbers into the table (the time column into its
 /// time), any column with a cell that is not a number kept as text.
 fn columns(
     names: &[String],
-    arena: &str,
-    cells: &[Vec<(usize, usize)>],
-    row_lines: &[u64],
+    cells: &Cells,
     time_idx: Option<usize>,
     path: &Path,
 ) -> Result<(Table, Vec<TextColumn>)> {
     let mut table = Table::default();
     let mut text_columns = Vec::new();
+    let rows = cells.rows();
     for (c, name) in names.iter().enumerate() {
-        let cell = |&(a, b): &(usize, usize)| &arena[a..b];
-        let parsed: Vec<Option<f64>> = cells[c]
-            .iter()
-            .map(cell)
-            .map(|s| {
-                if s.is_empty() {
-                    Some(f64::NAN)
-                } else {
-                    parse_number(s)
+        let mut values = Vec::with_capacity(rows);
+        let mut bad = None;
+        for r in 0..rows {
+            let s = cells.get(r, c);
+            match if s.is_empty() {
+                Some(f64::NAN)
+            } else {
+                parse_number(s)
+            } {
+                Some(v) => values.push(v),
+                None => {
+                    bad = Some(r);
+                    break;
                 }
-            })
-            .collect();
-        if let Some(bad) = parsed.iter().position(Option::is_none) {
+            }
+        }
+        if let Some(bad) = bad {
             if Some(c) == time_idx {
                 return Err(Error::content(
                     path,
-                    Place::Line(row_lines[bad]),
+                    Place::Line(cells.row_lines[bad]),
                     name.clone(),
-                    format!("`{}` is not a number", cell(&cells[c][bad])),
+                    format!("`{}` is not a number", cells.get(bad, c)),
                 ));
             }
-            text_columns.push((
-                name.clone(),
-                cells[c].iter().map(|r| cell(r).to_owned()).collect(),
-            ));
+            let text = (0..rows).map(|r| cells.get(r, c).to_owned()).collect();
+            text_columns.push((name.clone(), text));
             continue;
         }
-        let values: Vec<f64> = parsed.into_iter().map(|v| v.unwrap_or(f64::NAN)).collect();
         if Some(c) == time_idx {
             table.time = values;
         } else {

@@ -104,7 +104,7 @@ impl Yaml {
 
     /// Reads and parses a YAML file.
     pub fn read(path: &Path) -> Result<Yaml> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let bytes = crate::budget::read_file(path, crate::budget::FILE_BYTES)?;
         let text = String::from_utf8(bytes)
             .map_err(|e| Error::in_field(path, "", format!("not UTF-8 text: {e}")))?;
         Yaml::parse(&text, path)
@@ -247,7 +247,7 @@ pub fn parse_number(s: &str) -> Option<f64> {
 /// when `T` denies them (`#[serde(deny_unknown_fields)]`); the error names
 /// the file, line and column, and the key.
 pub fn read_typed<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::budget::read_file(path, crate::budget::FILE_BYTES)?;
     let text = String::from_utf8(bytes)
         .map_err(|e| Error::in_field(path, "", format!("not UTF-8 text: {e}")))?;
     parse_typed(&text, path)

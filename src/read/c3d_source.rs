@@ -433,7 +433,7 @@ fn gait_events(path: &Path, params: &[Param], proc: Proc) -> Result<GaitEvents> 
 /// frames than its header promises is an error, or with `salvage` is read
 /// as far as it goes, the cut recorded.
 pub fn read_c3d(path: &Path, map: &C3dMap, map_file: &Path, salvage: bool) -> Result<C3dRead> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::budget::read_file(path, crate::budget::FILE_BYTES)?;
     let h = check_header(path, &bytes)?;
     let params = parameters(path, &bytes, &h)?;
     // A file of more than 65 535 frames says how many in its parameters.

@@ -59,7 +59,7 @@ pub struct SourceTable {
 
 /// Reads a CSV, `.mot` or `.sto` table.
 pub fn read_table(path: &Path) -> Result<SourceTable> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::budget::read_file(path, crate::budget::FILE_BYTES)?;
     let text = std::str::from_utf8(&bytes)
         .map_err(|e| Error::in_field(path, "", format!("not UTF-8 text: {e}")))?;
     let mut in_degrees = None;

@@ -19,6 +19,7 @@ mod folders;
 mod gait;
 mod hostile;
 mod hostile_batch;
+mod hostile_files;
 mod info;
 mod ingest;
 mod ingest_tables;
