@@ -28,6 +28,9 @@ pub const STATUS_ARMED: u32 = 4;
 pub const STATUS_ESTOP: u32 = 8;
 /// Status flag: the device's watchdog has tripped since the last arm.
 pub const STATUS_WATCHDOG: u32 = 16;
+/// Status flag: a link's challenge to a host not yet bound, which carries
+/// no sensor data (every value zero); the host answers it to bind.
+pub const STATUS_CHALLENGE: u32 = 32;
 
 /// One sensor frame from the device.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

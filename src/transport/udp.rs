@@ -20,6 +20,7 @@ use std::path::PathBuf;
 use crate::config::testbed::Testbed;
 use crate::device::{
     Command, Device, DeviceController, Mode, OnboardEstimator, SafetyCounters, SensorFrame,
+    STATUS_CHALLENGE,
 };
 use crate::error::{Error, Result};
 use crate::transport::guard::Guard;
@@ -151,7 +152,17 @@ pub struct LinkCounters {
     pub controls: u64,
     /// Weight updates sent.
     pub weights_sent: u64,
+    /// Challenges answered (a device's frame with no data, to bind).
+    pub challenges: u64,
+    /// Bindings renewed after [`REBIND_READS`] reads with no frame: the
+    /// host said hello again and took a new device session's challenge.
+    pub rebinds: u64,
 }
+
+/// Reads with no frame after which a bound host says hello again (the
+/// device unbinds a host its watchdog lost: after a stall or a flood, they
+/// bind afresh).
+pub const REBIND_READS: u32 = 25;
 
 /// One side's session: its nonce, the peer's once heard, the numbers.
 #[derive(Clone, Copy)]
@@ -190,12 +201,14 @@ impl Link {
     }
 
     /// Judges a datagram that must echo our nonce; binds the peer's nonce
-    /// on the first one.
-    fn check(&mut self, s: &Session) -> Verdict {
-        if s.peer != self.own || self.peer.is_some_and(|p| p != s.sender) {
+    /// on the first one, or (with `rebind`: a host seeking its device
+    /// again, and a challenge, which carries no data) on a new one.
+    fn check(&mut self, s: &Session, rebind: bool) -> Verdict {
+        let other = self.peer.is_some_and(|p| p != s.sender);
+        if s.peer != self.own || (other && !rebind) {
             return Verdict::OtherSession;
         }
-        let mut rx = if self.peer.is_some() {
+        let mut rx = if self.peer.is_some() && !other {
             self.rx
         } else {
             SeqWindow::default()
@@ -223,6 +236,10 @@ pub struct UdpDevice {
     status: u32,
     report: DeviceReport,
     counters: LinkCounters,
+    /// Reads in a row with no frame taken, while bound.
+    silent: u32,
+    /// Seeking the device again after [`REBIND_READS`] silent reads.
+    seeking: bool,
     buf: [u8; MAX_FRAME + 1],
 }
 
@@ -261,6 +278,8 @@ impl UdpDevice {
             status: 0,
             report: DeviceReport::default(),
             counters: LinkCounters::default(),
+            silent: 0,
+            seeking: false,
             buf: [0; MAX_FRAME + 1],
         })
     }
@@ -335,6 +354,7 @@ impl OnboardEstimator for UdpDevice {
 impl Device for UdpDevice {
     fn read(&mut self) -> Result<Option<SensorFrame>> {
         let mut newest: Option<(SensorFrame, u64)> = None;
+        let mut challenged = false;
         for _ in 0..MAX_DRAIN {
             let n = match self.socket.recv(&mut self.buf) {
                 Ok(n) => n,
@@ -348,7 +368,19 @@ impl Device for UdpDevice {
             };
             let c = &mut self.counters;
             match wire::decode_sensor(&self.key, &self.buf[..n]) {
-                Ok((s, f, report)) => match self.link.check(&s) {
+                Ok((s, f, report)) => match self
+                    .link
+                    .check(&s, self.seeking && f.status & STATUS_CHALLENGE != 0)
+                {
+                    // Bound to the device's session now; it binds this host
+                    // when the next command echoes its nonce.
+                    Verdict::Take { .. } if f.status & STATUS_CHALLENGE != 0 => {
+                        c.challenges += 1;
+                        if self.seeking {
+                            c.rebinds += 1;
+                        }
+                        challenged = true;
+                    }
                     Verdict::Take { gap } => {
                         if let Some((_, g)) = newest.replace((f, gap)) {
                             c.superseded += 1;
@@ -368,6 +400,11 @@ impl Device for UdpDevice {
                 Err(WireError::Auth) => c.auth_failed += 1,
             }
         }
+        if challenged && newest.is_none() {
+            // Answered at once with zero torque, which echoes the device's
+            // nonce: the device binds this host, and frames follow.
+            self.write(&Command::default())?;
+        }
         if let Some((f, gap)) = newest {
             // Gaps are between frames taken: what came before the first
             // one (numbers the device used before, frames it superseded)
@@ -376,9 +413,22 @@ impl Device for UdpDevice {
                 self.counters.gaps += gap;
             }
             self.counters.frames += 1;
+            self.silent = 0;
+            self.seeking = false;
             return Ok(Some(f));
         }
-        if !self.bound() {
+        if challenged {
+            self.seeking = false;
+            self.silent = 0;
+        } else if self.bound() {
+            self.silent = self.silent.saturating_add(1);
+            // Not answered for a while: the device may have unbound us (its
+            // watchdog, after a stall or a flood). Say hello again, and take
+            // its challenge from a new device session; its frames of the
+            // old one are still taken if it kept us.
+            self.seeking = self.silent >= REBIND_READS;
+        }
+        if !self.bound() || self.seeking {
             // Not heard from yet: a hello, to which the device answers with
             // a frame that echoes our nonce.
             self.control(Control::Hello)?;
@@ -436,6 +486,8 @@ impl Device for UdpDevice {
             ("commands", c.commands),
             ("controls", c.controls),
             ("weights_sent", c.weights_sent),
+            ("challenges", c.challenges),
+            ("rebinds", c.rebinds),
         ]
     }
 
@@ -478,6 +530,10 @@ pub struct ServeCounters {
     /// Weight updates refused (wrong shape, not finite, out of order, or
     /// no onboard controller to take them).
     pub weights_refused: u64,
+    /// Hellos of a host session bound before, refused as replays.
+    pub replayed_hellos: u64,
+    /// Commands taken on the bound host's own socket (apart from any flood).
+    pub on_session_socket: u64,
 }
 
 /// A device served over UDP in the [`wire`] format, in real time: the
@@ -490,13 +546,76 @@ pub struct DeviceServer {
     key: Key,
 }
 
+/// Host nonces a device remembers having bound: a hello that names one is
+/// a replay.
+const PAST_HOSTS: usize = 16;
+
 /// The device side's state between ticks.
 struct Served {
     link: Link,
     host: Option<SocketAddr>,
+    /// A socket on the device's own address connected to the bound host:
+    /// the kernel queues the host's datagrams there, apart from everyone
+    /// else's, and it is drained first.
+    session: Option<UdpSocket>,
+    /// The host sessions bound before, each nonce with the last number
+    /// taken from it (a ring).
+    past: [(u64, u64); PAST_HOSTS],
+    bound: usize,
     heartbeat: Option<u32>,
     last_fed: f64,
     held: Command,
+}
+
+impl Served {
+    /// Whether a hello of host session `nonce` numbered `seq` is a replay:
+    /// that session was bound before (or is now) and sent later numbers.
+    /// A host that says hello again after a stall numbers on.
+    fn replayed_hello(&self, nonce: u64, seq: u64) -> bool {
+        let now = self.link.peer.map(|p| (p, self.link.rx.last()));
+        self.past[..self.bound.min(PAST_HOSTS)]
+            .iter()
+            .chain(now.iter())
+            .any(|&(n, last)| n == nonce && seq <= last)
+    }
+
+    /// The host at `from` bound, with the nonce its datagram gave.
+    fn bind(&mut self, from: SocketAddr, local: SocketAddr, now: f64) {
+        self.host = Some(from);
+        self.last_fed = now;
+        // Without its own socket the host shares the listening one: slower
+        // under a flood, not wrong.
+        self.session = shared_socket(local)
+            .and_then(|s| s.connect(from).map(|()| s))
+            .ok();
+    }
+
+    /// The host gone silent past the watchdog: unbound, with a new nonce,
+    /// so nothing recorded from the old binding can be replayed into a
+    /// new one.
+    fn unbind(&mut self) -> Result<()> {
+        if let Some(n) = self.link.peer {
+            self.past[self.bound % PAST_HOSTS] = (n, self.link.rx.last());
+            self.bound += 1;
+        }
+        self.host = None;
+        self.session = None;
+        self.link = Link::new()?;
+        self.heartbeat = None;
+        Ok(())
+    }
+}
+
+/// A non-blocking UDP socket on `addr` that another may share
+/// (`SO_REUSEADDR`): the device's listening socket, and its session
+/// socket connected to the bound host.
+fn shared_socket(addr: SocketAddr) -> std::io::Result<UdpSocket> {
+    use socket2::{Domain, Protocol, Socket, Type};
+    let s = Socket::new(Domain::for_address(addr), Type::DGRAM, Some(Protocol::UDP))?;
+    s.set_reuse_address(true)?;
+    s.bind(&addr.into())?;
+    s.set_nonblocking(true)?;
+    Ok(s.into())
 }
 
 impl DeviceServer {
@@ -506,8 +625,7 @@ impl DeviceServer {
             endpoint: format!("listen {listen}"),
             source,
         };
-        let socket = UdpSocket::bind(listen).map_err(io)?;
-        socket.set_nonblocking(true).map_err(io)?;
+        let socket = shared_socket(listen).map_err(io)?;
         let local = socket.local_addr().map_err(io)?;
         Ok(DeviceServer { socket, local, key })
     }
@@ -554,6 +672,9 @@ impl DeviceServer {
         let mut st = Served {
             link: Link::new()?,
             host: None,
+            session: None,
+            past: [(0, 0); PAST_HOSTS],
+            bound: 0,
             heartbeat: None,
             last_fed: 0.0,
             held: Command::default(),
@@ -568,7 +689,25 @@ impl DeviceServer {
         {
             clock.wait_until(next);
             let now = clock.now();
-            let challenge = self.drain(
+            // The bound host first, on its own socket; then everyone else.
+            let mut challenge = None;
+            if let Some(session) = st.session.take() {
+                let before = counters.commands;
+                let r = self.drain(
+                    &session,
+                    &mut buf,
+                    &mut st,
+                    guard,
+                    onboard.as_deref_mut(),
+                    now,
+                    &mut counters,
+                );
+                st.session = st.session.take().or(Some(session));
+                counters.on_session_socket += counters.commands - before;
+                challenge = r?;
+            }
+            let from_others = self.drain(
+                &self.socket,
                 &mut buf,
                 &mut st,
                 guard,
@@ -576,6 +715,7 @@ impl DeviceServer {
                 now,
                 &mut counters,
             )?;
+            challenge = challenge.or(from_others);
             if st.host.is_some() && now - st.last_fed > watchdog {
                 if guard.armed() {
                     guard.watchdog_trip();
@@ -583,12 +723,9 @@ impl DeviceServer {
                 counters.watchdog_ticks += 1;
                 st.held = Command::default();
                 // A host silent past the watchdog, the device disarmed: a new
-                // host session may bind (the host restarted). A new nonce, so
-                // nothing recorded from the old binding can be replayed into
-                // a new one.
-                st.host = None;
-                st.link = Link::new()?;
-                st.heartbeat = None;
+                // host session may bind (the host restarted, or answers again
+                // after a stall).
+                st.unbind()?;
             }
             // The device runs once a host is bound, then every tick.
             if st.host.is_some() || last.is_some() {
@@ -610,17 +747,34 @@ impl DeviceServer {
                 }
             }
             let frame = last.unwrap_or_default();
-            let targets = [st.host.map(|h| (h, st.link.peer)), challenge];
-            for (to, peer) in targets.into_iter().flatten() {
+            // The bound host gets the frame; a host answering a hello gets
+            // a challenge, with no sensor data, until it proves it heard it.
+            let targets = [
+                st.host.map(|h| (h, st.link.peer, false)),
+                challenge.map(|(to, peer)| (to, peer, true)),
+            ];
+            for (to, peer, challenging) in targets.into_iter().flatten() {
                 let s = Session {
                     peer: peer.unwrap_or(0),
                     ..st.link.next()
                 };
-                let f = SensorFrame {
-                    seq: s.seq,
-                    ..frame
+                let (f, report) = if challenging {
+                    let f = SensorFrame {
+                        seq: s.seq,
+                        status: STATUS_CHALLENGE,
+                        ..SensorFrame::default()
+                    };
+                    (f, DeviceReport::default())
+                } else {
+                    (
+                        SensorFrame {
+                            seq: s.seq,
+                            ..frame
+                        },
+                        guard.report(),
+                    )
                 };
-                wire::encode_sensor(&self.key, &s, &f, &guard.report(), &mut out);
+                wire::encode_sensor(&self.key, &s, &f, &report, &mut out);
                 match self.socket.send_to(&out, to) {
                     Ok(_) => counters.frames += 1,
                     Err(e) if would_block(&e) => {}
@@ -641,8 +795,10 @@ impl DeviceServer {
     /// command is held, controls go to the guard, weights to the onboard
     /// controller. Returns where to answer a hello from a host not bound
     /// (one per tick), with the nonce to echo.
+    #[allow(clippy::too_many_arguments)]
     fn drain<'o>(
         &self,
+        socket: &UdpSocket,
         buf: &mut [u8; MAX_FRAME + 1],
         st: &mut Served,
         guard: &mut Guard,
@@ -653,7 +809,7 @@ impl DeviceServer {
         let mut challenge = None;
         let mut newest: Option<(Command, u32)> = None;
         for _ in 0..MAX_DRAIN {
-            let (n, from) = match self.socket.recv_from(buf) {
+            let (n, from) = match socket.recv_from(buf) {
                 Ok(x) => x,
                 Err(e) if would_block(&e) => break,
                 Err(source) => {
@@ -684,6 +840,14 @@ impl DeviceServer {
             };
             if kind.0 == wire::KIND_CONTROL {
                 if let Ok((s, Control::Hello)) = wire::decode_control(&self.key, d) {
+                    if st.replayed_hello(s.sender, s.seq) {
+                        // A hello of a host session that was bound before:
+                        // recorded, answered with nothing.
+                        report.replayed = report.replayed.saturating_add(1);
+                        counters.dropped += 1;
+                        counters.replayed_hellos += 1;
+                        continue;
+                    }
                     if st.host.is_none() {
                         challenge = Some((from, Some(s.sender)));
                     }
@@ -691,7 +855,7 @@ impl DeviceServer {
                     continue;
                 }
             }
-            match st.link.check(&kind.1) {
+            match st.link.check(&kind.1, false) {
                 Verdict::Take { .. } => {}
                 _ => {
                     report.replayed = report.replayed.saturating_add(1);
@@ -700,8 +864,7 @@ impl DeviceServer {
                 }
             }
             if st.host.is_none() {
-                st.host = Some(from);
-                st.last_fed = now;
+                st.bind(from, self.local, now);
             }
             match kind.0 {
                 wire::KIND_COMMAND => match wire::decode_command(&self.key, d) {

@@ -237,6 +237,8 @@ fn the_udp_device_takes_only_new_authentic_frames_of_its_session() {
             commands: 0,
             controls: 0,
             weights_sent: 0,
+            challenges: 0,
+            rebinds: 0,
         }
     );
     // The forged far-ahead frame locked nothing out: frame 6 is taken.
@@ -646,7 +648,7 @@ fn lossy_link_session(rate_hz: f64, seconds: f64) {
         );
         // Every datagram the proxy forwarded is in exactly one count.
         assert_eq!(
-            link.frames + link.superseded + link.stale,
+            link.frames + link.superseded + link.stale + link.challenges,
             injected.forwarded_to_host,
             "{what}"
         );
@@ -678,7 +680,8 @@ fn lossy_link_session(rate_hz: f64, seconds: f64) {
         let recs = r.ticks();
         let lo = recs.iter().find(|t| t.fresh).unwrap().frame.seq;
         let hi = injected.fates.keys().next_back().copied().unwrap();
-        // Frames before the first one taken came with it in its read: superseded, not gaps.
+        // Frames before the first one taken came with it in its read
+        // (superseded, not gaps), or were the device's challenges.
         let first = injected.fates.keys().next().copied().unwrap();
         assert_eq!(
             link.gaps,
@@ -686,6 +689,7 @@ fn lossy_link_session(rate_hz: f64, seconds: f64) {
                 + injected.count_in(Fate::Silenced, lo, hi)
                 + injected.count_in(Fate::Reordered, lo, hi)
                 + link.superseded
+                + link.challenges
                 - (lo - first),
             "{what}"
         );

@@ -20,6 +20,7 @@ mod gait;
 mod hostile;
 mod hostile_batch;
 mod hostile_files;
+mod hostile_link;
 mod info;
 mod ingest;
 mod ingest_tables;

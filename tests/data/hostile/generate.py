@@ -193,9 +193,17 @@ def table_cases():
     rows = "0,1\n"
     tables = "  rate_hz: 100\n  tables:\n    - file: \"*_wide.csv\"\n      unit: deg\n      columns:\n"
     tables += "".join(f'        "{name(i)}": jointAngles.{j}\n' for i, j in enumerate(JOINTS))
+    # Past the column limit: refused by its count, before any per-column work.
     case(
         "wide_csv",
         {"subject_01_cond_01_run_01_wide.csv": header + "\n" + rows, "testbed.yaml": testbed("wide", tables)},
+        "error: columns: over the limit of 4096 for a table\n",
+    )
+    # Within the limit, a name twice: found in one pass over the header.
+    cols = ["time"] + [name(i) for i in range(4000)] + [name(0)]
+    case(
+        "duplicate_column_csv",
+        {"subject_01_cond_01_run_01_wide.csv": ",".join(cols) + "\n" + rows, "testbed.yaml": testbed("wide", tables)},
         "error: column name appears twice in the header\n",
     )
 
