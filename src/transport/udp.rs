@@ -749,6 +749,9 @@ impl DeviceServer {
             let frame = last.unwrap_or_default();
             // The bound host gets the frame; a host answering a hello gets
             // a challenge, with no sensor data, until it proves it heard it.
+            // No challenge once a host bound in this tick's drain: its
+            // frame follows, and nothing else of the session is numbered.
+            let challenge = challenge.filter(|_| st.host.is_none());
             let targets = [
                 st.host.map(|h| (h, st.link.peer, false)),
                 challenge.map(|(to, peer)| (to, peer, true)),

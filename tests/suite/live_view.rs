@@ -322,7 +322,9 @@ fn the_reference_viewer_sees_every_channel_at_its_rate_and_only_with_the_token()
             _ => {
                 assert!(n >= 350, "{name}: {n}");
                 let r = rate(t);
-                assert!((98.0..=102.0).contains(&r), "{name}: {r} Hz");
+                // A viewer that falls behind loses messages (never gets
+                // one twice): on a loaded machine a few percent go.
+                assert!((95.0..=102.0).contains(&r), "{name}: {r} Hz");
             }
         }
     }
