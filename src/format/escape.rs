@@ -99,7 +99,7 @@ const FORMAT: [(u32, u32); 21] = [
     (0xE0020, 0xE007F),
 ];
 
-/// Whether `c` is a format character (see [`FORMAT`]).
+/// Whether `c` is a format character (General_Category Cf).
 pub fn is_format(c: char) -> bool {
     let c = u32::from(c);
     FORMAT.iter().any(|&(a, b)| (a..=b).contains(&c))
