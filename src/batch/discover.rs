@@ -426,8 +426,9 @@ fn refuse_twins(trials: Vec<Trial>) -> Vec<Trial> {
         TrialInput::Refused(_) => String::new(),
     };
     let mut out: Vec<Trial> = Vec::with_capacity(trials.len());
+    let mut at: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
     for t in trials {
-        match out.iter_mut().find(|o| o.id == t.id) {
+        match at.get(&t.id).map(|&i| &mut out[i]) {
             Some(first) => {
                 let why = match &first.input {
                     TrialInput::Refused(why) => format!("{why}, {}", what(&t)),
@@ -440,7 +441,10 @@ fn refuse_twins(trials: Vec<Trial>) -> Vec<Trial> {
                 };
                 first.input = TrialInput::Refused(why);
             }
-            None => out.push(t),
+            None => {
+                at.insert(t.id.clone(), out.len());
+                out.push(t);
+            }
         }
     }
     for t in &mut out {

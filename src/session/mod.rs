@@ -459,12 +459,10 @@ fn controller_params(
                 )
             })?,
             (None, None) => {
-                let kind = match recorded.get(meta::CONTROLLER).map(String::as_str) {
-                    Some("none") => ControllerKind::None,
-                    Some("fsm") => ControllerKind::Fsm,
-                    Some("sfsm") => ControllerKind::Sfsm,
-                    _ => ControllerKind::Blend,
-                };
+                let kind = recorded
+                    .get(meta::CONTROLLER)
+                    .and_then(|n| ControllerKind::from_name(n))
+                    .unwrap_or(ControllerKind::Blend);
                 ControllerParams::of(kind)
             }
         },

@@ -690,11 +690,18 @@ impl DeviceServer {
             clock.wait_until(next);
             let now = clock.now();
             // The bound host first, on its own socket; then everyone else.
+            // (Taken out while drained: a binding in the listening drain
+            // opens a new one, which then stays.)
+            let session = st.session.take();
             let mut challenge = None;
-            if let Some(session) = st.session.take() {
+            for (socket, own) in session
+                .iter()
+                .map(|s| (s, true))
+                .chain([(&self.socket, false)])
+            {
                 let before = counters.commands;
-                let r = self.drain(
-                    &session,
+                let c = self.drain(
+                    socket,
                     &mut buf,
                     &mut st,
                     guard,
@@ -702,20 +709,12 @@ impl DeviceServer {
                     now,
                     &mut counters,
                 );
-                st.session = st.session.take().or(Some(session));
-                counters.on_session_socket += counters.commands - before;
-                challenge = r?;
+                if own {
+                    counters.on_session_socket += counters.commands - before;
+                }
+                challenge = challenge.or(c?);
             }
-            let from_others = self.drain(
-                &self.socket,
-                &mut buf,
-                &mut st,
-                guard,
-                onboard.as_deref_mut(),
-                now,
-                &mut counters,
-            )?;
-            challenge = challenge.or(from_others);
+            st.session = st.session.take().or(session);
             if st.host.is_some() && now - st.last_fed > watchdog {
                 if guard.armed() {
                     guard.watchdog_trip();

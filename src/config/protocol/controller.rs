@@ -27,6 +27,14 @@ impl ControllerKind {
             ControllerKind::Blend => "blend",
         }
     }
+
+    /// The controller of that [`ControllerKind::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        use ControllerKind::{Blend, Fsm, None as Off, Sfsm};
+        [Off, Fsm, Sfsm, Blend]
+            .into_iter()
+            .find(|k| k.name() == name)
+    }
 }
 
 /// The Blend controller's weight law.
