@@ -294,18 +294,10 @@ fn read_cells(
     lines: &LineIndex<'_>,
 ) -> Result<Cells> {
     let line_at = lines.0;
-    // Never more text than the input: offsets fit in u32 below 4 GiB.
-    let size = rdr.get_ref().len();
-    if u32::try_from(size).is_err() {
-        return Err(Error::content(
-            path,
-            Place::File,
-            "",
-            format!("{size} bytes: a table is read whole only below 4 GiB"),
-        ));
-    }
+    // Never more text than the input, which parse_csv found below 4 GiB:
+    // the ends fit in u32.
     let mut cells = Cells {
-        arena: String::with_capacity(size),
+        arena: String::with_capacity(rdr.get_ref().len()),
         ends: Vec::new(),
         columns: n,
         row_lines: Vec::new(),

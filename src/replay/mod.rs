@@ -80,15 +80,14 @@ impl ReplayDevice {
     /// recording cut short up to its cut.
     pub fn read_from(name: &Path, input: impl Read, salvage: bool) -> Result<Self> {
         let r = session::read(name, input, salvage)?;
-        let mut dev = Self::new(name, r.ticks, r.metadata);
-        dev.states = r.states;
-        Ok(dev)
+        Ok(Self::new(name, r.ticks, r.metadata, r.states))
     }
 
     fn new(
         path: &Path,
         ticks: Vec<RecordedTick>,
         metadata: std::collections::BTreeMap<String, String>,
+        states: Vec<(u64, u32)>,
     ) -> Self {
         ReplayDevice {
             path: path.to_path_buf(),
@@ -97,7 +96,7 @@ impl ReplayDevice {
             next: 0,
             current: None,
             comparison: Comparison::default(),
-            states: Vec::new(),
+            states,
         }
     }
 
@@ -135,7 +134,12 @@ impl ReplayDevice {
     /// comparison cannot be bit for bit (the files are interpolated onto
     /// the grid and rounded), see [`Comparison::rms_nm`].
     pub fn from_trial(prefix: &Path) -> Result<Self> {
-        Ok(Self::new(prefix, trial::ticks(prefix)?, Default::default()))
+        Ok(Self::new(
+            prefix,
+            trial::ticks(prefix)?,
+            Default::default(),
+            Vec::new(),
+        ))
     }
 
     /// What the recorded session's operator asked, by tick, as its safety
