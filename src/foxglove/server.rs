@@ -35,15 +35,24 @@
 //!   The token is never logged, recorded nor sent.
 //!
 //! ## Bounds
-//! At most [`MAX_CLIENTS`] viewers; a handshake must arrive within 5 s and
-//! 16 KiB; a client message is at most 64 KiB; a client holds at most
-//! [`MAX_SUBSCRIPTIONS`] subscriptions. A viewer that cannot keep up loses
-//! messages (counted) and is dropped when 8 MiB wait for it: the session
-//! never waits for a viewer.
+//! - At most [`MAX_CLIENTS`] viewers. Only a connection whose handshake was
+//!   admitted (origin, token, subprotocol) holds a viewer's slot, so
+//!   connections that never finish their handshake cannot lock the
+//!   operator out.
+//! - Connections still in their handshake are capped apart: at most
+//!   [`MAX_PENDING_PER_SOURCE`] from one address and [`MAX_PENDING`] in
+//!   all. A new connection over either cap closes the oldest one waiting
+//!   (of its address, or of all), so a newcomer always gets its turn: an
+//!   operator's handshake takes milliseconds, an idle one is what gets cut.
+//! - A handshake must arrive within 2 s and 16 KiB.
+//! - A client message is at most 64 KiB; a client holds at most
+//!   [`MAX_SUBSCRIPTIONS`] subscriptions.
+//! - A viewer that cannot keep up loses messages (counted) and is dropped
+//!   when 8 MiB wait for it: the session never waits for a viewer.
 
 use std::io::{self, Read, Write};
-use std::net::{SocketAddr, TcpListener, TcpStream};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::net::{IpAddr, Shutdown, SocketAddr, TcpListener, TcpStream};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -67,13 +76,20 @@ pub const SUBPROTOCOLS: [&str; 3] = [
 /// Origins admitted besides pages on this machine.
 pub const DEFAULT_ORIGINS: [&str; 2] = ["https://app.foxglove.dev", "file://"];
 
-/// Viewers served at once.
+/// Viewers served at once: connections whose handshake was admitted.
 pub const MAX_CLIENTS: usize = 8;
+
+/// Connections in their handshake from one address; one more closes the
+/// oldest of them.
+pub const MAX_PENDING_PER_SOURCE: usize = 4;
+
+/// Connections in their handshake in all; one more closes the oldest.
+pub const MAX_PENDING: usize = 64;
 
 /// Subscriptions one viewer may hold.
 pub const MAX_SUBSCRIPTIONS: usize = 256;
 
-const HANDSHAKE_TIME: Duration = Duration::from_secs(5);
+const HANDSHAKE_TIME: Duration = Duration::from_secs(2);
 const HANDSHAKE_BYTES: usize = 16 * 1024;
 const MAX_CLIENT_MESSAGE: usize = 64 * 1024;
 const MAX_BACKLOG: usize = 8 * 1024 * 1024;
@@ -256,6 +272,7 @@ pub struct Channel {
 struct Counts {
     refused: AtomicU64,
     dropped: AtomicU64,
+    evicted: AtomicU64,
 }
 
 /// A message for the viewers: channel index, log time ns, payload.
@@ -309,6 +326,7 @@ impl Server {
             stop: stop.clone(),
             viewers: viewers.clone(),
             counts: counts.clone(),
+            watching: AtomicUsize::new(0),
         });
         let accept = std::thread::Builder::new()
             .name("exobench-live-view".into())
@@ -356,6 +374,12 @@ impl Server {
         self.counts.refused.load(Ordering::Relaxed)
     }
 
+    /// Connections in their handshake closed to make room for a newer one
+    /// ([`MAX_PENDING_PER_SOURCE`], [`MAX_PENDING`]).
+    pub fn evicted(&self) -> u64 {
+        self.counts.evicted.load(Ordering::Relaxed)
+    }
+
     /// Messages a slow viewer lost.
     pub fn dropped(&self) -> u64 {
         self.counts.dropped.load(Ordering::Relaxed)
@@ -387,25 +411,46 @@ struct Shared {
     stop: Arc<AtomicBool>,
     viewers: Arc<Mutex<Vec<SyncSender<Out>>>>,
     counts: Arc<Counts>,
+    /// Viewers admitted and not yet gone: the slots taken.
+    watching: AtomicUsize,
+}
+
+/// A connection in its handshake, as the accept loop keeps it: a handle to
+/// close it by, and the flag its thread sets when the handshake is over.
+struct Pending {
+    source: IpAddr,
+    socket: TcpStream,
+    over: Arc<AtomicBool>,
 }
 
 fn accept_loop(listener: TcpListener, shared: Arc<Shared>) {
-    let mut clients: Vec<JoinHandle<()>> = Vec::new();
+    let mut threads: Vec<JoinHandle<()>> = Vec::new();
+    // Oldest first.
+    let mut pending: Vec<Pending> = Vec::new();
     while !shared.stop.load(Ordering::Relaxed) {
-        clients.retain(|h| !h.is_finished());
+        threads.retain(|h| !h.is_finished());
+        pending.retain(|p| !p.over.load(Ordering::Relaxed));
         match listener.accept() {
-            Ok((stream, _)) => {
-                if clients.len() >= MAX_CLIENTS {
+            Ok((stream, peer)) => {
+                make_room(&mut pending, peer.ip(), &shared.counts);
+                let Ok(socket) = stream.try_clone() else {
                     shared.counts.refused.fetch_add(1, Ordering::Relaxed);
-                    refuse_busy(stream);
                     continue;
-                }
-                let s = shared.clone();
+                };
+                let over = Arc::new(AtomicBool::new(false));
+                let (s, o) = (shared.clone(), over.clone());
                 match std::thread::Builder::new()
                     .name("exobench-viewer".into())
-                    .spawn(move || serve(stream, &s))
+                    .spawn(move || serve(stream, &s, &o))
                 {
-                    Ok(h) => clients.push(h),
+                    Ok(h) => {
+                        threads.push(h);
+                        pending.push(Pending {
+                            source: peer.ip(),
+                            socket,
+                            over,
+                        });
+                    }
                     Err(_) => {
                         shared.counts.refused.fetch_add(1, Ordering::Relaxed);
                     }
@@ -416,16 +461,50 @@ fn accept_loop(listener: TcpListener, shared: Arc<Shared>) {
             Err(_) => std::thread::sleep(Duration::from_millis(20)),
         }
     }
-    for h in clients {
+    for p in &pending {
+        let _ = p.socket.shutdown(Shutdown::Both);
+    }
+    for h in threads {
         let _ = h.join();
     }
 }
 
-fn refuse_busy(mut stream: TcpStream) {
-    let _ = stream.set_write_timeout(Some(Duration::from_millis(200)));
-    let _ = stream.write_all(
-        b"HTTP/1.1 503 Service Unavailable\r\nContent-Length: 0\r\nConnection: close\r\n\r\n",
-    );
+/// Closes the oldest connection in its handshake when one more from
+/// `source` would pass a cap: its thread's next read ends the handshake.
+fn make_room(pending: &mut Vec<Pending>, source: IpAddr, counts: &Counts) {
+    let mine = pending.iter().filter(|p| p.source == source).count();
+    let victim = if mine >= MAX_PENDING_PER_SOURCE {
+        pending.iter().position(|p| p.source == source)
+    } else if pending.len() >= MAX_PENDING {
+        Some(0)
+    } else {
+        None
+    };
+    if let Some(i) = victim {
+        let p = pending.remove(i);
+        let _ = p.socket.shutdown(Shutdown::Both);
+        counts.evicted.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+/// A viewer's slot, given back when the viewer goes.
+struct Slot<'a>(&'a AtomicUsize);
+
+impl<'a> Slot<'a> {
+    fn take(watching: &'a AtomicUsize) -> Option<Slot<'a>> {
+        watching
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |n| {
+                (n < MAX_CLIENTS).then_some(n + 1)
+            })
+            .ok()
+            .map(|_| Slot(watching))
+    }
+}
+
+impl Drop for Slot<'_> {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::AcqRel);
+    }
 }
 
 /// A socket whose reads, during the handshake, end by a deadline and a byte
@@ -480,7 +559,7 @@ impl Write for Bounded {
     }
 }
 
-fn serve(stream: TcpStream, shared: &Shared) {
+fn serve(stream: TcpStream, shared: &Shared, over: &AtomicBool) {
     let refused = || {
         shared.counts.refused.fetch_add(1, Ordering::Relaxed);
     };
@@ -501,13 +580,25 @@ fn serve(stream: TcpStream, shared: &Shared) {
         budget: Some((Instant::now() + HANDSHAKE_TIME, HANDSHAKE_BYTES)),
     };
     let mut chosen = "";
+    let mut slot = None;
     let config = WebSocketConfig::default()
         .max_message_size(Some(MAX_CLIENT_MESSAGE))
         .max_frame_size(Some(MAX_CLIENT_MESSAGE))
         .max_write_buffer_size(MAX_BACKLOG);
     let callback =
         |req: &Request, mut resp: Response| -> std::result::Result<Response, ErrorResponse> {
-            match shared.access.admit(req) {
+            let verdict = shared.access.admit(req).and_then(|p| {
+                // Only an admitted viewer takes a slot, and only now.
+                slot = Slot::take(&shared.watching);
+                match slot {
+                    Some(_) => Ok(p),
+                    None => Err((
+                        StatusCode::SERVICE_UNAVAILABLE,
+                        format!("{MAX_CLIENTS} viewers are watching already"),
+                    )),
+                }
+            });
+            match verdict {
                 Ok(p) => {
                     chosen = p;
                     resp.headers_mut()
@@ -521,10 +612,13 @@ fn serve(stream: TcpStream, shared: &Shared) {
                 }
             }
         };
-    let mut ws = match tungstenite::accept_hdr_with_config(bounded, callback, Some(config)) {
+    let handshake = tungstenite::accept_hdr_with_config(bounded, callback, Some(config));
+    over.store(true, Ordering::Relaxed);
+    let mut ws = match handshake {
         Ok(ws) => ws,
         Err(_) => return refused(),
     };
+    let _slot = slot;
     ws.get_mut().budget = None;
     if ws.get_mut().s.set_read_timeout(Some(POLL)).is_err() {
         return;

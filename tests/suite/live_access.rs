@@ -10,7 +10,7 @@ use tungstenite::client::IntoClientRequest;
 use tungstenite::stream::MaybeTlsStream;
 use tungstenite::{Message, WebSocket};
 
-use exobench::foxglove::server::{Access, Channel, Server, MAX_CLIENTS};
+use exobench::foxglove::server::{Access, Channel, Server, MAX_CLIENTS, MAX_PENDING_PER_SOURCE};
 use exobench::foxglove::Token;
 
 const TOKEN: &str = "s3cret-token_of.the~lab";
@@ -315,6 +315,36 @@ fn a_viewer_gets_what_it_subscribed_to_and_bad_requests_get_a_status() {
     );
 }
 
+/// A connection from `source` (an address of this machine's loopback) that
+/// starts a request and never finishes it.
+fn idle_from(source: [u8; 4], to: SocketAddr) -> TcpStream {
+    use socket2::{Domain, Socket, Type};
+    let s = Socket::new(Domain::IPV4, Type::STREAM, None).unwrap();
+    s.bind(&SocketAddr::from((source, 0)).into()).unwrap();
+    s.connect(&to.into()).unwrap();
+    let mut t: TcpStream = s.into();
+    t.write_all(b"GET / HT").unwrap();
+    t
+}
+
+/// Whether the server closed `t` within `wait`.
+fn closed_within(t: &mut TcpStream, wait: Duration) -> bool {
+    t.set_read_timeout(Some(wait)).unwrap();
+    let mut buf = [0u8; 256];
+    loop {
+        match t.read(&mut buf) {
+            Ok(0) => return true,
+            Ok(_) => continue,
+            Err(e) => {
+                return !matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                )
+            }
+        }
+    }
+}
+
 #[test]
 fn hostile_handshakes_are_bounded_and_hold_no_one_else_out() {
     let s = server(Access::default());
@@ -330,36 +360,92 @@ fn hostile_handshakes_are_bounded_and_hold_no_one_else_out() {
             break;
         }
     }
-    big.set_read_timeout(Some(Duration::from_secs(3))).unwrap();
-    let mut buf = [0u8; 64];
-    // Closed (or reset) rather than waited on.
-    let closed = cut || matches!(big.read(&mut buf), Ok(0) | Err(_));
+    let closed = cut || closed_within(&mut big, Duration::from_secs(3));
     assert!(closed, "an endless request was read on");
-    // A trickle and idle connections up to the limit...
-    let idle: Vec<TcpStream> = (0..MAX_CLIENTS - 1)
+    // One source's waiting connections are capped: each one past the cap
+    // closes its oldest at once, not at the deadline.
+    let mut mine: Vec<TcpStream> = (0..MAX_PENDING_PER_SOURCE + 6)
+        .map(|_| idle_from([127, 0, 0, 2], a))
+        .collect();
+    let cut_early = mine
+        .iter_mut()
+        .take(6)
+        .map(|t| closed_within(t, Duration::from_millis(500)))
+        .filter(|&c| c)
+        .count();
+    assert_eq!(cut_early, 6, "the oldest over the cap are closed at once");
+    assert!(s.evicted() >= 6, "{}", s.evicted());
+    // The rest, within the handshake's 2 s.
+    let start = Instant::now();
+    for t in mine.iter_mut().skip(6) {
+        assert!(closed_within(t, Duration::from_secs(4)));
+    }
+    assert!(start.elapsed() < Duration::from_secs(4));
+    // Viewers that finished their handshake are capped at MAX_CLIENTS; one
+    // more is turned away at once, with 503.
+    let viewers: Vec<Ws> = (0..MAX_CLIENTS)
         .map(|_| {
-            let mut t = TcpStream::connect(a).unwrap();
-            t.write_all(b"GET / HT").unwrap();
-            t
+            let (mut ws, _) = connect(a, "/", &[V1]).unwrap();
+            assert_eq!(text(&mut ws)["op"], "serverInfo");
+            ws
         })
         .collect();
-    // ... still leave room for a viewer.
-    std::thread::sleep(Duration::from_millis(100));
-    let (mut ws, _) = connect(a, "/", &[V1]).unwrap();
-    assert_eq!(text(&mut ws)["op"], "serverInfo");
-    // One more is turned away at once, with 503.
-    let (code, _) = connect(a, "/", &[V1]).unwrap_err();
-    assert_eq!(code, 503);
-    // The slow ones are cut within the handshake's 5 s, and room comes back.
-    let start = Instant::now();
-    for mut t in idle {
-        t.set_read_timeout(Some(Duration::from_secs(8))).unwrap();
-        let _ = t.read(&mut buf);
-    }
-    assert!(start.elapsed() < Duration::from_secs(8));
-    drop(ws);
-    std::thread::sleep(Duration::from_millis(100));
+    let (code, body) = connect(a, "/", &[V1]).unwrap_err();
+    assert_eq!(code, 503, "{body}");
+    drop(viewers);
+    std::thread::sleep(Duration::from_millis(200));
     connect(a, "/", &[V1]).unwrap();
+    s.stop();
+}
+
+#[test]
+fn the_operator_gets_in_while_any_number_of_strangers_wait_in_their_handshake() {
+    let s = server(Access {
+        token: Some(Token::new(TOKEN).unwrap()),
+        origins: vec![],
+    });
+    let a = s.addr();
+    // Strangers from 40 addresses keep 8 idle connections each open and
+    // renew them as they are closed: far more than every cap.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flood = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let mut held: Vec<TcpStream> = Vec::new();
+            let mut opened = 0usize;
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                for k in 0..40u8 {
+                    held.push(idle_from([127, 0, 1, 2 + k], a));
+                    opened += 1;
+                }
+                if held.len() > 40 * 8 {
+                    held.drain(..40);
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            opened
+        })
+    };
+    std::thread::sleep(Duration::from_millis(300));
+    let auth = format!("/?token={TOKEN}");
+    let mut viewers = Vec::new();
+    for _ in 0..10 {
+        // Up to MAX_CLIENTS at once: the earlier ones leave.
+        if viewers.len() == MAX_CLIENTS {
+            viewers.remove(0);
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let (mut ws, _) = connect(a, &auth, &[V1]).expect("the operator is admitted");
+        assert_eq!(text(&mut ws)["op"], "serverInfo");
+        viewers.push(ws);
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // A stranger that finishes its handshake without the token is refused.
+    assert_eq!(connect(a, "/", &[V1]).unwrap_err().0, 401);
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let opened = flood.join().unwrap();
+    assert!(opened > 1000, "{opened}");
+    assert!(s.evicted() > 500, "{}", s.evicted());
     s.stop();
 }
 
