@@ -42,6 +42,8 @@ pub struct Manifest {
 pub struct Resolved {
     /// The manifest.
     pub manifest: Manifest,
+    /// The SHA-256 of its text: how results refer to it.
+    pub manifest_sha256: String,
     /// The testbed file.
     pub testbed: PathBuf,
     /// The protocol file.
@@ -247,6 +249,7 @@ pub(super) fn load_manifest(
     let protocol_sha256 = sha256_config(&protocol_file)?;
     Ok(Resolved {
         manifest,
+        manifest_sha256: sha256(text.as_bytes()),
         testbed,
         protocol_file,
         protocol,

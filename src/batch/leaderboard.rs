@@ -132,11 +132,7 @@ impl Accumulator {
     pub fn add(&mut self, r: &TrialResult, defs: &BTreeMap<String, Definition>) {
         self.who.insert(
             r.submission.clone(),
-            (
-                r.manifest.lab.clone(),
-                r.manifest.controller.clone(),
-                r.manifest.estimator.clone(),
-            ),
+            (r.lab.clone(), r.controller.clone(), r.estimator.clone()),
         );
         let proto = self.acc.entry(board_of(r)).or_default();
         for s in &r.scores {

@@ -37,7 +37,10 @@ pub use discover::{
     DESCRIPTION_CHARS, MANIFEST_BYTES, MAX_DEPTH, MAX_ENTRIES, NAME_CHARS,
 };
 pub use merge::{finish, gather, merge, Found};
-pub use result::{image, read_result, trial_dir, InputFile, Provenance, TrialResult, IMAGE_ENV};
+pub use result::{
+    check_output, image, read_result, read_submission_record, trial_dir, InputFile, Provenance,
+    SubmissionRecord, TrialResult, IMAGE_ENV, SUBMISSION_RECORD,
+};
 pub use run::{
     run_batch, score_trial, shard_of, BatchOptions, Runner, Shard, REUSED, SUBMISSION_ARG,
     TRIAL_ARG,
@@ -47,6 +50,15 @@ pub use run::{
 pub const MANIFEST: &str = "submission.yaml";
 /// A trial's result file.
 pub const RESULT: &str = "result.json";
+/// A trial's output (standardized files, PI files, its result) is at most
+/// this many times its input's bytes, plus [`OUTPUT_ALLOWANCE`]; past it
+/// the trial fails and its output is removed ([`check_output`]). A
+/// simulated recording's ingest writes about 1.6 times its bytes.
+pub const OUTPUT_FACTOR: u64 = 8;
+/// Bytes a trial may write whatever its input's size: its result and PI
+/// files, which depend on the protocol, not on the input (about 34 KB for
+/// `exosmooth`).
+pub const OUTPUT_ALLOWANCE: u64 = 256 << 10;
 /// Exit status of `batch` and `merge` when some trials failed (they are
 /// listed; everything else was written): distinct from 1, the batch itself
 /// failing, so schedulers can tell the two apart.

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::discover::{input_files, Manifest, Resolved, Submission, Trial};
+use super::{OUTPUT_ALLOWANCE, OUTPUT_FACTOR};
 use crate::defaults::sha256_config;
 use crate::digest::{sha256_file, Digest};
 use crate::error::{Error, Result};
@@ -20,8 +21,15 @@ pub struct TrialResult {
     pub id: String,
     /// The submission's name.
     pub submission: String,
-    /// Its manifest.
-    pub manifest: Manifest,
+    /// The submitting lab, from the manifest.
+    pub lab: String,
+    /// The controller under test, from the manifest.
+    pub controller: String,
+    /// The phase estimator under test, from the manifest.
+    pub estimator: String,
+    /// The SHA-256 of the manifest's text; the manifest itself is written
+    /// once per submission ([`SubmissionRecord`]), not into every result.
+    pub manifest_sha256: String,
     /// Protocol id.
     pub protocol_id: String,
     /// Protocol version.
@@ -93,6 +101,101 @@ pub fn image() -> Result<Option<String>> {
     }
 }
 
+/// A submission's manifest as the batch's output keeps it, once, at
+/// `submissions/<name>/`[`SUBMISSION_RECORD`]: what its results' digest
+/// refers to.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SubmissionRecord {
+    /// The SHA-256 of the manifest's text.
+    pub sha256: String,
+    /// The manifest.
+    pub manifest: Manifest,
+}
+
+/// The file name of a [`SubmissionRecord`] in a submission's output folder.
+pub const SUBMISSION_RECORD: &str = "submission.json";
+
+/// Writes a submission's [`SubmissionRecord`] below `out`.
+pub fn write_submission_record(out: &Path, sub: &Submission, r: &Resolved) -> Result<PathBuf> {
+    let path = out
+        .join("submissions")
+        .join(&sub.name)
+        .join(SUBMISSION_RECORD);
+    let rec = SubmissionRecord {
+        sha256: r.manifest_sha256.clone(),
+        manifest: r.manifest.clone(),
+    };
+    let text = serde_json::to_vec_pretty(&rec)
+        .map_err(|e| Error::Data(format!("cannot encode {}: {e}", path.display())))?;
+    if let Some(parent) = path.parent() {
+        std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+    }
+    crate::format::atomic::write_atomic(&path, &text)?;
+    Ok(path)
+}
+
+/// The [`SubmissionRecord`] a result at `result` refers to (two folders up:
+/// `submissions/<name>/<trial>/result.json`), checked against its digest.
+pub fn read_submission_record(result: &Path, r: &TrialResult) -> Result<SubmissionRecord> {
+    let path = result
+        .parent()
+        .and_then(Path::parent)
+        .map(|d| d.join(SUBMISSION_RECORD))
+        .unwrap_or_else(|| PathBuf::from(SUBMISSION_RECORD));
+    let rec: SubmissionRecord = read_result(&path)?;
+    if rec.sha256 != r.manifest_sha256 {
+        return Err(Error::content(
+            &path,
+            crate::error::Place::File,
+            "sha256",
+            format!(
+                "is {}, but {} refers to manifest {}: a result of another batch",
+                rec.sha256,
+                result.display(),
+                r.manifest_sha256
+            ),
+        ));
+    }
+    Ok(rec)
+}
+
+/// The bytes of a trial's output folder `dir` plus `more` to come, checked
+/// against [`OUTPUT_FACTOR`] times its `input` bytes plus
+/// [`OUTPUT_ALLOWANCE`]: an error naming the folder and both sizes past it.
+/// A trial's input is read within the readers' budgets
+/// ([`crate::budget`]), so even a recording that decompresses to far more
+/// than it holds writes at most what those let through before this check
+/// refuses it.
+pub fn check_output(dir: &Path, input: u64, more: u64) -> Result<u64> {
+    fn below(d: &Path) -> Result<u64> {
+        let mut n = 0;
+        for e in std::fs::read_dir(d).map_err(|e| Error::io(d, e))? {
+            let e = e.map_err(|e| Error::io(d, e))?;
+            let m = e.metadata().map_err(|x| Error::io(&e.path(), x))?;
+            n += if m.is_dir() {
+                below(&e.path())?
+            } else {
+                m.len()
+            };
+        }
+        Ok(n)
+    }
+    let wrote = if dir.exists() { below(dir)? } else { 0 } + more;
+    let limit = input.saturating_mul(OUTPUT_FACTOR) + OUTPUT_ALLOWANCE;
+    if wrote > limit {
+        return Err(Error::content(
+            dir,
+            crate::error::Place::File,
+            "",
+            format!(
+                "the trial's output would be {wrote} bytes for {input} bytes of input, \
+                 past the bound of {OUTPUT_FACTOR}× its input plus {OUTPUT_ALLOWANCE} bytes"
+            ),
+        ));
+    }
+    Ok(wrote)
+}
+
 /// One input file of a trial.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct InputFile {
@@ -137,6 +240,7 @@ pub(super) fn trial_key(
         prov.inputs.push(InputFile { file, sha256 });
     }
     h.text(&prov.testbed_sha256)
+        .text(&r.manifest_sha256)
         .text(&r.protocol_sha256)
         .text(if r.official { "official" } else { "own" })
         .text(defs_digest);
@@ -148,7 +252,8 @@ pub fn trial_dir(out: &Path, trial: &Trial, sub: &Submission) -> PathBuf {
     out.join("submissions").join(&sub.name).join(&trial.name)
 }
 
-/// A `result.json`, whole or only its identity.
+/// A `result.json` (whole or only its identity) or another JSON record of
+/// the batch's output.
 pub fn read_result<T: serde::de::DeserializeOwned>(p: &Path) -> Result<T> {
     let bytes = std::fs::read(p).map_err(|e| Error::io(p, e))?;
     serde_json::from_slice(&bytes).map_err(|e| {

@@ -6,10 +6,12 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use super::discover::{
-    discover, submission_at, trials_of, Facility, Submission, Trial, TrialInput,
+    discover, input_files, submission_at, trials_of, Facility, Submission, Trial, TrialInput,
 };
 use super::merge::finish;
-use super::result::{image, trial_dir, trial_key, ResultKey, TrialResult};
+use super::result::{
+    check_output, image, trial_dir, trial_key, write_submission_record, ResultKey, TrialResult,
+};
 use super::{BatchSummary, Failure, MANIFEST, RESULT};
 use crate::config::pi_definition::{definitions_digest, Definition};
 use crate::error::{Error, Result};
@@ -263,7 +265,10 @@ pub(super) fn process(
         key,
         id: trial.id.clone(),
         submission: sub.name.clone(),
-        manifest: r.manifest.clone(),
+        lab: r.manifest.lab.clone(),
+        controller: r.manifest.controller.clone(),
+        estimator: r.manifest.estimator.clone(),
+        manifest_sha256: r.manifest_sha256.clone(),
         protocol_id: r.protocol.id.clone(),
         protocol_version: r.protocol.version.clone(),
         protocol_sha256: r.protocol_sha256.clone(),
@@ -274,6 +279,15 @@ pub(super) fn process(
     };
     let text = serde_json::to_vec(&result)
         .map_err(|e| Error::Data(format!("cannot encode {}: {e}", result_path.display())))?;
+    let mut input = 0;
+    for f in input_files(trial, sub)? {
+        input += std::fs::metadata(&f).map_err(|e| Error::io(&f, e))?.len();
+    }
+    if let Err(e) = check_output(&dir, input, text.len() as u64) {
+        // What broke the bound is not kept.
+        std::fs::remove_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        return Err(e);
+    }
     write_atomic(&result_path, &text)?;
     Ok(false)
 }
@@ -324,6 +338,14 @@ pub fn run_batch(
             .retain(|f| shard_of(&f.id, sh.count) == sh.index);
     }
     summary.trials = trials.len();
+    // Each submission's manifest once, which its results refer to by digest.
+    let mut with_trials: Vec<usize> = trials.iter().map(|t| t.submission).collect();
+    with_trials.dedup();
+    for i in with_trials {
+        if let Ok(r) = &subs[i].resolved {
+            write_submission_record(&opts.out, &subs[i], r)?;
+        }
+    }
     let digest = definitions_digest(defs);
     let done = AtomicUsize::new(0);
     let outcomes: Vec<Result<bool>> = crate::work::map_ordered(&trials, opts.workers, |t| {

@@ -35,7 +35,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Component, Path, PathBuf};
 
 use crate::batch::leaderboard::{self, board_of, Accumulator, Entry, ALL, OWN};
-use crate::batch::{gather, read_result, Failure, Found, TrialResult};
+use crate::batch::{gather, read_result, read_submission_record, Failure, Found, TrialResult};
 use crate::config::pi_definition::Definition;
 use crate::digest::Digest;
 use crate::error::{Error, Result};
@@ -242,11 +242,15 @@ fn first_pass(
         check_names(&r, &f.path)?;
         let board = board_of(&r);
         let info = subs.entry(r.submission.clone()).or_default();
+        if info.name.is_empty() {
+            // The description is in the manifest's record, once per
+            // submission, not in each result.
+            info.description = read_submission_record(&f.path, &r)?.manifest.description;
+        }
         info.name = r.submission.clone();
-        info.lab = r.manifest.lab.clone();
-        info.controller = r.manifest.controller.clone();
-        info.estimator = r.manifest.estimator.clone();
-        info.description = r.manifest.description.clone();
+        info.lab = r.lab.clone();
+        info.controller = r.controller.clone();
+        info.estimator = r.estimator.clone();
         info.board = Some(board.clone());
         info.trials += 1;
         for s in &r.scores {

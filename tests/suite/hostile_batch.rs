@@ -272,3 +272,112 @@ fn two_inputs_of_one_trial_are_refused_together() {
     assert_eq!((s.trials, s.scored), (2, 1), "{:?}", s.failures);
     assert!(!out.join("submissions/lab_twins/x/scores.csv").exists());
 }
+
+/// Bytes of the regular files below `dir`.
+fn bytes_below(dir: &Path) -> u64 {
+    let mut n = 0;
+    for e in std::fs::read_dir(dir).unwrap() {
+        let e = e.unwrap();
+        let m = e.metadata().unwrap();
+        n += if m.is_dir() {
+            bytes_below(&e.path())
+        } else {
+            m.len()
+        };
+    }
+    n
+}
+
+/// Results refer to the manifest by its digest, which is written once per
+/// submission; a submission's output stays within the stated factor of its
+/// input, for a recording and for many small standardized runs with the
+/// longest description.
+#[test]
+fn results_refer_to_the_manifest_and_output_is_bounded_by_input() {
+    use exobench::batch::{DESCRIPTION_CHARS, OUTPUT_ALLOWANCE, OUTPUT_FACTOR};
+    use exobench::ingest::{ingest_mcap, Source};
+    let dir = tmp();
+    let subs = dir.path().join("subs");
+    let rec = good_lab(&subs, "lab_rec/blend", "Lab R", "blend", "fsr");
+    // One ingested run copied under 20 run ids.
+    let runs = subs.join("lab_runs/fsm");
+    let raw = dir.path().join("raw");
+    let p = session(&raw, 1, "02", ControllerKind::Fsm);
+    let src = Source::load(&super::batch::root().join("testbeds/wearable_walker.yaml")).unwrap();
+    let one = raw.join("std");
+    ingest_mcap(&p, &src, &super::common::ingest_opts(&one)).unwrap();
+    std::fs::create_dir_all(&runs).unwrap();
+    for e in std::fs::read_dir(&one).unwrap() {
+        let e = e.unwrap();
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.ends_with("_manifest.yaml") {
+            continue;
+        }
+        for k in 1..=20 {
+            let to = name.replace("run_01", &format!("run_{k:02}"));
+            std::fs::copy(e.path(), runs.join(to)).unwrap();
+        }
+    }
+    let description = "d".repeat(DESCRIPTION_CHARS);
+    manifest(
+        &runs,
+        "Lab S",
+        "fsm",
+        &format!("description: {description}\n"),
+    );
+    let out = dir.path().join("out");
+    let s = batch(&subs, &out);
+    assert_eq!((s.trials, s.scored), (21, 21), "{:?}", s.failures);
+    for (name, input) in [("lab_rec/blend", &rec), ("lab_runs/fsm", &runs)] {
+        let (i, o) = (
+            bytes_below(input),
+            bytes_below(&out.join("submissions").join(name)),
+        );
+        let trials = if name == "lab_rec/blend" { 1 } else { 20 };
+        eprintln!(
+            "{name}: {i} bytes in, {o} bytes out ({:.2}×)",
+            o as f64 / i as f64
+        );
+        assert!(
+            o <= OUTPUT_FACTOR * i + trials * OUTPUT_ALLOWANCE,
+            "{name}: {o} bytes out for {i} in"
+        );
+    }
+    // The description is in the submission's record once, in no result.
+    let record = out.join("submissions/lab_runs/fsm/submission.json");
+    assert!(std::fs::read_to_string(&record)
+        .unwrap()
+        .contains(&description));
+    let mut results = 0;
+    for e in std::fs::read_dir(out.join("submissions/lab_runs/fsm")).unwrap() {
+        let p = e.unwrap().path().join("result.json");
+        if p.exists() {
+            results += 1;
+            let text = std::fs::read_to_string(&p).unwrap();
+            assert!(!text.contains(&description) && text.contains("manifest_sha256"));
+        }
+    }
+    assert_eq!(results, 20);
+}
+
+/// The output bound itself: a trial folder past it is an error naming the
+/// folder and both sizes; within it, the bytes written.
+#[test]
+fn a_trial_s_output_past_its_bound_is_refused() {
+    use exobench::batch::{check_output, OUTPUT_ALLOWANCE, OUTPUT_FACTOR};
+    let dir = tmp();
+    let t = dir.path().join("trial");
+    std::fs::create_dir_all(t.join("standardized")).unwrap();
+    std::fs::write(t.join("standardized/a.csv"), vec![b'1'; 1000]).unwrap();
+    assert_eq!(check_output(&t, 0, 24).unwrap(), 1024);
+    // A 1 KB input may write 8 KB plus the allowance, not a byte more.
+    let at_limit = 1000 * OUTPUT_FACTOR + OUTPUT_ALLOWANCE - 1000;
+    assert!(check_output(&t, 1000, at_limit).is_ok());
+    let e = check_output(&t, 1000, at_limit + 1)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains(&t.display().to_string()) && e.contains("for 1000 bytes of input"),
+        "{e}"
+    );
+}

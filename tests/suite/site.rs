@@ -6,7 +6,9 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use exobench::batch::{finish, Failure, Manifest, TrialResult};
+use exobench::batch::{
+    finish, Failure, Manifest, SubmissionRecord, TrialResult, SUBMISSION_RECORD,
+};
 use exobench::config::pi_definition::{load_definitions, Definition};
 use exobench::pi::aggregate::Score;
 use exobench::site::{build, SiteOptions};
@@ -86,11 +88,8 @@ fn batch(at: &Path) -> PathBuf {
                         40.0 + 30.0 * rng.next(),
                     );
                 }
-                let id = format!("{sub}/{run}_session");
-                let r = TrialResult {
-                    key: format!("key-{id}"),
-                    id: id.clone(),
-                    submission: sub.into(),
+                let record = SubmissionRecord {
+                    sha256: exobench::digest::sha256(sub.as_bytes()),
                     manifest: Manifest {
                         lab: lab.into(),
                         testbed: "wearable_walker".into(),
@@ -99,6 +98,19 @@ fn batch(at: &Path) -> PathBuf {
                         estimator: "linear".into(),
                         description: "free text with <b>markup</b> & more".into(),
                     },
+                };
+                let rec_path = out.join("submissions").join(sub).join(SUBMISSION_RECORD);
+                std::fs::create_dir_all(rec_path.parent().unwrap()).unwrap();
+                std::fs::write(&rec_path, serde_json::to_vec(&record).unwrap()).unwrap();
+                let id = format!("{sub}/{run}_session");
+                let r = TrialResult {
+                    key: format!("key-{id}"),
+                    id: id.clone(),
+                    submission: sub.into(),
+                    lab: lab.into(),
+                    controller: controller.into(),
+                    estimator: "linear".into(),
+                    manifest_sha256: record.sha256.clone(),
                     protocol_id: "exosmooth".into(),
                     protocol_version: "1.0".into(),
                     protocol_sha256: if official {
