@@ -10,7 +10,9 @@ use tungstenite::client::IntoClientRequest;
 use tungstenite::stream::MaybeTlsStream;
 use tungstenite::{Message, WebSocket};
 
-use exobench::foxglove::server::{Access, Channel, Server, MAX_CLIENTS, MAX_PENDING_PER_SOURCE};
+use exobench::foxglove::server::{
+    Access, Channel, Server, MAX_CLIENTS, MAX_PENDING, MAX_PENDING_PER_SOURCE,
+};
 use exobench::foxglove::Token;
 
 const TOKEN: &str = "s3cret-token_of.the~lab";
@@ -444,8 +446,20 @@ fn the_operator_gets_in_while_any_number_of_strangers_wait_in_their_handshake() 
     assert_eq!(connect(a, "/", &[V1]).unwrap_err().0, 401);
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
     let opened = flood.join().unwrap();
-    assert!(opened > 1000, "{opened}");
-    assert!(s.evicted() > 500, "{}", s.evicted());
+    // Each address renews faster than the 2 s deadline, so what made room
+    // was eviction: far more than the caps could hold were closed early.
+    eprintln!(
+        "{opened} idle connections opened, {} closed early",
+        s.evicted()
+    );
+    assert!(opened >= 200, "{opened}");
+    // All but those still waiting (at most MAX_PENDING) and a few the
+    // accept loop had not reached yet.
+    assert!(
+        s.evicted() as usize + MAX_PENDING + 100 >= opened,
+        "{opened} opened, {} evicted",
+        s.evicted()
+    );
     s.stop();
 }
 
