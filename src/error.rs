@@ -95,6 +95,17 @@ pub enum Error {
         /// The operating system's error.
         source: std::io::Error,
     },
+    /// An EtherCAT bus failed or does not match its testbed: the interface,
+    /// the SubDevice (by position and address) and the object where known.
+    #[error("EtherCAT bus {interface}{}: {message}", subdevice.as_ref().map(|s| format!(", {s}")).unwrap_or_default())]
+    Bus {
+        /// The network interface.
+        interface: String,
+        /// The SubDevice (`#1 0x1001 EVS-NET-01`), when one is at fault.
+        subdevice: Option<String>,
+        /// What went wrong, naming the object (`0x6072:00`) where one did.
+        message: String,
+    },
     /// Data handed to a computation (not read from a file) cannot be used:
     /// too few samples, a missing class, values that are not finite.
     #[error("{0}")]
@@ -135,7 +146,7 @@ impl Error {
             Error::Content { .. } | Error::FileName { .. } => ErrorKind::Content,
             Error::Limit { .. } => ErrorKind::Limit,
             Error::Usage(_) => ErrorKind::Usage,
-            Error::Link { .. } => ErrorKind::Link,
+            Error::Link { .. } | Error::Bus { .. } => ErrorKind::Link,
             Error::Data(_) => ErrorKind::Data,
         }
     }

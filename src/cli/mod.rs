@@ -7,6 +7,7 @@ mod defaults;
 mod device;
 mod drive;
 mod estimate;
+mod ethercat;
 mod ingest;
 mod pi;
 mod reproduce;
@@ -102,6 +103,9 @@ enum Command {
     /// (MCAP): the real device or `device-sim` over UDP, the simulated
     /// device in process, or the replay of a recorded session.
     Drive(drive::DriveArgs),
+    /// The EtherCAT bus of CiA 402 drives, as exobench's MainDevice sees it
+    /// (`ethercat scan IFACE`).
+    Ethercat(ethercat::EthercatArgs),
     /// Write the built-in protocol, testbeds and PI definitions out for
     /// editing (DIR/protocols/, DIR/testbeds/, DIR/pi_definitions/). Run
     /// from DIR, exobench then reads them in place of the built-in copies.
@@ -151,6 +155,7 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
         Command::DeviceSim(a) => device::device_sim(a),
         Command::Keygen(a) => device::keygen(a),
         Command::Drive(a) => drive::drive(a),
+        Command::Ethercat(a) => ethercat::ethercat(a),
         Command::Defaults(a) => defaults::defaults(a),
     }
 }

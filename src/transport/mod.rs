@@ -3,6 +3,7 @@
 //! into a [`Device`]. [`crate::transport::registry`] lists them; the driver
 //! and the session never name one.
 
+pub mod ethercat;
 pub mod guard;
 pub mod registry;
 pub mod udp;

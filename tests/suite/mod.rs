@@ -13,6 +13,7 @@ mod csv_files;
 mod device_safety;
 mod driver;
 mod estimate;
+mod ethercat;
 mod events;
 mod exo_model;
 mod folders;

@@ -1,0 +1,318 @@
+//! An EtherCAT bus, with ethercrab as its MainDevice: the raw socket's
+//! TX/RX loop on a thread of its own, and what a scan reads of each
+//! SubDevice (identity, state, and over CoE its PDO assignment and maps).
+
+use std::future::Future;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use ethercrab::std::ethercat_now;
+use ethercrab::{MainDevice, MainDeviceConfig, PduRx, PduStorage, PduTx, Timeouts};
+
+use super::objects;
+use crate::error::{Error, Result};
+
+/// SubDevices a bus may have (ethercrab wants a power of two).
+pub const MAX_SUBDEVICES: usize = 64;
+/// Bytes of process data of a whole bus, inputs and outputs.
+pub const PDI_LEN: usize = 1024;
+const MAX_FRAMES: usize = 16;
+const MAX_PDU_DATA: usize = PduStorage::element_size(1100);
+
+type IoResult = std::result::Result<(PduTx<'static>, PduRx<'static>), ethercrab::error::Error>;
+
+/// An open bus: the MainDevice and its TX/RX thread, until [`Bus::close`].
+pub struct Bus {
+    interface: String,
+    main: Option<MainDevice<'static>>,
+    io: Option<JoinHandle<IoResult>>,
+}
+
+impl Bus {
+    /// Opens the raw socket on `interface` (root, or `CAP_NET_RAW`) and
+    /// starts its TX/RX loop.
+    pub fn open(interface: &str) -> Result<Bus> {
+        // One storage per bus, for the process's life: ethercrab's PDU
+        // frames live in it and its handles borrow it for 'static. A
+        // process opens a bus a few times at most (a scan, a session).
+        let storage: &'static PduStorage<MAX_FRAMES, MAX_PDU_DATA> =
+            Box::leak(Box::new(PduStorage::new()));
+        let (tx, rx, pdu_loop) = storage
+            .try_split()
+            .map_err(|_| bus_error(interface, None, "the PDU storage is in use".into()))?;
+        let task = ethercrab::std::tx_rx_task(interface, tx, rx).map_err(|e| {
+            let why = match (e.kind(), e.raw_os_error()) {
+                (_, Some(libc::ENODEV)) => "there is no such network interface".to_owned(),
+                (std::io::ErrorKind::PermissionDenied, _) => {
+                    "a raw socket needs root or CAP_NET_RAW".to_owned()
+                }
+                _ => format!("cannot open a raw socket on it: {e}"),
+            };
+            bus_error(interface, None, why)
+        })?;
+        let io = std::thread::Builder::new()
+            .name("exobench-ethercat-io".into())
+            .spawn(move || futures_lite::future::block_on(task))
+            .map_err(|e| {
+                bus_error(
+                    interface,
+                    None,
+                    format!("cannot start its TX/RX thread: {e}"),
+                )
+            })?;
+        let timeouts = Timeouts {
+            wait_loop_delay: Duration::from_millis(2),
+            mailbox_response: Duration::from_millis(1000),
+            ..Timeouts::default()
+        };
+        let config = MainDeviceConfig {
+            dc_static_sync_iterations: 0,
+            ..MainDeviceConfig::default()
+        };
+        Ok(Bus {
+            interface: interface.to_owned(),
+            main: Some(MainDevice::new(pdu_loop, timeouts, config)),
+            io: Some(io),
+        })
+    }
+
+    /// The interface.
+    pub fn interface(&self) -> &str {
+        &self.interface
+    }
+
+    /// Runs `f` on the MainDevice to completion. Groups it makes must not
+    /// outlive it: [`Bus::close`] releases what they use.
+    pub fn run<'a, F, Fut, T>(&'a self, f: F) -> T
+    where
+        F: FnOnce(&'a MainDevice<'static>) -> Fut,
+        Fut: Future<Output = T>,
+    {
+        let main = self.main.as_ref().expect("open until closed");
+        futures_lite::future::block_on(f(main))
+    }
+
+    /// Stops the TX/RX loop and waits for its thread.
+    pub fn close(mut self) {
+        self.stop();
+    }
+
+    fn stop(&mut self) {
+        if let Some(main) = self.main.take() {
+            // SAFETY: ethercrab requires every group made with this
+            // MainDevice to be gone first; groups live only inside
+            // `Bus::run`'s future, which has completed before `close`
+            // can be called (it borrows the bus).
+            let _ = unsafe { main.release_all() };
+        }
+        if let Some(io) = self.io.take() {
+            let _ = io.join();
+        }
+    }
+}
+
+impl Drop for Bus {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+/// An [`Error::Bus`].
+pub fn bus_error(interface: &str, subdevice: Option<String>, message: String) -> Error {
+    Error::Bus {
+        interface: interface.to_owned(),
+        subdevice,
+        message,
+    }
+}
+
+/// What ethercrab's error means to someone at the bus.
+pub fn explain(e: &ethercrab::error::Error) -> String {
+    match e {
+        ethercrab::error::Error::Timeout(_) => {
+            "no answer: is the cable in, the bus powered, the interface up?".into()
+        }
+        other => other.to_string(),
+    }
+}
+
+/// One SubDevice as a scan found it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SubDeviceInfo {
+    /// Its position on the bus, from 0.
+    pub position: usize,
+    /// The configured station address the MainDevice gave it.
+    pub address: u16,
+    /// The station alias from its EEPROM (0: none).
+    pub alias: u16,
+    /// Vendor id.
+    pub vendor: u32,
+    /// Product code.
+    pub product: u32,
+    /// Revision number.
+    pub revision: u32,
+    /// Serial number.
+    pub serial: u32,
+    /// Its name, from its EEPROM.
+    pub name: String,
+    /// Its AL state when read (`PreOp` after a scan).
+    pub state: String,
+    /// Its RxPDOs (outputs), as assigned (0x1C12).
+    pub rx_pdos: Vec<Pdo>,
+    /// Its TxPDOs (inputs), as assigned (0x1C13).
+    pub tx_pdos: Vec<Pdo>,
+    /// Why its PDO map could not be read (no CoE mailbox, an abort).
+    pub pdo_error: Option<String>,
+}
+
+impl SubDeviceInfo {
+    /// How errors name it: `#1 0x1001 EVS-NET-01`.
+    pub fn label(&self) -> String {
+        format!("#{} {:#06x} {}", self.position, self.address, self.name)
+    }
+}
+
+/// One PDO: its mapping object and the entries it maps, in order.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Pdo {
+    /// The mapping object (0x1600…, 0x1A00…).
+    pub index: u16,
+    /// Its entries.
+    pub entries: Vec<PdoEntry>,
+}
+
+/// One entry of a PDO map.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PdoEntry {
+    /// The object's index.
+    pub index: u16,
+    /// Its subindex.
+    pub sub: u8,
+    /// Its length in bits.
+    pub bits: u8,
+}
+
+impl PdoEntry {
+    /// The object's standard name, if it is one ([`objects::name`]).
+    pub fn name(&self) -> &'static str {
+        objects::name(self.index).unwrap_or(if self.index == 0 {
+            "padding"
+        } else {
+            "(vendor object)"
+        })
+    }
+}
+
+/// Every SubDevice on the bus at `interface`, in bus order, brought to
+/// PRE-OP (nothing is written that moves a motor: no PDO is exchanged).
+pub fn scan(interface: &str) -> Result<Vec<SubDeviceInfo>> {
+    let bus = Bus::open(interface)?;
+    let found = bus.run(|main| async move {
+        let group = main
+            .init_single_group::<MAX_SUBDEVICES, PDI_LEN>(ethercat_now)
+            .await
+            .map_err(|e| bus_error(interface, None, explain(&e)))?;
+        let mut found = Vec::new();
+        for (position, sd) in group.iter(main).enumerate() {
+            let id = sd.identity();
+            let state = match sd.status().await {
+                Ok((s, _)) => format!("{s:?}"),
+                Err(e) => format!("unknown ({})", explain(&e)),
+            };
+            let mut info = SubDeviceInfo {
+                position,
+                address: sd.configured_address(),
+                alias: sd.alias_address(),
+                vendor: id.vendor_id,
+                product: id.product_id,
+                revision: id.revision,
+                serial: id.serial,
+                name: sd.name().to_owned(),
+                state,
+                rx_pdos: Vec::new(),
+                tx_pdos: Vec::new(),
+                pdo_error: None,
+            };
+            match (assigned(&sd, 0x1C12).await, assigned(&sd, 0x1C13).await) {
+                (Ok(rx), Ok(tx)) => (info.rx_pdos, info.tx_pdos) = (rx, tx),
+                (Err(e), _) | (_, Err(e)) => info.pdo_error = Some(e),
+            }
+            found.push(info);
+        }
+        Ok::<_, Error>(found)
+    });
+    bus.close();
+    found
+}
+
+/// The PDOs assigned in `assign` (0x1C12 or 0x1C13) and their maps, read
+/// over CoE; an error names the object that failed.
+async fn assigned<S>(
+    sd: &ethercrab::SubDeviceRef<'_, S>,
+    assign: u16,
+) -> std::result::Result<Vec<Pdo>, String>
+where
+    S: std::ops::Deref<Target = ethercrab::SubDevice>,
+{
+    let read_u8 = |i: u16, s: u8| async move {
+        sd.sdo_read::<u8>(i, s)
+            .await
+            .map_err(|e| format!("{i:#06x}:{s:02x}: {}", explain(&e)))
+    };
+    let n = read_u8(assign, 0).await?;
+    let mut pdos = Vec::new();
+    for k in 1..=n {
+        let index: u16 = sd
+            .sdo_read(assign, k)
+            .await
+            .map_err(|e| format!("{assign:#06x}:{k:02x}: {}", explain(&e)))?;
+        let m = read_u8(index, 0).await?;
+        let mut entries = Vec::new();
+        for j in 1..=m {
+            let e: u32 = sd
+                .sdo_read(index, j)
+                .await
+                .map_err(|e| format!("{index:#06x}:{j:02x}: {}", explain(&e)))?;
+            entries.push(PdoEntry {
+                index: (e >> 16) as u16,
+                sub: (e >> 8) as u8,
+                bits: e as u8,
+            });
+        }
+        pdos.push(Pdo { index, entries });
+    }
+    Ok(pdos)
+}
+
+/// A scan as text, one SubDevice after another.
+pub fn render(found: &[SubDeviceInfo]) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let _ = writeln!(s, "{} SubDevices", found.len());
+    for d in found {
+        let _ = writeln!(
+            s,
+            "#{} {:#06x} {}: vendor {:#010x} product {:#010x} revision {:#010x} serial {} alias {} state {}",
+            d.position, d.address, d.name, d.vendor, d.product, d.revision, d.serial, d.alias, d.state
+        );
+        for (what, pdos) in [("RxPDO", &d.rx_pdos), ("TxPDO", &d.tx_pdos)] {
+            for p in pdos {
+                let _ = writeln!(s, "  {what} {:#06x}", p.index);
+                for e in &p.entries {
+                    let _ = writeln!(
+                        s,
+                        "    {:#06x}:{:02x} {:>2} bit  {}",
+                        e.index,
+                        e.sub,
+                        e.bits,
+                        e.name()
+                    );
+                }
+            }
+        }
+        if let Some(e) = &d.pdo_error {
+            let _ = writeln!(s, "  PDO map not readable: {e}");
+        }
+    }
+    s
+}
