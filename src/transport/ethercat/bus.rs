@@ -254,25 +254,14 @@ async fn assigned<S>(
 where
     S: std::ops::Deref<Target = ethercrab::SubDevice>,
 {
-    let read_u8 = |i: u16, s: u8| async move {
-        sd.sdo_read::<u8>(i, s)
-            .await
-            .map_err(|e| format!("{i:#06x}:{s:02x}: {}", explain(&e)))
-    };
-    let n = read_u8(assign, 0).await?;
+    let n: u8 = read(sd, assign, 0).await?;
     let mut pdos = Vec::new();
     for k in 1..=n {
-        let index: u16 = sd
-            .sdo_read(assign, k)
-            .await
-            .map_err(|e| format!("{assign:#06x}:{k:02x}: {}", explain(&e)))?;
-        let m = read_u8(index, 0).await?;
+        let index: u16 = read(sd, assign, k).await?;
+        let m: u8 = read(sd, index, 0).await?;
         let mut entries = Vec::new();
         for j in 1..=m {
-            let e: u32 = sd
-                .sdo_read(index, j)
-                .await
-                .map_err(|e| format!("{index:#06x}:{j:02x}: {}", explain(&e)))?;
+            let e: u32 = read(sd, index, j).await?;
             entries.push(PdoEntry {
                 index: (e >> 16) as u16,
                 sub: (e >> 8) as u8,
@@ -282,6 +271,21 @@ where
         pdos.push(Pdo { index, entries });
     }
     Ok(pdos)
+}
+
+/// Object `index:sub` read over CoE; an error names the object.
+async fn read<T, S>(
+    sd: &ethercrab::SubDeviceRef<'_, S>,
+    index: u16,
+    sub: u8,
+) -> std::result::Result<T, String>
+where
+    T: ethercrab::EtherCrabWireReadSized,
+    S: std::ops::Deref<Target = ethercrab::SubDevice>,
+{
+    sd.sdo_read(index, sub)
+        .await
+        .map_err(|e| format!("{index:#06x}:{sub:02x}: {}", explain(&e)))
 }
 
 /// A scan as text, one SubDevice after another.
