@@ -138,6 +138,63 @@ pub struct SafetyCounters {
     pub host_stops: u64,
     /// Host side: the layer's state ([`crate::driver::safety::State::code`]).
     pub host_state: u32,
+    /// The states of a fieldbus's drives, 4 bits each, drive k at bit 4k
+    /// (a CiA 402 drive's [`crate::transport::ethercat::cia402::State::code`]);
+    /// 0 for a device without them.
+    pub drive_states: u32,
+    /// The fault the device reported ([`DeviceFault::code`]; 0: none).
+    pub device_fault: u64,
+}
+
+/// A fault the device reports with what it concerns, beyond its status
+/// flags: the safety layer stops on it and records it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DeviceFault {
+    /// A drive reports a fault: its actuated joint (0..4) and its error
+    /// code (CiA 402 0x603F).
+    Drive {
+        /// The actuated joint.
+        joint: u8,
+        /// The drive's error code.
+        code: u16,
+    },
+    /// Units of the link stopped answering: bit k for unit k (an EtherCAT
+    /// SubDevice's bus position).
+    Lost(u64),
+}
+
+impl DeviceFault {
+    /// As recorded in [`SafetyCounters::device_fault`]: a drive's fault as
+    /// `1 + joint` in bits 0–7 and its code in bits 8–23; units lost as
+    /// their mask in bits 24 and up (40 units; a recording's f64 holds it
+    /// exactly for the first 29).
+    pub fn code(self) -> u64 {
+        match self {
+            DeviceFault::Drive { joint, code } => 1 + u64::from(joint) + (u64::from(code) << 8),
+            DeviceFault::Lost(mask) => mask << 24,
+        }
+    }
+}
+
+impl std::fmt::Display for DeviceFault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            DeviceFault::Drive { joint, code } => write!(
+                f,
+                "the {} drive's fault, error code {code:#06x}",
+                crate::names::ACTUATED_JOINTS
+                    .get(usize::from(joint))
+                    .unwrap_or(&"?")
+            ),
+            DeviceFault::Lost(mask) => {
+                let units: Vec<String> = (0..64)
+                    .filter(|k| mask & (1 << k) != 0)
+                    .map(|k| format!("#{k}"))
+                    .collect();
+                write!(f, "no answer from {}", units.join(", "))
+            }
+        }
+    }
 }
 
 /// The device: sensor frames in, torque commands out.
@@ -168,6 +225,16 @@ pub trait Device {
     /// The link's safety counters (none for a device in process).
     fn safety(&self) -> SafetyCounters {
         SafetyCounters::default()
+    }
+    /// A fault to stop for, with what it concerns (a drive and its code,
+    /// units lost); `None`: none.
+    fn fault(&self) -> Option<DeviceFault> {
+        None
+    }
+    /// Starts the device's cycle, just before the first tick (a fieldbus
+    /// whose drives watch for its frames goes to OP here).
+    fn start(&mut self) -> Result<()> {
+        Ok(())
     }
     /// The device's own estimator, for a device that runs one and takes
     /// its network from the host ([`Mode::Onboard`]); `None`: it has none.
@@ -202,6 +269,12 @@ impl<D: Device + ?Sized> Device for Box<D> {
     }
     fn safety(&self) -> SafetyCounters {
         (**self).safety()
+    }
+    fn fault(&self) -> Option<DeviceFault> {
+        (**self).fault()
+    }
+    fn start(&mut self) -> Result<()> {
+        (**self).start()
     }
     fn onboard(&mut self) -> Option<&mut dyn OnboardEstimator> {
         (**self).onboard()
@@ -271,25 +344,58 @@ impl Clock for VirtualClock {
 /// Wall-clock time, for the real device and real-time simulation.
 #[derive(Debug, Clone, Copy)]
 pub struct RealClock {
-    start: std::time::Instant,
+    /// CLOCK_MONOTONIC at the start, ns.
+    start: i128,
+}
+
+/// CLOCK_MONOTONIC now, ns.
+fn monotonic_ns() -> i128 {
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes the timespec it is given.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut t) };
+    i128::from(t.tv_sec) * 1_000_000_000 + i128::from(t.tv_nsec)
 }
 
 impl Default for RealClock {
     fn default() -> Self {
         RealClock {
-            start: std::time::Instant::now(),
+            start: monotonic_ns(),
         }
     }
 }
 
 impl Clock for RealClock {
     fn now(&self) -> f64 {
-        self.start.elapsed().as_secs_f64()
+        (monotonic_ns() - self.start) as f64 * 1e-9
     }
+    /// Sleeps to the absolute deadline (`clock_nanosleep` with
+    /// `TIMER_ABSTIME`): the wake-up does not drift with the time spent
+    /// computing how long to sleep, and a signal only resumes the sleep.
     fn wait_until(&mut self, t: f64) {
-        let now = self.now();
-        if t > now {
-            std::thread::sleep(std::time::Duration::from_secs_f64(t - now));
+        if !(t.is_finite() && t > self.now()) {
+            return;
+        }
+        let at = self.start + (t * 1e9) as i128;
+        let deadline = libc::timespec {
+            tv_sec: (at / 1_000_000_000) as libc::time_t,
+            tv_nsec: (at % 1_000_000_000) as libc::c_long,
+        };
+        loop {
+            // SAFETY: a valid timespec; no remainder is asked for (absolute).
+            let r = unsafe {
+                libc::clock_nanosleep(
+                    libc::CLOCK_MONOTONIC,
+                    libc::TIMER_ABSTIME,
+                    &deadline,
+                    std::ptr::null_mut(),
+                )
+            };
+            if r != libc::EINTR {
+                break;
+            }
         }
     }
 }

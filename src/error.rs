@@ -106,6 +106,15 @@ pub enum Error {
         /// What went wrong, naming the object (`0x6072:00`) where one did.
         message: String,
     },
+    /// A real-time provision the session requires was refused by the
+    /// operating system (`SCHED_FIFO`, `mlockall`, CPU affinity).
+    #[error("real time: {what}: {source}")]
+    RealTime {
+        /// What was asked.
+        what: String,
+        /// The operating system's answer.
+        source: std::io::Error,
+    },
     /// Data handed to a computation (not read from a file) cannot be used:
     /// too few samples, a missing class, values that are not finite.
     #[error("{0}")]
@@ -146,7 +155,7 @@ impl Error {
             Error::Content { .. } | Error::FileName { .. } => ErrorKind::Content,
             Error::Limit { .. } => ErrorKind::Limit,
             Error::Usage(_) => ErrorKind::Usage,
-            Error::Link { .. } | Error::Bus { .. } => ErrorKind::Link,
+            Error::Link { .. } | Error::Bus { .. } | Error::RealTime { .. } => ErrorKind::Link,
             Error::Data(_) => ErrorKind::Data,
         }
     }

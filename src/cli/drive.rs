@@ -88,6 +88,20 @@ pub struct DriveArgs {
     /// testbed's `device.udp.key_file`; `exobench keygen` makes one).
     #[arg(long)]
     pub key: Option<PathBuf>,
+    /// Run the tick (and the transport's I/O thread) at this SCHED_FIFO
+    /// priority, 1 to 99 (root or CAP_SYS_NICE).
+    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
+    pub rt_priority: Option<i32>,
+    /// Lock the process's memory (mlockall), so no page fault lands in a tick.
+    #[arg(long)]
+    pub lock_memory: bool,
+    /// Pin the tick (and the transport's I/O thread) to this CPU.
+    #[arg(long)]
+    pub cpu: Option<usize>,
+    /// Refuse to start when the OS refuses any of --rt-priority,
+    /// --lock-memory and --cpu (else each refusal is reported).
+    #[arg(long)]
+    pub require_rt: bool,
 }
 
 /// `exobench drive`.
@@ -114,6 +128,10 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
         online,
         onboard,
         key,
+        rt_priority,
+        lock_memory,
+        cpu,
+        require_rt,
     } = args;
     use exobench::session::{DriveOptions, Source};
     use std::io::IsTerminal;
@@ -160,6 +178,12 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
         secret: key,
         arm,
         operator: None,
+        real_time: exobench::session::rt::RealTime {
+            priority: rt_priority,
+            lock_memory,
+            cpu,
+            required: require_rt,
+        },
     })
 }
 
@@ -205,6 +229,17 @@ fn session(opts: &exobench::session::DriveOptions) -> anyhow::Result<Outcome> {
         us(s.lateness.quantile(0.99)),
         us(s.lateness.max()),
     );
+    eprintln!(
+        "drive: period error p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs; {} late ticks (started a period or more after due)",
+        us(s.period_error.quantile(0.5)),
+        us(s.period_error.quantile(0.99)),
+        us(s.period_error.quantile(0.999)),
+        us(s.period_error.max()),
+        s.missed_deadlines,
+    );
+    for line in &r.real_time {
+        eprintln!("drive: real time: {line}");
+    }
     if !r.link.is_empty() {
         let counts: Vec<String> = r.link.iter().map(|(k, v)| format!("{k} {v}")).collect();
         eprintln!("drive: link: {}", counts.join(", "));

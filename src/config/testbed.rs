@@ -238,7 +238,7 @@ impl Testbed {
                 ("cuffs.thigh_position", self.cuffs.thigh_position, 0.05, 1.0),
                 ("cuffs.shin_position", self.cuffs.shin_position, 0.05, 1.0),
                 ("rates.log_hz", f(self.rates.log_hz), 1.0, 10_000.0),
-                ("rates.control_hz", f(self.rates.control_hz), 100.0, 1000.0),
+                ("rates.control_hz", f(self.rates.control_hz), 100.0, 5000.0),
             ],
         )?;
         if !self.rates.control_hz.is_multiple_of(self.rates.log_hz) {

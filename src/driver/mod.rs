@@ -109,6 +109,9 @@ pub struct DriverStats {
     /// Each tick's work, frame read to command written, in wall time
     /// whatever the clock (estimator, controller, device I/O).
     pub compute: Latency,
+    /// How far each tick's start was from one period after the last's
+    /// (the period error, either way).
+    pub period_error: Latency,
 }
 
 /// Why a session ended.
@@ -140,6 +143,8 @@ pub struct Driver<D, C, P> {
     onboard: bool,
     /// The safety counters at the last tick.
     safety: SafetyCounters,
+    /// When the last tick started, s.
+    prev_start: Option<f64>,
 }
 
 impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
@@ -168,6 +173,7 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             sync: 0.0,
             onboard: false,
             safety: SafetyCounters::default(),
+            prev_start: None,
         }
     }
 
@@ -254,6 +260,10 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
         let started = std::time::Instant::now();
         let late = now - self.next;
         self.stats.lateness.add(late);
+        if let Some(p) = self.prev_start {
+            self.stats.period_error.add((now - p - self.period).abs());
+        }
+        self.prev_start = Some(now);
         if late > self.period {
             self.stats.missed_deadlines += 1;
         }
@@ -378,6 +388,12 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
         stop: &AtomicBool,
         mut between: impl FnMut(&mut Self) -> Result<()>,
     ) -> Result<SessionEnd> {
+        if let Err(e) = self.device.device_mut().start() {
+            let _ = self.safe_stop();
+            return Err(e);
+        }
+        // The schedule starts once the device's cycle has.
+        self.next = self.clock.now();
         let mut n = 0u64;
         let end = loop {
             if stop.load(Ordering::Relaxed) {

@@ -34,8 +34,8 @@ use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::Arc;
 
 use crate::device::{
-    Command, Device, Mode, SafetyCounters, SensorFrame, ACTUATED, STATUS_ESTOP, STATUS_FAULT,
-    STATUS_WATCHDOG,
+    Command, Device, DeviceFault, Mode, SafetyCounters, SensorFrame, ACTUATED, STATUS_ESTOP,
+    STATUS_FAULT, STATUS_WATCHDOG,
 };
 use crate::error::Result;
 
@@ -153,6 +153,9 @@ pub enum EventKind {
     Clamped(u8),
     /// A run of frames with a value that is not finite (not taken) began.
     BadFrame,
+    /// The device reported a fault with what it concerns (the stop
+    /// follows).
+    Device(DeviceFault),
 }
 
 /// One event, at its tick.
@@ -189,6 +192,7 @@ impl std::fmt::Display for SafetyEvent {
             EventKind::NonFinite(m) => format!("torque not finite: {}", joints(m)),
             EventKind::Clamped(m) => format!("torque clamped: {}", joints(m)),
             EventKind::BadFrame => "frame not finite".to_owned(),
+            EventKind::Device(d) => format!("device fault: {d}"),
         };
         write!(f, "tick {} ({:.3} s): {what}", self.tick, self.time)
     }
@@ -275,6 +279,8 @@ pub struct Safety<D> {
     clamping: bool,
     refusing: bool,
     bad_run: bool,
+    /// The device's fault last recorded as an event.
+    reported: Option<DeviceFault>,
     counts: SafetyCounts,
     events: Vec<SafetyEvent>,
     events_dropped: u64,
@@ -307,6 +313,7 @@ impl<D: Device> Safety<D> {
             clamping: false,
             refusing: false,
             bad_run: false,
+            reported: None,
             counts: SafetyCounts::default(),
             events: Vec::with_capacity(EVENT_CAPACITY),
             events_dropped: 0,
@@ -446,6 +453,14 @@ impl<D: Device> Safety<D> {
             }
             None => None,
         };
+        if let Some(fault) = self.device.fault() {
+            if self.reported != Some(fault) {
+                self.reported = Some(fault);
+                self.event(tick, now, EventKind::Device(fault));
+            }
+            let status = frame.map_or(STATUS_FAULT, |f| f.status | STATUS_FAULT);
+            self.stop(now, tick, StopCause::DeviceFault(status))?;
+        }
         match frame {
             Some(f) => {
                 self.last_good = Some(now);

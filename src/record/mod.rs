@@ -183,6 +183,8 @@ pub fn encode_tick<E>(
             c.host_bad_frames as f64,
             c.host_stops as f64,
             f64::from(c.host_state),
+            f64::from(c.drive_states),
+            c.device_fault as f64,
         ];
         put(10, ns, cdr.multi_array(&event))?;
     }

@@ -63,6 +63,8 @@ pub struct ReplayDevice {
     comparison: Comparison,
     /// The safety layer's state from each tick it changed at.
     states: Vec<(u64, u32)>,
+    /// The device's faults, from the tick each was first recorded at.
+    faults: Vec<(u64, u64)>,
 }
 
 impl ReplayDevice {
@@ -80,7 +82,9 @@ impl ReplayDevice {
     /// recording cut short up to its cut.
     pub fn read_from(name: &Path, input: impl Read, salvage: bool) -> Result<Self> {
         let r = session::read(name, input, salvage)?;
-        Ok(Self::new(name, r.ticks, r.metadata, r.states))
+        let mut d = Self::new(name, r.ticks, r.metadata, r.states);
+        d.faults = r.faults;
+        Ok(d)
     }
 
     fn new(
@@ -97,6 +101,7 @@ impl ReplayDevice {
             current: None,
             comparison: Comparison::default(),
             states,
+            faults: Vec::new(),
         }
     }
 
@@ -164,6 +169,12 @@ impl ReplayDevice {
             prev = s;
         }
         Some(out)
+    }
+
+    /// The faults the recorded device reported, each with the tick it was
+    /// first recorded at ([`crate::device::DeviceFault::code`]).
+    pub fn device_faults(&self) -> &[(u64, u64)] {
+        &self.faults
     }
 
     /// The recording.

@@ -209,6 +209,9 @@ struct SessionReading<'a> {
     /// The safety layer's state (0 disarmed, 1 armed, 2 stopped) from each
     /// tick it changed at, where the recording has it.
     states: Vec<(u64, u32)>,
+    /// The device's faults ([`crate::device::DeviceFault::code`]), each
+    /// from the tick it was first recorded at.
+    faults: Vec<(u64, u64)>,
 }
 
 impl Visitor for SessionReading<'_> {
@@ -259,6 +262,12 @@ impl Visitor for SessionReading<'_> {
             if let (Some(&tick), Some(&state)) = (d.first(), d.get(SAFETY_STATE)) {
                 self.states.push((tick as u64, state as u32));
             }
+            if let (Some(&tick), Some(&fault)) = (d.first(), d.get(SAFETY_DEVICE_FAULT)) {
+                let fault = fault as u64;
+                if fault != 0 && self.faults.last().is_none_or(|f| f.1 != fault) {
+                    self.faults.push((tick as u64, fault));
+                }
+            }
             return Ok(());
         }
         if ch.role == Role::Joints {
@@ -298,6 +307,7 @@ pub(super) fn read(path: &Path, input: impl Read, salvage: bool) -> Result<Recor
         extended: false,
         message: 0,
         states: Vec::new(),
+        faults: Vec::new(),
     };
     if let Fed::Broken(e, fed) = visit(path, input, &mut r)? {
         if !salvage {
@@ -310,6 +320,7 @@ pub(super) fn read(path: &Path, input: impl Read, salvage: bool) -> Result<Recor
         metadata,
         extended,
         states,
+        faults,
         ..
     } = r;
     // A cut can fall inside a tick: its messages are not all there.
@@ -351,6 +362,7 @@ pub(super) fn read(path: &Path, input: impl Read, salvage: bool) -> Result<Recor
         ticks,
         metadata,
         states,
+        faults,
     })
 }
 
@@ -360,7 +372,11 @@ pub(super) struct Recorded {
     pub metadata: BTreeMap<String, String>,
     /// The safety layer's state from each tick it changed at.
     pub states: Vec<(u64, u32)>,
+    /// The device's faults, each from the tick it was first recorded at.
+    pub faults: Vec<(u64, u64)>,
 }
 
 /// Where the safety layer's state is in a `/exo/safety` message.
 const SAFETY_STATE: usize = 13;
+/// Where the device's fault is in it ([`crate::device::DeviceFault::code`]).
+const SAFETY_DEVICE_FAULT: usize = 15;

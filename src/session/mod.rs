@@ -14,6 +14,7 @@
 //! simulator on a virtual clock arm at their first frame: nothing moves.
 
 mod panel;
+pub mod rt;
 
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
@@ -121,6 +122,8 @@ pub struct DriveOptions {
     /// Where the operator's arm and stop requests come from (the panel's
     /// keys); the session's own when `None`.
     pub operator: Option<Arc<Operator>>,
+    /// The real-time provisions of a session in real time ([`rt`]).
+    pub real_time: rt::RealTime,
 }
 
 impl DriveOptions {
@@ -145,6 +148,7 @@ impl DriveOptions {
             onboard: false,
             arm: false,
             operator: None,
+            real_time: rt::RealTime::default(),
         }
     }
 }
@@ -178,6 +182,8 @@ pub struct DriveReport {
     pub scores_dir: PathBuf,
     /// Ticks live scoring could not keep up with (real time only).
     pub unscored: u64,
+    /// What the real-time provisions came to, one line each.
+    pub real_time: Vec<String>,
 }
 
 /// Runs one session; `stop` ends it early (set it from a signal handler).
@@ -256,6 +262,18 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     }
     let controller = Controller::new(params, &testbed);
     let safety = SafetyConfig::of(&testbed);
+    // Last, so that only the tick's threads take the priority: the
+    // recorder, scorer and views started above keep the normal one.
+    let rt_lines = if real_time && opts.real_time.any() {
+        let threads = opened.as_ref().map_or(&[][..], |o| &o.threads[..]);
+        match opts.real_time.apply(threads) {
+            Ok(lines) => lines,
+            // Required and refused: the (empty) recording is finished.
+            Err(e) => return finish(opts, rec, panel, Err(e), params, model, Vec::new()),
+        }
+    } else {
+        Vec::new()
+    };
     // A replay re-enacts its recording's operator: it arms and stops where
     // the recorded session did. A replay of a recording without the safety
     // layer's state and the simulator on a virtual clock are computations:
@@ -297,7 +315,7 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         period,
         &mut rec,
     );
-    finish(opts, rec, panel, outcome, params, model)
+    finish(opts, rec, panel, outcome, params, model, rt_lines)
 }
 
 /// What a session ran on.
@@ -400,6 +418,7 @@ fn finish(
     outcome: Result<Outcome>,
     params: ControllerParams,
     model: Option<PathBuf>,
+    real_time: Vec<String>,
 ) -> Result<DriveReport> {
     let ((rec, scorer), stream) = rec;
     if let Some(s) = stream {
@@ -430,6 +449,7 @@ fn finish(
         scores,
         scores_dir,
         unscored,
+        real_time,
         end,
         stats,
         recording,

@@ -37,6 +37,9 @@ pub struct Opened {
     /// The fraction of a period a tick waits for a late frame, for a link
     /// whose frames come on the device's own clock (0: none).
     pub frame_sync: f64,
+    /// The transport's threads on the tick's path (an EtherCAT TX/RX
+    /// loop), which take the tick's real-time provisions.
+    pub threads: Vec<std::os::unix::thread::RawPthread>,
 }
 
 /// One way to reach a device.
@@ -45,6 +48,10 @@ pub trait Transport: Sync {
     fn scheme(&self) -> &'static str;
     /// One line for `--help` and errors.
     fn describe(&self) -> &'static str;
+    /// The fastest control rate it runs, Hz.
+    fn max_rate_hz(&self) -> u32 {
+        1000
+    }
     /// The address the testbed's section gives, if any.
     fn default_address(&self, testbed: &Testbed) -> Result<Option<String>>;
     /// Checks the testbed's section, reads it and opens the device.

@@ -9,7 +9,10 @@ use crate::error::{Error, Result};
 use crate::transport::{Endpoint, Opened, Transport};
 
 /// Every transport, by scheme.
-pub static TRANSPORTS: &[&dyn Transport] = &[&crate::transport::udp::Udp];
+pub static TRANSPORTS: &[&dyn Transport] = &[
+    &crate::transport::udp::Udp,
+    &crate::transport::ethercat::Ethercat,
+];
 
 /// The transport of `scheme`, or a usage error listing those there are.
 pub fn by_scheme(scheme: &str) -> Result<&'static dyn Transport> {
@@ -67,7 +70,19 @@ pub fn open(spec: Option<&str>, testbed: &Testbed, secret: Option<&Path>) -> Res
             }
         }
     };
-    by_scheme(&scheme)?.open(&Endpoint {
+    let t = by_scheme(&scheme)?;
+    if testbed.rates.control_hz > t.max_rate_hz() {
+        return Err(Error::in_field(
+            &testbed.origin,
+            "rates.control_hz",
+            format!(
+                "{} Hz: the {scheme} transport runs at most {} Hz",
+                testbed.rates.control_hz,
+                t.max_rate_hz()
+            ),
+        ));
+    }
+    t.open(&Endpoint {
         testbed,
         address,
         secret,

@@ -111,6 +111,7 @@ impl Transport for Udp {
             device: Box::new(UdpDevice::connect(local, peer, key)?),
             name: format!("udp:{peer}"),
             frame_sync: 0.5,
+            threads: Vec::new(),
         })
     }
 }

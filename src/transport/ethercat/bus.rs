@@ -30,8 +30,14 @@ pub struct Bus {
 
 impl Bus {
     /// Opens the raw socket on `interface` (root, or `CAP_NET_RAW`) and
-    /// starts its TX/RX loop.
+    /// starts its TX/RX loop, waiting ethercrab's default time for a frame.
     pub fn open(interface: &str) -> Result<Bus> {
+        Self::open_with(interface, Timeouts::default().pdu)
+    }
+
+    /// [`Bus::open`], waiting `pdu` for each frame to come back (a cyclic
+    /// bus waits about two cycles, so that a lost frame costs little).
+    pub fn open_with(interface: &str, pdu: Duration) -> Result<Bus> {
         // One storage per bus, for the process's life: ethercrab's PDU
         // frames live in it and its handles borrow it for 'static. A
         // process opens a bus a few times at most (a scan, a session).
@@ -61,6 +67,8 @@ impl Bus {
                 )
             })?;
         let timeouts = Timeouts {
+            pdu,
+            state_transition: Duration::from_secs(2),
             wait_loop_delay: Duration::from_millis(2),
             mailbox_response: Duration::from_millis(1000),
             ..Timeouts::default()
@@ -74,6 +82,12 @@ impl Bus {
             main: Some(MainDevice::new(pdu_loop, timeouts, config)),
             io: Some(io),
         })
+    }
+
+    /// The TX/RX loop's thread.
+    pub fn io_thread(&self) -> Option<std::os::unix::thread::RawPthread> {
+        use std::os::unix::thread::JoinHandleExt;
+        self.io.as_ref().map(|h| h.as_pthread_t())
     }
 
     /// The interface.
@@ -163,7 +177,36 @@ pub struct SubDeviceInfo {
     pub tx_pdos: Vec<Pdo>,
     /// Why its PDO map could not be read (no CoE mailbox, an abort).
     pub pdo_error: Option<String>,
+    /// A CiA 402 drive's limits and rated torque (`None`: it has no
+    /// statusword 0x6041, so is no drive).
+    pub drive: Option<Vec<DriveObject>>,
 }
+
+/// One of a drive's limit objects as read: `value` is `None` when the
+/// drive's dictionary lacks it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct DriveObject {
+    /// Its index.
+    pub index: u16,
+    /// Its subindex.
+    pub sub: u8,
+    /// Its standard name.
+    pub name: &'static str,
+    /// Its value.
+    pub value: Option<i64>,
+}
+
+/// The limit objects a scan reads of a drive: index, subindex, signed,
+/// bytes.
+const DRIVE_OBJECTS: [(u16, u8, bool, u8); 7] = [
+    (0x6076, 0, false, 4),
+    (0x6072, 0, false, 2),
+    (0x6073, 0, false, 2),
+    (0x6080, 0, false, 4),
+    (0x607D, 1, true, 4),
+    (0x607D, 2, true, 4),
+    (0x605A, 0, true, 2),
+];
 
 impl SubDeviceInfo {
     /// How errors name it: `#1 0x1001 EVS-NET-01`.
@@ -214,35 +257,63 @@ pub fn scan(interface: &str) -> Result<Vec<SubDeviceInfo>> {
             .map_err(|e| bus_error(interface, None, explain(&e)))?;
         let mut found = Vec::new();
         for (position, sd) in group.iter(main).enumerate() {
-            let id = sd.identity();
-            let state = match sd.status().await {
-                Ok((s, _)) => format!("{s:?}"),
-                Err(e) => format!("unknown ({})", explain(&e)),
-            };
-            let mut info = SubDeviceInfo {
-                position,
-                address: sd.configured_address(),
-                alias: sd.alias_address(),
-                vendor: id.vendor_id,
-                product: id.product_id,
-                revision: id.revision,
-                serial: id.serial,
-                name: sd.name().to_owned(),
-                state,
-                rx_pdos: Vec::new(),
-                tx_pdos: Vec::new(),
-                pdo_error: None,
-            };
-            match (assigned(&sd, 0x1C12).await, assigned(&sd, 0x1C13).await) {
-                (Ok(rx), Ok(tx)) => (info.rx_pdos, info.tx_pdos) = (rx, tx),
-                (Err(e), _) | (_, Err(e)) => info.pdo_error = Some(e),
-            }
-            found.push(info);
+            found.push(describe(position, &sd).await);
         }
         Ok::<_, Error>(found)
     });
     bus.close();
     found
+}
+
+/// What a SubDevice at `position` says of itself: identity, state, and its
+/// PDO map over CoE.
+pub async fn describe<S>(position: usize, sd: &ethercrab::SubDeviceRef<'_, S>) -> SubDeviceInfo
+where
+    S: std::ops::Deref<Target = ethercrab::SubDevice>,
+{
+    let id = sd.identity();
+    let state = match sd.status().await {
+        Ok((s, _)) => format!("{s:?}"),
+        Err(e) => format!("unknown ({})", explain(&e)),
+    };
+    let mut info = SubDeviceInfo {
+        position,
+        address: sd.configured_address(),
+        alias: sd.alias_address(),
+        vendor: id.vendor_id,
+        product: id.product_id,
+        revision: id.revision,
+        serial: id.serial,
+        name: sd.name().to_owned(),
+        state,
+        rx_pdos: Vec::new(),
+        tx_pdos: Vec::new(),
+        pdo_error: None,
+        drive: None,
+    };
+    match (assigned(sd, 0x1C12).await, assigned(sd, 0x1C13).await) {
+        (Ok(rx), Ok(tx)) => (info.rx_pdos, info.tx_pdos) = (rx, tx),
+        (Err(e), _) | (_, Err(e)) => info.pdo_error = Some(e),
+    }
+    if info.pdo_error.is_none() && sd.sdo_read::<u16>(0x6041, 0).await.is_ok() {
+        let mut objects = Vec::new();
+        for (index, sub, signed, bytes) in DRIVE_OBJECTS {
+            let value = match (signed, bytes) {
+                (false, 2) => sd.sdo_read::<u16>(index, sub).await.map(i64::from),
+                (false, _) => sd.sdo_read::<u32>(index, sub).await.map(i64::from),
+                (true, 2) => sd.sdo_read::<i16>(index, sub).await.map(i64::from),
+                (true, _) => sd.sdo_read::<i32>(index, sub).await.map(i64::from),
+            };
+            objects.push(DriveObject {
+                index,
+                sub,
+                name: objects::name(index).unwrap_or("?"),
+                value: value.ok(),
+            });
+        }
+        info.drive = Some(objects);
+    }
+    info
 }
 
 /// The PDOs assigned in `assign` (0x1C12 or 0x1C13) and their maps, read
@@ -274,7 +345,7 @@ where
 }
 
 /// Object `index:sub` read over CoE; an error names the object.
-async fn read<T, S>(
+pub async fn read<T, S>(
     sd: &ethercrab::SubDeviceRef<'_, S>,
     index: u16,
     sub: u8,
@@ -316,6 +387,12 @@ pub fn render(found: &[SubDeviceInfo]) -> String {
         }
         if let Some(e) = &d.pdo_error {
             let _ = writeln!(s, "  PDO map not readable: {e}");
+        }
+        for o in d.drive.iter().flatten() {
+            let v = o
+                .value
+                .map_or_else(|| "not in its dictionary".to_owned(), |v| v.to_string());
+            let _ = writeln!(s, "  {:#06x}:{:02x} {} = {v}", o.index, o.sub, o.name);
         }
     }
     s
