@@ -6,177 +6,10 @@
 //! What the drives should say comes from the vendor's ESI
 //! (`ecat402-drive.xml`), not from exobench.
 
-use std::path::PathBuf;
-use std::process::{Child, Command, Output, Stdio};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::OnceLock;
+use std::process::{Command, Stdio};
 use std::time::Duration;
 
-fn kickcat_src() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/third_party/kickcat")
-}
-
-/// The simulator, built once per test run under `target/kickcat`, or why
-/// it cannot be.
-fn simulator() -> &'static Result<PathBuf, String> {
-    static BUILT: OnceLock<Result<PathBuf, String>> = OnceLock::new();
-    BUILT.get_or_init(|| {
-        let src = kickcat_src();
-        if !src.join("build.sh").exists() {
-            return Err(format!("{} is absent", src.display()));
-        }
-        let out = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/kickcat");
-        let bin = out.join("simulation/network_simulator");
-        if bin.exists() {
-            return Ok(bin);
-        }
-        for tool in ["cmake", "g++"] {
-            if Command::new(tool).arg("--version").output().is_err() {
-                return Err(format!("{tool} is not installed (apt-get install cmake g++ nlohmann-json3-dev libtinyxml2-dev)"));
-            }
-        }
-        let built = Command::new("sh")
-            .arg(src.join("build.sh"))
-            .arg(&out)
-            .output()
-            .map_err(|e| format!("build.sh did not run: {e}"))?;
-        if !built.status.success() || !bin.exists() {
-            return Err(format!(
-                "KickCAT's build failed: {}",
-                String::from_utf8_lossy(&built.stdout)
-            ));
-        }
-        Ok(bin)
-    })
-}
-
-/// Emulated drives on a veth pair in a namespace of their own; stopped
-/// and removed on drop, however the test ends.
-struct Bus {
-    netns: String,
-    sim: Option<Child>,
-}
-
-const MAIN_SIDE: &str = "ecat_m";
-
-impl Bus {
-    /// `drives` emulated drives, or `None` after printing why not.
-    fn start(drives: usize) -> Option<Bus> {
-        if unsafe { libc::geteuid() } != 0 {
-            eprintln!(
-                "skipped: the EtherCAT tests need root (a network namespace and raw sockets)"
-            );
-            return None;
-        }
-        let bin = match simulator() {
-            Ok(b) => b.clone(),
-            Err(why) => {
-                eprintln!("skipped: no EtherCAT emulator: {why}");
-                return None;
-            }
-        };
-        static N: AtomicUsize = AtomicUsize::new(0);
-        let netns = format!(
-            "exb_ecat_{}_{}",
-            std::process::id(),
-            N.fetch_add(1, Ordering::Relaxed)
-        );
-        let mut bus = Bus { netns, sim: None };
-        let ip = |args: &[&str]| Command::new("ip").args(args).output();
-        let steps: [&[&str]; 4] = [
-            &["netns", "add", &bus.netns],
-            &[
-                "-n", &bus.netns, "link", "add", MAIN_SIDE, "type", "veth", "peer", "name",
-                "ecat_s",
-            ],
-            &["-n", &bus.netns, "link", "set", MAIN_SIDE, "up"],
-            &["-n", &bus.netns, "link", "set", "ecat_s", "up"],
-        ];
-        for step in steps {
-            match ip(step) {
-                Ok(o) if o.status.success() => {}
-                Ok(o) => {
-                    eprintln!(
-                        "skipped: `ip {}` failed: {}",
-                        step.join(" "),
-                        String::from_utf8_lossy(&o.stderr).trim()
-                    );
-                    return None;
-                }
-                Err(e) => {
-                    eprintln!("skipped: `ip` did not run ({e}): install iproute2");
-                    return None;
-                }
-            }
-        }
-        let configs = kickcat_src().join("simulation/slave_configs");
-        let mut cmd = Command::new("ip");
-        // Line-buffered, so its start line comes through the pipe at once.
-        cmd.args(["netns", "exec", &bus.netns, "stdbuf", "-oL"])
-            .arg(&bin)
-            .args(["-i", "ecat_s", "-s"]);
-        for _ in 0..drives {
-            cmd.arg("ecat402-drive.json");
-        }
-        let mut child = cmd
-            .current_dir(&configs)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("the simulator starts");
-        // It says so once it has loaded the drives' ESI and opened its
-        // socket; then it answers frames. Its output is drained after.
-        let stdout = child.stdout.take().unwrap();
-        let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            use std::io::BufRead;
-            for line in std::io::BufReader::new(stdout)
-                .lines()
-                .map_while(Result::ok)
-            {
-                if line.starts_with("Start EtherCAT network simulator") {
-                    let _ = tx.send(());
-                }
-            }
-        });
-        bus.sim = Some(child);
-        // Built and permitted, it must start: not a skip.
-        if let Err(e) = rx.recv_timeout(Duration::from_secs(30)) {
-            let how = bus.sim.as_mut().and_then(|c| c.try_wait().ok().flatten());
-            panic!("the simulator did not start within 30 s ({e}; exit {how:?})");
-        }
-        // The line comes just before its loop starts.
-        std::thread::sleep(Duration::from_millis(100));
-        Some(bus)
-    }
-
-    /// `exobench ARGS` run inside the namespace.
-    fn exobench(&self, args: &[&str]) -> Output {
-        Command::new("ip")
-            .args(["netns", "exec", &self.netns])
-            .arg(env!("CARGO_BIN_EXE_exobench"))
-            .args(args)
-            .output()
-            .unwrap()
-    }
-
-    /// Ends the simulator: the bus is lost.
-    fn kill(&mut self) {
-        if let Some(mut c) = self.sim.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
-impl Drop for Bus {
-    fn drop(&mut self) {
-        self.kill();
-        let _ = Command::new("ip")
-            .args(["netns", "del", &self.netns])
-            .output();
-    }
-}
+use super::kickcat::{drive_args, drives, ecat_testbed, walk_recording, Bus, MAIN_SIDE, SESSIONS};
 
 /// The objects the ESI's default RxPDO (0x1600) and TxPDO (0x1A00) map.
 const RX_1600: [(u64, u64); 4] = [(0x6040, 16), (0x607A, 32), (0x60FF, 32), (0x6060, 8)];
@@ -245,116 +78,6 @@ fn a_bus_that_does_not_answer_is_an_error_naming_the_interface() {
         err.contains("no_such_if: there is no such network interface"),
         "{err}"
     );
-}
-
-/// One emulated bus at a time: each session cycles at 1 kHz, and two at
-/// once on a 2-core machine would measure each other.
-static SESSIONS: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-/// The drives of the emulated bus, as a lab's testbed declares them: the
-/// Ingenia identity from the ESI, the emulator's rated torque (0x6076 =
-/// 1000 mN.m), 2^17 counts per revolution through the Wearable Walker's
-/// 73.3:1 transmission. `limits` goes into each drive's `limits:`.
-fn drives(limits: &str, product: &str) -> String {
-    let mut s = String::new();
-    for (k, joint) in ["l_hip", "l_knee", "r_hip", "r_knee"].iter().enumerate() {
-        s += &format!(
-            "      - joint: {joint}\n        subdevice: {{ position: {k} }}\n        \
-             identity: {{ vendor: 0x029c, product: {product} }}\n        counts_per_rev: 131072\n        \
-             gear_ratio: 73.3\n        rated_torque_mnm: 1000\n        direction: {}\n        \
-             limits: {{ {limits} }}\n",
-            if k % 2 == 0 { 1 } else { -1 }
-        );
-    }
-    s
-}
-
-/// The Wearable Walker's testbed at 1 kHz on the emulated bus, the
-/// sensors the drives do not have from `replay`.
-fn ecat_testbed(
-    dir: &std::path::Path,
-    drives: &str,
-    replay: &std::path::Path,
-    torque_nm: f64,
-) -> PathBuf {
-    let walker = std::fs::read_to_string(
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("testbeds/wearable_walker.yaml"),
-    )
-    .unwrap();
-    let text = walker
-        .replace("  control_hz: 100\n", "  control_hz: 1000\n")
-        .replace("  torque_limit_nm: 40.0\n", &format!("  torque_limit_nm: {torque_nm}\n"))
-        .replace(
-            "\ndevice:\n",
-            &format!(
-                "\ndevice:\n  ethercat:\n    interface: {MAIN_SIDE}\n    \
-                 # The emulator on a loaded 2-core machine: a frame's round trip\n    \
-                 # reaches milliseconds.\n    frame_timeout_ms: 20\n    replay: {}\n    drives:\n{drives}",
-                replay.display()
-            ),
-        );
-    assert!(text.contains("ethercat:") && text.contains("control_hz: 1000"));
-    super::common::write(dir, "walker_ecat.yaml", &text)
-}
-
-/// A recording of the simulated walker to take the insoles, cuffs and
-/// ankles from (10 s on the virtual clock).
-fn walk_recording(dir: &std::path::Path) -> PathBuf {
-    let rec = dir.join("walk.mcap");
-    let out = Command::new(env!("CARGO_BIN_EXE_exobench"))
-        .args([
-            "drive",
-            "--sim",
-            "--fast",
-            "--duration",
-            "10",
-            "--no-panel",
-            "--record",
-        ])
-        .arg(&rec)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    rec
-}
-
-/// `exobench drive` on the emulated bus.
-fn drive_args(
-    testbed: &std::path::Path,
-    rec: &std::path::Path,
-    seconds: &str,
-    arm: bool,
-) -> Vec<String> {
-    let mut a: Vec<String> = [
-        "drive",
-        "--device",
-        &format!("ethercat:{MAIN_SIDE}"),
-        "--no-panel",
-        "--duration",
-        seconds,
-        "--testbed",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    a.push(testbed.display().to_string());
-    a.push("--record".into());
-    a.push(rec.display().to_string());
-    if arm {
-        a.push("--arm".into());
-    }
-    a
-}
-
-impl Bus {
-    fn exobench_owned(&self, args: &[String]) -> Output {
-        let a: Vec<&str> = args.iter().map(String::as_str).collect();
-        self.exobench(&a)
-    }
 }
 
 /// Actuated joint k's standardized index.
@@ -488,8 +211,20 @@ fn no_torque_reaches_a_drive_before_the_arm_and_none_past_the_limit() {
     let Some(bus) = Bus::start(4) else { return };
     let dir = super::common::tmp();
     let walk = walk_recording(dir.path());
-    // Disarmed: the drives switched on, no torque, nothing moves.
-    let tb = ecat_testbed(dir.path(), &drives("", "0x03b11002"), &walk, 40.0);
+    // Disarmed: the drives switched on, no torque, nothing moves. Two
+    // sensors are the drives' own PDO entries, mapped after the CST ones:
+    // the hip drive's secondary encoder as the ankle, the knee drive's
+    // analog input as a heel FSR (the emulator holds both at 0).
+    let sensors = "    sensors:\n      - { channel: angle.l_ankle, subdevice: { position: 0 }, \
+                   object: '0x2051:00', type: i32, scale: 1.0e-5, offset: 0.1 }\n      \
+                   - { channel: fsr.l_heel, subdevice: { position: 1 }, object: '0x2082:00', \
+                   type: f32, offset: 12.5 }\n";
+    let tb = ecat_testbed(
+        dir.path(),
+        &(drives("", "0x03b11002") + sensors),
+        &walk,
+        40.0,
+    );
     let rec = dir.path().join("disarmed.mcap");
     let out = bus.exobench_owned(&drive_args(&tb, &rec, "2", false));
     assert!(
@@ -500,16 +235,16 @@ fn no_torque_reaches_a_drive_before_the_arm_and_none_past_the_limit() {
     let r = exobench::replay::ReplayDevice::open(&rec).unwrap();
     let first = r.ticks()[0].frame;
     for t in r.ticks() {
-        for k in 0..4 {
-            assert_eq!(t.frame.torque[k], 0.0);
-            assert_eq!(t.command[k], 0.0);
-            assert_eq!(
-                t.frame.q[JOINT[k]], first.q[JOINT[k]],
-                "joint {k} moved disarmed"
-            );
+        assert_eq!(t.frame.torque, [0.0; 4]);
+        assert_eq!(t.command, [0.0; 4]);
+        for j in JOINT {
+            assert_eq!(t.frame.q[j], first.q[j], "joint {j} moved disarmed");
         }
         assert_eq!(t.mode, Some(exobench::device::Mode::Off));
+        assert_eq!((t.frame.q[2], t.frame.fsr[0]), (0.1, 12.5));
     }
+    // The rest still comes from the replay: the right heel walks.
+    assert!(r.ticks().iter().any(|t| t.frame.fsr[4] > 100.0));
     // Armed, with a 0.15 N.m limit (2 thousandths of rated at the joint)
     // the controller asks past: every torque sent and applied is within it.
     let tb = ecat_testbed(dir.path(), &drives("", "0x03b11002"), &walk, 0.15);
@@ -559,6 +294,13 @@ fn a_testbed_that_does_not_match_the_bus_is_refused_before_anything_moves() {
         (
             drives("max_motor_speed: 3000", "0x03b11002"),
             "0x6080:00 (max motor speed)",
+        ),
+        // A sensor the drive's dictionary lacks.
+        (
+            drives("", "0x03b11002")
+                + "    sensors:\n      - { channel: angle.l_ankle, subdevice: { position: 0 }, \
+                   object: '0x2999:00', type: i32 }\n",
+            "l_hip drive: 0x2999:00 (vendor object) is not in its dictionary",
         ),
         // A drive the bus does not have.
         (
@@ -662,4 +404,292 @@ fn a_pulled_cable_ends_the_session_in_the_fault_path() {
 #[test]
 fn a_bus_that_dies_ends_the_session_in_the_fault_path() {
     loses_its_bus(Bus::kill);
+}
+
+/// A bus in memory behind [`ProcessImage`]: 4 drives that follow the
+/// CiA 402 controlword as the emulator's do, apply the target torque when
+/// enabled, and can be made to fault or to stop answering. The fault path
+/// the emulator cannot show (its drives never fault) is tested on it.
+mod fake {
+    use exobench::transport::ethercat::device::{Exchange, ProcessImage};
+    use std::sync::{Arc, Mutex};
+
+    #[derive(Default)]
+    pub struct Drives {
+        /// Each drive's statusword.
+        pub status: [u16; 4],
+        /// Each drive's error code (0x603F).
+        pub code: [u16; 4],
+        /// What each drive was last sent: controlword and target torque.
+        pub sent: [(u16, i16); 4],
+        /// Cycles to come with a short working counter.
+        pub silent: u32,
+    }
+
+    pub struct Image {
+        pub drives: Arc<Mutex<Drives>>,
+        sizes: Vec<(usize, usize)>,
+    }
+
+    impl Image {
+        pub fn new() -> (Image, Arc<Mutex<Drives>>) {
+            let d = Arc::new(Mutex::new(Drives {
+                status: [0x0040; 4],
+                ..Drives::default()
+            }));
+            (
+                Image {
+                    drives: d.clone(),
+                    sizes: vec![(14, 5); 4],
+                },
+                d,
+            )
+        }
+    }
+
+    impl ProcessImage for Image {
+        fn sizes(&self) -> &[(usize, usize)] {
+            &self.sizes
+        }
+        fn label(&self, k: usize) -> &str {
+            ["#0 fake", "#1 fake", "#2 fake", "#3 fake"][k]
+        }
+        fn expected_wkc(&self) -> u16 {
+            12
+        }
+        fn interface(&self) -> &str {
+            "fake0"
+        }
+        fn request_op(&mut self) -> Result<(), String> {
+            Ok(())
+        }
+        fn exchange(&mut self, outputs: &[u8], inputs: &mut [u8]) -> Result<Exchange, String> {
+            let mut d = self.drives.lock().unwrap();
+            if d.silent > 0 {
+                d.silent -= 1;
+                return Ok(Exchange {
+                    wkc: 9,
+                    not_op: 0b0100,
+                });
+            }
+            for k in 0..4 {
+                let o = &outputs[5 * k..5 * k + 5];
+                let cw = u16::from_le_bytes([o[0], o[1]]);
+                let torque = i16::from_le_bytes([o[3], o[4]]);
+                d.sent[k] = (cw, torque);
+                let s = d.status[k];
+                if s & 0x4F != 0x08 {
+                    d.status[k] = match (cw & 0x0F, s & 0x6F) {
+                        (c, _) if c & 0x02 == 0 => 0x0040,
+                        (0x06, _) => 0x0031,
+                        (0x07, 0x21 | 0x27) => 0x0033,
+                        (0x0F, 0x21 | 0x23) => 0x0037,
+                        _ => s,
+                    };
+                }
+                let enabled = d.status[k] & 0x6F == 0x27;
+                let i = &mut inputs[14 * k..14 * k + 14];
+                i[0..2].copy_from_slice(&d.status[k].to_le_bytes());
+                i[10..12].copy_from_slice(&(if enabled { torque } else { 0 }).to_le_bytes());
+                i[12..14].copy_from_slice(&d.code[k].to_le_bytes());
+            }
+            Ok(Exchange { wkc: 12, not_op: 0 })
+        }
+    }
+}
+
+fn fake_device() -> (
+    exobench::driver::safety::Safety<
+        exobench::transport::ethercat::device::EthercatDevice<fake::Image>,
+    >,
+    std::sync::Arc<std::sync::Mutex<fake::Drives>>,
+) {
+    use exobench::device::Device;
+    use exobench::transport::ethercat::device::{DriveIo, EthercatDevice, Layout};
+    use exobench::transport::ethercat::section::Scaling;
+    let testbed = exobench::config::testbed::Testbed::load(std::path::Path::new(
+        exobench::defaults::DEVICE_TESTBED,
+    ))
+    .unwrap();
+    let (image, drives) = fake::Image::new();
+    let scaling = Scaling {
+        rad_per_count: 1e-6,
+        zero: 0,
+        nm_per_permille: 0.0733,
+    };
+    let layout = Layout {
+        drives: std::array::from_fn(|k| DriveIo {
+            subdevice: k,
+            scaling,
+            max_permille: 545,
+        }),
+        sensors: Vec::new(),
+        wkc_tolerance: 3,
+    };
+    let mut dev = EthercatDevice::new(image, layout, None).unwrap();
+    dev.start().unwrap();
+    // Fault reset, shutdown, switch on: every drive switched on, no torque.
+    assert!(drives.lock().unwrap().status.iter().all(|s| *s == 0x0033));
+    (super::common::armed(dev, &testbed), drives)
+}
+
+#[test]
+fn a_drive_fault_stops_every_joint_within_a_cycle_and_is_recorded_with_its_code() {
+    use exobench::device::{Command, Mode};
+    use exobench::driver::safety::{EventKind, State};
+    use exobench::transport::ethercat::cia402;
+    let (mut s, drives) = fake_device();
+    let cmd = Command {
+        torque: [5.0, -5.0, 5.0, -5.0],
+        mode: Mode::Torque,
+        ..Command::default()
+    };
+    // Armed at the first frame: shutdown → switch on → enable operation.
+    let mut tick = 0u64;
+    let mut step = |s: &mut exobench::driver::safety::Safety<_>| {
+        let f = s.read(tick as f64 * 1e-3, tick).unwrap();
+        s.write(&cmd, 1e-3, tick as f64 * 1e-3, tick).unwrap();
+        tick += 1;
+        f
+    };
+    for _ in 0..5 {
+        step(&mut s);
+    }
+    assert_eq!(s.device().states(), [cia402::State::Enabled; 4]);
+    let f = step(&mut s).unwrap();
+    assert_eq!(drives.lock().unwrap().sent[0], (0x000F, 68)); // 5 N.m in 0.0733 N.m steps
+    assert!((f.torque[0] - 68.0 * 0.0733).abs() < 1e-9);
+    // The r_hip drive faults with an overcurrent (0x2310).
+    {
+        let mut d = drives.lock().unwrap();
+        d.status[2] = 0x0008;
+        d.code[2] = 0x2310;
+    }
+    let f = step(&mut s).unwrap();
+    assert!(f.status & exobench::device::STATUS_FAULT != 0);
+    assert_eq!(s.state(), State::Stopped);
+    let events: Vec<String> = s.events().iter().map(|e| e.to_string()).collect();
+    assert!(
+        s.events().iter().any(|e| e.kind
+            == EventKind::Device(exobench::device::DeviceFault::Drive {
+                joint: 2,
+                code: 0x2310
+            })),
+        "{events:?}"
+    );
+    assert!(
+        events
+            .iter()
+            .any(|e| e.contains("the r_hip drive's fault, error code 0x2310")),
+        "{events:?}"
+    );
+    // The next cycle carries it: zero torque everywhere, quick stop for
+    // the drives still enabled, the faulted one's power stage off (no
+    // fault reset during a session).
+    step(&mut s);
+    let sent = drives.lock().unwrap().sent;
+    assert_eq!(sent, [(0x0002, 0), (0x0002, 0), (0x0000, 0), (0x0002, 0)]);
+    // And it stays so, whatever the controller asks.
+    for _ in 0..20 {
+        step(&mut s);
+    }
+    assert!(drives.lock().unwrap().sent.iter().all(|(_, t)| *t == 0));
+    assert_eq!(
+        drives.lock().unwrap().status[2],
+        0x0008,
+        "reset during the session"
+    );
+    let c = s.counters();
+    assert_eq!(c.device_fault, 1 + 2 + (0x2310 << 8));
+}
+
+#[test]
+fn a_short_working_counter_takes_the_fault_path_after_the_tolerance() {
+    use exobench::device::{Command, Device, DeviceFault, Mode};
+    use exobench::driver::safety::State;
+    let (mut s, drives) = fake_device();
+    let cmd = Command {
+        torque: [5.0; 4],
+        mode: Mode::Torque,
+        ..Command::default()
+    };
+    for tick in 0..10 {
+        s.read(tick as f64 * 1e-3, tick).unwrap();
+        s.write(&cmd, 1e-3, tick as f64 * 1e-3, tick).unwrap();
+    }
+    // Two cycles short: tolerated (the testbed's tolerance is 3). The
+    // cycles, short or not, allocate nothing.
+    drives.lock().unwrap().silent = 2;
+    let before = super::counting::allocs();
+    for tick in 10..14 {
+        s.read(tick as f64 * 1e-3, tick).unwrap();
+        s.write(&cmd, 1e-3, tick as f64 * 1e-3, tick).unwrap();
+    }
+    assert_eq!(super::counting::allocs(), before, "the cycles allocated");
+    assert_eq!(s.state(), State::Armed);
+    assert!(drives.lock().unwrap().sent.iter().all(|(_, t)| *t == 68));
+    // Three in a row: the fault path, naming the SubDevice not in OP.
+    drives.lock().unwrap().silent = 3;
+    for tick in 14..17 {
+        assert_eq!(s.read(tick as f64 * 1e-3, tick).unwrap(), None);
+        s.write(&cmd, 1e-3, tick as f64 * 1e-3, tick).unwrap();
+    }
+    assert_eq!(s.state(), State::Stopped);
+    assert_eq!(s.device().fault(), Some(DeviceFault::Lost(0b0100)));
+    // The next cycle sends the quick stop and ends the session.
+    let e = s.read(0.017, 17).unwrap_err().to_string();
+    assert!(
+        e.contains("EtherCAT bus fake0: #2 fake stopped answering (3 cycles in a row"),
+        "{e}"
+    );
+    assert_eq!(drives.lock().unwrap().sent, [(0x0002, 0); 4]);
+}
+
+#[test]
+fn a_section_that_is_wrong_is_an_error_naming_its_field_before_the_bus_is_touched() {
+    let dir = super::common::tmp();
+    let walk = dir.path().join("absent.mcap");
+    let good = drives("", "0x03b11002");
+    let cases = [
+        (
+            good.replace("joint: l_knee", "joint: l_ankle"),
+            "field `device.ethercat.drives[1].joint`: `l_ankle` is not an actuated joint",
+        ),
+        (
+            good.replace("joint: r_knee", "joint: l_hip"),
+            "field `device.ethercat.drives[3].joint`: l_hip has two drives",
+        ),
+        (
+            good.replace("direction: -1", "direction: 2"),
+            "field `device.ethercat.drives[1].direction`: must be 1 or -1",
+        ),
+        (
+            good.replace("subdevice: { position: 0 }", "subdevice: { position: 0, alias: 3 }"),
+            "field `device.ethercat.drives[0].subdevice`: give one of `position` and `alias`",
+        ),
+        (
+            good.replace("product: 0x03b11002", "product: 0xZZ"),
+            "`0xZZ` is not a number",
+        ),
+        (
+            good.clone() + "    sensors:\n      - { channel: angle.l_hip, subdevice: { position: 0 }, object: '0x2051:00', type: i32 }\n",
+            "field `device.ethercat.sensors[0].channel`: angle.l_hip comes from its joint's drive",
+        ),
+        // The replay is read before the bus is opened.
+        (good, "absent.mcap"),
+    ];
+    for (d, want) in cases {
+        let tb = ecat_testbed(dir.path(), &d, &walk, 40.0);
+        let out = Command::new(env!("CARGO_BIN_EXE_exobench"))
+            .args(drive_args(&tb, &dir.path().join("x.mcap"), "1", true))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{want}: {err}");
+        assert!(err.contains(want), "wanted `{want}` in: {err}");
+        assert!(
+            err.contains("walker_ecat.yaml") || want == "absent.mcap",
+            "{err}"
+        );
+    }
 }

@@ -25,6 +25,7 @@ mod hostile_link;
 mod info;
 mod ingest;
 mod ingest_tables;
+mod kickcat;
 mod layers;
 mod link;
 mod live_access;
