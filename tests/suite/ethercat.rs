@@ -173,6 +173,45 @@ fn a_session_in_cst_moves_the_emulated_motors_with_the_torque_and_scores() {
         "no PI files in {}",
         pi.display()
     );
+    // As any session's: it replays to the same commands, and ingests into
+    // standardized trials.
+    let exo = |args: &[&std::ffi::OsStr]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_exobench"))
+            .args(args)
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(o.status.success(), "{e}");
+        e
+    };
+    let again = dir.path().join("again.mcap");
+    let e = exo(&[
+        "drive".as_ref(),
+        "--replay".as_ref(),
+        rec.as_os_str(),
+        "--record".as_ref(),
+        again.as_os_str(),
+        "--testbed".as_ref(),
+        tb.as_os_str(),
+    ]);
+    assert!(e.contains("all identical to the recording"), "{e}");
+    let std_dir = dir.path().join("standardized");
+    exo(&[
+        "ingest".as_ref(),
+        rec.as_os_str(),
+        "--out".as_ref(),
+        std_dir.as_os_str(),
+    ]);
+    let trials = std::fs::read_dir(&std_dir)
+        .unwrap()
+        .filter_map(Result::ok)
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .ends_with("_jointAngles.csv")
+        })
+        .count();
+    assert!(trials > 0, "no trial ingested");
 
     // The limits the testbed names were written: the drives hold them.
     let scan = bus.exobench(&["ethercat", "scan", MAIN_SIDE, "--json"]);
