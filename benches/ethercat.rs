@@ -12,6 +12,11 @@
 //! Each prints the period error's distribution (p50, p99, p99.9, max), the
 //! late ticks (a period or more after due) and the bus round trip of one
 //! cycle (p50, p99, p99.9, max), as the session measured them.
+//!
+//! The testbed tolerates 1000 lost cycles in a row, each waited for 50 ms:
+//! this measures timing, and a stall of this virtual machine longer than
+//! the tests' tolerance (3 cycles of 20 ms) would otherwise end a
+//! 10-minute session. Lost cycles are counted in the link's line.
 
 #[path = "../tests/suite/kickcat.rs"]
 mod kickcat;
@@ -40,7 +45,11 @@ fn main() {
         let tb = ecat_testbed(&dir, &drives("", "0x03b11002"), &walk, 40.0);
         let text = std::fs::read_to_string(&tb)
             .unwrap()
-            .replace("control_hz: 1000", &format!("control_hz: {hz}"));
+            .replace("control_hz: 1000", &format!("control_hz: {hz}"))
+            .replace(
+                "frame_timeout_ms: 20",
+                "frame_timeout_ms: 50\n    wkc_tolerance: 1000",
+            );
         std::fs::write(&tb, text).unwrap();
         for rt in [false, true] {
             let rec = dir.join(format!("bench_{hz}_{rt}.mcap"));

@@ -231,6 +231,13 @@ pub trait Device {
     fn fault(&self) -> Option<DeviceFault> {
         None
     }
+    /// For a device on a clock of its own (an EtherCAT bus on distributed
+    /// clocks): when its next cycle is due, s from now, read right after
+    /// [`Device::read`]; the driver's schedule follows it. `None`: the
+    /// host's clock.
+    fn next_cycle_in(&self) -> Option<f64> {
+        None
+    }
     /// Starts the device's cycle, just before the first tick (a fieldbus
     /// whose drives watch for its frames goes to OP here).
     fn start(&mut self) -> Result<()> {
@@ -275,6 +282,9 @@ impl<D: Device + ?Sized> Device for Box<D> {
     }
     fn start(&mut self) -> Result<()> {
         (**self).start()
+    }
+    fn next_cycle_in(&self) -> Option<f64> {
+        (**self).next_cycle_in()
     }
     fn onboard(&mut self) -> Option<&mut dyn OnboardEstimator> {
         (**self).onboard()

@@ -264,6 +264,11 @@ impl<D: Device, C: Clock, P: PhaseSource> Driver<D, C, P> {
             self.stats.period_error.add((now - p - self.period).abs());
         }
         self.prev_start = Some(now);
+        if let Some(w) = self.device.device().next_cycle_in() {
+            // The device's clock sets the schedule: the next tick is due
+            // when its next cycle is (the period is added at the end).
+            self.next = self.clock.now() + w - self.period;
+        }
         if late > self.period {
             self.stats.missed_deadlines += 1;
         }

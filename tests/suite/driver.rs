@@ -292,3 +292,45 @@ fn the_watchdog_trips_on_silence_and_holds_zero_torque_until_reset() {
     assert!(r[200..].iter().any(|x| x.control.torque != [0.0; 4]));
     assert_eq!(d.stats().watchdog_trips, 1);
 }
+
+/// `drive --sim` in real time for half a second with `rt`, run from the
+/// checkout.
+fn real_time_session(rt: &[&str]) -> std::process::Output {
+    let dir = super::common::tmp();
+    std::process::Command::new(env!("CARGO_BIN_EXE_exobench"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["drive", "--sim", "--arm", "--no-panel", "--duration", "0.5"])
+        .arg("--record")
+        .arg(dir.path().join("rt.mcap"))
+        .args(rt)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn a_real_time_provision_refused_is_reported_and_fatal_only_when_required() {
+    // No CPU 4095 on any machine this runs on: the affinity is refused.
+    let out = real_time_session(&["--cpu", "4095"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("drive: real time: CPU affinity 4095 for 1 threads: refused"),
+        "{err}"
+    );
+    let out = real_time_session(&["--cpu", "4095", "--require-rt"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("real time: CPU affinity 4095 for 1 threads:"),
+        "{err}"
+    );
+    // CPU 0 exists everywhere: applied. The session prints its timing.
+    let out = real_time_session(&["--cpu", "0"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("CPU affinity 0 for 1 threads: applied"),
+        "{err}"
+    );
+    assert!(err.contains("drive: period error p50"), "{err}");
+}

@@ -463,6 +463,8 @@ mod fake {
         pub sent: [(u16, i16); 4],
         /// Cycles to come with a short working counter.
         pub silent: u32,
+        /// A drive whose fault a reset does not clear.
+        pub stuck: Option<usize>,
     }
 
     pub struct Image {
@@ -509,13 +511,19 @@ mod fake {
                 return Ok(Exchange {
                     wkc: 9,
                     not_op: 0b0100,
+                    clock: None,
                 });
             }
             for k in 0..4 {
                 let o = &outputs[5 * k..5 * k + 5];
                 let cw = u16::from_le_bytes([o[0], o[1]]);
                 let torque = i16::from_le_bytes([o[3], o[4]]);
+                let rising_reset = cw & 0x80 != 0 && d.sent[k].0 & 0x80 == 0;
                 d.sent[k] = (cw, torque);
+                if d.status[k] & 0x4F == 0x08 && rising_reset && d.stuck != Some(k) {
+                    d.status[k] = 0x0040;
+                    d.code[k] = 0;
+                }
                 let s = d.status[k];
                 if s & 0x4F != 0x08 {
                     d.status[k] = match (cw & 0x0F, s & 0x6F) {
@@ -532,24 +540,21 @@ mod fake {
                 i[10..12].copy_from_slice(&(if enabled { torque } else { 0 }).to_le_bytes());
                 i[12..14].copy_from_slice(&d.code[k].to_le_bytes());
             }
-            Ok(Exchange { wkc: 12, not_op: 0 })
+            Ok(Exchange {
+                wkc: 12,
+                not_op: 0,
+                clock: None,
+            })
         }
     }
 }
 
-fn fake_device() -> (
-    exobench::driver::safety::Safety<
-        exobench::transport::ethercat::device::EthercatDevice<fake::Image>,
-    >,
-    std::sync::Arc<std::sync::Mutex<fake::Drives>>,
-) {
-    use exobench::device::Device;
+type FakeDevice = exobench::transport::ethercat::device::EthercatDevice<fake::Image>;
+
+/// The device over the fake bus, not started.
+fn fake_bus() -> (FakeDevice, std::sync::Arc<std::sync::Mutex<fake::Drives>>) {
     use exobench::transport::ethercat::device::{DriveIo, EthercatDevice, Layout};
     use exobench::transport::ethercat::section::Scaling;
-    let testbed = exobench::config::testbed::Testbed::load(std::path::Path::new(
-        exobench::defaults::DEVICE_TESTBED,
-    ))
-    .unwrap();
     let (image, drives) = fake::Image::new();
     let scaling = Scaling {
         rad_per_count: 1e-6,
@@ -565,7 +570,21 @@ fn fake_device() -> (
         sensors: Vec::new(),
         wkc_tolerance: 3,
     };
-    let mut dev = EthercatDevice::new(image, layout, None).unwrap();
+    (EthercatDevice::new(image, layout, None).unwrap(), drives)
+}
+
+/// The device over the fake bus, started, behind the safety layer armed
+/// at its first frame.
+fn fake_device() -> (
+    exobench::driver::safety::Safety<FakeDevice>,
+    std::sync::Arc<std::sync::Mutex<fake::Drives>>,
+) {
+    use exobench::device::Device;
+    let testbed = exobench::config::testbed::Testbed::load(std::path::Path::new(
+        exobench::defaults::DEVICE_TESTBED,
+    ))
+    .unwrap();
+    let (mut dev, drives) = fake_bus();
     dev.start().unwrap();
     // Fault reset, shutdown, switch on: every drive switched on, no torque.
     assert!(drives.lock().unwrap().status.iter().all(|s| *s == 0x0033));
@@ -731,4 +750,85 @@ fn a_section_that_is_wrong_is_an_error_naming_its_field_before_the_bus_is_touche
             "{err}"
         );
     }
+}
+
+#[test]
+fn on_distributed_clocks_the_cycle_follows_sync0() {
+    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(bus) = Bus::start(4) else { return };
+    let dir = super::common::tmp();
+    let walk = walk_recording(dir.path());
+    let tb = ecat_testbed(dir.path(), &drives("", "0x03b11002"), &walk, 40.0);
+    let text = std::fs::read_to_string(&tb).unwrap().replacen(
+        "    drives:\n",
+        "    distributed_clocks: { sync0_shift_us: 500 }\n    drives:\n",
+        1,
+    );
+    std::fs::write(&tb, text).unwrap();
+    let rec = dir.path().join("dc.mcap");
+    let out = bus.exobench_owned(&drive_args(&tb, &rec, "3", true));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    // Every cycle's place after SYNC0 is measured, so it went through the
+    // distributed clocks' exchange (FRMW of the reference's system time).
+    let link = err.lines().find(|l| l.starts_with("drive: link:")).unwrap();
+    let field = |name: &str| -> f64 {
+        let at = link
+            .find(name)
+            .unwrap_or_else(|| panic!("no `{name}` in {link}"));
+        link[at + name.len()..]
+            .trim_start()
+            .split(|c: char| !c.is_ascii_digit())
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    // Locked to SYNC0, each frame goes out 500 µs after the pulse, or
+    // later when its tick is late: hardly any before. Free-running, the
+    // offsets would spread over the whole 1 ms.
+    let p10 = field("frame after SYNC0 p10 ns");
+    let p50 = field("frame after SYNC0 p50 ns");
+    assert!(p10 >= 350e3 && (500e3..1e6).contains(&p50), "{link}");
+    let r = exobench::replay::ReplayDevice::open(&rec).unwrap();
+    assert!(r.ticks().len() >= 2990, "{} ticks", r.ticks().len());
+    let fresh = r.ticks().iter().filter(|t| t.fresh).count();
+    assert!(
+        fresh as f64 > 0.99 * r.ticks().len() as f64,
+        "{fresh} fresh"
+    );
+}
+
+#[test]
+fn a_drive_in_fault_is_reset_before_the_session_and_one_that_stays_so_stops_it() {
+    use exobench::device::Device;
+    // A fault left from before: reset on the rising edge, then switched on.
+    let (mut dev, drives) = fake_bus();
+    {
+        let mut d = drives.lock().unwrap();
+        d.status[1] = 0x0008;
+        d.code[1] = 0x7500;
+    }
+    dev.start().unwrap();
+    assert!(drives.lock().unwrap().status.iter().all(|s| *s == 0x0033));
+    // A fault that stays: the session does not start, and says which drive.
+    let (mut dev, drives) = fake_bus();
+    {
+        let mut d = drives.lock().unwrap();
+        d.status[1] = 0x0008;
+        d.code[1] = 0x7500;
+        d.stuck = Some(1);
+    }
+    let e = dev.start().unwrap_err().to_string();
+    assert!(
+        e.contains("#1 fake: the l_knee drive is fault (statusword 0x0008, error code 0x7500), not switched on"),
+        "{e}"
+    );
+    // The others were never enabled.
+    assert!(drives
+        .lock()
+        .unwrap()
+        .sent
+        .iter()
+        .all(|(cw, t)| *cw != 0x000F && *t == 0));
 }

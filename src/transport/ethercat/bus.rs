@@ -32,12 +32,14 @@ impl Bus {
     /// Opens the raw socket on `interface` (root, or `CAP_NET_RAW`) and
     /// starts its TX/RX loop, waiting ethercrab's default time for a frame.
     pub fn open(interface: &str) -> Result<Bus> {
-        Self::open_with(interface, Timeouts::default().pdu)
+        Self::open_with(interface, Timeouts::default().pdu, 0)
     }
 
     /// [`Bus::open`], waiting `pdu` for each frame to come back (a cyclic
-    /// bus waits about two cycles, so that a lost frame costs little).
-    pub fn open_with(interface: &str, pdu: Duration) -> Result<Bus> {
+    /// bus waits about two cycles, so that a lost frame costs little), and
+    /// sending `dc_sync` frames at the start to bring the distributed
+    /// clocks together (0: none, for a bus without them).
+    pub fn open_with(interface: &str, pdu: Duration, dc_sync: u32) -> Result<Bus> {
         // One storage per bus, for the process's life: ethercrab's PDU
         // frames live in it and its handles borrow it for 'static. A
         // process opens a bus a few times at most (a scan, a session).
@@ -74,7 +76,7 @@ impl Bus {
             ..Timeouts::default()
         };
         let config = MainDeviceConfig {
-            dc_static_sync_iterations: 0,
+            dc_static_sync_iterations: dc_sync,
             ..MainDeviceConfig::default()
         };
         Ok(Bus {

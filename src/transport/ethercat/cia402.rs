@@ -102,7 +102,6 @@ pub struct Drive {
     /// Whether a fault may be reset (only while bringing the drive up,
     /// before the session: a fault in it latches the stop).
     may_reset: bool,
-    reset_high: bool,
 }
 
 impl Default for Drive {
@@ -110,7 +109,6 @@ impl Default for Drive {
         Drive {
             target: Target::On,
             may_reset: true,
-            reset_high: false,
         }
     }
 }
@@ -134,15 +132,15 @@ impl Drive {
         self.may_reset = false;
     }
 
-    /// The controlword for the cycle after one whose statusword said
-    /// `state`.
-    pub fn controlword(&mut self, state: State) -> u16 {
+    /// The controlword for cycle number `cycle`, after one whose
+    /// statusword said `state`. The same for the same arguments, however
+    /// often asked.
+    pub fn controlword(&self, state: State, cycle: u64) -> u16 {
         use control::*;
         if state.faulted() {
-            // The reset acts on a rising edge: low one cycle, high the next.
+            // The reset acts on a rising edge: low on even cycles, high on odd.
             if self.may_reset && state == State::Fault && self.target != Target::QuickStop {
-                self.reset_high = !self.reset_high;
-                return if self.reset_high {
+                return if cycle % 2 == 1 {
                     FAULT_RESET
                 } else {
                     DISABLE_VOLTAGE
@@ -150,7 +148,6 @@ impl Drive {
             }
             return DISABLE_VOLTAGE;
         }
-        self.reset_high = false;
         match self.target {
             Target::Off => DISABLE_VOLTAGE,
             Target::QuickStop => match state {

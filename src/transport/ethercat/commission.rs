@@ -21,12 +21,12 @@
 use std::time::Duration;
 
 use ethercrab::std::ethercat_now;
-use ethercrab::subdevice_group::{Op, SafeOp};
-use ethercrab::{DefaultLock, MainDevice, SubDeviceGroup, SubDeviceRef};
+use ethercrab::subdevice_group::{DcConfiguration, HasDc, NoDc, Op, SafeOp};
+use ethercrab::{DcSync, DefaultLock, MainDevice, SubDeviceGroup, SubDeviceRef};
 
 use super::bus::{self, bus_error, explain, Bus, SubDeviceInfo, MAX_SUBDEVICES, PDI_LEN};
 use super::device::{
-    DriveIo, Exchange, Layout, ProcessImage, SensorIo, DRIVE_INPUTS, DRIVE_OUTPUTS,
+    CycleClock, DriveIo, Exchange, Layout, ProcessImage, SensorIo, DRIVE_INPUTS, DRIVE_OUTPUTS,
 };
 use super::section::{Checked, DriveSpec, Identity, Locator, Scaling};
 use crate::config::testbed::Testbed;
@@ -34,14 +34,22 @@ use crate::device::ACTUATED;
 use crate::error::Result;
 use crate::names::ACTUATED_JOINTS;
 
-type Group<S> = SubDeviceGroup<MAX_SUBDEVICES, PDI_LEN, DefaultLock, S>;
+type Group<S, DC = NoDc> = SubDeviceGroup<MAX_SUBDEVICES, PDI_LEN, DefaultLock, S, DC>;
 
 /// Where the group is.
 enum Stage {
     SafeOp(Box<Group<SafeOp>>),
     Op(Box<Group<Op>>),
+    SafeOpDc(Box<Group<SafeOp, HasDc>>),
+    OpDc(Box<Group<Op, HasDc>>),
     Gone,
 }
+
+/// Frames sent at the start to bring the distributed clocks together
+/// (ethercrab's static drift compensation), when the bus uses them.
+const DC_SYNC_FRAMES: u32 = 1000;
+/// How long after configuring them the SYNC0 pulses start.
+const SYNC0_START: Duration = Duration::from_millis(100);
 
 /// The bus brought up: its group in SAFE-OP until the session asks for OP.
 pub struct BusImage {
@@ -73,16 +81,17 @@ pub fn commission(
     testbed: &Testbed,
 ) -> Result<(BusImage, Layout)> {
     let pdu = Duration::from_secs_f64(checked.section.frame_timeout_ms * 1e-3);
-    let bus = Bus::open_with(interface, pdu)?;
+    let dc = checked.section.distributed_clocks.is_some();
+    let bus = Bus::open_with(interface, pdu, if dc { DC_SYNC_FRAMES } else { 0 })?;
     let up = bus.run(|main| bring_up(main, interface, checked, testbed));
-    let (group, layout, labels, sizes) = up?;
+    let (stage, layout, labels, sizes) = up?;
     let expected = sizes
         .iter()
         .map(|&(i, o)| u16::from(i > 0) + 2 * u16::from(o > 0))
         .sum();
     Ok((
         BusImage {
-            stage: Stage::SafeOp(group),
+            stage,
             bus,
             sizes,
             labels,
@@ -92,7 +101,7 @@ pub fn commission(
     ))
 }
 
-type BroughtUp = (Box<Group<SafeOp>>, Layout, Vec<String>, Vec<(usize, usize)>);
+type BroughtUp = (Stage, Layout, Vec<String>, Vec<(usize, usize)>);
 
 async fn bring_up(
     main: &MainDevice<'static>,
@@ -100,7 +109,7 @@ async fn bring_up(
     checked: &Checked,
     testbed: &Testbed,
 ) -> Result<BroughtUp> {
-    let group: Group<ethercrab::subdevice_group::PreOp> = main
+    let mut group: Group<ethercrab::subdevice_group::PreOp> = main
         .init_single_group::<MAX_SUBDEVICES, PDI_LEN>(ethercat_now)
         .await
         .map_err(|e| bus_error(interface, None, explain(&e)))?;
@@ -114,10 +123,7 @@ async fn bring_up(
     // Drives: located, identified, each SubDevice at most one joint.
     let mut at = [0usize; ACTUATED];
     for (k, d) in checked.drives.iter().enumerate() {
-        let what = format!(
-            "the {} drive (device.ethercat.drives, joint {})",
-            d.joint, d.joint
-        );
+        let what = format!("the {} drive (device.ethercat.drives)", d.joint);
         let p = locate(interface, &found, &d.subdevice, &what)?;
         identify(interface, &found[p], &d.identity, &what)?;
         if let Some(j) = at[..k].iter().position(|&q| q == p) {
@@ -246,14 +252,62 @@ async fn bring_up(
         }
     }
 
-    let group = group
-        .into_safe_op(main)
-        .await
-        .map_err(|e| bus_error(interface, None, format!("to SAFE-OP: {}", explain(&e))))?;
+    let to = |what: &str, e: ethercrab::error::Error| {
+        bus_error(interface, None, format!("{what}: {}", explain(&e)))
+    };
     let mut sizes = Vec::new();
-    for sd in group.iter(main) {
-        sizes.push((sd.inputs_raw().len(), sd.outputs_raw().len()));
-    }
+    let stage = match &checked.section.distributed_clocks {
+        None => {
+            let g = group
+                .into_safe_op(main)
+                .await
+                .map_err(|e| to("to SAFE-OP", e))?;
+            for sd in g.iter(main) {
+                sizes.push((sd.inputs_raw().len(), sd.outputs_raw().len()));
+            }
+            Stage::SafeOp(Box::new(g))
+        }
+        Some(dc) => {
+            // SYNC0 on every SubDevice that has distributed clocks.
+            let mut with = 0;
+            for mut sd in group.iter_mut(main) {
+                if sd.dc_support().any() {
+                    sd.set_dc_sync(DcSync::Sync0);
+                    with += 1;
+                }
+            }
+            if with == 0 {
+                return Err(bus_error(
+                    interface,
+                    None,
+                    "the testbed asks for distributed clocks, and no SubDevice has them".into(),
+                ));
+            }
+            let cycle = 1.0 / f64::from(testbed.rates.control_hz);
+            let shift = dc.sync0_shift_us.map_or(cycle / 2.0, |us| us * 1e-6);
+            let g = group
+                .into_pre_op_pdi(main)
+                .await
+                .map_err(|e| to("mapping the process data", e))?
+                .configure_dc_sync(
+                    main,
+                    DcConfiguration {
+                        start_delay: SYNC0_START,
+                        sync0_period: Duration::from_secs_f64(cycle),
+                        sync0_shift: Duration::from_secs_f64(shift),
+                    },
+                )
+                .await
+                .map_err(|e| to("configuring SYNC0", e))?
+                .into_safe_op(main)
+                .await
+                .map_err(|e| to("to SAFE-OP", e))?;
+            for sd in g.iter(main) {
+                sizes.push((sd.inputs_raw().len(), sd.outputs_raw().len()));
+            }
+            Stage::SafeOpDc(Box::new(g))
+        }
+    };
     for (k, &p) in at.iter().enumerate() {
         let want_in = DRIVE_INPUTS
             + sensors
@@ -273,7 +327,7 @@ async fn bring_up(
     }
     let drives: [DriveIo; ACTUATED] = drives.try_into().expect("one per joint");
     Ok((
-        Box::new(group),
+        stage,
         Layout {
             drives,
             sensors,
@@ -556,14 +610,19 @@ impl ProcessImage for BusImage {
     }
 
     fn request_op(&mut self) -> std::result::Result<(), String> {
-        let Stage::SafeOp(g) = std::mem::replace(&mut self.stage, Stage::Gone) else {
-            return Err("the bus is not in SAFE-OP".into());
+        self.stage = match std::mem::replace(&mut self.stage, Stage::Gone) {
+            Stage::SafeOp(g) => Stage::Op(Box::new(
+                self.bus
+                    .run(|m| async move { g.request_into_op(m).await })
+                    .map_err(|e| explain(&e))?,
+            )),
+            Stage::SafeOpDc(g) => Stage::OpDc(Box::new(
+                self.bus
+                    .run(|m| async move { g.request_into_op(m).await })
+                    .map_err(|e| explain(&e))?,
+            )),
+            _ => return Err("the bus is not in SAFE-OP".into()),
         };
-        let op = self
-            .bus
-            .run(|m| async move { g.request_into_op(m).await })
-            .map_err(|e| explain(&e))?;
-        self.stage = Stage::Op(Box::new(op));
         Ok(())
     }
 
@@ -576,7 +635,7 @@ impl ProcessImage for BusImage {
         let stage = &self.stage;
         self.bus.run(|m| async move {
             macro_rules! cycle {
-                ($g:expr) => {{
+                ($g:expr, $tx_rx:ident, $dc:expr) => {{
                     let g = $g;
                     let mut o = 0;
                     for (k, &(_, n)) in sizes.iter().enumerate() {
@@ -586,7 +645,7 @@ impl ProcessImage for BusImage {
                         }
                         o += n;
                     }
-                    let r = g.tx_rx(m).await.map_err(|e| explain(&e))?;
+                    let r = g.$tx_rx(m).await.map_err(|e| explain(&e))?;
                     let mut i = 0;
                     let mut not_op = 0u64;
                     for (k, &(n, _)) in sizes.iter().enumerate() {
@@ -603,25 +662,52 @@ impl ProcessImage for BusImage {
                     Ok(Exchange {
                         wkc: r.working_counter,
                         not_op,
+                        clock: $dc(&r.extra),
                     })
                 }};
             }
             match stage {
-                Stage::Op(g) => cycle!(g),
+                Stage::Op(g) => cycle!(g, tx_rx, free),
                 // Before OP is asked for: inputs only, as SAFE-OP gives them.
-                Stage::SafeOp(g) => cycle!(g),
+                Stage::SafeOp(g) => cycle!(g, tx_rx, free),
+                Stage::OpDc(g) => cycle!(g, tx_rx_dc, on_dc),
+                Stage::SafeOpDc(g) => cycle!(g, tx_rx_dc, on_dc),
                 Stage::Gone => Err("the bus is closed".into()),
             }
         })
     }
 
     fn leave_op(&mut self) {
-        if let Stage::Op(g) = std::mem::replace(&mut self.stage, Stage::Gone) {
-            let _ = self.bus.run(|m| async move {
-                let g = g.into_safe_op(m).await?;
-                let g = g.into_pre_op(m).await?;
-                g.into_init(m).await.map(|_| ())
-            });
+        match std::mem::replace(&mut self.stage, Stage::Gone) {
+            Stage::Op(g) => {
+                let _ = self.bus.run(|m| async move {
+                    let g = g.into_safe_op(m).await?;
+                    let g = g.into_pre_op(m).await?;
+                    g.into_init(m).await.map(|_| ())
+                });
+            }
+            Stage::OpDc(g) => {
+                let _ = self.bus.run(|m| async move {
+                    let g = g.into_safe_op(m).await?;
+                    let g = g.into_pre_op(m).await?;
+                    g.into_init(m).await.map(|_| ())
+                });
+            }
+            _ => {}
         }
     }
+}
+
+/// A cycle without distributed clocks: on the host's clock.
+fn free(_: &()) -> Option<CycleClock> {
+    None
+}
+
+/// A cycle on distributed clocks: when the next is due, and where this
+/// one fell after SYNC0.
+fn on_dc(c: &ethercrab::subdevice_group::CycleInfo) -> Option<CycleClock> {
+    Some(CycleClock {
+        next_cycle_in: c.next_cycle_wait.as_secs_f64(),
+        after_sync0: c.cycle_start_offset.as_secs_f64(),
+    })
 }

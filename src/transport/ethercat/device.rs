@@ -30,12 +30,23 @@ pub const DRIVE_INPUTS: usize = 14;
 pub const CST: u8 = 10;
 
 /// What one exchange saw.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Exchange {
     /// The working counter of the process data.
     pub wkc: u16,
     /// The SubDevices not in OP, bit k for position k.
     pub not_op: u64,
+    /// On distributed clocks: where the cycle fell, and when the next is due.
+    pub clock: Option<CycleClock>,
+}
+
+/// A cycle's place on the distributed clocks.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CycleClock {
+    /// When the next cycle is due, s after this one's exchange started.
+    pub next_cycle_in: f64,
+    /// When this cycle's frame reached the reference clock, s after SYNC0.
+    pub after_sync0: f64,
 }
 
 /// The process data of a bus: each SubDevice's inputs and outputs, laid
@@ -156,6 +167,10 @@ pub struct EthercatDevice<I: ProcessImage> {
     ended: bool,
     counts: Counts,
     round_trip: Latency,
+    /// The last exchange's start and place on the distributed clocks.
+    last: Option<(Instant, CycleClock)>,
+    /// Where each cycle fell after SYNC0.
+    after_sync0: Latency,
 }
 
 /// How long [`Device::start`] waits for OP and switched on, s.
@@ -219,6 +234,8 @@ impl<I: ProcessImage> EthercatDevice<I> {
             ended: false,
             counts: Counts::default(),
             round_trip: Latency::default(),
+            last: None,
+            after_sync0: Latency::default(),
         };
         d.encode(&Command::default());
         Ok(d)
@@ -260,7 +277,7 @@ impl<I: ProcessImage> EthercatDevice<I> {
     fn encode(&mut self, cmd: &Command) {
         for (k, d) in self.layout.drives.iter().enumerate() {
             let o = self.offsets[d.subdevice].1;
-            let cw = self.drives[k].controlword(self.states[k]);
+            let cw = self.drives[k].controlword(self.states[k], self.counts.cycles);
             let torque_allowed = cmd.mode == Mode::Torque
                 && self.drives[k].target() == Target::Enabled
                 && self.states[k] == cia402::State::Enabled;
@@ -289,6 +306,10 @@ impl<I: ProcessImage> EthercatDevice<I> {
         } else {
             (1u64 << self.offsets.len()) - 1
         };
+        if let Ok(Exchange { clock: Some(c), .. }) = r {
+            self.last = Some((t, c));
+            self.after_sync0.add(c.after_sync0);
+        }
         let missing = match r {
             Ok(x) if x.wkc == self.image.expected_wkc() && x.not_op == 0 => 0,
             Ok(x) => {
@@ -553,10 +574,15 @@ impl<I: ProcessImage> Device for EthercatDevice<I> {
         self.fault
     }
 
+    fn next_cycle_in(&self) -> Option<f64> {
+        self.last
+            .map(|(t, c)| c.next_cycle_in - t.elapsed().as_secs_f64())
+    }
+
     fn link_report(&self) -> Vec<(&'static str, u64)> {
         let ns = |s: f64| (s * 1e9).round() as u64;
         let r = &self.round_trip;
-        vec![
+        let mut v = vec![
             ("cycles", self.counts.cycles),
             (
                 "cycles with a wrong working counter",
@@ -568,7 +594,17 @@ impl<I: ProcessImage> Device for EthercatDevice<I> {
             ("round trip p99 ns", ns(r.quantile(0.99))),
             ("round trip p99.9 ns", ns(r.quantile(0.999))),
             ("round trip max ns", ns(r.max())),
-        ]
+        ];
+        let s = &self.after_sync0;
+        if s.count() > 0 {
+            v.extend([
+                ("frame after SYNC0 p10 ns", ns(s.quantile(0.1))),
+                ("frame after SYNC0 p50 ns", ns(s.quantile(0.5))),
+                ("frame after SYNC0 p99 ns", ns(s.quantile(0.99))),
+                ("frame after SYNC0 max ns", ns(s.max())),
+            ]);
+        }
+        v
     }
 }
 

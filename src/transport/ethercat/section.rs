@@ -34,11 +34,26 @@ pub struct EthercatSection {
     /// Other sensors on the bus: PDO entries of SubDevices.
     #[serde(default)]
     pub sensors: Vec<SensorSpec>,
+    /// Distributed clocks: SYNC0 on every SubDevice that has them, and the
+    /// cycle locked to the bus's system time.
+    #[serde(default)]
+    pub distributed_clocks: Option<DistributedClocks>,
     /// Every channel no drive or sensor gives, from a replay of a recorded
     /// session or a standardized trial (relative to the testbed's file),
     /// looped at its own rate.
     #[serde(default)]
     pub replay: Option<PathBuf>,
+}
+
+/// The distributed clocks' settings.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DistributedClocks {
+    /// When each cycle's frame goes out, µs after the SYNC0 pulse
+    /// (default: half a cycle, so that the outputs wait half a cycle for
+    /// the pulse that latches them).
+    #[serde(default)]
+    pub sync0_shift_us: Option<f64>,
 }
 
 fn default_tolerance() -> u32 {
@@ -331,6 +346,17 @@ impl EthercatSection {
                 "device.ethercat.frame_timeout_ms".into(),
                 "must be 0.1 to 1000 ms".into(),
             ));
+        }
+        if let Some(dc) = &s.distributed_clocks {
+            let cycle_us = 1e6 / f64::from(testbed.rates.control_hz);
+            if let Some(shift) = dc.sync0_shift_us {
+                if !(shift.is_finite() && (0.0..cycle_us).contains(&shift)) {
+                    return Err(field(
+                        "device.ethercat.distributed_clocks.sync0_shift_us".into(),
+                        format!("must be 0 to less than the cycle, {cycle_us} µs"),
+                    ));
+                }
+            }
         }
         let mut drives: [Option<DriveSpec>; ACTUATED] = Default::default();
         for (i, d) in s.drives.iter().enumerate() {
