@@ -13,10 +13,11 @@
 //! late ticks (a period or more after due) and the bus round trip of one
 //! cycle (p50, p99, p99.9, max), as the session measured them.
 //!
-//! The testbed tolerates 1000 lost cycles in a row, each waited for 50 ms:
-//! this measures timing, and a stall of this virtual machine longer than
-//! the tests' tolerance (3 cycles of 20 ms) would otherwise end a
-//! 10-minute session. Lost cycles are counted in the link's line.
+//! The testbed waits 200 ms for each frame and tolerates 1000 lost cycles
+//! in a row: this measures timing. With the tests' 20 ms, a stall of this
+//! virtual machine brings a frame back after its timeout within minutes,
+//! and that ends ethercrab's TX/RX loop (ethercrab issue 293). Lost
+//! cycles are counted in the link's line.
 
 #[path = "../tests/suite/kickcat.rs"]
 mod kickcat;
@@ -48,7 +49,7 @@ fn main() {
             .replace("control_hz: 1000", &format!("control_hz: {hz}"))
             .replace(
                 "frame_timeout_ms: 20",
-                "frame_timeout_ms: 50\n    wkc_tolerance: 1000",
+                "frame_timeout_ms: 200\n    wkc_tolerance: 1000",
             );
         std::fs::write(&tb, text).unwrap();
         for rt in [false, true] {

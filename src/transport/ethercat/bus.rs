@@ -86,6 +86,23 @@ impl Bus {
         })
     }
 
+    /// Why the TX/RX loop has ended, if it has (then no frame goes out
+    /// again on this bus).
+    pub fn io_ended(&mut self) -> Option<String> {
+        if !self.io.as_ref().is_some_and(|h| h.is_finished()) {
+            return None;
+        }
+        let why = match self.io.take().map(JoinHandle::join) {
+            Some(Ok(Err(e))) => explain(&e),
+            Some(Ok(Ok(_))) => "it was stopped".to_owned(),
+            Some(Err(_)) | None => "it panicked".to_owned(),
+        };
+        Some(format!(
+            "ethercrab's TX/RX loop has ended ({why}); a frame that comes back after \
+             `frame_timeout_ms` can end it (ethercrab issue 293): give the bus a longer timeout"
+        ))
+    }
+
     /// The TX/RX loop's thread.
     pub fn io_thread(&self) -> Option<std::os::unix::thread::RawPthread> {
         use std::os::unix::thread::JoinHandleExt;
@@ -116,9 +133,11 @@ impl Bus {
     fn stop(&mut self) {
         if let Some(main) = self.main.take() {
             // SAFETY: ethercrab requires every group made with this
-            // MainDevice to be gone first; groups live only inside
-            // `Bus::run`'s future, which has completed before `close`
-            // can be called (it borrows the bus).
+            // MainDevice to be gone first: a scan's lives inside
+            // `Bus::run`'s future, which has completed before `close` can
+            // be called (it borrows the bus); a session's is a field of
+            // `commission::BusImage` declared before its bus, so dropped
+            // first.
             let _ = unsafe { main.release_all() };
         }
         if let Some(io) = self.io.take() {

@@ -631,6 +631,9 @@ impl ProcessImage for BusImage {
         outputs: &[u8],
         inputs: &mut [u8],
     ) -> std::result::Result<Exchange, String> {
+        if let Some(why) = self.bus.io_ended() {
+            return Err(why);
+        }
         let sizes = &self.sizes;
         let stage = &self.stage;
         self.bus.run(|m| async move {

@@ -160,6 +160,8 @@ pub struct EthercatDevice<I: ProcessImage> {
     started: Option<Instant>,
     misses: u32,
     missing: u64,
+    /// Why the last exchange that failed did.
+    why: Option<String>,
     fault: Option<DeviceFault>,
     /// The lost bus has taken the fault path; the next read ends the session.
     lost: bool,
@@ -229,6 +231,7 @@ impl<I: ProcessImage> EthercatDevice<I> {
             started: None,
             misses: 0,
             missing: 0,
+            why: None,
             fault: None,
             lost: false,
             ended: false,
@@ -320,8 +323,9 @@ impl<I: ProcessImage> EthercatDevice<I> {
                     everyone
                 }
             }
-            Err(_) => {
+            Err(why) => {
                 self.counts.no_frame += 1;
+                self.why = Some(why);
                 everyone
             }
         };
@@ -450,9 +454,13 @@ impl<I: ProcessImage> EthercatDevice<I> {
             None,
             format!(
                 "{} stopped answering ({} cycles in a row with a wrong working counter or no \
-                 frame back): zero torque and quick stop sent",
+                 frame back{}): zero torque and quick stop sent",
                 self.labels(self.missing),
-                self.misses
+                self.misses,
+                self.why
+                    .as_ref()
+                    .map(|w| format!("; {w}"))
+                    .unwrap_or_default()
             ),
         )
     }
