@@ -832,3 +832,58 @@ fn a_drive_in_fault_is_reset_before_the_session_and_one_that_stays_so_stops_it()
         .iter()
         .all(|(cw, t)| *cw != 0x000F && *t == 0));
 }
+
+#[test]
+fn each_transport_runs_at_the_rates_it_can() {
+    let dir = super::common::tmp();
+    let walk = dir.path().join("absent.mcap");
+    let tb = ecat_testbed(dir.path(), &drives("", "0x03b11002"), &walk, 40.0);
+    // 2 kHz, and the replay left out so the section stands alone.
+    let text = std::fs::read_to_string(&tb)
+        .unwrap()
+        .replace("control_hz: 1000", "control_hz: 2000")
+        .replace(&format!("    replay: {}\n", walk.display()), "");
+    let sensors: String = exobench::transport::ethercat::section::slots()
+        .iter()
+        .filter(|(n, _)| !n.ends_with("hip") && !n.ends_with("knee"))
+        .map(|(n, _)| {
+            format!(
+                "      - {{ channel: {n}, subdevice: {{ position: 0 }}, object: '0x2051:00', type: i32 }}\n"
+            )
+        })
+        .collect();
+    let text = text.replacen(
+        "    drives:\n",
+        &format!("    sensors:\n{sensors}    drives:\n"),
+        1,
+    );
+    std::fs::write(&tb, text).unwrap();
+    let run = |device: &str| {
+        let o = Command::new(env!("CARGO_BIN_EXE_exobench"))
+            .args([
+                "drive",
+                "--device",
+                device,
+                "--no-panel",
+                "--arm",
+                "--duration",
+                "1",
+            ])
+            .arg("--testbed")
+            .arg(&tb)
+            .arg("--record")
+            .arg(dir.path().join("r.mcap"))
+            .output()
+            .unwrap();
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let e = run("udp:127.0.0.1:9");
+    assert!(
+        e.contains("field `rates.control_hz`: 2000 Hz: the udp transport runs at most 1000 Hz"),
+        "{e}"
+    );
+    // EtherCAT takes it: what stops it is the interface, not the rate.
+    let e = run("ethercat:exb_no_such_if");
+    assert!(e.contains("EtherCAT bus exb_no_such_if"), "{e}");
+    assert!(!e.contains("control_hz"), "{e}");
+}
