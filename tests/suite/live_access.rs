@@ -369,6 +369,13 @@ fn hostile_handshakes_are_bounded_and_hold_no_one_else_out() {
     let mut mine: Vec<TcpStream> = (0..MAX_PENDING_PER_SOURCE + 6)
         .map(|_| idle_from([127, 0, 0, 2], a))
         .collect();
+    // Counted as evictions well before the 2 s handshake deadline could
+    // close any (on a loaded machine the server takes a moment to accept).
+    let opened = Instant::now();
+    while s.evicted() < 6 && opened.elapsed() < Duration::from_millis(1500) {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(s.evicted() >= 6, "{} evicted", s.evicted());
     let cut_early = mine
         .iter_mut()
         .take(6)
@@ -376,7 +383,6 @@ fn hostile_handshakes_are_bounded_and_hold_no_one_else_out() {
         .filter(|&c| c)
         .count();
     assert_eq!(cut_early, 6, "the oldest over the cap are closed at once");
-    assert!(s.evicted() >= 6, "{}", s.evicted());
     // The rest, within the handshake's 2 s.
     let start = Instant::now();
     for t in mine.iter_mut().skip(6) {

@@ -371,8 +371,10 @@ fn the_reference_viewer_sees_every_channel_at_its_rate_and_only_with_the_token()
     assert_eq!(state[7], 1.0, "torque mode: {state:?}");
     let safety: Vec<f64> = serde_json::from_value(last("/exo/safety")["data"].clone()).unwrap();
     // The link's and device's counts, its status, then the host-side
-    // safety layer's counts and state (armed: 1).
-    assert_eq!(safety.len(), 14, "{safety:?}");
+    // safety layer's counts and state (armed: 1), then a fieldbus's drive
+    // states and the device's fault (none here).
+    assert_eq!(safety.len(), 16, "{safety:?}");
+    assert_eq!(safety[14..], [0.0, 0.0], "{safety:?}");
     assert_eq!(safety[13], 1.0, "armed: {safety:?}");
     assert!(
         safety[3] >= 1.0,
