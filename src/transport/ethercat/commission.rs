@@ -485,7 +485,7 @@ where
         Ok(_) => Ok(()),
         Err(e) => Err(format!(
             "{index:#06x}:{sub:02x} ({}) is not in its dictionary, or not readable: {}",
-            super::objects::name(index).unwrap_or("vendor object"),
+            super::objects::label(index),
             explain(&e)
         )),
     }
@@ -505,7 +505,7 @@ where
     sd.sdo_write(index, sub, value).await.map_err(|e| {
         format!(
             "writing {index:#06x}:{sub:02x} ({}): {}",
-            super::objects::name(index).unwrap_or("vendor object"),
+            super::objects::label(index),
             explain(&e)
         )
     })
@@ -531,7 +531,7 @@ where
     if back != value {
         return Err(format!(
             "{index:#06x}:{sub:02x} ({}) reads back {back:?}, not the {value:?} written",
-            super::objects::name(index).unwrap_or("vendor object")
+            super::objects::label(index)
         ));
     }
     Ok(())

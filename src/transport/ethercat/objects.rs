@@ -69,3 +69,9 @@ pub fn name(index: u16) -> Option<&'static str> {
         .ok()
         .map(|k| NAMES[k].1)
 }
+
+/// How a message names object `index`: its standard name, else "vendor
+/// object".
+pub fn label(index: u16) -> &'static str {
+    name(index).unwrap_or("vendor object")
+}
