@@ -785,11 +785,13 @@ fn on_distributed_clocks_the_cycle_follows_sync0() {
             .unwrap()
     };
     // Locked to SYNC0, each frame goes out 500 µs after the pulse, or
-    // later when its tick is late: hardly any before. Free-running, the
-    // offsets would spread over the whole 1 ms.
+    // later when its tick is late; one more than 500 µs late wraps into the
+    // next cycle's start, which a loaded machine makes common. Free-running,
+    // the offsets would spread evenly over the whole 1 ms: p10 near 100 µs
+    // and p50 near 500 µs.
     let p10 = field("frame after SYNC0 p10 ns");
     let p50 = field("frame after SYNC0 p50 ns");
-    assert!(p10 >= 350e3 && (500e3..1e6).contains(&p50), "{link}");
+    assert!(p10 >= 150e3 && (520e3..1e6).contains(&p50), "{link}");
     let r = exobench::replay::ReplayDevice::open(&rec).unwrap();
     assert!(r.ticks().len() >= 2990, "{} ticks", r.ticks().len());
     let fresh = r.ticks().iter().filter(|t| t.fresh).count();
