@@ -69,12 +69,14 @@ device:
 # How this device's recordings become standardized trials: the topics of
 # exobench's own session recordings, which are also those of the ROS 2
 # fixtures (../shared/data/mcap/, written by ../shared/tools/make_ros2_fixture.py);
-# /exo/phase exists only in exobench's recordings.
+# /exo/phase exists only in exobench's recordings. Each topic's `type` is
+# what a live ROS 2 session (`exobench live --ros2`) subscribes with.
 ingest:
   max_gap_s: 0.05
   time: log_time
   mcap:
     - topic: /joint_states
+      type: sensor_msgs/msg/JointState
       unit: rad
       channels:
         position[l_hip]: jointAngles.l_hip_y
@@ -84,6 +86,7 @@ ingest:
         position[r_knee]: jointAngles.r_knee_y
         position[r_ankle]: jointAngles.r_ankle_y
     - topic: /joint_states
+      type: sensor_msgs/msg/JointState
       unit: N.m
       channels:
         effort[l_hip]: jointTorques.l_hip_y
@@ -91,6 +94,7 @@ ingest:
         effort[r_hip]: jointTorques.r_hip_y
         effort[r_knee]: jointTorques.r_knee_y
     - topic: /exo/torque_command
+      type: sensor_msgs/msg/JointState
       unit: N.m
       channels:
         effort[l_hip]: jointTorques.l_hip_y_cmd
@@ -98,36 +102,47 @@ ingest:
         effort[r_hip]: jointTorques.r_hip_y_cmd
         effort[r_knee]: jointTorques.r_knee_y_cmd
     - topic: /insole/left
+      type: std_msgs/msg/Float64MultiArray
       unit: N
       channels: { "data[0]": insoles.l_heel, "data[1]": insoles.l_met1, "data[2]": insoles.l_met5, "data[3]": insoles.l_toe }
     - topic: /insole/right
+      type: std_msgs/msg/Float64MultiArray
       unit: N
       channels: { "data[0]": insoles.r_heel, "data[1]": insoles.r_met1, "data[2]": insoles.r_met5, "data[3]": insoles.r_toe }
     - topic: /cuff/l_thigh
+      type: geometry_msgs/msg/WrenchStamped
       unit: N
       channels: { wrench.force.x: wrench_l_thigh.force_x, wrench.force.y: wrench_l_thigh.force_y, wrench.force.z: wrench_l_thigh.force_z }
     - topic: /cuff/l_thigh
+      type: geometry_msgs/msg/WrenchStamped
       unit: N.m
       channels: { wrench.torque.x: wrench_l_thigh.torque_x, wrench.torque.y: wrench_l_thigh.torque_y, wrench.torque.z: wrench_l_thigh.torque_z }
     - topic: /cuff/l_shin
+      type: geometry_msgs/msg/WrenchStamped
       unit: N
       channels: { wrench.force.x: wrench_l_shin.force_x, wrench.force.y: wrench_l_shin.force_y, wrench.force.z: wrench_l_shin.force_z }
     - topic: /cuff/l_shin
+      type: geometry_msgs/msg/WrenchStamped
       unit: N.m
       channels: { wrench.torque.x: wrench_l_shin.torque_x, wrench.torque.y: wrench_l_shin.torque_y, wrench.torque.z: wrench_l_shin.torque_z }
     - topic: /cuff/r_thigh
+      type: geometry_msgs/msg/WrenchStamped
       unit: N
       channels: { wrench.force.x: wrench_r_thigh.force_x, wrench.force.y: wrench_r_thigh.force_y, wrench.force.z: wrench_r_thigh.force_z }
     - topic: /cuff/r_thigh
+      type: geometry_msgs/msg/WrenchStamped
       unit: N.m
       channels: { wrench.torque.x: wrench_r_thigh.torque_x, wrench.torque.y: wrench_r_thigh.torque_y, wrench.torque.z: wrench_r_thigh.torque_z }
     - topic: /cuff/r_shin
+      type: geometry_msgs/msg/WrenchStamped
       unit: N
       channels: { wrench.force.x: wrench_r_shin.force_x, wrench.force.y: wrench_r_shin.force_y, wrench.force.z: wrench_r_shin.force_z }
     - topic: /cuff/r_shin
+      type: geometry_msgs/msg/WrenchStamped
       unit: N.m
       channels: { wrench.torque.x: wrench_r_shin.torque_x, wrench.torque.y: wrench_r_shin.torque_y, wrench.torque.z: wrench_r_shin.torque_z }
     - topic: /exo/phase
+      type: std_msgs/msg/Float64MultiArray
       unit: "1"
       optional: true
       channels: { "data[1]": phase.phase_estimate }

@@ -9,6 +9,7 @@ mod drive;
 mod estimate;
 mod ethercat;
 mod ingest;
+mod live;
 mod pi;
 mod reproduce;
 mod score;
@@ -106,6 +107,10 @@ enum Command {
     /// The EtherCAT bus of CiA 402 drives, as exobench's MainDevice sees it
     /// (`ethercat scan IFACE`).
     Ethercat(ethercat::EthercatArgs),
+    /// Watch a lab's own ROS 2 session and score it live (`live --ros2`):
+    /// its topics recorded as they come, scored with the live indicators,
+    /// PI files at the end. Never publishes.
+    Live(live::LiveArgs),
     /// Write the built-in protocol, testbeds and PI definitions out for
     /// editing (DIR/protocols/, DIR/testbeds/, DIR/pi_definitions/). Run
     /// from DIR, exobench then reads them in place of the built-in copies.
@@ -156,6 +161,7 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
         Command::Keygen(a) => device::keygen(a),
         Command::Drive(a) => drive::drive(a),
         Command::Ethercat(a) => ethercat::ethercat(a),
+        Command::Live(a) => live::live(a),
         Command::Defaults(a) => defaults::defaults(a),
     }
 }

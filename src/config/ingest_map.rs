@@ -105,6 +105,13 @@ pub struct TopicMap {
     /// when an estimator ran). Default false.
     #[serde(default)]
     pub optional: bool,
+    /// The message type as `ros2 topic info` names it
+    /// (`sensor_msgs/msg/JointState`): what a live ROS 2 session subscribes
+    /// with (a recording names its own in its schema). A type that is not
+    /// built in ([`crate::read::ros2types`]) takes its definition from
+    /// `ingest.definitions`.
+    #[serde(default, rename = "type")]
+    pub msg_type: Option<String>,
 }
 
 /// The `ingest:` section of a testbed.
@@ -140,6 +147,11 @@ pub struct IngestMap {
     /// defaults to its budget.
     #[serde(default)]
     pub limits: Limits,
+    /// The `ros2msg` definitions of a lab's own message types, by type
+    /// (`my_exo_msgs/msg/Insole`: its `.msg` text, then its dependencies
+    /// as MCAP stores them), for live ROS 2 sessions.
+    #[serde(default)]
+    pub definitions: BTreeMap<String, String>,
 }
 
 fn default_gap() -> f64 {
@@ -269,6 +281,7 @@ impl IngestMap {
                     names: None,
                     channels: t.columns.clone(),
                     optional: false,
+                    msg_type: None,
                 };
                 Ok((key, entry))
             })

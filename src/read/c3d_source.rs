@@ -468,6 +468,7 @@ pub fn read_c3d(path: &Path, map: &C3dMap, map_file: &Path, salvage: bool) -> Re
         names: None,
         channels: map.points.clone(),
         optional: false,
+        msg_type: None,
     };
     let mut out = Vec::new();
     for c in entry.parsed(map_file, "ingest.c3d")? {

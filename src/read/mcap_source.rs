@@ -15,8 +15,8 @@ use crate::read::align::{ChannelStats, Series};
 use crate::read::mcap::{mcap_error, read_summary, visit, Catalog, Fed, Visitor};
 use crate::read::stream::StreamPrep;
 
-mod channel;
-mod extract;
+pub(crate) mod channel;
+pub(crate) mod extract;
 mod parallel;
 
 use channel::{channel_state, ChannelState};

@@ -8,8 +8,10 @@
 pub mod align;
 pub mod c3d_source;
 pub mod cdr;
+pub mod live;
 pub(crate) mod mcap;
 pub mod mcap_source;
 pub mod ros2msg;
+pub mod ros2types;
 pub mod stream;
 pub mod table_source;

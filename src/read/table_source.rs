@@ -149,6 +149,7 @@ pub fn table_series(
         names: None,
         channels: map.columns.clone(),
         optional: false,
+        msg_type: None,
     };
     let mut out = Vec::new();
     for c in entry.parsed(map_file, key)? {

@@ -31,6 +31,7 @@
 //! instead, as virtual time can.
 
 pub mod cdr;
+pub mod raw;
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -68,7 +69,7 @@ pub struct McapRecorder {
     path: PathBuf,
 }
 
-fn partial_of(path: &Path) -> PathBuf {
+pub(crate) fn partial_of(path: &Path) -> PathBuf {
     let mut name = path
         .file_name()
         .map(|n| n.to_os_string())

@@ -13,6 +13,7 @@
 //! key); the panel's `s` key or space is the stop. A replay and the
 //! simulator on a virtual clock arm at their first frame: nothing moves.
 
+pub mod observe;
 mod panel;
 pub mod rt;
 

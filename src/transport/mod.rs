@@ -6,6 +6,7 @@
 pub mod ethercat;
 pub mod guard;
 pub mod registry;
+pub mod ros2;
 pub mod udp;
 pub mod wire;
 

@@ -11,14 +11,14 @@ use crate::read::cdr::{Decoded, Plan};
 use crate::read::mcap::{ros2_plan, ChannelDesc};
 
 #[derive(Clone)]
-pub(super) enum Decoder {
+pub(crate) enum Decoder {
     Cdr { plan: Plan, buf: Decoded },
     Json,
 }
 
 /// How one of a channel's mapped values is found.
 #[derive(Clone)]
-pub(super) struct Target {
+pub(crate) struct Target {
     pub channel: usize,
     pub field: String,
     pub slot: Option<usize>,
@@ -30,7 +30,7 @@ pub(super) struct Target {
 
 /// A mapped channel's decoder and targets, and the names it last saw.
 #[derive(Clone)]
-pub(super) struct ChannelState {
+pub(crate) struct ChannelState {
     pub topic: String,
     pub decoder: Decoder,
     pub targets: Vec<Target>,
@@ -45,7 +45,7 @@ const STAMP_NANOSEC: &str = "header.stamp.nanosec";
 
 /// Compiles a channel the testbed maps onto `mapped`, which are appended
 /// to `all` (the targets index them there).
-pub(super) fn channel_state(
+pub(crate) fn channel_state(
     path: &Path,
     desc: &ChannelDesc<'_>,
     mapped: &[Channel],

@@ -11,7 +11,7 @@ use crate::read::mcap::decode_error;
 
 /// Samples as decoded: absolute times in ns (exact) and values.
 #[derive(Debug, Clone, Default, PartialEq)]
-pub(super) struct Raw {
+pub(crate) struct Raw {
     pub ns: Vec<u64>,
     pub v: Vec<f64>,
 }
@@ -20,7 +20,7 @@ fn json_path<'a>(v: &'a serde_json::Value, path: &str) -> Option<&'a serde_json:
     path.split('.').try_fold(v, |v, k| v.get(k))
 }
 
-pub(super) fn extract(
+pub(crate) fn extract(
     path: &Path,
     st: &mut ChannelState,
     record: usize,

@@ -1,0 +1,122 @@
+//! `exobench live`: a lab's own session watched and scored live.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+use anyhow::Context;
+
+use super::Outcome;
+
+/// Watch a lab's own ROS 2 session and score it live: subscribe to the
+/// testbed's topics, record them as they come, score with the live
+/// indicators, write PI files at the end. Never publishes.
+#[derive(clap::Args)]
+pub struct LiveArgs {
+    /// Join the lab's ROS 2 graph (DDS): the only source there is today,
+    /// named so that the command says what it joins.
+    #[arg(long, required = true)]
+    pub ros2: bool,
+    /// The ROS 2 domain (default: ROS_DOMAIN_ID, else 0).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(0..=232))]
+    pub domain: Option<u16>,
+    /// The lab's testbed: its `ingest.mcap` entries name the topics, their
+    /// `type`s and what each field is.
+    #[arg(long)]
+    pub testbed: PathBuf,
+    /// The recording of every message as it came (MCAP).
+    #[arg(long)]
+    pub record: PathBuf,
+    /// Seconds to watch from the first message (default: until Ctrl-C).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// End after this many seconds without any message (default: never).
+    #[arg(long)]
+    pub idle_timeout: Option<f64>,
+    /// Where the PI files go (default: `<recording stem>_pi/`).
+    #[arg(long)]
+    pub scores: Option<PathBuf>,
+    /// No live panel on the terminal (it shows when stderr is one).
+    #[arg(long)]
+    pub no_panel: bool,
+    /// Stream the scores to Foxglove (WebSocket) at HOST:PORT.
+    #[arg(long)]
+    pub foxglove: Option<std::net::SocketAddr>,
+}
+
+/// `exobench live`.
+pub fn live(args: LiveArgs) -> anyhow::Result<Outcome> {
+    let opts = exobench::session::observe::ObserveOptions {
+        testbed: args.testbed,
+        domain: args.domain,
+        record: args.record,
+        duration: args.duration,
+        scores: args.scores,
+        panel: !args.no_panel && std::io::stderr().is_terminal(),
+        foxglove: args.foxglove,
+        foxglove_access: exobench::foxglove::Access {
+            token: std::env::var("EXOBENCH_FOXGLOVE_TOKEN")
+                .ok()
+                .map(|t| exobench::foxglove::Token::new(&t))
+                .transpose()?,
+            origins: Vec::new(),
+        },
+        idle_timeout: args.idle_timeout,
+    };
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone()).context("installing the Ctrl-C handler")?;
+    }
+    let r = exobench::session::observe::observe(&opts, &stop, &|d| {
+        eprintln!("live: watching ROS 2 domain {d}");
+    })?;
+    eprintln!(
+        "live: {} grid points scored, {} skipped (a gap on some channel)",
+        r.ticks, r.skipped
+    );
+    let mut bad = false;
+    for t in &r.topics {
+        eprintln!(
+            "live: topic {} ({}): {} messages at {:.1} Hz, {} bad, {} stalls, latency median {:.3} ms, max {:.3} ms",
+            t.topic,
+            t.msg_type,
+            t.messages,
+            t.rate_hz,
+            t.bad,
+            t.stalls,
+            t.latency_s.0 * 1e3,
+            t.latency_s.1 * 1e3
+        );
+        if t.silent_at_end_s > 0.0 {
+            eprintln!(
+                "live:   silent for the last {:.1} s (its publisher gone)",
+                t.silent_at_end_s
+            );
+        }
+        if let Some(e) = &t.first_error {
+            eprintln!("live:   first bad message: {e}");
+        }
+        bad |= t.bad > 0;
+    }
+    for (c, s) in &r.channels {
+        if s.out_of_order + s.duplicates + s.overflow > 0 {
+            eprintln!(
+                "live: channel {c}: {} out of order, {} duplicated, {} pushed out (dropped)",
+                s.out_of_order, s.duplicates, s.overflow
+            );
+        }
+    }
+    let h = &r.headline;
+    let pct = |x: Option<f64>| x.map_or("–".to_owned(), |v| format!("{v:.2} %"));
+    eprintln!(
+        "live: phase accuracy {}, unscored {}",
+        pct(h.cumulative_accuracy),
+        h.unscored
+    );
+    println!("{}", r.recording.display());
+    println!("{}", r.scores_dir.display());
+    Ok(if bad || r.ticks == 0 {
+        Outcome::PartlyFailed
+    } else {
+        Outcome::Ok
+    })
+}

@@ -1,0 +1,209 @@
+//! The DDS side of a ROS 2 graph, on `rustdds`: a participant in the
+//! domain, and readers and writers of raw CDR messages on ROS 2's topics
+//! (`/x` is DDS topic `rt/x`, type `pkg::msg::dds_::Name_`), with the QoS
+//! ROS 2 nodes use.
+//!
+//! Messages stay bytes here (the 4-byte encapsulation header, then the
+//! CDR body, as a recording stores them): they are decoded by the
+//! definitions of [`crate::read::ros2types`], so a lab's own type needs no
+//! generated code.
+
+use std::path::Path;
+
+use rustdds::no_key::{DataReader, DataWriter, DeserializerAdapter, SerializerAdapter};
+use rustdds::policy::{Durability, History, Reliability};
+use rustdds::{
+    DomainParticipant, QosPolicies, QosPolicyBuilder, RepresentationIdentifier, Timestamp,
+    TopicKind,
+};
+
+use crate::error::{Error, Result};
+use crate::read::ros2types::{dds_topic_name, dds_type_name};
+
+/// A message as it came: the encapsulation header and the CDR body.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct RawMessage(pub Vec<u8>);
+
+/// Why a message could not be taken as bytes (never: every byte is kept).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct RawError(String);
+
+/// The raw adapter: plain CDR in either byte order, kept as it came.
+pub struct RawAdapter;
+
+impl DeserializerAdapter<RawMessage> for RawAdapter {
+    type Error = RawError;
+    type Decoded = RawMessage;
+    fn supported_encodings() -> &'static [RepresentationIdentifier] {
+        &[
+            RepresentationIdentifier::CDR_LE,
+            RepresentationIdentifier::CDR_BE,
+        ]
+    }
+    fn transform_decoded(decoded: RawMessage) -> RawMessage {
+        decoded
+    }
+}
+
+/// Decodes into [`RawMessage`]: the header put back in front of the body.
+#[derive(Clone, Copy)]
+pub struct RawDecoder;
+
+impl<'de> rustdds::no_key::Decode<'de, RawMessage> for RawDecoder {
+    type Error = RawError;
+    fn decode_bytes(
+        self,
+        input: &'de [u8],
+        encoding: RepresentationIdentifier,
+    ) -> std::result::Result<RawMessage, RawError> {
+        let le = encoding == RepresentationIdentifier::CDR_LE;
+        let mut v = Vec::with_capacity(input.len() + 4);
+        v.extend_from_slice(&[0, u8::from(le), 0, 0]);
+        v.extend_from_slice(input);
+        Ok(RawMessage(v))
+    }
+}
+
+impl rustdds::no_key::DefaultDecoder<RawMessage> for RawAdapter {
+    type Decoder = RawDecoder;
+    const DECODER: RawDecoder = RawDecoder;
+}
+
+impl SerializerAdapter<RawMessage> for RawAdapter {
+    type Error = RawError;
+    fn output_encoding() -> RepresentationIdentifier {
+        RepresentationIdentifier::CDR_LE
+    }
+    /// The body after its header; a message written here is always
+    /// little-endian CDR ([`crate::record::cdr::Cdr`] writes it).
+    fn to_bytes(value: &RawMessage) -> std::result::Result<rustdds::bytes::Bytes, RawError> {
+        match value.0.get(..4) {
+            Some([0, 1, _, _]) => Ok(rustdds::bytes::Bytes::copy_from_slice(&value.0[4..])),
+            _ => Err(RawError("not little-endian CDR".into())),
+        }
+    }
+}
+
+/// A reader of one topic's raw messages.
+pub type Reader = DataReader<RawMessage, RawAdapter>;
+/// A writer of one topic's raw messages.
+pub type Writer = DataWriter<RawMessage, RawAdapter>;
+
+/// The QoS of a state topic's reader: best effort (it matches reliable
+/// publishers, as `ros2_control`'s `/joint_states` is, and best-effort
+/// sensor ones), volatile, the last `depth` samples kept: a flood
+/// overwrites itself, it cannot fill memory.
+pub fn state_qos(depth: i32) -> QosPolicies {
+    QosPolicyBuilder::new()
+        .reliability(Reliability::BestEffort)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth })
+        .build()
+}
+
+/// The QoS of a command writer: reliable (a `ros2_control` command
+/// controller's subscription asks for it, and a best-effort writer would
+/// not match), volatile, keep last 1: only the newest command matters.
+pub fn command_qos() -> QosPolicies {
+    QosPolicyBuilder::new()
+        .reliability(Reliability::Reliable {
+            max_blocking_time: rustdds::Duration::from_millis(0),
+        })
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 1 })
+        .build()
+}
+
+/// The domain of `ROS_DOMAIN_ID`, or `given` when set; 0 without either.
+/// Errors name the variable: ROS 2 domains are 0..=232.
+pub fn domain(given: Option<u16>) -> Result<u16> {
+    let d = match given {
+        Some(d) => d,
+        None => match std::env::var("ROS_DOMAIN_ID") {
+            Ok(s) if !s.trim().is_empty() => s.trim().parse().map_err(|_| {
+                Error::Usage(format!("ROS_DOMAIN_ID `{s}` is not a domain id (0..232)"))
+            })?,
+            _ => 0,
+        },
+    };
+    if d > 232 {
+        return Err(Error::Usage(format!(
+            "ROS 2 domain {d}: domain ids are 0..232"
+        )));
+    }
+    Ok(d)
+}
+
+/// A participant in a ROS 2 domain.
+pub struct Graph {
+    participant: DomainParticipant,
+    domain: u16,
+}
+
+fn dds_error(what: &str, e: impl std::fmt::Display) -> Error {
+    Error::io(
+        Path::new("ros2"),
+        std::io::Error::other(format!("{what}: {e}")),
+    )
+}
+
+impl Graph {
+    /// Joins `domain`.
+    pub fn join(domain: u16) -> Result<Graph> {
+        let participant = DomainParticipant::new(domain)
+            .map_err(|e| dds_error(&format!("joining ROS 2 domain {domain}"), e))?;
+        Ok(Graph {
+            participant,
+            domain,
+        })
+    }
+
+    /// The domain joined.
+    pub fn domain(&self) -> u16 {
+        self.domain
+    }
+
+    fn topic(&self, topic: &str, msg_type: &str, qos: &QosPolicies) -> Result<rustdds::Topic> {
+        let (Some(name), Some(ty)) = (dds_topic_name(topic), dds_type_name(msg_type)) else {
+            return Err(Error::Usage(format!(
+                "`{topic}` of `{msg_type}` is not a ROS 2 topic and type"
+            )));
+        };
+        self.participant
+            .create_topic(name, ty, qos, TopicKind::NoKey)
+            .map_err(|e| dds_error(&format!("topic {topic}"), e))
+    }
+
+    /// A reader of `topic` of type `msg_type`, keeping its last `depth` messages.
+    pub fn reader(&self, topic: &str, msg_type: &str, depth: i32) -> Result<Reader> {
+        let qos = state_qos(depth);
+        let t = self.topic(topic, msg_type, &qos)?;
+        let sub = self
+            .participant
+            .create_subscriber(&qos)
+            .map_err(|e| dds_error(&format!("subscribing to {topic}"), e))?;
+        sub.create_datareader_no_key::<RawMessage, RawAdapter>(&t, Some(qos))
+            .map_err(|e| dds_error(&format!("reading {topic}"), e))
+    }
+
+    /// A writer of `topic` of type `msg_type`.
+    pub fn writer(&self, topic: &str, msg_type: &str) -> Result<Writer> {
+        let qos = command_qos();
+        let t = self.topic(topic, msg_type, &qos)?;
+        let publisher = self
+            .participant
+            .create_publisher(&qos)
+            .map_err(|e| dds_error(&format!("publishing {topic}"), e))?;
+        publisher
+            .create_datawriter_no_key::<RawMessage, RawAdapter>(&t, Some(qos))
+            .map_err(|e| dds_error(&format!("writing {topic}"), e))
+    }
+}
+
+/// A DDS timestamp in ns since the epoch.
+pub fn timestamp_ns(t: Timestamp) -> u64 {
+    let ticks = t.to_ticks();
+    let (sec, frac) = (ticks >> 32, ticks & 0xffff_ffff);
+    sec * 1_000_000_000 + ((frac * 1_000_000_000) >> 32)
+}

@@ -1,0 +1,230 @@
+"""The ROS 2 tests' peer: Eclipse Cyclone DDS (its Python binding), as a
+lab's ROS 2 nodes would be on the wire.
+
+  publish REC.mcap   publishes a recorded session's lab topics (joint
+                     states, commands, insoles, cuffs, the lab's phase) at
+                     their recorded times, with the IDL types of the ROS 2
+                     messages, after waiting for a subscriber on each topic.
+
+Options of `publish` make the input hostile: --nan-every N (a NaN in every
+Nth joint state), --wrong-type TOPIC (a Float64 on that topic instead),
+--vanish-after S (the insole publishers stop after S s), --flood-x K (the
+left insole at K times its rate, the same value repeated with new times).
+
+Prints `ready` once every writer has matched a reader, `done N` at the end.
+"""
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass, field
+
+from cyclonedds.core import Policy, Qos
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.idl import IdlStruct
+import cyclonedds.idl.annotations as annotate
+from cyclonedds.idl.types import float64, int32, sequence, uint32
+from cyclonedds.pub import DataWriter
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+
+@dataclass
+@annotate.final
+class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
+    sec: int32 = 0
+    nanosec: uint32 = 0
+
+
+@dataclass
+@annotate.final
+class Header(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
+    stamp: Time = field(default_factory=Time)
+    frame_id: str = ""
+
+
+@dataclass
+@annotate.final
+class JointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
+    header: Header = field(default_factory=Header)
+    name: sequence[str] = field(default_factory=list)
+    position: sequence[float64] = field(default_factory=list)
+    velocity: sequence[float64] = field(default_factory=list)
+    effort: sequence[float64] = field(default_factory=list)
+
+
+@dataclass
+@annotate.final
+class MultiArrayDimension(IdlStruct, typename="std_msgs::msg::dds_::MultiArrayDimension_"):
+    label: str = ""
+    size: uint32 = 0
+    stride: uint32 = 0
+
+
+@dataclass
+@annotate.final
+class MultiArrayLayout(IdlStruct, typename="std_msgs::msg::dds_::MultiArrayLayout_"):
+    dim: sequence[MultiArrayDimension] = field(default_factory=list)
+    data_offset: uint32 = 0
+
+
+@dataclass
+@annotate.final
+class Float64MultiArray(IdlStruct, typename="std_msgs::msg::dds_::Float64MultiArray_"):
+    layout: MultiArrayLayout = field(default_factory=MultiArrayLayout)
+    data: sequence[float64] = field(default_factory=list)
+
+
+@dataclass
+@annotate.final
+class Float64(IdlStruct, typename="std_msgs::msg::dds_::Float64_"):
+    data: float64 = 0.0
+
+
+@dataclass
+@annotate.final
+class Vector3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
+    x: float64 = 0.0
+    y: float64 = 0.0
+    z: float64 = 0.0
+
+
+@dataclass
+@annotate.final
+class Wrench(IdlStruct, typename="geometry_msgs::msg::dds_::Wrench_"):
+    force: Vector3 = field(default_factory=Vector3)
+    torque: Vector3 = field(default_factory=Vector3)
+
+
+@dataclass
+@annotate.final
+class WrenchStamped(IdlStruct, typename="geometry_msgs::msg::dds_::WrenchStamped_"):
+    header: Header = field(default_factory=Header)
+    wrench: Wrench = field(default_factory=Wrench)
+
+
+TYPES = {
+    "sensor_msgs/msg/JointState": JointState,
+    "std_msgs/msg/Float64MultiArray": Float64MultiArray,
+    "geometry_msgs/msg/WrenchStamped": WrenchStamped,
+}
+
+# The lab's topics in an exobench session recording; the rest is exobench's own.
+LAB = ("/joint_states", "/exo/torque_command", "/insole/", "/cuff/", "/exo/phase")
+
+
+def header(h):
+    return Header(stamp=Time(sec=h.stamp.sec, nanosec=h.stamp.nanosec), frame_id=h.frame_id)
+
+
+def convert(schema, m):
+    if schema == "sensor_msgs/msg/JointState":
+        return JointState(header=header(m.header), name=list(m.name),
+                          position=list(m.position), velocity=list(m.velocity),
+                          effort=list(m.effort))
+    if schema == "std_msgs/msg/Float64MultiArray":
+        return Float64MultiArray(data=list(m.data))
+    if schema == "geometry_msgs/msg/WrenchStamped":
+        f, t = m.wrench.force, m.wrench.torque
+        return WrenchStamped(header=header(m.header), wrench=Wrench(
+            force=Vector3(f.x, f.y, f.z), torque=Vector3(t.x, t.y, t.z)))
+    raise ValueError(schema)
+
+
+def read(path, skip_phase):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    out = []
+    with open(path, "rb") as f:
+        r = make_reader(f, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, decoded in r.iter_decoded_messages():
+            topic = channel.topic
+            if not topic.startswith(LAB) or (skip_phase and topic == "/exo/phase"):
+                continue
+            out.append((message.log_time, topic, schema.name, convert(schema.name, decoded)))
+    out.sort(key=lambda x: x[0])
+    return out
+
+
+def qos():
+    # As a ROS 2 publisher's default profile on rmw_cyclonedds: reliable,
+    # keep last 10, volatile, plain CDR (XCDR1).
+    return Qos(Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
+               Policy.History.KeepLast(10), Policy.Durability.Volatile,
+               Policy.DataRepresentation(use_cdrv0_representation=True))
+
+
+def publish(a):
+    msgs = read(a.recording, a.skip_phase)
+    dp = DomainParticipant(a.domain)
+    writers = {}
+    for _, topic, schema, _ in msgs:
+        if topic in writers:
+            continue
+        ty = Float64 if topic == a.wrong_type else TYPES[schema]
+        t = Topic(dp, "rt" + topic, ty, qos=qos())
+        writers[topic] = DataWriter(dp, t, qos=qos())
+    deadline = time.monotonic() + a.match_timeout
+    while any(len(w.get_matched_subscriptions()) == 0 for w in writers.values()):
+        if time.monotonic() > deadline:
+            missing = [t for t, w in writers.items() if not w.get_matched_subscriptions()]
+            print("no subscriber on " + ", ".join(missing), flush=True)
+            sys.exit(2)
+        time.sleep(0.02)
+    print("ready", flush=True)
+    # A moment for the reader's side of the match (its proxies of our
+    # writers), so the first messages are not lost to discovery.
+    time.sleep(a.settle)
+    t0 = msgs[0][0]
+    start = time.monotonic()
+    sent = 0
+    js = 0
+    flood_dt = None
+    for ns, topic, schema, m in msgs:
+        at = start + (ns - t0) * 1e-9 / a.speed
+        gone = a.vanish_after is not None and (ns - t0) * 1e-9 > a.vanish_after
+        if gone and topic.startswith("/insole/"):
+            continue
+        now = time.monotonic()
+        if at > now:
+            time.sleep(at - now)
+        if topic == a.wrong_type:
+            m = Float64(data=1.0)
+        if topic == "/joint_states":
+            js += 1
+            if a.nan_every and js % a.nan_every == 0:
+                m.position[0] = float("nan")
+        writers[topic].write(m)
+        sent += 1
+        if a.flood_x and topic == "/insole/left":
+            # K-1 more copies spread over the next period (10 ms at 100 Hz).
+            flood_dt = 0.01 / a.flood_x
+            for k in range(a.flood_x - 1):
+                time.sleep(flood_dt)
+                writers[topic].write(m)
+                sent += 1
+    time.sleep(0.2)
+    print(f"done {sent}", flush=True)
+
+
+def main():
+    p = argparse.ArgumentParser()
+    sub = p.add_subparsers(dest="cmd", required=True)
+    pb = sub.add_parser("publish")
+    pb.add_argument("recording")
+    pb.add_argument("--domain", type=int, default=0)
+    pb.add_argument("--speed", type=float, default=1.0)
+    pb.add_argument("--match-timeout", type=float, default=20.0)
+    pb.add_argument("--settle", type=float, default=0.5)
+    pb.add_argument("--skip-phase", action="store_true")
+    pb.add_argument("--nan-every", type=int, default=0)
+    pb.add_argument("--wrong-type", default=None)
+    pb.add_argument("--vanish-after", type=float, default=None)
+    pb.add_argument("--flood-x", type=int, default=0)
+    a = p.parse_args()
+    if a.cmd == "publish":
+        publish(a)
+
+
+if __name__ == "__main__":
+    main()
