@@ -86,9 +86,16 @@ pub fn live(args: LiveArgs) -> anyhow::Result<Outcome> {
             t.latency_s.0 * 1e3,
             t.latency_s.1 * 1e3
         );
+        if !t.other_types.is_empty() {
+            eprintln!(
+                "live:   also published as {}: not the testbed's type, nothing of it taken",
+                t.other_types.join(", ")
+            );
+            bad = true;
+        }
         if t.silent_at_end_s > 0.0 {
             eprintln!(
-                "live:   silent for the last {:.1} s (its publisher gone)",
+                "live:   silent for the last {:.1} s before the others ended (its publisher gone)",
                 t.silent_at_end_s
             );
         }

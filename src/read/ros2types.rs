@@ -64,3 +64,15 @@ pub fn dds_topic_name(topic: &str) -> Option<String> {
         });
     ok.then(|| format!("rt/{rest}"))
 }
+
+/// The ROS 2 name of a DDS type name: `sensor_msgs::msg::dds_::JointState_`
+/// is `sensor_msgs/msg/JointState`; a name not of that form as it is.
+pub fn ros2_type_name(dds: &str) -> String {
+    let parts: Vec<&str> = dds.split("::").collect();
+    match parts.as_slice() {
+        [pkg, kind, "dds_", ty] if ty.ends_with('_') => {
+            format!("{pkg}/{kind}/{}", &ty[..ty.len() - 1])
+        }
+        _ => dds.to_owned(),
+    }
+}

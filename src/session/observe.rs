@@ -34,7 +34,7 @@ use crate::phase::InsolePhase;
 use crate::pi::live::{write_values, Headline, LiveScorer};
 use crate::pi::PiValue;
 use crate::read::live::{
-    frame_of, live_topics, FrameSlot, LiveChannelStats, LiveDecoder, LiveGrid,
+    frame_of, live_topics, FrameSlot, LiveChannelStats, LiveDecoder, LiveGrid, LiveTopic,
 };
 use crate::record::raw::{RawRecorder, RawTopic};
 use crate::session::panel::Panel;
@@ -81,9 +81,13 @@ pub struct TopicReport {
     /// Times it went silent for longer than the map's `max_gap_s` and then
     /// sent again (a publisher that stalled, or vanished and came back).
     pub stalls: u64,
-    /// How long it had been silent when the session ended, s, when that
-    /// is longer than the map's `max_gap_s` (its publisher gone); 0 else.
+    /// How long it had been silent when the last message of any topic
+    /// came, s, when that is longer than the map's `max_gap_s` (its
+    /// publisher gone); 0 else.
     pub silent_at_end_s: f64,
+    /// Types other than the testbed's that the topic is published as
+    /// (`ros2 topic info` names): DDS delivers none of their messages.
+    pub other_types: Vec<String>,
     /// Its mean rate over the session, Hz.
     pub rate_hz: f64,
     /// Publish-to-take latency, median and largest, s (same-host clocks).
@@ -186,12 +190,13 @@ pub fn observe(
     let mut first_msg: Option<Instant> = None;
     let mut first_last_ns: Vec<(u64, u64)> = vec![(0, 0); topics.len()];
     let mut idle_since = Instant::now();
+    let mut looked = Instant::now();
     let mut row = vec![0.0; decoder.channels().len()];
     let mut phase = InsolePhase::new(src.contact.0, src.contact.1);
     let mut prev: Option<(f64, [f64; 6])> = None;
     let mut ticks = 0u64;
     let max_gap = Duration::from_secs_f64(src.map.max_gap_s.max(1e-3));
-    let source_name = PathBuf::from("ros2");
+    let source_name = PathBuf::from(format!("ros2 domain {domain}"));
     let mut outcome: Result<()> = Ok(());
     'watch: while !stop.load(Ordering::Relaxed) {
         let mut took = false;
@@ -287,6 +292,12 @@ pub fn observe(
         if took {
             idle_since = now;
         }
+        // Discovery's view of who publishes what, once a second: a
+        // publisher of another type is gone from it once it leaves.
+        if now.duration_since(looked) >= Duration::from_secs(1) {
+            look_for_other_types(&graph, &topics, &mut reports);
+            looked = now;
+        }
         if let (Some(d), Some(f)) = (opts.duration, first_msg) {
             if now.duration_since(f).as_secs_f64() >= d {
                 break;
@@ -301,11 +312,17 @@ pub fn observe(
             std::thread::sleep(Duration::from_micros(500));
         }
     }
+    look_for_other_types(&graph, &topics, &mut reports);
     drop(readers);
-    let ended = Instant::now();
+    // Silent before the others ended: its publisher went away. (At the
+    // end of a session every topic falls silent.)
+    let ended = last_seen.iter().flatten().max().copied();
     for (k, rep) in reports.iter_mut().enumerate() {
-        if let Some(seen) = last_seen[k].filter(|_| stalled[k]) {
-            rep.silent_at_end_s = ended.duration_since(seen).as_secs_f64();
+        if let (Some(seen), Some(end)) = (last_seen[k], ended) {
+            let silent = end.duration_since(seen);
+            if silent > max_gap {
+                rep.silent_at_end_s = silent.as_secs_f64();
+            }
         }
     }
     if let Some(s) = stream.take() {
@@ -352,6 +369,19 @@ pub fn observe(
         scores,
         scores_dir,
     })
+}
+
+/// Adds to each topic's report the types other than its own that
+/// discovery shows it published as.
+fn look_for_other_types(graph: &Graph, topics: &[LiveTopic], reports: &mut [TopicReport]) {
+    for (rep, t) in reports.iter_mut().zip(topics) {
+        for d in graph.publisher_types(&t.topic) {
+            let n = crate::read::ros2types::ros2_type_name(&d);
+            if n != t.msg_type && !rep.other_types.contains(&n) {
+                rep.other_types.push(n);
+            }
+        }
+    }
 }
 
 /// `<stem>_pi/` beside the recording.

@@ -8,6 +8,7 @@ lab's ROS 2 nodes would be on the wire.
 
 Options of `publish` make the input hostile: --nan-every N (a NaN in every
 Nth joint state), --wrong-type TOPIC (a Float64 on that topic instead),
+--bad-layout TOPIC (another layout under the Float64MultiArray name),
 --vanish-after S (the insole publishers stop after S s), --flood-x K (the
 left insole at K times its rate, the same value repeated with new times).
 
@@ -103,6 +104,14 @@ class WrenchStamped(IdlStruct, typename="geometry_msgs::msg::dds_::WrenchStamped
     wrench: Wrench = field(default_factory=Wrench)
 
 
+@dataclass
+@annotate.final
+class NotMultiArray(IdlStruct, typename="std_msgs::msg::dds_::Float64MultiArray_"):
+    """Float64MultiArray's name over another layout: what a lab's node built
+    against another version of a message sends."""
+    data: float64 = 0.0
+
+
 TYPES = {
     "sensor_msgs/msg/JointState": JointState,
     "std_msgs/msg/Float64MultiArray": Float64MultiArray,
@@ -161,13 +170,19 @@ def publish(a):
     for _, topic, schema, _ in msgs:
         if topic in writers:
             continue
-        ty = Float64 if topic == a.wrong_type else TYPES[schema]
+        ty = TYPES[schema]
+        if topic == a.wrong_type:
+            ty = Float64
+        elif topic == a.bad_layout:
+            ty = NotMultiArray
         t = Topic(dp, "rt" + topic, ty, qos=qos())
         writers[topic] = DataWriter(dp, t, qos=qos())
     deadline = time.monotonic() + a.match_timeout
-    while any(len(w.get_matched_subscriptions()) == 0 for w in writers.values()):
+    # A writer of another type than the reader's never matches it.
+    waited = {t: w for t, w in writers.items() if t != a.wrong_type}
+    while any(len(w.get_matched_subscriptions()) == 0 for w in waited.values()):
         if time.monotonic() > deadline:
-            missing = [t for t, w in writers.items() if not w.get_matched_subscriptions()]
+            missing = [t for t, w in waited.items() if not w.get_matched_subscriptions()]
             print("no subscriber on " + ", ".join(missing), flush=True)
             sys.exit(2)
         time.sleep(0.02)
@@ -179,7 +194,6 @@ def publish(a):
     start = time.monotonic()
     sent = 0
     js = 0
-    flood_dt = None
     for ns, topic, schema, m in msgs:
         at = start + (ns - t0) * 1e-9 / a.speed
         gone = a.vanish_after is not None and (ns - t0) * 1e-9 > a.vanish_after
@@ -190,6 +204,8 @@ def publish(a):
             time.sleep(at - now)
         if topic == a.wrong_type:
             m = Float64(data=1.0)
+        elif topic == a.bad_layout:
+            m = NotMultiArray(data=m.data[-1])
         if topic == "/joint_states":
             js += 1
             if a.nan_every and js % a.nan_every == 0:
@@ -197,10 +213,10 @@ def publish(a):
         writers[topic].write(m)
         sent += 1
         if a.flood_x and topic == "/insole/left":
-            # K-1 more copies spread over the next period (10 ms at 100 Hz).
-            flood_dt = 0.01 / a.flood_x
-            for k in range(a.flood_x - 1):
-                time.sleep(flood_dt)
+            # K-1 more copies at once, each stamped anew: K times the rate,
+            # in bursts (Python cannot pace 10 kHz), without slowing the
+            # other topics' schedule.
+            for _ in range(a.flood_x - 1):
                 writers[topic].write(m)
                 sent += 1
     time.sleep(0.2)
@@ -219,6 +235,7 @@ def main():
     pb.add_argument("--skip-phase", action="store_true")
     pb.add_argument("--nan-every", type=int, default=0)
     pb.add_argument("--wrong-type", default=None)
+    pb.add_argument("--bad-layout", default=None)
     pb.add_argument("--vanish-after", type=float, default=None)
     pb.add_argument("--flood-x", type=int, default=0)
     a = p.parse_args()

@@ -40,6 +40,7 @@ mod recording;
 mod replay;
 mod reproduce;
 mod robustness;
+mod ros2;
 mod ros2msg;
 mod safety;
 mod sim_subjects;

@@ -175,6 +175,20 @@ impl Graph {
             .map_err(|e| dds_error(&format!("topic {topic}"), e))
     }
 
+    /// The DDS type names of the publishers discovered on ROS 2 topic
+    /// `topic`, one per publisher (ours included).
+    pub fn publisher_types(&self, topic: &str) -> Vec<String> {
+        let Some(name) = dds_topic_name(topic) else {
+            return Vec::new();
+        };
+        self.participant
+            .discovered_writers()
+            .into_iter()
+            .filter(|w| w.publication_topic_data.topic_name == name)
+            .map(|w| w.publication_topic_data.type_name)
+            .collect()
+    }
+
     /// A reader of `topic` of type `msg_type`, keeping its last `depth` messages.
     pub fn reader(&self, topic: &str, msg_type: &str, depth: i32) -> Result<Reader> {
         let qos = state_qos(depth);

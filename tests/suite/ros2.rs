@@ -1,0 +1,485 @@
+//! exobench in a ROS 2 graph, against Eclipse Cyclone DDS (its Python
+//! binding, `tests/ros2/peer.py`) as the lab's nodes: in a network
+//! namespace of the test's own whose only interface is `lo`, multicast on,
+//! so discovery and data stay inside it.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use exobench::config::pi_definition::{embedded_definitions, Tolerance};
+use exobench::pi::file::PiFile;
+
+/// One ROS 2 session at a time: each runs in real time at 100 Hz.
+static SESSIONS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn peer_script() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/ros2/peer.py")
+}
+
+/// A network namespace with `lo` up and multicast on it, removed on drop.
+struct Domain {
+    netns: String,
+}
+
+impl Domain {
+    /// The namespace, or `None` after printing why not.
+    fn start() -> Option<Domain> {
+        if unsafe { libc::geteuid() } != 0 {
+            eprintln!("skipped: the ROS 2 tests need root (a network namespace of their own)");
+            return None;
+        }
+        let py = Command::new("python3")
+            .args(["-c", "import cyclonedds.domain, mcap_ros2.decoder"])
+            .output();
+        match py {
+            Ok(o) if o.status.success() => {}
+            Ok(o) => {
+                eprintln!(
+                    "skipped: Cyclone DDS's Python binding is not installed (pip install cyclonedds): {}",
+                    String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or("")
+                );
+                return None;
+            }
+            Err(e) => {
+                eprintln!("skipped: python3 did not run: {e}");
+                return None;
+            }
+        }
+        static N: AtomicUsize = AtomicUsize::new(0);
+        let d = Domain {
+            netns: format!(
+                "exb_ros2_{}_{}",
+                std::process::id(),
+                N.fetch_add(1, Ordering::Relaxed)
+            ),
+        };
+        let steps: [&[&str]; 4] = [
+            &["netns", "add", &d.netns],
+            &["-n", &d.netns, "link", "set", "lo", "up"],
+            &["-n", &d.netns, "link", "set", "lo", "multicast", "on"],
+            &["-n", &d.netns, "route", "add", "224.0.0.0/4", "dev", "lo"],
+        ];
+        for step in steps {
+            match Command::new("ip").args(step).output() {
+                Ok(o) if o.status.success() => {}
+                Ok(o) => {
+                    eprintln!(
+                        "skipped: `ip {}` failed: {}",
+                        step.join(" "),
+                        String::from_utf8_lossy(&o.stderr).trim()
+                    );
+                    return None;
+                }
+                Err(e) => {
+                    eprintln!("skipped: `ip` did not run ({e}): install iproute2");
+                    return None;
+                }
+            }
+        }
+        Some(d)
+    }
+
+    fn command(&self, program: &str) -> Command {
+        let mut c = Command::new("ip");
+        c.args(["netns", "exec", &self.netns, program]);
+        c
+    }
+
+    /// `exobench live --ros2 ARGS` started inside the namespace; returns
+    /// once it says it is watching.
+    fn live(&self, args: &[&str]) -> Watcher {
+        let mut child = self
+            .command(env!("CARGO_BIN_EXE_exobench"))
+            .args(["live", "--ros2"])
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let stderr = child.stderr.take().unwrap();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let lines = std::thread::spawn(move || {
+            let mut all = String::new();
+            for l in BufReader::new(stderr).lines().map_while(Result::ok) {
+                if l.starts_with("live: watching") {
+                    let _ = tx.send(());
+                }
+                all.push_str(&l);
+                all.push('\n');
+            }
+            all
+        });
+        rx.recv_timeout(Duration::from_secs(30))
+            .expect("exobench live starts watching within 30 s");
+        Watcher {
+            child,
+            lines: Some(lines),
+            peak_rss_kib: 0,
+        }
+    }
+
+    /// The peer, publishing `recording` with `args`; waits for its end.
+    fn publish(&self, recording: &Path, args: &[&str]) -> Output {
+        self.command("python3")
+            .arg(peer_script())
+            .arg("publish")
+            .arg(recording)
+            .args(args)
+            .output()
+            .unwrap()
+    }
+}
+
+impl Drop for Domain {
+    fn drop(&mut self) {
+        let _ = Command::new("ip")
+            .args(["netns", "del", &self.netns])
+            .output();
+    }
+}
+
+/// A running `exobench live`.
+struct Watcher {
+    child: Child,
+    lines: Option<std::thread::JoinHandle<String>>,
+    peak_rss_kib: u64,
+}
+
+impl Watcher {
+    /// Waits for its end (its idle timeout), sampling its resident memory;
+    /// its exit status, stdout and stderr.
+    fn wait(self, within: Duration) -> (Option<i32>, String, String) {
+        let (c, o, e, _) = self.wait_measured(within);
+        (c, o, e)
+    }
+
+    /// [`Watcher::wait`], with its peak resident memory, KiB.
+    fn wait_measured(mut self, within: Duration) -> (Option<i32>, String, String, u64) {
+        let end = Instant::now() + within;
+        let status = loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                break s;
+            }
+            if Instant::now() > end {
+                let _ = self.child.kill();
+                panic!("exobench live did not end within {within:?}");
+            }
+            let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id()));
+            if let Some(kib) = status.ok().and_then(|s| {
+                s.lines()
+                    .find(|l| l.starts_with("VmRSS:"))
+                    .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
+            }) {
+                self.peak_rss_kib = self.peak_rss_kib.max(kib);
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        };
+        let mut out = String::new();
+        use std::io::Read;
+        self.child
+            .stdout
+            .take()
+            .unwrap()
+            .read_to_string(&mut out)
+            .unwrap();
+        let err = self.lines.take().unwrap().join().unwrap();
+        (status.code(), out, err, self.peak_rss_kib)
+    }
+}
+
+/// A simulated walk of `secs` s recorded by exobench: the lab's topics
+/// the peer publishes.
+fn walk(dir: &Path, secs: u32) -> PathBuf {
+    let rec = dir.join("walk.mcap");
+    let out = Command::new(env!("CARGO_BIN_EXE_exobench"))
+        .args(["drive", "--sim", "--fast", "--no-panel", "--duration"])
+        .arg(secs.to_string())
+        .arg("--record")
+        .arg(&rec)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    rec
+}
+
+fn testbed() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("testbeds/wearable_walker.yaml")
+}
+
+/// The line of `report` about `topic`.
+fn topic_line<'a>(report: &'a str, topic: &str) -> &'a str {
+    let key = format!("live: topic {topic} (");
+    report
+        .lines()
+        .find(|l| l.starts_with(&key))
+        .unwrap_or_else(|| panic!("no line for {topic} in {report}"))
+}
+
+/// The number before `what` in `line` ("1000 messages").
+fn count(line: &str, what: &str) -> f64 {
+    let at = line
+        .find(&format!(" {what}"))
+        .unwrap_or_else(|| panic!("no `{what}` in {line}"));
+    line[..at]
+        .rsplit([' ', ','])
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap()
+}
+
+#[test]
+fn a_lab_session_over_ros2_scores_live_as_its_recording_scores_offline() {
+    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(domain) = Domain::start() else {
+        return;
+    };
+    let dir = super::common::tmp();
+    let walk = walk(dir.path(), 8);
+    let rec = dir.path().join("live.mcap");
+    let scores = dir.path().join("live_pi");
+    let tb = testbed();
+    let live = domain.live(&[
+        "--testbed",
+        tb.to_str().unwrap(),
+        "--record",
+        rec.to_str().unwrap(),
+        "--scores",
+        scores.to_str().unwrap(),
+        "--idle-timeout",
+        "2",
+        "--no-panel",
+        "--domain",
+        "7",
+    ]);
+    let peer = domain.publish(&walk, &["--domain", "7"]);
+    let peer_out = String::from_utf8_lossy(&peer.stdout);
+    assert!(
+        peer.status.success() && peer_out.contains("done 7200"),
+        "{peer_out}{}",
+        String::from_utf8_lossy(&peer.stderr)
+    );
+    let (code, out, err) = live.wait(Duration::from_secs(60));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.contains("live.mcap"), "{out}");
+    // Every message of the nine lab topics came through, at 100 Hz.
+    for t in [
+        "/joint_states",
+        "/exo/torque_command",
+        "/insole/left",
+        "/insole/right",
+        "/cuff/l_thigh",
+        "/cuff/l_shin",
+        "/cuff/r_thigh",
+        "/cuff/r_shin",
+        "/exo/phase",
+    ] {
+        let l = topic_line(&err, t);
+        assert_eq!(count(l, "messages"), 800.0, "{l}");
+        assert_eq!(count(l, "bad"), 0.0, "{l}");
+        assert_eq!(count(l, "stalls"), 0.0, "{l}");
+        let hz: f64 = l
+            .split(" at ")
+            .nth(1)
+            .and_then(|s| s.split(' ').next())
+            .and_then(|s| s.parse().ok())
+            .unwrap();
+        assert!((hz - 100.0).abs() < 2.0, "{l}");
+    }
+    let scored = err
+        .lines()
+        .find(|l| l.starts_with("live: ") && l.contains("grid points scored"))
+        .unwrap();
+    assert!(count(scored, "grid points") >= 790.0, "{scored}");
+
+    // The recording, ingested and scored afterwards, gives the same PIs.
+    let std_dir = dir.path().join("std");
+    let ingest = Command::new(env!("CARGO_BIN_EXE_exobench"))
+        .args(["ingest", "--testbed"])
+        .arg(&tb)
+        .arg(&rec)
+        .arg("--out")
+        .arg(&std_dir)
+        .output()
+        .unwrap();
+    assert!(ingest.status.success(), "{ingest:?}");
+    let scored_dir = dir.path().join("scored");
+    let score = Command::new(env!("CARGO_BIN_EXE_exobench"))
+        .arg("score")
+        .arg(&std_dir)
+        .arg("--out")
+        .arg(&scored_dir)
+        .output()
+        .unwrap();
+    assert!(score.status.success(), "{score:?}");
+    let offline: Vec<PathBuf> = walkdir(&scored_dir)
+        .into_iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "yaml") && p.starts_with(&scored_dir))
+        .collect();
+    let definitions = embedded_definitions().unwrap();
+    let mut compared = 0;
+    for f in std::fs::read_dir(&scores).unwrap() {
+        let f = f.unwrap().path();
+        let name = f.file_name().unwrap();
+        let off = offline
+            .iter()
+            .find(|p| p.file_name() == Some(name) && p.to_string_lossy().contains("/trials/"))
+            .unwrap_or_else(|| panic!("no offline {name:?} among {offline:?}"));
+        let (a, b) = (PiFile::read(&f).unwrap(), PiFile::read(off).unwrap());
+        let stem = f.file_stem().unwrap().to_string_lossy();
+        let tol = definitions
+            .values()
+            .find(|d| stem == d.id)
+            .and_then(|d| d.tolerance)
+            .unwrap_or(Tolerance::DEFAULT);
+        if let Some(m) = a.value.mismatch(&b.value, &tol) {
+            panic!("{name:?}: live and offline differ: {m}");
+        }
+        compared += 1;
+    }
+    assert_eq!(compared, 7, "every live indicator compared");
+}
+
+/// Every file below `root`.
+fn walkdir(root: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push(p);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn bad_messages_a_flood_and_a_publisher_that_vanishes_are_counted_not_fatal() {
+    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(domain) = Domain::start() else {
+        return;
+    };
+    let dir = super::common::tmp();
+    let walk = walk(dir.path(), 6);
+    let rec = dir.path().join("hostile.mcap");
+    let tb = testbed();
+    let live = domain.live(&[
+        "--testbed",
+        tb.to_str().unwrap(),
+        "--record",
+        rec.to_str().unwrap(),
+        "--idle-timeout",
+        "2",
+        "--no-panel",
+    ]);
+    // A NaN in every 50th joint state, the left insole at 100 times its
+    // rate, both insoles gone after 4 s, and /exo/phase published with a
+    // layout that is not Float64MultiArray's under its name.
+    let peer = domain.publish(
+        &walk,
+        &[
+            "--nan-every",
+            "50",
+            "--flood-x",
+            "100",
+            "--vanish-after",
+            "4",
+            "--bad-layout",
+            "/exo/phase",
+        ],
+    );
+    let peer_out = String::from_utf8_lossy(&peer.stdout);
+    assert!(
+        peer.status.success() && peer_out.contains("done"),
+        "{peer_out}{}",
+        String::from_utf8_lossy(&peer.stderr)
+    );
+    let (code, _out, err, peak_kib) = live.wait_measured(Duration::from_secs(90));
+    // Bad messages: the session ran, and says some of its input was bad.
+    assert_eq!(code, Some(3), "{err}");
+    let js = topic_line(&err, "/joint_states");
+    assert_eq!(count(js, "messages"), 600.0, "{js}");
+    assert_eq!(count(js, "bad"), 12.0, "{js}");
+    assert!(err.contains("/joint_states.position"), "{err}");
+    assert!(err.contains("not a finite number"), "{err}");
+    let phase = topic_line(&err, "/exo/phase");
+    assert_eq!(count(phase, "bad"), count(phase, "messages"), "{phase}");
+    assert!(count(phase, "bad") >= 590.0, "{phase}");
+    // The flood: about 100 times the rate, all of it taken or lost in the
+    // reader's bounded history, and memory that did not grow with it.
+    let flood = topic_line(&err, "/insole/left");
+    assert!(count(flood, "messages") > 10_000.0, "{flood}");
+    let right = topic_line(&err, "/insole/right");
+    assert!(
+        (399.0..=401.0).contains(&count(right, "messages")),
+        "{right}"
+    );
+    for t in ["/insole/left", "/insole/right"] {
+        let at = err.find(topic_line(&err, t)).unwrap();
+        let next = err[at..].lines().nth(1).unwrap();
+        assert!(next.contains("silent for the last 2."), "{t}: {next}");
+    }
+    assert!(!topic_line(&err, "/cuff/r_shin").is_empty());
+    let scored = err
+        .lines()
+        .find(|l| l.contains("grid points scored"))
+        .unwrap();
+    let points = count(scored, "grid points");
+    // The insoles went at 4 s: the grid stops there (required channels).
+    assert!((390.0..=401.0).contains(&points), "{scored}");
+    // 40 000 messages in bursts of 100 held no more than a quiet session:
+    // what is kept is bounded by the grid, not by what arrives.
+    eprintln!(
+        "peak resident memory under the flood: {} MiB",
+        peak_kib / 1024
+    );
+    assert!(peak_kib < 200 * 1024, "{peak_kib} KiB");
+    assert!(rec.is_file());
+}
+
+#[test]
+fn a_topic_published_as_another_type_is_named_with_that_type() {
+    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(domain) = Domain::start() else {
+        return;
+    };
+    let dir = super::common::tmp();
+    let walk = walk(dir.path(), 2);
+    let rec = dir.path().join("typed.mcap");
+    let tb = testbed();
+    let live = domain.live(&[
+        "--testbed",
+        tb.to_str().unwrap(),
+        "--record",
+        rec.to_str().unwrap(),
+        "--idle-timeout",
+        "2",
+        "--no-panel",
+    ]);
+    let peer = domain.publish(&walk, &["--wrong-type", "/exo/phase"]);
+    assert!(peer.status.success(), "{peer:?}");
+    let (code, _out, err) = live.wait(Duration::from_secs(60));
+    // DDS matches by type name: none of its messages reach exobench, and
+    // the report says what the topic is published as.
+    assert_eq!(code, Some(3), "{err}");
+    let phase = topic_line(&err, "/exo/phase");
+    assert_eq!(count(phase, "messages"), 0.0, "{phase}");
+    assert!(
+        err.contains("also published as std_msgs/msg/Float64: not the testbed's type"),
+        "{err}"
+    );
+    // The rest was scored: /exo/phase is optional in the map.
+    let js = topic_line(&err, "/joint_states");
+    assert_eq!(count(js, "messages"), 200.0, "{js}");
+}
