@@ -71,10 +71,10 @@ pub fn live(args: LiveArgs) -> anyhow::Result<Outcome> {
     })?;
     eprintln!(
         "live: {} grid points scored, {} skipped (a gap on some channel)",
-        r.ticks, r.skipped
+        r.topics.points, r.topics.skipped
     );
     let mut bad = false;
-    for t in &r.topics {
+    for t in &r.topics.topics {
         eprintln!(
             "live: topic {} ({}): {} messages at {:.1} Hz, {} bad, {} stalls, latency median {:.3} ms, max {:.3} ms",
             t.topic,
@@ -104,7 +104,7 @@ pub fn live(args: LiveArgs) -> anyhow::Result<Outcome> {
         }
         bad |= t.bad > 0;
     }
-    for (c, s) in &r.channels {
+    for (c, s) in &r.topics.channels {
         if s.out_of_order + s.duplicates + s.overflow > 0 {
             eprintln!(
                 "live: channel {c}: {} out of order, {} duplicated, {} pushed out (dropped)",
@@ -121,7 +121,7 @@ pub fn live(args: LiveArgs) -> anyhow::Result<Outcome> {
     );
     println!("{}", r.recording.display());
     println!("{}", r.scores_dir.display());
-    Ok(if bad || r.ticks == 0 {
+    Ok(if bad || r.topics.points == 0 {
         Outcome::PartlyFailed
     } else {
         Outcome::Ok

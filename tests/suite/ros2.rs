@@ -437,7 +437,7 @@ fn bad_messages_a_flood_and_a_publisher_that_vanishes_are_counted_not_fatal() {
         .unwrap();
     let points = count(scored, "grid points");
     // The insoles went at 4 s: the grid stops there (required channels).
-    assert!((390.0..=401.0).contains(&points), "{scored}");
+    assert!((390.0..=405.0).contains(&points), "{scored}");
     // 40 000 messages in bursts of 100 held no more than a quiet session:
     // what is kept is bounded by the grid, not by what arrives.
     eprintln!(

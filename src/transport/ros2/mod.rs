@@ -4,3 +4,4 @@
 //! recordings, so a lab declares its topics once.
 
 pub mod dds;
+pub mod topics;
