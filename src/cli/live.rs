@@ -73,6 +73,14 @@ pub fn live(args: LiveArgs) -> anyhow::Result<Outcome> {
         "live: {} grid points scored, {} skipped (a gap on some channel)",
         r.topics.points, r.topics.skipped
     );
+    if let Some((p50, p99, max)) = r.topics.point_delay_s {
+        eprintln!(
+            "live: a grid point scored after p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms (from its time on the publishers' clock)",
+            p50 * 1e3,
+            p99 * 1e3,
+            max * 1e3
+        );
+    }
     let mut bad = false;
     for t in &r.topics.topics {
         eprintln!(

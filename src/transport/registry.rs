@@ -12,6 +12,7 @@ use crate::transport::{Endpoint, Opened, Transport};
 pub static TRANSPORTS: &[&dyn Transport] = &[
     &crate::transport::udp::Udp,
     &crate::transport::ethercat::Ethercat,
+    &crate::transport::ros2::Ros2,
 ];
 
 /// The transport of `scheme`, or a usage error listing those there are.

@@ -9,8 +9,15 @@ lab's ROS 2 nodes would be on the wire.
 Options of `publish` make the input hostile: --nan-every N (a NaN in every
 Nth joint state), --wrong-type TOPIC (a Float64 on that topic instead),
 --bad-layout TOPIC (another layout under the Float64MultiArray name),
---vanish-after S (the insole publishers stop after S s), --flood-x K (the
+--vanish-after S (the insole publishers stop after S s), --stop-after S
+(every publisher stops after S s), --flood-x K (the
 left insole at K times its rate, the same value repeated with new times).
+
+  drive REC.mcap --command-topic T --out F
+                     the same, and meanwhile subscribes to T (a
+                     Float64MultiArray, as a ros2_control forward command
+                     controller does) and writes what it received, with
+                     when, to F (JSON).
 
 Prints `ready` once every writer has matched a reader, `done N` at the end.
 """
@@ -163,8 +170,8 @@ def qos():
                Policy.DataRepresentation(use_cdrv0_representation=True))
 
 
-def publish(a):
-    msgs = read(a.recording, a.skip_phase)
+def publish(a, on_ready=None):
+    msgs = [m for m in read(a.recording, a.skip_phase) if m[1] not in a.skip]
     dp = DomainParticipant(a.domain)
     writers = {}
     for _, topic, schema, _ in msgs:
@@ -187,6 +194,8 @@ def publish(a):
             sys.exit(2)
         time.sleep(0.02)
     print("ready", flush=True)
+    if on_ready:
+        on_ready(dp)
     # A moment for the reader's side of the match (its proxies of our
     # writers), so the first messages are not lost to discovery.
     time.sleep(a.settle)
@@ -196,6 +205,8 @@ def publish(a):
     js = 0
     for ns, topic, schema, m in msgs:
         at = start + (ns - t0) * 1e-9 / a.speed
+        if a.stop_after is not None and (ns - t0) * 1e-9 > a.stop_after:
+            break
         gone = a.vanish_after is not None and (ns - t0) * 1e-9 > a.vanish_after
         if gone and topic.startswith("/insole/"):
             continue
@@ -221,12 +232,64 @@ def publish(a):
                 sent += 1
     time.sleep(0.2)
     print(f"done {sent}", flush=True)
+    return time.time()
+
+
+def drive(a):
+    """Publishes the state and records every command on the command topic."""
+    import json
+    import threading
+    from cyclonedds.sub import DataReader
+    from cyclonedds.core import Listener
+    got = []
+    lock = threading.Lock()
+
+    class OnData(Listener):
+        def on_data_available(self, reader):
+            for s in reader.take(N=1000):
+                # A writer that left sends an invalid sample (no data).
+                if hasattr(s, "data"):
+                    with lock:
+                        got.append((time.time(), list(s.data)))
+
+    keep = {}
+
+    def subscribe(dp):
+        # As a forward command controller subscribes: reliable, keep last 10.
+        q = Qos(Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
+                Policy.History.KeepLast(10), Policy.Durability.Volatile)
+        t = Topic(dp, "rt" + a.command_topic, Float64MultiArray, qos=q)
+        keep["r"] = DataReader(dp, t, qos=q, listener=OnData())
+
+    started = time.time()
+    ended = publish(a, on_ready=subscribe)
+    # The host's last commands (its zero at the end) after the state ends.
+    time.sleep(a.linger)
+    with lock:
+        out = {"started": started, "state_ended": ended, "commands": got}
+    with open(a.out, "w") as f:
+        json.dump(out, f)
 
 
 def main():
     p = argparse.ArgumentParser()
     sub = p.add_subparsers(dest="cmd", required=True)
     pb = sub.add_parser("publish")
+    dr = sub.add_parser("drive")
+    dr.add_argument("--command-topic", required=True)
+    dr.add_argument("--out", required=True)
+    dr.add_argument("--linger", type=float, default=2.0)
+    for pb in (pb, dr):
+        options(pb)
+    a = p.parse_args()
+    a.skip = set(a.skip.split(",")) if a.skip else set()
+    if a.cmd == "publish":
+        publish(a)
+    else:
+        drive(a)
+
+
+def options(pb):
     pb.add_argument("recording")
     pb.add_argument("--domain", type=int, default=0)
     pb.add_argument("--speed", type=float, default=1.0)
@@ -238,9 +301,8 @@ def main():
     pb.add_argument("--bad-layout", default=None)
     pb.add_argument("--vanish-after", type=float, default=None)
     pb.add_argument("--flood-x", type=int, default=0)
-    a = p.parse_args()
-    if a.cmd == "publish":
-        publish(a)
+    pb.add_argument("--stop-after", type=float, default=None)
+    pb.add_argument("--skip", default="", help="topics not to publish, comma-separated")
 
 
 if __name__ == "__main__":

@@ -483,3 +483,177 @@ fn a_topic_published_as_another_type_is_named_with_that_type() {
     let js = topic_line(&err, "/joint_states");
     assert_eq!(count(js, "messages"), 200.0, "{js}");
 }
+
+/// The Wearable Walker's testbed with a `device.ros2` section in place of
+/// its UDP link: torques to a forward command controller's topic.
+fn ros2_testbed(dir: &Path, domain: u16) -> PathBuf {
+    let text = std::fs::read_to_string(testbed()).unwrap();
+    let start = text.find("device:\n  udp:").unwrap();
+    let end = text.find("# How this device's recordings").unwrap();
+    let section = format!(
+        "device:\n  ros2:\n    domain: {domain}\n    command:\n      topic: /effort_controller/commands\n      type: std_msgs/msg/Float64MultiArray\n      joints: [r_hip, r_knee, l_hip, l_knee]\n"
+    );
+    let p = dir.join("ros2_walker.yaml");
+    std::fs::write(&p, format!("{}{section}{}", &text[..start], &text[end..])).unwrap();
+    p
+}
+
+/// What the peer received on the command topic: (when, data).
+fn received(path: &Path) -> (f64, Vec<(f64, Vec<f64>)>) {
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let cmds = v["commands"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            (
+                c[0].as_f64().unwrap(),
+                c[1].as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect(),
+            )
+        })
+        .collect();
+    (v["state_ended"].as_f64().unwrap(), cmds)
+}
+
+/// `exobench drive --device ros2` in the namespace while the peer
+/// publishes `walk`'s state with `peer_args` and records the commands.
+fn drive_against_peer(
+    domain: &Domain,
+    dir: &Path,
+    walk: &Path,
+    drive_args: &[&str],
+    peer_args: &[&str],
+) -> (Output, PathBuf) {
+    let tb = ros2_testbed(dir, 9);
+    let rec = dir.join("drive.mcap");
+    let got = dir.join("commands.json");
+    let peer = domain
+        .command("python3")
+        .arg(peer_script())
+        .args(["drive"])
+        .arg(walk)
+        .args([
+            "--domain",
+            "9",
+            "--command-topic",
+            "/effort_controller/commands",
+            "--out",
+        ])
+        .arg(&got)
+        .args(["--skip", "/exo/torque_command,/exo/phase"])
+        .args(peer_args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let out = domain
+        .command(env!("CARGO_BIN_EXE_exobench"))
+        .args(["drive", "--device", "ros2", "--no-panel", "--testbed"])
+        .arg(&tb)
+        .arg("--record")
+        .arg(&rec)
+        .args(drive_args)
+        .output()
+        .unwrap();
+    let peer = peer.wait_with_output().unwrap();
+    assert!(
+        peer.status.success(),
+        "peer: {}{}",
+        String::from_utf8_lossy(&peer.stdout),
+        String::from_utf8_lossy(&peer.stderr)
+    );
+    let _ = got;
+    (out, rec)
+}
+
+#[test]
+fn driving_over_ros2_publishes_nothing_before_the_arm() {
+    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(domain) = Domain::start() else {
+        return;
+    };
+    let dir = super::common::tmp();
+    let walk = walk(dir.path(), 5);
+    let (out, _rec) = drive_against_peer(&domain, dir.path(), &walk, &["--duration", "3"], &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let (_, cmds) = received(&dir.path().join("commands.json"));
+    assert!(cmds.is_empty(), "{} commands before any arm", cmds.len());
+    assert!(err.contains("commands published 0"), "{err}");
+    assert!(err.contains("commands held before the arm"), "{err}");
+}
+
+#[test]
+fn driving_over_ros2_publishes_the_controllers_torques_then_zero_when_the_state_stops() {
+    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(domain) = Domain::start() else {
+        return;
+    };
+    let dir = super::common::tmp();
+    let walk = walk(dir.path(), 8);
+    // The lab's state stops after 4 s of a 6 s session: the watchdog (50 ms
+    // of no state) stops the session with zero torque.
+    let (out, rec) = drive_against_peer(
+        &domain,
+        dir.path(),
+        &walk,
+        &["--arm", "--duration", "6"],
+        &["--stop-after", "4"],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("watchdog tripped 1 times"), "{err}");
+    let (state_ended, cmds) = received(&dir.path().join("commands.json"));
+    // Armed at the first state, torques at the testbed's 100 Hz for about
+    // 4 s, in the controller's joint order.
+    assert!(cmds.len() >= 350, "{} commands", cmds.len());
+    let span = cmds.last().unwrap().0 - cmds[0].0;
+    let rate = (cmds.len() - 1) as f64 / span;
+    assert!(rate > 90.0, "{rate} Hz over {span} s");
+    assert!(cmds.iter().all(|(_, d)| d.len() == 4), "four joints each");
+    assert!(
+        cmds.iter().any(|(_, d)| d.iter().any(|x| x.abs() > 1.0)),
+        "the controller's torques, not only zeros"
+    );
+    // The last word is zero torque, within the watchdog's time (and a
+    // scheduling margin) of the state's end.
+    let (t_last, last) = cmds.last().unwrap();
+    assert!(last.iter().all(|x| *x == 0.0), "last command {last:?}");
+    let first_zero = cmds
+        .iter()
+        .rposition(|(_, d)| d.iter().any(|x| *x != 0.0))
+        .map_or(0, |i| i + 1);
+    let zero_at = cmds[first_zero].0;
+    assert!(
+        zero_at - state_ended < 0.5 && *t_last >= zero_at,
+        "zero {:.3} s after the state ended",
+        zero_at - state_ended
+    );
+    // What was published is what the session recorded it commanded, each
+    // joint at its place in the controller's order (r_hip, r_knee, l_hip, l_knee).
+    let r = exobench::replay::ReplayDevice::open(&rec).unwrap();
+    let recorded: Vec<[f64; 4]> = r
+        .ticks()
+        .iter()
+        .filter(|t| t.mode == Some(exobench::device::Mode::Torque))
+        .map(|t| t.command)
+        .collect();
+    let reordered = |c: &[f64; 4]| vec![c[2], c[3], c[0], c[1]];
+    let mut matched = 0;
+    let mut at = 0;
+    for (_, d) in &cmds[..first_zero] {
+        if let Some(k) = recorded[at..].iter().position(|c| &reordered(c) == d) {
+            at += k + 1;
+            matched += 1;
+        }
+    }
+    assert!(
+        matched as f64 >= 0.98 * first_zero as f64,
+        "{matched} of {first_zero} published commands are the recorded ones, in order"
+    );
+}

@@ -10,7 +10,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use crate::config::ingest_map::IngestMap;
+use crate::config::ingest_map::{IngestMap, TimeSource};
 use crate::device::{SensorFrame, ACTUATED};
 use crate::error::{Error, Result};
 use crate::read::live::{frame_of, FrameSlot, LiveChannelStats, LiveDecoder, LiveGrid, LiveTopic};
@@ -69,6 +69,11 @@ pub struct TopicsReport {
     pub points: u64,
     /// Grid points skipped (a gap on some channel).
     pub skipped: u64,
+    /// From a grid point's time to its row being given (the wait for
+    /// every channel's next sample, and the way from the publishers), s:
+    /// median, 99th percentile, largest; `None` where samples are timed by
+    /// their header stamps, on the lab's clock.
+    pub point_delay_s: Option<(f64, f64, f64)>,
 }
 
 /// Most messages one poll takes from one reader: a flood costs bounded
@@ -93,6 +98,9 @@ pub struct Topics {
     looked: Instant,
     max_gap: Duration,
     source: PathBuf,
+    /// Each point's delay, s (a window of the latest); `None`: not timed
+    /// on this host's clock.
+    point_delays: Option<Vec<f64>>,
 }
 
 fn now_ns() -> u64 {
@@ -146,6 +154,7 @@ impl Topics {
             looked: Instant::now(),
             max_gap: Duration::from_secs_f64(map.max_gap_s.max(1e-3)),
             source: PathBuf::from(format!("ros2 domain {}", graph.domain())),
+            point_delays: (map.time == TimeSource::LogTime).then(Vec::new),
         })
     }
 
@@ -235,6 +244,13 @@ impl Topics {
         }
         self.prev = Some((t, frame.q));
         self.points += 1;
+        if let (Some(d), Some(origin)) = (&mut self.point_delays, self.grid.origin_ns()) {
+            let at = origin as f64 * 1e-9 + t;
+            d.push(now_ns() as f64 * 1e-9 - at);
+            if d.len() > 100_000 {
+                d.drain(..50_000);
+            }
+        }
         Some(GridFrame {
             frame,
             command,
@@ -263,6 +279,17 @@ impl Topics {
                 }
             }
         }
+    }
+
+    /// Messages taken and bad ones over all topics, grid points given and
+    /// skipped: cheap, for a running count.
+    pub fn totals(&self) -> [u64; 4] {
+        [
+            self.reports.iter().map(|r| r.messages).sum(),
+            self.reports.iter().map(|r| r.bad).sum(),
+            self.points,
+            self.grid.invalid_points(),
+        ]
     }
 
     /// The counts, with each topic's rate and latency.
@@ -299,6 +326,16 @@ impl Topics {
                 .collect(),
             points: self.points,
             skipped: self.grid.invalid_points(),
+            point_delay_s: self
+                .point_delays
+                .as_ref()
+                .filter(|d| !d.is_empty())
+                .map(|d| {
+                    let mut d = d.clone();
+                    d.sort_by(f64::total_cmp);
+                    let q = |p: f64| d[((d.len() - 1) as f64 * p).round() as usize];
+                    (q(0.5), q(0.99), d[d.len() - 1])
+                }),
         }
     }
 }
