@@ -657,3 +657,77 @@ fn driving_over_ros2_publishes_the_controllers_torques_then_zero_when_the_state_
         "{matched} of {first_zero} published commands are the recorded ones, in order"
     );
 }
+
+#[test]
+fn a_testbed_that_cannot_join_ros2_is_refused_naming_its_field() {
+    // No namespace needed: each is refused before any DDS traffic.
+    let dir = super::common::tmp();
+    let good = std::fs::read_to_string(ros2_testbed(dir.path(), 3)).unwrap();
+    let cases: [(&str, &str, &str, &str); 6] = [
+        (
+            "topic: /effort_controller/commands",
+            "topic: effort_controller/commands",
+            "device.ros2.command.topic",
+            "not an absolute ROS 2 topic name",
+        ),
+        (
+            "type: std_msgs/msg/Float64MultiArray\n      joints",
+            "type: sensor_msgs/msg/JointState\n      joints",
+            "device.ros2.command.type",
+            "commands go out as std_msgs/msg/Float64MultiArray",
+        ),
+        (
+            "joints: [r_hip, r_knee, l_hip, l_knee]",
+            "joints: [r_hip, r_knee, l_hip]",
+            "device.ros2.command.joints",
+            "`l_knee` is missing",
+        ),
+        (
+            "joints: [r_hip, r_knee, l_hip, l_knee]",
+            "joints: [r_hip, r_hip, l_hip, l_knee]",
+            "device.ros2.command.joints[1]",
+            "named twice",
+        ),
+        (
+            "      type: sensor_msgs/msg/JointState\n      unit: rad",
+            "      unit: rad",
+            "ingest.mcap[0].type",
+            "needs the type of `/joint_states`",
+        ),
+        (
+            "      type: std_msgs/msg/Float64MultiArray\n      unit: N\n      channels: { \"data[0]\": insoles.l_heel",
+            "      type: my_msgs/msg/Insole\n      unit: N\n      channels: { \"data[0]\": insoles.l_heel",
+            "ingest.mcap[3].type",
+            "`my_msgs/msg/Insole` is not built in",
+        ),
+    ];
+    for (from, to, field, want) in cases {
+        assert!(good.contains(from), "{from}");
+        let p = dir.path().join("bad.yaml");
+        std::fs::write(&p, good.replacen(from, to, 1)).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_exobench"))
+            .args(["drive", "--device", "ros2", "--no-panel", "--duration", "1", "--testbed"])
+            .arg(&p)
+            .arg("--record")
+            .arg(dir.path().join("never.mcap"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{field}: {err}");
+        assert!(err.contains(field) && err.contains(want), "{field}: {err}");
+        assert!(err.contains("bad.yaml"), "{err}");
+        assert!(!dir.path().join("never.mcap").exists(), "{field}");
+    }
+    // The domain: from the environment, checked.
+    let out = Command::new(env!("CARGO_BIN_EXE_exobench"))
+        .args(["live", "--ros2", "--idle-timeout", "0.1", "--no-panel", "--testbed"])
+        .arg(testbed())
+        .arg("--record")
+        .arg(dir.path().join("x.mcap"))
+        .env("ROS_DOMAIN_ID", "250")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("ROS 2 domain 250"), "{err}");
+}
