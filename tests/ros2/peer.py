@@ -201,6 +201,7 @@ def publish(a, on_ready=None):
     time.sleep(a.settle)
     t0 = msgs[0][0]
     start = time.monotonic()
+    wall = time.time()
     sent = 0
     js = 0
     for ns, topic, schema, m in msgs:
@@ -230,9 +231,11 @@ def publish(a, on_ready=None):
             for _ in range(a.flood_x - 1):
                 writers[topic].write(m)
                 sent += 1
+    ended = time.time()
+    took = time.monotonic() - start
     time.sleep(0.2)
-    print(f"done {sent}", flush=True)
-    return time.time()
+    print(f"done {sent} in {took:.3f} s", flush=True)
+    return ended
 
 
 def drive(a):

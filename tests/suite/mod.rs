@@ -41,6 +41,7 @@ mod replay;
 mod reproduce;
 mod robustness;
 mod ros2;
+mod ros2_peer;
 mod ros2msg;
 mod safety;
 mod sim_subjects;
