@@ -29,7 +29,8 @@ pub struct LiveArgs {
     /// Seconds to watch from the first message (default: until Ctrl-C).
     #[arg(long)]
     pub duration: Option<f64>,
-    /// End after this many seconds without any message (default: never).
+    /// End after this many seconds without any message, once one has
+    /// come (default: never).
     #[arg(long)]
     pub idle_timeout: Option<f64>,
     /// Where the PI files go (default: `<recording stem>_pi/`).

@@ -59,7 +59,8 @@ pub struct ObserveOptions {
     pub foxglove: Option<SocketAddr>,
     /// Who may watch the live view.
     pub foxglove_access: crate::foxglove::Access,
-    /// Stop after this long with no message at all, s (`None`: never).
+    /// Stop after this long with no message at all once one has come, s
+    /// (`None`: never); before the first, the session waits.
     pub idle_timeout: Option<f64>,
 }
 
@@ -126,7 +127,7 @@ pub fn observe(
     ready(domain);
 
     let mut first_msg: Option<Instant> = None;
-    let mut idle_since = Instant::now();
+    let mut idle_since: Option<Instant> = None;
     let mut phase = InsolePhase::new(src.contact.0, src.contact.1);
     let mut ticks = 0u64;
     let mut outcome: Result<()> = Ok(());
@@ -160,7 +161,7 @@ pub fn observe(
         }
         let now = Instant::now();
         if took {
-            idle_since = now;
+            idle_since = Some(now);
             first_msg.get_or_insert(now);
         }
         subs.look_for_other_types(&graph, false);
@@ -169,8 +170,8 @@ pub fn observe(
                 break;
             }
         }
-        if let Some(idle) = opts.idle_timeout {
-            if now.duration_since(idle_since).as_secs_f64() >= idle {
+        if let (Some(idle), Some(since)) = (opts.idle_timeout, idle_since) {
+            if now.duration_since(since).as_secs_f64() >= idle {
                 break;
             }
         }
