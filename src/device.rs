@@ -5,9 +5,10 @@
 //! ([`crate::sim::device::SimDevice`]) and by the replay of a recording
 //! ([`crate::replay::ReplayDevice`]). Whatever the device, the driver runs
 //! it behind one host-side safety layer ([`crate::driver::safety::Safety`]):
-//! arming, clamps, the watchdog and the latched stop. Only
-//! [`crate::transport::udp`] touches sockets: the UDP device, and the
-//! simulated device served behind the same format (`exobench device-sim`).
+//! arming, clamps, the watchdog and the latched stop. Only the transports
+//! touch the network: the UDP device and the simulated device served
+//! behind the same format (`exobench device-sim`), the EtherCAT bus, and a
+//! lab's ROS 2 topics.
 //!
 //! Time comes from an injected [`Clock`], so the driver runs in real time
 //! against hardware and as fast as possible, deterministically, against the

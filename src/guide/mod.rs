@@ -6,6 +6,7 @@
 //! |---|---|
 //! | [`reproduction`] | `exobench reproduce`: what it runs, and what it finds against the paper |
 //! | [`live`] | `drive`, `device-sim`, the device link, live scoring and the live view |
+//! | [`ros2`] | a lab's ROS 2 exoskeleton: `live --ros2` watches and scores it, `drive --device ros2` drives it |
 //! | [`ethercat`] | CiA 402 drives on an EtherCAT bus: the scan, the testbed section, real time, what only hardware shows |
 //! | [`simulator`] | the virtual Wearable Walker, and why its sensor parameters are what they are |
 //! | [`ingestion`] | `ingest`: MCAP, device CSV exports, OpenSim, C3D and other labs' files |
@@ -24,6 +25,9 @@ pub mod live {}
 
 #[doc = include_str!("ethercat.md")]
 pub mod ethercat {}
+
+#[doc = include_str!("ros2.md")]
+pub mod ros2 {}
 
 #[doc = include_str!("simulator.md")]
 pub mod simulator {}
