@@ -26,6 +26,10 @@ pub struct LiveArgs {
     /// The recording of every message as it came (MCAP).
     #[arg(long)]
     pub record: PathBuf,
+    /// A model file: φ̂ from exobench's estimator, recorded on the topic
+    /// the map reads φ̂ from (default: the lab's own φ̂, where mapped).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
     /// Seconds to watch from the first message (default: until Ctrl-C).
     #[arg(long)]
     pub duration: Option<f64>,
@@ -62,6 +66,7 @@ pub fn live(args: LiveArgs) -> anyhow::Result<Outcome> {
             origins: Vec::new(),
         },
         idle_timeout: args.idle_timeout,
+        model: args.model,
     };
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {

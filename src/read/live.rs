@@ -256,6 +256,7 @@ pub struct LiveGrid {
     start: Option<f64>,
     k: u64,
     first: Vec<Option<f64>>,
+    first_ns: Vec<u64>,
     optional: Vec<bool>,
     absent: Vec<bool>,
     last: Vec<f64>,
@@ -281,6 +282,7 @@ impl LiveGrid {
             start: None,
             k: 0,
             first: vec![None; channels],
+            first_ns: vec![0; channels],
             optional,
             absent: vec![false; channels],
             last: vec![f64::NEG_INFINITY; channels],
@@ -322,7 +324,10 @@ impl LiveGrid {
             return;
         }
         self.last[channel] = t;
-        self.first[channel].get_or_insert(t);
+        if self.first[channel].is_none() {
+            self.first[channel] = Some(t);
+            self.first_ns[channel] = ns;
+        }
         let q = &mut self.queues[channel];
         if q.len() == self.cap {
             q.pop_front();
@@ -387,6 +392,27 @@ impl LiveGrid {
             self.invalid_points += next - self.k;
             self.k = next;
         }
+    }
+
+    /// Grid point `k`'s time in ns, on the samples' clock: the latest first
+    /// sample's time plus `k` periods, rounded to the ns (exact at any
+    /// rate that divides 1 GHz). `None` before the grid has started.
+    pub fn point_ns(&self, k: u64) -> Option<u64> {
+        self.start?;
+        let lead = (0..self.first.len())
+            .filter(|&c| !self.absent[c])
+            .max_by(|&a, &b| {
+                self.first[a]
+                    .unwrap_or(f64::MIN)
+                    .total_cmp(&self.first[b].unwrap_or(f64::MIN))
+            })?;
+        let step = (k as f64 * 1e9 / self.rate).round() as u64;
+        Some(self.first_ns[lead] + step)
+    }
+
+    /// Grid points given so far.
+    pub fn points(&self) -> u64 {
+        self.k
     }
 
     /// Each channel's counts.

@@ -23,10 +23,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use crate::config::ingest_map::{IngestMap, Pick};
 use crate::config::pi_definition::embedded_definitions;
 use crate::device::Mode;
 use crate::driver::safety::Operator;
-use crate::error::Result;
+use crate::error::{Error, Result};
+use crate::estimate::file::ModelFile;
+use crate::estimate::ModelPhaseSource;
+use crate::format::trial::FileKind;
 use crate::foxglove::FoxgloveStream;
 use crate::ingest::Source;
 use crate::names::meta;
@@ -34,8 +38,10 @@ use crate::phase::InsolePhase;
 use crate::pi::live::{write_values, Headline, LiveScorer};
 use crate::pi::PiValue;
 use crate::read::live::live_topics;
+use crate::record::cdr::Cdr;
 use crate::record::raw::{RawRecorder, RawTopic};
 use crate::session::panel::Panel;
+use crate::tick::PhaseSource;
 use crate::tick::{Backpressure, ControlOutput, Recorder, TickRecord};
 use crate::transport::ros2::dds::Graph;
 use crate::transport::ros2::topics::{Topics, TopicsReport};
@@ -59,6 +65,9 @@ pub struct ObserveOptions {
     pub foxglove: Option<SocketAddr>,
     /// Who may watch the live view.
     pub foxglove_access: crate::foxglove::Access,
+    /// A model file for exobench's φ̂ (recorded where the map reads φ̂);
+    /// `None`: the lab's own φ̂, where the map has one.
+    pub model: Option<PathBuf>,
     /// Stop after this long with no message at all once one has come, s
     /// (`None`: never); before the first, the session waits.
     pub idle_timeout: Option<f64>,
@@ -90,7 +99,19 @@ pub fn observe(
     ready: &dyn Fn(u16),
 ) -> Result<ObserveReport> {
     let src = Source::load(&opts.testbed)?;
-    let topics = live_topics(&src.map, &src.path)?;
+    let mut topics = live_topics(&src.map, &src.path)?;
+    // With a model, φ̂ is exobench's: recorded on the topic the map reads
+    // φ̂ from, and not subscribed to.
+    let estimate = match &opts.model {
+        Some(m) => {
+            let (topic, index) = estimate_topic(&src.map, &src.path)?;
+            let at = topics.iter().position(|t| t.topic == topic);
+            let t = at.map(|i| topics.remove(i));
+            let source = ModelPhaseSource(ModelFile::read(m)?.model);
+            Some((t, index, source))
+        }
+        None => None,
+    };
     let domain = crate::transport::ros2::dds::domain(opts.domain)?;
     let graph = Graph::join(domain)?;
     let mut subs = Topics::subscribe(&graph, topics, &src.map, &src.path, src.rate_hz)?;
@@ -101,12 +122,21 @@ pub fn observe(
     let raw_topics: Vec<RawTopic> = subs
         .topics()
         .iter()
+        .chain(estimate.as_ref().and_then(|e| e.0.as_ref()))
         .map(|t| RawTopic {
             topic: t.topic.clone(),
             msg_type: t.msg_type.clone(),
             definition: t.definition.clone(),
         })
         .collect();
+    let estimate_channel = raw_topics
+        .len()
+        .checked_sub(1)
+        .filter(|_| estimate.is_some());
+    let mut estimate = estimate.map(|(_, i, source)| (i, source));
+    if let Some(m) = &opts.model {
+        md.insert(meta::MODEL.into(), m.display().to_string());
+    }
     let mut rec = RawRecorder::create(&opts.record, md, &raw_topics)?;
     let mut scorer = LiveScorer::start(&embedded_definitions()?, 0.5, Backpressure::Drop)?;
     let panel = opts
@@ -130,8 +160,9 @@ pub fn observe(
     let mut idle_since: Option<Instant> = None;
     let mut phase = InsolePhase::new(src.contact.0, src.contact.1);
     let mut ticks = 0u64;
+    let mut cdr = Cdr::default();
     let mut outcome: Result<()> = Ok(());
-    while !stop.load(Ordering::Relaxed) {
+    'watch: while !stop.load(Ordering::Relaxed) {
         let took = match subs.poll(|k, ns, publish_ns, msg| rec.write(k, ns, publish_ns, msg)) {
             Ok(t) => t,
             Err(e) => {
@@ -141,6 +172,16 @@ pub fn observe(
         };
         while let Some(g) = subs.next_frame() {
             let t = g.frame.time;
+            let mut phase_hat = g.phase_hat;
+            if let (Some((index, source)), Some(ch)) = (&mut estimate, estimate_channel) {
+                phase_hat = source.estimate(&g.frame).clamp(-1.0, 1.0);
+                let mut data = vec![0.0; *index + 1];
+                data[*index] = phase_hat;
+                if let Err(e) = rec.write(ch, g.ns, g.ns, cdr.multi_array(&data)) {
+                    outcome = Err(e);
+                    break 'watch;
+                }
+            }
             let r = TickRecord {
                 tick: ticks,
                 host_time: t,
@@ -148,7 +189,7 @@ pub fn observe(
                 fresh: true,
                 mode: Mode::Off,
                 phase: phase.update(t, &g.frame.fsr).phase,
-                phase_hat: g.phase_hat,
+                phase_hat,
                 control: ControlOutput {
                     torque: g.command,
                     ..ControlOutput::default()
@@ -206,6 +247,37 @@ pub fn observe(
         scores,
         scores_dir,
     })
+}
+
+/// Where the map reads φ̂ from, for recording exobench's: the topic and
+/// the element of its `data`. It must be a `std_msgs/msg/Float64MultiArray`
+/// `data[i]` (as the Wearable Walker's testbed maps `/exo/phase`); errors
+/// name the map's entry.
+fn estimate_topic(map: &IngestMap, path: &Path) -> Result<(String, usize)> {
+    for (i, e) in map.mcap.iter().enumerate() {
+        for c in e.parsed(path, &format!("ingest.mcap[{i}]"))? {
+            if c.kind != FileKind::Phase || c.column != crate::names::PHASE_ESTIMATE {
+                continue;
+            }
+            return match (e.msg_type.as_deref(), &c.field[..], &c.pick) {
+                (Some(crate::transport::ros2::COMMAND_TYPE), "data", Pick::Index(k)) => {
+                    Ok((e.topic.clone(), *k))
+                }
+                _ => Err(Error::in_field(
+                    path,
+                    format!("ingest.mcap[{i}]"),
+                    "to record exobench's φ̂ here, phase.phase_estimate must be `data[i]` of a \
+                     std_msgs/msg/Float64MultiArray topic",
+                )),
+            };
+        }
+    }
+    Err(Error::in_field(
+        path,
+        "ingest.mcap",
+        "with a model, exobench records its φ̂ where the map reads phase.phase_estimate: map it \
+         (as testbeds/wearable_walker.yaml maps /exo/phase `data[1]`)",
+    ))
 }
 
 /// `<stem>_pi/` beside the recording.

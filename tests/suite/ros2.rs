@@ -76,17 +76,23 @@ fn a_lab_session_over_ros2_scores_live_as_its_recording_scores_offline() {
     assert!(count(scored, "grid points") >= 790.0, "{scored}");
 
     // The recording, ingested and scored afterwards, gives the same PIs.
-    let std_dir = dir.path().join("std");
+    same_scores_offline(dir.path(), &tb, &rec, &scores);
+}
+
+/// Ingests and scores `rec` with `tb` and compares every live PI file
+/// in `scores` with its offline twin, within its definition's tolerance.
+fn same_scores_offline(dir: &Path, tb: &Path, rec: &Path, scores: &Path) {
+    let std_dir = dir.join("std");
     let ingest = Command::new(env!("CARGO_BIN_EXE_exobench"))
         .args(["ingest", "--testbed"])
-        .arg(&tb)
-        .arg(&rec)
+        .arg(tb)
+        .arg(rec)
         .arg("--out")
         .arg(&std_dir)
         .output()
         .unwrap();
     assert!(ingest.status.success(), "{ingest:?}");
-    let scored_dir = dir.path().join("scored");
+    let scored_dir = dir.join("scored");
     let score = Command::new(env!("CARGO_BIN_EXE_exobench"))
         .arg("score")
         .arg(&std_dir)
@@ -101,7 +107,7 @@ fn a_lab_session_over_ros2_scores_live_as_its_recording_scores_offline() {
         .collect();
     let definitions = embedded_definitions().unwrap();
     let mut compared = 0;
-    for f in std::fs::read_dir(&scores).unwrap() {
+    for f in std::fs::read_dir(scores).unwrap() {
         let f = f.unwrap().path();
         let name = f.file_name().unwrap();
         let off = offline
@@ -138,6 +144,77 @@ fn walkdir(root: &Path) -> Vec<PathBuf> {
         }
     }
     out
+}
+
+#[test]
+fn with_a_model_exobench_s_estimate_is_scored_and_recorded_where_the_map_reads_it() {
+    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(domain) = Domain::start() else {
+        return;
+    };
+    let dir = super::common::tmp();
+    let walk = walk(dir.path(), 8);
+    // A linear regression trained on the walk itself.
+    let std_dir = dir.path().join("walk_std");
+    let exo = |args: &[&str]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_exobench"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{args:?}: {o:?}");
+    };
+    exo(&[
+        "ingest",
+        walk.to_str().unwrap(),
+        "--out",
+        std_dir.to_str().unwrap(),
+    ]);
+    let prefix = std_dir.join("cond_walk_run_01");
+    let model = dir.path().join("model.json");
+    exo(&[
+        "train",
+        "--estimator",
+        "linear",
+        "--angles",
+        &format!("{}_jointAngles.csv", prefix.display()),
+        "--events",
+        &format!("{}_gaitEvents.yaml", prefix.display()),
+        "--out",
+        model.to_str().unwrap(),
+    ]);
+    let rec = dir.path().join("live.mcap");
+    let scores = dir.path().join("live_pi");
+    let tb = testbed();
+    let live = domain.live(&[
+        "--testbed",
+        tb.to_str().unwrap(),
+        "--record",
+        rec.to_str().unwrap(),
+        "--scores",
+        scores.to_str().unwrap(),
+        "--model",
+        model.to_str().unwrap(),
+        "--idle-timeout",
+        "2",
+        "--no-panel",
+    ]);
+    // The lab has no φ̂ of its own here: /exo/phase is exobench's.
+    let peer = domain.publish(&walk, &["--skip-phase"]);
+    assert!(peer.status.success(), "{peer:?}");
+    let (code, _, err) = live.wait(Duration::from_secs(60));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        !err.contains("live: topic /exo/phase"),
+        "not subscribed: {err}"
+    );
+    // φ̂ is the regression's, not the insoles': well short of 100 %.
+    let acc = err
+        .lines()
+        .find_map(|l| l.strip_prefix("live: phase accuracy "))
+        .and_then(|l| l.split(' ').next()?.parse::<f64>().ok())
+        .unwrap();
+    assert!((60.0..98.0).contains(&acc), "{err}");
+    same_scores_offline(dir.path(), &tb, &rec, &scores);
 }
 
 #[test]

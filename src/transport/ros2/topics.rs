@@ -56,6 +56,10 @@ pub struct GridFrame {
     pub command: [f64; ACTUATED],
     /// The lab's φ̂ (NaN where the map has none), clamped to [−1, 1].
     pub phase_hat: f64,
+    /// The point's time, ns on the publishers' clock: what a message
+    /// recorded for this point is stamped with, so that reading the
+    /// recording puts it on this point.
+    pub ns: u64,
 }
 
 /// What the subscriptions came to.
@@ -232,6 +236,7 @@ impl Topics {
     /// The next grid point, once every channel has reached it.
     pub fn next_frame(&mut self) -> Option<GridFrame> {
         let t = self.grid.next_row(&mut self.row)?;
+        let ns = self.grid.point_ns(self.grid.points() - 1).unwrap_or(0);
         let (mut frame, command, phase_hat) = frame_of(&self.slots, &self.row, self.points, t);
         // Velocities by backward differences: the topics may not carry them.
         if let Some((t0, q0)) = self.prev {
@@ -255,6 +260,7 @@ impl Topics {
             frame,
             command,
             phase_hat: phase_hat.clamp(-1.0, 1.0),
+            ns,
         })
     }
 
