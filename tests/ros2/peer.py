@@ -10,7 +10,9 @@ Options of `publish` make the input hostile: --nan-every N (a NaN in every
 Nth joint state), --wrong-type TOPIC (a Float64 on that topic instead),
 --bad-layout TOPIC (another layout under the Float64MultiArray name),
 --vanish-after S (the insole publishers stop after S s), --stop-after S
-(every publisher stops after S s), --flood-x K (the
+(every publisher stops after S s), --bad-stamps-every N (every Nth joint
+state stamped 30 ms before the last, the next with the last's stamp),
+--flood-x K (the
 left insole at K times its rate, the same value repeated with new times).
 
   drive REC.mcap --command-topic T --out F
@@ -204,6 +206,7 @@ def publish(a, on_ready=None):
     wall = time.time()
     sent = 0
     js = 0
+    last_stamp = time.time_ns()
     for ns, topic, schema, m in msgs:
         at = start + (ns - t0) * 1e-9 / a.speed
         if a.stop_after is not None and (ns - t0) * 1e-9 > a.stop_after:
@@ -222,7 +225,20 @@ def publish(a, on_ready=None):
             js += 1
             if a.nan_every and js % a.nan_every == 0:
                 m.position[0] = float("nan")
-        writers[topic].write(m)
+        if topic == "/joint_states" and a.bad_stamps_every:
+            # Every joint state stamped by hand: every Nth 30 ms before the
+            # last (out of order), the one after it with the last's stamp
+            # again (duplicated).
+            k = js % a.bad_stamps_every
+            if k == 0:
+                writers[topic].write(m, timestamp=last_stamp - 30_000_000)
+            elif k == 1 and js > 1:
+                writers[topic].write(m, timestamp=last_stamp)
+            else:
+                last_stamp = time.time_ns()
+                writers[topic].write(m, timestamp=last_stamp)
+        else:
+            writers[topic].write(m)
         sent += 1
         if a.flood_x and topic == "/insole/left":
             # K-1 more copies at once, each stamped anew: K times the rate,
@@ -305,6 +321,7 @@ def options(pb):
     pb.add_argument("--vanish-after", type=float, default=None)
     pb.add_argument("--flood-x", type=int, default=0)
     pb.add_argument("--stop-after", type=float, default=None)
+    pb.add_argument("--bad-stamps-every", type=int, default=0)
     pb.add_argument("--skip", default="", help="topics not to publish, comma-separated")
 
 

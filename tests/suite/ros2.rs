@@ -236,9 +236,11 @@ fn bad_messages_a_flood_and_a_publisher_that_vanishes_are_counted_not_fatal() {
         "2",
         "--no-panel",
     ]);
-    // A NaN in every 50th joint state, the left insole at 100 times its
-    // rate, both insoles gone after 4 s, and /exo/phase published with a
-    // layout that is not Float64MultiArray's under its name.
+    // A NaN in every 50th joint state, the 61st, 122nd… stamped 30 ms
+    // before the one before it and the next with that one's stamp again,
+    // the left insole at 100 times its rate, both insoles gone after 4 s,
+    // and /exo/phase published with a layout that is not
+    // Float64MultiArray's under its name.
     let peer = domain.publish(
         &walk,
         &[
@@ -250,6 +252,8 @@ fn bad_messages_a_flood_and_a_publisher_that_vanishes_are_counted_not_fatal() {
             "4",
             "--bad-layout",
             "/exo/phase",
+            "--bad-stamps-every",
+            "61",
         ],
     );
     let peer_out = String::from_utf8_lossy(&peer.stdout);
@@ -266,6 +270,18 @@ fn bad_messages_a_flood_and_a_publisher_that_vanishes_are_counted_not_fatal() {
     assert_eq!(count(js, "bad"), 12.0, "{js}");
     assert!(err.contains("/joint_states.position"), "{err}");
     assert!(err.contains("not a finite number"), "{err}");
+    // Out of order (9: 61 × 1..9) and duplicated (8: the next of each,
+    // but 550, a NaN) on every channel of the joint states, dropped.
+    for c in ["jointAngles.l_hip_y", "jointTorques.r_knee_y"] {
+        let line = err
+            .lines()
+            .find(|l| l.starts_with(&format!("live: channel {c}:")))
+            .unwrap_or_else(|| panic!("no line for {c}: {err}"));
+        assert!(
+            line.contains(": 9 out of order, 8 duplicated, 0 pushed out"),
+            "{line}"
+        );
+    }
     let phase = topic_line(&err, "/exo/phase");
     assert_eq!(count(phase, "bad"), count(phase, "messages"), "{phase}");
     assert!(count(phase, "bad") >= 590.0, "{phase}");
@@ -326,6 +342,18 @@ fn a_topic_published_as_another_type_is_named_with_that_type() {
     // DDS matches by type name: none of its messages reach exobench, and
     // the report says what the topic is published as.
     assert_eq!(code, Some(3), "{err}");
+    // Out of order (9: 61 × 1..9) and duplicated (8: the next of each,
+    // but 550, a NaN) on every channel of the joint states, dropped.
+    for c in ["jointAngles.l_hip_y", "jointTorques.r_knee_y"] {
+        let line = err
+            .lines()
+            .find(|l| l.starts_with(&format!("live: channel {c}:")))
+            .unwrap_or_else(|| panic!("no line for {c}: {err}"));
+        assert!(
+            line.contains(": 9 out of order, 8 duplicated, 0 pushed out"),
+            "{line}"
+        );
+    }
     let phase = topic_line(&err, "/exo/phase");
     assert_eq!(count(phase, "messages"), 0.0, "{phase}");
     assert!(
@@ -469,6 +497,11 @@ fn driving_over_ros2_publishes_the_controllers_torques_then_zero_when_the_state_
     let rate = (cmds.len() - 1) as f64 / span;
     assert!(rate > 90.0, "{rate} Hz over {span} s");
     assert!(cmds.iter().all(|(_, d)| d.len() == 4), "four joints each");
+    // Within the testbed's torque limit (40 N.m), every one.
+    assert!(
+        cmds.iter().all(|(_, d)| d.iter().all(|x| x.abs() <= 40.0)),
+        "a command past the limit"
+    );
     assert!(
         cmds.iter().any(|(_, d)| d.iter().any(|x| x.abs() > 1.0)),
         "the controller's torques, not only zeros"
