@@ -148,6 +148,13 @@ pub fn grid_index(start: f64, rate: f64, x: f64) -> u64 {
     k
 }
 
+/// The value at `t` on the line between samples `(t0, v0)` and `(t1, v1)`
+/// (`t0 < t1`): the one interpolation of the grid, offline and live.
+#[inline]
+pub fn between(t: f64, (t0, v0): (f64, f64), (t1, v1): (f64, f64)) -> f64 {
+    v0 + (v1 - v0) * (t - t0) / (t1 - t0)
+}
+
 /// Resamples prepared series onto a common grid (see the module docs),
 /// keeping at most `max_rows` rows.
 pub fn resample(
@@ -222,7 +229,7 @@ pub fn resample(
                 }
                 continue;
             }
-            row[c] = v0 + (v1 - v0) * (t - t0) / (t1 - t0);
+            row[c] = between(t, (t0, v0), (t1, v1));
         }
         if valid {
             rows += 1;

@@ -24,7 +24,7 @@ use crate::device::{SensorFrame, ACTUATED};
 use crate::error::{Error, Result};
 use crate::format::trial::FileKind;
 use crate::names;
-use crate::read::align::grid_index;
+use crate::read::align::{between, grid_index};
 use crate::read::mcap::ChannelDesc;
 use crate::read::mcap_source::channel::{channel_state, ChannelState};
 use crate::read::mcap_source::extract::{extract, Raw};
@@ -382,7 +382,7 @@ impl LiveGrid {
                     gap_end = gap_end.max(t1);
                     continue;
                 }
-                row[c] = v0 + (v1 - v0) * (g - t0) / (t1 - t0);
+                row[c] = between(g, (t0, v0), (t1, v1));
             }
             if valid {
                 self.k += 1;

@@ -105,8 +105,14 @@ pub fn observe(
     let estimate = match &opts.model {
         Some(m) => {
             let (topic, index) = estimate_topic(&src.map, &src.path)?;
-            let at = topics.iter().position(|t| t.topic == topic);
-            let t = at.map(|i| topics.remove(i));
+            // live_topics gives every topic of the map, this one among them.
+            let at = topics
+                .iter()
+                .position(|t| t.topic == topic)
+                .ok_or_else(|| {
+                    Error::in_field(&src.path, "ingest.mcap", format!("no topic `{topic}`"))
+                })?;
+            let t = topics.remove(at);
             let source = ModelPhaseSource(ModelFile::read(m)?.model);
             Some((t, index, source))
         }
@@ -122,17 +128,15 @@ pub fn observe(
     let raw_topics: Vec<RawTopic> = subs
         .topics()
         .iter()
-        .chain(estimate.as_ref().and_then(|e| e.0.as_ref()))
+        .chain(estimate.as_ref().map(|e| &e.0))
         .map(|t| RawTopic {
             topic: t.topic.clone(),
             msg_type: t.msg_type.clone(),
             definition: t.definition.clone(),
         })
         .collect();
-    let estimate_channel = raw_topics
-        .len()
-        .checked_sub(1)
-        .filter(|_| estimate.is_some());
+    // The estimate's channel comes after the subscribed topics'.
+    let estimate_channel = estimate.is_some().then(|| subs.topics().len());
     let mut estimate = estimate.map(|(_, i, source)| (i, source));
     if let Some(m) = &opts.model {
         md.insert(meta::MODEL.into(), m.display().to_string());

@@ -251,7 +251,18 @@ def publish(a, on_ready=None):
     took = time.monotonic() - start
     time.sleep(0.2)
     print(f"done {sent} in {took:.3f} s", flush=True)
+    print("foreign publications: " + (", ".join(foreign_publications(dp)) or "none"), flush=True)
     return ended
+
+
+def foreign_publications(dp):
+    """The ROS 2 topics others publish on the domain, by discovery."""
+    from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication
+    r = BuiltinDataReader(dp, BuiltinTopicDcpsPublication)
+    time.sleep(0.1)
+    mine = str(dp.guid)
+    return sorted({e.topic_name for e in r.read(N=10000)
+                   if str(e.participant_key) != mine and e.topic_name.startswith("rt/")})
 
 
 def drive(a):

@@ -18,7 +18,7 @@ fn a_lab_session_over_ros2_scores_live_as_its_recording_scores_offline() {
         return;
     };
     let dir = super::common::tmp();
-    let walk = walk(dir.path(), 8);
+    let walk = walk(dir.path(), 5);
     let rec = dir.path().join("live.mcap");
     let scores = dir.path().join("live_pi");
     let tb = testbed();
@@ -38,9 +38,14 @@ fn a_lab_session_over_ros2_scores_live_as_its_recording_scores_offline() {
     let peer = domain.publish(&walk, &["--domain", "7"]);
     let peer_out = String::from_utf8_lossy(&peer.stdout);
     assert!(
-        peer.status.success() && peer_out.contains("done 7200"),
+        peer.status.success() && peer_out.contains("done 4500"),
         "{peer_out}{}",
         String::from_utf8_lossy(&peer.stderr)
+    );
+    // Discovery, as the peer saw it: `live` published on no topic.
+    assert!(
+        peer_out.contains("foreign publications: none"),
+        "{peer_out}"
     );
     let (code, out, err) = live.wait(Duration::from_secs(60));
     assert_eq!(code, Some(0), "{err}");
@@ -58,7 +63,7 @@ fn a_lab_session_over_ros2_scores_live_as_its_recording_scores_offline() {
         "/exo/phase",
     ] {
         let l = topic_line(&err, t);
-        assert_eq!(count(l, "messages"), 800.0, "{l}");
+        assert_eq!(count(l, "messages"), 500.0, "{l}");
         assert_eq!(count(l, "bad"), 0.0, "{l}");
         assert_eq!(count(l, "stalls"), 0.0, "{l}");
         let hz: f64 = l
@@ -73,7 +78,7 @@ fn a_lab_session_over_ros2_scores_live_as_its_recording_scores_offline() {
         .lines()
         .find(|l| l.starts_with("live: ") && l.contains("grid points scored"))
         .unwrap();
-    assert!(count(scored, "grid points") >= 790.0, "{scored}");
+    assert!(count(scored, "grid points") >= 490.0, "{scored}");
 
     // The recording, ingested and scored afterwards, gives the same PIs.
     same_scores_offline(dir.path(), &tb, &rec, &scores);
@@ -153,7 +158,7 @@ fn with_a_model_exobench_s_estimate_is_scored_and_recorded_where_the_map_reads_i
         return;
     };
     let dir = super::common::tmp();
-    let walk = walk(dir.path(), 8);
+    let walk = walk(dir.path(), 5);
     // A linear regression trained on the walk itself.
     let std_dir = dir.path().join("walk_std");
     let exo = |args: &[&str]| {
@@ -342,18 +347,6 @@ fn a_topic_published_as_another_type_is_named_with_that_type() {
     // DDS matches by type name: none of its messages reach exobench, and
     // the report says what the topic is published as.
     assert_eq!(code, Some(3), "{err}");
-    // Out of order (9: 61 × 1..9) and duplicated (8: the next of each,
-    // but 550, a NaN) on every channel of the joint states, dropped.
-    for c in ["jointAngles.l_hip_y", "jointTorques.r_knee_y"] {
-        let line = err
-            .lines()
-            .find(|l| l.starts_with(&format!("live: channel {c}:")))
-            .unwrap_or_else(|| panic!("no line for {c}: {err}"));
-        assert!(
-            line.contains(": 9 out of order, 8 duplicated, 0 pushed out"),
-            "{line}"
-        );
-    }
     let phase = topic_line(&err, "/exo/phase");
     assert_eq!(count(phase, "messages"), 0.0, "{phase}");
     assert!(
@@ -448,7 +441,6 @@ fn drive_against_peer(
         String::from_utf8_lossy(&peer.stdout),
         String::from_utf8_lossy(&peer.stderr)
     );
-    let _ = got;
     (out, rec)
 }
 

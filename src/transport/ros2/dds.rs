@@ -24,7 +24,8 @@ use crate::read::ros2types::{dds_topic_name, dds_type_name};
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct RawMessage(pub Vec<u8>);
 
-/// Why a message could not be taken as bytes (never: every byte is kept).
+/// Why a message could not be written: only little-endian CDR is sent
+/// (reading keeps every byte, and never fails).
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct RawError(String);
