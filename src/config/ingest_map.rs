@@ -8,6 +8,7 @@
 //!   time: log_time          # or `header`: the message's header.stamp
 //!   mcap:
 //!     - topic: /joint_states
+//!       type: sensor_msgs/msg/JointState           # for live ROS 2 sessions
 //!       unit: rad
 //!       channels:
 //!         position[l_hip]: jointAngles.l_hip_y     # element named l_hip of `name`
@@ -24,6 +25,10 @@
 //!   limits:                 # optional: raise a reading budget (crate::budget)
 //!     rows_per_sample: 32
 //! ```
+//!
+//! A live ROS 2 session (`exobench live --ros2`, `drive --device ros2`)
+//! subscribes to each topic by its `type`; a lab's own type's definition
+//! goes in `definitions:` ([`crate::guide::ros2`]).
 //!
 //! Selectors: `path` (a scalar field), `path[i]` (element i), `path[name]`
 //! (the element whose entry in the message's `name` array, or the array named
