@@ -19,6 +19,7 @@
 //! and that ends ethercrab's TX/RX loop (ethercrab issue 293). Lost
 //! cycles are counted in the link's line.
 
+mod common;
 #[path = "../tests/suite/kickcat.rs"]
 mod kickcat;
 
@@ -35,13 +36,7 @@ fn main() {
     let dir = std::env::temp_dir().join(format!("exobench-bench-ecat-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let walk = walk_recording(&dir);
-    println!(
-        "machine: {} CPUs, kernel {}",
-        std::thread::available_parallelism().map_or(0, |n| n.get()),
-        std::fs::read_to_string("/proc/sys/kernel/osrelease")
-            .unwrap_or_default()
-            .trim()
-    );
+    println!("{}", common::machine());
     for (hz, secs) in [(1000, seconds), (5000, (seconds / 10.0).min(60.0))] {
         let tb = ecat_testbed(&dir, &drives("", "0x03b11002"), &walk, 40.0);
         let text = std::fs::read_to_string(&tb)

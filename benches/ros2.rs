@@ -12,12 +12,13 @@
 //!    walk each): the messages the peer sent against those exobench took,
 //!    and the rate that took.
 
+mod common;
 #[path = "../tests/suite/ros2_peer.rs"]
 mod ros2_peer;
 
 use std::time::{Duration, Instant};
 
-use ros2_peer::{count, testbed, walk, Domain};
+use ros2_peer::{count, walk, Domain};
 
 fn main() {
     let seconds: u32 = std::env::var("EXOBENCH_BENCH_ROS2_SECONDS")
@@ -29,27 +30,10 @@ fn main() {
     };
     let dir = std::env::temp_dir().join(format!("exobench-bench-ros2-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
-    println!(
-        "machine: {} CPUs, kernel {}",
-        std::thread::available_parallelism().map_or(0, |n| n.get()),
-        std::fs::read_to_string("/proc/sys/kernel/osrelease")
-            .unwrap_or_default()
-            .trim()
-    );
-    let tb = testbed();
-    let tb = tb.to_str().unwrap();
-
+    println!("{}", common::machine());
     let long = walk(&dir, seconds);
     let rec = dir.join("rates.mcap");
-    let live = domain.live(&[
-        "--testbed",
-        tb,
-        "--record",
-        rec.to_str().unwrap(),
-        "--idle-timeout",
-        "1",
-        "--no-panel",
-    ]);
+    let live = domain.watch_until_idle(&rec, "1", &[]);
     let started = Instant::now();
     let peer = domain.publish(&long, &[]);
     assert!(peer.status.success(), "{peer:?}");
@@ -73,15 +57,7 @@ fn main() {
     let short = walk(&dir, 10);
     for speed in [2, 4, 8, 16, 32] {
         let rec = dir.join(format!("speed_{speed}.mcap"));
-        let live = domain.live(&[
-            "--testbed",
-            tb,
-            "--record",
-            rec.to_str().unwrap(),
-            "--idle-timeout",
-            "1",
-            "--no-panel",
-        ]);
+        let live = domain.watch_until_idle(&rec, "1", &[]);
         let t0 = Instant::now();
         let peer = domain.publish(&short, &["--speed", &speed.to_string(), "--settle", "0.5"]);
         let peer_s = t0.elapsed().as_secs_f64();

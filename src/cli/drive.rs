@@ -56,26 +56,9 @@ pub struct DriveArgs {
     /// Seconds to drive (default: a whole replay, else 10).
     #[arg(long)]
     pub duration: Option<f64>,
-    /// Where the live scores' PI files go (default: `<recording stem>_pi/`).
-    #[arg(long)]
-    pub scores: Option<PathBuf>,
-    /// No live panel on the terminal (it shows when stderr is one).
-    #[arg(long)]
-    pub no_panel: bool,
-    /// Stream the session to Foxglove (WebSocket) at HOST:PORT, e.g. 127.0.0.1:8765.
-    #[arg(long)]
-    pub foxglove: Option<std::net::SocketAddr>,
-    /// A token every live viewer must give (`ws://HOST:PORT/?token=…`):
-    /// 16 to 256 of letters, digits and -._~. Read from the environment
-    /// variable EXOBENCH_FOXGLOVE_TOKEN when not given here, which keeps
-    /// it out of the process list.
-    #[arg(long, requires = "foxglove")]
-    pub foxglove_token: Option<String>,
-    /// A browser origin the live view admits besides this machine's
-    /// pages, file:// and https://app.foxglove.dev (repeatable), e.g.
-    /// https://lichtblick.example.org.
-    #[arg(long, requires = "foxglove")]
-    pub foxglove_origin: Vec<String>,
+    /// The scores' files, the panel and the live view.
+    #[command(flatten)]
+    pub view: super::ViewArgs,
     /// φ̂ from the online trainer, retrained every 20 s beside the tick
     /// (starting from --model when it is an MLP).
     #[arg(long)]
@@ -120,11 +103,7 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
         model,
         record,
         duration,
-        scores,
-        no_panel,
-        foxglove,
-        foxglove_token,
-        foxglove_origin,
+        view,
         online,
         onboard,
         key,
@@ -134,7 +113,6 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
         require_rt,
     } = args;
     use exobench::session::{DriveOptions, Source};
-    use std::io::IsTerminal;
     let source = if sim {
         Source::Sim {
             testbed: sim_testbed,
@@ -148,7 +126,7 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
         Source::Device(device)
     };
     let controller = controller.map(controller_kind);
-    let panel = !no_panel && std::io::stderr().is_terminal();
+    let panel = view.panel();
     let computed = matches!(source, Source::Replay(_) | Source::Sim { fast: true, .. });
     if !arm && !panel && !computed {
         eprintln!(
@@ -163,16 +141,10 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
         model,
         record,
         duration,
-        scores,
+        scores: view.scores.clone(),
         panel,
-        foxglove,
-        foxglove_access: exobench::foxglove::Access {
-            token: foxglove_token
-                .or_else(|| std::env::var("EXOBENCH_FOXGLOVE_TOKEN").ok())
-                .map(|t| exobench::foxglove::Token::new(&t))
-                .transpose()?,
-            origins: foxglove_origin,
-        },
+        foxglove: view.foxglove,
+        foxglove_access: view.access()?,
         online,
         onboard,
         secret: key,

@@ -1,6 +1,5 @@
 //! `exobench live`: a lab's own session watched and scored live.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use anyhow::Context;
@@ -37,15 +36,9 @@ pub struct LiveArgs {
     /// come (default: never).
     #[arg(long)]
     pub idle_timeout: Option<f64>,
-    /// Where the PI files go (default: `<recording stem>_pi/`).
-    #[arg(long)]
-    pub scores: Option<PathBuf>,
-    /// No live panel on the terminal (it shows when stderr is one).
-    #[arg(long)]
-    pub no_panel: bool,
-    /// Stream the scores to Foxglove (WebSocket) at HOST:PORT.
-    #[arg(long)]
-    pub foxglove: Option<std::net::SocketAddr>,
+    /// The scores' files, the panel and the live view.
+    #[command(flatten)]
+    pub view: super::ViewArgs,
 }
 
 /// `exobench live`.
@@ -55,16 +48,10 @@ pub fn live(args: LiveArgs) -> anyhow::Result<Outcome> {
         domain: args.domain,
         record: args.record,
         duration: args.duration,
-        scores: args.scores,
-        panel: !args.no_panel && std::io::stderr().is_terminal(),
-        foxglove: args.foxglove,
-        foxglove_access: exobench::foxglove::Access {
-            token: std::env::var("EXOBENCH_FOXGLOVE_TOKEN")
-                .ok()
-                .map(|t| exobench::foxglove::Token::new(&t))
-                .transpose()?,
-            origins: Vec::new(),
-        },
+        scores: args.view.scores.clone(),
+        panel: args.view.panel(),
+        foxglove: args.view.foxglove,
+        foxglove_access: args.view.access()?,
         idle_timeout: args.idle_timeout,
         model: args.model,
     };

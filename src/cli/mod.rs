@@ -166,6 +166,53 @@ pub fn run(cli: Cli) -> anyhow::Result<Outcome> {
     }
 }
 
+/// Where a live session's scores go and who watches it: `drive`'s and
+/// `live`'s.
+#[derive(clap::Args)]
+pub struct ViewArgs {
+    /// Where the live scores' PI files go (default: `<recording stem>_pi/`).
+    #[arg(long)]
+    pub scores: Option<std::path::PathBuf>,
+    /// No live panel on the terminal (it shows when stderr is one).
+    #[arg(long)]
+    pub no_panel: bool,
+    /// Stream the session to Foxglove (WebSocket) at HOST:PORT, e.g. 127.0.0.1:8765.
+    #[arg(long)]
+    pub foxglove: Option<std::net::SocketAddr>,
+    /// A token every live viewer must give (`ws://HOST:PORT/?token=…`):
+    /// 16 to 256 of letters, digits and -._~. Read from the environment
+    /// variable EXOBENCH_FOXGLOVE_TOKEN when not given here, which keeps
+    /// it out of the process list.
+    #[arg(long, requires = "foxglove")]
+    pub foxglove_token: Option<String>,
+    /// A browser origin the live view admits besides this machine's
+    /// pages, file:// and https://app.foxglove.dev (repeatable), e.g.
+    /// https://lichtblick.example.org.
+    #[arg(long, requires = "foxglove")]
+    pub foxglove_origin: Vec<String>,
+}
+
+impl ViewArgs {
+    /// Whether the panel shows: asked for, and stderr a terminal.
+    pub fn panel(&self) -> bool {
+        use std::io::IsTerminal;
+        !self.no_panel && std::io::stderr().is_terminal()
+    }
+
+    /// Who may watch the live view.
+    pub fn access(&self) -> anyhow::Result<exobench::foxglove::Access> {
+        Ok(exobench::foxglove::Access {
+            token: self
+                .foxglove_token
+                .clone()
+                .or_else(|| std::env::var("EXOBENCH_FOXGLOVE_TOKEN").ok())
+                .map(|t| exobench::foxglove::Token::new(&t))
+                .transpose()?,
+            origins: self.foxglove_origin.clone(),
+        })
+    }
+}
+
 /// A bar of `len` items named `unit`, with elapsed time and ETA.
 pub fn progress_bar(len: u64, unit: &str) -> indicatif::ProgressBar {
     let bar = indicatif::ProgressBar::new(len);

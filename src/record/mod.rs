@@ -192,8 +192,58 @@ pub fn encode_tick<E>(
     Ok(())
 }
 
-fn mcap_err(path: &Path, e: mcap::McapError) -> Error {
+pub(crate) fn mcap_err(path: &Path, e: mcap::McapError) -> Error {
     Error::io(path, std::io::Error::other(e.to_string()))
+}
+
+/// Adds a CDR channel per `(topic, ROS 2 type, ros2msg schema)`, each
+/// type's schema once; the channels' ids, in order.
+pub(crate) fn add_ros2_channels<'a>(
+    w: &mut mcap::Writer<BufWriter<File>>,
+    topics: impl Iterator<Item = (&'a str, &'a str, &'a str)>,
+) -> mcap::McapResult<Vec<u16>> {
+    let mut schemas: BTreeMap<&str, u16> = BTreeMap::new();
+    let mut ids = Vec::new();
+    for (topic, name, schema) in topics {
+        let id = match schemas.get(name) {
+            Some(&id) => id,
+            None => {
+                let id = w.add_schema(name, "ros2msg", schema.as_bytes())?;
+                schemas.insert(name, id);
+                id
+            }
+        };
+        ids.push(w.add_channel(id, topic, "cdr", &BTreeMap::new())?);
+    }
+    Ok(ids)
+}
+
+/// A session recording's MCAP writer on `path`'s temporary name (its
+/// folder made), the file-level `metadata` written: zstd chunks of
+/// 256 KiB at level 1, the `ros2` profile. Both recorders start here.
+pub(crate) fn open_session_file(
+    path: &Path,
+    metadata: BTreeMap<String, String>,
+) -> Result<(PathBuf, mcap::Writer<BufWriter<File>>)> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    let partial = partial_of(path);
+    let file = File::create(&partial).map_err(|e| Error::io(&partial, e))?;
+    let mut w = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .chunk_size(Some(256 * 1024))
+        .compression_level(1)
+        .profile("ros2")
+        .library(concat!("exobench ", env!("CARGO_PKG_VERSION")))
+        .create(BufWriter::new(file))
+        .map_err(|e| mcap_err(&partial, e))?;
+    w.write_metadata(&mcap::records::Metadata {
+        name: "exobench_session".into(),
+        metadata,
+    })
+    .map_err(|e| mcap_err(&partial, e))?;
+    Ok((partial, w))
 }
 
 impl McapRecorder {
@@ -203,25 +253,7 @@ impl McapRecorder {
         metadata: BTreeMap<String, String>,
         mode: Backpressure,
     ) -> Result<Self> {
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        }
-        let partial = partial_of(path);
-        let file = File::create(&partial).map_err(|e| Error::io(&partial, e))?;
-        let opts = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .chunk_size(Some(256 * 1024))
-            .compression_level(1)
-            .profile("ros2")
-            .library(concat!("exobench ", env!("CARGO_PKG_VERSION")));
-        let mut w = opts
-            .create(BufWriter::new(file))
-            .map_err(|e| mcap_err(&partial, e))?;
-        w.write_metadata(&mcap::records::Metadata {
-            name: "exobench_session".into(),
-            metadata,
-        })
-        .map_err(|e| mcap_err(&partial, e))?;
+        let (partial, mut w) = open_session_file(path, metadata)?;
         let channels = Self::channels(&mut w).map_err(|e| mcap_err(&partial, e))?;
         let (tx, rx) = sync_channel::<TickRecord>(4096);
         let p = partial.clone();
@@ -240,21 +272,14 @@ impl McapRecorder {
     }
 
     fn channels(w: &mut mcap::Writer<BufWriter<File>>) -> mcap::McapResult<[u16; TOPICS]> {
-        let mut schemas: BTreeMap<&str, u16> = BTreeMap::new();
-        let mut ids = [0u16; TOPICS];
-        let md = BTreeMap::new();
-        for (i, t) in session_topics().iter().enumerate() {
-            let schema = match schemas.get(t.schema_name) {
-                Some(&id) => id,
-                None => {
-                    let id = w.add_schema(t.schema_name, "ros2msg", t.schema.as_bytes())?;
-                    schemas.insert(t.schema_name, id);
-                    id
-                }
-            };
-            ids[i] = w.add_channel(schema, &t.topic, "cdr", &md)?;
-        }
-        Ok(ids)
+        let topics = session_topics();
+        let ids = add_ros2_channels(
+            w,
+            topics
+                .iter()
+                .map(|t| (t.topic.as_str(), t.schema_name, t.schema)),
+        )?;
+        Ok(std::array::from_fn(|i| ids[i]))
     }
 
     /// Ends the recording: drains the queue, finishes the MCAP file and

@@ -7,6 +7,7 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
+use super::mcap_err;
 use crate::error::{Error, Result};
 
 /// One topic of a raw recording.
@@ -31,10 +32,6 @@ pub struct RawRecorder {
     flushed: std::time::Instant,
 }
 
-fn mcap_err(path: &Path, e: mcap::McapError) -> Error {
-    Error::io(path, std::io::Error::other(e.to_string()))
-}
-
 impl RawRecorder {
     /// Starts a recording at `path` of `topics`, with file-level `metadata`.
     pub fn create(
@@ -42,42 +39,14 @@ impl RawRecorder {
         metadata: BTreeMap<String, String>,
         topics: &[RawTopic],
     ) -> Result<Self> {
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        }
-        let partial = super::partial_of(path);
-        let file = File::create(&partial).map_err(|e| Error::io(&partial, e))?;
-        let mut w = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .chunk_size(Some(256 * 1024))
-            .compression_level(1)
-            .profile("ros2")
-            .library(concat!("exobench ", env!("CARGO_PKG_VERSION")))
-            .create(BufWriter::new(file))
-            .map_err(|e| mcap_err(&partial, e))?;
-        w.write_metadata(&mcap::records::Metadata {
-            name: "exobench_session".into(),
-            metadata,
-        })
+        let (partial, mut w) = super::open_session_file(path, metadata)?;
+        let channels = super::add_ros2_channels(
+            &mut w,
+            topics
+                .iter()
+                .map(|t| (t.topic.as_str(), t.msg_type.as_str(), t.definition.as_str())),
+        )
         .map_err(|e| mcap_err(&partial, e))?;
-        let mut schemas: BTreeMap<&str, u16> = BTreeMap::new();
-        let mut channels = Vec::with_capacity(topics.len());
-        for t in topics {
-            let schema = match schemas.get(t.msg_type.as_str()) {
-                Some(&id) => id,
-                None => {
-                    let id = w
-                        .add_schema(&t.msg_type, "ros2msg", t.definition.as_bytes())
-                        .map_err(|e| mcap_err(&partial, e))?;
-                    schemas.insert(&t.msg_type, id);
-                    id
-                }
-            };
-            channels.push(
-                w.add_channel(schema, &t.topic, "cdr", &BTreeMap::new())
-                    .map_err(|e| mcap_err(&partial, e))?,
-            );
-        }
         Ok(RawRecorder {
             w: Some(w),
             channels,

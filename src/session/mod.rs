@@ -252,7 +252,7 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         .panel
         .then(|| Panel::start(scorer.view_handle(), operator.clone()));
     let stream = match opts.foxglove {
-        Some(a) => Some(live_view(opts, a, period, &scorer)?),
+        Some(a) => Some(live_view(&opts.foxglove_access, a, period, &scorer)?),
         None => None,
     };
     let mut rec = ((rec, scorer), stream);
@@ -433,14 +433,10 @@ fn finish(
     }
     let ((end, stats, safety, safety_events), link, replay) = outcome?;
     let recording = recording?;
-    let scores_dir = opts.scores.clone().unwrap_or_else(|| {
-        let stem = recording
-            .path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        recording.path.with_file_name(format!("{stem}_pi"))
-    });
+    let scores_dir = opts
+        .scores
+        .clone()
+        .unwrap_or_else(|| scores_beside(&recording.path));
     write_values(&scores_dir, &scores)?;
     Ok(DriveReport {
         headline: Headline {
@@ -461,6 +457,16 @@ fn finish(
         controller: params,
         model,
     })
+}
+
+/// Where a session's PI files go by default: `<recording stem>_pi/`
+/// beside the recording.
+fn scores_beside(recording: &Path) -> PathBuf {
+    let stem = recording
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    recording.with_file_name(format!("{stem}_pi"))
 }
 
 /// The controller: the one asked for, else the replayed recording's (its
@@ -522,15 +528,15 @@ fn metadata(
 /// Starts the live view on `addr`, saying where it is (never the token)
 /// and warning when it is reachable beyond this machine.
 fn live_view(
-    opts: &DriveOptions,
+    access: &crate::foxglove::Access,
     addr: std::net::SocketAddr,
     period: f64,
     scorer: &LiveScorer,
 ) -> Result<FoxgloveStream> {
-    let tokened = opts.foxglove_access.token.is_some();
+    let tokened = access.token.is_some();
     let s = FoxgloveStream::start(
         addr,
-        opts.foxglove_access.clone(),
+        access.clone(),
         1.0 / period,
         Some(scorer.view_handle()),
     )?;

@@ -31,7 +31,6 @@ use crate::error::{Error, Result};
 use crate::estimate::file::ModelFile;
 use crate::estimate::ModelPhaseSource;
 use crate::format::trial::FileKind;
-use crate::foxglove::FoxgloveStream;
 use crate::ingest::Source;
 use crate::names::meta;
 use crate::phase::InsolePhase;
@@ -101,23 +100,23 @@ pub fn observe(
     let src = Source::load(&opts.testbed)?;
     let mut topics = live_topics(&src.map, &src.path)?;
     // With a model, φ̂ is exobench's: recorded on the topic the map reads
-    // φ̂ from, and not subscribed to.
-    let estimate = match &opts.model {
-        Some(m) => {
-            let (topic, index) = estimate_topic(&src.map, &src.path)?;
-            // live_topics gives every topic of the map, this one among them.
-            let at = topics
-                .iter()
-                .position(|t| t.topic == topic)
-                .ok_or_else(|| {
-                    Error::in_field(&src.path, "ingest.mcap", format!("no topic `{topic}`"))
-                })?;
-            let t = topics.remove(at);
-            let source = ModelPhaseSource(ModelFile::read(m)?.model);
-            Some((t, index, source))
-        }
-        None => None,
-    };
+    // φ̂ from (the recording's last channel), and not subscribed to.
+    let mut estimate = None;
+    let mut estimate_topic_def = None;
+    if let Some(m) = &opts.model {
+        let (topic, index) = estimate_topic(&src.map, &src.path)?;
+        // live_topics gives every topic of the map, this one among them.
+        let at = topics
+            .iter()
+            .position(|t| t.topic == topic)
+            .ok_or_else(|| {
+                Error::in_field(&src.path, "ingest.mcap", format!("no topic `{topic}`"))
+            })?;
+        estimate_topic_def = Some(topics.remove(at));
+        // The message's data: φ̂ at `index`, zeros before it.
+        let data = vec![0.0; index + 1];
+        estimate = Some((index, data, ModelPhaseSource(ModelFile::read(m)?.model)));
+    }
     let domain = crate::transport::ros2::dds::domain(opts.domain)?;
     let graph = Graph::join(domain)?;
     let mut subs = Topics::subscribe(&graph, topics, &src.map, &src.path, src.rate_hz)?;
@@ -128,16 +127,14 @@ pub fn observe(
     let raw_topics: Vec<RawTopic> = subs
         .topics()
         .iter()
-        .chain(estimate.as_ref().map(|e| &e.0))
+        .chain(&estimate_topic_def)
         .map(|t| RawTopic {
             topic: t.topic.clone(),
             msg_type: t.msg_type.clone(),
             definition: t.definition.clone(),
         })
         .collect();
-    // The estimate's channel comes after the subscribed topics'.
-    let estimate_channel = estimate.is_some().then(|| subs.topics().len());
-    let mut estimate = estimate.map(|(_, i, source)| (i, source));
+    let estimate_channel = subs.topics().len();
     if let Some(m) = &opts.model {
         md.insert(meta::MODEL.into(), m.display().to_string());
     }
@@ -147,17 +144,14 @@ pub fn observe(
         .panel
         .then(|| Panel::start(scorer.view_handle(), Arc::new(Operator::default())));
     let mut stream = match opts.foxglove {
-        Some(a) => Some(FoxgloveStream::start(
+        Some(a) => Some(super::live_view(
+            &opts.foxglove_access,
             a,
-            opts.foxglove_access.clone(),
-            src.rate_hz,
-            Some(scorer.view_handle()),
+            1.0 / src.rate_hz,
+            &scorer,
         )?),
         None => None,
     };
-    if let Some(s) = &stream {
-        eprintln!("foxglove: ws://{}", s.addr());
-    }
     ready(domain);
 
     let mut first_msg: Option<Instant> = None;
@@ -177,11 +171,10 @@ pub fn observe(
         while let Some(g) = subs.next_frame() {
             let t = g.frame.time;
             let mut phase_hat = g.phase_hat;
-            if let (Some((index, source)), Some(ch)) = (&mut estimate, estimate_channel) {
+            if let Some((index, data, source)) = &mut estimate {
                 phase_hat = source.estimate(&g.frame).clamp(-1.0, 1.0);
-                let mut data = vec![0.0; *index + 1];
                 data[*index] = phase_hat;
-                if let Err(e) = rec.write(ch, g.ns, g.ns, cdr.multi_array(&data)) {
+                if let Err(e) = rec.write(estimate_channel, g.ns, g.ns, cdr.multi_array(data)) {
                     outcome = Err(e);
                     break 'watch;
                 }
@@ -238,7 +231,10 @@ pub fn observe(
     }
     outcome?;
     let recording = recording?;
-    let scores_dir = opts.scores.clone().unwrap_or_else(|| beside(&recording));
+    let scores_dir = opts
+        .scores
+        .clone()
+        .unwrap_or_else(|| super::scores_beside(&recording));
     write_values(&scores_dir, &scores)?;
     Ok(ObserveReport {
         domain,
@@ -282,13 +278,4 @@ fn estimate_topic(map: &IngestMap, path: &Path) -> Result<(String, usize)> {
         "with a model, exobench records its φ̂ where the map reads phase.phase_estimate: map it \
          (as testbeds/wearable_walker.yaml maps /exo/phase `data[1]`)",
     ))
-}
-
-/// `<stem>_pi/` beside the recording.
-fn beside(recording: &Path) -> PathBuf {
-    let stem = recording
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    recording.with_file_name(format!("{stem}_pi"))
 }

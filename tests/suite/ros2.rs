@@ -9,7 +9,7 @@ use std::time::Duration;
 use exobench::config::pi_definition::{embedded_definitions, Tolerance};
 use exobench::pi::file::PiFile;
 
-use super::ros2_peer::{count, peer_script, testbed, topic_line, walk, Domain, SESSIONS};
+use super::ros2_peer::{count, testbed, topic_line, walk, Domain, SESSIONS};
 
 #[test]
 fn a_lab_session_over_ros2_scores_live_as_its_recording_scores_offline() {
@@ -22,19 +22,10 @@ fn a_lab_session_over_ros2_scores_live_as_its_recording_scores_offline() {
     let rec = dir.path().join("live.mcap");
     let scores = dir.path().join("live_pi");
     let tb = testbed();
-    let live = domain.live(&[
-        "--testbed",
-        tb.to_str().unwrap(),
-        "--record",
-        rec.to_str().unwrap(),
-        "--scores",
-        scores.to_str().unwrap(),
-        "--idle-timeout",
-        "2",
-        "--no-panel",
-        "--domain",
-        "7",
-    ]);
+    let live = domain.watch(
+        &rec,
+        &["--scores", scores.to_str().unwrap(), "--domain", "7"],
+    );
     let peer = domain.publish(&walk, &["--domain", "7"]);
     let peer_out = String::from_utf8_lossy(&peer.stdout);
     assert!(
@@ -190,19 +181,15 @@ fn with_a_model_exobench_s_estimate_is_scored_and_recorded_where_the_map_reads_i
     let rec = dir.path().join("live.mcap");
     let scores = dir.path().join("live_pi");
     let tb = testbed();
-    let live = domain.live(&[
-        "--testbed",
-        tb.to_str().unwrap(),
-        "--record",
-        rec.to_str().unwrap(),
-        "--scores",
-        scores.to_str().unwrap(),
-        "--model",
-        model.to_str().unwrap(),
-        "--idle-timeout",
-        "2",
-        "--no-panel",
-    ]);
+    let live = domain.watch(
+        &rec,
+        &[
+            "--scores",
+            scores.to_str().unwrap(),
+            "--model",
+            model.to_str().unwrap(),
+        ],
+    );
     // The lab has no φ̂ of its own here: /exo/phase is exobench's.
     let peer = domain.publish(&walk, &["--skip-phase"]);
     assert!(peer.status.success(), "{peer:?}");
@@ -231,16 +218,7 @@ fn bad_messages_a_flood_and_a_publisher_that_vanishes_are_counted_not_fatal() {
     let dir = super::common::tmp();
     let walk = walk(dir.path(), 6);
     let rec = dir.path().join("hostile.mcap");
-    let tb = testbed();
-    let live = domain.live(&[
-        "--testbed",
-        tb.to_str().unwrap(),
-        "--record",
-        rec.to_str().unwrap(),
-        "--idle-timeout",
-        "2",
-        "--no-panel",
-    ]);
+    let live = domain.watch(&rec, &[]);
     // A NaN in every 50th joint state, the 61st, 122nd… stamped 30 ms
     // before the one before it and the next with that one's stamp again,
     // the left insole at 100 times its rate, both insoles gone after 4 s,
@@ -331,16 +309,7 @@ fn a_topic_published_as_another_type_is_named_with_that_type() {
     let dir = super::common::tmp();
     let walk = walk(dir.path(), 2);
     let rec = dir.path().join("typed.mcap");
-    let tb = testbed();
-    let live = domain.live(&[
-        "--testbed",
-        tb.to_str().unwrap(),
-        "--record",
-        rec.to_str().unwrap(),
-        "--idle-timeout",
-        "2",
-        "--no-panel",
-    ]);
+    let live = domain.watch(&rec, &[]);
     let peer = domain.publish(&walk, &["--wrong-type", "/exo/phase"]);
     assert!(peer.status.success(), "{peer:?}");
     let (code, _out, err) = live.wait(Duration::from_secs(60));
@@ -407,10 +376,7 @@ fn drive_against_peer(
     let rec = dir.join("drive.mcap");
     let got = dir.join("commands.json");
     let peer = domain
-        .command("python3")
-        .arg(peer_script())
-        .args(["drive"])
-        .arg(walk)
+        .peer("drive", walk)
         .args([
             "--domain",
             "9",

@@ -121,15 +121,39 @@ impl Domain {
         }
     }
 
+    /// `exobench live --ros2` on `record` with the Wearable Walker's
+    /// testbed, ending 2 s after the last message, no panel, and `extra`.
+    pub fn watch(&self, record: &Path, extra: &[&str]) -> Watcher {
+        self.watch_until_idle(record, "2", extra)
+    }
+
+    /// [`Domain::watch`], ending `idle_s` after the last message.
+    pub fn watch_until_idle(&self, record: &Path, idle_s: &str, extra: &[&str]) -> Watcher {
+        let tb = testbed();
+        let mut args = vec![
+            "--testbed",
+            tb.to_str().unwrap(),
+            "--record",
+            record.to_str().unwrap(),
+            "--idle-timeout",
+            idle_s,
+            "--no-panel",
+        ];
+        args.extend_from_slice(extra);
+        self.live(&args)
+    }
+
+    /// The peer in `mode` (`publish`, `drive`) on `recording`, inside the
+    /// namespace.
+    pub fn peer(&self, mode: &str, recording: &Path) -> Command {
+        let mut c = self.command("python3");
+        c.arg(peer_script()).arg(mode).arg(recording);
+        c
+    }
+
     /// The peer, publishing `recording` with `args`; waits for its end.
     pub fn publish(&self, recording: &Path, args: &[&str]) -> Output {
-        self.command("python3")
-            .arg(peer_script())
-            .arg("publish")
-            .arg(recording)
-            .args(args)
-            .output()
-            .unwrap()
+        self.peer("publish", recording).args(args).output().unwrap()
     }
 }
 
