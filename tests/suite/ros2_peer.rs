@@ -246,6 +246,16 @@ impl Watcher {
     }
 }
 
+impl Drop for Watcher {
+    /// However the test ends, the process does not outlive it.
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
 /// A simulated walk of `secs` s recorded by exobench: the lab's topics
 /// the peer publishes.
 pub fn walk(dir: &Path, secs: u32) -> PathBuf {
