@@ -11,12 +11,39 @@ use crate::error::{Error, Result};
 use crate::format::atomic::write_atomic;
 use crate::format::folder::{self, Kind, Rule};
 
-/// Every `result.json` below `dir/submissions` as (id, key, path), and the
-/// failures of every `shard_*.json` in `dir`.
-pub(super) fn collect(
+/// A shard's file: `shard_<i>_of_<n>.started` as it starts, then its
+/// summary `shard_<i>_of_<n>.json`, written last, atomically, by a shard
+/// that ran to its end: the summary is what says the shard finished.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+struct ShardFile {
+    index: u32,
+    count: u32,
+    finished: bool,
+}
+
+impl ShardFile {
+    fn parse(name: &str) -> Option<ShardFile> {
+        let rest = name.strip_prefix("shard_")?;
+        let (rest, finished) = match rest.strip_suffix(".json") {
+            Some(r) => (r, true),
+            None => (rest.strip_suffix(".started")?, false),
+        };
+        let (i, n) = rest.split_once("_of_")?;
+        Some(ShardFile {
+            index: i.parse().ok()?,
+            count: n.parse().ok()?,
+            finished,
+        })
+    }
+}
+
+/// Every `result.json` below `dir/submissions` as (id, key, path), the
+/// failures of every `shard_<i>_of_<n>.json` in `dir`, and every shard file.
+fn collect(
     dir: &Path,
     results: &mut Vec<(String, String, PathBuf)>,
     failures: &mut Vec<Failure>,
+    shards: &mut Vec<(ShardFile, PathBuf)>,
 ) -> Result<()> {
     fn walk(d: &Path, results: &mut Vec<(String, String, PathBuf)>) -> Result<()> {
         if !d.is_dir() {
@@ -39,8 +66,11 @@ pub(super) fn collect(
     walk(&dir.join("submissions"), results)?;
     for e in folder::list(dir, Rule::OUTPUT)? {
         let p = e.path;
-        let is_shard = e.name.starts_with("shard_") && e.name.ends_with(".json");
-        if e.kind == Kind::File && is_shard {
+        let Some(shard) = ShardFile::parse(&e.name).filter(|_| e.kind == Kind::File) else {
+            continue;
+        };
+        shards.push((shard, p.clone()));
+        if shard.finished {
             let bytes = std::fs::read(&p).map_err(|e| Error::io(&p, e))?;
             let f: Vec<Failure> = serde_json::from_slice(&bytes).map_err(|e| {
                 Error::content(
@@ -54,6 +84,71 @@ pub(super) fn collect(
         }
     }
     Ok(())
+}
+
+/// Refuses a merge before every shard has finished: every shard `0..n`
+/// of one count `n` must have its summary, or its results may be partial
+/// (a task still running, killed or cancelled), and a leaderboard from them
+/// would silently lack trials. A folder a run without `--shard` finished
+/// (its `failures.csv`, written last) has no shard files and needs none.
+fn check_finished(dirs: &[PathBuf], shards: &[(ShardFile, PathBuf)]) -> Result<()> {
+    let folders = || {
+        dirs.iter()
+            .map(|d| d.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let Some((first, first_path)) = shards.first() else {
+        if let Some(d) = dirs.iter().find(|d| !d.join("failures.csv").is_file()) {
+            return Err(Error::Data(format!(
+                "{}: no shard has started or finished here (no shard_<i>_of_<n>.json or .started) and no run finished it (no failures.csv): not a batch's output",
+                d.display()
+            )));
+        }
+        return Ok(());
+    };
+    if let Some((_, p)) = shards.iter().find(|(s, _)| s.count != first.count) {
+        return Err(Error::Data(format!(
+            "{} and {}: shards of batches split differently; merge the shards of one batch",
+            first_path.display(),
+            p.display()
+        )));
+    }
+    let n = first.count;
+    let finished = |i: u32| shards.iter().any(|(s, _)| s.index == i && s.finished);
+    let started = |i: u32| shards.iter().any(|(s, _)| s.index == i);
+    let missing: Vec<u32> = (0..n).filter(|&i| !finished(i)).collect();
+    if missing.is_empty() {
+        return Ok(());
+    }
+    let list = |which: &[u32]| {
+        which
+            .iter()
+            .map(u32::to_string)
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let cut: Vec<u32> = missing.iter().copied().filter(|&i| started(i)).collect();
+    let unseen: Vec<u32> = missing.iter().copied().filter(|&i| !started(i)).collect();
+    let mut why = Vec::new();
+    if !cut.is_empty() {
+        why.push(format!(
+            "shard {} of {n} started and has not finished (shard_<i>_of_{n}.started, no {}): still running, or killed or cancelled, so its output may be partial",
+            list(&cut),
+            cut.iter()
+                .map(|&index| super::Shard { index, count: n }.summary_name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    if !unseen.is_empty() {
+        why.push(format!("shard {} of {n} has not started", list(&unseen)));
+    }
+    Err(Error::Data(format!(
+        "{}: {}; run them (--shard i/{n}) to their end, then merge",
+        folders(),
+        why.join("; ")
+    )))
 }
 
 /// `exobench merge`: the shards' results (each folder a shard's `--out`,
@@ -83,13 +178,15 @@ pub struct Found {
 
 /// Every trial result below the batch output folders `dirs` (a shard's
 /// each, or one), in trial-id order, and the shards' failures: an error
-/// when one trial has two different results.
+/// when a shard has not finished or one trial has two different results.
 pub fn gather(dirs: &[PathBuf]) -> Result<(Vec<Found>, Vec<Failure>)> {
     let mut found = Vec::new();
     let mut failures = Vec::new();
+    let mut shards = Vec::new();
     for s in dirs {
-        collect(s, &mut found, &mut failures)?;
+        collect(s, &mut found, &mut failures, &mut shards)?;
     }
+    check_finished(dirs, &shards)?;
     found.sort();
     found.dedup_by(|a, b| a.0 == b.0 && a.1 == b.1);
     if let Some(w) = found.windows(2).find(|w| w[0].0 == w[1].0) {

@@ -51,6 +51,20 @@ impl std::str::FromStr for Shard {
     }
 }
 
+impl Shard {
+    /// The file in a batch's output where this shard says it has finished
+    /// (written last) and lists its failures.
+    pub fn summary_name(&self) -> String {
+        format!("shard_{}_of_{}.json", self.index, self.count)
+    }
+
+    /// The file this shard writes as it starts and removes once its
+    /// summary is written: left behind, it says the shard was cut short.
+    pub fn started_name(&self) -> String {
+        format!("shard_{}_of_{}.started", self.index, self.count)
+    }
+}
+
 /// The shard a trial id falls in, of `count`: the first 8 bytes of its
 /// SHA-256, so it is the same on every machine and in every run.
 pub fn shard_of(id: &str, count: u32) -> u32 {
@@ -300,6 +314,23 @@ pub fn run_batch(
 ) -> Result<BatchSummary> {
     // A bad image name stops the batch here, not each trial.
     image()?;
+    if let Some(sh) = opts.shard {
+        // Rerun, the shard is unfinished until it ends: a merge meanwhile
+        // must not take its earlier summary for this run's, and can name
+        // the shard it waits for.
+        let path = opts.out.join(sh.summary_name());
+        if path.exists() {
+            std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+        }
+        let started = serde_json::json!({
+            "pid": std::process::id(),
+            "submissions": opts.root.display().to_string(),
+        });
+        write_atomic(
+            &opts.out.join(sh.started_name()),
+            started.to_string().as_bytes(),
+        )?;
+    }
     let subs = discover(&opts.root, &opts.facility)?;
     let mut summary = BatchSummary {
         submissions: subs.len(),
@@ -391,13 +422,13 @@ pub fn run_batch(
     summary.failures.sort_by(|a, b| a.id.cmp(&b.id));
     match opts.shard {
         Some(sh) => {
-            let path = opts
-                .out
-                .join(format!("shard_{}_of_{}.json", sh.index, sh.count));
+            let path = opts.out.join(sh.summary_name());
             let text = serde_json::to_vec_pretty(&summary.failures)
                 .map_err(|e| Error::Data(format!("cannot encode {}: {e}", path.display())))?;
             write_atomic(&path, &text)?;
             summary.written.push(path);
+            let started = opts.out.join(sh.started_name());
+            std::fs::remove_file(&started).map_err(|e| Error::io(&started, e))?;
         }
         None => summary.written = finish(&results, &summary.failures, defs, &opts.out)?,
     }

@@ -8,14 +8,8 @@ use std::path::{Path, PathBuf};
 use exobench::batch::leaderboard::ALL;
 use exobench::batch::{merge, run_batch, shard_of, BatchOptions, Shard, TrialResult, RESULT};
 use exobench::config::pi_definition::{load_definitions, Definition};
-use exobench::config::protocol::SpeedProfile;
-use exobench::config::protocol::{ControllerKind, ControllerParams};
-use exobench::config::testbed::SimTestbed;
+use exobench::config::protocol::ControllerKind;
 use exobench::ingest::{ingest_mcap, Source};
-use exobench::record::McapRecorder;
-use exobench::sim::subject::cohort;
-use exobench::simulate::session::TrialSpec;
-use exobench::tick::Backpressure;
 
 use super::common::{ingest_opts, tmp, write};
 
@@ -23,38 +17,7 @@ pub(super) fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// A short simulated session of `subject` (1-based) with `kind`, as a
-/// EUROBENCH-named recording in `dir`.
-pub(super) fn session(dir: &Path, subject: usize, cond: &str, kind: ControllerKind) -> PathBuf {
-    let (s, t) = SimTestbed::load(&root().join("testbeds/wearable_walker_sim.yaml")).unwrap();
-    let c = cohort(&s.population, s.seed, subject as u32, s.sensors.fsr_gain_sd);
-    let spec = TrialSpec {
-        sim: &s,
-        testbed: &t,
-        subject: &c[subject - 1],
-        profile: SpeedProfile::treadmill(&[2.0], 6.0, 1.0),
-        params: ControllerParams::of(kind),
-        stream: 7,
-    };
-    std::fs::create_dir_all(dir).unwrap();
-    let p = dir.join(format!(
-        "subject_{subject:02}_cond_{cond}_run_01_session.mcap"
-    ));
-    let mut rec = McapRecorder::create(&p, BTreeMap::new(), Backpressure::Block).unwrap();
-    spec.run(&mut rec).unwrap();
-    rec.finish().unwrap();
-    p
-}
-
-pub(super) fn manifest(dir: &Path, lab: &str, controller: &str, extra: &str) {
-    write(
-        dir,
-        "submission.yaml",
-        &format!(
-            "lab: {lab}\ntestbed: wearable_walker\nprotocol: exosmooth\ncontroller: {controller}\nestimator: fsr\n{extra}"
-        ),
-    );
-}
+pub(super) use super::submissions::{manifest, session};
 
 /// Four submissions: recordings (Blend), standardized runs (FSM), a bad
 /// manifest, and a good recording beside a corrupt one.
@@ -110,7 +73,7 @@ pub(super) fn opts(subs: &Path, out: &Path, shard: Option<Shard>) -> BatchOption
 }
 
 /// Every file below `dir`, relative path → bytes.
-fn tree(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+pub(super) fn tree(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     fn walk(base: &Path, d: &Path, out: &mut BTreeMap<PathBuf, Vec<u8>>) {
         for e in std::fs::read_dir(d).unwrap() {
             let p = e.unwrap().path();
@@ -399,6 +362,56 @@ fn shards_partition_the_trials_and_merge_equals_a_single_run() {
     merge(std::slice::from_ref(&shared), &defs, &merged_shared).unwrap();
     assert_eq!(finished(&merged_shared), want);
 
+    // A shard without its summary has not finished (running, killed,
+    // cancelled): the merge refuses, naming it, and writes nothing.
+    assert!(!shared.join("shard_1_of_3.started").exists());
+    let summary = shared.join("shard_1_of_3.json");
+    let kept = std::fs::read(&summary).unwrap();
+    std::fs::remove_file(&summary).unwrap();
+    let refused = dir.path().join("refused");
+    let e = merge(std::slice::from_ref(&shared), &defs, &refused)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("shard 1 of 3 has not started"), "{e}");
+    // What a killed shard leaves: its start, no summary.
+    std::fs::write(shared.join("shard_1_of_3.started"), b"{}").unwrap();
+    let e = merge(std::slice::from_ref(&shared), &defs, &refused)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("shard 1 of 3 started and has not finished") && e.contains("shard_1_of_3.json"),
+        "{e}"
+    );
+    assert!(!refused.exists());
+    // Nor are summaries of two different splits merged.
+    std::fs::write(&summary, &kept).unwrap();
+    std::fs::write(shared.join("shard_0_of_2.json"), b"[]").unwrap();
+    let e = merge(std::slice::from_ref(&shared), &defs, &refused)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("split differently"), "{e}");
+    std::fs::remove_file(shared.join("shard_0_of_2.json")).unwrap();
+    // A shard run again is unfinished until it ends: its summary goes first.
+    let sh = Shard { index: 1, count: 3 };
+    let seen = std::sync::atomic::AtomicBool::new(false);
+    let s = run_batch(&opts(&subs, &shared, Some(sh)), &defs, &|_, _| {
+        seen.fetch_or(summary.exists(), std::sync::atomic::Ordering::Relaxed);
+    })
+    .unwrap();
+    assert!(
+        !seen.into_inner(),
+        "the summary was there while the shard ran"
+    );
+    assert!(s.written.contains(&summary) && summary.exists());
+    assert!(!shared.join("shard_1_of_3.started").exists());
+    // And a folder no run or shard finished is not merged.
+    let bare = dir.path().join("bare");
+    std::fs::create_dir_all(bare.join("submissions")).unwrap();
+    let e = merge(std::slice::from_ref(&bare), &defs, &refused)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no shard has started or finished here"), "{e}");
+
     // The CLI: a bad shard is refused with its reason; failures give status 1.
     let bin = env!("CARGO_BIN_EXE_exobench");
     let o = std::process::Command::new(bin)
@@ -448,37 +461,64 @@ fn the_slurm_and_kubernetes_manifests_run_the_shards_and_merge() {
     let deploy = root().join("src/batch/deploy");
 
     let out = dir.path().join("slurm");
-    for i in 0..4 {
-        let o = std::process::Command::new("bash")
-            .arg(deploy.join("slurm_batch.sh"))
+    // Slurm's array: tasks 1..4 here (the shard is the place in the array).
+    let task = |i: u32, exobench: Option<&str>| {
+        let mut c = std::process::Command::new("bash");
+        c.arg(deploy.join("slurm_batch.sh"))
             .arg(&subs)
             .arg(&out)
-            .env("PATH", path_with_exobench())
-            .env("SLURM_ARRAY_TASK_ID", i.to_string())
+            .env("PATH", "/usr/bin:/bin")
+            .env_remove("EXOBENCH")
+            .env("SLURM_ARRAY_TASK_ID", (i + 1).to_string())
+            .env("SLURM_ARRAY_TASK_MIN", "1")
+            .env("SLURM_ARRAY_TASK_MAX", "4")
             .env("SLURM_ARRAY_TASK_COUNT", "4")
-            .env("SLURM_CPUS_PER_TASK", "1")
-            .output()
-            .unwrap();
-        // 3: some trials of the shard failed, and were listed.
-        assert!(
-            matches!(o.status.code(), Some(0 | 3)),
+            .env("SLURM_CPUS_PER_TASK", "1");
+        if let Some(e) = exobench {
+            c.env("EXOBENCH", e);
+        }
+        c.output().unwrap()
+    };
+    // exobench is not assumed on PATH.
+    let o = task(0, None);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("set EXOBENCH"));
+    let bin = env!("CARGO_BIN_EXE_exobench");
+    for i in 0..4 {
+        // 0 also where some trials of the shard failed: they are listed.
+        let o = task(i, Some(bin));
+        assert_eq!(
+            o.status.code(),
+            Some(0),
             "{}",
             String::from_utf8_lossy(&o.stderr)
         );
+        assert!(String::from_utf8_lossy(&o.stdout).contains(&format!("shard {i}/4")));
     }
     let o = std::process::Command::new("bash")
         .arg(deploy.join("slurm_merge.sh"))
         .arg(&out)
-        .env("PATH", path_with_exobench())
+        .env("EXOBENCH", bin)
         .output()
         .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(3),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(err.contains("failed: lab_c/typo"), "{err}");
     assert_eq!(finished(&out), want);
+    // A gap in the array would leave a shard unscored: refused.
+    let o = std::process::Command::new("bash")
+        .arg(deploy.join("slurm_batch.sh"))
+        .arg(&subs)
+        .arg(&out)
+        .env("EXOBENCH", bin)
+        .env("SLURM_ARRAY_TASK_ID", "2")
+        .env("SLURM_ARRAY_TASK_MIN", "0")
+        .env("SLURM_ARRAY_TASK_MAX", "5")
+        .env("SLURM_ARRAY_TASK_COUNT", "3")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("gaps"));
 
     // Kubernetes: the container commands, with the volume at a temporary path.
     let data = dir.path().join("k8s");
