@@ -3,7 +3,7 @@
 //! harness, `tests/suite/slurm_cluster.rs`; root and `apt-get install
 //! slurm-wlm munge` needed, else it says why and stops), against one
 //! `exobench batch -j 2` run of the same work, on the tests' facility
-//! batch (five submissions, 43 trials of `EXOBENCH_BENCH_SLURM_SECONDS`,
+//! batch (five submissions, 42 trials of `EXOBENCH_BENCH_SLURM_SECONDS`,
 //! 20, s each).
 //!
 //! - `batch -j 2`: wall time, three runs.
@@ -58,7 +58,7 @@ fn main() {
     }
     walls.sort_by(f64::total_cmp);
     println!(
-        "exobench batch -j 2, 43 trials of {secs} s: {:.2} s median (min {:.2}, max {:.2}, 3 runs)",
+        "exobench batch -j 2, 42 trials of {secs} s: {:.2} s median (min {:.2}, max {:.2}, 3 runs)",
         walls[1], walls[0], walls[2]
     );
 
@@ -91,8 +91,17 @@ echo $jid",
         let said = String::from_utf8_lossy(&o.stdout).to_string();
         let ids: Vec<&str> = said.split_whitespace().collect();
         let (merge, job) = (ids[0], ids[1]);
+        if tasks == 4 {
+            println!("\n$ jid=$(sbatch --parsable --array=0-3 …)  # {job}\n$ sbatch --dependency=afterany:$jid …\nSubmitted batch job {merge}");
+        }
         let mut last_task = None;
+        let mut shown = tasks != 4;
         cluster.wait_job(job, Duration::from_secs(900), |t: &[Task]| {
+            if !shown && t.iter().any(|t| t.state() == "RUNNING") {
+                shown = true;
+                let o = cluster.run("squeue", &[]).unwrap();
+                println!("$ squeue\n{}", String::from_utf8_lossy(&o.stdout));
+            }
             let done = t.len() == tasks && t.iter().all(Task::ended);
             if done && last_task.is_none() {
                 last_task = Some(t0.elapsed().as_secs_f64());
@@ -118,6 +127,15 @@ echo $jid",
                         .ok()
                 })
                 .unwrap_or_else(|| panic!("task {t}'s log has no time: {log}"));
+        }
+        if tasks == 4 {
+            for name in [
+                format!("exobench-batch-{job}_0.log"),
+                format!("exobench-merge-{merge}.log"),
+            ] {
+                let log = std::fs::read_to_string(work.join(&name)).unwrap();
+                println!("$ cat {name}\n{log}");
+            }
         }
         let overhead = (tasks_end - own / at_once as f64) / tasks as f64 * at_once as f64;
         println!(

@@ -298,8 +298,9 @@ pub fn merge(args: MergeArgs) -> anyhow::Result<Outcome> {
     let defs = exobench::config::pi_definition::definitions_from(definitions.as_deref())?;
     let (n, failures, written) = exobench::batch::merge(&shards, &defs, &out)?;
     eprintln!(
-        "merged {n} trial results from {} folders, {} failures",
+        "merged {n} trial results from {} folder{}, {} failures",
         shards.len(),
+        if shards.len() == 1 { "" } else { "s" },
         failures.len()
     );
     Ok(batch_outcome(&failures, &written, ok_with_failures))

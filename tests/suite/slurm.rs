@@ -26,16 +26,25 @@ fn guide_commands() -> String {
     block[..block.find("```").unwrap()].to_string()
 }
 
-/// A trial's shard, from its `result.json`.
+/// How many results each shard has written so far. The tasks are writing
+/// as this walks: what vanishes or is half there meanwhile is skipped.
 fn results_by_shard(out: &Path) -> BTreeMap<u32, usize> {
-    let mut n = BTreeMap::new();
-    for (p, bytes) in tree(&out.join("submissions")) {
-        if p.ends_with(exobench::batch::RESULT) {
-            let r: exobench::batch::TrialResult = serde_json::from_slice(&bytes).unwrap();
-            *n.entry(exobench::batch::shard_of(&r.id, SHARDS))
-                .or_default() += 1;
+    fn walk(d: &Path, n: &mut BTreeMap<u32, usize>) {
+        for e in std::fs::read_dir(d).into_iter().flatten().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                walk(&p, n);
+            } else if p.ends_with(exobench::batch::RESULT) {
+                let bytes = std::fs::read(&p).unwrap_or_default();
+                if let Ok(r) = serde_json::from_slice::<exobench::batch::TrialResult>(&bytes) {
+                    *n.entry(exobench::batch::shard_of(&r.id, SHARDS))
+                        .or_default() += 1;
+                }
+            }
         }
     }
+    let mut n = BTreeMap::new();
+    walk(&out.join("submissions"), &mut n);
     n
 }
 
@@ -73,7 +82,7 @@ fn the_guide_s_slurm_array_and_merge_survive_a_killed_and_a_cancelled_task_and_e
         return;
     };
     let dir = tmp();
-    let subs = facility(dir.path(), 20.0);
+    let subs = facility(dir.path(), 60.0);
     let exe = env!("CARGO_BIN_EXE_exobench");
     let single = dir.path().join("single");
     let o = Command::new(exe)
@@ -118,6 +127,9 @@ fn the_guide_s_slurm_array_and_merge_survive_a_killed_and_a_cancelled_task_and_e
         .current_dir(&work)
         // Not on PATH: the tasks find exobench through EXOBENCH alone.
         .env("PATH", "/usr/local/bin:/usr/bin:/bin")
+        // A facility's memory, through sbatch's own variable, over the
+        // scripts' default (2G).
+        .env("SBATCH_MEM_PER_NODE", "1536M")
         .output()
         .unwrap();
     let said = String::from_utf8_lossy(&o.stdout).to_string();
@@ -205,6 +217,9 @@ fn the_guide_s_slurm_array_and_merge_survive_a_killed_and_a_cancelled_task_and_e
             ("COMPLETED", Some("0:0")),
             "{states:?}"
         );
+        // The scripts' CPUs, the variable's memory.
+        assert_eq!(t.field("MinCPUsNode"), Some("2"), "{}", t.line);
+        assert_eq!(t.field("MinMemoryNode"), Some("1.50G"), "{}", t.line);
         let restarts = if t.index() < Some(2) { "1" } else { "0" };
         assert_eq!(t.field("Restarts"), Some(restarts), "{states:?}");
     }

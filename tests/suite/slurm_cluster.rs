@@ -396,7 +396,7 @@ pub fn task_processes(program: &Path, arg: &str, job: &str, task: u32) -> Vec<li
             }
             let env = std::fs::read(format!("/proc/{pid}/environ")).ok()?;
             let vars: Vec<&[u8]> = env.split(|b| *b == 0).collect();
-            let has = |w: &str| vars.iter().any(|v| *v == w.as_bytes());
+            let has = |w: &str| vars.contains(&w.as_bytes());
             (has(&want_job) && has(&want_task)).then_some(pid)
         })
         .collect()

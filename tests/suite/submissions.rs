@@ -62,10 +62,10 @@ pub fn manifest(dir: &Path, lab: &str, controller: &str, extra: &str) {
     .unwrap();
 }
 
-/// A facility's batch under `at/subs`: five submissions, 43 trials of
+/// A facility's batch under `at/subs`: five submissions, 42 trials of
 /// `secs` s. Three labs of 12 recordings (four subjects, three
-/// conditions), one of four good and two truncated recordings, one whose
-/// manifest is refused: 3 failures.
+/// conditions), one of four good and two truncated recordings, and one
+/// whose manifest is refused (its recording no trial): 3 failures.
 pub fn facility(at: &Path, secs: f64) -> PathBuf {
     let subs = at.join("subs");
     let labs = [
