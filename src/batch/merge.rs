@@ -132,13 +132,17 @@ fn check_finished(dirs: &[PathBuf], shards: &[(ShardFile, PathBuf)]) -> Result<(
     let unseen: Vec<u32> = missing.iter().copied().filter(|&i| !started(i)).collect();
     let mut why = Vec::new();
     if !cut.is_empty() {
-        why.push(format!(
-            "shard {} of {n} started and has not finished (shard_<i>_of_{n}.started, no {}): still running, or killed or cancelled, so its output may be partial",
-            list(&cut),
+        let names = |name: fn(&super::Shard) -> String| {
             cut.iter()
-                .map(|&index| super::Shard { index, count: n }.summary_name())
+                .map(|&index| name(&super::Shard { index, count: n }))
                 .collect::<Vec<_>>()
                 .join(", ")
+        };
+        why.push(format!(
+            "shard {} of {n} started and has not finished ({}, no {}): still running, or killed or cancelled, so its output may be partial",
+            list(&cut),
+            names(super::Shard::started_name),
+            names(super::Shard::summary_name)
         ));
     }
     if !unseen.is_empty() {
