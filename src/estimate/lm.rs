@@ -3,6 +3,7 @@
 //! faer (JᵀJ by a matrix product over the transposed Jacobian, then a
 //! Cholesky factorization).
 
+use faer::linalg::matmul::triangular::BlockStructure;
 use faer::linalg::solvers::Solve;
 use faer::{Accum, Mat, Par, Side};
 use serde::{Deserialize, Serialize};
@@ -76,11 +77,16 @@ fn normal_equations(
             cols.len(),
         );
         let eb = faer::MatRef::from_column_major_slice(&e[cols.clone()], cols.len(), 1);
-        faer::linalg::matmul::matmul(
+        // Only the lower triangle: JᵀJ is symmetric, and the Cholesky
+        // factorization below reads no other (half the products).
+        faer::linalg::matmul::triangular::matmul(
             &mut part.0,
+            BlockStructure::TriangularLower,
             Accum::Replace,
             jb,
+            BlockStructure::Rectangular,
             jb.transpose(),
+            BlockStructure::Rectangular,
             1.0,
             Par::Seq,
         );
@@ -197,7 +203,8 @@ pub fn train_lm(
         let t0 = std::time::Instant::now();
         normal_equations(&jt, &e, np, threads, &mut parts, &mut jtj, &mut g);
         secs += t0.elapsed().as_secs_f64();
-        flops += 2.0 * (np * np) as f64 * m as f64;
+        // The lower triangle's products, diagonal included.
+        flops += (np * (np + 1)) as f64 * m as f64;
         let gnorm = 2.0 * (0..np).map(|i| g[(i, 0)] * g[(i, 0)]).sum::<f64>().sqrt() / q;
         if gnorm < p.min_grad {
             break Stop::MinGradient;

@@ -32,14 +32,17 @@ mod online;
 mod paired;
 mod report;
 mod summary;
+mod timings;
 
 pub use summary::{Check, EstimatorRow, OnlineRow, Summary, TrainingRow, TrialRow};
+pub use timings::StageTime;
 
 use by_subject::{BySubject, TrialMeasures};
 use figures::figures;
 use online::{online_rows, online_session, SessionResult};
 use report::report;
 use summary::{checks, trial_row, SubjectCv};
+use timings::Timings;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -121,6 +124,8 @@ struct Ctx<'a> {
     closed: Vec<usize>,
     /// The estimators in the loop (see [`loop_estimators`]).
     in_loop: Vec<Kind>,
+    /// Where the time goes.
+    timings: &'a Timings,
 }
 
 /// A subject's calibration and online sessions.
@@ -151,12 +156,15 @@ fn model_file(ctx: &Ctx<'_>, subject: &Subject, kind: Kind) -> PathBuf {
         .join(format!("subject_{}_{}.json", id2(subject.id), kind.name()))
 }
 
+/// Records trial `index` of `subject` as condition `cond` (its phase from
+/// `model`, else the insoles) and ingests it; timed as `stage`.
 fn record_and_ingest(
     ctx: &Ctx<'_>,
     subject: &Subject,
     index: usize,
     cond: u32,
     model: Option<(Kind, &AnyModel)>,
+    stage: &str,
 ) -> Result<()> {
     let trial = &ctx.protocol.trials[index];
     let cond = id2(cond);
@@ -184,19 +192,26 @@ fn record_and_ingest(
                 .to_string(),
         );
     }
-    let mut rec = McapRecorder::create(&path, meta, Backpressure::Block)?;
-    match model {
-        Some((_, m)) => spec.run_with(&mut rec, ModelPhaseSource(m.clone()))?,
-        None => spec.run(&mut rec)?,
-    };
-    rec.finish()?;
+    ctx.timings.time(
+        &format!("{stage}: simulate and record"),
+        || -> Result<()> {
+            let mut rec = McapRecorder::create(&path, meta, Backpressure::Block)?;
+            match model {
+                Some((_, m)) => spec.run_with(&mut rec, ModelPhaseSource(m.clone()))?,
+                None => spec.run(&mut rec)?,
+            };
+            rec.finish().map(|_| ())
+        },
+    )?;
     let io = IngestOptions {
         out: ctx.std.clone(),
         salvage: false,
         force: true,
         min_segment_s: 1.0,
     };
-    ingest_mcap(&path, ctx.source, &io)?;
+    ctx.timings.time(&format!("{stage}: ingest"), || {
+        ingest_mcap(&path, ctx.source, &io)
+    })?;
     Ok(())
 }
 
@@ -209,7 +224,7 @@ fn calibrate(
     calib: usize,
     seed: u64,
 ) -> Result<(SubjectCv, Vec<AnyModel>)> {
-    record_and_ingest(ctx, subject, calib, calib as u32 + 1, None)?;
+    record_and_ingest(ctx, subject, calib, calib as u32 + 1, None, "calibration")?;
     let prefix = ctx.std.join(format!(
         "subject_{}_cond_{}_run_01",
         id2(subject.id),
@@ -222,7 +237,11 @@ fn calibrate(
     let mut estimates = Vec::new();
     for &kind in &ctx.protocol.calibration.estimators {
         let params = AnyParams::defaults(kind, seed).with_threads(ctx.train_threads);
-        let (report, oof) = cross_validate_predicting(&params, &data, ctx.folds)?;
+        let (report, oof) = ctx
+            .timings
+            .time(&format!("cross-validation: {}", kind.name()), || {
+                cross_validate_predicting(&params, &data, ctx.folds)
+            })?;
         let mut mono = Monotonicity::new(0.25);
         for (i, (y, p)) in data.y.iter().zip(&oof).enumerate() {
             mono.push(&TrialSample {
@@ -243,7 +262,11 @@ fn calibrate(
     let mut training = Vec::new();
     for kind in loop_estimators(ctx.protocol) {
         let params = AnyParams::defaults(kind, seed).with_threads(ctx.train_threads);
-        let model = params.fit(&data)?;
+        let model = ctx
+            .timings
+            .time(&format!("training for the loop: {}", kind.name()), || {
+                params.fit(&data)
+            })?;
         training.push((kind, Scores::of(&model, &data)));
         ModelFile::new(
             params,
@@ -335,7 +358,8 @@ fn run_subjects(
             for (k, model) in models.iter().enumerate() {
                 for (j, &i) in closed.iter().enumerate() {
                     let cond = condition_of(protocol, closed, k, j);
-                    record_and_ingest(ctx, subject, i, cond, Some((in_loop[k], model)))?;
+                    let stage = format!("closed loop with {}", in_loop[k].name());
+                    record_and_ingest(ctx, subject, i, cond, Some((in_loop[k], model)), &stage)?;
                     progress(
                         Stage::ClosedLoop,
                         looped.fetch_add(1, Ordering::Relaxed) + 1,
@@ -345,7 +369,10 @@ fn run_subjects(
             }
             let mut sessions = Vec::new();
             for (k, o) in protocol.online.iter().enumerate() {
-                sessions.push(online_session(ctx, subject, k, o, in_loop, &models, defs)?);
+                let session = ctx.timings.time(&format!("online: {}", o.id), || {
+                    online_session(ctx, subject, k, o, in_loop, &models, defs)
+                })?;
+                sessions.push(session);
             }
             Ok((cv, sessions))
         });
@@ -603,6 +630,7 @@ pub fn reproduce(
             )
         })?;
     let subjects = cohort(&sim.population, sim.seed, n, sim.sensors.fsr_gain_sd);
+    let timings = Timings::default();
     let ctx = Ctx {
         protocol: &protocol,
         sim: &sim,
@@ -620,29 +648,34 @@ pub fn reproduce(
         calib,
         closed: (0..protocol.trials.len()).filter(|&i| i != calib).collect(),
         in_loop: loop_estimators(&protocol),
+        timings: &timings,
     };
     let figures_dir = opts.out.join("figures");
     prepare_folders(&ctx, &figures_dir)?;
     let (cvs, sessions) = run_subjects(&ctx, &subjects, opts.workers, defs, progress)?;
     progress(Stage::Scoring, 0, 1);
-    let scored = score(opts, &ctx, subjects.len(), defs)?;
+    let scored = timings.time("scoring", || score(opts, &ctx, subjects.len(), defs))?;
     progress(Stage::Scoring, 1, 1);
-    let rows = summarize(
-        &protocol,
-        &ctx.closed,
-        &ctx.in_loop,
-        &cvs,
-        &sessions,
-        &scored.scores,
-    );
-    let figures = figures(
-        &figures_dir,
-        &protocol,
-        &ctx.std,
-        &cvs[0],
-        &rows.reference,
-        sessions.first().and_then(|s| s.first()).map(|r| &r.trace),
-    );
+    let rows = timings.time("summary", || {
+        summarize(
+            &protocol,
+            &ctx.closed,
+            &ctx.in_loop,
+            &cvs,
+            &sessions,
+            &scored.scores,
+        )
+    });
+    let figures = timings.time("figures", || {
+        figures(
+            &figures_dir,
+            &protocol,
+            &ctx.std,
+            &cvs[0],
+            &rows.reference,
+            sessions.first().and_then(|s| s.first()).map(|r| &r.trace),
+        )
+    });
     let summary = Summary {
         in_the_loop: protocol.calibration.in_the_loop,
         subjects: subjects.len(),
@@ -656,7 +689,12 @@ pub fn reproduce(
         figures,
         scores_dir: scored.dir.clone(),
         report: opts.out.join("report.md"),
+        stages: Vec::new(),
     };
-    write_reports(&summary, opts, &protocol)?;
+    timings.time("report", || write_reports(&summary, opts, &protocol))?;
+    let summary = Summary {
+        stages: timings.into_stages(),
+        ..summary
+    };
     Ok(summary)
 }

@@ -207,6 +207,10 @@ pub struct Summary {
     /// The report.
     #[serde(skip)]
     pub report: PathBuf,
+    /// Where the time went, per stage (not in `summary.json`: it is no
+    /// result).
+    #[serde(skip)]
+    pub stages: Vec<super::StageTime>,
 }
 
 /// Trial `i`'s row over subjects with `estimator` in the loop, scored as
