@@ -132,6 +132,23 @@ fn jacobian(
 ) {
     let (no, n, np) = (net.outputs(), net.neurons(), net.w.len());
     let per = d.train.len().div_ceil(threads);
+    let columns =
+        move |rows: &[usize], jt_part: &mut [f64], e_part: &mut [f64], act_part: &[f64]| {
+            let mut delta = vec![0.0; n];
+            for (c, &r) in rows.iter().enumerate() {
+                let act = &act_part[c * n..(c + 1) * n];
+                for k in 0..no {
+                    let col = c * no + k;
+                    net.gradient(act, k, &mut delta, &mut jt_part[col * np..(col + 1) * np]);
+                    e_part[col] = d.t[r * no + k] - act[n - no + k];
+                }
+            }
+        };
+    if threads <= 1 {
+        // On the caller's thread: no spawn per epoch, and its CPU time is
+        // the caller's.
+        return columns(d.train, jt, e, acts);
+    }
     std::thread::scope(|s| {
         for (((rows, jt_part), e_part), act_part) in d
             .train
@@ -140,17 +157,7 @@ fn jacobian(
             .zip(e.chunks_mut(per * no))
             .zip(acts.chunks(per * n))
         {
-            s.spawn(move || {
-                let mut delta = vec![0.0; n];
-                for (c, &r) in rows.iter().enumerate() {
-                    let act = &act_part[c * n..(c + 1) * n];
-                    for k in 0..no {
-                        let col = c * no + k;
-                        net.gradient(act, k, &mut delta, &mut jt_part[col * np..(col + 1) * np]);
-                        e_part[col] = d.t[r * no + k] - act[n - no + k];
-                    }
-                }
-            });
+            s.spawn(move || columns(rows, jt_part, e_part, act_part));
         }
     });
 }

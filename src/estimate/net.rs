@@ -106,6 +106,34 @@ pub struct Folded<const K: usize> {
     b4: [f64; K],
 }
 
+/// One layer's gradient (NO rows of NI weights, then NO biases) from its
+/// inputs `prev` and deltas `d`, as [`Net::backprop`] writes it.
+#[inline(always)]
+fn layer_grad<const NI: usize, const NO: usize>(prev: &[f64], d: &[f64], g: &mut [f64]) {
+    let prev: &[f64; NI] = prev[..NI].try_into().expect("NI inputs");
+    for i in 0..NO {
+        let di = d[i];
+        let row = &mut g[i * NI..(i + 1) * NI];
+        for j in 0..NI {
+            row[j] = di * prev[j];
+        }
+        g[NO * NI + i] = di;
+    }
+}
+
+/// The deltas of a tanh layer's `NI` neurons from the next layer's `NO`,
+/// summed in [`Net::backprop`]'s order.
+#[inline(always)]
+fn back<const NI: usize, const NO: usize>(w: &[f64], d: &[f64], prev: &[f64], dprev: &mut [f64]) {
+    for j in 0..NI {
+        let mut s = 0.0;
+        for i in 0..NO {
+            s += w[i * NI + j] * d[i];
+        }
+        dprev[j] = s * (1.0 - prev[j] * prev[j]);
+    }
+}
+
 /// `W` (row-major, `NO` × `NI`, biases after) transposed, and the biases.
 fn transposed<const NI: usize, const NO: usize>(w: &[f64]) -> ([[f64; NO]; NI], [f64; NO]) {
     let mut t = [[0.0; NO]; NI];
@@ -393,6 +421,13 @@ impl Net {
 
     /// Backpropagation from the output deltas already in `delta`.
     fn backprop(&self, act: &[f64], delta: &mut [f64], grad: &mut [f64]) {
+        // The reference's shapes, sizes known to the compiler, as in
+        // `forward`: the same operations in the same order.
+        match self.sizes[..] {
+            [6, 8, 6, 3, 1] => return self.backprop_reference::<1>(act, delta, grad),
+            [6, 8, 6, 3, 3] => return self.backprop_reference::<3>(act, delta, grad),
+            _ => {}
+        }
         let layers = self.sizes.len() - 1;
         // Offsets of each layer's activations and weights.
         let mut a_off = [0usize; 16];
@@ -426,6 +461,31 @@ impl Net {
                 }
             }
         }
+    }
+
+    /// [`Net::backprop`] for 6-8-6-3-K.
+    fn backprop_reference<const K: usize>(&self, act: &[f64], delta: &mut [f64], grad: &mut [f64]) {
+        // Activations, deltas and weights per layer: 6, 8, 6, 3, K neurons.
+        let (a0, a) = act.split_at(6);
+        let (a1, a) = a.split_at(8);
+        let (a2, a) = a.split_at(6);
+        let a3 = &a[..3];
+        let (_, d) = delta.split_at_mut(6);
+        let (d1, d) = d.split_at_mut(8);
+        let (d2, d) = d.split_at_mut(6);
+        let (d3, d4) = d.split_at_mut(3);
+        let (g1, g) = grad.split_at_mut(8 * 7);
+        let (g2, g) = g.split_at_mut(6 * 9);
+        let (g3, g4) = g.split_at_mut(3 * 7);
+        let (w2, w) = self.w[8 * 7..].split_at(6 * 9);
+        let (w3, w4) = w.split_at(3 * 7);
+        layer_grad::<3, K>(a3, &d4[..K], g4);
+        back::<3, K>(w4, &d4[..K], a3, d3);
+        layer_grad::<6, 3>(a2, d3, g3);
+        back::<6, 3>(w3, d3, a2, d2);
+        layer_grad::<8, 6>(a1, d2, g2);
+        back::<8, 6>(w2, d2, a1, d1);
+        layer_grad::<6, 8>(a0, d1, g1);
     }
 
     /// Nguyen–Widrow initialization as Matlab's `initnw`, for inputs in
