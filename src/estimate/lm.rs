@@ -1,7 +1,8 @@
 //! Levenberg–Marquardt training of a [`Net`] as Matlab's `trainlm` does
 //! it. The step solves the damped normal equations (JᵀJ + μI) Δ = Jᵀe with
-//! faer (JᵀJ by a matrix product over the transposed Jacobian, then a
-//! Cholesky factorization).
+//! faer (the lower triangle of JᵀJ by a triangular matrix product over the
+//! transposed Jacobian, then a Cholesky factorization, which reads only
+//! that triangle).
 
 use faer::linalg::matmul::triangular::BlockStructure;
 use faer::linalg::solvers::Solve;
