@@ -427,8 +427,14 @@ pub fn run_batch(
                 .map_err(|e| Error::Data(format!("cannot encode {}: {e}", path.display())))?;
             write_atomic(&path, &text)?;
             summary.written.push(path);
+            // Gone already where the same shard ran twice at once.
             let started = opts.out.join(sh.started_name());
-            std::fs::remove_file(&started).map_err(|e| Error::io(&started, e))?;
+            match std::fs::remove_file(&started) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(Error::io(&started, e))
+                }
+                _ => {}
+            }
         }
         None => summary.written = finish(&results, &summary.failures, defs, &opts.out)?,
     }

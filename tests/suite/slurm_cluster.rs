@@ -151,46 +151,42 @@ PartitionName=main Nodes=ALL Default=YES MaxTime=INFINITE State=UP
             cpus,
             daemons: Vec::new(),
         };
-        let log = |name: &str| -> Result<Stdio, String> {
-            std::fs::File::create(d.join(format!("{name}.out")))
-                .map(Stdio::from)
-                .map_err(|e| e.to_string())
+        // A daemon in the foreground, its output in the folder, its PID kept.
+        let start = |c: &mut Cluster, name: &'static str, args: &[String]| -> Result<(), String> {
+            let log = |suffix: &str| {
+                std::fs::File::create(d.join(format!("{name}{suffix}.out")))
+                    .map(Stdio::from)
+                    .map_err(|e| e.to_string())
+            };
+            let child = Command::new(which(name).unwrap())
+                .args(args)
+                .stdout(log("")?)
+                .stderr(log(".err")?)
+                .spawn()
+                .map_err(|e| format!("{name}: {e}"))?;
+            c.daemons.push((name, child));
+            Ok(())
         };
-        let munged = Command::new(which("munged").unwrap())
-            .arg("--foreground")
-            .arg(format!("--socket={}", socket.display()))
-            .arg(format!("--key-file={}", key.display()))
-            .arg(format!("--pid-file={s}/munged.pid"))
-            .arg(format!("--log-file={s}/munged.log"))
-            .arg(format!("--seed-file={s}/munged.seed"))
-            .stdout(log("munged")?)
-            .stderr(log("munged.err")?)
-            .spawn()
-            .map_err(|e| format!("munged: {e}"))?;
-        c.daemons.push(("munged", munged));
+        let munged = [
+            "--foreground".to_string(),
+            format!("--socket={}", socket.display()),
+            format!("--key-file={}", key.display()),
+            format!("--pid-file={s}/munged.pid"),
+            format!("--log-file={s}/munged.log"),
+            format!("--seed-file={s}/munged.seed"),
+        ];
+        start(&mut c, "munged", &munged)?;
         c.wait_for(Duration::from_secs(10), "munged's socket", |_| {
             socket.exists()
         })?;
-        let ctld = Command::new(which("slurmctld").unwrap())
-            .arg("-D")
-            .arg("-f")
-            .arg(&c.conf)
-            .stdout(log("slurmctld")?)
-            .stderr(log("slurmctld.err")?)
-            .spawn()
-            .map_err(|e| format!("slurmctld: {e}"))?;
-        c.daemons.push(("slurmctld", ctld));
-        let slurmd = Command::new(which("slurmd").unwrap())
-            .arg("-D")
-            .arg("-f")
-            .arg(&c.conf)
-            .arg("-N")
-            .arg(&node)
-            .stdout(log("slurmd")?)
-            .stderr(log("slurmd.err")?)
-            .spawn()
-            .map_err(|e| format!("slurmd: {e}"))?;
-        c.daemons.push(("slurmd", slurmd));
+        let conf = c.conf.display().to_string();
+        start(
+            &mut c,
+            "slurmctld",
+            &["-D".into(), "-f".into(), conf.clone()],
+        )?;
+        let slurmd = ["-D".into(), "-f".into(), conf, "-N".into(), node.clone()];
+        start(&mut c, "slurmd", &slurmd)?;
         c.wait_for(Duration::from_secs(30), "the node idle in sinfo", |c| {
             c.run("sinfo", &["-h", "-o", "%t"])
                 .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "idle")
