@@ -106,29 +106,30 @@ pub struct Folded<const K: usize> {
     b4: [f64; K],
 }
 
-/// One layer's gradient (NO rows of NI weights, then NO biases) from its
-/// inputs `prev` and deltas `d`, as [`Net::backprop`] writes it.
+/// One layer's gradient (`no` rows of `ni` weights, then `no` biases) from
+/// its inputs `prev` and deltas `d`. Inlined: called with constant sizes,
+/// the loops are the compiler's to unroll.
 #[inline(always)]
-fn layer_grad<const NI: usize, const NO: usize>(prev: &[f64], d: &[f64], g: &mut [f64]) {
-    let prev: &[f64; NI] = prev[..NI].try_into().expect("NI inputs");
-    for i in 0..NO {
+fn layer_grad(ni: usize, no: usize, prev: &[f64], d: &[f64], g: &mut [f64]) {
+    let prev = &prev[..ni];
+    for i in 0..no {
         let di = d[i];
-        let row = &mut g[i * NI..(i + 1) * NI];
-        for j in 0..NI {
+        let row = &mut g[i * ni..(i + 1) * ni];
+        for j in 0..ni {
             row[j] = di * prev[j];
         }
-        g[NO * NI + i] = di;
+        g[no * ni + i] = di;
     }
 }
 
-/// The deltas of a tanh layer's `NI` neurons from the next layer's `NO`,
-/// summed in [`Net::backprop`]'s order.
+/// The deltas `dprev` of a tanh layer's `ni` neurons (activations `prev`)
+/// from the next layer's `no` deltas `d` through its weights `w`.
 #[inline(always)]
-fn back<const NI: usize, const NO: usize>(w: &[f64], d: &[f64], prev: &[f64], dprev: &mut [f64]) {
-    for j in 0..NI {
+fn back(ni: usize, no: usize, w: &[f64], d: &[f64], prev: &[f64], dprev: &mut [f64]) {
+    for j in 0..ni {
         let mut s = 0.0;
-        for i in 0..NO {
-            s += w[i * NI + j] * d[i];
+        for i in 0..no {
+            s += w[i * ni + j] * d[i];
         }
         dprev[j] = s * (1.0 - prev[j] * prev[j]);
     }
@@ -441,24 +442,9 @@ impl Net {
             let prev = &act[a_off[l]..a_off[l] + ni];
             let (dprev, dcur) = delta[a_off[l]..].split_at_mut(ni);
             let dcur = &dcur[..no];
-            let g = &mut grad[w_off[l]..w_off[l + 1]];
-            for i in 0..no {
-                let d = dcur[i];
-                let row = &mut g[i * ni..(i + 1) * ni];
-                for j in 0..ni {
-                    row[j] = d * prev[j];
-                }
-                g[no * ni + i] = d;
-            }
+            layer_grad(ni, no, prev, dcur, &mut grad[w_off[l]..w_off[l + 1]]);
             if l > 0 {
-                let wl = &self.w[w_off[l]..w_off[l] + no * ni];
-                for j in 0..ni {
-                    let mut s = 0.0;
-                    for i in 0..no {
-                        s += wl[i * ni + j] * dcur[i];
-                    }
-                    dprev[j] = s * (1.0 - prev[j] * prev[j]);
-                }
+                back(ni, no, &self.w[w_off[l]..], dcur, prev, dprev);
             }
         }
     }
@@ -479,13 +465,13 @@ impl Net {
         let (g3, g4) = g.split_at_mut(3 * 7);
         let (w2, w) = self.w[8 * 7..].split_at(6 * 9);
         let (w3, w4) = w.split_at(3 * 7);
-        layer_grad::<3, K>(a3, &d4[..K], g4);
-        back::<3, K>(w4, &d4[..K], a3, d3);
-        layer_grad::<6, 3>(a2, d3, g3);
-        back::<6, 3>(w3, d3, a2, d2);
-        layer_grad::<8, 6>(a1, d2, g2);
-        back::<8, 6>(w2, d2, a1, d1);
-        layer_grad::<6, 8>(a0, d1, g1);
+        layer_grad(3, K, a3, &d4[..K], g4);
+        back(3, K, w4, &d4[..K], a3, d3);
+        layer_grad(6, 3, a2, d3, g3);
+        back(6, 3, w3, d3, a2, d2);
+        layer_grad(8, 6, a1, d2, g2);
+        back(8, 6, w2, d2, a1, d1);
+        layer_grad(6, 8, a0, d1, g1);
     }
 
     /// Nguyen–Widrow initialization as Matlab's `initnw`, for inputs in
