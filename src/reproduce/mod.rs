@@ -118,6 +118,9 @@ struct Ctx<'a> {
     folds: usize,
     /// Threads per training: one when the subjects already share the cores.
     train_threads: usize,
+    /// Subjects being worked on now: alone, the last takes every core for
+    /// its trainings (a model has the same bits on any number of threads).
+    busy: AtomicUsize,
     /// The calibration trial.
     calib: usize,
     /// The closed-loop trials.
@@ -215,6 +218,16 @@ fn record_and_ingest(
     Ok(())
 }
 
+/// Threads for the next training: every core (0) once this subject is
+/// the only one left at work, else [`Ctx::train_threads`].
+fn threads(ctx: &Ctx<'_>) -> usize {
+    if ctx.busy.load(Ordering::Relaxed) <= 1 {
+        0
+    } else {
+        ctx.train_threads
+    }
+}
+
 /// Calibration of one subject: record, ingest, cross-validate the
 /// protocol's estimators, train each estimator in the loop on everything
 /// (scored on it too: the training row).
@@ -236,7 +249,7 @@ fn calibrate(
     let mut cv = Vec::new();
     let mut estimates = Vec::new();
     for &kind in &ctx.protocol.calibration.estimators {
-        let params = AnyParams::defaults(kind, seed).with_threads(ctx.train_threads);
+        let params = AnyParams::defaults(kind, seed).with_threads(threads(ctx));
         let (report, oof) = ctx
             .timings
             .time(&format!("cross-validation: {}", kind.name()), || {
@@ -261,7 +274,7 @@ fn calibrate(
     let mut models = Vec::new();
     let mut training = Vec::new();
     for kind in loop_estimators(ctx.protocol) {
-        let params = AnyParams::defaults(kind, seed).with_threads(ctx.train_threads);
+        let params = AnyParams::defaults(kind, seed).with_threads(threads(ctx));
         let model = ctx
             .timings
             .time(&format!("training for the loop: {}", kind.name()), || {
@@ -269,7 +282,10 @@ fn calibrate(
             })?;
         training.push((kind, Scores::of(&model, &data)));
         ModelFile::new(
-            params,
+            // The file records the threads a subject trains on when it is
+            // not alone, so that its bytes do not depend on the schedule
+            // (the weights do not depend on the threads).
+            params.with_threads(ctx.train_threads),
             model.clone(),
             crate::names::JOINT_ANGLE_COLUMNS
                 .iter()
@@ -346,35 +362,41 @@ fn run_subjects(
     let (calib, closed, in_loop) = (ctx.calib, &ctx.closed, &ctx.in_loop);
     let (calibrated, looped) = (AtomicUsize::new(0), AtomicUsize::new(0));
     let total_loop = subjects.len() * closed.len() * in_loop.len();
+    let subject_work = |subject: &Subject| -> Result<SubjectResult> {
+        write_subject_info(subject, ctx.sim, &ctx.std)?;
+        let (cv, models) = calibrate(ctx, subject, calib, seed)?;
+        progress(
+            Stage::Calibration,
+            calibrated.fetch_add(1, Ordering::Relaxed) + 1,
+            subjects.len(),
+        );
+        for (k, model) in models.iter().enumerate() {
+            for (j, &i) in closed.iter().enumerate() {
+                let cond = condition_of(protocol, closed, k, j);
+                let stage = format!("closed loop with {}", in_loop[k].name());
+                record_and_ingest(ctx, subject, i, cond, Some((in_loop[k], model)), &stage)?;
+                progress(
+                    Stage::ClosedLoop,
+                    looped.fetch_add(1, Ordering::Relaxed) + 1,
+                    total_loop,
+                );
+            }
+        }
+        let mut sessions = Vec::new();
+        for (k, o) in protocol.online.iter().enumerate() {
+            let session = ctx.timings.time(&format!("online: {}", o.id), || {
+                online_session(ctx, subject, k, o, in_loop, &models, defs)
+            })?;
+            sessions.push(session);
+        }
+        Ok((cv, sessions))
+    };
     let per_subject =
         crate::work::map_ordered(subjects, workers, |subject| -> Result<SubjectResult> {
-            write_subject_info(subject, ctx.sim, &ctx.std)?;
-            let (cv, models) = calibrate(ctx, subject, calib, seed)?;
-            progress(
-                Stage::Calibration,
-                calibrated.fetch_add(1, Ordering::Relaxed) + 1,
-                subjects.len(),
-            );
-            for (k, model) in models.iter().enumerate() {
-                for (j, &i) in closed.iter().enumerate() {
-                    let cond = condition_of(protocol, closed, k, j);
-                    let stage = format!("closed loop with {}", in_loop[k].name());
-                    record_and_ingest(ctx, subject, i, cond, Some((in_loop[k], model)), &stage)?;
-                    progress(
-                        Stage::ClosedLoop,
-                        looped.fetch_add(1, Ordering::Relaxed) + 1,
-                        total_loop,
-                    );
-                }
-            }
-            let mut sessions = Vec::new();
-            for (k, o) in protocol.online.iter().enumerate() {
-                let session = ctx.timings.time(&format!("online: {}", o.id), || {
-                    online_session(ctx, subject, k, o, in_loop, &models, defs)
-                })?;
-                sessions.push(session);
-            }
-            Ok((cv, sessions))
+            ctx.busy.fetch_add(1, Ordering::Relaxed);
+            let r = subject_work(subject);
+            ctx.busy.fetch_sub(1, Ordering::Relaxed);
+            r
         });
     let mut cvs: Vec<SubjectCv> = Vec::new();
     let mut sessions: Vec<Vec<SessionResult>> =
@@ -649,6 +671,7 @@ pub fn reproduce(
         closed: (0..protocol.trials.len()).filter(|&i| i != calib).collect(),
         in_loop: loop_estimators(&protocol),
         timings: &timings,
+        busy: AtomicUsize::new(0),
     };
     let figures_dir = opts.out.join("figures");
     prepare_folders(&ctx, &figures_dir)?;
