@@ -1,8 +1,9 @@
 //! Levenberg–Marquardt training of a [`Net`] as Matlab's `trainlm` does
 //! it. The step solves the damped normal equations (JᵀJ + μI) Δ = Jᵀe with
-//! faer (the lower triangle of JᵀJ by a triangular matrix product over the
-//! transposed Jacobian, then a Cholesky factorization, which reads only
-//! that triangle).
+//! faer: the lower triangle of JᵀJ by triangular matrix products over
+//! blocks of the transposed Jacobian (f32 products, f64 sums of the
+//! blocks; the estimators guide says why and what it changes), then a
+//! Cholesky factorization in f64, which reads only that triangle.
 
 use faer::linalg::matmul::triangular::BlockStructure;
 use faer::linalg::solvers::Solve;
@@ -52,60 +53,102 @@ impl Default for LmParams {
     }
 }
 
-/// Columns of Jᵀ per block of the normal equations.
-const NE_COLS: usize = 2048;
+/// Training rows per block of the normal equations: small enough that a
+/// block's Jacobian stays in a core's cache between being computed and
+/// being multiplied, few enough that f32 sums over a block stay accurate.
+const NE_ROWS: usize = 256;
 
-/// JᵀJ and Jᵀe from Jᵀ (`np` × m, column-major) and e: one product per
-/// block of [`NE_COLS`] columns, each on one thread, the blocks shared out
-/// over `threads` and summed in block order. A product split by a parallel
-/// matmul sums in an order that depends on the thread count, so a model
-/// would depend on the machine's cores; fixed blocks keep the bits.
+/// One block's share of the normal equations: the lower triangle of its
+/// JᵀJ (f32 products) and its Jᵀe (f64).
+struct Part {
+    jtj: Mat<f32>,
+    g: Vec<f64>,
+    /// Seconds in the block's product.
+    secs: f64,
+}
+
+/// Every block's [`Part`], and one block's Jᵀ per thread (`np` × (rows ×
+/// outputs), column-major) to compute it in.
+struct Blocks {
+    parts: Vec<Part>,
+    scratch: Vec<Vec<f32>>,
+}
+
+/// JᵀJ (lower triangle) and Jᵀe of the training rows under the current
+/// weights, whose activations are `acts`, block by block of [`NE_ROWS`]
+/// rows: each block's Jacobian columns are computed (in f64) and stored in
+/// f32, then multiplied at once, while they are in cache. A block's
+/// products run in f32, twice as many per instruction, and its sum is
+/// added to the total in f64. The blocks are shared out over `threads` and
+/// summed in block order, so the bits do not depend on the thread count.
+/// Jᵀe is summed in f64 throughout: it is the step's right side and the
+/// gradient the stopping rule reads. Returns the seconds in the products.
 fn normal_equations(
-    jt: &[f64],
-    e: &[f64],
-    np: usize,
+    net: &Net,
+    d: &TrainingSet<'_>,
+    acts: &[f64],
     threads: usize,
-    parts: &mut [(Mat<f64>, Mat<f64>)],
+    blocks: &mut Blocks,
     jtj: &mut Mat<f64>,
     g: &mut Mat<f64>,
-) {
-    let m = e.len();
-    let product = |b: usize, part: &mut (Mat<f64>, Mat<f64>)| {
-        let cols = b * NE_COLS..((b + 1) * NE_COLS).min(m);
-        let jb = faer::MatRef::from_column_major_slice(
-            &jt[cols.start * np..cols.end * np],
-            np,
-            cols.len(),
-        );
-        let eb = faer::MatRef::from_column_major_slice(&e[cols.clone()], cols.len(), 1);
+) -> f64 {
+    let (no, n, np) = (net.outputs(), net.neurons(), net.w.len());
+    let block = |b: usize, part: &mut Part, jt: &mut [f32]| {
+        let first = b * NE_ROWS;
+        let rows = &d.train[first..(first + NE_ROWS).min(d.train.len())];
+        let m = rows.len() * no;
+        let mut delta = vec![0.0; n];
+        let mut grad = vec![0.0; np];
+        part.g.fill(0.0);
+        for (c, &r) in rows.iter().enumerate() {
+            let act = &acts[(first + c) * n..(first + c + 1) * n];
+            for k in 0..no {
+                let col = c * no + k;
+                net.gradient(act, k, &mut delta, &mut grad);
+                let e = d.t[r * no + k] - act[n - no + k];
+                for ((dst, gi), &v) in jt[col * np..(col + 1) * np]
+                    .iter_mut()
+                    .zip(part.g.iter_mut())
+                    .zip(&grad)
+                {
+                    *dst = v as f32;
+                    *gi += v * e;
+                }
+            }
+        }
+        let t0 = std::time::Instant::now();
+        let jb = faer::MatRef::from_column_major_slice(&jt[..m * np], np, m);
         // Only the lower triangle: JᵀJ is symmetric, and the Cholesky
-        // factorization below reads no other (half the products).
+        // factorization reads no other (half the products).
         faer::linalg::matmul::triangular::matmul(
-            &mut part.0,
+            &mut part.jtj,
             BlockStructure::TriangularLower,
             Accum::Replace,
             jb,
             BlockStructure::Rectangular,
             jb.transpose(),
             BlockStructure::Rectangular,
-            1.0,
+            1.0f32,
             Par::Seq,
         );
-        faer::linalg::matmul::matmul(&mut part.1, Accum::Replace, jb, eb, 1.0, Par::Seq);
+        part.secs = t0.elapsed().as_secs_f64();
     };
+    let Blocks { parts, scratch } = blocks;
     let nb = parts.len();
     if threads <= 1 || nb <= 1 {
+        // On the caller's thread: no spawn per epoch, and its CPU time is
+        // the caller's.
         for (b, part) in parts.iter_mut().enumerate() {
-            product(b, part);
+            block(b, part, &mut scratch[0]);
         }
     } else {
         let per = nb.div_ceil(threads);
-        let product = &product;
+        let block = &block;
         std::thread::scope(|s| {
-            for (k, group) in parts.chunks_mut(per).enumerate() {
+            for (k, (group, jt)) in parts.chunks_mut(per).zip(scratch.iter_mut()).enumerate() {
                 s.spawn(move || {
                     for (i, part) in group.iter_mut().enumerate() {
-                        product(k * per + i, part);
+                        block(k * per + i, part, jt);
                     }
                 });
             }
@@ -113,54 +156,17 @@ fn normal_equations(
     }
     jtj.fill(0.0);
     g.fill(0.0);
-    for (a, b) in parts.iter() {
-        *jtj += a;
-        *g += b;
-    }
-}
-
-/// Jᵀ (one column per row and output) and the errors of the training rows
-/// under the current weights, whose activations are `acts`: rows shared out
-/// over `threads` threads (each column is computed alone: the same bits
-/// either way).
-fn jacobian(
-    net: &Net,
-    d: &TrainingSet<'_>,
-    threads: usize,
-    acts: &[f64],
-    jt: &mut [f64],
-    e: &mut [f64],
-) {
-    let (no, n, np) = (net.outputs(), net.neurons(), net.w.len());
-    let per = d.train.len().div_ceil(threads);
-    let columns =
-        move |rows: &[usize], jt_part: &mut [f64], e_part: &mut [f64], act_part: &[f64]| {
-            let mut delta = vec![0.0; n];
-            for (c, &r) in rows.iter().enumerate() {
-                let act = &act_part[c * n..(c + 1) * n];
-                for k in 0..no {
-                    let col = c * no + k;
-                    net.gradient(act, k, &mut delta, &mut jt_part[col * np..(col + 1) * np]);
-                    e_part[col] = d.t[r * no + k] - act[n - no + k];
-                }
+    let mut secs = 0.0;
+    for p in parts.iter() {
+        for j in 0..np {
+            for i in j..np {
+                jtj[(i, j)] += f64::from(p.jtj[(i, j)]);
             }
-        };
-    if threads <= 1 {
-        // On the caller's thread: no spawn per epoch, and its CPU time is
-        // the caller's.
-        return columns(d.train, jt, e, acts);
-    }
-    std::thread::scope(|s| {
-        for (((rows, jt_part), e_part), act_part) in d
-            .train
-            .chunks(per)
-            .zip(jt.chunks_mut(per * no * np))
-            .zip(e.chunks_mut(per * no))
-            .zip(acts.chunks(per * n))
-        {
-            s.spawn(move || columns(rows, jt_part, e_part, act_part));
+            g[(j, 0)] += p.g[j];
         }
-    });
+        secs += p.secs;
+    }
+    secs
 }
 
 /// Trains `net` in place with Levenberg–Marquardt (see [`LmParams`]); the
@@ -177,16 +183,19 @@ pub fn train_lm(
     let n = net.neurons();
     let np = net.w.len();
     let m = d.train.len() * no;
-    // Jᵀ: one column per (row, output), so each gradient is contiguous;
-    // a plain buffer, so the columns can be filled on several threads.
-    let mut jt = vec![0.0; np * m];
-    let mut e = vec![0.0; m];
     let threads = threads_or_cores(threads).clamp(1, d.train.len().max(1));
     let mut jtj = Mat::<f64>::zeros(np, np);
     let mut g = Mat::<f64>::zeros(np, 1);
-    let mut parts: Vec<(Mat<f64>, Mat<f64>)> = (0..m.div_ceil(NE_COLS))
-        .map(|_| (Mat::zeros(np, np), Mat::zeros(np, 1)))
-        .collect();
+    let mut blocks = Blocks {
+        parts: (0..d.train.len().div_ceil(NE_ROWS))
+            .map(|_| Part {
+                jtj: Mat::zeros(np, np),
+                g: vec![0.0; np],
+                secs: 0.0,
+            })
+            .collect(),
+        scratch: vec![vec![0.0f32; np * NE_ROWS * no]; threads],
+    };
     let q = m.max(1) as f64;
     let qv = (d.val.len() * no).max(1) as f64;
     let mut mu = p.mu;
@@ -207,10 +216,7 @@ pub fn train_lm(
         if epoch >= p.epochs {
             break Stop::Epochs;
         }
-        jacobian(net, d, threads, &acts, &mut jt, &mut e);
-        let t0 = std::time::Instant::now();
-        normal_equations(&jt, &e, np, threads, &mut parts, &mut jtj, &mut g);
-        secs += t0.elapsed().as_secs_f64();
+        secs += normal_equations(net, d, &acts, threads, &mut blocks, &mut jtj, &mut g);
         // The lower triangle's products, diagonal included.
         flops += (np * (np + 1)) as f64 * m as f64;
         let gnorm = 2.0 * (0..np).map(|i| g[(i, 0)] * g[(i, 0)]).sum::<f64>().sqrt() / q;

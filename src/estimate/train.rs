@@ -49,7 +49,8 @@ pub struct TrainReport {
 pub struct Timing {
     /// Floating-point operations spent forming JᵀJ.
     pub jtj_flops: f64,
-    /// Seconds spent forming JᵀJ.
+    /// Seconds spent in JᵀJ's products, summed over the threads that ran
+    /// them.
     pub jtj_seconds: f64,
     /// Seconds spent in the whole run.
     pub seconds: f64,
