@@ -20,9 +20,15 @@ pub struct ReproduceArgs {
     /// Subjects (default: the protocol's 15).
     #[arg(long)]
     pub subjects: Option<u32>,
-    /// Seed (default: the testbed's).
+    /// Seed (default: the testbed's); with `--seeds`, the first.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Run the whole reproduction on this many cohorts (the seed and the
+    /// ones after it), each into OUT/seed_S, and write how robust each
+    /// finding is over them to OUT/seeds.md and OUT/seeds.json. Each
+    /// seed's recordings and standardized files are removed once scored.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub seeds: Option<u32>,
     /// The protocol.
     #[arg(long, default_value = exobench::defaults::PROTOCOL)]
     pub protocol: PathBuf,
@@ -43,6 +49,7 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<Outcome> {
         out,
         subjects,
         seed,
+        seeds,
         protocol,
         testbed,
         device,
@@ -66,10 +73,11 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<Outcome> {
     let defs = exobench::config::pi_definition::definitions_from(None)?;
     let t0 = std::time::Instant::now();
     let bars = indicatif::MultiProgress::new();
-    let style =
-        indicatif::ProgressStyle::with_template("{prefix:>12} [{bar:30}] {pos}/{len} {elapsed}")
-            .expect("progress template")
-            .progress_chars("=> ");
+    let style = indicatif::ProgressStyle::with_template(
+        "{prefix:>12} [{bar:30}] {pos}/{len} {elapsed} {msg}",
+    )
+    .expect("progress template")
+    .progress_chars("=> ");
     let bar = |name: &str| {
         let b = bars.add(indicatif::ProgressBar::new(1));
         b.set_style(style.clone());
@@ -77,6 +85,51 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<Outcome> {
         b
     };
     let (b1, b2, b3) = (bar("calibration"), bar("closed loop"), bar("scoring"));
+    if let Some(n) = seeds {
+        let first = match seed {
+            Some(s) => s,
+            None => {
+                exobench::config::testbed::SimTestbed::load(&opts.testbed)?
+                    .0
+                    .seed
+            }
+        };
+        let list = exobench::reproduce::seeds_from(first, n as usize);
+        let (summary, _) = exobench::reproduce::reproduce_seeds(
+            &opts,
+            &defs,
+            &list,
+            &|seed, stage, done, total| {
+                let b = match stage {
+                    Stage::Calibration => &b1,
+                    Stage::ClosedLoop => &b2,
+                    Stage::Scoring => &b3,
+                };
+                b.set_message(format!("seed {seed}"));
+                b.set_length(total as u64);
+                b.set_position(done as u64);
+            },
+        )?;
+        for b in [&b1, &b2, &b3] {
+            b.finish();
+        }
+        for c in &summary.checks {
+            eprintln!(
+                "{} of {} seeds: {}",
+                c.holds_on(),
+                summary.seeds.len(),
+                c.claim
+            );
+        }
+        eprintln!(
+            "reproduced {} seeds of {} subjects in {:.1} s; summary:",
+            summary.seeds.len(),
+            summary.subjects,
+            t0.elapsed().as_secs_f64()
+        );
+        println!("{}", opts.out.join("seeds.md").display());
+        return Ok(Outcome::Ok);
+    }
     let summary = reproduce(&opts, &defs, &|stage, done, total| {
         let b = match stage {
             Stage::Calibration => &b1,

@@ -31,9 +31,14 @@ mod findings;
 mod online;
 mod paired;
 mod report;
+mod seeds;
 mod summary;
 mod timings;
 
+pub use seeds::{
+    gather, reproduce_seeds, seeds_from, shipped, SeedCheck, SeedCv, SeedTally, SeedsSummary,
+    Spread,
+};
 pub use summary::{Check, EstimatorRow, OnlineRow, Summary, TrainingRow, TrialRow};
 pub use timings::StageTime;
 
@@ -699,6 +704,12 @@ pub fn reproduce(
             sessions.first().and_then(|s| s.first()).map(|r| &r.trace),
         )
     });
+    let mut checks = rows.checks;
+    if let Some(shipped) = shipped().filter(|s| s.applies_to(opts, subjects.len())) {
+        for c in &mut checks {
+            c.seeds = shipped.tally(&c.claim);
+        }
+    }
     let summary = Summary {
         in_the_loop: protocol.calibration.in_the_loop,
         subjects: subjects.len(),
@@ -706,7 +717,7 @@ pub fn reproduce(
         estimators: rows.estimators,
         training: rows.training,
         trials: rows.trials,
-        checks: rows.checks,
+        checks,
         online: rows.online,
         paired: rows.paired,
         figures,

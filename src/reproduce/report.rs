@@ -73,6 +73,7 @@ pub(super) fn report(
     }
     closed_loop_section(&mut r, s, published);
     r.push_str("## The reference's findings\n\n");
+    r.push_str(&seeds_line(s));
     for c in &s.checks {
         r.push_str(&format!("- {}\n", c.line()));
         if !c.note.is_empty() {
@@ -103,6 +104,29 @@ pub(super) fn report(
         Err(why) => r.push_str(&format!("No figures: {why}.\n")),
     }
     r
+}
+
+/// What the findings' seed tallies are from, or why there are none.
+fn seeds_line(s: &Summary) -> String {
+    let Some(shipped) = super::shipped().filter(|sh| !sh.seeds.is_empty()) else {
+        return String::new();
+    };
+    if s.checks.iter().any(|c| c.seeds.is_some()) {
+        format!(
+            "Beside each finding, on how many of the {} seeds of the summary shipped with this build it holds \
+             (`exobench reproduce --seeds {}`, run by exobench {}; the reproduction guide has the table): \
+             one that holds here and not on all of them is marked seed-dependent.\n\n",
+            shipped.seeds.len(),
+            shipped.seeds.len(),
+            shipped.build
+        )
+    } else {
+        format!(
+            "The summary over seeds shipped with this build is of {} subjects, {} folds, protocol `{}` and testbed `{}` \
+             as they were then; this run is not, so its findings are not marked with it.\n\n",
+            shipped.subjects, shipped.folds, shipped.protocol, shipped.testbed
+        )
+    }
 }
 
 /// An interval's level when it is not 95 % to the tenth of a point.

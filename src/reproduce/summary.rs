@@ -84,17 +84,26 @@ pub struct Check {
     pub ours: String,
     /// What else the numbers say (empty if nothing).
     pub note: String,
+    /// On how many seeds of the shipped summary over seeds it holds, where
+    /// that summary is of this configuration.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seeds: Option<super::SeedTally>,
 }
 
 impl Check {
-    /// The check in one line: ✓ or ✗, the claim, our numbers.
+    /// The check in one line: ✓ or ✗, the claim, our numbers; then, where
+    /// the shipped summary over seeds applies, on how many it holds. A check
+    /// that holds here and not on every seed is marked seed-dependent.
     pub fn line(&self) -> String {
-        format!(
-            "{} {}: {}",
-            if self.holds { "✓" } else { "✗" },
-            self.claim,
-            self.ours
-        )
+        let mark = match (self.holds, self.seeds) {
+            (true, Some(t)) if t.holds_on < t.of => "✓ seed-dependent:",
+            (true, _) => "✓",
+            (false, _) => "✗",
+        };
+        let over = self.seeds.map_or(String::new(), |t| {
+            format!(" [holds on {} of {} seeds]", t.holds_on, t.of)
+        });
+        format!("{mark} {}: {}{over}", self.claim, self.ours)
     }
 }
 
@@ -271,6 +280,7 @@ fn check(t: &Texts, holds: bool, noted: bool, values: &[(&str, &str)]) -> Check 
         } else {
             String::new()
         },
+        seeds: None,
     }
 }
 
@@ -575,6 +585,7 @@ pub(super) fn non_inferiority(
         holds: better && within,
         ours: fill(&t.ours, &values),
         note: note.join("; "),
+        seeds: None,
     })
 }
 

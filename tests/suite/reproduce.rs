@@ -413,3 +413,117 @@ fn a_reproduction_compares_estimators_and_controllers_by_subject() {
         .unwrap()
         .contains("Wilcoxon"));
 }
+
+#[test]
+fn a_run_over_seeds_tallies_each_check_from_each_seeds_own_summary() {
+    use exobench::reproduce::{reproduce_seeds, seeds_from, SeedsSummary};
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let dir = tmp();
+    let opts = reduced(&root, dir.path(), 2, 0.2);
+    let defs = load_definitions(&root.join("pi_definitions")).unwrap();
+    let seeds = seeds_from(7, 2);
+    assert_eq!(seeds, [7, 8]);
+    let (summary, runs) =
+        reproduce_seeds(&opts, &defs, &seeds, &|_, _, _, _| {}).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(summary.seeds, [7, 8]);
+    assert_eq!((summary.subjects, summary.folds), (2, 3));
+    // Each seed is a reproduction of its own: its folder, its cohort.
+    for (s, run) in seeds.iter().zip(&runs) {
+        assert_eq!(run.seed, *s);
+        let out = dir.path().join(format!("rep/seed_{s}"));
+        assert!(out.join("report.md").is_file() && out.join("summary.json").is_file());
+        assert!(!out.join("raw").exists() && !out.join("standardized").exists());
+    }
+    assert_ne!(
+        runs[0].estimators[0].rmse.mean,
+        runs[1].estimators[0].rmse.mean
+    );
+    // Every check's verdicts are the seeds' own, in order.
+    assert_eq!(summary.checks.len(), runs[0].checks.len());
+    for c in &summary.checks {
+        let own: Vec<bool> = runs
+            .iter()
+            .map(|r| {
+                r.checks
+                    .iter()
+                    .find(|k| k.claim == c.claim)
+                    .is_some_and(|k| k.holds)
+            })
+            .collect();
+        assert_eq!(c.holds, own, "{}", c.claim);
+        assert_eq!(c.holds_on(), own.iter().filter(|h| **h).count());
+    }
+    // The spread is over the seeds' means.
+    for (i, e) in summary.cross_validation.iter().enumerate() {
+        let v: Vec<f64> = runs.iter().map(|r| r.estimators[i].accuracy.mean).collect();
+        let mean = (v[0] + v[1]) / 2.0;
+        assert!((e.accuracy.mean - mean).abs() < 1e-12);
+        assert!((e.accuracy.sd - (v[0] - v[1]).abs() / 2f64.sqrt()).abs() < 1e-12);
+        assert_eq!(
+            (e.accuracy.min, e.accuracy.max),
+            (v[0].min(v[1]), v[0].max(v[1]))
+        );
+    }
+    // Both files say the same, and the JSON reads back.
+    let json = std::fs::read_to_string(dir.path().join("rep/seeds.json")).unwrap();
+    let back: SeedsSummary = serde_json::from_str(&json).unwrap();
+    assert_eq!(back, summary);
+    let md = std::fs::read_to_string(dir.path().join("rep/seeds.md")).unwrap();
+    assert!(md.contains("| finding | 7 | 8 | holds on |"), "{md}");
+    for c in &summary.checks {
+        assert!(md.contains(&format!("{} of 2 |", c.holds_on())), "{md}");
+    }
+    // The shipped summary is of 15 subjects: a 2-subject report says so
+    // rather than marking its checks with it.
+    assert!(runs
+        .iter()
+        .all(|r| r.checks.iter().all(|c| c.seeds.is_none())));
+}
+
+#[test]
+fn the_shipped_summary_over_seeds_reads_and_marks_seed_dependent_checks() {
+    use exobench::reproduce::{shipped, Check, SeedTally};
+    let s = shipped().expect("src/guide/reproduction_seeds.json reads");
+    assert!(
+        s.seeds.len() >= 6,
+        "the shipped summary has {} seeds",
+        s.seeds.len()
+    );
+    assert_eq!(s.subjects, 15);
+    for c in &s.checks {
+        assert_eq!(c.holds.len(), s.seeds.len(), "{}", c.claim);
+    }
+    // The reproduction guide shows the shipped table as it is.
+    let guide = include_str!("../../src/guide/reproduction.md");
+    let table = s.markdown();
+    let rows = table.lines().filter(|l| {
+        l.starts_with("| ") && !l.starts_with("| finding") && !l.starts_with("| estimator")
+    });
+    for row in rows {
+        assert!(
+            guide.contains(row),
+            "the reproduction guide lacks the shipped row\n{row}"
+        );
+    }
+    let check = |holds, tally| Check {
+        claim: "a claim".into(),
+        holds,
+        ours: "ours".into(),
+        note: String::new(),
+        seeds: tally,
+    };
+    let t = |holds_on| Some(SeedTally { holds_on, of: 6 });
+    assert_eq!(check(true, None).line(), "✓ a claim: ours");
+    assert_eq!(
+        check(true, t(6)).line(),
+        "✓ a claim: ours [holds on 6 of 6 seeds]"
+    );
+    assert_eq!(
+        check(true, t(2)).line(),
+        "✓ seed-dependent: a claim: ours [holds on 2 of 6 seeds]"
+    );
+    assert_eq!(
+        check(false, t(2)).line(),
+        "✗ a claim: ours [holds on 2 of 6 seeds]"
+    );
+}
