@@ -159,8 +159,10 @@ fn normal_equations(
     let mut secs = 0.0;
     for p in parts.iter() {
         for j in 0..np {
-            for i in j..np {
-                jtj[(i, j)] += f64::from(p.jtj[(i, j)]);
+            // Column j's lower part, as contiguous slices: the adds vectorize.
+            let from = &p.jtj.col_as_slice(j)[j..];
+            for (t, &v) in jtj.col_as_slice_mut(j)[j..].iter_mut().zip(from) {
+                *t += f64::from(v);
             }
             g[(j, 0)] += p.g[j];
         }

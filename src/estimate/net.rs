@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 /// `tansig`, 2 / (1 + e^(−2z)) − 1), and, being plain arithmetic without a
 /// library call, several times faster over a layer and the same bits on
 /// every machine.
-#[inline]
+#[inline(always)]
 pub fn tansig(z: f64) -> f64 {
     // tanh(±19.1) rounds to ±1; the clamp keeps e^(2z) finite.
     let t = exp(2.0 * z.clamp(-20.0, 20.0));
@@ -27,7 +27,7 @@ pub fn tansig(z: f64) -> f64 {
 /// its bits. Only multiplications and additions (no fused ones), so it
 /// compiles to vector code over a layer and gives the same result
 /// everywhere, unlike the platform's `exp`.
-#[inline]
+#[inline(always)]
 pub fn exp(x: f64) -> f64 {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
     // ln 2 in two parts: k·LN2_HI is exact for |k| < 2^11.
@@ -82,8 +82,37 @@ fn dense<const NI: usize, const NO: usize>(w: &[f64], prev: &[f64; NI], tanh: bo
     z
 }
 
+/// [`dense`] for [`LANES`] inputs at once, lane by lane the same operations
+/// in the same order (the same bits), so the compiler computes the lanes
+/// in one vector, tanh included.
+#[inline(always)]
+fn dense_lanes<const NI: usize, const NO: usize>(
+    w: &[f64],
+    prev: &[[f64; LANES]; NI],
+    tanh: bool,
+) -> [[f64; LANES]; NO] {
+    let (wm, b) = w.split_at(NO * NI);
+    let mut z = [[0.0; LANES]; NO];
+    for ((z, row), b) in z.iter_mut().zip(wm.chunks_exact(NI)).zip(b) {
+        *z = [*b; LANES];
+        for (w, a) in row.iter().zip(prev) {
+            for (z, a) in z.iter_mut().zip(a) {
+                *z += w * a;
+            }
+        }
+        if tanh {
+            tansig_all(z);
+        }
+    }
+    z
+}
+
+/// Inputs per call of the batched forward pass ([`Net::forward_rows`]):
+/// one AVX2 vector of f64.
+pub const LANES: usize = 4;
+
 /// [`tansig`] over a layer's net inputs, in place.
-#[inline]
+#[inline(always)]
 fn tansig_all(z: &mut [f64]) {
     for v in z {
         *v = tansig(*v);
@@ -342,6 +371,72 @@ impl Net {
             }
             wo += no * (ni + 1);
             ao += ni;
+        }
+    }
+
+    /// [`Net::forward`] of the rows `rows` of `x` (row-major, [`Net::inputs`]
+    /// per row) into `act` ([`Net::neurons`] per row, in `rows`' order),
+    /// [`LANES`] rows at a time for the reference's shapes: the same bits
+    /// as one row at a time.
+    pub fn forward_rows(&self, x: &[f64], rows: &[usize], act: &mut [f64]) {
+        let (ni, n) = (self.inputs(), self.neurons());
+        let k = match self.sizes[..] {
+            [6, 8, 6, 3, 1] => 1,
+            [6, 8, 6, 3, 3] => 3,
+            _ => 0,
+        };
+        let whole = if k > 0 { rows.len() / LANES * LANES } else { 0 };
+        let (done, tail) = act[..rows.len() * n].split_at_mut(whole * n);
+        if k > 0 {
+            let groups = rows[..whole]
+                .chunks_exact(LANES)
+                .zip(done.chunks_exact_mut(LANES * n));
+            // Compiled again with the CPU's vector instructions where it has
+            // them (AVX2): the lanes in one register. Plain multiplications
+            // and additions, never fused: the same bits either way.
+            pulp::Arch::new().dispatch(
+                #[inline(always)]
+                || {
+                    for (four, act) in groups {
+                        if k == 1 {
+                            self.forward_lanes::<1>(x, four, act);
+                        } else {
+                            self.forward_lanes::<3>(x, four, act);
+                        }
+                    }
+                },
+            );
+        }
+        for (&r, act) in rows[whole..].iter().zip(tail.chunks_exact_mut(n)) {
+            self.forward(&x[r * ni..(r + 1) * ni], act);
+        }
+    }
+
+    /// [`Net::forward_reference`] of [`LANES`] rows.
+    #[inline(always)]
+    fn forward_lanes<const K: usize>(&self, x: &[f64], rows: &[usize], act: &mut [f64]) {
+        let mut x0 = [[0.0; LANES]; 6];
+        for (l, &r) in rows.iter().enumerate() {
+            for (j, v) in x[r * 6..r * 6 + 6].iter().enumerate() {
+                x0[j][l] = *v;
+            }
+        }
+        let (w1, w) = self.w.split_at(8 * 7);
+        let (w2, w) = w.split_at(6 * 9);
+        let (w3, w4) = w.split_at(3 * 7);
+        let h1 = dense_lanes::<6, 8>(w1, &x0, true);
+        let h2 = dense_lanes::<8, 6>(w2, &h1, true);
+        let h3 = dense_lanes::<6, 3>(w3, &h2, true);
+        let o = dense_lanes::<3, K>(w4, &h3, false);
+        let n = 6 + 8 + 6 + 3 + K;
+        for (l, act) in act.chunks_exact_mut(n).enumerate() {
+            let mut at = 0;
+            for layer in [&x0[..], &h1[..], &h2[..], &h3[..], &o[..]] {
+                for v in layer {
+                    act[at] = v[l];
+                    at += 1;
+                }
+            }
         }
     }
 

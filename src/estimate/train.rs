@@ -138,19 +138,15 @@ pub(crate) fn sse_keep(
     threads: usize,
     acts: &mut [f64],
 ) -> f64 {
-    let (ni, no) = (net.inputs(), net.outputs());
+    let no = net.outputs();
     let n = net.neurons();
     let stride = if acts.is_empty() { 0 } else { n };
     per_block_into(rows, threads, acts, stride, |rows, out| {
-        let mut scratch = vec![0.0; if stride == 0 { n } else { 0 }];
+        let mut scratch = vec![0.0; if stride == 0 { rows.len() * n } else { 0 }];
+        let act = if stride == 0 { &mut scratch[..] } else { out };
+        net.forward_rows(d.x, rows, act);
         let mut s = 0.0;
-        for (c, &r) in rows.iter().enumerate() {
-            let act = if stride == 0 {
-                &mut scratch[..]
-            } else {
-                &mut out[c * n..(c + 1) * n]
-            };
-            net.forward(&d.x[r * ni..(r + 1) * ni], act);
+        for (&r, act) in rows.iter().zip(act.chunks_exact(n)) {
             for k in 0..no {
                 let e = d.t[r * no + k] - act[n - no + k];
                 s += e * e;

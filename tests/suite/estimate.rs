@@ -130,6 +130,23 @@ fn the_reference_shapes_evaluate_as_the_general_forward_pass() {
                 );
             }
         }
+        // Batched, in lanes, with a remainder: every activation the same
+        // bits as one row at a time, whatever the rows' order.
+        let rows = 23;
+        let x: Vec<f64> = (0..rows * 6).map(|_| rng.random_range(-1.5..1.5)).collect();
+        let order: Vec<usize> = (0..rows).rev().collect();
+        let n = net.neurons();
+        let mut batched = vec![0.0; rows * n];
+        net.forward_rows(&x, &order, &mut batched);
+        for (c, &r) in order.iter().enumerate() {
+            net.forward(&x[r * 6..(r + 1) * 6], &mut act);
+            let one: Vec<u64> = act.iter().map(|v| v.to_bits()).collect();
+            let many: Vec<u64> = batched[c * n..(c + 1) * n]
+                .iter()
+                .map(|v| v.to_bits())
+                .collect();
+            assert_eq!(one, many, "{sizes:?}, row {r}");
+        }
     }
 }
 
