@@ -2,8 +2,12 @@
 //! reached by exobench's Levenberg–Marquardt MLP, side by side with
 //! scikit-learn's `MLPRegressor(hidden_layer_sizes=(8, 6, 3), activation="tanh",
 //! solver="lbfgs")` on the same folds (`benches/estimate_sklearn.py`, needs
-//! `pip install scikit-learn`), on a real trial from `../shared/data`
-//! resampled to 100 Hz and on a virtual subject's calibration trial. Also
+//! `pip install scikit-learn`), on every real trial of `../shared/data` with
+//! both joint angles and gait events (EUROBENCH `rrd_pi_slope` at its
+//! 1 kHz and resampled to 100 Hz, OpenSim's walk with its force-plate
+//! contacts, the C3D Plug-in Gait sample with its events) and on a virtual
+//! subject's calibration trial, each with a line saying whether exobench is
+//! five times as fast at an RMSE no worse than scikit-learn's + 0.01. Also
 //! the GFLOP/s reached forming JᵀJ and the time of one prediction
 //! (`cargo bench --bench estimate -- predict` measures only that).
 
@@ -13,8 +17,8 @@ use std::time::Instant;
 
 use exobench::estimate::cv::{blocks, Scores};
 use exobench::estimate::data::{load, ColumnMap};
-use exobench::estimate::{AnyParams, Dataset, Kind, MlpParams, PhaseModel};
-use exobench::ingest::{ingest_mcap, IngestOptions, Source};
+use exobench::estimate::{AnyParams, Dataset, Division, Kind, MlpParams, PhaseModel};
+use exobench::ingest::{ingest_mcap, ingest_tables, IngestOptions, Source};
 use exobench::simulate::cohort::{simulate, SimulateOptions};
 
 fn virtual_calibration(root: &Path, dir: &Path) -> Option<Dataset> {
@@ -48,6 +52,76 @@ fn virtual_calibration(root: &Path, dir: &Path) -> Option<Dataset> {
         .map(|l| l.data)
 }
 
+/// `files` ingested by `testbed` into `out`, then loaded with φ from the
+/// gait events the ingest wrote.
+fn ingested(root: &Path, out: &Path, testbed: &str, files: &[PathBuf]) -> Result<Dataset, String> {
+    let src = Source::load(&root.join("testbeds").join(testbed)).map_err(|e| e.to_string())?;
+    let io = IngestOptions {
+        out: out.to_path_buf(),
+        salvage: false,
+        force: true,
+        min_segment_s: 1.0,
+    };
+    let r = ingest_tables(files, &src, &io).map_err(|e| e.to_string())?;
+    let run = r.runs.first().ok_or("no run ingested")?;
+    let angles = out.join(format!("{run}_jointAngles.csv"));
+    let events = out.join(format!("{run}_gaitEvents.yaml"));
+    load(&angles, &events, &ColumnMap::default(), None)
+        .map(|l| l.data)
+        .map_err(|e| e.to_string())
+}
+
+/// exobench's LM on each fold of `data` with `p`, a line per fold and the
+/// mean; the mean seconds and test RMSE per fold, or none when a fold
+/// cannot be fitted (said why).
+fn lm_folds(
+    label: &str,
+    p: &MlpParams,
+    data: &Dataset,
+    folds: &[std::ops::Range<usize>],
+    threads: usize,
+) -> Option<(f64, f64)> {
+    let (mut secs, mut rmse, mut flops, mut jtj_s) = (0.0, 0.0, 0.0, 0.0);
+    for (k, test) in folds.iter().enumerate() {
+        let train: Vec<usize> = (0..data.len()).filter(|i| !test.contains(i)).collect();
+        let t0 = Instant::now();
+        let (model, timing) = match p.fit_timed(&data.select(&train)) {
+            Ok(m) => m,
+            Err(e) => {
+                println!("{label}: skipped, fold {}: {e}", k + 1);
+                return None;
+            }
+        };
+        let el = t0.elapsed().as_secs_f64();
+        let tidx: Vec<usize> = test.clone().collect();
+        let s = Scores::of(&model, &data.select(&tidx));
+        let r = &model.0.training.report;
+        println!(
+            "{label} fold {}: {} training samples, {:.3} s, {} epochs ({:?}), test rmse {:.4}, accuracy {:.2} %, JtJ {:.1} GFLOP/s per core",
+            k + 1,
+            train.len(),
+            el,
+            r.epochs,
+            r.stop,
+            s.rmse,
+            100.0 * s.accuracy,
+            timing.jtj_flops / timing.jtj_seconds.max(1e-12) / 1e9
+        );
+        secs += el;
+        rmse += s.rmse;
+        flops += timing.jtj_flops;
+        jtj_s += timing.jtj_seconds;
+    }
+    let n = folds.len() as f64;
+    println!(
+        "{label} mean: {:.3} s per fold, test rmse {:.4}; JtJ {:.1} GFLOP/s per core on {threads} threads",
+        secs / n,
+        rmse / n,
+        flops / jtj_s.max(1e-12) / 1e9,
+    );
+    Some((secs / n, rmse / n))
+}
+
 fn fold_file(
     dir: &Path,
     name: &str,
@@ -74,16 +148,45 @@ fn main() {
     let dir = std::env::temp_dir().join(format!("exobench-estimate-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let mut sets: Vec<(String, Dataset)> = Vec::new();
-    let real =
-        root.join("../shared/data/eurobench/rrd_pi_slope/test/input/subject_00_cond_5_run_00");
-    match load(
-        Path::new(&format!("{}_jointAngles.csv", real.display())),
-        Path::new(&format!("{}_gaitEvents.yaml", real.display())),
-        &ColumnMap::default(),
-        Some(100.0),
-    ) {
-        Ok(l) => sets.push(("real_rrd_slope_100hz".into(), l.data)),
-        Err(e) => eprintln!("skipped the real trial: {e}"),
+    let shared = root.join("../shared/data");
+    let real = shared.join("eurobench/rrd_pi_slope/test/input/subject_00_cond_5_run_00");
+    for (name, rate) in [
+        ("real_rrd_slope_1khz", None),
+        ("real_rrd_slope_100hz", Some(100.0)),
+    ] {
+        match load(
+            Path::new(&format!("{}_jointAngles.csv", real.display())),
+            Path::new(&format!("{}_gaitEvents.yaml", real.display())),
+            &ColumnMap::default(),
+            rate,
+        ) {
+            Ok(l) => sets.push((name.into(), l.data)),
+            Err(e) => eprintln!("skipped {name}: {e}"),
+        }
+    }
+    // The other real trials with both angles and gait events, ingested by
+    // their testbeds into standardized files first.
+    let osim = shared.join("opensim/Pipelines/Gait10dof18musc");
+    for (name, testbed, files) in [
+        (
+            "real_opensim_walk",
+            "opensim_gait10dof18musc.yaml",
+            vec![
+                osim.join("OutputReference/IK/subject01_walk_IK.mot"),
+                osim.join("OutputReference/ID/Results/subject01_walk_ID.sto"),
+                osim.join("ExperimentalData/subject01_walk_grf.mot"),
+            ],
+        ),
+        (
+            "real_c3d_gait_pig",
+            "c3d_plugin_gait.yaml",
+            vec![shared.join("c3d/tests/c3d_org_samples/sample_03/gait-pig.c3d")],
+        ),
+    ] {
+        match ingested(&root, &dir.join(name), testbed, &files) {
+            Ok(d) => sets.push((name.into(), d)),
+            Err(e) => eprintln!("skipped {name}: {e}"),
+        }
     }
     match virtual_calibration(&root, &dir) {
         Some(d) => sets.push(("virtual_calibration".into(), d)),
@@ -94,41 +197,34 @@ fn main() {
     let only_predict = std::env::args().skip(1).any(|a| a == "predict");
     for (name, data) in sets.iter().filter(|_| !only_predict) {
         println!("== {name}: {} samples, 5 contiguous folds ==", data.len());
-        let mut files = Vec::new();
-        let p = MlpParams::default();
-        let (mut secs, mut rmse, mut flops, mut jtj_s) = (0.0, 0.0, 0.0, 0.0);
-        for (k, test) in blocks(data.len(), 5).into_iter().enumerate() {
-            let train: Vec<usize> = (0..data.len()).filter(|i| !test.contains(i)).collect();
-            let t0 = Instant::now();
-            let (model, timing) = p.fit_timed(&data.select(&train)).expect("fit");
-            let el = t0.elapsed().as_secs_f64();
-            let tidx: Vec<usize> = test.clone().collect();
-            let s = Scores::of(&model, &data.select(&tidx));
-            let r = &model.0.training.report;
-            println!(
-                "exobench LM fold {}: {} training samples, {:.3} s, {} epochs ({:?}), test rmse {:.4}, accuracy {:.2} %, JtJ {:.1} GFLOP/s",
-                k + 1,
-                train.len(),
-                el,
-                r.epochs,
-                r.stop,
-                s.rmse,
-                100.0 * s.accuracy,
-                timing.jtj_flops / timing.jtj_seconds.max(1e-12) / 1e9
-            );
-            secs += el;
-            rmse += s.rmse;
-            flops += timing.jtj_flops;
-            jtj_s += timing.jtj_seconds;
-            files.push(fold_file(&dir, name, k, data, &test));
-        }
-        println!(
-            "exobench LM mean: {:.3} s per fold, test rmse {:.4}; JtJ {:.1} GFLOP/s on {threads} threads ({:.0} % of the training time)",
-            secs / 5.0,
-            rmse / 5.0,
-            flops / jtj_s.max(1e-12) / 1e9,
-            100.0 * jtj_s / secs.max(1e-12)
-        );
+        let folds = blocks(data.len(), 5);
+        // Matlab's division holds out 30 % of each fold's training rows
+        // for validation and test; scikit-learn fits all of them. The
+        // second run fits every row as well (Matlab's `divideFcn = ''`:
+        // no validation stop), the like-for-like comparison.
+        let variants = [
+            ("LM, Matlab's division", MlpParams::default()),
+            (
+                "LM, every training row",
+                MlpParams {
+                    division: Division::Blocks {
+                        block_s: 10.0,
+                        train: 1.0,
+                        val: 0.0,
+                    },
+                    ..MlpParams::default()
+                },
+            ),
+        ];
+        let ours: Vec<(&str, Option<(f64, f64)>)> = variants
+            .iter()
+            .map(|(label, p)| (*label, lm_folds(label, p, data, &folds, threads)))
+            .collect();
+        let files: Vec<PathBuf> = folds
+            .iter()
+            .enumerate()
+            .map(|(k, test)| fold_file(&dir, name, k, data, test))
+            .collect();
         let out = Command::new("python3")
             .arg(root.join("benches/estimate_sklearn.py"))
             .args(&files)
@@ -151,12 +247,18 @@ fn main() {
                     }
                 }
                 if n > 0.0 {
-                    println!(
-                        "scikit-learn mean: {:.3} s per fold, test rmse {:.4}; exobench is {:.1} times as fast",
-                        s / n,
-                        r / n,
-                        (s / n) / (secs / 5.0)
-                    );
+                    println!("scikit-learn mean: {:.3} s per fold, test rmse {:.4}", s / n, r / n);
+                    // The goal: five times as fast at an RMSE no worse than
+                    // scikit-learn's + 0.01.
+                    for (label, m) in &ours {
+                        let Some((secs, rmse)) = m else { continue };
+                        let speed = (s / n) / secs;
+                        let gap = rmse - r / n;
+                        println!(
+                            "{name}, {label}: {speed:.1} times as fast, rmse {gap:+.4} against scikit-learn's: {}",
+                            if speed >= 5.0 && gap <= 0.01 { "meets 5× at +0.01" } else { "misses 5× at +0.01" }
+                        );
+                    }
                 }
             }
             _ => eprintln!("skipped scikit-learn: python3 with scikit-learn is needed (pip install scikit-learn)"),
