@@ -247,7 +247,9 @@ pub struct LiveChannelStats {
 /// The testbed's grid, filled as samples arrive: a point is given once
 /// every channel has a sample at or after it, with each channel's value
 /// interpolated between the two samples around it (at most `max_gap`
-/// apart, else the point is skipped, counted).
+/// apart, else the point is skipped, counted). An optional channel that
+/// has not begun by `max_gap` after the others is left out (its values
+/// NaN), as a recording without its topic is read.
 pub struct LiveGrid {
     rate: f64,
     max_gap: f64,
@@ -268,9 +270,9 @@ pub struct LiveGrid {
 impl LiveGrid {
     /// A grid at `rate` Hz over channels of which `optional` says which
     /// may be absent, bridging at most `max_gap` s between two samples. An
-    /// optional channel with no sample by the time every other has begun
-    /// stays out of the grid (its values NaN), as a recording without its
-    /// topic is read.
+    /// optional channel with no sample by `max_gap` after the latest other
+    /// channel's first stays out of the grid (its values NaN), as a
+    /// recording without its topic is read.
     pub fn new(optional: Vec<bool>, rate: f64, max_gap: f64) -> Self {
         let channels = optional.len();
         let cap = Self::capacity(rate, max_gap);
@@ -342,6 +344,16 @@ impl LiveGrid {
         if self.start.is_none() {
             let waiting = |c: usize| self.first[c].is_none() && !self.optional[c];
             if (0..self.first.len()).any(waiting) {
+                return None;
+            }
+            // An optional channel not begun yet is absent only once every
+            // channel that has begun is `max_gap` past the latest first
+            // sample: deciding at the first moment the others have begun
+            // would make it hinge on which topic the poll took first.
+            let latest = self.first.iter().flatten().fold(f64::MIN, |a, &b| a.max(b));
+            let undecided = self.first.iter().any(Option::is_none);
+            let past = |c: usize| self.first[c].is_none() || self.last[c] > latest + self.max_gap;
+            if undecided && !(0..self.first.len()).all(past) {
                 return None;
             }
             for (c, a) in self.absent.iter_mut().enumerate() {

@@ -439,3 +439,47 @@ fn a_live_view_beyond_loopback_warns_and_a_weak_token_is_refused() {
     );
     assert!(String::from_utf8_lossy(&o.stderr).contains("16 to 256 characters"));
 }
+
+#[test]
+fn an_optional_channel_is_in_the_live_grid_whatever_order_the_poll_took_the_topics_in() {
+    use exobench::read::live::LiveGrid;
+    // Two required channels and an optional one, 100 Hz, 50 ms gaps
+    // bridged; every channel sampled every 10 ms from t = 0.
+    let run = |optional_first: bool, optional_at_all: bool| {
+        let mut g = LiveGrid::new(vec![false, false, true], 100.0, 0.05);
+        let mut rows = Vec::new();
+        let mut row = [0.0; 3];
+        for i in 0..40u64 {
+            let ns = i * 10_000_000;
+            let push = |g: &mut LiveGrid, c: usize| g.push(c, ns, (c * 100) as f64 + i as f64);
+            if optional_first && optional_at_all {
+                push(&mut g, 2);
+            }
+            push(&mut g, 0);
+            push(&mut g, 1);
+            // The poll asks for rows between topics: here, before the
+            // optional topic's sample of the same instant.
+            while let Some(t) = g.next_row(&mut row) {
+                rows.push((t, row));
+            }
+            if !optional_first && optional_at_all {
+                push(&mut g, 2);
+            }
+        }
+        rows
+    };
+    let late = run(false, true);
+    let early = run(true, true);
+    // The same rows either way (the late order one behind at the end, its
+    // optional channel's last sample not taken yet), the optional channel
+    // in every one of them, from the grid's first point on.
+    assert!(early.starts_with(&late) && early.len() - late.len() <= 1);
+    assert!(late.len() >= 30, "{} rows", late.len());
+    assert_eq!(late[0].0, 0.0);
+    assert!(late.iter().all(|(_, r)| r[2].is_finite()), "{late:?}");
+    // Never published: left out (NaN), and the grid still starts at the
+    // others' first sample.
+    let never = run(false, false);
+    assert_eq!(never[0].0, 0.0);
+    assert!(never.iter().all(|(_, r)| r[2].is_nan() && r[0].is_finite()));
+}
