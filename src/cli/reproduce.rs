@@ -85,6 +85,16 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<Outcome> {
         b
     };
     let (b1, b2, b3) = (bar("calibration"), bar("closed loop"), bar("scoring"));
+    let show = |stage: Stage, done: usize, total: usize| {
+        let b = match stage {
+            Stage::Calibration => &b1,
+            Stage::ClosedLoop => &b2,
+            Stage::Scoring => &b3,
+        };
+        b.set_length(total as u64);
+        b.set_position(done as u64);
+        b
+    };
     if let Some(n) = seeds {
         let first = match seed {
             Some(s) => s,
@@ -100,14 +110,7 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<Outcome> {
             &defs,
             &list,
             &|seed, stage, done, total| {
-                let b = match stage {
-                    Stage::Calibration => &b1,
-                    Stage::ClosedLoop => &b2,
-                    Stage::Scoring => &b3,
-                };
-                b.set_message(format!("seed {seed}"));
-                b.set_length(total as u64);
-                b.set_position(done as u64);
+                show(stage, done, total).set_message(format!("seed {seed}"))
             },
         )?;
         for b in [&b1, &b2, &b3] {
@@ -131,13 +134,7 @@ pub fn reproduce(args: ReproduceArgs) -> anyhow::Result<Outcome> {
         return Ok(Outcome::Ok);
     }
     let summary = reproduce(&opts, &defs, &|stage, done, total| {
-        let b = match stage {
-            Stage::Calibration => &b1,
-            Stage::ClosedLoop => &b2,
-            Stage::Scoring => &b3,
-        };
-        b.set_length(total as u64);
-        b.set_position(done as u64);
+        show(stage, done, total);
     })?;
     for b in [&b1, &b2, &b3] {
         b.finish();

@@ -24,6 +24,11 @@
 //! reference's tables beside ours (the published figures are the protocol's
 //! `published:` data, each citing its table or figure), and `summary.json`
 //! with every aggregate.
+//!
+//! `seeds.rs` runs all of it on several cohorts and tallies each finding
+//! over them; the tally shipped with the build
+//! (`src/guide/reproduction_seeds.json`) is printed beside each finding of
+//! a single-seed report.
 
 mod by_subject;
 mod figures;
