@@ -167,10 +167,14 @@ fn the_guide_s_slurm_array_and_merge_survive_a_killed_and_a_cancelled_task_and_e
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
+    // Task 1 may have begun by now (the killed task freed the CPUs): then
+    // it is named as started too.
+    let alone = err.contains("shard 0 of 4 started and has not finished")
+        && err.contains("shard 1, 2, 3 of 4 has not started");
+    let with_1 = err.contains("shard 0, 1 of 4 started and has not finished")
+        && err.contains("shard 2, 3 of 4 has not started");
     assert!(
-        err.contains("shard 0 of 4 started and has not finished")
-            && err.contains("shard_0_of_4.json")
-            && err.contains("shard 1, 2, 3 of 4 has not started"),
+        (alone || with_1) && err.contains("no shard_0_of_4.json"),
         "{err}"
     );
     assert!(!out.join("leaderboard").exists() && !out.join("failures.csv").exists());
