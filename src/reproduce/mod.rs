@@ -41,8 +41,7 @@ mod summary;
 mod timings;
 
 pub use seeds::{
-    gather, reproduce_seeds, seeds_from, shipped, SeedCheck, SeedCv, SeedTally, SeedsSummary,
-    Spread,
+    reproduce_seeds, seeds_from, shipped, SeedCheck, SeedCv, SeedTally, SeedsSummary, Spread,
 };
 pub use summary::{Check, EstimatorRow, OnlineRow, Summary, TrainingRow, TrialRow};
 pub use timings::StageTime;

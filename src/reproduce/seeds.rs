@@ -202,7 +202,7 @@ pub fn seeds_from(first: u64, n: usize) -> Vec<u64> {
 }
 
 /// Gathers the summaries of one reproduction per seed (in `seeds`' order).
-pub fn gather(opts: &ReproduceOptions, seeds: &[u64], runs: &[Summary]) -> Result<SeedsSummary> {
+fn gather(opts: &ReproduceOptions, seeds: &[u64], runs: &[Summary]) -> Result<SeedsSummary> {
     let mut checks: Vec<SeedCheck> = Vec::new();
     for (i, s) in runs.iter().enumerate() {
         for c in &s.checks {
