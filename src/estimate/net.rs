@@ -17,9 +17,7 @@ use serde::{Deserialize, Serialize};
 /// every machine.
 #[inline(always)]
 pub fn tansig(z: f64) -> f64 {
-    // tanh(±19.1) rounds to ±1; the clamp keeps e^(2z) finite.
-    let t = exp(2.0 * z.clamp(-20.0, 20.0));
-    (t - 1.0) / (t + 1.0)
+    tansig_in(Scalar, z)
 }
 
 /// e^x for |x| ≤ 700, by x = k·ln 2 + r, |r| ≤ ln 2 / 2, and the Taylor
@@ -29,19 +27,124 @@ pub fn tansig(z: f64) -> f64 {
 /// everywhere, unlike the platform's `exp`.
 #[inline(always)]
 pub fn exp(x: f64) -> f64 {
+    exp_in(Scalar, x)
+}
+
+/// 1.5·2^52: adding it rounds to an integer held in the low bits.
+const SHIFT: f64 = 6_755_399_441_055_744.0;
+
+/// The operations [`tansig`] and [`exp`] are made of, on one f64 or on
+/// [`LANES`] of them in a vector register: one definition of both, so the
+/// vector form is the scalar one lane by lane, bit for bit.
+trait Arith: Copy {
+    type V: Copy;
+    fn c(self, v: f64) -> Self::V;
+    fn add(self, a: Self::V, b: Self::V) -> Self::V;
+    fn sub(self, a: Self::V, b: Self::V) -> Self::V;
+    fn mul(self, a: Self::V, b: Self::V) -> Self::V;
+    fn div(self, a: Self::V, b: Self::V) -> Self::V;
+    /// `z.clamp(−20, 20)`, a NaN kept.
+    fn clamp20(self, z: Self::V) -> Self::V;
+    /// `p · 2^k`, k the integer that adding [`SHIFT`] left in `m`'s low bits.
+    fn times_two_to(self, p: Self::V, m: Self::V) -> Self::V;
+}
+
+/// One f64.
+#[derive(Clone, Copy)]
+struct Scalar;
+
+impl Arith for Scalar {
+    type V = f64;
+    #[inline(always)]
+    fn c(self, v: f64) -> f64 {
+        v
+    }
+    #[inline(always)]
+    fn add(self, a: f64, b: f64) -> f64 {
+        a + b
+    }
+    #[inline(always)]
+    fn sub(self, a: f64, b: f64) -> f64 {
+        a - b
+    }
+    #[inline(always)]
+    fn mul(self, a: f64, b: f64) -> f64 {
+        a * b
+    }
+    #[inline(always)]
+    fn div(self, a: f64, b: f64) -> f64 {
+        a / b
+    }
+    #[inline(always)]
+    fn clamp20(self, z: f64) -> f64 {
+        z.clamp(-20.0, 20.0)
+    }
+    #[inline(always)]
+    fn times_two_to(self, p: f64, m: f64) -> f64 {
+        let k = m.to_bits().wrapping_sub(SHIFT.to_bits());
+        p * f64::from_bits(k.wrapping_add(1023) << 52)
+    }
+}
+
+/// [`LANES`] f64 in one AVX2 register: the compiler does not vectorize
+/// the scalar form's integer steps by itself.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct Avx2(pulp::x86::V3);
+
+#[cfg(target_arch = "x86_64")]
+impl Arith for Avx2 {
+    type V = pulp::f64x4;
+    #[inline(always)]
+    fn c(self, v: f64) -> Self::V {
+        self.0.splat_f64x4(v)
+    }
+    #[inline(always)]
+    fn add(self, a: Self::V, b: Self::V) -> Self::V {
+        self.0.add_f64x4(a, b)
+    }
+    #[inline(always)]
+    fn sub(self, a: Self::V, b: Self::V) -> Self::V {
+        self.0.sub_f64x4(a, b)
+    }
+    #[inline(always)]
+    fn mul(self, a: Self::V, b: Self::V) -> Self::V {
+        self.0.mul_f64x4(a, b)
+    }
+    #[inline(always)]
+    fn div(self, a: Self::V, b: Self::V) -> Self::V {
+        self.0.div_f64x4(a, b)
+    }
+    #[inline(always)]
+    fn clamp20(self, z: Self::V) -> Self::V {
+        // The constant first: where either is NaN, the second is returned.
+        let s = self.0;
+        s.min_f64x4(s.splat_f64x4(20.0), s.max_f64x4(s.splat_f64x4(-20.0), z))
+    }
+    #[inline(always)]
+    fn times_two_to(self, p: Self::V, m: Self::V) -> Self::V {
+        let s = self.0;
+        let k = s.wrapping_sub_u64x4(pulp::cast(m), s.splat_u64x4(SHIFT.to_bits()));
+        let two_k = s.shl_const_u64x4::<52>(s.wrapping_add_u64x4(k, s.splat_u64x4(1023)));
+        s.mul_f64x4(p, pulp::cast(two_k))
+    }
+}
+
+/// [`tansig`] in `A`'s arithmetic.
+#[inline(always)]
+fn tansig_in<A: Arith>(a: A, z: A::V) -> A::V {
+    // tanh(±19.1) rounds to ±1; the clamp keeps e^(2z) finite.
+    let t = exp_in(a, a.mul(a.c(2.0), a.clamp20(z)));
+    a.div(a.sub(t, a.c(1.0)), a.add(t, a.c(1.0)))
+}
+
+/// [`exp`] in `A`'s arithmetic.
+#[inline(always)]
+fn exp_in<A: Arith>(a: A, x: A::V) -> A::V {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
     // ln 2 in two parts: k·LN2_HI is exact for |k| < 2^11.
     const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
     const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
-    // 1.5·2^52: adding it rounds to an integer held in the low bits.
-    const SHIFT: f64 = 6_755_399_441_055_744.0;
-    let m = x * LOG2E + SHIFT;
-    let k = m - SHIFT;
-    let r = (x - k * LN2_HI) - k * LN2_LO;
-    let ki = m.to_bits().wrapping_sub(SHIFT.to_bits()) as i64;
-    // Estrin's scheme: the same polynomial in a shallow tree instead of
-    // Horner's chain of twelve dependent steps (a layer's tanh are latency
-    // bound).
     const C: [f64; 13] = [
         1.0,
         1.0,
@@ -57,14 +160,28 @@ pub fn exp(x: f64) -> f64 {
         1.0 / 39_916_800.0,
         1.0 / 479_001_600.0,
     ];
-    let r2 = r * r;
-    let r4 = r2 * r2;
-    let r8 = r4 * r4;
-    let a = (C[0] + C[1] * r) + r2 * (C[2] + C[3] * r);
-    let b = (C[4] + C[5] * r) + r2 * (C[6] + C[7] * r);
-    let c = (C[8] + C[9] * r) + r2 * (C[10] + C[11] * r) + r4 * C[12];
-    let p = a + r4 * b + r8 * c;
-    p * f64::from_bits(((ki + 1023) as u64) << 52)
+    let m = a.add(a.mul(x, a.c(LOG2E)), a.c(SHIFT));
+    let k = a.sub(m, a.c(SHIFT));
+    let r = a.sub(a.sub(x, a.mul(k, a.c(LN2_HI))), a.mul(k, a.c(LN2_LO)));
+    // Estrin's scheme: the same polynomial in a shallow tree instead of
+    // Horner's chain of twelve dependent steps (a layer's tanh are latency
+    // bound). Each term is (C[i] + C[i+1]·r) + r²·(C[i+2] + C[i+3]·r).
+    let r2 = a.mul(r, r);
+    let r4 = a.mul(r2, r2);
+    let r8 = a.mul(r4, r4);
+    let c = a.add(estrin(a, &C[8..12], r, r2), a.mul(r4, a.c(C[12])));
+    let (t0, t4) = (estrin(a, &C[0..4], r, r2), estrin(a, &C[4..8], r, r2));
+    let p = a.add(a.add(t0, a.mul(r4, t4)), a.mul(r8, c));
+    a.times_two_to(p, m)
+}
+
+/// (c₀ + c₁·r) + r²·(c₂ + c₃·r). A function, not a closure, so that it
+/// inlines with the caller's vector instructions.
+#[inline(always)]
+fn estrin<A: Arith>(a: A, c: &[f64], r: A::V, r2: A::V) -> A::V {
+    let lo = a.add(a.c(c[0]), a.mul(a.c(c[1]), r));
+    let hi = a.add(a.c(c[2]), a.mul(a.c(c[3]), r));
+    a.add(lo, a.mul(r2, hi))
 }
 
 /// One layer of fixed sizes: bias plus weights times inputs, summed in the
@@ -84,12 +201,12 @@ fn dense<const NI: usize, const NO: usize>(w: &[f64], prev: &[f64; NI], tanh: bo
 
 /// [`dense`] for [`LANES`] inputs at once, lane by lane the same operations
 /// in the same order (the same bits), so the compiler computes the lanes
-/// in one vector, tanh included.
+/// in one vector; `tanh` is [`tansig`] over the lanes.
 #[inline(always)]
 fn dense_lanes<const NI: usize, const NO: usize>(
     w: &[f64],
     prev: &[[f64; LANES]; NI],
-    tanh: bool,
+    tanh: Option<impl TanhLanes>,
 ) -> [[f64; LANES]; NO] {
     let (wm, b) = w.split_at(NO * NI);
     let mut z = [[0.0; LANES]; NO];
@@ -100,11 +217,32 @@ fn dense_lanes<const NI: usize, const NO: usize>(
                 *z += w * a;
             }
         }
-        if tanh {
-            tansig_all(z);
+        if let Some(t) = tanh {
+            *z = t.tanh(*z);
         }
     }
     z
+}
+
+/// [`tansig`] over [`LANES`] values at once.
+trait TanhLanes: Copy {
+    fn tanh(self, z: [f64; LANES]) -> [f64; LANES];
+}
+
+impl TanhLanes for Scalar {
+    #[inline(always)]
+    fn tanh(self, mut z: [f64; LANES]) -> [f64; LANES] {
+        tansig_all(&mut z);
+        z
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl TanhLanes for Avx2 {
+    #[inline(always)]
+    fn tanh(self, z: [f64; LANES]) -> [f64; LANES] {
+        pulp::cast(tansig_in(self, pulp::cast(z)))
+    }
 }
 
 /// Inputs per call of the batched forward pass ([`Net::forward_rows`]):
@@ -379,7 +517,7 @@ impl Net {
     /// [`LANES`] rows at a time for the reference's shapes: the same bits
     /// as one row at a time.
     pub fn forward_rows(&self, x: &[f64], rows: &[usize], act: &mut [f64]) {
-        let (ni, n) = (self.inputs(), self.neurons());
+        let n = self.neurons();
         let k = match self.sizes[..] {
             [6, 8, 6, 3, 1] => 1,
             [6, 8, 6, 3, 3] => 3,
@@ -391,30 +529,61 @@ impl Net {
             let groups = rows[..whole]
                 .chunks_exact(LANES)
                 .zip(done.chunks_exact_mut(LANES * n));
-            // Compiled again with the CPU's vector instructions where it has
-            // them (AVX2): the lanes in one register. Plain multiplications
-            // and additions, never fused: the same bits either way.
+            // With AVX2, tanh in its registers; elsewhere compiled again with
+            // the CPU's vector instructions where it has them. Plain
+            // multiplications and additions, never fused: the same bits
+            // either way.
+            #[cfg(target_arch = "x86_64")]
+            if let Some(simd) = pulp::x86::V3::try_new() {
+                simd.vectorize(
+                    #[inline(always)]
+                    || self.forward_groups(x, k, groups, Avx2(simd)),
+                );
+                return self.forward_tail(x, &rows[whole..], tail);
+            }
             pulp::Arch::new().dispatch(
                 #[inline(always)]
-                || {
-                    for (four, act) in groups {
-                        if k == 1 {
-                            self.forward_lanes::<1>(x, four, act);
-                        } else {
-                            self.forward_lanes::<3>(x, four, act);
-                        }
-                    }
-                },
+                || self.forward_groups(x, k, groups, Scalar),
             );
         }
-        for (&r, act) in rows[whole..].iter().zip(tail.chunks_exact_mut(n)) {
+        self.forward_tail(x, &rows[whole..], tail);
+    }
+
+    /// The rows after the last whole group of [`LANES`], one at a time.
+    fn forward_tail(&self, x: &[f64], rows: &[usize], act: &mut [f64]) {
+        let (ni, n) = (self.inputs(), self.neurons());
+        for (&r, act) in rows.iter().zip(act.chunks_exact_mut(n)) {
             self.forward(&x[r * ni..(r + 1) * ni], act);
+        }
+    }
+
+    /// [`Net::forward_lanes`] of each group of [`LANES`] rows.
+    #[inline(always)]
+    fn forward_groups<'a>(
+        &self,
+        x: &[f64],
+        k: usize,
+        groups: impl Iterator<Item = (&'a [usize], &'a mut [f64])>,
+        tanh: impl TanhLanes,
+    ) {
+        for (four, act) in groups {
+            if k == 1 {
+                self.forward_lanes::<1>(x, four, act, tanh);
+            } else {
+                self.forward_lanes::<3>(x, four, act, tanh);
+            }
         }
     }
 
     /// [`Net::forward_reference`] of [`LANES`] rows.
     #[inline(always)]
-    fn forward_lanes<const K: usize>(&self, x: &[f64], rows: &[usize], act: &mut [f64]) {
+    fn forward_lanes<const K: usize>(
+        &self,
+        x: &[f64],
+        rows: &[usize],
+        act: &mut [f64],
+        tanh: impl TanhLanes,
+    ) {
         let mut x0 = [[0.0; LANES]; 6];
         for (l, &r) in rows.iter().enumerate() {
             for (j, v) in x[r * 6..r * 6 + 6].iter().enumerate() {
@@ -424,10 +593,10 @@ impl Net {
         let (w1, w) = self.w.split_at(8 * 7);
         let (w2, w) = w.split_at(6 * 9);
         let (w3, w4) = w.split_at(3 * 7);
-        let h1 = dense_lanes::<6, 8>(w1, &x0, true);
-        let h2 = dense_lanes::<8, 6>(w2, &h1, true);
-        let h3 = dense_lanes::<6, 3>(w3, &h2, true);
-        let o = dense_lanes::<3, K>(w4, &h3, false);
+        let h1 = dense_lanes::<6, 8>(w1, &x0, Some(tanh));
+        let h2 = dense_lanes::<8, 6>(w2, &h1, Some(tanh));
+        let h3 = dense_lanes::<6, 3>(w3, &h2, Some(tanh));
+        let o = dense_lanes::<3, K>(w4, &h3, None::<Scalar>);
         let n = 6 + 8 + 6 + 3 + K;
         for (l, act) in act.chunks_exact_mut(n).enumerate() {
             let mut at = 0;

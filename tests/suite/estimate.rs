@@ -132,20 +132,27 @@ fn the_reference_shapes_evaluate_as_the_general_forward_pass() {
         }
         // Batched, in lanes, with a remainder: every activation the same
         // bits as one row at a time, whatever the rows' order.
+        // Row 3 saturates every tanh (the clamp at ±20), row 7 is NaN.
         let rows = 23;
-        let x: Vec<f64> = (0..rows * 6).map(|_| rng.random_range(-1.5..1.5)).collect();
+        let mut x: Vec<f64> = (0..rows * 6).map(|_| rng.random_range(-1.5..1.5)).collect();
+        for v in &mut x[3 * 6..4 * 6] {
+            *v *= 400.0;
+        }
+        x[7 * 6] = f64::NAN;
         let order: Vec<usize> = (0..rows).rev().collect();
         let n = net.neurons();
         let mut batched = vec![0.0; rows * n];
         net.forward_rows(&x, &order, &mut batched);
         for (c, &r) in order.iter().enumerate() {
             net.forward(&x[r * 6..(r + 1) * 6], &mut act);
-            let one: Vec<u64> = act.iter().map(|v| v.to_bits()).collect();
-            let many: Vec<u64> = batched[c * n..(c + 1) * n]
-                .iter()
-                .map(|v| v.to_bits())
-                .collect();
+            // A NaN as a NaN (its payload aside), every other value as bits.
+            let bits = |v: &f64| if v.is_nan() { u64::MAX } else { v.to_bits() };
+            let one: Vec<u64> = act.iter().map(bits).collect();
+            let many: Vec<u64> = batched[c * n..(c + 1) * n].iter().map(bits).collect();
             assert_eq!(one, many, "{sizes:?}, row {r}");
+            if r == 7 {
+                assert!(act[n - 1].is_nan(), "a NaN input gives a NaN output");
+            }
         }
     }
 }
