@@ -752,6 +752,55 @@ fn a_section_that_is_wrong_is_an_error_naming_its_field_before_the_bus_is_touche
     }
 }
 
+/// A frame lost while commissioning (the emulator never sees the bus's
+/// third frame, one of the resets before the addresses are given) times
+/// the bring-up out; exobench closes the bus, brings it up again from
+/// INIT, and the session runs, its link report counting two bring-ups.
+#[test]
+fn a_frame_lost_while_commissioning_brings_the_bus_up_again() {
+    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(bus) = Bus::start(4) else { return };
+    // nftables on the emulator's side of the pair, in the bus's namespace:
+    // drop EtherCAT frame number 3 (and, a million frames on, the next).
+    let nft = |rule: &str| {
+        Command::new("ip")
+            .args(["netns", "exec", &bus.netns, "nft"])
+            .args(rule.split(' '))
+            .output()
+    };
+    for rule in [
+        "add table netdev lose",
+        "add chain netdev lose in { type filter hook ingress device ecat_s priority 0 ; }",
+        "add rule netdev lose in ether type 0x88a4 numgen inc mod 1000000 == 2 drop",
+    ] {
+        match nft(rule) {
+            Ok(o) if o.status.success() => {}
+            Ok(o) => {
+                eprintln!(
+                    "skipped: `nft {rule}` failed: {}",
+                    String::from_utf8_lossy(&o.stderr).trim()
+                );
+                return;
+            }
+            Err(e) => {
+                eprintln!("skipped: nft did not run ({e}): install nftables");
+                return;
+            }
+        }
+    }
+    let dir = super::common::tmp();
+    let walk = walk_recording(dir.path());
+    let tb = ecat_testbed(dir.path(), &drives("", "0x03b11002"), &walk, 40.0);
+    let rec = dir.path().join("again.mcap");
+    let out = bus.exobench_owned(&drive_args(&tb, &rec, "1", true));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let link = err.lines().find(|l| l.starts_with("drive: link:")).unwrap();
+    assert!(link.ends_with(", bring-ups 2"), "{link}");
+    let r = exobench::replay::ReplayDevice::open(&rec).unwrap();
+    assert!(r.ticks().len() >= 990, "{} ticks", r.ticks().len());
+}
+
 #[test]
 fn on_distributed_clocks_the_cycle_follows_sync0() {
     let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());

@@ -18,6 +18,7 @@
 //! bus is left in PRE-OP (nothing moved). OP is asked for when the session
 //! starts ([`super::device::ProcessImage::request_op`]).
 
+use std::cell::Cell;
 use std::time::Duration;
 
 use ethercrab::std::ethercat_now;
@@ -59,6 +60,7 @@ pub struct BusImage {
     sizes: Vec<(usize, usize)>,
     labels: Vec<String>,
     expected: u16,
+    bring_ups: u64,
 }
 
 /// The RxPDO map of a drive: controlword, modes of operation, target torque.
@@ -73,6 +75,13 @@ const TX_MAP: [u32; 5] = [
     0x603F_0010,
 ];
 
+/// Bring-ups tried when frames went unanswered: commissioning sends
+/// hundreds of frames with the cycle's short timeout, and on a loaded
+/// host one may come back late; the bus is then closed and brought up
+/// again from INIT. Nothing moves while commissioning (it ends in
+/// SAFE-OP), so starting over is safe.
+const BRING_UPS: usize = 3;
+
 /// Brings up the bus at `interface` as `checked` (the testbed's section)
 /// declares it.
 pub fn commission(
@@ -82,9 +91,37 @@ pub fn commission(
 ) -> Result<(BusImage, Layout)> {
     let pdu = Duration::from_secs_f64(checked.section.frame_timeout_ms * 1e-3);
     let dc = checked.section.distributed_clocks.is_some();
-    let bus = Bus::open_with(interface, pdu, if dc { DC_SYNC_FRAMES } else { 0 })?;
-    let up = bus.run(|main| bring_up(main, interface, checked, testbed));
-    let (stage, layout, labels, sizes) = up?;
+    let mut attempt = 1;
+    let (bus, up) = loop {
+        let bus = Bus::open_with(interface, pdu, if dc { DC_SYNC_FRAMES } else { 0 })?;
+        let timed_out = Cell::new(false);
+        let up = bus.run(|main| bring_up(main, interface, checked, testbed, &timed_out));
+        match up {
+            Err(e) if timed_out.get() && attempt < BRING_UPS => {
+                // Counted in the link report (`bring-ups`), and named in
+                // the error if the last one fails too.
+                drop(e);
+                bus.close();
+                attempt += 1;
+            }
+            up => break (bus, up),
+        }
+    };
+    let (stage, layout, labels, sizes) = up.map_err(|e| match e {
+        // The last of several: say that it was not the first.
+        crate::error::Error::Bus {
+            interface,
+            subdevice,
+            message,
+        } if attempt > 1 => crate::error::Error::Bus {
+            interface,
+            subdevice,
+            message: format!(
+                "{message} (bring-up {attempt} of {BRING_UPS}; each earlier one had a frame unanswered too)"
+            ),
+        },
+        e => e,
+    })?;
     let expected = sizes
         .iter()
         .map(|&(i, o)| u16::from(i > 0) + 2 * u16::from(o > 0))
@@ -96,6 +133,7 @@ pub fn commission(
             sizes,
             labels,
             expected,
+            bring_ups: attempt as u64,
         },
         layout,
     ))
@@ -108,7 +146,16 @@ async fn bring_up(
     interface: &str,
     checked: &Checked,
     testbed: &Testbed,
+    timed_out: &Cell<bool>,
 ) -> Result<BroughtUp> {
+    // Every ethercrab error of the bring-up passes here: a timeout is
+    // remembered, so that the caller may start over.
+    let explain = |e: &ethercrab::error::Error| {
+        if matches!(e, ethercrab::error::Error::Timeout(_)) {
+            timed_out.set(true);
+        }
+        explain(e)
+    };
     let mut group: Group<ethercrab::subdevice_group::PreOp> = main
         .init_single_group::<MAX_SUBDEVICES, PDI_LEN>(ethercat_now)
         .await
@@ -595,6 +642,10 @@ impl BusImage {
 impl ProcessImage for BusImage {
     fn sizes(&self) -> &[(usize, usize)] {
         &self.sizes
+    }
+
+    fn bring_ups(&self) -> u64 {
+        self.bring_ups
     }
 
     fn label(&self, k: usize) -> &str {

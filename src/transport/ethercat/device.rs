@@ -71,6 +71,11 @@ pub trait ProcessImage {
     ) -> std::result::Result<Exchange, String>;
     /// Takes the bus back below OP (the session's end).
     fn leave_op(&mut self) {}
+    /// How many bring-ups commissioning took (more than 1 when frames went
+    /// unanswered and it started over).
+    fn bring_ups(&self) -> u64 {
+        1
+    }
 }
 
 /// A drive of the layout.
@@ -612,6 +617,7 @@ impl<I: ProcessImage> Device for EthercatDevice<I> {
                 ("frame after SYNC0 max ns", ns(s.max())),
             ]);
         }
+        v.push(("bring-ups", self.image.bring_ups()));
         v
     }
 }
