@@ -217,7 +217,11 @@ fn dense_lanes<const NI: usize, const NO: usize>(
                 *z += w * a;
             }
         }
-        if let Some(t) = tanh {
+    }
+    // All of the layer's net inputs first, then tanh over them: each tanh is
+    // a long chain of dependent steps, and independent chains overlap.
+    if let Some(t) = tanh {
+        for z in &mut z {
             *z = t.tanh(*z);
         }
     }
