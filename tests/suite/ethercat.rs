@@ -753,9 +753,9 @@ fn a_section_that_is_wrong_is_an_error_naming_its_field_before_the_bus_is_touche
 }
 
 /// A frame lost while commissioning (the emulator never sees the bus's
-/// third frame, one of the resets before the addresses are given) times
-/// the bring-up out; exobench closes the bus, brings it up again from
-/// INIT, and the session runs, its link report counting two bring-ups.
+/// third frame, early in the bring-up) times the bring-up out; exobench
+/// closes the bus, brings it up again from INIT, and the session runs, its
+/// link report counting two bring-ups.
 #[test]
 fn a_frame_lost_while_commissioning_brings_the_bus_up_again() {
     let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
