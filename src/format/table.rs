@@ -147,7 +147,8 @@ pub fn parse_csv(bytes: &[u8], path: &Path, time: TimeColumn) -> Result<CsvFile>
     let mut rdr = csv::ReaderBuilder::new()
         .delimiter(sep)
         .flexible(true)
-        .trim(csv::Trim::All)
+        // Fields are trimmed as they are read (see `read_cells`).
+        .trim(csv::Trim::Headers)
         .has_headers(true)
         .from_reader(text.as_bytes());
     // The csv crate's own line count skips blank lines; count from byte offsets.
@@ -285,6 +286,13 @@ impl Cells {
     }
 }
 
+/// A field's text, trimmed as `str::trim` trims.
+fn trimmed<'a>(f: &'a [u8], path: &Path, line: u64) -> Result<&'a str> {
+    std::str::from_utf8(f)
+        .map(str::trim)
+        .map_err(|e| Error::content(path, Place::Line(line), "", format!("not UTF-8 text: {e}")))
+}
+
 /// Reads the rows' cells; a row with more or fewer cells than the header
 /// has columns is an error naming its line.
 fn read_cells(
@@ -302,17 +310,33 @@ fn read_cells(
         columns: n,
         row_lines: Vec::new(),
     };
-    let mut rec = csv::StringRecord::new();
+    // Byte records, each field trimmed here as `str::trim` does: the csv
+    // crate's trimmed string records allocate a new record per row. The
+    // text is UTF-8 (parse_csv checked it whole) and the parser takes out
+    // only ASCII (quotes, separators), so every field is UTF-8 too.
+    let mut rec = csv::ByteRecord::new();
     while rdr
-        .read_record(&mut rec)
+        .read_byte_record(&mut rec)
         .map_err(|e| csv_error(path, e, lines))?
     {
         let line = rec.position().map(|p| line_at(p.byte())).unwrap_or(0);
+        let field = |f| trimmed(f, path, line);
+        let mut empty = true;
+        for f in rec.iter() {
+            if !field(f)?.is_empty() {
+                empty = false;
+                break;
+            }
+        }
         // Skip lines that hold only separators or blanks.
-        if rec.iter().all(str::is_empty) {
+        if empty {
             continue;
         }
-        if rec.len() < n || rec.iter().skip(n).any(|c| !c.is_empty()) {
+        let mut extra = false;
+        for f in rec.iter().skip(n) {
+            extra |= !field(f)?.is_empty();
+        }
+        if rec.len() < n || extra {
             return Err(Error::content(
                 path,
                 Place::Line(line),
@@ -320,8 +344,8 @@ fn read_cells(
                 format!("{} cells, but the header has {} columns", rec.len(), n),
             ));
         }
-        for cell in rec.iter().take(n) {
-            cells.arena.push_str(cell);
+        for f in rec.iter().take(n) {
+            cells.arena.push_str(field(f)?);
             cells.ends.push(cells.arena.len() as u32);
         }
         cells.row_lines.push(line);

@@ -21,6 +21,16 @@ fn reads_both_separators_time_aliases_and_trailing_separators() {
         assert_eq!(f.table.columns, vec!["a", "b"]);
         assert_eq!(f.table.data, vec![vec![1.0, 3.0], vec![2.0, 4.0]]);
     }
+    // Unicode blanks around cells (a no-break space, an em space, a tab,
+    // inside quotes too), and a line of only separators and blanks.
+    let e = parse("time,a,b\n\u{a0}0\u{2003},\" 1 \",\t2\n ,\u{a0}, \n0.01,3,4\n");
+    for f in [&a, &b, &c, &d, &e] {
+        assert_eq!(f.table.time, vec![0.0, 0.01]);
+        assert_eq!(f.table.columns, vec!["a", "b"]);
+        assert_eq!(f.table.data, vec![vec![1.0, 3.0], vec![2.0, 4.0]]);
+        assert!(f.text_columns.is_empty());
+    }
+    assert_eq!(e.row_lines, vec![2, 4]);
     assert_eq!((a.separator, b.separator), (';', ','));
     assert_eq!(b.time_column.as_deref(), Some("timestamp"));
     assert_eq!(d.row_lines, vec![2, 4], "file lines are kept for messages");
