@@ -5,12 +5,13 @@
 //! estimator implements for the controller, and a network's plain
 //! [`Weights`], which a phase source hands the device link; and how a tick
 //! hands a record to a thread that may fall behind ([`Backpressure`],
-//! [`hand_off`]) without blocking in real time. They import only
+//! [`tick_queue`]) without blocking in real time. They import only
 //! the device's frame and command types, so none of those sinks depends on
 //! the driver, nor the controller on the estimators.
 
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{SyncSender, TrySendError};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::Arc;
 
 use crate::device::{Mode, SafetyCounters, SensorFrame, ACTUATED};
 
@@ -90,25 +91,137 @@ pub enum Backpressure {
     Block,
 }
 
-/// Hands a record to a writer or scoring thread: in [`Backpressure::Drop`]
-/// a full queue drops it (counted in `dropped`), in
-/// [`Backpressure::Block`] the caller waits for room.
-pub fn hand_off(
-    tx: Option<&SyncSender<TickRecord>>,
-    mode: Backpressure,
-    r: &TickRecord,
-    dropped: &AtomicU64,
-) {
-    let Some(tx) = tx else { return };
-    let sent = match mode {
-        Backpressure::Drop => match tx.try_send(*r) {
-            Ok(()) => true,
-            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => false,
-        },
-        Backpressure::Block => tx.send(*r).is_ok(),
+/// Records per batch in virtual time. A writer slower than the simulator
+/// keeps the queue full, and a queue of single records then wakes the tick
+/// once per record: batches make that once per this many.
+const VIRTUAL_BATCH: usize = 256;
+
+/// Opens a queue of about `records` tick records from a tick to a writer or
+/// scoring thread: in [`Backpressure::Drop`] a full queue drops the record
+/// (counted), in [`Backpressure::Block`] the tick waits for room.
+///
+/// Records travel in batches drawn from a pool made here, so a push never
+/// allocates: one record each in real time, where a reader must see every
+/// tick as it comes, and [`VIRTUAL_BATCH`] in virtual time.
+pub fn tick_queue(records: usize, mode: Backpressure) -> (TickSender, TickReceiver) {
+    let batch = match mode {
+        Backpressure::Drop => 1,
+        Backpressure::Block => VIRTUAL_BATCH,
     };
-    if !sent {
-        dropped.fetch_add(1, Ordering::Relaxed);
+    let n = records.div_ceil(batch).max(2);
+    // As many places in each channel as there are batches: neither is
+    // ever full, so only the pool's being empty means the reader is behind.
+    let (full_tx, full_rx) = sync_channel(n);
+    let (free_tx, free_rx) = sync_channel(n);
+    for _ in 1..n {
+        let _ = free_tx.send(Vec::with_capacity(batch));
+    }
+    let sender = TickSender {
+        tx: Some(full_tx),
+        free: free_rx,
+        batch: Vec::with_capacity(batch),
+        size: batch,
+        mode,
+        dropped: Arc::new(AtomicU64::new(0)),
+    };
+    let receiver = TickReceiver {
+        rx: full_rx,
+        free: free_tx,
+    };
+    (sender, receiver)
+}
+
+/// The tick's end of a [`tick_queue`].
+#[derive(Debug)]
+pub struct TickSender {
+    tx: Option<SyncSender<Vec<TickRecord>>>,
+    free: Receiver<Vec<TickRecord>>,
+    batch: Vec<TickRecord>,
+    size: usize,
+    mode: Backpressure,
+    dropped: Arc<AtomicU64>,
+}
+
+impl TickSender {
+    /// Queues a record (see [`tick_queue`]); neither allocates nor, in
+    /// [`Backpressure::Drop`], blocks.
+    pub fn push(&mut self, r: &TickRecord) {
+        if self.tx.is_none() {
+            return;
+        }
+        self.batch.push(*r);
+        if self.batch.len() < self.size {
+            return;
+        }
+        let next = match self.mode {
+            Backpressure::Drop => self.free.try_recv().ok(),
+            Backpressure::Block => self.free.recv().ok(),
+        };
+        match next {
+            Some(next) => {
+                let full = std::mem::replace(&mut self.batch, next);
+                self.send(full);
+            }
+            None => self.drop_batch(),
+        }
+    }
+
+    /// Sends what is batched and closes the queue: the reader ends once it
+    /// has read everything.
+    pub fn close(&mut self) {
+        if !self.batch.is_empty() {
+            let last = std::mem::take(&mut self.batch);
+            self.send(last);
+        }
+        self.tx = None;
+    }
+
+    /// Records dropped so far: the queue was full, or its reader gone.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// A handle on the count of records dropped, for another thread.
+    pub fn dropped_handle(&self) -> Arc<AtomicU64> {
+        self.dropped.clone()
+    }
+
+    fn send(&mut self, full: Vec<TickRecord>) {
+        let Some(tx) = &self.tx else { return };
+        // Never full (see `tick_queue`): only a reader gone fails.
+        if let Err(TrySendError::Full(b) | TrySendError::Disconnected(b)) = tx.try_send(full) {
+            self.batch = b;
+            self.drop_batch();
+        }
+    }
+
+    fn drop_batch(&mut self) {
+        self.dropped
+            .fetch_add(self.batch.len() as u64, Ordering::Relaxed);
+        self.batch.clear();
+    }
+}
+
+/// The reading end of a [`tick_queue`], for the writer or scoring thread.
+#[derive(Debug)]
+pub struct TickReceiver {
+    rx: Receiver<Vec<TickRecord>>,
+    free: SyncSender<Vec<TickRecord>>,
+}
+
+impl TickReceiver {
+    /// Calls `f` on every record in order, until the sender closes or `f`
+    /// fails; its error.
+    pub fn for_each<E>(self, mut f: impl FnMut(&TickRecord) -> Result<(), E>) -> Result<(), E> {
+        for mut batch in self.rx.iter() {
+            for r in &batch {
+                f(r)?;
+            }
+            batch.clear();
+            // Back to the pool; the pool has room for every batch.
+            let _ = self.free.try_send(batch);
+        }
+        Ok(())
     }
 }
 

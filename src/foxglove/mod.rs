@@ -13,8 +13,6 @@
 //! thinned to at most 100 per second, enough for a display.
 
 use std::net::SocketAddr;
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
@@ -22,8 +20,7 @@ use crate::error::{Error, Result};
 use crate::names::topic;
 use crate::pi::live::{Headline, LiveView};
 use crate::record::{cdr::Cdr, encode_tick, session_topics, TOPICS};
-use crate::tick::Backpressure;
-use crate::tick::{Recorder, TickRecord};
+use crate::tick::{tick_queue, Backpressure, Recorder, TickReceiver, TickRecord, TickSender};
 
 pub mod server;
 
@@ -32,8 +29,7 @@ use server::{Channel, Server};
 
 /// The live stream of a session.
 pub struct FoxgloveStream {
-    tx: Option<SyncSender<TickRecord>>,
-    dropped: Arc<AtomicU64>,
+    queue: TickSender,
     handle: Option<JoinHandle<()>>,
     server: Option<Arc<Server>>,
     addr: SocketAddr,
@@ -69,8 +65,7 @@ impl FoxgloveStream {
         });
         let server = Arc::new(Server::bind(addr, "exobench", channels, access)?);
         let bound = server.addr();
-        let (tx, rx) = sync_channel::<TickRecord>(4096);
-        let dropped = Arc::new(AtomicU64::new(0));
+        let (queue, rx) = tick_queue(4096, Backpressure::Drop);
         let every = (rate_hz / 100.0).round().max(1.0) as u64;
         let out = server.clone();
         let handle = std::thread::Builder::new()
@@ -81,8 +76,7 @@ impl FoxgloveStream {
                 source: e,
             })?;
         Ok(FoxgloveStream {
-            tx: Some(tx),
-            dropped,
+            queue,
             handle: Some(handle),
             server: Some(server),
             addr: bound,
@@ -96,7 +90,7 @@ impl FoxgloveStream {
 
     /// Records the queue dropped.
     pub fn dropped(&self) -> u64 {
-        self.dropped.load(Ordering::Relaxed)
+        self.queue.dropped()
     }
 
     /// Viewers refused (origin, token, subprotocol, too many) so far.
@@ -110,7 +104,7 @@ impl FoxgloveStream {
     }
 
     fn close(&mut self) {
-        self.tx.take();
+        self.queue.close();
         if let Some(h) = self.handle.take() {
             let _ = h.join();
         }
@@ -127,37 +121,33 @@ impl Drop for FoxgloveStream {
 
 impl Recorder for FoxgloveStream {
     fn record(&mut self, r: &TickRecord) {
-        crate::tick::hand_off(self.tx.as_ref(), Backpressure::Drop, r, &self.dropped);
+        self.queue.push(r);
     }
 }
 
-fn stream_loop(
-    rx: Receiver<TickRecord>,
-    server: &Server,
-    view: Option<Arc<Mutex<LiveView>>>,
-    every: u64,
-) {
+fn stream_loop(rx: TickReceiver, server: &Server, view: Option<Arc<Mutex<LiveView>>>, every: u64) {
     let mut cdr = Cdr::default();
     let mut n = 0u64;
     let mut next_scores = f64::NEG_INFINITY;
-    for r in rx {
+    let _ = rx.for_each(|r| -> std::result::Result<(), ()> {
         n += 1;
         if !(n - 1).is_multiple_of(every) {
-            continue;
+            return Ok(());
         }
-        let _ = encode_tick(&mut cdr, &r, |i, ns, data| {
+        let _ = encode_tick(&mut cdr, r, |i, ns, data| {
             server.publish(i, ns, data);
             Ok::<(), ()>(())
         });
         if r.frame.time < next_scores {
-            continue;
+            return Ok(());
         }
         next_scores = r.frame.time + 0.5;
         let Some(v) = view.as_ref().and_then(|v| v.lock().ok().map(|g| g.clone())) else {
-            continue;
+            return Ok(());
         };
         let msg = serde_json::to_string(&v.headline()).unwrap_or_default();
         let ns = (r.frame.time.max(0.0) * 1e9).round() as u64;
         server.publish(TOPICS, ns, msg.as_bytes());
-    }
+        Ok(())
+    });
 }

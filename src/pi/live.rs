@@ -13,7 +13,6 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
@@ -24,8 +23,7 @@ use crate::names::pi as pin;
 use crate::pi::registry::{build, TrialIndicator};
 use crate::pi::sample::TrialSample;
 use crate::pi::{PiFile, PiValue};
-use crate::tick::Backpressure;
-use crate::tick::{Recorder, TickRecord};
+use crate::tick::{tick_queue, Backpressure, Recorder, TickReceiver, TickRecord, TickSender};
 
 /// The sample batch scoring would read for this tick: φ, φ̂, the commanded
 /// torques and each cuff's force vector, at the frame's device time.
@@ -216,9 +214,7 @@ impl LiveView {
 
 /// Live scoring beside the driver.
 pub struct LiveScorer {
-    tx: Option<SyncSender<TickRecord>>,
-    mode: Backpressure,
-    dropped: Arc<AtomicU64>,
+    queue: TickSender,
     view: Arc<Mutex<LiveView>>,
     handle: Option<JoinHandle<BTreeMap<String, PiValue>>>,
 }
@@ -238,8 +234,8 @@ impl LiveScorer {
                 pis.push(pi);
             }
         }
-        let (tx, rx) = sync_channel::<TickRecord>(8192);
-        let dropped = Arc::new(AtomicU64::new(0));
+        let (queue, rx) = tick_queue(8192, mode);
+        let dropped = queue.dropped_handle();
         let view = Arc::new(Mutex::new(LiveView::default()));
         let (v, d) = (view.clone(), dropped.clone());
         let handle = std::thread::Builder::new()
@@ -247,9 +243,7 @@ impl LiveScorer {
             .spawn(move || score_loop(pis, rx, v, d, refresh_s))
             .map_err(|e| Error::Usage(format!("cannot start the live scoring thread: {e}")))?;
         Ok(LiveScorer {
-            tx: Some(tx),
-            mode,
-            dropped,
+            queue,
             view,
             handle: Some(handle),
         })
@@ -268,7 +262,7 @@ impl LiveScorer {
 
     /// Scores what is queued and returns every indicator's final value.
     pub fn finish(mut self) -> BTreeMap<String, PiValue> {
-        self.tx.take();
+        self.queue.close();
         self.handle
             .take()
             .and_then(|h| h.join().ok())
@@ -277,19 +271,19 @@ impl LiveScorer {
 
     /// Ticks dropped because the queue was full.
     pub fn dropped(&self) -> u64 {
-        self.dropped.load(Ordering::Relaxed)
+        self.queue.dropped()
     }
 }
 
 impl Recorder for LiveScorer {
     fn record(&mut self, r: &TickRecord) {
-        crate::tick::hand_off(self.tx.as_ref(), self.mode, r, &self.dropped);
+        self.queue.push(r);
     }
 }
 
 fn score_loop(
     mut pis: Vec<TrialIndicator>,
-    rx: Receiver<TickRecord>,
+    rx: TickReceiver,
     view: Arc<Mutex<LiveView>>,
     dropped: Arc<AtomicU64>,
     refresh_s: f64,
@@ -317,8 +311,8 @@ fn score_loop(
             *g = v;
         }
     };
-    for r in rx {
-        let s = sample_of(&r);
+    let _ = rx.for_each(|r| -> std::result::Result<(), ()> {
+        let s = sample_of(r);
         for p in pis.iter_mut() {
             p.push(&s);
         }
@@ -327,11 +321,12 @@ fn score_loop(
             next = r.frame.time + refresh_s;
         }
         if r.frame.time >= next {
-            publish(&pis, &r, ticks);
+            publish(&pis, r, ticks);
             next += refresh_s;
         }
-        last = Some(r);
-    }
+        last = Some(*r);
+        Ok(())
+    });
     if let Some(r) = &last {
         publish(&pis, r, ticks);
     }

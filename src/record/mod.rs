@@ -37,14 +37,11 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
-use std::sync::Arc;
 use std::thread::JoinHandle;
 
 use crate::error::{Error, Result};
 use crate::names::{topic, CUFFS};
-use crate::tick::{hand_off, Backpressure, Recorder, TickRecord};
+use crate::tick::{tick_queue, Backpressure, Recorder, TickReceiver, TickRecord, TickSender};
 
 /// What a finished recording holds.
 #[derive(Debug, Clone, PartialEq)]
@@ -61,9 +58,7 @@ pub struct RecordingSummary {
 
 /// Records driver ticks to an MCAP file.
 pub struct McapRecorder {
-    tx: Option<SyncSender<TickRecord>>,
-    mode: Backpressure,
-    dropped: Arc<AtomicU64>,
+    queue: TickSender,
     handle: Option<JoinHandle<Result<(u64, u64)>>>,
     partial: PathBuf,
     path: PathBuf,
@@ -234,6 +229,7 @@ pub(crate) fn open_session_file(
         .compression(Some(mcap::Compression::Zstd))
         .chunk_size(Some(256 * 1024))
         .compression_level(1)
+        .compression_threads(0)
         .profile("ros2")
         .library(concat!("exobench ", env!("CARGO_PKG_VERSION")))
         .create(BufWriter::new(file))
@@ -255,16 +251,14 @@ impl McapRecorder {
     ) -> Result<Self> {
         let (partial, mut w) = open_session_file(path, metadata)?;
         let channels = Self::channels(&mut w).map_err(|e| mcap_err(&partial, e))?;
-        let (tx, rx) = sync_channel::<TickRecord>(4096);
+        let (queue, rx) = tick_queue(4096, mode);
         let p = partial.clone();
         let handle = std::thread::Builder::new()
             .name("mcap-writer".into())
             .spawn(move || write_loop(w, channels, rx, &p, mode == Backpressure::Drop))
             .map_err(|e| Error::io(path, e))?;
         Ok(McapRecorder {
-            tx: Some(tx),
-            mode,
-            dropped: Arc::new(AtomicU64::new(0)),
+            queue,
             handle: Some(handle),
             partial,
             path: path.to_path_buf(),
@@ -289,7 +283,7 @@ impl McapRecorder {
     }
 
     fn close(&mut self) -> Result<RecordingSummary> {
-        self.tx.take();
+        self.queue.close();
         let (ticks, messages) = match self.handle.take() {
             Some(h) => h.join().map_err(|_| {
                 Error::io(
@@ -304,7 +298,7 @@ impl McapRecorder {
             path: self.path.clone(),
             ticks,
             messages,
-            dropped: self.dropped.load(Ordering::Relaxed),
+            dropped: self.queue.dropped(),
         })
     }
 }
@@ -320,14 +314,14 @@ impl Drop for McapRecorder {
 
 impl Recorder for McapRecorder {
     fn record(&mut self, r: &TickRecord) {
-        hand_off(self.tx.as_ref(), self.mode, r, &self.dropped);
+        self.queue.push(r);
     }
 }
 
 fn write_loop(
     mut w: mcap::Writer<BufWriter<File>>,
     ch: [u16; TOPICS],
-    rx: Receiver<TickRecord>,
+    rx: TickReceiver,
     path: &Path,
     live: bool,
 ) -> Result<(u64, u64)> {
@@ -335,7 +329,7 @@ fn write_loop(
     let (mut ticks, mut messages) = (0u64, 0u64);
     let mut seq = 0u32;
     let mut flushed = std::time::Instant::now();
-    for r in rx {
+    rx.for_each(|r| -> Result<()> {
         // A live session writes slowly: end the chunk twice a second, so that
         // a driver killed outright loses half a second, not a whole chunk.
         // (Not in virtual time, whose files must be the same bytes every run.)
@@ -343,7 +337,7 @@ fn write_loop(
             w.flush().map_err(|e| mcap_err(path, e))?;
             flushed = std::time::Instant::now();
         }
-        encode_tick(&mut cdr, &r, |i, ns, data| {
+        encode_tick(&mut cdr, r, |i, ns, data| {
             seq = seq.wrapping_add(1);
             messages += 1;
             w.write_to_known_channel(
@@ -358,7 +352,8 @@ fn write_loop(
         })
         .map_err(|e| mcap_err(path, e))?;
         ticks += 1;
-    }
+        Ok(())
+    })?;
     w.finish().map_err(|e| mcap_err(path, e))?;
     // Surface write errors the buffered writer would swallow when dropped.
     std::io::Write::flush(&mut w.into_inner()).map_err(|e| Error::io(path, e))?;
