@@ -251,14 +251,56 @@ pub fn trial_pi(
     }))
 }
 
-/// Scores one run of `opts.input` with every definition, writing its PI
-/// files under `dir/trials/<run>/`; returns its numbers.
-pub fn score_run(
+/// One run's PI values, by PI id in the definitions' order, and the
+/// SHA-256 of each of its files: a run scored, before anything is written.
+#[derive(Debug, Clone)]
+pub struct RunScores {
+    /// The run.
+    pub name: TrialName,
+    /// Its value per PI (the PIs it has the data for).
+    pub values: Vec<(String, PiValue)>,
+    /// Its files' SHA-256, by file name.
+    pub inputs: Vec<(String, String)>,
+}
+
+impl RunScores {
+    /// Its numbers, as the scores table holds them.
+    fn scores(&self) -> Vec<Score> {
+        let mut out = Vec::new();
+        for (id, value) in &self.values {
+            for (row, column, v) in flatten(value) {
+                out.push(Score {
+                    run: self.name.run_prefix(),
+                    subject: self.name.subject.clone().unwrap_or_default(),
+                    condition: self.name.condition.clone().unwrap_or_default(),
+                    pi: id.clone(),
+                    row,
+                    column,
+                    value: v,
+                });
+            }
+        }
+        out
+    }
+
+    /// Writes its PI files under `dir/trials/<run>/`.
+    fn write(&self, dir: &Path) -> Result<()> {
+        let run_dir = dir.join("trials").join(self.name.run_prefix());
+        for (id, value) in &self.values {
+            PiFile::new(value.clone()).write(&run_dir.join(format!("{id}.yaml")))?;
+        }
+        Ok(())
+    }
+}
+
+/// Scores run `name` of `opts.input` with every definition, writing
+/// nothing; `files` are the run's files (by name), whose SHA-256 it takes.
+pub fn evaluate_run(
     name: &TrialName,
+    files: &[(String, PathBuf)],
     opts: &ScoreOptions,
     defs: &BTreeMap<String, Definition>,
-    dir: &Path,
-) -> Result<Vec<Score>> {
+) -> Result<RunScores> {
     let prefix = opts.input.join(name.run_prefix());
     let samples = read_trial(&prefix)?;
     let events_path = PathBuf::from(format!(
@@ -272,7 +314,7 @@ pub fn score_run(
         None
     };
     let none = BTreeMap::new();
-    let mut out = Vec::new();
+    let mut values = Vec::new();
     for (id, def) in defs {
         let over = opts.overrides.get(id).unwrap_or(&none);
         let value = match trial_pi(def, over, &opts.protocol_file, &samples)? {
@@ -286,35 +328,50 @@ pub fn score_run(
                 None => continue,
             },
         };
-        let run_dir = dir.join("trials").join(name.run_prefix());
-        PiFile::new(value.clone()).write(&run_dir.join(format!("{id}.yaml")))?;
-        for (row, column, v) in flatten(&value) {
-            out.push(Score {
-                run: name.run_prefix(),
-                subject: name.subject.clone().unwrap_or_default(),
-                condition: name.condition.clone().unwrap_or_default(),
-                pi: id.clone(),
-                row,
-                column,
-                value: v,
-            });
-        }
+        values.push((id.clone(), value));
     }
-    Ok(out)
+    let mut inputs = Vec::new();
+    for (file, path) in files {
+        inputs.push((file.clone(), sha256_file(path)?));
+    }
+    Ok(RunScores {
+        name: name.clone(),
+        values,
+        inputs,
+    })
 }
 
-/// SHA-256 of every file of the runs in `opts.input`, by file name.
-fn input_hashes(opts: &ScoreOptions, runs: &[TrialName]) -> Result<BTreeMap<String, String>> {
+/// Scores one run of `opts.input` with every definition, writing its PI
+/// files under `dir/trials/<run>/`; returns its numbers.
+pub fn score_run(
+    name: &TrialName,
+    opts: &ScoreOptions,
+    defs: &BTreeMap<String, Definition>,
+    dir: &Path,
+) -> Result<Vec<Score>> {
+    let run = evaluate_run(name, &[], opts, defs)?;
+    run.write(dir)?;
+    Ok(run.scores())
+}
+
+/// The files of each run in `dir` (by name, with their paths): those
+/// whose name starts with the run's prefix and `_`.
+pub fn run_files(dir: &Path, runs: &[TrialName]) -> Result<Vec<Vec<(String, PathBuf)>>> {
     let prefixes: Vec<String> = runs
         .iter()
         .map(|r| format!("{}_", r.run_prefix()))
         .collect();
-    let mut out = BTreeMap::new();
-    let entries = crate::format::folder::list(&opts.input, crate::format::folder::Rule::GIVEN)?;
+    let mut out = vec![Vec::new(); runs.len()];
+    let entries = crate::format::folder::list(dir, crate::format::folder::Rule::GIVEN)?;
     for e in entries {
-        let file = e.kind == crate::format::folder::Kind::File;
-        if file && prefixes.iter().any(|pre| e.name.starts_with(pre.as_str())) {
-            out.insert(e.name, sha256_file(&e.path)?);
+        if e.kind != crate::format::folder::Kind::File {
+            continue;
+        }
+        if let Some(k) = prefixes
+            .iter()
+            .position(|pre| e.name.starts_with(pre.as_str()))
+        {
+            out[k].push((e.name, e.path));
         }
     }
     Ok(out)
@@ -390,18 +447,34 @@ pub fn score_dir(opts: &ScoreOptions, defs: &BTreeMap<String, Definition>) -> Re
             "no standardized runs (no *_phase.csv) in this folder",
         ));
     }
-    let inputs = input_hashes(opts, &runs)?;
+    let files = run_files(&opts.input, &runs)?;
+    let parts = crate::work::map_ordered(runs.iter().zip(&files), opts.workers, |(r, f)| {
+        evaluate_run(r, f, opts, defs)
+    });
+    write_scores(opts, defs, parts.into_iter().collect::<Result<Vec<_>>>()?)
+}
+
+/// Writes the scoring of `runs` (every run of `opts.input`, each scored by
+/// [`evaluate_run`] with all its files): each run's PI files, the scores
+/// table, its aggregates and the metadata, in the score id's folder.
+pub fn write_scores(
+    opts: &ScoreOptions,
+    defs: &BTreeMap<String, Definition>,
+    mut runs: Vec<RunScores>,
+) -> Result<Scored> {
+    runs.sort_by_key(|r| r.name.run_prefix());
+    let inputs: BTreeMap<String, String> =
+        runs.iter().flat_map(|r| r.inputs.iter().cloned()).collect();
     let id = score_id(opts, defs, &inputs);
     let dir = opts
         .out
         .join(&opts.protocol_id)
         .join(&opts.protocol_version)
         .join(&id);
-    let parts = crate::work::map_ordered(&runs, opts.workers, |r| score_run(r, opts, defs, &dir));
-    let mut scores = Vec::new();
-    for p in parts {
-        scores.extend(p?);
+    for r in crate::work::map_ordered(&runs, opts.workers, |r| r.write(&dir)) {
+        r?;
     }
+    let scores: Vec<Score> = runs.iter().flat_map(RunScores::scores).collect();
     let mut csv = String::from("run;subject;condition;pi;row;column;value\n");
     for s in &scores {
         s.push_csv_row(&mut csv);

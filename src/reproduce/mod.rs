@@ -69,7 +69,9 @@ use crate::estimate::{AnyModel, AnyParams, Kind, ModelPhaseSource};
 use crate::format::atomic::write_atomic;
 use crate::format::TrialName;
 use crate::ingest::{ingest_mcap, IngestOptions, Source};
-use crate::pi::engine::{score_dir, ScoreOptions};
+use crate::pi::engine::{
+    evaluate_run, find_runs, run_files, write_scores, RunScores, ScoreOptions,
+};
 use crate::pi::phase::Monotonicity;
 use crate::pi::sample::TrialSample;
 use crate::pi::Indicator;
@@ -81,6 +83,7 @@ use crate::simulate::cohort::{
 use crate::simulate::session::{profile_of, TrialSpec};
 use crate::stats::MeanSd;
 use crate::tick::Backpressure;
+use crate::work::Ended;
 
 /// What to reproduce and where.
 #[derive(Debug, Clone)]
@@ -358,15 +361,21 @@ fn prepare_folders(ctx: &Ctx<'_>, figures_dir: &Path) -> Result<()> {
 }
 
 /// Every subject's calibration, closed-loop trials and online sessions, on
-/// `workers` threads: the calibrations in subject order, and the online
-/// sessions per session, per subject.
+/// `workers` threads, then the scoring of each subject's runs: the
+/// calibrations in subject order, the online sessions per session, per
+/// subject, and every run scored.
+///
+/// Scoring a subject waits for it to end, and the scorings come after
+/// every subject in the one queue: a worker with no subject left scores
+/// the subjects done while the other subjects' work ends.
 fn run_subjects(
     ctx: &Ctx<'_>,
     subjects: &[Subject],
     workers: usize,
     defs: &BTreeMap<String, Definition>,
+    scoring: &ScoreOptions,
     progress: &(dyn Fn(Stage, usize, usize) + Sync),
-) -> Result<(Vec<SubjectCv>, Vec<Vec<SessionResult>>)> {
+) -> Result<Worked> {
     let (protocol, seed) = (ctx.protocol, ctx.sim.seed);
     let (calib, closed, in_loop) = (ctx.calib, &ctx.closed, &ctx.in_loop);
     let (calibrated, looped) = (AtomicUsize::new(0), AtomicUsize::new(0));
@@ -400,35 +409,121 @@ fn run_subjects(
         }
         Ok((cv, sessions))
     };
-    let per_subject =
-        crate::work::map_ordered(subjects, workers, |subject| -> Result<SubjectResult> {
+    let ended = Ended::new(subjects.len());
+    let jobs = (0..subjects.len())
+        .map(Job::Subject)
+        .chain((0..subjects.len()).map(Job::Score));
+    let done = crate::work::map_ordered(jobs, workers, |job| match job {
+        Job::Subject(i) => {
+            let guard = ended.guard(i);
             ctx.busy.fetch_add(1, Ordering::Relaxed);
-            let r = subject_work(subject);
+            let r = subject_work(&subjects[i]);
             ctx.busy.fetch_sub(1, Ordering::Relaxed);
-            r
-        });
-    let mut cvs: Vec<SubjectCv> = Vec::new();
-    let mut sessions: Vec<Vec<SessionResult>> =
-        protocol.online.iter().map(|_| Vec::new()).collect();
-    for r in per_subject {
-        let (cv, online) = r?;
-        cvs.push(cv);
-        for (k, o) in online.into_iter().enumerate() {
-            sessions[k].push(o);
+            if r.is_ok() {
+                guard.succeeded();
+            }
+            Done::Subject(r)
+        }
+        // A subject that failed has its error already: nothing to score.
+        Job::Score(i) if !ended.wait(i) => Done::Scored(Ok(Vec::new())),
+        Job::Score(i) => {
+            ctx.busy.fetch_add(1, Ordering::Relaxed);
+            let r = ctx.timings.time("scoring", || {
+                score_subject(&ctx.std, &subjects[i], scoring, defs)
+            });
+            ctx.busy.fetch_sub(1, Ordering::Relaxed);
+            Done::Scored(r)
+        }
+    });
+    let mut worked = Worked {
+        cvs: Vec::new(),
+        sessions: protocol.online.iter().map(|_| Vec::new()).collect(),
+        scored: Vec::new(),
+    };
+    for d in done {
+        match d {
+            Done::Subject(r) => {
+                let (cv, online) = r?;
+                worked.cvs.push(cv);
+                for (k, o) in online.into_iter().enumerate() {
+                    worked.sessions[k].push(o);
+                }
+            }
+            Done::Scored(r) => worked.scored.extend(r?),
         }
     }
-    Ok((cvs, sessions))
+    Ok(worked)
 }
 
-/// Scores the standardized trials, with what they were made from.
-fn score(
-    opts: &ReproduceOptions,
-    ctx: &Ctx<'_>,
-    subjects: usize,
+/// A job of [`run_subjects`]'s queue, by subject index.
+enum Job {
+    /// The subject's trials and sessions.
+    Subject(usize),
+    /// Scoring its runs, once they are all there.
+    Score(usize),
+}
+
+/// What a [`Job`] gave.
+enum Done {
+    Subject(Result<SubjectResult>),
+    Scored(Result<Vec<RunScores>>),
+}
+
+/// What [`run_subjects`] gives: per subject, its calibration and its
+/// online sessions (per session), and every run scored.
+struct Worked {
+    cvs: Vec<SubjectCv>,
+    sessions: Vec<Vec<SessionResult>>,
+    scored: Vec<RunScores>,
+}
+
+/// Scores the standardized runs of `subject` (each with its files' digests).
+fn score_subject(
+    std: &Path,
+    subject: &Subject,
+    opts: &ScoreOptions,
     defs: &BTreeMap<String, Definition>,
+) -> Result<Vec<RunScores>> {
+    let sid = id2(subject.id);
+    let runs: Vec<TrialName> = find_runs(std)?
+        .into_iter()
+        .filter(|r| r.subject.as_deref() == Some(sid.as_str()))
+        .collect();
+    let files = run_files(std, &runs)?;
+    runs.iter()
+        .zip(&files)
+        .map(|(r, f)| evaluate_run(r, f, opts, defs))
+        .collect()
+}
+
+/// Writes the scoring of every standardized run: those `scored` already,
+/// and any other the folder holds (scored here).
+fn write_scoring(
+    ctx: &Ctx<'_>,
+    opts: &ScoreOptions,
+    defs: &BTreeMap<String, Definition>,
+    scored: Vec<RunScores>,
 ) -> Result<crate::pi::engine::Scored> {
+    let mut by_run: BTreeMap<String, RunScores> = scored
+        .into_iter()
+        .map(|r| (r.name.run_prefix(), r))
+        .collect();
+    let runs = find_runs(&ctx.std)?;
+    let rest: Vec<TrialName> = runs
+        .iter()
+        .filter(|r| !by_run.contains_key(&r.run_prefix()))
+        .cloned()
+        .collect();
+    for (r, f) in rest.iter().zip(run_files(&ctx.std, &rest)?) {
+        by_run.insert(r.run_prefix(), evaluate_run(r, &f, opts, defs)?);
+    }
+    write_scores(opts, defs, by_run.into_values().collect())
+}
+
+/// The scoring of the standardized trials, with what they were made from.
+fn score_options(opts: &ReproduceOptions, ctx: &Ctx<'_>, subjects: usize) -> Result<ScoreOptions> {
     let protocol = ctx.protocol;
-    let score_opts = ScoreOptions {
+    Ok(ScoreOptions {
         input: ctx.std.clone(),
         out: opts.out.join("scores"),
         protocol_id: protocol.id.clone(),
@@ -454,8 +549,7 @@ fn score(
             ("testbed".to_owned(), crate::defaults::origin(&opts.testbed)),
             ("device".to_owned(), crate::defaults::origin(&opts.device)),
         ]),
-    };
-    score_dir(&score_opts, defs)
+    })
 }
 
 /// Cross-validation per estimator over subjects, with monotonicity.
@@ -684,9 +778,13 @@ pub fn reproduce(
     };
     let figures_dir = opts.out.join("figures");
     prepare_folders(&ctx, &figures_dir)?;
-    let (cvs, sessions) = run_subjects(&ctx, &subjects, opts.workers, defs, progress)?;
+    let scoring = score_options(opts, &ctx, subjects.len())?;
+    let worked = run_subjects(&ctx, &subjects, opts.workers, defs, &scoring, progress)?;
+    let (cvs, sessions) = (worked.cvs, worked.sessions);
     progress(Stage::Scoring, 0, 1);
-    let scored = timings.time("scoring", || score(opts, &ctx, subjects.len(), defs))?;
+    let scored = timings.time("scoring: files and tables", || {
+        write_scoring(&ctx, &scoring, defs, worked.scored)
+    })?;
     progress(Stage::Scoring, 1, 1);
     let rows = timings.time("summary", || {
         summarize(
