@@ -289,7 +289,7 @@ impl Cells {
 /// A field's text, trimmed as `str::trim` trims.
 fn trimmed<'a>(f: &'a [u8], path: &Path, line: u64) -> Result<&'a str> {
     std::str::from_utf8(f)
-        .map(str::trim)
+        .map(crate::format::yaml::trim)
         .map_err(|e| Error::content(path, Place::Line(line), "", format!("not UTF-8 text: {e}")))
 }
 

@@ -212,10 +212,21 @@ impl Yaml {
     }
 }
 
+/// `s` trimmed as `str::trim` trims, at the cost of two byte tests when it
+/// neither starts nor ends with a blank (nearly every cell of a table): a
+/// printable ASCII byte at an end is a whole character and not a space.
+pub(crate) fn trim(s: &str) -> &str {
+    match s.as_bytes() {
+        [first, .., last] if first.is_ascii_graphic() && last.is_ascii_graphic() => s,
+        [only] if only.is_ascii_graphic() => s,
+        _ => s.trim(),
+    }
+}
+
 /// Parses a number as found in EUROBENCH files: decimal, exponent, and
 /// `NaN`, `nan`, `.nan`, `Inf`, `-inf`, `.inf` in any case.
 pub fn parse_number(s: &str) -> Option<f64> {
-    let t = s.trim();
+    let t = trim(s);
     // Plain numbers (nearly every cell) without the allocations below.
     let b = t.as_bytes();
     let digit_at = |i: usize| b.get(i).is_some_and(u8::is_ascii_digit);
