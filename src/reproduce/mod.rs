@@ -56,6 +56,7 @@ use timings::Timings;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::OnceLock;
 
 use crate::config::pi_definition::Definition;
 use crate::config::protocol::ControllerKind;
@@ -130,7 +131,7 @@ struct Ctx<'a> {
     folds: usize,
     /// Threads per training: one when the subjects already share the cores.
     train_threads: usize,
-    /// Subjects being worked on now: alone, the last takes every core for
+    /// Jobs being worked on now: alone, a calibration takes every core for
     /// its trainings (a model has the same bits on any number of threads).
     busy: AtomicUsize,
     /// The calibration trial.
@@ -142,9 +143,6 @@ struct Ctx<'a> {
     /// Where the time goes.
     timings: &'a Timings,
 }
-
-/// A subject's calibration and online sessions.
-type SubjectResult = (SubjectCv, Vec<SessionResult>);
 
 /// The estimators in the loop of the closed-loop trials: the reference's,
 /// then the further ones.
@@ -360,14 +358,17 @@ fn prepare_folders(ctx: &Ctx<'_>, figures_dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Every subject's calibration, closed-loop trials and online sessions, on
-/// `workers` threads, then the scoring of each subject's runs: the
-/// calibrations in subject order, the online sessions per session, per
-/// subject, and every run scored.
+/// Every subject's calibration, closed-loop trials and online sessions,
+/// and the scoring of its runs, as jobs of the one queue on `workers`
+/// threads: the calibrations in subject order, the online sessions per
+/// session, per subject, and every run scored.
 ///
-/// Scoring a subject waits for it to end, and the scorings come after
-/// every subject in the one queue: a worker with no subject left scores
-/// the subjects done while the other subjects' work ends.
+/// Longest work first: every calibration (cross-validation, the bulk of
+/// the work), then each subject's closed-loop trials and online sessions,
+/// one job each, then each subject's scoring. A job waits for the ones it
+/// needs (a trial for its subject's models, a scoring for its subject's
+/// trials), which the queue has handed out before it; so the last jobs
+/// are short ones, and no core idles while one subject ends.
 fn run_subjects(
     ctx: &Ctx<'_>,
     subjects: &[Subject],
@@ -379,94 +380,149 @@ fn run_subjects(
     let (protocol, seed) = (ctx.protocol, ctx.sim.seed);
     let (calib, closed, in_loop) = (ctx.calib, &ctx.closed, &ctx.in_loop);
     let (calibrated, looped) = (AtomicUsize::new(0), AtomicUsize::new(0));
-    let total_loop = subjects.len() * closed.len() * in_loop.len();
-    let subject_work = |subject: &Subject| -> Result<SubjectResult> {
-        write_subject_info(subject, ctx.sim, &ctx.std)?;
-        let (cv, models) = calibrate(ctx, subject, calib, seed)?;
-        progress(
-            Stage::Calibration,
-            calibrated.fetch_add(1, Ordering::Relaxed) + 1,
-            subjects.len(),
-        );
-        for (k, model) in models.iter().enumerate() {
-            for (j, &i) in closed.iter().enumerate() {
+    let n = subjects.len();
+    let total_loop = n * closed.len() * in_loop.len();
+    let jobs = jobs(n, in_loop.len(), closed.len(), protocol.online.len());
+    let ended = Ended::new(jobs.len());
+    let models: Vec<OnceLock<Vec<AnyModel>>> = subjects.iter().map(|_| OnceLock::new()).collect();
+    let run = |job: &Job| -> Done {
+        match *job {
+            Job::Calibrate(i) => Done::Calibrated((|| {
+                write_subject_info(&subjects[i], ctx.sim, &ctx.std)?;
+                let (cv, m) = calibrate(ctx, &subjects[i], calib, seed)?;
+                let _ = models[i].set(m);
+                progress(
+                    Stage::Calibration,
+                    calibrated.fetch_add(1, Ordering::Relaxed) + 1,
+                    n,
+                );
+                Ok(cv)
+            })()),
+            Job::Loop(i, k, j) => Done::Looped((|| {
+                let Some(m) = models[i].get() else {
+                    return Ok(());
+                };
                 let cond = condition_of(protocol, closed, k, j);
                 let stage = format!("closed loop with {}", in_loop[k].name());
-                record_and_ingest(ctx, subject, i, cond, Some((in_loop[k], model)), &stage)?;
+                let model = Some((in_loop[k], &m[k]));
+                record_and_ingest(ctx, &subjects[i], closed[j], cond, model, &stage)?;
                 progress(
                     Stage::ClosedLoop,
                     looped.fetch_add(1, Ordering::Relaxed) + 1,
                     total_loop,
                 );
-            }
-        }
-        let mut sessions = Vec::new();
-        for (k, o) in protocol.online.iter().enumerate() {
-            let session = ctx.timings.time(&format!("online: {}", o.id), || {
-                online_session(ctx, subject, k, o, in_loop, &models, defs)
-            })?;
-            sessions.push(session);
-        }
-        Ok((cv, sessions))
-    };
-    let ended = Ended::new(subjects.len());
-    let jobs = (0..subjects.len())
-        .map(Job::Subject)
-        .chain((0..subjects.len()).map(Job::Score));
-    let done = crate::work::map_ordered(jobs, workers, |job| match job {
-        Job::Subject(i) => {
-            let guard = ended.guard(i);
-            ctx.busy.fetch_add(1, Ordering::Relaxed);
-            let r = subject_work(&subjects[i]);
-            ctx.busy.fetch_sub(1, Ordering::Relaxed);
-            if r.is_ok() {
-                guard.succeeded();
-            }
-            Done::Subject(r)
-        }
-        // A subject that failed has its error already: nothing to score.
-        Job::Score(i) if !ended.wait(i) => Done::Scored(Ok(Vec::new())),
-        Job::Score(i) => {
-            ctx.busy.fetch_add(1, Ordering::Relaxed);
-            let r = ctx.timings.time("scoring", || {
+                Ok(())
+            })()),
+            Job::Online(i, k) => Done::Online(models[i].get().map(|m| {
+                let o = &protocol.online[k];
+                ctx.timings.time(&format!("online: {}", o.id), || {
+                    online_session(ctx, &subjects[i], k, o, in_loop, m, defs)
+                })
+            })),
+            Job::Score(i) => Done::Scored(ctx.timings.time("scoring", || {
                 score_subject(&ctx.std, &subjects[i], scoring, defs)
-            });
-            ctx.busy.fetch_sub(1, Ordering::Relaxed);
-            Done::Scored(r)
+            })),
         }
+    };
+    let done = crate::work::map_ordered(jobs.iter().enumerate(), workers, |(at, job)| {
+        let guard = ended.guard(at);
+        // What this job needs has been handed out already: wait for it;
+        // if it failed, its error is reported, and this job has nothing to do.
+        if !needs(&jobs, at).all(|before| ended.wait(before)) {
+            return Done::Skipped;
+        }
+        ctx.busy.fetch_add(1, Ordering::Relaxed);
+        let d = run(job);
+        ctx.busy.fetch_sub(1, Ordering::Relaxed);
+        if d.ok() {
+            guard.succeeded();
+        }
+        d
     });
     let mut worked = Worked {
         cvs: Vec::new(),
         sessions: protocol.online.iter().map(|_| Vec::new()).collect(),
         scored: Vec::new(),
     };
-    for d in done {
-        match d {
-            Done::Subject(r) => {
-                let (cv, online) = r?;
-                worked.cvs.push(cv);
-                for (k, o) in online.into_iter().enumerate() {
-                    worked.sessions[k].push(o);
-                }
-            }
-            Done::Scored(r) => worked.scored.extend(r?),
+    for (job, d) in jobs.iter().zip(done) {
+        match (job, d) {
+            (_, Done::Skipped) | (_, Done::Looped(Ok(()))) => {}
+            (_, Done::Calibrated(r)) => worked.cvs.push(r?),
+            (Job::Online(_, k), Done::Online(Some(r))) => worked.sessions[*k].push(r?),
+            (_, Done::Scored(r)) => worked.scored.extend(r?),
+            (_, Done::Looped(Err(e))) => return Err(e),
+            (_, Done::Online(_)) => {}
         }
     }
     Ok(worked)
 }
 
+/// The queue's jobs, in order (see [`run_subjects`]), for `n` subjects.
+fn jobs(n: usize, in_loop: usize, closed: usize, online: usize) -> Vec<Job> {
+    let mut jobs: Vec<Job> = (0..n).map(Job::Calibrate).collect();
+    for i in 0..n {
+        for k in 0..in_loop {
+            jobs.extend((0..closed).map(|j| Job::Loop(i, k, j)));
+        }
+        jobs.extend((0..online).map(|k| Job::Online(i, k)));
+    }
+    jobs.extend((0..n).map(Job::Score));
+    jobs
+}
+
+/// The jobs that job `at` waits for, by their place in `jobs`: a
+/// subject's trials and sessions need its calibration, its scoring its
+/// trials.
+fn needs(jobs: &[Job], at: usize) -> impl Iterator<Item = usize> + '_ {
+    let subject = |j: &Job| match *j {
+        Job::Calibrate(i) | Job::Loop(i, ..) | Job::Online(i, _) | Job::Score(i) => i,
+    };
+    let i = subject(&jobs[at]);
+    jobs[..at].iter().enumerate().filter_map(move |(b, job)| {
+        let needed = match (&jobs[at], job) {
+            (Job::Loop(..) | Job::Online(..), Job::Calibrate(_)) => true,
+            (Job::Score(_), Job::Loop(..)) => true,
+            _ => false,
+        };
+        (needed && subject(job) == i).then_some(b)
+    })
+}
+
 /// A job of [`run_subjects`]'s queue, by subject index.
 enum Job {
-    /// The subject's trials and sessions.
-    Subject(usize),
-    /// Scoring its runs, once they are all there.
+    /// Record, ingest and calibrate: cross-validation, and the models for
+    /// the loop.
+    Calibrate(usize),
+    /// One closed-loop trial: the subject's k-th model in the loop (`k`)
+    /// on the j-th closed-loop trial (`j`).
+    Loop(usize, usize, usize),
+    /// One online session.
+    Online(usize, usize),
+    /// Scoring the subject's runs.
     Score(usize),
 }
 
 /// What a [`Job`] gave.
 enum Done {
-    Subject(Result<SubjectResult>),
+    Calibrated(Result<SubjectCv>),
+    Looped(Result<()>),
+    /// None: the subject had no models (its calibration failed).
+    Online(Option<Result<SessionResult>>),
     Scored(Result<Vec<RunScores>>),
+    /// A job it needed failed.
+    Skipped,
+}
+
+impl Done {
+    fn ok(&self) -> bool {
+        match self {
+            Done::Calibrated(r) => r.is_ok(),
+            Done::Looped(r) => r.is_ok(),
+            Done::Online(r) => matches!(r, Some(Ok(_))),
+            Done::Scored(r) => r.is_ok(),
+            Done::Skipped => false,
+        }
+    }
 }
 
 /// What [`run_subjects`] gives: per subject, its calibration and its
