@@ -108,9 +108,10 @@ pub fn tick_queue(records: usize, mode: Backpressure) -> (TickSender, TickReceiv
         Backpressure::Drop => 1,
         Backpressure::Block => VIRTUAL_BATCH,
     };
-    let n = records.div_ceil(batch).max(2);
-    // As many places in each channel as there are batches: neither is
-    // ever full, so only the pool's being empty means the reader is behind.
+    // Room for `records` in flight beside the batch being filled; as many
+    // places in each channel as there are batches, so neither is ever
+    // full and only the pool's being empty means the reader is behind.
+    let n = records.div_ceil(batch).max(1) + 1;
     let (full_tx, full_rx) = sync_channel(n);
     let (free_tx, free_rx) = sync_channel(n);
     for _ in 1..n {

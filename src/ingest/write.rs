@@ -149,37 +149,8 @@ pub(super) fn write_segment(
 /// Writes a trial's tables on every core (formatting the numbers is most of
 /// an ingest's time after the reading); the first error in table order wins.
 pub(super) fn write_tables(tables: &[(PathBuf, FileKind, Table)]) -> Result<()> {
-    let workers = std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .min(tables.len());
-    if workers <= 1 {
-        return tables
-            .iter()
-            .try_for_each(|(p, k, t)| write_standard(p, k, t));
-    }
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: Vec<(usize, Result<()>)> = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..workers)
-            .map(|_| {
-                s.spawn(|| {
-                    let mut done = Vec::new();
-                    loop {
-                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some((p, k, t)) = tables.get(i) else {
-                            break;
-                        };
-                        done.push((i, write_standard(p, k, t)));
-                    }
-                    done
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-            .collect()
-    });
-    let mut results = results;
-    results.sort_by_key(|r| r.0);
-    results.into_iter().try_for_each(|(_, r)| r)
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+    crate::work::map_ordered(tables, workers, |(p, k, t)| write_standard(p, k, t))
+        .into_iter()
+        .collect()
 }

@@ -3,7 +3,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use exobench::stats::MeanSd;
-use exobench::work::map_ordered;
+use exobench::work::{map_ordered, Ended};
 
 #[test]
 fn the_work_queue_keeps_the_items_order_whatever_finishes_first() {
@@ -45,6 +45,94 @@ fn a_panicking_item_ends_no_other_and_is_raised_in_the_caller() {
     let msg = r.unwrap_err();
     assert_eq!(msg.downcast_ref::<&str>(), Some(&"item four"));
     assert_eq!(ran.load(Ordering::Relaxed), 20, "every other item ran");
+}
+
+#[test]
+fn a_later_item_waits_for_an_earlier_one_and_learns_whether_it_failed() {
+    // Item 0 is slow and succeeds, item 1 fails, item 2 panics; items 3, 4
+    // and 5 wait for 0, 1 and 2. With two workers, 3 is taken while 0 runs.
+    let ended = Ended::new(6);
+    let finished_0 = AtomicUsize::new(0);
+    let told = std::sync::Mutex::new(vec![None; 6]);
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        map_ordered(0..6usize, 2, |i| {
+            let guard = ended.guard(i);
+            match i {
+                0 => {
+                    std::thread::sleep(std::time::Duration::from_millis(50));
+                    finished_0.store(1, Ordering::SeqCst);
+                    guard.succeeded();
+                }
+                1 => {}
+                2 => panic!("item two"),
+                _ => {
+                    let ok = ended.wait(i - 3);
+                    // Waited until it had ended: item 0's work is done.
+                    let zero_done = finished_0.load(Ordering::SeqCst) == 1;
+                    told.lock().unwrap()[i] = Some((ok, zero_done));
+                    guard.succeeded();
+                }
+            }
+        })
+    }));
+    // The panic is raised in the caller once the others have ended; item 5,
+    // which waited on the item that panicked, was told it failed.
+    assert_eq!(r.unwrap_err().downcast_ref::<&str>(), Some(&"item two"));
+    let told = told.into_inner().unwrap();
+    assert_eq!(told[3], Some((true, true)));
+    assert_eq!(told[4].map(|t| t.0), Some(false));
+    assert_eq!(told[5].map(|t| t.0), Some(false));
+    assert!(ended.wait(0) && !ended.wait(1) && !ended.wait(2) && ended.wait(5));
+}
+
+#[test]
+fn the_tick_queue_delivers_every_record_in_virtual_time_and_counts_drops_in_real_time() {
+    use exobench::tick::{tick_queue, Backpressure, TickRecord};
+    let record = |tick| TickRecord {
+        tick,
+        ..TickRecord::default()
+    };
+    // Virtual time: every record, in order, across whole batches and the
+    // last part of one, with a queue far smaller than the records.
+    let (mut tx, rx) = tick_queue(300, Backpressure::Block);
+    let reader = std::thread::spawn(move || {
+        let mut got = Vec::new();
+        rx.for_each(|r| {
+            got.push(r.tick);
+            Ok::<(), ()>(())
+        })
+        .unwrap();
+        got
+    });
+    for i in 0..1000 {
+        tx.push(&record(i));
+    }
+    tx.close();
+    assert_eq!(reader.join().unwrap(), (0..1000).collect::<Vec<_>>());
+    assert_eq!(tx.dropped(), 0);
+    // Real time: a reader that has not read yet leaves room for the
+    // queue's 16 records; the tick never waits, and the rest are counted.
+    let (mut tx, rx) = tick_queue(16, Backpressure::Drop);
+    for i in 0..100 {
+        tx.push(&record(i));
+    }
+    assert_eq!(tx.dropped(), 84);
+    tx.close();
+    let mut got = Vec::new();
+    rx.for_each(|r| {
+        got.push(r.tick);
+        Ok::<(), ()>(())
+    })
+    .unwrap();
+    assert_eq!(got, (0..16).collect::<Vec<_>>());
+    // A reader gone: records are dropped, not queued for no one.
+    let (mut tx, rx) = tick_queue(16, Backpressure::Block);
+    drop(rx);
+    for i in 0..600 {
+        tx.push(&record(i));
+    }
+    tx.close();
+    assert_eq!(tx.dropped(), 600);
 }
 
 #[test]
