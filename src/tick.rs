@@ -102,7 +102,7 @@ const VIRTUAL_BATCH: usize = 256;
 ///
 /// Records travel in batches drawn from a pool made here, so a push never
 /// allocates: one record each in real time, where a reader must see every
-/// tick as it comes, and [`VIRTUAL_BATCH`] in virtual time.
+/// tick as it comes, and 256 in virtual time.
 pub fn tick_queue(records: usize, mode: Backpressure) -> (TickSender, TickReceiver) {
     let batch = match mode {
         Backpressure::Drop => 1,

@@ -1,7 +1,8 @@
 //! `exobench reproduce`: the reference experiment end to end on the
 //! embedded default, every stage in its place.
 //!
-//! Per subject of the virtual cohort (subjects in parallel):
+//! Per subject of the virtual cohort (jobs of the one work queue, on every
+//! core, longest first: see `run_subjects`):
 //! 1. the unassisted calibration trial is simulated through the driver and
 //!    recorded (`raw/`, MCAP), then ingested (`standardized/`);
 //! 2. the protocol's estimators (`calibration.estimators`, by name) are
@@ -18,9 +19,10 @@
 //! 4. the protocol's online sessions are walked (`online.rs`), their
 //!    assisted parts scored live by the same indicators.
 //!
-//! Then every standardized run is scored ([`crate::pi::engine`]) and the
-//! report is written (`report.rs` and `figures.rs`, from the rows of
-//! `summary.rs`): `report.md` (and the same as `report.html`) with the
+//! Each subject's standardized runs are scored ([`crate::pi::engine`]) once
+//! its trials are in, while other subjects' still run; then the scoring's
+//! files and tables are written, and the report (`report.rs` and
+//! `figures.rs`, from the rows of `summary.rs`): `report.md` (and the same as `report.html`) with the
 //! reference's tables beside ours (the published figures are the protocol's
 //! `published:` data, each citing its table or figure), and `summary.json`
 //! with every aggregate.
@@ -479,11 +481,10 @@ fn needs(jobs: &[Job], at: usize) -> impl Iterator<Item = usize> + '_ {
     };
     let i = subject(&jobs[at]);
     jobs[..at].iter().enumerate().filter_map(move |(b, job)| {
-        let needed = match (&jobs[at], job) {
-            (Job::Loop(..) | Job::Online(..), Job::Calibrate(_)) => true,
-            (Job::Score(_), Job::Loop(..)) => true,
-            _ => false,
-        };
+        let needed = matches!(
+            (&jobs[at], job),
+            (Job::Loop(..) | Job::Online(..), Job::Calibrate(_)) | (Job::Score(_), Job::Loop(..))
+        );
         (needed && subject(job) == i).then_some(b)
     })
 }
