@@ -471,20 +471,37 @@ pub fn write_scores(
         .join(&opts.protocol_id)
         .join(&opts.protocol_version)
         .join(&id);
-    for r in crate::work::map_ordered(&runs, opts.workers, |r| r.write(&dir)) {
-        r?;
-    }
-    let scores: Vec<Score> = runs.iter().flat_map(RunScores::scores).collect();
-    let mut csv = String::from("run;subject;condition;pi;row;column;value\n");
-    for s in &scores {
-        s.push_csv_row(&mut csv);
-    }
-    write_atomic(&dir.join("scores.csv"), csv.as_bytes())?;
-    let mut cond_ids: Vec<&str> = scores.iter().map(|s| s.condition.as_str()).collect();
-    cond_ids.sort_unstable();
-    cond_ids.dedup();
-    let conds = read_conditions(&opts.input, &cond_ids)?;
-    let aggregates = write_aggregates(&scores, &conds, defs, &dir)?;
+    // The PI files (thousands, each synced: the disk's time) while the
+    // tables are computed (the CPU's): the two overlap.
+    let (files, tables) = std::thread::scope(|s| {
+        let files = s.spawn(|| -> Result<()> {
+            for r in crate::work::map_ordered(&runs, opts.workers, |r| r.write(&dir)) {
+                r?;
+            }
+            Ok(())
+        });
+        let tables = (|| -> Result<(Vec<Score>, Vec<Aggregate>)> {
+            let scores: Vec<Score> = runs.iter().flat_map(RunScores::scores).collect();
+            let mut csv = String::from("run;subject;condition;pi;row;column;value\n");
+            for s in &scores {
+                s.push_csv_row(&mut csv);
+            }
+            write_atomic(&dir.join("scores.csv"), csv.as_bytes())?;
+            let mut cond_ids: Vec<&str> = scores.iter().map(|s| s.condition.as_str()).collect();
+            cond_ids.sort_unstable();
+            cond_ids.dedup();
+            let conds = read_conditions(&opts.input, &cond_ids)?;
+            let aggregates = write_aggregates(&scores, &conds, defs, &dir)?;
+            Ok((scores, aggregates))
+        })();
+        let files = files
+            .join()
+            .unwrap_or_else(|p| std::panic::resume_unwind(p));
+        (files, tables)
+    });
+    // A run's PI files first, as when they were written before the tables.
+    files?;
+    let (scores, aggregates) = tables?;
     write_metadata(opts, defs, runs.len(), &inputs, &dir)?;
     Ok(Scored {
         dir,
