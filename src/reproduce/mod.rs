@@ -22,10 +22,10 @@
 //! Each subject's standardized runs are scored ([`crate::pi::engine`]) once
 //! its trials are in, while other subjects' still run; then the scoring's
 //! files and tables are written, and the report (`report.rs` and
-//! `figures.rs`, from the rows of `summary.rs`): `report.md` (and the same as `report.html`) with the
-//! reference's tables beside ours (the published figures are the protocol's
-//! `published:` data, each citing its table or figure), and `summary.json`
-//! with every aggregate.
+//! `figures.rs`, from the rows of `summary.rs`): `report.md` (and the same
+//! as `report.html`) with the reference's tables beside ours (the
+//! published figures are the protocol's `published:` data, each citing its
+//! table or figure), and `summary.json` with every aggregate.
 //!
 //! `seeds.rs` runs all of it on several cohorts and tallies each finding
 //! over them; the tally shipped with the build
@@ -230,8 +230,8 @@ fn record_and_ingest(
     Ok(())
 }
 
-/// Threads for the next training: every core (0) once this subject is
-/// the only one left at work, else [`Ctx::train_threads`].
+/// Threads for the next training: every core (0) once this job is the
+/// only one at work, else [`Ctx::train_threads`].
 fn threads(ctx: &Ctx<'_>) -> usize {
     if ctx.busy.load(Ordering::Relaxed) <= 1 {
         0
