@@ -14,9 +14,9 @@ pub fn fmt_f64(x: f64) -> String {
 /// Appends `x` in the project's fixed format (as [`fmt_f64`]) without an
 /// allocation per number: the tables' writer formats millions of them.
 ///
-/// The digits come from `ryu` (the shortest that read back exactly, as the
-/// standard library's `Display`, about three times faster); its exponent
-/// forms and its trailing `.0` are rewritten to `Display`'s plain decimals.
+/// The digits come from `zmij` (the shortest that read back exactly, as the
+/// standard library's `Display`, several times faster); its exponent forms
+/// and its trailing `.0` are rewritten to `Display`'s plain decimals.
 pub fn push_f64(out: &mut String, x: f64) {
     if x.is_nan() {
         out.push_str("NaN");
@@ -26,9 +26,9 @@ pub fn push_f64(out: &mut String, x: f64) {
         // Negative zero prints as "-0"; it carries no meaning in a measurement.
         out.push('0');
     } else {
-        let mut buf = ryu::Buffer::new();
+        let mut buf = zmij::Buffer::new();
         let s = buf.format_finite(x);
-        // Below 1e-5 or from 1e16 on ryu writes an exponent; and where two
+        // Far from 1 zmij writes an exponent; and where two
         // shortest forms are equally near (a tie) it may pick the other one.
         if s.contains('e') || may_tie(s, x) {
             use std::fmt::Write;
@@ -40,7 +40,7 @@ pub fn push_f64(out: &mut String, x: f64) {
 }
 
 /// Whether `x` could lie exactly halfway between two shortest forms of
-/// `digits` (ryu's output for it). Two forms of n significant digits both
+/// `digits` (zmij's output for it). Two forms of n significant digits both
 /// reading back as `x` are less than an ulp apart, so n ≥ 16; and `x` is
 /// then their midpoint only if its exact decimal expansion has at most
 /// n + 1 ≤ 18 significant digits. Arbitrary measurements have dozens, so
@@ -51,7 +51,7 @@ fn may_tie(digits: &str, x: f64) -> bool {
         .filter(u8::is_ascii_digit)
         .skip_while(|&b| b == b'0')
         .count();
-    // ryu's trailing ".0" is not significant.
+    // A trailing ".0" is not significant.
     let significant = significant - usize::from(digits.ends_with(".0"));
     if significant < 16 {
         return false;
