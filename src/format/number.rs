@@ -15,7 +15,7 @@ pub fn fmt_f64(x: f64) -> String {
 /// allocation per number: the tables' writer formats millions of them.
 ///
 /// The digits come from `zmij` (the shortest that read back exactly, as the
-/// standard library's `Display`, several times faster); its exponent forms
+/// standard library's `Display`, but faster); its exponent forms
 /// and its trailing `.0` are rewritten to `Display`'s plain decimals.
 pub fn push_f64(out: &mut String, x: f64) {
     if x.is_nan() {
@@ -28,8 +28,8 @@ pub fn push_f64(out: &mut String, x: f64) {
     } else {
         let mut buf = zmij::Buffer::new();
         let s = buf.format_finite(x);
-        // Far from 1 zmij writes an exponent; and where two
-        // shortest forms are equally near (a tie) it may pick the other one.
+        // Far from 1 zmij writes an exponent; and where two shortest forms
+        // are equally near (a tie) it may pick the other one.
         if s.contains('e') || may_tie(s, x) {
             use std::fmt::Write;
             let _ = write!(out, "{x}");
