@@ -388,6 +388,9 @@ fn run_subjects(
     let ended = Ended::new(jobs.len());
     let models: Vec<OnceLock<Vec<AnyModel>>> = subjects.iter().map(|_| OnceLock::new()).collect();
     let run = |job: &Job| -> Done {
+        // A subject's trials and sessions run only once its calibration
+        // has succeeded (see below), which set its models.
+        let models_of = |i: usize| models[i].get().expect("a calibrated subject's models");
         match *job {
             Job::Calibrate(i) => Done::Calibrated((|| {
                 write_subject_info(&subjects[i], ctx.sim, &ctx.std)?;
@@ -401,12 +404,9 @@ fn run_subjects(
                 Ok(cv)
             })()),
             Job::Loop(i, k, j) => Done::Looped((|| {
-                let Some(m) = models[i].get() else {
-                    return Ok(());
-                };
                 let cond = condition_of(protocol, closed, k, j);
                 let stage = format!("closed loop with {}", in_loop[k].name());
-                let model = Some((in_loop[k], &m[k]));
+                let model = Some((in_loop[k], &models_of(i)[k]));
                 record_and_ingest(ctx, &subjects[i], closed[j], cond, model, &stage)?;
                 progress(
                     Stage::ClosedLoop,
@@ -415,12 +415,15 @@ fn run_subjects(
                 );
                 Ok(())
             })()),
-            Job::Online(i, k) => Done::Online(models[i].get().map(|m| {
+            Job::Online(i, k) => {
                 let o = &protocol.online[k];
-                ctx.timings.time(&format!("online: {}", o.id), || {
-                    online_session(ctx, &subjects[i], k, o, in_loop, m, defs)
-                })
-            })),
+                Done::Online(
+                    k,
+                    ctx.timings.time(&format!("online: {}", o.id), || {
+                        online_session(ctx, &subjects[i], k, o, in_loop, models_of(i), defs)
+                    }),
+                )
+            }
             Job::Score(i) => Done::Scored(ctx.timings.time("scoring", || {
                 score_subject(&ctx.std, &subjects[i], scoring, defs)
             })),
@@ -446,14 +449,13 @@ fn run_subjects(
         sessions: protocol.online.iter().map(|_| Vec::new()).collect(),
         scored: Vec::new(),
     };
-    for (job, d) in jobs.iter().zip(done) {
-        match (job, d) {
-            (_, Done::Skipped) | (_, Done::Looped(Ok(()))) => {}
-            (_, Done::Calibrated(r)) => worked.cvs.push(r?),
-            (Job::Online(_, k), Done::Online(Some(r))) => worked.sessions[*k].push(r?),
-            (_, Done::Scored(r)) => worked.scored.extend(r?),
-            (_, Done::Looped(Err(e))) => return Err(e),
-            (_, Done::Online(_)) => {}
+    for d in done {
+        match d {
+            Done::Calibrated(r) => worked.cvs.push(r?),
+            Done::Looped(r) => r?,
+            Done::Online(k, r) => worked.sessions[k].push(r?),
+            Done::Scored(r) => worked.scored.extend(r?),
+            Done::Skipped => {}
         }
     }
     Ok(worked)
@@ -507,8 +509,8 @@ enum Job {
 enum Done {
     Calibrated(Result<SubjectCv>),
     Looped(Result<()>),
-    /// None: the subject had no models (its calibration failed).
-    Online(Option<Result<SessionResult>>),
+    /// The session's place in the protocol, and its result.
+    Online(usize, Result<SessionResult>),
     Scored(Result<Vec<RunScores>>),
     /// A job it needed failed.
     Skipped,
@@ -519,7 +521,7 @@ impl Done {
         match self {
             Done::Calibrated(r) => r.is_ok(),
             Done::Looped(r) => r.is_ok(),
-            Done::Online(r) => matches!(r, Some(Ok(_))),
+            Done::Online(_, r) => r.is_ok(),
             Done::Scored(r) => r.is_ok(),
             Done::Skipped => false,
         }
