@@ -21,7 +21,7 @@
 //! | standardized files | [`format`](mod@format) (`src/format/mod.rs`) | [`format::naming`], [`format::table`], [`format::trial`], [`format::events`]; φ from insoles in [`phase`] |
 //! | phase estimation | [`estimate`] (`src/estimate/mod.rs`): the shared estimator shape | [`estimate::net`] (the MLP), [`estimate::lm`] (its Levenberg–Marquardt training; [`estimate::train`] what it shares with [`estimate::scg`]), [`estimate::cv`], [`estimate::data`], [`estimate::file`], [`estimate::online`] |
 //! | score | [`pi`] (`src/pi/mod.rs`): the [`pi::Indicator`] trait | [`pi::sample`] (a trial's steps), [`pi::phase`], [`pi::torque`], [`pi::force`], [`pi::gait`]; [`pi::registry`] builds the indicators from [`config::pi_definition`]; [`pi::live`] runs them during a session |
-//! | outputs | [`pi::file`] (EUROBENCH PI YAML) | [`pi::engine`] (scoring runs into PI files and a table), [`pi::aggregate`] (polars tables, with [`stats::MeanSd`]), [`report`] (figures), [`html`] (pages); [`reproduce`] composes every stage (the findings' words in `src/reproduce/findings.yaml`, their robustness over seeds in `src/reproduce/seeds.rs`), comparing estimators and controllers subject by subject with [`stats::compare`] |
+//! | outputs | [`pi::file`] (EUROBENCH PI YAML) | [`pi::engine`] (scoring runs into PI files and a table), [`pi::aggregate`] (polars tables, with [`stats::MeanSd`]), [`figure`] (`src/figure/mod.rs`: every figure, from one description of what it shows), [`html`] (pages); [`reproduce`] composes every stage (the findings' words in `src/reproduce/findings.yaml`, their robustness over seeds in `src/reproduce/seeds.rs`), comparing estimators and controllers subject by subject with [`stats::compare`] |
 //! | facility batch | [`batch`] (`src/batch/mod.rs`): submissions found, validated, ingested and scored per trial, resumable and sharded | its parts (`discover.rs` the submissions and their trials, `result.rs` a trial's key and provenance, `run.rs` the running, `merge.rs` the finishing); [`batch::leaderboard`] (intervals, tie groups and paired comparisons from [`stats::compare`]); `src/batch/deploy/`: the Dockerfiles, whose `./run_<pi>` entry points are links to the binary, Slurm and Kubernetes manifests |
 //! | results site | [`site`] (`src/site/mod.rs`): a batch's results as static HTML | `src/site/pages.rs` (the pages, from [`html`]'s templates) and `src/site/figures.rs` |
 //! | checking a submission | [`check`] | |
@@ -37,7 +37,7 @@
 //! | layer | folders and files |
 //! |---|---|
 //! | 5 stages | `ingest/`, `check.rs`, `simulate/`, `session/`, `batch/`, `site/`, `reproduce/`, `guide/` |
-//! | 4 parts | `transport/`, `driver/`, `replay/`, `sim/`, `control/`, `model/`, `estimate/`, `pi/`, `foxglove/`, `report.rs`, `html.rs` |
+//! | 4 parts | `transport/`, `driver/`, `replay/`, `sim/`, `control/`, `model/`, `estimate/`, `pi/`, `foxglove/`, `figure/`, `html.rs` |
 //! | 3 codec | `record/`, `read/` |
 //! | 2 config | `config/` |
 //! | 1 tick | `device.rs`, `tick.rs` |
@@ -84,6 +84,7 @@ pub mod digest;
 pub mod driver;
 pub mod error;
 pub mod estimate;
+pub mod figure;
 pub mod format;
 pub mod foxglove;
 pub mod guide;
@@ -96,7 +97,6 @@ pub mod pi;
 pub mod read;
 pub mod record;
 pub mod replay;
-pub mod report;
 pub mod reproduce;
 pub mod session;
 pub mod sim;

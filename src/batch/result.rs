@@ -1,6 +1,7 @@
 //! A trial's result: its key (what its numbers depend on), its provenance
 //! and where it is written.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -45,6 +46,12 @@ pub struct TrialResult {
     pub runs: Vec<String>,
     /// Every number.
     pub scores: Vec<Score>,
+    /// What each condition of the scores was, in a reader's words (see
+    /// [`crate::pi::aggregate::ConditionInfo::label`]), by condition id:
+    /// from the condition files beside the trial's input; absent where
+    /// there were none.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub conditions: BTreeMap<String, String>,
     /// What the numbers were computed from and by.
     #[serde(default)]
     pub provenance: Provenance,

@@ -18,6 +18,7 @@ use crate::error::{Error, Result};
 use crate::format::atomic::write_atomic;
 use crate::format::naming::TrialName;
 use crate::ingest::{ingest_mcap, IngestOptions, Source};
+use crate::pi::aggregate::Score;
 use crate::pi::engine::{score_run, ScoreOptions};
 
 /// Shard `i` of `n` (0-based).
@@ -212,6 +213,40 @@ pub fn score_trial(
     process(&trial, &sub, defs, &definitions_digest(defs), out)
 }
 
+/// The labels of the conditions of `scores`, from their condition files:
+/// beside the trial's recording, in its standardized folder, or at the top
+/// of its submission (the first folder that has a condition's file).
+fn condition_labels(
+    scores: &[Score],
+    standardized: &Path,
+    input: &TrialInput,
+    submission: &Path,
+) -> Result<BTreeMap<String, String>> {
+    let mut ids: Vec<&str> = scores.iter().map(|s| s.condition.as_str()).collect();
+    ids.sort_unstable();
+    ids.dedup();
+    let mut dirs: Vec<&Path> = Vec::new();
+    if let TrialInput::Recording(p) = input {
+        dirs.extend(p.parent());
+    }
+    dirs.extend([standardized, submission]);
+    let mut out = BTreeMap::new();
+    for dir in dirs {
+        let missing: Vec<&str> = ids
+            .iter()
+            .copied()
+            .filter(|i| !out.contains_key(*i))
+            .collect();
+        for (id, info) in crate::pi::aggregate::read_conditions(dir, &missing)? {
+            let label = info.label();
+            if !label.is_empty() {
+                out.insert(id, label);
+            }
+        }
+    }
+    Ok(out)
+}
+
 /// Scores one trial and writes its result, or finds the result still
 /// valid: whether it was reused.
 pub(super) fn process(
@@ -275,6 +310,7 @@ pub(super) fn process(
     for run in &runs {
         scores.extend(score_run(run, &opts, defs, &dir)?);
     }
+    let conditions = condition_labels(&scores, &opts.input, &trial.input, &sub.dir)?;
     let result = TrialResult {
         key,
         id: trial.id.clone(),
@@ -289,6 +325,7 @@ pub(super) fn process(
         official: r.official,
         runs: runs.iter().map(TrialName::run_prefix).collect(),
         scores,
+        conditions,
         provenance,
     };
     let text = serde_json::to_vec(&result)

@@ -231,6 +231,25 @@ impl Definition {
         })
     }
 
+    /// The unit of the output labelled `label` (a vector's label or a
+    /// matrix's column label): the definition's `unit`, or, where it lists
+    /// one per label (`N.m/s, N.m`), that label's.
+    pub fn unit_of(&self, label: &str) -> &str {
+        if !self.unit.contains(',') {
+            return self.unit.trim();
+        }
+        let labels = if self.col_labels.is_empty() {
+            &self.labels
+        } else {
+            &self.col_labels
+        };
+        labels
+            .iter()
+            .position(|l| l == label)
+            .and_then(|i| self.unit.split(',').nth(i))
+            .map_or("", str::trim)
+    }
+
     /// The direction of the value at (`row`, `column`) of the scores table
     /// (a vector's label is its row, a matrix's column label its column).
     pub fn direction(&self, row: &str, column: &str) -> Option<Direction> {

@@ -39,6 +39,26 @@ pub fn md_cell(s: &str) -> String {
     out
 }
 
+/// Text inside an XML element or a quoted attribute (an SVG's `<title>`,
+/// `<desc>`): `<`, `>`, `&` and both quotes as entities, control
+/// characters other than tab and line breaks dropped (XML 1.0 has none).
+pub fn xml_text(s: &str) -> String {
+    let mut out = String::with_capacity(s.len() + 8);
+    for c in s.chars() {
+        match c {
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '&' => out.push_str("&amp;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            '\t' | '\n' | '\r' => out.push(c),
+            c if c.is_control() => {}
+            c => out.push(c),
+        }
+    }
+    out
+}
+
 /// Text for a Markdown code span inside a table cell: inside one nothing
 /// is markup, and escapes are not read, so only the table's `|` is escaped
 /// and a backtick, which would end the span, becomes `'`.

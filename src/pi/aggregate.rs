@@ -68,6 +68,30 @@ pub struct ConditionInfo {
     pub speed_kmh: Option<f64>,
 }
 
+impl ConditionInfo {
+    /// What the condition was, in a reader's words: the controller by the
+    /// reference's name, the speed, the terrain (`FSM, 1 km/h, treadmill`;
+    /// `Blend, overground`); empty when the file says none of them.
+    pub fn label(&self) -> String {
+        let controller = match self.controller.as_str() {
+            "fsm" => "FSM".to_owned(),
+            "sfsm" => "sFSM".to_owned(),
+            "blend" => "Blend".to_owned(),
+            "none" => "no assistance".to_owned(),
+            other => other.to_owned(),
+        };
+        let speed = self
+            .speed_kmh
+            .map(|v| format!("{} km/h", crate::format::number::fmt_f64(v)));
+        [Some(controller), speed, Some(self.terrain.clone())]
+            .into_iter()
+            .flatten()
+            .filter(|s| !s.is_empty())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
 /// The condition files of a standardized folder, by condition id (`01`);
 /// conditions without a file are absent.
 pub fn read_conditions(dir: &Path, ids: &[&str]) -> Result<BTreeMap<String, ConditionInfo>> {

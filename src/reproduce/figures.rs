@@ -1,14 +1,16 @@
 //! The reproduction's figures (plotters: PNG and SVG).
 
-use std::path::PathBuf;
-
-use super::summary::{SubjectCv, TrialRow};
+use super::summary::{Drawn, SubjectCv, TrialRow};
+use crate::config::pi_definition::Direction;
 use crate::config::protocol::Protocol;
 use crate::estimate::Kind;
+use crate::figure::{
+    describe, draw, Category, Dot, DotGroup, Dots, Figure, Line, Lines, Mark, Plot,
+};
 use crate::pi::sample::TrialSample;
-use crate::report::{draw, Chart, Series, Style};
 use crate::simulate::cohort::id2;
 use crate::simulate::session::{OnlinePoint, OnlineTrace};
+use crate::stats::compare::t_interval;
 
 /// Mean of `signal` around each entry of the truth into double stance
 /// (± `half` s), on the samples' grid.
@@ -40,8 +42,36 @@ fn around_transitions(
         .collect()
 }
 
-/// A chart and the stem of its files.
-type Figure = (Chart, &'static str);
+/// A figure and the stem of its files.
+type Stemmed = (Figure, &'static str);
+
+/// A figure of lines over a continuous x.
+fn lines(
+    title: &str,
+    subtitle: &str,
+    x: &str,
+    y: &str,
+    series: Vec<Line>,
+    marks: Vec<Mark>,
+) -> Figure {
+    Figure {
+        title: title.into(),
+        subtitle: subtitle.into(),
+        x_label: x.into(),
+        y_label: y.into(),
+        better: None,
+        plot: Plot::Lines(Lines { series, marks }),
+    }
+}
+
+/// A line without markers.
+fn line(name: impl Into<String>, points: Vec<(f64, f64)>) -> Line {
+    Line {
+        name: name.into(),
+        points,
+        markers: false,
+    }
+}
 
 /// Every figure of the report into `dir`, or why there are none.
 pub(super) fn figures(
@@ -51,25 +81,29 @@ pub(super) fn figures(
     first: &SubjectCv,
     trials: &[TrialRow],
     online: Option<&OnlineTrace>,
-) -> std::result::Result<Vec<PathBuf>, String> {
-    crate::report::font().map_err(str::to_owned)?;
+) -> std::result::Result<Vec<Drawn>, String> {
+    crate::figure::font().map_err(str::to_owned)?;
     let mut charts = estimate_figures(first);
     charts.extend(transition_figures(protocol, std_dir));
     charts.extend(controller_figures(trials));
     if let Some(t) = online {
         charts.extend(online_figures(t));
     }
-    let mut files = Vec::new();
-    for (c, stem) in &charts {
-        files.extend(draw(c, &dir.join(stem)).map_err(|e| e.to_string())?);
+    let mut drawn = Vec::new();
+    for (fig, stem) in &charts {
+        drawn.push(Drawn {
+            files: draw(fig, &dir.join(stem)).map_err(|e| e.to_string())?,
+            title: fig.title.clone(),
+            desc: describe(fig),
+        });
     }
-    Ok(files)
+    Ok(drawn)
 }
 
 /// Subject 1's calibration: the estimates against the truth over a few
 /// strides, and a close-up of one transition.
-fn estimate_figures(first: &SubjectCv) -> Vec<Figure> {
-    let mut charts = Vec::new();
+fn estimate_figures(first: &SubjectCv) -> Vec<Stemmed> {
+    let mut figs = Vec::new();
     // Each estimate with its estimator's name, in the protocol's order.
     let named: Vec<(&str, &Vec<f64>)> = first
         .per_estimator
@@ -85,65 +119,55 @@ fn estimate_figures(first: &SubjectCv) -> Vec<Figure> {
             .map(|i| (i as f64 / first.rate_hz, v[i]))
             .collect()
     };
-    let mut series = vec![Series {
-        name: "truth (insoles)".into(),
-        points: trace(&first.truth, a, b),
-        style: Style::Line,
-    }];
+    let mut series = vec![line("truth (insoles)", trace(&first.truth, a, b))];
     for &(name, est) in &named {
-        series.push(Series {
-            name: format!("{name} (out of fold)"),
-            points: trace(est, a, b),
-            style: Style::Line,
-        });
+        series.push(line(format!("{name} (out of fold)"), trace(est, a, b)));
     }
-    charts.push((
-        Chart {
-            title: "Subject 1, calibration: estimates against the truth".into(),
-            x_label: "time (s)".into(),
-            y_label: "phase φ".into(),
-            x_categories: Vec::new(),
-            series: series.clone(),
-        },
+    figs.push((
+        lines(
+            "Subject 1, calibration: estimates against the truth",
+            "Four seconds from the middle of the calibration trial; each estimate from the \
+             cross-validation fold that did not train on it.",
+            "time (s)",
+            "phase φ",
+            series,
+            Vec::new(),
+        ),
         "estimates",
     ));
     // A close-up of the first double stance of that stretch.
     if let Some(i) = (a + 1..b).find(|&i| first.truth[i - 1] != 0.0 && first.truth[i] == 0.0) {
         let w = (0.3 * first.rate_hz) as usize;
         let (c0, c1) = (i.saturating_sub(w), (i + 2 * w).min(n));
-        let mut close = vec![Series {
-            name: "truth (insoles)".into(),
-            points: trace(&first.truth, c0, c1),
-            style: Style::Line,
-        }];
+        let mut close = vec![line("truth (insoles)", trace(&first.truth, c0, c1))];
         // The regressions: a classifier's estimate is a class, not a ramp.
         let regressions = named
             .iter()
             .filter(|(n, _)| [Kind::Linear.name(), Kind::Mlp.name()].contains(n));
         for &(name, est) in regressions {
-            close.push(Series {
+            close.push(Line {
                 name: name.into(),
                 points: trace(est, c0, c1),
-                style: Style::LineAndMarkers,
+                markers: true,
             });
         }
-        charts.push((
-            Chart {
-                title: "Monotonicity close-up: one transition".into(),
-                x_label: "time (s)".into(),
-                y_label: "phase φ".into(),
-                x_categories: Vec::new(),
-                series: close,
-            },
+        figs.push((
+            lines(
+                "Monotonicity close-up: one transition",
+                "Subject 1's first entry into double stance of that stretch; a marker per sample.",
+                "time (s)",
+                "phase φ",
+                close,
+                Vec::new(),
+            ),
             "monotonicity",
         ));
     }
-    charts
+    figs
 }
 
 /// Torque and cuff force around transitions, subject 1 at 3.5 km/h.
-fn transition_figures(protocol: &Protocol, std_dir: &std::path::Path) -> Vec<Figure> {
-    let mut charts = Vec::new();
+fn transition_figures(protocol: &Protocol, std_dir: &std::path::Path) -> Vec<Stemmed> {
     let mut torque = Vec::new();
     let mut force = Vec::new();
     for (i, t) in protocol.trials.iter().enumerate() {
@@ -154,94 +178,120 @@ fn transition_figures(protocol: &Protocol, std_dir: &std::path::Path) -> Vec<Fig
         let Ok(samples) = crate::pi::sample::read_trial(&prefix) else {
             continue;
         };
-        torque.push(Series {
-            name: t.controller.clone(),
-            points: around_transitions(&samples, |s| s.torque_cmd[1], 0.3),
-            style: Style::Line,
-        });
-        force.push(Series {
-            name: t.controller.clone(),
-            points: around_transitions(
+        torque.push(line(
+            t.controller.clone(),
+            around_transitions(&samples, |s| s.torque_cmd[1], 0.3),
+        ));
+        force.push(line(
+            t.controller.clone(),
+            around_transitions(
                 &samples,
                 |s| s.cuff_force[1].iter().map(|v| v * v).sum::<f64>().sqrt(),
                 0.3,
             ),
-            style: Style::Line,
-        });
+        ));
     }
-    charts.push((
-        Chart {
-            title: "Left knee torque command around entries into double stance (3.5 km/h)".into(),
-            x_label: "time from the transition (s)".into(),
-            y_label: "torque (N.m)".into(),
-            x_categories: Vec::new(),
-            series: torque,
-        },
-        "torque_transitions",
-    ));
-    charts.push((
-        Chart {
-            title: "Left shin cuff force around entries into double stance (3.5 km/h)".into(),
-            x_label: "time from the transition (s)".into(),
-            y_label: "|force| (N)".into(),
-            x_categories: Vec::new(),
-            series: force,
-        },
-        "force_transitions",
-    ));
-    charts
+    let sub = "Subject 1 at 3.5 km/h: the mean over every entry into double stance, \
+               ±0.3 s around it, one line per controller.";
+    vec![
+        (
+            lines(
+                "Left knee torque command around transitions",
+                sub,
+                "time from the transition (s)",
+                "torque (N.m)",
+                torque,
+                Vec::new(),
+            ),
+            "torque_transitions",
+        ),
+        (
+            lines(
+                "Left shin cuff force around transitions",
+                sub,
+                "time from the transition (s)",
+                "|force| (N)",
+                force,
+                Vec::new(),
+            ),
+            "force_transitions",
+        ),
+    ]
 }
 
-/// The controllers across subjects, by trial.
-fn controller_figures(trials: &[TrialRow]) -> Vec<Figure> {
-    let mut charts = Vec::new();
-    // Controllers across subjects: x = the trial's place (1 km/h, 3.5 km/h, overground).
-    let places = || {
-        ["1 km/h", "3.5 km/h", "overground"]
-            .map(String::from)
-            .to_vec()
-    };
-    let per = |f: fn(&TrialRow) -> f64| -> Vec<Series> {
-        ["fsm", "sfsm", "blend"]
+/// The controllers per trial: each one's mean over subjects, with the 95 %
+/// t interval of that mean.
+fn controller_figures(trials: &[TrialRow]) -> Vec<Stemmed> {
+    let places = ["1 km/h, treadmill", "3.5 km/h, treadmill", "overground"];
+    let controllers = [("fsm", "FSM"), ("sfsm", "sFSM"), ("blend", "Blend")];
+    let per = |f: fn(&TrialRow) -> &crate::stats::MeanSd| -> (Vec<DotGroup>, usize) {
+        let mut n = 0;
+        let groups = controllers
             .iter()
-            .map(|c| Series {
-                name: (*c).to_owned(),
+            .map(|(c, name)| DotGroup {
+                name: (*name).to_owned(),
                 points: trials
                     .iter()
                     .filter(|t| t.controller == *c)
-                    .enumerate()
-                    .map(|(k, t)| (k as f64, f(t)))
+                    .map(|t| {
+                        let m = f(t);
+                        n = n.max(m.n);
+                        Some(Dot {
+                            value: m.mean,
+                            interval: t_interval(m).map(|i| (i.low, i.high)),
+                        })
+                    })
                     .collect(),
-                style: Style::LineAndMarkers,
             })
-            .collect()
+            .collect();
+        (groups, n)
     };
-    charts.push((
-        Chart {
-            title: "Transition peak torque rate, mean over subjects".into(),
-            x_label: "trial".into(),
-            y_label: "N.m/s".into(),
-            x_categories: places(),
-            series: per(|t| t.peak_rate.mean),
-        },
-        "controllers_torque_rate",
-    ));
-    charts.push((
-        Chart {
-            title: "Cuff interaction force RMS, mean over subjects".into(),
-            x_label: "trial".into(),
-            y_label: "N".into(),
-            x_categories: places(),
-            series: per(|t| t.force_rms.mean),
-        },
-        "controllers_force",
-    ));
-    charts
+    let categories: Vec<Category> = places
+        .iter()
+        .map(|p| Category {
+            label: (*p).to_owned(),
+            id: String::new(),
+        })
+        .collect();
+    let figure = |title: &str, what: &str, y: &str, groups: (Vec<DotGroup>, usize)| Figure {
+        title: title.into(),
+        subtitle: format!(
+            "Mean over {} subjects of {what}, linear regression in the loop. Whiskers: 95 % t \
+             interval of the mean. The values are in the closed-loop table.",
+            groups.1
+        ),
+        x_label: "trial".into(),
+        y_label: y.into(),
+        better: Some(Direction::Lower),
+        plot: Plot::Dots(Dots {
+            categories: categories.clone(),
+            groups: groups.0,
+        }),
+    };
+    vec![
+        (
+            figure(
+                "Transition peak torque rate per trial",
+                "each subject's mean over the 4 actuated joints",
+                "transition peak rate (N.m/s)",
+                per(|t| &t.peak_rate),
+            ),
+            "controllers_torque_rate",
+        ),
+        (
+            figure(
+                "Cuff interaction force per trial",
+                "each subject's RMS force, the mean over the 4 cuffs",
+                "interaction force RMS (N)",
+                per(|t| &t.force_rms),
+            ),
+            "controllers_force",
+        ),
+    ]
 }
 
 /// The online session of subject 1: accuracy and RMSE over time.
-fn online_figures(t: &OnlineTrace) -> Vec<Figure> {
-    let mut charts = Vec::new();
+fn online_figures(t: &OnlineTrace) -> Vec<Stemmed> {
     let pts = |f: fn(&OnlinePoint) -> f64| -> Vec<(f64, f64)> {
         // Before the first network there is nothing to score.
         t.points
@@ -251,48 +301,48 @@ fn online_figures(t: &OnlineTrace) -> Vec<Figure> {
             .collect()
     };
     let start = t.points.iter().find(|p| p.assisted).map_or(0.0, |p| p.time);
-    let series = |a: fn(&OnlinePoint) -> f64, b: fn(&OnlinePoint) -> f64, top: f64| {
-        vec![
-            Series {
-                name: "last 5 s".into(),
-                points: pts(a),
-                style: Style::Line,
-            },
-            Series {
-                name: "cumulative".into(),
-                points: pts(b),
-                style: Style::Line,
-            },
-            Series {
-                name: "assistance starts".into(),
-                points: vec![(start, 0.0), (start, top)],
-                style: Style::Line,
-            },
-        ]
+    let marks = || {
+        vec![Mark {
+            x: start,
+            label: "assistance starts".into(),
+        }]
     };
-    charts.push((
-        Chart {
-            title: "Online training, subject 1: accuracy".into(),
-            x_label: "session time (s)".into(),
-            y_label: "accuracy (%)".into(),
-            x_categories: Vec::new(),
-            series: series(
-                |p| 100.0 * p.windowed_accuracy,
-                |p| 100.0 * p.cumulative_accuracy,
-                100.0,
-            ),
-        },
-        "online_accuracy",
-    ));
-    charts.push((
-        Chart {
-            title: "Online training, subject 1: RMSE".into(),
-            x_label: "session time (s)".into(),
-            y_label: "RMSE".into(),
-            x_categories: Vec::new(),
-            series: series(|p| p.windowed_rmse, |p| p.cumulative_rmse, 1.0),
-        },
-        "online_rmse",
-    ));
-    charts
+    let sub = "Subject 1's online session: the estimate of the network trained so far, \
+               scored over the last 5 s and since the first network.";
+    vec![
+        (
+            Figure {
+                better: Some(Direction::Higher),
+                ..lines(
+                    "Online training: accuracy over the session",
+                    sub,
+                    "session time (s)",
+                    "accuracy (%)",
+                    vec![
+                        line("last 5 s", pts(|p| 100.0 * p.windowed_accuracy)),
+                        line("cumulative", pts(|p| 100.0 * p.cumulative_accuracy)),
+                    ],
+                    marks(),
+                )
+            },
+            "online_accuracy",
+        ),
+        (
+            Figure {
+                better: Some(Direction::Lower),
+                ..lines(
+                    "Online training: RMSE over the session",
+                    sub,
+                    "session time (s)",
+                    "RMSE",
+                    vec![
+                        line("last 5 s", pts(|p| p.windowed_rmse)),
+                        line("cumulative", pts(|p| p.cumulative_rmse)),
+                    ],
+                    marks(),
+                )
+            },
+            "online_rmse",
+        ),
+    ]
 }

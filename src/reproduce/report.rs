@@ -7,6 +7,7 @@ use super::{ReproduceOptions, Summary};
 use crate::config::protocol::calibration::PublishedCell;
 use crate::config::protocol::Published;
 use crate::estimate::Kind;
+use crate::format::escape::md_cell;
 use crate::stats::compare::fmt_p;
 use crate::stats::MeanSd;
 
@@ -88,18 +89,29 @@ pub(super) fn report(
     online_section(&mut r, s);
     r.push_str("## Figures\n\n");
     match &s.figures {
-        Ok(files) => {
-            for f in files
-                .iter()
-                .filter(|f| f.extension().is_some_and(|e| e == "png"))
-            {
+        Ok(drawn) => {
+            for d in drawn {
+                let Some(f) = d
+                    .files
+                    .iter()
+                    .find(|f| f.extension().is_some_and(|e| e == "png"))
+                else {
+                    continue;
+                };
                 let name = f
                     .file_name()
                     .map(|n| n.to_string_lossy().into_owned())
                     .unwrap_or_default();
-                r.push_str(&format!("![{name}](figures/{name})\n\n"));
+                // The title as the image's alt text, and what it shows in
+                // words beneath: the figure read without the picture.
+                r.push_str(&format!(
+                    "![{}](figures/{name})\n\n*{}.* {}\n\n",
+                    md_cell(&d.title),
+                    md_cell(&d.title),
+                    md_cell(&d.desc)
+                ));
             }
-            r.push_str("Each also as SVG beside it.\n");
+            r.push_str("Each also as SVG beside it, with the same title and description.\n");
         }
         Err(why) => r.push_str(&format!("No figures: {why}.\n")),
     }

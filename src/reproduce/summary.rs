@@ -208,8 +208,8 @@ pub struct Summary {
     pub online: Vec<OnlineRow>,
     /// Estimators and controllers compared subject by subject.
     pub paired: Vec<PairedRow>,
-    /// Figures written (PNG and SVG), or why not.
-    pub figures: std::result::Result<Vec<PathBuf>, String>,
+    /// Figures written, or why not.
+    pub figures: std::result::Result<Vec<Drawn>, String>,
     /// The scoring's folder.
     #[serde(skip)]
     pub scores_dir: PathBuf,
@@ -644,4 +644,15 @@ pub(super) fn online_checks(
             ],
         ),
     ]
+}
+
+/// A figure of the report: its files and its words.
+#[derive(Debug, Clone, Serialize)]
+pub struct Drawn {
+    /// The PNG, then the SVG.
+    pub files: Vec<PathBuf>,
+    /// Its title.
+    pub title: String,
+    /// What it shows, in words (its alt text).
+    pub desc: String,
 }

@@ -1,81 +1,173 @@
 //! The site's figures, one per headline PI ([`Definition::headline`]):
-//! each controller per condition on a board, and a submission's subjects
-//! against the board's spread.
+//! each submission per condition on a board (its mean over subjects and
+//! that mean's 95 % interval, as the board's table has them), and a
+//! submission's subjects against the board's.
 
 use std::collections::BTreeMap;
 
 use super::{Spread, ALL};
 use crate::batch::leaderboard::Entry;
 use crate::config::pi_definition::Definition;
-use crate::report::{Chart, Series, Style};
+use crate::figure::{quantity, Category, Dot, DotGroup, Dots, Figure, Plot, Strip, StripGroup};
+use crate::stats::compare::{mean_ci, seed_of};
 
-/// The mean of the finite values, NaN for none.
-fn mean(v: &[f64]) -> f64 {
-    let f: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-    if f.is_empty() {
-        f64::NAN
+/// The condition ids in order, as the reader's categories: the label from
+/// the condition's file where the batch read one, the id beneath.
+fn categories(ids: &[String], labels: &BTreeMap<String, String>) -> Vec<Category> {
+    ids.iter()
+        .map(|id| Category {
+            label: labels
+                .get(id)
+                .cloned()
+                .unwrap_or_else(|| format!("condition {id}")),
+            id: id.clone(),
+        })
+        .collect()
+}
+
+/// The y axis's text for `def`'s headline: the PI's name, its label and
+/// unit (`phase accuracy, all (%)`).
+fn headline_axis(def: &Definition, headline: &str) -> String {
+    let name = def.id.strip_prefix("pi_").unwrap_or(&def.id);
+    quantity(&format!("{name}, {headline}"), def.unit_of(headline))
+}
+
+/// `s` with its first letter in capitals, for a title.
+fn capital(s: &str) -> String {
+    let mut c = s.chars();
+    c.next()
+        .map(|f| f.to_uppercase().chain(c).collect())
+        .unwrap_or_default()
+}
+
+/// What the headline of a matrix PI is: the mean of its rows.
+fn rows_note(def: &Definition) -> String {
+    if def.row_labels.is_empty() {
+        String::new()
     } else {
-        f.iter().sum::<f64>() / f.len() as f64
+        format!(
+            " Each subject's value is the mean of the rows {}.",
+            def.row_labels.join(", ")
+        )
     }
 }
 
-/// A board's figures: per headline PI, each controller's mean over its
-/// submissions (each submission's value averaged over the PI's rows) per
-/// condition, as (PI id, chart).
+/// A board's figures: per headline PI, each submission's mean over its
+/// subjects per condition, with its 95 % interval. A vector's or scalar's
+/// headline is the board's own value and interval; a matrix's headline
+/// (the mean of its rows per subject) gets the same interval method over
+/// the subjects' row means.
 pub(super) fn board(
+    board: &(String, String),
     entries: &[Entry],
+    spread: &Spread,
     defs: &BTreeMap<String, Definition>,
-) -> Vec<(String, Chart)> {
+    labels: &BTreeMap<String, String>,
+) -> Vec<(String, Figure)> {
     let mut out = Vec::new();
     for def in defs.values() {
         let Some(headline) = &def.headline else {
             continue;
         };
-        // (controller, condition) → submission → row values.
-        let mut by: BTreeMap<(&str, &str), BTreeMap<&str, Vec<f64>>> = BTreeMap::new();
-        for e in entries
+        let mine: Vec<&Entry> = entries
             .iter()
             .filter(|e| e.pi == def.id && e.condition != ALL && def.is_headline(&e.row, &e.column))
-        {
-            by.entry((e.controller.as_str(), e.condition.as_str()))
-                .or_default()
-                .entry(e.submission.as_str())
-                .or_default()
-                .push(e.value);
-        }
-        if by.is_empty() {
+            .collect();
+        if mine.is_empty() {
             continue;
         }
-        let conds: Vec<String> = {
-            let mut c: Vec<&str> = by.keys().map(|k| k.1).collect();
-            c.sort_unstable();
-            c.dedup();
-            c.into_iter().map(str::to_owned).collect()
-        };
-        let mut series: BTreeMap<&str, Vec<(f64, f64)>> = BTreeMap::new();
-        for ((controller, cond), subs) in &by {
-            let x = conds.iter().position(|c| c == cond).unwrap_or(0) as f64;
-            let per_sub: Vec<f64> = subs.values().map(|v| mean(v)).collect();
-            series
-                .entry(controller)
-                .or_default()
-                .push((x, mean(&per_sub)));
+        let mut conds: Vec<String> = mine.iter().map(|e| e.condition.clone()).collect();
+        conds.sort_unstable();
+        conds.dedup();
+        // Submissions in the order of their names; the legend says who.
+        let mut who: BTreeMap<&str, String> = BTreeMap::new();
+        for e in &mine {
+            who.entry(e.submission.as_str())
+                .or_insert_with(|| format!("{}: {}, {}", e.lab, e.controller, e.estimator));
         }
-        out.push((
-            def.id.clone(),
-            Chart {
-                title: format!("{}: {headline} per controller", def.id),
-                x_label: "condition".into(),
-                y_label: headline.clone(),
-                x_categories: conds,
-                series: series
-                    .into_iter()
-                    .map(|(name, points)| Series {
-                        name: name.to_owned(),
-                        points,
-                        style: Style::LineAndMarkers,
+        let matrix = !def.row_labels.is_empty();
+        let per_subject = spread.get(&(board.0.clone(), board.1.clone(), def.id.clone()));
+        let mut methods: Vec<&'static str> = Vec::new();
+        let mut subjects: Vec<usize> = Vec::new();
+        let groups: Vec<DotGroup> = who
+            .iter()
+            .map(|(sub, name)| DotGroup {
+                name: name.clone(),
+                points: conds
+                    .iter()
+                    .map(|cond| {
+                        if !matrix {
+                            let e = mine
+                                .iter()
+                                .find(|e| e.submission == *sub && &e.condition == cond)?;
+                            subjects.push(e.subjects);
+                            if let Some(i) = &e.interval {
+                                methods.push(i.method);
+                            }
+                            return Some(Dot {
+                                value: e.value,
+                                interval: e.interval.as_ref().map(|i| (i.low, i.high)),
+                            });
+                        }
+                        let vals: Vec<f64> = per_subject?
+                            .get(cond)?
+                            .iter()
+                            .filter(|(s, _, _)| s == sub)
+                            .map(|v| v.2)
+                            .collect();
+                        if vals.is_empty() {
+                            return None;
+                        }
+                        subjects.push(vals.len());
+                        let seed = seed_of(&format!(
+                            "{}/{}/{}/rows/{headline}/{cond}/{sub}",
+                            board.0, board.1, def.id
+                        ));
+                        let ci = mean_ci(&vals, seed);
+                        if let Some(i) = &ci {
+                            methods.push(i.method);
+                        }
+                        Some(Dot {
+                            value: vals.iter().sum::<f64>() / vals.len() as f64,
+                            interval: ci.map(|i| (i.low, i.high)),
+                        })
                     })
                     .collect(),
+            })
+            .collect();
+        methods.sort_unstable();
+        methods.dedup();
+        let n = match (subjects.iter().min(), subjects.iter().max()) {
+            (Some(a), Some(b)) if a == b => format!("{a} subjects"),
+            (Some(a), Some(b)) => format!("{a} to {b} subjects"),
+            _ => "its subjects".into(),
+        };
+        let whiskers = if methods.is_empty() {
+            " No interval: fewer than 3 subjects.".to_owned()
+        } else {
+            format!(
+                " Whiskers: 95 % interval of the mean ({}).",
+                methods.join("; ")
+            )
+        };
+        out.push((
+            def.id.clone(),
+            Figure {
+                title: format!("{} per condition ({})", capital(&headline_axis(def, headline)), def.id),
+                subtitle: format!(
+                    "Each submission's mean over {n}.{whiskers}{} The values are in the table below.",
+                    rows_note(def)
+                ),
+                x_label: "condition".into(),
+                y_label: headline_axis(def, headline),
+                better: def.direction(
+                    if def.col_labels.is_empty() { headline } else { "" },
+                    if def.col_labels.is_empty() { "" } else { headline },
+                ),
+                plot: Plot::Dots(Dots {
+                    categories: categories(&conds, labels),
+                    groups,
+                }),
             },
         ));
     }
@@ -89,13 +181,17 @@ pub(super) fn spread(
     board: &(String, String),
     submission: &str,
     defs: &BTreeMap<String, Definition>,
-) -> Vec<(String, Chart)> {
+    labels: &BTreeMap<String, String>,
+) -> Vec<(String, Figure)> {
     let mut out = Vec::new();
     for ((protocol, version, pi), by_cond) in spread {
         if (protocol, version) != (&board.0, &board.1) {
             continue;
         }
-        let Some(headline) = defs.get(pi).and_then(|d| d.headline.as_ref()) else {
+        let Some(def) = defs.get(pi) else {
+            continue;
+        };
+        let Some(headline) = def.headline.as_ref() else {
             continue;
         };
         let ours = by_cond.values().flatten().any(|(s, _, _)| s == submission);
@@ -103,35 +199,56 @@ pub(super) fn spread(
             continue;
         }
         let conds: Vec<String> = by_cond.keys().cloned().collect();
-        let (mut others, mut mine) = (Vec::new(), Vec::new());
-        for (i, vals) in by_cond.values().enumerate() {
-            for (s, _, v) in vals {
-                if s == submission {
-                    mine.push((i as f64 + 0.12, *v));
-                } else {
-                    others.push((i as f64 - 0.12, *v));
-                }
-            }
-        }
+        let pick = |mine: bool| -> Vec<Vec<f64>> {
+            by_cond
+                .values()
+                .map(|vals| {
+                    vals.iter()
+                        .filter(|(s, _, _)| (s == submission) == mine)
+                        .map(|v| v.2)
+                        .collect()
+                })
+                .collect()
+        };
         out.push((
             pi.clone(),
-            Chart {
-                title: format!("{pi}: {headline}, each subject"),
+            Figure {
+                title: format!(
+                    "{} per condition, each subject ({pi})",
+                    capital(&headline_axis(def, headline))
+                ),
+                subtitle: format!(
+                    "Each subject's mean over its runs: this submission's beside every other \
+                     submission's on the board.{} The values are in the table below.",
+                    rows_note(def)
+                ),
                 x_label: "condition".into(),
-                y_label: headline.clone(),
-                x_categories: conds,
-                series: vec![
-                    Series {
-                        name: "the board's other submissions".into(),
-                        points: others,
-                        style: Style::Markers,
+                y_label: headline_axis(def, headline),
+                better: def.direction(
+                    if def.col_labels.is_empty() {
+                        headline
+                    } else {
+                        ""
                     },
-                    Series {
-                        name: "this submission".into(),
-                        points: mine,
-                        style: Style::Markers,
+                    if def.col_labels.is_empty() {
+                        ""
+                    } else {
+                        headline
                     },
-                ],
+                ),
+                plot: Plot::Strip(Strip {
+                    categories: categories(&conds, labels),
+                    groups: vec![
+                        StripGroup {
+                            name: "the board's other submissions".into(),
+                            values: pick(false),
+                        },
+                        StripGroup {
+                            name: "this submission".into(),
+                            values: pick(true),
+                        },
+                    ],
+                }),
             },
         ));
     }

@@ -132,6 +132,10 @@ struct SubInfo {
 /// PI's rows and the subject's runs.
 type Spread = BTreeMap<(String, String, String), BTreeMap<String, Vec<(String, String, f64)>>>;
 
+/// Per board, each condition's label as its results give it (labels that
+/// differ between submissions joined by " / ").
+type Labels = BTreeMap<(String, String), BTreeMap<String, String>>;
+
 /// The digest of a batch's results: every trial's id and key, in id order,
 /// then every failure. Two sites of one batch show the same digest.
 pub fn batch_digest(found: &[Found], failures: &[Failure]) -> String {
@@ -233,8 +237,9 @@ type Values = BTreeMap<(String, String, String, String, String), Vec<f64>>;
 fn first_pass(
     found: &[Found],
     defs: &BTreeMap<String, Definition>,
-) -> Result<(Accumulator, BTreeMap<String, SubInfo>, Spread)> {
+) -> Result<(Accumulator, BTreeMap<String, SubInfo>, Spread, Labels)> {
     let mut acc = Accumulator::default();
+    let mut labels: Labels = BTreeMap::new();
     let mut subs: BTreeMap<String, SubInfo> = BTreeMap::new();
     let mut spread_runs: BTreeMap<SpreadKey, Vec<f64>> = BTreeMap::new();
     for f in found {
@@ -253,6 +258,19 @@ fn first_pass(
         info.estimator = r.estimator.clone();
         info.board = Some(board.clone());
         info.trials += 1;
+        let board_labels = labels.entry(board.clone()).or_default();
+        for (cond, label) in &r.conditions {
+            match board_labels.get_mut(cond) {
+                None => {
+                    board_labels.insert(cond.clone(), label.clone());
+                }
+                Some(l) if !l.split(" / ").any(|x| x == label) => {
+                    l.push_str(" / ");
+                    l.push_str(label);
+                }
+                Some(_) => {}
+            }
+        }
         for s in &r.scores {
             let Some(def) = defs.get(&s.pi) else { continue };
             if def.is_headline(&s.row, &s.column) {
@@ -285,7 +303,7 @@ fn first_pass(
             .or_default()
             .push((sub, subject, mean));
     }
-    Ok((acc, subs, spread))
+    Ok((acc, subs, spread, labels))
 }
 
 /// Every board's table, data, figures and page.
@@ -293,6 +311,8 @@ fn write_boards(
     out: &mut Out,
     ctx: &pages::Ctx<'_>,
     boards: &BTreeMap<(String, String), Vec<Entry>>,
+    spread: &Spread,
+    labels: &Labels,
     batch: &Path,
 ) -> Result<Vec<BoardId>> {
     let defs = ctx.defs;
@@ -309,14 +329,34 @@ fn write_boards(
         out.write(&format!("boards/{stem}.json"), &files.json)?;
         let mut figs = Vec::new();
         if ctx.figures.is_ok() {
-            for (pi, chart) in figures::board(entries, defs) {
+            let key = (protocol.clone(), version.clone());
+            let none = BTreeMap::new();
+            let names = labels.get(&key).unwrap_or(&none);
+            for (pi, fig) in figures::board(&key, entries, spread, defs, names) {
                 let file = format!("{stem}_{pi}.svg");
-                let svg = crate::report::svg(&chart, &out.root.join("boards").join(&file))?;
+                let svg = crate::figure::svg(&fig, &out.root.join("boards").join(&file))?;
                 out.write(&format!("boards/{file}"), svg.as_bytes())?;
-                figs.push((pi, file));
+                // The first condition's table of the PI: the figure's first category.
+                let first = entries
+                    .iter()
+                    .filter(|e| e.pi == pi && e.condition != ALL)
+                    .map(|e| e.condition.as_str())
+                    .min()
+                    .unwrap_or(ALL);
+                figs.push(pages::Fig {
+                    table: format!("{first}-{pi}"),
+                    desc: crate::figure::describe(&fig),
+                    title: fig.title,
+                    pi,
+                    file,
+                });
             }
         }
-        let html = pages::board(ctx, &id, entries, &figs);
+        let none = BTreeMap::new();
+        let names = labels
+            .get(&(protocol.clone(), version.clone()))
+            .unwrap_or(&none);
+        let html = pages::board(ctx, &id, entries, &figs, names);
         out.write(&format!("boards/{stem}.html"), html.as_bytes())?;
         board_ids.push(id);
     }
@@ -332,7 +372,7 @@ fn write_submission(
     files: &[&Found],
     failures: &[Failure],
     names: &Pseudonyms<'_>,
-    spread: &Spread,
+    (spread, labels): (&Spread, &Labels),
 ) -> Result<()> {
     let mut values: Values = BTreeMap::new();
     let mut trials = Vec::new();
@@ -379,11 +419,19 @@ fn write_submission(
     out.write(&format!("submissions/{slug}.json"), &json)?;
     let mut figs = Vec::new();
     if let (Ok(()), Some(board)) = (&ctx.figures, &info.board) {
-        for (pi, chart) in figures::spread(spread, board, &info.name, ctx.defs) {
+        let none = BTreeMap::new();
+        let names = labels.get(board).unwrap_or(&none);
+        for (pi, fig) in figures::spread(spread, board, &info.name, ctx.defs, names) {
             let file = format!("{slug}_{pi}.svg");
-            let svg = crate::report::svg(&chart, &out.root.join("submissions").join(&file))?;
+            let svg = crate::figure::svg(&fig, &out.root.join("submissions").join(&file))?;
             out.write(&format!("submissions/{file}"), svg.as_bytes())?;
-            figs.push((pi, file));
+            figs.push(pages::Fig {
+                table: pi.clone(),
+                desc: crate::figure::describe(&fig),
+                title: fig.title,
+                pi,
+                file,
+            });
         }
     }
     let html = pages::submission(ctx, info, &rows, &trials, &own_failures, &figs);
@@ -427,7 +475,7 @@ pub fn build(opts: &SiteOptions, defs: &BTreeMap<String, Definition>) -> Result<
         written: Vec::new(),
     };
 
-    let (acc, mut subs, spread) = first_pass(&found, defs)?;
+    let (acc, mut subs, spread, labels) = first_pass(&found, defs)?;
     for f in &failures {
         if let Some(info) = subs.values_mut().find(|s| owns(&s.name, &f.id)) {
             info.failures += 1;
@@ -440,7 +488,7 @@ pub fn build(opts: &SiteOptions, defs: &BTreeMap<String, Definition>) -> Result<
         submissions: subs.len(),
         ..SiteSummary::default()
     };
-    let figures_ok = crate::report::font().map(|_| ()).map_err(str::to_owned);
+    let figures_ok = crate::figure::font().map(|_| ()).map_err(str::to_owned);
     if let Err(why) = &figures_ok {
         summary.no_figures = Some(why.clone());
     }
@@ -450,7 +498,7 @@ pub fn build(opts: &SiteOptions, defs: &BTreeMap<String, Definition>) -> Result<
         figures: figures_ok.clone(),
     };
 
-    let board_ids = write_boards(&mut out, &ctx, &boards, &opts.batch)?;
+    let board_ids = write_boards(&mut out, &ctx, &boards, &spread, &labels, &opts.batch)?;
 
     // Second pass: a page per submission, its results read again one
     // submission at a time.
@@ -461,7 +509,8 @@ pub fn build(opts: &SiteOptions, defs: &BTreeMap<String, Definition>) -> Result<
     }
     for info in subs.values() {
         let files = by_sub.get(info.name.as_str()).map_or(&[][..], |v| &v[..]);
-        write_submission(&mut out, &ctx, info, files, &failures, &names, &spread)?;
+        let seen = (&spread, &labels);
+        write_submission(&mut out, &ctx, info, files, &failures, &names, seen)?;
     }
 
     write_pis(&mut out, &ctx)?;

@@ -72,14 +72,31 @@ fn downloads(stem: &str, digest: &str) -> Markup {
     }
 }
 
-fn figure_list(ctx: &Ctx, figs: &[(String, String)]) -> Markup {
+/// A figure of a page: its file, what it shows and where its values are.
+pub(super) struct Fig {
+    /// The PI it shows.
+    pub pi: String,
+    /// The SVG's file name, beside the page.
+    pub file: String,
+    /// Its title.
+    pub title: String,
+    /// What it shows, in words (its alt text, as its SVG's `<desc>`).
+    pub desc: String,
+    /// The in-page anchor of the table with its values.
+    pub table: String,
+}
+
+fn figure_list(ctx: &Ctx, figs: &[Fig]) -> Markup {
     html! {
         @match &ctx.figures {
             Err(why) => p class="note" { "No figures: " (why) "." },
-            Ok(()) => @for (pi, file) in figs {
+            Ok(()) => @for f in figs {
                 figure {
-                    img src=(file) alt={ (pi) " figure" };
-                    figcaption { (pi) }
+                    img src=(f.file) alt=(f.desc);
+                    figcaption {
+                        (f.title) ". The values: "
+                        a href={ "#" (f.table) } { "the " (f.pi) " table" } "."
+                    }
                 }
             },
         }
@@ -238,7 +255,8 @@ pub(super) fn board(
     ctx: &Ctx,
     id: &BoardId,
     entries: &[Entry],
-    figs: &[(String, String)],
+    figs: &[Fig],
+    labels: &BTreeMap<String, String>,
 ) -> String {
     let stem = id.stem();
     let body = html! {
@@ -254,9 +272,14 @@ pub(super) fn board(
         (downloads(&stem, ctx.digest))
         (figure_list(ctx, figs))
         @for cond in conditions(entries) {
-            h2 { @if cond == ALL { "All conditions" } @else { "Condition " (cond) } }
+            h2 {
+                @if cond == ALL { "All conditions" } @else {
+                    "Condition " (cond)
+                    @if let Some(l) = labels.get(&cond) { ": " (l) }
+                }
+            }
             @for (pi, rows) in by_pi(entries, &cond) {
-                h3 { a href={ "../pis/" (pi) ".html" } { (pi) } }
+                h3 id={ (cond) "-" (pi) } { a href={ "../pis/" (pi) ".html" } { (pi) } }
                 (board_table(ctx, &rows).markup())
             }
         }
@@ -470,7 +493,7 @@ pub(super) fn submission(
     rows: &[ValueRow],
     trials: &[TrialProvenance],
     failures: &[Failure],
-    figs: &[(String, String)],
+    figs: &[Fig],
 ) -> String {
     let stem = slug(&info.name);
     let mut per_pi: BTreeMap<&str, Vec<&ValueRow>> = BTreeMap::new();
@@ -539,7 +562,7 @@ pub(super) fn submission(
         p { "Each subject's mean over its runs of the condition." }
         (downloads(&stem, ctx.digest))
         @for (pi, rs) in &per_pi {
-            h3 { a href={ "../pis/" (pi) ".html" } { (pi) } }
+            h3 id=(pi) { a href={ "../pis/" (pi) ".html" } { (pi) } }
             (Table {
                 class: "values".into(),
                 head: ["subject", "condition", "value", "mean over runs", "runs"].map(String::from).to_vec(),

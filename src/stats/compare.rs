@@ -83,6 +83,25 @@ fn quantile(v: &[f64], q: f64) -> f64 {
     }
 }
 
+/// The 95 % t interval of a mean from its summary (Student's t with n − 1
+/// degrees of freedom); `None` for fewer than [`MIN_N`] values or a mean
+/// or deviation that is not finite. [`mean_ci`]'s for 3 to 9 values, and
+/// what a summary without its values allows.
+pub fn t_interval(m: &MeanSd) -> Option<Interval> {
+    if m.n < MIN_N || !m.mean.is_finite() || !m.sd.is_finite() {
+        return None;
+    }
+    let t = StudentsT::new(0.0, 1.0, (m.n - 1) as f64)
+        .ok()?
+        .inverse_cdf(0.5 + LEVEL / 2.0);
+    let half = t * m.sd / (m.n as f64).sqrt();
+    Some(Interval {
+        low: m.mean - half,
+        high: m.mean + half,
+        method: "t interval",
+    })
+}
+
 /// The 95 % interval of the mean of `v` (see the module docs); `None` for
 /// fewer than [`MIN_N`] values or any that is not finite.
 pub fn mean_ci(v: &[f64], seed: u64) -> Option<Interval> {
@@ -90,17 +109,8 @@ pub fn mean_ci(v: &[f64], seed: u64) -> Option<Interval> {
     if n < MIN_N || v.iter().any(|x| !x.is_finite()) {
         return None;
     }
-    let m = MeanSd::of(v);
     if n < BOOTSTRAP_FROM {
-        let t = StudentsT::new(0.0, 1.0, (n - 1) as f64)
-            .ok()?
-            .inverse_cdf(0.5 + LEVEL / 2.0);
-        let half = t * m.sd / (n as f64).sqrt();
-        return Some(Interval {
-            low: m.mean - half,
-            high: m.mean + half,
-            method: "t interval",
-        });
+        return t_interval(&MeanSd::of(v));
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut means: Vec<f64> = (0..RESAMPLES)

@@ -28,6 +28,17 @@ fn submissions(at: &Path) -> PathBuf {
         session(&a, s, "08", ControllerKind::Blend);
     }
     manifest(&a, "Lab A", "blend", "");
+    // What condition 08 was, beside the recordings.
+    exobench::format::info::Condition {
+        controller: "blend".into(),
+        speed_kmh: None,
+        terrain: "overground".into(),
+        protocol_id: "exosmooth".into(),
+        protocol_version: "1.0".into(),
+        extra: Vec::new(),
+    }
+    .write(&a.join("condition_08.yaml"))
+    .unwrap();
     let b = subs.join("lab_b/fsm");
     let raw = at.join("raw_b");
     let src = Source::load(&root().join("testbeds/wearable_walker.yaml")).unwrap();
@@ -150,6 +161,18 @@ fn a_batch_scores_every_submission_ranks_them_and_reports_failures() {
     // Every trial's PI files, and its numbers in its submission's table.
     let rs = results(&out);
     assert_eq!(rs.len(), 5);
+    // Each condition in the reader's words where its file says what it
+    // was, and nothing made up where there is none.
+    for r in &rs {
+        match r.submission.as_str() {
+            "lab_a/blend" => assert_eq!(
+                r.conditions,
+                [("08".to_owned(), "Blend, overground".to_owned())].into()
+            ),
+            "lab_d/sfsm" => assert!(r.conditions.is_empty(), "{:?}", r.conditions),
+            _ => {}
+        }
+    }
     for r in &rs {
         let tdir = out.join("submissions").join(&r.id);
         for run in &r.runs {
@@ -931,6 +954,7 @@ fn result(sub: &str, scores: Vec<exobench::pi::aggregate::Score>) -> TrialResult
         official: true,
         runs: Vec::new(),
         scores,
+        conditions: Default::default(),
         provenance: Default::default(),
     }
 }

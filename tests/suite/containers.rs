@@ -221,7 +221,7 @@ fn build_image() -> Result<Image, String> {
              as .ci/run does, or set EXOBENCH_BASE)"
         ));
     }
-    let Ok(font) = exobench::report::font() else {
+    let Ok(font) = exobench::figure::font() else {
         return Err("no TrueType font to put in the image (install fonts-dejavu-core)".into());
     };
     // The staged tree: the image's root, as Dockerfile.prebuilt describes it.

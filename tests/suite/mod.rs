@@ -16,6 +16,7 @@ mod estimate;
 mod ethercat;
 mod events;
 mod exo_model;
+mod figures;
 mod folders;
 mod gait;
 mod hostile;

@@ -187,9 +187,17 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
             .exists());
     }
     // Figures as PNG and SVG, or the report says why there are none.
-    match exobench::report::font() {
+    match exobench::figure::font() {
         Ok(_) => {
-            let files = s.figures.as_ref().unwrap();
+            let drawn = s.figures.as_ref().unwrap();
+            assert_eq!(drawn.len(), 8);
+            for d in drawn {
+                // Named, and described in words in the report, beneath it.
+                assert!(!d.title.is_empty() && d.desc.len() > 40, "{d:?}");
+                let words = exobench::format::escape::md_cell(&d.desc);
+                assert!(md.contains(&words), "{} is not described", d.title);
+            }
+            let files: Vec<&std::path::PathBuf> = drawn.iter().flat_map(|d| &d.files).collect();
             assert_eq!(files.len(), 16, "{files:?}");
             for f in files {
                 let bytes = std::fs::read(f).unwrap();

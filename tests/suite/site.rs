@@ -42,6 +42,15 @@ impl Lcg {
 /// A batch's output written by the batch's own finishing from made-up
 /// results: five submissions (one hostile, one scored with a lab's own
 /// protocol), four subjects, three conditions, the headline PIs and RMSE.
+/// What the fixture's conditions were, as a batch reads them from their files.
+fn condition_label(cond: &str) -> &'static str {
+    match cond {
+        "02" => "FSM, 1 km/h, treadmill",
+        "05" => "Blend, 3.5 km/h, treadmill",
+        _ => "sFSM, overground",
+    }
+}
+
 fn batch(at: &Path) -> PathBuf {
     let out = at.join("batch");
     let mut rng = Lcg(7);
@@ -121,6 +130,7 @@ fn batch(at: &Path) -> PathBuf {
                     official,
                     runs: vec![run.clone()],
                     scores,
+                    conditions: [(cond.to_owned(), condition_label(cond).to_owned())].into(),
                     provenance: exobench::batch::Provenance {
                         exobench: exobench::version::BUILD.into(),
                         testbed_sha256: "bb".repeat(32),
@@ -246,6 +256,11 @@ fn the_site_has_every_boards_rows_every_link_resolves_and_nothing_leaves_the_dis
         std::fs::read_to_string(batch.join("leaderboard/exosmooth_1.0.csv")).unwrap(),
         "the site's data is the batch's board"
     );
+    if std::env::var_os("XX_KEEP").is_some() {
+        let _ = std::process::Command::new("cp")
+            .args(["-r", out.to_str().unwrap(), "/tmp/site_keep"])
+            .status();
+    }
     // Every link and image below the site, no page reaching out.
     for page in all.iter().filter(|p| p.extension().unwrap() == "html") {
         let html = std::fs::read_to_string(page).unwrap();
@@ -258,6 +273,15 @@ fn the_site_has_every_boards_rows_every_link_resolves_and_nothing_leaves_the_dis
                 "{}: {r}",
                 page.display()
             );
+            if let Some(anchor) = r.strip_prefix('#') {
+                // An in-page link: to an element of this page.
+                assert!(
+                    html.contains(&format!("id=\"{anchor}\"")),
+                    "{}: {r} is no element of the page",
+                    page.display()
+                );
+                continue;
+            }
             let target = page.parent().unwrap().join(r.split('#').next().unwrap());
             assert!(target.is_file(), "{}: {r} does not resolve", page.display());
         }
@@ -275,7 +299,7 @@ fn the_site_has_every_boards_rows_every_link_resolves_and_nothing_leaves_the_dis
                 .unwrap();
         assert_eq!(json["values"].as_array().unwrap().len(), 120);
         assert_eq!(json["batch"].as_str().unwrap().len(), 64);
-        if exobench::report::font().is_ok() {
+        if exobench::figure::font().is_ok() {
             assert!(html.contains("pi_transition_torque_jerk.svg"));
         }
         // Provenance: the build, the digests, the inputs.
@@ -470,6 +494,76 @@ fn the_site_works_in_a_real_browser() {
                 assert!(ordered, "{} {name} {dir}: {keys:?}", board.display());
             }
         }
+    }
+    // Every figure as a reader sees it: each text inside the picture and
+    // clear of every other, and something drawn in the palette's colours.
+    let figures: Vec<PathBuf> = files(&out)
+        .into_iter()
+        .filter(|p| p.extension().unwrap() == "svg")
+        .collect();
+    assert!(exobench::figure::font().is_err() || !figures.is_empty());
+    for fig in &figures {
+        b.open(fig);
+        let got = b.eval(
+            "(() => { const r = document.documentElement.getBoundingClientRect(); \
+             return [r.width, r.height, Array.from(document.querySelectorAll('text')) \
+               .filter(t => t.textContent.trim()) \
+               .map(t => { const b = t.getBoundingClientRect(); \
+                 return [b.left, b.top, b.right, b.bottom, t.textContent.trim()]; })]; })()",
+        );
+        let (w, h) = (got[0].as_f64().unwrap(), got[1].as_f64().unwrap());
+        let boxes: Vec<(f64, f64, f64, f64, String)> = got[2]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|b| {
+                let n = |i: usize| b[i].as_f64().unwrap();
+                (n(0), n(1), n(2), n(3), b[4].as_str().unwrap().to_owned())
+            })
+            .collect();
+        assert!(boxes.len() > 8, "{}: {} texts", fig.display(), boxes.len());
+        for (l, t, r, bt, text) in &boxes {
+            assert!(
+                *l >= -1.0 && *t >= -1.0 && *r <= w + 1.0 && *bt <= h + 1.0,
+                "{}: `{text}` at ({l}, {t})–({r}, {bt}) is outside {w} × {h}",
+                fig.display()
+            );
+        }
+        for (i, a) in boxes.iter().enumerate() {
+            for b in &boxes[i + 1..] {
+                let dx = a.2.min(b.2) - a.0.max(b.0);
+                let dy = a.3.min(b.3) - a.1.max(b.1);
+                // Glyph boxes of neighbouring lines may touch by a pixel.
+                assert!(
+                    dx <= 1.0 || dy <= 1.0,
+                    "{}: `{}` and `{}` overlap",
+                    fig.display(),
+                    a.4,
+                    b.4
+                );
+            }
+        }
+    }
+    if let Some(fig) = figures
+        .iter()
+        .find(|p| p.to_string_lossy().contains("boards/"))
+    {
+        b.open(fig);
+        let png = b.screenshot();
+        let shot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("site_board_figure.png");
+        std::fs::write(&shot, &png).unwrap();
+        eprintln!("screenshot of a board's figure: {}", shot.display());
+        let decoder = png::Decoder::new(std::io::Cursor::new(&png));
+        let mut reader = decoder.read_info().unwrap();
+        let mut buf = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        let step = info.color_type.samples();
+        // The first group's blue (Okabe–Ito 0, 114, 178): marks were drawn.
+        let blue = buf[..info.buffer_size()]
+            .chunks(step)
+            .filter(|c| c[0] < 30 && (100..130).contains(&c[1]) && (160..200).contains(&c[2]))
+            .count();
+        assert!(blue > 50, "{blue} blue pixels in {}", fig.display());
     }
     // No request left the disk.
     let requests = b.requests();
