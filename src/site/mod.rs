@@ -434,7 +434,21 @@ fn write_submission(
             });
         }
     }
-    let html = pages::submission(ctx, info, &rows, &trials, &own_failures, &figs);
+    let none = BTreeMap::new();
+    let board_labels = info
+        .board
+        .as_ref()
+        .and_then(|b| labels.get(b))
+        .unwrap_or(&none);
+    let html = pages::submission(
+        ctx,
+        info,
+        &rows,
+        &trials,
+        &own_failures,
+        &figs,
+        board_labels,
+    );
     out.write(&format!("submissions/{slug}.html"), html.as_bytes())?;
     Ok(())
 }

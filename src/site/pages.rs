@@ -494,8 +494,13 @@ pub(super) fn submission(
     trials: &[TrialProvenance],
     failures: &[Failure],
     figs: &[Fig],
+    labels: &BTreeMap<String, String>,
 ) -> String {
     let stem = slug(&info.name);
+    let condition = |id: &str| match labels.get(id) {
+        Some(l) => format!("{id}: {l}"),
+        None => id.to_owned(),
+    };
     let mut per_pi: BTreeMap<&str, Vec<&ValueRow>> = BTreeMap::new();
     for r in rows {
         per_pi.entry(r.pi.as_str()).or_default().push(r);
@@ -568,7 +573,7 @@ pub(super) fn submission(
                 head: ["subject", "condition", "value", "mean over runs", "runs"].map(String::from).to_vec(),
                 rows: rs.iter().map(|r| vec![
                     Cell::text(&r.subject),
-                    Cell::text(&r.condition),
+                    Cell::text(condition(&r.condition)),
                     Cell::text(value_label(ctx.defs.get(&r.pi), &r.row, &r.column)),
                     Cell::number(r.value),
                     Cell::count(r.runs),

@@ -309,7 +309,29 @@ fn the_site_has_every_boards_rows_every_link_resolves_and_nothing_leaves_the_dis
             "the image"
         );
     }
+    // Conditions by what their files say, in the tables' headings and cells
+    // and on the figures' axes, with the id beside.
+    let board = std::fs::read_to_string(out.join("boards/exosmooth_1.0.html")).unwrap();
+    assert!(board.contains("Condition 02: FSM, 1 km/h, treadmill"));
     let a = std::fs::read_to_string(out.join("submissions/lab_a~fsm.html")).unwrap();
+    assert!(a.contains("05: Blend, 3.5 km/h, treadmill"));
+    if exobench::figure::font().is_ok() {
+        let svg = std::fs::read_to_string(out.join("boards/exosmooth_1.0_pi_phase_accuracy.svg"))
+            .unwrap();
+        for what in [
+            "<title id=\"fig-title\">",
+            "<desc id=\"fig-desc\">",
+            "sFSM, overground (08):",
+            "(05)",
+            "Higher is better",
+        ] {
+            assert!(svg.contains(what), "{what} not in the board's figure");
+        }
+        // Its alt text on the page is its description; its caption links
+        // to the table of its values.
+        assert!(board.contains("alt=\"Each submission"));
+        assert!(board.contains("href=\"#02-pi_phase_accuracy\""));
+    }
     assert!(
         a.contains("subject_09_cond_02_run_01_session"),
         "its failure"
