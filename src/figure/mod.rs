@@ -14,7 +14,9 @@
 //!
 //! Read `mod.rs` for the description, then `axis.rs` (ranges and ticks),
 //! `style.rs` (palette, markers, dashes), `render.rs` (the drawing) and
-//! `describe.rs` (the text a figure carries).
+//! `describe.rs` (the text a figure carries). A figure reads from JSON too
+//! (its fields by name, `plot` as `{"dots": …}`), as the golden tests'
+//! inputs do.
 
 mod axis;
 mod describe;
@@ -28,12 +30,15 @@ pub use axis::equal_note;
 pub use describe::describe;
 pub use font::font;
 
+use serde::Deserialize;
+
 use crate::config::pi_definition::Direction;
 use crate::error::{Error, Result};
 use crate::format::atomic::write_atomic;
 
 /// One figure: what it shows and how it is labelled.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Figure {
     /// What is shown, e.g. "Transition peak torque rate per condition".
     pub title: String,
@@ -51,7 +56,8 @@ pub struct Figure {
 }
 
 /// What a figure draws.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum Plot {
     /// A value per group and category, with its interval.
     Dots(Dots),
@@ -63,7 +69,8 @@ pub enum Plot {
 
 /// A category of the x axis: the reader's label, and its id for the
 /// footnote (empty when the label is all there is).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Category {
     /// What the reader sees, e.g. "FSM, 1 km/h, treadmill".
     pub label: String,
@@ -72,7 +79,8 @@ pub struct Category {
 }
 
 /// Values per group and category.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Dots {
     /// The x axis.
     pub categories: Vec<Category>,
@@ -81,7 +89,8 @@ pub struct Dots {
 }
 
 /// One group's value at each category (`None`: it has none there).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct DotGroup {
     /// Its name in the legend.
     pub name: String,
@@ -90,7 +99,8 @@ pub struct DotGroup {
 }
 
 /// A value and its interval.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Dot {
     /// The value (a mean).
     pub value: f64,
@@ -99,7 +109,8 @@ pub struct Dot {
 }
 
 /// Every value per group and category.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Strip {
     /// The x axis.
     pub categories: Vec<Category>,
@@ -108,7 +119,8 @@ pub struct Strip {
 }
 
 /// One group's values at each category.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct StripGroup {
     /// Its name in the legend.
     pub name: String,
@@ -117,7 +129,8 @@ pub struct StripGroup {
 }
 
 /// Lines over a continuous x.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Lines {
     /// The lines.
     pub series: Vec<Line>,
@@ -126,7 +139,8 @@ pub struct Lines {
 }
 
 /// One line.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Line {
     /// Its name in the legend.
     pub name: String,
@@ -137,7 +151,8 @@ pub struct Line {
 }
 
 /// A vertical mark.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Mark {
     /// Where.
     pub x: f64,

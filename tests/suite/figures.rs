@@ -309,3 +309,95 @@ fn lines_keep_a_continuous_axis_with_marks_and_dashes() {
         "{d}"
     );
 }
+
+/// An element's text with XML's entities read.
+fn unescape(s: &str) -> String {
+    s.replace("&lt;", "<")
+        .replace("&gt;", ">")
+        .replace("&quot;", "\"")
+        .replace("&apos;", "'")
+        .replace("&amp;", "&")
+}
+
+/// The text between `open` and the next `</tag>`.
+fn between<'a>(svg: &'a str, open: &str, tag: &str) -> &'a str {
+    let i = svg.find(open).unwrap_or_else(|| panic!("no {open}")) + open.len();
+    &svg[i..i + svg[i..].find(&format!("</{tag}>")).unwrap()]
+}
+
+#[test]
+fn golden_figures_hold_their_structure() {
+    if exobench::figure::font().is_err() {
+        eprintln!("skipped: no TrueType font to draw with");
+        return;
+    }
+    let case = super::batch::root().join("tests/data/figure_dots");
+    let read = |p: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(case.join(p)).unwrap()).unwrap()
+    };
+    let (input, expected) = (read("input/figures.json"), read("expected/structure.json"));
+    let input = input.as_object().unwrap();
+    assert_eq!(input.len(), expected.as_object().unwrap().len());
+    for (name, fig) in input {
+        let want = &expected[name];
+        let fig: Figure = serde_json::from_value(fig.clone()).unwrap();
+        let s = svg(&fig, Path::new("fig.svg")).unwrap();
+        assert_eq!(
+            unescape(between(&s, "<title id=\"fig-title\">", "title")),
+            want["title"],
+            "{name}"
+        );
+        assert_eq!(
+            unescape(between(&s, "<desc id=\"fig-desc\">", "desc")),
+            want["desc"],
+            "{name}"
+        );
+        for w in want["whiskers"].as_array().unwrap() {
+            let colour = w["colour"].as_str().unwrap();
+            let lines: Vec<&str> = elements(&s, "polyline")
+                .into_iter()
+                .filter(|e| attr(e, "stroke") == Some(colour))
+                .collect();
+            assert_eq!(
+                lines.len() as u64,
+                w["count"].as_u64().unwrap(),
+                "{name} {colour}"
+            );
+            assert!(lines
+                .iter()
+                .all(|l| attr(l, "points").unwrap().split_whitespace().count() == 6));
+        }
+        for m in want["markers"].as_array().unwrap() {
+            let colour = m["colour"].as_str().unwrap();
+            let filled = |tag: &str| {
+                elements(&s, tag)
+                    .into_iter()
+                    .filter(|e| attr(e, "fill") == Some(colour))
+                    .collect::<Vec<_>>()
+            };
+            let count = m["count"].as_u64().unwrap() as usize;
+            match &m["shape"] {
+                serde_json::Value::String(c) if c == "circle" => {
+                    assert_eq!(filled("circle").len(), count, "{name} {colour}");
+                    assert!(filled("polygon").is_empty());
+                }
+                corners => {
+                    let ps = filled("polygon");
+                    assert_eq!(ps.len(), count, "{name} {colour}");
+                    let n = corners.as_u64().unwrap() as usize;
+                    assert!(ps.iter().all(|p| attr(p, "points")
+                        .unwrap()
+                        .split_whitespace()
+                        .count()
+                        == n));
+                    assert!(filled("circle").is_empty());
+                }
+            }
+        }
+        let t = texts(&s);
+        for w in want["texts"].as_array().unwrap() {
+            let w = w.as_str().unwrap();
+            assert!(t.iter().any(|x| x == w), "{name}: `{w}` not in {t:?}");
+        }
+    }
+}
