@@ -7,7 +7,7 @@ use super::{Figure, Plot};
 use crate::config::pi_definition::Direction;
 use crate::format::escape::xml_text;
 
-/// What `fig` shows, in words: the subtitle, the axes, then every value
+/// What `fig` shows, in words: the title and subtitle, the axes, then every value
 /// per category and group (or each line's range), so nothing needs the
 /// picture to be read.
 pub fn describe(fig: &Figure) -> String {
@@ -18,7 +18,10 @@ pub fn describe(fig: &Figure) -> String {
         }
         out.push_str(s);
     };
-    say(&format!("{}.", fig.subtitle.trim_end_matches('.')));
+    say(&format!("{}.", fig.title.trim_end_matches('.')));
+    if !fig.subtitle.is_empty() {
+        say(&format!("{}.", fig.subtitle.trim_end_matches('.')));
+    }
     let better = match fig.better {
         Some(Direction::Higher) => ", higher is better",
         Some(Direction::Lower) => ", lower is better",

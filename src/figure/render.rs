@@ -74,21 +74,25 @@ where
     let (w, _) = root.dim_in_pixel();
     let (main, legend) = root.split_horizontally(w.saturating_sub(LEGEND_W));
     let chars = ((w - LEGEND_W) / 8) as usize;
+    let title = wrap(&fig.title, ((w - LEGEND_W) / 11) as usize);
     let lines = header_lines(fig, chars);
-    let header_h = 40 + 18 * lines.len() as u32;
+    let below = 16 + 23 * title.len() as i32;
+    let header_h = below as u32 + 8 + 18 * lines.len() as u32;
     let (header, body) = main.split_vertically(header_h);
-    header
-        .draw(&Text::new(
-            fig.title.clone(),
-            (12, 10),
-            ("sans-serif", 20).into_font().color(&BLACK),
-        ))
-        .map_err(fail)?;
+    for (k, l) in title.iter().enumerate() {
+        header
+            .draw(&Text::new(
+                l.clone(),
+                (12, 10 + 23 * k as i32),
+                ("sans-serif", 19).into_font().color(&BLACK),
+            ))
+            .map_err(fail)?;
+    }
     for (k, l) in lines.iter().enumerate() {
         header
             .draw(&Text::new(
                 l.clone(),
-                (12, 38 + 18 * k as i32),
+                (12, below + 18 * k as i32),
                 ("sans-serif", 14).into_font().color(&RGBColor(60, 60, 60)),
             ))
             .map_err(fail)?;

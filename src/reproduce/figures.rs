@@ -254,11 +254,13 @@ fn controller_figures(trials: &[TrialRow]) -> Vec<Stemmed> {
         })
         .collect();
     let figure = |title: &str, what: &str, y: &str, groups: (Vec<DotGroup>, usize)| Figure {
-        title: title.into(),
-        subtitle: format!(
-            "Mean over {} subjects of {what}, linear regression in the loop. Whiskers: 95 % t \
-             interval of the mean. The values are in the closed-loop table.",
+        title: format!(
+            "{title}: each controller's mean over {} subjects, 95 % interval",
             groups.1
+        ),
+        subtitle: format!(
+            "Each subject's value is {what}, with the linear regression in the loop. Whiskers: \
+             the 95 % t interval of the mean. The values are in the closed-loop table."
         ),
         x_label: "trial".into(),
         y_label: y.into(),
@@ -272,7 +274,7 @@ fn controller_figures(trials: &[TrialRow]) -> Vec<Stemmed> {
         (
             figure(
                 "Transition peak torque rate per trial",
-                "each subject's mean over the 4 actuated joints",
+                "the mean over the 4 actuated joints",
                 "transition peak rate (N.m/s)",
                 per(|t| &t.peak_rate),
             ),
@@ -281,7 +283,7 @@ fn controller_figures(trials: &[TrialRow]) -> Vec<Stemmed> {
         (
             figure(
                 "Cuff interaction force per trial",
-                "each subject's RMS force, the mean over the 4 cuffs",
+                "the RMS force, the mean over the 4 cuffs",
                 "interaction force RMS (N)",
                 per(|t| &t.force_rms),
             ),

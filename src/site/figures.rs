@@ -142,27 +142,42 @@ pub(super) fn board(
             (Some(a), Some(b)) => format!("{a} to {b} subjects"),
             _ => "its subjects".into(),
         };
-        let whiskers = if methods.is_empty() {
-            " No interval: fewer than 3 subjects.".to_owned()
+        let (interval, whiskers) = if methods.is_empty() {
+            ("", "No interval: fewer than 3 subjects.".to_owned())
         } else {
-            format!(
-                " Whiskers: 95 % interval of the mean ({}).",
-                methods.join("; ")
+            (
+                ", 95 % interval",
+                format!(
+                    "Whiskers: the 95 % interval of the mean ({}).",
+                    methods.join("; ")
+                ),
             )
         };
         out.push((
             def.id.clone(),
             Figure {
-                title: format!("{} per condition ({})", capital(&headline_axis(def, headline)), def.id),
+                title: format!(
+                    "{} per condition: each submission's mean over {n}{interval}",
+                    capital(&headline_axis(def, headline)),
+                ),
                 subtitle: format!(
-                    "Each submission's mean over {n}.{whiskers}{} The values are in the table below.",
-                    rows_note(def)
+                    "{whiskers}{} From {}; the values are in the table below.",
+                    rows_note(def),
+                    def.id
                 ),
                 x_label: "condition".into(),
                 y_label: headline_axis(def, headline),
                 better: def.direction(
-                    if def.col_labels.is_empty() { headline } else { "" },
-                    if def.col_labels.is_empty() { "" } else { headline },
+                    if def.col_labels.is_empty() {
+                        headline
+                    } else {
+                        ""
+                    },
+                    if def.col_labels.is_empty() {
+                        ""
+                    } else {
+                        headline
+                    },
                 ),
                 plot: Plot::Dots(Dots {
                     categories: categories(&conds, labels),
@@ -214,12 +229,12 @@ pub(super) fn spread(
             pi.clone(),
             Figure {
                 title: format!(
-                    "{} per condition, each subject ({pi})",
+                    "{} per condition: each subject of this submission and of the board's others",
                     capital(&headline_axis(def, headline))
                 ),
                 subtitle: format!(
-                    "Each subject's mean over its runs: this submission's beside every other \
-                     submission's on the board.{} The values are in the table below.",
+                    "Each subject's mean over its runs.{} From {pi}; the values are in the table \
+                     below.",
                     rows_note(def)
                 ),
                 x_label: "condition".into(),

@@ -329,7 +329,7 @@ fn the_site_has_every_boards_rows_every_link_resolves_and_nothing_leaves_the_dis
         }
         // Its alt text on the page is its description; its caption links
         // to the table of its values.
-        assert!(board.contains("alt=\"Each submission"));
+        assert!(board.contains("alt=\"Phase accuracy, all (%) per condition: each submission"));
         assert!(board.contains("href=\"#02-pi_phase_accuracy\""));
     }
     assert!(

@@ -6,7 +6,7 @@ from the figure's data alone, not from exobench's output.
 input/figures.json holds the figures (as `exobench::figure::Figure` reads
 them); expected/structure.json, per figure:
 - title: the SVG's <title>;
-- desc: its <desc>, the alt text: the subtitle, the axes and which way is
+- desc: its <desc>, the alt text: the title, the subtitle, the axes and which way is
   better, a note when every value is equal, then per category every
   group's value (four significant digits) and interval;
 - whiskers: per group (in the palette's order), how many polylines of six
@@ -116,7 +116,9 @@ def equal_note(fig):
 
 
 def desc(fig):
-    said = [fig["subtitle"].rstrip(".") + "."]
+    said = [fig["title"].rstrip(".") + "."]
+    if fig["subtitle"]:
+        said.append(fig["subtitle"].rstrip(".") + ".")
     better = {"higher": ", higher is better", "lower": ", lower is better", None: ""}[fig["better"]]
     said.append(f"y: {fig['y_label']}{better}; x: {fig['x_label']}.")
     if equal_note(fig):
