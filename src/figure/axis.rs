@@ -72,11 +72,20 @@ pub fn short(v: f64) -> String {
     }
 }
 
-/// `text` in lines of at most `width` characters, broken at spaces (a
-/// word longer than a line stands alone on its own).
+/// `text` in lines of at most `width` characters, broken at spaces; a word
+/// longer than a line is cut into lines of its own, so no line is longer.
 pub fn wrap(text: &str, width: usize) -> Vec<String> {
+    let width = width.max(1);
     let mut lines: Vec<String> = Vec::new();
-    for word in text.split_whitespace() {
+    let words = text.split_whitespace().flat_map(|w| {
+        let chars: Vec<char> = w.chars().collect();
+        chars
+            .chunks(width)
+            .map(|c| c.iter().collect::<String>())
+            .collect::<Vec<_>>()
+    });
+    for word in words {
+        let word = word.as_str();
         match lines.last_mut() {
             Some(l) if l.chars().count() + 1 + word.chars().count() <= width => {
                 l.push(' ');

@@ -205,6 +205,48 @@ impl Browser {
             .expect("base64")
     }
 
+    /// Asserts that every text of the open SVG lies inside it and clear of
+    /// every other (glyph boxes of neighbouring lines may touch by a
+    /// pixel); `what` names it in the failure.
+    pub fn assert_texts_apart(&mut self, what: &str) {
+        let got = self.eval(
+            "(() => { const r = document.documentElement.getBoundingClientRect(); \
+             return [r.width, r.height, Array.from(document.querySelectorAll('text')) \
+               .filter(t => t.textContent.trim()) \
+               .map(t => { const b = t.getBoundingClientRect(); \
+                 return [b.left, b.top, b.right, b.bottom, t.textContent.trim()]; })]; })()",
+        );
+        let (w, h) = (got[0].as_f64().unwrap(), got[1].as_f64().unwrap());
+        let boxes: Vec<(f64, f64, f64, f64, String)> = got[2]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|b| {
+                let n = |i: usize| b[i].as_f64().unwrap();
+                (n(0), n(1), n(2), n(3), b[4].as_str().unwrap().to_owned())
+            })
+            .collect();
+        assert!(boxes.len() > 8, "{what}: {} texts", boxes.len());
+        for (l, t, r, bt, text) in &boxes {
+            assert!(
+                *l >= -1.0 && *t >= -1.0 && *r <= w + 1.0 && *bt <= h + 1.0,
+                "{what}: `{text}` at ({l}, {t})–({r}, {bt}) is outside {w} × {h}"
+            );
+        }
+        for (i, a) in boxes.iter().enumerate() {
+            for b in &boxes[i + 1..] {
+                let dx = a.2.min(b.2) - a.0.max(b.0);
+                let dy = a.3.min(b.3) - a.1.max(b.1);
+                assert!(
+                    dx <= 1.0 || dy <= 1.0,
+                    "{what}: `{}` and `{}` overlap",
+                    a.4,
+                    b.4
+                );
+            }
+        }
+    }
+
     /// Every URL the page asked for since it was launched.
     pub fn requests(&self) -> Vec<String> {
         self.events

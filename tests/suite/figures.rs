@@ -401,3 +401,73 @@ fn golden_figures_hold_their_structure() {
         }
     }
 }
+
+#[test]
+fn a_crowded_figure_keeps_its_words_apart_in_a_browser() {
+    if exobench::figure::font().is_err() {
+        eprintln!("skipped: no TrueType font to draw with");
+        return;
+    }
+    let Some(mut b) = super::browser::Browser::launch() else {
+        return;
+    };
+    // Twelve conditions with long labels, six groups with long names.
+    let labels = [
+        "FSM, 1 km/h, treadmill",
+        "FSM, 3.5 km/h, treadmill",
+        "FSM, overground",
+        "sFSM, 1 km/h, treadmill",
+        "sFSM, 3.5 km/h, treadmill",
+        "sFSM, overground",
+        "Blend, 1 km/h, treadmill",
+        "Blend, 3.5 km/h, treadmill",
+        "Blend, overground",
+        "no assistance, 2.5 km/h, inclined treadmill",
+        "Supercalifragilisticexpialidocious-controller, 1 km/h",
+        "no assistance, overground",
+    ];
+    let fig = Figure {
+        title: "Interaction force, rms transition (N) per condition: each submission's mean over \
+                3 to 12 subjects, 95 % interval"
+            .into(),
+        subtitle: "Whiskers: the 95 % interval of the mean (t interval; percentile bootstrap, \
+                   9999 resamples). Each subject's value is the mean of the rows l_thigh, l_shin, \
+                   r_thigh, r_shin. From pi_interaction_force; the values are in the table below."
+            .into(),
+        x_label: "condition".into(),
+        y_label: "interaction force, rms transition (N)".into(),
+        better: Some(Direction::Lower),
+        plot: Plot::Dots(Dots {
+            categories: labels
+                .iter()
+                .enumerate()
+                .map(|(i, l)| Category {
+                    label: (*l).into(),
+                    id: format!("{:02}", i + 2),
+                })
+                .collect(),
+            groups: (0..6)
+                .map(|g| DotGroup {
+                    name: format!("Laboratory number {g} of a long name: blend-{g}, mlp-{g}"),
+                    points: (0..12)
+                        .map(|c| {
+                            let v = 40.0 + 3.0 * g as f64 + c as f64;
+                            Some(Dot {
+                                value: v,
+                                interval: Some((v - 5.0, v + 5.0)),
+                            })
+                        })
+                        .collect(),
+                })
+                .collect(),
+        }),
+    };
+    let dir = super::common::tmp();
+    let path = dir.path().join("crowded.svg");
+    std::fs::write(&path, svg(&fig, &path).unwrap()).unwrap();
+    b.open(&path);
+    b.assert_texts_apart("the crowded figure");
+    if std::env::var_os("XX_KEEP").is_some() {
+        std::fs::copy(&path, "/tmp/crowded.svg").unwrap();
+    }
+}

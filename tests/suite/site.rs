@@ -526,45 +526,7 @@ fn the_site_works_in_a_real_browser() {
     assert!(exobench::figure::font().is_err() || !figures.is_empty());
     for fig in &figures {
         b.open(fig);
-        let got = b.eval(
-            "(() => { const r = document.documentElement.getBoundingClientRect(); \
-             return [r.width, r.height, Array.from(document.querySelectorAll('text')) \
-               .filter(t => t.textContent.trim()) \
-               .map(t => { const b = t.getBoundingClientRect(); \
-                 return [b.left, b.top, b.right, b.bottom, t.textContent.trim()]; })]; })()",
-        );
-        let (w, h) = (got[0].as_f64().unwrap(), got[1].as_f64().unwrap());
-        let boxes: Vec<(f64, f64, f64, f64, String)> = got[2]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|b| {
-                let n = |i: usize| b[i].as_f64().unwrap();
-                (n(0), n(1), n(2), n(3), b[4].as_str().unwrap().to_owned())
-            })
-            .collect();
-        assert!(boxes.len() > 8, "{}: {} texts", fig.display(), boxes.len());
-        for (l, t, r, bt, text) in &boxes {
-            assert!(
-                *l >= -1.0 && *t >= -1.0 && *r <= w + 1.0 && *bt <= h + 1.0,
-                "{}: `{text}` at ({l}, {t})–({r}, {bt}) is outside {w} × {h}",
-                fig.display()
-            );
-        }
-        for (i, a) in boxes.iter().enumerate() {
-            for b in &boxes[i + 1..] {
-                let dx = a.2.min(b.2) - a.0.max(b.0);
-                let dy = a.3.min(b.3) - a.1.max(b.1);
-                // Glyph boxes of neighbouring lines may touch by a pixel.
-                assert!(
-                    dx <= 1.0 || dy <= 1.0,
-                    "{}: `{}` and `{}` overlap",
-                    fig.display(),
-                    a.4,
-                    b.4
-                );
-            }
-        }
+        b.assert_texts_apart(&fig.display().to_string());
     }
     if let Some(fig) = figures
         .iter()
