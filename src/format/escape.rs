@@ -17,6 +17,16 @@ pub fn csv_field(s: &str) -> Cow<'_, str> {
     }
 }
 
+/// The entity of a character that starts or ends markup (`<`, `>`, `&`).
+fn markup_entity(c: char) -> Option<&'static str> {
+    match c {
+        '<' => Some("&lt;"),
+        '>' => Some("&gt;"),
+        '&' => Some("&amp;"),
+        _ => None,
+    }
+}
+
 /// A Markdown table cell: HTML's `<`, `>`, `&` as entities, every other
 /// ASCII punctuation character backslash-escaped (so no link, image,
 /// emphasis, code span, autolink or extended autolink — `https\://`,
@@ -24,10 +34,11 @@ pub fn csv_field(s: &str) -> Cow<'_, str> {
 pub fn md_cell(s: &str) -> String {
     let mut out = String::with_capacity(s.len() + 8);
     for c in s.chars() {
+        if let Some(e) = markup_entity(c) {
+            out.push_str(e);
+            continue;
+        }
         match c {
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '&' => out.push_str("&amp;"),
             '\n' | '\r' => out.push(' '),
             c if c.is_ascii_punctuation() => {
                 out.push('\\');
@@ -45,10 +56,11 @@ pub fn md_cell(s: &str) -> String {
 pub fn xml_text(s: &str) -> String {
     let mut out = String::with_capacity(s.len() + 8);
     for c in s.chars() {
+        if let Some(e) = markup_entity(c) {
+            out.push_str(e);
+            continue;
+        }
         match c {
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '&' => out.push_str("&amp;"),
             '"' => out.push_str("&quot;"),
             '\'' => out.push_str("&apos;"),
             '\t' | '\n' | '\r' => out.push(c),

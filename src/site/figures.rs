@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 
 use super::{Spread, ALL};
 use crate::batch::leaderboard::Entry;
-use crate::config::pi_definition::Definition;
+use crate::config::pi_definition::{Definition, Direction};
 use crate::figure::{quantity, Category, Dot, DotGroup, Dots, Figure, Plot, Strip, StripGroup};
 use crate::stats::compare::{mean_ci, seed_of};
 
@@ -38,6 +38,16 @@ fn capital(s: &str) -> String {
     c.next()
         .map(|f| f.to_uppercase().chain(c).collect())
         .unwrap_or_default()
+}
+
+/// Which way the headline is better: a vector's label is its row, a
+/// matrix's column label its column.
+fn headline_direction(def: &Definition, headline: &str) -> Option<Direction> {
+    if def.col_labels.is_empty() {
+        def.direction(headline, "")
+    } else {
+        def.direction("", headline)
+    }
 }
 
 /// What the headline of a matrix PI is: the mean of its rows.
@@ -167,18 +177,7 @@ pub(super) fn board(
                 ),
                 x_label: "condition".into(),
                 y_label: headline_axis(def, headline),
-                better: def.direction(
-                    if def.col_labels.is_empty() {
-                        headline
-                    } else {
-                        ""
-                    },
-                    if def.col_labels.is_empty() {
-                        ""
-                    } else {
-                        headline
-                    },
-                ),
+                better: headline_direction(def, headline),
                 plot: Plot::Dots(Dots {
                     categories: categories(&conds, labels),
                     groups,
@@ -239,18 +238,7 @@ pub(super) fn spread(
                 ),
                 x_label: "condition".into(),
                 y_label: headline_axis(def, headline),
-                better: def.direction(
-                    if def.col_labels.is_empty() {
-                        headline
-                    } else {
-                        ""
-                    },
-                    if def.col_labels.is_empty() {
-                        ""
-                    } else {
-                        headline
-                    },
-                ),
+                better: headline_direction(def, headline),
                 plot: Plot::Strip(Strip {
                     categories: categories(&conds, labels),
                     groups: vec![

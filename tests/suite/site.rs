@@ -434,6 +434,21 @@ fn text_from_submissions_is_escaped_and_subjects_can_be_pseudonymized() {
     );
 }
 
+/// A screenshot of the open page, written beside the tests' build as
+/// `name`: its pixels and the bytes per pixel.
+fn shot(b: &mut Browser, name: &str, what: &str) -> (Vec<u8>, usize) {
+    let png = b.screenshot();
+    let path = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    std::fs::write(&path, &png).unwrap();
+    eprintln!("screenshot of {what}: {}", path.display());
+    let decoder = png::Decoder::new(std::io::Cursor::new(&png));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    buf.truncate(info.buffer_size());
+    (buf, info.color_type.samples())
+}
+
 #[test]
 fn the_site_works_in_a_real_browser() {
     let Some(mut b) = Browser::launch() else {
@@ -533,17 +548,9 @@ fn the_site_works_in_a_real_browser() {
         .find(|p| p.to_string_lossy().contains("boards/"))
     {
         b.open(fig);
-        let png = b.screenshot();
-        let shot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("site_board_figure.png");
-        std::fs::write(&shot, &png).unwrap();
-        eprintln!("screenshot of a board's figure: {}", shot.display());
-        let decoder = png::Decoder::new(std::io::Cursor::new(&png));
-        let mut reader = decoder.read_info().unwrap();
-        let mut buf = vec![0; reader.output_buffer_size()];
-        let info = reader.next_frame(&mut buf).unwrap();
-        let step = info.color_type.samples();
+        let (px, step) = shot(&mut b, "site_board_figure.png", "a board's figure");
         // The first group's blue (Okabe–Ito 0, 114, 178): marks were drawn.
-        let blue = buf[..info.buffer_size()]
+        let blue = px
             .chunks(step)
             .filter(|c| c[0] < 30 && (100..130).contains(&c[1]) && (160..200).contains(&c[2]))
             .count();
@@ -560,16 +567,7 @@ fn the_site_works_in_a_real_browser() {
     }
     // The index, as a reader sees it: written beside the tests' build, not blank.
     b.open(&out.join("index.html"));
-    let png = b.screenshot();
-    let shot = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("site_index.png");
-    std::fs::write(&shot, &png).unwrap();
-    eprintln!("screenshot of the site's index: {}", shot.display());
-    let decoder = png::Decoder::new(std::io::Cursor::new(&png));
-    let mut reader = decoder.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size()];
-    let info = reader.next_frame(&mut buf).unwrap();
-    let px = &buf[..info.buffer_size()];
-    let step = info.color_type.samples();
+    let (px, step) = shot(&mut b, "site_index.png", "the site's index");
     let distinct: BTreeSet<&[u8]> = px.chunks(step).step_by(97).collect();
     let dark = px
         .chunks(step)
