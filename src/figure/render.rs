@@ -26,8 +26,8 @@ fn fail<E: std::fmt::Display>(e: E) -> Failure {
     e.to_string()
 }
 
-/// The figure's header lines: the subtitle wrapped, then a note when every
-/// value is equal.
+/// The figure's header lines under its title: the subtitle wrapped, a note
+/// when every value is equal, and which way is better.
 fn header_lines(fig: &Figure, chars: usize) -> Vec<String> {
     let mut lines = wrap(&fig.subtitle, chars);
     if let Some(note) = equal_note(values(&fig.plot)) {
@@ -57,11 +57,6 @@ pub(super) fn values(plot: &Plot) -> Box<dyn Iterator<Item = f64> + '_> {
         ),
         Plot::Lines(l) => Box::new(l.series.iter().flat_map(|s| s.points.iter().map(|p| p.1))),
     }
-}
-
-/// A category's tick text: its label wrapped in lines of `chars`.
-fn category_lines(c: &Category, chars: usize) -> Vec<String> {
-    wrap(&c.label, chars)
 }
 
 /// Draws `fig` on `backend`.
@@ -161,10 +156,7 @@ where
     let (bw, _) = body.dim_in_pixel();
     let per = ((bw.saturating_sub(110)) as usize / n).max(40);
     let chars = (per / 8).max(5);
-    let labels: Vec<Vec<String>> = categories
-        .iter()
-        .map(|c| category_lines(c, chars))
-        .collect();
+    let labels: Vec<Vec<String>> = categories.iter().map(|c| wrap(&c.label, chars)).collect();
     let most = labels.iter().map(Vec::len).max().unwrap_or(1) as u32;
     let ids = categories
         .iter()

@@ -327,11 +327,11 @@ fn write_boards(
         check_stem(&stem, batch)?;
         out.write(&format!("boards/{stem}.csv"), files.csv.as_bytes())?;
         out.write(&format!("boards/{stem}.json"), &files.json)?;
+        let key = (protocol.clone(), version.clone());
+        let none = BTreeMap::new();
+        let names = labels.get(&key).unwrap_or(&none);
         let mut figs = Vec::new();
         if ctx.figures.is_ok() {
-            let key = (protocol.clone(), version.clone());
-            let none = BTreeMap::new();
-            let names = labels.get(&key).unwrap_or(&none);
             for (pi, fig) in figures::board(&key, entries, spread, defs, names) {
                 let file = format!("{stem}_{pi}.svg");
                 let svg = crate::figure::svg(&fig, &out.root.join("boards").join(&file))?;
@@ -352,10 +352,6 @@ fn write_boards(
                 });
             }
         }
-        let none = BTreeMap::new();
-        let names = labels
-            .get(&(protocol.clone(), version.clone()))
-            .unwrap_or(&none);
         let html = pages::board(ctx, &id, entries, &figs, names);
         out.write(&format!("boards/{stem}.html"), html.as_bytes())?;
         board_ids.push(id);
