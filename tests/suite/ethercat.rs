@@ -808,11 +808,19 @@ fn on_distributed_clocks_the_cycle_follows_sync0() {
     let dir = super::common::tmp();
     let walk = walk_recording(dir.path());
     let tb = ecat_testbed(dir.path(), &drives("", "0x03b11002"), &walk, 40.0);
-    let text = std::fs::read_to_string(&tb).unwrap().replacen(
-        "    drives:\n",
-        "    distributed_clocks: { sync0_shift_us: 500 }\n    drives:\n",
-        1,
-    );
+    // Bringing up distributed clocks sends hundreds of frames more, and
+    // with the whole suite running a round trip has passed the testbed's
+    // 20 ms here, which ends ethercrab's TX/RX loop (issue 293): a wider
+    // margin, as the EtherCAT guide advises.
+    let text = std::fs::read_to_string(&tb)
+        .unwrap()
+        .replacen(
+            "    drives:\n",
+            "    distributed_clocks: { sync0_shift_us: 500 }\n    drives:\n",
+            1,
+        )
+        .replacen("frame_timeout_ms: 20\n", "frame_timeout_ms: 100\n", 1);
+    assert!(text.contains("frame_timeout_ms: 100\n"));
     std::fs::write(&tb, text).unwrap();
     let rec = dir.path().join("dc.mcap");
     let out = bus.exobench_owned(&drive_args(&tb, &rec, "3", true));
