@@ -103,10 +103,10 @@ pub(super) fn report(
                     .map(|n| n.to_string_lossy().into_owned())
                     .unwrap_or_default();
                 // The title as the image's alt text, and what it shows in
-                // words beneath: the figure read without the picture.
+                // words beneath (opening with the title): the figure read
+                // without the picture.
                 r.push_str(&format!(
-                    "![{}](figures/{name})\n\n*{}.* {}\n\n",
-                    md_cell(&d.title),
+                    "![{}](figures/{name})\n\n{}\n\n",
                     md_cell(&d.title),
                     md_cell(&d.desc)
                 ));
