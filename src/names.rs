@@ -112,6 +112,19 @@ pub mod condition {
     pub const PROTOCOL_ID: &str = "protocol_id";
     /// Protocol version.
     pub const PROTOCOL_VERSION: &str = "protocol_version";
+
+    /// A controller's name for a reader: the reference's (`FSM`, `sFSM`,
+    /// `Blend`, `no assistance`) for exobench's ids, any other lab's id as
+    /// it is.
+    pub fn controller_label(id: &str) -> &str {
+        match id {
+            "fsm" => "FSM",
+            "sfsm" => "sFSM",
+            "blend" => "Blend",
+            "none" => "no assistance",
+            other => other,
+        }
+    }
 }
 
 /// PI names (EUROBENCH `run_pi` names and output file stems).

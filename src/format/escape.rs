@@ -17,14 +17,20 @@ pub fn csv_field(s: &str) -> Cow<'_, str> {
     }
 }
 
-/// The entity of a character that starts or ends markup (`<`, `>`, `&`).
-fn markup_entity(c: char) -> Option<&'static str> {
-    match c {
-        '<' => Some("&lt;"),
-        '>' => Some("&gt;"),
-        '&' => Some("&amp;"),
-        _ => None,
+/// `s` with `<`, `>` and `&` as entities, which start or end markup in
+/// HTML, Markdown and XML alike, and every other character as `rest`
+/// writes it.
+fn escaped(s: &str, rest: impl Fn(char, &mut String)) -> String {
+    let mut out = String::with_capacity(s.len() + 8);
+    for c in s.chars() {
+        match c {
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '&' => out.push_str("&amp;"),
+            c => rest(c, &mut out),
+        }
     }
+    out
 }
 
 /// A Markdown table cell: HTML's `<`, `>`, `&` as entities, every other
@@ -32,43 +38,27 @@ fn markup_entity(c: char) -> Option<&'static str> {
 /// emphasis, code span, autolink or extended autolink — `https\://`,
 /// `www\.` — can be made of it), line breaks as spaces.
 pub fn md_cell(s: &str) -> String {
-    let mut out = String::with_capacity(s.len() + 8);
-    for c in s.chars() {
-        if let Some(e) = markup_entity(c) {
-            out.push_str(e);
-            continue;
+    escaped(s, |c, out| match c {
+        '\n' | '\r' => out.push(' '),
+        c if c.is_ascii_punctuation() => {
+            out.push('\\');
+            out.push(c);
         }
-        match c {
-            '\n' | '\r' => out.push(' '),
-            c if c.is_ascii_punctuation() => {
-                out.push('\\');
-                out.push(c);
-            }
-            c => out.push(c),
-        }
-    }
-    out
+        c => out.push(c),
+    })
 }
 
 /// Text inside an XML element or a quoted attribute (an SVG's `<title>`,
 /// `<desc>`): `<`, `>`, `&` and both quotes as entities, control
 /// characters other than tab and line breaks dropped (XML 1.0 has none).
 pub fn xml_text(s: &str) -> String {
-    let mut out = String::with_capacity(s.len() + 8);
-    for c in s.chars() {
-        if let Some(e) = markup_entity(c) {
-            out.push_str(e);
-            continue;
-        }
-        match c {
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            '\t' | '\n' | '\r' => out.push(c),
-            c if c.is_control() => {}
-            c => out.push(c),
-        }
-    }
-    out
+    escaped(s, |c, out| match c {
+        '"' => out.push_str("&quot;"),
+        '\'' => out.push_str("&apos;"),
+        '\t' | '\n' | '\r' => out.push(c),
+        c if c.is_control() => {}
+        c => out.push(c),
+    })
 }
 
 /// Text for a Markdown code span inside a table cell: inside one nothing

@@ -73,13 +73,7 @@ impl ConditionInfo {
     /// reference's name, the speed, the terrain (`FSM, 1 km/h, treadmill`;
     /// `Blend, overground`); empty when the file says none of them.
     pub fn label(&self) -> String {
-        let controller = match self.controller.as_str() {
-            "fsm" => "FSM".to_owned(),
-            "sfsm" => "sFSM".to_owned(),
-            "blend" => "Blend".to_owned(),
-            "none" => "no assistance".to_owned(),
-            other => other.to_owned(),
-        };
+        let controller = crate::names::condition::controller_label(&self.controller).to_owned();
         let speed = self
             .speed_kmh
             .map(|v| format!("{} km/h", crate::format::number::fmt_f64(v)));

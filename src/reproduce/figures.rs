@@ -7,6 +7,7 @@ use crate::estimate::Kind;
 use crate::figure::{
     describe, draw, Category, Dot, DotGroup, Dots, Figure, Line, Lines, Mark, Plot,
 };
+use crate::names::condition::controller_label;
 use crate::pi::sample::TrialSample;
 use crate::simulate::cohort::id2;
 use crate::simulate::session::{OnlinePoint, OnlineTrace};
@@ -179,11 +180,11 @@ fn transition_figures(protocol: &Protocol, std_dir: &std::path::Path) -> Vec<Ste
             continue;
         };
         torque.push(line(
-            t.controller.clone(),
+            controller_label(&t.controller),
             around_transitions(&samples, |s| s.torque_cmd[1], 0.3),
         ));
         force.push(line(
-            t.controller.clone(),
+            controller_label(&t.controller),
             around_transitions(
                 &samples,
                 |s| s.cuff_force[1].iter().map(|v| v * v).sum::<f64>().sqrt(),
@@ -223,13 +224,13 @@ fn transition_figures(protocol: &Protocol, std_dir: &std::path::Path) -> Vec<Ste
 /// t interval of that mean.
 fn controller_figures(trials: &[TrialRow]) -> Vec<Stemmed> {
     let places = ["1 km/h, treadmill", "3.5 km/h, treadmill", "overground"];
-    let controllers = [("fsm", "FSM"), ("sfsm", "sFSM"), ("blend", "Blend")];
+    let controllers = ["fsm", "sfsm", "blend"];
     let per = |f: fn(&TrialRow) -> &crate::stats::MeanSd| -> (Vec<DotGroup>, usize) {
         let mut n = 0;
         let groups = controllers
             .iter()
-            .map(|(c, name)| DotGroup {
-                name: (*name).to_owned(),
+            .map(|c| DotGroup {
+                name: controller_label(c).to_owned(),
                 points: trials
                     .iter()
                     .filter(|t| t.controller == *c)
