@@ -416,6 +416,135 @@ pub fn trials_of(sub: &Submission, index: usize) -> Result<Vec<Trial>> {
     Ok(refuse_twins(out))
 }
 
+/// What a submission folder holds that no trial reads.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Unread {
+    /// Entries of the folder that are not its manifest, its testbed or
+    /// protocol, a trial's or a run's file, or a subject's or condition's
+    /// file: listed, not read (`session2/ (a folder)`, `notes.txt`).
+    pub ignored: Vec<String>,
+    /// Trial-named entries discovery does not take (in a subfolder, a link,
+    /// not a regular file, a run's file without its run): each a failure,
+    /// `(id, why)`, the id its path below the root.
+    pub refused: Vec<(String, String)>,
+}
+
+/// Whether a name is a trial's: a recording, or a file of a run.
+fn trial_named(name: &str) -> bool {
+    name.ends_with(".mcap") || TrialName::parse(name).is_ok_and(|n| n.run.is_some())
+}
+
+/// What submission `sub` holds that no trial reads, once its trials are
+/// listed ([`trials_of`] took the folder: no link or special file is at
+/// its top). Subfolders are searched for trial-named entries, within
+/// [`MAX_DEPTH`] and [`MAX_ENTRIES`], nothing followed or opened.
+pub fn unread_of(sub: &Submission) -> Result<Unread> {
+    let mut out = Unread::default();
+    let entries = folder::list_at_most(&sub.dir, Rule::SUBMISSION, MAX_ENTRIES)?;
+    let runs: std::collections::BTreeSet<String> = find_runs(&sub.dir)?
+        .iter()
+        .map(TrialName::run_prefix)
+        .collect();
+    // The manifest's testbed and protocol, where they are the submission's
+    // own files: the entry of the folder each is in, or is.
+    let used: Vec<std::ffi::OsString> = sub
+        .resolved
+        .as_ref()
+        .map(|r| vec![r.testbed.as_path(), r.protocol_file.as_path()])
+        .unwrap_or_default()
+        .into_iter()
+        .filter_map(|p| p.strip_prefix(&sub.dir).ok())
+        .filter_map(|rel| rel.components().next())
+        .map(|c| c.as_os_str().to_owned())
+        .collect();
+    for e in entries {
+        let id = format!("{}/{}", sub.name, e.name);
+        let is_used = e
+            .path
+            .file_name()
+            .is_some_and(|n| used.iter().any(|u| u == n));
+        if e.kind == Kind::Dir {
+            if !is_used {
+                out.ignored.push(format!("{}/ (a folder)", e.name));
+            }
+            search_below(&e.path, &id, 1, &mut out);
+            continue;
+        }
+        let taken = e.name == super::MANIFEST || e.name.ends_with(".mcap") || is_used;
+        if taken {
+            continue;
+        }
+        match TrialName::parse(&e.name) {
+            Ok(n) if n.run.is_none() => {
+                // A subject's or a condition's file: read with its trials.
+                if n.kind == crate::names::TYPE_SUBJECT_INFO
+                    || n.kind == crate::names::TYPE_CONDITION
+                {
+                    continue;
+                }
+                out.ignored.push(e.name);
+            }
+            Ok(n) if runs.contains(&n.run_prefix()) => {}
+            Ok(n) => out.refused.push((
+                id,
+                format!(
+                    "{}: a run's file without its run's {}_{}.csv: not scored",
+                    e.path.display(),
+                    n.run_prefix(),
+                    crate::names::TYPE_PHASE
+                ),
+            )),
+            Err(_) => out.ignored.push(e.name),
+        }
+    }
+    Ok(out)
+}
+
+/// Trial-named entries below the submission's subfolder `dir` (`id` below
+/// the root, `depth` below the submission), each a refusal; a nested
+/// submission is one too.
+fn search_below(dir: &Path, id: &str, depth: usize, out: &mut Unread) {
+    let refuse = |out: &mut Unread, id: String, why: String| out.refused.push((id, why));
+    if std::fs::symlink_metadata(dir.join(super::MANIFEST)).is_ok() {
+        let why = format!(
+            "{}: a submission inside a submission is not taken (put it beside, not inside, \
+             the folder with the other submission.yaml)",
+            dir.display()
+        );
+        return refuse(out, id.to_owned(), why);
+    }
+    if depth >= MAX_DEPTH {
+        return;
+    }
+    let Ok(read) = std::fs::read_dir(dir) else {
+        return out
+            .ignored
+            .push(format!("{id} (a folder that cannot be searched)"));
+    };
+    for e in read.take(MAX_ENTRIES).flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let below = format!("{id}/{name}");
+        let Ok(t) = e.file_type() else { continue };
+        if t.is_dir() {
+            search_below(&e.path(), &below, depth + 1, out);
+        } else if trial_named(&name) {
+            let what = if t.is_symlink() {
+                "a symbolic link in a subfolder"
+            } else if t.is_file() {
+                "in a subfolder"
+            } else {
+                "not a regular file, in a subfolder"
+            };
+            let why = format!(
+                "{}: {what}: not taken (trials are read from the submission's own folder, \
+                 beside its submission.yaml)",
+                e.path().display()
+            );
+            refuse(out, below, why);
+        }
+    }
+}
+
 /// Two inputs that make one trial id (a recording beside the standardized
 /// files of the same run) are refused together: one trial, a failure
 /// naming both, so no input is scored under another's name and no row is

@@ -33,8 +33,8 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 pub use discover::{
-    discover, trials_of, Facility, Manifest, Resolved, Submission, Trial, TrialInput,
-    DESCRIPTION_CHARS, MANIFEST_BYTES, MAX_DEPTH, MAX_ENTRIES, NAME_CHARS,
+    discover, trials_of, unread_of, Facility, Manifest, Resolved, Submission, Trial, TrialInput,
+    Unread, DESCRIPTION_CHARS, MANIFEST_BYTES, MAX_DEPTH, MAX_ENTRIES, NAME_CHARS,
 };
 pub use merge::{finish, gather, merge, Found};
 pub use result::{
@@ -86,6 +86,9 @@ pub struct BatchSummary {
     pub reused: usize,
     /// What failed, in trial order.
     pub failures: Vec<Failure>,
+    /// Per submission (by name, in discovery order), what its folder holds
+    /// that no trial reads.
+    pub ignored: Vec<(String, Vec<String>)>,
     /// Files the finishing wrote (none for a shard).
     pub written: Vec<PathBuf>,
 }

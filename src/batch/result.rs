@@ -117,13 +117,22 @@ pub struct SubmissionRecord {
     pub sha256: String,
     /// The manifest.
     pub manifest: Manifest,
+    /// What the folder holds that no trial reads ([`super::Unread`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub ignored: Vec<String>,
 }
 
 /// The file name of a [`SubmissionRecord`] in a submission's output folder.
 pub const SUBMISSION_RECORD: &str = "submission.json";
 
 /// Writes a submission's [`SubmissionRecord`] below `out`.
-pub fn write_submission_record(out: &Path, sub: &Submission, r: &Resolved) -> Result<PathBuf> {
+/// with what it holds that no trial reads.
+pub fn write_submission_record(
+    out: &Path,
+    sub: &Submission,
+    r: &Resolved,
+    ignored: &[String],
+) -> Result<PathBuf> {
     let path = out
         .join("submissions")
         .join(&sub.name)
@@ -131,6 +140,7 @@ pub fn write_submission_record(out: &Path, sub: &Submission, r: &Resolved) -> Re
     let rec = SubmissionRecord {
         sha256: r.manifest_sha256.clone(),
         manifest: r.manifest.clone(),
+        ignored: ignored.to_vec(),
     };
     let text = serde_json::to_vec_pretty(&rec)
         .map_err(|e| Error::Data(format!("cannot encode {}: {e}", path.display())))?;

@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use super::discover::{
-    discover, input_files, submission_at, trials_of, Facility, Submission, Trial, TrialInput,
+    discover, input_files, submission_at, trials_of, unread_of, Facility, Submission, Trial,
+    TrialInput,
 };
 use super::merge::finish;
 use super::result::{
@@ -384,14 +385,26 @@ pub fn run_batch(
             continue;
         }
         match trials_of(s, i) {
-            Ok(t) if t.is_empty() => summary.failures.push(Failure {
-                id: s.name.clone(),
-                reason: format!(
-                    "{}: no trials (no *.mcap recording, no *_phase.csv run)",
-                    s.dir.display()
-                ),
-            }),
-            Ok(t) => trials.extend(t),
+            Ok(t) => {
+                if t.is_empty() {
+                    summary.failures.push(Failure {
+                        id: s.name.clone(),
+                        reason: format!(
+                            "{}: no trials (no *.mcap recording, no *_phase.csv run)",
+                            s.dir.display()
+                        ),
+                    });
+                }
+                trials.extend(t);
+                // Nothing in a submission is passed over without a word.
+                let unread = unread_of(s)?;
+                for (id, reason) in unread.refused {
+                    summary.failures.push(Failure { id, reason });
+                }
+                if !unread.ignored.is_empty() {
+                    summary.ignored.push((s.name.clone(), unread.ignored));
+                }
+            }
             Err(e) => summary.failures.push(Failure {
                 id: s.name.clone(),
                 reason: e.to_string(),
@@ -411,7 +424,12 @@ pub fn run_batch(
     with_trials.dedup();
     for i in with_trials {
         if let Ok(r) = &subs[i].resolved {
-            write_submission_record(&opts.out, &subs[i], r)?;
+            let ignored = summary
+                .ignored
+                .iter()
+                .find(|(name, _)| *name == subs[i].name)
+                .map_or(&[][..], |(_, list)| &list[..]);
+            write_submission_record(&opts.out, &subs[i], r, ignored)?;
         }
     }
     let digest = definitions_digest(defs);

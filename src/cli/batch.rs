@@ -226,6 +226,9 @@ pub fn batch(args: BatchArgs) -> anyhow::Result<Outcome> {
         s.failures.len(),
         t0.elapsed().as_secs_f64()
     );
+    for (name, list) in &s.ignored {
+        eprintln!("{name}: ignored: {}", list.join(", "));
+    }
     let outcome = batch_outcome(&s.failures, &s.written, ok_with_failures);
     if let Some(dir) = site {
         build_site(opts.out.clone(), dir, key, &defs)?;

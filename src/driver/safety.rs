@@ -21,7 +21,12 @@
 //!   finite goes out as zero torque.
 //! - **Clamps.** Torques within the testbed's torque limit, and their change
 //!   per tick within its rate limit, whatever the controller asked.
-//! - **A watchdog.** No good frame for the testbed's time: the stop.
+//! - **A watchdog.** No good frame for the testbed's time: the stop. It
+//!   counts from the session's first good frame: before it, the link is
+//!   still starting (a handshake over a lossy network may take a few
+//!   periods), and the session waits for it up to its own time
+//!   ([`SafetyConfig::first_frame_s`]), then ends with an error naming the
+//!   link. Nothing is armed before that frame, so nothing can move.
 //! - **Events.** Every change of state and the start of every run of clamped,
 //!   refused or bad ticks is kept, with its tick and time, in a log
 //!   allocated once; the counts go into every tick's
@@ -54,8 +59,12 @@ pub struct SafetyConfig {
     pub torque_nm: f64,
     /// Largest change of torque, N.m/s.
     pub rate_nm_per_s: f64,
-    /// No good frame for this long, s: the stop.
+    /// No good frame for this long, s: the stop (counted from the first
+    /// good frame).
     pub watchdog_s: f64,
+    /// No first good frame for this long after the first read, s: the
+    /// session ends with an error naming the link (infinite: it waits).
+    pub first_frame_s: f64,
     /// When the session arms.
     pub arming: Arming,
 }
@@ -67,7 +76,16 @@ impl SafetyConfig {
             torque_nm: t.actuation.torque_limit_nm,
             rate_nm_per_s: t.actuation.torque_rate_limit_nm_per_s,
             watchdog_s: f64::from(t.safety.watchdog_ms) / 1000.0,
+            first_frame_s: f64::INFINITY,
             arming: Arming::Operator,
+        }
+    }
+
+    /// With another wait for the first good frame, s.
+    pub fn with_first_frame(self, seconds: f64) -> SafetyConfig {
+        SafetyConfig {
+            first_frame_s: seconds,
+            ..self
         }
     }
 
@@ -272,8 +290,12 @@ pub struct Safety<D> {
     operator: Arc<Operator>,
     /// The torques last sent, for the rate clamp.
     applied: [f64; ACTUATED],
-    /// Host time of the last good frame, or of the first tick.
+    /// Host time of the last good frame (or of the operator's reset).
     last_good: Option<f64>,
+    /// Host time of the first read.
+    first_read: Option<f64>,
+    /// The link's name, for the error when no first frame comes.
+    link: String,
     good_frames: u64,
     /// Runs under way (an event marks each run's start only).
     clamping: bool,
@@ -309,6 +331,8 @@ impl<D: Device> Safety<D> {
             operator: Arc::new(Operator::default()),
             applied: [0.0; ACTUATED],
             last_good: None,
+            first_read: None,
+            link: String::from("device"),
             good_frames: 0,
             clamping: false,
             refusing: false,
@@ -320,6 +344,13 @@ impl<D: Device> Safety<D> {
             script: Vec::new(),
             scripted: 0,
         }
+    }
+
+    /// With the link's name (`udp:HOST:PORT`), which the error names when
+    /// no first frame comes.
+    pub fn with_link(mut self, name: &str) -> Safety<D> {
+        self.link = name.to_owned();
+        self
     }
 
     /// With the operator's requests given by tick (sorted), each acted on
@@ -433,7 +464,7 @@ impl<D: Device> Safety<D> {
     /// operator's requests, the watchdog and the device's fault flags are
     /// judged here.
     pub fn read(&mut self, now: f64, tick: u64) -> Result<Option<SensorFrame>> {
-        let since = *self.last_good.get_or_insert(now);
+        let first = *self.first_read.get_or_insert(now);
         let (stop_scripted, arm_scripted) = self.script_at(tick);
         if self.operator.stop.swap(false, Ordering::Relaxed) || stop_scripted {
             self.stop(now, tick, StopCause::Operator)?;
@@ -470,10 +501,15 @@ impl<D: Device> Safety<D> {
                     self.stop(now, tick, StopCause::DeviceFault(f.status))?;
                 }
             }
-            None if now - since > self.config.watchdog_s => {
-                self.stop(now, tick, StopCause::Watchdog)?;
-            }
-            None => {}
+            None => match self.last_good {
+                Some(t) if now - t > self.config.watchdog_s => {
+                    self.stop(now, tick, StopCause::Watchdog)?;
+                }
+                None if now - first > self.config.first_frame_s => {
+                    return Err(self.no_first_frame(now - first));
+                }
+                _ => {}
+            },
         }
         let asked = self.operator.arm.swap(false, Ordering::Relaxed) || arm_scripted;
         let at_start = self.config.arming == Arming::AtStart && self.counts.armed == 0;
@@ -493,6 +529,20 @@ impl<D: Device> Safety<D> {
             .state
             .store(self.state.code(), Ordering::Relaxed);
         Ok(frame)
+    }
+
+    /// The error of a link that gave no good frame in `waited` seconds.
+    fn no_first_frame(&self, waited: f64) -> crate::error::Error {
+        crate::error::Error::Link {
+            endpoint: self.link.clone(),
+            source: std::io::Error::new(
+                std::io::ErrorKind::TimedOut,
+                format!(
+                    "no good sensor frame in {waited:.1} s since the session started \
+                     (is the device on, at that address, with the same key?)"
+                ),
+            ),
+        }
     }
 
     /// Latches the stop (once): zero torque, and the device's own

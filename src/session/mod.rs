@@ -301,6 +301,7 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         ticks,
         stop,
         sync: opened.as_ref().map_or(0.0, |o| o.frame_sync),
+        link: opened.as_ref().map(|o| (o.name.clone(), o.first_frame_s)),
     };
     let chosen = Chosen {
         opened,
@@ -618,6 +619,9 @@ struct Session<'a> {
     stop: &'a AtomicBool,
     /// Fraction of a period a tick waits for a late frame (a transport's).
     sync: f64,
+    /// A transport's link: its name, and how long to wait for its first
+    /// frame, s.
+    link: Option<(String, f64)>,
 }
 
 /// How a session ended, its counters, and its safety layer's counts and
@@ -633,7 +637,12 @@ impl Session<'_> {
     ) -> Result<(Ended, Safety<D>)> {
         let every = (1.0 / self.period).round().max(1.0) as u64;
         let onboard = self.onboard;
-        let safety = Safety::new(dev, self.safety)
+        let (config, link) = match &self.link {
+            Some((name, wait)) => (self.safety.with_first_frame(*wait), name.as_str()),
+            None => (self.safety, "device"),
+        };
+        let safety = Safety::new(dev, config)
+            .with_link(link)
             .with_operator(self.operator)
             .with_script(self.script);
         let mut d = Driver::new(

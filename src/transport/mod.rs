@@ -16,6 +16,11 @@ use crate::config::testbed::Testbed;
 use crate::device::Device;
 use crate::error::Result;
 
+/// How long a session waits for the first frame of a link that started
+/// before it opened (a ROS 2 graph whose state came in, an EtherCAT bus in
+/// OP), s.
+pub const FIRST_FRAME_S: f64 = 2.0;
+
 /// What a transport is given to open its device.
 #[derive(Debug, Clone, Copy)]
 pub struct Endpoint<'a> {
@@ -38,6 +43,10 @@ pub struct Opened {
     /// The fraction of a period a tick waits for a late frame, for a link
     /// whose frames come on the device's own clock (0: none).
     pub frame_sync: f64,
+    /// How long a session waits for the link's first good frame, s, before
+    /// it ends with an error naming the link (the safety layer's watchdog
+    /// counts only from that frame).
+    pub first_frame_s: f64,
     /// The transport's threads on the tick's path (an EtherCAT TX/RX
     /// loop), which take the tick's real-time provisions.
     pub threads: Vec<std::os::unix::thread::RawPthread>,

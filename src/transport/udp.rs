@@ -45,6 +45,15 @@ pub struct UdpSection {
     /// never in a testbed, a recording or a log.
     #[serde(default)]
     pub key_file: Option<PathBuf>,
+    /// How long a session waits for the device's first frame, ms: the
+    /// handshake retries until then, and the session then ends with an
+    /// error naming the link.
+    #[serde(default = "start_timeout_ms")]
+    pub start_timeout_ms: u32,
+}
+
+fn start_timeout_ms() -> u32 {
+    5000
 }
 
 impl UdpSection {
@@ -111,6 +120,7 @@ impl Transport for Udp {
             device: Box::new(UdpDevice::connect(local, peer, key)?),
             name: format!("udp:{peer}"),
             frame_sync: 0.5,
+            first_frame_s: f64::from(section.start_timeout_ms) / 1000.0,
             threads: Vec::new(),
         })
     }
@@ -164,6 +174,11 @@ pub struct LinkCounters {
 /// device unbinds a host its watchdog lost: after a stall or a flood, they
 /// bind afresh).
 pub const REBIND_READS: u32 = 25;
+
+/// Reads without a frame between two hellos while binding: a hello, a
+/// challenge or its answer lost on the way costs a few periods, not
+/// [`REBIND_READS`].
+pub const HELLO_RETRY_READS: u32 = 3;
 
 /// One side's session: its nonce, the peer's once heard, the numbers.
 #[derive(Clone, Copy)]
@@ -241,6 +256,12 @@ pub struct UdpDevice {
     silent: u32,
     /// Seeking the device again after [`REBIND_READS`] silent reads.
     seeking: bool,
+    /// A frame of the device session bound has been taken (a challenge
+    /// alone binds the session, not yet the device to us).
+    framed: bool,
+    /// Reads since the last hello or challenge answered, while binding
+    /// (`None`: none sent yet, or bound).
+    since_hello: Option<u32>,
     buf: [u8; MAX_FRAME + 1],
 }
 
@@ -281,6 +302,8 @@ impl UdpDevice {
             counters: LinkCounters::default(),
             silent: 0,
             seeking: false,
+            framed: false,
+            since_hello: None,
             buf: [0; MAX_FRAME + 1],
         })
     }
@@ -303,9 +326,15 @@ impl UdpDevice {
         self.report
     }
 
-    /// Whether a frame of this session has been taken.
+    /// Whether a frame of the device session bound has been taken.
     pub fn bound(&self) -> bool {
-        self.link.peer.is_some()
+        self.framed
+    }
+
+    /// Binding: no frame yet of the session bound, or seeking the device
+    /// again. A challenge from a new device session is then taken.
+    fn handshaking(&self) -> bool {
+        !self.framed || self.seeking
     }
 
     /// Sends one datagram: true when it went out. A full send buffer or an
@@ -356,6 +385,7 @@ impl Device for UdpDevice {
     fn read(&mut self) -> Result<Option<SensorFrame>> {
         let mut newest: Option<(SensorFrame, u64)> = None;
         let mut challenged = false;
+        let handshaking = self.handshaking();
         for _ in 0..MAX_DRAIN {
             let n = match self.socket.recv(&mut self.buf) {
                 Ok(n) => n,
@@ -371,16 +401,18 @@ impl Device for UdpDevice {
             match wire::decode_sensor(&self.key, &self.buf[..n]) {
                 Ok((s, f, report)) => match self
                     .link
-                    .check(&s, self.seeking && f.status & STATUS_CHALLENGE != 0)
+                    .check(&s, handshaking && f.status & STATUS_CHALLENGE != 0)
                 {
                     // Bound to the device's session now; it binds this host
-                    // when the next command echoes its nonce.
+                    // when the next command echoes its nonce. (A late copy
+                    // of a challenge answered before, once frames come, is
+                    // counted only.)
                     Verdict::Take { .. } if f.status & STATUS_CHALLENGE != 0 => {
                         c.challenges += 1;
                         if self.seeking {
                             c.rebinds += 1;
                         }
-                        challenged = true;
+                        challenged |= handshaking;
                     }
                     Verdict::Take { gap } => {
                         if let Some((_, g)) = newest.replace((f, gap)) {
@@ -416,12 +448,21 @@ impl Device for UdpDevice {
             self.counters.frames += 1;
             self.silent = 0;
             self.seeking = false;
+            self.framed = true;
+            self.since_hello = None;
             return Ok(Some(f));
         }
         if challenged {
+            // A binding under way: the answer just went out; until a frame
+            // of it comes, hellos follow every few reads (the answer, or
+            // the challenge, may be lost).
             self.seeking = false;
+            self.framed = false;
             self.silent = 0;
-        } else if self.bound() {
+            self.since_hello = Some(0);
+            return Ok(None);
+        }
+        if self.framed {
             self.silent = self.silent.saturating_add(1);
             // Not answered for a while: the device may have unbound us (its
             // watchdog, after a stall or a flood). Say hello again, and take
@@ -429,10 +470,17 @@ impl Device for UdpDevice {
             // old one are still taken if it kept us.
             self.seeking = self.silent >= REBIND_READS;
         }
-        if !self.bound() || self.seeking {
-            // Not heard from yet: a hello, to which the device answers with
-            // a frame that echoes our nonce.
-            self.control(Control::Hello)?;
+        if !self.framed || self.seeking {
+            // Not heard from yet (or no more): a hello, to which the device
+            // answers with a challenge that echoes our nonce; again every
+            // few reads until a frame comes, whatever was lost.
+            match self.since_hello {
+                Some(n) if n + 1 < HELLO_RETRY_READS => self.since_hello = Some(n + 1),
+                _ => {
+                    self.since_hello = Some(0);
+                    self.control(Control::Hello)?;
+                }
+            }
         }
         Ok(None)
     }

@@ -47,8 +47,9 @@ impl Browser {
     /// start.
     pub fn launch() -> Option<Browser> {
         let Some(bin) = binary() else {
-            eprintln!(
-                "skipped: no Chromium (install Debian's `chromium`, or set EXOBENCH_CHROMIUM)"
+            super::skip::skip(
+                "Chromium (or EXOBENCH_CHROMIUM naming one)",
+                "apt-get install chromium",
             );
             return None;
         };
@@ -77,7 +78,10 @@ impl Browser {
         let mut child = match child {
             Ok(c) => c,
             Err(e) => {
-                eprintln!("skipped: {} does not start: {e}", bin.display());
+                super::skip::skip(
+                    &format!("a Chromium that starts ({}: {e})", bin.display()),
+                    "apt-get install chromium",
+                );
                 return None;
             }
         };
@@ -93,7 +97,10 @@ impl Browser {
             }
             if t0.elapsed() > Duration::from_secs(30) || child.try_wait().ok().flatten().is_some() {
                 let _ = child.kill();
-                eprintln!("skipped: {} started no DevTools endpoint", bin.display());
+                super::skip::skip(
+                    &format!("a Chromium with DevTools ({} started none)", bin.display()),
+                    "apt-get install chromium",
+                );
                 return None;
             }
             std::thread::sleep(Duration::from_millis(50));

@@ -9,8 +9,9 @@ pub fn shared_data() -> Option<PathBuf> {
     if p.join("eurobench").is_dir() {
         Some(p)
     } else {
-        eprintln!(
-            "skipped: ../shared/data is absent (only the project's CI and developers have it)"
+        super::skip::skip(
+            "../shared/data beside the checkout (the project's recordings)",
+            "only the project's CI and developers have it",
         );
         None
     }

@@ -185,7 +185,10 @@ fn image() -> Option<&'static Image> {
     match IMAGE.get_or_init(build_image) {
         Ok(i) => Some(i),
         Err(why) => {
-            eprintln!("skipped: {why}");
+            super::skip::skip(
+                &format!("a Docker engine and the base image ({why})"),
+                super::skip::INSTALL,
+            );
             None
         }
     }

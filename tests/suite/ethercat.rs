@@ -776,14 +776,17 @@ fn a_frame_lost_while_commissioning_brings_the_bus_up_again() {
         match nft(rule) {
             Ok(o) if o.status.success() => {}
             Ok(o) => {
-                eprintln!(
-                    "skipped: `nft {rule}` failed: {}",
-                    String::from_utf8_lossy(&o.stderr).trim()
+                super::skip::skip(
+                    &format!(
+                        "nftables' netdev tables (`nft {rule}` failed: {})",
+                        String::from_utf8_lossy(&o.stderr).trim()
+                    ),
+                    "apt-get install nftables",
                 );
                 return;
             }
             Err(e) => {
-                eprintln!("skipped: nft did not run ({e}): install nftables");
+                super::skip::skip(&format!("nft ({e})"), "apt-get install nftables");
                 return;
             }
         }

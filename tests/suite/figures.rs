@@ -105,7 +105,7 @@ fn dots_figure(values: [[Value; 3]; 3]) -> Figure {
 #[test]
 fn a_dot_figure_names_everything_and_draws_one_whisker_per_interval() {
     if exobench::figure::font().is_err() {
-        eprintln!("skipped: no TrueType font to draw with");
+        super::skip::skip("a TrueType font", "apt-get install fonts-dejavu-core");
         return;
     }
     let fig = dots_figure([
@@ -212,7 +212,7 @@ fn y_ticks(svg: &str) -> Vec<f64> {
 #[test]
 fn a_constant_series_says_its_values_are_equal_on_a_readable_range() {
     if exobench::figure::font().is_err() {
-        eprintln!("skipped: no TrueType font to draw with");
+        super::skip::skip("a TrueType font", "apt-get install fonts-dejavu-core");
         return;
     }
     let v = Some((100.0, None));
@@ -248,7 +248,7 @@ fn a_constant_series_says_its_values_are_equal_on_a_readable_range() {
 #[test]
 fn lines_keep_a_continuous_axis_with_marks_and_dashes() {
     if exobench::figure::font().is_err() {
-        eprintln!("skipped: no TrueType font to draw with");
+        super::skip::skip("a TrueType font", "apt-get install fonts-dejavu-core");
         return;
     }
     let ramp = |k: f64| {
@@ -328,7 +328,7 @@ fn between<'a>(svg: &'a str, open: &str, tag: &str) -> &'a str {
 #[test]
 fn golden_figures_hold_their_structure() {
     if exobench::figure::font().is_err() {
-        eprintln!("skipped: no TrueType font to draw with");
+        super::skip::skip("a TrueType font", "apt-get install fonts-dejavu-core");
         return;
     }
     let case = super::batch::root().join("tests/data/figure_dots");
@@ -405,7 +405,7 @@ fn golden_figures_hold_their_structure() {
 #[test]
 fn a_crowded_figure_keeps_its_words_apart_in_a_browser() {
     if exobench::figure::font().is_err() {
-        eprintln!("skipped: no TrueType font to draw with");
+        super::skip::skip("a TrueType font", "apt-get install fonts-dejavu-core");
         return;
     }
     let Some(mut b) = super::browser::Browser::launch() else {

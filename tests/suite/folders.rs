@@ -69,7 +69,7 @@ fn each_rule_treats_links_hidden_names_and_fifos_as_it_says() {
         let p = given.iter().find(|e| e.name == "pipe.mcap").unwrap();
         assert!(!p.is_file_with("mcap"), "a FIFO is never a file to read");
     } else {
-        eprintln!("skipped: the FIFO case (mkfifo did not run)");
+        super::skip::skip("mkfifo, for the FIFO case", "apt-get install coreutils");
     }
 }
 
@@ -92,7 +92,7 @@ fn a_fifo_named_as_a_trial_is_refused_by_name() {
         .status()
         .is_ok_and(|s| s.success());
     if !ok {
-        eprintln!("skipped: mkfifo did not run");
+        super::skip::skip("mkfifo", "apt-get install coreutils");
         return;
     }
     let subs = discover(&dir.path().join("subs"), &Default::default()).unwrap();

@@ -47,12 +47,11 @@ fn nested(dir: &Path, depth: usize) -> PathBuf {
     p
 }
 
-/// A folder nested past the depth limit, a folder of more entries than
-/// the limit, and (not as root) a folder that cannot be read: each is one
-/// failure row, the lab beside them is scored, and `failures.csv` lists
-/// them.
+/// A folder nested past the depth limit and a folder of more entries than
+/// the limit: each is one failure row, the lab beside them is scored, and
+/// `failures.csv` lists them.
 #[test]
-fn a_folder_that_cannot_be_searched_is_one_failure_row() {
+fn a_folder_too_deep_or_too_wide_is_one_failure_row() {
     use exobench::batch::{MAX_DEPTH, MAX_ENTRIES};
     let dir = tmp();
     let subs = dir.path().join("subs");
@@ -63,23 +62,8 @@ fn a_folder_that_cannot_be_searched_is_one_failure_row() {
     for i in 0..=MAX_ENTRIES {
         std::fs::write(wide.join(format!("f{i:05}")), b"").unwrap();
     }
-    let locked = subs.join("lab_locked");
-    std::fs::create_dir_all(locked.join("inside")).unwrap();
-    let as_root = unsafe { libc::geteuid() } == 0;
-    if !as_root {
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&locked, std::fs::Permissions::from_mode(0o000)).unwrap();
-    } else {
-        eprintln!("as root every folder can be read: the unreadable folder's case is skipped");
-    }
     let out = dir.path().join("out");
     let s = batch(&subs, &out);
-    if !as_root {
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&locked, std::fs::Permissions::from_mode(0o755)).unwrap();
-        let f = failure(&s, "lab_locked");
-        assert!(f.reason.contains("cannot be searched"), "{f:?}");
-    }
     assert_eq!(s.scored, 1, "{:?}", s.failures);
     let deep_id = (0..MAX_DEPTH - 1)
         .map(|i| format!("d{i}"))
@@ -90,6 +74,67 @@ fn a_folder_that_cannot_be_searched_is_one_failure_row() {
     assert!(wide.reason.contains("entries"), "{wide:?}");
     let csv = std::fs::read_to_string(out.join("failures.csv")).unwrap();
     assert!(csv.contains("lab_wide") && csv.contains(&deep_id), "{csv}");
+}
+
+/// A folder that cannot be read is one failure row and the lab beside it
+/// is scored. Root reads every folder, so as root the batch runs as
+/// `nobody` (`setpriv`), a copy of the binary in a folder it may enter.
+#[test]
+fn a_folder_that_cannot_be_searched_is_one_failure_row() {
+    use std::os::unix::fs::PermissionsExt;
+    let mode = |p: &Path, m: u32| {
+        std::fs::set_permissions(p, std::fs::Permissions::from_mode(m)).unwrap();
+    };
+    let dir = tmp();
+    mode(dir.path(), 0o755);
+    let subs = dir.path().join("subs");
+    good_lab(&subs, "lab_ok/blend", "Lab OK", "blend", "fsr");
+    let locked = subs.join("lab_locked");
+    std::fs::create_dir_all(locked.join("inside")).unwrap();
+    let writable = dir.path().join("w");
+    std::fs::create_dir(&writable).unwrap();
+    mode(&writable, 0o777);
+    let out = writable.join("out");
+    let as_root = unsafe { libc::geteuid() } == 0;
+    let mut cmd = if as_root {
+        let bin = dir.path().join("exobench");
+        std::fs::copy(env!("CARGO_BIN_EXE_exobench"), &bin).unwrap();
+        mode(&bin, 0o755);
+        let mut c = std::process::Command::new("setpriv");
+        c.args(["--reuid=65534", "--regid=65534", "--clear-groups"])
+            .arg(bin);
+        c
+    } else {
+        std::process::Command::new(env!("CARGO_BIN_EXE_exobench"))
+    };
+    cmd.current_dir(dir.path())
+        .arg("batch")
+        .arg(&subs)
+        .arg("--out")
+        .arg(&out);
+    mode(&locked, 0o000);
+    let run = cmd.output();
+    mode(&locked, 0o755);
+    let run = match run {
+        Ok(r) => r,
+        Err(e) => {
+            super::skip::skip(&format!("setpriv ({e})"), "apt-get install util-linux");
+            return;
+        }
+    };
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(3), "{err}");
+    let csv = std::fs::read_to_string(out.join("failures.csv")).unwrap();
+    let row = csv
+        .lines()
+        .find(|l| l.contains("lab_locked"))
+        .unwrap_or_else(|| panic!("no row for lab_locked: {csv}"));
+    assert!(row.contains("cannot be searched"), "{row}");
+    // The lab beside it was scored.
+    assert!(err.contains("1 scored"), "{err}");
+    assert!(out
+        .join("submissions/lab_ok/blend/submission.json")
+        .is_file());
 }
 
 /// A FIFO and a character device under a run's file names are refused at
@@ -106,7 +151,7 @@ fn only_regular_files_are_read() {
         .status()
         .is_ok_and(|s| s.success());
     if !made {
-        eprintln!("skipped: mkfifo did not run");
+        super::skip::skip("mkfifo", "apt-get install coreutils");
         return;
     }
     good_lab(&subs, "lab_ok/blend", "Lab OK", "blend", "fsr");
@@ -171,7 +216,10 @@ fn manifests_are_bounded_regular_files() {
             .reason
             .contains("not a regular file"));
     } else {
-        eprintln!("mkfifo did not run: the FIFO manifest's case is skipped");
+        super::skip::skip(
+            "mkfifo, for the FIFO manifest's case",
+            "apt-get install coreutils",
+        );
     }
     let csv = std::fs::read_to_string(out.join("failures.csv")).unwrap();
     assert!(!csv.contains("topsecretkey"), "{csv}");
@@ -380,4 +428,109 @@ fn a_trial_s_output_past_its_bound_is_refused() {
         e.contains(&t.display().to_string()) && e.contains("for 1000 bytes of input"),
         "{e}"
     );
+}
+
+/// Nothing in a submission is passed over without a word: its folders and
+/// files that are not trials are listed as ignored (in its record and the
+/// batch's summary), and every trial-named entry discovery will not take
+/// (in a subfolder, a link, a FIFO, a nested submission, a run's file
+/// without its run) is a failure row naming it. None of them is opened.
+#[test]
+fn what_a_submission_holds_besides_its_trials_is_named() {
+    use std::os::unix::fs::symlink;
+    let dir = tmp();
+    let subs = dir.path().join("subs");
+    let lab = good_lab(&subs, "lab_mixed", "Lab M", "blend", "fsr");
+    super::common::write(
+        &lab,
+        "notes.txt",
+        "the trials of the second day are in session2\n",
+    );
+    super::common::write(
+        &lab,
+        "subject_01_cond_09_run_01_jointAngles.csv",
+        "time;x\n",
+    );
+    let day2 = lab.join("session2");
+    std::fs::create_dir(&day2).unwrap();
+    // Named as trials, never read: not even valid recordings.
+    for n in [
+        "subject_01_cond_02_run_01_session.mcap",
+        "subject_01_cond_03_run_01_phase.csv",
+    ] {
+        super::common::write(&day2, n, "not read");
+    }
+    symlink(
+        "/etc/passwd",
+        day2.join("subject_01_cond_04_run_01_session.mcap"),
+    )
+    .unwrap();
+    let fifo = day2.join("subject_01_cond_05_run_01_session.mcap");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .is_ok_and(|s| s.success());
+    let pilot = lab.join("pilot");
+    session(&pilot, 1, "08", ControllerKind::Blend);
+    super::common::write(&pilot, "submission.yaml", "lab: P\n");
+    let out = dir.path().join("out");
+    let s = batch(&subs, &out);
+    assert_eq!(s.scored, 1, "{:?}", s.failures);
+    let (name, ignored) = &s.ignored[0];
+    assert_eq!(name, "lab_mixed");
+    assert_eq!(
+        ignored,
+        &["notes.txt", "pilot/ (a folder)", "session2/ (a folder)"]
+    );
+    let row = |id: &str, says: &str| {
+        let f = failure(&s, &format!("lab_mixed/{id}"));
+        assert!(f.reason.contains(says), "{f:?}");
+    };
+    row(
+        "session2/subject_01_cond_02_run_01_session.mcap",
+        ": in a subfolder: not taken",
+    );
+    row(
+        "session2/subject_01_cond_03_run_01_phase.csv",
+        ": in a subfolder: not taken",
+    );
+    row(
+        "session2/subject_01_cond_04_run_01_session.mcap",
+        "a symbolic link in a subfolder",
+    );
+    if made {
+        row(
+            "session2/subject_01_cond_05_run_01_session.mcap",
+            "not a regular file",
+        );
+    } else {
+        super::skip::skip("mkfifo, for the FIFO case", "apt-get install coreutils");
+    }
+    row("pilot", "a submission inside a submission");
+    row(
+        "subject_01_cond_09_run_01_jointAngles.csv",
+        "without its run's subject_01_cond_09_run_01_phase.csv",
+    );
+    // The record keeps the list; failures.csv has every row.
+    let rec: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(out.join("submissions/lab_mixed/submission.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(rec["ignored"][1], "pilot/ (a folder)", "{rec}");
+    let csv = std::fs::read_to_string(out.join("failures.csv")).unwrap();
+    assert!(
+        csv.contains("session2/subject_01_cond_02_run_01_session.mcap"),
+        "{csv}"
+    );
+    // A submission with nothing beside its trials has no list.
+    let plain = dir.path().join("plain");
+    good_lab(&plain, "lab_plain", "Lab P", "blend", "fsr");
+    let p = batch(&plain, &dir.path().join("out_plain"));
+    assert!(p.ignored.is_empty() && p.failures.is_empty(), "{p:?}");
+    let rec = std::fs::read_to_string(
+        dir.path()
+            .join("out_plain/submissions/lab_plain/submission.json"),
+    )
+    .unwrap();
+    assert!(!rec.contains("ignored"), "{rec}");
 }

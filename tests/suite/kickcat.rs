@@ -64,15 +64,19 @@ impl Bus {
     /// `drives` emulated drives, or `None` after printing why not.
     pub fn start(drives: usize) -> Option<Bus> {
         if unsafe { libc::geteuid() } != 0 {
-            eprintln!(
-                "skipped: the EtherCAT tests need root (a network namespace and raw sockets)"
+            super::skip::skip(
+                "root (a network namespace and raw sockets)",
+                "run the tests as root",
             );
             return None;
         }
         let bin = match simulator() {
             Ok(b) => b.clone(),
             Err(why) => {
-                eprintln!("skipped: no EtherCAT emulator: {why}");
+                super::skip::skip(
+                    &format!("KickCAT's EtherCAT emulator ({why})"),
+                    "apt-get install cmake g++ nlohmann-json3-dev libtinyxml2-dev",
+                );
                 return None;
             }
         };
@@ -97,15 +101,18 @@ impl Bus {
             match ip(step) {
                 Ok(o) if o.status.success() => {}
                 Ok(o) => {
-                    eprintln!(
-                        "skipped: `ip {}` failed: {}",
-                        step.join(" "),
-                        String::from_utf8_lossy(&o.stderr).trim()
+                    super::skip::skip(
+                        &format!(
+                            "network namespaces (`ip {}` failed: {})",
+                            step.join(" "),
+                            String::from_utf8_lossy(&o.stderr).trim()
+                        ),
+                        "apt-get install iproute2",
                     );
                     return None;
                 }
                 Err(e) => {
-                    eprintln!("skipped: `ip` did not run ({e}): install iproute2");
+                    super::skip::skip(&format!("ip ({e})"), "apt-get install iproute2");
                     return None;
                 }
             }

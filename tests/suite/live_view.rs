@@ -184,11 +184,10 @@ fn reference_viewer() -> Option<PathBuf> {
     if ok {
         return Some(dir);
     }
-    assert!(
-        std::env::var("CI").is_err(),
-        "CI must have Node.js and tests/viewer's packages (.ci/run installs them)"
+    super::skip::skip(
+        "Node.js with tests/viewer's packages",
+        "cd tests/viewer && npm ci",
     );
-    eprintln!("skipped: Node.js with tests/viewer's packages is not installed (cd tests/viewer && npm ci)");
     None
 }
 

@@ -258,9 +258,12 @@ fn the_published_figures_are_the_reference_s_with_their_labels() {
                 assert_eq!(row[3].parse::<f64>().unwrap(), c.accuracy, "{id}");
             }
         }
-        Err(_) => eprintln!(
-            "skipped: {} is absent, the closed-loop cells are not compared with the paper",
-            tex.display()
+        Err(_) => super::skip::skip(
+            &format!(
+                "the paper's source ({}), to compare the closed-loop cells",
+                tex.display()
+            ),
+            "only the project's CI and developers have ../shared/reference",
         ),
     }
     // Where the reference is at hand, its README quotes the same labels.

@@ -133,11 +133,7 @@ fn the_official_python_reader_decodes_the_recording() {
         .status()
         .is_ok_and(|s| s.success());
     if !have {
-        assert!(
-            std::env::var("CI").is_err(),
-            "CI must have the Python MCAP reader (.ci/run installs it)"
-        );
-        eprintln!("skipped: python3 with mcap and mcap-ros2-support is not installed (pip install mcap mcap-ros2-support)");
+        super::skip::skip("Python's MCAP reader", "pip install mcap mcap-ros2-support");
         return;
     }
     let dir = tmp();

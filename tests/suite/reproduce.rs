@@ -215,8 +215,11 @@ fn a_reduced_reproduction_writes_report_pi_files_and_plausible_values() {
             }
         }
         Err(why) => {
-            eprintln!("figures skipped: {why}");
             assert!(md.contains("No figures"));
+            super::skip::skip(
+                &format!("a TrueType font for the figures ({why})"),
+                "apt-get install fonts-dejavu-core",
+            );
         }
     }
     assert!(s.scores_dir.join("scores.csv").exists());

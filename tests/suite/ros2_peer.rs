@@ -27,7 +27,10 @@ impl Domain {
     /// The namespace, or `None` after printing why not.
     pub fn start() -> Option<Domain> {
         if unsafe { libc::geteuid() } != 0 {
-            eprintln!("skipped: the ROS 2 tests need root (a network namespace of their own)");
+            super::skip::skip(
+                "root (a network namespace of its own)",
+                "run the tests as root",
+            );
             return None;
         }
         let py = Command::new("python3")
@@ -36,14 +39,20 @@ impl Domain {
         match py {
             Ok(o) if o.status.success() => {}
             Ok(o) => {
-                eprintln!(
-                    "skipped: Cyclone DDS's Python binding is not installed (pip install cyclonedds): {}",
-                    String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or("")
+                super::skip::skip(
+                    &format!(
+                        "Cyclone DDS's Python binding ({})",
+                        String::from_utf8_lossy(&o.stderr)
+                            .lines()
+                            .last()
+                            .unwrap_or("")
+                    ),
+                    "pip install cyclonedds==11.0.1 mcap mcap-ros2-support",
                 );
                 return None;
             }
             Err(e) => {
-                eprintln!("skipped: python3 did not run: {e}");
+                super::skip::skip(&format!("python3 ({e})"), "apt-get install python3");
                 return None;
             }
         }
@@ -65,15 +74,18 @@ impl Domain {
             match Command::new("ip").args(step).output() {
                 Ok(o) if o.status.success() => {}
                 Ok(o) => {
-                    eprintln!(
-                        "skipped: `ip {}` failed: {}",
-                        step.join(" "),
-                        String::from_utf8_lossy(&o.stderr).trim()
+                    super::skip::skip(
+                        &format!(
+                            "network namespaces (`ip {}` failed: {})",
+                            step.join(" "),
+                            String::from_utf8_lossy(&o.stderr).trim()
+                        ),
+                        "apt-get install iproute2",
                     );
                     return None;
                 }
                 Err(e) => {
-                    eprintln!("skipped: `ip` did not run ({e}): install iproute2");
+                    super::skip::skip(&format!("ip ({e})"), "apt-get install iproute2");
                     return None;
                 }
             }

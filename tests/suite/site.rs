@@ -107,6 +107,7 @@ fn batch(at: &Path) -> PathBuf {
                         estimator: "linear".into(),
                         description: "free text with <b>markup</b> & more".into(),
                     },
+                    ignored: Vec::new(),
                 };
                 let rec_path = out.join("submissions").join(sub).join(SUBMISSION_RECORD);
                 std::fs::create_dir_all(rec_path.parent().unwrap()).unwrap();

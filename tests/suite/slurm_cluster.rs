@@ -46,19 +46,23 @@ impl Cluster {
     /// The cluster, or `None` after printing why not.
     pub fn start() -> Option<Cluster> {
         if unsafe { libc::geteuid() } != 0 {
-            eprintln!("skipped: the Slurm tests need root (slurmd starts each job as its user)");
+            super::skip::skip(
+                "root (slurmd starts each job as its user)",
+                "run the tests as root",
+            );
             return None;
         }
         if let Some(missing) = PROGRAMS.iter().find(|p| which(p).is_none()) {
-            eprintln!(
-                "skipped: `{missing}` is not installed (apt-get install slurm-wlm munge; .ci/run does)"
-            );
+            super::skip::skip(&format!("`{missing}`"), "apt-get install slurm-wlm munge");
             return None;
         }
         match Cluster::try_start() {
             Ok(c) => Some(c),
             Err(why) => {
-                eprintln!("skipped: the Slurm cluster did not start: {why}");
+                super::skip::skip(
+                    &format!("a one-node Slurm cluster (it did not start: {why})"),
+                    "apt-get install slurm-wlm munge",
+                );
                 None
             }
         }

@@ -78,6 +78,9 @@ impl Transport for Ethercat {
             device: Box::new(device),
             name: format!("ethercat:{interface}"),
             frame_sync: 0.0,
+            // Process data flows from the bring-up on: a frame is due at
+            // the first cycle.
+            first_frame_s: crate::transport::FIRST_FRAME_S,
             threads,
         })
     }

@@ -178,6 +178,8 @@ impl Transport for Ros2 {
             device: Box::new(dev),
             name: format!("ros2:{domain}"),
             frame_sync: 0.5,
+            // The lab's first state came during `start`: frames follow.
+            first_frame_s: crate::transport::FIRST_FRAME_S,
             threads: vec![thread],
         })
     }

@@ -1,0 +1,94 @@
+//! The one way a test says it cannot run here. Each skip names what the
+//! test needs and the command that installs it; `cargo test` ends with the
+//! list of them, after its own summary, so a green run says what it did not
+//! test. With `CI=true` (or `EXOBENCH_REQUIRE_ALL=1`) a skip fails its test
+//! instead: CI proves the whole suite ran, or fails naming what was missing.
+
+use std::sync::{Mutex, Once};
+
+/// The command that installs everything the suite needs (as root, on
+/// Debian): the README's and `.ci/run`'s.
+pub const INSTALL: &str = "sudo bash .ci/install";
+
+/// One skipped test.
+struct Skipped {
+    test: String,
+    needs: String,
+    install: String,
+}
+
+static SKIPPED: Mutex<Vec<Skipped>> = Mutex::new(Vec::new());
+static AT_EXIT: Once = Once::new();
+
+/// Whether every test must run (CI, or a developer who asks for it).
+pub fn required() -> bool {
+    let set = |v: &str| std::env::var(v).is_ok_and(|x| !x.is_empty() && x != "0" && x != "false");
+    set("CI") || set("EXOBENCH_REQUIRE_ALL")
+}
+
+/// The running test cannot run here: it lacks `needs`, which `install`
+/// brings. With [`required`] this panics (the test fails, naming both);
+/// otherwise the test is listed at the end of the run, and the caller
+/// returns.
+pub fn skip(needs: &str, install: &str) {
+    let test = std::thread::current()
+        .name()
+        .unwrap_or("a test outside the harness")
+        .to_owned();
+    if required() {
+        panic!(
+            "{test} cannot run here: it needs {needs} (install: {install}); \
+             CI=true or EXOBENCH_REQUIRE_ALL=1 counts a skip as a failure"
+        );
+    }
+    eprintln!("skipped: {test} needs {needs} (install: {install})");
+    SKIPPED
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .push(Skipped {
+            test,
+            needs: needs.to_owned(),
+            install: install.to_owned(),
+        });
+    // SAFETY: `print_skipped` is an `extern "C"` function that does not
+    // unwind (it catches its own panics).
+    AT_EXIT.call_once(|| unsafe {
+        libc::atexit(print_skipped);
+    });
+}
+
+/// The list, as the last lines of the run (the harness has printed its
+/// summary and is exiting). Written straight to standard error: Rust's
+/// own handles may be gone by now.
+extern "C" fn print_skipped() {
+    let _ = std::panic::catch_unwind(|| {
+        let list = SKIPPED.lock().unwrap_or_else(|e| e.into_inner());
+        let mut text = format!(
+            "\n{} test{} skipped (they passed without testing anything here):\n",
+            list.len(),
+            if list.len() == 1 { "" } else { "s" }
+        );
+        let mut sorted: Vec<&Skipped> = list.iter().collect();
+        sorted.sort_by(|a, b| a.test.cmp(&b.test));
+        for s in sorted {
+            text.push_str(&format!(
+                "  {}: needs {} (install: {})\n",
+                s.test, s.needs, s.install
+            ));
+        }
+        text.push_str(
+            "With CI=true or EXOBENCH_REQUIRE_ALL=1 a skip fails its test; \
+             `sudo bash .ci/install` installs all of it (the README's test section).\n",
+        );
+        let b = text.as_bytes();
+        let mut at = 0;
+        while at < b.len() {
+            // SAFETY: writing an owned, live buffer to standard error.
+            let n = unsafe { libc::write(2, b[at..].as_ptr().cast(), b.len() - at) };
+            if n <= 0 {
+                break;
+            }
+            at += n as usize;
+        }
+    });
+}
