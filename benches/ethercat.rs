@@ -22,6 +22,10 @@
 mod common;
 #[path = "../tests/suite/kickcat.rs"]
 mod kickcat;
+// The tests' helpers say why they cannot run through this one.
+#[allow(dead_code)]
+#[path = "../tests/suite/skip.rs"]
+mod skip;
 
 use kickcat::{drive_args, drives, ecat_testbed, walk_recording, Bus};
 

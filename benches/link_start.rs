@@ -7,6 +7,7 @@
 //! Printed per impairment: time to the first armed tick (p50, max over the
 //! seeds) and the fresh share (min, p50).
 
+mod common;
 #[allow(dead_code)]
 #[path = "../tests/suite/impaired_link.rs"]
 mod impaired_link;
@@ -43,6 +44,7 @@ fn report(name: &str, imp: Impairment, seconds: f64) {
 }
 
 fn main() {
+    println!("{}", common::machine());
     report("lossy", LOSSY, 10.0);
     report("mild", MILD, 10.0);
 }

@@ -15,6 +15,10 @@
 mod common;
 #[path = "../tests/suite/ros2_peer.rs"]
 mod ros2_peer;
+// The tests' helpers say why they cannot run through this one.
+#[allow(dead_code)]
+#[path = "../tests/suite/skip.rs"]
+mod skip;
 
 use std::time::{Duration, Instant};
 

@@ -15,6 +15,10 @@
 //!   per task, over the tasks that can run at once.
 
 mod common;
+// The tests' helpers say why they cannot run through this one.
+#[allow(dead_code)]
+#[path = "../tests/suite/skip.rs"]
+mod skip;
 #[path = "../tests/suite/slurm_cluster.rs"]
 mod slurm_cluster;
 #[path = "../tests/suite/submissions.rs"]

@@ -63,11 +63,11 @@ pub fn skip(needs: &str, install: &str) {
 extern "C" fn print_skipped() {
     let _ = std::panic::catch_unwind(|| {
         let list = SKIPPED.lock().unwrap_or_else(|e| e.into_inner());
-        let mut text = format!(
-            "\n{} test{} skipped (they passed without testing anything here):\n",
-            list.len(),
-            if list.len() == 1 { "" } else { "s" }
-        );
+        let (n, they) = match list.len() {
+            1 => ("1 test".to_owned(), "it"),
+            n => (format!("{n} tests"), "they"),
+        };
+        let mut text = format!("\n{n} skipped ({they} passed without testing anything here):\n");
         let mut sorted: Vec<&Skipped> = list.iter().collect();
         sorted.sort_by(|a, b| a.test.cmp(&b.test));
         for s in sorted {
@@ -91,4 +91,59 @@ extern "C" fn print_skipped() {
             at += n as usize;
         }
     });
+}
+
+/// The helper itself, on this test binary run again for one probe test:
+/// without CI the probe passes and the run's last lines list it with what
+/// it needs and its install command; with `CI=true`, or with
+/// `EXOBENCH_REQUIRE_ALL=1`, the same probe fails, naming both.
+#[test]
+fn a_skip_is_listed_at_the_end_and_fails_where_every_test_must_run() {
+    const PROBE: &str = "EXOBENCH_SKIP_PROBE";
+    if std::env::var_os(PROBE).is_some() {
+        skip("the probe's own peer", "apt-get install probe-peer");
+        return;
+    }
+    let exe = std::env::current_exe().unwrap();
+    let name = "suite::skip::a_skip_is_listed_at_the_end_and_fails_where_every_test_must_run";
+    let run = |env: &[(&str, &str)]| {
+        let mut c = std::process::Command::new(&exe);
+        c.args(["--exact", name, "--test-threads", "1"])
+            .env(PROBE, "1")
+            .env_remove("CI")
+            .env_remove("EXOBENCH_REQUIRE_ALL");
+        for (k, v) in env {
+            c.env(k, v);
+        }
+        c.output().unwrap()
+    };
+    let quiet = run(&[]);
+    let out = String::from_utf8_lossy(&quiet.stdout);
+    let err = String::from_utf8_lossy(&quiet.stderr);
+    assert!(quiet.status.success(), "{out}{err}");
+    assert!(out.contains("1 passed"), "{out}");
+    let tail = err.trim_end().lines().rev().take(3).collect::<Vec<_>>();
+    assert_eq!(tail.len(), 3, "{err}");
+    assert!(tail[2].contains("1 test skipped"), "{err}");
+    assert!(
+        tail[1].contains(name)
+            && tail[1].contains("needs the probe's own peer")
+            && tail[1].contains("install: apt-get install probe-peer"),
+        "{err}"
+    );
+    assert!(tail[0].contains("sudo bash .ci/install"), "{err}");
+    for env in [("CI", "true"), ("EXOBENCH_REQUIRE_ALL", "1")] {
+        let strict = run(&[env]);
+        let out = String::from_utf8_lossy(&strict.stdout);
+        let err = String::from_utf8_lossy(&strict.stderr);
+        assert_eq!(strict.status.code(), Some(101), "{env:?}: {out}{err}");
+        assert!(out.contains("1 failed"), "{env:?}: {out}");
+        // The panic's words are in the failed test's captured output.
+        assert!(
+            out.contains("cannot run here: it needs the probe's own peer")
+                && out.contains("install: apt-get install probe-peer")
+                && !err.contains("test skipped"),
+            "{env:?}: {out}{err}"
+        );
+    }
 }
