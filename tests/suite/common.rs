@@ -75,6 +75,35 @@ pub fn ingest_opts(out: &std::path::Path) -> exobench::ingest::IngestOptions {
     }
 }
 
+/// `exobench drive --arm --controller fsm` against the UDP device at
+/// `addr` for `seconds`, with the session `key`, recorded to `record`, run
+/// from the checkout.
+pub fn drive_udp(
+    key: &std::path::Path,
+    addr: std::net::SocketAddr,
+    seconds: &str,
+    record: &std::path::Path,
+) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_exobench"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args([
+            "drive",
+            "--arm",
+            "--controller",
+            "fsm",
+            "--duration",
+            seconds,
+        ])
+        .arg("--key")
+        .arg(key)
+        .arg("--device")
+        .arg(format!("udp:{addr}"))
+        .arg("--record")
+        .arg(record)
+        .output()
+        .unwrap()
+}
+
 /// A session key for the device link, made by `exobench keygen` in `dir`.
 pub fn keygen(dir: &std::path::Path) -> PathBuf {
     let key = dir.join("lab.key");

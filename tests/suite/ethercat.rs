@@ -762,33 +762,22 @@ fn a_frame_lost_while_commissioning_brings_the_bus_up_again() {
     let Some(bus) = Bus::start(4) else { return };
     // nftables on the emulator's side of the pair, in the bus's namespace:
     // drop EtherCAT frame number 3 (and, a million frames on, the next).
-    let nft = |rule: &str| {
-        Command::new("ip")
-            .args(["netns", "exec", &bus.netns, "nft"])
-            .args(rule.split(' '))
-            .output()
-    };
     for rule in [
         "add table netdev lose",
         "add chain netdev lose in { type filter hook ingress device ecat_s priority 0 ; }",
         "add rule netdev lose in ether type 0x88a4 numgen inc mod 1000000 == 2 drop",
     ] {
-        match nft(rule) {
-            Ok(o) if o.status.success() => {}
-            Ok(o) => {
-                super::skip::skip(
-                    &format!(
-                        "nftables' netdev tables (`nft {rule}` failed: {})",
-                        String::from_utf8_lossy(&o.stderr).trim()
-                    ),
-                    "apt-get install nftables",
-                );
-                return;
-            }
-            Err(e) => {
-                super::skip::skip(&format!("nft ({e})"), "apt-get install nftables");
-                return;
-            }
+        let args: Vec<&str> = ["netns", "exec", &bus.netns, "nft"]
+            .into_iter()
+            .chain(rule.split(' '))
+            .collect();
+        if !super::skip::setup(
+            "ip",
+            &args,
+            "nftables' netdev tables",
+            "apt-get install nftables",
+        ) {
+            return;
         }
     }
     let dir = super::common::tmp();

@@ -87,7 +87,6 @@ impl Bus {
             N.fetch_add(1, Ordering::Relaxed)
         );
         let mut bus = Bus { netns, sim: None };
-        let ip = |args: &[&str]| Command::new("ip").args(args).output();
         let steps: [&[&str]; 4] = [
             &["netns", "add", &bus.netns],
             &[
@@ -98,23 +97,8 @@ impl Bus {
             &["-n", &bus.netns, "link", "set", "ecat_s", "up"],
         ];
         for step in steps {
-            match ip(step) {
-                Ok(o) if o.status.success() => {}
-                Ok(o) => {
-                    super::skip::skip(
-                        &format!(
-                            "network namespaces (`ip {}` failed: {})",
-                            step.join(" "),
-                            String::from_utf8_lossy(&o.stderr).trim()
-                        ),
-                        "apt-get install iproute2",
-                    );
-                    return None;
-                }
-                Err(e) => {
-                    super::skip::skip(&format!("ip ({e})"), "apt-get install iproute2");
-                    return None;
-                }
+            if !super::skip::setup("ip", step, "network namespaces", "apt-get install iproute2") {
+                return None;
             }
         }
         let configs = kickcat_src().join("simulation/slave_configs");

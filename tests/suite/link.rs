@@ -342,17 +342,7 @@ fn drive_records_a_session_against_device_sim_and_it_ingests() {
     let keyfile = super::common::keygen(dir.path());
     let (mut sim, addr) = super::common::device_sim(&keyfile, 20);
     let session = dir.path().join("subject_01_cond_01_run_01_session.mcap");
-    let out = Process::new(env!("CARGO_BIN_EXE_exobench"))
-        .current_dir(&root)
-        .args(["drive", "--arm", "--controller", "fsm", "--duration", "2.5"])
-        .arg("--key")
-        .arg(&keyfile)
-        .arg("--device")
-        .arg(format!("udp:{addr}"))
-        .arg("--record")
-        .arg(&session)
-        .output()
-        .unwrap();
+    let out = super::common::drive_udp(&keyfile, addr, "2.5", &session);
     let _ = sim.kill();
     let _ = sim.wait();
     assert!(

@@ -3,7 +3,29 @@
 //! good frame, and a device that never answers ends the session with an
 //! error naming the link.
 
-use super::impaired_link::{session_with, sessions, Impairment, LOSSY, MILD};
+use super::impaired_link::{session_with, sessions, Impairment, Started, LOSSY, MILD};
+
+/// Nothing but one 0.3 s silence.
+const SILENCE: Impairment = Impairment {
+    loss: 0,
+    duplicate: 0,
+    reorder: 0,
+    flip: 0,
+    silence_s: 0.3,
+};
+
+/// Every session of `runs` armed within 0.5 s of its start; the runs, one
+/// a line, for the messages.
+fn all_armed_in_half_a_second(runs: &[Started]) -> String {
+    let what: Vec<String> = runs.iter().map(|r| format!("{r:?}")).collect();
+    let what = what.join("\n");
+    for r in runs {
+        let at = r.armed_at.unwrap_or(f64::INFINITY);
+        assert!(at <= 0.5, "seed {}: armed at {at} s\n{what}", r.seed);
+        assert!(r.done.dropped > 0, "{r:?}");
+    }
+    what
+}
 
 /// Over 20 proxy seeds of the impairments that broke the start (5 % lost,
 /// 3 % duplicated, 3 % reordered, 2 % with a bit flipped, both ways, the
@@ -12,13 +34,7 @@ use super::impaired_link::{session_with, sessions, Impairment, LOSSY, MILD};
 #[test]
 fn every_session_arms_within_half_a_second_over_a_lossy_link() {
     let runs = sessions(LOSSY, 1..=20, 2.0, 20);
-    let what: Vec<String> = runs.iter().map(|r| format!("{r:?}")).collect();
-    let what = what.join("\n");
-    for r in &runs {
-        let at = r.armed_at.unwrap_or(f64::INFINITY);
-        assert!(at <= 0.5, "seed {}: armed at {at} s\n{what}", r.seed);
-        assert!(r.done.dropped > 0, "{r:?}");
-    }
+    let what = all_armed_in_half_a_second(&runs);
     // An unimpaired start takes 20–30 ms (hello, challenge, answer, frame,
     // on 10 ms ticks): some of these lost a datagram of it and retried.
     assert!(runs.iter().any(|r| r.armed_at.unwrap() > 0.04), "{what}");
@@ -32,18 +48,15 @@ fn every_session_arms_within_half_a_second_over_a_lossy_link() {
 #[test]
 fn every_session_keeps_its_frames_over_a_lossy_link() {
     let runs = sessions(MILD, 101..=120, 8.0, 20);
-    let what: Vec<String> = runs.iter().map(|r| format!("{r:?}")).collect();
-    let what = what.join("\n");
+    let what = all_armed_in_half_a_second(&runs);
     for r in &runs {
-        let at = r.armed_at.unwrap_or(f64::INFINITY);
-        assert!(at <= 0.5, "seed {}: armed at {at} s\n{what}", r.seed);
         assert!(
             r.fresh_share() >= 0.85,
             "seed {}: fresh on {:.3} of its ticks\n{what}",
             r.seed,
             r.fresh_share()
         );
-        assert!(r.done.dropped > 0 && r.done.flipped > 0, "{r:?}");
+        assert!(r.done.flipped > 0, "{r:?}");
         assert!(r.link.stale > 0, "duplicates and reorders: {r:?}");
     }
 }
@@ -53,14 +66,7 @@ fn every_session_keeps_its_frames_over_a_lossy_link() {
 /// session arms at it and runs on with no stop.
 #[test]
 fn no_watchdog_stop_before_the_first_frame() {
-    let quiet = Impairment {
-        loss: 0,
-        duplicate: 0,
-        reorder: 0,
-        flip: 0,
-        silence_s: 0.3,
-    };
-    let r = session_with(quiet, 3, 2.0, 0.0);
+    let r = session_with(SILENCE, 3, 2.0, 0.0);
     let at = r.armed_at.expect("armed");
     assert!((0.3..=0.5).contains(&at), "armed at {at}: {r:?}");
     assert_eq!(r.watchdog_trips, 0, "{r:?}");
@@ -75,14 +81,7 @@ fn no_watchdog_stop_before_the_first_frame() {
 /// (frames flow once more; the stop holds until the operator resets).
 #[test]
 fn a_real_silence_still_stops_the_session() {
-    let quiet = Impairment {
-        loss: 0,
-        duplicate: 0,
-        reorder: 0,
-        flip: 0,
-        silence_s: 0.3,
-    };
-    let r = session_with(quiet, 4, 3.0, 1.0);
+    let r = session_with(SILENCE, 4, 3.0, 1.0);
     assert!(r.armed_at.is_some_and(|t| t < 0.1), "{r:?}");
     assert_eq!(r.watchdog_trips, 1, "{r:?}");
     // Ticks recorded through the silence have no fresh frame; after it
@@ -95,8 +94,6 @@ fn a_real_silence_still_stops_the_session() {
 /// the link, and its recording is kept.
 #[test]
 fn a_device_that_never_answers_ends_the_session_naming_the_link() {
-    use std::process::Command as Process;
-    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let dir = super::common::tmp();
     let keyfile = super::common::keygen(dir.path());
     // A port bound and never read: nothing answers there.
@@ -104,17 +101,7 @@ fn a_device_that_never_answers_ends_the_session_naming_the_link() {
     let addr = mute.local_addr().unwrap();
     let session = dir.path().join("mute.mcap");
     let started = std::time::Instant::now();
-    let out = Process::new(env!("CARGO_BIN_EXE_exobench"))
-        .current_dir(&root)
-        .args(["drive", "--arm", "--controller", "fsm", "--duration", "20"])
-        .arg("--key")
-        .arg(&keyfile)
-        .arg("--device")
-        .arg(format!("udp:{addr}"))
-        .arg("--record")
-        .arg(&session)
-        .output()
-        .unwrap();
+    let out = super::common::drive_udp(&keyfile, addr, "20", &session);
     let waited = started.elapsed().as_secs_f64();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");

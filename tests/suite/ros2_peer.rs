@@ -71,23 +71,8 @@ impl Domain {
             &["-n", &d.netns, "route", "add", "224.0.0.0/4", "dev", "lo"],
         ];
         for step in steps {
-            match Command::new("ip").args(step).output() {
-                Ok(o) if o.status.success() => {}
-                Ok(o) => {
-                    super::skip::skip(
-                        &format!(
-                            "network namespaces (`ip {}` failed: {})",
-                            step.join(" "),
-                            String::from_utf8_lossy(&o.stderr).trim()
-                        ),
-                        "apt-get install iproute2",
-                    );
-                    return None;
-                }
-                Err(e) => {
-                    super::skip::skip(&format!("ip ({e})"), "apt-get install iproute2");
-                    return None;
-                }
+            if !super::skip::setup("ip", step, "network namespaces", "apt-get install iproute2") {
+                return None;
             }
         }
         Some(d)

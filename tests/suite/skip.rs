@@ -57,6 +57,22 @@ pub fn skip(needs: &str, install: &str) {
     });
 }
 
+/// Runs one step of setting up a test's peer (`ip netns add …`, an `nft`
+/// rule): true when it succeeded; otherwise the running test is skipped
+/// (see [`skip`]) as needing `needs`, naming the command and what it said.
+pub fn setup(program: &str, args: &[&str], needs: &str, install: &str) -> bool {
+    let said = match std::process::Command::new(program).args(args).output() {
+        Ok(o) if o.status.success() => return true,
+        Ok(o) => String::from_utf8_lossy(&o.stderr).trim().to_owned(),
+        Err(e) => e.to_string(),
+    };
+    skip(
+        &format!("{needs} (`{program} {}` failed: {said})", args.join(" ")),
+        install,
+    );
+    false
+}
+
 /// The list, as the last lines of the run (the harness has printed its
 /// summary and is exiting). Written straight to standard error: Rust's
 /// own handles may be gone by now.
