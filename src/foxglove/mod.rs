@@ -4,9 +4,9 @@
 //! indicators and the controller's state. Open
 //! `ws://<host>:<port>` in Foxglove (or Lichtblick) and the panels made for
 //! a recording work on the live session. The server ([`server`]) speaks
-//! both the `foxglove.sdk.v1*` and the `foxglove.websocket.v1` subprotocols,
-//! checks a browser's Origin, and, when given a [`Token`], admits only the
-//! viewers that present it.
+//! both the `foxglove.sdk.v1*` and the `foxglove.websocket.v1` subprotocols;
+//! who may watch ([`access`]): a browser's Origin is checked, and, when a
+//! [`Token`] is given, only the viewers that present it are admitted.
 //!
 //! Like the recorder, the tick hands a `Copy` record to a bounded queue
 //! (dropped and counted when full); a thread encodes and logs. Frames are
@@ -22,9 +22,10 @@ use crate::pi::live::{Headline, LiveView};
 use crate::record::{cdr::Cdr, encode_tick, session_topics, TOPICS};
 use crate::tick::{tick_queue, Backpressure, Recorder, TickReceiver, TickRecord, TickSender};
 
+pub mod access;
 pub mod server;
 
-pub use server::{Access, Token};
+pub use access::{Access, Token};
 use server::{Channel, Server};
 
 /// The live stream of a session.
