@@ -2,7 +2,7 @@
 //! embedded default, every stage in its place.
 //!
 //! Per subject of the virtual cohort (jobs of the one work queue, on every
-//! core, longest first: see `run_subjects`):
+//! core, longest first: see `queue.rs`):
 //! 1. the unassisted calibration trial is simulated through the driver and
 //!    recorded (`raw/`, MCAP), then ingested (`standardized/`);
 //! 2. the protocol's estimators (`calibration.estimators`, by name) are
@@ -37,7 +37,9 @@ mod figures;
 mod findings;
 mod online;
 mod paired;
+mod queue;
 mod report;
+mod scoring;
 mod seeds;
 mod summary;
 mod timings;
@@ -50,15 +52,16 @@ pub use timings::StageTime;
 
 use by_subject::{BySubject, TrialMeasures};
 use figures::figures;
-use online::{online_rows, online_session, SessionResult};
+use online::{online_rows, SessionResult};
+use queue::run_subjects;
 use report::report;
+use scoring::{score_options, write_scoring};
 use summary::{checks, trial_row, SubjectCv};
 use timings::Timings;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::OnceLock;
 
 use crate::config::pi_definition::Definition;
 use crate::config::protocol::ControllerKind;
@@ -72,21 +75,15 @@ use crate::estimate::{AnyModel, AnyParams, Kind, ModelPhaseSource};
 use crate::format::atomic::write_atomic;
 use crate::format::TrialName;
 use crate::ingest::{ingest_mcap, IngestOptions, Source};
-use crate::pi::engine::{
-    evaluate_run, find_runs, run_files, write_scores, RunScores, ScoreOptions,
-};
 use crate::pi::phase::Monotonicity;
 use crate::pi::sample::TrialSample;
 use crate::pi::Indicator;
 use crate::record::McapRecorder;
 use crate::sim::subject::{cohort, Subject};
-use crate::simulate::cohort::{
-    id2, session_meta, write_condition, write_conditions, write_subject_info,
-};
+use crate::simulate::cohort::{id2, session_meta, write_condition, write_conditions};
 use crate::simulate::session::{profile_of, TrialSpec};
 use crate::stats::MeanSd;
 use crate::tick::Backpressure;
-use crate::work::Ended;
 
 /// What to reproduce and where.
 #[derive(Debug, Clone)]
@@ -358,257 +355,6 @@ fn prepare_folders(ctx: &Ctx<'_>, figures_dir: &Path) -> Result<()> {
         }
     }
     Ok(())
-}
-
-/// Every subject's calibration, closed-loop trials and online sessions,
-/// and the scoring of its runs, as jobs of the one queue on `workers`
-/// threads: the calibrations in subject order, the online sessions per
-/// session, per subject, and every run scored.
-///
-/// Longest work first: every calibration (cross-validation, the bulk of
-/// the work), then each subject's closed-loop trials and online sessions,
-/// one job each, then each subject's scoring. A job waits for the ones it
-/// needs (a trial for its subject's models, a scoring for its subject's
-/// trials), which the queue has handed out before it; so the last jobs
-/// are short ones, and no core idles while one subject ends.
-fn run_subjects(
-    ctx: &Ctx<'_>,
-    subjects: &[Subject],
-    workers: usize,
-    defs: &BTreeMap<String, Definition>,
-    scoring: &ScoreOptions,
-    progress: &(dyn Fn(Stage, usize, usize) + Sync),
-) -> Result<Worked> {
-    let (protocol, seed) = (ctx.protocol, ctx.sim.seed);
-    let (calib, closed, in_loop) = (ctx.calib, &ctx.closed, &ctx.in_loop);
-    let (calibrated, looped) = (AtomicUsize::new(0), AtomicUsize::new(0));
-    let n = subjects.len();
-    let total_loop = n * closed.len() * in_loop.len();
-    let jobs = jobs(n, in_loop.len(), closed.len(), protocol.online.len());
-    let ended = Ended::new(jobs.len());
-    let models: Vec<OnceLock<Vec<AnyModel>>> = subjects.iter().map(|_| OnceLock::new()).collect();
-    let run = |job: &Job| -> Done {
-        // A subject's trials and sessions run only once its calibration
-        // has succeeded (see below), which set its models.
-        let models_of = |i: usize| models[i].get().expect("a calibrated subject's models");
-        match *job {
-            Job::Calibrate(i) => Done::Calibrated((|| {
-                write_subject_info(&subjects[i], ctx.sim, &ctx.std)?;
-                let (cv, m) = calibrate(ctx, &subjects[i], calib, seed)?;
-                let _ = models[i].set(m);
-                progress(
-                    Stage::Calibration,
-                    calibrated.fetch_add(1, Ordering::Relaxed) + 1,
-                    n,
-                );
-                Ok(cv)
-            })()),
-            Job::Loop(i, k, j) => Done::Looped((|| {
-                let cond = condition_of(protocol, closed, k, j);
-                let stage = format!("closed loop with {}", in_loop[k].name());
-                let model = Some((in_loop[k], &models_of(i)[k]));
-                record_and_ingest(ctx, &subjects[i], closed[j], cond, model, &stage)?;
-                progress(
-                    Stage::ClosedLoop,
-                    looped.fetch_add(1, Ordering::Relaxed) + 1,
-                    total_loop,
-                );
-                Ok(())
-            })()),
-            Job::Online(i, k) => {
-                let o = &protocol.online[k];
-                Done::Online(
-                    k,
-                    ctx.timings.time(&format!("online: {}", o.id), || {
-                        online_session(ctx, &subjects[i], k, o, in_loop, models_of(i), defs)
-                    }),
-                )
-            }
-            Job::Score(i) => Done::Scored(ctx.timings.time("scoring", || {
-                score_subject(&ctx.std, &subjects[i], scoring, defs)
-            })),
-        }
-    };
-    let done = crate::work::map_ordered(jobs.iter().enumerate(), workers, |(at, job)| {
-        let guard = ended.guard(at);
-        // What this job needs has been handed out already: wait for it;
-        // if it failed, its error is reported, and this job has nothing to do.
-        if !needs(&jobs, at).all(|before| ended.wait(before)) {
-            return Done::Skipped;
-        }
-        ctx.busy.fetch_add(1, Ordering::Relaxed);
-        let d = run(job);
-        ctx.busy.fetch_sub(1, Ordering::Relaxed);
-        if d.ok() {
-            guard.succeeded();
-        }
-        d
-    });
-    let mut worked = Worked {
-        cvs: Vec::new(),
-        sessions: protocol.online.iter().map(|_| Vec::new()).collect(),
-        scored: Vec::new(),
-    };
-    for d in done {
-        match d {
-            Done::Calibrated(r) => worked.cvs.push(r?),
-            Done::Looped(r) => r?,
-            Done::Online(k, r) => worked.sessions[k].push(r?),
-            Done::Scored(r) => worked.scored.extend(r?),
-            Done::Skipped => {}
-        }
-    }
-    Ok(worked)
-}
-
-/// The queue's jobs, in order (see [`run_subjects`]), for `n` subjects.
-fn jobs(n: usize, in_loop: usize, closed: usize, online: usize) -> Vec<Job> {
-    let mut jobs: Vec<Job> = (0..n).map(Job::Calibrate).collect();
-    for i in 0..n {
-        for k in 0..in_loop {
-            jobs.extend((0..closed).map(|j| Job::Loop(i, k, j)));
-        }
-        jobs.extend((0..online).map(|k| Job::Online(i, k)));
-    }
-    jobs.extend((0..n).map(Job::Score));
-    jobs
-}
-
-/// The jobs that job `at` waits for, by their place in `jobs`: a
-/// subject's trials and sessions need its calibration, its scoring its
-/// trials.
-fn needs(jobs: &[Job], at: usize) -> impl Iterator<Item = usize> + '_ {
-    let subject = |j: &Job| match *j {
-        Job::Calibrate(i) | Job::Loop(i, ..) | Job::Online(i, _) | Job::Score(i) => i,
-    };
-    let i = subject(&jobs[at]);
-    jobs[..at].iter().enumerate().filter_map(move |(b, job)| {
-        let needed = matches!(
-            (&jobs[at], job),
-            (Job::Loop(..) | Job::Online(..), Job::Calibrate(_)) | (Job::Score(_), Job::Loop(..))
-        );
-        (needed && subject(job) == i).then_some(b)
-    })
-}
-
-/// A job of [`run_subjects`]'s queue, by subject index.
-enum Job {
-    /// Record, ingest and calibrate: cross-validation, and the models for
-    /// the loop.
-    Calibrate(usize),
-    /// One closed-loop trial: the subject's k-th model in the loop (`k`)
-    /// on the j-th closed-loop trial (`j`).
-    Loop(usize, usize, usize),
-    /// One online session.
-    Online(usize, usize),
-    /// Scoring the subject's runs.
-    Score(usize),
-}
-
-/// What a [`Job`] gave.
-enum Done {
-    Calibrated(Result<SubjectCv>),
-    Looped(Result<()>),
-    /// The session's place in the protocol, and its result.
-    Online(usize, Result<SessionResult>),
-    Scored(Result<Vec<RunScores>>),
-    /// A job it needed failed.
-    Skipped,
-}
-
-impl Done {
-    fn ok(&self) -> bool {
-        match self {
-            Done::Calibrated(r) => r.is_ok(),
-            Done::Looped(r) => r.is_ok(),
-            Done::Online(_, r) => r.is_ok(),
-            Done::Scored(r) => r.is_ok(),
-            Done::Skipped => false,
-        }
-    }
-}
-
-/// What [`run_subjects`] gives: per subject, its calibration and its
-/// online sessions (per session), and every run scored.
-struct Worked {
-    cvs: Vec<SubjectCv>,
-    sessions: Vec<Vec<SessionResult>>,
-    scored: Vec<RunScores>,
-}
-
-/// Scores the standardized runs of `subject` (each with its files' digests).
-fn score_subject(
-    std: &Path,
-    subject: &Subject,
-    opts: &ScoreOptions,
-    defs: &BTreeMap<String, Definition>,
-) -> Result<Vec<RunScores>> {
-    let sid = id2(subject.id);
-    let runs: Vec<TrialName> = find_runs(std)?
-        .into_iter()
-        .filter(|r| r.subject.as_deref() == Some(sid.as_str()))
-        .collect();
-    let files = run_files(std, &runs)?;
-    runs.iter()
-        .zip(&files)
-        .map(|(r, f)| evaluate_run(r, f, opts, defs))
-        .collect()
-}
-
-/// Writes the scoring of every standardized run: those `scored` already,
-/// and any other the folder holds (scored here).
-fn write_scoring(
-    ctx: &Ctx<'_>,
-    opts: &ScoreOptions,
-    defs: &BTreeMap<String, Definition>,
-    scored: Vec<RunScores>,
-) -> Result<crate::pi::engine::Scored> {
-    let mut by_run: BTreeMap<String, RunScores> = scored
-        .into_iter()
-        .map(|r| (r.name.run_prefix(), r))
-        .collect();
-    let runs = find_runs(&ctx.std)?;
-    let rest: Vec<TrialName> = runs
-        .iter()
-        .filter(|r| !by_run.contains_key(&r.run_prefix()))
-        .cloned()
-        .collect();
-    for (r, f) in rest.iter().zip(run_files(&ctx.std, &rest)?) {
-        by_run.insert(r.run_prefix(), evaluate_run(r, &f, opts, defs)?);
-    }
-    write_scores(opts, defs, by_run.into_values().collect())
-}
-
-/// The scoring of the standardized trials, with what they were made from.
-fn score_options(opts: &ReproduceOptions, ctx: &Ctx<'_>, subjects: usize) -> Result<ScoreOptions> {
-    let protocol = ctx.protocol;
-    Ok(ScoreOptions {
-        input: ctx.std.clone(),
-        out: opts.out.join("scores"),
-        protocol_id: protocol.id.clone(),
-        protocol_version: protocol.version.clone(),
-        protocol_file: opts.protocol.clone(),
-        overrides: protocol.pi_parameters.clone(),
-        workers: opts.workers,
-        metadata: BTreeMap::from([
-            (
-                "testbed_sha256".to_owned(),
-                crate::defaults::sha256_config(&opts.testbed)?,
-            ),
-            (
-                "device_sha256".to_owned(),
-                crate::defaults::sha256_config(&opts.device)?,
-            ),
-            ("seed".to_owned(), ctx.sim.seed.to_string()),
-            ("subjects".to_owned(), subjects.to_string()),
-            ("duration_scale".to_owned(), opts.duration_scale.to_string()),
-            ("folds".to_owned(), opts.folds.to_string()),
-        ]),
-        provenance: BTreeMap::from([
-            ("testbed".to_owned(), crate::defaults::origin(&opts.testbed)),
-            ("device".to_owned(), crate::defaults::origin(&opts.device)),
-        ]),
-    })
 }
 
 /// Cross-validation per estimator over subjects, with monotonicity.
