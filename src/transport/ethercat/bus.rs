@@ -418,3 +418,69 @@ pub fn render(found: &[SubDeviceInfo]) -> String {
     }
     s
 }
+
+/// Whether object `index:sub` is in the drive's dictionary.
+pub async fn present<S>(
+    sd: &ethercrab::SubDeviceRef<'_, S>,
+    index: u16,
+    sub: u8,
+) -> std::result::Result<(), String>
+where
+    S: std::ops::Deref<Target = ethercrab::SubDevice>,
+{
+    // Any length reads: the value is not wanted, only whether it is there.
+    match sd.sdo_read::<u8>(index, sub).await {
+        Ok(_) => Ok(()),
+        Err(e) => Err(format!(
+            "{index:#06x}:{sub:02x} ({}) is not in its dictionary, or not readable: {}",
+            super::objects::label(index),
+            explain(&e)
+        )),
+    }
+}
+
+/// Writes object `index:sub`; an error names it.
+pub async fn write<T, S>(
+    sd: &ethercrab::SubDeviceRef<'_, S>,
+    index: u16,
+    sub: u8,
+    value: T,
+) -> std::result::Result<(), String>
+where
+    T: ethercrab::EtherCrabWireWrite,
+    S: std::ops::Deref<Target = ethercrab::SubDevice>,
+{
+    sd.sdo_write(index, sub, value).await.map_err(|e| {
+        format!(
+            "writing {index:#06x}:{sub:02x} ({}): {}",
+            super::objects::label(index),
+            explain(&e)
+        )
+    })
+}
+
+/// Writes `value`, reads it back and compares.
+pub async fn set<T, S>(
+    sd: &ethercrab::SubDeviceRef<'_, S>,
+    index: u16,
+    sub: u8,
+    value: T,
+) -> std::result::Result<(), String>
+where
+    T: ethercrab::EtherCrabWireWrite
+        + ethercrab::EtherCrabWireReadSized
+        + PartialEq
+        + std::fmt::Debug
+        + Copy,
+    S: std::ops::Deref<Target = ethercrab::SubDevice>,
+{
+    write(sd, index, sub, value).await?;
+    let back: T = read(sd, index, sub).await?;
+    if back != value {
+        return Err(format!(
+            "{index:#06x}:{sub:02x} ({}) reads back {back:?}, not the {value:?} written",
+            super::objects::label(index)
+        ));
+    }
+    Ok(())
+}

@@ -17,63 +17,33 @@
 //! Any mismatch is an error naming the SubDevice and the object, and the
 //! bus is left in PRE-OP (nothing moved). OP is asked for when the session
 //! starts ([`super::device::ProcessImage::request_op`]).
+//!
+//! The bus is then the session's process image ([`super::image`]); each
+//! drive's maps are [`super::pdo`]'s, its limits [`super::limits`]'.
 
 use std::cell::Cell;
 use std::time::Duration;
 
 use ethercrab::std::ethercat_now;
-use ethercrab::subdevice_group::{DcConfiguration, HasDc, NoDc, Op, SafeOp};
-use ethercrab::{DcSync, DefaultLock, MainDevice, SubDeviceGroup, SubDeviceRef};
+use ethercrab::subdevice_group::{DcConfiguration, PreOp};
+use ethercrab::{DcSync, MainDevice};
 
 use super::bus::{self, bus_error, explain, Bus, SubDeviceInfo, MAX_SUBDEVICES, PDI_LEN};
-use super::device::{
-    CycleClock, DriveIo, Exchange, Layout, ProcessImage, SensorIo, DRIVE_INPUTS, DRIVE_OUTPUTS,
-};
-use super::section::{Checked, DriveSpec, Identity, Locator, Scaling};
+use super::device::{DriveIo, Layout, SensorIo, DRIVE_INPUTS, DRIVE_OUTPUTS};
+use super::image::{BusImage, Group, Stage};
+use super::limits::host_max_permille;
+use super::pdo::prepare_drive;
+use super::section::{Checked, Identity, Locator, Scaling};
 use crate::config::testbed::Testbed;
 use crate::device::ACTUATED;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::names::ACTUATED_JOINTS;
-
-type Group<S, DC = NoDc> = SubDeviceGroup<MAX_SUBDEVICES, PDI_LEN, DefaultLock, S, DC>;
-
-/// Where the group is.
-enum Stage {
-    SafeOp(Box<Group<SafeOp>>),
-    Op(Box<Group<Op>>),
-    SafeOpDc(Box<Group<SafeOp, HasDc>>),
-    OpDc(Box<Group<Op, HasDc>>),
-    Gone,
-}
 
 /// Frames sent at the start to bring the distributed clocks together
 /// (ethercrab's static drift compensation), when the bus uses them.
 const DC_SYNC_FRAMES: u32 = 1000;
 /// How long after configuring them the SYNC0 pulses start.
 const SYNC0_START: Duration = Duration::from_millis(100);
-
-/// The bus brought up: its group in SAFE-OP until the session asks for OP.
-pub struct BusImage {
-    // Before `bus`: the group goes first (ethercrab's release needs it gone).
-    stage: Stage,
-    bus: Bus,
-    sizes: Vec<(usize, usize)>,
-    labels: Vec<String>,
-    expected: u16,
-    bring_ups: u64,
-}
-
-/// The RxPDO map of a drive: controlword, modes of operation, target torque.
-const RX_MAP: [u32; 3] = [0x6040_0010, 0x6060_0008, 0x6071_0010];
-/// The TxPDO map of a drive before its sensors: statusword, position,
-/// velocity, torque, error code.
-const TX_MAP: [u32; 5] = [
-    0x6041_0010,
-    0x6064_0020,
-    0x606C_0020,
-    0x6077_0010,
-    0x603F_0010,
-];
 
 /// Bring-ups tried when frames went unanswered: commissioning sends
 /// hundreds of frames with the cycle's short timeout, and on a loaded
@@ -141,6 +111,47 @@ pub fn commission(
 
 type BroughtUp = (Stage, Layout, Vec<String>, Vec<(usize, usize)>);
 
+/// What every stage of a bring-up needs: the bus's name, the testbed's
+/// section checked, the testbed, and the flag a timeout sets (so that the
+/// caller may start over).
+struct Up<'a> {
+    interface: &'a str,
+    checked: &'a Checked,
+    testbed: &'a Testbed,
+    timed_out: &'a Cell<bool>,
+}
+
+/// Where each drive is (by bus position, in joint order), and each sensor.
+struct Placed {
+    drives: [usize; ACTUATED],
+    sensors: Vec<usize>,
+}
+
+impl Up<'_> {
+    /// Every ethercrab error of the bring-up passes here: a timeout is
+    /// remembered.
+    fn explain(&self, e: &ethercrab::error::Error) -> String {
+        if matches!(e, ethercrab::error::Error::Timeout(_)) {
+            self.timed_out.set(true);
+        }
+        explain(e)
+    }
+
+    /// An error naming SubDevice `k`.
+    fn at(&self, labels: &[String], k: usize, m: String) -> Error {
+        bus_error(self.interface, Some(labels[k].clone()), m)
+    }
+
+    /// An error naming the bus.
+    fn bus(&self, what: &str, e: ethercrab::error::Error) -> Error {
+        bus_error(
+            self.interface,
+            None,
+            format!("{what}: {}", self.explain(&e)),
+        )
+    }
+}
+
 async fn bring_up(
     main: &MainDevice<'static>,
     interface: &str,
@@ -148,33 +159,60 @@ async fn bring_up(
     testbed: &Testbed,
     timed_out: &Cell<bool>,
 ) -> Result<BroughtUp> {
-    // Every ethercrab error of the bring-up passes here: a timeout is
-    // remembered, so that the caller may start over.
-    let explain = |e: &ethercrab::error::Error| {
-        if matches!(e, ethercrab::error::Error::Timeout(_)) {
-            timed_out.set(true);
-        }
-        explain(e)
+    let up = Up {
+        interface,
+        checked,
+        testbed,
+        timed_out,
     };
-    let mut group: Group<ethercrab::subdevice_group::PreOp> = main
+    let (group, found) = scan(&up, main).await?;
+    let labels: Vec<String> = found.iter().map(SubDeviceInfo::label).collect();
+    let placed = place(&up, &found, &labels)?;
+    let (drives, mut sensors) = prepare_drives(&up, main, &group, &placed, &labels).await?;
+    sensors_elsewhere(&up, &found, &placed, &labels, &mut sensors)?;
+    let (stage, sizes) = to_safe_op(&up, main, group).await?;
+    check_sizes(&up, &placed, &sensors, &sizes, &labels)?;
+    let drives: [DriveIo; ACTUATED] = drives.try_into().expect("one per joint");
+    Ok((
+        stage,
+        Layout {
+            drives,
+            sensors,
+            wkc_tolerance: checked.section.wkc_tolerance,
+        },
+        labels,
+        sizes,
+    ))
+}
+
+/// Stage 1: every SubDevice found, brought to PRE-OP and described.
+async fn scan(
+    up: &Up<'_>,
+    main: &MainDevice<'static>,
+) -> Result<(Group<PreOp>, Vec<SubDeviceInfo>)> {
+    let group: Group<PreOp> = main
         .init_single_group::<MAX_SUBDEVICES, PDI_LEN>(ethercat_now)
         .await
-        .map_err(|e| bus_error(interface, None, explain(&e)))?;
+        .map_err(|e| bus_error(up.interface, None, up.explain(&e)))?;
     let mut found: Vec<SubDeviceInfo> = Vec::new();
     for (position, sd) in group.iter(main).enumerate() {
         found.push(bus::describe(position, &sd).await);
     }
-    let labels: Vec<String> = found.iter().map(SubDeviceInfo::label).collect();
-    let err = |k: usize, m: String| bus_error(interface, Some(labels[k].clone()), m);
+    Ok((group, found))
+}
 
-    // Drives: located, identified, each SubDevice at most one joint.
+/// Stage 2: each drive and sensor located and identified; each SubDevice
+/// at most one joint's drive.
+fn place(up: &Up<'_>, found: &[SubDeviceInfo], labels: &[String]) -> Result<Placed> {
+    let interface = up.interface;
     let mut at = [0usize; ACTUATED];
-    for (k, d) in checked.drives.iter().enumerate() {
+    for (k, d) in up.checked.drives.iter().enumerate() {
         let what = format!("the {} drive (device.ethercat.drives)", d.joint);
-        let p = locate(interface, &found, &d.subdevice, &what)?;
+        let p = locate(interface, found, &d.subdevice, &what)?;
         identify(interface, &found[p], &d.identity, &what)?;
         if let Some(j) = at[..k].iter().position(|&q| q == p) {
-            return Err(err(
+            return Err(up.at(
+                labels,
                 p,
                 format!(
                     "is both the {} and the {} drive",
@@ -186,14 +224,15 @@ async fn bring_up(
     }
     // Sensors: located; identified unless on a drive.
     let mut sensor_at = Vec::new();
-    for (i, s) in checked.section.sensors.iter().enumerate() {
+    for (i, s) in up.checked.section.sensors.iter().enumerate() {
         let what = format!("sensor {} (device.ethercat.sensors[{i}])", s.channel);
-        let p = locate(interface, &found, &s.subdevice, &what)?;
+        let p = locate(interface, found, &s.subdevice, &what)?;
         match (&s.identity, at.contains(&p)) {
             (Some(id), _) => identify(interface, &found[p], id, &what)?,
             (None, true) => {}
             (None, false) => {
-                return Err(err(
+                return Err(up.at(
+                    labels,
                     p,
                     format!("{what} is on a SubDevice that is no drive: give its `identity`"),
                 ))
@@ -201,18 +240,34 @@ async fn bring_up(
         }
         sensor_at.push(p);
     }
+    Ok(Placed {
+        drives: at,
+        sensors: sensor_at,
+    })
+}
 
+/// Stage 3: each drive prepared over CoE (objects, maps, limits), with the
+/// sensors it carries mapped after its own entries.
+async fn prepare_drives(
+    up: &Up<'_>,
+    main: &MainDevice<'static>,
+    group: &Group<PreOp>,
+    placed: &Placed,
+    labels: &[String],
+) -> Result<(Vec<DriveIo>, Vec<SensorIo>)> {
+    let checked = up.checked;
     let mut drives = Vec::with_capacity(ACTUATED);
     let mut sensors = Vec::new();
     for (k, d) in checked.drives.iter().enumerate() {
-        let p = at[k];
-        let sd = group.subdevice(main, p).map_err(|e| err(p, explain(&e)))?;
-        let fail = |m: String| err(p, format!("{} drive: {m}", d.joint));
-        // The sensors this drive carries, mapped after its own entries.
+        let p = placed.drives[k];
+        let sd = group
+            .subdevice(main, p)
+            .map_err(|e| up.at(labels, p, up.explain(&e)))?;
+        let fail = |m: String| up.at(labels, p, format!("{} drive: {m}", d.joint));
         let mut extra = Vec::new();
         let mut bit = DRIVE_INPUTS * 8;
         for (i, s) in checked.section.sensors.iter().enumerate() {
-            if sensor_at[i] != p {
+            if placed.sensors[i] != p {
                 continue;
             }
             let (_, index, sub) = checked.sensors[i];
@@ -227,24 +282,38 @@ async fn bring_up(
             });
             bit += usize::from(s.kind.bits());
         }
-        prepare_drive(&sd, d, &extra, testbed).await.map_err(fail)?;
+        prepare_drive(&sd, d, &extra, up.testbed)
+            .await
+            .map_err(fail)?;
         let scaling = Scaling::of(d);
         drives.push(DriveIo {
             subdevice: p,
             scaling,
-            max_permille: host_max_permille(testbed, &scaling),
+            max_permille: host_max_permille(up.testbed, &scaling),
         });
     }
-    // Sensors on other SubDevices: where their map has them.
-    for (i, s) in checked.section.sensors.iter().enumerate() {
-        let p = sensor_at[i];
-        if at.contains(&p) {
+    Ok((drives, sensors))
+}
+
+/// Stage 4: each sensor on a SubDevice that is no drive found in the
+/// TxPDO map it has.
+fn sensors_elsewhere(
+    up: &Up<'_>,
+    found: &[SubDeviceInfo],
+    placed: &Placed,
+    labels: &[String],
+    sensors: &mut Vec<SensorIo>,
+) -> Result<()> {
+    for (i, s) in up.checked.section.sensors.iter().enumerate() {
+        let p = placed.sensors[i];
+        if placed.drives.contains(&p) {
             continue;
         }
-        let (slot, index, sub) = checked.sensors[i];
+        let (slot, index, sub) = up.checked.sensors[i];
         let info = &found[p];
         if let Some(e) = &info.pdo_error {
-            return Err(err(
+            return Err(up.at(
+                labels,
                 p,
                 format!(
                     "its PDO map cannot be read ({e}), so sensor {} cannot be found in it",
@@ -271,7 +340,8 @@ async fn bring_up(
                 slot,
             }),
             Some((_, bits)) => {
-                return Err(err(
+                return Err(up.at(
+                    labels,
                     p,
                     format!(
                         "{index:#06x}:{sub:02x} (sensor {}) is {bits} bits in its TxPDO map, not the {} of `{:?}`",
@@ -282,7 +352,8 @@ async fn bring_up(
                 ))
             }
             None => {
-                return Err(err(
+                return Err(up.at(
+                    labels,
                     p,
                     format!(
                         "{index:#06x}:{sub:02x} (sensor {}) is in none of its TxPDOs ({}): \
@@ -298,17 +369,23 @@ async fn bring_up(
             }
         }
     }
+    Ok(())
+}
 
-    let to = |what: &str, e: ethercrab::error::Error| {
-        bus_error(interface, None, format!("{what}: {}", explain(&e)))
-    };
+/// Stage 5: SAFE-OP, through SYNC0's configuration where the testbed asks
+/// for distributed clocks; each SubDevice's process data sizes.
+async fn to_safe_op(
+    up: &Up<'_>,
+    main: &MainDevice<'static>,
+    mut group: Group<PreOp>,
+) -> Result<(Stage, Vec<(usize, usize)>)> {
     let mut sizes = Vec::new();
-    let stage = match &checked.section.distributed_clocks {
+    let stage = match &up.checked.section.distributed_clocks {
         None => {
             let g = group
                 .into_safe_op(main)
                 .await
-                .map_err(|e| to("to SAFE-OP", e))?;
+                .map_err(|e| up.bus("to SAFE-OP", e))?;
             for sd in g.iter(main) {
                 sizes.push((sd.inputs_raw().len(), sd.outputs_raw().len()));
             }
@@ -325,17 +402,17 @@ async fn bring_up(
             }
             if with == 0 {
                 return Err(bus_error(
-                    interface,
+                    up.interface,
                     None,
                     "the testbed asks for distributed clocks, and no SubDevice has them".into(),
                 ));
             }
-            let cycle = 1.0 / f64::from(testbed.rates.control_hz);
+            let cycle = 1.0 / f64::from(up.testbed.rates.control_hz);
             let shift = dc.sync0_shift_us.map_or(cycle / 2.0, |us| us * 1e-6);
             let g = group
                 .into_pre_op_pdi(main)
                 .await
-                .map_err(|e| to("mapping the process data", e))?
+                .map_err(|e| up.bus("mapping the process data", e))?
                 .configure_dc_sync(
                     main,
                     DcConfiguration {
@@ -345,17 +422,28 @@ async fn bring_up(
                     },
                 )
                 .await
-                .map_err(|e| to("configuring SYNC0", e))?
+                .map_err(|e| up.bus("configuring SYNC0", e))?
                 .into_safe_op(main)
                 .await
-                .map_err(|e| to("to SAFE-OP", e))?;
+                .map_err(|e| up.bus("to SAFE-OP", e))?;
             for sd in g.iter(main) {
                 sizes.push((sd.inputs_raw().len(), sd.outputs_raw().len()));
             }
             Stage::SafeOpDc(Box::new(g))
         }
     };
-    for (k, &p) in at.iter().enumerate() {
+    Ok((stage, sizes))
+}
+
+/// Stage 6: each drive's process data in SAFE-OP as mapped.
+fn check_sizes(
+    up: &Up<'_>,
+    placed: &Placed,
+    sensors: &[SensorIo],
+    sizes: &[(usize, usize)],
+    labels: &[String],
+) -> Result<()> {
+    for (k, &p) in placed.drives.iter().enumerate() {
         let want_in = DRIVE_INPUTS
             + sensors
                 .iter()
@@ -363,7 +451,8 @@ async fn bring_up(
                 .map(|s| usize::from(s.kind.bits()) / 8)
                 .sum::<usize>();
         if sizes[p] != (want_in, DRIVE_OUTPUTS) {
-            return Err(err(
+            return Err(up.at(
+                labels,
                 p,
                 format!(
                     "{} drive: in SAFE-OP its process data is {} bytes in and {} out, not the {want_in} and {DRIVE_OUTPUTS} mapped",
@@ -372,17 +461,7 @@ async fn bring_up(
             ));
         }
     }
-    let drives: [DriveIo; ACTUATED] = drives.try_into().expect("one per joint");
-    Ok((
-        stage,
-        Layout {
-            drives,
-            sensors,
-            wkc_tolerance: checked.section.wkc_tolerance,
-        },
-        labels,
-        sizes,
-    ))
+    Ok(())
 }
 
 /// The position of the SubDevice `l` names.
@@ -443,325 +522,4 @@ fn identify(interface: &str, d: &SubDeviceInfo, id: &Identity, what: &str) -> Re
                 .unwrap_or_default()
         ),
     ))
-}
-
-/// The host's torque limit in thousandths of the drive's rated torque.
-fn host_max_permille(testbed: &Testbed, s: &Scaling) -> i16 {
-    (testbed.actuation.torque_limit_nm / s.nm_per_permille.abs())
-        .round()
-        .min(f64::from(i16::MAX)) as i16
-}
-
-/// One drive: its objects checked, its PDO map written, its limits set.
-async fn prepare_drive<S>(
-    sd: &SubDeviceRef<'_, S>,
-    d: &DriveSpec,
-    extra: &[u32],
-    testbed: &Testbed,
-) -> std::result::Result<(), String>
-where
-    S: std::ops::Deref<Target = ethercrab::SubDevice>,
-{
-    // Every object the map needs, present.
-    for e in RX_MAP.iter().chain(&TX_MAP).chain(extra) {
-        present(sd, (e >> 16) as u16, (e >> 8) as u8).await?;
-    }
-    let rated: u32 = bus::read(sd, 0x6076, 0).await?;
-    if rated != d.rated_torque_mnm {
-        return Err(format!(
-            "0x6076:00 (motor rated torque) is {rated} mN.m, but the testbed says {} \
-             (rated_torque_mnm): the torque's scaling would be wrong",
-            d.rated_torque_mnm
-        ));
-    }
-    // Supported drive modes, where the drive lists them: bit 9 is CST.
-    if let Ok(modes) = sd.sdo_read::<u32>(0x6502, 0).await {
-        if modes & (1 << 9) == 0 {
-            return Err(format!(
-                "0x6502:00 (supported drive modes) is {modes:#010x}: no cyclic synchronous torque"
-            ));
-        }
-    }
-    // The maps, unassigned while written, as CiA 301 wants.
-    write(sd, 0x1C12, 0, 0u8).await?;
-    write(sd, 0x1C13, 0, 0u8).await?;
-    let tx: Vec<u32> = TX_MAP.iter().chain(extra).copied().collect();
-    for (map, entries) in [(0x1600u16, &RX_MAP[..]), (0x1A00, &tx[..])] {
-        write(sd, map, 0, 0u8).await?;
-        for (j, e) in entries.iter().enumerate() {
-            write(sd, map, j as u8 + 1, *e).await?;
-        }
-        write(sd, map, 0, entries.len() as u8).await?;
-        for (j, e) in entries.iter().enumerate() {
-            let back: u32 = bus::read(sd, map, j as u8 + 1).await?;
-            if back != *e {
-                return Err(format!(
-                    "{map:#06x}:{:02x} reads back {back:#010x}, not the {e:#010x} written",
-                    j + 1
-                ));
-            }
-        }
-    }
-    write(sd, 0x1C12, 1, 0x1600u16).await?;
-    write(sd, 0x1C12, 0, 1u8).await?;
-    write(sd, 0x1C13, 1, 0x1A00u16).await?;
-    write(sd, 0x1C13, 0, 1u8).await?;
-    for (assign, map) in [(0x1C12u16, 0x1600u16), (0x1C13, 0x1A00)] {
-        let n: u8 = bus::read(sd, assign, 0).await?;
-        let m: u16 = bus::read(sd, assign, 1).await?;
-        if (n, m) != (1, map) {
-            return Err(format!(
-                "{assign:#06x} reads back {n} PDOs starting {m:#06x}, not {map:#06x} alone"
-            ));
-        }
-    }
-    limits(sd, d, testbed).await
-}
-
-/// Whether object `index:sub` is in the drive's dictionary.
-async fn present<S>(
-    sd: &SubDeviceRef<'_, S>,
-    index: u16,
-    sub: u8,
-) -> std::result::Result<(), String>
-where
-    S: std::ops::Deref<Target = ethercrab::SubDevice>,
-{
-    // Any length reads: the value is not wanted, only whether it is there.
-    match sd.sdo_read::<u8>(index, sub).await {
-        Ok(_) => Ok(()),
-        Err(e) => Err(format!(
-            "{index:#06x}:{sub:02x} ({}) is not in its dictionary, or not readable: {}",
-            super::objects::label(index),
-            explain(&e)
-        )),
-    }
-}
-
-/// Writes object `index:sub`; an error names it.
-async fn write<T, S>(
-    sd: &SubDeviceRef<'_, S>,
-    index: u16,
-    sub: u8,
-    value: T,
-) -> std::result::Result<(), String>
-where
-    T: ethercrab::EtherCrabWireWrite,
-    S: std::ops::Deref<Target = ethercrab::SubDevice>,
-{
-    sd.sdo_write(index, sub, value).await.map_err(|e| {
-        format!(
-            "writing {index:#06x}:{sub:02x} ({}): {}",
-            super::objects::label(index),
-            explain(&e)
-        )
-    })
-}
-
-/// Writes `value`, reads it back and compares.
-async fn set<T, S>(
-    sd: &SubDeviceRef<'_, S>,
-    index: u16,
-    sub: u8,
-    value: T,
-) -> std::result::Result<(), String>
-where
-    T: ethercrab::EtherCrabWireWrite
-        + ethercrab::EtherCrabWireReadSized
-        + PartialEq
-        + std::fmt::Debug
-        + Copy,
-    S: std::ops::Deref<Target = ethercrab::SubDevice>,
-{
-    write(sd, index, sub, value).await?;
-    let back: T = bus::read(sd, index, sub).await?;
-    if back != value {
-        return Err(format!(
-            "{index:#06x}:{sub:02x} ({}) reads back {back:?}, not the {value:?} written",
-            super::objects::label(index)
-        ));
-    }
-    Ok(())
-}
-
-/// The limits the testbed names for this drive, written and verified.
-async fn limits<S>(
-    sd: &SubDeviceRef<'_, S>,
-    d: &DriveSpec,
-    testbed: &Testbed,
-) -> std::result::Result<(), String>
-where
-    S: std::ops::Deref<Target = ethercrab::SubDevice>,
-{
-    let l = &d.limits;
-    let s = Scaling::of(d);
-    if l.max_torque {
-        let permille = host_max_permille(testbed, &s).max(0) as u16;
-        set(sd, 0x6072, 0, permille).await?;
-    }
-    if let Some(c) = l.max_current_permille {
-        set(sd, 0x6073, 0, c).await?;
-    }
-    if let Some(v) = l.max_motor_speed {
-        set(sd, 0x6080, 0, v).await?;
-    }
-    if l.software_position_limits {
-        let j = joint_range(testbed, &d.joint);
-        let (a, b) = (s.count(j.0), s.count(j.1));
-        let (lo, hi) = (a.min(b), a.max(b));
-        let fit = |c: i64| {
-            i32::try_from(c).map_err(|_| {
-                format!("the joint's range is {c} counts, past what 0x607D (i32) holds")
-            })
-        };
-        set(sd, 0x607D, 1, fit(lo)?).await?;
-        set(sd, 0x607D, 2, fit(hi)?).await?;
-    }
-    if let Some(q) = l.quick_stop_option {
-        set(sd, 0x605A, 0, q).await?;
-    }
-    Ok(())
-}
-
-/// The joint's range in the testbed, rad.
-fn joint_range(testbed: &Testbed, joint: &str) -> (f64, f64) {
-    let k = ACTUATED_JOINTS
-        .iter()
-        .position(|j| *j == joint)
-        .expect("checked by the section");
-    testbed.joint_ranges_rad()[super::section::ACTUATED_INDEX[k]]
-}
-
-impl BusImage {
-    /// The bus's TX/RX thread, on every cycle's path.
-    pub fn threads(&self) -> Vec<std::os::unix::thread::RawPthread> {
-        self.bus.io_thread().into_iter().collect()
-    }
-}
-
-impl ProcessImage for BusImage {
-    fn sizes(&self) -> &[(usize, usize)] {
-        &self.sizes
-    }
-
-    fn bring_ups(&self) -> u64 {
-        self.bring_ups
-    }
-
-    fn label(&self, k: usize) -> &str {
-        self.labels.get(k).map_or("?", String::as_str)
-    }
-
-    fn expected_wkc(&self) -> u16 {
-        self.expected
-    }
-
-    fn interface(&self) -> &str {
-        self.bus.interface()
-    }
-
-    fn request_op(&mut self) -> std::result::Result<(), String> {
-        self.stage = match std::mem::replace(&mut self.stage, Stage::Gone) {
-            Stage::SafeOp(g) => Stage::Op(Box::new(
-                self.bus
-                    .run(|m| async move { g.request_into_op(m).await })
-                    .map_err(|e| explain(&e))?,
-            )),
-            Stage::SafeOpDc(g) => Stage::OpDc(Box::new(
-                self.bus
-                    .run(|m| async move { g.request_into_op(m).await })
-                    .map_err(|e| explain(&e))?,
-            )),
-            _ => return Err("the bus is not in SAFE-OP".into()),
-        };
-        Ok(())
-    }
-
-    fn exchange(
-        &mut self,
-        outputs: &[u8],
-        inputs: &mut [u8],
-    ) -> std::result::Result<Exchange, String> {
-        if let Some(why) = self.bus.io_ended() {
-            return Err(why);
-        }
-        let sizes = &self.sizes;
-        let stage = &self.stage;
-        self.bus.run(|m| async move {
-            macro_rules! cycle {
-                ($g:expr, $tx_rx:ident, $dc:expr) => {{
-                    let g = $g;
-                    let mut o = 0;
-                    for (k, &(_, n)) in sizes.iter().enumerate() {
-                        if n > 0 {
-                            let sd = g.subdevice(m, k).map_err(|e| explain(&e))?;
-                            sd.outputs_raw_mut().copy_from_slice(&outputs[o..o + n]);
-                        }
-                        o += n;
-                    }
-                    let r = g.$tx_rx(m).await.map_err(|e| explain(&e))?;
-                    let mut i = 0;
-                    let mut not_op = 0u64;
-                    for (k, &(n, _)) in sizes.iter().enumerate() {
-                        let sd = g.subdevice(m, k).map_err(|e| explain(&e))?;
-                        if n > 0 {
-                            inputs[i..i + n].copy_from_slice(&sd.inputs_raw()[..]);
-                        }
-                        i += n;
-                        let state = r.subdevice_states.get(k).copied();
-                        if k < 64 && state != Some(ethercrab::SubDeviceState::Op) {
-                            not_op |= 1 << k;
-                        }
-                    }
-                    Ok(Exchange {
-                        wkc: r.working_counter,
-                        not_op,
-                        clock: $dc(&r.extra),
-                    })
-                }};
-            }
-            match stage {
-                Stage::Op(g) => cycle!(g, tx_rx, free),
-                // Before OP is asked for: inputs only, as SAFE-OP gives them.
-                Stage::SafeOp(g) => cycle!(g, tx_rx, free),
-                Stage::OpDc(g) => cycle!(g, tx_rx_dc, on_dc),
-                Stage::SafeOpDc(g) => cycle!(g, tx_rx_dc, on_dc),
-                Stage::Gone => Err("the bus is closed".into()),
-            }
-        })
-    }
-
-    fn leave_op(&mut self) {
-        match std::mem::replace(&mut self.stage, Stage::Gone) {
-            Stage::Op(g) => {
-                let _ = self.bus.run(|m| async move {
-                    let g = g.into_safe_op(m).await?;
-                    let g = g.into_pre_op(m).await?;
-                    g.into_init(m).await.map(|_| ())
-                });
-            }
-            Stage::OpDc(g) => {
-                let _ = self.bus.run(|m| async move {
-                    let g = g.into_safe_op(m).await?;
-                    let g = g.into_pre_op(m).await?;
-                    g.into_init(m).await.map(|_| ())
-                });
-            }
-            _ => {}
-        }
-    }
-}
-
-/// A cycle without distributed clocks: on the host's clock.
-fn free(_: &()) -> Option<CycleClock> {
-    None
-}
-
-/// A cycle on distributed clocks: when the next is due, and where this
-/// one fell after SYNC0.
-fn on_dc(c: &ethercrab::subdevice_group::CycleInfo) -> Option<CycleClock> {
-    Some(CycleClock {
-        next_cycle_in: c.next_cycle_wait.as_secs_f64(),
-        after_sync0: c.cycle_start_offset.as_secs_f64(),
-    })
 }

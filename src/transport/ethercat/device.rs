@@ -3,7 +3,7 @@
 //! positions, velocities, torques and error codes and the other sensors
 //! come back), its working counter checked; each drive's CiA 402 state
 //! machine steps once per cycle. The exchange itself is a
-//! [`ProcessImage`]: the bus in OP ([`super::commission::BusImage`]), or
+//! [`ProcessImage`]: the bus in OP ([`super::image::BusImage`]), or
 //! any other that exchanges the same bytes.
 //!
 //! Nothing here allocates after [`EthercatDevice::new`].

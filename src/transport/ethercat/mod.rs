@@ -8,8 +8,10 @@
 //!   against the rest of the testbed;
 //! - [`bus`]: the bus (ethercrab's MainDevice and its TX/RX loop) and the
 //!   scan `exobench ethercat scan IFACE` prints;
-//! - [`commission`]: the bus brought up as the section declares it, checked
-//!   against what is there, its maps and limits written and read back;
+//! - [`commission`]: the bus brought up as the section declares it, stage
+//!   by stage, checked against what is there; each drive's maps
+//!   (`pdo.rs`) and limits (`limits.rs`) written and read back;
+//! - [`image`]: the bus brought up, as the session's process image;
 //! - [`cia402`]: each drive's state machine;
 //! - [`device`]: the bus as a [`crate::device::Device`], one cycle per
 //!   read, its working counter checked;
@@ -22,7 +24,10 @@ pub mod bus;
 pub mod cia402;
 pub mod commission;
 pub mod device;
+pub mod image;
+mod limits;
 pub mod objects;
+mod pdo;
 pub mod section;
 
 use crate::config::testbed::Testbed;

@@ -1,0 +1,88 @@
+//! One drive made ready for cyclic synchronous torque, over CoE: every
+//! object the maps need present, its rated torque as the testbed says, CST
+//! among its modes, the RxPDO 0x1600 and TxPDO 0x1A00 written, assigned
+//! and read back, then its limits ([`super::limits`]).
+
+use ethercrab::SubDeviceRef;
+
+use super::bus::{self, present, write};
+use super::section::DriveSpec;
+use crate::config::testbed::Testbed;
+
+/// The RxPDO map of a drive: controlword, modes of operation, target torque.
+pub(super) const RX_MAP: [u32; 3] = [0x6040_0010, 0x6060_0008, 0x6071_0010];
+/// The TxPDO map of a drive before its sensors: statusword, position,
+/// velocity, torque, error code.
+pub(super) const TX_MAP: [u32; 5] = [
+    0x6041_0010,
+    0x6064_0020,
+    0x606C_0020,
+    0x6077_0010,
+    0x603F_0010,
+];
+
+/// One drive: its objects checked, its PDO map written, its limits set.
+pub(super) async fn prepare_drive<S>(
+    sd: &SubDeviceRef<'_, S>,
+    d: &DriveSpec,
+    extra: &[u32],
+    testbed: &Testbed,
+) -> std::result::Result<(), String>
+where
+    S: std::ops::Deref<Target = ethercrab::SubDevice>,
+{
+    // Every object the map needs, present.
+    for e in RX_MAP.iter().chain(&TX_MAP).chain(extra) {
+        present(sd, (e >> 16) as u16, (e >> 8) as u8).await?;
+    }
+    let rated: u32 = bus::read(sd, 0x6076, 0).await?;
+    if rated != d.rated_torque_mnm {
+        return Err(format!(
+            "0x6076:00 (motor rated torque) is {rated} mN.m, but the testbed says {} \
+             (rated_torque_mnm): the torque's scaling would be wrong",
+            d.rated_torque_mnm
+        ));
+    }
+    // Supported drive modes, where the drive lists them: bit 9 is CST.
+    if let Ok(modes) = sd.sdo_read::<u32>(0x6502, 0).await {
+        if modes & (1 << 9) == 0 {
+            return Err(format!(
+                "0x6502:00 (supported drive modes) is {modes:#010x}: no cyclic synchronous torque"
+            ));
+        }
+    }
+    // The maps, unassigned while written, as CiA 301 wants.
+    write(sd, 0x1C12, 0, 0u8).await?;
+    write(sd, 0x1C13, 0, 0u8).await?;
+    let tx: Vec<u32> = TX_MAP.iter().chain(extra).copied().collect();
+    for (map, entries) in [(0x1600u16, &RX_MAP[..]), (0x1A00, &tx[..])] {
+        write(sd, map, 0, 0u8).await?;
+        for (j, e) in entries.iter().enumerate() {
+            write(sd, map, j as u8 + 1, *e).await?;
+        }
+        write(sd, map, 0, entries.len() as u8).await?;
+        for (j, e) in entries.iter().enumerate() {
+            let back: u32 = bus::read(sd, map, j as u8 + 1).await?;
+            if back != *e {
+                return Err(format!(
+                    "{map:#06x}:{:02x} reads back {back:#010x}, not the {e:#010x} written",
+                    j + 1
+                ));
+            }
+        }
+    }
+    write(sd, 0x1C12, 1, 0x1600u16).await?;
+    write(sd, 0x1C12, 0, 1u8).await?;
+    write(sd, 0x1C13, 1, 0x1A00u16).await?;
+    write(sd, 0x1C13, 0, 1u8).await?;
+    for (assign, map) in [(0x1C12u16, 0x1600u16), (0x1C13, 0x1A00)] {
+        let n: u8 = bus::read(sd, assign, 0).await?;
+        let m: u16 = bus::read(sd, assign, 1).await?;
+        if (n, m) != (1, map) {
+            return Err(format!(
+                "{assign:#06x} reads back {n} PDOs starting {m:#06x}, not {map:#06x} alone"
+            ));
+        }
+    }
+    super::limits::limits(sd, d, testbed).await
+}
