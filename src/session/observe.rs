@@ -36,7 +36,7 @@ use crate::names::meta;
 use crate::phase::InsolePhase;
 use crate::pi::live::{write_values, Headline, LiveScorer};
 use crate::pi::PiValue;
-use crate::read::live::live_topics;
+use crate::read::live::{live_topics, LiveTopic};
 use crate::record::cdr::Cdr;
 use crate::record::raw::{RawRecorder, RawTopic};
 use crate::session::panel::Panel;
@@ -90,6 +90,33 @@ pub struct ObserveReport {
     pub scores_dir: PathBuf,
 }
 
+/// exobench's own φ̂: the element of the topic's `data` it fills, the
+/// message's data (zeros before it), and the model.
+type OwnEstimate = (usize, Vec<f64>, ModelPhaseSource);
+
+/// With a model, φ̂ is exobench's: recorded on the topic the map reads φ̂
+/// from (the recording's last channel), which is taken out of `topics`
+/// (not subscribed to) and returned.
+fn own_estimate(
+    opts: &ObserveOptions,
+    src: &Source,
+    topics: &mut Vec<LiveTopic>,
+) -> Result<(Option<OwnEstimate>, Option<LiveTopic>)> {
+    let Some(m) = &opts.model else {
+        return Ok((None, None));
+    };
+    let (topic, index) = estimate_topic(&src.map, &src.path)?;
+    // live_topics gives every topic of the map, this one among them.
+    let at = topics
+        .iter()
+        .position(|t| t.topic == topic)
+        .ok_or_else(|| Error::in_field(&src.path, "ingest.mcap", format!("no topic `{topic}`")))?;
+    let def = topics.remove(at);
+    let data = vec![0.0; index + 1];
+    let model = ModelPhaseSource(ModelFile::read(m)?.model);
+    Ok((Some((index, data, model)), Some(def)))
+}
+
 /// Watches the lab's session until `stop`, the duration or the idle
 /// timeout; `ready` is called once the subscriptions exist.
 pub fn observe(
@@ -99,24 +126,7 @@ pub fn observe(
 ) -> Result<ObserveReport> {
     let src = Source::load(&opts.testbed)?;
     let mut topics = live_topics(&src.map, &src.path)?;
-    // With a model, φ̂ is exobench's: recorded on the topic the map reads
-    // φ̂ from (the recording's last channel), and not subscribed to.
-    let mut estimate = None;
-    let mut estimate_topic_def = None;
-    if let Some(m) = &opts.model {
-        let (topic, index) = estimate_topic(&src.map, &src.path)?;
-        // live_topics gives every topic of the map, this one among them.
-        let at = topics
-            .iter()
-            .position(|t| t.topic == topic)
-            .ok_or_else(|| {
-                Error::in_field(&src.path, "ingest.mcap", format!("no topic `{topic}`"))
-            })?;
-        estimate_topic_def = Some(topics.remove(at));
-        // The message's data: φ̂ at `index`, zeros before it.
-        let data = vec![0.0; index + 1];
-        estimate = Some((index, data, ModelPhaseSource(ModelFile::read(m)?.model)));
-    }
+    let (mut estimate, estimate_topic_def) = own_estimate(opts, &src, &mut topics)?;
     let domain = crate::transport::ros2::dds::domain(opts.domain)?;
     let graph = Graph::join(domain)?;
     let mut subs = Topics::subscribe(&graph, topics, &src.map, &src.path, src.rate_hz)?;
