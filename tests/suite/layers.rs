@@ -47,34 +47,40 @@ fn layer_table(lib: &str) -> Vec<(u32, String, Vec<String>)> {
     rows
 }
 
-/// Every library file by module path (`foxglove::server`).
-fn modules(src: &Path) -> BTreeMap<String, PathBuf> {
-    let mut out = BTreeMap::new();
+/// Every `.rs` file below `src`.
+fn rust_files(src: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
     let mut stack = vec![src.to_owned()];
     while let Some(d) = stack.pop() {
         for e in std::fs::read_dir(&d).unwrap() {
             let p = e.unwrap().path();
             if p.is_dir() {
                 stack.push(p);
-                continue;
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                out.push(p);
             }
-            if p.extension().is_none_or(|x| x != "rs") {
-                continue;
-            }
-            let rel = p.strip_prefix(src).unwrap().with_extension("");
-            let mut parts: Vec<String> = rel
-                .iter()
-                .map(|s| s.to_string_lossy().into_owned())
-                .collect();
-            // The binary (main.rs and its cli/) is above every layer.
-            if parts[0] == "main" || parts[0] == "lib" || parts[0] == "cli" {
-                continue;
-            }
-            if parts.last().is_some_and(|s| s == "mod") {
-                parts.pop();
-            }
-            out.insert(parts.join("::"), p);
         }
+    }
+    out
+}
+
+/// Every library file by module path (`foxglove::server`).
+fn modules(src: &Path) -> BTreeMap<String, PathBuf> {
+    let mut out = BTreeMap::new();
+    for p in rust_files(src) {
+        let rel = p.strip_prefix(src).unwrap().with_extension("");
+        let mut parts: Vec<String> = rel
+            .iter()
+            .map(|s| s.to_string_lossy().into_owned())
+            .collect();
+        // The binary (main.rs and its cli/) is above every layer.
+        if parts[0] == "main" || parts[0] == "lib" || parts[0] == "cli" {
+            continue;
+        }
+        if parts.last().is_some_and(|s| s == "mod") {
+            parts.pop();
+        }
+        out.insert(parts.join("::"), p);
     }
     out
 }
@@ -272,4 +278,177 @@ fn the_layer_check_sees_inline_grouped_and_super_imports() {
         .map(|(m, d)| (m.to_string(), [d.to_string()].into()))
         .collect();
     assert_eq!(circles(&graph), ["a → d → e → a"]);
+}
+
+/// The most lines a file of the library may have: one job per file.
+const FILE_LINES: usize = 700;
+/// The most lines a function may have, its signature to its closing brace.
+const FUNCTION_LINES: usize = 150;
+
+/// `text` with every comment, string and character literal blanked out
+/// (their newlines kept), so that braces and `fn` are only code's.
+fn code_only(text: &str) -> String {
+    let c: Vec<char> = text.chars().collect();
+    let mut out = String::with_capacity(text.len());
+    let ident = |ch: char| ch.is_alphanumeric() || ch == '_';
+    let mut i = 0;
+    // Blanks `c[from..to]`, newlines kept.
+    let blank = |out: &mut String, from: usize, to: usize| {
+        for &ch in &c[from..to.min(c.len())] {
+            out.push(if ch == '\n' { '\n' } else { ' ' });
+        }
+    };
+    while i < c.len() {
+        let at = |k: usize| c.get(i + k).copied().unwrap_or('\0');
+        let start = i;
+        if at(0) == '/' && at(1) == '/' {
+            while i < c.len() && c[i] != '\n' {
+                i += 1;
+            }
+        } else if at(0) == '/' && at(1) == '*' {
+            let mut depth = 0;
+            while i < c.len() {
+                if c[i] == '/' && c.get(i + 1) == Some(&'*') {
+                    depth += 1;
+                    i += 2;
+                } else if c[i] == '*' && c.get(i + 1) == Some(&'/') {
+                    depth -= 1;
+                    i += 2;
+                    if depth == 0 {
+                        break;
+                    }
+                } else {
+                    i += 1;
+                }
+            }
+        } else if at(0) == 'r'
+            && (at(1) == '"' || at(1) == '#')
+            && (i == 0 || !ident(c[i - 1]) || c[i - 1] == 'b')
+        {
+            let mut hashes = 0;
+            let mut k = i + 1;
+            while c.get(k) == Some(&'#') {
+                hashes += 1;
+                k += 1;
+            }
+            if c.get(k) != Some(&'"') {
+                out.push(c[i]);
+                i += 1;
+                continue;
+            }
+            k += 1;
+            let closes = |k: usize| c[k] == '"' && (1..=hashes).all(|h| c.get(k + h) == Some(&'#'));
+            while k < c.len() && !closes(k) {
+                k += 1;
+            }
+            i = (k + 1 + hashes).min(c.len());
+        } else if at(0) == '"' {
+            i += 1;
+            while i < c.len() && c[i] != '"' {
+                i += if c[i] == '\\' { 2 } else { 1 };
+            }
+            i += 1;
+        } else if at(0) == '\'' && (at(1) == '\\' || at(2) == '\'') {
+            // A character literal (a lifetime has no closing quote).
+            i += 2;
+            while i < c.len() && c[i] != '\'' {
+                i += 1;
+            }
+            i += 1;
+        } else {
+            out.push(c[i]);
+            i += 1;
+            continue;
+        }
+        blank(&mut out, start, i);
+    }
+    out
+}
+
+/// Each function with a body in `text`: its name, first line (from 1) and
+/// length in lines, from its `fn` line to the line of its body's closing
+/// brace.
+fn functions(text: &str) -> Vec<(String, usize, usize)> {
+    let code = code_only(text);
+    let lines: Vec<&str> = code.lines().collect();
+    let mut out = Vec::new();
+    for (n, line) in lines.iter().enumerate() {
+        let Some(name) = line
+            .split_whitespace()
+            .collect::<Vec<_>>()
+            .windows(2)
+            .find(|w| w[0] == "fn")
+            .map(|w| w[1].split(['(', '<']).next().unwrap_or("").to_owned())
+            .filter(|name| !name.is_empty())
+        else {
+            continue;
+        };
+        let mut depth = 0i64;
+        let mut end = None;
+        'body: for (k, l) in lines.iter().enumerate().skip(n) {
+            for ch in l.chars() {
+                match ch {
+                    '{' => depth += 1,
+                    '}' => {
+                        depth -= 1;
+                        if depth == 0 {
+                            end = Some(k);
+                            break 'body;
+                        }
+                    }
+                    ';' if depth == 0 => break 'body,
+                    _ => {}
+                }
+            }
+        }
+        if let Some(k) = end {
+            out.push((name, n + 1, k - n + 1));
+        }
+    }
+    out
+}
+
+/// Every file under `src/` is at most [`FILE_LINES`] lines, and every
+/// function at most [`FUNCTION_LINES`].
+#[test]
+fn every_file_and_function_of_the_library_is_within_its_length() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let files = rust_files(&root.join("src"));
+    let mut problems = Vec::new();
+    for p in &files {
+        let text = std::fs::read_to_string(p).unwrap();
+        let rel = p.strip_prefix(&root).unwrap().display().to_string();
+        let n = text.lines().count();
+        if n > FILE_LINES {
+            problems.push(format!("{rel}: {n} lines (at most {FILE_LINES})"));
+        }
+        for (name, line, len) in functions(&text) {
+            if len > FUNCTION_LINES {
+                problems.push(format!(
+                    "{rel}:{line}: fn {name} is {len} lines (at most {FUNCTION_LINES})"
+                ));
+            }
+        }
+    }
+    assert!(files.len() > 100, "{} files", files.len());
+    assert!(problems.is_empty(), "\n{}", problems.join("\n"));
+}
+
+/// The length checker sees through strings, characters, lifetimes, raw
+/// strings and comments, skips bodiless declarations, and counts a
+/// function from its `fn` line to its closing brace.
+#[test]
+fn the_length_check_counts_functions_to_their_closing_brace() {
+    let text = "trait T {\n    fn decl(&self);\n}\n\
+        pub(crate) async fn a<'x>(s: &'x str) -> char {\n\
+        let _ = \"}}{\";\n    let _ = r#\"}\"#;\n    // }\n    /* { */\n\
+        let _ = '}';\n    let _ = '\\'';\n    '{'\n}\n\
+        fn b() {}\n";
+    let got = functions(text);
+    assert_eq!(
+        got,
+        [("a".to_owned(), 4, 9), ("b".to_owned(), 13, 1)],
+        "{}",
+        code_only(text)
+    );
 }
