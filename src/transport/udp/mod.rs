@@ -1,5 +1,5 @@
 //! The real device over UDP (the [`super::wire`] format, version 2): the
-//! only code in exobench that touches sockets.
+//! only code of the link that touches its sockets.
 //!
 //! Both sides authenticate every datagram with the session key, check the
 //! session nonces and take sequence numbers strictly increasing within a
