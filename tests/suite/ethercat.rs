@@ -569,6 +569,7 @@ fn fake_bus() -> (FakeDevice, std::sync::Arc<std::sync::Mutex<fake::Drives>>) {
         }),
         sensors: Vec::new(),
         wkc_tolerance: 3,
+        op_timeout_s: 10.0,
     };
     (EthercatDevice::new(image, layout, None).unwrap(), drives)
 }

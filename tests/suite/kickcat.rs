@@ -63,6 +63,13 @@ pub const MAIN_SIDE: &str = "ecat_m";
 impl Bus {
     /// `drives` emulated drives, or `None` after printing why not.
     pub fn start(drives: usize) -> Option<Bus> {
+        Bus::start_with(drives, 0)
+    }
+
+    /// `drives` emulated drives, each taking `op_delay_ms` from SAFE-OP to
+    /// OP (`KICKCAT_SIM_OP_DELAY_MS`: from the first OP request with valid
+    /// outputs, as a real drive's application does).
+    pub fn start_with(drives: usize, op_delay_ms: u32) -> Option<Bus> {
         if unsafe { libc::geteuid() } != 0 {
             super::skip::skip(
                 "root (a network namespace and raw sockets)",
@@ -111,6 +118,7 @@ impl Bus {
             cmd.arg("ecat402-drive.json");
         }
         let mut child = cmd
+            .env("KICKCAT_SIM_OP_DELAY_MS", op_delay_ms.to_string())
             .current_dir(&configs)
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())

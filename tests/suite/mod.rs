@@ -14,6 +14,7 @@ mod device_safety;
 mod driver;
 mod estimate;
 mod ethercat;
+mod ethercat_real;
 mod events;
 mod exo_model;
 mod figures;

@@ -179,6 +179,7 @@ async fn bring_up(
             drives,
             sensors,
             wkc_tolerance: checked.section.wkc_tolerance,
+            op_timeout_s: checked.section.op_timeout_ms / 1000.0,
         },
         labels,
         sizes,

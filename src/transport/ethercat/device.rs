@@ -71,6 +71,11 @@ pub trait ProcessImage {
     ) -> std::result::Result<Exchange, String>;
     /// Takes the bus back below OP (the session's end).
     fn leave_op(&mut self) {}
+    /// Where SubDevice `k` is, for an error: its AL state and AL status
+    /// code (`SAFE-OP, AL status 0x001b …`).
+    fn al_status(&self, _k: usize) -> String {
+        "not in OP".into()
+    }
     /// How many bring-ups commissioning took (more than 1 when frames went
     /// unanswered and it started over).
     fn bring_ups(&self) -> u64 {
@@ -116,6 +121,8 @@ pub struct Layout {
     pub sensors: Vec<SensorIo>,
     /// Cycles in a row with a wrong working counter before the fault path.
     pub wkc_tolerance: u32,
+    /// How long the bus may take to reach OP, s.
+    pub op_timeout_s: f64,
 }
 
 /// Frames for every channel no drive or sensor gives, looped, each held
@@ -144,6 +151,8 @@ impl Feed {
 /// What the link counted.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 struct Counts {
+    /// Exchanges before every SubDevice was in OP.
+    before_op: u64,
     cycles: u64,
     wkc_errors: u64,
     no_frame: u64,
@@ -309,11 +318,7 @@ impl<I: ProcessImage> EthercatDevice<I> {
         let r = self.image.exchange(&self.outputs, &mut self.inputs);
         self.round_trip.add(t.elapsed().as_secs_f64());
         self.counts.cycles += 1;
-        let everyone = if self.offsets.len() >= 64 {
-            u64::MAX
-        } else {
-            (1u64 << self.offsets.len()) - 1
-        };
+        let everyone = self.everyone();
         if let Ok(Exchange { clock: Some(c), .. }) = r {
             self.last = Some((t, c));
             self.after_sync0.add(c.after_sync0);
@@ -408,6 +413,57 @@ impl<I: ProcessImage> EthercatDevice<I> {
         self.frame.time = self.started.map_or(0.0, |t| t.elapsed().as_secs_f64());
     }
 
+    /// Exchanges, process data flowing and the working counter not judged,
+    /// until every SubDevice is in OP with the working counter it should
+    /// have, or [`Layout::op_timeout_s`] passes: then an error naming each
+    /// SubDevice still short of OP with its AL state and status code.
+    fn wait_for_op(&mut self) -> Result<()> {
+        let t = Instant::now();
+        let everyone = self.everyone();
+        loop {
+            let r = self.image.exchange(&self.outputs, &mut self.inputs);
+            self.counts.before_op += 1;
+            let short = match r {
+                Ok(x) if x.not_op == 0 && x.wkc == self.image.expected_wkc() => return Ok(()),
+                Ok(x) if x.not_op != 0 => x.not_op,
+                Ok(_) => everyone,
+                Err(why) => {
+                    self.why = Some(why);
+                    everyone
+                }
+            };
+            let waited = t.elapsed().as_secs_f64();
+            if waited > self.layout.op_timeout_s {
+                let named: Vec<String> = (0..self.offsets.len().min(64))
+                    .filter(|k| short & (1 << k) != 0)
+                    .map(|k| format!("{} ({})", self.image.label(k), self.image.al_status(k)))
+                    .collect();
+                return Err(self.bus_error(
+                    None,
+                    format!(
+                        "{} not in OP {waited:.1} s after it was asked for \
+                         (device.ethercat.op_timeout_ms){}",
+                        named.join(", "),
+                        self.why
+                            .as_ref()
+                            .map(|w| format!("; the last exchange: {w}"))
+                            .unwrap_or_default()
+                    ),
+                ));
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+    }
+
+    /// Every SubDevice's bit.
+    fn everyone(&self) -> u64 {
+        if self.offsets.len() >= 64 {
+            u64::MAX
+        } else {
+            (1u64 << self.offsets.len()) - 1
+        }
+    }
+
     /// Cycles until every drive is in `want`, or fails with the drive that
     /// is not.
     fn settle(&mut self, want: cia402::State, what: &str) -> Result<()> {
@@ -487,6 +543,10 @@ impl<I: ProcessImage> Device for EthercatDevice<I> {
             .request_op()
             .map_err(|m| self.bus_error(None, format!("cannot ask for OP: {m}")))?;
         self.started = None;
+        // Real drives take their time to OP: their working counter counts
+        // only once they are there.
+        self.wait_for_op()?;
+        self.why = None;
         // Fault reset, shutdown, switch on: ready for the arm, no torque.
         self.settle(
             cia402::State::SwitchedOn,
@@ -596,6 +656,7 @@ impl<I: ProcessImage> Device for EthercatDevice<I> {
         let ns = |s: f64| (s * 1e9).round() as u64;
         let r = &self.round_trip;
         let mut v = vec![
+            ("exchanges before OP", self.counts.before_op),
             ("cycles", self.counts.cycles),
             (
                 "cycles with a wrong working counter",

@@ -130,6 +130,28 @@ impl ProcessImage for BusImage {
         })
     }
 
+    fn al_status(&self, k: usize) -> String {
+        let stage = &self.stage;
+        let status = self.bus.run(|m| async move {
+            macro_rules! status {
+                ($g:expr) => {
+                    $g.subdevice(m, k)?.status().await
+                };
+            }
+            match stage {
+                Stage::Op(g) => status!(g),
+                Stage::SafeOp(g) => status!(g),
+                Stage::OpDc(g) => status!(g),
+                Stage::SafeOpDc(g) => status!(g),
+                Stage::Gone => Err(ethercrab::error::Error::Internal),
+            }
+        });
+        match status {
+            Ok((state, code)) => format!("{state}, AL status {code}"),
+            Err(e) => format!("its AL status cannot be read: {}", explain(&e)),
+        }
+    }
+
     fn leave_op(&mut self) {
         match std::mem::replace(&mut self.stage, Stage::Gone) {
             Stage::Op(g) => {

@@ -29,6 +29,12 @@ pub struct EthercatSection {
     /// cycles is right there; an emulator on a loaded host needs more.
     #[serde(default = "default_frame_timeout")]
     pub frame_timeout_ms: f64,
+    /// How long the bus may take from SAFE-OP to OP, with process data
+    /// flowing, ms (default 10 000): real drives take tens to hundreds of
+    /// ms, more with distributed clocks. Until every SubDevice is in OP
+    /// the working counter is not judged.
+    #[serde(default = "default_op_timeout")]
+    pub op_timeout_ms: f64,
     /// One drive per actuated joint, in any order.
     pub drives: Vec<DriveSpec>,
     /// Other sensors on the bus: PDO entries of SubDevices.
@@ -62,6 +68,10 @@ fn default_tolerance() -> u32 {
 
 fn default_frame_timeout() -> f64 {
     5.0
+}
+
+fn default_op_timeout() -> f64 {
+    10_000.0
 }
 
 fn one() -> f64 {
@@ -345,6 +355,12 @@ impl EthercatSection {
             return Err(field(
                 "device.ethercat.frame_timeout_ms".into(),
                 "must be 0.1 to 1000 ms".into(),
+            ));
+        }
+        if !(1.0..=600_000.0).contains(&s.op_timeout_ms) {
+            return Err(field(
+                "device.ethercat.op_timeout_ms".into(),
+                "must be 1 to 600 000 ms".into(),
             ));
         }
         if let Some(dc) = &s.distributed_clocks {

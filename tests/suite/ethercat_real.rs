@@ -1,0 +1,91 @@
+//! EtherCAT drives that behave like real ones, against KickCAT's emulator
+//! with its drive behaviours on: a bus slow to reach OP.
+
+use super::kickcat::{drive_args, drives, ecat_testbed, walk_recording, Bus, SESSIONS};
+
+/// The link report's count of exchanges before OP, from `drive`'s output.
+fn before_op(err: &str) -> u64 {
+    let at = err
+        .find("exchanges before OP ")
+        .unwrap_or_else(|| panic!("no count of exchanges before OP: {err}"));
+    err[at + "exchanges before OP ".len()..]
+        .split(|c: char| !c.is_ascii_digit())
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{err}"))
+}
+
+/// A bus whose drives take 300 ms, then 800 ms, from SAFE-OP to OP: the
+/// session waits for OP with process data flowing, judging no working
+/// counter before it, then runs its 1 s armed, every tick recorded.
+#[test]
+fn a_bus_slow_to_reach_op_starts_and_runs() {
+    for delay_ms in [300u32, 800] {
+        let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+        let Some(bus) = Bus::start_with(4, delay_ms) else {
+            return;
+        };
+        let dir = super::common::tmp();
+        let walk = walk_recording(dir.path());
+        let tb = ecat_testbed(dir.path(), &drives("", "0x03b11002"), &walk, 40.0);
+        let rec = dir.path().join("slow.mcap");
+        let started = std::time::Instant::now();
+        let out = bus.exobench_owned(&drive_args(&tb, &rec, "1", true));
+        let took = started.elapsed().as_secs_f64();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{delay_ms} ms: {err}");
+        assert!(err.contains("the session's duration was reached"), "{err}");
+        // The wait took at least the delay: one exchange a millisecond or so.
+        let n = before_op(&err);
+        assert!(
+            n >= u64::from(delay_ms) / 10,
+            "{delay_ms} ms: {n} exchanges before OP"
+        );
+        assert!(took >= 1.0 + f64::from(delay_ms) / 1000.0, "{took} s");
+        let ticks = exobench::replay::ReplayDevice::open(&rec)
+            .unwrap()
+            .ticks()
+            .len();
+        assert!(ticks >= 990, "{delay_ms} ms: {ticks} ticks");
+    }
+}
+
+/// An OP that never comes within `op_timeout_ms` (500 ms, the drives
+/// taking 3 s): `drive` exits 1 naming each SubDevice still short of OP
+/// with its AL state and AL status code; nothing was armed.
+#[test]
+fn an_op_that_never_comes_names_each_subdevice_short_of_it() {
+    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(bus) = Bus::start_with(4, 3000) else {
+        return;
+    };
+    let dir = super::common::tmp();
+    let walk = walk_recording(dir.path());
+    let tb = ecat_testbed(dir.path(), &drives("", "0x03b11002"), &walk, 40.0);
+    let text = std::fs::read_to_string(&tb).unwrap();
+    let text = text.replace(
+        "frame_timeout_ms: 20\n",
+        "frame_timeout_ms: 20\n    op_timeout_ms: 500\n",
+    );
+    std::fs::write(&tb, text).unwrap();
+    let rec = dir.path().join("never.mcap");
+    let out = bus.exobench_owned(&drive_args(&tb, &rec, "1", true));
+    let err = String::from_utf8_lossy(&out.stderr);
+    eprintln!("{err}");
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("not in OP") && err.contains("op_timeout_ms"),
+        "{err}"
+    );
+    for k in 0..4 {
+        assert!(
+            err.contains(&format!("#{k} ")),
+            "SubDevice {k} not named: {err}"
+        );
+    }
+    assert!(
+        err.contains("SAFE-OP") || err.contains("Safe"),
+        "no AL state: {err}"
+    );
+    assert!(err.contains("AL status 0x"), "no AL status code: {err}");
+}
