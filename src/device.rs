@@ -162,16 +162,31 @@ pub enum DeviceFault {
     /// Units of the link stopped answering: bit k for unit k (an EtherCAT
     /// SubDevice's bus position).
     Lost(u64),
+    /// A drive left operation enabled without being asked, with no fault
+    /// (safe torque off, its own quick stop, undervoltage): its actuated
+    /// joint and the statusword it showed.
+    LeftEnabled {
+        /// The actuated joint.
+        joint: u8,
+        /// The drive's statusword (CiA 402 0x6041).
+        statusword: u16,
+        /// The state it says, by its name in the drive's manual.
+        state: &'static str,
+    },
 }
 
 impl DeviceFault {
     /// As recorded in [`SafetyCounters::device_fault`]: a drive's fault as
-    /// `1 + joint` in bits 0–7 and its code in bits 8–23; units lost as
-    /// their mask in bits 24 and up (40 units; a recording's f64 holds it
-    /// exactly for the first 29).
+    /// `1 + joint` in bits 0–7 and its code in bits 8–23; a drive that
+    /// left operation enabled as `0x11 + joint` in bits 0–7 and its
+    /// statusword in bits 8–23; units lost as their mask in bits 24 and up
+    /// (40 units; a recording's f64 holds it exactly for the first 29).
     pub fn code(self) -> u64 {
         match self {
             DeviceFault::Drive { joint, code } => 1 + u64::from(joint) + (u64::from(code) << 8),
+            DeviceFault::LeftEnabled {
+                joint, statusword, ..
+            } => 0x11 + u64::from(joint) + (u64::from(statusword) << 8),
             DeviceFault::Lost(mask) => mask << 24,
         }
     }
@@ -186,6 +201,18 @@ impl std::fmt::Display for DeviceFault {
                 crate::names::ACTUATED_JOINTS
                     .get(usize::from(joint))
                     .unwrap_or(&"?")
+            ),
+            DeviceFault::LeftEnabled {
+                joint,
+                statusword,
+                state,
+            } => write!(
+                f,
+                "the {} drive left operation enabled unasked: statusword {statusword:#06x}, \
+                 {state} (safe torque off, its own quick stop or undervoltage)",
+                crate::names::ACTUATED_JOINTS
+                    .get(usize::from(joint))
+                    .unwrap_or(&"?"),
             ),
             DeviceFault::Lost(mask) => {
                 let units: Vec<String> = (0..64)

@@ -22,7 +22,7 @@ fn before_op(err: &str) -> u64 {
 fn a_bus_slow_to_reach_op_starts_and_runs() {
     for delay_ms in [300u32, 800] {
         let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
-        let Some(bus) = Bus::start_with(4, delay_ms) else {
+        let Some(bus) = Bus::start_with(&[None; 4], delay_ms) else {
             return;
         };
         let dir = super::common::tmp();
@@ -56,7 +56,7 @@ fn a_bus_slow_to_reach_op_starts_and_runs() {
 #[test]
 fn an_op_that_never_comes_names_each_subdevice_short_of_it() {
     let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
-    let Some(bus) = Bus::start_with(4, 3000) else {
+    let Some(bus) = Bus::start_with(&[None; 4], 3000) else {
         return;
     };
     let dir = super::common::tmp();
@@ -88,4 +88,62 @@ fn an_op_that_never_comes_names_each_subdevice_short_of_it() {
         "no AL state: {err}"
     );
     assert!(err.contains("AL status 0x"), "no AL status code: {err}");
+}
+
+/// Safe torque off on the l_hip drive 1 s into an armed session, released
+/// 0.5 s later: the drive's departure from operation enabled, which
+/// exobench did not ask for, latches the host's stop at its cycle, named
+/// in an event with the joint, the statusword and the state; no drive is
+/// enabled again and no torque goes out until the session's end, though
+/// the drive would follow the controlword again after the release.
+#[test]
+fn safe_torque_off_latches_the_stop_and_no_drive_is_enabled_again() {
+    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+    let sto = r#""drive_sto_after_s": 1.0, "drive_sto_hold_s": 0.5"#;
+    let Some(bus) = Bus::start_with(&[Some(sto), None, None, None], 0) else {
+        return;
+    };
+    let dir = super::common::tmp();
+    let walk = walk_recording(dir.path());
+    let tb = ecat_testbed(dir.path(), &drives("", "0x03b11002"), &walk, 40.0);
+    let rec = dir.path().join("sto.mcap");
+    let out = bus.exobench_owned(&drive_args(&tb, &rec, "3", true));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("the l_hip drive left operation enabled unasked: statusword 0x")
+            && err.contains("switch on disabled"),
+        "{err}"
+    );
+    assert!(err.contains("1 stops"), "{err}");
+    let r = exobench::replay::ReplayDevice::open(&rec).unwrap();
+    let faults = r.device_faults();
+    assert_eq!(faults.len(), 1, "{faults:?}");
+    let (at, code) = faults[0];
+    assert_eq!(code & 0xFF, 0x11, "the l_hip drive: {code:#x}");
+    assert_eq!((code >> 8) & 0x4F, 0x40, "switch on disabled: {code:#x}");
+    let ticks = r.ticks();
+    let at = at as usize;
+    // Armed and torque before; from the departure on, zero torque to every
+    // joint, motors off, and no drive applying any, to the end.
+    assert!(ticks[..at]
+        .iter()
+        .any(|t| t.mode == Some(exobench::device::Mode::Torque)));
+    let after = &ticks[at..];
+    assert!(after.len() > 1500, "{} ticks after the stop", after.len());
+    for t in after {
+        assert_eq!(t.command, [0.0; 4], "tick at {}", t.host_time);
+        assert_ne!(t.mode, Some(exobench::device::Mode::Torque));
+        assert_eq!(
+            t.frame.status & exobench::device::STATUS_ARMED,
+            0,
+            "{}",
+            t.host_time
+        );
+    }
+    // The release came 0.5 s after the departure; the drives stayed off.
+    let late = &after[after.len() / 2..];
+    assert!(
+        late.iter().all(|t| t.frame.torque == [0.0; 4]),
+        "torque applied after the release"
+    );
 }

@@ -56,6 +56,8 @@ fn simulator() -> &'static Result<PathBuf, String> {
 pub struct Bus {
     pub netns: String,
     sim: Option<Child>,
+    /// The drive configurations written for it, removed with it.
+    configs: Vec<PathBuf>,
 }
 
 pub const MAIN_SIDE: &str = "ecat_m";
@@ -63,13 +65,16 @@ pub const MAIN_SIDE: &str = "ecat_m";
 impl Bus {
     /// `drives` emulated drives, or `None` after printing why not.
     pub fn start(drives: usize) -> Option<Bus> {
-        Bus::start_with(drives, 0)
+        Bus::start_with(&vec![None; drives], 0)
     }
 
-    /// `drives` emulated drives, each taking `op_delay_ms` from SAFE-OP to
-    /// OP (`KICKCAT_SIM_OP_DELAY_MS`: from the first OP request with valid
-    /// outputs, as a real drive's application does).
-    pub fn start_with(drives: usize, op_delay_ms: u32) -> Option<Bus> {
+    /// One emulated drive per entry, in bus order: the plain Ingenia drive,
+    /// or one with the behaviours of that JSON text's keys (KickCAT's
+    /// README, "Drive behaviours"), written beside the bus; every drive
+    /// taking `op_delay_ms` from SAFE-OP to OP (`KICKCAT_SIM_OP_DELAY_MS`:
+    /// from the first OP request with valid outputs, as a real drive's
+    /// application does).
+    pub fn start_with(drives: &[Option<&str>], op_delay_ms: u32) -> Option<Bus> {
         if unsafe { libc::geteuid() } != 0 {
             super::skip::skip(
                 "root (a network namespace and raw sockets)",
@@ -93,7 +98,11 @@ impl Bus {
             std::process::id(),
             N.fetch_add(1, Ordering::Relaxed)
         );
-        let mut bus = Bus { netns, sim: None };
+        let mut bus = Bus {
+            netns,
+            sim: None,
+            configs: Vec::new(),
+        };
         let steps: [&[&str]; 4] = [
             &["netns", "add", &bus.netns],
             &[
@@ -114,8 +123,21 @@ impl Bus {
         cmd.args(["netns", "exec", &bus.netns, "stdbuf", "-oL"])
             .arg(&bin)
             .args(["-i", "ecat_s", "-s"]);
-        for _ in 0..drives {
-            cmd.arg("ecat402-drive.json");
+        for (k, d) in drives.iter().enumerate() {
+            match d {
+                None => cmd.arg("ecat402-drive.json"),
+                Some(keys) => {
+                    let esi = configs.join("ecat402-drive.xml");
+                    let json = format!(
+                        "{{\"esi\": \"{}\", \"ds402_motor\": true, {keys}}}",
+                        esi.display()
+                    );
+                    let p = std::env::temp_dir().join(format!("{}_drive_{k}.json", bus.netns));
+                    std::fs::write(&p, json).unwrap();
+                    bus.configs.push(p.clone());
+                    cmd.arg(p)
+                }
+            };
         }
         let mut child = cmd
             .env("KICKCAT_SIM_OP_DELAY_MS", op_delay_ms.to_string())
@@ -172,6 +194,9 @@ impl Bus {
 impl Drop for Bus {
     fn drop(&mut self) {
         self.kill();
+        for p in &self.configs {
+            let _ = std::fs::remove_file(p);
+        }
         let _ = Command::new("ip")
             .args(["netns", "del", &self.netns])
             .output();

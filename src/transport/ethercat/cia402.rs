@@ -127,6 +127,12 @@ impl Drive {
         }
     }
 
+    /// Wants operation enabled whatever it wanted before: the operator's
+    /// arm, the one act that leaves a latched quick stop.
+    pub fn rearm(&mut self) {
+        self.target = Target::Enabled;
+    }
+
     /// From now on a fault is not reset.
     pub fn no_more_resets(&mut self) {
         self.may_reset = false;

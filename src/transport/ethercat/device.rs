@@ -170,6 +170,8 @@ pub struct EthercatDevice<I: ProcessImage> {
     outputs: Vec<u8>,
     drives: [cia402::Drive; ACTUATED],
     states: [cia402::State; ACTUATED],
+    /// Each drive was in operation enabled at the last cycle, as asked.
+    enabled: [bool; ACTUATED],
     frame: SensorFrame,
     started: Option<Instant>,
     misses: u32,
@@ -241,6 +243,7 @@ impl<I: ProcessImage> EthercatDevice<I> {
             outputs: vec![0; o],
             drives: [cia402::Drive::default(); ACTUATED],
             states: [cia402::State::NotReady; ACTUATED],
+            enabled: [false; ACTUATED],
             frame: SensorFrame::default(),
             started: None,
             misses: 0,
@@ -389,6 +392,23 @@ impl<I: ProcessImage> EthercatDevice<I> {
                     code,
                 });
             }
+            // Out of operation enabled while it was wanted, with no fault:
+            // safe torque off, the drive's own quick stop, undervoltage. It
+            // is never walked back up but by the operator's next arm.
+            let wanted = self.drives[k].target() == Target::Enabled;
+            if self.enabled[k] && wanted && state != cia402::State::Enabled && !state.faulted() {
+                if self.fault.is_none() {
+                    self.fault = Some(DeviceFault::LeftEnabled {
+                        joint: k as u8,
+                        statusword: sw,
+                        state: state.name(),
+                    });
+                }
+                for d in &mut self.drives {
+                    d.want(Target::QuickStop);
+                }
+            }
+            self.enabled[k] = wanted && state == cia402::State::Enabled;
             all_enabled &= state == cia402::State::Enabled;
             quick |= state == cia402::State::QuickStop;
         }
@@ -590,6 +610,15 @@ impl<I: ProcessImage> Device for EthercatDevice<I> {
     }
 
     fn arm(&mut self) -> Result<()> {
+        // The operator's arm, after a drive left operation enabled on its
+        // own: every drive walked up again from where it is, torque from
+        // zero (the safety layer ramps it). A drive's fault stays.
+        if matches!(self.fault, Some(DeviceFault::LeftEnabled { .. })) {
+            self.fault = None;
+            for d in &mut self.drives {
+                d.rearm();
+            }
+        }
         for d in &mut self.drives {
             d.want(Target::Enabled);
         }
