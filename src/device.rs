@@ -192,15 +192,90 @@ impl DeviceFault {
     }
 }
 
+/// The specific error codes of IEC 61800-7-201 (CiA 402) a drive reports
+/// most, by their meaning.
+const DRIVE_ERRORS: [(u16, &str); 30] = [
+    (0x0000, "no error"),
+    (0x2110, "short circuit or earth leakage, input side"),
+    (0x2220, "continuous over-current inside the device"),
+    (0x2310, "continuous over-current"),
+    (0x2320, "short circuit or earth leakage, output side"),
+    (0x2330, "earth leakage, output side"),
+    (0x2340, "short circuit, output side"),
+    (0x3110, "mains over-voltage"),
+    (0x3120, "mains under-voltage"),
+    (0x3130, "mains phase failure"),
+    (0x3210, "DC link over-voltage"),
+    (0x3220, "DC link under-voltage"),
+    (0x3230, "load error"),
+    (0x3310, "output over-voltage"),
+    (0x4110, "ambient temperature too high"),
+    (0x4210, "device temperature too high"),
+    (0x4220, "device temperature too low"),
+    (0x5530, "EEPROM"),
+    (0x6010, "software reset (watchdog)"),
+    (0x6320, "parameter error"),
+    (0x7121, "motor blocked"),
+    (0x7300, "sensor"),
+    (0x7305, "incremental sensor 1 fault"),
+    (0x7310, "speed"),
+    (0x7320, "position"),
+    (0x7500, "communication"),
+    (0x8130, "life guard or heartbeat error"),
+    (0x8611, "following error"),
+    (0x8612, "reference limit"),
+    (0x8A00, "position controller"),
+];
+
+/// What a drive's error code (CiA 402 0x603F, or an EMCY's) means: its
+/// name where IEC 61800-7-201 gives the code one, else its CiA 301 code
+/// group's, and "device specific" for 0xFF00 and up (the drive's manual
+/// says).
+pub fn drive_error_name(code: u16) -> String {
+    if let Some((_, name)) = DRIVE_ERRORS.iter().find(|(c, _)| *c == code) {
+        return (*name).to_owned();
+    }
+    let group = match code >> 8 {
+        0x00 => "error reset or no error",
+        0x10..=0x1F => "generic error",
+        0x21 => "current, device input side",
+        0x22 => "current inside the device",
+        0x23 => "current, device output side",
+        0x20..=0x2F => "current",
+        0x31 => "mains voltage",
+        0x32 => "voltage inside the device",
+        0x33 => "output voltage",
+        0x30..=0x3F => "voltage",
+        0x41 => "ambient temperature",
+        0x42 => "device temperature",
+        0x40..=0x4F => "temperature",
+        0x50..=0x5F => "device hardware",
+        0x61 => "internal software",
+        0x62 => "user software",
+        0x63 => "data set",
+        0x60..=0x6F => "device software",
+        0x70..=0x7F => "additional modules",
+        0x81 => "communication",
+        0x82 => "protocol error",
+        0x80..=0x8F => "monitoring",
+        0x90..=0x9F => "external error",
+        0xF0..=0xFE => "additional functions",
+        0xFF => return "device specific: see the drive's manual".to_owned(),
+        _ => "a code no group defines",
+    };
+    format!("{group}: code not specific")
+}
+
 impl std::fmt::Display for DeviceFault {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match *self {
             DeviceFault::Drive { joint, code } => write!(
                 f,
-                "the {} drive's fault, error code {code:#06x}",
+                "the {} drive's fault, error code {code:#06x} ({})",
                 crate::names::ACTUATED_JOINTS
                     .get(usize::from(joint))
-                    .unwrap_or(&"?")
+                    .unwrap_or(&"?"),
+                drive_error_name(code)
             ),
             DeviceFault::LeftEnabled {
                 joint,

@@ -168,6 +168,16 @@ fn session(opts: &exobench::session::DriveOptions) -> anyhow::Result<Outcome> {
         signal_hook::flag::register(sig, stop.clone()).context("installing the Ctrl-C handler")?;
     }
     let r = exobench::session::drive(opts, &stop)?;
+    // A stop on the device's fault is the session's outcome: its cause
+    // first, then everything a session reports (its recording and scores
+    // are written all the same).
+    let fault = r.safety_events.iter().find_map(|e| match e.kind {
+        exobench::driver::safety::EventKind::Device(d) => Some((e.tick, e.time, d)),
+        _ => None,
+    });
+    if let Some((tick, time, d)) = fault {
+        eprintln!("drive: stopped at tick {tick} ({time:.3} s): {d}");
+    }
     let s = &r.stats;
     let why = match r.end {
         SessionEnd::DeviceFinished => "the device finished",
@@ -264,5 +274,9 @@ fn session(opts: &exobench::session::DriveOptions) -> anyhow::Result<Outcome> {
             ),
         }
     }
-    Ok(Outcome::Ok)
+    Ok(if fault.is_some() {
+        Outcome::Failed
+    } else {
+        Outcome::Ok
+    })
 }

@@ -96,7 +96,10 @@ fn a_session_in_cst_moves_the_emulated_motors_with_the_torque_and_scores() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     assert!(err.contains("the session's duration was reached"), "{err}");
-    assert!(err.contains("link: cycles "), "{err}");
+    assert!(
+        err.contains("link: exchanges before OP ") && err.contains(", cycles "),
+        "{err}"
+    );
     assert!(err.contains("period error p50"), "{err}");
 
     // The recording: 10 000 ticks at 1 kHz, every one a fresh frame from the bus.
@@ -873,7 +876,7 @@ fn a_drive_in_fault_is_reset_before_the_session_and_one_that_stays_so_stops_it()
     }
     let e = dev.start().unwrap_err().to_string();
     assert!(
-        e.contains("#1 fake: the l_knee drive is fault (statusword 0x0008, error code 0x7500), not switched on"),
+        e.contains("#1 fake: the l_knee drive is fault (statusword 0x0008, error code 0x7500: communication), not switched on"),
         "{e}"
     );
     // The others were never enabled.

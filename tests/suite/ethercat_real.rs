@@ -109,6 +109,9 @@ fn safe_torque_off_latches_the_stop_and_no_drive_is_enabled_again() {
     let rec = dir.path().join("sto.mcap");
     let out = bus.exobench_owned(&drive_args(&tb, &rec, "3", true));
     let err = String::from_utf8_lossy(&out.stderr);
+    // A stop on the device's word: exit 1, its cause first.
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.starts_with("drive: stopped at tick "), "{err}");
     assert!(
         err.contains("the l_hip drive left operation enabled unasked: statusword 0x")
             && err.contains("switch on disabled"),
@@ -146,4 +149,63 @@ fn safe_torque_off_latches_the_stop_and_no_drive_is_enabled_again() {
         late.iter().all(|t| t.frame.torque == [0.0; 4]),
         "torque applied after the release"
     );
+}
+
+/// A drive fault (0x2310, continuous over-current, on the r_knee drive 1 s
+/// into an armed session) ends like any stop: zero torque from its cycle,
+/// the session runs to its end with its summary, recording and PI files,
+/// and `drive` exits 1 with the cause first, its code named; shutting the
+/// faulted drive down at the end is no second error.
+#[test]
+fn a_drive_fault_ends_the_session_like_any_stop_with_its_cause_first() {
+    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+    let fault = r#""drive_fault_after_s": 1.0"#;
+    let Some(bus) = Bus::start_with(&[None, None, None, Some(fault)], 0) else {
+        return;
+    };
+    let dir = super::common::tmp();
+    let walk = walk_recording(dir.path());
+    let tb = ecat_testbed(dir.path(), &drives("", "0x03b11002"), &walk, 40.0);
+    let rec = dir.path().join("fault.mcap");
+    let out = bus.exobench_owned(&drive_args(&tb, &rec, "2.5", true));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    let first = err.lines().find(|l| l.starts_with("drive: ")).unwrap_or("");
+    assert!(
+        first.starts_with("drive: stopped at tick ")
+            && first
+                .contains("the r_knee drive's fault, error code 0x2310 (continuous over-current)"),
+        "{err}"
+    );
+    assert!(!err.contains("error:"), "a second error: {err}");
+    assert!(err.contains("the session's duration was reached"), "{err}");
+    let scores = err
+        .split("PI files in ")
+        .nth(1)
+        .and_then(|s| s.lines().next())
+        .unwrap_or_else(|| panic!("no PI files: {err}"));
+    let n = std::fs::read_dir(scores.trim()).unwrap().count();
+    assert!(n > 5, "{n} PI files in {scores}");
+    let r = exobench::replay::ReplayDevice::open(&rec).unwrap();
+    let (at, code) = r.device_faults()[0];
+    assert_eq!(code, 1 + 3 + (0x2310 << 8), "{code:#x}");
+    let ticks = r.ticks();
+    assert!(ticks.len() >= 2400, "{} ticks", ticks.len());
+    assert!(ticks[at as usize..].iter().all(|t| t.command == [0.0; 4]));
+}
+
+/// Error codes by name: IEC 61800-7-201's own, else their CiA 301 group,
+/// and the device-specific range as such.
+#[test]
+fn drive_error_codes_are_named_by_the_standard_or_their_group() {
+    use exobench::device::drive_error_name;
+    assert_eq!(drive_error_name(0x2310), "continuous over-current");
+    assert_eq!(drive_error_name(0x3220), "DC link under-voltage");
+    assert_eq!(
+        drive_error_name(0x2399),
+        "current, device output side: code not specific"
+    );
+    assert_eq!(drive_error_name(0x4399), "temperature: code not specific");
+    assert_eq!(drive_error_name(0x8199), "communication: code not specific");
+    assert!(drive_error_name(0xFF42).starts_with("device specific"));
 }

@@ -484,16 +484,25 @@ impl<I: ProcessImage> EthercatDevice<I> {
         }
     }
 
-    /// Cycles until every drive is in `want`, or fails with the drive that
-    /// is not.
+    /// Cycles until every drive is in `want` (or, with `or_faulted`, in
+    /// fault: its power stage is off too), or fails with the drive that is
+    /// not.
     fn settle(&mut self, want: cia402::State, what: &str) -> Result<()> {
+        self.settle_to(want, false, what)
+    }
+
+    fn settle_to(&mut self, want: cia402::State, or_faulted: bool, what: &str) -> Result<()> {
         let t = Instant::now();
         loop {
             let ok = self.cycle();
             if ok {
                 self.decode();
                 self.encode(&Command::default());
-                if self.states.iter().all(|s| *s == want) {
+                if self
+                    .states
+                    .iter()
+                    .all(|s| *s == want || (or_faulted && s.faulted()))
+                {
                     return Ok(());
                 }
             }
@@ -501,17 +510,20 @@ impl<I: ProcessImage> EthercatDevice<I> {
                 return Err(self.lost_error());
             }
             if t.elapsed().as_secs_f64() > START_TIME_S {
-                let k = (0..ACTUATED).find(|&k| self.states[k] != want).unwrap_or(0);
+                let k = (0..ACTUATED)
+                    .find(|&k| self.states[k] != want && !(or_faulted && self.states[k].faulted()))
+                    .unwrap_or(0);
                 let d = self.layout.drives[k].subdevice;
                 return Err(self.bus_error(
                     Some(d),
                     format!(
-                        "the {} drive is {} (statusword {:#06x}, error code {:#06x}), not {} \
+                        "the {} drive is {} (statusword {:#06x}, error code {:#06x}: {}), not {} \
                          after {START_TIME_S} s: {what}",
                         crate::names::ACTUATED_JOINTS[k],
                         self.states[k].name(),
                         self.statusword(k),
                         self.error_code(k),
+                        crate::device::drive_error_name(self.error_code(k)),
                         want.name()
                     ),
                 ));
@@ -646,7 +658,9 @@ impl<I: ProcessImage> Device for EthercatDevice<I> {
         for d in &mut self.drives {
             d.want(Target::Off);
         }
-        self.settle(cia402::State::SwitchOnDisabled, "disable voltage")
+        // A drive in fault has its power stage off already: the stop that
+        // recorded it was the error, its shutdown is none.
+        self.settle_to(cia402::State::SwitchOnDisabled, true, "disable voltage")
     }
 
     fn emergency_stop(&mut self) -> Result<()> {
