@@ -173,13 +173,25 @@ pub enum DeviceFault {
         /// The state it says, by its name in the drive's manual.
         state: &'static str,
     },
+    /// A drive not in operation enabled in cyclic synchronous torque when
+    /// it must be: not there in time after the arm, or in another mode
+    /// (CiA 402 0x6061) while enabled.
+    Mode {
+        /// The actuated joint.
+        joint: u8,
+        /// The mode it says it runs (0x6061).
+        mode: i8,
+        /// Its state, by its name in the drive's manual.
+        state: &'static str,
+    },
 }
 
 impl DeviceFault {
     /// As recorded in [`SafetyCounters::device_fault`]: a drive's fault as
     /// `1 + joint` in bits 0–7 and its code in bits 8–23; a drive that
     /// left operation enabled as `0x11 + joint` in bits 0–7 and its
-    /// statusword in bits 8–23; units lost as their mask in bits 24 and up
+    /// statusword in bits 8–23; one not enabled in CST as `0x21 + joint`
+    /// and its mode (0x6061) in bits 8–15; units lost as their mask in bits 24 and up
     /// (40 units; a recording's f64 holds it exactly for the first 29).
     pub fn code(self) -> u64 {
         match self {
@@ -187,6 +199,9 @@ impl DeviceFault {
             DeviceFault::LeftEnabled {
                 joint, statusword, ..
             } => 0x11 + u64::from(joint) + (u64::from(statusword) << 8),
+            DeviceFault::Mode { joint, mode, .. } => {
+                0x21 + u64::from(joint) + (u64::from(mode as u8) << 8)
+            }
             DeviceFault::Lost(mask) => mask << 24,
         }
     }
@@ -285,6 +300,14 @@ impl std::fmt::Display for DeviceFault {
                 f,
                 "the {} drive left operation enabled unasked: statusword {statusword:#06x}, \
                  {state} (safe torque off, its own quick stop or undervoltage)",
+                crate::names::ACTUATED_JOINTS
+                    .get(usize::from(joint))
+                    .unwrap_or(&"?"),
+            ),
+            DeviceFault::Mode { joint, mode, state } => write!(
+                f,
+                "the {} drive is not enabled in cyclic synchronous torque: 0x6061 (modes of \
+                 operation display) = {mode}, {state}",
                 crate::names::ACTUATED_JOINTS
                     .get(usize::from(joint))
                     .unwrap_or(&"?"),

@@ -484,7 +484,7 @@ mod fake {
             (
                 Image {
                     drives: d.clone(),
-                    sizes: vec![(14, 5); 4],
+                    sizes: vec![(15, 5); 4],
                 },
                 d,
             )
@@ -538,10 +538,12 @@ mod fake {
                     };
                 }
                 let enabled = d.status[k] & 0x6F == 0x27;
-                let i = &mut inputs[14 * k..14 * k + 14];
+                let i = &mut inputs[15 * k..15 * k + 15];
                 i[0..2].copy_from_slice(&d.status[k].to_le_bytes());
                 i[10..12].copy_from_slice(&(if enabled { torque } else { 0 }).to_le_bytes());
                 i[12..14].copy_from_slice(&d.code[k].to_le_bytes());
+                // Cyclic synchronous torque, as the outputs ask.
+                i[14] = o[2];
             }
             Ok(Exchange {
                 wkc: 12,
@@ -573,6 +575,7 @@ fn fake_bus() -> (FakeDevice, std::sync::Arc<std::sync::Mutex<fake::Drives>>) {
         sensors: Vec::new(),
         wkc_tolerance: 3,
         op_timeout_s: 10.0,
+        enable_timeout_s: 1.0,
     };
     (EthercatDevice::new(image, layout, None).unwrap(), drives)
 }

@@ -209,3 +209,45 @@ fn drive_error_codes_are_named_by_the_standard_or_their_group() {
     assert_eq!(drive_error_name(0x8199), "communication: code not specific");
     assert!(drive_error_name(0xFF42).starts_with("device specific"));
 }
+
+/// A drive without cyclic synchronous torque (its modes 8 and 9 only): its
+/// 0x6061 never says 10, so it is never enabled; 1 s after the arm the
+/// stop names it, its 0x6061 and its state, `drive` exits 1, and no joint
+/// was given any torque, the other drives' neither.
+#[test]
+fn a_drive_without_cst_is_a_stop_naming_it_and_no_joint_gets_torque() {
+    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+    let no_cst = r#""drive_modes": [8, 9]"#;
+    let Some(bus) = Bus::start_with(&[None, Some(no_cst), None, None], 0) else {
+        return;
+    };
+    let dir = super::common::tmp();
+    let walk = walk_recording(dir.path());
+    let tb = ecat_testbed(dir.path(), &drives("", "0x03b11002"), &walk, 40.0);
+    let rec = dir.path().join("no_cst.mcap");
+    let out = bus.exobench_owned(&drive_args(&tb, &rec, "2", true));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    let first = err.lines().next().unwrap_or("");
+    assert!(
+        first.starts_with("drive: stopped at tick ")
+            && first.contains(
+                "the l_knee drive is not enabled in cyclic synchronous torque: 0x6061 (modes of operation display) = "
+            ),
+        "{err}"
+    );
+    let r = exobench::replay::ReplayDevice::open(&rec).unwrap();
+    let (at, code) = r.device_faults()[0];
+    assert_eq!(code & 0xFF, 0x21 + 1, "{code:#x}");
+    let ticks = r.ticks();
+    // The stop came about 1 s after the arm, and no drive ever applied torque.
+    let t = ticks[at as usize].host_time - ticks[0].host_time;
+    assert!((0.9..1.5).contains(&t), "stopped {t} s in");
+    assert!(
+        ticks.iter().all(|t| t.frame.torque == [0.0; 4]),
+        "a drive applied torque"
+    );
+    assert!(ticks
+        .iter()
+        .all(|t| t.frame.status & exobench::device::STATUS_ARMED == 0));
+}

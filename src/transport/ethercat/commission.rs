@@ -180,6 +180,7 @@ async fn bring_up(
             sensors,
             wkc_tolerance: checked.section.wkc_tolerance,
             op_timeout_s: checked.section.op_timeout_ms / 1000.0,
+            enable_timeout_s: checked.section.enable_timeout_ms / 1000.0,
         },
         labels,
         sizes,

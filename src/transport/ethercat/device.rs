@@ -11,142 +11,16 @@
 use std::time::Instant;
 
 use super::cia402::{self, Target};
-use super::section::{Kind, Scaling, Slot};
+pub use super::layout::{
+    CycleClock, DriveIo, Exchange, Feed, Layout, ProcessImage, SensorIo, CST, DRIVE_INPUTS,
+    DRIVE_OUTPUTS,
+};
 use crate::device::{
     Command, Device, DeviceFault, Mode, SafetyCounters, SensorFrame, ACTUATED, STATUS_ARMED,
     STATUS_ESTOP, STATUS_FAULT,
 };
 use crate::driver::Latency;
 use crate::error::{Error, Result};
-
-/// Output bytes of a drive's RxPDO: controlword 0x6040 (16), modes of
-/// operation 0x6060 (8), target torque 0x6071 (16).
-pub const DRIVE_OUTPUTS: usize = 5;
-/// Input bytes of a drive's TxPDO before any sensor mapped after them:
-/// statusword 0x6041 (16), position 0x6064 (32), velocity 0x606C (32),
-/// torque 0x6077 (16), error code 0x603F (16).
-pub const DRIVE_INPUTS: usize = 14;
-/// Modes of operation: cyclic synchronous torque.
-pub const CST: u8 = 10;
-
-/// What one exchange saw.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Exchange {
-    /// The working counter of the process data.
-    pub wkc: u16,
-    /// The SubDevices not in OP, bit k for position k.
-    pub not_op: u64,
-    /// On distributed clocks: where the cycle fell, and when the next is due.
-    pub clock: Option<CycleClock>,
-}
-
-/// A cycle's place on the distributed clocks.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct CycleClock {
-    /// When the next cycle is due, s after this one's exchange started.
-    pub next_cycle_in: f64,
-    /// When this cycle's frame reached the reference clock, s after SYNC0.
-    pub after_sync0: f64,
-}
-
-/// The process data of a bus: each SubDevice's inputs and outputs, laid
-/// end to end in bus order, exchanged once per cycle.
-pub trait ProcessImage {
-    /// Each SubDevice's input and output bytes, in bus order.
-    fn sizes(&self) -> &[(usize, usize)];
-    /// How errors name SubDevice `k` (`#1 0x1001 EVS-NET-01`).
-    fn label(&self, k: usize) -> &str;
-    /// The working counter of a cycle every SubDevice answered.
-    fn expected_wkc(&self) -> u16;
-    /// The interface, for errors.
-    fn interface(&self) -> &str;
-    /// Asks every SubDevice for OP (their outputs are taken from then on).
-    fn request_op(&mut self) -> std::result::Result<(), String>;
-    /// One cycle: `outputs` out, `inputs` in; an error when no frame came
-    /// back in time.
-    fn exchange(
-        &mut self,
-        outputs: &[u8],
-        inputs: &mut [u8],
-    ) -> std::result::Result<Exchange, String>;
-    /// Takes the bus back below OP (the session's end).
-    fn leave_op(&mut self) {}
-    /// Where SubDevice `k` is, for an error: its AL state and AL status
-    /// code (`SAFE-OP, AL status 0x001b …`).
-    fn al_status(&self, _k: usize) -> String {
-        "not in OP".into()
-    }
-    /// How many bring-ups commissioning took (more than 1 when frames went
-    /// unanswered and it started over).
-    fn bring_ups(&self) -> u64 {
-        1
-    }
-}
-
-/// A drive of the layout.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DriveIo {
-    /// Its SubDevice's bus position.
-    pub subdevice: usize,
-    /// Its scaling.
-    pub scaling: Scaling,
-    /// The largest target torque sent, thousandths of rated torque (the
-    /// host's torque limit; the drive's own 0x6072 is under it).
-    pub max_permille: i16,
-}
-
-/// A sensor of the layout: bits of a SubDevice's inputs.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SensorIo {
-    /// Its SubDevice's bus position.
-    pub subdevice: usize,
-    /// Its first bit in that SubDevice's inputs.
-    pub bit: usize,
-    /// Its type.
-    pub kind: Kind,
-    /// SI value = raw × scale + offset.
-    pub scale: f64,
-    /// See `scale`.
-    pub offset: f64,
-    /// Where it goes.
-    pub slot: Slot,
-}
-
-/// Where everything is in the process data.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Layout {
-    /// Actuated joint k's drive (l_hip, l_knee, r_hip, r_knee).
-    pub drives: [DriveIo; ACTUATED],
-    /// The other sensors on the bus.
-    pub sensors: Vec<SensorIo>,
-    /// Cycles in a row with a wrong working counter before the fault path.
-    pub wkc_tolerance: u32,
-    /// How long the bus may take to reach OP, s.
-    pub op_timeout_s: f64,
-}
-
-/// Frames for every channel no drive or sensor gives, looped, each held
-/// for as many cycles as its period spans.
-#[derive(Debug, Clone)]
-pub struct Feed {
-    frames: Vec<SensorFrame>,
-    cycles_per_frame: u64,
-}
-
-impl Feed {
-    /// `frames` recorded every `period` s, for a bus cycling every `cycle` s.
-    pub fn new(frames: Vec<SensorFrame>, period: f64, cycle: f64) -> Option<Feed> {
-        (!frames.is_empty()).then(|| Feed {
-            frames,
-            cycles_per_frame: ((period / cycle).round() as u64).max(1),
-        })
-    }
-
-    fn at(&self, cycle: u64) -> &SensorFrame {
-        let i = (cycle / self.cycles_per_frame) as usize % self.frames.len();
-        &self.frames[i]
-    }
-}
 
 /// What the link counted.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -172,6 +46,10 @@ pub struct EthercatDevice<I: ProcessImage> {
     states: [cia402::State; ACTUATED],
     /// Each drive was in operation enabled at the last cycle, as asked.
     enabled: [bool; ACTUATED],
+    /// Each drive's mode as it says it (0x6061).
+    modes: [i8; ACTUATED],
+    /// When the operator armed, until every drive is enabled in CST.
+    armed_at: Option<Instant>,
     frame: SensorFrame,
     started: Option<Instant>,
     misses: u32,
@@ -244,6 +122,8 @@ impl<I: ProcessImage> EthercatDevice<I> {
             drives: [cia402::Drive::default(); ACTUATED],
             states: [cia402::State::NotReady; ACTUATED],
             enabled: [false; ACTUATED],
+            modes: [0; ACTUATED],
+            armed_at: None,
             frame: SensorFrame::default(),
             started: None,
             misses: 0,
@@ -293,14 +173,24 @@ impl<I: ProcessImage> EthercatDevice<I> {
             .join(", ")
     }
 
-    /// Writes `cmd` and the drives' controlwords into the outputs.
+    /// Writes `cmd` and the drives' controlwords into the outputs. Torque
+    /// goes out only once every drive is in operation enabled in CST: the
+    /// session is armed on the drives' word, all of them.
     fn encode(&mut self, cmd: &Command) {
+        let all_enabled = self.enabled.iter().all(|&e| e);
         for (k, d) in self.layout.drives.iter().enumerate() {
             let o = self.offsets[d.subdevice].1;
-            let cw = self.drives[k].controlword(self.states[k], self.counts.cycles);
+            let mut cw = self.drives[k].controlword(self.states[k], self.counts.cycles);
+            let cst = self.modes[k] == CST as i8;
+            // Operation is enabled only once the drive says it runs CST.
+            if cw == cia402::control::ENABLE && !cst && self.states[k] != cia402::State::Enabled {
+                cw = cia402::control::SWITCH_ON;
+            }
             let torque_allowed = cmd.mode == Mode::Torque
                 && self.drives[k].target() == Target::Enabled
-                && self.states[k] == cia402::State::Enabled;
+                && self.states[k] == cia402::State::Enabled
+                && cst
+                && all_enabled;
             let t = if torque_allowed {
                 d.scaling.target(cmd.torque[k], d.max_permille)
             } else {
@@ -372,6 +262,8 @@ impl<I: ProcessImage> EthercatDevice<I> {
         }
         let mut all_enabled = true;
         let mut quick = false;
+        // A drive's departure from what was asked: the stop, after the loop.
+        let mut stop: Option<DeviceFault> = None;
         for (k, d) in self.layout.drives.iter().enumerate() {
             let i = self.offsets[d.subdevice].0;
             let b = &self.inputs[i..i + DRIVE_INPUTS];
@@ -380,8 +272,18 @@ impl<I: ProcessImage> EthercatDevice<I> {
             let vel = i32::from_le_bytes([b[6], b[7], b[8], b[9]]);
             let torque = i16::from_le_bytes([b[10], b[11]]);
             let code = u16::from_le_bytes([b[12], b[13]]);
+            let mode = b[14] as i8;
             let state = cia402::State::of(sw);
             self.states[k] = state;
+            // Enabled in another mode than CST: the drive's word overrules.
+            if self.enabled[k] && state == cia402::State::Enabled && mode != CST as i8 {
+                stop = stop.or(Some(DeviceFault::Mode {
+                    joint: k as u8,
+                    mode,
+                    state: state.name(),
+                }));
+            }
+            self.modes[k] = mode;
             let j = super::section::ACTUATED_INDEX[k];
             self.frame.q[j] = d.scaling.angle(pos);
             self.frame.qd[j] = d.scaling.velocity(vel);
@@ -397,21 +299,20 @@ impl<I: ProcessImage> EthercatDevice<I> {
             // is never walked back up but by the operator's next arm.
             let wanted = self.drives[k].target() == Target::Enabled;
             if self.enabled[k] && wanted && state != cia402::State::Enabled && !state.faulted() {
-                if self.fault.is_none() {
-                    self.fault = Some(DeviceFault::LeftEnabled {
-                        joint: k as u8,
-                        statusword: sw,
-                        state: state.name(),
-                    });
-                }
-                for d in &mut self.drives {
-                    d.want(Target::QuickStop);
-                }
+                stop = stop.or(Some(DeviceFault::LeftEnabled {
+                    joint: k as u8,
+                    statusword: sw,
+                    state: state.name(),
+                }));
             }
-            self.enabled[k] = wanted && state == cia402::State::Enabled;
+            self.enabled[k] = wanted && state == cia402::State::Enabled && mode == CST as i8;
             all_enabled &= state == cia402::State::Enabled;
             quick |= state == cia402::State::QuickStop;
         }
+        if let Some(f) = stop {
+            self.stop_on(f);
+        }
+        self.check_enabled_in_time();
         for s in &self.layout.sensors {
             let i = self.offsets[s.subdevice].0;
             let raw = bits(&self.inputs[i..], s.bit, s.kind.bits());
@@ -482,6 +383,38 @@ impl<I: ProcessImage> EthercatDevice<I> {
         } else {
             (1u64 << self.offsets.len()) - 1
         }
+    }
+
+    /// The device's fault `f` (the first one stays), and quick stop to
+    /// every drive: the safety layer stops on it.
+    fn stop_on(&mut self, f: DeviceFault) {
+        if self.fault.is_none() {
+            self.fault = Some(f);
+        }
+        for d in &mut self.drives {
+            d.want(Target::QuickStop);
+        }
+    }
+
+    /// Within [`Layout::enable_timeout_s`] of the operator's arm, every
+    /// drive in operation enabled in CST; else the stop, naming the first
+    /// that is not, its mode and its state.
+    fn check_enabled_in_time(&mut self) {
+        let Some(t) = self.armed_at else { return };
+        if self.enabled.iter().all(|&e| e) {
+            self.armed_at = None;
+            return;
+        }
+        if t.elapsed().as_secs_f64() <= self.layout.enable_timeout_s {
+            return;
+        }
+        self.armed_at = None;
+        let k = (0..ACTUATED).find(|&k| !self.enabled[k]).unwrap_or(0);
+        self.stop_on(DeviceFault::Mode {
+            joint: k as u8,
+            mode: self.modes[k],
+            state: self.states[k].name(),
+        });
     }
 
     /// Cycles until every drive is in `want` (or, with `or_faulted`, in
@@ -633,6 +566,9 @@ impl<I: ProcessImage> Device for EthercatDevice<I> {
         }
         for d in &mut self.drives {
             d.want(Target::Enabled);
+        }
+        if self.fault.is_none() {
+            self.armed_at = Some(Instant::now());
         }
         self.encode(&Command::default());
         Ok(())

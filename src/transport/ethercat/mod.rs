@@ -13,6 +13,8 @@
 //!   (`pdo.rs`) and limits (`limits.rs`) written and read back;
 //! - [`image`]: the bus brought up, as the session's process image;
 //! - [`cia402`]: each drive's state machine;
+//! - [`layout`]: what the process data holds, where each drive and sensor
+//!   is in it, and how it is exchanged;
 //! - [`device`]: the bus as a [`crate::device::Device`], one cycle per
 //!   read, its working counter checked;
 //! - [`objects`]: the standard objects' names.
@@ -25,6 +27,7 @@ pub mod cia402;
 pub mod commission;
 pub mod device;
 pub mod image;
+pub mod layout;
 mod limits;
 pub mod objects;
 mod pdo;

@@ -12,13 +12,15 @@ use crate::config::testbed::Testbed;
 /// The RxPDO map of a drive: controlword, modes of operation, target torque.
 pub(super) const RX_MAP: [u32; 3] = [0x6040_0010, 0x6060_0008, 0x6071_0010];
 /// The TxPDO map of a drive before its sensors: statusword, position,
-/// velocity, torque, error code.
-pub(super) const TX_MAP: [u32; 5] = [
+/// velocity, torque, error code, and the mode the drive runs (0x6061: its
+/// word, not the one asked for).
+pub(super) const TX_MAP: [u32; 6] = [
     0x6041_0010,
     0x6064_0020,
     0x606C_0020,
     0x6077_0010,
     0x603F_0010,
+    0x6061_0008,
 ];
 
 /// One drive: its objects checked, its PDO map written, its limits set.

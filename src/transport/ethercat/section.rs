@@ -35,6 +35,11 @@ pub struct EthercatSection {
     /// the working counter is not judged.
     #[serde(default = "default_op_timeout")]
     pub op_timeout_ms: f64,
+    /// How long after the arm every drive must be in operation enabled in
+    /// cyclic synchronous torque (0x6061 = 10), ms (default 1 000); past
+    /// it, the stop naming the drive that is not.
+    #[serde(default = "default_enable_timeout")]
+    pub enable_timeout_ms: f64,
     /// One drive per actuated joint, in any order.
     pub drives: Vec<DriveSpec>,
     /// Other sensors on the bus: PDO entries of SubDevices.
@@ -72,6 +77,10 @@ fn default_frame_timeout() -> f64 {
 
 fn default_op_timeout() -> f64 {
     10_000.0
+}
+
+fn default_enable_timeout() -> f64 {
+    1_000.0
 }
 
 fn one() -> f64 {
@@ -332,6 +341,51 @@ pub struct Checked {
 }
 
 impl EthercatSection {
+    /// The counts and times within their bounds; an error names the field.
+    fn check_bounds(&self, origin: &std::path::Path) -> Result<()> {
+        let bounds: [(&str, f64, f64, f64, &str); 4] = [
+            (
+                "wkc_tolerance",
+                f64::from(self.wkc_tolerance),
+                1.0,
+                1000.0,
+                "1 to 1000 cycles",
+            ),
+            (
+                "frame_timeout_ms",
+                self.frame_timeout_ms,
+                0.1,
+                1000.0,
+                "0.1 to 1000 ms",
+            ),
+            (
+                "op_timeout_ms",
+                self.op_timeout_ms,
+                1.0,
+                600_000.0,
+                "1 to 600 000 ms",
+            ),
+            (
+                "enable_timeout_ms",
+                self.enable_timeout_ms,
+                1.0,
+                60_000.0,
+                "1 to 60 000 ms",
+            ),
+        ];
+        for (name, v, lo, hi, says) in bounds {
+            if !(lo..=hi).contains(&v) {
+                return Err(Error::in_field(
+                    origin,
+                    format!("device.ethercat.{name}"),
+                    format!("must be {says}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+impl EthercatSection {
     /// The testbed's section, checked against the rest of the testbed.
     pub fn of(testbed: &Testbed) -> Result<Checked> {
         let origin = &testbed.origin;
@@ -345,24 +399,7 @@ impl EthercatSection {
                 format!("`{}` is not a network interface's name", s.interface),
             ));
         }
-        if !(1..=1000).contains(&s.wkc_tolerance) {
-            return Err(field(
-                "device.ethercat.wkc_tolerance".into(),
-                "must be 1 to 1000 cycles".into(),
-            ));
-        }
-        if !(0.1..=1000.0).contains(&s.frame_timeout_ms) {
-            return Err(field(
-                "device.ethercat.frame_timeout_ms".into(),
-                "must be 0.1 to 1000 ms".into(),
-            ));
-        }
-        if !(1.0..=600_000.0).contains(&s.op_timeout_ms) {
-            return Err(field(
-                "device.ethercat.op_timeout_ms".into(),
-                "must be 1 to 600 000 ms".into(),
-            ));
-        }
+        s.check_bounds(origin)?;
         if let Some(dc) = &s.distributed_clocks {
             let cycle_us = 1e6 / f64::from(testbed.rates.control_hz);
             if let Some(shift) = dc.sync0_shift_us {
