@@ -198,7 +198,7 @@ impl TanhLanes for Avx2 {
     }
 }
 
-/// Inputs per call of the batched forward pass ([`Net::forward_rows`]):
+/// Inputs per call of the batched forward pass ([`super::net::Net::forward_rows`]):
 /// one AVX2 vector of f64.
 pub const LANES: usize = 4;
 

@@ -563,6 +563,7 @@ fn fake_bus() -> (FakeDevice, std::sync::Arc<std::sync::Mutex<fake::Drives>>) {
     let (image, drives) = fake::Image::new();
     let scaling = Scaling {
         rad_per_count: 1e-6,
+        rad_s_per_unit: 1e-6,
         zero: 0,
         nm_per_permille: 0.0733,
     };

@@ -251,3 +251,71 @@ fn a_drive_without_cst_is_a_stop_naming_it_and_no_joint_gets_torque() {
         .iter()
         .all(|t| t.frame.status & exobench::device::STATUS_ARMED == 0));
 }
+
+/// The joint velocity's slope against the derivative of the joint angle,
+/// over the actuated joints of a recording (central differences 20 ms
+/// wide): 1 when the velocity is in the angle's units.
+fn velocity_slope(rec: &std::path::Path) -> f64 {
+    let ticks = exobench::replay::ReplayDevice::open(rec)
+        .unwrap()
+        .ticks()
+        .to_vec();
+    let (mut num, mut den) = (0.0, 0.0);
+    for w in ticks.windows(21) {
+        let (a, m, b) = (&w[0].frame, &w[10].frame, &w[20].frame);
+        let dt = b.time - a.time;
+        if dt <= 0.0 {
+            continue;
+        }
+        for j in exobench::transport::ethercat::section::ACTUATED_INDEX {
+            let d = (b.q[j] - a.q[j]) / dt;
+            num += m.qd[j] * d;
+            den += d * d;
+        }
+    }
+    assert!(den > 0.1, "the joints hardly moved: {den}");
+    num / den
+}
+
+/// Drives that report 0x606C in rpm of their 2^17-count encoder
+/// (`drive_velocity_divisor` 2184.533, as many drives do by default; a
+/// hundredth of the emulator's friction, so the joints move tens of rpm):
+/// with `velocity_unit: rpm` the recorded joint velocity equals the
+/// derivative of the recorded joint angle within 5 %; taken for counts per
+/// second, as before, it is 2184 times too small.
+#[test]
+fn a_drive_velocity_in_rpm_is_scaled_as_the_testbed_declares() {
+    // Less friction than the emulator's default, so the joints move fast
+    // enough for whole rpm to tell their velocity.
+    let rpm = r#""drive_velocity_divisor": 2184.533, "motor_friction": 1e-5"#;
+    let mut slopes = Vec::new();
+    for unit in ["rpm", "counts_per_s"] {
+        let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+        let Some(bus) = Bus::start_with(&[Some(rpm); 4], 0) else {
+            return;
+        };
+        let dir = super::common::tmp();
+        let walk = walk_recording(dir.path());
+        let d = drives("", "0x03b11002").replace(
+            "        limits: {",
+            &format!("        velocity_unit: {unit}\n        limits: {{"),
+        );
+        let tb = ecat_testbed(dir.path(), &d, &walk, 40.0);
+        let rec = dir.path().join("rpm.mcap");
+        let out = bus.exobench_owned(&drive_args(&tb, &rec, "3", true));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{unit}: {err}");
+        slopes.push(velocity_slope(&rec));
+    }
+    eprintln!("velocity against the angle's derivative, rpm and counts/s declared: {slopes:?}");
+    assert!(
+        (slopes[0] - 1.0).abs() <= 0.05,
+        "rpm declared: slope {}",
+        slopes[0]
+    );
+    assert!(
+        slopes[1] < 0.01,
+        "counts per second declared: slope {}",
+        slopes[1]
+    );
+}

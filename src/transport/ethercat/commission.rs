@@ -19,7 +19,7 @@
 //! starts ([`super::device::ProcessImage::request_op`]).
 //!
 //! The bus is then the session's process image ([`super::image`]); each
-//! drive's maps are [`super::pdo`]'s, its limits [`super::limits`]'.
+//! drive's maps are `pdo.rs`'s, its limits `limits.rs`'.
 
 use std::cell::Cell;
 use std::time::Duration;

@@ -6,7 +6,8 @@
 //! [`ProcessImage`]: the bus in OP ([`super::image::BusImage`]), or
 //! any other that exchanges the same bytes.
 //!
-//! Nothing here allocates after [`EthercatDevice::new`].
+//! exobench's code here allocates nothing after [`EthercatDevice::new`]
+//! (what ethercrab does within an exchange is ethercrab's).
 
 use std::time::Instant;
 

@@ -6,7 +6,7 @@
 use ethercrab::SubDeviceRef;
 
 use super::bus::{self, present, write};
-use super::section::DriveSpec;
+use super::section::{DriveSpec, NamedVelocityUnit, VelocityUnit};
 use crate::config::testbed::Testbed;
 
 /// The RxPDO map of a drive: controlword, modes of operation, target torque.
@@ -44,6 +44,19 @@ where
              (rated_torque_mnm): the torque's scaling would be wrong",
             d.rated_torque_mnm
         ));
+    }
+    // The velocity's unit, where the drive says it.
+    if let Ok(si) = sd.sdo_read::<u32>(0x60A9, 0).await {
+        let rpm = VelocityUnit::Named(NamedVelocityUnit::Rpm);
+        let declared_rpm = d.velocity_unit == rpm;
+        if (si == 0x00B4_4700) != declared_rpm {
+            return Err(format!(
+                "0x60A9:00 (SI unit velocity) is {si:#010x}{}, but the testbed's \
+                 velocity_unit is {:?}: the joint velocity would be scaled wrong",
+                if si == 0x00B4_4700 { " (rpm)" } else { "" },
+                d.velocity_unit
+            ));
+        }
     }
     // Supported drive modes, where the drive lists them: bit 9 is CST.
     if let Ok(modes) = sd.sdo_read::<u32>(0x6502, 0).await {

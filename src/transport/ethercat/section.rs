@@ -141,6 +141,51 @@ pub struct DriveSpec {
     /// The limits written to the drive before OP, read back and compared.
     #[serde(default)]
     pub limits: Limits,
+    /// The unit of its actual velocity 0x606C: position counts per second
+    /// (the default), motor revolutions per minute (many drives' default),
+    /// or a number: counts per second per unit. Checked against the
+    /// drive's SI unit velocity 0x60A9 where its dictionary has it.
+    #[serde(default)]
+    pub velocity_unit: VelocityUnit,
+}
+
+/// The unit a drive reports its velocity 0x606C in.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum VelocityUnit {
+    /// A named unit.
+    Named(NamedVelocityUnit),
+    /// Position counts per second per unit.
+    Factor(f64),
+}
+
+/// The velocity units known by name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NamedVelocityUnit {
+    /// Position counts per second.
+    #[default]
+    CountsPerS,
+    /// Motor revolutions per minute.
+    Rpm,
+}
+
+impl Default for VelocityUnit {
+    fn default() -> Self {
+        VelocityUnit::Named(NamedVelocityUnit::CountsPerS)
+    }
+}
+
+impl VelocityUnit {
+    /// Position counts per second in one unit, for a motor of
+    /// `counts_per_rev`.
+    pub fn counts_per_s(self, counts_per_rev: f64) -> f64 {
+        match self {
+            VelocityUnit::Named(NamedVelocityUnit::CountsPerS) => 1.0,
+            VelocityUnit::Named(NamedVelocityUnit::Rpm) => counts_per_rev / 60.0,
+            VelocityUnit::Factor(f) => f,
+        }
+    }
 }
 
 /// Which of the drive's own limits it must take.
@@ -432,6 +477,7 @@ impl EthercatSection {
                 ("counts_per_rev", d.counts_per_rev),
                 ("gear_ratio", d.gear_ratio),
                 ("rated_torque_mnm", f64::from(d.rated_torque_mnm)),
+                ("velocity_unit", d.velocity_unit.counts_per_s(1.0)),
             ] {
                 if !(v.is_finite() && v > 0.0) {
                     return Err(field(at(name), "must be a positive number".into()));
@@ -549,6 +595,9 @@ fn relative_to(origin: &Path, p: &Path) -> PathBuf {
 pub struct Scaling {
     /// Joint radians per count (direction included).
     pub rad_per_count: f64,
+    /// Joint rad/s per unit of the drive's velocity 0x606C (direction
+    /// included).
+    pub rad_s_per_unit: f64,
     /// The count at zero angle.
     pub zero: i64,
     /// Joint N.m per thousandth of rated torque (direction included).
@@ -558,8 +607,10 @@ pub struct Scaling {
 impl Scaling {
     /// The drive's scaling.
     pub fn of(d: &DriveSpec) -> Scaling {
+        let rad_per_count = d.direction * std::f64::consts::TAU / (d.counts_per_rev * d.gear_ratio);
         Scaling {
-            rad_per_count: d.direction * std::f64::consts::TAU / (d.counts_per_rev * d.gear_ratio),
+            rad_per_count,
+            rad_s_per_unit: rad_per_count * d.velocity_unit.counts_per_s(d.counts_per_rev),
             zero: d.zero_offset_counts,
             nm_per_permille: d.direction * f64::from(d.rated_torque_mnm) * 1e-6 * d.gear_ratio,
         }
@@ -570,9 +621,9 @@ impl Scaling {
         (i64::from(c) - self.zero) as f64 * self.rad_per_count
     }
 
-    /// Joint velocity, rad/s, of `v` counts per second.
+    /// Joint velocity, rad/s, of `v` in the drive's velocity unit.
     pub fn velocity(&self, v: i32) -> f64 {
-        f64::from(v) * self.rad_per_count
+        f64::from(v) * self.rad_s_per_unit
     }
 
     /// Joint torque, N.m, of `t` thousandths of rated torque.

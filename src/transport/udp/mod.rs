@@ -3,21 +3,21 @@
 //!
 //! Both sides authenticate every datagram with the session key, check the
 //! session nonces and take sequence numbers strictly increasing within a
-//! window ([`wire::SeqWindow`]). The host's socket is connected to the
+//! window ([`super::wire::SeqWindow`]). The host's socket is connected to the
 //! device's address, so the kernel drops datagrams from anyone else before
 //! they reach its buffer, and every read drains what is waiting (at most
 //! [`MAX_DRAIN`] datagrams, so a flood cannot hold up the tick). Nothing
 //! allocates after construction but a weight update.
 //!
 //! [`DeviceServer`] is the device side (`exobench device-sim`): every
-//! command passes its [`Guard`] before the simulated motors, whatever the
+//! command passes its [`super::guard::Guard`] before the simulated motors, whatever the
 //! network said.
 //!
-//! - [`link`]: what both sides keep of a session (nonces, numbers) and
+//! - `link.rs`: what both sides keep of a session (nonces, numbers) and
 //!   how they judge an authentic datagram's session fields;
-//! - [`host`]: the host's side, [`UdpDevice`], the [`Device`] the driver
-//!   runs, with its handshake;
-//! - [`server`]: the device's side, [`DeviceServer`].
+//! - `host.rs`: the host's side, [`UdpDevice`], the
+//!   [`crate::device::Device`] the driver runs, with its handshake;
+//! - `server.rs`: the device's side, [`DeviceServer`].
 
 mod host;
 mod link;
@@ -88,7 +88,7 @@ impl UdpSection {
 }
 
 /// The UDP transport: exobench's own authenticated wire format
-/// ([`wire`]), as `exobench device-sim` serves it.
+/// ([`super::wire`]), as `exobench device-sim` serves it.
 #[derive(Debug, Clone, Copy)]
 pub struct Udp;
 
