@@ -3,6 +3,57 @@
 
 use super::kickcat::{drive_args, drives, ecat_testbed, walk_recording, Bus, SESSIONS};
 
+/// The emulated Ingenia drive's product code.
+const PRODUCT: &str = "0x03b11002";
+
+/// What one `drive` session said, and its recording (in a folder of its
+/// own, removed with it), with the bus it ran on and the guard that kept
+/// it the only session (dropped last).
+struct Run {
+    out: std::process::Output,
+    err: String,
+    rec: std::path::PathBuf,
+    _dir: super::common::TempDir,
+    _bus: Bus,
+    _one: std::sync::MutexGuard<'static, ()>,
+}
+
+/// One armed `drive` session of `seconds` on an emulated bus of `drives`
+/// (see [`Bus::start_with`]), one session at a time: the Wearable Walker's
+/// testbed at 1 kHz with the drives `drive_yaml` declares, its text passed
+/// through `edit`; `None` where the bus cannot run here (said so).
+fn session_on(
+    drives: &[Option<&str>],
+    op_delay_ms: u32,
+    seconds: &str,
+    drive_yaml: &str,
+    edit: impl Fn(String) -> String,
+) -> Option<Run> {
+    let one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+    let bus = Bus::start_with(drives, op_delay_ms)?;
+    let dir = super::common::tmp();
+    let walk = walk_recording(dir.path());
+    let tb = ecat_testbed(dir.path(), drive_yaml, &walk, 40.0);
+    std::fs::write(&tb, edit(std::fs::read_to_string(&tb).unwrap())).unwrap();
+    let rec = dir.path().join("session.mcap");
+    let out = bus.exobench_owned(&drive_args(&tb, &rec, seconds, true));
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    Some(Run {
+        out,
+        err,
+        rec,
+        _dir: dir,
+        _bus: bus,
+        _one: one,
+    })
+}
+
+/// [`session_on`] with the plain testbed: no OP delay, the drives as
+/// [`drives`] declares them.
+fn armed(drives_with: &[Option<&str>], seconds: &str) -> Option<Run> {
+    session_on(drives_with, 0, seconds, &drives("", PRODUCT), |t| t)
+}
+
 /// The link report's count of exchanges before OP, from `drive`'s output.
 fn before_op(err: &str) -> u64 {
     let at = err
@@ -21,28 +72,22 @@ fn before_op(err: &str) -> u64 {
 #[test]
 fn a_bus_slow_to_reach_op_starts_and_runs() {
     for delay_ms in [300u32, 800] {
-        let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
-        let Some(bus) = Bus::start_with(&[None; 4], delay_ms) else {
+        let started = std::time::Instant::now();
+        let Some(r) = session_on(&[None; 4], delay_ms, "1", &drives("", PRODUCT), |t| t) else {
             return;
         };
-        let dir = super::common::tmp();
-        let walk = walk_recording(dir.path());
-        let tb = ecat_testbed(dir.path(), &drives("", "0x03b11002"), &walk, 40.0);
-        let rec = dir.path().join("slow.mcap");
-        let started = std::time::Instant::now();
-        let out = bus.exobench_owned(&drive_args(&tb, &rec, "1", true));
+        let (out, err, rec) = (&r.out, &r.err, &r.rec);
         let took = started.elapsed().as_secs_f64();
-        let err = String::from_utf8_lossy(&out.stderr);
         assert!(out.status.success(), "{delay_ms} ms: {err}");
         assert!(err.contains("the session's duration was reached"), "{err}");
         // The wait took at least the delay: one exchange a millisecond or so.
-        let n = before_op(&err);
+        let n = before_op(err);
         assert!(
             n >= u64::from(delay_ms) / 10,
             "{delay_ms} ms: {n} exchanges before OP"
         );
         assert!(took >= 1.0 + f64::from(delay_ms) / 1000.0, "{took} s");
-        let ticks = exobench::replay::ReplayDevice::open(&rec)
+        let ticks = exobench::replay::ReplayDevice::open(rec)
             .unwrap()
             .ticks()
             .len();
@@ -55,22 +100,17 @@ fn a_bus_slow_to_reach_op_starts_and_runs() {
 /// with its AL state and AL status code; nothing was armed.
 #[test]
 fn an_op_that_never_comes_names_each_subdevice_short_of_it() {
-    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
-    let Some(bus) = Bus::start_with(&[None; 4], 3000) else {
+    let op_in_half_a_second = |t: String| {
+        t.replace(
+            "frame_timeout_ms: 20\n",
+            "frame_timeout_ms: 20\n    op_timeout_ms: 500\n",
+        )
+    };
+    let drive_yaml = drives("", PRODUCT);
+    let Some(r) = session_on(&[None; 4], 3000, "1", &drive_yaml, op_in_half_a_second) else {
         return;
     };
-    let dir = super::common::tmp();
-    let walk = walk_recording(dir.path());
-    let tb = ecat_testbed(dir.path(), &drives("", "0x03b11002"), &walk, 40.0);
-    let text = std::fs::read_to_string(&tb).unwrap();
-    let text = text.replace(
-        "frame_timeout_ms: 20\n",
-        "frame_timeout_ms: 20\n    op_timeout_ms: 500\n",
-    );
-    std::fs::write(&tb, text).unwrap();
-    let rec = dir.path().join("never.mcap");
-    let out = bus.exobench_owned(&drive_args(&tb, &rec, "1", true));
-    let err = String::from_utf8_lossy(&out.stderr);
+    let (out, err) = (&r.out, &r.err);
     eprintln!("{err}");
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(
@@ -98,17 +138,11 @@ fn an_op_that_never_comes_names_each_subdevice_short_of_it() {
 /// the drive would follow the controlword again after the release.
 #[test]
 fn safe_torque_off_latches_the_stop_and_no_drive_is_enabled_again() {
-    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
     let sto = r#""drive_sto_after_s": 1.0, "drive_sto_hold_s": 0.5"#;
-    let Some(bus) = Bus::start_with(&[Some(sto), None, None, None], 0) else {
+    let Some(r) = armed(&[Some(sto), None, None, None], "3") else {
         return;
     };
-    let dir = super::common::tmp();
-    let walk = walk_recording(dir.path());
-    let tb = ecat_testbed(dir.path(), &drives("", "0x03b11002"), &walk, 40.0);
-    let rec = dir.path().join("sto.mcap");
-    let out = bus.exobench_owned(&drive_args(&tb, &rec, "3", true));
-    let err = String::from_utf8_lossy(&out.stderr);
+    let (out, err, rec) = (&r.out, &r.err, &r.rec);
     // A stop on the device's word: exit 1, its cause first.
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.starts_with("drive: stopped at tick "), "{err}");
@@ -118,7 +152,7 @@ fn safe_torque_off_latches_the_stop_and_no_drive_is_enabled_again() {
         "{err}"
     );
     assert!(err.contains("1 stops"), "{err}");
-    let r = exobench::replay::ReplayDevice::open(&rec).unwrap();
+    let r = exobench::replay::ReplayDevice::open(rec).unwrap();
     let faults = r.device_faults();
     assert_eq!(faults.len(), 1, "{faults:?}");
     let (at, code) = faults[0];
@@ -158,17 +192,11 @@ fn safe_torque_off_latches_the_stop_and_no_drive_is_enabled_again() {
 /// faulted drive down at the end is no second error.
 #[test]
 fn a_drive_fault_ends_the_session_like_any_stop_with_its_cause_first() {
-    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
     let fault = r#""drive_fault_after_s": 1.0"#;
-    let Some(bus) = Bus::start_with(&[None, None, None, Some(fault)], 0) else {
+    let Some(r) = armed(&[None, None, None, Some(fault)], "2.5") else {
         return;
     };
-    let dir = super::common::tmp();
-    let walk = walk_recording(dir.path());
-    let tb = ecat_testbed(dir.path(), &drives("", "0x03b11002"), &walk, 40.0);
-    let rec = dir.path().join("fault.mcap");
-    let out = bus.exobench_owned(&drive_args(&tb, &rec, "2.5", true));
-    let err = String::from_utf8_lossy(&out.stderr);
+    let (out, err, rec) = (&r.out, &r.err, &r.rec);
     assert_eq!(out.status.code(), Some(1), "{err}");
     let first = err.lines().find(|l| l.starts_with("drive: ")).unwrap_or("");
     assert!(
@@ -186,7 +214,7 @@ fn a_drive_fault_ends_the_session_like_any_stop_with_its_cause_first() {
         .unwrap_or_else(|| panic!("no PI files: {err}"));
     let n = std::fs::read_dir(scores.trim()).unwrap().count();
     assert!(n > 5, "{n} PI files in {scores}");
-    let r = exobench::replay::ReplayDevice::open(&rec).unwrap();
+    let r = exobench::replay::ReplayDevice::open(rec).unwrap();
     let (at, code) = r.device_faults()[0];
     assert_eq!(code, 1 + 3 + (0x2310 << 8), "{code:#x}");
     let ticks = r.ticks();
@@ -216,17 +244,11 @@ fn drive_error_codes_are_named_by_the_standard_or_their_group() {
 /// was given any torque, the other drives' neither.
 #[test]
 fn a_drive_without_cst_is_a_stop_naming_it_and_no_joint_gets_torque() {
-    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
     let no_cst = r#""drive_modes": [8, 9]"#;
-    let Some(bus) = Bus::start_with(&[None, Some(no_cst), None, None], 0) else {
+    let Some(r) = armed(&[None, Some(no_cst), None, None], "2") else {
         return;
     };
-    let dir = super::common::tmp();
-    let walk = walk_recording(dir.path());
-    let tb = ecat_testbed(dir.path(), &drives("", "0x03b11002"), &walk, 40.0);
-    let rec = dir.path().join("no_cst.mcap");
-    let out = bus.exobench_owned(&drive_args(&tb, &rec, "2", true));
-    let err = String::from_utf8_lossy(&out.stderr);
+    let (out, err, rec) = (&r.out, &r.err, &r.rec);
     assert_eq!(out.status.code(), Some(1), "{err}");
     let first = err.lines().next().unwrap_or("");
     assert!(
@@ -236,7 +258,7 @@ fn a_drive_without_cst_is_a_stop_naming_it_and_no_joint_gets_torque() {
             ),
         "{err}"
     );
-    let r = exobench::replay::ReplayDevice::open(&rec).unwrap();
+    let r = exobench::replay::ReplayDevice::open(rec).unwrap();
     let (at, code) = r.device_faults()[0];
     assert_eq!(code & 0xFF, 0x21 + 1, "{code:#x}");
     let ticks = r.ticks();
@@ -290,22 +312,16 @@ fn a_drive_velocity_in_rpm_is_scaled_as_the_testbed_declares() {
     let rpm = r#""drive_velocity_divisor": 2184.533, "motor_friction": 1e-5"#;
     let mut slopes = Vec::new();
     for unit in ["rpm", "counts_per_s"] {
-        let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
-        let Some(bus) = Bus::start_with(&[Some(rpm); 4], 0) else {
-            return;
-        };
-        let dir = super::common::tmp();
-        let walk = walk_recording(dir.path());
-        let d = drives("", "0x03b11002").replace(
+        let d = drives("", PRODUCT).replace(
             "        limits: {",
             &format!("        velocity_unit: {unit}\n        limits: {{"),
         );
-        let tb = ecat_testbed(dir.path(), &d, &walk, 40.0);
-        let rec = dir.path().join("rpm.mcap");
-        let out = bus.exobench_owned(&drive_args(&tb, &rec, "3", true));
-        let err = String::from_utf8_lossy(&out.stderr);
+        let Some(r) = session_on(&[Some(rpm); 4], 0, "3", &d, |t| t) else {
+            return;
+        };
+        let (out, err, rec) = (&r.out, &r.err, &r.rec);
         assert!(out.status.success(), "{unit}: {err}");
-        slopes.push(velocity_slope(&rec));
+        slopes.push(velocity_slope(rec));
     }
     eprintln!("velocity against the angle's derivative, rpm and counts/s declared: {slopes:?}");
     assert!(
