@@ -582,13 +582,16 @@ fn crate_fixture_recording() -> PathBuf {
     use exobench::sim::subject::cohort;
     use exobench::simulate::session::TrialSpec;
     use exobench::tick::Backpressure;
-    static MADE: std::sync::OnceLock<(TempDir, PathBuf)> = std::sync::OnceLock::new();
+    // Under cargo's scratch folder for tests, not a temporary folder: a
+    // static is never dropped, so a TempDir here was left behind by every
+    // run. The same bytes each time, renamed into place whole.
+    static MADE: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
     MADE.get_or_init(|| {
         let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
         let (s, t) = SimTestbed::load(&root.join("testbeds/wearable_walker_sim.yaml")).unwrap();
         let c = cohort(&s.population, s.seed, 1, s.sensors.fsr_gain_sd);
-        let dir = tmp();
-        let p = dir.path().join("s.mcap");
+        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+        let p = dir.join(format!("crate_fixture_{}.mcap", std::process::id()));
         let mut rec = McapRecorder::create(&p, Default::default(), Backpressure::Block).unwrap();
         TrialSpec {
             sim: &s,
@@ -601,8 +604,9 @@ fn crate_fixture_recording() -> PathBuf {
         .run(&mut rec)
         .unwrap();
         rec.finish().unwrap();
-        (dir, p)
+        let done = dir.join("crate_fixture.mcap");
+        std::fs::rename(&p, &done).unwrap();
+        done
     })
-    .1
     .clone()
 }
