@@ -261,7 +261,6 @@ impl<I: ProcessImage> EthercatDevice<I> {
             self.frame.fsr = f.fsr;
             self.frame.wrench = f.wrench;
         }
-        let mut all_enabled = true;
         let mut quick = false;
         // A drive's departure from what was asked: the stop, after the loop.
         let mut stop: Option<DeviceFault> = None;
@@ -307,7 +306,6 @@ impl<I: ProcessImage> EthercatDevice<I> {
                 }));
             }
             self.enabled[k] = wanted && state == cia402::State::Enabled && mode == CST as i8;
-            all_enabled &= state == cia402::State::Enabled;
             quick |= state == cia402::State::QuickStop;
         }
         if let Some(f) = stop {
@@ -324,7 +322,8 @@ impl<I: ProcessImage> EthercatDevice<I> {
         if self.fault.is_some() {
             status |= STATUS_FAULT;
         }
-        if all_enabled {
+        // Armed on the drives' word: every one enabled in CST, as asked.
+        if self.enabled.iter().all(|&e| e) {
             status |= STATUS_ARMED;
         }
         if quick || self.drives.iter().any(|d| d.target() == Target::QuickStop) {
