@@ -273,6 +273,12 @@ pub mod meta {
     pub const DEVICE: &str = "device";
     /// The device testbed's name.
     pub const TESTBED: &str = "testbed";
+    /// What opening the device set up (a drive's own limits, each
+    /// opt-out), one line each.
+    pub const DEVICE_NOTES: &str = "device_notes";
+    /// Given when the session ran on a bench (`--bench`): which channels
+    /// a replay filled.
+    pub const BENCH: &str = "bench";
 }
 
 /// Keys of EUROBENCH PI files.

@@ -21,6 +21,12 @@ pub struct DriveArgs {
     /// panel's `a` key; `s` or space is the stop, as Ctrl-C.
     #[arg(long)]
     pub arm: bool,
+    /// On a bench, with nobody wearing the device: allows arming when a
+    /// replay fills some of the device's channels (the EtherCAT section's
+    /// `replay`). Recorded in the session's metadata, and shown on the
+    /// panel and in the live view.
+    #[arg(long)]
+    pub bench: bool,
     /// The simulated device in process, in real time (or `--fast`).
     #[arg(long, conflicts_with = "replay")]
     pub sim: bool,
@@ -92,6 +98,7 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
     let DriveArgs {
         device,
         arm,
+        bench,
         sim,
         fast,
         sim_testbed,
@@ -149,6 +156,7 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
         onboard,
         secret: key,
         arm,
+        bench,
         operator: None,
         real_time: exobench::session::rt::RealTime {
             priority: rt_priority,

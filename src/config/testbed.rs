@@ -83,6 +83,11 @@ pub struct Actuation {
     pub torque_limit_nm: f64,
     /// Largest rate of change of joint torque, N.m/s.
     pub torque_rate_limit_nm_per_s: f64,
+    /// Fastest joint speed the device may reach, deg/s, if it has one: a
+    /// drive's max motor speed 0x6080 is set from it, through the
+    /// transmission.
+    #[serde(default)]
+    pub max_joint_speed_deg_s: Option<f64>,
 }
 
 impl Actuation {
@@ -315,6 +320,9 @@ impl Testbed {
                 1e6,
             ),
         ]);
+        if let Some(v) = a.max_joint_speed_deg_s {
+            out.push(("actuation.max_joint_speed_deg_s".into(), v, 1.0, 10_000.0));
+        }
         out
     }
 

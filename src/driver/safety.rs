@@ -67,6 +67,9 @@ pub struct SafetyConfig {
     pub first_frame_s: f64,
     /// When the session arms.
     pub arming: Arming,
+    /// Some channels come from a replay, and the session is not on a
+    /// bench: every arm is refused.
+    pub bench_only: bool,
 }
 
 impl SafetyConfig {
@@ -78,6 +81,7 @@ impl SafetyConfig {
             watchdog_s: f64::from(t.safety.watchdog_ms) / 1000.0,
             first_frame_s: f64::INFINITY,
             arming: Arming::Operator,
+            bench_only: false,
         }
     }
 
@@ -160,6 +164,8 @@ pub enum EventKind {
     Disarmed,
     /// An arm was asked for while stopped, or before any good frame.
     ArmRefused,
+    /// An arm was asked for with channels from a replay, not on a bench.
+    ArmRefusedReplay,
     /// The stop latched.
     Stopped(StopCause),
     /// The operator left a stop (disarmed).
@@ -200,6 +206,11 @@ impl std::fmt::Display for SafetyEvent {
             EventKind::Armed => "armed".to_owned(),
             EventKind::Disarmed => "disarmed".to_owned(),
             EventKind::ArmRefused => "arm refused (stopped, or no good frame yet)".to_owned(),
+            EventKind::ArmRefusedReplay => {
+                "arm refused: channels come from a replay, and the session is not on a bench \
+                 (--bench)"
+                    .to_owned()
+            }
             EventKind::Stopped(StopCause::Operator) => "stop: the operator".to_owned(),
             EventKind::Stopped(StopCause::Signal) => "stop: a signal".to_owned(),
             EventKind::Stopped(StopCause::Watchdog) => "stop: the watchdog".to_owned(),
@@ -514,7 +525,10 @@ impl<D: Device> Safety<D> {
         let asked = self.operator.arm.swap(false, Ordering::Relaxed) || arm_scripted;
         let at_start = self.config.arming == Arming::AtStart && self.counts.armed == 0;
         if asked || (at_start && self.good_frames > 0 && self.state == State::Disarmed) {
-            if self.state == State::Disarmed && self.good_frames > 0 {
+            if self.config.bench_only {
+                self.counts.arm_refused += 1;
+                self.event(tick, now, EventKind::ArmRefusedReplay);
+            } else if self.state == State::Disarmed && self.good_frames > 0 {
                 self.state = State::Armed;
                 self.counts.armed += 1;
                 self.applied = [0.0; ACTUATED];

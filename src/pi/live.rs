@@ -59,6 +59,9 @@ pub struct LiveView {
     pub torque: [f64; 4],
     /// Whether the motors were on (torque mode) at the last tick.
     pub torque_on: bool,
+    /// Whether the session runs on a bench (`--bench`): nobody wears the
+    /// device, and a replay may fill its channels.
+    pub bench: bool,
 }
 
 /// The live headline: the scores a panel, the live view's
@@ -92,6 +95,8 @@ pub struct Headline {
     pub torque_on: bool,
     /// Ticks the scorer could not keep up with (real time).
     pub unscored: u64,
+    /// Whether the session runs on a bench (`--bench`).
+    pub bench: bool,
 }
 
 impl Headline {
@@ -156,8 +161,9 @@ impl Headline {
     pub fn line(&self) -> String {
         let opt = |x: Option<f64>, d: usize| x.map_or("–".to_owned(), |v| format!("{v:.d$}"));
         format!(
-            "t {:7.1} s  φ {:+.0} φ̂ {:+.2}  acc 5 s {} % all {} %  rmse {}/{}  \
+            "{}t {:7.1} s  φ {:+.0} φ̂ {:+.2}  acc 5 s {} % all {} %  rmse {}/{}  \
              cuff rms {} N  transition peak {} N.m/s  LGF {:.2}  {}{}",
+            if self.bench { "BENCH  " } else { "" },
             self.time,
             self.phase,
             self.phase_estimate,
@@ -207,6 +213,7 @@ impl LiveView {
             lgf_weight: self.weight,
             torque_on: self.torque_on,
             unscored: self.dropped,
+            bench: self.bench,
             ..Headline::of(&self.values)
         }
     }
@@ -306,9 +313,14 @@ fn score_loop(
             weight: r.control.weight,
             torque: r.control.torque,
             torque_on: r.mode != Mode::Off,
+            bench: false,
         };
         if let Ok(mut g) = view.lock() {
-            *g = v;
+            // The session's own word, set once at its start.
+            *g = LiveView {
+                bench: g.bench,
+                ..v
+            };
         }
     };
     let _ = rx.for_each(|r| -> std::result::Result<(), ()> {

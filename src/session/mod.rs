@@ -120,6 +120,11 @@ pub struct DriveOptions {
     /// frame for a recording without the safety layer's state), and the
     /// simulator on a virtual clock arms at its first frame.
     pub arm: bool,
+    /// On a bench, with nobody wearing the device: arming is allowed when
+    /// a replay fills some of the device's channels (refused otherwise,
+    /// naming them). Recorded in the metadata, shown on the panel and in
+    /// the live view.
+    pub bench: bool,
     /// Where the operator's arm and stop requests come from (the panel's
     /// keys); the session's own when `None`.
     pub operator: Option<Arc<Operator>>,
@@ -148,6 +153,7 @@ impl DriveOptions {
             secret: None,
             onboard: false,
             arm: false,
+            bench: false,
             operator: None,
             real_time: rt::RealTime::default(),
         }
@@ -226,7 +232,11 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     // A transport's device is opened before the recording starts: an
     // address or section that is wrong is an error with nothing written.
     let (opened, device_name) = open_device(opts, &testbed)?;
-    let md = metadata(
+    let notes = opened.as_ref().map_or(&[][..], |o| &o.notes[..]);
+    for n in notes {
+        eprintln!("drive: {n}");
+    }
+    let mut md = metadata(
         &recorded,
         &params,
         period,
@@ -234,6 +244,19 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         &testbed,
         model.as_deref(),
     );
+    if !notes.is_empty() {
+        md.insert(meta::DEVICE_NOTES.into(), notes.join("\n"));
+    }
+    let replayed = opened.as_ref().and_then(|o| o.replayed.clone());
+    let bench_only = bench_only(opts, replayed.as_deref())?;
+    if opts.bench {
+        md.insert(
+            meta::BENCH.into(),
+            replayed
+                .as_deref()
+                .map_or("no channel replayed".into(), |r| format!("replayed: {r}")),
+        );
+    }
     let real_time = matches!(
         opts.source,
         Source::Device(_) | Source::Sim { fast: false, .. }
@@ -247,6 +270,9 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     };
     let rec = McapRecorder::create(&opts.record, md, bp)?;
     let scorer = LiveScorer::start(&embedded_definitions()?, 0.5, bp)?;
+    if let Ok(mut v) = scorer.view_handle().lock() {
+        v.bench = opts.bench;
+    }
     let operator = opts.operator.clone().unwrap_or_default();
     let panel = opts
         .panel
@@ -262,7 +288,10 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         onboard_possible(opts, opened.as_mut(), source.as_ref())?;
     }
     let controller = Controller::new(params, &testbed);
-    let safety = SafetyConfig::of(&testbed);
+    let safety = SafetyConfig {
+        bench_only,
+        ..SafetyConfig::of(&testbed)
+    };
     // Last, so that only the tick's threads take the priority: the
     // recorder, scorer and views started above keep the normal one.
     let rt_lines = if real_time && opts.real_time.any() {
@@ -318,6 +347,29 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         &mut rec,
     );
     finish(opts, rec, panel, outcome, params, model, rt_lines)
+}
+
+/// Whether arming must wait for a bench: some channels come from a
+/// replay and `--bench` was not given. Asked to arm at the start then,
+/// the session is refused, naming them.
+fn bench_only(opts: &DriveOptions, replayed: Option<&str>) -> Result<bool> {
+    match replayed {
+        Some(r) if opts.bench => {
+            eprintln!(
+                "drive: on a bench: channels from a replay ({r}); nobody may wear the device"
+            );
+            Ok(false)
+        }
+        Some(r) if opts.arm => Err(Error::Usage(format!(
+            "arming with channels from a replay ({r}): a recording would time the torque of \
+             whoever wears the device; give --bench, on a bench with nobody wearing it"
+        ))),
+        Some(r) => {
+            eprintln!("drive: channels from a replay ({r}): arming is refused without --bench");
+            Ok(true)
+        }
+        None => Ok(false),
+    }
 }
 
 /// What a session ran on.

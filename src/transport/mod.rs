@@ -50,6 +50,13 @@ pub struct Opened {
     /// The transport's threads on the tick's path (an EtherCAT TX/RX
     /// loop), which take the tick's real-time provisions.
     pub threads: Vec<std::os::unix::thread::RawPthread>,
+    /// What opening it set up that the operator should know before arming
+    /// (a drive's own limits, each opt-out), one line each: printed when
+    /// the session starts and kept in its metadata.
+    pub notes: Vec<String>,
+    /// The channels a replay fills, if any (named): the session arms only
+    /// on a bench then, with nobody wearing the device.
+    pub replayed: Option<String>,
 }
 
 /// One way to reach a device.

@@ -89,7 +89,8 @@ fn a_session_in_cst_moves_the_emulated_motors_with_the_torque_and_scores() {
     let Some(bus) = Bus::start(4) else { return };
     let dir = super::common::tmp();
     let walk = walk_recording(dir.path());
-    let limits = "max_current_permille: 500, software_position_limits: true, quick_stop_option: 2";
+    // Every limit the drive has is set by default; the current's is given.
+    let limits = "max_current_permille: 500";
     let tb = ecat_testbed(dir.path(), &drives(limits, "0x03b11002"), &walk, 40.0);
     let rec = dir.path().join("ecat.mcap");
     let out = bus.exobench_owned(&drive_args(&tb, &rec, "10", true));
@@ -101,6 +102,12 @@ fn a_session_in_cst_moves_the_emulated_motors_with_the_torque_and_scores() {
         "{err}"
     );
     assert!(err.contains("period error p50"), "{err}");
+    // What each drive's limits came to, printed before the session and kept
+    // in its metadata.
+    let limits_line = "drive: l_knee drive limits: 0x6073 500‰, 0x607D -3335964..133439 counts, \
+                       0x605A 2, 0x6007 3, SM watchdog 50 ms; not in its dictionary: 0x6072 or \
+                       0x60E0/0x60E1 (max torque), 0x6080 (max motor speed)";
+    assert!(err.contains(limits_line), "{err}");
 
     // The recording: 10 000 ticks at 1 kHz, every one a fresh frame from the bus.
     let r = exobench::replay::ReplayDevice::open(&rec).unwrap();
@@ -231,6 +238,7 @@ fn a_session_in_cst_moves_the_emulated_motors_with_the_torque_and_scores() {
         };
         assert_eq!(value(0x6073, 0), 500, "drive {k}");
         assert_eq!(value(0x605A, 0), 2, "drive {k}");
+        assert_eq!(value(0x6007, 0), 3, "drive {k}");
         // The hip's range −30°…125°, the knee's −5°…125°, in counts.
         let (lo, hi) = if k % 2 == 0 {
             (-30.0f64, 125.0f64)
@@ -327,15 +335,6 @@ fn a_testbed_that_does_not_match_the_bus_is_refused_before_anything_moves() {
         (
             drives("", "0x03b11003"),
             "#0 0x1000 EVS-NET-01: is vendor 0x0000029c product 0x03b11002",
-        ),
-        // A limit the drive's dictionary lacks: it stays out of OP.
-        (
-            drives("max_torque: true", "0x03b11002"),
-            "0x6072:00 (max torque)",
-        ),
-        (
-            drives("max_motor_speed: 3000", "0x03b11002"),
-            "0x6080:00 (max motor speed)",
         ),
         // A sensor the drive's dictionary lacks.
         (
@@ -732,6 +731,14 @@ fn a_section_that_is_wrong_is_an_error_naming_its_field_before_the_bus_is_touche
         (
             good.replace("subdevice: { position: 0 }", "subdevice: { position: 0, alias: 3 }"),
             "field `device.ethercat.drives[0].subdevice`: give one of `position` and `alias`",
+        ),
+        (
+            good.replacen("limits: {  }", "limits: { quick_stop_option: 6 }", 1),
+            "field `device.ethercat.drives[0].limits.quick_stop_option`: must be 0 to 3",
+        ),
+        (
+            good.replacen("limits: {  }", "limits: { opt_out: [max_speed] }", 1),
+            "unknown variant `max_speed`",
         ),
         (
             good.replace("product: 0x03b11002", "product: 0xZZ"),

@@ -54,6 +54,18 @@ fn armed(drives_with: &[Option<&str>], seconds: &str) -> Option<Run> {
     session_on(drives_with, 0, seconds, &drives("", PRODUCT), |t| t)
 }
 
+/// The first line of `drive`'s report, after what it said as the session
+/// started (each drive's limits, the bench).
+fn first_reported(err: &str) -> &str {
+    err.lines()
+        .find(|l| {
+            l.starts_with("drive: ")
+                && !l.contains(" drive limits: ")
+                && !l.starts_with("drive: on a bench: ")
+        })
+        .unwrap_or("")
+}
+
 /// The link report's count of exchanges before OP, from `drive`'s output.
 fn before_op(err: &str) -> u64 {
     let at = err
@@ -100,12 +112,8 @@ fn a_bus_slow_to_reach_op_starts_and_runs() {
 /// with its AL state and AL status code; nothing was armed.
 #[test]
 fn an_op_that_never_comes_names_each_subdevice_short_of_it() {
-    let op_in_half_a_second = |t: String| {
-        t.replace(
-            "frame_timeout_ms: 20\n",
-            "frame_timeout_ms: 20\n    op_timeout_ms: 500\n",
-        )
-    };
+    let op_in_half_a_second =
+        |t: String| t.replace("op_timeout_ms: 10000\n", "op_timeout_ms: 500\n");
     let drive_yaml = drives("", PRODUCT);
     let Some(r) = session_on(&[None; 4], 3000, "1", &drive_yaml, op_in_half_a_second) else {
         return;
@@ -145,7 +153,10 @@ fn safe_torque_off_latches_the_stop_and_no_drive_is_enabled_again() {
     let (out, err, rec) = (&r.out, &r.err, &r.rec);
     // A stop on the device's word: exit 1, its cause first.
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.starts_with("drive: stopped at tick "), "{err}");
+    assert!(
+        first_reported(err).starts_with("drive: stopped at tick "),
+        "{err}"
+    );
     assert!(
         err.contains("the l_hip drive left operation enabled unasked: statusword 0x")
             && err.contains("switch on disabled"),
@@ -198,7 +209,7 @@ fn a_drive_fault_ends_the_session_like_any_stop_with_its_cause_first() {
     };
     let (out, err, rec) = (&r.out, &r.err, &r.rec);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    let first = err.lines().find(|l| l.starts_with("drive: ")).unwrap_or("");
+    let first = first_reported(err);
     assert!(
         first.starts_with("drive: stopped at tick ")
             && first
@@ -250,7 +261,7 @@ fn a_drive_without_cst_is_a_stop_naming_it_and_no_joint_gets_torque() {
     };
     let (out, err, rec) = (&r.out, &r.err, &r.rec);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    let first = err.lines().next().unwrap_or("");
+    let first = first_reported(err);
     assert!(
         first.starts_with("drive: stopped at tick ")
             && first.contains(
@@ -334,4 +345,59 @@ fn a_drive_velocity_in_rpm_is_scaled_as_the_testbed_declares() {
         "counts per second declared: slope {}",
         slopes[1]
     );
+}
+
+/// Every limit the drive's dictionary has is on unless opted out, and the
+/// session prints what each drive took; channels from a replay arm only on
+/// a bench: with `--bench` the recording says so, and `--arm` without it
+/// is refused before anything is recorded, naming the channels.
+#[test]
+fn limits_are_on_unless_opted_out_and_replayed_channels_arm_only_on_a_bench() {
+    let opted = drives("opt_out: [sm_watchdog, quick_stop_option]", PRODUCT);
+    let Some(r) = session_on(&[None; 4], 0, "1", &opted, |t| t) else {
+        return;
+    };
+    assert!(r.out.status.success(), "{}", r.err);
+    let line = "drive: l_hip drive limits: 0x6073 546‰, 0x607D -800631..3335964 counts, \
+                0x6007 3; not in its dictionary: 0x6072 or 0x60E0/0x60E1 (max torque), 0x6080 \
+                (max motor speed); opted out: sm_watchdog, quick_stop_option";
+    assert!(r.err.contains(line), "{}", r.err);
+    let replayed = "angle.l_ankle, velocity.l_ankle, angle.r_ankle, velocity.r_ankle, \
+                    fsr.* (8), wrench.* (24)";
+    assert!(
+        r.err.contains(&format!(
+            "drive: on a bench: channels from a replay ({replayed})"
+        )),
+        "{}",
+        r.err
+    );
+    let md = exobench::replay::ReplayDevice::open(&r.rec)
+        .unwrap()
+        .metadata()
+        .clone();
+    assert_eq!(md["bench"], format!("replayed: {replayed}"));
+    assert_eq!(
+        md["device_notes"].lines().count(),
+        4,
+        "{}",
+        md["device_notes"]
+    );
+    assert!(md["device_notes"].contains(&line["drive: ".len()..]));
+
+    // Armed without `--bench`: refused (a usage error), nothing recorded.
+    let tb = r._dir.path().join("walker_ecat.yaml");
+    let rec = r._dir.path().join("off_bench.mcap");
+    let args: Vec<String> = drive_args(&tb, &rec, "1", true)
+        .into_iter()
+        .filter(|a| a != "--bench")
+        .collect();
+    let out = r._bus.exobench_owned(&args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&format!("arming with channels from a replay ({replayed})"))
+            && err.contains("give --bench"),
+        "{err}"
+    );
+    assert!(!rec.exists(), "a recording was started");
 }

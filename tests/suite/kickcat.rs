@@ -225,36 +225,49 @@ pub fn drives(limits: &str, product: &str) -> String {
     s
 }
 
-/// The Wearable Walker's testbed at 1 kHz on the emulated bus, the
-/// sensors the drives do not have from `replay`.
+/// `testbeds/wearable_walker_ethercat.yaml` on the emulated bus: its
+/// interface, the emulator's frame timeout, `replay` for the sensors the
+/// drives do not have, the host's torque limit, and `drives` for its own.
 pub fn ecat_testbed(
     dir: &std::path::Path,
     drives: &str,
     replay: &std::path::Path,
     torque_nm: f64,
 ) -> PathBuf {
-    let walker = std::fs::read_to_string(
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("testbeds/wearable_walker.yaml"),
-    )
-    .unwrap();
-    let text = walker
-        .replace("  control_hz: 100\n", "  control_hz: 1000\n")
-        .replace("  torque_limit_nm: 40.0\n", &format!("  torque_limit_nm: {torque_nm}\n"))
-        .replace(
-            "\ndevice:\n",
-            &format!(
-                "\ndevice:\n  ethercat:\n    interface: {MAIN_SIDE}\n    \
-                 # The emulator on a loaded 2-core machine: a frame's round trip\n    \
-                 # reaches milliseconds.\n    frame_timeout_ms: 20\n    replay: {}\n    drives:\n{drives}",
-                replay.display()
-            ),
-        );
-    assert!(text.contains("ethercat:") && text.contains("control_hz: 1000"));
-    {
-        let p = dir.join("walker_ecat.yaml");
-        std::fs::write(&p, text).unwrap();
-        p
+    let file =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("testbeds/wearable_walker_ethercat.yaml");
+    let text = std::fs::read_to_string(file).unwrap();
+    let start = text.find("    drives:\n").expect("the file's drives");
+    let end = text
+        .find("\n# How this device's recordings")
+        .expect("its ingest map");
+    let text = format!("{}    drives:\n{drives}{}", &text[..start], &text[end..]);
+    let swaps = [
+        (
+            "    interface: eth1\n",
+            format!("    interface: {MAIN_SIDE}\n"),
+        ),
+        (
+            "    frame_timeout_ms: 2\n",
+            "    frame_timeout_ms: 20\n".to_owned(),
+        ),
+        (
+            "    replay: walk.mcap\n",
+            format!("    replay: {}\n", replay.display()),
+        ),
+        (
+            "  torque_limit_nm: 40.0\n",
+            format!("  torque_limit_nm: {torque_nm}\n"),
+        ),
+    ];
+    let mut text = text;
+    for (from, to) in swaps {
+        assert!(text.contains(from), "the EtherCAT testbed has no `{from}`");
+        text = text.replace(from, &to);
     }
+    let p = dir.join("walker_ecat.yaml");
+    std::fs::write(&p, text).unwrap();
+    p
 }
 
 /// A recording of the simulated walker to take the insoles, cuffs and
@@ -282,7 +295,7 @@ pub fn walk_recording(dir: &std::path::Path) -> PathBuf {
     rec
 }
 
-/// `exobench drive` on the emulated bus.
+/// `exobench drive` on the emulated bus (armed: on a bench).
 pub fn drive_args(
     testbed: &std::path::Path,
     rec: &std::path::Path,
@@ -305,7 +318,9 @@ pub fn drive_args(
     a.push("--record".into());
     a.push(rec.display().to_string());
     if arm {
+        // The replay fills the insoles and cuffs: a bench, nobody wearing it.
         a.push("--arm".into());
+        a.push("--bench".into());
     }
     a
 }

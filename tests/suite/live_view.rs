@@ -22,6 +22,8 @@ fn a_live_session_streams_its_topics_and_scores_to_a_foxglove_client() {
             "drive",
             "--sim",
             "--arm",
+            // Shown to every viewer: nobody wears the device.
+            "--bench",
             "--controller",
             "sfsm",
             "--duration",
@@ -169,6 +171,13 @@ fn a_live_session_streams_its_topics_and_scores_to_a_foxglove_client() {
     assert!(last["cuff_force_rms"].as_f64().unwrap() > 1.0, "{last}");
     assert!(last["ticks"].as_u64().unwrap() > 50, "{last}");
     assert_eq!(last["torque_on"], true, "{last}");
+    assert_eq!(last["bench"], true, "{last}");
+    // The panel's line says so first.
+    let h: exobench::pi::live::Headline = exobench::pi::live::Headline {
+        bench: true,
+        ..Default::default()
+    };
+    assert!(h.line().starts_with("BENCH  t "), "{}", h.line());
     drop(ws);
     let status = child.wait().unwrap();
     assert!(status.success());

@@ -209,6 +209,33 @@ fn an_arm_before_any_good_frame_or_in_a_stop_is_refused() {
     );
 }
 
+/// Channels from a replay, not on a bench: the operator's every arm is
+/// refused, each an event that says why, and no torque goes out.
+#[test]
+fn with_channels_from_a_replay_an_arm_off_the_bench_is_refused() {
+    let bench_only = |c: SafetyConfig| SafetyConfig {
+        bench_only: true,
+        ..c
+    };
+    let (mut d, _told, operator) = driver(bench_only, |_| {});
+    ticks(&mut d, 5);
+    for _ in 0..2 {
+        operator.arm();
+        let r = ticks(&mut d, 20);
+        assert_eq!(d.safety().state(), State::Disarmed);
+        assert!(r.records.iter().all(|x| x.mode != Mode::Torque));
+    }
+    assert_eq!(d.safety().counts().arm_refused, 2);
+    let said: Vec<String> = d.safety().events().iter().map(|e| e.to_string()).collect();
+    assert_eq!(said.len(), 2, "{said:?}");
+    assert!(
+        said.iter().all(|e| e.contains(
+            "arm refused: channels come from a replay, and the session is not on a bench (--bench)"
+        )),
+        "{said:?}"
+    );
+}
+
 #[test]
 fn the_watchdog_a_device_fault_and_a_signal_each_send_the_emergency_stop() {
     // The watchdog: frames stop at read 50 for 30 reads.

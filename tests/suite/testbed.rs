@@ -140,3 +140,35 @@ fn unknown_keys_and_bad_values_name_the_key() {
     let e = SimTestbed::load(&p).unwrap_err().to_string();
     assert!(e.contains("sed"), "{e}");
 }
+
+/// The EtherCAT testbed is the Wearable Walker's on drives: the same body,
+/// insoles, cuffs, safety and ingest map; only its rates, its speed limit
+/// and its device differ. Its section reads as the transport checks it.
+#[test]
+fn the_ethercat_testbed_is_the_wearable_walker_on_four_drives() {
+    use exobench::config::testbed::{Actuation, Testbed};
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("testbeds");
+    let walker = Testbed::load(&root.join("wearable_walker.yaml")).unwrap();
+    let ecat = Testbed::load(&root.join("wearable_walker_ethercat.yaml")).unwrap();
+    assert_eq!(ecat.links, walker.links);
+    assert_eq!(ecat.joints, walker.joints);
+    assert_eq!(ecat.insoles, walker.insoles);
+    assert_eq!(ecat.cuffs, walker.cuffs);
+    assert_eq!(ecat.safety, walker.safety);
+    assert_eq!(ecat.ingest, walker.ingest);
+    assert_eq!(ecat.rates.log_hz, walker.rates.log_hz);
+    assert_eq!(ecat.rates.control_hz, 1000);
+    assert_eq!(
+        ecat.actuation,
+        Actuation {
+            max_joint_speed_deg_s: Some(720.0),
+            ..walker.actuation
+        }
+    );
+    let checked = exobench::transport::ethercat::section::EthercatSection::of(&ecat).unwrap();
+    assert!(checked.drives.iter().all(|d| d.limits.opt_out.is_empty()));
+    assert_eq!(
+        checked.replayed().as_deref(),
+        Some("angle.l_ankle, velocity.l_ankle, angle.r_ankle, velocity.r_ankle, fsr.* (8), wrench.* (24)")
+    );
+}

@@ -219,14 +219,17 @@ pub struct DriveObject {
 
 /// The limit objects a scan reads of a drive: index, subindex, signed,
 /// bytes.
-const DRIVE_OBJECTS: [(u16, u8, bool, u8); 7] = [
+const DRIVE_OBJECTS: [(u16, u8, bool, u8); 10] = [
     (0x6076, 0, false, 4),
     (0x6072, 0, false, 2),
+    (0x60E0, 0, false, 2),
+    (0x60E1, 0, false, 2),
     (0x6073, 0, false, 2),
     (0x6080, 0, false, 4),
     (0x607D, 1, true, 4),
     (0x607D, 2, true, 4),
     (0x605A, 0, true, 2),
+    (0x6007, 0, true, 2),
 ];
 
 impl SubDeviceInfo {
@@ -483,4 +486,30 @@ where
         ));
     }
     Ok(())
+}
+
+/// Whether object `index:sub` is in the drive's dictionary: `false` only
+/// on the drive's own word (SDO abort "object does not exist" or
+/// "subindex does not exist"); any other failure is an error.
+pub async fn has<S>(
+    sd: &ethercrab::SubDeviceRef<'_, S>,
+    index: u16,
+    sub: u8,
+) -> std::result::Result<bool, String>
+where
+    S: std::ops::Deref<Target = ethercrab::SubDevice>,
+{
+    use ethercrab::error::{CoeAbortCode as A, Error as E, MailboxError};
+    match sd.sdo_read::<u8>(index, sub).await {
+        Ok(_) => Ok(true),
+        Err(E::Mailbox(MailboxError::Aborted {
+            code: A::NotFound | A::SubIndexNotFound,
+            ..
+        })) => Ok(false),
+        Err(e) => Err(format!(
+            "{index:#06x}:{sub:02x} ({}): {}",
+            super::objects::label(index),
+            explain(&e)
+        )),
+    }
 }

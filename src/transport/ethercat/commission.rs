@@ -10,7 +10,9 @@
 //!    target torque) and TxPDO 0x1A00 (statusword, position, velocity,
 //!    torque, error code, then the sensors it carries) written, assigned
 //!    (0x1C12, 0x1C13) and read back;
-//! 4. the limits the testbed names written, read back and compared;
+//! 4. its own limits, the lost-connection reaction and the SyncManager
+//!    watchdog written from the testbed, read back and compared
+//!    (`limits.rs`);
 //! 5. a sensor on any other SubDevice found in its TxPDO map;
 //! 6. SAFE-OP, and each SubDevice's process data sized as laid out.
 //!
@@ -58,7 +60,7 @@ pub fn commission(
     interface: &str,
     checked: &Checked,
     testbed: &Testbed,
-) -> Result<(BusImage, Layout)> {
+) -> Result<(BusImage, Layout, Vec<String>)> {
     let pdu = Duration::from_secs_f64(checked.section.frame_timeout_ms * 1e-3);
     let dc = checked.section.distributed_clocks.is_some();
     let mut attempt = 1;
@@ -77,7 +79,7 @@ pub fn commission(
             up => break (bus, up),
         }
     };
-    let (stage, layout, labels, sizes) = up.map_err(|e| match e {
+    let (stage, layout, labels, sizes, notes) = up.map_err(|e| match e {
         // The last of several: say that it was not the first.
         crate::error::Error::Bus {
             interface,
@@ -106,10 +108,14 @@ pub fn commission(
             bring_ups: attempt as u64,
         },
         layout,
+        notes,
     ))
 }
 
-type BroughtUp = (Stage, Layout, Vec<String>, Vec<(usize, usize)>);
+/// The bus in SAFE-OP, its layout, each SubDevice's label, each one's
+/// process data sizes, and the lines that say what each drive's limits
+/// came to.
+type BroughtUp = (Stage, Layout, Vec<String>, Vec<(usize, usize)>, Vec<String>);
 
 /// What every stage of a bring-up needs: the bus's name, the testbed's
 /// section checked, the testbed, and the flag a timeout sets (so that the
@@ -168,7 +174,7 @@ async fn bring_up(
     let (group, found) = scan(&up, main).await?;
     let labels: Vec<String> = found.iter().map(SubDeviceInfo::label).collect();
     let placed = place(&up, &found, &labels)?;
-    let (drives, mut sensors) = prepare_drives(&up, main, &group, &placed, &labels).await?;
+    let (drives, mut sensors, notes) = prepare_drives(&up, main, &group, &placed, &labels).await?;
     sensors_elsewhere(&up, &found, &placed, &labels, &mut sensors)?;
     let (stage, sizes) = to_safe_op(&up, main, group).await?;
     check_sizes(&up, &placed, &sensors, &sizes, &labels)?;
@@ -184,6 +190,7 @@ async fn bring_up(
         },
         labels,
         sizes,
+        notes,
     ))
 }
 
@@ -256,9 +263,10 @@ async fn prepare_drives(
     group: &Group<PreOp>,
     placed: &Placed,
     labels: &[String],
-) -> Result<(Vec<DriveIo>, Vec<SensorIo>)> {
+) -> Result<(Vec<DriveIo>, Vec<SensorIo>, Vec<String>)> {
     let checked = up.checked;
     let mut drives = Vec::with_capacity(ACTUATED);
+    let mut notes = Vec::with_capacity(ACTUATED);
     let mut sensors = Vec::new();
     for (k, d) in checked.drives.iter().enumerate() {
         let p = placed.drives[k];
@@ -284,9 +292,11 @@ async fn prepare_drives(
             });
             bit += usize::from(s.kind.bits());
         }
-        prepare_drive(&sd, d, &extra, up.testbed)
-            .await
-            .map_err(fail)?;
+        notes.push(
+            prepare_drive(&sd, d, &extra, up.testbed)
+                .await
+                .map_err(fail)?,
+        );
         let scaling = Scaling::of(d);
         drives.push(DriveIo {
             subdevice: p,
@@ -294,7 +304,7 @@ async fn prepare_drives(
             max_permille: host_max_permille(up.testbed, &scaling),
         });
     }
-    Ok((drives, sensors))
+    Ok((drives, sensors, notes))
 }
 
 /// Stage 4: each sensor on a SubDevice that is no drive found in the

@@ -79,7 +79,7 @@ impl Transport for Ethercat {
             }
             None => None,
         };
-        let (image, layout) = commission::commission(&interface, &checked, e.testbed)?;
+        let (image, layout, notes) = commission::commission(&interface, &checked, e.testbed)?;
         let threads = image.threads();
         let device = device::EthercatDevice::new(image, layout, feed)?;
         Ok(Opened {
@@ -90,6 +90,8 @@ impl Transport for Ethercat {
             // the first cycle.
             first_frame_s: crate::transport::FIRST_FRAME_S,
             threads,
+            notes,
+            replayed: checked.replayed(),
         })
     }
 }

@@ -23,13 +23,14 @@ pub(super) const TX_MAP: [u32; 6] = [
     0x6061_0008,
 ];
 
-/// One drive: its objects checked, its PDO map written, its limits set.
+/// One drive: its objects checked, its PDO map written, its limits set;
+/// the line that says what its limits came to.
 pub(super) async fn prepare_drive<S>(
     sd: &SubDeviceRef<'_, S>,
     d: &DriveSpec,
     extra: &[u32],
     testbed: &Testbed,
-) -> std::result::Result<(), String>
+) -> std::result::Result<String, String>
 where
     S: std::ops::Deref<Target = ethercrab::SubDevice>,
 {

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use super::limits::Limits;
 use crate::config::testbed::Testbed;
 use crate::device::{SensorFrame, ACTUATED};
 use crate::error::{Error, Result};
@@ -138,7 +139,9 @@ pub struct DriveSpec {
     /// The position count at the joint's zero angle.
     #[serde(default)]
     pub zero_offset_counts: i64,
-    /// The limits written to the drive before OP, read back and compared.
+    /// The drive's own limits: every one its dictionary has, written
+    /// before OP from the testbed, read back and compared, unless opted
+    /// out by name.
     #[serde(default)]
     pub limits: Limits,
     /// The unit of its actual velocity 0x606C: position counts per second
@@ -186,29 +189,6 @@ impl VelocityUnit {
             VelocityUnit::Factor(f) => f,
         }
     }
-}
-
-/// Which of the drive's own limits it must take.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Limits {
-    /// Max torque 0x6072, from the testbed's `actuation.torque_limit_nm`.
-    #[serde(default)]
-    pub max_torque: bool,
-    /// Software position limits 0x607D, from the joint's range in the
-    /// testbed.
-    #[serde(default)]
-    pub software_position_limits: bool,
-    /// Max current 0x6073, thousandths of the rated current.
-    #[serde(default)]
-    pub max_current_permille: Option<u16>,
-    /// Max motor speed 0x6080, in the drive's units (often rpm).
-    #[serde(default)]
-    pub max_motor_speed: Option<u32>,
-    /// Quick stop option code 0x605A (2: stop on the quick-stop ramp,
-    /// then switch on disabled).
-    #[serde(default)]
-    pub quick_stop_option: Option<i16>,
 }
 
 /// A sensor that is a PDO entry of a SubDevice.
@@ -486,6 +466,16 @@ impl EthercatSection {
             if d.direction != 1.0 && d.direction != -1.0 {
                 return Err(field(at("direction"), "must be 1 or -1".into()));
             }
+            if d.limits
+                .quick_stop_option
+                .is_some_and(|q| !(0..=3).contains(&q))
+            {
+                // 5–8 stay in quick stop active with the power stage on.
+                return Err(field(
+                    at("limits.quick_stop_option"),
+                    "must be 0 to 3: each ends in switch on disabled, with no torque".into(),
+                ));
+            }
             drives[k] = Some(d.clone());
         }
         let missing: Vec<&str> = (0..ACTUATED)
@@ -567,6 +557,37 @@ impl EthercatSection {
 }
 
 /// Whether a drive gives `slot` (an actuated joint's angle or velocity).
+impl Checked {
+    /// The channels the replay fills, grouped (`fsr.* (8), angle.l_ankle,
+    /// …`); `None` without a replay.
+    pub fn replayed(&self) -> Option<String> {
+        self.replay.as_ref()?;
+        let names: Vec<String> = slots()
+            .into_iter()
+            .filter(|(_, slot)| {
+                !drive_slot(*slot) && !self.sensors.iter().any(|(s, _, _)| s == slot)
+            })
+            .map(|(n, _)| n)
+            .collect();
+        let mut out: Vec<String> = Vec::new();
+        let mut k = 0;
+        while k < names.len() {
+            let group = names[k].split('.').next().unwrap_or_default();
+            let n = names[k..]
+                .iter()
+                .take_while(|x| x.split('.').next() == Some(group))
+                .count();
+            if n > 2 {
+                out.push(format!("{group}.* ({n})"));
+            } else {
+                out.extend(names[k..k + n].iter().cloned());
+            }
+            k += n;
+        }
+        Some(out.join(", "))
+    }
+}
+
 fn drive_slot(slot: Slot) -> bool {
     matches!(slot, Slot::Angle(j) | Slot::Velocity(j) if ACTUATED_INDEX.contains(&j))
 }

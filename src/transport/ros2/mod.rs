@@ -181,6 +181,8 @@ impl Transport for Ros2 {
             // The lab's first state came during `start`: frames follow.
             first_frame_s: crate::transport::FIRST_FRAME_S,
             threads: vec![thread],
+            notes: Vec::new(),
+            replayed: None,
         })
     }
 }

@@ -126,6 +126,8 @@ impl Transport for Udp {
             frame_sync: 0.5,
             first_frame_s: f64::from(section.start_timeout_ms) / 1000.0,
             threads: Vec::new(),
+            notes: Vec::new(),
+            replayed: None,
         })
     }
 }
