@@ -856,6 +856,21 @@ fn on_distributed_clocks_the_cycle_follows_sync0() {
     let p10 = field("frame after SYNC0 p10 ns");
     let p50 = field("frame after SYNC0 p50 ns");
     assert!(p10 >= 150e3 && (520e3..1e6).contains(&p50), "{link}");
+    // SYNC0 went to the drives, as the ESC's activation register says, and
+    // each drive was told the cycle and the sync mode.
+    assert!(
+        err.contains(
+            "drive: SYNC0 (0x0981 = 0x03) on #0 0x1000 EVS-NET-01, #1 0x1001 EVS-NET-01, \
+             #2 0x1002 EVS-NET-01, #3 0x1003 EVS-NET-01\n"
+        ),
+        "{err}"
+    );
+    assert!(
+        err.contains(
+            "drive: l_hip drive cycle: 0x60C2 1×10^-3 s, 0x1C32:01 2 (DC SYNC0), 0x1C33:01 2 (DC SYNC0)\n"
+        ),
+        "{err}"
+    );
     let r = exobench::replay::ReplayDevice::open(&rec).unwrap();
     assert!(r.ticks().len() >= 2990, "{} ticks", r.ticks().len());
     let fresh = r.ticks().iter().filter(|t| t.fresh).count();

@@ -55,12 +55,14 @@ fn armed(drives_with: &[Option<&str>], seconds: &str) -> Option<Run> {
 }
 
 /// The first line of `drive`'s report, after what it said as the session
-/// started (each drive's limits, the bench).
+/// started (each drive's cycle and limits, SYNC0, the bench).
 fn first_reported(err: &str) -> &str {
     err.lines()
         .find(|l| {
             l.starts_with("drive: ")
                 && !l.contains(" drive limits: ")
+                && !l.contains(" drive cycle: ")
+                && !l.starts_with("drive: SYNC0 ")
                 && !l.starts_with("drive: on a bench: ")
         })
         .unwrap_or("")
@@ -376,9 +378,10 @@ fn limits_are_on_unless_opted_out_and_replayed_channels_arm_only_on_a_bench() {
         .metadata()
         .clone();
     assert_eq!(md["bench"], format!("replayed: {replayed}"));
+    // Each drive's cycle and limits.
     assert_eq!(
         md["device_notes"].lines().count(),
-        4,
+        8,
         "{}",
         md["device_notes"]
     );
@@ -400,4 +403,115 @@ fn limits_are_on_unless_opted_out_and_replayed_channels_arm_only_on_a_bench() {
         "{err}"
     );
     assert!(!rec.exists(), "a recording was started");
+}
+
+/// SYNC0 goes only where the section says: to the SubDevices it names, or
+/// to those whose ESI asks for it; the ESC's activation register 0x0981,
+/// read back, and the drive told its sync mode, agree. Each case is a
+/// disarmed 0.3 s session (nothing moves).
+#[test]
+fn sync0_goes_only_to_the_subdevices_named_or_whose_esi_asks_for_it() {
+    let esi = super::kickcat::kickcat_src().join("simulation/slave_configs/ecat402-drive.xml");
+    let labels = [
+        "#0 0x1000 EVS-NET-01",
+        "#1 0x1001 EVS-NET-01",
+        "#2 0x1002 EVS-NET-01",
+        "#3 0x1003 EVS-NET-01",
+    ];
+    let cases = [
+        ("{ sync0: [{ position: 1 }] }".to_owned(), vec![1]),
+        (
+            format!("{{ sync0: [], esi: [{}] }}", esi.display()),
+            vec![0, 1, 2, 3],
+        ),
+    ];
+    for (dc, want) in cases {
+        let with_dc = |t: String| {
+            t.replacen(
+                "    drives:\n",
+                &format!("    distributed_clocks: {dc}\n    drives:\n"),
+                1,
+            )
+            .replacen("frame_timeout_ms: 20\n", "frame_timeout_ms: 100\n", 1)
+        };
+        let one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+        let Some(bus) = Bus::start_with(&[None; 4], 0) else {
+            return;
+        };
+        let dir = super::common::tmp();
+        let walk = walk_recording(dir.path());
+        let tb = ecat_testbed(dir.path(), &drives("", PRODUCT), &walk, 40.0);
+        std::fs::write(&tb, with_dc(std::fs::read_to_string(&tb).unwrap())).unwrap();
+        let rec = dir.path().join("dc.mcap");
+        let out = bus.exobench_owned(&drive_args(&tb, &rec, "0.3", false));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{dc}: {err}");
+        let on: Vec<&str> = want.iter().map(|&p| labels[p]).collect();
+        let off: Vec<&str> = (0..4)
+            .filter(|p| !want.contains(p))
+            .map(|p| labels[p])
+            .collect();
+        let mut line = format!("drive: SYNC0 (0x0981 = 0x03) on {}", on.join(", "));
+        if !off.is_empty() {
+            line += &format!("; not on {}", off.join(", "));
+        }
+        assert!(
+            err.contains(&format!("{line}\n")),
+            "{dc}: wanted {line} in {err}"
+        );
+        for (k, joint) in ["l_hip", "l_knee", "r_hip", "r_knee"].iter().enumerate() {
+            let told = format!(
+                "drive: {joint} drive cycle: 0x60C2 1×10^-3 s{}\n",
+                if want.contains(&k) {
+                    ", 0x1C32:01 2 (DC SYNC0), 0x1C33:01 2 (DC SYNC0)"
+                } else {
+                    ""
+                }
+            );
+            assert!(err.contains(&told), "{dc}: wanted {told} in {err}");
+        }
+        drop((bus, one));
+    }
+}
+
+/// An ESI that is not one is an error naming the file and the line.
+#[test]
+fn an_esi_that_is_not_xml_names_its_file_and_line() {
+    let dir = super::common::tmp();
+    let p = dir.path().join("drive.xml");
+    std::fs::write(
+        &p,
+        "<EtherCATInfo>\n  <Vendor><Id>#x029c</Id></Vendor>\n  <Device>\n</EtherCATInfo>\n",
+    )
+    .unwrap();
+    let e = exobench::transport::ethercat::esi::asking_for_sync0(&p)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("drive.xml:4:") && e.contains("not an ESI (XML)"),
+        "{e}"
+    );
+    std::fs::write(&p, "<EtherCATInfo><Vendor><Id>#x029c</Id></Vendor><Descriptions><Devices>\n<Device><Type ProductCode=\"#xZZ\">x</Type></Device></Devices></Descriptions></EtherCATInfo>").unwrap();
+    let e = exobench::transport::ethercat::esi::asking_for_sync0(&p)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("drive.xml:2") && e.contains("ProductCode"),
+        "{e}"
+    );
+    // The emulated drive's ESI has a DC op mode that activates SYNC0.
+    let esi = super::kickcat::kickcat_src().join("simulation/slave_configs/ecat402-drive.xml");
+    if !esi.is_file() {
+        return super::skip::skip(
+            "KickCAT's source beside the checkout (../shared/third_party/kickcat)",
+            "the shared folder CI has",
+        );
+    }
+    let found = exobench::transport::ethercat::esi::asking_for_sync0(&esi).unwrap();
+    assert!(
+        found
+            .iter()
+            .any(|d| d.describes(0x029c, 0x03b1_1002, 0x0005_0005)),
+        "{found:?}"
+    );
 }

@@ -13,7 +13,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::OnceLock;
 use std::time::Duration;
 
-fn kickcat_src() -> PathBuf {
+/// KickCAT's trimmed source, beside the checkout.
+pub fn kickcat_src() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/third_party/kickcat")
 }
 

@@ -34,16 +34,13 @@ use super::bus::{self, bus_error, explain, Bus, SubDeviceInfo, MAX_SUBDEVICES, P
 use super::device::{DriveIo, Layout, SensorIo, DRIVE_INPUTS, DRIVE_OUTPUTS};
 use super::image::{BusImage, Group, Stage};
 use super::limits::host_max_permille;
-use super::pdo::prepare_drive;
+use super::pdo::{prepare_drive, Cycle};
 use super::section::{Checked, Identity, Locator, Scaling};
 use crate::config::testbed::Testbed;
 use crate::device::ACTUATED;
 use crate::error::{Error, Result};
 use crate::names::ACTUATED_JOINTS;
 
-/// Frames sent at the start to bring the distributed clocks together
-/// (ethercrab's static drift compensation), when the bus uses them.
-const DC_SYNC_FRAMES: u32 = 1000;
 /// How long after configuring them the SYNC0 pulses start.
 const SYNC0_START: Duration = Duration::from_millis(100);
 
@@ -62,10 +59,14 @@ pub fn commission(
     testbed: &Testbed,
 ) -> Result<(BusImage, Layout, Vec<String>)> {
     let pdu = Duration::from_secs_f64(checked.section.frame_timeout_ms * 1e-3);
-    let dc = checked.section.distributed_clocks.is_some();
+    let drift_frames = checked
+        .section
+        .distributed_clocks
+        .as_ref()
+        .map_or(0, |dc| dc.drift_frames);
     let mut attempt = 1;
     let (bus, up) = loop {
-        let bus = Bus::open_with(interface, pdu, if dc { DC_SYNC_FRAMES } else { 0 })?;
+        let bus = Bus::open_with(interface, pdu, drift_frames)?;
         let timed_out = Cell::new(false);
         let up = bus.run(|main| bring_up(main, interface, checked, testbed, &timed_out));
         match up {
@@ -127,10 +128,12 @@ struct Up<'a> {
     timed_out: &'a Cell<bool>,
 }
 
-/// Where each drive is (by bus position, in joint order), and each sensor.
+/// Where each drive is (by bus position, in joint order), each sensor, and
+/// which SubDevices get SYNC0.
 struct Placed {
     drives: [usize; ACTUATED],
     sensors: Vec<usize>,
+    sync0: Vec<usize>,
 }
 
 impl Up<'_> {
@@ -174,9 +177,10 @@ async fn bring_up(
     let (group, found) = scan(&up, main).await?;
     let labels: Vec<String> = found.iter().map(SubDeviceInfo::label).collect();
     let placed = place(&up, &found, &labels)?;
-    let (drives, mut sensors, notes) = prepare_drives(&up, main, &group, &placed, &labels).await?;
+    let (drives, mut sensors, mut notes) =
+        prepare_drives(&up, main, &group, &placed, &labels).await?;
     sensors_elsewhere(&up, &found, &placed, &labels, &mut sensors)?;
-    let (stage, sizes) = to_safe_op(&up, main, group).await?;
+    let (stage, sizes) = to_safe_op(&up, main, group, &placed, &labels, &mut notes).await?;
     check_sizes(&up, &placed, &sensors, &sizes, &labels)?;
     let drives: [DriveIo; ACTUATED] = drives.try_into().expect("one per joint");
     Ok((
@@ -249,10 +253,45 @@ fn place(up: &Up<'_>, found: &[SubDeviceInfo], labels: &[String]) -> Result<Plac
         }
         sensor_at.push(p);
     }
+    let sync0 = sync0_at(up, found, &at)?;
     Ok(Placed {
         drives: at,
         sensors: sensor_at,
+        sync0,
     })
+}
+
+/// The SubDevices SYNC0 goes to: those the section names (by default the
+/// drives), and those an ESI it gives asks it for; none without
+/// distributed clocks.
+fn sync0_at(up: &Up<'_>, found: &[SubDeviceInfo], drives: &[usize]) -> Result<Vec<usize>> {
+    let Some(dc) = &up.checked.section.distributed_clocks else {
+        return Ok(Vec::new());
+    };
+    let mut at: Vec<usize> = match &dc.sync0 {
+        Some(named) => named
+            .iter()
+            .enumerate()
+            .map(|(i, l)| {
+                let what = format!("SubDevice {i} of device.ethercat.distributed_clocks.sync0");
+                locate(up.interface, found, l, &what)
+            })
+            .collect::<Result<_>>()?,
+        None => drives.to_vec(),
+    };
+    for d in found {
+        let asks = up
+            .checked
+            .sync0_identities
+            .iter()
+            .any(|e| e.describes(d.vendor, d.product, d.revision));
+        if asks {
+            at.push(d.position);
+        }
+    }
+    at.sort_unstable();
+    at.dedup();
+    Ok(at)
 }
 
 /// Stage 3: each drive prepared over CoE (objects, maps, limits), with the
@@ -292,8 +331,12 @@ async fn prepare_drives(
             });
             bit += usize::from(s.kind.bits());
         }
-        notes.push(
-            prepare_drive(&sd, d, &extra, up.testbed)
+        let cycle = Cycle {
+            period_s: 1.0 / f64::from(up.testbed.rates.control_hz),
+            sync0: placed.sync0.contains(&p),
+        };
+        notes.extend(
+            prepare_drive(&sd, d, &extra, up.testbed, cycle)
                 .await
                 .map_err(fail)?,
         );
@@ -385,11 +428,16 @@ fn sensors_elsewhere(
 }
 
 /// Stage 5: SAFE-OP, through SYNC0's configuration where the testbed asks
-/// for distributed clocks; each SubDevice's process data sizes.
+/// for distributed clocks; each SubDevice's process data sizes. With
+/// SYNC0, the line that says which SubDevices have it active (0x0981,
+/// read back) is added to `notes`.
 async fn to_safe_op(
     up: &Up<'_>,
     main: &MainDevice<'static>,
     mut group: Group<PreOp>,
+    placed: &Placed,
+    labels: &[String],
+    notes: &mut Vec<String>,
 ) -> Result<(Stage, Vec<(usize, usize)>)> {
     let mut sizes = Vec::new();
     let stage = match &up.checked.section.distributed_clocks {
@@ -404,20 +452,18 @@ async fn to_safe_op(
             Stage::SafeOp(Box::new(g))
         }
         Some(dc) => {
-            // SYNC0 on every SubDevice that has distributed clocks.
-            let mut with = 0;
-            for mut sd in group.iter_mut(main) {
-                if sd.dc_support().any() {
-                    sd.set_dc_sync(DcSync::Sync0);
-                    with += 1;
+            for (p, mut sd) in group.iter_mut(main).enumerate() {
+                if !placed.sync0.contains(&p) {
+                    continue;
                 }
-            }
-            if with == 0 {
-                return Err(bus_error(
-                    up.interface,
-                    None,
-                    "the testbed asks for distributed clocks, and no SubDevice has them".into(),
-                ));
+                if !sd.dc_support().any() {
+                    return Err(up.at(
+                        labels,
+                        p,
+                        "is to get SYNC0, and has no distributed clocks".into(),
+                    ));
+                }
+                sd.set_dc_sync(DcSync::Sync0);
             }
             let cycle = 1.0 / f64::from(up.testbed.rates.control_hz);
             let shift = dc.sync0_shift_us.map_or(cycle / 2.0, |us| us * 1e-6);
@@ -438,9 +484,32 @@ async fn to_safe_op(
                 .into_safe_op(main)
                 .await
                 .map_err(|e| up.bus("to SAFE-OP", e))?;
-            for sd in g.iter(main) {
+            let (mut on, mut off) = (Vec::new(), Vec::new());
+            for (p, sd) in g.iter(main).enumerate() {
                 sizes.push((sd.inputs_raw().len(), sd.outputs_raw().len()));
+                let active: u8 = sd
+                    .register_read(ethercrab::RegisterAddress::DcSyncActive)
+                    .await
+                    .map_err(|e| up.at(labels, p, format!("reading 0x0981: {}", up.explain(&e))))?;
+                if (active & 0x03 == 0x03) != placed.sync0.contains(&p) {
+                    return Err(up.at(
+                        labels,
+                        p,
+                        format!("0x0981 (DC activation) reads {active:#04x} after SYNC0's configuration"),
+                    ));
+                }
+                if active & 0x03 == 0x03 {
+                    &mut on
+                } else {
+                    &mut off
+                }
+                .push(labels[p].clone());
             }
+            let mut line = format!("SYNC0 (0x0981 = 0x03) on {}", on.join(", "));
+            if !off.is_empty() {
+                line += &format!("; not on {}", off.join(", "));
+            }
+            notes.push(line);
             Stage::SafeOpDc(Box::new(g))
         }
     };

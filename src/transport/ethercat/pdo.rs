@@ -1,11 +1,12 @@
 //! One drive made ready for cyclic synchronous torque, over CoE: every
 //! object the maps need present, its rated torque as the testbed says, CST
 //! among its modes, the RxPDO 0x1600 and TxPDO 0x1A00 written, assigned
-//! and read back, then its limits ([`super::limits`]).
+//! and read back, its cycle (0x60C2, and with SYNC0 the sync mode
+//! 0x1C32/0x1C33), then its limits ([`super::limits`]).
 
 use ethercrab::SubDeviceRef;
 
-use super::bus::{self, present, write};
+use super::bus::{self, has, present, set, write};
 use super::section::{DriveSpec, NamedVelocityUnit, VelocityUnit};
 use crate::config::testbed::Testbed;
 
@@ -23,14 +24,24 @@ pub(super) const TX_MAP: [u32; 6] = [
     0x6061_0008,
 ];
 
-/// One drive: its objects checked, its PDO map written, its limits set;
-/// the line that says what its limits came to.
+/// The bus's cycle as a drive is told it.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Cycle {
+    /// The cycle, s.
+    pub period_s: f64,
+    /// Whether this drive gets SYNC0.
+    pub sync0: bool,
+}
+
+/// One drive: its objects checked, its PDO map written, its cycle told,
+/// its limits set; the lines that say what its cycle and limits came to.
 pub(super) async fn prepare_drive<S>(
     sd: &SubDeviceRef<'_, S>,
     d: &DriveSpec,
     extra: &[u32],
     testbed: &Testbed,
-) -> std::result::Result<String, String>
+    cycle: Cycle,
+) -> std::result::Result<Vec<String>, String>
 where
     S: std::ops::Deref<Target = ethercrab::SubDevice>,
 {
@@ -100,5 +111,53 @@ where
             ));
         }
     }
-    super::limits::limits(sd, d, testbed).await
+    let told = tell_cycle(sd, cycle).await?;
+    let limits = super::limits::limits(sd, d, testbed).await?;
+    Ok(vec![format!("{} drive cycle: {told}", d.joint), limits])
+}
+
+/// The cycle written where the drive has the objects: the interpolation
+/// period 0x60C2 (mantissa × 10^exponent s), and with SYNC0 the output and
+/// input sync mode 0x1C32:01, 0x1C33:01 = 2 (DC SYNC0), as ETG.6010 asks of
+/// a drive in a cyclic mode. What was written, for the session's line.
+async fn tell_cycle<S>(
+    sd: &SubDeviceRef<'_, S>,
+    cycle: Cycle,
+) -> std::result::Result<String, String>
+where
+    S: std::ops::Deref<Target = ethercrab::SubDevice>,
+{
+    let mut said = Vec::new();
+    if has(sd, 0x60C2, 1).await? && has(sd, 0x60C2, 2).await? {
+        let (m, e) = mantissa_exponent(cycle.period_s).ok_or_else(|| {
+            format!(
+                "the cycle {} s is no mantissa 1–255 × 10^-9…0 s for 0x60C2",
+                cycle.period_s
+            )
+        })?;
+        set(sd, 0x60C2, 1, m).await?;
+        set(sd, 0x60C2, 2, e).await?;
+        said.push(format!("0x60C2 {m}×10^{e} s"));
+    } else {
+        said.push("0x60C2 not in its dictionary".to_owned());
+    }
+    if cycle.sync0 {
+        for sm in [0x1C32u16, 0x1C33] {
+            if has(sd, sm, 1).await? {
+                set(sd, sm, 1, 2u16).await?;
+                said.push(format!("{sm:#06X}:01 2 (DC SYNC0)"));
+            }
+        }
+    }
+    Ok(said.join(", "))
+}
+
+/// `s` as mantissa × 10^exponent, the mantissa 1–255, the exponent as
+/// large as it can be (−9 to 0).
+pub(super) fn mantissa_exponent(s: f64) -> Option<(u8, i8)> {
+    (-9i8..=0).rev().find_map(|e| {
+        let m = s / 10f64.powi(i32::from(e));
+        let r = m.round();
+        ((1.0..=255.0).contains(&r) && (m - r).abs() < 1e-6 * r).then_some((r as u8, e))
+    })
 }

@@ -46,8 +46,9 @@ pub struct EthercatSection {
     /// Other sensors on the bus: PDO entries of SubDevices.
     #[serde(default)]
     pub sensors: Vec<SensorSpec>,
-    /// Distributed clocks: SYNC0 on every SubDevice that has them, and the
-    /// cycle locked to the bus's system time.
+    /// Distributed clocks: SYNC0 on the SubDevices named (by default the
+    /// drives) and on those whose ESI asks for it, and the cycle locked to
+    /// the bus's system time.
     #[serde(default)]
     pub distributed_clocks: Option<DistributedClocks>,
     /// Every channel no drive or sensor gives, from a replay of a recorded
@@ -58,7 +59,7 @@ pub struct EthercatSection {
 }
 
 /// The distributed clocks' settings.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DistributedClocks {
     /// When each cycle's frame goes out, µs after the SYNC0 pulse
@@ -66,6 +67,23 @@ pub struct DistributedClocks {
     /// the pulse that latches them).
     #[serde(default)]
     pub sync0_shift_us: Option<f64>,
+    /// The SubDevices SYNC0 goes to (default: every drive's).
+    #[serde(default)]
+    pub sync0: Option<Vec<Locator>>,
+    /// ESI files (relative to the testbed's): any SubDevice whose device
+    /// description has a DC op mode that activates SYNC0 (AssignActivate
+    /// 0x0300) gets it too.
+    #[serde(default)]
+    pub esi: Vec<PathBuf>,
+    /// Frames of the static drift compensation sent at the start (default
+    /// 1 000; ethercrab's own is 10 000): see the EtherCAT guide for what
+    /// more of them bought, and cost.
+    #[serde(default = "default_drift_frames")]
+    pub drift_frames: u32,
+}
+
+fn default_drift_frames() -> u32 {
+    1000
 }
 
 fn default_tolerance() -> u32 {
@@ -363,6 +381,9 @@ pub struct Checked {
     pub sensors: Vec<(Slot, u16, u8)>,
     /// The replay's path, resolved against the testbed's folder.
     pub replay: Option<PathBuf>,
+    /// The identities whose ESI asks for SYNC0 (from
+    /// `distributed_clocks.esi`).
+    pub sync0_identities: Vec<super::esi::EsiDevice>,
 }
 
 impl EthercatSection {
@@ -434,6 +455,23 @@ impl EthercatSection {
                         format!("must be 0 to less than the cycle, {cycle_us} µs"),
                     ));
                 }
+            }
+        }
+        let mut sync0_identities = Vec::new();
+        if let Some(dc) = &s.distributed_clocks {
+            if !(1..=100_000).contains(&dc.drift_frames) {
+                return Err(field(
+                    "device.ethercat.distributed_clocks.drift_frames".into(),
+                    "must be 1 to 100 000".into(),
+                ));
+            }
+            for (i, l) in dc.sync0.iter().flatten().enumerate() {
+                locator(l).map_err(|m| {
+                    field(format!("device.ethercat.distributed_clocks.sync0[{i}]"), m)
+                })?;
+            }
+            for p in &dc.esi {
+                sync0_identities.extend(super::esi::asking_for_sync0(&relative_to(origin, p))?);
             }
         }
         let mut drives: [Option<DriveSpec>; ACTUATED] = Default::default();
@@ -552,6 +590,7 @@ impl EthercatSection {
             drives,
             sensors,
             replay,
+            sync0_identities,
         })
     }
 }
