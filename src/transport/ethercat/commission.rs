@@ -9,12 +9,15 @@
 //!    (0x6502, where it has it); the RxPDO 0x1600 (controlword, mode,
 //!    target torque) and TxPDO 0x1A00 (statusword, position, velocity,
 //!    torque, error code, then the sensors it carries) written, assigned
-//!    (0x1C12, 0x1C13) and read back;
+//!    (0x1C12, 0x1C13) and read back; its cycle told (0x60C2, and with
+//!    SYNC0 0x1C32/0x1C33);
 //! 4. its own limits, the lost-connection reaction and the SyncManager
 //!    watchdog written from the testbed, read back and compared
 //!    (`limits.rs`);
 //! 5. a sensor on any other SubDevice found in its TxPDO map;
-//! 6. SAFE-OP, and each SubDevice's process data sized as laid out.
+//! 6. SAFE-OP, through SYNC0's configuration for the SubDevices that get it
+//!    (0x0981 read back), and each SubDevice's process data sized as laid
+//!    out.
 //!
 //! Any mismatch is an error naming the SubDevice and the object, and the
 //! bus is left in PRE-OP (nothing moved). OP is asked for when the session

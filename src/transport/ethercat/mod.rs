@@ -32,6 +32,7 @@ pub mod layout;
 pub mod limits;
 pub mod objects;
 mod pdo;
+mod scaling;
 pub mod section;
 
 use crate::config::testbed::Testbed;
