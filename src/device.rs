@@ -379,6 +379,17 @@ pub trait Device {
     fn link_report(&self) -> Vec<(&'static str, u64)> {
         Vec::new()
     }
+    /// Armed, but applying no torque yet (CiA 402 drives still on their
+    /// way to operation enabled): the safety layer sends zero and ramps
+    /// from zero once it applies, never from a command it did not apply.
+    fn holding_torque(&self) -> bool {
+        false
+    }
+    /// The operator leaves a stop: a latch of the device's own that the
+    /// operator may clear (a drive that left operation enabled unasked) is
+    /// cleared, with nothing enabled until the next arm. A fault of the
+    /// drive itself stays.
+    fn reset(&mut self) {}
 }
 
 impl<D: Device + ?Sized> Device for Box<D> {
@@ -417,6 +428,12 @@ impl<D: Device + ?Sized> Device for Box<D> {
     }
     fn link_report(&self) -> Vec<(&'static str, u64)> {
         (**self).link_report()
+    }
+    fn holding_torque(&self) -> bool {
+        (**self).holding_torque()
+    }
+    fn reset(&mut self) {
+        (**self).reset()
     }
 }
 

@@ -9,6 +9,7 @@
 //! records are `Copy` values, and recorders must not block either (the MCAP
 //! recorder hands them to a writer thread through a bounded queue).
 
+pub mod events;
 pub mod safety;
 
 use std::sync::atomic::{AtomicBool, Ordering};

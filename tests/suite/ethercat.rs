@@ -467,6 +467,13 @@ mod fake {
         pub silent: u32,
         /// A drive whose fault a reset does not clear.
         pub stuck: Option<usize>,
+        /// Cycles of enable operation each drive takes from switched on to
+        /// operation enabled (a brake releasing).
+        pub enable_delay: [u32; 4],
+        /// Drives that ignore the controlword, their statusword held (safe
+        /// torque off).
+        pub held: [bool; 4],
+        waited: [u32; 4],
     }
 
     pub struct Image {
@@ -527,9 +534,15 @@ mod fake {
                     d.code[k] = 0;
                 }
                 let s = d.status[k];
-                if s & 0x4F != 0x08 {
+                let braked = d.waited[k] < d.enable_delay[k];
+                if (0x0F, 0x23) == (cw & 0x0F, s & 0x6F) && braked {
+                    d.waited[k] += 1;
+                } else if s & 0x4F != 0x08 && !d.held[k] {
+                    d.waited[k] = 0;
                     d.status[k] = match (cw & 0x0F, s & 0x6F) {
                         (c, _) if c & 0x02 == 0 => 0x0040,
+                        // Quick stop (0x605A = 2): to switch on disabled.
+                        (c, 0x27) if c & 0x06 == 0x02 => 0x0040,
                         (0x06, _) => 0x0031,
                         (0x07, 0x21 | 0x27) => 0x0033,
                         (0x0F, 0x21 | 0x23) => 0x0037,
@@ -596,6 +609,86 @@ fn fake_device() -> (
     // Fault reset, shutdown, switch on: every drive switched on, no torque.
     assert!(drives.lock().unwrap().status.iter().all(|s| *s == 0x0033));
     (super::common::armed(dev, &testbed), drives)
+}
+
+/// Safe torque off mid-session latches the stop. No drive is enabled again
+/// until the operator resets and arms (`Driver::reset_fault`); then torque starts at zero and
+/// ramps at the testbed's rate from what the drives applied, not from the
+/// command, though one drive took 50 cycles to enable (a brake releasing).
+#[test]
+fn after_a_stop_only_the_operators_arm_enables_again_and_torque_ramps_from_zero() {
+    use exobench::device::{Command, Mode};
+    use exobench::driver::safety::{EventKind, State};
+    let (mut s, drives) = fake_device();
+    drives.lock().unwrap().enable_delay = [0, 0, 0, 50];
+    let cmd = Command {
+        torque: [30.0, -30.0, 30.0, -30.0],
+        mode: Mode::Torque,
+        ..Command::default()
+    };
+    let tick = std::cell::Cell::new(0u64);
+    // What each drive was sent, cycle by cycle: (controlword, torque ‰).
+    let run = |s: &mut exobench::driver::safety::Safety<_>, n: usize| {
+        let mut sent = Vec::with_capacity(n);
+        for _ in 0..n {
+            let t = tick.get();
+            s.read(t as f64 * 1e-3, t).unwrap();
+            s.write(&cmd, 1e-3, t as f64 * 1e-3, t).unwrap();
+            tick.set(t + 1);
+            sent.push(drives.lock().unwrap().sent);
+        }
+        sent
+    };
+    // 6000 N.m/s at 1 kHz is 6 N.m a cycle: 82 thousandths of 0.0733 N.m.
+    let ramps_from_zero = |sent: &[[(u16, i16); 4]]| {
+        let first = sent
+            .iter()
+            .position(|c| c.iter().any(|&(_, t)| t != 0))
+            .expect("torque after the arm");
+        // Torque to none until every drive is enabled (the r_knee's brake).
+        assert!(first >= 50, "torque at cycle {first}");
+        for k in 0..4 {
+            let mut prev = 0i16;
+            for c in &sent[first..] {
+                assert!(
+                    (c[k].1 - prev).abs() <= 83,
+                    "joint {k}: {prev} → {}",
+                    c[k].1
+                );
+                prev = c[k].1;
+            }
+            assert_eq!(prev.abs(), 409, "joint {k} reaches 30 N.m");
+        }
+    };
+    ramps_from_zero(&run(&mut s, 200));
+    // Safe torque off on the l_knee drive: switch on disabled, no fault.
+    {
+        let mut d = drives.lock().unwrap();
+        d.status[1] = 0x0040;
+        d.held[1] = true;
+    }
+    run(&mut s, 1);
+    assert_eq!(s.state(), State::Stopped);
+    assert!(s
+        .events()
+        .iter()
+        .any(|e| matches!(e.kind, EventKind::Device(_)) && e.to_string().contains("l_knee")));
+    // Released: the stop holds, and no drive is told to enable.
+    drives.lock().unwrap().held[1] = false;
+    let idle = run(&mut s, 300);
+    assert_eq!(s.state(), State::Stopped);
+    for c in &idle[5..] {
+        assert!(
+            c.iter().all(|&(cw, t)| cw & 0x0F != 0x0F && t == 0),
+            "{c:?}"
+        );
+    }
+    // The operator's reset and arm (`Driver::reset_fault`): every drive
+    // walked up again, torque from zero.
+    s.reset(tick.get() as f64 * 1e-3, tick.get());
+    s.operator().arm();
+    ramps_from_zero(&run(&mut s, 300));
+    assert_eq!(s.state(), State::Armed);
 }
 
 #[test]

@@ -128,9 +128,16 @@ impl Drive {
     }
 
     /// Wants operation enabled whatever it wanted before: the operator's
-    /// arm, the one act that leaves a latched quick stop.
+    /// arm. It and [`Drive::release`] are the operator's acts, the only
+    /// ones that leave a latched quick stop.
     pub fn rearm(&mut self) {
         self.target = Target::Enabled;
+    }
+
+    /// Switched on, no torque, whatever it wanted before: the operator's
+    /// reset of a stop, which leaves a latched quick stop for the next arm.
+    pub fn release(&mut self) {
+        self.target = Target::On;
     }
 
     /// From now on a fault is not reset.

@@ -554,6 +554,27 @@ impl<I: ProcessImage> Device for EthercatDevice<I> {
         false
     }
 
+    fn reset(&mut self) {
+        // The operator's reset of a stop the drives' states caused: every
+        // drive switched on, no torque, until the next arm. A drive's own
+        // fault stays.
+        if matches!(
+            self.fault,
+            Some(DeviceFault::LeftEnabled { .. } | DeviceFault::Mode { .. })
+        ) {
+            self.fault = None;
+            self.armed_at = None;
+            for d in &mut self.drives {
+                d.release();
+            }
+        }
+    }
+
+    fn holding_torque(&self) -> bool {
+        // Torque goes out only once every drive is enabled in CST.
+        !self.enabled.iter().all(|&e| e)
+    }
+
     fn arm(&mut self) -> Result<()> {
         // The operator's arm, after a drive left operation enabled on its
         // own: every drive walked up again from where it is, torque from
