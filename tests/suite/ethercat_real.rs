@@ -515,3 +515,54 @@ fn an_esi_that_is_not_xml_names_its_file_and_line() {
         "{found:?}"
     );
 }
+
+/// A drive slow to enable (its brake releasing for 200 ms after the enable
+/// command): until every drive is enabled in CST no torque goes to any,
+/// and then the commands ramp from zero at the testbed's rate, not jump to
+/// what the controller asked meanwhile. The rate is lowered to 10 N.m/s
+/// (0.01 N.m a cycle), so that the ramp shows under Blend's first second.
+#[test]
+fn torque_after_a_slow_enable_ramps_from_zero() {
+    let brake = r#""drive_enable_delay_ms": 200"#;
+    let slow_rate = |t: String| {
+        t.replace(
+            "torque_rate_limit_nm_per_s: 6000.0",
+            "torque_rate_limit_nm_per_s: 10.0",
+        )
+    };
+    let drive_yaml = drives("", PRODUCT);
+    let Some(r) = session_on(
+        &[None, None, None, Some(brake)],
+        0,
+        "1.5",
+        &drive_yaml,
+        slow_rate,
+    ) else {
+        return;
+    };
+    assert!(r.out.status.success(), "{}", r.err);
+    let replay = exobench::replay::ReplayDevice::open(&r.rec).unwrap();
+    let ticks = replay.ticks();
+    let armed = exobench::device::STATUS_ARMED;
+    let first = ticks
+        .iter()
+        .position(|t| t.frame.status & armed != 0)
+        .expect("every drive enabled");
+    let waited = ticks[first].host_time - ticks[0].host_time;
+    assert!(waited >= 0.19, "enabled {waited} s after the start");
+    for t in &ticks[..first] {
+        assert_eq!(t.command, [0.0; 4], "torque before every drive was enabled");
+    }
+    let mut largest = 0.0f64;
+    for w in ticks.windows(2) {
+        for k in 0..4 {
+            largest = largest.max((w[1].command[k] - w[0].command[k]).abs());
+        }
+    }
+    assert!(largest <= 0.01 + 1e-6, "a step of {largest} N.m");
+    let peak = ticks
+        .iter()
+        .flat_map(|t| t.command)
+        .fold(0.0f64, |a, c| a.max(c.abs()));
+    assert!(peak > 0.05, "the torque rose to {peak} N.m only");
+}
