@@ -323,6 +323,30 @@ impl std::fmt::Display for DeviceFault {
     }
 }
 
+/// Why an armed device applies no torque yet: the first drive not in
+/// operation enabled in its torque mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Holding {
+    /// The actuated joint, 0..4 (l_hip, l_knee, r_hip, r_knee).
+    pub joint: u8,
+    /// Its drive's state (`switched on`).
+    pub state: &'static str,
+    /// The mode its drive shows (CiA 402 0x6061).
+    pub mode: i8,
+}
+
+impl std::fmt::Display for Holding {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "the {} drive is not yet enabled in its torque mode ({}, mode {})",
+            crate::names::ACTUATED_JOINTS[usize::from(self.joint) % ACTUATED],
+            self.state,
+            self.mode
+        )
+    }
+}
+
 /// The device: sensor frames in, torque commands out.
 pub trait Device {
     /// The next sensor frame, or `None` when none has arrived (a real device
@@ -380,10 +404,11 @@ pub trait Device {
         Vec::new()
     }
     /// Armed, but applying no torque yet (CiA 402 drives still on their
-    /// way to operation enabled): the safety layer sends zero and ramps
-    /// from zero once it applies, never from a command it did not apply.
-    fn holding_torque(&self) -> bool {
-        false
+    /// way to operation enabled), with the first drive that is not: the
+    /// safety layer sends zero and ramps from zero once it applies, never
+    /// from a command it did not apply; the tick counts as not armed.
+    fn holding(&self) -> Option<Holding> {
+        None
     }
     /// The operator leaves a stop: a latch of the device's own that the
     /// operator may clear (a drive that left operation enabled unasked) is
@@ -429,8 +454,8 @@ impl<D: Device + ?Sized> Device for Box<D> {
     fn link_report(&self) -> Vec<(&'static str, u64)> {
         (**self).link_report()
     }
-    fn holding_torque(&self) -> bool {
-        (**self).holding_torque()
+    fn holding(&self) -> Option<Holding> {
+        (**self).holding()
     }
     fn reset(&mut self) {
         (**self).reset()

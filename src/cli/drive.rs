@@ -247,6 +247,13 @@ fn session(opts: &exobench::session::DriveOptions) -> anyhow::Result<Outcome> {
         c.non_finite,
         c.bad_frames
     );
+    if let Some(h) = c.last_holding {
+        // Armed, but counted as not: a drive was on its way to enabled.
+        eprintln!(
+            "drive: safety: {} of those ticks armed with a drive not yet enabled (the last: {h})",
+            c.holding_ticks
+        );
+    }
     for e in &r.safety_events {
         eprintln!("drive: safety event: {e}");
     }

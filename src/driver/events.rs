@@ -1,7 +1,7 @@
 //! What the host-side safety layer ([`super::safety`]) keeps of a
 //! session: why a stop latched, each event with its tick, and the counts.
 
-use crate::device::{DeviceFault, ACTUATED};
+use crate::device::{DeviceFault, Holding, ACTUATED};
 
 /// Why the stop latched.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -108,8 +108,13 @@ pub struct SafetyCounts {
     pub device_faults: u64,
     /// Arms refused.
     pub arm_refused: u64,
-    /// Ticks whose command went out not armed (disarmed or stopped).
+    /// Ticks whose command went out not armed (disarmed, stopped, or armed
+    /// with a drive not yet enabled).
     pub unarmed_ticks: u64,
+    /// Of those, armed with a drive not yet enabled ([`Holding`]).
+    pub holding_ticks: u64,
+    /// The last such tick's drive, for the summary.
+    pub last_holding: Option<Holding>,
     /// Ticks whose command went out in the stop.
     pub stopped_ticks: u64,
 }

@@ -151,6 +151,9 @@ pub struct Operator {
     stop: AtomicBool,
     /// The layer's state as of its last tick ([`State::code`]).
     state: AtomicU32,
+    /// Armed, the joint whose drive is not yet enabled, plus one (0:
+    /// none), as of the last tick.
+    holding: AtomicU32,
 }
 
 impl Operator {
@@ -163,12 +166,20 @@ impl Operator {
         }
     }
 
-    /// The state and the keys that act on it, for a panel.
+    /// The state and the keys that act on it, for a panel; armed with a
+    /// drive not yet enabled, which one.
     pub fn state_line(&self) -> &'static str {
-        match self.state() {
-            State::Disarmed => "DISARMED (a: arm)",
-            State::Armed => "ARMED (s or space: stop)",
-            State::Stopped => "STOPPED",
+        const HOLDING: [&str; ACTUATED] = [
+            "ARMED, the l_hip drive not yet enabled (s or space: stop)",
+            "ARMED, the l_knee drive not yet enabled (s or space: stop)",
+            "ARMED, the r_hip drive not yet enabled (s or space: stop)",
+            "ARMED, the r_knee drive not yet enabled (s or space: stop)",
+        ];
+        match (self.state(), self.holding.load(Ordering::Relaxed) as usize) {
+            (State::Disarmed, _) => "DISARMED (a: arm)",
+            (State::Armed, h @ 1..=ACTUATED) => HOLDING[h - 1],
+            (State::Armed, _) => "ARMED (s or space: stop)",
+            (State::Stopped, _) => "STOPPED",
         }
     }
 
@@ -500,14 +511,21 @@ impl<D: Device> Safety<D> {
             torque: [0.0; ACTUATED],
             ..*cmd
         };
+        self.operator.holding.store(0, Ordering::Relaxed);
         let out = if self.state != State::Armed || cmd.mode == Mode::Off {
             self.applied = [0.0; ACTUATED];
             self.refusing = false;
             self.clamping = false;
             off
-        } else if self.device.holding_torque() {
+        } else if let Some(h) = self.device.holding() {
             // Its drives not all enabled yet: what goes out, and what the
             // ramp starts from once they are, is zero.
+            self.counts.unarmed_ticks += 1;
+            self.counts.holding_ticks += 1;
+            self.counts.last_holding = Some(h);
+            self.operator
+                .holding
+                .store(u32::from(h.joint) + 1, Ordering::Relaxed);
             self.applied = [0.0; ACTUATED];
             self.clamping = false;
             Command {

@@ -660,7 +660,17 @@ fn after_a_stop_only_the_operators_arm_enables_again_and_torque_ramps_from_zero(
             assert_eq!(prev.abs(), 409, "joint {k} reaches 30 N.m");
         }
     };
-    ramps_from_zero(&run(&mut s, 200));
+    // While the r_knee's brake releases, the panel's line says which drive
+    // keeps the session from torque.
+    let mut first = run(&mut s, 20);
+    assert_eq!(
+        s.operator().state_line(),
+        "ARMED, the r_knee drive not yet enabled (s or space: stop)"
+    );
+    first.extend(run(&mut s, 180));
+    assert_eq!(s.operator().state_line(), "ARMED (s or space: stop)");
+    assert!(s.counts().holding_ticks >= 50, "{:?}", s.counts());
+    ramps_from_zero(&first);
     // Safe torque off on the l_knee drive: switch on disabled, no fault.
     {
         let mut d = drives.lock().unwrap();

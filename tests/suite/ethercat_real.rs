@@ -541,6 +541,20 @@ fn torque_after_a_slow_enable_ramps_from_zero() {
         return;
     };
     assert!(r.out.status.success(), "{}", r.err);
+    // The summary counts those ticks as not armed, and names the drive.
+    let said = "of those ticks armed with a drive not yet enabled (the last: the r_knee \
+                drive is not yet enabled in its torque mode (switched on, mode 10))";
+    let line = r
+        .err
+        .lines()
+        .find(|l| l.contains(said))
+        .unwrap_or_else(|| panic!("{}", r.err));
+    let n: u64 = line["drive: safety: ".len()..]
+        .split(' ')
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap();
+    assert!((190..400).contains(&n), "{line}");
     let replay = exobench::replay::ReplayDevice::open(&r.rec).unwrap();
     let ticks = replay.ticks();
     let armed = exobench::device::STATUS_ARMED;

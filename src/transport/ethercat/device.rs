@@ -17,8 +17,8 @@ pub use super::layout::{
     DRIVE_OUTPUTS,
 };
 use crate::device::{
-    Command, Device, DeviceFault, Mode, SafetyCounters, SensorFrame, ACTUATED, STATUS_ARMED,
-    STATUS_ESTOP, STATUS_FAULT,
+    Command, Device, DeviceFault, Holding, Mode, SafetyCounters, SensorFrame, ACTUATED,
+    STATUS_ARMED, STATUS_ESTOP, STATUS_FAULT,
 };
 use crate::driver::Latency;
 use crate::error::{Error, Result};
@@ -570,9 +570,14 @@ impl<I: ProcessImage> Device for EthercatDevice<I> {
         }
     }
 
-    fn holding_torque(&self) -> bool {
+    fn holding(&self) -> Option<Holding> {
         // Torque goes out only once every drive is enabled in CST.
-        !self.enabled.iter().all(|&e| e)
+        let k = (0..ACTUATED).find(|&k| !self.enabled[k])?;
+        Some(Holding {
+            joint: k as u8,
+            state: self.states[k].name(),
+            mode: self.modes[k],
+        })
     }
 
     fn arm(&mut self) -> Result<()> {
