@@ -580,3 +580,26 @@ fn torque_after_a_slow_enable_ramps_from_zero() {
         .fold(0.0f64, |a, c| a.max(c.abs()));
     assert!(peak > 0.05, "the torque rose to {peak} N.m only");
 }
+
+/// An emergency message (EMCY), as ethercrab hands it over in answer to a
+/// mailbox request, is named from the same table as 0x603F.
+#[test]
+fn an_emergency_message_is_named_by_its_code() {
+    use ethercrab::error::{Error, MailboxError};
+    let e = Error::Mailbox(MailboxError::Emergency {
+        error_code: 0x3220,
+        error_register: 0x05,
+    });
+    let said = exobench::transport::ethercat::bus::explain(&e);
+    assert_eq!(
+        said,
+        format!(
+            "the SubDevice sent an emergency message (EMCY): error code 0x3220 ({}), error register 0x05",
+            exobench::device::drive_error_name(0x3220)
+        )
+    );
+    assert!(
+        said.contains("undervoltage") || said.contains("voltage"),
+        "{said}"
+    );
+}

@@ -167,6 +167,16 @@ pub fn explain(e: &ethercrab::error::Error) -> String {
         ethercrab::error::Error::Timeout(_) => {
             "no answer: is the cable in, the bus powered, the interface up?".into()
         }
+        // ethercrab reads the mailbox only in answer to its own requests:
+        // an emergency message reaches exobench as the answer to one.
+        ethercrab::error::Error::Mailbox(ethercrab::error::MailboxError::Emergency {
+            error_code,
+            error_register,
+        }) => format!(
+            "the SubDevice sent an emergency message (EMCY): error code {error_code:#06x} ({}), \
+             error register {error_register:#04x}",
+            crate::device::drive_error_name(*error_code)
+        ),
         other => other.to_string(),
     }
 }
