@@ -327,8 +327,9 @@ impl std::fmt::Display for DeviceFault {
 /// operation enabled in its torque mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Holding {
-    /// The actuated joint, 0..4 (l_hip, l_knee, r_hip, r_knee).
-    pub joint: u8,
+    /// The actuated joint, 0..4 (l_hip, l_knee, r_hip, r_knee); `None`
+    /// where it is not known (a replay, from the recorded status).
+    pub joint: Option<u8>,
     /// Its drive's state (`switched on`).
     pub state: &'static str,
     /// The mode its drive shows (CiA 402 0x6061).
@@ -337,13 +338,16 @@ pub struct Holding {
 
 impl std::fmt::Display for Holding {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "the {} drive is not yet enabled in its torque mode ({}, mode {})",
-            crate::names::ACTUATED_JOINTS[usize::from(self.joint) % ACTUATED],
-            self.state,
-            self.mode
-        )
+        match self.joint {
+            Some(j) => write!(
+                f,
+                "the {} drive is not yet enabled in its torque mode ({}, mode {})",
+                crate::names::ACTUATED_JOINTS[usize::from(j) % ACTUATED],
+                self.state,
+                self.mode
+            ),
+            None => write!(f, "a drive was not yet enabled ({})", self.state),
+        }
     }
 }
 

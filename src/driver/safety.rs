@@ -525,7 +525,7 @@ impl<D: Device> Safety<D> {
             self.counts.last_holding = Some(h);
             self.operator
                 .holding
-                .store(u32::from(h.joint) + 1, Ordering::Relaxed);
+                .store(h.joint.map_or(0, |j| u32::from(j) + 1), Ordering::Relaxed);
             self.applied = [0.0; ACTUATED];
             self.clamping = false;
             Command {

@@ -65,6 +65,10 @@ pub struct ReplayDevice {
     states: Vec<(u64, u32)>,
     /// The device's faults, from the tick each was first recorded at.
     faults: Vec<(u64, u64)>,
+    /// The recorded device applied torque only once its frames said armed
+    /// (an EtherCAT bus: every drive enabled in CST); until then the
+    /// session sent zero, and so does its replay.
+    holds_until_armed: bool,
 }
 
 impl ReplayDevice {
@@ -93,6 +97,11 @@ impl ReplayDevice {
         metadata: std::collections::BTreeMap<String, String>,
         states: Vec<(u64, u32)>,
     ) -> Self {
+        // The EtherCAT device's armed flag is its drives' word (every one
+        // enabled in CST), and it held torque back until then.
+        let holds_until_armed = metadata
+            .get(crate::names::meta::DEVICE)
+            .is_some_and(|d| d.starts_with("ethercat:"));
         ReplayDevice {
             path: path.to_path_buf(),
             ticks,
@@ -102,6 +111,7 @@ impl ReplayDevice {
             comparison: Comparison::default(),
             states,
             faults: Vec::new(),
+            holds_until_armed,
         }
     }
 
@@ -235,5 +245,16 @@ impl Device for ReplayDevice {
 
     fn finished(&self) -> bool {
         self.next >= self.ticks.len()
+    }
+
+    fn holding(&self) -> Option<crate::device::Holding> {
+        let t = &self.ticks[self.current?];
+        (self.holds_until_armed && t.frame.status & crate::device::STATUS_ARMED == 0).then_some(
+            crate::device::Holding {
+                joint: None,
+                state: "as recorded",
+                mode: 0,
+            },
+        )
     }
 }

@@ -14,6 +14,7 @@
 //! simulator on a virtual clock arm at their first frame: nothing moves.
 
 pub mod observe;
+mod open;
 mod panel;
 pub mod rt;
 
@@ -231,11 +232,7 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     };
     // A transport's device is opened before the recording starts: an
     // address or section that is wrong is an error with nothing written.
-    let (opened, device_name) = open_device(opts, &testbed)?;
-    let notes = opened.as_ref().map_or(&[][..], |o| &o.notes[..]);
-    for n in notes {
-        eprintln!("drive: {n}");
-    }
+    let (opened, device_name) = open::open_device(opts, &testbed)?;
     let mut md = metadata(
         &recorded,
         &params,
@@ -244,19 +241,7 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
         &testbed,
         model.as_deref(),
     );
-    if !notes.is_empty() {
-        md.insert(meta::DEVICE_NOTES.into(), notes.join("\n"));
-    }
-    let replayed = opened.as_ref().and_then(|o| o.replayed.clone());
-    let bench_only = bench_only(opts, replayed.as_deref())?;
-    if opts.bench {
-        md.insert(
-            meta::BENCH.into(),
-            replayed
-                .as_deref()
-                .map_or("no channel replayed".into(), |r| format!("replayed: {r}")),
-        );
-    }
+    let bench_only = open::said(opts, opened.as_ref(), &mut md)?;
     let real_time = matches!(
         opts.source,
         Source::Device(_) | Source::Sim { fast: false, .. }
@@ -285,7 +270,7 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     let source = phase_source(opts, model.as_deref(), &testbed, period)?;
     let mut opened = opened;
     if opts.onboard {
-        onboard_possible(opts, opened.as_mut(), source.as_ref())?;
+        open::onboard_possible(opts, opened.as_mut(), source.as_ref())?;
     }
     let controller = Controller::new(params, &testbed);
     let safety = SafetyConfig {
@@ -349,29 +334,6 @@ pub fn drive(opts: &DriveOptions, stop: &AtomicBool) -> Result<DriveReport> {
     finish(opts, rec, panel, outcome, params, model, rt_lines)
 }
 
-/// Whether arming must wait for a bench: some channels come from a
-/// replay and `--bench` was not given. Asked to arm at the start then,
-/// the session is refused, naming them.
-fn bench_only(opts: &DriveOptions, replayed: Option<&str>) -> Result<bool> {
-    match replayed {
-        Some(r) if opts.bench => {
-            eprintln!(
-                "drive: on a bench: channels from a replay ({r}); nobody may wear the device"
-            );
-            Ok(false)
-        }
-        Some(r) if opts.arm => Err(Error::Usage(format!(
-            "arming with channels from a replay ({r}): a recording would time the torque of \
-             whoever wears the device; give --bench, on a bench with nobody wearing it"
-        ))),
-        Some(r) => {
-            eprintln!("drive: channels from a replay ({r}): arming is refused without --bench");
-            Ok(true)
-        }
-        None => Ok(false),
-    }
-}
-
 /// What a session ran on.
 struct Chosen {
     opened: Option<Opened>,
@@ -384,40 +346,6 @@ type Sinks = ((McapRecorder, LiveScorer), Option<FoxgloveStream>);
 
 /// A session's outcome, the link's counters and a replay's comparison.
 type Outcome = (Ended, Vec<(&'static str, u64)>, Option<Comparison>);
-
-/// The transport's device, opened, if the session runs on one, and the
-/// device's name in the recording.
-fn open_device(opts: &DriveOptions, testbed: &Testbed) -> Result<(Option<Opened>, String)> {
-    Ok(match &opts.source {
-        Source::Device(spec) => {
-            let o =
-                crate::transport::registry::open(spec.as_deref(), testbed, opts.secret.as_deref())?;
-            let name = o.name.clone();
-            (Some(o), name)
-        }
-        Source::Replay(p) => (None, format!("replay:{}", p.display())),
-        Source::Sim { .. } => (None, "sim".to_owned()),
-    })
-}
-
-/// Whether the device can run the controller onboard, on a network.
-fn onboard_possible(
-    opts: &DriveOptions,
-    opened: Option<&mut Opened>,
-    source: &dyn PhaseSource,
-) -> Result<()> {
-    if opened.is_none_or(|o| o.device.onboard().is_none()) {
-        return Err(Error::Usage(
-            "an onboard controller: this device runs none of its own".into(),
-        ));
-    }
-    if source.network().is_none() && !opts.online {
-        return Err(Error::Usage(
-            "an onboard controller runs a network: give an MLP model, or train online".into(),
-        ));
-    }
-    Ok(())
-}
 
 /// Runs the session on the device chosen, on its clock.
 fn run_on(

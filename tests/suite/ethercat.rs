@@ -473,6 +473,8 @@ mod fake {
         /// Drives that ignore the controlword, their statusword held (safe
         /// torque off).
         pub held: [bool; 4],
+        /// A mode a drive shows whatever it is asked (0x6061).
+        pub mode: [Option<i8>; 4],
         waited: [u32; 4],
     }
 
@@ -554,8 +556,8 @@ mod fake {
                 i[0..2].copy_from_slice(&d.status[k].to_le_bytes());
                 i[10..12].copy_from_slice(&(if enabled { torque } else { 0 }).to_le_bytes());
                 i[12..14].copy_from_slice(&d.code[k].to_le_bytes());
-                // Cyclic synchronous torque, as the outputs ask.
-                i[14] = o[2];
+                // The mode the outputs ask, unless the drive shows another.
+                i[14] = d.mode[k].map_or(o[2], |m| m as u8);
             }
             Ok(Exchange {
                 wkc: 12,
@@ -699,6 +701,41 @@ fn after_a_stop_only_the_operators_arm_enables_again_and_torque_ramps_from_zero(
     s.operator().arm();
     ramps_from_zero(&run(&mut s, 300));
     assert_eq!(s.state(), State::Armed);
+}
+
+/// A drive that shows another mode mid-session, while enabled, is a stop
+/// naming it and its mode: zero torque to every joint from that cycle.
+#[test]
+fn a_mode_change_mid_session_is_a_stop_naming_the_drive() {
+    use exobench::device::{Command, Mode};
+    use exobench::driver::safety::State;
+    let (mut s, drives) = fake_device();
+    let cmd = Command {
+        torque: [3.0, -3.0, 3.0, -3.0],
+        mode: Mode::Torque,
+        ..Command::default()
+    };
+    let step = |s: &mut exobench::driver::safety::Safety<_>, t: u64| {
+        s.read(t as f64 * 1e-3, t).unwrap();
+        s.write(&cmd, 1e-3, t as f64 * 1e-3, t).unwrap();
+    };
+    for t in 0..50 {
+        step(&mut s, t);
+    }
+    assert_eq!(s.state(), State::Armed);
+    assert!(drives.lock().unwrap().sent.iter().all(|&(_, t)| t != 0));
+    // The r_hip drive now runs cyclic synchronous velocity (9).
+    drives.lock().unwrap().mode[2] = Some(9);
+    step(&mut s, 50);
+    assert_eq!(s.state(), State::Stopped);
+    let said: Vec<String> = s.events().iter().map(|e| e.to_string()).collect();
+    assert!(
+        said.iter().any(|e| e.contains("the r_hip drive")
+            && e.contains("0x6061 (modes of operation display) = 9")),
+        "{said:?}"
+    );
+    step(&mut s, 51);
+    assert!(drives.lock().unwrap().sent.iter().all(|&(_, t)| t == 0));
 }
 
 #[test]

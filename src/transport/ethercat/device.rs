@@ -574,7 +574,7 @@ impl<I: ProcessImage> Device for EthercatDevice<I> {
         // Torque goes out only once every drive is enabled in CST.
         let k = (0..ACTUATED).find(|&k| !self.enabled[k])?;
         Some(Holding {
-            joint: k as u8,
+            joint: Some(k as u8),
             state: self.states[k].name(),
             mode: self.modes[k],
         })

@@ -29,6 +29,7 @@ pub mod device;
 pub mod esi;
 pub mod image;
 pub mod layout;
+pub mod limit_spec;
 pub mod limits;
 pub mod objects;
 mod pdo;

@@ -1,7 +1,6 @@
 //! A drive's conversions between its position counts, velocity units and
-//! thousandths of rated torque and the joint's SI units, from its section.
-
-use super::section::DriveSpec;
+//! thousandths of rated torque and the joint's SI units (made from its
+//! section by `Scaling::of`, in `section.rs`).
 
 /// A drive's conversions between its counts and thousandths and the
 /// joint's SI units.
@@ -19,17 +18,6 @@ pub struct Scaling {
 }
 
 impl Scaling {
-    /// The drive's scaling.
-    pub fn of(d: &DriveSpec) -> Scaling {
-        let rad_per_count = d.direction * std::f64::consts::TAU / (d.counts_per_rev * d.gear_ratio);
-        Scaling {
-            rad_per_count,
-            rad_s_per_unit: rad_per_count * d.velocity_unit.counts_per_s(d.counts_per_rev),
-            zero: d.zero_offset_counts,
-            nm_per_permille: d.direction * f64::from(d.rated_torque_mnm) * 1e-6 * d.gear_ratio,
-        }
-    }
-
     /// Joint angle, rad, of position count `c`.
     pub fn angle(&self, c: i32) -> f64 {
         (i64::from(c) - self.zero) as f64 * self.rad_per_count

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use super::limits::Limits;
+use super::limit_spec::Limits;
 pub use super::scaling::Scaling;
 use crate::config::testbed::Testbed;
 use crate::device::{SensorFrame, ACTUATED};
@@ -433,21 +433,13 @@ impl EthercatSection {
     }
 }
 impl EthercatSection {
-    /// The testbed's section, checked against the rest of the testbed.
-    pub fn of(testbed: &Testbed) -> Result<Checked> {
+    /// The distributed clocks' settings checked, and the identities their
+    /// ESI files say ask for SYNC0; errors name the field or the file.
+    fn check_dc(&self, testbed: &Testbed) -> Result<Vec<super::esi::EsiDevice>> {
         let origin = &testbed.origin;
-        let s: EthercatSection = testbed.device_section("ethercat")?.ok_or_else(|| {
-            Error::in_field(origin, "device.ethercat", "no section for the EtherCAT bus")
-        })?;
         let field = |f: String, m: String| Error::in_field(origin, f, m);
-        if s.interface.is_empty() || s.interface.len() > 15 || s.interface.contains('/') {
-            return Err(field(
-                "device.ethercat.interface".into(),
-                format!("`{}` is not a network interface's name", s.interface),
-            ));
-        }
-        s.check_bounds(origin)?;
-        if let Some(dc) = &s.distributed_clocks {
+        let mut sync0_identities = Vec::new();
+        if let Some(dc) = &self.distributed_clocks {
             let cycle_us = 1e6 / f64::from(testbed.rates.control_hz);
             if let Some(shift) = dc.sync0_shift_us {
                 if !(shift.is_finite() && (0.0..cycle_us).contains(&shift)) {
@@ -457,9 +449,6 @@ impl EthercatSection {
                     ));
                 }
             }
-        }
-        let mut sync0_identities = Vec::new();
-        if let Some(dc) = &s.distributed_clocks {
             if !(1..=100_000).contains(&dc.drift_frames) {
                 return Err(field(
                     "device.ethercat.distributed_clocks.drift_frames".into(),
@@ -475,6 +464,26 @@ impl EthercatSection {
                 sync0_identities.extend(super::esi::asking_for_sync0(&relative_to(origin, p))?);
             }
         }
+        Ok(sync0_identities)
+    }
+}
+
+impl EthercatSection {
+    /// The testbed's section, checked against the rest of the testbed.
+    pub fn of(testbed: &Testbed) -> Result<Checked> {
+        let origin = &testbed.origin;
+        let s: EthercatSection = testbed.device_section("ethercat")?.ok_or_else(|| {
+            Error::in_field(origin, "device.ethercat", "no section for the EtherCAT bus")
+        })?;
+        let field = |f: String, m: String| Error::in_field(origin, f, m);
+        if s.interface.is_empty() || s.interface.len() > 15 || s.interface.contains('/') {
+            return Err(field(
+                "device.ethercat.interface".into(),
+                format!("`{}` is not a network interface's name", s.interface),
+            ));
+        }
+        s.check_bounds(origin)?;
+        let sync0_identities = s.check_dc(testbed)?;
         let mut drives: [Option<DriveSpec>; ACTUATED] = Default::default();
         for (i, d) in s.drives.iter().enumerate() {
             let at = |f: &str| format!("device.ethercat.drives[{i}].{f}");
@@ -597,6 +606,19 @@ impl EthercatSection {
 }
 
 /// Whether a drive gives `slot` (an actuated joint's angle or velocity).
+impl Scaling {
+    /// The drive's scaling.
+    pub fn of(d: &DriveSpec) -> Scaling {
+        let rad_per_count = d.direction * std::f64::consts::TAU / (d.counts_per_rev * d.gear_ratio);
+        Scaling {
+            rad_per_count,
+            rad_s_per_unit: rad_per_count * d.velocity_unit.counts_per_s(d.counts_per_rev),
+            zero: d.zero_offset_counts,
+            nm_per_permille: d.direction * f64::from(d.rated_torque_mnm) * 1e-6 * d.gear_ratio,
+        }
+    }
+}
+
 impl Checked {
     /// The channels the replay fills, grouped (`fsr.* (8), angle.l_ankle,
     /// …`); `None` without a replay.
