@@ -8,6 +8,10 @@ mod cli;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    // A ROS 2 session's guardian is this program started again by it.
+    if let Some(code) = exobench::transport::ros2::guardian::serve_if_asked() {
+        return ExitCode::from(code as u8);
+    }
     match cli::run(cli::parse()) {
         Ok(cli::Outcome::Ok) => ExitCode::SUCCESS,
         Ok(cli::Outcome::Failed) => ExitCode::from(1),

@@ -590,3 +590,110 @@ fn a_testbed_that_cannot_join_ros2_is_refused_naming_its_field() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("ROS 2 domain 250"), "{err}");
 }
+
+/// `drive --device ros2`, armed, killed with SIGKILL mid-session: its
+/// guardian publishes zero torque on the command topic within 100 ms, so
+/// the lab's last command is zero; the recording left behind salvages and
+/// ingests.
+#[test]
+fn a_session_killed_mid_command_leaves_zero_torque_behind() {
+    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(domain) = Domain::start() else {
+        return;
+    };
+    let dir = super::common::tmp();
+    let walk = walk(dir.path(), 8);
+    let tb = ros2_testbed(dir.path(), 9);
+    let rec = dir.path().join("drive.mcap");
+    let got = dir.path().join("commands.json");
+    let peer = domain
+        .peer("drive", &walk)
+        .args([
+            "--domain",
+            "9",
+            "--command-topic",
+            "/effort_controller/commands",
+            "--out",
+        ])
+        .arg(&got)
+        .args(["--skip", "/exo/torque_command,/exo/phase"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut session = domain
+        .command(env!("CARGO_BIN_EXE_exobench"))
+        .args([
+            "drive",
+            "--device",
+            "ros2",
+            "--no-panel",
+            "--arm",
+            "--duration",
+            "8",
+        ])
+        .arg("--testbed")
+        .arg(&tb)
+        .arg("--record")
+        .arg(&rec)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Commands flow a second or two after the start (discovery, the first
+    // state); kill it well into them.
+    std::thread::sleep(std::time::Duration::from_secs(5));
+    session.kill().unwrap();
+    let killed = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs_f64();
+    let out = session.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    let peer = peer.wait_with_output().unwrap();
+    assert!(
+        peer.status.success(),
+        "peer: {}",
+        String::from_utf8_lossy(&peer.stderr)
+    );
+    let (_, cmds) = received(&got);
+    let before: Vec<&(f64, Vec<f64>)> = cmds.iter().filter(|(t, _)| *t < killed).collect();
+    assert!(
+        before.len() > 100 && before.iter().any(|(_, d)| d.iter().any(|x| x.abs() > 0.5)),
+        "{} commands before the kill: {err}",
+        before.len()
+    );
+    let (t_last, last) = cmds.last().unwrap();
+    assert!(last.iter().all(|x| *x == 0.0), "the last command {last:?}");
+    let zero_at = cmds
+        .iter()
+        .filter(|(t, d)| *t >= killed && d.iter().all(|x| *x == 0.0))
+        .map(|(t, _)| *t)
+        .next()
+        .expect("a zero command after the kill");
+    assert!(
+        zero_at - killed < 0.1,
+        "zero {:.3} s after the kill",
+        zero_at - killed
+    );
+    assert!(
+        *t_last - killed < 0.5,
+        "commands went on {:.3} s",
+        t_last - killed
+    );
+    // The recording is left as a `.partial`; salvaged, it ingests.
+    let partial = dir.path().join("drive.mcap.partial");
+    assert!(partial.is_file(), "no {}", partial.display());
+    let std_dir = dir.path().join("std");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_exobench"))
+        .args(["ingest", "--salvage"])
+        .arg(&partial)
+        .arg("--out")
+        .arg(&std_dir)
+        .arg("--testbed")
+        .arg(&tb)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(std::fs::read_dir(&std_dir).unwrap().count() > 0);
+}

@@ -11,7 +11,7 @@
 use std::path::Path;
 
 use rustdds::no_key::{DataReader, DataWriter, DeserializerAdapter, SerializerAdapter};
-use rustdds::policy::{Durability, History, Reliability};
+use rustdds::policy::{Deadline, Durability, History, Reliability};
 use rustdds::{
     DomainParticipant, QosPolicies, QosPolicyBuilder, RepresentationIdentifier, Timestamp,
     TopicKind,
@@ -106,13 +106,17 @@ pub fn state_qos(depth: i32) -> QosPolicies {
 /// The QoS of a command writer: reliable (a `ros2_control` command
 /// controller's subscription asks for it, and a best-effort writer would
 /// not match), volatile, keep last 1: only the newest command matters.
-pub fn command_qos() -> QosPolicies {
+/// It offers a deadline of `deadline_s` (the control period): a lab's
+/// subscription that asks for one as long or longer matches, and is told
+/// when a command is late.
+pub fn command_qos(deadline_s: f64) -> QosPolicies {
     QosPolicyBuilder::new()
         .reliability(Reliability::Reliable {
             max_blocking_time: rustdds::Duration::from_millis(0),
         })
         .durability(Durability::Volatile)
         .history(History::KeepLast { depth: 1 })
+        .deadline(Deadline(rustdds::Duration::from_frac_seconds(deadline_s)))
         .build()
 }
 
@@ -202,9 +206,10 @@ impl Graph {
             .map_err(|e| dds_error(&format!("reading {topic}"), e))
     }
 
-    /// A writer of `topic` of type `msg_type`.
-    pub fn writer(&self, topic: &str, msg_type: &str) -> Result<Writer> {
-        let qos = command_qos();
+    /// A command writer of `topic` of type `msg_type`, offering a deadline
+    /// of `deadline_s` ([`command_qos`]).
+    pub fn command_writer(&self, topic: &str, msg_type: &str, deadline_s: f64) -> Result<Writer> {
+        let qos = command_qos(deadline_s);
         let t = self.topic(topic, msg_type, &qos)?;
         let publisher = self
             .participant

@@ -17,6 +17,7 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::Duration;
 
+use super::guardian::{Guardian, Pipe};
 use crate::device::{Command, Device, Mode, SensorFrame, ACTUATED};
 use crate::error::{Error, Result};
 use crate::record::cdr::Cdr;
@@ -50,6 +51,9 @@ pub struct Ros2Device {
     /// The frame `start` waited for, for the first read.
     first: Option<SensorFrame>,
     start_wait: Duration,
+    /// Publishes zero torque should this process die; dismissed after the
+    /// session's own last zero.
+    guardian: Option<Guardian>,
 }
 
 /// Where each actuated joint's torque goes in the command's `data`.
@@ -59,14 +63,18 @@ impl Ros2Device {
     /// Starts the DDS thread: `topics` subscribed in `graph`, commands
     /// published by `writer` with each joint's torque at `order[joint]`.
     /// `start_wait` bounds how long [`Device::start`] waits for the lab's
-    /// first state.
+    /// first state. `guardian` publishes zero torque should this process
+    /// die; its pipe goes to the DDS thread, which tells it when torque is
+    /// first commanded.
     pub fn start(
         graph: Graph,
         topics: Topics,
         writer: Writer,
         order: JointOrder,
         start_wait: Duration,
+        mut guardian: Option<Guardian>,
     ) -> Result<Self> {
+        let pipe = guardian.as_mut().and_then(Guardian::pipe);
         let (frame_tx, frames) = sync_channel::<SensorFrame>(64);
         let (commands, cmd_rx) = sync_channel::<Command>(64);
         let stop = Arc::new(AtomicBool::new(false));
@@ -77,7 +85,7 @@ impl Ros2Device {
                 .name("ros2-io".into())
                 .spawn(move || {
                     io_loop(
-                        graph, topics, writer, order, frame_tx, cmd_rx, &stop, &counters,
+                        graph, topics, writer, order, frame_tx, cmd_rx, &stop, &counters, pipe,
                     )
                 })
                 .map_err(|e| Error::io(std::path::Path::new("ros2"), e))?
@@ -95,6 +103,7 @@ impl Ros2Device {
             thread,
             first: None,
             start_wait,
+            guardian,
         })
     }
 
@@ -114,6 +123,7 @@ fn io_loop(
     commands: Receiver<Command>,
     stop: &AtomicBool,
     c: &Counters,
+    mut guardian: Option<Pipe>,
 ) {
     let mut cdr = Cdr::default();
     let mut live = false;
@@ -147,6 +157,11 @@ fn io_loop(
                 Ok(cmd) => {
                     commanded = true;
                     live |= cmd.mode == Mode::Torque;
+                    if live {
+                        if let Some(g) = guardian.as_mut() {
+                            g.live();
+                        }
+                    }
                     if !live {
                         c.held_before_arm.fetch_add(1, Ordering::Relaxed);
                         continue;
@@ -178,6 +193,8 @@ fn io_loop(
     }
     // A reliable writer's last samples need a moment to reach the readers.
     std::thread::sleep(Duration::from_millis(50));
+    // Then the guardian's zeros, as after any end.
+    drop(guardian);
 }
 
 impl Device for Ros2Device {
@@ -251,5 +268,7 @@ impl Drop for Ros2Device {
         if let Some(h) = self.io.take() {
             let _ = h.join();
         }
+        // After the session's own last zero.
+        drop(self.guardian.take());
     }
 }

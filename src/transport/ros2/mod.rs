@@ -17,6 +17,7 @@
 
 pub mod dds;
 pub mod device;
+pub mod guardian;
 pub mod topics;
 
 use serde::Deserialize;
@@ -171,8 +172,20 @@ impl Transport for Ros2 {
         let rate = map.rate_hz.unwrap_or(f64::from(tb.rates.log_hz));
         let graph = dds::Graph::join(domain)?;
         let subs = topics::Topics::subscribe(&graph, state, map, &tb.origin, rate)?;
-        let writer = graph.writer(&section.command.topic, &section.command.msg_type)?;
-        let dev = device::Ros2Device::start(graph, subs, writer, order, START_WAIT)?;
+        let period = 1.0 / f64::from(tb.rates.control_hz);
+        let (topic, msg_type) = (&section.command.topic, &section.command.msg_type);
+        let writer = graph.command_writer(topic, msg_type, period)?;
+        // Started before the first command: from then on, whatever ends
+        // this process, the last command is zero.
+        let guardian = guardian::Guardian::spawn(&guardian::Watch {
+            domain,
+            topic: topic.clone(),
+            msg_type: msg_type.clone(),
+            deadline_s: period,
+            joints: section.command.joints.clone(),
+        })?;
+        let dev =
+            device::Ros2Device::start(graph, subs, writer, order, START_WAIT, Some(guardian))?;
         let thread = dev.thread();
         Ok(Opened {
             device: Box::new(dev),
