@@ -108,6 +108,20 @@ impl Cdr {
         self.bytes()
     }
 
+    /// A `std_msgs/Float64MultiArray` of one dimension named `label` (a
+    /// command's joint order, `r_hip,r_knee,l_hip,l_knee`).
+    pub fn multi_array_labelled(&mut self, label: &str, data: &[f64]) -> &[u8] {
+        let n = data.len() as u32;
+        self.begin()
+            .u32(1)
+            .string(label)
+            .u32(n)
+            .u32(n)
+            .u32(0)
+            .f64s(data);
+        self.bytes()
+    }
+
     /// A `geometry_msgs/WrenchStamped`.
     pub fn wrench(&mut self, ns: u64, w: &[f64; 6]) -> &[u8] {
         self.begin().header(ns, FRAME);

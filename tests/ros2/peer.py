@@ -280,7 +280,8 @@ def drive(a):
                 # A writer that left sends an invalid sample (no data).
                 if hasattr(s, "data"):
                     with lock:
-                        got.append((time.time(), list(s.data)))
+                        got.append((time.time(), list(s.data),
+                                    [d.label for d in s.layout.dim]))
 
     keep = {}
 

@@ -455,6 +455,17 @@ fn driving_over_ros2_publishes_the_controllers_torques_then_zero_when_the_state_
     let rate = (cmds.len() - 1) as f64 / span;
     assert!(rate > 90.0, "{rate} Hz over {span} s");
     assert!(cmds.iter().all(|(_, d)| d.len() == 4), "four joints each");
+    // The layout's one dimension names them, in the controller's order.
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("commands.json")).unwrap())
+            .unwrap();
+    for c in v["commands"].as_array().unwrap() {
+        assert_eq!(
+            c[2],
+            serde_json::json!(["r_hip,r_knee,l_hip,l_knee"]),
+            "{c}"
+        );
+    }
     // Within the testbed's torque limit (40 N.m), every one.
     assert!(
         cmds.iter().all(|(_, d)| d.iter().all(|x| x.abs() <= 40.0)),

@@ -129,11 +129,17 @@ fn io_loop(
     let mut live = false;
     let mut last_zero = true;
     let mut data = [0.0; ACTUATED];
+    // The layout's one dimension names the joints in the controller's order.
+    let mut names = [""; ACTUATED];
+    for (j, name) in crate::names::ACTUATED_JOINTS.iter().enumerate() {
+        names[order[j]] = name;
+    }
+    let label = names.join(",");
     let mut publish = |torque: &[f64; ACTUATED], cdr: &mut Cdr| {
         for (j, t) in torque.iter().enumerate() {
             data[order[j]] = *t;
         }
-        let msg = RawMessage(cdr.multi_array(&data).to_vec());
+        let msg = RawMessage(cdr.multi_array_labelled(&label, &data).to_vec());
         match writer.write(msg, None) {
             Ok(()) => c.published.fetch_add(1, Ordering::Relaxed),
             Err(_) => c.publish_failed.fetch_add(1, Ordering::Relaxed),

@@ -171,8 +171,9 @@ fn serve(spec: &str) -> Result<()> {
     }
     let mut cdr = Cdr::default();
     let zeros = vec![0.0; w.joints.len()];
+    let label = w.joints.join(",");
     for _ in 0..5 {
-        let msg = RawMessage(cdr.multi_array(&zeros).to_vec());
+        let msg = RawMessage(cdr.multi_array_labelled(&label, &zeros).to_vec());
         let _ = writer.write(msg, None);
         std::thread::sleep(Duration::from_millis(10));
     }
