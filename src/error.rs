@@ -86,6 +86,17 @@ pub enum Error {
     /// A command-line argument or parameter is wrong.
     #[error("{0}")]
     Usage(String),
+    /// Arming was asked for with channels a replay fills, and the session
+    /// is not on a bench: a recording must not time the torque on whoever
+    /// wears the device.
+    #[error(
+        "arming with channels from a replay ({channels}): a recording would time the torque \
+         of whoever wears the device; arm only on a bench, with nobody wearing it"
+    )]
+    BenchOnly {
+        /// The channels the replay fills.
+        channels: String,
+    },
     /// The device link failed (a socket could not be bound, a send or
     /// receive failed).
     #[error("device link {endpoint}: {source}")]
@@ -154,7 +165,7 @@ impl Error {
             Error::Io { .. } => ErrorKind::Io,
             Error::Content { .. } | Error::FileName { .. } => ErrorKind::Content,
             Error::Limit { .. } => ErrorKind::Limit,
-            Error::Usage(_) => ErrorKind::Usage,
+            Error::Usage(_) | Error::BenchOnly { .. } => ErrorKind::Usage,
             Error::Link { .. } | Error::Bus { .. } | Error::RealTime { .. } => ErrorKind::Link,
             Error::Data(_) => ErrorKind::Data,
         }

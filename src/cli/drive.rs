@@ -27,6 +27,11 @@ pub struct DriveArgs {
     /// panel and in the live view.
     #[arg(long)]
     pub bench: bool,
+    /// With `--device ros2`: the network interface DDS keeps to
+    /// (default: the testbed's `device.ros2.interface`, else as
+    /// ROS_AUTOMATIC_DISCOVERY_RANGE says).
+    #[arg(long)]
+    pub ros2_interface: Option<String>,
     /// The simulated device in process, in real time (or `--fast`).
     #[arg(long, conflicts_with = "replay")]
     pub sim: bool,
@@ -99,6 +104,7 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
         device,
         arm,
         bench,
+        ros2_interface,
         sim,
         fast,
         sim_testbed,
@@ -157,6 +163,7 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
         secret: key,
         arm,
         bench,
+        ros2_interface,
         operator: None,
         real_time: exobench::session::rt::RealTime {
             priority: rt_priority,
@@ -175,7 +182,16 @@ fn session(opts: &exobench::session::DriveOptions) -> anyhow::Result<Outcome> {
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(sig, stop.clone()).context("installing the Ctrl-C handler")?;
     }
-    let r = exobench::session::drive(opts, &stop)?;
+    let r = exobench::session::drive(opts, &stop).map_err(|e| {
+        // The library says why; the flag is the command line's word.
+        let bench = matches!(e, exobench::Error::BenchOnly { .. });
+        let e = anyhow::Error::new(e);
+        if bench {
+            e.context("give --bench, on a bench with nobody wearing the device")
+        } else {
+            e
+        }
+    })?;
     // A stop on the device's fault is the session's outcome: its cause
     // first, then everything a session reports (its recording and scores
     // are written all the same).

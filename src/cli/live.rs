@@ -18,6 +18,10 @@ pub struct LiveArgs {
     /// The ROS 2 domain (default: ROS_DOMAIN_ID, else 0).
     #[arg(long, value_parser = clap::value_parser!(u16).range(0..=232))]
     pub domain: Option<u16>,
+    /// The network interface DDS keeps to (default: as
+    /// ROS_AUTOMATIC_DISCOVERY_RANGE says, else every interface).
+    #[arg(long)]
+    pub ros2_interface: Option<String>,
     /// The lab's testbed: its `ingest.mcap` entries name the topics, their
     /// `type`s and what each field is.
     #[arg(long)]
@@ -46,6 +50,7 @@ pub fn live(args: LiveArgs) -> anyhow::Result<Outcome> {
     let opts = exobench::session::observe::ObserveOptions {
         testbed: args.testbed,
         domain: args.domain,
+        interface: args.ros2_interface,
         record: args.record,
         duration: args.duration,
         scores: args.view.scores.clone(),

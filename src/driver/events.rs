@@ -69,8 +69,7 @@ impl std::fmt::Display for SafetyEvent {
             EventKind::Disarmed => "disarmed".to_owned(),
             EventKind::ArmRefused => "arm refused (stopped, or no good frame yet)".to_owned(),
             EventKind::ArmRefusedReplay => {
-                "arm refused: channels come from a replay, and the session is not on a bench \
-                 (--bench)"
+                "arm refused: channels come from a replay, and the session is not on a bench"
                     .to_owned()
             }
             EventKind::Stopped(StopCause::Operator) => "stop: the operator".to_owned(),

@@ -126,6 +126,9 @@ pub struct DriveOptions {
     /// naming them). Recorded in the metadata, shown on the panel and in
     /// the live view.
     pub bench: bool,
+    /// The network interface ROS 2's traffic keeps to, overriding the
+    /// testbed's `device.ros2.interface`.
+    pub ros2_interface: Option<String>,
     /// Where the operator's arm and stop requests come from (the panel's
     /// keys); the session's own when `None`.
     pub operator: Option<Arc<Operator>>,
@@ -155,6 +158,7 @@ impl DriveOptions {
             onboard: false,
             arm: false,
             bench: false,
+            ros2_interface: None,
             operator: None,
             real_time: rt::RealTime::default(),
         }

@@ -52,6 +52,9 @@ pub struct ObserveOptions {
     pub testbed: PathBuf,
     /// The ROS 2 domain; `None`: `ROS_DOMAIN_ID`, else 0.
     pub domain: Option<u16>,
+    /// The network interface DDS keeps to; `None`: as ROS 2's discovery
+    /// settings say.
+    pub interface: Option<String>,
     /// The recording of every message as it came.
     pub record: PathBuf,
     /// Seconds to watch from the first message; `None`: until stopped.
@@ -128,7 +131,7 @@ pub fn observe(
     let mut topics = live_topics(&src.map, &src.path)?;
     let (mut estimate, estimate_topic_def) = own_estimate(opts, &src, &mut topics)?;
     let domain = crate::transport::ros2::dds::domain(opts.domain)?;
-    let graph = Graph::join(domain)?;
+    let graph = Graph::join(domain, opts.interface.as_deref())?;
     let mut subs = Topics::subscribe(&graph, topics, &src.map, &src.path, src.rate_hz)?;
     let mut md = BTreeMap::new();
     md.insert(meta::DEVICE.into(), format!("ros2:domain {domain}"));

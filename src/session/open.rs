@@ -17,8 +17,12 @@ pub(super) fn open_device(
 ) -> Result<(Option<Opened>, String)> {
     Ok(match &opts.source {
         Source::Device(spec) => {
-            let o =
-                crate::transport::registry::open(spec.as_deref(), testbed, opts.secret.as_deref())?;
+            let o = crate::transport::registry::open(
+                spec.as_deref(),
+                testbed,
+                opts.secret.as_deref(),
+                opts.ros2_interface.as_deref(),
+            )?;
             let name = o.name.clone();
             (Some(o), name)
         }
@@ -28,8 +32,8 @@ pub(super) fn open_device(
 }
 
 /// What opening the device set up, said before the session: each note
-/// printed and kept in the metadata `md`, with `--bench` and the channels
-/// a replay fills. Whether arming must wait for a bench.
+/// printed and kept in the metadata `md`, with whether the session is on
+/// a bench and the channels a replay fills. Whether arming must wait for a bench.
 pub(super) fn said(
     opts: &DriveOptions,
     opened: Option<&Opened>,
@@ -56,7 +60,7 @@ pub(super) fn said(
 }
 
 /// Whether arming must wait for a bench: some channels come from a
-/// replay and `--bench` was not given. Asked to arm at the start then,
+/// replay and the session is not on a bench. Asked to arm at the start then,
 /// the session is refused, naming them.
 fn bench_only(opts: &DriveOptions, replayed: Option<&str>) -> Result<bool> {
     match replayed {
@@ -66,12 +70,11 @@ fn bench_only(opts: &DriveOptions, replayed: Option<&str>) -> Result<bool> {
             );
             Ok(false)
         }
-        Some(r) if opts.arm => Err(Error::Usage(format!(
-            "arming with channels from a replay ({r}): a recording would time the torque of \
-             whoever wears the device; give --bench, on a bench with nobody wearing it"
-        ))),
+        Some(r) if opts.arm => Err(Error::BenchOnly {
+            channels: r.to_owned(),
+        }),
         Some(r) => {
-            eprintln!("drive: channels from a replay ({r}): arming is refused without --bench");
+            eprintln!("drive: channels from a replay ({r}): arming is refused, not on a bench");
             Ok(true)
         }
         None => Ok(false),

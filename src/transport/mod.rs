@@ -32,6 +32,9 @@ pub struct Endpoint<'a> {
     /// A credentials file given on the command line, overriding the
     /// section's (the UDP link's session key).
     pub secret: Option<&'a Path>,
+    /// The network interface the transport's traffic keeps to, overriding
+    /// the section's (ROS 2's DDS discovery and multicast).
+    pub interface: Option<&'a str>,
 }
 
 /// An open device, with what the session needs to know of its link.

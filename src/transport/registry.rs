@@ -38,8 +38,14 @@ pub fn schemes() -> Vec<String> {
 }
 
 /// Opens `spec` (`SCHEME` or `SCHEME:ADDRESS`); `None`: the testbed's only
-/// device section, at its address.
-pub fn open(spec: Option<&str>, testbed: &Testbed, secret: Option<&Path>) -> Result<Opened> {
+/// device section, at its address. `secret` and `interface` override the
+/// section's, for the transports that have them.
+pub fn open(
+    spec: Option<&str>,
+    testbed: &Testbed,
+    secret: Option<&Path>,
+    interface: Option<&str>,
+) -> Result<Opened> {
     let (scheme, address) = match spec {
         Some(s) => match s.split_once(':') {
             Some((scheme, a)) => (scheme.to_owned(), Some(a)),
@@ -87,5 +93,6 @@ pub fn open(spec: Option<&str>, testbed: &Testbed, secret: Option<&Path>) -> Res
         testbed,
         address,
         secret,
+        interface,
     })
 }

@@ -708,3 +708,95 @@ fn a_session_killed_mid_command_leaves_zero_torque_behind() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(std::fs::read_dir(&std_dir).unwrap().count() > 0);
 }
+
+/// The network DDS keeps to: `--ros2-interface lo`, and ROS 2's LOCALHOST
+/// discovery range, each still find the lab's nodes on this host, and
+/// score.
+#[test]
+fn the_ros2_network_named_or_localhost_still_finds_the_lab_on_this_host() {
+    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(domain) = Domain::start() else {
+        return;
+    };
+    let dir = super::common::tmp();
+    let walk = walk(dir.path(), 3);
+    let tb = testbed();
+    let cases: [(&[&str], &[(&str, &str)]); 2] = [
+        (&["--ros2-interface", "lo"], &[]),
+        (&[], &[("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")]),
+    ];
+    for (k, (extra, env)) in cases.iter().enumerate() {
+        let rec = dir.path().join(format!("net{k}.mcap"));
+        let mut args = vec![
+            "--testbed",
+            tb.to_str().unwrap(),
+            "--record",
+            rec.to_str().unwrap(),
+            "--idle-timeout",
+            "2",
+            "--no-panel",
+            "--domain",
+            "5",
+        ];
+        args.extend_from_slice(extra);
+        let live = domain.live_with(&args, env);
+        let peer = domain.publish(&walk, &["--domain", "5"]);
+        assert!(
+            peer.status.success(),
+            "{}",
+            String::from_utf8_lossy(&peer.stderr)
+        );
+        let (code, _out, err) = live.wait(Duration::from_secs(60));
+        assert_eq!(code, Some(0), "{extra:?} {env:?}: {err}");
+        let scored = err
+            .lines()
+            .find(|l| l.contains("grid points scored"))
+            .unwrap_or_else(|| panic!("{err}"));
+        assert!(
+            count(scored, "grid points") >= 250.0,
+            "{extra:?} {env:?}: {scored}"
+        );
+    }
+}
+
+/// A network interface that is not here, and ROS 2's discovery range OFF
+/// (exobench finds its peers only by discovery), are refused before any
+/// DDS traffic, naming them (exit 2).
+#[test]
+fn a_ros2_network_that_cannot_be_used_is_refused_naming_it() {
+    let dir = super::common::tmp();
+    let rec = dir.path().join("x.mcap");
+    let tb = testbed();
+    let cases: [(&[&str], &[(&str, &str)], &str); 3] = [
+        (
+            &["--ros2-interface", "exb_none0"],
+            &[],
+            "the ROS 2 interface `exb_none0`: no such network interface here",
+        ),
+        (
+            &[],
+            &[("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")],
+            "ROS_AUTOMATIC_DISCOVERY_RANGE=OFF",
+        ),
+        (
+            &[],
+            &[("ROS_AUTOMATIC_DISCOVERY_RANGE", "NEARBY")],
+            "ROS_AUTOMATIC_DISCOVERY_RANGE `NEARBY`",
+        ),
+    ];
+    for (extra, env, want) in cases {
+        let out = Command::new(env!("CARGO_BIN_EXE_exobench"))
+            .args(["live", "--ros2", "--no-panel", "--testbed"])
+            .arg(&tb)
+            .arg("--record")
+            .arg(&rec)
+            .args(extra)
+            .envs(env.iter().copied())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{want}: {err}");
+        assert!(err.contains(want), "wanted `{want}` in {err}");
+        assert!(!rec.exists());
+    }
+}

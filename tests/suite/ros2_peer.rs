@@ -87,10 +87,16 @@ impl Domain {
     /// `exobench live --ros2 ARGS` started inside the namespace; returns
     /// once it says it is watching.
     pub fn live(&self, args: &[&str]) -> Watcher {
+        self.live_with(args, &[])
+    }
+
+    /// [`Domain::live`] with environment variables `env` set.
+    pub fn live_with(&self, args: &[&str], env: &[(&str, &str)]) -> Watcher {
         let mut child = self
             .command(env!("CARGO_BIN_EXE_exobench"))
             .args(["live", "--ros2"])
             .args(args)
+            .envs(env.iter().copied())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()

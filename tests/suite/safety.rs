@@ -230,7 +230,7 @@ fn with_channels_from_a_replay_an_arm_off_the_bench_is_refused() {
     assert_eq!(said.len(), 2, "{said:?}");
     assert!(
         said.iter().all(|e| e.contains(
-            "arm refused: channels come from a replay, and the session is not on a bench (--bench)"
+            "arm refused: channels come from a replay, and the session is not on a bench"
         )),
         "{said:?}"
     );

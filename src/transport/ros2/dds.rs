@@ -140,6 +140,91 @@ pub fn domain(given: Option<u16>) -> Result<u16> {
     Ok(d)
 }
 
+/// The addresses a participant's discovery and multicast keep to, from
+/// `interface` (its IPv4 addresses) or ROS 2's own settings:
+/// `ROS_AUTOMATIC_DISCOVERY_RANGE` (`LOCALHOST`: 127.0.0.1 only;
+/// `SUBNET`, `SYSTEM_DEFAULT` or unset: every interface; `OFF`: refused,
+/// since exobench finds its peers only by discovery) and Humble's
+/// `ROS_LOCALHOST_ONLY=1`. `ROS_STATIC_PEERS` is not honoured (said when
+/// set). `None`: every interface.
+pub fn networks(interface: Option<&str>) -> Result<Option<Vec<std::net::IpAddr>>> {
+    let var = |k: &str| std::env::var(k).ok().filter(|v| !v.trim().is_empty());
+    if let Some(peers) = var("ROS_STATIC_PEERS") {
+        eprintln!(
+            "ros2: ROS_STATIC_PEERS ({peers}) is not honoured: exobench finds its peers by \
+             multicast discovery only"
+        );
+    }
+    let range = var("ROS_AUTOMATIC_DISCOVERY_RANGE").map(|r| r.trim().to_ascii_uppercase());
+    let localhost =
+        match range.as_deref() {
+            Some("LOCALHOST") => true,
+            Some("SUBNET" | "SYSTEM_DEFAULT") => false,
+            Some("OFF") => return Err(Error::Usage(
+                "ROS_AUTOMATIC_DISCOVERY_RANGE=OFF: exobench finds its peers only by discovery \
+                 (ROS_STATIC_PEERS is not honoured); use LOCALHOST or SUBNET"
+                    .into(),
+            )),
+            Some(other) => {
+                return Err(Error::Usage(format!(
+                    "ROS_AUTOMATIC_DISCOVERY_RANGE `{other}`: give LOCALHOST, SUBNET, OFF or \
+                 SYSTEM_DEFAULT"
+                )))
+            }
+            None => var("ROS_LOCALHOST_ONLY").is_some_and(|v| v.trim() == "1"),
+        };
+    let loopback = std::net::IpAddr::V4(std::net::Ipv4Addr::LOCALHOST);
+    match interface {
+        Some(name) => {
+            let addrs = interface_addresses(name)?;
+            if localhost && !addrs.contains(&loopback) {
+                return Err(Error::Usage(format!(
+                    "the ROS 2 interface `{name}` is not loopback, and ROS 2's discovery range \
+                     is LOCALHOST: give one or the other"
+                )));
+            }
+            Ok(Some(addrs))
+        }
+        None if localhost => Ok(Some(vec![loopback])),
+        None => Ok(None),
+    }
+}
+
+/// The IPv4 addresses of network interface `name`; an error names it.
+fn interface_addresses(name: &str) -> Result<Vec<std::net::IpAddr>> {
+    let mut out = Vec::new();
+    // SAFETY: getifaddrs hands back a list this function frees; each entry
+    // is read only while it lives.
+    unsafe {
+        let mut list: *mut libc::ifaddrs = std::ptr::null_mut();
+        if libc::getifaddrs(&mut list) != 0 {
+            return Err(dds_error(
+                "listing the network interfaces",
+                std::io::Error::last_os_error(),
+            ));
+        }
+        let mut p = list;
+        while !p.is_null() {
+            let a = &*p;
+            let named = std::ffi::CStr::from_ptr(a.ifa_name).to_bytes() == name.as_bytes();
+            if named && !a.ifa_addr.is_null() && i32::from((*a.ifa_addr).sa_family) == libc::AF_INET
+            {
+                let sin = &*(a.ifa_addr as *const libc::sockaddr_in);
+                let ip = std::net::Ipv4Addr::from(u32::from_be(sin.sin_addr.s_addr));
+                out.push(std::net::IpAddr::V4(ip));
+            }
+            p = a.ifa_next;
+        }
+        libc::freeifaddrs(list);
+    }
+    if out.is_empty() {
+        return Err(Error::Usage(format!(
+            "the ROS 2 interface `{name}`: no such network interface here, or it has no IPv4 address"
+        )));
+    }
+    Ok(out)
+}
+
 /// A participant in a ROS 2 domain.
 pub struct Graph {
     participant: DomainParticipant,
@@ -154,9 +239,15 @@ fn dds_error(what: &str, e: impl std::fmt::Display) -> Error {
 }
 
 impl Graph {
-    /// Joins `domain`.
-    pub fn join(domain: u16) -> Result<Graph> {
-        let participant = DomainParticipant::new(domain)
+    /// Joins `domain`, its traffic on `interface` when given, else as ROS
+    /// 2's discovery settings say ([`networks`]).
+    pub fn join(domain: u16, interface: Option<&str>) -> Result<Graph> {
+        let mut b = rustdds::DomainParticipantBuilder::new(domain);
+        if let Some(addrs) = networks(interface)? {
+            b = b.with_only_networks(addrs);
+        }
+        let participant = b
+            .build()
             .map_err(|e| dds_error(&format!("joining ROS 2 domain {domain}"), e))?;
         Ok(Graph {
             participant,

@@ -41,6 +41,8 @@ const READY_WAIT: Duration = Duration::from_secs(10);
 pub struct Watch {
     /// The ROS 2 domain.
     pub domain: u16,
+    /// The network interface, as the session's.
+    pub interface: Option<String>,
     /// The command topic.
     pub topic: String,
     /// Its message type (`std_msgs/msg/Float64MultiArray`).
@@ -157,7 +159,7 @@ pub fn serve_if_asked() -> Option<i32> {
 
 fn serve(spec: &str) -> Result<()> {
     let w: Watch = serde_json::from_str(spec).map_err(|e| guard_error(e.to_string()))?;
-    let graph = Graph::join(w.domain)?;
+    let graph = Graph::join(w.domain, w.interface.as_deref())?;
     let writer = graph.command_writer(&w.topic, &w.msg_type, w.deadline_s)?;
     let mut out = std::io::stdout().lock();
     let _ = writeln!(out, "ready");

@@ -9,6 +9,7 @@
 //! device:
 //!   ros2:
 //!     domain: 0                 # else ROS_DOMAIN_ID, else 0; `--device ros2:DOMAIN` overrides
+//!     interface: eth1           # optional: the network DDS keeps to
 //!     command:
 //!       topic: /effort_controller/commands
 //!       type: std_msgs/msg/Float64MultiArray
@@ -42,6 +43,10 @@ pub struct Ros2Section {
     /// The ROS 2 domain; `None`: `ROS_DOMAIN_ID`, else 0.
     #[serde(default)]
     pub domain: Option<u16>,
+    /// The network interface DDS discovery and multicast keep to (`eth1`);
+    /// `None`: as ROS 2's discovery settings say ([`dds::networks`]).
+    #[serde(default)]
+    pub interface: Option<String>,
     /// Where the torques go.
     pub command: CommandSection,
 }
@@ -170,7 +175,8 @@ impl Transport for Ros2 {
             ));
         }
         let rate = map.rate_hz.unwrap_or(f64::from(tb.rates.log_hz));
-        let graph = dds::Graph::join(domain)?;
+        let interface = e.interface.or(section.interface.as_deref());
+        let graph = dds::Graph::join(domain, interface)?;
         let subs = topics::Topics::subscribe(&graph, state, map, &tb.origin, rate)?;
         let period = 1.0 / f64::from(tb.rates.control_hz);
         let (topic, msg_type) = (&section.command.topic, &section.command.msg_type);
@@ -179,6 +185,7 @@ impl Transport for Ros2 {
         // this process, the last command is zero.
         let guardian = guardian::Guardian::spawn(&guardian::Watch {
             domain,
+            interface: interface.map(str::to_owned),
             topic: topic.clone(),
             msg_type: msg_type.clone(),
             deadline_s: period,
