@@ -709,6 +709,10 @@ fn a_session_killed_mid_command_leaves_zero_torque_behind() {
     assert!(std::fs::read_dir(&std_dir).unwrap().count() > 0);
 }
 
+/// A command's extra arguments, and environment variables.
+type Args = &'static [&'static str];
+type Env = &'static [(&'static str, &'static str)];
+
 /// The network DDS keeps to: `--ros2-interface lo`, and ROS 2's LOCALHOST
 /// discovery range, each still find the lab's nodes on this host, and
 /// score.
@@ -721,7 +725,7 @@ fn the_ros2_network_named_or_localhost_still_finds_the_lab_on_this_host() {
     let dir = super::common::tmp();
     let walk = walk(dir.path(), 3);
     let tb = testbed();
-    let cases: [(&[&str], &[(&str, &str)]); 2] = [
+    let cases: [(Args, Env); 2] = [
         (&["--ros2-interface", "lo"], &[]),
         (&[], &[("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")]),
     ];
@@ -767,7 +771,7 @@ fn a_ros2_network_that_cannot_be_used_is_refused_naming_it() {
     let dir = super::common::tmp();
     let rec = dir.path().join("x.mcap");
     let tb = testbed();
-    let cases: [(&[&str], &[(&str, &str)], &str); 3] = [
+    let cases: [(Args, Env, &str); 3] = [
         (
             &["--ros2-interface", "exb_none0"],
             &[],
