@@ -118,6 +118,12 @@ pub fn live(args: LiveArgs) -> anyhow::Result<Outcome> {
             );
         }
     }
+    for (c, topic, why) in &r.topics.left_out {
+        eprintln!("live: channel {c} ({topic}) left out of the grid: {why}");
+    }
+    for (pi, why) in &r.unscored_pis {
+        eprintln!("live: {pi} not scored: {why}");
+    }
     let h = &r.headline;
     let pct = |x: Option<f64>| x.map_or("–".to_owned(), |v| format!("{v:.2} %"));
     eprintln!(
@@ -127,7 +133,9 @@ pub fn live(args: LiveArgs) -> anyhow::Result<Outcome> {
     );
     println!("{}", r.recording.display());
     println!("{}", r.scores_dir.display());
-    Ok(if bad || r.topics.points == 0 {
+    // Bad messages, or nothing scored, are a partial failure; a topic that
+    // never came costs its indicators only, and says so above.
+    Ok(if bad || r.topics.points == 0 || r.scores.is_empty() {
         Outcome::PartlyFailed
     } else {
         Outcome::Ok

@@ -221,12 +221,36 @@ impl LiveDecoder {
         out
     }
 
+    /// The index (in the topics given to [`LiveDecoder::new`]) of the
+    /// topic that carries `channel`.
+    pub fn topic_of(&self, channel: usize) -> usize {
+        self.channels_topic[channel]
+    }
+
     /// Whether each channel's topic is optional, in the grid's order.
     pub fn optional(&self, topics: &[LiveTopic]) -> Vec<bool> {
         self.channels_topic
             .iter()
             .map(|&t| topics[t].optional)
             .collect()
+    }
+}
+
+/// Why a channel was left out of a live grid.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LeftOut {
+    /// None of its samples came.
+    Never,
+    /// Its samples stopped; the last at this time, s from the grid's origin.
+    StoppedAt(f64),
+}
+
+impl std::fmt::Display for LeftOut {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LeftOut::Never => write!(f, "none of its messages came"),
+            LeftOut::StoppedAt(t) => write!(f, "its messages stopped {t:.1} s in"),
+        }
     }
 }
 
@@ -261,6 +285,13 @@ pub struct LiveGrid {
     first_ns: Vec<u64>,
     optional: Vec<bool>,
     absent: Vec<bool>,
+    /// A channel that may be left out (`leavable`) none of whose samples
+    /// came `absent_after` s into the others, or whose samples stopped
+    /// that long, is left out; `None`: the grid waits for every channel
+    /// that is not optional.
+    absent_after: Option<f64>,
+    leavable: Vec<bool>,
+    left_out: Vec<Option<LeftOut>>,
     last: Vec<f64>,
     queues: Vec<VecDeque<(f64, f64)>>,
     stats: Vec<LiveChannelStats>,
@@ -274,6 +305,22 @@ impl LiveGrid {
     /// channel's first stays out of the grid (its values NaN), as a
     /// recording without its topic is read.
     pub fn new(optional: Vec<bool>, rate: f64, max_gap: f64) -> Self {
+        let none = vec![false; optional.len()];
+        Self::leaving_out(optional, rate, max_gap, none, None)
+    }
+
+    /// [`LiveGrid::new`], and a channel that `leavable` allows, none of
+    /// whose samples has come `absent_after` s into the others' (or whose
+    /// samples stopped that long behind the newest), is left out from then
+    /// on, its values NaN ([`LiveGrid::left_out`]): a live session scores
+    /// what arrives.
+    pub fn leaving_out(
+        optional: Vec<bool>,
+        rate: f64,
+        max_gap: f64,
+        leavable: Vec<bool>,
+        absent_after: Option<f64>,
+    ) -> Self {
         let channels = optional.len();
         let cap = Self::capacity(rate, max_gap);
         LiveGrid {
@@ -287,6 +334,9 @@ impl LiveGrid {
             first_ns: vec![0; channels],
             optional,
             absent: vec![false; channels],
+            absent_after,
+            leavable,
+            left_out: vec![None; channels],
             last: vec![f64::NEG_INFINITY; channels],
             queues: (0..channels)
                 .map(|_| VecDeque::with_capacity(cap))
@@ -342,7 +392,13 @@ impl LiveGrid {
     /// each channel's value in `row`; `None`: not yet.
     pub fn next_row(&mut self, row: &mut [f64]) -> Option<f64> {
         if self.start.is_none() {
-            let waiting = |c: usize| self.first[c].is_none() && !self.optional[c];
+            // Waited long enough for a channel that never came?
+            let earliest = self.first.iter().flatten().fold(f64::MAX, |a, &b| a.min(b));
+            let newest = self.last.iter().fold(f64::MIN, |a, &b| a.max(b));
+            let given_up = self.absent_after.is_some_and(|w| newest - earliest >= w);
+            let waiting = |c: usize| {
+                self.first[c].is_none() && !self.optional[c] && !(given_up && self.leavable[c])
+            };
             if (0..self.first.len()).any(waiting) {
                 return None;
             }
@@ -358,10 +414,14 @@ impl LiveGrid {
             }
             for (c, a) in self.absent.iter_mut().enumerate() {
                 *a = self.first[c].is_none();
+                if *a && !self.optional[c] {
+                    self.left_out[c] = Some(LeftOut::Never);
+                }
             }
             self.start = Some(self.first.iter().flatten().fold(f64::MIN, |a, &b| a.max(b)));
         }
         let start = self.start?;
+        self.leave_out_stopped();
         loop {
             let g = start + self.k as f64 / self.rate;
             let behind = |c: usize| !self.absent[c] && self.last[c] < g;
@@ -420,6 +480,29 @@ impl LiveGrid {
             })?;
         let step = (k as f64 * 1e9 / self.rate).round() as u64;
         Some(self.first_ns[lead] + step)
+    }
+
+    /// A channel whose samples stopped `absent_after` s behind the newest
+    /// of the others: left out from here on.
+    fn leave_out_stopped(&mut self) {
+        let Some(w) = self.absent_after else { return };
+        let newest = (0..self.last.len())
+            .filter(|&c| !self.absent[c])
+            .map(|c| self.last[c])
+            .fold(f64::MIN, f64::max);
+        for c in 0..self.last.len() {
+            if self.leavable[c] && !self.absent[c] && newest - self.last[c] > w {
+                self.absent[c] = true;
+                self.left_out[c] = Some(LeftOut::StoppedAt(self.last[c]));
+                self.queues[c].clear();
+            }
+        }
+    }
+
+    /// Each channel left out of the grid, and why (none where the grid
+    /// waits for every channel).
+    pub fn left_out(&self) -> &[Option<LeftOut>] {
+        &self.left_out
     }
 
     /// Grid points given so far.

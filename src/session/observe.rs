@@ -24,7 +24,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crate::config::ingest_map::{IngestMap, Pick};
-use crate::config::pi_definition::embedded_definitions;
+use crate::config::pi_definition::{embedded_definitions, Definition};
 use crate::device::Mode;
 use crate::driver::safety::Operator;
 use crate::error::{Error, Result};
@@ -36,7 +36,7 @@ use crate::names::meta;
 use crate::phase::InsolePhase;
 use crate::pi::live::{write_values, Headline, LiveScorer};
 use crate::pi::PiValue;
-use crate::read::live::{live_topics, LiveTopic};
+use crate::read::live::{live_topics, LeftOut, LiveTopic};
 use crate::record::cdr::Cdr;
 use crate::record::raw::{RawRecorder, RawTopic};
 use crate::session::panel::Panel;
@@ -91,6 +91,9 @@ pub struct ObserveReport {
     pub headline: Headline,
     /// Where the PI files went.
     pub scores_dir: PathBuf,
+    /// The indicators not scored, each with the topic it lacked
+    /// (`no /cuff/l_thigh message in 14.0 s`).
+    pub unscored_pis: Vec<(String, String)>,
 }
 
 /// exobench's own φ̂: the element of the topic's `data` it fills, the
@@ -132,7 +135,14 @@ pub fn observe(
     let (mut estimate, estimate_topic_def) = own_estimate(opts, &src, &mut topics)?;
     let domain = crate::transport::ros2::dds::domain(opts.domain)?;
     let graph = Graph::join(domain, opts.interface.as_deref())?;
-    let mut subs = Topics::subscribe(&graph, topics, &src.map, &src.path, src.rate_hz)?;
+    let mut subs = Topics::subscribe(
+        &graph,
+        topics,
+        &src.map,
+        &src.path,
+        src.rate_hz,
+        Some(LEFT_OUT_AFTER_S),
+    )?;
     let mut md = BTreeMap::new();
     md.insert(meta::DEVICE.into(), format!("ros2:domain {domain}"));
     md.insert(meta::TESTBED.into(), src.name.clone());
@@ -152,7 +162,8 @@ pub fn observe(
         md.insert(meta::MODEL.into(), m.display().to_string());
     }
     let mut rec = RawRecorder::create(&opts.record, md, &raw_topics)?;
-    let mut scorer = LiveScorer::start(&embedded_definitions()?, 0.5, Backpressure::Drop)?;
+    let definitions = embedded_definitions()?;
+    let mut scorer = LiveScorer::start(&definitions, 0.5, Backpressure::Drop)?;
     let panel = opts
         .panel
         .then(|| Panel::start(scorer.view_handle(), Arc::new(Operator::default())));
@@ -238,7 +249,8 @@ pub fn observe(
     }
     let recording = rec.finish();
     let unscored = scorer.dropped();
-    let scores = scorer.finish();
+    let mut scores = scorer.finish();
+    let unscored_pis = drop_unscored(&mut scores, &definitions, &report, src.rate_hz);
     if let Some(p) = panel {
         p.stop();
     }
@@ -259,7 +271,44 @@ pub fn observe(
         },
         scores,
         scores_dir,
+        unscored_pis,
     })
+}
+
+/// How long a mapped topic may be missing from the start, or silent, while
+/// the others come, before the live grid leaves it out: the indicators
+/// that read it are then not scored, and the rest are.
+pub const LEFT_OUT_AFTER_S: f64 = 2.0;
+
+/// What a left-out topic costs: the indicators that read it, only. Each
+/// indicator that reads a channel the grid left out is taken out of
+/// `scores` and returned with why (the first such channel's topic).
+fn drop_unscored(
+    scores: &mut BTreeMap<String, PiValue>,
+    definitions: &BTreeMap<String, Definition>,
+    report: &TopicsReport,
+    rate_hz: f64,
+) -> Vec<(String, String)> {
+    let seconds = report.points as f64 / rate_hz;
+    let mut out = Vec::new();
+    for (name, d) in definitions {
+        let wants = |channel: &str| {
+            d.inputs.iter().any(|i| {
+                i.columns
+                    .iter()
+                    .any(|c| channel.split_once('.') == Some((i.kind.as_str(), c.as_str())))
+            })
+        };
+        if let Some((_, topic, why)) = report.left_out.iter().find(|(c, _, _)| wants(c)) {
+            let said = match why {
+                LeftOut::Never => format!("no {topic} message in {seconds:.1} s"),
+                LeftOut::StoppedAt(t) => format!("{topic} stopped {t:.1} s in"),
+            };
+            scores.remove(name);
+            out.push((name.clone(), said));
+        }
+    }
+    out
 }
 
 /// Where the map reads φ̂ from, for recording exobench's: the topic and

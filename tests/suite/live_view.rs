@@ -491,3 +491,48 @@ fn an_optional_channel_is_in_the_live_grid_whatever_order_the_poll_took_the_topi
     assert_eq!(never[0].0, 0.0);
     assert!(never.iter().all(|(_, r)| r[2].is_nan() && r[0].is_finite()));
 }
+
+/// Leaving out what does not come: a channel that may be left out and
+/// never comes is left out 2 s into the others, and one that stops, 2 s
+/// after its last sample; the grid goes on with their values NaN, and
+/// says why.
+#[test]
+fn a_live_grid_leaves_out_a_channel_that_never_comes_or_stops() {
+    use exobench::read::live::{LeftOut, LiveGrid};
+    let mut g = LiveGrid::leaving_out(
+        vec![false, false, false],
+        100.0,
+        0.05,
+        vec![false, true, true],
+        Some(2.0),
+    );
+    let mut row = [0.0; 3];
+    let mut rows: Vec<(f64, [f64; 3])> = Vec::new();
+    // Channel 0 for 6 s, channel 1 for its first 3 s, channel 2 never.
+    for i in 0..600u64 {
+        let ns = i * 10_000_000;
+        g.push(0, ns, i as f64);
+        if i < 300 {
+            g.push(1, ns, -(i as f64));
+        }
+        while let Some(t) = g.next_row(&mut row) {
+            rows.push((t, row));
+        }
+    }
+    assert_eq!(g.left_out()[0], None);
+    assert_eq!(g.left_out()[1], Some(LeftOut::StoppedAt(2.99)));
+    assert_eq!(g.left_out()[2], Some(LeftOut::Never));
+    // Nothing before the 2 s wait for channel 2; then every point from the
+    // start, channel 2 NaN; channel 1 until it stopped, then NaN.
+    assert!(rows.len() > 550, "{} rows", rows.len());
+    assert_eq!(rows[0].0, 0.0);
+    assert!(rows.iter().all(|(_, r)| r[2].is_nan() && r[0].is_finite()));
+    assert!(rows
+        .iter()
+        .filter(|(t, _)| *t <= 2.99)
+        .all(|(_, r)| r[1].is_finite()));
+    assert!(rows
+        .iter()
+        .filter(|(t, _)| *t > 5.0)
+        .all(|(_, r)| r[1].is_nan()));
+}

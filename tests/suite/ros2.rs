@@ -804,3 +804,93 @@ fn a_ros2_network_that_cannot_be_used_is_refused_naming_it() {
         assert!(!rec.exists());
     }
 }
+
+/// A lab whose cuff and torque nodes are down: only the joint states and
+/// the insoles come (φ̂ is exobench's, from a regression). The cuffs are
+/// left out of the grid after 2 s; the interaction force is not scored,
+/// and says which topic it lacked; the phase indicators are scored, and
+/// the exit is 0.
+#[test]
+fn with_only_joint_states_and_insoles_the_phase_indicators_are_scored() {
+    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(domain) = Domain::start() else {
+        return;
+    };
+    let dir = super::common::tmp();
+    let walk = walk(dir.path(), 6);
+    let std_dir = dir.path().join("walk_std");
+    let exo = |args: &[&str]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_exobench"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{args:?}: {o:?}");
+    };
+    exo(&[
+        "ingest",
+        walk.to_str().unwrap(),
+        "--out",
+        std_dir.to_str().unwrap(),
+    ]);
+    let prefix = std_dir.join("cond_walk_run_01");
+    let model = dir.path().join("model.json");
+    exo(&[
+        "train",
+        "--estimator",
+        "linear",
+        "--angles",
+        &format!("{}_jointAngles.csv", prefix.display()),
+        "--events",
+        &format!("{}_gaitEvents.yaml", prefix.display()),
+        "--out",
+        model.to_str().unwrap(),
+    ]);
+    let rec = dir.path().join("live.mcap");
+    let scores = dir.path().join("live_pi");
+    let live = domain.watch(
+        &rec,
+        &[
+            "--scores",
+            scores.to_str().unwrap(),
+            "--model",
+            model.to_str().unwrap(),
+        ],
+    );
+    let down = "/cuff/l_thigh,/cuff/l_shin,/cuff/r_thigh,/cuff/r_shin,/exo/torque_command";
+    let peer = domain.publish(&walk, &["--skip-phase", "--skip", down]);
+    assert!(peer.status.success(), "{peer:?}");
+    let (code, _, err) = live.wait(Duration::from_secs(60));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        err.contains("live: channel wrench_l_thigh.force_x (/cuff/l_thigh) left out of the grid: none of its messages came"),
+        "{err}"
+    );
+    let said = err
+        .lines()
+        .find(|l| l.starts_with("live: pi_interaction_force not scored: "))
+        .unwrap_or_else(|| panic!("{err}"));
+    assert!(said.contains("no /cuff/l_thigh message in "), "{said}");
+    let scored = err
+        .lines()
+        .find(|l| l.contains("grid points scored"))
+        .unwrap();
+    assert!(count(scored, "grid points") >= 300.0, "{scored}");
+    let files: Vec<String> = walkdir(&scores)
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    for pi in [
+        "phase_accuracy",
+        "phase_rmse",
+        "monotonicity",
+        "phase_confusion",
+    ] {
+        assert!(files.iter().any(|f| f.contains(pi)), "no {pi} in {files:?}");
+    }
+    assert!(
+        !files.iter().any(|f| f.contains("interaction_force")),
+        "{files:?}"
+    );
+    // Not compared with offline scoring yet: ingest refuses a recording
+    // in which a mapped topic has no message, optional or not.
+}

@@ -177,7 +177,8 @@ impl Transport for Ros2 {
         let rate = map.rate_hz.unwrap_or(f64::from(tb.rates.log_hz));
         let interface = e.interface.or(section.interface.as_deref());
         let graph = dds::Graph::join(domain, interface)?;
-        let subs = topics::Topics::subscribe(&graph, state, map, &tb.origin, rate)?;
+        // A device's frames need every mapped topic: none is left out.
+        let subs = topics::Topics::subscribe(&graph, state, map, &tb.origin, rate, None)?;
         let period = 1.0 / f64::from(tb.rates.control_hz);
         let (topic, msg_type) = (&section.command.topic, &section.command.msg_type);
         let writer = graph.command_writer(topic, msg_type, period)?;

@@ -13,7 +13,10 @@ use std::time::{Duration, Instant};
 use crate::config::ingest_map::{IngestMap, TimeSource};
 use crate::device::{SensorFrame, ACTUATED};
 use crate::error::{Error, Result};
-use crate::read::live::{frame_of, FrameSlot, LiveChannelStats, LiveDecoder, LiveGrid, LiveTopic};
+use crate::format::trial::FileKind;
+use crate::read::live::{
+    frame_of, FrameSlot, LeftOut, LiveChannelStats, LiveDecoder, LiveGrid, LiveTopic,
+};
 use crate::read::ros2types::ros2_type_name;
 use crate::transport::ros2::dds::{timestamp_ns, Graph, Reader};
 
@@ -73,6 +76,9 @@ pub struct TopicsReport {
     pub points: u64,
     /// Grid points skipped (a gap on some channel).
     pub skipped: u64,
+    /// The channels left out of the grid (`type.column`), their topic and
+    /// why.
+    pub left_out: Vec<(String, String, LeftOut)>,
     /// From a grid point's time to its row being given (the wait for
     /// every channel's next sample, and the way from the publishers), s:
     /// median, 99th percentile, largest; `None` where samples are timed by
@@ -115,17 +121,36 @@ fn now_ns() -> u64 {
 
 impl Topics {
     /// Subscribes to `topics` in `graph`, mapped by `map` (of `map_file`)
-    /// onto a grid at `rate_hz`.
+    /// onto a grid at `rate_hz`. With `absent_after`, a cuff or torque
+    /// channel that has not come that long into the others', or has
+    /// stopped that long, is left out of the grid
+    /// ([`LiveGrid::leaving_out`]); without, the grid waits for every topic
+    /// that is not optional.
     pub fn subscribe(
         graph: &Graph,
         topics: Vec<LiveTopic>,
         map: &IngestMap,
         map_file: &Path,
         rate_hz: f64,
+        absent_after: Option<f64>,
     ) -> Result<Topics> {
         let decoder = LiveDecoder::new(&topics, map, map_file)?;
         let slots: Vec<Option<FrameSlot>> = decoder.channels().iter().map(FrameSlot::of).collect();
-        let grid = LiveGrid::new(decoder.optional(&topics), rate_hz, map.max_gap_s);
+        // Only the cuffs and the torques may be left out: each feeds only
+        // the indicators that read it, where φ (the insoles) and the
+        // angles (φ̂'s) feed them all.
+        let leavable = decoder
+            .channels()
+            .iter()
+            .map(|c| matches!(c.kind, FileKind::Wrench(_) | FileKind::JointTorques))
+            .collect();
+        let grid = LiveGrid::leaving_out(
+            decoder.optional(&topics),
+            rate_hz,
+            map.max_gap_s,
+            leavable,
+            absent_after,
+        );
         // A reader keeps a second of its topic at 10 times the grid's rate:
         // more than a poll ever waits, and bounded whatever a publisher sends.
         let depth = ((rate_hz * 10.0) as i32).clamp(64, 100_000);
@@ -332,6 +357,23 @@ impl Topics {
                 .collect(),
             points: self.points,
             skipped: self.grid.invalid_points(),
+            left_out: self
+                .grid
+                .left_out()
+                .iter()
+                .enumerate()
+                .filter_map(|(c, why)| {
+                    let ch = &self.decoder.channels()[c];
+                    let topic = &self.topics[self.decoder.topic_of(c)].topic;
+                    why.map(|w| {
+                        (
+                            format!("{}.{}", ch.kind.type_name(), ch.column),
+                            topic.clone(),
+                            w,
+                        )
+                    })
+                })
+                .collect(),
             point_delay_s: self
                 .point_delays
                 .as_ref()
