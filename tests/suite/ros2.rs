@@ -142,16 +142,10 @@ fn walkdir(root: &Path) -> Vec<PathBuf> {
     out
 }
 
-#[test]
-fn with_a_model_exobench_s_estimate_is_scored_and_recorded_where_the_map_reads_it() {
-    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
-    let Some(domain) = Domain::start() else {
-        return;
-    };
-    let dir = super::common::tmp();
-    let walk = walk(dir.path(), 5);
-    // A linear regression trained on the walk itself.
-    let std_dir = dir.path().join("walk_std");
+/// A linear regression trained on `walk` (ingested into `dir`): its model
+/// file.
+fn linear_model(dir: &Path, walk: &Path) -> PathBuf {
+    let std_dir = dir.join("walk_std");
     let exo = |args: &[&str]| {
         let o = Command::new(env!("CARGO_BIN_EXE_exobench"))
             .args(args)
@@ -166,7 +160,7 @@ fn with_a_model_exobench_s_estimate_is_scored_and_recorded_where_the_map_reads_i
         std_dir.to_str().unwrap(),
     ]);
     let prefix = std_dir.join("cond_walk_run_01");
-    let model = dir.path().join("model.json");
+    let model = dir.join("model.json");
     exo(&[
         "train",
         "--estimator",
@@ -178,6 +172,19 @@ fn with_a_model_exobench_s_estimate_is_scored_and_recorded_where_the_map_reads_i
         "--out",
         model.to_str().unwrap(),
     ]);
+    model
+}
+
+#[test]
+fn with_a_model_exobench_s_estimate_is_scored_and_recorded_where_the_map_reads_it() {
+    let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(domain) = Domain::start() else {
+        return;
+    };
+    let dir = super::common::tmp();
+    let walk = walk(dir.path(), 5);
+    // A linear regression trained on the walk itself.
+    let model = linear_model(dir.path(), &walk);
     let rec = dir.path().join("live.mcap");
     let scores = dir.path().join("live_pi");
     let tb = testbed();
@@ -818,33 +825,7 @@ fn with_only_joint_states_and_insoles_the_phase_indicators_are_scored() {
     };
     let dir = super::common::tmp();
     let walk = walk(dir.path(), 6);
-    let std_dir = dir.path().join("walk_std");
-    let exo = |args: &[&str]| {
-        let o = Command::new(env!("CARGO_BIN_EXE_exobench"))
-            .args(args)
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{args:?}: {o:?}");
-    };
-    exo(&[
-        "ingest",
-        walk.to_str().unwrap(),
-        "--out",
-        std_dir.to_str().unwrap(),
-    ]);
-    let prefix = std_dir.join("cond_walk_run_01");
-    let model = dir.path().join("model.json");
-    exo(&[
-        "train",
-        "--estimator",
-        "linear",
-        "--angles",
-        &format!("{}_jointAngles.csv", prefix.display()),
-        "--events",
-        &format!("{}_gaitEvents.yaml", prefix.display()),
-        "--out",
-        model.to_str().unwrap(),
-    ]);
+    let model = linear_model(dir.path(), &walk);
     let rec = dir.path().join("live.mcap");
     let scores = dir.path().join("live_pi");
     let live = domain.watch(
