@@ -370,6 +370,23 @@ fn received(path: &Path) -> (f64, Vec<(f64, Vec<f64>)>) {
     (v["state_ended"].as_f64().unwrap(), cmds)
 }
 
+/// The peer, in domain 9, publishing `walk`'s state (but for the
+/// commands and φ̂, which are the host's) and writing what comes on the
+/// command topic to `got`.
+fn command_peer(domain: &Domain, walk: &Path, got: &Path) -> Command {
+    let mut c = domain.peer("drive", walk);
+    c.args([
+        "--domain",
+        "9",
+        "--command-topic",
+        "/effort_controller/commands",
+        "--out",
+    ])
+    .arg(got)
+    .args(["--skip", "/exo/torque_command,/exo/phase"]);
+    c
+}
+
 /// `exobench drive --device ros2` in the namespace while the peer
 /// publishes `walk`'s state with `peer_args` and records the commands.
 fn drive_against_peer(
@@ -382,17 +399,7 @@ fn drive_against_peer(
     let tb = ros2_testbed(dir, 9);
     let rec = dir.join("drive.mcap");
     let got = dir.join("commands.json");
-    let peer = domain
-        .peer("drive", walk)
-        .args([
-            "--domain",
-            "9",
-            "--command-topic",
-            "/effort_controller/commands",
-            "--out",
-        ])
-        .arg(&got)
-        .args(["--skip", "/exo/torque_command,/exo/phase"])
+    let peer = command_peer(domain, walk, &got)
         .args(peer_args)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -624,17 +631,7 @@ fn a_session_killed_mid_command_leaves_zero_torque_behind() {
     let tb = ros2_testbed(dir.path(), 9);
     let rec = dir.path().join("drive.mcap");
     let got = dir.path().join("commands.json");
-    let peer = domain
-        .peer("drive", &walk)
-        .args([
-            "--domain",
-            "9",
-            "--command-topic",
-            "/effort_controller/commands",
-            "--out",
-        ])
-        .arg(&got)
-        .args(["--skip", "/exo/torque_command,/exo/phase"])
+    let peer = command_peer(&domain, &walk, &got)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
