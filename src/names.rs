@@ -279,6 +279,9 @@ pub mod meta {
     /// Given when the session ran on a bench (`--bench`): which channels
     /// a replay filled.
     pub const BENCH: &str = "bench";
+    /// `true` when the device applied torque only once its frames said
+    /// armed, as a replay must then hold.
+    pub const HOLDS_UNTIL_ARMED: &str = "holds_until_armed";
 }
 
 /// Keys of EUROBENCH PI files.

@@ -66,8 +66,8 @@ pub struct ReplayDevice {
     /// The device's faults, from the tick each was first recorded at.
     faults: Vec<(u64, u64)>,
     /// The recorded device applied torque only once its frames said armed
-    /// (an EtherCAT bus: every drive enabled in CST); until then the
-    /// session sent zero, and so does its replay.
+    /// (its metadata's `holds_until_armed`); until then the session sent
+    /// zero, and so does its replay.
     holds_until_armed: bool,
 }
 
@@ -97,11 +97,10 @@ impl ReplayDevice {
         metadata: std::collections::BTreeMap<String, String>,
         states: Vec<(u64, u32)>,
     ) -> Self {
-        // The EtherCAT device's armed flag is its drives' word (every one
-        // enabled in CST), and it held torque back until then.
+        // The recorded device held torque back until its frames said armed.
         let holds_until_armed = metadata
-            .get(crate::names::meta::DEVICE)
-            .is_some_and(|d| d.starts_with("ethercat:"));
+            .get(crate::names::meta::HOLDS_UNTIL_ARMED)
+            .is_some_and(|v| v == "true");
         ReplayDevice {
             path: path.to_path_buf(),
             ticks,

@@ -46,6 +46,9 @@ pub(super) fn said(
     if !notes.is_empty() {
         md.insert(meta::DEVICE_NOTES.into(), notes.join("\n"));
     }
+    if opened.is_some_and(|o| o.holds_until_armed) {
+        md.insert(meta::HOLDS_UNTIL_ARMED.into(), "true".into());
+    }
     let replayed = opened.and_then(|o| o.replayed.clone());
     let bench_only = bench_only(opts, replayed.as_deref())?;
     if opts.bench {

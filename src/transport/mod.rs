@@ -60,6 +60,11 @@ pub struct Opened {
     /// The channels a replay fills, if any (named): the session arms only
     /// on a bench then, with nobody wearing the device.
     pub replayed: Option<String>,
+    /// Its frames' armed flag (`STATUS_ARMED`) says when it applies torque
+    /// (an EtherCAT bus: every drive enabled in CST), and it applies none
+    /// before ([`crate::device::Device::holding`]); kept in the metadata so
+    /// that a replay holds where the session did.
+    pub holds_until_armed: bool,
 }
 
 /// One way to reach a device.

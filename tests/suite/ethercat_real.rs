@@ -68,6 +68,17 @@ fn first_reported(err: &str) -> &str {
         .unwrap_or("")
 }
 
+/// `drive` exited 1 with the stop's `cause` first in its report.
+fn stopped_first(r: &Run, cause: &str) {
+    assert_eq!(r.out.status.code(), Some(1), "{}", r.err);
+    let first = first_reported(&r.err);
+    assert!(
+        first.starts_with("drive: stopped at tick ") && first.contains(cause),
+        "{}",
+        r.err
+    );
+}
+
 /// The link report's count of exchanges before OP, from `drive`'s output.
 fn before_op(err: &str) -> u64 {
     let at = err
@@ -209,14 +220,10 @@ fn a_drive_fault_ends_the_session_like_any_stop_with_its_cause_first() {
     let Some(r) = armed(&[None, None, None, Some(fault)], "2.5") else {
         return;
     };
-    let (out, err, rec) = (&r.out, &r.err, &r.rec);
-    assert_eq!(out.status.code(), Some(1), "{err}");
-    let first = first_reported(err);
-    assert!(
-        first.starts_with("drive: stopped at tick ")
-            && first
-                .contains("the r_knee drive's fault, error code 0x2310 (continuous over-current)"),
-        "{err}"
+    let (err, rec) = (&r.err, &r.rec);
+    stopped_first(
+        &r,
+        "the r_knee drive's fault, error code 0x2310 (continuous over-current)",
     );
     assert!(!err.contains("error:"), "a second error: {err}");
     assert!(err.contains("the session's duration was reached"), "{err}");
@@ -261,15 +268,10 @@ fn a_drive_without_cst_is_a_stop_naming_it_and_no_joint_gets_torque() {
     let Some(r) = armed(&[None, Some(no_cst), None, None], "2") else {
         return;
     };
-    let (out, err, rec) = (&r.out, &r.err, &r.rec);
-    assert_eq!(out.status.code(), Some(1), "{err}");
-    let first = first_reported(err);
-    assert!(
-        first.starts_with("drive: stopped at tick ")
-            && first.contains(
-                "the l_knee drive is not enabled in cyclic synchronous torque: 0x6061 (modes of operation display) = "
-            ),
-        "{err}"
+    let rec = &r.rec;
+    stopped_first(
+        &r,
+        "the l_knee drive is not enabled in cyclic synchronous torque: 0x6061 (modes of operation display) = ",
     );
     let r = exobench::replay::ReplayDevice::open(rec).unwrap();
     let (at, code) = r.device_faults()[0];

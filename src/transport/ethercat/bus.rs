@@ -432,7 +432,8 @@ pub fn render(found: &[SubDeviceInfo]) -> String {
     s
 }
 
-/// Whether object `index:sub` is in the drive's dictionary.
+/// Object `index:sub` in the drive's dictionary ([`has`]); an error
+/// names it.
 pub async fn present<S>(
     sd: &ethercrab::SubDeviceRef<'_, S>,
     index: u16,
@@ -441,15 +442,33 @@ pub async fn present<S>(
 where
     S: std::ops::Deref<Target = ethercrab::SubDevice>,
 {
-    // Any length reads: the value is not wanted, only whether it is there.
-    match sd.sdo_read::<u8>(index, sub).await {
-        Ok(_) => Ok(()),
-        Err(e) => Err(format!(
-            "{index:#06x}:{sub:02x} ({}) is not in its dictionary, or not readable: {}",
-            super::objects::label(index),
-            explain(&e)
-        )),
+    if has(sd, index, sub).await? {
+        Ok(())
+    } else {
+        Err(format!(
+            "{index:#06x}:{sub:02x} ({}) is not in its dictionary",
+            super::objects::label(index)
+        ))
     }
+}
+
+/// A value an object can be set to and read back as ([`set`]).
+pub trait Setting:
+    ethercrab::EtherCrabWireWrite
+    + ethercrab::EtherCrabWireReadSized
+    + PartialEq
+    + std::fmt::Debug
+    + Copy
+{
+}
+
+impl<T> Setting for T where
+    T: ethercrab::EtherCrabWireWrite
+        + ethercrab::EtherCrabWireReadSized
+        + PartialEq
+        + std::fmt::Debug
+        + Copy
+{
 }
 
 /// Writes object `index:sub`; an error names it.
@@ -473,18 +492,13 @@ where
 }
 
 /// Writes `value`, reads it back and compares.
-pub async fn set<T, S>(
+pub async fn set<T: Setting, S>(
     sd: &ethercrab::SubDeviceRef<'_, S>,
     index: u16,
     sub: u8,
     value: T,
 ) -> std::result::Result<(), String>
 where
-    T: ethercrab::EtherCrabWireWrite
-        + ethercrab::EtherCrabWireReadSized
-        + PartialEq
-        + std::fmt::Debug
-        + Copy,
     S: std::ops::Deref<Target = ethercrab::SubDevice>,
 {
     write(sd, index, sub, value).await?;

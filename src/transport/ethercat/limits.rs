@@ -14,7 +14,7 @@
 //! | `abort_connection_option` | 0x6007 | 3 (quick stop), so that a lost bus ends as the host's own stop does |
 //! | `sm_watchdog` | ESC 0x0400, 0x0420 | `safety.watchdog_ms`, in 100 µs steps |
 
-use super::bus::{has, set};
+use super::bus::{has, set, Setting};
 use super::limit_spec::Limit;
 use super::section::{DriveSpec, Scaling};
 use crate::config::testbed::Testbed;
@@ -147,7 +147,7 @@ where
 
 /// An object written and read back where the drive has it, else named as
 /// lacking.
-async fn object<T, S>(
+async fn object<T: Setting, S>(
     sd: &SubDeviceRef<'_, S>,
     (index, sub): (u16, u8),
     value: T,
@@ -155,11 +155,6 @@ async fn object<T, S>(
     o: &mut Outcome,
 ) -> std::result::Result<(), String>
 where
-    T: ethercrab::EtherCrabWireWrite
-        + ethercrab::EtherCrabWireReadSized
-        + PartialEq
-        + std::fmt::Debug
-        + Copy,
     S: std::ops::Deref<Target = ethercrab::SubDevice>,
 {
     if has(sd, index, sub).await? {

@@ -95,6 +95,7 @@ impl Transport for Ethercat {
             threads,
             notes,
             replayed: checked.replayed(),
+            holds_until_armed: true,
         })
     }
 }

@@ -204,6 +204,7 @@ impl Transport for Ros2 {
             threads: vec![thread],
             notes: Vec::new(),
             replayed: None,
+            holds_until_armed: false,
         })
     }
 }

@@ -128,6 +128,7 @@ impl Transport for Udp {
             threads: Vec::new(),
             notes: Vec::new(),
             replayed: None,
+            holds_until_armed: false,
         })
     }
 }
