@@ -60,6 +60,17 @@ pub fn ingest(args: IngestArgs) -> anyhow::Result<Outcome> {
                 if let Some(cut) = &r.cut {
                     bar.suspend(|| println!("salvaged {}: cut at {cut}", first.display()));
                 }
+                if !r.left_out.is_empty() {
+                    let files: Vec<&str> =
+                        r.left_out.iter().map(|k| k.trim_end_matches('.')).collect();
+                    bar.suspend(|| {
+                        println!(
+                            "{}: left out {}: no samples (the indicators that read them are not scored)",
+                            first.display(),
+                            files.join(", ")
+                        )
+                    });
+                }
                 let gaps: usize = r.channels.values().map(|c| c.gaps.len()).sum();
                 if gaps > 0 || r.runs.len() > 1 {
                     bar.suspend(|| {

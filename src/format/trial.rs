@@ -80,6 +80,14 @@ impl FileKind {
         }
     }
 
+    /// Whether a trial may lack this file: only the cuffs and the torques,
+    /// since each feeds only the indicators that read it, where φ (the
+    /// insoles) and the angles (φ̂'s) feed them all. A live grid leaves such
+    /// a channel out when it does not come; ingest, when it has no samples.
+    pub fn can_be_left_out(&self) -> bool {
+        matches!(self, FileKind::Wrench(_) | FileKind::JointTorques)
+    }
+
     /// Columns a file of this kind may add.
     pub fn optional(&self) -> &'static [&'static str] {
         match self {

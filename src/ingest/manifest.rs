@@ -116,6 +116,8 @@ pub(super) fn manifest_text(
             st.samples, st.rate_hz, st.jitter, st.duplicates, st.out_of_order, gaps.join(", ")
         );
     }
+    let left_out: Vec<&str> = r.left_out.iter().map(|k| k.trim_end_matches('.')).collect();
+    let _ = writeln!(s, "left_out: [{}]", left_out.join(", "));
     let _ = writeln!(s, "invalid_grid_points: {}", r.invalid_points);
     let dropped: Vec<String> = r
         .dropped

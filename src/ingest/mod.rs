@@ -21,9 +21,11 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use crate::config::ingest_map::Channel;
 use crate::digest::sha256_file;
 use crate::error::{Error, Result};
 use crate::format::atomic::write_atomic;
+use crate::format::trial::FileKind;
 use crate::format::TrialName;
 use crate::read::align::{prepare_all, resample, ChannelStats};
 use crate::read::{align, mcap_source};
@@ -73,6 +75,11 @@ pub struct IngestReport {
     pub invalid_points: usize,
     /// Segments too short to keep: (start, end), s.
     pub dropped: Vec<(f64, f64)>,
+    /// What was left out: whole files as their channels' prefix
+    /// (`wrench_l_thigh.`), single channels by name
+    /// (`jointTorques.l_hip_y_cmd`). The recording has no samples of
+    /// them, and a trial may lack them.
+    pub left_out: Vec<String>,
 }
 
 /// Whether a file is an MCAP recording: `.mcap`, or the `.mcap.partial`
@@ -189,6 +196,51 @@ pub(super) fn segment_name(name: &TrialName, k: usize, n: usize) -> TrialName {
     run
 }
 
+/// Leaves out of the trial each channel with fewer than 2 samples of a
+/// file a trial may lack ([`FileKind::can_be_left_out`]), and the whole
+/// file when one of its required columns goes: a live session whose cuff
+/// or torque-command node was down recorded the topic with no message, and
+/// scored without it; so does its recording.
+fn leave_out_empty(
+    data: &mut mcap_source::McapData,
+    stats: &[ChannelStats],
+    report: &mut IngestReport,
+) {
+    let key = |c: &Channel| format!("{}.{}", c.kind.type_name(), c.column);
+    let mut gone: Vec<String> = data
+        .channels
+        .iter()
+        .zip(stats)
+        .filter(|(c, s)| c.kind.can_be_left_out() && s.samples < 2)
+        .map(|(c, _)| key(c))
+        .collect();
+    if gone.is_empty() {
+        return;
+    }
+    let mut files: Vec<FileKind> = Vec::new();
+    for c in &data.channels {
+        let required = |col: &&str| gone.contains(&format!("{}.{col}", c.kind.type_name()));
+        if !files.contains(&c.kind) && c.kind.required().iter().any(required) {
+            files.push(c.kind.clone());
+        }
+    }
+    let prefixes: Vec<String> = files
+        .iter()
+        .map(|k| format!("{}.", k.type_name()))
+        .collect();
+    gone.retain(|k| !prefixes.iter().any(|p| k.starts_with(p.as_str())));
+    let keep: Vec<bool> = data
+        .channels
+        .iter()
+        .map(|c| !files.contains(&c.kind) && !gone.contains(&key(c)))
+        .collect();
+    let mut k = keep.iter();
+    data.channels.retain(|_| *k.next().unwrap_or(&true));
+    let mut k = keep.iter();
+    data.series.retain(|_| *k.next().unwrap_or(&true));
+    report.left_out = prefixes.into_iter().chain(gone).collect();
+}
+
 /// Ingests one MCAP recording.
 pub fn ingest_mcap(input: &Path, src: &Source, opts: &IngestOptions) -> Result<IngestReport> {
     let mut report = IngestReport {
@@ -247,11 +299,16 @@ pub fn ingest_mcap(input: &Path, src: &Source, opts: &IngestOptions) -> Result<I
         Some(s) => s,
         None => prepare_all(&mut data.series, src.map.max_gap_s),
     };
-    for (c, st) in data.channels.iter().zip(stats) {
+    for (c, st) in data.channels.iter().zip(&stats) {
         let key = format!("{}.{}", c.kind.type_name(), c.column);
-        report.channels.insert(key, st);
+        report.channels.insert(key, st.clone());
     }
-    if let Some((key, _)) = report.channels.iter().find(|(_, s)| s.samples < 2) {
+    leave_out_empty(&mut data, &stats, &mut report);
+    if let Some((key, _)) = report
+        .channels
+        .iter()
+        .find(|(k, s)| s.samples < 2 && !report.left_out.iter().any(|t| k.starts_with(&**t)))
+    {
         return Err(Error::in_field(
             input,
             key.as_str(),

@@ -361,6 +361,53 @@ fn bad_recordings_get_clear_errors_and_salvage_keeps_what_came_before() {
     );
 }
 
+/// A topic recorded with no message (a lab's node that was down): a cuff
+/// is left out of the trial, said, and the rest written; the joint states
+/// cannot be, and the error names the channel.
+#[test]
+fn a_cuff_recorded_without_messages_is_left_out_and_the_angles_cannot_be() {
+    let (dir, out) = (tmp(), tmp());
+    let (path, ticks) = simulated(dir.path(), 4.0);
+    let bytes = std::fs::read(&path).unwrap();
+    let without = |topic: &'static str, name: &str| {
+        let p = dir.path().join(name);
+        rewrite(&bytes, mcap::WriteOptions::new(), &p, move |t, _, d| {
+            (t != topic).then(|| d.to_vec())
+        });
+        p
+    };
+    let p = without("/cuff/l_thigh", "subject_01_cond_03_run_04_session.mcap");
+    let r = ingest_mcap(&p, &source(), &opts(out.path())).unwrap();
+    assert_eq!(r.left_out, vec!["wrench_l_thigh."]);
+    assert_eq!(r.channels["wrench_l_thigh.force_x"].samples, 0);
+    let trial = |kind: &str| out.path().join(format!("subject_01_cond_03_run_04_{kind}"));
+    assert!(!trial("wrench_l_thigh.csv").exists());
+    assert_eq!(
+        column(&trial("wrench_l_shin.csv"), "force_x").len(),
+        ticks.len()
+    );
+    assert_eq!(
+        column(&trial("jointAngles.csv"), "r_knee_y").len(),
+        ticks.len()
+    );
+    let manifest = std::fs::read_to_string(trial("manifest.yaml")).unwrap();
+    assert!(
+        manifest.contains("left_out: [wrench_l_thigh]"),
+        "{manifest}"
+    );
+
+    let p = without("/joint_states", "subject_01_cond_03_run_05_session.mcap");
+    let e = ingest_mcap(&p, &source(), &opts(out.path()))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("run_05_session.mcap")
+            && e.contains("jointAngles.")
+            && e.contains("fewer than 2 samples"),
+        "{e}"
+    );
+}
+
 fn small_recording() -> Vec<u8> {
     let dir = tmp();
     let p = dir.path().join("s.mcap");
@@ -430,7 +477,7 @@ fn every_mcap_layout_reads_the_same() {
         let p = dir
             .path()
             .join(format!("subject_04_cond_02_run_01_{name}.mcap"));
-        rewrite(&bytes, o, &p, |_, _, d| d.to_vec());
+        rewrite(&bytes, o, &p, |_, _, d| Some(d.to_vec()));
         let out = tmp();
         let r = ingest_mcap(&p, &source(), &opts(out.path())).unwrap();
         assert_eq!(r.messages, 2000, "{name}");
@@ -442,12 +489,14 @@ fn every_mcap_layout_reads_the_same() {
 }
 
 /// Re-writes a recording's messages with other writer options; `edit` sees
-/// each message's topic, index within its topic and bytes.
+/// each message's topic, index within its topic and bytes, and gives what
+/// to write instead, or nothing to leave the message out (its channel
+/// stays).
 fn rewrite(
     bytes: &[u8],
     o: mcap::WriteOptions,
     p: &Path,
-    edit: impl Fn(&str, usize, &[u8]) -> Vec<u8>,
+    edit: impl Fn(&str, usize, &[u8]) -> Option<Vec<u8>>,
 ) {
     let summary = mcap::Summary::read(bytes).unwrap().unwrap();
     let mut w = o
@@ -477,8 +526,9 @@ fn rewrite(
             log_time: m.log_time,
             publish_time: m.publish_time,
         };
-        w.write_to_known_channel(&h, &edit(&m.channel.topic, *k, &m.data))
-            .unwrap();
+        if let Some(data) = edit(&m.channel.topic, *k, &m.data) {
+            w.write_to_known_channel(&h, &data).unwrap();
+        }
         *k += 1;
     }
     w.finish().unwrap();
@@ -502,7 +552,7 @@ fn rechunk(bytes: &[u8], size: u64, p: &Path) {
         bytes,
         mcap::WriteOptions::new().chunk_size(Some(size)),
         p,
-        |_, _, d| d.to_vec(),
+        |_, _, d| Some(d.to_vec()),
     );
 }
 
@@ -536,7 +586,7 @@ fn parallel_decoding_equals_sequential() {
         ("unchunked", mcap::WriteOptions::new().use_chunks(false)),
     ] {
         let p = dir.path().join(format!("{name}.mcap"));
-        rewrite(&bytes, o, &p, |_, _, d| d.to_vec());
+        rewrite(&bytes, o, &p, |_, _, d| Some(d.to_vec()));
         files.push(p);
     }
     if let Some(data) = shared_data() {
@@ -567,9 +617,9 @@ fn parallel_decoding_equals_sequential() {
         &bad,
         |topic, k, d| {
             if topic == "/joint_states" && k == 250 {
-                d[..12].to_vec()
+                Some(d[..12].to_vec())
             } else {
-                d.to_vec()
+                Some(d.to_vec())
             }
         },
     );

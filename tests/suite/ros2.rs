@@ -72,12 +72,16 @@ fn a_lab_session_over_ros2_scores_live_as_its_recording_scores_offline() {
     assert!(count(scored, "grid points") >= 490.0, "{scored}");
 
     // The recording, ingested and scored afterwards, gives the same PIs.
-    same_scores_offline(dir.path(), &tb, &rec, &scores);
+    assert_eq!(
+        same_scores_offline(dir.path(), &tb, &rec, &scores).0.len(),
+        7
+    );
 }
 
 /// Ingests and scores `rec` with `tb` and compares every live PI file
-/// in `scores` with its offline twin, within its definition's tolerance.
-fn same_scores_offline(dir: &Path, tb: &Path, rec: &Path, scores: &Path) {
+/// in `scores` with its offline twin, within its definition's tolerance;
+/// gives the indicators compared, and what `ingest` said.
+fn same_scores_offline(dir: &Path, tb: &Path, rec: &Path, scores: &Path) -> (Vec<String>, String) {
     let std_dir = dir.join("std");
     let ingest = Command::new(env!("CARGO_BIN_EXE_exobench"))
         .args(["ingest", "--testbed"])
@@ -102,7 +106,7 @@ fn same_scores_offline(dir: &Path, tb: &Path, rec: &Path, scores: &Path) {
         .filter(|p| p.extension().is_some_and(|e| e == "yaml") && p.starts_with(&scored_dir))
         .collect();
     let definitions = embedded_definitions().unwrap();
-    let mut compared = 0;
+    let mut compared = Vec::new();
     for f in std::fs::read_dir(scores).unwrap() {
         let f = f.unwrap().path();
         let name = f.file_name().unwrap();
@@ -120,9 +124,13 @@ fn same_scores_offline(dir: &Path, tb: &Path, rec: &Path, scores: &Path) {
         if let Some(m) = a.value.mismatch(&b.value, &tol) {
             panic!("{name:?}: live and offline differ: {m}");
         }
-        compared += 1;
+        compared.push(stem.into_owned());
     }
-    assert_eq!(compared, 7, "every live indicator compared");
+    compared.sort();
+    (
+        compared,
+        String::from_utf8_lossy(&ingest.stdout).into_owned(),
+    )
 }
 
 /// Every file below `root`.
@@ -213,7 +221,10 @@ fn with_a_model_exobench_s_estimate_is_scored_and_recorded_where_the_map_reads_i
         .and_then(|l| l.split(' ').next()?.parse::<f64>().ok())
         .unwrap();
     assert!((60.0..98.0).contains(&acc), "{err}");
-    same_scores_offline(dir.path(), &tb, &rec, &scores);
+    assert_eq!(
+        same_scores_offline(dir.path(), &tb, &rec, &scores).0.len(),
+        7
+    );
 }
 
 #[test]
@@ -813,7 +824,8 @@ fn a_ros2_network_that_cannot_be_used_is_refused_naming_it() {
 /// the insoles come (φ̂ is exobench's, from a regression). The cuffs are
 /// left out of the grid after 2 s; the interaction force is not scored,
 /// and says which topic it lacked; the phase indicators are scored, and
-/// the exit is 0.
+/// the exit is 0. Ingested and scored offline, the recording leaves the
+/// same out and scores the same.
 #[test]
 fn with_only_joint_states_and_insoles_the_phase_indicators_are_scored() {
     let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
@@ -869,6 +881,25 @@ fn with_only_joint_states_and_insoles_the_phase_indicators_are_scored() {
         !files.iter().any(|f| f.contains("interaction_force")),
         "{files:?}"
     );
-    // Not compared with offline scoring yet: ingest refuses a recording
-    // in which a mapped topic has no message, optional or not.
+    // The recording, ingested with the same testbed, leaves the cuffs and
+    // the torques out too, and scores the same.
+    let (compared, said) = same_scores_offline(dir.path(), &testbed(), &rec, &scores);
+    let said = said
+        .lines()
+        .find(|l| l.contains(": left out "))
+        .unwrap_or_else(|| panic!("{said}"));
+    assert!(
+        said.contains("live.mcap: left out wrench_l_thigh, wrench_l_shin, wrench_r_thigh, wrench_r_shin, jointTorques.l_hip_y_cmd"),
+        "{said}"
+    );
+    assert_eq!(
+        compared,
+        [
+            "pi_monotonicity",
+            "pi_phase_accuracy",
+            "pi_phase_confusion",
+            "pi_phase_over_time",
+            "pi_phase_rmse"
+        ]
+    );
 }

@@ -13,7 +13,6 @@ use std::time::{Duration, Instant};
 use crate::config::ingest_map::{IngestMap, TimeSource};
 use crate::device::{SensorFrame, ACTUATED};
 use crate::error::{Error, Result};
-use crate::format::trial::FileKind;
 use crate::read::live::{
     frame_of, FrameSlot, LeftOut, LiveChannelStats, LiveDecoder, LiveGrid, LiveTopic,
 };
@@ -136,13 +135,10 @@ impl Topics {
     ) -> Result<Topics> {
         let decoder = LiveDecoder::new(&topics, map, map_file)?;
         let slots: Vec<Option<FrameSlot>> = decoder.channels().iter().map(FrameSlot::of).collect();
-        // Only the cuffs and the torques may be left out: each feeds only
-        // the indicators that read it, where φ (the insoles) and the
-        // angles (φ̂'s) feed them all.
         let leavable = decoder
             .channels()
             .iter()
-            .map(|c| matches!(c.kind, FileKind::Wrench(_) | FileKind::JointTorques))
+            .map(|c| c.kind.can_be_left_out())
             .collect();
         let grid = LiveGrid::leaving_out(
             decoder.optional(&topics),
