@@ -15,3 +15,4 @@ pub mod ros2msg;
 pub mod ros2types;
 pub mod stream;
 pub mod table_source;
+pub mod type_hash;

@@ -121,6 +121,10 @@ pub struct Field {
     pub base: BaseType,
     /// Array-ness.
     pub arity: Arity,
+    /// The type as the definition writes it (`string<=10`, `byte[<=4]`):
+    /// the bounds and the alias a type description keeps
+    /// ([`crate::read::type_hash`]).
+    pub written: String,
 }
 
 /// A message definition.
@@ -272,7 +276,12 @@ impl Registry {
                     None => BaseType::Message(format!("{}/{base_s}", package_of(&current))),
                 },
             };
-            def.fields.push(Field { name, base, arity });
+            def.fields.push(Field {
+                name,
+                base,
+                arity,
+                written: ty.to_owned(),
+            });
         }
         if !current.is_empty() {
             defs.insert(current, def);
@@ -285,11 +294,13 @@ impl Registry {
                         name: "sec".into(),
                         base: BaseType::Primitive(Primitive::I32),
                         arity: Arity::Single,
+                        written: "int32".into(),
                     },
                     Field {
                         name: "nanosec".into(),
                         base: BaseType::Primitive(Primitive::U32),
                         arity: Arity::Single,
+                        written: "uint32".into(),
                     },
                 ],
             });

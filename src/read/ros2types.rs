@@ -19,6 +19,12 @@ const FLOAT32_MULTI_ARRAY: &str = "std_msgs/MultiArrayLayout layout\nfloat32[] d
 /// `geometry_msgs/msg/Wrench`.
 const WRENCH: &str = "Vector3 force\nVector3 torque\n================================================================================\nMSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z";
 
+/// `rmw_dds_common/msg/ParticipantEntitiesInfo`, as Iron and later define
+/// it (a 16-octet Gid): what `ros_discovery_info` carries.
+pub const PARTICIPANT_ENTITIES_INFO: &str = "Gid gid\nNodeEntitiesInfo[] node_entities_info_seq\n================================================================================\nMSG: rmw_dds_common/Gid\nuint8[16] data\n================================================================================\nMSG: rmw_dds_common/NodeEntitiesInfo\nstring<=256 node_namespace\nstring<=256 node_name\nGid[] reader_gid_seq\nGid[] writer_gid_seq";
+/// `std_msgs/msg/String`.
+const STRING: &str = "string data";
+
 /// The built-in types, by the name `ros2 topic info` gives.
 pub const BUILT_IN: &[(&str, &str)] = &[
     ("sensor_msgs/msg/JointState", JOINT_STATE),
@@ -28,6 +34,11 @@ pub const BUILT_IN: &[(&str, &str)] = &[
     ("std_msgs/msg/Float32", FLOAT32),
     ("geometry_msgs/msg/WrenchStamped", WRENCH_STAMPED),
     ("geometry_msgs/msg/Wrench", WRENCH),
+    ("std_msgs/msg/String", STRING),
+    (
+        "rmw_dds_common/msg/ParticipantEntitiesInfo",
+        PARTICIPANT_ENTITIES_INFO,
+    ),
 ];
 
 /// The definition of a built-in type; `None`: not built in.

@@ -301,3 +301,46 @@ fn empty_types_take_a_byte_and_bad_shapes_are_refused() {
     let e = Plan::new(&r, &["a"], &few).unwrap_err();
     assert!(e.field == "c" && e.budget == Some("decoder_nodes"), "{e:?}");
 }
+
+/// Every built-in type's RIHS01 hash equals the one an independent
+/// implementation computes (PyPI's ros2-pyterfaces, `tests/ros2/type_hash.py`),
+/// `rmw_dds_common/msg/ParticipantEntitiesInfo`'s among them, with its
+/// bounded strings, fixed array and nested sequences.
+#[test]
+fn type_hashes_equal_an_independent_implementation() {
+    use exobench::read::ros2types::BUILT_IN;
+    use exobench::read::type_hash::type_hash;
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/ros2/type_hash.py");
+    let names: Vec<&str> = BUILT_IN.iter().map(|(n, _)| *n).collect();
+    let out = std::process::Command::new("python3")
+        .arg(&script)
+        .args(&names)
+        .output();
+    let out = match out {
+        Ok(o) if o.status.success() => String::from_utf8(o.stdout).unwrap(),
+        Ok(o) => {
+            let why = String::from_utf8_lossy(&o.stderr);
+            super::skip::skip(
+                &format!(
+                    "ros2-pyterfaces, an independent RIHS01 implementation ({})",
+                    why.lines().last().unwrap_or("")
+                ),
+                "pip install ros2-pyterfaces==0.3.0",
+            );
+            return;
+        }
+        Err(e) => {
+            super::skip::skip(&format!("python3 ({e})"), "apt-get install python3");
+            return;
+        }
+    };
+    let theirs: BTreeMap<&str, &str> = out.lines().filter_map(|l| l.split_once(' ')).collect();
+    assert_eq!(theirs.len(), BUILT_IN.len(), "{out}");
+    for (name, def) in BUILT_IN {
+        assert_eq!(
+            type_hash(name, def).unwrap(),
+            theirs[name],
+            "{name}: exobench's hash differs from ros2-pyterfaces'"
+        );
+    }
+}
