@@ -32,6 +32,11 @@ pub struct DriveArgs {
     /// ROS_AUTOMATIC_DISCOVERY_RANGE says).
     #[arg(long)]
     pub ros2_interface: Option<String>,
+    /// With `--device ros2`: the node the ROS tools see (`exobench`,
+    /// `/lab/exobench`; default: the testbed's `device.ros2.node`, else
+    /// exobench). Its guardian is the same name with `_guardian`.
+    #[arg(long)]
+    pub node_name: Option<String>,
     /// The simulated device in process, in real time (or `--fast`).
     #[arg(long, conflicts_with = "replay")]
     pub sim: bool,
@@ -105,6 +110,7 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
         arm,
         bench,
         ros2_interface,
+        node_name,
         sim,
         fast,
         sim_testbed,
@@ -164,6 +170,7 @@ pub fn drive(args: DriveArgs) -> anyhow::Result<Outcome> {
         arm,
         bench,
         ros2_interface,
+        ros2_node: node_name,
         operator: None,
         real_time: exobench::session::rt::RealTime {
             priority: rt_priority,

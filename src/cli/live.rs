@@ -8,7 +8,8 @@ use super::Outcome;
 
 /// Watch a lab's own ROS 2 session and score it live: subscribe to the
 /// testbed's topics, record them as they come, score with the live
-/// indicators, write PI files at the end. Never publishes.
+/// indicators, write PI files at the end. Publishes on no ROS topic; the
+/// ROS tools see it as a node (`ros2 node list`).
 #[derive(clap::Args)]
 pub struct LiveArgs {
     /// Join the lab's ROS 2 graph (DDS): the only source there is today,
@@ -22,6 +23,9 @@ pub struct LiveArgs {
     /// ROS_AUTOMATIC_DISCOVERY_RANGE says, else every interface).
     #[arg(long)]
     pub ros2_interface: Option<String>,
+    /// The node the ROS tools see (`exobench`, `/lab/exobench`).
+    #[arg(long, default_value = exobench::transport::ros2::node::DEFAULT_NODE)]
+    pub node_name: String,
     /// The lab's testbed: its `ingest.mcap` entries name the topics, their
     /// `type`s and what each field is.
     #[arg(long)]
@@ -51,6 +55,7 @@ pub fn live(args: LiveArgs) -> anyhow::Result<Outcome> {
         testbed: args.testbed,
         domain: args.domain,
         interface: args.ros2_interface,
+        node: Some(args.node_name),
         record: args.record,
         duration: args.duration,
         scores: args.view.scores.clone(),

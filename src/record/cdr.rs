@@ -51,6 +51,12 @@ impl Cdr {
         self
     }
 
+    /// A fixed array of octets (`uint8[N]`: no length, no alignment).
+    pub fn octets(&mut self, v: &[u8]) -> &mut Self {
+        self.buf.extend_from_slice(v);
+        self
+    }
+
     /// A `string`.
     pub fn string(&mut self, s: &str) -> &mut Self {
         self.u32(s.len() as u32 + 1);

@@ -129,6 +129,9 @@ pub struct DriveOptions {
     /// The network interface ROS 2's traffic keeps to, overriding the
     /// testbed's `device.ros2.interface`.
     pub ros2_interface: Option<String>,
+    /// The ROS 2 node name the ROS tools see, overriding the testbed's
+    /// `device.ros2.node`.
+    pub ros2_node: Option<String>,
     /// Where the operator's arm and stop requests come from (the panel's
     /// keys); the session's own when `None`.
     pub operator: Option<Arc<Operator>>,
@@ -159,6 +162,7 @@ impl DriveOptions {
             arm: false,
             bench: false,
             ros2_interface: None,
+            ros2_node: None,
             operator: None,
             real_time: rt::RealTime::default(),
         }

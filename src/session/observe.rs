@@ -43,6 +43,7 @@ use crate::session::panel::Panel;
 use crate::tick::PhaseSource;
 use crate::tick::{Backpressure, ControlOutput, Recorder, TickRecord};
 use crate::transport::ros2::dds::Graph;
+use crate::transport::ros2::node::{NodeName, DEFAULT_NODE};
 use crate::transport::ros2::topics::{Topics, TopicsReport};
 
 /// What to watch and where it goes.
@@ -55,6 +56,9 @@ pub struct ObserveOptions {
     /// The network interface DDS keeps to; `None`: as ROS 2's discovery
     /// settings say.
     pub interface: Option<String>,
+    /// The node the ROS tools see (`exobench`, `/lab/exobench`); `None`:
+    /// [`crate::transport::ros2::node::DEFAULT_NODE`].
+    pub node: Option<String>,
     /// The recording of every message as it came.
     pub record: PathBuf,
     /// Seconds to watch from the first message; `None`: until stopped.
@@ -134,6 +138,7 @@ pub fn observe(
     let mut topics = live_topics(&src.map, &src.path)?;
     let (mut estimate, estimate_topic_def) = own_estimate(opts, &src, &mut topics)?;
     let domain = crate::transport::ros2::dds::domain(opts.domain)?;
+    let node = NodeName::parse(opts.node.as_deref().unwrap_or(DEFAULT_NODE))?;
     let graph = Graph::join(domain, opts.interface.as_deref())?;
     let mut subs = Topics::subscribe(
         &graph,
@@ -143,6 +148,7 @@ pub fn observe(
         src.rate_hz,
         Some(LEFT_OUT_AFTER_S),
     )?;
+    graph.announce(&node)?;
     let mut md = BTreeMap::new();
     md.insert(meta::DEVICE.into(), format!("ros2:domain {domain}"));
     md.insert(meta::TESTBED.into(), src.name.clone());

@@ -17,12 +17,12 @@ pub(super) fn open_device(
 ) -> Result<(Option<Opened>, String)> {
     Ok(match &opts.source {
         Source::Device(spec) => {
-            let o = crate::transport::registry::open(
-                spec.as_deref(),
-                testbed,
-                opts.secret.as_deref(),
-                opts.ros2_interface.as_deref(),
-            )?;
+            let given = crate::transport::Given {
+                secret: opts.secret.as_deref(),
+                interface: opts.ros2_interface.as_deref(),
+                node: opts.ros2_node.as_deref(),
+            };
+            let o = crate::transport::registry::open(spec.as_deref(), testbed, given)?;
             let name = o.name.clone();
             (Some(o), name)
         }

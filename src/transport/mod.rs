@@ -35,6 +35,21 @@ pub struct Endpoint<'a> {
     /// The network interface the transport's traffic keeps to, overriding
     /// the section's (ROS 2's DDS discovery and multicast).
     pub interface: Option<&'a str>,
+    /// The node name a ROS 2 transport's participant gives the ROS tools,
+    /// overriding the section's.
+    pub node: Option<&'a str>,
+}
+
+/// What a session gives beside a device's address, each overriding the
+/// device's section for the transports that have it.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Given<'a> {
+    /// A credentials file (the UDP link's session key).
+    pub secret: Option<&'a Path>,
+    /// The network interface (ROS 2's DDS).
+    pub interface: Option<&'a str>,
+    /// The ROS 2 node name.
+    pub node: Option<&'a str>,
 }
 
 /// An open device, with what the session needs to know of its link.

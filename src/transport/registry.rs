@@ -2,11 +2,9 @@
 //! testbed's `device.SCHEME` section turned into an open device. Adding a
 //! transport is its module, one line in [`TRANSPORTS`], and its tests.
 
-use std::path::Path;
-
 use crate::config::testbed::Testbed;
 use crate::error::{Error, Result};
-use crate::transport::{Endpoint, Opened, Transport};
+use crate::transport::{Endpoint, Given, Opened, Transport};
 
 /// Every transport, by scheme.
 pub static TRANSPORTS: &[&dyn Transport] = &[
@@ -38,14 +36,9 @@ pub fn schemes() -> Vec<String> {
 }
 
 /// Opens `spec` (`SCHEME` or `SCHEME:ADDRESS`); `None`: the testbed's only
-/// device section, at its address. `secret` and `interface` override the
-/// section's, for the transports that have them.
-pub fn open(
-    spec: Option<&str>,
-    testbed: &Testbed,
-    secret: Option<&Path>,
-    interface: Option<&str>,
-) -> Result<Opened> {
+/// device section, at its address. What is `given` overrides the
+/// section's, for the transports that have it.
+pub fn open(spec: Option<&str>, testbed: &Testbed, given: Given) -> Result<Opened> {
     let (scheme, address) = match spec {
         Some(s) => match s.split_once(':') {
             Some((scheme, a)) => (scheme.to_owned(), Some(a)),
@@ -92,7 +85,8 @@ pub fn open(
     t.open(&Endpoint {
         testbed,
         address,
-        secret,
-        interface,
+        secret: given.secret,
+        interface: given.interface,
+        node: given.node,
     })
 }

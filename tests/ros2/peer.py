@@ -21,6 +21,13 @@ left insole at K times its rate, the same value repeated with new times).
                      controller does) and writes what it received, with
                      when, to F (JSON).
 
+  nodes --out F      reads `ros_discovery_info` (rmw_dds_common's
+                     ParticipantEntitiesInfo, Iron's 16-octet Gid) and the
+                     builtin endpoint topics until --wait-for NODE appears
+                     (or --timeout), and writes to F (JSON) each node with
+                     its participant's and endpoints' GUIDs, and each
+                     endpoint's topic, type and USER_DATA.
+
 Prints `ready` once every writer has matched a reader, `done N` at the end.
 """
 
@@ -302,9 +309,74 @@ def drive(a):
         json.dump(out, f)
 
 
+def nodes(a):
+    """The ROS 2 nodes on the domain, as `ros2 node list` learns them."""
+    import json
+    from cyclonedds.builtin import (BuiltinDataReader, BuiltinTopicDcpsPublication,
+                                    BuiltinTopicDcpsSubscription)
+    from cyclonedds.idl.types import array, uint8
+    from cyclonedds.sub import DataReader
+
+    @dataclass
+    @annotate.final
+    class Gid(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
+        data: array[uint8, 16] = field(default_factory=lambda: [0] * 16)
+
+    @dataclass
+    @annotate.final
+    class NodeEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::NodeEntitiesInfo_"):
+        node_namespace: str = ""
+        node_name: str = ""
+        reader_gid_seq: sequence[Gid] = field(default_factory=list)
+        writer_gid_seq: sequence[Gid] = field(default_factory=list)
+
+    @dataclass
+    @annotate.final
+    class ParticipantEntitiesInfo(IdlStruct,
+                                  typename="rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"):
+        gid: Gid = field(default_factory=Gid)
+        node_entities_info_seq: sequence[NodeEntitiesInfo] = field(default_factory=list)
+
+    dp = DomainParticipant(a.domain)
+    q = Qos(Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
+            Policy.History.KeepLast(1), Policy.Durability.TransientLocal)
+    r = DataReader(dp, Topic(dp, "ros_discovery_info", ParticipantEntitiesInfo, qos=q), qos=q)
+    hexs = lambda g: bytes(g.data).hex()
+    found = {}
+    deadline = time.monotonic() + a.timeout
+    while time.monotonic() < deadline:
+        for m in r.read(N=100):
+            if hasattr(m, "gid"):
+                for n in m.node_entities_info_seq:
+                    name = (n.node_namespace.rstrip("/") + "/" + n.node_name)
+                    found[name] = {"gid": hexs(m.gid),
+                                   "readers": [hexs(g) for g in n.reader_gid_seq],
+                                   "writers": [hexs(g) for g in n.writer_gid_seq]}
+        if a.wait_for in found:
+            break
+        time.sleep(0.1)
+    time.sleep(0.5)
+    endpoints = {}
+    for kind, topic in (("reader", BuiltinTopicDcpsSubscription),
+                        ("writer", BuiltinTopicDcpsPublication)):
+        for e in BuiltinDataReader(dp, topic).read(N=10000):
+            ud = e.qos[Policy.Userdata] if Policy.Userdata in e.qos else None
+            endpoints[e.key.bytes.hex()] = {
+                "kind": kind, "topic": e.topic_name, "type": e.type_name,
+                "participant": e.participant_key.bytes.hex(),
+                "user_data": ud.data.decode("latin-1") if ud else ""}
+    with open(a.out, "w") as f:
+        json.dump({"nodes": found, "endpoints": endpoints}, f)
+
+
 def main():
     p = argparse.ArgumentParser()
     sub = p.add_subparsers(dest="cmd", required=True)
+    nd = sub.add_parser("nodes")
+    nd.add_argument("--domain", type=int, default=0)
+    nd.add_argument("--out", required=True)
+    nd.add_argument("--wait-for", required=True)
+    nd.add_argument("--timeout", type=float, default=20.0)
     pb = sub.add_parser("publish")
     dr = sub.add_parser("drive")
     dr.add_argument("--command-topic", required=True)
@@ -313,6 +385,8 @@ def main():
     for pb in (pb, dr):
         options(pb)
     a = p.parse_args()
+    if a.cmd == "nodes":
+        return nodes(a)
     a.skip = set(a.skip.split(",")) if a.skip else set()
     if a.cmd == "publish":
         publish(a)

@@ -13,8 +13,8 @@ use std::path::Path;
 use rustdds::no_key::{DataReader, DataWriter, DeserializerAdapter, SerializerAdapter};
 use rustdds::policy::{Deadline, Durability, History, Reliability};
 use rustdds::{
-    DomainParticipant, QosPolicies, QosPolicyBuilder, RepresentationIdentifier, Timestamp,
-    TopicKind,
+    DomainParticipant, QosPolicies, QosPolicyBuilder, RTPSEntity, RepresentationIdentifier,
+    Timestamp, TopicKind,
 };
 
 use crate::error::{Error, Result};
@@ -225,10 +225,31 @@ fn interface_addresses(name: &str) -> Result<Vec<std::net::IpAddr>> {
     Ok(out)
 }
 
+/// The GUIDs of a graph's readers, then of its writers.
+type Entities = (Vec<[u8; 16]>, Vec<[u8; 16]>);
+
 /// A participant in a ROS 2 domain.
 pub struct Graph {
     participant: DomainParticipant,
     domain: u16,
+    /// The GUIDs of the readers and of the writers made so far: what
+    /// [`Graph::announce`] lists.
+    entities: std::sync::Mutex<Entities>,
+    /// The `ros_discovery_info` writer, kept while the graph lives: its
+    /// sample stays for every node that joins later.
+    announcer: std::sync::Mutex<Option<Writer>>,
+}
+
+/// The QoS of `ros_discovery_info`'s writer, as rmw's: reliable,
+/// transient local, keep last 1 (a node joining later gets the newest).
+fn discovery_qos() -> QosPolicies {
+    QosPolicyBuilder::new()
+        .reliability(Reliability::Reliable {
+            max_blocking_time: rustdds::Duration::from_millis(100),
+        })
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 })
+        .build()
 }
 
 fn dds_error(what: &str, e: impl std::fmt::Display) -> Error {
@@ -252,7 +273,43 @@ impl Graph {
         Ok(Graph {
             participant,
             domain,
+            entities: Default::default(),
+            announcer: Default::default(),
         })
+    }
+
+    /// Publishes `ros_discovery_info`: this participant as ROS 2 node
+    /// `node`, with the readers and writers made so far
+    /// ([`super::node`]). Call it once they all exist.
+    pub fn announce(&self, node: &super::node::NodeName) -> Result<()> {
+        use super::node::{entities_info, gid_width, DISCOVERY_TOPIC, DISCOVERY_TYPE};
+        let qos = discovery_qos();
+        let ty = dds_type_name(DISCOVERY_TYPE).unwrap_or_default();
+        let t = self
+            .participant
+            .create_topic(DISCOVERY_TOPIC.into(), ty, &qos, TopicKind::NoKey)
+            .map_err(|e| dds_error("topic ros_discovery_info", e))?;
+        let writer = self
+            .participant
+            .create_publisher(&qos)
+            .and_then(|p| p.create_datawriter_no_key::<RawMessage, RawAdapter>(&t, Some(qos)))
+            .map_err(|e| dds_error("writing ros_discovery_info", e))?;
+        let msg = {
+            let (readers, writers) = &*self.entities.lock().unwrap_or_else(|e| e.into_inner());
+            let me = self.participant.guid().to_bytes();
+            entities_info(me, node, readers, writers, gid_width())
+        };
+        writer
+            .write(RawMessage(msg), None)
+            .map_err(|e| dds_error("publishing ros_discovery_info", e))?;
+        *self.announcer.lock().unwrap_or_else(|e| e.into_inner()) = Some(writer);
+        Ok(())
+    }
+
+    fn keep(&self, guid: rustdds::GUID, writer: bool) {
+        let mut e = self.entities.lock().unwrap_or_else(|e| e.into_inner());
+        let list = if writer { &mut e.1 } else { &mut e.0 };
+        list.push(guid.to_bytes());
     }
 
     /// The domain joined.
@@ -293,8 +350,11 @@ impl Graph {
             .participant
             .create_subscriber(&qos)
             .map_err(|e| dds_error(&format!("subscribing to {topic}"), e))?;
-        sub.create_datareader_no_key::<RawMessage, RawAdapter>(&t, Some(qos))
-            .map_err(|e| dds_error(&format!("reading {topic}"), e))
+        let r = sub
+            .create_datareader_no_key::<RawMessage, RawAdapter>(&t, Some(qos))
+            .map_err(|e| dds_error(&format!("reading {topic}"), e))?;
+        self.keep(r.guid(), false);
+        Ok(r)
     }
 
     /// A command writer of `topic` of type `msg_type`, offering a deadline
@@ -306,9 +366,11 @@ impl Graph {
             .participant
             .create_publisher(&qos)
             .map_err(|e| dds_error(&format!("publishing {topic}"), e))?;
-        publisher
+        let w = publisher
             .create_datawriter_no_key::<RawMessage, RawAdapter>(&t, Some(qos))
-            .map_err(|e| dds_error(&format!("writing {topic}"), e))
+            .map_err(|e| dds_error(&format!("writing {topic}"), e))?;
+        self.keep(w.guid(), true);
+        Ok(w)
     }
 }
 

@@ -43,6 +43,8 @@ pub struct Watch {
     pub domain: u16,
     /// The network interface, as the session's.
     pub interface: Option<String>,
+    /// The node the ROS tools see it as (the session's, `_guardian` added).
+    pub node: super::node::NodeName,
     /// The command topic.
     pub topic: String,
     /// Its message type (`std_msgs/msg/Float64MultiArray`).
@@ -161,6 +163,7 @@ fn serve(spec: &str) -> Result<()> {
     let w: Watch = serde_json::from_str(spec).map_err(|e| guard_error(e.to_string()))?;
     let graph = Graph::join(w.domain, w.interface.as_deref())?;
     let writer = graph.command_writer(&w.topic, &w.msg_type, w.deadline_s)?;
+    graph.announce(&w.node)?;
     let mut out = std::io::stdout().lock();
     let _ = writeln!(out, "ready");
     let _ = out.flush();

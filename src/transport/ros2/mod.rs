@@ -10,6 +10,7 @@
 //!   ros2:
 //!     domain: 0                 # else ROS_DOMAIN_ID, else 0; `--device ros2:DOMAIN` overrides
 //!     interface: eth1           # optional: the network DDS keeps to
+//!     node: /lab/exobench       # optional: the node the ROS tools see (default exobench)
 //!     command:
 //!       topic: /effort_controller/commands
 //!       type: std_msgs/msg/Float64MultiArray
@@ -19,6 +20,7 @@
 pub mod dds;
 pub mod device;
 pub mod guardian;
+pub mod node;
 pub mod topics;
 
 use serde::Deserialize;
@@ -47,6 +49,10 @@ pub struct Ros2Section {
     /// `None`: as ROS 2's discovery settings say ([`dds::networks`]).
     #[serde(default)]
     pub interface: Option<String>,
+    /// The ROS 2 node exobench is to the ROS tools (`exobench`,
+    /// `/lab/exobench`); `None`: [`node::DEFAULT_NODE`].
+    #[serde(default)]
+    pub node: Option<String>,
     /// Where the torques go.
     pub command: CommandSection,
 }
@@ -182,11 +188,18 @@ impl Transport for Ros2 {
         let period = 1.0 / f64::from(tb.rates.control_hz);
         let (topic, msg_type) = (&section.command.topic, &section.command.msg_type);
         let writer = graph.command_writer(topic, msg_type, period)?;
+        let node = node::NodeName::parse(
+            e.node
+                .or(section.node.as_deref())
+                .unwrap_or(node::DEFAULT_NODE),
+        )?;
+        graph.announce(&node)?;
         // Started before the first command: from then on, whatever ends
         // this process, the last command is zero.
         let guardian = guardian::Guardian::spawn(&guardian::Watch {
             domain,
             interface: interface.map(str::to_owned),
+            node: node.with_suffix("_guardian"),
             topic: topic.clone(),
             msg_type: msg_type.clone(),
             deadline_s: period,
