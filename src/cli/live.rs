@@ -104,6 +104,14 @@ pub fn live(args: LiveArgs) -> anyhow::Result<Outcome> {
             );
             bad = true;
         }
+        if !t.other_hashes.is_empty() {
+            eprintln!(
+                "live:   published with type hash {}, where the definition here hashes to {}: the lab's {} is another definition",
+                t.other_hashes.join(", "),
+                t.type_hash.as_deref().unwrap_or("?"),
+                t.msg_type
+            );
+        }
         if t.silent_at_end_s > 0.0 {
             eprintln!(
                 "live:   silent for the last {:.1} s before the others ended (its publisher gone)",

@@ -13,7 +13,9 @@ Nth joint state), --wrong-type TOPIC (a Float64 on that topic instead),
 (every publisher stops after S s), --bad-stamps-every N (every Nth joint
 state stamped 30 ms before the last, the next with the last's stamp),
 --flood-x K (the
-left insole at K times its rate, the same value repeated with new times).
+left insole at K times its rate, the same value repeated with new times),
+--typehash TOPIC=HASH (that topic's writer announces `typehash=HASH;` in its
+USER_DATA, as an rmw since Iron does).
 
   drive REC.mcap --command-topic T --out F
                      the same, and meanwhile subscribes to T (a
@@ -192,7 +194,11 @@ def publish(a, on_ready=None):
         elif topic == a.bad_layout:
             ty = NotMultiArray
         t = Topic(dp, "rt" + topic, ty, qos=qos())
-        writers[topic] = DataWriter(dp, t, qos=qos())
+        wq = qos()
+        if topic in a.typehash:
+            # As an rmw since Iron announces its writer's type.
+            wq += Qos(Policy.Userdata(f"typehash={a.typehash[topic]};".encode()))
+        writers[topic] = DataWriter(dp, t, qos=wq)
     deadline = time.monotonic() + a.match_timeout
     # A writer of another type than the reader's never matches it.
     waited = {t: w for t, w in writers.items() if t != a.wrong_type}
@@ -388,6 +394,7 @@ def main():
     if a.cmd == "nodes":
         return nodes(a)
     a.skip = set(a.skip.split(",")) if a.skip else set()
+    a.typehash = dict(t.split("=", 1) for t in a.typehash)
     if a.cmd == "publish":
         publish(a)
     else:
@@ -409,6 +416,8 @@ def options(pb):
     pb.add_argument("--stop-after", type=float, default=None)
     pb.add_argument("--bad-stamps-every", type=int, default=0)
     pb.add_argument("--skip", default="", help="topics not to publish, comma-separated")
+    pb.add_argument("--typehash", action="append", default=[],
+                    help="TOPIC=RIHS01_...: the USER_DATA `typehash=` of that topic's writer")
 
 
 if __name__ == "__main__":

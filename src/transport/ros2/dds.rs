@@ -328,9 +328,10 @@ impl Graph {
             .map_err(|e| dds_error(&format!("topic {topic}"), e))
     }
 
-    /// The DDS type names of the publishers discovered on ROS 2 topic
-    /// `topic`, one per publisher (ours included).
-    pub fn publisher_types(&self, topic: &str) -> Vec<String> {
+    /// The publishers discovered on ROS 2 topic `topic` (ours included):
+    /// each one's DDS type name, and the type hash its USER_DATA
+    /// announces (`typehash=RIHS01_…;`, as an rmw since Iron sends it).
+    pub fn publishers(&self, topic: &str) -> Vec<(String, Option<String>)> {
         let Some(name) = dds_topic_name(topic) else {
             return Vec::new();
         };
@@ -338,7 +339,12 @@ impl Graph {
             .discovered_writers()
             .into_iter()
             .filter(|w| w.publication_topic_data.topic_name == name)
-            .map(|w| w.publication_topic_data.type_name)
+            .map(|w| {
+                (
+                    w.publication_topic_data.type_name,
+                    typehash_of(&w.user_data),
+                )
+            })
             .collect()
     }
 
@@ -374,9 +380,36 @@ impl Graph {
     }
 }
 
+/// The `typehash=` entry of an endpoint's USER_DATA (rmw_dds_common's
+/// `key=value;` list), whatever precedes it (the parameter's length, other
+/// keys).
+pub fn typehash_of(user_data: &[u8]) -> Option<String> {
+    let text = String::from_utf8_lossy(user_data);
+    let at = text.find("typehash=")? + "typehash=".len();
+    let value = text[at..].split(';').next()?.trim_end_matches('\0');
+    (!value.is_empty()).then(|| value.to_owned())
+}
+
 /// A DDS timestamp in ns since the epoch.
 pub fn timestamp_ns(t: Timestamp) -> u64 {
     let ticks = t.to_ticks();
     let (sec, frac) = (ticks >> 32, ticks & 0xffff_ffff);
     sec * 1_000_000_000 + ((frac * 1_000_000_000) >> 32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::typehash_of;
+
+    #[test]
+    fn the_type_hash_is_read_from_user_data_as_rmw_writes_it() {
+        let h = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18";
+        let mut ud = vec![0x50, 0, 0, 0];
+        ud.extend_from_slice(format!("typehash={h};").as_bytes());
+        assert_eq!(typehash_of(&ud).as_deref(), Some(h));
+        let other = format!("enclave=/;typehash={h};");
+        assert_eq!(typehash_of(other.as_bytes()).as_deref(), Some(h));
+        assert_eq!(typehash_of(b""), None);
+        assert_eq!(typehash_of(b"typehash=;"), None);
+    }
 }

@@ -17,6 +17,7 @@ use crate::read::live::{
     frame_of, FrameSlot, LeftOut, LiveChannelStats, LiveDecoder, LiveGrid, LiveTopic,
 };
 use crate::read::ros2types::ros2_type_name;
+use crate::read::type_hash::type_hash;
 use crate::transport::ros2::dds::{timestamp_ns, Graph, Reader};
 
 /// One topic's counts.
@@ -43,6 +44,13 @@ pub struct TopicReport {
     /// Types other than the testbed's that the topic is published as
     /// (`ros2 topic info` names): DDS delivers none of their messages.
     pub other_types: Vec<String>,
+    /// Type hashes the lab's publishers announce that are not the hash of
+    /// the definition the session decodes with
+    /// ([`crate::read::type_hash`]): another definition under the type's
+    /// name.
+    pub other_hashes: Vec<String>,
+    /// The hash of the definition the session decodes with.
+    pub type_hash: Option<String>,
     /// Its mean rate over the session, Hz.
     pub rate_hz: f64,
     /// Publish-to-take latency, median and largest, s (same-host clocks).
@@ -161,6 +169,7 @@ impl Topics {
                 .map(|t| TopicReport {
                     topic: t.topic.clone(),
                     msg_type: t.msg_type.clone(),
+                    type_hash: type_hash(&t.msg_type, &t.definition).ok(),
                     ..TopicReport::default()
                 })
                 .collect(),
@@ -299,10 +308,16 @@ impl Topics {
         }
         self.looked = Instant::now();
         for (rep, t) in self.reports.iter_mut().zip(&self.topics) {
-            for d in graph.publisher_types(&t.topic) {
+            for (d, hash) in graph.publishers(&t.topic) {
                 let n = ros2_type_name(&d);
-                if n != t.msg_type && !rep.other_types.contains(&n) {
-                    rep.other_types.push(n);
+                if n != t.msg_type {
+                    if !rep.other_types.contains(&n) {
+                        rep.other_types.push(n);
+                    }
+                } else if let (Some(h), Some(ours)) = (hash, &rep.type_hash) {
+                    if &h != ours && !rep.other_hashes.contains(&h) {
+                        rep.other_hashes.push(h);
+                    }
                 }
             }
         }
