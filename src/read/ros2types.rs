@@ -22,6 +22,9 @@ const WRENCH: &str = "Vector3 force\nVector3 torque\n===========================
 /// `rmw_dds_common/msg/ParticipantEntitiesInfo`, as Iron and later define
 /// it (a 16-octet Gid): what `ros_discovery_info` carries.
 pub const PARTICIPANT_ENTITIES_INFO: &str = "Gid gid\nNodeEntitiesInfo[] node_entities_info_seq\n================================================================================\nMSG: rmw_dds_common/Gid\nuint8[16] data\n================================================================================\nMSG: rmw_dds_common/NodeEntitiesInfo\nstring<=256 node_namespace\nstring<=256 node_name\nGid[] reader_gid_seq\nGid[] writer_gid_seq";
+/// `control_msgs/msg/JointCommand`, as control_msgs defines it (merged in
+/// 2026): a stamped command of one interface for named joints.
+pub const JOINT_COMMAND: &str = "std_msgs/Header header\nstring[] joint_names\nstring interface_name\nfloat64[] values\n================================================================================\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n================================================================================\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec";
 /// `std_msgs/msg/String`.
 const STRING: &str = "string data";
 
@@ -35,6 +38,7 @@ pub const BUILT_IN: &[(&str, &str)] = &[
     ("geometry_msgs/msg/WrenchStamped", WRENCH_STAMPED),
     ("geometry_msgs/msg/Wrench", WRENCH),
     ("std_msgs/msg/String", STRING),
+    ("control_msgs/msg/JointCommand", JOINT_COMMAND),
     (
         "rmw_dds_common/msg/ParticipantEntitiesInfo",
         PARTICIPANT_ENTITIES_INFO,

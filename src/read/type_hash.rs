@@ -180,6 +180,17 @@ mod tests {
         );
     }
 
+    /// The hash control_msgs' generated code carries for its
+    /// `JointCommand` (rosidl_generator_c's `get_type_hash`).
+    #[test]
+    fn joint_command_has_its_generated_hash() {
+        let def = crate::read::ros2types::JOINT_COMMAND;
+        assert_eq!(
+            type_hash("control_msgs/msg/JointCommand", def).unwrap(),
+            "RIHS01_6080a1df9d28b6badffa5efb27d4ba4ae657c4f6dd2b519b178a32db12405985"
+        );
+    }
+
     #[test]
     fn field_types_take_the_type_ids_and_bounds() {
         assert_eq!(field_type("float64"), Some((11, 0, 0)));

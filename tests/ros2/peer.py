@@ -20,8 +20,10 @@ USER_DATA, as an rmw since Iron does).
   drive REC.mcap --command-topic T --out F
                      the same, and meanwhile subscribes to T (a
                      Float64MultiArray, as a ros2_control forward command
-                     controller does) and writes what it received, with
-                     when, to F (JSON).
+                     controller does; --command-type sensor_msgs/msg/JointState
+                     or control_msgs/msg/JointCommand instead) and writes
+                     what it received to F (JSON): when, the values, the
+                     names (a layout's labels), the stamp, the interface.
 
   nodes --out F      reads `ros_discovery_info` (rmw_dds_common's
                      ParticipantEntitiesInfo, Iron's 16-octet Gid) and the
@@ -287,14 +289,33 @@ def drive(a):
     got = []
     lock = threading.Lock()
 
+    @dataclass
+    @annotate.final
+    class JointCommand(IdlStruct, typename="control_msgs::msg::dds_::JointCommand_"):
+        header: Header = field(default_factory=Header)
+        joint_names: sequence[str] = field(default_factory=list)
+        interface_name: str = ""
+        values: sequence[float64] = field(default_factory=list)
+
+    def entry(s):
+        """(values, names or the layout's labels, stamp ns, interface), or
+        None for the invalid sample a writer that left sends."""
+        stamp = lambda h: h.stamp.sec * 1_000_000_000 + h.stamp.nanosec
+        if hasattr(s, "layout"):
+            return list(s.data), [d.label for d in s.layout.dim], None, None
+        if hasattr(s, "effort"):
+            return list(s.effort), list(s.name), stamp(s.header), None
+        if hasattr(s, "values"):
+            return list(s.values), list(s.joint_names), stamp(s.header), s.interface_name
+        return None
+
     class OnData(Listener):
         def on_data_available(self, reader):
             for s in reader.take(N=1000):
-                # A writer that left sends an invalid sample (no data).
-                if hasattr(s, "data"):
+                e = entry(s)
+                if e is not None:
                     with lock:
-                        got.append((time.time(), list(s.data),
-                                    [d.label for d in s.layout.dim]))
+                        got.append((time.time(),) + e)
 
     keep = {}
 
@@ -302,7 +323,10 @@ def drive(a):
         # As a forward command controller subscribes: reliable, keep last 10.
         q = Qos(Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
                 Policy.History.KeepLast(10), Policy.Durability.Volatile)
-        t = Topic(dp, "rt" + a.command_topic, Float64MultiArray, qos=q)
+        ty = {"std_msgs/msg/Float64MultiArray": Float64MultiArray,
+              "sensor_msgs/msg/JointState": JointState,
+              "control_msgs/msg/JointCommand": JointCommand}[a.command_type]
+        t = Topic(dp, "rt" + a.command_topic, ty, qos=q)
         keep["r"] = DataReader(dp, t, qos=q, listener=OnData())
 
     started = time.time()
@@ -388,6 +412,7 @@ def main():
     dr.add_argument("--command-topic", required=True)
     dr.add_argument("--out", required=True)
     dr.add_argument("--linger", type=float, default=2.0)
+    dr.add_argument("--command-type", default="std_msgs/msg/Float64MultiArray")
     for pb in (pb, dr):
         options(pb)
     a = p.parse_args()

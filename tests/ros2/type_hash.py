@@ -3,7 +3,8 @@ ros2-pyterfaces), one `name hash` line per type named on the command line.
 
 The types it ships come from its own reimplementation of ROS 2's
 interfaces; `rmw_dds_common`'s are written here from their published
-definitions (Iron and later: a 16-octet Gid)."""
+definitions (Iron and later: a 16-octet Gid), and so is control_msgs'
+JointCommand."""
 
 import importlib
 import sys
@@ -23,7 +24,18 @@ PARTICIPANT = {
     "gid": GID,
     "node_entities_info_seq": Sequence(NODE),
 }
-OWN = {s["__typename"]: s for s in (GID, NODE, PARTICIPANT)}
+# control_msgs/msg/JointCommand (control_msgs, 2026), which the package
+# does not ship.
+from ros2_pyterfaces.core.std_msgs.msg import Header
+
+JOINT_COMMAND = {
+    "__typename": "control_msgs/msg/JointCommand",
+    "header": Header,
+    "joint_names": Sequence("string"),
+    "interface_name": "string",
+    "values": Sequence("float64"),
+}
+OWN = {s["__typename"]: s for s in (GID, NODE, PARTICIPANT, JOINT_COMMAND)}
 
 
 def schema(name):

@@ -45,6 +45,7 @@ mod replay;
 mod reproduce;
 mod robustness;
 mod ros2;
+mod ros2_commands;
 mod ros2_node;
 mod ros2_peer;
 mod ros2msg;

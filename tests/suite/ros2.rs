@@ -347,7 +347,7 @@ fn a_topic_published_as_another_type_is_named_with_that_type() {
 
 /// The Wearable Walker's testbed with a `device.ros2` section in place of
 /// its UDP link: torques to a forward command controller's topic.
-fn ros2_testbed(dir: &Path, domain: u16) -> PathBuf {
+pub(super) fn ros2_testbed(dir: &Path, domain: u16) -> PathBuf {
     let text = std::fs::read_to_string(testbed()).unwrap();
     let start = text.find("device:\n  udp:").unwrap();
     let end = text.find("# How this device's recordings").unwrap();
@@ -360,7 +360,7 @@ fn ros2_testbed(dir: &Path, domain: u16) -> PathBuf {
 }
 
 /// What the peer received on the command topic: (when, data).
-fn received(path: &Path) -> (f64, Vec<(f64, Vec<f64>)>) {
+pub(super) fn received(path: &Path) -> (f64, Vec<(f64, Vec<f64>)>) {
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     let cmds = v["commands"]
@@ -384,7 +384,7 @@ fn received(path: &Path) -> (f64, Vec<(f64, Vec<f64>)>) {
 /// The peer, in domain 9, publishing `walk`'s state (but for the
 /// commands and φ̂, which are the host's) and writing what comes on the
 /// command topic to `got`.
-fn command_peer(domain: &Domain, walk: &Path, got: &Path) -> Command {
+pub(super) fn command_peer(domain: &Domain, walk: &Path, got: &Path) -> Command {
     let mut c = domain.peer("drive", walk);
     c.args([
         "--domain",
@@ -408,6 +408,18 @@ fn drive_against_peer(
     peer_args: &[&str],
 ) -> (Output, PathBuf) {
     let tb = ros2_testbed(dir, 9);
+    drive_with(domain, &tb, dir, walk, drive_args, peer_args)
+}
+
+/// [`drive_against_peer`] with the testbed `tb`.
+pub(super) fn drive_with(
+    domain: &Domain,
+    tb: &Path,
+    dir: &Path,
+    walk: &Path,
+    drive_args: &[&str],
+    peer_args: &[&str],
+) -> (Output, PathBuf) {
     let rec = dir.join("drive.mcap");
     let got = dir.join("commands.json");
     let peer = command_peer(domain, walk, &got)
@@ -419,7 +431,7 @@ fn drive_against_peer(
     let out = domain
         .command(env!("CARGO_BIN_EXE_exobench"))
         .args(["drive", "--device", "ros2", "--no-panel", "--testbed"])
-        .arg(&tb)
+        .arg(tb)
         .arg("--record")
         .arg(&rec)
         .args(drive_args)
@@ -552,9 +564,9 @@ fn a_testbed_that_cannot_join_ros2_is_refused_naming_its_field() {
         ),
         (
             "type: std_msgs/msg/Float64MultiArray\n      joints",
-            "type: sensor_msgs/msg/JointState\n      joints",
+            "type: trajectory_msgs/msg/JointTrajectory\n      joints",
             "device.ros2.command.type",
-            "commands go out as std_msgs/msg/Float64MultiArray",
+            "commands go out as one of std_msgs/msg/Float64MultiArray, sensor_msgs/msg/JointState, control_msgs/msg/JointCommand",
         ),
         (
             "joints: [r_hip, r_knee, l_hip, l_knee]",

@@ -20,7 +20,7 @@ use std::time::Duration;
 use super::guardian::{Guardian, Pipe};
 use crate::device::{Command, Device, Mode, SensorFrame, ACTUATED};
 use crate::error::{Error, Result};
-use crate::record::cdr::Cdr;
+use crate::transport::ros2::command::{CommandEncoder, Stamper};
 use crate::transport::ros2::dds::{Graph, RawMessage, Writer};
 use crate::transport::ros2::topics::Topics;
 
@@ -59,9 +59,20 @@ pub struct Ros2Device {
 /// Where each actuated joint's torque goes in the command's `data`.
 pub type JointOrder = [usize; ACTUATED];
 
+/// How commands go out: the writer, the message encoder, and each
+/// actuated joint's place in the message.
+pub struct Commander {
+    /// The command topic's writer.
+    pub writer: Writer,
+    /// The command type's encoder, with the controller's joints in order.
+    pub encoder: CommandEncoder,
+    /// Each actuated joint's place.
+    pub order: JointOrder,
+}
+
 impl Ros2Device {
     /// Starts the DDS thread: `topics` subscribed in `graph`, commands
-    /// published by `writer` with each joint's torque at `order[joint]`.
+    /// published by `out`, each joint's torque at `out.order[joint]`.
     /// `start_wait` bounds how long [`Device::start`] waits for the lab's
     /// first state. `guardian` publishes zero torque should this process
     /// die; its pipe goes to the DDS thread, which tells it when torque is
@@ -69,8 +80,7 @@ impl Ros2Device {
     pub fn start(
         graph: Graph,
         topics: Topics,
-        writer: Writer,
-        order: JointOrder,
+        out: Commander,
         start_wait: Duration,
         mut guardian: Option<Guardian>,
     ) -> Result<Self> {
@@ -84,9 +94,7 @@ impl Ros2Device {
             std::thread::Builder::new()
                 .name("ros2-io".into())
                 .spawn(move || {
-                    io_loop(
-                        graph, topics, writer, order, frame_tx, cmd_rx, &stop, &counters, pipe,
-                    )
+                    io_loop(graph, topics, out, frame_tx, cmd_rx, &stop, &counters, pipe)
                 })
                 .map_err(|e| Error::io(std::path::Path::new("ros2"), e))?
         };
@@ -117,29 +125,30 @@ impl Ros2Device {
 fn io_loop(
     graph: Graph,
     mut topics: Topics,
-    writer: Writer,
-    order: JointOrder,
+    out: Commander,
     frames: SyncSender<SensorFrame>,
     commands: Receiver<Command>,
     stop: &AtomicBool,
     c: &Counters,
     mut guardian: Option<Pipe>,
 ) {
-    let mut cdr = Cdr::default();
+    let Commander {
+        writer,
+        mut encoder,
+        order,
+    } = out;
+    let mut stamper = Stamper::default();
     let mut live = false;
     let mut last_zero = true;
     let mut data = [0.0; ACTUATED];
-    // The layout's one dimension names the joints in the controller's order.
-    let mut names = [""; ACTUATED];
-    for (j, name) in crate::names::ACTUATED_JOINTS.iter().enumerate() {
-        names[order[j]] = name;
-    }
-    let label = names.join(",");
-    let mut publish = |torque: &[f64; ACTUATED], cdr: &mut Cdr| {
-        for (j, t) in torque.iter().enumerate() {
-            data[order[j]] = *t;
+    // The last command's session time, and when it came: the closing
+    // zero's stamp follows on from it.
+    let mut sent_at = (0.0, std::time::Instant::now());
+    let mut publish = |torque: &[f64; ACTUATED], t: f64| {
+        for (j, x) in torque.iter().enumerate() {
+            data[order[j]] = *x;
         }
-        let msg = RawMessage(cdr.multi_array_labelled(&label, &data).to_vec());
+        let msg = RawMessage(encoder.encode(stamper.stamp(t), &data).to_vec());
         match writer.write(msg, None) {
             Ok(()) => c.published.fetch_add(1, Ordering::Relaxed),
             Err(_) => c.publish_failed.fetch_add(1, Ordering::Relaxed),
@@ -174,7 +183,8 @@ fn io_loop(
                     }
                     let zero = cmd.mode != Mode::Torque;
                     let t = if zero { [0.0; ACTUATED] } else { cmd.torque };
-                    publish(&t, &mut cdr);
+                    sent_at = (cmd.time, std::time::Instant::now());
+                    publish(&t, cmd.time);
                     if zero {
                         c.zeros_published.fetch_add(1, Ordering::Relaxed);
                     }
@@ -194,7 +204,10 @@ fn io_loop(
     }
     // Whatever ended the session, the last word is zero torque.
     if live && !last_zero {
-        publish(&[0.0; ACTUATED], &mut cdr);
+        publish(
+            &[0.0; ACTUATED],
+            sent_at.0 + sent_at.1.elapsed().as_secs_f64(),
+        );
         c.zeros_published.fetch_add(1, Ordering::Relaxed);
     }
     // A reliable writer's last samples need a moment to reach the readers.

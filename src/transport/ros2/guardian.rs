@@ -17,7 +17,8 @@
 //! anything else). It leaves the session's process group (`setsid`), so a
 //! Ctrl-C at the terminal reaches the session alone, which ends with its
 //! own zero command. It publishes with the session's QoS on the same
-//! topic, in the controller's joint order, five zeros 10 ms apart.
+//! topic, as the session's message type and in the controller's joint
+//! order, five zeros 10 ms apart, stamped with the wall clock.
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::process::{Child, Command, Stdio};
@@ -25,9 +26,9 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
+use super::command::{CommandEncoder, CommandType};
 use super::dds::{Graph, RawMessage};
 use crate::error::{Error, Result};
-use crate::record::cdr::Cdr;
 
 /// The environment variable that makes the program a guardian; its value
 /// is the [`Watch`] as JSON.
@@ -174,11 +175,15 @@ fn serve(spec: &str) -> Result<()> {
     if !said.lines().any(|l| l == "live") {
         return Ok(());
     }
-    let mut cdr = Cdr::default();
+    let kind = CommandType::of(&w.msg_type).unwrap_or(CommandType::MultiArray);
+    let mut enc = CommandEncoder::new(kind, &w.joints);
     let zeros = vec![0.0; w.joints.len()];
-    let label = w.joints.join(",");
     for _ in 0..5 {
-        let msg = RawMessage(cdr.multi_array_labelled(&label, &zeros).to_vec());
+        // Stamped now: the session's clock is gone with it.
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64);
+        let msg = RawMessage(enc.encode(now, &zeros).to_vec());
         let _ = writer.write(msg, None);
         std::thread::sleep(Duration::from_millis(10));
     }

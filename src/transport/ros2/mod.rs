@@ -3,7 +3,10 @@
 //! come from the testbed's ingest map, the same one that reads the lab's
 //! recordings, so a lab declares its topics once ([`topics`]). Driving
 //! the lab's exoskeleton through its command topic is the [`Ros2`]
-//! transport ([`device`]), configured by the testbed's `device.ros2`:
+//! transport ([`device`]; the message types in [`command`], the process
+//! that zeroes the command should the session die in [`guardian`]); the
+//! ROS tools see either session as a node ([`node`]). It is configured by
+//! the testbed's `device.ros2`:
 //!
 //! ```yaml
 //! device:
@@ -13,10 +16,11 @@
 //!     node: /lab/exobench       # optional: the node the ROS tools see (default exobench)
 //!     command:
 //!       topic: /effort_controller/commands
-//!       type: std_msgs/msg/Float64MultiArray
+//!       type: std_msgs/msg/Float64MultiArray   # or sensor_msgs/msg/JointState, control_msgs/msg/JointCommand
 //!       joints: [l_hip, l_knee, r_hip, r_knee]   # the controller's joints, in its order
 //! ```
 
+pub mod command;
 pub mod dds;
 pub mod device;
 pub mod guardian;
@@ -35,7 +39,7 @@ use crate::transport::{Endpoint, Opened, Transport};
 /// How long a session waits for the lab's first state before its first tick.
 pub const START_WAIT: std::time::Duration = std::time::Duration::from_secs(20);
 
-/// The command message type the transport publishes.
+/// The command message type the transport publishes by default.
 pub const COMMAND_TYPE: &str = "std_msgs/msg/Float64MultiArray";
 
 /// The testbed's `device.ros2` section.
@@ -63,7 +67,8 @@ pub struct Ros2Section {
 pub struct CommandSection {
     /// The topic (`/effort_controller/commands`).
     pub topic: String,
-    /// Its type: `std_msgs/msg/Float64MultiArray`.
+    /// Its type: one of [`command::TYPES`] (default
+    /// `std_msgs/msg/Float64MultiArray`).
     #[serde(rename = "type", default = "command_type")]
     pub msg_type: String,
     /// The actuated joints in the order of the message's `data`.
@@ -88,13 +93,14 @@ impl Ros2Section {
                 format!("`{}` is not an absolute ROS 2 topic name", s.command.topic),
             ));
         }
-        if s.command.msg_type != COMMAND_TYPE {
+        if command::CommandType::of(&s.command.msg_type).is_none() {
             return Err(Error::in_field(
                 &testbed.origin,
                 at("type"),
                 format!(
-                    "`{}`: commands go out as {COMMAND_TYPE} (a forward command controller's)",
-                    s.command.msg_type
+                    "`{}`: commands go out as one of {}",
+                    s.command.msg_type,
+                    command::TYPES.join(", ")
                 ),
             ));
         }
@@ -205,8 +211,13 @@ impl Transport for Ros2 {
             deadline_s: period,
             joints: section.command.joints.clone(),
         })?;
-        let dev =
-            device::Ros2Device::start(graph, subs, writer, order, START_WAIT, Some(guardian))?;
+        let kind = command::CommandType::of(msg_type).unwrap_or(command::CommandType::MultiArray);
+        let out = device::Commander {
+            writer,
+            encoder: command::CommandEncoder::new(kind, &section.command.joints),
+            order,
+        };
+        let dev = device::Ros2Device::start(graph, subs, out, START_WAIT, Some(guardian))?;
         let thread = dev.thread();
         Ok(Opened {
             device: Box::new(dev),
