@@ -25,6 +25,11 @@ USER_DATA, as an rmw since Iron does).
                      what it received to F (JSON): when, the values, the
                      names (a layout's labels), the stamp, the interface.
 
+  script REC.mcap --out F
+                     writes the lab's messages as lines for the Fast DDS
+                     peer (tests/fastdds/peer.cpp), with --skip and
+                     --skip-phase as `publish` takes them.
+
   nodes --out F      reads `ros_discovery_info` (rmw_dds_common's
                      ParticipantEntitiesInfo, Iron's 16-octet Gid) and the
                      builtin endpoint topics until --wait-for NODE appears
@@ -339,6 +344,29 @@ def drive(a):
         json.dump(out, f)
 
 
+def script(a):
+    """The lab's messages of a recording as lines for the Fast DDS peer
+    (tests/fastdds/peer.cpp), in time order."""
+    frame = lambda h: h.frame_id or "-"
+    nums = lambda v: " ".join([str(len(v))] + [repr(float(x)) for x in v])
+    with open(a.out, "w") as f:
+        for ns, topic, schema, m in read(a.recording, a.skip_phase):
+            if topic in a.skip:
+                continue
+            if isinstance(m, JointState):
+                h = m.header
+                names = " ".join([str(len(m.name))] + list(m.name))
+                line = (f"J {h.stamp.sec} {h.stamp.nanosec} {frame(h)} {names} "
+                        f"{nums(m.position)} {nums(m.velocity)} {nums(m.effort)}")
+            elif isinstance(m, Float64MultiArray):
+                line = f"M {nums(m.data)}"
+            else:
+                h, fo, to = m.header, m.wrench.force, m.wrench.torque
+                line = (f"W {h.stamp.sec} {h.stamp.nanosec} {frame(h)} "
+                        + " ".join(repr(x) for x in (fo.x, fo.y, fo.z, to.x, to.y, to.z)))
+            f.write(f"{ns} {topic} {line}\n")
+
+
 def nodes(a):
     """The ROS 2 nodes on the domain, as `ros2 node list` learns them."""
     import json
@@ -407,6 +435,11 @@ def main():
     nd.add_argument("--out", required=True)
     nd.add_argument("--wait-for", required=True)
     nd.add_argument("--timeout", type=float, default=20.0)
+    sc = sub.add_parser("script")
+    sc.add_argument("recording")
+    sc.add_argument("--out", required=True)
+    sc.add_argument("--skip-phase", action="store_true")
+    sc.add_argument("--skip", default="")
     pb = sub.add_parser("publish")
     dr = sub.add_parser("drive")
     dr.add_argument("--command-topic", required=True)
@@ -419,6 +452,8 @@ def main():
     if a.cmd == "nodes":
         return nodes(a)
     a.skip = set(a.skip.split(",")) if a.skip else set()
+    if a.cmd == "script":
+        return script(a)
     a.typehash = dict(t.split("=", 1) for t in a.typehash)
     if a.cmd == "publish":
         publish(a)

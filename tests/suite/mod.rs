@@ -17,6 +17,7 @@ mod ethercat;
 mod ethercat_real;
 mod events;
 mod exo_model;
+mod fastdds;
 mod figures;
 mod folders;
 mod gait;

@@ -81,7 +81,12 @@ fn a_lab_session_over_ros2_scores_live_as_its_recording_scores_offline() {
 /// Ingests and scores `rec` with `tb` and compares every live PI file
 /// in `scores` with its offline twin, within its definition's tolerance;
 /// gives the indicators compared, and what `ingest` said.
-fn same_scores_offline(dir: &Path, tb: &Path, rec: &Path, scores: &Path) -> (Vec<String>, String) {
+pub(super) fn same_scores_offline(
+    dir: &Path,
+    tb: &Path,
+    rec: &Path,
+    scores: &Path,
+) -> (Vec<String>, String) {
     let std_dir = dir.join("std");
     let ingest = Command::new(env!("CARGO_BIN_EXE_exobench"))
         .args(["ingest", "--testbed"])
