@@ -15,6 +15,7 @@
 //! | [`batch`] | a facility's submissions: `batch`, `merge`, `check`, containers |
 //! | [`security`] | what exobench promises a facility and a wearer, and what they must still do |
 //! | [`formats`] | the standardized trial files and the EUROBENCH PI files |
+//! | [`python`] | the library from Python: `pip install ./src/python`, read, score and cross-validate in a notebook |
 //! | [`performance`] | build and run times, benchmarks and how to run them |
 
 #[doc = include_str!("reproduction.md")]
@@ -49,6 +50,9 @@ pub mod security {}
 
 #[doc = include_str!("formats.md")]
 pub mod formats {}
+
+#[doc = include_str!("python.md")]
+pub mod python {}
 
 #[doc = include_str!("performance.md")]
 pub mod performance {}

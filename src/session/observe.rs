@@ -173,15 +173,10 @@ pub fn observe(
     let panel = opts
         .panel
         .then(|| Panel::start(scorer.view_handle(), Arc::new(Operator::default())));
-    let mut stream = match opts.foxglove {
-        Some(a) => Some(super::live_view(
-            &opts.foxglove_access,
-            a,
-            1.0 / src.rate_hz,
-            &scorer,
-        )?),
-        None => None,
-    };
+    let mut stream = opts
+        .foxglove
+        .map(|a| super::live_view(&opts.foxglove_access, a, 1.0 / src.rate_hz, &scorer))
+        .transpose()?;
     ready(domain);
 
     let mut first_msg: Option<Instant> = None;

@@ -9,7 +9,9 @@ use std::sync::OnceLock;
 use std::time::Duration;
 
 use super::ros2::{received, ros2_testbed, same_scores_offline};
-use super::ros2_peer::{count, peer_script, testbed, topic_line, walk, Domain, SESSIONS};
+use super::ros2_peer::{
+    count, peer_script, testbed, topic_line, walk, Domain, LAB_TOPICS, SESSIONS,
+};
 
 /// The peer, built once per run under `target/` by `tests/fastdds/build.sh`
 /// (a no-op when up to date); `None` after saying why it cannot be.
@@ -67,10 +69,7 @@ fn script(dir: &Path, walk: &Path, skip: &str) -> PathBuf {
 #[test]
 fn a_lab_session_over_fast_dds_scores_live_as_its_recording_scores_offline() {
     let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
-    let Some(domain) = Domain::start() else {
-        return;
-    };
-    let Some(peer) = fastdds_peer() else {
+    let Some((domain, peer)) = Domain::start().and_then(|d| Some((d, fastdds_peer()?))) else {
         return;
     };
     let dir = super::common::tmp();
@@ -93,17 +92,7 @@ fn a_lab_session_over_fast_dds_scores_live_as_its_recording_scores_offline() {
     assert!(p.status.success() && said.contains("done 4500"), "{p:?}");
     let (code, _, err) = live.wait(Duration::from_secs(60));
     assert_eq!(code, Some(0), "{err}");
-    for t in [
-        "/joint_states",
-        "/exo/torque_command",
-        "/insole/left",
-        "/insole/right",
-        "/cuff/l_thigh",
-        "/cuff/l_shin",
-        "/cuff/r_thigh",
-        "/cuff/r_shin",
-        "/exo/phase",
-    ] {
+    for t in LAB_TOPICS {
         let l = topic_line(&err, t);
         assert_eq!(count(l, "messages"), 500.0, "{l}");
         assert_eq!(count(l, "bad"), 0.0, "{l}");
@@ -118,10 +107,7 @@ fn a_lab_session_over_fast_dds_scores_live_as_its_recording_scores_offline() {
 #[test]
 fn driving_a_fast_dds_lab_publishes_the_torques_then_zero() {
     let _one = SESSIONS.lock().unwrap_or_else(|e| e.into_inner());
-    let Some(domain) = Domain::start() else {
-        return;
-    };
-    let Some(peer) = fastdds_peer() else {
+    let Some((domain, peer)) = Domain::start().and_then(|d| Some((d, fastdds_peer()?))) else {
         return;
     };
     let dir = super::common::tmp();

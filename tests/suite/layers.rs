@@ -64,10 +64,18 @@ fn rust_files(src: &Path) -> Vec<PathBuf> {
     out
 }
 
+/// The Python module's crate: it uses the library as any user does
+/// (`exobench::…`), so it has no place among the library's layers; its
+/// files keep the same lengths.
+const PYTHON_CRATE: &str = "python";
+
 /// Every library file by module path (`foxglove::server`).
 fn modules(src: &Path) -> BTreeMap<String, PathBuf> {
     let mut out = BTreeMap::new();
     for p in rust_files(src) {
+        if p.strip_prefix(src.join(PYTHON_CRATE)).is_ok() {
+            continue;
+        }
         let rel = p.strip_prefix(src).unwrap().with_extension("");
         let mut parts: Vec<String> = rel
             .iter()

@@ -9,7 +9,7 @@ use std::time::Duration;
 use exobench::config::pi_definition::{embedded_definitions, Tolerance};
 use exobench::pi::file::PiFile;
 
-use super::ros2_peer::{count, testbed, topic_line, walk, Domain, SESSIONS};
+use super::ros2_peer::{count, testbed, topic_line, walk, Domain, LAB_TOPICS, SESSIONS};
 
 #[test]
 fn a_lab_session_over_ros2_scores_live_as_its_recording_scores_offline() {
@@ -42,17 +42,7 @@ fn a_lab_session_over_ros2_scores_live_as_its_recording_scores_offline() {
     assert_eq!(code, Some(0), "{err}");
     assert!(out.contains("live.mcap"), "{out}");
     // Every message of the nine lab topics came through, at 100 Hz.
-    for t in [
-        "/joint_states",
-        "/exo/torque_command",
-        "/insole/left",
-        "/insole/right",
-        "/cuff/l_thigh",
-        "/cuff/l_shin",
-        "/cuff/r_thigh",
-        "/cuff/r_shin",
-        "/exo/phase",
-    ] {
+    for t in LAB_TOPICS {
         let l = topic_line(&err, t);
         assert_eq!(count(l, "messages"), 500.0, "{l}");
         assert_eq!(count(l, "bad"), 0.0, "{l}");

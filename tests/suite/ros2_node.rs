@@ -5,7 +5,7 @@
 use std::collections::BTreeSet;
 use std::time::Duration;
 
-use super::ros2_peer::{peer_script, walk, Domain, SESSIONS};
+use super::ros2_peer::{peer_script, walk, Domain, LAB_TOPICS, SESSIONS};
 
 /// `live --node-name /lab/exo_watch`: the peer finds the node under that
 /// name, on exobench's participant, listing exactly its nine readers (one
@@ -50,20 +50,7 @@ fn live_is_a_node_listing_its_readers_in_ros_discovery_info() {
         assert_eq!(e["participant"].as_str(), Some(gid), "{e}");
         topics.insert(e["topic"].as_str().unwrap().to_owned());
     }
-    let want: BTreeSet<String> = [
-        "/joint_states",
-        "/exo/torque_command",
-        "/insole/left",
-        "/insole/right",
-        "/cuff/l_thigh",
-        "/cuff/l_shin",
-        "/cuff/r_thigh",
-        "/cuff/r_shin",
-        "/exo/phase",
-    ]
-    .iter()
-    .map(|t| format!("rt{t}"))
-    .collect();
+    let want: BTreeSet<String> = LAB_TOPICS.iter().map(|t| format!("rt{t}")).collect();
     assert_eq!(topics, want);
     assert_eq!(node["readers"].as_array().unwrap().len(), 9);
     assert_eq!(node["writers"].as_array().unwrap().len(), 0, "{node}");

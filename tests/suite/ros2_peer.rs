@@ -278,6 +278,19 @@ pub fn walk(dir: &Path, secs: u32) -> PathBuf {
     rec
 }
 
+/// The nine lab topics of the Wearable Walker's testbed.
+pub const LAB_TOPICS: [&str; 9] = [
+    "/joint_states",
+    "/exo/torque_command",
+    "/insole/left",
+    "/insole/right",
+    "/cuff/l_thigh",
+    "/cuff/l_shin",
+    "/cuff/r_thigh",
+    "/cuff/r_shin",
+    "/exo/phase",
+];
+
 pub fn testbed() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("testbeds/wearable_walker.yaml")
 }

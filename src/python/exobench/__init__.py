@@ -1,0 +1,150 @@
+"""exobench from Python: the library behind the `exobench` command, for a
+lab's notebook. Tables come back as polars DataFrames, and the numbers are
+the command's: there is one implementation, in Rust (`exobench._native`).
+
+    import exobench
+    trial = exobench.read_trial("std/subject_01_cond_01_run_01")
+    trial["jointAngles"]            # a polars DataFrame, `time` first
+    values, table = exobench.score("std", out="outputs")
+    exobench.pi("pi_phase_accuracy", ["std/subject_01_cond_01_run_01_phase.csv"])
+    folds = exobench.cv(["a_jointAngles.csv"], ["a_gaitEvents.yaml"], estimator="linear")
+
+Errors are `exobench.ExobenchError`, with the library's message and its
+`file`, `place` (line or record) and `field` where it names them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Iterable, Optional, Sequence, Union
+
+import numpy as np
+import polars as pl
+
+from . import _native
+
+__version__ = _native.__version__
+__all__ = ["ExobenchError", "read_trial", "score", "pi", "cv", "__version__"]
+
+PathLike = Union[str, os.PathLike]
+
+
+class ExobenchError(_native.ExobenchError):
+    """An error of exobench's library."""
+
+
+def _raise(e: _native.ExobenchError):
+    message, file, place, field = e.args
+    err = ExobenchError(message)
+    err.file, err.place, err.field = file, place, field
+    raise err from None
+
+
+def _call(f, *args, **kwargs):
+    try:
+        return f(*args, **kwargs)
+    except _native.ExobenchError as e:
+        _raise(e)
+
+
+def _column(b: bytes) -> np.ndarray:
+    return np.frombuffer(b, dtype="<f8")
+
+
+def read_trial(trial: PathLike) -> dict:
+    """One trial's standardized files by kind (`jointAngles`, `jointTorques`,
+    `insoles`, `phase`, `wrench_l_thigh`, …) as DataFrames with `time`
+    first, and `gaitEvents` as a dict of lists. `trial` is a run's prefix,
+    one of its files, or a folder holding one run."""
+    raw = _call(_native.read_trial, os.fspath(trial))
+    out = {"prefix": raw.pop("prefix")}
+    events = raw.pop("gaitEvents", None)
+    for kind, (columns, time, data) in raw.items():
+        frame = {"time": _column(time)}
+        frame.update({c: _column(d) for c, d in zip(columns, data)})
+        out[kind] = pl.DataFrame(frame)
+    if events is not None:
+        out["gaitEvents"] = events
+    return out
+
+
+_SCORE_SCHEMA = {
+    "run": pl.Utf8,
+    "subject": pl.Utf8,
+    "condition": pl.Utf8,
+    "pi": pl.Utf8,
+    "row": pl.Utf8,
+    "column": pl.Utf8,
+    "value": pl.Float64,
+}
+
+
+def score(
+    trials: PathLike,
+    out: PathLike = "outputs",
+    protocol: Optional[PathLike] = None,
+    definitions: Optional[PathLike] = None,
+):
+    """Scores every standardized run of the folder `trials` with every PI,
+    as `exobench score` does (the same files under `out`). Returns the
+    output folder and a tidy DataFrame of every value (run, subject,
+    condition, pi, row, column, value)."""
+    folder, rows = _call(
+        _native.score,
+        os.fspath(trials),
+        os.fspath(out),
+        None if protocol is None else os.fspath(protocol),
+        None if definitions is None else os.fspath(definitions),
+    )
+    return folder, pl.DataFrame(rows, schema=_SCORE_SCHEMA, orient="row")
+
+
+def pi(
+    name: str,
+    *inputs: Union[PathLike, Sequence[PathLike]],
+    out: Optional[PathLike] = None,
+    frame_rate: float = 100.0,
+    pairing: str = "upstream",
+):
+    """One PI of a run's files, as EUROBENCH's `run_pi` and `exobench pi`:
+    returns the PI file's YAML text and its values as a DataFrame (row,
+    column, value); with `out`, writes `out/<name>.yaml` too."""
+    paths = []
+    for i in inputs:
+        if isinstance(i, (str, os.PathLike)):
+            paths.append(os.fspath(i))
+        else:
+            paths.extend(os.fspath(p) for p in i)
+    text, rows = _call(
+        _native.pi,
+        name,
+        paths,
+        None if out is None else os.fspath(out),
+        frame_rate,
+        pairing,
+    )
+    values = pl.DataFrame(
+        rows, schema={"row": pl.Utf8, "column": pl.Utf8, "value": pl.Float64}, orient="row"
+    )
+    return text, values
+
+
+def cv(
+    angles: Union[PathLike, Iterable[PathLike]],
+    events: Union[PathLike, Iterable[PathLike]],
+    estimator: str = "mlp",
+    folds: int = 5,
+    seed: int = 1,
+    columns: Optional[dict] = None,
+):
+    """Cross-validates a phase estimator (`linear`, `mlp`, `mlp-class`,
+    `mlp-softmax`) on trials, `folds` contiguous folds each, as `exobench
+    cv --json`: one report per trial (each fold's accuracy, RMSE and
+    training seconds, and their mean). `columns` maps the six inputs
+    (l_hip, l_knee, l_ankle, r_hip, r_knee, r_ankle) to a lab's column
+    names, as `--columns` does."""
+    one = lambda x: [os.fspath(x)] if isinstance(x, (str, os.PathLike)) else [os.fspath(p) for p in x]
+    spec = ",".join(f"{k}={v}" for k, v in (columns or {}).items())
+    reports = _call(_native.cv, one(angles), one(events), estimator, folds, seed, spec)
+    return [json.loads(r) for r in reports]

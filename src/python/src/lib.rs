@@ -1,0 +1,298 @@
+//! `exobench._native`: the library behind the CLI, called from Python.
+//! The Python package (`exobench/__init__.py`) turns what these give into
+//! polars DataFrames and numpy arrays; here each call hands the library's
+//! own result over, as plain lists, bytes of little-endian `f64` (read by
+//! `numpy.frombuffer`) and JSON where the library already serializes, so
+//! there is one implementation and the numbers are the CLI's.
+//!
+//! The GIL is released while the library works. An error of the library
+//! is raised as `exobench.ExobenchError`, whose arguments are the message
+//! and its file, place (line or record) and field where the error has them.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use exobench::error::{Error, Place};
+use pyo3::create_exception;
+use pyo3::exceptions::PyException;
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict, PyList};
+
+create_exception!(
+    _native,
+    ExobenchError,
+    PyException,
+    "An error of exobench's library: `args` are (message, file, place, field)."
+);
+
+/// The library's error as a Python exception: (message, file, place, field).
+fn py_err(e: Error) -> PyErr {
+    let (file, field) = match &e {
+        Error::Io { path, .. } => (Some(path.display().to_string()), None),
+        Error::Content { path, field, .. } | Error::Limit { path, field, .. } => (
+            Some(path.display().to_string()),
+            (!field.is_empty()).then(|| field.clone()),
+        ),
+        _ => (None, None),
+    };
+    let place = match e.place() {
+        Some(Place::Line(l)) | Some(Place::LineColumn(l, _)) => Some(format!("line {l}")),
+        Some(Place::Record(r)) => Some(format!("record {r}")),
+        Some(Place::Byte(b)) => Some(format!("byte {b}")),
+        _ => None,
+    };
+    ExobenchError::new_err((e.to_string(), file, place, field))
+}
+
+/// A scores table's row: run, subject, condition, pi, row, column, value.
+type ScoreRow = (String, String, String, String, String, String, f64);
+/// A PI value's row label, column label and value.
+type PiRow = (String, String, f64);
+
+/// Runs `f` without the GIL, raising its error.
+fn free<T: Send>(py: Python<'_>, f: impl FnOnce() -> exobench::Result<T> + Send) -> PyResult<T> {
+    py.detach(f).map_err(py_err)
+}
+
+fn f64_bytes<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyBytes> {
+    let mut b = Vec::with_capacity(v.len() * 8);
+    for x in v {
+        b.extend_from_slice(&x.to_le_bytes());
+    }
+    PyBytes::new(py, &b)
+}
+
+/// The run prefix named by `what`: a prefix (`…/subject_01_cond_01_run_01`),
+/// one of its files, or a folder of exactly one run.
+fn run_prefix(what: &Path) -> exobench::Result<PathBuf> {
+    if what.is_dir() {
+        let runs = exobench::pi::engine::find_runs(what)?;
+        return match runs.as_slice() {
+            [one] => Ok(what.join(one.run_prefix())),
+            [] => Err(Error::in_field(
+                what,
+                "",
+                "no standardized run (no *_phase.csv) here",
+            )),
+            _ => Err(Error::in_field(
+                what,
+                "",
+                format!("{} runs here: name one by its prefix", runs.len()),
+            )),
+        };
+    }
+    let name = what
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let dir = what.parent().unwrap_or(Path::new("."));
+    let dir = if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    };
+    let runs = exobench::pi::engine::find_runs(dir)?;
+    runs.iter()
+        .map(|r| r.run_prefix())
+        .find(|p| name == *p || name.starts_with(&format!("{p}_")))
+        .map(|p| dir.join(p))
+        .ok_or_else(|| Error::in_field(what, "", "not a standardized run, nor one of its files"))
+}
+
+/// One trial's standardized files: `{kind: (columns, time bytes, [column
+/// bytes])}`, and `"gaitEvents": {list: [times]}` where it has them.
+#[pyfunction]
+fn read_trial<'py>(py: Python<'py>, what: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+    type Files = Vec<(String, exobench::format::Table)>;
+    let (prefix, tables, events): (PathBuf, Files, Option<exobench::format::GaitEvents>) =
+        free(py, || {
+            let prefix = run_prefix(&what)?;
+            let stem = prefix
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let dir = prefix.parent().unwrap_or(Path::new(".")).to_path_buf();
+            let run = exobench::pi::engine::find_runs(&dir)?
+                .into_iter()
+                .find(|r| r.run_prefix() == stem)
+                .ok_or_else(|| Error::in_field(&prefix, "", "not a standardized run"))?;
+            let files = exobench::pi::engine::run_files(&dir, std::slice::from_ref(&run))?;
+            let mut tables = Vec::new();
+            let mut events = None;
+            for (name, path) in files.into_iter().flatten() {
+                let kind = name[stem.len() + 1..]
+                    .split('.')
+                    .next()
+                    .unwrap_or("")
+                    .to_owned();
+                if name.ends_with(".csv") {
+                    // A standardized kind is checked as `exobench check`
+                    // checks it; another table is read as it is.
+                    use exobench::format::{read_csv, read_standard, FileKind, TimeColumn};
+                    let table = match FileKind::from_type(&kind) {
+                        Some(k) => read_standard(&path, k, Default::default())?.table,
+                        None => read_csv(&path, TimeColumn::Required)?.table,
+                    };
+                    tables.push((kind, table));
+                } else if kind == "gaitEvents" && name.ends_with(".yaml") {
+                    events = Some(exobench::format::GaitEvents::read(&path, None)?.0);
+                }
+            }
+            Ok((prefix, tables, events))
+        })?;
+    let out = PyDict::new(py);
+    out.set_item("prefix", prefix.display().to_string())?;
+    for (kind, t) in tables {
+        let cols = PyList::empty(py);
+        for c in &t.data {
+            cols.append(f64_bytes(py, c))?;
+        }
+        out.set_item(kind, (t.columns, f64_bytes(py, &t.time), cols))?;
+    }
+    if let Some(e) = events {
+        let d = PyDict::new(py);
+        d.set_item("l_heel_strike", e.l_heel_strike)?;
+        d.set_item("l_toe_off", e.l_toe_off)?;
+        d.set_item("r_heel_strike", e.r_heel_strike)?;
+        d.set_item("r_toe_off", e.r_toe_off)?;
+        out.set_item("gaitEvents", d)?;
+    }
+    Ok(out)
+}
+
+/// Scores every run of `input` as `exobench score` does, into `out`: the
+/// output folder, and every value as (run, subject, condition, pi, row,
+/// column, value).
+#[pyfunction]
+#[pyo3(signature = (input, out, protocol=None, definitions=None))]
+fn score(
+    py: Python<'_>,
+    input: PathBuf,
+    out: PathBuf,
+    protocol: Option<PathBuf>,
+    definitions: Option<PathBuf>,
+) -> PyResult<(String, Vec<ScoreRow>)> {
+    free(py, || {
+        use exobench::pi::engine::{score_dir, ScoreOptions};
+        let protocol = protocol.unwrap_or_else(|| PathBuf::from(exobench::defaults::PROTOCOL));
+        let p = exobench::config::protocol::Protocol::load(&protocol)?;
+        let defs = exobench::config::pi_definition::definitions_from(definitions.as_deref())?;
+        let opts = ScoreOptions {
+            input,
+            out,
+            protocol_id: p.id.clone(),
+            protocol_version: p.version.clone(),
+            protocol_file: protocol,
+            overrides: p.pi_parameters.clone(),
+            workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            metadata: BTreeMap::new(),
+            provenance: BTreeMap::new(),
+        };
+        let r = score_dir(&opts, &defs)?;
+        let rows = r
+            .scores
+            .into_iter()
+            .map(|s| {
+                (
+                    s.run,
+                    s.subject,
+                    s.condition,
+                    s.pi,
+                    s.row,
+                    s.column,
+                    s.value,
+                )
+            })
+            .collect();
+        Ok((r.dir.display().to_string(), rows))
+    })
+}
+
+/// One PI of a run's files, as `exobench pi` (EUROBENCH's `run_pi`): its
+/// PI YAML text, written to `out/<name>.yaml` when `out` is given, and
+/// its values as (row, column, value).
+#[pyfunction]
+#[pyo3(signature = (name, inputs, out=None, frame_rate=100.0, pairing="upstream"))]
+fn pi(
+    py: Python<'_>,
+    name: String,
+    inputs: Vec<PathBuf>,
+    out: Option<PathBuf>,
+    frame_rate: f64,
+    pairing: &str,
+) -> PyResult<(String, Vec<PiRow>)> {
+    let pairing = match pairing {
+        "upstream" => exobench::pi::gait::Pairing::Upstream,
+        "cycle" => exobench::pi::gait::Pairing::Cycle,
+        other => {
+            return Err(py_err(Error::Usage(format!(
+                "pairing `{other}`: give `upstream` or `cycle`"
+            ))))
+        }
+    };
+    free(py, || {
+        let defs = exobench::config::pi_definition::definitions_from(None)?;
+        let value = exobench::pi::engine::pi_of_inputs(&name, &inputs, &defs, frame_rate, pairing)?;
+        let rows = exobench::pi::engine::flatten(&value);
+        let file = exobench::pi::PiFile::new(value);
+        if let Some(dir) = out {
+            file.write(&dir.join(format!("{name}.yaml")))?;
+        }
+        Ok((file.to_yaml(), rows))
+    })
+}
+
+/// Cross-validates an estimator on trials (pairs of angles and events), as
+/// `exobench cv --json`: one report per trial, as JSON.
+#[pyfunction]
+#[pyo3(signature = (angles, events, estimator="mlp", folds=5, seed=1, columns=""))]
+fn cv(
+    py: Python<'_>,
+    angles: Vec<PathBuf>,
+    events: Vec<PathBuf>,
+    estimator: &str,
+    folds: usize,
+    seed: u64,
+    columns: &str,
+) -> PyResult<Vec<String>> {
+    let kind = estimator_kind(estimator)?;
+    let columns = columns.to_owned();
+    free(py, move || {
+        use exobench::estimate::{cv, data, AnyParams};
+        let map = data::ColumnMap::parse(&columns)?;
+        let params = AnyParams::defaults(kind, seed);
+        let mut out = Vec::new();
+        for (_, loaded) in data::load_pairs(&angles, &events, &map, None)? {
+            let r = cv::cross_validate(&params, &loaded.data, folds)?;
+            out.push(serde_json::to_string(&r).map_err(|e| Error::Data(e.to_string()))?);
+        }
+        Ok(out)
+    })
+}
+
+fn estimator_kind(name: &str) -> PyResult<exobench::estimate::Kind> {
+    use exobench::estimate::Kind;
+    Ok(match name {
+        "linear" => Kind::Linear,
+        "mlp" => Kind::Mlp,
+        "mlp-class" => Kind::MlpClass,
+        "mlp-softmax" => Kind::MlpSoftmax,
+        other => {
+            return Err(py_err(Error::Usage(format!(
+                "estimator `{other}`: give linear, mlp, mlp-class or mlp-softmax"
+            ))))
+        }
+    })
+}
+
+/// The module.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("ExobenchError", m.py().get_type::<ExobenchError>())?;
+    m.add("__version__", exobench::version::VERSION)?;
+    m.add_function(wrap_pyfunction!(read_trial, m)?)?;
+    m.add_function(wrap_pyfunction!(score, m)?)?;
+    m.add_function(wrap_pyfunction!(pi, m)?)?;
+    m.add_function(wrap_pyfunction!(cv, m)?)?;
+    Ok(())
+}

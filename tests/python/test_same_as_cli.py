@@ -1,0 +1,112 @@
+"""exobench from Python gives what the `exobench` command gives, on the
+same input: byte for byte where the command writes a file.
+
+Run by `.ci/run` after `pip install ./src/python`; the binary is
+EXOBENCH_BIN, else target/release/exobench."""
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import polars as pl
+import pytest
+
+import exobench
+
+ROOT = Path(__file__).resolve().parents[2]
+BIN = os.environ.get("EXOBENCH_BIN", str(ROOT / "target/release/exobench"))
+DATA = ROOT / "tests/data"
+
+
+def exo(*args, cwd=None):
+    r = subprocess.run([BIN, *map(str, args)], capture_output=True, text=True, cwd=cwd)
+    assert r.returncode == 0, r.stderr
+    return r
+
+
+@pytest.fixture(scope="module")
+def trials(tmp_path_factory):
+    """Two simulated subjects, ingested: 20 standardized runs."""
+    d = tmp_path_factory.mktemp("sim")
+    exo("simulate", "--subjects", "2", "--out", d / "sim")
+    exo("ingest", d / "sim", "--out", d / "std")
+    return d / "std"
+
+
+def files(root: Path):
+    return {p.relative_to(root): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_score_writes_the_cli_s_files_and_returns_its_values(trials, tmp_path):
+    exo("score", trials, "--out", tmp_path / "cli")
+    folder, table = exobench.score(trials, out=tmp_path / "py")
+    assert Path(folder).is_relative_to(tmp_path / "py")
+    cli, py = files(tmp_path / "cli"), files(tmp_path / "py")
+    assert cli.keys() == py.keys()
+    for k in cli:
+        assert cli[k] == py[k], k
+    # The tidy frame is the scores table the command wrote.
+    csv = next(p for p in (tmp_path / "cli").rglob("scores.csv"))
+    written = pl.read_csv(csv, separator=";", schema_overrides={"subject": pl.Utf8, "condition": pl.Utf8, "row": pl.Utf8, "column": pl.Utf8})
+    assert table.height == written.height
+    assert table["value"].to_list() == pytest.approx(written["value"].to_list(), nan_ok=True, rel=1e-12)
+
+
+@pytest.mark.parametrize("case", ["gait_pis", "trial_pi_small"])
+def test_each_golden_pi_is_the_cli_s_file(case, tmp_path):
+    inputs = sorted((DATA / case / "input").iterdir())
+    for expected in sorted((DATA / case / "expected").glob("*.yaml")):
+        name = expected.stem
+        exo("pi", name, *inputs, tmp_path / "cli")
+        text, values = exobench.pi(name, inputs, out=tmp_path / "py")
+        cli = (tmp_path / "cli" / f"{name}.yaml").read_bytes()
+        assert (tmp_path / "py" / f"{name}.yaml").read_bytes() == cli, name
+        assert text.encode() == cli, name
+        assert values.height >= 1
+
+
+def test_cv_is_the_cli_s_json_but_for_the_training_time(trials):
+    a = trials / "subject_01_cond_01_run_01_jointAngles.csv"
+    e = trials / "subject_01_cond_01_run_01_gaitEvents.yaml"
+    cli = json.loads(exo("cv", "--json", "--estimator", "linear", "--angles", a, "--events", e).stdout)
+    (py,) = exobench.cv(a, e, estimator="linear")
+
+    def untimed(r):
+        r = json.loads(json.dumps(r))
+        r["mean"].pop("train_seconds")
+        for f in r["folds"]:
+            f.pop("train_seconds")
+        return r
+
+    assert untimed(py) == untimed(cli)
+    assert len(py["folds"]) == 5
+
+
+def test_read_trial_holds_the_files_numbers(trials):
+    t = exobench.read_trial(trials / "subject_01_cond_02_run_01")
+    angles = pl.read_csv(trials / "subject_01_cond_02_run_01_jointAngles.csv", separator=";")
+    assert t["jointAngles"].columns == angles.columns
+    assert t["jointAngles"].equals(angles.cast(pl.Float64))
+    assert set(t["gaitEvents"]) == {"l_heel_strike", "l_toe_off", "r_heel_strike", "r_toe_off"}
+    # A file of the trial, and a folder of one run, name it too.
+    one = exobench.read_trial(trials / "subject_01_cond_02_run_01_phase.csv")
+    assert one["prefix"] == t["prefix"]
+
+
+def test_a_bad_cell_raises_the_named_error(trials, tmp_path):
+    for p in trials.glob("subject_01_cond_03_run_01_*"):
+        shutil.copy(p, tmp_path)
+    f = tmp_path / "subject_01_cond_03_run_01_jointAngles.csv"
+    lines = f.read_text().splitlines()
+    cells = lines[4].split(";")
+    cells[2] = "abc"
+    lines[4] = ";".join(cells)
+    f.write_text("\n".join(lines) + "\n")
+    with pytest.raises(exobench.ExobenchError) as e:
+        exobench.read_trial(tmp_path / "subject_01_cond_03_run_01")
+    assert e.value.file == str(f)
+    assert e.value.place == "line 5"
+    assert e.value.field == lines[0].split(";")[2]
+    assert str(f) in str(e.value)
