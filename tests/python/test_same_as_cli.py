@@ -10,6 +10,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import polars as pl
 import pytest
 
@@ -110,3 +111,50 @@ def test_a_bad_cell_raises_the_named_error(trials, tmp_path):
     assert e.value.place == "line 5"
     assert e.value.field == lines[0].split(";")[2]
     assert str(f) in str(e.value)
+
+
+def test_ingest_writes_the_cli_s_trials(tmp_path):
+    exo("simulate", "--subjects", "1", "--out", tmp_path / "sim")
+    exo("ingest", "sim", "--out", "cli", cwd=tmp_path)
+    os.chdir(tmp_path)
+    trials, failed = exobench.ingest("sim", out="py")
+    assert failed == []
+    assert len(trials) == 10 and all(t["runs"] for t in trials)
+    cli, py = files(tmp_path / "cli"), files(tmp_path / "py")
+    assert cli.keys() == py.keys()
+    for k in cli:
+        # A manifest names its outputs by their path.
+        assert py[k].replace(b"py/", b"cli/") == cli[k], k
+
+
+def test_simulate_writes_the_cli_s_recordings(tmp_path):
+    exo("simulate", "--subjects", "1", "--seed", "7", "--out", tmp_path / "cli")
+    seen = []
+    recs = exobench.simulate(tmp_path / "py", subjects=1, seed=7, progress=lambda d, t: seen.append((d, t)))
+    assert len(recs) == 10
+    assert seen and seen[-1][0] == seen[-1][1]
+    cli, py = files(tmp_path / "cli"), files(tmp_path / "py")
+    assert cli.keys() == py.keys()
+    for k in cli:
+        assert py[k] == cli[k], k
+
+
+def test_train_writes_the_cli_s_model_and_predicts_as_its_weights_say(trials, tmp_path):
+    a = trials / "subject_01_cond_01_run_01_jointAngles.csv"
+    e = trials / "subject_01_cond_01_run_01_gaitEvents.yaml"
+    exo("train", "--estimator", "linear", "--angles", a, "--events", e, "--out", tmp_path / "cli.json")
+    m = exobench.train(a, e, tmp_path / "py.json", estimator="linear")
+    assert (tmp_path / "py.json").read_bytes() == (tmp_path / "cli.json").read_bytes()
+    assert m.estimator == "linear" and len(m.inputs) == 6
+    angles = pl.read_csv(a, separator=";")
+    phi = m.predict(angles)
+    assert phi.shape == (angles.height,)
+    # The same as the rows handed over as an array, in input order.
+    assert np.array_equal(phi, m.predict(angles.select(m.inputs).to_numpy()))
+    # φ̂ = b + w·x, by the weights the model file holds (JSON).
+    w = json.loads((tmp_path / "py.json").read_text())["model"]
+    w = w.get("linear", w)
+    x = angles.select(m.inputs).to_numpy()
+    assert phi == pytest.approx(w["b"] + x @ np.array(w["w"]), rel=1e-12, abs=1e-12)
+    with pytest.raises(exobench.ExobenchError):
+        exobench.Model.load(a)

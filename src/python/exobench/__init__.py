@@ -25,7 +25,18 @@ import polars as pl
 from . import _native
 
 __version__ = _native.__version__
-__all__ = ["ExobenchError", "read_trial", "score", "pi", "cv", "__version__"]
+__all__ = [
+    "ExobenchError",
+    "Model",
+    "cv",
+    "ingest",
+    "pi",
+    "read_trial",
+    "score",
+    "simulate",
+    "train",
+    "__version__",
+]
 
 PathLike = Union[str, os.PathLike]
 
@@ -46,6 +57,17 @@ def _call(f, *args, **kwargs):
         return f(*args, **kwargs)
     except _native.ExobenchError as e:
         _raise(e)
+
+
+def _paths(x) -> list:
+    """One path or several, as strings."""
+    if isinstance(x, (str, os.PathLike)):
+        return [os.fspath(x)]
+    return [os.fspath(p) for p in x]
+
+
+def _opt(p):
+    return None if p is None else os.fspath(p)
 
 
 def _column(b: bytes) -> np.ndarray:
@@ -90,13 +112,7 @@ def score(
     as `exobench score` does (the same files under `out`). Returns the
     output folder and a tidy DataFrame of every value (run, subject,
     condition, pi, row, column, value)."""
-    folder, rows = _call(
-        _native.score,
-        os.fspath(trials),
-        os.fspath(out),
-        None if protocol is None else os.fspath(protocol),
-        None if definitions is None else os.fspath(definitions),
-    )
+    folder, rows = _call(_native.score, os.fspath(trials), os.fspath(out), _opt(protocol), _opt(definitions))
     return folder, pl.DataFrame(rows, schema=_SCORE_SCHEMA, orient="row")
 
 
@@ -116,14 +132,7 @@ def pi(
             paths.append(os.fspath(i))
         else:
             paths.extend(os.fspath(p) for p in i)
-    text, rows = _call(
-        _native.pi,
-        name,
-        paths,
-        None if out is None else os.fspath(out),
-        frame_rate,
-        pairing,
-    )
+    text, rows = _call(_native.pi, name, paths, _opt(out), frame_rate, pairing)
     values = pl.DataFrame(
         rows, schema={"row": pl.Utf8, "column": pl.Utf8, "value": pl.Float64}, orient="row"
     )
@@ -144,7 +153,101 @@ def cv(
     training seconds, and their mean). `columns` maps the six inputs
     (l_hip, l_knee, l_ankle, r_hip, r_knee, r_ankle) to a lab's column
     names, as `--columns` does."""
-    one = lambda x: [os.fspath(x)] if isinstance(x, (str, os.PathLike)) else [os.fspath(p) for p in x]
-    spec = ",".join(f"{k}={v}" for k, v in (columns or {}).items())
-    reports = _call(_native.cv, one(angles), one(events), estimator, folds, seed, spec)
+    reports = _call(_native.cv, _paths(angles), _paths(events), estimator, folds, seed, _spec(columns))
     return [json.loads(r) for r in reports]
+
+
+def _spec(columns: Optional[dict]) -> str:
+    return ",".join(f"{k}={v}" for k, v in (columns or {}).items())
+
+
+def ingest(
+    inputs: Union[PathLike, Iterable[PathLike]],
+    testbed: Optional[PathLike] = None,
+    out: PathLike = "outputs/standardized",
+    salvage: bool = False,
+    force: bool = False,
+    min_segment: float = 1.0,
+):
+    """Ingests recordings (MCAP files, or folders of them and of tables)
+    into standardized trials under `out`, as `exobench ingest` does.
+    Returns one dict per trial ingested (`input`, `runs`, `files`,
+    `left_out`) and the errors of the trials that failed (a bad trial does
+    not stop the others)."""
+    done, failed = _call(
+        _native.ingest, _paths(inputs), os.fspath(out), _opt(testbed), salvage, force, min_segment
+    )
+    trials = [dict(input=i, runs=r, files=f, left_out=l) for i, r, f, l in done]
+    return trials, failed
+
+
+class Model:
+    """A model file (what `exobench train` writes, and the driver loads)."""
+
+    def __init__(self, native):
+        self._m = native
+
+    @classmethod
+    def load(cls, path: PathLike) -> "Model":
+        return cls(_call(_native.Model.load, os.fspath(path)))
+
+    @property
+    def inputs(self) -> list:
+        """The six input columns, in input order, as the training files named them."""
+        return self._m.inputs
+
+    @property
+    def estimator(self) -> str:
+        return self._m.estimator
+
+    def predict(self, angles) -> np.ndarray:
+        """φ̂ of each row of `angles` (deg): a DataFrame holding the
+        model's input columns, or an array of rows of six, in input order."""
+        if isinstance(angles, pl.DataFrame):
+            angles = angles.select(self.inputs).to_numpy()
+        x = np.ascontiguousarray(angles, dtype="<f8")
+        if x.ndim != 2 or x.shape[1] != 6:
+            raise ExobenchError(f"angles of shape {x.shape}: give rows of six")
+        return _column(_call(self._m.predict, x.tobytes()))
+
+
+def train(
+    angles: Union[PathLike, Iterable[PathLike]],
+    events: Union[PathLike, Iterable[PathLike]],
+    out: PathLike,
+    estimator: str = "mlp",
+    seed: int = 1,
+    columns: Optional[dict] = None,
+) -> Model:
+    """Trains an estimator on trials, as `exobench train` does: writes the
+    model file `out` and returns it loaded."""
+    path = _call(_native.train, _paths(angles), _paths(events), os.fspath(out), estimator, seed, _spec(columns))
+    return Model.load(path)
+
+
+def _text_progress(what: str):
+    import sys
+
+    def show(done, total):
+        sys.stderr.write(f"\r{what}: {done}/{total}")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    return show
+
+
+def simulate(
+    out: PathLike = "outputs/sim",
+    subjects: Optional[int] = None,
+    seed: Optional[int] = None,
+    protocol: Optional[PathLike] = None,
+    testbed: Optional[PathLike] = None,
+    progress=False,
+) -> list:
+    """Simulates the protocol's cohort on the virtual Wearable Walker into
+    `out`, as `exobench simulate` does; returns the recordings written.
+    `progress=True` shows the sessions done; a callable gets
+    `(done, total)`."""
+    cb = _text_progress("simulate") if progress is True else (progress or None)
+    return _call(_native.simulate, os.fspath(out), subjects, seed, _opt(protocol), _opt(testbed), cb)

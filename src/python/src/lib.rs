@@ -285,6 +285,175 @@ fn estimator_kind(name: &str) -> PyResult<exobench::estimate::Kind> {
     })
 }
 
+/// Ingests recordings and folders as `exobench ingest` does, into `out`:
+/// per trial, (first input, run prefixes written, files written, what was
+/// left out), and each failed trial's error message (the command's
+/// `ERROR` lines: one bad trial does not stop the others).
+#[pyfunction]
+#[pyo3(signature = (inputs, out, testbed=None, salvage=false, force=false, min_segment=1.0))]
+fn ingest(
+    py: Python<'_>,
+    inputs: Vec<PathBuf>,
+    out: PathBuf,
+    testbed: Option<PathBuf>,
+    salvage: bool,
+    force: bool,
+    min_segment: f64,
+) -> PyResult<(Vec<IngestRow>, Vec<String>)> {
+    free(py, || {
+        use exobench::ingest::{ingest_trial, trials_of_inputs, IngestOptions, Source};
+        let testbed = testbed.unwrap_or_else(|| PathBuf::from(exobench::defaults::DEVICE_TESTBED));
+        let src = Source::load(&testbed)?;
+        let opts = IngestOptions {
+            out,
+            salvage,
+            force,
+            min_segment_s: min_segment,
+        };
+        let (mut done, mut failed) = (Vec::new(), Vec::new());
+        for job in trials_of_inputs(&inputs)? {
+            match ingest_trial(&job, &src, &opts) {
+                Ok(r) => done.push((
+                    job[0].display().to_string(),
+                    r.runs,
+                    r.files.iter().map(|f| f.display().to_string()).collect(),
+                    r.left_out,
+                )),
+                Err(e) => failed.push(e.to_string()),
+            }
+        }
+        Ok((done, failed))
+    })
+}
+
+/// An ingested trial: its first input, run prefixes, files, left out.
+type IngestRow = (String, Vec<String>, Vec<String>, Vec<String>);
+
+/// Trains an estimator on trials as `exobench train` does and writes the
+/// model file `out`.
+#[pyfunction]
+#[pyo3(signature = (angles, events, out, estimator="mlp", seed=1, columns=""))]
+fn train(
+    py: Python<'_>,
+    angles: Vec<PathBuf>,
+    events: Vec<PathBuf>,
+    out: PathBuf,
+    estimator: &str,
+    seed: u64,
+    columns: &str,
+) -> PyResult<String> {
+    let kind = estimator_kind(estimator)?;
+    let columns = columns.to_owned();
+    free(py, move || {
+        use exobench::estimate::{data, file::ModelFile, AnyParams};
+        let map = data::ColumnMap::parse(&columns)?;
+        let loaded = data::load_pairs(&angles, &events, &map, None)?;
+        let all = data::concat(loaded.into_iter().map(|(_, l)| l));
+        let params = AnyParams::defaults(kind, seed);
+        let model = params.fit(&all)?;
+        let trained_on = angles
+            .iter()
+            .chain(&events)
+            .map(|p| p.display().to_string())
+            .collect();
+        ModelFile::new(params, model, map.0.to_vec(), trained_on).write(&out)?;
+        Ok(out.display().to_string())
+    })
+}
+
+/// A model file, loaded: what the driver loads.
+#[pyclass(frozen)]
+struct Model {
+    file: exobench::estimate::file::ModelFile,
+}
+
+#[pymethods]
+impl Model {
+    /// Reads and checks a model file.
+    #[staticmethod]
+    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Model> {
+        let file = free(py, || exobench::estimate::file::ModelFile::read(&path))?;
+        Ok(Model { file })
+    }
+
+    /// The input columns, in input order, as the training files named them.
+    #[getter]
+    fn inputs(&self) -> Vec<String> {
+        self.file.inputs.clone()
+    }
+
+    /// The estimator's name.
+    #[getter]
+    fn estimator(&self) -> &'static str {
+        self.file.params.kind().name()
+    }
+
+    /// φ̂ of each row of `angles`: little-endian `f64` bytes of rows of
+    /// six angles (deg, in input order); gives φ̂ the same way.
+    fn predict<'py>(&self, py: Python<'py>, angles: &[u8]) -> PyResult<Bound<'py, PyBytes>> {
+        use exobench::estimate::{PhaseModel, INPUTS};
+        if angles.len() % (8 * INPUTS) != 0 {
+            return Err(py_err(Error::Data(format!(
+                "{} bytes are not rows of {INPUTS} float64 angles",
+                angles.len()
+            ))));
+        }
+        let phi: Vec<f64> = py.detach(|| {
+            angles
+                .chunks_exact(8 * INPUTS)
+                .map(|row| {
+                    let x: [f64; INPUTS] = std::array::from_fn(|k| {
+                        let b: [u8; 8] = row[8 * k..8 * k + 8].try_into().unwrap_or([0; 8]);
+                        f64::from_le_bytes(b)
+                    });
+                    self.file.model.predict(&x)
+                })
+                .collect()
+        });
+        Ok(f64_bytes(py, &phi))
+    }
+}
+
+/// Simulates a protocol's cohort as `exobench simulate` does, into `out`:
+/// the recordings written. `progress(done, total)` is called as sessions
+/// end, with the GIL taken for the call only.
+#[pyfunction]
+#[pyo3(signature = (out, subjects=None, seed=None, protocol=None, testbed=None, progress=None))]
+fn simulate(
+    py: Python<'_>,
+    out: PathBuf,
+    subjects: Option<u32>,
+    seed: Option<u64>,
+    protocol: Option<PathBuf>,
+    testbed: Option<PathBuf>,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Vec<String>> {
+    free(py, move || {
+        use exobench::simulate::cohort::{simulate, SimulateOptions};
+        let opts = SimulateOptions {
+            protocol: protocol.unwrap_or_else(|| PathBuf::from(exobench::defaults::PROTOCOL)),
+            testbed: testbed.unwrap_or_else(|| PathBuf::from(exobench::defaults::SIM_TESTBED)),
+            out,
+            subjects,
+            seed,
+            workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        };
+        let said = |done: usize, total: usize| {
+            if let Some(cb) = &progress {
+                Python::attach(|py| {
+                    // A callback's own error is its business, not the cohort's.
+                    let _ = cb.call1(py, (done, total));
+                });
+            }
+        };
+        let s = simulate(&opts, &said)?;
+        Ok(s.recordings
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect())
+    })
+}
+
 /// The module.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -294,5 +463,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(score, m)?)?;
     m.add_function(wrap_pyfunction!(pi, m)?)?;
     m.add_function(wrap_pyfunction!(cv, m)?)?;
+    m.add_function(wrap_pyfunction!(ingest, m)?)?;
+    m.add_function(wrap_pyfunction!(train, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_class::<Model>()?;
     Ok(())
 }
