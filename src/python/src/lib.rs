@@ -392,7 +392,7 @@ impl Model {
     /// six angles (deg, in input order); gives φ̂ the same way.
     fn predict<'py>(&self, py: Python<'py>, angles: &[u8]) -> PyResult<Bound<'py, PyBytes>> {
         use exobench::estimate::{PhaseModel, INPUTS};
-        if angles.len() % (8 * INPUTS) != 0 {
+        if !angles.len().is_multiple_of(8 * INPUTS) {
             return Err(py_err(Error::Data(format!(
                 "{} bytes are not rows of {INPUTS} float64 angles",
                 angles.len()
