@@ -32,19 +32,8 @@ pub fn score(args: ScoreArgs) -> anyhow::Result<Outcome> {
         out,
     } = args;
     use exobench::pi::engine::{score_dir, ScoreOptions};
-    let p = exobench::config::protocol::Protocol::load(&protocol)?;
+    let opts = ScoreOptions::for_protocol(input, out, protocol, cores())?;
     let defs = exobench::config::pi_definition::definitions_from(definitions.as_deref())?;
-    let opts = ScoreOptions {
-        input,
-        out,
-        protocol_id: p.id.clone(),
-        protocol_version: p.version.clone(),
-        protocol_file: protocol,
-        overrides: p.pi_parameters.clone(),
-        workers: cores(),
-        metadata: Default::default(),
-        provenance: Default::default(),
-    };
     let t0 = std::time::Instant::now();
     let r = score_dir(&opts, &defs)?;
     eprintln!(

@@ -36,6 +36,31 @@ use crate::pi::registry::build;
 use crate::pi::sample::read_trial;
 use crate::pi::{PiFile, PiValue};
 
+impl ScoreOptions {
+    /// `input` scored into `out` as the protocol file `protocol` asks (its
+    /// id, version and PI parameters), on `workers` threads: what
+    /// `exobench score` runs.
+    pub fn for_protocol(
+        input: PathBuf,
+        out: PathBuf,
+        protocol: PathBuf,
+        workers: usize,
+    ) -> Result<ScoreOptions> {
+        let p = crate::config::protocol::Protocol::load(&protocol)?;
+        Ok(ScoreOptions {
+            input,
+            out,
+            protocol_id: p.id,
+            protocol_version: p.version,
+            protocol_file: protocol,
+            overrides: p.pi_parameters,
+            workers,
+            metadata: BTreeMap::new(),
+            provenance: BTreeMap::new(),
+        })
+    }
+}
+
 /// What to score and where.
 #[derive(Debug, Clone)]
 pub struct ScoreOptions {

@@ -8,7 +8,7 @@ use std::process::{Command, Stdio};
 use std::sync::OnceLock;
 use std::time::Duration;
 
-use super::ros2::{received, ros2_testbed, same_scores_offline};
+use super::ros2::{driven, ros2_testbed, same_scores_offline};
 use super::ros2_peer::{
     count, peer_script, testbed, topic_line, walk, Domain, LAB_TOPICS, SESSIONS,
 };
@@ -152,24 +152,5 @@ fn driving_a_fast_dds_lab_publishes_the_torques_then_zero() {
     assert!(lab.status.success(), "{lab:?}");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
-    let (_, cmds) = received(&got);
-    assert!(cmds.len() >= 250, "{} commands", cmds.len());
-    let span = cmds.last().unwrap().0 - cmds[0].0;
-    let rate = (cmds.len() - 1) as f64 / span;
-    assert!(rate > 90.0, "{rate} Hz over {span} s");
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&got).unwrap()).unwrap();
-    for c in v["commands"].as_array().unwrap() {
-        assert_eq!(
-            c[2],
-            serde_json::json!(["r_hip,r_knee,l_hip,l_knee"]),
-            "{c}"
-        );
-    }
-    assert!(
-        cmds.iter().any(|(_, d)| d.iter().any(|x| x.abs() > 1.0)),
-        "the controller's torques, not only zeros"
-    );
-    let (_, last) = cmds.last().unwrap();
-    assert!(last.iter().all(|x| *x == 0.0), "last command {last:?}");
+    driven(&got, 250);
 }

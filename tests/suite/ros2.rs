@@ -354,6 +354,39 @@ pub(super) fn ros2_testbed(dir: &Path, domain: u16) -> PathBuf {
     p
 }
 
+/// What a driving session sent the peer, checked: at least `at_least`
+/// commands at over 90 Hz, four joints each, the layout labelled in the
+/// controller's order, within the testbed's 40 N.m, not only zeros, the
+/// last one zero. Gives [`received`]'s (state ended, commands).
+pub(super) fn driven(got: &Path, at_least: usize) -> (f64, Vec<(f64, Vec<f64>)>) {
+    let (state_ended, cmds) = received(got);
+    assert!(cmds.len() >= at_least, "{} commands", cmds.len());
+    let span = cmds.last().unwrap().0 - cmds[0].0;
+    let rate = (cmds.len() - 1) as f64 / span;
+    assert!(rate > 90.0, "{rate} Hz over {span} s");
+    assert!(cmds.iter().all(|(_, d)| d.len() == 4), "four joints each");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(got).unwrap()).unwrap();
+    for c in v["commands"].as_array().unwrap() {
+        assert_eq!(
+            c[2],
+            serde_json::json!(["r_hip,r_knee,l_hip,l_knee"]),
+            "{c}"
+        );
+    }
+    assert!(
+        cmds.iter().all(|(_, d)| d.iter().all(|x| x.abs() <= 40.0)),
+        "a command past the limit"
+    );
+    assert!(
+        cmds.iter().any(|(_, d)| d.iter().any(|x| x.abs() > 1.0)),
+        "the controller's torques, not only zeros"
+    );
+    let last = &cmds.last().unwrap().1;
+    assert!(last.iter().all(|x| *x == 0.0), "last command {last:?}");
+    (state_ended, cmds)
+}
+
 /// What the peer received on the command topic: (when, data).
 pub(super) fn received(path: &Path) -> (f64, Vec<(f64, Vec<f64>)>) {
     let v: serde_json::Value =
@@ -479,45 +512,19 @@ fn driving_over_ros2_publishes_the_controllers_torques_then_zero_when_the_state_
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     assert!(err.contains("watchdog tripped 1 times"), "{err}");
-    let (state_ended, cmds) = received(&dir.path().join("commands.json"));
     // Armed at the first state, torques at the testbed's 100 Hz for about
-    // 4 s, in the controller's joint order.
-    assert!(cmds.len() >= 350, "{} commands", cmds.len());
-    let span = cmds.last().unwrap().0 - cmds[0].0;
-    let rate = (cmds.len() - 1) as f64 / span;
-    assert!(rate > 90.0, "{rate} Hz over {span} s");
-    assert!(cmds.iter().all(|(_, d)| d.len() == 4), "four joints each");
-    // The layout's one dimension names them, in the controller's order.
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("commands.json")).unwrap())
-            .unwrap();
-    for c in v["commands"].as_array().unwrap() {
-        assert_eq!(
-            c[2],
-            serde_json::json!(["r_hip,r_knee,l_hip,l_knee"]),
-            "{c}"
-        );
-    }
-    // Within the testbed's torque limit (40 N.m), every one.
-    assert!(
-        cmds.iter().all(|(_, d)| d.iter().all(|x| x.abs() <= 40.0)),
-        "a command past the limit"
-    );
-    assert!(
-        cmds.iter().any(|(_, d)| d.iter().any(|x| x.abs() > 1.0)),
-        "the controller's torques, not only zeros"
-    );
-    // The last word is zero torque, within the watchdog's time (and a
-    // scheduling margin) of the state's end.
-    let (t_last, last) = cmds.last().unwrap();
-    assert!(last.iter().all(|x| *x == 0.0), "last command {last:?}");
+    // 4 s, in the controller's joint order; the last word zero.
+    let (state_ended, cmds) = driven(&dir.path().join("commands.json"), 350);
+    // That zero within the watchdog's time (and a scheduling margin) of
+    // the state's end.
+    let t_last = cmds.last().unwrap().0;
     let first_zero = cmds
         .iter()
         .rposition(|(_, d)| d.iter().any(|x| *x != 0.0))
         .map_or(0, |i| i + 1);
     let zero_at = cmds[first_zero].0;
     assert!(
-        zero_at - state_ended < 0.5 && *t_last >= zero_at,
+        zero_at - state_ended < 0.5 && t_last >= zero_at,
         "zero {:.3} s after the state ended",
         zero_at - state_ended
     );

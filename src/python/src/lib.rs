@@ -9,7 +9,6 @@
 //! is raised as `exobench.ExobenchError`, whose arguments are the message
 //! and its file, place (line or record) and field where the error has them.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use exobench::error::{Error, Place};
@@ -175,19 +174,9 @@ fn score(
     free(py, || {
         use exobench::pi::engine::{score_dir, ScoreOptions};
         let protocol = protocol.unwrap_or_else(|| PathBuf::from(exobench::defaults::PROTOCOL));
-        let p = exobench::config::protocol::Protocol::load(&protocol)?;
+        let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let opts = ScoreOptions::for_protocol(input, out, protocol, workers)?;
         let defs = exobench::config::pi_definition::definitions_from(definitions.as_deref())?;
-        let opts = ScoreOptions {
-            input,
-            out,
-            protocol_id: p.id.clone(),
-            protocol_version: p.version.clone(),
-            protocol_file: protocol,
-            overrides: p.pi_parameters.clone(),
-            workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
-            metadata: BTreeMap::new(),
-            provenance: BTreeMap::new(),
-        };
         let r = score_dir(&opts, &defs)?;
         let rows = r
             .scores
