@@ -109,7 +109,7 @@ enum Command {
     Ethercat(ethercat::EthercatArgs),
     /// Watch a lab's own ROS 2 session and score it live (`live --ros2`):
     /// its topics recorded as they come, scored with the live indicators,
-    /// PI files at the end. Never publishes.
+    /// PI files at the end. Publishes on no ROS topic.
     Live(live::LiveArgs),
     /// Write the built-in protocol, testbeds and PI definitions out for
     /// editing (DIR/protocols/, DIR/testbeds/, DIR/pi_definitions/). Run

@@ -5,7 +5,8 @@
 //! ([`crate::read::live`]), and scores each grid point with the same live
 //! indicators as `drive` (the panel, the live view, PI files at the end).
 //!
-//! It never publishes: the lab's controller drives the exoskeleton. φ is
+//! It publishes on no ROS topic (only `ros_discovery_info`, so the ROS
+//! tools list it as a node): the lab's controller drives the exoskeleton. φ is
 //! the insoles' (the testbed's contact thresholds), φ̂ the lab's own
 //! estimate where the map has one, the torques scored the lab's commands.
 //!
