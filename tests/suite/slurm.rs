@@ -104,10 +104,13 @@ fn the_guide_s_slurm_array_and_merge_survive_a_killed_and_a_cancelled_task_and_e
     // binary, from a working folder (where the logs go) with the checkout's
     // deploy scripts at the path the guide gives.
     let commands = guide_commands();
+    // The README has no copy of them: it sends a user to the guide.
     let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
-    for line in commands.lines().filter(|l| l.contains("sbatch")) {
-        assert!(readme.contains(line), "the README gives `{line}`");
-    }
+    assert!(
+        readme.contains("Slurm") && readme.contains("`exobench::guide`"),
+        "the README points to the guide's Slurm commands"
+    );
+    assert!(commands.lines().filter(|l| l.contains("sbatch")).count() >= 2);
     let work = dir.path().join("work");
     std::fs::create_dir_all(work.join("src/batch")).unwrap();
     std::os::unix::fs::symlink(
