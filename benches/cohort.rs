@@ -62,6 +62,7 @@ fn main() {
         subjects: None,
         seed: None,
         workers,
+        cancel: Default::default(),
     };
     let start = Instant::now();
     let summary = simulate(&opts, &|_, _| {}).expect("simulate");

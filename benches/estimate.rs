@@ -29,6 +29,7 @@ fn virtual_calibration(root: &Path, dir: &Path) -> Option<Dataset> {
         subjects: Some(1),
         seed: None,
         workers: 2,
+        cancel: Default::default(),
     };
     simulate(&opts, &|_, _| {}).ok()?;
     let src = Source::load(&root.join("testbeds/wearable_walker.yaml")).ok()?;

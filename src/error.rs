@@ -130,6 +130,10 @@ pub enum Error {
     /// too few samples, a missing class, values that are not finite.
     #[error("{0}")]
     Data(String),
+    /// The caller cancelled the work (a [`crate::work::Cancel`] was set: a
+    /// Python caller's Ctrl-C) before it ended; what was under way is named.
+    #[error("interrupted: {0}")]
+    Interrupted(String),
 }
 
 /// What kind of failure an error is, for a caller to act on (a usage
@@ -148,6 +152,8 @@ pub enum ErrorKind {
     Link,
     /// Data handed to a computation cannot be used.
     Data,
+    /// The caller cancelled the work.
+    Interrupted,
 }
 
 fn field_prefix(field: &str) -> String {
@@ -168,6 +174,7 @@ impl Error {
             Error::Usage(_) | Error::BenchOnly { .. } => ErrorKind::Usage,
             Error::Link { .. } | Error::Bus { .. } | Error::RealTime { .. } => ErrorKind::Link,
             Error::Data(_) => ErrorKind::Data,
+            Error::Interrupted(_) => ErrorKind::Interrupted,
         }
     }
 

@@ -1,8 +1,42 @@
 //! The one parallel work queue: items taken in turn by a fixed number of
-//! worker threads, results in the items' order, one panic policy; and the
-//! flags by which a later item waits for an earlier one to end.
+//! worker threads, results in the items' order, one panic policy; the
+//! flags by which a later item waits for an earlier one to end; and the
+//! one way a caller cancels long work.
 
-use std::sync::{Condvar, Mutex};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+
+use crate::{Error, Result};
+
+/// A caller's request that long work end early (a Python caller's
+/// Ctrl-C), set from another thread. The work checks it between its
+/// items (a run scored, a fold trained, a session simulated): the item
+/// under way ends, no other starts, and the work returns
+/// [`Error::Interrupted`]. Clones share the one flag; the default is a
+/// flag nobody has set.
+#[derive(Debug, Clone, Default)]
+pub struct Cancel(Arc<AtomicBool>);
+
+impl Cancel {
+    /// Asks the work to end.
+    pub fn cancel(&self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+
+    /// Whether the work was asked to end.
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+
+    /// [`Error::Interrupted`] naming `what` was under way, once cancelled.
+    pub fn check(&self, what: impl FnOnce() -> String) -> Result<()> {
+        if self.is_cancelled() {
+            Err(Error::Interrupted(what()))
+        } else {
+            Ok(())
+        }
+    }
+}
 
 /// Runs `f` on every item, with up to `workers` threads taking the next
 /// item as they finish one (so a slow item does not hold up a share of the
@@ -20,6 +54,45 @@ where
     R: Send,
     F: Fn(I::Item) -> R + Sync,
 {
+    map_taken(items, workers, &Cancel::default(), f).0
+}
+
+/// [`map_ordered`] until `cancel` is set: then the items under way end,
+/// no other is taken, and the result is [`Error::Interrupted`] naming
+/// `what` the items are.
+pub fn map_ordered_until<I, R, F>(
+    items: I,
+    workers: usize,
+    cancel: &Cancel,
+    what: &str,
+    f: F,
+) -> Result<Vec<R>>
+where
+    I: IntoIterator,
+    I::IntoIter: Send,
+    I::Item: Send,
+    R: Send,
+    F: Fn(I::Item) -> R + Sync,
+{
+    let (done, left) = map_taken(items, workers, cancel, f);
+    if left {
+        Err(Error::Interrupted(format!("{what}: {} done", done.len())))
+    } else {
+        Ok(done)
+    }
+}
+
+/// The queue itself: the results of the items taken, in order, and
+/// whether `cancel` left some untaken.
+fn map_taken<I, R, F>(items: I, workers: usize, cancel: &Cancel, f: F) -> (Vec<R>, bool)
+where
+    I: IntoIterator,
+    I::IntoIter: Send,
+    I::Item: Send,
+    R: Send,
+    F: Fn(I::Item) -> R + Sync,
+{
+    let left = AtomicBool::new(false);
     let items = items.into_iter();
     // No more threads than items, where their number is known.
     let workers = items
@@ -38,6 +111,10 @@ where
                         // one runs, so a panic cannot poison it.
                         let next = queue.lock().unwrap_or_else(|e| e.into_inner()).next();
                         let Some((i, item)) = next else { break };
+                        if cancel.is_cancelled() {
+                            left.store(true, Ordering::Relaxed);
+                            break;
+                        }
                         mine.push((i, f(item)));
                     }
                     mine
@@ -60,7 +137,10 @@ where
         all
     });
     done.sort_by_key(|(i, _)| *i);
-    done.into_iter().map(|(_, r)| r).collect()
+    (
+        done.into_iter().map(|(_, r)| r).collect(),
+        left.into_inner(),
+    )
 }
 
 /// One flag per item of a [`map_ordered`] queue, set when the item ends,

@@ -306,6 +306,7 @@ pub(super) fn process(
         workers: 1,
         metadata: BTreeMap::new(),
         provenance: BTreeMap::new(),
+        cancel: crate::work::Cancel::default(),
     };
     let mut scores = Vec::new();
     for run in &runs {

@@ -46,6 +46,7 @@ pub fn simulate(args: SimulateArgs) -> anyhow::Result<Outcome> {
         subjects,
         seed,
         workers: workers.unwrap_or_else(cores),
+        cancel: Default::default(),
     };
     let bar = progress_bar(0, "sessions");
     let start = std::time::Instant::now();

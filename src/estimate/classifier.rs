@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::work::Cancel;
 
 use super::mlp::{MlpParams, ScaledNet};
 use super::scg::ScgParams;
@@ -45,7 +46,7 @@ const CLASS_PHI: [f64; 3] = [-1.0, 0.0, 1.0];
 
 impl Estimator for ClassifierParams {
     type Model = ClassifierModel;
-    fn fit(&self, data: &Dataset) -> Result<ClassifierModel> {
+    fn fit_until(&self, data: &Dataset, cancel: &Cancel) -> Result<ClassifierModel> {
         data.check("MLP classifier", 20)?;
         let mut t = vec![0.0; data.len() * 3];
         for (i, y) in data.y.iter().enumerate() {
@@ -61,7 +62,7 @@ impl Estimator for ClassifierParams {
             }
         }
         let softmax = (self.output == ClassOutput::Softmax).then_some(&self.scg);
-        ScaledNet::train(&self.mlp, data, &t, 3, softmax).map(|(n, _)| ClassifierModel(n))
+        ScaledNet::train(&self.mlp, data, &t, 3, softmax, cancel).map(|(n, _)| ClassifierModel(n))
     }
 }
 

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::estimate::{classify, AnyParams, Dataset, PhaseModel};
+use crate::work::Cancel;
 
 /// Scores of one test set.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -111,6 +112,20 @@ pub fn cross_validate_predicting(
     data: &Dataset,
     k: usize,
 ) -> Result<(CvReport, Vec<f64>)> {
+    cross_validate_until(params, data, k, &Cancel::default(), &|_| {})
+}
+
+/// [`cross_validate_predicting`] until `cancel` is set: it is checked
+/// before each fold and each epoch of a fold's training, so a cancelled
+/// cross-validation ends within an epoch, with [`Error::Interrupted`].
+/// `fold_done(i)` is called as fold `i` (1-based) ends.
+pub fn cross_validate_until(
+    params: &AnyParams,
+    data: &Dataset,
+    k: usize,
+    cancel: &Cancel,
+    fold_done: &dyn Fn(usize),
+) -> Result<(CvReport, Vec<f64>)> {
     if k < 2 || data.len() < 2 * k {
         return Err(Error::Usage(format!(
             "{k} folds of {} samples: give at least 2 folds and 2 samples per fold",
@@ -120,11 +135,12 @@ pub fn cross_validate_predicting(
     let mut folds = Vec::with_capacity(k);
     let mut confusion = [[0u64; 3]; 3];
     let mut oof = vec![f64::NAN; data.len()];
-    for r in blocks(data.len(), k) {
+    for (at, r) in blocks(data.len(), k).into_iter().enumerate() {
+        cancel.check(|| format!("cross-validation before fold {} of {k}", at + 1))?;
         let train: Vec<usize> = (0..data.len()).filter(|i| !r.contains(i)).collect();
         let test: Vec<usize> = r.collect();
         let t0 = std::time::Instant::now();
-        let model = params.fit(&data.select(&train))?;
+        let model = params.fit_until(&data.select(&train), cancel)?;
         let train_seconds = t0.elapsed().as_secs_f64();
         for &i in &test {
             oof[i] = model.predict(&data.x[i]);
@@ -142,6 +158,7 @@ pub fn cross_validate_predicting(
             samples: s.samples,
             confusion: s.confusion,
         });
+        fold_done(at + 1);
     }
     let m = |f: fn(&Fold) -> f64| folds.iter().map(f).sum::<f64>() / folds.len() as f64;
     let mean = Mean {

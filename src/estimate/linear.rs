@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
+use crate::work::Cancel;
 
 use faer::linalg::solvers::SolveLstsq;
 use faer::Mat;
@@ -26,7 +27,8 @@ pub struct LinearModel {
 
 impl Estimator for LinearParams {
     type Model = LinearModel;
-    fn fit(&self, data: &Dataset) -> Result<LinearModel> {
+    /// One least-squares solve: too short to be worth cancelling.
+    fn fit_until(&self, data: &Dataset, _: &Cancel) -> Result<LinearModel> {
         data.check("linear regression", INPUTS + 1)?;
         let n = data.len();
         let a = Mat::<f64>::from_fn(

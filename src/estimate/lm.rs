@@ -14,6 +14,7 @@ use crate::estimate::net::Net;
 use crate::estimate::train::{
     sse, sse_keep, threads_or_cores, Stop, Timing, TrainReport, TrainingSet, ValidationStop,
 };
+use crate::work::Cancel;
 
 /// Levenberg–Marquardt settings; the defaults are Matlab's `trainlm`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -174,11 +175,13 @@ fn normal_equations(
 /// Trains `net` in place with Levenberg–Marquardt (see [`LmParams`]); the
 /// error is the mean squared error over all outputs of the training rows.
 /// The Jacobian and error sums run on `threads` threads (`0`: every core).
+/// `cancel` is checked before each epoch.
 pub fn train_lm(
     net: &mut Net,
     d: &TrainingSet<'_>,
     p: &LmParams,
     threads: usize,
+    cancel: &Cancel,
 ) -> (TrainReport, Timing) {
     let start = std::time::Instant::now();
     let no = net.outputs();
@@ -212,6 +215,9 @@ pub fn train_lm(
     let (mut flops, mut secs) = (0.0, 0.0);
     let mut epoch = 0usize;
     let stop = loop {
+        if cancel.is_cancelled() {
+            break Stop::Cancelled;
+        }
         if perf <= p.goal {
             break Stop::Goal;
         }

@@ -8,6 +8,7 @@ use std::sync::OnceLock;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::work::Cancel;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -264,6 +265,7 @@ impl ScaledNet {
         targets: &[f64],
         outputs: usize,
         softmax: Option<&ScgParams>,
+        cancel: &Cancel,
     ) -> Result<(ScaledNet, train::Timing)> {
         if p.hidden.is_empty() || p.hidden.contains(&0) || p.hidden.len() > 12 {
             return Err(Error::Usage(format!(
@@ -311,9 +313,13 @@ impl ScaledNet {
             val: &va,
         };
         let (report, timing) = match softmax {
-            None => lm::train_lm(&mut net, &d, &p.lm, p.threads),
-            Some(scg) => scg::train_scg(&mut net, &d, scg, train::threads_or_cores(p.threads)),
+            None => lm::train_lm(&mut net, &d, &p.lm, p.threads, cancel),
+            Some(scg) => {
+                let threads = train::threads_or_cores(p.threads);
+                scg::train_scg(&mut net, &d, scg, threads, cancel)
+            }
         };
+        cancel.check(|| format!("training, at epoch {}", report.epochs + 1))?;
         let test_mse = if te.is_empty() {
             None
         } else {
@@ -375,15 +381,23 @@ impl MlpModel {
 impl MlpParams {
     /// [`Estimator::fit`], with where the time went.
     pub fn fit_timed(&self, data: &Dataset) -> Result<(MlpModel, train::Timing)> {
+        self.fit_timed_until(data, &Cancel::default())
+    }
+
+    fn fit_timed_until(
+        &self,
+        data: &Dataset,
+        cancel: &Cancel,
+    ) -> Result<(MlpModel, train::Timing)> {
         data.check("MLP regression", 20)?;
-        ScaledNet::train(self, data, &data.y, 1, None).map(|(n, t)| (MlpModel(n), t))
+        ScaledNet::train(self, data, &data.y, 1, None, cancel).map(|(n, t)| (MlpModel(n), t))
     }
 }
 
 impl Estimator for MlpParams {
     type Model = MlpModel;
-    fn fit(&self, data: &Dataset) -> Result<MlpModel> {
-        self.fit_timed(data).map(|(m, _)| m)
+    fn fit_until(&self, data: &Dataset, cancel: &Cancel) -> Result<MlpModel> {
+        self.fit_timed_until(data, cancel).map(|(m, _)| m)
     }
 }
 

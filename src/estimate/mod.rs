@@ -41,6 +41,7 @@ pub use linear::{LinearModel, LinearParams};
 pub use mlp::{raw_net, Division, MlpModel, MlpParams, ScaledNet, Training};
 
 use crate::error::{Error, Result};
+use crate::work::Cancel;
 use scg::ScgParams;
 
 /// Joint angles per sample: l_hip, l_knee, l_ankle, r_hip, r_knee, r_ankle.
@@ -144,7 +145,13 @@ pub trait Estimator {
     /// What fitting produces.
     type Model: PhaseModel + Serialize + for<'de> Deserialize<'de> + Clone;
     /// Fits a model to `data`.
-    fn fit(&self, data: &Dataset) -> Result<Self::Model>;
+    fn fit(&self, data: &Dataset) -> Result<Self::Model> {
+        self.fit_until(data, &Cancel::default())
+    }
+    /// [`Estimator::fit`] until `cancel` is set: an iterative training
+    /// checks it before each epoch and then ends with
+    /// [`crate::Error::Interrupted`].
+    fn fit_until(&self, data: &Dataset, cancel: &Cancel) -> Result<Self::Model>;
 }
 
 /// The estimators by name (protocol data: [`crate::config::protocol::EstimatorKind`]).
@@ -211,10 +218,15 @@ impl AnyParams {
 
     /// Fits the estimator.
     pub fn fit(&self, data: &Dataset) -> Result<AnyModel> {
+        self.fit_until(data, &Cancel::default())
+    }
+
+    /// [`AnyParams::fit`] until `cancel` is set ([`Estimator::fit_until`]).
+    pub fn fit_until(&self, data: &Dataset, cancel: &Cancel) -> Result<AnyModel> {
         Ok(match self {
-            AnyParams::Linear(p) => AnyModel::Linear(p.fit(data)?),
-            AnyParams::Mlp(p) => AnyModel::Mlp(p.fit(data)?),
-            AnyParams::MlpClass(p) => AnyModel::MlpClass(p.fit(data)?),
+            AnyParams::Linear(p) => AnyModel::Linear(p.fit_until(data, cancel)?),
+            AnyParams::Mlp(p) => AnyModel::Mlp(p.fit_until(data, cancel)?),
+            AnyParams::MlpClass(p) => AnyModel::MlpClass(p.fit_until(data, cancel)?),
         })
     }
 }

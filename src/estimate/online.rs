@@ -51,6 +51,7 @@ use crate::estimate::train::TrainingSet;
 use crate::estimate::{classify, INPUTS, THETA};
 use crate::phase::InsolePhase;
 use crate::tick::PhaseSource;
+use crate::work::Cancel;
 
 impl From<&crate::estimate::ScaledNet> for OnlineNet {
     /// A trained regression network (its training record left behind).
@@ -555,7 +556,7 @@ impl Trainer {
                     epochs,
                     ..LmParams::default()
                 };
-                train_lm(&mut net.net, &d, &lm, 1);
+                train_lm(&mut net.net, &d, &lm, 1, &Cancel::default());
             }
             OnlineMode::Sequential | OnlineMode::Batch => {
                 let rows: Vec<([f64; INPUTS], f64)> = self.buffer.iter().map(scaled).collect();

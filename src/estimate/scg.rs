@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use super::net::Net;
 use super::train::{per_block, Stop, Timing, TrainReport, TrainingSet, ValidationStop};
+use crate::work::Cancel;
 
 /// Scaled conjugate gradient settings; the defaults are Matlab's `trainscg`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -139,6 +140,7 @@ pub fn train_scg(
     d: &TrainingSet<'_>,
     p: &ScgParams,
     threads: usize,
+    cancel: &Cancel,
 ) -> (TrainReport, Timing) {
     let start = std::time::Instant::now();
     let np = net.w.len();
@@ -156,6 +158,9 @@ pub fn train_scg(
         has_val.then(|| ValidationStop::new(evaluate(net, d, d.val, threads, None).0, &net.w));
     let mut epoch = 0usize;
     let stop = loop {
+        if cancel.is_cancelled() {
+            break Stop::Cancelled;
+        }
         if perf <= p.goal {
             break Stop::Goal;
         }

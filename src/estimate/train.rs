@@ -21,6 +21,8 @@ pub enum Stop {
     MuMax,
     /// The validation error rose `max_fail` times in a row.
     Validation,
+    /// The caller cancelled ([`crate::work::Cancel`]): no model comes of it.
+    Cancelled,
 }
 
 /// What a training run did.

@@ -35,6 +35,7 @@ use crate::pi::gait::{gait_pi, Pairing};
 use crate::pi::registry::build;
 use crate::pi::sample::read_trial;
 use crate::pi::{PiFile, PiValue};
+use crate::work::{map_ordered_until, Cancel};
 
 impl ScoreOptions {
     /// `input` scored into `out` as the protocol file `protocol` asks (its
@@ -57,6 +58,7 @@ impl ScoreOptions {
             workers,
             metadata: BTreeMap::new(),
             provenance: BTreeMap::new(),
+            cancel: Cancel::default(),
         })
     }
 }
@@ -84,6 +86,8 @@ pub struct ScoreOptions {
     /// Where inputs came from (paths, `builtin:` names), recorded in
     /// `metadata.json` but not part of the score id.
     pub provenance: BTreeMap<String, String>,
+    /// Ends the scoring early, between runs (nothing is written then).
+    pub cancel: Cancel,
 }
 
 impl Score {
@@ -473,9 +477,13 @@ pub fn score_dir(opts: &ScoreOptions, defs: &BTreeMap<String, Definition>) -> Re
         ));
     }
     let files = run_files(&opts.input, &runs)?;
-    let parts = crate::work::map_ordered(runs.iter().zip(&files), opts.workers, |(r, f)| {
-        evaluate_run(r, f, opts, defs)
-    });
+    let parts = map_ordered_until(
+        runs.iter().zip(&files),
+        opts.workers,
+        &opts.cancel,
+        "scoring runs",
+        |(r, f)| evaluate_run(r, f, opts, defs),
+    )?;
     write_scores(opts, defs, parts.into_iter().collect::<Result<Vec<_>>>()?)
 }
 

@@ -91,5 +91,6 @@ pub(super) fn score_options(
             ("testbed".to_owned(), crate::defaults::origin(&opts.testbed)),
             ("device".to_owned(), crate::defaults::origin(&opts.device)),
         ]),
+        cancel: crate::work::Cancel::default(),
     })
 }

@@ -36,6 +36,9 @@ pub struct SimulateOptions {
     pub seed: Option<u64>,
     /// Worker threads.
     pub workers: usize,
+    /// Ends the cohort early, between sessions: those under way end (their
+    /// recordings are whole), no other starts.
+    pub cancel: crate::work::Cancel,
 }
 
 /// What `simulate` wrote.
@@ -76,11 +79,23 @@ pub fn simulate(
     write_conditions(&protocol, &opts.out)?;
     let total = subjects.len() * protocol.trials.len();
     let done = AtomicUsize::new(0);
-    let runs = crate::work::map_ordered(&subjects, opts.workers, |subject| {
-        run_subject(&protocol, &sim, &testbed, subject, &opts.out, &|| {
-            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total)
-        })
-    });
+    let runs = crate::work::map_ordered_until(
+        &subjects,
+        opts.workers,
+        &opts.cancel,
+        "simulating subjects",
+        |subject| {
+            run_subject(
+                &protocol,
+                &sim,
+                &testbed,
+                subject,
+                &opts.out,
+                &opts.cancel,
+                &|| progress(done.fetch_add(1, Ordering::Relaxed) + 1, total),
+            )
+        },
+    )?;
     let mut summary = SimulateSummary::default();
     for files in runs {
         for (p, ticks, secs) in files? {
@@ -172,6 +187,7 @@ fn run_subject(
     testbed: &Testbed,
     subject: &Subject,
     out: &Path,
+    cancel: &crate::work::Cancel,
     step: &dyn Fn(),
 ) -> Result<Vec<Session>> {
     let sid = id2(subject.id);
@@ -179,6 +195,7 @@ fn run_subject(
     let mut files = Vec::new();
     for (i, trial) in protocol.trials.iter().enumerate() {
         let cond = id2(i as u32 + 1);
+        cancel.check(|| format!("simulating subject {sid} before condition {cond}"))?;
         let name = TrialName::new(&sid, &cond, "01", "session", "mcap");
         let path = out.join(name.to_string());
         let params = protocol.controller_of(trial);

@@ -2,12 +2,11 @@
 same input: byte for byte where the command writes a file.
 
 Run by `.ci/run` after `pip install ./src/python`; the binary is
-EXOBENCH_BIN, else target/release/exobench."""
+EXOBENCH_BIN, else target/release/exobench (conftest.py)."""
 
 import json
 import os
 import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -15,25 +14,7 @@ import polars as pl
 import pytest
 
 import exobench
-
-ROOT = Path(__file__).resolve().parents[2]
-BIN = os.environ.get("EXOBENCH_BIN", str(ROOT / "target/release/exobench"))
-DATA = ROOT / "tests/data"
-
-
-def exo(*args, cwd=None):
-    r = subprocess.run([BIN, *map(str, args)], capture_output=True, text=True, cwd=cwd)
-    assert r.returncode == 0, r.stderr
-    return r
-
-
-@pytest.fixture(scope="module")
-def trials(tmp_path_factory):
-    """Two simulated subjects, ingested: 20 standardized runs."""
-    d = tmp_path_factory.mktemp("sim")
-    exo("simulate", "--subjects", "2", "--out", d / "sim")
-    exo("ingest", d / "sim", "--out", d / "std")
-    return d / "std"
+from conftest import DATA, exo
 
 
 def files(root: Path):

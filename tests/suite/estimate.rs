@@ -12,6 +12,7 @@ use exobench::estimate::train::{Stop, TrainingSet};
 use exobench::estimate::{
     classify, AnyModel, AnyParams, Dataset, Division, Kind, PhaseModel, INPUTS, THETA,
 };
+use exobench::work::Cancel;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -260,9 +261,15 @@ fn scaled_conjugate_gradient_learns_a_teachers_classes() {
     };
     let mut student = Net::nguyen_widrow(&sizes, &mut ChaCha8Rng::seed_from_u64(4));
     let mut again = student.clone();
-    let (r, _) = train_scg(&mut student, &d, &ScgParams::default(), 2);
+    let (r, _) = train_scg(
+        &mut student,
+        &d,
+        &ScgParams::default(),
+        2,
+        &Cancel::default(),
+    );
     // Thread count does not change the bits.
-    let (r1, _) = train_scg(&mut again, &d, &ScgParams::default(), 1);
+    let (r1, _) = train_scg(&mut again, &d, &ScgParams::default(), 1, &Cancel::default());
     assert_eq!(r, r1);
     assert_eq!(student, again);
     let ce = r.train_ce.unwrap();
@@ -307,7 +314,13 @@ fn levenberg_marquardt_recovers_a_known_network() {
         val: &[],
     };
     let mut student = Net::nguyen_widrow(&sizes, &mut ChaCha8Rng::seed_from_u64(2));
-    let (r, _) = train_lm(&mut student, &d, &LmParams::default(), 1);
+    let (r, _) = train_lm(
+        &mut student,
+        &d,
+        &LmParams::default(),
+        1,
+        &Cancel::default(),
+    );
     assert!(
         r.train_mse < 1e-10 * var,
         "mse {} of variance {var} after {} epochs ({:?})",
@@ -347,7 +360,7 @@ fn validation_stop_restores_the_best_weights() {
     };
     let mut net = Net::nguyen_widrow(&[6, 8, 6, 3, 1], &mut ChaCha8Rng::seed_from_u64(4));
     let p = LmParams::default();
-    let (r, _) = train_lm(&mut net, &d, &p, 1);
+    let (r, _) = train_lm(&mut net, &d, &p, 1, &Cancel::default());
     assert_eq!(r.stop, Stop::Validation, "{r:?}");
     assert!(r.epochs < p.epochs);
     // The returned weights are the best seen on validation: at most the
@@ -503,6 +516,61 @@ fn cross_validation_reports_every_fold() {
     assert!((mean - r.mean.rmse).abs() < 1e-12);
     assert_eq!(r.confusion.iter().flatten().sum::<u64>(), 3000);
     assert!(cross_validate(&AnyParams::defaults(Kind::Linear, 1), &data, 1).is_err());
+}
+
+#[test]
+fn a_cancelled_cross_validation_ends_with_the_fold_in_training() {
+    use exobench::estimate::cv::cross_validate_until;
+    let data = gait(30.0, 6);
+    let params = AnyParams::defaults(Kind::Linear, 1);
+    let cancel = Cancel::default();
+    let ended = std::sync::Mutex::new(Vec::new());
+    // Cancelled as fold 2 ends (as a Ctrl-C while it trains would be seen).
+    let r = cross_validate_until(&params, &data, 5, &cancel, &|i| {
+        ended.lock().unwrap().push(i);
+        if i == 2 {
+            cancel.cancel();
+        }
+    });
+    assert_eq!(*ended.lock().unwrap(), [1, 2]);
+    let e = r.unwrap_err();
+    assert_eq!(e.kind(), exobench::error::ErrorKind::Interrupted);
+    assert_eq!(
+        e.to_string(),
+        "interrupted: cross-validation before fold 3 of 5"
+    );
+    // Not cancelled, it is cross_validate's report, fold by fold.
+    let ended = std::sync::Mutex::new(Vec::new());
+    let (r, _) = cross_validate_until(&params, &data, 5, &Cancel::default(), &|i| {
+        ended.lock().unwrap().push(i)
+    })
+    .unwrap();
+    assert_eq!(*ended.lock().unwrap(), [1, 2, 3, 4, 5]);
+    let untimed = |r: &exobench::estimate::cv::CvReport| {
+        let f: Vec<_> = r
+            .folds
+            .iter()
+            .map(|f| (f.rmse, f.accuracy, f.samples))
+            .collect();
+        (f, r.confusion)
+    };
+    assert_eq!(
+        untimed(&r),
+        untimed(&cross_validate(&params, &data, 5).unwrap())
+    );
+    // An iterative training cancelled gives no model, whichever trainer.
+    let cancelled = Cancel::default();
+    cancelled.cancel();
+    for kind in [Kind::Mlp, Kind::MlpClass, Kind::MlpSoftmax] {
+        let e = AnyParams::defaults(kind, 1)
+            .fit_until(&data, &cancelled)
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "interrupted: training, at epoch 1",
+            "{kind:?}"
+        );
+    }
 }
 
 #[test]

@@ -3,7 +3,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use exobench::stats::MeanSd;
-use exobench::work::{map_ordered, Ended};
+use exobench::work::{map_ordered, map_ordered_until, Cancel, Ended};
 
 #[test]
 fn the_work_queue_keeps_the_items_order_whatever_finishes_first() {
@@ -45,6 +45,34 @@ fn a_panicking_item_ends_no_other_and_is_raised_in_the_caller() {
     let msg = r.unwrap_err();
     assert_eq!(msg.downcast_ref::<&str>(), Some(&"item four"));
     assert_eq!(ran.load(Ordering::Relaxed), 20, "every other item ran");
+}
+
+#[test]
+fn a_cancelled_queue_ends_the_items_under_way_and_starts_no_other() {
+    for workers in [1, 2] {
+        let cancel = Cancel::default();
+        let ran = AtomicUsize::new(0);
+        let r = map_ordered_until(0..100, workers, &cancel, "items", |i| {
+            ran.fetch_add(1, Ordering::SeqCst);
+            if i == 10 {
+                cancel.cancel();
+            }
+            i
+        });
+        let e = r.unwrap_err();
+        assert_eq!(e.kind(), exobench::error::ErrorKind::Interrupted);
+        assert!(e.to_string().starts_with("interrupted: items: "), "{e}");
+        let ran = ran.load(Ordering::SeqCst);
+        if workers == 1 {
+            // Items 0 to 10, and none after the one that cancelled.
+            assert_eq!(ran, 11);
+        } else {
+            assert!(ran < 100, "{ran} items ran");
+        }
+    }
+    // Never cancelled, it is map_ordered.
+    let all = map_ordered_until(0..100, 2, &Cancel::default(), "items", |i| i * 2).unwrap();
+    assert_eq!(all, map_ordered(0..100, 2, |i| i * 2));
 }
 
 #[test]

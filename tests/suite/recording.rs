@@ -196,6 +196,7 @@ fn simulate_is_deterministic_whatever_the_workers() {
         subjects: Some(2),
         seed: Some(7),
         workers,
+        cancel: Default::default(),
     };
     let sa = simulate(&opts(a.path(), 1), &|_, _| {}).unwrap();
     let sb = simulate(&opts(b.path(), 2), &|_, _| {}).unwrap();

@@ -146,14 +146,19 @@ def cv(
     folds: int = 5,
     seed: int = 1,
     columns: Optional[dict] = None,
+    progress=False,
 ):
     """Cross-validates a phase estimator (`linear`, `mlp`, `mlp-class`,
     `mlp-softmax`) on trials, `folds` contiguous folds each, as `exobench
     cv --json`: one report per trial (each fold's accuracy, RMSE and
     training seconds, and their mean). `columns` maps the six inputs
     (l_hip, l_knee, l_ankle, r_hip, r_knee, r_ankle) to a lab's column
-    names, as `--columns` does."""
-    reports = _call(_native.cv, _paths(angles), _paths(events), estimator, folds, seed, _spec(columns))
+    names, as `--columns` does. `progress=True` shows the folds done; a
+    callable gets `(done, total)`. Ctrl-C ends it when the fold in
+    training ends, raising `KeyboardInterrupt`."""
+    reports = _call(
+        _native.cv, _paths(angles), _paths(events), estimator, folds, seed, _spec(columns), _progress("cv", progress)
+    )
     return [json.loads(r) for r in reports]
 
 
@@ -225,16 +230,21 @@ def train(
     return Model.load(path)
 
 
-def _text_progress(what: str):
-    import sys
+def _progress(what: str, progress):
+    """A progress argument as the module takes it: `True` counts on
+    stderr (a notebook shows it under the cell), a callable is called
+    with `(done, total)`, anything false shows nothing."""
+    if progress is True:
+        import sys
 
-    def show(done, total):
-        sys.stderr.write(f"\r{what}: {done}/{total}")
-        if done == total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+        def show(done, total):
+            sys.stderr.write(f"\r{what}: {done}/{total}")
+            if done == total:
+                sys.stderr.write("\n")
+            sys.stderr.flush()
 
-    return show
+        return show
+    return progress or None
 
 
 def simulate(
@@ -249,5 +259,6 @@ def simulate(
     `out`, as `exobench simulate` does; returns the recordings written.
     `progress=True` shows the sessions done; a callable gets
     `(done, total)`."""
-    cb = _text_progress("simulate") if progress is True else (progress or None)
-    return _call(_native.simulate, os.fspath(out), subjects, seed, _opt(protocol), _opt(testbed), cb)
+    return _call(
+        _native.simulate, os.fspath(out), subjects, seed, _opt(protocol), _opt(testbed), _progress("simulate", progress)
+    )

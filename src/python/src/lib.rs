@@ -8,10 +8,14 @@
 //! The GIL is released while the library works. An error of the library
 //! is raised as `exobench.ExobenchError`, whose arguments are the message
 //! and its file, place (line or record) and field where the error has them.
+//! A long call works on a thread of its own while the caller's thread
+//! watches for Ctrl-C ([`interruptible`]).
 
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 use exobench::error::{Error, Place};
+use exobench::work::Cancel;
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
@@ -51,6 +55,50 @@ type PiRow = (String, String, f64);
 /// Runs `f` without the GIL, raising its error.
 fn free<T: Send>(py: Python<'_>, f: impl FnOnce() -> exobench::Result<T> + Send) -> PyResult<T> {
     py.detach(f).map_err(py_err)
+}
+
+/// How often a long call's watching thread looks for a signal: Python's
+/// own handlers run only on that thread, and only when it asks.
+const SIGNAL_POLL: Duration = Duration::from_millis(50);
+
+/// Runs `f` without the GIL on a thread of its own, while this thread
+/// runs Python's signal handlers every [`SIGNAL_POLL`]. When one raises
+/// (Ctrl-C's `KeyboardInterrupt`), the work is cancelled: it ends at its
+/// next check (a run scored, a fold trained, a session simulated), and
+/// that exception is raised once it has ended, so no thread is left
+/// writing behind the caller's back.
+fn interruptible<T: Send>(
+    py: Python<'_>,
+    f: impl FnOnce(&Cancel) -> exobench::Result<T> + Send,
+) -> PyResult<T> {
+    let cancel = Cancel::default();
+    let (done, signal) = py.detach(|| {
+        std::thread::scope(|s| {
+            let me = std::thread::current();
+            let cancel = &cancel;
+            let work = s.spawn(move || {
+                let r = f(cancel);
+                me.unpark();
+                r
+            });
+            let mut signal = None;
+            while !work.is_finished() {
+                std::thread::park_timeout(SIGNAL_POLL);
+                if signal.is_none() && !work.is_finished() {
+                    if let Err(e) = Python::attach(|py| py.check_signals()) {
+                        cancel.cancel();
+                        signal = Some(e);
+                    }
+                }
+            }
+            (work.join(), signal)
+        })
+    });
+    let done = done.unwrap_or_else(|p| std::panic::resume_unwind(p));
+    match signal {
+        Some(e) => Err(e),
+        None => done.map_err(py_err),
+    }
 }
 
 fn f64_bytes<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyBytes> {
@@ -171,11 +219,12 @@ fn score(
     protocol: Option<PathBuf>,
     definitions: Option<PathBuf>,
 ) -> PyResult<(String, Vec<ScoreRow>)> {
-    free(py, || {
+    interruptible(py, |cancel| {
         use exobench::pi::engine::{score_dir, ScoreOptions};
         let protocol = protocol.unwrap_or_else(|| PathBuf::from(exobench::defaults::PROTOCOL));
         let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let opts = ScoreOptions::for_protocol(input, out, protocol, workers)?;
+        let mut opts = ScoreOptions::for_protocol(input, out, protocol, workers)?;
+        opts.cancel = cancel.clone();
         let defs = exobench::config::pi_definition::definitions_from(definitions.as_deref())?;
         let r = score_dir(&opts, &defs)?;
         let rows = r
@@ -232,9 +281,12 @@ fn pi(
 }
 
 /// Cross-validates an estimator on trials (pairs of angles and events), as
-/// `exobench cv --json`: one report per trial, as JSON.
+/// `exobench cv --json`: one report per trial, as JSON. `progress(done,
+/// total)` is called as folds end (total: trials × folds). Ctrl-C ends it
+/// when the fold in training ends.
 #[pyfunction]
-#[pyo3(signature = (angles, events, estimator="mlp", folds=5, seed=1, columns=""))]
+#[pyo3(signature = (angles, events, estimator="mlp", folds=5, seed=1, columns="", progress=None))]
+#[allow(clippy::too_many_arguments)]
 fn cv(
     py: Python<'_>,
     angles: Vec<PathBuf>,
@@ -243,20 +295,35 @@ fn cv(
     folds: usize,
     seed: u64,
     columns: &str,
+    progress: Option<Py<PyAny>>,
 ) -> PyResult<Vec<String>> {
     let kind = estimator_kind(estimator)?;
     let columns = columns.to_owned();
-    free(py, move || {
+    interruptible(py, move |cancel| {
         use exobench::estimate::{cv, data, AnyParams};
         let map = data::ColumnMap::parse(&columns)?;
         let params = AnyParams::defaults(kind, seed);
+        let pairs = data::load_pairs(&angles, &events, &map, None)?;
+        let total = pairs.len() * folds;
         let mut out = Vec::new();
-        for (_, loaded) in data::load_pairs(&angles, &events, &map, None)? {
-            let r = cv::cross_validate(&params, &loaded.data, folds)?;
+        for (t, (_, loaded)) in pairs.iter().enumerate() {
+            let said = |fold: usize| tell(&progress, t * folds + fold, total);
+            let (r, _) = cv::cross_validate_until(&params, &loaded.data, folds, cancel, &said)?;
             out.push(serde_json::to_string(&r).map_err(|e| Error::Data(e.to_string()))?);
         }
         Ok(out)
     })
+}
+
+/// Calls a progress callback, if any, with `(done, total)`, holding the
+/// GIL for the call only. A callback's own error is its business, not the
+/// work's.
+fn tell(progress: &Option<Py<PyAny>>, done: usize, total: usize) {
+    if let Some(cb) = progress {
+        Python::attach(|py| {
+            let _ = cb.call1(py, (done, total));
+        });
+    }
 }
 
 fn estimator_kind(name: &str) -> PyResult<exobench::estimate::Kind> {
@@ -289,7 +356,7 @@ fn ingest(
     force: bool,
     min_segment: f64,
 ) -> PyResult<(Vec<IngestRow>, Vec<String>)> {
-    free(py, || {
+    interruptible(py, |cancel| {
         use exobench::ingest::{ingest_trial, trials_of_inputs, IngestOptions, Source};
         let testbed = testbed.unwrap_or_else(|| PathBuf::from(exobench::defaults::DEVICE_TESTBED));
         let src = Source::load(&testbed)?;
@@ -301,6 +368,7 @@ fn ingest(
         };
         let (mut done, mut failed) = (Vec::new(), Vec::new());
         for job in trials_of_inputs(&inputs)? {
+            cancel.check(|| format!("ingesting, before {}", job[0].display()))?;
             match ingest_trial(&job, &src, &opts) {
                 Ok(r) => done.push((
                     job[0].display().to_string(),
@@ -333,13 +401,15 @@ fn train(
 ) -> PyResult<String> {
     let kind = estimator_kind(estimator)?;
     let columns = columns.to_owned();
-    free(py, move || {
+    interruptible(py, move |cancel| {
         use exobench::estimate::{data, file::ModelFile, AnyParams};
         let map = data::ColumnMap::parse(&columns)?;
         let loaded = data::load_pairs(&angles, &events, &map, None)?;
         let all = data::concat(loaded.into_iter().map(|(_, l)| l));
         let params = AnyParams::defaults(kind, seed);
-        let model = params.fit(&all)?;
+        // A Ctrl-C during the training ends it at its next epoch, and
+        // leaves no model file.
+        let model = params.fit_until(&all, cancel)?;
         let trained_on = angles
             .iter()
             .chain(&events)
@@ -417,7 +487,7 @@ fn simulate(
     testbed: Option<PathBuf>,
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Vec<String>> {
-    free(py, move || {
+    interruptible(py, move |cancel| {
         use exobench::simulate::cohort::{simulate, SimulateOptions};
         let opts = SimulateOptions {
             protocol: protocol.unwrap_or_else(|| PathBuf::from(exobench::defaults::PROTOCOL)),
@@ -426,16 +496,9 @@ fn simulate(
             subjects,
             seed,
             workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            cancel: cancel.clone(),
         };
-        let said = |done: usize, total: usize| {
-            if let Some(cb) = &progress {
-                Python::attach(|py| {
-                    // A callback's own error is its business, not the cohort's.
-                    let _ = cb.call1(py, (done, total));
-                });
-            }
-        };
-        let s = simulate(&opts, &said)?;
+        let s = simulate(&opts, &|done, total| tell(&progress, done, total))?;
         Ok(s.recordings
             .iter()
             .map(|p| p.display().to_string())
