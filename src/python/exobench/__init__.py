@@ -25,6 +25,8 @@ import polars as pl
 from . import _native
 
 __version__ = _native.__version__
+#: The build: version, commit and compiler, as `exobench --version` prints it.
+__build__ = _native.__build__
 __all__ = [
     "ExobenchError",
     "Model",
@@ -35,6 +37,7 @@ __all__ = [
     "score",
     "simulate",
     "train",
+    "__build__",
     "__version__",
 ]
 
@@ -91,15 +94,7 @@ def read_trial(trial: PathLike) -> dict:
     return out
 
 
-_SCORE_SCHEMA = {
-    "run": pl.Utf8,
-    "subject": pl.Utf8,
-    "condition": pl.Utf8,
-    "pi": pl.Utf8,
-    "row": pl.Utf8,
-    "column": pl.Utf8,
-    "value": pl.Float64,
-}
+_SCORE_TEXTS = ("run", "subject", "condition", "pi", "row", "column")
 
 
 def score(
@@ -112,8 +107,16 @@ def score(
     as `exobench score` does (the same files under `out`). Returns the
     output folder and a tidy DataFrame of every value (run, subject,
     condition, pi, row, column, value)."""
-    folder, rows = _call(_native.score, os.fspath(trials), os.fspath(out), _opt(protocol), _opt(definitions))
-    return folder, pl.DataFrame(rows, schema=_SCORE_SCHEMA, orient="row")
+    folder, (texts, values) = _call(_native.score, os.fspath(trials), os.fspath(out), _opt(protocol), _opt(definitions))
+    frame = {name: _decoded(t) for name, t in zip(_SCORE_TEXTS, texts)}
+    frame["value"] = _column(values)
+    return folder, pl.DataFrame(frame)
+
+
+def _decoded(coded) -> pl.Series:
+    """A text column sent as its distinct values and each row's index."""
+    values, codes = coded
+    return pl.Series(values, dtype=pl.Utf8).gather(np.frombuffer(codes, dtype="<u4"))
 
 
 def pi(

@@ -47,8 +47,29 @@ fn py_err(e: Error) -> PyErr {
     ExobenchError::new_err((e.to_string(), file, place, field))
 }
 
-/// A scores table's row: run, subject, condition, pi, row, column, value.
-type ScoreRow = (String, String, String, String, String, String, f64);
+/// A text column of many rows and few values: the values, and each row's
+/// index into them as little-endian `u32` bytes (so a table of 80 000
+/// rows crosses as a few hundred strings, not half a million).
+type Coded<'py> = (Vec<String>, Bound<'py, PyBytes>);
+
+/// `texts` coded as [`Coded`].
+fn coded<'py, 'a>(py: Python<'py>, texts: impl Iterator<Item = &'a str>) -> Coded<'py> {
+    let mut values: Vec<String> = Vec::new();
+    let mut index: std::collections::HashMap<&'a str, u32> = std::collections::HashMap::new();
+    let mut codes = Vec::new();
+    for t in texts {
+        let at = *index.entry(t).or_insert_with(|| {
+            values.push(t.to_owned());
+            values.len() as u32 - 1
+        });
+        codes.extend_from_slice(&at.to_le_bytes());
+    }
+    (values, PyBytes::new(py, &codes))
+}
+
+/// The scores table as columns: run, subject, condition, pi, row and
+/// column [`Coded`], and the values as `f64` bytes.
+type ScoreColumns<'py> = ([Coded<'py>; 6], Bound<'py, PyBytes>);
 /// A PI value's row label, column label and value.
 type PiRow = (String, String, f64);
 
@@ -208,42 +229,40 @@ fn read_trial<'py>(py: Python<'py>, what: PathBuf) -> PyResult<Bound<'py, PyDict
 }
 
 /// Scores every run of `input` as `exobench score` does, into `out`: the
-/// output folder, and every value as (run, subject, condition, pi, row,
-/// column, value).
+/// output folder, and the scores table as [`ScoreColumns`].
 #[pyfunction]
 #[pyo3(signature = (input, out, protocol=None, definitions=None))]
-fn score(
-    py: Python<'_>,
+fn score<'py>(
+    py: Python<'py>,
     input: PathBuf,
     out: PathBuf,
     protocol: Option<PathBuf>,
     definitions: Option<PathBuf>,
-) -> PyResult<(String, Vec<ScoreRow>)> {
-    interruptible(py, |cancel| {
+) -> PyResult<(String, ScoreColumns<'py>)> {
+    let r = interruptible(py, |cancel| {
         use exobench::pi::engine::{score_dir, ScoreOptions};
         let protocol = protocol.unwrap_or_else(|| PathBuf::from(exobench::defaults::PROTOCOL));
         let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
         let mut opts = ScoreOptions::for_protocol(input, out, protocol, workers)?;
         opts.cancel = cancel.clone();
         let defs = exobench::config::pi_definition::definitions_from(definitions.as_deref())?;
-        let r = score_dir(&opts, &defs)?;
-        let rows = r
-            .scores
-            .into_iter()
-            .map(|s| {
-                (
-                    s.run,
-                    s.subject,
-                    s.condition,
-                    s.pi,
-                    s.row,
-                    s.column,
-                    s.value,
-                )
-            })
-            .collect();
-        Ok((r.dir.display().to_string(), rows))
-    })
+        score_dir(&opts, &defs)
+    })?;
+    let s = &r.scores;
+    let text = |f: fn(&exobench::pi::aggregate::Score) -> &str| coded(py, s.iter().map(f));
+    let columns = [
+        text(|s| &s.run),
+        text(|s| &s.subject),
+        text(|s| &s.condition),
+        text(|s| &s.pi),
+        text(|s| &s.row),
+        text(|s| &s.column),
+    ];
+    let values: Vec<f64> = s.iter().map(|s| s.value).collect();
+    Ok((
+        r.dir.display().to_string(),
+        (columns, f64_bytes(py, &values)),
+    ))
 }
 
 /// One PI of a run's files, as `exobench pi` (EUROBENCH's `run_pi`): its
@@ -511,6 +530,7 @@ fn simulate(
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ExobenchError", m.py().get_type::<ExobenchError>())?;
     m.add("__version__", exobench::version::VERSION)?;
+    m.add("__build__", exobench::version::BUILD)?;
     m.add_function(wrap_pyfunction!(read_trial, m)?)?;
     m.add_function(wrap_pyfunction!(score, m)?)?;
     m.add_function(wrap_pyfunction!(pi, m)?)?;
