@@ -10,7 +10,9 @@ the command's: there is one implementation, in Rust (`exobench._native`).
     folds = exobench.cv(["a_jointAngles.csv"], ["a_gaitEvents.yaml"], estimator="linear")
 
 Errors are `exobench.ExobenchError`, with the library's message and its
-`file`, `place` (line or record) and `field` where it names them.
+`file`, `place` (line or record) and `field` where it names them. Ctrl-C
+ends a long call (`score`, `cv`, `train`, `ingest`, `simulate`) at the
+work's next check and raises `KeyboardInterrupt`.
 """
 
 from __future__ import annotations
