@@ -307,6 +307,7 @@ pub(super) fn process(
         metadata: BTreeMap::new(),
         provenance: BTreeMap::new(),
         cancel: crate::work::Cancel::default(),
+        only: None,
     };
     let mut scores = Vec::new();
     for run in &runs {

@@ -59,6 +59,7 @@ impl ScoreOptions {
             metadata: BTreeMap::new(),
             provenance: BTreeMap::new(),
             cancel: Cancel::default(),
+            only: None,
         })
     }
 }
@@ -88,6 +89,9 @@ pub struct ScoreOptions {
     pub provenance: BTreeMap<String, String>,
     /// Ends the scoring early, between runs (nothing is written then).
     pub cancel: Cancel,
+    /// Only this run of `input` (its prefix, `subject_01_cond_01_run_01`);
+    /// `None`: every run.
+    pub only: Option<String>,
 }
 
 impl Score {
@@ -121,6 +125,8 @@ pub struct Scored {
     pub scores: Vec<Score>,
     /// Per condition across subjects ([`crate::pi::aggregate`]).
     pub aggregates: Vec<Aggregate>,
+    /// Each run's PI values, as its PI files hold them, by run prefix.
+    pub per_run: Vec<RunScores>,
 }
 
 /// The runs of `dir`: every `<prefix>_phase.csv`, sorted.
@@ -468,7 +474,17 @@ pub fn score_dir(opts: &ScoreOptions, defs: &BTreeMap<String, Definition>) -> Re
             ));
         }
     }
-    let runs = find_runs(&opts.input)?;
+    let mut runs = find_runs(&opts.input)?;
+    if let Some(only) = &opts.only {
+        runs.retain(|r| r.run_prefix() == *only);
+        if runs.is_empty() {
+            return Err(Error::in_field(
+                &opts.input,
+                "",
+                format!("no standardized run `{only}` (no {only}_phase.csv) in this folder"),
+            ));
+        }
+    }
     if runs.is_empty() {
         return Err(Error::in_field(
             &opts.input,
@@ -541,5 +557,6 @@ pub fn write_scores(
         runs: runs.len(),
         scores,
         aggregates,
+        per_run: runs,
     })
 }

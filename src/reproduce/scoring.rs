@@ -92,5 +92,6 @@ pub(super) fn score_options(
             ("device".to_owned(), crate::defaults::origin(&opts.device)),
         ]),
         cancel: crate::work::Cancel::default(),
+        only: None,
     })
 }

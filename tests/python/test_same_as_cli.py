@@ -14,7 +14,7 @@ import polars as pl
 import pytest
 
 import exobench
-from conftest import DATA, exo
+from conftest import DATA, ROOT, exo
 
 
 def files(root: Path):
@@ -23,7 +23,7 @@ def files(root: Path):
 
 def test_score_writes_the_cli_s_files_and_returns_its_values(trials, tmp_path):
     exo("score", trials, "--out", tmp_path / "cli")
-    folder, table = exobench.score(trials, out=tmp_path / "py")
+    folder, table, pis = exobench.score(trials, out=tmp_path / "py")
     assert Path(folder).is_relative_to(tmp_path / "py")
     cli, py = files(tmp_path / "cli"), files(tmp_path / "py")
     assert cli.keys() == py.keys()
@@ -34,6 +34,45 @@ def test_score_writes_the_cli_s_files_and_returns_its_values(trials, tmp_path):
     written = pl.read_csv(csv, separator=";", schema_overrides={"subject": pl.Utf8, "condition": pl.Utf8, "row": pl.Utf8, "column": pl.Utf8})
     assert table.height == written.height
     assert table["value"].to_list() == pytest.approx(written["value"].to_list(), nan_ok=True, rel=1e-12)
+    # Each run's values are its PI files', as `exobench.pi` reads them back.
+    assert len(pis) == 20
+    run = "subject_01_cond_02_run_01"
+    for name, value in pis[run].items():
+        path = Path(folder) / "trials" / run / f"{name}.yaml"
+        assert path.exists(), path
+        assert value["type"] in ("scalar", "vector", "matrix", "vector_of_vector", "vector_of_matrix")
+    conf = pis[run]["pi_phase_confusion"]
+    assert conf["row_label"] == ["left_single", "double", "right_single"]
+    assert sum(map(sum, conf["value"])) > 0
+
+
+def test_score_of_one_run_and_some_pis_is_the_cli_s_on_those(trials, tmp_path):
+    """One run, two PIs: the command's scoring of a folder holding only
+    that run, with only those PIs' definitions."""
+    run = "subject_02_cond_04_run_01"
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    for p in trials.glob(run + "_*"):
+        shutil.copy(p, alone)
+    for p in trials.glob("condition_*.yaml"):
+        shutil.copy(p, alone)
+    defs = tmp_path / "defs"
+    defs.mkdir()
+    names = ["pi_phase_rmse", "pi_cadence"]
+    for n in names:
+        shutil.copy(ROOT / "pi_definitions" / f"{n}.yaml", defs)
+    exo("score", alone, "--definitions", defs, "--out", tmp_path / "cli")
+    folder, table, pis = exobench.score(trials / (run + "_phase.csv"), out=tmp_path / "py", pis=names)
+    assert set(pis) == {run} and set(pis[run]) == set(names)
+    assert set(table["pi"]) == set(names)
+    cli, py = files(tmp_path / "cli"), files(tmp_path / "py")
+    assert cli.keys() == py.keys()
+    for k in cli:
+        if k.name != "metadata.json":  # it names the input folder
+            assert cli[k] == py[k], k
+    with pytest.raises(exobench.ExobenchError) as e:
+        exobench.score(trials, out=tmp_path / "x", pis=["pi_nonesuch"])
+    assert "pi_nonesuch" in str(e.value) and "pi_cadence" in str(e.value)
 
 
 @pytest.mark.parametrize("case", ["gait_pis", "trial_pi_small"])
@@ -42,11 +81,12 @@ def test_each_golden_pi_is_the_cli_s_file(case, tmp_path):
     for expected in sorted((DATA / case / "expected").glob("*.yaml")):
         name = expected.stem
         exo("pi", name, *inputs, tmp_path / "cli")
-        text, values = exobench.pi(name, inputs, out=tmp_path / "py")
+        value, table, text = exobench.pi(name, inputs, out=tmp_path / "py")
         cli = (tmp_path / "cli" / f"{name}.yaml").read_bytes()
         assert (tmp_path / "py" / f"{name}.yaml").read_bytes() == cli, name
         assert text.encode() == cli, name
-        assert values.height >= 1
+        assert table.height >= 1
+        assert text.startswith(f"type: '{value['type']}'\n"), name
 
 
 def test_cv_is_the_cli_s_json_but_for_the_training_time(trials):

@@ -5,8 +5,8 @@ the command's: there is one implementation, in Rust (`exobench._native`).
     import exobench
     trial = exobench.read_trial("std/subject_01_cond_01_run_01")
     trial["jointAngles"]            # a polars DataFrame, `time` first
-    values, table = exobench.score("std", out="outputs")
-    exobench.pi("pi_phase_accuracy", ["std/subject_01_cond_01_run_01_phase.csv"])
+    scored = exobench.score("std", out="outputs")   # .folder, .table, .pis
+    exobench.pi("pi_phase_accuracy", ["std/subject_01_cond_01_run_01_phase.csv"]).value
     folds = exobench.cv(["a_jointAngles.csv"], ["a_gaitEvents.yaml"], estimator="linear")
 
 Errors are `exobench.ExobenchError`, with the library's message and its
@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import json
 import os
-from typing import Iterable, Optional, Sequence, Union
+from typing import Iterable, NamedTuple, Optional, Sequence, Union
 
 import numpy as np
 import polars as pl
@@ -32,6 +32,8 @@ __build__ = _native.__build__
 __all__ = [
     "ExobenchError",
     "Model",
+    "PiResult",
+    "Scored",
     "cv",
     "ingest",
     "pi",
@@ -99,20 +101,44 @@ def read_trial(trial: PathLike) -> dict:
 _SCORE_TEXTS = ("run", "subject", "condition", "pi", "row", "column")
 
 
+class Scored(NamedTuple):
+    """What `score` gives."""
+
+    #: The output folder (`out/<protocol>/<version>/<score id>`).
+    folder: str
+    #: Every value: run, subject, condition, pi, row, column, value.
+    table: pl.DataFrame
+    #: Each run's PI values as its PI files hold them: `pis[run][pi]` is
+    #: a dict of `type`, `value` and the labels the file has.
+    pis: dict
+
+
 def score(
     trials: PathLike,
     out: PathLike = "outputs",
     protocol: Optional[PathLike] = None,
     definitions: Optional[PathLike] = None,
-):
-    """Scores every standardized run of the folder `trials` with every PI,
-    as `exobench score` does (the same files under `out`). Returns the
-    output folder and a tidy DataFrame of every value (run, subject,
-    condition, pi, row, column, value)."""
-    folder, (texts, values) = _call(_native.score, os.fspath(trials), os.fspath(out), _opt(protocol), _opt(definitions))
+    pis: Optional[Sequence[str]] = None,
+) -> Scored:
+    """Scores standardized runs as `exobench score` does, writing the same
+    files under `out`: every run of the folder `trials`, or the one run
+    `trials` names (its prefix, or one of its files); with every PI
+    definition, or only the PIs named in `pis`. Returns the output folder,
+    a tidy DataFrame of every value and each run's PI values."""
+    folder, (texts, values), per_run = _call(
+        _native.score,
+        os.fspath(trials),
+        os.fspath(out),
+        _opt(protocol),
+        _opt(definitions),
+        None if pis is None else list(pis),
+    )
     frame = {name: _decoded(t) for name, t in zip(_SCORE_TEXTS, texts)}
     frame["value"] = _column(values)
-    return folder, pl.DataFrame(frame)
+    by_run: dict = {}
+    for run, pi_name, value in per_run:
+        by_run.setdefault(run, {})[pi_name] = value
+    return Scored(folder, pl.DataFrame(frame), by_run)
 
 
 def _decoded(coded) -> pl.Series:
@@ -121,27 +147,38 @@ def _decoded(coded) -> pl.Series:
     return pl.Series(values, dtype=pl.Utf8).gather(np.frombuffer(codes, dtype="<u4"))
 
 
+class PiResult(NamedTuple):
+    """What `pi` gives."""
+
+    #: The value as the PI file holds it: `type`, `value` and its labels.
+    value: dict
+    #: Its numbers: row, column, value.
+    table: pl.DataFrame
+    #: The PI file's text (what `out/<name>.yaml` holds).
+    yaml: str
+
+
 def pi(
     name: str,
     *inputs: Union[PathLike, Sequence[PathLike]],
     out: Optional[PathLike] = None,
     frame_rate: float = 100.0,
     pairing: str = "upstream",
-):
+) -> PiResult:
     """One PI of a run's files, as EUROBENCH's `run_pi` and `exobench pi`:
-    returns the PI file's YAML text and its values as a DataFrame (row,
-    column, value); with `out`, writes `out/<name>.yaml` too."""
+    returns its value, its numbers as a DataFrame and the PI file's text;
+    with `out`, writes `out/<name>.yaml` too."""
     paths = []
     for i in inputs:
         if isinstance(i, (str, os.PathLike)):
             paths.append(os.fspath(i))
         else:
             paths.extend(os.fspath(p) for p in i)
-    text, rows = _call(_native.pi, name, paths, _opt(out), frame_rate, pairing)
-    values = pl.DataFrame(
+    text, value, rows = _call(_native.pi, name, paths, _opt(out), frame_rate, pairing)
+    table = pl.DataFrame(
         rows, schema={"row": pl.Utf8, "column": pl.Utf8, "value": pl.Float64}, orient="row"
     )
-    return text, values
+    return PiResult(value, table, text)
 
 
 def cv(

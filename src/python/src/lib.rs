@@ -228,24 +228,49 @@ fn read_trial<'py>(py: Python<'py>, what: PathBuf) -> PyResult<Bound<'py, PyDict
     Ok(out)
 }
 
-/// Scores every run of `input` as `exobench score` does, into `out`: the
-/// output folder, and the scores table as [`ScoreColumns`].
+/// Scores standardized runs as `exobench score` does, into `out`: every
+/// run of the folder `input`, or the one run `input` names (its prefix or
+/// one of its files); with every PI definition, or those named in `pis`.
+/// Gives the output folder, the scores table as [`ScoreColumns`], and
+/// each run's values as its PI files hold them: (run, pi, value).
 #[pyfunction]
-#[pyo3(signature = (input, out, protocol=None, definitions=None))]
+#[pyo3(signature = (input, out, protocol=None, definitions=None, pis=None))]
 fn score<'py>(
     py: Python<'py>,
     input: PathBuf,
     out: PathBuf,
     protocol: Option<PathBuf>,
     definitions: Option<PathBuf>,
-) -> PyResult<(String, ScoreColumns<'py>)> {
+    pis: Option<Vec<String>>,
+) -> PyResult<(String, ScoreColumns<'py>, Vec<RunValue<'py>>)> {
     let r = interruptible(py, |cancel| {
         use exobench::pi::engine::{score_dir, ScoreOptions};
         let protocol = protocol.unwrap_or_else(|| PathBuf::from(exobench::defaults::PROTOCOL));
         let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let mut opts = ScoreOptions::for_protocol(input, out, protocol, workers)?;
+        let (folder, only) = if input.is_dir() {
+            (input, None)
+        } else {
+            let prefix = run_prefix(&input)?;
+            let name = prefix.file_name().map(|n| n.to_string_lossy().into_owned());
+            (
+                prefix.parent().unwrap_or(Path::new(".")).to_path_buf(),
+                name,
+            )
+        };
+        let mut opts = ScoreOptions::for_protocol(folder, out, protocol, workers)?;
         opts.cancel = cancel.clone();
-        let defs = exobench::config::pi_definition::definitions_from(definitions.as_deref())?;
+        opts.only = only;
+        let mut defs = exobench::config::pi_definition::definitions_from(definitions.as_deref())?;
+        if let Some(pis) = &pis {
+            if let Some(unknown) = pis.iter().find(|p| !defs.contains_key(*p)) {
+                let known: Vec<&str> = defs.keys().map(String::as_str).collect();
+                return Err(Error::Usage(format!(
+                    "PI `{unknown}`: no definition has this id (give one of {})",
+                    known.join(", ")
+                )));
+            }
+            defs.retain(|id, _| pis.contains(id));
+        }
         score_dir(&opts, &defs)
     })?;
     let s = &r.scores;
@@ -259,25 +284,87 @@ fn score<'py>(
         text(|s| &s.column),
     ];
     let values: Vec<f64> = s.iter().map(|s| s.value).collect();
+    let mut per_run = Vec::new();
+    for run in &r.per_run {
+        for (pi, v) in &run.values {
+            per_run.push((run.name.run_prefix(), pi.clone(), value_dict(py, v)?));
+        }
+    }
     Ok((
         r.dir.display().to_string(),
         (columns, f64_bytes(py, &values)),
+        per_run,
     ))
 }
 
+/// A run's PI value: run prefix, PI, the value as [`value_dict`] gives it.
+type RunValue<'py> = (String, String, Bound<'py, PyDict>);
+
+/// A PI value as its PI file holds it: `type`, the labels the file has
+/// (`label`, `row_label`, `col_label`) and `value` (a float, a list, a
+/// list of rows; a `vector_of_*`'s entries as such dicts, without `type`).
+fn value_dict<'py>(py: Python<'py>, v: &exobench::pi::PiValue) -> PyResult<Bound<'py, PyDict>> {
+    use exobench::names::pi_file as k;
+    use exobench::pi::PiValue;
+    let d = PyDict::new(py);
+    d.set_item(k::TYPE, v.type_name())?;
+    let labels = |d: &Bound<'py, PyDict>, key: &str, l: &[String]| -> PyResult<()> {
+        if !l.is_empty() {
+            d.set_item(key, l)?;
+        }
+        Ok(())
+    };
+    let vector = |d: &Bound<'py, PyDict>, x: &exobench::pi::file::Vector| -> PyResult<()> {
+        labels(d, k::LABEL, &x.label)?;
+        d.set_item(k::VALUE, &x.value)
+    };
+    let matrix = |d: &Bound<'py, PyDict>, m: &exobench::pi::file::Matrix| -> PyResult<()> {
+        labels(d, k::ROW_LABEL, &m.row_label)?;
+        labels(d, k::COL_LABEL, &m.col_label)?;
+        d.set_item(k::VALUE, &m.value)
+    };
+    match v {
+        PiValue::Scalar(x) => d.set_item(k::VALUE, x)?,
+        PiValue::String(t) => d.set_item(k::VALUE, t)?,
+        PiValue::Vector(x) => vector(&d, x)?,
+        PiValue::Matrix(m) => matrix(&d, m)?,
+        PiValue::VectorOfVector { label, value } => {
+            labels(&d, k::LABEL, label)?;
+            let entries = PyList::empty(py);
+            for x in value {
+                let e = PyDict::new(py);
+                vector(&e, x)?;
+                entries.append(e)?;
+            }
+            d.set_item(k::VALUE, entries)?;
+        }
+        PiValue::VectorOfMatrix { label, value } => {
+            labels(&d, k::LABEL, label)?;
+            let entries = PyList::empty(py);
+            for m in value {
+                let e = PyDict::new(py);
+                matrix(&e, m)?;
+                entries.append(e)?;
+            }
+            d.set_item(k::VALUE, entries)?;
+        }
+    }
+    Ok(d)
+}
+
 /// One PI of a run's files, as `exobench pi` (EUROBENCH's `run_pi`): its
-/// PI YAML text, written to `out/<name>.yaml` when `out` is given, and
-/// its values as (row, column, value).
+/// PI YAML text, written to `out/<name>.yaml` when `out` is given, its
+/// value as [`value_dict`] gives it, and its values as (row, column, value).
 #[pyfunction]
 #[pyo3(signature = (name, inputs, out=None, frame_rate=100.0, pairing="upstream"))]
-fn pi(
-    py: Python<'_>,
+fn pi<'py>(
+    py: Python<'py>,
     name: String,
     inputs: Vec<PathBuf>,
     out: Option<PathBuf>,
     frame_rate: f64,
     pairing: &str,
-) -> PyResult<(String, Vec<PiRow>)> {
+) -> PyResult<(String, Bound<'py, PyDict>, Vec<PiRow>)> {
     let pairing = match pairing {
         "upstream" => exobench::pi::gait::Pairing::Upstream,
         "cycle" => exobench::pi::gait::Pairing::Cycle,
@@ -287,7 +374,7 @@ fn pi(
             ))))
         }
     };
-    free(py, || {
+    let (yaml, file, rows) = free(py, || {
         let defs = exobench::config::pi_definition::definitions_from(None)?;
         let value = exobench::pi::engine::pi_of_inputs(&name, &inputs, &defs, frame_rate, pairing)?;
         let rows = exobench::pi::engine::flatten(&value);
@@ -295,8 +382,9 @@ fn pi(
         if let Some(dir) = out {
             file.write(&dir.join(format!("{name}.yaml")))?;
         }
-        Ok((file.to_yaml(), rows))
-    })
+        Ok((file.to_yaml(), file, rows))
+    })?;
+    Ok((yaml, value_dict(py, &file.value)?, rows))
 }
 
 /// Cross-validates an estimator on trials (pairs of angles and events), as
