@@ -36,6 +36,7 @@ use crate::pi::registry::build;
 use crate::pi::sample::read_trial;
 use crate::pi::{PiFile, PiValue};
 use crate::work::{map_ordered_until, Cancel};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 impl ScoreOptions {
     /// `input` scored into `out` as the protocol file `protocol` asks (its
@@ -465,6 +466,16 @@ fn write_metadata(
 
 /// Scores every run of `opts.input` with every definition in `defs`.
 pub fn score_dir(opts: &ScoreOptions, defs: &BTreeMap<String, Definition>) -> Result<Scored> {
+    score_dir_telling(opts, defs, &|_, _| {})
+}
+
+/// [`score_dir`], calling `progress(done, total)` as each run is scored
+/// (before the files are written).
+pub fn score_dir_telling(
+    opts: &ScoreOptions,
+    defs: &BTreeMap<String, Definition>,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Scored> {
     for id in opts.overrides.keys() {
         if !defs.contains_key(id) {
             return Err(Error::in_field(
@@ -493,12 +504,17 @@ pub fn score_dir(opts: &ScoreOptions, defs: &BTreeMap<String, Definition>) -> Re
         ));
     }
     let files = run_files(&opts.input, &runs)?;
+    let done = AtomicUsize::new(0);
     let parts = map_ordered_until(
         runs.iter().zip(&files),
         opts.workers,
         &opts.cancel,
         "scoring runs",
-        |(r, f)| evaluate_run(r, f, opts, defs),
+        |(r, f)| {
+            let scored = evaluate_run(r, f, opts, defs);
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, runs.len());
+            scored
+        },
     )?;
     write_scores(opts, defs, parts.into_iter().collect::<Result<Vec<_>>>()?)
 }

@@ -23,7 +23,9 @@ def files(root: Path):
 
 def test_score_writes_the_cli_s_files_and_returns_its_values(trials, tmp_path):
     exo("score", trials, "--out", tmp_path / "cli")
-    folder, table, pis = exobench.score(trials, out=tmp_path / "py")
+    told = []
+    folder, table, pis = exobench.score(trials, out=tmp_path / "py", progress=lambda d, t: told.append((d, t)))
+    assert sorted(told) == [(i, 20) for i in range(1, 21)]
     assert Path(folder).is_relative_to(tmp_path / "py")
     cli, py = files(tmp_path / "cli"), files(tmp_path / "py")
     assert cli.keys() == py.keys()
@@ -138,8 +140,10 @@ def test_ingest_writes_the_cli_s_trials(tmp_path):
     exo("simulate", "--subjects", "1", "--out", tmp_path / "sim")
     exo("ingest", "sim", "--out", "cli", cwd=tmp_path)
     os.chdir(tmp_path)
-    trials, failed = exobench.ingest("sim", out="py")
+    told = []
+    trials, failed = exobench.ingest("sim", out="py", progress=lambda d, t: told.append((d, t)))
     assert failed == []
+    assert told == [(i, 10) for i in range(1, 11)]
     assert len(trials) == 10 and all(t["runs"] for t in trials)
     cli, py = files(tmp_path / "cli"), files(tmp_path / "py")
     assert cli.keys() == py.keys()

@@ -119,12 +119,14 @@ def score(
     protocol: Optional[PathLike] = None,
     definitions: Optional[PathLike] = None,
     pis: Optional[Sequence[str]] = None,
+    progress=False,
 ) -> Scored:
     """Scores standardized runs as `exobench score` does, writing the same
     files under `out`: every run of the folder `trials`, or the one run
     `trials` names (its prefix, or one of its files); with every PI
     definition, or only the PIs named in `pis`. Returns the output folder,
-    a tidy DataFrame of every value and each run's PI values."""
+    a tidy DataFrame of every value and each run's PI values.
+    `progress=True` shows the runs scored; a callable gets `(done, total)`."""
     folder, (texts, values), per_run = _call(
         _native.score,
         os.fspath(trials),
@@ -132,6 +134,7 @@ def score(
         _opt(protocol),
         _opt(definitions),
         None if pis is None else list(pis),
+        _progress("score", progress),
     )
     frame = {name: _decoded(t) for name, t in zip(_SCORE_TEXTS, texts)}
     frame["value"] = _column(values)
@@ -215,14 +218,23 @@ def ingest(
     salvage: bool = False,
     force: bool = False,
     min_segment: float = 1.0,
+    progress=False,
 ):
     """Ingests recordings (MCAP files, or folders of them and of tables)
     into standardized trials under `out`, as `exobench ingest` does.
     Returns one dict per trial ingested (`input`, `runs`, `files`,
     `left_out`) and the errors of the trials that failed (a bad trial does
-    not stop the others)."""
+    not stop the others). `progress=True` shows the trials done; a
+    callable gets `(done, total)`."""
     done, failed = _call(
-        _native.ingest, _paths(inputs), os.fspath(out), _opt(testbed), salvage, force, min_segment
+        _native.ingest,
+        _paths(inputs),
+        os.fspath(out),
+        _opt(testbed),
+        salvage,
+        force,
+        min_segment,
+        _progress("ingest", progress),
     )
     trials = [dict(input=i, runs=r, files=f, left_out=l) for i, r, f, l in done]
     return trials, failed

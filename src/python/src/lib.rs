@@ -233,8 +233,9 @@ fn read_trial<'py>(py: Python<'py>, what: PathBuf) -> PyResult<Bound<'py, PyDict
 /// one of its files); with every PI definition, or those named in `pis`.
 /// Gives the output folder, the scores table as [`ScoreColumns`], and
 /// each run's values as its PI files hold them: (run, pi, value).
+/// `progress(done, total)` is called as runs are scored.
 #[pyfunction]
-#[pyo3(signature = (input, out, protocol=None, definitions=None, pis=None))]
+#[pyo3(signature = (input, out, protocol=None, definitions=None, pis=None, progress=None))]
 fn score<'py>(
     py: Python<'py>,
     input: PathBuf,
@@ -242,9 +243,10 @@ fn score<'py>(
     protocol: Option<PathBuf>,
     definitions: Option<PathBuf>,
     pis: Option<Vec<String>>,
+    progress: Option<Py<PyAny>>,
 ) -> PyResult<(String, ScoreColumns<'py>, Vec<RunValue<'py>>)> {
     let r = interruptible(py, |cancel| {
-        use exobench::pi::engine::{score_dir, ScoreOptions};
+        use exobench::pi::engine::{score_dir_telling, ScoreOptions};
         let protocol = protocol.unwrap_or_else(|| PathBuf::from(exobench::defaults::PROTOCOL));
         let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
         let (folder, only) = if input.is_dir() {
@@ -271,7 +273,7 @@ fn score<'py>(
             }
             defs.retain(|id, _| pis.contains(id));
         }
-        score_dir(&opts, &defs)
+        score_dir_telling(&opts, &defs, &|done, total| tell(&progress, done, total))
     })?;
     let s = &r.scores;
     let text = |f: fn(&exobench::pi::aggregate::Score) -> &str| coded(py, s.iter().map(f));
@@ -453,7 +455,8 @@ fn estimator_kind(name: &str) -> PyResult<exobench::estimate::Kind> {
 /// left out), and each failed trial's error message (the command's
 /// `ERROR` lines: one bad trial does not stop the others).
 #[pyfunction]
-#[pyo3(signature = (inputs, out, testbed=None, salvage=false, force=false, min_segment=1.0))]
+#[pyo3(signature = (inputs, out, testbed=None, salvage=false, force=false, min_segment=1.0, progress=None))]
+#[allow(clippy::too_many_arguments)]
 fn ingest(
     py: Python<'_>,
     inputs: Vec<PathBuf>,
@@ -462,6 +465,7 @@ fn ingest(
     salvage: bool,
     force: bool,
     min_segment: f64,
+    progress: Option<Py<PyAny>>,
 ) -> PyResult<(Vec<IngestRow>, Vec<String>)> {
     interruptible(py, |cancel| {
         use exobench::ingest::{ingest_trial, trials_of_inputs, IngestOptions, Source};
@@ -474,9 +478,10 @@ fn ingest(
             min_segment_s: min_segment,
         };
         let (mut done, mut failed) = (Vec::new(), Vec::new());
-        for job in trials_of_inputs(&inputs)? {
+        let jobs = trials_of_inputs(&inputs)?;
+        for (at, job) in jobs.iter().enumerate() {
             cancel.check(|| format!("ingesting, before {}", job[0].display()))?;
-            match ingest_trial(&job, &src, &opts) {
+            match ingest_trial(job, &src, &opts) {
                 Ok(r) => done.push((
                     job[0].display().to_string(),
                     r.runs,
@@ -485,6 +490,7 @@ fn ingest(
                 )),
                 Err(e) => failed.push(e.to_string()),
             }
+            tell(&progress, at + 1, jobs.len());
         }
         Ok((done, failed))
     })
