@@ -9,126 +9,21 @@
 //! is raised as `exobench.ExobenchError`, whose arguments are the message
 //! and its file, place (line or record) and field where the error has them.
 //! A long call works on a thread of its own while the caller's thread
-//! watches for Ctrl-C ([`interruptible`]).
+//! watches for Ctrl-C ([`glue::interruptible`]). Read `glue.rs` for how a
+//! call crosses, `convert.rs` for what comes back; this file holds the
+//! calls.
 
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
-use exobench::error::{Error, Place};
-use exobench::work::Cancel;
-use pyo3::create_exception;
-use pyo3::exceptions::PyException;
+use exobench::error::Error;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
 
-create_exception!(
-    _native,
-    ExobenchError,
-    PyException,
-    "An error of exobench's library: `args` are (message, file, place, field)."
-);
+mod convert;
+mod glue;
 
-/// The library's error as a Python exception: (message, file, place, field).
-fn py_err(e: Error) -> PyErr {
-    let (file, field) = match &e {
-        Error::Io { path, .. } => (Some(path.display().to_string()), None),
-        Error::Content { path, field, .. } | Error::Limit { path, field, .. } => (
-            Some(path.display().to_string()),
-            (!field.is_empty()).then(|| field.clone()),
-        ),
-        _ => (None, None),
-    };
-    let place = match e.place() {
-        Some(Place::Line(l)) | Some(Place::LineColumn(l, _)) => Some(format!("line {l}")),
-        Some(Place::Record(r)) => Some(format!("record {r}")),
-        Some(Place::Byte(b)) => Some(format!("byte {b}")),
-        _ => None,
-    };
-    ExobenchError::new_err((e.to_string(), file, place, field))
-}
-
-/// A text column of many rows and few values: the values, and each row's
-/// index into them as little-endian `u32` bytes (so a table of 80 000
-/// rows crosses as a few hundred strings, not half a million).
-type Coded<'py> = (Vec<String>, Bound<'py, PyBytes>);
-
-/// `texts` coded as [`Coded`].
-fn coded<'py, 'a>(py: Python<'py>, texts: impl Iterator<Item = &'a str>) -> Coded<'py> {
-    let mut values: Vec<String> = Vec::new();
-    let mut index: std::collections::HashMap<&'a str, u32> = std::collections::HashMap::new();
-    let mut codes = Vec::new();
-    for t in texts {
-        let at = *index.entry(t).or_insert_with(|| {
-            values.push(t.to_owned());
-            values.len() as u32 - 1
-        });
-        codes.extend_from_slice(&at.to_le_bytes());
-    }
-    (values, PyBytes::new(py, &codes))
-}
-
-/// The scores table as columns: run, subject, condition, pi, row and
-/// column [`Coded`], and the values as `f64` bytes.
-type ScoreColumns<'py> = ([Coded<'py>; 6], Bound<'py, PyBytes>);
-/// A PI value's row label, column label and value.
-type PiRow = (String, String, f64);
-
-/// Runs `f` without the GIL, raising its error.
-fn free<T: Send>(py: Python<'_>, f: impl FnOnce() -> exobench::Result<T> + Send) -> PyResult<T> {
-    py.detach(f).map_err(py_err)
-}
-
-/// How often a long call's watching thread looks for a signal: Python's
-/// own handlers run only on that thread, and only when it asks.
-const SIGNAL_POLL: Duration = Duration::from_millis(50);
-
-/// Runs `f` without the GIL on a thread of its own, while this thread
-/// runs Python's signal handlers every [`SIGNAL_POLL`]. When one raises
-/// (Ctrl-C's `KeyboardInterrupt`), the work is cancelled: it ends at its
-/// next check (a run scored, a fold trained, a session simulated), and
-/// that exception is raised once it has ended, so no thread is left
-/// writing behind the caller's back.
-fn interruptible<T: Send>(
-    py: Python<'_>,
-    f: impl FnOnce(&Cancel) -> exobench::Result<T> + Send,
-) -> PyResult<T> {
-    let cancel = Cancel::default();
-    let (done, signal) = py.detach(|| {
-        std::thread::scope(|s| {
-            let me = std::thread::current();
-            let cancel = &cancel;
-            let work = s.spawn(move || {
-                let r = f(cancel);
-                me.unpark();
-                r
-            });
-            let mut signal = None;
-            while !work.is_finished() {
-                std::thread::park_timeout(SIGNAL_POLL);
-                if signal.is_none() && !work.is_finished() {
-                    if let Err(e) = Python::attach(|py| py.check_signals()) {
-                        cancel.cancel();
-                        signal = Some(e);
-                    }
-                }
-            }
-            (work.join(), signal)
-        })
-    });
-    let done = done.unwrap_or_else(|p| std::panic::resume_unwind(p));
-    match signal {
-        Some(e) => Err(e),
-        None => done.map_err(py_err),
-    }
-}
-
-fn f64_bytes<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyBytes> {
-    let mut b = Vec::with_capacity(v.len() * 8);
-    for x in v {
-        b.extend_from_slice(&x.to_le_bytes());
-    }
-    PyBytes::new(py, &b)
-}
+use convert::{coded, f64_bytes, value_dict, PiRow, RunValue, ScoreColumns};
+use glue::{free, interruptible, py_err, tell, ExobenchError};
 
 /// The run prefix named by `what`: a prefix (`…/subject_01_cond_01_run_01`),
 /// one of its files, or a folder of exactly one run.
@@ -299,61 +194,6 @@ fn score<'py>(
     ))
 }
 
-/// A run's PI value: run prefix, PI, the value as [`value_dict`] gives it.
-type RunValue<'py> = (String, String, Bound<'py, PyDict>);
-
-/// A PI value as its PI file holds it: `type`, the labels the file has
-/// (`label`, `row_label`, `col_label`) and `value` (a float, a list, a
-/// list of rows; a `vector_of_*`'s entries as such dicts, without `type`).
-fn value_dict<'py>(py: Python<'py>, v: &exobench::pi::PiValue) -> PyResult<Bound<'py, PyDict>> {
-    use exobench::names::pi_file as k;
-    use exobench::pi::PiValue;
-    let d = PyDict::new(py);
-    d.set_item(k::TYPE, v.type_name())?;
-    let labels = |d: &Bound<'py, PyDict>, key: &str, l: &[String]| -> PyResult<()> {
-        if !l.is_empty() {
-            d.set_item(key, l)?;
-        }
-        Ok(())
-    };
-    let vector = |d: &Bound<'py, PyDict>, x: &exobench::pi::file::Vector| -> PyResult<()> {
-        labels(d, k::LABEL, &x.label)?;
-        d.set_item(k::VALUE, &x.value)
-    };
-    let matrix = |d: &Bound<'py, PyDict>, m: &exobench::pi::file::Matrix| -> PyResult<()> {
-        labels(d, k::ROW_LABEL, &m.row_label)?;
-        labels(d, k::COL_LABEL, &m.col_label)?;
-        d.set_item(k::VALUE, &m.value)
-    };
-    match v {
-        PiValue::Scalar(x) => d.set_item(k::VALUE, x)?,
-        PiValue::String(t) => d.set_item(k::VALUE, t)?,
-        PiValue::Vector(x) => vector(&d, x)?,
-        PiValue::Matrix(m) => matrix(&d, m)?,
-        PiValue::VectorOfVector { label, value } => {
-            labels(&d, k::LABEL, label)?;
-            let entries = PyList::empty(py);
-            for x in value {
-                let e = PyDict::new(py);
-                vector(&e, x)?;
-                entries.append(e)?;
-            }
-            d.set_item(k::VALUE, entries)?;
-        }
-        PiValue::VectorOfMatrix { label, value } => {
-            labels(&d, k::LABEL, label)?;
-            let entries = PyList::empty(py);
-            for m in value {
-                let e = PyDict::new(py);
-                matrix(&e, m)?;
-                entries.append(e)?;
-            }
-            d.set_item(k::VALUE, entries)?;
-        }
-    }
-    Ok(d)
-}
-
 /// One PI of a run's files, as `exobench pi` (EUROBENCH's `run_pi`): its
 /// PI YAML text, written to `out/<name>.yaml` when `out` is given, its
 /// value as [`value_dict`] gives it, and its values as (row, column, value).
@@ -422,17 +262,6 @@ fn cv(
         }
         Ok(out)
     })
-}
-
-/// Calls a progress callback, if any, with `(done, total)`, holding the
-/// GIL for the call only. A callback's own error is its business, not the
-/// work's.
-fn tell(progress: &Option<Py<PyAny>>, done: usize, total: usize) {
-    if let Some(cb) = progress {
-        Python::attach(|py| {
-            let _ = cb.call1(py, (done, total));
-        });
-    }
 }
 
 fn estimator_kind(name: &str) -> PyResult<exobench::estimate::Kind> {
