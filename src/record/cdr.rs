@@ -65,11 +65,11 @@ impl Cdr {
         self
     }
 
-    /// A `string[]`.
-    pub fn strings(&mut self, v: &[&str]) -> &mut Self {
+    /// A `string[]` (of `&str` or `String`: no list of borrows to build).
+    pub fn strings<S: AsRef<str>>(&mut self, v: &[S]) -> &mut Self {
         self.u32(v.len() as u32);
         for s in v {
-            self.string(s);
+            self.string(s.as_ref());
         }
         self
     }
@@ -91,10 +91,10 @@ impl Cdr {
     }
 
     /// A `sensor_msgs/JointState`.
-    pub fn joint_state(
+    pub fn joint_state<S: AsRef<str>>(
         &mut self,
         ns: u64,
-        names: &[&str],
+        names: &[S],
         pos: &[f64],
         vel: &[f64],
         eff: &[f64],

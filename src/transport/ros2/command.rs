@@ -72,15 +72,15 @@ impl CommandEncoder {
     /// The message (with its encapsulation header) of `values`, one per
     /// name, stamped `ns` (ns since the epoch) where the type has a stamp.
     pub fn encode(&mut self, ns: u64, values: &[f64]) -> &[u8] {
-        let names: Vec<&str> = self.names.iter().map(String::as_str).collect();
+        let names = &self.names;
         match self.kind {
             CommandType::MultiArray => self.cdr.multi_array_labelled(&self.label, values),
-            CommandType::JointState => self.cdr.joint_state(ns, &names, &[], &[], values),
+            CommandType::JointState => self.cdr.joint_state(ns, names, &[], &[], values),
             CommandType::JointCommand => {
                 self.cdr
                     .begin()
                     .header(ns, "")
-                    .strings(&names)
+                    .strings(names)
                     .string(EFFORT)
                     .f64s(values);
                 self.cdr.bytes()
