@@ -888,8 +888,9 @@ fn a_section_that_is_wrong_is_an_error_naming_its_field_before_the_bus_is_touche
             good.clone() + "    sensors:\n      - { channel: angle.l_hip, subdevice: { position: 0 }, object: '0x2051:00', type: i32 }\n",
             "field `device.ethercat.sensors[0].channel`: angle.l_hip comes from its joint's drive",
         ),
-        // The replay is read before the bus is opened.
-        (good, "absent.mcap"),
+        // The replay is read before the bus is opened; the error names
+        // the key that gave it.
+        (good, "field `device.ethercat.replay`: "),
     ];
     for (d, want) in cases {
         let tb = ecat_testbed(dir.path(), &d, &walk, 40.0);
@@ -900,10 +901,7 @@ fn a_section_that_is_wrong_is_an_error_naming_its_field_before_the_bus_is_touche
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{want}: {err}");
         assert!(err.contains(want), "wanted `{want}` in: {err}");
-        assert!(
-            err.contains("walker_ecat.yaml") || want == "absent.mcap",
-            "{err}"
-        );
+        assert!(err.contains("walker_ecat.yaml"), "{err}");
     }
 }
 

@@ -37,7 +37,7 @@ mod scaling;
 pub mod section;
 
 use crate::config::testbed::Testbed;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::replay::ReplayDevice;
 use crate::transport::{Endpoint, Opened, Transport};
 use section::EthercatSection;
@@ -73,7 +73,15 @@ impl Transport for Ethercat {
         // error with nothing on the bus changed.
         let feed = match &checked.replay {
             Some(p) => {
-                let r = ReplayDevice::open_any(p)?;
+                // A replay that cannot be read names the key that gave it.
+                let r = ReplayDevice::open_any(p).map_err(|err| match err {
+                    Error::Io { path, source } => Error::in_field(
+                        &e.testbed.origin,
+                        "device.ethercat.replay",
+                        format!("{}: {source}", path.display()),
+                    ),
+                    other => other,
+                })?;
                 let period = r
                     .period()
                     .unwrap_or(1.0 / f64::from(e.testbed.rates.log_hz));
