@@ -33,8 +33,8 @@ def test_ctrl_c_ends_a_long_cv_when_the_fold_in_training_ends(trials, tmp_path):
     # 50 ms between looks).
     assert 2 <= len(done) <= 3, done
     # The module works on: nothing of the interrupted call is left running.
-    (r,) = exobench.cv(a, e, estimator="linear")
-    assert len(r["folds"]) == 5
+    folds, (r,) = exobench.cv(a, e, estimator="linear")
+    assert len(r["folds"]) == 5 and folds.height == 5
 
 
 def test_ctrl_c_during_training_leaves_no_model_file(trials, tmp_path):

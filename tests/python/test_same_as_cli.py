@@ -95,7 +95,12 @@ def test_cv_is_the_cli_s_json_but_for_the_training_time(trials):
     a = trials / "subject_01_cond_01_run_01_jointAngles.csv"
     e = trials / "subject_01_cond_01_run_01_gaitEvents.yaml"
     cli = json.loads(exo("cv", "--json", "--estimator", "linear", "--angles", a, "--events", e).stdout)
-    (py,) = exobench.cv(a, e, estimator="linear")
+    folds, (py,) = exobench.cv(a, e, estimator="linear")
+    # The frame is the report's folds.
+    assert folds["fold"].to_list() == [1, 2, 3, 4, 5]
+    assert folds["rmse"].to_list() == [f["rmse"] for f in py["folds"]]
+    assert folds["accuracy"].to_list() == [f["accuracy"] for f in py["folds"]]
+    assert set(folds["trial"]) == {str(a)}
 
     def untimed(r):
         r = json.loads(json.dumps(r))

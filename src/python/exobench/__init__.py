@@ -7,7 +7,7 @@ the command's: there is one implementation, in Rust (`exobench._native`).
     trial["jointAngles"]            # a polars DataFrame, `time` first
     scored = exobench.score("std", out="outputs")   # .folder, .table, .pis
     exobench.pi("pi_phase_accuracy", ["std/subject_01_cond_01_run_01_phase.csv"]).value
-    folds = exobench.cv(["a_jointAngles.csv"], ["a_gaitEvents.yaml"], estimator="linear")
+    folds, reports = exobench.cv(["a_jointAngles.csv"], ["a_gaitEvents.yaml"], estimator="linear")
 
 Errors are `exobench.ExobenchError`, with the library's message and its
 `file`, `place` (line or record) and `field` where it names them. Ctrl-C
@@ -30,6 +30,7 @@ __version__ = _native.__version__
 #: The build: version, commit and compiler, as `exobench --version` prints it.
 __build__ = _native.__build__
 __all__ = [
+    "CvResult",
     "ExobenchError",
     "Model",
     "PiResult",
@@ -192,19 +193,48 @@ def cv(
     seed: int = 1,
     columns: Optional[dict] = None,
     progress=False,
-):
+) -> "CvResult":
     """Cross-validates a phase estimator (`linear`, `mlp`, `mlp-class`,
     `mlp-softmax`) on trials, `folds` contiguous folds each, as `exobench
-    cv --json`: one report per trial (each fold's accuracy, RMSE and
-    training seconds, and their mean). `columns` maps the six inputs
-    (l_hip, l_knee, l_ankle, r_hip, r_knee, r_ankle) to a lab's column
-    names, as `--columns` does. `progress=True` shows the folds done; a
-    callable gets `(done, total)`. Ctrl-C ends it when the fold in
-    training ends, raising `KeyboardInterrupt`."""
-    reports = _call(
-        _native.cv, _paths(angles), _paths(events), estimator, folds, seed, _spec(columns), _progress("cv", progress)
+    cv --json` does: a DataFrame of every fold (trial, fold, samples, rmse,
+    accuracy, train_seconds) and each trial's report as the command's JSON
+    holds it (the folds, their mean, the confusion). `columns` maps the
+    six inputs (l_hip, l_knee, l_ankle, r_hip, r_knee, r_ankle) to a lab's
+    column names, as `--columns` does. `progress=True` shows the folds
+    done; a callable gets `(done, total)`. Ctrl-C ends it at the next
+    epoch of the fold in training, raising `KeyboardInterrupt`."""
+    paths = _paths(angles)
+    texts = _call(
+        _native.cv, paths, _paths(events), estimator, folds, seed, _spec(columns), _progress("cv", progress)
     )
-    return [json.loads(r) for r in reports]
+    reports = [json.loads(r) for r in texts]
+    rows = [
+        (trial, k + 1, f["samples"], f["rmse"], f["accuracy"], f["train_seconds"])
+        for trial, r in zip(paths, reports)
+        for k, f in enumerate(r["folds"])
+    ]
+    table = pl.DataFrame(rows, schema=_CV_SCHEMA, orient="row")
+    return CvResult(table, reports)
+
+
+_CV_SCHEMA = {
+    "trial": pl.Utf8,
+    "fold": pl.Int64,
+    "samples": pl.Int64,
+    "rmse": pl.Float64,
+    "accuracy": pl.Float64,
+    "train_seconds": pl.Float64,
+}
+
+
+class CvResult(NamedTuple):
+    """What `cv` gives."""
+
+    #: Every fold of every trial: trial (its angles file), fold (1-based),
+    #: samples, rmse, accuracy (0..1), train_seconds.
+    folds: pl.DataFrame
+    #: Each trial's report, as `exobench cv --json` prints it.
+    reports: list
 
 
 def _spec(columns: Optional[dict]) -> str:
