@@ -167,6 +167,8 @@ fn score<'py>(
                 )));
             }
             defs.retain(|id, _| pis.contains(id));
+            // The protocol's parameters of PIs not scored do not apply.
+            opts.overrides.retain(|id, _| pis.contains(id));
         }
         score_dir_telling(&opts, &defs, &|done, total| tell(&progress, done, total))
     })?;
