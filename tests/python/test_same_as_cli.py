@@ -75,6 +75,12 @@ def test_score_of_one_run_and_some_pis_is_the_cli_s_on_those(trials, tmp_path):
     with pytest.raises(exobench.ExobenchError) as e:
         exobench.score(trials, out=tmp_path / "x", pis=["pi_nonesuch"])
     assert "pi_nonesuch" in str(e.value) and "pi_cadence" in str(e.value)
+    # A protocol's parameters of a PI not asked for do not stop the others.
+    protocol = tmp_path / "protocol.yaml"
+    text = (ROOT / "protocols/exosmooth.yaml").read_text()
+    protocol.write_text(text + "pi_parameters:\n  pi_monotonicity: { cycle_fraction: 0.5 }\n")
+    _, table, _ = exobench.score(alone, out=tmp_path / "p", protocol=protocol, pis=["pi_cadence"])
+    assert set(table["pi"]) == {"pi_cadence"}
 
 
 @pytest.mark.parametrize("case", ["gait_pis", "trial_pi_small"])
