@@ -54,7 +54,7 @@ fn main() {
     );
 
     let out = std::env::temp_dir().join(format!("exobench-bench-{}", std::process::id()));
-    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let workers = exobench::work::cores();
     let opts = SimulateOptions {
         protocol: root.join("protocols/exosmooth.yaml"),
         testbed: root.join("testbeds/wearable_walker_sim.yaml"),

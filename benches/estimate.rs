@@ -193,7 +193,7 @@ fn main() {
         Some(d) => sets.push(("virtual_calibration".into(), d)),
         None => eprintln!("skipped the virtual calibration trial"),
     }
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = exobench::work::cores();
     // cargo passes `--bench`; a plain `predict` skips the training runs.
     let only_predict = std::env::args().skip(1).any(|a| a == "predict");
     for (name, data) in sets.iter().filter(|_| !only_predict) {

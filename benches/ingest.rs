@@ -84,7 +84,7 @@ fn main() {
     .expect("read");
     let el_seq = start.elapsed().as_secs_f64();
     drop(seq);
-    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let workers = exobench::work::cores();
     let start = Instant::now();
     let data = read_mcap(&file, &src.map, &src.path, false).expect("read");
     let el = start.elapsed().as_secs_f64();

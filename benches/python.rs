@@ -30,7 +30,7 @@ fn trials(root: &Path) -> PathBuf {
             out: out.clone(),
             subjects: None,
             seed: None,
-            workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            workers: exobench::work::cores(),
             folds: 5,
             duration_scale: 1.0,
         };

@@ -35,7 +35,7 @@ fn main() {
         out: out.clone(),
         subjects,
         seed: None,
-        workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+        workers: exobench::work::cores(),
         folds: 5,
         duration_scale: 1.0,
     };

@@ -82,6 +82,12 @@ where
     }
 }
 
+/// The cores this process may use: the workers a queue is given when
+/// nothing says otherwise.
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
 /// The queue itself: the results of the items taken, in order, and
 /// whether `cancel` left some untaken.
 fn map_taken<I, R, F>(items: I, workers: usize, cancel: &Cancel, f: F) -> (Vec<R>, bool)

@@ -162,13 +162,7 @@ pub fn train(args: TrainArgs) -> anyhow::Result<Outcome> {
     let start = std::time::Instant::now();
     let model = params.fit(&all)?;
     let s = Scores::of(&model, &all);
-    let trained_on = trials
-        .angles
-        .iter()
-        .chain(&trials.events)
-        .map(|p| p.display().to_string())
-        .collect();
-    ModelFile::new(params, model, map.0.to_vec(), trained_on).write(&out)?;
+    ModelFile::of_training(params, model, &map, &trials.angles, &trials.events).write(&out)?;
     println!(
         "{} trained on {} samples in {:.2} s (training data: rmse {:.4}, accuracy {:.2} %): {}",
         estimator.name(),

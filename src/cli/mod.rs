@@ -224,10 +224,7 @@ pub fn progress_bar(len: u64, unit: &str) -> indicatif::ProgressBar {
     bar
 }
 
-/// The cores this process may use.
-pub fn cores() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get())
-}
+pub use exobench::work::cores;
 
 /// Controllers on the command line.
 #[derive(Debug, Clone, Copy, ValueEnum)]

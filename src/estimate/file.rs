@@ -55,6 +55,24 @@ impl ModelFile {
         }
     }
 
+    /// The file of a training on the pairs of `angles` and `events` (each
+    /// file named as given), whose columns `map` named: what `exobench
+    /// train` writes.
+    pub fn of_training(
+        params: AnyParams,
+        model: AnyModel,
+        map: &crate::estimate::data::ColumnMap,
+        angles: &[std::path::PathBuf],
+        events: &[std::path::PathBuf],
+    ) -> Self {
+        let trained_on = angles
+            .iter()
+            .chain(events)
+            .map(|p| p.display().to_string())
+            .collect();
+        ModelFile::new(params, model, map.0.to_vec(), trained_on)
+    }
+
     /// Writes the file (atomically).
     pub fn write(&self, path: &Path) -> Result<()> {
         let text = serde_json::to_string_pretty(self)

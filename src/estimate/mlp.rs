@@ -319,7 +319,12 @@ impl ScaledNet {
                 scg::train_scg(&mut net, &d, scg, threads, cancel)
             }
         };
-        cancel.check(|| format!("training, at epoch {}", report.epochs + 1))?;
+        if report.stop == train::Stop::Cancelled {
+            return Err(Error::Interrupted(format!(
+                "training, at epoch {}",
+                report.epochs + 1
+            )));
+        }
         let test_mse = if te.is_empty() {
             None
         } else {

@@ -121,7 +121,7 @@ pub(crate) fn per_block_into<T: Send>(
 /// Training threads: `0` is every core.
 pub(crate) fn threads_or_cores(threads: usize) -> usize {
     match threads {
-        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        0 => crate::work::cores(),
         n => n,
     }
 }

@@ -149,7 +149,7 @@ pub(super) fn write_segment(
 /// Writes a trial's tables on every core (formatting the numbers is most of
 /// an ingest's time after the reading); the first error in table order wins.
 pub(super) fn write_tables(tables: &[(PathBuf, FileKind, Table)]) -> Result<()> {
-    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let workers = crate::work::cores();
     crate::work::map_ordered(tables, workers, |(p, k, t)| write_standard(p, k, t))
         .into_iter()
         .collect()

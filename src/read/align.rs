@@ -93,7 +93,7 @@ pub fn prepare(s: &mut Series, max_gap: f64) -> ChannelStats {
 
 /// [`prepare`] on every series, the series shared out over the cores.
 pub fn prepare_all(series: &mut [Series], max_gap: f64) -> Vec<ChannelStats> {
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = crate::work::cores();
     crate::work::map_ordered(series.iter_mut(), threads, |x| prepare(x, max_gap))
 }
 

@@ -407,7 +407,7 @@ pub fn read_mcap_from(
 ) -> Result<McapData> {
     let wanted = Wanted::new(map, map_file)?;
     let workers = match mode {
-        ReadMode::Auto => std::thread::available_parallelism().map_or(1, |n| n.get().min(8)),
+        ReadMode::Auto => crate::work::cores().min(8),
         ReadMode::Parallel(n) => n.max(1),
         ReadMode::Sequential => 0,
     };

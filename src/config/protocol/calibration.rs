@@ -23,6 +23,19 @@ pub enum EstimatorKind {
 }
 
 impl EstimatorKind {
+    /// Every estimator.
+    pub const ALL: [EstimatorKind; 4] = [
+        EstimatorKind::Linear,
+        EstimatorKind::Mlp,
+        EstimatorKind::MlpClass,
+        EstimatorKind::MlpSoftmax,
+    ];
+
+    /// The estimator of a [`EstimatorKind::name`].
+    pub fn from_name(name: &str) -> Option<EstimatorKind> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+
     /// The name, as in model files.
     pub fn name(self) -> &'static str {
         match self {

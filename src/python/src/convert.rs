@@ -75,24 +75,27 @@ pub(crate) fn value_dict<'py>(
         PiValue::Matrix(m) => matrix(&d, m)?,
         PiValue::VectorOfVector { label, value } => {
             labels(&d, k::LABEL, label)?;
-            let entries = PyList::empty(py);
-            for x in value {
-                let e = PyDict::new(py);
-                vector(&e, x)?;
-                entries.append(e)?;
-            }
-            d.set_item(k::VALUE, entries)?;
+            d.set_item(k::VALUE, entries(py, value, &vector)?)?;
         }
         PiValue::VectorOfMatrix { label, value } => {
             labels(&d, k::LABEL, label)?;
-            let entries = PyList::empty(py);
-            for m in value {
-                let e = PyDict::new(py);
-                matrix(&e, m)?;
-                entries.append(e)?;
-            }
-            d.set_item(k::VALUE, entries)?;
+            d.set_item(k::VALUE, entries(py, value, &matrix)?)?;
         }
     }
     Ok(d)
+}
+
+/// A `vector_of_*`'s entries: a dict of each, filled by `one`.
+fn entries<'py, T>(
+    py: Python<'py>,
+    items: &[T],
+    one: &dyn Fn(&Bound<'py, PyDict>, &T) -> PyResult<()>,
+) -> PyResult<Bound<'py, PyList>> {
+    let list = PyList::empty(py);
+    for x in items {
+        let e = PyDict::new(py);
+        one(&e, x)?;
+        list.append(e)?;
+    }
+    Ok(list)
 }

@@ -16,6 +16,7 @@
 use std::path::{Path, PathBuf};
 
 use exobench::error::Error;
+use exobench::format::naming::TrialName;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
 
@@ -25,22 +26,24 @@ mod glue;
 use convert::{coded, f64_bytes, value_dict, PiRow, RunValue, ScoreColumns};
 use glue::{free, interruptible, py_err, tell, ExobenchError};
 
-/// The run prefix named by `what`: a prefix (`…/subject_01_cond_01_run_01`),
-/// one of its files, or a folder of exactly one run.
-fn run_prefix(what: &Path) -> exobench::Result<PathBuf> {
+/// The run `what` names, and the folder it is in: a prefix
+/// (`…/subject_01_cond_01_run_01`), one of its files, or a folder of
+/// exactly one run.
+fn named_run(what: &Path) -> exobench::Result<(PathBuf, TrialName)> {
+    use exobench::pi::engine::find_runs;
     if what.is_dir() {
-        let runs = exobench::pi::engine::find_runs(what)?;
-        return match runs.as_slice() {
-            [one] => Ok(what.join(one.run_prefix())),
-            [] => Err(Error::in_field(
+        let mut runs = find_runs(what)?;
+        return match runs.len() {
+            1 => Ok((what.to_path_buf(), runs.remove(0))),
+            0 => Err(Error::in_field(
                 what,
                 "",
                 "no standardized run (no *_phase.csv) here",
             )),
-            _ => Err(Error::in_field(
+            n => Err(Error::in_field(
                 what,
                 "",
-                format!("{} runs here: name one by its prefix", runs.len()),
+                format!("{n} runs here: name one by its prefix"),
             )),
         };
     }
@@ -48,17 +51,17 @@ fn run_prefix(what: &Path) -> exobench::Result<PathBuf> {
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let dir = what.parent().unwrap_or(Path::new("."));
-    let dir = if dir.as_os_str().is_empty() {
-        Path::new(".")
-    } else {
-        dir
+    let dir = match what.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
     };
-    let runs = exobench::pi::engine::find_runs(dir)?;
-    runs.iter()
-        .map(|r| r.run_prefix())
-        .find(|p| name == *p || name.starts_with(&format!("{p}_")))
-        .map(|p| dir.join(p))
+    find_runs(dir)?
+        .into_iter()
+        .find(|r| {
+            let p = r.run_prefix();
+            name == p || name.starts_with(&format!("{p}_"))
+        })
+        .map(|r| (dir.to_path_buf(), r))
         .ok_or_else(|| Error::in_field(what, "", "not a standardized run, nor one of its files"))
 }
 
@@ -69,16 +72,9 @@ fn read_trial<'py>(py: Python<'py>, what: PathBuf) -> PyResult<Bound<'py, PyDict
     type Files = Vec<(String, exobench::format::Table)>;
     let (prefix, tables, events): (PathBuf, Files, Option<exobench::format::GaitEvents>) =
         free(py, || {
-            let prefix = run_prefix(&what)?;
-            let stem = prefix
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let dir = prefix.parent().unwrap_or(Path::new(".")).to_path_buf();
-            let run = exobench::pi::engine::find_runs(&dir)?
-                .into_iter()
-                .find(|r| r.run_prefix() == stem)
-                .ok_or_else(|| Error::in_field(&prefix, "", "not a standardized run"))?;
+            let (dir, run) = named_run(&what)?;
+            let stem = run.run_prefix();
+            let prefix = dir.join(&stem);
             let files = exobench::pi::engine::run_files(&dir, std::slice::from_ref(&run))?;
             let mut tables = Vec::new();
             let mut events = None;
@@ -143,16 +139,12 @@ fn score<'py>(
     let r = interruptible(py, |cancel| {
         use exobench::pi::engine::{score_dir_telling, ScoreOptions};
         let protocol = protocol.unwrap_or_else(|| PathBuf::from(exobench::defaults::PROTOCOL));
-        let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let workers = exobench::work::cores();
         let (folder, only) = if input.is_dir() {
             (input, None)
         } else {
-            let prefix = run_prefix(&input)?;
-            let name = prefix.file_name().map(|n| n.to_string_lossy().into_owned());
-            (
-                prefix.parent().unwrap_or(Path::new(".")).to_path_buf(),
-                name,
-            )
+            let (dir, run) = named_run(&input)?;
+            (dir, Some(run.run_prefix()))
         };
         let mut opts = ScoreOptions::for_protocol(folder, out, protocol, workers)?;
         opts.cancel = cancel.clone();
@@ -268,16 +260,12 @@ fn cv(
 
 fn estimator_kind(name: &str) -> PyResult<exobench::estimate::Kind> {
     use exobench::estimate::Kind;
-    Ok(match name {
-        "linear" => Kind::Linear,
-        "mlp" => Kind::Mlp,
-        "mlp-class" => Kind::MlpClass,
-        "mlp-softmax" => Kind::MlpSoftmax,
-        other => {
-            return Err(py_err(Error::Usage(format!(
-                "estimator `{other}`: give linear, mlp, mlp-class or mlp-softmax"
-            ))))
-        }
+    Kind::from_name(name).ok_or_else(|| {
+        let names: Vec<&str> = Kind::ALL.iter().map(|k| k.name()).collect();
+        py_err(Error::Usage(format!(
+            "estimator `{name}`: give one of {}",
+            names.join(", ")
+        )))
     })
 }
 
@@ -354,12 +342,7 @@ fn train(
         // A Ctrl-C during the training ends it at its next epoch, and
         // leaves no model file.
         let model = params.fit_until(&all, cancel)?;
-        let trained_on = angles
-            .iter()
-            .chain(&events)
-            .map(|p| p.display().to_string())
-            .collect();
-        ModelFile::new(params, model, map.0.to_vec(), trained_on).write(&out)?;
+        ModelFile::of_training(params, model, &map, &angles, &events).write(&out)?;
         Ok(out.display().to_string())
     })
 }
@@ -439,7 +422,7 @@ fn simulate(
             out,
             subjects,
             seed,
-            workers: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            workers: exobench::work::cores(),
             cancel: cancel.clone(),
         };
         let s = simulate(&opts, &|done, total| tell(&progress, done, total))?;
